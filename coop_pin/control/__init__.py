@@ -1,0 +1,1 @@
+"""Controllers and the pieces of their laws (one module per equation group)."""

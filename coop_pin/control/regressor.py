@@ -1,0 +1,88 @@
+"""Linear-in-parameters dynamics for any robot: Pinocchio's joint torque regressor, reduced.
+
+(6) of the paper: M ddq + C dq + D dq + G = Y(q, dq, ddq) theta. Pinocchio gives Y for the 10
+inertial parameters of every body (`computeJointTorqueRegressor`); many columns are never excited or
+only in combinations, so the columns are reduced to a base (identifiable) set by a column-pivoted QR
+of the regressor stacked at random states. The controller's regressor (equations.md 2.4,
+Y(v) theta = C(q, dq_r) dq_r + D dq_r + G(q)) is the one at zero acceleration plus one viscous
+friction column per joint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg
+
+
+def inertial_parameters(model: pin.Model) -> np.ndarray:
+    """Stacked dynamic parameters of every body: [m, mc, I(6)] about each joint origin (10 per joint)."""
+    return np.concatenate(
+        [model.inertias[j].toDynamicParameters() for j in range(1, model.njoints)]
+    )
+
+
+@dataclass(frozen=True)
+class BaseParameterMap:
+    """Columns of the full regressor that form a base, and how the others depend on them.
+
+    Y theta = Y[:, independent] (theta[independent] + beta theta[dependent]).
+
+    Attributes:
+        independent: Indices of the base columns in the full regressor.
+        dependent: Indices of the other excited columns.
+        beta: Dependent columns as combinations of the base columns (r x len(dependent)).
+    """
+
+    independent: np.ndarray
+    dependent: np.ndarray
+    beta: np.ndarray
+
+    @property
+    def size(self) -> int:
+        """Number of base parameters."""
+        return int(self.independent.size)
+
+    def base_parameters(self, theta: np.ndarray) -> np.ndarray:
+        """Base parameters from the full (10 per body) parameter vector."""
+        return theta[self.independent] + self.beta @ theta[self.dependent]
+
+
+def find_base_parameters(
+    model: pin.Model,
+    *,
+    with_acceleration: bool = True,
+    samples: int = 60,
+    seed: int = 0,
+    rtol: float = 1e-9,
+) -> BaseParameterMap:
+    """Reduce the regressor of `model` to base parameters (column-pivoted QR of random samples).
+
+    Args:
+        model: The robot's model.
+        with_acceleration: Sample random accelerations (full dynamics); False gives the base of
+            C(q, v) v + G(q) alone, which is what the controller's regressor needs.
+        samples: Number of random states stacked.
+        seed: Seed of the random states.
+        rtol: Rank threshold relative to the largest diagonal entry of R.
+    """
+    rng = np.random.default_rng(seed)
+    data = model.createData()
+    rows = []
+    for _ in range(samples):
+        q = pin.randomConfiguration(model, -np.pi * np.ones(model.nq), np.pi * np.ones(model.nq))
+        v = rng.standard_normal(model.nv)
+        a = rng.standard_normal(model.nv) if with_acceleration else np.zeros(model.nv)
+        rows.append(pin.computeJointTorqueRegressor(model, data, q, v, a).copy())
+    stacked = np.vstack(rows)
+    _, r, perm = scipy.linalg.qr(stacked, mode="economic", pivoting=True)
+    diag = np.abs(np.diag(r))
+    rank = int(np.sum(diag > rtol * diag[0]))
+    norms = np.linalg.norm(stacked, axis=0)
+    excited = norms > rtol * norms.max()
+    independent = np.sort(perm[:rank])
+    dependent = np.array([c for c in range(stacked.shape[1]) if excited[c] and c not in independent])
+    beta = np.linalg.lstsq(stacked[:, independent], stacked[:, dependent], rcond=None)[0]
+    return BaseParameterMap(independent, dependent.astype(int), beta)

@@ -1,0 +1,135 @@
+"""The package's exception tree: every error a user can cause is a `CoopPinError`.
+
+Each error carries what is needed to fix it (the file, the element, the valid choices) and mixes in the
+builtin that callers would expect (`ValueError`, `FileNotFoundError`, `KeyError`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+
+class CoopPinError(Exception):
+    """Base class of every error raised on purpose by coop-pin."""
+
+
+class RobotLoadError(CoopPinError, ValueError):
+    """A robot description cannot be turned into a usable model."""
+
+
+class UrdfParseError(RobotLoadError):
+    """A URDF file does not parse; `reason` is the parser's own explanation."""
+
+    def __init__(self, path: Path | str, reason: str) -> None:
+        self.path = Path(path)
+        self.reason = reason.strip()
+        super().__init__(f"URDF file {self.path} does not parse: {self.reason}")
+
+
+class MeshNotFound(RobotLoadError, FileNotFoundError):
+    """A mesh referenced by a URDF is not found in any of the searched folders."""
+
+    def __init__(self, urdf: Path | str, mesh: str, searched: Sequence[Path | str]) -> None:
+        self.urdf = Path(urdf)
+        self.mesh = mesh
+        self.searched = [str(p) for p in searched]
+        where = ", ".join(self.searched) or "(no folder)"
+        super().__init__(
+            f"mesh '{mesh}' of {self.urdf} not found; searched: {where}. "
+            "Pass package_dirs=[...] with the folder that holds the package."
+        )
+
+
+class FrameNotFound(RobotLoadError, KeyError):
+    """A frame name is not in the model; `available` lists the valid names."""
+
+    def __init__(self, name: str, available: Sequence[str], where: str = "the model") -> None:
+        self.name = name
+        self.available = list(available)
+        super().__init__(name)
+        self._message = (
+            f"frame '{name}' not found in {where}; available frames: " + ", ".join(self.available)
+        )
+
+    def __str__(self) -> str:
+        return self._message
+
+
+class UnsupportedJoint(RobotLoadError):
+    """A joint type the controllers cannot handle (they need nq == nv, one dof per joint)."""
+
+    def __init__(self, urdf: Path | str, joint: str, joint_type: str) -> None:
+        self.urdf = Path(urdf)
+        self.joint = joint
+        self.joint_type = joint_type
+        super().__init__(
+            f"joint '{joint}' of {self.urdf} has type '{joint_type}', which is not supported; "
+            "use 'revolute' (with limits), 'prismatic' or 'fixed'"
+            + (", or lock it with locked_joints=[...]" if joint_type == "continuous" else "")
+        )
+
+
+class NonPhysicalInertia(RobotLoadError):
+    """A link's mass or rotational inertia is not physical."""
+
+    def __init__(self, urdf: Path | str, link: str, problem: str) -> None:
+        self.urdf = Path(urdf)
+        self.link = link
+        self.problem = problem
+        super().__init__(f"link '{link}' of {self.urdf}: {problem}")
+
+
+class UnknownRobot(RobotLoadError, KeyError):
+    """A robot source that is neither a URDF file nor an example-robot-data name."""
+
+    def __init__(self, source: str, available: Sequence[str]) -> None:
+        self.source = source
+        self.available = list(available)
+        super().__init__(source)
+
+    def __str__(self) -> str:
+        return (
+            f"robot '{self.source}' is neither an existing .urdf file nor an example-robot-data "
+            "name; fixed-base names: " + ", ".join(self.available)
+        )
+
+
+class SceneError(CoopPinError, ValueError):
+    """A scene description is inconsistent (wrong sizes, unknown names, bad values)."""
+
+
+class SceneFileError(SceneError):
+    """A scene TOML file is wrong at a given key (and line, when known)."""
+
+    def __init__(self, path: Path | str, key: str, problem: str, line: int | None = None) -> None:
+        self.path = Path(path)
+        self.key = key
+        self.line = line
+        self.problem = problem
+        at = f"{self.path}:{line}" if line is not None else str(self.path)
+        super().__init__(f"{at}: key '{key}': {problem}")
+
+
+class InitialStateError(CoopPinError, ValueError):
+    """No joint state closes the grasps at t = 0 (unreachable or singular); names the robot."""
+
+    def __init__(self, robot: str, problem: str) -> None:
+        self.robot = robot
+        self.problem = problem
+        super().__init__(f"robot '{robot}': {problem}")
+
+
+class JointNotFound(RobotLoadError, KeyError):
+    """A joint name (e.g. in `locked_joints`) is not in the model; `available` lists the names."""
+
+    def __init__(self, name: str, available: Sequence[str], where: str = "the model") -> None:
+        self.name = name
+        self.available = list(available)
+        super().__init__(name)
+        self._message = (
+            f"joint '{name}' not found in {where}; available joints: " + ", ".join(self.available)
+        )
+
+    def __str__(self) -> str:
+        return self._message

@@ -1,0 +1,217 @@
+"""Load a robot from a URDF file or an example-robot-data name: validated, placed, prefixed.
+
+`load_robot` is the one entry point. The model it returns is placed at its base in the world (the
+universe frame of the returned model is the world), its joint, frame and geometry names carry the
+prefix `"<name>/"` so that several copies coexist in one combined model, and it feels the scene's
+gravity.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from . import urdf_checks
+from .exceptions import FrameNotFound, JointNotFound, UnknownRobot
+
+GRAVITY_DEFAULT = (0.0, 0.0, -9.81)
+
+
+@dataclass(frozen=True, eq=False)
+class RobotModel:
+    """A robot ready to be simulated or controlled.
+
+    Attributes:
+        name: Name of the robot in the scene; also the prefix `"<name>/"` of its names.
+        model: Kinematic and dynamic model, base placed in the world, names prefixed.
+        visual_model: Visual geometry (for the viewer).
+        collision_model: Collision geometry.
+        grasp_frame_id: Index in `model.frames` of the grasp (wrist force sensor) frame.
+        urdf_path: The URDF file it was built from.
+        package_dirs: Folders where `package://` meshes are looked up.
+        base_placement: Transform of the base in the world.
+        reference_posture: A posture q [rad or m] (SRDF default or neutral), locked joints removed.
+    """
+
+    name: str
+    model: pin.Model
+    visual_model: pin.GeometryModel
+    collision_model: pin.GeometryModel
+    grasp_frame_id: int
+    urdf_path: Path
+    package_dirs: tuple[Path, ...]
+    base_placement: pin.SE3
+    reference_posture: np.ndarray
+
+    @property
+    def grasp_frame(self) -> str:
+        """Prefixed name of the grasp frame."""
+        return str(self.model.frames[self.grasp_frame_id].name)
+
+    @property
+    def nq(self) -> int:
+        """Number of joint positions (equal to the number of velocities)."""
+        return int(self.model.nq)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Prefixed names of the moving joints, in configuration order."""
+        return [str(n) for n in list(self.model.names)[1:]]
+
+
+def example_robot_names() -> list[str]:
+    """Names of the example-robot-data robots that are fixed-base URDF models (loadable here)."""
+    from example_robot_data import robots_loader
+
+    return sorted(
+        name
+        for name, loader in robots_loader.ROBOTS.items()
+        if loader.urdf_filename and not loader.free_flyer and not loader.sdf_filename
+    )
+
+
+def _resolve_example_robot(name: str) -> tuple[Path, list[Path], Path | None]:
+    """Return (URDF path, package dirs, SRDF path or None) of an example-robot-data robot."""
+    from os.path import join
+
+    from example_robot_data import getModelPath, robots_loader
+
+    loader = robots_loader.ROBOTS[name]
+    relative = join(loader.path, loader.urdf_subpath, loader.urdf_filename)
+    robots_dir = Path(getModelPath(relative))
+    srdf = (
+        robots_dir / loader.path / loader.srdf_subpath / loader.srdf_filename
+        if loader.srdf_filename
+        else None
+    )
+    return robots_dir / relative, [robots_dir.parent.parent, robots_dir], srdf
+
+
+def resolve_source(
+    source: str | Path, package_dirs: Sequence[str | Path] | None
+) -> tuple[Path, list[Path], Path | None]:
+    """Turn a robot source into (URDF path, package dirs, SRDF path or None).
+
+    A source is a path to a `.urdf` file or an example-robot-data name (see `example_robot_names`).
+    """
+    path = Path(source).expanduser()
+    if path.suffix == ".urdf" or path.is_file():
+        dirs = [Path(d) for d in package_dirs] if package_dirs else []
+        return path.resolve(), dirs + urdf_checks.default_package_dirs(path), None
+    names = example_robot_names()
+    if str(source) not in names:
+        raise UnknownRobot(str(source), names)
+    urdf, dirs, srdf = _resolve_example_robot(str(source))
+    return urdf, [Path(d) for d in (package_dirs or [])] + dirs, srdf
+
+
+def _reference_posture(model: pin.Model, srdf: Path | None) -> np.ndarray:
+    """The SRDF's default posture when there is one, else the neutral configuration."""
+    if srdf is not None and srdf.is_file():
+        pin.loadReferenceConfigurations(model, str(srdf), False)
+        for posture in ("default", "half_sitting", "neutral"):
+            if posture in model.referenceConfigurations:
+                return np.array(model.referenceConfigurations[posture])
+    return np.asarray(pin.neutral(model))
+
+
+def _lock_joints(
+    model: pin.Model,
+    geometries: list[pin.GeometryModel],
+    locked: Sequence[str],
+    q_reference: np.ndarray,
+    where: str,
+) -> tuple[pin.Model, list[pin.GeometryModel], np.ndarray]:
+    """Remove `locked` joints, frozen at `q_reference`; returns the reduced model and posture."""
+    if not locked:
+        return model, geometries, q_reference
+    names = [str(n) for n in list(model.names)[1:]]
+    for joint in locked:
+        if joint not in names:
+            raise JointNotFound(joint, names, where)
+    ids = [model.getJointId(j) for j in locked]
+    reduced, reduced_geoms = pin.buildReducedModel(model, geometries, ids, q_reference)
+    kept = [model.idx_qs[model.getJointId(n)] for n in list(reduced.names)[1:]]
+    return reduced, list(reduced_geoms), np.asarray(q_reference)[kept]
+
+
+def _prefix_names(model: pin.Model, geometries: Sequence[pin.GeometryModel], prefix: str) -> None:
+    """Prefix every joint, frame (but the universe) and geometry name in place."""
+    for i in range(1, model.njoints):
+        model.names[i] = prefix + model.names[i]
+    for i in range(1, model.nframes):
+        model.frames[i].name = prefix + model.frames[i].name
+    for geometry in geometries:
+        for i in range(len(geometry.geometryObjects)):
+            geometry.geometryObjects[i].name = prefix + geometry.geometryObjects[i].name
+
+
+def _place(
+    model: pin.Model, visual: pin.GeometryModel, collision: pin.GeometryModel, base: pin.SE3
+) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
+    """Attach the robot's root to the world at `base` (a new model whose universe is the world)."""
+    world, placed_visual = pin.appendModel(pin.Model(), model, pin.GeometryModel(), visual, 0, base)
+    _, placed_collision = pin.appendModel(
+        pin.Model(), model, pin.GeometryModel(), collision, 0, base
+    )
+    return world, placed_visual, placed_collision
+
+
+def load_robot(
+    source: str | Path,
+    *,
+    name: str,
+    grasp_frame: str,
+    base_placement: pin.SE3 | None = None,
+    locked_joints: Sequence[str] = (),
+    package_dirs: Sequence[str | Path] | None = None,
+    gravity: Sequence[float] = GRAVITY_DEFAULT,
+) -> RobotModel:
+    """Load, check, place and prefix a robot.
+
+    Args:
+        source: Path of a URDF file, or an example-robot-data name (e.g. "panda").
+        name: Name of the robot in the scene; its names get the prefix `"<name>/"`.
+        grasp_frame: Name (unprefixed, as in the URDF) of the grasp / wrist-sensor frame.
+        base_placement: Placement of the robot's root link in the world (identity by default).
+        locked_joints: Joint names (unprefixed) frozen at the reference posture, e.g. fingers.
+        package_dirs: Extra folders for `package://` meshes (the URDF's ancestors are searched too).
+        gravity: Gravity vector in the world [m/s^2].
+
+    Raises:
+        UrdfParseError, MeshNotFound, UnsupportedJoint, NonPhysicalInertia, FrameNotFound,
+        JointNotFound, UnknownRobot: with a message that names the problem and the fix.
+    """
+    urdf_path, dirs, srdf = resolve_source(source, package_dirs)
+    description = urdf_checks.parse_urdf(urdf_path)
+    urdf_checks.check_joint_types(urdf_path, description, locked_joints)
+    urdf_checks.check_inertials(urdf_path, description)
+    urdf_checks.check_meshes(urdf_path, description, dirs)
+    model, collision, visual = urdf_checks.call_urdf_parser(
+        urdf_path, lambda: pin.buildModelsFromUrdf(str(urdf_path), [str(d) for d in dirs])
+    )
+    q_ref = _reference_posture(model, srdf)
+    model, (visual, collision), q_ref = _lock_joints(
+        model, [visual, collision], locked_joints, q_ref, str(urdf_path)
+    )
+    if not model.existFrame(grasp_frame):
+        frames = [str(f.name) for f in model.frames][1:]
+        raise FrameNotFound(grasp_frame, frames, str(urdf_path))
+    _prefix_names(model, (visual, collision), f"{name}/")
+    placed, visual, collision = _place(model, visual, collision, base_placement or pin.SE3.Identity())
+    placed.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
+    return RobotModel(
+        name=name,
+        model=placed,
+        visual_model=visual,
+        collision_model=collision,
+        grasp_frame_id=int(placed.getFrameId(f"{name}/{grasp_frame}")),
+        urdf_path=urdf_path,
+        package_dirs=tuple(dirs),
+        base_placement=base_placement or pin.SE3.Identity(),
+        reference_posture=q_ref,
+    )

@@ -1,0 +1,262 @@
+"""Turn a `SceneSpec` into Pinocchio models: each robot's own model and one combined plant model.
+
+The combined model holds every robot (already placed and prefixed) and the object on its root joint;
+the plant simulates it with one constraint per grasp. Each robot's own model is what its controller
+gets; the plant's model and data never reach a controller.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .. import urdf_checks
+from ..exceptions import FrameNotFound, SceneError
+from ..resources import urdf_dir
+from ..robots import RobotModel, load_robot
+from .spec import GRASP_TYPES, ROOT_JOINTS, GraspSpec, ObjectSpec, SceneSpec
+
+# Rows of a 6D frame velocity (linear xyz, angular xyz; world axes) that a grasp constrains.
+_TASK_AXES = {
+    ("planar", "point"): (0, 1),
+    ("planar", "weld"): (0, 1, 5),
+    ("free", "point"): (0, 1, 2),
+    ("free", "weld"): (0, 1, 2, 3, 4, 5),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectModel:
+    """The held object on its root joint (planar or free-flyer), names prefixed `"object/"`."""
+
+    model: pin.Model
+    visual_model: pin.GeometryModel
+    collision_model: pin.GeometryModel
+    urdf_path: Path
+    root_joint: str
+    name: str
+
+    def frame_id(self, frame: str) -> int:
+        """Index of an (unprefixed) object frame; raises `FrameNotFound`."""
+        full = f"{self.name}/{frame}"
+        if not self.model.existFrame(full):
+            names = [str(f.name)[len(self.name) + 1 :] for f in self.model.frames][1:]
+            raise FrameNotFound(frame, names, str(self.urdf_path))
+        return int(self.model.getFrameId(full))
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """A grasp of the built scene, with indices into the combined model.
+
+    Attributes:
+        robot_index: Index of the robot in `Scene.robots`.
+        type: "point" or "weld".
+        robot_frame_id: Grasp frame of the robot in the combined model.
+        object_frame_id: Held frame of the object in the combined model.
+        object_frame_id_in_object: The same frame in the object's own model.
+        task_axes: Rows of the world-aligned 6D frame velocity that the grasp constrains (O_i of them).
+    """
+
+    robot_index: int
+    type: str
+    robot_frame_id: int
+    object_frame_id: int
+    object_frame_id_in_object: int
+    task_axes: tuple[int, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """A built scene: the models every other part of the package works from.
+
+    Attributes:
+        spec: The description it was built from.
+        robots: Each robot's own model (what its controller gets).
+        object: The object's own model.
+        model: Combined model (all robots, then the object) for the plant.
+        visual_model: Combined visual geometry (for the viewer).
+        collision_model: Combined collision geometry.
+        grasps: One entry per robot, in robot order.
+        robot_q_index: Start of each robot's joint positions in the combined q (nq_i of them).
+        robot_v_index: Start of each robot's joint velocities in the combined v.
+        object_q_index: Start of the object's root-joint configuration in the combined q.
+        object_v_index: Start of the object's velocity in the combined v.
+    """
+
+    spec: SceneSpec
+    robots: tuple[RobotModel, ...]
+    object: ObjectModel
+    model: pin.Model
+    visual_model: pin.GeometryModel
+    collision_model: pin.GeometryModel
+    grasps: tuple[Grasp, ...]
+    robot_q_index: tuple[int, ...]
+    robot_v_index: tuple[int, ...]
+    object_q_index: int
+    object_v_index: int
+
+    @property
+    def planar(self) -> bool:
+        """Whether the object moves in the world x-y plane (planar root joint)."""
+        return self.object.root_joint == "planar"
+
+
+def resolve_source(source: str, base_dir: Path | None = None) -> str:
+    """Resolve a robot or object source.
+
+    An existing file (relative to `base_dir` when given) wins; a bare name of a shipped URDF (e.g.
+    "bar") comes next; a `.urdf` path is kept (it fails later, naming the file); anything else is
+    left as given (an example-robot-data name).
+    """
+    path = Path(source).expanduser()
+    candidate = base_dir / path if base_dir is not None and not path.is_absolute() else path
+    if candidate.is_file():
+        return str(candidate)
+    shipped = urdf_dir() / f"{path.stem}.urdf"
+    if len(path.parts) == 1 and shipped.is_file():
+        return str(shipped)
+    return str(candidate) if path.suffix == ".urdf" else source
+
+
+def validate_spec(spec: SceneSpec) -> None:
+    """Check the spec's internal consistency (names, grasp types, one grasp per robot)."""
+    names = [r.name for r in spec.robots]
+    if len(names) < 1:
+        raise SceneError(f"scene '{spec.name}' has no robot; add at least one [[robots]] entry")
+    for name in names:
+        if names.count(name) > 1:
+            raise SceneError(f"robot name '{name}' is used twice; robot names must be unique")
+        if not name or "/" in name:
+            raise SceneError(f"robot name '{name}' must be non-empty and contain no '/'")
+    if spec.object.root_joint not in ROOT_JOINTS:
+        raise SceneError(
+            f"object root_joint '{spec.object.root_joint}' unknown; use one of {ROOT_JOINTS}"
+        )
+    for grasp in spec.grasps:
+        if grasp.robot not in names:
+            raise SceneError(f"grasp names robot '{grasp.robot}', which is not in {names}")
+        if grasp.type not in GRASP_TYPES:
+            raise SceneError(f"grasp type '{grasp.type}' unknown; use one of {GRASP_TYPES}")
+    held = [g.robot for g in spec.grasps]
+    for name in names:
+        if held.count(name) != 1:
+            raise SceneError(
+                f"robot '{name}' has {held.count(name)} grasps; each robot holds the object once"
+            )
+    if not np.all(np.isfinite(spec.gravity)) or len(spec.gravity) != 3:
+        raise SceneError(f"gravity {spec.gravity} must be 3 finite numbers [m/s^2]")
+
+
+def placement(position: tuple[float, ...], rpy: tuple[float, ...]) -> pin.SE3:
+    """SE3 from a position [m] and roll-pitch-yaw angles [rad]."""
+    return pin.SE3(pin.rpy.rpyToMatrix(*map(float, rpy)), np.asarray(position, dtype=float))
+
+
+def load_object(spec: ObjectSpec, gravity: tuple[float, float, float]) -> ObjectModel:
+    """Load the object URDF on its root joint, checked like a robot, names prefixed."""
+    path = Path(resolve_source(spec.source))
+    description = urdf_checks.parse_urdf(path)
+    urdf_checks.check_inertials(path, description)
+    dirs = urdf_checks.default_package_dirs(path)
+    urdf_checks.check_meshes(path, description, dirs)
+    root = pin.JointModelPlanar() if spec.root_joint == "planar" else pin.JointModelFreeFlyer()
+    model, collision, visual = urdf_checks.call_urdf_parser(
+        path,
+        lambda: pin.buildModelsFromUrdf(str(path), [str(d) for d in dirs], root, "root_joint"),
+    )
+    prefix = f"{spec.name}/"
+    for i in range(1, model.njoints):
+        model.names[i] = prefix + model.names[i]
+    for i in range(1, model.nframes):
+        model.frames[i].name = prefix + model.frames[i].name
+    for geometry in (visual, collision):
+        for i in range(len(geometry.geometryObjects)):
+            geometry.geometryObjects[i].name = prefix + geometry.geometryObjects[i].name
+    model.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
+    return ObjectModel(model, visual, collision, path, spec.root_joint, spec.name)
+
+
+def _load_robots(spec: SceneSpec) -> tuple[RobotModel, ...]:
+    """Load every robot of the spec at its base placement."""
+    return tuple(
+        load_robot(
+            resolve_source(r.source),
+            name=r.name,
+            grasp_frame=r.grasp_frame,
+            base_placement=placement(r.base_position, r.base_rpy),
+            locked_joints=r.locked_joints,
+            package_dirs=r.package_dirs or None,
+            gravity=spec.gravity,
+        )
+        for r in spec.robots
+    )
+
+
+def _combine(
+    robots: tuple[RobotModel, ...], obj: ObjectModel, gravity: tuple[float, float, float]
+) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
+    """Append every robot, then the object, into one model (with visual and collision geometry)."""
+    model, visual, collision = pin.Model(), pin.GeometryModel(), pin.GeometryModel()
+    parts = [(r.model, r.visual_model, r.collision_model) for r in robots]
+    parts.append((obj.model, obj.visual_model, obj.collision_model))
+    for part_model, part_visual, part_collision in parts:
+        identity = pin.SE3.Identity()
+        _, visual = pin.appendModel(model, part_model, visual, part_visual, 0, identity)
+        model, collision = pin.appendModel(model, part_model, collision, part_collision, 0, identity)
+    model.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
+    return model, visual, collision
+
+
+def _grasps(
+    spec: SceneSpec, robots: tuple[RobotModel, ...], obj: ObjectModel, model: pin.Model
+) -> tuple[Grasp, ...]:
+    """Index each robot's grasp in the combined model, in robot order."""
+    by_robot = {g.robot: g for g in spec.grasps}
+    grasps = []
+    for i, robot in enumerate(robots):
+        g: GraspSpec = by_robot[robot.name]
+        in_object = obj.frame_id(g.object_frame)
+        grasps.append(
+            Grasp(
+                robot_index=i,
+                type=g.type,
+                robot_frame_id=int(model.getFrameId(robot.grasp_frame)),
+                object_frame_id=int(model.getFrameId(str(obj.model.frames[in_object].name))),
+                object_frame_id_in_object=in_object,
+                task_axes=_TASK_AXES[(obj.root_joint, g.type)],
+            )
+        )
+    return tuple(grasps)
+
+
+def build_scene(spec: SceneSpec) -> Scene:
+    """Load every model of the scene and index the combined model.
+
+    Raises:
+        SceneError: The spec is inconsistent.
+        RobotLoadError: A URDF is wrong (subclasses name the problem).
+    """
+    validate_spec(spec)
+    robots = _load_robots(spec)
+    obj = load_object(spec.object, spec.gravity)
+    model, visual, collision = _combine(robots, obj, spec.gravity)
+    q_index = tuple(int(model.idx_qs[model.getJointId(r.joint_names[0])]) for r in robots)
+    v_index = tuple(int(model.idx_vs[model.getJointId(r.joint_names[0])]) for r in robots)
+    root = model.getJointId(f"{obj.name}/root_joint")
+    return Scene(
+        spec=spec,
+        robots=robots,
+        object=obj,
+        model=model,
+        visual_model=visual,
+        collision_model=collision,
+        grasps=_grasps(spec, robots, obj, model),
+        robot_q_index=q_index,
+        robot_v_index=v_index,
+        object_q_index=int(model.idx_qs[root]),
+        object_v_index=int(model.idx_vs[root]),
+    )

@@ -1,0 +1,93 @@
+"""The built-in scenes, by name."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from ..exceptions import SceneError
+from .spec import GraspSpec, ObjectSpec, RobotSpec, SceneSpec
+
+
+def paper_scene() -> SceneSpec:
+    """Section V of Sadati and Elhamifar (2005): two planar 3R robots pinning a bar's ends.
+
+    Bases at (0, 0) and (2, 0); gravity 9.81 m/s^2 along -y; the bar starts at the desired pose at
+    t = 0, x_d(0) = (1.25, 1, 0) (shared/design/equations.md 4.3); elbows outward (4.4).
+    """
+    return SceneSpec(
+        name="paper",
+        description="Section V: two planar 3R robots carry a bar (pinned grasps at its ends)",
+        robots=(
+            RobotSpec(
+                name="robot1",
+                source="planar_3r",
+                grasp_frame="tool",
+                base_position=(0.0, 0.0, 0.0),
+                posture=(1.823, -1.791, -0.032),
+            ),
+            RobotSpec(
+                name="robot2",
+                source="planar_3r",
+                grasp_frame="tool",
+                base_position=(2.0, 0.0, 0.0),
+                posture=(0.786, 2.059, 0.296),
+            ),
+        ),
+        object=ObjectSpec(source="bar", root_joint="planar", position=(1.25, 1.0, 0.0)),
+        grasps=(
+            GraspSpec(robot="robot1", object_frame="grasp_1", type="point"),
+            GraspSpec(robot="robot2", object_frame="grasp_2", type="point"),
+        ),
+        gravity=(0.0, -9.81, 0.0),
+    )
+
+
+def panda_pair_scene() -> SceneSpec:
+    """Two Franka Panda arms (fingers locked) facing each other, holding a 1 kg box by welds."""
+    fingers = ("panda_finger_joint1", "panda_finger_joint2")
+    posture = (0.0, 0.3, 0.0, -2.2, 0.0, 2.5, 0.785)
+    return SceneSpec(
+        name="panda_pair",
+        description="two Panda arms holding a 1 kg box with weld grasps",
+        robots=(
+            RobotSpec(
+                name="left",
+                source="panda",
+                grasp_frame="panda_hand_tcp",
+                base_position=(-0.6, 0.0, 0.0),
+                locked_joints=fingers,
+                posture=posture,
+            ),
+            RobotSpec(
+                name="right",
+                source="panda",
+                grasp_frame="panda_hand_tcp",
+                base_position=(0.6, 0.0, 0.0),
+                base_rpy=(0.0, 0.0, 3.141592653589793),
+                locked_joints=fingers,
+                posture=posture,
+            ),
+        ),
+        object=ObjectSpec(source="box", root_joint="free", position=(0.0, 0.0, 0.45)),
+        grasps=(
+            GraspSpec(robot="left", object_frame="grasp_1", type="weld"),
+            GraspSpec(robot="right", object_frame="grasp_2", type="weld"),
+        ),
+        gravity=(0.0, 0.0, -9.81),
+    )
+
+
+BUILTIN_SCENES: dict[str, Callable[[], SceneSpec]] = {
+    "paper": paper_scene,
+    "panda_pair": panda_pair_scene,
+}
+
+
+def builtin_scene(name: str) -> SceneSpec:
+    """Return the built-in scene `name`; raises `SceneError` listing the names."""
+    try:
+        return BUILTIN_SCENES[name]()
+    except KeyError:
+        raise SceneError(
+            f"no built-in scene '{name}'; built-in scenes: {', '.join(sorted(BUILTIN_SCENES))}"
+        ) from None

@@ -1,0 +1,222 @@
+"""Scene files in TOML: strict reading (unknown keys, wrong types, missing fields: key and line).
+
+Format (paths are relative to the file):
+
+    name = "my_scene"
+    gravity = [0.0, 0.0, -9.81]
+
+    [object]
+    urdf = "box.urdf"           # a path, or a shipped name: "bar", "box"
+    root_joint = "free"         # or "planar"
+    position = [0.0, 0.0, 0.45]
+    rpy = [0.0, 0.0, 0.0]
+
+    [[robots]]
+    name = "left"
+    urdf = "panda"              # a path, a shipped name, or an example-robot-data name
+    grasp_frame = "panda_hand_tcp"
+    base_position = [-0.6, 0.0, 0.0]
+    base_rpy = [0.0, 0.0, 0.0]
+    locked_joints = ["panda_finger_joint1", "panda_finger_joint2"]
+    package_dirs = []
+    posture = [0.0, 0.3, 0.0, -2.2, 0.0, 2.5, 0.785]
+    friction = 0.0              # or one value per joint [N m s/rad]
+
+    [[grasps]]
+    robot = "left"
+    object_frame = "grasp_1"
+    type = "weld"               # or "point"
+"""
+
+from __future__ import annotations
+
+import re
+import tomllib
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+from ..exceptions import SceneFileError
+from .build import resolve_source
+from .spec import GraspSpec, ObjectSpec, RobotSpec, SceneSpec
+
+# key -> (checker, required). A checker returns the converted value or raises TypeError(expected).
+Checker = Callable[[Any], Any]
+
+
+def _str(value: Any) -> str:
+    if not isinstance(value, str):
+        raise TypeError("a string")
+    return value
+
+
+def _number(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise TypeError("a number")
+    return float(value)
+
+
+def _numbers(value: Any) -> tuple[float, ...]:
+    if not isinstance(value, list):
+        raise TypeError("a list of numbers")
+    return tuple(_number(v) for v in value)
+
+
+def _vec3(value: Any) -> tuple[float, float, float]:
+    numbers = _numbers(value)
+    if len(numbers) != 3:
+        raise TypeError("a list of 3 numbers")
+    return numbers[0], numbers[1], numbers[2]
+
+
+def _strings(value: Any) -> tuple[str, ...]:
+    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+        raise TypeError("a list of strings")
+    return tuple(value)
+
+
+def _number_or_numbers(value: Any) -> float | tuple[float, ...]:
+    try:
+        return _number(value)
+    except TypeError:
+        try:
+            return _numbers(value)
+        except TypeError:
+            raise TypeError("a number or a list of numbers") from None
+
+
+_TOP = {"name": (_str, True), "gravity": (_vec3, False), "description": (_str, False)}
+_OBJECT = {
+    "urdf": (_str, True),
+    "root_joint": (_str, False),
+    "position": (_vec3, False),
+    "rpy": (_vec3, False),
+    "name": (_str, False),
+}
+_ROBOT = {
+    "name": (_str, True),
+    "urdf": (_str, True),
+    "grasp_frame": (_str, True),
+    "base_position": (_vec3, False),
+    "base_rpy": (_vec3, False),
+    "locked_joints": (_strings, False),
+    "package_dirs": (_strings, False),
+    "posture": (_numbers, False),
+    "friction": (_number_or_numbers, False),
+}
+_GRASP = {"robot": (_str, True), "object_frame": (_str, True), "type": (_str, False)}
+_TABLES = {"object", "robots", "grasps"}
+
+
+class _Lines:
+    """Finds the line of a key in a TOML text (tomllib reports lines for syntax errors only)."""
+
+    def __init__(self, text: str) -> None:
+        self.lines = text.splitlines()
+
+    def of(self, key: str, table: str | None = None, index: int = 0) -> int | None:
+        """1-based line of `key` in `[table]` (or its `index`-th `[[table]]`), or of the table."""
+        current: str | None = None
+        seen = -1
+        header = None
+        for number, line in enumerate(self.lines, start=1):
+            stripped = line.strip()
+            match = re.match(r"^\[\[?\s*([A-Za-z0-9_.\-]+)\s*\]\]?", stripped)
+            if match:
+                current = match.group(1)
+                if current == table:
+                    seen += 1
+                    if seen == index:
+                        header = number
+                continue
+            in_place = current == table and (table is None or seen == index)
+            if in_place and re.match(rf"^{re.escape(key)}\s*=", stripped):
+                return number
+        return header
+
+
+def _read_table(
+    path: Path,
+    data: Any,
+    schema: Mapping[str, tuple[Checker, bool]],
+    where: str,
+    lines: _Lines,
+    table: str | None = None,
+    index: int = 0,
+) -> dict[str, Any]:
+    """Check one table against its schema; returns the converted values."""
+    if not isinstance(data, dict):
+        raise SceneFileError(path, where, "must be a table", lines.of(where, None))
+    allowed = set(schema) | (_TABLES if table is None else set())
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        name = f"{where}.{key}" if where else key
+        if key not in allowed:
+            known = ", ".join(sorted(allowed))
+            raise SceneFileError(path, name, f"unknown key; known keys: {known}", lines.of(key, table, index))
+        if key in _TABLES and table is None:
+            continue
+        try:
+            out[key] = schema[key][0](value)
+        except TypeError as e:
+            raise SceneFileError(
+                path, name, f"must be {e}, got {value!r}", lines.of(key, table, index)
+            ) from None
+    for key, (_, required) in schema.items():
+        if required and key not in data:
+            name = f"{where}.{key}" if where else key
+            raise SceneFileError(path, name, "missing (required)", lines.of(key, table, index))
+    return out
+
+
+def _robots(path: Path, data: Any, lines: _Lines) -> tuple[RobotSpec, ...]:
+    if not isinstance(data, list) or not data:
+        raise SceneFileError(path, "robots", "must be one or more [[robots]] tables", lines.of("robots"))
+    robots = []
+    for i, entry in enumerate(data):
+        values = _read_table(path, entry, _ROBOT, f"robots[{i}]", lines, "robots", i)
+        values["source"] = resolve_source(values.pop("urdf"), path.parent)
+        robots.append(RobotSpec(**values))
+    return tuple(robots)
+
+
+def _grasps(path: Path, data: Any, lines: _Lines) -> tuple[GraspSpec, ...]:
+    if not isinstance(data, list) or not data:
+        raise SceneFileError(path, "grasps", "must be one or more [[grasps]] tables", lines.of("grasps"))
+    return tuple(
+        GraspSpec(**_read_table(path, entry, _GRASP, f"grasps[{i}]", lines, "grasps", i))
+        for i, entry in enumerate(data)
+    )
+
+
+def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
+    """Parse a scene document; raises `SceneFileError` with the key and line of the first problem."""
+    path = Path(path)
+    lines = _Lines(text)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        line = getattr(e, "lineno", None)
+        raise SceneFileError(path, "(syntax)", str(e), line) from None
+    top = _read_table(path, data, _TOP, "", lines)
+    for table in ("object", "robots", "grasps"):
+        if table not in data:
+            raise SceneFileError(path, table, "missing (required)", None)
+    obj = _read_table(path, data["object"], _OBJECT, "object", lines, "object")
+    obj["source"] = resolve_source(obj.pop("urdf"), path.parent)
+    return SceneSpec(
+        robots=_robots(path, data["robots"], lines),
+        object=ObjectSpec(**obj),
+        grasps=_grasps(path, data["grasps"], lines),
+        **top,
+    )
+
+
+def load_scene_toml(path: Path | str) -> SceneSpec:
+    """Read a scene file (see the module docstring for the format)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise SceneFileError(path, "(file)", f"cannot be read: {e.strerror}") from e
+    return parse_scene_toml(text, path)

@@ -1,0 +1,139 @@
+"""Checks of a URDF file that neither Pinocchio nor yourdfpy make, with errors that say the fix.
+
+urdfdom (inside Pinocchio) prints the real reason of a parse failure on C-level stderr and raises a
+generic error; yourdfpy accepts syntax errors and missing links; neither rejects negative masses or
+non-PSD inertias (shared/design/pinocchio-notes.md). These functions close those gaps.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import xml.etree.ElementTree as ET
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TypeVar
+
+import numpy as np
+import yourdfpy
+
+from .exceptions import MeshNotFound, NonPhysicalInertia, UnsupportedJoint, UrdfParseError
+
+SUPPORTED_JOINT_TYPES = ("revolute", "prismatic", "fixed")
+_INERTIA_TOLERANCE = 1e-12
+T = TypeVar("T")
+
+
+def parse_urdf(path: Path) -> yourdfpy.URDF:
+    """Parse `path` (syntax first, with the line of the error) into a yourdfpy description."""
+    if not path.is_file():
+        raise UrdfParseError(path, "file not found")
+    try:
+        ET.parse(path)
+    except ET.ParseError as e:
+        raise UrdfParseError(path, f"XML syntax error: {e}") from e
+    try:
+        return yourdfpy.URDF.load(
+            str(path),
+            build_scene_graph=False,
+            load_meshes=False,
+            build_collision_scene_graph=False,
+            load_collision_meshes=False,
+        )
+    except Exception as e:  # yourdfpy raises bare exceptions of several kinds
+        raise UrdfParseError(path, f"{type(e).__name__}: {e}") from e
+
+
+def check_joint_types(path: Path, urdf: yourdfpy.URDF, locked: Sequence[str] = ()) -> None:
+    """Raise `UnsupportedJoint` for a joint the controllers cannot handle (unless it is locked)."""
+    for joint in urdf.robot.joints:
+        if joint.type not in SUPPORTED_JOINT_TYPES and joint.name not in locked:
+            raise UnsupportedJoint(path, joint.name, joint.type)
+
+
+def check_inertials(path: Path, urdf: yourdfpy.URDF) -> None:
+    """Raise `NonPhysicalInertia` for a negative mass, a non-PSD inertia or a massless robot."""
+    total_mass = 0.0
+    for link in urdf.robot.links:
+        if link.inertial is None:
+            continue
+        mass = float(link.inertial.mass if link.inertial.mass is not None else 0.0)
+        inertia = np.asarray(link.inertial.inertia, dtype=float).reshape(3, 3)
+        if not np.isfinite(mass) or mass < 0.0:
+            raise NonPhysicalInertia(path, link.name, f"mass {mass} kg must be finite and >= 0")
+        eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
+        if not np.all(np.isfinite(eig)) or eig[0] < -_INERTIA_TOLERANCE:
+            raise NonPhysicalInertia(
+                path,
+                link.name,
+                f"rotational inertia is not positive semi-definite (eigenvalues {eig.round(6)})",
+            )
+        total_mass += mass
+    if total_mass <= 0.0:
+        raise NonPhysicalInertia(
+            path, "(all links)", f"total mass {total_mass} kg must be positive; add <inertial>"
+        )
+
+
+def mesh_filenames(urdf: yourdfpy.URDF) -> Iterator[str]:
+    """Yield every mesh filename of the visual and collision geometry, as written in the file."""
+    for link in urdf.robot.links:
+        for element in (*link.visuals, *link.collisions):
+            mesh = element.geometry.mesh if element.geometry is not None else None
+            if mesh is not None and mesh.filename:
+                yield mesh.filename
+
+
+def resolve_mesh(filename: str, urdf_dir: Path, package_dirs: Sequence[Path]) -> list[Path]:
+    """Return the candidate paths of a mesh, in search order (the first existing one is used)."""
+    if filename.startswith("package://"):
+        rest = filename[len("package://") :]
+        return [Path(d) / rest for d in package_dirs]
+    if filename.startswith("file://"):
+        return [Path(filename[len("file://") :])]
+    candidate = Path(filename)
+    return [candidate] if candidate.is_absolute() else [urdf_dir / candidate]
+
+
+def check_meshes(path: Path, urdf: yourdfpy.URDF, package_dirs: Sequence[Path]) -> None:
+    """Raise `MeshNotFound` (with the paths searched) for the first mesh that does not exist."""
+    for filename in mesh_filenames(urdf):
+        candidates = resolve_mesh(filename, path.parent, package_dirs)
+        if not any(c.is_file() for c in candidates):
+            raise MeshNotFound(path, filename, candidates)
+
+
+def default_package_dirs(path: Path) -> list[Path]:
+    """Folders searched for `package://` meshes when none are given: the URDF's ancestors."""
+    return list(path.resolve().parents)
+
+
+@contextmanager
+def captured_c_stderr() -> Iterator[list[str]]:
+    """Capture what C/C++ code writes on file descriptor 2; the text is appended to the list."""
+    sink: list[str] = []
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield sink
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            sink.append(tmp.read().decode(errors="replace"))
+
+
+def call_urdf_parser(path: Path, build: Callable[[], T]) -> T:
+    """Run Pinocchio's URDF parser `build`, turning a failure into `UrdfParseError` with urdfdom's reason."""
+    with captured_c_stderr() as err:
+        try:
+            result = build()
+            failure: Exception | None = None
+        except (ValueError, RuntimeError) as e:
+            failure = e
+    if failure is not None:
+        reason = " ".join(line.strip() for line in "".join(err).splitlines() if line.strip())
+        raise UrdfParseError(path, reason or str(failure)) from failure
+    return result
