@@ -1,3 +1,5 @@
+"""Run the coop-pin command line: `python -m coop_pin`."""
+
 from .cli import main
 
 raise SystemExit(main())

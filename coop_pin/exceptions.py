@@ -1,7 +1,7 @@
 """The package's exception tree: every error a user can cause is a `CoopPinError`.
 
-Each error carries what is needed to fix it (the file, the element, the valid choices) and mixes in the
-builtin that callers would expect (`ValueError`, `FileNotFoundError`, `KeyError`).
+Each error carries what is needed to fix it (the file, the element, the valid choices) and mixes
+in the builtin that callers would expect (`ValueError`, `FileNotFoundError`, `KeyError`).
 """
 
 from __future__ import annotations
@@ -48,8 +48,8 @@ class FrameNotFound(RobotLoadError, KeyError):
         self.name = name
         self.available = list(available)
         super().__init__(name)
-        self._message = (
-            f"frame '{name}' not found in {where}; available frames: " + ", ".join(self.available)
+        self._message = f"frame '{name}' not found in {where}; available frames: " + ", ".join(
+            self.available
         )
 
     def __str__(self) -> str:
@@ -127,8 +127,8 @@ class JointNotFound(RobotLoadError, KeyError):
         self.name = name
         self.available = list(available)
         super().__init__(name)
-        self._message = (
-            f"joint '{name}' not found in {where}; available joints: " + ", ".join(self.available)
+        self._message = f"joint '{name}' not found in {where}; available joints: " + ", ".join(
+            self.available
         )
 
     def __str__(self) -> str:

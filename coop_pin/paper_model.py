@@ -57,7 +57,10 @@ def mass_matrix(q: np.ndarray) -> np.ndarray:
 
 
 def coriolis_matrix(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-    """Christoffel C_i(q, dq) = 0.7 [[-a2 s2 dq2, -a2 s2 (dq1 + dq2), 0], [a2 s2 dq1, 0, 0], 0] (4.1)."""
+    """Christoffel C_i(q, dq) = 0.7 [[-a2 s2 dq2, -a2 s2 (dq1 + dq2), 0], [a2 s2 dq1, 0, 0], 0].
+
+    equations.md 4.1.
+    """
     s2 = np.sin(q[1])
     return SCALE * np.array(
         [

@@ -202,7 +202,9 @@ def load_robot(
         frames = [str(f.name) for f in model.frames][1:]
         raise FrameNotFound(grasp_frame, frames, str(urdf_path))
     _prefix_names(model, (visual, collision), f"{name}/")
-    placed, visual, collision = _place(model, visual, collision, base_placement or pin.SE3.Identity())
+    placed, visual, collision = _place(
+        model, visual, collision, base_placement or pin.SE3.Identity()
+    )
     placed.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
     return RobotModel(
         name=name,

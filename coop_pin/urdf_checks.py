@@ -126,7 +126,7 @@ def captured_c_stderr() -> Iterator[list[str]]:
 
 
 def call_urdf_parser(path: Path, build: Callable[[], T]) -> T:
-    """Run Pinocchio's URDF parser `build`, turning a failure into `UrdfParseError` with urdfdom's reason."""
+    """Run Pinocchio's URDF parser `build`; a failure raises `UrdfParseError` (urdfdom's reason)."""
     with captured_c_stderr() as err:
         try:
             result = build()

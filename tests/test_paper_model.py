@@ -58,7 +58,9 @@ def test_jacobian_time_derivative_matches_finite_differences(robot, rng):
             pin.updateFramePlacements(model, data)
             return pin.getFrameJacobian(model, data, f, LWA).copy()
 
-        fd = (jac(pin.integrate(model, q, h * dq)) - jac(pin.integrate(model, q, -h * dq))) / (2 * h)
+        fd = (jac(pin.integrate(model, q, h * dq)) - jac(pin.integrate(model, q, -h * dq))) / (
+            2 * h
+        )
         pin.computeJointJacobiansTimeVariation(model, data, q, dq)
         Jdot = pin.getFrameJacobianTimeVariation(model, data, f, LWA)
         np.testing.assert_allclose(Jdot, fd, atol=1e-8)

@@ -18,7 +18,7 @@ import scipy.linalg
 
 
 def inertial_parameters(model: pin.Model) -> np.ndarray:
-    """Stacked dynamic parameters of every body: [m, mc, I(6)] about each joint origin (10 per joint)."""
+    """Stacked dynamic parameters of the bodies: [m, mc, I(6)] about each joint origin (10 each)."""
     return np.concatenate(
         [model.inertias[j].toDynamicParameters() for j in range(1, model.njoints)]
     )
@@ -83,6 +83,8 @@ def find_base_parameters(
     norms = np.linalg.norm(stacked, axis=0)
     excited = norms > rtol * norms.max()
     independent = np.sort(perm[:rank])
-    dependent = np.array([c for c in range(stacked.shape[1]) if excited[c] and c not in independent])
+    dependent = np.array(
+        [c for c in range(stacked.shape[1]) if excited[c] and c not in independent]
+    )
     beta = np.linalg.lstsq(stacked[:, independent], stacked[:, dependent], rcond=None)[0]
     return BaseParameterMap(independent, dependent.astype(int), beta)

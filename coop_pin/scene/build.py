@@ -58,7 +58,7 @@ class Grasp:
         robot_frame_id: Grasp frame of the robot in the combined model.
         object_frame_id: Held frame of the object in the combined model.
         object_frame_id_in_object: The same frame in the object's own model.
-        task_axes: Rows of the world-aligned 6D frame velocity that the grasp constrains (O_i of them).
+        task_axes: Rows of the world-aligned 6D frame velocity constrained by the grasp (O_i).
     """
 
     robot_index: int
@@ -206,7 +206,9 @@ def _combine(
     for part_model, part_visual, part_collision in parts:
         identity = pin.SE3.Identity()
         _, visual = pin.appendModel(model, part_model, visual, part_visual, 0, identity)
-        model, collision = pin.appendModel(model, part_model, collision, part_collision, 0, identity)
+        model, collision = pin.appendModel(
+            model, part_model, collision, part_collision, 0, identity
+        )
     model.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
     return model, visual, collision
 

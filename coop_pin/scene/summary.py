@@ -26,7 +26,8 @@ def describe_scene(scene: Scene) -> str:
         )
     obj = scene.object
     lines.append(
-        f"  object: {obj.urdf_path.name} on a {obj.root_joint} joint, mass {_mass(obj.model):.3f} kg"
+        f"  object: {obj.urdf_path.name} on a {obj.root_joint} joint, "
+        f"mass {_mass(obj.model):.3f} kg"
     )
     lines.append(
         f"  combined plant model: nq = {scene.model.nq}, nv = {scene.model.nv}, "

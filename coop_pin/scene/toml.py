@@ -124,6 +124,8 @@ class _Lines:
             match = re.match(r"^\[\[?\s*([A-Za-z0-9_.\-]+)\s*\]\]?", stripped)
             if match:
                 current = match.group(1)
+                if table is None and current == key:
+                    return number
                 if current == table:
                     seen += 1
                     if seen == index:
@@ -153,7 +155,9 @@ def _read_table(
         name = f"{where}.{key}" if where else key
         if key not in allowed:
             known = ", ".join(sorted(allowed))
-            raise SceneFileError(path, name, f"unknown key; known keys: {known}", lines.of(key, table, index))
+            raise SceneFileError(
+                path, name, f"unknown key; known keys: {known}", lines.of(key, table, index)
+            )
         if key in _TABLES and table is None:
             continue
         try:
@@ -171,7 +175,9 @@ def _read_table(
 
 def _robots(path: Path, data: Any, lines: _Lines) -> tuple[RobotSpec, ...]:
     if not isinstance(data, list) or not data:
-        raise SceneFileError(path, "robots", "must be one or more [[robots]] tables", lines.of("robots"))
+        raise SceneFileError(
+            path, "robots", "must be one or more [[robots]] tables", lines.of("robots")
+        )
     robots = []
     for i, entry in enumerate(data):
         values = _read_table(path, entry, _ROBOT, f"robots[{i}]", lines, "robots", i)
@@ -182,7 +188,9 @@ def _robots(path: Path, data: Any, lines: _Lines) -> tuple[RobotSpec, ...]:
 
 def _grasps(path: Path, data: Any, lines: _Lines) -> tuple[GraspSpec, ...]:
     if not isinstance(data, list) or not data:
-        raise SceneFileError(path, "grasps", "must be one or more [[grasps]] tables", lines.of("grasps"))
+        raise SceneFileError(
+            path, "grasps", "must be one or more [[grasps]] tables", lines.of("grasps")
+        )
     return tuple(
         GraspSpec(**_read_table(path, entry, _GRASP, f"grasps[{i}]", lines, "grasps", i))
         for i, entry in enumerate(data)
@@ -190,13 +198,14 @@ def _grasps(path: Path, data: Any, lines: _Lines) -> tuple[GraspSpec, ...]:
 
 
 def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
-    """Parse a scene document; raises `SceneFileError` with the key and line of the first problem."""
+    """Parse a scene document; `SceneFileError` names the key and line of the first problem."""
     path = Path(path)
     lines = _Lines(text)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        line = getattr(e, "lineno", None)
+        found = re.search(r"at line (\d+)", str(e))
+        line = int(found.group(1)) if found else None
         raise SceneFileError(path, "(syntax)", str(e), line) from None
     top = _read_table(path, data, _TOP, "", lines)
     for table in ("object", "robots", "grasps"):
