@@ -45,7 +45,7 @@ def paper_scene() -> SceneSpec:
 def panda_pair_scene() -> SceneSpec:
     """Two Franka Panda arms (fingers locked) facing each other, holding a 1 kg box by welds."""
     fingers = ("panda_finger_joint1", "panda_finger_joint2")
-    posture = (0.0, 0.3, 0.0, -2.2, 0.0, 2.5, 0.785)
+    posture = (0.0, -0.19, 0.0, -1.84, 0.0, 1.65, 0.785)
     return SceneSpec(
         name="panda_pair",
         description="two Panda arms holding a 1 kg box with weld grasps",
@@ -54,7 +54,7 @@ def panda_pair_scene() -> SceneSpec:
                 name="left",
                 source="panda",
                 grasp_frame="panda_hand_tcp",
-                base_position=(-0.6, 0.0, 0.0),
+                base_position=(-0.62, 0.0, 0.0),
                 locked_joints=fingers,
                 posture=posture,
             ),
@@ -62,13 +62,13 @@ def panda_pair_scene() -> SceneSpec:
                 name="right",
                 source="panda",
                 grasp_frame="panda_hand_tcp",
-                base_position=(0.6, 0.0, 0.0),
+                base_position=(0.62, 0.0, 0.0),
                 base_rpy=(0.0, 0.0, 3.141592653589793),
                 locked_joints=fingers,
                 posture=posture,
             ),
         ),
-        object=ObjectSpec(source="box", root_joint="free", position=(0.0, 0.0, 0.45)),
+        object=ObjectSpec(source="box", root_joint="free", position=(0.0, 0.0, 0.4)),
         grasps=(
             GraspSpec(robot="left", object_frame="grasp_1", type="weld"),
             GraspSpec(robot="right", object_frame="grasp_2", type="weld"),

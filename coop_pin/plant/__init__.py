@@ -1,0 +1,1 @@
+"""The closed-chain plant: constraints, dynamics, integrators, sensors, initial states."""

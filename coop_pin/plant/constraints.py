@@ -1,0 +1,68 @@
+"""One Pinocchio rigid constraint per grasp of a built scene.
+
+A point grasp is a 3D point constraint (the robot's grasp point coincides with the object's frame
+origin; a force, no moment), a weld a 6D constraint (force and moment). The robot is joint 1 of the
+constraint, the object joint 2, and the reference frame is LOCAL_WORLD_ALIGNED, so that
+`contact_force` is the wrench exerted ON the robot BY the object, at the grasp point, in world axes
+(shared/design/pinocchio-notes.md: M a + h = tau + J' lambda with J = J_c1 - J_c2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pinocchio as pin
+
+from ..scene import Scene
+
+
+@dataclass(frozen=True)
+class Baumgarte:
+    """Constraint stabilisation: a critically damped correction of drift (equations.md 4.6).
+
+    Attributes:
+        omega: Natural frequency [rad/s]; 0 disables the correction.
+        zeta: Damping ratio.
+    """
+
+    omega: float = 30.0
+    zeta: float = 1.0
+
+    @property
+    def kp(self) -> float:
+        """Position gain omega^2 [1/s^2]."""
+        return self.omega**2
+
+    @property
+    def kd(self) -> float:
+        """Velocity gain 2 zeta omega [1/s]."""
+        return 2.0 * self.zeta * self.omega
+
+
+def grasp_constraints(
+    scene: Scene, baumgarte: Baumgarte
+) -> tuple[pin.StdVec_RigidConstraintModel, pin.StdVec_RigidConstraintData]:
+    """Build the constraint models (robot = joint 1, object = joint 2) and their data."""
+    models = pin.StdVec_RigidConstraintModel()
+    datas = pin.StdVec_RigidConstraintData()
+    for grasp in scene.grasps:
+        robot_frame = scene.model.frames[grasp.robot_frame_id]
+        object_frame = scene.model.frames[grasp.object_frame_id]
+        kind = pin.ContactType.CONTACT_6D if grasp.type == "weld" else pin.ContactType.CONTACT_3D
+        constraint = pin.RigidConstraintModel(
+            kind,
+            scene.model,
+            robot_frame.parentJoint,
+            robot_frame.placement,
+            object_frame.parentJoint,
+            object_frame.placement,
+            pin.LOCAL_WORLD_ALIGNED,
+        )
+        constraint.name = scene.robots[grasp.robot_index].name
+        constraint.setBaumgarteCorrectorParameters(
+            pin.BaumgarteCorrectorParameters(baumgarte.kp, baumgarte.kd)
+        )
+        models.append(constraint)
+        datas.append(constraint.createData())
+    return models, datas
+

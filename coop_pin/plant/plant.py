@@ -1,0 +1,194 @@
+"""The physical world the controllers act on: the closed chain, integrated, with sensors.
+
+Torques are held between `set_torques` calls (zero-order hold); `advance` takes plant steps;
+`measure` reads each robot's sensors at the current instant (with the torque currently applied).
+Ground truth (v, object state, residuals, energy) is exposed for logging and analysis only; a
+controller receives `RobotMeasurement`s and nothing else.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import SceneError
+from ..scene import Scene
+from .constraints import Baumgarte
+from .dynamics import ClosedChainDynamics
+from .integrators import INTEGRATORS
+from .sensors import RobotMeasurement, SensorConfig, Sensors
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """How the plant is simulated.
+
+    Attributes:
+        integrator: "rk4" (accurate, default) or "euler" (semi-implicit, fast).
+        dt: Plant time step [s].
+        baumgarte: Constraint stabilisation.
+        sensors: Sensor realism.
+        proximal_mu: Regularisation of the constraint solve.
+        proximal_iterations: Iterations of the constraint solve.
+    """
+
+    integrator: str = "rk4"
+    dt: float = 1e-3
+    baumgarte: Baumgarte = field(default_factory=Baumgarte)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    proximal_mu: float = 1e-8
+    proximal_iterations: int = 10
+
+    def __post_init__(self) -> None:
+        if self.integrator not in INTEGRATORS:
+            raise SceneError(f"integrator '{self.integrator}' unknown; use one of {list(INTEGRATORS)}")
+        if not self.dt > 0:
+            raise SceneError(f"plant time step dt must be positive, got {self.dt}")
+
+
+def friction_vector(scene: Scene) -> np.ndarray:
+    """Viscous friction of the true plant per combined velocity (zero on the object) [N m s/rad]."""
+    friction = np.zeros(scene.model.nv)
+    for i, (robot, spec) in enumerate(zip(scene.robots, scene.spec.robots, strict=True)):
+        values = np.broadcast_to(np.asarray(spec.friction, dtype=float), (robot.nq,)).copy() if (
+            np.ndim(spec.friction) == 0 or len(spec.friction) == robot.nq  # type: ignore[arg-type]
+        ) else None
+        if values is None or np.any(values < 0):
+            raise SceneError(
+                f"robot '{robot.name}': friction must be one value >= 0 or {robot.nq} values >= 0, "
+                f"got {spec.friction}"
+            )
+        start = scene.robot_v_index[i]
+        friction[start : start + robot.nq] = values
+    return friction
+
+
+class Plant:
+    """Robots and object in a closed chain, integrated with held torques.
+
+    Args:
+        scene: The built scene.
+        config: Simulation settings.
+    """
+
+    def __init__(self, scene: Scene, config: PlantConfig | None = None) -> None:
+        self.scene = scene
+        self.config = config or PlantConfig()
+        self.model = scene.model
+        self.dynamics = ClosedChainDynamics(
+            scene,
+            friction_vector(scene),
+            self.config.baumgarte,
+            self.config.proximal_mu,
+            self.config.proximal_iterations,
+        )
+        self.sensors = Sensors(self.config.sensors)
+        self._step = INTEGRATORS[self.config.integrator]
+        self._kinematics = self.model.createData()
+        self.tau = np.zeros(self.model.nv)
+        self.q = pin.neutral(self.model)
+        self.v = np.zeros(self.model.nv)
+        self.t = 0.0
+        self._slices = [
+            slice(start, start + robot.nq)
+            for start, robot in zip(scene.robot_v_index, scene.robots, strict=True)
+        ]
+        self._accelerate = lambda q, v: self.dynamics.acceleration(q, v, self.tau)
+
+    def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> None:
+        """Set the state (use `coop_pin.plant.initial.consistent_state` for a closed chain)."""
+        self.q, self.v, self.t = np.array(q, dtype=float), np.array(v, dtype=float), float(t)
+
+    def set_torques(self, torques: Sequence[np.ndarray]) -> None:
+        """Hold each robot's joint torques [N m] until the next call."""
+        for part, torque in zip(self._slices, torques, strict=True):
+            self.tau[part] = torque
+
+    def advance(self, steps: int = 1) -> None:
+        """Take `steps` plant steps of `config.dt` with the held torques."""
+        dt = self.config.dt
+        for _ in range(steps):
+            self.q, self.v = self._step(self.model, self.q, self.v, dt, self._accelerate)
+            self.t += dt
+
+    def acceleration(self) -> np.ndarray:
+        """Accelerations at the current state with the held torques (fills the true wrenches)."""
+        return self.dynamics.acceleration(self.q, self.v, self.tau)
+
+    def wrenches_in_world(self) -> np.ndarray:
+        """True wrench on each robot by the object at its grasp point, world axes (m x 6)."""
+        self.acceleration()
+        return self.dynamics.wrenches.copy()
+
+    def measure(self) -> tuple[RobotMeasurement, ...]:
+        """Each robot's sensor readings now: encoders and the wrist wrench (world and sensor axes)."""
+        wrenches = self.wrenches_in_world()
+        self._update_kinematics()
+        readings = []
+        for i, grasp in enumerate(self.scene.grasps):
+            wrench = self.sensors.force(wrenches[i])
+            rotation = self._kinematics.oMf[grasp.robot_frame_id].rotation
+            in_sensor = np.concatenate([rotation.T @ wrench[:3], rotation.T @ wrench[3:]])
+            readings.append(
+                RobotMeasurement(self.t, self.sensors.encoders(self.q[self._slices[i]]), wrench, in_sensor)
+            )
+        return tuple(readings)
+
+    def robot_position(self, i: int) -> np.ndarray:
+        """True joint positions of robot i."""
+        return self.q[self._slices[i]].copy()
+
+    def robot_velocity(self, i: int) -> np.ndarray:
+        """True joint velocities of robot i (ground truth, for logs only)."""
+        return self.v[self._slices[i]].copy()
+
+    def _update_kinematics(self) -> None:
+        pin.forwardKinematics(self.model, self._kinematics, self.q, self.v)
+        pin.updateFramePlacements(self.model, self._kinematics)
+
+    def object_pose(self) -> np.ndarray:
+        """Object root pose in the world: position xyz [m] and quaternion xyzw."""
+        self._update_kinematics()
+        joint = self.model.getJointId(f"{self.scene.object.name}/root_joint")
+        return pin.SE3ToXYZQUAT(self._kinematics.oMi[joint])
+
+    def object_velocity(self) -> np.ndarray:
+        """Object root velocity, world axes: linear (of the root origin) [m/s], angular [rad/s]."""
+        self._update_kinematics()
+        joint = self.model.getJointId(f"{self.scene.object.name}/root_joint")
+        placement = self._kinematics.oMi[joint]
+        local = self._kinematics.v[joint]
+        return np.concatenate(
+            [placement.rotation @ local.linear, placement.rotation @ local.angular]
+        )
+
+    def constraint_residuals(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per grasp: position residual [m, rad] and velocity residual [m/s, rad/s] (norms)."""
+        self._update_kinematics()
+        positions, velocities = [], []
+        for grasp in self.scene.grasps:
+            robot_pose = self._kinematics.oMf[grasp.robot_frame_id]
+            object_pose = self._kinematics.oMf[grasp.object_frame_id]
+            velocity_difference = (
+                pin.getFrameVelocity(
+                    self.model, self._kinematics, grasp.robot_frame_id, pin.LOCAL_WORLD_ALIGNED
+                ).vector
+                - pin.getFrameVelocity(
+                    self.model, self._kinematics, grasp.object_frame_id, pin.LOCAL_WORLD_ALIGNED
+                ).vector
+            )
+            if grasp.type == "weld":
+                positions.append(np.linalg.norm(pin.log6(robot_pose.actInv(object_pose)).vector))
+                velocities.append(np.linalg.norm(velocity_difference))
+            else:
+                positions.append(np.linalg.norm(robot_pose.translation - object_pose.translation))
+                velocities.append(np.linalg.norm(velocity_difference[:3]))
+        return np.array(positions), np.array(velocities)
+
+    def energy(self) -> float:
+        """Total mechanical energy: kinetic + gravitational potential [J]."""
+        kinetic = pin.computeKineticEnergy(self.model, self._kinematics, self.q, self.v)
+        return float(kinetic + pin.computePotentialEnergy(self.model, self._kinematics, self.q))

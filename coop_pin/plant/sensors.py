@@ -1,0 +1,80 @@
+"""What each robot measures: encoder positions and the wrist wrench (never a joint velocity).
+
+Ideal by default; optionally encoder quantization (counts per revolution) and Gaussian noise on
+both sensors, from a seeded generator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import SceneError
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Sensor realism.
+
+    Attributes:
+        encoder_counts_per_revolution: Quantization of the joint encoders (None: ideal).
+        encoder_noise: Standard deviation of encoder noise [rad].
+        force_noise: Standard deviation of force-sensor noise [N] (and [N m] on moments).
+        seed: Seed of the noise generator.
+    """
+
+    encoder_counts_per_revolution: int | None = None
+    encoder_noise: float = 0.0
+    force_noise: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        counts = self.encoder_counts_per_revolution
+        if counts is not None and counts <= 0:
+            raise SceneError(f"encoder_counts_per_revolution must be positive, got {counts}")
+        if self.encoder_noise < 0 or self.force_noise < 0:
+            raise SceneError("sensor noise standard deviations must be >= 0")
+
+
+@dataclass(frozen=True)
+class RobotMeasurement:
+    """One robot's sensor readings at a sample instant.
+
+    Attributes:
+        t: Time [s].
+        q: Encoder joint positions [rad or m].
+        wrench_in_world: Wrench on the robot by the object at the grasp point, world axes
+            [fx, fy, fz, mx, my, mz] (zero moment for a point grasp) [N, N m].
+        wrench_in_sensor: The same wrench in the grasp (sensor) frame's axes.
+    """
+
+    t: float
+    q: np.ndarray
+    wrench_in_world: np.ndarray
+    wrench_in_sensor: np.ndarray
+
+
+class Sensors:
+    """Turns true joint positions and wrenches into readings (quantized, noisy if configured)."""
+
+    def __init__(self, config: SensorConfig | None = None) -> None:
+        self.config = config or SensorConfig()
+        self.rng = np.random.default_rng(self.config.seed)
+        counts = self.config.encoder_counts_per_revolution
+        self._resolution = 2.0 * np.pi / counts if counts else 0.0
+
+    def encoders(self, q: np.ndarray) -> np.ndarray:
+        """Encoder reading of true joint positions `q`."""
+        reading = q.copy()
+        if self.config.encoder_noise > 0:
+            reading += self.rng.normal(0.0, self.config.encoder_noise, q.shape)
+        if self._resolution:
+            reading = np.round(reading / self._resolution) * self._resolution
+        return reading
+
+    def force(self, wrench: np.ndarray) -> np.ndarray:
+        """Force-sensor reading of a true wrench."""
+        if self.config.force_noise > 0:
+            return wrench + self.rng.normal(0.0, self.config.force_noise, wrench.shape)
+        return wrench.copy()
