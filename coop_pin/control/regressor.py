@@ -88,3 +88,42 @@ def find_base_parameters(
     )
     beta = np.linalg.lstsq(stacked[:, independent], stacked[:, dependent], rcond=None)[0]
     return BaseParameterMap(independent, dependent.astype(int), beta)
+
+
+class PinocchioRegressor:
+    """Y(q, u) theta = C(q, u) u + D u + G(q) for any robot: base columns plus friction columns.
+
+    theta = [base inertial parameters of C and G; viscous friction d_1..d_n] (equations.md 2.4).
+
+    Args:
+        model: The robot's model (only its structure matters for Y).
+    """
+
+    def __init__(self, model: pin.Model) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.base = find_base_parameters(model, with_acceleration=False)
+        self.n = model.nv
+        self.size = self.base.size + self.n
+        self._zero = np.zeros(self.n)
+        self._out = np.zeros((self.n, self.size))
+        self._diagonal = (np.arange(self.n), self.base.size + np.arange(self.n))
+
+    def __call__(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Y(q, u) (n x p); the returned array is reused by the next call."""
+        full = pin.computeJointTorqueRegressor(self.model, self.data, q, u, self._zero)
+        np.take(full, self.base.independent, axis=1, out=self._out[:, : self.base.size])
+        self._out[self._diagonal] = u
+        return self._out
+
+    def parameters(self, model: pin.Model, friction: np.ndarray | float = 0.0) -> np.ndarray:
+        """theta of a model (e.g. the true plant, or a belief) with viscous friction [N m s/rad]."""
+        inertial = self.base.base_parameters(inertial_parameters(model))
+        return np.concatenate([inertial, np.broadcast_to(friction, (self.n,))])
+
+    @property
+    def names(self) -> list[str]:
+        """A label per parameter (the full-regressor column of each base parameter, then d_j)."""
+        kinds = ["m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz"]
+        labels = [f"{kinds[c % 10]}_{c // 10 + 1}" for c in self.base.independent]
+        return labels + [f"d_{j + 1}" for j in range(self.n)]

@@ -73,8 +73,13 @@ def _solve_robot(scene: Scene, i: int, target: pin.SE3, q0: np.ndarray) -> np.nd
     )
 
 
-def _robot_velocity(scene: Scene, i: int, q: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-    """Minimum-norm joint velocities of robot i whose grasp frame moves with the object."""
+def _robot_velocity(
+    scene: Scene, i: int, q: np.ndarray, velocity: np.ndarray, guess: np.ndarray | None
+) -> np.ndarray:
+    """Joint velocities of robot i whose grasp frame moves with the object.
+
+    dq = J^+ v + Q dq_guess: the guess sets the null-space (redundant) part; minimum norm without.
+    """
     robot, axes = scene.robots[i], list(scene.grasps[i].task_axes)
     model, data, f = robot.model, robot.model.createData(), robot.grasp_frame_id
     pin.computeJointJacobians(model, data, q)
@@ -84,7 +89,11 @@ def _robot_velocity(scene: Scene, i: int, q: np.ndarray, velocity: np.ndarray) -
         raise InitialStateError(
             robot.name, f"is singular at its grasp (smallest singular value {singular_values[-1]:.2g})"
         )
-    return np.linalg.lstsq(J, velocity[axes], rcond=None)[0]
+    particular = np.linalg.lstsq(J, velocity[axes], rcond=None)[0]
+    if guess is None:
+        return particular
+    null = np.eye(robot.nq) - np.linalg.pinv(J) @ J
+    return particular + null @ guess
 
 
 def consistent_state(
@@ -92,6 +101,7 @@ def consistent_state(
     q_object: np.ndarray,
     v_object: np.ndarray,
     postures: Sequence[np.ndarray | None] | None = None,
+    null_velocities: Sequence[np.ndarray | None] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Combined (q, v) with every grasp closed, at position and velocity level.
 
@@ -100,6 +110,7 @@ def consistent_state(
         q_object: Object root-joint configuration (see `object_configuration`).
         v_object: Object root-joint velocity (Pinocchio's convention: local axes).
         postures: Per robot, a posture guess (default: the scene's `posture`, else the reference).
+        null_velocities: Per robot, joint velocities whose null-space part is kept (default: 0).
 
     Raises:
         InitialStateError: A robot cannot reach its grasp, or is singular there (names the robot).
@@ -115,7 +126,8 @@ def consistent_state(
         qi = _solve_robot(scene, i, targets[i][0], np.asarray(guess, dtype=float))
         start, vstart = scene.robot_q_index[i], scene.robot_v_index[i]
         q[start : start + robot.nq] = qi
-        v[vstart : vstart + robot.nq] = _robot_velocity(scene, i, qi, targets[i][1])
+        velocity_guess = null_velocities[i] if null_velocities is not None else None
+        v[vstart : vstart + robot.nq] = _robot_velocity(scene, i, qi, targets[i][1], velocity_guess)
     q[scene.object_q_index :] = q_object
     v[scene.object_v_index :] = v_object
     return q, v

@@ -1,6 +1,8 @@
-"""One plant step on the configuration manifold (`pin.integrate`): RK4 or semi-implicit Euler.
+"""One step on the configuration manifold (`pin.integrate`): Lie-group RK4 or semi-implicit Euler.
 
-`acceleration(q, v) -> a` is the closed-chain dynamics with the torque held (zero-order hold).
+The state is (q, y): q on the model's configuration manifold, y = [v; x] Euclidean, where v
+(the first nv entries) is q's velocity and x any extra states (controller states in continuous
+mode). `derivative(t, q, y) -> dy/dt`.
 """
 
 from __future__ import annotations
@@ -10,11 +12,11 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-Acceleration = Callable[[np.ndarray, np.ndarray], np.ndarray]
+Derivative = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 
 def rk4_step(
-    model: pin.Model, q: np.ndarray, v: np.ndarray, dt: float, acceleration: Acceleration
+    model: pin.Model, t: float, q: np.ndarray, y: np.ndarray, dt: float, derivative: Derivative
 ) -> tuple[np.ndarray, np.ndarray]:
     """Fourth-order commutator-free Lie-group Runge-Kutta step (CF4) [dt in s].
 
@@ -23,29 +25,29 @@ def rk4_step(
     CF4 (Celledoni, Marthinsen and Owren, 2003) composes two exponentials instead; on Euclidean
     joints it is exactly the classical RK4.
     """
-    h = dt
-    a1 = acceleration(q, v).copy()
-    q2, v2 = pin.integrate(model, q, 0.5 * h * v), v + 0.5 * h * a1
-    a2 = acceleration(q2, v2).copy()
-    q3, v3 = pin.integrate(model, q, 0.5 * h * v2), v + 0.5 * h * a2
-    a3 = acceleration(q3, v3).copy()
-    q4, v4 = pin.integrate(model, q2, h * (v3 - 0.5 * v)), v + h * a3
-    a4 = acceleration(q4, v4)
+    h, nv = dt, model.nv
+    k1 = derivative(t, q, y).copy()
+    q2, y2 = pin.integrate(model, q, 0.5 * h * y[:nv]), y + 0.5 * h * k1
+    k2 = derivative(t + 0.5 * h, q2, y2).copy()
+    q3, y3 = pin.integrate(model, q, 0.5 * h * y2[:nv]), y + 0.5 * h * k2
+    k3 = derivative(t + 0.5 * h, q3, y3).copy()
+    q4, y4 = pin.integrate(model, q2, h * (y3[:nv] - 0.5 * y[:nv])), y + h * k3
+    k4 = derivative(t + h, q4, y4)
+    v1, v2, v3, v4 = y[:nv], y2[:nv], y3[:nv], y4[:nv]
     # Body velocities act on the right: q+ = q exp(A) exp(B), the mirror image of the
     # left-action CF4 update exp(B) exp(A) y.
-    first = (h / 12.0) * (3.0 * v + 2.0 * v2 + 2.0 * v3 - v4)
-    second = (h / 12.0) * (-v + 2.0 * v2 + 2.0 * v3 + 3.0 * v4)
+    first = (h / 12.0) * (3.0 * v1 + 2.0 * v2 + 2.0 * v3 - v4)
+    second = (h / 12.0) * (-v1 + 2.0 * v2 + 2.0 * v3 + 3.0 * v4)
     q_next = pin.integrate(model, pin.integrate(model, q, first), second)
-    v_next = v + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    return q_next, v_next
+    return q_next, y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
 def semi_implicit_euler_step(
-    model: pin.Model, q: np.ndarray, v: np.ndarray, dt: float, acceleration: Acceleration
+    model: pin.Model, t: float, q: np.ndarray, y: np.ndarray, dt: float, derivative: Derivative
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Symplectic Euler: v+ = v + dt a(q, v), q+ = q (+) dt v+ [dt in s]."""
-    v_next = v + dt * acceleration(q, v)
-    return pin.integrate(model, q, dt * v_next), v_next
+    """Symplectic Euler: y+ = y + dt f(t, q, y), q+ = q (+) dt v+ [dt in s]."""
+    y_next = y + dt * derivative(t, q, y)
+    return pin.integrate(model, q, dt * y_next[: model.nv]), y_next
 
 
 INTEGRATORS = {"rk4": rk4_step, "euler": semi_implicit_euler_step}

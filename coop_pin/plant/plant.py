@@ -96,7 +96,7 @@ class Plant:
             slice(start, start + robot.nq)
             for start, robot in zip(scene.robot_v_index, scene.robots, strict=True)
         ]
-        self._accelerate = lambda q, v: self.dynamics.acceleration(q, v, self.tau)
+        self._accelerate = lambda t, q, v: self.dynamics.acceleration(q, v, self.tau)
 
     def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> None:
         """Set the state (use `coop_pin.plant.initial.consistent_state` for a closed chain)."""
@@ -111,7 +111,7 @@ class Plant:
         """Take `steps` plant steps of `config.dt` with the held torques."""
         dt = self.config.dt
         for _ in range(steps):
-            self.q, self.v = self._step(self.model, self.q, self.v, dt, self._accelerate)
+            self.q, self.v = self._step(self.model, self.t, self.q, self.v, dt, self._accelerate)
             self.t += dt
 
     def acceleration(self) -> np.ndarray:

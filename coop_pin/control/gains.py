@@ -1,0 +1,109 @@
+"""Gains of the paper's law, validated, and the sufficient conditions (35)-(37).
+
+alpha, Lambda, K (n x n); beta, gamma (O x O); ell, k_f scalars; Gamma (p x p). All symmetric
+positive definite (Gamma may be zero: adaptation off, the non-adaptive baseline).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..exceptions import CoopPinError
+
+
+class GainError(CoopPinError, ValueError):
+    """A gain has the wrong size or is not positive definite."""
+
+
+def _as_matrix(value: float | np.ndarray | list, size: int) -> np.ndarray:
+    """A scalar becomes value * I; a vector a diagonal matrix; a matrix stays."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim == 0:
+        return float(array) * np.eye(size)
+    if array.ndim == 1:
+        return np.diag(array)
+    return array
+
+
+def _check(name: str, matrix: np.ndarray, size: int, allow_zero: bool = False) -> None:
+    if matrix.shape != (size, size):
+        raise GainError(f"gain {name} must be {size} x {size}, got shape {matrix.shape}")
+    if not np.allclose(matrix, matrix.T, atol=1e-12):
+        raise GainError(f"gain {name} must be symmetric")
+    smallest = float(np.linalg.eigvalsh(matrix)[0]) if size else 1.0
+    if smallest < 0 or (smallest == 0 and not (allow_zero and not matrix.any())):
+        raise GainError(
+            f"gain {name} must be positive definite (smallest eigenvalue {smallest:.3g})"
+            + ("; use Gamma = 0 to switch adaptation off" if allow_zero else "")
+        )
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Per-robot gains of the law (11), (15), (22), (24)-(25), (41).
+
+    Attributes:
+        alpha: Null-space position gain (n x n).
+        beta: Constraint-position gain (O x O).
+        gamma: Force-integral compliance (O x O).
+        Lambda: Observer gain (n x n).
+        ell: Observer gain (scalar > 0).
+        K: Damping gain (n x n).
+        k_f: Force-integral gain (scalar > 0).
+        Gamma: Adaptation gain (p x p); zero switches adaptation off.
+    """
+
+    alpha: np.ndarray
+    beta: np.ndarray
+    gamma: np.ndarray
+    Lambda: np.ndarray
+    ell: float
+    K: np.ndarray
+    k_f: float
+    Gamma: np.ndarray
+
+    @classmethod
+    def build(
+        cls,
+        n: int,
+        O: int,
+        p: int,
+        *,
+        alpha: float | np.ndarray = 5.0,
+        beta: float | np.ndarray = 10.0,
+        gamma: float | np.ndarray = 0.02,
+        Lambda: float | np.ndarray = 30.0,
+        ell: float = 30.0,
+        K: float | np.ndarray = 20.0,
+        k_f: float = 5.0,
+        Gamma: float | np.ndarray = 1.0,
+    ) -> Gains:
+        """Gains from scalars (times I), diagonals or matrices; defaults of equations.md 4.7."""
+        gains = cls(
+            alpha=_as_matrix(alpha, n),
+            beta=_as_matrix(beta, O),
+            gamma=_as_matrix(gamma, O),
+            Lambda=_as_matrix(Lambda, n),
+            ell=float(ell),
+            K=_as_matrix(K, n),
+            k_f=float(k_f),
+            Gamma=_as_matrix(Gamma, p),
+        )
+        gains.validate(n, O, p)
+        return gains
+
+    def validate(self, n: int, O: int, p: int) -> None:
+        """Raise `GainError` on a wrong size or a gain that is not positive definite."""
+        for name, size in (("alpha", n), ("Lambda", n), ("K", n), ("beta", O), ("gamma", O)):
+            _check(name, getattr(self, name), size)
+        _check("Gamma", self.Gamma, p, allow_zero=True)
+        for name in ("ell", "k_f"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise GainError(f"gain {name} must be a positive scalar, got {value}")
+
+    def without_adaptation(self) -> Gains:
+        """The same gains with Gamma = 0 (the non-adaptive baseline)."""
+        return replace(self, Gamma=np.zeros_like(self.Gamma))

@@ -1,0 +1,270 @@
+"""Each robot's desired signals from the object's desired motion (equations.md 4.3-4.5).
+
+For robot i holding object frame c_i:
+- p_di, dp_di, ddp_di: placement, velocity and classical acceleration of c_i along x_d(t);
+- q_di: inverse kinematics of the grasp frame, with the redundant part fixed by n_i - O_i linear
+  conditions S_i q = s_i(t) (so that [J_i; S_i] is square), hence exactly
+      dq_di = [J; S]^-1 [dp_di; ds_i],   ddq_di = [J; S]^-1 [ddp_di - Jdot dq_di; dds_i]
+  which gives J(q_d) dq_d = dp_d (3);
+- lambda_di: the load share -W^+ (M_o a_o + h_o) plus an internal force in null(W) (4.5).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import CoopPinError, SceneError
+from ..plant.initial import task_error
+from ..scene import Scene
+from .trajectory import PlanarMotion, RootJointMotion, planar_root_motion
+
+_IK_TOLERANCE = 1e-13
+_IK_ITERATIONS = 50
+
+
+class DesiredPathError(CoopPinError, ValueError):
+    """The desired path leaves a robot's workspace or passes a singularity (robot and time)."""
+
+
+class RobotDesired(NamedTuple):
+    """One robot's desired signals at one instant.
+
+    Attributes:
+        q, dq, ddq: Desired joint positions, velocities, accelerations.
+        target: Desired placement of the grasp frame (world).
+        dp, ddp: Desired grasp-frame velocity and acceleration on the task axes (O).
+        force: Desired wrench on the robot by the object on the task axes (O) [N, N m].
+        wrench: The same as a world-axes 6-vector (zeros off the task axes).
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    target: pin.SE3
+    dp: np.ndarray
+    ddp: np.ndarray
+    force: np.ndarray
+    wrench: np.ndarray
+
+
+@dataclass(frozen=True)
+class AlignLastLink:
+    """Planar redundancy: the joint angles of each robot sum to theta_d(t) + offset_i.
+
+    With the paper's robots this keeps link 3 aligned with the bar (equations.md 4.4:
+    q_d3 = th_d - q_d1 - q_d2 + c_i, c_1 = 0, c_2 = pi).
+    """
+
+    offsets: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class HoldPosture:
+    """Redundancy held at the initial posture: N' q = N' q_d(0), N a null-space basis of J(q_d(0))."""
+
+
+Redundancy = AlignLastLink | HoldPosture
+
+
+class DesiredSignals:
+    """The desired signals of every robot along a desired object motion.
+
+    Args:
+        scene: The built scene.
+        trajectory: t -> PlanarMotion (planar scenes) or RootJointMotion.
+        internal_force: Tension [N] along each grasp's direction to the grasp centroid, projected
+            on null(W) (the paper's 40 N; 0 for none).
+        redundancy: How the redundant joints move (default: hold the initial posture).
+        literal_paper_forces: Use the paper's literal lambda_d1 = lambda_d2 = 40 [cos; sin] th_d
+            (inconsistent with the object's dynamics; for Mode B and the consistency check).
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        trajectory: Callable[[float], PlanarMotion | RootJointMotion],
+        internal_force: float = 0.0,
+        redundancy: Redundancy | None = None,
+        literal_paper_forces: bool = False,
+    ) -> None:
+        self.scene = scene
+        self.trajectory = trajectory
+        self.internal_force = float(internal_force)
+        self.literal_paper_forces = literal_paper_forces
+        self.redundancy = redundancy or HoldPosture()
+        self._object_data = scene.object.model.createData()
+        self._robot_data = [r.model.createData() for r in scene.robots]
+        self._axes = [list(g.task_axes) for g in scene.grasps]
+        for robot, axes in zip(scene.robots, self._axes, strict=True):
+            if robot.nq < len(axes):
+                raise SceneError(
+                    f"robot '{robot.name}' has {robot.nq} joints but its grasp constrains "
+                    f"{len(axes)} directions (n_i >= O_i needed); use a point grasp or another arm"
+                )
+        self._q_guess = [self._posture(i) for i in range(len(scene.robots))]
+        self._selection = self._selections()
+
+    def _posture(self, i: int) -> np.ndarray:
+        posture = self.scene.spec.robots[i].posture
+        return np.array(posture if posture is not None else self.scene.robots[i].reference_posture)
+
+    def object_motion(self, t: float) -> RootJointMotion:
+        """The object's root-joint motion at t."""
+        motion = self.trajectory(t)
+        return planar_root_motion(motion) if isinstance(motion, PlanarMotion) else motion
+
+    def _selections(self) -> list[tuple[np.ndarray, Callable[[float], np.ndarray]]]:
+        """S_i and t -> [s_i, ds_i, dds_i] for each robot."""
+        result = []
+        motion0 = self.object_motion(0.0)
+        targets = self._targets(motion0)
+        for i, robot in enumerate(self.scene.robots):
+            n, o = robot.nq, len(self._axes[i])
+            if isinstance(self.redundancy, AlignLastLink):
+                if n - o != 1 or not self.scene.planar:
+                    raise SceneError("AlignLastLink needs planar robots with exactly one redundant joint")
+                offset = self.redundancy.offsets[i]
+                S = np.ones((1, n))
+
+                def values(t: float, offset: float = offset) -> np.ndarray:
+                    m = self.trajectory(t)
+                    assert isinstance(m, PlanarMotion)
+                    return np.array([[m.pose[2] + offset], [m.velocity[2]], [m.acceleration[2]]])
+
+                result.append((S, values))
+                continue
+            q0 = self._solve_task_only(i, targets[i][0], self._q_guess[i])
+            J = self._jacobian(i, q0)
+            basis = np.linalg.svd(J)[2][o:] if n > o else np.zeros((0, n))
+            hold = np.vstack([basis @ q0, np.zeros(n - o), np.zeros(n - o)])
+            result.append((basis, lambda t, hold=hold: hold))
+        return result
+
+    def _jacobian(self, i: int, q: np.ndarray) -> np.ndarray:
+        robot, data = self.scene.robots[i], self._robot_data[i]
+        pin.computeJointJacobians(robot.model, data, q)
+        pin.updateFramePlacements(robot.model, data)
+        return pin.getFrameJacobian(robot.model, data, robot.grasp_frame_id, pin.LOCAL_WORLD_ALIGNED)[
+            self._axes[i]
+        ]
+
+    def _solve_task_only(self, i: int, target: pin.SE3, q: np.ndarray) -> np.ndarray:
+        robot, data = self.scene.robots[i], self._robot_data[i]
+        q = q.copy()
+        for _ in range(4 * _IK_ITERATIONS):
+            J = self._jacobian(i, q)
+            error = task_error(data.oMf[robot.grasp_frame_id], target, self._axes[i])
+            if np.linalg.norm(error) < _IK_TOLERANCE:
+                return q
+            q = pin.integrate(robot.model, q, np.linalg.lstsq(J, error, rcond=None)[0])
+        raise DesiredPathError(f"robot '{robot.name}': the desired path at t = 0 is out of reach")
+
+    def _targets(self, motion: RootJointMotion) -> list[tuple[pin.SE3, np.ndarray, np.ndarray]]:
+        """Placement, task velocity and task acceleration of each held object frame."""
+        model, data = self.scene.object.model, self._object_data
+        pin.forwardKinematics(model, data, motion.q, motion.v, motion.a)
+        pin.updateFramePlacements(model, data)
+        out = []
+        for grasp, axes in zip(self.scene.grasps, self._axes, strict=True):
+            f, lwa = grasp.object_frame_id_in_object, pin.LOCAL_WORLD_ALIGNED
+            velocity = pin.getFrameVelocity(model, data, f, lwa).vector[axes]
+            acceleration = pin.getFrameClassicalAcceleration(model, data, f, lwa).vector[axes]
+            out.append((data.oMf[f].copy(), velocity, acceleration))
+        return out
+
+    def _inverse_kinematics(self, i: int, t: float, target: pin.SE3, S: np.ndarray, s: np.ndarray):
+        robot, data, axes = self.scene.robots[i], self._robot_data[i], self._axes[i]
+        q = self._q_guess[i].copy()
+        for _ in range(_IK_ITERATIONS):
+            J = self._jacobian(i, q)
+            error = np.concatenate(
+                [task_error(data.oMf[robot.grasp_frame_id], target, axes), s - S @ q]
+            )
+            augmented = np.vstack([J, S])
+            if np.linalg.norm(error) < _IK_TOLERANCE:
+                break
+            q = pin.integrate(robot.model, q, np.linalg.solve(augmented, error))
+        else:
+            raise DesiredPathError(
+                f"robot '{robot.name}': the desired path leaves its workspace at t = {t:.3f} s "
+                f"(inverse kinematics error {np.linalg.norm(error):.3g})"
+            )
+        if np.linalg.svd(J, compute_uv=False)[-1] < 1e-4:
+            raise DesiredPathError(f"robot '{robot.name}': the desired path is singular at t = {t:.3f} s")
+        self._q_guess[i] = q
+        return q, J, augmented
+
+    def forces(self, motion: RootJointMotion) -> list[np.ndarray]:
+        """Desired task-axis wrenches: load share plus internal force (4.5), or the literal ones."""
+        model, data = self.scene.object.model, self._object_data
+        if self.literal_paper_forces:
+            theta = np.arctan2(motion.q[3], motion.q[2])
+            return [40.0 * np.array([np.cos(theta), np.sin(theta)]) for _ in self.scene.grasps]
+        inertial = pin.rnea(model, data, motion.q, motion.v, motion.a)
+        pin.computeJointJacobians(model, data, motion.q)
+        pin.updateFramePlacements(model, data)
+        W = np.hstack(
+            [
+                pin.getFrameJacobian(model, data, g.object_frame_id_in_object, pin.LOCAL_WORLD_ALIGNED)[
+                    a
+                ].T
+                for g, a in zip(self.scene.grasps, self._axes, strict=True)
+            ]
+        )
+        W_pinv = np.linalg.pinv(W)
+        stacked = -W_pinv @ inertial + (np.eye(W.shape[1]) - W_pinv @ W) @ self._internal(data)
+        sizes = np.cumsum([0] + [len(a) for a in self._axes])
+        return [stacked[sizes[i] : sizes[i + 1]] for i in range(len(self._axes))]
+
+    def _internal(self, data: pin.Data) -> np.ndarray:
+        """Raw internal forces: tension `internal_force` toward the grasp centroid, per grasp."""
+        points = [data.oMf[g.object_frame_id_in_object].translation for g in self.scene.grasps]
+        centroid = np.mean(points, axis=0)
+        parts = []
+        for point, axes in zip(points, self._axes, strict=True):
+            direction = centroid - point
+            wrench = np.zeros(6)
+            wrench[:3] = self.internal_force * direction / max(np.linalg.norm(direction), 1e-12)
+            parts.append(wrench[axes])
+        return np.concatenate(parts)
+
+    def __call__(self, t: float) -> tuple[RobotDesired, ...]:
+        """Every robot's desired signals at t [s]."""
+        motion = self.object_motion(t)
+        targets = self._targets(motion)
+        forces = self.forces(motion)
+        out = []
+        for i, robot in enumerate(self.scene.robots):
+            S, values = self._selection[i]
+            s = values(t)
+            target, dp, ddp = targets[i]
+            q, J, augmented = self._inverse_kinematics(i, t, target, S, s[0])
+            dq = np.linalg.solve(augmented, np.concatenate([dp, s[1]]))
+            data = self._robot_data[i]
+            pin.computeJointJacobiansTimeVariation(robot.model, data, q, dq)
+            Jdot = pin.getFrameJacobianTimeVariation(
+                robot.model, data, robot.grasp_frame_id, pin.LOCAL_WORLD_ALIGNED
+            )[self._axes[i]]
+            ddq = np.linalg.solve(augmented, np.concatenate([ddp - Jdot @ dq, s[2]]))
+            wrench = np.zeros(6)
+            wrench[self._axes[i]] = forces[i]
+            out.append(RobotDesired(q, dq, ddq, target, dp, ddp, forces[i], wrench))
+        return tuple(out)
+
+    def object_residual(self, t: float, forces: Sequence[np.ndarray] | None = None) -> float:
+        """|W lambda_d + M_o a_d + h_o|: the desired forces' violation of the object's dynamics."""
+        motion = self.object_motion(t)
+        forces = list(forces) if forces is not None else self.forces(motion)
+        model, data = self.scene.object.model, self._object_data
+        residual = pin.rnea(model, data, motion.q, motion.v, motion.a).copy()
+        pin.computeJointJacobians(model, data, motion.q)
+        pin.updateFramePlacements(model, data)
+        for grasp, axes, force in zip(self.scene.grasps, self._axes, forces, strict=True):
+            J = pin.getFrameJacobian(model, data, grasp.object_frame_id_in_object, pin.LOCAL_WORLD_ALIGNED)
+            residual += J[axes].T @ force
+        return float(np.linalg.norm(residual))

@@ -1,0 +1,112 @@
+"""Desired object motions: the paper's (equations.md 4.3), minimum-jerk waypoints, any callable.
+
+A trajectory maps t [s] to the object's desired pose, velocity and acceleration in world axes. A
+planar trajectory returns (x, y, theta) triples; `root_joint_motion` turns either kind into the
+object root joint's configuration, velocity and acceleration in Pinocchio's (body) convention.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import SceneError
+
+
+class PlanarMotion(NamedTuple):
+    """Desired planar object motion in world axes: [x, y, theta] and its two derivatives."""
+
+    pose: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+
+class RootJointMotion(NamedTuple):
+    """Object root joint: configuration q, body velocity v, and a = dv/dt (Pinocchio)."""
+
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+
+
+PlanarTrajectory = Callable[[float], PlanarMotion]
+
+
+def paper_trajectory(t: float) -> PlanarMotion:
+    """x_d = 1 + 0.25 cos(pi t/2), y_d = 1 + 0.5 sin(pi t/2), th_d = (pi/6) sin(pi t/2) (4.3)."""
+    w = np.pi / 2
+    c, s = np.cos(w * t), np.sin(w * t)
+    amplitude = np.array([0.25, 0.5, np.pi / 6])
+    pose = np.array([1.0, 1.0, 0.0]) + amplitude * np.array([c, s, s])
+    velocity = w * amplitude * np.array([-s, c, c])
+    acceleration = w**2 * amplitude * np.array([-c, -s, -s])
+    return PlanarMotion(pose, velocity, acceleration)
+
+
+def _minimum_jerk(tau: float) -> tuple[float, float, float]:
+    """The quintic 10 tau^3 - 15 tau^4 + 6 tau^5 and its first two derivatives in tau."""
+    return (
+        tau**3 * (10 - 15 * tau + 6 * tau**2),
+        30 * tau**2 * (1 - tau) ** 2,
+        60 * tau * (1 - tau) * (1 - 2 * tau),
+    )
+
+
+class MinimumJerkPlanar:
+    """Rest-to-rest minimum-jerk segments through planar waypoints.
+
+    Args:
+        times: Strictly increasing arrival times [s], times[0] = start.
+        poses: One [x, y, theta] per time [m, m, rad].
+    """
+
+    def __init__(self, times: Sequence[float], poses: Sequence[Sequence[float]]) -> None:
+        self.times = np.asarray(times, dtype=float)
+        self.poses = np.asarray(poses, dtype=float)
+        if self.poses.shape != (self.times.size, 3) or self.times.size < 2:
+            raise SceneError("waypoints need >= 2 times and one [x, y, theta] per time")
+        if np.any(np.diff(self.times) <= 0):
+            raise SceneError(f"waypoint times must increase strictly, got {self.times.tolist()}")
+
+    def __call__(self, t: float) -> PlanarMotion:
+        """The desired motion at t (held at the last waypoint after the end)."""
+        k = int(np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, self.times.size - 2))
+        t0, t1 = self.times[k], self.times[k + 1]
+        duration = t1 - t0
+        tau = float(np.clip((t - t0) / duration, 0.0, 1.0))
+        s, ds, dds = _minimum_jerk(tau)
+        delta = self.poses[k + 1] - self.poses[k]
+        return PlanarMotion(
+            self.poses[k] + s * delta, ds / duration * delta, dds / duration**2 * delta
+        )
+
+
+def planar_root_motion(motion: PlanarMotion) -> RootJointMotion:
+    """World-axes planar motion to the planar joint's (x, y, cos, sin) and body velocity."""
+    x, y, theta = motion.pose
+    c, s = np.cos(theta), np.sin(theta)
+    rotation_t = np.array([[c, s], [-s, c]])
+    w = motion.velocity[2]
+    v_body = rotation_t @ motion.velocity[:2]
+    a_body = rotation_t @ motion.acceleration[:2] + w * np.array([v_body[1], -v_body[0]])
+    return RootJointMotion(
+        np.array([x, y, c, s]),
+        np.array([v_body[0], v_body[1], w]),
+        np.array([a_body[0], a_body[1], motion.acceleration[2]]),
+    )
+
+
+def free_root_motion(
+    placement: pin.SE3, velocity: np.ndarray, acceleration: np.ndarray
+) -> RootJointMotion:
+    """World-axes pose, twist [v; w] and [dv; dw] of the root origin to a free flyer's (q, v, a)."""
+    R = placement.rotation
+    v_local, w_local = R.T @ velocity[:3], R.T @ velocity[3:]
+    a_local = R.T @ acceleration[:3] - np.cross(w_local, v_local)
+    return RootJointMotion(
+        pin.SE3ToXYZQUAT(placement), np.concatenate([v_local, w_local]),
+        np.concatenate([a_local, R.T @ acceleration[3:]]),
+    )

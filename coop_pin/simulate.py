@@ -1,0 +1,264 @@
+"""Closing the loop between the plant and the per-robot controllers, two ways.
+
+- `simulate_sampled` (default): each controller runs every control period on the measurement of
+  that instant; its torque is held (zero-order hold) while the plant takes its steps.
+- `simulate_continuous`: the controllers' laws and states are integrated with the plant in one ODE;
+  the torque is affine in the measured force, so accelerations, forces and torques are solved
+  together (equations.md Section 3 step 5). The adaptation uses (41) with the simulator's s + r
+  (identical to (47), equations.md 2.7).
+
+Both log the same arrays (see `coop_pin.log`). A run that produces NaN or leaves the constraint
+stops, says when and which robot, and keeps its log; so does Ctrl-C.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .control.decentralized import ControllerState, DecentralizedController, LawTerms
+from .control.lyapunov import lyapunov
+from .desired.signals import DesiredSignals, RobotDesired
+from .log import LogBuffer
+from .plant.integrators import rk4_step
+from .plant.plant import Plant
+
+DIVERGENCE_RESIDUAL = 1e-2  # [m]: a grasp this far open means the run has failed
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What a simulation returns: the log arrays, and how it ended."""
+
+    arrays: dict[str, np.ndarray]
+    status: str
+    message: str
+
+
+def _pose_xyzquat(scene_planar: bool, q_object: np.ndarray) -> np.ndarray:
+    if scene_planar:
+        yaw = np.arctan2(q_object[3], q_object[2])
+        return np.array([q_object[0], q_object[1], 0.0, 0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
+    return np.asarray(q_object, dtype=float)
+
+
+def _shapes(plant: Plant, controllers: Sequence[DecentralizedController]) -> dict[str, tuple]:
+    m = len(controllers)
+    shapes: dict[str, tuple] = {"t": (), "object.pose": (7,), "object.pose_d": (7,)}
+    shapes |= {"object.velocity": (6,), "residual.position": (m,), "residual.velocity": (m,)}
+    for c in controllers:
+        n, o, p, name = c.robot.nq, len(c.axes), c.regressor.size, c.robot.name
+        for key, shape in (
+            ("q", (n,)), ("dq", (n,)), ("q_d", (n,)), ("tau", (n,)), ("wrench", (6,)),
+            ("wrench_d", (6,)), ("s", (n,)), ("r", (n,)), ("z", (n,)), ("DF", (o,)),
+            ("theta_hat", (p,)), ("V", ()), ("Dp", (o,)),
+        ):  # fmt: skip
+            shapes[f"{name}.{key}"] = shape
+    return shapes
+
+
+class _Recorder:
+    """Records one sample: plant ground truth, controller signals, V_i."""
+
+    def __init__(
+        self,
+        plant: Plant,
+        controllers: Sequence[DecentralizedController],
+        desired: DesiredSignals,
+        theta_true: Sequence[np.ndarray],
+        samples: int,
+    ) -> None:
+        self.plant, self.controllers, self.desired = plant, controllers, desired
+        self.theta_true = theta_true
+        self.buffer = LogBuffer(samples, _shapes(plant, controllers))
+
+    def record(
+        self,
+        wrenches: np.ndarray,
+        desireds: Sequence[RobotDesired],
+        taus: Sequence[np.ndarray],
+        terms: Sequence[LawTerms],
+        states: Sequence[ControllerState],
+    ) -> None:
+        plant = self.plant
+        residual_position, residual_velocity = plant.constraint_residuals()
+        row = {
+            "t": plant.t,
+            "object.pose": plant.object_pose(),
+            "object.pose_d": _pose_xyzquat(plant.scene.planar, self.desired.object_motion(plant.t).q),
+            "object.velocity": plant.object_velocity(),
+            "residual.position": residual_position,
+            "residual.velocity": residual_velocity,
+        }
+        for i, c in enumerate(self.controllers):
+            name, q, dq = c.robot.name, plant.robot_position(i), plant.robot_velocity(i)
+            s, r = dq - terms[i].dq_r, dq - terms[i].dq_o
+            M = pin.crba(c.model, c.data, q)
+            V = lyapunov(M, s, r, states[i].DF, c.gains.gamma, states[i].theta_hat - self.theta_true[i], c.gains.Gamma)
+            row |= {
+                f"{name}.q": q, f"{name}.dq": dq, f"{name}.q_d": desireds[i].q,
+                f"{name}.tau": taus[i], f"{name}.wrench": wrenches[i],
+                f"{name}.wrench_d": desireds[i].wrench, f"{name}.s": s, f"{name}.r": r,
+                f"{name}.z": terms[i].z, f"{name}.DF": states[i].DF,
+                f"{name}.theta_hat": states[i].theta_hat, f"{name}.V": V, f"{name}.Dp": terms[i].Dp,
+            }  # fmt: skip
+        self.buffer.record(row)
+
+
+def _check(plant: Plant, taus: Sequence[np.ndarray]) -> str | None:
+    """A message when the run has diverged (NaN, or a grasp opened), else None."""
+    names = [r.name for r in plant.scene.robots]
+    for name, tau in zip(names, taus, strict=True):
+        if not np.all(np.isfinite(tau)):
+            return f"robot '{name}': torque is not finite at t = {plant.t:.4f} s"
+    if not (np.all(np.isfinite(plant.q)) and np.all(np.isfinite(plant.v))):
+        return f"the plant state is not finite at t = {plant.t:.4f} s"
+    residual = plant.constraint_residuals()[0]
+    worst = int(np.argmax(residual))
+    if residual[worst] > DIVERGENCE_RESIDUAL:
+        return (
+            f"robot '{names[worst]}': grasp residual {residual[worst]:.3g} m exceeds "
+            f"{DIVERGENCE_RESIDUAL} m at t = {plant.t:.4f} s"
+        )
+    return None
+
+
+def simulate_sampled(
+    plant: Plant,
+    controllers: Sequence[DecentralizedController],
+    desired: DesiredSignals,
+    theta_true: Sequence[np.ndarray],
+    duration: float,
+    control_period: float = 1e-3,
+    true_velocity: bool = False,
+    progress: Callable[[float], None] | None = None,
+) -> RunResult:
+    """Sampled-data closed loop with zero-order hold (see the module docstring)."""
+    substeps = max(1, int(round(control_period / plant.config.dt)))
+    samples = int(round(duration / control_period)) + 1
+    recorder = _Recorder(plant, controllers, desired, theta_true, samples)
+    status, message = "completed", ""
+    try:
+        for k in range(samples):
+            readings = plant.measure()
+            desireds = desired(plant.t)
+            taus = []
+            for i, c in enumerate(controllers):
+                velocity = plant.robot_velocity(i) if true_velocity else None
+                force = readings[i].wrench_in_world[c.axes]
+                taus.append(c.update(readings[i].q, force, desireds[i], velocity))
+            states = [c.applied_state for c in controllers]
+            terms = [c.last for c in controllers]
+            wrenches = plant.wrenches_in_world()
+            recorder.record(wrenches, desireds, taus, terms, states)  # type: ignore[arg-type]
+            problem = _check(plant, taus)
+            if problem:
+                status, message = "diverged", problem
+                break
+            if k == samples - 1:
+                break
+            plant.set_torques(taus)
+            plant.advance(substeps)
+            if progress is not None:
+                progress(plant.t)
+    except KeyboardInterrupt:
+        status, message = "interrupted", f"interrupted by the user at t = {plant.t:.4f} s"
+    return RunResult(recorder.buffer.arrays(), status, message)
+
+
+class _ContinuousLoop:
+    """The joint ODE of plant and controllers: y = [v; x_1; ...; x_m], x_i = [qh, ph, DF, thh]."""
+
+    def __init__(self, plant: Plant, controllers: Sequence[DecentralizedController], desired: DesiredSignals):
+        self.plant, self.controllers, self.desired = plant, controllers, desired
+        nv = plant.model.nv
+        self.sizes = [2 * c.robot.nq + len(c.axes) + c.regressor.size for c in controllers]
+        self.offsets = nv + np.concatenate([[0], np.cumsum(self.sizes)])
+        self.n_task = sum(len(c.axes) for c in controllers)
+
+    def pack(self) -> np.ndarray:
+        parts = [self.plant.v] + [np.concatenate(c.state) for c in self.controllers]
+        return np.concatenate(parts)
+
+    def unpack_state(self, i: int, y: np.ndarray) -> ControllerState:
+        c, x = self.controllers[i], y[self.offsets[i] : self.offsets[i + 1]]
+        n, o = c.robot.nq, len(c.axes)
+        return ControllerState(x[:n], x[n : 2 * n], x[2 * n : 2 * n + o], x[2 * n + o :])
+
+    def evaluate(self, t: float, q: np.ndarray, y: np.ndarray):
+        """Accelerations, wrenches, torques and law terms at (t, q, y)."""
+        plant, nv = self.plant, self.plant.model.nv
+        v = y[:nv]
+        desireds = self.desired(t)
+        tau0 = np.zeros(nv)
+        gain = np.zeros((nv, self.n_task))
+        states, terms, column = [], [], 0
+        for i, c in enumerate(self.controllers):
+            state = self.unpack_state(i, y)
+            start = plant.scene.robot_q_index[i]
+            law = c.law(q[start : start + c.robot.nq], state, desireds[i])
+            rows = slice(plant.scene.robot_v_index[i], plant.scene.robot_v_index[i] + c.robot.nq)
+            tau0[rows] = law.tau0
+            gain[rows, column : column + len(c.axes)] = law.force_gain
+            column += len(c.axes)
+            states.append(state)
+            terms.append(law)
+        a = plant.dynamics.acceleration_with_force_feedback(q, v, tau0, gain)
+        return a, plant.dynamics.wrenches.copy(), desireds, states, terms
+
+    def derivative(self, t: float, q: np.ndarray, y: np.ndarray) -> np.ndarray:
+        a, wrenches, desireds, states, terms = self.evaluate(t, q, y)
+        out = np.empty_like(y)
+        out[: self.plant.model.nv] = a
+        for i, c in enumerate(self.controllers):
+            force = wrenches[i, c.axes]
+            qh_dot, ph_dot, DF_dot = c.state_rates(terms[i], force, desireds[i], states[i])
+            rows = slice(self.plant.scene.robot_v_index[i], self.plant.scene.robot_v_index[i] + c.robot.nq)
+            dq = y[rows]
+            s_plus_r = 2 * dq - terms[i].dq_r - terms[i].dq_o
+            theta_dot = -c.gains.Gamma @ (terms[i].Y.T @ s_plus_r)
+            out[self.offsets[i] : self.offsets[i + 1]] = np.concatenate([qh_dot, ph_dot, DF_dot, theta_dot])
+        return out
+
+
+def simulate_continuous(
+    plant: Plant,
+    controllers: Sequence[DecentralizedController],
+    desired: DesiredSignals,
+    theta_true: Sequence[np.ndarray],
+    duration: float,
+    log_period: float = 1e-3,
+    progress: Callable[[float], None] | None = None,
+) -> RunResult:
+    """Continuous-time closed loop (RK4 at the plant step; logged every `log_period`)."""
+    loop = _ContinuousLoop(plant, controllers, desired)
+    substeps = max(1, int(round(log_period / plant.config.dt)))
+    samples = int(round(duration / log_period)) + 1
+    recorder = _Recorder(plant, controllers, desired, theta_true, samples)
+    y = loop.pack()
+    status, message = "completed", ""
+    try:
+        for k in range(samples):
+            _, wrenches, desireds, states, terms = loop.evaluate(plant.t, plant.q, y)
+            taus = [law.tau0 + law.force_gain @ wrenches[i, c.axes] for i, (c, law) in enumerate(zip(controllers, terms, strict=True))]
+            recorder.record(wrenches, desireds, taus, terms, states)
+            problem = _check(plant, taus)
+            if problem:
+                status, message = "diverged", problem
+                break
+            if k == samples - 1:
+                break
+            for _ in range(substeps):
+                plant.q, y = rk4_step(plant.model, plant.t, plant.q, y, plant.config.dt, loop.derivative)
+                plant.t += plant.config.dt
+                plant.v = y[: plant.model.nv].copy()
+            if progress is not None:
+                progress(plant.t)
+    except KeyboardInterrupt:
+        status, message = "interrupted", f"interrupted by the user at t = {plant.t:.4f} s"
+    for i, c in enumerate(controllers):
+        c.state = loop.unpack_state(i, y)
+    return RunResult(recorder.buffer.arrays(), status, message)
