@@ -1,0 +1,201 @@
+"""An experiment: a scene, its desired motion, the plant, one controller per robot, and a run.
+
+`paper_experiment` sets up Section V as equations.md 4.7 reconstructs it: the plant is the URDF
+(true, 0.7 x nominal), each controller knows M and starts its C/G parameter estimates from the
+nominal values (a 43 % error) with zero friction estimates; the bar starts off the desired pose
+by [0.03 m, -0.03 m, 0.05 rad] with the desired velocity; joint 3 is 0.05 rad off; qh(0) = q(0),
+ph(0) = 0, DF(0) = 0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import pinocchio as pin
+
+from .control.decentralized import DecentralizedController
+from .control.gains import Gains
+from .control.regressor import PinocchioRegressor
+from .desired.signals import AlignLastLink, DesiredSignals, Redundancy
+from .desired.trajectory import PlanarMotion, paper_trajectory, planar_root_motion
+from .exceptions import SceneError
+from .plant.initial import consistent_state
+from .plant.plant import Plant, PlantConfig, friction_vector
+from .scene import Scene, build_scene, paper_scene
+from .simulate import RunResult, simulate_continuous, simulate_sampled
+
+MODES = ("sampled", "continuous")
+BASELINES = ("none", "no_adaptation", "true_velocity")
+
+
+def scaled_model(model: pin.Model, factor: float) -> pin.Model:
+    """A copy of `model` with every mass and rotational inertia multiplied by `factor`."""
+    scaled = model.copy()
+    for j in range(1, scaled.njoints):
+        inertia = scaled.inertias[j]
+        scaled.inertias[j] = pin.Inertia(inertia.mass * factor, inertia.lever, inertia.inertia * factor)
+    return scaled
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """Settings of a run.
+
+    Attributes:
+        duration: Simulated time [s].
+        mode: "sampled" (zero-order hold at `control_period`) or "continuous".
+        control_period: Controller sample period [s] (also the log period).
+        plant: Plant settings (integrator, step, Baumgarte, sensors).
+        baseline: "none" (the paper's law), "no_adaptation" (Gamma = 0) or "true_velocity"
+            (the law fed the true joint velocities instead of the observer's).
+        parameter_scale: theta_hat(0) = parameters of the plant scaled by this (1/0.7: nominal).
+        friction_estimate: Initial friction estimates [N m s/rad].
+        gains: Overrides of `Gains.build` keyword arguments (alpha, beta, ..., Gamma).
+        object_offset: Initial object pose error added to the desired pose.
+        redundant_offset: Initial error added to each robot's redundant joint posture [rad].
+        internal_force: Desired internal (tension) force [N].
+        exact_start: Start exactly on the desired motion (observer matched, no offsets).
+        seed: Seed of the sensor noise.
+    """
+
+    duration: float = 6.0
+    mode: str = "sampled"
+    control_period: float = 1e-3
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    baseline: str = "none"
+    parameter_scale: float = 1.0 / 0.7
+    friction_estimate: float = 0.0
+    gains: dict = field(default_factory=dict)
+    object_offset: tuple[float, ...] = (0.03, -0.03, 0.05)
+    redundant_offset: float = 0.05
+    internal_force: float = 40.0
+    exact_start: bool = False
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise SceneError(f"mode '{self.mode}' unknown; use one of {MODES}")
+        if self.baseline not in BASELINES:
+            raise SceneError(f"baseline '{self.baseline}' unknown; use one of {BASELINES}")
+        if not self.duration > 0 or not self.control_period > 0:
+            raise SceneError("duration and control_period must be positive")
+        ratio = self.control_period / self.plant.dt
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise SceneError(
+                f"control_period {self.control_period} s must be a multiple of the plant step "
+                f"{self.plant.dt} s"
+            )
+
+
+def paper_adaptation_gain(names: Sequence[str]) -> np.ndarray:
+    """Gamma of the paper scene, per parameter name (see `PinocchioRegressor.names`).
+
+    8 on the C/G base parameters and 5 on d_1, d_2; 0.5 on what joint 3's torque depends on (the
+    first moments mcx_3, mcy_3 of link 3, and d_3): joint 3 carries only I3 = 0.035 kg m^2, so
+    those estimates excite a fast mode and drift under sampled-data adaptation with larger gains
+    (seen with Gamma = 5 on them).
+    """
+    gains = []
+    for name in names:
+        if name in ("mcx_3", "mcy_3", "d_3"):
+            gains.append(0.5)
+        else:
+            gains.append(5.0 if name.startswith("d_") else 8.0)
+    return np.array(gains)
+
+
+@dataclass
+class Experiment:
+    """Everything a run needs, built and ready; `run()` simulates it."""
+
+    scene: Scene
+    config: ExperimentConfig
+    plant: Plant
+    desired: DesiredSignals
+    controllers: list[DecentralizedController]
+    theta_true: list[np.ndarray]
+
+    def run(self, progress: Callable[[float], None] | None = None) -> RunResult:
+        """Simulate for `config.duration` in the configured mode."""
+        c = self.config
+        if c.mode == "continuous":
+            return simulate_continuous(
+                self.plant, self.controllers, self.desired, self.theta_true, c.duration,
+                c.control_period, progress,
+            )  # fmt: skip
+        return simulate_sampled(
+            self.plant, self.controllers, self.desired, self.theta_true, c.duration,
+            c.control_period, c.baseline == "true_velocity", progress,
+        )  # fmt: skip
+
+
+def _initial_state(
+    scene: Scene, desired: DesiredSignals, config: ExperimentConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Consistent (q, v) off the desired motion by the configured offsets (equations.md 4.7)."""
+    d0 = desired(0.0)
+    motion = desired.trajectory(0.0)
+    if isinstance(motion, PlanarMotion) and not config.exact_start:
+        offset = np.asarray(config.object_offset, dtype=float)
+        root = planar_root_motion(motion._replace(pose=motion.pose + offset))
+    else:
+        root = desired.object_motion(0.0)
+    postures, velocities = [], []
+    for d in d0:
+        posture = d.q.copy()
+        if not config.exact_start:
+            posture[-1] += config.redundant_offset
+        postures.append(posture)
+        velocities.append(d.dq if config.exact_start else np.zeros_like(d.dq))
+    return consistent_state(scene, root.q, root.v, postures, velocities)
+
+
+def build_experiment(
+    scene: Scene,
+    trajectory: Callable[[float], object],
+    config: ExperimentConfig,
+    redundancy: Redundancy | None = None,
+    gamma_default: Callable[[Sequence[str]], np.ndarray] | float = 1.0,
+) -> Experiment:
+    """Plant, desired signals and controllers for `scene` following `trajectory`."""
+    desired = DesiredSignals(scene, trajectory, config.internal_force, redundancy)  # type: ignore[arg-type]
+    plant = Plant(scene, config.plant)
+    q0, v0 = _initial_state(scene, desired, config)
+    plant.reset(q0, v0)
+    friction = friction_vector(scene)
+    controllers, theta_true = [], []
+    for i, robot in enumerate(scene.robots):
+        regressor = PinocchioRegressor(robot.model)
+        true_friction = friction[scene.robot_v_index[i] : scene.robot_v_index[i] + robot.nq]
+        theta_true.append(regressor.parameters(robot.model, true_friction))
+        belief = scaled_model(robot.model, config.parameter_scale)
+        theta_hat_0 = regressor.parameters(belief, config.friction_estimate)
+        default = gamma_default(regressor.names) if callable(gamma_default) else gamma_default
+        options = {"Gamma": default} | dict(config.gains)
+        gains = Gains.build(robot.nq, len(scene.grasps[i].task_axes), regressor.size, **options)
+        if config.baseline == "no_adaptation":
+            gains = gains.without_adaptation()
+        controller = DecentralizedController(
+            robot, scene.grasps[i].task_axes, gains, regressor, theta_hat_0, config.control_period
+        )
+        start = scene.robot_q_index[i]
+        q_i, v_i = q0[start : start + robot.nq], v0[start : start + robot.nq]
+        controller.reset(q_i, ph=v_i if config.exact_start else None)
+        controllers.append(controller)
+    return Experiment(scene, config, plant, desired, controllers, theta_true)
+
+
+def paper_experiment(config: ExperimentConfig | None = None) -> Experiment:
+    """Section V of the paper on the closed-chain plant (Mode A), as equations.md 4.7 sets it up."""
+    config = config or ExperimentConfig()
+    if config.exact_start:
+        config = replace(config, parameter_scale=1.0)
+    return build_experiment(
+        build_scene(paper_scene()),
+        paper_trajectory,
+        config,
+        AlignLastLink((0.0, np.pi)),
+        paper_adaptation_gain,
+    )
