@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .exceptions import CoopPinError
+from .exceptions import CoopPinError, SceneError
 from .scene import BUILTIN_SCENES, SceneSpec, build_scene, builtin_scene, load_scene_toml
 from .scene.summary import describe_scene
 
@@ -39,15 +39,85 @@ def _cmd_describe(args: argparse.Namespace) -> int:
     return 0
 
 
+def _experiment_for(args: argparse.Namespace):
+    from .experiment import ExperimentConfig, paper_experiment
+    from .plant.plant import PlantConfig
+    from .plant.sensors import SensorConfig
+
+    if args.scene != "paper":
+        raise SceneError(
+            f"scene '{args.scene}' has no desired motion to run yet; runnable scenes: paper"
+        )
+    config = ExperimentConfig(
+        duration=args.duration,
+        mode=args.mode,
+        baseline=args.baseline,
+        seed=args.seed,
+        plant=PlantConfig(sensors=SensorConfig(seed=args.seed)),
+    )
+    return paper_experiment(config)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .run import progress_printer, run_experiment
+
+    experiment = _experiment_for(args)
+    out = Path(args.out or f"runs/{args.scene}")
+    progress = None if args.quiet else progress_printer(args.duration)
+    summary = run_experiment(experiment, out, plots=not args.no_plots, progress=progress)
+    if progress is not None:
+        print(file=sys.stderr)
+    metrics = summary.metrics
+    print(f"run {summary.status}{': ' + summary.message if summary.message else ''}")
+    print(f"wrote {summary.folder}/ (trajectory.npz, metadata.json, metrics.json, figures)")
+    if "object_position_error_final" in metrics:
+        print(
+            f"object position error: final {metrics['object_position_error_final']:.3g} m, "
+            f"max after {metrics['settle_time']:g} s "
+            f"{metrics['object_position_error_max_after_settle']:.3g} m"
+        )
+        for name, m in metrics["robots"].items():
+            print(
+                f"{name}: force error final {m['force_error_final']:.3g} N, "
+                f"|s| {m['s_final']:.3g}, "
+                f"|r| {m['r_final']:.3g}, torque RMS {m['torque_rms']:.3g} N m"
+            )
+    return 0 if summary.status == "completed" else 1
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    """The main job: the scene's summary, then the paper's Section V run into runs/paper."""
+    _cmd_describe(args)
+    status = _cmd_run(args)
+    folder = Path(args.out or f"runs/{args.scene}").resolve()
+    print(f"figures: {folder}/fig1_object.png ... fig4_torque.png; log: {folder}/trajectory.npz")
+    return status
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="coop-pin", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("scenes", help="list the built-in scenes").set_defaults(run=_cmd_scenes)
     sub.add_parser("robots", help="list the example-robot-data names").set_defaults(run=_cmd_robots)
-    for name, text in (("describe", "load a scene and print its models"), ("demo", "the main job")):
+    describe = sub.add_parser("describe", help="load a scene and print its models")
+    describe.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
+    describe.set_defaults(run=_cmd_describe)
+    for name, text in (
+        ("run", "simulate a scene and write its run folder"),
+        ("demo", "the main job"),
+    ):
         cmd = sub.add_parser(name, help=text)
-        cmd.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
-        cmd.set_defaults(run=_cmd_describe)
+        cmd.add_argument("scene", nargs="?", default="paper", help="built-in scene name")
+        cmd.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
+        cmd.add_argument("--mode", default="sampled", choices=["sampled", "continuous"])
+        cmd.add_argument(
+            "--baseline", default="none", choices=["none", "no_adaptation", "true_velocity"]
+        )
+        cmd.add_argument("--out", default=None, help="run folder (default runs/SCENE)")
+        cmd.add_argument("--no-plots", action="store_true", help="skip the figures")
+        cmd.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+        cmd.add_argument("--quiet", action="store_true", help="no progress bar")
+        cmd.set_defaults(run=_cmd_run if name == "run" else _cmd_demo)
     return parser
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -35,7 +36,9 @@ def scaled_model(model: pin.Model, factor: float) -> pin.Model:
     scaled = model.copy()
     for j in range(1, scaled.njoints):
         inertia = scaled.inertias[j]
-        scaled.inertias[j] = pin.Inertia(inertia.mass * factor, inertia.lever, inertia.inertia * factor)
+        scaled.inertias[j] = pin.Inertia(
+            inertia.mass * factor, inertia.lever, inertia.inertia * factor
+        )
     return scaled
 
 
@@ -173,7 +176,7 @@ def build_experiment(
         belief = scaled_model(robot.model, config.parameter_scale)
         theta_hat_0 = regressor.parameters(belief, config.friction_estimate)
         default = gamma_default(regressor.names) if callable(gamma_default) else gamma_default
-        options = {"Gamma": default} | dict(config.gains)
+        options: dict[str, Any] = {"Gamma": default} | dict(config.gains)
         gains = Gains.build(robot.nq, len(scene.grasps[i].task_axes), regressor.size, **options)
         if config.baseline == "no_adaptation":
             gains = gains.without_adaptation()

@@ -55,7 +55,7 @@ def _atomic_write(path: Path, write: Any, suffix: str) -> None:
 
 def write_npz(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
     """Write arrays to `path` atomically (no pickled objects)."""
-    _atomic_write(path, lambda h: np.savez_compressed(h, **arrays), ".npz")
+    _atomic_write(path, lambda h: np.savez_compressed(h, **dict(arrays)), ".npz")  # type: ignore[arg-type]
 
 
 def write_json(path: Path, content: Mapping[str, Any]) -> None:

@@ -88,7 +88,9 @@ class _Recorder:
         row = {
             "t": plant.t,
             "object.pose": plant.object_pose(),
-            "object.pose_d": _pose_xyzquat(plant.scene.planar, self.desired.object_motion(plant.t).q),
+            "object.pose_d": _pose_xyzquat(
+                plant.scene.planar, self.desired.object_motion(plant.t).q
+            ),
             "object.velocity": plant.object_velocity(),
             "residual.position": residual_position,
             "residual.velocity": residual_velocity,
@@ -97,7 +99,15 @@ class _Recorder:
             name, q, dq = c.robot.name, plant.robot_position(i), plant.robot_velocity(i)
             s, r = dq - terms[i].dq_r, dq - terms[i].dq_o
             M = pin.crba(c.model, c.data, q)
-            V = lyapunov(M, s, r, states[i].DF, c.gains.gamma, states[i].theta_hat - self.theta_true[i], c.gains.Gamma)
+            V = lyapunov(
+                M,
+                s,
+                r,
+                states[i].DF,
+                c.gains.gamma,
+                states[i].theta_hat - self.theta_true[i],
+                c.gains.Gamma,
+            )
             row |= {
                 f"{name}.q": q, f"{name}.dq": dq, f"{name}.q_d": desireds[i].q,
                 f"{name}.tau": taus[i], f"{name}.wrench": wrenches[i],
@@ -172,7 +182,9 @@ def simulate_sampled(
 class _ContinuousLoop:
     """The joint ODE of plant and controllers: y = [v; x_1; ...; x_m], x_i = [qh, ph, DF, thh]."""
 
-    def __init__(self, plant: Plant, controllers: Sequence[DecentralizedController], desired: DesiredSignals):
+    def __init__(
+        self, plant: Plant, controllers: Sequence[DecentralizedController], desired: DesiredSignals
+    ):
         self.plant, self.controllers, self.desired = plant, controllers, desired
         nv = plant.model.nv
         self.sizes = [2 * c.robot.nq + len(c.axes) + c.regressor.size for c in controllers]
@@ -216,11 +228,15 @@ class _ContinuousLoop:
         for i, c in enumerate(self.controllers):
             force = wrenches[i, c.axes]
             qh_dot, ph_dot, DF_dot = c.state_rates(terms[i], force, desireds[i], states[i])
-            rows = slice(self.plant.scene.robot_v_index[i], self.plant.scene.robot_v_index[i] + c.robot.nq)
+            rows = slice(
+                self.plant.scene.robot_v_index[i], self.plant.scene.robot_v_index[i] + c.robot.nq
+            )
             dq = y[rows]
             s_plus_r = 2 * dq - terms[i].dq_r - terms[i].dq_o
             theta_dot = -c.gains.Gamma @ (terms[i].Y.T @ s_plus_r)
-            out[self.offsets[i] : self.offsets[i + 1]] = np.concatenate([qh_dot, ph_dot, DF_dot, theta_dot])
+            out[self.offsets[i] : self.offsets[i + 1]] = np.concatenate(
+                [qh_dot, ph_dot, DF_dot, theta_dot]
+            )
         return out
 
 
@@ -243,7 +259,10 @@ def simulate_continuous(
     try:
         for k in range(samples):
             _, wrenches, desireds, states, terms = loop.evaluate(plant.t, plant.q, y)
-            taus = [law.tau0 + law.force_gain @ wrenches[i, c.axes] for i, (c, law) in enumerate(zip(controllers, terms, strict=True))]
+            taus = [
+                law.tau0 + law.force_gain @ wrenches[i, c.axes]
+                for i, (c, law) in enumerate(zip(controllers, terms, strict=True))
+            ]
             recorder.record(wrenches, desireds, taus, terms, states)
             problem = _check(plant, taus)
             if problem:
@@ -252,7 +271,9 @@ def simulate_continuous(
             if k == samples - 1:
                 break
             for _ in range(substeps):
-                plant.q, y = rk4_step(plant.model, plant.t, plant.q, y, plant.config.dt, loop.derivative)
+                plant.q, y = rk4_step(
+                    plant.model, plant.t, plant.q, y, plant.config.dt, loop.derivative
+                )
                 plant.t += plant.config.dt
                 plant.v = y[: plant.model.nv].copy()
             if progress is not None:

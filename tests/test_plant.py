@@ -1,4 +1,4 @@
-"""The closed-chain plant: energy, constraints, an independent KKT, statics, Newton on the object."""
+"""The closed-chain plant: energy, constraints, a closed-form KKT, statics, Newton on the object."""
 
 import numpy as np
 import pinocchio as pin
@@ -60,11 +60,13 @@ def test_rk4_is_fourth_order_on_the_planar_root_joint(paper):
         return plant.q
 
     reference = final(1e-4)
-    errors = [np.linalg.norm(pin.difference(paper.model, reference, final(h))) for h in (2e-3, 1e-3)]
+    errors = [
+        np.linalg.norm(pin.difference(paper.model, reference, final(h))) for h in (2e-3, 1e-3)
+    ]
     assert 12 < errors[0] / errors[1] < 20
 
 
-def closed_form_kkt(q, v, friction=np.zeros(6)):
+def closed_form_kkt(q, v, friction):
     """Dense KKT of equations.md 4.6 (no controller term), from the paper's closed forms only.
 
     Unknowns: ddq_1, ddq_2, xddot_o (world), lambda_1, lambda_2 (force on robot i, world).
@@ -85,7 +87,9 @@ def closed_form_kkt(q, v, friction=np.zeros(6)):
         K[6:9, lam] = A.T
         K[lam, rows] = J
         K[lam, 6:9] = -A
-        rhs[lam] = -pm.jacobian_time_derivative(qi, dqi) @ dqi + pm.grasp_map_drift(x_o, dx_o, i + 1)
+        rhs[lam] = -pm.jacobian_time_derivative(qi, dqi) @ dqi + pm.grasp_map_drift(
+            x_o, dx_o, i + 1
+        )
     K[6:9, 6:9] = pm.object_mass_matrix()
     rhs[6:9] = -pm.object_gravity()
     return np.linalg.solve(K, rhs), x_o, dx_o
@@ -143,7 +147,9 @@ def test_panda_pair_held_still_reads_half_the_weight(panda_pair):
     for reading, grasp in zip(plant.measure(), panda_pair.grasps, strict=True):
         np.testing.assert_allclose(reading.wrench_in_world, [0, 0, -4.905, 0, 0, 0], atol=1e-8)
         rotation = data.oMf[grasp.robot_frame_id].rotation
-        np.testing.assert_allclose(reading.wrench_in_sensor[:3], rotation.T @ [0, 0, -4.905], atol=1e-8)
+        np.testing.assert_allclose(
+            reading.wrench_in_sensor[:3], rotation.T @ [0, 0, -4.905], atol=1e-8
+        )
 
 
 def test_panda_pair_falling_conserves_energy_and_constraints(panda_pair):
@@ -179,13 +185,17 @@ def test_newton_on_the_object_at_every_sample(request, scene_name):
     for k in range(2, len(log) - 2):
         q, v, wrenches = log[k]
         qo, vo = q[scene.object_q_index :], v[scene.object_v_index :]
-        ao = (velocity[k - 2] - 8 * velocity[k - 1] + 8 * velocity[k + 1] - velocity[k + 2]) / (12 * dt)
+        ao = (velocity[k - 2] - 8 * velocity[k - 1] + 8 * velocity[k + 1] - velocity[k + 2]) / (
+            12 * dt
+        )
         lhs = pin.rnea(obj, odata, qo, vo, ao)
         pin.computeJointJacobians(obj, odata, qo)
         pin.updateFramePlacements(obj, odata)
         rhs = np.zeros(obj.nv)
         for i, grasp in enumerate(scene.grasps):
-            J = pin.getFrameJacobian(obj, odata, grasp.object_frame_id_in_object, pin.LOCAL_WORLD_ALIGNED)
+            J = pin.getFrameJacobian(
+                obj, odata, grasp.object_frame_id_in_object, pin.LOCAL_WORLD_ALIGNED
+            )
             rhs -= J.T @ wrenches[i]
         worst = max(worst, np.abs(lhs - rhs).max())
     assert worst < 1e-6

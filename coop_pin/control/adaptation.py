@@ -1,9 +1,9 @@
 """The adaptation law (41) and its velocity-free discrete form (47) (equations.md 2.7).
 
-    d(thh)/dt = -Gamma Y' (s + r)                                               (41)
-    thh_{k+1} = thh_k - Gamma Y_k' (sigma_{k+1} - sigma_k)                      (47), discrete
-    sigma_{k+1} - sigma_k = (q_{k+1} - q_k) + (z_{k+1} - z_k)
-                            - int dq_r + Lambda int z      (trapezoid over [t_k, t_{k+1}])
+d(thh)/dt = -Gamma Y' (s + r)                                               (41)
+thh_{k+1} = thh_k - Gamma Y_k' (sigma_{k+1} - sigma_k)                      (47), discrete
+sigma_{k+1} - sigma_k = (q_{k+1} - q_k) + (z_{k+1} - z_k)
+                        - int dq_r + Lambda int z      (trapezoid over [t_k, t_{k+1}])
 """
 
 from __future__ import annotations

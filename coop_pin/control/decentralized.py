@@ -91,12 +91,19 @@ class DecentralizedController:
         )
         self.dt = float(control_period)
         self.frame = robot.grasp_frame_id
-        self.state = ControllerState(*(np.zeros(robot.nq) for _ in range(2)), np.zeros(len(self.axes)), self.theta_hat_0.copy())
+        self.state = ControllerState(
+            np.zeros(robot.nq),
+            np.zeros(robot.nq),
+            np.zeros(len(self.axes)),
+            self.theta_hat_0.copy(),
+        )
         self._previous: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
         self.last: LawTerms | None = None
         self._applied_state = self.state
 
-    def reset(self, q: np.ndarray, qh: np.ndarray | None = None, ph: np.ndarray | None = None) -> None:
+    def reset(
+        self, q: np.ndarray, qh: np.ndarray | None = None, ph: np.ndarray | None = None
+    ) -> None:
         """Start the observer at qh(0) = q(0), ph(0) = 0 (equations.md 4.7) unless given."""
         n = self.robot.nq
         self.state = ControllerState(
@@ -141,7 +148,7 @@ class DecentralizedController:
         Minv_Jt = np.linalg.solve(M, J.T)
         Y = self.regressor(q, ref.dq_r).copy()
         pinv_gamma = P.pinv @ g.gamma
-        # ref.ddq_r_hat holds J^+ gamma (0 - lambda_d): the measured lambda enters through force_gain.
+        # ref.ddq_r_hat holds J^+ gamma (0 - lambda_d); the measured lambda enters via force_gain.
         tau0 = (
             M @ ref.ddq_r_hat
             + Y @ state.theta_hat
@@ -187,7 +194,9 @@ class DecentralizedController:
             d_sigma = adaptation.sigma_increment(
                 q_prev, q, z_prev, terms.z, dq_r_prev, terms.dq_r, self.gains.Lambda, self.dt
             )
-            theta_hat = adaptation.discrete_update(state.theta_hat, self.gains.Gamma, Y_prev, d_sigma)
+            theta_hat = adaptation.discrete_update(
+                state.theta_hat, self.gains.Gamma, Y_prev, d_sigma
+            )
             terms = terms._replace(tau0=terms.tau0 + terms.Y @ (theta_hat - state.theta_hat))
             state = state._replace(theta_hat=theta_hat)
         self._previous = (q.copy(), terms.z, terms.dq_r, terms.Y)

@@ -68,7 +68,7 @@ class Gains:
     def build(
         cls,
         n: int,
-        O: int,
+        o: int,
         p: int,
         *,
         alpha: float | np.ndarray = 5.0,
@@ -83,20 +83,20 @@ class Gains:
         """Gains from scalars (times I), diagonals or matrices; defaults of equations.md 4.7."""
         gains = cls(
             alpha=_as_matrix(alpha, n),
-            beta=_as_matrix(beta, O),
-            gamma=_as_matrix(gamma, O),
+            beta=_as_matrix(beta, o),
+            gamma=_as_matrix(gamma, o),
             Lambda=_as_matrix(Lambda, n),
             ell=float(ell),
             K=_as_matrix(K, n),
             k_f=float(k_f),
             Gamma=_as_matrix(Gamma, p),
         )
-        gains.validate(n, O, p)
+        gains.validate(n, o, p)
         return gains
 
-    def validate(self, n: int, O: int, p: int) -> None:
+    def validate(self, n: int, o: int, p: int) -> None:
         """Raise `GainError` on a wrong size or a gain that is not positive definite."""
-        for name, size in (("alpha", n), ("Lambda", n), ("K", n), ("beta", O), ("gamma", O)):
+        for name, size in (("alpha", n), ("Lambda", n), ("K", n), ("beta", o), ("gamma", o)):
             _check(name, getattr(self, name), size)
         _check("Gamma", self.Gamma, p, allow_zero=True)
         for name in ("ell", "k_f"):

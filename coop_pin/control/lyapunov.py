@@ -1,6 +1,6 @@
 """The Lyapunov function (32)/(38) of one robot, from ground truth (for analysis only).
 
-    V1 = 1/2 s'M s + 1/2 r'M r + 1/2 DF' gamma DF,    V2 = 1/2 tht' Gamma^-1 tht,   V = V1 + V2
+V1 = 1/2 s'M s + 1/2 r'M r + 1/2 DF' gamma DF,    V2 = 1/2 tht' Gamma^-1 tht,   V = V1 + V2
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
 """The linear velocity observer (24)-(25), fed back with the measured force error.
 
-    z = q - qh
-    d(qh)/dt = ph + (Lambda + l I) z                                          (24)
-    d(ph)/dt = ddq_r_hat + l Lambda z + M^-1 J' (Dlam + k_f DF)               (25)
-    dq_o = ph + l z = d(qh)/dt - Lambda z                                     (13)
+z = q - qh
+d(qh)/dt = ph + (Lambda + l I) z                                          (24)
+d(ph)/dt = ddq_r_hat + l Lambda z + M^-1 J' (Dlam + k_f DF)               (25)
+dq_o = ph + l z = d(qh)/dt - Lambda z                                     (13)
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
 """Reference velocity (11) and its computable acceleration (17): no joint velocity needed.
 
-    a = dq_d - alpha (qh - q_d),     b = dp_d - beta Dp + gamma DF
-    dq_r = Q a + J^+ b                                                          (11)
-    ddq_r_hat = Qdot(dq_o) a + J+dot(dq_o) b + Q (ddq_d - alpha (d(qh)/dt - dq_d))
-                + J^+ (ddp_d - beta (J dq_o - dp_d) + gamma Dlam)                 (17)
+a = dq_d - alpha (qh - q_d),     b = dp_d - beta Dp + gamma DF
+dq_r = Q a + J^+ b                                                          (11)
+ddq_r_hat = Qdot(dq_o) a + J+dot(dq_o) b + Q (ddq_d - alpha (d(qh)/dt - dq_d))
+            + J^+ (ddp_d - beta (J dq_o - dp_d) + gamma Dlam)                 (17)
 """
 
 from __future__ import annotations

@@ -117,7 +117,7 @@ class PinocchioRegressor:
         return self._out
 
     def parameters(self, model: pin.Model, friction: np.ndarray | float = 0.0) -> np.ndarray:
-        """theta of a model (e.g. the true plant, or a belief) with viscous friction [N m s/rad]."""
+        """Theta of a model (e.g. the true plant, or a belief) with viscous friction [N m s/rad]."""
         inertial = self.base.base_parameters(inertial_parameters(model))
         return np.concatenate([inertial, np.broadcast_to(friction, (self.n,))])
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from typing import NamedTuple
 
 import numpy as np
@@ -25,6 +26,11 @@ from .trajectory import PlanarMotion, RootJointMotion, planar_root_motion
 
 _IK_TOLERANCE = 1e-13
 _IK_ITERATIONS = 50
+
+
+def _constant(value: np.ndarray, t: float) -> np.ndarray:
+    """A signal that does not change: `value` at every t."""
+    return value
 
 
 class DesiredPathError(CoopPinError, ValueError):
@@ -65,7 +71,7 @@ class AlignLastLink:
 
 @dataclass(frozen=True)
 class HoldPosture:
-    """Redundancy held at the initial posture: N' q = N' q_d(0), N a null-space basis of J(q_d(0))."""
+    """Redundancy held at the initial posture: N' q = N' q_d(0), N a null basis of J(q_d(0))."""
 
 
 Redundancy = AlignLastLink | HoldPosture
@@ -119,39 +125,38 @@ class DesiredSignals:
         return planar_root_motion(motion) if isinstance(motion, PlanarMotion) else motion
 
     def _selections(self) -> list[tuple[np.ndarray, Callable[[float], np.ndarray]]]:
-        """S_i and t -> [s_i, ds_i, dds_i] for each robot."""
-        result = []
-        motion0 = self.object_motion(0.0)
-        targets = self._targets(motion0)
+        """S_i and t -> [s_i, ds_i, dds_i] (rows) for each robot."""
+        result: list[tuple[np.ndarray, Callable[[float], np.ndarray]]] = []
+        targets = self._targets(self.object_motion(0.0))
         for i, robot in enumerate(self.scene.robots):
             n, o = robot.nq, len(self._axes[i])
             if isinstance(self.redundancy, AlignLastLink):
                 if n - o != 1 or not self.scene.planar:
-                    raise SceneError("AlignLastLink needs planar robots with exactly one redundant joint")
-                offset = self.redundancy.offsets[i]
-                S = np.ones((1, n))
-
-                def values(t: float, offset: float = offset) -> np.ndarray:
-                    m = self.trajectory(t)
-                    assert isinstance(m, PlanarMotion)
-                    return np.array([[m.pose[2] + offset], [m.velocity[2]], [m.acceleration[2]]])
-
-                result.append((S, values))
+                    raise SceneError(
+                        "AlignLastLink needs planar robots with exactly one redundant joint"
+                    )
+                result.append((np.ones((1, n)), partial(self._aligned, self.redundancy.offsets[i])))
                 continue
             q0 = self._solve_task_only(i, targets[i][0], self._q_guess[i])
-            J = self._jacobian(i, q0)
-            basis = np.linalg.svd(J)[2][o:] if n > o else np.zeros((0, n))
-            hold = np.vstack([basis @ q0, np.zeros(n - o), np.zeros(n - o)])
-            result.append((basis, lambda t, hold=hold: hold))
+            basis = np.linalg.svd(self._jacobian(i, q0))[2][o:] if n > o else np.zeros((0, n))
+            held = np.vstack([basis @ q0, np.zeros(n - o), np.zeros(n - o)])
+            result.append((basis, partial(_constant, held)))
         return result
+
+    def _aligned(self, offset: float, t: float) -> np.ndarray:
+        """Rows [s, ds, dds] of AlignLastLink: theta_d(t) + offset and its derivatives."""
+        motion = self.trajectory(t)
+        if not isinstance(motion, PlanarMotion):
+            raise SceneError("AlignLastLink needs a planar trajectory")
+        return np.array([[motion.pose[2] + offset], [motion.velocity[2]], [motion.acceleration[2]]])
 
     def _jacobian(self, i: int, q: np.ndarray) -> np.ndarray:
         robot, data = self.scene.robots[i], self._robot_data[i]
         pin.computeJointJacobians(robot.model, data, q)
         pin.updateFramePlacements(robot.model, data)
-        return pin.getFrameJacobian(robot.model, data, robot.grasp_frame_id, pin.LOCAL_WORLD_ALIGNED)[
-            self._axes[i]
-        ]
+        return pin.getFrameJacobian(
+            robot.model, data, robot.grasp_frame_id, pin.LOCAL_WORLD_ALIGNED
+        )[self._axes[i]]
 
     def _solve_task_only(self, i: int, target: pin.SE3, q: np.ndarray) -> np.ndarray:
         robot, data = self.scene.robots[i], self._robot_data[i]
@@ -195,7 +200,9 @@ class DesiredSignals:
                 f"(inverse kinematics error {np.linalg.norm(error):.3g})"
             )
         if np.linalg.svd(J, compute_uv=False)[-1] < 1e-4:
-            raise DesiredPathError(f"robot '{robot.name}': the desired path is singular at t = {t:.3f} s")
+            raise DesiredPathError(
+                f"robot '{robot.name}': the desired path is singular at t = {t:.3f} s"
+            )
         self._q_guess[i] = q
         return q, J, augmented
 
@@ -210,9 +217,9 @@ class DesiredSignals:
         pin.updateFramePlacements(model, data)
         W = np.hstack(
             [
-                pin.getFrameJacobian(model, data, g.object_frame_id_in_object, pin.LOCAL_WORLD_ALIGNED)[
-                    a
-                ].T
+                pin.getFrameJacobian(
+                    model, data, g.object_frame_id_in_object, pin.LOCAL_WORLD_ALIGNED
+                )[a].T
                 for g, a in zip(self.scene.grasps, self._axes, strict=True)
             ]
         )
@@ -265,6 +272,8 @@ class DesiredSignals:
         pin.computeJointJacobians(model, data, motion.q)
         pin.updateFramePlacements(model, data)
         for grasp, axes, force in zip(self.scene.grasps, self._axes, forces, strict=True):
-            J = pin.getFrameJacobian(model, data, grasp.object_frame_id_in_object, pin.LOCAL_WORLD_ALIGNED)
+            J = pin.getFrameJacobian(
+                model, data, grasp.object_frame_id_in_object, pin.LOCAL_WORLD_ALIGNED
+            )
             residual += J[axes].T @ force
         return float(np.linalg.norm(residual))

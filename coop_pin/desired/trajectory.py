@@ -107,6 +107,7 @@ def free_root_motion(
     v_local, w_local = R.T @ velocity[:3], R.T @ velocity[3:]
     a_local = R.T @ acceleration[:3] - np.cross(w_local, v_local)
     return RootJointMotion(
-        pin.SE3ToXYZQUAT(placement), np.concatenate([v_local, w_local]),
+        pin.SE3ToXYZQUAT(placement),
+        np.concatenate([v_local, w_local]),
         np.concatenate([a_local, R.T @ acceleration[3:]]),
     )

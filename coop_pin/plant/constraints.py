@@ -65,4 +65,3 @@ def grasp_constraints(
         models.append(constraint)
         datas.append(constraint.createData())
     return models, datas
-

@@ -18,7 +18,8 @@ from .constraints import Baumgarte, grasp_constraints
 
 def _task_rows(scene: Scene) -> np.ndarray:
     """Rows of the stacked constraint that carry each grasp's task axes (O_i per grasp)."""
-    rows, offset = [], 0
+    rows: list[int] = []
+    offset = 0
     for grasp in scene.grasps:
         size = 6 if grasp.type == "weld" else 3
         axes = grasp.task_axes if size == 6 else [a for a in grasp.task_axes if a < 3]
@@ -51,7 +52,9 @@ class ClosedChainDynamics:
         self.data = scene.model.createData()
         self.baumgarte = baumgarte or Baumgarte()
         self.constraint_models, self.constraint_datas = grasp_constraints(scene, self.baumgarte)
-        pin.initConstraintDynamics(self.model, self.data, self.constraint_models, self.constraint_datas)
+        pin.initConstraintDynamics(
+            self.model, self.data, self.constraint_models, self.constraint_datas
+        )
         self.settings = pin.ProximalSettings(1e-14, proximal_mu, proximal_iterations)
         self.friction = np.asarray(friction, dtype=float).copy()
         self.task_rows = _task_rows(scene)

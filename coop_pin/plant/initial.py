@@ -20,7 +20,9 @@ _TOLERANCE = 1e-13
 _SINGULAR = 1e-6
 
 
-def object_configuration(scene: Scene, position: Sequence[float], rpy: Sequence[float]) -> np.ndarray:
+def object_configuration(
+    scene: Scene, position: Sequence[float], rpy: Sequence[float]
+) -> np.ndarray:
     """Root-joint configuration of the object from a world position [m] and roll-pitch-yaw [rad]."""
     if scene.planar:
         yaw = float(rpy[2])
@@ -87,7 +89,8 @@ def _robot_velocity(
     singular_values = np.linalg.svd(J, compute_uv=False)
     if singular_values.size < len(axes) or singular_values[-1] < _SINGULAR:
         raise InitialStateError(
-            robot.name, f"is singular at its grasp (smallest singular value {singular_values[-1]:.2g})"
+            robot.name,
+            f"is singular at its grasp (smallest singular value {singular_values[-1]:.2g})",
         )
     particular = np.linalg.lstsq(J, velocity[axes], rcond=None)[0]
     if guess is None:

@@ -44,7 +44,9 @@ class PlantConfig:
 
     def __post_init__(self) -> None:
         if self.integrator not in INTEGRATORS:
-            raise SceneError(f"integrator '{self.integrator}' unknown; use one of {list(INTEGRATORS)}")
+            raise SceneError(
+                f"integrator '{self.integrator}' unknown; use one of {list(INTEGRATORS)}"
+            )
         if not self.dt > 0:
             raise SceneError(f"plant time step dt must be positive, got {self.dt}")
 
@@ -53,9 +55,13 @@ def friction_vector(scene: Scene) -> np.ndarray:
     """Viscous friction of the true plant per combined velocity (zero on the object) [N m s/rad]."""
     friction = np.zeros(scene.model.nv)
     for i, (robot, spec) in enumerate(zip(scene.robots, scene.spec.robots, strict=True)):
-        values = np.broadcast_to(np.asarray(spec.friction, dtype=float), (robot.nq,)).copy() if (
-            np.ndim(spec.friction) == 0 or len(spec.friction) == robot.nq  # type: ignore[arg-type]
-        ) else None
+        values = (
+            np.broadcast_to(np.asarray(spec.friction, dtype=float), (robot.nq,)).copy()
+            if (
+                np.ndim(spec.friction) == 0 or len(spec.friction) == robot.nq  # type: ignore[arg-type]
+            )
+            else None
+        )
         if values is None or np.any(values < 0):
             raise SceneError(
                 f"robot '{robot.name}': friction must be one value >= 0 or {robot.nq} values >= 0, "
@@ -124,7 +130,7 @@ class Plant:
         return self.dynamics.wrenches.copy()
 
     def measure(self) -> tuple[RobotMeasurement, ...]:
-        """Each robot's sensor readings now: encoders and the wrist wrench (world and sensor axes)."""
+        """Each robot's sensor readings now: encoders, wrist wrench (world and sensor axes)."""
         wrenches = self.wrenches_in_world()
         self._update_kinematics()
         readings = []
@@ -133,7 +139,9 @@ class Plant:
             rotation = self._kinematics.oMf[grasp.robot_frame_id].rotation
             in_sensor = np.concatenate([rotation.T @ wrench[:3], rotation.T @ wrench[3:]])
             readings.append(
-                RobotMeasurement(self.t, self.sensors.encoders(self.q[self._slices[i]]), wrench, in_sensor)
+                RobotMeasurement(
+                    self.t, self.sensors.encoders(self.q[self._slices[i]]), wrench, in_sensor
+                )
             )
         return tuple(readings)
 

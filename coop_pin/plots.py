@@ -1,0 +1,120 @@
+"""Figures of a run, drawn from its log arrays only (Figs. 1-4 of the paper and more)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .log import _atomic_write  # noqa: E402
+
+
+def _planar_pose(pose: np.ndarray) -> np.ndarray:
+    """x, y and yaw from xyz + quaternion xyzw rows."""
+    qx, qy, qz, qw = pose[:, 3], pose[:, 4], pose[:, 5], pose[:, 6]
+    yaw = np.arctan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy**2 + qz**2))
+    return np.column_stack([pose[:, 0], pose[:, 1], yaw])
+
+
+def _save(fig: plt.Figure, path: Path) -> None:
+    fig.tight_layout()
+    _atomic_write(path, lambda h: fig.savefig(h, format="png", dpi=110), ".png")
+    plt.close(fig)
+
+
+def figure_object(arrays: Mapping[str, np.ndarray], path: Path) -> None:
+    """Fig. 1: the object's x, y and orientation against the desired ones."""
+    t = arrays["t"]
+    actual, desired = _planar_pose(arrays["object.pose"]), _planar_pose(arrays["object.pose_d"])
+    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    for k, label in enumerate(("x [m]", "y [m]", "theta (yaw) [rad]")):
+        axes[k].plot(t, desired[:, k], "k--", label="desired")
+        axes[k].plot(t, actual[:, k], "C0", label="actual")
+        axes[k].set_ylabel(label)
+    axes[0].legend(loc="upper right")
+    axes[-1].set_xlabel("t [s]")
+    axes[0].set_title("Fig. 1: object pose")
+    _save(fig, path)
+
+
+def figure_force(arrays: Mapping[str, np.ndarray], robot: str, path: Path) -> None:
+    """Fig. 2: the robot's wrist force against the desired force (world axes)."""
+    t = arrays["t"]
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for k, label in enumerate(("f_x [N]", "f_y [N]")):
+        axes[k].plot(t, arrays[f"{robot}.wrench_d"][:, k], "k--", label="desired")
+        axes[k].plot(t, arrays[f"{robot}.wrench"][:, k], "C1", label="measured")
+        axes[k].set_ylabel(label)
+    axes[0].legend(loc="upper right")
+    axes[-1].set_xlabel("t [s]")
+    axes[0].set_title(f"Fig. 2: force on {robot} by the object")
+    _save(fig, path)
+
+
+def figure_series(
+    arrays: Mapping[str, np.ndarray],
+    key: str,
+    title: str,
+    ylabel: str,
+    path: Path,
+    log: bool = False,
+) -> None:
+    """One logged array against time, a line per column."""
+    t, values = arrays["t"], np.atleast_2d(arrays[key].T).T
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for j in range(values.shape[1]):
+        ax.plot(t, np.abs(values[:, j]) if log else values[:, j], label=f"{j + 1}")
+    if log:
+        ax.set_yscale("log")
+    if values.shape[1] > 1:
+        ax.legend(loc="upper right", ncol=min(values.shape[1], 5), fontsize=8)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    _save(fig, path)
+
+
+def figure_lyapunov(arrays: Mapping[str, np.ndarray], robots: Sequence[str], path: Path) -> None:
+    """V_i(t) of every robot, log scale."""
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for name in robots:
+        ax.semilogy(arrays["t"], np.maximum(arrays[f"{name}.V"], 1e-300), label=name)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("V_i")
+    ax.set_title("Lyapunov functions (32)")
+    ax.legend()
+    _save(fig, path)
+
+
+def write_figures(
+    arrays: Mapping[str, np.ndarray], robots: Sequence[str], folder: Path
+) -> list[Path]:
+    """Every figure of a run into `folder`; returns their paths."""
+    first = robots[0]
+    jobs = {
+        "fig1_object.png": lambda p: figure_object(arrays, p),
+        "fig2_force.png": lambda p: figure_force(arrays, first, p),
+        "fig3_residual_s.png": lambda p: figure_series(
+            arrays, f"{first}.s", f"Fig. 3: residual s of {first}", "s [rad/s]", p
+        ),
+        "fig4_torque.png": lambda p: figure_series(
+            arrays, f"{first}.tau", f"Fig. 4: torques of {first}", "tau [N m]", p
+        ),
+        "lyapunov.png": lambda p: figure_lyapunov(arrays, robots, p),
+        "parameters.png": lambda p: figure_series(
+            arrays, f"{first}.theta_hat", f"parameter estimates of {first}", "theta_hat", p
+        ),
+        "constraint_residual.png": lambda p: figure_series(
+            arrays, "residual.position", "grasp constraint residual", "[m]", p, log=True
+        ),
+    }
+    paths = []
+    for name, job in jobs.items():
+        job(folder / name)
+        paths.append(folder / name)
+    return paths
