@@ -51,6 +51,7 @@ def _experiment_for(args: argparse.Namespace):
     config = ExperimentConfig(
         duration=args.duration,
         mode=args.mode,
+        loop=args.loop,
         baseline=args.baseline,
         seed=args.seed,
         plant=PlantConfig(sensors=SensorConfig(seed=args.seed)),
@@ -109,7 +110,10 @@ def _parser() -> argparse.ArgumentParser:
         cmd = sub.add_parser(name, help=text)
         cmd.add_argument("scene", nargs="?", default="paper", help="built-in scene name")
         cmd.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
-        cmd.add_argument("--mode", default="sampled", choices=["sampled", "continuous"])
+        cmd.add_argument(
+            "--mode", default="A", choices=["A", "B"], help="A: closed chain; B: prescribed paths"
+        )
+        cmd.add_argument("--loop", default="sampled", choices=["sampled", "continuous"])
         cmd.add_argument(
             "--baseline", default="none", choices=["none", "no_adaptation", "true_velocity"]
         )

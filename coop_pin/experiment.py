@@ -24,10 +24,12 @@ from .desired.trajectory import PlanarMotion, paper_trajectory, planar_root_moti
 from .exceptions import SceneError
 from .plant.initial import consistent_state
 from .plant.plant import Plant, PlantConfig, friction_vector
+from .plant.prescribed import PrescribedPathDynamics
 from .scene import Scene, build_scene, paper_scene
 from .simulate import RunResult, simulate_continuous, simulate_sampled
 
-MODES = ("sampled", "continuous")
+LOOPS = ("sampled", "continuous")
+MODES = ("A", "B")
 BASELINES = ("none", "no_adaptation", "true_velocity")
 
 
@@ -48,7 +50,9 @@ class ExperimentConfig:
 
     Attributes:
         duration: Simulated time [s].
-        mode: "sampled" (zero-order hold at `control_period`) or "continuous".
+        mode: "A" (the physical closed chain, default) or "B" (each robot alone on its prescribed
+            grasp path, where the paper's proof applies exactly; equations.md 4.5).
+        loop: "sampled" (zero-order hold at `control_period`) or "continuous".
         control_period: Controller sample period [s] (also the log period).
         plant: Plant settings (integrator, step, Baumgarte, sensors).
         baseline: "none" (the paper's law), "no_adaptation" (Gamma = 0) or "true_velocity"
@@ -59,12 +63,15 @@ class ExperimentConfig:
         object_offset: Initial object pose error added to the desired pose.
         redundant_offset: Initial error added to each robot's redundant joint posture [rad].
         internal_force: Desired internal (tension) force [N].
+        literal_forces: The paper's literal lambda_d1 = lambda_d2 = 40 [cos; sin] th_d
+            (inconsistent in Mode A; the Fig. 2 reading in Mode B).
         exact_start: Start exactly on the desired motion (observer matched, no offsets).
         seed: Seed of the sensor noise.
     """
 
     duration: float = 6.0
-    mode: str = "sampled"
+    mode: str = "A"
+    loop: str = "sampled"
     control_period: float = 1e-3
     plant: PlantConfig = field(default_factory=PlantConfig)
     baseline: str = "none"
@@ -74,12 +81,15 @@ class ExperimentConfig:
     object_offset: tuple[float, ...] = (0.03, -0.03, 0.05)
     redundant_offset: float = 0.05
     internal_force: float = 40.0
+    literal_forces: bool = False
     exact_start: bool = False
     seed: int = 0
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
             raise SceneError(f"mode '{self.mode}' unknown; use one of {MODES}")
+        if self.loop not in LOOPS:
+            raise SceneError(f"loop '{self.loop}' unknown; use one of {LOOPS}")
         if self.baseline not in BASELINES:
             raise SceneError(f"baseline '{self.baseline}' unknown; use one of {BASELINES}")
         if not self.duration > 0 or not self.control_period > 0:
@@ -123,7 +133,7 @@ class Experiment:
     def run(self, progress: Callable[[float], None] | None = None) -> RunResult:
         """Simulate for `config.duration` in the configured mode."""
         c = self.config
-        if c.mode == "continuous":
+        if c.loop == "continuous":
             return simulate_continuous(
                 self.plant, self.controllers, self.desired, self.theta_true, c.duration,
                 c.control_period, progress,
@@ -140,7 +150,7 @@ def _initial_state(
     """Consistent (q, v) off the desired motion by the configured offsets (equations.md 4.7)."""
     d0 = desired(0.0)
     motion = desired.trajectory(0.0)
-    if isinstance(motion, PlanarMotion) and not config.exact_start:
+    if isinstance(motion, PlanarMotion) and not config.exact_start and config.mode == "A":
         offset = np.asarray(config.object_offset, dtype=float)
         root = planar_root_motion(motion._replace(pose=motion.pose + offset))
     else:
@@ -163,8 +173,20 @@ def build_experiment(
     gamma_default: Callable[[Sequence[str]], np.ndarray] | float = 1.0,
 ) -> Experiment:
     """Plant, desired signals and controllers for `scene` following `trajectory`."""
-    desired = DesiredSignals(scene, trajectory, config.internal_force, redundancy)  # type: ignore[arg-type]
-    plant = Plant(scene, config.plant)
+    desired = DesiredSignals(
+        scene,
+        trajectory,
+        config.internal_force,
+        redundancy,
+        config.literal_forces,  # type: ignore[arg-type]
+    )
+    dynamics = None
+    if config.mode == "B":
+        dynamics = PrescribedPathDynamics(
+            scene, friction_vector(scene), desired.grasp_path, desired.object_motion,
+            config.plant.baumgarte,
+        )  # fmt: skip
+    plant = Plant(scene, config.plant, dynamics)
     q0, v0 = _initial_state(scene, desired, config)
     plant.reset(q0, v0)
     friction = friction_vector(scene)

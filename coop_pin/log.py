@@ -4,7 +4,8 @@ Files in a run folder (written atomically: temporary file, then rename):
 - `trajectory.npz`: arrays only (load with `allow_pickle=False`): `t`; per robot R: `R.q`, `R.dq`
   (ground truth), `R.q_d`, `R.tau`, `R.wrench`, `R.wrench_d` (6 columns, world axes, on the robot by
   the object), `R.s`, `R.r`, `R.z`, `R.DF`, `R.theta_hat`, `R.V`; `object.pose`, `object.pose_d`
-  (xyz + quaternion xyzw), `object.velocity` (linear, angular; world axes); `residual.position`,
+  (xyz + quaternion xyzw), `object.velocity`, `object.velocity_d` (linear, angular; world axes);
+  `residual.position`,
   `residual.velocity` (one column per grasp).
 - `metadata.json`: the scene and settings as run, and the run's status.
 - `metrics.json`: figures computed from the trajectory.

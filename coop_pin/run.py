@@ -65,6 +65,8 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         "gravity": list(scene.spec.gravity),
         "robots": robots,
         "mode": config.mode,
+        "loop": config.loop,
+        "literal_forces": config.literal_forces,
         "baseline": config.baseline,
         "duration": config.duration,
         "control_period": config.control_period,

@@ -45,10 +45,21 @@ def _pose_xyzquat(scene_planar: bool, q_object: np.ndarray) -> np.ndarray:
     return np.asarray(q_object, dtype=float)
 
 
+def _velocity_in_world(planar: bool, q_object: np.ndarray, v_object: np.ndarray) -> np.ndarray:
+    """Root-joint body velocity to world axes [linear; angular]."""
+    if planar:
+        c, s = q_object[2], q_object[3]
+        linear = np.array([c * v_object[0] - s * v_object[1], s * v_object[0] + c * v_object[1], 0])
+        return np.concatenate([linear, [0.0, 0.0, v_object[2]]])
+    R = pin.XYZQUATToSE3(q_object).rotation
+    return np.concatenate([R @ v_object[:3], R @ v_object[3:]])
+
+
 def _shapes(plant: Plant, controllers: Sequence[DecentralizedController]) -> dict[str, tuple]:
     m = len(controllers)
     shapes: dict[str, tuple] = {"t": (), "object.pose": (7,), "object.pose_d": (7,)}
-    shapes |= {"object.velocity": (6,), "residual.position": (m,), "residual.velocity": (m,)}
+    shapes |= {"object.velocity": (6,), "object.velocity_d": (6,)}
+    shapes |= {"residual.position": (m,), "residual.velocity": (m,)}
     for c in controllers:
         n, o, p, name = c.robot.nq, len(c.axes), c.regressor.size, c.robot.name
         for key, shape in (
@@ -218,7 +229,7 @@ class _ContinuousLoop:
             column += len(c.axes)
             states.append(state)
             terms.append(law)
-        a = plant.dynamics.acceleration_with_force_feedback(q, v, tau0, gain)
+        a = plant.dynamics.acceleration_with_force_feedback(q, v, tau0, gain, t)
         return a, plant.dynamics.wrenches.copy(), desireds, states, terms
 
     def derivative(self, t: float, q: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -169,6 +169,10 @@ class DesiredSignals:
             q = pin.integrate(robot.model, q, np.linalg.lstsq(J, error, rcond=None)[0])
         raise DesiredPathError(f"robot '{robot.name}': the desired path at t = 0 is out of reach")
 
+    def grasp_path(self, t: float) -> list[tuple[pin.SE3, np.ndarray, np.ndarray]]:
+        """Per robot: desired placement, task velocity and task acceleration of its grasp frame."""
+        return self._targets(self.object_motion(t))
+
     def _targets(self, motion: RootJointMotion) -> list[tuple[pin.SE3, np.ndarray, np.ndarray]]:
         """Placement, task velocity and task acceleration of each held object frame."""
         model, data = self.scene.object.model, self._object_data

@@ -62,8 +62,13 @@ class ClosedChainDynamics:
         self._sizes = [6 if g.type == "weld" else 3 for g in scene.grasps]
         self.wrenches = np.zeros((len(scene.grasps), 6))
 
-    def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Joint accelerations a under torques `tau` (object entries ignored); fills `wrenches`."""
+    def acceleration(
+        self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, t: float = 0.0
+    ) -> np.ndarray:
+        """Joint accelerations a under torques `tau` (object entries ignored); fills `wrenches`.
+
+        The grasps do not depend on time: `t` is accepted for the common plant interface.
+        """
         np.multiply(self.friction, v, out=self._tau)
         np.subtract(tau, self._tau, out=self._tau)
         a = pin.constraintDynamics(
@@ -81,7 +86,7 @@ class ClosedChainDynamics:
         return a
 
     def acceleration_with_force_feedback(
-        self, q: np.ndarray, v: np.ndarray, tau0: np.ndarray, gain: np.ndarray
+        self, q: np.ndarray, v: np.ndarray, tau0: np.ndarray, gain: np.ndarray, t: float = 0.0
     ) -> np.ndarray:
         """Accelerations when the torques depend on the measured wrenches: tau = tau0 + gain lambda.
 

@@ -19,6 +19,7 @@ from ..scene import Scene
 from .constraints import Baumgarte
 from .dynamics import ClosedChainDynamics
 from .integrators import INTEGRATORS
+from .prescribed import PrescribedPathDynamics
 from .sensors import RobotMeasurement, SensorConfig, Sensors
 
 
@@ -78,13 +79,20 @@ class Plant:
     Args:
         scene: The built scene.
         config: Simulation settings.
+        dynamics: The world's dynamics (default: the closed chain, Mode A); Mode B passes
+            `PrescribedPathDynamics`.
     """
 
-    def __init__(self, scene: Scene, config: PlantConfig | None = None) -> None:
+    def __init__(
+        self,
+        scene: Scene,
+        config: PlantConfig | None = None,
+        dynamics: ClosedChainDynamics | PrescribedPathDynamics | None = None,
+    ) -> None:
         self.scene = scene
         self.config = config or PlantConfig()
         self.model = scene.model
-        self.dynamics = ClosedChainDynamics(
+        self.dynamics = dynamics or ClosedChainDynamics(
             scene,
             friction_vector(scene),
             self.config.baumgarte,
@@ -102,7 +110,7 @@ class Plant:
             slice(start, start + robot.nq)
             for start, robot in zip(scene.robot_v_index, scene.robots, strict=True)
         ]
-        self._accelerate = lambda t, q, v: self.dynamics.acceleration(q, v, self.tau)
+        self._accelerate = lambda t, q, v: self.dynamics.acceleration(q, v, self.tau, t)
 
     def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> None:
         """Set the state (use `coop_pin.plant.initial.consistent_state` for a closed chain)."""
@@ -122,7 +130,7 @@ class Plant:
 
     def acceleration(self) -> np.ndarray:
         """Accelerations at the current state with the held torques (fills the true wrenches)."""
-        return self.dynamics.acceleration(self.q, self.v, self.tau)
+        return self.dynamics.acceleration(self.q, self.v, self.tau, self.t)
 
     def wrenches_in_world(self) -> np.ndarray:
         """True wrench on each robot by the object at its grasp point, world axes (m x 6)."""
