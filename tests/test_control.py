@@ -88,7 +88,8 @@ def evaluate(robot, gains, x, velocity_for_rates):
     P = projector(J, Jdot)
     ref = reference(
         P, J, x["qh"], obs.qh_dot, velocity_for_rates, x["q_d"], x["dq_d"], x["ddq_d"],
-        p - x["p_d"], x["dp_d"], x["ddp_d"], x["DF"], x["Dlam"], gains.alpha, gains.beta, gains.gamma,
+        p - x["p_d"], x["dp_d"], x["ddp_d"], x["DF"], x["Dlam"],
+        gains.alpha, gains.beta, gains.gamma,
     )  # fmt: skip
     return ref, obs, P, J, p
 
@@ -144,7 +145,7 @@ def test_equation_16_is_the_time_derivative_of_the_reference_velocity(robot, rng
         obs = observer_output(x["q"], x["qh"], x["ph"], gains.Lambda, gains.ell)
         true, _, _, _, _ = evaluate(robot, gains, x, x["dq"])
 
-        def at(h):
+        def at(h, x=x, obs=obs):
             y = dict(x)
             y["q"] = x["q"] + h * x["dq"]
             y["qh"] = x["qh"] + h * obs.qh_dot
@@ -216,7 +217,7 @@ def test_discrete_adaptation_tends_to_the_continuous_law():
 
 
 def test_sigma_increment_is_the_integral_of_s_plus_r():
-    """Along q(t), qh(t) with dq_r(t): sigma_{k+1} - sigma_k = int (s + r), trapezoid-exact for linear."""
+    """Along linear q(t), qh(t), dq_r(t): sigma_{k+1} - sigma_k = int (s + r), exactly."""
     Lambda, h = np.diag([3.0, 4.0]), 0.01
     q0, dq, qh0, dqh = (
         np.array([0.1, 0.2]),

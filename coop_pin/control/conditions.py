@@ -56,7 +56,8 @@ class ConditionReport:
             [
                 f"  M bounds: lambda_m = {self.lambda_m:.4g}, lambda_M = {self.lambda_M:.4g}",
                 f"  k_c = {self.k_c:.4g}, sup |dq_r| = {self.v_r:.4g}, x_max = {self.x_max:.4g}",
-                f"  delta_1..3 = {d1:.4g}, {d2:.4g}, {d3:.4g}; h = {self.h:.4g}, M_e = {self.M_e:.4g}",
+                f"  delta_1..3 = {d1:.4g}, {d2:.4g}, {d3:.4g}; "
+                f"h = {self.h:.4g}, M_e = {self.M_e:.4g}",
                 f"  lambda_1 = {self.lambda_1:.4g}, eps = {self.eps:.4g}, "
                 f"rho_1 = {self.rho_1:.4g}, rho_2 = {self.rho_2:.4g}",
                 f"  (36) lambda_min(K) >= delta_1 + eps: {'holds' if self.holds_36 else 'FAILS'}",
@@ -112,12 +113,15 @@ def check_conditions(
     """Evaluate (35)-(37) over `configurations` (the robot's model as its controller knows it).
 
     Args:
-        model: The robot's model; `frame` its grasp frame; `task_axes` the grasp's rows.
+        model: The robot's model.
+        frame: Its grasp frame.
+        task_axes: The grasp's rows.
         gains: The gains to check.
         configurations: Joint positions to take the bounds over (e.g. along the desired path).
         x_max: Radius of the ball of Lyapunov states the bounds hold in.
         v_r: Bound of norm(dq_r) there.
-        a_max, b_max: Bounds of norm(a) and norm(b) of (11) there.
+        a_max: Bound of norm(a) of (11) there.
+        b_max: Bound of norm(b) of (11) there.
         mu: Assumption 4's constant (0 with the computable regressor argument, 2.5).
         friction_max: lambda_max(D) of the true friction.
     """
