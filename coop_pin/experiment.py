@@ -20,7 +20,12 @@ from .control.decentralized import DecentralizedController
 from .control.gains import Gains
 from .control.regressor import PinocchioRegressor
 from .desired.signals import AlignLastLink, DesiredSignals, Redundancy
-from .desired.trajectory import PlanarMotion, paper_trajectory, planar_root_motion
+from .desired.trajectory import (
+    PlanarMotion,
+    RootJointMotion,
+    paper_trajectory,
+    planar_root_motion,
+)
 from .exceptions import SceneError
 from .plant.initial import consistent_state
 from .plant.plant import Plant, PlantConfig, friction_vector
@@ -167,7 +172,7 @@ def _initial_state(
 
 def build_experiment(
     scene: Scene,
-    trajectory: Callable[[float], object],
+    trajectory: Callable[[float], PlanarMotion | RootJointMotion],
     config: ExperimentConfig,
     redundancy: Redundancy | None = None,
     gamma_default: Callable[[Sequence[str]], np.ndarray] | float = 1.0,
@@ -178,7 +183,7 @@ def build_experiment(
         trajectory,
         config.internal_force,
         redundancy,
-        config.literal_forces,  # type: ignore[arg-type]
+        config.literal_forces,
     )
     dynamics = None
     if config.mode == "B":

@@ -84,13 +84,13 @@ def _e_bound(
     """A bound of norm(e(r)) / norm(r) at q, from (20) with norm(a) <= a_max, norm(b) <= b_max."""
     pin.computeJointJacobians(model, data, q)
     J = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[axes]
-    rate_q = rate_p = 0.0
+    rate_q, rate_p = 0.0, 0.0
     for e in np.eye(model.nv):
         pin.computeJointJacobiansTimeVariation(model, data, q, e)
         Jdot = pin.getFrameJacobianTimeVariation(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[axes]
         P = projector(J, Jdot)
-        rate_q += np.linalg.norm(P.null_dot, 2) ** 2
-        rate_p += np.linalg.norm(P.pinv_dot, 2) ** 2
+        rate_q += float(np.linalg.norm(P.null_dot, 2)) ** 2
+        rate_p += float(np.linalg.norm(P.pinv_dot, 2)) ** 2
     P0 = projector(J, np.zeros_like(J))
     direct = np.linalg.norm(P0.pinv @ gains.beta @ J, 2)
     return float(direct + a_max * np.sqrt(rate_q) + b_max * np.sqrt(rate_p))
