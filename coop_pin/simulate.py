@@ -96,13 +96,13 @@ class _Recorder:
     ) -> None:
         plant = self.plant
         residual_position, residual_velocity = plant.constraint_residuals()
+        motion, planar = self.desired.object_motion(plant.t), plant.scene.planar
         row = {
             "t": plant.t,
             "object.pose": plant.object_pose(),
-            "object.pose_d": _pose_xyzquat(
-                plant.scene.planar, self.desired.object_motion(plant.t).q
-            ),
+            "object.pose_d": _pose_xyzquat(planar, motion.q),
             "object.velocity": plant.object_velocity(),
+            "object.velocity_d": _velocity_in_world(planar, motion.q, motion.v),
             "residual.position": residual_position,
             "residual.velocity": residual_velocity,
         }
