@@ -95,11 +95,26 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return status
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .compare import compare_baselines, markdown_table
+    from .experiment import ExperimentConfig
+
+    if args.scene != "paper":
+        raise SceneError(f"compare runs the paper scene only, not '{args.scene}'")
+    rows = compare_baselines(ExperimentConfig(duration=args.duration))
+    print(markdown_table(rows))
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="coop-pin", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("scenes", help="list the built-in scenes").set_defaults(run=_cmd_scenes)
     sub.add_parser("robots", help="list the example-robot-data names").set_defaults(run=_cmd_robots)
+    compare = sub.add_parser("compare", help="the law against its baselines, as a table")
+    compare.add_argument("scene", nargs="?", default="paper")
+    compare.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
+    compare.set_defaults(run=_cmd_compare)
     describe = sub.add_parser("describe", help="load a scene and print its models")
     describe.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
     describe.set_defaults(run=_cmd_describe)

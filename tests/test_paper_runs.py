@@ -9,7 +9,6 @@ import pytest
 
 from coop_pin import paper_model as pm
 from coop_pin.control.conditions import check_conditions
-from coop_pin.control.gains import Gains
 from coop_pin.desired.signals import AlignLastLink, DesiredSignals
 from coop_pin.desired.trajectory import MinimumJerkPlanar, paper_trajectory
 from coop_pin.experiment import ExperimentConfig, build_experiment, paper_experiment

@@ -113,7 +113,7 @@ def test_constraint_dynamics_equals_a_kkt_built_from_the_closed_forms(paper, rng
         assert data.oMi[root].translation[2] == 0.0
         np.testing.assert_allclose(classical.linear[:2], expected[6:8], atol=1e-9)
         np.testing.assert_allclose(a[8], expected[8], atol=1e-9)
-        np.testing.assert_allclose(dynamics.wrenches[:, :2].ravel(), expected[9:], atol=1e-9)
+        np.testing.assert_allclose(dynamics.read_wrenches()[:, :2].ravel(), expected[9:], atol=1e-9)
         np.testing.assert_allclose(dynamics.wrenches[:, 2:], 0.0, atol=1e-9)
 
 

@@ -61,29 +61,36 @@ class ClosedChainDynamics:
         self._tau = np.zeros(self.model.nv)
         self._sizes = [6 if g.type == "weld" else 3 for g in scene.grasps]
         self.wrenches = np.zeros((len(scene.grasps), 6))
+        self._has_friction = bool(np.any(self.friction))
 
     def acceleration(
         self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, t: float = 0.0
     ) -> np.ndarray:
-        """Joint accelerations a under torques `tau` (object entries ignored); fills `wrenches`.
+        """Joint accelerations a under torques `tau` (object entries ignored).
 
-        The grasps do not depend on time: `t` is accepted for the common plant interface.
+        The grasp wrenches of this call are read with `read_wrenches`. The grasps do not depend
+        on time: `t` is accepted for the common plant interface.
         """
-        np.multiply(self.friction, v, out=self._tau)
-        np.subtract(tau, self._tau, out=self._tau)
-        a = pin.constraintDynamics(
+        if self._has_friction:
+            np.multiply(self.friction, v, out=self._tau)
+            np.subtract(tau, self._tau, out=self._tau)
+            tau = self._tau
+        return pin.constraintDynamics(
             self.model,
             self.data,
             q,
             v,
-            self._tau,
+            tau,
             self.constraint_models,
             self.constraint_datas,
             self.settings,
         )
+
+    def read_wrenches(self) -> np.ndarray:
+        """Fill and return `wrenches` (m x 6) from the last `acceleration` call."""
         for i, (size, cd) in enumerate(zip(self._sizes, self.constraint_datas, strict=True)):
             self.wrenches[i, :size] = cd.contact_force.vector[:size]
-        return a
+        return self.wrenches
 
     def acceleration_with_force_feedback(
         self, q: np.ndarray, v: np.ndarray, tau0: np.ndarray, gain: np.ndarray, t: float = 0.0
@@ -96,6 +103,7 @@ class ClosedChainDynamics:
             M da = J' dl + G (l0 + dl),  J da = 0,   around the solution (a0, l0) for tau0.
         """
         a0 = self.acceleration(q, v, tau0).copy()
+        self.read_wrenches()
         jacobian = pin.getConstraintsJacobian(
             self.model, self.data, self.constraint_models, self.constraint_datas
         )[self.task_rows]

@@ -135,7 +135,7 @@ class Plant:
     def wrenches_in_world(self) -> np.ndarray:
         """True wrench on each robot by the object at its grasp point, world axes (m x 6)."""
         self.acceleration()
-        return self.dynamics.wrenches.copy()
+        return self.dynamics.read_wrenches().copy()
 
     def measure(self) -> tuple[RobotMeasurement, ...]:
         """Each robot's sensor readings now: encoders, wrist wrench (world and sensor axes)."""

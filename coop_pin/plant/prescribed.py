@@ -94,6 +94,10 @@ class PrescribedPathDynamics:
         """Accelerations under torques `tau` at time t; fills `wrenches`."""
         return self._solve(q, v, tau, t, None)
 
+    def read_wrenches(self) -> np.ndarray:
+        """The wrenches (m x 6) of the last call (filled by every call here)."""
+        return self.wrenches
+
     def acceleration_with_force_feedback(
         self, q: np.ndarray, v: np.ndarray, tau0: np.ndarray, gain: np.ndarray, t: float = 0.0
     ) -> np.ndarray:

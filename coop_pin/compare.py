@@ -1,0 +1,62 @@
+"""Side-by-side runs of the paper scene: the law, adaptation off, and true velocities.
+
+`compare_baselines` runs the same scenario (Mode A, the 0.7 uncertainty, the 4.7 initial offsets)
+three ways and returns one row per run; `markdown_table` prints them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+from typing import Any
+
+from .experiment import ExperimentConfig, paper_experiment
+from .metrics import compute_metrics
+
+LABELS = {
+    "none": "adaptive, observer (the paper's law)",
+    "no_adaptation": "non-adaptive (Gamma = 0), observer",
+    "true_velocity": "adaptive, true joint velocities",
+}
+
+
+def compare_baselines(
+    config: ExperimentConfig | None = None, baselines: Sequence[str] = tuple(LABELS)
+) -> list[dict[str, Any]]:
+    """One row per baseline: final object error, final force error, torque RMS (robot 1)."""
+    config = config or ExperimentConfig()
+    rows = []
+    for baseline in baselines:
+        experiment = paper_experiment(replace(config, baseline=baseline))
+        result = experiment.run()
+        names = [r.name for r in experiment.scene.robots]
+        metrics = compute_metrics(result.arrays, names)
+        first = metrics["robots"][names[0]]
+        rows.append(
+            {
+                "baseline": baseline,
+                "label": LABELS[baseline],
+                "status": result.status,
+                "object_error_final": metrics["object_position_error_final"],
+                "object_error_max_after_settle": metrics["object_position_error_max_after_settle"],
+                "force_error_final": first["force_error_final"],
+                "torque_rms": first["torque_rms"],
+            }
+        )
+    return rows
+
+
+def markdown_table(rows: Sequence[dict[str, Any]], settle_time: float = 4.0) -> str:
+    """The rows as a markdown table."""
+    lines = [
+        f"| run | object error at the end [m] | max object error after {settle_time:g} s [m] "
+        "| robot 1 force error at the end [N] | robot 1 torque RMS [N m] |",
+        "|---|---|---|---|---|",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {row['label']} | {row['object_error_final']:.2e} "
+            f"| {row['object_error_max_after_settle']:.2e} | {row['force_error_final']:.3f} "
+            f"| {row['torque_rms']:.1f} |"
+        )
+    return "\n".join(lines)
