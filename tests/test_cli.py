@@ -10,7 +10,10 @@ from coop_pin.experiment import ExperimentConfig
 
 REQUIRED = [
     "t", "object.pose", "object.pose_d", "object.velocity", "residual.position",
-    *[f"robot1.{k}" for k in ("q", "dq", "q_d", "tau", "wrench", "wrench_d", "s", "r", "theta_hat", "V")],
+    *[
+        f"robot1.{k}"
+        for k in ("q", "dq", "q_d", "tau", "wrench", "wrench_d", "s", "r", "theta_hat", "V")
+    ],
 ]  # fmt: skip
 
 
