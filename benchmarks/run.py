@@ -104,15 +104,13 @@ def main(argv: list[str] | None = None) -> int:
     rows = plant_rows("paper", paper, paper_state, inner)
     rows += plant_rows("panda_pair", panda, panda_state, inner)
     rows += closed_loop_rows(1000 if not args.quick else 200)
-    print(
-        f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, python {platform.python_version()}, pin {pin.__version__}"
-    )
+    machine = f"{platform.machine()}, python {platform.python_version()}, pin {pin.__version__}"
+    print(f"machine: {machine}")
     print("| what | median [us] | floor [us] | ratio | note |")
     print("|---|---|---|---|---|")
     for r in rows:
-        print(
-            f"| {r['what']} | {r['median_us']:.1f} | {r['floor_us']:.1f} | {r['ratio']:.2f} | {r['note']} |"
-        )
+        cells = f"{r['median_us']:.1f} | {r['floor_us']:.1f} | {r['ratio']:.2f}"
+        print(f"| {r['what']} | {cells} | {r['note']} |")
     Path(args.json).write_text(json.dumps(rows, indent=2))
     return 0
 
