@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-all lint bench clean
+.PHONY: demo test test-all lint bench figures compare clean
 
 $(BIN)/python:
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; install Python 3.11 or pass PYTHON=/path/to/python3.11"; exit 1; }
@@ -34,3 +34,12 @@ bench: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache
+
+# The pictures in the README: the paper run's figures, regenerated.
+figures: $(STAMP)
+	$(BIN)/coop-pin run paper --out runs/paper --quiet
+	cp runs/paper/fig1_object.png runs/paper/fig2_force.png runs/paper/fig3_residual_s.png runs/paper/fig4_torque.png docs/
+
+# The README's table: the paper's law against its baselines.
+compare: $(STAMP)
+	$(BIN)/coop-pin compare paper
