@@ -30,6 +30,7 @@ from .exceptions import SceneError
 from .plant.initial import consistent_state
 from .plant.plant import Plant, PlantConfig, friction_vector
 from .plant.prescribed import PrescribedPathDynamics
+from .robots import load_robot
 from .scene import Scene, build_scene, paper_scene
 from .simulate import RunResult, simulate_continuous, simulate_sampled
 
@@ -63,6 +64,9 @@ class ExperimentConfig:
         baseline: "none" (the paper's law), "no_adaptation" (Gamma = 0) or "true_velocity"
             (the law fed the true joint velocities instead of the observer's).
         parameter_scale: theta_hat(0) = parameters of the plant scaled by this (1/0.7: nominal).
+        belief_sources: Per robot, a URDF of the same robot as the controller believes it (its
+            C/G parameters give theta_hat(0); M stays the plant's, Assumption 3). Overrides
+            `parameter_scale`; empty: use the scale.
         friction_estimate: Initial friction estimates [N m s/rad].
         gains: Overrides of `Gains.build` keyword arguments (alpha, beta, ..., Gamma).
         object_offset: Initial object pose error added to the desired pose.
@@ -81,6 +85,7 @@ class ExperimentConfig:
     plant: PlantConfig = field(default_factory=PlantConfig)
     baseline: str = "none"
     parameter_scale: float = 1.0 / 0.7
+    belief_sources: tuple[str, ...] = ()
     friction_estimate: float = 0.0
     gains: dict = field(default_factory=dict)
     object_offset: tuple[float, ...] = (0.03, -0.03, 0.05)
@@ -91,6 +96,8 @@ class ExperimentConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        if self.belief_sources and not all(isinstance(b, str) for b in self.belief_sources):
+            raise SceneError("belief_sources must be URDF paths, one per robot")
         if self.mode not in MODES:
             raise SceneError(f"mode '{self.mode}' unknown; use one of {MODES}")
         if self.loop not in LOOPS:
@@ -170,6 +177,26 @@ def _initial_state(
     return consistent_state(scene, root.q, root.v, postures, velocities)
 
 
+def _belief_model(scene: Scene, i: int, source: str) -> pin.Model:
+    """Robot i loaded from `source` at its scene placement (the controller's belief)."""
+    spec, robot = scene.spec.robots[i], scene.robots[i]
+    belief = load_robot(
+        source,
+        name=robot.name,
+        grasp_frame=spec.grasp_frame,
+        base_placement=robot.base_placement,
+        locked_joints=spec.locked_joints,
+        package_dirs=spec.package_dirs or None,
+        gravity=scene.spec.gravity,
+    )
+    if belief.model.nq != robot.nq or belief.joint_names != robot.joint_names:
+        raise SceneError(
+            f"robot '{robot.name}': the belief URDF {source} has joints {belief.joint_names}, "
+            f"the plant's are {robot.joint_names}; it must describe the same robot"
+        )
+    return belief.model
+
+
 def build_experiment(
     scene: Scene,
     trajectory: Callable[[float], PlanarMotion | RootJointMotion],
@@ -200,7 +227,11 @@ def build_experiment(
         regressor = PinocchioRegressor(robot.model)
         true_friction = friction[scene.robot_v_index[i] : scene.robot_v_index[i] + robot.nq]
         theta_true.append(regressor.parameters(robot.model, true_friction))
-        belief = scaled_model(robot.model, config.parameter_scale)
+        belief = (
+            _belief_model(scene, i, config.belief_sources[i])
+            if config.belief_sources
+            else scaled_model(robot.model, config.parameter_scale)
+        )
         theta_hat_0 = regressor.parameters(belief, config.friction_estimate)
         default = gamma_default(regressor.names) if callable(gamma_default) else gamma_default
         options: dict[str, Any] = {"Gamma": default} | dict(config.gains)

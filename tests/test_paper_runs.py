@@ -3,6 +3,8 @@
 The claims of the paper, each from a run of the real plant (equations.md Section 6, items 6-15).
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -258,3 +260,34 @@ def test_lyapunov_function_does_not_increase_when_the_conditions_hold():
     assert V[0] > 1e-4
     assert np.max(np.diff(V)) < 1e-9 * V[0]
     assert V[-1] < 0.9 * V[0]
+
+
+def test_sampled_loop_converges_to_the_continuous_loop():
+    """The sampled controller's run approaches the continuous one at order 1 in the period."""
+    base = ExperimentConfig(duration=1.0, parameter_scale=1.0, baseline="no_adaptation")
+    reference = paper_experiment(replace(base, loop="continuous")).run().arrays
+    gaps = []
+    for period in (1e-3, 5e-4):
+        config = replace(base, control_period=period, plant=PlantConfig(dt=period))
+        arrays = paper_experiment(config).run().arrays
+        step = int(round(1e-3 / period))
+        gap = arrays["object.pose"][::step, :2] - reference["object.pose"][:, :2]
+        gaps.append(np.abs(gap).max())
+    assert gaps[0] < 5e-3
+    assert 1.8 < gaps[0] / gaps[1] < 2.2, gaps
+
+
+def test_a_second_urdf_can_be_the_controllers_belief(tmp_path):
+    """A nominal (unscaled) URDF as belief gives the same theta_hat(0) as the 1/0.7 scale."""
+    from coop_pin.resources import shipped_urdf
+
+    text = shipped_urdf("planar_3r").read_text()
+    nominal = text.replace('value="1.4"', 'value="2.0"').replace('value="2.1"', 'value="3.0"')
+    nominal = nominal.replace('izz="0.035"', 'izz="0.05"')
+    path = tmp_path / "nominal_3r.urdf"
+    path.write_text(nominal)
+    by_file = paper_experiment(ExperimentConfig(duration=0.1, belief_sources=(str(path),) * 2))
+    by_scale = paper_experiment(ExperimentConfig(duration=0.1))
+    for a, b in zip(by_file.controllers, by_scale.controllers, strict=True):
+        np.testing.assert_allclose(a.theta_hat_0, b.theta_hat_0, atol=1e-12)
+    assert not np.allclose(by_file.controllers[0].theta_hat_0, by_file.theta_true[0])

@@ -72,7 +72,8 @@ def find_base_parameters(
     data = model.createData()
     rows = []
     for _ in range(samples):
-        q = pin.randomConfiguration(model, -np.pi * np.ones(model.nq), np.pi * np.ones(model.nq))
+        # numpy's seeded generator (pin.randomConfiguration draws from C++'s unseeded one)
+        q = pin.integrate(model, pin.neutral(model), rng.uniform(-np.pi, np.pi, model.nv))
         v = rng.standard_normal(model.nv)
         a = rng.standard_normal(model.nv) if with_acceleration else np.zeros(model.nv)
         rows.append(pin.computeJointTorqueRegressor(model, data, q, v, a).copy())
