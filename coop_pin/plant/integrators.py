@@ -15,6 +15,11 @@ import pinocchio as pin
 Derivative = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 
+_WEIGHTS_Y = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
+_WEIGHTS_FIRST = np.array([3.0, 2.0, 2.0, -1.0]) / 12.0
+_WEIGHTS_SECOND = np.array([-1.0, 2.0, 2.0, 3.0]) / 12.0
+
+
 def rk4_step(
     model: pin.Model, t: float, q: np.ndarray, y: np.ndarray, dt: float, derivative: Derivative
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -23,23 +28,27 @@ def rk4_step(
     Pinocchio's velocities are body (right-trivialised) for a planar or free root joint, so the
     classical RK4 that sums stage velocities taken at different points is only second order there.
     CF4 (Celledoni, Marthinsen and Owren, 2003) composes two exponentials instead; on Euclidean
-    joints it is exactly the classical RK4.
+    joints it is exactly the classical RK4. Body velocities act on the right, so the update is
+    q+ = q exp(h sum a_k v_k) exp(h sum b_k v_k), the mirror image of the left-action form.
     """
     h, nv = dt, model.nv
-    k1 = derivative(t, q, y).copy()
-    q2, y2 = pin.integrate(model, q, 0.5 * h * y[:nv]), y + 0.5 * h * k1
-    k2 = derivative(t + 0.5 * h, q2, y2).copy()
-    q3, y3 = pin.integrate(model, q, 0.5 * h * y2[:nv]), y + 0.5 * h * k2
-    k3 = derivative(t + 0.5 * h, q3, y3).copy()
-    q4, y4 = pin.integrate(model, q2, h * (y3[:nv] - 0.5 * y[:nv])), y + h * k3
-    k4 = derivative(t + h, q4, y4)
-    v1, v2, v3, v4 = y[:nv], y2[:nv], y3[:nv], y4[:nv]
-    # Body velocities act on the right: q+ = q exp(A) exp(B), the mirror image of the
-    # left-action CF4 update exp(B) exp(A) y.
-    first = (h / 12.0) * (3.0 * v1 + 2.0 * v2 + 2.0 * v3 - v4)
-    second = (h / 12.0) * (-v1 + 2.0 * v2 + 2.0 * v3 + 3.0 * v4)
-    q_next = pin.integrate(model, pin.integrate(model, q, first), second)
-    return q_next, y + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    k = np.empty((4, y.size))
+    stages = np.empty((4, y.size))
+    stages[0] = y
+    k[0] = derivative(t, q, y)
+    q2 = pin.integrate(model, q, (0.5 * h) * y[:nv])
+    stages[1] = y + (0.5 * h) * k[0]
+    k[1] = derivative(t + 0.5 * h, q2, stages[1])
+    q3 = pin.integrate(model, q, (0.5 * h) * stages[1, :nv])
+    stages[2] = y + (0.5 * h) * k[1]
+    k[2] = derivative(t + 0.5 * h, q3, stages[2])
+    q4 = pin.integrate(model, q2, h * (stages[2, :nv] - 0.5 * y[:nv]))
+    stages[3] = y + h * k[2]
+    k[3] = derivative(t + h, q4, stages[3])
+    velocities = stages[:, :nv]
+    first = pin.integrate(model, q, h * (_WEIGHTS_FIRST @ velocities))
+    q_next = pin.integrate(model, first, h * (_WEIGHTS_SECOND @ velocities))
+    return q_next, y + h * (_WEIGHTS_Y @ k)
 
 
 def semi_implicit_euler_step(
