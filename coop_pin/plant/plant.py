@@ -56,14 +56,10 @@ def friction_vector(scene: Scene) -> np.ndarray:
     """Viscous friction of the true plant per combined velocity (zero on the object) [N m s/rad]."""
     friction = np.zeros(scene.model.nv)
     for i, (robot, spec) in enumerate(zip(scene.robots, scene.spec.robots, strict=True)):
-        values = (
-            np.broadcast_to(np.asarray(spec.friction, dtype=float), (robot.nq,)).copy()
-            if (
-                np.ndim(spec.friction) == 0 or len(spec.friction) == robot.nq  # type: ignore[arg-type]
-            )
-            else None
-        )
-        if values is None or np.any(values < 0):
+        values = np.asarray(spec.friction, dtype=float)
+        if values.ndim == 0:
+            values = np.full(robot.nq, float(values))
+        if values.shape != (robot.nq,) or np.any(values < 0):
             raise SceneError(
                 f"robot '{robot.name}': friction must be one value >= 0 or {robot.nq} values >= 0, "
                 f"got {spec.friction}"
