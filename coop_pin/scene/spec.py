@@ -86,3 +86,24 @@ class SceneSpec:
     grasps: tuple[GraspSpec, ...]
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     description: str = field(default="", compare=False)
+
+
+def _tuples(values: dict, keys: tuple[str, ...]) -> dict:
+    """Lists (as JSON gives them) back to tuples for the given keys."""
+    return {k: (tuple(v) if k in keys and isinstance(v, list) else v) for k, v in values.items()}
+
+
+def spec_from_dict(data: dict) -> SceneSpec:
+    """Rebuild a `SceneSpec` from `dataclasses.asdict` output (e.g. a run's metadata.json)."""
+    robot_keys = ("base_position", "base_rpy", "locked_joints", "package_dirs", "posture", "friction")
+    robots = tuple(RobotSpec(**_tuples(r, robot_keys)) for r in data["robots"])
+    obj = ObjectSpec(**_tuples(data["object"], ("position", "rpy")))
+    grasps = tuple(GraspSpec(**g) for g in data["grasps"])
+    return SceneSpec(
+        name=data["name"],
+        robots=robots,
+        object=obj,
+        grasps=grasps,
+        gravity=tuple(data["gravity"]),  # type: ignore[arg-type]
+        description=data.get("description", ""),
+    )
