@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .exceptions import CoopPinError, SceneError
+from .exceptions import CoopPinError, RunFolderError, SceneError
 from .scene import BUILTIN_SCENES, SceneSpec, build_scene, builtin_scene, load_scene_toml
 from .scene.summary import describe_scene
 
@@ -68,6 +68,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     summary = run_experiment(experiment, out, plots=not args.no_plots, progress=progress)
     if progress is not None:
         print(file=sys.stderr)
+    if args.html:
+        _report_html(export_html_of(summary.folder, args.html))
     metrics = summary.metrics
     print(f"run {summary.status}{': ' + summary.message if summary.message else ''}")
     print(f"wrote {summary.folder}/ (trajectory.npz, metadata.json, metrics.json, figures)")
@@ -84,6 +86,70 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 f"|r| {m['r_final']:.3g}, torque RMS {m['torque_rms']:.3g} N m"
             )
     return 0 if summary.status == "completed" else 1
+
+
+def export_html_of(folder: Path, html: str):  # type: ignore[no-untyped-def]
+    """Export the playback of a run folder (imports the viewer only when asked for)."""
+    from .viewer.playback import export_html
+
+    return export_html(folder, html)
+
+
+def _report_html(export) -> None:  # type: ignore[no-untyped-def]
+    print(
+        f"wrote {export.path} ({export.size_bytes / 1e6:.2f} MB, {export.frames} frames at "
+        f"{export.fps:.0f} fps; opens with no server)"
+    )
+
+
+def _run_folder(path: str) -> Path:
+    folder = Path(path)
+    if not (folder / "trajectory.npz").is_file() or not (folder / "metadata.json").is_file():
+        raise RunFolderError(
+            f"{folder} is not a run folder (no trajectory.npz and metadata.json); "
+            "make one with: coop-pin run SCENE --out DIR"
+        )
+    return folder
+
+
+def _cmd_play(args: argparse.Namespace) -> int:
+    import time
+
+    folder = _run_folder(args.run_dir)
+    if args.html:
+        _report_html(export_html_of(folder, args.html))
+        return 0
+    from .viewer.playback import play_live
+
+    server = play_live(folder, host=args.host, open_browser=args.open)
+    print(f"viewer: {server.web_url} (listening on {args.host}; Ctrl-C stops)", flush=True)
+    try:
+        deadline = time.monotonic() + args.seconds if args.seconds else None
+        while deadline is None or time.monotonic() < deadline:
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.stop()
+    return 0
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .log import read_run
+    from .plots import write_figures
+
+    folder = _run_folder(args.run_dir)
+    arrays, metadata, _ = read_run(folder)
+    paths = write_figures(arrays, [r["name"] for r in metadata["robots"]], folder)
+    print(f"wrote {len(paths)} figures into {folder}/")
+    return 0
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .checks import check_scene
+
+    print(check_scene(load_scene_spec(args.scene)))
+    return 0
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -115,6 +181,19 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("scene", nargs="?", default="paper")
     compare.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
     compare.set_defaults(run=_cmd_compare)
+    play = sub.add_parser("play", help="3D playback of a run (live viewer, or --html FILE)")
+    play.add_argument("run_dir")
+    play.add_argument("--html", default=None, help="write a self-contained HTML file instead")
+    play.add_argument("--host", default="127.0.0.1", help="address the viewer listens on")
+    play.add_argument("--open", action="store_true", help="open the viewer in a browser")
+    play.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0: Ctrl-C)")
+    play.set_defaults(run=_cmd_play)
+    plot = sub.add_parser("plot", help="the figures of a run again, from its log")
+    plot.add_argument("run_dir")
+    plot.set_defaults(run=_cmd_plot)
+    check = sub.add_parser("check", help="load a scene, check reachability and gain conditions")
+    check.add_argument("scene", help="built-in name or TOML path")
+    check.set_defaults(run=_cmd_check)
     describe = sub.add_parser("describe", help="load a scene and print its models")
     describe.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
     describe.set_defaults(run=_cmd_describe)
@@ -136,6 +215,7 @@ def _parser() -> argparse.ArgumentParser:
         cmd.add_argument("--no-plots", action="store_true", help="skip the figures")
         cmd.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
         cmd.add_argument("--quiet", action="store_true", help="no progress bar")
+        cmd.add_argument("--html", default=None, help="also export the playback to this HTML file")
         cmd.set_defaults(run=_cmd_run if name == "run" else _cmd_demo)
     return parser
 

@@ -133,3 +133,7 @@ class JointNotFound(RobotLoadError, KeyError):
 
     def __str__(self) -> str:
         return self._message
+
+
+class RunFolderError(CoopPinError, FileNotFoundError):
+    """A folder that is not a run folder (no trajectory.npz and metadata.json)."""

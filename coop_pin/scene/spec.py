@@ -95,7 +95,14 @@ def _tuples(values: dict, keys: tuple[str, ...]) -> dict:
 
 def spec_from_dict(data: dict) -> SceneSpec:
     """Rebuild a `SceneSpec` from `dataclasses.asdict` output (e.g. a run's metadata.json)."""
-    robot_keys = ("base_position", "base_rpy", "locked_joints", "package_dirs", "posture", "friction")
+    robot_keys = (
+        "base_position",
+        "base_rpy",
+        "locked_joints",
+        "package_dirs",
+        "posture",
+        "friction",
+    )
     robots = tuple(RobotSpec(**_tuples(r, robot_keys)) for r in data["robots"])
     obj = ObjectSpec(**_tuples(data["object"], ("position", "rpy")))
     grasps = tuple(GraspSpec(**g) for g in data["grasps"])

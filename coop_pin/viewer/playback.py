@@ -7,6 +7,8 @@ The viewer only reads a run folder (metadata.json for the scene, trajectory.npz 
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -150,7 +152,9 @@ class Playback:
         q = np.zeros(self.scene.model.nq)
         for robot, start in zip(self.scene.robots, self.scene.robot_q_index, strict=True):
             q[start : start + robot.nq] = self.arrays[f"{robot.name}.q"][k]
-        q[self.scene.object_q_index :] = _object_configuration(self.scene, self.arrays["object.pose"][k])
+        q[self.scene.object_q_index :] = _object_configuration(
+            self.scene, self.arrays["object.pose"][k]
+        )
         return q
 
     def animation(self, frames: Frames) -> Animation:
@@ -194,7 +198,7 @@ def export_html(folder: Path | str, html: Path | str, max_fps: float = MAX_FPS) 
     scene, arrays, _ = scene_of_run(folder)
     server = start_server(LOOPBACK)
     try:
-        viewer = meshcat.Visualizer(zmq_url=server.zmq_url)
+        viewer = _connect(server)
         playback = Playback(scene, arrays, viewer)
         frames = decimate(arrays["t"], max_fps)
         playback.draw(0)
@@ -207,11 +211,19 @@ def export_html(folder: Path | str, html: Path | str, max_fps: float = MAX_FPS) 
     return HtmlExport(path, path.stat().st_size, int(frames.indices.size), frames.fps)
 
 
-def play_live(folder: Path | str, host: str = LOOPBACK, open_browser: bool = False) -> ServerProcess:
+def _connect(server: ServerProcess) -> meshcat.Visualizer:
+    """A visualizer on `server` (meshcat's own "You can open..." line is not printed)."""
+    with contextlib.redirect_stdout(io.StringIO()):
+        return meshcat.Visualizer(zmq_url=server.zmq_url)
+
+
+def play_live(
+    folder: Path | str, host: str = LOOPBACK, open_browser: bool = False
+) -> ServerProcess:
     """Start a viewer on `host` (loopback by default), load the run's animation, print its URL."""
     scene, arrays, _ = scene_of_run(folder)
     server = start_server(host)
-    viewer = meshcat.Visualizer(zmq_url=server.zmq_url)
+    viewer = _connect(server)
     playback = Playback(scene, arrays, viewer)
     playback.draw(0)
     viewer.set_animation(playback.animation(decimate(arrays["t"])), play=True, repetitions=1000)

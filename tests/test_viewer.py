@@ -1,0 +1,152 @@
+"""Browser playback: loopback-only viewer, self-contained HTML, rendered by headless Chromium."""
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from coop_pin.cli import main
+from coop_pin.viewer.playback import decimate, export_html
+from coop_pin.viewer.server import start_server
+
+CHROMIUM_FLAGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+    "--hide-scrollbars", "--disable-background-networking", "--disable-component-update",
+    "--disable-sync", "--no-first-run", "--window-size=1280,720",
+]  # fmt: skip
+
+
+def chromium() -> str:
+    path = shutil.which("chromium")
+    if path is None:
+        if os.environ.get("CI"):
+            pytest.fail("chromium is not installed (.ci/run installs it with apt-get)")
+        pytest.skip("chromium is not installed (apt-get install chromium)")
+    return path
+
+
+def listening_addresses(pid: int) -> list[str]:
+    """Local addresses of the TCP sockets in LISTEN state owned by process `pid` (/proc)."""
+    inodes = set()
+    for fd in Path(f"/proc/{pid}/fd").iterdir():
+        target = os.readlink(fd)
+        if target.startswith("socket:["):
+            inodes.add(target[8:-1])
+    addresses = []
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        for line in Path(table).read_text().splitlines()[1:]:
+            fields = line.split()
+            if fields[3] == "0A" and fields[9] in inodes:  # 0A = LISTEN
+                addresses.append(fields[1])
+    return addresses
+
+
+def decode(address: str) -> str:
+    host, port = address.split(":")
+    if len(host) == 8:
+        return ".".join(str(int(host[i : i + 2], 16)) for i in (6, 4, 2, 0)) + f":{int(port, 16)}"
+    return f"[{host}]:{int(port, 16)}"
+
+
+def test_the_viewer_listens_on_loopback_only():
+    server = start_server()
+    try:
+        time.sleep(0.3)
+        addresses = [decode(a) for a in listening_addresses(server.process.pid)]
+        assert len(addresses) == 2, addresses  # zmq and http/websocket
+        assert all(a.startswith("127.0.0.1:") for a in addresses), addresses
+        assert server.web_url.startswith("http://127.0.0.1:")
+    finally:
+        server.stop()
+
+
+def test_play_command_live_viewer_is_loopback_only(paper_run):
+    command = [sys.executable, "-m", "coop_pin", "play", str(paper_run), "--seconds", "20"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+    try:
+        line = process.stdout.readline()
+        assert line.startswith("viewer: http://127.0.0.1:"), line
+        children = Path(f"/proc/{process.pid}/task/{process.pid}/children").read_text().split()
+        addresses = [decode(a) for child in children for a in listening_addresses(int(child))]
+        assert addresses and all(a.startswith("127.0.0.1:") for a in addresses), addresses
+    finally:
+        process.terminate()
+        process.wait(timeout=10)
+
+
+def test_decimation_is_at_most_60_frames_per_second():
+    frames = decimate(np.arange(0, 6.0005, 1e-3))
+    assert frames.fps <= 60.0 and frames.fps > 50.0
+    assert frames.indices[-1] == 6000
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    assert main(["run", "paper", "--out", str(out), "--no-plots", "--quiet"]) == 0
+    return out
+
+
+def screenshot(html: Path, budget_ms: int, tmp: Path) -> np.ndarray:
+    png = tmp / f"shot_{budget_ms}.png"
+    subprocess.run(
+        [
+            chromium(), *CHROMIUM_FLAGS, f"--user-data-dir={tmp / f'profile_{budget_ms}'}",
+            f"--virtual-time-budget={budget_ms}", f"--screenshot={png}", html.resolve().as_uri(),
+        ],
+        check=True, capture_output=True, timeout=120,
+    )  # fmt: skip
+    return imread(png)[..., :3]
+
+
+def test_exported_paper_playback_renders_in_chromium(paper_run, tmp_path):
+    html = tmp_path / "paper.html"
+    export = export_html(paper_run, html)
+    assert export.size_bytes < 5e6
+    assert export.frames > 300  # 6 s at ~59 fps
+    page = html.read_text()
+    assert re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", page) is None  # nothing fetched
+    early, late = screenshot(html, 500, tmp_path), screenshot(html, 3000, tmp_path)
+    # Drawn, not blank: the robots' greys and the bar/arrow colours, not only the background.
+    for image in (early, late):
+        colours = np.unique((image * 31).astype(int).reshape(-1, 3), axis=0)
+        assert len(colours) > 50
+        saturated_red = (image[..., 0] > 0.6) & (image[..., 1] < 0.35) & (image[..., 2] < 0.35)
+        assert saturated_red.sum() > 30  # the force arrows
+    assert np.abs(early - late).mean() > 1e-3  # two virtual times, two pictures
+
+
+def test_cli_play_html_plot_scenes_robots(paper_run, tmp_path, capsys):
+    assert main(["play", str(paper_run), "--html", str(tmp_path / "p.html")]) == 0
+    assert "opens with no server" in capsys.readouterr().out
+    assert main(["plot", str(paper_run)]) == 0
+    assert (paper_run / "fig1_object.png").is_file()
+    assert main(["scenes"]) == 0 and "paper" in capsys.readouterr().out
+    assert main(["robots"]) == 0
+    names = capsys.readouterr().out.split()
+    assert "panda" in names and "ur5" in names
+
+
+def test_cli_check_reports_and_fails_with_one_line(tmp_path, capsys):
+    assert main(["check", "paper"]) == 0
+    out = capsys.readouterr().out
+    assert "desired path over one period" in out and "(37) l = 30 >=" in out
+    broken = tmp_path / "broken.toml"
+    broken.write_text(
+        'name = "broken"\n[object]\nurdf = "bar"\nroot_joint = "planar"\n'
+        '[[robots]]\nname = "r1"\nurdf = "planar_3r"\ngrasp_frame = "wrist"\n'
+        '[[grasps]]\nrobot = "r1"\nobject_frame = "grasp_1"\n'
+    )
+    assert main(["check", str(broken)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("coop-pin: error: frame 'wrist' not found in ")
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert main(["play", str(tmp_path)]) == 2
+    assert "is not a run folder" in capsys.readouterr().err
