@@ -88,14 +88,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0 if summary.status == "completed" else 1
 
 
-def export_html_of(folder: Path, html: str):  # type: ignore[no-untyped-def]
+def export_html_of(folder: Path, html: str):
     """Export the playback of a run folder (imports the viewer only when asked for)."""
     from .viewer.playback import export_html
 
     return export_html(folder, html)
 
 
-def _report_html(export) -> None:  # type: ignore[no-untyped-def]
+def _report_html(export) -> None:
     print(
         f"wrote {export.path} ({export.size_bytes / 1e6:.2f} MB, {export.frames} frames at "
         f"{export.fps:.0f} fps; opens with no server)"

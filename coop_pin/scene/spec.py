@@ -111,6 +111,6 @@ def spec_from_dict(data: dict) -> SceneSpec:
         robots=robots,
         object=obj,
         grasps=grasps,
-        gravity=tuple(data["gravity"]),  # type: ignore[arg-type]
+        gravity=tuple(data["gravity"]),
         description=data.get("description", ""),
     )

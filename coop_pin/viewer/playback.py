@@ -179,6 +179,7 @@ def _face_the_plane(viewer: meshcat.Visualizer, root: meshcat.Visualizer, scene:
     transform[:3, :3] = pin.utils.rotate("x", np.pi / 2)
     transform[:3, 3] = -transform[:3, :3] @ centre
     root.set_transform(transform)
+    viewer["/Axes"].set_property("visible", False)
     span = max(1.0, float(np.ptp(bases[:, 0])))
     viewer["/Cameras/default/rotated/<object>"].set_property("position", [0.0, 0.0, 1.4 * span])
 

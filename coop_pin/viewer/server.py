@@ -22,7 +22,7 @@ LOOPBACK = "127.0.0.1"
 class BoundBridge(ZMQWebSocketBridge):
     """meshcat's ZMQ/websocket bridge with its HTTP server bound to `host` only."""
 
-    def make_app(self):  # type: ignore[no-untyped-def]
+    def make_app(self):
         """The tornado application, whose `listen` binds the bridge's host."""
         app = super().make_app()
         listen = app.listen
