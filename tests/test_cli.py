@@ -66,3 +66,33 @@ def test_adaptation_beats_the_non_adaptive_baseline():
     assert adaptive["object_error_final"] < 0.1 * fixed["object_error_final"]
     table = markdown_table(rows)
     assert table.count("\n") == 3 and "non-adaptive (Gamma = 0)" in table
+
+
+def test_ctrl_c_stops_the_run_and_keeps_the_log(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "interrupted"
+    command = [
+        sys.executable,
+        "-m",
+        "coop_pin",
+        "run",
+        "paper",
+        "--duration",
+        "60",
+        "--out",
+        str(out),
+    ]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)  # imports, model loading, then about a second of simulation
+    process.send_signal(signal.SIGINT)
+    stdout, _ = process.communicate(timeout=120)
+    assert process.returncode == 1
+    assert "run interrupted: interrupted by the user at t = " in stdout
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["status"] == "interrupted" and meta["samples"] > 10
+    with np.load(out / "trajectory.npz", allow_pickle=False) as data:
+        assert data["t"].size == meta["samples"] and np.all(np.isfinite(data["robot1.q"]))
