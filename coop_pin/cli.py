@@ -40,14 +40,10 @@ def _cmd_describe(args: argparse.Namespace) -> int:
 
 
 def _experiment_for(args: argparse.Namespace):
-    from .experiment import ExperimentConfig, paper_experiment
+    from .experiment import ExperimentConfig, scene_experiment
     from .plant.plant import PlantConfig
     from .plant.sensors import SensorConfig
 
-    if args.scene != "paper":
-        raise SceneError(
-            f"scene '{args.scene}' has no desired motion to run yet; runnable scenes: paper"
-        )
     config = ExperimentConfig(
         duration=args.duration,
         mode=args.mode,
@@ -56,14 +52,14 @@ def _experiment_for(args: argparse.Namespace):
         seed=args.seed,
         plant=PlantConfig(sensors=SensorConfig(seed=args.seed)),
     )
-    return paper_experiment(config)
+    return scene_experiment(build_scene(load_scene_spec(args.scene)), config)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from .run import progress_printer, run_experiment
 
     experiment = _experiment_for(args)
-    out = Path(args.out or f"runs/{args.scene}")
+    out = Path(args.out or f"runs/{Path(args.scene).stem}")
     progress = None if args.quiet else progress_printer(args.duration)
     summary = run_experiment(experiment, out, plots=not args.no_plots, progress=progress)
     if progress is not None:
@@ -156,7 +152,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     """The main job: the scene's summary, then the paper's Section V run into runs/paper."""
     _cmd_describe(args)
     status = _cmd_run(args)
-    folder = Path(args.out or f"runs/{args.scene}").resolve()
+    folder = Path(args.out or f"runs/{Path(args.scene).stem}").resolve()
     print(f"figures: {folder}/fig1_object.png ... fig4_torque.png; log: {folder}/trajectory.npz")
     return status
 
@@ -202,7 +198,7 @@ def _parser() -> argparse.ArgumentParser:
         ("demo", "the main job"),
     ):
         cmd = sub.add_parser(name, help=text)
-        cmd.add_argument("scene", nargs="?", default="paper", help="built-in scene name")
+        cmd.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
         cmd.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
         cmd.add_argument(
             "--mode", default="A", choices=["A", "B"], help="A: closed chain; B: prescribed paths"

@@ -19,8 +19,10 @@ import pinocchio as pin
 from .control.decentralized import DecentralizedController
 from .control.gains import Gains
 from .control.regressor import PinocchioRegressor
-from .desired.signals import AlignLastLink, DesiredSignals, Redundancy
+from .desired.signals import AlignLastLink, DesiredSignals, HoldPosture, Redundancy
 from .desired.trajectory import (
+    MinimumJerkPlanar,
+    MinimumJerkSE3,
     PlanarMotion,
     RootJointMotion,
     paper_trajectory,
@@ -36,6 +38,7 @@ from .simulate import RunResult, simulate_continuous, simulate_sampled
 
 LOOPS = ("sampled", "continuous")
 MODES = ("A", "B")
+GENERIC_DAMPING_PER_INERTIA = 10.0  # K = 10 diag(M(q_0)) [1/s] for scenes other than the paper
 BASELINES = ("none", "no_adaptation", "true_velocity")
 
 
@@ -203,8 +206,14 @@ def build_experiment(
     config: ExperimentConfig,
     redundancy: Redundancy | None = None,
     gamma_default: Callable[[Sequence[str]], np.ndarray] | float = 1.0,
+    damping_per_inertia: float | None = None,
 ) -> Experiment:
-    """Plant, desired signals and controllers for `scene` following `trajectory`."""
+    """Plant, desired signals and controllers for `scene` following `trajectory`.
+
+    `damping_per_inertia` = kappa sets the default K = kappa diag(M(q_0)) per robot. The r
+    dynamics (27) carry -l M r + K r, so K must stay below l M on every joint: a fixed K = 20 I
+    destabilises a light wrist (M_jj ~ 0.01 kg m^2: K / M = 2000 1/s against l = 30 1/s).
+    """
     desired = DesiredSignals(
         scene,
         trajectory,
@@ -234,7 +243,12 @@ def build_experiment(
         )
         theta_hat_0 = regressor.parameters(belief, config.friction_estimate)
         default = gamma_default(regressor.names) if callable(gamma_default) else gamma_default
-        options: dict[str, Any] = {"Gamma": default} | dict(config.gains)
+        options: dict[str, Any] = {"Gamma": default}
+        if damping_per_inertia is not None:
+            start = scene.robot_q_index[i]
+            M0 = pin.crba(robot.model, robot.model.createData(), q0[start : start + robot.nq])
+            options["K"] = damping_per_inertia * np.diag(np.diag(M0))
+        options |= dict(config.gains)
         gains = Gains.build(robot.nq, len(scene.grasps[i].task_axes), regressor.size, **options)
         if config.baseline == "no_adaptation":
             gains = gains.without_adaptation()
@@ -260,3 +274,42 @@ def paper_experiment(config: ExperimentConfig | None = None) -> Experiment:
         AlignLastLink((0.0, np.pi)),
         paper_adaptation_gain,
     )
+
+
+def motion_trajectory(scene: Scene) -> Callable[[float], PlanarMotion | RootJointMotion]:
+    """The minimum-jerk trajectory of the scene's [motion] waypoints."""
+    motion = scene.spec.motion
+    if motion is None:
+        raise SceneError(
+            f"scene '{scene.spec.name}' has no desired motion; add a [motion] table "
+            "(times, poses) to its file"
+        )
+    size = 3 if scene.planar else 6
+    if any(len(p) != size for p in motion.poses):
+        raise SceneError(
+            f"motion poses of a {scene.object.root_joint} object have {size} numbers "
+            + ("(x, y, theta)" if scene.planar else "(x, y, z, roll, pitch, yaw)")
+        )
+    if scene.planar:
+        return MinimumJerkPlanar(motion.times, motion.poses)
+    placements = [pin.SE3(pin.rpy.rpyToMatrix(*p[3:]), np.array(p[:3])) for p in motion.poses]
+    return MinimumJerkSE3(motion.times, placements)
+
+
+def scene_experiment(scene: Scene, config: ExperimentConfig | None = None) -> Experiment:
+    """The experiment of a scene: the paper's for the built-in paper scene, else its [motion]."""
+    config = config or ExperimentConfig()
+    motion = scene.spec.motion
+    if scene.spec.name == "paper" and motion is None:
+        return paper_experiment(config)
+    trajectory = motion_trajectory(scene)
+    assert motion is not None
+    if motion.redundancy not in ("hold", "align"):
+        raise SceneError(f"motion redundancy '{motion.redundancy}' unknown; use 'hold' or 'align'")
+    redundancy: Redundancy = HoldPosture()
+    if motion.redundancy == "align":
+        if len(motion.align_offsets) != len(scene.robots):
+            raise SceneError("redundancy 'align' needs align_offsets, one per robot [rad]")
+        redundancy = AlignLastLink(tuple(motion.align_offsets))
+    config = replace(config, internal_force=motion.internal_force)
+    return build_experiment(scene, trajectory, config, redundancy, 1.0, GENERIC_DAMPING_PER_INERTIA)

@@ -57,7 +57,9 @@ def test_run_options_and_errors(tmp_path, capsys):
     assert not list(out.glob("*.png"))
     assert json.loads((out / "metadata.json").read_text())["baseline"] == "no_adaptation"
     assert main(["run", "panda_pair", "--duration", "0.1", "--quiet"]) == 2
-    assert "has no desired motion to run yet" in capsys.readouterr().err
+    assert (
+        "scene 'panda_pair' has no desired motion; add a [motion] table" in capsys.readouterr().err
+    )
 
 
 def test_adaptation_beats_the_non_adaptive_baseline():
@@ -96,3 +98,80 @@ def test_ctrl_c_stops_the_run_and_keeps_the_log(tmp_path):
     assert meta["status"] == "interrupted" and meta["samples"] > 10
     with np.load(out / "trajectory.npz", allow_pickle=False) as data:
         assert data["t"].size == meta["samples"] and np.all(np.isfinite(data["robot1.q"]))
+
+
+ARM_URDF = """<?xml version="1.0"?>
+<robot name="lanky">
+  <link name="root"/>
+  <joint name="shoulder" type="revolute"><parent link="root"/><child link="upper"/>
+    <axis xyz="0 0 1"/><limit lower="-6.3" upper="6.3" effort="300" velocity="10"/></joint>
+  <link name="upper"><inertial><origin xyz="0.5 0 0"/><mass value="1.2"/>
+    <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
+  <joint name="elbow" type="revolute"><parent link="upper"/><child link="fore"/>
+    <origin xyz="1.1 0 0"/><axis xyz="0 0 1"/><limit lower="-6.3" upper="6.3" effort="300" velocity="10"/></joint>
+  <link name="fore"><inertial><origin xyz="0.45 0 0"/><mass value="0.9"/>
+    <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.06" iyz="0" izz="0.06"/></inertial></link>
+  <joint name="wrist" type="revolute"><parent link="fore"/><child link="hand"/>
+    <origin xyz="0.9 0 0"/><axis xyz="0 0 1"/><limit lower="-6.3" upper="6.3" effort="100" velocity="10"/></joint>
+  <link name="hand"><inertial><origin xyz="0 0 0"/><mass value="0.2"/>
+    <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.02"/></inertial></link>
+  <joint name="palm_joint" type="fixed"><parent link="hand"/><child link="palm"/></joint>
+  <link name="palm"/>
+</robot>
+"""
+
+SCENE_TOML = """
+name = "lanky_pair"
+gravity = [0.0, -9.81, 0.0]
+
+[object]
+urdf = "bar"
+root_joint = "planar"
+position = [1.0, 1.2, 0.0]
+
+[[robots]]
+name = "west"
+urdf = "lanky.urdf"
+grasp_frame = "palm"
+base_position = [0.0, 0.0, 0.0]
+posture = [1.9, -1.9, 0.0]
+
+[[robots]]
+name = "east"
+urdf = "lanky.urdf"
+grasp_frame = "palm"
+base_position = [2.0, 0.0, 0.0]
+posture = [1.2, 1.9, 0.0]
+
+[[grasps]]
+robot = "west"
+object_frame = "grasp_1"
+
+[[grasps]]
+robot = "east"
+object_frame = "grasp_2"
+
+[motion]
+times = [0.0, 1.5, 3.0]
+poses = [[1.0, 1.2, 0.0], [1.1, 1.35, 0.2], [1.0, 1.25, -0.1]]
+internal_force = 20.0
+"""
+
+
+def test_own_urdf_scene_from_toml_runs_to_convergence(tmp_path, capsys):
+    """An arm that exists nowhere else in the repository, two of them, from a TOML file."""
+    (tmp_path / "lanky.urdf").write_text(ARM_URDF)
+    (tmp_path / "lanky_pair.toml").write_text(SCENE_TOML)
+    out = tmp_path / "run"
+    args = ["run", str(tmp_path / "lanky_pair.toml"), "--duration", "5", "--out", str(out)]
+    assert main([*args, "--quiet", "--no-plots", "--html", str(tmp_path / "lanky.html")]) == 0
+    text = capsys.readouterr().out
+    assert "opens with no server" in text
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["object_position_error_final"] < 1e-3
+    for robot in ("west", "east"):
+        assert metrics["robots"][robot]["force_error_final"] < 0.05
+    with np.load(out / "trajectory.npz", allow_pickle=False) as data:
+        assert data["residual.position"].max() < 1e-6
+        position = np.linalg.norm(data["object.pose"][:, :2] - data["object.pose_d"][:, :2], axis=1)
+    assert position[0] > 0.03  # it started off the path (the default offsets)

@@ -111,3 +111,40 @@ def free_root_motion(
         np.concatenate([v_local, w_local]),
         np.concatenate([a_local, R.T @ acceleration[3:]]),
     )
+
+
+class MinimumJerkSE3:
+    """Rest-to-rest minimum-jerk segments through SE(3) waypoints (free-flyer objects).
+
+    Position follows the quintic profile along the straight segment; orientation follows the
+    same profile along the geodesic R_k exp(s log(R_k' R_{k+1})) of SO(3).
+
+    Args:
+        times: Strictly increasing arrival times [s].
+        placements: One pin.SE3 per time (the object root in the world).
+    """
+
+    def __init__(self, times: Sequence[float], placements: Sequence[pin.SE3]) -> None:
+        self.times = np.asarray(times, dtype=float)
+        self.placements = [p.copy() for p in placements]
+        if len(self.placements) != self.times.size or self.times.size < 2:
+            raise SceneError("SE(3) waypoints need >= 2 times and one placement per time")
+        if np.any(np.diff(self.times) <= 0):
+            raise SceneError(f"waypoint times must increase strictly, got {self.times.tolist()}")
+
+    def __call__(self, t: float) -> RootJointMotion:
+        """The desired root-joint motion at t (held at the last waypoint after the end)."""
+        k = int(np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, self.times.size - 2))
+        duration = self.times[k + 1] - self.times[k]
+        tau = float(np.clip((t - self.times[k]) / duration, 0.0, 1.0))
+        s, ds, dds = _minimum_jerk(tau)
+        ds, dds = ds / duration, dds / duration**2
+        start, end = self.placements[k], self.placements[k + 1]
+        delta_p = end.translation - start.translation
+        axis_angle = pin.log3(start.rotation.T @ end.rotation)  # in the start frame
+        rotation = start.rotation @ pin.exp3(s * axis_angle)
+        omega_world = start.rotation @ axis_angle  # the axis is fixed along the geodesic
+        placement = pin.SE3(rotation, start.translation + s * delta_p)
+        velocity = np.concatenate([ds * delta_p, ds * omega_world])
+        acceleration = np.concatenate([dds * delta_p, dds * omega_world])
+        return free_root_motion(placement, velocity, acceleration)

@@ -77,8 +77,29 @@ class GraspSpec:
 
 
 @dataclass(frozen=True)
+class MotionSpec:
+    """The object's desired motion: rest-to-rest minimum-jerk segments through waypoints.
+
+    Attributes:
+        times: Strictly increasing arrival times [s].
+        poses: One pose per time: (x, y, theta) for a planar object, (x, y, z, roll, pitch, yaw)
+            for a free one [m, rad].
+        internal_force: Desired internal (tension) force between the grasps [N].
+        redundancy: "hold" (redundant joints held at their initial posture) or "align" (planar:
+            each robot's joint angles sum to theta_d + its offset).
+        align_offsets: The offsets of "align", one per robot [rad].
+    """
+
+    times: tuple[float, ...]
+    poses: tuple[tuple[float, ...], ...]
+    internal_force: float = 0.0
+    redundancy: str = "hold"
+    align_offsets: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
 class SceneSpec:
-    """Robots around one object, the grasps that close the chain, and gravity [m/s^2]."""
+    """Robots around one object, the grasps that close the chain, gravity [m/s^2], a motion."""
 
     name: str
     robots: tuple[RobotSpec, ...]
@@ -86,6 +107,7 @@ class SceneSpec:
     grasps: tuple[GraspSpec, ...]
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     description: str = field(default="", compare=False)
+    motion: MotionSpec | None = None
 
 
 def _tuples(values: dict, keys: tuple[str, ...]) -> dict:
@@ -113,4 +135,17 @@ def spec_from_dict(data: dict) -> SceneSpec:
         grasps=grasps,
         gravity=tuple(data["gravity"]),
         description=data.get("description", ""),
+        motion=_motion_from_dict(data.get("motion")),
+    )
+
+
+def _motion_from_dict(data: dict | None) -> MotionSpec | None:
+    if data is None:
+        return None
+    return MotionSpec(
+        times=tuple(data["times"]),
+        poses=tuple(tuple(p) for p in data["poses"]),
+        internal_force=data.get("internal_force", 0.0),
+        redundancy=data.get("redundancy", "hold"),
+        align_offsets=tuple(data.get("align_offsets", ())),
     )

@@ -26,6 +26,12 @@ Format (paths are relative to the file):
     robot = "left"
     object_frame = "grasp_1"
     type = "weld"               # or "point"
+
+    [motion]                    # optional: what `coop-pin run` makes the object do
+    times = [0.0, 2.0]
+    poses = [[0.0, 0.0, 0.4, 0.0, 0.0, 0.0], [0.05, 0.0, 0.45, 0.0, 0.0, 0.2]]
+    internal_force = 10.0       # [N], tension between the grasps
+    redundancy = "hold"         # or "align" (planar) with align_offsets = [...]
 """
 
 from __future__ import annotations
@@ -38,7 +44,7 @@ from typing import Any
 
 from ..exceptions import SceneFileError
 from .build import resolve_source
-from .spec import GraspSpec, ObjectSpec, RobotSpec, SceneSpec
+from .spec import GraspSpec, MotionSpec, ObjectSpec, RobotSpec, SceneSpec
 
 # key -> (checker, required). A checker returns the converted value or raises TypeError(expected).
 Checker = Callable[[Any], Any]
@@ -105,7 +111,23 @@ _ROBOT = {
     "friction": (_number_or_numbers, False),
 }
 _GRASP = {"robot": (_str, True), "object_frame": (_str, True), "type": (_str, False)}
-_TABLES = {"object", "robots", "grasps"}
+_MOTION = {
+    "times": (_numbers, True),
+    "poses": (lambda v: _rows(v), True),
+    "internal_force": (_number, False),
+    "redundancy": (_str, False),
+    "align_offsets": (_numbers, False),
+}
+_TABLES = {"object", "robots", "grasps", "motion"}
+
+
+def _rows(value: Any) -> tuple[tuple[float, ...], ...]:
+    if not isinstance(value, list) or not value:
+        raise TypeError("a list of poses (lists of numbers)")
+    rows = tuple(_numbers(row) for row in value)
+    if len({len(row) for row in rows}) != 1 or len(rows[0]) not in (3, 6):
+        raise TypeError("poses of 3 numbers (x, y, theta) or 6 (x, y, z, roll, pitch, yaw)")
+    return rows
 
 
 class _Lines:
@@ -213,10 +235,14 @@ def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
             raise SceneFileError(path, table, "missing (required)", None)
     obj = _read_table(path, data["object"], _OBJECT, "object", lines, "object")
     obj["source"] = resolve_source(obj.pop("urdf"), path.parent)
+    motion = None
+    if "motion" in data:
+        motion = MotionSpec(**_read_table(path, data["motion"], _MOTION, "motion", lines, "motion"))
     return SceneSpec(
         robots=_robots(path, data["robots"], lines),
         object=ObjectSpec(**obj),
         grasps=_grasps(path, data["grasps"], lines),
+        motion=motion,
         **top,
     )
 
