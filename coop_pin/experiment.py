@@ -39,6 +39,11 @@ from .simulate import RunResult, simulate_continuous, simulate_sampled
 LOOPS = ("sampled", "continuous")
 MODES = ("A", "B")
 GENERIC_DAMPING_PER_INERTIA = 10.0  # K = 10 diag(M(q_0)) [1/s] for scenes other than the paper
+# Force-integral compliance per task axis for scenes other than the paper: on moment axes the
+# smaller rotational inertia needs a larger gamma (two Panda welds: gamma = 0.02 on the moments
+# leaves an unstable internal mode, ~6 1/s; 1.0 there is stable in both loops).
+GENERIC_GAMMA_FORCE = 0.02
+GENERIC_GAMMA_MOMENT = 1.0
 BASELINES = ("none", "no_adaptation", "true_velocity")
 
 
@@ -248,6 +253,12 @@ def build_experiment(
             start = scene.robot_q_index[i]
             M0 = pin.crba(robot.model, robot.model.createData(), q0[start : start + robot.nq])
             options["K"] = damping_per_inertia * np.diag(np.diag(M0))
+            options["gamma"] = np.array(
+                [
+                    GENERIC_GAMMA_FORCE if a < 3 else GENERIC_GAMMA_MOMENT
+                    for a in scene.grasps[i].task_axes
+                ]
+            )
         options |= dict(config.gains)
         gains = Gains.build(robot.nq, len(scene.grasps[i].task_axes), regressor.size, **options)
         if config.baseline == "no_adaptation":

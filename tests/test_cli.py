@@ -108,11 +108,13 @@ ARM_URDF = """<?xml version="1.0"?>
   <link name="upper"><inertial><origin xyz="0.5 0 0"/><mass value="1.2"/>
     <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial></link>
   <joint name="elbow" type="revolute"><parent link="upper"/><child link="fore"/>
-    <origin xyz="1.1 0 0"/><axis xyz="0 0 1"/><limit lower="-6.3" upper="6.3" effort="300" velocity="10"/></joint>
+    <origin xyz="1.1 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-6.3" upper="6.3" effort="300" velocity="10"/></joint>
   <link name="fore"><inertial><origin xyz="0.45 0 0"/><mass value="0.9"/>
     <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.06" iyz="0" izz="0.06"/></inertial></link>
   <joint name="wrist" type="revolute"><parent link="fore"/><child link="hand"/>
-    <origin xyz="0.9 0 0"/><axis xyz="0 0 1"/><limit lower="-6.3" upper="6.3" effort="100" velocity="10"/></joint>
+    <origin xyz="0.9 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-6.3" upper="6.3" effort="100" velocity="10"/></joint>
   <link name="hand"><inertial><origin xyz="0 0 0"/><mass value="0.2"/>
     <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.02"/></inertial></link>
   <joint name="palm_joint" type="fixed"><parent link="hand"/><child link="palm"/></joint>
