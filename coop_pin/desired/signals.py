@@ -210,25 +210,30 @@ class DesiredSignals:
         self._q_guess[i] = q
         return q, J, augmented
 
-    def forces(self, motion: RootJointMotion) -> list[np.ndarray]:
-        """Desired task-axis wrenches: load share plus internal force (4.5), or the literal ones."""
+    def grasp_matrix(self, motion: RootJointMotion) -> tuple[np.ndarray, np.ndarray]:
+        """W = [J_o1' ... J_om'] (task axes) and M_o a_o + h_o, so that W lambda = -(M_o a + h)."""
         model, data = self.scene.object.model, self._object_data
-        if self.literal_paper_forces:
-            theta = np.arctan2(motion.q[3], motion.q[2])
-            return [40.0 * np.array([np.cos(theta), np.sin(theta)]) for _ in self.scene.grasps]
-        inertial = pin.rnea(model, data, motion.q, motion.v, motion.a)
+        inertial = pin.rnea(model, data, motion.q, motion.v, motion.a).copy()
         pin.computeJointJacobians(model, data, motion.q)
         pin.updateFramePlacements(model, data)
+        lwa = pin.LOCAL_WORLD_ALIGNED
         W = np.hstack(
             [
-                pin.getFrameJacobian(
-                    model, data, g.object_frame_id_in_object, pin.LOCAL_WORLD_ALIGNED
-                )[a].T
+                pin.getFrameJacobian(model, data, g.object_frame_id_in_object, lwa)[a].T
                 for g, a in zip(self.scene.grasps, self._axes, strict=True)
             ]
         )
+        return W, inertial
+
+    def forces(self, motion: RootJointMotion) -> list[np.ndarray]:
+        """Desired task-axis wrenches: load share plus internal force (4.5), or the literal ones."""
+        if self.literal_paper_forces:
+            theta = np.arctan2(motion.q[3], motion.q[2])
+            return [40.0 * np.array([np.cos(theta), np.sin(theta)]) for _ in self.scene.grasps]
+        W, inertial = self.grasp_matrix(motion)
         W_pinv = np.linalg.pinv(W)
-        stacked = -W_pinv @ inertial + (np.eye(W.shape[1]) - W_pinv @ W) @ self._internal(data)
+        internal = (np.eye(W.shape[1]) - W_pinv @ W) @ self._internal(self._object_data)
+        stacked = -W_pinv @ inertial + internal
         sizes = np.cumsum([0] + [len(a) for a in self._axes])
         return [stacked[sizes[i] : sizes[i + 1]] for i in range(len(self._axes))]
 
@@ -271,13 +276,5 @@ class DesiredSignals:
         """|W lambda_d + M_o a_d + h_o|: the desired forces' violation of the object's dynamics."""
         motion = self.object_motion(t)
         forces = list(forces) if forces is not None else self.forces(motion)
-        model, data = self.scene.object.model, self._object_data
-        residual = pin.rnea(model, data, motion.q, motion.v, motion.a).copy()
-        pin.computeJointJacobians(model, data, motion.q)
-        pin.updateFramePlacements(model, data)
-        for grasp, axes, force in zip(self.scene.grasps, self._axes, forces, strict=True):
-            J = pin.getFrameJacobian(
-                model, data, grasp.object_frame_id_in_object, pin.LOCAL_WORLD_ALIGNED
-            )
-            residual += J[axes].T @ force
-        return float(np.linalg.norm(residual))
+        W, inertial = self.grasp_matrix(motion)
+        return float(np.linalg.norm(W @ np.concatenate(forces) + inertial))

@@ -246,6 +246,14 @@ def build_scene(spec: SceneSpec) -> Scene:
     robots = _load_robots(spec)
     obj = load_object(spec.object, spec.gravity)
     model, visual, collision = _combine(robots, obj, spec.gravity)
+    grasps = _grasps(spec, robots, obj, model)
+    for robot, grasp in zip(robots, grasps, strict=True):
+        if robot.nq < len(grasp.task_axes):
+            raise SceneError(
+                f"robot '{robot.name}' has {robot.nq} joints but its {grasp.type} grasp constrains "
+                f"{len(grasp.task_axes)} directions (the law needs n_i >= O_i); use a point grasp "
+                f"or an arm with at least {len(grasp.task_axes)} joints"
+            )
     q_index = tuple(int(model.idx_qs[model.getJointId(r.joint_names[0])]) for r in robots)
     v_index = tuple(int(model.idx_vs[model.getJointId(r.joint_names[0])]) for r in robots)
     root = model.getJointId(f"{obj.name}/root_joint")
@@ -256,7 +264,7 @@ def build_scene(spec: SceneSpec) -> Scene:
         model=model,
         visual_model=visual,
         collision_model=collision,
-        grasps=_grasps(spec, robots, obj, model),
+        grasps=grasps,
         robot_q_index=q_index,
         robot_v_index=v_index,
         object_q_index=int(model.idx_qs[root]),

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from ..exceptions import SceneError
-from .spec import GraspSpec, ObjectSpec, RobotSpec, SceneSpec
+from .spec import GraspSpec, MotionSpec, ObjectSpec, RobotSpec, SceneSpec
 
 
 def paper_scene() -> SceneSpec:
@@ -77,9 +77,43 @@ def panda_pair_scene() -> SceneSpec:
     )
 
 
+def three_arms_scene() -> SceneSpec:
+    """Three planar 3R arms (the paper's robot) holding a triangular plate by its corners.
+
+    Bases 1.9 m from the plate's centre, behind each corner (one hangs from above); pinned
+    (point) grasps; the plate moves and turns in the vertical plane with a 10 N internal tension.
+    """
+    bases = ((0.0, 1.9), (-1.645, -0.95), (1.645, -0.95))
+    postures = ((-0.723, -1.696, 0.0), (1.372, -1.697, 0.0), (3.466, -1.697, 0.0))
+    robots = tuple(
+        RobotSpec(
+            name=f"arm{i + 1}",
+            source="planar_3r",
+            grasp_frame="tool",
+            base_position=(x, y, 0.0),
+            posture=posture,
+        )
+        for i, ((x, y), posture) in enumerate(zip(bases, postures, strict=True))
+    )
+    return SceneSpec(
+        name="three_arms",
+        description="three planar 3R arms holding a triangular plate (point grasps)",
+        robots=robots,
+        object=ObjectSpec(source="triangle", root_joint="planar", position=(0.0, 0.0, 0.0)),
+        grasps=tuple(GraspSpec(f"arm{i + 1}", f"corner_{i + 1}", "point") for i in range(3)),
+        gravity=(0.0, -9.81, 0.0),
+        motion=MotionSpec(
+            times=(0.0, 1.5, 3.0, 4.5),
+            poses=((0.0, 0.0, 0.0), (0.1, 0.1, 0.2), (-0.05, 0.0, -0.15), (0.0, 0.0, 0.0)),
+            internal_force=10.0,
+        ),
+    )
+
+
 BUILTIN_SCENES: dict[str, Callable[[], SceneSpec]] = {
     "paper": paper_scene,
     "panda_pair": panda_pair_scene,
+    "three_arms": three_arms_scene,
 }
 
 

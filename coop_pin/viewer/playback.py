@@ -173,14 +173,16 @@ def _face_the_plane(viewer: meshcat.Visualizer, root: meshcat.Visualizer, scene:
     +90 degrees about x (world y -> z) and shifted so that the robots' centre sits at the origin;
     the camera is put in front of the plane (its node is y-up: [0, 0, d] there is -d along y here).
     """
-    bases = np.array([r.base_placement.translation for r in scene.robots])
-    centre = np.array([bases[:, 0].mean(), bases[:, 1].mean() + 0.9, 0.0])
+    points = [r.base_placement.translation for r in scene.robots]
+    points.append(np.asarray(scene.spec.object.position, dtype=float))
+    low, high = np.min(points, axis=0), np.max(points, axis=0)
+    centre = np.array([0.5 * (low[0] + high[0]), 0.5 * (low[1] + high[1]) + 0.3, 0.0])
     transform = np.eye(4)
     transform[:3, :3] = pin.utils.rotate("x", np.pi / 2)
     transform[:3, 3] = -transform[:3, :3] @ centre
     root.set_transform(transform)
     viewer["/Axes"].set_property("visible", False)
-    span = max(1.0, float(np.ptp(bases[:, 0])))
+    span = max(1.0, float(np.max(high - low)))
     viewer["/Cameras/default/rotated/<object>"].set_property("position", [0.0, 0.0, 1.4 * span])
 
 
