@@ -147,6 +147,35 @@ def _check(plant: Plant, taus: Sequence[np.ndarray]) -> str | None:
     return None
 
 
+Sample = tuple[np.ndarray, Sequence[RobotDesired], list[np.ndarray], list, list]
+
+
+def _drive(
+    plant: Plant,
+    recorder: _Recorder,
+    samples: int,
+    sample: Callable[[], Sample],
+    advance: Callable[[list[np.ndarray]], None],
+    progress: Callable[[float], None] | None,
+) -> tuple[str, str]:
+    """The loop both modes share: sample, record, check, advance; Ctrl-C and divergence stop it."""
+    try:
+        for k in range(samples):
+            wrenches, desireds, taus, terms, states = sample()
+            recorder.record(wrenches, desireds, taus, terms, states)
+            problem = _check(plant, taus)
+            if problem:
+                return "diverged", problem
+            if k == samples - 1:
+                break
+            advance(taus)
+            if progress is not None:
+                progress(plant.t)
+    except KeyboardInterrupt:
+        return "interrupted", f"interrupted by the user at t = {plant.t:.4f} s"
+    return "completed", ""
+
+
 def simulate_sampled(
     plant: Plant,
     controllers: Sequence[DecentralizedController],
@@ -161,32 +190,24 @@ def simulate_sampled(
     substeps = max(1, int(round(control_period / plant.config.dt)))
     samples = int(round(duration / control_period)) + 1
     recorder = _Recorder(plant, controllers, desired, theta_true, samples)
-    status, message = "completed", ""
-    try:
-        for k in range(samples):
-            readings = plant.measure()
-            desireds = desired(plant.t)
-            taus = []
-            for i, c in enumerate(controllers):
-                velocity = plant.robot_velocity(i) if true_velocity else None
-                force = readings[i].wrench_in_world[c.axes]
-                taus.append(c.update(readings[i].q, force, desireds[i], velocity))
-            states = [c.applied_state for c in controllers]
-            terms = [c.last for c in controllers]
-            wrenches = plant.wrenches_in_world()
-            recorder.record(wrenches, desireds, taus, terms, states)  # type: ignore[arg-type]
-            problem = _check(plant, taus)
-            if problem:
-                status, message = "diverged", problem
-                break
-            if k == samples - 1:
-                break
-            plant.set_torques(taus)
-            plant.advance(substeps)
-            if progress is not None:
-                progress(plant.t)
-    except KeyboardInterrupt:
-        status, message = "interrupted", f"interrupted by the user at t = {plant.t:.4f} s"
+
+    def sample() -> Sample:
+        readings = plant.measure()
+        desireds = desired(plant.t)
+        taus = []
+        for i, c in enumerate(controllers):
+            velocity = plant.robot_velocity(i) if true_velocity else None
+            force = readings[i].wrench_in_world[c.axes]
+            taus.append(c.update(readings[i].q, force, desireds[i], velocity))
+        states = [c.applied_state for c in controllers]
+        terms = [c.last for c in controllers]
+        return plant.wrenches_in_world(), desireds, taus, terms, states
+
+    def advance(taus: list[np.ndarray]) -> None:
+        plant.set_torques(taus)
+        plant.advance(substeps)
+
+    status, message = _drive(plant, recorder, samples, sample, advance, progress)
     return RunResult(recorder.buffer.arrays(), status, message)
 
 
@@ -265,32 +286,25 @@ def simulate_continuous(
     substeps = max(1, int(round(log_period / plant.config.dt)))
     samples = int(round(duration / log_period)) + 1
     recorder = _Recorder(plant, controllers, desired, theta_true, samples)
-    y = loop.pack()
-    status, message = "completed", ""
-    try:
-        for k in range(samples):
-            _, wrenches, desireds, states, terms = loop.evaluate(plant.t, plant.q, y)
-            taus = [
-                law.tau0 + law.force_gain @ wrenches[i, c.axes]
-                for i, (c, law) in enumerate(zip(controllers, terms, strict=True))
-            ]
-            recorder.record(wrenches, desireds, taus, terms, states)
-            problem = _check(plant, taus)
-            if problem:
-                status, message = "diverged", problem
-                break
-            if k == samples - 1:
-                break
-            for _ in range(substeps):
-                plant.q, y = rk4_step(
-                    plant.model, plant.t, plant.q, y, plant.config.dt, loop.derivative
-                )
-                plant.t += plant.config.dt
-                plant.v = y[: plant.model.nv].copy()
-            if progress is not None:
-                progress(plant.t)
-    except KeyboardInterrupt:
-        status, message = "interrupted", f"interrupted by the user at t = {plant.t:.4f} s"
+    state = {"y": loop.pack()}
+
+    def sample() -> Sample:
+        _, wrenches, desireds, states, terms = loop.evaluate(plant.t, plant.q, state["y"])
+        taus = [
+            law.tau0 + law.force_gain @ wrenches[i, c.axes]
+            for i, (c, law) in enumerate(zip(controllers, terms, strict=True))
+        ]
+        return wrenches, desireds, taus, terms, states
+
+    def advance(taus: list[np.ndarray]) -> None:  # the torques live inside the ODE here
+        for _ in range(substeps):
+            plant.q, state["y"] = rk4_step(
+                plant.model, plant.t, plant.q, state["y"], plant.config.dt, loop.derivative
+            )
+            plant.t += plant.config.dt
+            plant.v = state["y"][: plant.model.nv].copy()
+
+    status, message = _drive(plant, recorder, samples, sample, advance, progress)
     for i, c in enumerate(controllers):
-        c.state = loop.unpack_state(i, y)
+        c.state = loop.unpack_state(i, state["y"])
     return RunResult(recorder.buffer.arrays(), status, message)
