@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from .plant.initial import consistent_state, object_configuration
 from .scene import SceneSpec, build_scene
 from .scene.summary import describe_scene
+
+if TYPE_CHECKING:
+    from .experiment import Experiment
 
 
 def check_scene(spec: SceneSpec) -> str:
@@ -34,6 +39,7 @@ def _paper_checks() -> list[str]:
     times = np.linspace(0.0, 4.0, 81)
     path = [experiment.desired(t) for t in times]  # raises DesiredPathError with robot and time
     lines = ["  desired path over one period (0-4 s, 81 samples): reachable, not singular"]
+    lines.extend(_force_consistency(experiment))
     for i, controller in enumerate(experiment.controllers):
         configurations = [p[i].q for p in path[::10]]
         report = check_conditions(
@@ -46,3 +52,19 @@ def _paper_checks() -> list[str]:
         lines.append(f"  {controller.robot.name}: sufficient conditions (35)-(37) {verdict}")
         lines.append(str(report))
     return lines
+
+
+def _force_consistency(experiment: Experiment) -> list[str]:
+    """How far the consistent and the paper's literal desired forces are from moving the bar."""
+    from .desired.signals import DesiredSignals
+    from .desired.trajectory import paper_trajectory
+
+    literal = DesiredSignals(experiment.scene, paper_trajectory, literal_paper_forces=True)
+    times = np.linspace(0.0, 4.0, 41)
+    used = max(experiment.desired.object_residual(t) for t in times)
+    paper = max(literal.object_residual(t) for t in times)
+    return [
+        f"  desired forces (load share + 40 N internal): object residual {used:.2g} N: consistent",
+        f"  the paper's literal lambda_d1 = lambda_d2 = 40 [cos; sin]: residual {paper:.3g} N: "
+        "INCONSISTENT in Mode A (usable in Mode B only)",
+    ]
