@@ -77,12 +77,14 @@ class ExperimentConfig:
             `parameter_scale`; empty: use the scale.
         friction_estimate: Initial friction estimates [N m s/rad].
         gains: Overrides of `Gains.build` keyword arguments (alpha, beta, ..., Gamma).
-        object_offset: Initial object pose error added to the desired pose.
+        object_offset: Initial error [x, y, theta] added to a planar object's desired pose in
+            Mode A (free objects start on their desired pose).
         redundant_offset: Initial error added to each robot's redundant joint posture [rad].
         internal_force: Desired internal (tension) force [N].
         literal_forces: The paper's literal lambda_d1 = lambda_d2 = 40 [cos; sin] th_d
             (inconsistent in Mode A; the Fig. 2 reading in Mode B).
-        exact_start: Start exactly on the desired motion (observer matched, no offsets).
+        exact_start: Start exactly on the desired motion (observer matched, no offsets); the
+            paper experiment then also sets theta_hat(0) = theta (equations.md Section 6, item 7).
         seed: Seed of the sensor noise.
     """
 
