@@ -138,7 +138,9 @@ def test_cli_check_reports_and_fails_with_one_line(tmp_path, capsys):
     assert main(["check", "paper"]) == 0
     out = capsys.readouterr().out
     assert "desired path over one period" in out and "(37) l = 30 >=" in out
-    assert "literal lambda_d1 = lambda_d2 = 40 [cos; sin]: residual" in out and "INCONSISTENT" in out
+    assert (
+        "literal lambda_d1 = lambda_d2 = 40 [cos; sin]: residual" in out and "INCONSISTENT" in out
+    )
     broken = tmp_path / "broken.toml"
     broken.write_text(
         'name = "broken"\n[object]\nurdf = "bar"\nroot_joint = "planar"\n'
