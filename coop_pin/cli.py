@@ -148,6 +148,45 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_axes(specs: Sequence[str]) -> dict[str, list]:
+    """'name=v1,v2,...' strings to {name: [values]} (numbers where they parse)."""
+    axes: dict[str, list] = {}
+    for spec in specs:
+        name, _, values = spec.partition("=")
+        if not name or not values:
+            raise SceneError(f"--grid takes NAME=V1,V2,... (got '{spec}')")
+        axes[name.strip()] = [_number_or_text(v) for v in values.split(",")]
+    return axes
+
+
+def _number_or_text(text: str) -> float | int | str:
+    try:
+        number = float(text)
+    except ValueError:
+        return text.strip()
+    return int(number) if number.is_integer() and "." not in text else number
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import json
+
+    from .experiment import ExperimentConfig
+    from .sweep import grid, random_points, run_sweep, summarize, write_csv
+
+    if args.random:
+        ranges = {k: (float(v[0]), float(v[1])) for k, v in _parse_axes(args.random).items()}
+        points = random_points(args.samples, ranges, args.seed)
+    else:
+        points = grid(**_parse_axes(args.grid or ["seed=0"]))
+    rows = run_sweep(
+        args.scene, points, ExperimentConfig(duration=args.duration), args.scheduler, args.workers
+    )
+    write_csv(rows, args.out)
+    print(f"wrote {args.out} ({len(rows)} runs)")
+    print(json.dumps(summarize(rows), indent=2))
+    return 0
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     """The main job: the scene's summary, then the paper's Section V run into runs/paper."""
     _cmd_describe(args)
@@ -190,6 +229,17 @@ def _parser() -> argparse.ArgumentParser:
     check = sub.add_parser("check", help="load a scene, check reachability and gain conditions")
     check.add_argument("scene", help="built-in name or TOML path")
     check.set_defaults(run=_cmd_check)
+    sweep = sub.add_parser("sweep", help="run a scene over a grid or random samples; one table")
+    sweep.add_argument("scene", help="built-in name or TOML path")
+    sweep.add_argument("--grid", action="append", help="NAME=V1,V2,... (repeat for more axes)")
+    sweep.add_argument("--random", action="append", help="NAME=LOW,HIGH (uniform samples)")
+    sweep.add_argument("--samples", type=int, default=10, help="number of random samples")
+    sweep.add_argument("--seed", type=int, default=0, help="seed of the random samples")
+    sweep.add_argument("--duration", type=float, default=6.0, help="simulated time per run [s]")
+    sweep.add_argument("--out", default="sweep.csv", help="the CSV table")
+    sweep.add_argument("--scheduler", default=None, help="Dask scheduler address (default: local)")
+    sweep.add_argument("--workers", type=int, default=None, help="local worker processes")
+    sweep.set_defaults(run=_cmd_sweep)
     describe = sub.add_parser("describe", help="load a scene and print its models")
     describe.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
     describe.set_defaults(run=_cmd_describe)

@@ -1,0 +1,67 @@
+"""Sweeps: a grid on a Dask LocalCluster and on local processes; each run reproducible."""
+
+import csv
+import json
+
+import pytest
+
+from coop_pin import SceneError
+from coop_pin.cli import main
+from coop_pin.experiment import ExperimentConfig
+from coop_pin.sweep import grid, random_points, run_point, run_sweep, summarize, write_csv
+
+SHORT = ExperimentConfig(duration=0.6)
+
+
+def test_grid_and_random_points():
+    assert grid(a=[1, 2], b=["x", "y"]) == [
+        {"a": 1, "b": "x"}, {"a": 1, "b": "y"}, {"a": 2, "b": "x"}, {"a": 2, "b": "y"},
+    ]  # fmt: skip
+    first, again = (
+        random_points(5, {"parameter_scale": (1.0, 1.5)}, 3),
+        random_points(5, {"parameter_scale": (1.0, 1.5)}, 3),
+    )
+    assert first == again and all(1.0 <= p["parameter_scale"] <= 1.5 for p in first)
+    assert len({p["seed"] for p in first}) == 5
+
+
+def test_sweep_on_a_dask_local_cluster_matches_local_runs(tmp_path):
+    from dask.distributed import Client, LocalCluster
+
+    points = grid(parameter_scale=[1.0, 1.4285714], **{"gains.ell": [30.0]}, seed=[7])
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        with Client(cluster) as client:
+            on_dask = run_sweep("paper", points, SHORT, scheduler=client)
+    local = run_sweep("paper", points, SHORT, workers=2)
+    assert [r["parameter_scale"] for r in on_dask] == [1.0, 1.4285714]
+    for a, b in zip(on_dask, local, strict=True):
+        assert a == b  # the same point, the same run, wherever it ran
+    assert on_dask[0]["object_error_final"] != on_dask[1]["object_error_final"]  # the scale acts
+    write_csv(on_dask, tmp_path / "sweep.csv")
+    rows = list(csv.DictReader((tmp_path / "sweep.csv").open()))
+    assert len(rows) == 2 and "object_error_final" in rows[0]
+    summary = summarize(on_dask)
+    assert summary["runs"] == 2 and 0.0 <= summary["fraction_converged"] <= 1.0
+
+
+def test_a_noisy_point_is_reproducible_from_its_seed():
+    point = {"seed": 11, "sensors.encoder_noise": 1e-4, "sensors.force_noise": 0.05}
+    assert run_point("paper", point, SHORT) == run_point("paper", point, SHORT)
+    other = run_point("paper", point | {"seed": 12}, SHORT)
+    assert other["object_error_final"] != run_point("paper", point, SHORT)["object_error_final"]
+
+
+def test_unknown_sweep_parameter():
+    with pytest.raises(SceneError, match="sweep parameter 'speed' unknown; use gains.NAME"):
+        run_point("paper", {"speed": 2.0}, SHORT)
+
+
+def test_sweep_command(tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    args = ["sweep", "paper", "--grid", "parameter_scale=1.0,1.2", "--duration", "0.3"]
+    assert main([*args, "--out", str(out), "--workers", "2"]) == 0
+    text = capsys.readouterr().out
+    assert f"wrote {out} (2 runs)" in text
+    assert json.loads(text[text.index("{") :])["runs"] == 2
