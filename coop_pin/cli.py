@@ -202,6 +202,18 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     if args.scene != "paper":
         raise SceneError(f"compare runs the paper scene only, not '{args.scene}'")
+    if args.sensors:
+        from .compare import sensor_table
+        from .plant.plant import PlantConfig
+        from .plant.sensors import SensorConfig
+
+        sensors = SensorConfig(encoder_counts_per_revolution=2**16, force_noise=0.05, seed=1)
+        config = ExperimentConfig(duration=args.duration, plant=PlantConfig(sensors=sensors))
+        print(
+            "16-bit encoders (65536 counts per revolution), force sensors with 0.05 N noise:\n"
+            + sensor_table(compare_baselines(config, ["none", "finite_difference"]))
+        )
+        return 0
     rows = compare_baselines(ExperimentConfig(duration=args.duration))
     print(markdown_table(rows))
     return 0
@@ -215,6 +227,9 @@ def _parser() -> argparse.ArgumentParser:
     compare = sub.add_parser("compare", help="the law against its baselines, as a table")
     compare.add_argument("scene", nargs="?", default="paper")
     compare.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
+    compare.add_argument(
+        "--sensors", action="store_true", help="observer against encoder finite differences"
+    )
     compare.set_defaults(run=_cmd_compare)
     play = sub.add_parser("play", help="3D playback of a run (live viewer, or --html FILE)")
     play.add_argument("run_dir")
@@ -255,7 +270,9 @@ def _parser() -> argparse.ArgumentParser:
         )
         cmd.add_argument("--loop", default="sampled", choices=["sampled", "continuous"])
         cmd.add_argument(
-            "--baseline", default="none", choices=["none", "no_adaptation", "true_velocity"]
+            "--baseline",
+            default="none",
+            choices=["none", "no_adaptation", "true_velocity", "finite_difference"],
         )
         cmd.add_argument("--out", default=None, help="run folder (default runs/SCENE)")
         cmd.add_argument("--no-plots", action="store_true", help="skip the figures")

@@ -17,11 +17,13 @@ LABELS = {
     "none": "adaptive, observer (the paper's law)",
     "no_adaptation": "non-adaptive (Gamma = 0), observer",
     "true_velocity": "adaptive, true joint velocities",
+    "finite_difference": "adaptive, finite differences of the encoders",
 }
 
 
 def compare_baselines(
-    config: ExperimentConfig | None = None, baselines: Sequence[str] = tuple(LABELS)
+    config: ExperimentConfig | None = None,
+    baselines: Sequence[str] = ("none", "no_adaptation", "true_velocity"),
 ) -> list[dict[str, Any]]:
     """One row per baseline: final object error, final force error, torque RMS (robot 1)."""
     config = config or ExperimentConfig()
@@ -41,6 +43,7 @@ def compare_baselines(
                 "object_error_max_after_settle": metrics["object_position_error_max_after_settle"],
                 "force_error_final": first["force_error_final"],
                 "torque_rms": first["torque_rms"],
+                "torque_chatter_rms": first["torque_chatter_rms"],
             }
         )
     return rows
@@ -58,5 +61,21 @@ def markdown_table(rows: Sequence[dict[str, Any]], settle_time: float = 4.0) -> 
             f"| {row['label']} | {row['object_error_final']:.2e} "
             f"| {row['object_error_max_after_settle']:.2e} | {row['force_error_final']:.3f} "
             f"| {row['torque_rms']:.1f} |"
+        )
+    return "\n".join(lines)
+
+
+def sensor_table(rows: Sequence[dict[str, Any]]) -> str:
+    """Observer against finite differences under sensor realism, as a markdown table."""
+    lines = [
+        "| velocity from | max object error after 4 s [m] | robot 1 force error at the end [N] "
+        "| robot 1 torque RMS [N m] | torque chatter RMS per sample [N m] |",
+        "|---|---|---|---|---|",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {row['label']} | {row['object_error_max_after_settle']:.2e} "
+            f"| {row['force_error_final']:.3f} | {row['torque_rms']:.1f} "
+            f"| {row['torque_chatter_rms']:.3f} |"
         )
     return "\n".join(lines)

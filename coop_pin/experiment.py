@@ -44,7 +44,8 @@ GENERIC_DAMPING_PER_INERTIA = 10.0  # K = 10 diag(M(q_0)) [1/s] for scenes other
 # leaves an unstable internal mode, ~6 1/s; 1.0 there is stable in both loops).
 GENERIC_GAMMA_FORCE = 0.02
 GENERIC_GAMMA_MOMENT = 1.0
-BASELINES = ("none", "no_adaptation", "true_velocity")
+BASELINES = ("none", "no_adaptation", "true_velocity", "finite_difference")
+_VELOCITY_SOURCE = {"true_velocity": "true", "finite_difference": "finite_difference"}
 
 
 def scaled_model(model: pin.Model, factor: float) -> pin.Model:
@@ -69,8 +70,9 @@ class ExperimentConfig:
         loop: "sampled" (zero-order hold at `control_period`) or "continuous".
         control_period: Controller sample period [s] (also the log period).
         plant: Plant settings (integrator, step, Baumgarte, sensors).
-        baseline: "none" (the paper's law), "no_adaptation" (Gamma = 0) or "true_velocity"
-            (the law fed the true joint velocities instead of the observer's).
+        baseline: "none" (the paper's law), "no_adaptation" (Gamma = 0), "true_velocity" (the
+            law fed the true joint velocities instead of the observer's) or "finite_difference"
+            (fed backward differences of the encoder readings, the velocity sensor it replaces).
         parameter_scale: theta_hat(0) = parameters of the plant scaled by this (1/0.7: nominal).
         belief_sources: Per robot, a URDF of the same robot as the controller believes it (its
             C/G parameters give theta_hat(0); M stays the plant's, Assumption 3). Overrides
@@ -162,7 +164,7 @@ class Experiment:
             )  # fmt: skip
         return simulate_sampled(
             self.plant, self.controllers, self.desired, self.theta_true, c.duration,
-            c.control_period, c.baseline == "true_velocity", progress,
+            c.control_period, _VELOCITY_SOURCE.get(c.baseline, "observer"), progress,
         )  # fmt: skip
 
 

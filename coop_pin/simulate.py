@@ -183,20 +183,34 @@ def simulate_sampled(
     theta_true: Sequence[np.ndarray],
     duration: float,
     control_period: float = 1e-3,
-    true_velocity: bool = False,
+    velocity_source: str = "observer",
     progress: Callable[[float], None] | None = None,
 ) -> RunResult:
-    """Sampled-data closed loop with zero-order hold (see the module docstring)."""
+    """Sampled-data closed loop with zero-order hold (see the module docstring).
+
+    `velocity_source` is "observer" (the paper's law), or for baselines "true" (the plant's
+    joint velocities) or "finite_difference" (backward differences of the encoder readings).
+    """
     substeps = max(1, int(round(control_period / plant.config.dt)))
     samples = int(round(duration / control_period)) + 1
     recorder = _Recorder(plant, controllers, desired, theta_true, samples)
+
+    previous: list[np.ndarray | None] = [None] * len(controllers)
+
+    def velocity_of(i: int, q_read: np.ndarray) -> np.ndarray | None:
+        if velocity_source == "true":
+            return plant.robot_velocity(i)
+        if velocity_source == "finite_difference":
+            last, previous[i] = previous[i], q_read
+            return np.zeros_like(q_read) if last is None else (q_read - last) / control_period
+        return None
 
     def sample() -> Sample:
         readings = plant.measure()
         desireds = desired(plant.t)
         taus = []
         for i, c in enumerate(controllers):
-            velocity = plant.robot_velocity(i) if true_velocity else None
+            velocity = velocity_of(i, readings[i].q)
             force = readings[i].wrench_in_world[c.axes]
             taus.append(c.update(readings[i].q, force, desireds[i], velocity))
         states = [c.applied_state for c in controllers]

@@ -177,3 +177,10 @@ def test_own_urdf_scene_from_toml_runs_to_convergence(tmp_path, capsys):
         assert data["residual.position"].max() < 1e-6
         position = np.linalg.norm(data["object.pose"][:, :2] - data["object.pose_d"][:, :2], axis=1)
     assert position[0] > 0.03  # it started off the path (the default offsets)
+
+
+def test_observer_beats_encoder_finite_differences_on_chatter(capsys):
+    assert main(["compare", "paper", "--sensors", "--duration", "1.0"]) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| adaptive")]
+    observer, differences = (float(line.split("|")[5]) for line in lines)
+    assert differences > 5 * observer  # the quantized encoders' difference quotients chatter
