@@ -93,7 +93,8 @@ class _Recorder:
         taus: Sequence[np.ndarray],
         terms: Sequence[LawTerms],
         states: Sequence[ControllerState],
-    ) -> None:
+    ) -> np.ndarray:
+        """Store one sample; returns the grasp position residuals (for the divergence check)."""
         plant = self.plant
         residual_position, residual_velocity = plant.constraint_residuals()
         motion, planar = self.desired.object_motion(plant.t), plant.scene.planar
@@ -127,9 +128,10 @@ class _Recorder:
                 f"{name}.theta_hat": states[i].theta_hat, f"{name}.V": V, f"{name}.Dp": terms[i].Dp,
             }  # fmt: skip
         self.buffer.record(row)
+        return residual_position
 
 
-def _check(plant: Plant, taus: Sequence[np.ndarray]) -> str | None:
+def _check(plant: Plant, taus: Sequence[np.ndarray], residual: np.ndarray) -> str | None:
     """A message when the run has diverged (NaN, or a grasp opened), else None."""
     names = [r.name for r in plant.scene.robots]
     for name, tau in zip(names, taus, strict=True):
@@ -137,7 +139,6 @@ def _check(plant: Plant, taus: Sequence[np.ndarray]) -> str | None:
             return f"robot '{name}': torque is not finite at t = {plant.t:.4f} s"
     if not (np.all(np.isfinite(plant.q)) and np.all(np.isfinite(plant.v))):
         return f"the plant state is not finite at t = {plant.t:.4f} s"
-    residual = plant.constraint_residuals()[0]
     worst = int(np.argmax(residual))
     if residual[worst] > DIVERGENCE_RESIDUAL:
         return (
@@ -162,8 +163,8 @@ def _drive(
     try:
         for k in range(samples):
             wrenches, desireds, taus, terms, states = sample()
-            recorder.record(wrenches, desireds, taus, terms, states)
-            problem = _check(plant, taus)
+            residual = recorder.record(wrenches, desireds, taus, terms, states)
+            problem = _check(plant, taus, residual)
             if problem:
                 return "diverged", problem
             if k == samples - 1:
@@ -215,7 +216,7 @@ def simulate_sampled(
             taus.append(c.update(readings[i].q, force, desireds[i], velocity))
         states = [c.applied_state for c in controllers]
         terms = [c.last for c in controllers]
-        return plant.wrenches_in_world(), desireds, taus, terms, states
+        return plant.last_true_wrenches, desireds, taus, terms, states
 
     def advance(taus: list[np.ndarray]) -> None:
         plant.set_torques(taus)
@@ -312,11 +313,10 @@ def simulate_continuous(
 
     def advance(taus: list[np.ndarray]) -> None:  # the torques live inside the ODE here
         for _ in range(substeps):
-            plant.q, state["y"] = rk4_step(
+            q, state["y"] = rk4_step(
                 plant.model, plant.t, plant.q, state["y"], plant.config.dt, loop.derivative
             )
-            plant.t += plant.config.dt
-            plant.v = state["y"][: plant.model.nv].copy()
+            plant.reset(q, state["y"][: plant.model.nv], plant.t + plant.config.dt)
 
     status, message = _drive(plant, recorder, samples, sample, advance, progress)
     for i, c in enumerate(controllers):

@@ -107,10 +107,14 @@ class Plant:
             for start, robot in zip(scene.robot_v_index, scene.robots, strict=True)
         ]
         self._accelerate = lambda t, q, v: self.dynamics.acceleration(q, v, self.tau, t)
+        self._state_version = 0  # bumped whenever q, v or t change: caches below key on it
+        self._kinematics_version = -1
+        self.last_true_wrenches = np.zeros((len(scene.grasps), 6))
 
     def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> None:
         """Set the state (use `coop_pin.plant.initial.consistent_state` for a closed chain)."""
         self.q, self.v, self.t = np.array(q, dtype=float), np.array(v, dtype=float), float(t)
+        self._state_version += 1
 
     def set_torques(self, torques: Sequence[np.ndarray]) -> None:
         """Hold each robot's joint torques [N m] until the next call."""
@@ -123,6 +127,7 @@ class Plant:
         for _ in range(steps):
             self.q, self.v = self._step(self.model, self.t, self.q, self.v, dt, self._accelerate)
             self.t += dt
+        self._state_version += 1
 
     def acceleration(self) -> np.ndarray:
         """Accelerations at the current state with the held torques (fills the true wrenches)."""
@@ -134,8 +139,12 @@ class Plant:
         return self.dynamics.read_wrenches().copy()
 
     def measure(self) -> tuple[RobotMeasurement, ...]:
-        """Each robot's sensor readings now: encoders, wrist wrench (world and sensor axes)."""
+        """Each robot's sensor readings now: encoders, wrist wrench (world and sensor axes).
+
+        The true wrenches of the same instant are kept in `last_true_wrenches` (for logs).
+        """
         wrenches = self.wrenches_in_world()
+        self.last_true_wrenches = wrenches
         self._update_kinematics()
         readings = []
         for i, grasp in enumerate(self.scene.grasps):
@@ -158,8 +167,12 @@ class Plant:
         return self.v[self._slices[i]].copy()
 
     def _update_kinematics(self) -> None:
+        """Forward kinematics of the current state, once per state."""
+        if self._kinematics_version == self._state_version:
+            return
         pin.forwardKinematics(self.model, self._kinematics, self.q, self.v)
         pin.updateFramePlacements(self.model, self._kinematics)
+        self._kinematics_version = self._state_version
 
     def object_pose(self) -> np.ndarray:
         """Object root pose in the world: position xyz [m] and quaternion xyzw."""
