@@ -42,6 +42,7 @@ GENERIC_DAMPING_PER_INERTIA = 10.0  # K = 10 diag(M(q_0)) [1/s] for scenes other
 # Force-integral compliance per task axis for scenes other than the paper: on moment axes the
 # smaller rotational inertia needs a larger gamma (two Panda welds: gamma = 0.02 on the moments
 # leaves an unstable internal mode, ~6 1/s; 1.0 there is stable in both loops).
+GENERIC_GAMMA = 2.0  # adaptation gain of the heaviest joint's parameters (inertia-weighted)
 GENERIC_GAMMA_FORCE = 0.02
 GENERIC_GAMMA_MOMENT = 1.0
 BASELINES = ("none", "no_adaptation", "true_velocity", "finite_difference")
@@ -189,6 +190,23 @@ def _initial_state(
     return consistent_state(scene, root.q, root.v, postures, velocities)
 
 
+def acceleration_weighted_gamma(
+    regressor: PinocchioRegressor, q0: np.ndarray, mass_matrix: np.ndarray, gamma: float
+) -> np.ndarray:
+    """Gamma per parameter: `gamma`, reduced where a parameter moves the robot much more than most.
+
+    a_j = |M^-1 Y_j(q0, u)| (u a unit velocity) is how hard parameter j's estimate error pushes the
+    joint accelerations; Gamma_j = gamma min(1, median(a) / a_j). The estimates that act on light
+    joints (the paper robot's link 3, M_33 = 0.035 kg m^2; a Panda's wrist, M_77 = 0.007) excite fast
+    modes and drift with the gain the heavy links take.
+    """
+    n = mass_matrix.shape[0]
+    Y = regressor(q0, np.ones(n) / np.sqrt(n)).copy()
+    effect = np.linalg.norm(np.linalg.solve(mass_matrix, Y), axis=0)
+    reference = float(np.median(effect[effect > 0])) if np.any(effect > 0) else 1.0
+    return np.diag(gamma * np.minimum(1.0, reference / np.maximum(effect, 1e-12)))
+
+
 def _belief_model(scene: Scene, i: int, source: str) -> pin.Model:
     """Robot i loaded from `source` at its scene placement (the controller's belief)."""
     spec, robot = scene.spec.robots[i], scene.robots[i]
@@ -257,6 +275,9 @@ def build_experiment(
             start = scene.robot_q_index[i]
             M0 = pin.crba(robot.model, robot.model.createData(), q0[start : start + robot.nq])
             options["K"] = damping_per_inertia * np.diag(np.diag(M0))
+            options["Gamma"] = acceleration_weighted_gamma(
+                regressor, q0[start : start + robot.nq], M0, float(default)
+            )
             options["gamma"] = np.array(
                 [
                     GENERIC_GAMMA_FORCE if a < 3 else GENERIC_GAMMA_MOMENT
@@ -327,4 +348,6 @@ def scene_experiment(scene: Scene, config: ExperimentConfig | None = None) -> Ex
             raise SceneError("redundancy 'align' needs align_offsets, one per robot [rad]")
         redundancy = AlignLastLink(tuple(motion.align_offsets))
     config = replace(config, internal_force=motion.internal_force)
-    return build_experiment(scene, trajectory, config, redundancy, 1.0, GENERIC_DAMPING_PER_INERTIA)
+    return build_experiment(
+        scene, trajectory, config, redundancy, GENERIC_GAMMA, GENERIC_DAMPING_PER_INERTIA
+    )

@@ -125,3 +125,16 @@ def test_a_5_dof_arm_with_a_weld_is_rejected():
         "robot 'left' has 5 joints but its weld grasp constrains 6 directions (the law needs "
         "n_i >= O_i); use a point grasp or an arm with at least 6 joints"
     )
+
+
+def test_panda_pair_carries_the_box_and_its_errors_decay():
+    """Two 7-DOF Pandas (fingers locked), welds, a 3D pose trajectory, 10 N squeeze, 43 % error."""
+    scene = build_scene(builtin_scene("panda_pair"))
+    a = scene_experiment(scene, ExperimentConfig(duration=8.0)).run().arrays
+    position, orientation = object_errors(a)
+    t = a["t"]
+    assert position[(t > 1) & (t < 2)].max() > 5e-3  # the 43 % gravity error shows first ...
+    assert position[-1] < 3e-3 and orientation[-1] < 1e-2  # ... and is learnt away
+    assert position[t > 6].max() < 0.8 * position[(t > 3) & (t < 5)].max()  # still decaying
+    assert max(force_errors(a, ["left", "right"])) < 0.2
+    assert a["residual.position"].max() < 1e-6

@@ -43,7 +43,11 @@ def paper_scene() -> SceneSpec:
 
 
 def panda_pair_scene() -> SceneSpec:
-    """Two Franka Panda arms (fingers locked) facing each other, holding a 1 kg box by welds."""
+    """Two Franka Panda arms (fingers locked) facing each other, holding a 1 kg box by welds.
+
+    The box is lifted 5 cm, shifted and turned (about 0.15 rad), then moved back through a second
+    pose, with a 10 N internal tension between the grasps.
+    """
     fingers = ("panda_finger_joint1", "panda_finger_joint2")
     posture = (0.0, -0.19, 0.0, -1.84, 0.0, 1.65, 0.785)
     return SceneSpec(
@@ -74,6 +78,15 @@ def panda_pair_scene() -> SceneSpec:
             GraspSpec(robot="right", object_frame="grasp_2", type="weld"),
         ),
         gravity=(0.0, 0.0, -9.81),
+        motion=MotionSpec(
+            times=(0.0, 1.5, 3.0),
+            poses=(
+                (0.0, 0.0, 0.4, 0.0, 0.0, 0.0),
+                (0.05, 0.05, 0.45, 0.0, 0.0, 0.15),
+                (-0.03, -0.05, 0.42, 0.1, 0.0, -0.1),
+            ),
+            internal_force=10.0,
+        ),
     )
 
 
