@@ -197,8 +197,8 @@ def acceleration_weighted_gamma(
 
     a_j = |M^-1 Y_j(q0, u)| (u a unit velocity) is how hard parameter j's estimate error pushes the
     joint accelerations; Gamma_j = gamma min(1, median(a) / a_j). The estimates that act on light
-    joints (the paper robot's link 3, M_33 = 0.035 kg m^2; a Panda's wrist, M_77 = 0.007) excite fast
-    modes and drift with the gain the heavy links take.
+    joints (the paper robot's link 3, M_33 = 0.035 kg m^2; a Panda's wrist, M_77 = 0.007) excite
+    fast modes and drift with the gain the heavy links take.
     """
     n = mass_matrix.shape[0]
     Y = regressor(q0, np.ones(n) / np.sqrt(n)).copy()
