@@ -44,6 +44,11 @@ figures: $(STAMP)
 	  --disable-background-networking --disable-component-update --disable-sync --no-first-run \
 	  --user-data-dir=$$(mktemp -d) --window-size=1280,720 --virtual-time-budget=3000 \
 	  --screenshot=$(CURDIR)/docs/playback.png file://$(CURDIR)/runs/paper/playback.html
+	$(BIN)/coop-pin run panda_pair --duration 8 --out runs/panda_pair --quiet --html runs/panda_pair/playback.html
+	chromium --headless --no-sandbox --disable-gpu --enable-unsafe-swiftshader --hide-scrollbars \
+	  --disable-background-networking --disable-component-update --disable-sync --no-first-run \
+	  --user-data-dir=$$(mktemp -d) --window-size=1280,720 --virtual-time-budget=3000 \
+	  --screenshot=$(CURDIR)/docs/panda_playback.png file://$(CURDIR)/runs/panda_pair/playback.html
 
 # The README's table: the paper's law against its baselines.
 compare: $(STAMP)

@@ -153,3 +153,18 @@ def test_cli_check_reports_and_fails_with_one_line(tmp_path, capsys):
     assert err.count("\n") == 1 and "Traceback" not in err
     assert main(["play", str(tmp_path)]) == 2
     assert "is not a run folder" in capsys.readouterr().err
+
+
+def test_panda_pair_playback_renders_in_chromium(tmp_path):
+    out = tmp_path / "panda"
+    assert (
+        main(["run", "panda_pair", "--duration", "1.0", "--out", str(out), "--no-plots", "--quiet"])
+        == 0
+    )
+    html = tmp_path / "panda.html"
+    export = export_html(out, html)
+    assert export.frames == 60  # 1 s at <= 60 fps, meshes inlined
+    early, late = screenshot(html, 300, tmp_path), screenshot(html, 1500, tmp_path)
+    white = (early.min(axis=2) > 0.85).sum()  # the Pandas' white shells
+    assert white > 2000
+    assert np.abs(early - late).mean() > 1e-4

@@ -126,6 +126,8 @@ class Playback:
             arrow["head"].set_object(g.Cylinder(0.06, 0.0, 0.03), red)
         if scene.planar:
             _face_the_plane(viewer, self.root, scene)
+        else:
+            _look_from_the_front(viewer, self.root, scene)
         self._data = scene.model.createData()
 
     def draw(self, k: int, viewer: meshcat.Visualizer | None = None) -> None:
@@ -184,6 +186,24 @@ def _face_the_plane(viewer: meshcat.Visualizer, root: meshcat.Visualizer, scene:
     viewer["/Axes"].set_property("visible", False)
     span = max(1.0, float(np.max(high - low)))
     viewer["/Cameras/default/rotated/<object>"].set_property("position", [0.0, 0.0, 1.4 * span])
+
+
+def _look_from_the_front(
+    viewer: meshcat.Visualizer, root: meshcat.Visualizer, scene: Scene
+) -> None:
+    """Centre a spatial scene on the origin and look at it from the front (-y), a little above."""
+    points = [r.base_placement.translation for r in scene.robots]
+    points.append(np.asarray(scene.spec.object.position, dtype=float))
+    low, high = np.min(points, axis=0), np.max(points, axis=0)
+    transform = np.eye(4)
+    transform[:3, 3] = -0.5 * (low + high)
+    root.set_transform(transform)
+    viewer["/Axes"].set_property("visible", False)
+    span = max(0.8, float(np.max(high - low)))
+    # The camera node is y-up: [x, up, toward the viewer] there is (x, -y, z) here.
+    viewer["/Cameras/default/rotated/<object>"].set_property(
+        "position", [0.15 * span, 0.5 * span, 1.3 * span]
+    )
 
 
 @dataclass(frozen=True)
