@@ -68,20 +68,85 @@ def plant_rows(name: str, scene, state, inner: int) -> list[dict]:
     return rows
 
 
-def closed_loop_rows(inner: int) -> list[dict]:
-    """The whole sampled closed loop of the paper scene at a 1 ms control period."""
-    experiment = paper_experiment(ExperimentConfig(duration=inner * 1e-3))
+def closed_loop_rows(seconds: float) -> list[dict]:
+    """The whole sampled closed loop at a 1 ms control period, as a real-time factor."""
+    from coop_pin.experiment import scene_experiment
+
+    rows = []
+    for name, build in (
+        ("paper", lambda c: paper_experiment(c)),
+        ("panda_pair", lambda c: scene_experiment(build_scene(panda_pair_scene()), c)),
+    ):
+        experiment = build(ExperimentConfig(duration=seconds))
+        start = time.perf_counter()
+        experiment.run()
+        per_step = (time.perf_counter() - start) / round(seconds / 1e-3)
+        target = 10.0 if name == "paper" else 5.0
+        rows.append(
+            {
+                "what": f"{name}: closed-loop step at 1 ms (controllers, desired, RK4, log)",
+                "median_us": per_step * 1e6,
+                "floor_us": float("nan"),
+                "ratio": float("nan"),
+                "note": f"real-time factor {1e-3 / per_step:.2f}x (target >= {target:g}x)",
+            }
+        )
+    return rows
+
+
+def controller_rows(repeats: int) -> list[dict]:
+    """One controller update (Section 3 steps 1-6), median and 99th percentile."""
+    from coop_pin.experiment import scene_experiment
+
+    rows = []
+    for name, experiment, target in (
+        ("paper 3R", paper_experiment(ExperimentConfig(duration=0.01)), 50.0),
+        (
+            "Panda 7-DOF",
+            scene_experiment(build_scene(panda_pair_scene()), ExperimentConfig(duration=0.01)),
+            100.0,
+        ),
+    ):
+        controller = experiment.controllers[0]
+        reading = experiment.plant.measure()[0]
+        desired = experiment.desired(0.0)[0]
+        force = reading.wrench_in_world[controller.axes]
+        samples = []
+        for k in range(repeats + 100):
+            start = time.perf_counter()
+            controller.update(reading.q, force, desired)
+            if k >= 100:
+                samples.append(time.perf_counter() - start)
+        samples_us = np.array(samples) * 1e6
+        rows.append(
+            {
+                "what": f"controller update, {name}",
+                "median_us": float(np.median(samples_us)),
+                "floor_us": float("nan"),
+                "ratio": float("nan"),
+                "note": f"p99 {np.percentile(samples_us, 99):.1f} us (target p99 <= {target:g} us)",
+            }
+        )
+    return rows
+
+
+def html_rows(tmp: Path) -> list[dict]:
+    """Export of the paper run's playback: size and time."""
+    from coop_pin.run import run_experiment
+    from coop_pin.viewer.playback import export_html
+
+    folder = tmp / "paper"
+    run_experiment(paper_experiment(ExperimentConfig(duration=6.0)), folder, plots=False)
     start = time.perf_counter()
-    experiment.run()
-    wall = time.perf_counter() - start
-    per_step = wall / inner
+    export = export_html(folder, tmp / "paper.html")
+    seconds = time.perf_counter() - start
     return [
         {
-            "what": "paper: closed-loop step (2 controllers + RK4 + log), 1 ms",
-            "median_us": per_step * 1e6,
+            "what": "HTML export of the paper run (6 s, 354 frames)",
+            "median_us": seconds * 1e6,
             "floor_us": float("nan"),
             "ratio": float("nan"),
-            "note": f"real-time factor {1e-3 / per_step:.2f}x",
+            "note": f"{export.size_bytes / 1e6:.2f} MB (limit 5 MB)",
         }
     ]
 
@@ -103,7 +168,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     rows = plant_rows("paper", paper, paper_state, inner)
     rows += plant_rows("panda_pair", panda, panda_state, inner)
-    rows += closed_loop_rows(1000 if not args.quick else 200)
+    rows += controller_rows(300 if args.quick else 2000)
+    rows += closed_loop_rows(0.2 if args.quick else 1.0)
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        rows += html_rows(Path(tmp))
     machine = f"{platform.machine()}, python {platform.python_version()}, pin {pin.__version__}"
     print(f"machine: {machine}")
     print("| what | median [us] | floor [us] | ratio | note |")
