@@ -56,10 +56,12 @@ def test_run_options_and_errors(tmp_path, capsys):
     assert main([*args, "--out", str(out), "--no-plots", "--quiet"]) == 0
     assert not list(out.glob("*.png"))
     assert json.loads((out / "metadata.json").read_text())["baseline"] == "no_adaptation"
-    assert main(["run", "panda_pair", "--duration", "0.1", "--quiet"]) == 2
-    assert (
-        "scene 'panda_pair' has no desired motion; add a [motion] table" in capsys.readouterr().err
-    )
+    still = tmp_path / "still.toml"
+    text = SCENE_TOML.split("[motion]")[0].replace("lanky.urdf", "planar_3r")
+    still.write_text(text.replace('"palm"', '"tool"'))
+    assert main(["run", str(still), "--duration", "0.1", "--quiet", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "scene 'lanky_pair' has no desired motion; add a [motion] table" in err
 
 
 def test_adaptation_beats_the_non_adaptive_baseline():
