@@ -25,6 +25,7 @@ from ..scene import Scene
 from .trajectory import PlanarMotion, RootJointMotion, planar_root_motion
 
 _IK_TOLERANCE = 1e-13
+_SINGULAR = 1e-4  # smallest singular value of J along a desired path
 _IK_ITERATIONS = 50
 
 
@@ -203,7 +204,7 @@ class DesiredSignals:
                 f"robot '{robot.name}': the desired path leaves its workspace at t = {t:.3f} s "
                 f"(inverse kinematics error {np.linalg.norm(error):.3g})"
             )
-        if np.linalg.svd(J, compute_uv=False)[-1] < 1e-4:
+        if np.linalg.eigvalsh(J @ J.T)[0] < _SINGULAR**2:  # smallest singular value of J
             raise DesiredPathError(
                 f"robot '{robot.name}': the desired path is singular at t = {t:.3f} s"
             )
@@ -231,9 +232,11 @@ class DesiredSignals:
             theta = np.arctan2(motion.q[3], motion.q[2])
             return [40.0 * np.array([np.cos(theta), np.sin(theta)]) for _ in self.scene.grasps]
         W, inertial = self.grasp_matrix(motion)
-        W_pinv = np.linalg.pinv(W)
-        internal = (np.eye(W.shape[1]) - W_pinv @ W) @ self._internal(self._object_data)
-        stacked = -W_pinv @ inertial + internal
+        # W (object dofs x sum O_i) has full row rank: W^+ = W' (W W')^-1, no SVD needed.
+        gram = W @ W.T
+        raw = self._internal(self._object_data)
+        internal = raw - W.T @ np.linalg.solve(gram, W @ raw)
+        stacked = -W.T @ np.linalg.solve(gram, inertial) + internal
         sizes = np.cumsum([0] + [len(a) for a in self._axes])
         return [stacked[sizes[i] : sizes[i + 1]] for i in range(len(self._axes))]
 
