@@ -26,7 +26,7 @@ from ..robots import RobotModel
 from . import adaptation
 from .gains import Gains
 from .observer import observer_momentum_rate, observer_output
-from .projector import projector
+from .projector import projector, spd_solve
 from .reference import reference
 from .regressor import PinocchioRegressor
 
@@ -145,7 +145,7 @@ class DecentralizedController:
             Dp, desired.dp, desired.ddp, state.DF, -desired.force, g.alpha, g.beta, g.gamma,
         )  # fmt: skip
         M = pin.crba(model, data, q)
-        Minv_Jt = np.linalg.solve(M, J.T)
+        Minv_Jt = spd_solve(M, J.T)
         Y = self.regressor(q, ref.dq_r).copy()
         pinv_gamma = P.pinv @ g.gamma
         # ref.ddq_r_hat holds J^+ gamma (0 - lambda_d); the measured lambda enters via force_gain.

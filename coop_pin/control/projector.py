@@ -38,6 +38,14 @@ def _cholesky_solve(gram: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     return solution
 
 
+def spd_solve(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Solve matrix X = rhs for a symmetric positive definite matrix (LAPACK posv)."""
+    _, solution, info = lapack.dposv(matrix, rhs, lower=1)
+    if info != 0:
+        raise SingularConstraint(f"matrix is not positive definite (LAPACK posv info {info})")
+    return solution
+
+
 def projector(J: np.ndarray, Jdot: np.ndarray) -> Projector:
     """J^+, Q, J+dot and Qdot from J (O x n) and Jdot (O x n), equations (4) and (17)."""
     gram = J @ J.T
