@@ -29,6 +29,16 @@ _SINGULAR = 1e-4  # smallest singular value of J along a desired path
 _IK_ITERATIONS = 50
 
 
+def _right_pseudo_inverse(W: np.ndarray) -> np.ndarray:
+    """W^+ = W' (W W')^-1 when the grasps constrain every object dof (no SVD), else pinv."""
+    if W.shape[0] <= W.shape[1]:
+        try:
+            return W.T @ np.linalg.inv(W @ W.T)
+        except np.linalg.LinAlgError:
+            pass
+    return np.linalg.pinv(W)
+
+
 def _constant(value: np.ndarray, t: float) -> np.ndarray:
     """A signal that does not change: `value` at every t."""
     return value
@@ -232,11 +242,10 @@ class DesiredSignals:
             theta = np.arctan2(motion.q[3], motion.q[2])
             return [40.0 * np.array([np.cos(theta), np.sin(theta)]) for _ in self.scene.grasps]
         W, inertial = self.grasp_matrix(motion)
-        # W (object dofs x sum O_i) has full row rank: W^+ = W' (W W')^-1, no SVD needed.
-        gram = W @ W.T
+        W_pinv = _right_pseudo_inverse(W)
         raw = self._internal(self._object_data)
-        internal = raw - W.T @ np.linalg.solve(gram, W @ raw)
-        stacked = -W.T @ np.linalg.solve(gram, inertial) + internal
+        internal = raw - W_pinv @ (W @ raw)
+        stacked = -W_pinv @ inertial + internal
         sizes = np.cumsum([0] + [len(a) for a in self._axes])
         return [stacked[sizes[i] : sizes[i + 1]] for i in range(len(self._axes))]
 
