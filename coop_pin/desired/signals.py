@@ -19,8 +19,8 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import CoopPinError, SceneError
-from ..plant.initial import task_error
+from ..exceptions import CoopPinError, InitialStateError, SceneError
+from ..plant.initial import solve_grasp, task_error
 from ..scene import Scene
 from .trajectory import PlanarMotion, RootJointMotion, planar_root_motion
 
@@ -116,13 +116,7 @@ class DesiredSignals:
         self.redundancy = redundancy or HoldPosture()
         self._object_data = scene.object.model.createData()
         self._robot_data = [r.model.createData() for r in scene.robots]
-        self._axes = [list(g.task_axes) for g in scene.grasps]
-        for robot, axes in zip(scene.robots, self._axes, strict=True):
-            if robot.nq < len(axes):
-                raise SceneError(
-                    f"robot '{robot.name}' has {robot.nq} joints but its grasp constrains "
-                    f"{len(axes)} directions (n_i >= O_i needed); use a point grasp or another arm"
-                )
+        self._axes = [list(g.task_axes) for g in scene.grasps]  # n_i >= O_i: build_scene checks
         self._q_guess = [self._posture(i) for i in range(len(scene.robots))]
         self._selection = self._selections()
 
@@ -170,15 +164,13 @@ class DesiredSignals:
         )[self._axes[i]]
 
     def _solve_task_only(self, i: int, target: pin.SE3, q: np.ndarray) -> np.ndarray:
-        robot, data = self.scene.robots[i], self._robot_data[i]
-        q = q.copy()
-        for _ in range(4 * _IK_ITERATIONS):
-            J = self._jacobian(i, q)
-            error = task_error(data.oMf[robot.grasp_frame_id], target, self._axes[i])
-            if np.linalg.norm(error) < _IK_TOLERANCE:
-                return q
-            q = pin.integrate(robot.model, q, np.linalg.lstsq(J, error, rcond=None)[0])
-        raise DesiredPathError(f"robot '{robot.name}': the desired path at t = 0 is out of reach")
+        """The grasp frame on `target` (the plant's minimum-norm Newton solve)."""
+        try:
+            return solve_grasp(self.scene, i, target, q)
+        except InitialStateError as e:
+            raise DesiredPathError(
+                f"robot '{e.robot}': the desired path at t = 0 is out of reach ({e.problem})"
+            ) from e
 
     def grasp_path(self, t: float) -> list[tuple[pin.SE3, np.ndarray, np.ndarray]]:
         """Per robot: desired placement, task velocity and task acceleration of its grasp frame."""

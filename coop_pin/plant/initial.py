@@ -54,7 +54,7 @@ def task_error(current: pin.SE3, target: pin.SE3, axes: Sequence[int]) -> np.nda
     return error[list(axes)]
 
 
-def _solve_robot(scene: Scene, i: int, target: pin.SE3, q0: np.ndarray) -> np.ndarray:
+def solve_grasp(scene: Scene, i: int, target: pin.SE3, q0: np.ndarray) -> np.ndarray:
     """Joint positions of robot i that put its grasp frame on `target` (Newton, minimum norm)."""
     robot, axes = scene.robots[i], list(scene.grasps[i].task_axes)
     model, data, f = robot.model, robot.model.createData(), robot.grasp_frame_id
@@ -126,7 +126,7 @@ def consistent_state(
         if guess is None:
             spec_posture = scene.spec.robots[i].posture
             guess = np.array(spec_posture) if spec_posture is not None else robot.reference_posture
-        qi = _solve_robot(scene, i, targets[i][0], np.asarray(guess, dtype=float))
+        qi = solve_grasp(scene, i, targets[i][0], np.asarray(guess, dtype=float))
         start, vstart = scene.robot_q_index[i], scene.robot_v_index[i]
         q[start : start + robot.nq] = qi
         velocity_guess = null_velocities[i] if null_velocities is not None else None

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -255,9 +254,3 @@ def play_live(
 
         webbrowser.open(server.web_url)
     return server
-
-
-def run_label(folder: Path | str) -> str:
-    """A one-line description of a run folder (scene, status) for messages."""
-    metadata = json.loads((Path(folder) / "metadata.json").read_text())
-    return f"{metadata['scene']} ({metadata['status']}, {metadata['duration']} s)"
