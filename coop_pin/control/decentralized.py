@@ -23,12 +23,12 @@ import pinocchio as pin
 from ..desired.signals import RobotDesired
 from ..plant.initial import task_error
 from ..robots import RobotModel
-from . import adaptation
 from .gains import Gains
 from .observer import observer_momentum_rate, observer_output
 from .projector import projector, spd_solve
 from .reference import reference
 from .regressor import PinocchioRegressor
+from .sampled import SampledLaw, SampleTerms
 
 
 class LawTerms(NamedTuple):
@@ -97,8 +97,10 @@ class DecentralizedController:
             np.zeros(len(self.axes)),
             self.theta_hat_0.copy(),
         )
-        self._previous: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
-        self.last: LawTerms | None = None
+        self._sampled = SampledLaw(
+            self.model, self.frame, self.axes, gains, self.regressor, self.dt
+        )
+        self.last: SampleTerms | None = None
         self._applied_state = self.state
 
     def reset(
@@ -112,7 +114,7 @@ class DecentralizedController:
             np.zeros(len(self.axes)),
             self.theta_hat_0.copy(),
         )
-        self._previous = None
+        self._sampled.reset()
 
     def law(
         self,
@@ -181,33 +183,19 @@ class DecentralizedController:
     ) -> np.ndarray:
         """One sampled-data step: torque from the reading now; states advanced by one period.
 
+        The same law as `law` + `state_rates` + (47), by matrix-vector products (`SampledLaw`).
+
         Args:
             q: Encoder joint positions at this sample.
             force: Wrist wrench on the task axes at this sample (world axes).
             desired: This robot's desired signals at this sample.
             velocity: Only for the true-velocity baseline (see `law`).
         """
-        state = self.state
-        terms = self.law(q, state, desired, velocity)
-        if self._previous is not None and self.gains.Gamma.any():
-            q_prev, z_prev, dq_r_prev, Y_prev = self._previous
-            d_sigma = adaptation.sigma_increment(
-                q_prev, q, z_prev, terms.z, dq_r_prev, terms.dq_r, self.gains.Lambda, self.dt
-            )
-            theta_hat = adaptation.discrete_update(
-                state.theta_hat, self.gains.Gamma, Y_prev, d_sigma
-            )
-            terms = terms._replace(tau0=terms.tau0 + terms.Y @ (theta_hat - state.theta_hat))
-            state = state._replace(theta_hat=theta_hat)
-        self._previous = (q.copy(), terms.z, terms.dq_r, terms.Y)
-        tau = terms.tau0 + terms.force_gain @ force
-        qh_dot, ph_dot, DF_dot = self.state_rates(terms, force, desired, state)
-        self.state = ControllerState(
-            state.qh + self.dt * qh_dot, state.ph + self.dt * ph_dot, state.DF + self.dt * DF_dot,
-            state.theta_hat,
-        )  # fmt: skip
-        self.last = terms
-        self._applied_state = state
+        tau, theta_hat, (qh, ph, DF), self.last = self._sampled.step(
+            q, force, desired, self.state, velocity
+        )
+        self._applied_state = self.state._replace(theta_hat=theta_hat)
+        self.state = ControllerState(qh, ph, DF, theta_hat)
         return tau
 
     @property

@@ -107,15 +107,17 @@ class PinocchioRegressor:
         self.n = model.nv
         self.size = self.base.size + self.n
         self._zero = np.zeros(self.n)
-        self._out = np.zeros((self.n, self.size))
-        self._diagonal = (np.arange(self.n), self.base.size + np.arange(self.n))
+        self._base_columns = self.base.independent
+        # flat indices of the friction block's diagonal in an n x p row-major array
+        self._friction_diagonal = np.arange(self.n) * self.size + self.base.size + np.arange(self.n)
 
     def __call__(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Y(q, u) (n x p); the returned array is reused by the next call."""
+        """Y(q, u) (n x p), a new array."""
         full = pin.computeJointTorqueRegressor(self.model, self.data, q, u, self._zero)
-        np.take(full, self.base.independent, axis=1, out=self._out[:, : self.base.size])
-        self._out[self._diagonal] = u
-        return self._out
+        out = np.zeros((self.n, self.size))
+        out[:, : self.base.size] = full.take(self._base_columns, axis=1)
+        out.ravel()[self._friction_diagonal] = u
+        return out
 
     def parameters(self, model: pin.Model, friction: np.ndarray | float = 0.0) -> np.ndarray:
         """Theta of a model (e.g. the true plant, or a belief) with viscous friction [N m s/rad]."""

@@ -1,0 +1,140 @@
+"""One sample of the law (Section 3) for a measured force, by matrix-vector products only.
+
+`DecentralizedController.law` builds J^+, Q and their rates as matrices and the torque's affine form
+in lambda, which the continuous loop needs. A sampled controller has the force in hand, so every
+projector product can be applied to vectors instead, with one Cholesky factor of G = J J'
+(equations (4), (11), (17) rearranged, nothing dropped):
+
+    a = dq_d - alpha (qh - q_d),   b = dp_d - beta Dp + gamma DF,   u = G^-1 (b - J a)
+    dq_r = Q a + J^+ b = a + J' u                                                       (11)
+    c = ddq_d - alpha (d(qh)/dt - dq_d),   v = c + Jdot' u
+    ddq_r_hat = v - J' G^-1 (Jdot dq_r + J v - ddp_d + beta (J dq_o - dp_d) - gamma Dlam)  (17)
+
+(J+dot w = Jdot' G^-1 w - J^+ (Jdot J' + J Jdot') G^-1 w and Qdot a = -J+dot J a - J^+ Jdot a
+collect into the two lines above.) The test suite checks this against `law` at random states.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import lapack
+
+from ..desired.signals import RobotDesired
+from .gains import Gains
+from .projector import SingularConstraint
+
+
+class SampleTerms(NamedTuple):
+    """Signals of one sample kept for the log and the next adaptation step."""
+
+    z: np.ndarray
+    dq_o: np.ndarray
+    dq_r: np.ndarray
+    Dp: np.ndarray
+    Y: np.ndarray
+
+
+def _axes_index(axes: list[int]) -> slice | list[int]:
+    """A slice when the task axes are contiguous (a view, no copy), else the list."""
+    if axes == list(range(axes[0], axes[0] + len(axes))):
+        return slice(axes[0], axes[0] + len(axes))
+    return axes
+
+
+class SampledLaw:
+    """The sampled-data step of one robot's law; holds its model data and gains as arrays.
+
+    Args:
+        model: The robot's model as the controller believes it.
+        frame: Grasp frame id.
+        axes: Task axes of the world-aligned 6D grasp velocity.
+        gains: Gains of the law.
+        regressor: Y(q, u) (n x p), a new array each call.
+        dt: Control period [s].
+    """
+
+    def __init__(self, model, frame: int, axes: list[int], gains: Gains, regressor, dt: float):
+        self.model, self.data, self.frame = model, model.createData(), frame
+        self.rows = _axes_index(axes)
+        self.orientation = any(axis >= 3 for axis in axes)
+        self.regressor, self.dt = regressor, float(dt)
+        self.alpha, self.beta, self.gamma = gains.alpha, gains.beta, gains.gamma
+        self.Lambda, self.K, self.Gamma = gains.Lambda, gains.K, gains.Gamma
+        self.ell, self.k_f = float(gains.ell), float(gains.k_f)
+        self.adapts = bool(gains.Gamma.any())
+        self.previous: tuple[np.ndarray, SampleTerms] | None = None
+
+    def reset(self) -> None:
+        """Forget the previous sample (the adaptation restarts its sum)."""
+        self.previous = None
+
+    def _kinematics(self, q: np.ndarray, dq_o: np.ndarray):
+        """J, Jdot(dq_o) on the task axes (world-aligned) and the grasp placement, one pass."""
+        model, data, frame, lwa = self.model, self.data, self.frame, pin.LOCAL_WORLD_ALIGNED
+        pin.computeJointJacobiansTimeVariation(model, data, q, dq_o)
+        placement = pin.updateFramePlacement(model, data, frame)
+        J = pin.getFrameJacobian(model, data, frame, lwa)[self.rows]
+        Jdot = pin.getFrameJacobianTimeVariation(model, data, frame, lwa)[self.rows]
+        return J, Jdot, placement
+
+    def _position_error(self, placement: pin.SE3, target: pin.SE3) -> np.ndarray:
+        """Dp = p(q) - p_d on the task axes: translation, and rotation log (world axes)."""
+        if not self.orientation:
+            return (placement.translation - target.translation)[self.rows]
+        log = pin.log3(target.rotation.dot(placement.rotation.T))
+        return -np.concatenate([target.translation - placement.translation, log])[self.rows]
+
+    def step(self, q, force, desired: RobotDesired, state, velocity=None):
+        """Torque for encoder reading q and task-axis force; the states one period later.
+
+        Returns (tau, applied theta_hat, (qh, ph, DF) at the next sample, SampleTerms).
+        `velocity` replaces dq_o (the true-velocity baseline only).
+        """
+        qh, ph, DF, theta_hat = state
+        z = q - qh  # (10)
+        dq_o = ph + self.ell * z if velocity is None else velocity  # (13)
+        qh_dot = ph + self.ell * z + self.Lambda.dot(z)  # (24)
+        J, Jdot, placement = self._kinematics(q, dq_o)
+        Dp = self._position_error(placement, desired.target)
+        factor, info = lapack.dpotrf(J.dot(J.T), lower=1)
+        if info != 0:
+            raise SingularConstraint(f"J J' is not positive definite (LAPACK potrf info {info})")
+        a = desired.dq - self.alpha.dot(qh - desired.q)
+        b = desired.dp - self.beta.dot(Dp) + self.gamma.dot(DF)
+        u = lapack.dpotrs(factor, b - J.dot(a), lower=1)[0]
+        dq_r = a + J.T.dot(u)  # (11)
+        v = desired.ddq - self.alpha.dot(qh_dot - desired.dq) + Jdot.T.dot(u)
+        force_error = force - desired.force
+        e = (
+            Jdot.dot(dq_r) + J.dot(v) - desired.ddp
+            + self.beta.dot(J.dot(dq_o) - desired.dp) - self.gamma.dot(force_error)
+        )  # fmt: skip
+        ddq_r_hat = v - J.T.dot(lapack.dpotrs(factor, e, lower=1)[0])  # (17)
+        Y = self.regressor(q, dq_r)
+        terms = SampleTerms(z, dq_o, dq_r, Dp, Y)
+        if self.adapts and self.previous is not None:
+            theta_hat = self._adapt(theta_hat, q, terms)
+        self.previous = (q.copy(), terms)
+        M = pin.crba(self.model, self.data, q)
+        tau = (
+            M.dot(ddq_r_hat) + Y.dot(theta_hat) + self.K.dot(dq_r - dq_o)
+            - J.T.dot(desired.force - self.k_f * DF)
+        )  # (22) fmt: skip
+        _, Minv_Jt_f, info = lapack.dposv(M, J.T.dot(force_error + self.k_f * DF), lower=1)
+        ph_dot = ddq_r_hat + self.ell * self.Lambda.dot(z) + Minv_Jt_f  # (25)
+        dt = self.dt
+        advanced = (qh + dt * qh_dot, ph + dt * ph_dot, DF + dt * force_error)  # (24), (15)
+        return tau, theta_hat, advanced, terms
+
+    def _adapt(self, theta_hat: np.ndarray, q: np.ndarray, terms: SampleTerms) -> np.ndarray:
+        """(47), discrete: thh -= Gamma Y_{k-1}' (sigma_k - sigma_{k-1}), positions only."""
+        q_prev, prev = self.previous  # type: ignore[misc]
+        half = 0.5 * self.dt
+        d_sigma = (
+            (q - q_prev) + (terms.z - prev.z) - half * (prev.dq_r + terms.dq_r)
+            + self.Lambda.dot(half * (prev.z + terms.z))
+        )  # fmt: skip
+        return theta_hat - self.Gamma.dot(prev.Y.T.dot(d_sigma))
