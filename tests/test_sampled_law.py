@@ -1,4 +1,4 @@
-"""The sampled step's matrix-vector form equals the law's projector form (equations (11)-(25), (47))."""
+"""The sampled step's matrix-vector form equals the law's projector form ((11)-(25), (47))."""
 
 import numpy as np
 import pinocchio as pin
@@ -70,5 +70,6 @@ def test_sampled_update_equals_the_projector_form(controllers, name, rng):
         for got, want in zip(c.state, expected_state, strict=True):
             assert np.abs(got - want).max() < 1e-10 * (1 + np.abs(want).max())
         theta_scale = 1 + np.abs(expected_state.theta_hat).max()
-        assert np.abs(c.applied_state.theta_hat - expected_state.theta_hat).max() < 1e-12 * theta_scale
+        theta_error = c.applied_state.theta_hat - expected_state.theta_hat
+        assert np.abs(theta_error).max() < 1e-12 * theta_scale
         state = c.state

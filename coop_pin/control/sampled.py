@@ -120,7 +120,9 @@ class SampledLaw:
         self.previous = (q.copy(), terms)
         M = pin.crba(self.model, self.data, q)
         tau = (
-            M.dot(ddq_r_hat) + Y.dot(theta_hat) + self.K.dot(dq_r - dq_o)
+            M.dot(ddq_r_hat)
+            + Y.dot(theta_hat)
+            + self.K.dot(dq_r - dq_o)
             - J.T.dot(desired.force - self.k_f * DF)
         )  # (22) fmt: skip
         _, Minv_Jt_f, info = lapack.dposv(M, J.T.dot(force_error + self.k_f * DF), lower=1)
