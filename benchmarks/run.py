@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.experiment import ExperimentConfig, paper_experiment
+from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.plant.initial import consistent_state, object_configuration
 from coop_pin.plant.plant import Plant, PlantConfig
 from coop_pin.plant.statics import gravity_compensation
@@ -36,76 +36,68 @@ def median_time(call: Callable[[], object], inner: int, repeats: int = 7, warmup
     return statistics.median(samples)
 
 
-def plant_rows(name: str, scene, state, inner: int) -> list[dict]:
-    """One RK4 and one Euler plant step, beside the bare constraintDynamics calls they make."""
-    rows = []
-    plant = Plant(scene)
-    plant.reset(*state)
-    plant.set_torques(gravity_compensation(scene, plant.q).torques)
-    d = plant.dynamics
-    q, v, tau = plant.q.copy(), plant.v.copy(), plant.tau.copy()
+def _row(what: str, median_s: float, floor_s: float, note: str) -> dict:
+    return {
+        "what": what,
+        "median_us": median_s * 1e6,
+        "floor_us": floor_s * 1e6,
+        "ratio": median_s / floor_s if floor_s == floor_s else float("nan"),
+        "note": note,
+    }
 
-    def bare() -> None:
+
+def _bare_dynamics(plant: Plant) -> tuple[Callable[[], object], Callable[[], object]]:
+    """The bare Pinocchio calls of a plant step: constraintDynamics and integrate."""
+    d, q, v, tau = plant.dynamics, plant.q.copy(), plant.v.copy(), plant.tau.copy()
+
+    def dynamics() -> None:
         pin.constraintDynamics(
             d.model, d.data, q, v, tau, d.constraint_models, d.constraint_datas, d.settings
         )
 
-    floor = median_time(bare, inner)
-    for integrator, calls in (("rk4", 4), ("euler", 1)):
+    return dynamics, lambda: pin.integrate(plant.model, q, v)
+
+
+def plant_rows(name: str, scene, state, inner: int) -> list[dict]:
+    """One RK4 and one Euler plant step, beside the bare Pinocchio calls they make."""
+    rows = []
+    plant = Plant(scene)
+    plant.reset(*state)
+    plant.set_torques(gravity_compensation(scene, plant.q).torques)
+    dynamics, integrate = _bare_dynamics(plant)
+    dynamics_s, integrate_s = median_time(dynamics, inner), median_time(integrate, inner)
+    for integrator, calls, integrations in (("rk4", 4, 5), ("euler", 1, 1)):
         p = Plant(scene, PlantConfig(integrator=integrator))
         p.reset(*state)
         p.set_torques(gravity_compensation(scene, p.q).torques)
-        step = median_time(p.advance, inner)
-        rows.append(
-            {
-                "what": f"{name}: plant step ({integrator})",
-                "median_us": step * 1e6,
-                "floor_us": calls * floor * 1e6,
-                "ratio": step / (calls * floor),
-                "note": f"{calls} x constraintDynamics",
-            }
-        )
+        floor = calls * dynamics_s + integrations * integrate_s
+        note = f"{calls} x constraintDynamics + {integrations} x integrate (target <= 1.5x)"
+        rows.append(_row(f"{name}: plant step ({integrator})", median_time(p.advance, inner), floor, note))
     return rows
 
 
-def closed_loop_rows(seconds: float) -> list[dict]:
-    """The whole sampled closed loop at a 1 ms control period, as a real-time factor."""
-    from coop_pin.experiment import scene_experiment
+def controller_floor(controller, q: np.ndarray, inner: int) -> float:
+    """The bare Pinocchio calls of one controller update [s]."""
+    model, data, frame, lwa = controller.model, controller.model.createData(), controller.frame, pin.LOCAL_WORLD_ALIGNED
+    zero = np.zeros(model.nv)
 
-    rows = []
-    for name, build in (
-        ("paper", lambda c: paper_experiment(c)),
-        ("panda_pair", lambda c: scene_experiment(build_scene(panda_pair_scene()), c)),
-    ):
-        experiment = build(ExperimentConfig(duration=seconds))
-        start = time.perf_counter()
-        experiment.run()
-        per_step = (time.perf_counter() - start) / round(seconds / 1e-3)
-        target = 10.0 if name == "paper" else 5.0
-        rows.append(
-            {
-                "what": f"{name}: closed-loop step at 1 ms (controllers, desired, RK4, log)",
-                "median_us": per_step * 1e6,
-                "floor_us": float("nan"),
-                "ratio": float("nan"),
-                "note": f"real-time factor {1e-3 / per_step:.2f}x (target >= {target:g}x)",
-            }
-        )
-    return rows
+    def calls() -> None:
+        pin.computeJointJacobiansTimeVariation(model, data, q, zero)
+        pin.updateFramePlacement(model, data, frame)
+        pin.getFrameJacobian(model, data, frame, lwa)
+        pin.getFrameJacobianTimeVariation(model, data, frame, lwa)
+        pin.crba(model, data, q)
+        pin.computeJointTorqueRegressor(model, data, q, zero, zero)
+
+    return median_time(calls, inner)
 
 
-def controller_rows(repeats: int) -> list[dict]:
+def controller_rows(repeats: int, inner: int) -> list[dict]:
     """One controller update (Section 3 steps 1-6), median and 99th percentile."""
-    from coop_pin.experiment import scene_experiment
-
     rows = []
     for name, experiment, target in (
         ("paper 3R", paper_experiment(ExperimentConfig(duration=0.01)), 50.0),
-        (
-            "Panda 7-DOF",
-            scene_experiment(build_scene(panda_pair_scene()), ExperimentConfig(duration=0.01)),
-            100.0,
-        ),
+        ("Panda 7-DOF", _panda_experiment(0.01), 100.0),
     ):
         controller = experiment.controllers[0]
         reading = experiment.plant.measure()[0]
@@ -118,15 +110,96 @@ def controller_rows(repeats: int) -> list[dict]:
             if k >= 100:
                 samples.append(time.perf_counter() - start)
         samples_us = np.array(samples) * 1e6
+        floor = controller_floor(controller, reading.q, inner)
+        note = f"p99 {np.percentile(samples_us, 99):.1f} us (target p99 <= {target:g} us)"
+        rows.append(_row(f"controller update, {name}", float(np.median(samples)), floor, note))
+    return rows
+
+
+def _panda_experiment(seconds: float):
+    return scene_experiment(build_scene(panda_pair_scene()), ExperimentConfig(duration=seconds))
+
+
+def closed_loop_floor(experiment, inner: int) -> float:
+    """The bare Pinocchio calls of one closed-loop step: plant (RK4, measurement) and controllers."""
+    plant = experiment.plant
+    dynamics, integrate = _bare_dynamics(plant)
+    kinematics = plant.model.createData()
+    q, v = plant.q.copy(), plant.v.copy()
+
+    def plant_kinematics() -> None:
+        pin.forwardKinematics(plant.model, kinematics, q, v)
+        pin.updateFramePlacements(plant.model, kinematics)
+
+    plant_s = 5 * median_time(dynamics, inner) + 5 * median_time(integrate, inner)
+    plant_s += median_time(plant_kinematics, inner)
+    controllers_s = sum(
+        controller_floor(c, plant.robot_position(i), inner)
+        for i, c in enumerate(experiment.controllers)
+    )
+    return plant_s + controllers_s
+
+
+def _loop_timing(build: Callable[[float], object], seconds: float, inner: int):
+    """(planning per sample, loop step with the plan, floor) [s] for the experiment `build` gives."""
+    experiment = build(seconds)
+    floor = closed_loop_floor(experiment, inner)
+    steps = round(seconds / experiment.config.control_period)
+    start = time.perf_counter()
+    plan = experiment.plan()
+    planning = (time.perf_counter() - start) / (steps + 1)
+    start = time.perf_counter()
+    result = experiment.run(plan=plan)
+    loop = (time.perf_counter() - start) / steps
+    if result.status != "completed":
+        raise RuntimeError(f"benchmark run did not complete: {result.message}")
+    return planning, loop, floor
+
+
+def closed_loop_rows(seconds: float, inner: int) -> list[dict]:
+    """The sampled closed loop at a 1 ms control period: loop step, planning, real-time factors."""
+    rows = []
+    for name, build, target in (
+        ("paper", lambda s: paper_experiment(ExperimentConfig(duration=s)), 10.0),
+        ("panda_pair", _panda_experiment, 5.0),
+    ):
+        planning, loop, floor = _loop_timing(build, seconds, inner)
         rows.append(
-            {
-                "what": f"controller update, {name}",
-                "median_us": float(np.median(samples_us)),
-                "floor_us": float("nan"),
-                "ratio": float("nan"),
-                "note": f"p99 {np.percentile(samples_us, 99):.1f} us (target p99 <= {target:g} us)",
-            }
+            _row(
+                f"{name}: closed-loop step at 1 ms (controllers, RK4 plant, sensors, log)",
+                loop,
+                floor,
+                f"real-time factor {1e-3 / loop:.2f}x (target >= {target:g}x; floor target <= 2.5x)",
+            )
         )
+        rows.append(
+            _row(
+                f"{name}: desired signals per sample (the plan, made once per run or sweep)",
+                planning,
+                float("nan"),
+                f"whole run, plan included: real-time factor {1e-3 / (loop + planning):.2f}x",
+            )
+        )
+    return rows
+
+
+def scaling_rows(seconds: float, inner: int) -> list[dict]:
+    """Closed-loop step with m = 2, 4, 8 planar arms around one plate, per robot."""
+    import tempfile
+
+    from ring import ring_scene
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for m in (2, 4, 8):
+            scene = build_scene(ring_scene(m, Path(tmp)))
+
+            def build(s: float, scene=scene):
+                return scene_experiment(scene, ExperimentConfig(duration=s))
+
+            _, loop, floor = _loop_timing(build, seconds, inner)
+            note = f"{loop / m * 1e6:.1f} us per robot (target: linear in m)"
+            rows.append(_row(f"ring of {m} arms: closed-loop step at 1 ms", loop, floor, note))
     return rows
 
 
@@ -168,8 +241,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     rows = plant_rows("paper", paper, paper_state, inner)
     rows += plant_rows("panda_pair", panda, panda_state, inner)
-    rows += controller_rows(300 if args.quick else 2000)
-    rows += closed_loop_rows(0.2 if args.quick else 1.0)
+    rows += controller_rows(300 if args.quick else 2000, inner)
+    rows += closed_loop_rows(0.2 if args.quick else 1.0, inner)
+    rows += scaling_rows(0.2 if args.quick else 0.5, inner)
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:

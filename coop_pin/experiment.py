@@ -20,6 +20,7 @@ from .control.decentralized import DecentralizedController
 from .control.gains import Gains
 from .control.regressor import PinocchioRegressor
 from .desired.signals import AlignLastLink, DesiredSignals, HoldPosture, Redundancy
+from .desired.table import DesiredTable, tabulate
 from .desired.trajectory import (
     MinimumJerkPlanar,
     MinimumJerkSE3,
@@ -155,8 +156,21 @@ class Experiment:
     controllers: list[DecentralizedController]
     theta_true: list[np.ndarray]
 
-    def run(self, progress: Callable[[float], None] | None = None) -> RunResult:
-        """Simulate for `config.duration` in the configured mode."""
+    def plan(self) -> DesiredTable:
+        """The desired signals at every sample instant of a sampled run (`tabulate`).
+
+        Raises `DesiredPathError` (robot and time) before any simulation when the path leaves a
+        workspace; the plan can be passed to `run` of this or any experiment with the same scene,
+        motion, start time and control period (a sweep over gains or uncertainty).
+        """
+        c = self.config
+        samples = int(round(c.duration / c.control_period)) + 1
+        return tabulate(self.desired, self.plant.t + c.control_period * np.arange(samples))
+
+    def run(
+        self, progress: Callable[[float], None] | None = None, plan: DesiredTable | None = None
+    ) -> RunResult:
+        """Simulate for `config.duration` in the configured mode (`plan`: sampled loop only)."""
         c = self.config
         if c.loop == "continuous":
             return simulate_continuous(
@@ -165,7 +179,7 @@ class Experiment:
             )  # fmt: skip
         return simulate_sampled(
             self.plant, self.controllers, self.desired, self.theta_true, c.duration,
-            c.control_period, _VELOCITY_SOURCE.get(c.baseline, "observer"), progress,
+            c.control_period, _VELOCITY_SOURCE.get(c.baseline, "observer"), progress, plan,
         )  # fmt: skip
 
 

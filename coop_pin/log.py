@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -24,22 +24,36 @@ import numpy as np
 
 
 class LogBuffer:
-    """Preallocated arrays, one row per sample; `arrays()` returns the rows recorded so far."""
+    """Preallocated blocks of columns, one row per sample; each block is written in one call.
 
-    def __init__(self, samples: int, shapes: Mapping[str, tuple[int, ...]]) -> None:
-        self._data = {name: np.full((samples, *shape), np.nan) for name, shape in shapes.items()}
+    Args:
+        samples: Number of rows.
+        blocks: Block name -> {array name: shape of one sample}, in column order.
+    """
+
+    def __init__(self, samples: int, blocks: Mapping[str, Mapping[str, tuple[int, ...]]]) -> None:
+        self._rows: dict[str, np.ndarray] = {}
+        self._columns: list[tuple[str, str, slice, tuple[int, ...]]] = []
+        for block, shapes in blocks.items():
+            start = 0
+            for name, shape in shapes.items():
+                width = int(np.prod(shape, dtype=int))
+                self._columns.append((name, block, slice(start, start + width), shape))
+                start += width
+            self._rows[block] = np.full((samples, start), np.nan)
         self.count = 0
 
-    def record(self, values: Mapping[str, Any]) -> None:
-        """Store one sample (every name given at construction)."""
-        k = self.count
-        for name, value in values.items():
-            self._data[name][k] = value
-        self.count += 1
+    def write(self, block: str, k: int, parts: Sequence[np.ndarray]) -> None:
+        """Row k of `block`: the 1-D `parts` in the block's column order."""
+        np.concatenate(parts, out=self._rows[block][k])
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The recorded samples."""
-        return {name: array[: self.count].copy() for name, array in self._data.items()}
+        """The first `count` rows, split into the named arrays."""
+        n = self.count
+        return {
+            name: self._rows[block][:n, columns].reshape(n, *shape)
+            for name, block, columns, shape in self._columns
+        }
 
 
 def _umask() -> int:

@@ -13,6 +13,7 @@ stops, says when and which robot, and keeps its log; so does Ctrl-C.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -20,8 +21,11 @@ import numpy as np
 import pinocchio as pin
 
 from .control.decentralized import ControllerState, DecentralizedController, LawTerms
-from .control.lyapunov import lyapunov
+from .control.lyapunov import lyapunov_series
+from .control.sampled import SampleTerms
 from .desired.signals import DesiredSignals, RobotDesired
+from .desired.table import DesiredTable
+from .desired.table import object_reference as object_reference_at
 from .log import LogBuffer
 from .plant.integrators import rk4_step
 from .plant.plant import Plant
@@ -38,41 +42,31 @@ class RunResult:
     message: str
 
 
-def _pose_xyzquat(scene_planar: bool, q_object: np.ndarray) -> np.ndarray:
-    if scene_planar:
-        yaw = np.arctan2(q_object[3], q_object[2])
-        return np.array([q_object[0], q_object[1], 0.0, 0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
-    return np.asarray(q_object, dtype=float)
+_ROBOT_COLUMNS = ("q", "dq", "q_d", "tau", "wrench", "wrench_d", "s", "r", "z", "DF", "theta_hat", "Dp")
 
 
-def _velocity_in_world(planar: bool, q_object: np.ndarray, v_object: np.ndarray) -> np.ndarray:
-    """Root-joint body velocity to world axes [linear; angular]."""
-    if planar:
-        c, s = q_object[2], q_object[3]
-        linear = np.array([c * v_object[0] - s * v_object[1], s * v_object[0] + c * v_object[1], 0])
-        return np.concatenate([linear, [0.0, 0.0, v_object[2]]])
-    R = pin.XYZQUATToSE3(q_object).rotation
-    return np.concatenate([R @ v_object[:3], R @ v_object[3:]])
-
-
-def _shapes(plant: Plant, controllers: Sequence[DecentralizedController]) -> dict[str, tuple]:
+def _layout(plant: Plant, controllers: Sequence[DecentralizedController]) -> dict[str, dict]:
+    """The log's blocks: time, the plant's ground truth, and one block per robot."""
     m = len(controllers)
-    shapes: dict[str, tuple] = {"t": (), "object.pose": (7,), "object.pose_d": (7,)}
-    shapes |= {"object.velocity": (6,), "object.velocity_d": (6,)}
-    shapes |= {"residual.position": (m,), "residual.velocity": (m,)}
+    layout: dict[str, dict] = {"time": {"t": ()}}
+    layout["plant"] = {
+        "object.pose": (7,), "object.velocity": (6,),
+        "residual.position": (m,), "residual.velocity": (m,),
+    }  # fmt: skip
     for c in controllers:
         n, o, p, name = c.robot.nq, len(c.axes), c.regressor.size, c.robot.name
-        for key, shape in (
-            ("q", (n,)), ("dq", (n,)), ("q_d", (n,)), ("tau", (n,)), ("wrench", (6,)),
-            ("wrench_d", (6,)), ("s", (n,)), ("r", (n,)), ("z", (n,)), ("DF", (o,)),
-            ("theta_hat", (p,)), ("V", ()), ("Dp", (o,)),
-        ):  # fmt: skip
-            shapes[f"{name}.{key}"] = shape
-    return shapes
+        sizes = (n, n, n, n, 6, 6, n, n, n, o, p, o)
+        layout[name] = {
+            f"{name}.{key}": (size,) for key, size in zip(_ROBOT_COLUMNS, sizes, strict=True)
+        }
+    return layout
 
 
 class _Recorder:
-    """Records one sample: plant ground truth, controller signals, V_i."""
+    """Records one sample: plant ground truth and controller signals, one write per block.
+
+    V_i and the object's desired motion are added after the run from the log (`finish`).
+    """
 
     def __init__(
         self,
@@ -84,55 +78,71 @@ class _Recorder:
     ) -> None:
         self.plant, self.controllers, self.desired = plant, controllers, desired
         self.theta_true = theta_true
-        self.buffer = LogBuffer(samples, _shapes(plant, controllers))
+        self.buffer = LogBuffer(samples, _layout(plant, controllers))
+        self._time = np.empty(1)
+        self._names = [c.robot.name for c in controllers]
 
     def record(
         self,
         wrenches: np.ndarray,
         desireds: Sequence[RobotDesired],
         taus: Sequence[np.ndarray],
-        terms: Sequence[LawTerms],
+        terms: Sequence[LawTerms | SampleTerms],
         states: Sequence[ControllerState],
     ) -> np.ndarray:
         """Store one sample; returns the grasp position residuals (for the divergence check)."""
-        plant = self.plant
+        plant, buffer, k = self.plant, self.buffer, self.buffer.count
         residual_position, residual_velocity = plant.constraint_residuals()
-        motion, planar = self.desired.object_motion(plant.t), plant.scene.planar
-        row = {
-            "t": plant.t,
-            "object.pose": plant.object_pose(),
-            "object.pose_d": _pose_xyzquat(planar, motion.q),
-            "object.velocity": plant.object_velocity(),
-            "object.velocity_d": _velocity_in_world(planar, motion.q, motion.v),
-            "residual.position": residual_position,
-            "residual.velocity": residual_velocity,
-        }
-        for i, c in enumerate(self.controllers):
-            name, q, dq = c.robot.name, plant.robot_position(i), plant.robot_velocity(i)
-            s, r = dq - terms[i].dq_r, dq - terms[i].dq_o
-            M = pin.crba(c.model, c.data, q)
-            V = lyapunov(
-                M,
-                s,
-                r,
-                states[i].DF,
-                c.gains.gamma,
-                states[i].theta_hat - self.theta_true[i],
-                c.gains.Gamma,
-            )
-            row |= {
-                f"{name}.q": q, f"{name}.dq": dq, f"{name}.q_d": desireds[i].q,
-                f"{name}.tau": taus[i], f"{name}.wrench": wrenches[i],
-                f"{name}.wrench_d": desireds[i].wrench, f"{name}.s": s, f"{name}.r": r,
-                f"{name}.z": terms[i].z, f"{name}.DF": states[i].DF,
-                f"{name}.theta_hat": states[i].theta_hat, f"{name}.V": V, f"{name}.Dp": terms[i].Dp,
-            }  # fmt: skip
-        self.buffer.record(row)
+        self._time[0] = plant.t
+        buffer.write("time", k, (self._time,))
+        buffer.write(
+            "plant",
+            k,
+            (plant.object_pose(), plant.object_velocity(), residual_position, residual_velocity),
+        )
+        for i, name in enumerate(self._names):
+            q, dq, term, state = plant.robot_position(i), plant.robot_velocity(i), terms[i], states[i]
+            buffer.write(
+                name,
+                k,
+                (
+                    q, dq, desireds[i].q, taus[i], wrenches[i], desireds[i].wrench,
+                    dq - term.dq_r, dq - term.dq_o, term.z, state.DF, state.theta_hat, term.Dp,
+                ),
+            )  # fmt: skip
+        buffer.count += 1
         return residual_position
+
+    def finish(self, object_reference: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The log arrays with each robot's V (32) and the object's desired pose and velocity.
+
+        `object_reference` (N x 13, from the plan) is computed from the desired motion if absent.
+        """
+        arrays = self.buffer.arrays()
+        times, planar = arrays["t"], self.plant.scene.planar
+        if object_reference is None:
+            object_reference = np.array(
+                [object_reference_at(planar, self.desired.object_motion(t)) for t in times]
+            ).reshape(times.size, 13)
+        arrays["object.pose_d"] = object_reference[: times.size, :7].copy()
+        arrays["object.velocity_d"] = object_reference[: times.size, 7:].copy()
+        for c, theta_true in zip(self.controllers, self.theta_true, strict=True):
+            name = c.robot.name
+            M = np.array([pin.crba(c.model, c.data, q).copy() for q in arrays[f"{name}.q"]])
+            arrays[f"{name}.V"] = lyapunov_series(
+                M.reshape(times.size, c.robot.nq, c.robot.nq),
+                arrays[f"{name}.s"], arrays[f"{name}.r"], arrays[f"{name}.DF"], c.gains.gamma,
+                arrays[f"{name}.theta_hat"] - theta_true, c.gains.Gamma,
+            )  # fmt: skip
+        return arrays
 
 
 def _check(plant: Plant, taus: Sequence[np.ndarray], residual: np.ndarray) -> str | None:
     """A message when the run has diverged (NaN, or a grasp opened), else None."""
+    # a sum is finite only when every term is (NaN and inf propagate)
+    if math.isfinite(sum(float(tau.sum()) for tau in taus) + float(plant.q.sum() + plant.v.sum())):
+        if residual.max() <= DIVERGENCE_RESIDUAL:
+            return None
     names = [r.name for r in plant.scene.robots]
     for name, tau in zip(names, taus, strict=True):
         if not np.all(np.isfinite(tau)):
@@ -140,7 +150,7 @@ def _check(plant: Plant, taus: Sequence[np.ndarray], residual: np.ndarray) -> st
     if not (np.all(np.isfinite(plant.q)) and np.all(np.isfinite(plant.v))):
         return f"the plant state is not finite at t = {plant.t:.4f} s"
     worst = int(np.argmax(residual))
-    if residual[worst] > DIVERGENCE_RESIDUAL:
+    if residual[worst] > DIVERGENCE_RESIDUAL or not np.isfinite(residual[worst]):
         return (
             f"robot '{names[worst]}': grasp residual {residual[worst]:.3g} m exceeds "
             f"{DIVERGENCE_RESIDUAL} m at t = {plant.t:.4f} s"
@@ -186,16 +196,22 @@ def simulate_sampled(
     control_period: float = 1e-3,
     velocity_source: str = "observer",
     progress: Callable[[float], None] | None = None,
+    plan: DesiredTable | None = None,
 ) -> RunResult:
     """Sampled-data closed loop with zero-order hold (see the module docstring).
 
     `velocity_source` is "observer" (the paper's law), or for baselines "true" (the plant's
     joint velocities) or "finite_difference" (backward differences of the encoder readings).
+    `plan` is the desired signals at the sample instants (`tabulate`), e.g. shared by the runs
+    of a sweep; without it the desired signals are evaluated at each sample.
     """
     substeps = max(1, int(round(control_period / plant.config.dt)))
     samples = int(round(duration / control_period)) + 1
+    if plan is not None and len(plan) < samples:
+        raise ValueError(f"the plan has {len(plan)} samples; this run needs {samples}")
+    desired_at = plan.row if plan is not None else (lambda k: desired(plant.t))
     recorder = _Recorder(plant, controllers, desired, theta_true, samples)
-
+    axes = [c.axes for c in controllers]
     previous: list[np.ndarray | None] = [None] * len(controllers)
 
     def velocity_of(i: int, q_read: np.ndarray) -> np.ndarray | None:
@@ -208,12 +224,12 @@ def simulate_sampled(
 
     def sample() -> Sample:
         readings = plant.measure()
-        desireds = desired(plant.t)
-        taus = []
-        for i, c in enumerate(controllers):
-            velocity = velocity_of(i, readings[i].q)
-            force = readings[i].wrench_in_world[c.axes]
-            taus.append(c.update(readings[i].q, force, desireds[i], velocity))
+        desireds = desired_at(recorder.buffer.count)
+        taus = [
+            c.update(readings[i].q, readings[i].wrench_in_world[axes[i]], desireds[i],
+                     velocity_of(i, readings[i].q))
+            for i, c in enumerate(controllers)
+        ]  # fmt: skip
         states = [c.applied_state for c in controllers]
         terms = [c.last for c in controllers]
         return plant.last_true_wrenches, desireds, taus, terms, states
@@ -223,7 +239,8 @@ def simulate_sampled(
         plant.advance(substeps)
 
     status, message = _drive(plant, recorder, samples, sample, advance, progress)
-    return RunResult(recorder.buffer.arrays(), status, message)
+    reference = plan.object_reference if plan is not None else None
+    return RunResult(recorder.finish(reference), status, message)
 
 
 class _ContinuousLoop:
@@ -321,4 +338,4 @@ def simulate_continuous(
     status, message = _drive(plant, recorder, samples, sample, advance, progress)
     for i, c in enumerate(controllers):
         c.state = loop.unpack_state(i, state["y"])
-    return RunResult(recorder.buffer.arrays(), status, message)
+    return RunResult(recorder.finish(), status, message)

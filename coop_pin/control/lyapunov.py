@@ -22,3 +22,23 @@ def lyapunov(
     if not Gamma.any():
         return float(v1)
     return float(v1 + 0.5 * theta_error @ np.linalg.solve(Gamma, theta_error))
+
+
+def lyapunov_series(
+    M: np.ndarray,
+    s: np.ndarray,
+    r: np.ndarray,
+    DF: np.ndarray,
+    gamma: np.ndarray,
+    theta_error: np.ndarray,
+    Gamma: np.ndarray,
+) -> np.ndarray:
+    """V of (32) at every sample of a log: M (N x n x n), s, r (N x n), DF (N x O), tht (N x p)."""
+    v1 = 0.5 * (
+        np.einsum("ki,kij,kj->k", s, M, s)
+        + np.einsum("ki,kij,kj->k", r, M, r)
+        + np.einsum("ki,ij,kj->k", DF, gamma, DF)
+    )
+    if not Gamma.any() or theta_error.shape[0] == 0:
+        return v1
+    return v1 + 0.5 * np.einsum("ki,ik->k", theta_error, np.linalg.solve(Gamma, theta_error.T))

@@ -18,29 +18,30 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg import lapack
 
 from ..exceptions import CoopPinError, InitialStateError, SceneError
 from ..plant.initial import solve_grasp, task_error
 from ..scene import Scene
 from .trajectory import PlanarMotion, RootJointMotion, planar_root_motion
 
-_IK_TOLERANCE = 1e-13
+_IK_TOLERANCE = 1e-13  # max-norm of the task and selection errors
+_EXTRAPOLATE = 0.05  # [s]: warm starts extrapolate the last solution this far at most
 _SINGULAR = 1e-4  # smallest singular value of J along a desired path
 _IK_ITERATIONS = 50
 
 
 def _right_pseudo_inverse(W: np.ndarray) -> np.ndarray:
-    """W^+ = W' (W W')^-1 when the grasps constrain every object dof (no SVD), else pinv."""
+    """W^+ = W' (W W')^-1 when the grasps constrain every object dof (Cholesky), else pinv."""
     if W.shape[0] <= W.shape[1]:
-        try:
-            return W.T @ np.linalg.inv(W @ W.T)
-        except np.linalg.LinAlgError:
-            pass
+        factor, info = lapack.dpotrf(W.dot(W.T), lower=1)
+        if info == 0:
+            return lapack.dpotrs(factor, W, lower=1)[0].T
     return np.linalg.pinv(W)
 
 
-def _constant(value: np.ndarray, t: float) -> np.ndarray:
-    """A signal that does not change: `value` at every t."""
+def _constant(value: np.ndarray, motion: object) -> np.ndarray:
+    """A signal that does not change: `value` whatever the object's motion."""
     return value
 
 
@@ -118,7 +119,12 @@ class DesiredSignals:
         self._robot_data = [r.model.createData() for r in scene.robots]
         self._axes = [list(g.task_axes) for g in scene.grasps]  # n_i >= O_i: build_scene checks
         self._q_guess = [self._posture(i) for i in range(len(scene.robots))]
+        self._last: list[tuple] = [(None, q, None, None) for q in self._q_guess]
+        self._singular_shift = [_SINGULAR**2 * np.eye(len(a)) for a in self._axes]
         self._selection = self._selections()
+        self._internal_in_object = self._internal_directions()
+        bounds = np.cumsum([0] + [len(a) for a in self._axes])
+        self._task_parts = [slice(bounds[i], bounds[i + 1]) for i in range(len(self._axes))]
 
     def _posture(self, i: int) -> np.ndarray:
         posture = self.scene.spec.robots[i].posture
@@ -129,9 +135,9 @@ class DesiredSignals:
         motion = self.trajectory(t)
         return planar_root_motion(motion) if isinstance(motion, PlanarMotion) else motion
 
-    def _selections(self) -> list[tuple[np.ndarray, Callable[[float], np.ndarray]]]:
-        """S_i and t -> [s_i, ds_i, dds_i] (rows) for each robot."""
-        result: list[tuple[np.ndarray, Callable[[float], np.ndarray]]] = []
+    def _selections(self) -> list[tuple[np.ndarray, Callable[[object], np.ndarray]]]:
+        """S_i and (trajectory output at t) -> [s_i, ds_i, dds_i] (rows) for each robot."""
+        result: list[tuple[np.ndarray, Callable[[object], np.ndarray]]] = []
         targets = self._targets(self.object_motion(0.0))
         for i, robot in enumerate(self.scene.robots):
             n, o = robot.nq, len(self._axes[i])
@@ -148,9 +154,8 @@ class DesiredSignals:
             result.append((basis, partial(_constant, held)))
         return result
 
-    def _aligned(self, offset: float, t: float) -> np.ndarray:
+    def _aligned(self, offset: float, motion: object) -> np.ndarray:
         """Rows [s, ds, dds] of AlignLastLink: theta_d(t) + offset and its derivatives."""
-        motion = self.trajectory(t)
         if not isinstance(motion, PlanarMotion):
             raise SceneError("AlignLastLink needs a planar trajectory")
         return np.array([[motion.pose[2] + offset], [motion.velocity[2]], [motion.acceleration[2]]])
@@ -158,7 +163,7 @@ class DesiredSignals:
     def _jacobian(self, i: int, q: np.ndarray) -> np.ndarray:
         robot, data = self.scene.robots[i], self._robot_data[i]
         pin.computeJointJacobians(robot.model, data, q)
-        pin.updateFramePlacements(robot.model, data)
+        pin.updateFramePlacement(robot.model, data, robot.grasp_frame_id)
         return pin.getFrameJacobian(
             robot.model, data, robot.grasp_frame_id, pin.LOCAL_WORLD_ALIGNED
         )[self._axes[i]]
@@ -189,28 +194,37 @@ class DesiredSignals:
             out.append((data.oMf[f].copy(), velocity, acceleration))
         return out
 
+    def _guess(self, i: int, t: float) -> np.ndarray:
+        """Warm start: the last solution, extrapolated to t by its velocity and acceleration."""
+        t_last, q, dq, ddq = self._last[i]
+        if t_last is None or abs(t - t_last) > _EXTRAPOLATE:
+            return q.copy()
+        h = t - t_last
+        return pin.integrate(self.scene.robots[i].model, q, h * dq + (0.5 * h * h) * ddq)
+
     def _inverse_kinematics(self, i: int, t: float, target: pin.SE3, S: np.ndarray, s: np.ndarray):
+        """q with the grasp frame on `target` and S q = s (Newton on [J; S]); J and [J; S] there."""
         robot, data, axes = self.scene.robots[i], self._robot_data[i], self._axes[i]
-        q = self._q_guess[i].copy()
+        q = self._guess(i, t)
         for _ in range(_IK_ITERATIONS):
             J = self._jacobian(i, q)
             error = np.concatenate(
-                [task_error(data.oMf[robot.grasp_frame_id], target, axes), s - S @ q]
+                [task_error(data.oMf[robot.grasp_frame_id], target, axes), s - S.dot(q)]
             )
-            augmented = np.vstack([J, S])
-            if np.linalg.norm(error) < _IK_TOLERANCE:
+            augmented = np.concatenate([J, S])
+            if np.abs(error).max() < _IK_TOLERANCE:
                 break
-            q = pin.integrate(robot.model, q, np.linalg.solve(augmented, error))
+            q = pin.integrate(robot.model, q, lapack.dgesv(augmented, error)[2])
         else:
             raise DesiredPathError(
                 f"robot '{robot.name}': the desired path leaves its workspace at t = {t:.3f} s "
                 f"(inverse kinematics error {np.linalg.norm(error):.3g})"
             )
-        if np.linalg.eigvalsh(J @ J.T)[0] < _SINGULAR**2:  # smallest singular value of J
+        # J J' - s^2 I is positive definite exactly when every singular value of J exceeds s
+        if lapack.dpotrf(J.dot(J.T) - self._singular_shift[i], lower=1)[1] != 0:
             raise DesiredPathError(
                 f"robot '{robot.name}': the desired path is singular at t = {t:.3f} s"
             )
-        self._q_guess[i] = q
         return q, J, augmented
 
     def grasp_matrix(self, motion: RootJointMotion) -> tuple[np.ndarray, np.ndarray]:
@@ -236,41 +250,47 @@ class DesiredSignals:
         W, inertial = self.grasp_matrix(motion)
         W_pinv = _right_pseudo_inverse(W)
         raw = self._internal(self._object_data)
-        internal = raw - W_pinv @ (W @ raw)
-        stacked = -W_pinv @ inertial + internal
-        sizes = np.cumsum([0] + [len(a) for a in self._axes])
-        return [stacked[sizes[i] : sizes[i + 1]] for i in range(len(self._axes))]
+        stacked = raw - W_pinv.dot(W.dot(raw) + inertial)  # internal part in null(W), load share
+        return [stacked[part] for part in self._task_parts]
+
+    def _internal_directions(self) -> list[np.ndarray]:
+        """Per grasp: the unit vector to the grasp centroid, in the object root's axes."""
+        model, data = self.scene.object.model, self.scene.object.model.createData()
+        pin.framesForwardKinematics(model, data, pin.neutral(model))  # root at the identity
+        points = [data.oMf[g.object_frame_id_in_object].translation for g in self.scene.grasps]
+        centroid = np.mean(points, axis=0)
+        return [(centroid - p) / max(np.linalg.norm(centroid - p), 1e-12) for p in points]
 
     def _internal(self, data: pin.Data) -> np.ndarray:
         """Raw internal forces: tension `internal_force` toward the grasp centroid, per grasp."""
-        points = [data.oMf[g.object_frame_id_in_object].translation for g in self.scene.grasps]
-        centroid = np.mean(points, axis=0)
+        rotation = data.oMi[1].rotation  # the object's root joint is its first joint
         parts = []
-        for point, axes in zip(points, self._axes, strict=True):
-            direction = centroid - point
+        for direction, axes in zip(self._internal_in_object, self._axes, strict=True):
             wrench = np.zeros(6)
-            wrench[:3] = self.internal_force * direction / max(np.linalg.norm(direction), 1e-12)
+            wrench[:3] = rotation.dot(direction)
             parts.append(wrench[axes])
-        return np.concatenate(parts)
+        return self.internal_force * np.concatenate(parts)
 
     def __call__(self, t: float) -> tuple[RobotDesired, ...]:
         """Every robot's desired signals at t [s]."""
-        motion = self.object_motion(t)
+        raw = self.trajectory(t)
+        motion = planar_root_motion(raw) if isinstance(raw, PlanarMotion) else raw
         targets = self._targets(motion)
         forces = self.forces(motion)
+        lwa = pin.LOCAL_WORLD_ALIGNED
         out = []
         for i, robot in enumerate(self.scene.robots):
             S, values = self._selection[i]
-            s = values(t)
+            s = values(raw)
             target, dp, ddp = targets[i]
             q, J, augmented = self._inverse_kinematics(i, t, target, S, s[0])
-            dq = np.linalg.solve(augmented, np.concatenate([dp, s[1]]))
+            lu, pivots, dq, _ = lapack.dgesv(augmented, np.concatenate([dp, s[1]]))
             data = self._robot_data[i]
             pin.computeJointJacobiansTimeVariation(robot.model, data, q, dq)
-            Jdot = pin.getFrameJacobianTimeVariation(
-                robot.model, data, robot.grasp_frame_id, pin.LOCAL_WORLD_ALIGNED
-            )[self._axes[i]]
-            ddq = np.linalg.solve(augmented, np.concatenate([ddp - Jdot @ dq, s[2]]))
+            Jdot = pin.getFrameJacobianTimeVariation(robot.model, data, robot.grasp_frame_id, lwa)
+            rhs = np.concatenate([ddp - Jdot[self._axes[i]].dot(dq), s[2]])
+            ddq = lapack.dgetrs(lu, pivots, rhs)[0]
+            self._last[i] = (t, q, dq, ddq)
             wrench = np.zeros(6)
             wrench[self._axes[i]] = forces[i]
             out.append(RobotDesired(q, dq, ddq, target, dp, ddp, forces[i], wrench))

@@ -7,6 +7,7 @@ object root joint's configuration, velocity and acceleration in Pinocchio's (bod
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
@@ -55,6 +56,13 @@ def _minimum_jerk(tau: float) -> tuple[float, float, float]:
     )
 
 
+def _segment(times: list[float], t: float) -> tuple[int, float, float]:
+    """Segment k holding t, the normalised time tau in [0, 1] on it, and its duration [s]."""
+    k = min(max(bisect.bisect_right(times, t) - 1, 0), len(times) - 2)
+    duration = times[k + 1] - times[k]
+    return k, min(max((t - times[k]) / duration, 0.0), 1.0), duration
+
+
 class MinimumJerkPlanar:
     """Rest-to-rest minimum-jerk segments through planar waypoints.
 
@@ -65,6 +73,7 @@ class MinimumJerkPlanar:
 
     def __init__(self, times: Sequence[float], poses: Sequence[Sequence[float]]) -> None:
         self.times = np.asarray(times, dtype=float)
+        self._times = self.times.tolist()
         self.poses = np.asarray(poses, dtype=float)
         if self.poses.shape != (self.times.size, 3) or self.times.size < 2:
             raise SceneError("waypoints need >= 2 times and one [x, y, theta] per time")
@@ -73,10 +82,7 @@ class MinimumJerkPlanar:
 
     def __call__(self, t: float) -> PlanarMotion:
         """The desired motion at t (held at the last waypoint after the end)."""
-        k = int(np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, self.times.size - 2))
-        t0, t1 = self.times[k], self.times[k + 1]
-        duration = t1 - t0
-        tau = float(np.clip((t - t0) / duration, 0.0, 1.0))
+        k, tau, duration = _segment(self._times, t)
         s, ds, dds = _minimum_jerk(tau)
         delta = self.poses[k + 1] - self.poses[k]
         return PlanarMotion(
@@ -103,13 +109,13 @@ def free_root_motion(
     placement: pin.SE3, velocity: np.ndarray, acceleration: np.ndarray
 ) -> RootJointMotion:
     """World-axes pose, twist [v; w] and [dv; dw] of the root origin to a free flyer's (q, v, a)."""
-    R = placement.rotation
-    v_local, w_local = R.T @ velocity[:3], R.T @ velocity[3:]
-    a_local = R.T @ acceleration[:3] - np.cross(w_local, v_local)
+    R_t = placement.rotation.T
+    v_local, w_local = R_t.dot(velocity[:3]), R_t.dot(velocity[3:])
+    a_local = R_t.dot(acceleration[:3]) - pin.skew(w_local).dot(v_local)  # np.cross is slow
     return RootJointMotion(
         pin.SE3ToXYZQUAT(placement),
         np.concatenate([v_local, w_local]),
-        np.concatenate([a_local, R.T @ acceleration[3:]]),
+        np.concatenate([a_local, R_t.dot(acceleration[3:])]),
     )
 
 
@@ -126,25 +132,31 @@ class MinimumJerkSE3:
 
     def __init__(self, times: Sequence[float], placements: Sequence[pin.SE3]) -> None:
         self.times = np.asarray(times, dtype=float)
+        self._times = self.times.tolist()
         self.placements = [p.copy() for p in placements]
         if len(self.placements) != self.times.size or self.times.size < 2:
             raise SceneError("SE(3) waypoints need >= 2 times and one placement per time")
         if np.any(np.diff(self.times) <= 0):
             raise SceneError(f"waypoint times must increase strictly, got {self.times.tolist()}")
+        self._segments = [self._segment_constants(k) for k in range(len(self.placements) - 1)]
+
+    def _segment_constants(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Segment k's translation, rotation axis-angle (start frame) and that axis in world."""
+        start, end = self.placements[k], self.placements[k + 1]
+        axis_angle = pin.log3(start.rotation.T.dot(end.rotation))
+        # the axis is fixed along the geodesic R_k exp(s log(R_k' R_k+1))
+        return end.translation - start.translation, axis_angle, start.rotation.dot(axis_angle)
 
     def __call__(self, t: float) -> RootJointMotion:
         """The desired root-joint motion at t (held at the last waypoint after the end)."""
-        k = int(np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, self.times.size - 2))
-        duration = self.times[k + 1] - self.times[k]
-        tau = float(np.clip((t - self.times[k]) / duration, 0.0, 1.0))
+        k, tau, duration = _segment(self._times, t)
         s, ds, dds = _minimum_jerk(tau)
         ds, dds = ds / duration, dds / duration**2
-        start, end = self.placements[k], self.placements[k + 1]
-        delta_p = end.translation - start.translation
-        axis_angle = pin.log3(start.rotation.T @ end.rotation)  # in the start frame
-        rotation = start.rotation @ pin.exp3(s * axis_angle)
-        omega_world = start.rotation @ axis_angle  # the axis is fixed along the geodesic
-        placement = pin.SE3(rotation, start.translation + s * delta_p)
+        start = self.placements[k]
+        delta_p, axis_angle, omega_world = self._segments[k]
+        placement = pin.SE3(
+            start.rotation.dot(pin.exp3(s * axis_angle)), start.translation + s * delta_p
+        )
         velocity = np.concatenate([ds * delta_p, ds * omega_world])
         acceleration = np.concatenate([dds * delta_p, dds * omega_world])
         return free_root_motion(placement, velocity, acceleration)

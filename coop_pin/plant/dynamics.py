@@ -9,6 +9,8 @@ lambda_i is the wrench ON robot i BY the object at its grasp point, in world axe
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pinocchio as pin
 
@@ -61,6 +63,9 @@ class ClosedChainDynamics:
         self._tau = np.zeros(self.model.nv)
         self._sizes = [6 if g.type == "weld" else 3 for g in scene.grasps]
         self.wrenches = np.zeros((len(scene.grasps), 6))
+        self._wrench_entries = np.concatenate(
+            [6 * i + np.arange(size) for i, size in enumerate(self._sizes)]
+        )
         self._has_friction = bool(np.any(self.friction))
 
     def acceleration(
@@ -86,10 +91,27 @@ class ClosedChainDynamics:
             self.settings,
         )
 
+    def accelerator(self, tau: np.ndarray) -> Callable[[float, np.ndarray, np.ndarray], np.ndarray]:
+        """(t, q, v) -> a under the torques held in the array `tau` (read at each call).
+
+        The same as `acceleration`, with every argument bound once: the integrator calls it
+        four times per RK4 step.
+        """
+        if self._has_friction:
+            return lambda t, q, v: self.acceleration(q, v, tau, t)
+        model, data, settings = self.model, self.data, self.settings
+        constraint_models, constraint_datas = self.constraint_models, self.constraint_datas
+        dynamics = pin.constraintDynamics
+
+        def accelerate(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+            return dynamics(model, data, q, v, tau, constraint_models, constraint_datas, settings)
+
+        return accelerate
+
     def read_wrenches(self) -> np.ndarray:
         """Fill and return `wrenches` (m x 6) from the last `acceleration` call."""
-        for i, (size, cd) in enumerate(zip(self._sizes, self.constraint_datas, strict=True)):
-            self.wrenches[i, :size] = cd.contact_force.vector[:size]
+        # data.lambda_c stacks each constraint's contact_force (3 or 6 entries): one scatter
+        self.wrenches.ravel()[self._wrench_entries] = self.data.lambda_c
         return self.wrenches
 
     def acceleration_with_force_feedback(

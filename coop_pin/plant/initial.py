@@ -48,9 +48,10 @@ def grasp_targets(
 
 def task_error(current: pin.SE3, target: pin.SE3, axes: Sequence[int]) -> np.ndarray:
     """Grasp error on the task axes: position difference and rotation log, world axes."""
-    error = np.concatenate(
-        [target.translation - current.translation, pin.log3(target.rotation @ current.rotation.T)]
-    )
+    position = target.translation - current.translation
+    if max(axes) < 3:  # position-only task axes: no rotation log needed
+        return position[list(axes)]
+    error = np.concatenate([position, pin.log3(target.rotation.dot(current.rotation.T))])
     return error[list(axes)]
 
 

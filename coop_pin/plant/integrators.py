@@ -15,11 +15,6 @@ import pinocchio as pin
 Derivative = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 
-_WEIGHTS_Y = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
-_WEIGHTS_FIRST = np.array([3.0, 2.0, 2.0, -1.0]) / 12.0
-_WEIGHTS_SECOND = np.array([-1.0, 2.0, 2.0, 3.0]) / 12.0
-
-
 def rk4_step(
     model: pin.Model, t: float, q: np.ndarray, y: np.ndarray, dt: float, derivative: Derivative
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -32,23 +27,26 @@ def rk4_step(
     q+ = q exp(h sum a_k v_k) exp(h sum b_k v_k), the mirror image of the left-action form.
     """
     h, nv = dt, model.nv
-    k = np.empty((4, y.size))
-    stages = np.empty((4, y.size))
-    stages[0] = y
-    k[0] = derivative(t, q, y)
-    q2 = pin.integrate(model, q, (0.5 * h) * y[:nv])
-    stages[1] = y + (0.5 * h) * k[0]
-    k[1] = derivative(t + 0.5 * h, q2, stages[1])
-    q3 = pin.integrate(model, q, (0.5 * h) * stages[1, :nv])
-    stages[2] = y + (0.5 * h) * k[1]
-    k[2] = derivative(t + 0.5 * h, q3, stages[2])
-    q4 = pin.integrate(model, q2, h * (stages[2, :nv] - 0.5 * y[:nv]))
-    stages[3] = y + h * k[2]
-    k[3] = derivative(t + h, q4, stages[3])
-    velocities = stages[:, :nv]
-    first = pin.integrate(model, q, h * (_WEIGHTS_FIRST @ velocities))
-    q_next = pin.integrate(model, first, h * (_WEIGHTS_SECOND @ velocities))
-    return q_next, y + h * (_WEIGHTS_Y @ k)
+    velocity = (lambda x: x) if y.size == nv else (lambda x: x[:nv])  # no slicing without extras
+    half = 0.5 * h
+    k1 = derivative(t, q, y)
+    half_v = half * velocity(y)
+    q2 = pin.integrate(model, q, half_v)
+    y2 = y + half * k1
+    k2 = derivative(t + half, q2, y2)
+    q3 = pin.integrate(model, q, half * velocity(y2))
+    y3 = y + half * k2
+    k3 = derivative(t + half, q3, y3)
+    q4 = pin.integrate(model, q2, h * velocity(y3) - half_v)
+    k4 = derivative(t + h, q4, y + h * k3)
+    # With y2 = y + h/2 k1, y3 = y + h/2 k2, y4 = y + h k3, the two CF4 exponents
+    # h/12 (3 y + 2 y2 + 2 y3 - y4) and h/12 (-y + 2 y2 + 2 y3 + 3 y4) (velocity parts) are
+    # h/2 v + h^2/12 (k1 + k2 - k3) and h/2 v + h^2/12 (k1 + k2 + 3 k3).
+    c = h * h / 12.0
+    k12, k3v = velocity(k1 + k2), velocity(k3)
+    first = pin.integrate(model, q, half_v + c * (k12 - k3v))
+    q_next = pin.integrate(model, first, half_v + c * (k12 + 3.0 * k3v))
+    return q_next, y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
 
 
 def semi_implicit_euler_step(

@@ -8,6 +8,7 @@ controller receives `RobotMeasurement`s and nothing else.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -106,10 +107,16 @@ class Plant:
             slice(start, start + robot.nq)
             for start, robot in zip(scene.robot_v_index, scene.robots, strict=True)
         ]
-        self._accelerate = lambda t, q, v: self.dynamics.acceleration(q, v, self.tau, t)
+        self._accelerate = (
+            self.dynamics.accelerator(self.tau)
+            if isinstance(self.dynamics, ClosedChainDynamics)
+            else lambda t, q, v: self.dynamics.acceleration(q, v, self.tau, t)
+        )
         self._state_version = 0  # bumped whenever q, v or t change: caches below key on it
         self._kinematics_version = -1
         self.last_true_wrenches = np.zeros((len(scene.grasps), 6))
+        self._residuals = (np.zeros(len(scene.grasps)), np.zeros(len(scene.grasps)))
+        self._object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
 
     def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> None:
         """Set the state (use `coop_pin.plant.initial.consistent_state` for a closed chain)."""
@@ -150,12 +157,9 @@ class Plant:
         for i, grasp in enumerate(self.scene.grasps):
             wrench = self.sensors.force(wrenches[i])
             rotation = self._kinematics.oMf[grasp.robot_frame_id].rotation
-            in_sensor = np.concatenate([rotation.T @ wrench[:3], rotation.T @ wrench[3:]])
-            readings.append(
-                RobotMeasurement(
-                    self.t, self.sensors.encoders(self.q[self._slices[i]]), wrench, in_sensor
-                )
-            )
+            in_sensor = wrench.reshape(2, 3).dot(rotation).ravel()  # rows: (R' f)', (R' m)'
+            q = self.sensors.encoders(self.q[self._slices[i]])
+            readings.append(RobotMeasurement(self.t, q, wrench, in_sensor))
         return tuple(readings)
 
     def robot_position(self, i: int) -> np.ndarray:
@@ -177,41 +181,34 @@ class Plant:
     def object_pose(self) -> np.ndarray:
         """Object root pose in the world: position xyz [m] and quaternion xyzw."""
         self._update_kinematics()
-        joint = self.model.getJointId(f"{self.scene.object.name}/root_joint")
-        return pin.SE3ToXYZQUAT(self._kinematics.oMi[joint])
+        return pin.SE3ToXYZQUAT(self._kinematics.oMi[self._object_joint])
 
     def object_velocity(self) -> np.ndarray:
         """Object root velocity, world axes: linear (of the root origin) [m/s], angular [rad/s]."""
         self._update_kinematics()
-        joint = self.model.getJointId(f"{self.scene.object.name}/root_joint")
-        placement = self._kinematics.oMi[joint]
-        local = self._kinematics.v[joint]
-        return np.concatenate(
-            [placement.rotation @ local.linear, placement.rotation @ local.angular]
-        )
+        rotation = self._kinematics.oMi[self._object_joint].rotation
+        local = self._kinematics.v[self._object_joint]
+        return np.concatenate([rotation.dot(local.linear), rotation.dot(local.angular)])
 
     def constraint_residuals(self) -> tuple[np.ndarray, np.ndarray]:
         """Per grasp: position residual [m, rad] and velocity residual [m/s, rad/s] (norms)."""
         self._update_kinematics()
-        positions, velocities = [], []
-        for grasp in self.scene.grasps:
-            robot_pose = self._kinematics.oMf[grasp.robot_frame_id]
-            object_pose = self._kinematics.oMf[grasp.object_frame_id]
-            velocity_difference = (
-                pin.getFrameVelocity(
-                    self.model, self._kinematics, grasp.robot_frame_id, pin.LOCAL_WORLD_ALIGNED
-                ).vector
-                - pin.getFrameVelocity(
-                    self.model, self._kinematics, grasp.object_frame_id, pin.LOCAL_WORLD_ALIGNED
-                ).vector
+        model, data, lwa = self.model, self._kinematics, pin.LOCAL_WORLD_ALIGNED
+        positions, velocities = self._residuals
+        for k, grasp in enumerate(self.scene.grasps):
+            robot_pose, object_pose = data.oMf[grasp.robot_frame_id], data.oMf[grasp.object_frame_id]
+            velocity = (
+                pin.getFrameVelocity(model, data, grasp.robot_frame_id, lwa).vector
+                - pin.getFrameVelocity(model, data, grasp.object_frame_id, lwa).vector
             )
             if grasp.type == "weld":
-                positions.append(np.linalg.norm(pin.log6(robot_pose.actInv(object_pose)).vector))
-                velocities.append(np.linalg.norm(velocity_difference))
+                position = pin.log6(robot_pose.actInv(object_pose)).vector
             else:
-                positions.append(np.linalg.norm(robot_pose.translation - object_pose.translation))
-                velocities.append(np.linalg.norm(velocity_difference[:3]))
-        return np.array(positions), np.array(velocities)
+                position = robot_pose.translation - object_pose.translation
+                velocity = velocity[:3]
+            positions[k] = math.sqrt(position.dot(position))
+            velocities[k] = math.sqrt(velocity.dot(velocity))
+        return positions.copy(), velocities.copy()
 
     def energy(self) -> float:
         """Total mechanical energy: kinetic + gravitational potential [J]."""

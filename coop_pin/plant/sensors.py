@@ -7,6 +7,7 @@ both sensors, from a seeded generator.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -37,8 +38,7 @@ class SensorConfig:
             raise SceneError("sensor noise standard deviations must be >= 0")
 
 
-@dataclass(frozen=True)
-class RobotMeasurement:
+class RobotMeasurement(NamedTuple):
     """One robot's sensor readings at a sample instant.
 
     Attributes:
@@ -63,9 +63,12 @@ class Sensors:
         self.rng = np.random.default_rng(self.config.seed)
         counts = self.config.encoder_counts_per_revolution
         self._resolution = 2.0 * np.pi / counts if counts else 0.0
+        self._realistic_encoders = bool(self._resolution or self.config.encoder_noise > 0)
 
     def encoders(self, q: np.ndarray) -> np.ndarray:
-        """Encoder reading of true joint positions `q`."""
+        """Encoder reading of true joint positions `q` (a new array)."""
+        if not self._realistic_encoders:
+            return q.copy()
         reading = q.copy()
         if self.config.encoder_noise > 0:
             reading += self.rng.normal(0.0, self.config.encoder_noise, q.shape)
@@ -74,7 +77,7 @@ class Sensors:
         return reading
 
     def force(self, wrench: np.ndarray) -> np.ndarray:
-        """Force-sensor reading of a true wrench."""
+        """Force-sensor reading of a true wrench (a new array)."""
         if self.config.force_noise > 0:
             return wrench + self.rng.normal(0.0, self.config.force_noise, wrench.shape)
         return wrench.copy()

@@ -1,0 +1,105 @@
+"""The desired signals on the control grid, computed once before a run (the plan).
+
+The desired signals depend on time only (equations.md 4.3-4.5), so a sampled run evaluates them at
+every sample instant before it starts: a desired path that leaves a workspace or passes a
+singularity is reported before any simulation, and the closed loop reads one row per sample. The
+same plan serves every run of a sweep that shares the scene, the motion and the control period.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .signals import DesiredSignals, RobotDesired
+from .trajectory import RootJointMotion
+
+_FIELDS = ("q", "dq", "ddq", "translation", "rotation", "dp", "ddp", "force", "wrench")
+
+
+def pose_xyzquat(planar: bool, q_object: np.ndarray) -> np.ndarray:
+    """Root-joint configuration to position xyz [m] and quaternion xyzw."""
+    if planar:
+        yaw = np.arctan2(q_object[3], q_object[2])
+        return np.array([q_object[0], q_object[1], 0.0, 0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
+    return np.asarray(q_object, dtype=float)
+
+
+def velocity_in_world(planar: bool, q_object: np.ndarray, v_object: np.ndarray) -> np.ndarray:
+    """Root-joint body velocity to world axes [linear; angular]."""
+    if planar:
+        c, s = q_object[2], q_object[3]
+        linear = np.array([c * v_object[0] - s * v_object[1], s * v_object[0] + c * v_object[1], 0])
+        return np.concatenate([linear, [0.0, 0.0, v_object[2]]])
+    R = pin.XYZQUATToSE3(q_object).rotation
+    return np.concatenate([R.dot(v_object[:3]), R.dot(v_object[3:])])
+
+
+def object_reference(planar: bool, motion: RootJointMotion) -> np.ndarray:
+    """The desired object pose (xyz, quaternion xyzw) and world velocity as one 13-vector."""
+    return np.concatenate([pose_xyzquat(planar, motion.q), velocity_in_world(planar, *motion[:2])])
+
+
+@dataclass(frozen=True)
+class DesiredTable:
+    """Every robot's desired signals, and the object's desired motion, at `times`.
+
+    Attributes:
+        times: Sample instants [s].
+        robots: Per robot, arrays with one row per instant: q, dq, ddq, translation and rotation
+            of the desired grasp placement, dp, ddp, force (task axes), wrench (world 6-vector).
+        object_reference: Desired object pose (xyz, quaternion xyzw) and world velocity (N x 13).
+    """
+
+    times: np.ndarray
+    robots: tuple[dict[str, np.ndarray], ...]
+    object_reference: np.ndarray
+
+    def __len__(self) -> int:
+        return self.times.size
+
+    def row(self, k: int) -> tuple[RobotDesired, ...]:
+        """The desired signals of sample k (views into the table)."""
+        out = []
+        for r in self.robots:
+            target = pin.SE3(r["rotation"][k], r["translation"][k])
+            out.append(
+                RobotDesired(
+                    r["q"][k], r["dq"][k], r["ddq"][k], target, r["dp"][k], r["ddp"][k],
+                    r["force"][k], r["wrench"][k],
+                )  # fmt: skip
+            )
+        return tuple(out)
+
+
+def tabulate(desired: DesiredSignals, times: Sequence[float] | np.ndarray) -> DesiredTable:
+    """Evaluate `desired` at every instant of `times`, in order (each warm-starts the next).
+
+    Raises:
+        DesiredPathError: The path leaves a robot's workspace or passes a singularity (the robot
+            and the time are named), before any simulation.
+    """
+    times = np.asarray(times, dtype=float)
+    planar, N = desired.scene.planar, times.size
+    robots: list[dict[str, np.ndarray]] = []
+    reference = np.empty((N, 13))
+    for k, t in enumerate(times):
+        row = desired(float(t))
+        if k == 0:
+            robots = [{f: np.empty((N, *np.shape(_field(d, f)))) for f in _FIELDS} for d in row]
+        for columns, d in zip(robots, row, strict=True):
+            for f in _FIELDS:
+                columns[f][k] = _field(d, f)
+        reference[k] = object_reference(planar, desired.object_motion(float(t)))
+    return DesiredTable(times, tuple(robots), reference)
+
+
+def _field(d: RobotDesired, name: str) -> np.ndarray:
+    if name == "translation":
+        return d.target.translation
+    if name == "rotation":
+        return d.target.rotation
+    return getattr(d, name)
