@@ -72,13 +72,20 @@ def plant_rows(name: str, scene, state, inner: int) -> list[dict]:
         p.set_torques(gravity_compensation(scene, p.q).torques)
         floor = calls * dynamics_s + integrations * integrate_s
         note = f"{calls} x constraintDynamics + {integrations} x integrate (target <= 1.5x)"
-        rows.append(_row(f"{name}: plant step ({integrator})", median_time(p.advance, inner), floor, note))
+        rows.append(
+            _row(f"{name}: plant step ({integrator})", median_time(p.advance, inner), floor, note)
+        )
     return rows
 
 
 def controller_floor(controller, q: np.ndarray, inner: int) -> float:
     """The bare Pinocchio calls of one controller update [s]."""
-    model, data, frame, lwa = controller.model, controller.model.createData(), controller.frame, pin.LOCAL_WORLD_ALIGNED
+    model, data, frame, lwa = (
+        controller.model,
+        controller.model.createData(),
+        controller.frame,
+        pin.LOCAL_WORLD_ALIGNED,
+    )
     zero = np.zeros(model.nv)
 
     def calls() -> None:

@@ -42,7 +42,20 @@ class RunResult:
     message: str
 
 
-_ROBOT_COLUMNS = ("q", "dq", "q_d", "tau", "wrench", "wrench_d", "s", "r", "z", "DF", "theta_hat", "Dp")
+_ROBOT_COLUMNS = (
+    "q",
+    "dq",
+    "q_d",
+    "tau",
+    "wrench",
+    "wrench_d",
+    "s",
+    "r",
+    "z",
+    "DF",
+    "theta_hat",
+    "Dp",
+)
 
 
 def _layout(plant: Plant, controllers: Sequence[DecentralizedController]) -> dict[str, dict]:
@@ -101,7 +114,12 @@ class _Recorder:
             (plant.object_pose(), plant.object_velocity(), residual_position, residual_velocity),
         )
         for i, name in enumerate(self._names):
-            q, dq, term, state = plant.robot_position(i), plant.robot_velocity(i), terms[i], states[i]
+            q, dq, term, state = (
+                plant.robot_position(i),
+                plant.robot_velocity(i),
+                terms[i],
+                states[i],
+            )
             buffer.write(
                 name,
                 k,

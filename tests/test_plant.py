@@ -218,3 +218,21 @@ def test_unreachable_object_names_the_robot(paper):
     q_object = object_configuration(paper, (3.5, 1.0, 0.0), (0, 0, 0))
     with pytest.raises(InitialStateError, match=r"robot 'robot1': cannot reach its grasp"):
         consistent_state(paper, q_object, np.zeros(3))
+
+
+@pytest.mark.parametrize("scene_name", ["paper", "panda_pair"])
+def test_residuals_equal_the_constraint_errors_of_pinocchio(scene_name, request):
+    scene = request.getfixturevalue(scene_name)
+    state = paper_state(scene) if scene_name == "paper" else panda_state(scene)
+    plant = Plant(scene, PlantConfig(integrator="euler", baumgarte=Baumgarte(omega=0.0)))
+    plant.reset(*state)
+    plant.advance(200)  # Euler without Baumgarte drifts visibly off the constraint
+    plant.measure()  # the constraint solve at this state evaluates its errors
+    sizes = [6 if g.type == "weld" else 3 for g in scene.grasps]
+    errors = list(zip(plant.dynamics.constraint_datas, sizes, strict=True))
+    position = [np.linalg.norm(cd.contact_placement_error.vector[:n]) for cd, n in errors]
+    velocity = [np.linalg.norm(cd.contact_velocity_error.vector[:n]) for cd, n in errors]
+    residual_position, residual_velocity = plant.constraint_residuals()
+    assert residual_position.min() > 1e-5 and residual_velocity.min() > 1e-5
+    np.testing.assert_allclose(residual_position, position, rtol=1e-9)
+    np.testing.assert_allclose(residual_velocity, velocity, rtol=1e-9)

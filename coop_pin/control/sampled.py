@@ -35,6 +35,7 @@ class SampleTerms(NamedTuple):
     dq_r: np.ndarray
     Dp: np.ndarray
     Y: np.ndarray
+    carry: np.ndarray  # this sample's part of the next adaptation increment (47)
 
 
 def _axes_index(axes: list[int]) -> slice | list[int]:
@@ -65,7 +66,10 @@ class SampledLaw:
         self.Lambda, self.K, self.Gamma = gains.Lambda, gains.K, gains.Gamma
         self.ell, self.k_f = float(gains.ell), float(gains.k_f)
         self.adapts = bool(gains.Gamma.any())
-        self.previous: tuple[np.ndarray, SampleTerms] | None = None
+        self.n = model.nv
+        self._observer_map = _observer_map(gains, self.n)
+        self._sigma_map = _sigma_map(gains, self.n, self.dt)
+        self.previous: SampleTerms | None = None
 
     def reset(self) -> None:
         """Forget the previous sample (the adaptation restarts its sum)."""
@@ -94,49 +98,75 @@ class SampledLaw:
         `velocity` replaces dq_o (the true-velocity baseline only).
         """
         qh, ph, DF, theta_hat = state
-        z = q - qh  # (10)
-        dq_o = ph + self.ell * z if velocity is None else velocity  # (13)
-        qh_dot = ph + self.ell * z + self.Lambda.dot(z)  # (24)
+        n = self.n
+        linear = self._observer_map.dot(
+            np.concatenate([q, qh, ph, desired.q, desired.dq, desired.ddq])
+        )
+        z, qh_dot, a, c, ell_Lambda_z = (linear[k * n : (k + 1) * n] for k in (0, 2, 3, 4, 5))
+        dq_o = linear[n : 2 * n] if velocity is None else velocity
         J, Jdot, placement = self._kinematics(q, dq_o)
+        Jt = J.T
         Dp = self._position_error(placement, desired.target)
-        factor, info = lapack.dpotrf(J.dot(J.T), lower=1)
+        factor, info = lapack.dpotrf(J.dot(Jt), lower=1)
         if info != 0:
             raise SingularConstraint(f"J J' is not positive definite (LAPACK potrf info {info})")
-        a = desired.dq - self.alpha.dot(qh - desired.q)
         b = desired.dp - self.beta.dot(Dp) + self.gamma.dot(DF)
         u = lapack.dpotrs(factor, b - J.dot(a), lower=1)[0]
-        dq_r = a + J.T.dot(u)  # (11)
-        v = desired.ddq - self.alpha.dot(qh_dot - desired.dq) + Jdot.T.dot(u)
+        dq_r = a + Jt.dot(u)  # (11)
+        v = c + Jdot.T.dot(u)
         force_error = force - desired.force
         e = (
             Jdot.dot(dq_r) + J.dot(v) - desired.ddp
             + self.beta.dot(J.dot(dq_o) - desired.dp) - self.gamma.dot(force_error)
         )  # fmt: skip
-        ddq_r_hat = v - J.T.dot(lapack.dpotrs(factor, e, lower=1)[0])  # (17)
+        ddq_r_hat = v - Jt.dot(lapack.dpotrs(factor, e, lower=1)[0])  # (17)
         Y = self.regressor(q, dq_r)
-        terms = SampleTerms(z, dq_o, dq_r, Dp, Y)
+        sigma = self._sigma_map.dot(np.concatenate([q, z, dq_r]))
+        terms = SampleTerms(z, dq_o, dq_r, Dp, Y, sigma[n:])
         if self.adapts and self.previous is not None:
-            theta_hat = self._adapt(theta_hat, q, terms)
-        self.previous = (q.copy(), terms)
+            # (47): thh -= Gamma Y_{k-1}' (sigma_k - sigma_{k-1}), see `_sigma_map`
+            previous = self.previous
+            theta_hat = theta_hat - self.Gamma.dot(previous.Y.T.dot(sigma[:n] + previous.carry))
+        self.previous = terms
         M = pin.crba(self.model, self.data, q)
         tau = (
             M.dot(ddq_r_hat)
             + Y.dot(theta_hat)
             + self.K.dot(dq_r - dq_o)
-            - J.T.dot(desired.force - self.k_f * DF)
+            - Jt.dot(desired.force - self.k_f * DF)
         )  # (22) fmt: skip
-        _, Minv_Jt_f, info = lapack.dposv(M, J.T.dot(force_error + self.k_f * DF), lower=1)
-        ph_dot = ddq_r_hat + self.ell * self.Lambda.dot(z) + Minv_Jt_f  # (25)
+        _, Minv_Jt_f, info = lapack.dposv(M, Jt.dot(force_error + self.k_f * DF), lower=1)
+        ph_dot = ddq_r_hat + ell_Lambda_z + Minv_Jt_f  # (25)
         dt = self.dt
         advanced = (qh + dt * qh_dot, ph + dt * ph_dot, DF + dt * force_error)  # (24), (15)
         return tau, theta_hat, advanced, terms
 
-    def _adapt(self, theta_hat: np.ndarray, q: np.ndarray, terms: SampleTerms) -> np.ndarray:
-        """(47), discrete: thh -= Gamma Y_{k-1}' (sigma_k - sigma_{k-1}), positions only."""
-        q_prev, prev = self.previous  # type: ignore[misc]
-        half = 0.5 * self.dt
-        d_sigma = (
-            (q - q_prev) + (terms.z - prev.z) - half * (prev.dq_r + terms.dq_r)
-            + self.Lambda.dot(half * (prev.z + terms.z))
-        )  # fmt: skip
-        return theta_hat - self.Gamma.dot(prev.Y.T.dot(d_sigma))
+
+def _observer_map(gains: Gains, n: int) -> np.ndarray:
+    """[z, dq_o, d(qh)/dt, a, c, l Lambda z] = A [q, qh, ph, q_d, dq_d, ddq_d] (6n x 6n).
+
+    z = q - qh (10); dq_o = ph + l z (13); d(qh)/dt = ph + (l I + Lambda) z (24);
+    a = dq_d - alpha (qh - q_d) (11); c = ddq_d - alpha (d(qh)/dt - dq_d) (17).
+    """
+    I, Z, alpha = np.eye(n), np.zeros((n, n)), gains.alpha
+    L = gains.ell * I + gains.Lambda
+    rows = [
+        [I, -I, Z, Z, Z, Z],
+        [gains.ell * I, -gains.ell * I, I, Z, Z, Z],
+        [L, -L, I, Z, Z, Z],
+        [Z, -alpha, Z, alpha, I, Z],
+        [-alpha @ L, alpha @ L, -alpha, Z, alpha, I],
+        [gains.ell * gains.Lambda, -gains.ell * gains.Lambda, Z, Z, Z, Z],
+    ]
+    return np.block(rows)
+
+
+def _sigma_map(gains: Gains, n: int, dt: float) -> np.ndarray:
+    """The two halves of (47)'s increment from [q, z, dq_r] of one sample (2n x 3n).
+
+    sigma_k - sigma_{k-1} = (q_k - q_{k-1}) + (z_k - z_{k-1}) - h (dq_r,k + dq_r,k-1)
+    + h Lambda (z_k + z_{k-1}), h = dt / 2 (trapezoid), splits into a part of sample k,
+    q + (I + h Lambda) z - h dq_r, and a carry left by sample k - 1, -q - (I - h Lambda) z - h dq_r.
+    """
+    I, h = np.eye(n), 0.5 * dt
+    return np.block([[I, I + h * gains.Lambda, -h * I], [-I, -(I - h * gains.Lambda), -h * I]])

@@ -68,8 +68,14 @@ class DesiredTable:
             target = pin.SE3(r["rotation"][k], r["translation"][k])
             out.append(
                 RobotDesired(
-                    r["q"][k], r["dq"][k], r["ddq"][k], target, r["dp"][k], r["ddp"][k],
-                    r["force"][k], r["wrench"][k],
+                    r["q"][k],
+                    r["dq"][k],
+                    r["ddq"][k],
+                    target,
+                    r["dp"][k],
+                    r["ddp"][k],
+                    r["force"][k],
+                    r["wrench"][k],
                 )  # fmt: skip
             )
         return tuple(out)

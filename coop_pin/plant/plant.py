@@ -191,21 +191,33 @@ class Plant:
         return np.concatenate([rotation.dot(local.linear), rotation.dot(local.angular)])
 
     def constraint_residuals(self) -> tuple[np.ndarray, np.ndarray]:
-        """Per grasp: position residual [m, rad] and velocity residual [m/s, rad/s] (norms)."""
+        """Per grasp: position residual [m, rad] and velocity residual [m/s, rad/s] (norms).
+
+        Point grasp: distance of the two grasp points and of their velocities. Weld: norm of
+        log6 of the robot-to-object grasp placement, and of the relative twist at the robot's
+        grasp frame (the object frame's twist transported there), as Pinocchio's constraint
+        errors define them.
+        """
         self._update_kinematics()
         model, data, lwa = self.model, self._kinematics, pin.LOCAL_WORLD_ALIGNED
         positions, velocities = self._residuals
         for k, grasp in enumerate(self.scene.grasps):
-            robot_pose, object_pose = data.oMf[grasp.robot_frame_id], data.oMf[grasp.object_frame_id]
-            velocity = (
-                pin.getFrameVelocity(model, data, grasp.robot_frame_id, lwa).vector
-                - pin.getFrameVelocity(model, data, grasp.object_frame_id, lwa).vector
-            )
+            robot_frame, object_frame = grasp.robot_frame_id, grasp.object_frame_id
+            robot_pose, object_pose = data.oMf[robot_frame], data.oMf[object_frame]
             if grasp.type == "weld":
-                position = pin.log6(robot_pose.actInv(object_pose)).vector
+                # relative twist at the robot's grasp frame, the object's transported there
+                relative = robot_pose.actInv(object_pose)
+                position = pin.log6(relative).vector
+                velocity = (
+                    pin.getFrameVelocity(model, data, robot_frame, pin.LOCAL)
+                    - relative.act(pin.getFrameVelocity(model, data, object_frame, pin.LOCAL))
+                ).vector
             else:
                 position = robot_pose.translation - object_pose.translation
-                velocity = velocity[:3]
+                velocity = (
+                    pin.getFrameVelocity(model, data, robot_frame, lwa).linear
+                    - pin.getFrameVelocity(model, data, object_frame, lwa).linear
+                )
             positions[k] = math.sqrt(position.dot(position))
             velocities[k] = math.sqrt(velocity.dot(velocity))
         return positions.copy(), velocities.copy()
