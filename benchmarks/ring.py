@@ -1,4 +1,4 @@
-"""m planar 3R arms (the paper's robot) around a regular m-gon plate: the scaling benchmark's scenes.
+"""m planar 3R arms (the paper's robot) around a regular m-gon plate: the scaling scenes.
 
 Arm k stands 1.9 m from the plate's centre behind corner k (circumradius 0.577 m, as the built-in
 three_arms scene), elbow posture as there; point grasps; a small motion with a 10 N tension.
