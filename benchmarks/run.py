@@ -128,7 +128,7 @@ def _panda_experiment(seconds: float):
 
 
 def closed_loop_floor(experiment, inner: int) -> float:
-    """The bare Pinocchio calls of one closed-loop step: plant (RK4, measurement) and controllers."""
+    """The bare Pinocchio calls of one closed-loop step: plant (RK4, sensors) and controllers."""
     plant = experiment.plant
     dynamics, integrate = _bare_dynamics(plant)
     kinematics = plant.model.createData()
@@ -148,7 +148,7 @@ def closed_loop_floor(experiment, inner: int) -> float:
 
 
 def _loop_timing(build: Callable[[float], object], seconds: float, inner: int):
-    """(planning per sample, loop step with the plan, floor) [s] for the experiment `build` gives."""
+    """(planning per sample, loop step with the plan, floor) [s] of the experiment of `build`."""
     experiment = build(seconds)
     floor = closed_loop_floor(experiment, inner)
     steps = round(seconds / experiment.config.control_period)
@@ -176,7 +176,7 @@ def closed_loop_rows(seconds: float, inner: int) -> list[dict]:
                 f"{name}: closed-loop step at 1 ms (controllers, RK4 plant, sensors, log)",
                 loop,
                 floor,
-                f"real-time factor {1e-3 / loop:.2f}x (target >= {target:g}x; floor target <= 2.5x)",
+                f"real-time factor {1e-3 / loop:.2f}x (target >= {target:g}x; <= 2.5x the floor)",
             )
         )
         rows.append(

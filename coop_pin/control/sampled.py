@@ -148,14 +148,14 @@ def _observer_map(gains: Gains, n: int) -> np.ndarray:
     z = q - qh (10); dq_o = ph + l z (13); d(qh)/dt = ph + (l I + Lambda) z (24);
     a = dq_d - alpha (qh - q_d) (11); c = ddq_d - alpha (d(qh)/dt - dq_d) (17).
     """
-    I, Z, alpha = np.eye(n), np.zeros((n, n)), gains.alpha
-    L = gains.ell * I + gains.Lambda
+    eye, Z, alpha = np.eye(n), np.zeros((n, n)), gains.alpha
+    L = gains.ell * eye + gains.Lambda
     rows = [
-        [I, -I, Z, Z, Z, Z],
-        [gains.ell * I, -gains.ell * I, I, Z, Z, Z],
-        [L, -L, I, Z, Z, Z],
-        [Z, -alpha, Z, alpha, I, Z],
-        [-alpha @ L, alpha @ L, -alpha, Z, alpha, I],
+        [eye, -eye, Z, Z, Z, Z],
+        [gains.ell * eye, -gains.ell * eye, eye, Z, Z, Z],
+        [L, -L, eye, Z, Z, Z],
+        [Z, -alpha, Z, alpha, eye, Z],
+        [-alpha @ L, alpha @ L, -alpha, Z, alpha, eye],
         [gains.ell * gains.Lambda, -gains.ell * gains.Lambda, Z, Z, Z, Z],
     ]
     return np.block(rows)
@@ -168,5 +168,7 @@ def _sigma_map(gains: Gains, n: int, dt: float) -> np.ndarray:
     + h Lambda (z_k + z_{k-1}), h = dt / 2 (trapezoid), splits into a part of sample k,
     q + (I + h Lambda) z - h dq_r, and a carry left by sample k - 1, -q - (I - h Lambda) z - h dq_r.
     """
-    I, h = np.eye(n), 0.5 * dt
-    return np.block([[I, I + h * gains.Lambda, -h * I], [-I, -(I - h * gains.Lambda), -h * I]])
+    eye, h = np.eye(n), 0.5 * dt
+    part = [eye, eye + h * gains.Lambda, -h * eye]
+    carry = [-eye, -(eye - h * gains.Lambda), -h * eye]
+    return np.block([part, carry])

@@ -203,7 +203,7 @@ class DesiredSignals:
         return pin.integrate(self.scene.robots[i].model, q, h * dq + (0.5 * h * h) * ddq)
 
     def _inverse_kinematics(self, i: int, t: float, target: pin.SE3, S: np.ndarray, s: np.ndarray):
-        """q with the grasp frame on `target` and S q = s (Newton on [J; S]); J and [J; S] there."""
+        """Joints with the grasp on `target` and S q = s (Newton on [J; S]); J, [J; S] there."""
         robot, data, axes = self.scene.robots[i], self._robot_data[i], self._axes[i]
         q = self._guess(i, t)
         for _ in range(_IK_ITERATIONS):
