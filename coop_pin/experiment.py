@@ -167,6 +167,16 @@ class Experiment:
         samples = int(round(c.duration / c.control_period)) + 1
         return tabulate(self.desired, self.plant.t + c.control_period * np.arange(samples))
 
+    def check_path(self, step: float = 0.01) -> None:
+        """Walk the desired path every `step` [s] on a fresh copy of the desired signals.
+
+        Raises `DesiredPathError` (robot and time) when it leaves a workspace or passes a
+        singularity: the cheap check before a long run (the run itself evaluates every sample).
+        """
+        probe = self.desired.fresh()
+        for t in np.arange(0.0, self.config.duration + 0.5 * step, step):
+            probe(self.plant.t + float(t))
+
     def run(
         self, progress: Callable[[float], None] | None = None, plan: DesiredTable | None = None
     ) -> RunResult:

@@ -109,6 +109,7 @@ def run_experiment(
     progress: Callable[[float], None] | None = None,
 ) -> RunSummary:
     """Simulate, then write the run folder (also after a divergence or Ctrl-C)."""
+    experiment.check_path()  # a path out of reach fails here, before the run and its folder
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()

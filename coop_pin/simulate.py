@@ -8,7 +8,8 @@
   (identical to (47), equations.md 2.7).
 
 Both log the same arrays (see `coop_pin.log`). A run that produces NaN or leaves the constraint
-stops, says when and which robot, and keeps its log; so does Ctrl-C.
+stops, says when and which robot, and keeps its log; so do Ctrl-C and an error of the package
+raised on the way (a desired path that leaves a workspace: status "failed").
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from .control.sampled import SampleTerms
 from .desired.signals import DesiredSignals, RobotDesired
 from .desired.table import DesiredTable
 from .desired.table import object_reference as object_reference_at
+from .exceptions import CoopPinError
 from .log import LogBuffer
 from .plant.integrators import rk4_step
 from .plant.plant import Plant
@@ -131,24 +133,28 @@ class _Recorder:
         buffer.count += 1
         return residual_position
 
-    def finish(self, object_reference: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    def finish(
+        self, object_reference: np.ndarray | None = None, times: np.ndarray | None = None
+    ) -> dict[str, np.ndarray]:
         """The log arrays with each robot's V (32) and the object's desired pose and velocity.
 
-        `object_reference` (N x 13, from the plan) is computed from the desired motion if absent.
+        `object_reference` (N x 13, from the plan) is otherwise computed from the desired motion
+        at `times` (default: the logged t).
         """
         arrays = self.buffer.arrays()
-        times, planar = arrays["t"], self.plant.scene.planar
+        planar, count = self.plant.scene.planar, arrays["t"].size
         if object_reference is None:
+            times = arrays["t"] if times is None else times[:count]
             object_reference = np.array(
-                [object_reference_at(planar, self.desired.object_motion(t)) for t in times]
-            ).reshape(times.size, 13)
-        arrays["object.pose_d"] = object_reference[: times.size, :7].copy()
-        arrays["object.velocity_d"] = object_reference[: times.size, 7:].copy()
+                [object_reference_at(planar, self.desired.object_motion(float(t))) for t in times]
+            ).reshape(count, 13)
+        arrays["object.pose_d"] = object_reference[:count, :7].copy()
+        arrays["object.velocity_d"] = object_reference[:count, 7:].copy()
         for c, theta_true in zip(self.controllers, self.theta_true, strict=True):
             name = c.robot.name
             M = np.array([pin.crba(c.model, c.data, q).copy() for q in arrays[f"{name}.q"]])
             arrays[f"{name}.V"] = lyapunov_series(
-                M.reshape(times.size, c.robot.nq, c.robot.nq),
+                M.reshape(count, c.robot.nq, c.robot.nq),
                 arrays[f"{name}.s"], arrays[f"{name}.r"], arrays[f"{name}.DF"], c.gains.gamma,
                 arrays[f"{name}.theta_hat"] - theta_true, c.gains.Gamma,
             )  # fmt: skip
@@ -202,6 +208,8 @@ def _drive(
                 progress(plant.t)
     except KeyboardInterrupt:
         return "interrupted", f"interrupted by the user at t = {plant.t:.4f} s"
+    except CoopPinError as e:  # e.g. the desired path leaves a workspace: keep the log so far
+        return "failed", str(e)
     return "completed", ""
 
 
@@ -227,7 +235,8 @@ def simulate_sampled(
     samples = int(round(duration / control_period)) + 1
     if plan is not None and len(plan) < samples:
         raise ValueError(f"the plan has {len(plan)} samples; this run needs {samples}")
-    desired_at = plan.row if plan is not None else (lambda k: desired(plant.t))
+    times = plant.t + control_period * np.arange(samples)  # the instants `Experiment.plan` uses
+    desired_at = plan.row if plan is not None else (lambda k: desired(float(times[k])))
     recorder = _Recorder(plant, controllers, desired, theta_true, samples)
     axes = [c.axes for c in controllers]
     previous: list[np.ndarray | None] = [None] * len(controllers)
@@ -258,7 +267,7 @@ def simulate_sampled(
 
     status, message = _drive(plant, recorder, samples, sample, advance, progress)
     reference = plan.object_reference if plan is not None else None
-    return RunResult(recorder.finish(reference), status, message)
+    return RunResult(recorder.finish(reference, times), status, message)
 
 
 class _ContinuousLoop:

@@ -71,6 +71,26 @@ def _config(point: Mapping[str, Any], base: Any) -> Any:
     return replace(base, gains=gains, plant=plant, **settings)
 
 
+_PLANS: dict[tuple, Any] = {}  # per worker process: plans shared by the runs of a sweep
+
+
+def _shared_plan(scene: str, experiment: Any) -> Any:
+    """The experiment's plan, made once per process for every run with the same desired signals.
+
+    The desired signals depend on the scene, the motion's duration and sampling, and the desired
+    forces, not on gains, parameter errors, initial offsets or sensors (equations.md 4.3-4.5);
+    the plan is the one the run would compute itself, so a row does not depend on its neighbours.
+    """
+    c = experiment.config
+    if c.loop != "sampled":
+        return None
+    key = (scene, c.duration, c.control_period, c.internal_force, c.literal_forces)
+    if key not in _PLANS:
+        _PLANS.clear()  # one study at a time: keep memory bounded
+        _PLANS[key] = experiment.plan()
+    return _PLANS[key]
+
+
 def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[str, Any]:
     """Run one point of a sweep (in whatever process calls it); returns a flat row of metrics."""
     from .cli import load_scene_spec
@@ -80,7 +100,7 @@ def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[st
 
     config = _config(point, base or ExperimentConfig())
     experiment = scene_experiment(build_scene(load_scene_spec(scene)), config)
-    result = experiment.run()
+    result = experiment.run(plan=_shared_plan(scene, experiment))
     names = [r.name for r in experiment.scene.robots]
     metrics = compute_metrics(result.arrays, names, settle_time=min(4.0, 2.0 * config.duration / 3))
     row: dict[str, Any] = dict(point) | {"status": result.status}

@@ -256,3 +256,22 @@ def test_zero_adaptation_gain_is_the_non_adaptive_baseline():
     gains = Gains.build(3, 2, 9, Gamma=0.0)
     assert not gains.Gamma.any()
     assert not Gains.build(3, 2, 9).without_adaptation().Gamma.any()
+
+
+def test_lyapunov_series_is_the_lyapunov_function_at_each_sample(rng):
+    from coop_pin.control.lyapunov import lyapunov, lyapunov_series
+
+    n, o, p, N = 3, 2, 9, 6
+    A = rng.normal(size=(N, n, n))
+    M = A @ A.transpose(0, 2, 1) + np.eye(n)
+    s, r, DF, tht = (
+        rng.normal(size=(N, n)),
+        rng.normal(size=(N, n)),
+        rng.normal(size=(N, o)),
+        rng.normal(size=(N, p)),
+    )
+    gamma, Gamma = np.diag(rng.uniform(0.1, 1, o)), np.diag(rng.uniform(0.1, 1, p))
+    for G in (Gamma, np.zeros_like(Gamma)):
+        series = lyapunov_series(M, s, r, DF, gamma, tht, G)
+        expected = [lyapunov(M[k], s[k], r[k], DF[k], gamma, tht[k], G) for k in range(N)]
+        np.testing.assert_allclose(series, expected, rtol=1e-12)

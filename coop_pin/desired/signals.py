@@ -126,6 +126,13 @@ class DesiredSignals:
         bounds = np.cumsum([0] + [len(a) for a in self._axes])
         self._task_parts = [slice(bounds[i], bounds[i + 1]) for i in range(len(self._axes))]
 
+    def fresh(self) -> DesiredSignals:
+        """A new instance with the same settings and no warm-start history."""
+        return DesiredSignals(
+            self.scene, self.trajectory, self.internal_force, self.redundancy,
+            self.literal_paper_forces,
+        )  # fmt: skip
+
     def _posture(self, i: int) -> np.ndarray:
         posture = self.scene.spec.robots[i].posture
         return np.array(posture if posture is not None else self.scene.robots[i].reference_posture)

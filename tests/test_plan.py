@@ -1,0 +1,72 @@
+"""The desired signals tabulated before a run: the same signals, the same run, errors up front."""
+
+import re
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from coop_pin.desired.signals import DesiredPathError
+from coop_pin.desired.table import tabulate
+from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.run import run_experiment
+from coop_pin.scene import build_scene, paper_scene
+from coop_pin.scene.spec import MotionSpec
+
+
+def test_plan_rows_are_the_desired_signals_of_their_instants():
+    experiment = paper_experiment(ExperimentConfig(duration=0.5))
+    times = np.arange(0.0, 0.5, 0.05)
+    plan = tabulate(experiment.desired.fresh(), times)
+    probe = experiment.desired.fresh()
+    for k, t in enumerate(times):
+        for got, want in zip(plan.row(k), probe(t), strict=True):
+            np.testing.assert_allclose(got.q, want.q, atol=1e-12)
+            np.testing.assert_allclose(got.ddq, want.ddq, atol=1e-9)
+            np.testing.assert_allclose(got.force, want.force, atol=1e-12)
+            np.testing.assert_allclose(got.target.rotation, want.target.rotation, atol=1e-15)
+            np.testing.assert_allclose(got.target.translation, want.target.translation, atol=1e-15)
+            # the desired joint motion follows the grasp path: J(q_d) dq_d = dp_d (3)
+        pose = probe.object_motion(t).q
+        np.testing.assert_allclose(plan.object_reference[k, :2], pose[:2], atol=1e-15)
+
+
+def test_a_run_on_the_plan_is_the_run_without_it():
+    config = ExperimentConfig(duration=0.2)
+    with_plan = paper_experiment(config)
+    result = with_plan.run(plan=with_plan.plan())
+    without = paper_experiment(config).run()
+    assert result.status == without.status == "completed"
+    for name, array in without.arrays.items():
+        assert np.array_equal(result.arrays[name], array), name
+
+
+def out_of_reach_experiment():
+    spec = replace(
+        paper_scene(),
+        name="reach",
+        motion=MotionSpec(times=(0.0, 2.0), poses=((1.25, 1.0, 0.0), (4.0, 1.0, 0.0))),
+    )
+    return scene_experiment(build_scene(spec), ExperimentConfig(duration=2.0))
+
+
+def test_a_path_out_of_reach_is_reported_before_the_run(tmp_path):
+    experiment = out_of_reach_experiment()
+    with pytest.raises(DesiredPathError) as error:
+        run_experiment(experiment, tmp_path / "run", plots=False)
+    message = str(error.value)
+    pattern = r"robot 'robot1': the desired path (leaves its workspace|is singular) at t = "
+    assert re.match(pattern, message), message
+    t = float(re.search(r"t = ([0-9.]+) s", message).group(1))
+    assert 0.2 < t < 2.0
+    assert experiment.plant.t == 0.0 and not (tmp_path / "run").exists()  # nothing simulated
+    with pytest.raises(DesiredPathError) as in_plan:
+        experiment.plan()  # every 1 ms: the same place, to the check's 10 ms step
+    planned = float(re.search(r"t = ([0-9.]+) s", str(in_plan.value)).group(1))
+    assert t - 0.01 <= planned <= t
+
+
+def test_a_path_error_during_a_run_keeps_the_log():
+    result = out_of_reach_experiment().run()  # no check first: the run meets the error itself
+    assert result.status == "failed" and "robot 'robot1'" in result.message
+    assert 100 < result.arrays["t"].size < 2001 and np.all(np.isfinite(result.arrays["robot1.q"]))
