@@ -61,24 +61,24 @@ _ROBOT_COLUMNS = (
 
 
 def _layout(plant: Plant, controllers: Sequence[DecentralizedController]) -> dict[str, dict]:
-    """The log's blocks: time, the plant's ground truth, and one block per robot."""
+    """The log's columns, in the order `_Recorder.record` writes a sample (one block)."""
     m = len(controllers)
-    layout: dict[str, dict] = {"time": {"t": ()}}
-    layout["plant"] = {
+    columns: dict[str, tuple] = {"t": ()}
+    columns |= {
         "object.pose": (7,), "object.velocity": (6,),
         "residual.position": (m,), "residual.velocity": (m,),
     }  # fmt: skip
     for c in controllers:
         n, o, p, name = c.robot.nq, len(c.axes), c.regressor.size, c.robot.name
         sizes = (n, n, n, n, 6, 6, n, n, n, o, p, o)
-        layout[name] = {
+        columns |= {
             f"{name}.{key}": (size,) for key, size in zip(_ROBOT_COLUMNS, sizes, strict=True)
         }
-    return layout
+    return {"sample": columns}
 
 
 class _Recorder:
-    """Records one sample: plant ground truth and controller signals, one write per block.
+    """Records one sample: plant ground truth and controller signals, in one write.
 
     V_i and the object's desired motion are added after the run from the log (`finish`).
     """
@@ -95,7 +95,7 @@ class _Recorder:
         self.theta_true = theta_true
         self.buffer = LogBuffer(samples, _layout(plant, controllers))
         self._time = np.empty(1)
-        self._names = [c.robot.name for c in controllers]
+        self._robots = range(len(controllers))
 
     def record(
         self,
@@ -106,31 +106,22 @@ class _Recorder:
         states: Sequence[ControllerState],
     ) -> np.ndarray:
         """Store one sample; returns the grasp position residuals (for the divergence check)."""
-        plant, buffer, k = self.plant, self.buffer, self.buffer.count
+        plant = self.plant
         residual_position, residual_velocity = plant.constraint_residuals()
         self._time[0] = plant.t
-        buffer.write("time", k, (self._time,))
-        buffer.write(
-            "plant",
-            k,
-            (plant.object_pose(), plant.object_velocity(), residual_position, residual_velocity),
-        )
-        for i, name in enumerate(self._names):
-            q, dq, term, state = (
-                plant.robot_position(i),
-                plant.robot_velocity(i),
-                terms[i],
-                states[i],
-            )
-            buffer.write(
-                name,
-                k,
-                (
-                    q, dq, desireds[i].q, taus[i], wrenches[i], desireds[i].wrench,
-                    dq - term.dq_r, dq - term.dq_o, term.z, state.DF, state.theta_hat, term.Dp,
-                ),
+        parts = [
+            self._time, plant.object_pose(), plant.object_velocity(), residual_position,
+            residual_velocity,
+        ]  # fmt: skip
+        for i in self._robots:
+            q, dq = plant.robot_position(i), plant.robot_velocity(i)
+            term, state, desired = terms[i], states[i], desireds[i]
+            parts += (
+                q, dq, desired.q, taus[i], wrenches[i], desired.wrench, dq - term.dq_r,
+                dq - term.dq_o, term.z, state.DF, state.theta_hat, term.Dp,
             )  # fmt: skip
-        buffer.count += 1
+        self.buffer.write("sample", self.buffer.count, parts)
+        self.buffer.count += 1
         return residual_position
 
     def finish(
@@ -163,10 +154,10 @@ class _Recorder:
 
 def _check(plant: Plant, taus: Sequence[np.ndarray], residual: np.ndarray) -> str | None:
     """A message when the run has diverged (NaN, or a grasp opened), else None."""
-    # a sum is finite only when every term is (NaN and inf propagate)
-    if math.isfinite(sum(float(tau.sum()) for tau in taus) + float(plant.q.sum() + plant.v.sum())):
-        if residual.max() <= DIVERGENCE_RESIDUAL:
-            return None
+    # a sum of squares is finite only when every entry is (NaN and inf propagate)
+    squares = plant.q.dot(plant.q) + plant.v.dot(plant.v) + sum(tau.dot(tau) for tau in taus)
+    if math.isfinite(squares) and residual.max() <= DIVERGENCE_RESIDUAL:
+        return None
     names = [r.name for r in plant.scene.robots]
     for name, tau in zip(names, taus, strict=True):
         if not np.all(np.isfinite(tau)):
