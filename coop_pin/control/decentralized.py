@@ -194,7 +194,8 @@ class DecentralizedController:
         tau, theta_hat, (qh, ph, DF), self.last = self._sampled.step(
             q, force, desired, self.state, velocity
         )
-        self._applied_state = self.state._replace(theta_hat=theta_hat)
+        state = self.state
+        self._applied_state = ControllerState(state.qh, state.ph, state.DF, theta_hat)
         self.state = ControllerState(qh, ph, DF, theta_hat)
         return tau
 

@@ -67,7 +67,8 @@ class SampledLaw:
         self.ell, self.k_f = float(gains.ell), float(gains.k_f)
         self.adapts = bool(gains.Gamma.any())
         self.n = model.nv
-        self._observer_map = _observer_map(gains, self.n)
+        self._observer_map = _observer_map(gains, self.n, self.dt)
+        self._parts = tuple(slice(k * self.n, (k + 1) * self.n) for k in range(6))
         self._sigma_map = _sigma_map(gains, self.n, self.dt)
         self.previous: SampleTerms | None = None
 
@@ -88,8 +89,9 @@ class SampledLaw:
         """Dp = p(q) - p_d on the task axes: translation, and rotation log (world axes)."""
         if not self.orientation:
             return (placement.translation - target.translation)[self.rows]
-        log = pin.log3(target.rotation.dot(placement.rotation.T))
-        return -np.concatenate([target.translation - placement.translation, log])[self.rows]
+        # log3(R R_d') = -log3(R_d R'): the negated task error of `plant.initial.task_error`
+        log = pin.log3(placement.rotation.dot(target.rotation.T))
+        return np.concatenate([placement.translation - target.translation, log])[self.rows]
 
     def step(self, q, force, desired: RobotDesired, state, velocity=None):
         """Torque for encoder reading q and task-axis force; the states one period later.
@@ -102,8 +104,9 @@ class SampledLaw:
         linear = self._observer_map.dot(
             np.concatenate([q, qh, ph, desired.q, desired.dq, desired.ddq])
         )
-        z, qh_dot, a, c, ell_Lambda_z = (linear[k * n : (k + 1) * n] for k in (0, 2, 3, 4, 5))
-        dq_o = linear[n : 2 * n] if velocity is None else velocity
+        s0, s1, s2, s3, s4, s5 = self._parts
+        z, qh_next, a, c, ph_partial = linear[s0], linear[s2], linear[s3], linear[s4], linear[s5]
+        dq_o = linear[s1] if velocity is None else velocity
         J, Jdot, placement = self._kinematics(q, dq_o)
         Jt = J.T
         Dp = self._position_error(placement, desired.target)
@@ -129,34 +132,34 @@ class SampledLaw:
             theta_hat = theta_hat - self.Gamma.dot(previous.Y.T.dot(sigma[:n] + previous.carry))
         self.previous = terms
         M = pin.crba(self.model, self.data, q)
+        k_f_DF = self.k_f * DF
         tau = (
-            M.dot(ddq_r_hat)
-            + Y.dot(theta_hat)
-            + self.K.dot(dq_r - dq_o)
-            - Jt.dot(desired.force - self.k_f * DF)
+            M.dot(ddq_r_hat) + Y.dot(theta_hat) + self.K.dot(dq_r - dq_o)
+            - Jt.dot(desired.force - k_f_DF)
         )  # (22) fmt: skip
-        _, Minv_Jt_f, info = lapack.dposv(M, Jt.dot(force_error + self.k_f * DF), lower=1)
-        ph_dot = ddq_r_hat + ell_Lambda_z + Minv_Jt_f  # (25)
+        _, Minv_Jt_f, info = lapack.dposv(M, Jt.dot(force_error + k_f_DF), lower=1)
         dt = self.dt
-        advanced = (qh + dt * qh_dot, ph + dt * ph_dot, DF + dt * force_error)  # (24), (15)
-        return tau, theta_hat, advanced, terms
+        ph_next = ph_partial + dt * (ddq_r_hat + Minv_Jt_f)  # (25), the l Lambda z part in the map
+        return tau, theta_hat, (qh_next, ph_next, DF + dt * force_error), terms  # (24), (15)
 
 
-def _observer_map(gains: Gains, n: int) -> np.ndarray:
-    """[z, dq_o, d(qh)/dt, a, c, l Lambda z] = A [q, qh, ph, q_d, dq_d, ddq_d] (6n x 6n).
+def _observer_map(gains: Gains, n: int, dt: float) -> np.ndarray:
+    """[z, dq_o, qh+, a, c, ph + dt l Lambda z] = A [q, qh, ph, q_d, dq_d, ddq_d] (6n x 6n).
 
-    z = q - qh (10); dq_o = ph + l z (13); d(qh)/dt = ph + (l I + Lambda) z (24);
-    a = dq_d - alpha (qh - q_d) (11); c = ddq_d - alpha (d(qh)/dt - dq_d) (17).
+    z = q - qh (10); dq_o = ph + l z (13); d(qh)/dt = ph + (l I + Lambda) z (24), and the next
+    sample's qh+ = qh + dt d(qh)/dt; a = dq_d - alpha (qh - q_d) (11);
+    c = ddq_d - alpha (d(qh)/dt - dq_d) (17); the state part of ph + dt d(ph)/dt (25).
     """
     eye, Z, alpha = np.eye(n), np.zeros((n, n)), gains.alpha
     L = gains.ell * eye + gains.Lambda
+    ell_Lambda = gains.ell * gains.Lambda
     rows = [
         [eye, -eye, Z, Z, Z, Z],
         [gains.ell * eye, -gains.ell * eye, eye, Z, Z, Z],
-        [L, -L, eye, Z, Z, Z],
+        [dt * L, eye - dt * L, dt * eye, Z, Z, Z],
         [Z, -alpha, Z, alpha, eye, Z],
         [-alpha @ L, alpha @ L, -alpha, Z, alpha, eye],
-        [gains.ell * gains.Lambda, -gains.ell * gains.Lambda, Z, Z, Z, Z],
+        [dt * ell_Lambda, -dt * ell_Lambda, eye, Z, Z, Z],
     ]
     return np.block(rows)
 
