@@ -99,26 +99,39 @@ def controller_floor(controller, q: np.ndarray, inner: int) -> float:
     return median_time(calls, inner)
 
 
-def controller_rows(repeats: int, inner: int) -> list[dict]:
-    """One controller update (Section 3 steps 1-6), median and 99th percentile."""
-    rows = []
-    for name, experiment, target in (
-        ("paper 3R", paper_experiment(ExperimentConfig(duration=0.01)), 50.0),
-        ("Panda 7-DOF", _panda_experiment(0.01), 100.0),
-    ):
-        controller = experiment.controllers[0]
-        reading = experiment.plant.measure()[0]
-        desired = experiment.desired(0.0)[0]
-        force = reading.wrench_in_world[controller.axes]
-        samples = []
-        for k in range(repeats + 100):
+def _timed_updates(experiment) -> list[float]:
+    """Run the experiment with every controller update timed; the durations [s]."""
+    samples: list[float] = []
+    for controller in experiment.controllers:
+        update = controller.update
+
+        def timed(*args, update=update, **kwargs):
             start = time.perf_counter()
-            controller.update(reading.q, force, desired)
-            if k >= 100:
-                samples.append(time.perf_counter() - start)
-        samples_us = np.array(samples) * 1e6
-        floor = controller_floor(controller, reading.q, inner)
-        note = f"p99 {np.percentile(samples_us, 99):.1f} us (target p99 <= {target:g} us)"
+            torque = update(*args, **kwargs)
+            samples.append(time.perf_counter() - start)
+            return torque
+
+        controller.update = timed
+    experiment.run(plan=experiment.plan())
+    return samples
+
+
+def controller_rows(seconds: float, inner: int) -> list[dict]:
+    """Controller updates (Section 3 steps 1-6) inside a run: median and 99th percentile."""
+    rows = []
+    for name, build, target in (
+        ("paper 3R", lambda s: paper_experiment(ExperimentConfig(duration=s)), 50.0),
+        ("Panda 7-DOF", _panda_experiment, 100.0),
+    ):
+        experiment = build(seconds)
+        floor = controller_floor(
+            experiment.controllers[0], experiment.plant.robot_position(0), inner
+        )
+        samples = np.array(_timed_updates(experiment))[100:]  # after a warm-up
+        note = (
+            f"p99 {np.percentile(samples, 99) * 1e6:.1f} us (target p99 <= {target:g} us), "
+            f"{samples.size} updates of a run"
+        )
         rows.append(_row(f"controller update, {name}", float(np.median(samples)), floor, note))
     return rows
 
@@ -248,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     rows = plant_rows("paper", paper, paper_state, inner)
     rows += plant_rows("panda_pair", panda, panda_state, inner)
-    rows += controller_rows(300 if args.quick else 2000, inner)
+    rows += controller_rows(0.5 if args.quick else 3.0, inner)
     rows += closed_loop_rows(0.2 if args.quick else 1.0, inner)
     rows += scaling_rows(0.2 if args.quick else 0.5, inner)
     import tempfile

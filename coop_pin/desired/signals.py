@@ -116,6 +116,7 @@ class DesiredSignals:
         self.literal_paper_forces = literal_paper_forces
         self.redundancy = redundancy or HoldPosture()
         self._object_data = scene.object.model.createData()
+        self._motion: tuple = (None, None, None)  # (t, trajectory output, root-joint motion)
         self._robot_data = [r.model.createData() for r in scene.robots]
         self._axes = [list(g.task_axes) for g in scene.grasps]  # n_i >= O_i: build_scene checks
         self._q_guess = [self._posture(i) for i in range(len(scene.robots))]
@@ -138,9 +139,13 @@ class DesiredSignals:
         return np.array(posture if posture is not None else self.scene.robots[i].reference_posture)
 
     def object_motion(self, t: float) -> RootJointMotion:
-        """The object's root-joint motion at t."""
-        motion = self.trajectory(t)
-        return planar_root_motion(motion) if isinstance(motion, PlanarMotion) else motion
+        """The object's root-joint motion at t (the last instant's is kept: a log asks again)."""
+        if self._motion[0] == t:
+            return self._motion[2]
+        raw = self.trajectory(t)
+        motion = planar_root_motion(raw) if isinstance(raw, PlanarMotion) else raw
+        self._motion = (t, raw, motion)
+        return motion
 
     def _selections(self) -> list[tuple[np.ndarray, Callable[[object], np.ndarray]]]:
         """S_i and (trajectory output at t) -> [s_i, ds_i, dds_i] (rows) for each robot."""
@@ -280,8 +285,8 @@ class DesiredSignals:
 
     def __call__(self, t: float) -> tuple[RobotDesired, ...]:
         """Every robot's desired signals at t [s]."""
-        raw = self.trajectory(t)
-        motion = planar_root_motion(raw) if isinstance(raw, PlanarMotion) else raw
+        motion = self.object_motion(t)
+        raw = self._motion[1]
         targets = self._targets(motion)
         forces = self.forces(motion)
         lwa = pin.LOCAL_WORLD_ALIGNED
