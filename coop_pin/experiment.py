@@ -44,6 +44,11 @@ GENERIC_DAMPING_PER_INERTIA = 10.0  # K = 10 diag(M(q_0)) [1/s] for scenes other
 # smaller rotational inertia needs a larger gamma (two Panda welds: gamma = 0.02 on the moments
 # leaves an unstable internal mode, ~6 1/s; 1.0 there is stable in both loops).
 GENERIC_GAMMA = 2.0  # adaptation gain of the heaviest joint's parameters (inertia-weighted)
+# Observer gain l for scenes other than the paper: (37) asks for a large l. With the paper's
+# l = 30 the Panda pair's adaptation drifts (V grows even in the continuous loop from an exact
+# start; 1.5e-3 m left after 8 s from the nominal one); l = 100 converges from both
+# (`coop-pin sweep panda_pair --grid gains.ell=30,60,100 --grid parameter_scale=1,1.4285714`).
+GENERIC_ELL = 100.0
 GENERIC_GAMMA_FORCE = 0.02
 GENERIC_GAMMA_MOMENT = 1.0
 BASELINES = ("none", "no_adaptation", "true_velocity", "finite_difference")
@@ -80,6 +85,8 @@ class ExperimentConfig:
             C/G parameters give theta_hat(0); M stays the plant's, Assumption 3). Overrides
             `parameter_scale`; empty: use the scale.
         friction_estimate: Initial friction estimates [N m s/rad].
+        adaptation_gain_scale: Multiplies the default adaptation gain Gamma (the paper's per
+            parameter, or the inertia-weighted one of other scenes); `gains["Gamma"]` replaces it.
         gains: Overrides of `Gains.build` keyword arguments (alpha, beta, ..., Gamma).
         object_offset: Initial error [x, y, theta] added to a planar object's desired pose in
             Mode A (free objects start on their desired pose).
@@ -101,6 +108,7 @@ class ExperimentConfig:
     parameter_scale: float = 1.0 / 0.7
     belief_sources: tuple[str, ...] = ()
     friction_estimate: float = 0.0
+    adaptation_gain_scale: float = 1.0
     gains: dict = field(default_factory=dict)
     object_offset: tuple[float, ...] = (0.03, -0.03, 0.05)
     redundant_offset: float = 0.05
@@ -118,6 +126,11 @@ class ExperimentConfig:
             raise SceneError(f"loop '{self.loop}' unknown; use one of {LOOPS}")
         if self.baseline not in BASELINES:
             raise SceneError(f"baseline '{self.baseline}' unknown; use one of {BASELINES}")
+        if not (np.isfinite(self.adaptation_gain_scale) and self.adaptation_gain_scale >= 0):
+            raise SceneError(
+                f"adaptation_gain_scale must be >= 0 (0: no adaptation), got "
+                f"{self.adaptation_gain_scale}"
+            )
         if not self.duration > 0 or not self.control_period > 0:
             raise SceneError("duration and control_period must be positive")
         ratio = self.control_period / self.plant.dt
@@ -294,11 +307,13 @@ def build_experiment(
         )
         theta_hat_0 = regressor.parameters(belief, config.friction_estimate)
         default = gamma_default(regressor.names) if callable(gamma_default) else gamma_default
+        default = config.adaptation_gain_scale * np.asarray(default)
         options: dict[str, Any] = {"Gamma": default}
         if damping_per_inertia is not None:
             start = scene.robot_q_index[i]
             M0 = pin.crba(robot.model, robot.model.createData(), q0[start : start + robot.nq])
             options["K"] = damping_per_inertia * np.diag(np.diag(M0))
+            options["ell"] = GENERIC_ELL
             options["Gamma"] = acceleration_weighted_gamma(
                 regressor, q0[start : start + robot.nq], M0, float(default)
             )

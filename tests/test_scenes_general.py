@@ -133,8 +133,27 @@ def test_panda_pair_carries_the_box_and_its_errors_decay():
     a = scene_experiment(scene, ExperimentConfig(duration=8.0)).run().arrays
     position, orientation = object_errors(a)
     t = a["t"]
-    assert position[(t > 1) & (t < 2)].max() > 5e-3  # the 43 % gravity error shows first ...
-    assert position[-1] < 3e-3 and orientation[-1] < 1e-2  # ... and is learnt away
+    assert position[(t > 1) & (t < 2)].max() > 7e-4  # the 43 % gravity error shows first ...
+    assert position[-1] < 4e-4 and orientation[-1] < 2e-4  # ... and is learnt away
     assert position[t > 6].max() < 0.8 * position[(t > 3) & (t < 5)].max()  # still decaying
-    assert max(force_errors(a, ["left", "right"])) < 0.2
+    assert max(force_errors(a, ["left", "right"])) < 5e-3
     assert a["residual.position"].max() < 1e-6
+    fixed = scene_experiment(scene, ExperimentConfig(duration=4.0, baseline="no_adaptation"))
+    sag, _ = object_errors(fixed.run().arrays)
+    assert sag[-1] > 3e-2  # without adaptation the wrong gravity model leaves the box 4 cm off
+
+
+def test_panda_adaptation_needs_a_large_observer_gain():
+    """(37) asks for a large l: with l = 100 the Panda pair's V falls from an exact start (continuous
+    loop, adaptation on); with the paper's l = 30 it grows (the estimates drift)."""
+    scene = build_scene(builtin_scene("panda_pair"))
+    totals = {}
+    for ell in (100.0, 30.0):
+        config = ExperimentConfig(
+            duration=2.0, parameter_scale=1.0, loop="continuous", gains={"ell": ell}
+        )
+        a = scene_experiment(scene, config).run().arrays
+        totals[ell] = (a["left.V"] + a["right.V"])[a["t"] >= 0.25]
+    assert np.all(np.diff(totals[100.0]) <= 1e-12 * totals[100.0][0])
+    assert totals[100.0][-1] < 0.9 * totals[100.0][0]
+    assert totals[30.0][-1] > 10 * totals[30.0][0]
