@@ -144,8 +144,8 @@ def test_panda_pair_carries_the_box_and_its_errors_decay():
 
 
 def test_panda_adaptation_needs_a_large_observer_gain():
-    """(37) asks for a large l: with l = 100 the Panda pair's V falls from an exact start (continuous
-    loop, adaptation on); with the paper's l = 30 it grows (the estimates drift)."""
+    """(37) asks for a large l: with l = 100 the Panda pair's V falls from an exact start
+    (continuous loop, adaptation on); with the paper's l = 30 it grows (the estimates drift)."""
     scene = build_scene(builtin_scene("panda_pair"))
     totals = {}
     for ell in (100.0, 30.0):
