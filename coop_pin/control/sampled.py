@@ -134,7 +134,9 @@ class SampledLaw:
         M = pin.crba(self.model, self.data, q)
         k_f_DF = self.k_f * DF
         tau = (
-            M.dot(ddq_r_hat) + Y.dot(theta_hat) + self.K.dot(dq_r - dq_o)
+            M.dot(ddq_r_hat)
+            + Y.dot(theta_hat)
+            + self.K.dot(dq_r - dq_o)
             - Jt.dot(desired.force - k_f_DF)
         )  # (22) fmt: skip
         _, Minv_Jt_f, info = lapack.dposv(M, Jt.dot(force_error + k_f_DF), lower=1)
