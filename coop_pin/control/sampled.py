@@ -23,6 +23,7 @@ import pinocchio as pin
 from scipy.linalg import lapack
 
 from ..desired.signals import RobotDesired
+from ..plant.initial import axes_index
 from .gains import Gains
 from .projector import SingularConstraint
 
@@ -36,13 +37,6 @@ class SampleTerms(NamedTuple):
     Dp: np.ndarray
     Y: np.ndarray
     carry: np.ndarray  # this sample's part of the next adaptation increment (47)
-
-
-def _axes_index(axes: list[int]) -> slice | list[int]:
-    """A slice when the task axes are contiguous (a view, no copy), else the list."""
-    if axes == list(range(axes[0], axes[0] + len(axes))):
-        return slice(axes[0], axes[0] + len(axes))
-    return axes
 
 
 class SampledLaw:
@@ -59,7 +53,7 @@ class SampledLaw:
 
     def __init__(self, model, frame: int, axes: list[int], gains: Gains, regressor, dt: float):
         self.model, self.data, self.frame = model, model.createData(), frame
-        self.rows = _axes_index(axes)
+        self.rows = axes_index(axes)
         self.orientation = any(axis >= 3 for axis in axes)
         self.regressor, self.dt = regressor, float(dt)
         self.alpha, self.beta, self.gamma = gains.alpha, gains.beta, gains.gamma

@@ -21,11 +21,11 @@ import pinocchio as pin
 from scipy.linalg import lapack
 
 from ..exceptions import CoopPinError, InitialStateError, SceneError
-from ..plant.initial import solve_grasp, task_error
+from ..plant.initial import axes_index, solve_grasp, task_error
 from ..scene import Scene
 from .trajectory import PlanarMotion, RootJointMotion, planar_root_motion
 
-_IK_TOLERANCE = 1e-13  # max-norm of the task and selection errors
+_IK_TOLERANCE = 1e-13  # norm of the task and selection errors
 _EXTRAPOLATE = 0.05  # [s]: warm starts extrapolate the last solution this far at most
 _SINGULAR = 1e-4  # smallest singular value of J along a desired path
 _IK_ITERATIONS = 50
@@ -119,6 +119,8 @@ class DesiredSignals:
         self._motion: tuple = (None, None, None)  # (t, trajectory output, root-joint motion)
         self._robot_data = [r.model.createData() for r in scene.robots]
         self._axes = [list(g.task_axes) for g in scene.grasps]  # n_i >= O_i: build_scene checks
+        self._rows = [axes_index(a) for a in self._axes]  # slices where the axes are contiguous
+        self._position_only = [max(a) < 3 for a in self._axes]
         self._q_guess = [self._posture(i) for i in range(len(scene.robots))]
         self._last: list[tuple] = [(None, q, None, None) for q in self._q_guess]
         self._singular_shift = [_SINGULAR**2 * np.eye(len(a)) for a in self._axes]
@@ -178,7 +180,7 @@ class DesiredSignals:
         pin.updateFramePlacement(robot.model, data, robot.grasp_frame_id)
         return pin.getFrameJacobian(
             robot.model, data, robot.grasp_frame_id, pin.LOCAL_WORLD_ALIGNED
-        )[self._axes[i]]
+        )[self._rows[i]]
 
     def _solve_task_only(self, i: int, target: pin.SE3, q: np.ndarray) -> np.ndarray:
         """The grasp frame on `target` (the plant's minimum-norm Newton solve)."""
@@ -217,14 +219,19 @@ class DesiredSignals:
     def _inverse_kinematics(self, i: int, t: float, target: pin.SE3, S: np.ndarray, s: np.ndarray):
         """Joints with the grasp on `target` and S q = s (Newton on [J; S]); J, [J; S] there."""
         robot, data, axes = self.scene.robots[i], self._robot_data[i], self._axes[i]
+        rows, position_only = self._rows[i], self._position_only[i]
         q = self._guess(i, t)
         for _ in range(_IK_ITERATIONS):
             J = self._jacobian(i, q)
-            error = np.concatenate(
-                [task_error(data.oMf[robot.grasp_frame_id], target, axes), s - S.dot(q)]
+            current = data.oMf[robot.grasp_frame_id]
+            task = (
+                (target.translation - current.translation)[rows]
+                if position_only
+                else task_error(current, target, axes)
             )
+            error = np.concatenate([task, s - S.dot(q)])
             augmented = np.concatenate([J, S])
-            if np.abs(error).max() < _IK_TOLERANCE:
+            if error.dot(error) < _IK_TOLERANCE**2:
                 break
             q = pin.integrate(robot.model, q, lapack.dgesv(augmented, error)[2])
         else:
@@ -300,11 +307,11 @@ class DesiredSignals:
             data = self._robot_data[i]
             pin.computeJointJacobiansTimeVariation(robot.model, data, q, dq)
             Jdot = pin.getFrameJacobianTimeVariation(robot.model, data, robot.grasp_frame_id, lwa)
-            rhs = np.concatenate([ddp - Jdot[self._axes[i]].dot(dq), s[2]])
+            rhs = np.concatenate([ddp - Jdot[self._rows[i]].dot(dq), s[2]])
             ddq = lapack.dgetrs(lu, pivots, rhs)[0]
             self._last[i] = (t, q, dq, ddq)
             wrench = np.zeros(6)
-            wrench[self._axes[i]] = forces[i]
+            wrench[self._rows[i]] = forces[i]
             out.append(RobotDesired(q, dq, ddq, target, dp, ddp, forces[i], wrench))
         return tuple(out)
 

@@ -46,6 +46,14 @@ def grasp_targets(
     return targets
 
 
+def axes_index(axes: Sequence[int]) -> slice | list[int]:
+    """A slice when the task axes are contiguous (indexing gives a view), else the list."""
+    axes = list(axes)
+    if axes == list(range(axes[0], axes[0] + len(axes))):
+        return slice(axes[0], axes[0] + len(axes))
+    return axes
+
+
 def task_error(current: pin.SE3, target: pin.SE3, axes: Sequence[int]) -> np.ndarray:
     """Grasp error on the task axes: position difference and rotation log, world axes."""
     position = target.translation - current.translation
