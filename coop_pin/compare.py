@@ -27,10 +27,12 @@ def compare_baselines(
 ) -> list[dict[str, Any]]:
     """One row per baseline: final object error, final force error, torque RMS (robot 1)."""
     config = config or ExperimentConfig()
-    rows = []
+    rows, plan = [], None
     for baseline in baselines:
         experiment = paper_experiment(replace(config, baseline=baseline))
-        result = experiment.run()
+        if plan is None and config.loop == "sampled":
+            plan = experiment.plan()  # the same desired signals for every baseline
+        result = experiment.run(plan=plan)
         names = [r.name for r in experiment.scene.robots]
         metrics = compute_metrics(result.arrays, names)
         first = metrics["robots"][names[0]]
