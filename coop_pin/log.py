@@ -24,35 +24,33 @@ import numpy as np
 
 
 class LogBuffer:
-    """Preallocated blocks of columns, one row per sample; each block is written in one call.
+    """A preallocated table, one row per sample, written in one call per sample.
 
     Args:
         samples: Number of rows.
-        blocks: Block name -> {array name: shape of one sample}, in column order.
+        columns: Array name -> shape of one sample, in the order a row lists them.
     """
 
-    def __init__(self, samples: int, blocks: Mapping[str, Mapping[str, tuple[int, ...]]]) -> None:
-        self._rows: dict[str, np.ndarray] = {}
-        self._columns: list[tuple[str, str, slice, tuple[int, ...]]] = []
-        for block, shapes in blocks.items():
-            start = 0
-            for name, shape in shapes.items():
-                width = int(np.prod(shape, dtype=int))
-                self._columns.append((name, block, slice(start, start + width), shape))
-                start += width
-            self._rows[block] = np.full((samples, start), np.nan)
+    def __init__(self, samples: int, columns: Mapping[str, tuple[int, ...]]) -> None:
+        self._columns: list[tuple[str, slice, tuple[int, ...]]] = []
+        start = 0
+        for name, shape in columns.items():
+            width = int(np.prod(shape, dtype=int))
+            self._columns.append((name, slice(start, start + width), shape))
+            start += width
+        self._rows = np.full((samples, start), np.nan)
         self.count = 0
 
-    def write(self, block: str, k: int, parts: Sequence[np.ndarray]) -> None:
-        """Row k of `block`: the 1-D `parts` in the block's column order."""
-        np.concatenate(parts, out=self._rows[block][k])
+    def write(self, parts: Sequence[np.ndarray]) -> None:
+        """Append one row: the 1-D `parts` in the columns' order."""
+        np.concatenate(parts, out=self._rows[self.count])
+        self.count += 1
 
     def arrays(self) -> dict[str, np.ndarray]:
-        """The first `count` rows, split into the named arrays."""
+        """The rows written so far, split into the named arrays."""
         n = self.count
         return {
-            name: self._rows[block][:n, columns].reshape(n, *shape)
-            for name, block, columns, shape in self._columns
+            name: self._rows[:n, part].reshape(n, *shape) for name, part, shape in self._columns
         }
 
 

@@ -44,24 +44,11 @@ class RunResult:
     message: str
 
 
-_ROBOT_COLUMNS = (
-    "q",
-    "dq",
-    "q_d",
-    "tau",
-    "wrench",
-    "wrench_d",
-    "s",
-    "r",
-    "z",
-    "DF",
-    "theta_hat",
-    "Dp",
-)
+_ROBOT_COLUMNS = tuple("q dq q_d tau wrench wrench_d s r z DF theta_hat Dp".split())
 
 
-def _layout(plant: Plant, controllers: Sequence[DecentralizedController]) -> dict[str, dict]:
-    """The log's columns, in the order `_Recorder.record` writes a sample (one block)."""
+def _layout(plant: Plant, controllers: Sequence[DecentralizedController]) -> dict[str, tuple]:
+    """The log's columns, in the order `_Recorder.record` writes a sample."""
     m = len(controllers)
     columns: dict[str, tuple] = {"t": ()}
     columns |= {
@@ -74,7 +61,7 @@ def _layout(plant: Plant, controllers: Sequence[DecentralizedController]) -> dic
         columns |= {
             f"{name}.{key}": (size,) for key, size in zip(_ROBOT_COLUMNS, sizes, strict=True)
         }
-    return {"sample": columns}
+    return columns
 
 
 class _Recorder:
@@ -120,8 +107,7 @@ class _Recorder:
                 q, dq, desired.q, taus[i], wrenches[i], desired.wrench, dq - term.dq_r,
                 dq - term.dq_o, term.z, state.DF, state.theta_hat, term.Dp,
             )  # fmt: skip
-        self.buffer.write("sample", self.buffer.count, parts)
-        self.buffer.count += 1
+        self.buffer.write(parts)
         return residual_position
 
     def finish(
