@@ -16,6 +16,7 @@ collect into the two lines above.) The test suite checks this against `law` at r
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -51,7 +52,15 @@ class SampledLaw:
         dt: Control period [s].
     """
 
-    def __init__(self, model, frame: int, axes: list[int], gains: Gains, regressor, dt: float):
+    def __init__(
+        self,
+        model: pin.Model,
+        frame: int,
+        axes: list[int],
+        gains: Gains,
+        regressor: Callable[[np.ndarray, np.ndarray], np.ndarray],
+        dt: float,
+    ) -> None:
         self.model, self.data, self.frame = model, model.createData(), frame
         self.rows = axes_index(axes)
         self.orientation = any(axis >= 3 for axis in axes)
@@ -87,11 +96,25 @@ class SampledLaw:
         log = pin.log3(placement.rotation.dot(target.rotation.T))
         return np.concatenate([placement.translation - target.translation, log])[self.rows]
 
-    def step(self, q, force, desired: RobotDesired, state, velocity=None):
+    def step(
+        self,
+        q: np.ndarray,
+        force: np.ndarray,
+        desired: RobotDesired,
+        state: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        velocity: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], SampleTerms]:
         """Torque for encoder reading q and task-axis force; the states one period later.
 
-        Returns (tau, applied theta_hat, (qh, ph, DF) at the next sample, SampleTerms).
-        `velocity` replaces dq_o (the true-velocity baseline only).
+        Args:
+            q: Encoder joint positions [rad].
+            force: Measured wrench on the task axes, world axes [N, N m].
+            desired: This robot's desired signals at this sample.
+            state: (qh, ph, DF, theta_hat) at this sample.
+            velocity: Replaces dq_o (the true-velocity baseline only).
+
+        Returns:
+            (tau [N m], the theta_hat applied, (qh, ph, DF) at the next sample, SampleTerms).
         """
         qh, ph, DF, theta_hat = state
         n = self.n
