@@ -74,7 +74,7 @@ def _config(point: Mapping[str, Any], base: Any) -> Any:
 _PLANS: dict[tuple, Any] = {}  # per worker process: plans shared by the runs of a sweep
 
 
-def _shared_plan(scene: str, experiment: Any) -> Any:
+def _shared_plan(experiment: Any) -> Any:
     """The experiment's plan, made once per process for every run with the same desired signals.
 
     The desired signals depend on the scene, the motion's duration and sampling, and the desired
@@ -84,7 +84,9 @@ def _shared_plan(scene: str, experiment: Any) -> Any:
     c = experiment.config
     if c.loop != "sampled":
         return None
-    key = (scene, c.duration, c.control_period, c.internal_force, c.literal_forces)
+    # the scene as loaded (not its name): a worker that outlives an edited scene file re-plans
+    key = (repr(experiment.scene.spec), c.duration, c.control_period, c.internal_force)
+    key += (c.literal_forces,)
     if key not in _PLANS:
         _PLANS.clear()  # one study at a time: keep memory bounded
         _PLANS[key] = experiment.plan()
@@ -100,7 +102,7 @@ def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[st
 
     config = _config(point, base or ExperimentConfig())
     experiment = scene_experiment(build_scene(load_scene_spec(scene)), config)
-    result = experiment.run(plan=_shared_plan(scene, experiment))
+    result = experiment.run(plan=_shared_plan(experiment))
     names = [r.name for r in experiment.scene.robots]
     metrics = compute_metrics(result.arrays, names, settle_time=min(4.0, 2.0 * config.duration / 3))
     row: dict[str, Any] = dict(point) | {"status": result.status}
