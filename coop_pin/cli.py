@@ -291,6 +291,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CoopPinError as e:
         print(f"coop-pin: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # before a run started (a run itself stops and keeps its log)
+        print("coop-pin: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
