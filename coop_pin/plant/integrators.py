@@ -43,10 +43,10 @@ def rk4_step(
     # h/12 (3 y + 2 y2 + 2 y3 - y4) and h/12 (-y + 2 y2 + 2 y3 + 3 y4) (velocity parts) are
     # h/2 v + h^2/12 (k1 + k2 - k3) and h/2 v + h^2/12 (k1 + k2 + 3 k3).
     c = h * h / 12.0
-    k12, k3v = velocity(k1 + k2), velocity(k3)
-    first = pin.integrate(model, q, half_v + c * (k12 - k3v))
-    q_next = pin.integrate(model, first, half_v + c * (k12 + 3.0 * k3v))
-    return q_next, y + (h / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
+    first = half_v + c * velocity(k1 + k2 - k3)
+    q_first = pin.integrate(model, q, first)
+    q_next = pin.integrate(model, q_first, first + (4.0 * c) * velocity(k3))
+    return q_next, y + (h / 6.0) * (k1 + k4 + 2.0 * (k2 + k3))
 
 
 def semi_implicit_euler_step(
