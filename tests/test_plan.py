@@ -4,6 +4,7 @@ import re
 from dataclasses import replace
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from coop_pin.desired.signals import DesiredPathError
@@ -26,7 +27,14 @@ def test_plan_rows_are_the_desired_signals_of_their_instants():
             np.testing.assert_allclose(got.force, want.force, atol=1e-12)
             np.testing.assert_allclose(got.target.rotation, want.target.rotation, atol=1e-15)
             np.testing.assert_allclose(got.target.translation, want.target.translation, atol=1e-15)
+        for robot, got in zip(experiment.scene.robots, plan.row(k), strict=True):
             # the desired joint motion follows the grasp path: J(q_d) dq_d = dp_d (3)
+            data = robot.model.createData()
+            pin.computeJointJacobians(robot.model, data, got.q)
+            J = pin.getFrameJacobian(
+                robot.model, data, robot.grasp_frame_id, pin.LOCAL_WORLD_ALIGNED
+            )
+            np.testing.assert_allclose(J[:2] @ got.dq, got.dp, atol=1e-12)
         pose = probe.object_motion(t).q
         np.testing.assert_allclose(plan.object_reference[k, :2], pose[:2], atol=1e-15)
 

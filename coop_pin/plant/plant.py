@@ -115,7 +115,6 @@ class Plant:
         self._state_version = 0  # bumped whenever q, v or t change: caches below key on it
         self._kinematics_version = -1
         self.last_true_wrenches = np.zeros((len(scene.grasps), 6))
-        self._residuals = (np.zeros(len(scene.grasps)), np.zeros(len(scene.grasps)))
         self._object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
 
     def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> None:
@@ -200,7 +199,7 @@ class Plant:
         """
         self._update_kinematics()
         model, data, lwa = self.model, self._kinematics, pin.LOCAL_WORLD_ALIGNED
-        positions, velocities = self._residuals
+        positions, velocities = np.empty(len(self.scene.grasps)), np.empty(len(self.scene.grasps))
         for k, grasp in enumerate(self.scene.grasps):
             robot_frame, object_frame = grasp.robot_frame_id, grasp.object_frame_id
             robot_pose, object_pose = data.oMf[robot_frame], data.oMf[object_frame]
@@ -220,7 +219,7 @@ class Plant:
                 )
             positions[k] = math.sqrt(position.dot(position))
             velocities[k] = math.sqrt(velocity.dot(velocity))
-        return positions.copy(), velocities.copy()
+        return positions, velocities
 
     def energy(self) -> float:
         """Total mechanical energy: kinetic + gravitational potential [J]."""
