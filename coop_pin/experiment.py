@@ -47,7 +47,7 @@ GENERIC_GAMMA = 2.0  # adaptation gain of the heaviest joint's parameters (inert
 # Observer gain l for scenes other than the paper: (37) asks for a large l. With the paper's
 # l = 30 the Panda pair's adaptation drifts (V grows even in the continuous loop from an exact
 # start; 1.5e-3 m left after 8 s from the nominal one); l = 100 converges from both
-# (`coop-pin sweep panda_pair --grid gains.ell=30,60,100 --grid parameter_scale=1,1.4285714`).
+# (`coop-pin sweep panda_pair --grid gains.ell=30,60,120 --grid parameter_scale=1,1.4285714`).
 GENERIC_ELL = 100.0
 GENERIC_GAMMA_FORCE = 0.02
 GENERIC_GAMMA_MOMENT = 1.0
