@@ -13,6 +13,7 @@ from coop_pin import paper_model as pm
 from coop_pin.control.conditions import check_conditions
 from coop_pin.desired.signals import AlignLastLink, DesiredSignals
 from coop_pin.desired.trajectory import MinimumJerkPlanar, paper_trajectory
+from coop_pin.exceptions import SceneError
 from coop_pin.experiment import ExperimentConfig, build_experiment, paper_experiment
 from coop_pin.metrics import object_errors
 from coop_pin.plant.plant import PlantConfig
@@ -291,3 +292,15 @@ def test_a_second_urdf_can_be_the_controllers_belief(tmp_path):
     for a, b in zip(by_file.controllers, by_scale.controllers, strict=True):
         np.testing.assert_allclose(a.theta_hat_0, b.theta_hat_0, atol=1e-12)
     assert not np.allclose(by_file.controllers[0].theta_hat_0, by_file.theta_true[0])
+
+
+def test_adaptation_gain_scale_zero_is_the_non_adaptive_baseline():
+    config = ExperimentConfig(duration=0.2)
+    scaled = paper_experiment(replace(config, adaptation_gain_scale=0.0)).run().arrays
+    baseline = paper_experiment(replace(config, baseline="no_adaptation")).run().arrays
+    adaptive = paper_experiment(config).run().arrays
+    assert np.array_equal(scaled["robot1.tau"], baseline["robot1.tau"])
+    assert not np.array_equal(adaptive["robot1.theta_hat"][-1], adaptive["robot1.theta_hat"][0])
+    assert np.array_equal(scaled["robot1.theta_hat"][-1], scaled["robot1.theta_hat"][0])
+    with pytest.raises(SceneError, match="adaptation_gain_scale must be >= 0"):
+        ExperimentConfig(adaptation_gain_scale=-1.0)
