@@ -164,7 +164,16 @@ def test_panda_pair_playback_renders_in_chromium(tmp_path):
     html = tmp_path / "panda.html"
     export = export_html(out, html)
     assert export.frames == 60  # 1 s at <= 60 fps, meshes inlined
-    early, late = screenshot(html, 300, tmp_path), screenshot(html, 1500, tmp_path)
+    early = screenshot(html, 300, tmp_path)
     white = (early.min(axis=2) > 0.85).sum()  # the Pandas' white shells
     assert white > 2000
-    assert np.abs(early - late).mean() > 1e-4
+    # It moves: a later frame differs. Headless Chromium does not always hold the animation to
+    # its virtual clock on this 29 MB page (under load two budgets can land on one frame), so a
+    # second later instant is tried; a page that does not animate differs at neither (renders of
+    # one frame agree to ~4e-5 here).
+    changes = []
+    for budget in (1500, 2700):
+        changes.append(np.abs(early - screenshot(html, budget, tmp_path)).mean())
+        if changes[-1] > 1e-4:
+            break
+    assert max(changes) > 1e-4, changes
