@@ -120,7 +120,6 @@ class DesiredSignals:
         self._robot_data = [r.model.createData() for r in scene.robots]
         self._axes = [list(g.task_axes) for g in scene.grasps]  # n_i >= O_i: build_scene checks
         self._rows = [axes_index(a) for a in self._axes]  # slices where the axes are contiguous
-        self._position_only = [max(a) < 3 for a in self._axes]
         self._q_guess = [self._posture(i) for i in range(len(scene.robots))]
         self._last: list[tuple] = [(None, q, None, None) for q in self._q_guess]
         self._singular_shift = [_SINGULAR**2 * np.eye(len(a)) for a in self._axes]
@@ -219,16 +218,10 @@ class DesiredSignals:
     def _inverse_kinematics(self, i: int, t: float, target: pin.SE3, S: np.ndarray, s: np.ndarray):
         """Joints with the grasp on `target` and S q = s (Newton on [J; S]); J, [J; S] there."""
         robot, data, axes = self.scene.robots[i], self._robot_data[i], self._axes[i]
-        rows, position_only = self._rows[i], self._position_only[i]
         q = self._guess(i, t)
         for _ in range(_IK_ITERATIONS):
             J = self._jacobian(i, q)
-            current = data.oMf[robot.grasp_frame_id]
-            task = (
-                (target.translation - current.translation)[rows]
-                if position_only
-                else task_error(current, target, axes)
-            )
+            task = task_error(data.oMf[robot.grasp_frame_id], target, axes)
             error = np.concatenate([task, s - S.dot(q)])
             augmented = np.concatenate([J, S])
             if error.dot(error) < _IK_TOLERANCE**2:
