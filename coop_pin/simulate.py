@@ -29,7 +29,7 @@ from .desired.table import DesiredTable
 from .desired.table import object_reference as object_reference_at
 from .exceptions import CoopPinError
 from .log import LogBuffer
-from .plant.integrators import rk4_step
+from .plant.integrators import LieGroupRK4
 from .plant.plant import Plant
 
 DIVERGENCE_RESIDUAL = 1e-2  # [m]: a grasp this far open means the run has failed
@@ -323,6 +323,7 @@ def simulate_continuous(
     samples = int(round(duration / log_period)) + 1
     recorder = _Recorder(plant, controllers, desired, theta_true, samples)
     state = {"y": loop.pack()}
+    rk4_step = LieGroupRK4()
 
     def sample() -> Sample:
         _, wrenches, desireds, states, terms = loop.evaluate(plant.t, plant.q, state["y"])

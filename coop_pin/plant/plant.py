@@ -19,7 +19,7 @@ from ..exceptions import SceneError
 from ..scene import Scene
 from .constraints import Baumgarte
 from .dynamics import ClosedChainDynamics
-from .integrators import INTEGRATORS
+from .integrators import INTEGRATORS, make_integrator
 from .prescribed import PrescribedPathDynamics
 from .sensors import RobotMeasurement, SensorConfig, Sensors
 
@@ -97,7 +97,7 @@ class Plant:
             self.config.proximal_iterations,
         )
         self.sensors = Sensors(self.config.sensors)
-        self._step = INTEGRATORS[self.config.integrator]
+        self._step = make_integrator(self.config.integrator)
         self._kinematics = self.model.createData()
         self.tau = np.zeros(self.model.nv)
         self.q = pin.neutral(self.model)
@@ -129,10 +129,12 @@ class Plant:
 
     def advance(self, steps: int = 1) -> None:
         """Take `steps` plant steps of `config.dt` with the held torques."""
-        dt = self.config.dt
+        step, model, accelerate, dt = self._step, self.model, self._accelerate, self.config.dt
+        q, v, t = self.q, self.v, self.t
         for _ in range(steps):
-            self.q, self.v = self._step(self.model, self.t, self.q, self.v, dt, self._accelerate)
-            self.t += dt
+            q, v = step(model, t, q, v, dt, accelerate)
+            t += dt
+        self.q, self.v, self.t = q, v, t
         self._state_version += 1
 
     def acceleration(self) -> np.ndarray:
