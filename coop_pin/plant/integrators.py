@@ -49,6 +49,7 @@ class LieGroupRK4:
         dt: float,
         derivative: Derivative,
     ) -> tuple[np.ndarray, np.ndarray]:
+        """(q, y) one step of dt later."""
         if y.size != self._size or dt != self._dt:
             self._prepare(model.nv, y.size, dt)
         S, V, integrate, half = self._stages, self._velocities, pin.integrate, 0.5 * dt
@@ -107,6 +108,7 @@ class SemiImplicitEuler:
         dt: float,
         derivative: Derivative,
     ) -> tuple[np.ndarray, np.ndarray]:
+        """(q, y) one step of dt later."""
         if dt != self._dt:  # a 0-d array multiplies faster than a Python float
             self._dt, self._step = dt, np.array(dt)
         y_next = y + self._step * derivative(t, q, y)
@@ -119,4 +121,3 @@ INTEGRATORS = {"rk4": LieGroupRK4, "euler": SemiImplicitEuler}
 def make_integrator(name: str) -> LieGroupRK4 | SemiImplicitEuler:
     """A new integrator by name ("rk4" or "euler"); each keeps its own buffers."""
     return INTEGRATORS[name]()
-
