@@ -41,10 +41,11 @@ class LogBuffer:
         self._rows = np.full((samples, start), np.nan)
         self.count = 0
 
-    def write(self, parts: Sequence[np.ndarray]) -> None:
-        """Append one row: the 1-D `parts` in the columns' order."""
-        np.concatenate(parts, out=self._rows[self.count])
+    def write(self, parts: Sequence[np.ndarray]) -> np.ndarray:
+        """Append one row: the 1-D `parts` in the columns' order; returns the row (a view)."""
+        row = np.concatenate(parts, out=self._rows[self.count])
         self.count += 1
+        return row
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The rows written so far, split into the named arrays."""

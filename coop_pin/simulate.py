@@ -91,8 +91,8 @@ class _Recorder:
         taus: Sequence[np.ndarray],
         terms: Sequence[LawTerms | SampleTerms],
         states: Sequence[ControllerState],
-    ) -> np.ndarray:
-        """Store one sample; returns the grasp position residuals (for the divergence check)."""
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Store one sample; returns the row and the grasp position residuals (for `_check`)."""
         plant = self.plant
         residual_position, residual_velocity = plant.constraint_residuals()
         self._time[0] = plant.t
@@ -107,8 +107,7 @@ class _Recorder:
                 q, dq, desired.q, taus[i], wrenches[i], desired.wrench, dq - term.dq_r,
                 dq - term.dq_o, term.z, state.DF, state.theta_hat, term.Dp,
             )  # fmt: skip
-        self.buffer.write(parts)
-        return residual_position
+        return self.buffer.write(parts), residual_position
 
     def finish(
         self, object_reference: np.ndarray | None = None, times: np.ndarray | None = None
@@ -138,11 +137,15 @@ class _Recorder:
         return arrays
 
 
-def _check(plant: Plant, taus: Sequence[np.ndarray], residual: np.ndarray) -> str | None:
-    """A message when the run has diverged (NaN, or a grasp opened), else None."""
+def _check(
+    plant: Plant, taus: Sequence[np.ndarray], row: np.ndarray, residual: np.ndarray
+) -> str | None:
+    """A message when the run has diverged (NaN, or a grasp opened), else None.
+
+    `row` is the sample as logged (plant state, torques, controller states, residuals).
+    """
     # a sum of squares is finite only when every entry is (NaN and inf propagate)
-    squares = plant.q.dot(plant.q) + plant.v.dot(plant.v) + sum(tau.dot(tau) for tau in taus)
-    if math.isfinite(squares) and residual.max() <= DIVERGENCE_RESIDUAL:
+    if math.isfinite(row.dot(row)) and residual.max() <= DIVERGENCE_RESIDUAL:
         return None
     names = [r.name for r in plant.scene.robots]
     for name, tau in zip(names, taus, strict=True):
@@ -174,8 +177,8 @@ def _drive(
     try:
         for k in range(samples):
             wrenches, desireds, taus, terms, states = sample()
-            residual = recorder.record(wrenches, desireds, taus, terms, states)
-            problem = _check(plant, taus, residual)
+            row, residual = recorder.record(wrenches, desireds, taus, terms, states)
+            problem = _check(plant, taus, row, residual)
             if problem:
                 return "diverged", problem
             if k == samples - 1:

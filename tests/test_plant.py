@@ -6,7 +6,7 @@ import pytest
 
 from coop_pin import InitialStateError
 from coop_pin import paper_model as pm
-from coop_pin.plant.constraints import Baumgarte
+from coop_pin.plant.constraints import Baumgarte, grasp_residuals
 from coop_pin.plant.dynamics import ClosedChainDynamics
 from coop_pin.plant.initial import consistent_state, object_configuration
 from coop_pin.plant.plant import Plant, PlantConfig
@@ -222,17 +222,34 @@ def test_unreachable_object_names_the_robot(paper):
 
 @pytest.mark.parametrize("scene_name", ["paper", "panda_pair"])
 def test_residuals_equal_the_constraint_errors_of_pinocchio(scene_name, request):
+    """The residuals read from the constraint solve are the geometric ones at the same state."""
     scene = request.getfixturevalue(scene_name)
     state = paper_state(scene) if scene_name == "paper" else panda_state(scene)
     plant = Plant(scene, PlantConfig(integrator="euler", baumgarte=Baumgarte(omega=0.0)))
     plant.reset(*state)
     plant.advance(200)  # Euler without Baumgarte drifts visibly off the constraint
-    plant.measure()  # the constraint solve at this state evaluates its errors
-    sizes = [6 if g.type == "weld" else 3 for g in scene.grasps]
-    errors = list(zip(plant.dynamics.constraint_datas, sizes, strict=True))
-    position = [np.linalg.norm(cd.contact_placement_error.vector[:n]) for cd, n in errors]
-    velocity = [np.linalg.norm(cd.contact_velocity_error.vector[:n]) for cd, n in errors]
     residual_position, residual_velocity = plant.constraint_residuals()
+    data = scene.model.createData()
+    pin.forwardKinematics(scene.model, data, plant.q, plant.v)
+    pin.updateFramePlacements(scene.model, data)
+    position, velocity = grasp_residuals(scene.model, data, scene.grasps)
     assert residual_position.min() > 1e-5 and residual_velocity.min() > 1e-5
     np.testing.assert_allclose(residual_position, position, rtol=1e-9)
     np.testing.assert_allclose(residual_velocity, velocity, rtol=1e-9)
+    plant.measure()  # a solve at this state with the torques held: the same residuals
+    np.testing.assert_array_equal(plant.constraint_residuals()[0], residual_position)
+
+
+def test_residuals_follow_the_state_they_are_read_at(paper):
+    """Read after a step, the residuals are those of the new state, not of the last solve."""
+    plant = Plant(paper, PlantConfig(integrator="euler", baumgarte=Baumgarte(omega=0.0)))
+    plant.reset(*paper_state(paper))
+    plant.measure()
+    before = plant.constraint_residuals()[0]
+    plant.advance(100)
+    after = plant.constraint_residuals()[0]
+    data = paper.model.createData()
+    pin.forwardKinematics(paper.model, data, plant.q, plant.v)
+    pin.updateFramePlacements(paper.model, data)
+    np.testing.assert_allclose(after, grasp_residuals(paper.model, data, paper.grasps)[0], 1e-9)
+    assert after.min() > 100 * before.max()

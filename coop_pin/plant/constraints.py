@@ -9,11 +9,14 @@ constraint, the object joint 2, and the reference frame is LOCAL_WORLD_ALIGNED, 
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import pinocchio as pin
 
-from ..scene import Scene
+from ..scene import Grasp, Scene
 
 
 @dataclass(frozen=True)
@@ -65,3 +68,36 @@ def grasp_constraints(
         models.append(constraint)
         datas.append(constraint.createData())
     return models, datas
+
+
+def grasp_residuals(
+    model: pin.Model, data: pin.Data, grasps: Sequence[Grasp]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per grasp: position and velocity residuals (norms) from kinematics at (q, v).
+
+    `data` holds `forwardKinematics(q, v)` and `updateFramePlacements`. Point grasp: distance of
+    the two grasp points and of their velocities [m, m/s]. Weld: norm of log6 of the robot-to-
+    object grasp placement, and of the relative twist at the robot's grasp frame (the object
+    frame's twist transported there), as Pinocchio's constraint errors define them.
+    """
+    lwa = pin.LOCAL_WORLD_ALIGNED
+    positions, velocities = np.empty(len(grasps)), np.empty(len(grasps))
+    for k, grasp in enumerate(grasps):
+        robot_frame, object_frame = grasp.robot_frame_id, grasp.object_frame_id
+        robot_pose, object_pose = data.oMf[robot_frame], data.oMf[object_frame]
+        if grasp.type == "weld":
+            relative = robot_pose.actInv(object_pose)
+            position = pin.log6(relative).vector
+            velocity = (
+                pin.getFrameVelocity(model, data, robot_frame, pin.LOCAL)
+                - relative.act(pin.getFrameVelocity(model, data, object_frame, pin.LOCAL))
+            ).vector
+        else:
+            position = robot_pose.translation - object_pose.translation
+            velocity = (
+                pin.getFrameVelocity(model, data, robot_frame, lwa).linear
+                - pin.getFrameVelocity(model, data, object_frame, lwa).linear
+            )
+        positions[k] = math.sqrt(position.dot(position))
+        velocities[k] = math.sqrt(velocity.dot(velocity))
+    return positions, velocities

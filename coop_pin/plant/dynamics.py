@@ -9,7 +9,9 @@ lambda_i is the wrench ON robot i BY the object at its grasp point, in world axe
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
+from operator import attrgetter
 
 import numpy as np
 import pinocchio as pin
@@ -67,6 +69,13 @@ class ClosedChainDynamics:
             [6 * i + np.arange(size) for i, size in enumerate(self._sizes)]
         )
         self._has_friction = bool(np.any(self.friction))
+        # each grasp's constraint data (references, bound once) and its error's entries
+        self._errors = [
+            (data, attrgetter(f"contact_placement_error.{part}"),
+             attrgetter(f"contact_velocity_error.{part}"))
+            for data, size in zip(self.constraint_datas, self._sizes, strict=True)
+            for part in ["vector" if size == 6 else "linear"]
+        ]  # fmt: skip
 
     def acceleration(
         self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, t: float = 0.0
@@ -113,6 +122,20 @@ class ClosedChainDynamics:
         # data.lambda_c stacks each constraint's contact_force (3 or 6 entries): one scatter
         self.wrenches.ravel()[self._wrench_entries] = self.data.lambda_c
         return self.wrenches
+
+    def constraint_errors(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per grasp, the norms of the position and velocity errors of the last call [m, rad].
+
+        Pinocchio evaluates them in the constraint solve: a point grasp's translation and
+        relative velocity, a weld's log6 of the relative placement and relative twist (the
+        geometric definitions, `grasp_residuals`, agree: tested).
+        """
+        positions, velocities = np.empty(len(self._errors)), np.empty(len(self._errors))
+        for k, (data, position_of, velocity_of) in enumerate(self._errors):
+            position, velocity = position_of(data), velocity_of(data)
+            positions[k] = math.sqrt(position.dot(position))
+            velocities[k] = math.sqrt(velocity.dot(velocity))
+        return positions, velocities
 
     def acceleration_with_force_feedback(
         self, q: np.ndarray, v: np.ndarray, tau0: np.ndarray, gain: np.ndarray, t: float = 0.0

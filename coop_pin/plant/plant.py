@@ -8,7 +8,6 @@ controller receives `RobotMeasurement`s and nothing else.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -17,7 +16,7 @@ import pinocchio as pin
 
 from ..exceptions import SceneError
 from ..scene import Scene
-from .constraints import Baumgarte
+from .constraints import Baumgarte, grasp_residuals
 from .dynamics import ClosedChainDynamics
 from .integrators import INTEGRATORS, make_integrator
 from .prescribed import PrescribedPathDynamics
@@ -114,6 +113,8 @@ class Plant:
         )
         self._state_version = 0  # bumped whenever q, v or t change: caches below key on it
         self._kinematics_version = -1
+        self._dynamics_version = -1  # the state of the dynamics' last solve outside `advance`
+        self._reads_constraint_errors = isinstance(self.dynamics, ClosedChainDynamics)
         self.last_true_wrenches = np.zeros((len(scene.grasps), 6))
         self._object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
 
@@ -139,6 +140,7 @@ class Plant:
 
     def acceleration(self) -> np.ndarray:
         """Accelerations at the current state with the held torques (fills the true wrenches)."""
+        self._dynamics_version = self._state_version
         return self.dynamics.acceleration(self.q, self.v, self.tau, self.t)
 
     def wrenches_in_world(self) -> np.ndarray:
@@ -196,32 +198,15 @@ class Plant:
 
         Point grasp: distance of the two grasp points and of their velocities. Weld: norm of
         log6 of the robot-to-object grasp placement, and of the relative twist at the robot's
-        grasp frame (the object frame's twist transported there), as Pinocchio's constraint
-        errors define them.
+        grasp frame (see `grasp_residuals`). The closed chain reads them from its constraint
+        solve at this state (made by `measure`, or here when there was none).
         """
+        if self._reads_constraint_errors:
+            if self._dynamics_version != self._state_version:
+                self.acceleration()
+            return self.dynamics.constraint_errors()
         self._update_kinematics()
-        model, data, lwa = self.model, self._kinematics, pin.LOCAL_WORLD_ALIGNED
-        positions, velocities = np.empty(len(self.scene.grasps)), np.empty(len(self.scene.grasps))
-        for k, grasp in enumerate(self.scene.grasps):
-            robot_frame, object_frame = grasp.robot_frame_id, grasp.object_frame_id
-            robot_pose, object_pose = data.oMf[robot_frame], data.oMf[object_frame]
-            if grasp.type == "weld":
-                # relative twist at the robot's grasp frame, the object's transported there
-                relative = robot_pose.actInv(object_pose)
-                position = pin.log6(relative).vector
-                velocity = (
-                    pin.getFrameVelocity(model, data, robot_frame, pin.LOCAL)
-                    - relative.act(pin.getFrameVelocity(model, data, object_frame, pin.LOCAL))
-                ).vector
-            else:
-                position = robot_pose.translation - object_pose.translation
-                velocity = (
-                    pin.getFrameVelocity(model, data, robot_frame, lwa).linear
-                    - pin.getFrameVelocity(model, data, object_frame, lwa).linear
-                )
-            positions[k] = math.sqrt(position.dot(position))
-            velocities[k] = math.sqrt(velocity.dot(velocity))
-        return positions, velocities
+        return grasp_residuals(self.model, self._kinematics, self.scene.grasps)
 
     def energy(self) -> float:
         """Total mechanical energy: kinetic + gravitational potential [J]."""
