@@ -29,6 +29,7 @@ from .desired.table import DesiredTable
 from .desired.table import object_reference as object_reference_at
 from .exceptions import CoopPinError
 from .log import LogBuffer
+from .plant.initial import axes_index
 from .plant.integrators import LieGroupRK4
 from .plant.plant import Plant
 
@@ -211,6 +212,10 @@ def simulate_sampled(
     `plan` is the desired signals at the sample instants (`tabulate`), e.g. shared by the runs
     of a sweep; without it the desired signals are evaluated at each sample.
     """
+    if velocity_source not in ("observer", "true", "finite_difference"):
+        raise ValueError(
+            f"velocity_source '{velocity_source}' unknown; use observer, true or finite_difference"
+        )
     substeps = max(1, int(round(control_period / plant.config.dt)))
     samples = int(round(duration / control_period)) + 1
     if plan is not None and len(plan) < samples:
@@ -218,25 +223,26 @@ def simulate_sampled(
     times = plant.t + control_period * np.arange(samples)  # the instants `Experiment.plan` uses
     desired_at = plan.row if plan is not None else (lambda k: desired(float(times[k])))
     recorder = _Recorder(plant, controllers, desired, theta_true, samples)
-    axes = [c.axes for c in controllers]
+    robots = list(zip(controllers, [axes_index(c.axes) for c in controllers], strict=True))
     previous: list[np.ndarray | None] = [None] * len(controllers)
 
     def velocity_of(i: int, q_read: np.ndarray) -> np.ndarray | None:
         if velocity_source == "true":
             return plant.robot_velocity(i)
-        if velocity_source == "finite_difference":
-            last, previous[i] = previous[i], q_read
-            return np.zeros_like(q_read) if last is None else (q_read - last) / control_period
-        return None
+        last, previous[i] = previous[i], q_read  # "finite_difference"
+        return np.zeros_like(q_read) if last is None else (q_read - last) / control_period
 
     def sample() -> Sample:
         readings = plant.measure()
         desireds = desired_at(recorder.buffer.count)
-        taus = [
-            c.update(readings[i].q, readings[i].wrench_in_world[axes[i]], desireds[i],
-                     velocity_of(i, readings[i].q))
-            for i, c in enumerate(controllers)
-        ]  # fmt: skip
+        inputs = zip(robots, readings, desireds, strict=True)
+        if velocity_source == "observer":  # the paper's law: no velocity from the plant
+            taus = [c.update(m.q, m.wrench_in_world[axes], d) for (c, axes), m, d in inputs]
+        else:
+            taus = [
+                c.update(m.q, m.wrench_in_world[axes], d, velocity_of(i, m.q))
+                for i, ((c, axes), m, d) in enumerate(inputs)
+            ]
         states = [c.applied_state for c in controllers]
         terms = [c.last for c in controllers]
         return plant.last_true_wrenches, desireds, taus, terms, states

@@ -67,7 +67,9 @@ class SampledLaw:
         self.regressor, self.dt = regressor, float(dt)
         self.alpha, self.beta, self.gamma = gains.alpha, gains.beta, gains.gamma
         self.Lambda, self.K, self.Gamma = gains.Lambda, gains.K, gains.Gamma
-        self.ell, self.k_f = float(gains.ell), float(gains.k_f)
+        # 0-d arrays: numpy multiplies by them faster than by Python floats
+        self.ell, self.k_f = float(gains.ell), np.array(float(gains.k_f))
+        self._dt = np.array(self.dt)
         self.adapts = bool(gains.Gamma.any())
         self.n = model.nv
         self._observer_map = _observer_map(gains, self.n, self.dt)
@@ -157,7 +159,7 @@ class SampledLaw:
             - Jt.dot(desired.force - k_f_DF)
         )  # (22) fmt: skip
         _, Minv_Jt_f, info = lapack.dposv(M, Jt.dot(force_error + k_f_DF), lower=1)
-        dt = self.dt
+        dt = self._dt
         ph_next = ph_partial + dt * (ddq_r_hat + Minv_Jt_f)  # (25), the l Lambda z part in the map
         return tau, theta_hat, (qh_next, ph_next, DF + dt * force_error), terms  # (24), (15)
 

@@ -116,6 +116,7 @@ class Plant:
         self._dynamics_version = -1  # the state of the dynamics' last solve outside `advance`
         self._reads_constraint_errors = isinstance(self.dynamics, ClosedChainDynamics)
         self.last_true_wrenches = np.zeros((len(scene.grasps), 6))
+        self._sensor_frames = [grasp.robot_frame_id for grasp in scene.grasps]
         self._object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
 
     def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> None:
@@ -156,14 +157,14 @@ class Plant:
         wrenches = self.wrenches_in_world()
         self.last_true_wrenches = wrenches
         self._update_kinematics()
-        readings = []
-        for i, grasp in enumerate(self.scene.grasps):
-            wrench = self.sensors.force(wrenches[i])
-            rotation = self._kinematics.oMf[grasp.robot_frame_id].rotation
-            in_sensor = wrench.reshape(2, 3).dot(rotation).ravel()  # rows: (R' f)', (R' m)'
-            q = self.sensors.encoders(self.q[self._slices[i]])
-            readings.append(RobotMeasurement(self.t, q, wrench, in_sensor))
-        return tuple(readings)
+        placements, sensors, q, t = self._kinematics.oMf, self.sensors, self.q, self.t
+        sites = zip(self._slices, self._sensor_frames, wrenches, strict=True)
+        return tuple(
+            RobotMeasurement(
+                t, sensors.encoders(q[joints]), sensors.force(wrench), pin.SE3(placements[frame])
+            )
+            for joints, frame, wrench in sites
+        )
 
     def robot_position(self, i: int) -> np.ndarray:
         """True joint positions of robot i."""

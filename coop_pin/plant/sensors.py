@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+import pinocchio as pin
 
 from ..exceptions import SceneError
 
@@ -46,13 +47,18 @@ class RobotMeasurement(NamedTuple):
         q: Encoder joint positions [rad or m].
         wrench_in_world: Wrench on the robot by the object at the grasp point, world axes
             [fx, fy, fz, mx, my, mz] (zero moment for a point grasp) [N, N m].
-        wrench_in_sensor: The same wrench in the grasp (sensor) frame's axes.
+        sensor_placement: Placement of the grasp (sensor) frame in the world at this instant.
     """
 
     t: float
     q: np.ndarray
     wrench_in_world: np.ndarray
-    wrench_in_sensor: np.ndarray
+    sensor_placement: pin.SE3
+
+    @property
+    def wrench_in_sensor(self) -> np.ndarray:
+        """The same wrench in the sensor frame's axes: (R' f, R' m)."""
+        return self.wrench_in_world.reshape(2, 3).dot(self.sensor_placement.rotation).ravel()
 
 
 class Sensors:
