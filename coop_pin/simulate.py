@@ -83,7 +83,6 @@ class _Recorder:
         self.theta_true = theta_true
         self.buffer = LogBuffer(samples, _layout(plant, controllers))
         self._time = np.empty(1)
-        self._robots = range(len(controllers))
 
     def record(
         self,
@@ -101,8 +100,8 @@ class _Recorder:
             self._time, plant.object_pose(), plant.object_velocity(), residual_position,
             residual_velocity,
         ]  # fmt: skip
-        for i in self._robots:
-            q, dq = plant.robot_position(i), plant.robot_velocity(i)
+        for i, joints in enumerate(plant.robot_slices):
+            q, dq = plant.q[joints], plant.v[joints]
             term, state, desired = terms[i], states[i], desireds[i]
             parts += (
                 q, dq, desired.q, taus[i], wrenches[i], desired.wrench, dq - term.dq_r,

@@ -102,7 +102,8 @@ class Plant:
         self.q = pin.neutral(self.model)
         self.v = np.zeros(self.model.nv)
         self.t = 0.0
-        self._slices = [
+        # robot i's entries of q and of v (the object's come after every robot's)
+        self.robot_slices = [
             slice(start, start + robot.nq)
             for start, robot in zip(scene.robot_v_index, scene.robots, strict=True)
         ]
@@ -126,7 +127,7 @@ class Plant:
 
     def set_torques(self, torques: Sequence[np.ndarray]) -> None:
         """Hold each robot's joint torques [N m] until the next call."""
-        for part, torque in zip(self._slices, torques, strict=True):
+        for part, torque in zip(self.robot_slices, torques, strict=True):
             self.tau[part] = torque
 
     def advance(self, steps: int = 1) -> None:
@@ -158,7 +159,7 @@ class Plant:
         self.last_true_wrenches = wrenches
         self._update_kinematics()
         placements, sensors, q, t = self._kinematics.oMf, self.sensors, self.q, self.t
-        sites = zip(self._slices, self._sensor_frames, wrenches, strict=True)
+        sites = zip(self.robot_slices, self._sensor_frames, wrenches, strict=True)
         return tuple(
             RobotMeasurement(
                 t, sensors.encoders(q[joints]), sensors.force(wrench), pin.SE3(placements[frame])
@@ -168,11 +169,11 @@ class Plant:
 
     def robot_position(self, i: int) -> np.ndarray:
         """True joint positions of robot i."""
-        return self.q[self._slices[i]].copy()
+        return self.q[self.robot_slices[i]].copy()
 
     def robot_velocity(self, i: int) -> np.ndarray:
         """True joint velocities of robot i (ground truth, for logs only)."""
-        return self.v[self._slices[i]].copy()
+        return self.v[self.robot_slices[i]].copy()
 
     def _update_kinematics(self) -> None:
         """Forward kinematics of the current state, once per state."""
@@ -191,8 +192,8 @@ class Plant:
         """Object root velocity, world axes: linear (of the root origin) [m/s], angular [rad/s]."""
         self._update_kinematics()
         rotation = self._kinematics.oMi[self._object_joint].rotation
-        local = self._kinematics.v[self._object_joint]
-        return np.concatenate([rotation.dot(local.linear), rotation.dot(local.angular)])
+        local = self._kinematics.v[self._object_joint].vector.reshape(2, 3)  # rows: linear, angular
+        return local.dot(rotation.T).ravel()
 
     def constraint_residuals(self) -> tuple[np.ndarray, np.ndarray]:
         """Per grasp: position residual [m, rad] and velocity residual [m/s, rad/s] (norms).
