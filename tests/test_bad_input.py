@@ -4,6 +4,7 @@ stops, says when and which robot, and keeps its log."""
 import json
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -11,6 +12,7 @@ from coop_pin import CoopPinError
 from coop_pin.experiment import ExperimentConfig, paper_experiment
 from coop_pin.run import run_experiment
 from coop_pin.scene import parse_scene_toml
+from coop_pin.simulate import simulate_sampled
 
 KEYS = ["name", "urdf", "grasp_frame", "root_joint", "position", "rpy", "base_position",
         "posture", "friction", "robot", "object_frame", "type", "times", "poses", "gravity",
@@ -83,3 +85,13 @@ def test_a_diverging_run_stops_names_the_robot_and_keeps_its_log(tmp_path):
     assert meta["status"] == "diverged" and meta["message"] == summary.message
     with np.load(tmp_path / "run" / "trajectory.npz", allow_pickle=False) as data:
         assert 1 < data["t"].size < 3001 and data["t"][-1] < 3.0
+
+
+def test_an_unknown_velocity_source_is_rejected_before_the_loop():
+    experiment = paper_experiment(ExperimentConfig(duration=0.01))
+    with pytest.raises(ValueError, match="velocity_source 'encoder' unknown; use observer"):
+        simulate_sampled(
+            experiment.plant, experiment.controllers, experiment.desired,
+            experiment.theta_true, 0.01, velocity_source="encoder",
+        )  # fmt: skip
+    assert experiment.plant.t == 0.0  # nothing was simulated
