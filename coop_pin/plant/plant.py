@@ -114,7 +114,9 @@ class Plant:
         )
         self._state_version = 0  # bumped whenever q, v or t change: caches below key on it
         self._kinematics_version = -1
-        self._dynamics_version = -1  # the state of the dynamics' last solve outside `advance`
+        # the state of the dynamics' last solve outside `advance` (the plant alone drives its
+        # dynamics: a solve at another state through `self.dynamics` would go unnoticed)
+        self._dynamics_version = -1
         self._reads_constraint_errors = isinstance(self.dynamics, ClosedChainDynamics)
         self.last_true_wrenches = np.zeros((len(scene.grasps), 6))
         self._sensor_frames = [grasp.robot_frame_id for grasp in scene.grasps]
@@ -142,8 +144,9 @@ class Plant:
 
     def acceleration(self) -> np.ndarray:
         """Accelerations at the current state with the held torques (fills the true wrenches)."""
+        a = self.dynamics.acceleration(self.q, self.v, self.tau, self.t)
         self._dynamics_version = self._state_version
-        return self.dynamics.acceleration(self.q, self.v, self.tau, self.t)
+        return a
 
     def wrenches_in_world(self) -> np.ndarray:
         """True wrench on each robot by the object at its grasp point, world axes (m x 6)."""
