@@ -225,7 +225,7 @@ def simulate_sampled(
     robots = list(zip(controllers, [axes_index(c.axes) for c in controllers], strict=True))
     previous: list[np.ndarray | None] = [None] * len(controllers)
 
-    def velocity_of(i: int, q_read: np.ndarray) -> np.ndarray | None:
+    def velocity_of(i: int, q_read: np.ndarray) -> np.ndarray:
         if velocity_source == "true":
             return plant.robot_velocity(i)
         last, previous[i] = previous[i], q_read  # "finite_difference"
