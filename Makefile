@@ -11,8 +11,9 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-$(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e ".[test,lint]"
+# The law's compiled kernel is built by the install (hatch_build.py); rebuilt when it changes.
+$(STAMP): pyproject.toml hatch_build.py coop_pin/control/_law_kernel.pyx | $(BIN)/python
+	COOP_PIN_REQUIRE_KERNEL=1 $(BIN)/python -m pip install --quiet -e ".[test,lint]"
 	@touch $(STAMP)
 
 demo: $(STAMP)
@@ -34,6 +35,7 @@ bench: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -f coop_pin/control/_law_kernel.c coop_pin/control/_law_kernel.*.so
 
 # The pictures in the README: the paper run's figures, regenerated.
 figures: $(STAMP)

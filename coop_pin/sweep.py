@@ -85,8 +85,10 @@ def _shared_plan(experiment: Any) -> Any:
     if c.loop != "sampled":
         return None
     # the scene as loaded (not its name): a worker that outlives an edited scene file re-plans
-    key = (repr(experiment.scene.spec), c.duration, c.control_period, c.internal_force)
-    key += (c.literal_forces,)
+    key = (
+        repr(experiment.scene.spec), c.duration, c.control_period, c.internal_force,
+        c.literal_forces,
+    )  # fmt: skip
     if key not in _PLANS:
         _PLANS.clear()  # one study at a time: keep memory bounded
         _PLANS[key] = experiment.plan()

@@ -1,11 +1,15 @@
 """The sampled step's matrix-vector form equals the law's projector form ((11)-(25), (47))."""
 
+import os
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from coop_pin.control import adaptation
 from coop_pin.control.decentralized import ControllerState
+from coop_pin.control.projector import SingularConstraint
+from coop_pin.control.sampled import KERNEL_AVAILABLE, SampledLaw
 from coop_pin.desired.signals import RobotDesired
 from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
 
@@ -73,3 +77,76 @@ def test_sampled_update_equals_the_projector_form(controllers, name, rng):
         theta_error = c.applied_state.theta_hat - expected_state.theta_hat
         assert np.abs(theta_error).max() < 1e-12 * theta_scale
         state = c.state
+
+
+def test_the_law_kernel_is_built():
+    """`make` installs with COOP_PIN_REQUIRE_KERNEL=1; a pure-Python install must say so."""
+    if os.environ.get("COOP_PIN_ALLOW_PURE_PYTHON") == "1":
+        pytest.skip("COOP_PIN_ALLOW_PURE_PYTHON=1: the numpy form of the law is in use")
+    assert KERNEL_AVAILABLE, "the law kernel is not compiled: reinstall with a C compiler"
+
+
+def twin_laws(c):
+    """The controller's sampled law, compiled and in numpy, from the same gains."""
+    return [
+        SampledLaw(c.model, c.frame, c.axes, c.gains, c.regressor, c.dt, f) for f in (True, False)
+    ]
+
+
+@pytest.mark.parametrize("name", ["paper", "panda"])
+def test_the_compiled_law_equals_its_numpy_form(controllers, name, rng):
+    if not KERNEL_AVAILABLE:
+        pytest.skip("the law kernel is not compiled")
+    c = controllers[name]
+    n, o, p = c.robot.nq, len(c.axes), c.regressor.size
+    compiled, reference = twin_laws(c)
+    assert compiled.compiled and not reference.compiled
+    q0 = c.robot.reference_posture
+    for k in range(6):  # the first sample has no previous one; sample 3 uses a true velocity
+        state = (q0 + rng.normal(size=n) * 0.01, rng.normal(size=n), rng.normal(size=o),
+                 c.theta_hat_0 * (1 + 0.3 * rng.normal(size=p)))  # fmt: skip
+        q, force = q0 + rng.normal(size=n) * 0.1, rng.normal(size=o) * 5
+        desired = random_desired(c, rng)
+        velocity = rng.normal(size=n) if k == 3 else None
+        got = compiled.step(q, force, desired, state, velocity)
+        want = reference.step_numpy(q, force, desired, state, velocity)
+        flat_got = [got[0], got[1], *got[2], *got[3]]
+        flat_want = [want[0], want[1], *want[2], *want[3]]
+        for a, b in zip(flat_got, flat_want, strict=True):
+            # summation order differs from BLAS's; random targets make J J' ill-conditioned
+            # (dq_r ~ 1e3, Y ~ 1e6 here), the bound of the projector-form test above
+            assert a.shape == b.shape
+            assert np.abs(a - b).max() <= 1e-10 * (1 + np.abs(b).max())
+    # the results are new arrays each sample: the previous sample's are not overwritten
+    assert compiled.previous is not None and compiled.previous.Y is got[3].Y
+
+
+def test_the_compiled_law_reports_a_singular_grasp_jacobian(controllers):
+    if not KERNEL_AVAILABLE:
+        pytest.skip("the law kernel is not compiled")
+    c = controllers["paper"]
+    law = SampledLaw(c.model, c.frame, c.axes, c.gains, c.regressor, c.dt, True)
+    n, o = c.robot.nq, len(c.axes)
+    desired = RobotDesired(np.zeros(n), np.zeros(n), np.zeros(n), pin.SE3.Identity(),
+                           np.zeros(o), np.zeros(o), np.zeros(o), np.zeros(6))  # fmt: skip
+    # the planar arm's world-aligned Jacobian without its grasp rows: J J' = 0
+    law._kernel = type(law._kernel)(
+        n, o, [5, 5], c.regressor.base.independent, c.regressor.full_columns,
+        law._observer_map, law._sigma_map, c.gains.beta, c.gains.gamma, c.gains.K,
+        c.gains.Gamma, float(c.gains.k_f), c.dt,
+    )  # fmt: skip
+    state = (np.zeros(n), np.zeros(n), np.zeros(o), c.theta_hat_0)
+    with pytest.raises(SingularConstraint, match="J J' is not positive definite"):
+        law.step(np.zeros(n), np.zeros(o), desired, state)
+
+
+def test_the_compiled_law_names_a_wrong_array():
+    if not KERNEL_AVAILABLE:
+        pytest.skip("the law kernel is not compiled")
+    c = paper_experiment(ExperimentConfig(duration=0.01)).controllers[0]
+    n, o = c.robot.nq, len(c.axes)
+    desired = RobotDesired(np.zeros(n), np.zeros(n), np.zeros(n), pin.SE3.Identity(),
+                           np.zeros(o), np.zeros(o), np.zeros(o), np.zeros(6))  # fmt: skip
+    state = (np.zeros(n), np.zeros(n), np.zeros(o), c.theta_hat_0)
+    with pytest.raises(ValueError, match="q: expected a C-contiguous float64 array of 3"):
+        c._sampled.step(np.zeros(n, dtype=np.float32), np.zeros(o), desired, state)

@@ -66,6 +66,8 @@ class DecentralizedController:
         regressor: Y(q, u) with the parameters' meaning (default: Pinocchio base + friction).
         theta_hat_0: Initial parameter estimate (default: the model's own parameters, no friction).
         control_period: Sample period of the discrete observer and adaptation [s].
+        compiled: Run `update` through the compiled kernel of the law (default: when it was
+            built at install); False runs its numpy form (`SampledLaw.step_numpy`).
     """
 
     def __init__(
@@ -76,6 +78,7 @@ class DecentralizedController:
         regressor: PinocchioRegressor | None = None,
         theta_hat_0: np.ndarray | None = None,
         control_period: float = 1e-3,
+        compiled: bool | None = None,
     ) -> None:
         self.robot = robot
         self.model = robot.model
@@ -98,7 +101,7 @@ class DecentralizedController:
             self.theta_hat_0.copy(),
         )
         self._sampled = SampledLaw(
-            self.model, self.frame, self.axes, gains, self.regressor, self.dt
+            self.model, self.frame, self.axes, gains, self.regressor, self.dt, compiled
         )
         self.last: SampleTerms | None = None
         self._applied_state = self.state
@@ -198,6 +201,11 @@ class DecentralizedController:
         self._applied_state = ControllerState(state.qh, state.ph, state.DF, theta_hat)
         self.state = ControllerState(qh, ph, DF, theta_hat)
         return tau
+
+    @property
+    def compiled(self) -> bool:
+        """Whether `update` runs the compiled kernel of the law."""
+        return self._sampled.compiled
 
     @property
     def applied_state(self) -> ControllerState:

@@ -111,9 +111,18 @@ class PinocchioRegressor:
         # flat indices of the friction block's diagonal in an n x p row-major array
         self._friction_diagonal = np.arange(self.n) * self.size + self.base.size + np.arange(self.n)
 
+    @property
+    def full_columns(self) -> int:
+        """Columns of Pinocchio's full regressor (10 per body)."""
+        return 10 * (self.model.njoints - 1)
+
+    def full(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Pinocchio's regressor at (q, u, ddq = 0), every column (n x `full_columns`)."""
+        return pin.computeJointTorqueRegressor(self.model, self.data, q, u, self._zero)
+
     def __call__(self, q: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Y(q, u) (n x p), a new array."""
-        full = pin.computeJointTorqueRegressor(self.model, self.data, q, u, self._zero)
+        full = self.full(q, u)
         out = np.zeros((self.n, self.size))
         out[:, : self.base.size] = full.take(self._base_columns, axis=1)
         out.ravel()[self._friction_diagonal] = u

@@ -12,6 +12,10 @@ projector product can be applied to vectors instead, with one Cholesky factor of
 
 (J+dot w = Jdot' G^-1 w - J^+ (Jdot J' + J Jdot') G^-1 w and Qdot a = -J+dot J a - J^+ Jdot a
 collect into the two lines above.) The test suite checks this against `law` at random states.
+
+`step_numpy` is this algebra in numpy, the readable reference. `step` runs the same products
+compiled (`_law_kernel.pyx`, built at install when a C compiler is there) around the same
+Pinocchio calls; about 50 small numpy calls become three, and the tests hold the two to 1e-12.
 """
 
 from __future__ import annotations
@@ -27,6 +31,14 @@ from ..desired.signals import RobotDesired
 from ..plant.initial import axes_index
 from .gains import Gains
 from .projector import SingularConstraint
+from .regressor import PinocchioRegressor
+
+try:
+    from ._law_kernel import LawKernel
+except ImportError:  # installed without a C compiler: the numpy form runs
+    LawKernel = None
+
+KERNEL_AVAILABLE = LawKernel is not None
 
 
 class SampleTerms(NamedTuple):
@@ -50,6 +62,8 @@ class SampledLaw:
         gains: Gains of the law.
         regressor: Y(q, u) (n x p), a new array each call.
         dt: Control period [s].
+        compiled: Use the compiled kernel (default: when it is built and the regressor is a
+            `PinocchioRegressor`); False runs `step_numpy`.
     """
 
     def __init__(
@@ -60,6 +74,7 @@ class SampledLaw:
         gains: Gains,
         regressor: Callable[[np.ndarray, np.ndarray], np.ndarray],
         dt: float,
+        compiled: bool | None = None,
     ) -> None:
         self.model, self.data, self.frame = model, model.createData(), frame
         self.rows = axes_index(axes)
@@ -76,6 +91,15 @@ class SampledLaw:
         self._parts = tuple(slice(k * self.n, (k + 1) * self.n) for k in range(6))
         self._sigma_map = _sigma_map(gains, self.n, self.dt)
         self.previous: SampleTerms | None = None
+        usable = KERNEL_AVAILABLE and isinstance(regressor, PinocchioRegressor)
+        if compiled and not usable:
+            raise ValueError(
+                "the compiled law needs the kernel built at install (a C compiler) and a "
+                "PinocchioRegressor; use compiled=None or False"
+            )
+        self._kernel = (
+            self._make_kernel(gains) if usable and (compiled is None or compiled) else None
+        )
 
     def reset(self) -> None:
         """Forget the previous sample (the adaptation restarts its sum)."""
@@ -98,7 +122,87 @@ class SampledLaw:
         log = pin.log3(placement.rotation.dot(target.rotation.T))
         return np.concatenate([placement.translation - target.translation, log])[self.rows]
 
+    @property
+    def compiled(self) -> bool:
+        """Whether `step` runs the compiled kernel."""
+        return self._kernel is not None
+
+    def _make_kernel(self, gains: Gains) -> LawKernel:
+        regressor = self.regressor
+        assert isinstance(regressor, PinocchioRegressor)
+        rows = np.arange(6)[self.rows]  # `rows` may be a slice
+        kernel = LawKernel(
+            self.n, rows.size, rows, regressor.base.independent,
+            regressor.full_columns, self._observer_map, self._sigma_map,
+            gains.beta, gains.gamma, gains.K, gains.Gamma, float(gains.k_f), self.dt,
+        )  # fmt: skip
+        layout = kernel.layout
+        self._out_size = kernel.size
+        self._slices = tuple(
+            layout[name]
+            for name in "z dq_o qh_next dq_r Dp carry theta tau ph_next DF_next".split()
+        )
+        self._Y_shape = (self.n, regressor.size)
+        self._Y_slice = layout["Y"]
+        self._no_rotation = np.zeros(3)
+        return kernel
+
     def step(
+        self,
+        q: np.ndarray,
+        force: np.ndarray,
+        desired: RobotDesired,
+        state: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        velocity: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], SampleTerms]:
+        """Torque for encoder reading q and task-axis force; the states one period later.
+
+        The arguments and results of `step_numpy`, computed by the compiled kernel when there
+        is one. q and force must be float64 arrays.
+        """
+        kernel = self._kernel
+        if kernel is None:
+            return self.step_numpy(q, force, desired, state, velocity)
+        qh, ph, DF, theta_hat = state
+        out = np.empty(self._out_size)
+        kernel.observe(q, qh, ph, desired.q, desired.dq, desired.ddq, out)
+        z, dq_o, qh_next, dq_r, Dp, carry, theta, tau, ph_next, DF_next = [
+            out[part] for part in self._slices
+        ]
+        if velocity is not None:
+            dq_o = velocity
+        model, data, frame, lwa = self.model, self.data, self.frame, pin.LOCAL_WORLD_ALIGNED
+        pin.computeJointJacobiansTimeVariation(model, data, q, dq_o)
+        placement = pin.updateFramePlacement(model, data, frame)
+        target = desired.target
+        log = (
+            pin.log3(placement.rotation.dot(target.rotation.T))
+            if self.orientation
+            else self._no_rotation
+        )
+        info = kernel.reference(
+            pin.getFrameJacobian(model, data, frame, lwa),
+            pin.getFrameJacobianTimeVariation(model, data, frame, lwa),
+            placement.translation, target.translation, log, desired.dp, desired.ddp, DF, force,
+            desired.force, dq_o, out,
+        )  # fmt: skip
+        if info != 0:
+            raise SingularConstraint(f"J J' is not positive definite (potrf info {info})")
+        full = self.regressor.full(q, dq_r)  # type: ignore[attr-defined]
+        M = pin.crba(model, data, q)
+        previous = self.previous
+        info = kernel.torque(
+            full, M, q, DF, desired.force, theta_hat,
+            None if previous is None else previous.Y, None if previous is None else previous.carry,
+            out,
+        )  # fmt: skip
+        if info != 0:
+            raise SingularConstraint(f"the mass matrix is not positive definite (info {info})")
+        Y = out[self._Y_slice].reshape(self._Y_shape)
+        self.previous = terms = SampleTerms(z, dq_o, dq_r, Dp, Y, carry)
+        return tau, theta, (qh_next, ph_next, DF_next), terms
+
+    def step_numpy(
         self,
         q: np.ndarray,
         force: np.ndarray,

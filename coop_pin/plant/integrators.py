@@ -31,7 +31,7 @@ class LieGroupRK4:
     """
 
     def __init__(self) -> None:
-        self._size, self._dt = -1, None
+        self._size, self._dt = -1, float("nan")  # nan: no step prepared yet
 
     def _prepare(self, nv: int, size: int, dt: float) -> None:
         """Stage matrix and weights for states of `size` entries (nv of them velocities)."""
@@ -97,7 +97,7 @@ class SemiImplicitEuler:
     """Symplectic Euler: y+ = y + dt f(t, q, y), q+ = q (+) dt v+ [dt in s]."""
 
     def __init__(self) -> None:
-        self._dt, self._step = None, np.array(0.0)
+        self._dt, self._step = float("nan"), np.array(0.0)  # nan: not yet set
 
     def __call__(
         self,
@@ -115,7 +115,10 @@ class SemiImplicitEuler:
         return pin.integrate(model, q, self._step * y_next[: model.nv]), y_next
 
 
-INTEGRATORS = {"rk4": LieGroupRK4, "euler": SemiImplicitEuler}
+INTEGRATORS: dict[str, type[LieGroupRK4] | type[SemiImplicitEuler]] = {
+    "rk4": LieGroupRK4,
+    "euler": SemiImplicitEuler,
+}
 
 
 def make_integrator(name: str) -> LieGroupRK4 | SemiImplicitEuler:

@@ -117,7 +117,6 @@ class Plant:
         # the state of the dynamics' last solve outside `advance` (the plant alone drives its
         # dynamics: a solve at another state through `self.dynamics` would go unnoticed)
         self._dynamics_version = -1
-        self._reads_constraint_errors = isinstance(self.dynamics, ClosedChainDynamics)
         self.last_true_wrenches = np.zeros((len(scene.grasps), 6))
         self._sensor_frames = [grasp.robot_frame_id for grasp in scene.grasps]
         self._object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
@@ -206,7 +205,7 @@ class Plant:
         grasp frame (see `grasp_residuals`). The closed chain reads them from its constraint
         solve at this state (made by `measure`, or here when there was none).
         """
-        if self._reads_constraint_errors:
+        if isinstance(self.dynamics, ClosedChainDynamics):
             if self._dynamics_version != self._state_version:
                 self.acceleration()
             return self.dynamics.constraint_errors()
