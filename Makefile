@@ -11,8 +11,9 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-# The law's compiled kernel is built by the install (hatch_build.py); rebuilt when it changes.
-$(STAMP): pyproject.toml hatch_build.py coop_pin/control/_law_kernel.pyx | $(BIN)/python
+# The compiled kernels are built by the install (hatch_build.py); rebuilt when one changes.
+KERNELS := coop_pin/control/_law_kernel.pyx coop_pin/plant/_cf4_kernel.pyx
+$(STAMP): pyproject.toml hatch_build.py $(KERNELS) | $(BIN)/python
 	COOP_PIN_REQUIRE_KERNEL=1 $(BIN)/python -m pip install --quiet -e ".[test,lint]"
 	@touch $(STAMP)
 
@@ -35,7 +36,7 @@ bench: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache
-	rm -f coop_pin/control/_law_kernel.c coop_pin/control/_law_kernel.*.so
+	rm -f $(KERNELS:.pyx=.c) $(KERNELS:.pyx=.*.so)
 
 # The pictures in the README: the paper run's figures, regenerated.
 figures: $(STAMP)

@@ -1,7 +1,9 @@
-"""Build hook: compile the law's kernel (`coop_pin/control/_law_kernel.pyx`) with Cython.
+"""Build hook: compile the kernels with Cython: the law's (`coop_pin/control/_law_kernel.pyx`)
+and the plant step's (`coop_pin/plant/_cf4_kernel.pyx`).
 
-Without a C compiler the package installs as pure Python and the law runs its numpy form
-(`SampledLaw.step_numpy`); set COOP_PIN_REQUIRE_KERNEL=1 (as `make` does) to fail instead.
+Without a C compiler the package installs as pure Python and both run their numpy form
+(`SampledLaw.step_numpy`, `LieGroupRK4.step_numpy`); set COOP_PIN_REQUIRE_KERNEL=1 (as `make`
+does) to fail instead.
 """
 
 from __future__ import annotations
@@ -12,16 +14,16 @@ from pathlib import Path
 
 from hatchling.builders.hooks.plugin.interface import BuildHookInterface
 
-KERNEL = "coop_pin/control/_law_kernel"
+KERNELS = ["coop_pin/control/_law_kernel", "coop_pin/plant/_cf4_kernel"]
 
 
-class LawKernelBuildHook(BuildHookInterface):
-    """Builds the extension in place, so that wheels and editable installs both find it."""
+class KernelBuildHook(BuildHookInterface):
+    """Builds the extensions in place, so that wheels and editable installs both find them."""
 
     PLUGIN_NAME = "custom"
 
     def initialize(self, version: str, build_data: dict) -> None:
-        """Compile the kernel for a wheel (editable or not) and list it as an artifact."""
+        """Compile the kernels for a wheel (editable or not) and list them as artifacts."""
         if self.target_name != "wheel":
             return
         try:
@@ -35,22 +37,25 @@ class LawKernelBuildHook(BuildHookInterface):
             return
         build_data["pure_python"] = False
         build_data["infer_tag"] = True
-        build_data["artifacts"].append(built)
+        build_data["artifacts"].extend(built)
 
-    def _compile(self) -> str:
+    def _compile(self) -> list[str]:
         import numpy
         from Cython.Build import cythonize
         from setuptools import Distribution, Extension
 
         root = Path(self.root)
-        extension = Extension(
-            KERNEL.replace("/", "."),
-            [str(root / f"{KERNEL}.pyx")],
-            include_dirs=[numpy.get_include()],
-            define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
-            extra_compile_args=["-O3"],
-        )
-        distribution = Distribution({"ext_modules": cythonize([extension], quiet=True)})
+        extensions = [
+            Extension(
+                kernel.replace("/", "."),
+                [str(root / f"{kernel}.pyx")],
+                include_dirs=[numpy.get_include()],
+                define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
+                extra_compile_args=["-O3"],
+            )
+            for kernel in KERNELS
+        ]
+        distribution = Distribution({"ext_modules": cythonize(extensions, quiet=True)})
         command = distribution.get_command_obj("build_ext")
         command.inplace = True
         command.build_temp = str(root / "build" / "kernel")
@@ -61,4 +66,4 @@ class LawKernelBuildHook(BuildHookInterface):
             command.run()
         finally:
             os.chdir(cwd)
-        return str(Path(command.get_ext_fullpath(extension.name)).relative_to(root))
+        return [str(Path(command.get_ext_fullpath(e.name)).relative_to(root)) for e in extensions]

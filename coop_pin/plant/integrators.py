@@ -13,6 +13,11 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
+try:
+    from ._cf4_kernel import CF4Stages
+except ImportError:  # installed without a C compiler: the numpy form runs
+    CF4Stages = None
+
 Derivative = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 
@@ -27,10 +32,19 @@ class LieGroupRK4:
 
     Every stage input and the update are fixed combinations of the rows of one stage matrix
     S = [k1; k2; k3; k4; y] (5 x size), so each is one small product with a weight vector
-    (`_weights`): the step is a handful of numpy calls beside its Pinocchio calls.
+    (`_weights`). `step_numpy` makes them numpy products; a call runs the same step with the
+    combinations compiled (`_cf4_kernel.pyx`) when the kernel was built at install.
+
+    Args:
+        compiled: Use the compiled kernel (default: when it was built); False: `step_numpy`.
     """
 
-    def __init__(self) -> None:
+    def __init__(self, compiled: bool | None = None) -> None:
+        if compiled and CF4Stages is None:
+            raise ValueError(
+                "the compiled CF4 step needs the kernel built at install (a C compiler)"
+            )
+        self.compiled = CF4Stages is not None and compiled is not False
         self._size, self._dt = -1, float("nan")  # nan: no step prepared yet
 
     def _prepare(self, nv: int, size: int, dt: float) -> None:
@@ -39,6 +53,11 @@ class LieGroupRK4:
         self._stages = np.zeros((5, size))
         self._velocities = self._stages[:, :nv]  # a view: products with it give nv entries
         self._weights = _weights(dt)
+        self._kernel = (
+            CF4Stages(nv, size, np.concatenate([w.ravel() for w in self._weights]), dt)
+            if self.compiled
+            else None
+        )
 
     def __call__(
         self,
@@ -49,7 +68,23 @@ class LieGroupRK4:
         dt: float,
         derivative: Derivative,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(q, y) one step of dt later."""
+        """(q, y) one step of dt later (`step_numpy`, compiled when the kernel is there)."""
+        if y.size != self._size or dt != self._dt:
+            self._prepare(model.nv, y.size, dt)
+        if self._kernel is None:
+            return self.step_numpy(model, t, q, y, dt, derivative)
+        return self._kernel.step(model, t, q, y, derivative, pin.integrate)
+
+    def step_numpy(
+        self,
+        model: pin.Model,
+        t: float,
+        q: np.ndarray,
+        y: np.ndarray,
+        dt: float,
+        derivative: Derivative,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(q, y) one step of dt later, the combinations as numpy products."""
         if y.size != self._size or dt != self._dt:
             self._prepare(model.nv, y.size, dt)
         S, V, integrate, half = self._stages, self._velocities, pin.integrate, 0.5 * dt

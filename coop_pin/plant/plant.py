@@ -193,9 +193,9 @@ class Plant:
     def object_velocity(self) -> np.ndarray:
         """Object root velocity, world axes: linear (of the root origin) [m/s], angular [rad/s]."""
         self._update_kinematics()
-        rotation = self._kinematics.oMi[self._object_joint].rotation
-        local = self._kinematics.v[self._object_joint].vector.reshape(2, 3)  # rows: linear, angular
-        return local.dot(rotation.T).ravel()
+        # the root frame's twist in world axes: R v_linear, R omega
+        frame = pin.LOCAL_WORLD_ALIGNED
+        return pin.getVelocity(self.model, self._kinematics, self._object_joint, frame).vector
 
     def constraint_residuals(self) -> tuple[np.ndarray, np.ndarray]:
         """Per grasp: position residual [m, rad] and velocity residual [m/s, rad/s] (norms).

@@ -1,0 +1,89 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True
+"""The CF4 step of `coop_pin.plant.integrators.LieGroupRK4`, with its combinations compiled.
+
+The same stages, weights and Pinocchio calls as `LieGroupRK4.step_numpy`: each stage input and
+the update are fixed combinations of the rows of the stage matrix [k1; k2; k3; k4; y], here
+loops over one buffer instead of a numpy product each. The derivative and `pin.integrate` are
+called as in Python; every array they return is checked (float64, C-contiguous, its size).
+"""
+
+cimport numpy as cnp
+from libc.string cimport memcpy
+
+import numpy as np
+
+cnp.import_array()
+
+
+cdef inline double* _data(object value, Py_ssize_t size, str name) except NULL:
+    """The first entry of a float64 C-contiguous array of `size` entries (checked)."""
+    if not isinstance(value, np.ndarray):
+        raise TypeError(f"{name}: expected a numpy array, got {type(value).__name__}")
+    cdef cnp.ndarray array = <cnp.ndarray> value
+    if (
+        cnp.PyArray_TYPE(array) != cnp.NPY_DOUBLE
+        or not cnp.PyArray_IS_C_CONTIGUOUS(array)
+        or cnp.PyArray_SIZE(array) != size
+    ):
+        raise ValueError(
+            f"{name}: expected a C-contiguous float64 array of {size} entries, "
+            f"got dtype {value.dtype}, shape {value.shape}"
+        )
+    return <double*> cnp.PyArray_DATA(array)
+
+
+cdef class CF4Stages:
+    """The stage buffer and weights of CF4 for states of `size` entries, `nv` of them velocities.
+
+    Args:
+        nv: Velocities (the first entries of the state).
+        size: Entries of the state y = [v; x].
+        weights: `integrators._weights(dt)`, flattened in their order (8 x 5 + 5 entries).
+        dt: Step [s].
+    """
+
+    cdef int nv, size
+    cdef double dt
+    cdef object _stages, _weights
+    cdef double* S
+    cdef double* W
+
+    def __init__(self, int nv, int size, weights, double dt):
+        self.nv, self.size, self.dt = nv, size, dt
+        self._stages = np.zeros((5, size))
+        self._weights = np.ascontiguousarray(weights, dtype=float)
+        if self._weights.size != 45:
+            raise ValueError(f"CF4 has 45 weights, got {self._weights.size}")
+        self.S = <double*> cnp.PyArray_DATA(self._stages)
+        self.W = <double*> cnp.PyArray_DATA(self._weights)
+
+    cdef object _combine(self, int weight_row, int entries):
+        """A new array: sum_k W[row, k] S[k, :entries]."""
+        cdef cnp.ndarray out = np.empty(entries)
+        cdef double* o = <double*> cnp.PyArray_DATA(out)
+        cdef const double* w = self.W + 5 * weight_row
+        cdef const double* S = self.S
+        cdef int j, size = self.size
+        for j in range(entries):
+            o[j] = w[0] * S[j] + w[1] * S[size + j] + w[2] * S[2 * size + j] \
+                + w[3] * S[3 * size + j] + w[4] * S[4 * size + j]
+        return out
+
+    cdef void _store(self, int row, object value, str name) except *:
+        memcpy(self.S + row * self.size, _data(value, self.size, name), self.size * sizeof(double))
+
+    def step(self, model, double t, q, y, derivative, integrate):
+        """(q, y) one step later: the body of `LieGroupRK4.step_numpy`."""
+        cdef int nv = self.nv, size = self.size
+        cdef double half = 0.5 * self.dt
+        # weight rows: 0 v1, 1 y2, 2 v2, 3 y3, 4 v4, 5 y4, 6-7 the two exponents, 8 the update
+        self._store(4, y, "y")
+        self._store(0, derivative(t, q, y), "derivative")
+        q2 = integrate(model, q, self._combine(0, nv))
+        self._store(1, derivative(t + half, q2, self._combine(1, size)), "derivative")
+        q3 = integrate(model, q, self._combine(2, nv))
+        self._store(2, derivative(t + half, q3, self._combine(3, size)), "derivative")
+        q4 = integrate(model, q2, self._combine(4, nv))
+        self._store(3, derivative(t + self.dt, q4, self._combine(5, size)), "derivative")
+        q_next = integrate(model, integrate(model, q, self._combine(6, nv)), self._combine(7, nv))
+        return q_next, self._combine(8, size)
