@@ -1,7 +1,7 @@
 """Build hook: compile the two kernels with Cython.
 
 The law's (`coop_pin/control/_law_kernel.pyx`) and the plant step's
-(`coop_pin/plant/_cf4_kernel.pyx`).
+(`coop_pin/plant/_step_kernel.pyx`).
 Without a C compiler the package installs as pure Python and both run their numpy form
 (`SampledLaw.step_numpy`, `LieGroupRK4.step_numpy`); set COOP_PIN_REQUIRE_KERNEL=1 (as `make`
 does) to fail instead.
@@ -15,7 +15,7 @@ from pathlib import Path
 
 from hatchling.builders.hooks.plugin.interface import BuildHookInterface
 
-KERNELS = ["coop_pin/control/_law_kernel", "coop_pin/plant/_cf4_kernel"]
+KERNELS = ["coop_pin/control/_law_kernel", "coop_pin/plant/_step_kernel"]
 
 
 class KernelBuildHook(BuildHookInterface):

@@ -256,12 +256,13 @@ def test_residuals_follow_the_state_they_are_read_at(paper):
     assert after.min() > 100 * before.max()
 
 
+@pytest.mark.parametrize("scheme", [integrators.LieGroupRK4, integrators.SemiImplicitEuler])
 @pytest.mark.parametrize("scene_name", ["paper", "panda_pair"])
-def test_the_compiled_cf4_step_equals_its_numpy_form(scene_name, request, rng):
-    """The plant step with its combinations compiled is the numpy step, also with extra states."""
+def test_the_compiled_step_equals_its_numpy_form(scene_name, scheme, request, rng):
+    """The plant step with its arithmetic compiled is the numpy step, also with extra states."""
     scene = request.getfixturevalue(scene_name)
-    if not integrators.LieGroupRK4().compiled:
-        pytest.skip("the CF4 kernel is not compiled")
+    if not scheme().compiled:
+        pytest.skip("the step kernel is not compiled")
     plant = Plant(scene)
     plant.reset(*(paper_state(scene, dx_o=(0.3, 0.5, 2.0)) if scene_name == "paper" else
                   panda_state(scene)))  # fmt: skip
@@ -271,7 +272,7 @@ def test_the_compiled_cf4_step_equals_its_numpy_form(scene_name, request, rng):
     def derivative(t, q, y):
         return np.concatenate([plant._accelerate(t, q, y[: scene.model.nv]), np.sin(t) * y[-4:]])
 
-    compiled, numpy_form = integrators.LieGroupRK4(), integrators.LieGroupRK4(compiled=False)
+    compiled, numpy_form = scheme(), scheme(compiled=False)
     assert compiled.compiled and not numpy_form.compiled
     q, y = plant.q, np.concatenate([plant.v, extra])
     for k in range(3):
@@ -282,9 +283,10 @@ def test_the_compiled_cf4_step_equals_its_numpy_form(scene_name, request, rng):
         q, y = want
 
 
-def test_the_compiled_cf4_step_names_a_wrong_derivative(paper):
-    if not integrators.LieGroupRK4().compiled:
-        pytest.skip("the CF4 kernel is not compiled")
-    step, q, v = integrators.LieGroupRK4(), pin.neutral(paper.model), np.zeros(paper.model.nv)
+@pytest.mark.parametrize("scheme", [integrators.LieGroupRK4, integrators.SemiImplicitEuler])
+def test_the_compiled_step_names_a_wrong_derivative(paper, scheme):
+    if not scheme().compiled:
+        pytest.skip("the step kernel is not compiled")
+    step, q, v = scheme(), pin.neutral(paper.model), np.zeros(paper.model.nv)
     with pytest.raises(ValueError, match="derivative: expected a C-contiguous float64 array of 9"):
         step(paper.model, 0.0, q, v, 1e-3, lambda t, q, y: np.zeros(8))

@@ -14,9 +14,9 @@ import numpy as np
 import pinocchio as pin
 
 try:
-    from ._cf4_kernel import CF4Stages
-except ImportError:  # installed without a C compiler: the numpy form runs
-    CF4Stages = None
+    from ._step_kernel import CF4Stages, euler_step
+except ImportError:  # installed without a C compiler: the numpy forms run
+    CF4Stages = euler_step = None
 
 Derivative = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
@@ -33,7 +33,7 @@ class LieGroupRK4:
     Every stage input and the update are fixed combinations of the rows of one stage matrix
     S = [k1; k2; k3; k4; y] (5 x size), so each is one small product with a weight vector
     (`_weights`). `step_numpy` makes them numpy products; a call runs the same step with the
-    combinations compiled (`_cf4_kernel.pyx`) when the kernel was built at install.
+    combinations compiled (`_step_kernel.pyx`) when the kernel was built at install.
 
     Args:
         compiled: Use the compiled kernel (default: when it was built); False: `step_numpy`.
@@ -129,9 +129,16 @@ def _weights(h: float) -> tuple[np.ndarray, ...]:
 
 
 class SemiImplicitEuler:
-    """Symplectic Euler: y+ = y + dt f(t, q, y), q+ = q (+) dt v+ [dt in s]."""
+    """Symplectic Euler: y+ = y + dt f(t, q, y), q+ = q (+) dt v+ [dt in s].
 
-    def __init__(self) -> None:
+    Args:
+        compiled: Use the compiled step (default: when it was built); False: `step_numpy`.
+    """
+
+    def __init__(self, compiled: bool | None = None) -> None:
+        if compiled and euler_step is None:
+            raise ValueError("the compiled Euler step needs the kernel built at install")
+        self.compiled = euler_step is not None and compiled is not False
         self._dt, self._step = float("nan"), np.array(0.0)  # nan: not yet set
 
     def __call__(
@@ -143,7 +150,21 @@ class SemiImplicitEuler:
         dt: float,
         derivative: Derivative,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(q, y) one step of dt later."""
+        """(q, y) one step of dt later (`step_numpy`, compiled when the kernel is there)."""
+        if self.compiled:
+            return euler_step(model, t, q, y, dt, derivative, pin.integrate)
+        return self.step_numpy(model, t, q, y, dt, derivative)
+
+    def step_numpy(
+        self,
+        model: pin.Model,
+        t: float,
+        q: np.ndarray,
+        y: np.ndarray,
+        dt: float,
+        derivative: Derivative,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(q, y) one step of dt later, in numpy."""
         if dt != self._dt:  # a 0-d array multiplies faster than a Python float
             self._dt, self._step = dt, np.array(dt)
         y_next = y + self._step * derivative(t, q, y)

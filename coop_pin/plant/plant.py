@@ -162,9 +162,10 @@ class Plant:
         self._update_kinematics()
         placements, sensors, q, t = self._kinematics.oMf, self.sensors, self.q, self.t
         sites = zip(self.robot_slices, self._sensor_frames, wrenches, strict=True)
+        # indexing oMf returns a copy: the placement does not move with the kinematics data
         return tuple(
             RobotMeasurement(
-                t, sensors.encoders(q[joints]), sensors.force(wrench), pin.SE3(placements[frame])
+                t, sensors.encoders(q[joints]), sensors.force(wrench), placements[frame]
             )
             for joints, frame, wrench in sites
         )

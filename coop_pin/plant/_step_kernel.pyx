@@ -1,10 +1,11 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True
-"""The CF4 step of `coop_pin.plant.integrators.LieGroupRK4`, with its combinations compiled.
+"""The plant steps of `coop_pin.plant.integrators`, with their vector arithmetic compiled.
 
-The same stages, weights and Pinocchio calls as `LieGroupRK4.step_numpy`: each stage input and
-the update are fixed combinations of the rows of the stage matrix [k1; k2; k3; k4; y], here
-loops over one buffer instead of a numpy product each. The derivative and `pin.integrate` are
-called as in Python; every array they return is checked (float64, C-contiguous, its size).
+`CF4Stages.step` takes the stages, weights and Pinocchio calls of `LieGroupRK4.step_numpy`: each
+stage input and the update are fixed combinations of the rows of the stage matrix
+[k1; k2; k3; k4; y], here loops over one buffer instead of a numpy product each. `euler_step` is
+`SemiImplicitEuler.step_numpy`. The derivative and `pin.integrate` are called as in Python; every
+array they return is checked (float64, C-contiguous, its size).
 """
 
 cimport numpy as cnp
@@ -87,3 +88,19 @@ cdef class CF4Stages:
         self._store(3, derivative(t + self.dt, q4, self._combine(5, size)), "derivative")
         q_next = integrate(model, integrate(model, q, self._combine(6, nv)), self._combine(7, nv))
         return q_next, self._combine(8, size)
+
+
+def euler_step(model, double t, q, y, double dt, derivative, integrate):
+    """Symplectic Euler: y+ = y + dt f(t, q, y), q+ = q (+) dt v+ (`SemiImplicitEuler`)."""
+    cdef int j, size = y.size, nv = model.nv
+    cdef const double* rate = _data(derivative(t, q, y), size, "derivative")
+    cdef const double* state = _data(y, size, "y")
+    cdef cnp.ndarray y_next = np.empty(size)
+    cdef cnp.ndarray step = np.empty(nv)
+    cdef double* yn = <double*> cnp.PyArray_DATA(y_next)
+    cdef double* dq = <double*> cnp.PyArray_DATA(step)
+    for j in range(size):
+        yn[j] = state[j] + dt * rate[j]
+    for j in range(nv):
+        dq[j] = dt * yn[j]
+    return integrate(model, q, step), y_next
