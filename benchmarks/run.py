@@ -79,22 +79,23 @@ def plant_rows(name: str, scene, state, inner: int) -> list[dict]:
 
 
 def controller_floor(controller, q: np.ndarray, inner: int) -> float:
-    """The bare Pinocchio calls of one controller update [s]."""
-    model, data, frame, lwa = (
-        controller.model,
-        controller.model.createData(),
-        controller.frame,
-        pin.LOCAL_WORLD_ALIGNED,
-    )
-    zero = np.zeros(model.nv)
+    """The bare Pinocchio calls of one controller update [s] (`SampledLaw.step`)."""
+    law = controller._sampled
+    model, data, frame, lwa = law.model, law.model.createData(), law.frame, pin.LOCAL_WORLD_ALIGNED
+    regressor = controller.regressor
+    regressor_data, zero = regressor.model.createData(), np.zeros(model.nv)
+    target, relative_rotation = pin.SE3.Identity(), np.eye(3)
 
-    def calls() -> None:
+    def calls() -> None:  # Pinocchio's calls only: the product R R_d' is numpy's
         pin.computeJointJacobiansTimeVariation(model, data, q, zero)
-        pin.updateFramePlacement(model, data, frame)
+        placement = pin.updateFramePlacement(model, data, frame)
         pin.getFrameJacobian(model, data, frame, lwa)
         pin.getFrameJacobianTimeVariation(model, data, frame, lwa)
+        placement.translation, target.translation
+        if law.orientation:
+            placement.rotation, target.rotation, pin.log3(relative_rotation)
+        pin.computeJointTorqueRegressor(regressor.model, regressor_data, q, zero, zero)
         pin.crba(model, data, q)
-        pin.computeJointTorqueRegressor(model, data, q, zero, zero)
 
     return median_time(calls, inner)
 
@@ -141,18 +142,40 @@ def _panda_experiment(seconds: float):
 
 
 def closed_loop_floor(experiment, inner: int) -> float:
-    """The bare Pinocchio calls of one closed-loop step: plant (RK4, sensors) and controllers."""
+    """The bare Pinocchio calls of one closed-loop step [s], each timed alone.
+
+    The plant's RK4 step (4 constraint solves, 5 integrations); the sensors (a constraint solve,
+    its multipliers, forward kinematics and frame placements, each grasp frame's placement);
+    each robot's desired grasp placement (an SE3); the log (object pose and twist, each grasp's
+    position and velocity error); and each controller's calls (`controller_floor`).
+    """
     plant = experiment.plant
     dynamics, integrate = _bare_dynamics(plant)
-    kinematics = plant.model.createData()
+    d, model = plant.dynamics, plant.model
+    kinematics = model.createData()
     q, v = plant.q.copy(), plant.v.copy()
+    frames = [grasp.robot_frame_id for grasp in plant.scene.grasps]
+    joint = model.getJointId(f"{plant.scene.object.name}/root_joint")
+    rotation, translation = np.eye(3), np.zeros(3)
+    sizes = [6 if grasp.type == "weld" else 3 for grasp in plant.scene.grasps]
+    errors = [
+        (c, "vector" if size == 6 else "linear") for c, size in zip(d.constraint_datas, sizes)
+    ]
 
-    def plant_kinematics() -> None:
-        pin.forwardKinematics(plant.model, kinematics, q, v)
-        pin.updateFramePlacements(plant.model, kinematics)
+    def sensors_and_log() -> None:
+        pin.forwardKinematics(model, kinematics, q, v)
+        pin.updateFramePlacements(model, kinematics)
+        d.data.lambda_c
+        for frame in frames:
+            kinematics.oMf[frame]
+            pin.SE3(rotation, translation)
+        pin.SE3ToXYZQUAT(kinematics.oMi[joint])
+        pin.getVelocity(model, kinematics, joint, pin.LOCAL_WORLD_ALIGNED).vector
+        for c, part in errors:
+            getattr(c.contact_placement_error, part), getattr(c.contact_velocity_error, part)
 
     plant_s = 5 * median_time(dynamics, inner) + 5 * median_time(integrate, inner)
-    plant_s += median_time(plant_kinematics, inner)
+    plant_s += median_time(sensors_and_log, inner)
     controllers_s = sum(
         controller_floor(c, plant.robot_position(i), inner)
         for i, c in enumerate(experiment.controllers)

@@ -45,7 +45,9 @@ class RunResult:
     message: str
 
 
-_ROBOT_COLUMNS = tuple("q dq q_d tau wrench wrench_d s r z DF theta_hat Dp".split())
+# s = dq - dq_r and r = dq - dq_o are formed after the run (`_Recorder.finish`), from the
+# controller's dq_r and dq_o as logged
+_ROBOT_COLUMNS = tuple("q dq q_d tau wrench wrench_d dq_r dq_o z DF theta_hat Dp".split())
 
 
 def _layout(plant: Plant, controllers: Sequence[DecentralizedController]) -> dict[str, tuple]:
@@ -104,8 +106,8 @@ class _Recorder:
             q, dq = plant.q[joints], plant.v[joints]
             term, state, desired = terms[i], states[i], desireds[i]
             parts += (
-                q, dq, desired.q, taus[i], wrenches[i], desired.wrench, dq - term.dq_r,
-                dq - term.dq_o, term.z, state.DF, state.theta_hat, term.Dp,
+                q, dq, desired.q, taus[i], wrenches[i], desired.wrench, term.dq_r, term.dq_o,
+                term.z, state.DF, state.theta_hat, term.Dp,
             )  # fmt: skip
         return self.buffer.write(parts), residual_position
 
@@ -128,6 +130,9 @@ class _Recorder:
         arrays["object.velocity_d"] = object_reference[:count, 7:].copy()
         for c, theta_true in zip(self.controllers, self.theta_true, strict=True):
             name = c.robot.name
+            dq = arrays[f"{name}.dq"]
+            arrays[f"{name}.s"] = dq - arrays.pop(f"{name}.dq_r")  # (11), s of (26)
+            arrays[f"{name}.r"] = dq - arrays.pop(f"{name}.dq_o")  # the observer's error
             M = np.array([pin.crba(c.model, c.data, q).copy() for q in arrays[f"{name}.q"]])
             arrays[f"{name}.V"] = lyapunov_series(
                 M.reshape(count, c.robot.nq, c.robot.nq),
@@ -145,7 +150,8 @@ def _check(
     `row` is the sample as logged (plant state, torques, controller states, residuals).
     """
     # a sum of squares is finite only when every entry is (NaN and inf propagate)
-    if math.isfinite(row.dot(row)) and residual.max() <= DIVERGENCE_RESIDUAL:
+    # |residual| <= limit implies every entry is: the exact test below is for the rare rest
+    if math.isfinite(row.dot(row)) and residual.dot(residual) <= DIVERGENCE_RESIDUAL**2:
         return None
     names = [r.name for r in plant.scene.robots]
     for name, tau in zip(names, taus, strict=True):

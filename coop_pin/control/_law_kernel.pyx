@@ -5,14 +5,27 @@ The same products as `SampledLaw.step_numpy`, in the same order, as loops over r
 observer map (10), (13), (24); the reference velocity (11) and acceleration (17) through a
 Cholesky factor of G = J J'; the regressor's base columns, the adaptation increment (47), the
 torque (22) and the observer momentum (25). Pinocchio's calls stay in Python, between the three
-methods. Every array is float64 and C-contiguous (checked at each call, with its size); one
-output buffer per sample holds every result (its layout: `LawKernel.layout`).
+methods. Every array is float64 and C-contiguous (checked at each call, with its size); every
+result is a new array (a sample's terms stay valid after the next sample).
 """
 
 cimport numpy as cnp
 from libc.math cimport sqrt
 
+from coop_pin.control.projector import SingularConstraint
+
 cnp.import_array()
+
+
+cdef inline cnp.ndarray _new(Py_ssize_t size):
+    """A new uninitialised float64 vector."""
+    cdef cnp.npy_intp dims[1]
+    dims[0] = size
+    return cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
+
+
+cdef inline double* _at(cnp.ndarray array):
+    return <double*> cnp.PyArray_DATA(array)
 
 
 cdef inline double* _data(cnp.ndarray array, Py_ssize_t size, str name) except NULL:
@@ -86,7 +99,10 @@ cdef void _matvec_t(const double* A, const double* x, int rows, int cols, double
 
 
 cdef class LawKernel:
-    """Work buffers and constant maps of one robot's sampled law.
+    """Work buffers and constant maps of one robot's sampled law; one sample is three calls.
+
+    `observe` -> dq_o; (Pinocchio: J, Jdot(dq_o), placement) `reference` -> dq_r; (Pinocchio:
+    regressor at dq_r, M) `torque` -> the torque, the states one period later and the terms.
 
     Args:
         n, o: Joints and task axes.
@@ -102,16 +118,15 @@ cdef class LawKernel:
         dt: Control period [s].
     """
 
-    cdef int n, o, p, pb, nf, _size
-    cdef int z, dq_o, qh_next, a, c, ph_partial, Dp, dq_r, ddq_r_hat, force_error
-    cdef int Y, carry, theta, tau, ph_next, DF_next
+    cdef int n, o, p, pb, nf
     cdef double k_f, dt
     cdef bint adapts
-    cdef object _keep  # the arrays below point into these
-    cdef dict _layout
     cdef long[::1] rows, base_columns
     cdef double[::1] A, S, beta, gamma, K, Gamma
-    cdef double[::1] J, Jd, G, Mf, dq_o_used, u, v, e, rhs, sigma_now, increment
+    cdef double[::1] J, Jd, G, Mf, dq_o, u, v, e, rhs, sigma_now, increment
+    cdef double[::1] a, c, ph_partial, ddq_r_hat, force_error
+    # this sample's results so far (new arrays each sample)
+    cdef cnp.ndarray z_, qh_next_, Dp_, dq_r_
 
     def __init__(
         self, int n, int o, rows, base_columns, int full_columns, observer_map, sigma_map,
@@ -125,6 +140,8 @@ cdef class LawKernel:
         self.k_f, self.dt = k_f, dt
         self.rows = np.ascontiguousarray(rows, dtype=np.int_)
         self.base_columns = np.ascontiguousarray(base_columns, dtype=np.int_)
+        if self.rows.shape[0] != o or np.any(np.asarray(self.rows) > 5):
+            raise ValueError(f"rows must be {o} task rows of a 6D Jacobian, got {rows}")
         constants = [observer_map, sigma_map, beta, gamma, K, Gamma]
         shapes = [(6 * n, 6 * n), (2 * n, 3 * n), (o, o), (o, o), (n, n), (self.p, self.p)]
         flat = []
@@ -135,75 +152,57 @@ cdef class LawKernel:
             flat.append(np.ascontiguousarray(matrix).ravel())
         self.A, self.S, self.beta, self.gamma, self.K, self.Gamma = flat
         self.adapts = bool(np.any(self.Gamma))
-        work = [o * n, o * n, o * o, n * n, n, o, n, o, n, n, self.p]
-        (self.J, self.Jd, self.G, self.Mf, self.dq_o_used, self.u, self.v, self.e, self.rhs,
-         self.sigma_now, self.increment) = [np.zeros(size) for size in work]
-        self._keep = flat
-        offset = 0
-        sizes = {
-            "z": n, "dq_o": n, "qh_next": n, "a": n, "c": n, "ph_partial": n, "Dp": o,
-            "dq_r": n, "ddq_r_hat": n, "force_error": o, "Y": n * self.p, "carry": n,
-            "theta": self.p, "tau": n, "ph_next": n, "DF_next": o,
-        }
-        starts = {}
-        for name, size in sizes.items():
-            starts[name] = offset
-            offset += size
-        self._size = offset
-        self.z, self.dq_o, self.qh_next = starts["z"], starts["dq_o"], starts["qh_next"]
-        self.a, self.c, self.ph_partial = starts["a"], starts["c"], starts["ph_partial"]
-        self.Dp, self.dq_r, self.ddq_r_hat = starts["Dp"], starts["dq_r"], starts["ddq_r_hat"]
-        self.force_error, self.Y, self.carry = starts["force_error"], starts["Y"], starts["carry"]
-        self.theta, self.tau = starts["theta"], starts["tau"]
-        self.ph_next, self.DF_next = starts["ph_next"], starts["DF_next"]
-        self._layout = {name: slice(starts[name], starts[name] + size) for name, size in sizes.items()}
-
-    @property
-    def layout(self):
-        """Name -> slice of the output buffer (`size` entries) that holds it."""
-        return dict(self._layout)
-
-    @property
-    def size(self):
-        """Entries of one sample's output buffer."""
-        return self._size
+        work = [o * n, o * n, o * o, n * n, n, o, n, o, n, n, self.p, n, n, n, n, o]
+        (self.J, self.Jd, self.G, self.Mf, self.dq_o, self.u, self.v, self.e, self.rhs,
+         self.sigma_now, self.increment, self.a, self.c, self.ph_partial, self.ddq_r_hat,
+         self.force_error) = [np.zeros(size) for size in work]
 
     def observe(
         self, cnp.ndarray q, cnp.ndarray qh, cnp.ndarray ph, cnp.ndarray q_d, cnp.ndarray dq_d,
-        cnp.ndarray ddq_d, cnp.ndarray out,
+        cnp.ndarray ddq_d,
     ):
-        """[z, dq_o, qh+, a, c, ph_partial] = A [q, qh, ph, q_d, dq_d, ddq_d] (10), (13), (24)."""
+        """The observer's dq_o (13); keeps z (10), qh+ (24), a (11), c (17) and ph's part (25).
+
+        [z, dq_o, qh+, a, c, ph + dt l Lambda z] = A [q, qh, ph, q_d, dq_d, ddq_d].
+        """
         cdef int n = self.n, r, k, j
         cdef const double* inputs[6]
-        cdef double* y = _data(out, self._size, "out")
+        cdef double* outputs[6]
         cdef double s
         cdef const double* A = &self.A[0]
+        cdef cnp.ndarray z = _new(n), dq_o = _new(n), qh_next = _new(n)
         inputs[0] = _data(q, n, "q")
         inputs[1] = _data(qh, n, "qh")
         inputs[2] = _data(ph, n, "ph")
         inputs[3] = _data(q_d, n, "q_d")
         inputs[4] = _data(dq_d, n, "dq_d")
         inputs[5] = _data(ddq_d, n, "ddq_d")
+        outputs[0], outputs[1], outputs[2] = _at(z), _at(dq_o), _at(qh_next)
+        outputs[3], outputs[4], outputs[5] = &self.a[0], &self.c[0], &self.ph_partial[0]
         for r in range(6 * n):
             s = 0.0
             for k in range(6):
                 for j in range(n):
                     s += A[r * 6 * n + k * n + j] * inputs[k][j]
-            y[r] = s
+            outputs[r // n][r % n] = s
+        self.z_, self.qh_next_ = z, qh_next
+        return dq_o
 
     def reference(
         self, cnp.ndarray J6, cnp.ndarray Jd6, cnp.ndarray position, cnp.ndarray position_d,
         cnp.ndarray rotation_log, cnp.ndarray dp_d, cnp.ndarray ddp_d, cnp.ndarray DF,
-        cnp.ndarray force, cnp.ndarray force_d, cnp.ndarray dq_o, cnp.ndarray out,
+        cnp.ndarray force, cnp.ndarray force_d, cnp.ndarray dq_o,
     ):
-        """Dp, dq_r (11), d(DF)/dt and ddq_r_hat (17) into `out`; 0, or potrf's info for J J'.
+        """dq_r (11); keeps Dp, ddq_r_hat (17) and the force error (15).
 
         J6, Jd6: the grasp frame's world-aligned Jacobian and its time variation (6 x n);
         position, position_d: grasp point and its target (world); rotation_log: log3(R R_d')
         (zeros for a point grasp); dq_o: the velocity the law uses (the observer's).
+
+        Raises:
+            SingularConstraint: J J' is not positive definite.
         """
         cdef int n = self.n, o = self.o, i, k, j, info
-        cdef double* y = _data(out, self._size, "out")
         cdef const double* J6p = _data(J6, 6 * n, "J6")
         cdef const double* Jd6p = _data(Jd6, 6 * n, "Jd6")
         cdef const double* p = _data(position, 3, "position")
@@ -215,17 +214,18 @@ cdef class LawKernel:
         cdef const double* f = _data(force, o, "force")
         cdef const double* fd = _data(force_d, o, "force_d")
         cdef const double* dqo = _data(dq_o, n, "dq_o")
+        cdef cnp.ndarray Dp_array = _new(o), dq_r_array = _new(n)
+        cdef double* Dp = _at(Dp_array)
+        cdef double* dq_r = _at(dq_r_array)
         cdef double* J = &self.J[0]
         cdef double* Jd = &self.Jd[0]
         cdef double* G = &self.G[0]
         cdef double* u = &self.u[0]
         cdef double* v = &self.v[0]
         cdef double* e = &self.e[0]
-        cdef double* Dp = y + self.Dp
-        cdef double* a = y + self.a
-        cdef double* dq_r = y + self.dq_r
-        cdef double* fe = y + self.force_error
-        cdef double* ddq = y + self.ddq_r_hat
+        cdef double* a = &self.a[0]
+        cdef double* fe = &self.force_error[0]
+        cdef double* ddq = &self.ddq_r_hat[0]
         cdef const double* beta = &self.beta[0]
         cdef const double* gamma = &self.gamma[0]
         cdef double s
@@ -239,7 +239,7 @@ cdef class LawKernel:
                 Jd[i * n + j] = Jd6p[self.rows[i] * n + j]
             Dp[i] = error6[self.rows[i]]
         for j in range(n):
-            self.dq_o_used[j] = dqo[j]
+            self.dq_o[j] = dqo[j]
         for i in range(o):  # G = J J'
             for k in range(o):
                 s = 0.0
@@ -248,7 +248,7 @@ cdef class LawKernel:
                 G[i * o + k] = s
         info = _cholesky(G, o)
         if info:
-            return info
+            raise SingularConstraint(f"J J' is not positive definite (potrf info {info})")
         for i in range(o):  # u = G^-1 (b - J a), b = dp_d - beta Dp + gamma DF
             s = dpd[i]
             for k in range(o):
@@ -261,7 +261,7 @@ cdef class LawKernel:
         _matvec_t(Jd, u, o, n, v)  # v = c + Jdot' u
         for j in range(n):
             dq_r[j] += a[j]
-            v[j] += y[self.c + j]
+            v[j] += self.c[j]
         for i in range(o):
             fe[i] = f[i] - fd[i]
         for i in range(o):  # e = Jdot dq_r + J v - ddp_d + beta (J dq_o - dp_d) - gamma fe
@@ -281,21 +281,25 @@ cdef class LawKernel:
         _matvec_t(J, e, o, n, ddq)  # (17): ddq_r_hat = v - J' G^-1 e
         for j in range(n):
             ddq[j] = v[j] - ddq[j]
-        return 0
+        self.Dp_, self.dq_r_ = Dp_array, dq_r_array
+        return dq_r_array
 
     def torque(
         self, cnp.ndarray regressor_full, cnp.ndarray M, cnp.ndarray q, cnp.ndarray DF,
-        cnp.ndarray force_d, cnp.ndarray theta_hat, previous_Y, previous_carry,
-        cnp.ndarray out,
+        cnp.ndarray force_d, cnp.ndarray theta_hat, previous,
     ):
-        """Y, the carry of (47), theta_hat (47), tau (22), ph+ (25), DF+ (15) into `out`.
+        """The torque (22), theta_hat after (47), the states one period later, the terms.
 
         regressor_full: Pinocchio's joint torque regressor at (q, dq_r, 0) (n x full_columns);
-        M: the mass matrix at q; previous_Y, previous_carry: the last sample's (None at the
-        first sample). Returns 0, or potrf's info for M.
+        M: the mass matrix at q; previous: the last sample's terms (`Y`, `carry`), or None.
+
+        Returns:
+            (tau, theta_hat, qh+, ph+ (25), DF+ (15), z, Dp, Y, carry of (47)).
+
+        Raises:
+            SingularConstraint: M is not positive definite.
         """
         cdef int n = self.n, o = self.o, p = self.p, pb = self.pb, nf = self.nf, i, j, k, info
-        cdef double* y = _data(out, self._size, "out")
         cdef const double* full = _data(regressor_full, n * nf, "regressor_full")
         cdef const double* Mp = _data(M, n * n, "M")
         cdef const double* qp = _data(q, n, "q")
@@ -304,13 +308,19 @@ cdef class LawKernel:
         cdef const double* th0 = _data(theta_hat, p, "theta_hat")
         cdef const double* Yprev = NULL
         cdef const double* carry_prev = NULL
-        cdef double* Y = y + self.Y
-        cdef double* theta = y + self.theta
-        cdef double* tau = y + self.tau
-        cdef double* dq_r = y + self.dq_r
-        cdef double* ddq = y + self.ddq_r_hat
-        cdef double* fe = y + self.force_error
-        cdef double* z = y + self.z
+        cdef cnp.npy_intp dims[2]
+        dims[0], dims[1] = n, p
+        cdef cnp.ndarray Y_array = cnp.PyArray_EMPTY(2, dims, cnp.NPY_DOUBLE, 0)
+        cdef cnp.ndarray carry_array = _new(n), theta_array = _new(p), tau_array = _new(n)
+        cdef cnp.ndarray ph_next_array = _new(n), DF_next_array = _new(o)
+        cdef double* Y = _at(Y_array)
+        cdef double* carry = _at(carry_array)
+        cdef double* theta = _at(theta_array)
+        cdef double* tau = _at(tau_array)
+        cdef double* dq_r = _at(self.dq_r_)
+        cdef const double* z = _at(self.z_)
+        cdef double* ddq = &self.ddq_r_hat[0]
+        cdef double* fe = &self.force_error[0]
         cdef double* J = &self.J[0]
         cdef double* Mf = &self.Mf[0]
         cdef double* rhs = &self.rhs[0]
@@ -319,12 +329,12 @@ cdef class LawKernel:
         cdef const double* S = &self.S[0]
         cdef const double* Gamma = &self.Gamma[0]
         cdef const double* K = &self.K[0]
-        cdef const double* dqo = &self.dq_o_used[0]
+        cdef const double* dqo = &self.dq_o[0]
         cdef const double* parts[3]
         cdef double s
-        if previous_Y is not None:
-            Yprev = _data(previous_Y, n * p, "previous_Y")
-            carry_prev = _data(previous_carry, n, "previous_carry")
+        if previous is not None:
+            Yprev = _data(previous.Y, n * p, "previous.Y")
+            carry_prev = _data(previous.carry, n, "previous.carry")
         for i in range(n):  # Y = [full regressor's base columns, diag(dq_r)]
             for j in range(pb):
                 Y[i * p + j] = full[i * nf + self.base_columns[j]]
@@ -339,7 +349,7 @@ cdef class LawKernel:
             if i < n:
                 sig[i] = s
             else:
-                y[self.carry + i - n] = s
+                carry[i - n] = s
         for j in range(p):
             theta[j] = th0[j]
         if self.adapts and Yprev != NULL:  # (47): thh -= Gamma Y_{k-1}' (sigma_k - sigma_{k-1})
@@ -366,11 +376,16 @@ cdef class LawKernel:
             Mf[j] = Mp[j]
         info = _cholesky(Mf, n)
         if info:
-            return info
+            raise SingularConstraint(f"the mass matrix is not positive definite (info {info})")
         _matvec_t(J, &self.u[0], o, n, rhs)
         _cholesky_solve(Mf, n, rhs)  # M^-1 J' (fe + k_f DF)
+        cdef double* ph_next = _at(ph_next_array)
+        cdef double* DF_next = _at(DF_next_array)
         for j in range(n):  # (25)
-            y[self.ph_next + j] = y[self.ph_partial + j] + self.dt * (ddq[j] + rhs[j])
+            ph_next[j] = self.ph_partial[j] + self.dt * (ddq[j] + rhs[j])
         for i in range(o):  # (15)
-            y[self.DF_next + i] = DFp[i] + self.dt * fe[i]
-        return 0
+            DF_next[i] = DFp[i] + self.dt * fe[i]
+        return (
+            tau_array, theta_array, self.qh_next_, ph_next_array, DF_next_array, self.z_,
+            self.Dp_, Y_array, carry_array,
+        )

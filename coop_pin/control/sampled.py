@@ -131,21 +131,12 @@ class SampledLaw:
         regressor = self.regressor
         assert isinstance(regressor, PinocchioRegressor)
         rows = np.arange(6)[self.rows]  # `rows` may be a slice
-        kernel = LawKernel(
-            self.n, rows.size, rows, regressor.base.independent,
-            regressor.full_columns, self._observer_map, self._sigma_map,
-            gains.beta, gains.gamma, gains.K, gains.Gamma, float(gains.k_f), self.dt,
-        )  # fmt: skip
-        layout = kernel.layout
-        self._out_size = kernel.size
-        self._slices = tuple(
-            layout[name]
-            for name in "z dq_o qh_next dq_r Dp carry theta tau ph_next DF_next".split()
-        )
-        self._Y_shape = (self.n, regressor.size)
-        self._Y_slice = layout["Y"]
         self._no_rotation = np.zeros(3)
-        return kernel
+        return LawKernel(
+            self.n, rows.size, rows, regressor.base.independent, regressor.full_columns,
+            self._observer_map, self._sigma_map, gains.beta, gains.gamma, gains.K, gains.Gamma,
+            float(gains.k_f), self.dt,
+        )  # fmt: skip
 
     def step(
         self,
@@ -164,11 +155,7 @@ class SampledLaw:
         if kernel is None:
             return self.step_numpy(q, force, desired, state, velocity)
         qh, ph, DF, theta_hat = state
-        out = np.empty(self._out_size)
-        kernel.observe(q, qh, ph, desired.q, desired.dq, desired.ddq, out)
-        z, dq_o, qh_next, dq_r, Dp, carry, theta, tau, ph_next, DF_next = [
-            out[part] for part in self._slices
-        ]
+        dq_o = kernel.observe(q, qh, ph, desired.q, desired.dq, desired.ddq)
         if velocity is not None:
             dq_o = velocity
         model, data, frame, lwa = self.model, self.data, self.frame, pin.LOCAL_WORLD_ALIGNED
@@ -180,25 +167,16 @@ class SampledLaw:
             if self.orientation
             else self._no_rotation
         )
-        info = kernel.reference(
+        dq_r = kernel.reference(
             pin.getFrameJacobian(model, data, frame, lwa),
             pin.getFrameJacobianTimeVariation(model, data, frame, lwa),
             placement.translation, target.translation, log, desired.dp, desired.ddp, DF, force,
-            desired.force, dq_o, out,
+            desired.force, dq_o,
         )  # fmt: skip
-        if info != 0:
-            raise SingularConstraint(f"J J' is not positive definite (potrf info {info})")
         full = self.regressor.full(q, dq_r)  # type: ignore[attr-defined]
-        M = pin.crba(model, data, q)
-        previous = self.previous
-        info = kernel.torque(
-            full, M, q, DF, desired.force, theta_hat,
-            None if previous is None else previous.Y, None if previous is None else previous.carry,
-            out,
-        )  # fmt: skip
-        if info != 0:
-            raise SingularConstraint(f"the mass matrix is not positive definite (info {info})")
-        Y = out[self._Y_slice].reshape(self._Y_shape)
+        tau, theta, qh_next, ph_next, DF_next, z, Dp, Y, carry = kernel.torque(
+            full, pin.crba(model, data, q), q, DF, desired.force, theta_hat, self.previous
+        )
         self.previous = terms = SampleTerms(z, dq_o, dq_r, Dp, Y, carry)
         return tau, theta, (qh_next, ph_next, DF_next), terms
 
