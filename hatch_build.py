@@ -1,9 +1,9 @@
-"""Build hook: compile the two kernels with Cython.
+"""Build hook: compile the kernels with Cython.
 
-The law's (`coop_pin/control/_law_kernel.pyx`) and the plant step's
-(`coop_pin/plant/_step_kernel.pyx`).
-Without a C compiler the package installs as pure Python and both run their numpy form
-(`SampledLaw.step_numpy`, `LieGroupRK4.step_numpy`); set COOP_PIN_REQUIRE_KERNEL=1 (as `make`
+The law's (`coop_pin/control/_law_kernel.pyx`), the plant steps' (`coop_pin/plant/_step_kernel.pyx`)
+and the log row's (`coop_pin/_log_kernel.pyx`).
+Without a C compiler the package installs as pure Python and each runs its numpy form
+(`SampledLaw.step_numpy`, `LieGroupRK4.step_numpy`, `np.concatenate`); set COOP_PIN_REQUIRE_KERNEL=1 (as `make`
 does) to fail instead.
 """
 
@@ -15,7 +15,11 @@ from pathlib import Path
 
 from hatchling.builders.hooks.plugin.interface import BuildHookInterface
 
-KERNELS = ["coop_pin/control/_law_kernel", "coop_pin/plant/_step_kernel"]
+KERNELS = [
+    "coop_pin/control/_law_kernel",
+    "coop_pin/plant/_step_kernel",
+    "coop_pin/_log_kernel",
+]
 
 
 class KernelBuildHook(BuildHookInterface):

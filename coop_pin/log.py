@@ -22,6 +22,11 @@ from typing import Any
 
 import numpy as np
 
+try:
+    from ._log_kernel import gather
+except ImportError:  # installed without a C compiler
+    gather = None
+
 
 class LogBuffer:
     """A preallocated table, one row per sample, written in one call per sample.
@@ -41,9 +46,13 @@ class LogBuffer:
         self._rows = np.full((samples, start), np.nan)
         self.count = 0
 
-    def write(self, parts: Sequence[np.ndarray]) -> np.ndarray:
+    def write(self, parts: list[np.ndarray]) -> np.ndarray:
         """Append one row: the 1-D `parts` in the columns' order; returns the row (a view)."""
-        row = np.concatenate(parts, out=self._rows[self.count])
+        row = self._rows[self.count]
+        if gather is None:
+            np.concatenate(parts, out=row)
+        else:
+            gather(parts, row)  # np.concatenate's copy, without its overhead
         self.count += 1
         return row
 
