@@ -91,9 +91,9 @@ def controller_floor(controller, q: np.ndarray, inner: int) -> float:
         placement = pin.updateFramePlacement(model, data, frame)
         pin.getFrameJacobian(model, data, frame, lwa)
         pin.getFrameJacobianTimeVariation(model, data, frame, lwa)
-        placement.translation, target.translation
+        _ = placement.translation, target.translation
         if law.orientation:
-            placement.rotation, target.rotation, pin.log3(relative_rotation)
+            _ = placement.rotation, target.rotation, pin.log3(relative_rotation)
         pin.computeJointTorqueRegressor(regressor.model, regressor_data, q, zero, zero)
         pin.crba(model, data, q)
 
@@ -159,20 +159,21 @@ def closed_loop_floor(experiment, inner: int) -> float:
     rotation, translation = np.eye(3), np.zeros(3)
     sizes = [6 if grasp.type == "weld" else 3 for grasp in plant.scene.grasps]
     errors = [
-        (c, "vector" if size == 6 else "linear") for c, size in zip(d.constraint_datas, sizes)
+        (c, "vector" if size == 6 else "linear")
+        for c, size in zip(d.constraint_datas, sizes, strict=True)
     ]
 
     def sensors_and_log() -> None:
         pin.forwardKinematics(model, kinematics, q, v)
         pin.updateFramePlacements(model, kinematics)
-        d.data.lambda_c
+        _ = d.data.lambda_c
         for frame in frames:
             kinematics.oMf[frame]
             pin.SE3(rotation, translation)
         pin.SE3ToXYZQUAT(kinematics.oMi[joint])
-        pin.getVelocity(model, kinematics, joint, pin.LOCAL_WORLD_ALIGNED).vector
+        _ = pin.getVelocity(model, kinematics, joint, pin.LOCAL_WORLD_ALIGNED).vector
         for c, part in errors:
-            getattr(c.contact_placement_error, part), getattr(c.contact_velocity_error, part)
+            _ = getattr(c.contact_placement_error, part), getattr(c.contact_velocity_error, part)
 
     plant_s = 5 * median_time(dynamics, inner) + 5 * median_time(integrate, inner)
     plant_s += median_time(sensors_and_log, inner)

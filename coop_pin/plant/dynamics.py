@@ -19,6 +19,11 @@ import pinocchio as pin
 from ..scene import Scene
 from .constraints import Baumgarte, grasp_constraints
 
+try:
+    from ._residual_kernel import error_norms
+except ImportError:  # installed without a C compiler
+    error_norms = None
+
 
 def _task_rows(scene: Scene) -> np.ndarray:
     """Rows of the stacked constraint that carry each grasp's task axes (O_i per grasp)."""
@@ -130,6 +135,8 @@ class ClosedChainDynamics:
         relative velocity, a weld's log6 of the relative placement and relative twist (the
         geometric definitions, `grasp_residuals`, agree: tested).
         """
+        if error_norms is not None:
+            return error_norms(self._errors)  # the loop below, compiled
         positions, velocities = np.empty(len(self._errors)), np.empty(len(self._errors))
         for k, (data, position_of, velocity_of) in enumerate(self._errors):
             position, velocity = position_of(data), velocity_of(data)
