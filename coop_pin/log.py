@@ -22,10 +22,10 @@ from typing import Any
 
 import numpy as np
 
-try:
-    from ._log_kernel import gather
-except ImportError:  # installed without a C compiler
-    gather = None
+from .kernels import load
+
+_kernel = load("coop_pin._log_kernel")
+gather: Any = None if _kernel is None else _kernel.gather
 
 
 class LogBuffer:

@@ -79,11 +79,16 @@ def test_sampled_update_equals_the_projector_form(controllers, name, rng):
         state = c.state
 
 
-def test_the_law_kernel_is_built():
-    """`make` installs with COOP_PIN_REQUIRE_KERNEL=1; a pure-Python install must say so."""
-    if os.environ.get("COOP_PIN_ALLOW_PURE_PYTHON") == "1":
-        pytest.skip("COOP_PIN_ALLOW_PURE_PYTHON=1: the numpy form of the law is in use")
+def test_the_kernels_are_built_and_used():
+    """`make` installs with COOP_PIN_REQUIRE_KERNEL=1; the numpy forms run only when asked."""
+    if os.environ.get("COOP_PIN_PURE_PYTHON") == "1":
+        pytest.skip("COOP_PIN_PURE_PYTHON=1: the numpy forms are in use")
+    from coop_pin import log
+    from coop_pin.plant import dynamics, integrators
+
     assert KERNEL_AVAILABLE, "the law kernel is not compiled: reinstall with a C compiler"
+    assert integrators.LieGroupRK4().compiled and integrators.SemiImplicitEuler().compiled
+    assert dynamics.error_norms is not None and log.gather is not None
 
 
 def twin_laws(c):

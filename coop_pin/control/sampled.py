@@ -21,23 +21,21 @@ Pinocchio calls; about 50 small numpy calls become three, and the tests hold the
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
 from ..desired.signals import RobotDesired
+from ..kernels import load
 from ..plant.initial import axes_index
 from .gains import Gains
 from .projector import SingularConstraint
 from .regressor import PinocchioRegressor
 
-try:
-    from ._law_kernel import LawKernel
-except ImportError:  # installed without a C compiler: the numpy form runs
-    LawKernel = None
-
+_kernel = load("coop_pin.control._law_kernel")
+LawKernel: Any = None if _kernel is None else _kernel.LawKernel
 KERNEL_AVAILABLE = LawKernel is not None
 
 
@@ -127,7 +125,7 @@ class SampledLaw:
         """Whether `step` runs the compiled kernel."""
         return self._kernel is not None
 
-    def _make_kernel(self, gains: Gains) -> LawKernel:
+    def _make_kernel(self, gains: Gains) -> Any:
         regressor = self.regressor
         assert isinstance(regressor, PinocchioRegressor)
         rows = np.arange(6)[self.rows]  # `rows` may be a slice

@@ -12,17 +12,17 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from operator import attrgetter
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from ..kernels import load
 from ..scene import Scene
 from .constraints import Baumgarte, grasp_constraints
 
-try:
-    from ._residual_kernel import error_norms
-except ImportError:  # installed without a C compiler
-    error_norms = None
+_kernel = load("coop_pin.plant._residual_kernel")
+error_norms: Any = None if _kernel is None else _kernel.error_norms
 
 
 def _task_rows(scene: Scene) -> np.ndarray:

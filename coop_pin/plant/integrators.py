@@ -9,14 +9,16 @@ mode). `derivative(t, q, y) -> dy/dt`. An integrator is an object called as
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-try:
-    from ._step_kernel import CF4Stages, euler_step
-except ImportError:  # installed without a C compiler: the numpy forms run
-    CF4Stages = euler_step = None
+from ..kernels import load
+
+_kernel = load("coop_pin.plant._step_kernel")
+CF4Stages: Any = None if _kernel is None else _kernel.CF4Stages
+euler_step: Any = None if _kernel is None else _kernel.euler_step
 
 Derivative = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
