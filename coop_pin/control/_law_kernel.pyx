@@ -121,7 +121,7 @@ cdef class LawKernel:
     cdef int n, o, p, pb, nf
     cdef double k_f, dt
     cdef bint adapts
-    cdef long[::1] rows, base_columns
+    cdef Py_ssize_t[::1] rows, base_columns
     cdef double[::1] A, S, beta, gamma, K, Gamma
     cdef double[::1] J, Jd, G, Mf, dq_o, u, v, e, rhs, sigma_now, increment
     cdef double[::1] a, c, ph_partial, ddq_r_hat, force_error
@@ -138,8 +138,8 @@ cdef class LawKernel:
         self.pb = len(base_columns)
         self.p = self.pb + n
         self.k_f, self.dt = k_f, dt
-        self.rows = np.ascontiguousarray(rows, dtype=np.int_)
-        self.base_columns = np.ascontiguousarray(base_columns, dtype=np.int_)
+        self.rows = np.ascontiguousarray(rows, dtype=np.intp)
+        self.base_columns = np.ascontiguousarray(base_columns, dtype=np.intp)
         if self.rows.shape[0] != o or np.any(np.asarray(self.rows) > 5):
             raise ValueError(f"rows must be {o} task rows of a 6D Jacobian, got {rows}")
         constants = [observer_map, sigma_map, beta, gamma, K, Gamma]

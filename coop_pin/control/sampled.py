@@ -15,7 +15,8 @@ collect into the two lines above.) The test suite checks this against `law` at r
 
 `step_numpy` is this algebra in numpy, the readable reference. `step` runs the same products
 compiled (`_law_kernel.pyx`, built at install when a C compiler is there) around the same
-Pinocchio calls; about 50 small numpy calls become three, and the tests hold the two to 1e-12.
+Pinocchio calls; about 50 small numpy calls become three, and the tests hold the two to 1e-10
+(relative, at ill-conditioned random states).
 """
 
 from __future__ import annotations
