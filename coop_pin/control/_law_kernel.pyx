@@ -3,14 +3,14 @@
 
 The same products as `SampledLaw.step_numpy`, in the same order, as loops over raw arrays: the
 observer map (10), (13), (24); the reference velocity (11) and acceleration (17) through a
-Cholesky factor of G = J J'; the regressor's base columns, the adaptation increment (47), the
-torque (22) and the observer momentum (25). Pinocchio's calls stay in Python, between the three
-methods. Every array is float64 and C-contiguous (checked at each call, with its size); every
+Cholesky factor of G = J J' (LAPACK's, through scipy's Cython bindings); the regressor's base
+columns, the adaptation increment (47), the torque (22) and the observer momentum (25).
+Pinocchio's calls stay in Python, between the three methods. Every array is float64 and C-contiguous (checked at each call, with its size); every
 result is a new array (a sample's terms stay valid after the next sample).
 """
 
 cimport numpy as cnp
-from libc.math cimport sqrt
+from scipy.linalg.cython_lapack cimport dpotrf, dpotrs
 
 from coop_pin.control.projector import SingularConstraint
 
@@ -43,38 +43,21 @@ cdef inline double* _data(cnp.ndarray array, Py_ssize_t size, str name) except N
 
 
 cdef int _cholesky(double* A, int n) noexcept nogil:
-    """A = L L' in place (lower triangle, row-major n x n); 0, or the failing pivot (1-based)."""
-    cdef int i, j, k
-    cdef double s
-    for j in range(n):
-        s = A[j * n + j]
-        for k in range(j):
-            s -= A[j * n + k] * A[j * n + k]
-        if not s > 0.0:
-            return j + 1
-        A[j * n + j] = sqrt(s)
-        for i in range(j + 1, n):
-            s = A[i * n + j]
-            for k in range(j):
-                s -= A[i * n + k] * A[j * n + k]
-            A[i * n + j] = s / A[j * n + j]
-    return 0
+    """A = L L' in place, LAPACK's dpotrf (A symmetric: its storage order does not matter).
+
+    Returns 0, or the order of the leading minor that is not positive definite.
+    """
+    cdef char lower = b"L"
+    cdef int info = 0
+    dpotrf(&lower, &n, A, &n, &info)
+    return info
 
 
-cdef void _cholesky_solve(const double* L, int n, double* x) noexcept nogil:
-    """x <- (L L')^-1 x."""
-    cdef int i, k
-    cdef double s
-    for i in range(n):
-        s = x[i]
-        for k in range(i):
-            s -= L[i * n + k] * x[k]
-        x[i] = s / L[i * n + i]
-    for i in range(n - 1, -1, -1):
-        s = x[i]
-        for k in range(i + 1, n):
-            s -= L[k * n + i] * x[k]
-        x[i] = s / L[i * n + i]
+cdef void _cholesky_solve(double* L, int n, double* x) noexcept nogil:
+    """x <- (L L')^-1 x, LAPACK's dpotrs on the factor of `_cholesky`."""
+    cdef char lower = b"L"
+    cdef int one = 1, info = 0
+    dpotrs(&lower, &n, &one, L, &n, x, &n, &info)
 
 
 cdef void _matvec(const double* A, const double* x, int rows, int cols, double* y) noexcept nogil:
