@@ -147,7 +147,8 @@ def closed_loop_floor(experiment, inner: int) -> float:
     The plant's RK4 step (4 constraint solves, 5 integrations); the sensors (a constraint solve,
     its multipliers, forward kinematics and frame placements, each grasp frame's placement);
     each robot's desired grasp placement (an SE3); the log (object pose and twist, each grasp's
-    position and velocity error); and each controller's calls (`controller_floor`).
+    position and velocity error); each controller's calls (`controller_floor`); and the mass
+    matrices the log's V needs (one per robot and sample, computed after the run).
     """
     plant = experiment.plant
     dynamics, integrate = _bare_dynamics(plant)
@@ -181,7 +182,12 @@ def closed_loop_floor(experiment, inner: int) -> float:
         controller_floor(c, plant.robot_position(i), inner)
         for i, c in enumerate(experiment.controllers)
     )
-    return plant_s + controllers_s
+    # after the run, each robot's mass matrix at each logged sample (for V)
+    log_s = 0.0
+    for i, c in enumerate(experiment.controllers):
+        q_robot = plant.robot_position(i)
+        log_s += median_time(lambda c=c, q=q_robot: pin.crba(c.model, c.data, q), inner)
+    return plant_s + controllers_s + log_s
 
 
 def _loop_timing(build: Callable[[float], object], seconds: float, inner: int):

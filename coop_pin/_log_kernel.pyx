@@ -1,11 +1,11 @@
 # cython: language_level=3, boundscheck=False, wraparound=False
 """One row of the run log gathered from its parts, compiled (`coop_pin.log.LogBuffer.write`).
 
-`np.concatenate(parts, out=row)` with each part checked (float64, contiguous) and copied.
+`np.concatenate(parts, out=row)` with each part checked (float64, contiguous) and copied, and
+the row's sum of squares taken on the way (finite exactly when every entry is).
 """
 
 cimport numpy as cnp
-from libc.string cimport memcpy
 
 import numpy as np
 
@@ -13,13 +13,15 @@ cnp.import_array()
 
 
 def gather(list parts, cnp.ndarray row):
-    """Copy the 1-D float64 `parts`, in order, into the C-contiguous float64 `row`."""
-    cdef Py_ssize_t offset = 0, size, total = cnp.PyArray_SIZE(row)
+    """Copy the 1-D `parts`, in order, into the C-contiguous float64 `row`; its sum of squares."""
+    cdef Py_ssize_t offset = 0, size, j, total = cnp.PyArray_SIZE(row)
     cdef cnp.ndarray array
-    cdef char* out
+    cdef double* out
+    cdef const double* x
+    cdef double squares = 0.0
     if cnp.PyArray_TYPE(row) != cnp.NPY_DOUBLE or not cnp.PyArray_IS_C_CONTIGUOUS(row):
         raise ValueError("row: expected a C-contiguous float64 array")
-    out = <char*> cnp.PyArray_DATA(row)
+    out = <double*> cnp.PyArray_DATA(row)
     for part in parts:
         if not isinstance(part, np.ndarray):
             raise TypeError(f"a log part is a {type(part).__name__}, not a numpy array")
@@ -29,8 +31,11 @@ def gather(list parts, cnp.ndarray row):
         size = cnp.PyArray_SIZE(array)
         if offset + size > total:
             raise ValueError(f"the parts have more than the row's {total} entries")
-        memcpy(out + offset * sizeof(double), cnp.PyArray_DATA(array), size * sizeof(double))
+        x = <const double*> cnp.PyArray_DATA(array)
+        for j in range(size):
+            out[offset + j] = x[j]
+            squares += x[j] * x[j]
         offset += size
     if offset != total:
         raise ValueError(f"the parts have {offset} entries, the row {total}")
-    return row
+    return squares

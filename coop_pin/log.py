@@ -46,15 +46,20 @@ class LogBuffer:
         self._rows = np.full((samples, start), np.nan)
         self.count = 0
 
-    def write(self, parts: list[np.ndarray]) -> np.ndarray:
-        """Append one row: the 1-D `parts` in the columns' order; returns the row (a view)."""
+    def write(self, parts: list[np.ndarray]) -> float:
+        """Append one row: the 1-D `parts` in the columns' order.
+
+        Returns the row's sum of squares: finite exactly when every entry is (NaN and inf
+        propagate), so that one number tells whether the sample is finite.
+        """
         row = self._rows[self.count]
         if gather is None:
             np.concatenate(parts, out=row)
+            squares = float(row.dot(row))
         else:
-            gather(parts, row)  # np.concatenate's copy, without its overhead
+            squares = gather(parts, row)  # np.concatenate's copy and the sum, in one pass
         self.count += 1
-        return row
+        return squares
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The rows written so far, split into the named arrays."""

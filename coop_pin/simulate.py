@@ -93,8 +93,8 @@ class _Recorder:
         taus: Sequence[np.ndarray],
         terms: Sequence[LawTerms | SampleTerms],
         states: Sequence[ControllerState],
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Store one sample; returns the row and the grasp position residuals (for `_check`)."""
+    ) -> tuple[float, np.ndarray]:
+        """Store one sample; returns the row's sum of squares and the grasp position residuals."""
         plant = self.plant
         residual_position, residual_velocity = plant.constraint_residuals()
         self._time[0] = plant.t
@@ -133,7 +133,7 @@ class _Recorder:
             dq = arrays[f"{name}.dq"]
             arrays[f"{name}.s"] = dq - arrays.pop(f"{name}.dq_r")  # (11), s of (26)
             arrays[f"{name}.r"] = dq - arrays.pop(f"{name}.dq_o")  # the observer's error
-            M = np.array([pin.crba(c.model, c.data, q).copy() for q in arrays[f"{name}.q"]])
+            M = np.array([pin.crba(c.model, c.data, q) for q in arrays[f"{name}.q"]])  # new arrays
             arrays[f"{name}.V"] = lyapunov_series(
                 M.reshape(count, c.robot.nq, c.robot.nq),
                 arrays[f"{name}.s"], arrays[f"{name}.r"], arrays[f"{name}.DF"], c.gains.gamma,
@@ -143,15 +143,15 @@ class _Recorder:
 
 
 def _check(
-    plant: Plant, taus: Sequence[np.ndarray], row: np.ndarray, residual: np.ndarray
+    plant: Plant, taus: Sequence[np.ndarray], squares: float, residual: np.ndarray
 ) -> str | None:
     """A message when the run has diverged (NaN, or a grasp opened), else None.
 
-    `row` is the sample as logged (plant state, torques, controller states, residuals).
+    `squares` is the logged sample's sum of squares (plant state, torques, controller states,
+    residuals): finite only when every entry is.
     """
-    # a sum of squares is finite only when every entry is (NaN and inf propagate)
     # |residual| <= limit implies every entry is: the exact test below is for the rare rest
-    if math.isfinite(row.dot(row)) and residual.dot(residual) <= DIVERGENCE_RESIDUAL**2:
+    if math.isfinite(squares) and residual.dot(residual) <= DIVERGENCE_RESIDUAL**2:
         return None
     names = [r.name for r in plant.scene.robots]
     for name, tau in zip(names, taus, strict=True):
@@ -183,8 +183,8 @@ def _drive(
     try:
         for k in range(samples):
             wrenches, desireds, taus, terms, states = sample()
-            row, residual = recorder.record(wrenches, desireds, taus, terms, states)
-            problem = _check(plant, taus, row, residual)
+            squares, residual = recorder.record(wrenches, desireds, taus, terms, states)
+            problem = _check(plant, taus, squares, residual)
             if problem:
                 return "diverged", problem
             if k == samples - 1:

@@ -81,6 +81,24 @@ def test_play_command_live_viewer_is_loopback_only(paper_run):
         process.wait(timeout=10)
 
 
+def test_the_viewer_server_ends_with_the_command_that_started_it(paper_run):
+    """A `play` ended by a signal (no atexit handlers run) leaves no server behind."""
+    command = [sys.executable, "-m", "coop_pin", "play", str(paper_run), "--seconds", "60"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+    try:
+        assert process.stdout.readline().startswith("viewer: http://127.0.0.1:")
+        children = Path(f"/proc/{process.pid}/task/{process.pid}/children").read_text().split()
+        assert len(children) == 1, children
+        server = Path(f"/proc/{children[0]}")
+    finally:
+        process.kill()
+        process.wait(timeout=10)
+    deadline = time.monotonic() + 10
+    while server.exists() and "Z" not in (server / "stat").read_text().split()[2]:
+        assert time.monotonic() < deadline, "the meshcat server outlived its command"
+        time.sleep(0.1)
+
+
 def test_decimation_is_at_most_60_frames_per_second():
     frames = decimate(np.arange(0, 6.0005, 1e-3))
     assert frames.fps <= 60.0 and frames.fps > 50.0

@@ -10,7 +10,7 @@ result is a new array (a sample's terms stay valid after the next sample).
 """
 
 cimport numpy as cnp
-from scipy.linalg.cython_lapack cimport dpotrf, dpotrs
+from scipy.linalg.cython_lapack cimport dposv, dpotrf, dpotrs
 
 from coop_pin.control.projector import SingularConstraint
 
@@ -58,6 +58,14 @@ cdef void _cholesky_solve(double* L, int n, double* x) noexcept nogil:
     cdef char lower = b"L"
     cdef int one = 1, info = 0
     dpotrs(&lower, &n, &one, L, &n, x, &n, &info)
+
+
+cdef int _spd_solve(double* A, int n, double* x) noexcept nogil:
+    """x <- A^-1 x for symmetric positive definite A (overwritten), LAPACK's dposv; its info."""
+    cdef char lower = b"L"
+    cdef int one = 1, info = 0
+    dposv(&lower, &n, &one, A, &n, x, &n, &info)
+    return info
 
 
 cdef void _matvec(const double* A, const double* x, int rows, int cols, double* y) noexcept nogil:
@@ -357,11 +365,10 @@ cdef class LawKernel:
             tau[i] = s
         for j in range(n * n):
             Mf[j] = Mp[j]
-        info = _cholesky(Mf, n)
+        _matvec_t(J, &self.u[0], o, n, rhs)
+        info = _spd_solve(Mf, n, rhs)  # M^-1 J' (fe + k_f DF)
         if info:
             raise SingularConstraint(f"the mass matrix is not positive definite (info {info})")
-        _matvec_t(J, &self.u[0], o, n, rhs)
-        _cholesky_solve(Mf, n, rhs)  # M^-1 J' (fe + k_f DF)
         cdef double* ph_next = _at(ph_next_array)
         cdef double* DF_next = _at(DF_next_array)
         for j in range(n):  # (25)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -63,22 +64,16 @@ class DesiredTable:
 
     def row(self, k: int) -> tuple[RobotDesired, ...]:
         """The desired signals of sample k (views into the table)."""
-        out = []
-        for r in self.robots:
-            target = pin.SE3(r["rotation"][k], r["translation"][k])
-            out.append(
-                RobotDesired(
-                    r["q"][k],
-                    r["dq"][k],
-                    r["ddq"][k],
-                    target,
-                    r["dp"][k],
-                    r["ddp"][k],
-                    r["force"][k],
-                    r["wrench"][k],
-                )  # fmt: skip
-            )
-        return tuple(out)
+        return tuple([
+            RobotDesired(q[k], dq[k], ddq[k], pin.SE3(R[k], p[k]), dp[k], ddp[k], f[k], w[k])
+            for q, dq, ddq, R, p, dp, ddp, f, w in self._columns
+        ])  # fmt: skip
+
+    @cached_property
+    def _columns(self) -> list[tuple[np.ndarray, ...]]:
+        """Per robot, the tables in `RobotDesired`'s order (the target as rotation, translation)."""
+        order = ("q", "dq", "ddq", "rotation", "translation", "dp", "ddp", "force", "wrench")
+        return [tuple(r[name] for name in order) for r in self.robots]
 
 
 def tabulate(desired: DesiredSignals, times: Sequence[float] | np.ndarray) -> DesiredTable:

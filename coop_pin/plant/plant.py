@@ -107,6 +107,10 @@ class Plant:
             slice(start, start + robot.nq)
             for start, robot in zip(scene.robot_v_index, scene.robots, strict=True)
         ]
+        stops = [0] + [part.stop for part in self.robot_slices[:-1]]
+        if [part.start for part in self.robot_slices] != stops:
+            raise SceneError("the robots' joints must come first in the combined model, in order")
+        self._robot_torques = self.tau[: self.robot_slices[-1].stop]  # a view of tau
         self._accelerate = (
             self.dynamics.accelerator(self.tau)
             if isinstance(self.dynamics, ClosedChainDynamics)
@@ -128,8 +132,10 @@ class Plant:
 
     def set_torques(self, torques: Sequence[np.ndarray]) -> None:
         """Hold each robot's joint torques [N m] until the next call."""
-        for part, torque in zip(self.robot_slices, torques, strict=True):
-            self.tau[part] = torque
+        if len(torques) != len(self.robot_slices):
+            raise ValueError(f"{len(self.robot_slices)} torque vectors needed, got {len(torques)}")
+        # the robots' velocities come first, in order: one copy fills them all
+        np.concatenate(torques, out=self._robot_torques)
 
     def advance(self, steps: int = 1) -> None:
         """Take `steps` plant steps of `config.dt` with the held torques."""
@@ -161,14 +167,13 @@ class Plant:
         self.last_true_wrenches = wrenches
         self._update_kinematics()
         placements, sensors, q, t = self._kinematics.oMf, self.sensors, self.q, self.t
+        encoders, force = sensors.encoders, sensors.force
         sites = zip(self.robot_slices, self._sensor_frames, wrenches, strict=True)
         # indexing oMf returns a copy: the placement does not move with the kinematics data
-        return tuple(
-            RobotMeasurement(
-                t, sensors.encoders(q[joints]), sensors.force(wrench), placements[frame]
-            )
+        return tuple([
+            RobotMeasurement(t, encoders(q[joints]), force(wrench), placements[frame])
             for joints, frame, wrench in sites
-        )
+        ])  # fmt: skip
 
     def robot_position(self, i: int) -> np.ndarray:
         """True joint positions of robot i."""
