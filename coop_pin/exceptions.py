@@ -137,3 +137,14 @@ class JointNotFound(RobotLoadError, KeyError):
 
 class RunFolderError(CoopPinError, FileNotFoundError):
     """A folder that is not a run folder (no trajectory.npz and metadata.json)."""
+
+
+class KernelNotBuilt(CoopPinError, RuntimeError):
+    """A compiled kernel was asked for (`compiled=True`) but the install did not build it."""
+
+    def __init__(self, kernel: str) -> None:
+        super().__init__(
+            f"the compiled {kernel} is not available: reinstall with a C compiler "
+            "(COOP_PIN_REQUIRE_KERNEL=1 pip install -e . reports why), unset COOP_PIN_PURE_PYTHON, "
+            "or pass compiled=None to use the numpy form"
+        )

@@ -307,3 +307,14 @@ def test_the_compiled_residual_norms_equal_the_python_loop(panda_pair, monkeypat
     assert compiled[0].min() > 1e-4 and compiled[1].min() > 1e-2
     for a, b in zip(compiled, loop, strict=True):
         assert np.allclose(a, b, rtol=1e-14, atol=0)
+
+
+@pytest.mark.parametrize("scheme", ["LieGroupRK4", "SemiImplicitEuler"])
+def test_asking_for_a_kernel_that_is_not_built_names_the_fix(scheme, monkeypatch):
+    from coop_pin import KernelNotBuilt
+
+    monkeypatch.setattr(integrators, "CF4Stages", None)
+    monkeypatch.setattr(integrators, "euler_step", None)
+    with pytest.raises(KernelNotBuilt, match="is not available: reinstall with a C compiler"):
+        getattr(integrators, scheme)(compiled=True)
+    assert not getattr(integrators, scheme)().compiled  # the default falls back to numpy

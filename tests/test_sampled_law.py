@@ -155,3 +155,14 @@ def test_the_compiled_law_names_a_wrong_array():
     state = (np.zeros(n), np.zeros(n), np.zeros(o), c.theta_hat_0)
     with pytest.raises(ValueError, match="q: expected a C-contiguous float64 array of 3"):
         c._sampled.step(np.zeros(n, dtype=np.float32), np.zeros(o), desired, state)
+
+
+def test_asking_for_the_law_kernel_without_it_names_the_fix(controllers, monkeypatch):
+    from coop_pin import KernelNotBuilt
+    from coop_pin.control import sampled
+
+    c = controllers["paper"]
+    monkeypatch.setattr(sampled, "KERNEL_AVAILABLE", False)
+    with pytest.raises(KernelNotBuilt, match="compiled law kernel is not available"):
+        SampledLaw(c.model, c.frame, c.axes, c.gains, c.regressor, c.dt, True)
+    assert not SampledLaw(c.model, c.frame, c.axes, c.gains, c.regressor, c.dt).compiled

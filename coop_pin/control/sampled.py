@@ -29,6 +29,7 @@ import pinocchio as pin
 from scipy.linalg import lapack
 
 from ..desired.signals import RobotDesired
+from ..exceptions import KernelNotBuilt
 from ..kernels import load
 from ..plant.initial import axes_index
 from .gains import Gains
@@ -90,12 +91,14 @@ class SampledLaw:
         self._parts = tuple(slice(k * self.n, (k + 1) * self.n) for k in range(6))
         self._sigma_map = _sigma_map(gains, self.n, self.dt)
         self.previous: SampleTerms | None = None
-        usable = KERNEL_AVAILABLE and isinstance(regressor, PinocchioRegressor)
-        if compiled and not usable:
+        if compiled and not KERNEL_AVAILABLE:
+            raise KernelNotBuilt("law kernel")
+        if compiled and not isinstance(regressor, PinocchioRegressor):
             raise ValueError(
-                "the compiled law needs the kernel built at install (a C compiler) and a "
-                "PinocchioRegressor; use compiled=None or False"
+                "the compiled law reads Pinocchio's regressor: it needs a PinocchioRegressor "
+                "(use compiled=None or False with another regressor)"
             )
+        usable = KERNEL_AVAILABLE and isinstance(regressor, PinocchioRegressor)
         self._kernel = (
             self._make_kernel(gains) if usable and (compiled is None or compiled) else None
         )

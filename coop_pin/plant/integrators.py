@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ..exceptions import KernelNotBuilt
 from ..kernels import load
 
 _kernel = load("coop_pin.plant._step_kernel")
@@ -43,9 +44,7 @@ class LieGroupRK4:
 
     def __init__(self, compiled: bool | None = None) -> None:
         if compiled and CF4Stages is None:
-            raise ValueError(
-                "the compiled CF4 step needs the kernel built at install (a C compiler)"
-            )
+            raise KernelNotBuilt("CF4 step")
         self.compiled = CF4Stages is not None and compiled is not False
         self._size, self._dt = -1, float("nan")  # nan: no step prepared yet
 
@@ -139,7 +138,7 @@ class SemiImplicitEuler:
 
     def __init__(self, compiled: bool | None = None) -> None:
         if compiled and euler_step is None:
-            raise ValueError("the compiled Euler step needs the kernel built at install")
+            raise KernelNotBuilt("Euler step")
         self.compiled = euler_step is not None and compiled is not False
         self._dt, self._step = float("nan"), np.array(0.0)  # nan: not yet set
 
