@@ -62,7 +62,8 @@ class KernelBuildHook(BuildHookInterface):
             )
             for kernel in KERNELS
         ]
-        distribution = Distribution({"ext_modules": cythonize(extensions, quiet=True)})
+        modules = cythonize(extensions, quiet=True, include_path=[str(root)])  # `_arrays.pxd`
+        distribution = Distribution({"ext_modules": modules})
         command = distribution.get_command_obj("build_ext")
         command.inplace = True
         command.build_temp = str(root / "build" / "kernel")

@@ -10,6 +10,7 @@ result is a new array (a sample's terms stay valid after the next sample).
 """
 
 cimport numpy as cnp
+from coop_pin._arrays cimport checked_data, new_vector
 from scipy.linalg.cython_lapack cimport dposv, dpotrf, dpotrs
 
 from coop_pin.control.projector import SingularConstraint
@@ -17,28 +18,7 @@ from coop_pin.control.projector import SingularConstraint
 cnp.import_array()
 
 
-cdef inline cnp.ndarray _new(Py_ssize_t size):
-    """A new uninitialised float64 vector."""
-    cdef cnp.npy_intp dims[1]
-    dims[0] = size
-    return cnp.PyArray_EMPTY(1, dims, cnp.NPY_DOUBLE, 0)
-
-
 cdef inline double* _at(cnp.ndarray array):
-    return <double*> cnp.PyArray_DATA(array)
-
-
-cdef inline double* _data(cnp.ndarray array, Py_ssize_t size, str name) except NULL:
-    """The array's first entry, after checking dtype, layout and size."""
-    if (
-        cnp.PyArray_TYPE(array) != cnp.NPY_DOUBLE
-        or not cnp.PyArray_IS_C_CONTIGUOUS(array)
-        or cnp.PyArray_SIZE(array) != size
-    ):
-        raise ValueError(
-            f"{name}: expected a C-contiguous float64 array of {size} entries, "
-            f"got dtype {(<object> array).dtype}, shape {(<object> array).shape}"
-        )
     return <double*> cnp.PyArray_DATA(array)
 
 
@@ -161,13 +141,13 @@ cdef class LawKernel:
         cdef double* outputs[6]
         cdef double s
         cdef const double* A = &self.A[0]
-        cdef cnp.ndarray z = _new(n), dq_o = _new(n), qh_next = _new(n)
-        inputs[0] = _data(q, n, "q")
-        inputs[1] = _data(qh, n, "qh")
-        inputs[2] = _data(ph, n, "ph")
-        inputs[3] = _data(q_d, n, "q_d")
-        inputs[4] = _data(dq_d, n, "dq_d")
-        inputs[5] = _data(ddq_d, n, "ddq_d")
+        cdef cnp.ndarray z = new_vector(n), dq_o = new_vector(n), qh_next = new_vector(n)
+        inputs[0] = checked_data(q, n, "q")
+        inputs[1] = checked_data(qh, n, "qh")
+        inputs[2] = checked_data(ph, n, "ph")
+        inputs[3] = checked_data(q_d, n, "q_d")
+        inputs[4] = checked_data(dq_d, n, "dq_d")
+        inputs[5] = checked_data(ddq_d, n, "ddq_d")
         outputs[0], outputs[1], outputs[2] = _at(z), _at(dq_o), _at(qh_next)
         outputs[3], outputs[4], outputs[5] = &self.a[0], &self.c[0], &self.ph_partial[0]
         for r in range(6 * n):
@@ -194,18 +174,18 @@ cdef class LawKernel:
             SingularConstraint: J J' is not positive definite.
         """
         cdef int n = self.n, o = self.o, i, k, j, info
-        cdef const double* J6p = _data(J6, 6 * n, "J6")
-        cdef const double* Jd6p = _data(Jd6, 6 * n, "Jd6")
-        cdef const double* p = _data(position, 3, "position")
-        cdef const double* pd = _data(position_d, 3, "position_d")
-        cdef const double* lg = _data(rotation_log, 3, "rotation_log")
-        cdef const double* dpd = _data(dp_d, o, "dp_d")
-        cdef const double* ddpd = _data(ddp_d, o, "ddp_d")
-        cdef const double* DFp = _data(DF, o, "DF")
-        cdef const double* f = _data(force, o, "force")
-        cdef const double* fd = _data(force_d, o, "force_d")
-        cdef const double* dqo = _data(dq_o, n, "dq_o")
-        cdef cnp.ndarray Dp_array = _new(o), dq_r_array = _new(n)
+        cdef const double* J6p = checked_data(J6, 6 * n, "J6")
+        cdef const double* Jd6p = checked_data(Jd6, 6 * n, "Jd6")
+        cdef const double* p = checked_data(position, 3, "position")
+        cdef const double* pd = checked_data(position_d, 3, "position_d")
+        cdef const double* lg = checked_data(rotation_log, 3, "rotation_log")
+        cdef const double* dpd = checked_data(dp_d, o, "dp_d")
+        cdef const double* ddpd = checked_data(ddp_d, o, "ddp_d")
+        cdef const double* DFp = checked_data(DF, o, "DF")
+        cdef const double* f = checked_data(force, o, "force")
+        cdef const double* fd = checked_data(force_d, o, "force_d")
+        cdef const double* dqo = checked_data(dq_o, n, "dq_o")
+        cdef cnp.ndarray Dp_array = new_vector(o), dq_r_array = new_vector(n)
         cdef double* Dp = _at(Dp_array)
         cdef double* dq_r = _at(dq_r_array)
         cdef double* J = &self.J[0]
@@ -291,19 +271,19 @@ cdef class LawKernel:
             SingularConstraint: M is not positive definite.
         """
         cdef int n = self.n, o = self.o, p = self.p, pb = self.pb, nf = self.nf, i, j, k, info
-        cdef const double* full = _data(regressor_full, n * nf, "regressor_full")
-        cdef const double* Mp = _data(M, n * n, "M")
-        cdef const double* qp = _data(q, n, "q")
-        cdef const double* DFp = _data(DF, o, "DF")
-        cdef const double* fd = _data(force_d, o, "force_d")
-        cdef const double* th0 = _data(theta_hat, p, "theta_hat")
+        cdef const double* full = checked_data(regressor_full, n * nf, "regressor_full")
+        cdef const double* Mp = checked_data(M, n * n, "M")
+        cdef const double* qp = checked_data(q, n, "q")
+        cdef const double* DFp = checked_data(DF, o, "DF")
+        cdef const double* fd = checked_data(force_d, o, "force_d")
+        cdef const double* th0 = checked_data(theta_hat, p, "theta_hat")
         cdef const double* Yprev = NULL
         cdef const double* carry_prev = NULL
         cdef cnp.npy_intp dims[2]
         dims[0], dims[1] = n, p
         cdef cnp.ndarray Y_array = cnp.PyArray_EMPTY(2, dims, cnp.NPY_DOUBLE, 0)
-        cdef cnp.ndarray carry_array = _new(n), theta_array = _new(p), tau_array = _new(n)
-        cdef cnp.ndarray ph_next_array = _new(n), DF_next_array = _new(o)
+        cdef cnp.ndarray carry_array = new_vector(n), theta_array = new_vector(p), tau_array = new_vector(n)
+        cdef cnp.ndarray ph_next_array = new_vector(n), DF_next_array = new_vector(o)
         cdef double* Y = _at(Y_array)
         cdef double* carry = _at(carry_array)
         cdef double* theta = _at(theta_array)
@@ -324,8 +304,8 @@ cdef class LawKernel:
         cdef const double* parts[3]
         cdef double s
         if previous is not None:
-            Yprev = _data(previous.Y, n * p, "previous.Y")
-            carry_prev = _data(previous.carry, n, "previous.carry")
+            Yprev = checked_data(previous.Y, n * p, "previous.Y")
+            carry_prev = checked_data(previous.carry, n, "previous.carry")
         for i in range(n):  # Y = [full regressor's base columns, diag(dq_r)]
             for j in range(pb):
                 Y[i * p + j] = full[i * nf + self.base_columns[j]]

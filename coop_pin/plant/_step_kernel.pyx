@@ -9,28 +9,12 @@ array they return is checked (float64, C-contiguous, its size).
 """
 
 cimport numpy as cnp
+from coop_pin._arrays cimport checked_data
 from libc.string cimport memcpy
 
 import numpy as np
 
 cnp.import_array()
-
-
-cdef inline double* _data(object value, Py_ssize_t size, str name) except NULL:
-    """The first entry of a float64 C-contiguous array of `size` entries (checked)."""
-    if not isinstance(value, np.ndarray):
-        raise TypeError(f"{name}: expected a numpy array, got {type(value).__name__}")
-    cdef cnp.ndarray array = <cnp.ndarray> value
-    if (
-        cnp.PyArray_TYPE(array) != cnp.NPY_DOUBLE
-        or not cnp.PyArray_IS_C_CONTIGUOUS(array)
-        or cnp.PyArray_SIZE(array) != size
-    ):
-        raise ValueError(
-            f"{name}: expected a C-contiguous float64 array of {size} entries, "
-            f"got dtype {value.dtype}, shape {value.shape}"
-        )
-    return <double*> cnp.PyArray_DATA(array)
 
 
 cdef class CF4Stages:
@@ -71,7 +55,7 @@ cdef class CF4Stages:
         return out
 
     cdef void _store(self, int row, object value, str name) except *:
-        memcpy(self.S + row * self.size, _data(value, self.size, name), self.size * sizeof(double))
+        memcpy(self.S + row * self.size, checked_data(value, self.size, name), self.size * sizeof(double))
 
     def step(self, model, double t, q, y, derivative, integrate):
         """(q, y) one step later: the body of `LieGroupRK4.step_numpy`."""
@@ -93,8 +77,8 @@ cdef class CF4Stages:
 def euler_step(model, double t, q, y, double dt, derivative, integrate):
     """Symplectic Euler: y+ = y + dt f(t, q, y), q+ = q (+) dt v+ (`SemiImplicitEuler`)."""
     cdef int j, size = y.size, nv = model.nv
-    cdef const double* rate = _data(derivative(t, q, y), size, "derivative")
-    cdef const double* state = _data(y, size, "y")
+    cdef const double* rate = checked_data(derivative(t, q, y), size, "derivative")
+    cdef const double* state = checked_data(y, size, "y")
     cdef cnp.ndarray y_next = np.empty(size)
     cdef cnp.ndarray step = np.empty(nv)
     cdef double* yn = <double*> cnp.PyArray_DATA(y_next)
