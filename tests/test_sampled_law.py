@@ -134,7 +134,7 @@ def test_the_compiled_law_reports_a_singular_grasp_jacobian(controllers):
     n, o = c.robot.nq, len(c.axes)
     desired = RobotDesired(np.zeros(n), np.zeros(n), np.zeros(n), pin.SE3.Identity(),
                            np.zeros(o), np.zeros(o), np.zeros(o), np.zeros(6))  # fmt: skip
-    # the planar arm's world-aligned Jacobian without its grasp rows: J J' = 0
+    # the task rows made the same row twice (the angular z of the planar arm): J J' has rank 1
     law._kernel = type(law._kernel)(
         n, o, [5, 5], c.regressor.base.independent, c.regressor.full_columns,
         law._observer_map, law._sigma_map, c.gains.beta, c.gains.gamma, c.gains.K,

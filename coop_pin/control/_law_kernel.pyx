@@ -48,17 +48,6 @@ cdef int _spd_solve(double* A, int n, double* x) noexcept nogil:
     return info
 
 
-cdef void _matvec(const double* A, const double* x, int rows, int cols, double* y) noexcept nogil:
-    """y = A x (A row-major rows x cols)."""
-    cdef int i, j
-    cdef double s
-    for i in range(rows):
-        s = 0.0
-        for j in range(cols):
-            s += A[i * cols + j] * x[j]
-        y[i] = s
-
-
 cdef void _matvec_t(const double* A, const double* x, int rows, int cols, double* y) noexcept nogil:
     """y = A' x (A row-major rows x cols, y of cols entries)."""
     cdef int i, j
