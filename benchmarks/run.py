@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
-from coop_pin.plant.initial import consistent_state, object_configuration
+from coop_pin.geometry import consistent_state, object_configuration
 from coop_pin.plant.plant import Plant, PlantConfig
 from coop_pin.plant.statics import gravity_compensation
 from coop_pin.scene import build_scene, panda_pair_scene, paper_scene

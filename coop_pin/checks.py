@@ -6,8 +6,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .plant.initial import consistent_state, object_configuration
-from .scene import SceneSpec, build_scene
+from .geometry import consistent_state, object_configuration
+from .scene import Scene, SceneSpec, build_scene
 from .scene.summary import describe_scene
 
 if TYPE_CHECKING:
@@ -17,29 +17,34 @@ if TYPE_CHECKING:
 def check_scene(spec: SceneSpec) -> str:
     """A report of the scene's checks; raises the package's errors on the first failure.
 
-    Every scene: the models load and the grasps close at the object's initial pose. The paper
-    scene also: its desired path stays reachable and non-singular over one period, and the
-    sufficient conditions (35)-(37) are evaluated for its gains along that path.
+    Every scene: the models load and the grasps close at the object's initial pose. A scene with
+    a `[motion]` also: its desired path stays reachable and non-singular (one period of the
+    paper's motion, or up to the last waypoint), the desired forces move the object as its
+    dynamics ask, and the sufficient conditions (35)-(37) are evaluated for its gains along
+    that path.
     """
     scene = build_scene(spec)
     lines = [describe_scene(scene)]
     q_object = object_configuration(scene, spec.object.position, spec.object.rpy)
     consistent_state(scene, q_object, np.zeros(scene.object.model.nv))
     lines.append("  grasps close at the object's initial pose: ok")
-    if spec.name == "paper":
-        lines.extend(_paper_checks())
+    if spec.motion is not None:
+        lines.extend(_motion_checks(scene))
     return "\n".join(lines)
 
 
-def _paper_checks() -> list[str]:
+def _motion_checks(scene: Scene) -> list[str]:
     from .control.conditions import check_conditions
-    from .experiment import ExperimentConfig, paper_experiment
+    from .experiment import ExperimentConfig, scene_experiment
 
-    experiment = paper_experiment(ExperimentConfig(duration=0.1))
-    times = np.linspace(0.0, 4.0, 81)
+    experiment = scene_experiment(scene, ExperimentConfig(duration=0.1))
+    motion = scene.spec.motion
+    assert motion is not None
+    end = 4.0 if motion.kind == "paper" else float(motion.times[-1])
+    times = np.linspace(0.0, end, 81)
     path = [experiment.desired(t) for t in times]  # raises DesiredPathError with robot and time
-    lines = ["  desired path over one period (0-4 s, 81 samples): reachable, not singular"]
-    lines.extend(_force_consistency(experiment))
+    lines = [f"  desired path 0-{end:g} s (81 samples): reachable, not singular"]
+    lines.extend(_force_consistency(experiment, times[::2]))
     for i, controller in enumerate(experiment.controllers):
         configurations = [p[i].q for p in path[::10]]
         report = check_conditions(
@@ -54,17 +59,22 @@ def _paper_checks() -> list[str]:
     return lines
 
 
-def _force_consistency(experiment: Experiment) -> list[str]:
-    """How far the consistent and the paper's literal desired forces are from moving the bar."""
-    from .desired.signals import DesiredSignals
-    from .desired.trajectory import paper_trajectory
+def _force_consistency(experiment: Experiment, times: np.ndarray) -> list[str]:
+    """How far the desired forces (and the paper's literal ones) are from moving the object."""
+    from .desired.motion import desired_signals
 
-    literal = DesiredSignals(experiment.scene, paper_trajectory, literal_paper_forces=True)
-    times = np.linspace(0.0, 4.0, 41)
+    internal = experiment.desired.internal_force
     used = max(experiment.desired.object_residual(t) for t in times)
-    paper = max(literal.object_residual(t) for t in times)
-    return [
-        f"  desired forces (load share + 40 N internal): object residual {used:.2g} N: consistent",
-        f"  the paper's literal lambda_d1 = lambda_d2 = 40 [cos; sin]: residual {paper:.3g} N: "
-        "INCONSISTENT in Mode A (usable in Mode B only)",
+    verdict = "consistent" if used < 1e-6 else "INCONSISTENT"
+    lines = [
+        f"  desired forces (load share + {internal:g} N internal): object residual {used:.2g} N: "
+        f"{verdict}"
     ]
+    if experiment.desired.scene.spec.motion.kind == "paper":  # type: ignore[union-attr]
+        literal = desired_signals(experiment.scene, literal_forces=True)
+        paper = max(literal.object_residual(t) for t in times)
+        lines.append(
+            f"  the paper's literal lambda_d1 = lambda_d2 = 40 [cos; sin]: residual {paper:.3g} "
+            "N: INCONSISTENT in Mode A (usable in Mode B only)"
+        )
+    return lines

@@ -8,17 +8,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .exceptions import CoopPinError, RunFolderError, SceneError
-from .scene import BUILTIN_SCENES, SceneSpec, build_scene, builtin_scene, load_scene_toml
+from .scene import BUILTIN_SCENES, build_scene, load_scene_spec
 from .scene.summary import describe_scene
-
-
-def load_scene_spec(name_or_path: str) -> SceneSpec:
-    """A built-in scene by name, or a scene TOML file by path."""
-    if name_or_path in BUILTIN_SCENES:
-        return builtin_scene(name_or_path)
-    if name_or_path.endswith(".toml") or Path(name_or_path).is_file():
-        return load_scene_toml(name_or_path)
-    return builtin_scene(name_or_path)
 
 
 def _cmd_scenes(_: argparse.Namespace) -> int:
@@ -49,7 +40,6 @@ def _experiment_for(args: argparse.Namespace):
         mode=args.mode,
         loop=args.loop,
         baseline=args.baseline,
-        seed=args.seed,
         plant=PlantConfig(sensors=SensorConfig(seed=args.seed)),
     )
     return scene_experiment(build_scene(load_scene_spec(args.scene)), config)

@@ -148,3 +148,25 @@ class KernelNotBuilt(CoopPinError, RuntimeError):
             "(COOP_PIN_REQUIRE_KERNEL=1 pip install -e . reports why), unset COOP_PIN_PURE_PYTHON, "
             "or pass compiled=None to use the numpy form"
         )
+
+
+class ControllerError(CoopPinError, ValueError):
+    """A controller was called against its contract (see `coop_pin.interfaces`)."""
+
+
+class ControllerNotReset(ControllerError, RuntimeError):
+    """`update` was called before `reset` gave the controller its first reading."""
+
+    def __init__(self, name: str) -> None:
+        super().__init__(
+            f"controller of robot '{name}': update() before reset(); call "
+            "reset(q0, t0) with the first encoder reading"
+        )
+
+
+class MeasurementError(ControllerError):
+    """A reading has the wrong size or type, or is not finite (names the robot and the signal)."""
+
+
+class SampleTimingError(ControllerError):
+    """A sample came at another time than one control period after the last one."""

@@ -73,6 +73,27 @@ class GroundTruth(NamedTuple):
     residual_velocity: np.ndarray
 
 
+class RobotDesired(NamedTuple):
+    """One robot's desired signals at one instant.
+
+    Attributes:
+        q, dq, ddq: Desired joint positions, velocities, accelerations.
+        target: Desired placement of the grasp frame (world).
+        dp, ddp: Desired grasp-frame velocity and acceleration on the task axes (O).
+        force: Desired wrench on the robot by the object on the task axes (O) [N, N m].
+        wrench: The same as a world-axes 6-vector (zeros off the task axes).
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    target: pin.SE3
+    dp: np.ndarray
+    ddp: np.ndarray
+    force: np.ndarray
+    wrench: np.ndarray
+
+
 @runtime_checkable
 class Plant(Protocol):
     """A simulated (or real) world of robots holding one object.
@@ -124,7 +145,7 @@ class Controller(Protocol):
         self,
         q: np.ndarray,
         wrench: np.ndarray,
-        desired: object,
+        desired: RobotDesired,
         *,
         frame: str = "world",
         t: float | None = None,
@@ -137,5 +158,5 @@ class Controller(Protocol):
         ...
 
     def log_values(self) -> Sequence[np.ndarray]:
-        """This sample's signals, in `log_layout`'s order."""
+        """The signals of the last `update`, in `log_layout`'s order."""
         ...

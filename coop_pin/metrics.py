@@ -1,12 +1,42 @@
-"""Figures of merit of a run, computed from its log arrays only."""
+"""Figures of merit of a run, computed from its log arrays only; the law's s, r and V from the log.
+
+A controller other than the paper's logs only what its `log_layout` names: the figures that need
+the law's signals (s, r, V, theta_hat) are left out for it.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping, MutableMapping, Sequence
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
+
+from .control.decentralized import DecentralizedController
+from .control.lyapunov import lyapunov_series
+
+
+def add_law_signals(
+    arrays: MutableMapping[str, np.ndarray],
+    controllers: Sequence[DecentralizedController],
+    theta_true: Sequence[np.ndarray],
+) -> None:
+    """Each robot's s (26), r and V (32) from its logged dq, dq_r, dq_o, DF and theta_hat.
+
+    s = dq - dq_r and r = dq - dq_o replace the logged dq_r and dq_o; V needs the true
+    parameters (theta_hat - theta) and the controller's M and gains. Needs the ground truth dq.
+    """
+    for c, theta in zip(controllers, theta_true, strict=True):
+        name, count = c.name, arrays["t"].size
+        dq = arrays[f"{name}.dq"]
+        arrays[f"{name}.s"] = dq - arrays.pop(f"{name}.dq_r")  # (11), s of (26)
+        arrays[f"{name}.r"] = dq - arrays.pop(f"{name}.dq_o")  # the observer's error
+        M = np.array([pin.crba(c.model, c.data, q) for q in arrays[f"{name}.q"]])  # new arrays
+        arrays[f"{name}.V"] = lyapunov_series(
+            M.reshape(count, c.robot.nq, c.robot.nq),
+            arrays[f"{name}.s"], arrays[f"{name}.r"], arrays[f"{name}.DF"], c.gains.gamma,
+            arrays[f"{name}.theta_hat"] - theta, c.gains.Gamma,
+        )  # fmt: skip
 
 
 def object_errors(arrays: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -32,6 +62,27 @@ def _after(t: np.ndarray, values: np.ndarray, start: float) -> float:
     return float(np.max(values[mask])) if mask.any() else float("nan")
 
 
+def _final_norm(arrays: Mapping[str, np.ndarray], key: str) -> dict[str, float]:
+    return {} if key not in arrays else {key.split(".")[-1] + "_final": _norm_last(arrays[key])}
+
+
+def _norm_last(values: np.ndarray) -> float:
+    return float(np.linalg.norm(values[-1]))
+
+
+def _law_metrics(arrays: Mapping[str, np.ndarray], name: str) -> dict[str, Any]:
+    """s, r, V and theta_hat of the paper's law, when the log has them."""
+    out: dict[str, Any] = {}
+    for key in ("s", "r"):
+        out |= _final_norm(arrays, f"{name}.{key}")
+    if f"{name}.V" in arrays:
+        out["V_initial"] = float(arrays[f"{name}.V"][0])
+        out["V_final"] = float(arrays[f"{name}.V"][-1])
+    if f"{name}.theta_hat" in arrays:
+        out["theta_hat_final"] = arrays[f"{name}.theta_hat"][-1].tolist()
+    return out
+
+
 def compute_metrics(
     arrays: Mapping[str, np.ndarray], robots: Sequence[str], settle_time: float = 4.0
 ) -> dict[str, Any]:
@@ -52,16 +103,11 @@ def compute_metrics(
         force_error = np.linalg.norm(arrays[f"{name}.wrench"] - arrays[f"{name}.wrench_d"], axis=1)
         tau = arrays[f"{name}.tau"]
         metrics["robots"][name] = {
-            "s_final": float(np.linalg.norm(arrays[f"{name}.s"][-1])),
-            "r_final": float(np.linalg.norm(arrays[f"{name}.r"][-1])),
             "force_error_final": float(force_error[-1]),
             "force_error_max_after_settle": _after(t, force_error, settle_time),
             "torque_rms": float(np.sqrt(np.mean(np.sum(tau**2, axis=1)))),
             "torque_chatter_rms": float(np.sqrt(np.mean(np.sum(np.diff(tau, axis=0) ** 2, axis=1))))
             if len(tau) > 1
             else 0.0,
-            "V_initial": float(arrays[f"{name}.V"][0]),
-            "V_final": float(arrays[f"{name}.V"][-1]),
-            "theta_hat_final": arrays[f"{name}.theta_hat"][-1].tolist(),
-        }
+        } | _law_metrics(arrays, name)
     return metrics

@@ -74,10 +74,10 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         "integrator": config.plant.integrator,
         "baumgarte": dataclasses.asdict(config.plant.baumgarte),
         "sensors": dataclasses.asdict(config.plant.sensors),
-        "internal_force": config.internal_force,
+        "internal_force": experiment.desired.internal_force,
         "parameter_scale": config.parameter_scale,
         "object_offset": list(config.object_offset),
-        "seed": config.seed,
+        "seed": config.plant.sensors.seed,
     }
 
 

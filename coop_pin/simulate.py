@@ -4,10 +4,11 @@
   that instant; its torque is held (zero-order hold) while the plant takes its steps.
 - `simulate_continuous`: the controllers' laws and states are integrated with the plant in one ODE;
   the torque is affine in the measured force, so accelerations, forces and torques are solved
-  together (equations.md Section 3 step 5). The adaptation uses (41) with the simulator's s + r
-  (identical to (47), equations.md 2.7).
+  together (theory §3, step 5). The adaptation uses (41) with the simulator's s + r
+  (identical to (47), theory §2.7). It needs coop-pin's Pinocchio plant.
 
-Both log the same arrays (see `coop_pin.log`). A run that produces NaN or leaves the constraint
+Both log the same arrays (see `coop_pin.log`); s, r and V are added from the log after the run
+(`coop_pin.metrics.add_law_signals`). A run that produces NaN or leaves the constraint
 stops, says when and which robot, and keeps its log; so do Ctrl-C and an error of the package
 raised on the way (a desired path that leaves a workspace: status "failed").
 """
@@ -21,17 +22,15 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .control.decentralized import ControllerState, DecentralizedController, LawTerms
-from .control.lyapunov import lyapunov_series
-from .control.sampled import SampleTerms
-from .desired.signals import DesiredSignals, RobotDesired
+from .control.decentralized import ControllerState, DecentralizedController
+from .desired.signals import DesiredSignals
 from .desired.table import DesiredTable
 from .desired.table import object_reference as object_reference_at
 from .exceptions import CoopPinError
+from .interfaces import Controller, GroundTruth, Plant, RobotDesired, RobotMeasurement
 from .log import LogBuffer
-from .plant.initial import axes_index
 from .plant.integrators import LieGroupRK4
-from .plant.plant import Plant
+from .plant.plant import Plant as PinocchioPlant
 
 DIVERGENCE_RESIDUAL = 1e-2  # [m]: a grasp this far open means the run has failed
 
@@ -45,155 +44,167 @@ class RunResult:
     message: str
 
 
-# s = dq - dq_r and r = dq - dq_o are formed after the run (`_Recorder.finish`), from the
-# controller's dq_r and dq_o as logged
-_ROBOT_COLUMNS = tuple("q dq q_d tau wrench wrench_d dq_r dq_o z DF theta_hat Dp".split())
-
-
-def _layout(plant: Plant, controllers: Sequence[DecentralizedController]) -> dict[str, tuple]:
-    """The log's columns, in the order `_Recorder.record` writes a sample."""
-    m = len(controllers)
-    columns: dict[str, tuple] = {"t": ()}
-    columns |= {
-        "object.pose": (7,), "object.velocity": (6,),
-        "residual.position": (m,), "residual.velocity": (m,),
-    }  # fmt: skip
-    for c in controllers:
-        n, o, p, name = c.robot.nq, len(c.axes), c.regressor.size, c.robot.name
-        sizes = (n, n, n, n, 6, 6, n, n, n, o, p, o)
-        columns |= {
-            f"{name}.{key}": (size,) for key, size in zip(_ROBOT_COLUMNS, sizes, strict=True)
-        }
-    return columns
-
-
 class _Recorder:
-    """Records one sample: plant ground truth and controller signals, in one write.
+    """Records one sample: the plant's ground truth (or its readings) and the controllers' signals.
 
-    V_i and the object's desired motion are added after the run from the log (`finish`).
+    Per robot R the row holds R.q, R.dq (ground truth only), R.q_d, R.tau, R.wrench, R.wrench_d,
+    then the controller's own `log_layout`. The layout is fixed by the first sample's sizes.
     """
 
     def __init__(
-        self,
-        plant: Plant,
-        controllers: Sequence[DecentralizedController],
-        desired: DesiredSignals,
-        theta_true: Sequence[np.ndarray],
-        samples: int,
+        self, controllers: Sequence[Controller], desired: DesiredSignals, samples: int
     ) -> None:
-        self.plant, self.controllers, self.desired = plant, controllers, desired
-        self.theta_true = theta_true
-        self.buffer = LogBuffer(samples, _layout(plant, controllers))
+        self.controllers, self.desired, self.samples = controllers, desired, samples
+        self.buffer: LogBuffer | None = None
+        self.joints: list[slice] = []
         self._time = np.empty(1)
+
+    def _start(self, sizes: Sequence[int], truth: GroundTruth | None) -> None:
+        m = len(self.controllers)
+        columns: dict[str, tuple] = {"t": ()}
+        if truth is not None:
+            columns |= {
+                "object.pose": (7,), "object.velocity": (6,),
+                "residual.position": (m,), "residual.velocity": (m,),
+            }  # fmt: skip
+        start = 0
+        for c, n in zip(self.controllers, sizes, strict=True):
+            self.joints.append(slice(start, start + n))
+            start += n
+            common = {"q": (n,), "dq": (n,), "q_d": (n,), "tau": (n,), "wrench": (6,)}
+            if truth is None:
+                del common["dq"]
+            common["wrench_d"] = (6,)
+            columns |= {f"{c.name}.{key}": shape for key, shape in common.items()}
+            columns |= {f"{c.name}.{key}": shape for key, shape in c.log_layout().items()}
+        self.buffer = LogBuffer(self.samples, columns)
 
     def record(
         self,
-        wrenches: np.ndarray,
+        t: float,
+        readings: Sequence[RobotMeasurement],
+        truth: GroundTruth | None,
         desireds: Sequence[RobotDesired],
         taus: Sequence[np.ndarray],
-        terms: Sequence[LawTerms | SampleTerms],
-        states: Sequence[ControllerState],
-    ) -> tuple[float, np.ndarray]:
-        """Store one sample; returns the row's sum of squares and the grasp position residuals."""
-        plant = self.plant
-        residual_position, residual_velocity = plant.constraint_residuals()
-        self._time[0] = plant.t
-        parts = [
-            self._time, plant.object_pose(), plant.object_velocity(), residual_position,
-            residual_velocity,
-        ]  # fmt: skip
-        for i, joints in enumerate(plant.robot_slices):
-            q, dq = plant.q[joints], plant.v[joints]
-            term, state, desired = terms[i], states[i], desireds[i]
-            parts += (
-                q, dq, desired.q, taus[i], wrenches[i], desired.wrench, term.dq_r, term.dq_o,
-                term.z, state.DF, state.theta_hat, term.Dp,
-            )  # fmt: skip
-        return self.buffer.write(parts), residual_position
+        values: Sequence[Sequence[np.ndarray]],
+    ) -> float:
+        """Store one sample; returns the row's sum of squares (finite when every entry is).
+
+        `values` holds each controller's `log_values()` of this sample.
+        """
+        if self.buffer is None:
+            self._start([reading.q.size for reading in readings], truth)
+            assert self.buffer is not None
+        self._time[0] = t
+        parts: list[np.ndarray] = [self._time]
+        if truth is None:
+            for reading, desired, tau, own in zip(readings, desireds, taus, values, strict=True):
+                parts += (reading.q, desired.q, tau, reading.wrench_in_world, desired.wrench)
+                parts += own
+            return self.buffer.write(parts)
+        parts += (
+            truth.object_pose, truth.object_velocity, truth.residual_position,
+            truth.residual_velocity,
+        )  # fmt: skip
+        q, v, wrenches = truth.joint_positions, truth.joint_velocities, truth.wrenches
+        for i, joints in enumerate(self.joints):
+            desired = desireds[i]
+            parts += (q[joints], v[joints], desired.q, taus[i], wrenches[i], desired.wrench)
+            parts += values[i]
+        return self.buffer.write(parts)
+
+    @property
+    def count(self) -> int:
+        """Samples recorded so far."""
+        return 0 if self.buffer is None else self.buffer.count
 
     def finish(
-        self, object_reference: np.ndarray | None = None, times: np.ndarray | None = None
+        self, planar: bool, object_reference: np.ndarray | None, times: np.ndarray
     ) -> dict[str, np.ndarray]:
-        """The log arrays with each robot's V (32) and the object's desired pose and velocity.
+        """The log arrays and the object's desired pose and velocity.
 
-        `object_reference` (N x 13, from the plan) is otherwise computed from the desired motion
-        at `times` (default: the logged t).
+        `object_reference` (N x 13) comes from the plan; without one it is computed from the
+        desired motion at the logged `times`.
         """
+        if self.buffer is None:
+            return {"t": np.zeros(0)}
         arrays = self.buffer.arrays()
-        planar, count = self.plant.scene.planar, arrays["t"].size
+        count = arrays["t"].size
         if object_reference is None:
-            times = arrays["t"] if times is None else times[:count]
             object_reference = np.array(
                 [object_reference_at(planar, self.desired.object_motion(float(t))) for t in times]
             ).reshape(count, 13)
         arrays["object.pose_d"] = object_reference[:count, :7].copy()
         arrays["object.velocity_d"] = object_reference[:count, 7:].copy()
-        for c, theta_true in zip(self.controllers, self.theta_true, strict=True):
-            name = c.robot.name
-            dq = arrays[f"{name}.dq"]
-            arrays[f"{name}.s"] = dq - arrays.pop(f"{name}.dq_r")  # (11), s of (26)
-            arrays[f"{name}.r"] = dq - arrays.pop(f"{name}.dq_o")  # the observer's error
-            M = np.array([pin.crba(c.model, c.data, q) for q in arrays[f"{name}.q"]])  # new arrays
-            arrays[f"{name}.V"] = lyapunov_series(
-                M.reshape(count, c.robot.nq, c.robot.nq),
-                arrays[f"{name}.s"], arrays[f"{name}.r"], arrays[f"{name}.DF"], c.gains.gamma,
-                arrays[f"{name}.theta_hat"] - theta_true, c.gains.Gamma,
-            )  # fmt: skip
         return arrays
 
 
 def _check(
-    plant: Plant, taus: Sequence[np.ndarray], squares: float, residual: np.ndarray
+    t: float,
+    names: Sequence[str],
+    taus: Sequence[np.ndarray],
+    squares: float,
+    truth: GroundTruth | None,
 ) -> str | None:
     """A message when the run has diverged (NaN, or a grasp opened), else None.
 
     `squares` is the logged sample's sum of squares (plant state, torques, controller states,
     residuals): finite only when every entry is.
     """
+    residual = truth.residual_position if truth is not None else None
     # |residual| <= limit implies every entry is: the exact test below is for the rare rest
-    if math.isfinite(squares) and residual.dot(residual) <= DIVERGENCE_RESIDUAL**2:
+    if math.isfinite(squares) and (
+        residual is None or residual.dot(residual) <= DIVERGENCE_RESIDUAL**2
+    ):
         return None
-    names = [r.name for r in plant.scene.robots]
     for name, tau in zip(names, taus, strict=True):
         if not np.all(np.isfinite(tau)):
-            return f"robot '{name}': torque is not finite at t = {plant.t:.4f} s"
-    if not (np.all(np.isfinite(plant.q)) and np.all(np.isfinite(plant.v))):
-        return f"the plant state is not finite at t = {plant.t:.4f} s"
+            return f"robot '{name}': torque is not finite at t = {t:.4f} s"
+    if truth is None:
+        return f"a logged signal is not finite at t = {t:.4f} s"
+    if not (
+        np.all(np.isfinite(truth.joint_positions)) and np.all(np.isfinite(truth.joint_velocities))
+    ):
+        return f"the plant state is not finite at t = {t:.4f} s"
+    assert residual is not None
     worst = int(np.argmax(residual))
     if residual[worst] > DIVERGENCE_RESIDUAL or not np.isfinite(residual[worst]):
         return (
             f"robot '{names[worst]}': grasp residual {residual[worst]:.3g} m exceeds "
-            f"{DIVERGENCE_RESIDUAL} m at t = {plant.t:.4f} s"
+            f"{DIVERGENCE_RESIDUAL} m at t = {t:.4f} s"
         )
     return None
 
 
-Sample = tuple[np.ndarray, Sequence[RobotDesired], list[np.ndarray], list, list]
+Sample = tuple[
+    float, Sequence[RobotMeasurement], GroundTruth | None, Sequence[RobotDesired], list, list
+]
 
 
 def _drive(
-    plant: Plant,
     recorder: _Recorder,
+    names: Sequence[str],
     samples: int,
     sample: Callable[[], Sample],
     advance: Callable[[list[np.ndarray]], None],
     progress: Callable[[float], None] | None,
+    clock: Callable[[], float],
 ) -> tuple[str, str]:
     """The loop both modes share: sample, record, check, advance; Ctrl-C and divergence stop it."""
     try:
         for k in range(samples):
-            wrenches, desireds, taus, terms, states = sample()
-            squares, residual = recorder.record(wrenches, desireds, taus, terms, states)
-            problem = _check(plant, taus, squares, residual)
+            t, readings, truth, desireds, taus, values = sample()
+            squares = recorder.record(t, readings, truth, desireds, taus, values)
+            problem = _check(t, names, taus, squares, truth)
             if problem:
                 return "diverged", problem
             if k == samples - 1:
                 break
             advance(taus)
             if progress is not None:
-                progress(plant.t)
+                progress(clock())
     except KeyboardInterrupt:
-        return "interrupted", f"interrupted by the user at t = {plant.t:.4f} s"
+        return "interrupted", f"interrupted by the user at t = {clock():.4f} s"
     except CoopPinError as e:  # e.g. the desired path leaves a workspace: keep the log so far
         return "failed", str(e)
     return "completed", ""
@@ -201,71 +212,88 @@ def _drive(
 
 def simulate_sampled(
     plant: Plant,
-    controllers: Sequence[DecentralizedController],
+    controllers: Sequence[Controller],
     desired: DesiredSignals,
-    theta_true: Sequence[np.ndarray],
     duration: float,
     control_period: float = 1e-3,
     velocity_source: str = "observer",
     progress: Callable[[float], None] | None = None,
     plan: DesiredTable | None = None,
 ) -> RunResult:
-    """Sampled-data closed loop with zero-order hold (see the module docstring).
+    """Sampled-data closed loop with zero-order hold, on any plant (see `coop_pin.interfaces`).
 
-    `velocity_source` is "observer" (the paper's law), or for baselines "true" (the plant's
-    joint velocities) or "finite_difference" (backward differences of the encoder readings).
-    `plan` is the desired signals at the sample instants (`tabulate`), e.g. shared by the runs
-    of a sweep; without it the desired signals are evaluated at each sample.
+    Args:
+        plant: Any `Plant` (coop-pin's, `MujocoPlant`, a user's), set to its initial state.
+        controllers: One `Controller` per robot, in the plant's robot order, reset.
+        desired: The desired signals (the plan is made of them).
+        duration: Simulated time [s].
+        control_period: T [s], a whole number of plant steps.
+        velocity_source: "observer" (the paper's law), or for baselines "true" (the plant's
+            joint velocities) or "finite_difference" (backward differences of the encoders).
+        progress: Called with the plant's time after each sample.
+        plan: The desired signals at the sample instants (`tabulate`), e.g. shared by the runs
+            of a sweep; without it the desired signals are evaluated at each sample.
     """
     if velocity_source not in ("observer", "true", "finite_difference"):
         raise ValueError(
             f"velocity_source '{velocity_source}' unknown; use observer, true or finite_difference"
         )
-    substeps = max(1, int(round(control_period / plant.config.dt)))
+    substeps = max(1, int(round(control_period / plant.dt)))
     samples = int(round(duration / control_period)) + 1
     if plan is not None and len(plan) < samples:
         raise ValueError(f"the plan has {len(plan)} samples; this run needs {samples}")
     times = plant.t + control_period * np.arange(samples)  # the instants `Experiment.plan` uses
     desired_at = plan.row if plan is not None else (lambda k: desired(float(times[k])))
-    recorder = _Recorder(plant, controllers, desired, theta_true, samples)
-    robots = list(zip(controllers, [axes_index(c.axes) for c in controllers], strict=True))
+    recorder = _Recorder(controllers, desired, samples)
+    names = [c.name for c in controllers]
     previous: list[np.ndarray | None] = [None] * len(controllers)
 
-    def velocity_of(i: int, q_read: np.ndarray) -> np.ndarray:
+    def velocities(readings: Sequence[RobotMeasurement], truth: GroundTruth | None) -> list:
+        """Each robot's velocity of the baseline: the plant's, or the encoders' differences."""
         if velocity_source == "true":
-            return plant.robot_velocity(i)
-        last, previous[i] = previous[i], q_read  # "finite_difference"
-        return np.zeros_like(q_read) if last is None else (q_read - last) / control_period
+            if truth is None:
+                raise CoopPinError("the true-velocity baseline needs a plant with ground truth")
+            stops = np.cumsum([m.q.size for m in readings])
+            return np.split(truth.joint_velocities.copy(), stops[:-1])
+        out = []
+        for i, m in enumerate(readings):  # "finite_difference"
+            last, previous[i] = previous[i], m.q
+            out.append(np.zeros_like(m.q) if last is None else (m.q - last) / control_period)
+        return out
 
     def sample() -> Sample:
+        t = plant.t
         readings = plant.measure()
-        desireds = desired_at(recorder.buffer.count)
-        inputs = zip(robots, readings, desireds, strict=True)
+        truth = plant.ground_truth()
+        desireds = desired_at(recorder.count)
+        inputs = zip(controllers, readings, desireds, strict=True)
         if velocity_source == "observer":  # the paper's law: no velocity from the plant
-            taus = [c.update(m.q, m.wrench_in_world[axes], d) for (c, axes), m, d in inputs]
+            taus = [c.update(m.q, m.wrench_in_world, d, t=m.t) for c, m, d in inputs]
         else:
             taus = [
-                c.update(m.q, m.wrench_in_world[axes], d, velocity_of(i, m.q))
-                for i, ((c, axes), m, d) in enumerate(inputs)
+                c.update(m.q, m.wrench_in_world, d, t=m.t, velocity=u)  # type: ignore[call-arg]
+                for (c, m, d), u in zip(inputs, velocities(readings, truth), strict=True)
             ]
-        states = [c.applied_state for c in controllers]
-        terms = [c.last for c in controllers]
-        return plant.last_true_wrenches, desireds, taus, terms, states
+        return t, readings, truth, desireds, taus, [c.log_values() for c in controllers]
 
     def advance(taus: list[np.ndarray]) -> None:
         plant.set_torques(taus)
         plant.advance(substeps)
 
-    status, message = _drive(plant, recorder, samples, sample, advance, progress)
+    status, message = _drive(recorder, names, samples, sample, advance, progress, lambda: plant.t)
     reference = plan.object_reference if plan is not None else None
-    return RunResult(recorder.finish(reference, times), status, message)
+    arrays = recorder.finish(desired.scene.planar, reference, times[: recorder.count])
+    return RunResult(arrays, status, message)
 
 
 class _ContinuousLoop:
     """The joint ODE of plant and controllers: y = [v; x_1; ...; x_m], x_i = [qh, ph, DF, thh]."""
 
     def __init__(
-        self, plant: Plant, controllers: Sequence[DecentralizedController], desired: DesiredSignals
+        self,
+        plant: PinocchioPlant,
+        controllers: Sequence[DecentralizedController],
+        desired: DesiredSignals,
     ):
         self.plant, self.controllers, self.desired = plant, controllers, desired
         nv = plant.model.nv
@@ -310,12 +338,8 @@ class _ContinuousLoop:
         for i, c in enumerate(self.controllers):
             force = wrenches[i, c.axes]
             qh_dot, ph_dot, DF_dot = c.state_rates(terms[i], force, desireds[i], states[i])
-            rows = slice(
-                self.plant.scene.robot_v_index[i], self.plant.scene.robot_v_index[i] + c.robot.nq
-            )
-            dq = y[rows]
-            s_plus_r = 2 * dq - terms[i].dq_r - terms[i].dq_o
-            theta_dot = -c.gains.Gamma @ (terms[i].Y.T @ s_plus_r)
+            rows = self.plant.robot_slices[i]
+            theta_dot = c.parameter_rate(terms[i], y[rows])  # (41)
             out[self.offsets[i] : self.offsets[i + 1]] = np.concatenate(
                 [qh_dot, ph_dot, DF_dot, theta_dot]
             )
@@ -323,29 +347,45 @@ class _ContinuousLoop:
 
 
 def simulate_continuous(
-    plant: Plant,
+    plant: PinocchioPlant,
     controllers: Sequence[DecentralizedController],
     desired: DesiredSignals,
-    theta_true: Sequence[np.ndarray],
     duration: float,
     log_period: float = 1e-3,
     progress: Callable[[float], None] | None = None,
 ) -> RunResult:
-    """Continuous-time closed loop (RK4 at the plant step; logged every `log_period`)."""
+    """Continuous-time closed loop (RK4 at the plant step; logged every `log_period`).
+
+    coop-pin's Pinocchio plant and the paper's controllers only: the torque is solved with the
+    accelerations (it is affine in the force the sensors read).
+    """
     loop = _ContinuousLoop(plant, controllers, desired)
     substeps = max(1, int(round(log_period / plant.config.dt)))
     samples = int(round(duration / log_period)) + 1
-    recorder = _Recorder(plant, controllers, desired, theta_true, samples)
+    recorder = _Recorder(controllers, desired, samples)
+    names = [c.name for c in controllers]
     state = {"y": loop.pack()}
     rk4_step = LieGroupRK4()
+    logged_times: list[float] = []
 
     def sample() -> Sample:
-        _, wrenches, desireds, states, terms = loop.evaluate(plant.t, plant.q, state["y"])
+        t = plant.t
+        _, wrenches, desireds, states, terms = loop.evaluate(t, plant.q, state["y"])
         taus = [
             law.tau0 + law.force_gain @ wrenches[i, c.axes]
             for i, (c, law) in enumerate(zip(controllers, terms, strict=True))
         ]
-        return wrenches, desireds, taus, terms, states
+        truth = plant.ground_truth()._replace(wrenches=wrenches)
+        readings = [
+            RobotMeasurement(t, plant.q[joints], wrenches[i], pin.SE3.Identity())
+            for i, joints in enumerate(plant.robot_slices)
+        ]
+        values = [
+            [law.dq_r, law.dq_o, law.z, x.DF, x.theta_hat, law.Dp]
+            for law, x in zip(terms, states, strict=True)
+        ]
+        logged_times.append(t)
+        return t, readings, truth, desireds, taus, values
 
     def advance(taus: list[np.ndarray]) -> None:  # the torques live inside the ODE here
         for _ in range(substeps):
@@ -354,7 +394,8 @@ def simulate_continuous(
             )
             plant.reset(q, state["y"][: plant.model.nv], plant.t + plant.config.dt)
 
-    status, message = _drive(plant, recorder, samples, sample, advance, progress)
+    status, message = _drive(recorder, names, samples, sample, advance, progress, lambda: plant.t)
     for i, c in enumerate(controllers):
         c.state = loop.unpack_state(i, state["y"])
-    return RunResult(recorder.finish(), status, message)
+    arrays = recorder.finish(desired.scene.planar, None, np.array(logged_times))
+    return RunResult(arrays, status, message)

@@ -46,15 +46,17 @@ def random_points(
 
 
 def _config(point: Mapping[str, Any], base: Any) -> Any:
-    """The ExperimentConfig of a point: 'gains.NAME', 'sensors.NAME' or a config field.
+    """The ExperimentConfig of a point: 'gains.NAME', 'sensors.NAME', 'seed' or a config field.
 
-    `seed` also seeds the sensor noise, so that a point reproduces its run exactly.
+    `seed` seeds the sensor noise (`sensors.seed`), so that a point reproduces its run exactly.
     """
-    known = {f.name for f in fields(base)}
+    known = {f.name for f in fields(base)} | {"seed"}
     gains, sensors = dict(base.gains), {}
     settings: dict[str, Any] = {}
     for key, value in point.items():
-        if key.startswith("gains."):
+        if key == "seed":
+            sensors["seed"] = int(value)
+        elif key.startswith("gains."):
             gains[key[len("gains.") :]] = value
         elif key.startswith("sensors."):
             sensors[key[len("sensors.") :]] = value
@@ -65,8 +67,6 @@ def _config(point: Mapping[str, Any], base: Any) -> Any:
                 f"sweep parameter '{key}' unknown; use gains.NAME, sensors.NAME or one of "
                 f"{sorted(known)}"
             )
-    if "seed" in settings:
-        sensors.setdefault("seed", int(settings["seed"]))
     plant = replace(base.plant, sensors=replace(base.plant.sensors, **sensors))
     return replace(base, gains=gains, plant=plant, **settings)
 
@@ -97,10 +97,9 @@ def _shared_plan(experiment: Any) -> Any:
 
 def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[str, Any]:
     """Run one point of a sweep (in whatever process calls it); returns a flat row of metrics."""
-    from .cli import load_scene_spec
     from .experiment import ExperimentConfig, scene_experiment
     from .metrics import compute_metrics
-    from .scene import build_scene
+    from .scene import build_scene, load_scene_spec
 
     config = _config(point, base or ExperimentConfig())
     experiment = scene_experiment(build_scene(load_scene_spec(scene)), config)

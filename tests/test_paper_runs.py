@@ -12,13 +12,13 @@ import pytest
 from coop_pin import paper_model as pm
 from coop_pin.control.conditions import check_conditions
 from coop_pin.desired.signals import AlignLastLink, DesiredSignals
-from coop_pin.desired.trajectory import MinimumJerkPlanar, paper_trajectory
+from coop_pin.desired.trajectory import paper_trajectory
 from coop_pin.exceptions import SceneError
-from coop_pin.experiment import ExperimentConfig, build_experiment, paper_experiment
+from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.metrics import object_errors
 from coop_pin.plant.plant import PlantConfig
 from coop_pin.scene import build_scene
-from coop_pin.scene.spec import GraspSpec, ObjectSpec, RobotSpec, SceneSpec
+from coop_pin.scene.spec import GraspSpec, MotionSpec, ObjectSpec, RobotSpec, SceneSpec
 
 ROBOTS = ("robot1", "robot2")
 
@@ -226,16 +226,16 @@ def single_robot_experiment():
         object=ObjectSpec("bar", "planar", position=(1.25, 1.0, 0.0)),
         grasps=(GraspSpec("robot1", "grasp_1"),),
         gravity=(0.0, -9.81, 0.0),
+        motion=MotionSpec((0.0, 1.0), ((1.25, 1.0, 0.0), (1.25, 1.0, 0.0))),  # still
     )
     scene = build_scene(spec)
-    still = MinimumJerkPlanar([0.0, 1.0], [[1.25, 1.0, 0.0], [1.25, 1.0, 0.0]])
     gains = {"beta": 1.0, "gamma": 0.1, "K": 20.0, "ell": 1300.0, "Gamma": 1.0}
     config = ExperimentConfig(
         duration=0.5, mode="B", loop="continuous", gains=gains, internal_force=0.0,
         object_offset=(0, 0, 0), redundant_offset=0.01, parameter_scale=1.05,
         plant=PlantConfig(dt=1e-4),
     )  # fmt: skip
-    return build_experiment(scene, still, config)
+    return scene_experiment(scene, config)
 
 
 def test_lyapunov_function_does_not_increase_when_the_conditions_hold():

@@ -6,10 +6,10 @@ import pytest
 
 from coop_pin import InitialStateError
 from coop_pin import paper_model as pm
+from coop_pin.geometry import consistent_state, object_configuration
 from coop_pin.plant import integrators
 from coop_pin.plant.constraints import Baumgarte, grasp_residuals
 from coop_pin.plant.dynamics import ClosedChainDynamics
-from coop_pin.plant.initial import consistent_state, object_configuration
 from coop_pin.plant.plant import Plant, PlantConfig
 from coop_pin.plant.statics import gravity_compensation
 

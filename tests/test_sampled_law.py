@@ -68,7 +68,9 @@ def test_sampled_update_equals_the_projector_form(controllers, name, rng):
         expected_tau, expected_state, previous = reference_update(
             c, q, force, desired, state, previous
         )
-        tau = c.update(q, force, desired)
+        wrench = rng.normal(size=6) * 5  # off the task axes: ignored by the law
+        wrench[c.axes] = force
+        tau = c.update(q, wrench, desired)
         scale = 1 + np.abs(expected_tau).max()
         assert np.abs(tau - expected_tau).max() < 1e-10 * scale
         for got, want in zip(c.state, expected_state, strict=True):

@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from coop_pin import SceneError
+from coop_pin.desired.motion import motion_trajectory
 from coop_pin.desired.signals import DesiredSignals
-from coop_pin.experiment import ExperimentConfig, motion_trajectory, scene_experiment
+from coop_pin.experiment import ExperimentConfig, scene_experiment
 from coop_pin.metrics import object_errors
 from coop_pin.scene import (
     GraspSpec,
@@ -59,6 +60,7 @@ def test_weld_grasps_with_n_equal_o_run(paper):
     spec = replace(
         paper_scene(),
         name="paper_weld",
+        gain_policy="inertia_scaled",
         grasps=(GraspSpec("robot1", "grasp_1", "weld"), GraspSpec("robot2", "grasp_2", "weld")),
         motion=MotionSpec(
             (0.0, 2.0, 4.0), ((1.25, 1.0, 0.0), (1.0, 1.3, 0.3), (1.25, 1.0, 0.0)), 20.0

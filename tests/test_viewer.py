@@ -155,7 +155,7 @@ def test_cli_play_html_plot_scenes_robots(paper_run, tmp_path, capsys):
 def test_cli_check_reports_and_fails_with_one_line(tmp_path, capsys):
     assert main(["check", "paper"]) == 0
     out = capsys.readouterr().out
-    assert "desired path over one period" in out and "(37) l = 30 >=" in out
+    assert "desired path 0-4 s (81 samples)" in out and "(37) l = 30 >=" in out
     assert (
         "literal lambda_d1 = lambda_d2 = 40 [cos; sin]: residual" in out and "INCONSISTENT" in out
     )

@@ -1,4 +1,4 @@
-"""The paper's per-robot law: output-feedback adaptive position/force control (equations.md 3).
+"""The paper's per-robot law: output-feedback adaptive position/force control (theory §3).
 
 Each `DecentralizedController` owns its robot's model (as the controller believes it: M known,
 Assumption 3) and sees only its encoder positions q_i, its wrist force lambda_i and its own desired
@@ -15,20 +15,26 @@ signals. Per sample (Section 3):
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
-from ..desired.signals import RobotDesired
-from ..plant.initial import task_error
+from ..exceptions import ControllerError, ControllerNotReset, MeasurementError, SampleTimingError
+from ..geometry import axes_index, task_error
+from ..interfaces import RobotDesired
 from ..robots import RobotModel
+from .adaptation import continuous_rate
 from .gains import Gains
 from .observer import observer_momentum_rate, observer_output
 from .projector import projector, spd_solve
 from .reference import reference
 from .regressor import PinocchioRegressor
 from .sampled import SampledLaw, SampleTerms
+
+_TIMING_TOLERANCE = 1e-3  # of a control period: a sample this far from its instant is off time
 
 
 class LawTerms(NamedTuple):
@@ -57,15 +63,20 @@ class ControllerState(NamedTuple):
 
 
 class DecentralizedController:
-    """One robot's controller.
+    """One robot's controller: the paper's law on its own model and its own readings.
+
+    Build it with `coop_pin.control.factory.make_controllers` (gains by policy, theta_hat(0) by
+    belief) or by hand; call `reset` with the first reading, then `update` once per sample.
 
     Args:
         robot: The robot's model as the controller believes it (its M is used as known).
         task_axes: Rows of the world-aligned 6D grasp velocity the grasp constrains (O_i).
         gains: Gains of the law.
-        regressor: Y(q, u) with the parameters' meaning (default: Pinocchio base + friction).
-        theta_hat_0: Initial parameter estimate (default: the model's own parameters, no friction).
-        control_period: Sample period of the discrete observer and adaptation [s].
+        regressor: Y(q, u), e.g. `PinocchioRegressor(robot.model)` (base C/G parameters and
+            friction).
+        theta_hat_0: Initial parameter estimate, in the regressor's order; there is no default:
+            the true parameters would hide the uncertainty the law is there for.
+        control_period: Sample period T of the discrete observer and adaptation [s].
         compiled: Run `update` through the compiled kernel of the law (default: when it was
             built at install); False runs its numpy form (`SampledLaw.step_numpy`).
     """
@@ -73,26 +84,32 @@ class DecentralizedController:
     def __init__(
         self,
         robot: RobotModel,
-        task_axes: tuple[int, ...],
+        task_axes: Sequence[int],
         gains: Gains,
-        regressor: PinocchioRegressor | None = None,
-        theta_hat_0: np.ndarray | None = None,
+        regressor: PinocchioRegressor,
+        theta_hat_0: np.ndarray,
         control_period: float = 1e-3,
         compiled: bool | None = None,
     ) -> None:
         self.robot = robot
+        self.name = robot.name
         self.model = robot.model
         self.data = robot.model.createData()
         self.axes = list(task_axes)
-        self.regressor = regressor or PinocchioRegressor(robot.model)
+        self._rows = axes_index(self.axes)
+        self.regressor = regressor
         self.gains = gains
         gains.validate(robot.nq, len(self.axes), self.regressor.size)
-        self.theta_hat_0 = (
-            np.array(theta_hat_0, dtype=float)
-            if theta_hat_0 is not None
-            else self.regressor.parameters(robot.model)
-        )
+        self.theta_hat_0 = np.array(theta_hat_0, dtype=float)
+        if self.theta_hat_0.shape != (self.regressor.size,):
+            raise ControllerError(
+                f"controller of robot '{robot.name}': theta_hat_0 has shape "
+                f"{self.theta_hat_0.shape}; the regressor has {self.regressor.size} parameters "
+                f"({', '.join(self.regressor.names)})"
+            )
         self.dt = float(control_period)
+        if not (math.isfinite(self.dt) and self.dt > 0):
+            raise ControllerError(f"control_period must be > 0 [s], got {control_period}")
         self.frame = robot.grasp_frame_id
         self.state = ControllerState(
             np.zeros(robot.nq),
@@ -105,19 +122,36 @@ class DecentralizedController:
         )
         self.last: SampleTerms | None = None
         self._applied_state = self.state
+        self._is_reset = False
+        self._t_last: float | None = None
+        self._sensor_data = robot.model.createData()
 
     def reset(
-        self, q: np.ndarray, qh: np.ndarray | None = None, ph: np.ndarray | None = None
+        self,
+        q: np.ndarray,
+        t: float = 0.0,
+        *,
+        qh: np.ndarray | None = None,
+        ph: np.ndarray | None = None,
     ) -> None:
-        """Start the observer at qh(0) = q(0), ph(0) = 0 (equations.md 4.7) unless given."""
+        """Start at encoder reading q at time t [s]: qh(0) = q(0), ph(0) = 0 (theory §4.7).
+
+        `qh`, `ph` start the observer elsewhere (ph = dq(0) with qh = q(0) starts it matched).
+        The force integral starts at 0 and the estimate at theta_hat_0.
+        """
         n = self.robot.nq
+        q = self._vector(q, n, "q")
         self.state = ControllerState(
-            np.array(q if qh is None else qh, dtype=float),
-            np.zeros(n) if ph is None else np.array(ph, dtype=float),
+            q.copy() if qh is None else self._vector(qh, n, "qh").copy(),
+            np.zeros(n) if ph is None else self._vector(ph, n, "ph").copy(),
             np.zeros(len(self.axes)),
             self.theta_hat_0.copy(),
         )
+        self._applied_state = self.state
         self._sampled.reset()
+        self.last = None
+        self._t_last = float(t) - self.dt
+        self._is_reset = True
 
     def law(
         self,
@@ -180,27 +214,135 @@ class DecentralizedController:
     def update(
         self,
         q: np.ndarray,
-        force: np.ndarray,
+        wrench: np.ndarray,
         desired: RobotDesired,
+        *,
+        frame: str = "world",
+        t: float | None = None,
         velocity: np.ndarray | None = None,
     ) -> np.ndarray:
-        """One sampled-data step: torque from the reading now; states advanced by one period.
+        """One sampled-data step: the torque from this sample's readings; states advance by T.
 
-        The same law as `law` + `state_rates` + (47), by matrix-vector products (`SampledLaw`).
+        Measurement contract (what a plant or a robot must give):
+
+        - `q` and `wrench` are read at the same instant, while the torque returned by the
+          previous `update` is still applied (zero-order hold); the torque returned now is meant
+          to be held until the next sample, one `control_period` later.
+        - `wrench` is the 6D wrench [fx, fy, fz, mx, my, mz] exerted ON the robot BY the object
+          at the grasp point (the grasp frame's origin), in world axes (`frame="world"`) or in
+          the grasp (sensor) frame's axes (`frame="sensor"`, rotated here with the controller's
+          own kinematics at q). The law uses its task axes (O_i of the 6): for a point grasp
+          the force, for a weld the force and the moment.
+        - `t` [s], when given, is checked against the last sample plus one period: a skipped,
+          repeated, early or late sample raises `SampleTimingError`.
+
+        Same law as `law` + `state_rates` + (47), by matrix-vector products (`SampledLaw`).
 
         Args:
-            q: Encoder joint positions at this sample.
-            force: Wrist wrench on the task axes at this sample (world axes).
+            q: Encoder joint positions at this sample [rad or m] (n values).
+            wrench: The wrist wrench at this sample [N, N m] (6 values).
             desired: This robot's desired signals at this sample.
+            frame: "world" or "sensor": the axes `wrench` is given in.
+            t: Time of the sample [s] (optional).
             velocity: Only for the true-velocity baseline (see `law`).
+
+        Raises:
+            ControllerNotReset: Before the first `reset`.
+            MeasurementError: A reading of the wrong size or not finite.
+            SampleTimingError: `t` is not one period after the last sample.
         """
+        if not self._is_reset:
+            raise ControllerNotReset(self.name)
+        q = self._vector(q, self.robot.nq, "q")
+        wrench = self._vector(wrench, 6, "wrench")
+        if not math.isfinite(q.dot(q) + wrench.dot(wrench)):
+            raise MeasurementError(
+                f"controller of robot '{self.name}': the reading is not finite "
+                f"(q = {q.tolist()}, wrench = {wrench.tolist()})"
+            )
+        self._check_time(t)
+        if frame != "world":
+            wrench = self._wrench_in_world(q, wrench, frame)
+        if velocity is not None:
+            velocity = self._vector(velocity, self.robot.nq, "velocity")
         tau, theta_hat, (qh, ph, DF), self.last = self._sampled.step(
-            q, force, desired, self.state, velocity
+            q, wrench[self._rows], desired, self.state, velocity
         )
         state = self.state
         self._applied_state = ControllerState(state.qh, state.ph, state.DF, theta_hat)
         self.state = ControllerState(qh, ph, DF, theta_hat)
         return tau
+
+    def _vector(self, value: np.ndarray, size: int, name: str) -> np.ndarray:
+        """`value` as a contiguous float64 vector of `size` entries (no copy when it is one)."""
+        try:
+            array = np.ascontiguousarray(value, dtype=np.float64)
+        except (TypeError, ValueError) as e:
+            raise MeasurementError(
+                f"controller of robot '{self.name}': {name} must be {size} numbers ({e})"
+            ) from None
+        if array.shape != (size,):
+            raise MeasurementError(
+                f"controller of robot '{self.name}': {name} must have {size} entries, "
+                f"got shape {array.shape}"
+            )
+        return array
+
+    def _check_time(self, t: float | None) -> None:
+        """Raise `SampleTimingError` unless t is one period after the last sample."""
+        assert self._t_last is not None
+        expected = self._t_last + self.dt
+        if t is None:
+            self._t_last = expected
+            return
+        step = float(t) - self._t_last
+        if abs(step - self.dt) <= _TIMING_TOLERANCE * self.dt:
+            self._t_last = float(t)
+            return
+        periods = step / self.dt
+        if abs(step) <= _TIMING_TOLERANCE * self.dt:
+            problem = "repeats the last sample"
+        elif step < 0 or not math.isfinite(step):
+            problem = "goes back in time"
+        elif abs(periods - round(periods)) <= _TIMING_TOLERANCE:
+            problem = f"skips {round(periods) - 1} sample(s)"
+        else:
+            problem = "is early" if step < self.dt else "is late"
+        raise SampleTimingError(
+            f"controller of robot '{self.name}': the sample at t = {float(t):.6f} s {problem} "
+            f"(expected t = {expected:.6f} s, one control period {self.dt:g} s after the last)"
+        )
+
+    def _wrench_in_world(self, q: np.ndarray, wrench: np.ndarray, frame: str) -> np.ndarray:
+        """A sensor-frame wrench in world axes: (R f, R m), R the grasp frame's rotation at q."""
+        if frame != "sensor":
+            raise MeasurementError(
+                f"controller of robot '{self.name}': frame '{frame}' unknown; use 'world' or "
+                "'sensor'"
+            )
+        pin.forwardKinematics(self.model, self._sensor_data, q)
+        R = pin.updateFramePlacement(self.model, self._sensor_data, self.frame).rotation
+        return np.concatenate([R.dot(wrench[:3]), R.dot(wrench[3:])])
+
+    def log_layout(self) -> dict[str, tuple[int, ...]]:
+        """The law's signals the log keeps per sample (see `log_values`)."""
+        n, o, p = self.robot.nq, len(self.axes), self.regressor.size
+        return {"dq_r": (n,), "dq_o": (n,), "z": (n,), "DF": (o,), "theta_hat": (p,), "Dp": (o,)}
+
+    def log_values(self) -> list[np.ndarray]:
+        """dq_r (11), dq_o (13), z (10), DF, the theta_hat applied and Dp of the last `update`."""
+        terms, state = self.last, self._applied_state
+        assert terms is not None, "log_values() before update()"
+        return [terms.dq_r, terms.dq_o, terms.z, state.DF, state.theta_hat, terms.Dp]
+
+    def parameter_rate(self, terms: LawTerms, dq: np.ndarray) -> np.ndarray:
+        """(41) in the continuous loop: d(thh)/dt = -Gamma Y' (s + r), s + r = 2 dq - dq_r - dq_o.
+
+        Args:
+            terms: The law's terms at this state.
+            dq: The plant's joint velocities (the continuous loop integrates both).
+        """
+        return continuous_rate(self.gains.Gamma, terms.Y, 2 * dq - terms.dq_r - terms.dq_o)
 
     @property
     def compiled(self) -> bool:

@@ -28,10 +28,10 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
-from ..desired.signals import RobotDesired
 from ..exceptions import KernelNotBuilt
+from ..geometry import axes_index
+from ..interfaces import RobotDesired
 from ..kernels import load
-from ..plant.initial import axes_index
 from .gains import Gains
 from .projector import SingularConstraint
 from .regressor import PinocchioRegressor
@@ -120,7 +120,7 @@ class SampledLaw:
         """Dp = p(q) - p_d on the task axes: translation, and rotation log (world axes)."""
         if not self.orientation:
             return (placement.translation - target.translation)[self.rows]
-        # log3(R R_d') = -log3(R_d R'): the negated task error of `plant.initial.task_error`
+        # log3(R R_d') = -log3(R_d R'): the negated task error of `geometry.task_error`
         log = pin.log3(placement.rotation.dot(target.rotation.T))
         return np.concatenate([placement.translation - target.translation, log])[self.rows]
 
@@ -243,6 +243,8 @@ class SampledLaw:
             - Jt.dot(desired.force - k_f_DF)
         )  # (22) fmt: skip
         _, Minv_Jt_f, info = lapack.dposv(M, Jt.dot(force_error + k_f_DF), lower=1)
+        if info != 0:
+            raise SingularConstraint(f"the mass matrix is not positive definite (info {info})")
         dt = self._dt
         ph_next = ph_partial + dt * (ddq_r_hat + Minv_Jt_f)  # (25), the l Lambda z part in the map
         return tau, theta_hat, (qh_next, ph_next, DF + dt * force_error), terms  # (24), (15)

@@ -14,14 +14,14 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
-from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
 from ..exceptions import CoopPinError, InitialStateError, SceneError
-from ..plant.initial import axes_index, solve_grasp, task_error
+from ..geometry import axes_index, solve_grasp, task_error
+from ..interfaces import RobotDesired
 from ..scene import Scene
 from .trajectory import PlanarMotion, RootJointMotion, planar_root_motion
 
@@ -47,27 +47,6 @@ def _constant(value: np.ndarray, motion: object) -> np.ndarray:
 
 class DesiredPathError(CoopPinError, ValueError):
     """The desired path leaves a robot's workspace or passes a singularity (robot and time)."""
-
-
-class RobotDesired(NamedTuple):
-    """One robot's desired signals at one instant.
-
-    Attributes:
-        q, dq, ddq: Desired joint positions, velocities, accelerations.
-        target: Desired placement of the grasp frame (world).
-        dp, ddp: Desired grasp-frame velocity and acceleration on the task axes (O).
-        force: Desired wrench on the robot by the object on the task axes (O) [N, N m].
-        wrench: The same as a world-axes 6-vector (zeros off the task axes).
-    """
-
-    q: np.ndarray
-    dq: np.ndarray
-    ddq: np.ndarray
-    target: pin.SE3
-    dp: np.ndarray
-    ddp: np.ndarray
-    force: np.ndarray
-    wrench: np.ndarray
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import SceneError
+from ..geometry import RootJointMotion
 
 
 class PlanarMotion(NamedTuple):
@@ -23,14 +24,6 @@ class PlanarMotion(NamedTuple):
     pose: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
-
-
-class RootJointMotion(NamedTuple):
-    """Object root joint: configuration q, body velocity v, and a = dv/dt (Pinocchio)."""
-
-    q: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
 
 
 PlanarTrajectory = Callable[[float], PlanarMotion]

@@ -3,7 +3,8 @@
 Torques are held between `set_torques` calls (zero-order hold); `advance` takes plant steps;
 `measure` reads each robot's sensors at the current instant (with the torque currently applied).
 Ground truth (v, object state, residuals, energy) is exposed for logging and analysis only; a
-controller receives `RobotMeasurement`s and nothing else.
+controller receives `RobotMeasurement`s and nothing else. `Plant` implements the protocol of
+`coop_pin.interfaces.Plant`.
 """
 
 from __future__ import annotations
@@ -15,12 +16,13 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import SceneError
-from ..scene import Scene
+from ..interfaces import GroundTruth, RobotMeasurement
+from ..scene import Scene, friction_vector
 from .constraints import Baumgarte, grasp_residuals
 from .dynamics import ClosedChainDynamics
 from .integrators import INTEGRATORS, make_integrator
 from .prescribed import PrescribedPathDynamics
-from .sensors import RobotMeasurement, SensorConfig, Sensors
+from .sensors import SensorConfig, Sensors
 
 
 @dataclass(frozen=True)
@@ -50,23 +52,6 @@ class PlantConfig:
             )
         if not self.dt > 0:
             raise SceneError(f"plant time step dt must be positive, got {self.dt}")
-
-
-def friction_vector(scene: Scene) -> np.ndarray:
-    """Viscous friction of the true plant per combined velocity (zero on the object) [N m s/rad]."""
-    friction = np.zeros(scene.model.nv)
-    for i, (robot, spec) in enumerate(zip(scene.robots, scene.spec.robots, strict=True)):
-        values = np.asarray(spec.friction, dtype=float)
-        if values.ndim == 0:
-            values = np.full(robot.nq, float(values))
-        if values.shape != (robot.nq,) or np.any(values < 0):
-            raise SceneError(
-                f"robot '{robot.name}': friction must be one value >= 0 or {robot.nq} values >= 0, "
-                f"got {spec.friction}"
-            )
-        start = scene.robot_v_index[i]
-        friction[start : start + robot.nq] = values
-    return friction
 
 
 class Plant:
@@ -126,7 +111,7 @@ class Plant:
         self._object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
 
     def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> None:
-        """Set the state (use `coop_pin.plant.initial.consistent_state` for a closed chain)."""
+        """Set the state (use `coop_pin.geometry.consistent_state` for a closed chain)."""
         self.q, self.v, self.t = np.array(q, dtype=float), np.array(v, dtype=float), float(t)
         self._state_version += 1
 
@@ -174,6 +159,24 @@ class Plant:
             RobotMeasurement(t, encoders(q[joints]), force(wrench), placements[frame])
             for joints, frame, wrench in sites
         ])  # fmt: skip
+
+    @property
+    def dt(self) -> float:
+        """The plant step [s]."""
+        return self.config.dt
+
+    def ground_truth(self) -> GroundTruth:
+        """The true state now, for logs (`coop_pin.interfaces.GroundTruth`); after `measure`.
+
+        The joint arrays are views of the state (the state is replaced, never changed in place,
+        so they stay those of this instant).
+        """
+        robots = self._robot_torques.size
+        residual_position, residual_velocity = self.constraint_residuals()
+        return GroundTruth(
+            self.q[:robots], self.v[:robots], self.last_true_wrenches, self.object_pose(),
+            self.object_velocity(), residual_position, residual_velocity,
+        )  # fmt: skip
 
     def robot_position(self, i: int) -> np.ndarray:
         """True joint positions of robot i."""

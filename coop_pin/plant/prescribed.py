@@ -17,10 +17,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pinocchio as pin
 
-from ..desired.trajectory import RootJointMotion
+from ..geometry import RootJointMotion, task_error
 from ..scene import Scene
 from .constraints import Baumgarte
-from .initial import task_error
 
 # t -> per robot (placement, task velocity, task acceleration) of the prescribed grasp frame.
 GraspPath = Callable[[float], Sequence[tuple[pin.SE3, np.ndarray, np.ndarray]]]

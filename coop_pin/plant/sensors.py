@@ -7,10 +7,8 @@ both sensors, from a seeded generator.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
-import pinocchio as pin
 
 from ..exceptions import SceneError
 
@@ -37,28 +35,6 @@ class SensorConfig:
             raise SceneError(f"encoder_counts_per_revolution must be positive, got {counts}")
         if self.encoder_noise < 0 or self.force_noise < 0:
             raise SceneError("sensor noise standard deviations must be >= 0")
-
-
-class RobotMeasurement(NamedTuple):
-    """One robot's sensor readings at a sample instant.
-
-    Attributes:
-        t: Time [s].
-        q: Encoder joint positions [rad or m].
-        wrench_in_world: Wrench on the robot by the object at the grasp point, world axes
-            [fx, fy, fz, mx, my, mz] (zero moment for a point grasp) [N, N m].
-        sensor_placement: Placement of the grasp (sensor) frame in the world at this instant.
-    """
-
-    t: float
-    q: np.ndarray
-    wrench_in_world: np.ndarray
-    sensor_placement: pin.SE3
-
-    @property
-    def wrench_in_sensor(self) -> np.ndarray:
-        """The same wrench in the sensor frame's axes: (R' f, R' m)."""
-        return self.wrench_in_world.reshape(2, 3).dot(self.sensor_placement.rotation).ravel()
 
 
 class Sensors:

@@ -270,3 +270,20 @@ def build_scene(spec: SceneSpec) -> Scene:
         object_q_index=int(model.idx_qs[root]),
         object_v_index=int(model.idx_vs[root]),
     )
+
+
+def friction_vector(scene: Scene) -> np.ndarray:
+    """Viscous friction of the true plant per combined velocity (zero on the object) [N m s/rad]."""
+    friction = np.zeros(scene.model.nv)
+    for i, (robot, spec) in enumerate(zip(scene.robots, scene.spec.robots, strict=True)):
+        values = np.asarray(spec.friction, dtype=float)
+        if values.ndim == 0:
+            values = np.full(robot.nq, float(values))
+        if values.shape != (robot.nq,) or np.any(values < 0):
+            raise SceneError(
+                f"robot '{robot.name}': friction must be one value >= 0 or {robot.nq} values >= 0, "
+                f"got {spec.friction}"
+            )
+        start = scene.robot_v_index[i]
+        friction[start : start + robot.nq] = values
+    return friction

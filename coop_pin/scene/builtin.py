@@ -12,7 +12,7 @@ def paper_scene() -> SceneSpec:
     """Section V of Sadati and Elhamifar (2005): two planar 3R robots pinning a bar's ends.
 
     Bases at (0, 0) and (2, 0); gravity 9.81 m/s^2 along -y; the bar starts at the desired pose at
-    t = 0, x_d(0) = (1.25, 1, 0) (shared/design/equations.md 4.3); elbows outward (4.4).
+    t = 0, x_d(0) = (1.25, 1, 0) (theory §4.3); elbows outward (4.4).
     """
     return SceneSpec(
         name="paper",
@@ -39,6 +39,14 @@ def paper_scene() -> SceneSpec:
             GraspSpec(robot="robot2", object_frame="grasp_2", type="point"),
         ),
         gravity=(0.0, -9.81, 0.0),
+        # the trajectory of theory §4.3, link 3 aligned with the bar (4.4), 40 N internal force
+        motion=MotionSpec(
+            kind="paper",
+            internal_force=40.0,
+            redundancy="align",
+            align_offsets=(0.0, 3.141592653589793),
+        ),
+        gain_policy="paper",
     )
 
 

@@ -78,7 +78,7 @@ class GraspSpec:
 
 @dataclass(frozen=True)
 class MotionSpec:
-    """The object's desired motion: rest-to-rest minimum-jerk segments through waypoints.
+    """The object's desired motion: by default rest-to-rest minimum-jerk segments through waypoints.
 
     Attributes:
         times: Strictly increasing arrival times [s].
@@ -88,18 +88,25 @@ class MotionSpec:
         redundancy: "hold" (redundant joints held at their initial posture) or "align" (planar:
             each robot's joint angles sum to theta_d + its offset).
         align_offsets: The offsets of "align", one per robot [rad].
+        kind: "waypoints" (times and poses), or the name of a closed-form trajectory: "paper"
+            (Section V's, theory §4.3; times and poses unused).
     """
 
-    times: tuple[float, ...]
-    poses: tuple[tuple[float, ...], ...]
+    times: tuple[float, ...] = ()
+    poses: tuple[tuple[float, ...], ...] = ()
     internal_force: float = 0.0
     redundancy: str = "hold"
     align_offsets: tuple[float, ...] = ()
+    kind: str = "waypoints"
 
 
 @dataclass(frozen=True)
 class SceneSpec:
-    """Robots around one object, the grasps that close the chain, gravity [m/s^2], a motion."""
+    """Robots around one object, the grasps that close the chain, gravity [m/s^2], a motion.
+
+    `gain_policy` names how the controllers' gains are chosen (`coop_pin.control.policies`):
+    "inertia_scaled" (any robot) or "paper" (Section V's gains).
+    """
 
     name: str
     robots: tuple[RobotSpec, ...]
@@ -108,6 +115,7 @@ class SceneSpec:
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     description: str = field(default="", compare=False)
     motion: MotionSpec | None = None
+    gain_policy: str = "inertia_scaled"
 
 
 def _tuples(values: dict, keys: tuple[str, ...]) -> dict:
@@ -136,6 +144,7 @@ def spec_from_dict(data: dict) -> SceneSpec:
         gravity=tuple(data["gravity"]),
         description=data.get("description", ""),
         motion=_motion_from_dict(data.get("motion")),
+        gain_policy=data.get("gain_policy", "inertia_scaled"),
     )
 
 
@@ -143,9 +152,10 @@ def _motion_from_dict(data: dict | None) -> MotionSpec | None:
     if data is None:
         return None
     return MotionSpec(
-        times=tuple(data["times"]),
-        poses=tuple(tuple(p) for p in data["poses"]),
+        times=tuple(data.get("times", ())),
+        poses=tuple(tuple(p) for p in data.get("poses", ())),
         internal_force=data.get("internal_force", 0.0),
         redundancy=data.get("redundancy", "hold"),
         align_offsets=tuple(data.get("align_offsets", ())),
+        kind=data.get("kind", "waypoints"),
     )

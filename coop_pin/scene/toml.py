@@ -4,6 +4,7 @@ Format (paths are relative to the file):
 
     name = "my_scene"
     gravity = [0.0, 0.0, -9.81]
+    gain_policy = "inertia_scaled"   # or "paper" (Section V's gains)
 
     [object]
     urdf = "box.urdf"           # a path, or a shipped name: "bar", "box"
@@ -28,6 +29,7 @@ Format (paths are relative to the file):
     type = "weld"               # or "point"
 
     [motion]                    # optional: what `coop-pin run` makes the object do
+    kind = "waypoints"          # or "paper" (Section V's trajectory: no times, poses)
     times = [0.0, 2.0]
     poses = [[0.0, 0.0, 0.4, 0.0, 0.0, 0.0], [0.05, 0.0, 0.45, 0.0, 0.0, 0.2]]
     internal_force = 10.0       # [N], tension between the grasps
@@ -91,7 +93,12 @@ def _number_or_numbers(value: Any) -> float | tuple[float, ...]:
             raise TypeError("a number or a list of numbers") from None
 
 
-_TOP = {"name": (_str, True), "gravity": (_vec3, False), "description": (_str, False)}
+_TOP = {
+    "name": (_str, True),
+    "gravity": (_vec3, False),
+    "description": (_str, False),
+    "gain_policy": (_str, False),
+}
 _OBJECT = {
     "urdf": (_str, True),
     "root_joint": (_str, False),
@@ -112,8 +119,9 @@ _ROBOT = {
 }
 _GRASP = {"robot": (_str, True), "object_frame": (_str, True), "type": (_str, False)}
 _MOTION = {
-    "times": (_numbers, True),
-    "poses": (lambda v: _rows(v), True),
+    "kind": (_str, False),
+    "times": (_numbers, False),
+    "poses": (lambda v: _rows(v), False),
     "internal_force": (_number, False),
     "redundancy": (_str, False),
     "align_offsets": (_numbers, False),
@@ -237,7 +245,12 @@ def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
     obj["source"] = resolve_source(obj.pop("urdf"), path.parent)
     motion = None
     if "motion" in data:
-        motion = MotionSpec(**_read_table(path, data["motion"], _MOTION, "motion", lines, "motion"))
+        fields = _read_table(path, data["motion"], _MOTION, "motion", lines, "motion")
+        for key in ("times", "poses"):
+            if fields.get("kind", "waypoints") == "waypoints" and key not in fields:
+                line = lines.of(key, "motion")
+                raise SceneFileError(path, f"motion.{key}", "missing (required)", line)
+        motion = MotionSpec(**fields)
     return SceneSpec(
         robots=_robots(path, data["robots"], lines),
         object=ObjectSpec(**obj),

@@ -1,4 +1,7 @@
-"""Consistent initial states: robot joints that close every grasp at position and velocity level.
+"""Grasp geometry that the plant, the desired signals and the controllers all need.
+
+Task axes and the grasp error on them; the object root joint's motion (`RootJointMotion`);
+consistent initial states: robot joints that close every grasp at position and velocity level.
 
 Given the object's configuration and velocity and each robot's posture guess, Newton steps on the
 grasp error (minimum-norm, so the redundant posture stays near the guess) put each grasp frame on
@@ -8,16 +11,25 @@ its object frame; the joint velocities then solve J_i dq_i = (object grasp-frame
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import InitialStateError
-from ..scene import Scene
+from .exceptions import InitialStateError
+from .scene import Scene
 
 _MAX_ITERATIONS = 200
 _TOLERANCE = 1e-13
 _SINGULAR = 1e-6
+
+
+class RootJointMotion(NamedTuple):
+    """Object root joint: configuration q, body velocity v, and a = dv/dt (Pinocchio)."""
+
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
 
 
 def object_configuration(

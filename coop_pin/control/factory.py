@@ -1,0 +1,92 @@
+"""The per-robot controllers of a scene, built without any plant.
+
+`make_controllers(scene, config, q0)` gives one `DecentralizedController` per robot: its own
+model (M known), its grasp's task axes, the gains of `config.policy`, the regressor, theta_hat(0)
+of `config.belief`, reset at the robot's joints in `q0`. Any plant can then drive them
+(coop-pin's, MuJoCo's, a real robot's): see `coop_pin.interfaces` for what `update` takes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..exceptions import SceneError
+from ..scene import Scene
+from .belief import Belief
+from .decentralized import DecentralizedController
+from .policies import GAIN_POLICIES, GainPolicy, InertiaScaledGains
+from .regressor import PinocchioRegressor
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """How the controllers of a scene are made.
+
+    Attributes:
+        policy: Gain policy (`PaperGains`, `InertiaScaledGains` or any object with the same
+            `gains` method).
+        belief: Initial parameter estimates (default: Section V's nominal model, a 43 % error).
+        adaptation: False sets Gamma = 0 (the non-adaptive baseline).
+        control_period: Sample period T of the discrete observer and adaptation [s].
+        compiled: Run `update` through the compiled kernel (None: when it was built).
+    """
+
+    policy: GainPolicy = field(default_factory=InertiaScaledGains)
+    belief: Belief = field(default_factory=Belief)
+    adaptation: bool = True
+    control_period: float = 1e-3
+    compiled: bool | None = None
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.control_period) and self.control_period > 0):
+            raise SceneError(f"control_period must be > 0 [s], got {self.control_period}")
+
+    @classmethod
+    def for_scene(cls, scene: Scene, **settings) -> ControllerConfig:
+        """The configuration with the gain policy the scene names (`SceneSpec.gain_policy`)."""
+        name = scene.spec.gain_policy
+        if name not in GAIN_POLICIES:
+            raise SceneError(f"gain policy '{name}' unknown; use one of {sorted(GAIN_POLICIES)}")
+        settings.setdefault("policy", GAIN_POLICIES[name]())
+        return cls(**settings)
+
+
+def make_controllers(
+    scene: Scene,
+    config: ControllerConfig,
+    q0: np.ndarray,
+    v0: np.ndarray | None = None,
+    t0: float = 0.0,
+) -> list[DecentralizedController]:
+    """One controller per robot of `scene`, reset at its joints of the combined `q0`.
+
+    Args:
+        scene: The built scene.
+        config: Gains, belief, adaptation, control period.
+        q0: Combined initial configuration (robots first, as `coop_pin.geometry.consistent_state`
+            returns it); each controller's gains that depend on the start (K = kappa M(q0)) and
+            its observer start there (qh(0) = q(0)).
+        v0: Combined initial velocity: when given, the observers start matched (ph(0) = dq(0));
+            otherwise ph(0) = 0 (theory §4.7).
+        t0: Time of the first sample [s].
+    """
+    controllers = []
+    for i, robot in enumerate(scene.robots):
+        start = scene.robot_q_index[i]
+        q_i = np.asarray(q0[start : start + robot.nq], dtype=float)
+        axes = scene.grasps[i].task_axes
+        regressor = PinocchioRegressor(robot.model)
+        gains = config.policy.gains(robot, axes, regressor, q_i)
+        if not config.adaptation:
+            gains = gains.without_adaptation()
+        controller = DecentralizedController(
+            robot, axes, gains, regressor, config.belief.initial_estimate(scene, i, regressor),
+            config.control_period, config.compiled,
+        )  # fmt: skip
+        v_start = scene.robot_v_index[i]
+        ph = None if v0 is None else v0[v_start : v_start + robot.nq]
+        controller.reset(q_i, t0, ph=ph)
+        controllers.append(controller)
+    return controllers

@@ -1,0 +1,17 @@
+"""Experiments: a scene's settings (`ExperimentConfig`), their assembly, and the run."""
+
+from .build import build_experiment, paper_experiment, scene_experiment
+from .config import BASELINES, LOOPS, MODES, ExperimentConfig
+from .experiment import Experiment, ExperimentFinished
+
+__all__ = [
+    "BASELINES",
+    "LOOPS",
+    "MODES",
+    "Experiment",
+    "ExperimentConfig",
+    "ExperimentFinished",
+    "build_experiment",
+    "paper_experiment",
+    "scene_experiment",
+]

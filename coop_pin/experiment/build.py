@@ -1,0 +1,59 @@
+"""Assemble an experiment: a scene's desired signals, initial state, plant and controllers.
+
+The pieces are the public ones a user of another simulator calls too: `desired_signals`,
+`initial_state` (coop_pin.desired.motion) and `make_controllers` (coop_pin.control.factory);
+here they meet coop-pin's Pinocchio plant. Section V is the built-in `paper` scene: its motion
+(`kind = "paper"`, theory §4.3-4.4) and gain policy (`"paper"`, §4.7) are in the scene itself.
+"""
+
+from __future__ import annotations
+
+from ..control.belief import true_parameters
+from ..control.factory import make_controllers
+from ..desired.motion import desired_signals, initial_state
+from ..desired.signals import DesiredSignals
+from ..plant.plant import Plant
+from ..plant.prescribed import PrescribedPathDynamics
+from ..scene import Scene, build_scene, friction_vector, paper_scene
+from .config import ExperimentConfig
+from .experiment import Experiment
+
+
+def build_experiment(
+    scene: Scene, config: ExperimentConfig, desired: DesiredSignals | None = None
+) -> Experiment:
+    """Plant, desired signals and controllers for `scene` (its `[motion]`, or `desired`).
+
+    Args:
+        scene: The built scene.
+        config: The run's settings (its controller part goes to `make_controllers`).
+        desired: Desired signals along another trajectory than the scene's `[motion]`.
+    """
+    if desired is None:
+        desired = desired_signals(scene, config.internal_force, config.literal_forces)
+    dynamics = None
+    if config.mode == "B":
+        dynamics = PrescribedPathDynamics(
+            scene, friction_vector(scene), desired.grasp_path, desired.object_motion,
+            config.plant.baumgarte,
+        )  # fmt: skip
+    plant = Plant(scene, config.plant, dynamics)
+    offset = config.object_offset if config.mode == "A" else ()
+    q0, v0 = initial_state(
+        scene, desired, offset, config.redundant_offset, matched=config.exact_start
+    )
+    plant.reset(q0, v0)
+    controller_config = config.controller_config(scene)
+    controllers = make_controllers(scene, controller_config, q0, v0 if config.exact_start else None)
+    theta_true = [true_parameters(scene, i, c.regressor) for i, c in enumerate(controllers)]
+    return Experiment(scene, config, plant, desired, controllers, theta_true)
+
+
+def scene_experiment(scene: Scene, config: ExperimentConfig | None = None) -> Experiment:
+    """The experiment of a scene along its `[motion]`, with its gain policy."""
+    return build_experiment(scene, config or ExperimentConfig())
+
+
+def paper_experiment(config: ExperimentConfig | None = None) -> Experiment:
+    """Section V of the paper on the closed-chain plant (Mode A), as theory §4.7 sets it up."""
+    return scene_experiment(build_scene(paper_scene()), config)

@@ -1,0 +1,123 @@
+"""The settings of a run, as data: `ExperimentConfig`.
+
+Its fields are flat so that a sweep or the command line names them directly
+(`parameter_scale`, `gains.ell`, `sensors.force_noise`, ...); `controller_config` turns the
+controller part into the `ControllerConfig` of `coop_pin.control.factory`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..control.belief import NOMINAL_SCALE, Belief
+from ..control.factory import ControllerConfig
+from ..control.policies import GAIN_POLICIES
+from ..exceptions import SceneError
+from ..plant.plant import PlantConfig
+from ..scene import Scene
+
+LOOPS = ("sampled", "continuous")
+MODES = ("A", "B")
+BASELINES = ("none", "no_adaptation", "true_velocity", "finite_difference")
+VELOCITY_SOURCE = {"true_velocity": "true", "finite_difference": "finite_difference"}
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """Settings of a run.
+
+    Attributes:
+        duration: Simulated time [s].
+        mode: "A" (the physical closed chain, default) or "B" (each robot alone on its prescribed
+            grasp path, where the paper's proof applies exactly; theory §4.5).
+        loop: "sampled" (zero-order hold at `control_period`) or "continuous".
+        control_period: Controller sample period [s] (also the log period).
+        plant: Plant settings (integrator, step, Baumgarte, sensors and their noise seed).
+        baseline: "none" (the paper's law), "no_adaptation" (Gamma = 0), "true_velocity" (the
+            law fed the true joint velocities instead of the observer's) or "finite_difference"
+            (fed backward differences of the encoder readings, the velocity sensor it replaces).
+        parameter_scale: theta_hat(0) = parameters of the plant scaled by this (1/0.7: nominal).
+        belief_sources: Per robot, a URDF of the same robot as the controller believes it (its
+            C/G parameters give theta_hat(0); M stays the plant's, Assumption 3). Overrides
+            `parameter_scale`; empty: use the scale.
+        friction_estimate: Initial friction estimates [N m s/rad].
+        adaptation_gain_scale: Multiplies the gain policy's adaptation gain Gamma;
+            `gains["Gamma"]` replaces it.
+        gains: Overrides of the gain policy's `Gains.build` keywords (alpha, beta, ..., Gamma).
+        object_offset: Initial error [x, y, theta] added to a planar object's desired pose in
+            Mode A (free objects start on their desired pose).
+        redundant_offset: Initial error added to each robot's last joint [rad].
+        internal_force: Desired internal (tension) force [N]; None: the scene motion's.
+        literal_forces: The paper's literal lambda_d1 = lambda_d2 = 40 [cos; sin] th_d
+            (inconsistent in Mode A; the Fig. 2 reading in Mode B).
+        exact_start: Start exactly on the desired motion (observer matched, no offsets) with
+            theta_hat(0) = theta (theory §6, item 7).
+    """
+
+    duration: float = 6.0
+    mode: str = "A"
+    loop: str = "sampled"
+    control_period: float = 1e-3
+    plant: PlantConfig = field(default_factory=PlantConfig)
+    baseline: str = "none"
+    parameter_scale: float = NOMINAL_SCALE
+    belief_sources: tuple[str, ...] = ()
+    friction_estimate: float = 0.0
+    adaptation_gain_scale: float = 1.0
+    gains: dict = field(default_factory=dict)
+    object_offset: tuple[float, ...] = (0.03, -0.03, 0.05)
+    redundant_offset: float = 0.05
+    internal_force: float | None = None
+    literal_forces: bool = False
+    exact_start: bool = False
+
+    def __post_init__(self) -> None:
+        if self.belief_sources and not all(isinstance(b, str) for b in self.belief_sources):
+            raise SceneError("belief_sources must be URDF paths, one per robot")
+        if self.mode not in MODES:
+            raise SceneError(f"mode '{self.mode}' unknown; use one of {MODES}")
+        if self.loop not in LOOPS:
+            raise SceneError(f"loop '{self.loop}' unknown; use one of {LOOPS}")
+        if self.baseline not in BASELINES:
+            raise SceneError(f"baseline '{self.baseline}' unknown; use one of {BASELINES}")
+        if not (np.isfinite(self.adaptation_gain_scale) and self.adaptation_gain_scale >= 0):
+            raise SceneError(
+                f"adaptation_gain_scale must be >= 0 (0: no adaptation), got "
+                f"{self.adaptation_gain_scale}"
+            )
+        if not self.duration > 0 or not self.control_period > 0:
+            raise SceneError("duration and control_period must be positive")
+        ratio = self.control_period / self.plant.dt
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise SceneError(
+                f"control_period {self.control_period} s must be a multiple of the plant step "
+                f"{self.plant.dt} s"
+            )
+
+    @property
+    def velocity_source(self) -> str:
+        """What the controllers' velocity comes from: "observer" unless a baseline says."""
+        return VELOCITY_SOURCE.get(self.baseline, "observer")
+
+    def belief(self) -> Belief:
+        """The controllers' initial estimates these settings ask for."""
+        if self.exact_start:
+            return Belief.exact()
+        return Belief(self.parameter_scale, tuple(self.belief_sources), self.friction_estimate)
+
+    def controller_config(self, scene: Scene) -> ControllerConfig:
+        """The controller factory's configuration: the scene's gain policy with these overrides."""
+        name = scene.spec.gain_policy
+        if name not in GAIN_POLICIES:
+            raise SceneError(f"gain policy '{name}' unknown; use one of {sorted(GAIN_POLICIES)}")
+        policy = GAIN_POLICIES[name](
+            adaptation_gain_scale=self.adaptation_gain_scale, overrides=dict(self.gains)
+        )
+        return ControllerConfig(
+            policy=policy,
+            belief=self.belief(),
+            adaptation=self.baseline != "no_adaptation",
+            control_period=self.control_period,
+        )
