@@ -1,4 +1,4 @@
-"""Closed forms of the paper's Section V system (shared/design/equations.md 4.1-4.2).
+"""Closed forms of the paper's Section V system (docs/theory.md 4.1-4.2).
 
 The planar 3R robot (l1 = l2 = 1 m, l3 = 0) and the bar, as the TRUE plant: every inertial quantity
 is 0.7 x nominal. These are the references the Pinocchio models are tested against, and the paper's
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 GRAVITY = 9.81
-SCALE = 0.7  # true plant = 0.7 x nominal (equations.md 4.1 "0.7 factor")
+SCALE = 0.7  # true plant = 0.7 x nominal (theory §4.1 "0.7 factor")
 A1, A2, A3, A4 = 5.0, 3.0, 3.05, 0.05  # nominal a1..a4 [kg m^2]
 BAR_MASS, BAR_INERTIA, BAR_HALF_LENGTH = 1.0, 0.25, 0.5  # nominal m_o [kg], I_o [kg m^2], [m]
 
@@ -59,7 +59,7 @@ def mass_matrix(q: np.ndarray) -> np.ndarray:
 def coriolis_matrix(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
     """Christoffel C_i(q, dq) = 0.7 [[-a2 s2 dq2, -a2 s2 (dq1 + dq2), 0], [a2 s2 dq1, 0, 0], 0].
 
-    equations.md 4.1.
+    theory §4.1.
     """
     s2 = np.sin(q[1])
     return SCALE * np.array(

@@ -78,7 +78,7 @@ def _shared_plan(experiment: Any) -> Any:
     """The experiment's plan, made once per process for every run with the same desired signals.
 
     The desired signals depend on the scene, the motion's duration and sampling, and the desired
-    forces, not on gains, parameter errors, initial offsets or sensors (equations.md 4.3-4.5);
+    forces, not on gains, parameter errors, initial offsets or sensors (theory §4.3-4.5);
     the plan is the one the run would compute itself, so a row does not depend on its neighbours.
     """
     c = experiment.config

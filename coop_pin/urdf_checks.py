@@ -2,7 +2,7 @@
 
 urdfdom (inside Pinocchio) prints the real reason of a parse failure on C-level stderr and raises a
 generic error; yourdfpy accepts syntax errors and missing links; neither rejects negative masses or
-non-PSD inertias (shared/design/pinocchio-notes.md). These functions close those gaps.
+non-PSD inertias (checked by hand on pin 4.1). These functions close those gaps.
 """
 
 from __future__ import annotations

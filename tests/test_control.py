@@ -1,4 +1,4 @@
-"""The pieces of the paper's law, equation by equation (equations.md Section 6, items 3-4, 13)."""
+"""The pieces of the paper's law, equation by equation (theory §6, items 3-4, 13)."""
 
 import numpy as np
 import pinocchio as pin

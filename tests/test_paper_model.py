@@ -1,4 +1,4 @@
-"""The Pinocchio models of the paper scene equal the closed forms of equations.md 4.1-4.2."""
+"""The Pinocchio models of the paper scene equal the closed forms of theory §4.1-4.2."""
 
 import numpy as np
 import pinocchio as pin

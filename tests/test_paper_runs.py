@@ -1,6 +1,6 @@
 """Section V on the closed-chain plant (Mode A) and on prescribed paths (Mode B).
 
-The claims of the paper, each from a run of the real plant (equations.md Section 6, items 6-15).
+The claims of the paper, each from a run of the real plant (theory §6, items 6-15).
 """
 
 from dataclasses import replace
@@ -116,7 +116,7 @@ def test_exact_parameters_converge_from_an_offset(offset_exact_parameters):
 
 
 def test_momentum_invariant_holds_along_a_continuous_run(offset_exact_parameters):
-    """sum_i DF_i + 0.7 m_o (xdot_o - xdot_d)_xy = const (equations.md 4.5)."""
+    """sum_i DF_i + 0.7 m_o (xdot_o - xdot_d)_xy = const (theory §4.5)."""
     _, result = offset_exact_parameters
     a = result.arrays
     momentum = a["robot1.DF"] + a["robot2.DF"]
@@ -170,7 +170,7 @@ def test_adaptive_run_tracks_and_learns(adaptive):
 
 
 def test_paper_gains_do_not_satisfy_the_sufficient_condition(adaptive):
-    """equations.md 4.7: the suggested gains work but (37) asks for a far larger l."""
+    """theory §4.7: the suggested gains work but (37) asks for a far larger l."""
     experiment, _ = adaptive
     c = experiment.controllers[0]
     path = [experiment.desired(t)[0].q for t in np.linspace(0, 4, 9)]

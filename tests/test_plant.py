@@ -68,7 +68,7 @@ def test_rk4_is_fourth_order_on_the_planar_root_joint(paper):
 
 
 def closed_form_kkt(q, v, friction):
-    """Dense KKT of equations.md 4.6 (no controller term), from the paper's closed forms only.
+    """Dense KKT of theory §4.6 (no controller term), from the paper's closed forms only.
 
     Unknowns: ddq_1, ddq_2, xddot_o (world), lambda_1, lambda_2 (force on robot i, world).
     """

@@ -1,4 +1,4 @@
-"""The adaptation law (41) and its velocity-free discrete form (47) (equations.md 2.7).
+"""The adaptation law (41) and its velocity-free discrete form (47) (theory §2.7).
 
 d(thh)/dt = -Gamma Y' (s + r)                                               (41)
 thh_{k+1} = thh_k - Gamma Y_k' (sigma_{k+1} - sigma_k)                      (47), discrete
@@ -21,7 +21,7 @@ def sigma_increment(
     Lambda: np.ndarray,
     dt: float,
 ) -> np.ndarray:
-    """sigma_{k+1} - sigma_k = int_{t_k}^{t_k+1} (s + r), from positions only (equations.md 2.7)."""
+    """sigma_{k+1} - sigma_k = int_{t_k}^{t_k+1} (s + r), from positions only (theory §2.7)."""
     integral_dq_r = 0.5 * dt * (dq_r_prev + dq_r)
     integral_z = 0.5 * dt * (z_prev + z)
     return (q - q_prev) + (z - z_prev) - integral_dq_r + Lambda @ integral_z

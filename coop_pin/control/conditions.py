@@ -1,7 +1,7 @@
 """The sufficient conditions (35)-(37) of the stability proof, evaluated for a robot and gains.
 
 Bounds are taken over sampled configurations (e.g. along the desired path) within a ball
-norm(x) <= x_max of the Lyapunov state x = [s; r; DF] (equations.md 2.6):
+norm(x) <= x_max of the Lyapunov state x = [s; r; DF] (theory §2.6):
 
     k_c   >= norm(C(q, a)) / norm(a)                        (P4; Cauchy-Schwarz over a basis)
     delta_1 = k_c v_r,  delta_2 = k_c (x_max + v_r),  delta_3 = k_c (x_max + 2 v_r)     (35)

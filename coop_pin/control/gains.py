@@ -80,7 +80,7 @@ class Gains:
         k_f: float = 5.0,
         Gamma: float | np.ndarray = 1.0,
     ) -> Gains:
-        """Gains from scalars (times I), diagonals or matrices; defaults of equations.md 4.7."""
+        """Gains from scalars (times I), diagonals or matrices; defaults of theory §4.7."""
         gains = cls(
             alpha=_as_matrix(alpha, n),
             beta=_as_matrix(beta, o),

@@ -3,7 +3,7 @@
 (6) of the paper: M ddq + C dq + D dq + G = Y(q, dq, ddq) theta. Pinocchio gives Y for the 10
 inertial parameters of every body (`computeJointTorqueRegressor`); many columns are never excited or
 only in combinations, so the columns are reduced to a base (identifiable) set by a column-pivoted QR
-of the regressor stacked at random states. The controller's regressor (equations.md 2.4,
+of the regressor stacked at random states. The controller's regressor (theory §2.4,
 Y(v) theta = C(q, dq_r) dq_r + D dq_r + G(q)) is the one at zero acceleration plus one viscous
 friction column per joint.
 """
@@ -94,7 +94,7 @@ def find_base_parameters(
 class PinocchioRegressor:
     """Y(q, u) theta = C(q, u) u + D u + G(q) for any robot: base columns plus friction columns.
 
-    theta = [base inertial parameters of C and G; viscous friction d_1..d_n] (equations.md 2.4).
+    theta = [base inertial parameters of C and G; viscous friction d_1..d_n] (theory §2.4).
 
     Args:
         model: The robot's model (only its structure matters for Y).

@@ -1,4 +1,4 @@
-"""Each robot's desired signals from the object's desired motion (equations.md 4.3-4.5).
+"""Each robot's desired signals from the object's desired motion (theory §4.3-4.5).
 
 For robot i holding object frame c_i:
 - p_di, dp_di, ddp_di: placement, velocity and classical acceleration of c_i along x_d(t);
@@ -53,7 +53,7 @@ class DesiredPathError(CoopPinError, ValueError):
 class AlignLastLink:
     """Planar redundancy: the joint angles of each robot sum to theta_d(t) + offset_i.
 
-    With the paper's robots this keeps link 3 aligned with the bar (equations.md 4.4:
+    With the paper's robots this keeps link 3 aligned with the bar (theory §4.4:
     q_d3 = th_d - q_d1 - q_d2 + c_i, c_1 = 0, c_2 = pi).
     """
 

@@ -1,4 +1,4 @@
-"""Desired object motions: the paper's (equations.md 4.3), minimum-jerk waypoints, any callable.
+"""Desired object motions: the paper's (theory §4.3), minimum-jerk waypoints, any callable.
 
 A trajectory maps t [s] to the object's desired pose, velocity and acceleration in world axes. A
 planar trajectory returns (x, y, theta) triples; `root_joint_motion` turns either kind into the

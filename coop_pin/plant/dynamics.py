@@ -3,7 +3,7 @@
     M(q) a + h(q, v) = tau - D v + J_c(q)' lambda,     J_c a = -Jdot_c v - Kd J_c v - Kp e   (4.6)
 
 `pin.constraintDynamics` solves it with the proximal method (mu > 0: the z row of a point grasp in a
-planar scene is redundant, and mu = 0 returns NaN silently; shared/design/pinocchio-notes.md).
+planar scene is redundant, and mu = 0 returns NaN silently, as seen with pin 4.1).
 lambda_i is the wrench ON robot i BY the object at its grasp point, in world axes.
 """
 
@@ -150,7 +150,7 @@ class ClosedChainDynamics:
         """Accelerations when the torques depend on the measured wrenches: tau = tau0 + gain lambda.
 
         `gain` is nv x len(task_rows): it maps the task-axis components of the grasp wrenches to
-        joint torques (equations.md Section 3 step 5: tau = tau0 + M J^+ gamma lambda). The
+        joint torques (theory §3 step 5: tau = tau0 + M J^+ gamma lambda). The
         accelerations, wrenches and torques are solved together (no one-step delay):
             M da = J' dl + G (l0 + dl),  J da = 0,   around the solution (a0, l0) for tau0.
         """

@@ -1,4 +1,4 @@
-"""Mode B (equations.md 4.5): each robot alone, its grasp frame held on a prescribed path.
+"""Mode B (theory §4.5): each robot alone, its grasp frame held on a prescribed path.
 
 The object is kinematic (it follows the desired motion exactly and pushes back on nothing); each
 robot i obeys
