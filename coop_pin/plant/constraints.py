@@ -4,7 +4,8 @@ A point grasp is a 3D point constraint (the robot's grasp point coincides with t
 origin; a force, no moment), a weld a 6D constraint (force and moment). The robot is joint 1 of the
 constraint, the object joint 2, and the reference frame is LOCAL_WORLD_ALIGNED, so that
 `contact_force` is the wrench exerted ON the robot BY the object, at the grasp point, in world axes
-(Pinocchio 4.1: M a + h = tau + J' lambda with J = J_c1 - J_c2; `test_constraint_dynamics_equals_a_kkt_built_from_the_closed_forms` checks it).
+(Pinocchio 4.1: M a + h = tau + J' lambda with J = J_c1 - J_c2; the test
+`test_constraint_dynamics_equals_a_kkt_built_from_the_closed_forms` checks it).
 """
 
 from __future__ import annotations
