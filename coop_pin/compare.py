@@ -1,7 +1,10 @@
-"""Side-by-side runs of the paper scene: the law, adaptation off, and true velocities.
+"""Side-by-side runs of the paper scene: the law, adaptation off, true velocities, a classic PD.
 
 `compare_baselines` runs the same scenario (Mode A, the 0.7 uncertainty, the 4.7 initial offsets)
-three ways and returns one row per run; `markdown_table` prints them.
+several ways and returns one row per run; `markdown_table` prints them. "joint_pd" replaces the
+paper's controllers by `JointPDController`s (joint PD, gravity compensation on the nominal model,
+J' feedforward of the desired wrench): a controller written to the `Controller` protocol, run
+through the same loop, log and metrics.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 from typing import Any
 
+from .control.factory import make_pd_controllers
 from .experiment import ExperimentConfig, paper_experiment
 from .metrics import compute_metrics
 
@@ -18,18 +22,26 @@ LABELS = {
     "no_adaptation": "non-adaptive (Gamma = 0), observer",
     "true_velocity": "adaptive, true joint velocities",
     "finite_difference": "adaptive, finite differences of the encoders",
+    "joint_pd": "joint PD + nominal gravity compensation + J' feedforward (no force feedback)",
 }
 
 
 def compare_baselines(
     config: ExperimentConfig | None = None,
-    baselines: Sequence[str] = ("none", "no_adaptation", "true_velocity"),
+    baselines: Sequence[str] = ("none", "no_adaptation", "true_velocity", "joint_pd"),
 ) -> list[dict[str, Any]]:
     """One row per baseline: final object error, final force error, torque RMS (robot 1)."""
     config = config or ExperimentConfig()
     rows, plan = [], None
     for baseline in baselines:
-        experiment = paper_experiment(replace(config, baseline=baseline))
+        law = "none" if baseline == "joint_pd" else baseline
+        experiment = paper_experiment(replace(config, baseline=law))
+        if baseline == "joint_pd":
+            q0 = experiment.plant.q
+            belief = config.belief()
+            experiment.controllers = make_pd_controllers(
+                experiment.scene, q0, belief, control_period=config.control_period
+            )
         if plan is None and config.loop == "sampled":
             plan = experiment.plan()  # the same desired signals for every baseline
         result = experiment.run(plan=plan)
@@ -46,6 +58,7 @@ def compare_baselines(
                 "force_error_final": first["force_error_final"],
                 "torque_rms": first["torque_rms"],
                 "torque_chatter_rms": first["torque_chatter_rms"],
+                "force_error_max_after_settle": first["force_error_max_after_settle"],
             }
         )
     return rows

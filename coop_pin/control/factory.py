@@ -8,13 +8,15 @@ of `config.belief`, reset at the robot's joints in `q0`. Any plant can then driv
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+import pinocchio as pin
 
 from ..exceptions import SceneError
 from ..scene import Scene
-from .belief import Belief
+from .baselines import JointPDController
+from .belief import Belief, scaled_model
 from .decentralized import DecentralizedController
 from .policies import GAIN_POLICIES, GainPolicy, InertiaScaledGains
 from .regressor import PinocchioRegressor
@@ -88,5 +90,34 @@ def make_controllers(
         v_start = scene.robot_v_index[i]
         ph = None if v0 is None else v0[v_start : v_start + robot.nq]
         controller.reset(q_i, t0, ph=ph)
+        controllers.append(controller)
+    return controllers
+
+
+def make_pd_controllers(
+    scene: Scene,
+    q0: np.ndarray,
+    belief: Belief | None = None,
+    bandwidth: float = 20.0,
+    control_period: float = 1e-3,
+) -> list[JointPDController]:
+    """The classic baseline per robot: joint PD, gravity compensation on the believed model.
+
+    Kp = w^2 diag M(q0) and Kd = 2 w diag M(q0) (critically damped joints of bandwidth w
+    [rad/s]); the gravity model is the belief's (`Belief.parameter_scale`; sources are not
+    read here).
+    """
+    belief = belief or Belief()
+    controllers = []
+    for i, robot in enumerate(scene.robots):
+        start = scene.robot_q_index[i]
+        q_i = np.asarray(q0[start : start + robot.nq], dtype=float)
+        inertia = np.diag(pin.crba(robot.model, robot.model.createData(), q_i)).copy()
+        believed = replace(robot, model=scaled_model(robot.model, belief.parameter_scale))
+        controller = JointPDController(
+            believed, scene.grasps[i].task_axes, bandwidth**2 * inertia, 2 * bandwidth * inertia,
+            control_period,
+        )  # fmt: skip
+        controller.reset(q_i)
         controllers.append(controller)
     return controllers

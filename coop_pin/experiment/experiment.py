@@ -11,6 +11,7 @@ from ..control.decentralized import DecentralizedController
 from ..desired.signals import DesiredSignals
 from ..desired.table import DesiredTable, tabulate
 from ..exceptions import CoopPinError
+from ..interfaces import Controller
 from ..metrics import add_law_signals
 from ..plant.plant import Plant
 from ..scene import Scene
@@ -35,7 +36,7 @@ class Experiment:
     config: ExperimentConfig
     plant: Plant
     desired: DesiredSignals
-    controllers: list[DecentralizedController]
+    controllers: list[DecentralizedController] | list[Controller]
     theta_true: list[np.ndarray]
     _ran: bool = field(default=False, repr=False)
 
@@ -84,6 +85,7 @@ class Experiment:
                 self.plant, self.controllers, self.desired, c.duration, c.control_period,
                 c.velocity_source, progress, plan,
             )  # fmt: skip
-        if result.arrays["t"].size:
+        laws = [isinstance(c, DecentralizedController) for c in self.controllers]
+        if result.arrays["t"].size and all(laws):
             add_law_signals(result.arrays, self.controllers, self.theta_true)
         return result
