@@ -113,8 +113,17 @@ def write_figures(
             arrays, "residual.position", "grasp constraint residual", "[m]", p, log=True
         ),
     }
+    # a controller other than the paper's law logs no s, V or theta_hat: those figures are left out
+    needs = {
+        "fig3_residual_s.png": f"{first}.s",
+        "lyapunov.png": f"{first}.V",
+        "parameters.png": f"{first}.theta_hat",
+        "constraint_residual.png": "residual.position",
+    }
     paths = []
     for name, job in jobs.items():
+        if name in needs and needs[name] not in arrays:
+            continue
         job(folder / name)
         paths.append(folder / name)
     return paths

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .control.decentralized import DecentralizedController
 from .experiment import Experiment
 from .log import write_json, write_npz
 from .metrics import compute_metrics
@@ -35,8 +36,22 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
     robots = []
     for i, (robot, controller) in enumerate(zip(scene.robots, experiment.controllers, strict=True)):
         start = scene.robot_v_index[i]
+        law = (
+            {
+                "gains": {
+                    k: np.asarray(v).tolist()
+                    for k, v in dataclasses.asdict(controller.gains).items()
+                },
+                "parameter_names": controller.regressor.names,
+                "theta_true": experiment.theta_true[i].tolist(),
+                "theta_hat_initial": controller.theta_hat_0.tolist(),
+            }
+            if isinstance(controller, DecentralizedController)
+            else {}
+        )
         robots.append(
             {
+                "controller": type(controller).__name__,
                 "name": robot.name,
                 "urdf": str(robot.urdf_path),
                 "base_position": robot.base_placement.translation.tolist(),
@@ -47,14 +62,8 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
                 "true_friction": experiment.plant.dynamics.friction[
                     start : start + robot.nq
                 ].tolist(),
-                "gains": {
-                    k: np.asarray(v).tolist()
-                    for k, v in dataclasses.asdict(controller.gains).items()
-                },
-                "parameter_names": controller.regressor.names,
-                "theta_true": experiment.theta_true[i].tolist(),
-                "theta_hat_initial": controller.theta_hat_0.tolist(),
             }
+            | law
         )
     return {
         "package_version": __version__,

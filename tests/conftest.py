@@ -1,5 +1,9 @@
 """Session fixtures: the built-in scenes are built once."""
 
+import importlib.util
+from pathlib import Path
+from types import ModuleType
+
 import numpy as np
 import pytest
 
@@ -19,3 +23,15 @@ def panda_pair():
 @pytest.fixture()
 def rng():
     return np.random.default_rng(20051212)
+
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def load_example(name: str) -> ModuleType:
+    """The module of examples/NAME.py (its `__main__` part does not run)."""
+    spec = importlib.util.spec_from_file_location(f"example_{name}", EXAMPLES / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

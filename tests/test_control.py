@@ -97,8 +97,9 @@ def evaluate(robot, gains, x, velocity_for_rates):
 @pytest.fixture()
 def gains():
     return Gains.build(
-        3, 2, 9, alpha=[5, 4, 3], beta=[10, 7], gamma=[0.02, 0.05], Lambda=[30, 20, 25]
-    )
+        3, 2, 9, alpha=[5, 4, 3], beta=[10, 7], gamma=[0.02, 0.05], Lambda=[30, 20, 25],
+        Gamma=1.0,
+    )  # fmt: skip
 
 
 def test_identity_12_s_in_terms_of_the_errors(robot, rng, gains):
@@ -248,14 +249,14 @@ def test_sigma_increment_is_the_integral_of_s_plus_r():
 )
 def test_bad_gains_are_rejected(kw, message):
     with pytest.raises(GainError) as e:
-        Gains.build(3, 2, 9, **kw)
+        Gains.build(3, 2, 9, **({"Gamma": 1.0} | kw))
     assert str(e.value).startswith(message)
 
 
 def test_zero_adaptation_gain_is_the_non_adaptive_baseline():
     gains = Gains.build(3, 2, 9, Gamma=0.0)
     assert not gains.Gamma.any()
-    assert not Gains.build(3, 2, 9).without_adaptation().Gamma.any()
+    assert not Gains.build(3, 2, 9, Gamma=1.0).without_adaptation().Gamma.any()
 
 
 def test_lyapunov_series_is_the_lyapunov_function_at_each_sample(rng):

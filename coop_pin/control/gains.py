@@ -71,6 +71,7 @@ class Gains:
         o: int,
         p: int,
         *,
+        Gamma: float | np.ndarray,
         alpha: float | np.ndarray = 5.0,
         beta: float | np.ndarray = 10.0,
         gamma: float | np.ndarray = 0.02,
@@ -78,9 +79,12 @@ class Gains:
         ell: float = 30.0,
         K: float | np.ndarray = 20.0,
         k_f: float = 5.0,
-        Gamma: float | np.ndarray = 1.0,
     ) -> Gains:
-        """Gains from scalars (times I), diagonals or matrices; defaults of theory §4.7."""
+        """Gains from scalars (times I), diagonals or matrices; defaults of theory §4.7.
+
+        Gamma has no default: Section V's is per parameter (`policies.PaperGains`), other
+        robots' weighted by inertia (`policies.InertiaScaledGains`); 0 switches adaptation off.
+        """
         gains = cls(
             alpha=_as_matrix(alpha, n),
             beta=_as_matrix(beta, o),

@@ -1,0 +1,46 @@
+"""Every script in examples/ runs as a user would run it, and does what it says."""
+
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import EXAMPLES, load_example
+
+
+def run_script(name, *args):
+    done = subprocess.run(
+        [sys.executable, str(EXAMPLES / f"{name}.py"), *args],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def test_the_closed_loop_converges_as_the_paper_run_does():
+    out = run_script("closed_loop", "6")
+    start, end = map(float, re.search(r"start (\S+) m, end (\S+) m", out).groups())
+    assert start > 0.04 and end < 3e-4  # `coop-pin run paper`: 2.71e-4 m at 6 s
+
+
+def test_an_own_controller_runs_through_the_loop_log_metrics_and_figures(tmp_path):
+    summary = load_example("own_controller").main(str(tmp_path))
+    assert summary.status == "completed"
+    with np.load(tmp_path / "trajectory.npz") as log:
+        assert log["robot1.dq_estimate"].shape == log["robot1.q"].shape
+        # the estimate follows the true joint velocity (a filtered difference of the encoders)
+        late = log["t"] > 1.0
+        error = np.abs(log["robot1.dq_estimate"][late] - log["robot1.dq"][late]).max()
+        assert error < 0.1 * np.abs(log["robot1.dq"][late]).max()
+    assert summary.metrics["object_position_error_final"] < 2e-2
+    assert (tmp_path / "fig1_object.png").is_file() and not (tmp_path / "lyapunov.png").exists()
+
+
+def test_the_mujoco_example_converges():
+    pytest.importorskip("mujoco")
+    if not (EXAMPLES / "mujoco_plant.py").is_file():
+        pytest.skip("no MuJoCo example yet")
+    out = run_script("mujoco_plant", "6")
+    end = float(re.search(r"end (\S+) m", out).group(1))
+    assert end < 3e-4
