@@ -27,9 +27,11 @@ class ComputedTorque:
         self.q_last, self.dq = None, np.zeros(robot.nq)
 
     def reset(self, q, t=0.0):
+        """Start at encoder reading q, at rest."""
         self.q_last, self.dq = np.array(q, dtype=float), np.zeros(self.robot.nq)
 
     def update(self, q, wrench, desired, *, frame="world", t=None):
+        """The torque from this sample's encoders (the wrench is not fed back)."""
         model, data, frame_id = self.robot.model, self.data, self.robot.grasp_frame_id
         self.dq = 0.8 * self.dq + 0.2 * (q - self.q_last) / self.dt  # filtered difference
         self.q_last = np.array(q, dtype=float)
@@ -41,9 +43,11 @@ class ComputedTorque:
         return M @ acceleration + h - J.T @ desired.force  # [N m]
 
     def log_layout(self):
+        """The log keeps the velocity estimate."""
         return {"dq_estimate": (self.robot.nq,)}
 
     def log_values(self):
+        """The velocity estimate of the last update."""
         return [self.dq.copy()]
 
 
