@@ -15,6 +15,7 @@ plots and playback read the logs.
 `examples/` has the loop written out (measure, update, apply, step).
 """
 
+from ._version import __version__
 from .control.baselines import JointPDController
 from .control.belief import Belief
 from .control.decentralized import DecentralizedController
@@ -73,7 +74,6 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'coop_pin' has no attribute '{name}'")
 
 
-__version__ = "0.1.0"
 
 __all__ = [
     "Belief",

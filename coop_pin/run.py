@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ._version import __version__
 from .control.decentralized import DecentralizedController
 from .experiment import Experiment
 from .log import write_json, write_npz
@@ -30,8 +31,6 @@ class RunSummary:
 
 def metadata(experiment: Experiment) -> dict[str, Any]:
     """The scene and settings as run (JSON-ready)."""
-    from . import __version__
-
     scene, config = experiment.scene, experiment.config
     robots = []
     for i, (robot, controller) in enumerate(zip(scene.robots, experiment.controllers, strict=True)):

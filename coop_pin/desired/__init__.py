@@ -1,0 +1,15 @@
+"""Desired signals: object motions, each robot's desired joints, grasp motion and forces, plans."""
+
+from .motion import desired_signals, initial_state, motion_trajectory
+from .signals import DesiredPathError, DesiredSignals
+from .table import DesiredTable, tabulate
+
+__all__ = [
+    "DesiredPathError",
+    "DesiredSignals",
+    "DesiredTable",
+    "desired_signals",
+    "initial_state",
+    "motion_trajectory",
+    "tabulate",
+]
