@@ -1,0 +1,359 @@
+"""The MuJoCo plant against coop-pin's own: same dynamics, same readings, same closed loop."""
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+mujoco = pytest.importorskip("mujoco")
+
+from coop_pin import CoopPinError, SceneError  # noqa: E402
+from coop_pin.experiment import ExperimentConfig, scene_experiment  # noqa: E402
+from coop_pin.interfaces import GroundTruth, Plant  # noqa: E402
+from coop_pin.plant import mujoco as mujoco_plant  # noqa: E402
+from coop_pin.plant.initial import consistent_state, object_configuration  # noqa: E402
+from coop_pin.plant.mujoco import MujocoConfig, MujocoNotInstalled, MujocoPlant  # noqa: E402
+from coop_pin.plant.plant import Plant as PinocchioPlant  # noqa: E402
+from coop_pin.plant.statics import gravity_compensation  # noqa: E402
+from coop_pin.scene import build_scene, builtin_scene  # noqa: E402
+
+SCENES = ["paper", "panda_pair"]
+
+
+def load_agreement():
+    """benchmarks/mujoco_agreement.py (the hand-written sampled loop), as a module."""
+    path = Path(__file__).parents[1] / "benchmarks" / "mujoco_agreement.py"
+    spec = importlib.util.spec_from_file_location("mujoco_agreement", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def moving_state(scene):
+    """A consistent state with the object moving (and turned, off its start)."""
+    if scene.planar:
+        q_object = object_configuration(scene, (1.25, 1.0, 0.0), (0.0, 0.0, 0.1))
+        return consistent_state(scene, q_object, np.array([0.2, -0.1, 0.5]))
+    q_object = object_configuration(scene, (0.0, 0.0, 0.4), (0.05, 0.0, 0.1))
+    return consistent_state(scene, q_object, np.array([0.05, 0.02, -0.03, 0.1, 0.2, -0.1]))
+
+
+def resting_state(scene):
+    position = (1.25, 1.0, 0.0) if scene.planar else (0.0, 0.0, 0.4)
+    return consistent_state(
+        scene, object_configuration(scene, position, (0, 0, 0)), np.zeros(6 - 3 * scene.planar)
+    )
+
+
+def object_velocity_map(scene, q, v):
+    """T and dT/dt v with v_mujoco = T v_pinocchio (the object's block; robots: identity).
+
+    Planar: MuJoCo's slide velocities are R(theta) times Pinocchio's local ones; free: MuJoCo's
+    linear velocity is world axes (R v_local), its angular one local like Pinocchio's.
+    """
+    T, Tdot_v = np.eye(scene.model.nv), np.zeros(scene.model.nv)
+    o, q_object, v_object = scene.object_v_index, q[scene.object_q_index :], v[scene.object_v_index :]
+    if scene.planar:
+        c, s = q_object[2], q_object[3]
+        R = np.array([[c, -s], [s, c]])
+        T[o : o + 2, o : o + 2] = R
+        Tdot_v[o : o + 2] = R @ (v_object[2] * np.array([-v_object[1], v_object[0]]))
+    else:
+        R = pin.XYZQUATToSE3(q_object).rotation
+        T[o : o + 3, o : o + 3] = R
+        Tdot_v[o : o + 3] = R @ np.cross(v_object[3:], v_object[:3])
+    return T, Tdot_v
+
+
+def random_configuration(model):
+    """pin.randomConfiguration, with the object's unbounded position entries set to 0."""
+    q = pin.randomConfiguration(model)
+    q[~np.isfinite(q)] = 0.0
+    return q
+
+
+@pytest.fixture(scope="module", params=SCENES)
+def scene(request):
+    return build_scene(builtin_scene(request.param))
+
+
+def test_the_plant_has_the_members_of_the_protocol(scene):
+    plant = MujocoPlant(scene)
+    assert isinstance(plant, Plant)
+    assert plant.dt == 1e-3
+    assert isinstance(plant.ground_truth(), GroundTruth)
+
+
+def test_mass_matrix_and_bias_forces_equal_pinocchio(scene, rng):
+    """M(q) and C(q, v) v + G(q) at random states, in Pinocchio's coordinates.
+
+    With v_mj = T v: M = T' M_mj T and C v + G = T' (b_mj + M_mj dT/dt v). Only the raised zero
+    masses and inertias (1e-10, paper scene) separate them: 6e-10 and 2e-9 measured.
+    """
+    plant, model = MujocoPlant(scene), scene.model
+    data = model.createData()
+    for _ in range(20):
+        q, v = random_configuration(model), rng.normal(0, 1, model.nv)
+        plant.reset(q, v)
+        plant.wrenches_in_world()  # runs mj_forward
+        M_mj = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(plant.mj_model, plant.mj_data, M_mj)
+        T, Tdot_v = object_velocity_map(scene, q, v)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        np.testing.assert_allclose(T.T @ M_mj @ T, M, atol=1e-8)
+        bias = T.T @ (plant.mj_data.qfrc_bias + M_mj @ Tdot_v)
+        np.testing.assert_allclose(bias, pin.rnea(model, data, q, v, np.zeros(model.nv)), atol=1e-8)
+
+
+def test_reset_round_trip_and_the_object_state_match_pinocchio(scene, rng):
+    """q, v in and out; the object's pose and world velocity are Pinocchio's root joint's."""
+    plant, model = MujocoPlant(scene), scene.model
+    data = model.createData()
+    root = model.getJointId("object/root_joint")
+    for _ in range(10):
+        q, v = random_configuration(model), rng.normal(0, 1, model.nv)
+        plant.reset(q, v, t=0.25)
+        np.testing.assert_allclose(plant.q, q, atol=1e-14)  # quaternions keep their sign
+        np.testing.assert_allclose(plant.v, v, atol=1e-14)
+        assert plant.t == 0.25
+        pin.forwardKinematics(model, data, q, v)
+        truth = plant.ground_truth()
+        expected_pose = pin.SE3ToXYZQUAT(data.oMi[root])
+        np.testing.assert_allclose(truth.object_pose[:3], expected_pose[:3], atol=1e-12)
+        rotation = pin.Quaternion(*truth.object_pose[[6, 3, 4, 5]]).matrix()
+        np.testing.assert_allclose(rotation, data.oMi[root].rotation, atol=1e-12)
+        world = pin.getVelocity(model, data, root, pin.LOCAL_WORLD_ALIGNED).vector
+        np.testing.assert_allclose(truth.object_velocity, world, atol=1e-12)
+        np.testing.assert_allclose(truth.joint_positions, q[: scene.object_q_index])
+        np.testing.assert_allclose(truth.joint_velocities, v[: scene.object_v_index])
+
+
+def test_the_weld_moment_is_read_through_mujocos_weld_jacobian(rng):
+    """The rows decoded in `_read_wrenches` are MuJoCo's: J = [Jp_arm - Jp_obj; A (Jr_arm - Jr_obj)]."""
+    scene = build_scene(builtin_scene("panda_pair"))
+    plant = MujocoPlant(scene)
+    plant.reset(*moving_state(scene))
+    plant.wrenches_in_world()
+    m, d = plant.mj_model, plant.mj_data
+    J = np.zeros((d.nefc, m.nv))
+    if d.efc_J.size == d.nefc * m.nv:
+        J[:] = d.efc_J.reshape(d.nefc, m.nv)
+    else:
+        mujoco.mju_sparse2dense(J, d.efc_J, d.efc_J_rownnz, d.efc_J_rowadr, d.efc_J_colind)
+    for k, row in enumerate(plant._efc_rows):
+        jacobians = []
+        for site in (plant._arm_sites[k], plant._object_sites[k]):
+            jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+            mujoco.mj_jacSite(m, d, jacp, jacr, site)
+            jacobians.append((jacp, jacr))
+        (jp_arm, jr_arm), (jp_object, jr_object) = jacobians
+        np.testing.assert_allclose(J[row : row + 3], jp_arm - jp_object, atol=1e-14)
+        np.testing.assert_allclose(J[row + 3 : row + 6], plant._weld_map(k) @ (jr_arm - jr_object), atol=1e-14)
+    # and J' efc_force is MuJoCo's constraint force
+    np.testing.assert_allclose(J.T @ d.efc_force, d.qfrc_constraint, atol=1e-10)
+
+
+def test_wrenches_agree_with_pinocchio_and_the_states_stay_close(scene, rng):
+    """Same consistent moving state and torques (gravity compensation + 0.2 N m noise), 0.2 s.
+
+    The wrenches differ by MuJoCo's soft constraint: at t = 0 by its regularisation
+    (1 - dmax = 1e-4 of A's diagonal), later by the residual's spring-damper force, integrated
+    by RK4 across a 2 ms constraint time constant at 1 ms steps (the Panda's fast wrists feel it
+    most: at 0.25 ms steps the difference drops tenfold). Measured, relative to the largest
+    force: 6.1e-4 (paper) and 4.1e-3 (Panda); states after 0.2 s within 1.0e-9 rad and
+    9.4e-7 rad/s (paper), 1.4e-7 rad and 2.2e-5 rad/s (Panda), grasp residuals 1.6e-9 and
+    1.4e-7 m.
+    """
+    q, v = moving_state(scene)
+    taus = [t + rng.normal(0, 0.2, t.size) for t in gravity_compensation(scene, q).torques]
+    reference, plant = PinocchioPlant(scene), MujocoPlant(scene)
+    for p in (reference, plant):
+        p.reset(q, v)
+        p.set_torques(taus)
+    worst_wrench = 0.0
+    for k in range(201):
+        if k % 20 == 0:
+            expected, got = reference.wrenches_in_world(), plant.wrenches_in_world()
+            worst_wrench = max(worst_wrench, np.abs(got - expected).max() / np.abs(expected).max())
+        if k < 200:
+            reference.advance()
+            plant.advance()
+    position, velocity, wrench = (1e-8, 1e-5, 2e-3) if scene.planar else (1e-6, 2e-4, 1e-2)
+    assert worst_wrench < wrench
+    assert np.abs(pin.difference(scene.model, reference.q, plant.q)).max() < position
+    assert np.abs(reference.v - plant.v).max() < velocity
+    assert plant.constraint_residuals()[0].max() < 1e-6
+
+
+def test_paper_scene_held_still_reads_half_the_weight():
+    """Gravity compensation: each wrist reads (0, -3.4335) N, at once and after 1 s held still."""
+    scene = build_scene(builtin_scene("paper"))
+    q, v = resting_state(scene)
+    plant = MujocoPlant(scene)
+    plant.reset(q, v)
+    plant.set_torques(gravity_compensation(scene, q).torques)
+    first = plant.measure()
+    plant.advance(1000)
+    for reading in (*first, *plant.measure()):
+        np.testing.assert_allclose(reading.wrench_in_world, [0, -3.4335, 0, 0, 0, 0], atol=2e-4)
+    assert np.abs(plant.v).max() < 1e-6
+    assert np.abs(pin.difference(scene.model, q, plant.q)).max() < 1e-7
+
+
+def test_panda_pair_held_still_reads_half_the_weight_in_world_and_sensor_axes():
+    scene = build_scene(builtin_scene("panda_pair"))
+    q, v = resting_state(scene)
+    plant = MujocoPlant(scene)
+    plant.reset(q, v)
+    plant.set_torques(gravity_compensation(scene, q).torques)
+    plant.advance(500)
+    data = scene.model.createData()
+    pin.framesForwardKinematics(scene.model, data, plant.q)
+    for reading, grasp in zip(plant.measure(), scene.grasps, strict=True):
+        np.testing.assert_allclose(reading.wrench_in_world, [0, 0, -4.905, 0, 0, 0], atol=1e-3)
+        rotation = data.oMf[grasp.robot_frame_id].rotation
+        np.testing.assert_allclose(reading.sensor_placement.rotation, rotation, atol=1e-6)
+        np.testing.assert_allclose(
+            reading.wrench_in_sensor[:3], rotation.T @ [0, 0, -4.905], atol=1e-3
+        )
+
+
+def newton_residual(scene, config, seconds=0.3):
+    """Worst |M_o a_o + h_o + sum_i J_oi' w_i| over a logged run [N, N m], a_o two ways.
+
+    a_o: MuJoCo's own qacc at the sample (converted to Pinocchio's coordinates), and a
+    fourth-order central difference of the logged object velocity.
+    """
+    q, v = moving_state(scene)
+    plant = MujocoPlant(scene, config)
+    plant.reset(q, v)
+    plant.set_torques([0.3 * t for t in gravity_compensation(scene, q).torques])
+    obj, log = scene.object.model, []
+    data = obj.createData()
+    for _ in range(round(seconds / plant.dt)):
+        wrenches = plant.wrenches_in_world()  # runs mj_forward: qacc of this sample
+        log.append((plant.q, plant.v, wrenches, plant.mj_data.qacc.copy()))
+        plant.advance()
+    velocity = np.array([entry[1][scene.object_v_index :] for entry in log])
+    worst_qacc = worst_difference = 0.0
+    for k in range(2, len(log) - 2):
+        q_k, v_k, wrenches, qacc = log[k]
+        q_object, v_object = q_k[scene.object_q_index :], v_k[scene.object_v_index :]
+        T, Tdot_v = object_velocity_map(scene, q_k, v_k)
+        a_mujoco = np.linalg.solve(T, qacc - Tdot_v)[scene.object_v_index :]
+        a_difference = (
+            velocity[k - 2] - 8 * velocity[k - 1] + 8 * velocity[k + 1] - velocity[k + 2]
+        ) / (12 * plant.dt)
+        pin.computeJointJacobians(obj, data, q_object)
+        pin.updateFramePlacements(obj, data)
+        grasp_forces = np.zeros(obj.nv)
+        for i, grasp in enumerate(scene.grasps):
+            frame = grasp.object_frame_id_in_object
+            J = pin.getFrameJacobian(obj, data, frame, pin.LOCAL_WORLD_ALIGNED)
+            grasp_forces -= J.T @ wrenches[i]
+        for a, worst in ((a_mujoco, "qacc"), (a_difference, "difference")):
+            error = np.abs(pin.rnea(obj, data, q_object, v_object, a) - grasp_forces).max()
+            if worst == "qacc":
+                worst_qacc = max(worst_qacc, error)
+            else:
+                worst_difference = max(worst_difference, error)
+    return worst_qacc, worst_difference
+
+
+def test_newton_on_the_object_from_the_log(scene):
+    """M_o a_o + h_o = sum_i (-J_oi' w_i): the logged wrenches are what moves the object.
+
+    With MuJoCo's qacc: 8e-13 N (paper) and 4e-12 N (Panda) measured. With the velocity's
+    finite difference at 1 ms steps: 2.2e-3 and 1.3e-2 N, because the stiff constraint force
+    varies within a step (time constant 2 ms) and the log sees it at the sample only; at
+    0.25 ms steps (same solref) 7e-6 and 4e-5 N.
+    """
+    worst_qacc, _ = newton_residual(scene, MujocoConfig())
+    assert worst_qacc < 1e-9
+    _, worst_difference = newton_residual(scene, MujocoConfig(dt=2.5e-4))
+    assert worst_difference < 2e-4
+
+
+def test_free_fall_keeps_energy_and_the_grasps(scene):
+    """No torque from rest for 0.4 s: energy kept to 3.8e-8 (paper) and 1.8e-7 (Panda).
+
+    0.4 s stops before the Panda pair falls through a near-singular posture at 0.5 s (34 rad/s),
+    where MuJoCo's soft constraint (its damping acts on the residual velocity) loses 7e-5 of the
+    energy and coop-pin's plant 1.3e-7.
+    """
+    plant = MujocoPlant(scene)
+    plant.reset(*resting_state(scene))
+    e0 = plant.energy()
+    worst_energy = worst_residual = 0.0
+    for _ in range(400):
+        plant.advance()
+        worst_energy = max(worst_energy, abs(plant.energy() - e0))
+        worst_residual = max(worst_residual, plant.constraint_residuals()[0].max())
+    assert worst_energy / abs(e0) < 1e-6
+    assert worst_residual < 5e-6  # measured: 1.0e-7 (paper), 2.9e-6 m (Panda)
+    assert np.linalg.norm(plant.v) > 5.0  # it really fell
+
+
+def test_readings_follow_the_state_not_the_last_step():
+    """After `advance` the wrench is read at the new state (mj_forward first)."""
+    scene = build_scene(builtin_scene("paper"))
+    q, v = moving_state(scene)
+    plant = MujocoPlant(scene)
+    plant.reset(q, v)
+    plant.advance(10)
+    stepped = plant.measure()[0].wrench_in_world
+    fresh = MujocoPlant(scene)
+    fresh.reset(plant.q, plant.v)
+    fresh.mj_data.qacc_warmstart[:] = plant.mj_data.qacc_warmstart
+    np.testing.assert_allclose(stepped, fresh.measure()[0].wrench_in_world, atol=1e-9)
+
+
+def test_settings_are_checked():
+    with pytest.raises(SceneError, match="integrator"):
+        MujocoConfig(integrator="rk45")
+    with pytest.raises(SceneError, match="dt"):
+        MujocoConfig(dt=0.0)
+    with pytest.raises(SceneError, match="2 dt"):
+        MujocoConfig(dt=2e-3, solref=(0.002, 1.0))
+    with pytest.raises(SceneError, match="solimp"):
+        MujocoConfig(solimp=(0.9, 1.5, 0.001, 0.5, 2.0))
+
+
+def test_an_unsupported_joint_is_named():
+    spec = mujoco.MjSpec()
+    body = spec.worldbody.add_body(name="link")
+    with pytest.raises(SceneError, match="robot/wheel"):
+        mujoco_plant._add_robot_joint(body, pin.JointModelRUBZ(), "robot/wheel", 0.0)
+
+
+def test_a_missing_mujoco_names_the_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    with pytest.raises(MujocoNotInstalled, match=r"pip install coop-pin\[mujoco\]") as caught:
+        MujocoPlant(build_scene(builtin_scene("paper")))
+    assert isinstance(caught.value, CoopPinError) and isinstance(caught.value, ImportError)
+
+
+def test_paper_controllers_on_mujoco_follow_the_pinocchio_run():
+    """The issue's acceptance: within 5e-5 m of coop-pin's run over 6 s; final errors within 10 %.
+
+    Measured: 1.2e-5 m apart at most; final object errors 2.71e-4 / 2.67e-4 m; final force errors
+    0.0281 / 0.0293 N and 0.0294 / 0.0297 N (coop-pin / MuJoCo). About 3 s.
+    """
+    agreement = load_agreement().compare_paper()
+    assert agreement.max_object_difference < 5e-5
+    own, theirs = agreement.object_error_final
+    assert abs(theirs - own) < 0.1 * own
+    for own, theirs in agreement.force_error_final:
+        assert abs(theirs - own) < 0.1 * own
+    assert agreement.residual_max < 1e-7
+
+
+def test_panda_pair_converges_on_mujoco():
+    """Object position error under 2 mm over the last second of 4 s (measured: 7.0e-4 m)."""
+    errors = load_agreement().panda_errors()
+    assert errors.max() < 2e-3
