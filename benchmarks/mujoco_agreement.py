@@ -110,7 +110,9 @@ def compare_paper(config: MujocoConfig | None = None, duration: float = 6.0) -> 
     pinocchio_errors = object_errors(arrays)[0][-1]
     forces = []
     for i, robot in enumerate(reference.scene.robots):
-        own = np.linalg.norm(arrays[f"{robot.name}.wrench"][-1] - arrays[f"{robot.name}.wrench_d"][-1])
+        own = np.linalg.norm(
+            arrays[f"{robot.name}.wrench"][-1] - arrays[f"{robot.name}.wrench_d"][-1]
+        )
         theirs = np.linalg.norm(log.wrenches[-1, i] - log.desired_wrenches[-1, i])
         forces.append((float(own), float(theirs)))
     return Agreement(
@@ -161,25 +163,33 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="default settings only")
     args = parser.parse_args()
     settings = {"RK4, stiff (default)": MujocoConfig()} if args.quick else SETTINGS
-    print("| settings | max object difference [m] | final object error coop-pin / MuJoCo [m] "
-          "| final force error per robot [N] | grasp residual max [m] | advance(1) [us] |")
+    print(
+        "| settings | max object difference [m] | final object error coop-pin / MuJoCo [m] "
+        "| final force error per robot [N] | grasp residual max [m] | advance(1) [us] |"
+    )
     print("|---|---|---|---|---|---|")
     for name, config in settings.items():
         agreement = compare_paper(config)
         _, mujoco_cost = step_costs(config)
         forces = ", ".join(f"{a:.4f} / {b:.4f}" for a, b in agreement.force_error_final)
         own, theirs = agreement.object_error_final
-        print(f"| {name} | {agreement.max_object_difference:.2e} | {own:.3e} / {theirs:.3e} "
-              f"| {forces} | {agreement.residual_max:.1e} | {1e6 * mujoco_cost:.1f} |")
+        print(
+            f"| {name} | {agreement.max_object_difference:.2e} | {own:.3e} / {theirs:.3e} "
+            f"| {forces} | {agreement.residual_max:.1e} | {1e6 * mujoco_cost:.1f} |"
+        )
     print(f"\nrun times (coop-pin, MuJoCo loop) [s]: {agreement.seconds}")
     pinocchio_cost, mujoco_cost = step_costs()
-    print(f"advance(1), paper scene, medians: coop-pin RK4 {1e6 * pinocchio_cost:.1f} us, "
-          f"MuJoCo RK4 {1e6 * mujoco_cost:.1f} us")
+    print(
+        f"advance(1), paper scene, medians: coop-pin RK4 {1e6 * pinocchio_cost:.1f} us, "
+        f"MuJoCo RK4 {1e6 * mujoco_cost:.1f} us"
+    )
     start = time.perf_counter()
     last_second = panda_errors()
-    print(f"Panda pair on MuJoCo, object position error over the last second: max "
-          f"{last_second.max():.2e} m, final {last_second[-1]:.2e} m "
-          f"({time.perf_counter() - start:.1f} s)")
+    print(
+        f"Panda pair on MuJoCo, object position error over the last second: max "
+        f"{last_second.max():.2e} m, final {last_second[-1]:.2e} m "
+        f"({time.perf_counter() - start:.1f} s)"
+    )
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from coop_pin import CoopPinError, SceneError  # noqa: E402
-from coop_pin.experiment import ExperimentConfig, scene_experiment  # noqa: E402
 from coop_pin.interfaces import GroundTruth, Plant  # noqa: E402
 from coop_pin.plant import mujoco as mujoco_plant  # noqa: E402
 from coop_pin.plant.initial import consistent_state, object_configuration  # noqa: E402
@@ -56,7 +55,11 @@ def object_velocity_map(scene, q, v):
     linear velocity is world axes (R v_local), its angular one local like Pinocchio's.
     """
     T, Tdot_v = np.eye(scene.model.nv), np.zeros(scene.model.nv)
-    o, q_object, v_object = scene.object_v_index, q[scene.object_q_index :], v[scene.object_v_index :]
+    o, q_object, v_object = (
+        scene.object_v_index,
+        q[scene.object_q_index :],
+        v[scene.object_v_index :],
+    )
     if scene.planar:
         c, s = q_object[2], q_object[3]
         R = np.array([[c, -s], [s, c]])
@@ -134,7 +137,10 @@ def test_reset_round_trip_and_the_object_state_match_pinocchio(scene, rng):
 
 
 def test_the_weld_moment_is_read_through_mujocos_weld_jacobian(rng):
-    """The rows decoded in `_read_wrenches` are MuJoCo's: J = [Jp_arm - Jp_obj; A (Jr_arm - Jr_obj)]."""
+    """The rows decoded in `_read_wrenches` are MuJoCo's weld rows.
+
+    J = [Jp_arm - Jp_object; A (Jr_arm - Jr_object)], site Jacobians in world axes.
+    """
     scene = build_scene(builtin_scene("panda_pair"))
     plant = MujocoPlant(scene)
     plant.reset(*moving_state(scene))
@@ -153,7 +159,9 @@ def test_the_weld_moment_is_read_through_mujocos_weld_jacobian(rng):
             jacobians.append((jacp, jacr))
         (jp_arm, jr_arm), (jp_object, jr_object) = jacobians
         np.testing.assert_allclose(J[row : row + 3], jp_arm - jp_object, atol=1e-14)
-        np.testing.assert_allclose(J[row + 3 : row + 6], plant._weld_map(k) @ (jr_arm - jr_object), atol=1e-14)
+        np.testing.assert_allclose(
+            J[row + 3 : row + 6], plant._weld_map(k) @ (jr_arm - jr_object), atol=1e-14
+        )
     # and J' efc_force is MuJoCo's constraint force
     np.testing.assert_allclose(J.T @ d.efc_force, d.qfrc_constraint, atol=1e-10)
 

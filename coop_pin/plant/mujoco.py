@@ -56,9 +56,7 @@ class MujocoNotInstalled(CoopPinError, ImportError):
     """The MuJoCo plant was asked for but the `mujoco` package is not installed."""
 
     def __init__(self) -> None:
-        super().__init__(
-            "the MuJoCo plant needs the mujoco package: pip install coop-pin[mujoco]"
-        )
+        super().__init__("the MuJoCo plant needs the mujoco package: pip install coop-pin[mujoco]")
 
 
 def import_mujoco() -> ModuleType:
@@ -152,7 +150,8 @@ def principal_inertia(inertia: pin.Inertia) -> BodyInertia:
         raised.append(f"mass {inertia.mass:g} -> {mass:g} kg")
     if np.any(moments != given):
         raised.append(f"principal moments {np.round(given, 12)} -> {moments} kg m^2")
-    return BodyInertia(mass, np.array(inertia.lever), quaternion_wxyz(axes), moments, "; ".join(raised))
+    com = np.array(inertia.lever)
+    return BodyInertia(mass, com, quaternion_wxyz(axes), moments, "; ".join(raised))
 
 
 def _add_robot_joint(body: Any, joint: pin.JointModel, name: str, damping: float) -> None:
@@ -229,7 +228,8 @@ def _add_grasps(spec: Any, scene: Scene, bodies: dict[int, Any], config: MujocoC
     mujoco = import_mujoco()
     for i, grasp in enumerate(scene.grasps):
         names = (f"grasp{i}/arm", f"grasp{i}/object")
-        for site, frame_id in zip(names, (grasp.robot_frame_id, grasp.object_frame_id), strict=True):
+        frames = (grasp.robot_frame_id, grasp.object_frame_id)
+        for site, frame_id in zip(names, frames, strict=True):
             frame = scene.model.frames[frame_id]
             bodies[frame.parentJoint].add_site(
                 name=site,
@@ -306,9 +306,13 @@ class MujocoPlant:
             mj_v.append(int(joint.dofadr[0]))
         self._pin_q, self._pin_v = np.array(pin_q, int), np.array(pin_v, int)
         self._mj_q, self._mj_v = np.array(mj_q, int), np.array(mj_v, int)
-        self._root_q, self._root_v = model.idx_qs[root], model.idx_vs[root]
+        # the root's entries: Pinocchio (4, 3) planar, (7, 6) free; MuJoCo (3, 3), (7, 6)
+        nq, nv, qpos_size = (4, 3, 3) if scene.planar else (7, 6, 7)
+        self._root_q = slice(model.idx_qs[root], model.idx_qs[root] + nq)
+        self._root_v = slice(model.idx_vs[root], model.idx_vs[root] + nv)
         first = mj.joint(f"{scene.object.name}/root_joint" + ("/x" if scene.planar else ""))
-        self._root_qpos, self._root_dof = int(first.qposadr[0]), int(first.dofadr[0])
+        self._root_qpos = slice(int(first.qposadr[0]), int(first.qposadr[0]) + qpos_size)
+        self._root_dofs = slice(int(first.dofadr[0]), int(first.dofadr[0]) + nv)
         self._root_body = int(first.bodyid[0])
         self._root_placement = model.jointPlacements[root]  # the root joint's frame in the world
         # each robot's qpos / dof addresses, in its joint order (names are already prefixed)
@@ -353,17 +357,13 @@ class MujocoPlant:
         d = self.mj_data
         d.qpos[self._mj_q] = q[self._pin_q]
         d.qvel[self._mj_v] = v[self._pin_v]
-        qpos, qvel = self._root_to_mujoco(q[self._root_q :][: self._root_nq], v[self._root_v :])
-        d.qpos[self._root_qpos : self._root_qpos + qpos.size] = qpos
-        d.qvel[self._root_dof : self._root_dof + qvel.size] = qvel
+        d.qpos[self._root_qpos], d.qvel[self._root_dofs] = self._root_to_mujoco(
+            q[self._root_q], v[self._root_v]
+        )
         d.qacc_warmstart[:] = 0.0
         self.t = float(t)
         d.time = self.t
         self._fresh = False
-
-    @property
-    def _root_nq(self) -> int:
-        return 4 if self.scene.planar else 7
 
     def _root_to_mujoco(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Object root: Pinocchio (q, local v) -> MuJoCo (qpos, qvel).
@@ -372,7 +372,6 @@ class MujocoPlant:
         free (xyz, quat xyzw), v local -> world pose (xyz, quat wxyz), (world linear velocity of
         the origin, local angular velocity), MuJoCo's free-joint convention.
         """
-        v = v[: 3 if self.scene.planar else 6]
         if self.scene.planar:
             c, s = q[2], q[3]
             qpos = np.array([q[0], q[1], math.atan2(s, c)])
@@ -382,10 +381,13 @@ class MujocoPlant:
         placement = self._root_placement * pin.XYZQUATToSE3(q)
         local = pin.Quaternion(q[6], q[3], q[4], q[5])
         rotation = pin.Quaternion(self._root_placement.rotation) * local
-        qpos = np.concatenate([placement.translation, [rotation.w, rotation.x, rotation.y, rotation.z]])
-        return qpos, np.concatenate([placement.rotation @ v[:3], v[3:]])
+        wxyz = [rotation.w, rotation.x, rotation.y, rotation.z]
+        return (
+            np.concatenate([placement.translation, wxyz]),
+            np.concatenate([placement.rotation @ v[:3], v[3:]]),
+        )
 
-    def _root_from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _root_from_mujoco(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, ...]:
         """Object root: MuJoCo (qpos, qvel) -> Pinocchio (q, local v); see `_root_to_mujoco`."""
         if self.scene.planar:
             c, s = math.cos(qpos[2]), math.sin(qpos[2])
@@ -403,8 +405,9 @@ class MujocoPlant:
         """The state's combined configuration, Pinocchio's coordinates (a new array)."""
         d, q = self.mj_data, np.empty(self.scene.model.nq)
         q[self._pin_q] = d.qpos[self._mj_q]
-        root_q, _ = self._root_from_mujoco(*self._root_state())
-        q[self._root_q : self._root_q + root_q.size] = root_q
+        q[self._root_q], _ = self._root_from_mujoco(
+            d.qpos[self._root_qpos], d.qvel[self._root_dofs]
+        )
         return q
 
     @property
@@ -412,14 +415,10 @@ class MujocoPlant:
         """The state's combined velocity, Pinocchio's coordinates (a new array)."""
         d, v = self.mj_data, np.empty(self.scene.model.nv)
         v[self._pin_v] = d.qvel[self._mj_v]
-        _, root_v = self._root_from_mujoco(*self._root_state())
-        v[self._root_v : self._root_v + root_v.size] = root_v
+        _, v[self._root_v] = self._root_from_mujoco(
+            d.qpos[self._root_qpos], d.qvel[self._root_dofs]
+        )
         return v
-
-    def _root_state(self) -> tuple[np.ndarray, np.ndarray]:
-        d, nq, nv = self.mj_data, 3 if self.scene.planar else 7, 3 if self.scene.planar else 6
-        qpos = d.qpos[self._root_qpos : self._root_qpos + nq]
-        return qpos, d.qvel[self._root_dof : self._root_dof + nv]
 
     def robot_position(self, i: int) -> np.ndarray:
         """True joint positions of robot i [rad or m]."""
@@ -496,11 +495,6 @@ class MujocoPlant:
         self._forward()
         return self._wrenches.copy()
 
-    def sensor_placement(self, i: int) -> pin.SE3:
-        """Placement of robot i's grasp (sensor) frame in the world (after `mj_forward`)."""
-        d, site = self.mj_data, self._arm_sites[i]
-        return pin.SE3(d.site_xmat[site].reshape(3, 3).copy(), d.site_xpos[site].copy())
-
     def measure(self) -> tuple[RobotMeasurement, ...]:
         """Each robot's readings now, with the held torques: encoders and the wrist wrench.
 
@@ -509,10 +503,17 @@ class MujocoPlant:
         """
         self._forward()
         self.last_true_wrenches = wrenches = self._wrenches.copy()
-        encoders, force, qpos, t = self.sensors.encoders, self.sensors.force, self.mj_data.qpos, self.t
+        encoders, force, qpos, t = (
+            self.sensors.encoders,
+            self.sensors.force,
+            self.mj_data.qpos,
+            self.t,
+        )
+        sites = zip(self._robot_qpos, self._arm_sites, wrenches, strict=True)
+        placement = self._site_placement
         return tuple([
-            RobotMeasurement(t, encoders(qpos[joints]), force(wrench), self.sensor_placement(i))
-            for i, (joints, wrench) in enumerate(zip(self._robot_qpos, wrenches, strict=True))
+            RobotMeasurement(t, encoders(qpos[joints]), force(wrench), placement(site))
+            for joints, site, wrench in sites
         ])  # fmt: skip
 
     def object_pose(self) -> np.ndarray:
@@ -531,6 +532,11 @@ class MujocoPlant:
             rotational_linear, 0,
         )  # fmt: skip
         return np.concatenate([rotational_linear[3:], rotational_linear[:3]])
+
+    def _site_placement(self, site: int) -> pin.SE3:
+        """Placement of a MuJoCo site in the world (a copy; after `mj_forward`)."""
+        d = self.mj_data
+        return pin.SE3(d.site_xmat[site].reshape(3, 3).copy(), d.site_xpos[site].copy())
 
     def _site_twist_local(self, site: int) -> pin.Motion:
         """A site's twist in its own axes (linear of the site point, angular)."""
@@ -555,9 +561,7 @@ class MujocoPlant:
             arm, obj = self._arm_sites[k], self._object_sites[k]
             arm_twist, object_twist = self._site_twist_local(arm), self._site_twist_local(obj)
             if self._welds[k]:
-                relative = self.sensor_placement_of_site(arm).actInv(
-                    self.sensor_placement_of_site(obj)
-                )
+                relative = self._site_placement(arm).actInv(self._site_placement(obj))
                 position = pin.log6(relative).vector
                 velocity = (arm_twist - relative.act(object_twist)).vector
             else:
@@ -568,11 +572,6 @@ class MujocoPlant:
             positions[k] = math.sqrt(position.dot(position))
             velocities[k] = math.sqrt(velocity.dot(velocity))
         return positions, velocities
-
-    def sensor_placement_of_site(self, site: int) -> pin.SE3:
-        """Placement of a MuJoCo site in the world."""
-        d = self.mj_data
-        return pin.SE3(d.site_xmat[site].reshape(3, 3).copy(), d.site_xpos[site].copy())
 
     def ground_truth(self) -> GroundTruth:
         """The true state now (after `mj_forward` at it), for logs and analysis."""
