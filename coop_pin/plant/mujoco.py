@@ -16,10 +16,31 @@ principal moment below `MIN_INERTIA` becomes `MIN_INERTIA`, and when the largest
 the sum of the other two, each of those is raised by half the deficit (the paper's link 3 holds
 only I_zz = 0.035 kg m^2: I_xx = I_yy = 0.0175 are added, about axes it never turns about). The
 changes are listed in `MujocoPlant.inertia_changes`; M(q) and C v + G still agree with
-Pinocchio's to 1e-9 on the built-in scenes (tests/test_mujoco_plant.py).
+Pinocchio's to 6e-10 and 2e-9 on the built-in scenes (tests/test_mujoco_plant.py).
 
-Solver settings, measured (paper scenario, 6 s, the same controllers on both plants; see
-benchmarks/mujoco_agreement.py): TABLE
+Solver settings, measured on the paper scenario (6 s, 1 ms samples, the same controllers on both
+plants from the same state; `python benchmarks/mujoco_agreement.py`). Difference: the largest
+distance of the object positions of the two runs; errors: final, against the desired motion;
+cost: median of one `advance(1)`, paper scene:
+
+stiff = solref 0.002 1, solimp 0.9999 0.9999 0.001 0.5 2; MuJoCo's = solref 0.02 1, solimp
+0.9 0.95 0.001 0.5 2.
+
+| settings | difference | object error | force errors [N] | grasp residual | cost |
+|---|---|---|---|---|---|
+| RK4, 1 ms, stiff (default) | 1.2e-5 m | 2.67e-4 m | 0.0293, 0.0297 | 2.6e-8 m | 13.7 us |
+| RK4, 1 ms, MuJoCo's | 2.8e-4 m | 2.78e-4 m | 0.0414, 0.0428 | 9.7e-4 m | 13.5 us |
+| RK4, 0.5 ms, solref 0.001 | 1.2e-5 m | 2.67e-4 m | 0.0293, 0.0297 | 6.6e-9 m | 2 x 14.6 us |
+| implicitfast, 1 ms, stiff | 2.7e-4 m | 2.56e-4 m | 0.0299, 0.0333 | 4.2e-6 m | 4.0 us |
+| Euler, 1 ms, stiff | 2.7e-4 m | 2.56e-4 m | 0.0299, 0.0333 | 4.2e-6 m | 4.1 us |
+| coop-pin's plant (RK4, 1 ms) | - | 2.71e-4 m | 0.0281, 0.0294 | 3.7e-11 m | 20.6 us |
+
+The default (RK4 at 1 ms with the stiff settings) stays within 1.2e-5 m of coop-pin's run and
+its final errors within 1.4 % (object) and 4.3 % (forces); halving the step changes nothing
+but the residual. MuJoCo's default softness lets the grasps open by 1 mm; the first-order
+integrators drift by 2.7e-4 m (implicitfast equals Euler here: it differs only in treating
+velocity-dependent forces implicitly, and the paper's joints have no friction). solimp's dmin
+and dmax cannot go above 0.9999 (MuJoCo clamps them).
 """
 
 from __future__ import annotations
