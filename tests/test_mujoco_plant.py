@@ -16,6 +16,7 @@ from coop_pin.plant import mujoco as mujoco_plant  # noqa: E402
 from coop_pin.plant.initial import consistent_state, object_configuration  # noqa: E402
 from coop_pin.plant.mujoco import MujocoConfig, MujocoNotInstalled, MujocoPlant  # noqa: E402
 from coop_pin.plant.plant import Plant as PinocchioPlant  # noqa: E402
+from coop_pin.plant.sensors import SensorConfig  # noqa: E402
 from coop_pin.plant.statics import gravity_compensation  # noqa: E402
 from coop_pin.scene import build_scene, builtin_scene  # noqa: E402
 
@@ -319,6 +320,20 @@ def test_readings_follow_the_state_not_the_last_step():
     fresh.reset(plant.q, plant.v)
     fresh.mj_data.qacc_warmstart[:] = plant.mj_data.qacc_warmstart
     np.testing.assert_allclose(stepped, fresh.measure()[0].wrench_in_world, atol=1e-9)
+
+
+def test_sensor_noise_reaches_the_readings_not_the_ground_truth():
+    scene = build_scene(builtin_scene("paper"))
+    sensors = SensorConfig(encoder_noise=1e-3, force_noise=0.1, seed=3)
+    plant, ideal = MujocoPlant(scene, MujocoConfig(sensors=sensors)), MujocoPlant(scene)
+    for p in (plant, ideal):
+        p.reset(*moving_state(scene))
+    noisy, exact = plant.measure(), ideal.measure()
+    truth = plant.ground_truth()
+    np.testing.assert_allclose(truth.wrenches, [m.wrench_in_world for m in exact], atol=1e-12)
+    for m_noisy, m_exact in zip(noisy, exact, strict=True):
+        assert 0 < np.abs(m_noisy.q - m_exact.q).max() < 5e-3
+        assert 0 < np.abs(m_noisy.wrench_in_world - m_exact.wrench_in_world).max() < 0.5
 
 
 def test_settings_are_checked():

@@ -284,8 +284,8 @@ class MujocoPlant:
     Attributes:
         t: Current time [s].
         mj_model: The compiled MuJoCo model.
-        mj_data: Its data (`measure`, `ground_truth` and the state properties run `mj_forward`
-            first when the state, time or torques changed).
+        mj_data: Its data (the readings, `ground_truth` and `energy` run `mj_forward` first
+            when the state or the torques changed since the last one).
         inertia_changes: Body name -> the mass and principal moments changed for MuJoCo.
         last_true_wrenches: True wrenches of the last `measure` (m x 6, world axes).
 
