@@ -74,7 +74,6 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'coop_pin' has no attribute '{name}'")
 
 
-
 __all__ = [
     "Belief",
     "Controller",

@@ -41,6 +41,7 @@ def _experiment_for(args: argparse.Namespace):
         loop=args.loop,
         baseline=args.baseline,
         plant=PlantConfig(sensors=SensorConfig(seed=args.seed)),
+        simulator=args.plant,
     )
     return scene_experiment(build_scene(load_scene_spec(args.scene)), config)
 
@@ -259,6 +260,12 @@ def _parser() -> argparse.ArgumentParser:
             "--mode", default="A", choices=["A", "B"], help="A: closed chain; B: prescribed paths"
         )
         cmd.add_argument("--loop", default="sampled", choices=["sampled", "continuous"])
+        cmd.add_argument(
+            "--plant",
+            default="pinocchio",
+            choices=["pinocchio", "mujoco"],
+            help="the simulator: coop-pin's closed chain, or MuJoCo (pip install coop-pin[mujoco])",
+        )
         cmd.add_argument(
             "--baseline",
             default="none",

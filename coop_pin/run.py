@@ -17,6 +17,7 @@ from .control.decentralized import DecentralizedController
 from .experiment import Experiment
 from .log import write_json, write_npz
 from .metrics import compute_metrics
+from .scene import friction_vector
 
 
 @dataclass(frozen=True)
@@ -58,9 +59,7 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
                 "grasp_frame": robot.grasp_frame,
                 "grasp_type": scene.grasps[i].type,
                 "task_axes": list(scene.grasps[i].task_axes),
-                "true_friction": experiment.plant.dynamics.friction[
-                    start : start + robot.nq
-                ].tolist(),
+                "true_friction": friction_vector(scene)[start : start + robot.nq].tolist(),
             }
             | law
         )
@@ -78,6 +77,7 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         "baseline": config.baseline,
         "duration": config.duration,
         "control_period": config.control_period,
+        "simulator": config.simulator,
         "plant_step": config.plant.dt,
         "integrator": config.plant.integrator,
         "baumgarte": dataclasses.asdict(config.plant.baumgarte),

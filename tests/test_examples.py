@@ -39,8 +39,7 @@ def test_an_own_controller_runs_through_the_loop_log_metrics_and_figures(tmp_pat
 
 def test_the_mujoco_example_converges():
     pytest.importorskip("mujoco")
-    if not (EXAMPLES / "mujoco_plant.py").is_file():
-        pytest.skip("no MuJoCo example yet")
     out = run_script("mujoco_plant", "6")
     end = float(re.search(r"end (\S+) m", out).group(1))
-    assert end < 3e-4
+    residual = float(re.search(r"at most (\S+) m", out).group(1))
+    assert end < 3e-4 and 1e-10 < residual < 1e-7  # coop-pin's plant: 2.71e-4 m at 6 s

@@ -8,6 +8,8 @@ here they meet coop-pin's Pinocchio plant. Section V is the built-in `paper` sce
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from ..control.belief import true_parameters
 from ..control.factory import make_controllers
 from ..desired.motion import desired_signals, initial_state
@@ -15,6 +17,9 @@ from ..desired.signals import DesiredSignals
 from ..plant.plant import Plant
 from ..plant.prescribed import PrescribedPathDynamics
 from ..scene import Scene, build_scene, friction_vector, paper_scene
+
+if TYPE_CHECKING:
+    from ..plant.mujoco import MujocoPlant
 from .config import ExperimentConfig
 from .experiment import Experiment
 
@@ -37,7 +42,7 @@ def build_experiment(
             scene, friction_vector(scene), desired.grasp_path, desired.object_motion,
             config.plant.baumgarte,
         )  # fmt: skip
-    plant = Plant(scene, config.plant, dynamics)
+    plant = _plant(scene, config, dynamics)
     offset = config.object_offset if config.mode == "A" else ()
     q0, v0 = initial_state(
         scene, desired, offset, config.redundant_offset, matched=config.exact_start
@@ -47,6 +52,17 @@ def build_experiment(
     controllers = make_controllers(scene, controller_config, q0, v0 if config.exact_start else None)
     theta_true = [true_parameters(scene, i, c.regressor) for i, c in enumerate(controllers)]
     return Experiment(scene, config, plant, desired, controllers, theta_true)
+
+
+def _plant(
+    scene: Scene, config: ExperimentConfig, dynamics: PrescribedPathDynamics | None
+) -> Plant | MujocoPlant:
+    """coop-pin's closed chain, or MuJoCo's at the same step and sensors."""
+    if config.simulator == "mujoco":
+        from ..plant.mujoco import MujocoConfig, MujocoPlant
+
+        return MujocoPlant(scene, MujocoConfig(dt=config.plant.dt, sensors=config.plant.sensors))
+    return Plant(scene, config.plant, dynamics)
 
 
 def scene_experiment(scene: Scene, config: ExperimentConfig | None = None) -> Experiment:

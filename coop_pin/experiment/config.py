@@ -19,6 +19,7 @@ from ..plant.plant import PlantConfig
 from ..scene import Scene
 
 LOOPS = ("sampled", "continuous")
+SIMULATORS = ("pinocchio", "mujoco")
 MODES = ("A", "B")
 BASELINES = ("none", "no_adaptation", "true_velocity", "finite_difference")
 VELOCITY_SOURCE = {"true_velocity": "true", "finite_difference": "finite_difference"}
@@ -35,6 +36,8 @@ class ExperimentConfig:
         loop: "sampled" (zero-order hold at `control_period`) or "continuous".
         control_period: Controller sample period [s] (also the log period).
         plant: Plant settings (integrator, step, Baumgarte, sensors and their noise seed).
+        simulator: "pinocchio" (coop-pin's closed chain) or "mujoco" (`MujocoPlant` at the same
+            step and sensors, RK4 with stiff grasps; Mode A and the sampled loop only).
         baseline: "none" (the paper's law), "no_adaptation" (Gamma = 0), "true_velocity" (the
             law fed the true joint velocities instead of the observer's) or "finite_difference"
             (fed backward differences of the encoder readings, the velocity sensor it replaces).
@@ -61,6 +64,7 @@ class ExperimentConfig:
     loop: str = "sampled"
     control_period: float = 1e-3
     plant: PlantConfig = field(default_factory=PlantConfig)
+    simulator: str = "pinocchio"
     baseline: str = "none"
     parameter_scale: float = NOMINAL_SCALE
     belief_sources: tuple[str, ...] = ()
@@ -80,6 +84,13 @@ class ExperimentConfig:
             raise SceneError(f"mode '{self.mode}' unknown; use one of {MODES}")
         if self.loop not in LOOPS:
             raise SceneError(f"loop '{self.loop}' unknown; use one of {LOOPS}")
+        if self.simulator not in SIMULATORS:
+            raise SceneError(f"simulator '{self.simulator}' unknown; use one of {SIMULATORS}")
+        if self.simulator == "mujoco" and (self.mode != "A" or self.loop != "sampled"):
+            raise SceneError(
+                "the MuJoCo plant runs Mode A in the sampled loop only (Mode B and the "
+                "continuous loop need coop-pin's plant)"
+            )
         if self.baseline not in BASELINES:
             raise SceneError(f"baseline '{self.baseline}' unknown; use one of {BASELINES}")
         if not (np.isfinite(self.adaptation_gain_scale) and self.adaptation_gain_scale >= 0):

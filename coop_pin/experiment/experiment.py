@@ -12,6 +12,7 @@ from ..desired.signals import DesiredSignals
 from ..desired.table import DesiredTable, tabulate
 from ..exceptions import CoopPinError
 from ..interfaces import Controller
+from ..interfaces import Plant as PlantProtocol
 from ..metrics import add_law_signals
 from ..plant.plant import Plant
 from ..scene import Scene
@@ -34,7 +35,7 @@ class Experiment:
 
     scene: Scene
     config: ExperimentConfig
-    plant: Plant
+    plant: Plant | PlantProtocol
     desired: DesiredSignals
     controllers: list[DecentralizedController] | list[Controller]
     theta_true: list[np.ndarray]
@@ -77,6 +78,7 @@ class Experiment:
         self._ran = True
         c = self.config
         if c.loop == "continuous":
+            assert isinstance(self.plant, Plant)
             result = simulate_continuous(
                 self.plant, self.controllers, self.desired, c.duration, c.control_period, progress
             )
