@@ -35,17 +35,16 @@ def check_scene(spec: SceneSpec) -> str:
 
 def _motion_checks(scene: Scene) -> list[str]:
     from .control.conditions import check_conditions
+    from .desired.motion import motion_duration
     from .experiment import ExperimentConfig, scene_experiment
 
     experiment = scene_experiment(scene, ExperimentConfig(duration=0.1))
-    motion = scene.spec.motion
-    assert motion is not None
-    end = 4.0 if motion.kind == "paper" else float(motion.times[-1])
+    end = motion_duration(scene)
     times = np.linspace(0.0, end, 81)
     path = [experiment.desired(t) for t in times]  # raises DesiredPathError with robot and time
     lines = [f"  desired path 0-{end:g} s (81 samples): reachable, not singular"]
     lines.extend(_force_consistency(experiment, times[::2]))
-    for i, controller in enumerate(experiment.controllers):
+    for i, controller in enumerate(experiment.laws()):
         configurations = [p[i].q for p in path[::10]]
         report = check_conditions(
             controller.model, controller.frame, controller.axes, controller.gains,

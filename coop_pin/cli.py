@@ -191,8 +191,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .compare import compare_baselines, markdown_table
     from .experiment import ExperimentConfig
 
-    if args.scene != "paper":
-        raise SceneError(f"compare runs the paper scene only, not '{args.scene}'")
+    scene = build_scene(load_scene_spec(args.scene))
     if args.sensors:
         from .compare import sensor_table
         from .plant.plant import PlantConfig
@@ -202,10 +201,10 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         config = ExperimentConfig(duration=args.duration, plant=PlantConfig(sensors=sensors))
         print(
             "16-bit encoders (65536 counts per revolution), force sensors with 0.05 N noise:\n"
-            + sensor_table(compare_baselines(config, ["none", "finite_difference"]))
+            + sensor_table(compare_baselines(config, ["none", "finite_difference"], scene))
         )
         return 0
-    rows = compare_baselines(ExperimentConfig(duration=args.duration))
+    rows = compare_baselines(ExperimentConfig(duration=args.duration), scene=scene)
     print(markdown_table(rows))
     return 0
 

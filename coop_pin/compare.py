@@ -14,8 +14,10 @@ from dataclasses import replace
 from typing import Any
 
 from .control.factory import make_pd_controllers
-from .experiment import ExperimentConfig, paper_experiment
+from .experiment import ExperimentConfig, scene_experiment
+from .interfaces import Controller
 from .metrics import compute_metrics
+from .scene import Scene, build_scene, paper_scene
 
 LABELS = {
     "none": "adaptive, observer (the paper's law)",
@@ -29,19 +31,23 @@ LABELS = {
 def compare_baselines(
     config: ExperimentConfig | None = None,
     baselines: Sequence[str] = ("none", "no_adaptation", "true_velocity", "joint_pd"),
+    scene: Scene | None = None,
 ) -> list[dict[str, Any]]:
-    """One row per baseline: final object error, final force error, torque RMS (robot 1)."""
+    """One row per baseline on `scene` (default: the paper's): errors, torque RMS (robot 1)."""
     config = config or ExperimentConfig()
+    scene = scene or build_scene(paper_scene())
     rows, plan = [], None
     for baseline in baselines:
         law = "none" if baseline == "joint_pd" else baseline
-        experiment = paper_experiment(replace(config, baseline=law))
+        experiment = scene_experiment(scene, replace(config, baseline=law))
         if baseline == "joint_pd":
-            q0 = experiment.plant.q
-            belief = config.belief()
-            experiment.controllers = make_pd_controllers(
-                experiment.scene, q0, belief, control_period=config.control_period
+            q0, _ = experiment.initial_state
+            pd: list[Controller] = list(
+                make_pd_controllers(
+                    scene, q0, config.belief(), control_period=config.control_period
+                )
             )
+            experiment.controllers = pd
         if plan is None and config.loop == "sampled":
             plan = experiment.plan()  # the same desired signals for every baseline
         result = experiment.run(plan=plan)

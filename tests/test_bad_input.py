@@ -91,7 +91,7 @@ def test_an_unknown_velocity_source_is_rejected_before_the_loop():
     experiment = paper_experiment(ExperimentConfig(duration=0.01))
     with pytest.raises(ValueError, match="velocity_source 'encoder' unknown; use observer"):
         simulate_sampled(
-            experiment.plant, experiment.controllers, experiment.desired,
-            experiment.theta_true, 0.01, velocity_source="encoder",
+            experiment.plant, experiment.controllers, experiment.desired, 0.01,
+            velocity_source="encoder",
         )  # fmt: skip
     assert experiment.plant.t == 0.0  # nothing was simulated

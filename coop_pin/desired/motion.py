@@ -28,8 +28,9 @@ from .trajectory import (
 
 Trajectory = Callable[[float], PlanarMotion | RootJointMotion]
 
-# closed-form trajectories a scene's [motion] can name with `kind`
+# closed-form trajectories a scene's [motion] can name with `kind`, and their periods [s]
 NAMED_TRAJECTORIES: dict[str, Trajectory] = {"paper": paper_trajectory}
+NAMED_PERIODS: dict[str, float] = {"paper": 4.0}
 
 
 def scene_motion(scene: Scene) -> MotionSpec:
@@ -60,6 +61,15 @@ def motion_trajectory(scene: Scene) -> Trajectory:
         return MinimumJerkPlanar(motion.times, motion.poses)
     placements = [pin.SE3(pin.rpy.rpyToMatrix(*p[3:]), np.array(p[:3])) for p in motion.poses]
     return MinimumJerkSE3(motion.times, placements)
+
+
+def motion_duration(scene: Scene) -> float:
+    """How long the motion takes [s]: to the last waypoint, or one period of a named one."""
+    motion = scene_motion(scene)
+    if motion.kind == "waypoints":
+        return float(motion.times[-1]) if motion.times else 0.0
+    motion_trajectory(scene)  # names the kinds there are when this one is unknown
+    return NAMED_PERIODS[motion.kind]
 
 
 def motion_redundancy(scene: Scene) -> Redundancy:

@@ -14,6 +14,7 @@ from ..control.belief import true_parameters
 from ..control.factory import make_controllers
 from ..desired.motion import desired_signals, initial_state
 from ..desired.signals import DesiredSignals
+from ..interfaces import Controller
 from ..plant.plant import Plant
 from ..plant.prescribed import PrescribedPathDynamics
 from ..scene import Scene, build_scene, friction_vector, paper_scene
@@ -49,9 +50,10 @@ def build_experiment(
     )
     plant.reset(q0, v0)
     controller_config = config.controller_config(scene)
-    controllers = make_controllers(scene, controller_config, q0, v0 if config.exact_start else None)
-    theta_true = [true_parameters(scene, i, c.regressor) for i, c in enumerate(controllers)]
-    return Experiment(scene, config, plant, desired, controllers, theta_true)
+    laws = make_controllers(scene, controller_config, q0, v0 if config.exact_start else None)
+    theta_true = [true_parameters(scene, i, c.regressor) for i, c in enumerate(laws)]
+    controllers: list[Controller] = list(laws)
+    return Experiment(scene, config, plant, desired, controllers, theta_true, (q0, v0))
 
 
 def _plant(

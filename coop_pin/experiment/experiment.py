@@ -29,17 +29,25 @@ class Experiment:
     """Everything a run needs: the scene, settings, plant, desired signals and controllers.
 
     Attributes:
+        controllers: One per robot: the paper's law (`DecentralizedController`) from the
+            factory, or any `Controller` put in its place before `run`.
         theta_true: Per robot, the true plant's parameters in its regressor's order (for V and
             the parameter error; the controllers never see them).
+        initial_state: The combined (q, v) the plant started from.
     """
 
     scene: Scene
     config: ExperimentConfig
     plant: Plant | PlantProtocol
     desired: DesiredSignals
-    controllers: list[DecentralizedController] | list[Controller]
+    controllers: list[Controller]
     theta_true: list[np.ndarray]
+    initial_state: tuple[np.ndarray, np.ndarray]
     _ran: bool = field(default=False, repr=False)
+
+    def laws(self) -> list[DecentralizedController]:
+        """The controllers that are the paper's law (all of them, unless some were replaced)."""
+        return [c for c in self.controllers if isinstance(c, DecentralizedController)]
 
     def plan(self) -> DesiredTable:
         """The desired signals at every sample instant of a sampled run (`tabulate`).
@@ -77,17 +85,20 @@ class Experiment:
             )
         self._ran = True
         c = self.config
+        laws = self.laws()
         if c.loop == "continuous":
-            assert isinstance(self.plant, Plant)
+            if not isinstance(self.plant, Plant) or len(laws) != len(self.controllers):
+                raise CoopPinError(
+                    "the continuous loop needs coop-pin's plant and the paper's controllers"
+                )
             result = simulate_continuous(
-                self.plant, self.controllers, self.desired, c.duration, c.control_period, progress
+                self.plant, laws, self.desired, c.duration, c.control_period, progress
             )
         else:
             result = simulate_sampled(
                 self.plant, self.controllers, self.desired, c.duration, c.control_period,
                 c.velocity_source, progress, plan,
             )  # fmt: skip
-        laws = [isinstance(c, DecentralizedController) for c in self.controllers]
-        if result.arrays["t"].size and all(laws):
-            add_law_signals(result.arrays, self.controllers, self.theta_true)
+        if result.arrays["t"].size and len(laws) == len(self.controllers):
+            add_law_signals(result.arrays, laws, self.theta_true)
         return result
