@@ -1,8 +1,7 @@
 """Build hook: compile the kernels with Cython.
 
-The law's (`coop_pin/control/_law_kernel.pyx`), the plant steps' and the grasp residuals'
-(`coop_pin/plant/_step_kernel.pyx`, `_residual_kernel.pyx`) and the log row's
-(`coop_pin/_log_kernel.pyx`).
+The law's (`coop_pin/control/_law_kernel.pyx`) and the plant steps'
+(`coop_pin/plant/_step_kernel.pyx`); see `coop_pin/kernels.py`.
 Without a C compiler the package installs as pure Python and each runs its numpy form
 (`SampledLaw.step_numpy`, `LieGroupRK4.step_numpy`, ...); set COOP_PIN_REQUIRE_KERNEL=1 (as
 `make` does) to fail instead.
@@ -19,8 +18,6 @@ from hatchling.builders.hooks.plugin.interface import BuildHookInterface
 KERNELS = [
     "coop_pin/control/_law_kernel",
     "coop_pin/plant/_step_kernel",
-    "coop_pin/plant/_residual_kernel",
-    "coop_pin/_log_kernel",
 ]
 
 

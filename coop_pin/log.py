@@ -22,11 +22,6 @@ from typing import Any
 
 import numpy as np
 
-from .kernels import load
-
-_kernel = load("coop_pin._log_kernel")
-gather: Any = None if _kernel is None else _kernel.gather
-
 
 class LogBuffer:
     """A preallocated table, one row per sample, written in one call per sample.
@@ -53,13 +48,9 @@ class LogBuffer:
         propagate), so that one number tells whether the sample is finite.
         """
         row = self._rows[self.count]
-        if gather is None:
-            np.concatenate(parts, out=row)
-            squares = float(row.dot(row))
-        else:
-            squares = gather(parts, row)  # np.concatenate's copy and the sum, in one pass
+        np.concatenate(parts, out=row)
         self.count += 1
-        return squares
+        return float(row.dot(row))
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The rows written so far, split into the named arrays."""

@@ -3,21 +3,10 @@
 import numpy as np
 import pytest
 
-from coop_pin import log
 from coop_pin.log import LogBuffer
 
 
-@pytest.fixture(params=["compiled", "numpy"])
-def gather(request, monkeypatch):
-    """Each test of the table runs with the compiled gather and with numpy's concatenate."""
-    if request.param == "numpy":
-        monkeypatch.setattr(log, "gather", None)
-    elif log.gather is None:
-        pytest.skip("the log kernel is not compiled")
-    return request.param
-
-
-def test_rows_hold_their_parts_in_order(rng, gather):
+def test_rows_hold_their_parts_in_order(rng):
     buffer = LogBuffer(3, {"t": (), "a": (2,), "b": (2, 3)})
     rows = [[rng.normal(size=1), rng.normal(size=2), rng.normal(size=6)] for _ in range(2)]
     for k, parts in enumerate(rows):
@@ -32,7 +21,7 @@ def test_rows_hold_their_parts_in_order(rng, gather):
     )
 
 
-def test_a_part_of_another_type_or_layout_is_copied_as_numpy_would(rng, gather):
+def test_a_part_of_another_type_or_layout_is_copied_as_numpy_would(rng):
     buffer = LogBuffer(1, {"a": (3,), "b": (2,)})
     strided = rng.normal(size=6)[::2]
     buffer.write([strided, np.array([1, 2], dtype=np.int32)])
@@ -40,16 +29,7 @@ def test_a_part_of_another_type_or_layout_is_copied_as_numpy_would(rng, gather):
     assert np.array_equal(buffer.arrays()["b"][0], [1.0, 2.0])
 
 
-def test_a_sample_with_a_nan_has_no_finite_sum(gather):
+def test_a_sample_with_a_nan_has_no_finite_sum():
     buffer = LogBuffer(2, {"a": (3,)})
     assert np.isfinite(buffer.write([np.array([1.0, 2.0, 3.0])]))
     assert not np.isfinite(buffer.write([np.array([1.0, np.nan, 3.0])]))
-
-
-@pytest.mark.skipif(log.gather is None, reason="the log kernel is not compiled")
-def test_parts_that_do_not_fill_the_row_are_refused():
-    buffer = LogBuffer(1, {"a": (3,)})
-    with pytest.raises(ValueError, match="the parts have 2 entries, the row 3"):
-        buffer.write([np.zeros(2)])
-    with pytest.raises(ValueError, match="more than the row's 3 entries"):
-        buffer.write([np.zeros(2), np.zeros(2)])

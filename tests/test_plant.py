@@ -292,23 +292,6 @@ def test_the_compiled_step_names_a_wrong_derivative(paper, scheme):
         step(paper.model, 0.0, q, v, 1e-3, lambda t, q, y: np.zeros(8))
 
 
-def test_the_compiled_residual_norms_equal_the_python_loop(panda_pair, monkeypatch, rng):
-    from coop_pin.plant import dynamics as dynamics_module
-
-    if dynamics_module.error_norms is None:
-        pytest.skip("the residual kernel is not compiled")
-    plant = Plant(panda_pair)
-    q_box = object_configuration(panda_pair, (0.0, 0.0, 0.4), (0.1, 0.0, 0.0))
-    q, v = consistent_state(panda_pair, q_box, np.zeros(6))
-    plant.reset(q + rng.normal(size=q.size) * 1e-3, v + rng.normal(size=v.size))  # off the grasp
-    compiled = plant.constraint_residuals()
-    monkeypatch.setattr(dynamics_module, "error_norms", None)
-    loop = plant.dynamics.constraint_errors()
-    assert compiled[0].min() > 1e-4 and compiled[1].min() > 1e-2
-    for a, b in zip(compiled, loop, strict=True):
-        assert np.allclose(a, b, rtol=1e-14, atol=0)
-
-
 @pytest.mark.parametrize("scheme", ["LieGroupRK4", "SemiImplicitEuler"])
 def test_asking_for_a_kernel_that_is_not_built_names_the_fix(scheme, monkeypatch):
     from coop_pin import KernelNotBuilt

@@ -85,12 +85,12 @@ def test_the_kernels_are_built_and_used():
     """`make` installs with COOP_PIN_REQUIRE_KERNEL=1; the numpy forms run only when asked."""
     if os.environ.get("COOP_PIN_PURE_PYTHON") == "1":
         pytest.skip("COOP_PIN_PURE_PYTHON=1: the numpy forms are in use")
-    from coop_pin import log
-    from coop_pin.plant import dynamics, integrators
+    from coop_pin import kernels
+    from coop_pin.plant import integrators
 
     assert KERNEL_AVAILABLE, "the law kernel is not compiled: reinstall with a C compiler"
     assert integrators.LieGroupRK4().compiled and integrators.SemiImplicitEuler().compiled
-    assert dynamics.error_norms is not None and log.gather is not None
+    assert kernels.built() == {"law": True, "step": True}
 
 
 def twin_laws(c):

@@ -31,12 +31,12 @@ from scipy.linalg import lapack
 from ..exceptions import KernelNotBuilt
 from ..geometry import axes_index
 from ..interfaces import RobotDesired
-from ..kernels import load
+from ..kernels import kernel
 from .gains import Gains
 from .projector import SingularConstraint
 from .regressor import PinocchioRegressor
 
-_kernel = load("coop_pin.control._law_kernel")
+_kernel = kernel("law")
 LawKernel: Any = None if _kernel is None else _kernel.LawKernel
 KERNEL_AVAILABLE = LawKernel is not None
 

@@ -12,17 +12,12 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from operator import attrgetter
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from ..kernels import load
 from ..scene import Scene
 from .constraints import Baumgarte, grasp_constraints
-
-_kernel = load("coop_pin.plant._residual_kernel")
-error_norms: Any = None if _kernel is None else _kernel.error_norms
 
 
 def _task_rows(scene: Scene) -> np.ndarray:
@@ -135,8 +130,6 @@ class ClosedChainDynamics:
         relative velocity, a weld's log6 of the relative placement and relative twist (the
         geometric definitions, `grasp_residuals`, agree: tested).
         """
-        if error_norms is not None:
-            return error_norms(self._errors)  # the loop below, compiled
         positions, velocities = np.empty(len(self._errors)), np.empty(len(self._errors))
         for k, (data, position_of, velocity_of) in enumerate(self._errors):
             position, velocity = position_of(data), velocity_of(data)

@@ -15,9 +15,9 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import KernelNotBuilt
-from ..kernels import load
+from ..kernels import kernel
 
-_kernel = load("coop_pin.plant._step_kernel")
+_kernel = kernel("step")
 CF4Stages: Any = None if _kernel is None else _kernel.CF4Stages
 euler_step: Any = None if _kernel is None else _kernel.euler_step
 
