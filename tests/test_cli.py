@@ -72,6 +72,16 @@ def test_adaptation_beats_the_non_adaptive_baseline():
     assert table.count("\n") == 3 and "non-adaptive (Gamma = 0)" in table
 
 
+def test_the_paper_law_beats_a_classic_joint_pd_on_position_and_force():
+    """The PD baseline (nominal gravity compensation, J' feedforward, no force feedback) runs
+    through the same loop and metrics. Measured at 3 s: the paper's law tracks the bar about 37x
+    closer (1.8e-4 against 6.4e-3 m) and the force about 38x (0.023 against 0.85 N)."""
+    law, pd = compare_baselines(ExperimentConfig(duration=3.0), ["none", "joint_pd"])
+    assert pd["status"] == "completed" and "joint PD" in pd["label"]
+    assert law["object_error_final"] < 0.05 * pd["object_error_final"]
+    assert law["force_error_final"] < 0.05 * pd["force_error_final"]
+
+
 def test_ctrl_c_stops_the_run_and_keeps_the_log(tmp_path):
     import signal
     import subprocess

@@ -383,3 +383,18 @@ def test_panda_pair_converges_on_mujoco(panda_pair):
     assert result.status == "completed"
     t = result.arrays["t"]
     assert object_errors(result.arrays)[0][t >= 3.0].max() < 2e-3
+
+
+def test_coop_pin_run_on_mujoco_writes_the_same_files_and_plays(tmp_path, capsys):
+    from coop_pin.cli import main
+    from coop_pin.log import read_run
+
+    out = tmp_path / "run"
+    assert main(["run", "paper", "--plant", "mujoco", "--duration", "0.5", "--out", str(out),
+                 "--quiet"]) == 0  # fmt: skip
+    arrays, metadata, metrics = read_run(out)
+    assert metadata["simulator"] == "mujoco" and metadata["status"] == "completed"
+    assert arrays["robot1.V"].size == 501 and metrics["constraint_residual_max"] < 1e-7
+    assert (out / "fig1_object.png").is_file()
+    assert main(["play", str(out), "--html", str(tmp_path / "play.html")]) == 0
+    assert (tmp_path / "play.html").stat().st_size > 1e5
