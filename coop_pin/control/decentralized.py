@@ -123,7 +123,9 @@ class DecentralizedController:
         self.last: SampleTerms | None = None
         self._applied_state = self.state
         self._is_reset = False
-        self._t_last: float | None = None
+        self._t_last = 0.0  # time of the last sample [s] (reset sets it one period before t0)
+        self._timing_tolerance = _TIMING_TOLERANCE * self.dt
+        self._q_shape = (robot.nq,)
         self._sensor_data = robot.model.createData()
 
     def reset(
@@ -253,14 +255,20 @@ class DecentralizedController:
         """
         if not self._is_reset:
             raise ControllerNotReset(self.name)
-        q = self._vector(q, self.robot.nq, "q")
-        wrench = self._vector(wrench, 6, "wrench")
-        if not math.isfinite(q.dot(q) + wrench.dot(wrench)):
-            raise MeasurementError(
-                f"controller of robot '{self.name}': the reading is not finite "
-                f"(q = {q.tolist()}, wrench = {wrench.tolist()})"
-            )
-        self._check_time(t)
+        try:  # once, alike for every form of the law (no copy of a float64 C array)
+            q = np.ascontiguousarray(q, dtype=np.float64)
+            wrench = np.ascontiguousarray(wrench, dtype=np.float64)
+            valid = q.shape == self._q_shape and wrench.shape == (6,)
+        except (TypeError, ValueError):
+            valid = False
+        if not (valid and math.isfinite(q.dot(q) + wrench.dot(wrench))):
+            self._refuse_reading(q, wrench)
+        if t is None:
+            self._t_last += self.dt
+        elif abs(t - self._t_last - self.dt) <= self._timing_tolerance:
+            self._t_last = t
+        else:
+            self._refuse_time(t)
         if frame != "world":
             wrench = self._wrench_in_world(q, wrench, frame)
         if velocity is not None:
@@ -272,6 +280,15 @@ class DecentralizedController:
         self._applied_state = ControllerState(state.qh, state.ph, state.DF, theta_hat)
         self.state = ControllerState(qh, ph, DF, theta_hat)
         return tau
+
+    def _refuse_reading(self, q: object, wrench: object) -> None:
+        """Raise the `MeasurementError` that says what is wrong with this reading."""
+        q = self._vector(q, self.robot.nq, "q")  # type: ignore[arg-type]
+        wrench = self._vector(wrench, 6, "wrench")  # type: ignore[arg-type]
+        raise MeasurementError(
+            f"controller of robot '{self.name}': the reading is not finite "
+            f"(q = {q.tolist()}, wrench = {wrench.tolist()})"
+        )
 
     def _vector(self, value: np.ndarray, size: int, name: str) -> np.ndarray:
         """`value` as a contiguous float64 vector of `size` entries (no copy when it is one)."""
@@ -288,17 +305,10 @@ class DecentralizedController:
             )
         return array
 
-    def _check_time(self, t: float | None) -> None:
-        """Raise `SampleTimingError` unless t is one period after the last sample."""
-        assert self._t_last is not None
+    def _refuse_time(self, t: float) -> None:
+        """Raise the `SampleTimingError` that says how t is off (not one period after the last)."""
         expected = self._t_last + self.dt
-        if t is None:
-            self._t_last = expected
-            return
         step = float(t) - self._t_last
-        if abs(step - self.dt) <= _TIMING_TOLERANCE * self.dt:
-            self._t_last = float(t)
-            return
         periods = step / self.dt
         if abs(step) <= _TIMING_TOLERANCE * self.dt:
             problem = "repeats the last sample"
