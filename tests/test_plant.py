@@ -39,8 +39,8 @@ def free_fall(scene, state, integrator="rk4", seconds=2.0):
 
 def test_paper_scene_falling_conserves_energy_and_constraints(paper):
     relative_energy, residual, plant = free_fall(paper, paper_state(paper))
-    assert relative_energy < 1e-6
-    assert residual < 1e-6
+    assert relative_energy < 2e-8  # measured 1.05e-8 (CF4; classical RK4 on the root: ~1e-6)
+    assert residual < 1e-8  # measured 3.2e-9 m
     assert np.linalg.norm(plant.v) > 1.0  # it really fell
 
 
