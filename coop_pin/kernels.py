@@ -20,7 +20,13 @@ from __future__ import annotations
 
 import importlib
 import os
+from collections.abc import Callable
 from types import ModuleType
+from typing import Any, Protocol, cast
+
+import numpy as np
+
+Array = np.ndarray
 
 PURE_PYTHON = os.environ.get("COOP_PIN_PURE_PYTHON") == "1"
 _MODULES = {"law": "coop_pin.control._law_kernel", "step": "coop_pin.plant._step_kernel"}
@@ -47,3 +53,56 @@ def _import(module: str) -> ModuleType | None:
 def built() -> dict[str, bool]:
     """Which kernels this process uses."""
     return {name: kernel(name) is not None for name in _MODULES}
+
+
+class LawKernel(Protocol):
+    """One robot's compiled sampled law (`control/_law_kernel.pyx`): a sample is three calls."""
+
+    def observe(
+        self, q: Array, qh: Array, ph: Array, q_d: Array, dq_d: Array, ddq_d: Array
+    ) -> Array:
+        """dq_o (13), keeping z, qh+, a, c and ph's part for the next calls."""
+        ...
+
+    def reference(
+        self, J6: Array, Jd6: Array, position: Array, position_d: Array, rotation_log: Array,
+        dp_d: Array, ddp_d: Array, DF: Array, force: Array, force_d: Array, dq_o: Array,
+    ) -> Array:  # fmt: skip
+        """dq_r (11), keeping Dp, ddq_r_hat (17) and the force error (15)."""
+        ...
+
+    def torque(
+        self, regressor_full: Array, M: Array, q: Array, DF: Array, force_d: Array,
+        theta_hat: Array, previous: Any,
+    ) -> tuple[Array, ...]:  # fmt: skip
+        """(tau (22), theta_hat (47), qh+, ph+ (25), DF+ (15), z, Dp, Y, carry)."""
+        ...
+
+
+class CF4Kernel(Protocol):
+    """The compiled CF4 plant step's combinations (`plant/_step_kernel.pyx`)."""
+
+    def step(
+        self, model: Any, t: float, q: Array, y: Array, derivative: Callable[..., Array],
+        integrate: Callable[..., Array],
+    ) -> tuple[Array, Array]:  # fmt: skip
+        """(q, y) one step later."""
+        ...
+
+
+def law_kernel() -> Callable[..., LawKernel] | None:
+    """The compiled law's class (`LawKernel(n, o, rows, ...)`), or None."""
+    module = kernel("law")
+    return None if module is None else cast(Callable[..., LawKernel], module.LawKernel)
+
+
+def cf4_kernel() -> Callable[..., CF4Kernel] | None:
+    """The compiled CF4 step's class (`CF4Stages(nv, size, weights, dt)`), or None."""
+    module = kernel("step")
+    return None if module is None else cast(Callable[..., CF4Kernel], module.CF4Stages)
+
+
+def euler_kernel() -> Callable[..., tuple[Array, Array]] | None:
+    """The compiled semi-implicit Euler step (`euler_step(model, t, q, y, dt, ...)`), or None."""
+    module = kernel("step")
+    return None if module is None else cast(Callable[..., tuple[Array, Array]], module.euler_step)

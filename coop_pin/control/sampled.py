@@ -22,7 +22,7 @@ Pinocchio calls; about 50 small numpy calls become three, and the tests hold the
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -31,13 +31,13 @@ from scipy.linalg import lapack
 from ..exceptions import KernelNotBuilt
 from ..geometry import axes_index
 from ..interfaces import RobotDesired
-from ..kernels import kernel
+from ..kernels import LawKernel as LawKernelType
+from ..kernels import law_kernel
 from .gains import Gains
 from .projector import SingularConstraint
 from .regressor import PinocchioRegressor
 
-_kernel = kernel("law")
-LawKernel: Any = None if _kernel is None else _kernel.LawKernel
+LawKernel = law_kernel()
 KERNEL_AVAILABLE = LawKernel is not None
 
 
@@ -129,9 +129,9 @@ class SampledLaw:
         """Whether `step` runs the compiled kernel."""
         return self._kernel is not None
 
-    def _make_kernel(self, gains: Gains) -> Any:
+    def _make_kernel(self, gains: Gains) -> LawKernelType:
         regressor = self.regressor
-        assert isinstance(regressor, PinocchioRegressor)
+        assert isinstance(regressor, PinocchioRegressor) and LawKernel is not None
         rows = np.arange(6)[self.rows]  # `rows` may be a slice
         self._no_rotation = np.zeros(3)
         return LawKernel(

@@ -9,17 +9,15 @@ mode). `derivative(t, q, y) -> dy/dt`. An integrator is an object called as
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
 from ..exceptions import KernelNotBuilt
-from ..kernels import kernel
+from ..kernels import cf4_kernel, euler_kernel
 
-_kernel = kernel("step")
-CF4Stages: Any = None if _kernel is None else _kernel.CF4Stages
-euler_step: Any = None if _kernel is None else _kernel.euler_step
+CF4Stages = cf4_kernel()
+euler_step = euler_kernel()
 
 Derivative = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
@@ -56,7 +54,7 @@ class LieGroupRK4:
         self._weights = _weights(dt)
         self._kernel = (
             CF4Stages(nv, size, np.concatenate([w.ravel() for w in self._weights]), dt)
-            if self.compiled
+            if self.compiled and CF4Stages is not None
             else None
         )
 
@@ -152,7 +150,7 @@ class SemiImplicitEuler:
         derivative: Derivative,
     ) -> tuple[np.ndarray, np.ndarray]:
         """(q, y) one step of dt later (`step_numpy`, compiled when the kernel is there)."""
-        if self.compiled:
+        if self.compiled and euler_step is not None:
             return euler_step(model, t, q, y, dt, derivative, pin.integrate)
         return self.step_numpy(model, t, q, y, dt, derivative)
 
