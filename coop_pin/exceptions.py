@@ -2,6 +2,8 @@
 
 Each error carries what is needed to fix it (the file, the element, the valid choices) and mixes
 in the builtin that callers would expect (`ValueError`, `FileNotFoundError`, `KeyError`).
+Every one survives pickling with its message and attributes (a sweep's worker process sends
+its errors back to the parent), whatever its constructor's signature.
 """
 
 from __future__ import annotations
@@ -10,8 +12,27 @@ from collections.abc import Sequence
 from pathlib import Path
 
 
+def _restore(cls: type[CoopPinError], args: tuple, state: dict) -> CoopPinError:
+    """Rebuild a pickled error without calling its `__init__` (whose signature varies).
+
+    The instance is made by the builtin exception its memory layout comes from (`OSError` for
+    a `FileNotFoundError` mix-in, else `Exception`), the one `__new__` Python accepts for it.
+    """
+    layout: type = cls
+    while layout.__module__ != "builtins":
+        layout = layout.__base__ or BaseException
+    error = layout.__new__(cls, *args)
+    error.args = args
+    error.__dict__.update(state)
+    return error
+
+
 class CoopPinError(Exception):
     """Base class of every error raised on purpose by coop-pin."""
+
+    def __reduce__(self) -> tuple:
+        """Pickle as (class, args, attributes): subclasses' own `__init__` is not called again."""
+        return _restore, (type(self), self.args, dict(self.__dict__))
 
 
 class RobotLoadError(CoopPinError, ValueError):
@@ -67,6 +88,35 @@ class UnsupportedJoint(RobotLoadError):
             f"joint '{joint}' of {self.urdf} has type '{joint_type}', which is not supported; "
             "use 'revolute' (with limits), 'prismatic' or 'fixed'"
             + (", or lock it with locked_joints=[...]" if joint_type == "continuous" else "")
+        )
+
+
+class ObjectNotRigid(RobotLoadError):
+    """The object's URDF has a joint that moves: the held object must be one rigid body."""
+
+    def __init__(self, urdf: Path | str, joint: str, joint_type: str) -> None:
+        self.urdf = Path(urdf)
+        self.joint = joint
+        self.joint_type = joint_type
+        super().__init__(
+            f"joint '{joint}' of the object {self.urdf} has type '{joint_type}': the held object "
+            "must be one rigid body; make the joint 'fixed' (or merge its links)"
+        )
+
+
+class GraspFrameError(RobotLoadError):
+    """A grasp frame that exists but cannot hold: the world frame, a joint frame, the fixed base."""
+
+    def __init__(
+        self, urdf: Path | str, frame: str, problem: str, candidates: Sequence[str]
+    ) -> None:
+        self.urdf = Path(urdf)
+        self.frame = frame
+        self.problem = problem
+        self.candidates = list(candidates)
+        super().__init__(
+            f"grasp_frame '{frame}' of {self.urdf} {problem}; use a link or an operational "
+            "frame that a joint moves: " + (", ".join(self.candidates) or "(none: no moving link)")
         )
 
 
@@ -170,3 +220,38 @@ class MeasurementError(ControllerError):
 
 class SampleTimingError(ControllerError):
     """A sample came at another time than one control period after the last one."""
+
+
+class InvalidValue(CoopPinError, ValueError):
+    """A value fails its check (`coop_pin.validation`): names the key, the problem, a valid value.
+
+    Callers that know where the key lives (a robot, a file and line, a sweep point, an option)
+    re-raise it with that context; `key` and `problem` are kept for them.
+    """
+
+    def __init__(self, key: str, problem: str) -> None:
+        self.key = key
+        self.problem = problem
+        super().__init__(f"{key}: {problem}")
+
+
+class SweepError(CoopPinError, ValueError):
+    """A sweep cannot start: an unknown parameter, a bad value, a point, the output file."""
+
+
+class SchedulerUnreachable(CoopPinError, ConnectionError):
+    """No Dask scheduler answers at the given address within the timeout."""
+
+    def __init__(self, address: str, timeout: float, reason: str) -> None:
+        self.address = address
+        self.timeout = timeout
+        self.reason = reason
+        super().__init__(
+            f"no Dask scheduler answers at {address} within {timeout:g} s ({reason}); start one "
+            "(dask scheduler prints its address), check the address, or leave out --scheduler "
+            "to run on local processes"
+        )
+
+
+class ViewerError(CoopPinError, OSError):
+    """The live viewer cannot start: a host that is not this machine's, or a server that fails."""
