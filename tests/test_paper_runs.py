@@ -302,5 +302,5 @@ def test_adaptation_gain_scale_zero_is_the_non_adaptive_baseline():
     assert np.array_equal(scaled["robot1.tau"], baseline["robot1.tau"])
     assert not np.array_equal(adaptive["robot1.theta_hat"][-1], adaptive["robot1.theta_hat"][0])
     assert np.array_equal(scaled["robot1.theta_hat"][-1], scaled["robot1.theta_hat"][0])
-    with pytest.raises(SceneError, match="adaptation_gain_scale must be >= 0"):
+    with pytest.raises(SceneError, match="adaptation_gain_scale: must be >= 0"):
         ExperimentConfig(adaptation_gain_scale=-1.0)

@@ -6,7 +6,9 @@ positive definite (Gamma may be zero: adaptation off, the non-adaptive baseline)
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -17,9 +19,40 @@ class GainError(CoopPinError, ValueError):
     """A gain has the wrong size or is not positive definite."""
 
 
-def _as_matrix(value: float | np.ndarray | list, size: int) -> np.ndarray:
+# the keywords of `Gains.build` (and of a policy's `overrides`, a sweep's `gains.NAME`)
+GAIN_NAMES = ("alpha", "beta", "gamma", "Lambda", "ell", "K", "k_f", "Gamma")
+
+
+def check_gain_overrides(overrides: Mapping[str, Any]) -> None:
+    """Raise `GainError` for a name `Gains.build` does not take, or a value that is not numbers.
+
+    Sizes and definiteness depend on the robot and are checked by `Gains.build`.
+    """
+    for name, value in overrides.items():
+        if name not in GAIN_NAMES:
+            raise GainError(f"gain '{name}' unknown; gains are {', '.join(GAIN_NAMES)}")
+        _numbers(name, value)
+
+
+def _numbers(name: str, value: Any) -> np.ndarray:
+    """The gain as a float array: a number, a list of numbers or a matrix, all finite."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        array = None
+    if array is None or array.ndim > 2 or isinstance(value, bool):
+        raise GainError(
+            f"gain {name} must be a number, a list of numbers (a diagonal) or a matrix, "
+            f"got {value!r}"
+        )
+    if not np.all(np.isfinite(array)):
+        raise GainError(f"gain {name} must be finite (no NaN or inf), got {value!r}")
+    return array
+
+
+def _as_matrix(name: str, value: float | np.ndarray | list, size: int) -> np.ndarray:
     """A scalar becomes value * I; a vector a diagonal matrix; a matrix stays."""
-    array = np.asarray(value, dtype=float)
+    array = _numbers(name, value)
     if array.ndim == 0:
         return float(array) * np.eye(size)
     if array.ndim == 1:
@@ -85,15 +118,18 @@ class Gains:
         Gamma has no default: Section V's is per parameter (`policies.PaperGains`), other
         robots' weighted by inertia (`policies.InertiaScaledGains`); 0 switches adaptation off.
         """
+        for name, value in (("ell", ell), ("k_f", k_f)):
+            if _numbers(name, value).ndim != 0:
+                raise GainError(f"gain {name} must be a positive scalar, got {value!r}")
         gains = cls(
-            alpha=_as_matrix(alpha, n),
-            beta=_as_matrix(beta, o),
-            gamma=_as_matrix(gamma, o),
-            Lambda=_as_matrix(Lambda, n),
+            alpha=_as_matrix("alpha", alpha, n),
+            beta=_as_matrix("beta", beta, o),
+            gamma=_as_matrix("gamma", gamma, o),
+            Lambda=_as_matrix("Lambda", Lambda, n),
             ell=float(ell),
-            K=_as_matrix(K, n),
+            K=_as_matrix("K", K, n),
             k_f=float(k_f),
-            Gamma=_as_matrix(Gamma, p),
+            Gamma=_as_matrix("Gamma", Gamma, p),
         )
         gains.validate(n, o, p)
         return gains

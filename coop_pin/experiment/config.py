@@ -9,14 +9,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
-
+from .. import validation
 from ..control.belief import NOMINAL_SCALE, Belief
 from ..control.factory import ControllerConfig
+from ..control.gains import check_gain_overrides
 from ..control.policies import GAIN_POLICIES
-from ..exceptions import SceneError
+from ..exceptions import InvalidValue, SceneError
 from ..plant.plant import PlantConfig
 from ..scene import Scene
+from ..validation import reported_as
 
 LOOPS = ("sampled", "continuous")
 SIMULATORS = ("pinocchio", "mujoco")
@@ -78,6 +79,8 @@ class ExperimentConfig:
     exact_start: bool = False
 
     def __post_init__(self) -> None:
+        with reported_as(SceneError, "ExperimentConfig."):
+            self._check_numbers()
         if self.belief_sources and not all(isinstance(b, str) for b in self.belief_sources):
             raise SceneError("belief_sources must be URDF paths, one per robot")
         if self.mode not in MODES:
@@ -93,19 +96,29 @@ class ExperimentConfig:
             )
         if self.baseline not in BASELINES:
             raise SceneError(f"baseline '{self.baseline}' unknown; use one of {BASELINES}")
-        if not (np.isfinite(self.adaptation_gain_scale) and self.adaptation_gain_scale >= 0):
-            raise SceneError(
-                f"adaptation_gain_scale must be >= 0 (0: no adaptation), got "
-                f"{self.adaptation_gain_scale}"
-            )
-        if not self.duration > 0 or not self.control_period > 0:
-            raise SceneError("duration and control_period must be positive")
         ratio = self.control_period / self.plant.dt
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise SceneError(
                 f"control_period {self.control_period} s must be a multiple of the plant step "
                 f"{self.plant.dt} s"
             )
+
+    def _check_numbers(self) -> None:
+        """Every number finite, durations and periods positive, gains named as Gains.build."""
+        validation.bounded(self.duration, "duration", above=0.0, unit="s")
+        validation.bounded(self.control_period, "control_period", above=0.0, unit="s")
+        for name in ("parameter_scale", "friction_estimate", "redundant_offset"):
+            validation.number(getattr(self, name), name)
+        validation.bounded(
+            self.adaptation_gain_scale, "adaptation_gain_scale", at_least=0.0
+        )  # 0: no adaptation
+        validation.vector(self.object_offset, "object_offset", unit="m, m, rad")
+        if self.internal_force is not None:
+            validation.number(self.internal_force, "internal_force", unit="N")
+        for flag in ("literal_forces", "exact_start"):
+            if not isinstance(getattr(self, flag), bool):
+                raise InvalidValue(flag, f"must be true or false, got {getattr(self, flag)!r}")
+        check_gain_overrides(self.gains)
 
     @property
     def velocity_source(self) -> str:

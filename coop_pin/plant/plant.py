@@ -15,9 +15,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from .. import validation
 from ..exceptions import SceneError
 from ..interfaces import GroundTruth, RobotMeasurement
 from ..scene import Scene, friction_vector
+from ..validation import reported_as
 from .constraints import Baumgarte, grasp_residuals
 from .dynamics import ClosedChainDynamics
 from .integrators import INTEGRATORS, make_integrator
@@ -50,8 +52,12 @@ class PlantConfig:
             raise SceneError(
                 f"integrator '{self.integrator}' unknown; use one of {list(INTEGRATORS)}"
             )
-        if not self.dt > 0:
-            raise SceneError(f"plant time step dt must be positive, got {self.dt}")
+        with reported_as(SceneError, "PlantConfig."):
+            validation.bounded(self.dt, "dt", above=0.0, unit="s")
+            validation.bounded(self.proximal_mu, "proximal_mu", at_least=0.0)
+            validation.integer(self.proximal_iterations, "proximal_iterations", at_least=1)
+            validation.bounded(self.baumgarte.omega, "baumgarte.omega", at_least=0.0, unit="rad/s")
+            validation.bounded(self.baumgarte.zeta, "baumgarte.zeta", at_least=0.0)
 
 
 class Plant:

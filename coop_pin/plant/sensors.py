@@ -10,7 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import validation
 from ..exceptions import SceneError
+from ..validation import reported_as
 
 
 @dataclass(frozen=True)
@@ -30,11 +32,13 @@ class SensorConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        counts = self.encoder_counts_per_revolution
-        if counts is not None and counts <= 0:
-            raise SceneError(f"encoder_counts_per_revolution must be positive, got {counts}")
-        if self.encoder_noise < 0 or self.force_noise < 0:
-            raise SceneError("sensor noise standard deviations must be >= 0")
+        with reported_as(SceneError, "SensorConfig."):
+            counts = self.encoder_counts_per_revolution
+            if counts is not None:
+                validation.integer(counts, "encoder_counts_per_revolution", at_least=1)
+            validation.bounded(self.encoder_noise, "encoder_noise", at_least=0.0, unit="rad")
+            validation.bounded(self.force_noise, "force_noise", at_least=0.0, unit="N")
+            validation.integer(self.seed, "seed", at_least=0)
 
 
 class Sensors:
