@@ -14,11 +14,20 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+import yourdfpy
 
 from . import urdf_checks
-from .exceptions import FrameNotFound, JointNotFound, UnknownRobot
+from .exceptions import (
+    FrameNotFound,
+    GraspFrameError,
+    JointNotFound,
+    NonPhysicalInertia,
+    RobotLoadError,
+    UnknownRobot,
+)
 
 GRAVITY_DEFAULT = (0.0, 0.0, -9.81)
+_SINGULAR_MASS = 1e-10  # smallest eigenvalue of M below this times the largest: singular
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,7 +108,7 @@ def resolve_source(
     A source is a path to a `.urdf` file or an example-robot-data name (see `example_robot_names`).
     """
     path = Path(source).expanduser()
-    if path.suffix == ".urdf" or path.is_file():
+    if path.suffix == ".urdf" or path.is_file() or path.is_dir():
         dirs = [Path(d) for d in package_dirs] if package_dirs else []
         return path.resolve(), dirs + urdf_checks.default_package_dirs(path), None
     names = example_robot_names()
@@ -133,10 +142,67 @@ def _lock_joints(
     for joint in locked:
         if joint not in names:
             raise JointNotFound(joint, names, where)
+        if list(locked).count(joint) > 1:
+            raise RobotLoadError(
+                f"joint '{joint}' is listed twice in locked_joints of {where}; list each joint once"
+            )
     ids = [model.getJointId(j) for j in locked]
     reduced, reduced_geoms = pin.buildReducedModel(model, geometries, ids, q_reference)
     kept = [model.idx_qs[model.getJointId(n)] for n in list(reduced.names)[1:]]
     return reduced, list(reduced_geoms), np.asarray(q_reference)[kept]
+
+
+_GRASP_FRAME_TYPES = (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
+
+
+def _check_grasp_frame(model: pin.Model, frame: str, urdf: Path) -> None:
+    """The grasp frame exists, is a link's (or an operational) frame, and a joint moves it.
+
+    Raises:
+        FrameNotFound: No such frame (lists the frames).
+        GraspFrameError: The world frame, a joint's frame, or a link fixed to the base.
+    """
+    if not model.existFrame(frame):
+        frames = [str(f.name) for f in model.frames][1:]
+        raise FrameNotFound(frame, frames, str(urdf))
+    found = model.frames[model.getFrameId(frame)]
+    candidates = [
+        str(f.name) for f in model.frames if f.type in _GRASP_FRAME_TYPES and f.parentJoint > 0
+    ]
+    if frame == "universe":
+        problem = "is the world frame, not a frame of the robot"
+    elif found.type not in _GRASP_FRAME_TYPES:
+        problem = f"is a joint's frame (type {str(found.type).rsplit('.', 1)[-1]}), not a link's"
+    elif found.parentJoint == 0:
+        problem = "is fixed to the robot's base: no joint moves it"
+    else:
+        return
+    raise GraspFrameError(urdf, frame, problem, candidates)
+
+
+def _check_mass_matrix(
+    model: pin.Model, q: np.ndarray, urdf: Path, description: yourdfpy.URDF
+) -> None:
+    """Raise `NonPhysicalInertia` when M(q) is singular: a joint that moves no mass or inertia.
+
+    A link without `<inertial>` weighs nothing; when every link a joint moves does, M is
+    singular and neither the plant nor the controllers can invert it.
+    """
+    if model.nv == 0:
+        return
+    M = pin.crba(model, model.createData(), q)
+    eigenvalues, vectors = np.linalg.eigh(0.5 * (M + M.T))
+    if eigenvalues[0] > _SINGULAR_MASS * max(1.0, float(eigenvalues[-1])):
+        return
+    joint = str(model.names[1 + int(np.argmax(np.abs(vectors[:, 0])))])
+    child = next((j.child for j in description.robot.joints if j.name == joint), joint)
+    raise NonPhysicalInertia(
+        urdf,
+        child,
+        f"joint '{joint}' moves no mass or inertia (the mass matrix is singular at the reference "
+        f"posture: smallest eigenvalue {eigenvalues[0]:.3g}); give link '{child}' or a link "
+        "after it an <inertial> with a mass and an inertia about the joint axis",
+    )
 
 
 def _prefix_names(model: pin.Model, geometries: Sequence[pin.GeometryModel], prefix: str) -> None:
@@ -198,9 +264,8 @@ def load_robot(
     model, (visual, collision), q_ref = _lock_joints(
         model, [visual, collision], locked_joints, q_ref, str(urdf_path)
     )
-    if not model.existFrame(grasp_frame):
-        frames = [str(f.name) for f in model.frames][1:]
-        raise FrameNotFound(grasp_frame, frames, str(urdf_path))
+    _check_grasp_frame(model, grasp_frame, urdf_path)
+    _check_mass_matrix(model, q_ref, urdf_path, description)
     _prefix_names(model, (visual, collision), f"{name}/")
     placed, visual, collision = _place(
         model, visual, collision, base_placement or pin.SE3.Identity()

@@ -18,19 +18,37 @@ from typing import TypeVar
 import numpy as np
 import yourdfpy
 
-from .exceptions import MeshNotFound, NonPhysicalInertia, UnsupportedJoint, UrdfParseError
+from .exceptions import (
+    MeshNotFound,
+    NonPhysicalInertia,
+    ObjectNotRigid,
+    UnsupportedJoint,
+    UrdfParseError,
+)
 
 SUPPORTED_JOINT_TYPES = ("revolute", "prismatic", "fixed")
 _INERTIA_TOLERANCE = 1e-12
 T = TypeVar("T")
 
 
+def read_urdf_bytes(path: Path) -> bytes:
+    """The file's bytes; a missing file, a folder or an unreadable file raise `UrdfParseError`."""
+    if path.is_dir():
+        raise UrdfParseError(path, "it is a folder, not a file; name the .urdf file inside it")
+    if not path.is_file():
+        raise UrdfParseError(path, "file not found (a relative path is relative to the scene file)")
+    try:
+        return path.read_bytes()
+    except OSError as e:
+        reason = e.strerror or type(e).__name__
+        raise UrdfParseError(path, f"it cannot be read ({reason}); check its permissions") from e
+
+
 def parse_urdf(path: Path) -> yourdfpy.URDF:
     """Parse `path` (syntax first, with the line of the error) into a yourdfpy description."""
-    if not path.is_file():
-        raise UrdfParseError(path, "file not found")
+    text = read_urdf_bytes(path)
     try:
-        ET.parse(path)
+        ET.fromstring(text)
     except ET.ParseError as e:
         raise UrdfParseError(path, f"XML syntax error: {e}") from e
     try:
@@ -43,6 +61,13 @@ def parse_urdf(path: Path) -> yourdfpy.URDF:
         )
     except Exception as e:  # yourdfpy raises bare exceptions of several kinds
         raise UrdfParseError(path, f"{type(e).__name__}: {e}") from e
+
+
+def check_object_joints(path: Path, urdf: yourdfpy.URDF) -> None:
+    """Raise `ObjectNotRigid` for a joint of the held object that is not fixed."""
+    for joint in urdf.robot.joints:
+        if joint.type != "fixed":
+            raise ObjectNotRigid(path, joint.name, joint.type)
 
 
 def check_joint_types(path: Path, urdf: yourdfpy.URDF, locked: Sequence[str] = ()) -> None:

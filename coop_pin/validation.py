@@ -95,7 +95,7 @@ def vector(value: Any, key: str, length: int | None = None, unit: str = "") -> t
     """A sequence of finite numbers (of `length` numbers when given), as a tuple of floats."""
     count = f"{length} " if length is not None else ""
     expected = f"a list of {count}finite numbers{_unit(unit)}"
-    if not _is_list(value):
+    if not is_list(value):
         raise InvalidValue(key, f"must be {expected}, got {value!r}")
     if length is not None and len(value) != length:
         raise InvalidValue(key, f"must be {expected}, got {len(value)}: {_short(value)}")
@@ -108,7 +108,7 @@ def vector(value: Any, key: str, length: int | None = None, unit: str = "") -> t
     return tuple(result)
 
 
-def _is_list(value: Any) -> bool:
+def is_list(value: Any) -> bool:
     """A list, a tuple or a 1-D array (not a string, a mapping or a set)."""
     return isinstance(value, list | tuple) or getattr(value, "ndim", None) == 1
 
@@ -130,13 +130,13 @@ def text(value: Any, key: str) -> str:
     return value
 
 
-def texts(value: Any, key: str) -> tuple[str, ...]:
-    """A sequence of non-empty strings, each once."""
-    if not _is_list(value):
+def texts(value: Any, key: str, unique: bool = True) -> tuple[str, ...]:
+    """A list of non-empty strings (each once, when `unique`)."""
+    if not is_list(value):
         raise InvalidValue(key, f"must be a list of strings, got {value!r}")
     result = tuple(text(v, key) for v in value)
     for item in result:
-        if result.count(item) > 1:
+        if unique and result.count(item) > 1:
             raise InvalidValue(key, f"lists '{item}' twice; list each once")
     return result
 
@@ -150,7 +150,7 @@ def choice(value: Any, key: str, choices: Sequence[str]) -> str:
 
 def _short(value: Any, limit: int = 80) -> str:
     """The value's repr, lists as tuples, cut at `limit` characters."""
-    shown = repr(tuple(value)) if _is_list(value) else repr(value)
+    shown = repr(tuple(value)) if is_list(value) else repr(value)
     return shown if len(shown) <= limit else shown[: limit - 3] + "..."
 
 

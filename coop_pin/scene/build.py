@@ -7,6 +7,7 @@ gets; the plant's model and data never reach a controller.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,7 +18,19 @@ from .. import urdf_checks
 from ..exceptions import FrameNotFound, SceneError
 from ..resources import urdf_dir
 from ..robots import RobotModel, load_robot
-from .spec import GRASP_TYPES, ROOT_JOINTS, GraspSpec, ObjectSpec, SceneSpec
+from ..validation import is_list, reported_as
+from .spec import (
+    GRASP_TYPES,
+    ROOT_JOINTS,
+    GraspSpec,
+    ObjectSpec,
+    SceneSpec,
+    check_grasp,
+    check_motion,
+    check_object,
+    check_robot,
+    check_scene_values,
+)
 
 # Rows of a 6D frame velocity (linear xyz, angular xyz; world axes) that a grasp constrains.
 _TASK_AXES = {
@@ -123,14 +136,18 @@ def resolve_source(source: str, base_dir: Path | None = None) -> str:
 
 
 def validate_spec(spec: SceneSpec) -> None:
-    """Check the spec's internal consistency (names, grasp types, one grasp per robot)."""
+    """Check the spec before anything loads: names, grasps, and every value (finite, sized, signed).
+
+    Raises:
+        SceneError: The first problem, naming the robot (or the object, the motion) and the field.
+    """
     names = [r.name for r in spec.robots]
     if len(names) < 1:
         raise SceneError(f"scene '{spec.name}' has no robot; add at least one [[robots]] entry")
     for name in names:
         if names.count(name) > 1:
             raise SceneError(f"robot name '{name}' is used twice; robot names must be unique")
-        if not name or "/" in name:
+        if not isinstance(name, str) or not name or "/" in name:
             raise SceneError(f"robot name '{name}' must be non-empty and contain no '/'")
     if spec.object.root_joint not in ROOT_JOINTS:
         raise SceneError(
@@ -147,8 +164,39 @@ def validate_spec(spec: SceneSpec) -> None:
             raise SceneError(
                 f"robot '{name}' has {held.count(name)} grasps; each robot holds the object once"
             )
-    if not np.all(np.isfinite(spec.gravity)) or len(spec.gravity) != 3:
-        raise SceneError(f"gravity {spec.gravity} must be 3 finite numbers [m/s^2]")
+    _validate_values(spec)
+
+
+def _validate_values(spec: SceneSpec) -> None:
+    """Every value of the spec that needs no model (`spec.check_*`), reported with its owner."""
+    with reported_as(SceneError, f"scene '{spec.name}': "):
+        check_scene_values(spec)
+    for robot in spec.robots:
+        with reported_as(SceneError, f"robot '{robot.name}': "):
+            check_robot(robot)
+    with reported_as(SceneError, "object: "):
+        check_object(spec.object)
+    for grasp in spec.grasps:
+        with reported_as(SceneError, f"grasp of robot '{grasp.robot}': "):
+            check_grasp(grasp)
+    if spec.motion is not None:
+        with reported_as(SceneError, "motion: "):
+            check_motion(spec.motion, spec.object.root_joint, len(spec.robots))
+
+
+def check_robot_sizes(spec: SceneSpec, robots: Sequence[RobotModel]) -> None:
+    """Each robot's posture and per-joint friction against its joint count (names both)."""
+    for robot_spec, robot in zip(spec.robots, robots, strict=True):
+        joints = ", ".join(name.split("/", 1)[1] for name in robot.joint_names)
+        friction = robot_spec.friction if is_list(robot_spec.friction) else None
+        sizes = (("posture", robot_spec.posture, "rad or m"), ("friction", friction, "N m s/rad"))
+        for field_name, values, unit in sizes:
+            if isinstance(values, Sequence) and len(values) != robot.nq:
+                raise SceneError(
+                    f"robot '{robot.name}': {field_name} has {len(values)} values but the robot "
+                    f"has {robot.nq} joints ({joints}); give one value per joint [{unit}], in "
+                    "that order"
+                )
 
 
 def placement(position: tuple[float, ...], rpy: tuple[float, ...]) -> pin.SE3:
@@ -160,6 +208,7 @@ def load_object(spec: ObjectSpec, gravity: tuple[float, float, float]) -> Object
     """Load the object URDF on its root joint, checked like a robot, names prefixed."""
     path = Path(resolve_source(spec.source))
     description = urdf_checks.parse_urdf(path)
+    urdf_checks.check_object_joints(path, description)
     urdf_checks.check_inertials(path, description)
     dirs = urdf_checks.default_package_dirs(path)
     urdf_checks.check_meshes(path, description, dirs)
@@ -254,6 +303,7 @@ def build_scene(spec: SceneSpec) -> Scene:
                 f"{len(grasp.task_axes)} directions (the law needs n_i >= O_i); use a point grasp "
                 f"or an arm with at least {len(grasp.task_axes)} joints"
             )
+    check_robot_sizes(spec, robots)
     q_index = tuple(int(model.idx_qs[model.getJointId(r.joint_names[0])]) for r in robots)
     v_index = tuple(int(model.idx_vs[model.getJointId(r.joint_names[0])]) for r in robots)
     root = model.getJointId(f"{obj.name}/root_joint")

@@ -2,6 +2,9 @@
 
 Nothing here loads a file; `coop_pin.scene.build.build_scene` turns a `SceneSpec` into models.
 Positions are in metres, angles in radians, rotations as roll-pitch-yaw (XYZ fixed axes).
+`check_robot`, `check_object`, `check_grasp`, `check_motion` and `check_scene_values` check every
+value that needs no model (finite numbers, sizes, signs, names); they raise `InvalidValue` with
+the field's name, which `build_scene` reports with the robot and the TOML reader with the line.
 """
 
 from __future__ import annotations
@@ -9,10 +12,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from .. import validation
+from ..exceptions import InvalidValue
+
 RootJoint = Literal["planar", "free"]
 GraspType = Literal["point", "weld"]
 ROOT_JOINTS: tuple[str, ...] = ("planar", "free")
 GRASP_TYPES: tuple[str, ...] = ("point", "weld")
+# `MotionSpec.kind`: waypoints, or a closed-form trajectory of `coop_pin.desired.motion`
+MOTION_KINDS: tuple[str, ...] = ("waypoints", "paper")
+REDUNDANCIES: tuple[str, ...] = ("hold", "align")
 
 
 @dataclass(frozen=True)
@@ -116,6 +125,93 @@ class SceneSpec:
     description: str = field(default="", compare=False)
     motion: MotionSpec | None = None
     gain_policy: str = "inertia_scaled"
+
+
+def check_robot(robot: RobotSpec) -> None:
+    """Raise `InvalidValue` (key: the field) for a value of `robot` that cannot be right.
+
+    The sizes that depend on the model (posture, per-joint friction) are checked when it loads.
+    """
+    validation.text(robot.name, "name")
+    validation.text(robot.source, "source")
+    validation.text(robot.grasp_frame, "grasp_frame")
+    validation.vector(robot.base_position, "base_position", 3, "m")
+    validation.vector(robot.base_rpy, "base_rpy", 3, "rad")
+    validation.texts(robot.locked_joints, "locked_joints")
+    validation.texts(robot.package_dirs, "package_dirs", unique=False)
+    if robot.posture is not None:
+        validation.vector(robot.posture, "posture", unit="rad or m")
+    if validation.is_list(robot.friction):
+        friction = validation.vector(robot.friction, "friction", unit="N m s/rad")
+    else:
+        friction = (validation.number(robot.friction, "friction", "N m s/rad", within=">= 0"),)
+    if any(f < 0 for f in friction):
+        raise InvalidValue(
+            "friction",
+            f"must be >= 0 [N m s/rad] (one value, or one per joint), got {robot.friction}",
+        )
+
+
+def check_object(obj: ObjectSpec) -> None:
+    """Raise `InvalidValue` (key: the field) for a value of the object that cannot be right."""
+    validation.text(obj.source, "source")
+    validation.choice(obj.root_joint, "root_joint", ROOT_JOINTS)
+    validation.vector(obj.position, "position", 3, "m")
+    validation.vector(obj.rpy, "rpy", 3, "rad")
+    if "/" in validation.text(obj.name, "name"):
+        raise InvalidValue("name", f"must contain no '/', got {obj.name!r}")
+
+
+def check_grasp(grasp: GraspSpec) -> None:
+    """Raise `InvalidValue` (key: the field) for a value of the grasp that cannot be right."""
+    validation.text(grasp.robot, "robot")
+    validation.text(grasp.object_frame, "object_frame")
+    validation.choice(grasp.type, "type", GRASP_TYPES)
+
+
+def check_motion(motion: MotionSpec, root_joint: str, robots: int) -> None:
+    """Raise `InvalidValue` (key: the field) for a value of the motion that cannot be right.
+
+    Args:
+        motion: The motion.
+        root_joint: The object's root joint ("planar": poses of 3 numbers; "free": 6).
+        robots: How many robots the scene has (one align offset each).
+    """
+    kind = validation.choice(motion.kind, "kind", MOTION_KINDS)
+    validation.number(motion.internal_force, "internal_force", "N")
+    redundancy = validation.choice(motion.redundancy, "redundancy", REDUNDANCIES)
+    offsets = validation.vector(motion.align_offsets, "align_offsets", unit="rad")
+    if redundancy == "align" and len(offsets) != robots:
+        raise InvalidValue(
+            "align_offsets",
+            f"redundancy 'align' needs one offset per robot ({robots}) [rad], got {len(offsets)}",
+        )
+    if kind != "waypoints":
+        return
+    times = validation.increasing(motion.times, "times", "s")
+    size = 3 if root_joint == "planar" else 6
+    what = "x, y, theta" if size == 3 else "x, y, z, roll, pitch, yaw"
+    if not validation.is_list(motion.poses) or len(motion.poses) != len(times) or len(times) < 2:
+        count = len(motion.poses) if validation.is_list(motion.poses) else motion.poses
+        raise InvalidValue(
+            "poses", f"must be one pose per time ({len(times)} times, at least 2), got {count}"
+        )
+    for i, pose in enumerate(motion.poses):
+        try:
+            validation.vector(pose, "poses", size, "m, rad")
+        except InvalidValue:
+            raise InvalidValue(
+                "poses",
+                f"pose {i} of a {root_joint} object must be {size} finite numbers ({what}), "
+                f"got {pose!r}",
+            ) from None
+
+
+def check_scene_values(spec: SceneSpec) -> None:
+    """Raise `InvalidValue` (key: the field) for a scene-level value that cannot be right."""
+    validation.text(spec.name, "name")
+    validation.vector(spec.gravity, "gravity", 3, "m/s^2")
+    validation.text(spec.gain_policy, "gain_policy")
 
 
 def _tuples(values: dict, keys: tuple[str, ...]) -> dict:

@@ -40,13 +40,25 @@ from __future__ import annotations
 
 import re
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from ..exceptions import SceneFileError
+from ..exceptions import InvalidValue, SceneFileError
 from .build import resolve_source
-from .spec import GraspSpec, MotionSpec, ObjectSpec, RobotSpec, SceneSpec
+from .spec import (
+    GraspSpec,
+    MotionSpec,
+    ObjectSpec,
+    RobotSpec,
+    SceneSpec,
+    check_grasp,
+    check_motion,
+    check_object,
+    check_robot,
+    check_scene_values,
+)
 
 # key -> (checker, required). A checker returns the converted value or raises TypeError(expected).
 Checker = Callable[[Any], Any]
@@ -127,6 +139,7 @@ _MOTION = {
     "align_offsets": (_numbers, False),
 }
 _TABLES = {"object", "robots", "grasps", "motion"}
+_TOML_KEYS = {"source": "urdf"}  # spec field -> its key in the file, where they differ
 
 
 def _rows(value: Any) -> tuple[tuple[float, ...], ...]:
@@ -212,8 +225,24 @@ def _robots(path: Path, data: Any, lines: _Lines) -> tuple[RobotSpec, ...]:
     for i, entry in enumerate(data):
         values = _read_table(path, entry, _ROBOT, f"robots[{i}]", lines, "robots", i)
         values["source"] = resolve_source(values.pop("urdf"), path.parent)
-        robots.append(RobotSpec(**values))
+        robot = RobotSpec(**values)
+        with _at_line(path, f"robots[{i}]", lines, "robots", i):
+            check_robot(robot)
+        robots.append(robot)
     return tuple(robots)
+
+
+@contextmanager
+def _at_line(
+    path: Path, where: str, lines: _Lines, table: str | None = None, index: int = 0
+) -> Iterator[None]:
+    """Report an `InvalidValue` of the block (a spec check) as a `SceneFileError` with its line."""
+    try:
+        yield
+    except InvalidValue as e:
+        key = _TOML_KEYS.get(e.key, e.key)
+        name = f"{where}.{key}" if where else key
+        raise SceneFileError(path, name, e.problem, lines.of(key, table, index)) from None
 
 
 def _grasps(path: Path, data: Any, lines: _Lines) -> tuple[GraspSpec, ...]:
@@ -221,10 +250,13 @@ def _grasps(path: Path, data: Any, lines: _Lines) -> tuple[GraspSpec, ...]:
         raise SceneFileError(
             path, "grasps", "must be one or more [[grasps]] tables", lines.of("grasps")
         )
-    return tuple(
-        GraspSpec(**_read_table(path, entry, _GRASP, f"grasps[{i}]", lines, "grasps", i))
-        for i, entry in enumerate(data)
-    )
+    grasps = []
+    for i, entry in enumerate(data):
+        grasp = GraspSpec(**_read_table(path, entry, _GRASP, f"grasps[{i}]", lines, "grasps", i))
+        with _at_line(path, f"grasps[{i}]", lines, "grasps", i):
+            check_grasp(grasp)
+        grasps.append(grasp)
+    return tuple(grasps)
 
 
 def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
@@ -241,30 +273,62 @@ def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
     for table in ("object", "robots", "grasps"):
         if table not in data:
             raise SceneFileError(path, table, "missing (required)", None)
-    obj = _read_table(path, data["object"], _OBJECT, "object", lines, "object")
-    obj["source"] = resolve_source(obj.pop("urdf"), path.parent)
-    motion = None
-    if "motion" in data:
-        fields = _read_table(path, data["motion"], _MOTION, "motion", lines, "motion")
-        for key in ("times", "poses"):
-            if fields.get("kind", "waypoints") == "waypoints" and key not in fields:
-                line = lines.of(key, "motion")
-                raise SceneFileError(path, f"motion.{key}", "missing (required)", line)
-        motion = MotionSpec(**fields)
-    return SceneSpec(
-        robots=_robots(path, data["robots"], lines),
-        object=ObjectSpec(**obj),
+    fields = _read_table(path, data["object"], _OBJECT, "object", lines, "object")
+    fields["source"] = resolve_source(fields.pop("urdf"), path.parent)
+    obj = ObjectSpec(**fields)
+    with _at_line(path, "object", lines, "object"):
+        check_object(obj)
+    robots = _robots(path, data["robots"], lines)
+    spec = SceneSpec(
+        robots=robots,
+        object=obj,
         grasps=_grasps(path, data["grasps"], lines),
-        motion=motion,
+        motion=_motion(path, data, lines, obj.root_joint, len(robots)),
         **top,
     )
+    with _at_line(path, "", lines):
+        check_scene_values(spec)
+    return spec
+
+
+def _motion(
+    path: Path, data: dict, lines: _Lines, root_joint: str, robots: int
+) -> MotionSpec | None:
+    """The `[motion]` table, checked for the object's root joint and the number of robots."""
+    if "motion" not in data:
+        return None
+    fields = _read_table(path, data["motion"], _MOTION, "motion", lines, "motion")
+    for key in ("times", "poses"):
+        if fields.get("kind", "waypoints") == "waypoints" and key not in fields:
+            line = lines.of(key, "motion")
+            raise SceneFileError(path, f"motion.{key}", "missing (required)", line)
+    motion = MotionSpec(**fields)
+    with _at_line(path, "motion", lines, "motion"):
+        check_motion(motion, root_joint, robots)
+    return motion
 
 
 def load_scene_toml(path: Path | str) -> SceneSpec:
     """Read a scene file (see the module docstring for the format)."""
     path = Path(path)
     try:
-        text = path.read_text()
+        data = path.read_bytes()
+    except IsADirectoryError as e:
+        problem = "is a folder; give the path of a scene .toml file"
+        raise SceneFileError(path, "(file)", problem) from e
     except OSError as e:
-        raise SceneFileError(path, "(file)", f"cannot be read: {e.strerror}") from e
+        problem = f"cannot be read ({e.strerror or type(e).__name__}); check its permissions"
+        raise SceneFileError(path, "(file)", problem) from e
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data.count(b"\n", 0, e.start) + 1
+        column = e.start - data.rfind(b"\n", 0, e.start)
+        raise SceneFileError(
+            path,
+            "(file)",
+            f"is not UTF-8 text (byte 0x{data[e.start]:02x} at column {column}); save it as "
+            "UTF-8, the encoding TOML files use",
+            line,
+        ) from None
     return parse_scene_toml(text, path)
