@@ -13,8 +13,9 @@ import pytest
 from matplotlib.image import imread
 
 from coop_pin.cli import main
+from coop_pin.exceptions import ViewerError
 from coop_pin.viewer.playback import decimate, export_html
-from coop_pin.viewer.server import start_server
+from coop_pin.viewer.server import start_server, wait_for_urls
 
 CHROMIUM_FLAGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
@@ -195,3 +196,73 @@ def test_panda_pair_playback_renders_in_chromium(tmp_path):
         if changes[-1] > 1e-4:
             break
     assert max(changes) > 1e-4, changes
+
+
+def _children(pid: int) -> set[int]:
+    """The live child processes of `pid` (every thread's list, from /proc)."""
+    found = set()
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        found |= {int(c) for c in (task / "children").read_text().split()}
+    return {c for c in found if "Z" not in Path(f"/proc/{c}/stat").read_text().split()[2]}
+
+
+def _gone(pid: int, within: float) -> bool:
+    """Whether process `pid` ends (or is a zombie) within `within` seconds."""
+    deadline = time.monotonic() + within
+    while time.monotonic() < deadline:
+        stat = Path(f"/proc/{pid}/stat")
+        if not stat.exists() or stat.read_text().split()[2] == "Z":
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_a_server_that_prints_no_url_in_time_is_ended_and_reported():
+    before = _children(os.getpid())
+    start = time.monotonic()
+    with pytest.raises(ViewerError, match=r"printed no URL within 0.01 s and was ended"):
+        start_server(timeout=0.01)  # a Python process cannot even import in 10 ms
+    assert time.monotonic() - start < 5.0
+    assert _children(os.getpid()) == before  # the server was killed and reaped
+
+
+def test_waiting_for_the_urls_ends_at_the_timeout_or_the_exit():
+    hanging = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"],
+                               stdout=subprocess.PIPE)  # fmt: skip
+    try:
+        start = time.monotonic()
+        with pytest.raises(ViewerError, match="printed no URL within 0.5 s"):
+            wait_for_urls(hanging, 0.5)
+        assert 0.5 <= time.monotonic() - start < 3.0
+    finally:
+        hanging.kill()
+        hanging.wait()
+    failing = subprocess.Popen(
+        [sys.executable, "-c", "raise SystemExit(3)"], stdout=subprocess.PIPE
+    )
+    with pytest.raises(
+        ViewerError, match="the meshcat server exited with code 3 before it listened"
+    ):
+        wait_for_urls(failing, 10.0)
+
+
+def test_the_server_ends_when_its_parent_dies_while_it_starts():
+    """The parent is killed while it waits for the URLs (here: it never reads them)."""
+    parent = subprocess.Popen(
+        [sys.executable, "-c",
+         "import time\n"
+         "import coop_pin.viewer.server as server\n"
+         "def wait(process, timeout, errors=None):\n"
+         "    print(process.pid, flush=True)\n"
+         "    time.sleep(120)\n"
+         "server.wait_for_urls = wait\n"
+         "server.start_server()\n"],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        server = int(parent.stdout.readline())
+        assert not _gone(server, 0.5)  # it runs while its parent waits
+    finally:
+        parent.kill()
+        parent.wait()
+    assert _gone(server, 5.0), "the meshcat server outlived the process that was starting it"

@@ -245,10 +245,14 @@ def play_live(
     """Start a viewer on `host` (loopback by default), load the run's animation, print its URL."""
     scene, arrays, _ = scene_of_run(folder)
     server = start_server(host)
-    viewer = _connect(server)
-    playback = Playback(scene, arrays, viewer)
-    playback.draw(0)
-    viewer.set_animation(playback.animation(decimate(arrays["t"])), play=True, repetitions=1000)
+    try:
+        viewer = _connect(server)
+        playback = Playback(scene, arrays, viewer)
+        playback.draw(0)
+        viewer.set_animation(playback.animation(decimate(arrays["t"])), play=True, repetitions=1000)
+    except BaseException:  # the server does not outlive a failed start
+        server.stop()
+        raise
     if open_browser:
         import webbrowser
 
