@@ -4,10 +4,13 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any, NoReturn
 
-from .exceptions import CoopPinError, RunFolderError, SceneError
+from . import validation
+from .exceptions import CoopPinError, InvalidValue, RunFolderError, SweepError
 from .scene import BUILTIN_SCENES, build_scene, load_scene_spec
 from .scene.summary import describe_scene
 
@@ -139,43 +142,93 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
-def _parse_axes(specs: Sequence[str]) -> dict[str, list]:
-    """'name=v1,v2,...' strings to {name: [values]} (numbers where they parse)."""
+def _parse_axes(specs: Sequence[str], option: str = "--grid") -> dict[str, list]:
+    """'NAME=V1,V2,...' strings to {name: [values]}, each value of the kind NAME takes.
+
+    Raises:
+        SweepError: No '=', an empty item, a name given twice, an unknown name or a value of
+            the wrong kind (`coop_pin.sweep.parse_value`); the message names the option.
+    """
+    from .sweep import parse_value
+
     axes: dict[str, list] = {}
     for spec in specs:
-        name, _, values = spec.partition("=")
-        if not name or not values:
-            raise SceneError(f"--grid takes NAME=V1,V2,... (got '{spec}')")
-        axes[name.strip()] = [_number_or_text(v) for v in values.split(",")]
+        name, equals, values = (part.strip() for part in spec.partition("="))
+        if not equals or not name or not values:
+            raise SweepError(f"{option} takes NAME=V1,V2,... (got '{spec}')")
+        if name in axes:
+            raise SweepError(
+                f"{option} names {name} twice; give all its values once: {option} {name}=V1,V2"
+            )
+        try:
+            axes[name] = [parse_value(name, item) for item in values.split(",")]
+        except SweepError as e:
+            raise SweepError(f"{option} {spec}: {e}") from None
     return axes
 
 
-def _number_or_text(text: str) -> float | int | str:
-    try:
-        number = float(text)
-    except ValueError:
-        return text.strip()
-    return int(number) if number.is_integer() and "." not in text else number
+def _parse_ranges(specs: Sequence[str]) -> dict[str, tuple[float, float]]:
+    """'NAME=LOW,HIGH' strings to {name: (low, high)}, for settings that take a number."""
+    from .sweep import parameters
+
+    ranges = {}
+    for name, values in _parse_axes(specs, "--random").items():
+        kind = parameters()[name]
+        if kind not in ("number", "gain"):
+            raise SweepError(
+                f"--random {name}: {name} takes {kind} values; --random draws numbers in a range "
+                "(e.g. parameter_scale, gains.ell); sweep it with --grid"
+            )
+        if len(values) != 2:
+            raise SweepError(f"--random {name}: give two numbers, LOW,HIGH (got {len(values)})")
+        ranges[name] = (float(values[0]), float(values[1]))
+    return ranges
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import json
 
     from .experiment import ExperimentConfig
-    from .sweep import grid, random_points, run_sweep, summarize, write_csv
-
-    if args.random:
-        ranges = {k: (float(v[0]), float(v[1])) for k, v in _parse_axes(args.random).items()}
-        points = random_points(args.samples, ranges, args.seed)
-    else:
-        points = grid(**_parse_axes(args.grid or ["seed=0"]))
-    rows = run_sweep(
-        args.scene, points, ExperimentConfig(duration=args.duration), args.scheduler, args.workers
+    from .sweep import (
+        check_output,
+        describe_point,
+        failed_points,
+        grid,
+        random_points,
+        run_sweep,
+        summarize,
     )
-    write_csv(rows, args.out)
+
+    check_output(args.out)
+    if args.grid and args.random:
+        raise SweepError("--grid and --random are alternatives; give one of them")
+    if args.random:
+        points = random_points(args.samples, _parse_ranges(args.random), args.seed)
+    else:
+        axes = _parse_axes(args.grid or ["seed=0"])
+        for value in axes.get("duration", []):
+            _argument_value(_duration, value, "--grid duration")
+        points = grid(**axes)
+    base = ExperimentConfig(duration=args.duration)
+    rows = run_sweep(args.scene, points, base, args.scheduler, args.workers, out=args.out)
     print(f"wrote {args.out} ({len(rows)} runs)")
     print(json.dumps(summarize(rows), indent=2))
-    return 0
+    failed = failed_points(rows)
+    for row in failed:
+        point = {k: row[k] for k in points[row["point"]]}
+        print(
+            f"coop-pin: point {row['point']} ({describe_point(point)}) failed: {row['message']}",
+            file=sys.stderr,
+        )
+    return 1 if failed else 0
+
+
+def _argument_value(check: Callable[[str], Any], value: Any, option: str) -> None:
+    """Apply an option's `type=` check to a value given elsewhere (a sweep axis)."""
+    try:
+        check(str(value))
+    except argparse.ArgumentTypeError as e:
+        raise SweepError(f"{option}: {e}") from None
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -209,14 +262,87 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+MAX_DURATION = 3600.0  # [s]: the longest simulated time the command line runs (the library: any)
+MAX_WORKERS = 256  # local worker processes of a sweep
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose usage errors are one line: the problem, and where the options are listed."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print `coop-pin: error: MESSAGE (see 'coop-pin CMD --help')` and exit 2."""
+        self.exit(2, f"coop-pin: error: {message} (see '{self.prog} --help')\n")
+
+
+@contextmanager
+def _argument_error() -> Iterator[None]:
+    """An `InvalidValue` of an option's value becomes argparse's error (exit 2, one line)."""
+    try:
+        yield
+    except InvalidValue as e:
+        raise argparse.ArgumentTypeError(e.problem) from None
+
+
+def _as(convert: Callable[[str], Any], text: str) -> Any:
+    """`convert(text)`, or the text itself when it does not convert (the check then names it)."""
+    try:
+        return convert(text)
+    except ValueError:
+        return text
+
+
+def _duration(text: str) -> float:
+    """--duration [s]: a finite number > 0, at most `MAX_DURATION`."""
+    with _argument_error():
+        return validation.bounded(
+            _as(float, text), "duration", above=0.0, at_most=MAX_DURATION, unit="s"
+        )
+
+
+def _seconds(text: str) -> float:
+    """--seconds [s]: a finite number >= 0 (0: until Ctrl-C)."""
+    with _argument_error():
+        return validation.bounded(_as(float, text), "seconds", at_least=0.0, unit="s")
+
+
+def _seed(text: str) -> int:
+    """--seed: a non-negative integer."""
+    with _argument_error():
+        return validation.integer(_as(int, text), "seed", at_least=0)
+
+
+def _workers(text: str) -> int:
+    """--workers: local processes, from 1 to `MAX_WORKERS`."""
+    with _argument_error():
+        return validation.integer(_as(int, text), "workers", at_least=1, at_most=MAX_WORKERS)
+
+
+def _samples(text: str) -> int:
+    """--samples: random points, from 1 to the sweep's `MAX_POINTS`."""
+    from .sweep import MAX_POINTS
+
+    with _argument_error():
+        return validation.integer(_as(int, text), "samples", at_least=1, at_most=MAX_POINTS)
+
+
+def _host(text: str) -> str:
+    """--host: an address of this machine's (`check_host`: resolved, and bindable at once)."""
+    from .viewer.server import check_host
+
+    try:
+        return check_host(text)
+    except CoopPinError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="coop-pin", description=__doc__)
+    parser = _Parser(prog="coop-pin", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("scenes", help="list the built-in scenes").set_defaults(run=_cmd_scenes)
     sub.add_parser("robots", help="list the example-robot-data names").set_defaults(run=_cmd_robots)
     compare = sub.add_parser("compare", help="the law against its baselines, as a table")
     compare.add_argument("scene", nargs="?", default="paper")
-    compare.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
+    compare.add_argument("--duration", type=_duration, default=6.0, help="simulated time [s]")
     compare.add_argument(
         "--sensors", action="store_true", help="observer against encoder finite differences"
     )
@@ -224,9 +350,13 @@ def _parser() -> argparse.ArgumentParser:
     play = sub.add_parser("play", help="3D playback of a run (live viewer, or --html FILE)")
     play.add_argument("run_dir")
     play.add_argument("--html", default=None, help="write a self-contained HTML file instead")
-    play.add_argument("--host", default="127.0.0.1", help="address the viewer listens on")
+    play.add_argument(
+        "--host", type=_host, default="127.0.0.1", help="address (of this machine) to listen on"
+    )
     play.add_argument("--open", action="store_true", help="open the viewer in a browser")
-    play.add_argument("--seconds", type=float, default=0.0, help="stop after this long (0: Ctrl-C)")
+    play.add_argument(
+        "--seconds", type=_seconds, default=0.0, help="stop after this long (0: Ctrl-C)"
+    )
     play.set_defaults(run=_cmd_play)
     plot = sub.add_parser("plot", help="the figures of a run again, from its log")
     plot.add_argument("run_dir")
@@ -238,12 +368,12 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("scene", help="built-in name or TOML path")
     sweep.add_argument("--grid", action="append", help="NAME=V1,V2,... (repeat for more axes)")
     sweep.add_argument("--random", action="append", help="NAME=LOW,HIGH (uniform samples)")
-    sweep.add_argument("--samples", type=int, default=10, help="number of random samples")
-    sweep.add_argument("--seed", type=int, default=0, help="seed of the random samples")
-    sweep.add_argument("--duration", type=float, default=6.0, help="simulated time per run [s]")
+    sweep.add_argument("--samples", type=_samples, default=10, help="number of random samples")
+    sweep.add_argument("--seed", type=_seed, default=0, help="seed of the random samples")
+    sweep.add_argument("--duration", type=_duration, default=6.0, help="simulated time per run [s]")
     sweep.add_argument("--out", default="sweep.csv", help="the CSV table")
     sweep.add_argument("--scheduler", default=None, help="Dask scheduler address (default: local)")
-    sweep.add_argument("--workers", type=int, default=None, help="local worker processes")
+    sweep.add_argument("--workers", type=_workers, default=None, help="local worker processes")
     sweep.set_defaults(run=_cmd_sweep)
     describe = sub.add_parser("describe", help="load a scene and print its models")
     describe.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
@@ -254,7 +384,7 @@ def _parser() -> argparse.ArgumentParser:
     ):
         cmd = sub.add_parser(name, help=text)
         cmd.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
-        cmd.add_argument("--duration", type=float, default=6.0, help="simulated time [s]")
+        cmd.add_argument("--duration", type=_duration, default=6.0, help="simulated time [s]")
         cmd.add_argument(
             "--mode", default="A", choices=["A", "B"], help="A: closed chain; B: prescribed paths"
         )
@@ -272,7 +402,7 @@ def _parser() -> argparse.ArgumentParser:
         )
         cmd.add_argument("--out", default=None, help="run folder (default runs/SCENE)")
         cmd.add_argument("--no-plots", action="store_true", help="skip the figures")
-        cmd.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+        cmd.add_argument("--seed", type=_seed, default=0, help="seed of the sensor noise")
         cmd.add_argument("--quiet", action="store_true", help="no progress bar")
         cmd.add_argument("--html", default=None, help="also export the playback to this HTML file")
         cmd.set_defaults(run=_cmd_run if name == "run" else _cmd_demo)
@@ -281,7 +411,10 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; errors of the package exit 2 with a one-line message."""
-    args = _parser().parse_args(argv)
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as e:  # --help (0), or a usage error already printed on one line (2)
+        return e.code if isinstance(e.code, int) else 2
     try:
         return int(args.run(args))
     except CoopPinError as e:

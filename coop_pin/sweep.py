@@ -5,31 +5,59 @@ gains (`gains.ell`, `gains.K`, ...), plus `seed`. `grid` and `random_points` mak
 `run_sweep` runs them on local worker processes, or on a Dask cluster when given a scheduler
 address (or a `dask.distributed.Client`), with no other change; every run is reproducible from its
 point. `summarize` and `write_csv` turn the rows into figures and a file.
+
+Every point is checked before any worker starts (`check_point`: known names, typed values, the
+config they make), and the scene is loaded once; a point that fails in its worker anyway (a gain
+`Gains.build` refuses for that robot, a run that raises) becomes a row with status "error" and
+the error's one-line message, and the other rows are kept. Given `out`, each row is appended to
+the CSV as soon as it finishes (a sweep stopped halfway keeps them), and the file is rewritten
+in the points' order at the end.
 """
 
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import itertools
 import math
-from collections.abc import Iterable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
+import os
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import fields, replace
 from pathlib import Path
-from typing import Any
+from typing import IO, Any, get_type_hints
 
 import numpy as np
 
-from .exceptions import SceneError
+from . import validation
+from .control.gains import GAIN_NAMES
+from .exceptions import CoopPinError, InvalidValue, SchedulerUnreachable, SweepError
 from .log import _atomic_write
 
 CONVERGED = 2e-3  # [m]: a run converged when its object error after the settle time stays below
+MAX_POINTS = 100_000  # the most points one sweep runs
+CONNECT_TIMEOUT = 5.0  # [s]: a Dask scheduler that does not answer by then is reported
+METRIC_COLUMNS = (
+    "object_error_final", "settle_time", "object_error_max_after_settle",
+    "force_error_final_max", "torque_rms_max",
+)  # fmt: skip
+RESULT_COLUMNS = ("status", "message", *METRIC_COLUMNS, "converged")
 
 
 def grid(**axes: Sequence[Any]) -> list[dict[str, Any]]:
     """Every combination of the given values (one keyword per axis, a list of values each)."""
     names = list(axes)
+    for name, values in axes.items():
+        if not validation.is_list(values) or not len(values):
+            raise SweepError(
+                f"sweep axis {name} needs a list of one or more values, got {values!r}"
+            )
+    count = math.prod(len(v) for v in axes.values())
+    if count > MAX_POINTS:
+        raise SweepError(
+            f"the grid has {count} points, more than {MAX_POINTS}; sweep fewer values at a time"
+        )
     return [dict(zip(names, values, strict=True)) for values in itertools.product(*axes.values())]
 
 
@@ -37,12 +65,176 @@ def random_points(
     count: int, ranges: Mapping[str, tuple[float, float]], seed: int = 0
 ) -> list[dict[str, Any]]:
     """`count` points drawn uniformly in `ranges`, each with its own seed (reproducible)."""
+    with validation.reported_as(SweepError, "random points: "):
+        validation.integer(count, "count", at_least=1, at_most=MAX_POINTS)
+        validation.integer(seed, "seed", at_least=0)
+        for name, bounds in ranges.items():
+            low, high = validation.vector(bounds, name, 2)
+            if low > high:
+                raise InvalidValue(name, f"the range LOW,HIGH has LOW > HIGH: {low:g} > {high:g}")
     rng = np.random.default_rng(seed)
     return [
         {name: float(rng.uniform(low, high)) for name, (low, high) in ranges.items()}
         | {"seed": int(seed * 100003 + k)}
         for k in range(count)
     ]
+
+
+# What a sweep may set: ExperimentConfig's fields, gains.NAME, sensors.NAME, seed. Kinds by type.
+_KINDS = {
+    "float": "number", "int": "integer", "bool": "boolean", "str": "text",
+    "float | None": "optional number", "int | None": "optional integer",
+    "tuple[float, ...]": "numbers", "tuple[str, ...]": "texts",
+}  # fmt: skip
+_NOT_SWEPT = {"plant": "sensors.NAME", "gains": "gains.NAME"}  # fields set through their parts
+
+
+@functools.cache
+def parameters() -> dict[str, str]:
+    """Every name a point may set, and the kind of value it takes ("number", "integer", ...)."""
+    from .experiment import ExperimentConfig
+    from .plant.sensors import SensorConfig
+
+    def kinds(cls: type, prefix: str) -> dict[str, str]:
+        hints = get_type_hints(cls)
+        return {
+            prefix + f.name: _KINDS.get(_type_name(hints[f.name]), "unsweepable")
+            for f in fields(cls)
+            if f.name not in _NOT_SWEPT
+        }
+
+    names = kinds(ExperimentConfig, "") | kinds(SensorConfig, "sensors.")
+    return names | {f"gains.{g}": "gain" for g in GAIN_NAMES} | {"seed": "integer"}
+
+
+def _type_name(hint: Any) -> str:
+    """`float`, `int | None`, `tuple[str, ...]`: a type hint as its source text."""
+    return hint.__name__ if isinstance(hint, type) else str(hint).replace("typing.", "")
+
+
+def _kind(name: str) -> str:
+    """The kind of value `name` takes; raises `SweepError` for a name a point cannot set."""
+    known = parameters()
+    if name in known:
+        return known[name]
+    if name in _NOT_SWEPT:
+        raise SweepError(f"sweep parameter '{name}' is set through its parts: {_NOT_SWEPT[name]}")
+    gains = ", ".join(f"gains.{g}" for g in GAIN_NAMES)
+    others = ", ".join(n for n in known if "." not in n)
+    raise SweepError(
+        f"sweep parameter '{name}' unknown; use gains.NAME ({gains}), sensors.NAME "
+        f"({', '.join(n for n in known if n.startswith('sensors.'))}) or one of {others}"
+    )
+
+
+def parse_value(name: str, text: str) -> Any:
+    """A command-line value of `name` in its kind: a number, an integer, true/false, a text.
+
+    Raises:
+        SweepError: An unknown name, an empty item, a value of the wrong kind (names both).
+    """
+    kind = _kind(name)
+    item = text.strip()
+    if not item:
+        raise SweepError(f"{name}: an empty value; remove the extra comma")
+    if kind.startswith("optional ") and item.lower() == "none":
+        return None
+    kind = kind.removeprefix("optional ")
+    if kind in ("numbers", "texts", "unsweepable"):
+        raise SweepError(
+            f"{name} takes a list of values, which the command line does not sweep; give the "
+            "points to coop_pin.sweep.run_sweep in Python"
+        )
+    value: Any = item
+    try:
+        if kind in ("number", "gain"):
+            value = float(item)
+        elif kind == "integer":
+            value = int(item)
+    except ValueError:
+        pass
+    if kind == "boolean":
+        flags = {"true": True, "false": False, "1": True, "0": False}
+        value = flags.get(item.lower(), item)
+    with validation.reported_as(SweepError, ""):
+        check_value(name, value)
+    return value
+
+
+def check_value(name: str, value: Any) -> None:
+    """Raise `InvalidValue` (key: `name`) when `value` is not of the kind `name` takes."""
+    kind = _kind(name)
+    if kind.startswith("optional "):
+        if value is None:
+            return
+        kind = kind.removeprefix("optional ")
+    if kind == "number":
+        validation.number(value, name)
+    elif kind == "integer":
+        validation.integer(value, name, at_least=0 if name.endswith("seed") else None)
+    elif kind == "boolean" and not isinstance(value, bool | np.bool_):
+        raise InvalidValue(name, f"must be true or false, got {value!r}")
+    elif kind == "text":
+        validation.text(value, name)
+    elif kind == "numbers":
+        validation.vector(value, name)
+    elif kind == "texts":
+        validation.texts(value, name, unique=False)
+    elif kind == "gain":
+        _check_gain(name, value)
+    elif kind == "unsweepable":
+        raise InvalidValue(name, "cannot be swept (no sweep checks its type); set it in the base")
+
+
+def _check_gain(name: str, value: Any) -> None:
+    """A gain: a finite number, a list of them (a diagonal) or a matrix (list of rows)."""
+    rows = value if validation.is_list(value) else [value]
+    items = [x for row in rows for x in (row if validation.is_list(row) else [row])]
+    try:
+        for item in items:
+            validation.number(item, name)
+    except InvalidValue:
+        raise InvalidValue(
+            name, f"must be a finite number, a list of numbers or a matrix, got {value!r}"
+        ) from None
+
+
+def check_point(point: Mapping[str, Any], base: Any) -> Any:
+    """The point's ExperimentConfig, every name and value checked first.
+
+    Raises:
+        SweepError: An unknown name, a value of the wrong kind, a setting given twice (`seed` and
+            `sensors.seed`), or a config the values make invalid (its own message).
+    """
+    if "seed" in point and "sensors.seed" in point:
+        raise SweepError("seed and sensors.seed set the same thing; give one of them")
+    with validation.reported_as(SweepError, ""):
+        for name, value in point.items():
+            check_value(name, value)
+    try:
+        return _config(point, base)
+    except CoopPinError as e:
+        raise SweepError(str(e)) from None
+    except (TypeError, ValueError) as e:  # a value the config's own checks could not compare
+        raise SweepError(f"{type(e).__name__}: {e}") from None
+
+
+def check_points(points: Sequence[Mapping[str, Any]], base: Any) -> None:
+    """`check_point` on every point; the first bad one raises `SweepError` naming it."""
+    if not points:
+        raise SweepError("the sweep has no point; give --grid NAME=V1,V2 or --random NAME=LOW,HIGH")
+    if len(points) > MAX_POINTS:
+        raise SweepError(f"{len(points)} points, more than {MAX_POINTS}; sweep fewer at a time")
+    for index, point in enumerate(points):
+        try:
+            check_point(point, base)
+        except SweepError as e:
+            raise SweepError(f"sweep point {index} ({describe_point(point)}): {e}") from None
+
+
+def describe_point(point: Mapping[str, Any]) -> str:
+    """`name=value, ...`: a point on one line."""
+    return ", ".join(f"{k}={v!r}" if isinstance(v, str) else f"{k}={v}" for k, v in point.items())
 
 
 def _config(point: Mapping[str, Any], base: Any) -> Any:
@@ -63,10 +255,7 @@ def _config(point: Mapping[str, Any], base: Any) -> Any:
         elif key in known:
             settings[key] = value
         else:
-            raise SceneError(
-                f"sweep parameter '{key}' unknown; use gains.NAME, sensors.NAME or one of "
-                f"{sorted(known)}"
-            )
+            _kind(key)  # raises SweepError with the names there are
     plant = replace(base.plant, sensors=replace(base.plant.sensors, **sensors))
     return replace(base, gains=gains, plant=plant, **settings)
 
@@ -101,12 +290,12 @@ def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[st
     from .metrics import compute_metrics
     from .scene import build_scene, load_scene_spec
 
-    config = _config(point, base or ExperimentConfig())
+    config = check_point(point, base or ExperimentConfig())
     experiment = scene_experiment(build_scene(load_scene_spec(scene)), config)
     result = experiment.run(plan=_shared_plan(experiment))
     names = [r.name for r in experiment.scene.robots]
     metrics = compute_metrics(result.arrays, names, settle_time=min(4.0, 2.0 * config.duration / 3))
-    row: dict[str, Any] = dict(point) | {"status": result.status}
+    row: dict[str, Any] = dict(point) | {"status": result.status, "message": result.message}
     row["object_error_final"] = metrics["object_position_error_final"]
     row["settle_time"] = metrics["settle_time"]
     row["object_error_max_after_settle"] = metrics["object_position_error_max_after_settle"]
@@ -119,12 +308,40 @@ def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[st
     return row
 
 
+def _run_row(index: int, scene: str, point: Mapping[str, Any], base: Any) -> dict[str, Any]:
+    """The row of point `index` (in a worker): its metrics, or status "error" and the message."""
+    try:
+        return {"point": index} | run_point(scene, point, base)
+    except Exception as e:  # any failure of this point is its row; the sweep goes on
+        return failed_row(index, point, one_line(e))
+
+
+def failed_row(index: int, point: Mapping[str, Any], message: str) -> dict[str, Any]:
+    """The row of a point that did not run: its values, status "error", the message, no metrics."""
+    metrics = dict.fromkeys(METRIC_COLUMNS, math.nan)
+    return (
+        {"point": index}
+        | dict(point)
+        | {"status": "error", "message": message}
+        | metrics
+        | {"converged": False}
+    )
+
+
+def one_line(error: BaseException) -> str:
+    """An error's message on one line (a foreign error keeps its type's name)."""
+    text = str(error) if isinstance(error, CoopPinError) else f"{type(error).__name__}: {error}"
+    return " ".join(text.split())
+
+
 def run_sweep(
     scene: str,
     points: Iterable[Mapping[str, Any]],
     base: Any = None,
     scheduler: Any = None,
     workers: int | None = None,
+    out: Path | str | None = None,
+    connect_timeout: float = CONNECT_TIMEOUT,
 ) -> list[dict[str, Any]]:
     """Run every point; rows come back in the points' order.
 
@@ -133,21 +350,173 @@ def run_sweep(
         points: The settings of each run.
         base: The ExperimentConfig the points modify (default: the default config).
         scheduler: None (local processes), a Dask scheduler address, or a Dask Client.
-        workers: Local worker processes (default: the machine's cores).
+        workers: Local worker processes (default: the machine's cores, at most one per point).
+        out: A CSV file: each row appended as it finishes, the whole rewritten in order at the end.
+        connect_timeout: How long a scheduler address may take to answer [s].
+
+    Raises:
+        SweepError: A bad point (named), `out` a folder, `workers` < 1, before anything runs.
+        SchedulerUnreachable: No scheduler answers at the address within `connect_timeout`.
+        SceneError, RobotLoadError: The scene does not load (once, in this process).
     """
-    points = [dict(p) for p in points]
-    if scheduler is None:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            return list(pool.map(run_point, [scene] * len(points), points, [base] * len(points)))
+    from .experiment import ExperimentConfig
+    from .scene import build_scene, load_scene_spec
+
+    todo = [dict(p) for p in points]
+    base = base or ExperimentConfig()
+    path = check_output(out) if out is not None else None
+    if workers is not None:
+        with validation.reported_as(SweepError, ""):
+            validation.integer(workers, "workers", at_least=1)
+    check_points(todo, base)
+    build_scene(load_scene_spec(scene))  # a scene that does not load is one error, not N rows
+    rows: list[dict[str, Any] | None] = [None] * len(todo)
+    with _RowFile(path, _columns(todo)) as stream:
+        if scheduler is None:
+            finished = _local_rows(scene, todo, base, workers)
+        else:
+            finished = _dask_rows(scene, todo, base, scheduler, connect_timeout)
+        for index, row in finished:
+            rows[index] = row
+            stream.append(row)
+    done = [r for r in rows if r is not None]
+    if path is not None:
+        write_csv(done, path)
+    return done
+
+
+def _columns(points: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The CSV's columns: the point index, every point name (first seen first), the results."""
+    names = list(dict.fromkeys(k for p in points for k in p))
+    return ["point", *names, *RESULT_COLUMNS]
+
+
+def _local_rows(
+    scene: str, points: list[dict[str, Any]], base: Any, workers: int | None
+) -> Iterator[tuple[int, dict[str, Any]]]:
+    """(index, row) of every point as local worker processes finish them."""
+    count = min(workers or os.cpu_count() or 1, len(points))
+    pool = ProcessPoolExecutor(max_workers=count)
+    try:
+        futures = {pool.submit(_run_row, i, scene, p, base): i for i, p in enumerate(points)}
+        for future in as_completed(futures):
+            index = futures[future]
+            try:
+                row = future.result()
+            except Exception as e:  # the worker process died (a crash, the OOM killer)
+                row = failed_row(index, points[index], f"worker process failed: {one_line(e)}")
+            yield index, row
+    except BaseException:  # Ctrl-C, an error: stop every run now (the finished rows are kept)
+        _stop_workers(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and end the worker processes running the rest.
+
+    `ProcessPoolExecutor` has no public way to end running tasks before Python 3.14
+    (`terminate_workers`); its own table of processes is used instead.
+    """
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)  # (forgets its processes)
+    for process in processes:
+        process.terminate()
+
+
+def _dask_rows(
+    scene: str, points: list[dict[str, Any]], base: Any, scheduler: Any, timeout: float
+) -> Iterator[tuple[int, dict[str, Any]]]:
+    """(index, row) of every point as the Dask cluster finishes them."""
+    from dask.distributed import Client, as_completed
+
+    client = scheduler if isinstance(scheduler, Client) else connect(scheduler, timeout)
+    try:
+        n = len(points)
+        futures = client.map(_run_row, range(n), [scene] * n, points, [base] * n, pure=False)
+        index = {future.key: i for i, future in enumerate(futures)}
+        for future in as_completed(futures):
+            i = index[future.key]
+            try:
+                row = future.result()
+            except Exception as e:  # the task never ran to its row (a worker lost, ...)
+                row = failed_row(i, points[i], f"dask task failed: {one_line(e)}")
+            yield i, row
+    finally:
+        if client is not scheduler:
+            client.close()
+
+
+def connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
+    """A Dask `Client` on the scheduler at `address`, or a typed error within `timeout` s."""
     from dask.distributed import Client
 
-    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
-    futures = client.map(run_point, [scene] * len(points), points, [base] * len(points), pure=False)
-    return list(client.gather(futures))
+    try:
+        return Client(address, timeout=timeout)
+    except (OSError, TimeoutError) as e:
+        raise SchedulerUnreachable(str(address), timeout, one_line(e)) from None
+    except ValueError as e:
+        raise SweepError(
+            f"--scheduler {address!r} is not a Dask scheduler address ({one_line(e)}); write it "
+            "as tcp://HOST:PORT"
+        ) from None
+
+
+def check_output(out: Path | str) -> Path:
+    """The CSV path, refused (`SweepError`) when it names a folder."""
+    path = Path(out)
+    if path.is_dir() or str(out).endswith(("/", os.sep)):
+        raise SweepError(
+            f"--out {out} is a folder; give a file name for the table, e.g. {path / 'sweep.csv'}"
+        )
+    return path
+
+
+class _RowFile:
+    """The CSV while the sweep runs: the header first, then each row appended and flushed."""
+
+    def __init__(self, path: Path | None, columns: Sequence[str]) -> None:
+        self.path, self.columns = path, list(columns)
+        self.handle: IO[str] | None = None
+
+    def __enter__(self) -> _RowFile:
+        """Open the file (its folder made) and write the header; `SweepError` if it cannot."""
+        if self.path is not None:
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                self.handle = self.path.open("w", newline="")
+            except OSError as e:
+                raise SweepError(
+                    f"--out {self.path} cannot be written ({e.strerror}); choose another file"
+                ) from None
+            self.writer = csv.DictWriter(self.handle, fieldnames=self.columns)
+            self.writer.writeheader()
+            self.handle.flush()
+        return self
+
+    def append(self, row: Mapping[str, Any]) -> None:
+        """Write one finished row now."""
+        if self.handle is not None:
+            self.writer.writerow({k: _cell(row.get(k, "")) for k in self.columns})
+            self.handle.flush()
+
+    def __exit__(self, *_: object) -> None:
+        """Close the file (the rows written so far stay)."""
+        if self.handle is not None:
+            self.handle.close()
+
+
+def failed_points(rows: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+    """The rows whose point did not run (status "error")."""
+    return [r for r in rows if r.get("status") == "error"]
 
 
 def summarize(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """Fraction converged and percentiles (5, 50, 95) of the final object and force errors."""
+    """Fraction converged and percentiles (5, 50, 95) of the final object and force errors.
+
+    A failed point counts as not converged and has no metrics; `failed_points` lists their
+    indices.
+    """
 
     def percentiles(key: str) -> list[float]:
         values = np.array([r[key] for r in rows], dtype=float)
@@ -159,6 +528,8 @@ def summarize(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "fraction_converged": float(np.mean([r["converged"] for r in rows])) if rows else math.nan,
         "object_error_final_p5_p50_p95": percentiles("object_error_final"),
         "force_error_final_p5_p50_p95": percentiles("force_error_final_max"),
+        "failed": len(failed_points(rows)),
+        "failed_points": [r.get("point") for r in failed_points(rows)],
     }
 
 
