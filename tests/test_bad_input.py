@@ -1,7 +1,11 @@
-"""Bad input: random scene documents only ever raise the package's own errors; a diverging run
-stops, says when and which robot, and keeps its log."""
+"""Bad input: random scene documents, random values in a scene spec and random command lines
+only ever meet the package's own errors (one line, exit 2); a diverging run stops, says when and
+which robot, and keeps its log."""
 
 import json
+import math
+import os
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -9,9 +13,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from coop_pin import CoopPinError
+from coop_pin.cli import main
 from coop_pin.experiment import ExperimentConfig, paper_experiment
 from coop_pin.run import run_experiment
-from coop_pin.scene import parse_scene_toml
+from coop_pin.scene import build_scene, paper_scene, parse_scene_toml
+from coop_pin.scene.spec import MotionSpec
 from coop_pin.simulate import simulate_sampled
 
 KEYS = ["name", "urdf", "grasp_frame", "root_joint", "position", "rpy", "base_position",
@@ -20,8 +26,7 @@ KEYS = ["name", "urdf", "grasp_frame", "root_joint", "position", "rpy", "base_po
 TABLES = ["object", "robots", "grasps", "motion", "extra"]
 
 scalars = st.one_of(
-    st.text(max_size=8), st.integers(-5, 5), st.floats(allow_nan=False, allow_infinity=False),
-    st.booleans(),
+    st.text(max_size=8), st.integers(-5, 5), st.floats(), st.booleans(),
 )  # fmt: skip
 values = st.one_of(
     scalars, st.lists(scalars, max_size=4), st.lists(st.lists(scalars, max_size=3), max_size=3)
@@ -35,6 +40,8 @@ def toml_value(value) -> str:
         return json.dumps(value)
     if isinstance(value, list):
         return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)  # TOML's nan, inf, -inf
     return repr(value)
 
 
@@ -72,6 +79,156 @@ def test_random_text_raises_only_our_errors(text):
         parse_scene_toml(text, "random.toml")
     except CoopPinError:
         pass
+
+
+# Random values in the fields of a valid spec: build_scene succeeds or raises coop-pin's error.
+numbers = st.one_of(
+    st.floats(), st.integers(-10, 10), st.sampled_from([1e300, -1e300, 1e-300, 0.0, -0.0]),
+)  # fmt: skip
+spec_values = st.one_of(
+    numbers, st.none(), st.text(max_size=5), st.booleans(),
+    st.lists(numbers, max_size=7).map(tuple), st.lists(st.text(max_size=3), max_size=3).map(tuple),
+    st.lists(st.lists(numbers, max_size=7).map(tuple), max_size=4).map(tuple),
+    st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3).map(tuple),  # plausible: builds run
+)  # fmt: skip
+ROBOT_FIELDS = ["name", "source", "grasp_frame", "base_position", "base_rpy", "locked_joints",
+                "package_dirs", "posture", "friction"]  # fmt: skip
+OBJECT_FIELDS = ["source", "root_joint", "position", "rpy", "name"]
+MOTION_FIELDS = ["times", "poses", "internal_force", "redundancy", "align_offsets", "kind"]
+WAYPOINTS = MotionSpec(times=(0.0, 1.0), poses=((1.25, 1.0, 0.0), (1.2, 1.05, 0.1)))
+
+
+@st.composite
+def spec_changes(draw):
+    spec = paper_scene()
+    for _ in range(draw(st.integers(1, 3))):
+        part = draw(st.sampled_from(["robot", "object", "motion", "gravity"]))
+        value = draw(spec_values)
+        if part == "robot":
+            i = draw(st.integers(0, 1))
+            robots = list(spec.robots)
+            robots[i] = replace(robots[i], **{draw(st.sampled_from(ROBOT_FIELDS)): value})
+            spec = replace(spec, robots=tuple(robots))
+        elif part == "object":
+            spec = replace(
+                spec, object=replace(spec.object, **{draw(st.sampled_from(OBJECT_FIELDS)): value})
+            )
+        elif part == "motion":
+            spec = replace(
+                spec, motion=replace(WAYPOINTS, **{draw(st.sampled_from(MOTION_FIELDS)): value})
+            )
+        else:
+            spec = replace(spec, gravity=value)
+    return spec
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(spec_changes())
+def test_random_values_in_a_spec_raise_only_our_errors(spec):
+    try:
+        build_scene(spec)
+    except CoopPinError:
+        pass
+
+
+# Random command lines: exit 0, 1 or 2, never a traceback; exit 2 is exactly one line.
+# Nothing long runs: a run's duration is at most 0.02 s (or refused), no run folder exists for
+# play and plot, and no scheduler address is one that waits.
+SUBCOMMANDS = ["run", "demo", "check", "describe", "sweep", "compare", "play", "plot", "scenes",
+               "robots", "fly", "--help", ""]  # fmt: skip
+POSITIONALS = ["paper", "nowhere", "missing.toml", "bad.toml", "good_dir", ".", "", "-x"]
+TOKENS = ["0", "-1", "1", "2", "1.5", "nan", "inf", "-inf", "1e9", "abc", "", "0.01", " "]
+GRID_NAMES = [
+    "seed", "gains.K", "gains.ell", "gains.KK", "sensors.force_noise", "sensors.seed",
+    "parameter_scale", "mode", "literal_forces", "object_offset", "plant", "speed", "",
+]  # fmt: skip
+
+
+def axis(values: list[str]) -> st.SearchStrategy[str]:
+    """NAME=V1,V2 with a name among GRID_NAMES and up to three values."""
+    return st.builds(
+        lambda n, v: f"{n}={','.join(v)}",
+        st.sampled_from(GRID_NAMES),
+        st.lists(st.sampled_from(values), max_size=3),
+    )
+
+
+VALUES = {
+    "--duration": st.sampled_from(["0.01", "0.02", "0", "-1", "nan", "inf", "1e9", "abc", ""]),
+    "--seed": st.sampled_from(["0", "3", "-1", "1.5", "x"]),
+    "--workers": st.sampled_from(["1", "0", "-2", "x", "1000"]),
+    "--samples": st.sampled_from(["1", "0", "x", "1000000"]),
+    "--mode": st.sampled_from(["A", "B", "C"]),
+    "--loop": st.sampled_from(["sampled", "continuous", "x"]),
+    "--baseline": st.sampled_from(["none", "no_adaptation", "true_velocity", "x"]),
+    "--plant": st.sampled_from(["pinocchio", "mujoco", "x"]),
+    "--host": st.sampled_from(["127.0.0.1", "localhost", "nowhere.invalid", "192.0.2.1", "::1"]),
+    "--seconds": st.sampled_from(["0.1", "-1", "nan", "x"]),
+    "--scheduler": st.sampled_from(["tcp:/x", "foo://x:1", ""]),
+    "--out": st.sampled_from(["out/a", "out/s.csv", ".", "good_dir"]),
+    "--html": st.sampled_from(["out/p.html", "."]),
+    "--grid": axis([*TOKENS, "true", "A", "C"]),
+    "--random": axis(TOKENS),
+}  # fmt: skip
+FLAGS = ["--no-plots", "--quiet", "--sensors", "--frobnicate", "--help"]
+RUN = ["--duration", "--mode", "--loop", "--plant", "--baseline", "--out", "--seed", "--html",
+       "--no-plots", "--quiet"]  # fmt: skip
+OWN_OPTIONS = {
+    "run": RUN, "demo": RUN, "compare": ["--duration", "--sensors"],
+    "sweep": ["--grid", "--random", "--samples", "--seed", "--duration", "--out", "--scheduler",
+              "--workers"],
+    "play": ["--html", "--host", "--seconds"],
+}  # fmt: skip
+SAFE_PREFIX = {
+    "run": ["--duration", "0.01", "--no-plots", "--quiet", "--out", "out/run"],
+    "demo": ["--duration", "0.01", "--no-plots", "--quiet", "--out", "out/demo"],
+    "compare": ["--duration", "0.01"],
+    "sweep": ["--duration", "0.01", "--workers", "1", "--out", "out/s.csv"],
+}
+
+
+@st.composite
+def command_lines(draw):
+    """A subcommand, maybe a positional, mostly its own options with their values, rarely junk."""
+    command = draw(st.sampled_from(SUBCOMMANDS))
+    args = [command] if command else []
+    args += SAFE_PREFIX.get(command, [])
+    if draw(st.integers(0, 3)):
+        args.append(draw(st.sampled_from(POSITIONALS)))
+    own = OWN_OPTIONS.get(command, [])
+    for _ in range(draw(st.integers(0, 3))):
+        foreign = not own or draw(st.integers(0, 9)) == 0
+        name = draw(st.sampled_from(sorted(VALUES) + FLAGS if foreign else own))
+        args += [name, draw(VALUES[name])] if name in VALUES else [name]
+    if draw(st.integers(0, 9)) == 0:
+        args.insert(draw(st.integers(0, len(args))), draw(st.text(max_size=6)))
+    return args
+
+
+@pytest.fixture()
+def cli_folder(tmp_path):
+    """A working folder with a bad scene file and an empty folder; the test runs inside it."""
+    (tmp_path / "bad.toml").write_text('name = "bad"\n[object]\nurdf = 3\n')
+    (tmp_path / "good_dir").mkdir()
+    here = os.getcwd()
+    os.chdir(tmp_path)
+    yield tmp_path
+    os.chdir(here)
+
+
+@settings(
+    max_examples=200, deadline=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)  # fmt: skip
+@given(args=command_lines())
+def test_random_command_lines_exit_0_1_or_2_without_a_traceback(cli_folder, capsys, args):
+    code = main(args)
+    out, err = capsys.readouterr()
+    assert code in (0, 1, 2), (args, code, err)
+    assert "Traceback" not in out + err, (args, err)
+    if code == 2:
+        lines = err.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("coop-pin: error: "), (args, err)
 
 
 def test_a_diverging_run_stops_names_the_robot_and_keeps_its_log(tmp_path):

@@ -1,0 +1,907 @@
+"""Every bad input answered: one case per mistake, each with its typed error or its one line.
+
+Library cases assert the error class and its message; command-line cases run `main([...])` in
+this process and assert exit code 2 and exactly one line on stderr, `coop-pin: error: ...`.
+Files are small synthetic URDF and TOML documents written into tmp_path.
+"""
+
+import math
+import socket
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from coop_pin import (
+    CoopPinError,
+    NonPhysicalInertia,
+    RobotLoadError,
+    SceneError,
+    SceneFileError,
+    UrdfParseError,
+    load_robot,
+)
+from coop_pin.cli import MAX_DURATION, main
+from coop_pin.control.gains import GainError, Gains
+from coop_pin.desired.motion import NAMED_TRAJECTORIES
+from coop_pin.exceptions import (
+    GraspFrameError,
+    ObjectNotRigid,
+    SchedulerUnreachable,
+    SweepError,
+    ViewerError,
+)
+from coop_pin.experiment import ExperimentConfig
+from coop_pin.plant.sensors import SensorConfig
+from coop_pin.resources import shipped_urdf
+from coop_pin.scene import build_scene, load_scene_toml, paper_scene
+from coop_pin.scene.spec import MOTION_KINDS, MotionSpec
+from coop_pin.sweep import run_sweep
+from coop_pin.viewer.server import start_server
+
+PLANAR_3R = shipped_urdf("planar_3r").read_text()
+BAR = shipped_urdf("bar").read_text()
+
+SCENE = """\
+name = "catalogue"
+gravity = [0.0, -9.81, 0.0]
+
+[object]
+urdf = "OBJECT"
+root_joint = "planar"
+position = [1.25, 1.0, 0.0]
+
+[[robots]]
+name = "robot1"
+urdf = "ROBOT"
+grasp_frame = "tool"
+posture = [1.823, -1.791, -0.032]
+
+[[robots]]
+name = "robot2"
+urdf = "planar_3r"
+grasp_frame = "tool"
+base_position = [2.0, 0.0, 0.0]
+posture = [0.786, 2.059, 0.296]
+
+[[grasps]]
+robot = "robot1"
+object_frame = "grasp_1"
+
+[[grasps]]
+robot = "robot2"
+object_frame = "grasp_2"
+
+[motion]
+times = [0.0, 1.0]
+poses = [[1.25, 1.0, 0.0], [1.2, 1.05, 0.1]]
+"""
+
+
+def scene_file(tmp_path: Path, robot: str = "planar_3r", obj: str = "bar", **edits) -> Path:
+    """A scene TOML in tmp_path: the catalogue scene with its robot, object and text edits."""
+    text = SCENE.replace("ROBOT", robot).replace("OBJECT", obj)
+    for old, new in edits.values():
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    path = tmp_path / "scene.toml"
+    path.write_text(text)
+    return path
+
+
+def without_link3_inertial(tmp_path: Path) -> Path:
+    """The planar 3R robot with link 3's <inertial> removed: joint 3 moves nothing."""
+    start = PLANAR_3R.index("<inertial>", PLANAR_3R.index('<link name="link3">'))
+    end = PLANAR_3R.index("</inertial>", start) + len("</inertial>")
+    path = tmp_path / "no_inertial.urdf"
+    path.write_text(PLANAR_3R[:start] + PLANAR_3R[end:])
+    return path
+
+
+def hinged_bar(tmp_path: Path, joint_type: str = "revolute") -> Path:
+    """The bar with its first grasp link on a moving joint: not one rigid body."""
+    text = BAR.replace(
+        'name="grasp_1_joint" type="fixed"', f'name="grasp_1_joint" type="{joint_type}"'
+    )
+    text = text.replace(
+        '<origin xyz="-0.5 0 0" rpy="0 0 0"/>\n  </joint>',
+        '<origin xyz="-0.5 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>'
+        '<limit lower="-1" upper="1" effort="1" velocity="1"/>\n  </joint>',
+        1,
+    )
+    path = tmp_path / "hinged_bar.urdf"
+    path.write_text(text)
+    return path
+
+
+def one_line_error(capsys, args: list[str]) -> str:
+    """Run the command line in-process; assert exit 2 and one stderr line; return that line."""
+    code = main([str(a) for a in args])
+    captured = capsys.readouterr()
+    lines = captured.err.splitlines()
+    assert code == 2, (code, captured.err)
+    assert len(lines) == 1, captured.err
+    assert lines[0].startswith("coop-pin: error: "), lines[0]
+    assert "Traceback" not in captured.err + captured.out
+    return lines[0]
+
+
+def with_robot(index: int = 0, **changes):
+    spec = paper_scene()
+    robots = list(spec.robots)
+    robots[index] = replace(robots[index], **changes)
+    return replace(spec, robots=tuple(robots))
+
+
+def with_object(**changes):
+    spec = paper_scene()
+    return replace(spec, object=replace(spec.object, **changes))
+
+
+def with_motion(**changes):
+    spec = paper_scene()
+    waypoints = MotionSpec(times=(0.0, 1.0), poses=((1.25, 1.0, 0.0), (1.2, 1.05, 0.1)))
+    return replace(spec, motion=replace(waypoints, **changes))
+
+
+# --- scene numbers, sizes and names (the library: build_scene raises SceneError)
+
+SPEC_CASES = [
+    (
+        "base_position NaN",
+        with_robot(base_position=(math.nan, 0.0, 0.0)),
+        "robot 'robot1': base_position: must be a list of 3 finite numbers [m], "
+        "got (nan, 0.0, 0.0)",
+    ),
+    (
+        "base_position inf",
+        with_robot(1, base_position=(2.0, math.inf, 0.0)),
+        "robot 'robot2': base_position: must be a list of 3 finite numbers [m]",
+    ),
+    (
+        "base_position of 2",
+        with_robot(base_position=(0.0, 0.0)),
+        "robot 'robot1': base_position: must be a list of 3 finite numbers [m], got 2: (0.0, 0.0)",
+    ),
+    (
+        "base_position text",
+        with_robot(base_position="origin"),
+        "robot 'robot1': base_position: must be a list of 3 finite numbers [m], got 'origin'",
+    ),
+    (
+        "base_rpy NaN",
+        with_robot(base_rpy=(0.0, 0.0, math.nan)),
+        "robot 'robot1': base_rpy: must be a list of 3 finite numbers [rad]",
+    ),
+    (
+        "object position NaN",
+        with_object(position=(math.nan, 1.0, 0.0)),
+        "object: position: must be a list of 3 finite numbers [m]",
+    ),
+    (
+        "object rpy -inf",
+        with_object(rpy=(0.0, -math.inf, 0.0)),
+        "object: rpy: must be a list of 3 finite numbers [rad]",
+    ),
+    ("object name with /", with_object(name="a/b"), "object: name: must contain no '/'"),
+    (
+        "gravity NaN",
+        replace(paper_scene(), gravity=(0.0, math.nan, 0.0)),
+        "scene 'paper': gravity: must be a list of 3 finite numbers [m/s^2]",
+    ),
+    (
+        "posture NaN",
+        with_robot(posture=(1.8, math.nan, 0.0)),
+        "robot 'robot1': posture: must be a list of finite numbers [rad or m]",
+    ),
+    (
+        "friction NaN",
+        with_robot(friction=math.nan),
+        "robot 'robot1': friction: must be a finite number >= 0 [N m s/rad], got nan",
+    ),
+    (
+        "friction negative",
+        with_robot(friction=-0.1),
+        "robot 'robot1': friction: must be >= 0 [N m s/rad] (one value, or one per joint)",
+    ),
+    (
+        "friction per joint inf",
+        with_robot(friction=(0.1, math.inf, 0.1)),
+        "robot 'robot1': friction: must be a list of finite numbers [N m s/rad]",
+    ),
+    (
+        "locked joint twice",
+        with_robot(locked_joints=("joint1", "joint1")),
+        "robot 'robot1': locked_joints: lists 'joint1' twice; list each once",
+    ),
+    (
+        "empty grasp frame",
+        with_robot(grasp_frame=""),
+        "robot 'robot1': grasp_frame: must be a non-empty string, got ''",
+    ),
+    (
+        "times decreasing",
+        with_motion(times=(0.0, 2.0, 1.0), poses=((1.25, 1.0, 0.0),) * 3),
+        "motion: times: must be strictly increasing and >= 0 [s], got (0.0, 2.0, 1.0)",
+    ),
+    (
+        "times negative",
+        with_motion(times=(-1.0, 1.0)),
+        "motion: times: must be strictly increasing and >= 0 [s]",
+    ),
+    (
+        "times NaN",
+        with_motion(times=(0.0, math.nan)),
+        "motion: times: must be a list of finite numbers [s], got (0.0, nan)",
+    ),
+    (
+        "pose NaN",
+        with_motion(poses=((1.25, 1.0, 0.0), (1.2, math.nan, 0.1))),
+        "motion: poses: pose 1 of a planar object must be 3 finite numbers (x, y, theta)",
+    ),
+    (
+        "pose of 6 on a planar object",
+        with_motion(poses=((1.25, 1.0, 0.0), (1.2, 1.05, 0.0, 0.0, 0.0, 0.1))),
+        "motion: poses: pose 1 of a planar object must be 3 finite numbers",
+    ),
+    (
+        "poses fewer than times",
+        with_motion(times=(0.0, 1.0, 2.0)),
+        "motion: poses: must be one pose per time (3 times, at least 2), got 2",
+    ),
+    (
+        "one waypoint",
+        with_motion(times=(0.0,), poses=((1.25, 1.0, 0.0),)),
+        "motion: poses: must be one pose per time (1 times, at least 2), got 1",
+    ),
+    (
+        "internal force inf",
+        with_motion(internal_force=math.inf),
+        "motion: internal_force: must be a finite number [N], got inf",
+    ),
+    (
+        "align offsets NaN",
+        with_motion(redundancy="align", align_offsets=(0.0, math.nan)),
+        "motion: align_offsets: must be a list of finite numbers [rad]",
+    ),
+    (
+        "align offsets count",
+        with_motion(redundancy="align", align_offsets=(0.0,)),
+        "motion: align_offsets: redundancy 'align' needs one offset per robot (2) [rad], got 1",
+    ),
+    (
+        "unknown motion kind",
+        with_motion(kind="circle"),
+        "motion: kind: must be one of waypoints, paper; got 'circle'",
+    ),
+    (
+        "unknown redundancy",
+        with_motion(redundancy="free"),
+        "motion: redundancy: must be one of hold, align; got 'free'",
+    ),
+    (
+        "posture too short",
+        with_robot(posture=(1.8, -1.8)),
+        "robot 'robot1': posture has 2 values but the robot has 3 joints (joint1, joint2, joint3); "
+        "give one value per joint [rad or m], in that order",
+    ),
+    (
+        "posture too long",
+        with_robot(1, posture=(0.8, 2.0, 0.3, 0.0)),
+        "robot 'robot2': posture has 4 values but the robot has 3 joints (joint1, joint2, joint3)",
+    ),
+    (
+        "friction per joint of 2",
+        with_robot(friction=(0.1, 0.2)),
+        "robot 'robot1': friction has 2 values but the robot has 3 joints",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("spec", "message"), [c[1:] for c in SPEC_CASES], ids=[c[0] for c in SPEC_CASES]
+)
+def test_a_bad_spec_value_is_a_scene_error_naming_its_owner_and_field(spec, message):
+    with pytest.raises(SceneError) as e:
+        build_scene(spec)
+    assert str(e.value).startswith(message), str(e.value)
+
+
+def test_the_motion_kinds_are_the_named_trajectories():
+    assert set(MOTION_KINDS) == {"waypoints", *NAMED_TRAJECTORIES}
+
+
+# --- frames, locked joints, the object's joints, inertials, unreadable files
+
+FRAME_CASES = [
+    ("universe", "is the world frame, not a frame of the robot"),
+    ("joint3", "is a joint's frame (type JOINT), not a link's"),
+    ("tool_joint", "is a joint's frame (type FIXED_JOINT), not a link's"),
+    ("base_link", "is fixed to the robot's base: no joint moves it"),
+]
+
+
+@pytest.mark.parametrize(("frame", "problem"), FRAME_CASES, ids=[c[0] for c in FRAME_CASES])
+def test_a_grasp_frame_that_cannot_hold_is_refused_with_the_frames_that_can(frame, problem):
+    with pytest.raises(GraspFrameError) as e:
+        build_scene(with_robot(grasp_frame=frame))
+    assert str(e.value) == (
+        f"grasp_frame '{frame}' of {shipped_urdf('planar_3r')} {problem}; use a link or an "
+        "operational frame that a joint moves: link1, link2, link3, tool"
+    )
+
+
+def test_a_grasp_frame_universe_in_a_file_is_one_line(tmp_path, capsys):
+    path = scene_file(tmp_path, frame=('grasp_frame = "tool"', 'grasp_frame = "universe"'))
+    line = one_line_error(capsys, ["check", path])
+    assert "grasp_frame 'universe' of " in line and "is the world frame" in line
+
+
+def test_a_joint_locked_twice_by_the_library_is_refused():
+    with pytest.raises(RobotLoadError, match="joint 'joint1' is listed twice in locked_joints"):
+        load_robot(
+            shipped_urdf("planar_3r"), name="r", grasp_frame="tool",
+            locked_joints=["joint1", "joint1"],
+        )  # fmt: skip
+
+
+@pytest.mark.parametrize("joint_type", ["revolute", "prismatic"])
+def test_an_object_with_a_moving_joint_is_refused_naming_the_joint(tmp_path, joint_type):
+    path = hinged_bar(tmp_path, joint_type)
+    with pytest.raises(ObjectNotRigid) as e:
+        build_scene(with_object(source=str(path)))
+    assert str(e.value) == (
+        f"joint 'grasp_1_joint' of the object {path} has type '{joint_type}': the held object "
+        "must be one rigid body; make the joint 'fixed' (or merge its links)"
+    )
+
+
+def test_an_object_with_a_moving_joint_in_a_file_is_one_line(tmp_path, capsys):
+    hinged_bar(tmp_path)
+    line = one_line_error(capsys, ["describe", scene_file(tmp_path, obj="hinged_bar.urdf")])
+    assert "joint 'grasp_1_joint' of the object" in line and "one rigid body" in line
+
+
+def test_a_link_without_inertial_that_makes_m_singular_is_refused_at_load(tmp_path):
+    path = without_link3_inertial(tmp_path)
+    with pytest.raises(NonPhysicalInertia) as e:
+        load_robot(path, name="r", grasp_frame="tool")
+    assert str(e.value).startswith(
+        f"link 'link3' of {path}: joint 'joint3' moves no mass or inertia (the mass matrix is "
+        "singular at the reference posture"
+    )
+    assert "give link 'link3' or a link after it an <inertial>" in str(e.value)
+
+
+@pytest.mark.parametrize("command", ["check", "run"])
+def test_a_singular_mass_matrix_is_one_line_not_a_linalg_error(tmp_path, capsys, command):
+    without_link3_inertial(tmp_path)
+    path = scene_file(tmp_path, robot="no_inertial.urdf")
+    args = [command, path] + (
+        ["--duration", "0.05", "--out", tmp_path / "r"] if command == "run" else []
+    )
+    line = one_line_error(capsys, args + (["--quiet", "--no-plots"] if command == "run" else []))
+    assert "joint 'joint3' moves no mass or inertia" in line
+
+
+def test_a_urdf_that_is_a_folder_is_named(tmp_path):
+    folder = tmp_path / "arm.urdf"
+    folder.mkdir()
+    with pytest.raises(UrdfParseError) as e:
+        load_robot(folder, name="r", grasp_frame="tool")
+    assert str(e.value) == (
+        f"URDF file {folder} does not parse: it is a folder, not a file; name the .urdf file "
+        "inside it"
+    )
+
+
+def test_a_urdf_folder_in_a_scene_file_is_one_line(tmp_path, capsys):
+    (tmp_path / "arm.urdf").mkdir()
+    line = one_line_error(capsys, ["check", scene_file(tmp_path, robot="arm.urdf")])
+    assert line.endswith(
+        "arm.urdf does not parse: it is a folder, not a file; name the .urdf file inside it"
+    )
+
+
+def test_an_unreadable_urdf_is_named_with_the_fix(tmp_path, monkeypatch):
+    """Permission denied (simulated: this suite may run as root, who reads every file)."""
+    path = tmp_path / "arm.urdf"
+    path.write_text(PLANAR_3R)
+    read = Path.read_bytes
+
+    def denied(self):
+        if self == path:
+            raise PermissionError(13, "Permission denied", str(self))
+        return read(self)
+
+    monkeypatch.setattr(Path, "read_bytes", denied)
+    with pytest.raises(UrdfParseError) as e:
+        load_robot(path, name="r", grasp_frame="tool")
+    assert str(e.value) == (
+        f"URDF file {path} does not parse: it cannot be read (Permission denied); check its "
+        "permissions"
+    )
+
+
+def test_a_scene_file_that_is_not_utf8_names_the_file_and_line(tmp_path, capsys):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(b'name = "caf\xe9"\n')
+    with pytest.raises(SceneFileError) as e:
+        load_scene_toml(path)
+    assert str(e.value) == (
+        f"{path}:1: key '(file)': is not UTF-8 text (byte 0xe9 at column 12); save it as UTF-8, "
+        "the encoding TOML files use"
+    )
+    assert one_line_error(capsys, ["describe", path]).endswith("the encoding TOML files use")
+
+
+def test_a_scene_file_that_is_a_folder_is_one_line(tmp_path, capsys):
+    folder = tmp_path / "scene.toml"
+    folder.mkdir()
+    line = one_line_error(capsys, ["check", folder])
+    problem = "is a folder; give the path of a scene .toml file"
+    assert line == f"coop-pin: error: {folder}: key '(file)': {problem}"
+
+
+# --- scene files: the value checks with their lines
+
+TOML_CASES = [
+    (
+        "base_position NaN",
+        {"x": ("base_position = [2.0, 0.0, 0.0]", "base_position = [2.0, nan, 0.0]")},
+        "scene.toml:19: key 'robots[1].base_position': must be a list of 3 finite numbers [m]",
+    ),
+    (
+        "posture inf",
+        {"x": ("posture = [1.823, -1.791, -0.032]", "posture = [1.823, inf, -0.032]")},
+        "scene.toml:13: key 'robots[0].posture': must be a list of finite numbers [rad or m]",
+    ),
+    (
+        "object position -inf",
+        {"x": ("position = [1.25, 1.0, 0.0]", "position = [-inf, 1.0, 0.0]")},
+        "scene.toml:7: key 'object.position': must be a list of 3 finite numbers [m]",
+    ),
+    (
+        "gravity NaN",
+        {"x": ("gravity = [0.0, -9.81, 0.0]", "gravity = [0.0, nan, 0.0]")},
+        "scene.toml:2: key 'gravity': must be a list of 3 finite numbers [m/s^2]",
+    ),
+    (
+        "friction negative",
+        {"x": ('grasp_frame = "tool"\nposture', 'grasp_frame = "tool"\nfriction = -1.0\nposture')},
+        "scene.toml:13: key 'robots[0].friction': must be >= 0 [N m s/rad]",
+    ),
+    (
+        "locked joint twice",
+        {
+            "x": (
+                'grasp_frame = "tool"\nposture',
+                'grasp_frame = "tool"\nlocked_joints = ["joint1", "joint1"]\nposture',
+            )
+        },
+        "scene.toml:13: key 'robots[0].locked_joints': lists 'joint1' twice; list each once",
+    ),
+    (
+        "times not increasing",
+        {"x": ("times = [0.0, 1.0]", "times = [1.0, 1.0]")},
+        "scene.toml:31: key 'motion.times': must be strictly increasing and >= 0 [s], "
+        "got (1.0, 1.0)",
+    ),
+    (
+        "pose NaN",
+        {"x": ("[1.2, 1.05, 0.1]", "[1.2, nan, 0.1]")},
+        "scene.toml:32: key 'motion.poses': pose 1 of a planar object must be 3 finite numbers",
+    ),
+    (
+        "internal force NaN",
+        {"x": ("times = [0.0, 1.0]", "internal_force = nan\ntimes = [0.0, 1.0]")},
+        "scene.toml:31: key 'motion.internal_force': must be a finite number [N], got nan",
+    ),
+    (
+        "unknown grasp type",
+        {"x": ('object_frame = "grasp_2"', 'object_frame = "grasp_2"\ntype = "glue"')},
+        "scene.toml:29: key 'grasps[1].type': must be one of point, weld; got 'glue'",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("edits", "message"), [c[1:] for c in TOML_CASES], ids=[c[0] for c in TOML_CASES]
+)
+def test_a_bad_value_in_a_scene_file_names_its_key_and_line(tmp_path, capsys, edits, message):
+    path = scene_file(tmp_path, **edits)
+    with pytest.raises(SceneFileError) as e:
+        load_scene_toml(path)
+    assert str(e.value).startswith(f"{path.parent}/{message}"), str(e.value)
+    assert one_line_error(capsys, ["check", path]).startswith(
+        f"coop-pin: error: {path.parent}/{message}"
+    )
+
+
+# --- command-line arguments
+
+ARGUMENT_CASES = [
+    (
+        "duration NaN",
+        ["run", "paper", "--duration", "nan"],
+        "argument --duration: must be a finite number > 0 and <= 3600 [s], got nan",
+    ),
+    (
+        "duration inf",
+        ["run", "paper", "--duration", "inf"],
+        "argument --duration: must be a finite number > 0 and <= 3600 [s], got inf",
+    ),
+    (
+        "duration negative",
+        ["run", "paper", "--duration", "-1"],
+        "argument --duration: must be > 0 and <= 3600 [s], got -1.0 (see 'coop-pin run --help')",
+    ),
+    (
+        "duration zero",
+        ["demo", "--duration", "0"],
+        "argument --duration: must be > 0 and <= 3600 [s]",
+    ),
+    (
+        "duration over the maximum",
+        ["run", "--duration", "1e9"],
+        "argument --duration: must be > 0 and <= 3600 [s], got 1000000000.0",
+    ),
+    (
+        "duration text",
+        ["compare", "--duration", "long"],
+        "argument --duration: must be a finite number > 0 and <= 3600 [s], got 'long'",
+    ),
+    (
+        "sweep duration",
+        ["sweep", "paper", "--duration", "-0.1"],
+        "argument --duration: must be > 0",
+    ),
+    (
+        "seed negative",
+        ["run", "paper", "--seed", "-1"],
+        "argument --seed: must be an integer >= 0, got -1 (see 'coop-pin run --help')",
+    ),
+    (
+        "seed fractional",
+        ["run", "paper", "--seed", "1.5"],
+        "argument --seed: must be an integer >= 0, got '1.5'",
+    ),
+    (
+        "sweep seed text",
+        ["sweep", "paper", "--seed", "x"],
+        "argument --seed: must be an integer >= 0, got 'x'",
+    ),
+    (
+        "workers zero",
+        ["sweep", "paper", "--workers", "0"],
+        "argument --workers: must be an integer from 1 to 256, got 0 (see 'coop-pin sweep --help')",
+    ),
+    (
+        "workers negative",
+        ["sweep", "paper", "--workers", "-3"],
+        "argument --workers: must be an integer from 1 to 256",
+    ),
+    (
+        "workers too many",
+        ["sweep", "paper", "--workers", "100000"],
+        "argument --workers: must be an integer from 1 to 256",
+    ),
+    (
+        "samples zero",
+        ["sweep", "paper", "--random", "gains.ell=30,60", "--samples", "0"],
+        "argument --samples: must be an integer from 1 to 100000, got 0",
+    ),
+    (
+        "samples text",
+        ["sweep", "paper", "--samples", "many"],
+        "argument --samples: must be an integer from 1 to 100000",
+    ),
+    (
+        "seconds negative",
+        ["play", "somewhere", "--seconds", "-2"],
+        "argument --seconds: must be >= 0 [s], got -2.0 (see 'coop-pin play --help')",
+    ),
+    (
+        "mode unknown",
+        ["run", "paper", "--mode", "C"],
+        "argument --mode: invalid choice: 'C' (choose from 'A', 'B') (see 'coop-pin run --help')",
+    ),
+    (
+        "option unknown",
+        ["run", "paper", "--frobnicate"],
+        "unrecognized arguments: --frobnicate (see 'coop-pin --help')",
+    ),
+    ("no command", [], "the following arguments are required: command (see 'coop-pin --help')"),
+    ("command unknown", ["fly"], "argument command: invalid choice: 'fly' (choose from"),
+]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"), [c[1:] for c in ARGUMENT_CASES], ids=[c[0] for c in ARGUMENT_CASES]
+)
+def test_a_bad_argument_is_one_line_that_names_the_fix(capsys, args, message):
+    line = one_line_error(capsys, args)
+    assert line.startswith(f"coop-pin: error: {message}"), line
+    assert line.endswith("--help')"), line
+
+
+def test_the_duration_maximum_is_stated():
+    assert MAX_DURATION == 3600.0
+
+
+# --- sweep grids
+
+GRID_CASES = [
+    (
+        "unknown name",
+        ["--grid", "speed=1,2"],
+        "--grid speed=1,2: sweep parameter 'speed' unknown; use gains.NAME (gains.alpha, ",
+    ),
+    (
+        "unknown gain",
+        ["--grid", "gains.KK=1"],
+        "--grid gains.KK=1: sweep parameter 'gains.KK' unknown",
+    ),
+    (
+        "unknown sensor",
+        ["--grid", "sensors.noise=0.1"],
+        "--grid sensors.noise=0.1: sweep parameter 'sensors.noise' unknown",
+    ),
+    (
+        "empty item",
+        ["--grid", "gains.K=1,,2"],
+        "--grid gains.K=1,,2: gains.K: an empty value; remove the extra comma",
+    ),
+    (
+        "trailing comma",
+        ["--grid", "parameter_scale=1.0,"],
+        "--grid parameter_scale=1.0,: parameter_scale: an empty value",
+    ),
+    (
+        "text for a gain",
+        ["--grid", "gains.K=stiff"],
+        "--grid gains.K=stiff: gains.K: must be a finite number, a list of numbers or a matrix, "
+        "got 'stiff'",
+    ),
+    (
+        "text for a number",
+        ["--grid", "parameter_scale=1.0,big"],
+        "--grid parameter_scale=1.0,big: parameter_scale: must be a finite number, got 'big'",
+    ),
+    (
+        "NaN for a number",
+        ["--grid", "friction_estimate=nan"],
+        "--grid friction_estimate=nan: friction_estimate: must be a finite number, got nan",
+    ),
+    (
+        "text for a flag",
+        ["--grid", "literal_forces=maybe"],
+        "--grid literal_forces=maybe: literal_forces: must be true or false, got 'maybe'",
+    ),
+    (
+        "fraction for a seed",
+        ["--grid", "seed=1.5"],
+        "--grid seed=1.5: seed: must be an integer >= 0, got '1.5'",
+    ),
+    (
+        "negative seed",
+        ["--grid", "sensors.seed=-1"],
+        "--grid sensors.seed=-1: sensors.seed: must be an integer >= 0, got -1",
+    ),
+    (
+        "a list setting",
+        ["--grid", "object_offset=0.1"],
+        "--grid object_offset=0.1: object_offset takes a list of values, which the command line "
+        "does not sweep",
+    ),
+    (
+        "a nested setting",
+        ["--grid", "plant=rk4"],
+        "--grid plant=rk4: sweep parameter 'plant' is set through its parts: sensors.NAME",
+    ),
+    (
+        "duplicate names",
+        ["--grid", "gains.ell=30", "--grid", "gains.ell=60"],
+        "--grid names gains.ell twice; give all its values once: --grid gains.ell=V1,V2",
+    ),
+    (
+        "seed and sensors.seed",
+        ["--grid", "seed=1", "--grid", "sensors.seed=2"],
+        "sweep point 0 (seed=1, sensors.seed=2): seed and sensors.seed set the same thing",
+    ),
+    ("no equals sign", ["--grid", "gains.ell"], "--grid takes NAME=V1,V2,... (got 'gains.ell')"),
+    ("no name", ["--grid", "=1,2"], "--grid takes NAME=V1,V2,... (got '=1,2')"),
+    (
+        "an unknown mode",
+        ["--grid", "mode=A,C"],
+        "sweep point 1 (mode='C'): mode 'C' unknown; use one of ('A', 'B')",
+    ),
+    (
+        "a duration over the maximum",
+        ["--grid", "duration=1,7200"],
+        "--grid duration: must be > 0 and <= 3600 [s], got 7200.0",
+    ),
+    (
+        "grid and random",
+        ["--grid", "seed=1", "--random", "gains.ell=1,2"],
+        "--grid and --random are alternatives",
+    ),
+    (
+        "random of an integer",
+        ["--random", "seed=1,5"],
+        "--random seed: seed takes integer values; --random draws numbers",
+    ),
+    (
+        "random low above high",
+        ["--random", "gains.ell=60,30"],
+        "random points: gains.ell: the range LOW,HIGH has LOW > HIGH: 60 > 30",
+    ),
+    (
+        "random of one value",
+        ["--random", "gains.ell=60"],
+        "--random gains.ell: give two numbers, LOW,HIGH (got 1)",
+    ),
+    ("an unknown scene", ["--grid", "seed=1"], None),
+]
+
+
+@pytest.mark.parametrize(
+    ("options", "message"), [c[1:] for c in GRID_CASES], ids=[c[0] for c in GRID_CASES]
+)
+def test_a_bad_sweep_is_refused_before_any_run(tmp_path, capsys, options, message):
+    out = tmp_path / "sweep.csv"
+    scene = "nowhere" if message is None else "paper"
+    line = one_line_error(capsys, ["sweep", scene, *options, "--duration", "0.05", "--out", out])
+    expected = "no built-in scene 'nowhere'; built-in scenes: " if message is None else message
+    assert line.startswith(f"coop-pin: error: {expected}"), line
+    assert not out.exists()  # refused before the table was opened, let alone a run
+
+
+def test_a_bad_point_given_to_the_library_is_named_before_any_worker(tmp_path):
+    points = [{"gains.ell": 30.0}, {"gains.ell": "fast"}]
+    with pytest.raises(SweepError) as e:
+        run_sweep("paper", points, ExperimentConfig(duration=0.05), out=tmp_path / "s.csv")
+    assert str(e.value) == (
+        "sweep point 1 (gains.ell='fast'): gains.ell: must be a finite number, a list of numbers "
+        "or a matrix, got 'fast'"
+    )
+    assert not (tmp_path / "s.csv").exists()
+
+
+def test_sweep_out_at_a_folder_is_refused_before_any_run(tmp_path, capsys):
+    line = one_line_error(capsys, ["sweep", "paper", "--grid", "seed=0", "--out", tmp_path])
+    assert line == (
+        f"coop-pin: error: --out {tmp_path} is a folder; give a file name for the table, e.g. "
+        f"{tmp_path / 'sweep.csv'}"
+    )
+    with pytest.raises(SweepError, match="is a folder; give a file name"):
+        run_sweep("paper", [{"seed": 0}], out=tmp_path)
+
+
+def test_an_unreachable_scheduler_is_reported_within_seconds(tmp_path, capsys):
+    start = time.monotonic()
+    line = one_line_error(
+        capsys,
+        ["sweep", "paper", "--grid", "seed=0", "--duration", "0.05", "--scheduler",
+         "tcp://127.0.0.1:1", "--out", tmp_path / "s.csv"],
+    )  # fmt: skip
+    assert time.monotonic() - start < 10.0
+    assert line.startswith(
+        "coop-pin: error: no Dask scheduler answers at tcp://127.0.0.1:1 within 5 s"
+    )
+    assert "leave out --scheduler to run on local processes" in line
+    with pytest.raises(SchedulerUnreachable):
+        run_sweep("paper", [{"seed": 0}], scheduler="tcp://127.0.0.1:1", connect_timeout=1.0)
+
+
+def test_a_scheduler_address_that_is_not_one_is_named(capsys):
+    line = one_line_error(
+        capsys, ["sweep", "paper", "--scheduler", "tcp:/host", "--out", "/tmp/x.csv"]
+    )
+    assert line.startswith(
+        "coop-pin: error: --scheduler 'tcp:/host' is not a Dask scheduler address"
+    )
+    assert line.endswith("write it as tcp://HOST:PORT")
+
+
+# --- the viewer's host
+
+HOST_CASES = [
+    ("unresolvable", "no-such-host.invalid", "does not resolve to an IPv4 address"),
+    (
+        "not this machine",
+        "192.0.2.1",
+        "(192.0.2.1) is not an address of this machine (no socket binds to it)",
+    ),
+    ("IPv6", "::1", "does not resolve to an IPv4 address"),
+    ("empty", "", "give an address of this machine, e.g. 127.0.0.1"),
+]
+
+
+@pytest.mark.parametrize(
+    ("host", "problem"), [c[1:] for c in HOST_CASES], ids=[c[0] for c in HOST_CASES]
+)
+def test_play_refuses_a_host_that_is_not_this_machines_at_once(tmp_path, capsys, host, problem):
+    start = time.monotonic()
+    line = one_line_error(capsys, ["play", tmp_path, "--host", host])
+    assert time.monotonic() - start < 5.0
+    assert line.startswith(f"coop-pin: error: argument --host: --host {host}"), line
+    assert problem in line
+
+
+def test_the_library_refuses_the_host_before_starting_a_server():
+    with pytest.raises(ViewerError, match=r"192.0.2.1 .* is not an address of this machine"):
+        start_server("192.0.2.1")
+
+
+def test_a_host_of_this_machine_by_name_is_its_address():
+    from coop_pin.viewer.server import check_host
+
+    assert check_host("localhost") == socket.gethostbyname("localhost")
+
+
+# --- the library's settings
+
+SETTINGS_CASES = [
+    (
+        "duration inf",
+        lambda: ExperimentConfig(duration=math.inf),
+        SceneError,
+        "ExperimentConfig.duration: must be a finite number > 0 [s], got inf",
+    ),
+    (
+        "control period NaN",
+        lambda: ExperimentConfig(control_period=math.nan),
+        SceneError,
+        "ExperimentConfig.control_period: must be a finite number > 0 [s], got nan",
+    ),
+    (
+        "object offset text",
+        lambda: ExperimentConfig(object_offset="far"),
+        SceneError,
+        "ExperimentConfig.object_offset: must be a list of finite numbers [m, m, rad], got 'far'",
+    ),
+    (
+        "unknown gain",
+        lambda: ExperimentConfig(gains={"KK": 1.0}),
+        GainError,
+        "gain 'KK' unknown; gains are alpha, beta, gamma, Lambda, ell, K, k_f, Gamma",
+    ),
+    (
+        "gain text",
+        lambda: ExperimentConfig(gains={"K": "stiff"}),
+        GainError,
+        "gain K must be a number, a list of numbers (a diagonal) or a matrix, got 'stiff'",
+    ),
+    (
+        "gain NaN",
+        lambda: Gains.build(3, 2, 9, Gamma=1.0, K=math.nan),
+        GainError,
+        "gain K must be finite (no NaN or inf), got nan",
+    ),
+    (
+        "negative seed",
+        lambda: SensorConfig(seed=-1),
+        SceneError,
+        "SensorConfig.seed: must be an integer >= 0, got -1",
+    ),
+    (
+        "noise NaN",
+        lambda: SensorConfig(force_noise=math.nan),
+        SceneError,
+        "SensorConfig.force_noise: must be a finite number >= 0 [N], got nan",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("make", "error", "message"),
+    [c[1:] for c in SETTINGS_CASES],
+    ids=[c[0] for c in SETTINGS_CASES],
+)
+def test_a_bad_setting_is_refused_where_it_is_made(make, error, message):
+    with pytest.raises(error) as e:
+        make()
+    assert str(e.value) == message
+    assert isinstance(e.value, CoopPinError)
