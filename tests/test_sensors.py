@@ -59,13 +59,16 @@ def test_friction_per_robot_reaches_the_plant():
     assert Plant(scene).dynamics._has_friction
 
 
-@pytest.mark.parametrize("friction", [(0.1, 0.2), -0.1])
-def test_bad_friction_is_rejected(friction):
+@pytest.mark.parametrize(
+    ("friction", "message"),
+    [
+        ((0.1, 0.2), "robot 'robot1': friction has 2 values but the robot has 3 joints"),
+        (-0.1, r"robot 'robot1': friction: must be >= 0 \[N m s/rad\]"),
+    ],
+)
+def test_bad_friction_is_rejected_when_the_scene_is_built(friction, message):
     spec = paper_scene()
-    scene = build_scene(
-        replace(spec, robots=(replace(spec.robots[0], friction=friction), spec.robots[1]))
-    )
-    with pytest.raises(
-        SceneError, match=r"robot 'robot1': friction must be one value >= 0 or 3 values"
-    ):
-        friction_vector(scene)
+    with pytest.raises(SceneError, match=message):
+        build_scene(
+            replace(spec, robots=(replace(spec.robots[0], friction=friction), spec.robots[1]))
+        )
