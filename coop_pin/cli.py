@@ -271,7 +271,8 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         """Print `coop-pin: error: MESSAGE (see 'coop-pin CMD --help')` and exit 2."""
-        self.exit(2, f"coop-pin: error: {message} (see '{self.prog} --help')\n")
+        line = validation.one_line(f"{message} (see '{self.prog} --help')")
+        self.exit(2, f"coop-pin: error: {line}\n")
 
 
 @contextmanager
@@ -418,7 +419,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.run(args))
     except CoopPinError as e:
-        print(f"coop-pin: error: {e}", file=sys.stderr)
+        print(f"coop-pin: error: {validation.one_line(str(e))}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # before a run started (a run itself stops and keeps its log)
         print("coop-pin: interrupted", file=sys.stderr)

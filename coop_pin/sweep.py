@@ -313,7 +313,7 @@ def _run_row(index: int, scene: str, point: Mapping[str, Any], base: Any) -> dic
     try:
         return {"point": index} | run_point(scene, point, base)
     except Exception as e:  # any failure of this point is its row; the sweep goes on
-        return failed_row(index, point, one_line(e))
+        return failed_row(index, point, error_line(e))
 
 
 def failed_row(index: int, point: Mapping[str, Any], message: str) -> dict[str, Any]:
@@ -328,10 +328,10 @@ def failed_row(index: int, point: Mapping[str, Any], message: str) -> dict[str, 
     )
 
 
-def one_line(error: BaseException) -> str:
+def error_line(error: BaseException) -> str:
     """An error's message on one line (a foreign error keeps its type's name)."""
     text = str(error) if isinstance(error, CoopPinError) else f"{type(error).__name__}: {error}"
-    return " ".join(text.split())
+    return validation.one_line(" ".join(text.split()))
 
 
 def run_sweep(
@@ -404,7 +404,7 @@ def _local_rows(
             try:
                 row = future.result()
             except Exception as e:  # the worker process died (a crash, the OOM killer)
-                row = failed_row(index, points[index], f"worker process failed: {one_line(e)}")
+                row = failed_row(index, points[index], f"worker process failed: {error_line(e)}")
             yield index, row
     except BaseException:  # Ctrl-C, an error: stop every run now (the finished rows are kept)
         _stop_workers(pool)
@@ -440,7 +440,7 @@ def _dask_rows(
             try:
                 row = future.result()
             except Exception as e:  # the task never ran to its row (a worker lost, ...)
-                row = failed_row(i, points[i], f"dask task failed: {one_line(e)}")
+                row = failed_row(i, points[i], f"dask task failed: {error_line(e)}")
             yield i, row
     finally:
         if client is not scheduler:
@@ -454,10 +454,10 @@ def connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
     try:
         return Client(address, timeout=timeout)
     except (OSError, TimeoutError) as e:
-        raise SchedulerUnreachable(str(address), timeout, one_line(e)) from None
+        raise SchedulerUnreachable(str(address), timeout, error_line(e)) from None
     except ValueError as e:
         raise SweepError(
-            f"--scheduler {address!r} is not a Dask scheduler address ({one_line(e)}); write it "
+            f"--scheduler {address!r} is not a Dask scheduler address ({error_line(e)}); write it "
             "as tcp://HOST:PORT"
         ) from None
 

@@ -154,6 +154,11 @@ def _short(value: Any, limit: int = 80) -> str:
     return shown if len(shown) <= limit else shown[: limit - 3] + "..."
 
 
+def one_line(text: str) -> str:
+    r"""`text` as one printable line: line breaks and other control characters escaped (\n)."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 @contextmanager
 def reported_as(error: type[CoopPinError], prefix: str) -> Iterator[None]:
     """Re-raise an `InvalidValue` of the block as `error(prefix + its message)`.

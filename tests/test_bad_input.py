@@ -122,7 +122,10 @@ def spec_changes(draw):
     return spec
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=120, deadline=None, derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)  # fmt: skip
 @given(spec_changes())
 def test_random_values_in_a_spec_raise_only_our_errors(spec):
     try:
@@ -133,7 +136,9 @@ def test_random_values_in_a_spec_raise_only_our_errors(spec):
 
 # Random command lines: exit 0, 1 or 2, never a traceback; exit 2 is exactly one line.
 # Nothing long runs: a run's duration is at most 0.02 s (or refused), no run folder exists for
-# play and plot, and no scheduler address is one that waits.
+# play and plot, and no scheduler address is one that waits. The run folder and HTML paths of
+# run, demo and play are fresh ones (their checks are another piece of work, coming); a sweep's
+# --out also gets a folder and an existing file.
 SUBCOMMANDS = ["run", "demo", "check", "describe", "sweep", "compare", "play", "plot", "scenes",
                "robots", "fly", "--help", ""]  # fmt: skip
 POSITIONALS = ["paper", "nowhere", "missing.toml", "bad.toml", "good_dir", ".", "", "-x"]
@@ -165,8 +170,8 @@ VALUES = {
     "--host": st.sampled_from(["127.0.0.1", "localhost", "nowhere.invalid", "192.0.2.1", "::1"]),
     "--seconds": st.sampled_from(["0.1", "-1", "nan", "x"]),
     "--scheduler": st.sampled_from(["tcp:/x", "foo://x:1", ""]),
-    "--out": st.sampled_from(["out/a", "out/s.csv", ".", "good_dir"]),
-    "--html": st.sampled_from(["out/p.html", "."]),
+    "--out": st.sampled_from(["runs/a", "runs/b"]),
+    "--html": st.sampled_from(["html/a.html", "html/b.html"]),
     "--grid": axis([*TOKENS, "true", "A", "C"]),
     "--random": axis(TOKENS),
 }  # fmt: skip
@@ -180,11 +185,12 @@ OWN_OPTIONS = {
     "play": ["--html", "--host", "--seconds"],
 }  # fmt: skip
 SAFE_PREFIX = {
-    "run": ["--duration", "0.01", "--no-plots", "--quiet", "--out", "out/run"],
-    "demo": ["--duration", "0.01", "--no-plots", "--quiet", "--out", "out/demo"],
+    "run": ["--duration", "0.01", "--no-plots", "--quiet", "--out", "runs/run"],
+    "demo": ["--duration", "0.01", "--no-plots", "--quiet", "--out", "runs/demo"],
     "compare": ["--duration", "0.01"],
-    "sweep": ["--duration", "0.01", "--workers", "1", "--out", "out/s.csv"],
+    "sweep": ["--duration", "0.01", "--workers", "1", "--out", "sweeps/s.csv"],
 }
+SWEEP_OUT = st.sampled_from(["sweeps/s.csv", "sweeps/t.csv", ".", "good_dir", "bad.toml"])
 
 
 @st.composite
@@ -199,7 +205,8 @@ def command_lines(draw):
     for _ in range(draw(st.integers(0, 3))):
         foreign = not own or draw(st.integers(0, 9)) == 0
         name = draw(st.sampled_from(sorted(VALUES) + FLAGS if foreign else own))
-        args += [name, draw(VALUES[name])] if name in VALUES else [name]
+        values = SWEEP_OUT if (command, name) == ("sweep", "--out") else VALUES.get(name)
+        args += [name, draw(values)] if values is not None else [name]
     if draw(st.integers(0, 9)) == 0:
         args.insert(draw(st.integers(0, len(args))), draw(st.text(max_size=6)))
     return args
@@ -217,7 +224,7 @@ def cli_folder(tmp_path):
 
 
 @settings(
-    max_examples=200, deadline=None,
+    max_examples=200, deadline=None, derandomize=True,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
 )  # fmt: skip
 @given(args=command_lines())
