@@ -626,6 +626,17 @@ def test_a_bad_argument_is_one_line_that_names_the_fix(capsys, args, message):
     assert line.endswith("--help')"), line
 
 
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["describe", "two\nlines"], r"no built-in scene 'two\nlines'; built-in scenes: "),
+        (["scenes", "--a\x1eb"], r"unrecognized arguments: --a\x1eb (see 'coop-pin --help')"),
+    ],
+)
+def test_a_line_break_in_an_argument_stays_on_the_one_line(capsys, args, message):
+    assert one_line_error(capsys, args).startswith(f"coop-pin: error: {message}")
+
+
 def test_the_duration_maximum_is_stated():
     assert MAX_DURATION == 3600.0
 
