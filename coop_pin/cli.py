@@ -57,22 +57,32 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(file=sys.stderr)
     if args.html:
         _report_html(export_html_of(summary.folder, args.html))
-    metrics = summary.metrics
     print(f"run {summary.status}{': ' + summary.message if summary.message else ''}")
     print(f"wrote {summary.folder}/ (trajectory.npz, metadata.json, metrics.json, figures)")
-    if "object_position_error_final" in metrics:
-        print(
-            f"object position error: final {metrics['object_position_error_final']:.3g} m, "
-            f"max after {metrics['settle_time']:g} s "
-            f"{metrics['object_position_error_max_after_settle']:.3g} m"
-        )
-        for name, m in metrics["robots"].items():
-            print(
-                f"{name}: force error final {m['force_error_final']:.3g} N, "
-                f"|s| {m['s_final']:.3g}, "
-                f"|r| {m['r_final']:.3g}, torque RMS {m['torque_rms']:.3g} N m"
-            )
+    _print_metrics(summary.metrics)
     return 0 if summary.status == "completed" else 1
+
+
+def _number(value: float | None, unit: str) -> str:
+    """A metric for the terminal: None (undefined, e.g. after the settle time) is n/a."""
+    return "n/a" if value is None else f"{value:.3g} {unit}".rstrip()
+
+
+def _print_metrics(metrics: dict) -> None:
+    """The summary lines of a run's metrics (as in metrics.json: undefined values are None)."""
+    if "object_position_error_final" not in metrics:
+        return
+    print(
+        f"object position error: final {_number(metrics['object_position_error_final'], 'm')}, "
+        f"max after {metrics['settle_time']:g} s "
+        f"{_number(metrics['object_position_error_max_after_settle'], 'm')}"
+    )
+    for name, m in metrics["robots"].items():
+        print(
+            f"{name}: force error final {_number(m['force_error_final'], 'N')}, "
+            f"|s| {_number(m.get('s_final'), '')}, |r| {_number(m.get('r_final'), '')}, "
+            f"torque RMS {_number(m['torque_rms'], 'N m')}"
+        )
 
 
 def export_html_of(folder: Path, html: str):

@@ -7,13 +7,17 @@ Files in a run folder (written atomically: temporary file, then rename):
   (xyz + quaternion xyzw), `object.velocity`, `object.velocity_d` (linear, angular; world axes);
   `residual.position`,
   `residual.velocity` (one column per grasp).
-- `metadata.json`: the scene and settings as run, and the run's status.
-- `metrics.json`: figures computed from the trajectory.
+- `metadata.json`: the scene and settings as run (file paths absolute), and the run's status.
+- `metrics.json`: figures computed from the trajectory (null where undefined, e.g. the error after
+  the settle time of a shorter run).
+
+JSON files are strict (RFC 8259): no NaN or Infinity.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from collections.abc import Mapping
@@ -85,18 +89,33 @@ def write_npz(path: Path, arrays: Mapping[str, np.ndarray]) -> None:
 
 
 def write_json(path: Path, content: Mapping[str, Any]) -> None:
-    """Write JSON to `path` atomically."""
-    text = json.dumps(content, indent=2, sort_keys=True, default=_jsonable).encode()
-    _atomic_write(path, lambda h: h.write(text), ".json")
+    """Write `content` to `path` atomically as strict JSON (NaN and inf become null)."""
+    _atomic_write(path, lambda h: h.write(json_bytes(content)), ".json")
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, np.generic):
-        return value.item()
+def json_bytes(content: Mapping[str, Any]) -> bytes:
+    """Strict JSON text of `content` (RFC 8259: no NaN or Infinity; they become null)."""
+    return json.dumps(strict_json(content), indent=2, sort_keys=True, allow_nan=False).encode()
+
+
+def strict_json(value: Any) -> Any:
+    """`value` with numpy values, paths and tuples made plain and non-finite floats None.
+
+    Raises:
+        TypeError: A value JSON cannot hold (names its type).
+    """
+    if isinstance(value, Mapping):
+        return {str(k): strict_json(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray | np.generic):
+        return strict_json(value.tolist())
+    if isinstance(value, list | tuple):
+        return [strict_json(v) for v in value]
+    if isinstance(value, float):
+        return float(value) if math.isfinite(value) else None
     if isinstance(value, Path):
         return str(value)
+    if value is None or isinstance(value, str | int | bool):
+        return value
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
 
 
@@ -105,7 +124,16 @@ def read_run(folder: Path | str) -> tuple[dict[str, np.ndarray], dict[str, Any],
     folder = Path(folder)
     with np.load(folder / "trajectory.npz", allow_pickle=False) as data:
         arrays = {name: data[name] for name in data.files}
-    metadata = json.loads((folder / "metadata.json").read_text())
+    metadata = json.loads((folder / "metadata.json").read_text(), parse_constant=_not_json)
     metrics_path = folder / "metrics.json"
-    metrics = json.loads(metrics_path.read_text()) if metrics_path.exists() else {}
+    metrics = (
+        json.loads(metrics_path.read_text(), parse_constant=_not_json)
+        if metrics_path.exists()
+        else {}
+    )
     return arrays, metadata, metrics
+
+
+def _not_json(name: str) -> None:
+    """Reject the non-standard constants Python's json would otherwise accept."""
+    raise ValueError(f"{name} is not JSON (RFC 8259); coop-pin writes undefined numbers as null")

@@ -15,7 +15,7 @@ import numpy as np
 from ._version import __version__
 from .control.decentralized import DecentralizedController
 from .experiment import Experiment
-from .log import write_json, write_npz
+from .log import strict_json, write_json, write_npz
 from .metrics import compute_metrics
 from .scene import friction_vector
 
@@ -53,7 +53,7 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
             {
                 "controller": type(controller).__name__,
                 "name": robot.name,
-                "urdf": str(robot.urdf_path),
+                "urdf": str(Path(robot.urdf_path).resolve()),
                 "base_position": robot.base_placement.translation.tolist(),
                 "base_rotation": robot.base_placement.rotation.tolist(),
                 "grasp_frame": robot.grasp_frame,
@@ -66,8 +66,8 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
     return {
         "package_version": __version__,
         "scene": scene.spec.name,
-        "scene_spec": dataclasses.asdict(scene.spec),
-        "object_urdf": str(scene.object.urdf_path),
+        "scene_spec": portable_spec(dataclasses.asdict(scene.spec)),
+        "object_urdf": str(Path(scene.object.urdf_path).resolve()),
         "object_root_joint": scene.object.root_joint,
         "gravity": list(scene.spec.gravity),
         "robots": robots,
@@ -87,6 +87,31 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         "object_offset": list(config.object_offset),
         "seed": config.plant.sensors.seed,
     }
+
+
+def portable_spec(spec: dict[str, Any]) -> dict[str, Any]:
+    """A scene spec (`dataclasses.asdict`) whose file paths are absolute.
+
+    A source that names an existing file (relative to the working directory, as the scene was
+    built) and the `package_dirs` become absolute, so that `plot` and `play` rebuild the scene
+    from any directory; shipped and example-robot-data names stay names.
+    """
+
+    def absolute(source: str) -> str:
+        path = Path(source).expanduser()
+        return str(path.resolve()) if path.is_file() else source
+
+    spec = dict(spec)
+    spec["object"] = dict(spec["object"], source=absolute(spec["object"]["source"]))
+    spec["robots"] = [
+        dict(
+            r,
+            source=absolute(r["source"]),
+            package_dirs=[str(Path(d).expanduser().resolve()) for d in r["package_dirs"]],
+        )
+        for r in spec["robots"]
+    ]
+    return spec
 
 
 def progress_printer(duration: float, stream: Any = sys.stderr) -> Callable[[float], None]:
@@ -120,12 +145,13 @@ def run_experiment(
     experiment.check_path()  # a path out of reach fails here, before the run and its folder
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    described = metadata(experiment)  # before the run: paths resolve against today's directory
     started = time.perf_counter()
     result = experiment.run(progress)
     wall = time.perf_counter() - started
     names = [r.name for r in experiment.scene.robots]
     write_npz(folder / "trajectory.npz", result.arrays)
-    meta = metadata(experiment) | {
+    meta = described | {
         "status": result.status,
         "message": result.message,
         "wall_time": wall,
@@ -133,7 +159,7 @@ def run_experiment(
     }
     write_json(folder / "metadata.json", meta)
     metrics = compute_metrics(result.arrays, names) if result.arrays["t"].size else {}
-    metrics["status"] = result.status
+    metrics = strict_json(metrics | {"status": result.status})  # as on disk: undefined is None
     write_json(folder / "metrics.json", metrics)
     if plots and result.arrays["t"].size > 1:
         from .plots import write_figures
