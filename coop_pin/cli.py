@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .exceptions import CoopPinError, RunFolderError, SceneError
+from .exceptions import CoopPinError, OutputWriteError, RunFolderError, SceneError
 from .scene import BUILTIN_SCENES, build_scene, load_scene_spec
 from .scene.summary import describe_scene
 
@@ -47,12 +48,26 @@ def _experiment_for(args: argparse.Namespace):
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from .log import check_file_target, check_run_target
     from .run import progress_printer, run_experiment
 
+    out = args.out or f"runs/{Path(args.scene).stem}"
+    check_run_target(out)  # before the scene is built: a wrong path costs no computation
+    if args.html:
+        check_file_target(args.html)
     experiment = _experiment_for(args)
-    out = Path(args.out or f"runs/{Path(args.scene).stem}")
     progress = None if args.quiet else progress_printer(args.duration)
-    summary = run_experiment(experiment, out, plots=not args.no_plots, progress=progress)
+    try:
+        summary = run_experiment(experiment, out, plots=not args.no_plots, progress=progress)
+    except OutputWriteError as e:
+        if e.metrics is None:  # refused before the run: nothing was computed
+            raise
+        if progress is not None:
+            print(file=sys.stderr)
+        print(f"coop-pin: error: {e}", file=sys.stderr)
+        print(f"run {e.metrics['status']}, not written to {out}")
+        _print_metrics(e.metrics)
+        return 2
     if progress is not None:
         print(file=sys.stderr)
     if args.html:
@@ -99,20 +114,10 @@ def _report_html(export) -> None:
     )
 
 
-def _run_folder(path: str) -> Path:
-    folder = Path(path)
-    if not (folder / "trajectory.npz").is_file() or not (folder / "metadata.json").is_file():
-        raise RunFolderError(
-            f"{folder} is not a run folder (no trajectory.npz and metadata.json); "
-            "make one with: coop-pin run SCENE --out DIR"
-        )
-    return folder
-
-
 def _cmd_play(args: argparse.Namespace) -> int:
     import time
 
-    folder = _run_folder(args.run_dir)
+    folder = Path(args.run_dir)
     if args.html:
         _report_html(export_html_of(folder, args.html))
         return 0
@@ -132,13 +137,26 @@ def _cmd_play(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from .log import read_run
+    """The figures again, from the checked log, written one by one into the same folder.
+
+    The figures are not in the manifest (they are drawn from the log it checks): the data files
+    and the manifest are left as they are.
+    """
+    from .log import RunFolder
     from .plots import write_figures
 
-    folder = _run_folder(args.run_dir)
-    arrays, metadata, _ = read_run(folder)
-    paths = write_figures(arrays, [r["name"] for r in metadata["robots"]], folder)
-    print(f"wrote {len(paths)} figures into {folder}/")
+    with RunFolder(args.run_dir) as folder:
+        run = folder.read()
+        try:
+            paths = write_figures(run.arrays, run.robots, folder.path, dir_fd=folder.fd)
+        except OutputWriteError as e:
+            if e.errno != errno.ENOENT:
+                raise
+            raise RunFolderError(
+                f"{folder.path} was replaced by another run while its figures were drawn; the "
+                f"new run keeps its own: coop-pin plot {folder.path} draws them again"
+            ) from None
+    print(f"wrote {len(paths)} figures into {folder.path}/")
     return 0
 
 
@@ -295,7 +313,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.run(args))
     except CoopPinError as e:
-        print(f"coop-pin: error: {e}", file=sys.stderr)
+        print(f"coop-pin: error: {' '.join(str(e).split())}", file=sys.stderr)  # one line
         return 2
     except KeyboardInterrupt:  # before a run started (a run itself stops and keeps its log)
         print("coop-pin: interrupted", file=sys.stderr)

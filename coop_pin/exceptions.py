@@ -136,7 +136,76 @@ class JointNotFound(RobotLoadError, KeyError):
 
 
 class RunFolderError(CoopPinError, FileNotFoundError):
-    """A folder that is not a run folder (no trajectory.npz and metadata.json)."""
+    """A folder that is not one complete run: missing, damaged or mismatched files (names which)."""
+
+
+class OutputPathError(CoopPinError, ValueError):
+    """An output path coop-pin will not replace (a FIFO, device, link, or a folder of other files).
+
+    Raised before any simulation, so that a wrong `--out` or `--html` costs no computation.
+    """
+
+
+class OutputWriteError(CoopPinError, OSError):
+    """The file system refused to write an output (permission, read-only, full disk, quota).
+
+    Attributes:
+        path: The output that could not be written.
+        errno: The operating system's error number (e.g. `errno.ENOSPC`).
+        rescued: Where the run was saved instead (a run folder in the system's temporary
+            directory), or None when nothing was saved.
+        metrics: The run's metrics when a computed run could not be written (so that its numbers
+            are not lost), else None.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        path: Path | str,
+        errno: int | None,
+        rescued: Path | None = None,
+        metrics: dict | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.path = Path(path)
+        self.errno = errno
+        self.rescued = rescued
+        self.metrics = metrics
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+class SignalInterrupt(KeyboardInterrupt):  # noqa: N818 (it is an interrupt, not an error)
+    """SIGINT, SIGTERM or SIGHUP stopped coop-pin: Ctrl-C's exception, with the signal's number.
+
+    Not a `CoopPinError`: like `KeyboardInterrupt`, `except Exception` does not catch it.
+
+    Attributes:
+        signum: The signal (`signal.SIGTERM`, ...); the command line exits with 128 + signum.
+        written: The run folder that was written completely before the signal was acted on
+            (it came while the folder was being written), or None.
+    """
+
+    def __init__(self, signum: int, written: Path | None = None) -> None:
+        super().__init__(signum)
+        self.signum = int(signum)
+        self.written = written
+
+    @property
+    def name(self) -> str:
+        """The signal's name, e.g. 'SIGTERM'."""
+        import signal
+
+        try:
+            return signal.Signals(self.signum).name
+        except ValueError:
+            return f"signal {self.signum}"
+
+    def __str__(self) -> str:
+        return f"interrupted by {self.name}" + (
+            f" after the run folder {self.written} was written completely" if self.written else ""
+        )
 
 
 class KernelNotBuilt(CoopPinError, RuntimeError):

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .log import _atomic_write  # noqa: E402
+from .log import atomic_write  # noqa: E402
 
 
 def _planar_pose(pose: np.ndarray) -> np.ndarray:
@@ -21,13 +21,16 @@ def _planar_pose(pose: np.ndarray) -> np.ndarray:
     return np.column_stack([pose[:, 0], pose[:, 1], yaw])
 
 
-def _save(fig: plt.Figure, path: Path) -> None:
-    fig.tight_layout()
-    _atomic_write(path, lambda h: fig.savefig(h, format="png", dpi=110), ".png")
-    plt.close(fig)
+def _save(fig: plt.Figure, path: Path, dir_fd: int | None) -> None:
+    """Write a figure as a PNG, whole (`coop_pin.log.atomic_write`), and close it."""
+    try:
+        fig.tight_layout()
+        atomic_write(path, lambda h: fig.savefig(h, format="png", dpi=110), dir_fd=dir_fd)
+    finally:
+        plt.close(fig)
 
 
-def figure_object(arrays: Mapping[str, np.ndarray], path: Path) -> None:
+def figure_object(arrays: Mapping[str, np.ndarray]) -> plt.Figure:
     """Fig. 1: the object's x, y and orientation against the desired ones."""
     t = arrays["t"]
     actual, desired = _planar_pose(arrays["object.pose"]), _planar_pose(arrays["object.pose_d"])
@@ -39,10 +42,10 @@ def figure_object(arrays: Mapping[str, np.ndarray], path: Path) -> None:
     axes[0].legend(loc="upper right")
     axes[-1].set_xlabel("t [s]")
     axes[0].set_title("Fig. 1: object pose")
-    _save(fig, path)
+    return fig
 
 
-def figure_force(arrays: Mapping[str, np.ndarray], robot: str, path: Path) -> None:
+def figure_force(arrays: Mapping[str, np.ndarray], robot: str) -> plt.Figure:
     """Fig. 2: the robot's wrist force against the desired force (world axes)."""
     t = arrays["t"]
     fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
@@ -53,7 +56,7 @@ def figure_force(arrays: Mapping[str, np.ndarray], robot: str, path: Path) -> No
     axes[0].legend(loc="upper right")
     axes[-1].set_xlabel("t [s]")
     axes[0].set_title(f"Fig. 2: force on {robot} by the object")
-    _save(fig, path)
+    return fig
 
 
 def figure_series(
@@ -61,9 +64,8 @@ def figure_series(
     key: str,
     title: str,
     ylabel: str,
-    path: Path,
     log: bool = False,
-) -> None:
+) -> plt.Figure:
     """One logged array against time, a line per column."""
     t, values = arrays["t"], np.atleast_2d(arrays[key].T).T
     fig, ax = plt.subplots(figsize=(7, 3.6))
@@ -76,10 +78,10 @@ def figure_series(
     ax.set_xlabel("t [s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
-    _save(fig, path)
+    return fig
 
 
-def figure_lyapunov(arrays: Mapping[str, np.ndarray], robots: Sequence[str], path: Path) -> None:
+def figure_lyapunov(arrays: Mapping[str, np.ndarray], robots: Sequence[str]) -> plt.Figure:
     """V_i(t) of every robot, log scale."""
     fig, ax = plt.subplots(figsize=(7, 3.6))
     for name in robots:
@@ -88,29 +90,40 @@ def figure_lyapunov(arrays: Mapping[str, np.ndarray], robots: Sequence[str], pat
     ax.set_ylabel("V_i")
     ax.set_title("Lyapunov functions (32)")
     ax.legend()
-    _save(fig, path)
+    return fig
 
 
 def write_figures(
-    arrays: Mapping[str, np.ndarray], robots: Sequence[str], folder: Path
+    arrays: Mapping[str, np.ndarray],
+    robots: Sequence[str],
+    folder: Path,
+    dir_fd: int | None = None,
 ) -> list[Path]:
-    """Every figure of a run into `folder`; returns their paths."""
+    """Every figure of a run into `folder`, each written whole; returns their paths.
+
+    Args:
+        arrays: The log (`coop_pin.log`).
+        robots: The robots' names; Figs. 2-4 show the first.
+        folder: Where the figures go.
+        dir_fd: A descriptor of `folder` (`coop_pin.log.RunFolder`): the figures land in the
+            folder that was read, even if another run replaces it meanwhile.
+    """
     first = robots[0]
     jobs = {
-        "fig1_object.png": lambda p: figure_object(arrays, p),
-        "fig2_force.png": lambda p: figure_force(arrays, first, p),
-        "fig3_residual_s.png": lambda p: figure_series(
-            arrays, f"{first}.s", f"Fig. 3: residual s of {first}", "s [rad/s]", p
+        "fig1_object.png": lambda: figure_object(arrays),
+        "fig2_force.png": lambda: figure_force(arrays, first),
+        "fig3_residual_s.png": lambda: figure_series(
+            arrays, f"{first}.s", f"Fig. 3: residual s of {first}", "s [rad/s]"
         ),
-        "fig4_torque.png": lambda p: figure_series(
-            arrays, f"{first}.tau", f"Fig. 4: torques of {first}", "tau [N m]", p
+        "fig4_torque.png": lambda: figure_series(
+            arrays, f"{first}.tau", f"Fig. 4: torques of {first}", "tau [N m]"
         ),
-        "lyapunov.png": lambda p: figure_lyapunov(arrays, robots, p),
-        "parameters.png": lambda p: figure_series(
-            arrays, f"{first}.theta_hat", f"parameter estimates of {first}", "theta_hat", p
+        "lyapunov.png": lambda: figure_lyapunov(arrays, robots),
+        "parameters.png": lambda: figure_series(
+            arrays, f"{first}.theta_hat", f"parameter estimates of {first}", "theta_hat"
         ),
-        "constraint_residual.png": lambda p: figure_series(
-            arrays, "residual.position", "grasp constraint residual", "[m]", p, log=True
+        "constraint_residual.png": lambda: figure_series(
+            arrays, "residual.position", "grasp constraint residual", "[m]", log=True
         ),
     }
     # a controller other than the paper's law logs no s, V or theta_hat: those figures are left out
@@ -124,6 +137,6 @@ def write_figures(
     for name, job in jobs.items():
         if name in needs and needs[name] not in arrays:
             continue
-        job(folder / name)
+        _save(job(), folder / name, dir_fd)
         paths.append(folder / name)
     return paths

@@ -1,10 +1,19 @@
-"""Run an experiment and write its folder: trajectory.npz, metadata.json, metrics.json, figures."""
+"""Run an experiment and write its folder: trajectory.npz, metadata.json, metrics.json, figures.
+
+The folder is checked before anything is computed (`coop_pin.log.check_run_target`) and written
+whole after the run (`coop_pin.log.RunWriter`): every file into a staging folder beside it, then
+one swap. When the file system refuses after the run (full disk, quota, read-only), the run is
+saved instead in the system's temporary directory, and the error says where (or, when that fails
+too, carries the metrics so that the numbers are not lost).
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import sys
+import tempfile
 import time
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,20 +23,22 @@ import numpy as np
 
 from ._version import __version__
 from .control.decentralized import DecentralizedController
+from .exceptions import OutputPathError, OutputWriteError
 from .experiment import Experiment
-from .log import strict_json, write_json, write_npz
+from .log import RunWriter, check_run_target, strict_json, write_error
 from .metrics import compute_metrics
 from .scene import friction_vector
 
 
 @dataclass(frozen=True)
 class RunSummary:
-    """Where a run was written, how it ended, and its metrics."""
+    """Where a run was written, how it ended, its metrics (as in metrics.json) and its id."""
 
     folder: Path
     status: str
     message: str
     metrics: dict[str, Any]
+    run_id: str = ""
 
 
 def metadata(experiment: Experiment) -> dict[str, Any]:
@@ -141,28 +152,97 @@ def run_experiment(
     plots: bool = True,
     progress: Callable[[float], None] | None = None,
 ) -> RunSummary:
-    """Simulate, then write the run folder (also after a divergence or Ctrl-C)."""
+    """Simulate, then write the run folder whole (also after a divergence or Ctrl-C).
+
+    Args:
+        experiment: A built experiment that has not run yet.
+        folder: The run folder: absent, empty or a run folder (replaced as a whole).
+        plots: Also draw the figures into the folder.
+        progress: Called with the simulated time [s] after each sample.
+
+    Raises:
+        OutputPathError: Before the run, a `folder` that must not be replaced (a file, FIFO,
+            device, link, mount point, or a folder of other files).
+        OutputWriteError: Before the run, a place that cannot be written; after it, a folder
+            that could not be written (`rescued` and `metrics` say what was kept).
+        DesiredPathError: Before the run, a desired path out of reach.
+    """
+    target = check_run_target(folder)  # a bad output path costs no computation
     experiment.check_path()  # a path out of reach fails here, before the run and its folder
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    run_id = uuid.uuid4().hex
     described = metadata(experiment)  # before the run: paths resolve against today's directory
     started = time.perf_counter()
     result = experiment.run(progress)
     wall = time.perf_counter() - started
     names = [r.name for r in experiment.scene.robots]
-    write_npz(folder / "trajectory.npz", result.arrays)
+    samples = int(result.arrays["t"].size)
     meta = described | {
+        "run_id": run_id,
         "status": result.status,
         "message": result.message,
         "wall_time": wall,
-        "samples": int(result.arrays["t"].size),
+        "samples": samples,
     }
-    write_json(folder / "metadata.json", meta)
-    metrics = compute_metrics(result.arrays, names) if result.arrays["t"].size else {}
-    metrics = strict_json(metrics | {"status": result.status})  # as on disk: undefined is None
-    write_json(folder / "metrics.json", metrics)
-    if plots and result.arrays["t"].size > 1:
-        from .plots import write_figures
+    metrics = compute_metrics(result.arrays, names) | {"status": result.status, "run_id": run_id}
+    metrics = strict_json(metrics)  # as on disk: undefined values are None
+    files = _RunFiles(run_id, result.arrays, meta, metrics, names if plots else [])
+    try:
+        files.write(target)
+    except OutputWriteError as e:
+        raise files.rescue(e, target) from None
+    return RunSummary(Path(folder), result.status, result.message, metrics, run_id)
 
-        write_figures(result.arrays, names, folder)
-    return RunSummary(folder, result.status, result.message, metrics)
+
+@dataclass(frozen=True)
+class _RunFiles:
+    """The content of a run folder, ready to be written (`robots`: draw their figures)."""
+
+    run_id: str
+    arrays: dict[str, np.ndarray]
+    metadata: dict[str, Any]
+    metrics: dict[str, Any]
+    robots: list[str]
+
+    def write(self, target: Path, figures: bool = True) -> None:
+        """Write the folder whole at `target` (`coop_pin.log.RunWriter`)."""
+        samples = int(self.arrays["t"].size)
+        with RunWriter(target, self.run_id) as writer:
+            writer.add_npz("trajectory.npz", self.arrays)
+            writer.add_json("metadata.json", self.metadata)
+            writer.add_json("metrics.json", self.metrics)
+            if figures and self.robots and samples > 1:
+                from .plots import write_figures
+
+                write_figures(self.arrays, self.robots, writer.staging)
+            writer.commit(samples)
+
+    def rescue(self, error: OutputWriteError, target: Path) -> OutputWriteError:
+        """After `target` could not be written: save the run (no figures) in the temp directory.
+
+        Returns the error to raise: it says where the run went, or that only the metrics (which
+        it carries) are left.
+        """
+        spare = Path(tempfile.gettempdir()) / f"coop-pin-rescue-{self.run_id}"
+        unchanged = f"{target} is unchanged"
+        try:
+            self.write(spare, figures=False)
+        except (OutputWriteError, OutputPathError) as again:
+            rescued = None
+            then = (
+                f"saving it in {spare.parent} failed too ({_reason(again)}): the trajectory is "
+                f"lost, its metrics follow; {unchanged}"
+            )
+        else:
+            rescued = spare
+            then = (
+                f"the run was saved in {spare}/ instead (coop-pin plot {spare} draws its "
+                f"figures; move it where it belongs); {unchanged}"
+            )
+        cause = error.__cause__
+        message = str(write_error(cause, target, then)) if isinstance(cause, OSError) else then
+        return OutputWriteError(message, target, error.errno, rescued, self.metrics)
+
+
+def _reason(error: Exception) -> str:
+    """The part of an output error that says why (before its advice)."""
+    return str(error).split(";")[0].split(": ", 1)[-1]

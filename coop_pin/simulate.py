@@ -190,7 +190,10 @@ def _drive(
     progress: Callable[[float], None] | None,
     clock: Callable[[], float],
 ) -> tuple[str, str]:
-    """The loop both modes share: sample, record, check, advance; Ctrl-C and divergence stop it."""
+    """The loop both modes share: sample, record, check, advance; Ctrl-C and divergence stop it.
+
+    A stop before the first sample is recorded raises (a log needs at least one sample).
+    """
     try:
         for k in range(samples):
             t, readings, truth, desireds, taus, values = sample()
@@ -204,8 +207,12 @@ def _drive(
             if progress is not None:
                 progress(clock())
     except KeyboardInterrupt:
+        if recorder.count == 0:  # nothing computed, nothing to keep
+            raise
         return "interrupted", f"interrupted by the user at t = {clock():.4f} s"
     except CoopPinError as e:  # e.g. the desired path leaves a workspace: keep the log so far
+        if recorder.count == 0:
+            raise
         return "failed", str(e)
     return "completed", ""
 

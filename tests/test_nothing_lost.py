@@ -1,6 +1,7 @@
 """Nothing lost: strict, portable metadata; a run folder is one run; output paths checked before
 a run; damaged folders refused in one line; signals stop a run and never lose its folder."""
 
+import errno
 import json
 import shutil
 
@@ -8,6 +9,7 @@ import pytest
 from test_cli import ARM_URDF, SCENE_TOML
 
 from coop_pin.cli import main
+from coop_pin.exceptions import OutputWriteError
 
 
 def strict_load(path):
@@ -63,3 +65,97 @@ def test_json_files_are_strict(tmp_path, value):
     path = tmp_path / "x.json"
     write_json(path, {"a": value, "b": [1.0, np.float64(value)], "c": np.array([value, 2.0])})
     assert strict_load(path) == {"a": None, "b": [1.0, None], "c": [None, 2.0]}
+
+
+# --- A run folder is one run ----------------------------------------------------------------
+
+
+def run_cli(folder, *extra, duration="0.05"):
+    return main(["run", "paper", "--duration", duration, "--out", str(folder), "--quiet", *extra])
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    """A complete 0.05 s paper run (51 samples, with figures), copied by tests that damage it."""
+    folder = tmp_path_factory.mktemp("short") / "run"
+    assert run_cli(folder) == 0
+    return folder
+
+
+def test_every_file_of_a_run_carries_its_id_and_the_manifest_checks_them(short_run):
+    import hashlib
+
+    from coop_pin.log import read_run
+
+    manifest = strict_load(short_run / "manifest.json")
+    run_id = manifest["run_id"]
+    assert len(run_id) == 32 and manifest["samples"] == 51
+    assert strict_load(short_run / "metadata.json")["run_id"] == run_id
+    assert strict_load(short_run / "metrics.json")["run_id"] == run_id
+    for name, entry in manifest["files"].items():
+        data = (short_run / name).read_bytes()
+        assert entry == {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+    arrays, metadata, _ = read_run(short_run)
+    assert arrays["t"].size == metadata["samples"] == 51
+
+
+def test_a_new_run_replaces_the_folder_whole_and_leaves_nothing_beside_it(tmp_path):
+    out = tmp_path / "run"
+    assert run_cli(out) == 0
+    first = strict_load(out / "manifest.json")["run_id"]
+    (out / "notes.txt").write_text("inside a run folder, replaced with it")
+    assert run_cli(out, "--no-plots") == 0
+    assert sorted(p.name for p in out.iterdir()) == [
+        "manifest.json", "metadata.json", "metrics.json", "trajectory.npz",
+    ]  # fmt: skip
+    assert strict_load(out / "manifest.json")["run_id"] != first
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no staging or old folder left
+
+
+def test_without_the_exchange_the_previous_folder_is_renamed_aside(tmp_path, monkeypatch):
+    from coop_pin.log import folder as run_folder
+
+    monkeypatch.setattr(run_folder, "_exchange", lambda a, b: False)
+    out = tmp_path / "run"
+    assert run_cli(out) == 0 and run_cli(out, "--no-plots") == 0
+    assert not list(out.glob("*.png")) and [p.name for p in tmp_path.iterdir()] == ["run"]
+
+
+def test_a_folder_that_mixes_two_runs_is_refused_in_one_line(short_run, tmp_path, capsys):
+    other = tmp_path / "other"
+    assert run_cli(other, "--no-plots", duration="0.04") == 0
+    for name in ("trajectory.npz", "metadata.json", "metrics.json"):
+        mixed = tmp_path / f"mixed_{name}"
+        shutil.copytree(short_run, mixed)
+        shutil.copy(other / name, mixed / name)
+        capsys.readouterr()
+        assert main(["plot", str(mixed)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"{mixed / name} does not belong to this run" in err
+
+
+def test_a_folder_without_a_manifest_is_refused(short_run, tmp_path, capsys):
+    old = tmp_path / "old"
+    shutil.copytree(short_run, old)
+    (old / "manifest.json").unlink()
+    assert main(["plot", str(old)]) == 2
+    assert "has no manifest.json: it was written by an older coop-pin" in capsys.readouterr().err
+    assert run_cli(old, "--no-plots") == 0  # such a folder may be replaced by a new run
+    assert (old / "manifest.json").is_file() and not list(old.glob("*.png"))
+
+
+def test_plot_writes_into_the_folder_it_read_even_if_it_is_replaced(short_run, tmp_path):
+    from coop_pin.log import RunFolder
+    from coop_pin.plots import write_figures
+
+    out = tmp_path / "run"
+    shutil.copytree(short_run, out)
+    for png in out.glob("*.png"):
+        png.unlink()
+    with RunFolder(out) as folder:
+        run = folder.read()
+        assert run_cli(out, "--no-plots") == 0  # another run takes the folder's place
+        with pytest.raises(OutputWriteError) as error:  # the folder read is gone
+            write_figures(run.arrays, run.robots, folder.path, dir_fd=folder.fd)
+    assert error.value.errno == errno.ENOENT
+    assert not list(out.glob("*.png"))  # the new run got none of the old run's figures

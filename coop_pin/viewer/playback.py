@@ -1,6 +1,7 @@
 """Meshcat playback of a run log: robots, object, desired-pose ghost, grasp-force arrows, time.
 
-The viewer only reads a run folder (metadata.json for the scene, trajectory.npz for the motion).
+The viewer only reads a run folder (metadata.json for the scene, trajectory.npz for the motion),
+checked by `coop_pin.log.RunFolder`; the scene of its metadata must build and match the log.
 `export_html` writes one self-contained file that plays with no server and no network;
 `play_live` opens a loopback-only viewer and plays the run there.
 """
@@ -19,7 +20,8 @@ import pinocchio as pin
 from meshcat.animation import Animation, AnimationFrameVisualizer
 from pinocchio.visualize import MeshcatVisualizer
 
-from ..log import _atomic_write, read_run
+from ..exceptions import CoopPinError, RunFolderError
+from ..log import RunFolder, atomic_write, check_file_target
 from ..scene import Scene, build_scene
 from ..scene.spec import spec_from_dict
 from .server import LOOPBACK, ServerProcess, start_server
@@ -68,9 +70,51 @@ def decimate(t: np.ndarray, max_fps: float = MAX_FPS) -> Frames:
 
 
 def scene_of_run(folder: Path | str) -> tuple[Scene, dict[str, np.ndarray], dict]:
-    """The built scene, the log arrays and the metadata of a run folder."""
-    arrays, metadata, _ = read_run(folder)
-    return build_scene(spec_from_dict(metadata["scene_spec"])), arrays, metadata
+    """The built scene, the log arrays and the metadata of a run folder, checked.
+
+    Raises:
+        RunFolderError: The folder is not one complete run, or its scene does not build or does
+            not match its log (one line).
+    """
+    with RunFolder(folder) as run_folder:
+        run = run_folder.read()
+    where = f"{run.folder / 'metadata.json'} (scene_spec)"
+    try:
+        scene = build_scene(spec_from_dict(run.metadata["scene_spec"]))
+    except CoopPinError as e:
+        raise RunFolderError(f"the scene of {where} does not build: {e}") from None
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError, RuntimeError) as e:
+        raise RunFolderError(
+            f"{where} is not a scene ({type(e).__name__}: {e}); run the scene again: "
+            f"coop-pin run SCENE --out {run.folder}"
+        ) from None
+    names = [robot.name for robot in scene.robots]
+    widths = [run.arrays[f"{name}.q"].shape[1] for name in run.robots]
+    if names != run.robots or widths != [robot.nq for robot in scene.robots]:
+        raise RunFolderError(
+            f"the scene of {where} (robots {names}) does not match its log (robots "
+            f"{run.robots} with {widths} joints); run the scene again"
+        )
+    return scene, run.arrays, run.metadata
+
+
+def drawable(scene: Scene, arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """Per sample, whether everything drawn is finite (a diverged run's last sample may not be)."""
+    keys = ["object.pose", "object.pose_d"]
+    keys += [f"{r.name}.{k}" for r in scene.robots for k in ("q", "wrench")]
+    rows = [np.isfinite(arrays[k].reshape(len(arrays[k]), -1)).all(axis=1) for k in keys]
+    return np.all(rows, axis=0)
+
+
+def frames_of(scene: Scene, arrays: dict[str, np.ndarray], max_fps: float = MAX_FPS) -> Frames:
+    """The decimated samples of a run that can be drawn."""
+    frames = decimate(arrays["t"], max_fps)
+    keep = frames.indices[drawable(scene, arrays)[frames.indices]]
+    if keep.size == 0:
+        raise RunFolderError(
+            "no sample of the run can be drawn: its poses or joints are not finite"
+        )
+    return Frames(keep, arrays["t"][keep])
 
 
 def _object_configuration(scene: Scene, pose: np.ndarray) -> np.ndarray:
@@ -216,20 +260,27 @@ class HtmlExport:
 
 
 def export_html(folder: Path | str, html: Path | str, max_fps: float = MAX_FPS) -> HtmlExport:
-    """Write a self-contained HTML playback of the run in `folder` (no server needed to view it)."""
+    """Write a self-contained HTML playback of the run in `folder` (no server needed to view it).
+
+    Raises:
+        OutputPathError: `html` is not a regular file (a FIFO, device, directory, link): checked
+            before anything is drawn, and again before the file is replaced.
+        OutputWriteError: `html` cannot be written (permission, read-only, full disk).
+        RunFolderError: `folder` is not one complete run.
+    """
+    path = check_file_target(html)
     scene, arrays, _ = scene_of_run(folder)
     server = start_server(LOOPBACK)
     try:
         viewer = _connect(server)
         playback = Playback(scene, arrays, viewer)
-        frames = decimate(arrays["t"], max_fps)
-        playback.draw(0)
+        frames = frames_of(scene, arrays, max_fps)
+        playback.draw(int(frames.indices[0]))
         viewer.set_animation(playback.animation(frames), play=True, repetitions=1000)
         page = viewer.static_html().replace("</body>", _TIME_LABEL + "</body>")
     finally:
         server.stop()
-    path = Path(html)
-    _atomic_write(path, lambda h: h.write(page.encode()), ".html")
+    atomic_write(path, lambda h: h.write(page.encode()))
     return HtmlExport(path, path.stat().st_size, int(frames.indices.size), frames.fps)
 
 
@@ -247,8 +298,9 @@ def play_live(
     server = start_server(host)
     viewer = _connect(server)
     playback = Playback(scene, arrays, viewer)
-    playback.draw(0)
-    viewer.set_animation(playback.animation(decimate(arrays["t"])), play=True, repetitions=1000)
+    frames = frames_of(scene, arrays)
+    playback.draw(int(frames.indices[0]))
+    viewer.set_animation(playback.animation(frames), play=True, repetitions=1000)
     if open_browser:
         import webbrowser
 

@@ -1,0 +1,296 @@
+"""Output files written whole, and output paths checked before anything is computed.
+
+- `atomic_write` writes a temporary file beside the target, flushes it to disk and renames it
+  over the target: a reader sees the old file or the new one, never a part. It replaces only a
+  regular file (or nothing): a FIFO, a device node, a directory or a symbolic link at the path is
+  refused (`OutputPathError`), checked again just before the rename.
+- `json_bytes` is strict JSON (RFC 8259): NaN and infinities become null.
+- `check_file_target` and `check_run_target` refuse an output path before a run, so that a wrong
+  `--html` or `--out` costs no computation; they also try the folder with a probe file, so that
+  a read-only or unwritable place is reported before the run too.
+- `write_error` turns the file system's refusal (permission, read-only, full disk, quota) into a
+  one-line `OutputWriteError` that says what happened to the output.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import json
+import math
+import os
+import stat
+import uuid
+from collections.abc import Callable, Iterator, Mapping
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+from ..exceptions import OutputPathError, OutputWriteError
+
+RUN_FOLDER_MARKERS = ("manifest.json",)
+LEGACY_RUN_FILES = ("trajectory.npz", "metadata.json")  # a run folder of coop-pin before manifests
+
+_REASONS = {
+    errno.EACCES: "permission denied",
+    errno.EPERM: "operation not permitted",
+    errno.EROFS: "read-only file system",
+    errno.ENOSPC: "no space left on device",
+    errno.EDQUOT: "disk quota exceeded",
+    errno.EFBIG: "file too large for the file system",
+    errno.EIO: "input/output error",
+    errno.ENOTDIR: "a part of the path is not a folder",
+    errno.ENAMETOOLONG: "the path is too long",
+}
+
+
+def kind_of(mode: int) -> str:
+    """What a file of this `st_mode` is, in words (e.g. 'FIFO (named pipe)')."""
+    kinds = (
+        (stat.S_ISREG, "regular file"),
+        (stat.S_ISDIR, "directory"),
+        (stat.S_ISLNK, "symbolic link"),
+        (stat.S_ISFIFO, "FIFO (named pipe)"),
+        (stat.S_ISCHR, "character device"),
+        (stat.S_ISBLK, "block device"),
+        (stat.S_ISSOCK, "socket"),
+    )
+    return next((name for test, name in kinds if test(mode)), "special file")
+
+
+def write_error(error: OSError, path: Path | str, consequence: str = "") -> OutputWriteError:
+    """A one-line `OutputWriteError` for `error` met writing `path`.
+
+    Args:
+        error: The operating system's error.
+        path: The output being written.
+        consequence: What happened to the output (default: nothing was written; pass another
+            path).
+    """
+    name = errno.errorcode.get(error.errno or 0, "error")
+    reason = _REASONS.get(error.errno or 0, error.strerror or str(error))
+    where = f" at {error.filename}" if error.filename and str(error.filename) != str(path) else ""
+    then = consequence or "nothing was written there: pass a writable path with free space"
+    return OutputWriteError(
+        f"cannot write {path}: {reason} ({name}){where}; {then}", path, error.errno
+    )
+
+
+def strict_json(value: Any) -> Any:
+    """`value` with numpy values, paths and tuples made plain and non-finite floats None.
+
+    Raises:
+        TypeError: A value JSON cannot hold (names its type).
+    """
+    if isinstance(value, Mapping):
+        return {str(k): strict_json(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray | np.generic):
+        return strict_json(value.tolist())
+    if isinstance(value, list | tuple):
+        return [strict_json(v) for v in value]
+    if isinstance(value, float):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, Path):
+        return str(value)
+    if value is None or isinstance(value, str | int | bool):
+        return value
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def json_bytes(content: Mapping[str, Any]) -> bytes:
+    """Strict JSON text of `content` (RFC 8259: no NaN or Infinity; they become null)."""
+    return json.dumps(strict_json(content), indent=2, sort_keys=True, allow_nan=False).encode()
+
+
+@contextlib.contextmanager
+def open_folder(folder: Path | str) -> Iterator[int]:
+    """A descriptor of `folder` (closed on exit): files are then named relative to it."""
+    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+    try:
+        yield fd
+    finally:
+        os.close(fd)
+
+
+def _refuse_replacing(name: str, dir_fd: int, shown: Path) -> None:
+    """Raise `OutputPathError` when `name` in `dir_fd` exists and is not a regular file."""
+    try:
+        mode = os.stat(name, dir_fd=dir_fd, follow_symlinks=False).st_mode
+    except FileNotFoundError:
+        return
+    if not stat.S_ISREG(mode):
+        raise OutputPathError(
+            f"{shown} is a {kind_of(mode)}; coop-pin replaces only regular files: "
+            "pass the path of a new or a regular file"
+        )
+
+
+def _write_in(dir_fd: int, name: str, write: Callable[[IO[bytes]], Any], shown: Path) -> None:
+    """Write `name` inside the folder `dir_fd` through a temporary file and a rename."""
+    _refuse_replacing(name, dir_fd, shown)
+    temporary = f".{name}.{uuid.uuid4().hex[:12]}.tmp"
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
+    fd = os.open(temporary, flags, 0o666, dir_fd=dir_fd)  # the umask applies, as to any file
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            write(handle)
+            handle.flush()
+            os.fsync(handle.fileno())
+        _refuse_replacing(name, dir_fd, shown)  # again: nothing else took the name meanwhile
+        os.replace(temporary, name, src_dir_fd=dir_fd, dst_dir_fd=dir_fd)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(temporary, dir_fd=dir_fd)
+        raise
+    os.fsync(dir_fd)  # the rename itself reaches the disk
+
+
+def atomic_write(
+    path: Path | str, write: Callable[[IO[bytes]], Any], dir_fd: int | None = None
+) -> None:
+    """Write a file whole: the old content or the new one, never a part, and only over a file.
+
+    Args:
+        path: The file; with `dir_fd`, its name is taken inside that folder and the path is
+            only shown in messages.
+        write: Fills the open binary handle.
+        dir_fd: A folder descriptor (`open_folder`): the file lands in that folder even if the
+            folder is renamed meanwhile.
+
+    Raises:
+        OutputPathError: Something other than a regular file is at `path`.
+        OutputWriteError: The file system refused (permission, read-only, full disk).
+    """
+    path = Path(path)
+    try:
+        if dir_fd is not None:
+            _write_in(dir_fd, path.name, write, path)
+            return
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open_folder(path.parent) as fd:
+            _write_in(fd, path.name, write, path)
+    except OutputWriteError:
+        raise
+    except OSError as e:
+        raise write_error(e, path) from e
+
+
+def probe_folder(folder: Path, target: Path) -> None:
+    """Check that files can be created where `target` will be written (before any computation).
+
+    The nearest existing ancestor of `folder` gets an empty probe file, removed at once: a
+    read-only file system or a folder without write permission is reported now, not after a run.
+
+    Raises:
+        OutputPathError: A part of the path is not a folder.
+        OutputWriteError: The folder cannot be written.
+    """
+    existing = folder
+    while not os.path.lexists(existing) and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise OutputPathError(
+            f"cannot write {target}: {existing} is a {kind_of(os.lstat(existing).st_mode)}, "
+            "not a folder; pass a path inside a folder"
+        )
+    probe = existing / f".coop-pin-probe-{uuid.uuid4().hex[:12]}"
+    try:
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o600))
+        os.unlink(probe)
+    except OSError as e:
+        raise write_error(e, target) from e
+
+
+def check_file_target(path: Path | str) -> Path:
+    """The absolute path of an output file, refused now if it must not be replaced.
+
+    Absent or a regular file, in a folder that can be written: anything else (a FIFO, a device
+    node, a directory, a symbolic link) is refused before any computation.
+
+    Raises:
+        OutputPathError: The path is not a regular file, or its folder is not a folder.
+        OutputWriteError: The folder cannot be written.
+    """
+    target = Path(os.path.abspath(path))
+    try:
+        mode: int | None = os.lstat(target).st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as e:
+        raise write_error(e, target) from e
+    if mode is not None and stat.S_ISLNK(mode):
+        raise OutputPathError(
+            f"{target} is a symbolic link (to {os.readlink(target)}); coop-pin does not write "
+            "through links: pass the file's own path or another one"
+        )
+    if mode is not None and not stat.S_ISREG(mode):
+        raise OutputPathError(
+            f"{target} is a {kind_of(mode)}; coop-pin replaces only regular files: "
+            "pass the path of a new or a regular file"
+        )
+    probe_folder(target.parent, target)
+    return target
+
+
+def is_run_folder_listing(names: list[str]) -> bool:
+    """Whether a folder holding `names` is a run folder (a manifest, or an older run's files)."""
+    return any(m in names for m in RUN_FOLDER_MARKERS) or all(f in names for f in LEGACY_RUN_FILES)
+
+
+def check_run_target(folder: Path | str) -> Path:
+    """The absolute path of a run folder to write, refused now if it must not be replaced.
+
+    A run folder is written whole and then replaces what is there: nothing, an empty folder or
+    another run folder. A regular file, a FIFO, a device, a symbolic link, a mount point, a
+    folder of other files, or the working directory (or one that holds it) is refused before
+    any computation, and the parent is probed for write permission.
+
+    Raises:
+        OutputPathError: The path must not be replaced.
+        OutputWriteError: Its folder cannot be written.
+    """
+    target = Path(os.path.abspath(folder))
+    if target == target.parent:
+        raise OutputPathError(f"{folder} cannot be a run folder; pass a folder path, e.g. runs/x")
+    try:
+        mode: int | None = os.lstat(target).st_mode
+    except FileNotFoundError:
+        mode = None
+    except OSError as e:
+        raise write_error(e, target) from e
+    if mode is not None:
+        _refuse_run_target(target, mode)
+    probe_folder(target.parent, target)
+    return target
+
+
+def _refuse_run_target(target: Path, mode: int) -> None:
+    """Raise `OutputPathError` unless the existing `target` may be replaced by a run folder."""
+    fix = "pass a new or an empty folder, or a run folder to replace"
+    if stat.S_ISLNK(mode):
+        raise OutputPathError(
+            f"the run folder {target} is a symbolic link (to {os.readlink(target)}); a run "
+            f"folder is replaced as a whole and links are not followed: {fix}"
+        )
+    if not stat.S_ISDIR(mode):
+        raise OutputPathError(f"the run folder {target} is a {kind_of(mode)}, not a folder; {fix}")
+    if os.path.ismount(target):
+        raise OutputPathError(
+            f"the run folder {target} is a mount point, which cannot be replaced by renaming; "
+            "pass a folder inside it"
+        )
+    here = Path(os.path.realpath(os.getcwd()))
+    real = Path(os.path.realpath(target))
+    if here == real or real in here.parents:
+        raise OutputPathError(
+            f"the run folder {target} is (or holds) the working directory, and a run folder is "
+            "replaced as a whole; run from another directory or pass another folder"
+        )
+    names = sorted(os.listdir(target))
+    if names and not is_run_folder_listing(names):
+        shown = ", ".join(names[:5]) + (", ..." if len(names) > 5 else "")
+        raise OutputPathError(
+            f"the folder {target} is neither empty nor a run folder (it holds {shown}); "
+            f"a run replaces the whole folder, so it is not used: {fix}"
+        )
