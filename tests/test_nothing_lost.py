@@ -159,3 +159,205 @@ def test_plot_writes_into_the_folder_it_read_even_if_it_is_replaced(short_run, t
             write_figures(run.arrays, run.robots, folder.path, dir_fd=folder.fd)
     assert error.value.errno == errno.ENOENT
     assert not list(out.glob("*.png"))  # the new run got none of the old run's figures
+
+
+# --- Output paths -----------------------------------------------------------------------------
+
+
+@pytest.fixture()
+def no_run(monkeypatch):
+    """Fail the test if the command builds the experiment (a bad path must cost no computation)."""
+    import coop_pin.cli
+
+    def refuse(args):
+        raise AssertionError("the experiment was built despite a bad output path")
+
+    monkeypatch.setattr(coop_pin.cli, "_experiment_for", refuse)
+
+
+def one_line_error(capsys) -> str:
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("coop-pin: error: ") and "Traceback" not in err
+    return err
+
+
+def char_device(path):
+    """A null character device node in the test's own folder (needs root; else skip)."""
+    import os
+    import stat
+
+    try:
+        os.mknod(path, stat.S_IFCHR | 0o600, os.makedev(1, 3))
+    except PermissionError:
+        pytest.skip("making a device node needs root")
+    return path
+
+
+def special_files(tmp_path):
+    """A FIFO, a character device node, a symbolic link to a file, and a directory."""
+    import os
+
+    os.mkfifo(tmp_path / "fifo")
+    char_device(tmp_path / "device")
+    (tmp_path / "real.html").write_text("the link's target")
+    (tmp_path / "link").symlink_to(tmp_path / "real.html")
+    (tmp_path / "folder").mkdir()
+    return {
+        "fifo": "FIFO (named pipe)", "device": "character device", "link": "symbolic link",
+        "folder": "directory",
+    }  # fmt: skip
+
+
+def fingerprint(path):
+    import os
+
+    info = os.lstat(path)
+    return info.st_ino, info.st_mode, info.st_rdev, info.st_size, info.st_mtime_ns
+
+
+def test_html_onto_a_fifo_a_device_a_link_or_a_folder_is_refused_before_the_run(
+    tmp_path, capsys, no_run
+):
+    for name, kind in special_files(tmp_path).items():
+        before = fingerprint(tmp_path / name)
+        html = str(tmp_path / name)
+        assert main(["run", "paper", "--out", str(tmp_path / "run"), "--html", html]) == 2
+        assert f"{tmp_path / name} is a {kind}" in one_line_error(capsys)
+        assert fingerprint(tmp_path / name) == before
+    assert (tmp_path / "real.html").read_text() == "the link's target"
+    assert not (tmp_path / "run").exists()
+
+
+def test_play_html_onto_a_special_file_is_refused_and_leaves_it(short_run, tmp_path, capsys):
+    for name, kind in special_files(tmp_path).items():
+        before = fingerprint(tmp_path / name)
+        assert main(["play", str(short_run), "--html", str(tmp_path / name)]) == 2
+        assert f"is a {kind}" in one_line_error(capsys)
+        assert fingerprint(tmp_path / name) == before
+
+
+def test_out_that_is_not_a_run_folder_is_refused_before_the_run(tmp_path, capsys, no_run):
+    import os
+
+    (tmp_path / "file").write_text("keep me")
+    os.mkfifo(tmp_path / "fifo")
+    char_device(tmp_path / "device")
+    (tmp_path / "target").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "target")
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "thesis.tex").write_text("keep me too")
+    expected = {
+        "file": "is a regular file, not a folder", "fifo": "is a FIFO (named pipe), not a folder",
+        "device": "is a character device, not a folder", "link": "is a symbolic link (to ",
+        "mine": "is neither empty nor a run folder (it holds thesis.tex)",
+    }  # fmt: skip
+    for name, text in expected.items():
+        before = fingerprint(tmp_path / name)
+        assert main(["run", "paper", "--out", str(tmp_path / name)]) == 2
+        assert text in one_line_error(capsys)
+        assert fingerprint(tmp_path / name) == before
+    assert (tmp_path / "mine" / "thesis.tex").read_text() == "keep me too"
+    assert main(["run", "paper", "--out", str(tmp_path / "file" / "run")]) == 2
+    assert "is a regular file, not a folder; pass a path inside a folder" in one_line_error(capsys)
+
+
+@pytest.fixture()
+def tmpfs(tmp_path):
+    """mount(options) -> a tiny tmpfs at a folder of the test's own (needs root; else skip)."""
+    import subprocess
+
+    mounted = []
+
+    def mount(options):
+        point = tmp_path / f"mnt{len(mounted)}"
+        point.mkdir()
+        done = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(point)],
+            capture_output=True, text=True,
+        )  # fmt: skip
+        if done.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here: {done.stderr.strip()}")
+        mounted.append(point)
+        return point
+
+    yield mount
+    for point in mounted:
+        subprocess.run(["umount", str(point)], check=True)
+
+
+def test_a_read_only_file_system_is_reported_before_the_run(tmpfs, capsys, no_run):
+    read_only = tmpfs("ro,size=64k")
+    assert main(["run", "paper", "--out", str(read_only / "run")]) == 2
+    assert "read-only file system (EROFS)" in one_line_error(capsys)
+    assert (
+        main(
+            [
+                "run",
+                "paper",
+                "--out",
+                str(read_only.parent / "r"),
+                "--html",
+                str(read_only / "p.html"),
+            ]
+        )
+        == 2
+    )
+    assert "read-only file system (EROFS)" in one_line_error(capsys)
+
+
+def test_no_permission_is_reported_before_the_run(tmp_path, monkeypatch, capsys, no_run):
+    """Root writes anywhere: the refusal of a folder without write permission is simulated."""
+    import os
+
+    real_open = os.open
+
+    def refusing_open(path, *args, **kwargs):
+        if ".coop-pin-probe-" in str(path):
+            raise PermissionError(errno.EACCES, "Permission denied", str(path))
+        return real_open(path, *args, **kwargs)
+
+    monkeypatch.setattr(os, "open", refusing_open)
+    assert main(["run", "paper", "--out", str(tmp_path / "run")]) == 2
+    err = one_line_error(capsys)
+    assert "permission denied (EACCES)" in err and "nothing was computed" in err
+
+
+def test_a_full_disk_after_the_run_saves_it_in_the_temp_directory(
+    tmpfs, tmp_path, monkeypatch, capsys
+):
+    import tempfile
+
+    from coop_pin.log import read_run
+
+    full = tmpfs("size=64k")  # the 0.3 s log is about 230 kB
+    spare = tmp_path / "spare"
+    spare.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(spare))
+    assert run_cli(full / "run", duration="0.3") == 2
+    err = one_line_error(capsys)
+    assert f"cannot write {full / 'run'}: no space left on device (ENOSPC)" in err
+    rescued = next(spare.iterdir())
+    assert f"the run was saved in {rescued}/ instead" in err
+    arrays, metadata, _ = read_run(rescued)
+    assert metadata["status"] == "completed" and arrays["t"].size == 301
+    assert list(full.iterdir()) == []  # the staging folder was removed, nothing half-written
+
+
+def test_when_the_rescue_fails_too_the_metrics_are_printed(tmpfs, monkeypatch, capsys):
+    import tempfile
+
+    full = tmpfs("size=64k")
+    (full / "spare").mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(full / "spare"))
+    assert run_cli(full / "run", duration="0.3") == 2
+    captured = capsys.readouterr()
+    assert captured.err.count("\n") == 1
+    assert (
+        "failed too" in captured.err
+        and "the trajectory is lost, its metrics follow" in captured.err
+    )
+    assert "run completed, not written to" in captured.out
+    assert "object position error: final " in captured.out and "robot1: force error" in captured.out
+    assert sorted(p.name for p in full.iterdir()) == ["spare"] and not list(
+        (full / "spare").iterdir()
+    )

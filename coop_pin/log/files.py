@@ -70,7 +70,8 @@ def write_error(error: OSError, path: Path | str, consequence: str = "") -> Outp
     """
     name = errno.errorcode.get(error.errno or 0, "error")
     reason = _REASONS.get(error.errno or 0, error.strerror or str(error))
-    where = f" at {error.filename}" if error.filename and str(error.filename) != str(path) else ""
+    shown = str(error.filename or "")
+    where = f" at {shown}" if os.path.isabs(shown) and shown != str(path) else ""
     then = consequence or "nothing was written there: pass a writable path with free space"
     return OutputWriteError(
         f"cannot write {path}: {reason} ({name}){where}; {then}", path, error.errno
@@ -199,7 +200,8 @@ def probe_folder(folder: Path, target: Path) -> None:
         os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o600))
         os.unlink(probe)
     except OSError as e:
-        raise write_error(e, target) from e
+        where = OSError(e.errno, e.strerror, str(existing))
+        raise write_error(where, target, "nothing was computed: pass a writable path") from e
 
 
 def check_file_target(path: Path | str) -> Path:
@@ -215,7 +217,7 @@ def check_file_target(path: Path | str) -> Path:
     target = Path(os.path.abspath(path))
     try:
         mode: int | None = os.lstat(target).st_mode
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):  # absent (a file on the way: probe_folder)
         mode = None
     except OSError as e:
         raise write_error(e, target) from e
@@ -255,7 +257,7 @@ def check_run_target(folder: Path | str) -> Path:
         raise OutputPathError(f"{folder} cannot be a run folder; pass a folder path, e.g. runs/x")
     try:
         mode: int | None = os.lstat(target).st_mode
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):  # absent (a file on the way: probe_folder)
         mode = None
     except OSError as e:
         raise write_error(e, target) from e
