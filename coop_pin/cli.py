@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import errno
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from .exceptions import CoopPinError, OutputWriteError, RunFolderError, SceneError
+from .exceptions import CoopPinError, OutputWriteError, RunFolderError, SceneError, SignalInterrupt
+from .interrupts import signals_as_ctrl_c
 from .scene import BUILTIN_SCENES, build_scene, load_scene_spec
 from .scene.summary import describe_scene
 
@@ -308,16 +310,25 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; errors of the package exit 2 with a one-line message."""
+    """Run the command line; errors of the package exit 2 with a one-line message.
+
+    A run stopped by SIGINT, SIGTERM or SIGHUP writes its folder and exits 1 (status
+    "interrupted"); a signal outside a run's loop (before it, or while the folder is written,
+    which it then waits for) exits 128 + N with one line.
+    """
     args = _parser().parse_args(argv)
     try:
-        return int(args.run(args))
+        with signals_as_ctrl_c():  # SIGTERM and SIGHUP end a command as Ctrl-C does
+            return int(args.run(args))
     except CoopPinError as e:
         print(f"coop-pin: error: {' '.join(str(e).split())}", file=sys.stderr)  # one line
         return 2
-    except KeyboardInterrupt:  # before a run started (a run itself stops and keeps its log)
-        print("coop-pin: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:  # outside a run's loop (the loop stops and keeps its log)
+        signum = e.signum if isinstance(e, SignalInterrupt) else signal.SIGINT
+        print(
+            f"coop-pin: {e if isinstance(e, SignalInterrupt) else 'interrupted'}", file=sys.stderr
+        )
+        return 128 + signum
 
 
 if __name__ == "__main__":

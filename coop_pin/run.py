@@ -25,6 +25,7 @@ from ._version import __version__
 from .control.decentralized import DecentralizedController
 from .exceptions import OutputPathError, OutputWriteError
 from .experiment import Experiment
+from .interrupts import RunSignals, stop_on_signals
 from .log import RunWriter, check_run_target, strict_json, write_error
 from .metrics import compute_metrics
 from .scene import friction_vector
@@ -152,7 +153,12 @@ def run_experiment(
     plots: bool = True,
     progress: Callable[[float], None] | None = None,
 ) -> RunSummary:
-    """Simulate, then write the run folder whole (also after a divergence or Ctrl-C).
+    """Simulate, then write the run folder whole (also after a divergence or a stop).
+
+    SIGINT (Ctrl-C), SIGTERM and SIGHUP stop the run at the next sample and the folder keeps
+    every sample so far (status "interrupted"); one that comes while the folder is written waits
+    until it is complete, then acts as it would have (`coop_pin.interrupts`). The previous signal
+    handlers are back when this returns.
 
     Args:
         experiment: A built experiment that has not run yet.
@@ -168,11 +174,27 @@ def run_experiment(
         DesiredPathError: Before the run, a desired path out of reach.
     """
     target = check_run_target(folder)  # a bad output path costs no computation
+    with stop_on_signals() as signals:
+        summary = _run_and_write(experiment, target, Path(folder), plots, progress, signals)
+        signals.written = target
+    return summary
+
+
+def _run_and_write(
+    experiment: Experiment,
+    target: Path,
+    folder: Path,
+    plots: bool,
+    progress: Callable[[float], None] | None,
+    signals: RunSignals,
+) -> RunSummary:
+    """The run and its folder, inside `stop_on_signals` (signals wait once the loop is over)."""
     experiment.check_path()  # a path out of reach fails here, before the run and its folder
     run_id = uuid.uuid4().hex
     described = metadata(experiment)  # before the run: paths resolve against today's directory
     started = time.perf_counter()
     result = experiment.run(progress)
+    signals.defer()  # (the loop did so as it ended)
     wall = time.perf_counter() - started
     names = [r.name for r in experiment.scene.robots]
     samples = int(result.arrays["t"].size)
@@ -190,7 +212,7 @@ def run_experiment(
         files.write(target)
     except OutputWriteError as e:
         raise files.rescue(e, target) from None
-    return RunSummary(Path(folder), result.status, result.message, metrics, run_id)
+    return RunSummary(folder, result.status, result.message, metrics, run_id)
 
 
 @dataclass(frozen=True)

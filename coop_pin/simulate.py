@@ -9,13 +9,15 @@
 
 Both log the same arrays (see `coop_pin.log`); s, r and V are added from the log after the run
 (`coop_pin.metrics.add_law_signals`). A run that produces NaN or leaves the constraint
-stops, says when and which robot, and keeps its log; so do Ctrl-C and an error of the package
-raised on the way (a desired path that leaves a workspace: status "failed").
+stops, says when and which robot, and keeps its log; so do Ctrl-C (and, during
+`run_experiment`, SIGTERM and SIGHUP: `coop_pin.interrupts`) and an error of the package raised
+on the way (a desired path that leaves a workspace: status "failed").
 """
 
 from __future__ import annotations
 
 import math
+import signal
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -28,6 +30,7 @@ from .desired.table import DesiredTable
 from .desired.table import object_reference as object_reference_at
 from .exceptions import CoopPinError
 from .interfaces import Controller, GroundTruth, Plant, RobotDesired, RobotMeasurement
+from .interrupts import LoopGuard, enter_loop, leave_loop, stop_message
 from .log import LogBuffer
 from .plant.integrators import LieGroupRK4
 from .plant.plant import Plant as PinocchioPlant
@@ -190,30 +193,53 @@ def _drive(
     progress: Callable[[float], None] | None,
     clock: Callable[[], float],
 ) -> tuple[str, str]:
-    """The loop both modes share: sample, record, check, advance; Ctrl-C and divergence stop it.
+    """The loop both modes share: sample, record, check, advance, until the end or a stop.
 
-    A stop before the first sample is recorded raises (a log needs at least one sample).
+    A divergence stops it; so do Ctrl-C and, during `coop_pin.run.run_experiment`, SIGTERM and
+    SIGHUP, at the next sample (`coop_pin.interrupts`). A stop before the first sample is
+    recorded raises (a log needs at least one sample).
     """
+    guard = enter_loop()
     try:
-        for k in range(samples):
-            t, readings, truth, desireds, taus, values = sample()
-            squares = recorder.record(t, readings, truth, desireds, taus, values)
-            problem = _check(t, names, taus, squares, truth)
-            if problem:
-                return "diverged", problem
-            if k == samples - 1:
-                break
-            advance(taus)
-            if progress is not None:
-                progress(clock())
-    except KeyboardInterrupt:
+        status = _loop(recorder, names, samples, sample, advance, progress, clock, guard)
+        leave_loop(guard, stopped=status[0] == "interrupted")
+    except KeyboardInterrupt as e:
+        leave_loop(guard, stopped=True)
         if recorder.count == 0:  # nothing computed, nothing to keep
             raise
-        return "interrupted", f"interrupted by the user at t = {clock():.4f} s"
+        return "interrupted", stop_message(getattr(e, "signum", signal.SIGINT), clock())
     except CoopPinError as e:  # e.g. the desired path leaves a workspace: keep the log so far
+        leave_loop(guard, stopped=False)
         if recorder.count == 0:
             raise
         return "failed", str(e)
+    return status
+
+
+def _loop(
+    recorder: _Recorder,
+    names: Sequence[str],
+    samples: int,
+    sample: Callable[[], Sample],
+    advance: Callable[[list[np.ndarray]], None],
+    progress: Callable[[float], None] | None,
+    clock: Callable[[], float],
+    guard: LoopGuard,
+) -> tuple[str, str]:
+    """The samples of `_drive`; `guard.stop` (a signal's number) ends it after a sample."""
+    for k in range(samples):
+        t, readings, truth, desireds, taus, values = sample()
+        squares = recorder.record(t, readings, truth, desireds, taus, values)
+        problem = _check(t, names, taus, squares, truth)
+        if problem:
+            return "diverged", problem
+        if k == samples - 1:
+            break
+        if guard.stop is not None:
+            return "interrupted", stop_message(guard.stop, clock())
+        advance(taus)
+        if progress is not None:
+            progress(clock())
     return "completed", ""
 
 

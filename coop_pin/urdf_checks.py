@@ -16,9 +16,12 @@ from pathlib import Path
 from typing import TypeVar
 
 import numpy as np
-import yourdfpy
 
 from .exceptions import MeshNotFound, NonPhysicalInertia, UnsupportedJoint, UrdfParseError
+from .interrupts import signals_wait
+
+with signals_wait():  # trimesh (under yourdfpy) catches BaseException around its imports: a
+    import yourdfpy  # Ctrl-C then would be lost; it waits for the import and acts after it
 
 SUPPORTED_JOINT_TYPES = ("revolute", "prismatic", "fixed")
 _INERTIA_TOLERANCE = 1e-12

@@ -361,3 +361,271 @@ def test_when_the_rescue_fails_too_the_metrics_are_printed(tmpfs, monkeypatch, c
     assert sorted(p.name for p in full.iterdir()) == ["spare"] and not list(
         (full / "spare").iterdir()
     )
+
+
+# --- Signals ----------------------------------------------------------------------------------
+
+STOP_SIGNALS = ["SIGINT", "SIGTERM", "SIGHUP"]
+
+
+@pytest.fixture()
+def sentinels():
+    """Handlers of the test's own for SIGTERM and SIGHUP (so that a stray signal cannot end the
+    test process): they record what reaches them, and must be back after every run."""
+    import signal
+
+    seen = []
+
+    def sentinel(signum, frame):
+        seen.append(signum)
+
+    previous = {s: signal.signal(s, sentinel) for s in (signal.SIGTERM, signal.SIGHUP)}
+    yield seen
+    for s, handler in previous.items():
+        assert signal.getsignal(s) is sentinel, f"{s.name}'s handler was not restored"
+        signal.signal(s, handler)
+
+
+def paper(duration):
+    from coop_pin.experiment import ExperimentConfig, paper_experiment
+
+    return paper_experiment(ExperimentConfig(duration=duration))
+
+
+def send_once(name, at, count=1):
+    """A progress callback that sends the signal `name` to this process once t >= `at` [s]."""
+    import os
+    import signal
+
+    sent = []
+
+    def progress(t):
+        if t >= at and not sent:
+            sent.append(t)
+            for _ in range(count):
+                os.kill(os.getpid(), getattr(signal, name))
+
+    return progress
+
+
+@pytest.mark.parametrize("name", STOP_SIGNALS)
+def test_a_signal_stops_run_experiment_at_the_next_sample(name, tmp_path, sentinels):
+    import signal
+
+    from coop_pin.log import read_run
+    from coop_pin.run import run_experiment
+
+    before = signal.getsignal(signal.SIGINT)
+    summary = run_experiment(
+        paper(0.5), tmp_path / "run", plots=False, progress=send_once(name, 0.1)
+    )
+    who = "the user" if name == "SIGINT" else name
+    assert summary.status == "interrupted"
+    assert summary.message.startswith(f"interrupted by {who} at t = 0.10")
+    arrays, metadata, _ = read_run(tmp_path / "run")
+    assert metadata["status"] == "interrupted" and arrays["t"].size == metadata["samples"]
+    assert 100 <= arrays["t"].size <= 103  # stopped at the sample after the signal
+    assert sentinels == [] and signal.getsignal(signal.SIGINT) is before
+
+
+@pytest.mark.parametrize("name", STOP_SIGNALS)
+def test_a_second_signal_stops_the_loop_at_once_and_keeps_the_log(name, tmp_path, sentinels):
+    from coop_pin.run import run_experiment
+
+    summary = run_experiment(
+        paper(0.5), tmp_path / "run", plots=False, progress=send_once(name, 0.1, 2)
+    )
+    assert summary.status == "interrupted" and sentinels == []
+
+
+def signal_while_writing(monkeypatch, name, check=None):
+    """Send `name` to this process when the run folder's first JSON file is written."""
+    import os
+    import signal
+
+    from coop_pin.log import RunWriter
+
+    real = RunWriter.add_json
+    sent = []
+
+    def add_json(self, file, content):
+        if not sent:
+            sent.append(file)
+            os.kill(os.getpid(), getattr(signal, name))
+        real(self, file, content)
+
+    monkeypatch.setattr(RunWriter, "add_json", add_json)
+    return sent
+
+
+def test_ctrl_c_while_the_folder_is_written_waits_for_it(tmp_path, monkeypatch, sentinels):
+    from coop_pin.exceptions import SignalInterrupt
+    from coop_pin.log import read_run
+    from coop_pin.run import run_experiment
+
+    sent = signal_while_writing(monkeypatch, "SIGINT")
+    with pytest.raises(SignalInterrupt) as stopped:
+        run_experiment(paper(0.2), tmp_path / "run", plots=False)
+    assert sent and stopped.value.written == tmp_path / "run"
+    assert isinstance(stopped.value, KeyboardInterrupt)
+    arrays, metadata, _ = read_run(tmp_path / "run")
+    assert metadata["status"] == "completed" and arrays["t"].size == 201
+
+
+@pytest.mark.parametrize("name", ["SIGTERM", "SIGHUP"])
+def test_sigterm_while_the_folder_is_written_reaches_the_previous_handler_after_it(
+    name, tmp_path, monkeypatch, sentinels
+):
+    import signal
+
+    from coop_pin.log import read_run
+    from coop_pin.run import run_experiment
+
+    out = tmp_path / "run"
+    complete_when_handled = []
+
+    def handler(signum, frame):  # the caller's own handler, e.g. a supervisor's clean exit
+        complete_when_handled.append((out / "manifest.json").is_file())
+        sentinels.append(signum)
+
+    previous = signal.signal(getattr(signal, name), handler)
+    try:
+        signal_while_writing(monkeypatch, name)
+        summary = run_experiment(paper(0.2), out, plots=False)
+    finally:
+        signal.signal(getattr(signal, name), previous)
+    assert summary.status == "completed" and read_run(out)[0]["t"].size == 201
+    assert sentinels == [getattr(signal, name)] and complete_when_handled == [True]
+
+
+def test_a_signal_before_the_loop_writes_nothing(tmp_path, monkeypatch, sentinels):
+    import os
+    import signal
+
+    from coop_pin.exceptions import SignalInterrupt
+    from coop_pin.run import run_experiment
+
+    experiment = paper(0.2)
+    monkeypatch.setattr(experiment, "check_path", lambda: os.kill(os.getpid(), signal.SIGTERM))
+    with pytest.raises(SignalInterrupt) as stopped:
+        run_experiment(experiment, tmp_path / "run")
+    assert stopped.value.signum == signal.SIGTERM and stopped.value.written is None
+    assert experiment.plant.t == 0.0 and list(tmp_path.iterdir()) == []
+
+
+def test_an_ignored_sighup_stays_ignored(tmp_path, sentinels):
+    """`nohup coop-pin run ...`: the hangup of the terminal must not stop the run."""
+    import signal
+
+    from coop_pin.run import run_experiment
+
+    previous = signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    try:
+        summary = run_experiment(
+            paper(0.2), tmp_path / "run", plots=False, progress=send_once("SIGHUP", 0.1)
+        )
+        assert summary.status == "completed" and signal.getsignal(signal.SIGHUP) == signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGHUP, previous)
+
+
+class Process:
+    """`coop-pin run paper --duration 3` in a subprocess, its folder read while it runs."""
+
+    def __init__(self, out, *extra):
+        import subprocess
+        import sys
+        import time
+
+        command = [sys.executable, "-m", "coop_pin", "run", "paper", "--duration", "3"]
+        self.out, self.started = out, time.monotonic()
+        self.process = subprocess.Popen(
+            [*command, "--quiet", "--out", str(out), *extra],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        self.seen: set[str] = set()  # run ids a reader found at the target meanwhile
+
+    def staging(self):
+        return [p for p in self.out.parent.iterdir() if p.name.startswith(f".{self.out.name}.")]
+
+    def read(self):
+        """Read the target as any reader would: it must always be one complete run."""
+        from coop_pin.log import RunFolder
+
+        with RunFolder(self.out) as folder:
+            self.seen.add(folder.read().run_id)
+
+    def wait_for(self, seconds=None, writing=False):
+        """Until `seconds` after the start, or the staging folder appears; False if it ended."""
+        import time
+
+        while self.process.poll() is None:
+            if writing and self.staging():
+                return True
+            if seconds is not None and time.monotonic() - self.started >= seconds:
+                return True
+            self.read()
+            time.sleep(0.005)
+        return False
+
+    def finish(self):
+        stdout, stderr = self.process.communicate(timeout=120)
+        self.read()
+        return self.process.returncode, stdout, stderr
+
+
+def test_the_timeline_of_a_run_and_signals_at_random_instants_of_it(tmp_path):
+    """SIGTERM, SIGHUP and SIGINT at random instants (fixed seed) from start-up to just after the
+    end of a 3 s paper run, and once each as the run folder is being written (the staging folder
+    has appeared): the folder is always one run, read between every 5 ms while the run goes on,
+    and after it: the previous run (nothing computed yet), the new complete run (3001 samples),
+    or the new interrupted one with every sample so far; nothing is left beside it."""
+    import signal
+    import time
+
+    import numpy as np
+
+    from coop_pin.log import read_run
+
+    out = tmp_path / "run"
+    first = Process(out)
+    writing = []
+    while first.process.poll() is None:  # the reference: when the writing starts, when it ends
+        if first.staging() and not writing:
+            writing.append(time.monotonic() - first.started)
+        time.sleep(0.005)
+    assert first.finish()[0] == 0 and writing
+    end = time.monotonic() - first.started
+    previous = read_run(out)[1]["run_id"]
+    rng = np.random.default_rng(20260514)
+    cases = [(name, delay) for name in STOP_SIGNALS for delay in rng.uniform(0.2, end + 0.2, 3)]
+    cases += [(name, "writing") for name in STOP_SIGNALS]
+    for k, (name, delay) in enumerate(cases):
+        plots = k % 2 == 0 or delay == "writing"
+        run = Process(out, *([] if plots else ["--no-plots"]))
+        running = run.wait_for(writing=True) if delay == "writing" else run.wait_for(delay)
+        if running:
+            run.process.send_signal(getattr(signal, name))
+        code, stdout, stderr = run.finish()
+        case = f"{name} at {delay} s: exit {code}, {stdout!r} {stderr!r}"
+        arrays, meta, _ = read_run(out)
+        assert run.seen <= {previous, meta["run_id"]}, case  # never a third state, never a mix
+        assert run.staging() == [], case
+        number = getattr(signal, name).value
+        if meta["run_id"] == previous:  # stopped before its loop: nothing computed, nothing written
+            assert code in (-number, 128 + number), case
+            continue
+        assert meta["samples"] == arrays["t"].size, case
+        assert bool(list(out.glob("*.png"))) == (plots and meta["samples"] > 1), (
+            case
+        )  # no stale ones
+        if meta["status"] == "completed":
+            assert meta["samples"] == 3001 and code in (0, 128 + number), case
+            if delay == "writing":
+                assert code == 128 + number and "was written completely" in stderr, case
+        else:
+            who = "the user" if name == "SIGINT" else name
+            assert meta["status"] == "interrupted" and code == 1, case
+            assert meta["message"].startswith(f"interrupted by {who} at t = "), case
+            assert arrays["t"][-1] == pytest.approx((meta["samples"] - 1) * 1e-3), case
+        previous = meta["run_id"]
