@@ -72,11 +72,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return 2
     if progress is not None:
         print(file=sys.stderr)
-    if args.html:
-        _report_html(export_html_of(summary.folder, args.html))
     print(f"run {summary.status}{': ' + summary.message if summary.message else ''}")
     print(f"wrote {summary.folder}/ (trajectory.npz, metadata.json, metrics.json, figures)")
-    _print_metrics(summary.metrics)
+    _print_metrics(summary.metrics)  # before the export: a failed export keeps the numbers shown
+    if args.html:
+        _report_html(export_html_of(summary.folder, args.html))
     return 0 if summary.status == "completed" else 1
 
 

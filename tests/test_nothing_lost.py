@@ -620,7 +620,8 @@ def test_the_timeline_of_a_run_and_signals_at_random_instants_of_it(tmp_path):
             case
         )  # no stale ones
         if meta["status"] == "completed":
-            assert meta["samples"] == 3001 and code in (0, 128 + number), case
+            # 0: the signal came as the process ended; -N: after main returned, at shutdown
+            assert meta["samples"] == 3001 and code in (0, 128 + number, -number), case
             if delay == "writing":
                 assert code == 128 + number and "was written completely" in stderr, case
         else:
@@ -629,3 +630,256 @@ def test_the_timeline_of_a_run_and_signals_at_random_instants_of_it(tmp_path):
             assert meta["message"].startswith(f"interrupted by {who} at t = "), case
             assert arrays["t"][-1] == pytest.approx((meta["samples"] - 1) * 1e-3), case
         previous = meta["run_id"]
+
+
+# --- Damaged run folders -----------------------------------------------------------------------
+
+from hypothesis import HealthCheck, given, seed, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+DATA = ["manifest.json", "metadata.json", "metrics.json", "trajectory.npz"]
+
+
+JSON_VALUES = st.one_of(
+    st.none(), st.booleans(), st.integers(-(10**6), 10**6), st.floats(allow_nan=False),
+    st.text(max_size=4), st.just([]), st.just({}), st.just([1.0, "x"]),
+)  # fmt: skip
+ARRAY_EDITS = ["drop", "cut", "nan", "inf", "huge", "int", "axis", "empty", "text"]
+
+
+@st.composite
+def damages(draw):
+    """A file of the run, cut short, with 1-3 bytes flipped, or (JSON and npz) one value or array
+    edited; the manifest perhaps resealed over the damage (always after an edit), so that the
+    reader's checks past the manifest, and plot and play past the reader, are reached too."""
+    name = draw(st.sampled_from(DATA))
+    fraction = st.floats(0.0, 1.0, exclude_max=True)
+    kind = draw(st.sampled_from(["cut", "flip", "edit"]))
+    if kind == "cut":
+        change = ("cut", draw(fraction))
+    elif kind == "flip":
+        change = (
+            "flip",
+            draw(st.lists(st.tuples(fraction, st.integers(1, 255)), min_size=1, max_size=3)),
+        )
+    elif name == "trajectory.npz":
+        change = ("edit", (draw(fraction), draw(st.sampled_from(ARRAY_EDITS)), draw(fraction)))
+    else:
+        change = ("edit", (draw(fraction), draw(JSON_VALUES)))
+    reseal = name != "manifest.json" and (kind == "edit" or draw(st.booleans()))
+    return name, change, reseal
+
+
+def leaves(value, path=()):
+    """Every (path, leaf) of a JSON value, in a fixed order."""
+    if isinstance(value, dict):
+        return [leaf for key in sorted(value) for leaf in leaves(value[key], (*path, key))]
+    if isinstance(value, list) and value:
+        return [leaf for i, v in enumerate(value) for leaf in leaves(v, (*path, i))]
+    return [(path, value)]
+
+
+def edited_json(data, where, value):
+    content = json.loads(data)
+    path = leaves(content)[int(where * len(leaves(content)))][0]
+    if not path:
+        return json.dumps(value).encode()
+    parent = content
+    for key in path[:-1]:
+        parent = parent[key]
+    parent[path[-1]] = value
+    return json.dumps(content).encode()
+
+
+def edited_npz(data, which, edit, where):
+    import io
+
+    import numpy as np
+
+    with np.load(io.BytesIO(data)) as log:
+        arrays = dict(log)
+    name = sorted(arrays)[int(which * len(arrays))]
+    a = arrays[name]
+    flat = a.reshape(-1).copy() if a.size else a.reshape(-1)
+    at = int(where * flat.size) if flat.size else 0
+    if edit == "drop":
+        del arrays[name]
+    elif edit == "cut":
+        arrays[name] = a[: int(where * len(a))]
+    elif edit in ("nan", "inf", "huge") and flat.size:
+        flat[at] = {"nan": np.nan, "inf": np.inf, "huge": 1e300}[edit]
+        arrays[name] = flat.reshape(a.shape)
+    elif edit == "int":
+        arrays[name] = a.astype(np.int64)
+    elif edit == "axis":
+        arrays[name] = a[..., None]
+    elif edit == "empty":
+        arrays[name] = a[:0]
+    elif edit == "text":
+        arrays[name] = np.array(["x"] * len(a))
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def damaged_copy(source, damage):
+    """A copy of the run folder `source` (figures left out) with `damage` done to it."""
+    import hashlib
+    import tempfile
+    from pathlib import Path
+
+    name, (kind, how), reseal = damage
+    folder = Path(tempfile.mkdtemp(prefix="damaged-")) / "run"
+    shutil.copytree(source, folder, ignore=shutil.ignore_patterns("*.png"))
+    data = bytearray((folder / name).read_bytes())
+    if kind == "cut":
+        data = data[: int(how * len(data))]
+    elif kind == "flip":
+        for where, bits in how:
+            data[int(where * len(data))] ^= bits
+    elif name == "trajectory.npz":
+        data = bytearray(edited_npz(bytes(data), *how))
+    else:
+        data = bytearray(edited_json(bytes(data), *how))
+    (folder / name).write_bytes(bytes(data))
+    if reseal:
+        manifest = json.loads((folder / "manifest.json").read_text())
+        manifest["files"][name] = {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
+        (folder / "manifest.json").write_text(json.dumps(manifest))
+    return folder
+
+
+def exit_code_and_error(argv):
+    """`coop-pin ARGV` in this process: its exit code and its stderr; any exception escapes."""
+    import contextlib
+    import io
+
+    err, out = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+        code = main(argv)
+    return code, err.getvalue()
+
+
+def assert_clean(code, err, damage):
+    assert code in (0, 2), (damage, code, err)
+    if code == 2:
+        assert err.count("\n") == 1 and err.startswith("coop-pin: error: "), (damage, err)
+
+
+@seed(20260514)
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(damage=damages())
+def test_a_damaged_run_folder_never_gives_plot_a_traceback(short_run, damage):
+    folder = damaged_copy(short_run, damage)
+    try:
+        assert_clean(*exit_code_and_error(["plot", str(folder)]), damage)
+    finally:
+        shutil.rmtree(folder.parent)
+
+
+@seed(20260515)
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(damage=damages())
+def test_a_damaged_run_folder_gives_the_viewer_one_line(short_run, damage):
+    from coop_pin.exceptions import RunFolderError
+    from coop_pin.viewer.playback import frames_of, scene_of_run
+
+    folder = damaged_copy(short_run, damage)
+    try:
+        scene, arrays, _ = scene_of_run(folder)
+        frames_of(scene, arrays)
+    except RunFolderError as e:
+        assert "\n" not in str(e)
+    finally:
+        shutil.rmtree(folder.parent)
+
+
+@seed(20260516)
+@settings(
+    max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(damage=damages())
+def test_a_damaged_run_folder_never_gives_play_html_a_traceback(short_run, damage):
+    folder = damaged_copy(short_run, damage)
+    try:
+        assert_clean(
+            *exit_code_and_error(["play", str(folder), "--html", str(folder.parent / "p.html")]),
+            damage,
+        )
+    finally:
+        shutil.rmtree(folder.parent)
+
+
+def test_the_reader_names_what_is_wrong(short_run, tmp_path):
+    """Each check of the reader, met by a folder resealed over one precise change."""
+    import hashlib
+    import io
+
+    import numpy as np
+
+    from coop_pin.exceptions import RunFolderError
+    from coop_pin.log import read_run
+
+    def variant(name, change):
+        folder = tmp_path / f"v{len(list(tmp_path.iterdir()))}"
+        shutil.copytree(short_run, folder, ignore=shutil.ignore_patterns("*.png"))
+        if name == "trajectory.npz":
+            with np.load(folder / name) as log:
+                arrays = dict(log)
+            change(arrays)
+            buffer = io.BytesIO()
+            np.savez(buffer, **arrays)
+            data = buffer.getvalue()
+        else:
+            content = json.loads((folder / name).read_text())
+            change(content)
+            data = json.dumps(content).encode()
+        (folder / name).write_bytes(data)
+        manifest = json.loads((folder / "manifest.json").read_text())
+        if name != "manifest.json":
+            manifest["files"][name] = {
+                "bytes": len(data),
+                "sha256": hashlib.sha256(data).hexdigest(),
+            }
+            (folder / "manifest.json").write_text(json.dumps(manifest))
+        with pytest.raises(RunFolderError) as error:
+            read_run(folder)
+        return str(error.value)
+
+    assert "trajectory.npz: no array robot2.wrench_d" in variant(
+        "trajectory.npz", lambda a: a.pop("robot2.wrench_d")
+    )
+    assert "array robot1.tau has 50 rows where the run has 51 samples" in variant(
+        "trajectory.npz", lambda a: a.update({"robot1.tau": a["robot1.tau"][:-1]})
+    )
+    assert "object.pose is not finite before its last sample" in variant(
+        "trajectory.npz", lambda a: a["object.pose"].__setitem__((3, 0), np.nan)
+    )
+    assert "array robot1.wrench has shape (51, 3), not (samples, 6)" in variant(
+        "trajectory.npz", lambda a: a.update({"robot1.wrench": a["robot1.wrench"][:, :3]})
+    )
+    assert "array t holds <U1, not numbers" in variant(
+        "trajectory.npz", lambda a: a.update({"t": np.array(["x"] * 51)})
+    )
+    assert "metadata.json belongs to run 'f00', the manifest to" in variant(
+        "metadata.json", lambda m: m.update(run_id="f00")
+    )
+    assert "samples is 50, the manifest says 51" in variant(
+        "metadata.json", lambda m: m.update(samples=50)
+    )
+    assert "every robot needs a distinct name" in variant(
+        "metadata.json", lambda m: m["robots"][1].update(name="robot1")
+    )
+    assert "metrics.json says status 'diverged'" in variant(
+        "metrics.json", lambda m: m.update(status="diverged")
+    )
+    assert "metrics.json is not valid JSON (NaN is not JSON" in variant(
+        "metrics.json", lambda m: m.update(settle_time=float("nan"))
+    )
+    assert "manifest.json is not a run manifest (samples is 0" in variant(
+        "manifest.json", lambda m: m.update(samples=0)
+    )
