@@ -131,10 +131,10 @@ def stop_on_signals() -> Iterator[RunSignals]:
         return
     previous = {s: signal.getsignal(s) for s in STOP_SIGNALS}
     handled = [s for s, h in previous.items() if h is not None and h != signal.SIG_IGN]
-    _RUN.phase, _RUN.stop, _RUN.deferred = "before", None, None
-    for s in handled:
-        signal.signal(s, _handle)
-    try:
+    try:  # (installed inside: a signal among the installs still finds every handler restored)
+        _RUN.phase, _RUN.stop, _RUN.deferred = "before", None, None
+        for s in handled:
+            signal.signal(s, _handle)
         yield handle
     finally:
         for s in handled:
@@ -167,9 +167,9 @@ def signals_wait() -> Iterator[None]:
     came: list[int] = []
     previous = {s: signal.getsignal(s) for s in STOP_SIGNALS}
     handled = [s for s, h in previous.items() if h is not None and h != signal.SIG_IGN]
-    for s in handled:
-        signal.signal(s, lambda signum, frame: came.append(signum))
     try:
+        for s in handled:
+            signal.signal(s, lambda signum, frame: came.append(signum))
         yield
     finally:
         for s in handled:
@@ -194,9 +194,9 @@ def signals_as_ctrl_c() -> Iterator[None]:
         return
     previous = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
     handled = [s for s, h in previous.items() if h is not None and h != signal.SIG_IGN]
-    for s in handled:
-        signal.signal(s, _raise)
     try:
+        for s in handled:
+            signal.signal(s, _raise)
         yield
     finally:
         for s in handled:

@@ -172,6 +172,8 @@ def run_experiment(
         OutputWriteError: Before the run, a place that cannot be written; after it, a folder
             that could not be written (`rescued` and `metrics` say what was kept).
         DesiredPathError: Before the run, a desired path out of reach.
+        SignalInterrupt: A signal before the loop (nothing was written), or one that waited for
+            the folder and reached a handler that raises (`written` names the folder).
     """
     target = check_run_target(folder)  # a bad output path costs no computation
     with stop_on_signals() as signals:
