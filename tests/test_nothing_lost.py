@@ -144,6 +144,17 @@ def test_a_folder_without_a_manifest_is_refused(short_run, tmp_path, capsys):
     assert (old / "manifest.json").is_file() and not list(old.glob("*.png"))
 
 
+def test_a_reader_whose_folder_is_replaced_under_it_reads_the_new_run_whole(short_run, tmp_path):
+    from coop_pin.log import RunFolder
+
+    out = tmp_path / "run"
+    shutil.copytree(short_run, out)
+    with RunFolder(out) as folder:  # opened, then another run takes the folder's place
+        assert run_cli(out, "--no-plots", duration="0.02") == 0
+        run = folder.read()
+    assert run.samples == 21 and run.run_id == strict_load(out / "manifest.json")["run_id"]
+
+
 def test_plot_writes_into_the_folder_it_read_even_if_it_is_replaced(short_run, tmp_path):
     from coop_pin.log import RunFolder
     from coop_pin.plots import write_figures

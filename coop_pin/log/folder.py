@@ -23,7 +23,8 @@ folder is first renamed aside to `.NAME.coop-pin-old-RUNID`: between the two ren
 is absent while both runs are complete beside it.
 
 Reading (`RunFolder`, `read_run`): the folder is opened once (a folder replaced while it is read
-is not mixed in) and every file is checked against the manifest, then for what readers need;
+is not mixed in: the reader starts again on the new one) and every file is checked against the
+manifest, then for what readers need;
 anything else is refused with a one-line `RunFolderError` that names the file and the problem.
 """
 
@@ -262,8 +263,12 @@ class RunFolder:
         self.fd = -1
 
     def __enter__(self) -> RunFolder:
+        self.fd = self._open_folder()
+        return self
+
+    def _open_folder(self) -> int:
         try:
-            self.fd = os.open(self.path, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+            return os.open(self.path, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
         except FileNotFoundError:
             raise RunFolderError(
                 f"{self.path} does not exist; make a run folder with: coop-pin run SCENE --out DIR"
@@ -274,7 +279,6 @@ class RunFolder:
             ) from None
         except OSError as e:
             raise RunFolderError(f"cannot open {self.path}: {e.strerror}") from None
-        return self
 
     def __exit__(self, *exc: object) -> None:
         os.close(self.fd)
@@ -286,9 +290,32 @@ class RunFolder:
     def read(self) -> Run:
         """Every data file, checked against the manifest and for what readers need.
 
+        A folder that another run replaced while it was read (its files removed under the
+        reader) is opened again and read from the start, up to three times.
+
         Raises:
             RunFolderError: One line naming the file and the problem.
         """
+        for attempt in range(3):
+            try:
+                return self._read()
+            except RunFolderError:
+                if attempt == 2 or not self._replaced():
+                    raise
+                os.close(self.fd)
+                self.fd = self._open_folder()
+        raise AssertionError("unreachable")
+
+    def _replaced(self) -> bool:
+        """Whether the path now names another folder than the one open."""
+        try:
+            now = os.stat(self.path)
+        except OSError:
+            return False
+        opened = os.fstat(self.fd)
+        return (now.st_dev, now.st_ino) != (opened.st_dev, opened.st_ino)
+
+    def _read(self) -> Run:
         manifest = self._manifest()
         blobs = {name: self._blob(name, manifest["files"][name]) for name in DATA_FILES}
         metadata = _json_object(blobs["metadata.json"], self.path / "metadata.json")
