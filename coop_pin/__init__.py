@@ -35,10 +35,14 @@ from .exceptions import (
     MeasurementError,
     MeshNotFound,
     NonPhysicalInertia,
+    OutputPathError,
+    OutputWriteError,
     RobotLoadError,
+    RunFolderError,
     SampleTimingError,
     SceneError,
     SceneFileError,
+    SignalInterrupt,
     UnknownRobot,
     UnsupportedJoint,
     UrdfParseError,
@@ -46,6 +50,7 @@ from .exceptions import (
 from .experiment import Experiment, ExperimentConfig, build_experiment, scene_experiment
 from .interfaces import Controller, GroundTruth, RobotDesired, RobotMeasurement
 from .interfaces import Plant as PlantProtocol
+from .log import read_run
 from .plant.plant import Plant, PlantConfig
 from .plant.sensors import SensorConfig
 from .robots import RobotModel, example_robot_names, load_robot
@@ -101,6 +106,8 @@ __all__ = [
     "MujocoPlant",
     "NonPhysicalInertia",
     "ObjectSpec",
+    "OutputPathError",
+    "OutputWriteError",
     "PaperGains",
     "Plant",
     "PlantConfig",
@@ -110,6 +117,7 @@ __all__ = [
     "RobotMeasurement",
     "RobotModel",
     "RobotSpec",
+    "RunFolderError",
     "RunResult",
     "RunSummary",
     "SampleTimingError",
@@ -118,6 +126,7 @@ __all__ = [
     "SceneFileError",
     "SceneSpec",
     "SensorConfig",
+    "SignalInterrupt",
     "UnknownRobot",
     "UnsupportedJoint",
     "UrdfParseError",
@@ -133,6 +142,7 @@ __all__ = [
     "load_scene_toml",
     "make_controllers",
     "make_pd_controllers",
+    "read_run",
     "run_experiment",
     "scene_experiment",
     "simulate_continuous",

@@ -176,7 +176,7 @@ class OutputWriteError(CoopPinError, OSError):
         return str(self.args[0])
 
 
-class SignalInterrupt(KeyboardInterrupt):  # noqa: N818 (it is an interrupt, not an error)
+class SignalInterrupt(KeyboardInterrupt):
     """SIGINT, SIGTERM or SIGHUP stopped coop-pin: Ctrl-C's exception, with the signal's number.
 
     Not a `CoopPinError`: like `KeyboardInterrupt`, `except Exception` does not catch it.
