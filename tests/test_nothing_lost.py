@@ -6,6 +6,8 @@ import json
 import shutil
 
 import pytest
+from hypothesis import HealthCheck, given, seed, settings
+from hypothesis import strategies as st
 from test_cli import ARM_URDF, SCENE_TOML
 
 from coop_pin.cli import main
@@ -645,8 +647,6 @@ def test_the_timeline_of_a_run_and_signals_at_random_instants_of_it(tmp_path):
 
 # --- Damaged run folders -----------------------------------------------------------------------
 
-from hypothesis import HealthCheck, given, seed, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
 
 DATA = ["manifest.json", "metadata.json", "metrics.json", "trajectory.npz"]
 
