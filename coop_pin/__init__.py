@@ -38,11 +38,15 @@ from .exceptions import (
     MeshNotFound,
     NonPhysicalInertia,
     ObjectNotRigid,
+    OutputPathError,
+    OutputWriteError,
     RobotLoadError,
+    RunFolderError,
     SampleTimingError,
     SceneError,
     SceneFileError,
     SchedulerUnreachable,
+    SignalInterrupt,
     SweepError,
     UnknownRobot,
     UnsupportedJoint,
@@ -52,6 +56,7 @@ from .exceptions import (
 from .experiment import Experiment, ExperimentConfig, build_experiment, scene_experiment
 from .interfaces import Controller, GroundTruth, RobotDesired, RobotMeasurement
 from .interfaces import Plant as PlantProtocol
+from .log import read_run
 from .plant.plant import Plant, PlantConfig
 from .plant.sensors import SensorConfig
 from .robots import RobotModel, example_robot_names, load_robot
@@ -110,6 +115,8 @@ __all__ = [
     "NonPhysicalInertia",
     "ObjectNotRigid",
     "ObjectSpec",
+    "OutputPathError",
+    "OutputWriteError",
     "PaperGains",
     "Plant",
     "PlantConfig",
@@ -119,6 +126,7 @@ __all__ = [
     "RobotMeasurement",
     "RobotModel",
     "RobotSpec",
+    "RunFolderError",
     "RunResult",
     "RunSummary",
     "SampleTimingError",
@@ -129,6 +137,7 @@ __all__ = [
     "SchedulerUnreachable",
     "SensorConfig",
     "SweepError",
+    "SignalInterrupt",
     "UnknownRobot",
     "UnsupportedJoint",
     "UrdfParseError",
@@ -145,6 +154,7 @@ __all__ = [
     "load_scene_toml",
     "make_controllers",
     "make_pd_controllers",
+    "read_run",
     "run_experiment",
     "scene_experiment",
     "simulate_continuous",

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import errno
+import signal
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -10,7 +12,15 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from . import validation
-from .exceptions import CoopPinError, InvalidValue, RunFolderError, SweepError
+from .exceptions import (
+    CoopPinError,
+    InvalidValue,
+    OutputWriteError,
+    RunFolderError,
+    SignalInterrupt,
+    SweepError,
+)
+from .interrupts import signals_as_ctrl_c
 from .scene import BUILTIN_SCENES, build_scene, load_scene_spec
 from .scene.summary import describe_scene
 
@@ -50,32 +60,56 @@ def _experiment_for(args: argparse.Namespace):
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from .log import check_file_target, check_run_target
     from .run import progress_printer, run_experiment
 
+    out = args.out or f"runs/{Path(args.scene).stem}"
+    check_run_target(out)  # before the scene is built: a wrong path costs no computation
+    if args.html:
+        check_file_target(args.html)
     experiment = _experiment_for(args)
-    out = Path(args.out or f"runs/{Path(args.scene).stem}")
     progress = None if args.quiet else progress_printer(args.duration)
-    summary = run_experiment(experiment, out, plots=not args.no_plots, progress=progress)
+    try:
+        summary = run_experiment(experiment, out, plots=not args.no_plots, progress=progress)
+    except OutputWriteError as e:
+        if e.metrics is None:  # refused before the run: nothing was computed
+            raise
+        if progress is not None:
+            print(file=sys.stderr)
+        print(f"coop-pin: error: {e}", file=sys.stderr)
+        print(f"run {e.metrics['status']}, not written to {out}")
+        _print_metrics(e.metrics)
+        return 2
     if progress is not None:
         print(file=sys.stderr)
-    if args.html:
-        _report_html(export_html_of(summary.folder, args.html))
-    metrics = summary.metrics
     print(f"run {summary.status}{': ' + summary.message if summary.message else ''}")
     print(f"wrote {summary.folder}/ (trajectory.npz, metadata.json, metrics.json, figures)")
-    if "object_position_error_final" in metrics:
-        print(
-            f"object position error: final {metrics['object_position_error_final']:.3g} m, "
-            f"max after {metrics['settle_time']:g} s "
-            f"{metrics['object_position_error_max_after_settle']:.3g} m"
-        )
-        for name, m in metrics["robots"].items():
-            print(
-                f"{name}: force error final {m['force_error_final']:.3g} N, "
-                f"|s| {m['s_final']:.3g}, "
-                f"|r| {m['r_final']:.3g}, torque RMS {m['torque_rms']:.3g} N m"
-            )
+    _print_metrics(summary.metrics)  # before the export: a failed export keeps the numbers shown
+    if args.html:
+        _report_html(export_html_of(summary.folder, args.html))
     return 0 if summary.status == "completed" else 1
+
+
+def _number(value: float | None, unit: str) -> str:
+    """A metric for the terminal: None (undefined, e.g. after the settle time) is n/a."""
+    return "n/a" if value is None else f"{value:.3g} {unit}".rstrip()
+
+
+def _print_metrics(metrics: dict) -> None:
+    """The summary lines of a run's metrics (as in metrics.json: undefined values are None)."""
+    if "object_position_error_final" not in metrics:
+        return
+    print(
+        f"object position error: final {_number(metrics['object_position_error_final'], 'm')}, "
+        f"max after {metrics['settle_time']:g} s "
+        f"{_number(metrics['object_position_error_max_after_settle'], 'm')}"
+    )
+    for name, m in metrics["robots"].items():
+        print(
+            f"{name}: force error final {_number(m['force_error_final'], 'N')}, "
+            f"|s| {_number(m.get('s_final'), '')}, |r| {_number(m.get('r_final'), '')}, "
+            f"torque RMS {_number(m['torque_rms'], 'N m')}"
+        )
 
 
 def export_html_of(folder: Path, html: str):
@@ -92,20 +126,10 @@ def _report_html(export) -> None:
     )
 
 
-def _run_folder(path: str) -> Path:
-    folder = Path(path)
-    if not (folder / "trajectory.npz").is_file() or not (folder / "metadata.json").is_file():
-        raise RunFolderError(
-            f"{folder} is not a run folder (no trajectory.npz and metadata.json); "
-            "make one with: coop-pin run SCENE --out DIR"
-        )
-    return folder
-
-
 def _cmd_play(args: argparse.Namespace) -> int:
     import time
 
-    folder = _run_folder(args.run_dir)
+    folder = Path(args.run_dir)
     if args.html:
         _report_html(export_html_of(folder, args.html))
         return 0
@@ -125,13 +149,26 @@ def _cmd_play(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from .log import read_run
+    """The figures again, from the checked log, written one by one into the same folder.
+
+    The figures are not in the manifest (they are drawn from the log it checks): the data files
+    and the manifest are left as they are.
+    """
+    from .log import RunFolder
     from .plots import write_figures
 
-    folder = _run_folder(args.run_dir)
-    arrays, metadata, _ = read_run(folder)
-    paths = write_figures(arrays, [r["name"] for r in metadata["robots"]], folder)
-    print(f"wrote {len(paths)} figures into {folder}/")
+    with RunFolder(args.run_dir) as folder:
+        run = folder.read()
+        try:
+            paths = write_figures(run.arrays, run.robots, folder.path, dir_fd=folder.fd)
+        except OutputWriteError as e:
+            if e.errno != errno.ENOENT:
+                raise
+            raise RunFolderError(
+                f"{folder.path} was replaced by another run while its figures were drawn; the "
+                f"new run keeps its own: coop-pin plot {folder.path} draws them again"
+            ) from None
+    print(f"wrote {len(paths)} figures into {folder.path}/")
     return 0
 
 
@@ -411,19 +448,28 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; errors of the package exit 2 with a one-line message."""
+    """Run the command line; errors of the package exit 2 with a one-line message.
+
+    A run stopped by SIGINT, SIGTERM or SIGHUP writes its folder and exits 1 (status
+    "interrupted"); a signal outside a run's loop (before it, or while the folder is written,
+    which it then waits for) exits 128 + N with one line.
+    """
     try:
         args = _parser().parse_args(argv)
     except SystemExit as e:  # --help (0), or a usage error already printed on one line (2)
         return e.code if isinstance(e.code, int) else 2
     try:
-        return int(args.run(args))
+        with signals_as_ctrl_c():  # SIGTERM and SIGHUP end a command as Ctrl-C does
+            return int(args.run(args))
     except CoopPinError as e:
         print(f"coop-pin: error: {validation.one_line(str(e))}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # before a run started (a run itself stops and keeps its log)
-        print("coop-pin: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:  # outside a run's loop (the loop stops and keeps its log)
+        signum = e.signum if isinstance(e, SignalInterrupt) else signal.SIGINT
+        print(
+            f"coop-pin: {e if isinstance(e, SignalInterrupt) else 'interrupted'}", file=sys.stderr
+        )
+        return 128 + signum
 
 
 if __name__ == "__main__":

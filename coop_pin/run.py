@@ -1,10 +1,19 @@
-"""Run an experiment and write its folder: trajectory.npz, metadata.json, metrics.json, figures."""
+"""Run an experiment and write its folder: trajectory.npz, metadata.json, metrics.json, figures.
+
+The folder is checked before anything is computed (`coop_pin.log.check_run_target`) and written
+whole after the run (`coop_pin.log.RunWriter`): every file into a staging folder beside it, then
+one swap. When the file system refuses after the run (full disk, quota, read-only), the run is
+saved instead in the system's temporary directory, and the error says where (or, when that fails
+too, carries the metrics so that the numbers are not lost).
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import sys
+import tempfile
 import time
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,20 +23,23 @@ import numpy as np
 
 from ._version import __version__
 from .control.decentralized import DecentralizedController
+from .exceptions import OutputPathError, OutputWriteError
 from .experiment import Experiment
-from .log import write_json, write_npz
+from .interrupts import RunSignals, stop_on_signals
+from .log import RunWriter, check_run_target, strict_json, write_error
 from .metrics import compute_metrics
 from .scene import friction_vector
 
 
 @dataclass(frozen=True)
 class RunSummary:
-    """Where a run was written, how it ended, and its metrics."""
+    """Where a run was written, how it ended, its metrics (as in metrics.json) and its id."""
 
     folder: Path
     status: str
     message: str
     metrics: dict[str, Any]
+    run_id: str = ""
 
 
 def metadata(experiment: Experiment) -> dict[str, Any]:
@@ -53,7 +65,7 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
             {
                 "controller": type(controller).__name__,
                 "name": robot.name,
-                "urdf": str(robot.urdf_path),
+                "urdf": str(Path(robot.urdf_path).resolve()),
                 "base_position": robot.base_placement.translation.tolist(),
                 "base_rotation": robot.base_placement.rotation.tolist(),
                 "grasp_frame": robot.grasp_frame,
@@ -66,8 +78,8 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
     return {
         "package_version": __version__,
         "scene": scene.spec.name,
-        "scene_spec": dataclasses.asdict(scene.spec),
-        "object_urdf": str(scene.object.urdf_path),
+        "scene_spec": portable_spec(dataclasses.asdict(scene.spec)),
+        "object_urdf": str(Path(scene.object.urdf_path).resolve()),
         "object_root_joint": scene.object.root_joint,
         "gravity": list(scene.spec.gravity),
         "robots": robots,
@@ -87,6 +99,31 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         "object_offset": list(config.object_offset),
         "seed": config.plant.sensors.seed,
     }
+
+
+def portable_spec(spec: dict[str, Any]) -> dict[str, Any]:
+    """A scene spec (`dataclasses.asdict`) whose file paths are absolute.
+
+    A source that names an existing file (relative to the working directory, as the scene was
+    built) and the `package_dirs` become absolute, so that `plot` and `play` rebuild the scene
+    from any directory; shipped and example-robot-data names stay names.
+    """
+
+    def absolute(source: str) -> str:
+        path = Path(source).expanduser()
+        return str(path.resolve()) if path.is_file() else source
+
+    spec = dict(spec)
+    spec["object"] = dict(spec["object"], source=absolute(spec["object"]["source"]))
+    spec["robots"] = [
+        dict(
+            r,
+            source=absolute(r["source"]),
+            package_dirs=[str(Path(d).expanduser().resolve()) for d in r["package_dirs"]],
+        )
+        for r in spec["robots"]
+    ]
+    return spec
 
 
 def progress_printer(duration: float, stream: Any = sys.stderr) -> Callable[[float], None]:
@@ -116,27 +153,120 @@ def run_experiment(
     plots: bool = True,
     progress: Callable[[float], None] | None = None,
 ) -> RunSummary:
-    """Simulate, then write the run folder (also after a divergence or Ctrl-C)."""
+    """Simulate, then write the run folder whole (also after a divergence or a stop).
+
+    SIGINT (Ctrl-C), SIGTERM and SIGHUP stop the run at the next sample and the folder keeps
+    every sample so far (status "interrupted"); one that comes while the folder is written waits
+    until it is complete, then acts as it would have (`coop_pin.interrupts`). The previous signal
+    handlers are back when this returns.
+
+    Args:
+        experiment: A built experiment that has not run yet.
+        folder: The run folder: absent, empty or a run folder (replaced as a whole).
+        plots: Also draw the figures into the folder.
+        progress: Called with the simulated time [s] after each sample.
+
+    Raises:
+        OutputPathError: Before the run, a `folder` that must not be replaced (a file, FIFO,
+            device, link, mount point, or a folder of other files).
+        OutputWriteError: Before the run, a place that cannot be written; after it, a folder
+            that could not be written (`rescued` and `metrics` say what was kept).
+        DesiredPathError: Before the run, a desired path out of reach.
+        SignalInterrupt: A signal before the loop (nothing was written), or one that waited for
+            the folder and reached a handler that raises (`written` names the folder).
+    """
+    target = check_run_target(folder)  # a bad output path costs no computation
+    with stop_on_signals() as signals:
+        summary = _run_and_write(experiment, target, Path(folder), plots, progress, signals)
+        signals.written = target
+    return summary
+
+
+def _run_and_write(
+    experiment: Experiment,
+    target: Path,
+    folder: Path,
+    plots: bool,
+    progress: Callable[[float], None] | None,
+    signals: RunSignals,
+) -> RunSummary:
+    """The run and its folder, inside `stop_on_signals` (signals wait once the loop is over)."""
     experiment.check_path()  # a path out of reach fails here, before the run and its folder
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
+    run_id = uuid.uuid4().hex
+    described = metadata(experiment)  # before the run: paths resolve against today's directory
     started = time.perf_counter()
     result = experiment.run(progress)
+    signals.defer()  # (the loop did so as it ended)
     wall = time.perf_counter() - started
     names = [r.name for r in experiment.scene.robots]
-    write_npz(folder / "trajectory.npz", result.arrays)
-    meta = metadata(experiment) | {
+    samples = int(result.arrays["t"].size)
+    meta = described | {
+        "run_id": run_id,
         "status": result.status,
         "message": result.message,
         "wall_time": wall,
-        "samples": int(result.arrays["t"].size),
+        "samples": samples,
     }
-    write_json(folder / "metadata.json", meta)
-    metrics = compute_metrics(result.arrays, names) if result.arrays["t"].size else {}
-    metrics["status"] = result.status
-    write_json(folder / "metrics.json", metrics)
-    if plots and result.arrays["t"].size > 1:
-        from .plots import write_figures
+    metrics = compute_metrics(result.arrays, names) | {"status": result.status, "run_id": run_id}
+    metrics = strict_json(metrics)  # as on disk: undefined values are None
+    files = _RunFiles(run_id, result.arrays, meta, metrics, names if plots else [])
+    try:
+        files.write(target)
+    except OutputWriteError as e:
+        raise files.rescue(e, target) from None
+    return RunSummary(folder, result.status, result.message, metrics, run_id)
 
-        write_figures(result.arrays, names, folder)
-    return RunSummary(folder, result.status, result.message, metrics)
+
+@dataclass(frozen=True)
+class _RunFiles:
+    """The content of a run folder, ready to be written (`robots`: draw their figures)."""
+
+    run_id: str
+    arrays: dict[str, np.ndarray]
+    metadata: dict[str, Any]
+    metrics: dict[str, Any]
+    robots: list[str]
+
+    def write(self, target: Path, figures: bool = True) -> None:
+        """Write the folder whole at `target` (`coop_pin.log.RunWriter`)."""
+        samples = int(self.arrays["t"].size)
+        with RunWriter(target, self.run_id) as writer:
+            writer.add_npz("trajectory.npz", self.arrays)
+            writer.add_json("metadata.json", self.metadata)
+            writer.add_json("metrics.json", self.metrics)
+            if figures and self.robots and samples > 1:
+                from .plots import write_figures
+
+                write_figures(self.arrays, self.robots, writer.staging)
+            writer.commit(samples)
+
+    def rescue(self, error: OutputWriteError, target: Path) -> OutputWriteError:
+        """After `target` could not be written: save the run (no figures) in the temp directory.
+
+        Returns the error to raise: it says where the run went, or that only the metrics (which
+        it carries) are left.
+        """
+        spare = Path(tempfile.gettempdir()) / f"coop-pin-rescue-{self.run_id}"
+        unchanged = f"{target} is unchanged"
+        try:
+            self.write(spare, figures=False)
+        except (OutputWriteError, OutputPathError) as again:
+            rescued = None
+            then = (
+                f"saving it in {spare.parent} failed too ({_reason(again)}): the trajectory is "
+                f"lost, its metrics follow; {unchanged}"
+            )
+        else:
+            rescued = spare
+            then = (
+                f"the run was saved in {spare}/ instead (coop-pin plot {spare} draws its "
+                f"figures; move it where it belongs); {unchanged}"
+            )
+        cause = error.__cause__
+        message = str(write_error(cause, target, then)) if isinstance(cause, OSError) else then
+        return OutputWriteError(message, target, error.errno, rescued, self.metrics)
+
+
+def _reason(error: Exception) -> str:
+    """The part of an output error that says why (before its advice)."""
+    return str(error).split(";")[0].split(": ", 1)[-1]
