@@ -136,9 +136,8 @@ def test_random_values_in_a_spec_raise_only_our_errors(spec):
 
 # Random command lines: exit 0, 1 or 2, never a traceback; exit 2 is exactly one line.
 # Nothing long runs: a run's duration is at most 0.02 s (or refused), no run folder exists for
-# play and plot, and no scheduler address is one that waits. The run folder and HTML paths of
-# run, demo and play are fresh ones (their checks are another piece of work, coming); a sweep's
-# --out also gets a folder and an existing file.
+# play and plot, and no scheduler address is one that waits. Output paths are fresh ones, the
+# current folder, a folder of other files or an existing scene file (refused before any run).
 SUBCOMMANDS = ["run", "demo", "check", "describe", "sweep", "compare", "play", "plot", "scenes",
                "robots", "fly", "--help", ""]  # fmt: skip
 POSITIONALS = ["paper", "nowhere", "missing.toml", "bad.toml", "good_dir", ".", "", "-x"]
@@ -170,8 +169,8 @@ VALUES = {
     "--host": st.sampled_from(["127.0.0.1", "localhost", "nowhere.invalid", "192.0.2.1", "::1"]),
     "--seconds": st.sampled_from(["0.1", "-1", "nan", "x"]),
     "--scheduler": st.sampled_from(["tcp:/x", "foo://x:1", ""]),
-    "--out": st.sampled_from(["runs/a", "runs/b"]),
-    "--html": st.sampled_from(["html/a.html", "html/b.html"]),
+    "--out": st.sampled_from(["runs/a", "runs/b", ".", "good_dir", "bad.toml"]),
+    "--html": st.sampled_from(["html/a.html", "html/b.html", ".", "good_dir", "bad.toml"]),
     "--grid": axis([*TOKENS, "true", "A", "C"]),
     "--random": axis(TOKENS),
 }  # fmt: skip
@@ -217,6 +216,7 @@ def cli_folder(tmp_path):
     """A working folder with a bad scene file and an empty folder; the test runs inside it."""
     (tmp_path / "bad.toml").write_text('name = "bad"\n[object]\nurdf = 3\n')
     (tmp_path / "good_dir").mkdir()
+    (tmp_path / "good_dir" / "notes.txt").write_text("a file of the user's")
     here = os.getcwd()
     os.chdir(tmp_path)
     yield tmp_path

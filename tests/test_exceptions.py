@@ -40,6 +40,8 @@ EXAMPLES = [
     ex.ViewerError("host 'nowhere' does not resolve"),
     ex.ObjectNotRigid("/tmp/bar.urdf", "hinge", "revolute"),
     ex.GraspFrameError("/tmp/a.urdf", "universe", "is the world frame", ["l1", "tool"]),
+    ex.OutputPathError("--html /tmp/fifo is a FIFO; give the path of a regular file"),
+    ex.OutputWriteError("cannot write /tmp/r: no space left", "/tmp/r", 28, None, {"a": 1.0}),
     GainError("gain K must be positive definite"),
     SingularConstraint("J J' is not positive definite"),
     DesiredPathError("robot 'robot1' cannot follow the path at t = 1 s"),
