@@ -215,12 +215,7 @@ def check_file_target(path: Path | str) -> Path:
         OutputWriteError: The folder cannot be written.
     """
     target = Path(os.path.abspath(path))
-    try:
-        mode: int | None = os.lstat(target).st_mode
-    except (FileNotFoundError, NotADirectoryError):  # absent (a file on the way: probe_folder)
-        mode = None
-    except OSError as e:
-        raise write_error(e, target) from e
+    mode = _mode_of(target)
     if mode is not None and stat.S_ISLNK(mode):
         raise OutputPathError(
             f"{target} is a symbolic link (to {os.readlink(target)}); coop-pin does not write "
@@ -233,6 +228,16 @@ def check_file_target(path: Path | str) -> Path:
         )
     probe_folder(target.parent, target)
     return target
+
+
+def _mode_of(target: Path) -> int | None:
+    """`lstat`'s mode of `target` (not following a link), or None when it does not exist."""
+    try:
+        return os.lstat(target).st_mode
+    except (FileNotFoundError, NotADirectoryError):  # absent (a file on the way: probe_folder)
+        return None
+    except OSError as e:
+        raise write_error(e, target) from e
 
 
 def is_run_folder_listing(names: list[str]) -> bool:
@@ -255,12 +260,7 @@ def check_run_target(folder: Path | str) -> Path:
     target = Path(os.path.abspath(folder))
     if target == target.parent:
         raise OutputPathError(f"{folder} cannot be a run folder; pass a folder path, e.g. runs/x")
-    try:
-        mode: int | None = os.lstat(target).st_mode
-    except (FileNotFoundError, NotADirectoryError):  # absent (a file on the way: probe_folder)
-        mode = None
-    except OSError as e:
-        raise write_error(e, target) from e
+    mode = _mode_of(target)
     if mode is not None:
         _refuse_run_target(target, mode)
     probe_folder(target.parent, target)
