@@ -83,7 +83,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if progress is not None:
         print(file=sys.stderr)
     print(f"run {summary.status}{': ' + summary.message if summary.message else ''}")
-    print(f"wrote {summary.folder}/ (trajectory.npz, metadata.json, metrics.json, figures)")
+    files = "trajectory.npz, metadata.json, metrics.json, manifest.json"
+    print(f"wrote {summary.folder}/ ({files}{'' if args.no_plots else ', figures'})")
     _print_metrics(summary.metrics)  # before the export: a failed export keeps the numbers shown
     if args.html:
         _report_html(export_html_of(summary.folder, args.html))
