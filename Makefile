@@ -43,16 +43,16 @@ clean:
 figures: $(STAMP)
 	$(BIN)/coop-pin run paper --out runs/paper --quiet
 	cp runs/paper/fig1_object.png runs/paper/fig2_force.png runs/paper/fig3_residual_s.png runs/paper/fig4_torque.png docs/
-	$(BIN)/coop-pin play runs/paper --html runs/paper/playback.html
+	$(BIN)/coop-pin play runs/paper --html runs/paper.html
 	chromium --headless --no-sandbox --disable-gpu --enable-unsafe-swiftshader --hide-scrollbars \
 	  --disable-background-networking --disable-component-update --disable-sync --no-first-run \
 	  --user-data-dir=$$(mktemp -d) --window-size=1280,720 --virtual-time-budget=3000 \
-	  --screenshot=$(CURDIR)/docs/playback.png file://$(CURDIR)/runs/paper/playback.html
-	$(BIN)/coop-pin run panda_pair --duration 8 --out runs/panda_pair --quiet --html runs/panda_pair/playback.html
+	  --screenshot=$(CURDIR)/docs/playback.png file://$(CURDIR)/runs/paper.html
+	$(BIN)/coop-pin run panda_pair --duration 8 --out runs/panda_pair --quiet --html runs/panda_pair.html
 	chromium --headless --no-sandbox --disable-gpu --enable-unsafe-swiftshader --hide-scrollbars \
 	  --disable-background-networking --disable-component-update --disable-sync --no-first-run \
 	  --user-data-dir=$$(mktemp -d) --window-size=1280,720 --virtual-time-budget=3000 \
-	  --screenshot=$(CURDIR)/docs/panda_playback.png file://$(CURDIR)/runs/panda_pair/playback.html
+	  --screenshot=$(CURDIR)/docs/panda_playback.png file://$(CURDIR)/runs/panda_pair.html
 
 # The README's table: the paper's law against its baselines.
 compare: $(STAMP)

@@ -53,7 +53,13 @@ from .exceptions import (
     UrdfParseError,
     ViewerError,
 )
-from .experiment import Experiment, ExperimentConfig, build_experiment, scene_experiment
+from .experiment import (
+    Experiment,
+    ExperimentConfig,
+    ExperimentFinished,
+    build_experiment,
+    scene_experiment,
+)
 from .interfaces import Controller, GroundTruth, RobotDesired, RobotMeasurement
 from .interfaces import Plant as PlantProtocol
 from .log import read_run
@@ -96,6 +102,7 @@ __all__ = [
     "DesiredSignals",
     "Experiment",
     "ExperimentConfig",
+    "ExperimentFinished",
     "FrameNotFound",
     "Gains",
     "GraspFrameError",

@@ -6,6 +6,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .exceptions import SceneError
 from .geometry import consistent_state, object_configuration
 from .scene import Scene, SceneSpec, build_scene
 from .scene.summary import describe_scene
@@ -64,7 +65,13 @@ def _force_consistency(experiment: Experiment, times: np.ndarray) -> list[str]:
 
     internal = experiment.desired.internal_force
     used = max(experiment.desired.object_residual(t) for t in times)
-    verdict = "consistent" if used < 1e-6 else "INCONSISTENT"
+    if used >= 1e-6:
+        raise SceneError(
+            f"scene '{experiment.scene.spec.name}': the grasps cannot move the object along its "
+            f"motion (the desired forces leave up to {used:.3g} N unbalanced); add robots or "
+            "grasps, or use weld grasps, so that the grasp matrix spans the object's motion"
+        )
+    verdict = "consistent"
     lines = [
         f"  desired forces (load share + {internal:g} N internal): object residual {used:.2g} N: "
         f"{verdict}"

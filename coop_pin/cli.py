@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import os
 import signal
 import sys
 from collections.abc import Callable, Iterator, Sequence
@@ -15,6 +16,7 @@ from . import validation
 from .exceptions import (
     CoopPinError,
     InvalidValue,
+    OutputPathError,
     OutputWriteError,
     RunFolderError,
     SignalInterrupt,
@@ -60,13 +62,13 @@ def _experiment_for(args: argparse.Namespace):
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .log import check_file_target, check_run_target
+    from .log import check_run_target
     from .run import progress_printer, run_experiment
 
-    out = args.out or f"runs/{Path(args.scene).stem}"
+    out = f"runs/{Path(args.scene).stem}" if args.out is None else args.out
     check_run_target(out)  # before the scene is built: a wrong path costs no computation
-    if args.html:
-        check_file_target(args.html)
+    if args.html is not None:
+        _check_html_target(args.html, out)
     experiment = _experiment_for(args)
     progress = None if args.quiet else progress_printer(args.duration)
     try:
@@ -127,11 +129,32 @@ def _report_html(export) -> None:
     )
 
 
+def _check_html_target(html: str, run_folder: Path | str) -> None:
+    """Refuse an HTML path that is not a regular file's, or that lies in the run folder itself.
+
+    The run folder is one run (its files are replaced together): a playback written into it
+    would overwrite a data file or be removed by the next run.
+    """
+    from .log import check_file_target
+
+    if not html:
+        raise OutputPathError("--html '' is empty; give the path of the HTML file to write")
+    target = check_file_target(html)
+    folder = Path(os.path.abspath(run_folder))
+    if target.parent == folder or folder in target.parents:
+        raise OutputPathError(
+            f"--html {html} is inside the run folder {run_folder} (its files are one run and are "
+            "replaced together); write the playback beside it, e.g. "
+            f"{folder.parent / (folder.name + '.html')}"
+        )
+
+
 def _cmd_play(args: argparse.Namespace) -> int:
     import time
 
     folder = Path(args.run_dir)
-    if args.html:
+    if args.html is not None:
+        _check_html_target(args.html, folder)
         _report_html(export_html_of(folder, args.html))
         return 0
     from .viewer.playback import play_live

@@ -28,7 +28,7 @@ from .control.decentralized import ControllerState, DecentralizedController
 from .desired.signals import DesiredSignals
 from .desired.table import DesiredTable
 from .desired.table import object_reference as object_reference_at
-from .exceptions import CoopPinError
+from .exceptions import CoopPinError, InvalidValue
 from .interfaces import Controller, GroundTruth, Plant, RobotDesired, RobotMeasurement
 from .interrupts import LoopGuard, enter_loop, leave_loop, stop_message
 from .log import LogBuffer
@@ -267,6 +267,9 @@ def simulate_sampled(
         plan: The desired signals at the sample instants (`tabulate`), e.g. shared by the runs
             of a sweep; without it the desired signals are evaluated at each sample.
     """
+    for key, value in (("duration", duration), ("control_period", control_period)):
+        if not (math.isfinite(value) and value > 0):
+            raise InvalidValue(key, f"must be a finite number > 0 [s], got {value}")
     if velocity_source not in ("observer", "true", "finite_difference"):
         raise ValueError(
             f"velocity_source '{velocity_source}' unknown; use observer, true or finite_difference"

@@ -460,16 +460,26 @@ def connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
             f"--scheduler {address!r} is not a Dask scheduler address ({error_line(e)}); write it "
             "as tcp://HOST:PORT"
         ) from None
+    except Exception as e:  # another service at the address: Dask's handshake reads garbage
+        raise SchedulerUnreachable(
+            str(address), timeout, f"what answers there is not a Dask scheduler ({error_line(e)})"
+        ) from None
 
 
 def check_output(out: Path | str) -> Path:
-    """The CSV path, refused (`SweepError`) when it names a folder."""
+    """The CSV path, refused before any run when it names a folder, a link, a FIFO or a device.
+
+    Rows are appended to it as they finish, so it must be a regular file (or new): writing
+    through a link would overwrite the file it points to, and a FIFO would block.
+    """
+    from .log import check_file_target
+
     path = Path(out)
-    if path.is_dir() or str(out).endswith(("/", os.sep)):
+    if not str(out) or path.is_dir() or str(out).endswith(("/", os.sep)):
         raise SweepError(
-            f"--out {out} is a folder; give a file name for the table, e.g. {path / 'sweep.csv'}"
+            f"--out {out!r} is a folder; give a file name for the table, e.g. {path / 'sweep.csv'}"
         )
-    return path
+    return check_file_target(path)
 
 
 class _RowFile:
@@ -484,7 +494,10 @@ class _RowFile:
         if self.path is not None:
             try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                self.handle = self.path.open("w", newline="")
+                # no link is followed and no FIFO opened (check_output refused them already)
+                fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW
+                             | os.O_NONBLOCK, 0o666)  # fmt: skip
+                self.handle = os.fdopen(fd, "w", newline="")
             except OSError as e:
                 raise SweepError(
                     f"--out {self.path} cannot be written ({e.strerror}); choose another file"

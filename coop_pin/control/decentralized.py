@@ -143,6 +143,11 @@ class DecentralizedController:
         """
         n = self.robot.nq
         q = self._vector(q, n, "q")
+        if not math.isfinite(q.dot(q) + float(t)):
+            raise MeasurementError(
+                f"controller of robot '{self.name}': reset() needs a finite first reading and "
+                f"time, got q = {q.tolist()}, t = {t}"
+            )
         self.state = ControllerState(
             q.copy() if qh is None else self._vector(qh, n, "qh").copy(),
             np.zeros(n) if ph is None else self._vector(ph, n, "ph").copy(),

@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import validation
-from ..exceptions import SceneError
+from ..exceptions import InvalidValue, SceneError
 from ..interfaces import GroundTruth, RobotMeasurement
 from ..scene import Scene, friction_vector
 from ..validation import reported_as
@@ -117,8 +117,19 @@ class Plant:
         self._object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
 
     def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> None:
-        """Set the state (use `coop_pin.geometry.consistent_state` for a closed chain)."""
-        self.q, self.v, self.t = np.array(q, dtype=float), np.array(v, dtype=float), float(t)
+        """Set the state (use `coop_pin.geometry.consistent_state` for a closed chain).
+
+        Raises:
+            InvalidValue: q or v has the wrong size (nq, nv of the combined model).
+        """
+        q, v = np.array(q, dtype=float), np.array(v, dtype=float)
+        if q.shape != (self.model.nq,) or v.shape != (self.model.nv,):
+            raise InvalidValue(
+                "plant state",
+                f"q and v must have {self.model.nq} and {self.model.nv} entries (the combined "
+                f"model's nq, nv), got shapes {q.shape} and {v.shape}",
+            )
+        self.q, self.v, self.t = q, v, float(t)
         self._state_version += 1
 
     def set_torques(self, torques: Sequence[np.ndarray]) -> None:
