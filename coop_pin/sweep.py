@@ -475,9 +475,11 @@ def check_output(out: Path | str) -> Path:
     from .log import check_file_target
 
     path = Path(out)
-    if not str(out) or path.is_dir() or str(out).endswith(("/", os.sep)):
+    if not str(out):
+        raise SweepError("--out '' is empty; give a file name for the table, e.g. sweep.csv")
+    if path.is_dir() or str(out).endswith(("/", os.sep)):
         raise SweepError(
-            f"--out {out!r} is a folder; give a file name for the table, e.g. {path / 'sweep.csv'}"
+            f"--out {out} is a folder; give a file name for the table, e.g. {path / 'sweep.csv'}"
         )
     return check_file_target(path)
 
