@@ -98,6 +98,7 @@ def test_the_default_belief_is_the_nominal_model_and_exact_says_so(paper, paper_
         ((0.0, 0.0015), "is late"),
         ((0.0, 0.0005), "is early"),
         ((0.0, -0.001), "goes back in time"),
+        ((0.0, float("nan")), "is not a finite time"),
     ],
 )
 def test_an_off_time_sample_is_refused(paper, paper_start, times, problem):

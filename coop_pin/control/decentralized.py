@@ -315,9 +315,11 @@ class DecentralizedController:
         expected = self._t_last + self.dt
         step = float(t) - self._t_last
         periods = step / self.dt
-        if abs(step) <= _TIMING_TOLERANCE * self.dt:
+        if not math.isfinite(step):
+            problem = "is not a finite time"
+        elif abs(step) <= _TIMING_TOLERANCE * self.dt:
             problem = "repeats the last sample"
-        elif step < 0 or not math.isfinite(step):
+        elif step < 0:
             problem = "goes back in time"
         elif abs(periods - round(periods)) <= _TIMING_TOLERANCE:
             problem = f"skips {round(periods) - 1} sample(s)"
