@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!-- The bar held by the two robots of Section V, TRUE plant values (0.7 x nominal): length 1 m,
      mass 0.7 kg, Izz = 0.175 kg m^2 = 0.7 * 0.5^2 (two 0.35 kg masses at the grasp points,
-     shared/design/equations.md 4.2). Grasp frames at both ends; the root joint (planar) is added
+     docs/theory.md §4.2). Grasp frames at both ends; the root joint (planar) is added
      by the scene. -->
 <robot name="bar">
   <material name="wood"><color rgba="0.75 0.6 0.35 1"/></material>

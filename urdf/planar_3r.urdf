@@ -1,7 +1,7 @@
 <?xml version="1.0"?>
 <!-- The planar 3R robot of Sadati and Elhamifar (2005), Section V, as the TRUE plant (0.7 x nominal).
      l1 = l2 = 1 m, link 3 of zero length. Point masses: 1.4 kg at the tip of link 1, 2.1 kg at the
-     tip of link 2 (the joint-3 axis); link 3 massless with Izz = 0.035 kg m^2 (shared/design/equations.md 4.1).
+     tip of link 2 (the joint-3 axis); link 3 massless with Izz = 0.035 kg m^2 (docs/theory.md §4.1).
      Joint axes along z; the robot moves in the world x-y plane with y up. -->
 <robot name="planar_3r">
   <material name="steel"><color rgba="0.55 0.6 0.68 1"/></material>
