@@ -71,10 +71,9 @@ def _force_consistency(experiment: Experiment, times: np.ndarray) -> list[str]:
             f"motion (the desired forces leave up to {used:.3g} N unbalanced); add robots or "
             "grasps, or use weld grasps, so that the grasp matrix spans the object's motion"
         )
-    verdict = "consistent"
     lines = [
         f"  desired forces (load share + {internal:g} N internal): object residual {used:.2g} N: "
-        f"{verdict}"
+        "consistent"
     ]
     if experiment.desired.scene.spec.motion.kind == "paper":  # type: ignore[union-attr]
         literal = desired_signals(experiment.scene, literal_forces=True)

@@ -9,8 +9,9 @@ has a numpy form beside it (the readable reference the tests hold it to):
 | `step` | the CF4 and semi-implicit Euler plant steps' arithmetic | `LieGroupRK4.step_numpy`, ... |
 
 A kernel stays only where it saves more than about 5 % of a closed-loop step
-(`python benchmarks/kernels.py`): the law's saves about half the step, the plant step's 5-8 %;
-compiled residual norms and log rows saved 2-3 us of 80-150 us and were removed.
+(`python benchmarks/kernels.py`): the law's saves about 40 % of it; the plant step's effect is
+within the run-to-run noise of whole runs and it was kept; compiled residual norms and log rows
+made no difference above that noise and were removed.
 
 `COOP_PIN_PURE_PYTHON=1` runs every numpy form; `COOP_PIN_NO_KERNELS=law` only the named ones.
 Without a C compiler at install, the numpy forms run.

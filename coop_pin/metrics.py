@@ -62,19 +62,12 @@ def _after(t: np.ndarray, values: np.ndarray, start: float) -> float:
     return float(np.max(values[mask])) if mask.any() else float("nan")
 
 
-def _final_norm(arrays: Mapping[str, np.ndarray], key: str) -> dict[str, float]:
-    return {} if key not in arrays else {key.split(".")[-1] + "_final": _norm_last(arrays[key])}
-
-
-def _norm_last(values: np.ndarray) -> float:
-    return float(np.linalg.norm(values[-1]))
-
-
 def _law_metrics(arrays: Mapping[str, np.ndarray], name: str) -> dict[str, Any]:
     """s, r, V and theta_hat of the paper's law, when the log has them."""
     out: dict[str, Any] = {}
     for key in ("s", "r"):
-        out |= _final_norm(arrays, f"{name}.{key}")
+        if f"{name}.{key}" in arrays:
+            out[f"{key}_final"] = float(np.linalg.norm(arrays[f"{name}.{key}"][-1]))
     if f"{name}.V" in arrays:
         out["V_initial"] = float(arrays[f"{name}.V"][0])
         out["V_final"] = float(arrays[f"{name}.V"][-1])

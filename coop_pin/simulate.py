@@ -428,7 +428,7 @@ def simulate_continuous(
             q, state["y"] = rk4_step(
                 plant.model, plant.t, plant.q, state["y"], plant.config.dt, loop.derivative
             )
-            plant.reset(q, state["y"][: plant.model.nv], plant.t + plant.config.dt)
+            plant.set_state(q, state["y"][: plant.model.nv], plant.t + plant.config.dt)
 
     status, message = _drive(recorder, names, samples, sample, advance, progress, lambda: plant.t)
     for i, c in enumerate(controllers):

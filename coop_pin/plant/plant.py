@@ -129,7 +129,11 @@ class Plant:
                 f"q and v must have {self.model.nq} and {self.model.nv} entries (the combined "
                 f"model's nq, nv), got shapes {q.shape} and {v.shape}",
             )
-        self.q, self.v, self.t = q, v, float(t)
+        self.set_state(q, v, float(t))
+
+    def set_state(self, q: np.ndarray, v: np.ndarray, t: float) -> None:
+        """Take (q, v, t) as they are, unchecked and uncopied (a loop's own float64 arrays)."""
+        self.q, self.v, self.t = q, v, t
         self._state_version += 1
 
     def set_torques(self, torques: Sequence[np.ndarray]) -> None:
