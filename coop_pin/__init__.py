@@ -30,8 +30,10 @@ from .exceptions import (
     CoopPinError,
     FrameNotFound,
     GraspFrameError,
+    GraspOutOfReach,
     InitialStateError,
     InvalidValue,
+    InverseKinematicsFailed,
     JointNotFound,
     KernelNotBuilt,
     MeasurementError,
@@ -40,6 +42,7 @@ from .exceptions import (
     ObjectNotRigid,
     OutputPathError,
     OutputWriteError,
+    PostureOutsideLimits,
     RobotLoadError,
     RunFolderError,
     SampleTimingError,
@@ -47,6 +50,7 @@ from .exceptions import (
     SceneFileError,
     SchedulerUnreachable,
     SignalInterrupt,
+    SingularGrasp,
     SweepError,
     UnknownRobot,
     UnsupportedJoint,
@@ -65,6 +69,7 @@ from .interfaces import Plant as PlantProtocol
 from .log import read_run
 from .plant.plant import Plant, PlantConfig
 from .plant.sensors import SensorConfig
+from .postures import PostureChoice, find_posture
 from .robots import RobotModel, example_robot_names, load_robot
 from .run import RunSummary, run_experiment
 from .scene import (
@@ -100,6 +105,8 @@ __all__ = [
     "CoopPinError",
     "DecentralizedController",
     "DesiredSignals",
+    "PostureChoice",
+    "find_posture",
     "Experiment",
     "ExperimentConfig",
     "ExperimentFinished",
@@ -110,6 +117,10 @@ __all__ = [
     "GroundTruth",
     "InertiaScaledGains",
     "InitialStateError",
+    "GraspOutOfReach",
+    "PostureOutsideLimits",
+    "SingularGrasp",
+    "InverseKinematicsFailed",
     "InvalidValue",
     "JointNotFound",
     "JointPDController",

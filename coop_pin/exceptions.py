@@ -170,6 +170,22 @@ class InitialStateError(CoopPinError, ValueError):
         super().__init__(f"robot '{robot}': {problem}")
 
 
+class GraspOutOfReach(InitialStateError):
+    """A grasp lies farther from the robot's first joint than its links reach."""
+
+
+class PostureOutsideLimits(InitialStateError):
+    """A grasp closes only with a joint outside its position limits."""
+
+
+class SingularGrasp(InitialStateError):
+    """Every posture that closes a grasp is singular (the task Jacobian loses rank)."""
+
+
+class InverseKinematicsFailed(InitialStateError):
+    """No seed of the inverse kinematics converged on a grasp that looks reachable."""
+
+
 class JointNotFound(RobotLoadError, KeyError):
     """A joint name (e.g. in `locked_joints`) is not in the model; `available` lists the names."""
 

@@ -180,6 +180,20 @@ def _check_grasp_frame(model: pin.Model, frame: str, urdf: Path) -> None:
     raise GraspFrameError(urdf, frame, problem, candidates)
 
 
+def add_tool_frame(model: pin.Model, frame: str, tool: pin.SE3) -> str:
+    """Add a frame at `tool` in `frame` (on the same joint); returns its name, `<frame>+tool`.
+
+    The same as a massless link fixed to `frame` by a joint at `tool` in the URDF.
+    """
+    parent_id = model.getFrameId(frame)
+    parent = model.frames[parent_id]
+    name = f"{frame}+tool"
+    model.addFrame(
+        pin.Frame(name, parent.parentJoint, parent_id, parent.placement * tool, pin.OP_FRAME)
+    )
+    return name
+
+
 def _check_mass_matrix(
     model: pin.Model, q: np.ndarray, urdf: Path, description: yourdfpy.URDF
 ) -> None:
@@ -236,6 +250,7 @@ def load_robot(
     locked_joints: Sequence[str] = (),
     package_dirs: Sequence[str | Path] | None = None,
     gravity: Sequence[float] = GRAVITY_DEFAULT,
+    tool: pin.SE3 | None = None,
 ) -> RobotModel:
     """Load, check, place and prefix a robot.
 
@@ -247,6 +262,8 @@ def load_robot(
         locked_joints: Joint names (unprefixed) frozen at the reference posture, e.g. fingers.
         package_dirs: Extra folders for `package://` meshes (the URDF's ancestors are searched too).
         gravity: Gravity vector in the world [m/s^2].
+        tool: Placement of a tool frame in `grasp_frame`; the robot then grasps and senses there
+            (`add_tool_frame`). None or identity: `grasp_frame` itself.
 
     Raises:
         UrdfParseError, MeshNotFound, UnsupportedJoint, NonPhysicalInertia, FrameNotFound,
@@ -265,6 +282,8 @@ def load_robot(
         model, [visual, collision], locked_joints, q_ref, str(urdf_path)
     )
     _check_grasp_frame(model, grasp_frame, urdf_path)
+    if tool is not None and not tool.isIdentity():
+        grasp_frame = add_tool_frame(model, grasp_frame, tool)
     _check_mass_matrix(model, q_ref, urdf_path, description)
     _prefix_names(model, (visual, collision), f"{name}/")
     placed, visual, collision = _place(

@@ -22,6 +22,7 @@ from scipy.linalg import lapack
 from ..exceptions import CoopPinError, InitialStateError, SceneError
 from ..geometry import axes_index, solve_grasp, task_error
 from ..interfaces import RobotDesired
+from ..postures import PostureChoice, find_posture
 from ..scene import Scene
 from .trajectory import PlanarMotion, RootJointMotion, planar_root_motion
 
@@ -99,7 +100,7 @@ class DesiredSignals:
         self._robot_data = [r.model.createData() for r in scene.robots]
         self._axes = [list(g.task_axes) for g in scene.grasps]  # n_i >= O_i: build_scene checks
         self._rows = [axes_index(a) for a in self._axes]  # slices where the axes are contiguous
-        self._q_guess = [self._posture(i) for i in range(len(scene.robots))]
+        self._q_guess = [choice.q for choice in self.start_postures()]
         self._last: list[tuple] = [(None, q, None, None) for q in self._q_guess]
         self._singular_shift = [_SINGULAR**2 * np.eye(len(a)) for a in self._axes]
         self._selection = self._selections()
@@ -114,9 +115,19 @@ class DesiredSignals:
             self.literal_paper_forces,
         )  # fmt: skip
 
-    def _posture(self, i: int) -> np.ndarray:
-        posture = self.scene.spec.robots[i].posture
-        return np.array(posture if posture is not None else self.scene.robots[i].reference_posture)
+    def start_postures(self) -> list[PostureChoice]:
+        """Each robot's posture with its grasp on the desired path at t = 0 (found, theory §4.8).
+
+        Raises:
+            InitialStateError: A subclass saying why a robot has none (out of reach, ...).
+        """
+        targets = self._targets(self.object_motion(0.0))
+        return [
+            find_posture(robot, axes, target, spec.posture, "on the desired path at t = 0")
+            for robot, spec, axes, (target, _, _) in zip(
+                self.scene.robots, self.scene.spec.robots, self._axes, targets, strict=True
+            )
+        ]
 
     def object_motion(self, t: float) -> RootJointMotion:
         """The object's root-joint motion at t (the last instant's is kept: a log asks again)."""

@@ -32,6 +32,8 @@ from .spec import (
     check_scene_values,
 )
 
+_SAME_POINT = 1e-6  # [m]: two held frames closer than this are one point
+
 # Rows of a 6D frame velocity (linear xyz, angular xyz; world axes) that a grasp constrains.
 _TASK_AXES = {
     ("planar", "point"): (0, 1),
@@ -240,6 +242,7 @@ def _load_robots(spec: SceneSpec) -> tuple[RobotModel, ...]:
             locked_joints=r.locked_joints,
             package_dirs=r.package_dirs or None,
             gravity=spec.gravity,
+            tool=placement(r.tool_xyz, r.tool_rpy),
         )
         for r in spec.robots
     )
@@ -262,15 +265,59 @@ def _combine(
     return model, visual, collision
 
 
+def add_grasp_frames(spec: SceneSpec, obj: ObjectModel) -> dict[str, int]:
+    """Per robot, the object frame it holds: its `object_frame`, or a frame added at the offset.
+
+    A grasp with `object_point` or `object_rpy` gets an operational frame `grasp_<robot>` at that
+    placement in `object_frame` (the root link's when empty), the same as a massless link fixed
+    there in the URDF.
+    """
+    model, held = obj.model, {}
+    root_link = next(i for i, f in enumerate(model.frames) if f.type == pin.BODY)
+    for g in spec.grasps:
+        base = obj.frame_id(g.object_frame) if g.object_frame else root_link
+        if not g.offset:
+            held[g.robot] = base
+            continue
+        parent = model.frames[base]
+        offset = placement(g.object_point, g.object_rpy)
+        held[g.robot] = model.addFrame(
+            pin.Frame(
+                f"{obj.name}/grasp_{g.robot}",
+                parent.parentJoint,
+                base,
+                parent.placement * offset,
+                pin.OP_FRAME,
+            )  # fmt: skip
+        )
+    return held
+
+
+def check_distinct_grasps(spec: SceneSpec, obj: ObjectModel, held: dict[str, int]) -> None:
+    """Refuse two robots holding one point of the object (their constraints would conflict)."""
+    data = obj.model.createData()
+    pin.framesForwardKinematics(obj.model, data, pin.neutral(obj.model))
+    points = [(g.robot, data.oMf[held[g.robot]].translation) for g in spec.grasps]
+    for k, (first, p) in enumerate(points):
+        for second, other in points[k + 1 :]:
+            if np.linalg.norm(p - other) < _SAME_POINT:
+                raise SceneError(
+                    f"robots '{first}' and '{second}' hold the object at the same point "
+                    f"({np.round(p, 4).tolist()} m in the object's frame); give each its own "
+                    "object_frame or object_point"
+                )
+
+
 def _grasps(
-    spec: SceneSpec, robots: tuple[RobotModel, ...], obj: ObjectModel, model: pin.Model
-) -> tuple[Grasp, ...]:
+    spec: SceneSpec, robots: tuple[RobotModel, ...], obj: ObjectModel, model: pin.Model,
+    held: dict[str, int],
+) -> tuple[Grasp, ...]:  # fmt: skip
     """Index each robot's grasp in the combined model, in robot order."""
     by_robot = {g.robot: g for g in spec.grasps}
     grasps = []
     for i, robot in enumerate(robots):
         g: GraspSpec = by_robot[robot.name]
-        in_object = obj.frame_id(g.object_frame)
+        in_object = held[robot.name]
         grasps.append(
             Grasp(
                 robot_index=i,
@@ -294,8 +341,10 @@ def build_scene(spec: SceneSpec) -> Scene:
     validate_spec(spec)
     robots = _load_robots(spec)
     obj = load_object(spec.object, spec.gravity)
+    held = add_grasp_frames(spec, obj)
+    check_distinct_grasps(spec, obj, held)
     model, visual, collision = _combine(robots, obj, spec.gravity)
-    grasps = _grasps(spec, robots, obj, model)
+    grasps = _grasps(spec, robots, obj, model, held)
     for robot, grasp in zip(robots, grasps, strict=True):
         if robot.nq < len(grasp.task_axes):
             raise SceneError(

@@ -38,6 +38,9 @@ class RobotSpec:
         package_dirs: Extra folders to resolve `package://` meshes.
         posture: Initial guess of the joint positions; fixes the redundant (null-space) posture.
         friction: Viscous joint friction of the true plant, D_i = diag(friction) [N m s/rad].
+        tool_xyz: Position of the tool frame in `grasp_frame` [m]: the robot holds the object (and
+            senses the wrench) there. Zero with zero `tool_rpy`: `grasp_frame` itself.
+        tool_rpy: Orientation of the tool frame in `grasp_frame` (roll, pitch, yaw) [rad].
     """
 
     name: str
@@ -49,6 +52,8 @@ class RobotSpec:
     package_dirs: tuple[str, ...] = ()
     posture: tuple[float, ...] | None = None
     friction: tuple[float, ...] | float = 0.0
+    tool_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    tool_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -72,17 +77,30 @@ class ObjectSpec:
 
 @dataclass(frozen=True)
 class GraspSpec:
-    """A rigid grasp: the robot's grasp frame coincides with a frame of the object.
+    """A rigid grasp: the robot's grasp (tool) frame coincides with a frame on the object.
+
+    The held frame is `object_frame` moved by `object_point` and `object_rpy` (in that frame's
+    axes): an existing frame of the object's URDF, or a point or pose given in the object's own
+    frame (`object_frame` empty: the object's root link).
 
     Attributes:
         robot: Name of the robot.
-        object_frame: Frame of the object held by that robot.
+        object_frame: Frame of the object the grasp is given from ("": its root link).
         type: "point" (3D point constraint: a force, no moment) or "weld" (6D: force and moment).
+        object_point: Position of the held frame in `object_frame` [m].
+        object_rpy: Orientation of the held frame in `object_frame` (roll, pitch, yaw) [rad].
     """
 
     robot: str
-    object_frame: str
+    object_frame: str = ""
     type: GraspType = "point"
+    object_point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    object_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    @property
+    def offset(self) -> bool:
+        """Whether the held frame is moved from `object_frame` (a frame the scene adds)."""
+        return any(self.object_point) or any(self.object_rpy)
 
 
 @dataclass(frozen=True)
@@ -137,6 +155,8 @@ def check_robot(robot: RobotSpec) -> None:
     validation.text(robot.grasp_frame, "grasp_frame")
     validation.vector(robot.base_position, "base_position", 3, "m")
     validation.vector(robot.base_rpy, "base_rpy", 3, "rad")
+    validation.vector(robot.tool_xyz, "tool_xyz", 3, "m")
+    validation.vector(robot.tool_rpy, "tool_rpy", 3, "rad")
     validation.texts(robot.locked_joints, "locked_joints")
     validation.texts(robot.package_dirs, "package_dirs", unique=False)
     if robot.posture is not None:
@@ -165,8 +185,11 @@ def check_object(obj: ObjectSpec) -> None:
 def check_grasp(grasp: GraspSpec) -> None:
     """Raise `InvalidValue` (key: the field) for a value of the grasp that cannot be right."""
     validation.text(grasp.robot, "robot")
-    validation.text(grasp.object_frame, "object_frame")
+    if grasp.object_frame != "":
+        validation.text(grasp.object_frame, "object_frame")
     validation.choice(grasp.type, "type", GRASP_TYPES)
+    validation.vector(grasp.object_point, "object_point", 3, "m")
+    validation.vector(grasp.object_rpy, "object_rpy", 3, "rad")
 
 
 def check_motion(motion: MotionSpec, root_joint: str, robots: int) -> None:
@@ -228,10 +251,13 @@ def spec_from_dict(data: dict) -> SceneSpec:
         "package_dirs",
         "posture",
         "friction",
+        "tool_xyz",
+        "tool_rpy",
     )
     robots = tuple(RobotSpec(**_tuples(r, robot_keys)) for r in data["robots"])
     obj = ObjectSpec(**_tuples(data["object"], ("position", "rpy")))
-    grasps = tuple(GraspSpec(**g) for g in data["grasps"])
+    grasp_keys = ("object_point", "object_rpy")
+    grasps = tuple(GraspSpec(**_tuples(g, grasp_keys)) for g in data["grasps"])
     return SceneSpec(
         name=data["name"],
         robots=robots,

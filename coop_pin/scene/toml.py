@@ -22,11 +22,15 @@ Format (paths are relative to the file):
     package_dirs = []
     posture = [0.0, 0.3, 0.0, -2.2, 0.0, 2.5, 0.785]
     friction = 0.0              # or one value per joint [N m s/rad]
+    tool_xyz = [0.0, 0.0, 0.0]  # optional tool frame in grasp_frame [m]; it holds and senses
+    tool_rpy = [0.0, 0.0, 0.0]
 
     [[grasps]]
     robot = "left"
-    object_frame = "grasp_1"
+    object_frame = "grasp_1"    # a frame of the object's URDF ...
     type = "weld"               # or "point"
+    object_point = [0.0, 0.0, 0.0]  # ... or (and) a point / pose in it [m]: without
+    object_rpy = [0.0, 0.0, 0.0]    # object_frame, in the object's root link
 
     [motion]                    # optional: what `coop-pin run` makes the object do
     kind = "waypoints"          # or "paper" (Section V's trajectory: no times, poses)
@@ -128,8 +132,16 @@ _ROBOT = {
     "package_dirs": (_strings, False),
     "posture": (_numbers, False),
     "friction": (_number_or_numbers, False),
+    "tool_xyz": (_vec3, False),
+    "tool_rpy": (_vec3, False),
 }
-_GRASP = {"robot": (_str, True), "object_frame": (_str, True), "type": (_str, False)}
+_GRASP = {
+    "robot": (_str, True),
+    "object_frame": (_str, False),
+    "type": (_str, False),
+    "object_point": (_vec3, False),
+    "object_rpy": (_vec3, False),
+}
 _MOTION = {
     "kind": (_str, False),
     "times": (_numbers, False),
@@ -252,7 +264,14 @@ def _grasps(path: Path, data: Any, lines: _Lines) -> tuple[GraspSpec, ...]:
         )
     grasps = []
     for i, entry in enumerate(data):
-        grasp = GraspSpec(**_read_table(path, entry, _GRASP, f"grasps[{i}]", lines, "grasps", i))
+        values = _read_table(path, entry, _GRASP, f"grasps[{i}]", lines, "grasps", i)
+        if "object_frame" not in values and "object_point" not in values:
+            raise SceneFileError(
+                path, f"grasps[{i}].object_frame",
+                "missing: give the object_frame held, or an object_point (and object_rpy) in the "
+                "object's frame", lines.of("robot", "grasps", i),
+            )  # fmt: skip
+        grasp = GraspSpec(**values)
         with _at_line(path, f"grasps[{i}]", lines, "grasps", i):
             check_grasp(grasp)
         grasps.append(grasp)
