@@ -41,8 +41,38 @@ def _cmd_robots(_: argparse.Namespace) -> int:
 
 
 def _cmd_describe(args: argparse.Namespace) -> int:
-    print(describe_scene(build_scene(load_scene_spec(args.scene))))
+    if not args.toml:
+        if args.set:
+            raise SweepError("--set changes the run's values, which describe --toml writes")
+        print(describe_scene(build_scene(load_scene_spec(args.scene))))
+        return 0
+    from .experiment import ExperimentConfig, scene_experiment
+    from .experiment.effective import effective_spec
+    from .scene.toml import scene_toml
+
+    config = _with_sets(ExperimentConfig(duration=0.01), args.set)
+    spec = effective_spec(scene_experiment(build_scene(load_scene_spec(args.scene)), config))
+    print(f"# coop-pin describe {args.scene} --toml: every value the run uses, defaults included")
+    print(scene_toml(spec), end="")
     return 0
+
+
+def _with_sets(config, sets: Sequence[str] | None):
+    """The config with `--set NAME=VALUE` applied (the names of `coop-pin sweep`)."""
+    from .sweep import check_point, parse_value
+
+    point: dict = {}
+    for item in sets or ():
+        name, equals, value = (part.strip() for part in item.partition("="))
+        if not equals or not name or not value:
+            raise SweepError(f"--set takes NAME=VALUE (got '{item}')")
+        if name in point:
+            raise SweepError(f"--set names {name} twice; give it once")
+        try:
+            point[name] = parse_value(name, value)
+        except SweepError as e:
+            raise SweepError(f"--set {item}: {e}") from None
+    return check_point(point, config) if point else config
 
 
 def _experiment_for(args: argparse.Namespace):
@@ -58,6 +88,7 @@ def _experiment_for(args: argparse.Namespace):
         plant=PlantConfig(sensors=SensorConfig(seed=args.seed)),
         simulator=args.plant,
     )
+    config = _with_sets(config, args.set)
     return scene_experiment(build_scene(load_scene_spec(args.scene)), config)
 
 
@@ -439,6 +470,10 @@ def _parser() -> argparse.ArgumentParser:
     sweep.set_defaults(run=_cmd_sweep)
     describe = sub.add_parser("describe", help="load a scene and print its models")
     describe.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
+    describe.add_argument(
+        "--toml", action="store_true", help="print the scene with every value a run uses"
+    )
+    describe.add_argument("--set", action="append", metavar="NAME=VALUE", help=_SET_HELP)
     describe.set_defaults(run=_cmd_describe)
     for name, text in (
         ("run", "simulate a scene and write its run folder"),
@@ -467,8 +502,15 @@ def _parser() -> argparse.ArgumentParser:
         cmd.add_argument("--seed", type=_seed, default=0, help="seed of the sensor noise")
         cmd.add_argument("--quiet", action="store_true", help="no progress bar")
         cmd.add_argument("--html", default=None, help="also export the playback to this HTML file")
+        cmd.add_argument("--set", action="append", metavar="NAME=VALUE", help=_SET_HELP)
         cmd.set_defaults(run=_cmd_run if name == "run" else _cmd_demo)
     return parser
+
+
+_SET_HELP = (
+    "change one setting, as coop-pin sweep names it (gains.ell=60, gains.left.K_scale=2, "
+    "uncertainty.parameter_scale=1.0, sensors.force_noise=0.1); repeat for more"
+)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

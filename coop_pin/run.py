@@ -96,7 +96,17 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         "sensors": dataclasses.asdict(config.plant.sensors),
         "internal_force": experiment.desired.internal_force,
         "parameter_scale": config.parameter_scale,
-        "object_offset": list(config.object_offset),
+        "object_offset": list(config.object_offset or ()),
+        "uncertainty": {
+            "parameter_scale": config.parameter_scale,
+            "friction_estimate": config.friction_estimate,
+            "object_offset": list(config.object_offset or ()),
+            "redundant_offset": config.redundant_offset,
+            "belief_sources": list(config.belief_sources),
+        },
+        "gain_policy": scene.spec.gain_policy,
+        "gain_overrides": {k: np.asarray(v).tolist() for k, v in config.gains.items()},
+        "adaptation_gain_scale": config.adaptation_gain_scale,
         "seed": config.plant.sensors.seed,
     }
 

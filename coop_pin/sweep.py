@@ -31,7 +31,7 @@ from typing import IO, Any, get_type_hints
 import numpy as np
 
 from . import validation
-from .control.gains import GAIN_NAMES
+from .control.gains import GAIN_NAMES, GAIN_SCALES
 from .exceptions import CoopPinError, InvalidValue, SchedulerUnreachable, SweepError
 from .log import _atomic_write
 
@@ -85,6 +85,7 @@ _KINDS = {
     "float": "number", "int": "integer", "bool": "boolean", "str": "text",
     "float | None": "optional number", "int | None": "optional integer",
     "tuple[float, ...]": "numbers", "tuple[str, ...]": "texts",
+    "tuple[float, ...] | None": "optional numbers",
 }  # fmt: skip
 _NOT_SWEPT = {"plant": "sensors.NAME", "gains": "gains.NAME"}  # fields set through their parts
 
@@ -104,7 +105,19 @@ def parameters() -> dict[str, str]:
         }
 
     names = kinds(ExperimentConfig, "") | kinds(SensorConfig, "sensors.")
-    return names | {f"gains.{g}": "gain" for g in GAIN_NAMES} | {"seed": "integer"}
+    uncertainty = {f"uncertainty.{n}": names[n] for n in UNCERTAINTY_NAMES}
+    gains = {f"gains.{g}": "gain" for g in GAIN_NAMES + GAIN_SCALES}
+    return names | uncertainty | gains | {"seed": "integer"}
+
+
+# the scene file's [uncertainty] names: the ExperimentConfig fields of the same names
+UNCERTAINTY_NAMES = ("parameter_scale", "friction_estimate", "object_offset", "redundant_offset")
+
+
+def _robot_gain(name: str) -> bool:
+    """`gains.ROBOT.NAME`: one robot's gain (the robot is checked when the scene is built)."""
+    parts = name.split(".")
+    return len(parts) >= 3 and parts[0] == "gains" and parts[-1] in GAIN_NAMES + GAIN_SCALES
 
 
 def _type_name(hint: Any) -> str:
@@ -117,6 +130,8 @@ def _kind(name: str) -> str:
     known = parameters()
     if name in known:
         return known[name]
+    if _robot_gain(name):
+        return "gain"
     if name in _NOT_SWEPT:
         raise SweepError(f"sweep parameter '{name}' is set through its parts: {_NOT_SWEPT[name]}")
     gains = ", ".join(f"gains.{g}" for g in GAIN_NAMES)
@@ -252,6 +267,8 @@ def _config(point: Mapping[str, Any], base: Any) -> Any:
             gains[key[len("gains.") :]] = value
         elif key.startswith("sensors."):
             sensors[key[len("sensors.") :]] = value
+        elif key.startswith("uncertainty.") and key[len("uncertainty.") :] in UNCERTAINTY_NAMES:
+            settings[key[len("uncertainty.") :]] = value
         elif key in known:
             settings[key] = value
         else:

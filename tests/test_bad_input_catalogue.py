@@ -877,7 +877,8 @@ SETTINGS_CASES = [
         "unknown gain",
         lambda: ExperimentConfig(gains={"KK": 1.0}),
         GainError,
-        "gain 'KK' unknown; gains are alpha, beta, gamma, Lambda, ell, K, k_f, Gamma",
+        "gain 'KK' unknown; gains are alpha, beta, gamma, Lambda, ell, K, k_f, Gamma, K_scale, "
+        "Gamma_scale",
     ),
     (
         "gain text",

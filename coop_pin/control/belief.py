@@ -18,9 +18,8 @@ import pinocchio as pin
 from ..exceptions import SceneError
 from ..robots import load_robot
 from ..scene import Scene, friction_vector
+from ..scene.spec import NOMINAL_SCALE
 from .regressor import PinocchioRegressor
-
-NOMINAL_SCALE = 1.0 / 0.7  # Section V: the nominal parameters are the true ones / 0.7
 
 
 def scaled_model(model: pin.Model, factor: float) -> pin.Model:
@@ -42,7 +41,8 @@ class Belief:
         parameter_scale: theta_hat(0) from the true model's inertias times this (1: exact;
             the default 1/0.7 is Section V's nominal model, a 43 % error).
         sources: Per robot, a URDF of the same robot as its controller believes it (its C/G
-            parameters give theta_hat(0)); overrides `parameter_scale`; empty: use the scale.
+            parameters give theta_hat(0)); overrides `parameter_scale`; empty (or "" for a
+            robot): use the scale.
         friction_estimate: Initial viscous friction estimate of every joint [N m s/rad].
     """
 
@@ -71,6 +71,7 @@ class Belief:
                     f"belief sources: {len(self.sources)} given, one per robot needed "
                     f"({len(scene.robots)})"
                 )
+        if self.sources and self.sources[i]:
             believed = _belief_model(scene, i, self.sources[i])
         else:
             believed = scaled_model(scene.robots[i].model, self.parameter_scale)

@@ -6,32 +6,60 @@ positive definite (Gamma may be zero: adaptation off, the non-adaptive baseline)
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
 from ..exceptions import CoopPinError
+from ..scene import spec
 
 
 class GainError(CoopPinError, ValueError):
     """A gain has the wrong size or is not positive definite."""
 
 
-# the keywords of `Gains.build` (and of a policy's `overrides`, a sweep's `gains.NAME`)
-GAIN_NAMES = ("alpha", "beta", "gamma", "Lambda", "ell", "K", "k_f", "Gamma")
+# the keywords of `Gains.build` (and of a policy's `overrides`, a sweep's `gains.NAME`), as the
+# scene file names them (with the policies' multipliers K_scale and Gamma_scale)
+GAIN_NAMES = spec.GAIN_NAMES
+GAIN_SCALES = spec.GAIN_SCALES
 
 
-def check_gain_overrides(overrides: Mapping[str, Any]) -> None:
-    """Raise `GainError` for a name `Gains.build` does not take, or a value that is not numbers.
+def check_gain_overrides(overrides: Mapping[str, Any], robots: Sequence[str] = ()) -> None:
+    """Raise `GainError` for a name the policies do not take, or a value that is not numbers.
 
-    Sizes and definiteness depend on the robot and are checked by `Gains.build`.
+    A name is a gain or scale (`ell`, `K_scale`) for every robot, or `ROBOT.NAME` for one of
+    `robots` (any robot name when `robots` is empty). Sizes and definiteness depend on the robot
+    and are checked by `Gains.build`.
     """
-    for name, value in overrides.items():
-        if name not in GAIN_NAMES:
-            raise GainError(f"gain '{name}' unknown; gains are {', '.join(GAIN_NAMES)}")
-        _numbers(name, value)
+    known = GAIN_NAMES + GAIN_SCALES
+    for key, value in overrides.items():
+        robot, _, name = key.rpartition(".")
+        if robot and robots and robot not in robots:
+            raise GainError(f"gain '{key}' names robot '{robot}', which is not in {list(robots)}")
+        if name not in known:
+            raise GainError(f"gain '{key}' unknown; gains are {', '.join(known)}")
+        array = _numbers(key, value)
+        if name in GAIN_SCALES and (array.ndim != 0 or array < 0):
+            raise GainError(f"gain {key} must be one number >= 0, got {value!r}")
+
+
+def robot_overrides(overrides: Mapping[str, Any], robot: str) -> dict[str, Any]:
+    """The overrides that apply to `robot`: those for every robot, then its own (`ROBOT.NAME`)."""
+    shared = {k: v for k, v in overrides.items() if "." not in k}
+    own = {k.split(".", 1)[1]: v for k, v in overrides.items() if k.startswith(f"{robot}.")}
+    return shared | own
+
+
+def apply_scales(options: Mapping[str, Any], n: int) -> dict[str, Any]:
+    """`K_scale` and `Gamma_scale` applied to K and Gamma (`Gains.build`'s default K: 20 I)."""
+    result = {k: v for k, v in options.items() if k not in GAIN_SCALES}
+    if "K_scale" in options:
+        result["K"] = options["K_scale"] * _as_matrix("K", result.get("K", 20.0), n)
+    if "Gamma_scale" in options:
+        result["Gamma"] = options["Gamma_scale"] * _numbers("Gamma", result["Gamma"])
+    return result
 
 
 def _numbers(name: str, value: Any) -> np.ndarray:

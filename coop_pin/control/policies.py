@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..robots import RobotModel
-from .gains import Gains
+from .gains import Gains, apply_scales, robot_overrides
 from .regressor import PinocchioRegressor
 
 
@@ -66,7 +66,8 @@ class PaperGains:
     Attributes:
         adaptation_gain_scale: Multiplies Gamma (0: no adaptation).
         overrides: Replacements of `Gains.build` keywords (alpha, beta, gamma, Lambda, ell, K,
-            k_f, Gamma), applied last.
+            k_f, Gamma) and the multipliers K_scale, Gamma_scale, applied last; `ROBOT.NAME`
+            for one robot only (`gains.robot_overrides`).
     """
 
     adaptation_gain_scale: float = 1.0
@@ -81,8 +82,10 @@ class PaperGains:
     ) -> Gains:
         """The gains of `robot` holding its grasp on `task_axes`, starting at `q0`."""
         Gamma = self.adaptation_gain_scale * np.asarray(paper_adaptation_gain(regressor.names))
-        options: dict[str, Any] = {"Gamma": Gamma} | dict(self.overrides)
-        return Gains.build(robot.nq, len(task_axes), regressor.size, **options)
+        options: dict[str, Any] = {"Gamma": Gamma} | robot_overrides(self.overrides, robot.name)
+        return Gains.build(
+            robot.nq, len(task_axes), regressor.size, **apply_scales(options, robot.nq)
+        )
 
 
 @dataclass(frozen=True)
@@ -100,7 +103,8 @@ class InertiaScaledGains:
             internal mode of about 6 1/s; 1.0 is stable).
         adaptation_gain: Gamma of the heaviest joint's parameters, before the weighting.
         adaptation_gain_scale: Multiplies Gamma (0: no adaptation).
-        overrides: Replacements of `Gains.build` keywords, applied last.
+        overrides: Replacements of `Gains.build` keywords and the multipliers K_scale,
+            Gamma_scale, applied last (`ROBOT.NAME` for one robot only).
     """
 
     damping_per_inertia: float = 10.0
@@ -129,8 +133,10 @@ class InertiaScaledGains:
                 [self.gamma_force if a < 3 else self.gamma_moment for a in task_axes]
             ),
         }
-        options |= dict(self.overrides)
-        return Gains.build(robot.nq, len(task_axes), regressor.size, **options)
+        options |= robot_overrides(self.overrides, robot.name)
+        return Gains.build(
+            robot.nq, len(task_axes), regressor.size, **apply_scales(options, robot.nq)
+        )
 
 
 GainPolicy = PaperGains | InertiaScaledGains

@@ -32,9 +32,11 @@ def build_experiment(
 
     Args:
         scene: The built scene.
-        config: The run's settings (its controller part goes to `make_controllers`).
+        config: The run's settings (its controller part goes to `make_controllers`); the
+            experiment keeps them resolved against the scene (`ExperimentConfig.resolved`).
         desired: Desired signals along another trajectory than the scene's `[motion]`.
     """
+    config = config.resolved(scene.spec)  # the scene's [gains] and [uncertainty] filled in
     if desired is None:
         desired = desired_signals(scene, config.internal_force, config.literal_forces)
     dynamics = None
@@ -44,9 +46,9 @@ def build_experiment(
             config.plant.baumgarte,
         )  # fmt: skip
     plant = _plant(scene, config, dynamics)
-    offset = config.object_offset if config.mode == "A" else ()
+    offset = (config.object_offset or ()) if config.mode == "A" else ()
     q0, v0 = initial_state(
-        scene, desired, offset, config.redundant_offset, matched=config.exact_start
+        scene, desired, offset, config.redundant_offset or 0.0, matched=config.exact_start
     )
     plant.reset(q0, v0)
     controller_config = config.controller_config(scene)

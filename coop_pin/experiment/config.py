@@ -7,7 +7,8 @@ controller part into the `ControllerConfig` of `coop_pin.control.factory`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 from .. import validation
 from ..control.belief import NOMINAL_SCALE, Belief
@@ -16,7 +17,7 @@ from ..control.gains import check_gain_overrides
 from ..control.policies import GAIN_POLICIES
 from ..exceptions import InvalidValue, SceneError
 from ..plant.plant import PlantConfig
-from ..scene import Scene
+from ..scene import Scene, SceneSpec
 from ..validation import reported_as
 
 LOOPS = ("sampled", "continuous")
@@ -43,13 +44,17 @@ class ExperimentConfig:
             law fed the true joint velocities instead of the observer's) or "finite_difference"
             (fed backward differences of the encoder readings, the velocity sensor it replaces).
         parameter_scale: theta_hat(0) = parameters of the plant scaled by this (1/0.7: nominal).
+            None (as the four below): the scene's `[uncertainty]` value (`UncertaintySpec`,
+            whose defaults are Section V's); `resolved` fills them in.
         belief_sources: Per robot, a URDF of the same robot as the controller believes it (its
             C/G parameters give theta_hat(0); M stays the plant's, Assumption 3). Overrides
-            `parameter_scale`; empty: use the scale.
+            `parameter_scale`; empty: the scene robots' `belief_urdf`.
         friction_estimate: Initial friction estimates [N m s/rad].
         adaptation_gain_scale: Multiplies the gain policy's adaptation gain Gamma;
             `gains["Gamma"]` replaces it.
-        gains: Overrides of the gain policy's `Gains.build` keywords (alpha, beta, ..., Gamma).
+        gains: Overrides of the gain policy's `Gains.build` keywords (alpha, beta, ..., Gamma)
+            and multipliers (K_scale, Gamma_scale), over the scene's `[gains]`; `ROBOT.NAME`
+            for one robot.
         object_offset: Initial error [x, y, theta] added to a planar object's desired pose in
             Mode A (free objects start on their desired pose).
         redundant_offset: Initial error added to each robot's last joint [rad].
@@ -67,13 +72,13 @@ class ExperimentConfig:
     plant: PlantConfig = field(default_factory=PlantConfig)
     simulator: str = "pinocchio"
     baseline: str = "none"
-    parameter_scale: float = NOMINAL_SCALE
+    parameter_scale: float | None = None
     belief_sources: tuple[str, ...] = ()
-    friction_estimate: float = 0.0
+    friction_estimate: float | None = None
     adaptation_gain_scale: float = 1.0
     gains: dict = field(default_factory=dict)
-    object_offset: tuple[float, ...] = (0.03, -0.03, 0.05)
-    redundant_offset: float = 0.05
+    object_offset: tuple[float, ...] | None = None
+    redundant_offset: float | None = None
     internal_force: float | None = None
     literal_forces: bool = False
     exact_start: bool = False
@@ -108,11 +113,13 @@ class ExperimentConfig:
         validation.bounded(self.duration, "duration", above=0.0, unit="s")
         validation.bounded(self.control_period, "control_period", above=0.0, unit="s")
         for name in ("parameter_scale", "friction_estimate", "redundant_offset"):
-            validation.number(getattr(self, name), name)
+            if getattr(self, name) is not None:
+                validation.number(getattr(self, name), name)
         validation.bounded(
             self.adaptation_gain_scale, "adaptation_gain_scale", at_least=0.0
         )  # 0: no adaptation
-        validation.vector(self.object_offset, "object_offset", unit="m, m, rad")
+        if self.object_offset is not None:
+            validation.vector(self.object_offset, "object_offset", unit="m, m, rad")
         if self.internal_force is not None:
             validation.number(self.internal_force, "internal_force", unit="N")
         for flag in ("literal_forces", "exact_start"):
@@ -120,16 +127,44 @@ class ExperimentConfig:
                 raise InvalidValue(flag, f"must be true or false, got {getattr(self, flag)!r}")
         check_gain_overrides(self.gains)
 
+    def resolved(self, spec: SceneSpec) -> ExperimentConfig:
+        """These settings with the scene's filled in.
+
+        `[uncertainty]` where a value is None; the scene's `[gains]` and each robot's under these
+        `gains`; the robots' `belief_urdf` where `belief_sources` is empty.
+        """
+        robots = [r.name for r in spec.robots]
+        with reported_as(SceneError, "ExperimentConfig."):
+            check_gain_overrides(self.gains, robots)
+        u = spec.uncertainty
+        scene_gains = dict(spec.gains) | {
+            f"{r.name}.{k}": v for r in spec.robots for k, v in r.gains.items()
+        }
+        beliefs = tuple(r.belief_urdf for r in spec.robots)
+        return replace(
+            self,
+            parameter_scale=_either(self.parameter_scale, u.parameter_scale),
+            friction_estimate=_either(self.friction_estimate, u.friction_estimate),
+            object_offset=tuple(_either(self.object_offset, u.object_offset)),
+            redundant_offset=_either(self.redundant_offset, u.redundant_offset),
+            gains=scene_gains | dict(self.gains),
+            belief_sources=self.belief_sources or (beliefs if any(beliefs) else ()),
+        )
+
     @property
     def velocity_source(self) -> str:
         """What the controllers' velocity comes from: "observer" unless a baseline says."""
         return VELOCITY_SOURCE.get(self.baseline, "observer")
 
     def belief(self) -> Belief:
-        """The controllers' initial estimates these settings ask for."""
+        """The controllers' initial estimates these settings ask for (None: Section V's)."""
         if self.exact_start:
             return Belief.exact()
-        return Belief(self.parameter_scale, tuple(self.belief_sources), self.friction_estimate)
+        return Belief(
+            _either(self.parameter_scale, NOMINAL_SCALE),
+            tuple(self.belief_sources),
+            _either(self.friction_estimate, 0.0),
+        )
 
     def controller_config(self, scene: Scene) -> ControllerConfig:
         """The controller factory's configuration: the scene's gain policy with these overrides."""
@@ -145,3 +180,8 @@ class ExperimentConfig:
             adaptation=self.baseline != "no_adaptation",
             control_period=self.control_period,
         )
+
+
+def _either(value: Any, default: Any) -> Any:
+    """`value`, or `default` where it is None."""
+    return default if value is None else value

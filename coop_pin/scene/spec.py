@@ -9,8 +9,9 @@ the field's name, which `build_scene` reports with the robot and the TOML reader
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 from .. import validation
 from ..exceptions import InvalidValue
@@ -22,6 +23,10 @@ GRASP_TYPES: tuple[str, ...] = ("point", "weld")
 # `MotionSpec.kind`: waypoints, or a closed-form trajectory of `coop_pin.desired.motion`
 MOTION_KINDS: tuple[str, ...] = ("waypoints", "paper")
 REDUNDANCIES: tuple[str, ...] = ("hold", "align")
+# the law's gains (`coop_pin.control.gains.Gains.build`), and two multipliers of a policy's own
+GAIN_NAMES: tuple[str, ...] = ("alpha", "beta", "gamma", "Lambda", "ell", "K", "k_f", "Gamma")
+GAIN_SCALES: tuple[str, ...] = ("K_scale", "Gamma_scale")
+NOMINAL_SCALE = 1.0 / 0.7  # Section V: the nominal parameters are the true ones / 0.7
 
 
 @dataclass(frozen=True)
@@ -41,6 +46,10 @@ class RobotSpec:
         tool_xyz: Position of the tool frame in `grasp_frame` [m]: the robot holds the object (and
             senses the wrench) there. Zero with zero `tool_rpy`: `grasp_frame` itself.
         tool_rpy: Orientation of the tool frame in `grasp_frame` (roll, pitch, yaw) [rad].
+        gains: This robot's gain overrides (names of `GAIN_NAMES` and `GAIN_SCALES`), over the
+            scene's `gains`.
+        belief_urdf: A URDF of this robot as its controller believes it (theta_hat(0) from its
+            parameters); "": the true model scaled by the scene's `parameter_scale`.
     """
 
     name: str
@@ -54,6 +63,27 @@ class RobotSpec:
     friction: tuple[float, ...] | float = 0.0
     tool_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
     tool_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gains: Mapping[str, Any] = field(default_factory=dict)
+    belief_urdf: str = ""
+
+
+@dataclass(frozen=True)
+class UncertaintySpec:
+    """What the controllers do not know at the start (theory §4.7).
+
+    Attributes:
+        parameter_scale: theta_hat(0) from the true inertias times this (Section V: 1/0.7, a
+            43 % error; 1: exact).
+        friction_estimate: Initial viscous friction estimate of every joint [N m s/rad].
+        object_offset: Start error (x, y, theta) of a planar object off its desired pose [m, rad]
+            (a free object starts on it).
+        redundant_offset: Start error of each robot's last joint [rad].
+    """
+
+    parameter_scale: float = NOMINAL_SCALE
+    friction_estimate: float = 0.0
+    object_offset: tuple[float, ...] = (0.03, -0.03, 0.05)
+    redundant_offset: float = 0.05
 
 
 @dataclass(frozen=True)
@@ -132,7 +162,9 @@ class SceneSpec:
     """Robots around one object, the grasps that close the chain, gravity [m/s^2], a motion.
 
     `gain_policy` names how the controllers' gains are chosen (`coop_pin.control.policies`):
-    "inertia_scaled" (any robot) or "paper" (Section V's gains).
+    "inertia_scaled" (any robot) or "paper" (Section V's gains); `gains` overrides the policy's
+    values for every robot (`RobotSpec.gains` for one); `uncertainty` is what the controllers
+    start without knowing.
     """
 
     name: str
@@ -143,6 +175,8 @@ class SceneSpec:
     description: str = field(default="", compare=False)
     motion: MotionSpec | None = None
     gain_policy: str = "inertia_scaled"
+    gains: Mapping[str, Any] = field(default_factory=dict)
+    uncertainty: UncertaintySpec = field(default_factory=UncertaintySpec)
 
 
 def check_robot(robot: RobotSpec) -> None:
@@ -157,6 +191,9 @@ def check_robot(robot: RobotSpec) -> None:
     validation.vector(robot.base_rpy, "base_rpy", 3, "rad")
     validation.vector(robot.tool_xyz, "tool_xyz", 3, "m")
     validation.vector(robot.tool_rpy, "tool_rpy", 3, "rad")
+    check_gains(robot.gains)
+    if not isinstance(robot.belief_urdf, str):
+        raise InvalidValue("belief_urdf", f"must be a URDF path, got {robot.belief_urdf!r}")
     validation.texts(robot.locked_joints, "locked_joints")
     validation.texts(robot.package_dirs, "package_dirs", unique=False)
     if robot.posture is not None:
@@ -170,6 +207,42 @@ def check_robot(robot: RobotSpec) -> None:
             "friction",
             f"must be >= 0 [N m s/rad] (one value, or one per joint), got {robot.friction}",
         )
+
+
+def check_gains(gains: Mapping[str, Any], key: str = "gains") -> None:
+    """Raise `InvalidValue` for a gain name the law does not take or a value that is not numbers.
+
+    A gain is a number (times I), a list (a diagonal) or a matrix; sizes and definiteness depend on
+    the robot and are checked when its gains are built.
+    """
+    if not isinstance(gains, Mapping):
+        raise InvalidValue(key, f"must be a table of gains, got {gains!r}")
+    known = GAIN_NAMES + GAIN_SCALES
+    for name, value in gains.items():
+        if name not in known:
+            raise InvalidValue(f"{key}.{name}", f"unknown gain; gains are {', '.join(known)}")
+        rows = value if validation.is_list(value) else [value]
+        items = [x for row in rows for x in (row if validation.is_list(row) else [row])]
+        try:
+            for item in items:
+                validation.number(item, f"{key}.{name}")
+        except InvalidValue:
+            raise InvalidValue(
+                f"{key}.{name}",
+                f"must be a finite number, a list of numbers or a matrix, got {value!r}",
+            ) from None
+        if name in GAIN_SCALES and (validation.is_list(value) or value < 0):
+            raise InvalidValue(f"{key}.{name}", f"must be one number >= 0, got {value!r}")
+
+
+def check_uncertainty(uncertainty: UncertaintySpec) -> None:
+    """Raise `InvalidValue` (key: the field) for an uncertainty that cannot be right."""
+    validation.bounded(uncertainty.parameter_scale, "parameter_scale", above=0.0)
+    validation.bounded(
+        uncertainty.friction_estimate, "friction_estimate", at_least=0.0, unit="N m s/rad"
+    )
+    validation.vector(uncertainty.object_offset, "object_offset", unit="m, m, rad")
+    validation.number(uncertainty.redundant_offset, "redundant_offset", "rad")
 
 
 def check_object(obj: ObjectSpec) -> None:
@@ -235,6 +308,8 @@ def check_scene_values(spec: SceneSpec) -> None:
     validation.text(spec.name, "name")
     validation.vector(spec.gravity, "gravity", 3, "m/s^2")
     validation.text(spec.gain_policy, "gain_policy")
+    check_gains(spec.gains)
+    check_uncertainty(spec.uncertainty)
 
 
 def _tuples(values: dict, keys: tuple[str, ...]) -> dict:
@@ -267,6 +342,8 @@ def spec_from_dict(data: dict) -> SceneSpec:
         description=data.get("description", ""),
         motion=_motion_from_dict(data.get("motion")),
         gain_policy=data.get("gain_policy", "inertia_scaled"),
+        gains=dict(data.get("gains", {})),
+        uncertainty=UncertaintySpec(**_tuples(data.get("uncertainty", {}), ("object_offset",))),
     )
 
 

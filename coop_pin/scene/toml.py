@@ -24,6 +24,8 @@ Format (paths are relative to the file):
     friction = 0.0              # or one value per joint [N m s/rad]
     tool_xyz = [0.0, 0.0, 0.0]  # optional tool frame in grasp_frame [m]; it holds and senses
     tool_rpy = [0.0, 0.0, 0.0]
+    gains = { K_scale = 1.0 }   # optional: this robot's gain overrides (as in [gains])
+    belief_urdf = ""            # optional: the robot as its controller believes it (a URDF)
 
     [[grasps]]
     robot = "left"
@@ -31,6 +33,17 @@ Format (paths are relative to the file):
     type = "weld"               # or "point"
     object_point = [0.0, 0.0, 0.0]  # ... or (and) a point / pose in it [m]: without
     object_rpy = [0.0, 0.0, 0.0]    # object_frame, in the object's root link
+
+    [gains]                     # optional: overrides of the gain policy's values, every robot
+    ell = 100.0                 # alpha, beta, gamma, Lambda, ell, K, k_f, Gamma: a number (x I),
+    K_scale = 1.0               # a list (a diagonal) or a matrix; K_scale and Gamma_scale
+    Gamma_scale = 1.0           # multiply the policy's K and Gamma
+
+    [uncertainty]               # optional: what the controllers start without knowing
+    parameter_scale = 1.4286    # theta_hat(0) = true parameters x this (1/0.7, Section V)
+    friction_estimate = 0.0     # [N m s/rad]
+    object_offset = [0.03, -0.03, 0.05]  # planar object's start error [m, m, rad]
+    redundant_offset = 0.05     # start error of each robot's last joint [rad]
 
     [motion]                    # optional: what `coop-pin run` makes the object do
     kind = "waypoints"          # or "paper" (Section V's trajectory: no times, poses)
@@ -42,6 +55,8 @@ Format (paths are relative to the file):
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import re
 import tomllib
 from collections.abc import Callable, Iterator, Mapping
@@ -52,16 +67,20 @@ from typing import Any
 from ..exceptions import InvalidValue, SceneFileError
 from .build import resolve_source
 from .spec import (
+    GAIN_NAMES,
+    GAIN_SCALES,
     GraspSpec,
     MotionSpec,
     ObjectSpec,
     RobotSpec,
     SceneSpec,
+    UncertaintySpec,
     check_grasp,
     check_motion,
     check_object,
     check_robot,
     check_scene_values,
+    check_uncertainty,
 )
 
 # key -> (checker, required). A checker returns the converted value or raises TypeError(expected).
@@ -109,6 +128,31 @@ def _number_or_numbers(value: Any) -> float | tuple[float, ...]:
             raise TypeError("a number or a list of numbers") from None
 
 
+def _gain(value: Any) -> Any:
+    """A gain as the file gives it: a number, a list of numbers (a diagonal) or a matrix."""
+    if isinstance(value, list) and value and all(isinstance(row, list) for row in value):
+        return [list(_numbers(row)) for row in value]
+    if isinstance(value, list):
+        return list(_numbers(value))
+    try:
+        return _number(value)
+    except TypeError:
+        raise TypeError("a number, a list of numbers (a diagonal) or a matrix") from None
+
+
+_GAINS = {name: (_gain, False) for name in GAIN_NAMES + GAIN_SCALES}
+
+
+def _gain_table(value: Any) -> dict[str, Any]:
+    """A robot's `gains = { ... }`: known names, gain values."""
+    if not isinstance(value, dict):
+        raise TypeError("a table of gains, e.g. { K_scale = 2.0 }")
+    unknown = [k for k in value if k not in _GAINS]
+    if unknown:
+        raise TypeError(f"gains named {', '.join(GAIN_NAMES + GAIN_SCALES)} (not {unknown[0]!r})")
+    return {k: _gain(v) for k, v in value.items()}
+
+
 _TOP = {
     "name": (_str, True),
     "gravity": (_vec3, False),
@@ -134,6 +178,14 @@ _ROBOT = {
     "friction": (_number_or_numbers, False),
     "tool_xyz": (_vec3, False),
     "tool_rpy": (_vec3, False),
+    "gains": (_gain_table, False),
+    "belief_urdf": (_str, False),
+}
+_UNCERTAINTY = {
+    "parameter_scale": (_number, False),
+    "friction_estimate": (_number, False),
+    "object_offset": (_numbers, False),
+    "redundant_offset": (_number, False),
 }
 _GRASP = {
     "robot": (_str, True),
@@ -150,7 +202,7 @@ _MOTION = {
     "redundancy": (_str, False),
     "align_offsets": (_numbers, False),
 }
-_TABLES = {"object", "robots", "grasps", "motion"}
+_TABLES = {"object", "robots", "grasps", "motion", "gains", "uncertainty"}
 _TOML_KEYS = {"source": "urdf"}  # spec field -> its key in the file, where they differ
 
 
@@ -237,6 +289,8 @@ def _robots(path: Path, data: Any, lines: _Lines) -> tuple[RobotSpec, ...]:
     for i, entry in enumerate(data):
         values = _read_table(path, entry, _ROBOT, f"robots[{i}]", lines, "robots", i)
         values["source"] = resolve_source(values.pop("urdf"), path.parent)
+        if values.get("belief_urdf"):
+            values["belief_urdf"] = resolve_source(values["belief_urdf"], path.parent)
         robot = RobotSpec(**values)
         with _at_line(path, f"robots[{i}]", lines, "robots", i):
             check_robot(robot)
@@ -303,6 +357,8 @@ def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
         object=obj,
         grasps=_grasps(path, data["grasps"], lines),
         motion=_motion(path, data, lines, obj.root_joint, len(robots)),
+        gains=_read_table(path, data.get("gains", {}), _GAINS, "gains", lines, "gains"),
+        uncertainty=_uncertainty(path, data, lines),
         **top,
     )
     with _at_line(path, "", lines):
@@ -325,6 +381,17 @@ def _motion(
     with _at_line(path, "motion", lines, "motion"):
         check_motion(motion, root_joint, robots)
     return motion
+
+
+def _uncertainty(path: Path, data: dict, lines: _Lines) -> UncertaintySpec:
+    """The `[uncertainty]` table (defaults: Section V's, `UncertaintySpec`)."""
+    fields = _read_table(
+        path, data.get("uncertainty", {}), _UNCERTAINTY, "uncertainty", lines, "uncertainty"
+    )
+    uncertainty = UncertaintySpec(**fields)
+    with _at_line(path, "uncertainty", lines, "uncertainty"):
+        check_uncertainty(uncertainty)
+    return uncertainty
 
 
 def load_scene_toml(path: Path | str) -> SceneSpec:
@@ -351,3 +418,48 @@ def load_scene_toml(path: Path | str) -> SceneSpec:
             line,
         ) from None
     return parse_scene_toml(text, path)
+
+
+def _toml_value(value: Any) -> str:
+    """A value as TOML: a string, a number, a list (of lists) or an inline table."""
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(float(value)) if isinstance(value, float) else str(value)
+    if isinstance(value, Mapping):
+        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + " }"
+    return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+
+
+def _toml_table(header: str, values: Mapping[str, Any]) -> list[str]:
+    """`[header]` and its `key = value` lines (None values left out)."""
+    lines = [header] if header else []
+    for key, value in values.items():
+        if value is not None:
+            lines.append(f"{_TOML_KEYS.get(key, key)} = {_toml_value(value)}")
+    return lines + [""]
+
+
+def scene_toml(spec: SceneSpec) -> str:
+    """The scene as a file `load_scene_toml` reads back to the same spec (paths absolute)."""
+    top: dict[str, Any] = {"name": spec.name, "description": spec.description or None}
+    top |= {"gravity": spec.gravity, "gain_policy": spec.gain_policy}
+    lines = _toml_table("", top)
+    lines += _toml_table("[gains]", spec.gains)
+    lines += _toml_table("[uncertainty]", dataclasses.asdict(spec.uncertainty))
+    lines += _toml_table("[object]", dataclasses.asdict(spec.object))
+    for robot in spec.robots:
+        values = dataclasses.asdict(robot)
+        values["gains"] = values["gains"] or None
+        values["belief_urdf"] = values["belief_urdf"] or None
+        lines += _toml_table("[[robots]]", values)
+    for grasp in spec.grasps:
+        lines += _toml_table("[[grasps]]", dataclasses.asdict(grasp))
+    if spec.motion is not None:
+        motion = dataclasses.asdict(spec.motion)
+        if spec.motion.kind != "waypoints":  # a named trajectory has no times and poses
+            motion = {k: v for k, v in motion.items() if k not in ("times", "poses")}
+        lines += _toml_table("[motion]", motion)
+    return "\n".join(lines)
