@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .exceptions import SceneError
-from .geometry import consistent_state, object_configuration
+from .geometry import grasp_targets, object_configuration
+from .postures import PostureChoice, find_posture
 from .scene import Scene, SceneSpec, build_scene
 from .scene.summary import describe_scene
 
@@ -26,12 +28,34 @@ def check_scene(spec: SceneSpec) -> str:
     """
     scene = build_scene(spec)
     lines = [describe_scene(scene)]
-    q_object = object_configuration(scene, spec.object.position, spec.object.rpy)
-    consistent_state(scene, q_object, np.zeros(scene.object.model.nv))
-    lines.append("  grasps close at the object's initial pose: ok")
-    if spec.motion is not None:
-        lines.extend(_motion_checks(scene))
+    if spec.motion is None:
+        q_object = object_configuration(scene, spec.object.position, spec.object.rpy)
+        targets = [t for t, _ in grasp_targets(scene, q_object, np.zeros(scene.object.model.nv))]
+        where = "at the object's pose"
+        postures = [
+            find_posture(robot, grasp.task_axes, target, robot_spec.posture, where)
+            for robot, grasp, target, robot_spec in zip(
+                scene.robots, scene.grasps, targets, spec.robots, strict=True
+            )
+        ]
+        lines.append("  grasps close at the object's initial pose: ok")
+        lines.extend(_posture_lines(scene, postures))
+        return "\n".join(lines)
+    lines.extend(_motion_checks(scene))
     return "\n".join(lines)
+
+
+def _posture_lines(scene: Scene, postures: Sequence[PostureChoice]) -> list[str]:
+    """Each robot's start posture, as a `posture = [...]` line to freeze it with."""
+    lines = []
+    for robot, choice in zip(scene.robots, postures, strict=True):
+        how = "given" if choice.seed == "given" else f"found from the {choice.seed} seed"
+        lines.append(
+            f"  {robot.name}: start posture {how} (manipulability {choice.manipulability:.3g}, "
+            f"{100 * choice.limit_margin:.0f} % of a range from a joint limit); to freeze it:"
+        )
+        lines.append(f"    posture = {np.round(choice.q, 6).tolist()}")
+    return lines
 
 
 def _motion_checks(scene: Scene) -> list[str]:
@@ -40,10 +64,12 @@ def _motion_checks(scene: Scene) -> list[str]:
     from .experiment import ExperimentConfig, scene_experiment
 
     experiment = scene_experiment(scene, ExperimentConfig(duration=0.1))
+    lines = ["  grasps close on the desired path at t = 0: ok"]
+    lines.extend(_posture_lines(scene, experiment.desired.start_postures()))
     end = motion_duration(scene)
     times = np.linspace(0.0, end, 81)
     path = [experiment.desired(t) for t in times]  # raises DesiredPathError with robot and time
-    lines = [f"  desired path 0-{end:g} s (81 samples): reachable, not singular"]
+    lines.append(f"  desired path 0-{end:g} s (81 samples): reachable, not singular")
     lines.extend(_force_consistency(experiment, times[::2]))
     for i, controller in enumerate(experiment.laws()):
         configurations = [p[i].q for p in path[::10]]

@@ -144,3 +144,79 @@ def test_arm_pairs_without_postures_carry_the_box(name):
     last_second = result.arrays["t"] >= 3.0
     assert position[last_second].max() < 2e-3
     assert orientation[last_second].max() < 5e-3
+
+
+def _paper_file(tmp_path, **replacements):
+    """The paper scene as a file (`scene_toml`), with lines replaced; its path."""
+    from coop_pin.scene.toml import scene_toml
+
+    text = scene_toml(builtin_scene("paper"))
+    for old, new in replacements.items():
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path / "scene.toml"
+    path.write_text(text)
+    return str(path)
+
+
+def _bar_at(tmp_path, position):
+    """The paper's robots around the bar at rest at `position` (no motion)."""
+    from coop_pin.scene.toml import scene_toml
+
+    spec = replace(builtin_scene("paper"), motion=None)
+    spec = replace(spec, object=replace(spec.object, position=position))
+    spec = replace(spec, robots=tuple(replace(r, posture=None) for r in spec.robots))
+    path = tmp_path / "bar.toml"
+    path.write_text(scene_toml(spec))
+    return str(path)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (
+            lambda tmp: _bar_at(tmp, (2.5, 0.0, 0.0)),  # grasp_1 at (2, 0): the arm straight
+            "robot 'robot1': every posture that closes its grasp at the object's pose is singular",
+        ),
+        (
+            lambda tmp: _bar_at(tmp, (3.0, 2.0, 0.0)),
+            "robot 'robot1': its grasp at the object's pose is out of reach: 3.202 m from its "
+            "first joint, which its links reach only to 2.000 m",
+        ),
+        (
+            lambda tmp: _paper_file(
+                tmp,
+                **{
+                    'kind = "paper"': 'kind = "waypoints"\ntimes = [0.0, '
+                    "nan]\nposes = [[1.25, 1.0, 0.0], [1.3, 1.0, 0.0]]"
+                },
+            ),
+            "key 'motion.times': must be a list of finite numbers [s], got (0.0, nan)",
+        ),
+        (
+            lambda tmp: _paper_file(
+                tmp, **{'object_frame = "grasp_2"': 'object_frame = "grasp_1"'}
+            ),
+            "robots 'robot1' and 'robot2' hold the object at the same point",
+        ),
+    ],
+    ids=["singular start", "out of reach", "NaN time", "one point twice"],
+)
+def test_check_refusals_exit_2_with_one_line(tmp_path, capsys, make, message):
+    from coop_pin.cli import main
+
+    path = make(tmp_path)
+    assert main(["check", path]) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert err.count("\n") == 1 and err.startswith("coop-pin: error: ")
+
+
+def test_check_prints_the_found_posture_to_freeze(capsys):
+    from coop_pin.cli import main
+
+    assert main(["check", str(SCENES / "xarm7_pair.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "left: start posture found from the" in out
+    frozen = [line.strip() for line in out.splitlines() if line.strip().startswith("posture = [")]
+    assert len(frozen) == 2
