@@ -22,8 +22,10 @@ from coop_pin.simulate import simulate_sampled
 
 KEYS = ["name", "urdf", "grasp_frame", "root_joint", "position", "rpy", "base_position",
         "posture", "friction", "robot", "object_frame", "type", "times", "poses", "gravity",
-        "internal_force", "locked_joints", "colour", "x"]  # fmt: skip
-TABLES = ["object", "robots", "grasps", "motion", "extra"]
+        "internal_force", "locked_joints", "colour", "x", "tool_xyz", "tool_rpy", "object_point",
+        "object_rpy", "gains", "belief_urdf", "ell", "K", "K_scale", "Gamma_scale",
+        "parameter_scale", "friction_estimate", "object_offset", "redundant_offset"]  # fmt: skip
+TABLES = ["object", "robots", "grasps", "motion", "extra", "gains", "uncertainty"]
 
 scalars = st.one_of(
     st.text(max_size=8), st.integers(-5, 5), st.floats(), st.booleans(),
@@ -90,9 +92,13 @@ spec_values = st.one_of(
     st.lists(numbers, max_size=7).map(tuple), st.lists(st.text(max_size=3), max_size=3).map(tuple),
     st.lists(st.lists(numbers, max_size=7).map(tuple), max_size=4).map(tuple),
     st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3).map(tuple),  # plausible: builds run
+    st.dictionaries(st.sampled_from(["ell", "K", "KK", "K_scale"]), numbers, max_size=2),
 )  # fmt: skip
 ROBOT_FIELDS = ["name", "source", "grasp_frame", "base_position", "base_rpy", "locked_joints",
-                "package_dirs", "posture", "friction"]  # fmt: skip
+                "package_dirs", "posture", "friction", "tool_xyz", "tool_rpy", "gains",
+                "belief_urdf"]  # fmt: skip
+GRASP_FIELDS = ["robot", "object_frame", "type", "object_point", "object_rpy"]
+UNCERTAINTY_FIELDS = ["parameter_scale", "friction_estimate", "object_offset", "redundant_offset"]
 OBJECT_FIELDS = ["source", "root_joint", "position", "rpy", "name"]
 MOTION_FIELDS = ["times", "poses", "internal_force", "redundancy", "align_offsets", "kind"]
 WAYPOINTS = MotionSpec(times=(0.0, 1.0), poses=((1.25, 1.0, 0.0), (1.2, 1.05, 0.1)))
@@ -102,7 +108,11 @@ WAYPOINTS = MotionSpec(times=(0.0, 1.0), poses=((1.25, 1.0, 0.0), (1.2, 1.05, 0.
 def spec_changes(draw):
     spec = paper_scene()
     for _ in range(draw(st.integers(1, 3))):
-        part = draw(st.sampled_from(["robot", "object", "motion", "gravity"]))
+        part = draw(
+            st.sampled_from(
+                ["robot", "object", "motion", "gravity", "grasp", "uncertainty", "gains"]
+            )
+        )
         value = draw(spec_values)
         if part == "robot":
             i = draw(st.integers(0, 1))
@@ -117,6 +127,16 @@ def spec_changes(draw):
             spec = replace(
                 spec, motion=replace(WAYPOINTS, **{draw(st.sampled_from(MOTION_FIELDS)): value})
             )
+        elif part == "grasp":
+            i = draw(st.integers(0, 1))
+            grasps = list(spec.grasps)
+            grasps[i] = replace(grasps[i], **{draw(st.sampled_from(GRASP_FIELDS)): value})
+            spec = replace(spec, grasps=tuple(grasps))
+        elif part == "uncertainty":
+            field = draw(st.sampled_from(UNCERTAINTY_FIELDS))
+            spec = replace(spec, uncertainty=replace(spec.uncertainty, **{field: value}))
+        elif part == "gains":
+            spec = replace(spec, gains=value)
         else:
             spec = replace(spec, gravity=value)
     return spec
@@ -130,6 +150,7 @@ def spec_changes(draw):
 def test_random_values_in_a_spec_raise_only_our_errors(spec):
     try:
         build_scene(spec)
+        ExperimentConfig(duration=0.01).resolved(spec)  # the scene's gains and uncertainty
     except CoopPinError:
         pass
 
