@@ -220,3 +220,15 @@ def test_check_prints_the_found_posture_to_freeze(capsys):
     assert "left: start posture found from the" in out
     frozen = [line.strip() for line in out.splitlines() if line.strip().startswith("posture = [")]
     assert len(frozen) == 2
+
+
+def test_an_object_position_beside_a_motion_must_be_its_first_pose(tmp_path):
+    from coop_pin import SceneFileError
+
+    text = (SCENES / "xarm7_pair.toml").read_text()
+    path = tmp_path / "moved.toml"
+    path.write_text(text.replace("position = [0.0, 0.0, 0.4]", "position = [0.0, 0.0, 0.5]"))
+    line = path.read_text().splitlines().index("position = [0.0, 0.0, 0.5]") + 1
+    with pytest.raises(SceneFileError, match=rf"moved.toml:{line}: key 'object.position': .*first"):
+        load_scene_toml(path)
+    assert load_scene_toml(SCENES / "xarm7_pair.toml").object.position == (0.0, 0.0, 0.4)

@@ -363,7 +363,35 @@ def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
     )
     with _at_line(path, "", lines):
         check_scene_values(spec)
+    _check_start_pose(path, data["object"], spec, lines)
     return spec
+
+
+def _check_start_pose(path: Path, given: dict, spec: SceneSpec, lines: _Lines) -> None:
+    """An `[object]` position or rpy given beside waypoints must be their first pose.
+
+    With a motion the object starts on it (plus `[uncertainty].object_offset`); a different
+    position in the file would be silently unused.
+    """
+    motion = spec.motion
+    if motion is None or motion.kind != "waypoints" or not motion.poses:
+        return
+    first = motion.poses[0]
+    planar = spec.object.root_joint == "planar"
+    start = {
+        "position": first[:2] if planar else first[:3],
+        "rpy": first[2:] if planar else first[3:],
+    }
+    for key in ("position", "rpy"):
+        value = getattr(spec.object, key)
+        value = value[2:] if planar and key == "rpy" else value[:2] if planar else value
+        if key in given and max(abs(a - b) for a, b in zip(value, start[key], strict=True)) > 1e-9:
+            raise SceneFileError(
+                path, f"object.{key}",
+                f"{list(value)} is not the motion's first pose {list(start[key])}: with a [motion] "
+                "the object starts on it; remove the key or make them equal",
+                lines.of(key, "object"),
+            )  # fmt: skip
 
 
 def _motion(
