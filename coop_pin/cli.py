@@ -325,7 +325,7 @@ def _argument_value(check: Callable[[str], Any], value: Any, option: str) -> Non
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     """The main job: the scene's summary, then the paper's Section V run into runs/paper."""
-    _cmd_describe(args)
+    print(describe_scene(build_scene(load_scene_spec(args.scene))))
     status = _cmd_run(args)
     folder = Path(args.out or f"runs/{Path(args.scene).stem}").resolve()
     print(f"figures: {folder}/fig1_object.png ... fig4_torque.png; log: {folder}/trajectory.npz")
