@@ -184,7 +184,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     with RunFolder(args.run_dir) as folder:
         run = folder.read()
         try:
-            paths = write_figures(run.arrays, run.robots, folder.path, dir_fd=folder.fd)
+            paths = write_figures(run.arrays, run.metadata, folder.path, dir_fd=folder.fd)
         except OutputWriteError as e:
             if e.errno != errno.ENOENT:
                 raise

@@ -71,6 +71,7 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
                 "grasp_frame": robot.grasp_frame,
                 "grasp_type": scene.grasps[i].type,
                 "task_axes": list(scene.grasps[i].task_axes),
+                "effort_limit": robot.model.effortLimit.tolist(),  # [N m], for the figures
                 "true_friction": friction_vector(scene)[start : start + robot.nq].tolist(),
             }
             | law
@@ -237,7 +238,7 @@ class _RunFiles:
             if figures and self.robots and samples > 1:
                 from .plots import write_figures
 
-                write_figures(self.arrays, self.robots, writer.staging)
+                write_figures(self.arrays, self.metadata, writer.staging)
             writer.commit(samples)
 
     def rescue(self, error: OutputWriteError, target: Path) -> OutputWriteError:

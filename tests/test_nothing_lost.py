@@ -169,7 +169,7 @@ def test_plot_writes_into_the_folder_it_read_even_if_it_is_replaced(short_run, t
         run = folder.read()
         assert run_cli(out, "--no-plots") == 0  # another run takes the folder's place
         with pytest.raises(OutputWriteError) as error:  # the folder read is gone
-            write_figures(run.arrays, run.robots, folder.path, dir_fd=folder.fd)
+            write_figures(run.arrays, run.metadata, folder.path, dir_fd=folder.fd)
     assert error.value.errno == errno.ENOENT
     assert not list(out.glob("*.png"))  # the new run got none of the old run's figures
 

@@ -1,0 +1,115 @@
+"""Every figure of a run, written whole into its folder.
+
+A planar scene gets the paper's Figs. 1-4 (`fig1_object.png` ... `fig4_torque.png`, of the first
+robot, as in the paper); a scene whose object moves in space gets Fig. 1 in space, each robot's
+full constrained wrench and its torques against the effort limits. Every robot after the first
+gets its own Figs. 2-4 (`fig2_force_<robot>.png`, ...). Then V_i, the first robot's parameter
+estimates and the grasp residuals, when the log has them.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ..log import atomic_write
+from .object import figure_object, figure_object_spatial
+from .robot import figure_torque, figure_wrench
+from .series import figure_lyapunov, figure_series
+from .setup import FigureSetup, RobotFigures, figure_setup
+
+Jobs = dict[str, Callable[[], plt.Figure]]
+
+
+def file_labels(names: Sequence[str]) -> list[str]:
+    """Robot names as parts of file names: other characters than [A-Za-z0-9_.-] become "_"."""
+    labels = [re.sub(r"[^A-Za-z0-9_.-]+", "_", name) for name in names]
+    if len(set(labels)) < len(labels):  # two names alike once cleaned: number them
+        labels = [f"{k + 1}_{label}" for k, label in enumerate(labels)]
+    return labels
+
+
+def robot_jobs(
+    arrays: Mapping[str, np.ndarray], robot: RobotFigures, spatial: bool, suffix: str
+) -> Jobs:
+    """Figs. 2-4 of one robot (Fig. 3 when the log has its s), files named with `suffix`."""
+    name = robot.name
+    jobs: Jobs = {f"fig2_force{suffix}.png": lambda: figure_wrench(arrays, name, robot.task_axes)}
+    if f"{name}.s" in arrays:
+        jobs[f"fig3_residual_s{suffix}.png"] = lambda: figure_series(
+            arrays, f"{name}.s", f"Fig. 3: residual s of {name}", "s [rad/s]"
+        )
+
+    def torque() -> plt.Figure:  # the paper's Fig. 4 in the plane; in space, with the limits
+        if spatial:
+            return figure_torque(arrays, name, robot.effort_limit)
+        return figure_series(arrays, f"{name}.tau", f"Fig. 4: torques of {name}", "tau [N m]")
+
+    jobs[f"fig4_torque{suffix}.png"] = torque
+    return jobs
+
+
+def run_jobs(arrays: Mapping[str, np.ndarray], setup: FigureSetup) -> Jobs:
+    """The run's figures by file name, each drawn when called.
+
+    A controller other than the paper's law logs no s, V or theta_hat: those figures are left out.
+    """
+    names = [r.name for r in setup.robots]
+    first = names[0]
+    jobs: Jobs = {
+        "fig1_object.png": lambda: (figure_object_spatial if setup.spatial else figure_object)(
+            arrays
+        )
+    }
+    for k, (robot, label) in enumerate(zip(setup.robots, file_labels(names), strict=True)):
+        jobs |= robot_jobs(arrays, robot, setup.spatial, "" if k == 0 else f"_{label}")
+    if f"{first}.V" in arrays:
+        jobs["lyapunov.png"] = lambda: figure_lyapunov(arrays, names)
+    if f"{first}.theta_hat" in arrays:
+        jobs["parameters.png"] = lambda: figure_series(
+            arrays, f"{first}.theta_hat", f"parameter estimates of {first}", "theta_hat"
+        )
+    if "residual.position" in arrays:
+        weld = any(a >= 3 for r in setup.robots for a in r.task_axes)
+        jobs["constraint_residual.png"] = lambda: figure_series(
+            arrays, "residual.position", "grasp constraint residual",
+            "[m, rad] (weld: |log6|)" if weld else "[m]", log=True, labels=names,
+        )  # fmt: skip
+    return jobs
+
+
+def _save(fig: plt.Figure, path: Path, dir_fd: int | None) -> None:
+    """Write a figure as a PNG, whole (`coop_pin.log.atomic_write`), and close it."""
+    try:
+        fig.tight_layout()
+        atomic_write(path, lambda h: fig.savefig(h, format="png", dpi=110), dir_fd=dir_fd)
+    finally:
+        plt.close(fig)
+
+
+def write_figures(
+    arrays: Mapping[str, np.ndarray],
+    metadata: Mapping[str, Any],
+    folder: Path,
+    dir_fd: int | None = None,
+) -> list[Path]:
+    """Every figure of a run into `folder`, each written whole; returns their paths.
+
+    Args:
+        arrays: The log (`coop_pin.log`).
+        metadata: The run's metadata (`metadata.json`): the robots, their grasps' task axes and
+            effort limits, the object's root joint (`coop_pin.plots.setup`).
+        folder: Where the figures go.
+        dir_fd: A descriptor of `folder` (`coop_pin.log.RunFolder`): the figures land in the
+            folder that was read, even if another run replaces it meanwhile.
+    """
+    paths = []
+    for name, job in run_jobs(arrays, figure_setup(metadata)).items():
+        _save(job(), folder / name, dir_fd)
+        paths.append(folder / name)
+    return paths
