@@ -102,10 +102,11 @@ def _print_metrics(metrics: dict) -> None:
     """The summary lines of a run's metrics (as in metrics.json: undefined values are None)."""
     if "object_position_error_final" not in metrics:
         return
+    after, settle = metrics["object_position_error_max_after_settle"], metrics["settle_time"]
+    shorter = " (run shorter than the settle time)" if metrics["duration"] < settle else ""
     print(
         f"object position error: final {_number(metrics['object_position_error_final'], 'm')}, "
-        f"max after {metrics['settle_time']:g} s "
-        f"{_number(metrics['object_position_error_max_after_settle'], 'm')}"
+        f"max after {settle:g} s {_number(after, 'm')}{shorter if after is None else ''}"
     )
     for name, m in metrics["robots"].items():
         print(

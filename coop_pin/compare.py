@@ -9,7 +9,8 @@ through the same loop, log and metrics.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -59,6 +60,7 @@ def compare_baselines(
                 "baseline": baseline,
                 "label": LABELS[baseline],
                 "status": result.status,
+                "duration": metrics["duration"],
                 "object_error_final": metrics["object_position_error_final"],
                 "object_error_max_after_settle": metrics["object_position_error_max_after_settle"],
                 "force_error_final": first["force_error_final"],
@@ -70,8 +72,21 @@ def compare_baselines(
     return rows
 
 
+def _number(value: float | None, spec: str) -> str:
+    """A table cell: `value` formatted, or "n/a" when it is undefined (None or NaN)."""
+    return "n/a" if value is None or not math.isfinite(value) else format(value, spec)
+
+
+def _after_settle(row: Mapping[str, Any], settle_time: float) -> str:
+    """The row's max object error after the settle time; a shorter run says so."""
+    value = row["object_error_max_after_settle"]
+    if (value is None or not math.isfinite(value)) and row.get("duration", 0.0) < settle_time:
+        return f"n/a (run shorter than {settle_time:g} s)"
+    return _number(value, ".2e")
+
+
 def markdown_table(rows: Sequence[dict[str, Any]], settle_time: float = 4.0) -> str:
-    """The rows as a markdown table."""
+    """The rows as a markdown table (no NaN: an undefined figure is "n/a")."""
     lines = [
         f"| run | object error at the end [m] | max object error after {settle_time:g} s [m] "
         "| robot 1 force error at the end [N] | robot 1 torque RMS [N m] |",
@@ -79,24 +94,25 @@ def markdown_table(rows: Sequence[dict[str, Any]], settle_time: float = 4.0) -> 
     ]
     for row in rows:
         lines.append(
-            f"| {row['label']} | {row['object_error_final']:.2e} "
-            f"| {row['object_error_max_after_settle']:.2e} | {row['force_error_final']:.3f} "
-            f"| {row['torque_rms']:.1f} |"
+            f"| {row['label']} | {_number(row['object_error_final'], '.2e')} "
+            f"| {_after_settle(row, settle_time)} | {_number(row['force_error_final'], '.3f')} "
+            f"| {_number(row['torque_rms'], '.1f')} |"
         )
     return "\n".join(lines)
 
 
-def sensor_table(rows: Sequence[dict[str, Any]]) -> str:
-    """Observer against finite differences under sensor realism, as a markdown table."""
+def sensor_table(rows: Sequence[dict[str, Any]], settle_time: float = 4.0) -> str:
+    """Observer against finite differences under sensor realism, as a markdown table (no NaN)."""
     lines = [
-        "| velocity from | max object error after 4 s [m] | robot 1 force error at the end [N] "
+        f"| velocity from | max object error after {settle_time:g} s [m] "
+        "| robot 1 force error at the end [N] "
         "| robot 1 torque RMS [N m] | torque chatter RMS per sample [N m] |",
         "|---|---|---|---|---|",
     ]
     for row in rows:
         lines.append(
-            f"| {row['label']} | {row['object_error_max_after_settle']:.2e} "
-            f"| {row['force_error_final']:.3f} | {row['torque_rms']:.1f} "
-            f"| {row['torque_chatter_rms']:.3f} |"
+            f"| {row['label']} | {_after_settle(row, settle_time)} "
+            f"| {_number(row['force_error_final'], '.3f')} | {_number(row['torque_rms'], '.1f')} "
+            f"| {_number(row['torque_chatter_rms'], '.3f')} |"
         )
     return "\n".join(lines)

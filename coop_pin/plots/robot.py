@@ -57,5 +57,5 @@ def figure_torque(
     ax.legend(title="joint", loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("tau [N m]")
-    ax.set_title(f"Fig. 4: torques of {robot}, effort limits dotted")
+    ax.set_title(f"Fig. 4: torques of {robot} (effort limits dotted)")
     return fig

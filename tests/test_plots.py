@@ -1,0 +1,192 @@
+"""The figures show what the log holds: z, the moments and every robot in space, the paper's in the
+plane; and no NaN in the printed metrics of a run shorter than the settle time."""
+
+import math
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from coop_pin.compare import markdown_table, sensor_table
+from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.log import read_run
+from coop_pin.metrics import object_errors
+from coop_pin.plots import (
+    figure_object_spatial,
+    figure_setup,
+    orientation_error_in_world,
+    planar_pose,
+    run_jobs,
+)
+from coop_pin.plots.setup import drawable_limit
+from coop_pin.plots.write import file_labels
+from coop_pin.run import run_experiment
+
+PAPER_FIGURES = {
+    "fig1_object.png", "fig2_force.png", "fig3_residual_s.png", "fig4_torque.png",
+    "lyapunov.png", "parameters.png", "constraint_residual.png",
+}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def panda_run(panda_pair, tmp_path_factory):
+    """A 0.2 s panda_pair run (a box in space, weld grasps), written with its figures."""
+    folder = tmp_path_factory.mktemp("panda") / "run"
+    run_experiment(scene_experiment(panda_pair, ExperimentConfig(duration=0.2)), folder)
+    arrays, metadata, _ = read_run(folder)
+    return folder, arrays, metadata
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory):
+    """A 0.2 s run of the paper's planar scene, written with its figures."""
+    folder = tmp_path_factory.mktemp("paper") / "run"
+    run_experiment(paper_experiment(ExperimentConfig(duration=0.2)), folder)
+    arrays, metadata, _ = read_run(folder)
+    return folder, arrays, metadata
+
+
+def draw(arrays, metadata, name):
+    """The figure `name` of the run, drawn (close it after use)."""
+    return run_jobs(arrays, figure_setup(metadata))[name]()
+
+
+def lines_by_label(ax):
+    return {line.get_label(): np.asarray(line.get_ydata(), dtype=float) for line in ax.lines}
+
+
+def axis_by_ylabel(fig, ylabel):
+    (ax,) = [ax for ax in fig.axes if ax.get_ylabel() == ylabel]
+    return ax
+
+
+@pytest.fixture(autouse=True)
+def close_figures():
+    yield
+    plt.close("all")
+
+
+def test_the_orientation_error_is_log3_of_r_times_rd_transpose(rng):
+    """Against Pinocchio's log3(R R_d^T), for random pairs, a quaternion's sign and equal ones."""
+    quaternions = rng.normal(size=(40, 4))
+    quaternions /= np.linalg.norm(quaternions, axis=1, keepdims=True)
+    pose = np.column_stack([np.zeros((40, 3)), quaternions[:20].repeat(2, axis=0)])
+    pose_d = np.column_stack([np.zeros((40, 3)), quaternions[20:].repeat(2, axis=0)])
+    pose_d[1::2, 3:] *= -1  # q and -q: the same rotation
+    pose_d[-1] = pose[-1]  # no error
+    error = orientation_error_in_world(pose, pose_d)
+    for a, b, e in zip(pose, pose_d, error, strict=True):
+        R, R_d = (pin.Quaternion(p[6], *p[3:6]).matrix() for p in (a, b))
+        np.testing.assert_allclose(e, pin.log3(R @ R_d.T), atol=1e-9)
+    assert np.all(error[-1] == 0.0)
+
+
+def test_a_spatial_run_draws_figures_for_every_robot(panda_run):
+    folder, arrays, metadata = panda_run
+    per_robot = {"fig2_force", "fig3_residual_s", "fig4_torque"}
+    expected = PAPER_FIGURES | {f"{f}_right.png" for f in per_robot}
+    assert {p.name for p in folder.glob("*.png")} == expected
+    for robot, suffix in (("left", ""), ("right", "_right")):
+        for figure in per_robot:
+            fig = draw(arrays, metadata, f"{figure}{suffix}.png")
+            assert f" {robot} " in f"{fig.axes[0].get_title()} "
+
+
+def test_fig1_in_space_shows_the_logged_z_and_the_orientation_error(panda_run):
+    _, arrays, _ = panda_run
+    fig = figure_object_spatial(arrays)
+    z = lines_by_label(axis_by_ylabel(fig, "z [m]"))
+    np.testing.assert_array_equal(z["actual"], arrays["object.pose"][:, 2])
+    np.testing.assert_array_equal(z["desired"], arrays["object.pose_d"][:, 2])
+    assert np.ptp(z["actual"]) > 1e-3  # the box is lifted: the series is not flat
+    error = np.column_stack(
+        [lines_by_label(axis_by_ylabel(fig, f"e_{a} [rad]"))["actual"] for a in "xyz"]
+    )
+    _, orientation = object_errors(arrays)  # the metric is the norm of the drawn vector
+    np.testing.assert_allclose(np.linalg.norm(error, axis=1), orientation, atol=1e-9)
+
+
+def test_a_weld_shows_its_moments_and_a_point_grasp_its_three_forces(panda_run):
+    _, arrays, metadata = panda_run
+    weld = draw(arrays, metadata, "fig2_force_right.png")
+    labels = ["f_x [N]", "f_y [N]", "f_z [N]", "m_x [N m]", "m_y [N m]", "m_z [N m]"]
+    assert [ax.get_ylabel() for ax in weld.axes] == labels
+    for k, ax in enumerate(weld.axes):
+        lines = lines_by_label(ax)
+        np.testing.assert_array_equal(lines["measured"], arrays["right.wrench"][:, k])
+        np.testing.assert_array_equal(lines["desired"], arrays["right.wrench_d"][:, k])
+    point = dict(metadata, robots=[r | {"task_axes": [0, 1, 2]} for r in metadata["robots"]])
+    for name in ("fig2_force.png", "fig2_force_right.png"):
+        assert [ax.get_ylabel() for ax in draw(arrays, point, name).axes] == labels[:3]
+
+
+def test_the_torque_figure_draws_the_effort_limits(panda_run, panda_pair):
+    _, arrays, metadata = panda_run
+    for k, (robot, suffix) in enumerate((("left", ""), ("right", "_right"))):
+        limits = panda_pair.robots[k].model.effortLimit
+        assert metadata["robots"][k]["effort_limit"] == limits.tolist()
+        lines = lines_by_label(draw(arrays, metadata, f"fig4_torque{suffix}.png").axes[0])
+        for j, limit in enumerate(limits):
+            np.testing.assert_array_equal(lines[f"{j + 1}"], arrays[f"{robot}.tau"][:, j])
+            np.testing.assert_array_equal(lines[f"_limit {j + 1} +"], [limit, limit])
+            np.testing.assert_array_equal(lines[f"_limit {j + 1} -"], [-limit, -limit])
+        assert len(lines) == 3 * limits.size
+
+
+def test_a_limit_of_zero_or_infinity_or_none_is_not_drawn(panda_run):
+    _, arrays, metadata = panda_run
+    limits = [87.0, 0.0, math.inf, None, -1.0, True, 12.0]
+    assert [drawable_limit(v) for v in limits] == [87.0, None, None, None, None, None, 12.0]
+    odd = dict(metadata, robots=[metadata["robots"][0] | {"effort_limit": limits}])
+    lines = lines_by_label(draw(arrays, odd, "fig4_torque.png").axes[0])
+    assert sorted(k for k in lines if k.startswith("_limit")) == [
+        "_limit 1 +", "_limit 1 -", "_limit 7 +", "_limit 7 -"
+    ]  # fmt: skip
+    older = dict(metadata, robots=[{"name": r["name"]} for r in metadata["robots"]])
+    lines = lines_by_label(draw(arrays, older, "fig4_torque.png").axes[0])  # no limits recorded
+    assert not [k for k in lines if k.startswith("_limit")]
+
+
+def test_a_planar_run_keeps_the_papers_figures_1_to_4(paper_run):
+    folder, arrays, metadata = paper_run
+    per_robot = {"fig2_force", "fig3_residual_s", "fig4_torque"}
+    assert {p.name for p in folder.glob("*.png")} == PAPER_FIGURES | {
+        f"{f}_robot2.png" for f in per_robot
+    }
+    fig1 = draw(arrays, metadata, "fig1_object.png")
+    assert [ax.get_ylabel() for ax in fig1.axes] == ["x [m]", "y [m]", "theta (yaw) [rad]"]
+    for k, ax in enumerate(fig1.axes):
+        lines = lines_by_label(ax)
+        np.testing.assert_array_equal(lines["actual"], planar_pose(arrays["object.pose"])[:, k])
+        np.testing.assert_array_equal(lines["desired"], planar_pose(arrays["object.pose_d"])[:, k])
+    fig2 = draw(arrays, metadata, "fig2_force.png")
+    assert fig2.axes[0].get_title() == "Fig. 2: force on robot1 by the object"
+    assert [ax.get_ylabel() for ax in fig2.axes] == ["f_x [N]", "f_y [N]"]
+    for k, ax in enumerate(fig2.axes):
+        np.testing.assert_array_equal(lines_by_label(ax)["measured"], arrays["robot1.wrench"][:, k])
+    for name, key in (("fig3_residual_s.png", "robot1.s"), ("fig4_torque.png", "robot1.tau")):
+        lines = lines_by_label(draw(arrays, metadata, name).axes[0])
+        assert list(lines) == ["1", "2", "3"]  # one line per joint, no limit lines
+        for j in range(3):
+            np.testing.assert_array_equal(lines[f"{j + 1}"], arrays[key][:, j])
+
+
+def test_robot_names_become_safe_distinct_file_name_parts():
+    assert file_labels(["left", "arm 2/b"]) == ["left", "arm_2_b"]
+    assert file_labels(["a/b", "a b"]) == ["1_a_b", "2_a_b"]
+
+
+def test_the_comparison_tables_of_a_run_shorter_than_the_settle_time_say_so():
+    row = {
+        "label": "a 1 s run", "duration": 1.0, "object_error_final": 1e-3,
+        "object_error_max_after_settle": math.nan, "force_error_final": 0.5,
+        "torque_rms": 60.0, "torque_chatter_rms": 0.2,
+    }  # fmt: skip
+    failed = row | {"label": "diverged", "duration": 5.0, "object_error_final": math.nan}
+    for table in (markdown_table([row, failed]), sensor_table([row, failed])):
+        assert "nan" not in table.lower()
+        assert "| a 1 s run |" in table and "n/a (run shorter than 4 s)" in table
+    assert "| diverged | n/a | n/a |" in markdown_table([failed])
+    longer = row | {"label": "a 5 s run", "duration": 5.0, "object_error_max_after_settle": 2e-3}
+    assert "| a 5 s run | 1.00e-03 | 2.00e-03 |" in markdown_table([longer])
