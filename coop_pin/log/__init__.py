@@ -8,7 +8,8 @@ Files of a run folder (`coop_pin.log.folder`: written whole, read back checked):
   `object.pose`, `object.pose_d` (xyz + quaternion xyzw), `object.velocity`,
   `object.velocity_d` (linear, angular; world axes); `residual.position`, `residual.velocity`
   (one column per grasp).
-- `metadata.json`: the run id, the scene and settings as run (file paths absolute), the run's
+- `metadata.json`: the run id, the scene and settings as run (file paths absolute; per robot its
+  grasp's `task_axes` and its joints' `effort_limit` [N m], which the figures draw), the run's
   status and sample count.
 - `metrics.json`: the run id and figures computed from the trajectory (null where undefined,
   e.g. the error after the settle time of a shorter run).
