@@ -133,10 +133,11 @@ def _print_metrics(metrics: dict) -> None:
     """The summary lines of a run's metrics (as in metrics.json: undefined values are None)."""
     if "object_position_error_final" not in metrics:
         return
+    after, settle = metrics["object_position_error_max_after_settle"], metrics["settle_time"]
+    shorter = " (run shorter than the settle time)" if metrics["duration"] < settle else ""
     print(
         f"object position error: final {_number(metrics['object_position_error_final'], 'm')}, "
-        f"max after {metrics['settle_time']:g} s "
-        f"{_number(metrics['object_position_error_max_after_settle'], 'm')}"
+        f"max after {settle:g} s {_number(after, 'm')}{shorter if after is None else ''}"
     )
     for name, m in metrics["robots"].items():
         print(
@@ -215,7 +216,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     with RunFolder(args.run_dir) as folder:
         run = folder.read()
         try:
-            paths = write_figures(run.arrays, run.robots, folder.path, dir_fd=folder.fd)
+            paths = write_figures(run.arrays, run.metadata, folder.path, dir_fd=folder.fd)
         except OutputWriteError as e:
             if e.errno != errno.ENOENT:
                 raise
