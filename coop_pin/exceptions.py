@@ -161,6 +161,24 @@ class SceneFileError(SceneError):
         super().__init__(f"{at}: key '{key}': {problem}")
 
 
+class MotionFileError(SceneError):
+    """A motion's pose file (CSV or NPZ) is missing or wrong: names the file, the place, the fix.
+
+    Attributes:
+        path: The file.
+        where: The place in it ("line 4, column 't'", "poses[3, 1] ('y')"), or "" for the file.
+        problem: What is wrong and how to fix it.
+    """
+
+    def __init__(self, path: Path | str, where: str, problem: str) -> None:
+        self.path = Path(path)
+        self.where = where
+        self.problem = problem
+        super().__init__(
+            f"motion file {self.path}" + (f", {where}" if where else "") + f": {problem}"
+        )
+
+
 class InitialStateError(CoopPinError, ValueError):
     """No joint state closes the grasps at t = 0 (unreachable or singular); names the robot."""
 

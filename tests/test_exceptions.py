@@ -26,6 +26,7 @@ EXAMPLES = [
     ex.UnknownRobot("pandaa", ["panda", "ur5"]),
     ex.SceneError("scene 's' has no robot"),
     ex.SceneFileError("/tmp/s.toml", "robots[0].posture", "must be a list of numbers", 12),
+    ex.MotionFileError("/tmp/p.csv", "line 3, column 't'", "times must increase strictly"),
     ex.InitialStateError("robot1", "cannot reach its grasp"),
     ex.JointNotFound("finger", ["j1", "j2"], "/tmp/a.urdf"),
     ex.RunFolderError("/tmp/x is not a run folder"),

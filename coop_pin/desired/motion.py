@@ -1,7 +1,8 @@
 """A scene's desired motion as data turned into signals, and where a run starts.
 
-`desired_signals(scene)` reads the scene's `[motion]` (waypoints, or a named closed-form
-trajectory such as Section V's) into `DesiredSignals`; `initial_state(scene, desired)` gives a
+`desired_signals(scene)` reads the scene's `[motion]` (waypoints, a spline through them or
+through a pose file's samples, or a named closed-form trajectory such as Section V's) into
+`DesiredSignals`; `initial_state(scene, desired)` gives a
 consistent (q, v) of the whole chain off the desired motion by chosen offsets (theory §4.7).
 Neither needs a plant: any simulator can start from them.
 """
@@ -16,12 +17,17 @@ import pinocchio as pin
 from ..exceptions import SceneError
 from ..geometry import consistent_state
 from ..scene import MotionSpec, Scene
+from ..scene.pose_file import read_pose_file
+from ..scene.spec import WAYPOINT_KINDS
 from .signals import AlignLastLink, DesiredSignals, HoldPosture, Redundancy
+from .spline import Ends
 from .trajectory import (
     MinimumJerkPlanar,
     MinimumJerkSE3,
     PlanarMotion,
     RootJointMotion,
+    SplinePlanar,
+    SplineSE3,
     paper_trajectory,
     planar_root_motion,
 )
@@ -44,30 +50,58 @@ def scene_motion(scene: Scene) -> MotionSpec:
 
 
 def motion_trajectory(scene: Scene) -> Trajectory:
-    """T -> the object's desired motion: the named trajectory, or minimum-jerk waypoints."""
+    """T -> the object's desired motion: a named one, waypoints, a spline, a file's spline.
+
+    Raises:
+        SceneError: An unknown kind, or poses that do not fit the object.
+        MotionFileError: The pose file of kind "file" is missing or wrong (names the place).
+    """
     motion = scene_motion(scene)
-    if motion.kind != "waypoints":
-        if motion.kind not in NAMED_TRAJECTORIES:
-            known = ["waypoints", *sorted(NAMED_TRAJECTORIES)]
-            raise SceneError(f"motion kind '{motion.kind}' unknown; use one of {known}")
+    if motion.kind in NAMED_TRAJECTORIES:
         return NAMED_TRAJECTORIES[motion.kind]
+    if motion.kind == "file":
+        series = read_pose_file(motion.file, scene.object.root_joint)
+        times, poses = series.times.tolist(), series.poses.tolist()
+        return _through_poses(scene, "spline", times, poses, (), "free")
+    if motion.kind not in WAYPOINT_KINDS:
+        known = [*WAYPOINT_KINDS, "file", *sorted(NAMED_TRAJECTORIES)]
+        raise SceneError(f"motion kind '{motion.kind}' unknown; use one of {known}")
+    return _through_poses(scene, motion.kind, motion.times, motion.poses, motion.velocities)
+
+
+def _through_poses(
+    scene: Scene,
+    kind: str,
+    times: Sequence[float],
+    poses: Sequence[Sequence[float]],
+    velocities: Sequence[Sequence[float]],
+    ends: Ends = "rest",
+) -> Trajectory:
+    """Minimum-jerk segments ("waypoints") or the spline (theory §4.3.1) through the poses."""
     size = 3 if scene.planar else 6
-    if not motion.poses or any(len(p) != size for p in motion.poses):
+    if not len(poses) or any(len(p) != size for p in poses):
         raise SceneError(
             f"motion poses of a {scene.object.root_joint} object have {size} numbers "
             + ("(x, y, theta)" if scene.planar else "(x, y, z, roll, pitch, yaw)")
         )
+    given = velocities if len(velocities) else None
     if scene.planar:
-        return MinimumJerkPlanar(motion.times, motion.poses)
-    placements = [pin.SE3(pin.rpy.rpyToMatrix(*p[3:]), np.array(p[:3])) for p in motion.poses]
-    return MinimumJerkSE3(motion.times, placements)
+        if kind == "waypoints":
+            return MinimumJerkPlanar(times, poses)
+        return SplinePlanar(times, poses, given, ends)
+    placements = [pin.SE3(pin.rpy.rpyToMatrix(*p[3:]), np.array(p[:3])) for p in poses]
+    if kind == "waypoints":
+        return MinimumJerkSE3(times, placements)
+    return SplineSE3(times, placements, given, ends)
 
 
 def motion_duration(scene: Scene) -> float:
-    """How long the motion takes [s]: to the last waypoint, or one period of a named one."""
+    """How long the motion takes [s]: to the last pose (or sample), or one named period."""
     motion = scene_motion(scene)
-    if motion.kind == "waypoints":
+    if motion.kind in WAYPOINT_KINDS:
         return float(motion.times[-1]) if motion.times else 0.0
+    if motion.kind == "file":
+        return float(read_pose_file(motion.file, scene.object.root_joint).times[-1])
     motion_trajectory(scene)  # names the kinds there are when this one is unknown
     return NAMED_PERIODS[motion.kind]
 

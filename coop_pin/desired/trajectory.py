@@ -1,4 +1,4 @@
-"""Desired object motions: the paper's (theory §4.3), minimum-jerk waypoints, any callable.
+"""Desired object motions: the paper's (theory §4.3), waypoints, splines (§4.3.1), any callable.
 
 A trajectory maps t [s] to the object's desired pose, velocity and acceleration in world axes. A
 planar trajectory returns (x, y, theta) triples; `root_joint_motion` turns either kind into the
@@ -16,6 +16,8 @@ import pinocchio as pin
 
 from ..exceptions import SceneError
 from ..geometry import RootJointMotion
+from .rotation_spline import RotationSpline
+from .spline import Ends, QuinticSpline
 
 
 class PlanarMotion(NamedTuple):
@@ -153,3 +155,72 @@ class MinimumJerkSE3:
         velocity = np.concatenate([ds * delta_p, ds * omega_world])
         acceleration = np.concatenate([dds * delta_p, dds * omega_world])
         return free_root_motion(placement, velocity, acceleration)
+
+
+class SplinePlanar:
+    """The minimum-jerk spline through planar waypoints [x, y, theta] (theory §4.3.1).
+
+    Args:
+        times: Strictly increasing times [s].
+        poses: One [x, y, theta] per time [m, m, rad] (theta as given: not wrapped).
+        velocities: One [xdot, ydot, thetadot] per time [m/s, m/s, rad/s], or None.
+        ends: "rest" (waypoints) or "free" (samples of a recorded motion).
+    """
+
+    def __init__(
+        self,
+        times: Sequence[float],
+        poses: Sequence[Sequence[float]],
+        velocities: Sequence[Sequence[float]] | None = None,
+        ends: Ends = "rest",
+    ) -> None:
+        given = None if velocities is None else np.asarray(velocities, dtype=float)
+        self.spline = QuinticSpline(times, np.asarray(poses, dtype=float), given, ends)
+        self.times = self.spline.times
+
+    def __call__(self, t: float) -> PlanarMotion:
+        """The desired motion at t (held at rest at the last waypoint after the end)."""
+        return PlanarMotion(*self.spline(t))
+
+
+class SplineSE3:
+    """Minimum-jerk position spline and C2 rotation spline through SE(3) waypoints (§4.3.1).
+
+    Args:
+        times: Strictly increasing times [s].
+        placements: One pin.SE3 per time (the object root in the world).
+        velocities: One [v; w] per time, or None: v the root origin's velocity, w the angular
+            velocity, both in world axes [m/s, rad/s].
+        ends: "rest" (waypoints) or "free" (samples of a recorded motion).
+    """
+
+    def __init__(
+        self,
+        times: Sequence[float],
+        placements: Sequence[pin.SE3],
+        velocities: Sequence[Sequence[float]] | None = None,
+        ends: Ends = "rest",
+    ) -> None:
+        given = None if velocities is None else np.asarray(velocities, dtype=float)
+        if given is not None and given.shape != (len(placements), 6):
+            raise SceneError("SE(3) spline velocities need one [v; w] of 6 numbers per placement")
+        translations = np.array([p.translation for p in placements])
+        linear = None if given is None else given[:, :3]
+        angular = None if given is None else given[:, 3:]
+        self.position = QuinticSpline(times, translations, linear, ends)
+        self.rotation = RotationSpline(times, [p.rotation for p in placements], angular, ends)
+        self.times = self.position.times
+
+    def world(self, t: float) -> tuple[pin.SE3, np.ndarray, np.ndarray]:
+        """The placement, twist [v; w] and its derivative [dv; dw] at t, world axes."""
+        position = self.position(t)
+        rotation, omega, alpha = self.rotation(t)
+        return (
+            pin.SE3(rotation, position.value),
+            np.concatenate([position.velocity, omega]),
+            np.concatenate([position.acceleration, alpha]),
+        )
+
+    def __call__(self, t: float) -> RootJointMotion:
+        """The desired root-joint motion at t (held at rest at the last waypoint after the end)."""
+        return free_root_motion(*self.world(t))

@@ -19,8 +19,10 @@ RootJoint = Literal["planar", "free"]
 GraspType = Literal["point", "weld"]
 ROOT_JOINTS: tuple[str, ...] = ("planar", "free")
 GRASP_TYPES: tuple[str, ...] = ("point", "weld")
-# `MotionSpec.kind`: waypoints, or a closed-form trajectory of `coop_pin.desired.motion`
-MOTION_KINDS: tuple[str, ...] = ("waypoints", "paper")
+# `MotionSpec.kind`: through times and poses (stopping at each, or a spline), a pose file, or a
+# closed-form trajectory of `coop_pin.desired.motion`
+WAYPOINT_KINDS: tuple[str, ...] = ("waypoints", "spline")
+MOTION_KINDS: tuple[str, ...] = (*WAYPOINT_KINDS, "file", "paper")
 REDUNDANCIES: tuple[str, ...] = ("hold", "align")
 
 
@@ -93,12 +95,20 @@ class MotionSpec:
         times: Strictly increasing arrival times [s].
         poses: One pose per time: (x, y, theta) for a planar object, (x, y, z, roll, pitch, yaw)
             for a free one [m, rad].
+        velocities: Kind "spline" only, optional: one velocity per pose, the spline's derivative
+            there (theory §4.3.1): (xdot, ydot, thetadot) for a planar object; (vx, vy, vz, wx,
+            wy, wz) for a free one, the root origin's velocity and the angular velocity, both in
+            world axes [m/s, rad/s]. Empty: at rest at the first and last pose.
+        file: Kind "file": a .csv or .npz pose time series (`coop_pin.scene.pose_file`); a
+            scene file's path is relative to it.
         internal_force: Desired internal (tension) force between the grasps [N].
         redundancy: "hold" (redundant joints held at their initial posture) or "align" (planar:
             each robot's joint angles sum to theta_d + its offset).
         align_offsets: The offsets of "align", one per robot [rad].
-        kind: "waypoints" (times and poses), or the name of a closed-form trajectory: "paper"
-            (Section V's, theory §4.3; times and poses unused).
+        kind: "waypoints" (minimum-jerk segments, at rest at each pose), "spline" (one C2 curve
+            through the poses, theory §4.3.1), "file" (the spline through a file's samples), or
+            the name of a closed-form trajectory: "paper" (Section V's, theory §4.3; times and
+            poses unused).
     """
 
     times: tuple[float, ...] = ()
@@ -107,6 +117,8 @@ class MotionSpec:
     redundancy: str = "hold"
     align_offsets: tuple[float, ...] = ()
     kind: str = "waypoints"
+    velocities: tuple[tuple[float, ...], ...] = ()
+    file: str = ""
 
 
 @dataclass(frozen=True)
@@ -186,25 +198,74 @@ def check_motion(motion: MotionSpec, root_joint: str, robots: int) -> None:
             "align_offsets",
             f"redundancy 'align' needs one offset per robot ({robots}) [rad], got {len(offsets)}",
         )
-    if kind != "waypoints":
-        return
+    if kind == "file":
+        _check_file_motion(motion)
+    elif kind in WAYPOINT_KINDS:
+        _check_poses(motion, root_joint)
+        _check_velocities(motion, root_joint)
+
+
+def _pose_size(root_joint: str) -> tuple[int, str]:
+    """Numbers in a pose of an object on `root_joint`, and their names."""
+    return (3, "x, y, theta") if root_joint == "planar" else (6, "x, y, z, roll, pitch, yaw")
+
+
+def _check_poses(motion: MotionSpec, root_joint: str) -> None:
+    """Times strictly increasing, one pose per time (at least 2), each of the object's size."""
     times = validation.increasing(motion.times, "times", "s")
-    size = 3 if root_joint == "planar" else 6
-    what = "x, y, theta" if size == 3 else "x, y, z, roll, pitch, yaw"
+    size, what = _pose_size(root_joint)
     if not validation.is_list(motion.poses) or len(motion.poses) != len(times) or len(times) < 2:
         count = len(motion.poses) if validation.is_list(motion.poses) else motion.poses
         raise InvalidValue(
             "poses", f"must be one pose per time ({len(times)} times, at least 2), got {count}"
         )
-    for i, pose in enumerate(motion.poses):
+    _check_rows(motion.poses, "poses", "pose", root_joint, f"{size} finite numbers ({what})")
+    if motion.file:
+        raise InvalidValue("file", f"is for kind 'file', not '{motion.kind}'; remove it")
+
+
+def _check_rows(rows: tuple, key: str, name: str, root_joint: str, expected: str) -> None:
+    """Each row a list of the object's pose size of finite numbers."""
+    size, _ = _pose_size(root_joint)
+    for i, row in enumerate(rows):
         try:
-            validation.vector(pose, "poses", size, "m, rad")
+            validation.vector(row, key, size)
         except InvalidValue:
             raise InvalidValue(
-                "poses",
-                f"pose {i} of a {root_joint} object must be {size} finite numbers ({what}), "
-                f"got {pose!r}",
+                key, f"{name} {i} of a {root_joint} object must be {expected}, got {row!r}"
             ) from None
+
+
+def _check_velocities(motion: MotionSpec, root_joint: str) -> None:
+    """Velocities (kind "spline" only): none, or one per pose of the pose's size (theory §4.3.1)."""
+    if not validation.is_list(motion.velocities):
+        raise InvalidValue("velocities", f"must be a list of velocities, got {motion.velocities!r}")
+    if not len(motion.velocities):
+        return
+    if motion.kind != "spline":
+        raise InvalidValue(
+            "velocities", f"are for kind 'spline' (kind '{motion.kind}' stops at each pose)"
+        )
+    if len(motion.velocities) != len(motion.poses):
+        raise InvalidValue(
+            "velocities",
+            f"must be one per pose ({len(motion.poses)}), got {len(motion.velocities)}; or none",
+        )
+    expected = (
+        "3 finite numbers (xdot, ydot, thetadot) [m/s, rad/s]"
+        if root_joint == "planar"
+        else "6 finite numbers (vx, vy, vz, wx, wy, wz; world axes) [m/s, rad/s]"
+    )
+    _check_rows(motion.velocities, "velocities", "velocity", root_joint, expected)
+
+
+def _check_file_motion(motion: MotionSpec) -> None:
+    """A file's path, and no times, poses or velocities beside it (the file holds the poses)."""
+    validation.text(motion.file, "file")
+    for key in ("times", "poses", "velocities"):
+        value = getattr(motion, key)
+        if not validation.is_list(value) or len(value):
+            raise InvalidValue(key, "must be left out with kind 'file' (the file holds the poses)")
 
 
 def check_scene_values(spec: SceneSpec) -> None:
@@ -254,4 +315,6 @@ def _motion_from_dict(data: dict | None) -> MotionSpec | None:
         redundancy=data.get("redundancy", "hold"),
         align_offsets=tuple(data.get("align_offsets", ())),
         kind=data.get("kind", "waypoints"),
+        velocities=tuple(tuple(v) for v in data.get("velocities", ())),
+        file=data.get("file", ""),
     )

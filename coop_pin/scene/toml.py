@@ -29,11 +29,27 @@ Format (paths are relative to the file):
     type = "weld"               # or "point"
 
     [motion]                    # optional: what `coop-pin run` makes the object do
-    kind = "waypoints"          # or "paper" (Section V's trajectory: no times, poses)
-    times = [0.0, 2.0]
+    kind = "waypoints"          # minimum-jerk, at rest at each pose; or "spline", "file", "paper"
+    times = [0.0, 2.0]          # [s]
     poses = [[0.0, 0.0, 0.4, 0.0, 0.0, 0.0], [0.05, 0.0, 0.45, 0.0, 0.0, 0.2]]
     internal_force = 10.0       # [N], tension between the grasps
     redundancy = "hold"         # or "align" (planar) with align_offsets = [...]
+
+A pose is [x, y, theta] for a planar object, [x, y, z, roll, pitch, yaw] for a free one [m, rad].
+The other kinds of motion (theory §4.3.1):
+
+    kind = "spline"             # one C2 curve through the poses, at rest at the first and last
+    times = [0.0, 1.0, 2.0]
+    poses = [[...], [...], [...]]
+    velocities = [[...], [...], [...]]   # optional, one per pose: the spline's velocity there,
+                                # [xdot, ydot, thetadot] (planar) or [vx, vy, vz, wx, wy, wz]
+                                # (free: origin velocity and angular velocity, world axes)
+
+    kind = "file"               # the spline through a recorded pose time series
+    file = "poses.csv"          # .csv: lines t, x, y, theta (planar) or t, x, y, z, roll, pitch,
+                                # yaw (free), optional header; .npz: arrays t (n,), poses (n, 3|6)
+
+    kind = "paper"              # Section V's trajectory (theory §4.3): no times, poses
 """
 
 from __future__ import annotations
@@ -45,8 +61,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from ..exceptions import InvalidValue, SceneFileError
+from ..exceptions import InvalidValue, MotionFileError, SceneFileError
 from .build import resolve_source
+from .pose_file import read_pose_file
 from .spec import (
     GraspSpec,
     MotionSpec,
@@ -133,7 +150,9 @@ _GRASP = {"robot": (_str, True), "object_frame": (_str, True), "type": (_str, Fa
 _MOTION = {
     "kind": (_str, False),
     "times": (_numbers, False),
-    "poses": (lambda v: _rows(v), False),
+    "poses": (lambda v: _rows(v, "poses"), False),
+    "velocities": (lambda v: _rows(v, "velocities"), False),
+    "file": (_str, False),
     "internal_force": (_number, False),
     "redundancy": (_str, False),
     "align_offsets": (_numbers, False),
@@ -142,12 +161,15 @@ _TABLES = {"object", "robots", "grasps", "motion"}
 _TOML_KEYS = {"source": "urdf"}  # spec field -> its key in the file, where they differ
 
 
-def _rows(value: Any) -> tuple[tuple[float, ...], ...]:
+def _rows(value: Any, key: str) -> tuple[tuple[float, ...], ...]:
+    """Poses or velocities: a list of rows of 3 (planar) or 6 (free) numbers."""
     if not isinstance(value, list) or not value:
-        raise TypeError("a list of poses (lists of numbers)")
+        raise TypeError(f"a list of {key} (lists of numbers)")
     rows = tuple(_numbers(row) for row in value)
     if len({len(row) for row in rows}) != 1 or len(rows[0]) not in (3, 6):
-        raise TypeError("poses of 3 numbers (x, y, theta) or 6 (x, y, z, roll, pitch, yaw)")
+        if key == "poses":
+            raise TypeError("poses of 3 numbers (x, y, theta) or 6 (x, y, z, roll, pitch, yaw)")
+        raise TypeError("velocities of 3 numbers (planar) or 6 (vx, vy, vz, wx, wy, wz)")
     return rows
 
 
@@ -298,14 +320,28 @@ def _motion(
     if "motion" not in data:
         return None
     fields = _read_table(path, data["motion"], _MOTION, "motion", lines, "motion")
-    for key in ("times", "poses"):
-        if fields.get("kind", "waypoints") == "waypoints" and key not in fields:
+    kind = fields.get("kind", "waypoints")
+    needed = {"file": ("file",), "waypoints": ("times", "poses"), "spline": ("times", "poses")}
+    for key in needed.get(kind, ()):
+        if key not in fields:
             line = lines.of(key, "motion")
             raise SceneFileError(path, f"motion.{key}", "missing (required)", line)
+    if fields.get("file", "").strip():
+        fields["file"] = str(path.parent / fields["file"])
     motion = MotionSpec(**fields)
     with _at_line(path, "motion", lines, "motion"):
         check_motion(motion, root_joint, robots)
+    if kind == "file":
+        _check_pose_file(path, motion.file, root_joint, lines.of("file", "motion"))
     return motion
+
+
+def _check_pose_file(path: Path, file: str, root_joint: str, line: int | None) -> None:
+    """Read the motion's pose file once at load: its problems named with the scene's line."""
+    try:
+        read_pose_file(file, root_joint)
+    except MotionFileError as e:
+        raise SceneFileError(path, "motion.file", str(e), line) from e
 
 
 def load_scene_toml(path: Path | str) -> SceneSpec:
