@@ -103,7 +103,11 @@ def _numbers(path: Path, number: int, cells: list[str], columns: tuple[str, ...]
             values.append(float(cell))
         except ValueError:
             where = f"line {number}, column '{name}'"
-            raise MotionFileError(path, where, f"{cell!r} is not a number") from None
+            problem = (
+                f"{cell!r} is not a number; write numbers only (a header may name the columns "
+                "on the first line)"
+            )
+            raise MotionFileError(path, where, problem) from None
     return values
 
 
