@@ -22,7 +22,7 @@ from coop_pin.simulate import simulate_sampled
 
 KEYS = ["name", "urdf", "grasp_frame", "root_joint", "position", "rpy", "base_position",
         "posture", "friction", "robot", "object_frame", "type", "times", "poses", "gravity",
-        "internal_force", "locked_joints", "colour", "x"]  # fmt: skip
+        "internal_force", "locked_joints", "colour", "x", "kind", "velocities", "file"]  # fmt: skip
 TABLES = ["object", "robots", "grasps", "motion", "extra"]
 
 scalars = st.one_of(
@@ -94,7 +94,8 @@ spec_values = st.one_of(
 ROBOT_FIELDS = ["name", "source", "grasp_frame", "base_position", "base_rpy", "locked_joints",
                 "package_dirs", "posture", "friction"]  # fmt: skip
 OBJECT_FIELDS = ["source", "root_joint", "position", "rpy", "name"]
-MOTION_FIELDS = ["times", "poses", "internal_force", "redundancy", "align_offsets", "kind"]
+MOTION_FIELDS = ["times", "poses", "internal_force", "redundancy", "align_offsets", "kind",
+                 "velocities", "file"]  # fmt: skip
 WAYPOINTS = MotionSpec(times=(0.0, 1.0), poses=((1.25, 1.0, 0.0), (1.2, 1.05, 0.1)))
 
 

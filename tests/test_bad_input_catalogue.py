@@ -273,7 +273,38 @@ SPEC_CASES = [
     (
         "unknown motion kind",
         with_motion(kind="circle"),
-        "motion: kind: must be one of waypoints, paper; got 'circle'",
+        "motion: kind: must be one of waypoints, spline, file, paper; got 'circle'",
+    ),
+    (
+        "spline velocities fewer than poses",
+        with_motion(kind="spline", velocities=((0.0, 0.0, 0.0),)),
+        "motion: velocities: must be one per pose (2), got 1; or none",
+    ),
+    (
+        "spline velocity NaN",
+        with_motion(kind="spline", velocities=((0.0, 0.0, 0.0), (0.0, math.nan, 0.0))),
+        "motion: velocities: velocity 1 of a planar object must be 3 finite numbers (xdot, "
+        "ydot, thetadot) [m/s, rad/s], got (0.0, nan, 0.0)",
+    ),
+    (
+        "velocities on minimum-jerk waypoints",
+        with_motion(velocities=((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))),
+        "motion: velocities: are for kind 'spline' (kind 'waypoints' stops at each pose)",
+    ),
+    (
+        "file beside waypoints",
+        with_motion(file="poses.csv"),
+        "motion: file: is for kind 'file', not 'waypoints'; remove it",
+    ),
+    (
+        "kind file without a file",
+        with_motion(kind="file", times=(), poses=()),
+        "motion: file: must be a non-empty string, got ''",
+    ),
+    (
+        "kind file with times",
+        with_motion(kind="file", file="poses.csv"),
+        "motion: times: must be left out with kind 'file' (the file holds the poses)",
     ),
     (
         "unknown redundancy",
@@ -308,8 +339,8 @@ def test_a_bad_spec_value_is_a_scene_error_naming_its_owner_and_field(spec, mess
     assert str(e.value).startswith(message), str(e.value)
 
 
-def test_the_motion_kinds_are_the_named_trajectories():
-    assert set(MOTION_KINDS) == {"waypoints", *NAMED_TRAJECTORIES}
+def test_the_motion_kinds_are_the_pose_kinds_and_the_named_trajectories():
+    assert set(MOTION_KINDS) == {"waypoints", "spline", "file", *NAMED_TRAJECTORIES}
 
 
 # --- frames, locked joints, the object's joints, inertials, unreadable files
@@ -497,6 +528,21 @@ TOML_CASES = [
         "internal force NaN",
         {"x": ("times = [0.0, 1.0]", "internal_force = nan\ntimes = [0.0, 1.0]")},
         "scene.toml:31: key 'motion.internal_force': must be a finite number [N], got nan",
+    ),
+    (
+        "spline velocities of 2 numbers",
+        {"x": ("times", 'kind = "spline"\nvelocities = [[0.0, 0.0], [0.0, 0.0]]\ntimes')},
+        "scene.toml:32: key 'motion.velocities': must be velocities of 3 numbers (planar) or 6",
+    ),
+    (
+        "spline velocity inf",
+        {"x": ("times", 'kind = "spline"\nvelocities = [[0.0, 0.0, 0.0], [0.0, inf, 0.0]]\ntimes')},
+        "scene.toml:32: key 'motion.velocities': velocity 1 of a planar object must be 3 finite",
+    ),
+    (
+        "missing motion file",
+        {"x": ("times = [0.0, 1.0]\nposes", 'kind = "file"\nfile = "nowhere.csv"\n#')},
+        "scene.toml:32: key 'motion.file': motion file ",
     ),
     (
         "unknown grasp type",

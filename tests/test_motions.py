@@ -9,12 +9,14 @@ from dataclasses import asdict, replace
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-from coop_pin import MotionFileError, SceneFileError
+from coop_pin import CoopPinError, MotionFileError, SceneFileError
 from coop_pin.checks import check_scene
 from coop_pin.desired.motion import motion_duration, motion_trajectory
 from coop_pin.desired.rotation_spline import RotationSpline, jexp3_rate
-from coop_pin.desired.spline import QuinticSpline, derivative_row
+from coop_pin.desired.spline import QuinticSpline
 from coop_pin.desired.trajectory import (
     MinimumJerkPlanar,
     MinimumJerkSE3,
@@ -161,17 +163,16 @@ def test_the_position_spline_is_c4_and_c3_with_given_velocities():
     values = np.array(PLANAR)
     free = QuinticSpline(TIMES, values)
     given = QuinticSpline(TIMES, values, np.random.default_rng(1).normal(size=values.shape))
+
+    def gap(spline, k, order):
+        h = TIMES[k] - TIMES[k - 1]
+        left = spline.derivative(k - 1, order, h)
+        return np.abs(left - spline.derivative(k, order, 0.0)).max() / (1 + np.abs(left).max())
+
     for spline, orders in ((free, range(5)), (given, range(4))):
         for k in range(1, len(TIMES) - 1):
-            h = TIMES[k] - TIMES[k - 1]
-            left, right = spline.coefficients[k - 1], spline.coefficients[k]
-            for order in orders:
-                scale = 1 + np.abs(derivative_row(order, h) @ left).max()
-                gap = derivative_row(order, h) @ left - derivative_row(order, 0.0) @ right
-                assert np.abs(gap).max() < 1e-9 * scale, (order, k)
-    h = TIMES[1] - TIMES[0]
-    snap_gap = derivative_row(4, h) @ given.coefficients[0] - given.coefficients[1][4] * 24
-    assert np.abs(snap_gap).max() > 1e-3  # given velocities leave the snap free: only C3
+            assert max(gap(spline, k, order) for order in orders) < 1e-9
+    assert gap(given, 1, 4) > 1e-3  # given velocities leave the snap free: only C3
 
 
 def test_given_waypoint_velocities_are_met():
@@ -269,8 +270,8 @@ BAD_FILES = [
     (
         "time not increasing",
         "t, x, y, theta\n0.0, 1, 1, 0\n0.5, 1, 1, 0\n0.5, 1, 1, 0\n",
-        ", line 4, column 't': time 0.5 s is not after the previous 0.5 s; times must increase "
-        "strictly (sort the samples and drop repeated times)",
+        ", line 4, column 't': time 0.5 s is less than 1e-06 s after the previous 0.5 s; times "
+        "must increase (sort the samples and drop repeated times)",
     ),
     (
         "NaN",
@@ -348,7 +349,7 @@ def test_bad_npz_files_name_the_array_and_the_fix(tmp_path):
     with pytest.raises(MotionFileError) as e:
         read_pose_file(path, "planar")
     assert str(e.value).startswith(
-        f"motion file {path}, sample 2 (t[2], poses[2]), column 't': time 1 s is not after"
+        f"motion file {path}, sample 2 (t[2], poses[2]), column 't': time 1 s is less than"
     )
 
 
@@ -487,8 +488,8 @@ def test_a_bad_pose_file_is_reported_at_the_scene_key_and_line(tmp_path):
         load_scene_toml(path)
     assert str(e.value) == (
         f"{path}:33: key 'motion.file': motion file {tmp_path / 'poses.csv'}, line 2, column 't': "
-        "time 0 s is not after the previous 0 s; times must increase strictly (sort the samples "
-        "and drop repeated times)"
+        "time 0 s is less than 1e-06 s after the previous 0 s; times must increase (sort the "
+        "samples and drop repeated times)"
     )
     assert isinstance(e.value.__cause__, MotionFileError)
 
@@ -531,3 +532,27 @@ def test_the_rate_of_the_right_jacobian_matches_finite_differences(angle):
     h = 1e-6
     expected = (pin.Jexp3(phi + h * u) - pin.Jexp3(phi - h * u)) @ u / (2 * h)
     np.testing.assert_allclose(jexp3_rate(phi, u), expected, atol=1e-8)
+
+
+numbers = st.one_of(st.floats(), st.floats(-2.0, 2.0), st.sampled_from([0.0, 1e300, -1e-300]))
+rows = st.lists(st.lists(numbers, min_size=2, max_size=4).map(tuple), max_size=4).map(tuple)
+
+
+@settings(
+    max_examples=80, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
+@given(
+    times=st.lists(numbers, min_size=1, max_size=4).map(tuple),
+    poses=rows,
+    velocities=rows,
+)
+def test_random_spline_motions_meet_our_errors_or_pass_their_poses(paper, times, poses, velocities):
+    """A random kind = "spline" motion: a typed error, or a curve through every pose."""
+    motion = replace(paper_scene().motion, kind="spline", times=times, poses=poses)
+    spec = replace(paper_scene(), motion=replace(motion, velocities=velocities))
+    try:
+        trajectory = motion_trajectory(build_scene(spec))
+    except CoopPinError:
+        return
+    for t, pose in zip(times, poses, strict=True):
+        np.testing.assert_allclose(trajectory(t).pose, pose, rtol=1e-9, atol=1e-9)

@@ -18,7 +18,15 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from .spline import Ends, check_knots, derivative_row, hermite_matrix, knot_derivatives, locate
+from .spline import (
+    Ends,
+    check_finite,
+    check_knots,
+    hermite_data,
+    hermite_derivative,
+    knot_derivatives,
+    locate,
+)
 
 
 def _jacobian_rates(theta: float) -> tuple[float, float, float]:
@@ -82,11 +90,11 @@ class RotationSpline:
         self.times = check_knots(times, self.rotations, "rotation")
         self._times = self.times.tolist()
         psi = accumulated_rotation_vectors(self.rotations)
-        self.knots = knot_derivatives(self.times, psi, angular_velocities, ends)
-        self.coefficients = [self._interval(k) for k in range(len(self.times) - 1)]
+        self.knots = check_finite(knot_derivatives(self.times, psi, angular_velocities, ends))
+        self.data = [self._interval(k) for k in range(len(self.times) - 1)]
 
     def _interval(self, k: int) -> np.ndarray:
-        """The quintic phi on interval k, [c_0..c_5], from its end data (theory §4.3.1)."""
+        """The `hermite_data` of phi on interval k: (phi, phi', phi'') at both ends (§4.3.1)."""
         start, end = self.rotations[k], self.rotations[k + 1]
         theta = pin.log3(start.T @ end)
         jacobian_end = pin.Jexp3(theta)
@@ -94,8 +102,9 @@ class RotationSpline:
         omega_end, alpha_end = self.knots[k + 1] @ end
         phi_dot_end = np.linalg.solve(jacobian_end, omega_end)
         phi_ddot_end = np.linalg.solve(jacobian_end, alpha_end - jexp3_rate(theta, phi_dot_end))
-        data = np.vstack([np.zeros(3), omega_start, alpha_start, theta, phi_dot_end, phi_ddot_end])
-        return hermite_matrix(self.times[k + 1] - self.times[k]) @ data
+        start_data = np.vstack([np.zeros(3), omega_start, alpha_start])
+        end_data = np.vstack([theta, phi_dot_end, phi_ddot_end])
+        return check_finite(hermite_data(self.times[k + 1] - self.times[k], start_data, end_data))
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """R(t), its angular velocity and acceleration in world axes [rad/s, rad/s^2]."""
@@ -103,8 +112,8 @@ class RotationSpline:
             zero = np.zeros(3)
             return self.rotations[0 if t < self.times[0] else -1].copy(), zero, zero
         k, s = locate(self._times, t)
-        c = self.coefficients[k]
-        phi, phi_dot, phi_ddot = (derivative_row(order, s) @ c for order in range(3))
+        h = self.times[k + 1] - self.times[k]
+        phi, phi_dot, phi_ddot = (hermite_derivative(self.data[k], h, n, s) for n in range(3))
         rotation = self.rotations[k] @ pin.exp3(phi)
         jacobian = pin.Jexp3(phi)
         alpha_body = jacobian @ phi_ddot + jexp3_rate(phi, phi_dot)

@@ -22,6 +22,7 @@ from scipy.sparse import csc_matrix
 from scipy.sparse.linalg import spsolve
 
 from ..exceptions import SceneError
+from ..scene.spec import MIN_INTERVAL
 
 Ends = Literal["rest", "free"]
 
@@ -58,10 +59,37 @@ def derivative_row(order: int, s: float) -> np.ndarray:
     )
 
 
+UNIT_HERMITE = hermite_matrix(1.0)
+
+
+def hermite_data(h: float, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """[p0, h v0, h^2 a0, p1, h v1, h^2 a1]: an interval's end data for its normalised time.
+
+    Args:
+        h: The interval's duration [s].
+        start: (p, v, a) at its start, shape (3, d).
+        end: (p, v, a) at its end, shape (3, d).
+    """
+    scale = np.array([1.0, h, h * h])[:, None]
+    return np.vstack([scale * start, scale * end])
+
+
+def hermite_derivative(data: np.ndarray, h: float, order: int, s: float) -> np.ndarray:
+    """The order-th time derivative at s of the quintic with `hermite_data` (theory §4.3.1).
+
+    Evaluated in the Hermite basis of tau = s / h, which is exactly 0 or 1 at tau = 0 and 1:
+    the interval's ends are met to rounding whatever the size of the end derivatives.
+    """
+    return derivative_row(order, s / h) @ UNIT_HERMITE @ data / h**order
+
+
 def _end_rows(h: float, order: int) -> tuple[np.ndarray, np.ndarray]:
     """The order-th derivative at the start and at the end of an interval, on its (p, v, a) data."""
-    m = hermite_matrix(h)
-    return derivative_row(order, 0.0) @ m, derivative_row(order, h) @ m
+    scale = np.array([1.0, h, h * h, 1.0, h, h * h]) / h**order
+    return (
+        derivative_row(order, 0.0) @ UNIT_HERMITE * scale,
+        derivative_row(order, 1.0) @ UNIT_HERMITE * scale,
+    )
 
 
 class _System:
@@ -127,13 +155,26 @@ def locate(times: list[float], t: float) -> tuple[int, float]:
 
 
 def check_knots(times: Sequence[float], values: Sized, what: str) -> np.ndarray:
-    """The times as an array; `SceneError` unless >= 2, strictly increasing, one value each."""
+    """The times as an array; `SceneError` unless >= 2, one value each, MIN_INTERVAL apart."""
     array = np.asarray(times, dtype=float)
     if array.ndim != 1 or array.size < 2 or len(values) != array.size:
         raise SceneError(f"a spline needs >= 2 times and one {what} per time")
-    if not np.all(np.isfinite(array)) or np.any(np.diff(array) <= 0):
-        raise SceneError(f"spline times must be finite and increase strictly, got {array.tolist()}")
+    if not np.all(np.isfinite(array)) or np.any(np.diff(array) < MIN_INTERVAL):
+        raise SceneError(
+            f"spline times must be finite and increase by >= {MIN_INTERVAL:g} s, got "
+            f"{array.tolist()}"
+        )
     return array
+
+
+def check_finite(knots: np.ndarray) -> np.ndarray:
+    """The knots' derivatives; `SceneError` when they overflow (absurd velocities or times)."""
+    if not np.all(np.isfinite(knots)):
+        raise SceneError(
+            "the spline through these times and poses overflows; give velocities and pose "
+            "changes that the time between the poses can carry"
+        )
+    return knots
 
 
 class QuinticSpline:
@@ -158,13 +199,18 @@ class QuinticSpline:
         self._times = self.times.tolist()
         if velocities is not None and np.shape(velocities) != self.values.shape:
             raise SceneError(f"spline velocities must have shape {self.values.shape}")
-        self.knots = knot_derivatives(self.times, self.values, velocities, ends)
-        self.coefficients = [self._interval(k) for k in range(len(self.times) - 1)]
+        self.knots = check_finite(knot_derivatives(self.times, self.values, velocities, ends))
+        self.data = [self._interval(k) for k in range(len(self.times) - 1)]
 
     def _interval(self, k: int) -> np.ndarray:
-        """[c_0..c_5] of interval k, shape (6, d), from its end data (theory §4.3.1)."""
-        data = np.vstack([self.values[k], *self.knots[k], self.values[k + 1], *self.knots[k + 1]])
-        return hermite_matrix(self.times[k + 1] - self.times[k]) @ data
+        """Interval k's `hermite_data` from the knots' values, velocities and accelerations."""
+        start = np.vstack([self.values[k], self.knots[k]])
+        end = np.vstack([self.values[k + 1], self.knots[k + 1]])
+        return hermite_data(self.times[k + 1] - self.times[k], start, end)
+
+    def derivative(self, k: int, order: int, s: float) -> np.ndarray:
+        """The order-th derivative of interval k's quintic at s [s] after its start."""
+        return hermite_derivative(self.data[k], self.times[k + 1] - self.times[k], order, s)
 
     def __call__(self, t: float) -> SplineSample:
         """Value, velocity and acceleration at t; the end value at rest outside [t_0, t_N]."""
@@ -172,5 +218,4 @@ class QuinticSpline:
             zero = np.zeros(self.values.shape[1])
             return SplineSample(self.values[0 if t < self.times[0] else -1].copy(), zero, zero)
         k, s = locate(self._times, t)
-        c = self.coefficients[k]
-        return SplineSample(*(derivative_row(order, s) @ c for order in range(3)))
+        return SplineSample(*(self.derivative(k, order, s) for order in range(3)))

@@ -6,7 +6,8 @@
 - NPZ: arrays `t`, shape (n,), and `poses`, shape (n, 3) or (n, 6), read without pickle.
 
 Every sample is checked before anything uses it: at least 2, finite numbers, times >= 0 and
-strictly increasing; `MotionFileError` names the file, the line (or array entry) and the fix.
+increasing by MIN_INTERVAL or more; `MotionFileError` names the file, the line (or array entry)
+and the fix.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..exceptions import MotionFileError
+from .spec import MIN_INTERVAL
 
 COLUMNS: dict[str, tuple[str, ...]] = {
     "planar": ("t", "x", "y", "theta"),
@@ -165,13 +167,13 @@ def _checked(
             f"{places[0]}, column 't'",
             f"time {times[0]:g} s is < 0; the run starts at t = 0 s, so give times >= 0",
         )
-    late = np.flatnonzero(np.diff(times) <= 0)
+    late = np.flatnonzero(np.diff(times) < MIN_INTERVAL)
     if late.size:
         i = late[0] + 1
         raise MotionFileError(
             path,
             f"{places[i]}, column 't'",
-            f"time {times[i]:g} s is not after the previous {times[i - 1]:g} s; times must "
-            "increase strictly (sort the samples and drop repeated times)",
+            f"time {times[i]:g} s is less than {MIN_INTERVAL:g} s after the previous "
+            f"{times[i - 1]:g} s; times must increase (sort the samples and drop repeated times)",
         )
     return PoseSeries(times.copy(), table[:, 1:].copy())

@@ -10,6 +10,7 @@ the field's name, which `build_scene` reports with the robot and the TOML reader
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from itertools import pairwise
 from typing import Literal
 
 from .. import validation
@@ -24,6 +25,8 @@ GRASP_TYPES: tuple[str, ...] = ("point", "weld")
 WAYPOINT_KINDS: tuple[str, ...] = ("waypoints", "spline")
 MOTION_KINDS: tuple[str, ...] = (*WAYPOINT_KINDS, "file", "paper")
 REDUNDANCIES: tuple[str, ...] = ("hold", "align")
+# The shortest time between a spline's poses (or a pose file's samples) [s]
+MIN_INTERVAL = 1e-6
 
 
 @dataclass(frozen=True)
@@ -220,6 +223,10 @@ def _check_poses(motion: MotionSpec, root_joint: str) -> None:
             "poses", f"must be one pose per time ({len(times)} times, at least 2), got {count}"
         )
     _check_rows(motion.poses, "poses", "pose", root_joint, f"{size} finite numbers ({what})")
+    if motion.kind == "spline" and any(b - a < MIN_INTERVAL for a, b in pairwise(times)):
+        raise InvalidValue(
+            "times", f"of a spline must be >= {MIN_INTERVAL:g} s apart, got {motion.times!r}"
+        )
     if motion.file:
         raise InvalidValue("file", f"is for kind 'file', not '{motion.kind}'; remove it")
 
