@@ -327,7 +327,7 @@ def _motion(
             line = lines.of(key, "motion")
             raise SceneFileError(path, f"motion.{key}", "missing (required)", line)
     if fields.get("file", "").strip():
-        fields["file"] = str(path.parent / fields["file"])
+        fields["file"] = str(path.parent / Path(fields["file"]).expanduser())
     motion = MotionSpec(**fields)
     with _at_line(path, "motion", lines, "motion"):
         check_motion(motion, root_joint, robots)
