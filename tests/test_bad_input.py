@@ -24,7 +24,8 @@ KEYS = ["name", "urdf", "grasp_frame", "root_joint", "position", "rpy", "base_po
         "posture", "friction", "robot", "object_frame", "type", "times", "poses", "gravity",
         "internal_force", "locked_joints", "colour", "x", "tool_xyz", "tool_rpy", "object_point",
         "object_rpy", "gains", "belief_urdf", "ell", "K", "K_scale", "Gamma_scale",
-        "parameter_scale", "friction_estimate", "object_offset", "redundant_offset"]  # fmt: skip
+        "parameter_scale", "friction_estimate", "object_offset", "redundant_offset", "kind",
+        "velocities", "file"]  # fmt: skip
 TABLES = ["object", "robots", "grasps", "motion", "extra", "gains", "uncertainty"]
 
 scalars = st.one_of(
@@ -100,7 +101,8 @@ ROBOT_FIELDS = ["name", "source", "grasp_frame", "base_position", "base_rpy", "l
 GRASP_FIELDS = ["robot", "object_frame", "type", "object_point", "object_rpy"]
 UNCERTAINTY_FIELDS = ["parameter_scale", "friction_estimate", "object_offset", "redundant_offset"]
 OBJECT_FIELDS = ["source", "root_joint", "position", "rpy", "name"]
-MOTION_FIELDS = ["times", "poses", "internal_force", "redundancy", "align_offsets", "kind"]
+MOTION_FIELDS = ["times", "poses", "internal_force", "redundancy", "align_offsets", "kind",
+                 "velocities", "file"]  # fmt: skip
 WAYPOINTS = MotionSpec(times=(0.0, 1.0), poses=((1.25, 1.0, 0.0), (1.2, 1.05, 0.1)))
 
 

@@ -29,9 +29,12 @@ def _motion_lines(scene: Scene) -> list[str]:
     if motion is None:
         return ["  motion: none (add a [motion] table to run the scene)"]
     force = f"internal force {motion.internal_force:g} N, redundancy {motion.redundancy}"
-    if motion.kind != "waypoints":
+    if motion.kind == "file":
+        return [f"  motion: the poses of {motion.file}, {force}"]
+    if motion.kind not in ("waypoints", "spline"):
         return [f"  motion: the '{motion.kind}' trajectory, {force}"]
-    lines = [f"  motion: {len(motion.times)} waypoints, 0-{motion.times[-1]:g} s, {force}"]
+    how = "minimum-jerk, at rest at each" if motion.kind == "waypoints" else "a spline through them"
+    lines = [f"  motion: {len(motion.times)} waypoints ({how}), 0-{motion.times[-1]:g} s, {force}"]
     lines += [
         f"    t = {t:g} s: {list(p)}" for t, p in zip(motion.times, motion.poses, strict=True)
     ]

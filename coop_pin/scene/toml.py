@@ -46,11 +46,27 @@ Format (paths are relative to the file):
     redundant_offset = 0.05     # start error of each robot's last joint [rad]
 
     [motion]                    # optional: what `coop-pin run` makes the object do
-    kind = "waypoints"          # or "paper" (Section V's trajectory: no times, poses)
-    times = [0.0, 2.0]
+    kind = "waypoints"          # minimum-jerk, at rest at each pose; or "spline", "file", "paper"
+    times = [0.0, 2.0]          # [s]
     poses = [[0.0, 0.0, 0.4, 0.0, 0.0, 0.0], [0.05, 0.0, 0.45, 0.0, 0.0, 0.2]]
     internal_force = 10.0       # [N], tension between the grasps
     redundancy = "hold"         # or "align" (planar) with align_offsets = [...]
+
+A pose is [x, y, theta] for a planar object, [x, y, z, roll, pitch, yaw] for a free one [m, rad].
+The other kinds of motion (theory §4.3.1):
+
+    kind = "spline"             # one C2 curve through the poses, at rest at the first and last
+    times = [0.0, 1.0, 2.0]
+    poses = [[...], [...], [...]]
+    velocities = [[...], [...], [...]]   # optional, one per pose: the spline's velocity there,
+                                # [xdot, ydot, thetadot] (planar) or [vx, vy, vz, wx, wy, wz]
+                                # (free: origin velocity and angular velocity, world axes)
+
+    kind = "file"               # the spline through a recorded pose time series
+    file = "poses.csv"          # .csv: lines t, x, y, theta (planar) or t, x, y, z, roll, pitch,
+                                # yaw (free), optional header; .npz: arrays t (n,), poses (n, 3|6)
+
+    kind = "paper"              # Section V's trajectory (theory §4.3): no times, poses
 """
 
 from __future__ import annotations
@@ -64,11 +80,13 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from ..exceptions import InvalidValue, SceneFileError
+from ..exceptions import InvalidValue, MotionFileError, SceneFileError
 from .build import resolve_source
+from .pose_file import read_pose_file
 from .spec import (
     GAIN_NAMES,
     GAIN_SCALES,
+    WAYPOINT_KINDS,
     GraspSpec,
     MotionSpec,
     ObjectSpec,
@@ -197,7 +215,9 @@ _GRASP = {
 _MOTION = {
     "kind": (_str, False),
     "times": (_numbers, False),
-    "poses": (lambda v: _rows(v), False),
+    "poses": (lambda v: _rows(v, "poses"), False),
+    "velocities": (lambda v: _rows(v, "velocities"), False),
+    "file": (_str, False),
     "internal_force": (_number, False),
     "redundancy": (_str, False),
     "align_offsets": (_numbers, False),
@@ -206,12 +226,15 @@ _TABLES = {"object", "robots", "grasps", "motion", "gains", "uncertainty"}
 _TOML_KEYS = {"source": "urdf"}  # spec field -> its key in the file, where they differ
 
 
-def _rows(value: Any) -> tuple[tuple[float, ...], ...]:
+def _rows(value: Any, key: str) -> tuple[tuple[float, ...], ...]:
+    """Poses or velocities: a list of rows of 3 (planar) or 6 (free) numbers."""
     if not isinstance(value, list) or not value:
-        raise TypeError("a list of poses (lists of numbers)")
+        raise TypeError(f"a list of {key} (lists of numbers)")
     rows = tuple(_numbers(row) for row in value)
     if len({len(row) for row in rows}) != 1 or len(rows[0]) not in (3, 6):
-        raise TypeError("poses of 3 numbers (x, y, theta) or 6 (x, y, z, roll, pitch, yaw)")
+        if key == "poses":
+            raise TypeError("poses of 3 numbers (x, y, theta) or 6 (x, y, z, roll, pitch, yaw)")
+        raise TypeError("velocities of 3 numbers (planar) or 6 (vx, vy, vz, wx, wy, wz)")
     return rows
 
 
@@ -374,7 +397,7 @@ def _check_start_pose(path: Path, given: dict, spec: SceneSpec, lines: _Lines) -
     position in the file would be silently unused.
     """
     motion = spec.motion
-    if motion is None or motion.kind != "waypoints" or not motion.poses:
+    if motion is None or motion.kind not in WAYPOINT_KINDS or not motion.poses:
         return
     first = motion.poses[0]
     planar = spec.object.root_joint == "planar"
@@ -401,13 +424,19 @@ def _motion(
     if "motion" not in data:
         return None
     fields = _read_table(path, data["motion"], _MOTION, "motion", lines, "motion")
-    for key in ("times", "poses"):
-        if fields.get("kind", "waypoints") == "waypoints" and key not in fields:
+    kind = fields.get("kind", "waypoints")
+    needed = {"file": ("file",), "waypoints": ("times", "poses"), "spline": ("times", "poses")}
+    for key in needed.get(kind, ()):
+        if key not in fields:
             line = lines.of(key, "motion")
             raise SceneFileError(path, f"motion.{key}", "missing (required)", line)
+    if fields.get("file", "").strip():
+        fields["file"] = str(path.parent / Path(fields["file"]).expanduser())
     motion = MotionSpec(**fields)
     with _at_line(path, "motion", lines, "motion"):
         check_motion(motion, root_joint, robots)
+    if kind == "file":
+        _check_pose_file(path, motion.file, root_joint, lines.of("file", "motion"))
     return motion
 
 
@@ -420,6 +449,14 @@ def _uncertainty(path: Path, data: dict, lines: _Lines) -> UncertaintySpec:
     with _at_line(path, "uncertainty", lines, "uncertainty"):
         check_uncertainty(uncertainty)
     return uncertainty
+
+
+def _check_pose_file(path: Path, file: str, root_joint: str, line: int | None) -> None:
+    """Read the motion's pose file once at load: its problems named with the scene's line."""
+    try:
+        read_pose_file(file, root_joint)
+    except MotionFileError as e:
+        raise SceneFileError(path, "motion.file", str(e), line) from e
 
 
 def load_scene_toml(path: Path | str) -> SceneSpec:
@@ -487,7 +524,7 @@ def scene_toml(spec: SceneSpec) -> str:
         lines += _toml_table("[[grasps]]", dataclasses.asdict(grasp))
     if spec.motion is not None:
         motion = dataclasses.asdict(spec.motion)
-        if spec.motion.kind != "waypoints":  # a named trajectory has no times and poses
-            motion = {k: v for k, v in motion.items() if k not in ("times", "poses")}
+        unused = () if spec.motion.kind in WAYPOINT_KINDS else ("times", "poses")
+        motion = {k: v for k, v in motion.items() if k not in unused and v not in ("", ())}
         lines += _toml_table("[motion]", motion)
     return "\n".join(lines)
