@@ -67,6 +67,17 @@ class RobotModel:
         return int(self.model.nq)
 
     @property
+    def effort_limits(self) -> np.ndarray:
+        """Each joint's effort limit from the URDF [N m or N]; inf where it has none.
+
+        A URDF `<limit effort="0">`, an absent effort and an infinite one all mean unlimited
+        (urdfdom reads an absent effort as 0; Pinocchio gives an unbounded joint inf).
+        """
+        limits = np.array(self.model.effortLimit, dtype=float)
+        limits[~(limits > 0.0)] = np.inf  # 0, negative or NaN: no limit
+        return limits
+
+    @property
     def joint_names(self) -> list[str]:
         """Prefixed names of the moving joints, in configuration order."""
         return [str(n) for n in list(self.model.names)[1:]]

@@ -50,8 +50,10 @@ class RunResult:
 class _Recorder:
     """Records one sample: the plant's ground truth (or its readings) and the controllers' signals.
 
-    Per robot R the row holds R.q, R.dq (ground truth only), R.q_d, R.tau, R.wrench, R.wrench_d,
-    then the controller's own `log_layout`. The layout is fixed by the first sample's sizes.
+    Per robot R the row holds R.q, R.dq (ground truth only), R.q_d, R.tau (commanded),
+    R.tau_applied (held by the plant after saturation; when the plant says, `applied_torques`),
+    R.wrench, R.wrench_d, then the controller's own `log_layout`. The layout is fixed by the
+    first sample's sizes.
     """
 
     def __init__(
@@ -62,7 +64,7 @@ class _Recorder:
         self.joints: list[slice] = []
         self._time = np.empty(1)
 
-    def _start(self, sizes: Sequence[int], truth: GroundTruth | None) -> None:
+    def _start(self, sizes: Sequence[int], truth: GroundTruth | None, applied: bool) -> None:
         m = len(self.controllers)
         columns: dict[str, tuple] = {"t": ()}
         if truth is not None:
@@ -74,9 +76,12 @@ class _Recorder:
         for c, n in zip(self.controllers, sizes, strict=True):
             self.joints.append(slice(start, start + n))
             start += n
-            common = {"q": (n,), "dq": (n,), "q_d": (n,), "tau": (n,), "wrench": (6,)}
+            common = {"q": (n,), "dq": (n,), "q_d": (n,), "tau": (n,), "tau_applied": (n,)}
             if truth is None:
                 del common["dq"]
+            if not applied:
+                del common["tau_applied"]
+            common["wrench"] = (6,)
             common["wrench_d"] = (6,)
             columns |= {f"{c.name}.{key}": shape for key, shape in common.items()}
             columns |= {f"{c.name}.{key}": shape for key, shape in c.log_layout().items()}
@@ -90,19 +95,23 @@ class _Recorder:
         desireds: Sequence[RobotDesired],
         taus: Sequence[np.ndarray],
         values: Sequence[Sequence[np.ndarray]],
+        applied: Sequence[np.ndarray] | None = None,
     ) -> float:
         """Store one sample; returns the row's sum of squares (finite when every entry is).
 
-        `values` holds each controller's `log_values()` of this sample.
+        `values` holds each controller's `log_values()` of this sample; `applied` the torques
+        the plant holds from this sample on (after saturation), when it says.
         """
         if self.buffer is None:
-            self._start([reading.q.size for reading in readings], truth)
+            self._start([reading.q.size for reading in readings], truth, applied is not None)
             assert self.buffer is not None
         self._time[0] = t
         parts: list[np.ndarray] = [self._time]
+        pairs = zip(taus, strict=True) if applied is None else zip(taus, applied, strict=True)
+        torques = list(pairs)  # per robot: (commanded,) or (commanded, applied)
         if truth is None:
-            for reading, desired, tau, own in zip(readings, desireds, taus, values, strict=True):
-                parts += (reading.q, desired.q, tau, reading.wrench_in_world, desired.wrench)
+            for reading, desired, tau, own in zip(readings, desireds, torques, values, strict=True):
+                parts += (reading.q, desired.q, *tau, reading.wrench_in_world, desired.wrench)
                 parts += own
             return self.buffer.write(parts)
         parts += (
@@ -112,7 +121,7 @@ class _Recorder:
         q, v, wrenches = truth.joint_positions, truth.joint_velocities, truth.wrenches
         for i, joints in enumerate(self.joints):
             desired = desireds[i]
-            parts += (q[joints], v[joints], desired.q, taus[i], wrenches[i], desired.wrench)
+            parts += (q[joints], v[joints], desired.q, *torques[i], wrenches[i], desired.wrench)
             parts += values[i]
         return self.buffer.write(parts)
 
@@ -180,7 +189,13 @@ def _check(
 
 
 Sample = tuple[
-    float, Sequence[RobotMeasurement], GroundTruth | None, Sequence[RobotDesired], list, list
+    float,
+    Sequence[RobotMeasurement],
+    GroundTruth | None,
+    Sequence[RobotDesired],
+    list,
+    list,
+    Sequence[np.ndarray] | None,
 ]
 
 
@@ -228,8 +243,8 @@ def _loop(
 ) -> tuple[str, str]:
     """The samples of `_drive`; `guard.stop` (a signal's number) ends it after a sample."""
     for k in range(samples):
-        t, readings, truth, desireds, taus, values = sample()
-        squares = recorder.record(t, readings, truth, desireds, taus, values)
+        t, readings, truth, desireds, taus, values, applied = sample()
+        squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
         problem = _check(t, names, taus, squares, truth)
         if problem:
             return "diverged", problem
@@ -283,6 +298,8 @@ def simulate_sampled(
     recorder = _Recorder(controllers, desired, samples)
     names = [c.name for c in controllers]
     previous: list[np.ndarray | None] = [None] * len(controllers)
+    # a plant that saturates says what it holds (optional: `coop_pin.interfaces`)
+    applied_torques = getattr(plant, "applied_torques", None)
 
     def velocities(readings: Sequence[RobotMeasurement], truth: GroundTruth | None) -> list:
         """Each robot's velocity of the baseline: the plant's, or the encoders' differences."""
@@ -310,10 +327,11 @@ def simulate_sampled(
                 c.update(m.q, m.wrench_in_world, d, t=m.t, velocity=u)  # type: ignore[call-arg]
                 for (c, m, d), u in zip(inputs, velocities(readings, truth), strict=True)
             ]
-        return t, readings, truth, desireds, taus, [c.log_values() for c in controllers]
+        plant.set_torques(taus)  # held from now on (the readings above were taken before)
+        applied = applied_torques() if applied_torques is not None else None
+        return t, readings, truth, desireds, taus, [c.log_values() for c in controllers], applied
 
     def advance(taus: list[np.ndarray]) -> None:
-        plant.set_torques(taus)
         plant.advance(substeps)
 
     status, message = _drive(recorder, names, samples, sample, advance, progress, lambda: plant.t)
@@ -336,6 +354,8 @@ class _ContinuousLoop:
         self.sizes = [2 * c.robot.nq + len(c.axes) + c.regressor.size for c in controllers]
         self.offsets = nv + np.concatenate([[0], np.cumsum(self.sizes)])
         self.n_task = sum(len(c.axes) for c in controllers)
+        self.bounds = np.full(nv, np.inf)  # the robots' torque bounds; the object's rows free
+        self.bounds[: plant.torque_bounds.size] = plant.torque_bounds
 
     def pack(self) -> np.ndarray:
         parts = [self.plant.v] + [np.concatenate(c.state) for c in self.controllers]
@@ -364,11 +384,30 @@ class _ContinuousLoop:
             column += len(c.axes)
             states.append(state)
             terms.append(law)
-        a = plant.dynamics.acceleration_with_force_feedback(q, v, tau0, gain, t)
-        return a, plant.dynamics.wrenches.copy(), desireds, states, terms
+        a, tau = self._saturated_solve(t, q, v, tau0, gain)
+        return a, plant.dynamics.wrenches.copy(), desireds, states, terms, tau
+
+    def _saturated_solve(
+        self, t: float, q: np.ndarray, v: np.ndarray, tau0: np.ndarray, gain: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Accelerations and applied torques, tau = tau0 + gain lambda saturated at the bounds.
+
+        The torque is solved with the accelerations; a joint whose torque exceeds its bound is
+        then held at the bound (its row of `gain` zeroed, so that it no longer depends on the
+        force) and the solve repeated, until no further joint exceeds: at most once per joint.
+        """
+        dynamics, bounds = self.plant.dynamics, self.bounds
+        while True:
+            a = dynamics.acceleration_with_force_feedback(q, v, tau0, gain, t)
+            tau = tau0 + gain @ dynamics.task_wrench_vector()
+            over = np.abs(tau) > bounds
+            if not over.any():
+                return a, tau
+            tau0 = np.where(over, np.clip(tau, -bounds, bounds), tau0)
+            gain = np.where(over[:, None], 0.0, gain)
 
     def derivative(self, t: float, q: np.ndarray, y: np.ndarray) -> np.ndarray:
-        a, wrenches, desireds, states, terms = self.evaluate(t, q, y)
+        a, wrenches, desireds, states, terms, _ = self.evaluate(t, q, y)
         out = np.empty_like(y)
         out[: self.plant.model.nv] = a
         for i, c in enumerate(self.controllers):
@@ -406,7 +445,7 @@ def simulate_continuous(
 
     def sample() -> Sample:
         t = plant.t
-        _, wrenches, desireds, states, terms = loop.evaluate(t, plant.q, state["y"])
+        _, wrenches, desireds, states, terms, held = loop.evaluate(t, plant.q, state["y"])
         taus = [
             law.tau0 + law.force_gain @ wrenches[i, c.axes]
             for i, (c, law) in enumerate(zip(controllers, terms, strict=True))
@@ -421,7 +460,8 @@ def simulate_continuous(
             for law, x in zip(terms, states, strict=True)
         ]
         logged_times.append(t)
-        return t, readings, truth, desireds, taus, values
+        applied = [held[joints] for joints in plant.robot_slices]
+        return t, readings, truth, desireds, taus, values, applied
 
     def advance(taus: list[np.ndarray]) -> None:  # the torques live inside the ODE here
         for _ in range(substeps):

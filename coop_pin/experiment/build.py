@@ -63,7 +63,11 @@ def _plant(
     if config.simulator == "mujoco":
         from ..plant.mujoco import MujocoConfig, MujocoPlant
 
-        return MujocoPlant(scene, MujocoConfig(dt=config.plant.dt, sensors=config.plant.sensors))
+        plant = config.plant
+        settings = MujocoConfig(
+            dt=plant.dt, sensors=plant.sensors, torque_limits=plant.torque_limits
+        )
+        return MujocoPlant(scene, settings)
     return Plant(scene, config.plant, dynamics)
 
 

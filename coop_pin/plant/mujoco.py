@@ -58,6 +58,7 @@ import pinocchio as pin
 from ..exceptions import CoopPinError, SceneError
 from ..interfaces import GroundTruth, RobotMeasurement
 from ..scene import Scene, friction_vector
+from .plant import torque_bounds
 from .sensors import SensorConfig, Sensors
 
 MIN_MASS = 1e-10  # [kg]: the least mass MuJoCo is given for a moving body
@@ -99,6 +100,8 @@ class MujocoConfig:
         contacts: Keep MuJoCo's contact stage (the built model has no geometry, so only geoms a
             user adds would collide); False disables it.
         sensors: Sensor realism (encoders, force noise), as for the Pinocchio plant.
+        torque_limits: Saturate each joint's torque at the URDF's effort limit before it is
+            applied, as the Pinocchio plant does (`coop_pin.plant.plant.torque_bounds`).
     """
 
     integrator: str = "RK4"
@@ -107,6 +110,7 @@ class MujocoConfig:
     solimp: tuple[float, float, float, float, float] = STIFF_SOLIMP
     contacts: bool = False
     sensors: SensorConfig = field(default_factory=SensorConfig)
+    torque_limits: bool = True
 
     def __post_init__(self) -> None:
         if self.integrator not in INTEGRATORS:
@@ -343,6 +347,11 @@ class MujocoPlant:
             self._robot_dofs.append(np.array([int(j.dofadr[0]) for j in joints]))
         self._all_robot_dofs = np.concatenate(self._robot_dofs)
         self._all_robot_qpos = np.concatenate(self._robot_qpos)
+        self.torque_bounds = torque_bounds(scene, self.config.torque_limits)
+        self._lower_bounds = -self.torque_bounds
+        self._held = np.zeros(self._all_robot_dofs.size)  # the applied torques, robot order
+        stops = np.cumsum([dofs.size for dofs in self._robot_dofs])
+        self._applied = np.split(self._held, stops[:-1])  # views of _held
 
     def _index_grasps(self) -> None:
         """Site ids, and each equality's first row in the efc arrays (equalities come first)."""
@@ -451,11 +460,21 @@ class MujocoPlant:
     # -- torques and steps -----------------------------------------------------------------------
 
     def set_torques(self, torques: Sequence[np.ndarray]) -> None:
-        """Hold each robot's joint torques [N m] (MuJoCo's qfrc_applied) until the next call."""
+        """Hold each robot's joint torques [N m] (MuJoCo's qfrc_applied) until the next call.
+
+        Each is first clipped to [-limit, limit] (`torque_bounds`, inf where unlimited).
+        """
         if len(torques) != len(self._robot_dofs):
             raise ValueError(f"{len(self._robot_dofs)} torque vectors needed, got {len(torques)}")
-        self.mj_data.qfrc_applied[self._all_robot_dofs] = np.concatenate(torques)
+        held = self._held
+        np.concatenate(torques, out=held)
+        np.clip(held, self._lower_bounds, self.torque_bounds, out=held)
+        self.mj_data.qfrc_applied[self._all_robot_dofs] = held
         self._fresh = False
+
+    def applied_torques(self) -> list[np.ndarray]:
+        """The torques held now, per robot (after saturation) [N m]: views, valid until changed."""
+        return self._applied
 
     def advance(self, steps: int = 1) -> None:
         """Take `steps` MuJoCo steps (`mj_step`) of `config.dt` with the held torques."""

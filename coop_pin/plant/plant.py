@@ -38,6 +38,9 @@ class PlantConfig:
         sensors: Sensor realism.
         proximal_mu: Regularisation of the constraint solve.
         proximal_iterations: Iterations of the constraint solve.
+        torque_limits: Saturate each joint's torque at the URDF's effort limit, as an actuator
+            does (a joint without one, or with effort 0, is unlimited); False applies the
+            commanded torques whatever they are (the ideal law).
     """
 
     integrator: str = "rk4"
@@ -46,6 +49,7 @@ class PlantConfig:
     sensors: SensorConfig = field(default_factory=SensorConfig)
     proximal_mu: float = 1e-8
     proximal_iterations: int = 10
+    torque_limits: bool = True
 
     def __post_init__(self) -> None:
         if self.integrator not in INTEGRATORS:
@@ -58,6 +62,20 @@ class PlantConfig:
             validation.integer(self.proximal_iterations, "proximal_iterations", at_least=1)
             validation.bounded(self.baumgarte.omega, "baumgarte.omega", at_least=0.0, unit="rad/s")
             validation.bounded(self.baumgarte.zeta, "baumgarte.zeta", at_least=0.0)
+        if not isinstance(self.torque_limits, bool):
+            raise InvalidValue(
+                "PlantConfig.torque_limits", f"must be true or false, got {self.torque_limits!r}"
+            )
+
+
+def torque_bounds(scene: Scene, limited: bool = True) -> np.ndarray:
+    """Every robot's joint torque bounds, concatenated in robot order [N m or N].
+
+    The URDF's effort limits (`RobotModel.effort_limits`: inf where a joint has none), or inf
+    everywhere when `limited` is False.
+    """
+    bounds = np.concatenate([robot.effort_limits for robot in scene.robots])
+    return bounds if limited else np.full_like(bounds, np.inf)
 
 
 class Plant:
@@ -102,6 +120,10 @@ class Plant:
         if [part.start for part in self.robot_slices] != stops:
             raise SceneError("the robots' joints must come first in the combined model, in order")
         self._robot_torques = self.tau[: self.robot_slices[-1].stop]  # a view of tau
+        self.torque_bounds = torque_bounds(scene, self.config.torque_limits)
+        self._lower_bounds = -self.torque_bounds
+        self._saturates = bool(np.isfinite(self.torque_bounds).any())
+        self._applied = [self._robot_torques[joints] for joints in self.robot_slices]  # views
         self._accelerate = (
             self.dynamics.accelerator(self.tau)
             if isinstance(self.dynamics, ClosedChainDynamics)
@@ -137,11 +159,23 @@ class Plant:
         self._state_version += 1
 
     def set_torques(self, torques: Sequence[np.ndarray]) -> None:
-        """Hold each robot's joint torques [N m] until the next call."""
+        """Hold each robot's joint torques [N m] until the next call, saturated at the limits.
+
+        Each entry is clipped to [-limit, limit] (`torque_bounds`; with
+        `PlantConfig.torque_limits` off, or for a joint without a limit, it passes unchanged).
+        `applied_torques` gives what is held.
+        """
         if len(torques) != len(self.robot_slices):
             raise ValueError(f"{len(self.robot_slices)} torque vectors needed, got {len(torques)}")
         # the robots' velocities come first, in order: one copy fills them all
         np.concatenate(torques, out=self._robot_torques)
+        if self._saturates:
+            held = self._robot_torques
+            np.clip(held, self._lower_bounds, self.torque_bounds, out=held)
+
+    def applied_torques(self) -> list[np.ndarray]:
+        """The torques held now, per robot (after saturation) [N m]: views, valid until changed."""
+        return self._applied
 
     def advance(self, steps: int = 1) -> None:
         """Take `steps` plant steps of `config.dt` with the held torques."""
