@@ -55,7 +55,7 @@ def _experiment_for(args: argparse.Namespace):
         mode=args.mode,
         loop=args.loop,
         baseline=args.baseline,
-        plant=PlantConfig(sensors=SensorConfig(seed=args.seed)),
+        plant=PlantConfig(sensors=SensorConfig(seed=args.seed), torque_limits=not args.no_limits),
         simulator=args.plant,
     )
     return scene_experiment(build_scene(load_scene_spec(args.scene)), config)
@@ -84,7 +84,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return 2
     if progress is not None:
         print(file=sys.stderr)
-    print(f"run {summary.status}{': ' + summary.message if summary.message else ''}")
+    saturated = summary.status == "completed" and summary.metrics.get("saturated")
+    print(
+        f"run {summary.status}{': ' + summary.message if summary.message else ''}"
+        + (", with torques saturated at the effort limits" if saturated else "")
+    )
     files = "trajectory.npz, metadata.json, metrics.json, manifest.json"
     print(f"wrote {summary.folder}/ ({files}{'' if args.no_plots else ', figures'})")
     _print_metrics(summary.metrics)  # before the export: a failed export keeps the numbers shown
@@ -107,12 +111,37 @@ def _print_metrics(metrics: dict) -> None:
         f"max after {metrics['settle_time']:g} s "
         f"{_number(metrics['object_position_error_max_after_settle'], 'm')}"
     )
+    within = True
     for name, m in metrics["robots"].items():
         print(
             f"{name}: force error final {_number(m['force_error_final'], 'N')}, "
             f"|s| {_number(m.get('s_final'), '')}, |r| {_number(m.get('r_final'), '')}, "
             f"torque RMS {_number(m['torque_rms'], 'N m')}"
         )
+        over = _over_limits(m)
+        if m.get("saturated_fraction"):
+            print(
+                f"{name}: SATURATED {m['saturated_fraction']:.1%} of the samples "
+                f"({m['saturated_time']:.3g} s): {', '.join(over)}"
+            )
+        elif over:  # a run without limits (--no-limits)
+            print(
+                f"{name}: commanded torques above the effort limits, applied unsaturated: "
+                + ", ".join(over)
+            )
+        within = within and not over
+    if within and metrics.get("saturated") is False:
+        print("torques within the effort limits throughout (no saturation)")
+
+
+def _over_limits(m: dict) -> list[str]:
+    """A robot's joints whose peak |commanded torque| passed the effort limit, in words."""
+    peaks, limits = m.get("torque_peak", []), m.get("torque_limit") or []
+    return [
+        f"joint {j + 1} peak {peak:.3g} > limit {limit:.3g} N m"
+        for j, (peak, limit) in enumerate(zip(peaks, limits, strict=False))
+        if limit is not None and peak is not None and peak > limit
+    ]
 
 
 def export_html_of(folder: Path, html: str):
@@ -464,6 +493,12 @@ def _parser() -> argparse.ArgumentParser:
         )
         cmd.add_argument("--out", default=None, help="run folder (default runs/SCENE)")
         cmd.add_argument("--no-plots", action="store_true", help="skip the figures")
+        cmd.add_argument(
+            "--no-limits",
+            action="store_true",
+            help="apply the commanded torques unsaturated (the ideal law; default: clip each "
+            "joint at its URDF effort limit)",
+        )
         cmd.add_argument("--seed", type=_seed, default=0, help="seed of the sensor noise")
         cmd.add_argument("--quiet", action="store_true", help="no progress bar")
         cmd.add_argument("--html", default=None, help="also export the playback to this HTML file")

@@ -76,10 +76,44 @@ def _law_metrics(arrays: Mapping[str, np.ndarray], name: str) -> dict[str, Any]:
     return out
 
 
-def compute_metrics(
-    arrays: Mapping[str, np.ndarray], robots: Sequence[str], settle_time: float = 4.0
+def saturation_metrics(
+    arrays: Mapping[str, np.ndarray], name: str, effort_limits: np.ndarray | None = None
 ) -> dict[str, Any]:
-    """Final and after-`settle_time` errors of the object and of each robot; torque RMS."""
+    """How much robot `name`'s actuators saturated, from its commanded and applied torques.
+
+    `saturated_fraction` is the share of samples at which the plant applied another torque than
+    the one commanded (some joint clipped at its limit), `saturated_time` the same in seconds
+    (samples times the log period); `torque_peak` each joint's largest |commanded torque| over
+    the finite samples, beside `torque_limit` (`effort_limits`, None where unlimited). A log
+    without applied torques (a plant that does not say) gives only the peaks.
+    """
+    tau = arrays[f"{name}.tau"]
+    finite = np.where(np.isfinite(tau), np.abs(tau), 0.0)
+    out: dict[str, Any] = {"torque_peak": finite.max(axis=0).tolist() if tau.size else []}
+    if effort_limits is not None:
+        out["torque_limit"] = [float(x) if np.isfinite(x) else None for x in effort_limits]
+    applied = arrays.get(f"{name}.tau_applied")
+    if applied is not None:
+        clipped = np.any(np.abs(tau - applied) > 0.0, axis=1)  # NaN rows: not counted
+        t = arrays["t"]
+        period = float(t[1] - t[0]) if t.size > 1 else 0.0
+        out["saturated_fraction"] = float(np.mean(clipped)) if t.size else 0.0
+        out["saturated_time"] = float(np.count_nonzero(clipped) * period)
+    return out
+
+
+def compute_metrics(
+    arrays: Mapping[str, np.ndarray],
+    robots: Sequence[str],
+    settle_time: float = 4.0,
+    effort_limits: Mapping[str, np.ndarray] | None = None,
+) -> dict[str, Any]:
+    """Final and after-`settle_time` errors of the object and of each robot; torque RMS.
+
+    Also each robot's actuator saturation (`saturation_metrics`, compared with its
+    `effort_limits` when given) and, at the top, `saturated`: whether any robot's torques were
+    clipped (None when the log does not say).
+    """
     t = arrays["t"]
     position, orientation = object_errors(arrays)
     metrics: dict[str, Any] = {
@@ -103,4 +137,8 @@ def compute_metrics(
             if len(tau) > 1
             else 0.0,
         } | _law_metrics(arrays, name)
+        limits = effort_limits.get(name) if effort_limits is not None else None
+        metrics["robots"][name] |= saturation_metrics(arrays, name, limits)
+    fractions = [m.get("saturated_fraction") for m in metrics["robots"].values()]
+    metrics["saturated"] = None if None in fractions else any(f > 0.0 for f in fractions)
     return metrics

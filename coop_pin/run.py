@@ -200,21 +200,43 @@ def _run_and_write(
     wall = time.perf_counter() - started
     names = [r.name for r in experiment.scene.robots]
     samples = int(result.arrays["t"].size)
+    limits = {r.name: r.effort_limits for r in experiment.scene.robots}
+    metrics = compute_metrics(result.arrays, names, effort_limits=limits)
+    metrics = strict_json(metrics | {"status": result.status, "run_id": run_id})  # None: undefined
+    message = result.message + saturation_note(result.status, metrics)
     meta = described | {
         "run_id": run_id,
         "status": result.status,
-        "message": result.message,
+        "message": message,
         "wall_time": wall,
         "samples": samples,
     }
-    metrics = compute_metrics(result.arrays, names) | {"status": result.status, "run_id": run_id}
-    metrics = strict_json(metrics)  # as on disk: undefined values are None
     files = _RunFiles(run_id, result.arrays, meta, metrics, names if plots else [])
     try:
         files.write(target)
     except OutputWriteError as e:
         raise files.rescue(e, target) from None
-    return RunSummary(folder, result.status, result.message, metrics, run_id)
+    return RunSummary(folder, result.status, message, metrics, run_id)
+
+
+def saturation_note(status: str, metrics: dict[str, Any]) -> str:
+    """For a run that did not complete while its torques saturated: which robots, how long.
+
+    Saturation is then the likely cause (the arms cannot give the torques the law asks for); ""
+    for a completed run, or one that never saturated.
+    """
+    if status == "completed" or not metrics.get("saturated"):
+        return ""
+    robots = [
+        f"'{name}' {m['saturated_fraction']:.0%} of the samples"
+        for name, m in metrics["robots"].items()
+        if m.get("saturated_fraction")
+    ]
+    return (
+        f" (the torques were saturated at the effort limits before: {', '.join(robots)}; the "
+        "arms may be unable to carry this load: coop-pin check compares the torques the motion "
+        "needs with the limits)"
+    )
 
 
 @dataclass(frozen=True)
