@@ -399,7 +399,9 @@ class _ContinuousLoop:
         dynamics, bounds = self.plant.dynamics, self.bounds
         while True:
             a = dynamics.acceleration_with_force_feedback(q, v, tau0, gain, t)
-            tau = tau0 + gain @ dynamics.task_wrench_vector()
+            wrenches = dynamics.wrenches
+            force = np.concatenate([wrenches[i, c.axes] for i, c in enumerate(self.controllers)])
+            tau = tau0 + gain @ force
             over = np.abs(tau) > bounds
             if not over.any():
                 return a, tau
