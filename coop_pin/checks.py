@@ -8,6 +8,7 @@ import numpy as np
 
 from .exceptions import SceneError
 from .geometry import consistent_state, object_configuration
+from .limits import check_joint_limits, describe_demands
 from .scene import Scene, SceneSpec, build_scene
 from .scene.summary import describe_scene
 
@@ -44,6 +45,7 @@ def _motion_checks(scene: Scene) -> list[str]:
     times = np.linspace(0.0, end, 81)
     path = [experiment.desired(t) for t in times]  # raises DesiredPathError with robot and time
     lines = [f"  desired path 0-{end:g} s (81 samples): reachable, not singular"]
+    lines.extend(describe_demands(check_joint_limits(scene, times, path)))  # raises LimitExceeded
     lines.extend(_force_consistency(experiment, times[::2]))
     for i, controller in enumerate(experiment.laws()):
         configurations = [p[i].q for p in path[::10]]

@@ -161,6 +161,39 @@ class SceneFileError(SceneError):
         super().__init__(f"{at}: key '{key}': {problem}")
 
 
+class LimitExceeded(SceneError):
+    """The desired motion asks a joint for more than its URDF limit (effort or position).
+
+    Attributes:
+        robot: The robot's name.
+        joint: The joint's (prefixed) name.
+        quantity: "torque" or "position".
+        value: What the motion needs [N m or N; rad or m].
+        limit: The joint's limit, same unit (the bound it passes).
+        t: The first time of the desired motion at which it does [s].
+    """
+
+    def __init__(
+        self, robot: str, joint: str, quantity: str, value: float, limit: float, t: float
+    ) -> None:
+        self.robot, self.joint, self.quantity = robot, joint, quantity
+        self.value, self.limit, self.t = value, limit, t
+        if quantity == "torque":
+            problem = (
+                f"needs a torque of {value:.4g} N m to hold and move the object along the desired "
+                f"motion, beyond its effort limit {limit:.4g} N m; the arms cannot carry this "
+                "payload: lighten the object, add robots or grasps, or slow the motion "
+                "(coop-pin run --no-limits still simulates the ideal, unsaturated law)"
+            )
+        else:
+            problem = (
+                f"would reach {value:.4g} on the desired path, beyond its position limit "
+                f"{limit:.4g}; move the object's poses (or the robots' bases) so that the path "
+                "stays inside the joint's range"
+            )
+        super().__init__(f"robot '{robot}': joint '{joint}' at t = {t:.3f} s {problem}")
+
+
 class InitialStateError(CoopPinError, ValueError):
     """No joint state closes the grasps at t = 0 (unreachable or singular); names the robot."""
 

@@ -27,6 +27,7 @@ EXAMPLES = [
     ex.SceneError("scene 's' has no robot"),
     ex.SceneFileError("/tmp/s.toml", "robots[0].posture", "must be a list of numbers", 12),
     ex.InitialStateError("robot1", "cannot reach its grasp"),
+    ex.LimitExceeded("left", "left/panda_joint2", "torque", 120.0, 87.0, 1.5),
     ex.JointNotFound("finger", ["j1", "j2"], "/tmp/a.urdf"),
     ex.RunFolderError("/tmp/x is not a run folder"),
     ex.KernelNotBuilt("law kernel"),
