@@ -65,7 +65,7 @@ def holding_torques(
 
 
 def check_joint_limits(
-    scene: Scene, times: Sequence[float], path: Sequence[Sequence[RobotDesired]]
+    scene: Scene, times: Sequence[float] | np.ndarray, path: Sequence[Sequence[RobotDesired]]
 ) -> list[JointDemand]:
     """Each robot's torque demand along `path` (one tuple of RobotDesired per time).
 
@@ -105,7 +105,9 @@ def _check_range(
     t: float,
 ) -> None:
     """Raise `LimitExceeded` for the first joint of q outside [lower, upper]."""
-    for j in np.flatnonzero((q < lower) | (q > upper)):
+    outside = np.flatnonzero((q < lower) | (q > upper))
+    if outside.size:
+        j = int(outside[0])
         bound = lower[j] if q[j] < lower[j] else upper[j]
         raise LimitExceeded(robot, joints[j], "position", float(q[j]), float(bound), t)
 
