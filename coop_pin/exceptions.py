@@ -86,8 +86,22 @@ class UnsupportedJoint(RobotLoadError):
         self.joint_type = joint_type
         super().__init__(
             f"joint '{joint}' of {self.urdf} has type '{joint_type}', which is not supported; "
-            "use 'revolute' (with limits), 'prismatic' or 'fixed'"
-            + (", or lock it with locked_joints=[...]" if joint_type == "continuous" else "")
+            "use 'revolute', 'continuous', 'prismatic' or 'fixed', or lock it with "
+            "locked_joints=[...]"
+        )
+
+
+class MimicJoint(RobotLoadError):
+    """A joint that mimics another: the controllers would take it for an independent one."""
+
+    def __init__(self, urdf: Path | str, joint: str, mimicked: str) -> None:
+        self.urdf = Path(urdf)
+        self.joint = joint
+        self.mimicked = mimicked
+        super().__init__(
+            f"joint '{joint}' of {self.urdf} mimics joint '{mimicked}', which coop-pin does not "
+            f"model (it would be an independent degree of freedom); lock it with "
+            f"locked_joints=['{joint}'] (e.g. a gripper's finger), or remove its <mimic> element"
         )
 
 

@@ -238,6 +238,38 @@ def _place(
     return world, placed_visual, placed_collision
 
 
+def _build_models(
+    urdf_path: Path, dirs: Sequence[Path]
+) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
+    """Pinocchio's model, collision and visual geometry of the URDF, one angle per joint.
+
+    A `continuous` joint is built as an unbounded revolute one (nq = nv = 1,
+    `urdf_checks.continuous_as_revolute`), its position range made infinite in the model.
+    """
+    package_dirs = [str(d) for d in dirs]
+    rewritten = urdf_checks.continuous_as_revolute(urdf_checks.read_urdf_bytes(urdf_path))
+    if rewritten is None:
+        return urdf_checks.call_urdf_parser(
+            urdf_path, lambda: pin.buildModelsFromUrdf(str(urdf_path), package_dirs)
+        )
+    xml, unbounded = rewritten
+
+    def build() -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
+        model = pin.buildModelFromXML(xml)
+        geometry = [
+            pin.buildGeomFromUrdfString(model, xml, kind, package_dirs=package_dirs)
+            for kind in (pin.GeometryType.COLLISION, pin.GeometryType.VISUAL)
+        ]
+        return model, geometry[0], geometry[1]
+
+    model, collision, visual = urdf_checks.call_urdf_parser(urdf_path, build)
+    for name in unbounded:
+        index = model.idx_qs[model.getJointId(name)]
+        model.lowerPositionLimit[index] = -np.inf
+        model.upperPositionLimit[index] = np.inf
+    return model, collision, visual
+
+
 def load_robot(
     source: str | Path,
     *,
@@ -266,11 +298,10 @@ def load_robot(
     urdf_path, dirs, srdf = resolve_source(source, package_dirs)
     description = urdf_checks.parse_urdf(urdf_path)
     urdf_checks.check_joint_types(urdf_path, description, locked_joints)
+    urdf_checks.check_mimic_joints(urdf_path, description, locked_joints)
     urdf_checks.check_inertials(urdf_path, description)
     urdf_checks.check_meshes(urdf_path, description, dirs)
-    model, collision, visual = urdf_checks.call_urdf_parser(
-        urdf_path, lambda: pin.buildModelsFromUrdf(str(urdf_path), [str(d) for d in dirs])
-    )
+    model, collision, visual = _build_models(urdf_path, dirs)
     q_ref = _reference_posture(model, srdf)
     model, (visual, collision), q_ref = _lock_joints(
         model, [visual, collision], locked_joints, q_ref, str(urdf_path)

@@ -19,6 +19,7 @@ import numpy as np
 
 from .exceptions import (
     MeshNotFound,
+    MimicJoint,
     NonPhysicalInertia,
     ObjectNotRigid,
     UnsupportedJoint,
@@ -29,7 +30,8 @@ from .interrupts import signals_wait
 with signals_wait():  # trimesh (under yourdfpy) catches BaseException around its imports: a
     import yourdfpy  # Ctrl-C then would be lost; it waits for the import and acts after it
 
-SUPPORTED_JOINT_TYPES = ("revolute", "prismatic", "fixed")
+SUPPORTED_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
+_UNBOUNDED = "1e300"  # [rad]: the range written for a continuous joint (the model's is then inf)
 _INERTIA_TOLERANCE = 1e-12
 T = TypeVar("T")
 
@@ -78,6 +80,45 @@ def check_joint_types(path: Path, urdf: yourdfpy.URDF, locked: Sequence[str] = (
     for joint in urdf.robot.joints:
         if joint.type not in SUPPORTED_JOINT_TYPES and joint.name not in locked:
             raise UnsupportedJoint(path, joint.name, joint.type)
+
+
+def check_mimic_joints(path: Path, urdf: yourdfpy.URDF, locked: Sequence[str] = ()) -> None:
+    """Raise `MimicJoint` for a joint that mimics another (unless it is locked).
+
+    Pinocchio would read it as an independent joint: the model would have a degree of freedom
+    the real mechanism does not.
+    """
+    for joint in urdf.robot.joints:
+        if joint.mimic is not None and joint.name not in locked:
+            raise MimicJoint(path, joint.name, joint.mimic.joint)
+
+
+def continuous_as_revolute(text: bytes) -> tuple[str, list[str]] | None:
+    """The URDF with every `continuous` joint written as an unbounded `revolute` one.
+
+    Pinocchio models a continuous joint with (cos, sin), nq = 2 for nv = 1; the controllers
+    need nq == nv. A revolute joint about the same axis with the range +-1e300 rad has the
+    same kinematics and dynamics with one angle (its effort and velocity limits are kept; the
+    caller makes the range infinite in the model). Returns the text and the joints' names, or
+    None when there is no continuous joint.
+    """
+    root = ET.fromstring(text)
+    names = []
+    for joint in root.iter("joint"):
+        if joint.get("type") != "continuous":
+            continue
+        joint.set("type", "revolute")
+        limit = joint.find("limit")
+        if limit is None:
+            limit = ET.SubElement(joint, "limit")
+        limit.set("lower", f"-{_UNBOUNDED}")
+        limit.set("upper", _UNBOUNDED)
+        limit.set("effort", limit.get("effort", "0"))  # 0: unlimited (RobotModel.effort_limits)
+        limit.set("velocity", limit.get("velocity", "0"))
+        names.append(str(joint.get("name")))
+    if not names:
+        return None
+    return ET.tostring(root, encoding="unicode"), names
 
 
 def check_inertials(path: Path, urdf: yourdfpy.URDF) -> None:

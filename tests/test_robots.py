@@ -158,7 +158,7 @@ def test_massless_robot_is_rejected(tmp_path):
         load_robot(path, name="r", grasp_frame="l1")
 
 
-@pytest.mark.parametrize("joint_type", ["continuous", "floating", "planar"])
+@pytest.mark.parametrize("joint_type", ["floating", "planar"])
 def test_unsupported_joint_type(tmp_path, joint_type):
     path = write_arm(tmp_path, joint_type=joint_type)
     with pytest.raises(UnsupportedJoint, match=rf"joint 'j1' of .* has type '{joint_type}'"):
