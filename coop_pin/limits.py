@@ -1,6 +1,7 @@
 """What the desired motion asks of each joint, against the URDF's limits (`coop-pin check`).
 
-Along the desired motion each robot i must give, by (1) of theory §1 with the desired signals,
+Along the desired motion each robot i must give, by (1) solved for tau with the desired signals
+(theory §7, item 12),
 
     tau_i = M_i(q_d) ddq_d + C_i(q_d, dq_d) dq_d + D_i dq_d + G_i(q_d) - J_i'(q_d) lambda_di,
 
@@ -49,7 +50,7 @@ def holding_torques(
 ) -> np.ndarray:
     """Robot i's joint torques that follow `desired` exactly while it holds its desired wrench.
 
-    Theory §1, (1) solved for tau with q, dq, ddq and lambda the desired ones (see the module).
+    (1) solved for tau with q, dq, ddq and lambda the desired ones (theory §7, item 12).
     """
     robot = scene.robots[i]
     model = robot.model

@@ -239,8 +239,16 @@ def test_random_command_lines_exit_0_1_or_2_without_a_traceback(cli_folder, caps
 
 
 def test_a_diverging_run_stops_names_the_robot_and_keeps_its_log(tmp_path):
-    """A damping gain far above l M on joint 3 (K_33 / M_33 = 1e5 1/s at 1 kHz) blows up."""
-    experiment = paper_experiment(ExperimentConfig(duration=3.0, gains={"K": [20.0, 20.0, 3500.0]}))
+    """A damping gain far above l M on joint 3 (K_33 / M_33 = 1e5 1/s at 1 kHz) blows up.
+
+    Without torque limits: the 500 N m saturation of the paper's robot would bound the torque.
+    """
+    from coop_pin.plant.plant import PlantConfig
+
+    config = ExperimentConfig(
+        duration=3.0, gains={"K": [20.0, 20.0, 3500.0]}, plant=PlantConfig(torque_limits=False)
+    )
+    experiment = paper_experiment(config)
     summary = run_experiment(experiment, tmp_path / "run", plots=False)
     assert summary.status == "diverged"
     assert summary.message.startswith("robot 'robot")
