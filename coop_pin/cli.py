@@ -137,9 +137,10 @@ def _print_metrics(metrics: dict) -> None:
 def _over_limits(m: dict) -> list[str]:
     """A robot's joints whose peak |commanded torque| passed the effort limit, in words."""
     peaks, limits = m.get("torque_peak", []), m.get("torque_limit") or []
+    names = m.get("joints") or [f"joint {j + 1}" for j in range(len(peaks))]
     return [
-        f"joint {j + 1} peak {peak:.3g} > limit {limit:.3g} N m"
-        for j, (peak, limit) in enumerate(zip(peaks, limits, strict=False))
+        f"{joint} peak {peak:.3g} > limit {limit:.3g} N m"
+        for joint, peak, limit in zip(names, peaks, limits, strict=False)
         if limit is not None and peak is not None and peak > limit
     ]
 

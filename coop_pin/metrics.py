@@ -77,21 +77,27 @@ def _law_metrics(arrays: Mapping[str, np.ndarray], name: str) -> dict[str, Any]:
 
 
 def saturation_metrics(
-    arrays: Mapping[str, np.ndarray], name: str, effort_limits: np.ndarray | None = None
+    arrays: Mapping[str, np.ndarray],
+    name: str,
+    effort_limits: np.ndarray | None = None,
+    joints: Sequence[str] | None = None,
 ) -> dict[str, Any]:
     """How much robot `name`'s actuators saturated, from its commanded and applied torques.
 
     `saturated_fraction` is the share of samples at which the plant applied another torque than
     the one commanded (some joint clipped at its limit), `saturated_time` the same in seconds
     (samples times the log period); `torque_peak` each joint's largest |commanded torque| over
-    the finite samples, beside `torque_limit` (`effort_limits`, None where unlimited). A log
-    without applied torques (a plant that does not say) gives only the peaks.
+    the finite samples, beside `torque_limit` (`effort_limits`, None where unlimited) and the
+    joints' names (`joints`, when given). A log without applied torques (a plant that does not
+    say) gives no saturation figures.
     """
     tau = arrays[f"{name}.tau"]
     finite = np.where(np.isfinite(tau), np.abs(tau), 0.0)
     out: dict[str, Any] = {"torque_peak": finite.max(axis=0).tolist() if tau.size else []}
     if effort_limits is not None:
         out["torque_limit"] = [float(x) if np.isfinite(x) else None for x in effort_limits]
+    if joints is not None:
+        out["joints"] = list(joints)
     applied = arrays.get(f"{name}.tau_applied")
     if applied is not None:
         clipped = np.any(np.abs(tau - applied) > 0.0, axis=1)  # NaN rows: not counted
@@ -107,11 +113,12 @@ def compute_metrics(
     robots: Sequence[str],
     settle_time: float = 4.0,
     effort_limits: Mapping[str, np.ndarray] | None = None,
+    joints: Mapping[str, Sequence[str]] | None = None,
 ) -> dict[str, Any]:
     """Final and after-`settle_time` errors of the object and of each robot; torque RMS.
 
-    Also each robot's actuator saturation (`saturation_metrics`, compared with its
-    `effort_limits` when given) and, at the top, `saturated`: whether any robot's torques were
+    Also each robot's actuator saturation (`saturation_metrics`, with its `effort_limits` and
+    `joints` names when given) and, at the top, `saturated`: whether any robot's torques were
     clipped (None when the log does not say).
     """
     t = arrays["t"]
@@ -138,7 +145,8 @@ def compute_metrics(
             else 0.0,
         } | _law_metrics(arrays, name)
         limits = effort_limits.get(name) if effort_limits is not None else None
-        metrics["robots"][name] |= saturation_metrics(arrays, name, limits)
+        names = joints.get(name) if joints is not None else None
+        metrics["robots"][name] |= saturation_metrics(arrays, name, limits, names)
     fractions = [m.get("saturated_fraction") for m in metrics["robots"].values()]
     metrics["saturated"] = None if None in fractions else any(f > 0.0 for f in fractions)
     return metrics

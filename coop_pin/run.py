@@ -200,8 +200,10 @@ def _run_and_write(
     wall = time.perf_counter() - started
     names = [r.name for r in experiment.scene.robots]
     samples = int(result.arrays["t"].size)
-    limits = {r.name: r.effort_limits for r in experiment.scene.robots}
-    metrics = compute_metrics(result.arrays, names, effort_limits=limits)
+    robots = experiment.scene.robots
+    limits = {r.name: r.effort_limits for r in robots}
+    joints = {r.name: r.joint_names for r in robots}
+    metrics = compute_metrics(result.arrays, names, effort_limits=limits, joints=joints)
     metrics = strict_json(metrics | {"status": result.status, "run_id": run_id})  # None: undefined
     message = result.message + saturation_note(result.status, metrics)
     meta = described | {

@@ -40,7 +40,7 @@ MAX_POINTS = 100_000  # the most points one sweep runs
 CONNECT_TIMEOUT = 5.0  # [s]: a Dask scheduler that does not answer by then is reported
 METRIC_COLUMNS = (
     "object_error_final", "settle_time", "object_error_max_after_settle",
-    "force_error_final_max", "torque_rms_max",
+    "force_error_final_max", "torque_rms_max", "saturated_fraction_max",
 )  # fmt: skip
 RESULT_COLUMNS = ("status", "message", *METRIC_COLUMNS, "converged")
 
@@ -87,6 +87,7 @@ _KINDS = {
     "tuple[float, ...]": "numbers", "tuple[str, ...]": "texts",
 }  # fmt: skip
 _NOT_SWEPT = {"plant": "sensors.NAME", "gains": "gains.NAME"}  # fields set through their parts
+_PLANT_SWEPT = ("torque_limits",)  # PlantConfig's fields a point names directly
 
 
 @functools.cache
@@ -104,6 +105,7 @@ def parameters() -> dict[str, str]:
         }
 
     names = kinds(ExperimentConfig, "") | kinds(SensorConfig, "sensors.")
+    names |= {name: "boolean" for name in _PLANT_SWEPT}  # e.g. torque_limits=true,false
     return names | {f"gains.{g}": "gain" for g in GAIN_NAMES} | {"seed": "integer"}
 
 
@@ -245,9 +247,12 @@ def _config(point: Mapping[str, Any], base: Any) -> Any:
     known = {f.name for f in fields(base)} | {"seed"}
     gains, sensors = dict(base.gains), {}
     settings: dict[str, Any] = {}
+    plant_settings: dict[str, Any] = {}
     for key, value in point.items():
         if key == "seed":
             sensors["seed"] = int(value)
+        elif key in _PLANT_SWEPT:
+            plant_settings[key] = value
         elif key.startswith("gains."):
             gains[key[len("gains.") :]] = value
         elif key.startswith("sensors."):
@@ -256,7 +261,8 @@ def _config(point: Mapping[str, Any], base: Any) -> Any:
             settings[key] = value
         else:
             _kind(key)  # raises SweepError with the names there are
-    plant = replace(base.plant, sensors=replace(base.plant.sensors, **sensors))
+    sensed = replace(base.plant.sensors, **sensors)
+    plant = replace(base.plant, sensors=sensed, **plant_settings)
     return replace(base, gains=gains, plant=plant, **settings)
 
 
@@ -301,6 +307,9 @@ def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[st
     row["object_error_max_after_settle"] = metrics["object_position_error_max_after_settle"]
     row["force_error_final_max"] = max(m["force_error_final"] for m in metrics["robots"].values())
     row["torque_rms_max"] = max(m["torque_rms"] for m in metrics["robots"].values())
+    saturation = [m.get("saturated_fraction") for m in metrics["robots"].values()]
+    known = [f for f in saturation if f is not None]  # None: the plant does not say
+    row["saturated_fraction_max"] = max(known) if known else math.nan
     after = row["object_error_max_after_settle"]
     row["converged"] = bool(
         result.status == "completed" and math.isfinite(after) and after < CONVERGED

@@ -164,7 +164,7 @@ def test_a_heavy_box_runs_saturated_and_the_summary_says_so(tmp_path, capsys):
     assert left["torque_limit"] == [87.0] * 4 + [12.0] * 3
     assert left["torque_peak"][1] > 87.0
     assert code == 0 and "run completed, with torques saturated at the effort limits" in printed
-    saturated = r"left: SATURATED \d+\.\d% of the samples .*joint 2 peak .* > limit 87 "
+    saturated = r"left: SATURATED \d+\.\d% of the samples .*left/panda_joint2 peak .* > limit 87 "
     assert re.search(saturated, printed)
     arrays = np.load(out / "trajectory.npz")
     applied, commanded = arrays["left.tau_applied"], arrays["left.tau"]
@@ -178,7 +178,7 @@ def test_no_limits_reproduces_the_ideal_run(tmp_path, capsys):
     out = tmp_path / "ideal"
     args = ["run", str(scene), "--duration", "1", "--out", str(out), "--no-plots", "--quiet"]
     assert main([*args, "--no-limits"]) == 0
-    assert "applied unsaturated: joint 2" in capsys.readouterr().out
+    assert "applied unsaturated: left/panda_joint2 peak" in capsys.readouterr().out
     logged = np.load(out / "trajectory.npz")
     config = ExperimentConfig(duration=1.0, plant=PlantConfig(torque_limits=False))
     ideal = scene_experiment(build_scene(heavy_spec(tmp_path, 22.0)), config).run().arrays
@@ -304,3 +304,55 @@ def test_a_mimic_joint_is_refused_with_the_fix(tmp_path):
         load_robot(path, name="r", grasp_frame="tool")
     locked = load_robot(path, name="r", grasp_frame="tool", locked_joints=["joint3"])
     assert locked.nq == 2
+
+
+def test_the_continuous_loop_holds_a_saturated_joint_at_its_limit(tmp_path):
+    """The paper's robots with 60 N m actuators (the law asks for up to 96 N m in 0.5 s)."""
+    from coop_pin.scene import paper_scene
+
+    arm = tmp_path / "weak_3r.urdf"
+    arm.write_text(shipped_urdf("planar_3r").read_text().replace('effort="500"', 'effort="60"'))
+    spec = paper_scene()
+    spec = dataclasses.replace(
+        spec, robots=tuple(dataclasses.replace(r, source=str(arm)) for r in spec.robots)
+    )
+    config = ExperimentConfig(duration=0.5, loop="continuous")
+    result = scene_experiment(build_scene(spec), config).run()
+    assert result.status == "completed"
+    saturated = 0
+    for name in ("robot1", "robot2"):
+        applied, commanded = result.arrays[f"{name}.tau_applied"], result.arrays[f"{name}.tau"]
+        assert np.all(np.abs(applied) <= 60.0)
+        at_limit = np.abs(applied) == 60.0
+        saturated += np.count_nonzero(at_limit)
+        # off the limit, the torque applied is the law's at the same force (one solve)
+        np.testing.assert_allclose(applied[~at_limit], commanded[~at_limit], rtol=0, atol=1e-9)
+    assert saturated > 10
+
+
+def test_a_run_that_diverges_while_saturated_says_so(tmp_path):
+    """40 x the box: the saturated law winds up and blows up (t = 0.82 s); the message says why."""
+    from coop_pin.run import run_experiment
+
+    config = ExperimentConfig(duration=1.2)
+    experiment = scene_experiment(build_scene(heavy_spec(tmp_path, 40.0)), config)
+    summary = run_experiment(experiment, tmp_path / "run", plots=False)
+    assert summary.status == "diverged"
+    assert re.search(
+        r"\(the torques were saturated at the effort limits before: 'left' \d+% of the samples"
+        r".*coop-pin check compares the torques the motion needs with the limits\)",
+        summary.message,
+    )
+    assert summary.metrics["saturated"] is True
+    meta = json.loads((tmp_path / "run" / "metadata.json").read_text())
+    assert meta["message"] == summary.message
+
+
+def test_a_sweep_sets_the_torque_limits(tmp_path):
+    from coop_pin.sweep import check_point, parse_value, run_point
+
+    assert parse_value("torque_limits", "false") is False
+    assert check_point({"torque_limits": False}, ExperimentConfig()).plant.torque_limits is False
+    assert check_point({"seed": 3}, ExperimentConfig()).plant.torque_limits is True
+    row = run_point("paper", {"torque_limits": True}, ExperimentConfig(duration=0.05))
+    assert row["saturated_fraction_max"] == 0.0
