@@ -14,6 +14,11 @@ period T, in this order:
 4. ``plant.set_torques(torques)``, then ``plant.advance(round(T / plant.dt))``: the torques are
    held (zero-order hold) while the plant takes its steps.
 
+A plant may also have ``applied_torques()``: each robot's torques it holds after step 4, once
+saturated at its actuators' limits (coop-pin's plants clip at the URDF's effort limits); the log
+then keeps them beside the commanded ones. A plant without it is taken to apply what it is
+given.
+
 Units are SI; wrenches are [fx, fy, fz, mx, my, mz], the force and moment exerted ON the robot BY
 the object at the robot's grasp point.
 """

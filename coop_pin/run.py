@@ -72,6 +72,7 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
                 "grasp_type": scene.grasps[i].type,
                 "task_axes": list(scene.grasps[i].task_axes),
                 "true_friction": friction_vector(scene)[start : start + robot.nq].tolist(),
+                "effort_limits": robot.effort_limits.tolist(),  # inf (null): unlimited
             }
             | law
         )
@@ -92,6 +93,7 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         "simulator": config.simulator,
         "plant_step": config.plant.dt,
         "integrator": config.plant.integrator,
+        "torque_limits": config.plant.torque_limits,
         "baumgarte": dataclasses.asdict(config.plant.baumgarte),
         "sensors": dataclasses.asdict(config.plant.sensors),
         "internal_force": experiment.desired.internal_force,

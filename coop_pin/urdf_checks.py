@@ -136,7 +136,8 @@ def check_inertials(path: Path, urdf: yourdfpy.URDF) -> None:
             raise NonPhysicalInertia(
                 path,
                 link.name,
-                f"rotational inertia is not positive semi-definite (eigenvalues {eig.round(6)})",
+                "rotational inertia is not positive semi-definite (eigenvalues "
+                f"{', '.join(f'{e:.3g}' for e in eig)} kg m^2)",
             )
         total_mass += mass
     if total_mass <= 0.0:

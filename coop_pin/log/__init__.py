@@ -3,7 +3,9 @@
 Files of a run folder (`coop_pin.log.folder`: written whole, read back checked):
 
 - `trajectory.npz`: arrays only (load with `allow_pickle=False`), one row per sample: `t`; per
-  robot R: `R.q`, `R.dq` (ground truth), `R.q_d`, `R.tau`, `R.wrench`, `R.wrench_d` (6 columns,
+  robot R: `R.q`, `R.dq` (ground truth), `R.q_d`, `R.tau` (commanded by the controller),
+  `R.tau_applied` (held by the plant after saturation at the effort limits; from a plant that
+  says, `applied_torques`), `R.wrench`, `R.wrench_d` (6 columns,
   world axes, on the robot by the object), `R.s`, `R.r`, `R.z`, `R.DF`, `R.theta_hat`, `R.V`;
   `object.pose`, `object.pose_d` (xyz + quaternion xyzw), `object.velocity`,
   `object.velocity_d` (linear, angular; world axes); `residual.position`, `residual.velocity`
