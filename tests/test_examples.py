@@ -43,3 +43,15 @@ def test_the_mujoco_example_converges():
     end = float(re.search(r"end (\S+) m", out).group(1))
     residual = float(re.search(r"at most (\S+) m", out).group(1))
     assert end < 3e-4 and 1e-10 < residual < 1e-7  # coop-pin's plant: 2.71e-4 m at 6 s
+
+
+def test_the_payload_example_checks_and_saturates():
+    out = run_script("payload_limits", "0.5", "1", "30")
+    light, heavy = out.split("box x30")
+    assert re.search(r"check: +ok: left/panda_joint2 needs up to 34\.7 of 87 N m, 40%", light)
+    assert re.search(r"limits: +completed, saturated 0%", light)
+    refused = r"check: +refused: left/panda_joint2 needs 98\.8 > 87 N m at t = 0\.00 s"
+    assert re.search(refused, heavy)
+    saturated = int(re.search(r"limits: +\w+, saturated (\d+)%", heavy).group(1))
+    assert saturated > 50
+    assert re.search(r"--no-limits: completed, saturated 0%", heavy)
