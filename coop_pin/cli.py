@@ -85,7 +85,7 @@ def _experiment_for(args: argparse.Namespace):
         mode=args.mode,
         loop=args.loop,
         baseline=args.baseline,
-        plant=PlantConfig(sensors=SensorConfig(seed=args.seed)),
+        plant=PlantConfig(sensors=SensorConfig(seed=args.seed), torque_limits=not args.no_limits),
         simulator=args.plant,
     )
     config = _with_sets(config, args.set)
@@ -115,7 +115,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         return 2
     if progress is not None:
         print(file=sys.stderr)
-    print(f"run {summary.status}{': ' + summary.message if summary.message else ''}")
+    saturated = summary.status == "completed" and summary.metrics.get("saturated")
+    print(
+        f"run {summary.status}{': ' + summary.message if summary.message else ''}"
+        + (", with torques saturated at the effort limits" if saturated else "")
+    )
     files = "trajectory.npz, metadata.json, metrics.json, manifest.json"
     print(f"wrote {summary.folder}/ ({files}{'' if args.no_plots else ', figures'})")
     _print_metrics(summary.metrics)  # before the export: a failed export keeps the numbers shown
@@ -139,12 +143,38 @@ def _print_metrics(metrics: dict) -> None:
         f"object position error: final {_number(metrics['object_position_error_final'], 'm')}, "
         f"max after {settle:g} s {_number(after, 'm')}{shorter if after is None else ''}"
     )
+    within = True
     for name, m in metrics["robots"].items():
         print(
             f"{name}: force error final {_number(m['force_error_final'], 'N')}, "
             f"|s| {_number(m.get('s_final'), '')}, |r| {_number(m.get('r_final'), '')}, "
             f"torque RMS {_number(m['torque_rms'], 'N m')}"
         )
+        over = _over_limits(m)
+        if m.get("saturated_fraction"):
+            print(
+                f"{name}: SATURATED {m['saturated_fraction']:.1%} of the samples "
+                f"({m['saturated_time']:.3g} s): {', '.join(over)}"
+            )
+        elif over:  # a run without limits (--no-limits)
+            print(
+                f"{name}: commanded torques above the effort limits, applied unsaturated: "
+                + ", ".join(over)
+            )
+        within = within and not over
+    if within and metrics.get("saturated") is False:
+        print("torques within the effort limits throughout (no saturation)")
+
+
+def _over_limits(m: dict) -> list[str]:
+    """A robot's joints whose peak |commanded torque| passed the effort limit, in words."""
+    peaks, limits = m.get("torque_peak", []), m.get("torque_limit") or []
+    names = m.get("joints") or [f"joint {j + 1}" for j in range(len(peaks))]
+    return [
+        f"{joint} peak {peak:.3g} > limit {limit:.3g} N m"
+        for joint, peak, limit in zip(names, peaks, limits, strict=False)
+        if limit is not None and peak is not None and peak > limit
+    ]
 
 
 def export_html_of(folder: Path, html: str):
@@ -500,6 +530,12 @@ def _parser() -> argparse.ArgumentParser:
         )
         cmd.add_argument("--out", default=None, help="run folder (default runs/SCENE)")
         cmd.add_argument("--no-plots", action="store_true", help="skip the figures")
+        cmd.add_argument(
+            "--no-limits",
+            action="store_true",
+            help="apply the commanded torques unsaturated (the ideal law; default: clip each "
+            "joint at its URDF effort limit)",
+        )
         cmd.add_argument("--seed", type=_seed, default=0, help="seed of the sensor noise")
         cmd.add_argument("--quiet", action="store_true", help="no progress bar")
         cmd.add_argument("--html", default=None, help="also export the playback to this HTML file")

@@ -67,6 +67,17 @@ class RobotModel:
         return int(self.model.nq)
 
     @property
+    def effort_limits(self) -> np.ndarray:
+        """Each joint's effort limit from the URDF [N m or N]; inf where it has none.
+
+        A URDF `<limit effort="0">`, an absent effort and an infinite one all mean unlimited
+        (urdfdom reads an absent effort as 0; Pinocchio gives an unbounded joint inf).
+        """
+        limits = np.array(self.model.effortLimit, dtype=float)
+        limits[~(limits > 0.0)] = np.inf  # 0, negative or NaN: no limit
+        return limits
+
+    @property
     def joint_names(self) -> list[str]:
         """Prefixed names of the moving joints, in configuration order."""
         return [str(n) for n in list(self.model.names)[1:]]
@@ -241,6 +252,38 @@ def _place(
     return world, placed_visual, placed_collision
 
 
+def _build_models(
+    urdf_path: Path, dirs: Sequence[Path]
+) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
+    """Pinocchio's model, collision and visual geometry of the URDF, one angle per joint.
+
+    A `continuous` joint is built as an unbounded revolute one (nq = nv = 1,
+    `urdf_checks.continuous_as_revolute`), its position range made infinite in the model.
+    """
+    package_dirs = [str(d) for d in dirs]
+    rewritten = urdf_checks.continuous_as_revolute(urdf_checks.read_urdf_bytes(urdf_path))
+    if rewritten is None:
+        return urdf_checks.call_urdf_parser(
+            urdf_path, lambda: pin.buildModelsFromUrdf(str(urdf_path), package_dirs)
+        )
+    xml, unbounded = rewritten
+
+    def build() -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
+        model = pin.buildModelFromXML(xml)
+        geometry = [
+            pin.buildGeomFromUrdfString(model, xml, kind, package_dirs=package_dirs)
+            for kind in (pin.GeometryType.COLLISION, pin.GeometryType.VISUAL)
+        ]
+        return model, geometry[0], geometry[1]
+
+    model, collision, visual = urdf_checks.call_urdf_parser(urdf_path, build)
+    for name in unbounded:
+        index = model.idx_qs[model.getJointId(name)]
+        model.lowerPositionLimit[index] = -np.inf
+        model.upperPositionLimit[index] = np.inf
+    return model, collision, visual
+
+
 def load_robot(
     source: str | Path,
     *,
@@ -272,11 +315,10 @@ def load_robot(
     urdf_path, dirs, srdf = resolve_source(source, package_dirs)
     description = urdf_checks.parse_urdf(urdf_path)
     urdf_checks.check_joint_types(urdf_path, description, locked_joints)
+    urdf_checks.check_mimic_joints(urdf_path, description, locked_joints)
     urdf_checks.check_inertials(urdf_path, description)
     urdf_checks.check_meshes(urdf_path, description, dirs)
-    model, collision, visual = urdf_checks.call_urdf_parser(
-        urdf_path, lambda: pin.buildModelsFromUrdf(str(urdf_path), [str(d) for d in dirs])
-    )
+    model, collision, visual = _build_models(urdf_path, dirs)
     q_ref = _reference_posture(model, srdf)
     model, (visual, collision), q_ref = _lock_joints(
         model, [visual, collision], locked_joints, q_ref, str(urdf_path)

@@ -73,6 +73,7 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
                 "task_axes": list(scene.grasps[i].task_axes),
                 "effort_limit": robot.model.effortLimit.tolist(),  # [N m], for the figures
                 "true_friction": friction_vector(scene)[start : start + robot.nq].tolist(),
+                "effort_limits": robot.effort_limits.tolist(),  # inf (null): unlimited
             }
             | law
         )
@@ -93,6 +94,7 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         "simulator": config.simulator,
         "plant_step": config.plant.dt,
         "integrator": config.plant.integrator,
+        "torque_limits": config.plant.torque_limits,
         "baumgarte": dataclasses.asdict(config.plant.baumgarte),
         "sensors": dataclasses.asdict(config.plant.sensors),
         "internal_force": experiment.desired.internal_force,
@@ -211,21 +213,45 @@ def _run_and_write(
     wall = time.perf_counter() - started
     names = [r.name for r in experiment.scene.robots]
     samples = int(result.arrays["t"].size)
+    robots = experiment.scene.robots
+    limits = {r.name: r.effort_limits for r in robots}
+    joints = {r.name: r.joint_names for r in robots}
+    metrics = compute_metrics(result.arrays, names, effort_limits=limits, joints=joints)
+    metrics = strict_json(metrics | {"status": result.status, "run_id": run_id})  # None: undefined
+    message = result.message + saturation_note(result.status, metrics)
     meta = described | {
         "run_id": run_id,
         "status": result.status,
-        "message": result.message,
+        "message": message,
         "wall_time": wall,
         "samples": samples,
     }
-    metrics = compute_metrics(result.arrays, names) | {"status": result.status, "run_id": run_id}
-    metrics = strict_json(metrics)  # as on disk: undefined values are None
     files = _RunFiles(run_id, result.arrays, meta, metrics, names if plots else [])
     try:
         files.write(target)
     except OutputWriteError as e:
         raise files.rescue(e, target) from None
-    return RunSummary(folder, result.status, result.message, metrics, run_id)
+    return RunSummary(folder, result.status, message, metrics, run_id)
+
+
+def saturation_note(status: str, metrics: dict[str, Any]) -> str:
+    """For a run that did not complete while its torques saturated: which robots, how long.
+
+    Saturation is then the likely cause (the arms cannot give the torques the law asks for); ""
+    for a completed run, or one that never saturated.
+    """
+    if status == "completed" or not metrics.get("saturated"):
+        return ""
+    robots = [
+        f"'{name}' {m['saturated_fraction']:.0%} of the samples"
+        for name, m in metrics["robots"].items()
+        if m.get("saturated_fraction")
+    ]
+    return (
+        f" (the torques were saturated at the effort limits before: {', '.join(robots)}; the "
+        "arms may be unable to carry this load: coop-pin check compares the torques the motion "
+        "needs with the limits)"
+    )
 
 
 @dataclass(frozen=True)
