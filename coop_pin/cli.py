@@ -89,7 +89,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"wrote {summary.folder}/ ({files}{'' if args.no_plots else ', figures'})")
     _print_metrics(summary.metrics)  # before the export: a failed export keeps the numbers shown
     if args.html:
-        _report_html(export_html_of(summary.folder, args.html))
+        _report_html(export_html_of(summary.folder, args.html, args.fps))
     return 0 if summary.status == "completed" else 1
 
 
@@ -115,17 +115,17 @@ def _print_metrics(metrics: dict) -> None:
         )
 
 
-def export_html_of(folder: Path, html: str):
+def export_html_of(folder: Path, html: str, fps: float):
     """Export the playback of a run folder (imports the viewer only when asked for)."""
     from .viewer.playback import export_html
 
-    return export_html(folder, html)
+    return export_html(folder, html, fps)
 
 
 def _report_html(export) -> None:
     print(
         f"wrote {export.path} ({export.size_bytes / 1e6:.2f} MB, {export.frames} frames at "
-        f"{export.fps:.0f} fps; opens with no server)"
+        f"{export.fps:.0f} fps, {export.meshes} distinct meshes; opens with no server)"
     )
 
 
@@ -155,7 +155,7 @@ def _cmd_play(args: argparse.Namespace) -> int:
     folder = Path(args.run_dir)
     if args.html is not None:
         _check_html_target(args.html, folder)
-        _report_html(export_html_of(folder, args.html))
+        _report_html(export_html_of(folder, args.html, args.fps))
         return 0
     from .viewer.playback import play_live
 
@@ -367,6 +367,14 @@ def _seconds(text: str) -> float:
         return validation.bounded(_as(float, text), "seconds", at_least=0.0, unit="s")
 
 
+def _fps(text: str) -> float:
+    """--fps: frames per second of the HTML playback, > 0 and at most the viewer's maximum."""
+    from .viewer.frames import MAX_FPS
+
+    with _argument_error():
+        return validation.bounded(_as(float, text), "fps", above=0.0, at_most=MAX_FPS, unit="1/s")
+
+
 def _seed(text: str) -> int:
     """--seed: a non-negative integer."""
     with _argument_error():
@@ -412,6 +420,7 @@ def _parser() -> argparse.ArgumentParser:
     play = sub.add_parser("play", help="3D playback of a run (live viewer, or --html FILE)")
     play.add_argument("run_dir")
     play.add_argument("--html", default=None, help="write a self-contained HTML file instead")
+    play.add_argument("--fps", type=_fps, default=30.0, help="frames per second of the HTML file")
     play.add_argument(
         "--host", type=_host, default="127.0.0.1", help="address (of this machine) to listen on"
     )
@@ -467,6 +476,9 @@ def _parser() -> argparse.ArgumentParser:
         cmd.add_argument("--seed", type=_seed, default=0, help="seed of the sensor noise")
         cmd.add_argument("--quiet", action="store_true", help="no progress bar")
         cmd.add_argument("--html", default=None, help="also export the playback to this HTML file")
+        cmd.add_argument(
+            "--fps", type=_fps, default=30.0, help="frames per second of the HTML playback"
+        )
         cmd.set_defaults(run=_cmd_run if name == "run" else _cmd_demo)
     return parser
 

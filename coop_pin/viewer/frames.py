@@ -1,0 +1,56 @@
+"""The samples of a run a playback draws: decimated to a frame rate, finite ones only."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import RunFolderError
+from ..scene import Scene
+
+MAX_FPS = 60.0
+DEFAULT_FPS = 30.0
+
+
+@dataclass(frozen=True)
+class Frames:
+    """The decimated samples to draw: indices into the log and their times [s]."""
+
+    indices: np.ndarray
+    times: np.ndarray
+
+    @property
+    def fps(self) -> float:
+        """Frames per second of simulated time."""
+        return 1.0 / float(np.median(np.diff(self.times))) if self.times.size > 1 else MAX_FPS
+
+
+def decimate(t: np.ndarray, max_fps: float = MAX_FPS) -> Frames:
+    """Samples at most `max_fps` per second of simulated time (the last sample kept)."""
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
+    stride = max(1, int(np.ceil(1.0 / (max_fps * dt) - 1e-9)))
+    indices = np.arange(0, t.size, stride)
+    if indices[-1] != t.size - 1:
+        indices = np.append(indices, t.size - 1)
+    return Frames(indices, t[indices])
+
+
+def drawable(scene: Scene, arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """Per sample, whether everything drawn is finite (a diverged run's last sample may not be)."""
+    keys = ["object.pose", "object.pose_d"]
+    keys += [f"{r.name}.{k}" for r in scene.robots for k in ("q", "wrench", "wrench_d")]
+    keys += [f"{r.name}.q_d" for r in scene.robots if f"{r.name}.q_d" in arrays]
+    rows = [np.isfinite(arrays[k].reshape(len(arrays[k]), -1)).all(axis=1) for k in keys]
+    return np.all(rows, axis=0)
+
+
+def frames_of(scene: Scene, arrays: dict[str, np.ndarray], max_fps: float = MAX_FPS) -> Frames:
+    """The decimated samples of a run that can be drawn."""
+    frames = decimate(arrays["t"], max_fps)
+    keep = frames.indices[drawable(scene, arrays)[frames.indices]]
+    if keep.size == 0:
+        raise RunFolderError(
+            "no sample of the run can be drawn: its poses or joints are not finite"
+        )
+    return Frames(keep, arrays["t"][keep])
