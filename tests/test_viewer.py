@@ -1,8 +1,8 @@
 """Browser playback: loopback-only viewer, self-contained HTML, rendered by headless Chromium."""
 
+import json
 import os
 import re
-import shutil
 import subprocess
 import sys
 import time
@@ -10,27 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from browser import DevToolsPage, run
 from matplotlib.image import imread
 
 from coop_pin.cli import main
 from coop_pin.exceptions import ViewerError
 from coop_pin.viewer.playback import decimate, export_html
 from coop_pin.viewer.server import start_server, wait_for_urls
-
-CHROMIUM_FLAGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-    "--hide-scrollbars", "--disable-background-networking", "--disable-component-update",
-    "--disable-sync", "--no-first-run", "--window-size=1280,720",
-]  # fmt: skip
-
-
-def chromium() -> str:
-    path = shutil.which("chromium")
-    if path is None:
-        if os.environ.get("CI"):
-            pytest.fail("chromium is not installed (.ci/run installs it with apt-get)")
-        pytest.skip("chromium is not installed (apt-get install chromium)")
-    return path
 
 
 def listening_addresses(pid: int) -> list[str]:
@@ -109,27 +95,23 @@ def test_decimation_is_at_most_60_frames_per_second():
 @pytest.fixture(scope="module")
 def paper_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper")
-    assert main(["run", "paper", "--out", str(out), "--no-plots", "--quiet"]) == 0
+    assert (
+        main(["run", "paper", "--duration", "8", "--out", str(out), "--no-plots", "--quiet"]) == 0
+    )
     return out
 
 
-def screenshot(html: Path, budget_ms: int, tmp: Path) -> np.ndarray:
-    png = tmp / f"shot_{budget_ms}.png"
-    subprocess.run(
-        [
-            chromium(), *CHROMIUM_FLAGS, f"--user-data-dir={tmp / f'profile_{budget_ms}'}",
-            f"--virtual-time-budget={budget_ms}", f"--screenshot={png}", html.resolve().as_uri(),
-        ],
-        check=True, capture_output=True, timeout=120,
-    )  # fmt: skip
+def screenshot(html: Path, budget_ms: int, tmp: Path, fragment: str = "") -> np.ndarray:
+    png = tmp / f"shot_{budget_ms}_{len(list(tmp.glob('shot_*')))}.png"
+    run(html.resolve().as_uri() + fragment, budget_ms, tmp, f"--screenshot={png}")
     return imread(png)[..., :3]
 
 
 def test_exported_paper_playback_renders_in_chromium(paper_run, tmp_path):
     html = tmp_path / "paper.html"
     export = export_html(paper_run, html)
-    assert export.size_bytes < 5e6
-    assert export.frames > 300  # 6 s at ~59 fps
+    assert export.size_bytes < 2e6  # the issue's limit for the paper's 8 s playback
+    assert export.frames == 237 and 29.0 < export.fps <= 30.0  # 8 s at <= 30 fps (1 ms steps)
     page = html.read_text()
     assert re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", page) is None  # nothing fetched
     early, late = screenshot(html, 500, tmp_path), screenshot(html, 3000, tmp_path)
@@ -182,20 +164,13 @@ def test_panda_pair_playback_renders_in_chromium(tmp_path):
     )
     html = tmp_path / "panda.html"
     export = export_html(out, html)
-    assert export.frames == 60  # 1 s at <= 60 fps, meshes inlined
-    early = screenshot(html, 300, tmp_path)
-    white = (early.min(axis=2) > 0.85).sum()  # the Pandas' white shells
+    assert export.frames == 31  # every 34th of 1001 samples (<= 30 fps), and the last
+    assert export.meshes == 12  # 10 Panda meshes, stored once for both arms; the box, a sphere
+    early = screenshot(html, 500, tmp_path, "#t=0.1")  # held at 0.1 s: one frame rendered
+    white = (early[:, :768].min(axis=2) > 0.85).sum()  # the Pandas' white shells
     assert white > 2000
-    # It moves: a later frame differs. Headless Chromium does not always hold the animation to
-    # its virtual clock on this 29 MB page (under load two budgets can land on one frame), so a
-    # second later instant is tried; a page that does not animate differs at neither (renders of
-    # one frame agree to ~4e-5 here).
-    changes = []
-    for budget in (1500, 2700):
-        changes.append(np.abs(early - screenshot(html, budget, tmp_path)).mean())
-        if changes[-1] > 1e-4:
-            break
-    assert max(changes) > 1e-4, changes
+    late = screenshot(html, 500, tmp_path, "#t=0.9")  # the arms and the box have moved
+    assert np.abs(early[:, :768] - late[:, :768]).mean() > 1e-4
 
 
 def _children(pid: int) -> set[int]:
@@ -266,3 +241,203 @@ def test_the_server_ends_when_its_parent_dies_while_it_starts():
         parent.kill()
         parent.wait()
     assert _gone(server, 5.0), "the meshcat server outlived the process that was starting it"
+
+
+READY = "document.body && document.body.dataset.ready === '1'"
+LOCAL = ("file:", "data:", "blob:", "about:")
+
+
+@pytest.fixture(scope="module")
+def paper_html(paper_run, tmp_path_factory):
+    html = tmp_path_factory.mktemp("page") / "paper.html"
+    export_html(paper_run, html)
+    return html
+
+
+def test_the_page_plots_every_series_and_seeks_where_a_plot_is_clicked(paper_html, tmp_path):
+    page = DevToolsPage(tmp_path)
+    try:
+        page.open(paper_html.resolve().as_uri() + "#t=1", READY)
+        # e_x, e_y; theta_z; per robot f_d_x, f_d_y (dashed), f_x, f_y (solid)
+        counts = page.evaluate(
+            "[...document.querySelectorAll('svg.panel')].map(p => p.querySelectorAll("
+            "'path.series').length)"
+        )
+        assert counts == [2, 1, 4, 4]
+        dashed = page.evaluate(
+            "[...document.querySelectorAll('path.series')].filter(p => "
+            "p.getAttribute('stroke-dasharray') !== 'none').map(p => p.dataset.label)"
+        )
+        assert dashed == ["f_d_x", "f_d_y", "f_d_x", "f_d_y"]
+        lengths = page.evaluate(
+            "[...document.querySelectorAll('path.series')].map(p => p.getTotalLength())"
+        )
+        assert min(lengths) > 400  # drawn across the plot (512 px wide), not empty
+        assert page.evaluate("document.getElementById('readout').textContent").startswith(
+            "t = 1.00 s   |p - p_d| = "
+        )
+        box = page.evaluate(
+            "(() => { const r = document.querySelectorAll('svg.panel')[2].getBoundingClientRect();"
+            " return [r.left, r.top, r.width, r.height]; })()"
+        )
+        left, width = box[0] + 46, box[2] - 54  # the plot area inside the margins
+        for fraction in (0.75, 0.25):
+            page.click(left + fraction * width, box[1] + 0.5 * box[3])
+            time.sleep(0.3)  # a few animation frames: the page holds the time (it was paused)
+            cursors = page.evaluate(
+                "[...document.querySelectorAll('line.cursor')].map(c => [c.dataset.t, "
+                "parseFloat(c.getAttribute('x1'))])"
+            )
+            t = float(cursors[0][0])
+            assert abs(t - fraction * 8.0) < 0.02, (fraction, t)
+            assert all(abs(x - (46 + fraction * width)) < 1.0 for _, x in cursors)
+            readout = page.evaluate("document.getElementById('readout').textContent")
+            assert abs(float(readout.split()[2]) - t) <= 0.0051, (readout, t)
+        assert page.requests[0] == paper_html.resolve().as_uri()  # the page itself, then
+        assert all(url.startswith(LOCAL) for url in page.requests), page.requests
+    finally:
+        page.close()
+
+
+def settled(page: DevToolsPage, expression: str, timeout: float = 30.0):
+    """The value of `expression` once it reads the same twice, 0.3 s apart."""
+    deadline, last = time.monotonic() + timeout, None
+    while True:
+        time.sleep(0.3)
+        value = page.evaluate(expression)
+        if value == last:
+            return value
+        assert time.monotonic() < deadline, f"{expression} does not settle: {value}"
+        last = value
+
+
+def test_the_cursor_follows_the_animation_between_two_virtual_times(paper_html, tmp_path):
+    """2 s of virtual time later the cursor is 2 s further.
+
+    Headless Chromium runs no animation frame while virtual time advances; once the budget is
+    spent the clock is held and the frames run: the cursor is read when it has settled.
+    """
+    page = DevToolsPage(tmp_path)
+    cursor = (
+        "[...document.querySelectorAll('line.cursor')].map(c => [c.dataset.t, "
+        "parseFloat(c.getAttribute('x1'))]).concat([document.getElementById('readout')"
+        ".textContent])"
+    )
+    try:
+        page.open(paper_html.resolve().as_uri(), READY)
+        page.advance(100)  # virtual time from here on
+        times = []
+        for _ in range(3):  # the first interval includes the switch to virtual time
+            *cursors, readout = settled(page, cursor)
+            assert len(cursors) == 4 and len({tuple(c) for c in cursors}) == 1  # together
+            t, x = float(cursors[0][0]), cursors[0][1]
+            assert abs(float(readout.split()[2]) - t) <= 0.0051, (readout, t)
+            times.append((t, x))
+            page.advance(2000)
+    finally:
+        page.close()
+    _, (t1, x1), (t2, x2) = times
+    assert abs((t2 - t1) % 8.0 - 2.0) < 0.05, times  # it plays at 1x (in an 8 s loop)
+    if t2 > t1:  # not wrapped: the cursor moved right by 2 s of the time axis
+        width = x1 - 46 if t1 > 0 else None
+        assert x2 > x1 and (width is None or abs((x2 - x1) / 2.0 - width / t1) < 1.0)
+
+
+def test_the_desired_ghosts_are_visible_and_toggled(paper_html, tmp_path):
+    """At t = 0 the paper's robots start 0.05 rad off q_d and the bar 42 mm off its desired pose."""
+    with_ghosts = screenshot(paper_html, 1500, tmp_path, "#t=0")
+    without = screenshot(paper_html, 1500, tmp_path, "#t=0&ghosts=0")
+    view = np.s_[:, :768]  # the 3D view (the plots are the same)
+    changed = np.abs(with_ghosts[view] - without[view]).max(axis=2) > 0.05
+    assert changed.sum() > 2000, changed.sum()
+    assert np.abs(with_ghosts[:, 800:] - without[:, 800:]).max() < 0.02
+    # the ghosts are tinted: robot1 red, robot2 blue, the bar's green where they differ
+    tint = with_ghosts[view][changed] - without[view][changed]
+    assert (tint[:, 0] > 0.05).sum() > 100 and (tint[:, 2] > 0.05).sum() > 100
+    assert (tint[:, 1] > tint[:, 0] + 0.05).sum() > 100
+
+
+def test_two_robots_of_one_urdf_store_its_meshes_once():
+    from coop_pin.scene import build_scene
+    from coop_pin.scene.builtin import panda_pair_scene
+    from coop_pin.viewer.meshes import pack_visuals
+
+    scene = build_scene(panda_pair_scene())
+    meshes, instances = pack_visuals(scene.visual_model, ["left", "right"])
+    files = {obj.meshPath for obj in scene.visual_model.geometryObjects if obj.meshPath}
+    panda = [m for m in meshes if m.key.split("@")[0] in files]
+    assert len(panda) == 10  # link0-7, hand, finger: both arms, and both fingers, share them
+    assert len({m.key for m in meshes}) == len(meshes) == 12  # with the box and one sphere size
+    assert len(instances) == len(scene.visual_model.geometryObjects) == 25
+    owners = [i.owner for i in instances]
+    assert owners.count("left") == owners.count("right") == 11 and owners.count("object") == 3
+    left = {i.name.split("/")[1]: i.mesh for i in instances if i.owner == "left"}
+    right = {i.name.split("/")[1]: i.mesh for i in instances if i.owner == "right"}
+    assert left == right and left["panda_leftfinger_0"] == left["panda_rightfinger_0"]
+
+
+def test_quantized_positions_decode_within_their_step():
+    """A part's uint16 positions, read as the page reads them, are within span / 65535 / 2."""
+    import base64
+    import zlib
+
+    import trimesh
+
+    from coop_pin.viewer.meshes import _quantized_part
+
+    mesh = trimesh.creation.icosphere(3, radius=0.137)
+    mesh.apply_translation([0.3, -0.2, 1.1])
+    part = _quantized_part(mesh, None)
+    encoded = part["position"]
+    raw = zlib.decompress(base64.b64decode(encoded["data"]))
+    q = np.frombuffer(raw, dtype="<u2").reshape(encoded["shape"])
+    decoded = np.asarray(part["low"]) + np.asarray(part["span"]) * q / 65535.0
+    step = np.asarray(part["span"]) / 65535.0
+    assert np.all(np.abs(decoded - mesh.vertices) <= 0.5 * step + 1e-12)
+    faces = np.frombuffer(zlib.decompress(base64.b64decode(part["index"]["data"])), "<u2")
+    assert np.array_equal(faces.reshape(-1, 3), mesh.faces)
+
+
+class RecordingWindow:
+    """A meshcat window that keeps the path and kind of each command instead of sending it."""
+
+    def __init__(self):
+        self.commands = []
+
+    def send(self, command):
+        self.commands.append((type(command).__name__, command.path.lower()))
+
+
+def test_the_live_viewer_draws_ghosts_and_both_arrows_per_robot(paper_run):
+    import meshcat
+
+    from coop_pin.viewer.live import LivePlayback
+    from coop_pin.viewer.playback import scene_of_run
+
+    scene, arrays, _ = scene_of_run(paper_run)
+    window = RecordingWindow()
+    LivePlayback(scene, arrays, meshcat.Visualizer(window=window))
+    objects = [path for kind, path in window.commands if kind == "SetObject"]
+    for robot in ("robot1", "robot2"):
+        ghost = [p for p in objects if p.startswith(f"/meshcat/coop_pin/desired_{robot}/")]
+        assert len(ghost) == 6 and all(f"/{robot}/" in p for p in ghost), ghost  # its 6 visuals
+        for arrow in ("forces", "forces_d"):
+            for part in ("shaft", "head"):
+                assert f"/meshcat/coop_pin/{arrow}/{robot}/{part}" in objects
+    window.commands.clear()
+    LivePlayback(scene, arrays, meshcat.Visualizer(window=window)).draw(0)
+    moved = {path for kind, path in window.commands if kind == "SetTransform"}
+    assert {p for p in moved if p.startswith("/meshcat/coop_pin/desired_robot1/")}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["paper", "panda_pair", "three_arms"])
+def test_every_builtin_scene_plays_8_s_under_5_mb(name, tmp_path):
+    out = tmp_path / name
+    assert main(["run", name, "--duration", "8", "--out", str(out), "--no-plots", "--quiet"]) == 0
+    export = export_html(out, tmp_path / f"{name}.html")
+    assert export.size_bytes < (2e6 if name == "paper" else 5e6), export.size_bytes
+    page = (tmp_path / f"{name}.html").read_text()
+    data = json.loads(re.search(r'id="coop-pin-data"[^>]*>(.*?)</script>', page, re.S).group(1))
+    assert len(data["meshes"]) == export.meshes
+    assert len({m["key"] for m in data["meshes"]}) == export.meshes  # each stored once

@@ -3,6 +3,7 @@
 // #t=2.5 (paused at 2.5 s), #ghosts=0 (desired ghosts hidden).
 "use strict";
 (function () {
+  const STARTED = performance.now();  // the clock runs from here: decoding takes no run time
   const THREE = MeshCat.THREE;
   const DATA = JSON.parse(document.getElementById("coop-pin-data").textContent);
   const TYPES = { uint8: Uint8Array, int8: Int8Array, uint16: Uint16Array, int16: Int16Array,
@@ -229,7 +230,7 @@
     let shown = -1, shownGhosts = null, shownT = null;
     function update() {
       requestAnimationFrame(update);
-      if (clock.start === null) clock.start = performance.now();
+      if (clock.start === null) clock.start = STARTED;
       const t = clock.now(), k = frameAt(t);
       ghostRoot.visible = toggle.checked;
       if (k !== shown || shownGhosts !== toggle.checked) {
