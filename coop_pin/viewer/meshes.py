@@ -33,12 +33,17 @@ _CYLINDER_SECTIONS = 32
 
 @dataclass(frozen=True)
 class Instance:
-    """One geometry object of the visual model: its mesh, owner and colour (RGBA, 0-1)."""
+    """One geometry object of the visual model: its mesh, owner and colour (RGBA, 0-1).
+
+    The colour is the URDF's; it replaces the mesh's own colours when `override` (primitives,
+    or a URDF material that overrides), else it colours only the parts that have none.
+    """
 
     name: str
     mesh: int
     owner: str
-    color: tuple[float, float, float, float] | None
+    color: tuple[float, ...]
+    override: bool
 
 
 @dataclass(frozen=True)
@@ -156,25 +161,26 @@ def pack_visuals(
     index_of: dict[str, int] = {}
     instances = []
     for obj in visual_model.geometryObjects:
-        key, parts = _shape_of(obj)
+        key, parts, primitive = _shape_of(obj)
         if key not in index_of:
             index_of[key] = len(meshes)
             meshes.append(PackedMesh(key, tuple(_quantized_part(m, c) for m, c in parts())))
-        override = obj.overrideMaterial or not obj.meshPath
-        color = tuple(float(c) for c in obj.meshColor) if override else None
-        instances.append(Instance(obj.name, index_of[key], _owner(obj.name, owners), color))  # type: ignore[arg-type]
+        color = tuple(float(c) for c in obj.meshColor)
+        owner = _owner(obj.name, owners)
+        override = primitive or bool(obj.overrideMaterial)
+        instances.append(Instance(obj.name, index_of[key], owner, color, override))
     return meshes, instances
 
 
 def _shape_of(obj: pin.GeometryObject):
-    """The key of a geometry object's shape and a function that makes its coloured parts."""
+    """A geometry object's shape: its key, a function making its coloured parts, if primitive."""
     primitive = _primitive(obj.geometry)
     if primitive is not None:
         key, mesh = primitive
-        return key, lambda: [(mesh.smooth_shaded, None)]
+        return key, lambda: [(mesh.smooth_shaded, None)], True
     if obj.meshPath and obj.meshPath.lower().endswith((".dae", ".stl", ".obj", ".ply", ".glb")):
         scale = np.asarray(obj.meshScale, dtype=float)
-        return f"{obj.meshPath}@{scale.tolist()}", lambda: _file_parts(obj.meshPath, scale)
+        return f"{obj.meshPath}@{scale.tolist()}", lambda: _file_parts(obj.meshPath, scale), False
     raise ViewerError(
         f"the visual geometry {obj.name} ({type(obj.geometry).__name__}, {obj.meshPath!r}) cannot "
         "be drawn in the playback; give the link a mesh file (.dae, .stl, .obj) or a box, "

@@ -58,7 +58,7 @@
     for (const inst of DATA.instances) {
       const group = new THREE.Group();
       DATA.meshes[inst.mesh].parts.forEach((part, j) => {
-        let rgba = inst.color || part.color || [0.8, 0.8, 0.8, 1];
+        let rgba = inst.override ? inst.color : part.color || inst.color;
         let opacity;
         if (ghost) {
           rgba = inst.robot < 0 ? DATA.object_ghost_color : rgbaOf(DATA.robots[inst.robot].color, 1);
