@@ -259,17 +259,17 @@ def html_rows(tmp: Path) -> list[dict]:
     from coop_pin.viewer.playback import export_html
 
     folder = tmp / "paper"
-    run_experiment(paper_experiment(ExperimentConfig(duration=6.0)), folder, plots=False)
+    run_experiment(paper_experiment(ExperimentConfig(duration=8.0)), folder, plots=False)
     start = time.perf_counter()
     export = export_html(folder, tmp / "paper.html")
     seconds = time.perf_counter() - start
     return [
         {
-            "what": "HTML export of the paper run (6 s, 354 frames)",
+            "what": f"HTML export of the paper run (8 s, {export.frames} frames)",
             "median_us": seconds * 1e6,
             "floor_us": float("nan"),
             "ratio": float("nan"),
-            "note": f"{export.size_bytes / 1e6:.2f} MB (limit 5 MB)",
+            "note": f"{export.size_bytes / 1e6:.2f} MB (limit 2 MB)",
         }
     ]
 

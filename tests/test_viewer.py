@@ -441,3 +441,36 @@ def test_every_builtin_scene_plays_8_s_under_5_mb(name, tmp_path):
     data = json.loads(re.search(r'id="coop-pin-data"[^>]*>(.*?)</script>', page, re.S).group(1))
     assert len(data["meshes"]) == export.meshes
     assert len({m["key"] for m in data["meshes"]}) == export.meshes  # each stored once
+
+
+def test_the_timeline_draws_the_desired_postures_and_the_forces_on_the_object(paper_run):
+    """Ghost placements are the kinematics at q_d; arrows are minus the logged wrenches."""
+    import pinocchio as pin
+
+    from coop_pin.viewer.frames import frames_of
+    from coop_pin.viewer.playback import scene_of_run
+    from coop_pin.viewer.timeline import orientation_error, panels, timeline
+
+    scene, arrays, _ = scene_of_run(paper_run)
+    frames = frames_of(scene, arrays)
+    drawn = timeline(scene, arrays, frames)
+    k, i = 3, int(frames.indices[3])
+    q = np.concatenate([arrays["robot1.q_d"][i], arrays["robot2.q_d"][i], np.zeros(4)])
+    yaw = 2.0 * np.arctan2(arrays["object.pose_d"][i, 5], arrays["object.pose_d"][i, 6])
+    q[6:] = [*arrays["object.pose_d"][i, :2], np.cos(yaw), np.sin(yaw)]
+    data, geometry = scene.model.createData(), scene.visual_model.createData()
+    pin.forwardKinematics(scene.model, data, q)
+    pin.updateGeometryPlacements(scene.model, data, scene.visual_model, geometry)
+    expected = np.array([pin.SE3ToXYZQUAT(m) for m in geometry.oMg])
+    assert np.allclose(drawn.placements_d[k], expected, atol=1e-12)
+    assert not np.allclose(drawn.placements_d[0], drawn.placements[0], atol=1e-3)  # 0.05 rad off
+    assert np.array_equal(drawn.forces[:, 1], -arrays["robot2.wrench"][frames.indices, :3])
+    assert np.array_equal(drawn.forces_d[:, 0], -arrays["robot1.wrench_d"][frames.indices, :3])
+    # planar: the orientation error is the yaw error about z (wrapped), the other axes zero
+    pose, pose_d = arrays["object.pose"][frames.indices], arrays["object.pose_d"][frames.indices]
+    error = orientation_error(pose, pose_d)
+    yaws = [2.0 * np.arctan2(p[:, 5], p[:, 6]) for p in (pose, pose_d)]
+    assert np.allclose(error[:, 2], np.angle(np.exp(1j * (yaws[0] - yaws[1]))), atol=1e-9)
+    assert np.allclose(error[:, :2], 0.0, atol=1e-12)
+    plotted = panels(scene, arrays, frames)[1].series[0].values
+    assert np.allclose(plotted, np.degrees(error[:, 2]))
