@@ -474,3 +474,14 @@ def test_the_timeline_draws_the_desired_postures_and_the_forces_on_the_object(pa
     assert np.allclose(error[:, :2], 0.0, atol=1e-12)
     plotted = panels(scene, arrays, frames)[1].series[0].values
     assert np.allclose(plotted, np.degrees(error[:, 2]))
+
+
+def test_cli_play_html_takes_a_frame_rate_and_reports_the_size(paper_run, tmp_path, capsys):
+    html = tmp_path / "p.html"
+    assert main(["play", str(paper_run), "--html", str(html), "--fps", "10"]) == 0
+    out = capsys.readouterr().out
+    size = html.stat().st_size / 1e6
+    assert f"({size:.2f} MB, 81 frames at 10 fps, 7 distinct meshes; opens with no server)" in out
+    assert main(["play", str(paper_run), "--html", str(html), "--fps", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "argument --fps: must be > 0 and <= 60 [1/s], got 0.0" in err and err.count("\n") == 1
