@@ -369,10 +369,10 @@ def _seconds(text: str) -> float:
 
 def _fps(text: str) -> float:
     """--fps: frames per second of the HTML playback, > 0 and at most the viewer's maximum."""
-    from .viewer.frames import MAX_FPS
+    from .viewer.frames import check_fps
 
     with _argument_error():
-        return validation.bounded(_as(float, text), "fps", above=0.0, at_most=MAX_FPS, unit="1/s")
+        return check_fps(_as(float, text))
 
 
 def _seed(text: str) -> int:

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..exceptions import RunFolderError
 from ..scene import Scene
+from ..validation import bounded
 
 MAX_FPS = 60.0
 DEFAULT_FPS = 30.0
@@ -24,6 +25,11 @@ class Frames:
     def fps(self) -> float:
         """Frames per second of simulated time."""
         return 1.0 / float(np.median(np.diff(self.times))) if self.times.size > 1 else MAX_FPS
+
+
+def check_fps(fps: float) -> float:
+    """A frame rate in (0, MAX_FPS] frames per second of simulated time; else `InvalidValue`."""
+    return bounded(fps, "fps", above=0.0, at_most=MAX_FPS, unit="1/s")
 
 
 def decimate(t: np.ndarray, max_fps: float = MAX_FPS) -> Frames:

@@ -24,8 +24,7 @@ from ..exceptions import CoopPinError, RunFolderError
 from ..log import RunFolder, atomic_write, check_file_target
 from ..scene import Scene, build_scene
 from ..scene.spec import spec_from_dict
-from ..validation import bounded
-from .frames import DEFAULT_FPS, MAX_FPS, Frames, decimate, drawable, frames_of
+from .frames import DEFAULT_FPS, MAX_FPS, Frames, check_fps, decimate, drawable, frames_of
 from .live import LivePlayback
 from .meshes import encode, pack_visuals
 from .page import render_page
@@ -44,11 +43,6 @@ __all__ = [
     "DEFAULT_FPS", "MAX_FPS", "Frames", "HtmlExport", "check_fps", "decimate", "drawable",
     "export_html", "frames_of", "play_live", "playback_data", "scene_of_run",
 ]  # fmt: skip
-
-
-def check_fps(fps: float) -> float:
-    """A frame rate of the HTML playback in (0, MAX_FPS] frames per second of simulated time."""
-    return bounded(fps, "fps", above=0.0, at_most=MAX_FPS, unit="frames/s")
 
 
 def scene_of_run(folder: Path | str) -> tuple[Scene, dict[str, np.ndarray], dict]:
