@@ -5,6 +5,7 @@ descriptors 3 and 4, no port): it records every URL the page requests (Network d
 evaluates expressions, dispatches mouse events and lets virtual time pass.
 """
 
+import fcntl
 import json
 import os
 import shutil
@@ -57,9 +58,10 @@ class DevToolsPage:
         to_browser, self._write = os.pipe()
         self._read, from_browser = os.pipe()
 
-        def descriptors():
-            os.dup2(to_browser, 3)
-            os.dup2(from_browser, 4)
+        def descriptors():  # in the child: the pipe ends as fds 3 and 4, whatever those were
+            high = [fcntl.fcntl(fd, fcntl.F_DUPFD, 10) for fd in (to_browser, from_browser)]
+            os.dup2(high[0], 3)
+            os.dup2(high[1], 4)
 
         self.process = subprocess.Popen(
             [chromium(), *FLAGS, f"--user-data-dir={tmp / 'devtools'}", "--remote-debugging-pipe"],
@@ -126,6 +128,20 @@ class DevToolsPage:
 
     def click(self, x: float, y: float) -> None:
         for kind in ("mousePressed", "mouseReleased"):
+            self.call(
+                "Input.dispatchMouseEvent",
+                {"type": kind, "x": x, "y": y, "button": "left", "buttons": 1, "clickCount": 1},
+            )
+
+    def drag(self, start: tuple[float, float], end: tuple[float, float]) -> None:
+        """Press the left button at `start`, move to `end` in 5 steps holding it, release."""
+        events = [("mousePressed", start)]
+        events += [
+            ("mouseMoved", tuple(a + (b - a) * i / 5 for a, b in zip(start, end, strict=True)))
+            for i in range(1, 6)
+        ]
+        events.append(("mouseReleased", end))
+        for kind, (x, y) in events:
             self.call(
                 "Input.dispatchMouseEvent",
                 {"type": kind, "x": x, "y": y, "button": "left", "buttons": 1, "clickCount": 1},

@@ -254,7 +254,7 @@ def paper_html(paper_run, tmp_path_factory):
     return html
 
 
-def test_the_page_plots_every_series_and_seeks_where_a_plot_is_clicked(paper_html, tmp_path):
+def test_the_page_plots_every_series_and_seeks_where_clicked_or_dragged(paper_html, tmp_path):
     page = DevToolsPage(tmp_path)
     try:
         page.open(paper_html.resolve().as_uri() + "#t=1", READY)
@@ -293,6 +293,11 @@ def test_the_page_plots_every_series_and_seeks_where_a_plot_is_clicked(paper_htm
             assert all(abs(x - (46 + fraction * width)) < 1.0 for _, x in cursors)
             readout = page.evaluate("document.getElementById('readout').textContent")
             assert abs(float(readout.split()[2]) - t) <= 0.0051, (readout, t)
+        middle = box[1] + 0.5 * box[3]
+        page.drag((left + 0.25 * width, middle), (left + 0.6 * width, middle))
+        time.sleep(0.3)
+        dragged = float(page.evaluate("document.querySelector('line.cursor').dataset.t"))
+        assert abs(dragged - 0.6 * 8.0) < 0.02, dragged  # the animation follows the drag
         assert page.requests[0] == paper_html.resolve().as_uri()  # the page itself, then
         assert all(url.startswith(LOCAL) for url in page.requests), page.requests
     finally:
