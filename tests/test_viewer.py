@@ -435,14 +435,22 @@ def test_the_live_viewer_draws_ghosts_and_both_arrows_per_robot(paper_run):
     assert {p for p in moved if p.startswith("/meshcat/coop_pin/desired_robot1/")}
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", ["paper", "panda_pair", "three_arms"])
+EXAMPLE_SCENES = sorted(
+    str(p) for p in (Path(__file__).parent.parent / "examples" / "scenes").glob("*.toml")
+)
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["paper", "panda_pair", "three_arms"]
+    + [pytest.param(path, marks=pytest.mark.slow) for path in EXAMPLE_SCENES],
+)
 def test_every_builtin_scene_plays_8_s_under_5_mb(name, tmp_path):
-    out = tmp_path / name
+    out = tmp_path / Path(name).stem
     assert main(["run", name, "--duration", "8", "--out", str(out), "--no-plots", "--quiet"]) == 0
-    export = export_html(out, tmp_path / f"{name}.html")
+    export = export_html(out, tmp_path / f"{Path(name).stem}.html")
     assert export.size_bytes < (2e6 if name == "paper" else 5e6), export.size_bytes
-    page = (tmp_path / f"{name}.html").read_text()
+    page = (tmp_path / f"{Path(name).stem}.html").read_text()
     data = json.loads(re.search(r'id="coop-pin-data"[^>]*>(.*?)</script>', page, re.S).group(1))
     assert len(data["meshes"]) == export.meshes
     assert len({m["key"] for m in data["meshes"]}) == export.meshes  # each stored once
