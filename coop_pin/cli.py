@@ -10,7 +10,7 @@ import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from . import validation
 from .exceptions import (
@@ -23,11 +23,35 @@ from .exceptions import (
     SweepError,
 )
 from .interrupts import signals_as_ctrl_c
-from .scene import BUILTIN_SCENES, build_scene, load_scene_spec
-from .scene.summary import describe_scene
+
+if TYPE_CHECKING:
+    from .scene import Scene, SceneSpec
+
+
+def _spec(name_or_path: str) -> SceneSpec:
+    """A built-in scene or a scene file (the models' packages are imported here, not at start)."""
+    from .scene import load_scene_spec
+
+    return load_scene_spec(name_or_path)
+
+
+def _scene(name_or_path: str) -> Scene:
+    """The built scene of a built-in name or a scene file."""
+    from .scene import build_scene
+
+    return build_scene(_spec(name_or_path))
+
+
+def _summary(name_or_path: str) -> str:
+    """`coop-pin describe`'s text of a scene."""
+    from .scene.summary import describe_scene
+
+    return describe_scene(_scene(name_or_path))
 
 
 def _cmd_scenes(_: argparse.Namespace) -> int:
+    from .scene import BUILTIN_SCENES
+
     for name in sorted(BUILTIN_SCENES):
         print(f"{name:12s} {BUILTIN_SCENES[name]().description}")
     return 0
@@ -44,14 +68,14 @@ def _cmd_describe(args: argparse.Namespace) -> int:
     if not args.toml:
         if args.set:
             raise SweepError("--set changes the run's values, which describe --toml writes")
-        print(describe_scene(build_scene(load_scene_spec(args.scene))))
+        print(_summary(args.scene))
         return 0
     from .experiment import ExperimentConfig, scene_experiment
     from .experiment.effective import effective_spec
     from .scene.toml import scene_toml
 
     config = _with_sets(ExperimentConfig(duration=0.01), args.set)
-    spec = effective_spec(scene_experiment(build_scene(load_scene_spec(args.scene)), config))
+    spec = effective_spec(scene_experiment(_scene(args.scene), config))
     print(f"# coop-pin describe {args.scene} --toml: every value the run uses, defaults included")
     print(scene_toml(spec), end="")
     return 0
@@ -89,7 +113,7 @@ def _experiment_for(args: argparse.Namespace):
         simulator=args.plant,
     )
     config = _with_sets(config, args.set)
-    return scene_experiment(build_scene(load_scene_spec(args.scene)), config)
+    return scene_experiment(_scene(args.scene), config)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -261,7 +285,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 def _cmd_check(args: argparse.Namespace) -> int:
     from .checks import check_scene
 
-    print(check_scene(load_scene_spec(args.scene)))
+    print(check_scene(_spec(args.scene)))
     return 0
 
 
@@ -356,7 +380,7 @@ def _argument_value(check: Callable[[str], Any], value: Any, option: str) -> Non
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     """The main job: the scene's summary, then the paper's Section V run into runs/paper."""
-    print(describe_scene(build_scene(load_scene_spec(args.scene))))
+    print(_summary(args.scene))
     status = _cmd_run(args)
     folder = Path(args.out or f"runs/{Path(args.scene).stem}").resolve()
     print(f"figures: {folder}/fig1_object.png ... fig4_torque.png; log: {folder}/trajectory.npz")
@@ -367,7 +391,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from .compare import compare_baselines, markdown_table
     from .experiment import ExperimentConfig
 
-    scene = build_scene(load_scene_spec(args.scene))
+    scene = _scene(args.scene)
     if args.sensors:
         from .compare import sensor_table
         from .plant.plant import PlantConfig

@@ -11,12 +11,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
-import yourdfpy
 
 from . import urdf_checks
+
+if TYPE_CHECKING:
+    import yourdfpy
 from .exceptions import (
     FrameNotFound,
     GraspFrameError,

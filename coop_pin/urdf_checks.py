@@ -13,7 +13,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
@@ -27,8 +27,8 @@ from .exceptions import (
 )
 from .interrupts import signals_wait
 
-with signals_wait():  # trimesh (under yourdfpy) catches BaseException around its imports: a
-    import yourdfpy  # Ctrl-C then would be lost; it waits for the import and acts after it
+if TYPE_CHECKING:
+    import yourdfpy
 
 SUPPORTED_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 _UNBOUNDED = "1e300"  # [rad]: the range written for a continuous joint (the model's is then inf)
@@ -56,6 +56,8 @@ def parse_urdf(path: Path) -> yourdfpy.URDF:
         ET.fromstring(text)
     except ET.ParseError as e:
         raise UrdfParseError(path, f"XML syntax error: {e}") from e
+    with signals_wait():  # trimesh (under yourdfpy) catches BaseException around its imports: a
+        import yourdfpy  # Ctrl-C then would be lost; it waits for the import and acts after it
     try:
         return yourdfpy.URDF.load(
             str(path),

@@ -90,3 +90,52 @@ def test_no_module_imports_itself_through_others():
     }
     modules = set(graph.modules) - packages
     assert _cycles(graph, modules) == []
+
+
+def _modules_after(code: str) -> set[str]:
+    """The top-level packages a fresh interpreter has imported after running `code`."""
+    import json
+    import subprocess
+    import sys
+
+    listing = "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))"
+    probe = f"{code}\nimport json, sys\n{listing}"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return set(json.loads(out.stdout.strip().splitlines()[-1]))
+
+
+HEAVY = {"yourdfpy", "trimesh", "matplotlib", "dask", "distributed", "meshcat", "mujoco"}
+
+
+def test_the_command_line_starts_without_the_models():
+    """`coop-pin --help` imports argparse and the package's light modules only."""
+    loaded = _modules_after("from coop_pin.cli import main\nmain(['--help'])")
+    models = HEAVY | {"numpy", "pinocchio", "scipy"}
+    assert not loaded & models, loaded & models
+
+
+def test_the_controller_imports_without_viewer_plots_sweeps_or_urdf_parsing():
+    loaded = _modules_after(
+        "from coop_pin import ControllerConfig, DecentralizedController, make_controllers"
+    )
+    assert "pinocchio" in loaded and not loaded & HEAVY, loaded & HEAVY
+
+
+def test_every_public_name_resolves_and_the_lazy_table_matches_the_type_imports():
+    import ast
+    from pathlib import Path
+
+    import coop_pin
+
+    tree = ast.parse(Path(coop_pin.__file__).read_text())
+    typed = {
+        alias.asname or alias.name
+        for node in ast.walk(tree)
+        if isinstance(node, ast.If)
+        for stmt in node.body
+        if isinstance(stmt, ast.ImportFrom)
+        for alias in stmt.names
+    }
+    assert typed == set(coop_pin._LAZY)
+    for name in coop_pin.__all__:
+        assert getattr(coop_pin, name) is not None
