@@ -310,9 +310,11 @@ def _parse_ranges(specs: Sequence[str]) -> dict[str, tuple[float, float]]:
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     import json
+    import time
 
     from .experiment import ExperimentConfig
     from .sweep import (
+        ProgressPrinter,
         check_output,
         describe_point,
         failed_points,
@@ -333,9 +335,19 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             _argument_value(_duration, value, "--grid duration")
         points = grid(**axes)
     base = ExperimentConfig(duration=args.duration)
-    rows = run_sweep(args.scene, points, base, args.scheduler, args.workers, out=args.out)
+    progress = None if args.quiet else ProgressPrinter(sys.stderr)
+    start = time.perf_counter()
+    try:
+        rows = run_sweep(
+            args.scene, points, base, args.scheduler, args.workers, args.out, progress=progress
+        )
+    finally:  # a stopped sweep's progress line ends before the message that says so
+        if progress is not None:
+            progress.close()
+    summary = summarize(rows, wall_time=time.perf_counter() - start)
     print(f"wrote {args.out} ({len(rows)} runs)")
-    print(json.dumps(summarize(rows), indent=2))
+    print(_sweep_throughput(summary))
+    print(json.dumps(summary, indent=2))
     failed = failed_points(rows)
     for row in failed:
         point = {k: row[k] for k in points[row["point"]]}
@@ -344,6 +356,16 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     return 1 if failed else 0
+
+
+def _sweep_throughput(summary: dict[str, Any]) -> str:
+    """`40 runs (1 failed) in 312.0 s: 7.7 runs/min; simulated time per wall time ...`."""
+    return (
+        f"{summary['runs']} runs ({summary['failed']} failed) in {summary['wall_time']:.1f} s: "
+        f"{summary['runs_per_minute']:.1f} runs/min; simulated time per wall time "
+        f"{summary['real_time_factor_mean']:.2f} per run (mean), "
+        f"{summary['real_time_factor_sweep']:.2f} for the whole sweep"
+    )
 
 
 def _argument_value(check: Callable[[str], Any], value: Any, option: str) -> None:
@@ -498,6 +520,7 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--out", default="sweep.csv", help="the CSV table")
     sweep.add_argument("--scheduler", default=None, help="Dask scheduler address (default: local)")
     sweep.add_argument("--workers", type=_workers, default=None, help="local worker processes")
+    sweep.add_argument("--quiet", action="store_true", help="no progress display")
     sweep.set_defaults(run=_cmd_sweep)
     describe = sub.add_parser("describe", help="load a scene and print its models")
     describe.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")

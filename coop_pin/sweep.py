@@ -12,6 +12,11 @@ config they make), and the scene is loaded once; a point that fails in its worke
 the error's one-line message, and the other rows are kept. Given `out`, each row is appended to
 the CSV as soon as it finishes (a sweep stopped halfway keeps them), and the file is rewritten
 in the points' order at the end.
+
+As each row finishes, `run_sweep` calls its `progress` with a `SweepProgress` (runs done,
+failures, elapsed time, runs per minute, time left); `ProgressPrinter` shows it on a terminal or
+in a log. Each row carries the simulated time its run reached and the run's wall time in its
+worker, from which `summarize` states the sweep's throughput.
 """
 
 from __future__ import annotations
@@ -22,9 +27,12 @@ import io
 import itertools
 import math
 import os
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+import signal
+import sys
+import time
+from collections.abc import Callable, Generator, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import IO, Any, get_type_hints
 
@@ -42,7 +50,9 @@ METRIC_COLUMNS = (
     "object_error_final", "settle_time", "object_error_max_after_settle",
     "force_error_final_max", "torque_rms_max", "saturated_fraction_max",
 )  # fmt: skip
-RESULT_COLUMNS = ("status", "message", *METRIC_COLUMNS, "converged")
+# [s]: the time the run's log reached (the duration, unless it stopped), and the run's wall time
+TIMING_COLUMNS = ("simulated_time", "wall_time")
+RESULT_COLUMNS = ("status", "message", *METRIC_COLUMNS, "converged", *TIMING_COLUMNS)
 
 
 def grid(**axes: Sequence[Any]) -> list[dict[str, Any]]:
@@ -331,15 +341,23 @@ def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[st
     row["converged"] = bool(
         result.status == "completed" and math.isfinite(after) and after < CONVERGED
     )
+    times = result.arrays["t"]
+    row["simulated_time"] = float(times[-1]) if times.size else 0.0
     return row
 
 
 def _run_row(index: int, scene: str, point: Mapping[str, Any], base: Any) -> dict[str, Any]:
-    """The row of point `index` (in a worker): its metrics, or status "error" and the message."""
+    """The row of point `index` (in a worker): its metrics, or status "error" and the message.
+
+    Its `wall_time` [s] is the whole run's in this worker: the scene loaded, the plan (made once
+    per worker), the loop and the metrics.
+    """
+    start = time.perf_counter()
     try:
-        return {"point": index} | run_point(scene, point, base)
+        row = {"point": index} | run_point(scene, point, base)
     except Exception as e:  # any failure of this point is its row; the sweep goes on
-        return failed_row(index, point, error_line(e))
+        row = failed_row(index, point, error_line(e))
+    return row | {"wall_time": time.perf_counter() - start}
 
 
 def failed_row(index: int, point: Mapping[str, Any], message: str) -> dict[str, Any]:
@@ -351,6 +369,7 @@ def failed_row(index: int, point: Mapping[str, Any], message: str) -> dict[str, 
         | {"status": "error", "message": message}
         | metrics
         | {"converged": False}
+        | dict.fromkeys(TIMING_COLUMNS, math.nan)
     )
 
 
@@ -368,6 +387,7 @@ def run_sweep(
     workers: int | None = None,
     out: Path | str | None = None,
     connect_timeout: float = CONNECT_TIMEOUT,
+    progress: Callable[[SweepProgress], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run every point; rows come back in the points' order.
 
@@ -379,6 +399,8 @@ def run_sweep(
         workers: Local worker processes (default: the machine's cores, at most one per point).
         out: A CSV file: each row appended as it finishes, the whole rewritten in order at the end.
         connect_timeout: How long a scheduler address may take to answer [s].
+        progress: Called in this process as each row finishes (after it is written), with the
+            counts so far (`SweepProgress`; e.g. a `ProgressPrinter`).
 
     Raises:
         SweepError: A bad point (named), `out` a folder, `workers` < 1, before anything runs.
@@ -388,6 +410,7 @@ def run_sweep(
     from .experiment import ExperimentConfig
     from .scene import build_scene, load_scene_spec
 
+    start = time.perf_counter()
     todo = [dict(p) for p in points]
     base = base or ExperimentConfig()
     path = check_output(out) if out is not None else None
@@ -396,19 +419,138 @@ def run_sweep(
             validation.integer(workers, "workers", at_least=1)
     check_points(todo, base)
     build_scene(load_scene_spec(scene))  # a scene that does not load is one error, not N rows
-    rows: list[dict[str, Any] | None] = [None] * len(todo)
     with _RowFile(path, _columns(todo)) as stream:
         if scheduler is None:
             finished = _local_rows(scene, todo, base, workers)
         else:
             finished = _dask_rows(scene, todo, base, scheduler, connect_timeout)
-        for index, row in finished:
-            rows[index] = row
-            stream.append(row)
-    done = [r for r in rows if r is not None]
+        try:
+            done = _gather(finished, len(todo), stream, progress, start)
+        finally:  # stopped (Ctrl-C, the progress raising): the runs end now, not when collected
+            finished.close()
     if path is not None:
         write_csv(done, path)
     return done
+
+
+def _gather(
+    finished: Iterable[tuple[int, dict[str, Any]]],
+    total: int,
+    stream: _RowFile,
+    progress: Callable[[SweepProgress], None] | None,
+    start: float,
+) -> list[dict[str, Any]]:
+    """The rows in the points' order; each written and reported as it finishes."""
+    rows: list[dict[str, Any] | None] = [None] * total
+    failed = 0
+    for done, (index, row) in enumerate(finished, start=1):
+        rows[index] = row
+        stream.append(row)
+        failed += row.get("status") == "error"
+        if progress is not None:
+            progress(SweepProgress(done, total, failed, time.perf_counter() - start, index))
+    return [r for r in rows if r is not None]
+
+
+@dataclass(frozen=True)
+class SweepProgress:
+    """How far a sweep has come when a row finishes.
+
+    Attributes:
+        done: Rows finished so far (failed ones included).
+        total: Points in the sweep.
+        failed: Rows finished with status "error" (those `failed_points` lists).
+        elapsed: Wall time since `run_sweep` was called [s].
+        point: The index of the point just finished.
+    """
+
+    done: int
+    total: int
+    failed: int
+    elapsed: float
+    point: int
+
+    @property
+    def runs_per_minute(self) -> float:
+        """Rows finished per minute of wall time so far [1/min]."""
+        return 60.0 * self.done / self.elapsed if self.elapsed > 0 else math.nan
+
+    @property
+    def remaining(self) -> float:
+        """The wall time left at the pace so far [s]."""
+        return (self.total - self.done) * self.elapsed / self.done if self.done else math.nan
+
+
+def _clock(seconds: float) -> str:
+    """A duration as H:MM:SS ('-:--:--' when not known)."""
+    if not math.isfinite(seconds):
+        return "-:--:--"
+    minutes, secs = divmod(round(seconds), 60)
+    return f"{minutes // 60}:{minutes % 60:02d}:{secs:02d}"
+
+
+def progress_line(progress: SweepProgress) -> str:
+    """`sweep: 12/40 runs done, 1 failed, 5.3 runs/min, elapsed 0:02:16, eta 0:05:16`."""
+    p = progress
+    return (
+        f"sweep: {p.done}/{p.total} runs done, {p.failed} failed, {p.runs_per_minute:.1f} "
+        f"runs/min, elapsed {_clock(p.elapsed)}, eta {_clock(p.remaining)}"
+    )
+
+
+class ProgressPrinter:
+    """A sweep's progress on a stream (a `run_sweep` progress callback).
+
+    On a terminal, one line with a bar, redrawn with a carriage return at most every `refresh`
+    seconds; elsewhere (a log, a pipe), a plain `progress_line` each time another tenth of the
+    points is done or `every` seconds have passed, and at the last row, so the log stays
+    readable. Call `close` when the sweep ends or stops, to end the redrawn line.
+    """
+
+    def __init__(
+        self,
+        stream: IO[str] | None = None,
+        tty: bool | None = None,
+        every: float = 10.0,
+        refresh: float = 0.25,
+    ) -> None:
+        """Print to `stream` (default stderr); `tty` None: ask the stream whether it is one."""
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty() if tty is None else tty
+        self.every, self.refresh = every, refresh
+        self.shown_at, self.tenths, self.width = -math.inf, 0, 0
+
+    def __call__(self, progress: SweepProgress) -> None:
+        """Show `progress` if it is time to."""
+        tenths = 10 * progress.done // progress.total
+        waited = progress.elapsed - self.shown_at
+        due = waited >= self.refresh if self.tty else waited >= self.every or tenths > self.tenths
+        if not (due or progress.done == progress.total):
+            return
+        self.shown_at, self.tenths = progress.elapsed, tenths
+        if self.tty:
+            self._redraw(progress)
+        else:
+            self.stream.write(progress_line(progress) + "\n")
+        self.stream.flush()
+
+    def _redraw(self, progress: SweepProgress) -> None:
+        """The terminal's line: `[#####...............] 12/40 runs, 1 failed, ..., eta`."""
+        p = progress
+        filled = 20 * p.done // p.total
+        text = (
+            f"[{'#' * filled}{'.' * (20 - filled)}] {p.done}/{p.total} runs, {p.failed} failed, "
+            f"{p.runs_per_minute:.1f} runs/min, eta {_clock(p.remaining)}"
+        )
+        self.stream.write("\r" + text.ljust(self.width))
+        self.width = len(text)
+
+    def close(self) -> None:
+        """End the terminal's line (nothing to do in a log)."""
+        if self.tty and self.width:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.width = 0
 
 
 def _columns(points: Sequence[Mapping[str, Any]]) -> list[str]:
@@ -417,12 +559,13 @@ def _columns(points: Sequence[Mapping[str, Any]]) -> list[str]:
     return ["point", *names, *RESULT_COLUMNS]
 
 
-def _local_rows(
-    scene: str, points: list[dict[str, Any]], base: Any, workers: int | None
-) -> Iterator[tuple[int, dict[str, Any]]]:
+_Rows = Generator[tuple[int, dict[str, Any]], None, None]  # (index, row) as each finishes
+
+
+def _local_rows(scene: str, points: list[dict[str, Any]], base: Any, workers: int | None) -> _Rows:
     """(index, row) of every point as local worker processes finish them."""
     count = min(workers or os.cpu_count() or 1, len(points))
-    pool = ProcessPoolExecutor(max_workers=count)
+    pool = ProcessPoolExecutor(max_workers=count, initializer=_leave_signals_to_the_parent)
     try:
         futures = {pool.submit(_run_row, i, scene, p, base): i for i, p in enumerate(points)}
         for future in as_completed(futures):
@@ -436,6 +579,18 @@ def _local_rows(
         _stop_workers(pool)
         raise
     pool.shutdown(wait=True)
+
+
+def _leave_signals_to_the_parent() -> None:
+    """In a local worker: Ctrl-C and SIGHUP are the parent's, and SIGTERM ends the worker.
+
+    A terminal's Ctrl-C reaches the whole process group; the parent then ends every worker
+    (`_stop_workers`). A worker that caught it too would end its run "interrupted" (a partial
+    row) and, with the parent's handlers inherited by fork, outlive the SIGTERM that ends it.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
@@ -452,7 +607,7 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
 
 def _dask_rows(
     scene: str, points: list[dict[str, Any]], base: Any, scheduler: Any, timeout: float
-) -> Iterator[tuple[int, dict[str, Any]]]:
+) -> _Rows:
     """(index, row) of every point as the Dask cluster finishes them."""
     from dask.distributed import Client, as_completed
 
@@ -552,11 +707,11 @@ def failed_points(rows: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
     return [r for r in rows if r.get("status") == "error"]
 
 
-def summarize(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """Fraction converged and percentiles (5, 50, 95) of the final object and force errors.
+def summarize(rows: Sequence[Mapping[str, Any]], wall_time: float | None = None) -> dict[str, Any]:
+    """Fraction converged, percentiles (5, 50, 95) of the final object and force errors, throughput.
 
     A failed point counts as not converged and has no metrics; `failed_points` lists their
-    indices.
+    indices. The throughput fields are `throughput`'s (`wall_time`: the sweep's [s], if known).
     """
 
     def percentiles(key: str) -> list[float]:
@@ -571,7 +726,36 @@ def summarize(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "force_error_final_p5_p50_p95": percentiles("force_error_final_max"),
         "failed": len(failed_points(rows)),
         "failed_points": [r.get("point") for r in failed_points(rows)],
+    } | throughput(rows, wall_time)
+
+
+def throughput(rows: Sequence[Mapping[str, Any]], wall_time: float | None) -> dict[str, Any]:
+    """The sweep's pace: wall time [s], runs per minute, simulated time per wall time.
+
+    `real_time_factor_mean` is the mean, over the runs that ran, of each run's simulated time over
+    its wall time in its worker; `real_time_factor_sweep` is all runs' simulated time over the
+    sweep's wall time, what the workers achieve together. Without `wall_time` (the whole
+    sweep's, e.g. `run_sweep` timed by its caller) the sweep's figures are None.
+
+    Raises:
+        SweepError: `wall_time` not a number > 0.
+    """
+    ran = [r for r in rows if r.get("status") != "error" and r.get("wall_time", 0.0) > 0.0]
+    factors = [r["simulated_time"] / r["wall_time"] for r in ran]
+    figures: dict[str, Any] = {
+        "wall_time": None,
+        "runs_per_minute": None,
+        "real_time_factor_mean": float(np.mean(factors)) if factors else math.nan,
+        "real_time_factor_sweep": None,
     }
+    if wall_time is not None:
+        with validation.reported_as(SweepError, "summarize: "):
+            seconds = validation.bounded(wall_time, "wall_time", above=0.0, unit="s")
+        simulated = sum(r["simulated_time"] for r in ran)
+        figures["wall_time"] = seconds
+        figures["runs_per_minute"] = 60.0 * len(rows) / seconds
+        figures["real_time_factor_sweep"] = simulated / seconds
+    return figures
 
 
 def write_csv(rows: Sequence[Mapping[str, Any]], path: Path | str) -> None:

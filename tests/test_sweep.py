@@ -1,16 +1,34 @@
 """Sweeps: a grid on a Dask LocalCluster and on local processes; each run reproducible."""
 
 import csv
+import io
 import json
+import math
+import re
+import time
 
 import pytest
 
 from coop_pin.cli import main
 from coop_pin.exceptions import SweepError
 from coop_pin.experiment import ExperimentConfig
-from coop_pin.sweep import grid, random_points, run_point, run_sweep, summarize, write_csv
+from coop_pin.sweep import (
+    ProgressPrinter,
+    SweepProgress,
+    grid,
+    random_points,
+    run_point,
+    run_sweep,
+    summarize,
+    write_csv,
+)
 
 SHORT = ExperimentConfig(duration=0.6)
+# a plain progress line, as the sweep command writes it to a log
+PROGRESS_LINE = re.compile(
+    r"sweep: (\d+)/(\d+) runs done, (\d+) failed, (\d+\.\d) runs/min, "
+    r"elapsed (\d+):(\d\d):(\d\d), eta (\d+):(\d\d):(\d\d)"
+)
 
 
 def test_grid_and_random_points():
@@ -37,7 +55,9 @@ def test_sweep_on_a_dask_local_cluster_matches_local_runs(tmp_path):
     local = run_sweep("paper", points, SHORT, workers=2)
     assert [r["parameter_scale"] for r in on_dask] == [1.0, 1.4285714]
     for a, b in zip(on_dask, local, strict=True):
-        assert a == b  # the same point, the same run, wherever it ran
+        assert a["wall_time"] > 0 and b["wall_time"] > 0  # the one column that may differ
+        same = {"wall_time": 0.0}
+        assert a | same == b | same  # the same point, the same run, wherever it ran
     assert on_dask[0]["object_error_final"] != on_dask[1]["object_error_final"]  # the scale acts
     write_csv(on_dask, tmp_path / "sweep.csv")
     rows = list(csv.DictReader((tmp_path / "sweep.csv").open()))
@@ -64,7 +84,15 @@ def test_sweep_command(tmp_path, capsys):
     assert main([*args, "--out", str(out), "--workers", "2"]) == 0
     text = capsys.readouterr().out
     assert f"wrote {out} (2 runs)" in text
-    assert json.loads(text[text.index("{") :])["runs"] == 2
+    summary = json.loads(text[text.index("{") :])
+    assert summary["runs"] == 2
+    assert (
+        f"2 runs (0 failed) in {summary['wall_time']:.1f} s: {summary['runs_per_minute']:.1f} "
+        f"runs/min; simulated time per wall time {summary['real_time_factor_mean']:.2f} per run "
+        f"(mean), {summary['real_time_factor_sweep']:.2f} for the whole sweep"
+    ) in text.splitlines()
+    assert main([*args, "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    assert capsys.readouterr().err == ""  # --quiet: no progress display
 
 
 def test_a_bad_point_is_a_failed_row_and_the_sweep_goes_on(tmp_path, capsys):
@@ -76,7 +104,9 @@ def test_a_bad_point_is_a_failed_row_and_the_sweep_goes_on(tmp_path, capsys):
     captured = capsys.readouterr()
     assert json.loads(captured.out[captured.out.index("{") :])["failed_points"] == [2, 3]
     message = "gain K must be positive definite (smallest eigenvalue -1)"
-    assert captured.err.splitlines() == [
+    progress = [line for line in captured.err.splitlines() if line.startswith("sweep: ")]
+    assert PROGRESS_LINE.fullmatch(progress[-1]).group(1, 2, 3) == ("4", "4", "2")
+    assert captured.err.splitlines()[len(progress) :] == [
         f"coop-pin: point 2 (gains.K=-1.0, seed=0) failed: {message}",
         f"coop-pin: point 3 (gains.K=-1.0, seed=1) failed: {message}",
     ]
@@ -96,18 +126,19 @@ def test_a_point_that_fails_in_its_worker_keeps_the_other_rows(tmp_path):
 
 
 def test_a_sweep_stopped_halfway_keeps_its_finished_rows(tmp_path):
+    """A terminal's Ctrl-C (SIGINT to the whole process group, the workers too): the command
+    ends the running points at once, exits 130, and the table keeps the rows it reported."""
     import os
     import signal
     import subprocess
     import sys
-    import time
 
     out = tmp_path / "s.csv"
     seeds = ",".join(str(k) for k in range(40))
     command = [sys.executable, "-m", "coop_pin", "sweep", "paper", "--grid", f"seed={seeds}",
-               "--duration", "3", "--workers", "1", "--out", str(out)]  # fmt: skip
+               "--duration", "3", "--workers", "2", "--out", str(out)]  # fmt: skip
     process = subprocess.Popen(
-        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, text=True
     )
     deadline = time.monotonic() + 120
     while not (out.exists() and len(out.read_text().splitlines()) >= 3):
@@ -115,10 +146,136 @@ def test_a_sweep_stopped_halfway_keeps_its_finished_rows(tmp_path):
         time.sleep(0.05)
     os.killpg(process.pid, signal.SIGINT)  # Ctrl-C
     stopped = time.monotonic()
-    process.communicate(timeout=60)
+    stdout, stderr = process.communicate(timeout=60)
     assert process.returncode == 130
     assert time.monotonic() - stopped < 10.0  # the running points are stopped, not waited for
+    while time.monotonic() - stopped < 10.0:  # and the workers are gone with the command
+        try:
+            os.killpg(process.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.05)
+    else:
+        pytest.fail("a worker of the stopped sweep still runs")
     rows = list(csv.DictReader(out.open()))
     assert 2 <= len(rows) < 40
-    assert all(r["status"] in ("completed", "interrupted") for r in rows)
-    assert all(r["object_error_final"] for r in rows)  # whole rows, not a cut line
+    assert len({r["point"] for r in rows}) == len(rows)
+    assert all(r["status"] == "completed" for r in rows)  # finished runs only, none cut short
+    assert all(float(r["simulated_time"]) == pytest.approx(3.0) for r in rows)
+    assert all(r["wall_time"] for r in rows)  # whole rows, not a cut line
+    lines = stderr.splitlines()
+    assert lines[-1] == "coop-pin: interrupted" and "Traceback" not in stderr
+    reported = [int(PROGRESS_LINE.fullmatch(line).group(1)) for line in lines[:-1]]
+    assert reported and max(reported) <= len(rows)  # every row reported was on disk
+    assert "wrote" not in stdout
+
+
+def test_the_progress_callback_counts_each_finished_row_once(tmp_path):
+    """Called in this process after each row is written: monotone counts, the failures counted."""
+    out = tmp_path / "s.csv"
+    points = grid(**{"gains.K": [20.0, -1.0, 20.0]}, seed=[0, 1])  # points 2 and 3 fail
+    seen = []
+
+    def progress(p: SweepProgress) -> None:
+        written = len(list(csv.DictReader(out.open())))
+        seen.append((p, written))
+
+    start = time.perf_counter()
+    rows = run_sweep("paper", points, ExperimentConfig(duration=0.05), workers=2, out=out,
+                     progress=progress)  # fmt: skip
+    wall = time.perf_counter() - start
+    assert [p.done for p, _ in seen] == [1, 2, 3, 4, 5, 6]
+    assert all(p.total == 6 for p, _ in seen)
+    assert [written for _, written in seen] == [1, 2, 3, 4, 5, 6]  # each row on disk first
+    assert sorted(p.point for p, _ in seen) == list(range(6))
+    failing = {2, 3}
+    for k, (p, _) in enumerate(seen):
+        assert p.failed == sum(q.point in failing for q, _ in seen[: k + 1])
+    assert seen[-1][0].failed == 2 == summarize(rows)["failed"]
+    elapsed = [p.elapsed for p, _ in seen]
+    assert elapsed == sorted(elapsed) and 0 < elapsed[-1] <= wall
+    last = seen[-1][0]
+    assert last.runs_per_minute == pytest.approx(60 * 6 / last.elapsed) and last.remaining == 0
+
+
+def test_the_progress_in_a_log_is_plain_parseable_lines():
+    """Not a terminal: a line at the first row, at each further tenth, after `every` s, the last."""
+    stream = io.StringIO()
+    printer = ProgressPrinter(stream, tty=False, every=10.0)
+    for done in range(1, 101):  # 100 points, one every 2 s (a tenth: 20 s); rows 7 and 33 fail
+        printer(SweepProgress(done, 100, (done >= 7) + (done >= 33), 2.0 * done, done - 1))
+    printer.close()
+    lines = stream.getvalue().splitlines()
+    assert "\r" not in stream.getvalue()
+    parsed = [PROGRESS_LINE.fullmatch(line) for line in lines]
+    assert all(parsed), lines
+    done = [int(m.group(1)) for m in parsed]
+    assert done == [1, 6, *range(10, 101, 5)]  # the first, 10 s later, then tenths and 10 s
+    for m in parsed:
+        k = int(m.group(1))
+        assert int(m.group(2)) == 100 and int(m.group(3)) == (k >= 7) + (k >= 33)
+        assert float(m.group(4)) == pytest.approx(30.0, abs=0.05)  # one run per 2 s
+        h, mins, s = (int(g) for g in m.group(5, 6, 7))
+        assert 3600 * h + 60 * mins + s == 2 * k
+        h, mins, s = (int(g) for g in m.group(8, 9, 10))
+        assert 3600 * h + 60 * mins + s == 2 * (100 - k)  # the pace so far times what is left
+
+
+def test_the_progress_on_a_terminal_is_one_redrawn_line():
+    stream = io.StringIO()
+    printer = ProgressPrinter(stream, tty=True, refresh=0.25)
+    for done in range(1, 5):
+        printer(SweepProgress(done, 4, 0, 0.15 * done, done - 1))  # row 2: 0.15 s after row 1
+    assert "\n" not in stream.getvalue()
+    printer.close()
+    frames = stream.getvalue().removesuffix("\n").split("\r")[1:]
+    assert [f.rstrip() for f in frames] == [
+        "[#####...............] 1/4 runs, 0 failed, 400.0 runs/min, eta 0:00:00",
+        "[###############.....] 3/4 runs, 0 failed, 400.0 runs/min, eta 0:00:00",
+        "[####################] 4/4 runs, 0 failed, 400.0 runs/min, eta 0:00:00",
+    ]
+    assert stream.getvalue().endswith("\n") and stream.getvalue().count("\n") == 1
+
+
+def test_the_summary_states_the_throughput():
+    """Runs per minute are the runs over the sweep's wall time; each run's real-time factor is
+    its simulated time over its own wall time; no run takes longer than the sweep."""
+    config = ExperimentConfig(duration=0.2)
+    points = [{"seed": 0}, {"seed": 1}, {"gains.K": -1.0}]
+    start = time.perf_counter()
+    rows = run_sweep("paper", points, config, workers=2)
+    wall = time.perf_counter() - start
+    summary = summarize(rows, wall_time=wall)
+    ran = rows[:2]
+    assert [r["simulated_time"] for r in ran] == [pytest.approx(0.2, abs=1e-12)] * 2
+    assert math.isnan(rows[2]["simulated_time"]) and rows[2]["wall_time"] > 0
+    assert 0 < max(r["wall_time"] for r in rows) <= wall
+    assert sum(r["wall_time"] for r in rows) <= 2 * wall  # two workers at most
+    assert summary["wall_time"] == wall and summary["failed"] == 1
+    assert summary["runs_per_minute"] == pytest.approx(60 * 3 / wall, rel=1e-12)
+    factors = [r["simulated_time"] / r["wall_time"] for r in ran]
+    assert summary["real_time_factor_mean"] == pytest.approx(sum(factors) / 2, rel=1e-12)
+    assert summary["real_time_factor_sweep"] == pytest.approx(0.4 / wall, rel=1e-12)
+    unknown = summarize(rows)  # the sweep's wall time not given
+    assert unknown["wall_time"] is None and unknown["runs_per_minute"] is None
+    assert unknown["real_time_factor_mean"] == summary["real_time_factor_mean"]
+    with pytest.raises(SweepError) as e:
+        summarize(rows, wall_time=0.0)
+    assert str(e.value) == "summarize: wall_time: must be > 0 [s], got 0.0"
+
+
+def test_a_progress_callback_that_raises_stops_the_sweep_and_keeps_the_rows(tmp_path):
+    class Enough(Exception):
+        pass
+
+    def progress(p: SweepProgress) -> None:
+        if p.done == 2:
+            raise Enough
+
+    out = tmp_path / "s.csv"
+    points = [{"seed": k} for k in range(8)]
+    with pytest.raises(Enough):
+        run_sweep("paper", points, ExperimentConfig(duration=0.05), workers=1, out=out,
+                  progress=progress)  # fmt: skip
+    rows = list(csv.DictReader(out.open()))
+    assert len(rows) == 2 and all(r["status"] == "completed" for r in rows)
