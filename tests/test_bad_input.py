@@ -203,7 +203,7 @@ RUN = ["--duration", "--mode", "--loop", "--plant", "--baseline", "--out", "--se
 OWN_OPTIONS = {
     "run": RUN, "demo": RUN, "compare": ["--duration", "--sensors"],
     "sweep": ["--grid", "--random", "--samples", "--seed", "--duration", "--out", "--scheduler",
-              "--workers"],
+              "--workers", "--quiet"],
     "play": ["--html", "--host", "--seconds"],
 }  # fmt: skip
 SAFE_PREFIX = {
