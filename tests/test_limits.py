@@ -7,6 +7,7 @@ import re
 import numpy as np
 import pinocchio as pin
 import pytest
+from conftest import load_example
 
 from coop_pin.checks import check_scene
 from coop_pin.cli import main
@@ -18,72 +19,19 @@ from coop_pin.limits import check_joint_limits, holding_torques
 from coop_pin.plant.plant import Plant, PlantConfig
 from coop_pin.resources import shipped_urdf
 from coop_pin.robots import load_robot
-from coop_pin.scene import build_scene, panda_pair_scene
-
-PANDA_TOML = """
-name = "panda_heavy"
-gravity = [0.0, 0.0, -9.81]
-
-[object]
-urdf = "{box}"
-root_joint = "free"
-position = [0.0, 0.0, 0.4]
-{robots}
-[[grasps]]
-robot = "left"
-object_frame = "grasp_1"
-type = "weld"
-
-[[grasps]]
-robot = "right"
-object_frame = "grasp_2"
-type = "weld"
-
-[motion]
-times = [0.0, 1.5, 3.0]
-poses = [[0.0, 0.0, 0.4, 0.0, 0.0, 0.0], [0.05, 0.05, 0.45, 0.0, 0.0, 0.15], [-0.03, -0.05, 0.42, 0.1, 0.0, -0.1]]
-internal_force = 10.0
-"""  # noqa: E501
-ROBOT_TOML = """
-[[robots]]
-name = "{name}"
-urdf = "panda"
-grasp_frame = "panda_hand_tcp"
-base_position = [{x}, 0.0, 0.0]
-base_rpy = [0.0, 0.0, {yaw}]
-locked_joints = ["panda_finger_joint1", "panda_finger_joint2"]
-posture = [0.0, -0.19, 0.0, -1.84, 0.0, 1.65, 0.785]
-"""
-
-
-def heavy_box(tmp_path, factor):
-    """The shipped 1 kg box with its mass and inertia times `factor` (a temporary URDF)."""
-    text = shipped_urdf("box").read_text()
-    inertial = re.search(r"<inertial>.*?</inertial>", text, re.S).group(0)
-    scaled = re.sub(
-        r'(mass value|ixx|iyy|izz)="([0-9.]+)"',
-        lambda m: f'{m.group(1)}="{float(m.group(2)) * factor:g}"',
-        inertial,
-    )
-    path = tmp_path / f"box_x{factor:g}.urdf"
-    path.write_text(text.replace(inertial, scaled))
-    return path
+from coop_pin.scene import build_scene
+from coop_pin.scene.toml import scene_toml
 
 
 def heavy_spec(tmp_path, factor):
-    """The built-in Panda pair scene holding the box `factor` times heavier."""
-    spec = panda_pair_scene()
-    box = str(heavy_box(tmp_path, factor))
-    return dataclasses.replace(spec, object=dataclasses.replace(spec.object, source=box))
+    """The built-in Panda pair scene holding the box `factor` times heavier (the example's)."""
+    return load_example("payload_limits").heavy_scene(factor, tmp_path)
 
 
 def heavy_toml(tmp_path, factor):
     """The same scene as a TOML file (for the command line)."""
-    robots = ROBOT_TOML.format(name="left", x=-0.62, yaw=0.0) + ROBOT_TOML.format(
-        name="right", x=0.62, yaw=np.pi
-    )
     path = tmp_path / f"heavy{factor:g}.toml"
-    path.write_text(PANDA_TOML.format(box=heavy_box(tmp_path, factor), robots=robots))
+    path.write_text(scene_toml(heavy_spec(tmp_path, factor)))
     return path
 
 
