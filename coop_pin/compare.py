@@ -44,8 +44,8 @@ def compare_baselines(
         if baseline == "joint_pd":
             q0, _ = experiment.initial_state
             pd: list[Controller] = list(
-                make_pd_controllers(
-                    scene, q0, config.belief(), control_period=config.control_period
+                make_pd_controllers(  # the experiment's config: resolved against the scene
+                    scene, q0, experiment.config.belief(), control_period=config.control_period
                 )
             )
             experiment.controllers = pd
