@@ -1,0 +1,77 @@
+"""The benchmarks' own logic on tiny runs: the work-precision table and its errors (no timings)."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("mujoco")
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+
+
+def load_benchmark(name: str):
+    """The module of benchmarks/NAME.py (its `__main__` part does not run)."""
+    spec = importlib.util.spec_from_file_location(f"benchmark_{name}", BENCHMARKS / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def work_precision():
+    return load_benchmark("work_precision")
+
+
+@pytest.fixture(scope="module")
+def measured(work_precision):
+    """Every plant setting at 0.5, 1 and 2 ms on 0.1 s of the paper run, one timed round."""
+    configs = work_precision.configurations((5e-4, 1e-3, 2e-3))
+    return work_precision.measure(configs, duration=0.1, repeats=1, warmup=0)
+
+
+def test_the_table_has_a_row_per_setting_and_the_baseline_ratio_is_one(work_precision, measured):
+    rows, references = measured
+    lines = work_precision.table(rows, references).splitlines()
+    assert lines[0] == work_precision.TABLE_HEADER
+    body = [line for line in lines[2:] if line.startswith("| ")]
+    assert len(body) == len(rows) == 8 * 3  # coop-pin 2 integrators, MuJoCo 3 x 2 settings
+    cells = [[c.strip() for c in line.strip("|").split("|")] for line in body]
+    assert all(len(row) == 11 for row in cells)
+    baseline = [row for row in cells if row[:4] == ["coop-pin", "RK4", "rigid", "1"]]
+    assert len(baseline) == 1 and baseline[0][6] == "1.00"
+    # the 2 ms step controls every 2 ms, the others at the paper's 1 ms
+    assert {row[3]: row[4] for row in cells} == {"0.5": "1", "1": "1", "2": "2"}
+    assert all(r.status == "completed" for r in rows)
+    assert sorted(references) == [1e-3, 2e-3]
+
+
+def test_rk4_error_falls_with_the_step_at_fourth_order_and_below_euler(measured):
+    rows, references = measured
+    errors = {
+        (r.configuration.integrator, r.configuration.dt): r.object_error
+        for r in rows
+        if r.configuration.plant == "coop-pin"
+    }
+    rk4 = [errors["RK4", dt] for dt in (5e-4, 1e-3, 2e-3)]
+    assert rk4[0] < rk4[1] < rk4[2]
+    assert rk4[1] / rk4[0] > 8 and rk4[2] / rk4[1] > 8  # halving the step: 16x for order 4
+    for dt in (5e-4, 1e-3, 2e-3):
+        assert errors["Euler", dt] > 100 * errors["RK4", dt]
+    for ref in references.values():  # the reference is far finer than what it measures
+        assert ref.self_error < 0.1 * rk4[0]
+
+
+def test_the_json_holds_every_row_and_run(work_precision, measured, tmp_path):
+    rows, references = measured
+    document = json.loads(json.dumps(work_precision.as_json(rows, references, 0.1)))
+    assert len(document["rows"]) == len(rows)
+    first = document["rows"][0]
+    assert len(first["runs"]) == 1 and set(first["runs"][0]) == {"advance", "sensing", "loop"}
+    figure = tmp_path / "wp.png"
+    work_precision.diagram(rows, figure)
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
