@@ -1,15 +1,22 @@
-"""Benchmarks: `make bench` (or `python benchmarks/run.py`). Prints a markdown table, writes JSON.
+"""Benchmarks: `make bench` (or `python benchmarks/run.py`). Prints markdown tables, writes JSON.
 
-Medians over repeats after a warm-up; each cost is set beside the bare Pinocchio calls it makes,
-timed in the same run (the ratio is what the code adds on top of Pinocchio).
+Three parts, each measured in this run, on the machine named first:
+- what the user waits for: whole commands (`coop-pin run paper`, the Panda pair, `--help`, the
+  controller's import) timed from outside over interleaved rounds, median and spread
+  (`commands.py`);
+- per-step costs: medians over repeats after a warm-up, each beside the bare Pinocchio calls it
+  makes, timed in the same run (the ratio is what the code adds on top of Pinocchio);
+- the plants' work-precision on the paper scene (`work_precision.py`; its diagram is written by
+  `python benchmarks/work_precision.py`).
+`--quick` takes fewer iterations, rounds and a shorter work-precision run (a minute or so).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import platform
 import statistics
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -235,8 +242,6 @@ def closed_loop_rows(seconds: float, inner: int) -> list[dict]:
 
 def scaling_rows(seconds: float, inner: int) -> list[dict]:
     """Closed-loop step with m = 2, 4, 8 planar arms around one plate, per robot."""
-    import tempfile
-
     from ring import ring_scene
 
     rows = []
@@ -275,12 +280,20 @@ def html_rows(tmp: Path) -> list[dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the benchmarks; print the table; write benchmarks/results.json."""
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--quick", action="store_true", help="fewer iterations")
+    """Run the benchmarks; print the tables; write benchmarks/results.json."""
+    import work_precision
+    from commands import command_rows, command_table, machine, machine_line
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer iterations and rounds")
+    parser.add_argument("--rounds", type=int, help="rounds of the whole commands (default 5)")
     parser.add_argument("--json", default=str(Path(__file__).with_name("results.json")))
     args = parser.parse_args(argv)
     inner = 50 if args.quick else 300
+    host = machine()
+    print(machine_line(host), flush=True)
+    commands = command_rows(args.rounds or (2 if args.quick else 5))
+    print(command_table(commands), flush=True)
     paper = build_scene(paper_scene())
     paper_state = consistent_state(
         paper, object_configuration(paper, (1.25, 1.0, 0.0), (0, 0, 0)), np.zeros(3)
@@ -294,18 +307,27 @@ def main(argv: list[str] | None = None) -> int:
     rows += controller_rows(0.5 if args.quick else 3.0, inner)
     rows += closed_loop_rows(0.2 if args.quick else 1.0, inner)
     rows += scaling_rows(0.2 if args.quick else 0.5, inner)
-    import tempfile
-
     with tempfile.TemporaryDirectory() as tmp:
         rows += html_rows(Path(tmp))
-    machine = f"{platform.machine()}, python {platform.python_version()}, pin {pin.__version__}"
-    print(f"machine: {machine}")
+    print()
     print("| what | median [us] | floor [us] | ratio | note |")
     print("|---|---|---|---|---|")
     for r in rows:
         cells = f"{r['median_us']:.1f} | {r['floor_us']:.1f} | {r['ratio']:.2f}"
         print(f"| {r['what']} | {cells} | {r['note']} |")
-    Path(args.json).write_text(json.dumps(rows, indent=2))
+    duration = 1.0 if args.quick else 6.0
+    print(f"\nwork-precision, paper scene, {duration:g} s (python benchmarks/work_precision.py):")
+    plants, references = work_precision.measure(
+        work_precision.configurations(), duration, repeats=1 if args.quick else 3
+    )
+    print(work_precision.table(plants, references))
+    document = {
+        "machine": host,
+        "commands": commands,
+        "steps": rows,
+        "work_precision": work_precision.as_json(plants, references, duration),
+    }
+    Path(args.json).write_text(json.dumps(document, indent=2))
     return 0
 
 

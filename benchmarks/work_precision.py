@@ -55,6 +55,7 @@ REFERENCE_STEP = 6.25e-5  # [s]
 CHECK_STEP = 1.25e-4  # [s]: the reference's own error is its distance to this run
 MUJOCO_DEFAULT_SOLREF = (0.02, 1.0)
 MUJOCO_DEFAULT_SOLIMP = (0.9, 0.95, 0.001, 0.5, 2.0)
+FLOOR_FACTOR = 10.0  # an error within this factor of the reference's own is not resolved
 BASELINE = ("coop-pin", "RK4", "rigid", 1e-3)  # the ratios' denominator
 HERE = Path(__file__).resolve().parent
 JSON_PATH = HERE / "work_precision.json"
@@ -276,11 +277,14 @@ def table(rows: Sequence[Row], references: dict[float, Reference]) -> str:
             c.plant, c.integrator, c.constraints, f"{c.dt * 1e3:g}", f"{c.control_period * 1e3:g}",
             f"{row.median('plant') * 1e3:.1f}", f"{row.median('plant') / base:.2f}",
             f"{row.median('advance') * 1e3:.1f}", f"{row.median('loop') * 1e3:.1f}",
-            f"{row.object_error:.1e}" if row.status == "completed" else row.status,
+            _error_cell(row, references[c.control_period]),
             f"{row.residual_max:.1e}",
         ]  # fmt: skip
         lines.append("| " + " | ".join(cells) + " |")
     lines.append("")
+    lines.append(
+        f"(floor): within {FLOOR_FACTOR:g}x the reference's own error, so not resolved by it"
+    )
     for T, ref in sorted(references.items()):
         lines.append(
             f"reference at {T * 1e3:g} ms control: coop-pin RK4 at {REFERENCE_STEP * 1e3:g} ms; "
@@ -296,6 +300,14 @@ def table(rows: Sequence[Row], references: dict[float, Reference]) -> str:
             f"moves the object by up to {moved:.1e} m (the two references)"
         )
     return "\n".join(lines)
+
+
+def _error_cell(row: Row, ref: Reference) -> str:
+    """The object error, marked where the reference cannot resolve it; or why there is none."""
+    if row.status != "completed":
+        return row.status
+    floor = " (floor)" if row.object_error < FLOOR_FACTOR * ref.self_error else ""
+    return f"{row.object_error:.1e}{floor}"
 
 
 def _strided_distance(coarse: dict, fine: dict, stride: int) -> float:
@@ -336,7 +348,7 @@ def as_json(rows: Sequence[Row], references: dict[float, Reference], duration: f
     }
 
 
-def diagram(rows: Sequence[Row], path: Path) -> None:
+def diagram(rows: Sequence[Row], references: dict[float, Reference], path: Path) -> None:
     """Log-log work-precision diagram: plant cost against each error, one series per setting."""
     import matplotlib
 
@@ -357,6 +369,10 @@ def diagram(rows: Sequence[Row], path: Path) -> None:
             for r, xi, yi in zip(members, x, cost, strict=True):
                 ax.annotate(f"{r.configuration.dt * 1e3:g}", (xi, yi), fontsize=6,
                             xytext=(3, 3), textcoords="offset points")  # fmt: skip
+    floor = max(r.self_error for r in references.values())
+    axes[0].axvline(floor, color="grey", linestyle=":", linewidth=1)
+    axes[0].annotate("the reference's own error", (floor, 0.02), xycoords=("data", "axes fraction"),
+                     rotation=90, fontsize=6, color="grey")  # fmt: skip
     axes[0].set_xlabel("object position error from the reference, max over the run [m]")
     axes[1].set_xlabel("grasp residual, max over the run [m]")
     axes[0].set_ylabel("plant cost [ms of wall time per simulated s]")
@@ -404,7 +420,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"({time.perf_counter() - start:.0f} s)")
     document = json.dumps(as_json(rows, references, args.duration), indent=2)
     atomic_write(args.json, lambda handle: handle.write(document.encode()))
-    diagram(rows, Path(args.figure))
+    diagram(rows, references, Path(args.figure))
     return 0
 
 

@@ -73,5 +73,24 @@ def test_the_json_holds_every_row_and_run(work_precision, measured, tmp_path):
     first = document["rows"][0]
     assert len(first["runs"]) == 1 and set(first["runs"][0]) == {"advance", "sensing", "loop"}
     figure = tmp_path / "wp.png"
-    work_precision.diagram(rows, figure)
+    work_precision.diagram(rows, references, figure)
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_whole_commands_real_time_factor_is_simulated_over_median_wall_time():
+    commands = load_benchmark("commands")
+    run = commands.Command("coop-pin run paper", ("-c", "pass"), simulated=6.0)
+    row = commands._command_row(run, [2.0, 3.0, 4.0, 2.5, 10.0], floor=0.02)
+    assert row["median_s"] == 3.0 and (row["min_s"], row["max_s"]) == (2.0, 10.0)
+    assert row["real_time_factor"] == 2.0 and row["real_time_factor_range"] == (0.6, 3.0)
+    start = commands._command_row(commands.Command("--help", ()), [0.3, 0.5, 0.4], floor=0.1)
+    assert start["above_interpreter_s"] == pytest.approx(0.3)
+    lines = commands.command_table([row, start]).splitlines()
+    assert lines[2] == "| coop-pin run paper | 3.00 | 2.00-10.00 (5 runs) | 2.00x (0.60-3.00) |  |"
+    assert "0.30 s above the interpreter" in lines[3]
+
+
+def test_a_failing_command_is_reported_with_its_error():
+    commands = load_benchmark("commands")
+    with pytest.raises(RuntimeError, match="ZeroDivisionError"):
+        commands.wall_time(["-c", "1 / 0"])
