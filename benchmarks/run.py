@@ -26,6 +26,8 @@ import pinocchio as pin
 
 from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.geometry import consistent_state, object_configuration
+from coop_pin.log.files import atomic_write
+from coop_pin.plant.mujoco import MujocoNotInstalled, import_mujoco
 from coop_pin.plant.plant import Plant, PlantConfig
 from coop_pin.plant.statics import gravity_compensation
 from coop_pin.scene import build_scene, panda_pair_scene, paper_scene
@@ -317,8 +319,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {r['what']} | {cells} | {r['note']} |")
     duration = 1.0 if args.quick else 6.0
     print(f"\nwork-precision, paper scene, {duration:g} s (python benchmarks/work_precision.py):")
+    try:
+        import_mujoco()
+        with_mujoco = True
+    except MujocoNotInstalled as missing:
+        print(f"(coop-pin's plant only: {missing})")
+        with_mujoco = False
     plants, references = work_precision.measure(
-        work_precision.configurations(), duration, repeats=1 if args.quick else 3
+        work_precision.configurations(mujoco=with_mujoco), duration, repeats=1 if args.quick else 3
     )
     print(work_precision.table(plants, references))
     document = {
@@ -327,7 +335,8 @@ def main(argv: list[str] | None = None) -> int:
         "steps": rows,
         "work_precision": work_precision.as_json(plants, references, duration),
     }
-    Path(args.json).write_text(json.dumps(document, indent=2))
+    text = json.dumps(document, indent=2)
+    atomic_write(args.json, lambda handle: handle.write(text.encode()))
     return 0
 
 

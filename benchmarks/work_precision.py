@@ -116,9 +116,11 @@ class Configuration:
         return experiment
 
 
-def configurations(steps: Sequence[float] = STEPS) -> list[Configuration]:
-    """Every plant setting of the comparison, at each step."""
+def configurations(steps: Sequence[float] = STEPS, mujoco: bool = True) -> list[Configuration]:
+    """Every plant setting of the comparison, at each step (`mujoco` False: coop-pin's only)."""
     settings = [("coop-pin", i, "rigid") for i in ("RK4", "Euler")]
+    if not mujoco:
+        return [Configuration(p, i, c, dt) for p, i, c in settings for dt in steps]
     settings += [
         ("MuJoCo", i, c) for c in ("stiff", "default") for i in ("RK4", "implicitfast", "Euler")
     ]

@@ -7,8 +7,6 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("mujoco")
-
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 
 
@@ -24,6 +22,7 @@ def load_benchmark(name: str):
 
 @pytest.fixture(scope="module")
 def work_precision():
+    pytest.importorskip("mujoco")
     return load_benchmark("work_precision")
 
 
