@@ -12,7 +12,9 @@ What is measured:
   alone and the whole sampled loop (controllers and log included; the plan is made before).
   Medians over `--repeats` runs after a warm-up run, every configuration once per round and the
   order rotated from round to round, so that a slow spell of the machine falls on all of them.
-  The ratio is against coop-pin's RK4 at 1 ms, the default plant, in the same rounds.
+  The ratio is against coop-pin's RK4 at 1 ms, the default plant, in the same rounds. The
+  plant calls' CPU time (this thread's) is given too: on a shared machine it moves far less
+  than the wall time, which counts the time the process waits for a core.
 - object error: the largest distance, over the logged samples, of the object's position from
   that of the reference run (coop-pin's RK4 at 0.0625 ms, same controllers, same control
   period); the reference's own error is estimated by its distance to RK4 at 0.125 ms.
@@ -129,11 +131,12 @@ def configurations(steps: Sequence[float] = STEPS, mujoco: bool = True) -> list[
 
 @dataclass
 class Timing:
-    """Wall time of one run's parts [s]."""
+    """Wall time of one run's parts [s], and the CPU time of its plant calls [s]."""
 
     advance: float = 0.0
     sensing: float = 0.0  # measure and ground_truth
     loop: float = 0.0
+    plant_cpu: float = 0.0  # this thread's CPU time in advance, measure and ground_truth
 
     @property
     def plant(self) -> float:
@@ -141,19 +144,21 @@ class Timing:
 
 
 def _timed(call: Callable, timing: Timing, part: str) -> Callable:
-    """`call`, adding the wall time of each call to `timing.<part>`."""
+    """`call`, adding the wall time of each call to `timing.<part>`, its CPU time to plant_cpu."""
+    wall, cpu = time.perf_counter, time.thread_time
 
     def timed(*args, **kwargs):
-        start = time.perf_counter()
+        start, start_cpu = wall(), cpu()
         out = call(*args, **kwargs)
-        setattr(timing, part, getattr(timing, part) + time.perf_counter() - start)
+        timing.plant_cpu += cpu() - start_cpu
+        setattr(timing, part, getattr(timing, part) + wall() - start)
         return out
 
     return timed
 
 
 def timed_run(experiment: Experiment, plan: DesiredTable) -> tuple[RunResult, Timing]:
-    """Run `experiment` on `plan` with its plant's calls timed (about 0.1 us added per call)."""
+    """Run `experiment` on `plan` with its plant's calls timed (about 0.7 us added per call)."""
     timing, plant = Timing(), experiment.plant
     plant.advance = _timed(plant.advance, timing, "advance")  # type: ignore[method-assign]
     plant.measure = _timed(plant.measure, timing, "sensing")  # type: ignore[method-assign]
@@ -235,9 +240,7 @@ def measure(
                 _errors(row, result, references[c.control_period])
             if round_ >= warmup:
                 scale = 1.0 / duration
-                row.timings.append(
-                    Timing(timing.advance * scale, timing.sensing * scale, timing.loop * scale)
-                )
+                row.timings.append(Timing(*(scale * x for x in vars(timing).values())))
     return list(rows.values()), references
 
 
@@ -265,19 +268,21 @@ def baseline_cost(rows: Sequence[Row]) -> float:
 
 TABLE_HEADER = (
     "| plant | integrator | grasps | step [ms] | control period [ms] | plant cost [ms/s] "
-    "| cost ratio | advance [ms/s] | whole loop [ms/s] | object error [m] | grasp residual [m] |"
+    "| cost ratio | plant CPU [ms/s] | advance [ms/s] | whole loop [ms/s] | object error [m] "
+    "| grasp residual [m] |"
 )
 
 
 def table(rows: Sequence[Row], references: dict[float, Reference]) -> str:
     """The markdown table, with the notes on the references under it."""
     base = baseline_cost(rows)
-    lines = [TABLE_HEADER, "|" + "---|" * 11]
+    lines = [TABLE_HEADER, "|" + "---|" * 12]
     for row in rows:
         c = row.configuration
         cells = [
             c.plant, c.integrator, c.constraints, f"{c.dt * 1e3:g}", f"{c.control_period * 1e3:g}",
             f"{row.median('plant') * 1e3:.1f}", f"{row.median('plant') / base:.2f}",
+            f"{row.median('plant_cpu') * 1e3:.1f}",
             f"{row.median('advance') * 1e3:.1f}", f"{row.median('loop') * 1e3:.1f}",
             _error_cell(row, references[c.control_period]),
             f"{row.residual_max:.1e}",
@@ -341,6 +346,7 @@ def as_json(rows: Sequence[Row], references: dict[float, Reference], duration: f
                 "cost_ratio": r.median("plant") / base,
                 "advance_s_per_s": r.median("advance"),
                 "loop_s_per_s": r.median("loop"),
+                "plant_cpu_s_per_s": r.median("plant_cpu"),
                 "object_error_m": r.object_error,
                 "residual_max_m": r.residual_max,
                 "runs": [vars(t) for t in r.timings],

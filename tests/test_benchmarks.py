@@ -40,7 +40,7 @@ def test_the_table_has_a_row_per_setting_and_the_baseline_ratio_is_one(work_prec
     body = [line for line in lines[2:] if line.startswith("| ")]
     assert len(body) == len(rows) == 8 * 3  # coop-pin 2 integrators, MuJoCo 3 x 2 settings
     cells = [[c.strip() for c in line.strip("|").split("|")] for line in body]
-    assert all(len(row) == 11 for row in cells)
+    assert all(len(row) == 12 for row in cells)
     baseline = [row for row in cells if row[:4] == ["coop-pin", "RK4", "rigid", "1"]]
     assert len(baseline) == 1 and baseline[0][6] == "1.00"
     # the 2 ms step controls every 2 ms, the others at the paper's 1 ms
@@ -70,7 +70,8 @@ def test_the_json_holds_every_row_and_run(work_precision, measured, tmp_path):
     document = json.loads(json.dumps(work_precision.as_json(rows, references, 0.1)))
     assert len(document["rows"]) == len(rows)
     first = document["rows"][0]
-    assert len(first["runs"]) == 1 and set(first["runs"][0]) == {"advance", "sensing", "loop"}
+    assert len(first["runs"]) == 1
+    assert set(first["runs"][0]) == {"advance", "sensing", "loop", "plant_cpu"}
     figure = tmp_path / "wp.png"
     work_precision.diagram(rows, references, figure)
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
