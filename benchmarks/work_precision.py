@@ -356,14 +356,37 @@ def as_json(rows: Sequence[Row], references: dict[float, Reference], duration: f
     }
 
 
-def diagram(rows: Sequence[Row], references: dict[float, Reference], path: Path) -> None:
-    """Log-log work-precision diagram: plant cost against each error, one series per setting."""
+def rows_from_json(document: dict) -> tuple[list[Row], float, float]:
+    """The rows of an `as_json` document, the references' own error [m], the duration [s]."""
+    rows = [
+        Row(
+            Configuration(r["plant"], r["integrator"], r["grasps"], r["step_s"]),
+            r["status"],
+            r["object_error_m"],
+            r["residual_max_m"],
+            [Timing(**run) for run in r["runs"]],
+        )  # fmt: skip
+        for r in document["rows"]
+    ]
+    floor = max(r["distance_to_check_step_m"] for r in document["reference"].values())
+    return rows, floor, document["duration_s"]
+
+
+def diagram(rows: Sequence[Row], floor: float, duration: float, path: Path) -> None:
+    """Log-log work-precision diagram: plant cost against each error, one series per setting.
+
+    Args:
+        rows: The measured configurations.
+        floor: The references' own error (drawn as a line) [m].
+        duration: Simulated time of the runs [s].
+        path: The PNG file.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axes = plt.subplots(1, 2, figsize=(12, 5), sharey=True)
+    figure, axes = plt.subplots(1, 2, figsize=(12, 5.6), sharey=True)
     series: dict[str, list[Row]] = {}
     for row in rows:
         if row.status == "completed":
@@ -377,7 +400,6 @@ def diagram(rows: Sequence[Row], references: dict[float, Reference], path: Path)
             for r, xi, yi in zip(members, x, cost, strict=True):
                 ax.annotate(f"{r.configuration.dt * 1e3:g}", (xi, yi), fontsize=6,
                             xytext=(3, 3), textcoords="offset points")  # fmt: skip
-    floor = max(r.self_error for r in references.values())
     axes[0].axvline(floor, color="grey", linestyle=":", linewidth=1)
     axes[0].annotate("the reference's own error", (floor, 0.02), xycoords=("data", "axes fraction"),
                      rotation=90, fontsize=6, color="grey")  # fmt: skip
@@ -386,13 +408,14 @@ def diagram(rows: Sequence[Row], references: dict[float, Reference], path: Path)
     axes[0].set_ylabel("plant cost [ms of wall time per simulated s]")
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
-    axes[1].legend(fontsize=7, loc="best")
+    handles, labels = axes[0].get_legend_handles_labels()
+    figure.legend(handles, labels, loc="lower center", ncol=4, fontsize=7)
     figure.suptitle(
-        "Paper scene (Section V), 6 s closed loop: work-precision of the plants "
+        f"Paper scene (Section V), {duration:g} s closed loop: work-precision of the plants "
         "(labels: plant step [ms]; 2 ms runs control every 2 ms)",
         fontsize=9,
     )
-    figure.tight_layout()
+    figure.tight_layout(rect=(0.0, 0.1, 1.0, 1.0))
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=120)
     plt.close(figure)
@@ -421,14 +444,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="timed runs after the warm-up")
     parser.add_argument("--json", default=str(JSON_PATH))
     parser.add_argument("--figure", default=str(FIGURE_PATH))
+    parser.add_argument(
+        "--redraw", action="store_true", help="only draw the diagram again from --json"
+    )
     args = parser.parse_args(argv)
+    if args.redraw:
+        rows, floor, duration = rows_from_json(json.loads(Path(args.json).read_text()))
+        diagram(rows, floor, duration, Path(args.figure))
+        return 0
     start = time.perf_counter()
     rows, references = measure(configurations(), args.duration, args.repeats)
     print(table(rows, references))
     print(f"({time.perf_counter() - start:.0f} s)")
     document = json.dumps(as_json(rows, references, args.duration), indent=2)
     atomic_write(args.json, lambda handle: handle.write(document.encode()))
-    diagram(rows, references, Path(args.figure))
+    floor = max(r.self_error for r in references.values())
+    diagram(rows, floor, args.duration, Path(args.figure))
     return 0
 
 

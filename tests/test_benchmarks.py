@@ -72,8 +72,13 @@ def test_the_json_holds_every_row_and_run(work_precision, measured, tmp_path):
     first = document["rows"][0]
     assert len(first["runs"]) == 1
     assert set(first["runs"][0]) == {"advance", "sensing", "loop", "plant_cpu"}
+    again, floor, duration = work_precision.rows_from_json(document)
+    assert duration == 0.1 and floor == max(r.self_error for r in references.values())
+    assert [(r.configuration, r.object_error, r.timings) for r in again] == [
+        (r.configuration, r.object_error, r.timings) for r in rows
+    ]
     figure = tmp_path / "wp.png"
-    work_precision.diagram(rows, references, figure)
+    work_precision.diagram(again, floor, duration, figure)
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
