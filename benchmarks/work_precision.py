@@ -445,11 +445,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", default=str(JSON_PATH))
     parser.add_argument("--figure", default=str(FIGURE_PATH))
     parser.add_argument(
-        "--redraw", action="store_true", help="only draw the diagram again from --json"
+        "--redraw",
+        action="store_true",
+        help="only draw the diagram again from --json (this script's or make bench's)",
     )
     args = parser.parse_args(argv)
     if args.redraw:
-        rows, floor, duration = rows_from_json(json.loads(Path(args.json).read_text()))
+        document = json.loads(Path(args.json).read_text())  # or results.json of `make bench`
+        rows, floor, duration = rows_from_json(document.get("work_precision", document))
         diagram(rows, floor, duration, Path(args.figure))
         return 0
     start = time.perf_counter()
