@@ -48,8 +48,8 @@ def commands(out: Path) -> list[Command]:
         Command("python -c pass (the interpreter: the floor)", ("-c", "pass")),
         Command("coop-pin --help", ("-m", "coop_pin", "--help"), target="< 0.3 s"),
         Command(
-            'python -c "import coop_pin.control"',
-            ("-c", "import coop_pin.control"),
+            "python -c 'from coop_pin import DecentralizedController, make_controllers'",
+            ("-c", "from coop_pin import DecentralizedController, make_controllers"),
             target="< 0.5 s",
         ),  # fmt: skip
         Command(

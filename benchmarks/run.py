@@ -315,7 +315,13 @@ def main(argv: list[str] | None = None) -> int:
     print("| what | median [us] | floor [us] | ratio | note |")
     print("|---|---|---|---|---|")
     for r in rows:
-        cells = f"{r['median_us']:.1f} | {r['floor_us']:.1f} | {r['ratio']:.2f}"
+        floor, ratio = r["floor_us"], r["ratio"]
+        known = floor == floor  # no floor (NaN): blank cells
+        cells = (
+            f"{r['median_us']:.1f} | {floor:.1f} | {ratio:.2f}"
+            if known
+            else (f"{r['median_us']:.1f} | | ")
+        )
         print(f"| {r['what']} | {cells} | {r['note']} |")
     duration = 1.0 if args.quick else 6.0
     print(f"\nwork-precision, paper scene, {duration:g} s (python benchmarks/work_precision.py):")
