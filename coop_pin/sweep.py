@@ -146,10 +146,11 @@ def _kind(name: str) -> str:
         return "gain"
     if name in _NOT_SWEPT:
         raise SweepError(f"sweep parameter '{name}' is set through its parts: {_NOT_SWEPT[name]}")
-    gains = ", ".join(f"gains.{g}" for g in GAIN_NAMES)
+    gains = ", ".join(f"gains.{g}" for g in GAIN_NAMES + GAIN_SCALES)
     others = ", ".join(n for n in known if "." not in n)
     raise SweepError(
-        f"sweep parameter '{name}' unknown; use gains.NAME ({gains}), sensors.NAME "
+        f"sweep parameter '{name}' unknown; use gains.NAME ({gains}; gains.ROBOT.NAME for one "
+        f"robot), uncertainty.NAME ({', '.join(UNCERTAINTY_NAMES)}), sensors.NAME "
         f"({', '.join(n for n in known if n.startswith('sensors.'))}) or one of {others}"
     )
 
