@@ -214,7 +214,7 @@ def _no_posture(
     return InverseKinematicsFailed(
         robot.name,
         f"inverse kinematics of its grasp {where} did not converge from "
-        f"{len(_seeds(robot, None))} seeds (best error {best_error:.3g}); {fix}, or give a "
+        f"{3 + _RANDOM_SEEDS} seeds (best error {best_error:.3g}); {fix}, or give a "
         "posture near a solution",
     )
 

@@ -107,12 +107,13 @@ class _Recorder:
             assert self.buffer is not None
         self._time[0] = t
         parts: list[np.ndarray] = [self._time]
-        pairs = zip(taus, strict=True) if applied is None else zip(taus, applied, strict=True)
-        torques = list(pairs)  # per robot: (commanded,) or (commanded, applied)
         if truth is None:
-            for reading, desired, tau, own in zip(readings, desireds, torques, values, strict=True):
-                parts += (reading.q, desired.q, *tau, reading.wrench_in_world, desired.wrench)
-                parts += own
+            for i, (reading, desired) in enumerate(zip(readings, desireds, strict=True)):
+                parts += (reading.q, desired.q, taus[i])
+                if applied is not None:
+                    parts.append(applied[i])
+                parts += (reading.wrench_in_world, desired.wrench)
+                parts += values[i]
             return self.buffer.write(parts)
         parts += (
             truth.object_pose, truth.object_velocity, truth.residual_position,
@@ -121,7 +122,10 @@ class _Recorder:
         q, v, wrenches = truth.joint_positions, truth.joint_velocities, truth.wrenches
         for i, joints in enumerate(self.joints):
             desired = desireds[i]
-            parts += (q[joints], v[joints], desired.q, *torques[i], wrenches[i], desired.wrench)
+            parts += (q[joints], v[joints], desired.q, taus[i])
+            if applied is not None:
+                parts.append(applied[i])
+            parts += (wrenches[i], desired.wrench)
             parts += values[i]
         return self.buffer.write(parts)
 

@@ -42,6 +42,7 @@ from . import validation
 from .control.gains import GAIN_NAMES, GAIN_SCALES
 from .exceptions import CoopPinError, InvalidValue, SchedulerUnreachable, SweepError
 from .log import _atomic_write
+from .scene.spec import gain_problem
 
 CONVERGED = 2e-3  # [m]: a run converged when its object error after the settle time stays below
 MAX_POINTS = 100_000  # the most points one sweep runs
@@ -215,16 +216,10 @@ def check_value(name: str, value: Any) -> None:
 
 
 def _check_gain(name: str, value: Any) -> None:
-    """A gain: a finite number, a list of them (a diagonal) or a matrix (list of rows)."""
-    rows = value if validation.is_list(value) else [value]
-    items = [x for row in rows for x in (row if validation.is_list(row) else [row])]
-    try:
-        for item in items:
-            validation.number(item, name)
-    except InvalidValue:
-        raise InvalidValue(
-            name, f"must be a finite number, a list of numbers or a matrix, got {value!r}"
-        ) from None
+    """A gain (`gains.NAME` or `gains.ROBOT.NAME`) as the scene file takes it (`gain_problem`)."""
+    problem = gain_problem(name.rsplit(".", 1)[-1], value)
+    if problem:
+        raise InvalidValue(name, problem)
 
 
 def check_point(point: Mapping[str, Any], base: Any) -> Any:

@@ -718,8 +718,8 @@ GRID_CASES = [
     (
         "text for a gain",
         ["--grid", "gains.K=stiff"],
-        "--grid gains.K=stiff: gains.K: must be a finite number, a list of numbers or a matrix, "
-        "got 'stiff'",
+        "--grid gains.K=stiff: gains.K: must be a number, a list of numbers (a diagonal) or a "
+        "matrix, got 'stiff'",
     ),
     (
         "text for a number",
@@ -820,8 +820,8 @@ def test_a_bad_point_given_to_the_library_is_named_before_any_worker(tmp_path):
     with pytest.raises(SweepError) as e:
         run_sweep("paper", points, ExperimentConfig(duration=0.05), out=tmp_path / "s.csv")
     assert str(e.value) == (
-        "sweep point 1 (gains.ell='fast'): gains.ell: must be a finite number, a list of numbers "
-        "or a matrix, got 'fast'"
+        "sweep point 1 (gains.ell='fast'): gains.ell: must be a number, a list of numbers "
+        "(a diagonal) or a matrix, got 'fast'"
     )
     assert not (tmp_path / "s.csv").exists()
 
@@ -923,7 +923,7 @@ SETTINGS_CASES = [
         "unknown gain",
         lambda: ExperimentConfig(gains={"KK": 1.0}),
         GainError,
-        "gain 'KK' unknown; gains are alpha, beta, gamma, Lambda, ell, K, k_f, Gamma, K_scale, "
+        "gain KK is unknown; gains are alpha, beta, gamma, Lambda, ell, K, k_f, Gamma, K_scale, "
         "Gamma_scale",
     ),
     (

@@ -143,7 +143,9 @@ def test_bad_gains_and_uncertainty_name_the_key_and_line(table, message):
 
 def test_a_bad_robot_gain_is_refused_naming_it():
     text = _with_robot_gain(_paper_text()).replace("gamma", "gama")
-    with pytest.raises(SceneFileError, match=r"robots\[0\]\.gains': must be gains named"):
+    with pytest.raises(
+        SceneFileError, match=r"robots\[0\]\.gains\.gama': is unknown; gains are alpha"
+    ):
         parse_scene_toml(text, "paper.toml")
     with pytest.raises(GainError, match="gain K_scale must be one number >= 0"):
         ExperimentConfig(gains={"K_scale": -1.0})

@@ -33,16 +33,13 @@ def check_gain_overrides(overrides: Mapping[str, Any], robots: Sequence[str] = (
     `robots` (any robot name when `robots` is empty). Sizes and definiteness depend on the robot
     and are checked by `Gains.build`.
     """
-    known = GAIN_NAMES + GAIN_SCALES
     for key, value in overrides.items():
         robot, _, name = key.rpartition(".")
         if robot and robots and robot not in robots:
             raise GainError(f"gain '{key}' names robot '{robot}', which is not in {list(robots)}")
-        if name not in known:
-            raise GainError(f"gain '{key}' unknown; gains are {', '.join(known)}")
-        array = _numbers(key, value)
-        if name in GAIN_SCALES and (array.ndim != 0 or array < 0):
-            raise GainError(f"gain {key} must be one number >= 0, got {value!r}")
+        problem = spec.gain_problem(name, value)
+        if problem:
+            raise GainError(f"gain {key} {problem}")
 
 
 def robot_overrides(overrides: Mapping[str, Any], robot: str) -> dict[str, Any]:

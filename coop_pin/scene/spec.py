@@ -9,6 +9,8 @@ the field's name, which `build_scene` reports with the robot and the TOML reader
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from itertools import pairwise
@@ -224,30 +226,34 @@ def check_robot(robot: RobotSpec) -> None:
         )
 
 
-def check_gains(gains: Mapping[str, Any], key: str = "gains") -> None:
-    """Raise `InvalidValue` for a gain name the law does not take or a value that is not numbers.
+def gain_problem(name: str, value: Any) -> str | None:
+    """What is wrong with a gain's name or value, worded to follow "gain NAME"; None: nothing.
 
     A gain is a number (times I), a list (a diagonal) or a matrix; sizes and definiteness depend on
-    the robot and are checked when its gains are built.
+    the robot and are checked when its gains are built (`coop_pin.control.gains.Gains.build`).
     """
+    known = GAIN_NAMES + GAIN_SCALES
+    if name not in known:
+        return f"is unknown; gains are {', '.join(known)}"
+    rows = value if validation.is_list(value) else [value]
+    items = [x for row in rows for x in (row if validation.is_list(row) else [row])]
+    if not all(isinstance(x, numbers.Real) and not isinstance(x, bool) for x in items):
+        return f"must be a number, a list of numbers (a diagonal) or a matrix, got {value!r}"
+    if not all(math.isfinite(x) for x in items):
+        return f"must be finite (no NaN or inf), got {value!r}"
+    if name in GAIN_SCALES and (validation.is_list(value) or value < 0):
+        return f"must be one number >= 0, got {value!r}"
+    return None
+
+
+def check_gains(gains: Mapping[str, Any], key: str = "gains") -> None:
+    """Raise `InvalidValue` (key: `key.NAME`) for a gain `gain_problem` finds wrong."""
     if not isinstance(gains, Mapping):
         raise InvalidValue(key, f"must be a table of gains, got {gains!r}")
-    known = GAIN_NAMES + GAIN_SCALES
     for name, value in gains.items():
-        if name not in known:
-            raise InvalidValue(f"{key}.{name}", f"unknown gain; gains are {', '.join(known)}")
-        rows = value if validation.is_list(value) else [value]
-        items = [x for row in rows for x in (row if validation.is_list(row) else [row])]
-        try:
-            for item in items:
-                validation.number(item, f"{key}.{name}")
-        except InvalidValue:
-            raise InvalidValue(
-                f"{key}.{name}",
-                f"must be a finite number, a list of numbers or a matrix, got {value!r}",
-            ) from None
-        if name in GAIN_SCALES and (validation.is_list(value) or value < 0):
-            raise InvalidValue(f"{key}.{name}", f"must be one number >= 0, got {value!r}")
+        problem = gain_problem(name, value)
+        if problem:
+            raise InvalidValue(f"{key}.{name}", problem)
 
 
 def check_uncertainty(uncertainty: UncertaintySpec) -> None:

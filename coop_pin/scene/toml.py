@@ -162,12 +162,9 @@ _GAINS = {name: (_gain, False) for name in GAIN_NAMES + GAIN_SCALES}
 
 
 def _gain_table(value: Any) -> dict[str, Any]:
-    """A robot's `gains = { ... }`: known names, gain values."""
+    """A robot's `gains = { ... }`: gain values (their names are checked with the robot's)."""
     if not isinstance(value, dict):
         raise TypeError("a table of gains, e.g. { K_scale = 2.0 }")
-    unknown = [k for k in value if k not in _GAINS]
-    if unknown:
-        raise TypeError(f"gains named {', '.join(GAIN_NAMES + GAIN_SCALES)} (not {unknown[0]!r})")
     return {k: _gain(v) for k, v in value.items()}
 
 
