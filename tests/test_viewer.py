@@ -23,7 +23,10 @@ def listening_addresses(pid: int) -> list[str]:
     """Local addresses of the TCP sockets in LISTEN state owned by process `pid` (/proc)."""
     inodes = set()
     for fd in Path(f"/proc/{pid}/fd").iterdir():
-        target = os.readlink(fd)
+        try:
+            target = os.readlink(fd)
+        except FileNotFoundError:  # closed between the listing and the read: not a socket now
+            continue
         if target.startswith("socket:["):
             inodes.add(target[8:-1])
     addresses = []
