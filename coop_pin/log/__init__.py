@@ -49,8 +49,8 @@ __all__ = [
 
 
 def write_npz(path: Path | str, arrays: Mapping[str, np.ndarray]) -> None:
-    """Write arrays to `path` whole (`atomic_write`; no pickled objects)."""
-    atomic_write(path, lambda h: np.savez_compressed(h, **dict(arrays)))  # type: ignore[arg-type]
+    """Write arrays to `path` whole (`atomic_write`; no pickled objects; uncompressed, as a run)."""
+    atomic_write(path, lambda h: np.savez(h, **dict(arrays)))  # type: ignore[arg-type]
 
 
 def write_json(path: Path | str, content: Mapping[str, Any]) -> None:

@@ -128,9 +128,13 @@ class RunWriter:
         self._files[name] = _digest(data)
 
     def add_npz(self, name: str, arrays: Mapping[str, np.ndarray]) -> None:
-        """Write arrays as a compressed npz (no pickled objects)."""
+        """Write arrays as an npz (no pickled objects), stored uncompressed.
+
+        A run's float logs deflate by about 30 % for 30 times the writing time (0.18 s against
+        0.005 s for a 6 s paper run): a run is written as it is; `np.load` reads either.
+        """
         buffer = io.BytesIO()
-        np.savez_compressed(buffer, **dict(arrays))  # type: ignore[arg-type]
+        np.savez(buffer, **dict(arrays))  # type: ignore[arg-type]
         self.add(name, buffer.getvalue())
 
     def add_json(self, name: str, content: Mapping[str, Any]) -> None:
