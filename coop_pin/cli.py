@@ -609,6 +609,22 @@ _SET_HELP = (
 )
 
 
+# the variables the BLAS builds numpy and scipy ship with (OpenBLAS, MKL, OpenMP) read
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")
+
+
+def single_threaded_blas() -> None:
+    """One BLAS thread per process, unless the user set a number (before numpy is imported).
+
+    coop-pin's matrices are one robot's (a few to a few hundred rows): a second BLAS thread
+    only waits for a core. Measured on a 2-core machine with another process busy, the
+    base-parameter QR of a Panda (540 x 90) took 2 ms on one thread and up to 1.1 s on two;
+    a sweep's workers inherit the setting.
+    """
+    for name in BLAS_THREAD_VARIABLES:
+        os.environ.setdefault(name, "1")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; errors of the package exit 2 with a one-line message.
 
@@ -616,6 +632,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     "interrupted"); a signal outside a run's loop (before it, or while the folder is written,
     which it then waits for) exits 128 + N with one line.
     """
+    single_threaded_blas()
     try:
         args = _parser().parse_args(argv)
     except SystemExit as e:  # --help (0), or a usage error already printed on one line (2)

@@ -114,11 +114,12 @@ def test_the_command_line_starts_without_the_models():
     assert not loaded & models, loaded & models
 
 
-def test_the_controller_imports_without_viewer_plots_sweeps_or_urdf_parsing():
+def test_the_controller_imports_without_viewer_plots_sweeps_urdf_parsing_or_scipy():
+    """The compiled law needs no LAPACK: scipy comes with the first numpy-form solve."""
     loaded = _modules_after(
         "from coop_pin import ControllerConfig, DecentralizedController, make_controllers"
     )
-    assert "pinocchio" in loaded and not loaded & HEAVY, loaded & HEAVY
+    assert "pinocchio" in loaded and not loaded & (HEAVY | {"scipy"}), loaded & (HEAVY | {"scipy"})
 
 
 def test_every_public_name_resolves_and_the_lazy_table_matches_the_type_imports():

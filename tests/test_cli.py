@@ -196,3 +196,28 @@ def test_observer_beats_encoder_finite_differences_on_chatter(capsys):
     lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| adaptive")]
     observer, differences = (float(line.split("|")[5]) for line in lines)
     assert differences > 5 * observer  # the quantized encoders' difference quotients chatter
+
+
+def _blas_settings_after_main(environment: dict[str, str]) -> dict[str, str]:
+    """The BLAS thread variables a fresh interpreter has after `coop-pin --help`."""
+    import os
+    import subprocess
+    import sys
+
+    from coop_pin.cli import BLAS_THREAD_VARIABLES
+
+    probe = (
+        "import json, os\nfrom coop_pin.cli import main\nmain(['--help'])\n"
+        f"print(json.dumps({{v: os.environ.get(v) for v in {BLAS_THREAD_VARIABLES!r}}}))"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in BLAS_THREAD_VARIABLES} | environment
+    out = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True, env=env
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_the_command_runs_one_blas_thread_unless_the_user_says_otherwise():
+    """Small matrices: a second BLAS thread only contends (a Panda's QR: 2 ms against 1.1 s)."""
+    assert set(_blas_settings_after_main({}).values()) == {"1"}
+    assert _blas_settings_after_main({"OPENBLAS_NUM_THREADS": "2"})["OPENBLAS_NUM_THREADS"] == "2"

@@ -3,15 +3,16 @@
 
 The same products as `SampledLaw.step_numpy`, in the same order, as loops over raw arrays: the
 observer map (10), (13), (24); the reference velocity (11) and acceleration (17) through a
-Cholesky factor of G = J J' (LAPACK's, through scipy's Cython bindings); the regressor's base
-columns, the adaptation increment (47), the torque (22) and the observer momentum (25).
-Pinocchio's calls stay in Python, between the three methods. Every array is float64 and C-contiguous (checked at each call, with its size); every
-result is a new array (a sample's terms stay valid after the next sample).
+Cholesky factor of G = J J' (written out: the matrices are one robot's, a few rows); the
+regressor's base columns, the adaptation increment (47), the torque (22) and the observer
+momentum (25). Pinocchio's calls stay in Python, between the three methods. Every array is
+float64 and C-contiguous (checked at each call, with its size); every result is a new array (a
+sample's terms stay valid after the next sample).
 """
 
 cimport numpy as cnp
 from coop_pin._arrays cimport checked_data, new_vector
-from scipy.linalg.cython_lapack cimport dposv, dpotrf, dpotrs
+from libc.math cimport sqrt
 
 from coop_pin.control.projector import SingularConstraint
 
@@ -23,28 +24,52 @@ cdef inline double* _at(cnp.ndarray array):
 
 
 cdef int _cholesky(double* A, int n) noexcept nogil:
-    """A = L L' in place, LAPACK's dpotrf (A symmetric: its storage order does not matter).
+    """A = L L' in place (Cholesky-Crout, column by column; A symmetric, row-major).
 
-    Returns 0, or the order of the leading minor that is not positive definite.
+    L is left in the lower triangle (A[i * n + j], i >= j), the upper triangle untouched, as
+    LAPACK's dpotrf does; for a robot's few joints or task axes a call into LAPACK costs more
+    than the arithmetic, and without it the kernel imports no scipy (start-up). Returns 0, or
+    the order of the leading minor that is not positive definite (dpotrf's info).
     """
-    cdef char lower = b"L"
-    cdef int info = 0
-    dpotrf(&lower, &n, A, &n, &info)
-    return info
+    cdef int i, j, k
+    cdef double d, s
+    for j in range(n):
+        d = A[j * n + j]
+        for k in range(j):
+            d -= A[j * n + k] * A[j * n + k]
+        if not d > 0.0:  # also false for NaN
+            return j + 1
+        d = sqrt(d)
+        A[j * n + j] = d
+        for i in range(j + 1, n):
+            s = A[i * n + j]
+            for k in range(j):
+                s -= A[i * n + k] * A[j * n + k]
+            A[i * n + j] = s / d
+    return 0
 
 
 cdef void _cholesky_solve(double* L, int n, double* x) noexcept nogil:
-    """x <- (L L')^-1 x, LAPACK's dpotrs on the factor of `_cholesky`."""
-    cdef char lower = b"L"
-    cdef int one = 1, info = 0
-    dpotrs(&lower, &n, &one, L, &n, x, &n, &info)
+    """x <- (L L')^-1 x on the factor of `_cholesky` (forward, then back substitution)."""
+    cdef int i, k
+    cdef double s
+    for i in range(n):
+        s = x[i]
+        for k in range(i):
+            s -= L[i * n + k] * x[k]
+        x[i] = s / L[i * n + i]
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= L[k * n + i] * x[k]
+        x[i] = s / L[i * n + i]
 
 
 cdef int _spd_solve(double* A, int n, double* x) noexcept nogil:
-    """x <- A^-1 x for symmetric positive definite A (overwritten), LAPACK's dposv; its info."""
-    cdef char lower = b"L"
-    cdef int one = 1, info = 0
-    dposv(&lower, &n, &one, A, &n, x, &n, &info)
+    """x <- A^-1 x for symmetric positive definite A (overwritten by its factor); 0 or info."""
+    cdef int info = _cholesky(A, n)
+    if info == 0:
+        _cholesky_solve(A, n, x)
     return info
 
 

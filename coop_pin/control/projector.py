@@ -4,6 +4,8 @@
 (17) J+dot(v) = Jdot'(JJ')^-1 - J^+ (Jdot J' + J Jdot')(JJ')^-1,   Qdot(v) = -(J+dot J + J^+ Jdot)
 
 (JJ')^-1 is applied through a Cholesky factorisation (LAPACK potrf/potrs), never `pinv`.
+scipy is imported at the first solve, not with the module: the compiled law, which needs
+neither, then starts without it.
 """
 
 from __future__ import annotations
@@ -11,7 +13,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import lapack
 
 from ..exceptions import CoopPinError
 
@@ -31,6 +32,8 @@ class Projector(NamedTuple):
 
 def _cholesky_solve(gram: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Solve gram X = rhs for symmetric positive definite `gram` (X same shape as rhs)."""
+    from scipy.linalg import lapack
+
     factor, info = lapack.dpotrf(gram, lower=1)
     if info != 0:
         raise SingularConstraint(f"J J' is not positive definite (LAPACK potrf info {info})")
@@ -40,6 +43,8 @@ def _cholesky_solve(gram: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 
 def spd_solve(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Solve matrix X = rhs for a symmetric positive definite matrix (LAPACK posv)."""
+    from scipy.linalg import lapack
+
     _, solution, info = lapack.dposv(matrix, rhs, lower=1)
     if info != 0:
         raise SingularConstraint(f"matrix is not positive definite (LAPACK posv info {info})")

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 
 
 def inertial_parameters(model: pin.Model) -> np.ndarray:
@@ -68,6 +67,8 @@ def find_base_parameters(
         seed: Seed of the random states.
         rtol: Rank threshold relative to the largest diagonal entry of R.
     """
+    import scipy.linalg  # here, not with the module: the controller's import stays light
+
     rng = np.random.default_rng(seed)
     data = model.createData()
     rows = []

@@ -26,7 +26,6 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import lapack
 
 from ..exceptions import KernelNotBuilt
 from ..geometry import axes_index
@@ -202,6 +201,8 @@ class SampledLaw:
         Returns:
             (tau [N m], the theta_hat applied, (qh, ph, DF) at the next sample, SampleTerms).
         """
+        from scipy.linalg import lapack  # the numpy form only: the kernel needs no scipy
+
         qh, ph, DF, theta_hat = state
         n = self.n
         linear = self._observer_map.dot(
