@@ -137,6 +137,8 @@ class Plant:
         self.last_true_wrenches = np.zeros((len(scene.grasps), 6))
         self._sensor_frames = [grasp.robot_frame_id for grasp in scene.grasps]
         self._object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
+        # the closed chain's solve leaves the joint placements of its state in its data
+        self._solve_has_kinematics = isinstance(self.dynamics, ClosedChainDynamics)
 
     def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> None:
         """Set the state (use `coop_pin.geometry.consistent_state` for a closed chain).
@@ -169,9 +171,10 @@ class Plant:
             raise ValueError(f"{len(self.robot_slices)} torque vectors needed, got {len(torques)}")
         # the robots' velocities come first, in order: one copy fills them all
         np.concatenate(torques, out=self._robot_torques)
-        if self._saturates:
+        if self._saturates:  # clip, as two ufuncs in place (np.clip's wrapper costs twice)
             held = self._robot_torques
-            np.clip(held, self._lower_bounds, self.torque_bounds, out=held)
+            np.minimum(held, self.torque_bounds, out=held)
+            np.maximum(held, self._lower_bounds, out=held)
 
     def applied_torques(self) -> list[np.ndarray]:
         """The torques held now, per robot (after saturation) [N m]: views, valid until changed."""
@@ -205,14 +208,14 @@ class Plant:
         """
         wrenches = self.wrenches_in_world()
         self.last_true_wrenches = wrenches
-        self._update_kinematics()
-        placements, sensors, q, t = self._kinematics.oMf, self.sensors, self.q, self.t
+        model, data = self.model, self._solved_kinematics()
+        sensors, q, t, frame_placement = self.sensors, self.q, self.t, pin.updateFramePlacement
         encoders, force = sensors.encoders, sensors.force
         sites = zip(self.robot_slices, self._sensor_frames, wrenches, strict=True)
-        # indexing oMf returns a copy: the placement does not move with the kinematics data
+        # updateFramePlacement returns a copy: the placement does not move with the data
         return tuple([
-            RobotMeasurement(t, encoders(q[joints]), force(wrench), placements[frame])
-            for joints, frame, wrench in sites
+            RobotMeasurement(t, encoders(q[joints]), force(wrench), frame_placement(model, data, f))
+            for joints, f, wrench in sites
         ])  # fmt: skip
 
     @property
@@ -242,12 +245,22 @@ class Plant:
         return self.v[self.robot_slices[i]].copy()
 
     def _update_kinematics(self) -> None:
-        """Forward kinematics of the current state, once per state."""
+        """Forward kinematics (joint placements and velocities) of the current state, once."""
         if self._kinematics_version == self._state_version:
             return
         pin.forwardKinematics(self.model, self._kinematics, self.q, self.v)
-        pin.updateFramePlacements(self.model, self._kinematics)
         self._kinematics_version = self._state_version
+
+    def _solved_kinematics(self) -> pin.Data:
+        """Data whose joint placements (oMi) are those of the current state.
+
+        The closed chain's constraint solve at this state (`measure`'s) computed them: its data
+        is used as it is, with no second forward kinematics; otherwise `_update_kinematics`.
+        """
+        if self._dynamics_version == self._state_version and self._solve_has_kinematics:
+            return self.dynamics.data
+        self._update_kinematics()
+        return self._kinematics
 
     def object_pose(self) -> np.ndarray:
         """Object root pose in the world: position xyz [m] and quaternion xyzw."""
@@ -274,6 +287,7 @@ class Plant:
                 self.acceleration()
             return self.dynamics.constraint_errors()
         self._update_kinematics()
+        pin.updateFramePlacements(self.model, self._kinematics)
         return grasp_residuals(self.model, self._kinematics, self.scene.grasps)
 
     def energy(self) -> float:
