@@ -21,7 +21,8 @@ if TYPE_CHECKING:
 def check_scene(spec: SceneSpec) -> str:
     """A report of the scene's checks; raises the package's errors on the first failure.
 
-    Every scene: the models load and the grasps close at the object's initial pose. A scene with
+    Every scene: the models and their meshes load (a run loads no mesh; the playback does) and
+    the grasps close at the object's initial pose. A scene with
     a `[motion]` also: its desired path stays reachable and non-singular (one period of the
     paper's motion, or up to the last waypoint), the desired forces move the object as its
     dynamics ask, and the sufficient conditions (35)-(37) are evaluated for its gains along
@@ -29,6 +30,8 @@ def check_scene(spec: SceneSpec) -> str:
     """
     scene = build_scene(spec)
     lines = [describe_scene(scene)]
+    visuals = len(scene.visual_model.geometryObjects)
+    lines.append(f"  visual and collision geometry load: ok ({visuals} visual objects)")
     if spec.motion is None:
         q_object = object_configuration(scene, spec.object.position, spec.object.rpy)
         targets = [t for t, _ in grasp_targets(scene, q_object, np.zeros(scene.object.model.nv))]

@@ -125,6 +125,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.html is not None:
         _check_html_target(args.html, out)
     experiment = _experiment_for(args)
+    if args.html is not None:  # the playback's meshes: one that does not load fails before the run
+        experiment.scene.visual_model  # noqa: B018 (loaded on first read)
     progress = None if args.quiet else progress_printer(args.duration)
     try:
         summary = run_experiment(experiment, out, plots=not args.no_plots, progress=progress)

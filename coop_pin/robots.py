@@ -8,8 +8,9 @@ gravity.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -30,6 +31,8 @@ from .exceptions import (
 )
 
 GRAVITY_DEFAULT = (0.0, 0.0, -9.81)
+# a model's visual and collision geometry, loaded on first use (`RobotModel.visual_model`)
+Geometry = tuple[pin.GeometryModel, pin.GeometryModel]
 _SINGULAR_MASS = 1e-10  # smallest eigenvalue of M below this times the largest: singular
 
 
@@ -40,24 +43,40 @@ class RobotModel:
     Attributes:
         name: Name of the robot in the scene; also the prefix `"<name>/"` of its names.
         model: Kinematic and dynamic model, base placed in the world, names prefixed.
-        visual_model: Visual geometry (for the viewer).
-        collision_model: Collision geometry.
         grasp_frame_id: Index in `model.frames` of the grasp (wrist force sensor) frame.
         urdf_path: The URDF file it was built from.
         package_dirs: Folders where `package://` meshes are looked up.
         base_placement: Transform of the base in the world.
         reference_posture: A posture q [rad or m] (SRDF default or neutral), locked joints removed.
+        load_geometry: () -> (visual, collision) geometry of `model`; `visual_model` and
+            `collision_model` call it once, when first read.
     """
 
     name: str
     model: pin.Model
-    visual_model: pin.GeometryModel
-    collision_model: pin.GeometryModel
     grasp_frame_id: int
     urdf_path: Path
     package_dirs: tuple[Path, ...]
     base_placement: pin.SE3
     reference_posture: np.ndarray
+    load_geometry: Callable[[], Geometry] = field(repr=False)
+
+    @cached_property
+    def _geometry(self) -> Geometry:
+        return self.load_geometry()
+
+    @property
+    def visual_model(self) -> pin.GeometryModel:
+        """Visual geometry (for the viewer), loaded on first use: a simulation needs none.
+
+        Loading a Panda's meshes takes 0.44 s; its model alone 0.5 ms.
+        """
+        return self._geometry[0]
+
+    @property
+    def collision_model(self) -> pin.GeometryModel:
+        """Collision geometry, loaded with the visual geometry on first use."""
+        return self._geometry[1]
 
     @property
     def grasp_frame(self) -> str:
@@ -161,7 +180,10 @@ def _lock_joints(
                 f"joint '{joint}' is listed twice in locked_joints of {where}; list each joint once"
             )
     ids = [model.getJointId(j) for j in locked]
-    reduced, reduced_geoms = pin.buildReducedModel(model, geometries, ids, q_reference)
+    if not geometries:
+        reduced, reduced_geoms = pin.buildReducedModel(model, ids, q_reference), []
+    else:
+        reduced, reduced_geoms = pin.buildReducedModel(model, geometries, ids, q_reference)
     kept = [model.idx_qs[model.getJointId(n)] for n in list(reduced.names)[1:]]
     return reduced, list(reduced_geoms), np.asarray(q_reference)[kept]
 
@@ -233,58 +255,93 @@ def _check_mass_matrix(
     )
 
 
-def _prefix_names(model: pin.Model, geometries: Sequence[pin.GeometryModel], prefix: str) -> None:
-    """Prefix every joint, frame (but the universe) and geometry name in place."""
+def _prefix_names(model: pin.Model, prefix: str) -> None:
+    """Prefix every joint and frame name (but the universe's) in place."""
     for i in range(1, model.njoints):
         model.names[i] = prefix + model.names[i]
     for i in range(1, model.nframes):
         model.frames[i].name = prefix + model.frames[i].name
+
+
+def prefix_geometry_names(geometries: Sequence[pin.GeometryModel], prefix: str) -> None:
+    """Prefix every geometry object's name in place."""
     for geometry in geometries:
         for i in range(len(geometry.geometryObjects)):
             geometry.geometryObjects[i].name = prefix + geometry.geometryObjects[i].name
 
 
-def _place(
-    model: pin.Model, visual: pin.GeometryModel, collision: pin.GeometryModel, base: pin.SE3
-) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
-    """Attach the robot's root to the world at `base` (a new model whose universe is the world)."""
-    world, placed_visual = pin.appendModel(pin.Model(), model, pin.GeometryModel(), visual, 0, base)
-    _, placed_collision = pin.appendModel(
-        pin.Model(), model, pin.GeometryModel(), collision, 0, base
-    )
-    return world, placed_visual, placed_collision
-
-
-def _build_models(
-    urdf_path: Path, dirs: Sequence[Path]
-) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
-    """Pinocchio's model, collision and visual geometry of the URDF, one angle per joint.
+def _build_model(urdf_path: Path) -> tuple[pin.Model, str | None]:
+    """Pinocchio's model of the URDF, one angle per joint, and the XML it was built from.
 
     A `continuous` joint is built as an unbounded revolute one (nq = nv = 1,
-    `urdf_checks.continuous_as_revolute`), its position range made infinite in the model.
+    `urdf_checks.continuous_as_revolute`), its position range made infinite in the model; the
+    XML is then the rewritten text (None: the file as it is).
     """
-    package_dirs = [str(d) for d in dirs]
     rewritten = urdf_checks.continuous_as_revolute(urdf_checks.read_urdf_bytes(urdf_path))
     if rewritten is None:
-        return urdf_checks.call_urdf_parser(
-            urdf_path, lambda: pin.buildModelsFromUrdf(str(urdf_path), package_dirs)
+        model = urdf_checks.call_urdf_parser(
+            urdf_path, lambda: pin.buildModelFromUrdf(str(urdf_path))
         )
+        return model, None
     xml, unbounded = rewritten
-
-    def build() -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
-        model = pin.buildModelFromXML(xml)
-        geometry = [
-            pin.buildGeomFromUrdfString(model, xml, kind, package_dirs=package_dirs)
-            for kind in (pin.GeometryType.COLLISION, pin.GeometryType.VISUAL)
-        ]
-        return model, geometry[0], geometry[1]
-
-    model, collision, visual = urdf_checks.call_urdf_parser(urdf_path, build)
+    model = urdf_checks.call_urdf_parser(urdf_path, lambda: pin.buildModelFromXML(xml))
     for name in unbounded:
         index = model.idx_qs[model.getJointId(name)]
         model.lowerPositionLimit[index] = -np.inf
         model.upperPositionLimit[index] = np.inf
-    return model, collision, visual
+    return model, xml
+
+
+def build_geometry(
+    model: pin.Model, urdf_path: Path, xml: str | None, dirs: Sequence[Path]
+) -> Geometry:
+    """The (visual, collision) geometry of the URDF for `model` as the parser built it."""
+    package_dirs = [str(d) for d in dirs]
+
+    def build() -> Geometry:
+        kinds = (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION)
+        if xml is None:
+            built = [
+                pin.buildGeomFromUrdf(model, str(urdf_path), k, package_dirs=package_dirs)
+                for k in kinds
+            ]
+        else:
+            built = [
+                pin.buildGeomFromUrdfString(model, xml, k, package_dirs=package_dirs) for k in kinds
+            ]
+        return built[0], built[1]
+
+    return urdf_checks.call_urdf_parser(urdf_path, build)
+
+
+@dataclass(frozen=True)
+class _RobotGeometry:
+    """Builds a robot's geometry when it is first needed, as `load_robot` placed the model.
+
+    The URDF is parsed again (a fresh model for the parser's frame names), the same joints are
+    locked, the names prefixed, and the geometry attached to `model` at `base`.
+    """
+
+    urdf_path: Path
+    dirs: tuple[Path, ...]
+    locked_joints: tuple[str, ...]
+    q_reference: np.ndarray  # before locking
+    prefix: str
+    model: pin.Model  # locked, prefixed, not yet placed
+    base: pin.SE3
+
+    def __call__(self) -> Geometry:
+        raw, xml = _build_model(self.urdf_path)
+        visual, collision = build_geometry(raw, self.urdf_path, xml, self.dirs)
+        _, (visual, collision), _ = _lock_joints(
+            raw, [visual, collision], self.locked_joints, self.q_reference, str(self.urdf_path)
+        )
+        prefix_geometry_names((visual, collision), self.prefix)
+        placed = [
+            pin.appendModel(pin.Model(), self.model, pin.GeometryModel(), g, 0, self.base)[1]
+            for g in (visual, collision)
+        ]
+        return placed[0], placed[1]
 
 
 def load_robot(
@@ -321,28 +378,27 @@ def load_robot(
     urdf_checks.check_mimic_joints(urdf_path, description, locked_joints)
     urdf_checks.check_inertials(urdf_path, description)
     urdf_checks.check_meshes(urdf_path, description, dirs)
-    model, collision, visual = _build_models(urdf_path, dirs)
-    q_ref = _reference_posture(model, srdf)
-    model, (visual, collision), q_ref = _lock_joints(
-        model, [visual, collision], locked_joints, q_ref, str(urdf_path)
-    )
+    model, _ = _build_model(urdf_path)
+    q_full = _reference_posture(model, srdf)
+    model, _, q_ref = _lock_joints(model, [], locked_joints, q_full, str(urdf_path))
     _check_grasp_frame(model, grasp_frame, urdf_path)
     if tool is not None and not tool.isIdentity():
         grasp_frame = add_tool_frame(model, grasp_frame, tool)
     _check_mass_matrix(model, q_ref, urdf_path, description)
-    _prefix_names(model, (visual, collision), f"{name}/")
-    placed, visual, collision = _place(
-        model, visual, collision, base_placement or pin.SE3.Identity()
-    )
+    _prefix_names(model, f"{name}/")
+    base = base_placement or pin.SE3.Identity()
+    placed = pin.appendModel(pin.Model(), model, 0, base)  # the universe is the world
     placed.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
+    geometry = _RobotGeometry(
+        urdf_path, tuple(dirs), tuple(locked_joints), q_full, f"{name}/", model, base
+    )
     return RobotModel(
         name=name,
         model=placed,
-        visual_model=visual,
-        collision_model=collision,
         grasp_frame_id=int(placed.getFrameId(f"{name}/{grasp_frame}")),
         urdf_path=urdf_path,
         package_dirs=tuple(dirs),
-        base_placement=base_placement or pin.SE3.Identity(),
+        base_placement=base,
         reference_posture=q_ref,
+        load_geometry=geometry,
     )

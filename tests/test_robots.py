@@ -207,3 +207,32 @@ def test_wheel_ships_the_urdf_files_and_finds_them_installed(tmp_path):
         cwd=tmp_path,
     ).stdout.strip()
     assert out == str(target / "coop_pin" / "_urdf" / "bar.urdf")
+
+
+def test_a_run_loads_no_mesh_and_the_geometry_loaded_later_is_placed_as_the_urdf_says():
+    """The geometry comes on first use; then every visual sits where the unlocked URDF puts it."""
+    from coop_pin.experiment import ExperimentConfig, scene_experiment
+    from coop_pin.scene import build_scene, builtin_scene
+
+    scene = build_scene(builtin_scene("panda_pair"))
+    scene_experiment(scene, ExperimentConfig(duration=0.01)).run()
+    parts = (scene, scene.object, *scene.robots)
+    assert not any("_geometry" in vars(part) for part in parts)  # cached_property not filled
+    rng = np.random.default_rng(3)  # placements only: q need not close the chain
+    q = pin.integrate(scene.model, pin.neutral(scene.model), rng.uniform(-1, 1, scene.model.nv))
+    data, geometry = scene.model.createData(), scene.visual_model.createData()
+    pin.updateGeometryPlacements(scene.model, data, scene.visual_model, geometry, q)
+    placed = {o.name: geometry.oMg[i] for i, o in enumerate(scene.visual_model.geometryObjects)}
+    import example_robot_data
+
+    panda = example_robot_data.load("panda")  # loaded whole, fingers at its reference posture
+    for robot, start in zip(scene.robots, scene.robot_q_index, strict=True):
+        raw, visual, q_raw = panda.model, panda.visual_model, panda.q0.copy()
+        for i, name in enumerate(robot.joint_names):
+            q_raw[raw.idx_qs[raw.getJointId(name.split("/", 1)[1])]] = q[start + i]
+        raw_data, raw_geometry = raw.createData(), visual.createData()
+        pin.updateGeometryPlacements(raw, raw_data, visual, raw_geometry, q_raw)
+        for i, o in enumerate(visual.geometryObjects):
+            expected = robot.base_placement * raw_geometry.oMg[i]
+            got = placed[f"{robot.name}/{o.name}"]
+            np.testing.assert_allclose(got.homogeneous, expected.homogeneous, atol=1e-12)

@@ -137,8 +137,6 @@ class Plant:
         self.last_true_wrenches = np.zeros((len(scene.grasps), 6))
         self._sensor_frames = [grasp.robot_frame_id for grasp in scene.grasps]
         self._object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
-        # the closed chain's solve leaves the joint placements of its state in its data
-        self._solve_has_kinematics = isinstance(self.dynamics, ClosedChainDynamics)
 
     def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> None:
         """Set the state (use `coop_pin.geometry.consistent_state` for a closed chain).
@@ -257,8 +255,10 @@ class Plant:
         The closed chain's constraint solve at this state (`measure`'s) computed them: its data
         is used as it is, with no second forward kinematics; otherwise `_update_kinematics`.
         """
-        if self._dynamics_version == self._state_version and self._solve_has_kinematics:
-            return self.dynamics.data
+        dynamics = self.dynamics
+        solved = self._dynamics_version == self._state_version
+        if solved and isinstance(dynamics, ClosedChainDynamics):
+            return dynamics.data
         self._update_kinematics()
         return self._kinematics
 

@@ -7,8 +7,9 @@ gets; the plant's model and data never reach a controller.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,7 @@ import pinocchio as pin
 from .. import urdf_checks
 from ..exceptions import FrameNotFound, SceneError
 from ..resources import urdf_dir
-from ..robots import RobotModel, load_robot
+from ..robots import Geometry, RobotModel, build_geometry, load_robot, prefix_geometry_names
 from ..validation import is_list, reported_as
 from .spec import (
     GRASP_TYPES,
@@ -45,14 +46,31 @@ _TASK_AXES = {
 
 @dataclass(frozen=True, eq=False)
 class ObjectModel:
-    """The held object on its root joint (planar or free-flyer), names prefixed `"object/"`."""
+    """The held object on its root joint (planar or free-flyer), names prefixed `"object/"`.
+
+    Its geometry (`visual_model`, `collision_model`) is loaded when first read, by
+    `load_geometry`, as a robot's is.
+    """
 
     model: pin.Model
-    visual_model: pin.GeometryModel
-    collision_model: pin.GeometryModel
     urdf_path: Path
     root_joint: str
     name: str
+    load_geometry: Callable[[], Geometry] = field(repr=False)
+
+    @cached_property
+    def _geometry(self) -> Geometry:
+        return self.load_geometry()
+
+    @property
+    def visual_model(self) -> pin.GeometryModel:
+        """Visual geometry (for the viewer), loaded on first use."""
+        return self._geometry[0]
+
+    @property
+    def collision_model(self) -> pin.GeometryModel:
+        """Collision geometry, loaded on first use."""
+        return self._geometry[1]
 
     def frame_id(self, frame: str) -> int:
         """Index of an (unprefixed) object frame; raises `FrameNotFound`."""
@@ -93,8 +111,6 @@ class Scene:
         robots: Each robot's own model (what its controller gets).
         object: The object's own model.
         model: Combined model (all robots, then the object) for the plant.
-        visual_model: Combined visual geometry (for the viewer).
-        collision_model: Combined collision geometry.
         grasps: One entry per robot, in robot order.
         robot_q_index: Start of each robot's joint positions in the combined q (nq_i of them).
         robot_v_index: Start of each robot's joint velocities in the combined v.
@@ -106,8 +122,6 @@ class Scene:
     robots: tuple[RobotModel, ...]
     object: ObjectModel
     model: pin.Model
-    visual_model: pin.GeometryModel
-    collision_model: pin.GeometryModel
     grasps: tuple[Grasp, ...]
     robot_q_index: tuple[int, ...]
     robot_v_index: tuple[int, ...]
@@ -118,6 +132,20 @@ class Scene:
     def planar(self) -> bool:
         """Whether the object moves in the world x-y plane (planar root joint)."""
         return self.object.root_joint == "planar"
+
+    @cached_property
+    def _geometry(self) -> Geometry:
+        return _combined_geometry(self.robots, self.object)
+
+    @property
+    def visual_model(self) -> pin.GeometryModel:
+        """Combined visual geometry (for the viewer), loaded on first use: a run needs none."""
+        return self._geometry[0]
+
+    @property
+    def collision_model(self) -> pin.GeometryModel:
+        """Combined collision geometry, loaded on first use."""
+        return self._geometry[1]
 
 
 def resolve_source(source: str, base_dir: Path | None = None) -> str:
@@ -215,20 +243,25 @@ def load_object(spec: ObjectSpec, gravity: tuple[float, float, float]) -> Object
     dirs = urdf_checks.default_package_dirs(path)
     urdf_checks.check_meshes(path, description, dirs)
     root = pin.JointModelPlanar() if spec.root_joint == "planar" else pin.JointModelFreeFlyer()
-    model, collision, visual = urdf_checks.call_urdf_parser(
-        path,
-        lambda: pin.buildModelsFromUrdf(str(path), [str(d) for d in dirs], root, "root_joint"),
-    )
+
+    def build() -> pin.Model:
+        return pin.buildModelFromUrdf(str(path), root, "root_joint")
+
+    model = urdf_checks.call_urdf_parser(path, build)
     prefix = f"{spec.name}/"
     for i in range(1, model.njoints):
         model.names[i] = prefix + model.names[i]
     for i in range(1, model.nframes):
         model.frames[i].name = prefix + model.frames[i].name
-    for geometry in (visual, collision):
-        for i in range(len(geometry.geometryObjects)):
-            geometry.geometryObjects[i].name = prefix + geometry.geometryObjects[i].name
     model.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
-    return ObjectModel(model, visual, collision, path, spec.root_joint, spec.name)
+
+    def load_geometry() -> Geometry:
+        """The geometry, built for a fresh model (the parser's frame names), names prefixed."""
+        geometry = build_geometry(urdf_checks.call_urdf_parser(path, build), path, None, dirs)
+        prefix_geometry_names(geometry, prefix)
+        return geometry
+
+    return ObjectModel(model, path, spec.root_joint, spec.name, load_geometry)
 
 
 def _load_robots(spec: SceneSpec) -> tuple[RobotModel, ...]:
@@ -249,20 +282,28 @@ def _load_robots(spec: SceneSpec) -> tuple[RobotModel, ...]:
 
 
 def _combine(
-    robots: tuple[RobotModel, ...], obj: ObjectModel, gravity: tuple[float, float, float]
-) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel]:
-    """Append every robot, then the object, into one model (with visual and collision geometry)."""
-    model, visual, collision = pin.Model(), pin.GeometryModel(), pin.GeometryModel()
-    parts = [(r.model, r.visual_model, r.collision_model) for r in robots]
-    parts.append((obj.model, obj.visual_model, obj.collision_model))
-    for part_model, part_visual, part_collision in parts:
-        identity = pin.SE3.Identity()
-        _, visual = pin.appendModel(model, part_model, visual, part_visual, 0, identity)
-        model, collision = pin.appendModel(
-            model, part_model, collision, part_collision, 0, identity
-        )
+    robots: tuple[RobotModel, ...], obj: ObjectModel, gravity: tuple[float, ...]
+) -> pin.Model:
+    """Append every robot, then the object, into one model."""
+    model = pin.Model()
+    parts: tuple[RobotModel | ObjectModel, ...] = (*robots, obj)
+    for part in parts:
+        model = pin.appendModel(model, part.model, 0, pin.SE3.Identity())
     model.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
-    return model, visual, collision
+    return model
+
+
+def _combined_geometry(robots: tuple[RobotModel, ...], obj: ObjectModel) -> Geometry:
+    """The visual and collision geometry of `_combine`'s model (each part's, appended in order)."""
+    model, visual, collision = pin.Model(), pin.GeometryModel(), pin.GeometryModel()
+    parts: tuple[RobotModel | ObjectModel, ...] = (*robots, obj)
+    for part in parts:
+        identity = pin.SE3.Identity()
+        _, visual = pin.appendModel(model, part.model, visual, part.visual_model, 0, identity)
+        model, collision = pin.appendModel(
+            model, part.model, collision, part.collision_model, 0, identity
+        )
+    return visual, collision
 
 
 def add_grasp_frames(spec: SceneSpec, obj: ObjectModel) -> dict[str, int]:
@@ -343,7 +384,7 @@ def build_scene(spec: SceneSpec) -> Scene:
     obj = load_object(spec.object, spec.gravity)
     held = add_grasp_frames(spec, obj)
     check_distinct_grasps(spec, obj, held)
-    model, visual, collision = _combine(robots, obj, spec.gravity)
+    model = _combine(robots, obj, spec.gravity)
     grasps = _grasps(spec, robots, obj, model, held)
     for robot, grasp in zip(robots, grasps, strict=True):
         if robot.nq < len(grasp.task_axes):
@@ -361,8 +402,6 @@ def build_scene(spec: SceneSpec) -> Scene:
         robots=robots,
         object=obj,
         model=model,
-        visual_model=visual,
-        collision_model=collision,
         grasps=grasps,
         robot_q_index=q_index,
         robot_v_index=v_index,
