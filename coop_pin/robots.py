@@ -11,15 +11,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from . import urdf_checks
-
-if TYPE_CHECKING:
-    import yourdfpy
 from .exceptions import (
     FrameNotFound,
     GraspFrameError,
@@ -28,6 +24,7 @@ from .exceptions import (
     RobotLoadError,
     UnknownRobot,
 )
+from .urdf_description import UrdfDescription
 
 GRAVITY_DEFAULT = (0.0, 0.0, -9.81)
 _SINGULAR_MASS = 1e-10  # smallest eigenvalue of M below this times the largest: singular
@@ -209,7 +206,7 @@ def add_tool_frame(model: pin.Model, frame: str, tool: pin.SE3) -> str:
 
 
 def _check_mass_matrix(
-    model: pin.Model, q: np.ndarray, urdf: Path, description: yourdfpy.URDF
+    model: pin.Model, q: np.ndarray, urdf: Path, description: UrdfDescription
 ) -> None:
     """Raise `NonPhysicalInertia` when M(q) is singular: a joint that moves no mass or inertia.
 
@@ -223,7 +220,7 @@ def _check_mass_matrix(
     if eigenvalues[0] > _SINGULAR_MASS * max(1.0, float(eigenvalues[-1])):
         return
     joint = str(model.names[1 + int(np.argmax(np.abs(vectors[:, 0])))])
-    child = next((j.child for j in description.robot.joints if j.name == joint), joint)
+    child = next((j.child for j in description.joints if j.name == joint), joint)
     raise NonPhysicalInertia(
         urdf,
         child,

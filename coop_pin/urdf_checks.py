@@ -1,8 +1,9 @@
-"""Checks of a URDF file that neither Pinocchio nor yourdfpy make, with errors that say the fix.
+"""Checks of a URDF file that Pinocchio does not make, with errors that say the fix.
 
 urdfdom (inside Pinocchio) prints the real reason of a parse failure on C-level stderr and raises a
-generic error; yourdfpy accepts syntax errors and missing links; neither rejects negative masses or
-non-PSD inertias (checked by hand on pin 4.1). These functions close those gaps.
+generic error, loads a link whose `<inertial>` it cannot read as massless, and rejects neither
+negative masses nor non-PSD inertias (checked by hand on pin 4.1). These functions close those
+gaps; they read the file's `UrdfDescription` (`urdf_description`, the stdlib's XML parser).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, TypeVar
+from typing import TypeVar
 
 import numpy as np
 
@@ -25,10 +26,7 @@ from .exceptions import (
     UnsupportedJoint,
     UrdfParseError,
 )
-from .interrupts import signals_wait
-
-if TYPE_CHECKING:
-    import yourdfpy
+from .urdf_description import UrdfDescription, read_description
 
 SUPPORTED_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
 _UNBOUNDED = "1e300"  # [rad]: the range written for a continuous joint (the model's is then inf)
@@ -49,50 +47,34 @@ def read_urdf_bytes(path: Path) -> bytes:
         raise UrdfParseError(path, f"it cannot be read ({reason}); check its permissions") from e
 
 
-def parse_urdf(path: Path) -> yourdfpy.URDF:
-    """Parse `path` (syntax first, with the line of the error) into a yourdfpy description."""
-    text = read_urdf_bytes(path)
-    try:
-        ET.fromstring(text)
-    except ET.ParseError as e:
-        raise UrdfParseError(path, f"XML syntax error: {e}") from e
-    with signals_wait():  # trimesh (under yourdfpy) catches BaseException around its imports: a
-        import yourdfpy  # Ctrl-C then would be lost; it waits for the import and acts after it
-    try:
-        return yourdfpy.URDF.load(
-            str(path),
-            build_scene_graph=False,
-            load_meshes=False,
-            build_collision_scene_graph=False,
-            load_collision_meshes=False,
-        )
-    except Exception as e:  # yourdfpy raises bare exceptions of several kinds
-        raise UrdfParseError(path, f"{type(e).__name__}: {e}") from e
+def parse_urdf(path: Path) -> UrdfDescription:
+    """Read `path` into the description the checks take (syntax errors name their line)."""
+    return read_description(path, read_urdf_bytes(path))
 
 
-def check_object_joints(path: Path, urdf: yourdfpy.URDF) -> None:
+def check_object_joints(path: Path, urdf: UrdfDescription) -> None:
     """Raise `ObjectNotRigid` for a joint of the held object that is not fixed."""
-    for joint in urdf.robot.joints:
+    for joint in urdf.joints:
         if joint.type != "fixed":
             raise ObjectNotRigid(path, joint.name, joint.type)
 
 
-def check_joint_types(path: Path, urdf: yourdfpy.URDF, locked: Sequence[str] = ()) -> None:
+def check_joint_types(path: Path, urdf: UrdfDescription, locked: Sequence[str] = ()) -> None:
     """Raise `UnsupportedJoint` for a joint the controllers cannot handle (unless it is locked)."""
-    for joint in urdf.robot.joints:
+    for joint in urdf.joints:
         if joint.type not in SUPPORTED_JOINT_TYPES and joint.name not in locked:
             raise UnsupportedJoint(path, joint.name, joint.type)
 
 
-def check_mimic_joints(path: Path, urdf: yourdfpy.URDF, locked: Sequence[str] = ()) -> None:
+def check_mimic_joints(path: Path, urdf: UrdfDescription, locked: Sequence[str] = ()) -> None:
     """Raise `MimicJoint` for a joint that mimics another (unless it is locked).
 
     Pinocchio would read it as an independent joint: the model would have a degree of freedom
     the real mechanism does not.
     """
-    for joint in urdf.robot.joints:
+    for joint in urdf.joints:
         if joint.mimic is not None and joint.name not in locked:
-            raise MimicJoint(path, joint.name, joint.mimic.joint)
+            raise MimicJoint(path, joint.name, joint.mimic)
 
 
 def continuous_as_revolute(text: bytes) -> tuple[str, list[str]] | None:
@@ -123,17 +105,16 @@ def continuous_as_revolute(text: bytes) -> tuple[str, list[str]] | None:
     return ET.tostring(root, encoding="unicode"), names
 
 
-def check_inertials(path: Path, urdf: yourdfpy.URDF) -> None:
+def check_inertials(path: Path, urdf: UrdfDescription) -> None:
     """Raise `NonPhysicalInertia` for a negative mass, a non-PSD inertia or a massless robot."""
     total_mass = 0.0
-    for link in urdf.robot.links:
-        if link.inertial is None:
+    for link in urdf.links:
+        if link.inertia is None:
             continue
-        mass = float(link.inertial.mass if link.inertial.mass is not None else 0.0)
-        inertia = np.asarray(link.inertial.inertia, dtype=float).reshape(3, 3)
+        mass = link.mass
         if not np.isfinite(mass) or mass < 0.0:
             raise NonPhysicalInertia(path, link.name, f"mass {mass} kg must be finite and >= 0")
-        eig = np.linalg.eigvalsh(0.5 * (inertia + inertia.T))
+        eig = np.linalg.eigvalsh(link.inertia)
         if not np.all(np.isfinite(eig)) or eig[0] < -_INERTIA_TOLERANCE:
             raise NonPhysicalInertia(
                 path,
@@ -148,13 +129,10 @@ def check_inertials(path: Path, urdf: yourdfpy.URDF) -> None:
         )
 
 
-def mesh_filenames(urdf: yourdfpy.URDF) -> Iterator[str]:
+def mesh_filenames(urdf: UrdfDescription) -> Iterator[str]:
     """Yield every mesh filename of the visual and collision geometry, as written in the file."""
-    for link in urdf.robot.links:
-        for element in (*link.visuals, *link.collisions):
-            mesh = element.geometry.mesh if element.geometry is not None else None
-            if mesh is not None and mesh.filename:
-                yield mesh.filename
+    for link in urdf.links:
+        yield from link.meshes
 
 
 def resolve_mesh(filename: str, urdf_dir: Path, package_dirs: Sequence[Path]) -> list[Path]:
@@ -168,7 +146,7 @@ def resolve_mesh(filename: str, urdf_dir: Path, package_dirs: Sequence[Path]) ->
     return [candidate] if candidate.is_absolute() else [urdf_dir / candidate]
 
 
-def check_meshes(path: Path, urdf: yourdfpy.URDF, package_dirs: Sequence[Path]) -> None:
+def check_meshes(path: Path, urdf: UrdfDescription, package_dirs: Sequence[Path]) -> None:
     """Raise `MeshNotFound` (with the paths searched) for the first mesh that does not exist."""
     for filename in mesh_filenames(urdf):
         candidates = resolve_mesh(filename, path.parent, package_dirs)
