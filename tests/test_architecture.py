@@ -121,6 +121,18 @@ def test_the_controller_imports_without_viewer_plots_sweeps_or_urdf_parsing():
     assert "pinocchio" in loaded and not loaded & HEAVY, loaded & HEAVY
 
 
+def test_a_run_checks_its_urdfs_without_yourdfpy_or_trimesh(tmp_path):
+    """The run path reads the URDFs with the stdlib (urdf_description); yourdfpy is for `check`."""
+    out = tmp_path / "run"
+    loaded = _modules_after(
+        "from coop_pin.cli import main\n"
+        f"assert main(['run', 'paper', '--duration', '0.1', '--no-plots', '--out', {str(out)!r}]) "
+        "== 0"
+    )
+    assert (out / "metadata.json").is_file()
+    assert "pinocchio" in loaded and not loaded & HEAVY, loaded & HEAVY
+
+
 def test_every_public_name_resolves_and_the_lazy_table_matches_the_type_imports():
     import ast
     from pathlib import Path
