@@ -416,6 +416,83 @@ def test_a_singular_mass_matrix_is_one_line_not_a_linalg_error(tmp_path, capsys,
     assert "joint 'joint3' moves no mass or inertia" in line
 
 
+LINK3_INERTIAL = (
+    '<origin xyz="0 0 0" rpy="0 0 0"/>\n      <mass value="0"/>\n'
+    '      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0.035"/>'
+)
+ZEROED = "Pinocchio would load the link with zero inertia"
+INERTIAL_CASES = [
+    (
+        ('<mass value="0"/>', '<mass value="abc"/>'),
+        f"<mass> has a malformed ('abc') value; write it as a finite decimal number such as 0.5 "
+        f"or 2e-3 [kg] ({ZEROED})",
+    ),
+    (('<mass value="0"/>', '<mass value="1kg"/>'), "<mass> has a malformed ('1kg') value"),
+    (('<mass value="0"/>', '<mass value="nan"/>'), "<mass> has a malformed ('nan') value"),
+    (('<mass value="0"/>', '<mass value="1e400"/>'), "<mass> has a malformed ('1e400') value"),
+    (('<mass value="0"/>', '<mass value="0 "/>'), "<mass> has a malformed ('0 ') value"),
+    (('<mass value="0"/>', "<mass/>"), "<mass> has no value; write it as a finite decimal"),
+    (
+        ('izz="0.035"', 'izz="0,035"'),
+        f"<inertia> has a malformed ('0,035') izz; write it as a finite decimal number such as "
+        f"0.5 or 2e-3 [kg m^2] ({ZEROED})",
+    ),
+    (('ixx="0" ', ""), "<inertia> has no ixx; write it as a finite decimal number"),
+    (
+        ('<mass value="0"/>', ""),
+        f'its <inertial> has no <mass>; add <mass value="..."/> [kg], or remove the <inertial> '
+        f"({ZEROED})",
+    ),
+    (
+        ('<origin xyz="0 0 0" rpy="0 0 0"/>', '<origin xyz="0 0" rpy="0 0 0"/>'),
+        f"<origin xyz='0 0'> must be three finite decimal numbers separated by spaces, such as "
+        f'"0 0.1 0" [m] ({ZEROED})',
+    ),
+]
+
+
+@pytest.mark.parametrize(("edit", "problem"), INERTIAL_CASES, ids=[c[0][1] for c in INERTIAL_CASES])
+def test_an_inertial_urdfdom_would_zero_is_refused_naming_link_and_attribute(
+    tmp_path, edit, problem
+):
+    """urdfdom logs these and loads link3 with zero inertia: a model unlike the file."""
+    assert PLANAR_3R.count(LINK3_INERTIAL) == 1 and edit[0] in LINK3_INERTIAL
+    path = tmp_path / "arm.urdf"
+    path.write_text(PLANAR_3R.replace(LINK3_INERTIAL, LINK3_INERTIAL.replace(*edit)))
+    with pytest.raises(UrdfParseError) as e:
+        load_robot(path, name="r", grasp_frame="tool")
+    assert str(e.value).startswith(f"URDF file {path} does not parse: link 'link3': {problem}")
+
+
+def test_an_inertial_urdfdom_would_zero_is_refused_for_the_object_too(tmp_path, capsys):
+    (tmp_path / "bar.urdf").write_text(BAR.replace('<mass value="', '<mass value="x', 1))
+    line = one_line_error(capsys, ["describe", scene_file(tmp_path, obj="bar.urdf")])
+    assert "bar.urdf does not parse: link '" in line and "<mass> has a malformed ('x" in line
+
+
+@pytest.mark.parametrize(
+    ("edit", "problem"),
+    [
+        (('<link name="link3">', "<link>"), 'a <link> has no name; give it name="..."'),
+        (
+            ('<joint name="joint3" type="revolute">', '<joint name="joint3">'),
+            "joint 'joint3' has no type",
+        ),
+        (('<child link="link3"/>', ""), "joint 'joint3' has no <child link=\"...\"/>"),
+        (('<robot name="planar_3r">', "<robt>"), "its root element is <robt>"),
+    ],
+    ids=["link-name", "joint-type", "joint-child", "root"],
+)
+def test_a_urdf_element_without_what_it_needs_is_named(tmp_path, edit, problem):
+    assert PLANAR_3R.count(edit[0]) == 1
+    text = PLANAR_3R.replace(*edit)
+    path = tmp_path / "arm.urdf"
+    path.write_text(text.replace("</robot>", "</robt>") if edit[1] == "<robt>" else text)
+    with pytest.raises(UrdfParseError) as e:
+        load_robot(path, name="r", grasp_frame="tool")
+    assert str(e.value).startswith(f"URDF file {path} does not parse: {problem}")
+
+
 def test_a_urdf_that_is_a_folder_is_named(tmp_path):
     folder = tmp_path / "arm.urdf"
     folder.mkdir()
