@@ -13,6 +13,7 @@ from .limits import check_joint_limits, describe_demands
 from .postures import PostureChoice, find_posture
 from .scene import Scene, SceneSpec, build_scene
 from .scene.summary import describe_scene
+from .urdf_second_parser import second_parser_lines
 
 if TYPE_CHECKING:
     from .experiment import Experiment
@@ -25,10 +26,14 @@ def check_scene(spec: SceneSpec) -> str:
     a `[motion]` also: its desired path stays reachable and non-singular (one period of the
     paper's motion, or up to the last waypoint), the desired forces move the object as its
     dynamics ask, and the sufficient conditions (35)-(37) are evaluated for its gains along
-    that path.
+    that path. The URDF files are read by a second parser too (yourdfpy), which reports what it
+    finds without failing the check (`urdf_second_parser`).
     """
     scene = build_scene(spec)
     lines = [describe_scene(scene)]
+    lines.extend(
+        second_parser_lines([r.urdf_path for r in scene.robots] + [scene.object.urdf_path])
+    )
     if spec.motion is None:
         q_object = object_configuration(scene, spec.object.position, spec.object.rpy)
         targets = [t for t, _ in grasp_targets(scene, q_object, np.zeros(scene.object.model.nv))]
