@@ -314,6 +314,7 @@ def load_robot(
     """
     urdf_path, dirs, srdf = resolve_source(source, package_dirs)
     description = urdf_checks.parse_urdf(urdf_path)
+    urdf_checks.check_one_parent_per_link(urdf_path, description)
     urdf_checks.check_joint_types(urdf_path, description, locked_joints)
     urdf_checks.check_mimic_joints(urdf_path, description, locked_joints)
     urdf_checks.check_inertials(urdf_path, description)

@@ -52,6 +52,25 @@ def parse_urdf(path: Path) -> UrdfDescription:
     return read_description(path, read_urdf_bytes(path))
 
 
+def check_one_parent_per_link(path: Path, urdf: UrdfDescription) -> None:
+    """Raise `UrdfParseError` for a link that is the child of two joints.
+
+    A URDF is a tree: each link but the root hangs from one joint. urdfdom (pin 4.1) keeps the
+    last of the two: Pinocchio then builds a model without the other joint, or fails with an
+    error about another link (its tree no longer reaches it).
+    """
+    parent_joint: dict[str, str] = {}
+    for joint in urdf.joints:
+        if joint.child in parent_joint:
+            raise UrdfParseError(
+                path,
+                f"link '{joint.child}' is the child of joints '{parent_joint[joint.child]}' and "
+                f"'{joint.name}'; a link hangs from one joint: remove one of them (Pinocchio "
+                "would drop one without a word, or fail on another link)",
+            )
+        parent_joint[joint.child] = joint.name
+
+
 def check_object_joints(path: Path, urdf: UrdfDescription) -> None:
     """Raise `ObjectNotRigid` for a joint of the held object that is not fixed."""
     for joint in urdf.joints:

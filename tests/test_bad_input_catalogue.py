@@ -493,6 +493,22 @@ def test_a_urdf_element_without_what_it_needs_is_named(tmp_path, edit, problem):
     assert str(e.value).startswith(f"URDF file {path} does not parse: {problem}")
 
 
+def test_a_link_with_two_parent_joints_is_refused_naming_both(tmp_path):
+    """urdfdom keeps one of the two joints; Pinocchio then fails on link2 ("no body named")."""
+    extra = (
+        '<joint name="extra" type="fixed"><parent link="base_link"/><child link="link3"/></joint>'
+    )
+    path = tmp_path / "arm.urdf"
+    path.write_text(PLANAR_3R.replace("</robot>", f"{extra}\n</robot>"))
+    with pytest.raises(UrdfParseError) as e:
+        load_robot(path, name="r", grasp_frame="tool")
+    assert str(e.value) == (
+        f"URDF file {path} does not parse: link 'link3' is the child of joints 'joint3' and "
+        "'extra'; a link hangs from one joint: remove one of them (Pinocchio would drop one "
+        "without a word, or fail on another link)"
+    )
+
+
 def test_a_urdf_that_is_a_folder_is_named(tmp_path):
     folder = tmp_path / "arm.urdf"
     folder.mkdir()

@@ -210,6 +210,7 @@ def load_object(spec: ObjectSpec, gravity: tuple[float, float, float]) -> Object
     """Load the object URDF on its root joint, checked like a robot, names prefixed."""
     path = Path(resolve_source(spec.source))
     description = urdf_checks.parse_urdf(path)
+    urdf_checks.check_one_parent_per_link(path, description)
     urdf_checks.check_object_joints(path, description)
     urdf_checks.check_inertials(path, description)
     dirs = urdf_checks.default_package_dirs(path)
