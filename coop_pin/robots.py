@@ -12,15 +12,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from . import urdf_checks
-
-if TYPE_CHECKING:
-    import yourdfpy
 from .exceptions import (
     FrameNotFound,
     GraspFrameError,
@@ -29,6 +25,7 @@ from .exceptions import (
     RobotLoadError,
     UnknownRobot,
 )
+from .urdf_description import UrdfDescription
 
 GRAVITY_DEFAULT = (0.0, 0.0, -9.81)
 # a model's visual and collision geometry, loaded on first use (`RobotModel.visual_model`)
@@ -231,7 +228,7 @@ def add_tool_frame(model: pin.Model, frame: str, tool: pin.SE3) -> str:
 
 
 def _check_mass_matrix(
-    model: pin.Model, q: np.ndarray, urdf: Path, description: yourdfpy.URDF
+    model: pin.Model, q: np.ndarray, urdf: Path, description: UrdfDescription
 ) -> None:
     """Raise `NonPhysicalInertia` when M(q) is singular: a joint that moves no mass or inertia.
 
@@ -245,7 +242,7 @@ def _check_mass_matrix(
     if eigenvalues[0] > _SINGULAR_MASS * max(1.0, float(eigenvalues[-1])):
         return
     joint = str(model.names[1 + int(np.argmax(np.abs(vectors[:, 0])))])
-    child = next((j.child for j in description.robot.joints if j.name == joint), joint)
+    child = next((j.child for j in description.joints if j.name == joint), joint)
     raise NonPhysicalInertia(
         urdf,
         child,
@@ -374,6 +371,7 @@ def load_robot(
     """
     urdf_path, dirs, srdf = resolve_source(source, package_dirs)
     description = urdf_checks.parse_urdf(urdf_path)
+    urdf_checks.check_one_parent_per_link(urdf_path, description)
     urdf_checks.check_joint_types(urdf_path, description, locked_joints)
     urdf_checks.check_mimic_joints(urdf_path, description, locked_joints)
     urdf_checks.check_inertials(urdf_path, description)
