@@ -221,3 +221,24 @@ def test_the_command_runs_one_blas_thread_unless_the_user_says_otherwise():
     """Small matrices: a second BLAS thread only contends (a Panda's QR: 2 ms against 1.1 s)."""
     assert set(_blas_settings_after_main({}).values()) == {"1"}
     assert _blas_settings_after_main({"OPENBLAS_NUM_THREADS": "2"})["OPENBLAS_NUM_THREADS"] == "2"
+
+
+def test_a_mesh_that_does_not_load_fails_check_and_a_playback_run_before_it_simulates(
+    tmp_path, capsys
+):
+    """A run loads no mesh; `check` and `run --html` load them first and name the file."""
+    (tmp_path / "meshes").mkdir()
+    (tmp_path / "meshes" / "palm.stl").write_text("this is not a mesh")
+    visual = '<visual><geometry><mesh filename="meshes/palm.stl"/></geometry></visual>'
+    urdf = ARM_URDF.replace('<link name="palm"/>', f'<link name="palm">{visual}</link>')
+    (tmp_path / "lanky.urdf").write_text(urdf)
+    (tmp_path / "lanky_pair.toml").write_text(SCENE_TOML)
+    scene = str(tmp_path / "lanky_pair.toml")
+    assert main(["check", scene]) == 2
+    assert "palm.stl" in capsys.readouterr().err
+    out, html = tmp_path / "run", tmp_path / "lanky.html"
+    args = ["run", scene, "--duration", "5", "--quiet", "--no-plots", "--out", str(out)]
+    assert main([*args, "--html", str(html)]) == 2
+    assert "palm.stl" in capsys.readouterr().err
+    assert not out.exists() and not html.exists()  # refused before any simulation
+    assert main([*args[:3], "0.01", *args[4:]]) == 0  # without the playback: no mesh is read
