@@ -154,10 +154,11 @@ def closed_loop_floor(experiment, inner: int) -> float:
     """The bare Pinocchio calls of one closed-loop step [s], each timed alone.
 
     The plant's RK4 step (4 constraint solves, 5 integrations); the sensors (a constraint solve,
-    its multipliers, forward kinematics and frame placements, each grasp frame's placement);
-    each robot's desired grasp placement (an SE3); the log (object pose and twist, each grasp's
-    position and velocity error); each controller's calls (`controller_floor`); and the mass
-    matrices the log's V needs (one per robot and sample, computed after the run).
+    its multipliers, each grasp frame's placement from the solve's joint placements); each
+    robot's desired grasp placement (an SE3); the log (forward kinematics for the object's pose
+    and twist, each grasp's position and velocity error); each controller's calls
+    (`controller_floor`); and the mass matrices the log's V needs (one per robot and sample,
+    computed after the run).
     """
     plant = experiment.plant
     dynamics, integrate = _bare_dynamics(plant)
@@ -174,12 +175,11 @@ def closed_loop_floor(experiment, inner: int) -> float:
     ]
 
     def sensors_and_log() -> None:
-        pin.forwardKinematics(model, kinematics, q, v)
-        pin.updateFramePlacements(model, kinematics)
         _ = d.data.lambda_c
         for frame in frames:
-            kinematics.oMf[frame]
+            pin.updateFramePlacement(model, d.data, frame)
             pin.SE3(rotation, translation)
+        pin.forwardKinematics(model, kinematics, q, v)
         pin.SE3ToXYZQUAT(kinematics.oMi[joint])
         _ = pin.getVelocity(model, kinematics, joint, pin.LOCAL_WORLD_ALIGNED).vector
         for c, part in errors:
