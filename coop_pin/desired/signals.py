@@ -205,6 +205,10 @@ class DesiredSignals:
         h = t - t_last
         return pin.integrate(self.scene.robots[i].model, q, h * dq + (0.5 * h * h) * ddq)
 
+    def resume(self, t: float, row: Sequence[RobotDesired]) -> None:
+        """Warm-start the next evaluations from `row`, the signals at t [s] (a plan's knot)."""
+        self._last = [(t, d.q, d.dq, d.ddq) for d in row]
+
     def _inverse_kinematics(self, i: int, t: float, target: pin.SE3, S: np.ndarray, s: np.ndarray):
         """Joints with the grasp on `target` and S q = s (Newton on [J; S]); J, [J; S] there."""
         robot, data, axes = self.scene.robots[i], self._robot_data[i], self._axes[i]

@@ -62,6 +62,13 @@ def derivative_row(order: int, s: float) -> np.ndarray:
 UNIT_HERMITE = hermite_matrix(1.0)
 
 
+def derivative_rows(order: int, s: np.ndarray) -> np.ndarray:
+    """`derivative_row` at each of the points s, one row per point, shape (len(s), 6)."""
+    exponents = np.maximum(np.arange(6) - order, 0)
+    weights = [math.factorial(j) / math.factorial(j - order) if j >= order else 0.0 for j in range(6)]
+    return np.asarray(s, dtype=float)[:, None] ** exponents * np.array(weights)
+
+
 def hermite_data(h: float, start: np.ndarray, end: np.ndarray) -> np.ndarray:
     """[p0, h v0, h^2 a0, p1, h v1, h^2 a1]: an interval's end data for its normalised time.
 

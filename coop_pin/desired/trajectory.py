@@ -75,6 +75,11 @@ class MinimumJerkPlanar:
         if np.any(np.diff(self.times) <= 0):
             raise SceneError(f"waypoint times must increase strictly, got {self.times.tolist()}")
 
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        """The waypoint times [s]: where the motion's higher derivatives may jump."""
+        return tuple(self.times.tolist())
+
     def __call__(self, t: float) -> PlanarMotion:
         """The desired motion at t (held at the last waypoint after the end)."""
         k, tau, duration = _segment(self._times, t)
@@ -142,6 +147,11 @@ class MinimumJerkSE3:
         # the axis is fixed along the geodesic R_k exp(s log(R_k' R_k+1))
         return end.translation - start.translation, axis_angle, start.rotation.dot(axis_angle)
 
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        """The waypoint times [s]: where the motion's higher derivatives may jump."""
+        return tuple(self.times.tolist())
+
     def __call__(self, t: float) -> RootJointMotion:
         """The desired root-joint motion at t (held at the last waypoint after the end)."""
         k, tau, duration = _segment(self._times, t)
@@ -177,6 +187,11 @@ class SplinePlanar:
         given = None if velocities is None else np.asarray(velocities, dtype=float)
         self.spline = QuinticSpline(times, np.asarray(poses, dtype=float), given, ends)
         self.times = self.spline.times
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        """The waypoint times [s]: where the motion's higher derivatives may jump."""
+        return tuple(self.times.tolist())
 
     def __call__(self, t: float) -> PlanarMotion:
         """The desired motion at t (held at rest at the last waypoint after the end)."""
@@ -220,6 +235,11 @@ class SplineSE3:
             np.concatenate([position.velocity, omega]),
             np.concatenate([position.acceleration, alpha]),
         )
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:
+        """The waypoint times [s]: where the motion's higher derivatives may jump."""
+        return tuple(self.times.tolist())
 
     def __call__(self, t: float) -> RootJointMotion:
         """The desired root-joint motion at t (held at rest at the last waypoint after the end)."""

@@ -1,0 +1,360 @@
+"""The plan from exact knots and interpolation between them, its error checked (theory §4.9).
+
+`tabulate` solves the desired signals (inverse kinematics, Jdot, the load share) at every sample
+instant. Here they are solved only at knots: every `spacing`-th sample, the first and the last,
+and the samples at or beside the motion's breakpoints (`breakpoints`), where its higher
+derivatives may jump. The knots split the run into smooth pieces. Between two knots:
+
+- q, dq, ddq: the quintic Hermite interpolant of (q, dq, ddq) at the interval's two ends, so dq
+  and ddq are its derivatives and all three are exact at the knots;
+- the other fields (grasp translation and rotation, dp, ddp, force, wrench, the object's pose
+  and velocity): the quintic through six neighbouring knots of the same piece; a rotation as
+  R_k exp(phi), phi interpolated in the tangent space at the interval's first knot R_k.
+
+Both errors fall as h^6 with the knot spacing h. Each interior knot is also predicted by the
+interpolants that leave it out (twice the spacing there): the knot is exact, so that error costs
+nothing, and it bounds the error of the interpolants that use the knot. Where it exceeds the
+tolerance, the spacing beside the knot is halved and the check made again.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+
+from .signals import DesiredSignals
+from .spline import UNIT_HERMITE, derivative_rows
+from .table import _FIELDS, DesiredTable, _field, object_reference
+
+SPACING = 20  # samples between knots: 20 ms at the 1 ms control period
+TOLERANCE = 1e-10  # [rad] on q; every field's tolerance is this times its _SCALES entry
+# per field, its tolerance over q's (in its units, [m], [N], [rad/s], ...); a derivative of order
+# r errs by h^(6 - r) and is allowed 1/h^r more, h ~ 20 ms rounded up
+_SCALES = {
+    "q": 1.0, "dq": 1e3, "ddq": 1e5, "translation": 10.0, "rotation": 10.0, "dp": 1e2,
+    "ddp": 1e4, "force": 1e3, "wrench": 1e3, "pose": 10.0, "velocity": 1e2,
+}  # fmt: skip
+# the leave-one-out error over the bound it gives: the ratio of the errors at twice the spacing
+# and at the spacing (Hermite: 2^(6 - r); six-knot quintic: 7 to 10) over a safety factor of 4
+# (Hermite) or 2 (six-knot quintic) (theory §4.9)
+_SHRINK = {"q": 16.0, "dq": 8.0, "ddq": 4.0}
+_SHRINK_STENCIL = 3.0
+# the Hermite error is f^(6)/720 (t - t_k)^3 (t - t_k+1)^3: its slope vanishes mid-interval, where
+# the knot left out sits, so dq's bound comes from q's: max|w'| / max|w| = 3.435 / h
+_SLOPE_OVER_VALUE = 3.435
+_STENCIL = 6  # knots of the quintic through neighbouring knots
+_ON_BREAKPOINT = 1e-9  # [s]: a breakpoint this close to a sample is on it
+_VECTORS = ("translation", "dp", "ddp", "force", "wrench")  # interpolated as vectors
+
+
+class KnotPlan(NamedTuple):
+    """A plan from knots, and what its a posteriori check found.
+
+    Attributes:
+        table: The desired signals at every sample (exact at the knots).
+        knots: Sample indices of the knots, increasing.
+        error_estimate: Per field (`_SCALES`' names), per interval between knots, the largest
+            leave-one-out error of its interior end knots: a bound on the interval's error
+            (0 where the interval has no sample between its knots).
+    """
+
+    table: DesiredTable
+    knots: np.ndarray
+    error_estimate: dict[str, np.ndarray]
+
+
+def breakpoints(trajectory: Callable[[float], object]) -> tuple[float, ...]:
+    """The times [s] where a trajectory's higher derivatives may jump (none if it says none)."""
+    return tuple(getattr(trajectory, "breakpoints", ()))
+
+
+def knot_plan(
+    desired: DesiredSignals,
+    times: Sequence[float] | np.ndarray,
+    spacing: int = SPACING,
+    tolerance: float = TOLERANCE,
+) -> KnotPlan:
+    """The desired signals at `times` from exact knots and interpolation (module docstring).
+
+    Args:
+        desired: The desired signals (evaluated at the knots, in time order).
+        times: Sample instants [s], increasing.
+        spacing: Samples between knots before refinement (at least 1).
+        tolerance: Error allowed on q [rad] (the other fields' by `_SCALES`).
+
+    Raises:
+        DesiredPathError: The path leaves a robot's workspace or passes a singularity: the robot
+            and the first knot where it does (at most `spacing` samples after the first sample
+            that does), before any simulation.
+    """
+    times = np.asarray(times, dtype=float)
+    builder = _Builder(desired, times)
+    knots, bounds = initial_knots(times, breakpoints(desired.trajectory), max(1, int(spacing)))
+    for k in knots:
+        builder.evaluate(int(k))
+    while True:
+        estimate = builder.leave_one_out(knots, bounds, tolerance)
+        added = _refinements(knots, estimate)
+        if not added.size:
+            break
+        for k in added:
+            builder.evaluate(int(k), resume_from=int(knots[np.searchsorted(knots, k) - 1]))
+        knots = np.union1d(knots, added)
+    builder.interpolate(knots, bounds)
+    return KnotPlan(builder.table, knots, _per_interval(knots, estimate))
+
+
+def initial_knots(
+    times: np.ndarray, breaks: Sequence[float], spacing: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sample indices of the first knots, and of the pieces' bounds (ends and breakpoints).
+
+    A breakpoint on a sample bounds two pieces there; one between samples bounds them at both
+    neighbours (nothing is interpolated across it). Each piece gets at least `_STENCIL` + 1
+    knots, evenly spread at most `spacing` apart, or all its samples.
+    """
+    last = times.size - 1
+    bounds = {0, last}
+    for b in breaks:
+        if times[0] < b < times[-1]:
+            after = int(np.searchsorted(times, b))
+            nearest = after if times[after] - b < b - times[after - 1] else after - 1
+            on = abs(times[nearest] - b) <= _ON_BREAKPOINT
+            bounds.update((nearest,) if on else (after - 1, after))
+    ordered = sorted(bounds)
+    knots = set(ordered)
+    for a, b in zip(ordered[:-1], ordered[1:], strict=True):
+        intervals = max(_STENCIL, math.ceil((b - a) / spacing))
+        if intervals >= b - a:
+            knots.update(range(a, b + 1))
+        else:
+            knots.update(np.rint(np.linspace(a, b, intervals + 1)).astype(int).tolist())
+    return np.array(sorted(knots)), np.array(ordered)
+
+
+class _Queries(NamedTuple):
+    """Instants to interpolate at: the Hermite interval's ends, six knots, the tangent base.
+
+    All are positions in the knot array, one row per instant.
+    """
+
+    t: np.ndarray
+    left: np.ndarray
+    right: np.ndarray
+    stencil: np.ndarray
+    base: np.ndarray
+
+
+class _Builder:
+    """The plan's arrays, filled at the knots exactly and between them by interpolation."""
+
+    def __init__(self, desired: DesiredSignals, times: np.ndarray) -> None:
+        self.desired, self.times = desired, times
+        self.planar = desired.scene.planar
+        self.robots: list[dict[str, np.ndarray]] = []
+        self.reference = np.empty((times.size, 13))
+        self.table = DesiredTable(times, (), self.reference)
+
+    def evaluate(self, k: int, resume_from: int | None = None) -> None:
+        """Sample k exactly (warm-started from sample `resume_from`'s solution if given)."""
+        t = float(self.times[k])
+        if resume_from is not None:
+            self.desired.resume(float(self.times[resume_from]), self.table.row(resume_from))
+        row = self.desired(t)
+        if not self.robots:
+            N = self.times.size
+            self.robots = [{f: np.empty((N, *np.shape(_field(d, f)))) for f in _FIELDS} for d in row]
+            self.table = DesiredTable(self.times, tuple(self.robots), self.reference)
+        for columns, d in zip(self.robots, row, strict=True):
+            for f in _FIELDS:
+                columns[f][k] = _field(d, f)
+        self.reference[k] = object_reference(self.planar, self.desired.object_motion(t))
+
+    def interpolate(self, knots: np.ndarray, bounds: np.ndarray) -> None:
+        """Fill every sample between knots (module docstring)."""
+        between = np.setdiff1d(np.arange(self.times.size), knots)
+        if not between.size:
+            return
+        left = np.searchsorted(knots, between) - 1
+        lo, hi = _piece(knots, bounds, left, left + 1)
+        start = np.clip(left - 2, lo, hi - (_STENCIL - 1))
+        stencil = start[:, None] + np.arange(_STENCIL)
+        values = self._values(knots, _Queries(self.times[between], left, left + 1, stencil, left))
+        for i, columns in enumerate(self.robots):
+            for name, array in values[i].items():
+                columns[name][between] = array
+        self.reference[between] = values[-1]["reference"]
+
+    def leave_one_out(
+        self, knots: np.ndarray, bounds: np.ndarray, tolerance: float
+    ) -> dict[str, np.ndarray]:
+        """Per field, the error bound [its units] beside each knot from its leave-one-out error.
+
+        The knot as predicted without it, over `_SHRINK` (0 at the bounds); also "worst": the
+        largest bound over its field's tolerance (`_SCALES`).
+        """
+        M = knots.size
+        estimate = {name: np.zeros(M) for name in (*_SCALES, "worst")}
+        inner = np.setdiff1d(np.arange(1, M - 1), np.searchsorted(knots, bounds))
+        inner = inner[knots[inner + 1] - knots[inner - 1] > 2]  # an interval holds a sample
+        if not inner.size:
+            return estimate
+        lo, hi = _piece(knots, bounds, inner, inner)
+        start = np.clip(inner - 3, lo, hi - _STENCIL)
+        seven = start[:, None] + np.arange(_STENCIL + 1)
+        stencil = seven[seven != inner[:, None]].reshape(inner.size, _STENCIL)
+        queries = _Queries(self.times[knots[inner]], inner - 1, inner + 1, stencil, inner - 1)
+        values = self._values(knots, queries)
+        rows = knots[inner]
+        for i, columns in enumerate(self.robots):
+            for name, array in values[i].items():
+                error = np.abs(array - columns[name][rows]).reshape(rows.size, -1).max(axis=1)
+                estimate[name][inner] = np.maximum(estimate[name][inner], error)
+        for name, error in _reference_errors(values[-1]["reference"], self.reference[rows]).items():
+            estimate[name][inner] = error
+        for name in _SCALES:
+            estimate[name] /= _SHRINK.get(name, _SHRINK_STENCIL)
+        t = self.times[knots]
+        h = np.minimum(t[inner] - t[inner - 1], t[inner + 1] - t[inner])
+        estimate["dq"][inner] = _SLOPE_OVER_VALUE / h * estimate["q"][inner]
+        estimate["worst"] = np.max([estimate[n] / _SCALES[n] for n in _SCALES], axis=0) / tolerance
+        return estimate
+
+    def _values(self, knots: np.ndarray, queries: _Queries) -> list[dict[str, np.ndarray]]:
+        """Per robot the interpolated fields at the queries; last, {"reference": N x 13}."""
+        t_knots = self.times[knots]
+        weights = lagrange_weights(t_knots[queries.stencil], queries.t)
+        out: list[dict[str, np.ndarray]] = []
+        for columns in self.robots:
+            q, dq, ddq = (columns[name][knots] for name in ("q", "dq", "ddq"))
+            ends = [np.stack([a[queries.left] for a in (q, dq, ddq)], axis=1)]
+            ends.append(np.stack([a[queries.right] for a in (q, dq, ddq)], axis=1))
+            span = (t_knots[queries.left], t_knots[queries.right])
+            values = dict(zip(("q", "dq", "ddq"), hermite(*span, *ends, queries.t), strict=True))
+            for name in _VECTORS:
+                values[name] = np.einsum("nm,nm...->n...", weights, columns[name][knots][queries.stencil])
+            values["rotation"] = _rotations(columns["rotation"][knots], queries, weights)
+            out.append(values)
+        reference = self.reference[knots][queries.stencil]
+        base = self.reference[knots][queries.base, 3:7]
+        signs = np.sign(np.einsum("nmk,nk->nm", reference[:, :, 3:7], base))
+        reference[:, :, 3:7] *= np.where(signs == 0, 1.0, signs)[:, :, None]  # one hemisphere
+        interpolated = np.einsum("nm,nmk->nk", weights, reference)
+        interpolated[:, 3:7] /= np.linalg.norm(interpolated[:, 3:7], axis=1, keepdims=True)
+        out.append({"reference": interpolated})
+        return out
+
+
+def _piece(
+    knots: np.ndarray, bounds: np.ndarray, first: np.ndarray, last: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Knot positions of the bounds of the piece holding knots first..last (arrays)."""
+    at = np.searchsorted(knots, bounds)
+    lo = at[np.searchsorted(at, first, side="right") - 1]
+    hi = at[np.searchsorted(at, last, side="left")]
+    return lo, hi
+
+
+def hermite(
+    t_left: np.ndarray, t_right: np.ndarray, start: np.ndarray, end: np.ndarray, t: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Value and two derivatives at t of the quintic with (p, v, a) `start`, `end` (§4.3.1).
+
+    Args:
+        t_left: Each interval's start [s], shape (n,).
+        t_right: Each interval's end [s].
+        start: (p, v, a) at the starts, shape (n, 3, d).
+        end: (p, v, a) at the ends.
+        t: The instants [s], one in each interval.
+    """
+    h = t_right - t_left
+    scale = np.stack([np.ones_like(h), h, h * h], axis=1)[:, :, None]
+    data = np.concatenate([scale * start, scale * end], axis=1)  # `hermite_data`, per row
+    tau = (t - t_left) / h
+    return tuple(  # type: ignore[return-value]
+        np.einsum("nk,nkd->nd", derivative_rows(order, tau) @ UNIT_HERMITE, data)
+        / h[:, None] ** order
+        for order in range(3)
+    )
+
+
+def lagrange_weights(nodes: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Weights w (n, m) with sum_j w_j f(nodes_j) the polynomial through m nodes, at t (n,)."""
+    m = nodes.shape[1]
+    off = ~np.eye(m, dtype=bool)
+    gaps = (nodes[:, :, None] - nodes[:, None, :])[:, off].reshape(-1, m, m - 1)
+    reach = np.broadcast_to((t[:, None] - nodes)[:, None, :], (t.size, m, m))
+    return np.prod(reach[:, off].reshape(-1, m, m - 1) / gaps, axis=2)
+
+
+def _rotations(rotations: np.ndarray, queries: _Queries, weights: np.ndarray) -> np.ndarray:
+    """R_b exp(sum_j w_j log(R_b' R_j)) at each query (R_b its tangent base knot).
+
+    The queries of one base share its stencil (it is a function of the interval or of the knot
+    left out), so the logarithms are taken once per base.
+    """
+    bases, first, inverse = np.unique(queries.base, return_index=True, return_inverse=True)
+    relative = np.einsum("bji,bmjk->bmik", rotations[bases], rotations[queries.stencil[first]])
+    tangents = log3(relative.reshape(-1, 3, 3)).reshape(bases.size, _STENCIL, 3)
+    phi = np.einsum("nm,nmk->nk", weights, tangents[inverse])
+    return np.einsum("nij,njk->nik", rotations[queries.base], exp3(phi))
+
+
+def log3(rotations: np.ndarray) -> np.ndarray:
+    """The rotation vector [rad] of each rotation (n, 3, 3); Pinocchio's `log3` near pi."""
+    skew = 0.5 * np.stack(
+        [rotations[:, 2, 1] - rotations[:, 1, 2], rotations[:, 0, 2] - rotations[:, 2, 0],
+         rotations[:, 1, 0] - rotations[:, 0, 1]], axis=1,
+    )  # fmt: skip
+    sine = np.linalg.norm(skew, axis=1)
+    cosine = 0.5 * (np.einsum("nii->n", rotations) - 1.0)
+    theta = np.arctan2(sine, cosine)
+    small = sine < 1e-8
+    ratio = np.where(small, 1.0 + theta**2 / 6, theta / np.where(small, 1.0, sine))
+    out = ratio[:, None] * skew
+    for k in np.flatnonzero(theta > 3.0):  # the axis from the skew part degrades near pi
+        out[k] = pin.log3(rotations[k])
+    return out
+
+
+def exp3(phi: np.ndarray) -> np.ndarray:
+    """Rodrigues' formula, one rotation per row of phi (n, 3) [rad]; series near 0."""
+    theta2 = np.einsum("nk,nk->n", phi, phi)
+    theta = np.sqrt(theta2)
+    small = theta < 1e-3
+    safe = np.where(small, 1.0, theta)
+    a = np.where(small, 1 - theta2 / 6 + theta2**2 / 120, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - theta2 / 24 + theta2**2 / 720, (1 - np.cos(safe)) / safe**2)
+    K = np.zeros((phi.shape[0], 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -phi[:, 2], phi[:, 1], -phi[:, 0]
+    K -= K.transpose(0, 2, 1)
+    return np.eye(3) + a[:, None, None] * K + b[:, None, None] * (K @ K)
+
+
+def _reference_errors(got: np.ndarray, want: np.ndarray) -> dict[str, np.ndarray]:
+    """The object reference's pose error (quaternions up to sign) and velocity error, per row."""
+    position = np.abs(got[:, :3] - want[:, :3]).max(axis=1)
+    same = np.abs(got[:, 3:7] - want[:, 3:7]).max(axis=1)
+    flipped = np.abs(got[:, 3:7] + want[:, 3:7]).max(axis=1)
+    pose = np.maximum(position, np.minimum(same, flipped))
+    return {"pose": pose, "velocity": np.abs(got[:, 7:] - want[:, 7:]).max(axis=1)}
+
+
+def _refinements(knots: np.ndarray, estimate: dict[str, np.ndarray]) -> np.ndarray:
+    """Samples halving the intervals beside each knot whose estimate exceeds the tolerance."""
+    bad = np.flatnonzero(estimate["worst"] > 1.0)
+    middles = np.concatenate([(knots[bad - 1] + knots[bad]) // 2, (knots[bad] + knots[bad + 1]) // 2])
+    return np.setdiff1d(middles, knots)
+
+
+def _per_interval(knots: np.ndarray, estimate: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Per field, each interval's bound: the larger estimate of its two end knots."""
+    return {
+        name: np.maximum(values[:-1], values[1:]) * (np.diff(knots) > 1)
+        for name, values in estimate.items()
+        if name != "worst"
+    }
