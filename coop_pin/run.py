@@ -204,11 +204,11 @@ def _run_and_write(
     signals: RunSignals,
 ) -> RunSummary:
     """The run and its folder, inside `stop_on_signals` (signals wait once the loop is over)."""
-    experiment.check_path()  # a path out of reach fails here, before the run and its folder
+    started = time.perf_counter()  # the wall time counts the plan: a run without one makes it
+    plan = experiment.plan()  # a path out of reach fails here, before the run and its folder
     run_id = uuid.uuid4().hex
     described = metadata(experiment)  # before the run: paths resolve against today's directory
-    started = time.perf_counter()
-    result = experiment.run(progress)
+    result = experiment.run(progress, plan)
     signals.defer()  # (the loop did so as it ended)
     wall = time.perf_counter() - started
     names = [r.name for r in experiment.scene.robots]

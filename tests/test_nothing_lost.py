@@ -519,7 +519,7 @@ def test_a_signal_before_the_loop_writes_nothing(tmp_path, monkeypatch, sentinel
     from coop_pin.run import run_experiment
 
     experiment = paper(0.2)
-    monkeypatch.setattr(experiment, "check_path", lambda: os.kill(os.getpid(), signal.SIGTERM))
+    monkeypatch.setattr(experiment, "plan", lambda: os.kill(os.getpid(), signal.SIGTERM))
     with pytest.raises(SignalInterrupt) as stopped:
         run_experiment(experiment, tmp_path / "run")
     assert stopped.value.signum == signal.SIGTERM and stopped.value.written is None

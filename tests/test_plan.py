@@ -13,6 +13,7 @@ from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experi
 from coop_pin.run import run_experiment
 from coop_pin.scene import build_scene, paper_scene
 from coop_pin.scene.spec import MotionSpec
+from coop_pin.simulate import simulate_sampled
 
 
 def test_plan_rows_are_the_desired_signals_of_their_instants():
@@ -69,12 +70,21 @@ def test_a_path_out_of_reach_is_reported_before_the_run(tmp_path):
     assert 0.2 < t < 2.0
     assert experiment.plant.t == 0.0 and not (tmp_path / "run").exists()  # nothing simulated
     with pytest.raises(DesiredPathError) as in_plan:
-        experiment.plan()  # every 1 ms: the same place, to the check's 10 ms step
-    planned = float(re.search(r"t = ([0-9.]+) s", str(in_plan.value)).group(1))
-    assert t - 0.01 <= planned <= t
+        experiment.plan(exact=True)  # every 1 ms: the same place, to the knots' 20 ms step
+    exact = float(re.search(r"t = ([0-9.]+) s", str(in_plan.value)).group(1))
+    assert exact <= t <= exact + 0.02
+
+
+def test_a_run_without_a_plan_reports_a_path_out_of_reach_before_simulating():
+    experiment = out_of_reach_experiment()
+    with pytest.raises(DesiredPathError, match="robot 'robot1': the desired path"):
+        experiment.run()  # it plans first
+    assert experiment.plant.t == 0.0
 
 
 def test_a_path_error_during_a_run_keeps_the_log():
-    result = out_of_reach_experiment().run()  # no check first: the run meets the error itself
+    e = out_of_reach_experiment()  # no plan: the sampled loop meets the error itself
+    c = e.config
+    result = simulate_sampled(e.plant, e.controllers, e.desired, c.duration, c.control_period)
     assert result.status == "failed" and "robot 'robot1'" in result.message
     assert 100 < result.arrays["t"].size < 2001 and np.all(np.isfinite(result.arrays["robot1.q"]))

@@ -24,10 +24,9 @@ from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
-import pinocchio as pin
 
+from .interpolation import hermite_maps, lagrange_weights, sparse_rows, tangent_rotations
 from .signals import DesiredSignals
-from .spline import UNIT_HERMITE, derivative_rows
 from .table import _FIELDS, DesiredTable, _field, object_reference
 
 SPACING = 20  # samples between knots: 20 ms at the 1 ms control period
@@ -167,7 +166,9 @@ class _Builder:
         row = self.desired(t)
         if not self.robots:
             N = self.times.size
-            self.robots = [{f: np.empty((N, *np.shape(_field(d, f)))) for f in _FIELDS} for d in row]
+            self.robots = [
+                {f: np.empty((N, *np.shape(_field(d, f)))) for f in _FIELDS} for d in row
+            ]
             self.table = DesiredTable(self.times, tuple(self.robots), self.reference)
         for columns, d in zip(self.robots, row, strict=True):
             for f in _FIELDS:
@@ -225,28 +226,48 @@ class _Builder:
         return estimate
 
     def _values(self, knots: np.ndarray, queries: _Queries) -> list[dict[str, np.ndarray]]:
-        """Per robot the interpolated fields at the queries; last, {"reference": N x 13}."""
-        t_knots = self.times[knots]
+        """Per robot the interpolated fields at the queries; last, {"reference": n x 13}."""
+        t_knots, M, n = self.times[knots], knots.size, queries.t.size
+        maps = hermite_maps(t_knots, queries.left, queries.right, queries.t)
+        joints = np.hstack(
+            [np.vstack([c[f][knots] for f in ("q", "dq", "ddq")]) for c in self.robots]
+        )
+        hermite = [m @ joints for m in maps]
         weights = lagrange_weights(t_knots[queries.stencil], queries.t)
+        signs = _hemisphere(self.reference[knots, 3:7])
+        vectors = [c[f][knots].reshape(M, -1) for c in self.robots for f in _VECTORS]
+        vectors.append(self.reference[knots].copy())
+        vectors[-1][:, 3:7] *= signs[:, None]
+        stencil = sparse_rows(queries.stencil, weights, M) @ np.hstack(vectors)
         out: list[dict[str, np.ndarray]] = []
-        for columns in self.robots:
-            q, dq, ddq = (columns[name][knots] for name in ("q", "dq", "ddq"))
-            ends = [np.stack([a[queries.left] for a in (q, dq, ddq)], axis=1)]
-            ends.append(np.stack([a[queries.right] for a in (q, dq, ddq)], axis=1))
-            span = (t_knots[queries.left], t_knots[queries.right])
-            values = dict(zip(("q", "dq", "ddq"), hermite(*span, *ends, queries.t), strict=True))
-            for name in _VECTORS:
-                values[name] = np.einsum("nm,nm...->n...", weights, columns[name][knots][queries.stencil])
-            values["rotation"] = _rotations(columns["rotation"][knots], queries, weights)
+        joint_at, vector_at = 0, 0
+        for c in self.robots:
+            width = c["q"].shape[1]
+            values = {
+                f: h[:, joint_at : joint_at + width]
+                for f, h in zip(("q", "dq", "ddq"), hermite, strict=True)
+            }
+            joint_at += width
+            for f in _VECTORS:
+                size = int(np.prod(c[f].shape[1:]))
+                values[f] = stencil[:, vector_at : vector_at + size].reshape(n, *c[f].shape[1:])
+                vector_at += size
+            values["rotation"] = tangent_rotations(
+                c["rotation"][knots], queries.base, queries.stencil, weights
+            )
             out.append(values)
-        reference = self.reference[knots][queries.stencil]
-        base = self.reference[knots][queries.base, 3:7]
-        signs = np.sign(np.einsum("nmk,nk->nm", reference[:, :, 3:7], base))
-        reference[:, :, 3:7] *= np.where(signs == 0, 1.0, signs)[:, :, None]  # one hemisphere
-        interpolated = np.einsum("nm,nmk->nk", weights, reference)
-        interpolated[:, 3:7] /= np.linalg.norm(interpolated[:, 3:7], axis=1, keepdims=True)
-        out.append({"reference": interpolated})
+        reference = stencil[:, vector_at:]
+        reference[:, 3:7] *= (signs[queries.base] / np.linalg.norm(reference[:, 3:7], axis=1))[
+            :, None
+        ]
+        out.append({"reference": reference})
         return out
+
+
+def _hemisphere(quaternions: np.ndarray) -> np.ndarray:
+    """Signs making consecutive quaternions (rows) point the same way (q and -q: one rotation)."""
+    dots = np.einsum("nk,nk->n", quaternions[1:], quaternions[:-1])
+    return np.cumprod(np.r_[1.0, np.where(dots < 0, -1.0, 1.0)])
 
 
 def _piece(
@@ -257,82 +278,6 @@ def _piece(
     lo = at[np.searchsorted(at, first, side="right") - 1]
     hi = at[np.searchsorted(at, last, side="left")]
     return lo, hi
-
-
-def hermite(
-    t_left: np.ndarray, t_right: np.ndarray, start: np.ndarray, end: np.ndarray, t: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Value and two derivatives at t of the quintic with (p, v, a) `start`, `end` (§4.3.1).
-
-    Args:
-        t_left: Each interval's start [s], shape (n,).
-        t_right: Each interval's end [s].
-        start: (p, v, a) at the starts, shape (n, 3, d).
-        end: (p, v, a) at the ends.
-        t: The instants [s], one in each interval.
-    """
-    h = t_right - t_left
-    scale = np.stack([np.ones_like(h), h, h * h], axis=1)[:, :, None]
-    data = np.concatenate([scale * start, scale * end], axis=1)  # `hermite_data`, per row
-    tau = (t - t_left) / h
-    return tuple(  # type: ignore[return-value]
-        np.einsum("nk,nkd->nd", derivative_rows(order, tau) @ UNIT_HERMITE, data)
-        / h[:, None] ** order
-        for order in range(3)
-    )
-
-
-def lagrange_weights(nodes: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Weights w (n, m) with sum_j w_j f(nodes_j) the polynomial through m nodes, at t (n,)."""
-    m = nodes.shape[1]
-    off = ~np.eye(m, dtype=bool)
-    gaps = (nodes[:, :, None] - nodes[:, None, :])[:, off].reshape(-1, m, m - 1)
-    reach = np.broadcast_to((t[:, None] - nodes)[:, None, :], (t.size, m, m))
-    return np.prod(reach[:, off].reshape(-1, m, m - 1) / gaps, axis=2)
-
-
-def _rotations(rotations: np.ndarray, queries: _Queries, weights: np.ndarray) -> np.ndarray:
-    """R_b exp(sum_j w_j log(R_b' R_j)) at each query (R_b its tangent base knot).
-
-    The queries of one base share its stencil (it is a function of the interval or of the knot
-    left out), so the logarithms are taken once per base.
-    """
-    bases, first, inverse = np.unique(queries.base, return_index=True, return_inverse=True)
-    relative = np.einsum("bji,bmjk->bmik", rotations[bases], rotations[queries.stencil[first]])
-    tangents = log3(relative.reshape(-1, 3, 3)).reshape(bases.size, _STENCIL, 3)
-    phi = np.einsum("nm,nmk->nk", weights, tangents[inverse])
-    return np.einsum("nij,njk->nik", rotations[queries.base], exp3(phi))
-
-
-def log3(rotations: np.ndarray) -> np.ndarray:
-    """The rotation vector [rad] of each rotation (n, 3, 3); Pinocchio's `log3` near pi."""
-    skew = 0.5 * np.stack(
-        [rotations[:, 2, 1] - rotations[:, 1, 2], rotations[:, 0, 2] - rotations[:, 2, 0],
-         rotations[:, 1, 0] - rotations[:, 0, 1]], axis=1,
-    )  # fmt: skip
-    sine = np.linalg.norm(skew, axis=1)
-    cosine = 0.5 * (np.einsum("nii->n", rotations) - 1.0)
-    theta = np.arctan2(sine, cosine)
-    small = sine < 1e-8
-    ratio = np.where(small, 1.0 + theta**2 / 6, theta / np.where(small, 1.0, sine))
-    out = ratio[:, None] * skew
-    for k in np.flatnonzero(theta > 3.0):  # the axis from the skew part degrades near pi
-        out[k] = pin.log3(rotations[k])
-    return out
-
-
-def exp3(phi: np.ndarray) -> np.ndarray:
-    """Rodrigues' formula, one rotation per row of phi (n, 3) [rad]; series near 0."""
-    theta2 = np.einsum("nk,nk->n", phi, phi)
-    theta = np.sqrt(theta2)
-    small = theta < 1e-3
-    safe = np.where(small, 1.0, theta)
-    a = np.where(small, 1 - theta2 / 6 + theta2**2 / 120, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - theta2 / 24 + theta2**2 / 720, (1 - np.cos(safe)) / safe**2)
-    K = np.zeros((phi.shape[0], 3, 3))
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -phi[:, 2], phi[:, 1], -phi[:, 0]
-    K -= K.transpose(0, 2, 1)
-    return np.eye(3) + a[:, None, None] * K + b[:, None, None] * (K @ K)
 
 
 def _reference_errors(got: np.ndarray, want: np.ndarray) -> dict[str, np.ndarray]:
@@ -347,7 +292,9 @@ def _reference_errors(got: np.ndarray, want: np.ndarray) -> dict[str, np.ndarray
 def _refinements(knots: np.ndarray, estimate: dict[str, np.ndarray]) -> np.ndarray:
     """Samples halving the intervals beside each knot whose estimate exceeds the tolerance."""
     bad = np.flatnonzero(estimate["worst"] > 1.0)
-    middles = np.concatenate([(knots[bad - 1] + knots[bad]) // 2, (knots[bad] + knots[bad + 1]) // 2])
+    middles = np.concatenate(
+        [(knots[bad - 1] + knots[bad]) // 2, (knots[bad] + knots[bad + 1]) // 2]
+    )
     return np.setdiff1d(middles, knots)
 
 

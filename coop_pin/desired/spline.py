@@ -65,7 +65,9 @@ UNIT_HERMITE = hermite_matrix(1.0)
 def derivative_rows(order: int, s: np.ndarray) -> np.ndarray:
     """`derivative_row` at each of the points s, one row per point, shape (len(s), 6)."""
     exponents = np.maximum(np.arange(6) - order, 0)
-    weights = [math.factorial(j) / math.factorial(j - order) if j >= order else 0.0 for j in range(6)]
+    weights = [
+        math.factorial(j) / math.factorial(j - order) if j >= order else 0.0 for j in range(6)
+    ]
     return np.asarray(s, dtype=float)[:, None] ** exponents * np.array(weights)
 
 

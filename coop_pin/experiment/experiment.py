@@ -9,6 +9,7 @@ import numpy as np
 
 from ..control.decentralized import DecentralizedController
 from ..desired.signals import DesiredSignals
+from ..desired.knots import knot_plan
 from ..desired.table import DesiredTable, tabulate
 from ..exceptions import CoopPinError
 from ..interfaces import Controller
@@ -49,42 +50,43 @@ class Experiment:
         """The controllers that are the paper's law (all of them, unless some were replaced)."""
         return [c for c in self.controllers if isinstance(c, DecentralizedController)]
 
-    def plan(self) -> DesiredTable:
-        """The desired signals at every sample instant of a sampled run (`tabulate`).
+    def plan(self, exact: bool = False) -> DesiredTable:
+        """The desired signals at every sample instant of a sampled run (theory §4.9).
 
-        Raises `DesiredPathError` (robot and time) before any simulation when the path leaves a
-        workspace; the plan can be passed to `run` of this or any experiment with the same scene,
-        motion, start time and control period (a sweep over gains or uncertainty).
+        Exact at knots 20 ms apart (and at the motion's breakpoints), interpolated between them
+        with the error checked (`knot_plan`); `exact` solves every sample (`tabulate`). Raises
+        `DesiredPathError` (robot and time) before any simulation when the path leaves a
+        workspace or passes a singularity. The plan can be passed to `run` of this or any
+        experiment with the same scene, motion, start time and control period (a sweep over
+        gains or uncertainty). The desired signals are left warm-started at the first sample.
         """
         c = self.config
         samples = int(round(c.duration / c.control_period)) + 1
-        return tabulate(self.desired, self.plant.t + c.control_period * np.arange(samples))
-
-    def check_path(self, step: float = 0.01) -> None:
-        """Walk the desired path every `step` [s] on a fresh copy of the desired signals.
-
-        Raises `DesiredPathError` (robot and time) when it leaves a workspace or passes a
-        singularity: the cheap check before a long run (the run itself evaluates every sample).
-        """
-        probe = self.desired.fresh()
-        for t in np.arange(0.0, self.config.duration + 0.5 * step, step):
-            probe(self.plant.t + float(t))
+        times = self.plant.t + c.control_period * np.arange(samples)
+        table = tabulate(self.desired, times) if exact else knot_plan(self.desired, times).table
+        self.desired.resume(float(times[0]), table.row(0))
+        return table
 
     def run(
         self, progress: Callable[[float], None] | None = None, plan: DesiredTable | None = None
     ) -> RunResult:
-        """Simulate for `config.duration` in the configured loop (`plan`: sampled loop only).
+        """Simulate for `config.duration` in the configured loop.
 
-        An experiment runs once (its plant and controllers move on): build a new one to run
-        again. The log gets each robot's s, r and V (`coop_pin.metrics.add_law_signals`).
+        The sampled loop reads the desired signals from `plan`, made first by `plan()` when none
+        is given (a path out of reach raises `DesiredPathError` then, before any simulation);
+        the continuous loop evaluates them at its own instants and ignores `plan`. An experiment
+        runs once (its plant and controllers move on): build a new one to run again. The log
+        gets each robot's s, r and V (`coop_pin.metrics.add_law_signals`).
         """
         if self._ran:
             raise ExperimentFinished(
                 "this experiment has already run (its plant and controllers have moved on); "
                 "build a new one, e.g. scene_experiment(scene, config), to run again"
             )
-        self._ran = True
         c = self.config
+        if plan is None and c.loop == "sampled":
+            plan = self.plan()
+        self._ran = True
         laws = self.laws()
         if c.loop == "continuous":
             if not isinstance(self.plant, Plant) or len(laws) != len(self.controllers):
