@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..control.decentralized import DecentralizedController
-from ..desired.signals import DesiredSignals
 from ..desired.knots import knot_plan
+from ..desired.signals import DesiredSignals
 from ..desired.table import DesiredTable, tabulate
 from ..exceptions import CoopPinError
 from ..interfaces import Controller
