@@ -200,19 +200,25 @@ def closed_loop_floor(experiment, inner: int) -> float:
 
 
 def _loop_timing(build: Callable[[float], object], seconds: float, inner: int):
-    """(planning per sample, loop step with the plan, floor) [s] of the experiment of `build`."""
+    """(fast plan per sample, exact plan per sample, loop step with the plan, floor) [s].
+
+    The exact plan (every sample solved, `plan(exact=True)`) is timed first, then the plan from
+    knots (`plan()`, what a run uses) on the same experiment; the run uses the latter.
+    """
     experiment = build(seconds)
     floor = closed_loop_floor(experiment, inner)
     steps = round(seconds / experiment.config.control_period)
-    start = time.perf_counter()
-    plan = experiment.plan()
-    planning = (time.perf_counter() - start) / (steps + 1)
+    planning = []
+    for exact in (True, False):
+        start = time.perf_counter()
+        plan = experiment.plan(exact=exact)
+        planning.append((time.perf_counter() - start) / (steps + 1))
     start = time.perf_counter()
     result = experiment.run(plan=plan)
     loop = (time.perf_counter() - start) / steps
     if result.status != "completed":
         raise RuntimeError(f"benchmark run did not complete: {result.message}")
-    return planning, loop, floor
+    return planning[1], planning[0], loop, floor
 
 
 def closed_loop_rows(seconds: float, inner: int) -> list[dict]:
@@ -222,7 +228,7 @@ def closed_loop_rows(seconds: float, inner: int) -> list[dict]:
         ("paper", lambda s: paper_experiment(ExperimentConfig(duration=s)), 10.0),
         ("panda_pair", _panda_experiment, 5.0),
     ):
-        planning, loop, floor = _loop_timing(build, seconds, inner)
+        planning, exact, loop, floor = _loop_timing(build, seconds, inner)
         rows.append(
             _row(
                 f"{name}: closed-loop step at 1 ms (controllers, RK4 plant, sensors, log)",
@@ -233,10 +239,12 @@ def closed_loop_rows(seconds: float, inner: int) -> list[dict]:
         )
         rows.append(
             _row(
-                f"{name}: desired signals per sample (the plan, made once per run or sweep)",
+                f"{name}: desired signals per sample (the plan from knots, made once per run "
+                "or sweep)",
                 planning,
-                float("nan"),
-                f"whole run, plan included: real-time factor {1e-3 / (loop + planning):.2f}x",
+                exact,
+                f"floor: the exact plan (every sample solved); target <= 10 us; whole run, plan "
+                f"included: real-time factor {1e-3 / (loop + planning):.2f}x",
             )
         )
     return rows
@@ -254,7 +262,7 @@ def scaling_rows(seconds: float, inner: int) -> list[dict]:
             def build(s: float, scene=scene):
                 return scene_experiment(scene, ExperimentConfig(duration=s))
 
-            _, loop, floor = _loop_timing(build, seconds, inner)
+            _, _, loop, floor = _loop_timing(build, seconds, inner)
             note = f"{loop / m * 1e6:.1f} us per robot (target: linear in m)"
             rows.append(_row(f"ring of {m} arms: closed-loop step at 1 ms", loop, floor, note))
     return rows

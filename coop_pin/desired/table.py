@@ -1,9 +1,11 @@
-"""The desired signals on the control grid, computed once before a run (the plan).
+"""The desired signals on the control grid, computed once before a run (the plan), exactly.
 
 The desired signals depend on time only (theory §4.3-4.5), so a sampled run evaluates them at
 every sample instant before it starts: a desired path that leaves a workspace or passes a
 singularity is reported before any simulation, and the closed loop reads one row per sample. The
 same plan serves every run of a sweep that shares the scene, the motion and the control period.
+`tabulate` solves every instant; `knots.knot_plan` (what a run uses) solves knots and
+interpolates between them, with a checked error (theory §4.9); both give a `DesiredTable`.
 """
 
 from __future__ import annotations
