@@ -101,6 +101,7 @@ _LAZY: dict[str, tuple[str, str]] = {
     "example_robot_names": (".robots", "example_robot_names"),
     "find_posture": (".postures", "find_posture"),
     "initial_state": (".desired.motion", "initial_state"),
+    "knot_plan": (".desired.knots", "knot_plan"),
     "load_robot": (".robots", "load_robot"),
     "load_scene_spec": (".scene", "load_scene_spec"),
     "load_scene_toml": (".scene", "load_scene_toml"),
@@ -120,6 +121,7 @@ if TYPE_CHECKING:  # the same names, for type checkers
     from .control.factory import ControllerConfig, make_controllers, make_pd_controllers
     from .control.gains import Gains
     from .control.policies import InertiaScaledGains, PaperGains
+    from .desired.knots import knot_plan
     from .desired.motion import desired_signals, initial_state
     from .desired.signals import DesiredSignals
     from .experiment import (
@@ -241,6 +243,7 @@ __all__ = [
     "example_robot_names",
     "find_posture",
     "initial_state",
+    "knot_plan",
     "load_robot",
     "load_scene_spec",
     "load_scene_toml",

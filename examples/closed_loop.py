@@ -21,12 +21,16 @@ def closed_loop(duration: float = 6.0, period: float = 1e-3) -> dict[str, np.nda
     controllers = cp.make_controllers(scene, cp.ControllerConfig.for_scene(scene), q0)
     plant = cp.Plant(scene)  # RK4, 1 ms steps
     plant.reset(q0, v0)
+    samples = round(duration / period) + 1
+    # each robot's q_d, p_d, lambda_d ... at every sample, before the loop: solved at knots 20 ms
+    # apart and interpolated between them, the error checked (theory §4.9), as `coop-pin run` does
+    plan = cp.knot_plan(desired, period * np.arange(samples)).table
     log: dict[str, list] = {"t": [], "pose": [], "pose_d": [], "tau": []}
     steps = round(period / plant.dt)
-    for k in range(round(duration / period) + 1):
+    for k in range(samples):
         t = k * period
         readings = plant.measure()  # encoders and wrist wrenches now, old torques still held
-        wanted = desired(t)  # each robot's q_d, p_d, lambda_d ... at t
+        wanted = plan.row(k)  # the desired signals at t
         torques = [
             c.update(m.q, m.wrench_in_world, d, t=m.t)  # [N m]
             for c, m, d in zip(controllers, readings, wanted, strict=True)
