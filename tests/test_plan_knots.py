@@ -220,3 +220,23 @@ def test_the_paper_runs_metrics_on_the_fast_plan_are_the_exact_plans():
     for robot in ("robot1", "robot2"):  # the closed loop's joints move by less than 1e-10 rad
         difference = np.abs(fast_arrays[f"{robot}.q"] - exact_arrays[f"{robot}.q"]).max()
         assert difference < 1e-10, difference
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        ({"spacing": 0}, "spacing: must be an integer >= 1, got 0"),
+        ({"tolerance": 0.0}, "tolerance: must be > 0 [rad], got 0.0"),
+        ({"times": [0.0, 0.002, 0.001]}, "times: must increase strictly [s]"),
+        ({"times": []}, "times: must be one or more finite instants [s]"),
+    ],
+)
+def test_bad_plan_settings_are_named_before_any_evaluation(arguments, message):
+    from coop_pin.exceptions import InvalidValue
+
+    experiment = paper_experiment(ExperimentConfig(duration=0.01))
+    settings = {"times": np.arange(11) * 1e-3} | arguments
+    times = settings.pop("times")
+    with pytest.raises(InvalidValue) as error:
+        knot_plan(experiment.desired, times, **settings)
+    assert str(error.value) == message

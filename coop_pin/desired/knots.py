@@ -25,14 +25,17 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..exceptions import InvalidValue
+from ..validation import bounded, integer
 from .interpolation import hermite_maps, lagrange_weights, sparse_rows, tangent_rotations
 from .signals import DesiredSignals
 from .table import _FIELDS, DesiredTable, _field, object_reference
 
 SPACING = 20  # samples between knots: 20 ms at the 1 ms control period
 TOLERANCE = 1e-10  # [rad] on q; every field's tolerance is this times its _SCALES entry
-# per field, its tolerance over q's (in its units, [m], [N], [rad/s], ...); a derivative of order
-# r errs by h^(6 - r) and is allowed 1/h^r more, h ~ 20 ms rounded up
+# per field, its tolerance over q's, in its units ([m], [N], [rad/s], ...): the error of a
+# derivative of order r is about c_r / h^r times its value's (c_1 = 3.4, c_2 = 24: theory §4.9),
+# 170 and 6e4 at h = 20 ms, rounded up to a power of ten; the others alike, from measured errors
 _SCALES = {
     "q": 1.0, "dq": 1e3, "ddq": 1e5, "translation": 10.0, "rotation": 10.0, "dp": 1e2,
     "ddp": 1e4, "force": 1e3, "wrench": 1e3, "pose": 10.0, "velocity": 1e2,
@@ -56,9 +59,9 @@ class KnotPlan(NamedTuple):
     Attributes:
         table: The desired signals at every sample (exact at the knots).
         knots: Sample indices of the knots, increasing.
-        error_estimate: Per field (`_SCALES`' names), per interval between knots, the largest
-            leave-one-out error of its interior end knots: a bound on the interval's error
-            (0 where the interval has no sample between its knots).
+        error_estimate: Per field (`_SCALES`' names), per interval between knots, the bound on
+            its error from the leave-one-out errors at its interior end knots (`_SHRINK`; 0
+            where the interval has no sample between its knots).
     """
 
     table: DesiredTable
@@ -86,13 +89,17 @@ def knot_plan(
         tolerance: Error allowed on q [rad] (the other fields' by `_SCALES`).
 
     Raises:
+        InvalidValue: Instants that are not finite and increasing, a spacing below 1 or a
+            tolerance <= 0 (before any evaluation).
         DesiredPathError: The path leaves a robot's workspace or passes a singularity: the robot
             and the first knot where it does (at most `spacing` samples after the first sample
             that does), before any simulation.
     """
-    times = np.asarray(times, dtype=float)
+    times = _checked_times(times)
+    spacing = integer(spacing, "spacing", at_least=1)
+    tolerance = bounded(tolerance, "tolerance", above=0.0, unit="rad")
     builder = _Builder(desired, times)
-    knots, bounds = initial_knots(times, breakpoints(desired.trajectory), max(1, int(spacing)))
+    knots, bounds = initial_knots(times, breakpoints(desired.trajectory), spacing)
     for k in knots:
         builder.evaluate(int(k))
     while True:
@@ -105,6 +112,16 @@ def knot_plan(
         knots = np.union1d(knots, added)
     builder.interpolate(knots, bounds)
     return KnotPlan(builder.table, knots, _per_interval(knots, estimate))
+
+
+def _checked_times(times: Sequence[float] | np.ndarray) -> np.ndarray:
+    """The instants as an array; `InvalidValue` unless one or more, finite, increasing."""
+    array = np.asarray(times, dtype=float)
+    if array.ndim != 1 or not array.size or not np.all(np.isfinite(array)):
+        raise InvalidValue("times", "must be one or more finite instants [s]")
+    if np.any(np.diff(array) <= 0):
+        raise InvalidValue("times", "must increase strictly [s]")
+    return array
 
 
 def initial_knots(
