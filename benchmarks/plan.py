@@ -51,11 +51,12 @@ def measure(name: str, experiment, spacing: int, tolerance: float) -> None:
     """Print one scene's costs and errors."""
     c = experiment.config
     times = experiment.plant.t + c.control_period * np.arange(round(c.duration / 1e-3) + 1)
+    exact_desired, fast_desired = experiment.desired.fresh(), experiment.desired.fresh()
     start = time.perf_counter()
-    exact = tabulate(experiment.desired.fresh(), times)
+    exact = tabulate(exact_desired, times)
     exact_s = (time.perf_counter() - start) / times.size
     start = time.perf_counter()
-    fast = knot_plan(experiment.desired.fresh(), times, spacing, tolerance)
+    fast = knot_plan(fast_desired, times, spacing, tolerance)
     fast_s = (time.perf_counter() - start) / times.size
     print(
         f"\n{name}: {times.size} samples, {fast.knots.size} knots; per sample: exact "

@@ -42,8 +42,8 @@ _SCALES = {
 }  # fmt: skip
 # the leave-one-out error over the bound it gives: the ratio of the errors at twice the spacing
 # and at the spacing (Hermite: 2^(6 - r); six-knot quintic: 7 to 10) over a safety factor of 4
-# (Hermite) or 2 (six-knot quintic) (theory §4.9)
-_SHRINK = {"q": 16.0, "dq": 8.0, "ddq": 4.0}
+# (Hermite) or 2 to 3 (six-knot quintic) (theory §4.9); dq's bound comes from q's, below
+_SHRINK = {"q": 16.0, "ddq": 4.0}
 _SHRINK_STENCIL = 3.0
 # the Hermite error is f^(6)/720 (t - t_k)^3 (t - t_k+1)^3: its slope vanishes mid-interval, where
 # the knot left out sits, so dq's bound comes from q's: max|w'| / max|w| = 3.435 / h
@@ -212,35 +212,39 @@ class _Builder:
     ) -> dict[str, np.ndarray]:
         """Per field, the error bound [its units] beside each knot from its leave-one-out error.
 
-        The knot as predicted without it, over `_SHRINK` (0 at the bounds); also "worst": the
-        largest bound over its field's tolerance (`_SCALES`).
+        The knot's error as predicted without it, over `_SHRINK` (0 at the bounds and where
+        no sample is beside the knot); also "worst": the largest bound over its field's
+        tolerance (`_SCALES`).
         """
-        M = knots.size
-        estimate = {name: np.zeros(M) for name in (*_SCALES, "worst")}
-        inner = np.setdiff1d(np.arange(1, M - 1), np.searchsorted(knots, bounds))
+        estimate = {name: np.zeros(knots.size) for name in (*_SCALES, "worst")}
+        inner = np.setdiff1d(np.arange(1, knots.size - 1), np.searchsorted(knots, bounds))
         inner = inner[knots[inner + 1] - knots[inner - 1] > 2]  # an interval holds a sample
-        if not inner.size:
-            return estimate
+        if inner.size:
+            for name, error in self._prediction_errors(knots, bounds, inner).items():
+                estimate[name][inner] = error / _SHRINK.get(name, _SHRINK_STENCIL)
+            t = self.times[knots]
+            h = np.minimum(t[inner] - t[inner - 1], t[inner + 1] - t[inner])
+            estimate["dq"][inner] = _SLOPE_OVER_VALUE / h * estimate["q"][inner]
+        estimate["worst"] = np.max([estimate[n] / _SCALES[n] for n in _SCALES], axis=0) / tolerance
+        return estimate
+
+    def _prediction_errors(
+        self, knots: np.ndarray, bounds: np.ndarray, inner: np.ndarray
+    ) -> dict[str, np.ndarray]:
+        """Per field, each inner knot's error when interpolated from the knots around it."""
         lo, hi = _piece(knots, bounds, inner, inner)
         start = np.clip(inner - 3, lo, hi - _STENCIL)
         seven = start[:, None] + np.arange(_STENCIL + 1)
         stencil = seven[seven != inner[:, None]].reshape(inner.size, _STENCIL)
-        queries = _Queries(self.times[knots[inner]], inner - 1, inner + 1, stencil, inner - 1)
-        values = self._values(knots, queries)
         rows = knots[inner]
+        queries = _Queries(self.times[rows], inner - 1, inner + 1, stencil, inner - 1)
+        values = self._values(knots, queries)
+        errors = _reference_errors(values[-1]["reference"], self.reference[rows])
         for i, columns in enumerate(self.robots):
             for name, array in values[i].items():
                 error = np.abs(array - columns[name][rows]).reshape(rows.size, -1).max(axis=1)
-                estimate[name][inner] = np.maximum(estimate[name][inner], error)
-        for name, error in _reference_errors(values[-1]["reference"], self.reference[rows]).items():
-            estimate[name][inner] = error
-        for name in _SCALES:
-            estimate[name] /= _SHRINK.get(name, _SHRINK_STENCIL)
-        t = self.times[knots]
-        h = np.minimum(t[inner] - t[inner - 1], t[inner + 1] - t[inner])
-        estimate["dq"][inner] = _SLOPE_OVER_VALUE / h * estimate["q"][inner]
-        estimate["worst"] = np.max([estimate[n] / _SCALES[n] for n in _SCALES], axis=0) / tolerance
-        return estimate
+                errors[name] = np.maximum(errors.get(name, 0.0), error)
+        return errors
 
     def _values(self, knots: np.ndarray, queries: _Queries) -> list[dict[str, np.ndarray]]:
         """Per robot the interpolated fields at the queries; last, {"reference": n x 13}."""
