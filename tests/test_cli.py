@@ -1,6 +1,7 @@
 """The command line and the run folder's file contract."""
 
 import json
+import re
 
 import numpy as np
 
@@ -100,10 +101,17 @@ def test_ctrl_c_stops_the_run_and_keeps_the_log(tmp_path):
         "--out",
         str(out),
     ]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)  # imports, model loading, then about a second of simulation
-    process.send_signal(signal.SIGINT)
-    stdout, _ = process.communicate(timeout=120)
+    progress = tmp_path / "progress.txt"  # the progress line on stderr: "... t = 0.512 / ..."
+    with progress.open("w") as err:
+        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=err, text=True)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and process.poll() is None:  # a second into the loop
+            reached = [float(t) for t in re.findall(r"t = +([0-9.]+) /", progress.read_text())]
+            if reached and max(reached) >= 1.0:
+                break
+            time.sleep(0.05)
+        process.send_signal(signal.SIGINT)
+        stdout, _ = process.communicate(timeout=120)
     assert process.returncode == 1
     assert "run interrupted: interrupted by the user at t = " in stdout
     meta = json.loads((out / "metadata.json").read_text())
