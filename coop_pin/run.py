@@ -23,6 +23,7 @@ import numpy as np
 
 from ._version import __version__
 from .control.decentralized import DecentralizedController
+from .desired import knots
 from .exceptions import OutputPathError, OutputWriteError
 from .experiment import Experiment
 from .interrupts import RunSignals, stop_on_signals
@@ -111,6 +112,13 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         "gain_overrides": {k: np.asarray(v).tolist() for k, v in config.gains.items()},
         "adaptation_gain_scale": config.adaptation_gain_scale,
         "seed": config.plant.sensors.seed,
+        # how the sampled loop's desired signals were made (theory §4.9); the continuous loop
+        # evaluates them at its own instants
+        "plan": (
+            {"method": "knots", "spacing_samples": knots.SPACING, "tolerance_q": knots.TOLERANCE}
+            if config.loop == "sampled"
+            else {"method": "exact, at each instant"}
+        ),
     }
 
 
@@ -206,11 +214,13 @@ def _run_and_write(
     """The run and its folder, inside `stop_on_signals` (signals wait once the loop is over)."""
     started = time.perf_counter()  # the wall time counts the plan: a run without one makes it
     plan = experiment.plan()  # a path out of reach fails here, before the run and its folder
+    planned = time.perf_counter()
     run_id = uuid.uuid4().hex
     described = metadata(experiment)  # before the run: paths resolve against today's directory
     result = experiment.run(progress, plan)
     signals.defer()  # (the loop did so as it ended)
     wall = time.perf_counter() - started
+    plan_time = planned - started
     names = [r.name for r in experiment.scene.robots]
     samples = int(result.arrays["t"].size)
     robots = experiment.scene.robots
@@ -223,7 +233,8 @@ def _run_and_write(
         "run_id": run_id,
         "status": result.status,
         "message": message,
-        "wall_time": wall,
+        "wall_time": wall,  # [s]: the plan's and the loop's
+        "plan_time": plan_time,
         "samples": samples,
     }
     files = _RunFiles(run_id, result.arrays, meta, metrics, names if plots else [])
