@@ -293,6 +293,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the benchmarks; print the tables; write benchmarks/results.json."""
     import work_precision
     from commands import command_rows, command_table, machine, machine_line
+    from stages import stage_table, stage_times
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer iterations and rounds")
@@ -304,6 +305,9 @@ def main(argv: list[str] | None = None) -> int:
     print(machine_line(host), flush=True)
     commands = command_rows(args.rounds or (2 if args.quick else 5))
     print(command_table(commands), flush=True)
+    stages = stage_times(1 if args.quick else 3)
+    print("\nwhere a whole run's time goes (python benchmarks/stages.py):")
+    print(stage_table(stages), flush=True)
     paper = build_scene(paper_scene())
     paper_state = consistent_state(
         paper, object_configuration(paper, (1.25, 1.0, 0.0), (0, 0, 0)), np.zeros(3)
@@ -346,6 +350,7 @@ def main(argv: list[str] | None = None) -> int:
     document = {
         "machine": host,
         "commands": commands,
+        "stages": stages,
         "steps": rows,
         "work_precision": work_precision.as_json(plants, references, duration),
     }
