@@ -242,9 +242,10 @@ def closed_loop_rows(seconds: float, inner: int) -> list[dict]:
                 f"{name}: desired signals per sample (the plan from knots, made once per run "
                 "or sweep)",
                 planning,
-                exact,
-                f"floor: the exact plan (every sample solved); target <= 10 us; whole run, plan "
-                f"included: real-time factor {1e-3 / (loop + planning):.2f}x",
+                float("nan"),
+                f"the exact plan (every sample solved) {exact * 1e6:.1f} us in the same run: "
+                f"{planning / exact:.2f}x; target <= 10 us; loop and plan in process: "
+                f"{1e-3 / (loop + planning):.2f}x real time",
             )
         )
     return rows
