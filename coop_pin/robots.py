@@ -33,8 +33,34 @@ Geometry = tuple[pin.GeometryModel, pin.GeometryModel]
 _SINGULAR_MASS = 1e-10  # smallest eigenvalue of M below this times the largest: singular
 
 
+class GeometryOnFirstUse:
+    """`visual_model` and `collision_model`, built by `build_geometry()` when first read.
+
+    A simulation needs no mesh: loading a Panda's takes 0.44 s, its model alone 0.5 ms. The
+    viewer, the playback and `coop-pin check` read the geometry; a run does not.
+    """
+
+    def build_geometry(self) -> Geometry:
+        """The (visual, collision) geometry; called once."""
+        raise NotImplementedError
+
+    @cached_property
+    def _geometry(self) -> Geometry:
+        return self.build_geometry()
+
+    @property
+    def visual_model(self) -> pin.GeometryModel:
+        """Visual geometry (for the viewer), loaded on first use."""
+        return self._geometry[0]
+
+    @property
+    def collision_model(self) -> pin.GeometryModel:
+        """Collision geometry, loaded with the visual geometry on first use."""
+        return self._geometry[1]
+
+
 @dataclass(frozen=True, eq=False)
-class RobotModel:
+class RobotModel(GeometryOnFirstUse):
     """A robot ready to be simulated or controlled.
 
     Attributes:
@@ -58,22 +84,9 @@ class RobotModel:
     reference_posture: np.ndarray
     load_geometry: Callable[[], Geometry] = field(repr=False)
 
-    @cached_property
-    def _geometry(self) -> Geometry:
+    def build_geometry(self) -> Geometry:
+        """The robot's geometry, as `load_robot` placed the model (`GeometryOnFirstUse`)."""
         return self.load_geometry()
-
-    @property
-    def visual_model(self) -> pin.GeometryModel:
-        """Visual geometry (for the viewer), loaded on first use: a simulation needs none.
-
-        Loading a Panda's meshes takes 0.44 s; its model alone 0.5 ms.
-        """
-        return self._geometry[0]
-
-    @property
-    def collision_model(self) -> pin.GeometryModel:
-        """Collision geometry, loaded with the visual geometry on first use."""
-        return self._geometry[1]
 
     @property
     def grasp_frame(self) -> str:
@@ -289,7 +302,7 @@ def _build_model(urdf_path: Path) -> tuple[pin.Model, str | None]:
     return model, xml
 
 
-def build_geometry(
+def parse_geometry(
     model: pin.Model, urdf_path: Path, xml: str | None, dirs: Sequence[Path]
 ) -> Geometry:
     """The (visual, collision) geometry of the URDF for `model` as the parser built it."""
@@ -329,7 +342,7 @@ class _RobotGeometry:
 
     def __call__(self) -> Geometry:
         raw, xml = _build_model(self.urdf_path)
-        visual, collision = build_geometry(raw, self.urdf_path, xml, self.dirs)
+        visual, collision = parse_geometry(raw, self.urdf_path, xml, self.dirs)
         _, (visual, collision), _ = _lock_joints(
             raw, [visual, collision], self.locked_joints, self.q_reference, str(self.urdf_path)
         )

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +17,14 @@ import pinocchio as pin
 from .. import urdf_checks
 from ..exceptions import FrameNotFound, SceneError
 from ..resources import urdf_dir
-from ..robots import Geometry, RobotModel, build_geometry, load_robot, prefix_geometry_names
+from ..robots import (
+    Geometry,
+    GeometryOnFirstUse,
+    RobotModel,
+    load_robot,
+    parse_geometry,
+    prefix_geometry_names,
+)
 from ..validation import is_list, reported_as
 from .spec import (
     GRASP_TYPES,
@@ -45,7 +51,7 @@ _TASK_AXES = {
 
 
 @dataclass(frozen=True, eq=False)
-class ObjectModel:
+class ObjectModel(GeometryOnFirstUse):
     """The held object on its root joint (planar or free-flyer), names prefixed `"object/"`.
 
     Its geometry (`visual_model`, `collision_model`) is loaded when first read, by
@@ -58,19 +64,9 @@ class ObjectModel:
     name: str
     load_geometry: Callable[[], Geometry] = field(repr=False)
 
-    @cached_property
-    def _geometry(self) -> Geometry:
+    def build_geometry(self) -> Geometry:
+        """The object's geometry (`GeometryOnFirstUse`)."""
         return self.load_geometry()
-
-    @property
-    def visual_model(self) -> pin.GeometryModel:
-        """Visual geometry (for the viewer), loaded on first use."""
-        return self._geometry[0]
-
-    @property
-    def collision_model(self) -> pin.GeometryModel:
-        """Collision geometry, loaded on first use."""
-        return self._geometry[1]
 
     def frame_id(self, frame: str) -> int:
         """Index of an (unprefixed) object frame; raises `FrameNotFound`."""
@@ -103,7 +99,7 @@ class Grasp:
 
 
 @dataclass(frozen=True, eq=False)
-class Scene:
+class Scene(GeometryOnFirstUse):
     """A built scene: the models every other part of the package works from.
 
     Attributes:
@@ -133,19 +129,9 @@ class Scene:
         """Whether the object moves in the world x-y plane (planar root joint)."""
         return self.object.root_joint == "planar"
 
-    @cached_property
-    def _geometry(self) -> Geometry:
+    def build_geometry(self) -> Geometry:
+        """Every part's geometry, appended as `model` is (`GeometryOnFirstUse`)."""
         return _combined_geometry(self.robots, self.object)
-
-    @property
-    def visual_model(self) -> pin.GeometryModel:
-        """Combined visual geometry (for the viewer), loaded on first use: a run needs none."""
-        return self._geometry[0]
-
-    @property
-    def collision_model(self) -> pin.GeometryModel:
-        """Combined collision geometry, loaded on first use."""
-        return self._geometry[1]
 
 
 def resolve_source(source: str, base_dir: Path | None = None) -> str:
@@ -258,7 +244,7 @@ def load_object(spec: ObjectSpec, gravity: tuple[float, float, float]) -> Object
 
     def load_geometry() -> Geometry:
         """The geometry, built for a fresh model (the parser's frame names), names prefixed."""
-        geometry = build_geometry(urdf_checks.call_urdf_parser(path, build), path, None, dirs)
+        geometry = parse_geometry(urdf_checks.call_urdf_parser(path, build), path, None, dirs)
         prefix_geometry_names(geometry, prefix)
         return geometry
 
