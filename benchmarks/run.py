@@ -294,6 +294,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run the benchmarks; print the tables; write benchmarks/results.json."""
     import work_precision
     from commands import command_rows, command_table, machine, machine_line
+    from loop_parts import part_medians, parts_table
     from stages import stage_table, stage_times
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -309,6 +310,9 @@ def main(argv: list[str] | None = None) -> int:
     stages = stage_times(1 if args.quick else 3)
     print("\nwhere a whole run's time goes (python benchmarks/stages.py):")
     print(stage_table(stages), flush=True)
+    parts = part_medians(0.5 if args.quick else 3.0)
+    print("\nwhere a loop sample's time goes (python benchmarks/loop_parts.py):")
+    print(parts_table(parts), flush=True)
     paper = build_scene(paper_scene())
     paper_state = consistent_state(
         paper, object_configuration(paper, (1.25, 1.0, 0.0), (0, 0, 0)), np.zeros(3)
@@ -352,6 +356,7 @@ def main(argv: list[str] | None = None) -> int:
         "machine": host,
         "commands": commands,
         "stages": stages,
+        "loop_parts_s": parts,
         "steps": rows,
         "work_precision": work_precision.as_json(plants, references, duration),
     }

@@ -1,0 +1,89 @@
+"""The parts of one closed-loop sample, timed in place: where the loop's time goes.
+
+`python benchmarks/loop_parts.py [--seconds S]`. The paper scene's sampled loop is written out
+(as `simulate_sampled` runs it: measure, ground truth, the plan's row, the two controller
+updates, the torques held, the controllers' log values, the plant's steps) and each part is
+timed at every sample; the table gives each part's median over the samples. A run of the same
+experiment through `Experiment.run` (which adds the log row, the divergence check and the
+loop's bookkeeping) is timed beside it; the difference is the rest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from coop_pin.experiment import ExperimentConfig, paper_experiment
+
+PARTS = (
+    "sensors (plant.measure)",
+    "ground truth for the log",
+    "the plan's row",
+    "two controller updates",
+    "torques held (set_torques)",
+    "controllers' log values",
+    "plant step (RK4)",
+)
+
+
+def part_medians(seconds: float = 3.0) -> dict[str, float]:
+    """Median time of each part of a sample [s], and the rest of a sample of `Experiment.run`."""
+    experiment = paper_experiment(ExperimentConfig(duration=seconds))
+    plan = experiment.plan()
+    plant, controllers = experiment.plant, experiment.controllers
+    clock = time.perf_counter
+    samples = plan.times.size - 1
+    spent = np.zeros((samples, len(PARTS)))
+    for k in range(samples):
+        t0 = clock()
+        readings = plant.measure()
+        t1 = clock()
+        plant.ground_truth()
+        t2 = clock()
+        desired = plan.row(k)
+        t3 = clock()
+        taus = [
+            c.update(m.q, m.wrench_in_world, d, t=m.t)
+            for c, m, d in zip(controllers, readings, desired, strict=True)
+        ]
+        t4 = clock()
+        plant.set_torques(taus)
+        t5 = clock()
+        plant.applied_torques()
+        for c in controllers:
+            c.log_values()
+        t6 = clock()
+        plant.advance(1)
+        t7 = clock()
+        spent[k] = np.diff([t0, t1, t2, t3, t4, t5, t6, t7])
+    medians = dict(zip(PARTS, np.median(spent, axis=0), strict=True))
+    whole = paper_experiment(ExperimentConfig(duration=seconds))
+    whole_plan = whole.plan()
+    start = clock()
+    whole.run(plan=whole_plan)
+    per_sample = (clock() - start) / (whole_plan.times.size - 1)
+    rest = per_sample - sum(medians.values())  # a mean less medians: outliers land here
+    medians["the rest: log row, checks, the loop, the law's signals"] = rest
+    medians["one sample of Experiment.run"] = per_sample
+    return medians
+
+
+def parts_table(medians: dict[str, float]) -> str:
+    """A markdown table of `part_medians`."""
+    lines = ["| part of a closed-loop sample, paper scene | median [us] |", "|---|---|"]
+    lines += [f"| {part} | {seconds * 1e6:.1f} |" for part, seconds in medians.items()]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=3.0, help="simulated time per run")
+    args = parser.parse_args(argv)
+    print(parts_table(part_medians(args.seconds)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
