@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from coop_pin.desired.knots import SPACING, TOLERANCE, knot_plan
+from coop_pin.desired.knots import TOLERANCE, knot_plan
 from coop_pin.desired.table import tabulate
 from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.scene import build_scene, panda_pair_scene
@@ -47,10 +47,11 @@ def errors(fast, exact) -> dict[str, float]:
     return out
 
 
-def measure(name: str, experiment, spacing: int, tolerance: float) -> None:
+def measure(name: str, experiment, spacing: int | None, tolerance: float) -> None:
     """Print one scene's costs and errors."""
     c = experiment.config
-    times = experiment.plant.t + c.control_period * np.arange(round(c.duration / 1e-3) + 1)
+    samples = round(c.duration / c.control_period) + 1
+    times = experiment.plant.t + c.control_period * np.arange(samples)
     exact_desired, fast_desired = experiment.desired.fresh(), experiment.desired.fresh()
     start = time.perf_counter()
     exact = tabulate(exact_desired, times)
@@ -71,7 +72,9 @@ def measure(name: str, experiment, spacing: int, tolerance: float) -> None:
 def main() -> None:
     """Measure every scene with the settings of the command line."""
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--spacing", type=int, default=SPACING, help="samples between knots")
+    parser.add_argument(
+        "--spacing", type=int, default=None, help="samples between knots (default: 20 ms)"
+    )
     parser.add_argument("--tolerance", type=float, default=TOLERANCE, help="on q [rad]")
     args = parser.parse_args()
     for name, experiment in experiments().items():

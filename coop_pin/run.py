@@ -113,11 +113,11 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         "adaptation_gain_scale": config.adaptation_gain_scale,
         "seed": config.plant.sensors.seed,
         # how the sampled loop's desired signals were made (theory §4.9); the continuous loop
-        # evaluates them at its own instants
+        # evaluates them at its own instants (its plan only checks the path first)
         "plan": (
-            {"method": "knots", "spacing_samples": knots.SPACING, "tolerance_q": knots.TOLERANCE}
+            {"method": "knots", "knot_step": knots.KNOT_STEP, "tolerance_q": knots.TOLERANCE}
             if config.loop == "sampled"
-            else {"method": "exact, at each instant"}
+            else {"method": "exact, at each instant (the path checked at knots first)"}
         ),
     }
 

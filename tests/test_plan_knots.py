@@ -48,9 +48,13 @@ EXPERIMENTS = {
 }
 
 
+SPACING = round(knot_module.KNOT_STEP / 1e-3)  # samples between knots at 1 ms
+
+
 def plan_times(experiment):
     c = experiment.config
-    return experiment.plant.t + c.control_period * np.arange(round(c.duration / 1e-3) + 1)
+    samples = round(c.duration / c.control_period) + 1
+    return experiment.plant.t + c.control_period * np.arange(samples)
 
 
 @pytest.fixture(scope="module", params=sorted(EXPERIMENTS))
@@ -113,7 +117,7 @@ def test_the_error_estimate_bounds_the_error_on_every_interval(plans):
 
 def test_knots_sit_on_the_breakpoints_and_at_most_the_spacing_apart(plans):
     name, fast, exact = plans
-    assert np.diff(fast.knots).max() <= knot_module.SPACING
+    assert np.diff(fast.knots).max() <= SPACING
     assert fast.knots[0] == 0 and fast.knots[-1] == len(exact) - 1
     if name == "spline":  # 0.6505 s lies between samples 650 and 651: both are knots
         assert {650, 651, 1300, 2000} <= set(fast.knots.tolist())
@@ -140,7 +144,7 @@ def test_a_tight_tolerance_refines_the_knots_and_the_error_follows():
     tight = knot_plan(experiment.desired.fresh(), times, tolerance=1e-13)
     assert tight.knots.size > 1.3 * loose.knots.size
     assert set(loose.knots.tolist()) <= set(tight.knots.tolist())
-    assert np.diff(tight.knots).min() < knot_module.SPACING // 2  # halved where needed
+    assert np.diff(tight.knots).min() < SPACING // 2  # halved where needed
     loose_q = field_errors(loose.table, exact)["q"].max()
     tight_q = field_errors(tight.table, exact)["q"].max()
     assert tight_q < loose_q / 10
@@ -164,7 +168,7 @@ def test_the_fast_plan_finds_a_path_error_within_one_knot_step_of_the_exact_plan
         with pytest.raises(DesiredPathError) as error:
             plan(experiment.desired.fresh(), times)
         found.append(float(str(error.value).split("t = ")[1].split(" s")[0]))
-    assert found[0] <= found[1] <= found[0] + 1e-3 * knot_module.SPACING
+    assert found[0] <= found[1] <= found[0] + 1e-3 * SPACING
 
 
 def test_hermite_maps_are_the_splines_quintic(rng):

@@ -236,3 +236,19 @@ def test_a_run_loads_no_mesh_and_the_geometry_loaded_later_is_placed_as_the_urdf
             expected = robot.base_placement * raw_geometry.oMg[i]
             got = placed[f"{robot.name}/{o.name}"]
             np.testing.assert_allclose(got.homogeneous, expected.homogeneous, atol=1e-12)
+
+
+def test_a_scene_pickles_before_and_after_its_geometry_is_loaded():
+    """A scene goes to another process whole (a spawn pool, joblib): its geometry comes along."""
+    import pickle
+
+    from coop_pin.scene import build_scene, builtin_scene
+
+    panda = build_scene(builtin_scene("panda_pair"))
+    fresh = pickle.loads(pickle.dumps(panda))  # no mesh loaded yet: a small pickle
+    box = [o.name for o in fresh.object.visual_model.geometryObjects]
+    assert box == ["object/box_0", "object/grasp_1_0", "object/grasp_2_0"]
+    paper = build_scene(builtin_scene("paper"))
+    names = [o.name for o in paper.visual_model.geometryObjects]
+    again = pickle.loads(pickle.dumps(paper))  # with its geometry loaded
+    assert [o.name for o in again.visual_model.geometryObjects] == names

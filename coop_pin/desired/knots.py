@@ -29,9 +29,10 @@ from ..exceptions import InvalidValue
 from ..validation import bounded, integer
 from .interpolation import hermite_maps, lagrange_weights, sparse_rows, tangent_rotations
 from .signals import DesiredSignals
-from .table import _FIELDS, DesiredTable, _field, object_reference
+from .table import FIELDS, DesiredTable, field_of, object_reference
 
-SPACING = 20  # samples between knots: 20 ms at the 1 ms control period
+KNOT_STEP = 0.02  # [s] between knots (20 samples at the 1 ms control period)
+_BLOCK = 20_000  # samples interpolated at once: bounds the temporary arrays' memory
 TOLERANCE = 1e-10  # [rad] on q; every field's tolerance is this times its _SCALES entry
 # per field, its tolerance over q's, in its units ([m], [N], [rad/s], ...): the error of a
 # derivative of order r is about c_r / h^r times its value's (c_1 = 3.4, c_2 = 24: theory §4.9),
@@ -77,7 +78,7 @@ def breakpoints(trajectory: Callable[[float], object]) -> tuple[float, ...]:
 def knot_plan(
     desired: DesiredSignals,
     times: Sequence[float] | np.ndarray,
-    spacing: int = SPACING,
+    spacing: int | None = None,
     tolerance: float = TOLERANCE,
 ) -> KnotPlan:
     """The desired signals at `times` from exact knots and interpolation (module docstring).
@@ -85,8 +86,12 @@ def knot_plan(
     Args:
         desired: The desired signals (evaluated at the knots, in time order).
         times: Sample instants [s], increasing.
-        spacing: Samples between knots before refinement (at least 1).
+        spacing: Samples between knots before refinement (at least 1); default: `KNOT_STEP`
+            in samples of `times` (the tolerances' scales assume knots about 20 ms apart).
         tolerance: Error allowed on q [rad] (the other fields' by `_SCALES`).
+
+    `desired` is left warm-started at the first instant (its solution there), as if it had
+    just evaluated it: a loop that evaluates it afterwards starts from there.
 
     Raises:
         InvalidValue: Instants that are not finite and increasing, a spacing below 1 or a
@@ -96,6 +101,9 @@ def knot_plan(
             that does), before any simulation.
     """
     times = _checked_times(times)
+    if spacing is None:
+        step = float(np.median(np.diff(times))) if times.size > 1 else KNOT_STEP
+        spacing = max(1, round(KNOT_STEP / step))
     spacing = integer(spacing, "spacing", at_least=1)
     tolerance = bounded(tolerance, "tolerance", above=0.0, unit="rad")
     builder = _Builder(desired, times)
@@ -111,6 +119,7 @@ def knot_plan(
             builder.evaluate(int(k), resume_from=int(knots[np.searchsorted(knots, k) - 1]))
         knots = np.union1d(knots, added)
     builder.interpolate(knots, bounds)
+    desired.resume(float(times[0]), builder.table.row(0))
     return KnotPlan(builder.table, knots, _per_interval(knots, estimate))
 
 
@@ -184,19 +193,22 @@ class _Builder:
         if not self.robots:
             N = self.times.size
             self.robots = [
-                {f: np.empty((N, *np.shape(_field(d, f)))) for f in _FIELDS} for d in row
+                {f: np.empty((N, *np.shape(field_of(d, f)))) for f in FIELDS} for d in row
             ]
             self.table = DesiredTable(self.times, tuple(self.robots), self.reference)
         for columns, d in zip(self.robots, row, strict=True):
-            for f in _FIELDS:
-                columns[f][k] = _field(d, f)
+            for f in FIELDS:
+                columns[f][k] = field_of(d, f)
         self.reference[k] = object_reference(self.planar, self.desired.object_motion(t))
 
     def interpolate(self, knots: np.ndarray, bounds: np.ndarray) -> None:
-        """Fill every sample between knots (module docstring)."""
+        """Fill every sample between knots (module docstring), `_BLOCK` samples at a time."""
         between = np.setdiff1d(np.arange(self.times.size), knots)
-        if not between.size:
-            return
+        for start in range(0, between.size, _BLOCK):
+            self._interpolate_samples(knots, bounds, between[start : start + _BLOCK])
+
+    def _interpolate_samples(self, knots: np.ndarray, bounds: np.ndarray, between: np.ndarray):
+        """Fill the samples `between` (none of them a knot)."""
         left = np.searchsorted(knots, between) - 1
         lo, hi = _piece(knots, bounds, left, left + 1)
         start = np.clip(left - 2, lo, hi - (_STENCIL - 1))

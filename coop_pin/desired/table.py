@@ -20,7 +20,7 @@ import pinocchio as pin
 from .signals import DesiredSignals, RobotDesired
 from .trajectory import RootJointMotion
 
-_FIELDS = ("q", "dq", "ddq", "translation", "rotation", "dp", "ddp", "force", "wrench")
+FIELDS = ("q", "dq", "ddq", "translation", "rotation", "dp", "ddp", "force", "wrench")
 
 
 def pose_xyzquat(planar: bool, q_object: np.ndarray) -> np.ndarray:
@@ -92,15 +92,16 @@ def tabulate(desired: DesiredSignals, times: Sequence[float] | np.ndarray) -> De
     for k, t in enumerate(times):
         row = desired(float(t))
         if k == 0:
-            robots = [{f: np.empty((N, *np.shape(_field(d, f)))) for f in _FIELDS} for d in row]
+            robots = [{f: np.empty((N, *np.shape(field_of(d, f)))) for f in FIELDS} for d in row]
         for columns, d in zip(robots, row, strict=True):
-            for f in _FIELDS:
-                columns[f][k] = _field(d, f)
+            for f in FIELDS:
+                columns[f][k] = field_of(d, f)
         reference[k] = object_reference(planar, desired.object_motion(float(t)))
     return DesiredTable(times, tuple(robots), reference)
 
 
-def _field(d: RobotDesired, name: str) -> np.ndarray:
+def field_of(d: RobotDesired, name: str) -> np.ndarray:
+    """The field `name` (`FIELDS`) of one robot's desired signals; the target as two parts."""
     if name == "translation":
         return d.target.translation
     if name == "rotation":

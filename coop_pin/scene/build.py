@@ -229,26 +229,40 @@ def load_object(spec: ObjectSpec, gravity: tuple[float, float, float]) -> Object
     urdf_checks.check_inertials(path, description)
     dirs = urdf_checks.default_package_dirs(path)
     urdf_checks.check_meshes(path, description, dirs)
-    root = pin.JointModelPlanar() if spec.root_joint == "planar" else pin.JointModelFreeFlyer()
-
-    def build() -> pin.Model:
-        return pin.buildModelFromUrdf(str(path), root, "root_joint")
-
-    model = urdf_checks.call_urdf_parser(path, build)
+    model = _object_model(path, spec.root_joint)
     prefix = f"{spec.name}/"
     for i in range(1, model.njoints):
         model.names[i] = prefix + model.names[i]
     for i in range(1, model.nframes):
         model.frames[i].name = prefix + model.frames[i].name
     model.gravity = pin.Motion(np.asarray(gravity, dtype=float), np.zeros(3))
+    geometry = _ObjectGeometry(path, tuple(dirs), spec.root_joint, prefix)
+    return ObjectModel(model, path, spec.root_joint, spec.name, geometry)
 
-    def load_geometry() -> Geometry:
-        """The geometry, built for a fresh model (the parser's frame names), names prefixed."""
-        geometry = parse_geometry(urdf_checks.call_urdf_parser(path, build), path, None, dirs)
-        prefix_geometry_names(geometry, prefix)
+
+def _object_model(path: Path, root_joint: str) -> pin.Model:
+    """The object's URDF on its root joint ("planar" or "free"), names as in the file."""
+    root = pin.JointModelPlanar() if root_joint == "planar" else pin.JointModelFreeFlyer()
+    return urdf_checks.call_urdf_parser(
+        path, lambda: pin.buildModelFromUrdf(str(path), root, "root_joint")
+    )
+
+
+@dataclass(frozen=True)
+class _ObjectGeometry:
+    """Builds the object's geometry when first needed (a value: a scene pickles with it)."""
+
+    path: Path
+    dirs: tuple[Path, ...]
+    root_joint: str
+    prefix: str
+
+    def __call__(self) -> Geometry:
+        """The geometry for a fresh model (the parser's frame names), names prefixed."""
+        model = _object_model(self.path, self.root_joint)
+        geometry = parse_geometry(model, self.path, None, self.dirs)
+        prefix_geometry_names(geometry, self.prefix)
         return geometry
-
-    return ObjectModel(model, path, spec.root_joint, spec.name, load_geometry)
 
 
 def _load_robots(spec: SceneSpec) -> tuple[RobotModel, ...]:
