@@ -83,10 +83,12 @@ def _cmd_describe(args: argparse.Namespace) -> int:
 
 def _with_sets(config, sets: Sequence[str] | None):
     """The config with `--set NAME=VALUE` applied (the names of `coop-pin sweep`)."""
+    if not sets:
+        return config
     from .sweep import check_point, parse_value
 
     point: dict = {}
-    for item in sets or ():
+    for item in sets:
         name, equals, value = (part.strip() for part in item.partition("="))
         if not equals or not name or not value:
             raise SweepError(f"--set takes NAME=VALUE (got '{item}')")
