@@ -34,19 +34,17 @@ _SINGULAR_MASS = 1e-10  # smallest eigenvalue of M below this times the largest:
 
 
 class GeometryOnFirstUse:
-    """`visual_model` and `collision_model`, built by `build_geometry()` when first read.
+    """`visual_model` and `collision_model`, built by `load_geometry()` when first read.
 
     A simulation needs no mesh: loading a Panda's takes 0.44 s, its model alone 0.5 ms. The
     viewer, the playback and `coop-pin check` read the geometry; a run does not.
     """
 
-    def build_geometry(self) -> Geometry:
-        """The (visual, collision) geometry; called once."""
-        raise NotImplementedError
+    load_geometry: Callable[[], Geometry]  # () -> (visual, collision); called once
 
     @cached_property
     def _geometry(self) -> Geometry:
-        return self.build_geometry()
+        return self.load_geometry()
 
     @property
     def visual_model(self) -> pin.GeometryModel:
@@ -83,10 +81,6 @@ class RobotModel(GeometryOnFirstUse):
     base_placement: pin.SE3
     reference_posture: np.ndarray
     load_geometry: Callable[[], Geometry] = field(repr=False)
-
-    def build_geometry(self) -> Geometry:
-        """The robot's geometry, as `load_robot` placed the model (`GeometryOnFirstUse`)."""
-        return self.load_geometry()
 
     @property
     def grasp_frame(self) -> str:

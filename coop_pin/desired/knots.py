@@ -29,7 +29,7 @@ from ..exceptions import InvalidValue
 from ..validation import bounded, integer
 from .interpolation import hermite_maps, lagrange_weights, sparse_rows, tangent_rotations
 from .signals import DesiredSignals
-from .table import FIELDS, DesiredTable, field_of, object_reference
+from .table import DesiredTable, PlanArrays
 
 KNOT_STEP = 0.02  # [s] between knots (20 samples at the 1 ms control period)
 _BLOCK = 20_000  # samples interpolated at once: bounds the temporary arrays' memory
@@ -119,8 +119,7 @@ def knot_plan(
             builder.evaluate(int(k), resume_from=int(knots[np.searchsorted(knots, k) - 1]))
         knots = np.union1d(knots, added)
     builder.interpolate(knots, bounds)
-    desired.resume(float(times[0]), builder.table.row(0))
-    return KnotPlan(builder.table, knots, _per_interval(knots, estimate))
+    return KnotPlan(builder.finish(), knots, _per_interval(knots, estimate))
 
 
 def _checked_times(times: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -174,32 +173,8 @@ class _Queries(NamedTuple):
     base: np.ndarray
 
 
-class _Builder:
+class _Builder(PlanArrays):
     """The plan's arrays, filled at the knots exactly and between them by interpolation."""
-
-    def __init__(self, desired: DesiredSignals, times: np.ndarray) -> None:
-        self.desired, self.times = desired, times
-        self.planar = desired.scene.planar
-        self.robots: list[dict[str, np.ndarray]] = []
-        self.reference = np.empty((times.size, 13))
-        self.table = DesiredTable(times, (), self.reference)
-
-    def evaluate(self, k: int, resume_from: int | None = None) -> None:
-        """Sample k exactly (warm-started from sample `resume_from`'s solution if given)."""
-        t = float(self.times[k])
-        if resume_from is not None:
-            self.desired.resume(float(self.times[resume_from]), self.table.row(resume_from))
-        row = self.desired(t)
-        if not self.robots:
-            N = self.times.size
-            self.robots = [
-                {f: np.empty((N, *np.shape(field_of(d, f)))) for f in FIELDS} for d in row
-            ]
-            self.table = DesiredTable(self.times, tuple(self.robots), self.reference)
-        for columns, d in zip(self.robots, row, strict=True):
-            for f in FIELDS:
-                columns[f][k] = field_of(d, f)
-        self.reference[k] = object_reference(self.planar, self.desired.object_motion(t))
 
     def interpolate(self, knots: np.ndarray, bounds: np.ndarray) -> None:
         """Fill every sample between knots (module docstring), `_BLOCK` samples at a time."""

@@ -78,26 +78,56 @@ class DesiredTable:
         return [tuple(r[name] for name in order) for r in self.robots]
 
 
+class PlanArrays:
+    """A plan's arrays being filled: `evaluate(k)` stores sample k's desired signals as solved.
+
+    `tabulate` evaluates every sample; `knots.knot_plan` the knots, and interpolates the rest.
+    `table` views the arrays (sized at the first evaluation).
+    """
+
+    def __init__(self, desired: DesiredSignals, times: np.ndarray) -> None:
+        self.desired, self.times = desired, times
+        self.planar = desired.scene.planar
+        self.robots: list[dict[str, np.ndarray]] = []
+        self.reference = np.empty((times.size, 13))
+        self.table = DesiredTable(times, (), self.reference)
+
+    def evaluate(self, k: int, resume_from: int | None = None) -> None:
+        """Sample k exactly (warm-started from sample `resume_from`'s solution if given)."""
+        t = float(self.times[k])
+        if resume_from is not None:
+            self.desired.resume(float(self.times[resume_from]), self.table.row(resume_from))
+        row = self.desired(t)
+        if not self.robots:
+            N = self.times.size
+            self.robots = [
+                {f: np.empty((N, *np.shape(field_of(d, f)))) for f in FIELDS} for d in row
+            ]
+            self.table = DesiredTable(self.times, tuple(self.robots), self.reference)
+        for columns, d in zip(self.robots, row, strict=True):
+            for f in FIELDS:
+                columns[f][k] = field_of(d, f)
+        self.reference[k] = object_reference(self.planar, self.desired.object_motion(t))
+
+    def finish(self) -> DesiredTable:
+        """The table; `desired` is left warm-started at the first instant, as if just there."""
+        self.desired.resume(float(self.times[0]), self.table.row(0))
+        return self.table
+
+
 def tabulate(desired: DesiredSignals, times: Sequence[float] | np.ndarray) -> DesiredTable:
     """Evaluate `desired` at every instant of `times`, in order (each warm-starts the next).
+
+    `desired` is left warm-started at the first instant (`PlanArrays.finish`).
 
     Raises:
         DesiredPathError: The path leaves a robot's workspace or passes a singularity (the robot
             and the time are named), before any simulation.
     """
-    times = np.asarray(times, dtype=float)
-    planar, N = desired.scene.planar, times.size
-    robots: list[dict[str, np.ndarray]] = []
-    reference = np.empty((N, 13))
-    for k, t in enumerate(times):
-        row = desired(float(t))
-        if k == 0:
-            robots = [{f: np.empty((N, *np.shape(field_of(d, f)))) for f in FIELDS} for d in row]
-        for columns, d in zip(robots, row, strict=True):
-            for f in FIELDS:
-                columns[f][k] = field_of(d, f)
-        reference[k] = object_reference(planar, desired.object_motion(float(t)))
-    return DesiredTable(times, tuple(robots), reference)
+    arrays = PlanArrays(desired, np.asarray(times, dtype=float))
+    for k in range(arrays.times.size):
+        arrays.evaluate(k)
+    return arrays.finish()
 
 
 def field_of(d: RobotDesired, name: str) -> np.ndarray:

@@ -63,9 +63,7 @@ class Experiment:
         c = self.config
         samples = int(round(c.duration / c.control_period)) + 1
         times = self.plant.t + c.control_period * np.arange(samples)
-        table = tabulate(self.desired, times) if exact else knot_plan(self.desired, times).table
-        self.desired.resume(float(times[0]), table.row(0))
-        return table
+        return tabulate(self.desired, times) if exact else knot_plan(self.desired, times).table
 
     def run(
         self, progress: Callable[[float], None] | None = None, plan: DesiredTable | None = None

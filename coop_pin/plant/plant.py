@@ -207,12 +207,12 @@ class Plant:
         wrenches = self.wrenches_in_world()
         self.last_true_wrenches = wrenches
         model, data = self.model, self._solved_kinematics()
-        sensors, q, t, frame_placement = self.sensors, self.q, self.t, pin.updateFramePlacement
+        sensors, q, t, place_frame = self.sensors, self.q, self.t, pin.updateFramePlacement
         encoders, force = sensors.encoders, sensors.force
         sites = zip(self.robot_slices, self._sensor_frames, wrenches, strict=True)
         # updateFramePlacement returns a copy: the placement does not move with the data
         return tuple([
-            RobotMeasurement(t, encoders(q[joints]), force(wrench), frame_placement(model, data, f))
+            RobotMeasurement(t, encoders(q[joints]), force(wrench), place_frame(model, data, f))
             for joints, f, wrench in sites
         ])  # fmt: skip
 

@@ -64,10 +64,6 @@ class ObjectModel(GeometryOnFirstUse):
     name: str
     load_geometry: Callable[[], Geometry] = field(repr=False)
 
-    def build_geometry(self) -> Geometry:
-        """The object's geometry (`GeometryOnFirstUse`)."""
-        return self.load_geometry()
-
     def frame_id(self, frame: str) -> int:
         """Index of an (unprefixed) object frame; raises `FrameNotFound`."""
         full = f"{self.name}/{frame}"
@@ -129,7 +125,7 @@ class Scene(GeometryOnFirstUse):
         """Whether the object moves in the world x-y plane (planar root joint)."""
         return self.object.root_joint == "planar"
 
-    def build_geometry(self) -> Geometry:
+    def load_geometry(self) -> Geometry:
         """Every part's geometry, appended as `model` is (`GeometryOnFirstUse`)."""
         return _combined_geometry(self.robots, self.object)
 
