@@ -122,16 +122,19 @@ def test_the_controller_imports_without_viewer_plots_sweeps_urdf_parsing_or_scip
     assert "pinocchio" in loaded and not loaded & (HEAVY | {"scipy"}), loaded & (HEAVY | {"scipy"})
 
 
-def test_a_run_checks_its_urdfs_without_yourdfpy_or_trimesh(tmp_path):
-    """The run path reads the URDFs with the stdlib (urdf_description); yourdfpy is for `check`."""
+@pytest.mark.parametrize("scene", ["paper", "panda_pair"])
+def test_a_run_imports_no_yourdfpy_trimesh_or_scipy(tmp_path, scene):
+    """The run path reads the URDFs with the stdlib (urdf_description; yourdfpy is for `check`),
+    picks base parameters with its own pivoted QR and plans with numpy (scipy: 0.13 s)."""
     out = tmp_path / "run"
     loaded = _modules_after(
         "from coop_pin.cli import main\n"
-        f"assert main(['run', 'paper', '--duration', '0.1', '--no-plots', '--out', {str(out)!r}]) "
-        "== 0"
+        f"assert main(['run', {scene!r}, '--duration', '0.1', '--no-plots', '--out', {str(out)!r}])"
+        " == 0"
     )
     assert (out / "metadata.json").is_file()
-    assert "pinocchio" in loaded and not loaded & HEAVY, loaded & HEAVY
+    heavy = HEAVY | {"scipy"}
+    assert "pinocchio" in loaded and not loaded & heavy, loaded & heavy
 
 
 def test_every_public_name_resolves_and_the_lazy_table_matches_the_type_imports():

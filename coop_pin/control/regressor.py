@@ -3,17 +3,21 @@
 (6) of the paper: M ddq + C dq + D dq + G = Y(q, dq, ddq) theta. Pinocchio gives Y for the 10
 inertial parameters of every body (`computeJointTorqueRegressor`); many columns are never excited or
 only in combinations, so the columns are reduced to a base (identifiable) set by a column-pivoted QR
-of the regressor stacked at random states. The controller's regressor (theory §2.4,
-Y(v) theta = C(q, dq_r) dq_r + D dq_r + G(q)) is the one at zero acceleration plus one viscous
-friction column per joint.
+of the regressor stacked at random states (`pivoted_qr`, written out in numpy: a controller's
+build needs no scipy, and exact ties go to the lower column whatever the BLAS's rounding). The
+controller's regressor (theory §2.4, Y(v) theta = C(q, dq_r) dq_r + D dq_r + G(q)) is the one at
+zero acceleration plus one viscous friction column per joint.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+
+TIE = 1e-9  # relative: column norms this close count as equal, the lower index wins
 
 
 def inertial_parameters(model: pin.Model) -> np.ndarray:
@@ -67,8 +71,6 @@ def find_base_parameters(
         seed: Seed of the random states.
         rtol: Rank threshold relative to the largest diagonal entry of R.
     """
-    import scipy.linalg  # here, not with the module: the controller's import stays light
-
     rng = np.random.default_rng(seed)
     data = model.createData()
     rows = []
@@ -79,8 +81,7 @@ def find_base_parameters(
         a = rng.standard_normal(model.nv) if with_acceleration else np.zeros(model.nv)
         rows.append(pin.computeJointTorqueRegressor(model, data, q, v, a).copy())
     stacked = np.vstack(rows)
-    _, r, perm = scipy.linalg.qr(stacked, mode="economic", pivoting=True)
-    diag = np.abs(np.diag(r))
+    perm, diag = pivoted_qr(stacked)
     rank = int(np.sum(diag > rtol * diag[0]))
     norms = np.linalg.norm(stacked, axis=0)
     excited = norms > rtol * norms.max()
@@ -90,6 +91,34 @@ def find_base_parameters(
     )
     beta = np.linalg.lstsq(stacked[:, independent], stacked[:, dependent], rcond=None)[0]
     return BaseParameterMap(independent, dependent.astype(int), beta)
+
+
+def pivoted_qr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Householder QR with column pivoting (Businger-Golub): A[:, perm] = Q R.
+
+    Step j moves to position j the remaining column of largest norm below row j (the first of
+    those within `TIE` of the largest, so that exact ties do not depend on rounding) and
+    reflects it onto the axis. Returns perm and |R_jj| (non-increasing), min(rows, columns)
+    of them; once a remaining block is exactly zero its entries are 0.
+    """
+    R = np.array(A, dtype=float)
+    rows, columns = R.shape
+    perm = np.arange(columns)
+    diag = np.zeros(min(rows, columns))
+    for j in range(diag.size):
+        block = R[j:, j:]
+        norms = np.einsum("ij,ij->j", block, block)
+        p = j + int(np.argmax(norms >= norms.max() * (1.0 - TIE)))
+        R[:, [j, p]], perm[[j, p]] = R[:, [p, j]], perm[[p, j]]
+        x = R[j:, j]
+        diag[j] = norm = math.sqrt(x.dot(x))
+        if norm == 0.0:
+            break
+        v = x.copy()
+        v[0] += math.copysign(norm, x[0])  # x - alpha e1, alpha = -sign(x0) |x|: no cancellation
+        v /= math.sqrt(v.dot(v))
+        R[j:, j:] -= 2.0 * np.outer(v, v.dot(R[j:, j:]))  # (I - 2 v v') applied to the block
+    return perm, diag
 
 
 class PinocchioRegressor:

@@ -2,31 +2,45 @@
 
 A plan's samples between knots are linear in the knots' values: `hermite_maps` gives the quintic
 Hermite interpolant of (p, v, a) and its two derivatives (the quintic of `spline.py`), and
-`lagrange_weights` the polynomial through a stencil of knots (`sparse_rows` makes either a
-sparse matrix with one row per instant). Rotations are interpolated as R_b exp(phi), phi in the
-tangent space at a base rotation R_b (`tangent_rotations`), so that every result is a rotation.
+`lagrange_weights` the polynomial through a stencil of knots (`RowMap` applies either: one row
+per instant, the same number of knots in each). Rotations are interpolated as R_b exp(phi), phi
+in the tangent space at a base rotation R_b (`tangent_rotations`), so every result is a rotation.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import pinocchio as pin
-from scipy.sparse import csr_matrix
 
 from .spline import UNIT_HERMITE, derivative_rows
 
 _NEAR_PI = 3.0  # [rad]: beyond this angle log3 takes the axis from Pinocchio's log3
 
 
-def sparse_rows(columns: np.ndarray, weights: np.ndarray, size: int) -> csr_matrix:
-    """The sparse matrix with row n holding weights[n] at columns[n] (n x size)."""
-    n, m = columns.shape
-    return csr_matrix((weights.ravel(), columns.ravel(), m * np.arange(n + 1)), shape=(n, size))
+@dataclass(frozen=True)
+class RowMap:
+    """A sparse linear map whose row n holds weights[n] at columns[n] (both n x m).
+
+    `row_map @ values` (values: one row per knot) sums the m weighted rows in column order,
+    as a sparse matrix product does, with numpy alone.
+    """
+
+    columns: np.ndarray
+    weights: np.ndarray
+
+    def __matmul__(self, values: np.ndarray) -> np.ndarray:
+        columns, weights = self.columns, self.weights
+        out = weights[:, 0, None] * values[columns[:, 0]]
+        for j in range(1, columns.shape[1]):
+            out += weights[:, j, None] * values[columns[:, j]]
+        return out
 
 
 def hermite_maps(
     t_knots: np.ndarray, left: np.ndarray, right: np.ndarray, t: np.ndarray
-) -> tuple[csr_matrix, csr_matrix, csr_matrix]:
+) -> tuple[RowMap, RowMap, RowMap]:
     """Maps from the knots' stacked [p; v; a] (3M rows) to the quintic's value, rate, acceleration.
 
     At instant t[n], inside the interval from knot left[n] to knot right[n] of times `t_knots`
@@ -40,7 +54,7 @@ def hermite_maps(
     maps = []
     for order in range(3):
         weights = (derivative_rows(order, tau) @ UNIT_HERMITE) * scale / h[:, None] ** order
-        maps.append(sparse_rows(columns, weights, 3 * M))
+        maps.append(RowMap(columns, weights))
     return maps[0], maps[1], maps[2]
 
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..exceptions import InvalidValue
 from ..validation import bounded, integer
-from .interpolation import hermite_maps, lagrange_weights, sparse_rows, tangent_rotations
+from .interpolation import RowMap, hermite_maps, lagrange_weights, tangent_rotations
 from .signals import DesiredSignals
 from .table import DesiredTable, PlanArrays
 
@@ -246,7 +246,7 @@ class _Builder(PlanArrays):
         vectors = [c[f][knots].reshape(M, -1) for c in self.robots for f in _VECTORS]
         vectors.append(self.reference[knots].copy())
         vectors[-1][:, 3:7] *= signs[:, None]
-        stencil = sparse_rows(queries.stencil, weights, M) @ np.hstack(vectors)
+        stencil = RowMap(queries.stencil, weights) @ np.hstack(vectors)
         out: list[dict[str, np.ndarray]] = []
         joint_at, vector_at = 0, 0
         for c in self.robots:

@@ -17,7 +17,6 @@ from functools import partial
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import lapack
 
 from ..exceptions import CoopPinError, InitialStateError, SceneError
 from ..geometry import axes_index, solve_grasp, task_error
@@ -35,9 +34,11 @@ _IK_ITERATIONS = 50
 def _right_pseudo_inverse(W: np.ndarray) -> np.ndarray:
     """W^+ = W' (W W')^-1 when the grasps constrain every object dof (Cholesky), else pinv."""
     if W.shape[0] <= W.shape[1]:
-        factor, info = lapack.dpotrf(W.dot(W.T), lower=1)
-        if info == 0:
-            return lapack.dpotrs(factor, W, lower=1)[0].T
+        try:
+            L = np.linalg.cholesky(W.dot(W.T))
+        except np.linalg.LinAlgError:  # not positive definite: W's rows are dependent
+            return np.linalg.pinv(W)
+        return np.linalg.solve(L.T, np.linalg.solve(L, W)).T
     return np.linalg.pinv(W)
 
 
@@ -220,18 +221,30 @@ class DesiredSignals:
             augmented = np.concatenate([J, S])
             if error.dot(error) < _IK_TOLERANCE**2:
                 break
-            q = pin.integrate(robot.model, q, lapack.dgesv(augmented, error)[2])
+            q = pin.integrate(robot.model, q, self._solve(i, t, augmented, error))
         else:
             raise DesiredPathError(
                 f"robot '{robot.name}': the desired path leaves its workspace at t = {t:.3f} s "
                 f"(inverse kinematics error {np.linalg.norm(error):.3g})"
             )
         # J J' - s^2 I is positive definite exactly when every singular value of J exceeds s
-        if lapack.dpotrf(J.dot(J.T) - self._singular_shift[i], lower=1)[1] != 0:
+        try:
+            np.linalg.cholesky(J.dot(J.T) - self._singular_shift[i])
+        except np.linalg.LinAlgError:
             raise DesiredPathError(
                 f"robot '{robot.name}': the desired path is singular at t = {t:.3f} s"
-            )
+            ) from None
         return q, J, augmented
+
+    def _solve(self, i: int, t: float, augmented: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+        """The x with [J; S] x = rhs (robot i at t [s]); a singular [J; S] is a path error."""
+        try:
+            return np.linalg.solve(augmented, rhs)
+        except np.linalg.LinAlgError:
+            raise DesiredPathError(
+                f"robot '{self.scene.robots[i].name}': the desired path is singular at "
+                f"t = {t:.3f} s (its Jacobian and joint selection [J; S] are singular)"
+            ) from None
 
     def grasp_matrix(self, motion: RootJointMotion) -> tuple[np.ndarray, np.ndarray]:
         """W = [J_o1' ... J_om'] (task axes) and M_o a_o + h_o, so that W lambda = -(M_o a + h)."""
@@ -290,12 +303,12 @@ class DesiredSignals:
             s = values(raw)
             target, dp, ddp = targets[i]
             q, J, augmented = self._inverse_kinematics(i, t, target, S, s[0])
-            lu, pivots, dq, _ = lapack.dgesv(augmented, np.concatenate([dp, s[1]]))
+            dq = self._solve(i, t, augmented, np.concatenate([dp, s[1]]))
             data = self._robot_data[i]
             pin.computeJointJacobiansTimeVariation(robot.model, data, q, dq)
             Jdot = pin.getFrameJacobianTimeVariation(robot.model, data, robot.grasp_frame_id, lwa)
             rhs = np.concatenate([ddp - Jdot[self._rows[i]].dot(dq), s[2]])
-            ddq = lapack.dgetrs(lu, pivots, rhs)[0]
+            ddq = self._solve(i, t, augmented, rhs)
             self._last[i] = (t, q, dq, ddq)
             wrench = np.zeros(6)
             wrench[self._rows[i]] = forces[i]

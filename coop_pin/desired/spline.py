@@ -18,8 +18,6 @@ from collections.abc import Sequence, Sized
 from typing import Literal, NamedTuple
 
 import numpy as np
-from scipy.sparse import csc_matrix
-from scipy.sparse.linalg import spsolve
 
 from ..exceptions import SceneError
 from ..scene.spec import MIN_INTERVAL
@@ -122,6 +120,9 @@ class _System:
 
     def solve(self) -> np.ndarray:
         """The solution z as (knots, 2, coordinates)."""
+        from scipy.sparse import csc_matrix  # here: a run whose motion is no spline needs none
+        from scipy.sparse.linalg import spsolve
+
         rows, columns, weights = zip(*self.entries, strict=True)
         size = self.rhs.shape[0]
         matrix = csc_matrix((weights, (rows, columns)), shape=(size, size))
