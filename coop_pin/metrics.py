@@ -40,20 +40,18 @@ def add_law_signals(
 
 
 def object_errors(arrays: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Per sample: object position error [m] and orientation error [rad] against the desired."""
+    """Per sample: object position error [m] and orientation error [rad] against the desired.
+
+    The orientation error is |log3(R R_d')|, the angle of the relative quaternion
+    c = a conj(b) of the logged (a) and desired (b) quaternions, 2 atan2(|c_xyz|, |c_w|): exact at
+    small angles, where an arccos of a.b would lose half the digits.
+    """
     pose, pose_d = arrays["object.pose"], arrays["object.pose_d"]
     position = np.linalg.norm(pose[:, :3] - pose_d[:, :3], axis=1)
-    orientation = np.array(
-        [
-            np.linalg.norm(
-                pin.log3(
-                    pin.Quaternion(a[6], *a[3:6]).matrix()
-                    @ pin.Quaternion(b[6], *b[3:6]).matrix().T
-                )
-            )
-            for a, b in zip(pose, pose_d, strict=True)
-        ]
-    )
+    a_xyz, a_w, b_xyz, b_w = pose[:, 3:6], pose[:, 6:7], pose_d[:, 3:6], pose_d[:, 6:7]
+    c_xyz = b_w * a_xyz - a_w * b_xyz - np.cross(a_xyz, b_xyz)  # vector part of a conj(b)
+    c_w = a_w[:, 0] * b_w[:, 0] + np.einsum("nk,nk->n", a_xyz, b_xyz)
+    orientation = 2.0 * np.arctan2(np.linalg.norm(c_xyz, axis=1), np.abs(c_w))
     return position, orientation
 
 

@@ -33,3 +33,33 @@ def test_a_sample_with_a_nan_has_no_finite_sum():
     buffer = LogBuffer(2, {"a": (3,)})
     assert np.isfinite(buffer.write([np.array([1.0, 2.0, 3.0])]))
     assert not np.isfinite(buffer.write([np.array([1.0, np.nan, 3.0])]))
+
+
+def test_the_orientation_error_is_the_angle_of_log3_at_every_angle(rng):
+    """object_errors' quaternion form equals |log3(R R_d')| from 1e-9 rad to near pi."""
+    import pinocchio as pin
+
+    from coop_pin.metrics import object_errors
+
+    n = 400
+    a = rng.normal(size=(n, 4))
+    a /= np.linalg.norm(a, axis=1)[:, None]
+    angles = np.geomspace(1e-9, 3.1, n)
+    axes = rng.normal(size=(n, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    relative = [pin.Quaternion(pin.exp3(w * u)) for w, u in zip(angles, axes, strict=True)]
+    b = np.array(
+        [(pin.Quaternion(x[3], *x[:3]) * r).coeffs() for x, r in zip(a, relative, strict=True)]
+    )
+    b[::2] *= -1.0  # q and -q are one rotation
+    pose = np.hstack([np.zeros((n, 3)), a])
+    pose_d = np.hstack([rng.normal(size=(n, 3)), b])
+    position, orientation = object_errors({"object.pose": pose, "object.pose_d": pose_d})
+    np.testing.assert_allclose(position, np.linalg.norm(pose_d[:, :3], axis=1), rtol=1e-15)
+    np.testing.assert_allclose(orientation, angles, rtol=1e-9, atol=1e-15)
+    rotation = [pin.Quaternion(x[3], *x[:3]).matrix() for x in a]
+    rotation_d = [pin.Quaternion(y[3], *y[:3]).matrix() for y in b]
+    matrix = np.array(
+        [np.linalg.norm(pin.log3(R @ Rd.T)) for R, Rd in zip(rotation, rotation_d, strict=True)]
+    )
+    np.testing.assert_allclose(orientation[angles > 1e-6], matrix[angles > 1e-6], rtol=1e-9)
