@@ -378,7 +378,7 @@ def test_paper_controllers_on_mujoco_follow_the_pinocchio_run():
 
 
 def test_panda_pair_converges_on_mujoco(panda_pair):
-    """Object position error under 2 mm over the last second of 4 s (measured: 7.0e-4 m)."""
+    """Object position error under 2 mm over the last second of 4 s (measured: 7.2e-4 m)."""
     result = scene_experiment(panda_pair, ExperimentConfig(duration=4.0, simulator="mujoco")).run()
     assert result.status == "completed"
     t = result.arrays["t"]
