@@ -190,3 +190,93 @@ def test_the_comparison_tables_of_a_run_shorter_than_the_settle_time_say_so():
     assert "| diverged | n/a | n/a |" in markdown_table([failed])
     longer = row | {"label": "a 5 s run", "duration": 5.0, "object_error_max_after_settle": 2e-3}
     assert "| a 5 s run | 1.00e-03 | 2.00e-03 |" in markdown_table([longer])
+
+
+def test_a_forked_process_draws_the_same_files_as_one_process(paper_run, tmp_path):
+    """Every other figure drawn in a forked process: the same PNG bytes as drawn here."""
+    from coop_pin.plots import write_figures
+
+    _, arrays, metadata = paper_run
+    files = {}
+    for processes in (1, 2):
+        folder = tmp_path / f"p{processes}"
+        folder.mkdir()
+        paths = write_figures(arrays, metadata, folder, processes=processes)
+        assert [p.name for p in paths] == list(run_jobs(arrays, figure_setup(metadata)))
+        files[processes] = {p.name: p.read_bytes() for p in paths}
+    assert files[1] == files[2]
+
+
+def _failing_second_figure(error):
+    """run_jobs with its second figure (drawn by the forked process) raising `error`."""
+
+    def jobs(arrays, setup):
+        out = dict(run_jobs(arrays, setup))
+        second = list(out)[1]
+
+        def fail():
+            raise error
+
+        out[second] = fail
+        return out
+
+    return jobs
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="no fork here")
+def test_a_figure_that_fails_in_the_forked_process_fails_the_call(paper_run, tmp_path, monkeypatch):
+    import errno
+
+    import coop_pin.plots.write as write
+    from coop_pin.exceptions import OutputWriteError
+
+    _, arrays, metadata = paper_run
+    monkeypatch.setattr(write, "run_jobs", _failing_second_figure(ValueError("a bad figure")))
+    with pytest.raises(RuntimeError, match="drawing a figure failed: ValueError: a bad figure"):
+        write.write_figures(arrays, metadata, tmp_path, processes=2)
+    assert (tmp_path / "fig1_object.png").is_file()  # the parent's half was drawn
+    full = OutputWriteError("disk full", tmp_path / "x.png", errno.ENOSPC)
+    monkeypatch.setattr(write, "run_jobs", _failing_second_figure(full))
+    with pytest.raises(OutputWriteError, match="disk full") as raised:
+        write.write_figures(arrays, metadata, tmp_path, processes=2)
+    assert raised.value.errno == errno.ENOSPC and raised.value.path == tmp_path / "x.png"
+
+
+def test_figures_are_drawn_in_one_process_while_another_thread_runs():
+    """A fork copies only its own thread: with a second thread alive, no forked process."""
+    import threading
+
+    from coop_pin.plots.write import can_fork
+
+    stop = threading.Event()
+    thread = threading.Thread(target=stop.wait)
+    thread.start()
+    try:
+        assert not can_fork()
+    finally:
+        stop.set()
+        thread.join()
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="no fork here")
+def test_the_figures_of_a_forked_process_killed_from_outside_are_drawn_here(paper_run, tmp_path):
+    """SIGKILL (the OOM killer) ends the child before it reports: the parent draws its half."""
+    import os
+    import signal
+
+    import coop_pin.plots.write as write
+
+    _, arrays, metadata = paper_run
+    jobs = dict(run_jobs(arrays, figure_setup(metadata)))
+    second = list(jobs)[1]
+    draw_second = jobs[second]
+
+    def killed_in_the_child():
+        if os.getpid() != parent:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return draw_second()
+
+    parent = os.getpid()
+    jobs[second] = killed_in_the_child
+    write._draw_forked(jobs, tmp_path, None)
+    assert {p.name for p in tmp_path.glob("*.png")} == set(jobs)
