@@ -364,6 +364,16 @@ class ControllerNotReset(ControllerError, RuntimeError):
         )
 
 
+class PlantNotReset(CoopPinError, RuntimeError):
+    """A plant was measured or advanced before `reset` gave it a state."""
+
+    def __init__(self, call: str) -> None:
+        super().__init__(
+            f"Plant.{call}() before reset(); call reset(q, v) with a state that closes every "
+            "grasp (coop_pin.geometry.consistent_state gives one)"
+        )
+
+
 class MeasurementError(ControllerError):
     """A reading has the wrong size or type, or is not finite (names the robot and the signal)."""
 

@@ -290,3 +290,31 @@ def test_an_unknown_velocity_source_is_rejected_before_the_loop():
             velocity_source="encoder",
         )  # fmt: skip
     assert experiment.plant.t == 0.0  # nothing was simulated
+
+
+def test_a_plant_measured_or_advanced_before_reset_says_to_reset_it():
+    from coop_pin import PlantNotReset
+    from coop_pin.plant.plant import Plant
+
+    plant = Plant(build_scene(paper_scene()))
+    for call in (plant.measure, plant.advance):
+        with pytest.raises(PlantNotReset, match=r"before reset\(\); call reset\(q, v\)"):
+            call()
+
+
+@pytest.mark.parametrize(
+    "torques",
+    [
+        [np.zeros(3)],
+        [np.zeros(2), np.zeros(3)],
+        [np.zeros((3, 1)), np.zeros(3)],
+        ["a", np.zeros(3)],
+    ],
+)
+def test_torques_of_the_wrong_count_or_size_name_what_set_torques_needs(torques):
+    from coop_pin import InvalidValue
+    from coop_pin.plant.plant import Plant
+
+    plant = Plant(build_scene(paper_scene()))
+    with pytest.raises(InvalidValue, match=r"one vector per robot, in robot order, of \[3, 3\]"):
+        plant.set_torques(torques)

@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import validation
-from ..exceptions import InvalidValue, SceneError
+from ..exceptions import InvalidValue, PlantNotReset, SceneError
 from ..interfaces import GroundTruth, RobotMeasurement
 from ..scene import Scene, friction_vector
 from ..validation import reported_as
@@ -130,6 +130,7 @@ class Plant:
             else lambda t, q, v: self.dynamics.acceleration(q, v, self.tau, t)
         )
         self._state_version = 0  # bumped whenever q, v or t change: caches below key on it
+        self._is_reset = False
         self._kinematics_version = -1
         # the state of the dynamics' last solve outside `advance` (the plant alone drives its
         # dynamics: a solve at another state through `self.dynamics` would go unnoticed)
@@ -157,6 +158,7 @@ class Plant:
         """Take (q, v, t) as they are, unchecked and uncopied (a loop's own float64 arrays)."""
         self.q, self.v, self.t = q, v, t
         self._state_version += 1
+        self._is_reset = True
 
     def set_torques(self, torques: Sequence[np.ndarray]) -> None:
         """Hold each robot's joint torques [N m] until the next call, saturated at the limits.
@@ -164,15 +166,35 @@ class Plant:
         Each entry is clipped to [-limit, limit] (`torque_bounds`; with
         `PlantConfig.torque_limits` off, or for a joint without a limit, it passes unchanged).
         `applied_torques` gives what is held.
+
+        Raises:
+            InvalidValue: Not one vector per robot, or vectors that do not fill the robots'
+                joints (sizes that add up to them are taken in robot order, unchecked).
         """
         if len(torques) != len(self.robot_slices):
-            raise ValueError(f"{len(self.robot_slices)} torque vectors needed, got {len(torques)}")
+            self._refuse_torques(torques)
         # the robots' velocities come first, in order: one copy fills them all
-        np.concatenate(torques, out=self._robot_torques)
+        try:
+            np.concatenate(torques, out=self._robot_torques)
+        except (ValueError, TypeError):
+            self._refuse_torques(torques)
         if self._saturates:  # clip, as two ufuncs in place (np.clip's wrapper costs twice)
             held = self._robot_torques
             np.minimum(held, self.torque_bounds, out=held)
             np.maximum(held, self._lower_bounds, out=held)
+
+    def _refuse_torques(self, torques: Sequence[np.ndarray]) -> None:
+        """Raise the `InvalidValue` that says which torques `set_torques` needs."""
+        sizes = [part.stop - part.start for part in self.robot_slices]
+        try:
+            got: object = [np.shape(t) for t in torques]
+        except TypeError:
+            got = type(torques).__name__
+        raise InvalidValue(
+            "torques",
+            f"set_torques needs one vector per robot, in robot order, of {sizes} entries (each "
+            f"robot's joints) [N m]; got shapes {got}",
+        )
 
     def applied_torques(self) -> list[np.ndarray]:
         """The torques held now, per robot (after saturation) [N m]: views, valid until changed."""
@@ -180,6 +202,8 @@ class Plant:
 
     def advance(self, steps: int = 1) -> None:
         """Take `steps` plant steps of `config.dt` with the held torques."""
+        if not self._is_reset:
+            raise PlantNotReset("advance")
         step, model, accelerate, dt = self._step, self.model, self._accelerate, self.config.dt
         q, v, t = self.q, self.v, self.t
         for _ in range(steps):
@@ -204,6 +228,8 @@ class Plant:
 
         The true wrenches of the same instant are kept in `last_true_wrenches` (for logs).
         """
+        if not self._is_reset:
+            raise PlantNotReset("measure")
         wrenches = self.wrenches_in_world()
         self.last_true_wrenches = wrenches
         model, data = self.model, self._solved_kinematics()
