@@ -223,7 +223,10 @@ def _failing_second_figure(error):
     return jobs
 
 
-@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="no fork here")
+needs_fork = pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="no fork here")
+
+
+@needs_fork
 def test_a_figure_that_fails_in_the_forked_process_fails_the_call(paper_run, tmp_path, monkeypatch):
     import errno
 
@@ -236,17 +239,20 @@ def test_a_figure_that_fails_in_the_forked_process_fails_the_call(paper_run, tmp
         write.write_figures(arrays, metadata, tmp_path, processes=2)
     assert (tmp_path / "fig1_object.png").is_file()  # the parent's half was drawn
     full = OutputWriteError("disk full", tmp_path / "x.png", errno.ENOSPC)
+    full.__cause__ = OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "x.png"))
     monkeypatch.setattr(write, "run_jobs", _failing_second_figure(full))
     with pytest.raises(OutputWriteError, match="disk full") as raised:
         write.write_figures(arrays, metadata, tmp_path, processes=2)
     assert raised.value.errno == errno.ENOSPC and raised.value.path == tmp_path / "x.png"
+    cause = raised.value.__cause__  # what the run's rescue message names
+    assert isinstance(cause, OSError) and cause.errno == errno.ENOSPC
 
 
 def test_figures_are_drawn_in_one_process_while_another_thread_runs():
     """A fork copies only its own thread: with a second thread alive, no forked process."""
     import threading
 
-    from coop_pin.plots.write import can_fork
+    from coop_pin.plots.fork import can_fork
 
     stop = threading.Event()
     thread = threading.Thread(target=stop.wait)
@@ -258,25 +264,84 @@ def test_figures_are_drawn_in_one_process_while_another_thread_runs():
         thread.join()
 
 
-@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="no fork here")
-def test_the_figures_of_a_forked_process_killed_from_outside_are_drawn_here(paper_run, tmp_path):
-    """SIGKILL (the OOM killer) ends the child before it reports: the parent draws its half."""
+def _drawer(folder, in_child):
+    """draw(name) writing a small file whole, with `in_child(name)` called first in the child."""
+    import os
+
+    from coop_pin.log import atomic_write
+
+    parent = os.getpid()
+
+    def draw(name):
+        if os.getpid() != parent:
+            in_child(name)
+        atomic_write(folder / name, lambda h: h.write(name.encode()))
+
+    return draw
+
+
+@needs_fork
+def test_a_forked_process_killed_from_outside_leaves_its_figures_to_the_parent(tmp_path):
+    """SIGKILL (the OOM killer) in the middle of a write: no temporary file, every figure."""
     import os
     import signal
 
-    import coop_pin.plots.write as write
+    from coop_pin.log.files import _temporary_name
+    from coop_pin.plots.fork import draw_forked
 
-    _, arrays, metadata = paper_run
-    jobs = dict(run_jobs(arrays, figure_setup(metadata)))
-    second = list(jobs)[1]
-    draw_second = jobs[second]
+    def killed_mid_write(name):
+        (tmp_path / _temporary_name(name)).write_bytes(b"half")  # as atomic_write has begun
+        os.kill(os.getpid(), signal.SIGKILL)
 
-    def killed_in_the_child():
-        if os.getpid() != parent:
-            os.kill(os.getpid(), signal.SIGKILL)
-        return draw_second()
+    names = [f"f{k}.png" for k in range(5)]
+    draw_forked(names, _drawer(tmp_path, killed_mid_write), tmp_path, None)
+    assert sorted(p.name for p in tmp_path.iterdir()) == names
+    assert all((tmp_path / n).read_bytes() == n.encode() for n in names)
+
+
+@needs_fork
+def test_a_forked_process_never_returns_into_the_callers_code(tmp_path):
+    """An error whose message itself fails: the child still ends; the parent draws its half."""
+    import os
+
+    from coop_pin.plots.fork import draw_forked
+
+    class Unprintable(Exception):
+        def __str__(self):
+            raise RuntimeError("no message")
+
+    def fail(name):
+        raise Unprintable()
 
     parent = os.getpid()
-    jobs[second] = killed_in_the_child
-    write._draw_forked(jobs, tmp_path, None)
-    assert {p.name for p in tmp_path.glob("*.png")} == set(jobs)
+    names = ["a.png", "b.png", "c.png"]
+    draw_forked(names, _drawer(tmp_path, fail), tmp_path, None)
+    assert os.getpid() == parent  # (a child that escaped would be running this test too)
+    assert sorted(p.name for p in tmp_path.iterdir()) == names
+
+
+@needs_fork
+def test_a_hung_forked_process_is_killed_and_its_figures_drawn_here(tmp_path, monkeypatch):
+    import time
+
+    import coop_pin.plots.fork as fork
+
+    monkeypatch.setattr(fork, "HANG_TIMEOUT", 0.5)
+    start = time.monotonic()
+    names = ["a.png", "b.png"]
+    fork.draw_forked(names, _drawer(tmp_path, lambda name: time.sleep(60)), tmp_path, None)
+    assert time.monotonic() - start < 10
+    assert sorted(p.name for p in tmp_path.iterdir()) == names
+
+
+@needs_fork
+def test_figures_are_forked_with_no_standard_output(tmp_path, monkeypatch):
+    """Under cron or a daemon sys.stdout may be None: nothing to flush before the fork."""
+    import sys
+
+    from coop_pin.plots.fork import draw_forked
+
+    monkeypatch.setattr(sys, "stdout", None)
+    names = ["a.png", "b.png"]
+    draw_forked(names, _drawer(tmp_path, lambda name: None), tmp_path, None)
+    assert sorted(p.name for p in tmp_path.iterdir()) == names

@@ -6,18 +6,13 @@ full constrained wrench and its torques against the effort limits. Every robot a
 gets its own Figs. 2-4 (`fig2_force_<robot>.png`, ...). Then V_i, the first robot's parameter
 estimates and the grasp residuals, when the log has them.
 
-Drawing is a fifth of a second a figure, one core each: on Linux, with a second core free and no
-other thread in the process, a forked process draws every other figure (`_draw_forked`).
+Drawing is a fifth of a second a figure, on one core: on Linux, with a second core and no other
+thread in the process, a forked process draws every other figure (`coop_pin.plots.fork`).
 """
 
 from __future__ import annotations
 
-import json
-import os
 import re
-import signal
-import sys
-import threading
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -25,8 +20,9 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..exceptions import OutputPathError, OutputWriteError
+from ..exceptions import InvalidValue
 from ..log import atomic_write
+from .fork import can_fork, draw_forked
 from .object import figure_object, figure_object_spatial
 from .robot import figure_torque, figure_wrench
 from .series import figure_lyapunov, figure_series
@@ -125,86 +121,14 @@ def write_figures(
     if processes is None:
         processes = 2 if can_fork() and len(names) > 1 else 1
     if processes not in (1, 2):
-        raise ValueError(f"processes must be 1, 2 or None, got {processes!r}")
+        raise InvalidValue("processes", f"must be 1, 2 or None (automatic), got {processes!r}")
+
+    def draw(name: str) -> None:
+        _save(jobs[name](), folder / name, dir_fd)
+
     if processes == 2:
-        _draw_forked(jobs, folder, dir_fd)
+        draw_forked(names, draw, folder, dir_fd)
     else:
         for name in names:
-            _save(jobs[name](), folder / name, dir_fd)
+            draw(name)
     return [folder / name for name in names]
-
-
-def can_fork() -> bool:
-    """Whether a forked figure process helps and is safe: Linux, two cores, one thread.
-
-    A fork copies only the calling thread: with another thread alive (a notebook's kernel, a
-    Dask worker) a lock it holds would stay held in the child, so figures are then drawn here.
-    """
-    if sys.platform != "linux" or not hasattr(os, "fork"):
-        return False
-    return len(os.sched_getaffinity(0)) > 1 and threading.active_count() == 1
-
-
-def _draw_forked(jobs: Jobs, folder: Path, dir_fd: int | None) -> None:
-    """Draw the even-numbered figures here and the odd-numbered ones in a forked process.
-
-    The child ignores SIGINT, SIGTERM and SIGHUP: they are the parent's, which lets a run's
-    folder be written before it acts on them (`coop_pin.interrupts`). It ends with `os._exit`
-    (no handlers run, no buffer flushed twice) and reports a failure through a pipe; the parent
-    raises it as drawing here would have (an output error keeps its type and errno). A child
-    that ended without a report (killed from outside) leaves its figures to the parent. If the
-    parent fails or is interrupted, it kills the child first.
-    """
-    names = list(jobs)
-    sys.stdout.flush()
-    sys.stderr.flush()
-    read_end, write_end = os.pipe()
-    pid = os.fork()
-    if pid == 0:
-        os.close(read_end)
-        for number in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
-            signal.signal(number, signal.SIG_IGN)
-        os._exit(_child_draws(jobs, names[1::2], folder, dir_fd, write_end))
-    os.close(write_end)
-    with os.fdopen(read_end, "rb") as pipe:
-        try:
-            for name in names[0::2]:
-                _save(jobs[name](), folder / name, dir_fd)
-            report = pipe.read()  # until the child closes its end: it has drawn or failed
-        except BaseException:  # a figure failed, or a signal: the child ends with this call
-            os.kill(pid, signal.SIGKILL)
-            os.waitpid(pid, 0)
-            raise
-    _, status = os.waitpid(pid, 0)
-    if report:
-        raise _child_error(json.loads(report))
-    if status != 0:  # killed before it reported: its figures are drawn here
-        for name in names[1::2]:
-            _save(jobs[name](), folder / name, dir_fd)
-
-
-def _child_draws(
-    jobs: Jobs, names: Sequence[str], folder: Path, dir_fd: int | None, report: int
-) -> int:
-    """In the forked process: draw `names`; on failure write what failed to `report`; 0 or 1."""
-    try:
-        for name in names:
-            _save(jobs[name](), folder / name, dir_fd)
-        return 0
-    except BaseException as e:  # everything: the child must reach os._exit
-        fields = {"type": type(e).__name__, "message": str(e), "errno": getattr(e, "errno", None)}
-        fields["path"] = str(getattr(e, "path", "") or "")
-        os.write(report, json.dumps(fields).encode())
-        return 1
-    finally:
-        os.close(report)
-
-
-def _child_error(fields: dict[str, Any]) -> Exception:
-    """The exception the forked process reported, as the serial drawing would have raised it."""
-    message = fields["message"]
-    if fields["type"] == "OutputWriteError":
-        return OutputWriteError(message, fields["path"], fields["errno"])
-    if fields["type"] == "OutputPathError":
-        return OutputPathError(message)
-    return RuntimeError(f"drawing a figure failed: {fields['type']}: {message}")
