@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any, NoReturn
 from . import validation
 from .exceptions import (
     CoopPinError,
+    FiguresNotDrawn,
     InvalidValue,
     OutputPathError,
     OutputWriteError,
@@ -150,6 +151,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     )
     files = "trajectory.npz, metadata.json, metrics.json, manifest.json"
     print(f"wrote {summary.folder}/ ({files}{'' if args.no_plots else ', figures'})")
+    for name, why in summary.figures_not_drawn.items():
+        print(f"figure {name} not drawn ({why}); the log and the other figures are written")
     _print_metrics(summary.metrics)  # before the export: a failed export keeps the numbers shown
     if args.html:
         _report_html(export_html_of(summary.folder, args.html, args.fps))
@@ -275,6 +278,9 @@ def _cmd_plot(args: argparse.Namespace) -> int:
         run = folder.read()
         try:
             paths = write_figures(run.arrays, run.metadata, folder.path, dir_fd=folder.fd)
+        except FiguresNotDrawn as e:
+            print(f"wrote {len(e.paths)} figures into {folder.path}/")
+            raise
         except OutputWriteError as e:
             if e.errno != errno.ENOENT:
                 raise

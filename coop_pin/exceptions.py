@@ -307,6 +307,23 @@ class OutputWriteError(CoopPinError, OSError):
         return str(self.args[0])
 
 
+class FiguresNotDrawn(CoopPinError, RuntimeError):
+    """Some figures of a run could not be drawn; the others, and the run's files, are written.
+
+    Attributes:
+        failed: File name -> why it was not drawn (the exception's type and message).
+        paths: The figures that were written.
+    """
+
+    def __init__(self, failed: dict[str, str], paths: list[Path]) -> None:
+        listing = "; ".join(f"{name}: {why}" for name, why in failed.items())
+        super().__init__(
+            f"{len(failed)} figure(s) not drawn ({listing}); the others are written, and the "
+            "run's data files are unaffected"
+        )
+        self.failed, self.paths = failed, paths
+
+
 class SignalInterrupt(KeyboardInterrupt):
     """SIGINT, SIGTERM or SIGHUP stopped coop-pin: Ctrl-C's exception, with the signal's number.
 

@@ -24,7 +24,7 @@ import numpy as np
 from ._version import __version__
 from .control.decentralized import DecentralizedController
 from .desired import knots
-from .exceptions import OutputPathError, OutputWriteError
+from .exceptions import FiguresNotDrawn, OutputPathError, OutputWriteError
 from .experiment import Experiment
 from .interrupts import RunSignals, stop_on_signals
 from .log import RunWriter, check_run_target, strict_json, write_error
@@ -41,6 +41,7 @@ class RunSummary:
     message: str
     metrics: dict[str, Any]
     run_id: str = ""
+    figures_not_drawn: dict[str, str] = dataclasses.field(default_factory=dict)
 
 
 def metadata(experiment: Experiment) -> dict[str, Any]:
@@ -239,10 +240,10 @@ def _run_and_write(
     }
     files = _RunFiles(run_id, result.arrays, meta, metrics, names if plots else [])
     try:
-        files.write(target)
+        not_drawn = files.write(target)
     except OutputWriteError as e:
         raise files.rescue(e, target) from None
-    return RunSummary(folder, result.status, message, metrics, run_id)
+    return RunSummary(folder, result.status, message, metrics, run_id, not_drawn)
 
 
 def saturation_note(status: str, metrics: dict[str, Any]) -> str:
@@ -275,9 +276,14 @@ class _RunFiles:
     metrics: dict[str, Any]
     robots: list[str]
 
-    def write(self, target: Path, figures: bool = True) -> None:
-        """Write the folder whole at `target` (`coop_pin.log.RunWriter`)."""
+    def write(self, target: Path, figures: bool = True) -> dict[str, str]:
+        """Write the folder whole at `target` (`coop_pin.log.RunWriter`).
+
+        Returns the figures that could not be drawn, and why: the folder is written without
+        them (the data files do not depend on a figure).
+        """
         samples = int(self.arrays["t"].size)
+        not_drawn: dict[str, str] = {}
         with RunWriter(target, self.run_id) as writer:
             writer.add_npz("trajectory.npz", self.arrays)
             writer.add_json("metadata.json", self.metadata)
@@ -285,8 +291,12 @@ class _RunFiles:
             if figures and self.robots and samples > 1:
                 from .plots import write_figures
 
-                write_figures(self.arrays, self.metadata, writer.staging)
+                try:
+                    write_figures(self.arrays, self.metadata, writer.staging)
+                except FiguresNotDrawn as e:
+                    not_drawn = e.failed
             writer.commit(samples)
+        return not_drawn
 
     def rescue(self, error: OutputWriteError, target: Path) -> OutputWriteError:
         """After `target` could not be written: save the run (no figures) in the temp directory.

@@ -226,26 +226,57 @@ def _failing_second_figure(error):
 needs_fork = pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="no fork here")
 
 
-@needs_fork
-def test_a_figure_that_fails_in_the_forked_process_fails_the_call(paper_run, tmp_path, monkeypatch):
+@pytest.mark.parametrize("processes", [1, pytest.param(2, marks=needs_fork)])
+def test_a_figure_that_fails_is_left_out_and_named(paper_run, tmp_path, monkeypatch, processes):
+    """The others are written, then FiguresNotDrawn names it (drawn here or in the child)."""
     import errno
 
     import coop_pin.plots.write as write
-    from coop_pin.exceptions import OutputWriteError
+    from coop_pin.exceptions import FiguresNotDrawn, OutputWriteError
 
     _, arrays, metadata = paper_run
+    names = list(run_jobs(arrays, figure_setup(metadata)))
     monkeypatch.setattr(write, "run_jobs", _failing_second_figure(ValueError("a bad figure")))
-    with pytest.raises(RuntimeError, match="drawing a figure failed: ValueError: a bad figure"):
-        write.write_figures(arrays, metadata, tmp_path, processes=2)
-    assert (tmp_path / "fig1_object.png").is_file()  # the parent's half was drawn
+    with pytest.raises(FiguresNotDrawn, match="ValueError: a bad figure") as raised:
+        write.write_figures(arrays, metadata, tmp_path, processes=processes)
+    assert raised.value.failed == {names[1]: "ValueError: a bad figure"}
+    assert sorted(p.name for p in tmp_path.glob("*.png")) == sorted(set(names) - {names[1]})
+    assert sorted(raised.value.paths) == sorted(tmp_path.glob("*.png"))
     full = OutputWriteError("disk full", tmp_path / "x.png", errno.ENOSPC)
     full.__cause__ = OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "x.png"))
     monkeypatch.setattr(write, "run_jobs", _failing_second_figure(full))
-    with pytest.raises(OutputWriteError, match="disk full") as raised:
-        write.write_figures(arrays, metadata, tmp_path, processes=2)
-    assert raised.value.errno == errno.ENOSPC and raised.value.path == tmp_path / "x.png"
-    cause = raised.value.__cause__  # what the run's rescue message names
+    with pytest.raises(OutputWriteError, match="disk full") as stopped:  # the file system: raised
+        write.write_figures(arrays, metadata, tmp_path, processes=processes)
+    assert stopped.value.errno == errno.ENOSPC and stopped.value.path == tmp_path / "x.png"
+    cause = stopped.value.__cause__  # what the run's rescue message names
     assert isinstance(cause, OSError) and cause.errno == errno.ENOSPC
+
+
+def test_a_run_whose_figure_fails_keeps_its_folder_and_says_which(tmp_path, monkeypatch):
+    import coop_pin.plots.write as write
+
+    monkeypatch.setattr(write, "run_jobs", _failing_second_figure(OverflowError("too big")))
+    folder = tmp_path / "run"
+    summary = run_experiment(paper_experiment(ExperimentConfig(duration=0.05)), folder)
+    assert summary.status == "completed"
+    assert list(summary.figures_not_drawn.values()) == ["OverflowError: too big"]
+    arrays, _, manifest = read_run(folder)  # the folder is whole: the manifest checks it
+    assert arrays["t"].size == 51 and len(list(folder.glob("*.png"))) == len(PAPER_FIGURES) + 2
+
+
+def test_a_diverged_runs_lyapunov_function_is_drawn_capped(tmp_path):
+    """V up to 1e274 (a diverged Panda pair) overflows matplotlib's log ticks: drawn at 1e200."""
+    from coop_pin.plots.series import LOG_TOP, figure_lyapunov, log_drawable
+
+    t = np.linspace(0.0, 1.0, 200)
+    V = np.exp(np.linspace(0.0, 632.0, 200))  # 2.7 ... 1e274
+    V[-1] = np.inf
+    fig = figure_lyapunov({"t": t, "a.V": V, "b.V": V[::-1]}, ["a", "b"])
+    fig.savefig(tmp_path / "v.png")  # raised OverflowError before the cap
+    assert fig.axes[0].get_title().endswith("capped at 1e+200")
+    drawn, above = log_drawable(V)
+    assert above and np.nanmax(drawn) == LOG_TOP and np.isnan(drawn[-1])
+    np.testing.assert_array_equal(drawn[:50], V[:50])
 
 
 def test_figures_are_drawn_in_one_process_while_another_thread_runs():

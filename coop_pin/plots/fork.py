@@ -12,8 +12,9 @@ What can go wrong, and what happens:
   are the parent's, which lets a run's folder be written before it acts on them:
   `coop_pin.interrupts`); the parent, interrupted or failing, kills the child (SIGKILL), removes
   the temporary files it left and raises.
-- The child fails: it reports the exception through a pipe and the parent raises it as drawing
-  here would have (an output error keeps its type, errno and cause).
+- The child reports through a pipe, as JSON: the figures it could not draw and why, or the
+  exception that stopped it, which the parent raises as drawing here would have (an output
+  error keeps its type, errno and cause).
 - The child dies without a report (killed from outside), or hangs past `HANG_TIMEOUT` beyond
   the parent's own drawing: its temporary files are removed and its figures drawn here.
 - The child always ends with `os._exit`: it never returns into the caller's code, runs no exit
@@ -39,7 +40,6 @@ from ..log.files import remove_temporaries, temporaries
 
 HANG_TIMEOUT = 60.0  # [s]: a child this much slower than the parent's half is taken as hung
 _SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
-_DONE = b"ok"
 _REPORT_LIMIT = 4000  # characters of a failure's message sent back
 
 
@@ -50,13 +50,16 @@ def can_fork() -> bool:
     return len(os.sched_getaffinity(0)) > 1 and threading.active_count() == 1
 
 
-def draw_forked(
-    names: Sequence[str], draw: Callable[[str], None], folder: Path, dir_fd: int | None
-) -> None:
-    """Call `draw(name)` for every name: the odd-numbered ones in a forked process.
+Draw = Callable[[str], str | None]  # draws one figure; why it was not drawn, or None
 
-    `folder` (or `dir_fd`, a descriptor of it) is where `draw` writes: a killed child's
-    temporary files are removed from it.
+
+def draw_forked(
+    names: Sequence[str], draw: Draw, folder: Path, dir_fd: int | None
+) -> dict[str, str]:
+    """Call `draw(name)` for every name, the odd-numbered ones in a forked process.
+
+    Returns the figures not drawn and why (what `draw` returned). `folder` (or `dir_fd`, a
+    descriptor of it) is where `draw` writes: a killed child's temporary files are removed.
     """
     theirs = list(names[1::2])
     for stream in (sys.stdout, sys.stderr):  # nothing buffered is written twice
@@ -73,8 +76,7 @@ def draw_forked(
     try:
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a pending signal is acted on here
         start = time.monotonic()
-        for name in names[0::2]:
-            draw(name)
+        failed = _draw_all(names[0::2], draw)
         report = _read_report(read_end, HANG_TIMEOUT + 2.0 * (time.monotonic() - start))
         if report is None:  # hung: end it, and draw its figures here
             os.kill(pid, signal.SIGKILL)
@@ -85,16 +87,21 @@ def draw_forked(
         raise
     finally:
         os.close(read_end)
-    if report == _DONE:
-        return
     if report:
-        raise _child_error(json.loads(report))
+        child = json.loads(report)
+        if "error" in child:
+            raise _child_error(child["error"])
+        return failed | child["failed"]
     remove_temporaries(folder, theirs, before, dir_fd)  # killed (or hung) before it reported
-    for name in theirs:
-        draw(name)
+    return failed | _draw_all(theirs, draw)
 
 
-def _child(names: Sequence[str], draw: Callable[[str], None], read_end: int, report: int) -> None:
+def _draw_all(names: Sequence[str], draw: Draw) -> dict[str, str]:
+    """Draw `names` in turn; the ones not drawn and why."""
+    return {name: why for name in names if (why := draw(name)) is not None}
+
+
+def _child(names: Sequence[str], draw: Draw, read_end: int, report: int) -> None:
     """The forked process: draw `names`, report, and end here whatever happens."""
     status = 1
     try:
@@ -103,11 +110,9 @@ def _child(names: Sequence[str], draw: Callable[[str], None], read_end: int, rep
         signal.pthread_sigmask(signal.SIG_SETMASK, set())
         os.close(read_end)
         try:
-            for name in names:
-                draw(name)
-            message, status = _DONE, 0
+            message, status = json.dumps({"failed": _draw_all(names, draw)}).encode(), 0
         except BaseException as e:
-            message = json.dumps(_fields(e)).encode()
+            message = json.dumps({"error": _fields(e)}).encode()
         _write_all(report, message)
     finally:
         os._exit(status)

@@ -20,7 +20,7 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..exceptions import InvalidValue
+from ..exceptions import FiguresNotDrawn, InvalidValue, OutputPathError, OutputWriteError
 from ..log import atomic_write
 from .fork import can_fork, draw_forked
 from .object import figure_object, figure_object_spatial
@@ -106,6 +106,10 @@ def write_figures(
 ) -> list[Path]:
     """Every figure of a run into `folder`, each written whole; returns their paths.
 
+    A figure that fails to draw (a diverged run's values beyond what a plot can show, a bug) is
+    left out and the others are drawn; then `FiguresNotDrawn` says which and why. An error of
+    the file system (`OutputWriteError`, `OutputPathError`) stops the drawing and is raised.
+
     Args:
         arrays: The log (`coop_pin.log`).
         metadata: The run's metadata (`metadata.json`): the robots, their grasps' task axes and
@@ -115,6 +119,9 @@ def write_figures(
             folder that was read, even if another run replaces it meanwhile.
         processes: 1 draws every figure here; 2 forks a process that draws every other one;
             None (default) forks when it can help and is safe (`can_fork`).
+
+    Raises:
+        FiguresNotDrawn: Some figures failed (the others are written).
     """
     jobs = run_jobs(arrays, figure_setup(metadata))
     names = list(jobs)
@@ -123,12 +130,21 @@ def write_figures(
     if processes not in (1, 2):
         raise InvalidValue("processes", f"must be 1, 2 or None (automatic), got {processes!r}")
 
-    def draw(name: str) -> None:
-        _save(jobs[name](), folder / name, dir_fd)
+    def draw(name: str) -> str | None:
+        """Draw and write one figure; why it was not drawn, or None."""
+        try:
+            _save(jobs[name](), folder / name, dir_fd)
+        except (OutputWriteError, OutputPathError):
+            raise
+        except Exception as e:  # this figure only: the others, and the run, are still wanted
+            return f"{type(e).__name__}: {e}"
+        return None
 
     if processes == 2:
-        draw_forked(names, draw, folder, dir_fd)
+        failed = draw_forked(names, draw, folder, dir_fd)
     else:
-        for name in names:
-            draw(name)
-    return [folder / name for name in names]
+        failed = {name: why for name in names if (why := draw(name)) is not None}
+    paths = [folder / name for name in names if name not in failed]
+    if failed:
+        raise FiguresNotDrawn({name: failed[name] for name in names if name in failed}, paths)
+    return paths
