@@ -190,3 +190,19 @@ def test_cli_describe_and_scenes(capsys, tmp_path):
     path.write_text(PAPER_TOML.replace('root_joint = "planar"', "root_joint = 3"))
     assert main(["describe", str(path)]) == 2
     assert "key 'object.root_joint': must be a string" in capsys.readouterr().err
+
+
+def test_package_dirs_are_relative_to_the_scene_file_wherever_it_is_run(tmp_path, monkeypatch):
+    """As `urdf` is: a scene that names its mesh folder loads from any working directory."""
+    from coop_pin.scene import load_scene_spec
+
+    folder = tmp_path / "project"
+    folder.mkdir()
+    text = PAPER_TOML.replace(
+        'grasp_frame = "tool"\n', 'grasp_frame = "tool"\npackage_dirs = ["my_meshes", "/abs"]\n', 1
+    )
+    (folder / "scene.toml").write_text(text)
+    monkeypatch.chdir(tmp_path)  # elsewhere than the file
+    spec = load_scene_spec(str(folder / "scene.toml"))
+    assert spec.robots[0].package_dirs == (str(folder / "my_meshes"), "/abs")
+    assert spec.robots[1].package_dirs == ()

@@ -309,6 +309,10 @@ def _robots(path: Path, data: Any, lines: _Lines) -> tuple[RobotSpec, ...]:
     for i, entry in enumerate(data):
         values = _read_table(path, entry, _ROBOT, f"robots[{i}]", lines, "robots", i)
         values["source"] = resolve_source(values.pop("urdf"), path.parent)
+        if values.get("package_dirs"):  # relative to the file, as the URDFs are
+            values["package_dirs"] = tuple(
+                str(path.parent / Path(d).expanduser()) for d in values["package_dirs"]
+            )
         if values.get("belief_urdf"):
             values["belief_urdf"] = resolve_source(values["belief_urdf"], path.parent)
         robot = RobotSpec(**values)
