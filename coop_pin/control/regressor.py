@@ -4,9 +4,9 @@
 inertial parameters of every body (`computeJointTorqueRegressor`); many columns are never excited or
 only in combinations, so the columns are reduced to a base (identifiable) set by a column-pivoted QR
 of the regressor stacked at random states (`pivoted_qr`, written out in numpy: a controller's
-build needs no scipy, and exact ties go to the lower column whatever the BLAS's rounding). The
-controller's regressor (theory §2.4, Y(v) theta = C(q, dq_r) dq_r + D dq_r + G(q)) is the one at
-zero acceleration plus one viscous friction column per joint.
+build needs no scipy, and exact ties go to the first column in the current order whatever the
+BLAS's rounding). The controller's regressor (theory §2.4, Y(v) theta = C(q, dq_r) dq_r + D dq_r
++ G(q)) is the one at zero acceleration plus one viscous friction column per joint.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-TIE = 1e-9  # relative: column norms this close count as equal, the lower index wins
+TIE = 1e-9  # relative: squared column norms this close count as equal (the first one wins)
 
 
 def inertial_parameters(model: pin.Model) -> np.ndarray:
@@ -97,9 +97,10 @@ def pivoted_qr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Householder QR with column pivoting (Businger-Golub): A[:, perm] = Q R.
 
     Step j moves to position j the remaining column of largest norm below row j (the first of
-    those within `TIE` of the largest, so that exact ties do not depend on rounding) and
-    reflects it onto the axis. Returns perm and |R_jj| (non-increasing), min(rows, columns)
-    of them; once a remaining block is exactly zero its entries are 0.
+    those whose squared norm is within `TIE` of the largest, in the current column order, so
+    that exact ties do not depend on rounding) and reflects it onto the axis. Returns perm and
+    |R_jj| (non-increasing), min(rows, columns) of them; once a remaining block is exactly zero
+    its entries are 0.
     """
     R = np.array(A, dtype=float)
     rows, columns = R.shape
