@@ -91,8 +91,8 @@ def test_pivoted_qr_is_lapacks_on_a_matrix_without_near_ties(rng):
     assert diag[11] < 1e-14 * diag[0]
 
 
-def test_pivoted_qr_factors_a_and_breaks_ties_by_index(rng):
-    """R_jj non-increasing, prod |R_jj| = |det| of the square case, and equal columns: the first."""
+def test_pivoted_qr_factors_a_and_breaks_ties_by_column_order(rng):
+    """R_jj non-increasing, prod |R_jj| = |det| of the square case, and tied columns: the first."""
     A = rng.normal(size=(9, 9))
     perm, diag = pivoted_qr(A)
     assert np.all(np.diff(diag) <= 1e-12 * diag[0])
@@ -113,8 +113,9 @@ def test_the_base_is_the_regressors_rank_on_every_robot(robot):
     for with_acceleration in (False, True):
         base = find_base_parameters(model, with_acceleration=with_acceleration)
         rows = []
-        for _ in range(60):
-            q, v, a = random_state(model, rng)
+        for _ in range(60):  # seeded states (pin.randomConfiguration draws from C++'s generator)
+            q = pin.integrate(model, pin.neutral(model), rng.uniform(-np.pi, np.pi, model.nv))
+            v, a = rng.normal(size=model.nv), rng.normal(size=model.nv)
             a = a if with_acceleration else np.zeros(model.nv)
             rows.append(pin.computeJointTorqueRegressor(model, data, q, v, a).copy())
         stacked = np.vstack(rows)

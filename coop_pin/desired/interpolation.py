@@ -19,22 +19,29 @@ from .spline import UNIT_HERMITE, derivative_rows
 _NEAR_PI = 3.0  # [rad]: beyond this angle log3 takes the axis from Pinocchio's log3
 
 
+_ROW_BLOCK = 4096  # rows of a RowMap product gathered at a time (its memory: 6 x block x K)
+
+
 @dataclass(frozen=True)
 class RowMap:
     """A sparse linear map whose row n holds weights[n] at columns[n] (both n x m).
 
-    `row_map @ values` (values: one row per knot) sums the m weighted rows in column order,
-    as a sparse matrix product does, with numpy alone.
+    `row_map @ values` (values: one row per knot, 2-D) sums each row's m weighted knots in
+    column order, as a sparse matrix product does, with numpy alone, `_ROW_BLOCK` rows at a time.
     """
 
     columns: np.ndarray
     weights: np.ndarray
 
     def __matmul__(self, values: np.ndarray) -> np.ndarray:
-        columns, weights = self.columns, self.weights
-        out = weights[:, 0, None] * values[columns[:, 0]]
-        for j in range(1, columns.shape[1]):
-            out += weights[:, j, None] * values[columns[:, j]]
+        if values.ndim != 2:
+            raise ValueError(f"a RowMap applies to a 2-D array (knots x K), got {values.shape}")
+        n = self.columns.shape[0]
+        out = np.empty((n, values.shape[1]))
+        for start in range(0, n, _ROW_BLOCK):
+            rows = slice(start, start + _ROW_BLOCK)
+            gathered = values[self.columns[rows]]  # block x m x K
+            np.einsum("nm,nmk->nk", self.weights[rows], gathered, out=out[rows])
         return out
 
 
