@@ -367,6 +367,16 @@ class KernelNotBuilt(CoopPinError, RuntimeError):
         )
 
 
+class PlantNotReset(CoopPinError, RuntimeError):
+    """A plant was measured or advanced before `reset` gave it a state."""
+
+    def __init__(self, call: str) -> None:
+        super().__init__(
+            f"Plant.{call}() before reset(); call reset(q, v) with a state that closes every "
+            "grasp (coop_pin.initial_state(scene, desired) gives one)"
+        )
+
+
 class ControllerError(CoopPinError, ValueError):
     """A controller was called against its contract (see `coop_pin.interfaces`)."""
 
@@ -378,16 +388,6 @@ class ControllerNotReset(ControllerError, RuntimeError):
         super().__init__(
             f"controller of robot '{name}': update() before reset(); call "
             "reset(q0, t0) with the first encoder reading"
-        )
-
-
-class PlantNotReset(CoopPinError, RuntimeError):
-    """A plant was measured or advanced before `reset` gave it a state."""
-
-    def __init__(self, call: str) -> None:
-        super().__init__(
-            f"Plant.{call}() before reset(); call reset(q, v) with a state that closes every "
-            "grasp (coop_pin.geometry.consistent_state gives one)"
         )
 
 

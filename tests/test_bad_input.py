@@ -297,9 +297,22 @@ def test_a_plant_measured_or_advanced_before_reset_says_to_reset_it():
     from coop_pin.plant.plant import Plant
 
     plant = Plant(build_scene(paper_scene()))
-    for call in (plant.measure, plant.advance):
+    for call in (plant.measure, plant.advance, plant.ground_truth, plant.wrenches_in_world):
         with pytest.raises(PlantNotReset, match=r"before reset\(\); call reset\(q, v\)"):
             call()
+
+
+@pytest.mark.parametrize("steps", [0, -5, 1.5, True, "2"])
+def test_advancing_a_plant_by_other_than_a_whole_number_of_steps_is_refused(steps):
+    import pinocchio as pin
+
+    from coop_pin import InvalidValue
+    from coop_pin.plant.plant import Plant
+
+    plant = Plant(build_scene(paper_scene()))
+    plant.reset(pin.neutral(plant.model), np.zeros(plant.model.nv))  # (the refusal comes first)
+    with pytest.raises(InvalidValue, match=r"a whole number >= 1 of steps"):
+        plant.advance(steps)
 
 
 @pytest.mark.parametrize(
@@ -309,6 +322,8 @@ def test_a_plant_measured_or_advanced_before_reset_says_to_reset_it():
         [np.zeros(2), np.zeros(3)],
         [np.zeros((3, 1)), np.zeros(3)],
         ["a", np.zeros(3)],
+        None,
+        1.0,
     ],
 )
 def test_torques_of_the_wrong_count_or_size_name_what_set_torques_needs(torques):
@@ -316,5 +331,7 @@ def test_torques_of_the_wrong_count_or_size_name_what_set_torques_needs(torques)
     from coop_pin.plant.plant import Plant
 
     plant = Plant(build_scene(paper_scene()))
-    with pytest.raises(InvalidValue, match=r"one vector per robot, in robot order, of \[3, 3\]"):
+    with pytest.raises(
+        InvalidValue, match=r"one float vector per robot, in robot order, of \[3, 3\]"
+    ):
         plant.set_torques(torques)

@@ -171,7 +171,11 @@ class Plant:
             InvalidValue: Not one vector per robot, or vectors that do not fill the robots'
                 joints (sizes that add up to them are taken in robot order, unchecked).
         """
-        if len(torques) != len(self.robot_slices):
+        try:
+            count = len(torques)
+        except TypeError:
+            count = -1
+        if count != len(self.robot_slices):
             self._refuse_torques(torques)
         # the robots' velocities come first, in order: one copy fills them all
         try:
@@ -187,13 +191,13 @@ class Plant:
         """Raise the `InvalidValue` that says which torques `set_torques` needs."""
         sizes = [part.stop - part.start for part in self.robot_slices]
         try:
-            got: object = [np.shape(t) for t in torques]
+            got: object = [f"{np.shape(t)} {np.asarray(t).dtype}" for t in torques]
         except TypeError:
             got = type(torques).__name__
         raise InvalidValue(
             "torques",
-            f"set_torques needs one vector per robot, in robot order, of {sizes} entries (each "
-            f"robot's joints) [N m]; got shapes {got}",
+            f"set_torques needs one float vector per robot, in robot order, of {sizes} entries "
+            f"(each robot's joints) [N m]; got {got}",
         )
 
     def applied_torques(self) -> list[np.ndarray]:
@@ -201,9 +205,13 @@ class Plant:
         return self._applied
 
     def advance(self, steps: int = 1) -> None:
-        """Take `steps` plant steps of `config.dt` with the held torques."""
+        """Take `steps` plant steps of `config.dt` with the held torques (steps: an int >= 1)."""
         if not self._is_reset:
             raise PlantNotReset("advance")
+        if not isinstance(steps, int | np.integer) or isinstance(steps, bool) or steps < 1:
+            raise InvalidValue(
+                "steps", f"advance takes a whole number >= 1 of steps, got {steps!r}"
+            )
         step, model, accelerate, dt = self._step, self.model, self._accelerate, self.config.dt
         q, v, t = self.q, self.v, self.t
         for _ in range(steps):
@@ -214,6 +222,8 @@ class Plant:
 
     def acceleration(self) -> np.ndarray:
         """Accelerations at the current state with the held torques (fills the true wrenches)."""
+        if not self._is_reset:
+            raise PlantNotReset("acceleration")
         a = self.dynamics.acceleration(self.q, self.v, self.tau, self.t)
         self._dynamics_version = self._state_version
         return a
@@ -253,6 +263,8 @@ class Plant:
         The joint arrays are views of the state (the state is replaced, never changed in place,
         so they stay those of this instant).
         """
+        if not self._is_reset:
+            raise PlantNotReset("ground_truth")
         robots = self._robot_torques.size
         residual_position, residual_velocity = self.constraint_residuals()
         return GroundTruth(
