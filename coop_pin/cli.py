@@ -523,9 +523,33 @@ def _host(text: str) -> str:
         raise argparse.ArgumentTypeError(str(e)) from None
 
 
+_DESCRIPTION = (
+    "Several robot arms holding one object, each under its own output-feedback adaptive "
+    "controller (Sadati and Elhamifar, 2005): simulate, check, sweep, plot and play back. "
+    "'coop-pin demo' runs the paper's Section V example."
+)
+
+
+class _DefaultsShown(argparse.HelpFormatter):
+    """Help that ends with an option's default, when it has one worth saying (not None/False)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if action.default in (None, False, argparse.SUPPRESS) or "default" in text:
+            return text
+        return f"{text} (default: %(default)s)"
+
+
+class _SubParser(_Parser):
+    """A command's parser: its options' help shows their defaults."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(formatter_class=_DefaultsShown, **kwargs)
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="coop-pin", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(prog="coop-pin", description=_DESCRIPTION)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_SubParser)
     sub.add_parser("scenes", help="list the built-in scenes").set_defaults(run=_cmd_scenes)
     sub.add_parser("robots", help="list the example-robot-data names").set_defaults(run=_cmd_robots)
     compare = sub.add_parser("compare", help="the law against its baselines, as a table")
@@ -574,7 +598,7 @@ def _parser() -> argparse.ArgumentParser:
     describe.set_defaults(run=_cmd_describe)
     for name, text in (
         ("run", "simulate a scene and write its run folder"),
-        ("demo", "the main job"),
+        ("demo", "describe a scene, run it and name its figures (the paper's Section V)"),
     ):
         cmd = sub.add_parser(name, help=text)
         cmd.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
@@ -582,7 +606,13 @@ def _parser() -> argparse.ArgumentParser:
         cmd.add_argument(
             "--mode", default="A", choices=["A", "B"], help="A: closed chain; B: prescribed paths"
         )
-        cmd.add_argument("--loop", default="sampled", choices=["sampled", "continuous"])
+        cmd.add_argument(
+            "--loop",
+            default="sampled",
+            choices=["sampled", "continuous"],
+            help="sampled: the controllers run every control period (zero-order hold); "
+            "continuous: their laws integrated with the plant",
+        )
         cmd.add_argument(
             "--plant",
             default="pinocchio",
@@ -593,6 +623,8 @@ def _parser() -> argparse.ArgumentParser:
             "--baseline",
             default="none",
             choices=["none", "no_adaptation", "true_velocity", "finite_difference"],
+            help="none: the paper's law; or without adaptation, with the true joint velocities, "
+            "or with encoder finite differences instead of the observer",
         )
         cmd.add_argument("--out", default=None, help="run folder (default runs/SCENE)")
         cmd.add_argument("--no-plots", action="store_true", help="skip the figures")
