@@ -61,10 +61,16 @@ class ConditionReport:
                 f"  lambda_1 = {self.lambda_1:.4g}, eps = {self.eps:.4g}, "
                 f"rho_1 = {self.rho_1:.4g}, rho_2 = {self.rho_2:.4g}",
                 f"  (36) lambda_min(K) >= delta_1 + eps: {'holds' if self.holds_36 else 'FAILS'}",
-                f"  (37) l = {self.ell:.4g} >= {self.ell_required:.4g}: "
-                f"{'holds' if self.holds_37 else 'FAILS'}",
+                self._line_37(),
             ]
         )
+
+    def _line_37(self) -> str:
+        """(37), or why no l can satisfy it (eps <= 0: (36) fails, and (37) divides by eps)."""
+        if self.eps <= 0:
+            return f"  (37) no l suffices: eps = {self.eps:.4g} <= 0, as (36) fails (l = {self.ell:.4g})"
+        verdict = "holds" if self.holds_37 else "FAILS"
+        return f"  (37) l = {self.ell:.4g} >= {self.ell_required:.4g}: {verdict}"
 
 
 def _coriolis_bound(model: pin.Model, data: pin.Data, q: np.ndarray) -> float:
