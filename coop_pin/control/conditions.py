@@ -68,7 +68,8 @@ class ConditionReport:
     def _line_37(self) -> str:
         """(37), or why no l can satisfy it (eps <= 0: (36) fails, and (37) divides by eps)."""
         if self.eps <= 0:
-            return f"  (37) no l suffices: eps = {self.eps:.4g} <= 0, as (36) fails (l = {self.ell:.4g})"
+            eps, ell = f"{self.eps:.4g}", f"{self.ell:.4g}"
+            return f"  (37) no l suffices: eps = {eps} <= 0, as (36) fails (l = {ell})"
         verdict = "holds" if self.holds_37 else "FAILS"
         return f"  (37) l = {self.ell:.4g} >= {self.ell_required:.4g}: {verdict}"
 
