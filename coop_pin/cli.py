@@ -132,18 +132,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         experiment.scene.visual_model  # noqa: B018 (loaded on first read)
     progress = None if args.quiet else progress_printer(args.duration)
     try:
-        summary = run_experiment(experiment, out, plots=not args.no_plots, progress=progress)
+        try:
+            summary = run_experiment(experiment, out, plots=not args.no_plots, progress=progress)
+        finally:  # the progress line ends before whatever is printed next (a signal's line too)
+            if progress is not None:
+                print(file=sys.stderr)
     except OutputWriteError as e:
         if e.metrics is None:  # refused before the run: nothing was computed
             raise
-        if progress is not None:
-            print(file=sys.stderr)
         print(f"coop-pin: error: {e}", file=sys.stderr)
         print(f"run {e.metrics['status']}, not written to {out}")
         _print_metrics(e.metrics)
         return 2
-    if progress is not None:
-        print(file=sys.stderr)
     saturated = summary.status == "completed" and summary.metrics.get("saturated")
     print(
         f"run {summary.status}{': ' + summary.message if summary.message else ''}"
