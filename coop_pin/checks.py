@@ -63,7 +63,7 @@ def _posture_lines(scene: Scene, postures: Sequence[PostureChoice]) -> list[str]
             f"  {robot.name}: start posture {how} (manipulability {choice.manipulability:.3g}, "
             f"{100 * choice.limit_margin:.0f} % of a range from a joint limit); to freeze it:"
         )
-        lines.append(f"    posture = {np.round(choice.q, 6).tolist()}")
+        lines.append(f"    posture = {(np.round(choice.q, 6) + 0.0).tolist()}")  # no -0.0
     return lines
 
 
