@@ -894,3 +894,13 @@ def test_the_reader_names_what_is_wrong(short_run, tmp_path):
     assert "manifest.json is not a run manifest (samples is 0" in variant(
         "manifest.json", lambda m: m.update(samples=0)
     )
+
+
+def test_a_stopped_runs_staging_folder_is_named_as_such_with_the_fix(short_run, tmp_path, capsys):
+    """What a SIGKILL leaves (`.NAME.coop-pin-RUNID` without a manifest): delete it, not rerun."""
+    staging = tmp_path / ".run.coop-pin-0123456789abcdef"
+    shutil.copytree(short_run, staging)
+    (staging / "manifest.json").unlink()
+    assert main(["plot", str(staging)]) == 2
+    err = capsys.readouterr().err
+    assert "unfinished staging folder of a stopped run" in err and f"rm -r {staging}" in err

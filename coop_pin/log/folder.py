@@ -74,7 +74,18 @@ _NPZ_ERRORS = (
 )  # fmt: skip
 
 
+def _is_staging(folder: Path) -> bool:
+    """Whether `folder` is named as a run's staging folder (`.NAME.coop-pin-RUNID`)."""
+    return folder.name.startswith(".") and ".coop-pin-" in folder.name
+
+
 def _again(folder: Path) -> str:
+    """The fix for a folder that is not a complete run: run again, or delete a leftover."""
+    if _is_staging(folder):
+        return (
+            f"it is the unfinished staging folder of a stopped run (a run folder is written "
+            f"there, then renamed): delete it (rm -r {folder})"
+        )
     return f"run the scene again: coop-pin run SCENE --out {folder}"
 
 
@@ -362,7 +373,7 @@ class RunFolder:
                 + (
                     "it was written by an older coop-pin or not completely, so its files cannot "
                     f"be checked to belong together; {_again(self.path)}"
-                    if old
+                    if old or _is_staging(self.path)
                     else "it is not a run folder; make one with: coop-pin run SCENE --out DIR"
                 )
             )
