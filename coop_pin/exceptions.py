@@ -372,7 +372,7 @@ class PlantNotReset(CoopPinError, RuntimeError):
 
     def __init__(self, call: str) -> None:
         super().__init__(
-            f"Plant.{call}() before reset(); call reset(q, v) with a state that closes every "
+            f"{call}() before reset(); call reset(q, v) with a state that closes every "
             "grasp (coop_pin.initial_state(scene, desired) gives one)"
         )
 

@@ -292,11 +292,20 @@ def test_an_unknown_velocity_source_is_rejected_before_the_loop():
     assert experiment.plant.t == 0.0  # nothing was simulated
 
 
-def test_a_plant_measured_or_advanced_before_reset_says_to_reset_it():
+@pytest.mark.parametrize("kind", ["pinocchio", "mujoco"])
+def test_a_plant_measured_or_advanced_before_reset_says_to_reset_it(kind):
     from coop_pin import PlantNotReset
     from coop_pin.plant.plant import Plant
 
-    plant = Plant(build_scene(paper_scene()))
+    if kind == "mujoco":
+        from coop_pin.plant.mujoco import MujocoNotInstalled, MujocoPlant
+
+        try:
+            plant = MujocoPlant(build_scene(paper_scene()))
+        except MujocoNotInstalled:
+            pytest.skip("mujoco is not installed")
+    else:
+        plant = Plant(build_scene(paper_scene()))
     for call in (plant.measure, plant.advance, plant.ground_truth, plant.wrenches_in_world):
         with pytest.raises(PlantNotReset, match=r"before reset\(\); call reset\(q, v\)"):
             call()
@@ -328,9 +337,20 @@ def test_advancing_a_plant_by_other_than_a_whole_number_of_steps_is_refused(step
 )
 def test_torques_of_the_wrong_count_or_size_name_what_set_torques_needs(torques):
     from coop_pin import InvalidValue
+    from coop_pin.plant.mujoco import MujocoNotInstalled, MujocoPlant
     from coop_pin.plant.plant import Plant
 
-    plant = Plant(build_scene(paper_scene()))
+    plants = [Plant(build_scene(paper_scene()))]
+    try:
+        plants.append(MujocoPlant(build_scene(paper_scene())))
+    except MujocoNotInstalled:
+        pass
+    for plant in plants:
+        with pytest.raises(
+            InvalidValue, match=r"one float vector per robot, in robot order, of \[3, 3\]"
+        ):
+            plant.set_torques(torques)
+    plant = plants[0]
     with pytest.raises(
         InvalidValue, match=r"one float vector per robot, in robot order, of \[3, 3\]"
     ):

@@ -40,7 +40,7 @@ EXAMPLES = [
     ex.KernelNotBuilt("law kernel"),
     ex.ControllerError("update() against the contract"),
     ex.ControllerNotReset("robot1"),
-    ex.PlantNotReset("measure"),
+    ex.PlantNotReset("Plant.measure"),
     ex.FiguresNotDrawn({"lyapunov.png": "OverflowError: too big"}, [Path("/tmp/r/fig1.png")]),
     ex.MeasurementError("robot 'robot1': q has NaN"),
     ex.SampleTimingError("robot 'robot1': sample at t = 0.002 s, expected 0.001 s"),

@@ -80,6 +80,7 @@ def test_the_plant_has_the_members_of_the_protocol(scene):
     plant = MujocoPlant(scene)
     assert isinstance(plant, Plant)
     assert plant.dt == 1e-3
+    plant.reset(pin.neutral(scene.model), np.zeros(scene.model.nv))
     assert isinstance(plant.ground_truth(), GroundTruth)
 
 

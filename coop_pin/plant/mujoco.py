@@ -55,10 +55,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import CoopPinError, SceneError
+from ..exceptions import CoopPinError, InvalidValue, PlantNotReset, SceneError
 from ..interfaces import GroundTruth, RobotMeasurement
 from ..scene import Scene, friction_vector
-from .plant import torque_bounds
+from .plant import check_steps, count_of, refuse_torques, torque_bounds
 from .sensors import SensorConfig, Sensors
 
 MIN_MASS = 1e-10  # [kg]: the least mass MuJoCo is given for a moving body
@@ -311,7 +311,8 @@ class MujocoPlant:
         self.last_true_wrenches = np.zeros((len(scene.grasps), 6))
         self._fresh = False  # whether mj_data holds mj_forward of the current state and torques
         self._wrenches = np.zeros((len(scene.grasps), 6))
-        self.reset(pin.neutral(scene.model), np.zeros(scene.model.nv))
+        self.reset(pin.neutral(scene.model), np.zeros(scene.model.nv))  # (MuJoCo's data filled)
+        self._is_reset = False  # measure, ground_truth and advance need the user's reset first
 
     # -- indexing --------------------------------------------------------------------------------
 
@@ -382,7 +383,11 @@ class MujocoPlant:
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
         model = self.scene.model
         if q.shape != (model.nq,) or v.shape != (model.nv,):
-            raise ValueError(f"q and v need {model.nq} and {model.nv} entries")
+            raise InvalidValue(
+                "plant state",
+                f"q and v must have {model.nq} and {model.nv} entries (the combined model's nq, "
+                f"nv), got shapes {q.shape} and {v.shape}",
+            )
         d = self.mj_data
         d.qpos[self._mj_q] = q[self._pin_q]
         d.qvel[self._mj_v] = v[self._pin_v]
@@ -393,6 +398,7 @@ class MujocoPlant:
         self.t = float(t)
         d.time = self.t
         self._fresh = False
+        self._is_reset = True
 
     def _root_to_mujoco(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Object root: Pinocchio (q, local v) -> MuJoCo (qpos, qvel).
@@ -464,10 +470,14 @@ class MujocoPlant:
 
         Each is first clipped to [-limit, limit] (`torque_bounds`, inf where unlimited).
         """
-        if len(torques) != len(self._robot_dofs):
-            raise ValueError(f"{len(self._robot_dofs)} torque vectors needed, got {len(torques)}")
+        sizes = [dofs.size for dofs in self._robot_dofs]
+        if count_of(torques) != len(sizes):
+            refuse_torques(torques, sizes)
         held = self._held
-        np.concatenate(torques, out=held)
+        try:
+            np.concatenate(torques, out=held)
+        except (ValueError, TypeError):
+            refuse_torques(torques, sizes)
         np.clip(held, self._lower_bounds, self.torque_bounds, out=held)
         self.mj_data.qfrc_applied[self._all_robot_dofs] = held
         self._fresh = False
@@ -478,6 +488,9 @@ class MujocoPlant:
 
     def advance(self, steps: int = 1) -> None:
         """Take `steps` MuJoCo steps (`mj_step`) of `config.dt` with the held torques."""
+        if not self._is_reset:
+            raise PlantNotReset("MujocoPlant.advance")
+        check_steps(steps)
         step, model, data, dt = self._mujoco.mj_step, self.mj_model, self.mj_data, self.config.dt
         t = self.t
         for _ in range(steps):
@@ -490,6 +503,8 @@ class MujocoPlant:
         """`mj_forward` at the current state and torques, once (efc_force of a step is stale)."""
         if self._fresh:
             return
+        if not self._is_reset:  # (measure, ground_truth and the wrenches all come here)
+            raise PlantNotReset("MujocoPlant.measure")
         self._mujoco.mj_forward(self.mj_model, self.mj_data)
         if self.mj_data.ne != self._equality_rows:
             raise RuntimeError(

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NoReturn
 
 import numpy as np
 import pinocchio as pin
@@ -78,6 +79,33 @@ def torque_bounds(scene: Scene, limited: bool = True) -> np.ndarray:
     return bounds if limited else np.full_like(bounds, np.inf)
 
 
+def count_of(torques: object) -> int:
+    """len(torques), or -1 for what has none (None, a number)."""
+    try:
+        return len(torques)  # type: ignore[arg-type]
+    except TypeError:
+        return -1
+
+
+def refuse_torques(torques: object, sizes: Sequence[int]) -> NoReturn:
+    """Raise the `InvalidValue` that says which torques a plant's `set_torques` needs."""
+    try:
+        got: object = [f"{np.shape(t)} {np.asarray(t).dtype}" for t in torques]  # type: ignore[attr-defined]
+    except TypeError:
+        got = type(torques).__name__
+    raise InvalidValue(
+        "torques",
+        f"set_torques needs one float vector per robot, in robot order, of {list(sizes)} "
+        f"entries (each robot's joints) [N m]; got {got}",
+    )
+
+
+def check_steps(steps: object) -> None:
+    """A plant's `advance` takes a whole number >= 1 of steps (an int, not a bool)."""
+    if not isinstance(steps, int | np.integer) or isinstance(steps, bool) or steps < 1:
+        raise InvalidValue("steps", f"advance takes a whole number >= 1 of steps, got {steps!r}")
+
+
 class Plant:
     """Robots and object in a closed chain, integrated with held torques.
 
@@ -120,6 +148,7 @@ class Plant:
         if [part.start for part in self.robot_slices] != stops:
             raise SceneError("the robots' joints must come first in the combined model, in order")
         self._robot_torques = self.tau[: self.robot_slices[-1].stop]  # a view of tau
+        self._torque_sizes = [robot.nq for robot in scene.robots]
         self.torque_bounds = torque_bounds(scene, self.config.torque_limits)
         self._lower_bounds = -self.torque_bounds
         self._saturates = bool(np.isfinite(self.torque_bounds).any())
@@ -171,34 +200,17 @@ class Plant:
             InvalidValue: Not one vector per robot, or vectors that do not fill the robots'
                 joints (sizes that add up to them are taken in robot order, unchecked).
         """
-        try:
-            count = len(torques)
-        except TypeError:
-            count = -1
-        if count != len(self.robot_slices):
-            self._refuse_torques(torques)
+        if count_of(torques) != len(self.robot_slices):
+            refuse_torques(torques, self._torque_sizes)
         # the robots' velocities come first, in order: one copy fills them all
         try:
             np.concatenate(torques, out=self._robot_torques)
         except (ValueError, TypeError):
-            self._refuse_torques(torques)
+            refuse_torques(torques, self._torque_sizes)
         if self._saturates:  # clip, as two ufuncs in place (np.clip's wrapper costs twice)
             held = self._robot_torques
             np.minimum(held, self.torque_bounds, out=held)
             np.maximum(held, self._lower_bounds, out=held)
-
-    def _refuse_torques(self, torques: Sequence[np.ndarray]) -> None:
-        """Raise the `InvalidValue` that says which torques `set_torques` needs."""
-        sizes = [part.stop - part.start for part in self.robot_slices]
-        try:
-            got: object = [f"{np.shape(t)} {np.asarray(t).dtype}" for t in torques]
-        except TypeError:
-            got = type(torques).__name__
-        raise InvalidValue(
-            "torques",
-            f"set_torques needs one float vector per robot, in robot order, of {sizes} entries "
-            f"(each robot's joints) [N m]; got {got}",
-        )
 
     def applied_torques(self) -> list[np.ndarray]:
         """The torques held now, per robot (after saturation) [N m]: views, valid until changed."""
@@ -207,7 +219,7 @@ class Plant:
     def advance(self, steps: int = 1) -> None:
         """Take `steps` plant steps of `config.dt` with the held torques (steps: an int >= 1)."""
         if not self._is_reset:
-            raise PlantNotReset("advance")
+            raise PlantNotReset("Plant.advance")
         if not isinstance(steps, int | np.integer) or isinstance(steps, bool) or steps < 1:
             raise InvalidValue(
                 "steps", f"advance takes a whole number >= 1 of steps, got {steps!r}"
@@ -223,7 +235,7 @@ class Plant:
     def acceleration(self) -> np.ndarray:
         """Accelerations at the current state with the held torques (fills the true wrenches)."""
         if not self._is_reset:
-            raise PlantNotReset("acceleration")
+            raise PlantNotReset("Plant.acceleration")
         a = self.dynamics.acceleration(self.q, self.v, self.tau, self.t)
         self._dynamics_version = self._state_version
         return a
@@ -239,7 +251,7 @@ class Plant:
         The true wrenches of the same instant are kept in `last_true_wrenches` (for logs).
         """
         if not self._is_reset:
-            raise PlantNotReset("measure")
+            raise PlantNotReset("Plant.measure")
         wrenches = self.wrenches_in_world()
         self.last_true_wrenches = wrenches
         model, data = self.model, self._solved_kinematics()
@@ -264,7 +276,7 @@ class Plant:
         so they stay those of this instant).
         """
         if not self._is_reset:
-            raise PlantNotReset("ground_truth")
+            raise PlantNotReset("Plant.ground_truth")
         robots = self._robot_torques.size
         residual_position, residual_velocity = self.constraint_residuals()
         return GroundTruth(
