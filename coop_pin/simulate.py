@@ -20,11 +20,13 @@ import math
 import signal
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
 
 from .control.decentralized import ControllerState, DecentralizedController
+from .control.sampled import SampleTerms
 from .desired.signals import DesiredSignals
 from .desired.table import DesiredTable
 from .desired.table import object_reference as object_reference_at
@@ -32,6 +34,7 @@ from .exceptions import CoopPinError, InvalidValue
 from .interfaces import Controller, GroundTruth, Plant, RobotDesired, RobotMeasurement
 from .interrupts import LoopGuard, enter_loop, leave_loop, stop_message
 from .log import LogBuffer
+from .plant.dynamics import ClosedChainDynamics
 from .plant.integrators import LieGroupRK4
 from .plant.plant import Plant as PinocchioPlant
 
@@ -64,10 +67,11 @@ class _Recorder:
         self.joints: list[slice] = []
         self._time = np.empty(1)
 
-    def _start(self, sizes: Sequence[int], truth: GroundTruth | None, applied: bool) -> None:
+    def start_columns(self, sizes: Sequence[int], truth: bool, applied: bool) -> None:
+        """Lay out the log: per robot `sizes` joints; with ground truth, with applied torques."""
         m = len(self.controllers)
         columns: dict[str, tuple] = {"t": ()}
-        if truth is not None:
+        if truth:
             columns |= {
                 "object.pose": (7,), "object.velocity": (6,),
                 "residual.position": (m,), "residual.velocity": (m,),
@@ -77,7 +81,7 @@ class _Recorder:
             self.joints.append(slice(start, start + n))
             start += n
             common = {"q": (n,), "dq": (n,), "q_d": (n,), "tau": (n,), "tau_applied": (n,)}
-            if truth is None:
+            if not truth:
                 del common["dq"]
             if not applied:
                 del common["tau_applied"]
@@ -103,7 +107,8 @@ class _Recorder:
         the plant holds from this sample on (after saturation), when it says.
         """
         if self.buffer is None:
-            self._start([reading.q.size for reading in readings], truth, applied is not None)
+            sizes = [reading.q.size for reading in readings]
+            self.start_columns(sizes, truth is not None, applied is not None)
             assert self.buffer is not None
         self._time[0] = t
         parts: list[np.ndarray] = [self._time]
@@ -204,15 +209,9 @@ Sample = tuple[
 
 
 def _drive(
-    recorder: _Recorder,
-    names: Sequence[str],
-    samples: int,
-    sample: Callable[[], Sample],
-    advance: Callable[[list[np.ndarray]], None],
-    progress: Callable[[float], None] | None,
-    clock: Callable[[], float],
+    recorder: _Recorder, loop: Callable[[LoopGuard], tuple[str, str]], clock: Callable[[], float]
 ) -> tuple[str, str]:
-    """The loop both modes share: sample, record, check, advance, until the end or a stop.
+    """Run `loop` (`_loop`, or `_FusedLoop.run`) until the end or a stop; its status, message.
 
     A divergence stops it; so do Ctrl-C and, during `coop_pin.run.run_experiment`, SIGTERM and
     SIGHUP, at the next sample (`coop_pin.interrupts`). A stop before the first sample is
@@ -220,7 +219,7 @@ def _drive(
     """
     guard = enter_loop()
     try:
-        status = _loop(recorder, names, samples, sample, advance, progress, clock, guard)
+        status = loop(guard)
         leave_loop(guard, stopped=status[0] == "interrupted")
     except KeyboardInterrupt as e:
         leave_loop(guard, stopped=True)
@@ -271,6 +270,7 @@ def simulate_sampled(
     velocity_source: str = "observer",
     progress: Callable[[float], None] | None = None,
     plan: DesiredTable | None = None,
+    fused: bool | None = None,
 ) -> RunResult:
     """Sampled-data closed loop with zero-order hold, on any plant (see `coop_pin.interfaces`).
 
@@ -285,6 +285,9 @@ def simulate_sampled(
         progress: Called with the plant's time after each sample.
         plan: The desired signals at the sample instants (`tabulate`), e.g. shared by the runs
             of a sweep; without it the desired signals are evaluated at each sample.
+        fused: Run the loop with its glue inlined (`_FusedLoop`: coop-pin's own plant and
+            compiled controllers, a plan, the observer): the same arithmetic in the same order,
+            so the same log bit for bit. None (default) fuses where it can; False never.
     """
     for key, value in (("duration", duration), ("control_period", control_period)):
         if not (math.isfinite(value) and value > 0):
@@ -301,6 +304,26 @@ def simulate_sampled(
     desired_at = plan.row if plan is not None else (lambda k: desired(float(times[k])))
     recorder = _Recorder(controllers, desired, samples)
     names = [c.name for c in controllers]
+
+    def clock() -> float:
+        return plant.t
+
+    if plan is not None and velocity_source == "observer" and fused is not False:
+        if _FusedLoop.fits(plant, controllers):
+            assert isinstance(plant, PinocchioPlant)
+            fused_loop = _FusedLoop(plant, controllers, plan, substeps)
+            recorder.start_columns(
+                [c.robot.nq for c in controllers],  # type: ignore[attr-defined]
+                truth=True,
+                applied=True,
+            )
+            status, message = _drive(
+                recorder, lambda guard: fused_loop.run(recorder, names, progress, guard), clock
+            )
+            arrays = recorder.finish(
+                desired.scene.planar, plan.object_reference, times[: recorder.count]
+            )
+            return RunResult(arrays, status, message)
     previous: list[np.ndarray | None] = [None] * len(controllers)
     # a plant that saturates says what it holds (optional: `coop_pin.interfaces`)
     applied_torques = getattr(plant, "applied_torques", None)
@@ -338,10 +361,157 @@ def simulate_sampled(
     def advance(taus: list[np.ndarray]) -> None:
         plant.advance(substeps)
 
-    status, message = _drive(recorder, names, samples, sample, advance, progress, lambda: plant.t)
+    def samples_loop(guard: LoopGuard) -> tuple[str, str]:
+        return _loop(recorder, names, samples, sample, advance, progress, clock, guard)
+
+    status, message = _drive(recorder, samples_loop, clock)
     reference = plan.object_reference if plan is not None else None
     arrays = recorder.finish(desired.scene.planar, reference, times[: recorder.count])
     return RunResult(arrays, status, message)
+
+
+class _FusedLoop:
+    """`simulate_sampled`'s loop with the glue inlined, for coop-pin's plant and compiled laws.
+
+    Per sample it makes the calls `Plant.measure`, `Plant.ground_truth`, `DesiredTable.row`,
+    `DecentralizedController.update` (its compiled `SampledLaw.step`), `Plant.set_torques`,
+    `_Recorder.record` and `Plant.advance` make, with the same arguments in the same order,
+    so its log is the generic loop's bit for bit (`tests/test_fused_loop.py`); what it leaves
+    out builds no number: the readings' and desired signals' tuples, the sensor frames'
+    placements (for wrenches in sensor axes, unused here), the readings' checks (finite by the
+    check that ends a diverged run) and the sample-time check (the instants are the plan's).
+    """
+
+    def __init__(
+        self,
+        plant: PinocchioPlant,
+        controllers: Sequence[Controller],
+        plan: DesiredTable,
+        substeps: int,
+    ) -> None:
+        self.plant, self.plan, self.substeps = plant, plan, substeps
+        self.controllers = cast(Sequence[DecentralizedController], controllers)
+        self._robots = [
+            (c, c._sampled, c._sampled._kernel, plant.robot_slices[i], c._rows, columns)
+            for i, (c, columns) in enumerate(zip(self.controllers, plan.robots, strict=True))
+        ]
+
+    @staticmethod
+    def fits(plant: Plant, controllers: Sequence[Controller]) -> bool:
+        """Whether the loop can be fused: coop-pin's closed chain and compiled laws, as built.
+
+        A plant or controller whose methods were replaced on the instance (a benchmark that
+        times `update`, a test that wraps `measure`) runs the generic loop, which calls them.
+        """
+        if type(plant) is not PinocchioPlant or type(plant.dynamics) is not ClosedChainDynamics:
+            return False
+        if any(name in vars(plant) for name in _PLANT_CALLS):
+            return False
+        for c in controllers:
+            if type(c) is not DecentralizedController or "update" in vars(c):
+                return False
+            if c._sampled._kernel is None or "step" in vars(c._sampled):
+                return False
+        return True
+
+    def run(
+        self,
+        recorder: _Recorder,
+        names: Sequence[str],
+        progress: Callable[[float], None] | None,
+        guard: LoopGuard,
+    ) -> tuple[str, str]:
+        """The samples (as `_loop` runs them); the plant and controllers end as the generic."""
+        plant, dynamics = self.plant, self.plant.dynamics
+        assert isinstance(dynamics, ClosedChainDynamics) and recorder.buffer is not None
+        model, kinematics, lwa = plant.model, plant._kinematics, pin.LOCAL_WORLD_ALIGNED
+        encoders, force, joint = plant.sensors.encoders, plant.sensors.force, plant._object_joint
+        step, accelerate, dt = plant._step, plant._accelerate, plant.config.dt
+        applied, robots = plant.applied_torques(), self._robots
+        write, time_k = recorder.buffer.write, np.empty(1)
+        q, v, t = plant.q, plant.v, plant.t
+        samples = recorder.samples
+        try:
+            for k in range(samples):
+                # Plant.measure: the constraint solve with the held torques, the readings
+                dynamics.acceleration(q, v, plant.tau, t)
+                wrenches = dynamics.read_wrenches().copy()
+                readings = [(encoders(q[r[3]]), force(wrenches[i])) for i, r in enumerate(robots)]
+                # Plant.ground_truth
+                residual_position, residual_velocity = dynamics.constraint_errors()
+                pin.forwardKinematics(model, kinematics, q, v)
+                pose = pin.SE3ToXYZQUAT(kinematics.oMi[joint])
+                velocity = pin.getVelocity(model, kinematics, joint, lwa).vector
+                time_k[0] = t
+                parts = [time_k, pose, velocity, residual_position, residual_velocity]
+                taus = [
+                    self._update(robot, k, reading, t)
+                    for robot, reading in zip(robots, readings, strict=True)
+                ]
+                plant.set_torques(taus)
+                for i, (c, _, _, joints, _, columns) in enumerate(robots):
+                    values = c.log_values()
+                    parts += (q[joints], v[joints], columns["q"][k], taus[i], applied[i])
+                    parts += (wrenches[i], columns["wrench"][k], *values)
+                squares = write(parts)
+                truth = GroundTruth(
+                    q[: plant._robot_torques.size], v[: plant._robot_torques.size], wrenches,
+                    pose, velocity, residual_position, residual_velocity,
+                )  # fmt: skip
+                problem = _check(t, names, taus, squares, truth)
+                if problem:
+                    return "diverged", problem
+                if k == samples - 1:
+                    break
+                if guard.stop is not None:
+                    return "interrupted", stop_message(guard.stop, t)
+                for _ in range(self.substeps):  # Plant.advance
+                    q, v = step(model, t, q, v, dt, accelerate)
+                    t += dt
+                plant.q, plant.v, plant.t = q, v, t
+                if progress is not None:
+                    progress(t)
+        finally:  # the plant as the generic loop leaves it (its caches keyed on a new state)
+            plant.q, plant.v, plant.t = q, v, t
+            plant._state_version += 1
+            if recorder.count:
+                plant.last_true_wrenches = wrenches
+        return "completed", ""
+
+    @staticmethod
+    def _update(robot: tuple, k: int, reading: tuple[np.ndarray, np.ndarray], t: float):
+        """`DecentralizedController.update` at sample k: its compiled `SampledLaw.step`."""
+        c, law, kernel, _, rows, columns = robot
+        q, wrench = reading
+        desired_force = columns["force"][k]
+        qh, ph, DF, theta_hat = c.state
+        dq_o = kernel.observe(q, qh, ph, columns["q"][k], columns["dq"][k], columns["ddq"][k])
+        model, data, frame, lwa = law.model, law.data, law.frame, pin.LOCAL_WORLD_ALIGNED
+        pin.computeJointJacobiansTimeVariation(model, data, q, dq_o)
+        placement = pin.updateFramePlacement(model, data, frame)
+        log = (
+            pin.log3(placement.rotation.dot(columns["rotation"][k].T))
+            if law.orientation
+            else law._no_rotation
+        )
+        dq_r = kernel.reference(
+            pin.getFrameJacobian(model, data, frame, lwa),
+            pin.getFrameJacobianTimeVariation(model, data, frame, lwa),
+            placement.translation, columns["translation"][k], log, columns["dp"][k],
+            columns["ddp"][k], DF, wrench[rows], desired_force, dq_o,
+        )  # fmt: skip
+        full = law.regressor.full(q, dq_r)
+        tau, theta, qh_next, ph_next, DF_next, z, Dp, Y, carry = kernel.torque(
+            full, pin.crba(model, data, q), q, DF, desired_force, theta_hat, law.previous
+        )
+        law.previous = c.last = SampleTerms(z, dq_o, dq_r, Dp, Y, carry)
+        c._applied_state = ControllerState(qh, ph, DF, theta)
+        c.state = ControllerState(qh_next, ph_next, DF_next, theta)
+        c._t_last = t
+        return tau
+
+
+_PLANT_CALLS = ("measure", "ground_truth", "set_torques", "advance", "applied_torques")
 
 
 class _ContinuousLoop:
@@ -476,7 +646,13 @@ def simulate_continuous(
             )
             plant.set_state(q, state["y"][: plant.model.nv], plant.t + plant.config.dt)
 
-    status, message = _drive(recorder, names, samples, sample, advance, progress, lambda: plant.t)
+    def clock() -> float:
+        return plant.t
+
+    def samples_loop(guard: LoopGuard) -> tuple[str, str]:
+        return _loop(recorder, names, samples, sample, advance, progress, clock, guard)
+
+    status, message = _drive(recorder, samples_loop, clock)
     for i, c in enumerate(controllers):
         c.state = loop.unpack_state(i, state["y"])
     arrays = recorder.finish(desired.scene.planar, None, np.array(logged_times))
