@@ -391,10 +391,12 @@ class _FusedLoop:
     ) -> None:
         self.plant, self.plan, self.substeps = plant, plan, substeps
         self.controllers = cast(Sequence[DecentralizedController], controllers)
+        order = ("q", "dq", "ddq", "rotation", "translation", "dp", "ddp", "force", "wrench")
         self._robots = [
-            (c, c._sampled, c._sampled._kernel, plant.robot_slices[i], c._rows, columns)
+            (c, c._sampled, c._sampled._kernel, plant.robot_slices[i], c._rows,
+             tuple(columns[name] for name in order))
             for i, (c, columns) in enumerate(zip(self.controllers, plan.robots, strict=True))
-        ]
+        ]  # fmt: skip
 
     @staticmethod
     def fits(plant: Plant, controllers: Sequence[Controller]) -> bool:
@@ -428,6 +430,8 @@ class _FusedLoop:
         encoders, force, joint = plant.sensors.encoders, plant.sensors.force, plant._object_joint
         step, accelerate, dt = plant._step, plant._accelerate, plant.config.dt
         applied, robots = plant.applied_torques(), self._robots
+        held, upper, lower = plant._robot_torques, plant.torque_bounds, plant._lower_bounds
+        saturates = plant._saturates
         write, time_k = recorder.buffer.write, np.empty(1)
         q, v, t = plant.q, plant.v, plant.t
         samples = recorder.samples
@@ -448,19 +452,28 @@ class _FusedLoop:
                     self._update(robot, k, reading, t)
                     for robot, reading in zip(robots, readings, strict=True)
                 ]
-                plant.set_torques(taus)
+                np.concatenate(taus, out=held)  # Plant.set_torques, saturated
+                if saturates:
+                    np.minimum(held, upper, out=held)
+                    np.maximum(held, lower, out=held)
                 for i, (c, _, _, joints, _, columns) in enumerate(robots):
-                    values = c.log_values()
-                    parts += (q[joints], v[joints], columns["q"][k], taus[i], applied[i])
-                    parts += (wrenches[i], columns["wrench"][k], *values)
+                    terms, state = c.last, c._applied_state  # DecentralizedController.log_values
+                    assert terms is not None
+                    parts += (q[joints], v[joints], columns[0][k], taus[i], applied[i])
+                    parts += (wrenches[i], columns[8][k], terms.dq_r, terms.dq_o, terms.z)
+                    parts += (state.DF, state.theta_hat, terms.Dp)
                 squares = write(parts)
-                truth = GroundTruth(
-                    q[: plant._robot_torques.size], v[: plant._robot_torques.size], wrenches,
-                    pose, velocity, residual_position, residual_velocity,
-                )  # fmt: skip
-                problem = _check(t, names, taus, squares, truth)
-                if problem:
-                    return "diverged", problem
+                if not (  # _check's test for a sample that has not diverged, inlined
+                    math.isfinite(squares)
+                    and residual_position.dot(residual_position) <= DIVERGENCE_RESIDUAL**2
+                ):
+                    truth = GroundTruth(
+                        q[:held.size], v[:held.size], wrenches, pose, velocity,
+                        residual_position, residual_velocity,
+                    )  # fmt: skip
+                    problem = _check(t, names, taus, squares, truth)
+                    if problem:
+                        return "diverged", problem
                 if k == samples - 1:
                     break
                 if guard.stop is not None:
@@ -482,23 +495,24 @@ class _FusedLoop:
     def _update(robot: tuple, k: int, reading: tuple[np.ndarray, np.ndarray], t: float):
         """`DecentralizedController.update` at sample k: its compiled `SampledLaw.step`."""
         c, law, kernel, _, rows, columns = robot
+        q_d, dq_d, ddq_d, rotation_d, translation_d, dp_d, ddp_d, force_d, _ = columns
         q, wrench = reading
-        desired_force = columns["force"][k]
+        desired_force = force_d[k]
         qh, ph, DF, theta_hat = c.state
-        dq_o = kernel.observe(q, qh, ph, columns["q"][k], columns["dq"][k], columns["ddq"][k])
+        dq_o = kernel.observe(q, qh, ph, q_d[k], dq_d[k], ddq_d[k])
         model, data, frame, lwa = law.model, law.data, law.frame, pin.LOCAL_WORLD_ALIGNED
         pin.computeJointJacobiansTimeVariation(model, data, q, dq_o)
         placement = pin.updateFramePlacement(model, data, frame)
         log = (
-            pin.log3(placement.rotation.dot(columns["rotation"][k].T))
+            pin.log3(placement.rotation.dot(rotation_d[k].T))
             if law.orientation
             else law._no_rotation
         )
         dq_r = kernel.reference(
             pin.getFrameJacobian(model, data, frame, lwa),
             pin.getFrameJacobianTimeVariation(model, data, frame, lwa),
-            placement.translation, columns["translation"][k], log, columns["dp"][k],
-            columns["ddp"][k], DF, wrench[rows], desired_force, dq_o,
+            placement.translation, translation_d[k], log, dp_d[k], ddp_d[k], DF, wrench[rows],
+            desired_force, dq_o,
         )  # fmt: skip
         full = law.regressor.full(q, dq_r)
         tau, theta, qh_next, ph_next, DF_next, z, Dp, Y, carry = kernel.torque(
