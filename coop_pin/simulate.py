@@ -248,17 +248,26 @@ def _loop(
     for k in range(samples):
         t, readings, truth, desireds, taus, values, applied = sample()
         squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
-        problem = _check(t, names, taus, squares, truth)
-        if problem:
-            return "diverged", problem
-        if k == samples - 1:
-            break
-        if guard.stop is not None:
-            return "interrupted", stop_message(guard.stop, clock())
+        ended = _after_sample(k, samples, _check(t, names, taus, squares, truth), guard, clock)
+        if ended:
+            return ended
         advance(taus)
         if progress is not None:
             progress(clock())
     return "completed", ""
+
+
+def _after_sample(
+    k: int, samples: int, problem: str | None, guard: LoopGuard, clock: Callable[[], float]
+) -> tuple[str, str] | None:
+    """How a loop ends after sample k: diverged, completed or interrupted; None: it goes on."""
+    if problem:
+        return "diverged", problem
+    if k == samples - 1:
+        return "completed", ""
+    if guard.stop is not None:
+        return "interrupted", stop_message(guard.stop, clock())
+    return None
 
 
 def simulate_sampled(
@@ -435,6 +444,10 @@ class _FusedLoop:
         write, time_k = recorder.buffer.write, np.empty(1)
         q, v, t = plant.q, plant.v, plant.t
         samples = recorder.samples
+
+        def clock() -> float:
+            return plant.t  # (set after each sample's steps)
+
         try:
             for k in range(samples):
                 # Plant.measure: the constraint solve with the held torques, the readings
@@ -463,6 +476,7 @@ class _FusedLoop:
                     parts += (wrenches[i], columns[8][k], terms.dq_r, terms.dq_o, terms.z)
                     parts += (state.DF, state.theta_hat, terms.Dp)
                 squares = write(parts)
+                problem = None
                 if not (  # _check's test for a sample that has not diverged, inlined
                     math.isfinite(squares)
                     and residual_position.dot(residual_position) <= DIVERGENCE_RESIDUAL**2
@@ -472,12 +486,9 @@ class _FusedLoop:
                         residual_position, residual_velocity,
                     )  # fmt: skip
                     problem = _check(t, names, taus, squares, truth)
-                    if problem:
-                        return "diverged", problem
-                if k == samples - 1:
-                    break
-                if guard.stop is not None:
-                    return "interrupted", stop_message(guard.stop, t)
+                ended = _after_sample(k, samples, problem, guard, clock)
+                if ended:
+                    return ended
                 for _ in range(self.substeps):  # Plant.advance
                     q, v = step(model, t, q, v, dt, accelerate)
                     t += dt
