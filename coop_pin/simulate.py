@@ -26,7 +26,6 @@ import numpy as np
 import pinocchio as pin
 
 from .control.decentralized import ControllerState, DecentralizedController
-from .control.sampled import SampleTerms
 from .desired.signals import DesiredSignals
 from .desired.table import DesiredTable
 from .desired.table import object_reference as object_reference_at
@@ -160,6 +159,16 @@ class _Recorder:
         return arrays
 
 
+def _quiet(squares: float, residual: np.ndarray | None) -> bool:
+    """The test of every sample: finite, and no grasp open beyond `DIVERGENCE_RESIDUAL`.
+
+    |residual| <= limit implies every entry is finite: `_check`'s exact tests are for the rest.
+    """
+    return math.isfinite(squares) and (
+        residual is None or residual.dot(residual) <= DIVERGENCE_RESIDUAL**2
+    )
+
+
 def _check(
     t: float,
     names: Sequence[str],
@@ -173,10 +182,7 @@ def _check(
     residuals): finite only when every entry is.
     """
     residual = truth.residual_position if truth is not None else None
-    # |residual| <= limit implies every entry is: the exact test below is for the rare rest
-    if math.isfinite(squares) and (
-        residual is None or residual.dot(residual) <= DIVERGENCE_RESIDUAL**2
-    ):
+    if _quiet(squares, residual):
         return None
     for name, tau in zip(names, taus, strict=True):
         if not np.all(np.isfinite(tau)):
@@ -398,13 +404,13 @@ class _FusedLoop:
         plan: DesiredTable,
         substeps: int,
     ) -> None:
-        self.plant, self.plan, self.substeps = plant, plan, substeps
-        self.controllers = cast(Sequence[DecentralizedController], controllers)
+        self.plant, self.substeps = plant, substeps
         order = ("q", "dq", "ddq", "rotation", "translation", "dp", "ddp", "force", "wrench")
-        self._robots = [
-            (c, c._sampled, c._sampled._kernel, plant.robot_slices[i], c._rows,
+        laws = cast(Sequence[DecentralizedController], controllers)
+        self._robots = [  # bound once: the loop looks nothing up
+            (c, c._sampled.step_compiled, plant.robot_slices[i], c._rows,
              tuple(columns[name] for name in order))
-            for i, (c, columns) in enumerate(zip(self.controllers, plan.robots, strict=True))
+            for i, (c, columns) in enumerate(zip(laws, plan.robots, strict=True))
         ]  # fmt: skip
 
     @staticmethod
@@ -419,9 +425,9 @@ class _FusedLoop:
         if any(name in vars(plant) for name in _PLANT_CALLS):
             return False
         for c in controllers:
-            if type(c) is not DecentralizedController or "update" in vars(c):
+            if type(c) is not DecentralizedController or {"update", "take_step"} & set(vars(c)):
                 return False
-            if c._sampled._kernel is None or "step" in vars(c._sampled):
+            if not c._sampled.compiled or {"step", "step_compiled"} & set(vars(c._sampled)):
                 return False
         return True
 
@@ -453,7 +459,7 @@ class _FusedLoop:
                 # Plant.measure: the constraint solve with the held torques, the readings
                 dynamics.acceleration(q, v, plant.tau, t)
                 wrenches = dynamics.read_wrenches().copy()
-                readings = [(encoders(q[r[3]]), force(wrenches[i])) for i, r in enumerate(robots)]
+                readings = [(encoders(q[r[2]]), force(wrenches[i])) for i, r in enumerate(robots)]
                 # Plant.ground_truth
                 residual_position, residual_velocity = dynamics.constraint_errors()
                 pin.forwardKinematics(model, kinematics, q, v)
@@ -469,7 +475,7 @@ class _FusedLoop:
                 if saturates:
                     np.minimum(held, upper, out=held)
                     np.maximum(held, lower, out=held)
-                for i, (c, _, _, joints, _, columns) in enumerate(robots):
+                for i, (c, _, joints, _, columns) in enumerate(robots):
                     terms, state = c.last, c._applied_state  # DecentralizedController.log_values
                     assert terms is not None
                     parts += (q[joints], v[joints], columns[0][k], taus[i], applied[i])
@@ -477,10 +483,7 @@ class _FusedLoop:
                     parts += (state.DF, state.theta_hat, terms.Dp)
                 squares = write(parts)
                 problem = None
-                if not (  # _check's test for a sample that has not diverged, inlined
-                    math.isfinite(squares)
-                    and residual_position.dot(residual_position) <= DIVERGENCE_RESIDUAL**2
-                ):
+                if not _quiet(squares, residual_position):  # (the tuple only when needed)
                     truth = GroundTruth(
                         q[:held.size], v[:held.size], wrenches, pose, velocity,
                         residual_position, residual_velocity,
@@ -504,36 +507,17 @@ class _FusedLoop:
 
     @staticmethod
     def _update(robot: tuple, k: int, reading: tuple[np.ndarray, np.ndarray], t: float):
-        """`DecentralizedController.update` at sample k: its compiled `SampledLaw.step`."""
-        c, law, kernel, _, rows, columns = robot
+        """`DecentralizedController.update` at sample k: the compiled law on the plan's row."""
+        c, step_compiled, _, rows, columns = robot
         q_d, dq_d, ddq_d, rotation_d, translation_d, dp_d, ddp_d, force_d, _ = columns
         q, wrench = reading
-        desired_force = force_d[k]
-        qh, ph, DF, theta_hat = c.state
-        dq_o = kernel.observe(q, qh, ph, q_d[k], dq_d[k], ddq_d[k])
-        model, data, frame, lwa = law.model, law.data, law.frame, pin.LOCAL_WORLD_ALIGNED
-        pin.computeJointJacobiansTimeVariation(model, data, q, dq_o)
-        placement = pin.updateFramePlacement(model, data, frame)
-        log = (
-            pin.log3(placement.rotation.dot(rotation_d[k].T))
-            if law.orientation
-            else law._no_rotation
-        )
-        dq_r = kernel.reference(
-            pin.getFrameJacobian(model, data, frame, lwa),
-            pin.getFrameJacobianTimeVariation(model, data, frame, lwa),
-            placement.translation, translation_d[k], log, dp_d[k], ddp_d[k], DF, wrench[rows],
-            desired_force, dq_o,
-        )  # fmt: skip
-        full = law.regressor.full(q, dq_r)
-        tau, theta, qh_next, ph_next, DF_next, z, Dp, Y, carry = kernel.torque(
-            full, pin.crba(model, data, q), q, DF, desired_force, theta_hat, law.previous
-        )
-        law.previous = c.last = SampleTerms(z, dq_o, dq_r, Dp, Y, carry)
-        c._applied_state = ControllerState(qh, ph, DF, theta)
-        c.state = ControllerState(qh_next, ph_next, DF_next, theta)
         c._t_last = t
-        return tau
+        return c.take_step(
+            step_compiled(
+                q, wrench[rows], q_d[k], dq_d[k], ddq_d[k], rotation_d[k], translation_d[k],
+                dp_d[k], ddp_d[k], force_d[k], c.state,
+            )
+        )  # fmt: skip
 
 
 _PLANT_CALLS = ("measure", "ground_truth", "set_torques", "advance", "applied_torques")

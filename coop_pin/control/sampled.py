@@ -152,31 +152,56 @@ class SampledLaw:
         The arguments and results of `step_numpy`, computed by the compiled kernel when there
         is one. q and force must be float64 arrays.
         """
-        kernel = self._kernel
-        if kernel is None:
+        if self._kernel is None:
             return self.step_numpy(q, force, desired, state, velocity)
+        target = desired.target
+        return self.step_compiled(
+            q, force, desired.q, desired.dq, desired.ddq, target.rotation, target.translation,
+            desired.dp, desired.ddp, desired.force, state, velocity,
+        )  # fmt: skip
+
+    def step_compiled(
+        self,
+        q: np.ndarray,
+        force: np.ndarray,
+        q_d: np.ndarray,
+        dq_d: np.ndarray,
+        ddq_d: np.ndarray,
+        rotation_d: np.ndarray,
+        translation_d: np.ndarray,
+        dp_d: np.ndarray,
+        ddp_d: np.ndarray,
+        force_d: np.ndarray,
+        state: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        velocity: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], SampleTerms]:
+        """`step` by the compiled kernel, from the desired signals' arrays (a plan's row).
+
+        The desired grasp placement is given as its rotation and translation: the fused loop
+        (`coop_pin.simulate`) reads them from the plan without building an SE3.
+        """
+        kernel = self._kernel
+        assert kernel is not None, "step_compiled needs the compiled kernel (see `compiled`)"
         qh, ph, DF, theta_hat = state
-        dq_o = kernel.observe(q, qh, ph, desired.q, desired.dq, desired.ddq)
+        dq_o = kernel.observe(q, qh, ph, q_d, dq_d, ddq_d)
         if velocity is not None:
             dq_o = velocity
         model, data, frame, lwa = self.model, self.data, self.frame, pin.LOCAL_WORLD_ALIGNED
         pin.computeJointJacobiansTimeVariation(model, data, q, dq_o)
         placement = pin.updateFramePlacement(model, data, frame)
-        target = desired.target
         log = (
-            pin.log3(placement.rotation.dot(target.rotation.T))
+            pin.log3(placement.rotation.dot(rotation_d.T))
             if self.orientation
             else self._no_rotation
         )
         dq_r = kernel.reference(
             pin.getFrameJacobian(model, data, frame, lwa),
             pin.getFrameJacobianTimeVariation(model, data, frame, lwa),
-            placement.translation, target.translation, log, desired.dp, desired.ddp, DF, force,
-            desired.force, dq_o,
+            placement.translation, translation_d, log, dp_d, ddp_d, DF, force, force_d, dq_o,
         )  # fmt: skip
         full = self.regressor.full(q, dq_r)  # type: ignore[attr-defined]
         tau, theta, qh_next, ph_next, DF_next, z, Dp, Y, carry = kernel.torque(
-            full, pin.crba(model, data, q), q, DF, desired.force, theta_hat, self.previous
+            full, pin.crba(model, data, q), q, DF, force_d, theta_hat, self.previous
         )
         self.previous = terms = SampleTerms(z, dq_o, dq_r, Dp, Y, carry)
         return tau, theta, (qh_next, ph_next, DF_next), terms

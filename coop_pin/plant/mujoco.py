@@ -470,14 +470,13 @@ class MujocoPlant:
 
         Each is first clipped to [-limit, limit] (`torque_bounds`, inf where unlimited).
         """
-        sizes = [dofs.size for dofs in self._robot_dofs]
-        if count_of(torques) != len(sizes):
-            refuse_torques(torques, sizes)
+        if count_of(torques) != len(self._robot_dofs):
+            refuse_torques(torques, [dofs.size for dofs in self._robot_dofs])
         held = self._held
         try:
             np.concatenate(torques, out=held)
         except (ValueError, TypeError):
-            refuse_torques(torques, sizes)
+            refuse_torques(torques, [dofs.size for dofs in self._robot_dofs])
         np.clip(held, self._lower_bounds, self.torque_bounds, out=held)
         self.mj_data.qfrc_applied[self._all_robot_dofs] = held
         self._fresh = False

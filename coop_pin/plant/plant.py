@@ -220,10 +220,7 @@ class Plant:
         """Take `steps` plant steps of `config.dt` with the held torques (steps: an int >= 1)."""
         if not self._is_reset:
             raise PlantNotReset("Plant.advance")
-        if not isinstance(steps, int | np.integer) or isinstance(steps, bool) or steps < 1:
-            raise InvalidValue(
-                "steps", f"advance takes a whole number >= 1 of steps, got {steps!r}"
-            )
+        check_steps(steps)
         step, model, accelerate, dt = self._step, self.model, self._accelerate, self.config.dt
         q, v, t = self.q, self.v, self.t
         for _ in range(steps):
