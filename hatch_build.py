@@ -1,7 +1,8 @@
 """Build hook: compile the kernels with Cython.
 
-The law's (`coop_pin/control/_law_kernel.pyx`) and the plant steps'
-(`coop_pin/plant/_step_kernel.pyx`); see `coop_pin/kernels.py`.
+The law's (`coop_pin/control/_law_kernel.pyx`), the plant steps'
+(`coop_pin/plant/_step_kernel.pyx`) and the log row's (`coop_pin/log/_row_kernel.pyx`); see
+`coop_pin/kernels.py`.
 Without a C compiler the package installs as pure Python and each runs its numpy form
 (`SampledLaw.step_numpy`, `LieGroupRK4.step_numpy`, ...); set COOP_PIN_REQUIRE_KERNEL=1 (as
 `make` does) to fail instead.
@@ -18,6 +19,7 @@ from hatchling.builders.hooks.plugin.interface import BuildHookInterface
 KERNELS = [
     "coop_pin/control/_law_kernel",
     "coop_pin/plant/_step_kernel",
+    "coop_pin/log/_row_kernel",
 ]
 
 

@@ -1,12 +1,13 @@
 """The compiled kernels, loaded here and nowhere else.
 
-Two small Cython modules are built at install (`hatch_build.py`); each speeds up one step that
+Three small Cython modules are built at install (`hatch_build.py`); each speeds up one step that
 has a numpy form beside it (the readable reference the tests hold it to):
 
 | kernel | what it computes | its numpy form |
 |---|---|---|
 | `law` | the vector algebra of one sample of the law | `SampledLaw.step_numpy` |
 | `step` | the CF4 and semi-implicit Euler plant steps' arithmetic | `LieGroupRK4.step_numpy`, ... |
+| `row` | a sample's log row: its parts copied, its sum of squares | `LogBuffer.write_numpy` |
 
 A kernel stays only where it saves more than about 5 % of a closed-loop step
 (`python benchmarks/kernels.py`): the law's saves about 40 % of it; the plant step's effect is
@@ -30,7 +31,11 @@ import numpy as np
 Array = np.ndarray
 
 PURE_PYTHON = os.environ.get("COOP_PIN_PURE_PYTHON") == "1"
-_MODULES = {"law": "coop_pin.control._law_kernel", "step": "coop_pin.plant._step_kernel"}
+_MODULES = {
+    "law": "coop_pin.control._law_kernel",
+    "step": "coop_pin.plant._step_kernel",
+    "row": "coop_pin.log._row_kernel",
+}
 _OFF = {name.strip() for name in os.environ.get("COOP_PIN_NO_KERNELS", "").split(",") if name}
 _loaded: dict[str, ModuleType | None] = {}
 
@@ -107,3 +112,9 @@ def euler_kernel() -> Callable[..., tuple[Array, Array]] | None:
     """The compiled semi-implicit Euler step (`euler_step(model, t, q, y, dt, ...)`), or None."""
     module = kernel("step")
     return None if module is None else cast(Callable[..., tuple[Array, Array]], module.euler_step)
+
+
+def row_kernel() -> Callable[[Array, list[Array]], float] | None:
+    """The compiled log-row write (`write_row(row, parts) -> sum of squares`), or None."""
+    module = kernel("row")
+    return None if module is None else cast(Callable[[Array, list[Array]], float], module.write_row)

@@ -165,7 +165,7 @@ def _quiet(squares: float, residual: np.ndarray | None) -> bool:
     |residual| <= limit implies every entry is finite: `_check`'s exact tests are for the rest.
     """
     return math.isfinite(squares) and (
-        residual is None or residual.dot(residual) <= DIVERGENCE_RESIDUAL**2
+        residual is None or math.hypot(*residual.tolist()) <= DIVERGENCE_RESIDUAL
     )
 
 
@@ -443,6 +443,8 @@ class _FusedLoop:
         assert isinstance(dynamics, ClosedChainDynamics) and recorder.buffer is not None
         model, kinematics, lwa = plant.model, plant._kinematics, pin.LOCAL_WORLD_ALIGNED
         encoders, force, joint = plant.sensors.encoders, plant.sensors.force, plant._object_joint
+        ideal = plant.sensors.ideal
+        object_placement = kinematics.oMi[joint]  # a view of Pinocchio's data: it follows it
         step, accelerate, dt = plant._step, plant._accelerate, plant.config.dt
         applied, robots = plant.applied_torques(), self._robots
         held, upper, lower = plant._robot_torques, plant.torque_bounds, plant._lower_bounds
@@ -459,11 +461,16 @@ class _FusedLoop:
                 # Plant.measure: the constraint solve with the held torques, the readings
                 dynamics.acceleration(q, v, plant.tau, t)
                 wrenches = dynamics.read_wrenches().copy()
-                readings = [(encoders(q[r[2]]), force(wrenches[i])) for i, r in enumerate(robots)]
+                if ideal:  # the readings' copies left out: the law only reads them
+                    readings = [(q[r[2]], wrenches[i]) for i, r in enumerate(robots)]
+                else:
+                    readings = [
+                        (encoders(q[r[2]]), force(wrenches[i])) for i, r in enumerate(robots)
+                    ]
                 # Plant.ground_truth
                 residual_position, residual_velocity = dynamics.constraint_errors()
                 pin.forwardKinematics(model, kinematics, q, v)
-                pose = pin.SE3ToXYZQUAT(kinematics.oMi[joint])
+                pose = pin.SE3ToXYZQUAT(object_placement)
                 velocity = pin.getVelocity(model, kinematics, joint, lwa).vector
                 time_k[0] = t
                 parts = [time_k, pose, velocity, residual_position, residual_velocity]

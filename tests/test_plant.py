@@ -241,6 +241,33 @@ def test_residuals_equal_the_constraint_errors_of_pinocchio(scene_name, request)
     np.testing.assert_array_equal(plant.constraint_residuals()[0], residual_position)
 
 
+@pytest.mark.parametrize("scene_name", ["paper", "panda_pair"])
+def test_the_arrays_held_from_pinocchio_follow_every_solve(scene_name, request, rng):
+    """The dynamics reads the multipliers and errors through views held once: they are live."""
+    scene = request.getfixturevalue(scene_name)
+    plant = Plant(scene)
+    plant.reset(*(paper_state(scene) if scene_name == "paper" else panda_state(scene)))
+    d, weld = plant.dynamics, scene.grasps[0].type == "weld"
+    for _ in range(20):
+        q = pin.integrate(scene.model, plant.q, 0.02 * rng.standard_normal(scene.model.nv))
+        d.acceleration(q, rng.standard_normal(scene.model.nv), plant.tau)
+        wrenches = np.zeros((len(scene.grasps), 6))
+        for i, c in enumerate(d.constraint_datas):
+            force = c.contact_force.vector if weld else c.contact_force.linear
+            wrenches[i, : force.size] = force
+        np.testing.assert_array_equal(d.read_wrenches(), wrenches)
+        part = "vector" if weld else "linear"
+        fresh = [
+            [
+                np.linalg.norm(getattr(getattr(c, f"contact_{kind}_error"), part))
+                for c in d.constraint_datas
+            ]
+            for kind in ("placement", "velocity")
+        ]
+        np.testing.assert_allclose(np.array(d.constraint_errors()), fresh, rtol=1e-15, atol=0)
+        assert min(fresh[0]) > 0
+
+
 def test_residuals_follow_the_state_they_are_read_at(paper):
     """Read after a step, the residuals are those of the new state, not of the last solve."""
     plant = Plant(paper, PlantConfig(integrator="euler", baumgarte=Baumgarte(omega=0.0)))

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from operator import attrgetter
 
 import numpy as np
 import pinocchio as pin
@@ -69,10 +68,12 @@ class ClosedChainDynamics:
             [6 * i + np.arange(size) for i, size in enumerate(self._sizes)]
         )
         self._has_friction = bool(np.any(self.friction))
-        # each grasp's constraint data (references, bound once) and its error's entries
+        # Pinocchio's arrays read after each solve, as numpy views of its data, held once: its
+        # members are fixed-size storage that the solve overwrites in place (tested)
+        self._multipliers = self.data.lambda_c
+        self._wrench_rows = self.wrenches.reshape(-1)
         self._errors = [
-            (data, attrgetter(f"contact_placement_error.{part}"),
-             attrgetter(f"contact_velocity_error.{part}"))
+            (getattr(data.contact_placement_error, part), getattr(data.contact_velocity_error, part))
             for data, size in zip(self.constraint_datas, self._sizes, strict=True)
             for part in ["vector" if size == 6 else "linear"]
         ]  # fmt: skip
@@ -120,7 +121,7 @@ class ClosedChainDynamics:
     def read_wrenches(self) -> np.ndarray:
         """Fill and return `wrenches` (m x 6) from the last `acceleration` call."""
         # data.lambda_c stacks each constraint's contact_force (3 or 6 entries): one scatter
-        self.wrenches.ravel()[self._wrench_entries] = self.data.lambda_c
+        self._wrench_rows[self._wrench_entries] = self._multipliers
         return self.wrenches
 
     def constraint_errors(self) -> tuple[np.ndarray, np.ndarray]:
@@ -131,10 +132,10 @@ class ClosedChainDynamics:
         geometric definitions, `grasp_residuals`, agree: tested).
         """
         positions, velocities = np.empty(len(self._errors)), np.empty(len(self._errors))
-        for k, (data, position_of, velocity_of) in enumerate(self._errors):
-            position, velocity = position_of(data), velocity_of(data)
-            positions[k] = math.sqrt(position.dot(position))
-            velocities[k] = math.sqrt(velocity.dot(velocity))
+        hypot = math.hypot  # on Python floats: a third of a numpy dot on three entries
+        for k, (position, velocity) in enumerate(self._errors):
+            positions[k] = hypot(*position.tolist())
+            velocities[k] = hypot(*velocity.tolist())
         return positions, velocities
 
     def acceleration_with_force_feedback(
