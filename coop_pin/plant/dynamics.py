@@ -73,8 +73,8 @@ class ClosedChainDynamics:
         self._multipliers = self.data.lambda_c
         self._wrench_rows = self.wrenches.reshape(-1)
         self._errors = [
-            (getattr(data.contact_placement_error, part), getattr(data.contact_velocity_error, part))
-            for data, size in zip(self.constraint_datas, self._sizes, strict=True)
+            (getattr(c.contact_placement_error, part), getattr(c.contact_velocity_error, part))
+            for c, size in zip(self.constraint_datas, self._sizes, strict=True)
             for part in ["vector" if size == 6 else "linear"]
         ]  # fmt: skip
 
