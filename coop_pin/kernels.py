@@ -70,6 +70,10 @@ class LawKernel(Protocol):
         """dq_o (13), keeping z, qh+, a, c and ph's part for the next calls."""
         ...
 
+    def relative_rotation(self, R: Array, R_d: Array) -> Array:
+        """R R_d' (3 x 3), whose log3 is the task's rotation error."""
+        ...
+
     def reference(
         self, J6: Array, Jd6: Array, position: Array, position_d: Array, rotation_log: Array,
         dp_d: Array, ddp_d: Array, DF: Array, force: Array, force_d: Array, dq_o: Array,

@@ -128,6 +128,21 @@ def test_the_compiled_law_equals_its_numpy_form(controllers, name, rng):
     assert compiled.previous is not None and compiled.previous.Y is got[3].Y
 
 
+def test_the_kernels_relative_rotation_reads_any_layout(controllers, rng):
+    """R R_d' from a column-major view of Pinocchio's placement, as from C-ordered arrays."""
+    if not KERNEL_AVAILABLE:
+        pytest.skip("the law kernel is not compiled")
+    kernel = controllers["panda"]._sampled._kernel
+    for _ in range(5):
+        R, R_d = pin.exp3(rng.normal(size=3)), pin.exp3(rng.normal(size=3))
+        for a in (R, np.asfortranarray(R), pin.SE3(R, np.zeros(3)).rotation):
+            got = kernel.relative_rotation(a, R_d)
+            assert got.flags.c_contiguous
+            np.testing.assert_allclose(got, R @ R_d.T, rtol=0, atol=4e-16)
+    with pytest.raises(ValueError, match="3 x 3"):
+        kernel.relative_rotation(np.eye(2), np.eye(3))
+
+
 def test_the_compiled_law_reports_a_singular_grasp_jacobian(controllers):
     if not KERNEL_AVAILABLE:
         pytest.skip("the law kernel is not compiled")

@@ -76,6 +76,10 @@ class SampledLaw:
         compiled: bool | None = None,
     ) -> None:
         self.model, self.data, self.frame = model, model.createData(), frame
+        # the grasp frame's placement as views of Pinocchio's data, held once: each
+        # updateFramePlacement overwrites them in place (tested)
+        placement = self.data.oMf[frame]
+        self._grasp_rotation, self._grasp_translation = placement.rotation, placement.translation
         self.rows = axes_index(axes)
         self.orientation = any(axis >= 3 for axis in axes)
         self.regressor, self.dt = regressor, float(dt)
@@ -188,16 +192,16 @@ class SampledLaw:
             dq_o = velocity
         model, data, frame, lwa = self.model, self.data, self.frame, pin.LOCAL_WORLD_ALIGNED
         pin.computeJointJacobiansTimeVariation(model, data, q, dq_o)
-        placement = pin.updateFramePlacement(model, data, frame)
+        pin.updateFramePlacement(model, data, frame)  # into the views held
         log = (
-            pin.log3(placement.rotation.dot(rotation_d.T))
+            pin.log3(kernel.relative_rotation(self._grasp_rotation, rotation_d))
             if self.orientation
             else self._no_rotation
         )
         dq_r = kernel.reference(
             pin.getFrameJacobian(model, data, frame, lwa),
             pin.getFrameJacobianTimeVariation(model, data, frame, lwa),
-            placement.translation, translation_d, log, dp_d, ddp_d, DF, force, force_d, dq_o,
+            self._grasp_translation, translation_d, log, dp_d, ddp_d, DF, force, force_d, dq_o,
         )  # fmt: skip
         full = self.regressor.full(q, dq_r)  # type: ignore[attr-defined]
         tau, theta, qh_next, ph_next, DF_next, z, Dp, Y, carry = kernel.torque(
