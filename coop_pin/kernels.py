@@ -6,9 +6,10 @@ has a numpy form beside it (the readable reference the tests hold it to):
 | kernel | what it computes | its numpy form |
 |---|---|---|
 | `law` | the vector algebra of one sample of the law | `SampledLaw.step_numpy` |
-| `step` | the CF4 and semi-implicit Euler plant steps' arithmetic | `LieGroupRK4.step_numpy`, ... |
+| `step` | the CF4 and semi-implicit Euler plant steps' arithmetic; their constraint solve | `LieGroupRK4.step_numpy`, ... |
 | `row` | a sample's log row: its parts copied, its sum of squares | `LogBuffer.write_numpy` |
 
+(`ConstrainedAcceleration` calls the solve from the steps with no Python frame between.)
 A kernel stays only where it saves more than about 5 % of a closed-loop step
 (`python benchmarks/kernels.py`): the law's saves about 40 % of it; the plant step's effect is
 within the run-to-run noise of whole runs and it was kept; compiled residual norms and log rows
@@ -110,6 +111,16 @@ def cf4_kernel() -> Callable[..., CF4Kernel] | None:
     """The compiled CF4 step's class (`CF4Stages(nv, size, weights, dt)`), or None."""
     module = kernel("step")
     return None if module is None else cast(Callable[..., CF4Kernel], module.CF4Stages)
+
+
+def constrained_acceleration_kernel() -> Callable[..., Callable[..., Array]] | None:
+    """`ConstrainedAcceleration(dynamics, model, data, tau, ...)`, (t, q, v) -> a, or None."""
+    module = kernel("step")
+    return (
+        None
+        if module is None
+        else cast(Callable[..., Callable[..., Array]], module.ConstrainedAcceleration)
+    )
 
 
 def euler_kernel() -> Callable[..., tuple[Array, Array]] | None:

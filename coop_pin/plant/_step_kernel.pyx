@@ -17,6 +17,36 @@ import numpy as np
 cnp.import_array()
 
 
+cdef class ConstrainedAcceleration:
+    """(t, q, v) -> `pin.constraintDynamics(model, data, q, v, tau, ...)` under the torques held
+    in `tau` (read at each call): `ClosedChainDynamics.accelerator`, called by the steps below
+    without a Python frame between them and Pinocchio.
+    """
+
+    cdef object dynamics, model, data, tau, constraint_models, constraint_datas, settings
+
+    def __init__(self, dynamics, model, data, tau, constraint_models, constraint_datas, settings):
+        self.dynamics, self.model, self.data, self.tau = dynamics, model, data, tau
+        self.constraint_models, self.constraint_datas = constraint_models, constraint_datas
+        self.settings = settings
+
+    cdef object evaluate(self, q, v):
+        return self.dynamics(
+            self.model, self.data, q, v, self.tau, self.constraint_models, self.constraint_datas,
+            self.settings,
+        )
+
+    def __call__(self, double t, q, v):
+        return self.evaluate(q, v)
+
+
+cdef inline object _derivative(object derivative, double t, object q, object y):
+    """derivative(t, q, y), directly when it is a `ConstrainedAcceleration`."""
+    if type(derivative) is ConstrainedAcceleration:
+        return (<ConstrainedAcceleration> derivative).evaluate(q, y)
+    return derivative(t, q, y)
+
+
 cdef class CF4Stages:
     """The stage buffer and weights of CF4 for states of `size` entries, `nv` of them velocities.
 
@@ -63,13 +93,13 @@ cdef class CF4Stages:
         cdef double half = 0.5 * self.dt
         # weight rows: 0 v1, 1 y2, 2 v2, 3 y3, 4 v4, 5 y4, 6-7 the two exponents, 8 the update
         self._store(4, y, "y")
-        self._store(0, derivative(t, q, y), "derivative")
+        self._store(0, _derivative(derivative, t, q, y), "derivative")
         q2 = integrate(model, q, self._combine(0, nv))
-        self._store(1, derivative(t + half, q2, self._combine(1, size)), "derivative")
+        self._store(1, _derivative(derivative, t + half, q2, self._combine(1, size)), "derivative")
         q3 = integrate(model, q, self._combine(2, nv))
-        self._store(2, derivative(t + half, q3, self._combine(3, size)), "derivative")
+        self._store(2, _derivative(derivative, t + half, q3, self._combine(3, size)), "derivative")
         q4 = integrate(model, q2, self._combine(4, nv))
-        self._store(3, derivative(t + self.dt, q4, self._combine(5, size)), "derivative")
+        self._store(3, _derivative(derivative, t + self.dt, q4, self._combine(5, size)), "derivative")
         q_next = integrate(model, integrate(model, q, self._combine(6, nv)), self._combine(7, nv))
         return q_next, self._combine(8, size)
 
@@ -77,7 +107,8 @@ cdef class CF4Stages:
 def euler_step(model, double t, q, y, double dt, derivative, integrate):
     """Symplectic Euler: y+ = y + dt f(t, q, y), q+ = q (+) dt v+ (`SemiImplicitEuler`)."""
     cdef int j, size = y.size, nv = model.nv
-    cdef const double* rate = checked_data(derivative(t, q, y), size, "derivative")
+    derivative_value = _derivative(derivative, t, q, y)  # held: `rate` points into it
+    cdef const double* rate = checked_data(derivative_value, size, "derivative")
     cdef const double* state = checked_data(y, size, "y")
     cdef cnp.ndarray y_next = np.empty(size)
     cdef cnp.ndarray step = np.empty(nv)
