@@ -6,7 +6,7 @@ has a numpy form beside it (the readable reference the tests hold it to):
 | kernel | what it computes | its numpy form |
 |---|---|---|
 | `law` | the vector algebra of one sample of the law | `SampledLaw.step_numpy` |
-| `step` | the CF4 and semi-implicit Euler plant steps' arithmetic; their constraint solve | `LieGroupRK4.step_numpy`, ... |
+| `step` | the CF4 and semi-implicit Euler plant steps' arithmetic | `LieGroupRK4.step_numpy`, ... |
 | `row` | a sample's log row: its parts copied, its sum of squares | `LogBuffer.write_numpy` |
 
 (`ConstrainedAcceleration` calls the solve from the steps with no Python frame between.)
