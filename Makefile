@@ -15,6 +15,7 @@ $(BIN)/python:
 KERNELS := coop_pin/control/_law_kernel.pyx coop_pin/plant/_step_kernel.pyx coop_pin/log/_row_kernel.pyx
 $(STAMP): pyproject.toml hatch_build.py $(KERNELS) coop_pin/_arrays.pxd | $(BIN)/python
 	COOP_PIN_REQUIRE_KERNEL=1 $(BIN)/python -m pip install --quiet -e ".[test,lint]"
+	$(BIN)/python -m compileall -q coop_pin  # bytecode, as a wheel's install writes it
 	@touch $(STAMP)
 
 demo: $(STAMP)

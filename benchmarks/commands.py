@@ -9,6 +9,7 @@ of the start-up times: the interpreter itself.
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import platform
 import statistics
@@ -67,6 +68,21 @@ def commands(out: Path) -> list[Command]:
     ]
 
 
+def compile_bytecode() -> Path:
+    """Compile coop-pin's modules to bytecode, as a wheel's install does; the package folder.
+
+    A wheel install compiles them (pip does), and an editable one writes them at the first
+    import, unless PYTHONDONTWRITEBYTECODE is set (as on some machines): then each process
+    would compile all of them again, about 0.15 s of every command on a slow machine, which is
+    not what an installed package costs. Python reads the bytecode whatever that setting.
+    """
+    spec = importlib.util.find_spec("coop_pin")
+    assert spec is not None and spec.submodule_search_locations, "coop_pin is not importable"
+    package = Path(next(iter(spec.submodule_search_locations)))
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(package)], check=True)
+    return package
+
+
 def wall_time(arguments: Sequence[str]) -> float:
     """Wall time of `python ARGUMENTS` in a new process [s]; raises when it fails."""
     start = time.perf_counter()
@@ -79,6 +95,7 @@ def wall_time(arguments: Sequence[str]) -> float:
 
 def command_rows(rounds: int) -> list[dict]:
     """Each command's wall times over `rounds` interleaved rounds (after one warm-up round)."""
+    compile_bytecode()
     with tempfile.TemporaryDirectory() as tmp:
         timed = commands(Path(tmp))
         samples: dict[str, list[float]] = {c.what: [] for c in timed}

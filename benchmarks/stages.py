@@ -18,6 +18,8 @@ import sys
 import tempfile
 import time
 
+from commands import compile_bytecode
+
 STAGES = ("interpreter", "imports", "models", "plan", "loop", "metrics and files")
 SCENES = ("paper", "panda_pair")
 DURATION = 6.0
@@ -66,6 +68,7 @@ def _interpreter() -> float:
 
 def stage_times(rounds: int = 3) -> dict[str, dict[str, float]]:
     """Per scene, the median time of each stage [s] over `rounds` fresh processes."""
+    compile_bytecode()  # as installed (`commands.compile_bytecode`)
     samples: dict[str, list[dict[str, float]]] = {scene: [] for scene in SCENES}
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(rounds):
