@@ -59,13 +59,18 @@ cdef class CF4Stages:
 
     cdef int nv, size
     cdef double dt
-    cdef object _stages, _weights
+    cdef object _stages, _weights, _velocities, _states
     cdef double* S
     cdef double* W
 
     def __init__(self, int nv, int size, weights, double dt):
         self.nv, self.size, self.dt = nv, size, dt
         self._stages = np.zeros((5, size))
+        # the combinations only read by the calls they are passed to, reused each step: the
+        # five velocities `pin.integrate` takes, and the three stage states a
+        # `ConstrainedAcceleration` takes (another derivative may keep them: new arrays)
+        self._velocities = [np.zeros(nv) for _ in range(5)]
+        self._states = [np.zeros(size) for _ in range(3)]
         self._weights = np.ascontiguousarray(weights, dtype=float)
         if self._weights.size != 45:
             raise ValueError(f"CF4 has 45 weights, got {self._weights.size}")
@@ -74,7 +79,10 @@ cdef class CF4Stages:
 
     cdef object _combine(self, int weight_row, int entries):
         """A new array: sum_k W[row, k] S[k, :entries]."""
-        cdef cnp.ndarray out = np.empty(entries)
+        return self._combine_into(weight_row, entries, np.empty(entries))
+
+    cdef object _combine_into(self, int weight_row, int entries, cnp.ndarray out):
+        """`out` := sum_k W[row, k] S[k, :entries]."""
         cdef double* o = <double*> cnp.PyArray_DATA(out)
         cdef const double* w = self.W + 5 * weight_row
         cdef const double* S = self.S
@@ -84,6 +92,12 @@ cdef class CF4Stages:
                 + w[3] * S[3 * size + j] + w[4] * S[4 * size + j]
         return out
 
+    cdef object _state(self, int weight_row, int k, object derivative):
+        """A stage state: into buffer k when the derivative only reads it, else a new array."""
+        if type(derivative) is ConstrainedAcceleration:
+            return self._combine_into(weight_row, self.size, self._states[k])
+        return self._combine(weight_row, self.size)
+
     cdef void _store(self, int row, object value, str name) except *:
         memcpy(self.S + row * self.size, checked_data(value, self.size, name), self.size * sizeof(double))
 
@@ -92,15 +106,17 @@ cdef class CF4Stages:
         cdef int nv = self.nv, size = self.size
         cdef double half = 0.5 * self.dt
         # weight rows: 0 v1, 1 y2, 2 v2, 3 y3, 4 v4, 5 y4, 6-7 the two exponents, 8 the update
+        cdef list v = self._velocities
         self._store(4, y, "y")
         self._store(0, _derivative(derivative, t, q, y), "derivative")
-        q2 = integrate(model, q, self._combine(0, nv))
-        self._store(1, _derivative(derivative, t + half, q2, self._combine(1, size)), "derivative")
-        q3 = integrate(model, q, self._combine(2, nv))
-        self._store(2, _derivative(derivative, t + half, q3, self._combine(3, size)), "derivative")
-        q4 = integrate(model, q2, self._combine(4, nv))
-        self._store(3, _derivative(derivative, t + self.dt, q4, self._combine(5, size)), "derivative")
-        q_next = integrate(model, integrate(model, q, self._combine(6, nv)), self._combine(7, nv))
+        q2 = integrate(model, q, self._combine_into(0, nv, v[0]))
+        self._store(1, _derivative(derivative, t + half, q2, self._state(1, 0, derivative)), "derivative")
+        q3 = integrate(model, q, self._combine_into(2, nv, v[1]))
+        self._store(2, _derivative(derivative, t + half, q3, self._state(3, 1, derivative)), "derivative")
+        q4 = integrate(model, q2, self._combine_into(4, nv, v[2]))
+        self._store(3, _derivative(derivative, t + self.dt, q4, self._state(5, 2, derivative)), "derivative")
+        q_exp = integrate(model, q, self._combine_into(6, nv, v[3]))
+        q_next = integrate(model, q_exp, self._combine_into(7, nv, v[4]))
         return q_next, self._combine(8, size)
 
 
