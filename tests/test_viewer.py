@@ -95,6 +95,23 @@ def test_decimation_is_at_most_60_frames_per_second():
     assert frames.indices[-1] == 6000
 
 
+@pytest.mark.parametrize("fps", [30.0, 24.0, 7.0])
+def test_decimation_keeps_the_rate_asked_for_and_the_nearest_samples(fps):
+    """30 fps from a 1 ms log is 30 fps (strides of 33 and 34), not the 29.4 of one stride."""
+    t = np.arange(0, 8.0005, 1e-3)
+    frames = decimate(t, fps)
+    assert frames.fps == pytest.approx(fps, rel=1e-3) and frames.fps <= fps * (1 + 1e-12)
+    grid = np.arange(frames.indices.size) / fps
+    assert np.abs(frames.times - grid).max() <= 0.5e-3 + 1e-12  # each the nearest sample
+    assert np.all(np.diff(frames.indices) > 0) and frames.indices[-1] == t.size - 1
+
+
+def test_a_log_sparser_than_the_frame_rate_gives_each_sample_once():
+    t = np.arange(0, 2.0001, 0.05)  # 20 samples a second, asked for 30
+    frames = decimate(t, 30.0)
+    assert np.array_equal(frames.indices, np.arange(t.size))
+
+
 @pytest.fixture(scope="module")
 def paper_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("paper")
@@ -114,7 +131,7 @@ def test_exported_paper_playback_renders_in_chromium(paper_run, tmp_path):
     html = tmp_path / "paper.html"
     export = export_html(paper_run, html)
     assert export.size_bytes < 2e6  # the issue's limit for the paper's 8 s playback
-    assert export.frames == 237 and 29.0 < export.fps <= 30.0  # 8 s at <= 30 fps (1 ms steps)
+    assert export.frames == 241 and export.fps == pytest.approx(30.0, rel=1e-12)  # 8 s at 30
     page = html.read_text()
     assert re.search(r"""(src|href)\s*=\s*["']?(https?:)?//""", page) is None  # nothing fetched
     early, late = screenshot(html, 500, tmp_path), screenshot(html, 3000, tmp_path)

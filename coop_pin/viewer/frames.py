@@ -23,8 +23,9 @@ class Frames:
 
     @property
     def fps(self) -> float:
-        """Frames per second of simulated time."""
-        return 1.0 / float(np.median(np.diff(self.times))) if self.times.size > 1 else MAX_FPS
+        """Frames per second of simulated time, over the frames' span."""
+        span = float(self.times[-1] - self.times[0]) if self.times.size > 1 else 0.0
+        return (self.times.size - 1) / span if span > 0 else MAX_FPS
 
 
 def check_fps(fps: float) -> float:
@@ -33,10 +34,17 @@ def check_fps(fps: float) -> float:
 
 
 def decimate(t: np.ndarray, max_fps: float = MAX_FPS) -> Frames:
-    """Samples at most `max_fps` per second of simulated time (the last sample kept)."""
-    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
-    stride = max(1, int(np.ceil(1.0 / (max_fps * dt) - 1e-9)))
-    indices = np.arange(0, t.size, stride)
+    """At most `max_fps` samples per second of simulated time: the sample nearest each frame
+    time t_0 + j / max_fps (30 fps from a 1 ms log takes every 33rd or 34th), and the last.
+
+    A log sparser than the frame rate gives every sample once.
+    """
+    if t.size < 2:
+        return Frames(np.arange(t.size), t.copy())
+    wanted = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * max_fps + 1e-9)) + 1) / max_fps
+    after = np.clip(np.searchsorted(t, wanted), 1, t.size - 1)
+    nearest = np.where(wanted - t[after - 1] <= t[after] - wanted, after - 1, after)
+    indices = np.unique(nearest)
     if indices[-1] != t.size - 1:
         indices = np.append(indices, t.size - 1)
     return Frames(indices, t[indices])
