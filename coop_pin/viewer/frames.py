@@ -34,10 +34,10 @@ def check_fps(fps: float) -> float:
 
 
 def decimate(t: np.ndarray, max_fps: float = MAX_FPS) -> Frames:
-    """At most `max_fps` samples per second of simulated time: the sample nearest each frame
-    time t_0 + j / max_fps (30 fps from a 1 ms log takes every 33rd or 34th), and the last.
+    """At most `max_fps` samples per second of simulated time, the last sample kept.
 
-    A log sparser than the frame rate gives every sample once.
+    The sample nearest each frame time t_0 + j / max_fps: 30 fps from a 1 ms log takes every
+    33rd or 34th. A log sparser than the frame rate gives every sample once.
     """
     if t.size < 2:
         return Frames(np.arange(t.size), t.copy())
