@@ -26,6 +26,7 @@ from .exceptions import (
 from .interrupts import signals_as_ctrl_c
 
 if TYPE_CHECKING:
+    from .run import RunSummary
     from .scene import Scene, SceneSpec
 
 
@@ -144,6 +145,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"run {e.metrics['status']}, not written to {out}")
         _print_metrics(e.metrics)
         return 2
+    except SignalInterrupt as e:  # it waited for the folder: the run's summary, then the signal
+        if e.summary is not None:
+            _print_run(e.summary, args)
+        raise
+    _print_run(summary, args)
+    if args.html:
+        _report_html(export_html_of(summary.folder, args.html, args.fps))
+    return 0 if summary.status == "completed" else 1
+
+
+def _print_run(summary: RunSummary, args: argparse.Namespace) -> None:
+    """What `run` prints of a written run: status, files, figures left out, metrics."""
     saturated = summary.status == "completed" and summary.metrics.get("saturated")
     print(
         f"run {summary.status}{': ' + summary.message if summary.message else ''}"
@@ -154,9 +167,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for name, why in summary.figures_not_drawn.items():
         print(f"figure {name} not drawn ({why}); the log and the other figures are written")
     _print_metrics(summary.metrics)  # before the export: a failed export keeps the numbers shown
-    if args.html:
-        _report_html(export_html_of(summary.folder, args.html, args.fps))
-    return 0 if summary.status == "completed" else 1
 
 
 def _number(value: float | None, unit: str) -> str:

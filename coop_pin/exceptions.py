@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 
 def _restore(cls: type[CoopPinError], args: tuple, state: dict) -> CoopPinError:
@@ -333,12 +334,14 @@ class SignalInterrupt(KeyboardInterrupt):
         signum: The signal (`signal.SIGTERM`, ...); the command line exits with 128 + signum.
         written: The run folder that was written completely before the signal was acted on
             (it came while the folder was being written), or None.
+        summary: That run's `RunSummary` (its status, message and metrics), or None.
     """
 
-    def __init__(self, signum: int, written: Path | None = None) -> None:
+    def __init__(self, signum: int, written: Path | None = None, summary: Any = None) -> None:
         super().__init__(signum)
         self.signum = int(signum)
         self.written = written
+        self.summary = summary
 
     @property
     def name(self) -> str:

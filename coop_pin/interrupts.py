@@ -103,10 +103,11 @@ def stop_message(signum: int, t: float) -> str:
 
 
 class RunSignals:
-    """What `stop_on_signals` yields: set `written` once the run folder is complete."""
+    """What `stop_on_signals` yields: set `written` and `summary` once the run folder is whole."""
 
     def __init__(self) -> None:
         self.written: Path | None = None
+        self.summary: object = None  # the written run's `RunSummary`, for a signal that waited
 
     def defer(self) -> None:
         """From now on signals wait (also when the run's loop never started)."""
@@ -142,15 +143,15 @@ def stop_on_signals() -> Iterator[RunSignals]:
         deferred = _RUN.deferred
         _RUN.phase, _RUN.stop, _RUN.deferred = "off", None, None
         if deferred is not None:
-            _deliver(deferred, handle.written)
+            _deliver(deferred, handle.written, handle.summary)
 
 
-def _deliver(signum: int, written: Path | None) -> None:
+def _deliver(signum: int, written: Path | None, summary: object = None) -> None:
     """Raise a deferred signal again, now that the previous handler is back."""
     try:
         signal.raise_signal(signum)
     except KeyboardInterrupt:
-        raise SignalInterrupt(signum, written) from None
+        raise SignalInterrupt(signum, written, summary) from None
 
 
 @contextlib.contextmanager

@@ -195,12 +195,13 @@ def run_experiment(
             that could not be written (`rescued` and `metrics` say what was kept).
         DesiredPathError: Before the run, a desired path out of reach.
         SignalInterrupt: A signal before the loop (nothing was written), or one that waited for
-            the folder and reached a handler that raises (`written` names the folder).
+            the folder and reached a handler that raises (`written` names the folder, and
+            `summary` is the run's).
     """
     target = check_run_target(folder)  # a bad output path costs no computation
     with stop_on_signals() as signals:
         summary = _run_and_write(experiment, target, Path(folder), plots, progress, signals)
-        signals.written = target
+        signals.written, signals.summary = target, summary
     return summary
 
 

@@ -635,8 +635,9 @@ def test_the_timeline_of_a_run_and_signals_at_random_instants_of_it(tmp_path):
         if meta["status"] == "completed":
             # 0: the signal came as the process ended; -N: after main returned, at shutdown
             assert meta["samples"] == 3001 and code in (0, 128 + number, -number), case
-            if delay == "writing":
+            if delay == "writing":  # the signal waited for the folder: the summary, then it
                 assert code == 128 + number and "was written completely" in stderr, case
+                assert "run completed" in stdout and f"wrote {out}/" in stdout, case
         else:
             who = "the user" if name == "SIGINT" else name
             assert meta["status"] == "interrupted" and code == 1, case
