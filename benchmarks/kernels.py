@@ -16,7 +16,7 @@ import subprocess
 import sys
 import time
 
-CONFIGURATIONS = ("", "law", "step")
+CONFIGURATIONS = ("", "law", "step", "row")
 
 
 def _measure(scene: str, seconds: float = 2.0, repeats: int = 3) -> float:
