@@ -9,11 +9,10 @@ has a numpy form beside it (the readable reference the tests hold it to):
 | `step` | the CF4 and semi-implicit Euler plant steps' arithmetic | `LieGroupRK4.step_numpy`, ... |
 | `row` | a sample's log row: its parts copied, its sum of squares | `LogBuffer.write_numpy` |
 
-(`ConstrainedAcceleration` calls the solve from the steps with no Python frame between.)
-A kernel stays only where it saves more than about 5 % of a closed-loop step
-(`python benchmarks/kernels.py`): the law's saves about 40 % of it; the plant step's effect is
-within the run-to-run noise of whole runs and it was kept; compiled residual norms and log rows
-made no difference above that noise and were removed.
+The `step` module also holds `ConstrainedAcceleration`: the steps call the constraint solve with
+no Python frame between. A kernel stays only where it saves more than about 5 % of a closed-loop
+step (`python benchmarks/kernels.py`): switched off, the law's costs the paper loop about
++190 %, the plant step's +12 % and the row's +6 % (README, Compiled kernels).
 
 `COOP_PIN_PURE_PYTHON=1` runs every numpy form; `COOP_PIN_NO_KERNELS=law` only the named ones.
 Without a C compiler at install, the numpy forms run.
