@@ -394,7 +394,8 @@ class _FusedLoop:
     so its log is the generic loop's bit for bit (`tests/test_fused_loop.py`); what it leaves
     out builds no number: the readings' and desired signals' tuples, the sensor frames'
     placements (for wrenches in sensor axes, unused here), the readings' checks (finite by the
-    check that ends a diverged run) and the sample-time check (the instants are the plan's).
+    check that ends a diverged run), the sample-time check (the instants are the plan's) and,
+    with ideal sensors, the readings' copies (the law only reads them).
     """
 
     def __init__(
