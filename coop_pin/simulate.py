@@ -444,8 +444,7 @@ class _FusedLoop:
         assert isinstance(dynamics, ClosedChainDynamics) and recorder.buffer is not None
         model, kinematics, lwa = plant.model, plant._kinematics, pin.LOCAL_WORLD_ALIGNED
         encoders, force, joint = plant.sensors.encoders, plant.sensors.force, plant._object_joint
-        ideal = plant.sensors.ideal
-        object_placement = kinematics.oMi[joint]  # a view of Pinocchio's data: it follows it
+        ideal, object_placement = plant.sensors.ideal, plant._object_placement
         step, accelerate, dt = plant._step, plant._accelerate, plant.config.dt
         applied, robots = plant.applied_torques(), self._robots
         held, upper, lower = plant._robot_torques, plant.torque_bounds, plant._lower_bounds

@@ -178,13 +178,13 @@ cdef class LawKernel:
 
         R may be a view of Pinocchio's column-major placement (any strides are read).
         """
+        if R.shape[0] != 3 or R.shape[1] != 3 or R_d.shape[0] != 3 or R_d.shape[1] != 3:
+            raise ValueError("relative_rotation needs two 3 x 3 rotations")
         cdef cnp.npy_intp dims[2]
         dims[0], dims[1] = 3, 3
         cdef cnp.ndarray out = cnp.PyArray_EMPTY(2, dims, cnp.NPY_DOUBLE, 0)
         cdef double* o = _at(out)
         cdef int i, j
-        if R.shape[0] != 3 or R.shape[1] != 3 or R_d.shape[0] != 3 or R_d.shape[1] != 3:
-            raise ValueError("relative_rotation needs two 3 x 3 rotations")
         for i in range(3):
             for j in range(3):
                 o[3 * i + j] = R[i, 0] * R_d[j, 0] + R[i, 1] * R_d[j, 1] + R[i, 2] * R_d[j, 2]

@@ -167,6 +167,9 @@ class Plant:
         self.last_true_wrenches = np.zeros((len(scene.grasps), 6))
         self._sensor_frames = [grasp.robot_frame_id for grasp in scene.grasps]
         self._object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
+        # the object's placement as a view of the kinematics' data, which each forward
+        # kinematics overwrites in place (read by `object_pose` and the fused loop)
+        self._object_placement = self._kinematics.oMi[self._object_joint]
 
     def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> None:
         """Set the state (use `coop_pin.geometry.consistent_state` for a closed chain).
@@ -312,7 +315,7 @@ class Plant:
     def object_pose(self) -> np.ndarray:
         """Object root pose in the world: position xyz [m] and quaternion xyzw."""
         self._update_kinematics()
-        return pin.SE3ToXYZQUAT(self._kinematics.oMi[self._object_joint])
+        return pin.SE3ToXYZQUAT(self._object_placement)
 
     def object_velocity(self) -> np.ndarray:
         """Object root velocity, world axes: linear (of the root origin) [m/s], angular [rad/s]."""
