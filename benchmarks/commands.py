@@ -68,17 +68,19 @@ def commands(out: Path) -> list[Command]:
     ]
 
 
-def compile_bytecode() -> Path:
-    """Compile coop-pin's modules to bytecode, as a wheel's install does; the package folder.
+def compile_bytecode(package: Path | None = None) -> Path:
+    """Compile coop-pin's modules (or those in `package`) to bytecode, as a wheel's install
+    does; the package folder.
 
     A wheel install compiles them (pip does), and an editable one writes them at the first
     import, unless PYTHONDONTWRITEBYTECODE is set (as on some machines): then each process
-    would compile all of them again, about 0.15 s of every command on a slow machine, which is
-    not what an installed package costs. Python reads the bytecode whatever that setting.
+    would compile all of them again, which is not what an installed package costs. Python reads
+    the bytecode whatever that setting.
     """
-    spec = importlib.util.find_spec("coop_pin")
-    assert spec is not None and spec.submodule_search_locations, "coop_pin is not importable"
-    package = Path(next(iter(spec.submodule_search_locations)))
+    if package is None:
+        spec = importlib.util.find_spec("coop_pin")
+        assert spec is not None and spec.submodule_search_locations, "coop_pin is not importable"
+        package = Path(next(iter(spec.submodule_search_locations)))
     subprocess.run([sys.executable, "-m", "compileall", "-q", str(package)], check=True)
     return package
 
