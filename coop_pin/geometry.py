@@ -68,11 +68,28 @@ def axes_index(axes: Sequence[int]) -> slice | list[int]:
 
 def task_error(current: pin.SE3, target: pin.SE3, axes: Sequence[int]) -> np.ndarray:
     """Grasp error on the task axes: position difference and rotation log, world axes."""
-    position = target.translation - current.translation
-    if max(axes) < 3:  # position-only task axes: no rotation log needed
-        return position[list(axes)]
-    error = np.concatenate([position, pin.log3(target.rotation.dot(current.rotation.T))])
-    return error[list(axes)]
+    return placement_error(
+        current.translation, current.rotation, target.translation, target.rotation,
+        list(axes), max(axes) >= 3,
+    )  # fmt: skip
+
+
+def placement_error(
+    translation: np.ndarray,
+    rotation: np.ndarray,
+    translation_d: np.ndarray,
+    rotation_d: np.ndarray,
+    rows: slice | list[int],
+    orientation: bool,
+) -> np.ndarray:
+    """`task_error` from the placements' parts: [p_d - p; log3(R_d R')][rows], world axes.
+
+    `orientation` False (position-only task axes, `rows` within 0-2) skips the rotation log.
+    """
+    position = translation_d - translation
+    if not orientation:
+        return position[rows]
+    return np.concatenate([position, pin.log3(rotation_d.dot(rotation.T))])[rows]
 
 
 def solve_grasp(scene: Scene, i: int, target: pin.SE3, q0: np.ndarray) -> np.ndarray:

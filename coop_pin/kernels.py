@@ -1,6 +1,6 @@
 """The compiled kernels, loaded here and nowhere else.
 
-Three small Cython modules are built at install (`hatch_build.py`); each speeds up one step that
+Four small Cython modules are built at install (`hatch_build.py`); each speeds up one step that
 has a numpy form beside it (the readable reference the tests hold it to):
 
 | kernel | what it computes | its numpy form |
@@ -8,11 +8,13 @@ has a numpy form beside it (the readable reference the tests hold it to):
 | `law` | the vector algebra of one sample of the law | `SampledLaw.step_numpy` |
 | `step` | the CF4 and semi-implicit Euler plant steps' arithmetic | `LieGroupRK4.step_numpy`, ... |
 | `row` | a sample's log row: its parts copied, its sum of squares | `LogBuffer.write_numpy` |
+| `plan` | the plan's small dense solves ([J; S] x = b, Cholesky) | `numpy.linalg` |
 
 The `step` module also holds `ConstrainedAcceleration`: the steps call the constraint solve with
 no Python frame between. A kernel stays only where it saves more than about 5 % of a closed-loop
 step (`python benchmarks/kernels.py`): switched off, the law's costs the paper loop about
-+190 %, the plant step's +12 % and the row's +6 % (README, Compiled kernels).
++190 %, the plant step's +12 % and the row's +6 % (README, Compiled kernels); the plan's is held
+to the same rule on the plan (`benchmarks/kernels.py` times both).
 
 `COOP_PIN_PURE_PYTHON=1` runs every numpy form; `COOP_PIN_NO_KERNELS=law` only the named ones.
 Without a C compiler at install, the numpy forms run.
@@ -35,6 +37,7 @@ _MODULES = {
     "law": "coop_pin.control._law_kernel",
     "step": "coop_pin.plant._step_kernel",
     "row": "coop_pin.log._row_kernel",
+    "plan": "coop_pin.desired._plan_kernel",
 }
 _OFF = {name.strip() for name in os.environ.get("COOP_PIN_NO_KERNELS", "").split(",") if name}
 _loaded: dict[str, ModuleType | None] = {}
@@ -132,3 +135,8 @@ def row_kernel() -> Callable[[Array, list[Array]], float] | None:
     """The compiled log-row write (`write_row(row, parts) -> sum of squares`), or None."""
     module = kernel("row")
     return None if module is None else cast(Callable[[Array, list[Array]], float], module.write_row)
+
+
+def plan_kernel() -> ModuleType | None:
+    """The compiled plan solves (`solve`, `spd_solve`, `positive_definite`), or None."""
+    return kernel("plan")

@@ -90,7 +90,7 @@ def test_the_kernels_are_built_and_used():
 
     assert KERNEL_AVAILABLE, "the law kernel is not compiled: reinstall with a C compiler"
     assert integrators.LieGroupRK4().compiled and integrators.SemiImplicitEuler().compiled
-    assert kernels.built() == {"law": True, "step": True, "row": True}
+    assert kernels.built() == {"law": True, "step": True, "row": True, "plan": True}
 
 
 def twin_laws(c):

@@ -19,8 +19,9 @@ import numpy as np
 import pinocchio as pin
 
 from ..exceptions import CoopPinError, InitialStateError, SceneError
-from ..geometry import axes_index, solve_grasp, task_error
+from ..geometry import axes_index, placement_error, solve_grasp
 from ..interfaces import RobotDesired
+from ..kernels import plan_kernel
 from ..postures import PostureChoice, find_posture
 from ..scene import Scene
 from .trajectory import PlanarMotion, RootJointMotion, planar_root_motion
@@ -31,15 +32,40 @@ _SINGULAR = 1e-4  # smallest singular value of J along a desired path
 _IK_ITERATIONS = 50
 
 
-def _right_pseudo_inverse(W: np.ndarray) -> np.ndarray:
-    """W^+ = W' (W W')^-1 when the grasps constrain every object dof (Cholesky), else pinv."""
+def _cholesky_numpy(A: np.ndarray) -> np.ndarray | None:
+    """The lower Cholesky factor of the symmetric A, None when not positive definite (or NaN)."""
+    try:
+        L = np.linalg.cholesky(A)
+    except np.linalg.LinAlgError:
+        return None
+    return L if np.isfinite(L.diagonal()).all() else None  # numpy passes NaN through
+
+
+def _positive_definite_numpy(A: np.ndarray) -> bool:
+    """Whether the symmetric A is positive definite (its Cholesky factorization succeeds)."""
+    return _cholesky_numpy(A) is not None
+
+
+def _spd_solve_numpy(A: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """The x with A x = b by Cholesky, A symmetric; None when A is not positive definite."""
+    L = _cholesky_numpy(A)
+    return None if L is None else np.linalg.solve(L.T, np.linalg.solve(L, b))
+
+
+# the knots' small dense solves: compiled (`desired/_plan_kernel.pyx`), or numpy's
+_KERNEL = plan_kernel()
+_square_solve = np.linalg.solve if _KERNEL is None else _KERNEL.solve
+_positive_definite = _positive_definite_numpy if _KERNEL is None else _KERNEL.positive_definite
+_spd_solve = _spd_solve_numpy if _KERNEL is None else _KERNEL.spd_solve
+
+
+def _load_share(W: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """W^+ b: W' (W W')^-1 b when the grasps constrain every object dof (Cholesky), else pinv."""
     if W.shape[0] <= W.shape[1]:
-        try:
-            L = np.linalg.cholesky(W.dot(W.T))
-        except np.linalg.LinAlgError:  # not positive definite: W's rows are dependent
-            return np.linalg.pinv(W)
-        return np.linalg.solve(L.T, np.linalg.solve(L, W)).T
-    return np.linalg.pinv(W)
+        x = _spd_solve(W.dot(W.T), b)
+        if x is not None:  # else W's rows are dependent
+            return W.T.dot(x)
+    return np.linalg.pinv(W).dot(b)
 
 
 def _constant(value: np.ndarray, motion: object) -> np.ndarray:
@@ -105,7 +131,21 @@ class DesiredSignals:
         self._last: list[tuple] = [(None, q, None, None) for q in self._q_guess]
         self._singular_shift = [_SINGULAR**2 * np.eye(len(a)) for a in self._axes]
         self._selection = self._selections()
-        self._internal_in_object = self._internal_directions()
+        self._internal_in_object = np.column_stack(self._internal_directions())  # 3 x m
+        # the stacked task-axis entries of the m 6D wrenches (grasp-major), for `_internal`
+        self._internal_entries = np.concatenate(
+            [6 * g + np.asarray(a, dtype=int) for g, a in enumerate(self._axes)]
+        )
+        self._orientation = [max(a) >= 3 for a in self._axes]
+        # the grasp frames' placements as numpy views of Pinocchio's oMf, which
+        # updateFramePlacement overwrites in place (held once, as `SampledLaw` holds its own)
+        self._grasp_placements = [
+            (placement.translation, placement.rotation)
+            for placement in (
+                data.oMf[r.grasp_frame_id]
+                for r, data in zip(scene.robots, self._robot_data, strict=True)
+            )
+        ]
         bounds = np.cumsum([0] + [len(a) for a in self._axes])
         self._task_parts = [slice(bounds[i], bounds[i + 1]) for i in range(len(self._axes))]
 
@@ -212,11 +252,14 @@ class DesiredSignals:
 
     def _inverse_kinematics(self, i: int, t: float, target: pin.SE3, S: np.ndarray, s: np.ndarray):
         """Joints with the grasp on `target` and S q = s (Newton on [J; S]); J, [J; S] there."""
-        robot, data, axes = self.scene.robots[i], self._robot_data[i], self._axes[i]
+        robot, (translation, rotation) = self.scene.robots[i], self._grasp_placements[i]
+        translation_d, rotation_d, rows = target.translation, target.rotation, self._rows[i]
         q = self._guess(i, t)
         for _ in range(_IK_ITERATIONS):
-            J = self._jacobian(i, q)
-            task = task_error(data.oMf[robot.grasp_frame_id], target, axes)
+            J = self._jacobian(i, q)  # (and the grasp placement, into the views held)
+            task = placement_error(
+                translation, rotation, translation_d, rotation_d, rows, self._orientation[i]
+            )
             error = np.concatenate([task, s - S.dot(q)])
             augmented = np.concatenate([J, S])
             if error.dot(error) < _IK_TOLERANCE**2:
@@ -228,18 +271,16 @@ class DesiredSignals:
                 f"(inverse kinematics error {np.linalg.norm(error):.3g})"
             )
         # J J' - s^2 I is positive definite exactly when every singular value of J exceeds s
-        try:
-            np.linalg.cholesky(J.dot(J.T) - self._singular_shift[i])
-        except np.linalg.LinAlgError:
+        if not _positive_definite(J.dot(J.T) - self._singular_shift[i]):
             raise DesiredPathError(
                 f"robot '{robot.name}': the desired path is singular at t = {t:.3f} s"
-            ) from None
+            )
         return q, J, augmented
 
     def _solve(self, i: int, t: float, augmented: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         """The x with [J; S] x = rhs (robot i at t [s]); a singular [J; S] is a path error."""
         try:
-            return np.linalg.solve(augmented, rhs)
+            return _square_solve(augmented, rhs)
         except np.linalg.LinAlgError:
             raise DesiredPathError(
                 f"robot '{self.scene.robots[i].name}': the desired path is singular at "
@@ -267,9 +308,8 @@ class DesiredSignals:
             theta = np.arctan2(motion.q[3], motion.q[2])
             return [40.0 * np.array([np.cos(theta), np.sin(theta)]) for _ in self.scene.grasps]
         W, inertial = self.grasp_matrix(motion)
-        W_pinv = _right_pseudo_inverse(W)
         raw = self._internal(self._object_data)
-        stacked = raw - W_pinv.dot(W.dot(raw) + inertial)  # internal part in null(W), load share
+        stacked = raw - _load_share(W, W.dot(raw) + inertial)  # internal part in null(W), share
         return [stacked[part] for part in self._task_parts]
 
     def _internal_directions(self) -> list[np.ndarray]:
@@ -281,14 +321,15 @@ class DesiredSignals:
         return [(centroid - p) / max(np.linalg.norm(centroid - p), 1e-12) for p in points]
 
     def _internal(self, data: pin.Data) -> np.ndarray:
-        """Raw internal forces: tension `internal_force` toward the grasp centroid, per grasp."""
+        """Raw internal forces: tension `internal_force` toward the grasp centroid, per grasp.
+
+        Each grasp's 6D wrench is [R d_g; 0] (d_g its direction in the object's axes); the
+        task-axis entries of all of them, stacked.
+        """
         rotation = data.oMi[1].rotation  # the object's root joint is its first joint
-        parts = []
-        for direction, axes in zip(self._internal_in_object, self._axes, strict=True):
-            wrench = np.zeros(6)
-            wrench[:3] = rotation.dot(direction)
-            parts.append(wrench[axes])
-        return self.internal_force * np.concatenate(parts)
+        wrenches = np.zeros((len(self._axes), 6))
+        wrenches[:, :3] = rotation.dot(self._internal_in_object).T
+        return self.internal_force * wrenches.ravel()[self._internal_entries]
 
     def __call__(self, t: float) -> tuple[RobotDesired, ...]:
         """Every robot's desired signals at t [s]."""

@@ -1,0 +1,182 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True
+"""The plan's small dense solves compiled: [J; S] x = b, and the Cholesky tests and solves.
+
+Each knot of a plan (`coop_pin.desired.signals`) makes about ten solves with matrices of 2 to 14
+rows; numpy's `linalg` spends about 15 us a call on its checks and dispatch around LAPACK, here
+most of a knot's cost. These are the same factorizations, unblocked:
+
+- `solve`: LU with partial pivoting (LAPACK's dgesv; it fails on a zero pivot as dgesv does);
+- `spd_solve`: Cholesky (dpotrf, then the two triangular solves), None when the matrix is not
+  positive definite;
+- `positive_definite`: whether that Cholesky succeeds.
+
+Their rounding differs from LAPACK's blocked kernels in the last bits; the plan's tests hold the
+signals to their contracts, and `tests/test_plan_kernel.py` holds each to numpy.
+"""
+
+cimport numpy as cnp
+from libc.math cimport fabs, sqrt
+from libc.stdlib cimport free, malloc
+
+from coop_pin._arrays cimport new_vector
+
+cnp.import_array()
+
+
+cdef const double* _matrix(object value, Py_ssize_t n, str name) except NULL:
+    """The entries of a C-contiguous float64 n x n numpy array (checked)."""
+    if not cnp.PyArray_Check(value):
+        raise TypeError(f"{name}: expected a numpy array, got {type(value).__name__}")
+    cdef cnp.ndarray array = <cnp.ndarray> value
+    if (
+        cnp.PyArray_TYPE(array) != cnp.NPY_DOUBLE
+        or not cnp.PyArray_IS_C_CONTIGUOUS(array)
+        or cnp.PyArray_NDIM(array) != 2
+        or array.shape[0] != n
+        or array.shape[1] != n
+    ):
+        raise ValueError(
+            f"{name}: expected a C-contiguous float64 {n} x {n} array, got dtype {value.dtype}, "
+            f"shape {value.shape}"
+        )
+    return <const double*> cnp.PyArray_DATA(array)
+
+
+cdef const double* _vector(object value, str name, Py_ssize_t* size) except NULL:
+    """The entries of a 1-D C-contiguous float64 numpy array, and its size (checked)."""
+    if not cnp.PyArray_Check(value):
+        raise TypeError(f"{name}: expected a numpy array, got {type(value).__name__}")
+    cdef cnp.ndarray array = <cnp.ndarray> value
+    if (
+        cnp.PyArray_TYPE(array) != cnp.NPY_DOUBLE
+        or not cnp.PyArray_IS_C_CONTIGUOUS(array)
+        or cnp.PyArray_NDIM(array) != 1
+    ):
+        raise ValueError(
+            f"{name}: expected a 1-D C-contiguous float64 array, got dtype {value.dtype}, "
+            f"shape {value.shape}"
+        )
+    size[0] = array.shape[0]
+    return <const double*> cnp.PyArray_DATA(array)
+
+
+cdef double* _work(Py_ssize_t n) except NULL:
+    cdef double* work = <double*> malloc(n * n * sizeof(double))
+    if work == NULL:
+        raise MemoryError()
+    return work
+
+
+def solve(A, b):
+    """x with A x = b (A square, n x n; b n entries), a new array.
+
+    Raises:
+        numpy.linalg.LinAlgError: A zero pivot: A is singular.
+    """
+    cdef Py_ssize_t n, i, j, k, pivot
+    cdef const double* bp = _vector(b, "b", &n)
+    cdef const double* Ap = _matrix(A, n, "A")
+    cdef cnp.ndarray out = new_vector(n)
+    cdef double* x = <double*> cnp.PyArray_DATA(out)
+    cdef double* LU = _work(n)
+    cdef double largest, factor, s
+    for i in range(n * n):
+        LU[i] = Ap[i]
+    for i in range(n):
+        x[i] = bp[i]
+    try:
+        for k in range(n):  # elimination, the rows swapped to the largest pivot (dgetf2)
+            pivot, largest = k, fabs(LU[k * n + k])
+            for i in range(k + 1, n):
+                if fabs(LU[i * n + k]) > largest:
+                    pivot, largest = i, fabs(LU[i * n + k])
+            if LU[pivot * n + k] == 0.0:
+                import numpy as np
+
+                raise np.linalg.LinAlgError("Singular matrix")
+            if pivot != k:
+                for j in range(n):
+                    LU[k * n + j], LU[pivot * n + j] = LU[pivot * n + j], LU[k * n + j]
+                x[k], x[pivot] = x[pivot], x[k]
+            for i in range(k + 1, n):
+                factor = LU[i * n + k] / LU[k * n + k]
+                LU[i * n + k] = factor
+                for j in range(k + 1, n):
+                    LU[i * n + j] -= factor * LU[k * n + j]
+                x[i] -= factor * x[k]
+        for i in range(n - 1, -1, -1):  # back substitution on U
+            s = x[i]
+            for j in range(i + 1, n):
+                s -= LU[i * n + j] * x[j]
+            x[i] = s / LU[i * n + i]
+    finally:
+        free(LU)
+    return out
+
+
+cdef bint _cholesky(double* L, Py_ssize_t n) noexcept nogil:
+    """L (n x n, row-major) overwritten by its lower Cholesky factor; False if not positive."""
+    cdef Py_ssize_t i, j, k
+    cdef double s
+    for j in range(n):
+        s = L[j * n + j]
+        for k in range(j):
+            s -= L[j * n + k] * L[j * n + k]
+        if not s > 0.0:  # also NaN, as dpotrf
+            return False
+        L[j * n + j] = sqrt(s)
+        for i in range(j + 1, n):
+            s = L[i * n + j]
+            for k in range(j):
+                s -= L[i * n + k] * L[j * n + k]
+            L[i * n + j] = s / L[j * n + j]
+    return True
+
+
+def positive_definite(A):
+    """Whether the symmetric A (n x n, its lower triangle read) is positive definite."""
+    if not cnp.PyArray_Check(A) or cnp.PyArray_NDIM(<cnp.ndarray> A) != 2:
+        raise ValueError("A: expected a square 2-D numpy array")
+    cdef Py_ssize_t n = (<cnp.ndarray> A).shape[0], i
+    cdef const double* Ap = _matrix(A, n, "A")
+    cdef double* L = _work(n)
+    cdef bint ok
+    for i in range(n * n):
+        L[i] = Ap[i]
+    ok = _cholesky(L, n)
+    free(L)
+    return ok
+
+
+def spd_solve(A, b):
+    """x with A x = b for a symmetric positive definite A (its lower triangle read), or None.
+
+    None when A is not positive definite (the Cholesky factorization fails).
+    """
+    cdef Py_ssize_t n, i, k
+    cdef const double* bp = _vector(b, "b", &n)
+    cdef const double* Ap = _matrix(A, n, "A")
+    cdef double* L = _work(n)
+    cdef cnp.ndarray out
+    cdef double* x
+    cdef double s
+    try:
+        for i in range(n * n):
+            L[i] = Ap[i]
+        if not _cholesky(L, n):
+            return None
+        out = new_vector(n)
+        x = <double*> cnp.PyArray_DATA(out)
+        for i in range(n):  # L y = b
+            s = bp[i]
+            for k in range(i):
+                s -= L[i * n + k] * x[k]
+            x[i] = s / L[i * n + i]
+        for i in range(n - 1, -1, -1):  # L' x = y
+            s = x[i]
+            for k in range(i + 1, n):
+                s -= L[k * n + i] * x[k]
+            x[i] = s / L[i * n + i]
+        return out
+    finally:
+        free(L)
