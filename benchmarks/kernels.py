@@ -1,10 +1,11 @@
-"""What each compiled kernel saves: the closed-loop step with every kernel, and with each one off.
+"""What each compiled kernel saves: the loop step and the plan with every kernel, and each one off.
 
 `python benchmarks/kernels.py` runs, for the paper scene and the Panda pair, one process per
 configuration (the kernels are chosen at import: `COOP_PIN_NO_KERNELS`), each timing a 2 s
-sampled run on its plan (median of 3 after a warm-up run); the configurations are interleaved
-over `--rounds` rounds (default 3) and the table gives each one's median over the rounds: the
-loop step [us] and what switching that kernel off costs, relative to the step with all kernels.
+sampled run on its plan (median of 3 after a warm-up run) and the plan of a 6 s run (median of
+3 after a warm-up); the configurations are interleaved over `--rounds` rounds (default 3) and
+the table gives each one's median over the rounds: the loop step [us], the plan [ms], and what
+switching that kernel off costs each, relative to every kernel on.
 """
 
 from __future__ import annotations
@@ -16,34 +17,47 @@ import subprocess
 import sys
 import time
 
-CONFIGURATIONS = ("", "law", "step", "row")
+CONFIGURATIONS = ("", "law", "step", "row", "plan")
 
 
-def _measure(scene: str, seconds: float = 2.0, repeats: int = 3) -> float:
-    """Median loop step [s] of the scene's sampled run on its plan (this process's kernels)."""
+def _measure(scene: str, seconds: float = 2.0, repeats: int = 3) -> tuple[float, float]:
+    """Medians: the loop step of the scene's 2 s run on its plan, and a 6 s run's plan [s].
+
+    With this process's kernels.
+    """
     from coop_pin.experiment import ExperimentConfig, scene_experiment
     from coop_pin.scene import build_scene, builtin_scene
 
     built = build_scene(builtin_scene(scene))
     config = ExperimentConfig(duration=seconds)
     plan = scene_experiment(built, config).plan()
-    steps, samples = round(seconds / config.control_period), []
+    steps, samples, plans = round(seconds / config.control_period), [], []
     for k in range(repeats + 1):
         experiment = scene_experiment(built, config)
         start = time.perf_counter()
         experiment.run(plan=plan)
         if k:
             samples.append((time.perf_counter() - start) / steps)
-    return statistics.median(samples)
+        experiment = scene_experiment(built, ExperimentConfig(duration=6.0))
+        start = time.perf_counter()
+        experiment.plan()
+        if k:
+            plans.append(time.perf_counter() - start)
+    return statistics.median(samples), statistics.median(plans)
 
 
-def _child(scene: str, off: str) -> float:
+def _child(scene: str, off: str) -> tuple[float, float]:
     env = os.environ | {"COOP_PIN_NO_KERNELS": off}
     done = subprocess.run(
         [sys.executable, __file__, "--child", scene], env=env, capture_output=True, text=True,
         check=True,
     )  # fmt: skip
-    return float(json.loads(done.stdout.strip().splitlines()[-1]))
+    step, plan = json.loads(done.stdout.strip().splitlines()[-1])
+    return float(step), float(plan)
+
+
+def _cost(value: float, base: float, off: str) -> str:
+    return "" if not off else f"{100 * (value / base - 1):+.1f} %"
 
 
 def main() -> None:
@@ -51,18 +65,23 @@ def main() -> None:
         print(json.dumps(_measure(sys.argv[2])))
         return
     rounds = int(sys.argv[sys.argv.index("--rounds") + 1]) if "--rounds" in sys.argv else 3
-    print("| scene | kernel switched off | loop step [us] | cost of switching it off |")
-    print("|---|---|---|---|")
+    print("| scene | kernel switched off | loop step [us] | its cost | 6 s plan [ms] | its cost |")
+    print("|---|---|---|---|---|---|")
     for scene in ("paper", "panda_pair"):
-        samples: dict[str, list[float]] = {off: [] for off in CONFIGURATIONS}
+        samples: dict[str, list[tuple[float, float]]] = {off: [] for off in CONFIGURATIONS}
         for _ in range(rounds):
             for off in CONFIGURATIONS:
                 samples[off].append(_child(scene, off))
-        steps = {off: statistics.median(values) for off, values in samples.items()}
-        for off, step in steps.items():
+        steps = {off: statistics.median(v[0] for v in values) for off, values in samples.items()}
+        plans = {off: statistics.median(v[1] for v in values) for off, values in samples.items()}
+        for off in CONFIGURATIONS:
             label = off or "none (all kernels)"
-            extra = "" if not off else f"{100 * (step / steps[''] - 1):+.1f} %"
-            print(f"| {scene} | {label} | {1e6 * step:.1f} | {extra} |", flush=True)
+            step, plan = steps[off], plans[off]
+            print(
+                f"| {scene} | {label} | {1e6 * step:.1f} | {_cost(step, steps[''], off)}"
+                f" | {1e3 * plan:.0f} | {_cost(plan, plans[''], off)} |",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":
