@@ -442,13 +442,13 @@ class _FusedLoop:
         """The samples (as `_loop` runs them); the plant and controllers end as the generic."""
         plant, dynamics = self.plant, self.plant.dynamics
         assert isinstance(dynamics, ClosedChainDynamics) and recorder.buffer is not None
-        model, kinematics, lwa = plant.model, plant._kinematics, pin.LOCAL_WORLD_ALIGNED
-        encoders, force, joint = plant.sensors.encoders, plant.sensors.force, plant._object_joint
-        ideal, object_placement = plant.sensors.ideal, plant._object_placement
-        step, accelerate, dt = plant._step, plant._accelerate, plant.config.dt
+        bound, model, lwa = plant.step_parts(), plant.model, pin.LOCAL_WORLD_ALIGNED
+        kinematics, joint, placement = bound.kinematics, bound.object_joint, bound.object_placement
+        encoders, force, ideal = plant.sensors.encoders, plant.sensors.force, plant.sensors.ideal
+        step, accelerate, dt = bound.step, bound.accelerate, plant.config.dt
         applied, robots = plant.applied_torques(), self._robots
-        held, upper, lower = plant._robot_torques, plant.torque_bounds, plant._lower_bounds
-        saturates = plant._saturates
+        held, upper, lower = bound.robot_torques, plant.torque_bounds, bound.lower_bounds
+        saturates = bound.saturates
         write, time_k = recorder.buffer.write, np.empty(1)
         q, v, t = plant.q, plant.v, plant.t
         samples = recorder.samples
@@ -470,7 +470,7 @@ class _FusedLoop:
                 # Plant.ground_truth
                 residual_position, residual_velocity = dynamics.constraint_errors()
                 pin.forwardKinematics(model, kinematics, q, v)
-                pose = pin.SE3ToXYZQUAT(object_placement)
+                pose = pin.SE3ToXYZQUAT(placement)
                 velocity = pin.getVelocity(model, kinematics, joint, lwa).vector
                 time_k[0] = t
                 parts = [time_k, pose, velocity, residual_position, residual_velocity]
@@ -506,8 +506,7 @@ class _FusedLoop:
                 if progress is not None:
                     progress(t)
         finally:  # the plant as the generic loop leaves it (its caches keyed on a new state)
-            plant.q, plant.v, plant.t = q, v, t
-            plant._state_version += 1
+            plant.set_state(q, v, t)
             if recorder.count:
                 plant.last_true_wrenches = wrenches
         return "completed", ""
