@@ -53,32 +53,16 @@ def build_kernels(tree: Path) -> None:
     sources = sorted(tree.glob("coop_pin/**/_*_kernel.pyx"))
     if all(list(s.parent.glob(f"{s.stem}.*.so")) for s in sources):
         return
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree's build hook
     try:
-        import numpy
-        from Cython.Build import cythonize
-        from setuptools import Distribution, Extension
+        from hatch_build import compile_kernels
+
+        kernels = ["/".join(s.relative_to(tree).with_suffix("").parts) for s in sources]
+        compile_kernels(tree, kernels, tempfile.mkdtemp())
     except ImportError as e:
         raise SystemExit(f"{tree} has no compiled kernels and they cannot be built ({e})") from e
-    extensions = [
-        Extension(
-            ".".join(s.relative_to(tree).with_suffix("").parts),
-            [str(s)],
-            include_dirs=[numpy.get_include()],
-            define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
-            extra_compile_args=["-O3"],
-        )
-        for s in sources
-    ]
-    modules = cythonize(extensions, quiet=True, include_path=[str(tree)])
-    command = Distribution({"ext_modules": modules}).get_command_obj("build_ext")
-    command.inplace, command.build_temp = True, tempfile.mkdtemp()
-    cwd = os.getcwd()
-    os.chdir(tree)
-    try:
-        command.ensure_finalized()
-        command.run()
     finally:
-        os.chdir(cwd)
+        sys.path.pop(0)
 
 
 def _python(tree: Path, arguments: list[str], cwd: str) -> subprocess.CompletedProcess:

@@ -18,46 +18,29 @@ cimport numpy as cnp
 from libc.math cimport fabs, sqrt
 from libc.stdlib cimport free, malloc
 
-from coop_pin._arrays cimport new_vector
+from coop_pin._arrays cimport is_float64_c, new_vector, refuse_array
 
 cnp.import_array()
 
 
 cdef const double* _matrix(object value, Py_ssize_t n, str name) except NULL:
     """The entries of a C-contiguous float64 n x n numpy array (checked)."""
-    if not cnp.PyArray_Check(value):
-        raise TypeError(f"{name}: expected a numpy array, got {type(value).__name__}")
-    cdef cnp.ndarray array = <cnp.ndarray> value
-    if (
-        cnp.PyArray_TYPE(array) != cnp.NPY_DOUBLE
-        or not cnp.PyArray_IS_C_CONTIGUOUS(array)
-        or cnp.PyArray_NDIM(array) != 2
-        or array.shape[0] != n
-        or array.shape[1] != n
+    if not (
+        is_float64_c(value)
+        and cnp.PyArray_NDIM(<cnp.ndarray> value) == 2
+        and cnp.PyArray_DIM(<cnp.ndarray> value, 0) == n
+        and cnp.PyArray_DIM(<cnp.ndarray> value, 1) == n
     ):
-        raise ValueError(
-            f"{name}: expected a C-contiguous float64 {n} x {n} array, got dtype {value.dtype}, "
-            f"shape {value.shape}"
-        )
-    return <const double*> cnp.PyArray_DATA(array)
+        refuse_array(value, name, f"a C-contiguous float64 {n} x {n} array")
+    return <const double*> cnp.PyArray_DATA(<cnp.ndarray> value)
 
 
 cdef const double* _vector(object value, str name, Py_ssize_t* size) except NULL:
     """The entries of a 1-D C-contiguous float64 numpy array, and its size (checked)."""
-    if not cnp.PyArray_Check(value):
-        raise TypeError(f"{name}: expected a numpy array, got {type(value).__name__}")
-    cdef cnp.ndarray array = <cnp.ndarray> value
-    if (
-        cnp.PyArray_TYPE(array) != cnp.NPY_DOUBLE
-        or not cnp.PyArray_IS_C_CONTIGUOUS(array)
-        or cnp.PyArray_NDIM(array) != 1
-    ):
-        raise ValueError(
-            f"{name}: expected a 1-D C-contiguous float64 array, got dtype {value.dtype}, "
-            f"shape {value.shape}"
-        )
-    size[0] = array.shape[0]
-    return <const double*> cnp.PyArray_DATA(array)
+    if not (is_float64_c(value) and cnp.PyArray_NDIM(<cnp.ndarray> value) == 1):
+        refuse_array(value, name, "a 1-D C-contiguous float64 array")
+    size[0] = cnp.PyArray_DIM(<cnp.ndarray> value, 0)
+    return <const double*> cnp.PyArray_DATA(<cnp.ndarray> value)
 
 
 cdef double* _work(Py_ssize_t n) except NULL:
@@ -135,9 +118,9 @@ cdef bint _cholesky(double* L, Py_ssize_t n) noexcept nogil:
 
 def positive_definite(A):
     """Whether the symmetric A (n x n, its lower triangle read) is positive definite."""
-    if not cnp.PyArray_Check(A) or cnp.PyArray_NDIM(<cnp.ndarray> A) != 2:
-        raise ValueError("A: expected a square 2-D numpy array")
-    cdef Py_ssize_t n = (<cnp.ndarray> A).shape[0], i
+    if not (cnp.PyArray_Check(A) and cnp.PyArray_NDIM(<cnp.ndarray> A) == 2):
+        refuse_array(A, "A", "a square C-contiguous float64 array")
+    cdef Py_ssize_t n = cnp.PyArray_DIM(<cnp.ndarray> A, 0), i
     cdef const double* Ap = _matrix(A, n, "A")
     cdef double* L = _work(n)
     cdef bint ok

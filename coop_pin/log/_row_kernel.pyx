@@ -10,6 +10,8 @@ its rounding may differ from BLAS's.
 cimport numpy as cnp
 from libc.string cimport memcpy
 
+from coop_pin._arrays cimport is_float64_c, refuse_array
+
 cnp.import_array()
 
 
@@ -22,19 +24,10 @@ def write_row(cnp.ndarray row, list parts):
     if cnp.PyArray_TYPE(row) != cnp.NPY_DOUBLE or not cnp.PyArray_IS_C_CONTIGUOUS(row):
         raise ValueError("the row must be a C-contiguous float64 array")
     for part in parts:
-        if not cnp.PyArray_Check(part):
-            raise TypeError(f"a log part must be a numpy array, got {type(part).__name__}")
+        if not (is_float64_c(part) and cnp.PyArray_NDIM(<cnp.ndarray> part) == 1):
+            refuse_array(part, "a log part", "a 1-D C-contiguous float64 array")
         array = <cnp.ndarray> part
         n = cnp.PyArray_SIZE(array)
-        if (
-            cnp.PyArray_TYPE(array) != cnp.NPY_DOUBLE
-            or not cnp.PyArray_IS_C_CONTIGUOUS(array)
-            or cnp.PyArray_NDIM(array) != 1
-        ):
-            raise ValueError(
-                f"a log part must be a 1-D C-contiguous float64 array, got dtype {part.dtype}, "
-                f"shape {part.shape}"
-            )
         if at + n > size:
             raise ValueError(f"the parts have more than the row's {size} entries")
         memcpy(out + at, cnp.PyArray_DATA(array), n * sizeof(double))
