@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from . import validation
+from .blas import one_thread_by_environment
 from .exceptions import (
     CoopPinError,
     FiguresNotDrawn,
@@ -661,20 +662,13 @@ _SET_HELP = (
 )
 
 
-# the variables the BLAS builds numpy and scipy ship with (OpenBLAS, MKL, OpenMP) read
-BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")
-
-
 def single_threaded_blas() -> None:
     """One BLAS thread per process, unless the user set a number (before numpy is imported).
 
-    coop-pin's matrices are one robot's (a few to a few hundred rows): a second BLAS thread
-    only waits for a core. Measured on a 2-core machine with another process busy, the
-    base-parameter QR of a Panda (540 x 90) took 2 ms on one thread and up to 1.1 s on two;
-    a sweep's workers inherit the setting.
+    `coop_pin.blas`: coop-pin's matrices are one robot's, a second BLAS thread only waits for
+    a core; a sweep's workers inherit the setting.
     """
-    for name in BLAS_THREAD_VARIABLES:
-        os.environ.setdefault(name, "1")
+    one_thread_by_environment()
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -212,7 +212,7 @@ def _blas_settings_after_main(environment: dict[str, str]) -> dict[str, str]:
     import subprocess
     import sys
 
-    from coop_pin.cli import BLAS_THREAD_VARIABLES
+    from coop_pin.blas import BLAS_THREAD_VARIABLES
 
     probe = (
         "import json, os\nfrom coop_pin.cli import main\nmain(['--help'])\n"

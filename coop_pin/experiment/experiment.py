@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..blas import one_blas_thread
 from ..control.decentralized import DecentralizedController
 from ..desired.knots import knot_plan
 from ..desired.signals import DesiredSignals
@@ -50,6 +51,7 @@ class Experiment:
         """The controllers that are the paper's law (all of them, unless some were replaced)."""
         return [c for c in self.controllers if isinstance(c, DecentralizedController)]
 
+    @one_blas_thread()
     def plan(self, exact: bool = False) -> DesiredTable:
         """The desired signals at every sample instant of a sampled run (theory §4.9).
 
@@ -65,6 +67,7 @@ class Experiment:
         times = self.plant.t + c.control_period * np.arange(samples)
         return tabulate(self.desired, times) if exact else knot_plan(self.desired, times).table
 
+    @one_blas_thread()
     def run(
         self, progress: Callable[[float], None] | None = None, plan: DesiredTable | None = None
     ) -> RunResult:
@@ -74,7 +77,8 @@ class Experiment:
         is given (a path out of reach raises `DesiredPathError` then, before any simulation);
         the continuous loop evaluates them at its own instants and ignores `plan`. An experiment
         runs once (its plant and controllers move on): build a new one to run again. The log
-        gets each robot's s, r and V (`coop_pin.metrics.add_law_signals`).
+        gets each robot's s, r and V (`coop_pin.metrics.add_law_signals`). Plan and run use one
+        BLAS thread (`coop_pin.blas`).
         """
         if self._ran:
             raise ExperimentFinished(
