@@ -1,9 +1,13 @@
 """The plan's compiled solves (`desired/_plan_kernel.pyx`) against numpy, and the plan on each."""
 
+import copy
+import pickle
+
 import numpy as np
 import pytest
 
 from coop_pin.desired import signals
+from coop_pin.desired.signals import DesiredPathError
 from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.kernels import plan_kernel
 from coop_pin.scene import build_scene, panda_pair_scene
@@ -64,6 +68,22 @@ def test_the_compiled_cholesky_solve_and_test_are_numpys(rng, n):
 
 
 @needs_kernel
+def test_a_nan_or_infinite_matrix_is_refused_alike_by_both_forms():
+    """Not finite: no positive definite matrix, no SPD solve; a NaN pivot is a singular one."""
+    bad = [
+        np.array([[np.nan]]), np.array([[np.inf]]), np.diag([1.0, np.inf]),
+        np.array([[np.nan, 1.0], [1.0, 1.0]]), np.array([[2.0, 1.0], [1.0, np.nan]]),
+    ]  # fmt: skip
+    for A in bad:
+        b = np.ones(len(A))
+        assert not KERNEL.positive_definite(A) and not signals._positive_definite_numpy(A)
+        assert KERNEL.spd_solve(A, b) is None and signals._spd_solve_numpy(A, b) is None
+    for A in (bad[0], bad[3]):
+        with pytest.raises(np.linalg.LinAlgError, match="Singular"):
+            KERNEL.solve(A, np.ones(len(A)))
+
+
+@needs_kernel
 def test_the_compiled_solves_refuse_what_they_cannot_read():
     A, b = np.eye(3), np.ones(3)
     with pytest.raises(TypeError, match="numpy array"):
@@ -76,6 +96,8 @@ def test_the_compiled_solves_refuse_what_they_cannot_read():
         KERNEL.spd_solve(A, np.ones(3, dtype=np.int64))
     with pytest.raises(ValueError, match="square"):
         KERNEL.positive_definite(np.ones(3))
+    with pytest.raises(TypeError, match="numpy array"):
+        KERNEL.positive_definite(A.tolist())
 
 
 @pytest.fixture(params=["paper", "panda_pair"])
@@ -102,3 +124,23 @@ def test_the_desired_signals_are_the_same_with_numpys_solves(experiment, monkeyp
             np.testing.assert_allclose(got.ddq, want.ddq, rtol=0, atol=1e-10)
             np.testing.assert_allclose(got.force, want.force, rtol=0, atol=1e-10)
             np.testing.assert_array_equal(got.target.translation, want.target.translation)
+
+
+def test_a_singular_joint_system_is_a_path_error_naming_the_robot_and_time(experiment):
+    desired = experiment.desired.fresh()
+    robot = experiment.scene.robots[0]
+    singular = np.zeros((robot.nq, robot.nq))
+    with pytest.raises(DesiredPathError, match=rf"robot '{robot.name}'.*singular at t = 0.250 s"):
+        desired._solve(0, 0.25, singular, np.ones(robot.nq))
+
+
+def test_a_copy_of_the_desired_signals_solves_as_the_original(experiment):
+    """A deep copy or a pickled copy has Pinocchio data of its own, and solves with it."""
+    original = experiment.desired.fresh()
+    original(0.1)
+    copies = [copy.deepcopy(original), pickle.loads(pickle.dumps(original))]
+    want = original(0.5)
+    for duplicate in copies:
+        for got, expected in zip(duplicate(0.5), want, strict=True):
+            np.testing.assert_array_equal(got.q, expected.q)
+            np.testing.assert_array_equal(got.ddq, expected.ddq)

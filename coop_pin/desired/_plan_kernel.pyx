@@ -5,9 +5,10 @@ Each knot of a plan (`coop_pin.desired.signals`) makes about ten solves with mat
 rows; numpy's `linalg` spends about 15 us a call on its checks and dispatch around LAPACK, here
 most of a knot's cost. These are the same factorizations, unblocked:
 
-- `solve`: LU with partial pivoting (LAPACK's dgesv; it fails on a zero pivot as dgesv does);
+- `solve`: LU with partial pivoting (LAPACK's dgesv); a zero or NaN pivot is a singular
+  matrix (`numpy.linalg.LinAlgError`);
 - `spd_solve`: Cholesky (dpotrf, then the two triangular solves), None when the matrix is not
-  positive definite;
+  positive definite (a NaN or infinite pivot included, as the numpy form refuses them);
 - `positive_definite`: whether that Cholesky succeeds.
 
 Their rounding differs from LAPACK's blocked kernels in the last bits; the plan's tests hold the
@@ -15,7 +16,7 @@ signals to their contracts, and `tests/test_plan_kernel.py` holds each to numpy.
 """
 
 cimport numpy as cnp
-from libc.math cimport fabs, sqrt
+from libc.math cimport INFINITY, fabs, sqrt
 from libc.stdlib cimport free, malloc
 
 from coop_pin._arrays cimport is_float64_c, new_vector, refuse_array
@@ -73,7 +74,7 @@ def solve(A, b):
             for i in range(k + 1, n):
                 if fabs(LU[i * n + k]) > largest:
                     pivot, largest = i, fabs(LU[i * n + k])
-            if LU[pivot * n + k] == 0.0:
+            if not largest > 0.0:  # zero, or NaN (which LAPACK's pivot search can pass on)
                 import numpy as np
 
                 raise np.linalg.LinAlgError("Singular matrix")
@@ -105,7 +106,7 @@ cdef bint _cholesky(double* L, Py_ssize_t n) noexcept nogil:
         s = L[j * n + j]
         for k in range(j):
             s -= L[j * n + k] * L[j * n + k]
-        if not s > 0.0:  # also NaN, as dpotrf
+        if not (0.0 < s < INFINITY):  # NaN and inf too (numpy's form checks the factor)
             return False
         L[j * n + j] = sqrt(s)
         for i in range(j + 1, n):

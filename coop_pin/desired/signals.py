@@ -38,7 +38,7 @@ def _cholesky_numpy(A: np.ndarray) -> np.ndarray | None:
         L = np.linalg.cholesky(A)
     except np.linalg.LinAlgError:
         return None
-    return L if np.isfinite(L.diagonal()).all() else None  # numpy passes NaN through
+    return L if np.isfinite(L.diagonal()).all() else None  # numpy passes NaN and inf through
 
 
 def _positive_definite_numpy(A: np.ndarray) -> bool:
@@ -137,15 +137,6 @@ class DesiredSignals:
             [6 * g + np.asarray(a, dtype=int) for g, a in enumerate(self._axes)]
         )
         self._orientation = [max(a) >= 3 for a in self._axes]
-        # the grasp frames' placements as numpy views of Pinocchio's oMf, which
-        # updateFramePlacement overwrites in place (held once, as `SampledLaw` holds its own)
-        self._grasp_placements = [
-            (placement.translation, placement.rotation)
-            for placement in (
-                data.oMf[r.grasp_frame_id]
-                for r, data in zip(scene.robots, self._robot_data, strict=True)
-            )
-        ]
         bounds = np.cumsum([0] + [len(a) for a in self._axes])
         self._task_parts = [slice(bounds[i], bounds[i + 1]) for i in range(len(self._axes))]
 
@@ -252,11 +243,15 @@ class DesiredSignals:
 
     def _inverse_kinematics(self, i: int, t: float, target: pin.SE3, S: np.ndarray, s: np.ndarray):
         """Joints with the grasp on `target` and S q = s (Newton on [J; S]); J, [J; S] there."""
-        robot, (translation, rotation) = self.scene.robots[i], self._grasp_placements[i]
+        robot = self.scene.robots[i]
+        # numpy views of the grasp placement, which updateFramePlacement overwrites in place
+        # (taken per call, not held: a copy of these signals has data of its own)
+        placement = self._robot_data[i].oMf[robot.grasp_frame_id]
+        translation, rotation = placement.translation, placement.rotation
         translation_d, rotation_d, rows = target.translation, target.rotation, self._rows[i]
         q = self._guess(i, t)
         for _ in range(_IK_ITERATIONS):
-            J = self._jacobian(i, q)  # (and the grasp placement, into the views held)
+            J = self._jacobian(i, q)  # (and the grasp placement, into the views)
             task = placement_error(
                 translation, rotation, translation_d, rotation_d, rows, self._orientation[i]
             )
