@@ -5,7 +5,9 @@ numpy first (as a notebook does, so OPENBLAS_NUM_THREADS set later is too late),
 6 s experiment, plan and run it, timing each: with coop-pin's limit (`coop_pin.blas`), with
 OPENBLAS_NUM_THREADS=1 set before (what `coop-pin` does), and with OPENBLAS_NUM_THREADS=2, a
 number the user chose, which coop-pin leaves as it is (what every library session had before
-the limit, on 2 cores). Interleaved over the rounds (default 5); medians.
+the limit, on 2 cores). Interleaved over the rounds (default 5); medians. `--busy` keeps every
+core busy meanwhile (one spinning process per core), as a sweep's other workers or the user's
+other work do: that is when a second BLAS thread costs, waiting for a core.
 """
 
 from __future__ import annotations
@@ -57,8 +59,21 @@ def _child(scene: str, threads: str | None) -> dict[str, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--rounds", type=int, default=5)
-    rounds = parser.parse_args().rounds
+    parser.add_argument("--busy", action="store_true", help="keep every core busy meanwhile")
+    arguments = parser.parse_args()
     compile_bytecode()
+    spin = [sys.executable, "-c", "while True: pass"]
+    cores = os.cpu_count() or 1
+    spinners = [subprocess.Popen(spin) for _ in range(cores)] if arguments.busy else []
+    try:
+        _table(arguments.rounds)
+    finally:
+        for spinner in spinners:
+            spinner.kill()
+            spinner.wait()
+
+
+def _table(rounds: int) -> None:
     print("| scene | BLAS threads | build [s] | plan [s] | run [s] |")
     print("|---|---|---|---|---|")
     for scene in ("paper", "panda_pair"):
