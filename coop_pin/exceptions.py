@@ -165,7 +165,11 @@ class SceneError(CoopPinError, ValueError):
 
 
 class SceneFileError(SceneError):
-    """A scene TOML file is wrong at a given key (and line, when known)."""
+    """A scene TOML file is wrong at a given key (and line, when known).
+
+    The key "(file)" is the file as a whole (missing, a folder, not UTF-8): the message names
+    the file alone.
+    """
 
     def __init__(self, path: Path | str, key: str, problem: str, line: int | None = None) -> None:
         self.path = Path(path)
@@ -173,7 +177,7 @@ class SceneFileError(SceneError):
         self.line = line
         self.problem = problem
         at = f"{self.path}:{line}" if line is not None else str(self.path)
-        super().__init__(f"{at}: key '{key}': {problem}")
+        super().__init__(f"{at}: {problem}" if key == "(file)" else f"{at}: key '{key}': {problem}")
 
 
 class MotionFileError(SceneError):

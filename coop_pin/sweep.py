@@ -22,6 +22,7 @@ worker, from which `summarize` states the sweep's throughput.
 from __future__ import annotations
 
 import csv
+import difflib
 import functools
 import io
 import itertools
@@ -149,9 +150,12 @@ def _kind(name: str) -> str:
         raise SweepError(f"sweep parameter '{name}' is set through its parts: {_NOT_SWEPT[name]}")
     gains = ", ".join(f"gains.{g}" for g in GAIN_NAMES + GAIN_SCALES)
     others = ", ".join(n for n in known if "." not in n)
+    names = [*known, *(f"gains.{g}" for g in GAIN_NAMES + GAIN_SCALES)]
+    close = difflib.get_close_matches(name, names, n=1)
+    guess = f"did you mean '{close[0]}'? " if close else ""
     raise SweepError(
-        f"sweep parameter '{name}' unknown; use gains.NAME ({gains}; gains.ROBOT.NAME for one "
-        f"robot), uncertainty.NAME ({', '.join(UNCERTAINTY_NAMES)}), sensors.NAME "
+        f"sweep parameter '{name}' unknown; {guess}use gains.NAME ({gains}; gains.ROBOT.NAME for "
+        f"one robot), uncertainty.NAME ({', '.join(UNCERTAINTY_NAMES)}), sensors.NAME "
         f"({', '.join(n for n in known if n.startswith('sensors.'))}) or one of {others}"
     )
 

@@ -554,7 +554,7 @@ def test_a_scene_file_that_is_not_utf8_names_the_file_and_line(tmp_path, capsys)
     with pytest.raises(SceneFileError) as e:
         load_scene_toml(path)
     assert str(e.value) == (
-        f"{path}:1: key '(file)': is not UTF-8 text (byte 0xe9 at column 12); save it as UTF-8, "
+        f"{path}:1: is not UTF-8 text (byte 0xe9 at column 12); save it as UTF-8, "
         "the encoding TOML files use"
     )
     assert one_line_error(capsys, ["describe", path]).endswith("the encoding TOML files use")
@@ -565,7 +565,14 @@ def test_a_scene_file_that_is_a_folder_is_one_line(tmp_path, capsys):
     folder.mkdir()
     line = one_line_error(capsys, ["check", folder])
     problem = "is a folder; give the path of a scene .toml file"
-    assert line == f"coop-pin: error: {folder}: key '(file)': {problem}"
+    assert line == f"coop-pin: error: {folder}: {problem}"
+
+
+def test_a_scene_file_that_does_not_exist_is_one_line_that_says_so(tmp_path, capsys):
+    missing = tmp_path / "nope.toml"
+    line = one_line_error(capsys, ["run", missing, "--duration", "0.1", "--no-plots"])
+    problem = "no such file (a relative path is from the current folder); check the path"
+    assert line == f"coop-pin: error: {missing}: {problem}"
 
 
 # --- scene files: the value checks with their lines
@@ -786,7 +793,8 @@ GRID_CASES = [
     (
         "unknown name",
         ["--grid", "speed=1,2"],
-        "--grid speed=1,2: sweep parameter 'speed' unknown; use gains.NAME (gains.alpha, ",
+        "--grid speed=1,2: sweep parameter 'speed' unknown; did you mean 'seed'? use gains.NAME "
+        "(gains.alpha, ",
     ),
     (
         "unknown gain",

@@ -468,6 +468,9 @@ def load_scene_toml(path: Path | str) -> SceneSpec:
     except IsADirectoryError as e:
         problem = "is a folder; give the path of a scene .toml file"
         raise SceneFileError(path, "(file)", problem) from e
+    except FileNotFoundError as e:
+        problem = "no such file (a relative path is from the current folder); check the path"
+        raise SceneFileError(path, "(file)", problem) from e
     except OSError as e:
         problem = f"cannot be read ({e.strerror or type(e).__name__}); check its permissions"
         raise SceneFileError(path, "(file)", problem) from e
