@@ -4,20 +4,24 @@ A second BLAS thread only waits for a core: on a 2-core machine, with numpy's Op
 default two threads, the base parameters' QR and least squares of a Panda (a 540 x 90 stack)
 take several times as long as on one (`python benchmarks/blas_threads.py`, README Benchmarks).
 
-- `coop-pin` sets the variables before numpy is imported (`one_thread_by_environment`); a
-  sweep's worker processes inherit them.
+- `coop-pin` sets each of `BLAS_THREAD_VARIABLES` that the user did not set, before numpy is
+  imported (`one_thread_by_environment`); a sweep's worker processes inherit them.
 - In a library session (a notebook, a script that imported numpy first), `one_blas_thread`
   limits the BLAS already loaded, through threadpoolctl, for the duration of a build, a plan or
-  a run, and restores the user's setting after.
+  a run, and restores the user's setting after. When any of the variables is set, it takes that
+  as the user's choice and does nothing.
 
-Either leaves a number the user set in one of `BLAS_THREAD_VARIABLES` as it is.
+The limit is the process's (a BLAS has one thread count): blocks that overlap in several
+threads share it, set by the first to enter and restored by the last to leave.
 """
 
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from typing import Any
 
 # the variables the BLAS builds numpy and scipy ship with (OpenBLAS, MKL, OpenMP) read
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")
@@ -34,13 +38,29 @@ def one_thread_by_environment() -> None:
         os.environ.setdefault(name, "1")
 
 
+_lock = threading.Lock()
+_inside = 0  # blocks entered and not yet left, in every thread
+_limit: Any = None  # the threadpoolctl limit the first of them set
+
+
 @contextmanager
 def one_blas_thread() -> Iterator[None]:
     """The loaded BLAS on one thread inside the block (unless `user_set`); also a decorator."""
+    global _inside, _limit
     if user_set():
         yield
         return
-    from threadpoolctl import threadpool_limits
+    with _lock:
+        if _inside == 0:
+            from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(limits=1, user_api="blas"):
+            _limit = threadpool_limits(limits=1, user_api="blas")  # (set on construction)
+        _inside += 1
+    try:
         yield
+    finally:
+        with _lock:
+            _inside -= 1
+            if _inside == 0:
+                _limit.restore_original_limits()
+                _limit = None

@@ -68,3 +68,55 @@ def test_a_library_session_builds_plans_and_runs_on_one_blas_thread_and_gets_its
 def test_a_number_the_user_set_is_left_as_it_is():
     seen = _threads({"OPENBLAS_NUM_THREADS": "2"})
     assert seen["inside"] == seen["building"] == seen["planning"] == seen["before"]
+
+
+_THREADS = """
+import json, threading
+import numpy
+from threadpoolctl import threadpool_info
+
+from coop_pin.blas import one_blas_thread
+
+
+def threads():
+    return [info["num_threads"] for info in threadpool_info() if info["user_api"] == "blas"]
+
+
+seen, a_in, a_out, b_in, b_out = {"before": threads()}, *(threading.Event() for _ in range(4))
+
+
+def a():
+    with one_blas_thread():
+        a_in.set()
+        b_in.wait()
+    a_out.set()
+
+
+def b():
+    a_in.wait()
+    with one_blas_thread():
+        b_in.set()
+        a_out.wait()
+        seen["b inside, a left"] = threads()
+    b_out.set()
+
+
+workers = [threading.Thread(target=a), threading.Thread(target=b)]
+for w in workers:
+    w.start()
+for w in workers:
+    w.join()
+seen["after both"] = threads()
+print(json.dumps(seen))
+"""
+
+
+def test_blocks_that_overlap_in_two_threads_share_the_limit_and_the_last_restores_it():
+    """The count is the process's: the first block in sets it, the last one out gives it back."""
+    env = {k: v for k, v in os.environ.items() if k not in BLAS_THREAD_VARIABLES}
+    done = subprocess.run(
+        [sys.executable, "-c", _THREADS], capture_output=True, text=True, check=True, env=env
+    )
+    seen = json.loads(done.stdout.strip().splitlines()[-1])
+    assert seen["b inside, a left"] == [1] * len(seen["before"])
+    assert seen["after both"] == seen["before"]
