@@ -78,9 +78,10 @@ def test_a_nan_or_infinite_matrix_is_refused_alike_by_both_forms():
         b = np.ones(len(A))
         assert not KERNEL.positive_definite(A) and not signals._positive_definite_numpy(A)
         assert KERNEL.spd_solve(A, b) is None and signals._spd_solve_numpy(A, b) is None
-    for A in (bad[0], bad[3]):
-        with pytest.raises(np.linalg.LinAlgError, match="Singular"):
-            KERNEL.solve(A, np.ones(len(A)))
+    for A in (bad[0], bad[3], bad[4]):
+        for solve in (KERNEL.solve, signals._square_solve_numpy):
+            with pytest.raises(np.linalg.LinAlgError, match="Singular"):
+                solve(A, np.ones(len(A)))
 
 
 @needs_kernel
@@ -113,7 +114,7 @@ def test_the_desired_signals_are_the_same_with_numpys_solves(experiment, monkeyp
     times = np.linspace(0.0, 1.0, 51)
     compiled_desired = experiment.desired.fresh()
     compiled = [compiled_desired(t) for t in times]
-    monkeypatch.setattr(signals, "_square_solve", np.linalg.solve)
+    monkeypatch.setattr(signals, "_square_solve", signals._square_solve_numpy)
     monkeypatch.setattr(signals, "_positive_definite", signals._positive_definite_numpy)
     monkeypatch.setattr(signals, "_spd_solve", signals._spd_solve_numpy)
     numpy_desired = experiment.desired.fresh()

@@ -55,7 +55,7 @@ def solve(A, b):
     """x with A x = b (A square, n x n; b n entries), a new array.
 
     Raises:
-        numpy.linalg.LinAlgError: A zero pivot: A is singular.
+        numpy.linalg.LinAlgError: A zero or NaN pivot: A is singular.
     """
     cdef Py_ssize_t n, i, j, k, pivot
     cdef const double* bp = _vector(b, "b", &n)

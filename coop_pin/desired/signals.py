@@ -52,9 +52,17 @@ def _spd_solve_numpy(A: np.ndarray, b: np.ndarray) -> np.ndarray | None:
     return None if L is None else np.linalg.solve(L.T, np.linalg.solve(L, b))
 
 
+def _square_solve_numpy(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The x with A x = b; a result that is not finite (a NaN in A) is a singular A."""
+    x = np.linalg.solve(A, b)
+    if not np.isfinite(x).all():  # LAPACK can pass a NaN pivot through
+        raise np.linalg.LinAlgError("Singular matrix")
+    return x
+
+
 # the knots' small dense solves: compiled (`desired/_plan_kernel.pyx`), or numpy's
 _KERNEL = plan_kernel()
-_square_solve = np.linalg.solve if _KERNEL is None else _KERNEL.solve
+_square_solve = _square_solve_numpy if _KERNEL is None else _KERNEL.solve
 _positive_definite = _positive_definite_numpy if _KERNEL is None else _KERNEL.positive_definite
 _spd_solve = _spd_solve_numpy if _KERNEL is None else _KERNEL.spd_solve
 
