@@ -139,6 +139,20 @@ def _type_name(hint: Any) -> str:
     return hint.__name__ if isinstance(hint, type) else str(hint).replace("typing.", "")
 
 
+def _closest(name: str, known: list[str]) -> str:
+    """The suggestion of the known name closest to `name`, or "" when none is close.
+
+    A robot's gain keeps its robot: gains.left.elll -> gains.left.ell.
+    """
+    parts = name.split(".")
+    if len(parts) >= 3 and parts[0] == "gains":
+        close = difflib.get_close_matches(parts[-1], list(GAIN_NAMES + GAIN_SCALES), n=1)
+        close = [".".join([*parts[:-1], c]) for c in close]
+    else:
+        close = difflib.get_close_matches(name, known, n=1)
+    return f"did you mean '{close[0]}'? " if close else ""
+
+
 def _kind(name: str) -> str:
     """The kind of value `name` takes; raises `SweepError` for a name a point cannot set."""
     known = parameters()
@@ -150,9 +164,7 @@ def _kind(name: str) -> str:
         raise SweepError(f"sweep parameter '{name}' is set through its parts: {_NOT_SWEPT[name]}")
     gains = ", ".join(f"gains.{g}" for g in GAIN_NAMES + GAIN_SCALES)
     others = ", ".join(n for n in known if "." not in n)
-    names = [*known, *(f"gains.{g}" for g in GAIN_NAMES + GAIN_SCALES)]
-    close = difflib.get_close_matches(name, names, n=1)
-    guess = f"did you mean '{close[0]}'? " if close else ""
+    guess = _closest(name, list(known))
     raise SweepError(
         f"sweep parameter '{name}' unknown; {guess}use gains.NAME ({gains}; gains.ROBOT.NAME for "
         f"one robot), uncertainty.NAME ({', '.join(UNCERTAINTY_NAMES)}), sensors.NAME "

@@ -78,6 +78,10 @@ def test_unknown_sweep_parameter():
         run_point("paper", {"speed": 2.0}, SHORT)
     with pytest.raises(SweepError, match="'gains.elll' unknown; did you mean 'gains.ell'?"):
         run_point("paper", {"gains.elll": 60.0}, SHORT)
+    with pytest.raises(
+        SweepError, match="'gains.left.elll' unknown; did you mean 'gains.left.ell'?"
+    ):
+        run_point("paper", {"gains.left.elll": 60.0}, SHORT)
     with pytest.raises(SweepError, match="'zzzz' unknown; use gains.NAME"):  # nothing close
         run_point("paper", {"zzzz": 1.0}, SHORT)
 
