@@ -1,7 +1,6 @@
 """Session fixtures: the built-in scenes are built once."""
 
 import importlib.util
-import signal
 from pathlib import Path
 from types import ModuleType
 
@@ -9,13 +8,6 @@ import numpy as np
 import pytest
 
 from coop_pin.scene import build_scene, panda_pair_scene, paper_scene
-
-# Ctrl-C reaches the processes the tests start, as in a terminal. A suite started as a
-# background job of a shell without job control inherits SIGINT ignored, and so would every
-# process it starts (which coop-pin then rightly leaves ignored, as `nohup` leaves SIGHUP):
-# the tests that send SIGINT would see it do nothing.
-if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
-    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @pytest.fixture(scope="session")

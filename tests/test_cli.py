@@ -4,6 +4,7 @@ import json
 import re
 
 import numpy as np
+from terminal import ctrl_c_as_in_a_terminal
 
 from coop_pin.cli import main
 from coop_pin.compare import compare_baselines, markdown_table
@@ -103,7 +104,10 @@ def test_ctrl_c_stops_the_run_and_keeps_the_log(tmp_path):
     ]
     progress = tmp_path / "progress.txt"  # the progress line on stderr: "... t = 0.512 / ..."
     with progress.open("w") as err:
-        process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=err, text=True)
+        process = subprocess.Popen(
+            command, stdout=subprocess.PIPE, stderr=err, text=True,
+            preexec_fn=ctrl_c_as_in_a_terminal,
+        )  # fmt: skip
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and process.poll() is None:  # a second into the loop
             reached = [float(t) for t in re.findall(r"t = +([0-9.]+) /", progress.read_text())]

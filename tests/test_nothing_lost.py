@@ -8,6 +8,7 @@ import shutil
 import pytest
 from hypothesis import HealthCheck, given, seed, settings
 from hypothesis import strategies as st
+from terminal import ctrl_c_as_in_a_terminal
 from test_cli import ARM_URDF, SCENE_TOML
 
 from coop_pin.cli import main
@@ -555,6 +556,7 @@ class Process:
         self.process = subprocess.Popen(
             [*command, "--quiet", "--out", str(out), *extra],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+            preexec_fn=ctrl_c_as_in_a_terminal,
         )  # fmt: skip
         self.seen: set[str] = set()  # run ids a reader found at the target meanwhile
 

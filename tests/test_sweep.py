@@ -8,6 +8,7 @@ import re
 import time
 
 import pytest
+from terminal import ctrl_c_as_in_a_terminal
 
 from coop_pin.cli import main
 from coop_pin.exceptions import SweepError
@@ -146,8 +147,9 @@ def test_a_sweep_stopped_halfway_keeps_its_finished_rows(tmp_path):
     command = [sys.executable, "-m", "coop_pin", "sweep", "paper", "--grid", f"seed={seeds}",
                "--duration", "3", "--workers", "2", "--out", str(out)]  # fmt: skip
     process = subprocess.Popen(
-        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, text=True
-    )
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, text=True,
+        preexec_fn=ctrl_c_as_in_a_terminal,
+    )  # fmt: skip
     deadline = time.monotonic() + 120
     while not (out.exists() and len(out.read_text().splitlines()) >= 3):
         assert process.poll() is None and time.monotonic() < deadline, process.stderr.read()
