@@ -53,7 +53,7 @@ def build_kernels(tree: Path) -> None:
     sources = sorted(tree.glob("coop_pin/**/_*_kernel.pyx"))
     if all(list(s.parent.glob(f"{s.stem}.*.so")) for s in sources):
         return
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree's build hook
+    sys.path.insert(0, str(HERE))  # this tree's build hook
     try:
         from hatch_build import compile_kernels
 

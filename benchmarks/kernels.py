@@ -21,7 +21,7 @@ CONFIGURATIONS = ("", "law", "step", "row", "plan")
 
 
 def _measure(scene: str, seconds: float = 2.0, repeats: int = 3) -> tuple[float, float]:
-    """Medians: the loop step of the scene's 2 s run on its plan, and a 6 s run's plan [s].
+    """Medians: the loop step of the scene's run of `seconds` on its plan, and a 6 s run's plan.
 
     With this process's kernels.
     """

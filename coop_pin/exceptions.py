@@ -167,8 +167,8 @@ class SceneError(CoopPinError, ValueError):
 class SceneFileError(SceneError):
     """A scene TOML file is wrong at a given key (and line, when known).
 
-    The key "(file)" is the file as a whole (missing, a folder, not UTF-8): the message names
-    the file alone.
+    Two keys are the file as a whole: "(file)" (missing, a folder, not UTF-8), named by the
+    file alone, and "(syntax)" (not TOML), said so.
     """
 
     def __init__(self, path: Path | str, key: str, problem: str, line: int | None = None) -> None:
@@ -177,7 +177,8 @@ class SceneFileError(SceneError):
         self.line = line
         self.problem = problem
         at = f"{self.path}:{line}" if line is not None else str(self.path)
-        super().__init__(f"{at}: {problem}" if key == "(file)" else f"{at}: key '{key}': {problem}")
+        where = {"(file)": "", "(syntax)": "not valid TOML: "}.get(key, f"key '{key}': ")
+        super().__init__(f"{at}: {where}{problem}")
 
 
 class MotionFileError(SceneError):

@@ -122,7 +122,7 @@ def test_toml_document_equals_the_builtin_paper_scene():
         (
             'name = "paper"',
             "name = paper",
-            "paper.toml:1: key '(syntax)': Invalid value (at line 1, column 8)",
+            "paper.toml:1: not valid TOML: Invalid value (at line 1, column 8)",
         ),
     ],
 )
