@@ -1,8 +1,9 @@
 """One BLAS thread for coop-pin's own computations (its matrices are one robot's).
 
-A second BLAS thread only waits for a core: on a 2-core machine, with numpy's OpenBLAS on its
-default two threads, the base parameters' QR and least squares of a Panda (a 540 x 90 stack)
-take several times as long as on one (`python benchmarks/blas_threads.py`, README Benchmarks).
+A second BLAS thread only waits for a core: on a 2-core machine with every core busy (a
+sweep's workers), the base parameters' QR and least squares of two Pandas (540 x 90 stacks)
+took about twice as long on numpy's default two OpenBLAS threads as on one
+(`python benchmarks/blas_threads.py --busy`, README Benchmarks).
 
 - `coop-pin` sets each of `BLAS_THREAD_VARIABLES` that the user did not set, before numpy is
   imported (`one_thread_by_environment`); a sweep's worker processes inherit them.

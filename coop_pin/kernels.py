@@ -12,9 +12,10 @@ has a numpy form beside it (the readable reference the tests hold it to):
 
 The `step` module also holds `ConstrainedAcceleration`: the steps call the constraint solve with
 no Python frame between. A kernel stays only where it saves more than about 5 % of a closed-loop
-step (`python benchmarks/kernels.py`): switched off, the law's costs the paper loop about
-+190 %, the plant step's +12 % and the row's +6 % (README, Compiled kernels); the plan's is held
-to the same rule on the plan (`benchmarks/kernels.py` times both).
+step, the plan's of the plan: `python benchmarks/kernels.py` switches each off and times both
+(README, Compiled kernels, gives the last figures). Their array checks are shared
+(`_arrays.pxd`), and so is the Cholesky factorization of the law's and the plan's
+(`_dense.pxd`).
 
 `COOP_PIN_PURE_PYTHON=1` runs every numpy form; `COOP_PIN_NO_KERNELS=law` only the named ones.
 Without a C compiler at install, the numpy forms run.

@@ -12,7 +12,7 @@ sample's terms stay valid after the next sample).
 
 cimport numpy as cnp
 from coop_pin._arrays cimport checked_data, new_vector
-from libc.math cimport sqrt
+from coop_pin._dense cimport cholesky, cholesky_solve
 
 from coop_pin.control.projector import SingularConstraint
 
@@ -23,53 +23,11 @@ cdef inline double* _at(cnp.ndarray array):
     return <double*> cnp.PyArray_DATA(array)
 
 
-cdef int _cholesky(double* A, int n) noexcept nogil:
-    """A = L L' in place (Cholesky-Crout, column by column; A symmetric, row-major).
-
-    L is left in the lower triangle (A[i * n + j], i >= j), the upper triangle untouched, as
-    LAPACK's dpotrf does; for a robot's few joints or task axes a call into LAPACK costs more
-    than the arithmetic, and without it the kernel imports no scipy (start-up). Returns 0, or
-    the order of the leading minor that is not positive definite (dpotrf's info).
-    """
-    cdef int i, j, k
-    cdef double d, s
-    for j in range(n):
-        d = A[j * n + j]
-        for k in range(j):
-            d -= A[j * n + k] * A[j * n + k]
-        if not d > 0.0:  # also false for NaN
-            return j + 1
-        d = sqrt(d)
-        A[j * n + j] = d
-        for i in range(j + 1, n):
-            s = A[i * n + j]
-            for k in range(j):
-                s -= A[i * n + k] * A[j * n + k]
-            A[i * n + j] = s / d
-    return 0
-
-
-cdef void _cholesky_solve(double* L, int n, double* x) noexcept nogil:
-    """x <- (L L')^-1 x on the factor of `_cholesky` (forward, then back substitution)."""
-    cdef int i, k
-    cdef double s
-    for i in range(n):
-        s = x[i]
-        for k in range(i):
-            s -= L[i * n + k] * x[k]
-        x[i] = s / L[i * n + i]
-    for i in range(n - 1, -1, -1):
-        s = x[i]
-        for k in range(i + 1, n):
-            s -= L[k * n + i] * x[k]
-        x[i] = s / L[i * n + i]
-
-
 cdef int _spd_solve(double* A, int n, double* x) noexcept nogil:
     """x <- A^-1 x for symmetric positive definite A (overwritten by its factor); 0 or info."""
-    cdef int info = _cholesky(A, n)
+    cdef int info = cholesky(A, n)
     if info == 0:
-        _cholesky_solve(A, n, x)
+        cholesky_solve(A, n, x)
     return info
 
 
@@ -248,7 +206,7 @@ cdef class LawKernel:
                 for j in range(n):
                     s += J[i * n + j] * J[k * n + j]
                 G[i * o + k] = s
-        info = _cholesky(G, o)
+        info = cholesky(G, o)
         if info:
             raise SingularConstraint(f"J J' is not positive definite (potrf info {info})")
         for i in range(o):  # u = G^-1 (b - J a), b = dp_d - beta Dp + gamma DF
@@ -258,7 +216,7 @@ cdef class LawKernel:
             for j in range(n):
                 s -= J[i * n + j] * a[j]
             u[i] = s
-        _cholesky_solve(G, o, u)
+        cholesky_solve(G, o, u)
         _matvec_t(J, u, o, n, dq_r)  # (11): dq_r = a + J' u
         _matvec_t(Jd, u, o, n, v)  # v = c + Jdot' u
         for j in range(n):
@@ -279,7 +237,7 @@ cdef class LawKernel:
                 s += J[k * n + j] * dqo[j]
             for i in range(o):
                 e[i] += beta[i * o + k] * s
-        _cholesky_solve(G, o, e)
+        cholesky_solve(G, o, e)
         _matvec_t(J, e, o, n, ddq)  # (17): ddq_r_hat = v - J' G^-1 e
         for j in range(n):
             ddq[j] = v[j] - ddq[j]

@@ -2,8 +2,9 @@
 """The plan's small dense solves compiled: [J; S] x = b, and the Cholesky tests and solves.
 
 Each knot of a plan (`coop_pin.desired.signals`) makes about ten solves with matrices of 2 to 14
-rows; numpy's `linalg` spends about 15 us a call on its checks and dispatch around LAPACK, here
-most of a knot's cost. These are the same factorizations, unblocked:
+rows, where numpy's `linalg` spends more on its checks and dispatch around LAPACK than LAPACK
+on the arithmetic (`python benchmarks/kernels.py` times the plan without this kernel). These
+are the same factorizations, unblocked:
 
 - `solve`: LU with partial pivoting (LAPACK's dgesv); a zero or NaN pivot is a singular
   matrix (`numpy.linalg.LinAlgError`);
@@ -16,10 +17,11 @@ signals to their contracts, and `tests/test_plan_kernel.py` holds each to numpy.
 """
 
 cimport numpy as cnp
-from libc.math cimport INFINITY, fabs, sqrt
+from libc.math cimport INFINITY, fabs
 from libc.stdlib cimport free, malloc
 
 from coop_pin._arrays cimport is_float64_c, new_vector, refuse_array
+from coop_pin._dense cimport cholesky, cholesky_solve
 
 cnp.import_array()
 
@@ -98,22 +100,17 @@ def solve(A, b):
     return out
 
 
-cdef bint _cholesky(double* L, Py_ssize_t n) noexcept nogil:
-    """L (n x n, row-major) overwritten by its lower Cholesky factor; False if not positive."""
-    cdef Py_ssize_t i, j, k
-    cdef double s
+cdef bint _factored(double* L, Py_ssize_t n) noexcept nogil:
+    """`cholesky` of L in place, its pivots finite: False when not positive definite.
+
+    An infinite pivot is refused too, as the numpy form refuses a factor that is not finite.
+    """
+    cdef Py_ssize_t j
+    if cholesky(L, n):
+        return False
     for j in range(n):
-        s = L[j * n + j]
-        for k in range(j):
-            s -= L[j * n + k] * L[j * n + k]
-        if not (0.0 < s < INFINITY):  # NaN and inf too (numpy's form checks the factor)
+        if not L[j * n + j] < INFINITY:
             return False
-        L[j * n + j] = sqrt(s)
-        for i in range(j + 1, n):
-            s = L[i * n + j]
-            for k in range(j):
-                s -= L[i * n + k] * L[j * n + k]
-            L[i * n + j] = s / L[j * n + j]
     return True
 
 
@@ -127,7 +124,7 @@ def positive_definite(A):
     cdef bint ok
     for i in range(n * n):
         L[i] = Ap[i]
-    ok = _cholesky(L, n)
+    ok = _factored(L, n)
     free(L)
     return ok
 
@@ -137,30 +134,22 @@ def spd_solve(A, b):
 
     None when A is not positive definite (the Cholesky factorization fails).
     """
-    cdef Py_ssize_t n, i, k
+    cdef Py_ssize_t n, i
     cdef const double* bp = _vector(b, "b", &n)
     cdef const double* Ap = _matrix(A, n, "A")
     cdef double* L = _work(n)
     cdef cnp.ndarray out
     cdef double* x
-    cdef double s
     try:
         for i in range(n * n):
             L[i] = Ap[i]
-        if not _cholesky(L, n):
+        if not _factored(L, n):
             return None
         out = new_vector(n)
         x = <double*> cnp.PyArray_DATA(out)
-        for i in range(n):  # L y = b
-            s = bp[i]
-            for k in range(i):
-                s -= L[i * n + k] * x[k]
-            x[i] = s / L[i * n + i]
-        for i in range(n - 1, -1, -1):  # L' x = y
-            s = x[i]
-            for k in range(i + 1, n):
-                s -= L[k * n + i] * x[k]
-            x[i] = s / L[i * n + i]
+        for i in range(n):
+            x[i] = bp[i]
+        cholesky_solve(L, n, x)
         return out
     finally:
         free(L)

@@ -21,8 +21,8 @@ def write_row(cnp.ndarray row, list parts):
     cdef double* out = <double*> cnp.PyArray_DATA(row)
     cdef double s = 0.0
     cdef cnp.ndarray array
-    if cnp.PyArray_TYPE(row) != cnp.NPY_DOUBLE or not cnp.PyArray_IS_C_CONTIGUOUS(row):
-        raise ValueError("the row must be a C-contiguous float64 array")
+    if not is_float64_c(row):
+        refuse_array(row, "the row", "a C-contiguous float64 array")
     for part in parts:
         if not (is_float64_c(part) and cnp.PyArray_NDIM(<cnp.ndarray> part) == 1):
             refuse_array(part, "a log part", "a 1-D C-contiguous float64 array")
