@@ -12,8 +12,11 @@ took about twice as long on numpy's default two OpenBLAS threads as on one
   a run, and restores the user's setting after. When any of the variables is set, it takes that
   as the user's choice and does nothing.
 
-The limit is the process's (a BLAS has one thread count): blocks that overlap in several
-threads share it, set by the first to enter and restored by the last to leave.
+The limit is the process's (a BLAS has one thread count), so it is set in the main thread only,
+where a library session runs: in other threads (a thread pool's workers) the block does
+nothing. Threads that overlapped could not each restore the count, and OpenBLAS did not always
+take a count set back from another thread (measured here with two threads on a busy machine:
+the process stayed on one thread).
 """
 
 from __future__ import annotations
@@ -22,7 +25,6 @@ import os
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any
 
 # the variables the BLAS builds numpy and scipy ship with (OpenBLAS, MKL, OpenMP) read
 BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")
@@ -39,29 +41,16 @@ def one_thread_by_environment() -> None:
         os.environ.setdefault(name, "1")
 
 
-_lock = threading.Lock()
-_inside = 0  # blocks entered and not yet left, in every thread
-_limit: Any = None  # the threadpoolctl limit the first of them set
-
-
 @contextmanager
 def one_blas_thread() -> Iterator[None]:
-    """The loaded BLAS on one thread inside the block (unless `user_set`); also a decorator."""
-    global _inside, _limit
-    if user_set():
+    """The loaded BLAS on one thread inside the block, in the main thread and unless `user_set`.
+
+    Also a decorator; blocks nest (each restores what it found).
+    """
+    if user_set() or threading.current_thread() is not threading.main_thread():
         yield
         return
-    with _lock:
-        if _inside == 0:
-            from threadpoolctl import threadpool_limits
+    from threadpoolctl import threadpool_limits
 
-            _limit = threadpool_limits(limits=1, user_api="blas")  # (set on construction)
-        _inside += 1
-    try:
+    with threadpool_limits(limits=1, user_api="blas"):
         yield
-    finally:
-        with _lock:
-            _inside -= 1
-            if _inside == 0:
-                _limit.restore_original_limits()
-                _limit = None

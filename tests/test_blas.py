@@ -111,12 +111,11 @@ print(json.dumps(seen))
 """
 
 
-def test_blocks_that_overlap_in_two_threads_share_the_limit_and_the_last_restores_it():
-    """The count is the process's: the first block in sets it, the last one out gives it back."""
+def test_blocks_in_other_threads_than_the_main_one_leave_the_count_alone():
+    """The count is the process's: two threads that overlap could not each restore it."""
     env = {k: v for k, v in os.environ.items() if k not in BLAS_THREAD_VARIABLES}
     done = subprocess.run(
         [sys.executable, "-c", _THREADS], capture_output=True, text=True, check=True, env=env
     )
     seen = json.loads(done.stdout.strip().splitlines()[-1])
-    assert seen["b inside, a left"] == [1] * len(seen["before"])
-    assert seen["after both"] == seen["before"]
+    assert seen["b inside, a left"] == seen["after both"] == seen["before"]
