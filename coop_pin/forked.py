@@ -1,0 +1,116 @@
+"""A forked child that reports through a pipe: when a fork is safe, the report, its error.
+
+Both forked figure processes use this (`coop_pin.plots.fork`, which draws every other figure,
+and `coop_pin.figure_worker`, forked before the run so that matplotlib is imported while the
+loop runs). The rules they share:
+
+- a fork copies only the calling thread, so it is made only when no other Python thread runs
+  (a lock another thread holds would stay held in the child), on Linux, with a second core;
+- SIGINT, SIGTERM and SIGHUP are blocked across the fork and ignored by the child: they are the
+  parent's, which acts on them (`coop_pin.interrupts`) and ends the child;
+- standard streams are flushed before the fork, so that nothing buffered is written twice;
+- the child reports as JSON and always ends with `os._exit`: it never returns into the caller's
+  code, runs no exit handler and flushes no buffer of the parent's;
+- an error the child met is raised by the parent as it would have been raised there (an output
+  error keeps its type, errno and cause).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import select
+import signal
+import sys
+import threading
+import time
+from typing import Any
+
+from .exceptions import OutputPathError, OutputWriteError
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+REPORT_LIMIT = 4000  # characters of a failure's message sent back
+
+
+def can_fork() -> bool:
+    """Whether a forked process helps and is safe: Linux, two cores, one Python thread."""
+    if sys.platform != "linux" or not hasattr(os, "fork"):
+        return False
+    return len(os.sched_getaffinity(0)) > 1 and threading.active_count() == 1
+
+
+def flush_standard_streams() -> None:
+    """Flush stdout and stderr (either may be None, under cron or a daemon)."""
+    for stream in (sys.stdout, sys.stderr):
+        if stream is not None:
+            with contextlib.suppress(OSError, ValueError):
+                stream.flush()
+
+
+def become_child() -> None:
+    """In a child just forked with `SIGNALS` blocked: ignore them, then unblock."""
+    for number in SIGNALS:
+        signal.signal(number, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_SETMASK, set())
+
+
+def write_all(fd: int, data: bytes) -> None:
+    """Write every byte of `data` to the pipe `fd` (a write may take only part)."""
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view) :]
+
+
+def read_until_closed(fd: int, timeout: float) -> bytes | None:
+    """Everything written to the pipe `fd` until it is closed; None after `timeout` seconds."""
+    chunks: list[bytes] = []
+    deadline = time.monotonic() + timeout
+    while True:
+        remaining = deadline - time.monotonic()
+        if remaining <= 0 or not select.select([fd], [], [], remaining)[0]:
+            return None
+        chunk = os.read(fd, 65536)
+        if not chunk:
+            return b"".join(chunks)
+        chunks.append(chunk)
+
+
+def end(pid: int, group: bool = False) -> None:
+    """Kill and reap the child `pid` (it may have ended already); `group`: its process group."""
+    with contextlib.suppress(ProcessLookupError, PermissionError):
+        if group:
+            os.killpg(pid, signal.SIGKILL)
+    with contextlib.suppress(ProcessLookupError):
+        os.kill(pid, signal.SIGKILL)
+    with contextlib.suppress(ChildProcessError):
+        os.waitpid(pid, 0)
+
+
+def error_fields(error: BaseException) -> dict[str, Any]:
+    """What the parent needs to raise `error` again: its type, message, errno and OS cause."""
+    cause = error.__cause__
+    return {
+        "type": type(error).__name__,
+        "message": str(error)[:REPORT_LIMIT],
+        "errno": getattr(error, "errno", None),
+        "path": str(getattr(error, "path", "") or ""),
+        "cause": [cause.errno, cause.strerror, cause.filename]
+        if isinstance(cause, OSError)
+        else None,
+    }
+
+
+def child_error(fields: dict[str, Any], doing: str) -> Exception:
+    """The exception a child reported (`error_fields`), as raising it here would have been.
+
+    `doing` says what the child was doing, for an error of another type than an output error.
+    """
+    message = fields["message"]
+    if fields["type"] == "OutputWriteError":
+        error: Exception = OutputWriteError(message, fields["path"], fields["errno"])
+        if fields["cause"] is not None:
+            error.__cause__ = OSError(*fields["cause"])
+        return error
+    if fields["type"] == "OutputPathError":
+        return OutputPathError(message)
+    return RuntimeError(f"{doing} failed: {fields['type']}: {message}")
