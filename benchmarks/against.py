@@ -8,7 +8,8 @@ tree in turn (one fresh process each, `PYTHONPATH` set to the tree):
 
 - a sample of `Experiment.run` on its plan (2 s runs, the faster of two per process), paper and
   Panda pair;
-- the whole command `coop-pin run SCENE --duration 6 --no-plots`, timed from outside.
+- the whole command `coop-pin run SCENE --duration 6 --no-plots`, timed from outside;
+- with `--figures`, also the whole command that draws the run's figures (no `--no-plots`).
 
 The first round warms the caches and is not counted; the table gives medians and the ratio
 this tree / OTHER. Machines drift over minutes: only the ratios of one run compare.
@@ -72,7 +73,7 @@ def _python(tree: Path, arguments: list[str], cwd: str) -> subprocess.CompletedP
     )
 
 
-def compare(other: Path, rounds: int) -> dict[str, dict[str, list[float]]]:
+def compare(other: Path, rounds: int, figures: bool = False) -> dict[str, dict[str, list[float]]]:
     """Per measurement, per tree ("this", "other"), the values over the counted rounds [s]."""
     trees = {"this": HERE, "other": other}
     for tree in trees.values():
@@ -87,9 +88,17 @@ def compare(other: Path, rounds: int) -> dict[str, dict[str, list[float]]]:
                     start = time.perf_counter()
                     run = ["-m", "coop_pin", "run", scene, "--duration", "6", "--no-plots"]
                     _python(tree, [*run, "--quiet", "--out", f"{tmp}/{name}-{scene}"], tmp)
-                    whole = time.perf_counter() - start
+                    measured = [
+                        (f"{scene}: sample", sample),
+                        (f"{scene}: run", time.perf_counter() - start),
+                    ]
+                    if figures:
+                        start = time.perf_counter()
+                        run = [*run[:-1], "--quiet", "--out", f"{tmp}/{name}-{scene}-figures"]
+                        _python(tree, run, tmp)
+                        measured.append((f"{scene}: run with figures", time.perf_counter() - start))
                     if round_:
-                        for what, value in ((f"{scene}: sample", sample), (f"{scene}: run", whole)):
+                        for what, value in measured:
                             results.setdefault(what, {}).setdefault(name, []).append(value)
     return results
 
@@ -98,8 +107,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("other", type=Path, help="a checkout of another revision")
     parser.add_argument("--rounds", type=int, default=5, help="counted rounds (default 5)")
+    parser.add_argument("--figures", action="store_true", help="also time runs with figures")
     args = parser.parse_args(argv)
-    results = compare(args.other.resolve(), args.rounds)
+    results = compare(args.other.resolve(), args.rounds, args.figures)
     print(f"| measurement (median of {args.rounds}) | this tree | {args.other} | this / other |")
     print("|---|---|---|---|")
     for what, by_tree in results.items():

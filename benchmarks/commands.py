@@ -39,8 +39,9 @@ class Command:
     target: str = ""
 
 
-def _run(scene: str, out: Path) -> tuple[str, ...]:
-    return ("-m", "coop_pin", "run", scene, "--duration", "6", "--no-plots", "--out", str(out))
+def _run(scene: str, out: Path, figures: bool = False) -> tuple[str, ...]:
+    run = ("-m", "coop_pin", "run", scene, "--duration", "6", "--out", str(out))
+    return run if figures else (*run, "--no-plots")
 
 
 def commands(out: Path) -> list[Command]:
@@ -64,6 +65,16 @@ def commands(out: Path) -> list[Command]:
             _run("panda_pair", out / "panda_pair"),
             6.0,
             ">= 5x real time",
+        ),  # fmt: skip
+        Command(
+            "coop-pin run paper --duration 6 (with its 10 figures)",
+            _run("paper", out / "paper-figures", figures=True),
+            6.0,
+        ),  # fmt: skip
+        Command(
+            "coop-pin run panda_pair --duration 6 (with its 10 figures)",
+            _run("panda_pair", out / "panda_pair-figures", figures=True),
+            6.0,
         ),  # fmt: skip
     ]
 

@@ -9,6 +9,7 @@ too, carries the metrics so that the numbers are not lost).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import sys
 import tempfile
@@ -26,6 +27,7 @@ from .control.decentralized import DecentralizedController
 from .desired import knots
 from .exceptions import FiguresNotDrawn, OutputPathError, OutputWriteError
 from .experiment import Experiment
+from .figure_worker import FigureWorker
 from .interrupts import RunSignals, stop_on_signals
 from .log import RunWriter, check_run_target, strict_json, write_error
 from .metrics import compute_metrics
@@ -199,21 +201,34 @@ def run_experiment(
             `summary` is the run's).
     """
     target = check_run_target(folder)  # a bad output path costs no computation
-    with stop_on_signals() as signals:
-        summary = _run_and_write(experiment, target, Path(folder), plots, progress, signals)
+    with stop_on_signals() as signals, _figure_worker(plots) as worker:
+        summary = _run_and_write(experiment, target, Path(folder), worker, progress, signals)
         signals.written, signals.summary = target, summary
     return summary
+
+
+def _figure_worker(plots: bool) -> contextlib.AbstractContextManager[FigureWorker | bool]:
+    """The process that imports matplotlib during the run (`coop_pin.figure_worker`).
+
+    False when there is nothing to draw; a null context where it cannot be forked (the figures
+    are then drawn in this process).
+    """
+    worker = FigureWorker.start() if plots else None
+    return worker if worker is not None else contextlib.nullcontext(plots)
 
 
 def _run_and_write(
     experiment: Experiment,
     target: Path,
     folder: Path,
-    plots: bool,
+    plots: FigureWorker | bool,
     progress: Callable[[float], None] | None,
     signals: RunSignals,
 ) -> RunSummary:
-    """The run and its folder, inside `stop_on_signals` (signals wait once the loop is over)."""
+    """The run and its folder, inside `stop_on_signals` (signals wait once the loop is over).
+
+    `plots`: False, True (draw here) or the worker that draws.
+    """
     started = time.perf_counter()  # the wall time counts the plan: a run without one makes it
     plan = experiment.plan()  # a path out of reach fails here, before the run and its folder
     planned = time.perf_counter()
@@ -241,7 +256,7 @@ def _run_and_write(
     }
     files = _RunFiles(run_id, result.arrays, meta, metrics, names if plots else [])
     try:
-        not_drawn = files.write(target)
+        not_drawn = files.write(target, worker=plots if isinstance(plots, FigureWorker) else None)
     except OutputWriteError as e:
         raise files.rescue(e, target) from None
     return RunSummary(folder, result.status, message, metrics, run_id, not_drawn)
@@ -277,11 +292,13 @@ class _RunFiles:
     metrics: dict[str, Any]
     robots: list[str]
 
-    def write(self, target: Path, figures: bool = True) -> dict[str, str]:
+    def write(
+        self, target: Path, figures: bool = True, worker: FigureWorker | None = None
+    ) -> dict[str, str]:
         """Write the folder whole at `target` (`coop_pin.log.RunWriter`).
 
         Returns the figures that could not be drawn, and why: the folder is written without
-        them (the data files do not depend on a figure).
+        them (the data files do not depend on a figure). `worker` draws them, if given.
         """
         samples = int(self.arrays["t"].size)
         not_drawn: dict[str, str] = {}
@@ -290,10 +307,13 @@ class _RunFiles:
             writer.add_json("metadata.json", self.metadata)
             writer.add_json("metrics.json", self.metrics)
             if figures and self.robots and samples > 1:
-                from .plots import write_figures
-
                 try:
-                    write_figures(self.arrays, self.metadata, writer.staging)
+                    if worker is not None:
+                        worker.draw(writer.staging, self.arrays, self.metadata)
+                    else:
+                        from .plots import write_figures
+
+                        write_figures(self.arrays, self.metadata, writer.staging)
                 except FiguresNotDrawn as e:
                     not_drawn = e.failed
             writer.commit(samples)

@@ -103,6 +103,7 @@ def write_figures(
     folder: Path,
     dir_fd: int | None = None,
     processes: int | None = None,
+    drawn: Callable[[str], None] | None = None,
 ) -> list[Path]:
     """Every figure of a run into `folder`, each written whole; returns their paths.
 
@@ -119,6 +120,8 @@ def write_figures(
             folder that was read, even if another run replaces it meanwhile.
         processes: 1 draws every figure here; 2 forks a process that draws every other one;
             None (default) forks when it can help and is safe (`can_fork`).
+        drawn: Called with a figure's file name once it is written, in the process that drew
+            it (`coop_pin.figure_worker` reports with it that it is alive).
 
     Raises:
         FiguresNotDrawn: Some figures failed (the others are written).
@@ -134,6 +137,8 @@ def write_figures(
         """Draw and write one figure; why it was not drawn, or None."""
         try:
             _save(jobs[name](), folder / name, dir_fd)
+            if drawn is not None:
+                drawn(name)
         except (OutputWriteError, OutputPathError):
             raise
         except Exception as e:  # this figure only: the others, and the run, are still wanted
