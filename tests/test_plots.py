@@ -376,3 +376,60 @@ def test_figures_are_forked_with_no_standard_output(tmp_path, monkeypatch):
     names = ["a.png", "b.png"]
     draw_forked(names, _drawer(tmp_path, lambda name: None), tmp_path, None)
     assert sorted(p.name for p in tmp_path.iterdir()) == names
+
+
+@pytest.mark.parametrize("run", ["paper_run", "panda_run"])
+def test_no_figure_of_a_run_is_written_with_a_label_cut_off(run, request):
+    """No label leaves the figure and no two plots' labels overlap, in every figure written.
+
+    (The Panda's 0.2 s run has a log axis over less than a decade, whose minor tick labels,
+    "1.9 x 10^0", are too wide for the margins: that figure is laid out tight.)
+    """
+    from coop_pin.plots.layout import fits, png
+
+    _, arrays, metadata = request.getfixturevalue(run)
+    for name, job in run_jobs(arrays, figure_setup(metadata)).items():
+        fig = job()
+        png(fig)
+        assert fits(fig), name
+        plt.close(fig)
+
+
+def _wide_labels(columns=1):
+    """A grid whose y tick labels are eight characters wide ("-0.00125") and its y labels long."""
+    from coop_pin.plots.layout import fixed_margins
+
+    fig, axes = plt.subplots(2, columns, figsize=(7, 4), squeeze=False, sharex=True)
+    for ax in axes.flat:
+        ax.plot([0.0, 1.0], [-0.00125, 0.00125])
+        ax.set_ylabel("a rather long label [N m]")
+    fixed_margins(fig)
+    return fig
+
+
+@pytest.mark.parametrize("columns", [1, 2])
+def test_labels_that_do_not_fit_the_margins_get_a_tight_layout(columns):
+    """Cut off at the left (one column), or reaching the next plot (two): drawn again, tight."""
+    from coop_pin.plots.layout import DPI, _draw, fits, png
+
+    fig = _wide_labels(columns)
+    fig.set_dpi(DPI)
+    _draw(fig)
+    assert not fits(fig)
+    before = [ax.get_position().bounds for ax in fig.axes]
+    drawn = png(fig)
+    assert drawn.startswith(b"\x89PNG") and fits(fig)
+    assert [ax.get_position().bounds for ax in fig.axes] != before  # laid out again
+
+
+def test_a_figure_that_fits_is_drawn_once_as_laid_out(paper_run, monkeypatch):
+    import coop_pin.plots.layout as layout
+
+    _, arrays, metadata = paper_run
+    fig = run_jobs(arrays, figure_setup(metadata))["fig1_object.png"]()
+    before = [ax.get_position().bounds for ax in fig.axes]
+    drawn = []
+    monkeypatch.setattr(layout, "_draw", lambda f: drawn.append(f) or b"\x89PNG")
+    monkeypatch.setattr(layout, "fits", lambda f: True)
+    layout.png(fig)
+    assert len(drawn) == 1 and [ax.get_position().bounds for ax in fig.axes] == before

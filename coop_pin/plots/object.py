@@ -13,6 +13,8 @@ from collections.abc import Mapping
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .layout import fixed_margins
+
 
 def planar_pose(pose: np.ndarray) -> np.ndarray:
     """x, y and yaw from xyz + quaternion xyzw rows."""
@@ -53,6 +55,7 @@ def figure_object(arrays: Mapping[str, np.ndarray]) -> plt.Figure:
     axes[0].legend(loc="upper right")
     axes[-1].set_xlabel("t [s]")
     axes[0].set_title("Fig. 1: object pose")
+    fixed_margins(fig)
     return fig
 
 
@@ -73,4 +76,5 @@ def figure_object_spatial(arrays: Mapping[str, np.ndarray]) -> plt.Figure:
         ax.set_xlabel("t [s]")
     axes[0, 0].set_title("Fig. 1: object position")
     axes[0, 1].set_title("orientation error log3(R R_d^T), world axes")
+    fixed_margins(fig)
     return fig

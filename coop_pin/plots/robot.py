@@ -13,6 +13,9 @@ from collections.abc import Mapping, Sequence
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .layout import fixed_margins
+
+LEGEND_RIGHT = 0.9  # [in]: the torque legend's room, right of the plot
 WRENCH_LABELS = ("f_x [N]", "f_y [N]", "f_z [N]", "m_x [N m]", "m_y [N m]", "m_z [N m]")
 
 
@@ -33,6 +36,7 @@ def figure_wrench(
     axes[-1, 0].set_xlabel("t [s]")
     what = "wrench" if any(k >= 3 for k in task_axes) else "force"
     axes[0, 0].set_title(f"Fig. 2: {what} on {robot} by the object")
+    fixed_margins(fig)
     return fig
 
 
@@ -58,4 +62,5 @@ def figure_torque(
     ax.set_xlabel("t [s]")
     ax.set_ylabel("tau [N m]")
     ax.set_title(f"Fig. 4: torques of {robot} (effort limits dotted)")
+    fixed_margins(fig, right=LEGEND_RIGHT)  # the legend outside the plot
     return fig

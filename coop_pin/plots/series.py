@@ -7,6 +7,8 @@ from collections.abc import Mapping, Sequence
 import matplotlib.pyplot as plt
 import numpy as np
 
+from .layout import fixed_margins
+
 LOG_TOP = 1e200  # matplotlib's log axis overflows on its ticks beyond about 1e260
 LOG_BOTTOM = 1e-300
 
@@ -48,6 +50,7 @@ def figure_series(
     ax.set_xlabel("t [s]")
     ax.set_ylabel(ylabel)
     ax.set_title(title + (f", capped at {LOG_TOP:.0e}" if capped else ""))
+    fixed_margins(fig)
     return fig
 
 
@@ -63,4 +66,5 @@ def figure_lyapunov(arrays: Mapping[str, np.ndarray], robots: Sequence[str]) -> 
     ax.set_ylabel("V_i")
     ax.set_title("Lyapunov functions (32)" + (f", capped at {LOG_TOP:.0e}" if capped else ""))
     ax.legend()
+    fixed_margins(fig)
     return fig

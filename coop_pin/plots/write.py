@@ -23,6 +23,7 @@ import numpy as np
 from ..exceptions import FiguresNotDrawn, InvalidValue, OutputPathError, OutputWriteError
 from ..log import atomic_write
 from .fork import can_fork, draw_forked
+from .layout import png
 from .object import figure_object, figure_object_spatial
 from .robot import figure_torque, figure_wrench
 from .series import figure_lyapunov, figure_series
@@ -89,10 +90,10 @@ def run_jobs(arrays: Mapping[str, np.ndarray], setup: FigureSetup) -> Jobs:
 
 
 def _save(fig: plt.Figure, path: Path, dir_fd: int | None) -> None:
-    """Write a figure as a PNG, whole (`coop_pin.log.atomic_write`), and close it."""
+    """Write a figure as a PNG (`coop_pin.plots.layout.png`), whole, and close it."""
     try:
-        fig.tight_layout()
-        atomic_write(path, lambda h: fig.savefig(h, format="png", dpi=110), dir_fd=dir_fd)
+        drawn = png(fig)
+        atomic_write(path, lambda h: h.write(drawn), dir_fd=dir_fd)
     finally:
         plt.close(fig)
 
