@@ -27,8 +27,11 @@ BETWEEN_ROWS, BETWEEN_COLUMNS = 0.25, 1.0
 
 def fixed_margins(fig: plt.Figure, right: float = RIGHT) -> None:
     """Place the figure's grid of axes with margins in inches (`right`: room for a legend)."""
+    grid = fig.axes[0].get_gridspec() if fig.axes else None
+    if grid is None:  # no axes, or axes placed by hand: left where they are
+        return
     width, height = fig.get_size_inches()
-    rows, columns = fig.axes[0].get_gridspec().get_geometry()
+    rows, columns = grid.get_geometry()
     plot_height = (height - BOTTOM - TOP - BETWEEN_ROWS * (rows - 1)) / rows
     plot_width = (width - LEFT - right - BETWEEN_COLUMNS * (columns - 1)) / columns
     fig.subplots_adjust(
