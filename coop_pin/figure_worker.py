@@ -3,22 +3,28 @@
 Importing matplotlib takes as long as the paper run's loop (about a second, on one core), and
 the figures could only start after both. `FigureWorker.start()`, called before the plan, forks a
 process (when a fork is safe: `coop_pin.forked`) that imports `coop_pin.plots` on the second
-core and waits. Once the run's data files are in the staging folder, `draw(folder)` sends it
-the folder; it reads the log from the folder's `trajectory.npz` and `metadata.json` (the bytes
-the run wrote: the figures show what the files hold) and draws every figure with
+core and waits. Once the run's data files are in the staging folder, `draw` sends it the
+folder; it reads the log from the folder's `trajectory.npz` and `metadata.json` (the bytes the
+run wrote: the figures show what the files hold) and draws every figure with
 `coop_pin.plots.write_figures`, which forks once more to draw half of them on each core.
 
 What can go wrong, and what happens:
 
-- The run fails or is stopped before `draw`: `close()` ends the worker. The parent killed by
-  SIGKILL: the worker reads the end of its command pipe and ends.
-- Signals: the worker ignores SIGINT, SIGTERM and SIGHUP, and has its own process group, so
-  that `close()` ends it with the process it forked.
-- The worker reports each figure it has drawn (a byte) and then the figures it could not draw,
-  or the error that stopped it (raised here as drawing here would have: an output error keeps
-  its type, errno and cause).
-- The worker dies without a report, or sends nothing for `HANG_TIMEOUT` seconds: it is ended,
-  its temporary files are removed, and every figure is drawn here.
+- The run fails or is stopped, before `draw` or during it: leaving the `with` block ends the
+  worker and the process it forked (the worker has its own process group), before the staging
+  folder is removed. A signal during `start` itself ends the worker before it is raised.
+- The parent ends without that (SIGKILL): the worker and its child are killed with it (Linux's
+  parent-death signal: `coop_pin.forked.become_child`).
+- Signals: the worker ignores SIGINT, SIGTERM and SIGHUP (the run's process acts on them), and
+  SIGTTOU: in its own process group, a warning it prints to a terminal set to `tostop` must not
+  stop it.
+- The worker's processes send a byte after each figure and each second they wait for each
+  other; then the figures they could not draw, or an output error that stopped them (raised
+  here as drawing here would raise it: its type, errno and cause).
+- The worker dies without a report, sends nothing for `HANG_TIMEOUT` seconds, or meets any
+  other error (the folder's files unreadable, no memory): it is ended, its temporary files are
+  removed, and every figure is drawn here, from the arrays the run holds.
+- A fork that fails (no memory, no process left): no worker; the figures are drawn here.
 """
 
 from __future__ import annotations
@@ -26,7 +32,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import select
 import signal
 from collections.abc import Mapping
 from pathlib import Path
@@ -35,27 +40,30 @@ from typing import TYPE_CHECKING, Any
 
 from .exceptions import FiguresNotDrawn
 from .forked import (
-    SIGNALS,
     become_child,
     can_fork,
     child_error,
     end,
     error_fields,
     flush_standard_streams,
+    read_until_closed,
+    readable,
+    signals_blocked,
     write_all,
 )
 
 if TYPE_CHECKING:
     import numpy as np
 
-HANG_TIMEOUT = 60.0  # [s] without a figure drawn: the worker is taken as hung
-_DRAWN = b"."  # one per figure the worker's own process has drawn
+HANG_TIMEOUT = 60.0  # [s] without a sign of life: the worker is taken as hung
+_ALIVE = b"."  # sent after each figure and each second of waiting
+_OUTPUT_ERRORS = ("OutputWriteError", "OutputPathError")  # raised; any other: drawn here
 
 
 class FigureWorker:
     """A forked process with matplotlib imported, waiting for a run folder to draw.
 
-    Use `start()` (None where a fork is not safe or would not help) as a context manager.
+    Use `start()` (None where a fork is not safe or fails) as a context manager.
     """
 
     def __init__(self, pid: int, command: int, report: int) -> None:
@@ -63,24 +71,34 @@ class FigureWorker:
 
     @classmethod
     def start(cls) -> FigureWorker | None:
-        """Fork the worker; None without a safe fork (`coop_pin.forked.can_fork`)."""
+        """Fork the worker; None without a safe fork (`coop_pin.forked.can_fork`) or if it fails."""
         if not can_fork():
             return None
         flush_standard_streams()
-        command_read, command_write = os.pipe()
-        report_read, report_write = os.pipe()
-        mask = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
-        pid = os.fork()
-        if pid == 0:
-            os.close(command_write)
-            os.close(report_read)
-            _serve(command_read, report_write)
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
-        os.close(command_read)
-        os.close(report_write)
-        with contextlib.suppress(OSError):  # the worker does it too: whichever runs first
-            os.setpgid(pid, pid)
-        return cls(pid, command_write, report_read)
+        parent = os.getpid()
+        worker = None
+        try:
+            with signals_blocked():  # a signal that comes meanwhile is acted on at the end
+                pipes = _pipes()
+                if pipes is None:
+                    return None
+                command_read, command_write, report_read, report_write = pipes
+                try:
+                    pid = os.fork()
+                except OSError:  # no memory or no process left: the figures are drawn here
+                    _close(*pipes)
+                    return None
+                if pid == 0:
+                    _serve(parent, *pipes)
+                _close(command_read, report_write)
+                worker = cls(pid, command_write, report_read)
+                with contextlib.suppress(OSError):  # the worker does it too: whichever is first
+                    os.setpgid(pid, pid)
+        except BaseException:  # a signal that came during the fork, raised as it is unblocked
+            if worker is not None:
+                worker.close()
+            raise
+        return worker
 
     def __enter__(self) -> FigureWorker:
         return self
@@ -95,13 +113,16 @@ class FigureWorker:
 
     def close(self) -> None:
         """End the worker and the process it forked (they may have ended already)."""
-        if self.pid:
-            end(self.pid, group=True)
-            self.pid = 0
-        for fd in (self._command, self._report):
-            with contextlib.suppress(OSError):
-                os.close(fd)
-        self._command = self._report = -1
+        try:
+            if self.pid:
+                end(self.pid, group=True)
+                self.pid = 0
+                if self._report >= 0:  # every process of the group holds the report pipe:
+                    with contextlib.suppress(OSError):  # its end means that all are gone
+                        read_until_closed(self._report, 5.0)
+        finally:
+            _close(self._command, self._report)
+            self._command = self._report = -1
 
     def draw(
         self, folder: Path, arrays: Mapping[str, np.ndarray], metadata: Mapping[str, Any]
@@ -109,13 +130,17 @@ class FigureWorker:
         """Every figure of the run in `folder` (its data files written), each written whole.
 
         Returns their paths; raises as `coop_pin.plots.write_figures` does (`FiguresNotDrawn`
-        for figures that failed, an output error that stopped the drawing). A worker that died
-        or hung is ended, and the figures are drawn here from `arrays` and `metadata` (the log
-        that the folder's files hold).
+        for figures that failed, an output error that stopped the drawing). A worker that died,
+        hung or failed otherwise is ended, and the figures are drawn here from `arrays` and
+        `metadata` (the log that the folder's files hold).
         """
-        outcome = _parse(self._ask(folder))
-        self.close()
-        if outcome is None:  # died or hung: what it left half-written goes, all is drawn here
+        try:
+            outcome = _parse(self._ask(folder))
+        finally:
+            self.close()  # also when interrupted: before the staging folder is removed
+        if outcome is None or (
+            "error" in outcome and outcome["error"]["type"] not in _OUTPUT_ERRORS
+        ):
             from .log.files import remove_temporaries
             from .plots import figure_setup, run_jobs, write_figures
 
@@ -129,16 +154,16 @@ class FigureWorker:
         return paths
 
     def _ask(self, folder: Path) -> bytes:
-        """Send `folder`; what the worker wrote back until it closed the pipe (b"": it hung)."""
+        """Send `folder`; what the worker wrote back until it ended (b"": it died or hung)."""
         try:
             write_all(self._command, json.dumps({"folder": str(folder)}).encode())
         except OSError:  # it has ended: the pipe is closed
             return b""
         finally:
-            os.close(self._command)
+            _close(self._command)
             self._command = -1
         received = bytearray()
-        while select.select([self._report], [], [], HANG_TIMEOUT)[0]:
+        while readable(self._report, HANG_TIMEOUT):
             chunk = os.read(self._report, 65536)
             if not chunk:
                 return bytes(received)
@@ -147,50 +172,71 @@ class FigureWorker:
 
 
 def _parse(report: bytes) -> dict[str, Any] | None:
-    """The worker's final report after its bytes of progress; None if it died before it."""
+    """The worker's final report after its signs of life; None if it died before it."""
     try:
-        outcome = json.loads(report.lstrip(_DRAWN))
+        outcome = json.loads(report.lstrip(_ALIVE))
     except ValueError:
         return None
     return outcome if isinstance(outcome, dict) else None
 
 
-def _read_log(folder: Path, np: Any) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The run's arrays and metadata as its data files in `folder` hold them."""
-    with np.load(folder / "trajectory.npz", allow_pickle=False) as npz:
-        arrays = {key: npz[key] for key in npz.files}
-    return arrays, json.loads((folder / "metadata.json").read_text(encoding="utf-8"))
+def _pipes() -> tuple[int, int, int, int] | None:
+    """A command pipe and a report pipe (read and write ends); None if none is left."""
+    try:
+        command_read, command_write = os.pipe()
+    except OSError:
+        return None
+    try:
+        return (command_read, command_write, *os.pipe())
+    except OSError:
+        _close(command_read, command_write)
+        return None
 
 
-def _serve(command: int, report: int) -> None:
+def _close(*fds: int) -> None:
+    for fd in fds:
+        if fd >= 0:
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+
+def _serve(parent: int, command: int, command_write: int, report_read: int, report: int) -> None:
     """The worker: import the figures' code, wait for a folder, draw it, report, end here."""
     status = 1
     try:
-        become_child()
+        _close(command_write, report_read)  # the parent's ends
+        become_child(parent)
+        signal.signal(signal.SIGTTOU, signal.SIG_IGN)
         with contextlib.suppress(OSError):
             os.setpgid(0, 0)
         import coop_pin.plots  # noqa: F401  (the second that `draw` no longer waits for)
 
         request = _read_all(command)
-        if not request:  # the parent closed the pipe without a folder: nothing to draw
-            status = 0
-            return
-        outcome = _outcome(Path(json.loads(request)["folder"]), report)
-        write_all(report, json.dumps(outcome).encode())
+        if request:  # else the parent closed the pipe without a folder: nothing to draw
+            outcome = _outcome(Path(json.loads(request)["folder"]), report)
+            write_all(report, json.dumps(outcome).encode())
         status = 0
     finally:
         os._exit(status)
 
 
 def _outcome(folder: Path, report: int) -> dict[str, Any]:
-    """Draw the run in `folder`, a byte sent to `report` after each figure; what to report."""
+    """Draw the run in `folder`, signs of life sent to `report`; what to report."""
     import numpy as np
 
     from .plots import write_figures
 
     try:
-        arrays, metadata = _read_log(folder, np)
-        paths = write_figures(arrays, metadata, folder, drawn=lambda _: write_all(report, _DRAWN))
+        with np.load(folder / "trajectory.npz", allow_pickle=False) as npz:
+            arrays = {key: npz[key] for key in npz.files}
+        metadata = json.loads((folder / "metadata.json").read_text(encoding="utf-8"))
+        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+        try:  # written into the folder read, which is never made again if it is removed
+            paths = write_figures(
+                arrays, metadata, folder, dir_fd=fd, alive=lambda: write_all(report, _ALIVE)
+            )
+        finally:
+            os.close(fd)
     except FiguresNotDrawn as e:
         return {"drawn": [p.name for p in e.paths], "failed": e.failed}
     except BaseException as e:
@@ -204,3 +250,6 @@ def _read_all(fd: int) -> bytes:
     while chunk := os.read(fd, 65536):
         chunks.append(chunk)
     return b"".join(chunks)
+
+
+__all__ = ["HANG_TIMEOUT", "FigureWorker"]

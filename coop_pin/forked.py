@@ -18,12 +18,14 @@ loop runs). The rules they share:
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
 import select
 import signal
 import sys
 import threading
 import time
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from .exceptions import OutputPathError, OutputWriteError
@@ -47,11 +49,33 @@ def flush_standard_streams() -> None:
                 stream.flush()
 
 
-def become_child() -> None:
-    """In a child just forked with `SIGNALS` blocked: ignore them, then unblock."""
+_PR_SET_PDEATHSIG = 1  # prctl(2): the signal this process gets when its parent ends
+
+
+def become_child(parent: int) -> None:
+    """In a child just forked (by `parent`) with `SIGNALS` blocked: ignore them, then unblock.
+
+    The child is also killed when its parent ends (Linux's parent-death signal), so that it
+    never goes on writing into a folder whose run is gone; a parent that ended already ends it
+    at once.
+    """
     for number in SIGNALS:
         signal.signal(number, signal.SIG_IGN)
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    if os.getppid() != parent:
+        os._exit(1)
     signal.pthread_sigmask(signal.SIG_SETMASK, set())
+
+
+@contextlib.contextmanager
+def signals_blocked() -> Iterator[None]:
+    """`SIGNALS` held back (pending) in this thread for the block, then acted on."""
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
 def write_all(fd: int, data: bytes) -> None:
@@ -61,14 +85,30 @@ def write_all(fd: int, data: bytes) -> None:
         view = view[os.write(fd, view) :]
 
 
-def read_until_closed(fd: int, timeout: float) -> bytes | None:
-    """Everything written to the pipe `fd` until it is closed; None after `timeout` seconds."""
+def readable(fd: int, timeout: float) -> bool:
+    """Whether the pipe `fd` has data or is closed within `timeout` seconds (any fd number)."""
+    poller = select.poll()
+    poller.register(fd, select.POLLIN | select.POLLHUP | select.POLLERR)
+    return bool(poller.poll(max(0.0, timeout) * 1000.0))
+
+
+def read_until_closed(
+    fd: int, timeout: float, waiting: Callable[[], None] | None = None
+) -> bytes | None:
+    """Everything written to the pipe `fd` until it is closed; None after `timeout` seconds.
+
+    `waiting` is called about every second while nothing comes (a sign of life to pass on).
+    """
     chunks: list[bytes] = []
     deadline = time.monotonic() + timeout
     while True:
         remaining = deadline - time.monotonic()
-        if remaining <= 0 or not select.select([fd], [], [], remaining)[0]:
+        if remaining <= 0:
             return None
+        if not readable(fd, min(remaining, 1.0)):
+            if waiting is not None:
+                waiting()
+            continue
         chunk = os.read(fd, 65536)
         if not chunk:
             return b"".join(chunks)
@@ -76,14 +116,18 @@ def read_until_closed(fd: int, timeout: float) -> bytes | None:
 
 
 def end(pid: int, group: bool = False) -> None:
-    """Kill and reap the child `pid` (it may have ended already); `group`: its process group."""
-    with contextlib.suppress(ProcessLookupError, PermissionError):
-        if group:
-            os.killpg(pid, signal.SIGKILL)
-    with contextlib.suppress(ProcessLookupError):
-        os.kill(pid, signal.SIGKILL)
-    with contextlib.suppress(ChildProcessError):
-        os.waitpid(pid, 0)
+    """Kill and reap the child `pid` (it may have ended already); `group`: its process group.
+
+    `SIGNALS` wait meanwhile: a Ctrl-C cannot leave the child unreaped (a zombie).
+    """
+    with signals_blocked():
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            if group:
+                os.killpg(pid, signal.SIGKILL)
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+        with contextlib.suppress(ChildProcessError):
+            os.waitpid(pid, 0)
 
 
 def error_fields(error: BaseException) -> dict[str, Any]:

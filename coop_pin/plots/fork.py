@@ -45,27 +45,41 @@ Draw = Callable[[str], str | None]  # draws one figure; why it was not drawn, or
 
 
 def draw_forked(
-    names: Sequence[str], draw: Draw, folder: Path, dir_fd: int | None
+    names: Sequence[str],
+    draw: Draw,
+    folder: Path,
+    dir_fd: int | None,
+    waiting: Callable[[], None] | None = None,
 ) -> dict[str, str]:
     """Call `draw(name)` for every name, the odd-numbered ones in a forked process.
 
     Returns the figures not drawn and why (what `draw` returned). `folder` (or `dir_fd`, a
     descriptor of it) is where `draw` writes: a killed child's temporary files are removed.
+    `waiting` is called about every second while this process waits for the child. A fork
+    that fails (no memory, no process left) draws every figure here.
     """
     theirs = list(names[1::2])
     flush_standard_streams()
     before = temporaries(folder, theirs, dir_fd)
+    parent = os.getpid()
     read_end, write_end = os.pipe()
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
-    pid = os.fork()
+    try:
+        pid = os.fork()
+    except OSError:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        os.close(read_end)
+        os.close(write_end)
+        return _draw_all(names, draw)
     if pid == 0:
-        _child(theirs, draw, read_end, write_end)
+        _child(theirs, draw, parent, read_end, write_end)
     os.close(write_end)
     try:
         signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a pending signal is acted on here
         start = time.monotonic()
         failed = _draw_all(names[0::2], draw)
-        report = read_until_closed(read_end, HANG_TIMEOUT + 2.0 * (time.monotonic() - start))
+        patience = HANG_TIMEOUT + 2.0 * (time.monotonic() - start)
+        report = read_until_closed(read_end, patience, waiting)
         if report is None:  # hung: end it, and draw its figures here
             os.kill(pid, signal.SIGKILL)
         os.waitpid(pid, 0)
@@ -89,11 +103,11 @@ def _draw_all(names: Sequence[str], draw: Draw) -> dict[str, str]:
     return {name: why for name in names if (why := draw(name)) is not None}
 
 
-def _child(names: Sequence[str], draw: Draw, read_end: int, report: int) -> None:
+def _child(names: Sequence[str], draw: Draw, parent: int, read_end: int, report: int) -> None:
     """The forked process: draw `names`, report, and end here whatever happens."""
     status = 1
     try:
-        become_child()
+        become_child(parent)
         os.close(read_end)
         try:
             message, status = json.dumps({"failed": _draw_all(names, draw)}).encode(), 0

@@ -104,7 +104,7 @@ def write_figures(
     folder: Path,
     dir_fd: int | None = None,
     processes: int | None = None,
-    drawn: Callable[[str], None] | None = None,
+    alive: Callable[[], None] | None = None,
 ) -> list[Path]:
     """Every figure of a run into `folder`, each written whole; returns their paths.
 
@@ -121,8 +121,9 @@ def write_figures(
             folder that was read, even if another run replaces it meanwhile.
         processes: 1 draws every figure here; 2 forks a process that draws every other one;
             None (default) forks when it can help and is safe (`can_fork`).
-        drawn: Called with a figure's file name once it is written, in the process that drew
-            it (`coop_pin.figure_worker` reports with it that it is alive).
+        alive: Called after each figure this process writes, and about every second while it
+            waits for the forked one (`coop_pin.figure_worker` tells its parent so that it is
+            alive).
 
     Raises:
         FiguresNotDrawn: Some figures failed (the others are written).
@@ -138,8 +139,8 @@ def write_figures(
         """Draw and write one figure; why it was not drawn, or None."""
         try:
             _save(jobs[name](), folder / name, dir_fd)
-            if drawn is not None:
-                drawn(name)
+            if alive is not None:
+                alive()
         except (OutputWriteError, OutputPathError):
             raise
         except Exception as e:  # this figure only: the others, and the run, are still wanted
@@ -147,7 +148,7 @@ def write_figures(
         return None
 
     if processes == 2:
-        failed = draw_forked(names, draw, folder, dir_fd)
+        failed = draw_forked(names, draw, folder, dir_fd, waiting=alive)
     else:
         failed = {name: why for name in names if (why := draw(name)) is not None}
     paths = [folder / name for name in names if name not in failed]
