@@ -35,22 +35,10 @@ import os
 import signal
 from collections.abc import Mapping
 from pathlib import Path
-from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
+from . import forked
 from .exceptions import FiguresNotDrawn
-from .forked import (
-    become_child,
-    can_fork,
-    child_error,
-    end,
-    error_fields,
-    flush_standard_streams,
-    read_until_closed,
-    readable,
-    signals_blocked,
-    write_all,
-)
 
 if TYPE_CHECKING:
     import numpy as np
@@ -72,13 +60,13 @@ class FigureWorker:
     @classmethod
     def start(cls) -> FigureWorker | None:
         """Fork the worker; None without a safe fork (`coop_pin.forked.can_fork`) or if it fails."""
-        if not can_fork():
+        if not forked.can_fork():
             return None
-        flush_standard_streams()
+        forked.flush_standard_streams()
         parent = os.getpid()
         worker = None
         try:
-            with signals_blocked():  # a signal that comes meanwhile is acted on at the end
+            with forked.signals_blocked():  # a signal that comes meanwhile is acted on at the end
                 pipes = _pipes()
                 if pipes is None:
                     return None
@@ -103,23 +91,18 @@ class FigureWorker:
     def __enter__(self) -> FigureWorker:
         return self
 
-    def __exit__(
-        self,
-        kind: type[BaseException] | None,
-        error: BaseException | None,
-        trace: TracebackType | None,
-    ) -> None:
+    def __exit__(self, *raised: object) -> None:
         self.close()
 
     def close(self) -> None:
         """End the worker and the process it forked (they may have ended already)."""
         try:
             if self.pid:
-                end(self.pid, group=True)
+                forked.end(self.pid, group=True)
                 self.pid = 0
                 if self._report >= 0:  # every process of the group holds the report pipe:
                     with contextlib.suppress(OSError):  # its end means that all are gone
-                        read_until_closed(self._report, 5.0)
+                        forked.read_until_closed(self._report, 5.0)
         finally:
             _close(self._command, self._report)
             self._command = self._report = -1
@@ -147,7 +130,7 @@ class FigureWorker:
             remove_temporaries(folder, list(run_jobs(arrays, figure_setup(metadata))), set())
             return write_figures(arrays, metadata, folder)
         if "error" in outcome:
-            raise child_error(outcome["error"], "drawing a figure")
+            raise forked.child_error(outcome["error"], "drawing a figure")
         paths = [folder / name for name in outcome["drawn"]]
         if outcome["failed"]:
             raise FiguresNotDrawn(outcome["failed"], paths)
@@ -156,14 +139,14 @@ class FigureWorker:
     def _ask(self, folder: Path) -> bytes:
         """Send `folder`; what the worker wrote back until it ended (b"": it died or hung)."""
         try:
-            write_all(self._command, json.dumps({"folder": str(folder)}).encode())
+            forked.write_all(self._command, json.dumps({"folder": str(folder)}).encode())
         except OSError:  # it has ended: the pipe is closed
             return b""
         finally:
             _close(self._command)
             self._command = -1
         received = bytearray()
-        while readable(self._report, HANG_TIMEOUT):
+        while forked.readable(self._report, HANG_TIMEOUT):
             chunk = os.read(self._report, 65536)
             if not chunk:
                 return bytes(received)
@@ -205,7 +188,7 @@ def _serve(parent: int, command: int, command_write: int, report_read: int, repo
     status = 1
     try:
         _close(command_write, report_read)  # the parent's ends
-        become_child(parent)
+        forked.become_child(parent)
         signal.signal(signal.SIGTTOU, signal.SIG_IGN)
         with contextlib.suppress(OSError):
             os.setpgid(0, 0)
@@ -214,7 +197,7 @@ def _serve(parent: int, command: int, command_write: int, report_read: int, repo
         request = _read_all(command)
         if request:  # else the parent closed the pipe without a folder: nothing to draw
             outcome = _outcome(Path(json.loads(request)["folder"]), report)
-            write_all(report, json.dumps(outcome).encode())
+            forked.write_all(report, json.dumps(outcome).encode())
         status = 0
     finally:
         os._exit(status)
@@ -233,14 +216,14 @@ def _outcome(folder: Path, report: int) -> dict[str, Any]:
         fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
         try:  # written into the folder read, which is never made again if it is removed
             paths = write_figures(
-                arrays, metadata, folder, dir_fd=fd, alive=lambda: write_all(report, _ALIVE)
+                arrays, metadata, folder, dir_fd=fd, alive=lambda: forked.write_all(report, _ALIVE)
             )
         finally:
             os.close(fd)
     except FiguresNotDrawn as e:
         return {"drawn": [p.name for p in e.paths], "failed": e.failed}
     except BaseException as e:
-        return {"error": error_fields(e)}
+        return {"error": forked.error_fields(e)}
     return {"drawn": [p.name for p in paths], "failed": {}}
 
 
