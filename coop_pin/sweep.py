@@ -29,8 +29,10 @@ import itertools
 import math
 import os
 import signal
+import socket
 import sys
 import time
+import urllib.parse
 from collections.abc import Callable, Generator, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, fields, replace
@@ -641,7 +643,18 @@ def _dask_rows(
 
 
 def connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
-    """A Dask `Client` on the scheduler at `address`, or a typed error within `timeout` s."""
+    """A Dask `Client` on the scheduler at `address`, or a typed error within `timeout` s.
+
+    A TCP or TLS address (`tcp://HOST:PORT`, or `HOST:PORT`) is first tried with a plain
+    socket: for an address where nothing listens, or one written wrong, nothing of Dask's is
+    started (a `Client` that fails leaves its event-loop thread running in this process).
+    """
+    endpoint = _tcp_endpoint(str(address))
+    if endpoint is not None:
+        try:
+            socket.create_connection(endpoint, timeout=timeout).close()
+        except OSError as e:
+            raise SchedulerUnreachable(str(address), timeout, error_line(e)) from None
     from dask.distributed import Client
 
     try:
@@ -657,6 +670,30 @@ def connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
         raise SchedulerUnreachable(
             str(address), timeout, f"what answers there is not a Dask scheduler ({error_line(e)})"
         ) from None
+
+
+def _tcp_endpoint(address: str) -> tuple[str, int] | None:
+    """(host, port) of a TCP or TLS scheduler address; None for Dask's other kinds (ucx://, ...).
+
+    Raises:
+        SweepError: A TCP address without a host and a port.
+    """
+    scheme, separator, rest = address.partition("://")
+    if not separator:
+        scheme, rest = "tcp", address  # HOST:PORT, which Dask reads as TCP
+    if scheme not in ("tcp", "tls"):
+        return None
+    try:
+        parts = urllib.parse.urlsplit(f"tcp://{rest}")
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        host = port = None
+    if not host or port is None or parts.path:
+        raise SweepError(
+            f"--scheduler {address!r} is not a Dask scheduler address (no HOST:PORT in it); "
+            "write it as tcp://HOST:PORT"
+        )
+    return host, port
 
 
 def check_output(out: Path | str) -> Path:

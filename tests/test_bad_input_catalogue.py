@@ -953,6 +953,21 @@ def test_an_unreachable_scheduler_is_reported_within_seconds(tmp_path, capsys):
         run_sweep("paper", [{"seed": 0}], scheduler="tcp://127.0.0.1:1", connect_timeout=1.0)
 
 
+def test_a_scheduler_that_is_not_there_leaves_no_thread_behind():
+    """Refused before Dask starts its event loop, whose thread a failed Client leaves running
+    (and a process with another thread draws its figures without forking: `coop_pin.forked`)."""
+    import threading
+
+    from coop_pin.sweep import connect
+
+    before = threading.active_count()
+    with pytest.raises(SchedulerUnreachable, match="Connection refused"):
+        connect("tcp://127.0.0.1:1", timeout=1.0)
+    with pytest.raises(SweepError, match="no HOST:PORT in it"):
+        connect("tcp:/host")
+    assert threading.active_count() == before
+
+
 def test_a_scheduler_address_that_is_not_one_is_named(capsys):
     line = one_line_error(
         capsys, ["sweep", "paper", "--scheduler", "tcp:/host", "--out", "/tmp/x.csv"]
