@@ -274,8 +274,13 @@ def test_a_signal_during_the_fork_ends_the_worker_before_it_is_raised(monkeypatc
 
     fds = open_fds()
     monkeypatch.setattr(os, "fork", fork)
-    with pytest.raises(KeyboardInterrupt):
-        FigureWorker.start()
+    # Python's own handler, whatever the suite inherited (a background job ignores SIGINT)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            FigureWorker.start()
+    finally:
+        signal.signal(signal.SIGINT, previous)
     monkeypatch.undo()
     (pid,) = children
     with pytest.raises(ChildProcessError):  # ended and reaped
