@@ -70,12 +70,29 @@ def become_child(parent: int) -> None:
 
 @contextlib.contextmanager
 def signals_blocked() -> Iterator[None]:
-    """`SIGNALS` held back (pending) in this thread for the block, then acted on."""
+    """`SIGNALS` held back for the block, then acted on (in the order they came).
+
+    They are blocked in this thread. A signal for the process can still be taken by another
+    thread of it (one of a native library's), and Python would then run its handler in the
+    main thread at any point of the block: in the main thread, the handlers are also replaced
+    by one that only records the signal, which is raised again once the block is over.
+    """
+    received: list[int] = []
+    previous: dict[int, Any] = {}
+    if threading.current_thread() is threading.main_thread():
+        for number in SIGNALS:
+            handler = signal.getsignal(number)
+            if handler not in (signal.SIG_IGN, None):  # an ignored signal stays ignored
+                previous[number] = signal.signal(number, lambda n, _: received.append(n))
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        for held, handler in previous.items():
+            signal.signal(held, handler)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # one still pending is acted on here
+        for came in received:
+            signal.raise_signal(came)
 
 
 def write_all(fd: int, data: bytes) -> None:

@@ -262,14 +262,24 @@ def test_a_fork_that_fails_gives_no_worker_and_leaves_signals_and_files_as_they_
     assert open_fds() == fds and signal.pthread_sigmask(signal.SIG_BLOCK, []) == mask
 
 
-def test_a_signal_during_the_fork_ends_the_worker_before_it_is_raised(monkeypatch):
+@pytest.mark.parametrize("taken_by", ["this thread", "another thread"])
+def test_a_signal_during_the_fork_ends_the_worker_before_it_is_raised(monkeypatch, taken_by):
+    """Ctrl-C while the worker is forked: raised once it exists, after it is ended and reaped.
+
+    Blocked in this thread, the signal waits for the block's end. Taken by another thread of the
+    process (a native library's), Python runs the handler in this thread wherever it is: here
+    just after the fork returns, before the worker is known (simulated by calling it there).
+    """
     real_fork, children = os.fork, []
 
     def fork():
-        os.kill(os.getpid(), signal.SIGINT)  # held back until the fork is done
+        if taken_by == "this thread":
+            os.kill(os.getpid(), signal.SIGINT)  # blocked in this thread: pending
         pid = real_fork()
         if pid:
             children.append(pid)
+            if taken_by == "another thread":
+                signal.getsignal(signal.SIGINT)(signal.SIGINT, None)
         return pid
 
     fds = open_fds()
