@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import signal
 from collections.abc import Mapping
@@ -62,31 +63,20 @@ class FigureWorker:
         """Fork the worker; None without a safe fork (`coop_pin.forked.can_fork`) or if it fails."""
         if not forked.can_fork():
             return None
-        forked.flush_standard_streams()
-        parent = os.getpid()
-        worker = None
+        pipes = _pipes()
+        if pipes is None:
+            return None
+        command_read, command_write, report_read, report_write = pipes
         try:
-            with forked.signals_blocked():  # a signal that comes meanwhile is acted on at the end
-                pipes = _pipes()
-                if pipes is None:
-                    return None
-                command_read, command_write, report_read, report_write = pipes
-                try:
-                    pid = os.fork()
-                except OSError:  # no memory or no process left: the figures are drawn here
-                    _close(*pipes)
-                    return None
-                if pid == 0:
-                    _serve(parent, *pipes)
-                _close(command_read, report_write)
-                worker = cls(pid, command_write, report_read)
-                with contextlib.suppress(OSError):  # the worker does it too: whichever is first
-                    os.setpgid(pid, pid)
-        except BaseException:  # a signal that came during the fork, raised as it is unblocked
-            if worker is not None:
-                worker.close()
+            pid = forked.fork(lambda: _serve(*pipes), group=True)
+        except BaseException:  # a signal during the fork: the worker is ended already
+            _close(*pipes)
             raise
-        return worker
+        _close(command_read, report_write)
+        if pid is None:  # no memory or no process left: the figures are drawn here
+            _close(command_write, report_read)
+            return None
+        return cls(pid, command_write, report_read)
 
     def __enter__(self) -> FigureWorker:
         return self
@@ -183,24 +173,17 @@ def _close(*fds: int) -> None:
                 os.close(fd)
 
 
-def _serve(parent: int, command: int, command_write: int, report_read: int, report: int) -> None:
-    """The worker: import the figures' code, wait for a folder, draw it, report, end here."""
-    status = 1
-    try:
-        _close(command_write, report_read)  # the parent's ends
-        forked.become_child(parent)
-        signal.signal(signal.SIGTTOU, signal.SIG_IGN)
-        with contextlib.suppress(OSError):
-            os.setpgid(0, 0)
-        import coop_pin.plots  # noqa: F401  (the second that `draw` no longer waits for)
+def _serve(command: int, command_write: int, report_read: int, report: int) -> int:
+    """The worker (`coop_pin.forked.fork`): import, wait for a folder, draw it; exit status."""
+    _close(command_write, report_read)  # the parent's ends
+    signal.signal(signal.SIGTTOU, signal.SIG_IGN)
+    import coop_pin.plots  # noqa: F401  (the second that `draw` no longer waits for)
 
-        request = _read_all(command)
-        if request:  # else the parent closed the pipe without a folder: nothing to draw
-            outcome = _outcome(Path(json.loads(request)["folder"]), report)
-            forked.write_all(report, json.dumps(outcome).encode())
-        status = 0
-    finally:
-        os._exit(status)
+    request = forked.read_until_closed(command, math.inf)  # blocks until the parent writes
+    if request:  # else the parent closed the pipe without a folder: nothing to draw
+        outcome = _outcome(Path(json.loads(request)["folder"]), report)
+        forked.write_all(report, json.dumps(outcome).encode())
+    return 0
 
 
 def _outcome(folder: Path, report: int) -> dict[str, Any]:
@@ -225,14 +208,6 @@ def _outcome(folder: Path, report: int) -> dict[str, Any]:
     except BaseException as e:
         return {"error": forked.error_fields(e)}
     return {"drawn": [p.name for p in paths], "failed": {}}
-
-
-def _read_all(fd: int) -> bytes:
-    """Everything written to the pipe `fd` until it is closed (blocking)."""
-    chunks = []
-    while chunk := os.read(fd, 65536):
-        chunks.append(chunk)
-    return b"".join(chunks)
 
 
 __all__ = ["HANG_TIMEOUT", "FigureWorker"]

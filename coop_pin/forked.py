@@ -95,6 +95,48 @@ def signals_blocked() -> Iterator[None]:
             signal.raise_signal(came)
 
 
+def fork(child: Callable[[], int], group: bool = False) -> int | None:
+    """Fork; the child's pid here, None if the fork failed (no memory, no process left).
+
+    The child becomes one (`become_child`), runs `child()` and ends with `os._exit` of what it
+    returns (1 if it raises); `group`: in a process group of its own, which `end` kills whole.
+    `SIGNALS` are held back across the fork (`signals_blocked`): one that came meanwhile is
+    raised once the child is known, after it is ended here.
+    """
+    flush_standard_streams()  # nothing buffered is written twice
+    parent, pid = os.getpid(), 0
+    try:
+        with signals_blocked():
+            pid = os.fork()
+            if pid == 0:
+                _run_child(child, parent, group)
+            if group:
+                with contextlib.suppress(OSError):  # the child does it too: whichever is first
+                    os.setpgid(pid, pid)
+    except OSError:
+        if pid:  # (not the fork's: a signal handler's)
+            end(pid, group)
+            raise
+        return None
+    except BaseException:
+        if pid:
+            end(pid, group)
+        raise
+    return pid
+
+
+def _run_child(child: Callable[[], int], parent: int, group: bool) -> None:
+    status = 1
+    try:
+        become_child(parent)
+        if group:
+            with contextlib.suppress(OSError):
+                os.setpgid(0, 0)
+        status = child()
+    finally:
+        os._exit(status)
+
+
 def write_all(fd: int, data: bytes) -> None:
     """Write every byte of `data` to the pipe `fd` (a write may take only part)."""
     view = memoryview(data)

@@ -202,32 +202,33 @@ def run_experiment(
     """
     target = check_run_target(folder)  # a bad output path costs no computation
     with stop_on_signals() as signals, _figure_worker(plots) as worker:
-        summary = _run_and_write(experiment, target, Path(folder), worker, progress, signals)
+        summary = _run_and_write(experiment, target, Path(folder), plots, worker, progress, signals)
         signals.written, signals.summary = target, summary
     return summary
 
 
-def _figure_worker(plots: bool) -> contextlib.AbstractContextManager[FigureWorker | bool]:
+def _figure_worker(plots: bool) -> contextlib.AbstractContextManager[FigureWorker | None]:
     """The process that imports matplotlib during the run (`coop_pin.figure_worker`).
 
-    False when there is nothing to draw; a null context where it cannot be forked (the figures
-    are then drawn in this process).
+    None when there is nothing to draw, or where it cannot be forked (the figures are then
+    drawn in this process).
     """
     worker = FigureWorker.start() if plots else None
-    return worker if worker is not None else contextlib.nullcontext(plots)
+    return worker if worker is not None else contextlib.nullcontext()
 
 
 def _run_and_write(
     experiment: Experiment,
     target: Path,
     folder: Path,
-    plots: FigureWorker | bool,
+    plots: bool,
+    worker: FigureWorker | None,
     progress: Callable[[float], None] | None,
     signals: RunSignals,
 ) -> RunSummary:
     """The run and its folder, inside `stop_on_signals` (signals wait once the loop is over).
 
-    `plots`: False, True (draw here) or the worker that draws.
+    `worker` draws the figures, if there is one; else they are drawn here (if `plots`).
     """
     started = time.perf_counter()  # the wall time counts the plan: a run without one makes it
     plan = experiment.plan()  # a path out of reach fails here, before the run and its folder
@@ -256,7 +257,7 @@ def _run_and_write(
     }
     files = _RunFiles(run_id, result.arrays, meta, metrics, names if plots else [])
     try:
-        not_drawn = files.write(target, worker=plots if isinstance(plots, FigureWorker) else None)
+        not_drawn = files.write(target, worker=worker)
     except OutputWriteError as e:
         raise files.rescue(e, target) from None
     return RunSummary(folder, result.status, message, metrics, run_id, not_drawn)

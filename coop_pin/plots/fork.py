@@ -24,17 +24,7 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from ..forked import (
-    SIGNALS,
-    become_child,
-    can_fork,
-    child_error,
-    end,
-    error_fields,
-    flush_standard_streams,
-    read_until_closed,
-    write_all,
-)
+from ..forked import can_fork, child_error, end, error_fields, fork, read_until_closed, write_all
 from ..log.files import remove_temporaries, temporaries
 
 HANG_TIMEOUT = 60.0  # [s]: a child this much slower than the parent's half is taken as hung
@@ -59,23 +49,20 @@ def draw_forked(
     that fails (no memory, no process left) draws every figure here.
     """
     theirs = list(names[1::2])
-    flush_standard_streams()
     before = temporaries(folder, theirs, dir_fd)
-    parent = os.getpid()
     read_end, write_end = os.pipe()
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
     try:
-        pid = os.fork()
-    except OSError:
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        pid = fork(lambda: _child(theirs, draw, read_end, write_end))
+    except BaseException:  # a signal during the fork: the child is ended already
         os.close(read_end)
         os.close(write_end)
-        return _draw_all(names, draw)
-    if pid == 0:
-        _child(theirs, draw, parent, read_end, write_end)
+        remove_temporaries(folder, theirs, before, dir_fd)
+        raise
     os.close(write_end)
+    if pid is None:  # no fork: every figure here
+        os.close(read_end)
+        return _draw_all(names, draw)
     try:
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a pending signal is acted on here
         start = time.monotonic()
         failed = _draw_all(names[0::2], draw)
         patience = HANG_TIMEOUT + 2.0 * (time.monotonic() - start)
@@ -103,16 +90,12 @@ def _draw_all(names: Sequence[str], draw: Draw) -> dict[str, str]:
     return {name: why for name in names if (why := draw(name)) is not None}
 
 
-def _child(names: Sequence[str], draw: Draw, parent: int, read_end: int, report: int) -> None:
-    """The forked process: draw `names`, report, and end here whatever happens."""
-    status = 1
+def _child(names: Sequence[str], draw: Draw, read_end: int, report: int) -> int:
+    """The forked process (`coop_pin.forked.fork`): draw `names` and report; its exit status."""
+    os.close(read_end)
     try:
-        become_child(parent)
-        os.close(read_end)
-        try:
-            message, status = json.dumps({"failed": _draw_all(names, draw)}).encode(), 0
-        except BaseException as e:
-            message = json.dumps({"error": error_fields(e)}).encode()
-        write_all(report, message)
-    finally:
-        os._exit(status)
+        message, status = json.dumps({"failed": _draw_all(names, draw)}).encode(), 0
+    except BaseException as e:
+        message, status = json.dumps({"error": error_fields(e)}).encode(), 1
+    write_all(report, message)
+    return status

@@ -1,13 +1,13 @@
 """Margins fixed in inches, checked once the figure is drawn; a tight layout only where they fail.
 
 matplotlib's `tight_layout` measures every label by laying the whole figure out once more before
-it is drawn: for a run's figures it cost 40 % of the drawing (1.3 of 3.5 s on one core, the
-paper run's ten figures). Fixed margins cost nothing, and nearly always fit, since the labels of
-a run's figures are short. Whether they fit is known from the drawing itself: `png` draws the
-figure, then asks each axes for the box of everything it drew (its tick labels, axis labels,
-title, legend), which the drawing has measured already. If a box leaves the figure, or two axes'
-boxes overlap (a long tick label reaching the next plot), the figure is laid out tight and drawn
-again: a figure is never written with a label cut off.
+it is drawn (`python benchmarks/figures.py` times a run's figures both ways). Fixed margins cost
+nothing, and nearly always fit, since the labels of a run's figures are short. Whether they fit
+is known from the drawing itself: `png` draws the figure, then asks each axes for the box of
+everything it drew (its tick labels, axis labels, title, legend), which the drawing has measured
+already. If a box leaves the figure, or two axes' boxes overlap (a long tick label reaching the
+next plot), the figure is laid out tight and drawn again: a figure is never written with a label
+cut off.
 """
 
 from __future__ import annotations
