@@ -1,0 +1,422 @@
+"""The stability margin of the sampled loop: the one-sample map's eigenvalues (theory §8).
+
+A sampled run maps the state of sample k to that of sample k + 1:
+
+    x_k = (plant position and velocity on the constraint manifold, the torques held since
+           k - 1, and per robot the observer's qh, ph, the force integral DF, the estimate
+           theta_hat and the adaptation's carry of (47))
+    x_{k+1} = F_k(x_k): the sensors read (the wrench under the held torque), each robot's law
+           computes its torque from its own reading, the plant integrates it for one period.
+
+`sampled_margin` differentiates F_k by central differences about the desired motion at a few
+instants (the robots on their desired joint paths, the observer matched, DF = 0 and the estimate
+at the true parameters: the point the law drives the loop to) and takes the eigenvalues of the
+Jacobian A_k. A mode with |eigenvalue| > 1 grows by that factor every period: the loop cannot
+hold it, whatever the initial error. The modes are attributed to a robot and a part of the loop
+(motion, held torque, observer, force integral, adaptation) by their participation factors
+|v_i w_i| (right and left eigenvectors), which do not depend on the states' units.
+
+The estimate theta_hat (p per robot) reaches the rest of the loop only through the torque's
+Y theta_hat (22), with Y frozen at the instant: the map is written in eta = Y theta_hat (n per
+robot), which leaves out exactly the p - n directions no signal excites at that instant (their
+eigenvalue is 1: neither stable nor unstable). Adaptation is therefore included, not frozen.
+
+A frozen-time analysis of a time-varying loop: a mode that grows slower than the motion changes
+the linearization does not make a run diverge (the paper scene's force integrals sit within
+0.1 1/s of neutral, either side). A mode is called unstable when it grows faster than
+`RATE_LIMIT`; theory §8 shows the margin against runs on gain grids.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from .blas import one_blas_thread
+from .control.decentralized import DecentralizedController
+from .control.sampled import SampledLaw, SampleTerms
+from .desired.motion import initial_state
+from .desired.signals import DesiredSignals
+from .interfaces import RobotDesired
+from .plant.dynamics import ClosedChainDynamics
+from .plant.plant import Plant, PlantConfig
+from .scene import Scene
+
+if TYPE_CHECKING:
+    from .experiment import Experiment
+
+RATE_LIMIT = 1.0  # [1/s]: a mode growing faster than this is one the loop cannot hold
+PARTS = ("motion", "held torque", "observer", "force integral", "adaptation")
+_STEP = 1e-6  # central-difference step in the state's units (1e-7 meets the solver's tolerance)
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One eigenvalue of the one-sample map and where it lives.
+
+    Attributes:
+        eigenvalue: The eigenvalue (per control period).
+        robot: The robot whose states take the largest share of the mode.
+        part: The part of the loop that takes the largest share (`PARTS`).
+        time: The instant of the motion it was found at [s].
+    """
+
+    eigenvalue: complex
+    robot: str
+    part: str
+    time: float
+
+    @property
+    def radius(self) -> float:
+        """|eigenvalue|: the factor the mode is multiplied by each period."""
+        return abs(self.eigenvalue)
+
+    def rate(self, period: float) -> float:
+        """The mode's growth rate ln|eigenvalue| / T [1/s] (negative: it decays)."""
+        return float(np.log(max(self.radius, 1e-300)) / period)
+
+
+@dataclass(frozen=True)
+class RobotMargin:
+    """The slowest (or fastest-growing) mode a robot's states take part in most.
+
+    Attributes:
+        robot: The robot's name.
+        mode: Its mode of largest |eigenvalue|.
+        margin: 1 - |eigenvalue| (negative: the loop diverges through this robot).
+    """
+
+    robot: str
+    mode: Mode
+    margin: float
+    period: float
+
+    @property
+    def stable(self) -> bool:
+        """Whether this robot's modes all decay."""
+        return self.mode.rate(self.period) <= RATE_LIMIT
+
+
+@dataclass(frozen=True)
+class StabilityMargin:
+    """The margin of a scene's sampled loop at its gains and control period.
+
+    Attributes:
+        robots: Per robot, its worst mode.
+        control_period: T [s].
+        times: The instants of the motion the map was linearized at [s].
+    """
+
+    robots: tuple[RobotMargin, ...]
+    control_period: float
+    times: tuple[float, ...]
+
+    @property
+    def stable(self) -> bool:
+        """Whether every mode decays at every instant."""
+        return all(r.stable for r in self.robots)
+
+    @property
+    def worst(self) -> RobotMargin:
+        """The robot with the smallest margin."""
+        return min(self.robots, key=lambda r: r.margin)
+
+    def lines(self) -> list[str]:
+        """One line per robot: spectral radius, growth rate, the part that limits it."""
+        out = []
+        for r in self.robots:
+            mode, T = r.mode, self.control_period
+            verdict = "stable" if r.stable else "UNSTABLE"
+            out.append(
+                f"{r.robot}: spectral radius {mode.radius:.6f} per {1e3 * T:g} ms "
+                f"(rate {mode.rate(T):+.3g} 1/s, margin {r.margin:+.2e}): {verdict}; "
+                f"limited by its {mode.part} at t = {mode.time:g} s"
+            )
+        return out
+
+
+@dataclass
+class _Robot:
+    """One robot's law and its nominal state at the linearization point."""
+
+    name: str
+    law: SampledLaw
+    rows: slice | list[int]
+    n: int
+    o: int
+    p: int
+    theta: np.ndarray
+    desired: RobotDesired | None = None
+    previous: SampleTerms | None = None
+
+
+class _OneSampleMap:
+    """F_k of the sampled loop about the desired motion at one instant (module docstring).
+
+    x = [plant position and velocity (2m, on the constraint manifold), the held torques,
+    per robot qh, ph, DF, eta = Y theta_hat, carry]. eta and the carry reach the next state only
+    through the torque (22) and (47), both linear: their columns are built from Y and the
+    plant's response to a torque, G = d(q, v)+/d tau; the rest by central differences of whole
+    samples.
+    """
+
+    def __init__(self, scene: Scene, plant: Plant, robots: list[_Robot], substeps: int) -> None:
+        self.scene, self.plant, self.robots, self.substeps = scene, plant, robots, substeps
+        self.model = plant.model
+        self.torque_size = plant.robot_slices[-1].stop
+        self.splits = np.cumsum([r.n for r in robots])[:-1]
+
+    def linearize_at(
+        self, q0: np.ndarray, v0: np.ndarray, t: float, desired: Sequence[RobotDesired]
+    ) -> np.ndarray:
+        """The Jacobian of F at the nominal state of instant t (columns: state directions)."""
+        self.q0, self.v0, self.t = q0, v0, t
+        self.basis = _constraint_tangent(self.plant, q0, v0)
+        self.solve = np.linalg.pinv(self.basis)
+        for robot, d in zip(self.robots, desired, strict=True):
+            robot.desired, robot.previous = d, None
+        self.tau0 = np.zeros(self.torque_size)
+        self.controller0 = [
+            (q0[s].copy(), v0[s].copy(), np.zeros(r.o), r.theta.copy(), np.zeros(r.n))
+            for r, s in zip(self.robots, self.plant.robot_slices, strict=True)
+        ]
+        for _ in range(3):  # the torque held from the sample before: the law's own
+            self.tau0 = self._evaluate(np.zeros(self.fast_size))[2]
+        for robot, terms in zip(self.robots, self._terms, strict=True):
+            robot.previous = terms  # the previous sample's Y and carry (47)
+        self.controller0 = [
+            c[:4] + (t.carry,) for c, t in zip(self.controller0, self._terms, strict=True)
+        ]
+        reference = self._evaluate(np.zeros(self.fast_size))
+        self.Y = [terms.Y for terms in self._terms]  # frozen at this instant
+        fast = [
+            self._difference(lambda h, j=j: self._evaluate(_unit(self.fast_size, j, h)), reference)
+            for j in range(self.fast_size)
+        ]
+        plant_response = np.column_stack([
+            self._difference(lambda h, j=j: self._evaluate(
+                np.zeros(self.fast_size), _unit(self.torque_size, j, h)), reference
+            )[: 2 * self.basis.shape[1]]
+            for j in range(self.torque_size)
+        ])  # fmt: skip
+        slow = self._adaptation_columns(plant_response)
+        return self._assemble(np.column_stack(fast), slow)
+
+    @property
+    def fast_size(self) -> int:
+        """Entries of x differentiated numerically: plant, held torques, qh, ph, DF."""
+        return 2 * self.basis.shape[1] + self.torque_size + sum(2 * r.n + r.o for r in self.robots)
+
+    def layout(self) -> list[tuple[str, str]]:
+        """(robot, part) of each entry of x, in `_assemble`'s order ("": the plant's motion)."""
+        m = self.basis.shape[1]
+        out = [("", "motion")] * (2 * m)
+        out += [(r.name, "held torque") for r in self.robots for _ in range(r.n)]
+        for r in self.robots:
+            out += [(r.name, "observer")] * (2 * r.n) + [(r.name, "force integral")] * r.o
+        for r in self.robots:
+            out += [(r.name, "adaptation")] * (2 * r.n)
+        return out
+
+    def _evaluate(self, x: np.ndarray, extra_torque: np.ndarray | None = None):
+        """F(x0 + x) with the estimates at theirs: plant state, torques, controller states."""
+        m, plant = self.basis.shape[1], self.plant
+        q = pin.integrate(self.model, self.q0, self.basis @ x[:m])
+        v = self.v0 + self.basis @ x[m : 2 * m]
+        offset = 2 * m + self.torque_size
+        plant.set_state(q, v, self.t)
+        plant.set_torques(np.split(self.tau0 + x[2 * m : offset], self.splits))
+        readings = plant.measure()
+        taus, states, terms = [], [], []
+        for robot, reading, nominal in zip(self.robots, readings, self.controller0, strict=True):
+            n, o = robot.n, robot.o
+            parts = np.split(x[offset : offset + 2 * n + o], [n, 2 * n])
+            qh, ph, DF = (a + b for a, b in zip(nominal[:3], parts, strict=True))
+            offset += 2 * n + o
+            law, theta, carry = robot.law, nominal[3], nominal[4]
+            law.previous = robot.previous._replace(carry=carry) if robot.previous else None
+            # the estimate returned is the one (47) moved with the previous sample's Y and carry
+            assert robot.desired is not None, "linearize_at sets each robot's desired signals"
+            tau, theta1, (qh1, ph1, DF1), sample = law.step(
+                reading.q, reading.wrench_in_world[robot.rows], robot.desired, (qh, ph, DF, theta)
+            )
+            taus.append(tau)
+            states.append((qh1, ph1, DF1, theta1, sample.carry))
+            terms.append(sample)
+        self._terms = terms
+        commanded = np.concatenate(taus)
+        if extra_torque is not None:
+            commanded = commanded + extra_torque
+        plant.set_torques(np.split(commanded, self.splits))
+        plant.advance(self.substeps)
+        return plant.q.copy(), plant.v.copy(), commanded, states
+
+    def _difference(self, evaluate, reference) -> np.ndarray:
+        """(F(+h) - F(-h)) / 2h of one direction, in x's coordinates."""
+        plus, minus = evaluate(_STEP), evaluate(-_STEP)
+        return (self._pack(plus, reference) - self._pack(minus, reference)) / (2 * _STEP)
+
+    def _pack(self, result, reference) -> np.ndarray:
+        """The state difference of `result` from `reference`: [plant, torques, fast, slow]."""
+        q1, v1, tau, states = result
+        fast = [
+            self.solve @ pin.difference(self.model, reference[0], q1),
+            self.solve @ (v1 - reference[1]),
+            tau - reference[2],
+        ]
+        slow: list[np.ndarray] = []
+        for own, nominal, Y in zip(states, reference[3], self.Y, strict=True):
+            fast.extend(a - b for a, b in zip(own[:3], nominal[:3], strict=True))
+            slow.extend([Y @ (own[3] - nominal[3]), own[4] - nominal[4]])
+        return np.concatenate(fast + slow)
+
+    def _adaptation_columns(self, plant_response: np.ndarray) -> np.ndarray:
+        """Columns of eta = Y theta_hat and of the carry: through the torque (22) and (47)."""
+        m2, size = 2 * self.basis.shape[1], self.fast_size
+        columns, start, slot = [], 0, size
+        for robot, Y in zip(self.robots, self.Y, strict=True):
+            joints = slice(start, start + robot.n)
+            previous, law = robot.previous, robot.law
+            # (47): theta_hat moves by -Gamma Y_prev' (sigma part + carry); eta by Y times that
+            carry_to_eta = (
+                -Y @ law.Gamma @ previous.Y.T
+                if previous is not None and law.adapts
+                else np.zeros((robot.n, robot.n))
+            )
+            for d_eta in np.hstack([np.eye(robot.n), carry_to_eta]).T:
+                d_tau = np.zeros(self.torque_size)
+                d_tau[joints] = d_eta
+                column = np.zeros(size + 2 * sum(r.n for r in self.robots))
+                column[:m2] = plant_response @ d_tau
+                column[m2 : m2 + self.torque_size] = d_tau
+                column[slot : slot + robot.n] = d_eta
+                columns.append(column)
+            start += robot.n
+            slot += 2 * robot.n
+        return np.column_stack(columns)
+
+    def _assemble(self, fast: np.ndarray, slow: np.ndarray) -> np.ndarray:
+        """The whole Jacobian from its numerical and its linear columns."""
+        return np.hstack([fast, slow])
+
+
+def _unit(size: int, j: int, value: float) -> np.ndarray:
+    """Value times the j-th unit vector of `size` entries."""
+    e = np.zeros(size)
+    e[j] = value
+    return e
+
+
+def _constraint_tangent(plant: Plant, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """An orthonormal basis of the velocities that keep every grasp closed at q (nv x m)."""
+    dynamics = plant.dynamics
+    assert isinstance(dynamics, ClosedChainDynamics), "Mode A's closed chain only"
+    model, data = plant.model, dynamics.data
+    pin.constraintDynamics(
+        model, data, q, v, np.zeros(model.nv), dynamics.constraint_models,
+        dynamics.constraint_datas, dynamics.settings,
+    )  # fmt: skip
+    jacobian = pin.getConstraintsJacobian(
+        model, data, dynamics.constraint_models, dynamics.constraint_datas
+    )
+    _, singular, rows = np.linalg.svd(jacobian)
+    rank = int(np.sum(singular > 1e-9 * singular[0]))
+    return rows[rank:].T.copy()
+
+
+def _robots(scene: Scene, controllers: Sequence[DecentralizedController]) -> list[_Robot]:
+    """Each robot's law rebuilt from its controller's model, gains and period (no shared state)."""
+    from .control.belief import true_parameters
+
+    robots = []
+    for i, c in enumerate(controllers):
+        law = SampledLaw(c.model, c.frame, c.axes, c.gains, c.regressor, c.dt)
+        theta = true_parameters(scene, i, c.regressor)
+        robots.append(
+            _Robot(c.name, law, law.rows, c.robot.nq, len(c.axes), c.regressor.size, theta)
+        )
+    return robots
+
+
+def _modes(A: np.ndarray, layout: list[tuple[str, str]], t: float) -> list[Mode]:
+    """The modes of A, each with its robot and part (the largest participation)."""
+    values, right = np.linalg.eig(A)
+    left = np.linalg.inv(right)
+    participation = np.abs(right * left.T)  # [state, mode]
+    robots = sorted({r for r, _ in layout if r})
+    of_robot = np.array([[owner == r for owner, _ in layout] for r in robots], dtype=float)
+    of_part = np.array([[part == p for _, part in layout] for p in PARTS], dtype=float)
+    by_robot, by_part = of_robot @ participation, of_part @ participation
+    return [
+        Mode(complex(value), robots[int(np.argmax(by_robot[:, i]))],
+             PARTS[int(np.argmax(by_part[:, i]))], t)
+        for i, value in enumerate(values)
+    ]  # fmt: skip
+
+
+@one_blas_thread()
+def sampled_margin(
+    scene: Scene,
+    controllers: Sequence[DecentralizedController],
+    desired: DesiredSignals,
+    plant_config: PlantConfig,
+    times: Sequence[float],
+    walk: Sequence[float] = (),
+) -> StabilityMargin:
+    """The loop's modes at `times` of the desired motion, and per robot the worst.
+
+    Args:
+        scene: The built scene.
+        controllers: The paper's law per robot (their models, gains, regressors, period).
+        desired: The scene's desired signals.
+        plant_config: The plant's settings (step, integrator, limits); its sensors are ideal
+            here (noise is no part of the map).
+        times: Instants to linearize at [s], increasing.
+        walk: Instants the desired signals are evaluated at first, in order (their inverse
+            kinematics is warm-started along the path).
+    """
+    from dataclasses import replace
+
+    from .plant.sensors import SensorConfig
+
+    config = replace(plant_config, sensors=SensorConfig())
+    plant = Plant(scene, config)
+    robots = _robots(scene, controllers)
+    period = controllers[0].dt
+    substeps = max(1, int(round(period / config.dt)))
+    one_sample = _OneSampleMap(scene, plant, robots, substeps)
+    modes: list[Mode] = []
+    pending = sorted(walk)
+    for t in times:
+        while pending and pending[0] < t:
+            desired(pending.pop(0))
+        q0, v0 = initial_state(scene, desired, matched=True, t0=t)
+        A = one_sample.linearize_at(q0, v0, t, desired(t))
+        modes.extend(_modes(A, one_sample.layout(), t))
+    worst = []
+    for r in robots:
+        own = [m for m in modes if m.robot == r.name] or modes
+        mode = max(own, key=lambda m: m.radius)
+        worst.append(RobotMargin(r.name, mode, 1.0 - mode.radius, period))
+    return StabilityMargin(tuple(worst), period, tuple(times))
+
+
+def experiment_margin(experiment: Experiment, spacing: float = 0.2) -> StabilityMargin:
+    """`sampled_margin` of an experiment's scene, controllers and plant along its motion.
+
+    Linearizes every `spacing` seconds of the motion (one period of a periodic one, the whole
+    of a waypoint motion; after it the robots hold its last pose), with desired signals of its
+    own (the experiment's stay as they are).
+    """
+    from .desired.motion import desired_signals, motion_duration
+
+    config = experiment.config
+    desired = desired_signals(experiment.scene, config.internal_force, config.literal_forces)
+    end = motion_duration(experiment.scene)
+    times = np.linspace(0.0, end, max(2, int(round(end / spacing)) + 1)).tolist()
+    walk = np.linspace(0.0, end, max(2, int(round(end / 0.05)) + 1)).tolist()
+    return sampled_margin(experiment.scene, experiment.laws(), desired, config.plant, times, walk)
