@@ -16,10 +16,10 @@ from .scene.summary import describe_scene
 from .urdf_second_parser import second_parser_lines
 
 if TYPE_CHECKING:
-    from .experiment import Experiment
+    from .experiment import Experiment, ExperimentConfig
 
 
-def check_scene(spec: SceneSpec) -> str:
+def check_scene(spec: SceneSpec, config: ExperimentConfig | None = None) -> str:
     """A report of the scene's checks; raises the package's errors on the first failure.
 
     Every scene: the models and their meshes load (a run loads no mesh; the playback does) and
@@ -27,8 +27,10 @@ def check_scene(spec: SceneSpec) -> str:
     a `[motion]` also: its desired path stays reachable and non-singular (one period of the
     paper's motion, or up to the last waypoint), the desired forces move the object as its
     dynamics ask, and the sufficient conditions (35)-(37) are evaluated for its gains along
-    that path. The URDF files are read by a second parser too (yourdfpy), which reports what it
-    finds without failing the check (`urdf_second_parser`).
+    that path, and the sampled loop's stability margin at its gains (`coop_pin.margin`: raises
+    `UnstableGains` when a mode grows). `config` carries the run's settings (`--set`). The
+    URDF files are read by a second parser too (yourdfpy), which reports what it finds without
+    failing the check (`urdf_second_parser`).
     """
     scene = build_scene(spec)
     lines = [describe_scene(scene)]
@@ -50,7 +52,7 @@ def check_scene(spec: SceneSpec) -> str:
         lines.append("  grasps close at the object's initial pose: ok")
         lines.extend(_posture_lines(scene, postures))
         return "\n".join(lines)
-    lines.extend(_motion_checks(scene))
+    lines.extend(_motion_checks(scene, config))
     return "\n".join(lines)
 
 
@@ -67,12 +69,13 @@ def _posture_lines(scene: Scene, postures: Sequence[PostureChoice]) -> list[str]
     return lines
 
 
-def _motion_checks(scene: Scene) -> list[str]:
+def _motion_checks(scene: Scene, config: ExperimentConfig | None) -> list[str]:
     from .control.conditions import check_conditions
     from .desired.motion import motion_duration
     from .experiment import ExperimentConfig, scene_experiment
+    from .margin import check_margin
 
-    experiment = scene_experiment(scene, ExperimentConfig(duration=0.1))
+    experiment = scene_experiment(scene, config or ExperimentConfig(duration=0.1))
     lines = ["  grasps close on the desired path at t = 0: ok"]
     lines.extend(_posture_lines(scene, experiment.desired.start_postures()))
     end = motion_duration(scene)
@@ -87,11 +90,19 @@ def _motion_checks(scene: Scene) -> list[str]:
             controller.model, controller.frame, controller.axes, controller.gains,
             configurations, x_max=0.1, v_r=3.0, a_max=3.0, b_max=3.0,
         )  # fmt: skip
-        verdict = (
-            "hold" if report.holds else "do not hold (sufficient only; the run may still converge)"
+        verdict = "hold" if report.holds else "do not hold"
+        lines.append(
+            f"  {controller.robot.name}: the paper's sufficient conditions (35)-(37) {verdict} "
+            "(sufficient for its proof, not a verdict on the run: the margin below is)"
         )
-        lines.append(f"  {controller.robot.name}: sufficient conditions (35)-(37) {verdict}")
         lines.append(str(report))
+    if len(experiment.laws()) == len(experiment.controllers) and experiment.config.mode == "A":
+        margin = check_margin(experiment)  # raises UnstableGains, naming a gain that holds
+        lines.append(
+            f"  sampled-loop margin (one-sample map linearized every 0.2 s of the motion, "
+            f"T = {1e3 * margin.control_period:g} ms): ok"
+        )
+        lines.extend(f"    {line}" for line in margin.lines())
     return lines
 
 

@@ -305,8 +305,10 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 def _cmd_check(args: argparse.Namespace) -> int:
     from .checks import check_scene
+    from .experiment import ExperimentConfig
 
-    print(check_scene(_spec(args.scene)))
+    config = _with_sets(ExperimentConfig(duration=0.1), args.set)
+    print(check_scene(_spec(args.scene), config))
     return 0
 
 
@@ -587,6 +589,7 @@ def _parser() -> argparse.ArgumentParser:
     plot.set_defaults(run=_cmd_plot)
     check = sub.add_parser("check", help="load a scene, check reachability and gain conditions")
     check.add_argument("scene", help="built-in name or TOML path")
+    check.add_argument("--set", action="append", metavar="NAME=VALUE", help=_SET_HELP)
     check.set_defaults(run=_cmd_check)
     sweep = sub.add_parser("sweep", help="run a scene over a grid or random samples; one table")
     sweep.add_argument("scene", help="built-in name or TOML path")

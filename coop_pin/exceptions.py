@@ -385,6 +385,14 @@ class PlantNotReset(CoopPinError, RuntimeError):
         )
 
 
+class UnstableGains(CoopPinError, ValueError):
+    """The sampled loop cannot hold a scene's gains: a mode of its one-sample map grows.
+
+    The message names the robot, the mode's spectral radius and growth rate, the part of the
+    loop it lives in, and a gain with a value whose margin holds (`coop_pin.margin`).
+    """
+
+
 class ControllerError(CoopPinError, ValueError):
     """A controller was called against its contract (see `coop_pin.interfaces`)."""
 

@@ -41,6 +41,7 @@ from .control.decentralized import DecentralizedController
 from .control.sampled import SampledLaw, SampleTerms
 from .desired.motion import initial_state
 from .desired.signals import DesiredSignals
+from .exceptions import UnstableGains
 from .interfaces import RobotDesired
 from .plant.dynamics import ClosedChainDynamics
 from .plant.plant import Plant, PlantConfig
@@ -420,3 +421,70 @@ def experiment_margin(experiment: Experiment, spacing: float = 0.2) -> Stability
     times = np.linspace(0.0, end, max(2, int(round(end / spacing)) + 1)).tolist()
     walk = np.linspace(0.0, end, max(2, int(round(end / 0.05)) + 1)).tolist()
     return sampled_margin(experiment.scene, experiment.laws(), desired, config.plant, times, walk)
+
+
+# the gains tried, in order, for a mode of each part: (name, factor on the robot's value)
+_REMEDIES: dict[str, tuple[tuple[str, float], ...]] = {
+    "observer": (("ell", 10.0), ("ell", 3.0), ("ell", 1 / 3)),
+    "adaptation": (("Gamma_scale", 0.3), ("Gamma_scale", 0.1), ("ell", 3.0)),
+    "motion": (("ell", 3.0), ("K_scale", 0.3), ("Gamma_scale", 0.3)),
+    "held torque": (("K_scale", 0.3), ("ell", 3.0), ("Gamma_scale", 0.3)),
+    "force integral": (("k_f", 0.3), ("K_scale", 0.3), ("Gamma_scale", 0.3)),
+}
+
+
+def _gain_value(experiment: Experiment, robot: str, name: str) -> float:
+    """A robot's current value of `name` (the multipliers are 1 unless overridden)."""
+    law = next(c for c in experiment.laws() if c.name == robot)
+    if name in ("ell", "k_f"):
+        return float(getattr(law.gains, name))
+    given = experiment.config.gains
+    return float(given.get(f"{robot}.{name}", given.get(name, 1.0)))
+
+
+def remedy(
+    experiment: Experiment, margin: StabilityMargin
+) -> tuple[str, float, StabilityMargin] | None:
+    """A gain of the worst robot and a value whose margin holds, or None.
+
+    Tries the remedies of the worst mode's part in turn (`_REMEDIES`), each a whole margin: for
+    that robot alone (`gains.ROBOT.NAME`) when it is the only unstable one, else for every robot.
+    """
+    worst = margin.worst
+    alone = sum(not r.stable for r in margin.robots) == 1
+    from dataclasses import replace
+
+    from .experiment import scene_experiment
+
+    for name, factor in _REMEDIES[worst.mode.part]:
+        value = float(f"{_gain_value(experiment, worst.robot, name) * factor:.3g}")
+        key = f"{worst.robot}.{name}" if alone else name
+        config = replace(experiment.config, gains=dict(experiment.config.gains) | {key: value})
+        trial = experiment_margin(scene_experiment(experiment.scene, config))
+        if trial.stable:
+            return f"gains.{key}", value, trial
+    return None
+
+
+def check_margin(experiment: Experiment) -> StabilityMargin:
+    """The margin of the experiment's loop; raises `UnstableGains` when a mode grows.
+
+    The error names the robot, its mode and a gain with a value that holds (`remedy`).
+    """
+    margin = experiment_margin(experiment)
+    if margin.stable:
+        return margin
+    worst = margin.worst
+    mode, period = worst.mode, margin.control_period
+    found = remedy(experiment, margin)
+    fix = (
+        f"set --set {found[0]}={found[1]:g} (its margin holds: growth "
+        f"{found[2].worst.mode.rate(period):+.2g} 1/s)"
+        if found
+        else "lower the gains of that part or the control period"
+    )
+    raise UnstableGains(
+        f"robot '{worst.robot}': the sampled loop cannot hold these gains (spectral radius "
+        f"{mode.radius:.5f} per {1e3 * period:g} ms: a mode of its {mode.part} grows at "
+        f"{mode.rate(period):.3g} 1/s at t = {mode.time:g} s); {fix}"
+    )
