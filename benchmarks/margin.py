@@ -1,0 +1,53 @@
+"""What the stability margin costs `coop-pin check`: the margin beside one second of the run.
+
+`python benchmarks/margin.py [--rounds N]`. Per scene, in this process: `experiment_margin`
+(the one-sample map linearized every 0.2 s of the motion, its eigenvalues) and, as the
+baseline measured in the same run, the sampled loop of one simulated second of the same
+experiment (`Experiment.run` with its plan made first, not timed). Medians over the rounds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from coop_pin.experiment import ExperimentConfig, scene_experiment
+from coop_pin.margin import experiment_margin
+from coop_pin.scene import build_scene, builtin_scene
+
+SCENES = ("paper", "panda_pair")
+
+
+def _timed(call) -> float:
+    start = time.perf_counter()
+    call()
+    return time.perf_counter() - start
+
+
+def margin_times(scene_name: str, rounds: int) -> tuple[float, float, int]:
+    """Median seconds of the margin and of 1 s of loop, and the margin's instants."""
+    scene = build_scene(builtin_scene(scene_name))
+    margins, loops = [], []
+    for _ in range(rounds):
+        experiment = scene_experiment(scene, ExperimentConfig(duration=1.0))
+        margins.append(_timed(lambda e=experiment: experiment_margin(e)))
+        plan = experiment.plan()
+        loops.append(_timed(lambda e=experiment, p=plan: e.run(plan=p)))
+    margin = experiment_margin(scene_experiment(scene, ExperimentConfig(duration=1.0)))
+    return statistics.median(margins), statistics.median(loops), len(margin.times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=5)
+    args = parser.parse_args()
+    print("| scene | margin [s] | instants | 1 s of loop [s] | margin / 1 s of loop |")
+    print("|---|---|---|---|---|")
+    for name in SCENES:
+        margin, loop, instants = margin_times(name, args.rounds)
+        print(f"| {name} | {margin:.3f} | {instants} | {loop:.3f} | {margin / loop:.2f} |")
+
+
+if __name__ == "__main__":
+    main()
