@@ -60,6 +60,16 @@ def _after(t: np.ndarray, values: np.ndarray, start: float) -> float:
     return float(np.max(values[mask])) if mask.any() else float("nan")
 
 
+def _late(t: np.ndarray, values: np.ndarray, window: float) -> float:
+    """The largest value over the last `window` [s] of the log (NaN for an empty log)."""
+    return _after(t, values, float(t[-1]) - window) if t.size else float("nan")
+
+
+def _whole(values: np.ndarray) -> float:
+    """The largest value over the whole log (NaN for an empty log, or where one is NaN)."""
+    return float(np.max(values)) if values.size else float("nan")
+
+
 def _law_metrics(arrays: Mapping[str, np.ndarray], name: str) -> dict[str, Any]:
     """s, r, V and theta_hat of the paper's law, when the log has them."""
     out: dict[str, Any] = {}
@@ -112,8 +122,13 @@ def compute_metrics(
     settle_time: float = 4.0,
     effort_limits: Mapping[str, np.ndarray] | None = None,
     joints: Mapping[str, Sequence[str]] | None = None,
+    window: float = 1.0,
 ) -> dict[str, Any]:
-    """Final and after-`settle_time` errors of the object and of each robot; torque RMS.
+    """Final, late and after-`settle_time` [s] errors of the object and of each robot; torque RMS.
+
+    The object's position [m] and orientation [rad] errors: the final one, the largest over
+    the last `window` [s] (`..._late`, what `coop_pin.verdict.tracking_verdict` judges), the
+    largest after `settle_time` and the largest over the whole run (`..._max`).
 
     Also each robot's actuator saturation (`saturation_metrics`, with its `effort_limits` and
     `joints` names when given) and, at the top, `saturated`: whether any robot's torques were
@@ -126,6 +141,11 @@ def compute_metrics(
         "settle_time": settle_time,
         "object_position_error_final": float(position[-1]),
         "object_orientation_error_final": float(orientation[-1]),
+        "window": window,
+        "object_position_error_late": _late(t, position, window),
+        "object_orientation_error_late": _late(t, orientation, window),
+        "object_position_error_max": _whole(position),
+        "object_orientation_error_max": _whole(orientation),
         "object_position_error_max_after_settle": _after(t, position, settle_time),
         "object_orientation_error_max_after_settle": _after(t, orientation, settle_time),
         "constraint_residual_max": float(np.max(arrays["residual.position"])),

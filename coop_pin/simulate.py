@@ -8,8 +8,10 @@
   (identical to (47), theory §2.7). It needs coop-pin's Pinocchio plant.
 
 Both log the same arrays (see `coop_pin.log`); s, r and V are added from the log after the run
-(`coop_pin.metrics.add_law_signals`). A run that produces NaN or leaves the constraint
-stops, says when and which robot, and keeps its log; so do Ctrl-C (and, during
+(`coop_pin.metrics.add_law_signals`). A run that produces NaN or leaves the constraint (checked
+at every sample), or leaves its scene's physical range (`coop_pin.verdict.PhysicalRange`, checked
+on the logged block every `CHECK_EVERY` samples: torques commanded far beyond the limits, the
+object metres off) ends as "diverged", says what, where and when, and keeps its log; so do Ctrl-C (and, during
 `run_experiment`, SIGTERM and SIGHUP: `coop_pin.interrupts`) and an error of the package raised
 on the way (a desired path that leaves a workspace: status "failed").
 """
@@ -36,8 +38,8 @@ from .log import LogBuffer
 from .plant.dynamics import ClosedChainDynamics
 from .plant.integrators import LieGroupRK4
 from .plant.plant import Plant as PinocchioPlant
-
-DIVERGENCE_RESIDUAL = 1e-2  # [m]: a grasp this far open means the run has failed
+from .scene import Scene
+from .verdict import CHECK_EVERY, DIVERGENCE_RESIDUAL, PhysicalRange, first_beyond
 
 
 @dataclass(frozen=True)
@@ -203,6 +205,79 @@ def _check(
     return None
 
 
+class _RangeWatch:
+    """The logged samples against the scene's physical range, a block of `CHECK_EVERY` at a time.
+
+    It reads what the recorder logged (the commanded torques, the object's pose), which both
+    sampled loops write bit for bit, at the same samples: both give the same verdict.
+    """
+
+    def __init__(
+        self,
+        physical: PhysicalRange,
+        recorder: _Recorder,
+        names: Sequence[str],
+        desired_positions: Callable[[int, int, np.ndarray], np.ndarray],
+    ) -> None:
+        """`desired_positions(start, stop, t)`: the object's desired positions [m] of the rows."""
+        self.physical, self.recorder, self.names = physical, recorder, names
+        self.desired_positions = desired_positions
+        self.checked = 0  # the samples before this one are checked
+
+    def after(self, k: int, last: bool) -> str | None:
+        """After sample k: the divergence message of the block, when one is due; else None.
+
+        A block is due every `CHECK_EVERY` samples, and at the `last` one the loop makes.
+        """
+        if not last and (k + 1) % CHECK_EVERY:
+            return None
+        buffer = self.recorder.buffer
+        assert buffer is not None
+        start, stop = self.checked, buffer.count
+        self.checked = stop
+        t = buffer.block("t", start, stop)[:, 0]
+        taus = [buffer.block(f"{name}.tau", start, stop) for name in self.names]
+        error = None
+        if buffer.has("object.pose"):
+            position = buffer.block("object.pose", start, stop)[:, :3]
+            error = np.linalg.norm(position - self.desired_positions(start, stop, t), axis=1)
+        return first_beyond(self.physical, t, taus, error)
+
+
+def _watch(
+    plant: Plant,
+    physical: PhysicalRange | None,
+    recorder: _Recorder,
+    names: Sequence[str],
+    desired: DesiredSignals,
+    plan: DesiredTable | None,
+) -> _RangeWatch | None:
+    """The range check of a run: `physical`, else the plant's scene's (None: a plant without)."""
+    if physical is None:
+        scene = getattr(plant, "scene", None)
+        if not isinstance(scene, Scene):
+            return None
+        physical = PhysicalRange.of(scene)
+    if len(physical.robots) != len(names):
+        raise InvalidValue(
+            "physical", f"has {len(physical.robots)} robots; the run has {len(names)} controllers"
+        )
+    planar = desired.scene.planar
+    if plan is not None:
+        reference = plan.object_reference
+
+        def planned(start: int, stop: int, t: np.ndarray) -> np.ndarray:
+            return reference[start:stop, :3]
+
+        return _RangeWatch(physical, recorder, names, planned)
+
+    def evaluated(start: int, stop: int, t: np.ndarray) -> np.ndarray:
+        motions = (desired.object_motion(float(s)) for s in t)
+        return np.array([object_reference_at(planar, m)[:3] for m in motions]).reshape(-1, 3)
+
+    return _RangeWatch(physical, recorder, names, evaluated)
+
+
 Sample = tuple[
     float,
     Sequence[RobotMeasurement],
@@ -249,12 +324,14 @@ def _loop(
     progress: Callable[[float], None] | None,
     clock: Callable[[], float],
     guard: LoopGuard,
+    watch: _RangeWatch | None,
 ) -> tuple[str, str]:
     """The samples of `_drive`; `guard.stop` (a signal's number) ends it after a sample."""
     for k in range(samples):
         t, readings, truth, desireds, taus, values, applied = sample()
         squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
-        ended = _after_sample(k, samples, _check(t, names, taus, squares, truth), guard, clock)
+        problem = _check(t, names, taus, squares, truth)
+        ended = _after_sample(k, samples, problem, guard, clock, watch)
         if ended:
             return ended
         advance(taus)
@@ -264,9 +341,20 @@ def _loop(
 
 
 def _after_sample(
-    k: int, samples: int, problem: str | None, guard: LoopGuard, clock: Callable[[], float]
+    k: int,
+    samples: int,
+    problem: str | None,
+    guard: LoopGuard,
+    clock: Callable[[], float],
+    watch: _RangeWatch | None,
 ) -> tuple[str, str] | None:
-    """How a loop ends after sample k: diverged, completed or interrupted; None: it goes on."""
+    """How a loop ends after sample k: diverged, completed or interrupted; None: it goes on.
+
+    `problem` is the sample's own (`_check`); `watch` checks the range when a block is due (at
+    the last sample, or a stop's, too: a run that left the range before a signal diverged).
+    """
+    if not problem and watch is not None:
+        problem = watch.after(k, k == samples - 1 or guard.stop is not None)
     if problem:
         return "diverged", problem
     if k == samples - 1:
@@ -286,6 +374,7 @@ def simulate_sampled(
     progress: Callable[[float], None] | None = None,
     plan: DesiredTable | None = None,
     fused: bool | None = None,
+    physical: PhysicalRange | None = None,
 ) -> RunResult:
     """Sampled-data closed loop with zero-order hold, on any plant (see `coop_pin.interfaces`).
 
@@ -303,6 +392,8 @@ def simulate_sampled(
         fused: Run the loop with its glue inlined (`_FusedLoop`: coop-pin's own plant and
             compiled controllers, a plan, the observer): the same arithmetic in the same order,
             so the same log bit for bit. None (default) fuses where it can; False never.
+        physical: The range beyond which the run has diverged; None (default): the plant's
+            scene's (`PhysicalRange.of`), or none for a plant without a `scene`.
     """
     for key, value in (("duration", duration), ("control_period", control_period)):
         if not (math.isfinite(value) and value > 0):
@@ -319,6 +410,7 @@ def simulate_sampled(
     desired_at = plan.row if plan is not None else (lambda k: desired(float(times[k])))
     recorder = _Recorder(controllers, desired, samples)
     names = [c.name for c in controllers]
+    watch = _watch(plant, physical, recorder, names, desired, plan)
 
     def clock() -> float:
         return plant.t
@@ -333,7 +425,9 @@ def simulate_sampled(
                 applied=True,
             )
             status, message = _drive(
-                recorder, lambda guard: fused_loop.run(recorder, names, progress, guard), clock
+                recorder,
+                lambda guard: fused_loop.run(recorder, names, progress, guard, watch),
+                clock,
             )
             arrays = recorder.finish(
                 desired.scene.planar, plan.object_reference, times[: recorder.count]
@@ -377,7 +471,7 @@ def simulate_sampled(
         plant.advance(substeps)
 
     def samples_loop(guard: LoopGuard) -> tuple[str, str]:
-        return _loop(recorder, names, samples, sample, advance, progress, clock, guard)
+        return _loop(recorder, names, samples, sample, advance, progress, clock, guard, watch)
 
     status, message = _drive(recorder, samples_loop, clock)
     reference = plan.object_reference if plan is not None else None
@@ -438,6 +532,7 @@ class _FusedLoop:
         names: Sequence[str],
         progress: Callable[[float], None] | None,
         guard: LoopGuard,
+        watch: _RangeWatch | None,
     ) -> tuple[str, str]:
         """The samples (as `_loop` runs them); the plant and controllers end as the generic."""
         plant, dynamics = self.plant, self.plant.dynamics
@@ -496,7 +591,7 @@ class _FusedLoop:
                         residual_position, residual_velocity,
                     )  # fmt: skip
                     problem = _check(t, names, taus, squares, truth)
-                ended = _after_sample(k, samples, problem, guard, clock)
+                ended = _after_sample(k, samples, problem, guard, clock, watch)
                 if ended:
                     return ended
                 for _ in range(self.substeps):  # Plant.advance
@@ -619,17 +714,20 @@ def simulate_continuous(
     duration: float,
     log_period: float = 1e-3,
     progress: Callable[[float], None] | None = None,
+    physical: PhysicalRange | None = None,
 ) -> RunResult:
     """Continuous-time closed loop (RK4 at the plant step; logged every `log_period`).
 
     coop-pin's Pinocchio plant and the paper's controllers only: the torque is solved with the
-    accelerations (it is affine in the force the sensors read).
+    accelerations (it is affine in the force the sensors read). `physical`: as
+    `simulate_sampled`'s.
     """
     loop = _ContinuousLoop(plant, controllers, desired)
     substeps = max(1, int(round(log_period / plant.config.dt)))
     samples = int(round(duration / log_period)) + 1
     recorder = _Recorder(controllers, desired, samples)
     names = [c.name for c in controllers]
+    watch = _watch(plant, physical, recorder, names, desired, None)
     state = {"y": loop.pack()}
     rk4_step = LieGroupRK4()
     logged_times: list[float] = []
@@ -665,7 +763,7 @@ def simulate_continuous(
         return plant.t
 
     def samples_loop(guard: LoopGuard) -> tuple[str, str]:
-        return _loop(recorder, names, samples, sample, advance, progress, clock, guard)
+        return _loop(recorder, names, samples, sample, advance, progress, clock, guard, watch)
 
     status, message = _drive(recorder, samples_loop, clock)
     for i, c in enumerate(controllers):

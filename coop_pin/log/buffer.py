@@ -52,6 +52,21 @@ class LogBuffer:
         np.concatenate(parts, out=row)
         return float(row.dot(row))
 
+    def has(self, name: str) -> bool:
+        """Whether the table has the array `name`."""
+        return any(column[0] == name for column in self._columns)
+
+    def block(self, name: str, start: int, stop: int) -> np.ndarray:
+        """Rows start to stop (excluded) of array `name`, one row per sample (a view).
+
+        Raises:
+            KeyError: A name the table does not have.
+        """
+        for column, part, _ in self._columns:
+            if column == name:
+                return self._rows[start:stop, part]
+        raise KeyError(name)
+
     def arrays(self) -> dict[str, np.ndarray]:
         """The rows written so far, split into the named arrays."""
         n = self.count

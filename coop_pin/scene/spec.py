@@ -94,6 +94,28 @@ class UncertaintySpec:
 
 
 @dataclass(frozen=True)
+class TrackingSpec:
+    """When a run that ended tracks its motion (`coop_pin.verdict.tracking_verdict`).
+
+    A run that ends with its object's largest position or orientation error over its last
+    `window` above these tolerances is "completed, not converged" (status "not_converged");
+    a run shorter than `settle_time` is still in its transient and is not judged.
+
+    Attributes:
+        position: The largest object position error allowed over the last `window` [m].
+        orientation: The largest object orientation error allowed over it [rad].
+        window: The end of the run that is judged [s].
+        settle_time: The transient left out: the metrics' "after settle" errors start here, and
+            a shorter run is not judged [s].
+    """
+
+    position: float = 2e-3
+    orientation: float = 5e-3
+    window: float = 1.0
+    settle_time: float = 4.0
+
+
+@dataclass(frozen=True)
 class ObjectSpec:
     """The object held by the robots.
 
@@ -181,7 +203,7 @@ class SceneSpec:
     `gain_policy` names how the controllers' gains are chosen (`coop_pin.control.policies`):
     "inertia_scaled" (any robot) or "paper" (Section V's gains); `gains` overrides the policy's
     values for every robot (`RobotSpec.gains` for one); `uncertainty` is what the controllers
-    start without knowing.
+    start without knowing; `tracking` the tolerances a run that ends must meet to have converged.
     """
 
     name: str
@@ -194,6 +216,7 @@ class SceneSpec:
     gain_policy: str = "inertia_scaled"
     gains: Mapping[str, Any] = field(default_factory=dict)
     uncertainty: UncertaintySpec = field(default_factory=UncertaintySpec)
+    tracking: TrackingSpec = field(default_factory=TrackingSpec)
 
 
 def check_robot(robot: RobotSpec) -> None:
@@ -264,6 +287,14 @@ def check_uncertainty(uncertainty: UncertaintySpec) -> None:
     )
     validation.vector(uncertainty.object_offset, "object_offset", unit="m, m, rad")
     validation.number(uncertainty.redundant_offset, "redundant_offset", "rad")
+
+
+def check_tracking(tracking: TrackingSpec) -> None:
+    """Raise `InvalidValue` (key: the field) for a tracking tolerance that cannot be right."""
+    validation.bounded(tracking.position, "position", above=0.0, unit="m")
+    validation.bounded(tracking.orientation, "orientation", above=0.0, unit="rad")
+    validation.bounded(tracking.window, "window", above=0.0, unit="s")
+    validation.bounded(tracking.settle_time, "settle_time", at_least=0.0, unit="s")
 
 
 def check_object(obj: ObjectSpec) -> None:
@@ -384,6 +415,10 @@ def check_scene_values(spec: SceneSpec) -> None:
     validation.text(spec.gain_policy, "gain_policy")
     check_gains(spec.gains)
     check_uncertainty(spec.uncertainty)
+    try:
+        check_tracking(spec.tracking)
+    except InvalidValue as e:  # "position" alone would read as the object's
+        raise InvalidValue(f"tracking.{e.key}", e.problem) from None
 
 
 def _tuples(values: dict, keys: tuple[str, ...]) -> dict:
@@ -418,6 +453,7 @@ def spec_from_dict(data: dict) -> SceneSpec:
         gain_policy=data.get("gain_policy", "inertia_scaled"),
         gains=dict(data.get("gains", {})),
         uncertainty=UncertaintySpec(**_tuples(data.get("uncertainty", {}), ("object_offset",))),
+        tracking=TrackingSpec(**data.get("tracking", {})),
     )
 
 

@@ -45,6 +45,12 @@ Format (paths are relative to the file):
     object_offset = [0.03, -0.03, 0.05]  # planar object's start error [m, m, rad]
     redundant_offset = 0.05     # start error of each robot's last joint [rad]
 
+    [tracking]                  # optional: when a run that ends has converged
+    position = 0.002            # largest object position error over the last window [m]
+    orientation = 0.005         # largest object orientation error over it [rad]
+    window = 1.0                # the end of the run judged [s]
+    settle_time = 4.0           # a shorter run is not judged (its transient) [s]
+
     [motion]                    # optional: what `coop-pin run` makes the object do
     kind = "waypoints"          # minimum-jerk, at rest at each pose; or "spline", "file", "paper"
     times = [0.0, 2.0]          # [s]
@@ -92,12 +98,14 @@ from .spec import (
     ObjectSpec,
     RobotSpec,
     SceneSpec,
+    TrackingSpec,
     UncertaintySpec,
     check_grasp,
     check_motion,
     check_object,
     check_robot,
     check_scene_values,
+    check_tracking,
     check_uncertainty,
 )
 
@@ -202,6 +210,12 @@ _UNCERTAINTY = {
     "object_offset": (_numbers, False),
     "redundant_offset": (_number, False),
 }
+_TRACKING = {
+    "position": (_number, False),
+    "orientation": (_number, False),
+    "window": (_number, False),
+    "settle_time": (_number, False),
+}
 _GRASP = {
     "robot": (_str, True),
     "object_frame": (_str, False),
@@ -219,7 +233,7 @@ _MOTION = {
     "redundancy": (_str, False),
     "align_offsets": (_numbers, False),
 }
-_TABLES = {"object", "robots", "grasps", "motion", "gains", "uncertainty"}
+_TABLES = {"object", "robots", "grasps", "motion", "gains", "uncertainty", "tracking"}
 _TOML_KEYS = {"source": "urdf"}  # spec field -> its key in the file, where they differ
 
 
@@ -383,6 +397,7 @@ def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
         motion=_motion(path, data, lines, obj.root_joint, len(robots)),
         gains=_read_table(path, data.get("gains", {}), _GAINS, "gains", lines, "gains"),
         uncertainty=_uncertainty(path, data, lines),
+        tracking=_tracking(path, data, lines),
         **top,
     )
     with _at_line(path, "", lines):
@@ -452,6 +467,15 @@ def _uncertainty(path: Path, data: dict, lines: _Lines) -> UncertaintySpec:
     return uncertainty
 
 
+def _tracking(path: Path, data: dict, lines: _Lines) -> TrackingSpec:
+    """The `[tracking]` table (defaults: `TrackingSpec`'s)."""
+    fields = _read_table(path, data.get("tracking", {}), _TRACKING, "tracking", lines, "tracking")
+    tracking = TrackingSpec(**fields)
+    with _at_line(path, "tracking", lines, "tracking"):
+        check_tracking(tracking)
+    return tracking
+
+
 def _check_pose_file(path: Path, file: str, root_joint: str, line: int | None) -> None:
     """Read the motion's pose file once at load: its problems named with the scene's line."""
     try:
@@ -518,6 +542,7 @@ def scene_toml(spec: SceneSpec) -> str:
     lines = _toml_table("", top)
     lines += _toml_table("[gains]", spec.gains)
     lines += _toml_table("[uncertainty]", dataclasses.asdict(spec.uncertainty))
+    lines += _toml_table("[tracking]", dataclasses.asdict(spec.tracking))
     lines += _toml_table("[object]", dataclasses.asdict(spec.object))
     for robot in spec.robots:
         values = dataclasses.asdict(robot)
