@@ -124,6 +124,7 @@ def _experiment_for(args: argparse.Namespace):
 def _cmd_run(args: argparse.Namespace) -> int:
     from .log import check_run_target
     from .run import progress_printer, run_experiment
+    from .verdict import exit_code, status_line
 
     out = f"runs/{Path(args.scene).stem}" if args.out is None else args.out
     check_run_target(out)  # before the scene is built: a wrong path costs no computation
@@ -143,7 +144,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if e.metrics is None:  # refused before the run: nothing was computed
             raise
         print(f"coop-pin: error: {e}", file=sys.stderr)
-        print(f"run {e.metrics['status']}, not written to {out}")
+        print(f"run {status_line(e.metrics['status'])}, not written to {out}")
         _print_metrics(e.metrics)
         return 2
     except SignalInterrupt as e:  # it waited for the folder: the run's summary, then the signal
@@ -153,14 +154,16 @@ def _cmd_run(args: argparse.Namespace) -> int:
     _print_run(summary, args)
     if args.html:
         _report_html(export_html_of(summary.folder, args.html, args.fps))
-    return 0 if summary.status == "completed" else 1
+    return exit_code(summary.status)
 
 
 def _print_run(summary: RunSummary, args: argparse.Namespace) -> None:
     """What `run` prints of a written run: status, files, figures left out, metrics."""
+    from .verdict import status_line
+
     saturated = summary.status == "completed" and summary.metrics.get("saturated")
     print(
-        f"run {summary.status}{': ' + summary.message if summary.message else ''}"
+        f"run {status_line(summary.status)}{': ' + summary.message if summary.message else ''}"
         + (", with torques saturated at the effort limits" if saturated else "")
     )
     files = "trajectory.npz, metadata.json, metrics.json, manifest.json"
@@ -179,12 +182,8 @@ def _print_metrics(metrics: dict) -> None:
     """The summary lines of a run's metrics (as in metrics.json: undefined values are None)."""
     if "object_position_error_final" not in metrics:
         return
-    after, settle = metrics["object_position_error_max_after_settle"], metrics["settle_time"]
-    shorter = " (run shorter than the settle time)" if metrics["duration"] < settle else ""
-    print(
-        f"object position error: final {_number(metrics['object_position_error_final'], 'm')}, "
-        f"max after {settle:g} s {_number(after, 'm')}{shorter if after is None else ''}"
-    )
+    for quantity, unit in (("position", "m"), ("orientation", "rad")):
+        print(_object_error_line(metrics, quantity, unit))
     within = True
     for name, m in metrics["robots"].items():
         print(
@@ -206,6 +205,24 @@ def _print_metrics(metrics: dict) -> None:
         within = within and not over
     if within and metrics.get("saturated") is False:
         print("torques within the effort limits throughout (no saturation)")
+
+
+def _object_error_line(metrics: dict, quantity: str, unit: str) -> str:
+    """`object position error: final ..., max over the last 1 s ..., max after 4 s ..., max ...`."""
+    key = f"object_{quantity}_error"
+    after, settle = metrics[f"{key}_max_after_settle"], metrics["settle_time"]
+    shorter = " (run shorter than the settle time)" if metrics["duration"] < settle else ""
+    window = metrics.get("window")
+    late = (
+        f", max over the last {window:g} s {_number(metrics[f'{key}_late'], unit)}"
+        if window is not None and f"{key}_late" in metrics
+        else ""
+    )
+    whole = f", max over the run {_number(metrics[f'{key}_max'], unit)}" if f"{key}_max" in metrics else ""
+    return (
+        f"object {quantity} error: final {_number(metrics[f'{key}_final'], unit)}{late}, "
+        f"max after {settle:g} s {_number(after, unit)}{shorter if after is None else ''}{whole}"
+    )
 
 
 def _over_limits(m: dict) -> list[str]:
@@ -674,8 +691,10 @@ def single_threaded_blas() -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; errors of the package exit 2 with a one-line message.
 
-    A run stopped by SIGINT, SIGTERM or SIGHUP writes its folder and exits 1 (status
-    "interrupted"); a signal outside a run's loop (before it, or while the folder is written,
+    `run` exits by its run's status (`coop_pin.verdict.EXIT_CODES`): 0 completed, 1 diverged
+    or failed, 3 completed but not converged (its object did not track within the scene's
+    `[tracking]` tolerances). A run stopped by SIGINT, SIGTERM or SIGHUP writes its folder and
+    exits 1 (status "interrupted"); a signal outside a run's loop (before it, or while the folder is written,
     which it then waits for) exits 128 + N with one line.
     """
     single_threaded_blas()

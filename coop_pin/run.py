@@ -32,6 +32,7 @@ from .interrupts import RunSignals, stop_on_signals
 from .log import RunWriter, check_run_target, strict_json, write_error
 from .metrics import compute_metrics
 from .scene import friction_vector
+from .verdict import judge
 
 
 @dataclass(frozen=True)
@@ -179,6 +180,10 @@ def run_experiment(
 ) -> RunSummary:
     """Simulate, then write the run folder whole (also after a divergence or a stop).
 
+    The summary's status is the loop's ("completed", "diverged", "interrupted", "failed"), or
+    "not_converged" for a completed run whose object did not track within the scene's
+    `[tracking]` tolerances (`coop_pin.verdict.judge`).
+
     SIGINT (Ctrl-C), SIGTERM and SIGHUP stop the run at the next sample and the folder keeps
     every sample so far (status "interrupted"); one that comes while the folder is written waits
     until it is complete, then acts as it would have (`coop_pin.interrupts`). The previous signal
@@ -244,12 +249,17 @@ def _run_and_write(
     robots = experiment.scene.robots
     limits = {r.name: r.effort_limits for r in robots}
     joints = {r.name: r.joint_names for r in robots}
-    metrics = compute_metrics(result.arrays, names, effort_limits=limits, joints=joints)
-    metrics = strict_json(metrics | {"status": result.status, "run_id": run_id})  # None: undefined
-    message = result.message + saturation_note(result.status, metrics)
+    tracking = experiment.scene.spec.tracking
+    metrics = compute_metrics(
+        result.arrays, names, tracking.settle_time, effort_limits=limits, joints=joints,
+        window=tracking.window,
+    )  # fmt: skip
+    status, message = judge(result.status, result.message, metrics, tracking)
+    metrics = strict_json(metrics | {"status": status, "run_id": run_id})  # None: undefined
+    message += saturation_note(status, metrics)
     meta = described | {
         "run_id": run_id,
-        "status": result.status,
+        "status": status,
         "message": message,
         "wall_time": wall,  # [s]: the plan's and the loop's
         "plan_time": plan_time,
@@ -260,7 +270,7 @@ def _run_and_write(
         not_drawn = files.write(target, worker=worker)
     except OutputWriteError as e:
         raise files.rescue(e, target) from None
-    return RunSummary(folder, result.status, message, metrics, run_id, not_drawn)
+    return RunSummary(folder, status, message, metrics, run_id, not_drawn)
 
 
 def saturation_note(status: str, metrics: dict[str, Any]) -> str:

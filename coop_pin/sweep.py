@@ -51,8 +51,9 @@ CONVERGED = 2e-3  # [m]: a run converged when its object error after the settle 
 MAX_POINTS = 100_000  # the most points one sweep runs
 CONNECT_TIMEOUT = 5.0  # [s]: a Dask scheduler that does not answer by then is reported
 METRIC_COLUMNS = (
-    "object_error_final", "settle_time", "object_error_max_after_settle",
-    "force_error_final_max", "torque_rms_max", "saturated_fraction_max",
+    "object_error_final", "settle_time", "object_error_max_after_settle", "object_error_late",
+    "object_orientation_error_late", "force_error_final_max", "torque_rms_max",
+    "saturated_fraction_max",
 )  # fmt: skip
 # [s]: the time the run's log reached (the duration, unless it stopped), and the run's wall time
 TIMING_COLUMNS = ("simulated_time", "wall_time")
@@ -332,20 +333,31 @@ def _shared_plan(experiment: Any) -> Any:
 
 
 def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[str, Any]:
-    """Run one point of a sweep (in whatever process calls it); returns a flat row of metrics."""
+    """Run one point of a sweep (in whatever process calls it); returns a flat row of metrics.
+
+    Its status is the run's as `coop-pin run` gives it (`coop_pin.verdict.judge`): a completed
+    run whose object did not track within the scene's `[tracking]` tolerances is
+    "not_converged"; the late errors are over the last `[tracking] window`.
+    """
     from .experiment import ExperimentConfig, scene_experiment
     from .metrics import compute_metrics
     from .scene import build_scene, load_scene_spec
+    from .verdict import judge
 
     config = check_point(point, base or ExperimentConfig())
     experiment = scene_experiment(build_scene(load_scene_spec(scene)), config)
     result = experiment.run(plan=_shared_plan(experiment))
     names = [r.name for r in experiment.scene.robots]
-    metrics = compute_metrics(result.arrays, names, settle_time=min(4.0, 2.0 * config.duration / 3))
-    row: dict[str, Any] = dict(point) | {"status": result.status, "message": result.message}
+    tracking = experiment.scene.spec.tracking
+    settle = min(4.0, 2.0 * config.duration / 3)
+    metrics = compute_metrics(result.arrays, names, settle_time=settle, window=tracking.window)
+    status, message = judge(result.status, result.message, metrics, tracking)
+    row: dict[str, Any] = dict(point) | {"status": status, "message": message}
     row["object_error_final"] = metrics["object_position_error_final"]
     row["settle_time"] = metrics["settle_time"]
     row["object_error_max_after_settle"] = metrics["object_position_error_max_after_settle"]
+    row["object_error_late"] = metrics["object_position_error_late"]
+    row["object_orientation_error_late"] = metrics["object_orientation_error_late"]
     row["force_error_final_max"] = max(m["force_error_final"] for m in metrics["robots"].values())
     row["torque_rms_max"] = max(m["torque_rms"] for m in metrics["robots"].values())
     saturation = [m.get("saturated_fraction") for m in metrics["robots"].values()]

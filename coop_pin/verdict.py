@@ -201,6 +201,23 @@ def first_beyond(
     return min(events, key=lambda event: event[0])[1] + physical.advice()
 
 
+def judge(
+    status: str, message: str, metrics: Mapping[str, Any], tracking: TrackingSpec
+) -> tuple[str, str]:
+    """The status and message of a run: a completed one that did not track is `NOT_CONVERGED`.
+
+    Args:
+        status: How the loop ended ("completed", "diverged", ...).
+        message: The loop's message.
+        metrics: The run's `compute_metrics`, with the late errors over `tracking.window`.
+        tracking: The scene's tolerances.
+    """
+    if status != "completed":
+        return status, message
+    why = tracking_verdict(metrics, tracking)
+    return (NOT_CONVERGED, f"the run ended but did not track: {why}") if why else (status, message)
+
+
 def tracking_verdict(metrics: Mapping[str, Any], tracking: TrackingSpec) -> str | None:
     """Why a completed run did not track, or None when it did (or is too short to judge).
 
@@ -215,9 +232,15 @@ def tracking_verdict(metrics: Mapping[str, Any], tracking: TrackingSpec) -> str 
         ("orientation", metrics.get("object_orientation_error_late"), tracking.orientation, "rad"),
     )
     over = [
-        f"its object {name} error over the last {tracking.window:g} s reaches {value:.3g} {unit}, "
-        f"above the scene's tolerance {limit:g} {unit} ([tracking] {name})"
+        f"the object's {name} error over the last {tracking.window:g} s reaches "
+        f"{_amount(value, unit)}, above the scene's tolerance {limit:g} {unit} "
+        f"([tracking] {name})"
         for name, value, limit, unit in late
         if value is None or not value <= limit
     ]
     return "; ".join(over) if over else None
+
+
+def _amount(value: float | None, unit: str) -> str:
+    """A late error in words (None or NaN: a sample that was not finite)."""
+    return "an undefined value" if value is None or value != value else f"{value:.3g} {unit}"
