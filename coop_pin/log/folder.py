@@ -64,7 +64,8 @@ MANIFEST = "manifest.json"
 DATA_FILES = ("trajectory.npz", "metadata.json", "metrics.json")
 FORMAT = "coop-pin run folder"
 VERSION = 1
-STATUSES = ("completed", "interrupted", "diverged", "failed")
+# how a run ended (`coop_pin.verdict`: "not_converged" completed without tracking)
+STATUSES = ("completed", "not_converged", "interrupted", "diverged", "failed")
 MAX_JSON_BYTES = 64 * 2**20  # a metadata or metrics file is kilobytes; more is not one of ours
 
 # What np.load and the zip and zlib modules raise on a damaged or foreign file.
