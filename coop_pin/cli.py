@@ -218,7 +218,11 @@ def _object_error_line(metrics: dict, quantity: str, unit: str) -> str:
         if window is not None and f"{key}_late" in metrics
         else ""
     )
-    whole = f", max over the run {_number(metrics[f'{key}_max'], unit)}" if f"{key}_max" in metrics else ""
+    whole = (
+        f", max over the run {_number(metrics[f'{key}_max'], unit)}"
+        if f"{key}_max" in metrics
+        else ""
+    )
     return (
         f"object {quantity} error: final {_number(metrics[f'{key}_final'], unit)}{late}, "
         f"max after {settle:g} s {_number(after, unit)}{shorter if after is None else ''}{whole}"
@@ -694,8 +698,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     `run` exits by its run's status (`coop_pin.verdict.EXIT_CODES`): 0 completed, 1 diverged
     or failed, 3 completed but not converged (its object did not track within the scene's
     `[tracking]` tolerances). A run stopped by SIGINT, SIGTERM or SIGHUP writes its folder and
-    exits 1 (status "interrupted"); a signal outside a run's loop (before it, or while the folder is written,
-    which it then waits for) exits 128 + N with one line.
+    exits 1 (status "interrupted"); a signal outside a run's loop (before it, or while the
+    folder is written, which it then waits for) exits 128 + N with one line.
     """
     single_threaded_blas()
     try:

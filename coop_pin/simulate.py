@@ -11,9 +11,9 @@ Both log the same arrays (see `coop_pin.log`); s, r and V are added from the log
 (`coop_pin.metrics.add_law_signals`). A run that produces NaN or leaves the constraint (checked
 at every sample), or leaves its scene's physical range (`coop_pin.verdict.PhysicalRange`, checked
 on the logged block every `CHECK_EVERY` samples: torques commanded far beyond the limits, the
-object metres off) ends as "diverged", says what, where and when, and keeps its log; so do Ctrl-C (and, during
-`run_experiment`, SIGTERM and SIGHUP: `coop_pin.interrupts`) and an error of the package raised
-on the way (a desired path that leaves a workspace: status "failed").
+object metres off) ends as "diverged", says what, where and when, and keeps its log; so do
+Ctrl-C (and, during `run_experiment`, SIGTERM and SIGHUP: `coop_pin.interrupts`) and an error
+of the package raised on the way (a desired path that leaves a workspace: status "failed").
 """
 
 from __future__ import annotations

@@ -364,9 +364,7 @@ def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[st
     known = [f for f in saturation if f is not None]  # None: the plant does not say
     row["saturated_fraction_max"] = max(known) if known else math.nan
     after = row["object_error_max_after_settle"]
-    row["converged"] = bool(
-        status == "completed" and math.isfinite(after) and after < CONVERGED
-    )
+    row["converged"] = bool(status == "completed" and math.isfinite(after) and after < CONVERGED)
     times = result.arrays["t"]
     row["simulated_time"] = float(times[-1]) if times.size else 0.0
     return row

@@ -123,7 +123,9 @@ class PhysicalRange:
             torques.append(TORQUE_RANGE * np.where(np.isfinite(effort), effort, weight))
             limits.append(
                 tuple(
-                    f"its effort limit {e:.3g}" if np.isfinite(e) else f"the weight scale {weight:.3g}"
+                    f"its effort limit {e:.3g}"
+                    if np.isfinite(e)
+                    else f"the weight scale {weight:.3g}"
                     for e in effort
                 )
             )

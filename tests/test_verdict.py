@@ -1,7 +1,6 @@
 """How a run ends: diverged beyond the physical range, completed, or completed but not converged."""
 
 import dataclasses
-import json
 
 import numpy as np
 import pytest
@@ -46,12 +45,11 @@ def test_the_fused_and_the_generic_loop_give_the_same_verdict():
         e = paper_experiment(ExperimentConfig(duration=2.0, gains={"ell": 3.0}))
         assert _FusedLoop.fits(e.plant, e.controllers)
         c = e.config
-        results.append(
-            simulate_sampled(
-                e.plant, e.controllers, e.desired, c.duration, c.control_period,
-                c.velocity_source, None, e.plan(), fused=fused,
-            )  # fmt: skip
-        )
+        result = simulate_sampled(
+            e.plant, e.controllers, e.desired, c.duration, c.control_period, c.velocity_source,
+            None, e.plan(), fused=fused,
+        )  # fmt: skip
+        results.append(result)
     generic, fused_result = results
     assert generic.status == fused_result.status == "diverged"
     assert generic.message == fused_result.message
@@ -64,7 +62,9 @@ def test_the_continuous_loop_applies_the_range_too():
     """A range of 1 mN m around the paper's arms: their gravity torques leave it at once."""
     e = paper_experiment(ExperimentConfig(duration=0.05, loop="continuous"))
     physical = PhysicalRange.of(e.scene)
-    tiny = dataclasses.replace(physical, torque=tuple(np.full_like(t, 1e-3) for t in physical.torque))
+    tiny = dataclasses.replace(
+        physical, torque=tuple(np.full_like(t, 1e-3) for t in physical.torque)
+    )
     result = simulate_continuous(e.plant, e.laws(), e.desired, 0.05, physical=tiny)
     assert result.status == "diverged" and "beyond the physical range" in result.message
     assert "at t = 0.0000 s" in result.message and result.arrays["t"].size == CHECK_EVERY
@@ -82,7 +82,9 @@ def _scene_file(tmp_path, **tracking) -> str:
     ("tolerance", "named"),
     [({"position": 1e-6}, "position"), ({"orientation": 1e-6}, "orientation")],
 )
-def test_a_run_that_ends_off_its_tolerance_is_completed_not_converged(tmp_path, capsys, tolerance, named):
+def test_a_run_that_ends_off_its_tolerance_is_completed_not_converged(
+    tmp_path, capsys, tolerance, named
+):
     """The paper run tracks to a few tenths of a mm and mrad: a micro tolerance it cannot meet."""
     scene = _scene_file(tmp_path, settle_time=0.5, **tolerance)
     out = tmp_path / "run"
@@ -102,7 +104,9 @@ def test_a_run_that_ends_off_its_tolerance_is_completed_not_converged(tmp_path, 
 
 def test_a_paper_run_past_its_settle_time_stays_completed(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["run", "paper", "--duration", "5", "--out", str(out), "--no-plots", "--quiet"]) == 0
+    assert (
+        main(["run", "paper", "--duration", "5", "--out", str(out), "--no-plots", "--quiet"]) == 0
+    )
     printed = capsys.readouterr().out.splitlines()
     _, metadata, metrics = read_run(out)
     assert metadata["status"] == metrics["status"] == "completed" and printed[0] == "run completed"
@@ -110,10 +114,15 @@ def test_a_paper_run_past_its_settle_time_stays_completed(tmp_path, capsys):
     assert metrics["object_position_error_late"] < tracking.position
     assert metrics["object_orientation_error_late"] < tracking.orientation
     for quantity in ("position", "orientation"):
-        late, whole = metrics[f"object_{quantity}_error_late"], metrics[f"object_{quantity}_error_max"]
+        late, whole = (
+            metrics[f"object_{quantity}_error_late"],
+            metrics[f"object_{quantity}_error_max"],
+        )
         assert whole > 10 * late  # the start offset (3 cm, 0.05 rad) is long gone
         line = next(p for p in printed if p.startswith(f"object {quantity} error:"))
-        assert f"max over the last 1 s {late:.3g}" in line and f"max over the run {whole:.3g}" in line
+        assert (
+            f"max over the last 1 s {late:.3g}" in line and f"max over the run {whole:.3g}" in line
+        )
 
 
 def test_the_paper_range_comes_from_its_limits_and_reach():

@@ -12,7 +12,15 @@ from .build import (
     validate_spec,
 )
 from .builtin import BUILTIN_SCENES, builtin_scene, panda_pair_scene, paper_scene
-from .spec import GraspSpec, MotionSpec, ObjectSpec, RobotSpec, SceneSpec, TrackingSpec, UncertaintySpec
+from .spec import (
+    GraspSpec,
+    MotionSpec,
+    ObjectSpec,
+    RobotSpec,
+    SceneSpec,
+    TrackingSpec,
+    UncertaintySpec,
+)
 from .toml import load_scene_toml, parse_scene_toml
 
 
