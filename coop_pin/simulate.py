@@ -209,7 +209,8 @@ class _RangeWatch:
     """The logged samples against the scene's physical range, a block of `CHECK_EVERY` at a time.
 
     It reads what the recorder logged (the commanded torques, the object's pose), which both
-    sampled loops write bit for bit, at the same samples: both give the same verdict.
+    sampled loops write bit for bit, at the same samples: both give the same verdict. A block in
+    range costs one comparison per quantity; only one out of it is searched for the message.
     """
 
     def __init__(
@@ -223,6 +224,11 @@ class _RangeWatch:
         self.physical, self.recorder, self.names = physical, recorder, names
         self.desired_positions = desired_positions
         self.checked = 0  # the samples before this one are checked
+        self._taus: list[slice] = []  # each robot's commanded torques in a row, once laid out
+        self._columns = np.zeros(0, dtype=np.intp)  # all of them, for one gather per block
+        self._bounds = np.concatenate(physical.torque)
+        self._pose: slice | None = None
+        self._squared = physical.object_position**2
 
     def after(self, k: int, last: bool) -> str | None:
         """After sample k: the divergence message of the block, when one is due; else None.
@@ -233,15 +239,25 @@ class _RangeWatch:
             return None
         buffer = self.recorder.buffer
         assert buffer is not None
+        if not self._taus:
+            self._taus = [cast(slice, buffer.span(f"{name}.tau")) for name in self.names]
+            self._columns = np.concatenate([np.arange(s.start, s.stop) for s in self._taus])
+            self._pose = buffer.span("object.pose")
         start, stop = self.checked, buffer.count
         self.checked = stop
-        t = buffer.block("t", start, stop)[:, 0]
-        taus = [buffer.block(f"{name}.tau", start, stop) for name in self.names]
-        error = None
-        if buffer.has("object.pose"):
-            position = buffer.block("object.pose", start, stop)[:, :3]
-            error = np.linalg.norm(position - self.desired_positions(start, stop, t), axis=1)
-        return first_beyond(self.physical, t, taus, error)
+        rows = buffer.rows(start, stop)
+        t = rows[:, 0]  # (the log's first column)
+        squared = None
+        if self._pose is not None:
+            offset = rows[:, self._pose.start : self._pose.start + 3]
+            offset = offset - self.desired_positions(start, stop, t)
+            squared = (offset * offset).sum(axis=1)
+        if not (np.abs(rows[:, self._columns]) > self._bounds).any() and (
+            squared is None or not (squared > self._squared).any()
+        ):
+            return None
+        taus = [rows[:, columns] for columns in self._taus]
+        return first_beyond(self.physical, t, taus, None if squared is None else np.sqrt(squared))
 
 
 def _watch(

@@ -43,8 +43,12 @@ reaches off its desired position; one reach off, the arms are on the wrong side 
 STANDARD_GRAVITY = 9.80665
 """[m/s^2]: the torque scale of a joint without an effort limit uses it, whatever the scene's."""
 
-CHECK_EVERY = 10
-"""Samples between two checks of the logged block against the range (and at the last sample)."""
+CHECK_EVERY = 50
+"""Samples between two checks of the logged block against the range (and at the last sample).
+
+A divergence is seen at most this many samples late (50 ms at the default 1 ms period), for
+under a microsecond per sample.
+"""
 
 NOT_CONVERGED = "not_converged"
 """The status of a run that ended but did not track (the summary's "completed, not converged")."""

@@ -52,20 +52,13 @@ class LogBuffer:
         np.concatenate(parts, out=row)
         return float(row.dot(row))
 
-    def has(self, name: str) -> bool:
-        """Whether the table has the array `name`."""
-        return any(column[0] == name for column in self._columns)
+    def span(self, name: str) -> slice | None:
+        """The columns of array `name` in a row (one sample flattened), or None without it."""
+        return next((part for column, part, _ in self._columns if column == name), None)
 
-    def block(self, name: str, start: int, stop: int) -> np.ndarray:
-        """Rows start to stop (excluded) of array `name`, one row per sample (a view).
-
-        Raises:
-            KeyError: A name the table does not have.
-        """
-        for column, part, _ in self._columns:
-            if column == name:
-                return self._rows[start:stop, part]
-        raise KeyError(name)
+    def rows(self, start: int, stop: int) -> np.ndarray:
+        """Rows start to stop (excluded) of the table, one per sample (a view)."""
+        return self._rows[start:stop]
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The rows written so far, split into the named arrays."""
