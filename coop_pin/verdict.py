@@ -57,7 +57,8 @@ EXIT_CODES = {"completed": 0, "diverged": 1, "interrupted": 1, "failed": 1, NOT_
 """`coop-pin run`'s exit code per status (usage and scene errors: 2)."""
 
 CHECK_HINT = (
-    "check the gains: coop-pin check evaluates the law's conditions (35)-(37) for the scene's"
+    "check the gains: coop-pin check {scene} evaluates the law's conditions (35)-(37) for the "
+    "scene's gains; smaller gains or a slower motion may keep the loop in range"
 )
 
 
@@ -181,7 +182,7 @@ class PhysicalRange:
 
     def advice(self) -> str:
         """What the divergence message suggests."""
-        return "; " + CHECK_HINT.replace("coop-pin check", f"coop-pin check {self.scene}".rstrip())
+        return "; " + CHECK_HINT.format(scene=self.scene or "SCENE")
 
 
 def first_beyond(
