@@ -52,6 +52,14 @@ class LogBuffer:
         np.concatenate(parts, out=row)
         return float(row.dot(row))
 
+    def span(self, name: str) -> slice | None:
+        """The columns of array `name` in a row (one sample flattened), or None without it."""
+        return next((part for column, part, _ in self._columns if column == name), None)
+
+    def rows(self, start: int, stop: int) -> np.ndarray:
+        """Rows start to stop (excluded) of the table, one per sample (a view)."""
+        return self._rows[start:stop]
+
     def arrays(self) -> dict[str, np.ndarray]:
         """The rows written so far, split into the named arrays."""
         n = self.count
