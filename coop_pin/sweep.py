@@ -98,6 +98,7 @@ def random_points(
 _KINDS = {
     "float": "number", "int": "integer", "bool": "boolean", "str": "text",
     "float | None": "optional number", "int | None": "optional integer",
+    "str | None": "optional text",
     "tuple[float, ...]": "numbers", "tuple[str, ...]": "texts",
     "tuple[float, ...] | None": "optional numbers",
 }  # fmt: skip
@@ -127,7 +128,10 @@ def parameters() -> dict[str, str]:
 
 
 # the scene file's [uncertainty] names: the ExperimentConfig fields of the same names
-UNCERTAINTY_NAMES = ("parameter_scale", "friction_estimate", "object_offset", "redundant_offset")
+UNCERTAINTY_NAMES = (
+    "parameter_scale", "friction_estimate", "object_offset", "redundant_offset",
+    "object_mass_scale", "object_com_offset", "object_inertia_scale", "object_urdf",
+)  # fmt: skip
 
 
 def _robot_gain(name: str) -> bool:
@@ -314,8 +318,9 @@ def _shared_plan(experiment: Any) -> Any:
     """The experiment's plan, made once per process for every run with the same desired signals.
 
     The desired signals depend on the scene, the motion's duration and sampling, and the desired
-    forces, not on gains, parameter errors, initial offsets or sensors (theory §4.3-4.5);
-    the plan is the one the run would compute itself, so a row does not depend on its neighbours.
+    forces (their internal force and the believed object), not on gains, the robots' parameter
+    errors, initial offsets or sensors (theory §4.3-4.5); the plan is the one the run would
+    compute itself, so a row does not depend on its neighbours.
     """
     c = experiment.config
     if c.loop != "sampled":
@@ -323,7 +328,7 @@ def _shared_plan(experiment: Any) -> Any:
     # the scene as loaded (not its name): a worker that outlives an edited scene file re-plans
     key = (
         repr(experiment.scene.spec), c.duration, c.control_period, c.internal_force,
-        c.literal_forces,
+        c.literal_forces, c.object_belief(),
     )  # fmt: skip
     if key not in _PLANS:
         _PLANS.clear()  # one study at a time: keep memory bounded

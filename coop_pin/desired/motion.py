@@ -119,7 +119,10 @@ def motion_redundancy(scene: Scene) -> Redundancy:
 
 
 def desired_signals(
-    scene: Scene, internal_force: float | None = None, literal_forces: bool = False
+    scene: Scene,
+    internal_force: float | None = None,
+    literal_forces: bool = False,
+    believed_object: pin.Model | None = None,
 ) -> DesiredSignals:
     """Every robot's desired signals along the scene's `[motion]` (theory §4.3-4.5).
 
@@ -127,11 +130,14 @@ def desired_signals(
         scene: The built scene (with a `[motion]`).
         internal_force: Desired tension between the grasps [N] (default: the motion's).
         literal_forces: The paper's literal lambda_d (inconsistent in Mode A; Mode B only).
+        believed_object: The object model the desired forces use
+            (`coop_pin.scene.object_belief.believed_object_model`); None: the true one.
     """
     force = scene_motion(scene).internal_force if internal_force is None else internal_force
     return DesiredSignals(
-        scene, motion_trajectory(scene), force, motion_redundancy(scene), literal_forces
-    )
+        scene, motion_trajectory(scene), force, motion_redundancy(scene), literal_forces,
+        believed_object,
+    )  # fmt: skip
 
 
 def initial_state(

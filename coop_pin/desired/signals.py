@@ -6,7 +6,8 @@ For robot i holding object frame c_i:
   conditions S_i q = s_i(t) (so that [J_i; S_i] is square), hence exactly
       dq_di = [J; S]^-1 [dp_di; ds_i],   ddq_di = [J; S]^-1 [ddp_di - Jdot dq_di; dds_i]
   which gives J(q_d) dq_d = dp_d (3);
-- lambda_di: the load share -W^+ (M_o a_o + h_o) plus an internal force in null(W) (4.5).
+- lambda_di: the load share -W^+ (M_o a_o + h_o) plus an internal force in null(W) (4.5), with
+  M_o and h_o of the object as the controllers believe it (the true one by default).
 """
 
 from __future__ import annotations
@@ -115,6 +116,9 @@ class DesiredSignals:
         redundancy: How the redundant joints move (default: hold the initial posture).
         literal_paper_forces: Use the paper's literal lambda_d1 = lambda_d2 = 40 [cos; sin] th_d
             (inconsistent with the object's dynamics; for Mode B and the consistency check).
+        believed_object: The object's model the load share is computed from (its inertia as the
+            controllers believe it, `coop_pin.scene.object_belief`); None: the true object.
+            The grasp kinematics and `object_residual` always use the true object.
     """
 
     def __init__(
@@ -124,8 +128,12 @@ class DesiredSignals:
         internal_force: float = 0.0,
         redundancy: Redundancy | None = None,
         literal_paper_forces: bool = False,
+        believed_object: pin.Model | None = None,
     ) -> None:
         self.scene = scene
+        self.believed_object = believed_object
+        believed = scene.object.model if believed_object is None else believed_object
+        self._believed = (believed, believed.createData())
         self.trajectory = trajectory
         self.internal_force = float(internal_force)
         self.literal_paper_forces = literal_paper_forces
@@ -152,7 +160,7 @@ class DesiredSignals:
         """A new instance with the same settings and no warm-start history."""
         return DesiredSignals(
             self.scene, self.trajectory, self.internal_force, self.redundancy,
-            self.literal_paper_forces,
+            self.literal_paper_forces, self.believed_object,
         )  # fmt: skip
 
     def start_postures(self) -> list[PostureChoice]:
@@ -290,10 +298,16 @@ class DesiredSignals:
                 f"t = {t:.3f} s (its Jacobian and joint selection [J; S] are singular)"
             ) from None
 
-    def grasp_matrix(self, motion: RootJointMotion) -> tuple[np.ndarray, np.ndarray]:
-        """W = [J_o1' ... J_om'] (task axes) and M_o a_o + h_o, so that W lambda = -(M_o a + h)."""
+    def grasp_matrix(
+        self, motion: RootJointMotion, believed: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """W = [J_o1' ... J_om'] (task axes) and M_o a_o + h_o, so that W lambda = -(M_o a + h).
+
+        `believed`: M_o a_o + h_o of the believed object (`believed_object`), not the true one.
+        """
         model, data = self.scene.object.model, self._object_data
-        inertial = pin.rnea(model, data, motion.q, motion.v, motion.a).copy()
+        dynamics, dynamics_data = self._believed if believed else (model, data)
+        inertial = pin.rnea(dynamics, dynamics_data, motion.q, motion.v, motion.a).copy()
         pin.computeJointJacobians(model, data, motion.q)
         pin.updateFramePlacements(model, data)
         lwa = pin.LOCAL_WORLD_ALIGNED
@@ -310,7 +324,7 @@ class DesiredSignals:
         if self.literal_paper_forces:
             theta = np.arctan2(motion.q[3], motion.q[2])
             return [40.0 * np.array([np.cos(theta), np.sin(theta)]) for _ in self.scene.grasps]
-        W, inertial = self.grasp_matrix(motion)
+        W, inertial = self.grasp_matrix(motion, believed=True)
         raw = self._internal(self._object_data)
         stacked = raw - _load_share(W, W.dot(raw) + inertial)  # internal part in null(W), share
         return [stacked[part] for part in self._task_parts]
@@ -360,7 +374,7 @@ class DesiredSignals:
         return tuple(out)
 
     def object_residual(self, t: float, forces: Sequence[np.ndarray] | None = None) -> float:
-        """|W lambda_d + M_o a_d + h_o|: the desired forces' violation of the object's dynamics."""
+        """|W lambda_d + M_o a_d + h_o| of the true object: the desired forces' violation."""
         motion = self.object_motion(t)
         forces = list(forces) if forces is not None else self.forces(motion)
         W, inertial = self.grasp_matrix(motion)

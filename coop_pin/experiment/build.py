@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import pinocchio as pin
+
 from ..control.belief import true_parameters
 from ..control.factory import make_controllers
 from ..desired.motion import desired_signals, initial_state
@@ -18,6 +20,7 @@ from ..interfaces import Controller
 from ..plant.plant import Plant
 from ..plant.prescribed import PrescribedPathDynamics
 from ..scene import Scene, build_scene, friction_vector, paper_scene
+from ..scene.object_belief import believed_object_model, is_exact
 
 if TYPE_CHECKING:
     from ..plant.mujoco import MujocoPlant
@@ -38,7 +41,9 @@ def build_experiment(
     """
     config = config.resolved(scene.spec)  # the scene's [gains] and [uncertainty] filled in
     if desired is None:
-        desired = desired_signals(scene, config.internal_force, config.literal_forces)
+        desired = desired_signals(
+            scene, config.internal_force, config.literal_forces, believed_object(scene, config)
+        )
     dynamics = None
     if config.mode == "B":
         dynamics = PrescribedPathDynamics(
@@ -56,6 +61,14 @@ def build_experiment(
     theta_true = [true_parameters(scene, i, c.regressor) for i, c in enumerate(laws)]
     controllers: list[Controller] = list(laws)
     return Experiment(scene, config, plant, desired, controllers, theta_true, (q0, v0))
+
+
+def believed_object(scene: Scene, config: ExperimentConfig) -> pin.Model | None:
+    """The object model the desired forces use: the believed one, None for the true object."""
+    belief = config.object_belief()
+    if is_exact(*belief):
+        return None
+    return believed_object_model(scene.object, scene.spec.gravity, *belief)
 
 
 def _plant(

@@ -18,6 +18,7 @@ from ..control.policies import GAIN_POLICIES
 from ..exceptions import InvalidValue, SceneError
 from ..plant.plant import PlantConfig
 from ..scene import Scene, SceneSpec
+from ..scene.spec import MAX_OBJECT_SCALE, check_object_belief
 from ..validation import reported_as
 
 LOOPS = ("sampled", "continuous")
@@ -58,6 +59,12 @@ class ExperimentConfig:
         object_offset: Initial error [x, y, theta] added to a planar object's desired pose in
             Mode A (free objects start on their desired pose).
         redundant_offset: Initial error added to each robot's last joint [rad].
+        object_mass_scale: The object's mass the desired forces believe: the true one times
+            this (the plant keeps the true object). None (as the three below): the scene's
+            `[uncertainty]` value (exact by default).
+        object_com_offset: Believed minus true centre of mass, in the object's root frame [m].
+        object_inertia_scale: Believed / true rotational inertia about the centre of mass.
+        object_urdf: A URDF of the object as believed (its inertia), instead of the scales.
         internal_force: Desired internal (tension) force [N]; None: the scene motion's.
         literal_forces: The paper's literal lambda_d1 = lambda_d2 = 40 [cos; sin] th_d
             (inconsistent in Mode A; the Fig. 2 reading in Mode B).
@@ -79,6 +86,10 @@ class ExperimentConfig:
     gains: dict = field(default_factory=dict)
     object_offset: tuple[float, ...] | None = None
     redundant_offset: float | None = None
+    object_mass_scale: float | None = None
+    object_com_offset: tuple[float, ...] | None = None
+    object_inertia_scale: float | None = None
+    object_urdf: str | None = None
     internal_force: float | None = None
     literal_forces: bool = False
     exact_start: bool = False
@@ -115,6 +126,13 @@ class ExperimentConfig:
         for name in ("parameter_scale", "friction_estimate", "redundant_offset"):
             if getattr(self, name) is not None:
                 validation.number(getattr(self, name), name)
+        for name in ("object_mass_scale", "object_inertia_scale"):
+            if getattr(self, name) is not None:
+                validation.bounded(getattr(self, name), name, above=0.0, at_most=MAX_OBJECT_SCALE)
+        if self.object_com_offset is not None:
+            validation.vector(self.object_com_offset, "object_com_offset", 3, "m")
+        if self.object_urdf is not None and not isinstance(self.object_urdf, str):
+            raise InvalidValue("object_urdf", f"must be a URDF path, got {self.object_urdf!r}")
         validation.bounded(
             self.adaptation_gain_scale, "adaptation_gain_scale", at_least=0.0
         )  # 0: no adaptation
@@ -141,14 +159,33 @@ class ExperimentConfig:
             f"{r.name}.{k}": v for r in spec.robots for k, v in r.gains.items()
         }
         beliefs = tuple(r.belief_urdf for r in spec.robots)
-        return replace(
+        resolved = replace(
             self,
             parameter_scale=_either(self.parameter_scale, u.parameter_scale),
             friction_estimate=_either(self.friction_estimate, u.friction_estimate),
             object_offset=tuple(_either(self.object_offset, u.object_offset)),
             redundant_offset=_either(self.redundant_offset, u.redundant_offset),
+            object_mass_scale=_either(self.object_mass_scale, u.object_mass_scale),
+            object_com_offset=tuple(_either(self.object_com_offset, u.object_com_offset)),
+            object_inertia_scale=_either(self.object_inertia_scale, u.object_inertia_scale),
+            object_urdf=_either(self.object_urdf, u.object_urdf),
             gains=scene_gains | dict(self.gains),
             belief_sources=self.belief_sources or (beliefs if any(beliefs) else ()),
+        )
+        with reported_as(SceneError, "ExperimentConfig."):
+            check_object_belief(*resolved.object_belief())
+        return resolved
+
+    def object_belief(self) -> tuple[float, tuple[float, ...], float, str]:
+        """(mass scale, centre-of-mass offset [m], inertia scale, URDF) of the believed object.
+
+        None where unset: the true object's (1, no offset, 1, no URDF).
+        """
+        return (
+            _either(self.object_mass_scale, 1.0),
+            tuple(_either(self.object_com_offset, (0.0, 0.0, 0.0))),
+            _either(self.object_inertia_scale, 1.0),
+            _either(self.object_urdf, ""),
         )
 
     @property

@@ -57,5 +57,9 @@ def effective_spec(experiment: Experiment) -> SceneSpec:
         friction_estimate=float(config.friction_estimate),  # type: ignore[arg-type]
         object_offset=tuple(config.object_offset or ()),
         redundant_offset=float(config.redundant_offset),  # type: ignore[arg-type]
+        object_mass_scale=float(config.object_mass_scale),  # type: ignore[arg-type]
+        object_com_offset=tuple(config.object_com_offset or (0.0, 0.0, 0.0)),  # type: ignore[arg-type]
+        object_inertia_scale=float(config.object_inertia_scale),  # type: ignore[arg-type]
+        object_urdf=config.object_urdf or "",
     )
     return dataclasses.replace(spec, robots=tuple(robots), gains={}, uncertainty=uncertainty)

@@ -34,6 +34,8 @@ GAIN_SCALES: tuple[str, ...] = ("K_scale", "Gamma_scale")
 NOMINAL_SCALE = 1.0 / 0.7  # Section V: the nominal parameters are the true ones / 0.7
 # The shortest time between a spline's poses (or a pose file's samples) [s]
 MIN_INTERVAL = 1e-6
+# The largest object mass or inertia scale of a belief (a factor of 10 either way is a typo)
+MAX_OBJECT_SCALE = 10.0
 
 
 @dataclass(frozen=True)
@@ -85,12 +87,24 @@ class UncertaintySpec:
         object_offset: Start error (x, y, theta) of a planar object off its desired pose [m, rad]
             (a free object starts on it).
         redundant_offset: Start error of each robot's last joint [rad].
+        object_mass_scale: The object's mass as the controllers' desired forces believe it: the
+            true mass times this (1: exact; the plant always uses the true object).
+        object_com_offset: The believed centre of mass minus the true one, in the object's root
+            frame [m].
+        object_inertia_scale: The believed rotational inertia about the centre of mass: the
+            true one times this.
+        object_urdf: A URDF of the object as the controllers believe it (its inertia replaces
+            the three above, which must then stay 1, 0, 1); "": the scaled true object.
     """
 
     parameter_scale: float = NOMINAL_SCALE
     friction_estimate: float = 0.0
     object_offset: tuple[float, ...] = (0.03, -0.03, 0.05)
     redundant_offset: float = 0.05
+    object_mass_scale: float = 1.0
+    object_com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    object_inertia_scale: float = 1.0
+    object_urdf: str = ""
 
 
 @dataclass(frozen=True)
@@ -264,6 +278,38 @@ def check_uncertainty(uncertainty: UncertaintySpec) -> None:
     )
     validation.vector(uncertainty.object_offset, "object_offset", unit="m, m, rad")
     validation.number(uncertainty.redundant_offset, "redundant_offset", "rad")
+    check_object_belief(
+        uncertainty.object_mass_scale,
+        uncertainty.object_com_offset,
+        uncertainty.object_inertia_scale,
+        uncertainty.object_urdf,
+    )
+
+
+def check_object_belief(
+    mass_scale: Any, com_offset: Any, inertia_scale: Any, urdf: Any, prefix: str = ""
+) -> None:
+    """Raise `InvalidValue` (key: `prefix` + the field) for a belief of the object that is wrong.
+
+    Args:
+        mass_scale: Believed mass / true mass, in (0, `MAX_OBJECT_SCALE`].
+        com_offset: Believed minus true centre of mass, 3 finite numbers [m].
+        inertia_scale: Believed / true rotational inertia about the centre of mass, in
+            (0, `MAX_OBJECT_SCALE`].
+        urdf: A belief URDF of the object (a path, "" for none): then the scales stay 1, 0, 1.
+        prefix: Put before each key in the message (e.g. "uncertainty.").
+    """
+    for key, scale in (("object_mass_scale", mass_scale), ("object_inertia_scale", inertia_scale)):
+        validation.bounded(scale, prefix + key, above=0.0, at_most=MAX_OBJECT_SCALE)
+    offset = validation.vector(com_offset, prefix + "object_com_offset", 3, "m")
+    if not isinstance(urdf, str):
+        raise InvalidValue(prefix + "object_urdf", f"must be a URDF path, got {urdf!r}")
+    if urdf.strip() and (mass_scale != 1.0 or inertia_scale != 1.0 or any(offset)):
+        raise InvalidValue(
+            prefix + "object_urdf",
+            "gives the believed object's inertia, so object_mass_scale, object_com_offset and "
+            "object_inertia_scale must stay 1, [0, 0, 0], 1 beside it; give one or the other",
+        )
 
 
 def check_object(obj: ObjectSpec) -> None:
@@ -417,7 +463,9 @@ def spec_from_dict(data: dict) -> SceneSpec:
         motion=_motion_from_dict(data.get("motion")),
         gain_policy=data.get("gain_policy", "inertia_scaled"),
         gains=dict(data.get("gains", {})),
-        uncertainty=UncertaintySpec(**_tuples(data.get("uncertainty", {}), ("object_offset",))),
+        uncertainty=UncertaintySpec(
+            **_tuples(data.get("uncertainty", {}), ("object_offset", "object_com_offset"))
+        ),
     )
 
 

@@ -44,6 +44,10 @@ Format (paths are relative to the file):
     friction_estimate = 0.0     # [N m s/rad]
     object_offset = [0.03, -0.03, 0.05]  # planar object's start error [m, m, rad]
     redundant_offset = 0.05     # start error of each robot's last joint [rad]
+    object_mass_scale = 1.0     # the object as the desired forces believe it: mass x this,
+    object_com_offset = [0.0, 0.0, 0.0]  # centre of mass moved by this (object frame) [m],
+    object_inertia_scale = 1.0  # rotational inertia x this; the plant keeps the true object
+    object_urdf = ""            # or: a URDF of the believed object (not beside the three above)
 
     [motion]                    # optional: what `coop-pin run` makes the object do
     kind = "waypoints"          # minimum-jerk, at rest at each pose; or "spline", "file", "paper"
@@ -201,6 +205,10 @@ _UNCERTAINTY = {
     "friction_estimate": (_number, False),
     "object_offset": (_numbers, False),
     "redundant_offset": (_number, False),
+    "object_mass_scale": (_number, False),
+    "object_com_offset": (_vec3, False),
+    "object_inertia_scale": (_number, False),
+    "object_urdf": (_str, False),
 }
 _GRASP = {
     "robot": (_str, True),
@@ -446,6 +454,8 @@ def _uncertainty(path: Path, data: dict, lines: _Lines) -> UncertaintySpec:
     fields = _read_table(
         path, data.get("uncertainty", {}), _UNCERTAINTY, "uncertainty", lines, "uncertainty"
     )
+    if fields.get("object_urdf", "").strip():
+        fields["object_urdf"] = resolve_source(fields["object_urdf"], path.parent)
     uncertainty = UncertaintySpec(**fields)
     with _at_line(path, "uncertainty", lines, "uncertainty"):
         check_uncertainty(uncertainty)
@@ -517,7 +527,9 @@ def scene_toml(spec: SceneSpec) -> str:
     top |= {"gravity": spec.gravity, "gain_policy": spec.gain_policy}
     lines = _toml_table("", top)
     lines += _toml_table("[gains]", spec.gains)
-    lines += _toml_table("[uncertainty]", dataclasses.asdict(spec.uncertainty))
+    uncertainty = dataclasses.asdict(spec.uncertainty)
+    uncertainty["object_urdf"] = uncertainty["object_urdf"] or None
+    lines += _toml_table("[uncertainty]", uncertainty)
     lines += _toml_table("[object]", dataclasses.asdict(spec.object))
     for robot in spec.robots:
         values = dataclasses.asdict(robot)
