@@ -30,8 +30,9 @@ def _measure(scene: str, seconds: float = 2.0, repeats: int = 3) -> tuple[float,
 
     built = build_scene(builtin_scene(scene))
     config = ExperimentConfig(duration=seconds)
-    plan = scene_experiment(built, config).plan()
-    steps, samples, plans = round(seconds / config.control_period), [], []
+    first = scene_experiment(built, config)
+    plan = first.plan()
+    steps, samples, plans = round(seconds / first.config.period), [], []
     for k in range(repeats + 1):
         experiment = scene_experiment(built, config)
         start = time.perf_counter()

@@ -45,7 +45,7 @@ def compare_baselines(
             q0, _ = experiment.initial_state
             pd: list[Controller] = list(
                 make_pd_controllers(  # the experiment's config: resolved against the scene
-                    scene, q0, experiment.config.belief(), control_period=config.control_period
+                    scene, q0, experiment.config.belief(), control_period=experiment.config.period
                 )
             )
             experiment.controllers = pd

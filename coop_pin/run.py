@@ -98,6 +98,8 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         "simulator": config.simulator,
         "plant_step": config.plant.dt,
         "integrator": config.plant.integrator,
+        "mujoco_solref": _plant_setting(experiment, "solref"),
+        "mujoco_solimp": _plant_setting(experiment, "solimp"),
         "torque_limits": config.plant.torque_limits,
         "baumgarte": dataclasses.asdict(config.plant.baumgarte),
         "sensors": dataclasses.asdict(config.plant.sensors),
@@ -127,6 +129,12 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
             else {"method": "exact, at each instant (the path checked at knots first)"}
         ),
     }
+
+
+def _plant_setting(experiment: Experiment, name: str) -> list[float] | None:
+    """The MuJoCo plant's grasp setting `name` (solref, solimp) as it ran; None: not MuJoCo."""
+    value = getattr(getattr(experiment.plant, "config", None), name, None)
+    return None if value is None else [float(x) for x in value]
 
 
 def portable_spec(spec: dict[str, Any]) -> dict[str, Any]:

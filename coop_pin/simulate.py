@@ -445,7 +445,7 @@ class _FusedLoop:
         bound, model, lwa = plant.step_parts(), plant.model, pin.LOCAL_WORLD_ALIGNED
         kinematics, joint, placement = bound.kinematics, bound.object_joint, bound.object_placement
         encoders, force, ideal = plant.sensors.encoders, plant.sensors.force, plant.sensors.ideal
-        step, accelerate, dt = bound.step, bound.accelerate, plant.config.dt
+        step, accelerate, dt = bound.step, bound.accelerate, plant.dt
         applied, robots = plant.applied_torques(), self._robots
         held, upper, lower = bound.robot_torques, plant.torque_bounds, bound.lower_bounds
         saturates = bound.saturates
@@ -626,7 +626,7 @@ def simulate_continuous(
     accelerations (it is affine in the force the sensors read).
     """
     loop = _ContinuousLoop(plant, controllers, desired)
-    substeps = max(1, int(round(log_period / plant.config.dt)))
+    substeps = max(1, int(round(log_period / plant.dt)))
     samples = int(round(duration / log_period)) + 1
     recorder = _Recorder(controllers, desired, samples)
     names = [c.name for c in controllers]
@@ -657,9 +657,9 @@ def simulate_continuous(
     def advance(taus: list[np.ndarray]) -> None:  # the torques live inside the ODE here
         for _ in range(substeps):
             q, state["y"] = rk4_step(
-                plant.model, plant.t, plant.q, state["y"], plant.config.dt, loop.derivative
+                plant.model, plant.t, plant.q, state["y"], plant.dt, loop.derivative
             )
-            plant.set_state(q, state["y"][: plant.model.nv], plant.t + plant.config.dt)
+            plant.set_state(q, state["y"][: plant.model.nv], plant.t + plant.dt)
 
     def clock() -> float:
         return plant.t

@@ -104,6 +104,12 @@ _KINDS = {
 }  # fmt: skip
 _NOT_SWEPT = {"plant": "sensors.NAME", "gains": "gains.NAME"}  # fields set through their parts
 _PLANT_SWEPT = ("torque_limits",)  # PlantConfig's fields a point names directly
+# the scene file's [plant] and [control] names -> their settings (plant.NAME: PlantConfig's)
+SCENE_TABLE_NAMES = {
+    "plant.dt": "plant.dt", "plant.integrator": "plant.integrator",
+    "plant.mujoco_solref": "mujoco_solref", "plant.mujoco_solimp": "mujoco_solimp",
+    "control.period": "control_period",
+}  # fmt: skip
 
 
 @functools.cache
@@ -122,6 +128,8 @@ def parameters() -> dict[str, str]:
 
     names = kinds(ExperimentConfig, "") | kinds(SensorConfig, "sensors.")
     names |= {name: "boolean" for name in _PLANT_SWEPT}  # e.g. torque_limits=true,false
+    names |= {"plant.dt": "optional number", "plant.integrator": "optional text"}
+    names |= {name: names[setting] for name, setting in SCENE_TABLE_NAMES.items()}
     uncertainty = {f"uncertainty.{n}": names[n] for n in UNCERTAINTY_NAMES}
     gains = {f"gains.{g}": "gain" for g in GAIN_NAMES + GAIN_SCALES}
     return names | uncertainty | gains | {"seed": "integer"}
@@ -173,7 +181,8 @@ def _kind(name: str) -> str:
     guess = _closest(name, list(known))
     raise SweepError(
         f"sweep parameter '{name}' unknown; {guess}use gains.NAME ({gains}; gains.ROBOT.NAME for "
-        f"one robot), uncertainty.NAME ({', '.join(UNCERTAINTY_NAMES)}), sensors.NAME "
+        f"one robot), uncertainty.NAME ({', '.join(UNCERTAINTY_NAMES)}), "
+        f"{', '.join(SCENE_TABLE_NAMES)}, sensors.NAME "
         f"({', '.join(n for n in known if n.startswith('sensors.'))}) or one of {others}"
     )
 
@@ -253,6 +262,8 @@ def check_point(point: Mapping[str, Any], base: Any) -> Any:
     """
     if "seed" in point and "sensors.seed" in point:
         raise SweepError("seed and sensors.seed set the same thing; give one of them")
+    if "control_period" in point and "control.period" in point:
+        raise SweepError("control_period and control.period set the same thing; give one of them")
     with validation.reported_as(SweepError, ""):
         for name, value in point.items():
             check_value(name, value)
@@ -292,10 +303,13 @@ def _config(point: Mapping[str, Any], base: Any) -> Any:
     settings: dict[str, Any] = {}
     plant_settings: dict[str, Any] = {}
     for key, value in point.items():
+        key = SCENE_TABLE_NAMES.get(key, key)
         if key == "seed":
             sensors["seed"] = int(value)
         elif key in _PLANT_SWEPT:
             plant_settings[key] = value
+        elif key.startswith("plant."):
+            plant_settings[key[len("plant.") :]] = value
         elif key.startswith("gains."):
             gains[key[len("gains.") :]] = value
         elif key.startswith("sensors."):

@@ -8,6 +8,7 @@ here they meet coop-pin's Pinocchio plant. Section V is the built-in `paper` sce
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import pinocchio as pin
@@ -63,6 +64,10 @@ def build_experiment(
     return Experiment(scene, config, plant, desired, controllers, theta_true, (q0, v0))
 
 
+# coop-pin's integrator name -> MuJoCo's of the same order (both semi-implicit for "euler")
+MUJOCO_INTEGRATORS = {"rk4": "RK4", "euler": "Euler"}
+
+
 def believed_object(scene: Scene, config: ExperimentConfig) -> pin.Model | None:
     """The object model the desired forces use: the believed one, None for the true object."""
     belief = config.object_belief()
@@ -80,8 +85,15 @@ def _plant(
 
         plant = config.plant
         settings = MujocoConfig(
-            dt=plant.dt, sensors=plant.sensors, torque_limits=plant.torque_limits
+            integrator=MUJOCO_INTEGRATORS[str(plant.integrator)],
+            dt=plant.step,
+            sensors=plant.sensors,
+            torque_limits=plant.torque_limits,
         )
+        if config.mujoco_solref is not None:  # None: the stiff default
+            settings = replace(settings, solref=tuple(config.mujoco_solref))  # type: ignore[arg-type]
+        if config.mujoco_solimp is not None:
+            settings = replace(settings, solimp=tuple(config.mujoco_solimp))  # type: ignore[arg-type]
         return MujocoPlant(scene, settings)
     return Plant(scene, config.plant, dynamics)
 

@@ -18,7 +18,7 @@ from ..control.policies import GAIN_POLICIES
 from ..exceptions import InvalidValue, SceneError
 from ..plant.plant import PlantConfig
 from ..scene import Scene, SceneSpec
-from ..scene.spec import MAX_OBJECT_SCALE, check_object_belief
+from ..scene.spec import MAX_OBJECT_SCALE, check_object_belief, check_sampling
 from ..validation import reported_as
 
 LOOPS = ("sampled", "continuous")
@@ -37,10 +37,16 @@ class ExperimentConfig:
         mode: "A" (the physical closed chain, default) or "B" (each robot alone on its prescribed
             grasp path, where the paper's proof applies exactly; theory §4.5).
         loop: "sampled" (zero-order hold at `control_period`) or "continuous".
-        control_period: Controller sample period [s] (also the log period).
-        plant: Plant settings (integrator, step, Baumgarte, sensors and their noise seed).
+        control_period: Controller sample period [s] (also the log period): a whole number of
+            plant steps. None: the scene's `[control] period` (1 ms by default).
+        plant: Plant settings (integrator, step, Baumgarte, sensors and their noise seed); its
+            step and integrator left None take the scene's `[plant]` values.
         simulator: "pinocchio" (coop-pin's closed chain) or "mujoco" (`MujocoPlant` at the same
-            step and sensors, RK4 with stiff grasps; Mode A and the sampled loop only).
+            step and sensors, RK4 (Euler for "euler") with stiff grasps; Mode A and the sampled
+            loop only).
+        mujoco_solref: The MuJoCo plant's grasp constraint reference (time constant [s], damping
+            ratio). None (as `mujoco_solimp`): the scene's `[plant]` value, else the stiff default.
+        mujoco_solimp: Its impedance (dmin, dmax, width [m], midpoint, power).
         baseline: "none" (the paper's law), "no_adaptation" (Gamma = 0), "true_velocity" (the
             law fed the true joint velocities instead of the observer's) or "finite_difference"
             (fed backward differences of the encoder readings, the velocity sensor it replaces).
@@ -75,9 +81,11 @@ class ExperimentConfig:
     duration: float = 6.0
     mode: str = "A"
     loop: str = "sampled"
-    control_period: float = 1e-3
+    control_period: float | None = None
     plant: PlantConfig = field(default_factory=PlantConfig)
     simulator: str = "pinocchio"
+    mujoco_solref: tuple[float, ...] | None = None
+    mujoco_solimp: tuple[float, ...] | None = None
     baseline: str = "none"
     parameter_scale: float | None = None
     belief_sources: tuple[str, ...] = ()
@@ -112,17 +120,22 @@ class ExperimentConfig:
             )
         if self.baseline not in BASELINES:
             raise SceneError(f"baseline '{self.baseline}' unknown; use one of {BASELINES}")
-        ratio = self.control_period / self.plant.dt
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise SceneError(
-                f"control_period {self.control_period} s must be a multiple of the plant step "
-                f"{self.plant.dt} s"
-            )
+        if self.control_period is not None and self.plant.dt is not None:
+            self._check_sampling()
+
+    def _check_sampling(self) -> None:
+        """The control period a whole number of plant steps (`check_sampling`), or SceneError."""
+        with reported_as(SceneError, "ExperimentConfig."):
+            check_sampling(self.control_period, self.plant.step, "control_period", "plant.dt")  # type: ignore[arg-type]
 
     def _check_numbers(self) -> None:
         """Every number finite, durations and periods positive, gains named as Gains.build."""
         validation.bounded(self.duration, "duration", above=0.0, unit="s")
-        validation.bounded(self.control_period, "control_period", above=0.0, unit="s")
+        if self.control_period is not None:
+            validation.bounded(self.control_period, "control_period", above=0.0, unit="s")
+        for name, size in (("mujoco_solref", 2), ("mujoco_solimp", 5)):
+            if getattr(self, name) is not None:
+                validation.vector(getattr(self, name), name, size)
         for name in ("parameter_scale", "friction_estimate", "redundant_offset"):
             if getattr(self, name) is not None:
                 validation.number(getattr(self, name), name)
@@ -148,8 +161,9 @@ class ExperimentConfig:
     def resolved(self, spec: SceneSpec) -> ExperimentConfig:
         """These settings with the scene's filled in.
 
-        `[uncertainty]` where a value is None; the scene's `[gains]` and each robot's under these
-        `gains`; the robots' `belief_urdf` where `belief_sources` is empty.
+        `[uncertainty]`, `[plant]` and `[control]` where a value is None; the scene's `[gains]`
+        and each robot's under these `gains`; the robots' `belief_urdf` where `belief_sources` is
+        empty. Raises `SceneError` when the control period is not a whole number of plant steps.
         """
         robots = [r.name for r in spec.robots]
         with reported_as(SceneError, "ExperimentConfig."):
@@ -171,6 +185,10 @@ class ExperimentConfig:
             object_urdf=_either(self.object_urdf, u.object_urdf),
             gains=scene_gains | dict(self.gains),
             belief_sources=self.belief_sources or (beliefs if any(beliefs) else ()),
+            control_period=_either(self.control_period, spec.control.period),
+            plant=self.plant.for_scene(spec.plant),
+            mujoco_solref=_either(self.mujoco_solref, spec.plant.mujoco_solref or None),
+            mujoco_solimp=_either(self.mujoco_solimp, spec.plant.mujoco_solimp or None),
         )
         with reported_as(SceneError, "ExperimentConfig."):
             check_object_belief(*resolved.object_belief())
@@ -187,6 +205,13 @@ class ExperimentConfig:
             _either(self.object_inertia_scale, 1.0),
             _either(self.object_urdf, ""),
         )
+
+    @property
+    def period(self) -> float:
+        """The control period [s]; raises `SceneError` while it is None (not `resolved`)."""
+        if self.control_period is None:
+            raise SceneError("ExperimentConfig.control_period is None: resolved(spec) fills it")
+        return self.control_period
 
     @property
     def velocity_source(self) -> str:
@@ -215,7 +240,7 @@ class ExperimentConfig:
             policy=policy,
             belief=self.belief(),
             adaptation=self.baseline != "no_adaptation",
-            control_period=self.control_period,
+            control_period=self.period,
         )
 
 

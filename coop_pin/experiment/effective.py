@@ -1,5 +1,7 @@
 """The scene as an experiment runs it: found postures, every robot's gains, the uncertainty.
 
+The plant step, integrator, MuJoCo grasp settings and control period are the run's too.
+
 `effective_spec(experiment)` is a `SceneSpec` with every value the run uses written out
 (defaults included): `coop-pin describe --toml` prints it as a file that runs the same.
 """
@@ -13,7 +15,8 @@ import numpy as np
 
 from ..control.decentralized import DecentralizedController
 from ..control.gains import Gains
-from ..scene import SceneSpec, UncertaintySpec
+from ..plant.mujoco import STIFF_SOLIMP, STIFF_SOLREF
+from ..scene import ControlSpec, PlantSpec, SceneSpec, UncertaintySpec
 from .experiment import Experiment
 
 
@@ -39,7 +42,8 @@ def effective_spec(experiment: Experiment) -> SceneSpec:
     """The experiment's scene with its start postures, each robot's gains and its uncertainty.
 
     The postures are the ones found (or given) on the desired path at t = 0; the gains are the
-    policy's with every override applied, per robot; the uncertainty is the resolved one.
+    policy's with every override applied, per robot; the uncertainty, `[plant]` and `[control]`
+    are the resolved ones.
     """
     spec, config = experiment.scene.spec, experiment.config
     postures = experiment.desired.start_postures()
@@ -62,4 +66,17 @@ def effective_spec(experiment: Experiment) -> SceneSpec:
         object_inertia_scale=float(config.object_inertia_scale),  # type: ignore[arg-type]
         object_urdf=config.object_urdf or "",
     )
-    return dataclasses.replace(spec, robots=tuple(robots), gains={}, uncertainty=uncertainty)
+    plant = PlantSpec(
+        dt=config.plant.step,
+        integrator=str(config.plant.integrator),
+        mujoco_solref=tuple(config.mujoco_solref or STIFF_SOLREF),
+        mujoco_solimp=tuple(config.mujoco_solimp or STIFF_SOLIMP),
+    )
+    return dataclasses.replace(
+        spec,
+        robots=tuple(robots),
+        gains={},
+        uncertainty=uncertainty,
+        plant=plant,
+        control=ControlSpec(period=config.period),
+    )

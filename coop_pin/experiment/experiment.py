@@ -63,8 +63,8 @@ class Experiment:
         gains or uncertainty). The desired signals are left warm-started at the first sample.
         """
         c = self.config
-        samples = int(round(c.duration / c.control_period)) + 1
-        times = self.plant.t + c.control_period * np.arange(samples)
+        samples = int(round(c.duration / c.period)) + 1
+        times = self.plant.t + c.period * np.arange(samples)
         return tabulate(self.desired, times) if exact else knot_plan(self.desired, times).table
 
     @one_blas_thread()
@@ -96,11 +96,11 @@ class Experiment:
                     "the continuous loop needs coop-pin's plant and the paper's controllers"
                 )
             result = simulate_continuous(
-                self.plant, laws, self.desired, c.duration, c.control_period, progress
+                self.plant, laws, self.desired, c.duration, c.period, progress
             )
         else:
             result = simulate_sampled(
-                self.plant, self.controllers, self.desired, c.duration, c.control_period,
+                self.plant, self.controllers, self.desired, c.duration, c.period,
                 c.velocity_source, progress, plan,
             )  # fmt: skip
         if result.arrays["t"].size and len(laws) == len(self.controllers):

@@ -10,7 +10,7 @@ controller receives `RobotMeasurement`s and nothing else. `Plant` implements the
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple, NoReturn
 
 import numpy as np
@@ -19,7 +19,7 @@ import pinocchio as pin
 from .. import validation
 from ..exceptions import InvalidValue, PlantNotReset, SceneError
 from ..interfaces import GroundTruth, RobotMeasurement
-from ..scene import Scene, friction_vector
+from ..scene import PlantSpec, Scene, friction_vector
 from ..validation import reported_as
 from .constraints import Baumgarte, grasp_residuals
 from .dynamics import ClosedChainDynamics
@@ -33,8 +33,9 @@ class PlantConfig:
     """How the plant is simulated.
 
     Attributes:
-        integrator: "rk4" (accurate, default) or "euler" (semi-implicit, fast).
-        dt: Plant time step [s].
+        integrator: "rk4" (accurate) or "euler" (semi-implicit, fast). None (as `dt`): the
+            scene's `[plant]` value (`PlantSpec`: rk4), filled in by `for_scene`.
+        dt: Plant time step [s] (None: the scene's, 1 ms by default).
         baumgarte: Constraint stabilisation.
         sensors: Sensor realism.
         proximal_mu: Regularisation of the constraint solve.
@@ -44,8 +45,8 @@ class PlantConfig:
             commanded torques whatever they are (the ideal law).
     """
 
-    integrator: str = "rk4"
-    dt: float = 1e-3
+    integrator: str | None = None
+    dt: float | None = None
     baumgarte: Baumgarte = field(default_factory=Baumgarte)
     sensors: SensorConfig = field(default_factory=SensorConfig)
     proximal_mu: float = 1e-8
@@ -53,12 +54,13 @@ class PlantConfig:
     torque_limits: bool = True
 
     def __post_init__(self) -> None:
-        if self.integrator not in INTEGRATORS:
+        if self.integrator is not None and self.integrator not in INTEGRATORS:
             raise SceneError(
                 f"integrator '{self.integrator}' unknown; use one of {list(INTEGRATORS)}"
             )
         with reported_as(SceneError, "PlantConfig."):
-            validation.bounded(self.dt, "dt", above=0.0, unit="s")
+            if self.dt is not None:
+                validation.bounded(self.dt, "dt", above=0.0, unit="s")
             validation.bounded(self.proximal_mu, "proximal_mu", at_least=0.0)
             validation.integer(self.proximal_iterations, "proximal_iterations", at_least=1)
             validation.bounded(self.baumgarte.omega, "baumgarte.omega", at_least=0.0, unit="rad/s")
@@ -67,6 +69,21 @@ class PlantConfig:
             raise InvalidValue(
                 "PlantConfig.torque_limits", f"must be true or false, got {self.torque_limits!r}"
             )
+
+    def for_scene(self, plant: PlantSpec) -> PlantConfig:
+        """These settings with the scene's `[plant]` step and integrator where they are None."""
+        return replace(
+            self,
+            dt=plant.dt if self.dt is None else self.dt,
+            integrator=plant.integrator if self.integrator is None else self.integrator,
+        )
+
+    @property
+    def step(self) -> float:
+        """The plant step [s]; raises `SceneError` while it is None (not resolved)."""
+        if self.dt is None:
+            raise SceneError("PlantConfig.dt is None: the scene's step fills it (for_scene)")
+        return self.dt
 
 
 def torque_bounds(scene: Scene, limited: bool = True) -> np.ndarray:
@@ -151,7 +168,7 @@ class Plant:
         dynamics: ClosedChainDynamics | PrescribedPathDynamics | None = None,
     ) -> None:
         self.scene = scene
-        self.config = config or PlantConfig()
+        self.config = (config or PlantConfig()).for_scene(scene.spec.plant)
         self.model = scene.model
         self.dynamics = dynamics or ClosedChainDynamics(
             scene,
@@ -161,7 +178,7 @@ class Plant:
             self.config.proximal_iterations,
         )
         self.sensors = Sensors(self.config.sensors)
-        self._step = make_integrator(self.config.integrator)
+        self._step = make_integrator(str(self.config.integrator))
         self._kinematics = self.model.createData()
         self.tau = np.zeros(self.model.nv)
         self.q = pin.neutral(self.model)
@@ -259,7 +276,7 @@ class Plant:
         if not self._is_reset:
             raise PlantNotReset("Plant.advance")
         check_steps(steps)
-        step, model, accelerate, dt = self._step, self.model, self._accelerate, self.config.dt
+        step, model, accelerate, dt = self._step, self.model, self._accelerate, self.config.step
         q, v, t = self.q, self.v, self.t
         for _ in range(steps):
             q, v = step(model, t, q, v, dt, accelerate)
@@ -302,7 +319,7 @@ class Plant:
     @property
     def dt(self) -> float:
         """The plant step [s]."""
-        return self.config.dt
+        return self.config.step
 
     def ground_truth(self) -> GroundTruth:
         """The true state now, for logs (`coop_pin.interfaces.GroundTruth`); after `measure`.

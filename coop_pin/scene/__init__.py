@@ -12,7 +12,16 @@ from .build import (
     validate_spec,
 )
 from .builtin import BUILTIN_SCENES, builtin_scene, panda_pair_scene, paper_scene
-from .spec import GraspSpec, MotionSpec, ObjectSpec, RobotSpec, SceneSpec, UncertaintySpec
+from .spec import (
+    ControlSpec,
+    GraspSpec,
+    MotionSpec,
+    ObjectSpec,
+    PlantSpec,
+    RobotSpec,
+    SceneSpec,
+    UncertaintySpec,
+)
 from .toml import load_scene_toml, parse_scene_toml
 
 
@@ -27,11 +36,13 @@ def load_scene_spec(name_or_path: str) -> SceneSpec:
 
 __all__ = [
     "BUILTIN_SCENES",
+    "ControlSpec",
     "Grasp",
     "GraspSpec",
     "MotionSpec",
     "ObjectModel",
     "ObjectSpec",
+    "PlantSpec",
     "RobotSpec",
     "Scene",
     "SceneSpec",

@@ -34,6 +34,9 @@ GAIN_SCALES: tuple[str, ...] = ("K_scale", "Gamma_scale")
 NOMINAL_SCALE = 1.0 / 0.7  # Section V: the nominal parameters are the true ones / 0.7
 # The shortest time between a spline's poses (or a pose file's samples) [s]
 MIN_INTERVAL = 1e-6
+# coop-pin's plant integrators (`coop_pin.plant.integrators.INTEGRATORS`)
+PLANT_INTEGRATORS: tuple[str, ...] = ("rk4", "euler")
+MAX_PLANT_STEP = 0.1  # [s]: a longer step is a typo (ms are meant)
 # The largest object mass or inertia scale of a belief (a factor of 10 either way is a typo)
 MAX_OBJECT_SCALE = 10.0
 
@@ -105,6 +108,38 @@ class UncertaintySpec:
     object_com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     object_inertia_scale: float = 1.0
     object_urdf: str = ""
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """How the scene's plant is simulated, by default (`--set plant.NAME` overrides).
+
+    Attributes:
+        dt: Plant time step [s].
+        integrator: "rk4" or "euler" (semi-implicit) for coop-pin's plant; the MuJoCo plant uses
+            its RK4 or Euler for them.
+        mujoco_solref: The MuJoCo plant's grasp constraints: (time constant [s], damping ratio);
+            empty: its stiff default (`coop_pin.plant.mujoco.STIFF_SOLREF`).
+        mujoco_solimp: Their impedance (dmin, dmax, width [m], midpoint, power); empty: the stiff
+            default (`STIFF_SOLIMP`).
+    """
+
+    dt: float = 1e-3
+    integrator: str = "rk4"
+    mujoco_solref: tuple[float, ...] = ()
+    mujoco_solimp: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class ControlSpec:
+    """How the scene's controllers are sampled, by default (`--set control.period` overrides).
+
+    Attributes:
+        period: The controllers' sample period (also the log's) [s]: a whole number of plant
+            steps.
+    """
+
+    period: float = 1e-3
 
 
 @dataclass(frozen=True)
@@ -195,7 +230,8 @@ class SceneSpec:
     `gain_policy` names how the controllers' gains are chosen (`coop_pin.control.policies`):
     "inertia_scaled" (any robot) or "paper" (Section V's gains); `gains` overrides the policy's
     values for every robot (`RobotSpec.gains` for one); `uncertainty` is what the controllers
-    start without knowing.
+    start without knowing; `plant` and `control` the run's default plant step, integrator,
+    MuJoCo grasp stiffness and control period.
     """
 
     name: str
@@ -208,6 +244,8 @@ class SceneSpec:
     gain_policy: str = "inertia_scaled"
     gains: Mapping[str, Any] = field(default_factory=dict)
     uncertainty: UncertaintySpec = field(default_factory=UncertaintySpec)
+    plant: PlantSpec = field(default_factory=PlantSpec)
+    control: ControlSpec = field(default_factory=ControlSpec)
 
 
 def check_robot(robot: RobotSpec) -> None:
@@ -309,6 +347,40 @@ def check_object_belief(
             prefix + "object_urdf",
             "gives the believed object's inertia, so object_mass_scale, object_com_offset and "
             "object_inertia_scale must stay 1, [0, 0, 0], 1 beside it; give one or the other",
+        )
+
+
+def check_plant(plant: PlantSpec, prefix: str = "") -> None:
+    """Raise `InvalidValue` (key: `prefix` + the field) for a plant setting that cannot be right.
+
+    The MuJoCo values are checked in full (against the step too) when a MuJoCo plant is made.
+    """
+    validation.bounded(plant.dt, prefix + "dt", above=0.0, at_most=MAX_PLANT_STEP, unit="s")
+    validation.choice(plant.integrator, prefix + "integrator", PLANT_INTEGRATORS)
+    for key, size in (("mujoco_solref", 2), ("mujoco_solimp", 5)):
+        value = getattr(plant, key)
+        if not validation.is_list(value) or len(value):
+            validation.vector(value, prefix + key, size)
+
+
+def check_sampling(period: float, dt: float, key: str = "period", step_key: str = "dt") -> None:
+    """Raise `InvalidValue` (key: `key`) unless `period` is a whole number of plant steps.
+
+    Args:
+        period: The control period [s].
+        dt: The plant step [s].
+        key: The period's name, for the message (e.g. "control.period").
+        step_key: The step's name, for the message (e.g. "plant.dt").
+    """
+    validation.bounded(period, key, above=0.0, unit="s")
+    steps = period / dt
+    if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+        below, above = max(1, math.floor(steps)) * dt, max(1, math.ceil(steps)) * dt
+        nearest = f"{below:g} s" if below == above else f"{below:g} s or {above:g} s"
+        raise InvalidValue(
+            key,
+            f"{period:g} s must be a whole number (>= 1) of plant steps ({step_key} = {dt:g} s), "
+            f"got {steps:.6g} steps; use {nearest}, or change {step_key}",
         )
 
 
@@ -430,6 +502,8 @@ def check_scene_values(spec: SceneSpec) -> None:
     validation.text(spec.gain_policy, "gain_policy")
     check_gains(spec.gains)
     check_uncertainty(spec.uncertainty)
+    check_plant(spec.plant, "plant.")
+    check_sampling(spec.control.period, spec.plant.dt, "control.period", "plant.dt")
 
 
 def _tuples(values: dict, keys: tuple[str, ...]) -> dict:
@@ -466,6 +540,8 @@ def spec_from_dict(data: dict) -> SceneSpec:
         uncertainty=UncertaintySpec(
             **_tuples(data.get("uncertainty", {}), ("object_offset", "object_com_offset"))
         ),
+        plant=PlantSpec(**_tuples(data.get("plant", {}), ("mujoco_solref", "mujoco_solimp"))),
+        control=ControlSpec(**data.get("control", {})),
     )
 
 

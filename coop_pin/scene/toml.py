@@ -49,6 +49,15 @@ Format (paths are relative to the file):
     object_inertia_scale = 1.0  # rotational inertia x this; the plant keeps the true object
     object_urdf = ""            # or: a URDF of the believed object (not beside the three above)
 
+    [plant]                     # optional: how the run simulates (--set plant.NAME overrides)
+    dt = 0.001                  # plant step [s]
+    integrator = "rk4"          # or "euler" (semi-implicit)
+    mujoco_solref = [0.002, 1.0]  # --plant mujoco: grasp time constant [s], damping ratio
+    mujoco_solimp = [0.9999, 0.9999, 0.001, 0.5, 2.0]  # dmin, dmax, width [m], midpoint, power
+
+    [control]                   # optional (--set control.period overrides)
+    period = 0.001              # controller sample period [s]: a whole number of plant steps
+
     [motion]                    # optional: what `coop-pin run` makes the object do
     kind = "waypoints"          # minimum-jerk, at rest at each pose; or "spline", "file", "paper"
     times = [0.0, 2.0]          # [s]
@@ -91,16 +100,20 @@ from .spec import (
     GAIN_NAMES,
     GAIN_SCALES,
     WAYPOINT_KINDS,
+    ControlSpec,
     GraspSpec,
     MotionSpec,
     ObjectSpec,
+    PlantSpec,
     RobotSpec,
     SceneSpec,
     UncertaintySpec,
     check_grasp,
     check_motion,
     check_object,
+    check_plant,
     check_robot,
+    check_sampling,
     check_scene_values,
     check_uncertainty,
 )
@@ -210,6 +223,13 @@ _UNCERTAINTY = {
     "object_inertia_scale": (_number, False),
     "object_urdf": (_str, False),
 }
+_PLANT = {
+    "dt": (_number, False),
+    "integrator": (_str, False),
+    "mujoco_solref": (_numbers, False),
+    "mujoco_solimp": (_numbers, False),
+}
+_CONTROL = {"period": (_number, False)}
 _GRASP = {
     "robot": (_str, True),
     "object_frame": (_str, False),
@@ -227,7 +247,7 @@ _MOTION = {
     "redundancy": (_str, False),
     "align_offsets": (_numbers, False),
 }
-_TABLES = {"object", "robots", "grasps", "motion", "gains", "uncertainty"}
+_TABLES = {"object", "robots", "grasps", "motion", "gains", "uncertainty", "plant", "control"}
 _TOML_KEYS = {"source": "urdf"}  # spec field -> its key in the file, where they differ
 
 
@@ -384,6 +404,7 @@ def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
     with _at_line(path, "object", lines, "object"):
         check_object(obj)
     robots = _robots(path, data["robots"], lines)
+    plant = _plant(path, data, lines)
     spec = SceneSpec(
         robots=robots,
         object=obj,
@@ -391,6 +412,8 @@ def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
         motion=_motion(path, data, lines, obj.root_joint, len(robots)),
         gains=_read_table(path, data.get("gains", {}), _GAINS, "gains", lines, "gains"),
         uncertainty=_uncertainty(path, data, lines),
+        plant=plant,
+        control=_control(path, data, lines, plant),
         **top,
     )
     with _at_line(path, "", lines):
@@ -462,6 +485,24 @@ def _uncertainty(path: Path, data: dict, lines: _Lines) -> UncertaintySpec:
     return uncertainty
 
 
+def _plant(path: Path, data: dict, lines: _Lines) -> PlantSpec:
+    """The `[plant]` table (defaults: `PlantSpec`'s)."""
+    fields = _read_table(path, data.get("plant", {}), _PLANT, "plant", lines, "plant")
+    plant = PlantSpec(**fields)
+    with _at_line(path, "plant", lines, "plant"):
+        check_plant(plant)
+    return plant
+
+
+def _control(path: Path, data: dict, lines: _Lines, plant: PlantSpec) -> ControlSpec:
+    """The `[control]` table; its period a whole number of `[plant]` steps."""
+    fields = _read_table(path, data.get("control", {}), _CONTROL, "control", lines, "control")
+    control = ControlSpec(**fields)
+    with _at_line(path, "control", lines, "control"):
+        check_sampling(control.period, plant.dt, "period", "plant.dt")
+    return control
+
+
 def _check_pose_file(path: Path, file: str, root_joint: str, line: int | None) -> None:
     """Read the motion's pose file once at load: its problems named with the scene's line."""
     try:
@@ -530,6 +571,9 @@ def scene_toml(spec: SceneSpec) -> str:
     uncertainty = dataclasses.asdict(spec.uncertainty)
     uncertainty["object_urdf"] = uncertainty["object_urdf"] or None
     lines += _toml_table("[uncertainty]", uncertainty)
+    plant = {k: v for k, v in dataclasses.asdict(spec.plant).items() if v != ()}
+    lines += _toml_table("[plant]", plant)
+    lines += _toml_table("[control]", dataclasses.asdict(spec.control))
     lines += _toml_table("[object]", dataclasses.asdict(spec.object))
     for robot in spec.robots:
         values = dataclasses.asdict(robot)
