@@ -193,3 +193,22 @@ def test_set_reaches_the_run_and_metadata_records_it(tmp_path, capsys):
     metadata = json.loads((out / "metadata.json").read_text())
     assert metadata["uncertainty"]["object_mass_scale"] == 1.2
     assert metadata["uncertainty"]["object_urdf"] == ""
+
+
+def test_the_force_integrals_grow_by_the_believed_extra_weight(paper):
+    """The momentum balance of the bar with a wrong belief (theory §4.5.1), along a run:
+
+    sum_i DF_i + m v_o - m_b v_d - (m - m_b) g t = const: with m_b = 1.2 m the integrals of
+    the force errors grow by 0.2 m g every second, without bound.
+    """
+    config = ExperimentConfig(duration=0.5, loop="continuous", object_mass_scale=1.2)
+    a = scene_experiment(paper, config).run().arrays
+    mass, believed = 0.7, 0.84
+    gravity = np.array([0.0, -9.81])
+    balance = (
+        a["robot1.DF"] + a["robot2.DF"] + mass * a["object.velocity"][:, :2]
+        - believed * a["object.velocity_d"][:, :2] - (mass - believed) * np.outer(a["t"], gravity)
+    )  # fmt: skip
+    assert np.abs(balance - balance[0]).max() < 1e-6
+    growth = (a["robot1.DF"] + a["robot2.DF"])[-1, 1] - (a["robot1.DF"] + a["robot2.DF"])[0, 1]
+    assert growth > 0.5  # [N s]: 0.2 x 0.7 x 9.81 x 0.5 s = 0.69 N s, less the velocity terms
