@@ -388,7 +388,7 @@ def sampled_margin(
     plant = Plant(scene, config)
     robots = _robots(scene, controllers)
     period = controllers[0].dt
-    substeps = max(1, int(round(period / config.dt)))
+    substeps = max(1, int(round(period / plant.dt)))
     one_sample = _OneSampleMap(scene, plant, robots, substeps)
     modes: list[Mode] = []
     pending = sorted(walk)

@@ -99,11 +99,18 @@ def random_points(
 _KINDS = {
     "float": "number", "int": "integer", "bool": "boolean", "str": "text",
     "float | None": "optional number", "int | None": "optional integer",
+    "str | None": "optional text",
     "tuple[float, ...]": "numbers", "tuple[str, ...]": "texts",
     "tuple[float, ...] | None": "optional numbers",
 }  # fmt: skip
 _NOT_SWEPT = {"plant": "sensors.NAME", "gains": "gains.NAME"}  # fields set through their parts
 _PLANT_SWEPT = ("torque_limits",)  # PlantConfig's fields a point names directly
+# the scene file's [plant] and [control] names -> their settings (plant.NAME: PlantConfig's)
+SCENE_TABLE_NAMES = {
+    "plant.dt": "plant.dt", "plant.integrator": "plant.integrator",
+    "plant.mujoco_solref": "mujoco_solref", "plant.mujoco_solimp": "mujoco_solimp",
+    "control.period": "control_period",
+}  # fmt: skip
 
 
 @functools.cache
@@ -122,13 +129,18 @@ def parameters() -> dict[str, str]:
 
     names = kinds(ExperimentConfig, "") | kinds(SensorConfig, "sensors.")
     names |= {name: "boolean" for name in _PLANT_SWEPT}  # e.g. torque_limits=true,false
+    names |= {"plant.dt": "optional number", "plant.integrator": "optional text"}
+    names |= {name: names[setting] for name, setting in SCENE_TABLE_NAMES.items()}
     uncertainty = {f"uncertainty.{n}": names[n] for n in UNCERTAINTY_NAMES}
     gains = {f"gains.{g}": "gain" for g in GAIN_NAMES + GAIN_SCALES}
     return names | uncertainty | gains | {"seed": "integer"}
 
 
 # the scene file's [uncertainty] names: the ExperimentConfig fields of the same names
-UNCERTAINTY_NAMES = ("parameter_scale", "friction_estimate", "object_offset", "redundant_offset")
+UNCERTAINTY_NAMES = (
+    "parameter_scale", "friction_estimate", "object_offset", "redundant_offset",
+    "object_mass_scale", "object_com_offset", "object_inertia_scale", "object_urdf",
+)  # fmt: skip
 
 
 def _robot_gain(name: str) -> bool:
@@ -170,7 +182,8 @@ def _kind(name: str) -> str:
     guess = _closest(name, list(known))
     raise SweepError(
         f"sweep parameter '{name}' unknown; {guess}use gains.NAME ({gains}; gains.ROBOT.NAME for "
-        f"one robot), uncertainty.NAME ({', '.join(UNCERTAINTY_NAMES)}), sensors.NAME "
+        f"one robot), uncertainty.NAME ({', '.join(UNCERTAINTY_NAMES)}), "
+        f"{', '.join(SCENE_TABLE_NAMES)}, sensors.NAME "
         f"({', '.join(n for n in known if n.startswith('sensors.'))}) or one of {others}"
     )
 
@@ -250,6 +263,8 @@ def check_point(point: Mapping[str, Any], base: Any) -> Any:
     """
     if "seed" in point and "sensors.seed" in point:
         raise SweepError("seed and sensors.seed set the same thing; give one of them")
+    if "control_period" in point and "control.period" in point:
+        raise SweepError("control_period and control.period set the same thing; give one of them")
     with validation.reported_as(SweepError, ""):
         for name, value in point.items():
             check_value(name, value)
@@ -289,10 +304,13 @@ def _config(point: Mapping[str, Any], base: Any) -> Any:
     settings: dict[str, Any] = {}
     plant_settings: dict[str, Any] = {}
     for key, value in point.items():
+        key = SCENE_TABLE_NAMES.get(key, key)
         if key == "seed":
             sensors["seed"] = int(value)
         elif key in _PLANT_SWEPT:
             plant_settings[key] = value
+        elif key.startswith("plant."):
+            plant_settings[key[len("plant.") :]] = value
         elif key.startswith("gains."):
             gains[key[len("gains.") :]] = value
         elif key.startswith("sensors."):
@@ -315,8 +333,9 @@ def _shared_plan(experiment: Any) -> Any:
     """The experiment's plan, made once per process for every run with the same desired signals.
 
     The desired signals depend on the scene, the motion's duration and sampling, and the desired
-    forces, not on gains, parameter errors, initial offsets or sensors (theory §4.3-4.5);
-    the plan is the one the run would compute itself, so a row does not depend on its neighbours.
+    forces (their internal force and the believed object), not on gains, the robots' parameter
+    errors, initial offsets or sensors (theory §4.3-4.5); the plan is the one the run would
+    compute itself, so a row does not depend on its neighbours.
     """
     c = experiment.config
     if c.loop != "sampled":
@@ -324,7 +343,7 @@ def _shared_plan(experiment: Any) -> Any:
     # the scene as loaded (not its name): a worker that outlives an edited scene file re-plans
     key = (
         repr(experiment.scene.spec), c.duration, c.control_period, c.internal_force,
-        c.literal_forces,
+        c.literal_forces, c.object_belief(),
     )  # fmt: skip
     if key not in _PLANS:
         _PLANS.clear()  # one study at a time: keep memory bounded

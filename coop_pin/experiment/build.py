@@ -8,7 +8,10 @@ here they meet coop-pin's Pinocchio plant. Section V is the built-in `paper` sce
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
+
+import pinocchio as pin
 
 from ..control.belief import true_parameters
 from ..control.factory import make_controllers
@@ -18,6 +21,7 @@ from ..interfaces import Controller
 from ..plant.plant import Plant
 from ..plant.prescribed import PrescribedPathDynamics
 from ..scene import Scene, build_scene, friction_vector, paper_scene
+from ..scene.object_belief import believed_object_model, is_exact
 
 if TYPE_CHECKING:
     from ..plant.mujoco import MujocoPlant
@@ -38,7 +42,9 @@ def build_experiment(
     """
     config = config.resolved(scene.spec)  # the scene's [gains] and [uncertainty] filled in
     if desired is None:
-        desired = desired_signals(scene, config.internal_force, config.literal_forces)
+        desired = desired_signals(
+            scene, config.internal_force, config.literal_forces, believed_object(scene, config)
+        )
     dynamics = None
     if config.mode == "B":
         dynamics = PrescribedPathDynamics(
@@ -58,6 +64,18 @@ def build_experiment(
     return Experiment(scene, config, plant, desired, controllers, theta_true, (q0, v0))
 
 
+# coop-pin's integrator name -> MuJoCo's of the same order (both semi-implicit for "euler")
+MUJOCO_INTEGRATORS = {"rk4": "RK4", "euler": "Euler"}
+
+
+def believed_object(scene: Scene, config: ExperimentConfig) -> pin.Model | None:
+    """The object model the desired forces use: the believed one, None for the true object."""
+    belief = config.object_belief()
+    if is_exact(*belief):
+        return None
+    return believed_object_model(scene.object, scene.spec.gravity, *belief)
+
+
 def _plant(
     scene: Scene, config: ExperimentConfig, dynamics: PrescribedPathDynamics | None
 ) -> Plant | MujocoPlant:
@@ -67,8 +85,15 @@ def _plant(
 
         plant = config.plant
         settings = MujocoConfig(
-            dt=plant.dt, sensors=plant.sensors, torque_limits=plant.torque_limits
+            integrator=MUJOCO_INTEGRATORS[str(plant.integrator)],
+            dt=plant.step,
+            sensors=plant.sensors,
+            torque_limits=plant.torque_limits,
         )
+        if config.mujoco_solref is not None:  # None: the stiff default
+            settings = replace(settings, solref=tuple(config.mujoco_solref))  # type: ignore[arg-type]
+        if config.mujoco_solimp is not None:
+            settings = replace(settings, solimp=tuple(config.mujoco_solimp))  # type: ignore[arg-type]
         return MujocoPlant(scene, settings)
     return Plant(scene, config.plant, dynamics)
 

@@ -18,6 +18,7 @@ from ..control.policies import GAIN_POLICIES
 from ..exceptions import InvalidValue, SceneError
 from ..plant.plant import PlantConfig
 from ..scene import Scene, SceneSpec
+from ..scene.spec import MAX_OBJECT_SCALE, check_object_belief, check_sampling
 from ..validation import reported_as
 
 LOOPS = ("sampled", "continuous")
@@ -36,10 +37,16 @@ class ExperimentConfig:
         mode: "A" (the physical closed chain, default) or "B" (each robot alone on its prescribed
             grasp path, where the paper's proof applies exactly; theory §4.5).
         loop: "sampled" (zero-order hold at `control_period`) or "continuous".
-        control_period: Controller sample period [s] (also the log period).
-        plant: Plant settings (integrator, step, Baumgarte, sensors and their noise seed).
+        control_period: Controller sample period [s] (also the log period): a whole number of
+            plant steps. None: the scene's `[control] period` (1 ms by default).
+        plant: Plant settings (integrator, step, Baumgarte, sensors and their noise seed); its
+            step and integrator left None take the scene's `[plant]` values.
         simulator: "pinocchio" (coop-pin's closed chain) or "mujoco" (`MujocoPlant` at the same
-            step and sensors, RK4 with stiff grasps; Mode A and the sampled loop only).
+            step and sensors, RK4 (Euler for "euler") with stiff grasps; Mode A and the sampled
+            loop only).
+        mujoco_solref: The MuJoCo plant's grasp constraint reference (time constant [s], damping
+            ratio). None (as `mujoco_solimp`): the scene's `[plant]` value, else the stiff default.
+        mujoco_solimp: Its impedance (dmin, dmax, width [m], midpoint, power).
         baseline: "none" (the paper's law), "no_adaptation" (Gamma = 0), "true_velocity" (the
             law fed the true joint velocities instead of the observer's) or "finite_difference"
             (fed backward differences of the encoder readings, the velocity sensor it replaces).
@@ -58,6 +65,12 @@ class ExperimentConfig:
         object_offset: Initial error [x, y, theta] added to a planar object's desired pose in
             Mode A (free objects start on their desired pose).
         redundant_offset: Initial error added to each robot's last joint [rad].
+        object_mass_scale: The object's mass the desired forces believe: the true one times
+            this (the plant keeps the true object). None (as the three below): the scene's
+            `[uncertainty]` value (exact by default).
+        object_com_offset: Believed minus true centre of mass, in the object's root frame [m].
+        object_inertia_scale: Believed / true rotational inertia about the centre of mass.
+        object_urdf: A URDF of the object as believed (its inertia), instead of the scales.
         internal_force: Desired internal (tension) force [N]; None: the scene motion's.
         literal_forces: The paper's literal lambda_d1 = lambda_d2 = 40 [cos; sin] th_d
             (inconsistent in Mode A; the Fig. 2 reading in Mode B).
@@ -68,9 +81,11 @@ class ExperimentConfig:
     duration: float = 6.0
     mode: str = "A"
     loop: str = "sampled"
-    control_period: float = 1e-3
+    control_period: float | None = None
     plant: PlantConfig = field(default_factory=PlantConfig)
     simulator: str = "pinocchio"
+    mujoco_solref: tuple[float, ...] | None = None
+    mujoco_solimp: tuple[float, ...] | None = None
     baseline: str = "none"
     parameter_scale: float | None = None
     belief_sources: tuple[str, ...] = ()
@@ -79,6 +94,10 @@ class ExperimentConfig:
     gains: dict = field(default_factory=dict)
     object_offset: tuple[float, ...] | None = None
     redundant_offset: float | None = None
+    object_mass_scale: float | None = None
+    object_com_offset: tuple[float, ...] | None = None
+    object_inertia_scale: float | None = None
+    object_urdf: str | None = None
     internal_force: float | None = None
     literal_forces: bool = False
     exact_start: bool = False
@@ -101,20 +120,32 @@ class ExperimentConfig:
             )
         if self.baseline not in BASELINES:
             raise SceneError(f"baseline '{self.baseline}' unknown; use one of {BASELINES}")
-        ratio = self.control_period / self.plant.dt
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise SceneError(
-                f"control_period {self.control_period} s must be a multiple of the plant step "
-                f"{self.plant.dt} s"
-            )
+        if self.control_period is not None and self.plant.dt is not None:
+            self._check_sampling()
+
+    def _check_sampling(self) -> None:
+        """The control period a whole number of plant steps (`check_sampling`), or SceneError."""
+        with reported_as(SceneError, "ExperimentConfig."):
+            check_sampling(self.control_period, self.plant.step, "control_period", "plant.dt")  # type: ignore[arg-type]
 
     def _check_numbers(self) -> None:
         """Every number finite, durations and periods positive, gains named as Gains.build."""
         validation.bounded(self.duration, "duration", above=0.0, unit="s")
-        validation.bounded(self.control_period, "control_period", above=0.0, unit="s")
+        if self.control_period is not None:
+            validation.bounded(self.control_period, "control_period", above=0.0, unit="s")
+        for name, size in (("mujoco_solref", 2), ("mujoco_solimp", 5)):
+            if getattr(self, name) is not None:
+                validation.vector(getattr(self, name), name, size)
         for name in ("parameter_scale", "friction_estimate", "redundant_offset"):
             if getattr(self, name) is not None:
                 validation.number(getattr(self, name), name)
+        for name in ("object_mass_scale", "object_inertia_scale"):
+            if getattr(self, name) is not None:
+                validation.bounded(getattr(self, name), name, above=0.0, at_most=MAX_OBJECT_SCALE)
+        if self.object_com_offset is not None:
+            validation.vector(self.object_com_offset, "object_com_offset", 3, "m")
+        if self.object_urdf is not None and not isinstance(self.object_urdf, str):
+            raise InvalidValue("object_urdf", f"must be a URDF path, got {self.object_urdf!r}")
         validation.bounded(
             self.adaptation_gain_scale, "adaptation_gain_scale", at_least=0.0
         )  # 0: no adaptation
@@ -130,8 +161,9 @@ class ExperimentConfig:
     def resolved(self, spec: SceneSpec) -> ExperimentConfig:
         """These settings with the scene's filled in.
 
-        `[uncertainty]` where a value is None; the scene's `[gains]` and each robot's under these
-        `gains`; the robots' `belief_urdf` where `belief_sources` is empty.
+        `[uncertainty]`, `[plant]` and `[control]` where a value is None; the scene's `[gains]`
+        and each robot's under these `gains`; the robots' `belief_urdf` where `belief_sources` is
+        empty. Raises `SceneError` when the control period is not a whole number of plant steps.
         """
         robots = [r.name for r in spec.robots]
         with reported_as(SceneError, "ExperimentConfig."):
@@ -141,15 +173,45 @@ class ExperimentConfig:
             f"{r.name}.{k}": v for r in spec.robots for k, v in r.gains.items()
         }
         beliefs = tuple(r.belief_urdf for r in spec.robots)
-        return replace(
+        resolved = replace(
             self,
             parameter_scale=_either(self.parameter_scale, u.parameter_scale),
             friction_estimate=_either(self.friction_estimate, u.friction_estimate),
             object_offset=tuple(_either(self.object_offset, u.object_offset)),
             redundant_offset=_either(self.redundant_offset, u.redundant_offset),
+            object_mass_scale=_either(self.object_mass_scale, u.object_mass_scale),
+            object_com_offset=tuple(_either(self.object_com_offset, u.object_com_offset)),
+            object_inertia_scale=_either(self.object_inertia_scale, u.object_inertia_scale),
+            object_urdf=_either(self.object_urdf, u.object_urdf),
             gains=scene_gains | dict(self.gains),
             belief_sources=self.belief_sources or (beliefs if any(beliefs) else ()),
+            control_period=_either(self.control_period, spec.control.period),
+            plant=self.plant.for_scene(spec.plant),
+            mujoco_solref=_either(self.mujoco_solref, spec.plant.mujoco_solref or None),
+            mujoco_solimp=_either(self.mujoco_solimp, spec.plant.mujoco_solimp or None),
         )
+        with reported_as(SceneError, "ExperimentConfig."):
+            check_object_belief(*resolved.object_belief())
+        return resolved
+
+    def object_belief(self) -> tuple[float, tuple[float, ...], float, str]:
+        """(mass scale, centre-of-mass offset [m], inertia scale, URDF) of the believed object.
+
+        None where unset: the true object's (1, no offset, 1, no URDF).
+        """
+        return (
+            _either(self.object_mass_scale, 1.0),
+            tuple(_either(self.object_com_offset, (0.0, 0.0, 0.0))),
+            _either(self.object_inertia_scale, 1.0),
+            _either(self.object_urdf, ""),
+        )
+
+    @property
+    def period(self) -> float:
+        """The control period [s]; raises `SceneError` while it is None (not `resolved`)."""
+        if self.control_period is None:
+            raise SceneError("ExperimentConfig.control_period is None: resolved(spec) fills it")
+        return self.control_period
 
     @property
     def velocity_source(self) -> str:
@@ -178,7 +240,7 @@ class ExperimentConfig:
             policy=policy,
             belief=self.belief(),
             adaptation=self.baseline != "no_adaptation",
-            control_period=self.control_period,
+            control_period=self.period,
         )
 
 

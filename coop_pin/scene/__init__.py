@@ -13,9 +13,11 @@ from .build import (
 )
 from .builtin import BUILTIN_SCENES, builtin_scene, panda_pair_scene, paper_scene
 from .spec import (
+    ControlSpec,
     GraspSpec,
     MotionSpec,
     ObjectSpec,
+    PlantSpec,
     RobotSpec,
     SceneSpec,
     TrackingSpec,
@@ -35,11 +37,13 @@ def load_scene_spec(name_or_path: str) -> SceneSpec:
 
 __all__ = [
     "BUILTIN_SCENES",
+    "ControlSpec",
     "Grasp",
     "GraspSpec",
     "MotionSpec",
     "ObjectModel",
     "ObjectSpec",
+    "PlantSpec",
     "RobotSpec",
     "Scene",
     "SceneSpec",

@@ -34,6 +34,11 @@ GAIN_SCALES: tuple[str, ...] = ("K_scale", "Gamma_scale")
 NOMINAL_SCALE = 1.0 / 0.7  # Section V: the nominal parameters are the true ones / 0.7
 # The shortest time between a spline's poses (or a pose file's samples) [s]
 MIN_INTERVAL = 1e-6
+# coop-pin's plant integrators (`coop_pin.plant.integrators.INTEGRATORS`)
+PLANT_INTEGRATORS: tuple[str, ...] = ("rk4", "euler")
+MAX_PLANT_STEP = 0.1  # [s]: a longer step is a typo (ms are meant)
+# The largest object mass or inertia scale of a belief (a factor of 10 either way is a typo)
+MAX_OBJECT_SCALE = 10.0
 
 
 @dataclass(frozen=True)
@@ -85,12 +90,56 @@ class UncertaintySpec:
         object_offset: Start error (x, y, theta) of a planar object off its desired pose [m, rad]
             (a free object starts on it).
         redundant_offset: Start error of each robot's last joint [rad].
+        object_mass_scale: The object's mass as the controllers' desired forces believe it: the
+            true mass times this (1: exact; the plant always uses the true object).
+        object_com_offset: The believed centre of mass minus the true one, in the object's root
+            frame [m].
+        object_inertia_scale: The believed rotational inertia about the centre of mass: the
+            true one times this.
+        object_urdf: A URDF of the object as the controllers believe it (its inertia replaces
+            the three above, which must then stay 1, 0, 1); "": the scaled true object.
     """
 
     parameter_scale: float = NOMINAL_SCALE
     friction_estimate: float = 0.0
     object_offset: tuple[float, ...] = (0.03, -0.03, 0.05)
     redundant_offset: float = 0.05
+    object_mass_scale: float = 1.0
+    object_com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    object_inertia_scale: float = 1.0
+    object_urdf: str = ""
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    """How the scene's plant is simulated, by default (`--set plant.NAME` overrides).
+
+    Attributes:
+        dt: Plant time step [s].
+        integrator: "rk4" or "euler" (semi-implicit) for coop-pin's plant; the MuJoCo plant uses
+            its RK4 or Euler for them.
+        mujoco_solref: The MuJoCo plant's grasp constraints: (time constant [s], damping ratio);
+            empty: its stiff default (`coop_pin.plant.mujoco.STIFF_SOLREF`).
+        mujoco_solimp: Their impedance (dmin, dmax, width [m], midpoint, power); empty: the stiff
+            default (`STIFF_SOLIMP`).
+    """
+
+    dt: float = 1e-3
+    integrator: str = "rk4"
+    mujoco_solref: tuple[float, ...] = ()
+    mujoco_solimp: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
+class ControlSpec:
+    """How the scene's controllers are sampled, by default (`--set control.period` overrides).
+
+    Attributes:
+        period: The controllers' sample period (also the log's) [s]: a whole number of plant
+            steps.
+    """
+
+    period: float = 1e-3
 
 
 @dataclass(frozen=True)
@@ -203,7 +252,9 @@ class SceneSpec:
     `gain_policy` names how the controllers' gains are chosen (`coop_pin.control.policies`):
     "inertia_scaled" (any robot) or "paper" (Section V's gains); `gains` overrides the policy's
     values for every robot (`RobotSpec.gains` for one); `uncertainty` is what the controllers
-    start without knowing; `tracking` the tolerances a run that ends must meet to have converged.
+    start without knowing; `tracking` the tolerances a run that ends must meet to have converged;
+    `plant` and `control` the run's default plant step, integrator, MuJoCo grasp stiffness and
+    control period.
     """
 
     name: str
@@ -217,6 +268,8 @@ class SceneSpec:
     gains: Mapping[str, Any] = field(default_factory=dict)
     uncertainty: UncertaintySpec = field(default_factory=UncertaintySpec)
     tracking: TrackingSpec = field(default_factory=TrackingSpec)
+    plant: PlantSpec = field(default_factory=PlantSpec)
+    control: ControlSpec = field(default_factory=ControlSpec)
 
 
 def check_robot(robot: RobotSpec) -> None:
@@ -287,6 +340,72 @@ def check_uncertainty(uncertainty: UncertaintySpec) -> None:
     )
     validation.vector(uncertainty.object_offset, "object_offset", unit="m, m, rad")
     validation.number(uncertainty.redundant_offset, "redundant_offset", "rad")
+    check_object_belief(
+        uncertainty.object_mass_scale,
+        uncertainty.object_com_offset,
+        uncertainty.object_inertia_scale,
+        uncertainty.object_urdf,
+    )
+
+
+def check_object_belief(
+    mass_scale: Any, com_offset: Any, inertia_scale: Any, urdf: Any, prefix: str = ""
+) -> None:
+    """Raise `InvalidValue` (key: `prefix` + the field) for a belief of the object that is wrong.
+
+    Args:
+        mass_scale: Believed mass / true mass, in (0, `MAX_OBJECT_SCALE`].
+        com_offset: Believed minus true centre of mass, 3 finite numbers [m].
+        inertia_scale: Believed / true rotational inertia about the centre of mass, in
+            (0, `MAX_OBJECT_SCALE`].
+        urdf: A belief URDF of the object (a path, "" for none): then the scales stay 1, 0, 1.
+        prefix: Put before each key in the message (e.g. "uncertainty.").
+    """
+    for key, scale in (("object_mass_scale", mass_scale), ("object_inertia_scale", inertia_scale)):
+        validation.bounded(scale, prefix + key, above=0.0, at_most=MAX_OBJECT_SCALE)
+    offset = validation.vector(com_offset, prefix + "object_com_offset", 3, "m")
+    if not isinstance(urdf, str):
+        raise InvalidValue(prefix + "object_urdf", f"must be a URDF path, got {urdf!r}")
+    if urdf.strip() and (mass_scale != 1.0 or inertia_scale != 1.0 or any(offset)):
+        raise InvalidValue(
+            prefix + "object_urdf",
+            "gives the believed object's inertia, so object_mass_scale, object_com_offset and "
+            "object_inertia_scale must stay 1, [0, 0, 0], 1 beside it; give one or the other",
+        )
+
+
+def check_plant(plant: PlantSpec, prefix: str = "") -> None:
+    """Raise `InvalidValue` (key: `prefix` + the field) for a plant setting that cannot be right.
+
+    The MuJoCo values are checked in full (against the step too) when a MuJoCo plant is made.
+    """
+    validation.bounded(plant.dt, prefix + "dt", above=0.0, at_most=MAX_PLANT_STEP, unit="s")
+    validation.choice(plant.integrator, prefix + "integrator", PLANT_INTEGRATORS)
+    for key, size in (("mujoco_solref", 2), ("mujoco_solimp", 5)):
+        value = getattr(plant, key)
+        if not validation.is_list(value) or len(value):
+            validation.vector(value, prefix + key, size)
+
+
+def check_sampling(period: float, dt: float, key: str = "period", step_key: str = "dt") -> None:
+    """Raise `InvalidValue` (key: `key`) unless `period` is a whole number of plant steps.
+
+    Args:
+        period: The control period [s].
+        dt: The plant step [s].
+        key: The period's name, for the message (e.g. "control.period").
+        step_key: The step's name, for the message (e.g. "plant.dt").
+    """
+    validation.bounded(period, key, above=0.0, unit="s")
+    steps = period / dt
+    if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+        below, above = max(1, math.floor(steps)) * dt, max(1, math.ceil(steps)) * dt
+        nearest = f"{below:g} s" if below == above else f"{below:g} s or {above:g} s"
+        raise InvalidValue(
+            key,
+            f"{period:g} s must be a whole number (>= 1) of plant steps ({step_key} = {dt:g} s), "
+            f"got {steps:.6g} steps; use {nearest}, or change {step_key}",
+        )
 
 
 def check_tracking(tracking: TrackingSpec) -> None:
@@ -419,6 +538,8 @@ def check_scene_values(spec: SceneSpec) -> None:
         check_tracking(spec.tracking)
     except InvalidValue as e:  # "position" alone would read as the object's
         raise InvalidValue(f"tracking.{e.key}", e.problem) from None
+    check_plant(spec.plant, "plant.")
+    check_sampling(spec.control.period, spec.plant.dt, "control.period", "plant.dt")
 
 
 def _tuples(values: dict, keys: tuple[str, ...]) -> dict:
@@ -452,8 +573,12 @@ def spec_from_dict(data: dict) -> SceneSpec:
         motion=_motion_from_dict(data.get("motion")),
         gain_policy=data.get("gain_policy", "inertia_scaled"),
         gains=dict(data.get("gains", {})),
-        uncertainty=UncertaintySpec(**_tuples(data.get("uncertainty", {}), ("object_offset",))),
         tracking=TrackingSpec(**data.get("tracking", {})),
+        uncertainty=UncertaintySpec(
+            **_tuples(data.get("uncertainty", {}), ("object_offset", "object_com_offset"))
+        ),
+        plant=PlantSpec(**_tuples(data.get("plant", {}), ("mujoco_solref", "mujoco_solimp"))),
+        control=ControlSpec(**data.get("control", {})),
     )
 
 

@@ -44,6 +44,19 @@ Format (paths are relative to the file):
     friction_estimate = 0.0     # [N m s/rad]
     object_offset = [0.03, -0.03, 0.05]  # planar object's start error [m, m, rad]
     redundant_offset = 0.05     # start error of each robot's last joint [rad]
+    object_mass_scale = 1.0     # the object as the desired forces believe it: mass x this,
+    object_com_offset = [0.0, 0.0, 0.0]  # centre of mass moved by this (object frame) [m],
+    object_inertia_scale = 1.0  # rotational inertia x this; the plant keeps the true object
+    object_urdf = ""            # or: a URDF of the believed object (not beside the three above)
+
+    [plant]                     # optional: how the run simulates (--set plant.NAME overrides)
+    dt = 0.001                  # plant step [s]
+    integrator = "rk4"          # or "euler" (semi-implicit)
+    mujoco_solref = [0.002, 1.0]  # --plant mujoco: grasp time constant [s], damping ratio
+    mujoco_solimp = [0.9999, 0.9999, 0.001, 0.5, 2.0]  # dmin, dmax, width [m], midpoint, power
+
+    [control]                   # optional (--set control.period overrides)
+    period = 0.001              # controller sample period [s]: a whole number of plant steps
 
     [tracking]                  # optional: when a run that ends has converged
     position = 0.002            # largest object position error over the last window [m]
@@ -93,9 +106,11 @@ from .spec import (
     GAIN_NAMES,
     GAIN_SCALES,
     WAYPOINT_KINDS,
+    ControlSpec,
     GraspSpec,
     MotionSpec,
     ObjectSpec,
+    PlantSpec,
     RobotSpec,
     SceneSpec,
     TrackingSpec,
@@ -103,7 +118,9 @@ from .spec import (
     check_grasp,
     check_motion,
     check_object,
+    check_plant,
     check_robot,
+    check_sampling,
     check_scene_values,
     check_tracking,
     check_uncertainty,
@@ -209,6 +226,10 @@ _UNCERTAINTY = {
     "friction_estimate": (_number, False),
     "object_offset": (_numbers, False),
     "redundant_offset": (_number, False),
+    "object_mass_scale": (_number, False),
+    "object_com_offset": (_vec3, False),
+    "object_inertia_scale": (_number, False),
+    "object_urdf": (_str, False),
 }
 _TRACKING = {
     "position": (_number, False),
@@ -216,6 +237,13 @@ _TRACKING = {
     "window": (_number, False),
     "settle_time": (_number, False),
 }
+_PLANT = {
+    "dt": (_number, False),
+    "integrator": (_str, False),
+    "mujoco_solref": (_numbers, False),
+    "mujoco_solimp": (_numbers, False),
+}
+_CONTROL = {"period": (_number, False)}
 _GRASP = {
     "robot": (_str, True),
     "object_frame": (_str, False),
@@ -233,7 +261,17 @@ _MOTION = {
     "redundancy": (_str, False),
     "align_offsets": (_numbers, False),
 }
-_TABLES = {"object", "robots", "grasps", "motion", "gains", "uncertainty", "tracking"}
+_TABLES = {
+    "object",
+    "robots",
+    "grasps",
+    "motion",
+    "gains",
+    "uncertainty",
+    "tracking",
+    "plant",
+    "control",
+}
 _TOML_KEYS = {"source": "urdf"}  # spec field -> its key in the file, where they differ
 
 
@@ -390,6 +428,7 @@ def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
     with _at_line(path, "object", lines, "object"):
         check_object(obj)
     robots = _robots(path, data["robots"], lines)
+    plant = _plant(path, data, lines)
     spec = SceneSpec(
         robots=robots,
         object=obj,
@@ -398,6 +437,8 @@ def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
         gains=_read_table(path, data.get("gains", {}), _GAINS, "gains", lines, "gains"),
         uncertainty=_uncertainty(path, data, lines),
         tracking=_tracking(path, data, lines),
+        plant=plant,
+        control=_control(path, data, lines, plant),
         **top,
     )
     with _at_line(path, "", lines):
@@ -461,6 +502,8 @@ def _uncertainty(path: Path, data: dict, lines: _Lines) -> UncertaintySpec:
     fields = _read_table(
         path, data.get("uncertainty", {}), _UNCERTAINTY, "uncertainty", lines, "uncertainty"
     )
+    if fields.get("object_urdf", "").strip():
+        fields["object_urdf"] = resolve_source(fields["object_urdf"], path.parent)
     uncertainty = UncertaintySpec(**fields)
     with _at_line(path, "uncertainty", lines, "uncertainty"):
         check_uncertainty(uncertainty)
@@ -474,6 +517,24 @@ def _tracking(path: Path, data: dict, lines: _Lines) -> TrackingSpec:
     with _at_line(path, "tracking", lines, "tracking"):
         check_tracking(tracking)
     return tracking
+
+
+def _plant(path: Path, data: dict, lines: _Lines) -> PlantSpec:
+    """The `[plant]` table (defaults: `PlantSpec`'s)."""
+    fields = _read_table(path, data.get("plant", {}), _PLANT, "plant", lines, "plant")
+    plant = PlantSpec(**fields)
+    with _at_line(path, "plant", lines, "plant"):
+        check_plant(plant)
+    return plant
+
+
+def _control(path: Path, data: dict, lines: _Lines, plant: PlantSpec) -> ControlSpec:
+    """The `[control]` table; its period a whole number of `[plant]` steps."""
+    fields = _read_table(path, data.get("control", {}), _CONTROL, "control", lines, "control")
+    control = ControlSpec(**fields)
+    with _at_line(path, "control", lines, "control"):
+        check_sampling(control.period, plant.dt, "period", "plant.dt")
+    return control
 
 
 def _check_pose_file(path: Path, file: str, root_joint: str, line: int | None) -> None:
@@ -541,8 +602,13 @@ def scene_toml(spec: SceneSpec) -> str:
     top |= {"gravity": spec.gravity, "gain_policy": spec.gain_policy}
     lines = _toml_table("", top)
     lines += _toml_table("[gains]", spec.gains)
-    lines += _toml_table("[uncertainty]", dataclasses.asdict(spec.uncertainty))
+    uncertainty = dataclasses.asdict(spec.uncertainty)
+    uncertainty["object_urdf"] = uncertainty["object_urdf"] or None
+    lines += _toml_table("[uncertainty]", uncertainty)
     lines += _toml_table("[tracking]", dataclasses.asdict(spec.tracking))
+    plant = {k: v for k, v in dataclasses.asdict(spec.plant).items() if v != ()}
+    lines += _toml_table("[plant]", plant)
+    lines += _toml_table("[control]", dataclasses.asdict(spec.control))
     lines += _toml_table("[object]", dataclasses.asdict(spec.object))
     for robot in spec.robots:
         values = dataclasses.asdict(robot)
