@@ -88,7 +88,7 @@ def _with_sets(config, sets: Sequence[str] | None):
     """The config with `--set NAME=VALUE` applied (the names of `coop-pin sweep`)."""
     if not sets:
         return config
-    from .sweep import check_point, parse_value
+    from .sweep import check_point, parse_setting
 
     point: dict = {}
     for item in sets:
@@ -98,7 +98,7 @@ def _with_sets(config, sets: Sequence[str] | None):
         if name in point:
             raise SweepError(f"--set names {name} twice; give it once")
         try:
-            point[name] = parse_value(name, value)
+            point[name] = parse_setting(name, value)
         except SweepError as e:
             raise SweepError(f"--set {item}: {e}") from None
     return check_point(point, config) if point else config

@@ -221,6 +221,25 @@ def parse_value(name: str, text: str) -> Any:
     return value
 
 
+def parse_setting(name: str, text: str) -> Any:
+    """One `--set NAME=VALUE`: `parse_value`, or numbers as "A,B,..." for a name taking a list.
+
+    E.g. `plant.mujoco_solref=0.004,1`, `uncertainty.object_com_offset=0,0,0.01`.
+
+    Raises:
+        SweepError: An unknown name, or a value of the wrong kind (names both).
+    """
+    if _kind(name).removeprefix("optional ") != "numbers":
+        return parse_value(name, text)
+    try:
+        value = tuple(float(item) for item in text.split(","))
+    except ValueError:
+        raise SweepError(f"{name} takes numbers separated by commas, got '{text}'") from None
+    with validation.reported_as(SweepError, ""):
+        check_value(name, value)
+    return value
+
+
 def check_value(name: str, value: Any) -> None:
     """Raise `InvalidValue` (key: `name`) when `value` is not of the kind `name` takes."""
     kind = _kind(name)

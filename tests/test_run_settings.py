@@ -151,6 +151,19 @@ def test_the_mujoco_grasp_settings_reach_the_mjmodel():
 
 
 @needs_mujoco
+def test_set_takes_the_mujoco_grasp_settings_as_lists(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["run", "paper", "--duration", "0.02", "--no-plots", "--quiet", "--out", str(out)]
+    argv += ["--plant", "mujoco", "--set", "plant.mujoco_solref=0.004,0.9"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    metadata = json.loads((out / "metadata.json").read_text())
+    assert metadata["mujoco_solref"] == [0.004, 0.9]
+    assert main([*argv[:-1], "plant.mujoco_solref=0.004"]) == 2
+    assert "mujoco_solref: must be a list of 2 finite numbers" in capsys.readouterr().err
+
+
+@needs_mujoco
 def test_a_solref_below_two_steps_is_refused():
     spec = parse_scene_toml(_paper_with("[plant]\nmujoco_solref = [0.001, 1.0]"))
     with pytest.raises(SceneError, match="below 2 dt"):
