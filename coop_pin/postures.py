@@ -225,8 +225,9 @@ def _closest_outside_limits(robot: RobotModel, axes: Sequence[int], target: pin.
     unlimited = replace(robot, model=_without_limits(robot.model))
     for _, start in _seeds(robot, None):
         q, error = _newton(unlimited, axes, target, start)
-        if error < _TOLERANCE:
-            beyond = np.maximum(lower - q, q - upper) * bounded
+        # an unbounded (continuous) joint is never beyond: its limits are no part of the test
+        beyond = np.where(bounded, np.maximum(lower - q, q - upper), -np.inf)
+        if error < _TOLERANCE and beyond.max() > 0:
             j = int(np.argmax(beyond))
             name = robot.joint_names[j].split("/", 1)[-1]
             return (

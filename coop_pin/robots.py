@@ -260,11 +260,33 @@ def _check_mass_matrix(
 
 
 def _prefix_names(model: pin.Model, prefix: str) -> None:
-    """Prefix every joint and frame name (but the universe's) in place."""
+    """Prefix every joint and frame name (but the universe's) in place; names made unique.
+
+    A URDF may name a joint like a link (example-robot-data's z1: `gripperStator`), and
+    Pinocchio then has two frames of one name, which `appendModel` refuses. The link's frame
+    keeps the name; another frame of that name gets its type's, e.g. `gripperStator_joint`.
+    """
     for i in range(1, model.njoints):
         model.names[i] = prefix + model.names[i]
+    bodies = {f.name for f in model.frames if f.type == pin.FrameType.BODY}
+    seen: set[str] = set()
     for i in range(1, model.nframes):
-        model.frames[i].name = prefix + model.frames[i].name
+        frame = model.frames[i]
+        name = frame.name
+        if frame.type != pin.FrameType.BODY and name in bodies or name in seen:
+            name = f"{name}_{_FRAME_SUFFIX.get(frame.type, 'frame')}"
+        while name in seen:
+            name += "_"
+        seen.add(name)
+        frame.name = prefix + name
+
+
+_FRAME_SUFFIX = {
+    pin.FrameType.JOINT: "joint",
+    pin.FrameType.FIXED_JOINT: "joint",
+    pin.FrameType.OP_FRAME: "frame",
+    pin.FrameType.SENSOR: "sensor",
+}
 
 
 def prefix_geometry_names(geometries: Sequence[pin.GeometryModel], prefix: str) -> None:

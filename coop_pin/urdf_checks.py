@@ -89,10 +89,11 @@ def check_mimic_joints(path: Path, urdf: UrdfDescription, locked: Sequence[str] 
     """Raise `MimicJoint` for a joint that mimics another (unless it is locked).
 
     Pinocchio would read it as an independent joint: the model would have a degree of freedom
-    the real mechanism does not.
+    the real mechanism does not. A fixed joint's `<mimic>` moves nothing (example-robot-data's
+    TALOS arm has six) and is left alone.
     """
     for joint in urdf.joints:
-        if joint.mimic is not None and joint.name not in locked:
+        if joint.mimic is not None and joint.type != "fixed" and joint.name not in locked:
             raise MimicJoint(path, joint.name, joint.mimic)
 
 

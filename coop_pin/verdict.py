@@ -57,8 +57,8 @@ EXIT_CODES = {"completed": 0, "diverged": 1, "interrupted": 1, "failed": 1, NOT_
 """`coop-pin run`'s exit code per status (usage and scene errors: 2)."""
 
 CHECK_HINT = (
-    "check the gains: coop-pin check {scene} evaluates the law's conditions (35)-(37) for the "
-    "scene's gains; smaller gains or a slower motion may keep the loop in range"
+    "check the gains: coop-pin check {scene} (with the run's --set) computes the sampled loop's "
+    "stability margin and names a gain that holds; a slower motion may keep the loop in range"
 )
 
 
