@@ -159,17 +159,20 @@ class _OneSampleMap:
     """F_k of the sampled loop about the desired motion at one instant (module docstring).
 
     x = [plant position and velocity (2m, on the constraint manifold), the held torques,
-    per robot qh, ph, DF, eta = Y theta_hat, carry]. eta and the carry reach the next state only
-    through the torque (22) and (47), both linear: their columns are built from Y and the
-    plant's response to a torque, G = d(q, v)+/d tau; the rest by central differences of whole
-    samples.
+    per robot qh, ph, DF, then per robot eta = Y theta_hat and the carry of (47)]. A sample is
+    read (the plant's state and held torques give the wrenches), then each robot's law gives
+    its torque and next states, then the plant advances under the new torques. The plant's
+    advance is linear in the new torque about the reference, G = d(q, v)+/d tau, so only the
+    plant's own states need a whole sample per direction: a held torque changes the reading
+    only, a controller state its own robot's law only, eta and the carry the torque only
+    (linearly, (22) and (47)). Forward differences of step `_STEP`.
     """
 
     def __init__(self, scene: Scene, plant: Plant, robots: list[_Robot], substeps: int) -> None:
         self.scene, self.plant, self.robots, self.substeps = scene, plant, robots, substeps
         self.model = plant.model
         self.torque_size = plant.robot_slices[-1].stop
-        self.splits = np.cumsum([r.n for r in robots])[:-1]
+        self.joints = list(plant.robot_slices)
 
     def linearize_at(
         self, q0: np.ndarray, v0: np.ndarray, t: float, desired: Sequence[RobotDesired]
@@ -178,42 +181,48 @@ class _OneSampleMap:
         self.q0, self.v0, self.t = q0, v0, t
         self.basis = _constraint_tangent(self.plant, q0, v0)
         self.solve = np.linalg.pinv(self.basis)
+        m = self.basis.shape[1]
         for robot, d in zip(self.robots, desired, strict=True):
             robot.desired, robot.previous = d, None
-        self.tau0 = np.zeros(self.torque_size)
-        self.controller0 = [
+        self.states0 = [
             (q0[s].copy(), v0[s].copy(), np.zeros(r.o), r.theta.copy(), np.zeros(r.n))
-            for r, s in zip(self.robots, self.plant.robot_slices, strict=True)
+            for r, s in zip(self.robots, self.joints, strict=True)
         ]
+        self.tau0 = np.zeros(self.torque_size)
         for _ in range(3):  # the torque held from the sample before: the law's own
-            self.tau0 = self._evaluate(np.zeros(self.fast_size))[2]
-        for robot, terms in zip(self.robots, self._terms, strict=True):
-            robot.previous = terms  # the previous sample's Y and carry (47)
-        self.controller0 = [
-            c[:4] + (t.carry,) for c, t in zip(self.controller0, self._terms, strict=True)
+            self.tau0 = np.concatenate([tau for tau, _, _ in self._laws(self._read())])
+        terms = [sample for _, _, sample in self._laws(self._read())]
+        for robot, sample in zip(self.robots, terms, strict=True):
+            robot.previous = sample  # the previous sample's Y and carry (47)
+        self.states0 = [
+            s[:4] + (sample.carry,) for s, sample in zip(self.states0, terms, strict=True)
         ]
-        reference = self._evaluate(np.zeros(self.fast_size))
-        self.Y = [terms.Y for terms in self._terms]  # frozen at this instant
-        fast = [
-            self._difference(lambda h, j=j: self._evaluate(_unit(self.fast_size, j, h)), reference)
-            for j in range(self.fast_size)
-        ]
-        plant_response = np.column_stack([
-            self._difference(lambda h, j=j: self._evaluate(
-                np.zeros(self.fast_size), _unit(self.torque_size, j, h)), reference
-            )[: 2 * self.basis.shape[1]]
+        self.readings0 = self._read()
+        self.laws0 = self._laws(self.readings0)
+        self.Y = [sample.Y for _, _, sample in self.laws0]  # frozen at this instant
+        self.commanded0 = np.concatenate([tau for tau, _, _ in self.laws0])
+        self.after0 = self._advance(np.zeros(2 * m), self.commanded0)
+        response = np.column_stack([
+            (self._advance(np.zeros(2 * m), self.commanded0 + _unit(self.torque_size, j, _STEP))
+             - self.after0) / _STEP
             for j in range(self.torque_size)
         ])  # fmt: skip
-        slow = self._adaptation_columns(plant_response)
-        return self._assemble(np.column_stack(fast), slow)
+        columns = [self._plant_column(j, m) for j in range(2 * m)]
+        columns += [self._held_column(j, response) for j in range(self.torque_size)]
+        for i, robot in enumerate(self.robots):
+            columns += [
+                self._controller_column(i, j, response) for j in range(2 * robot.n + robot.o)
+            ]
+        columns += self._adaptation_columns(response)
+        return np.column_stack(columns)
 
     @property
     def fast_size(self) -> int:
-        """Entries of x differentiated numerically: plant, held torques, qh, ph, DF."""
+        """Entries of x before eta and the carry: plant, held torques, qh, ph, DF."""
         return 2 * self.basis.shape[1] + self.torque_size + sum(2 * r.n + r.o for r in self.robots)
 
     def layout(self) -> list[tuple[str, str]]:
-        """(robot, part) of each entry of x, in `_assemble`'s order ("": the plant's motion)."""
+        """(robot, part) of each entry of x ("": the plant's motion)."""
         m = self.basis.shape[1]
         out = [("", "motion")] * (2 * m)
         out += [(r.name, "held torque") for r in self.robots for _ in range(r.n)]
@@ -223,64 +232,109 @@ class _OneSampleMap:
             out += [(r.name, "adaptation")] * (2 * r.n)
         return out
 
-    def _evaluate(self, x: np.ndarray, extra_torque: np.ndarray | None = None):
-        """F(x0 + x) with the estimates at theirs: plant state, torques, controller states."""
-        m, plant = self.basis.shape[1], self.plant
-        q = pin.integrate(self.model, self.q0, self.basis @ x[:m])
-        v = self.v0 + self.basis @ x[m : 2 * m]
-        offset = 2 * m + self.torque_size
-        plant.set_state(q, v, self.t)
-        plant.set_torques(np.split(self.tau0 + x[2 * m : offset], self.splits))
-        readings = plant.measure()
-        taus, states, terms = [], [], []
-        for robot, reading, nominal in zip(self.robots, readings, self.controller0, strict=True):
-            n, o = robot.n, robot.o
-            parts = np.split(x[offset : offset + 2 * n + o], [n, 2 * n])
-            qh, ph, DF = (a + b for a, b in zip(nominal[:3], parts, strict=True))
-            offset += 2 * n + o
-            law, theta, carry = robot.law, nominal[3], nominal[4]
+    def _read(self, plant_step: np.ndarray | None = None, held_step: np.ndarray | None = None):
+        """The readings at the nominal state (moved by `plant_step`) under the held torques."""
+        plant = self.plant
+        plant.set_state(*self._state(plant_step), self.t)
+        held = self.tau0 if held_step is None else self.tau0 + held_step
+        plant.set_torques([held[s] for s in self.joints])
+        return plant.measure()
+
+    def _state(self, plant_step: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) moved along the constraint manifold by [dq, dv] (m each)."""
+        if plant_step is None:
+            return self.q0.copy(), self.v0.copy()
+        m = self.basis.shape[1]
+        q = pin.integrate(self.model, self.q0, self.basis @ plant_step[:m])
+        return q, self.v0 + self.basis @ plant_step[m:]
+
+    def _laws(self, readings, robot_only: int | None = None, state_step: np.ndarray | None = None):
+        """Per robot (torque, next states, terms) from `readings` (one robot's state moved)."""
+        out = []
+        for i, (robot, reading) in enumerate(zip(self.robots, readings, strict=True)):
+            if robot_only is not None and i != robot_only:
+                out.append(self.laws0[i])
+                continue
+            qh, ph, DF, theta, carry = self.states0[i]
+            if state_step is not None:
+                n = robot.n
+                qh, ph, DF = (
+                    qh + state_step[:n],
+                    ph + state_step[n : 2 * n],
+                    DF + state_step[2 * n :],
+                )
+            law = robot.law
             law.previous = robot.previous._replace(carry=carry) if robot.previous else None
-            # the estimate returned is the one (47) moved with the previous sample's Y and carry
             assert robot.desired is not None, "linearize_at sets each robot's desired signals"
+            # the estimate returned is the one (47) moved with the previous sample's Y and carry
             tau, theta1, (qh1, ph1, DF1), sample = law.step(
                 reading.q, reading.wrench_in_world[robot.rows], robot.desired, (qh, ph, DF, theta)
             )
-            taus.append(tau)
-            states.append((qh1, ph1, DF1, theta1, sample.carry))
-            terms.append(sample)
-        self._terms = terms
-        commanded = np.concatenate(taus)
-        if extra_torque is not None:
-            commanded = commanded + extra_torque
-        plant.set_torques(np.split(commanded, self.splits))
+            out.append((tau, (qh1, ph1, DF1, theta1, sample.carry), sample))
+        return out
+
+    def _advance(self, plant_step: np.ndarray, commanded: np.ndarray) -> np.ndarray:
+        """The plant's [dq, dv] one period later from the moved state under `commanded`."""
+        plant = self.plant
+        plant.set_state(*self._state(plant_step), self.t)
+        plant.set_torques([commanded[s] for s in self.joints])
         plant.advance(self.substeps)
-        return plant.q.copy(), plant.v.copy(), commanded, states
+        return np.concatenate([
+            self.solve @ pin.difference(self.model, self.q0, plant.q),
+            self.solve @ (plant.v - self.v0),
+        ])  # fmt: skip
 
-    def _difference(self, evaluate, reference) -> np.ndarray:
-        """(F(+h) - F(-h)) / 2h of one direction, in x's coordinates."""
-        plus, minus = evaluate(_STEP), evaluate(-_STEP)
-        return (self._pack(plus, reference) - self._pack(minus, reference)) / (2 * _STEP)
-
-    def _pack(self, result, reference) -> np.ndarray:
-        """The state difference of `result` from `reference`: [plant, torques, fast, slow]."""
-        q1, v1, tau, states = result
-        fast = [
-            self.solve @ pin.difference(self.model, reference[0], q1),
-            self.solve @ (v1 - reference[1]),
-            tau - reference[2],
-        ]
-        slow: list[np.ndarray] = []
-        for own, nominal, Y in zip(states, reference[3], self.Y, strict=True):
+    def _column(self, plant: np.ndarray, laws) -> np.ndarray:
+        """X's change from the reference: the plant's [dq, dv] change and the laws' results."""
+        tau = np.concatenate([tau for tau, _, _ in laws])
+        fast, slow = [plant, tau - self.commanded0], []
+        for (_, own, _), (_, nominal, _), Y in zip(laws, self.laws0, self.Y, strict=True):
             fast.extend(a - b for a, b in zip(own[:3], nominal[:3], strict=True))
             slow.extend([Y @ (own[3] - nominal[3]), own[4] - nominal[4]])
-        return np.concatenate(fast + slow)
+        return np.concatenate(fast + slow) / _STEP
 
-    def _adaptation_columns(self, plant_response: np.ndarray) -> np.ndarray:
+    def whole_sample(self, step: np.ndarray) -> np.ndarray:
+        """F(x0 + step) - F(x0) by one whole sample, every fast state moved at once.
+
+        The reference the factored columns of `linearize_at` are held to (tests): `step` moves
+        the plant, the held torques and every robot's qh, ph, DF (`fast_size` entries).
+        """
+        m2, size = 2 * self.basis.shape[1], self.torque_size
+        readings = self._read(plant_step=step[:m2], held_step=step[m2 : m2 + size])
+        offset, laws = m2 + size, []
+        for i, robot in enumerate(self.robots):
+            width = 2 * robot.n + robot.o
+            own = self._laws(readings, i, step[offset : offset + width])
+            laws.append(own[i])
+            offset += width
+        commanded = np.concatenate([tau for tau, _, _ in laws])
+        return _STEP * self._column(self._advance(step[:m2], commanded) - self.after0, laws)
+
+    def _plant_column(self, j: int, m: int) -> np.ndarray:
+        """A direction of the plant's state: a whole sample."""
+        step = _unit(2 * m, j, _STEP)
+        laws = self._laws(self._read(plant_step=step))
+        commanded = np.concatenate([tau for tau, _, _ in laws])
+        return self._column(self._advance(step, commanded) - self.after0, laws)
+
+    def _held_column(self, j: int, response: np.ndarray) -> np.ndarray:
+        """A held torque: it changes the reading; the plant moves by G times the laws' change."""
+        laws = self._laws(self._read(held_step=_unit(self.torque_size, j, _STEP)))
+        commanded = np.concatenate([tau for tau, _, _ in laws])
+        return self._column(response @ (commanded - self.commanded0), laws)
+
+    def _controller_column(self, i: int, j: int, response: np.ndarray) -> np.ndarray:
+        """A state of robot i's controller: its law alone, on the reference readings."""
+        robot = self.robots[i]
+        laws = self._laws(self.readings0, i, _unit(2 * robot.n + robot.o, j, _STEP))
+        commanded = np.concatenate([tau for tau, _, _ in laws])
+        return self._column(response @ (commanded - self.commanded0), laws)
+
+    def _adaptation_columns(self, response: np.ndarray) -> list[np.ndarray]:
         """Columns of eta = Y theta_hat and of the carry: through the torque (22) and (47)."""
         m2, size = 2 * self.basis.shape[1], self.fast_size
-        columns, start, slot = [], 0, size
-        for robot, Y in zip(self.robots, self.Y, strict=True):
-            joints = slice(start, start + robot.n)
+        columns, slot = [], size
+        for robot, Y, joints in zip(self.robots, self.Y, self.joints, strict=True):
             previous, law = robot.previous, robot.law
             # (47): theta_hat moves by -Gamma Y_prev' (sigma part + carry); eta by Y times that
             carry_to_eta = (
@@ -292,17 +346,12 @@ class _OneSampleMap:
                 d_tau = np.zeros(self.torque_size)
                 d_tau[joints] = d_eta
                 column = np.zeros(size + 2 * sum(r.n for r in self.robots))
-                column[:m2] = plant_response @ d_tau
+                column[:m2] = response @ d_tau
                 column[m2 : m2 + self.torque_size] = d_tau
                 column[slot : slot + robot.n] = d_eta
                 columns.append(column)
-            start += robot.n
             slot += 2 * robot.n
-        return np.column_stack(columns)
-
-    def _assemble(self, fast: np.ndarray, slow: np.ndarray) -> np.ndarray:
-        """The whole Jacobian from its numerical and its linear columns."""
-        return np.hstack([fast, slow])
+        return columns
 
 
 def _unit(size: int, j: int, value: float) -> np.ndarray:

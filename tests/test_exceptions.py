@@ -48,6 +48,7 @@ EXAMPLES = [
     ex.SweepError("sweep parameter 'speed' unknown"),
     ex.SchedulerUnreachable("tcp://127.0.0.1:1", 5.0, "Timed out"),
     ex.ViewerError("host 'nowhere' does not resolve"),
+    ex.UnstableGains("robot 'robot1': the sampled loop cannot hold these gains; set gains.ell=30"),
     ex.ObjectNotRigid("/tmp/bar.urdf", "hinge", "revolute"),
     ex.GraspFrameError("/tmp/a.urdf", "universe", "is the world frame", ["l1", "tool"]),
     ex.OutputPathError("--html /tmp/fifo is a FIFO; give the path of a regular file"),

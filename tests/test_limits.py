@@ -100,7 +100,11 @@ def test_limits_that_never_bind_change_nothing(panda_pair):
 
 
 def test_a_heavy_box_runs_saturated_and_the_summary_says_so(tmp_path, capsys):
-    """22 x the box: the arms saturate (the law asks for more than 87 N m on joint 2)."""
+    """22 x the box: the arms saturate (the law asks for more than 87 N m on joint 2).
+
+    They cannot carry it: the commanded torque leaves the physical range (100 x a wrist's
+    12 N m) before 3 s, so the run ends diverged, exit 1, the saturation named.
+    """
     scene = heavy_toml(tmp_path, 22.0)
     out = tmp_path / "run"
     code = main(["run", str(scene), "--duration", "3", "--out", str(out), "--no-plots", "--quiet"])
@@ -111,7 +115,8 @@ def test_a_heavy_box_runs_saturated_and_the_summary_says_so(tmp_path, capsys):
     assert left["saturated_fraction"] > 0.1 and left["saturated_time"] > 0.3
     assert left["torque_limit"] == [87.0] * 4 + [12.0] * 3
     assert left["torque_peak"][1] > 87.0
-    assert code == 0 and "run completed, with torques saturated at the effort limits" in printed
+    assert code == 1 and "run diverged: robot 'left' joint 'left/panda_joint" in printed
+    assert "the torques were saturated at the effort limits before: 'left' " in printed
     saturated = r"left: SATURATED \d+\.\d% of the samples .*left/panda_joint2 peak .* > limit 87 "
     assert re.search(saturated, printed)
     arrays = np.load(out / "trajectory.npz")

@@ -31,21 +31,19 @@ def _one_sample_map(scene, t, gains=None):
 
 
 def test_the_linearized_map_predicts_a_perturbed_sample(paper, rng):
-    """F(x0 + d) - F(x0) = A d + O(|d|^2), fast states by differences, eta by Y theta_hat."""
+    """F(x0 + d) - F(x0) = A d + O(|d|^2): the factored columns against one whole sample."""
     one, A = _one_sample_map(paper, 1.3)
     fast = one.fast_size
-    reference = one._evaluate(np.zeros(fast))
     d = 1e-5 * rng.standard_normal(fast)
-    change = one._pack(one._evaluate(d), reference)
-    predicted = A[:, :fast] @ d
+    change, predicted = one.whole_sample(d), A[:, :fast] @ d
     assert np.linalg.norm(change - predicted) <= 1e-3 * np.linalg.norm(predicted)
     # an estimate error d_theta acts as eta = Y d_theta through the eta columns
     robot = 0
     d_theta = 1e-4 * rng.standard_normal(one.robots[robot].p)
-    nominal = one.controller0[robot]
-    one.controller0[robot] = nominal[:3] + (nominal[3] + d_theta,) + nominal[4:]
-    change = one._pack(one._evaluate(np.zeros(fast)), reference)
-    one.controller0[robot] = nominal
+    nominal = one.states0[robot]
+    one.states0[robot] = nominal[:3] + (nominal[3] + d_theta,) + nominal[4:]
+    change = one.whole_sample(np.zeros(fast))
+    one.states0[robot] = nominal
     eta = one.Y[robot] @ d_theta
     predicted = A[:, fast : fast + eta.size] @ eta
     assert np.linalg.norm(change - predicted) <= 1e-6 * np.linalg.norm(predicted)
