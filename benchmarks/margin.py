@@ -13,7 +13,7 @@ import statistics
 import time
 
 from coop_pin.experiment import ExperimentConfig, scene_experiment
-from coop_pin.margin import experiment_margin
+from coop_pin.experiment.design import experiment_margin
 from coop_pin.scene import build_scene, builtin_scene
 
 SCENES = ("paper", "panda_pair")

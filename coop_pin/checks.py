@@ -73,7 +73,7 @@ def _motion_checks(scene: Scene, config: ExperimentConfig | None) -> list[str]:
     from .control.conditions import check_conditions
     from .desired.motion import motion_duration
     from .experiment import ExperimentConfig, scene_experiment
-    from .margin import check_margin
+    from .experiment.design import check_margin
 
     experiment = scene_experiment(scene, config or ExperimentConfig(duration=0.1))
     lines = ["  grasps close on the desired path at t = 0: ok"]

@@ -78,9 +78,53 @@ def _cmd_describe(args: argparse.Namespace) -> int:
     from .scene.toml import scene_toml
 
     config = _with_sets(ExperimentConfig(duration=0.01), args.set)
-    spec = effective_spec(scene_experiment(_scene(args.scene), config))
+    experiment = scene_experiment(_scene(args.scene), config)
+    spec = effective_spec(experiment)
     print(f"# coop-pin describe {args.scene} --toml: every value the run uses, defaults included")
+    print("\n".join(f"# {line}" for line in _margin_lines(experiment)))
     print(scene_toml(spec), end="")
+    return 0
+
+
+def _margin_lines(experiment) -> list[str]:
+    """The margin of the experiment's gains, as `describe --toml` and `tune` print it."""
+    from .experiment.design import experiment_margin
+
+    if experiment.config.mode != "A" or len(experiment.laws()) != len(experiment.controllers):
+        return ["sampled-loop margin: not analysed (Mode A and the paper's law only)"]
+    margin = experiment_margin(experiment)
+    verdict = "holds" if margin.stable else "does NOT hold (coop-pin check names a gain)"
+    designed = " (gains designed: theory §8)" if experiment.config.gain_design else ""
+    return [f"sampled-loop margin of these gains{designed}: {verdict}", *margin.lines()]
+
+
+def _cmd_tune(args: argparse.Namespace) -> int:
+    from .experiment import ExperimentConfig, scene_experiment
+    from .experiment.design import tune
+
+    config = _with_sets(ExperimentConfig(duration=1.0), args.set)
+    experiment = scene_experiment(_scene(args.scene), config)
+
+    def progress(gains: dict, result) -> None:
+        shown = ", ".join(f"{k} = {v:g}" for k, v in gains.items()) or "the scene's"
+        held = "does not hold" if result is None else f"score {result[0]:.3g}"
+        print(f"  tried {shown}: {held}", file=sys.stderr, flush=True)
+
+    found = tune(experiment, rounds=args.rounds, progress=progress, duration=args.duration)
+    print(
+        f"# coop-pin tune {args.scene}: {found.tried} candidates; these hold the loop at T and "
+        f"2 T and track {1e3 * found.position_error:.3g} mm, "
+        f"{1e3 * found.orientation_error:.3g} mrad over the last 1 s of a {found.duration:g} s run"
+    )
+    print("\n".join(f"# {line}" for line in found.margin.lines()))
+    print("[gains]")
+    for key, value in found.gains.items():
+        if "." not in key:
+            print(f"{key} = {value!r}")
+    for key, value in found.gains.items():
+        if "." in key:
+            robot, name = key.split(".", 1)
+            print(f"# and in the [[robots]] table of '{robot}': gains = {{ {name} = {value!r} }}")
     return 0
 
 
@@ -624,6 +668,16 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--workers", type=_workers, default=None, help="local worker processes")
     sweep.add_argument("--quiet", action="store_true", help="no progress display")
     sweep.set_defaults(run=_cmd_sweep)
+    tune = sub.add_parser(
+        "tune", help="search gains for margin and tracking; print them as a [gains] table"
+    )
+    tune.add_argument("scene", help="built-in name or TOML path")
+    tune.add_argument("--set", action="append", metavar="NAME=VALUE", help=_SET_HELP)
+    tune.add_argument(
+        "--duration", type=float, default=None, help="each trial run [s] (default: motion + 2 s)"
+    )
+    tune.add_argument("--rounds", type=int, default=2, help="rounds of the search (default 2)")
+    tune.set_defaults(run=_cmd_tune)
     describe = sub.add_parser("describe", help="load a scene and print its models")
     describe.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
     describe.add_argument(

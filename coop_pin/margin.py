@@ -31,7 +31,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -41,14 +40,10 @@ from .control.decentralized import DecentralizedController
 from .control.sampled import SampledLaw, SampleTerms
 from .desired.motion import initial_state
 from .desired.signals import DesiredSignals
-from .exceptions import UnstableGains
 from .interfaces import RobotDesired
 from .plant.dynamics import ClosedChainDynamics
 from .plant.plant import Plant, PlantConfig
 from .scene import Scene
-
-if TYPE_CHECKING:
-    from .experiment import Experiment
 
 RATE_LIMIT = 1.0  # [1/s]: a mode growing faster than this is one the loop cannot hold
 PARTS = ("motion", "held torque", "observer", "force integral", "adaptation")
@@ -378,13 +373,15 @@ def _constraint_tangent(plant: Plant, q: np.ndarray, v: np.ndarray) -> np.ndarra
     return rows[rank:].T.copy()
 
 
-def _robots(scene: Scene, controllers: Sequence[DecentralizedController]) -> list[_Robot]:
+def _robots(
+    scene: Scene, controllers: Sequence[DecentralizedController], period: float | None = None
+) -> list[_Robot]:
     """Each robot's law rebuilt from its controller's model, gains and period (no shared state)."""
     from .control.belief import true_parameters
 
     robots = []
     for i, c in enumerate(controllers):
-        law = SampledLaw(c.model, c.frame, c.axes, c.gains, c.regressor, c.dt)
+        law = SampledLaw(c.model, c.frame, c.axes, c.gains, c.regressor, period or c.dt)
         theta = true_parameters(scene, i, c.regressor)
         robots.append(
             _Robot(c.name, law, law.rows, c.robot.nq, len(c.axes), c.regressor.size, theta)
@@ -416,6 +413,7 @@ def sampled_margin(
     plant_config: PlantConfig,
     times: Sequence[float],
     walk: Sequence[float] = (),
+    period: float | None = None,
 ) -> StabilityMargin:
     """The loop's modes at `times` of the desired motion, and per robot the worst.
 
@@ -428,6 +426,8 @@ def sampled_margin(
         times: Instants to linearize at [s], increasing.
         walk: Instants the desired signals are evaluated at first, in order (their inverse
             kinematics is warm-started along the path).
+        period: The control period T [s] to analyse the laws at (default: their own); a whole
+            number of plant steps.
     """
     from dataclasses import replace
 
@@ -435,8 +435,8 @@ def sampled_margin(
 
     config = replace(plant_config, sensors=SensorConfig())
     plant = Plant(scene, config)
-    robots = _robots(scene, controllers)
-    period = controllers[0].dt
+    robots = _robots(scene, controllers, period)
+    period = period or controllers[0].dt
     substeps = max(1, int(round(period / plant.dt)))
     one_sample = _OneSampleMap(scene, plant, robots, substeps)
     modes: list[Mode] = []
@@ -455,85 +455,23 @@ def sampled_margin(
     return StabilityMargin(tuple(worst), period, tuple(times))
 
 
-def experiment_margin(experiment: Experiment, spacing: float = 0.2) -> StabilityMargin:
-    """`sampled_margin` of an experiment's scene, controllers and plant along its motion.
+def motion_margin(
+    scene: Scene,
+    controllers: Sequence[DecentralizedController],
+    plant_config: PlantConfig,
+    desired: DesiredSignals,
+    spacing: float = 0.2,
+    period: float | None = None,
+) -> StabilityMargin:
+    """`sampled_margin` every `spacing` seconds of the scene's motion (at `period`).
 
-    Linearizes every `spacing` seconds of the motion (one period of a periodic one, the whole
-    of a waypoint motion; after it the robots hold its last pose), with desired signals of its
-    own (the experiment's stay as they are).
+    One period of a periodic motion, the whole of a waypoint motion (after it the robots hold
+    its last pose). `desired` is walked from the start (use desired signals of the margin's
+    own: a run's are left warm-started at the end of the motion).
     """
-    from .desired.motion import desired_signals, motion_duration
+    from .desired.motion import motion_duration
 
-    config = experiment.config
-    desired = desired_signals(experiment.scene, config.internal_force, config.literal_forces)
-    end = motion_duration(experiment.scene)
+    end = motion_duration(scene)
     times = np.linspace(0.0, end, max(2, int(round(end / spacing)) + 1)).tolist()
     walk = np.linspace(0.0, end, max(2, int(round(end / 0.05)) + 1)).tolist()
-    return sampled_margin(experiment.scene, experiment.laws(), desired, config.plant, times, walk)
-
-
-# the gains tried, in order, for a mode of each part: (name, factor on the robot's value)
-_REMEDIES: dict[str, tuple[tuple[str, float], ...]] = {
-    "observer": (("ell", 10.0), ("ell", 3.0), ("ell", 1 / 3)),
-    "adaptation": (("Gamma_scale", 0.3), ("Gamma_scale", 0.1), ("ell", 3.0)),
-    "motion": (("ell", 3.0), ("K_scale", 0.3), ("Gamma_scale", 0.3)),
-    "held torque": (("K_scale", 0.3), ("ell", 3.0), ("Gamma_scale", 0.3)),
-    "force integral": (("k_f", 0.3), ("K_scale", 0.3), ("Gamma_scale", 0.3)),
-}
-
-
-def _gain_value(experiment: Experiment, robot: str, name: str) -> float:
-    """A robot's current value of `name` (the multipliers are 1 unless overridden)."""
-    law = next(c for c in experiment.laws() if c.name == robot)
-    if name in ("ell", "k_f"):
-        return float(getattr(law.gains, name))
-    given = experiment.config.gains
-    return float(given.get(f"{robot}.{name}", given.get(name, 1.0)))
-
-
-def remedy(
-    experiment: Experiment, margin: StabilityMargin
-) -> tuple[str, float, StabilityMargin] | None:
-    """A gain of the worst robot and a value whose margin holds, or None.
-
-    Tries the remedies of the worst mode's part in turn (`_REMEDIES`), each a whole margin: for
-    that robot alone (`gains.ROBOT.NAME`) when it is the only unstable one, else for every robot.
-    """
-    worst = margin.worst
-    alone = sum(not r.stable for r in margin.robots) == 1
-    from dataclasses import replace
-
-    from .experiment import scene_experiment
-
-    for name, factor in _REMEDIES[worst.mode.part]:
-        value = float(f"{_gain_value(experiment, worst.robot, name) * factor:.3g}")
-        key = f"{worst.robot}.{name}" if alone else name
-        config = replace(experiment.config, gains=dict(experiment.config.gains) | {key: value})
-        trial = experiment_margin(scene_experiment(experiment.scene, config))
-        if trial.stable:
-            return f"gains.{key}", value, trial
-    return None
-
-
-def check_margin(experiment: Experiment) -> StabilityMargin:
-    """The margin of the experiment's loop; raises `UnstableGains` when a mode grows.
-
-    The error names the robot, its mode and a gain with a value that holds (`remedy`).
-    """
-    margin = experiment_margin(experiment)
-    if margin.stable:
-        return margin
-    worst = margin.worst
-    mode, period = worst.mode, margin.control_period
-    found = remedy(experiment, margin)
-    fix = (
-        f"set --set {found[0]}={found[1]:g} (its margin holds: growth "
-        f"{found[2].worst.mode.rate(period):+.2g} 1/s)"
-        if found
-        else "lower the gains of that part or the control period"
-    )
-    raise UnstableGains(
-        f"robot '{worst.robot}': the sampled loop cannot hold these gains (spectral radius "
-        f"{mode.radius:.5f} per {1e3 * period:g} ms: a mode of its {mode.part} grows at "
-        f"{mode.rate(period):.3g} 1/s at t = {mode.time:g} s); {fix}"
-    )
+    return sampled_margin(scene, controllers, desired, plant_config, times, walk, period)

@@ -7,13 +7,8 @@ from coop_pin.cli import main
 from coop_pin.desired.motion import desired_signals, initial_state
 from coop_pin.exceptions import UnstableGains
 from coop_pin.experiment import ExperimentConfig, scene_experiment
-from coop_pin.margin import (
-    RATE_LIMIT,
-    _OneSampleMap,
-    _robots,
-    check_margin,
-    experiment_margin,
-)
+from coop_pin.experiment.design import check_margin, experiment_margin
+from coop_pin.margin import RATE_LIMIT, _OneSampleMap, _robots
 from coop_pin.plant.plant import Plant
 
 LATE = 1.0  # [s]: the errors of a run are judged over its last second

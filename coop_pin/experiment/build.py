@@ -26,6 +26,7 @@ from ..scene.object_belief import believed_object_model, is_exact
 if TYPE_CHECKING:
     from ..plant.mujoco import MujocoPlant
 from .config import ExperimentConfig
+from .design import designed_gains, designs_gains
 from .experiment import Experiment
 
 
@@ -41,6 +42,13 @@ def build_experiment(
         desired: Desired signals along another trajectory than the scene's `[motion]`.
     """
     config = config.resolved(scene.spec)  # the scene's [gains] and [uncertainty] filled in
+    if designs_gains(scene, config):
+        policy = build_experiment(scene, replace(config, gain_design=False), desired)
+        gains = designed_gains(policy)
+        if not gains:
+            policy.config = replace(policy.config, gain_design=True)
+            return policy
+        config = replace(config, gains=gains, gain_design=False)
     if desired is None:
         desired = desired_signals(
             scene, config.internal_force, config.literal_forces, believed_object(scene, config)

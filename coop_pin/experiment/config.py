@@ -76,6 +76,10 @@ class ExperimentConfig:
             (inconsistent in Mode A; the Fig. 2 reading in Mode B).
         exact_start: Start exactly on the desired motion (observer matched, no offsets) with
             theta_hat(0) = theta (theory §6, item 7).
+        gain_design: Hold the default policy's gains to the sampled loop's margin at twice
+            the control period, changing the limiting gain where they do not hold
+            (`coop_pin.experiment.design`; only when no gain is given). False: the policy's
+            gains as its rule gives them.
     """
 
     duration: float = 6.0
@@ -101,6 +105,7 @@ class ExperimentConfig:
     internal_force: float | None = None
     literal_forces: bool = False
     exact_start: bool = False
+    gain_design: bool = True
 
     def __post_init__(self) -> None:
         with reported_as(SceneError, "ExperimentConfig."):

@@ -1,0 +1,155 @@
+"""Gains designed by the margin: pairs of example-robot-data arms with no posture and no gains.
+
+Each scene carries the shipped 1 kg box by two welds along the examples' motion (3 s through
+three poses). `coop-pin check` must pass it and a 6 s run must converge: over its last second
+the object within 2 mm and 5 mrad of its desired pose.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from coop_pin.cli import main
+from coop_pin.experiment import ExperimentConfig, scene_experiment
+from coop_pin.experiment.design import (
+    RESERVE,
+    _design_key,
+    designed_gains,
+    experiment_margin,
+)
+from coop_pin.metrics import object_errors
+from coop_pin.scene import build_scene, load_scene_spec
+
+PI = math.pi
+# arm: (grasp frame, locked joints, base distance from the box's centre [m], tool rpy)
+ARMS = {
+    "panda": ("panda_hand_tcp", ["panda_finger_joint1", "panda_finger_joint2"], 0.55, None),
+    "ur3": ("tool0", [], 0.35, None),
+    "ur5": ("tool0", [], 0.45, None),
+    "ur10": ("tool0", [], 0.45, None),
+    "xarm7": ("link_eef", [], 0.45, None),
+    "kinova": ("j2s6s200_end_effector", [], 0.35, (-PI / 2, PI, 0.0)),
+    "z1": ("link06", ["jointGripper"], 0.45, (0.0, PI, PI)),
+    "bravo7_no_ee": ("end_effector_ball", [], 0.3, (0.0, 0.0, PI / 2)),
+}
+MIXED = (("panda", "ur5"), ("kinova", "xarm7"))
+
+_MOTION = """
+[motion]
+times = [0.0, 1.5, 3.0]
+poses = [
+    [0.0, 0.0, 0.4, 0.0, 0.0, 0.0],
+    [0.05, 0.05, 0.45, 0.0, 0.0, 0.15],
+    [-0.03, -0.05, 0.42, 0.1, 0.0, -0.1],
+]
+internal_force = 10.0
+"""
+
+
+def _robot(name: str, arm: str, side: float) -> str:
+    frame, locked, distance, tool = ARMS[arm]
+    lines = [
+        "[[robots]]",
+        f'name = "{name}"',
+        f'urdf = "{arm}"',
+        f'grasp_frame = "{frame}"',
+        f"base_position = [{side * distance}, 0.0, 0.0]",
+        "locked_joints = [" + ", ".join(f'"{j}"' for j in locked) + "]",
+    ]
+    if side > 0:
+        lines.append(f"base_rpy = [0.0, 0.0, {PI!r}]")
+    if tool is not None:
+        lines.append("tool_rpy = [" + ", ".join(repr(a) for a in tool) + "]")
+    return "\n".join(lines)
+
+
+def pair_toml(left: str, right: str) -> str:
+    """Two arms facing each other across the box, welded to its two grasp frames."""
+    return "\n\n".join([
+        f'name = "{left}_{right}"',
+        '[object]\nurdf = "box"\nroot_joint = "free"\nposition = [0.0, 0.0, 0.4]',
+        _robot("left", left, -1.0),
+        _robot("right", right, 1.0),
+        '[[grasps]]\nrobot = "left"\nobject_frame = "grasp_1"\ntype = "weld"',
+        '[[grasps]]\nrobot = "right"\nobject_frame = "grasp_2"\ntype = "weld"',
+        _MOTION,
+    ])  # fmt: skip
+
+
+PAIRS = [(arm, arm) for arm in ARMS] + list(MIXED)
+
+
+@pytest.mark.parametrize(("left", "right"), PAIRS, ids=[f"{a}-{b}" for a, b in PAIRS])
+def test_a_pair_with_no_posture_and_no_gains_passes_check_and_converges(
+    left, right, tmp_path, capsys
+):
+    path = tmp_path / f"{left}_{right}.toml"
+    path.write_text(pair_toml(left, right))
+    assert main(["check", str(path)]) == 0, capsys.readouterr().err
+    assert "sampled-loop margin" in capsys.readouterr().out
+    scene = build_scene(load_scene_spec(str(path)))
+    result = scene_experiment(scene, ExperimentConfig(duration=6.0)).run()
+    assert result.status == "completed", result.message
+    position, orientation = object_errors(result.arrays)
+    late = result.arrays["t"] >= result.arrays["t"][-1] - 1.0
+    assert position[late].max() < 2e-3 and orientation[late].max() < 5e-3, (
+        position[late].max(),
+        orientation[late].max(),
+    )
+
+
+def test_the_design_changes_the_gain_that_limits_a_loop_and_holds_it_with_the_reserve(tmp_path):
+    """The z1 pair: the policy's own gains lose its observer modes; the design mends them."""
+    path = tmp_path / "z1.toml"
+    path.write_text(pair_toml("z1", "z1"))
+    scene = build_scene(load_scene_spec(str(path)))
+    policy = scene_experiment(scene, ExperimentConfig(duration=0.1, gain_design=False))
+    margin = experiment_margin(policy)
+    assert not margin.stable and margin.worst.mode.part == "observer"
+    designed = scene_experiment(scene, ExperimentConfig(duration=0.1))
+    assert designed.config.gains and designed.config.gains == designed_gains(policy)
+    assert experiment_margin(designed).stable
+    period = designed.config.period
+    assert experiment_margin(designed, period=RESERVE * period).stable
+    # the design is what the margin depends on, not the run's length, seed or initial estimate
+    other = scene_experiment(scene, ExperimentConfig(duration=3.0, parameter_scale=1.2))
+    assert _design_key(other) == _design_key(designed)
+
+
+def test_given_gains_are_not_designed_and_check_refuses_what_the_loop_cannot_hold(tmp_path, capsys):
+    path = tmp_path / "z1.toml"
+    path.write_text(pair_toml("z1", "z1"))
+    scene = build_scene(load_scene_spec(str(path)))
+    given = scene_experiment(scene, ExperimentConfig(duration=0.1, gains={"ell": 100.0}))
+    assert given.config.gains == {"ell": 100.0}
+    assert main(["check", str(path), "--set", "gains.ell=100"]) == 2
+    assert "cannot hold these gains" in capsys.readouterr().err
+
+
+def test_tune_prints_gains_that_hold_and_track(tmp_path, capsys):
+    assert main(["tune", "paper", "--set", "gains.ell=10", "--duration", "3", "--rounds", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "[gains]" in out and "hold the loop at T and 2 T" in out
+    gains = dict(
+        (key.strip(), float(value))
+        for key, value in (
+            line.split("=")
+            for line in out.split("[gains]")[1].splitlines()
+            if "=" in line and not line.startswith("#")
+        )
+    )
+    assert gains["ell"] != 10.0
+    experiment = scene_experiment(
+        build_scene(load_scene_spec("paper")), ExperimentConfig(duration=0.1, gains=gains)
+    )
+    assert experiment_margin(experiment).stable
+
+
+def test_describe_toml_shows_the_margin_beside_the_gains(capsys):
+    assert main(["describe", "panda_pair", "--toml"]) == 0
+    out = capsys.readouterr().out
+    header = [line for line in out.splitlines() if line.startswith("# ")]
+    assert any("sampled-loop margin of these gains (gains designed" in h for h in header)
+    assert any(h.startswith("# left: spectral radius") for h in header)
+    assert np.isfinite(float(out.split("spectral radius ")[1].split()[0]))
