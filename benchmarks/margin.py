@@ -30,7 +30,7 @@ def margin_times(scene_name: str, rounds: int) -> tuple[float, float, int]:
     scene = build_scene(builtin_scene(scene_name))
     margins, loops = [], []
     for _ in range(rounds):
-        experiment = scene_experiment(scene, ExperimentConfig(duration=1.0))
+        experiment = scene_experiment(scene, ExperimentConfig(duration=1.0, gain_design=False))
         margins.append(_timed(lambda e=experiment: experiment_margin(e)))
         plan = experiment.plan()
         loops.append(_timed(lambda e=experiment, p=plan: e.run(plan=p)))
@@ -38,15 +38,34 @@ def margin_times(scene_name: str, rounds: int) -> tuple[float, float, int]:
     return statistics.median(margins), statistics.median(loops), len(margin.times)
 
 
+def margin_rows(rounds: int) -> list[dict]:
+    """One row per scene: the margin's and the loop's medians [s] and the margin's instants."""
+    rows = []
+    for name in SCENES:
+        margin, loop, instants = margin_times(name, rounds)
+        rows.append({"scene": name, "margin_s": margin, "instants": instants, "loop_1s_s": loop})
+    return rows
+
+
+def margin_table(rows: list[dict]) -> str:
+    """The rows as a Markdown table, the margin's cost as a ratio to 1 s of loop."""
+    lines = [
+        "| scene | margin [s] | instants | 1 s of loop [s] | margin / 1 s of loop |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['scene']} | {r['margin_s']:.3f} | {r['instants']} | {r['loop_1s_s']:.3f} | "
+            f"{r['margin_s'] / r['loop_1s_s']:.2f} |"
+        )
+    return "\n".join(lines)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5)
     args = parser.parse_args()
-    print("| scene | margin [s] | instants | 1 s of loop [s] | margin / 1 s of loop |")
-    print("|---|---|---|---|---|")
-    for name in SCENES:
-        margin, loop, instants = margin_times(name, args.rounds)
-        print(f"| {name} | {margin:.3f} | {instants} | {loop:.3f} | {margin / loop:.2f} |")
+    print(margin_table(margin_rows(args.rounds)))
 
 
 if __name__ == "__main__":

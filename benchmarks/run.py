@@ -295,6 +295,7 @@ def main(argv: list[str] | None = None) -> int:
     import work_precision
     from commands import command_rows, command_table, machine, machine_line
     from loop_parts import part_medians, parts_table
+    from margin import margin_rows, margin_table
     from stages import stage_table, stage_times
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -313,6 +314,9 @@ def main(argv: list[str] | None = None) -> int:
     parts = part_medians(0.5 if args.quick else 3.0)
     print("\nwhere a loop sample's time goes (python benchmarks/loop_parts.py):")
     print(parts_table(parts), flush=True)
+    margins = margin_rows(1 if args.quick else 3)
+    print("\nthe stability margin that coop-pin check computes (python benchmarks/margin.py):")
+    print(margin_table(margins), flush=True)
     paper = build_scene(paper_scene())
     paper_state = consistent_state(
         paper, object_configuration(paper, (1.25, 1.0, 0.0), (0, 0, 0)), np.zeros(3)
@@ -357,6 +361,7 @@ def main(argv: list[str] | None = None) -> int:
         "commands": commands,
         "stages": stages,
         "loop_parts_s": parts,
+        "margin": margins,
         "steps": rows,
         "work_precision": work_precision.as_json(plants, references, duration),
     }

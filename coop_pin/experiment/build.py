@@ -41,6 +41,7 @@ def build_experiment(
             experiment keeps them resolved against the scene (`ExperimentConfig.resolved`).
         desired: Desired signals along another trajectory than the scene's `[motion]`.
     """
+    given_desired = desired
     config = config.resolved(scene.spec)  # the scene's [gains] and [uncertainty] filled in
     if designs_gains(scene, config):
         policy = build_experiment(scene, replace(config, gain_design=False), desired)
@@ -69,7 +70,10 @@ def build_experiment(
     laws = make_controllers(scene, controller_config, q0, v0 if config.exact_start else None)
     theta_true = [true_parameters(scene, i, c.regressor) for i, c in enumerate(laws)]
     controllers: list[Controller] = list(laws)
-    return Experiment(scene, config, plant, desired, controllers, theta_true, (q0, v0))
+    return Experiment(
+        scene, config, plant, desired, controllers, theta_true, (q0, v0),
+        _build=lambda other: build_experiment(scene, other, given_desired),
+    )  # fmt: skip
 
 
 # coop-pin's integrator name -> MuJoCo's of the same order (both semi-implicit for "euler")

@@ -49,6 +49,13 @@ def experiment_margin(
     )
 
 
+def _value_in(experiment: Experiment, gains: dict, name: str) -> float:
+    """The first robot's value of `name` under `gains` (over the experiment's own law)."""
+    law = experiment.laws()[0]
+    own = getattr(law.gains, name) if name in ("ell", "k_f") else 1.0
+    return float(gains.get(f"{law.name}.{name}", gains.get(name, own)))
+
+
 def _gain_value(experiment: Experiment, robot: str, name: str) -> float:
     """A robot's current value of `name` (the multipliers are 1 unless overridden)."""
     law = next(c for c in experiment.laws() if c.name == robot)
@@ -60,10 +67,7 @@ def _gain_value(experiment: Experiment, robot: str, name: str) -> float:
 
 def _with_gains(experiment: Experiment, gains: dict) -> Experiment:
     """The experiment's scene again with these gains, not designed."""
-    from .build import scene_experiment
-
-    config = replace(experiment.config, gains=gains, gain_design=False)
-    return scene_experiment(experiment.scene, config)
+    return experiment.rebuilt(replace(experiment.config, gains=gains, gain_design=False))
 
 
 def remedy(
@@ -217,9 +221,7 @@ def _trial(experiment: Experiment, gains: dict, duration: float):
 
 def scene_experiment_for(experiment: Experiment, duration: float) -> Experiment:
     """A fresh experiment of the same scene and settings, `duration` [s] long."""
-    from .build import scene_experiment
-
-    return scene_experiment(experiment.scene, replace(experiment.config, duration=duration))
+    return experiment.rebuilt(replace(experiment.config, duration=duration))
 
 
 def tune(
@@ -241,10 +243,7 @@ def tune(
     for _ in range(rounds):
         improved = False
         for name, factor in TUNE_MOVES:
-            first = experiment.laws()[0].name
-            value = float(
-                f"{_gain_value(_with_gains(experiment, best_gains), first, name) * factor:.3g}"
-            )
+            value = float(f"{_value_in(experiment, best_gains, name) * factor:.3g}")
             gains = {k: v for k, v in best_gains.items() if not k.endswith(f".{name}")}
             gains[name] = value
             result = _trial(experiment, gains, duration)

@@ -46,6 +46,13 @@ class Experiment:
     theta_true: list[np.ndarray]
     initial_state: tuple[np.ndarray, np.ndarray]
     _ran: bool = field(default=False, repr=False)
+    _build: Callable[[ExperimentConfig], Experiment] | None = field(default=None, repr=False)
+
+    def rebuilt(self, config: ExperimentConfig) -> Experiment:
+        """The same scene (and motion) built again with other settings: a fresh experiment."""
+        if self._build is None:
+            raise CoopPinError("this experiment was not made by build_experiment: build a new one")
+        return self._build(config)
 
     def laws(self) -> list[DecentralizedController]:
         """The controllers that are the paper's law (all of them, unless some were replaced)."""
