@@ -428,7 +428,7 @@ def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
     with _at_line(path, "object", lines, "object"):
         check_object(obj)
     robots = _robots(path, data["robots"], lines)
-    plant = _plant(path, data, lines)
+    plant = _checked_table(path, data, lines, "plant", _PLANT, PlantSpec, check_plant)
     spec = SceneSpec(
         robots=robots,
         object=obj,
@@ -436,7 +436,9 @@ def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
         motion=_motion(path, data, lines, obj.root_joint, len(robots)),
         gains=_read_table(path, data.get("gains", {}), _GAINS, "gains", lines, "gains"),
         uncertainty=_uncertainty(path, data, lines),
-        tracking=_tracking(path, data, lines),
+        tracking=_checked_table(
+            path, data, lines, "tracking", _TRACKING, TrackingSpec, check_tracking
+        ),
         plant=plant,
         control=_control(path, data, lines, plant),
         **top,
@@ -510,22 +512,15 @@ def _uncertainty(path: Path, data: dict, lines: _Lines) -> UncertaintySpec:
     return uncertainty
 
 
-def _tracking(path: Path, data: dict, lines: _Lines) -> TrackingSpec:
-    """The `[tracking]` table (defaults: `TrackingSpec`'s)."""
-    fields = _read_table(path, data.get("tracking", {}), _TRACKING, "tracking", lines, "tracking")
-    tracking = TrackingSpec(**fields)
-    with _at_line(path, "tracking", lines, "tracking"):
-        check_tracking(tracking)
-    return tracking
-
-
-def _plant(path: Path, data: dict, lines: _Lines) -> PlantSpec:
-    """The `[plant]` table (defaults: `PlantSpec`'s)."""
-    fields = _read_table(path, data.get("plant", {}), _PLANT, "plant", lines, "plant")
-    plant = PlantSpec(**fields)
-    with _at_line(path, "plant", lines, "plant"):
-        check_plant(plant)
-    return plant
+def _checked_table(
+    path: Path, data: dict, lines: _Lines, name: str, keys: dict, spec: type, check: Any
+) -> Any:
+    """The `[name]` table as `spec` (its defaults where a key is missing), `check`ed at its line."""
+    fields = _read_table(path, data.get(name, {}), keys, name, lines, name)
+    value = spec(**fields)
+    with _at_line(path, name, lines, name):
+        check(value)
+    return value
 
 
 def _control(path: Path, data: dict, lines: _Lines, plant: PlantSpec) -> ControlSpec:
