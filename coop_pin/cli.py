@@ -92,10 +92,19 @@ def _margin_lines(experiment) -> list[str]:
 
     if experiment.config.mode != "A" or len(experiment.laws()) != len(experiment.controllers):
         return ["sampled-loop margin: not analysed (Mode A and the paper's law only)"]
+    from .experiment.design import designs_gains
+
     margin = experiment_margin(experiment)
     verdict = "holds" if margin.stable else "does NOT hold (coop-pin check names a gain)"
-    designed = " (gains designed: theory §8)" if experiment.config.gain_design else ""
-    return [f"sampled-loop margin of these gains{designed}: {verdict}", *margin.lines()]
+    design = experiment.design
+    how = (
+        f" (designed, theory §8: {', '.join(f'{k} = {v:g}' for k, v in design.items())})"
+        if design
+        else " (designed, theory §8: the policy's own hold at 2 T)"
+        if designs_gains(experiment.scene, experiment.config)
+        else ""
+    )
+    return [f"sampled-loop margin of these gains{how}: {verdict}", *margin.lines()]
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:

@@ -8,7 +8,7 @@ A sampled run maps the state of sample k to that of sample k + 1:
     x_{k+1} = F_k(x_k): the sensors read (the wrench under the held torque), each robot's law
            computes its torque from its own reading, the plant integrates it for one period.
 
-`sampled_margin` differentiates F_k by central differences about the desired motion at a few
+`sampled_margin` differentiates F_k by forward differences about the desired motion at a few
 instants (the robots on their desired joint paths, the observer matched, DF = 0 and the estimate
 at the true parameters: the point the law drives the loop to) and takes the eigenvalues of the
 Jacobian A_k. A mode with |eigenvalue| > 1 grows by that factor every period: the loop cannot
@@ -47,7 +47,7 @@ from .scene import Scene
 
 RATE_LIMIT = 1.0  # [1/s]: a mode growing faster than this is one the loop cannot hold
 PARTS = ("motion", "held torque", "observer", "force integral", "adaptation")
-_STEP = 1e-6  # central-difference step in the state's units (1e-7 meets the solver's tolerance)
+_STEP = 1e-6  # forward-difference step in the state's units (1e-7 meets the solver's tolerance)
 
 
 @dataclass(frozen=True)
@@ -83,7 +83,9 @@ class RobotMargin:
     Attributes:
         robot: The robot's name.
         mode: Its mode of largest |eigenvalue|.
-        margin: 1 - |eigenvalue| (negative: the loop diverges through this robot).
+        margin: `RATE_LIMIT` minus the mode's growth rate [1/s] (negative: the loop cannot
+            hold this robot's mode).
+        period: The control period T [s].
     """
 
     robot: str
@@ -93,8 +95,8 @@ class RobotMargin:
 
     @property
     def stable(self) -> bool:
-        """Whether this robot's modes all decay."""
-        return self.mode.rate(self.period) <= RATE_LIMIT
+        """Whether this robot's modes grow no faster than `RATE_LIMIT`."""
+        return self.margin >= 0.0
 
 
 @dataclass(frozen=True)
@@ -126,11 +128,11 @@ class StabilityMargin:
         out = []
         for r in self.robots:
             mode, T = r.mode, self.control_period
-            verdict = "stable" if r.stable else "UNSTABLE"
+            verdict = "holds" if r.stable else "UNSTABLE"
             out.append(
-                f"{r.robot}: spectral radius {mode.radius:.6f} per {1e3 * T:g} ms "
-                f"(rate {mode.rate(T):+.3g} 1/s, margin {r.margin:+.2e}): {verdict}; "
-                f"limited by its {mode.part} at t = {mode.time:g} s"
+                f"{r.robot}: slowest-decaying mode {mode.radius:.6f} per {1e3 * T:g} ms, "
+                f"growth {mode.rate(T):+.3g} 1/s (margin {r.margin:.3g} 1/s below the "
+                f"{RATE_LIMIT:g} 1/s limit): {verdict}; in its {mode.part} at t = {mode.time:g} s"
             )
         return out
 
@@ -184,14 +186,18 @@ class _OneSampleMap:
             for r, s in zip(self.robots, self.joints, strict=True)
         ]
         self.tau0 = np.zeros(self.torque_size)
-        for _ in range(3):  # the torque held from the sample before: the law's own
-            self.tau0 = np.concatenate([tau for tau, _, _ in self._laws(self._read())])
-        terms = [sample for _, _, sample in self._laws(self._read())]
-        for robot, sample in zip(self.robots, terms, strict=True):
-            robot.previous = sample  # the previous sample's Y and carry (47)
+        # (47) at rest on the motion: the previous sample's Y, and a carry that leaves no
+        # increment (sigma_k - sigma_{k-1} = 0 where s = 0), so the estimate stays true
+        for robot, (_, _, sample), state in zip(
+            self.robots, self._laws(self._read()), self.states0, strict=True
+        ):
+            h = 0.5 * robot.law.dt
+            robot.previous = sample._replace(carry=-(state[0] - h * sample.dq_r))
         self.states0 = [
-            s[:4] + (sample.carry,) for s, sample in zip(self.states0, terms, strict=True)
+            s[:4] + (r.previous.carry,)  # type: ignore[union-attr]
+            for s, r in zip(self.states0, self.robots, strict=True)
         ]
+        self.tau0 = self._held_fixed_point()
         self.readings0 = self._read()
         self.laws0 = self._laws(self.readings0)
         self.Y = [sample.Y for _, _, sample in self.laws0]  # frozen at this instant
@@ -210,6 +216,32 @@ class _OneSampleMap:
             ]
         columns += self._adaptation_columns(response)
         return np.column_stack(columns)
+
+    def _torque(self, held: np.ndarray) -> np.ndarray:
+        """The torques the laws command at the nominal state under the held torques `held`."""
+        self.tau0 = held
+        return np.concatenate([tau for tau, _, _ in self._laws(self._read())])
+
+    def _held_fixed_point(self) -> np.ndarray:
+        """The held torque the laws command again: tau = f(tau), by two Newton steps.
+
+        The wrenches, hence the torques, are affine in the held torque at a fixed state, so
+        Newton's step with D = df/dtau (differences) lands on it; the torque loop's own
+        stability is the margin's to judge, not this solve's.
+        """
+        held = self._torque(np.zeros(self.torque_size))
+        eye = np.eye(self.torque_size)
+        for _ in range(2):
+            commanded = self._torque(held)
+            D = np.column_stack([
+                (self._torque(held + _unit(self.torque_size, j, _STEP)) - commanded) / _STEP
+                for j in range(self.torque_size)
+            ])  # fmt: skip
+            try:
+                held = held + np.linalg.solve(eye - D, commanded - held)
+            except np.linalg.LinAlgError:
+                return commanded
+        return held
 
     @property
     def fast_size(self) -> int:
@@ -451,7 +483,7 @@ def sampled_margin(
     for r in robots:
         own = [m for m in modes if m.robot == r.name] or modes
         mode = max(own, key=lambda m: m.radius)
-        worst.append(RobotMargin(r.name, mode, 1.0 - mode.radius, period))
+        worst.append(RobotMargin(r.name, mode, RATE_LIMIT - mode.rate(period), period))
     return StabilityMargin(tuple(worst), period, tuple(times))
 
 
@@ -472,6 +504,6 @@ def motion_margin(
     from .desired.motion import motion_duration
 
     end = motion_duration(scene)
-    times = np.linspace(0.0, end, max(2, int(round(end / spacing)) + 1)).tolist()
+    times = sorted({*np.arange(0.0, end, spacing).round(9).tolist(), end})
     walk = np.linspace(0.0, end, max(2, int(round(end / 0.05)) + 1)).tolist()
     return sampled_margin(scene, controllers, desired, plant_config, times, walk, period)

@@ -120,6 +120,7 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         },
         "gain_policy": scene.spec.gain_policy,
         "gain_overrides": {k: np.asarray(v).tolist() for k, v in config.gains.items()},
+        "designed_gains": dict(experiment.design),
         "adaptation_gain_scale": config.adaptation_gain_scale,
         "seed": config.plant.sensors.seed,
         # how the sampled loop's desired signals were made (theory §4.9); the continuous loop

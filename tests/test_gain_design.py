@@ -12,12 +12,7 @@ import pytest
 
 from coop_pin.cli import main
 from coop_pin.experiment import ExperimentConfig, scene_experiment
-from coop_pin.experiment.design import (
-    RESERVE,
-    _design_key,
-    designed_gains,
-    experiment_margin,
-)
+from coop_pin.experiment.design import RESERVE, design_basis, experiment_margin
 from coop_pin.metrics import object_errors
 from coop_pin.scene import build_scene, load_scene_spec
 
@@ -108,13 +103,19 @@ def test_the_design_changes_the_gain_that_limits_a_loop_and_holds_it_with_the_re
     margin = experiment_margin(policy)
     assert not margin.stable and margin.worst.mode.part == "observer"
     designed = scene_experiment(scene, ExperimentConfig(duration=0.1))
-    assert designed.config.gains and designed.config.gains == designed_gains(policy)
+    assert designed.design and not designed.config.gains  # what the design changed, apart
     assert experiment_margin(designed).stable
     period = designed.config.period
     assert experiment_margin(designed, period=RESERVE * period).stable
     # the design is what the margin depends on, not the run's length, seed or initial estimate
     other = scene_experiment(scene, ExperimentConfig(duration=3.0, parameter_scale=1.2))
-    assert _design_key(other) == _design_key(designed)
+    assert design_basis(other.config) == design_basis(designed.config)
+    assert other.design == designed.design
+    # its baselines and Mode B run the same gains
+    for settings in ({"baseline": "no_adaptation"}, {"mode": "B"}):
+        assert scene_experiment(scene, ExperimentConfig(duration=0.1, **settings)).design == (
+            designed.design
+        )
 
 
 def test_given_gains_are_not_designed_and_check_refuses_what_the_loop_cannot_hold(tmp_path, capsys):
@@ -150,6 +151,6 @@ def test_describe_toml_shows_the_margin_beside_the_gains(capsys):
     assert main(["describe", "panda_pair", "--toml"]) == 0
     out = capsys.readouterr().out
     header = [line for line in out.splitlines() if line.startswith("# ")]
-    assert any("sampled-loop margin of these gains (gains designed" in h for h in header)
-    assert any(h.startswith("# left: spectral radius") for h in header)
-    assert np.isfinite(float(out.split("spectral radius ")[1].split()[0]))
+    assert any("sampled-loop margin of these gains (designed" in h for h in header)
+    assert any(h.startswith("# left: slowest-decaying mode") for h in header)
+    assert np.isfinite(float(out.split("slowest-decaying mode ")[1].split()[0]))

@@ -43,13 +43,9 @@ def build_experiment(
     """
     given_desired = desired
     config = config.resolved(scene.spec)  # the scene's [gains] and [uncertainty] filled in
-    if designs_gains(scene, config):
-        policy = build_experiment(scene, replace(config, gain_design=False), desired)
-        gains = designed_gains(policy)
-        if not gains:
-            policy.config = replace(policy.config, gain_design=True)
-            return policy
-        config = replace(config, gains=gains, gain_design=False)
+    design: dict[str, float] = {}
+    if desired is None and designs_gains(scene, config):
+        design = designed_gains(scene, config, build_experiment)
     if desired is None:
         desired = desired_signals(
             scene, config.internal_force, config.literal_forces, believed_object(scene, config)
@@ -66,12 +62,12 @@ def build_experiment(
         scene, desired, offset, config.redundant_offset or 0.0, matched=config.exact_start
     )
     plant.reset(q0, v0)
-    controller_config = config.controller_config(scene)
+    controller_config = replace(config, gains=config.gains | design).controller_config(scene)
     laws = make_controllers(scene, controller_config, q0, v0 if config.exact_start else None)
     theta_true = [true_parameters(scene, i, c.regressor) for i, c in enumerate(laws)]
     controllers: list[Controller] = list(laws)
     return Experiment(
-        scene, config, plant, desired, controllers, theta_true, (q0, v0),
+        scene, config, plant, desired, controllers, theta_true, (q0, v0), design,
         _build=lambda other: build_experiment(scene, other, given_desired),
     )  # fmt: skip
 

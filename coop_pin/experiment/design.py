@@ -10,10 +10,11 @@ is taken as it is: `coop-pin check` then says whether the loop holds them.
 
 from __future__ import annotations
 
+import copy
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
-from ..desired.motion import desired_signals
 from ..exceptions import UnstableGains
 from ..margin import StabilityMargin, motion_margin
 
@@ -38,22 +39,36 @@ _DESIGNED: dict[str, dict[str, float]] = {}  # this process's designs, by scene 
 def experiment_margin(
     experiment: Experiment, spacing: float = 0.2, period: float | None = None
 ) -> StabilityMargin:
-    """The margin of an experiment's laws and plant along its scene's motion (`motion_margin`).
+    """The margin of an experiment's laws and plant along its motion (`motion_margin`).
 
-    `period`: analyse the laws at this control period instead of their own (the reserve).
+    The desired signals are a copy of the experiment's (its motion, its object belief), walked
+    from the start; the experiment's own stay as they are. `period`: analyse the laws at this
+    control period instead of their own (the reserve).
     """
-    config = experiment.config
-    desired = desired_signals(experiment.scene, config.internal_force, config.literal_forces)
+    desired = copy.deepcopy(experiment.desired)
     return motion_margin(
-        experiment.scene, experiment.laws(), config.plant, desired, spacing, period
+        experiment.scene, experiment.laws(), experiment.config.plant, desired, spacing, period
     )
 
 
-def _value_in(experiment: Experiment, gains: dict, name: str) -> float:
-    """The first robot's value of `name` under `gains` (over the experiment's own law)."""
-    law = experiment.laws()[0]
-    own = getattr(law.gains, name) if name in ("ell", "k_f") else 1.0
-    return float(gains.get(f"{law.name}.{name}", gains.get(name, own)))
+def _gains_of(experiment: Experiment) -> dict:
+    """The overrides the experiment's laws run: the given ones and the design's."""
+    return dict(experiment.config.gains) | experiment.design
+
+
+def _scaled(experiment: Experiment, gains: dict, name: str, factor: float) -> dict:
+    """`gains` with every robot's `name` times `factor`: one value, or one per robot if they differ.
+
+    A robot's value is its own override, else the shared one, else its law's (1 for a multiplier).
+    """
+    values = {}
+    for law in experiment.laws():
+        own = getattr(law.gains, name) if name in ("ell", "k_f") else 1.0
+        values[law.name] = float(gains.get(f"{law.name}.{name}", gains.get(name, own)))
+    out = {k: v for k, v in gains.items() if k != name and not k.endswith(f".{name}")}
+    if len(set(values.values())) == 1:
+        return out | {name: float(f"{next(iter(values.values())) * factor:.3g}")}
+    return out | {f"{robot}.{name}": float(f"{v * factor:.3g}") for robot, v in values.items()}
 
 
 def _gain_value(experiment: Experiment, robot: str, name: str) -> float:
@@ -61,7 +76,7 @@ def _gain_value(experiment: Experiment, robot: str, name: str) -> float:
     law = next(c for c in experiment.laws() if c.name == robot)
     if name in ("ell", "k_f"):
         return float(getattr(law.gains, name))
-    given = experiment.config.gains
+    given = _gains_of(experiment)
     return float(given.get(f"{robot}.{name}", given.get(name, 1.0)))
 
 
@@ -83,7 +98,7 @@ def remedy(
     for name, factor in REMEDIES[worst.mode.part]:
         value = float(f"{_gain_value(experiment, worst.robot, name) * factor:.3g}")
         key = f"{worst.robot}.{name}" if alone else name
-        gains = dict(experiment.config.gains) | {key: value}
+        gains = _gains_of(experiment) | {key: value}
         trial = experiment_margin(_with_gains(experiment, gains), period=period)
         if trial.stable:
             return key, value, trial
@@ -116,44 +131,45 @@ def check_margin(experiment: Experiment) -> StabilityMargin:
 
 
 def designs_gains(scene: Scene, config: ExperimentConfig) -> bool:
-    """Whether a run of `config` (resolved) gets designed gains: the default policy, no gains.
+    """Whether a run of `config` (resolved) gets designed gains: the default policy, no gains."""
+    return config.gain_design and scene.spec.gain_policy == "inertia_scaled" and not config.gains
 
-    The design is the paper's law's in Mode A; its baselines and other plants run the same
-    gains, so that they compare like with like.
+
+def design_basis(config: ExperimentConfig) -> ExperimentConfig:
+    """The settings the design is made at: the paper's law, sampled, in Mode A, on coop-pin's plant.
+
+    Its baselines, Mode B, the continuous loop and the MuJoCo plant run the same gains, so that
+    they compare like with like. Not the duration, the sensors' noise, the initial estimates and
+    errors: the margin is taken about the desired motion with ideal sensors and true parameters.
     """
-    return (
-        config.gain_design
-        and scene.spec.gain_policy == "inertia_scaled"
-        and not config.gains
-        and config.mode == "A"
-    )
+    from ..plant.plant import PlantConfig
+
+    plant = config.plant
+    return replace(
+        config, duration=1.0, mode="A", loop="sampled", simulator="pinocchio", baseline="none",
+        gain_design=False, parameter_scale=None, belief_sources=(), friction_estimate=None,
+        object_offset=None, redundant_offset=None, exact_start=False,
+        plant=PlantConfig(
+            integrator=plant.integrator, dt=plant.dt, baumgarte=plant.baumgarte,
+            torque_limits=plant.torque_limits,
+        ),
+    )  # fmt: skip
 
 
-def _design_key(experiment: Experiment) -> str:
-    """What the margin depends on: the scene, the plant's model and step, the law's settings.
-
-    Not the duration, the sensors' noise or the initial estimates and errors (the margin is
-    taken about the desired motion with ideal sensors and the true parameters).
-    """
-    c = experiment.config
-    plant = c.plant
-    return repr((
-        experiment.scene.spec, c.mode, c.period, plant.dt, plant.integrator, plant.baumgarte,
-        plant.torque_limits, c.adaptation_gain_scale, c.internal_force, c.literal_forces,
-        c.object_mass_scale, c.object_com_offset, c.object_inertia_scale, c.object_urdf,
-        c.belief_sources,
-    ))  # fmt: skip
-
-
-def designed_gains(experiment: Experiment) -> dict[str, float]:
+def designed_gains(
+    scene: Scene, config: ExperimentConfig, build: Callable[[Scene, ExperimentConfig], Experiment]
+) -> dict[str, float]:
     """Overrides of the policy's gains with which the loop holds at `RESERVE` x the period.
 
-    `experiment` runs the policy's own gains. Each round takes the remedy that makes the worst
-    robot hold at the reserve (`remedy`); none needed: no override. Kept per scene and settings
-    for this process (a sweep over uncertainty designs once).
+    `build(scene, design_basis(config))` runs the policy's own gains. Each round takes the remedy
+    that makes the worst robot hold at the reserve (`remedy`); none needed: no override; none
+    found: none either (`coop-pin check` then says why). Kept per scene and basis for this
+    process (a sweep over uncertainty designs once).
     """
-    key = _design_key(experiment)
+    basis = design_basis(config)
+    key = repr((scene.spec, basis))
     if key not in _DESIGNED:
+        experiment = build(scene, basis)
         gains: dict[str, float] = {}
         reserve = RESERVE * experiment.config.period
         current, margin = experiment, experiment_margin(experiment, period=reserve)
@@ -162,7 +178,6 @@ def designed_gains(experiment: Experiment) -> dict[str, float]:
                 break
             found = remedy(current, margin, reserve)
             if found is None:
-                gains = {}
                 break
             gains[found[0]] = found[1]
             current, margin = _with_gains(experiment, gains), found[2]
@@ -237,21 +252,21 @@ def tune(
     from ..desired.motion import motion_duration
 
     duration = duration or max(3.0, motion_duration(experiment.scene) + 2.0)
-    best_gains = dict(experiment.config.gains)
+    best_gains = _gains_of(experiment)
     best = _trial(experiment, best_gains, duration)
     tried = 1
     for _ in range(rounds):
-        improved = False
+        improved, last = False, None
         for name, factor in TUNE_MOVES:
-            value = float(f"{_value_in(experiment, best_gains, name) * factor:.3g}")
-            gains = {k: v for k, v in best_gains.items() if not k.endswith(f".{name}")}
-            gains[name] = value
+            if last == (name, 1 / factor):
+                continue  # back to the point just left
+            gains = _scaled(experiment, best_gains, name, factor)
             result = _trial(experiment, gains, duration)
             tried += 1
             if progress is not None:
                 progress(gains, result)
             if result is not None and (best is None or result[0] < best[0]):
-                best, best_gains, improved = result, gains, True
+                best, best_gains, improved, last = result, gains, True, (name, factor)
         if not improved:
             break
     if best is None:

@@ -36,6 +36,8 @@ class Experiment:
         theta_true: Per robot, the true plant's parameters in its regressor's order (for V and
             the parameter error; the controllers never see them).
         initial_state: The combined (q, v) the plant started from.
+        design: The gains the margin-driven design changed over the policy's (`ROBOT.NAME` or
+            `NAME`: value), empty when the policy's own hold (`coop_pin.experiment.design`).
     """
 
     scene: Scene
@@ -45,6 +47,7 @@ class Experiment:
     controllers: list[Controller]
     theta_true: list[np.ndarray]
     initial_state: tuple[np.ndarray, np.ndarray]
+    design: dict[str, float] = field(default_factory=dict)
     _ran: bool = field(default=False, repr=False)
     _build: Callable[[ExperimentConfig], Experiment] | None = field(default=None, repr=False)
 
