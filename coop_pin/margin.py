@@ -47,6 +47,14 @@ from .scene import Scene
 
 RATE_LIMIT = 1.0  # [1/s]: a mode growing faster than this is one the loop cannot hold
 PARTS = ("motion", "held torque", "observer", "force integral", "adaptation")
+# what each part's gains weigh against: the words a mode's report ends with
+LIMITS = {
+    "motion": "K against the joints' inertia",
+    "held torque": "the force read under the held torque: gamma and K against the inertia",
+    "observer": "the observer's l and Lambda against the control period",
+    "force integral": "the force integral's k_f and gamma",
+    "adaptation": "Gamma against how hard the parameters move the joints",
+}
 _STEP = 1e-6  # forward-difference step in the state's units (1e-7 meets the solver's tolerance)
 
 
@@ -132,7 +140,8 @@ class StabilityMargin:
             out.append(
                 f"{r.robot}: slowest-decaying mode {mode.radius:.6f} per {1e3 * T:g} ms, "
                 f"growth {mode.rate(T):+.3g} 1/s (margin {r.margin:.3g} 1/s below the "
-                f"{RATE_LIMIT:g} 1/s limit): {verdict}; in its {mode.part} at t = {mode.time:g} s"
+                f"{RATE_LIMIT:g} 1/s limit): {verdict}; in its {mode.part} at t = {mode.time:g} s "
+                f"({LIMITS[mode.part]})"
             )
         return out
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 from ..exceptions import UnstableGains
-from ..margin import StabilityMargin, motion_margin
+from ..margin import LIMITS, StabilityMargin, motion_margin
 
 if TYPE_CHECKING:
     from ..scene import Scene
@@ -126,7 +126,7 @@ def check_margin(experiment: Experiment) -> StabilityMargin:
     raise UnstableGains(
         f"robot '{worst.robot}': the sampled loop cannot hold these gains (spectral radius "
         f"{mode.radius:.5f} per {1e3 * period:g} ms: a mode of its {mode.part} grows at "
-        f"{mode.rate(period):.3g} 1/s at t = {mode.time:g} s); {fix}"
+        f"{mode.rate(period):.3g} 1/s at t = {mode.time:g} s; {LIMITS[mode.part]}); {fix}"
     )
 
 
