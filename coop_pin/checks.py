@@ -51,6 +51,7 @@ def check_scene(spec: SceneSpec, config: ExperimentConfig | None = None) -> str:
         ]
         lines.append("  grasps close at the object's initial pose: ok")
         lines.extend(_posture_lines(scene, postures))
+        lines.append("  sampled-loop margin: not computed (no [motion]: it is taken along one)")
         return "\n".join(lines)
     lines.extend(_motion_checks(scene, config))
     return "\n".join(lines)
@@ -100,10 +101,22 @@ def _motion_checks(scene: Scene, config: ExperimentConfig | None) -> list[str]:
         margin = check_margin(experiment)  # raises UnstableGains, naming a gain that holds
         lines.append(
             f"  sampled-loop margin (one-sample map linearized every 0.2 s of the motion, "
-            f"T = {1e3 * margin.control_period:g} ms): ok"
+            f"T = {1e3 * margin.control_period:g} ms) of {gains_origin(experiment)}: ok"
         )
         lines.extend(f"    {line}" for line in margin.lines())
     return lines
+
+
+def gains_origin(experiment: Experiment) -> str:
+    """Where the gains come from: the scene's, or the default policy's held to the margin."""
+    from .experiment.design import designs_gains
+
+    changed = ", ".join(f"{k} = {v:g}" for k, v in experiment.design.items())
+    if changed:
+        return f"the default gains, changed to hold at twice the control period ({changed})"
+    if designs_gains(experiment.scene, experiment.config):
+        return "the default gains (they hold at twice the control period unchanged)"
+    return "the scene's gains (as given)"
 
 
 def _force_consistency(experiment: Experiment, times: np.ndarray) -> list[str]:

@@ -92,19 +92,11 @@ def _margin_lines(experiment) -> list[str]:
 
     if experiment.config.mode != "A" or len(experiment.laws()) != len(experiment.controllers):
         return ["sampled-loop margin: not analysed (Mode A and the paper's law only)"]
-    from .experiment.design import designs_gains
-
     margin = experiment_margin(experiment)
     verdict = "holds" if margin.stable else "does NOT hold (coop-pin check names a gain)"
-    design = experiment.design
-    how = (
-        f" (designed, theory §8: {', '.join(f'{k} = {v:g}' for k, v in design.items())})"
-        if design
-        else " (designed, theory §8: the policy's own hold at 2 T)"
-        if designs_gains(experiment.scene, experiment.config)
-        else ""
-    )
-    return [f"sampled-loop margin of these gains{how}: {verdict}", *margin.lines()]
+    from .checks import gains_origin
+
+    return [f"sampled-loop margin of {gains_origin(experiment)}: {verdict}", *margin.lines()]
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
@@ -114,10 +106,15 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     config = _with_sets(ExperimentConfig(duration=1.0), args.set)
     experiment = scene_experiment(_scene(args.scene), config)
 
-    def progress(gains: dict, result) -> None:
-        shown = ", ".join(f"{k} = {v:g}" for k, v in gains.items()) or "the scene's"
-        held = "does not hold" if result is None else f"score {result[0]:.3g}"
-        print(f"  tried {shown}: {held}", file=sys.stderr, flush=True)
+    def progress(gains: dict, trial) -> None:
+        shown = ", ".join(f"{k} = {v:g}" for k, v in gains.items()) or "the scene's own gains"
+        print(f"  tried {shown}: {trial.why}", file=sys.stderr, flush=True)
+
+    print(
+        "coop-pin tune: each candidate must hold the loop at T and 2 T; its score is the larger "
+        "of the last second's object errors over the [tracking] tolerances (below 1: converged)",
+        file=sys.stderr,
+    )
 
     found = tune(experiment, rounds=args.rounds, progress=progress, duration=args.duration)
     print(
@@ -566,6 +563,12 @@ def _duration(text: str) -> float:
         )
 
 
+def _rounds(text: str) -> int:
+    """--rounds: a whole number from 1 to 10."""
+    with _argument_error():
+        return validation.integer(_as(int, text), "rounds", at_least=1, at_most=10)
+
+
 def _seconds(text: str) -> float:
     """--seconds [s]: a finite number >= 0 (0: until Ctrl-C)."""
     with _argument_error():
@@ -683,9 +686,12 @@ def _parser() -> argparse.ArgumentParser:
     tune.add_argument("scene", help="built-in name or TOML path")
     tune.add_argument("--set", action="append", metavar="NAME=VALUE", help=_SET_HELP)
     tune.add_argument(
-        "--duration", type=float, default=None, help="each trial run [s] (default: motion + 2 s)"
+        "--duration",
+        type=_duration,
+        default=None,
+        help="each trial run [s] (default: motion + 2 s)",
     )
-    tune.add_argument("--rounds", type=int, default=2, help="rounds of the search (default 2)")
+    tune.add_argument("--rounds", type=_rounds, default=2, help="rounds of the search (default 2)")
     tune.set_defaults(run=_cmd_tune)
     describe = sub.add_parser("describe", help="load a scene and print its models")
     describe.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
@@ -778,6 +784,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CoopPinError as e:
         print(f"coop-pin: error: {validation.one_line(str(e))}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader left (`coop-pin describe --toml | head`): no traceback
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except KeyboardInterrupt as e:  # outside a run's loop (the loop stops and keeps its log)
         signum = e.signum if isinstance(e, SignalInterrupt) else signal.SIGINT
         print(

@@ -138,9 +138,9 @@ class StabilityMargin:
             mode, T = r.mode, self.control_period
             verdict = "holds" if r.stable else "UNSTABLE"
             out.append(
-                f"{r.robot}: slowest-decaying mode {mode.radius:.6f} per {1e3 * T:g} ms, "
-                f"growth {mode.rate(T):+.3g} 1/s (margin {r.margin:.3g} 1/s below the "
-                f"{RATE_LIMIT:g} 1/s limit): {verdict}; in its {mode.part} at t = {mode.time:g} s "
+                f"{r.robot}: {verdict}: its least stable mode changes by {mode.radius:.6f} per "
+                f"{1e3 * T:g} ms ({mode.rate(T):+.3g} 1/s; the loop holds up to "
+                f"+{RATE_LIMIT:g} 1/s), in its {mode.part} at t = {mode.time:g} s "
                 f"({LIMITS[mode.part]})"
             )
         return out

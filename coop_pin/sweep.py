@@ -28,6 +28,7 @@ import io
 import itertools
 import math
 import os
+import re
 import signal
 import socket
 import sys
@@ -290,9 +291,24 @@ def check_point(point: Mapping[str, Any], base: Any) -> Any:
     try:
         return _config(point, base)
     except CoopPinError as e:
-        raise SweepError(str(e)) from None
+        raise SweepError(_in_its_words(point, base, e)) from None
     except (TypeError, ValueError) as e:  # a value the config's own checks could not compare
         raise SweepError(f"{type(e).__name__}: {e}") from None
+
+
+def _in_its_words(point: Mapping[str, Any], base: Any, error: CoopPinError) -> str:
+    """A config's refusal said with the setting that causes it: `NAME=VALUE: problem`.
+
+    The config names its own field (`ExperimentConfig.control_period: ...`); the user gave
+    `control.period`. The setting is found by trying each alone (none alone: the message as is).
+    """
+    for name, value in point.items():
+        try:
+            _config({name: value}, base)
+        except CoopPinError as own:
+            problem = re.sub(r"^(ExperimentConfig|PlantConfig|SensorConfig)\.\w+: ", "", str(own))
+            return f"{name}={value}: {problem}"
+    return str(error)
 
 
 def check_points(points: Sequence[Mapping[str, Any]], base: Any) -> None:

@@ -119,3 +119,30 @@ def test_check_refuses_gains_the_loop_cannot_hold_and_passes_the_paper(capsys):
     out = capsys.readouterr().out
     assert "sampled-loop margin" in out and "UNSTABLE" not in out
     assert "sufficient conditions (35)-(37)" in out and "not a verdict" in out
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["check", "paper", "--set", "plant.dt=1e-9"], "plant.dt=1e-09: must be >= 1e-06"),
+        (["check", "paper", "--set", "control.period=0.2"], "<= 0.1 [s], got 0.2"),
+        (
+            ["check", "paper", "--set", "plant.dt=1e-6", "--set", "control.period=0.01"],
+            "10000 plant steps of 1e-06 s (plant.dt); at most 1000",
+        ),
+        (["check", "paper", "--set", "uncertainty.object_com_offset=1e9,0,0"], "within 10 m"),
+        (["tune", "paper", "--duration", "0"], "argument --duration: must be > 0"),
+        (["tune", "paper", "--duration", "1e9"], "<= 3600 [s]"),
+        (["tune", "paper", "--rounds", "0"], "argument --rounds: must be an integer from 1"),
+    ],
+)
+def test_settings_out_of_range_are_refused_in_one_line_before_any_work(args, expected, capsys):
+    assert main(args) == 2
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1 and expected in error[0], error
+
+
+def test_a_gain_far_too_high_is_sent_back_to_the_policys_value(capsys):
+    """ell = 1e12: no multiple of it holds; the paper policy's ell = 30 does."""
+    assert main(["check", "paper", "--set", "gains.ell=1e12"]) == 2
+    assert "set --set gains.ell=30 " in capsys.readouterr().err

@@ -25,14 +25,17 @@ if TYPE_CHECKING:
 
 RESERVE = 2.0  # the designed loop holds at this many times the control period
 ROUNDS = 3  # remedies applied at most, one per round
-# the gains tried, in order, for a mode of each part: (name, factor on the robot's value)
-REMEDIES: dict[str, tuple[tuple[str, float], ...]] = {
-    "observer": (("ell", 10.0), ("ell", 3.0), ("K_scale", 0.3), ("ell", 1 / 3)),
-    "adaptation": (("Gamma_scale", 0.3), ("Gamma_scale", 0.1), ("ell", 3.0)),
-    "motion": (("ell", 3.0), ("K_scale", 0.3), ("Gamma_scale", 0.3)),
-    "held torque": (("K_scale", 0.3), ("ell", 3.0), ("Gamma_scale", 0.3)),
-    "force integral": (("k_f", 0.3), ("K_scale", 0.3), ("Gamma_scale", 0.3)),
-}
+# the gains tried, in order, for a mode of each part: (name, factor on the robot's value, or
+# None: back to the scene's policy's own value, for a given gain far off it)
+REMEDIES: dict[str, tuple[tuple[str, float | None], ...]] = {
+    "observer": (("ell", 10.0), ("ell", 3.0), ("K_scale", 0.3), ("ell", 1 / 3), ("ell", None)),
+    "adaptation": (("Gamma_scale", 0.3), ("Gamma_scale", 0.1), ("ell", 3.0),
+                   ("Gamma_scale", None)),
+    "motion": (("ell", 3.0), ("K_scale", 0.3), ("Gamma_scale", 0.3), ("ell", None),
+               ("K_scale", None), ("Gamma_scale", None)),
+    "held torque": (("K_scale", 0.3), ("ell", 3.0), ("Gamma_scale", 0.3), ("K_scale", None)),
+    "force integral": (("k_f", 0.3), ("K_scale", 0.3), ("Gamma_scale", 0.3), ("k_f", None)),
+}  # fmt: skip
 _DESIGNED: dict[str, dict[str, float]] = {}  # this process's designs, by scene and settings
 
 
@@ -67,8 +70,8 @@ def _scaled(experiment: Experiment, gains: dict, name: str, factor: float) -> di
         values[law.name] = float(gains.get(f"{law.name}.{name}", gains.get(name, own)))
     out = {k: v for k, v in gains.items() if k != name and not k.endswith(f".{name}")}
     if len(set(values.values())) == 1:
-        return out | {name: float(f"{next(iter(values.values())) * factor:.3g}")}
-    return out | {f"{robot}.{name}": float(f"{v * factor:.3g}") for robot, v in values.items()}
+        return out | {name: float(f"{next(iter(values.values())) * factor:.4g}")}
+    return out | {f"{robot}.{name}": float(f"{v * factor:.4g}") for robot, v in values.items()}
 
 
 def _gain_value(experiment: Experiment, robot: str, name: str) -> float:
@@ -78,6 +81,13 @@ def _gain_value(experiment: Experiment, robot: str, name: str) -> float:
         return float(getattr(law.gains, name))
     given = _gains_of(experiment)
     return float(given.get(f"{robot}.{name}", given.get(name, 1.0)))
+
+
+def _policy_value(experiment: Experiment, robot: str, name: str) -> float:
+    """The scene's policy's own value of `name` for `robot` (a multiplier's: 1)."""
+    if name not in ("ell", "k_f"):
+        return 1.0
+    return _gain_value(_with_gains(experiment, {}), robot, name)
 
 
 def _with_gains(experiment: Experiment, gains: dict) -> Experiment:
@@ -95,8 +105,18 @@ def remedy(
     """
     worst = margin.worst
     alone = sum(not r.stable for r in margin.robots) == 1
-    for name, factor in REMEDIES[worst.mode.part]:
-        value = float(f"{_gain_value(experiment, worst.robot, name) * factor:.3g}")
+    given = [(key.rpartition(".")[2], None) for key in experiment.config.gains]  # back to policy
+    for name, factor in (*REMEDIES[worst.mode.part], *given):
+        if name not in ("ell", "k_f", "K_scale", "Gamma_scale"):
+            continue
+        current = _gain_value(experiment, worst.robot, name)
+        value = (
+            float(f"{current * factor:.3g}")
+            if factor is not None
+            else _policy_value(experiment, worst.robot, name)
+        )
+        if value == current:
+            continue
         key = f"{worst.robot}.{name}" if alone else name
         gains = _gains_of(experiment) | {key: value}
         trial = experiment_margin(_with_gains(experiment, gains), period=period)
@@ -210,28 +230,44 @@ TUNE_MOVES = (("ell", 3.0), ("ell", 1 / 3), ("K_scale", 3.0), ("K_scale", 1 / 3)
               ("Gamma_scale", 3.0), ("Gamma_scale", 1 / 3))  # fmt: skip
 
 
-def _trial(experiment: Experiment, gains: dict, duration: float):
-    """(score, margin, position, orientation) of gains: None where the loop does not hold them.
+@dataclass(frozen=True)
+class Trial:
+    """One candidate of `tune`: its score (None: refused, and why), margin and late errors."""
 
-    Held: stable at the control period and at `RESERVE` times it. The score is the larger of the
-    late errors over the scene's `[tracking]` tolerances (below 1: converged).
+    score: float | None
+    why: str
+    margin: StabilityMargin | None = None
+    position_error: float = float("nan")
+    orientation_error: float = float("nan")
+
+
+def _trial(experiment: Experiment, gains: dict, duration: float) -> Trial:
+    """Whether the loop holds `gains` (at T and `RESERVE` T) and, if so, how the object tracks.
+
+    The score is the larger of the late errors (the last second of a `duration` run) over the
+    scene's `[tracking]` tolerances: below 1, the run converged.
     """
     from ..metrics import object_errors
 
     candidate = _with_gains(experiment, gains)
+    for period in (None, RESERVE * experiment.config.period):
+        margin = experiment_margin(candidate, period=period)
+        if not margin.stable:
+            mode, T = margin.worst.mode, margin.control_period
+            return Trial(
+                None, f"does not hold at T = {1e3 * T:g} ms: robot '{margin.worst.robot}' "
+                f"{mode.part} grows at {mode.rate(T):.3g} 1/s",
+            )  # fmt: skip
     margin = experiment_margin(candidate)
-    reserve = experiment_margin(candidate, period=RESERVE * experiment.config.period)
-    if not (margin.stable and reserve.stable):
-        return None
     run = scene_experiment_for(candidate, duration).run()
     if run.status != "completed":
-        return None
+        return Trial(None, f"its run {run.status}: {run.message}")
     position, orientation = object_errors(run.arrays)
     late = run.arrays["t"] >= run.arrays["t"][-1] - 1.0
     tolerance = experiment.scene.spec.tracking
     errors = float(position[late].max()), float(orientation[late].max())
     score = max(errors[0] / tolerance.position, errors[1] / tolerance.orientation)
-    return score, margin, *errors
+    return Trial(score, f"score {score:.3g}", margin, *errors)
 
 
 def scene_experiment_for(experiment: Experiment, duration: float) -> Experiment:
@@ -255,6 +291,8 @@ def tune(
     best_gains = _gains_of(experiment)
     best = _trial(experiment, best_gains, duration)
     tried = 1
+    if progress is not None:
+        progress(best_gains, best)
     for _ in range(rounds):
         improved, last = False, None
         for name, factor in TUNE_MOVES:
@@ -265,14 +303,15 @@ def tune(
             tried += 1
             if progress is not None:
                 progress(gains, result)
-            if result is not None and (best is None or result[0] < best[0]):
+            if result.score is not None and (best.score is None or result.score < best.score):
                 best, best_gains, improved, last = result, gains, True, (name, factor)
         if not improved:
             break
-    if best is None:
+    if best.score is None or best.margin is None:
         raise UnstableGains(
             f"scene '{experiment.scene.spec.name}': no gains tried ({tried}) hold the loop at "
             f"T and {RESERVE:g} T; see coop-pin check for the limiting part"
         )
-    _, margin, position, orientation = best
-    return Tuned(best_gains, margin, position, orientation, duration, tried)
+    return Tuned(
+        best_gains, best.margin, best.position_error, best.orientation_error, duration, tried
+    )

@@ -20,6 +20,7 @@ from .. import validation
 from ..exceptions import InvalidValue, PlantNotReset, SceneError
 from ..interfaces import GroundTruth, RobotMeasurement
 from ..scene import PlantSpec, Scene, friction_vector
+from ..scene.spec import MAX_PLANT_STEP, MIN_PLANT_STEP
 from ..validation import reported_as
 from .constraints import Baumgarte, grasp_residuals
 from .dynamics import ClosedChainDynamics
@@ -60,7 +61,9 @@ class PlantConfig:
             )
         with reported_as(SceneError, "PlantConfig."):
             if self.dt is not None:
-                validation.bounded(self.dt, "dt", above=0.0, unit="s")
+                validation.bounded(
+                    self.dt, "dt", at_least=MIN_PLANT_STEP, at_most=MAX_PLANT_STEP, unit="s"
+                )
             validation.bounded(self.proximal_mu, "proximal_mu", at_least=0.0)
             validation.integer(self.proximal_iterations, "proximal_iterations", at_least=1)
             validation.bounded(self.baumgarte.omega, "baumgarte.omega", at_least=0.0, unit="rad/s")

@@ -37,6 +37,11 @@ MIN_INTERVAL = 1e-6
 # coop-pin's plant integrators (`coop_pin.plant.integrators.INTEGRATORS`)
 PLANT_INTEGRATORS: tuple[str, ...] = ("rk4", "euler")
 MAX_PLANT_STEP = 0.1  # [s]: a longer step is a typo (ms are meant)
+MIN_PLANT_STEP = 1e-6  # [s]: a shorter one is a typo too (a 6 s run would take hours)
+MAX_CONTROL_PERIOD = 0.1  # [s]: the law is a sampled form of a continuous one; 10 Hz at the least
+MAX_STEPS_PER_PERIOD = 1000  # plant steps in one control period
+MAX_COM_OFFSET = 10.0  # [m]: a believed centre of mass farther off is a typo
+MAX_TRACKING_WINDOW = 60.0  # [s]
 # The largest object mass or inertia scale of a belief (a factor of 10 either way is a typo)
 MAX_OBJECT_SCALE = 10.0
 
@@ -364,6 +369,12 @@ def check_object_belief(
     for key, scale in (("object_mass_scale", mass_scale), ("object_inertia_scale", inertia_scale)):
         validation.bounded(scale, prefix + key, above=0.0, at_most=MAX_OBJECT_SCALE)
     offset = validation.vector(com_offset, prefix + "object_com_offset", 3, "m")
+    if max(abs(float(x)) for x in offset) > MAX_COM_OFFSET:
+        raise InvalidValue(
+            prefix + "object_com_offset",
+            f"must stay within {MAX_COM_OFFSET:g} m of the true centre of mass, got "
+            f"{list(offset)} [m]",
+        )
     if not isinstance(urdf, str):
         raise InvalidValue(prefix + "object_urdf", f"must be a URDF path, got {urdf!r}")
     if urdf.strip() and (mass_scale != 1.0 or inertia_scale != 1.0 or any(offset)):
@@ -379,7 +390,9 @@ def check_plant(plant: PlantSpec, prefix: str = "") -> None:
 
     The MuJoCo values are checked in full (against the step too) when a MuJoCo plant is made.
     """
-    validation.bounded(plant.dt, prefix + "dt", above=0.0, at_most=MAX_PLANT_STEP, unit="s")
+    validation.bounded(
+        plant.dt, prefix + "dt", at_least=MIN_PLANT_STEP, at_most=MAX_PLANT_STEP, unit="s"
+    )
     validation.choice(plant.integrator, prefix + "integrator", PLANT_INTEGRATORS)
     for key, size in (("mujoco_solref", 2), ("mujoco_solimp", 5)):
         value = getattr(plant, key)
@@ -396,8 +409,14 @@ def check_sampling(period: float, dt: float, key: str = "period", step_key: str 
         key: The period's name, for the message (e.g. "control.period").
         step_key: The step's name, for the message (e.g. "plant.dt").
     """
-    validation.bounded(period, key, above=0.0, unit="s")
+    validation.bounded(period, key, above=0.0, at_most=MAX_CONTROL_PERIOD, unit="s")
     steps = period / dt
+    if round(steps) > MAX_STEPS_PER_PERIOD:
+        raise InvalidValue(
+            key,
+            f"{period:g} s is {steps:.6g} plant steps of {dt:g} s ({step_key}); at most "
+            f"{MAX_STEPS_PER_PERIOD} fit a control period: lengthen {step_key}",
+        )
     if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
         below, above = max(1, math.floor(steps)) * dt, max(1, math.ceil(steps)) * dt
         nearest = f"{below:g} s" if below == above else f"{below:g} s or {above:g} s"
@@ -410,9 +429,9 @@ def check_sampling(period: float, dt: float, key: str = "period", step_key: str 
 
 def check_tracking(tracking: TrackingSpec) -> None:
     """Raise `InvalidValue` (key: the field) for a tracking tolerance that cannot be right."""
-    validation.bounded(tracking.position, "position", above=0.0, unit="m")
-    validation.bounded(tracking.orientation, "orientation", above=0.0, unit="rad")
-    validation.bounded(tracking.window, "window", above=0.0, unit="s")
+    validation.bounded(tracking.position, "position", above=0.0, at_most=1.0, unit="m")
+    validation.bounded(tracking.orientation, "orientation", above=0.0, at_most=math.pi, unit="rad")
+    validation.bounded(tracking.window, "window", above=0.0, at_most=MAX_TRACKING_WINDOW, unit="s")
     validation.bounded(tracking.settle_time, "settle_time", at_least=0.0, unit="s")
 
 
