@@ -1,8 +1,8 @@
 """Drawing a run's figures in one process: fixed margins (checked) against a tight layout.
 
 `python benchmarks/figures.py [--rounds N]` runs the paper pair and the Panda pair for 6 s
-(without figures), then draws each run's ten figures from its files with `write_figures(...,
-processes=1)`, in turn with the package's layout (`coop_pin.plots.layout.png`: fixed margins,
+(without figures), then draws each run's ten figures from its files with `write_figures`, in
+turn with the package's layout (`coop_pin.plots.layout.png`: fixed margins,
 laid out tight only where the check fails) and with every figure laid out tight before it is
 drawn (what `png` did before 2026-12-22). The rounds are interleaved after a warm-up; medians.
 """
@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
                     out.mkdir(exist_ok=True)
                     with tight_layout_only() if how == "tight" else contextlib.nullcontext():
                         start = time.perf_counter()
-                        paths = write_figures(arrays, metadata, out, processes=1)
+                        paths = write_figures(arrays, metadata, out)
                         seconds = time.perf_counter() - start
                     if round_:
                         times[how].append(seconds)

@@ -10,10 +10,11 @@ what the phase of the run allows:
 - in the loop (`enter_loop`, `leave_loop` in `coop_pin.simulate`): the loop stops at the next
   sample and the run ends "interrupted" with every sample so far; a second signal before that
   sample (a step that hangs) raises `SignalInterrupt` inside the loop, which ends the same way;
-- after the loop (the log's analysis, writing the run folder): it waits. When the block ends
-  and the previous handlers are back, it is raised again, so that it does what it would have
-  done (Python's SIGINT handler: `KeyboardInterrupt`, made a `SignalInterrupt` naming the written
-  folder; SIGTERM and SIGHUP by default: the process ends), once the folder is complete.
+- after the loop (the log's analysis, writing the run folder, drawing its figures): it waits.
+  When the block ends and the previous handlers are back, it is raised again, so that it does
+  what it would have done (Python's SIGINT handler: `KeyboardInterrupt`, made a
+  `SignalInterrupt` naming the written folder; SIGTERM and SIGHUP by default: the process
+  ends), once the folder and its figures are complete.
 
 `signals_as_ctrl_c()` (the command line holds it) makes SIGTERM and SIGHUP raise
 `SignalInterrupt` as SIGINT raises `KeyboardInterrupt`, so that `coop-pin` exits 128 + N.

@@ -1,16 +1,20 @@
 """Run an experiment and write its folder: trajectory.npz, metadata.json, metrics.json, figures.
 
 The folder is checked before anything is computed (`coop_pin.log.check_run_target`) and written
-whole after the run (`coop_pin.log.RunWriter`): every file into a staging folder beside it, then
-one swap. When the file system refuses after the run (full disk, quota, read-only), the run is
-saved instead in the system's temporary directory, and the error says where (or, when that fails
-too, carries the metrics so that the numbers are not lost).
+whole after the run (`coop_pin.log.RunWriter`): every data file into a staging folder beside it,
+then one swap. When the file system refuses after the run (full disk, quota, read-only), the run
+is saved instead in the system's temporary directory, and the error says where (or, when that
+fails too, carries the metrics so that the numbers are not lost).
+
+The figures are drawn in this process once the folder is in place, each written whole into it
+(`coop_pin.plots.write_figures`): a figure that cannot be drawn, even for a full disk, is left out
+and named in the summary; the data files are already written.
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
+import os
 import sys
 import tempfile
 import time
@@ -27,7 +31,6 @@ from .control.decentralized import DecentralizedController
 from .desired import knots
 from .exceptions import FiguresNotDrawn, OutputPathError, OutputWriteError
 from .experiment import Experiment
-from .figure_worker import FigureWorker
 from .interrupts import RunSignals, stop_on_signals
 from .log import RunWriter, check_run_target, strict_json, write_error
 from .metrics import compute_metrics
@@ -198,14 +201,14 @@ def run_experiment(
     `[tracking]` tolerances (`coop_pin.verdict.judge`).
 
     SIGINT (Ctrl-C), SIGTERM and SIGHUP stop the run at the next sample and the folder keeps
-    every sample so far (status "interrupted"); one that comes while the folder is written waits
-    until it is complete, then acts as it would have (`coop_pin.interrupts`). The previous signal
-    handlers are back when this returns.
+    every sample so far (status "interrupted"); one that comes while the folder is written or
+    its figures drawn waits until they are complete, then acts as it would have
+    (`coop_pin.interrupts`). The previous signal handlers are back when this returns.
 
     Args:
         experiment: A built experiment that has not run yet.
         folder: The run folder: absent, empty or a run folder (replaced as a whole).
-        plots: Also draw the figures into the folder.
+        plots: Also draw the figures into the folder (after its data files are written).
         progress: Called with the simulated time [s] after each sample.
 
     Raises:
@@ -219,20 +222,10 @@ def run_experiment(
             `summary` is the run's).
     """
     target = check_run_target(folder)  # a bad output path costs no computation
-    with stop_on_signals() as signals, _figure_worker(plots) as worker:
-        summary = _run_and_write(experiment, target, Path(folder), plots, worker, progress, signals)
+    with stop_on_signals() as signals:
+        summary = _run_and_write(experiment, target, Path(folder), plots, progress, signals)
         signals.written, signals.summary = target, summary
     return summary
-
-
-def _figure_worker(plots: bool) -> contextlib.AbstractContextManager[FigureWorker | None]:
-    """The process that imports matplotlib during the run (`coop_pin.figure_worker`).
-
-    None when there is nothing to draw, or where it cannot be forked (the figures are then
-    drawn in this process).
-    """
-    worker = FigureWorker.start() if plots else None
-    return worker if worker is not None else contextlib.nullcontext()
 
 
 def _run_and_write(
@@ -240,14 +233,10 @@ def _run_and_write(
     target: Path,
     folder: Path,
     plots: bool,
-    worker: FigureWorker | None,
     progress: Callable[[float], None] | None,
     signals: RunSignals,
 ) -> RunSummary:
-    """The run and its folder, inside `stop_on_signals` (signals wait once the loop is over).
-
-    `worker` draws the figures, if there is one; else they are drawn here (if `plots`).
-    """
+    """The run and its folder, inside `stop_on_signals` (signals wait once the loop is over)."""
     started = time.perf_counter()  # the wall time counts the plan: a run without one makes it
     plan = experiment.plan()  # a path out of reach fails here, before the run and its folder
     planned = time.perf_counter()
@@ -280,7 +269,7 @@ def _run_and_write(
     }
     files = _RunFiles(run_id, result.arrays, meta, metrics, names if plots else [])
     try:
-        not_drawn = files.write(target, worker=worker)
+        not_drawn = files.write(target)
     except OutputWriteError as e:
         raise files.rescue(e, target) from None
     return RunSummary(folder, status, message, metrics, run_id, not_drawn)
@@ -316,32 +305,21 @@ class _RunFiles:
     metrics: dict[str, Any]
     robots: list[str]
 
-    def write(
-        self, target: Path, figures: bool = True, worker: FigureWorker | None = None
-    ) -> dict[str, str]:
-        """Write the folder whole at `target` (`coop_pin.log.RunWriter`).
+    def write(self, target: Path, figures: bool = True) -> dict[str, str]:
+        """Write the folder whole at `target` (`coop_pin.log.RunWriter`), then its figures.
 
-        Returns the figures that could not be drawn, and why: the folder is written without
-        them (the data files do not depend on a figure). `worker` draws them, if given.
+        Returns the figures that could not be drawn, and why: they are drawn into the folder
+        once its data files and manifest are in place, so the run never depends on them.
         """
         samples = int(self.arrays["t"].size)
-        not_drawn: dict[str, str] = {}
         with RunWriter(target, self.run_id) as writer:
             writer.add_npz("trajectory.npz", self.arrays)
             writer.add_json("metadata.json", self.metadata)
             writer.add_json("metrics.json", self.metrics)
-            if figures and self.robots and samples > 1:
-                try:
-                    if worker is not None:
-                        worker.draw(writer.staging, self.arrays, self.metadata)
-                    else:
-                        from .plots import write_figures
-
-                        write_figures(self.arrays, self.metadata, writer.staging)
-                except FiguresNotDrawn as e:
-                    not_drawn = e.failed
             writer.commit(samples)
-        return not_drawn
+            if figures and self.robots and samples > 1:
+                return _draw_figures(self.arrays, self.metadata, target, writer.folder_fd)
+        return {}
 
     def rescue(self, error: OutputWriteError, target: Path) -> OutputWriteError:
         """After `target` could not be written: save the run (no figures) in the temp directory.
@@ -368,6 +346,27 @@ class _RunFiles:
         cause = error.__cause__
         message = str(write_error(cause, target, then)) if isinstance(cause, OSError) else then
         return OutputWriteError(message, target, error.errno, rescued, self.metrics)
+
+
+def _draw_figures(
+    arrays: dict[str, np.ndarray], metadata: dict[str, Any], folder: Path, dir_fd: int
+) -> dict[str, str]:
+    """Every figure of a written run into its folder (`dir_fd`); those not drawn, and why.
+
+    A figure that fails is left out (`FiguresNotDrawn`); an output error (a full disk) stops the
+    drawing, and every figure not written by then is left out with its reason.
+    """
+    from .plots import figure_setup, run_jobs, write_figures  # matplotlib: only to draw
+
+    try:
+        write_figures(arrays, metadata, folder, dir_fd=dir_fd)
+    except FiguresNotDrawn as e:
+        return e.failed
+    except (OutputWriteError, OutputPathError) as e:
+        written, why = set(os.listdir(dir_fd)), f"{type(e).__name__}: {_reason(e)}"
+        names = run_jobs(arrays, figure_setup(metadata))
+        return {name: why for name in names if name not in written}
+    return {}
 
 
 def _reason(error: Exception) -> str:

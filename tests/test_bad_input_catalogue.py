@@ -954,8 +954,7 @@ def test_an_unreachable_scheduler_is_reported_within_seconds(tmp_path, capsys):
 
 
 def test_a_scheduler_that_is_not_there_leaves_no_thread_behind():
-    """Refused before Dask starts its event loop, whose thread a failed Client leaves running
-    (and a process with another thread draws its figures without forking: `coop_pin.forked`)."""
+    """Refused before Dask starts its event loop, whose thread a failed Client leaves running."""
     import threading
 
     from coop_pin.sweep import connect

@@ -512,6 +512,93 @@ def test_sigterm_while_the_folder_is_written_reaches_the_previous_handler_after_
     assert sentinels == [getattr(signal, name)] and complete_when_handled == [True]
 
 
+def signal_while_drawing(monkeypatch, name, out):
+    """Send `name` to this process as the run's third figure is drawn; whether `out` was then
+    a complete run folder (its data files and manifest checked) is appended to the list returned.
+    """
+    import os
+    import signal
+
+    import coop_pin.plots.write as write
+    from coop_pin.log import read_run
+
+    real, complete = write.run_jobs, []
+
+    def jobs(arrays, setup):
+        drawn = dict(real(arrays, setup))
+        third = list(drawn)[2]
+        job = drawn[third]
+
+        def signalled():
+            read_run(out)  # raises unless the folder is whole
+            complete.append(True)
+            os.kill(os.getpid(), getattr(signal, name))
+            return job()
+
+        drawn[third] = signalled
+        return drawn
+
+    monkeypatch.setattr(write, "run_jobs", jobs)
+    return complete
+
+
+@pytest.mark.parametrize("name", STOP_SIGNALS)
+def test_a_signal_while_the_figures_are_drawn_waits_for_them(
+    name, tmp_path, monkeypatch, sentinels
+):
+    """The data files are in place before the first figure; the signal waits for the last one,
+    then acts (Ctrl-C: `SignalInterrupt` with the run's summary; SIGTERM, SIGHUP: their handler)."""
+    import signal
+
+    from coop_pin.exceptions import SignalInterrupt
+    from coop_pin.log import read_run
+    from coop_pin.run import run_experiment
+
+    out = tmp_path / "run"
+    complete = signal_while_drawing(monkeypatch, name, out)
+    if name == "SIGINT":
+        with pytest.raises(SignalInterrupt) as stopped:
+            run_experiment(paper(0.2), out)
+        assert stopped.value.written == out and stopped.value.summary.status == "completed"
+    else:
+        assert run_experiment(paper(0.2), out).status == "completed"
+        assert sentinels == [getattr(signal, name)]
+    assert complete == [True]
+    arrays, metadata, _ = read_run(out)
+    assert metadata["status"] == "completed" and arrays["t"].size == 201
+    assert len(list(out.glob("*.png"))) == 10  # every figure, none half-written
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+    assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_a_run_stopped_by_sigterm_keeps_its_folder_and_figures(tmp_path):
+    """SIGTERM during the loop: the run ends "interrupted" and is written with every figure."""
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    from coop_pin.log import read_run
+
+    code = (
+        "import os, signal\n"
+        "from coop_pin.experiment import ExperimentConfig, paper_experiment\n"
+        "from coop_pin.run import run_experiment\n"
+        "def stop(t):\n"
+        "    if t > 0.3 and not getattr(stop, 'sent', False):\n"
+        "        stop.sent = True; os.kill(os.getpid(), signal.SIGTERM)\n"
+        f"s = run_experiment(paper_experiment(ExperimentConfig(duration=3.0)), {str(tmp_path)!r},"
+        " progress=stop)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr  # the loop's signal: it stopped the run, and only that
+    arrays, metadata, _ = read_run(tmp_path)
+    assert metadata["status"] == "interrupted" and 0.3 < arrays["t"][-1] < 3.0
+    assert len(list(tmp_path.glob("*.png"))) == 10
+    assert json.loads((tmp_path / "metrics.json").read_text())["status"] == "interrupted"
+    assert np.all(np.isfinite(arrays["t"]))
+
+
 def test_a_signal_before_the_loop_writes_nothing(tmp_path, monkeypatch, sentinels):
     import os
     import signal

@@ -192,23 +192,40 @@ def test_the_comparison_tables_of_a_run_shorter_than_the_settle_time_say_so():
     assert "| a 5 s run | 1.00e-03 | 2.00e-03 |" in markdown_table([longer])
 
 
-def test_a_forked_process_draws_the_same_files_as_one_process(paper_run, tmp_path):
-    """Every other figure drawn in a forked process: the same PNG bytes as drawn here."""
+def test_a_run_draws_the_same_files_as_plot_draws_from_its_log(paper_run, tmp_path):
+    """The run's figures, drawn once its data files are written: the PNG bytes that
+    `write_figures` (`coop-pin plot`) draws from the folder's log, and no temporary file."""
     from coop_pin.plots import write_figures
 
-    _, arrays, metadata = paper_run
-    files = {}
-    for processes in (1, 2):
-        folder = tmp_path / f"p{processes}"
-        folder.mkdir()
-        paths = write_figures(arrays, metadata, folder, processes=processes)
-        assert [p.name for p in paths] == list(run_jobs(arrays, figure_setup(metadata)))
-        files[processes] = {p.name: p.read_bytes() for p in paths}
-    assert files[1] == files[2]
+    folder, arrays, metadata = paper_run
+    paths = write_figures(arrays, metadata, tmp_path)
+    assert [p.name for p in paths] == list(run_jobs(arrays, figure_setup(metadata)))
+    assert len(paths) == 10
+    drawn = {p.name: p.read_bytes() for p in folder.glob("*.png")}
+    assert drawn == {p.name: p.read_bytes() for p in paths}
+    assert not [p for p in folder.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_a_run_without_figures_never_imports_matplotlib(tmp_path):
+    """`--no-plots`: the run's process leaves matplotlib (about a second to import) alone."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from coop_pin.experiment import ExperimentConfig, paper_experiment; "
+        "from coop_pin.run import run_experiment; "
+        f"run_experiment(paper_experiment(ExperimentConfig(duration=0.05)), {str(tmp_path)!r}, "
+        "plots=False); print('matplotlib' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"
+    assert not list(tmp_path.glob("*.png"))
+    read_run(tmp_path)  # whole: the manifest checks every file
 
 
 def _failing_second_figure(error):
-    """run_jobs with its second figure (drawn by the forked process) raising `error`."""
+    """run_jobs with its second figure raising `error`."""
 
     def jobs(arrays, setup):
         out = dict(run_jobs(arrays, setup))
@@ -223,12 +240,8 @@ def _failing_second_figure(error):
     return jobs
 
 
-needs_fork = pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="no fork here")
-
-
-@pytest.mark.parametrize("processes", [1, pytest.param(2, marks=needs_fork)])
-def test_a_figure_that_fails_is_left_out_and_named(paper_run, tmp_path, monkeypatch, processes):
-    """The others are written, then FiguresNotDrawn names it (drawn here or in the child)."""
+def test_a_figure_that_fails_is_left_out_and_named(paper_run, tmp_path, monkeypatch):
+    """The others are written, then FiguresNotDrawn names it; an output error is raised."""
     import errno
 
     import coop_pin.plots.write as write
@@ -238,7 +251,7 @@ def test_a_figure_that_fails_is_left_out_and_named(paper_run, tmp_path, monkeypa
     names = list(run_jobs(arrays, figure_setup(metadata)))
     monkeypatch.setattr(write, "run_jobs", _failing_second_figure(ValueError("a bad figure")))
     with pytest.raises(FiguresNotDrawn, match="ValueError: a bad figure") as raised:
-        write.write_figures(arrays, metadata, tmp_path, processes=processes)
+        write.write_figures(arrays, metadata, tmp_path)
     assert raised.value.failed == {names[1]: "ValueError: a bad figure"}
     assert sorted(p.name for p in tmp_path.glob("*.png")) == sorted(set(names) - {names[1]})
     assert sorted(raised.value.paths) == sorted(tmp_path.glob("*.png"))
@@ -246,9 +259,9 @@ def test_a_figure_that_fails_is_left_out_and_named(paper_run, tmp_path, monkeypa
     full.__cause__ = OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "x.png"))
     monkeypatch.setattr(write, "run_jobs", _failing_second_figure(full))
     with pytest.raises(OutputWriteError, match="disk full") as stopped:  # the file system: raised
-        write.write_figures(arrays, metadata, tmp_path, processes=processes)
+        write.write_figures(arrays, metadata, tmp_path)
     assert stopped.value.errno == errno.ENOSPC and stopped.value.path == tmp_path / "x.png"
-    cause = stopped.value.__cause__  # what the run's rescue message names
+    cause = stopped.value.__cause__  # kept for the caller, with the errno
     assert isinstance(cause, OSError) and cause.errno == errno.ENOSPC
 
 
@@ -264,6 +277,43 @@ def test_a_run_whose_figure_fails_keeps_its_folder_and_says_which(tmp_path, monk
     assert arrays["t"].size == 51 and len(list(folder.glob("*.png"))) == len(PAPER_FIGURES) + 2
 
 
+def test_a_full_disk_while_a_run_draws_keeps_the_run_and_names_the_figures_left(
+    tmp_path, monkeypatch
+):
+    """The data files are in place before the first figure: no rescue, the rest is named."""
+    import errno
+    import tempfile
+
+    import coop_pin.plots.write as write
+    from coop_pin.log import write_error
+
+    spare = tmp_path / "spare"
+    spare.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(spare))
+    real, written = write.atomic_write, []
+
+    def full_after_one(path, fill, dir_fd=None):
+        if written:
+            raise write_error(OSError(errno.ENOSPC, "No space left on device"), path)
+        written.append(path.name)
+        real(path, fill, dir_fd=dir_fd)
+
+    monkeypatch.setattr(write, "atomic_write", full_after_one)
+    folder = tmp_path / "run"
+    summary = run_experiment(paper_experiment(ExperimentConfig(duration=0.05)), folder)
+    arrays, metadata, _ = read_run(folder)  # whole: the manifest checks it
+    names = list(run_jobs(arrays, figure_setup(metadata)))
+    assert summary.status == "completed" and summary.folder == folder
+    assert written == names[:1] and sorted(summary.figures_not_drawn) == sorted(names[1:])
+    assert set(summary.figures_not_drawn.values()) == {
+        "OutputWriteError: no space left on device (ENOSPC)"
+    }
+    assert sorted(p.name for p in folder.iterdir()) == sorted(
+        ["manifest.json", "metadata.json", "metrics.json", "trajectory.npz", *written]
+    )
+    assert list(spare.iterdir()) == []  # nothing rescued: the run is where it was asked to be
+
+
 def test_a_diverged_runs_lyapunov_function_is_drawn_capped(tmp_path):
     """V up to 1e274 (a diverged Panda pair) overflows matplotlib's log ticks: drawn at 1e200."""
     from coop_pin.plots.series import LOG_TOP, figure_lyapunov, log_drawable
@@ -277,105 +327,6 @@ def test_a_diverged_runs_lyapunov_function_is_drawn_capped(tmp_path):
     drawn, above = log_drawable(V)
     assert above and np.nanmax(drawn) == LOG_TOP and np.isnan(drawn[-1])
     np.testing.assert_array_equal(drawn[:50], V[:50])
-
-
-def test_figures_are_drawn_in_one_process_while_another_thread_runs():
-    """A fork copies only its own thread: with a second thread alive, no forked process."""
-    import threading
-
-    from coop_pin.plots.fork import can_fork
-
-    stop = threading.Event()
-    thread = threading.Thread(target=stop.wait)
-    thread.start()
-    try:
-        assert not can_fork()
-    finally:
-        stop.set()
-        thread.join()
-
-
-def _drawer(folder, in_child):
-    """draw(name) writing a small file whole, with `in_child(name)` called first in the child."""
-    import os
-
-    from coop_pin.log import atomic_write
-
-    parent = os.getpid()
-
-    def draw(name):
-        if os.getpid() != parent:
-            in_child(name)
-        atomic_write(folder / name, lambda h: h.write(name.encode()))
-
-    return draw
-
-
-@needs_fork
-def test_a_forked_process_killed_from_outside_leaves_its_figures_to_the_parent(tmp_path):
-    """SIGKILL (the OOM killer) in the middle of a write: no temporary file, every figure."""
-    import os
-    import signal
-
-    from coop_pin.log.files import _temporary_name
-    from coop_pin.plots.fork import draw_forked
-
-    def killed_mid_write(name):
-        (tmp_path / _temporary_name(name)).write_bytes(b"half")  # as atomic_write has begun
-        os.kill(os.getpid(), signal.SIGKILL)
-
-    names = [f"f{k}.png" for k in range(5)]
-    draw_forked(names, _drawer(tmp_path, killed_mid_write), tmp_path, None)
-    assert sorted(p.name for p in tmp_path.iterdir()) == names
-    assert all((tmp_path / n).read_bytes() == n.encode() for n in names)
-
-
-@needs_fork
-def test_a_forked_process_never_returns_into_the_callers_code(tmp_path):
-    """An error whose message itself fails: the child still ends; the parent draws its half."""
-    import os
-
-    from coop_pin.plots.fork import draw_forked
-
-    class Unprintable(Exception):
-        def __str__(self):
-            raise RuntimeError("no message")
-
-    def fail(name):
-        raise Unprintable()
-
-    parent = os.getpid()
-    names = ["a.png", "b.png", "c.png"]
-    draw_forked(names, _drawer(tmp_path, fail), tmp_path, None)
-    assert os.getpid() == parent  # (a child that escaped would be running this test too)
-    assert sorted(p.name for p in tmp_path.iterdir()) == names
-
-
-@needs_fork
-def test_a_hung_forked_process_is_killed_and_its_figures_drawn_here(tmp_path, monkeypatch):
-    import time
-
-    import coop_pin.plots.fork as fork
-
-    monkeypatch.setattr(fork, "HANG_TIMEOUT", 0.5)
-    start = time.monotonic()
-    names = ["a.png", "b.png"]
-    fork.draw_forked(names, _drawer(tmp_path, lambda name: time.sleep(60)), tmp_path, None)
-    assert time.monotonic() - start < 10
-    assert sorted(p.name for p in tmp_path.iterdir()) == names
-
-
-@needs_fork
-def test_figures_are_forked_with_no_standard_output(tmp_path, monkeypatch):
-    """Under cron or a daemon sys.stdout may be None: nothing to flush before the fork."""
-    import sys
-
-    from coop_pin.plots.fork import draw_forked
-
-    monkeypatch.setattr(sys, "stdout", None)
-    names = ["a.png", "b.png"]
-    draw_forked(names, _drawer(tmp_path, lambda name: None), tmp_path, None)
-    assert sorted(p.name for p in tmp_path.iterdir()) == names
 
 
 @pytest.mark.parametrize("run", ["paper_run", "panda_run"])

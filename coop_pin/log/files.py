@@ -8,8 +8,6 @@
 - `check_file_target` and `check_run_target` refuse an output path before a run, so that a wrong
   `--html` or `--out` costs no computation; they also try the folder with a probe file, so that
   a read-only or unwritable place is reported before the run too.
-- `temporaries` and `remove_temporaries` find and remove the temporary files of writes that a
-  killed process left (a process killed between the two steps cannot remove its own).
 - `write_error` turns the file system's refusal (permission, read-only, full disk, quota) into a
   one-line `OutputWriteError` that says what happened to the output.
 """
@@ -23,7 +21,7 @@ import math
 import os
 import stat
 import uuid
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import IO, Any
 
@@ -132,32 +130,6 @@ def _refuse_replacing(name: str, dir_fd: int, shown: Path) -> None:
 def _temporary_name(name: str) -> str:
     """The temporary file a write of `name` goes through (unique: 12 random hex digits)."""
     return f".{name}.{uuid.uuid4().hex[:12]}.tmp"
-
-
-def temporaries(folder: Path, names: Sequence[str], dir_fd: int | None = None) -> set[str]:
-    """The temporary files of writes of `names` now in `folder` (`dir_fd`: that folder)."""
-    wanted = {f".{name}." for name in names}
-    try:
-        listing = os.listdir(dir_fd if dir_fd is not None else folder)
-    except OSError:
-        return set()
-    return {
-        entry
-        for entry in listing
-        if entry.endswith(".tmp") and entry[: entry.rfind(".", 0, -4) + 1] in wanted
-    }
-
-
-def remove_temporaries(
-    folder: Path, names: Sequence[str], keep: set[str], dir_fd: int | None = None
-) -> None:
-    """Remove the temporary files of writes of `names` in `folder`, except those in `keep`."""
-    for entry in temporaries(folder, names, dir_fd) - keep:
-        with contextlib.suppress(OSError):
-            if dir_fd is not None:
-                os.unlink(entry, dir_fd=dir_fd)
-            else:
-                os.unlink(folder / entry)
 
 
 def _write_in(dir_fd: int, name: str, write: Callable[[IO[bytes]], Any], shown: Path) -> None:

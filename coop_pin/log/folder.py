@@ -4,7 +4,8 @@ A run folder holds `trajectory.npz`, `metadata.json`, `metrics.json`, the figure
 `manifest.json`: the run's id (also in metadata.json and metrics.json), its sample count, and the
 size and SHA-256 of each of the three data files. Figures are pictures of the log, drawn again by
 `coop-pin plot`; they are not in the manifest (a folder's figures always come from its own log:
-a run writes its folder whole, and `plot` draws from the verified log).
+a run draws them into the folder it wrote, once the data files are in place, and `plot` draws
+from the verified log).
 
 Writing (`RunWriter`): every file goes into a staging folder beside the target,
 `.NAME.coop-pin-RUNID`, each flushed to disk; the manifest is written last; then the staging
@@ -132,6 +133,16 @@ class RunWriter:
             self._fd = None
         if not self._done:
             remove_run_folder(self.staging)
+
+    @property
+    def folder_fd(self) -> int:
+        """A descriptor of the staging folder; after `commit`, of the run folder it became.
+
+        Files written through it (`atomic_write(..., dir_fd=...)`) land in this run's folder,
+        even if another run replaces it meanwhile. Open inside the `with` block only.
+        """
+        assert self._fd is not None, "use RunWriter as a context manager"
+        return self._fd
 
     def add(self, name: str, data: bytes) -> None:
         """Write one data file of the manifest (`DATA_FILES`)."""

@@ -5,9 +5,6 @@ robot, as in the paper); a scene whose object moves in space gets Fig. 1 in spac
 full constrained wrench and its torques against the effort limits. Every robot after the first
 gets its own Figs. 2-4 (`fig2_force_<robot>.png`, ...). Then V_i, the first robot's parameter
 estimates and the grasp residuals, when the log has them.
-
-Drawing is a fifth of a second a figure, on one core: on Linux, with a second core and no other
-thread in the process, a forked process draws every other figure (`coop_pin.plots.fork`).
 """
 
 from __future__ import annotations
@@ -20,9 +17,8 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..exceptions import FiguresNotDrawn, InvalidValue, OutputPathError, OutputWriteError
+from ..exceptions import FiguresNotDrawn, OutputPathError, OutputWriteError
 from ..log import atomic_write
-from .fork import can_fork, draw_forked
 from .layout import png
 from .object import figure_object, figure_object_spatial
 from .robot import figure_torque, figure_wrench
@@ -103,8 +99,6 @@ def write_figures(
     metadata: Mapping[str, Any],
     folder: Path,
     dir_fd: int | None = None,
-    processes: int | None = None,
-    alive: Callable[[], None] | None = None,
 ) -> list[Path]:
     """Every figure of a run into `folder`, each written whole; returns their paths.
 
@@ -119,39 +113,20 @@ def write_figures(
         folder: Where the figures go.
         dir_fd: A descriptor of `folder` (`coop_pin.log.RunFolder`): the figures land in the
             folder that was read, even if another run replaces it meanwhile.
-        processes: 1 draws every figure here; 2 forks a process that draws every other one;
-            None (default) forks when it can help and is safe (`can_fork`).
-        alive: Called after each figure this process writes, and about every second while it
-            waits for the forked one (`coop_pin.figure_worker` tells its parent so that it is
-            alive).
 
     Raises:
         FiguresNotDrawn: Some figures failed (the others are written).
     """
     jobs = run_jobs(arrays, figure_setup(metadata))
-    names = list(jobs)
-    if processes is None:
-        processes = 2 if can_fork() and len(names) > 1 else 1
-    if processes not in (1, 2):
-        raise InvalidValue("processes", f"must be 1, 2 or None (automatic), got {processes!r}")
-
-    def draw(name: str) -> str | None:
-        """Draw and write one figure; why it was not drawn, or None."""
+    failed: dict[str, str] = {}
+    for name, job in jobs.items():
         try:
-            _save(jobs[name](), folder / name, dir_fd)
-            if alive is not None:
-                alive()
+            _save(job(), folder / name, dir_fd)
         except (OutputWriteError, OutputPathError):
             raise
         except Exception as e:  # this figure only: the others, and the run, are still wanted
-            return f"{type(e).__name__}: {e}"
-        return None
-
-    if processes == 2:
-        failed = draw_forked(names, draw, folder, dir_fd, waiting=alive)
-    else:
-        failed = {name: why for name in names if (why := draw(name)) is not None}
-    paths = [folder / name for name in names if name not in failed]
+            failed[name] = f"{type(e).__name__}: {e}"
+    paths = [folder / name for name in jobs if name not in failed]
     if failed:
-        raise FiguresNotDrawn({name: failed[name] for name in names if name in failed}, paths)
+        raise FiguresNotDrawn(failed, paths)
     return paths
