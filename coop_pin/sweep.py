@@ -302,12 +302,14 @@ def _in_its_words(point: Mapping[str, Any], base: Any, error: CoopPinError) -> s
     The config names its own field (`ExperimentConfig.control_period: ...`); the user gave
     `control.period`. The setting is found by trying each alone (none alone: the message as is).
     """
+    internal = r"^(ExperimentConfig|PlantConfig|SensorConfig)\.\w+: "
+    if not re.match(internal, str(error)):
+        return str(error)
     for name, value in point.items():
         try:
             _config({name: value}, base)
         except CoopPinError as own:
-            problem = re.sub(r"^(ExperimentConfig|PlantConfig|SensorConfig)\.\w+: ", "", str(own))
-            return f"{name}={value}: {problem}"
+            return f"{name}: {re.sub(internal, '', str(own))}"
     return str(error)
 
 

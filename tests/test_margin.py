@@ -124,7 +124,7 @@ def test_check_refuses_gains_the_loop_cannot_hold_and_passes_the_paper(capsys):
 @pytest.mark.parametrize(
     ("args", "expected"),
     [
-        (["check", "paper", "--set", "plant.dt=1e-9"], "plant.dt=1e-09: must be >= 1e-06"),
+        (["check", "paper", "--set", "plant.dt=1e-9"], "plant.dt: must be >= 1e-06"),
         (["check", "paper", "--set", "control.period=0.2"], "<= 0.1 [s], got 0.2"),
         (
             ["check", "paper", "--set", "plant.dt=1e-6", "--set", "control.period=0.01"],

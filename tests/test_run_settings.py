@@ -91,8 +91,8 @@ def test_a_period_that_is_not_a_whole_number_of_steps_is_refused_with_the_fix(ca
 @pytest.mark.parametrize(
     ("lines", "key", "problem"),
     [
-        ("dt = 0.0", "plant.dt", "must be > 0 and <= 0.1 [s]"),
-        ("dt = 1.0", "plant.dt", "must be > 0 and <= 0.1 [s]"),
+        ("dt = 0.0", "plant.dt", "must be >= 1e-06 and <= 0.1 [s]"),
+        ("dt = 1.0", "plant.dt", "must be >= 1e-06 and <= 0.1 [s]"),
         ('integrator = "rk5"', "plant.integrator", "rk4"),
         ("mujoco_solref = [0.002]", "plant.mujoco_solref", "a list of 2 finite numbers"),
         ("mujoco_solimp = [0.9, 0.95]", "plant.mujoco_solimp", "a list of 5 finite numbers"),

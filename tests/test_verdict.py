@@ -138,7 +138,7 @@ def test_the_tracking_table_reads_back_and_names_a_bad_value(tmp_path):
     strict = text.replace("position = 0.002", "position = 0.0005")
     assert parse_scene_toml(strict).tracking.position == 0.0005
     bad = text.replace("window = 1.0", "window = -1.0")
-    with pytest.raises(SceneFileError, match=r"key 'tracking.window': must be > 0 \[s\]"):
+    with pytest.raises(SceneFileError, match=r"key 'tracking.window': must be > 0 and <= 60 \[s\]"):
         parse_scene_toml(bad, "paper.toml")
     with pytest.raises(SceneFileError, match="key 'tracking.tolerance': unknown key"):
         parse_scene_toml(text.replace("window = 1.0", "tolerance = 1.0"), "paper.toml")
