@@ -8,34 +8,12 @@ state exactly.
 
 import numpy as np
 import pytest
+from loops import both_loops as _both
+from loops import experiment as _experiment
 
-from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.plant.plant import PlantConfig
 from coop_pin.plant.sensors import SensorConfig
-from coop_pin.scene import build_scene, builtin_scene
-from coop_pin.simulate import _FusedLoop, simulate_sampled
-
-
-def _experiment(scene: str, **config):
-    config = ExperimentConfig(**config)
-    if scene == "paper":
-        return paper_experiment(config)
-    return scene_experiment(build_scene(builtin_scene(scene)), config)
-
-
-def _both(scene: str, **config):
-    """(generic, fused) results and experiments of the same build."""
-    out = []
-    for fused in (False, None):
-        e = _experiment(scene, **config)
-        assert _FusedLoop.fits(e.plant, e.controllers)
-        c = e.config
-        result = simulate_sampled(
-            e.plant, e.controllers, e.desired, c.duration, c.control_period, c.velocity_source,
-            None, e.plan(), fused=fused,
-        )  # fmt: skip
-        out.append((result, e))
-    return out
+from coop_pin.simulate import _FusedLoop
 
 
 def _assert_same(generic, fused):

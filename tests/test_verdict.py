@@ -4,13 +4,14 @@ import dataclasses
 
 import numpy as np
 import pytest
+from loops import both_loops
 
 from coop_pin import SceneFileError, read_run
 from coop_pin.cli import main
 from coop_pin.experiment import ExperimentConfig, paper_experiment
 from coop_pin.scene import TrackingSpec, build_scene, builtin_scene
 from coop_pin.scene.toml import parse_scene_toml, scene_toml
-from coop_pin.simulate import _FusedLoop, simulate_continuous, simulate_sampled
+from coop_pin.simulate import simulate_continuous
 from coop_pin.sweep import run_point
 from coop_pin.verdict import CHECK_EVERY, TORQUE_RANGE, PhysicalRange, exit_code
 
@@ -40,17 +41,7 @@ def test_the_paper_with_ell_3_diverges_though_the_saturated_plant_stays_finite(t
 
 
 def test_the_fused_and_the_generic_loop_give_the_same_verdict():
-    results = []
-    for fused in (False, None):
-        e = paper_experiment(ExperimentConfig(duration=2.0, gains={"ell": 3.0}))
-        assert _FusedLoop.fits(e.plant, e.controllers)
-        c = e.config
-        result = simulate_sampled(
-            e.plant, e.controllers, e.desired, c.duration, c.control_period, c.velocity_source,
-            None, e.plan(), fused=fused,
-        )  # fmt: skip
-        results.append(result)
-    generic, fused_result = results
+    (generic, _), (fused_result, _) = both_loops("paper", duration=2.0, gains={"ell": 3.0})
     assert generic.status == fused_result.status == "diverged"
     assert generic.message == fused_result.message
     assert generic.arrays.keys() == fused_result.arrays.keys()
