@@ -74,7 +74,6 @@ def _motion_checks(scene: Scene, config: ExperimentConfig | None) -> list[str]:
     from .control.conditions import check_conditions
     from .desired.motion import motion_duration
     from .experiment import ExperimentConfig, scene_experiment
-    from .experiment.design import check_margin
 
     experiment = scene_experiment(scene, config or ExperimentConfig(duration=0.1))
     lines = ["  grasps close on the desired path at t = 0: ok"]
@@ -97,14 +96,26 @@ def _motion_checks(scene: Scene, config: ExperimentConfig | None) -> list[str]:
             "(sufficient for its proof, not a verdict on the run: the margin below is)"
         )
         lines.append(str(report))
-    if len(experiment.laws()) == len(experiment.controllers) and experiment.config.mode == "A":
-        margin = check_margin(experiment)  # raises UnstableGains, naming a gain that holds
-        lines.append(
-            f"  sampled-loop margin (one-sample map linearized every 0.2 s of the motion, "
-            f"T = {1e3 * margin.control_period:g} ms) of {gains_origin(experiment)}: ok"
-        )
-        lines.extend(f"    {line}" for line in margin.lines())
-    return lines
+    head, *modes = margin_report(experiment, refuse=True)  # UnstableGains names a gain
+    return [*lines, f"  {head}", *(f"    {line}" for line in modes)]
+
+
+def margin_report(experiment: Experiment, refuse: bool = False) -> list[str]:
+    """The sampled loop's margin in words: a headline, then a line per robot.
+
+    `refuse`: gains the loop cannot hold raise `UnstableGains` (`check_margin`).
+    """
+    from .experiment.design import check_margin, experiment_margin
+
+    if experiment.config.mode != "A" or len(experiment.laws()) != len(experiment.controllers):
+        return ["sampled-loop margin: not analysed (Mode A and the paper's law only)"]
+    margin = check_margin(experiment) if refuse else experiment_margin(experiment)
+    verdict = "holds" if margin.stable else "does NOT hold (coop-pin check names a gain)"
+    return [
+        f"sampled-loop margin (the one-sample map every 0.2 s of the motion, T = "
+        f"{1e3 * margin.control_period:g} ms) of {gains_origin(experiment)}: {verdict}",
+        *margin.lines(),
+    ]
 
 
 def gains_origin(experiment: Experiment) -> str:

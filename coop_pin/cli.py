@@ -73,6 +73,7 @@ def _cmd_describe(args: argparse.Namespace) -> int:
             raise SweepError("--set changes the run's values, which describe --toml writes")
         print(_summary(args.scene))
         return 0
+    from .checks import margin_report
     from .experiment import ExperimentConfig, scene_experiment
     from .experiment.effective import effective_spec
     from .scene.toml import scene_toml
@@ -81,22 +82,9 @@ def _cmd_describe(args: argparse.Namespace) -> int:
     experiment = scene_experiment(_scene(args.scene), config)
     spec = effective_spec(experiment)
     print(f"# coop-pin describe {args.scene} --toml: every value the run uses, defaults included")
-    print("\n".join(f"# {line}" for line in _margin_lines(experiment)))
+    print("\n".join(f"# {line}" for line in margin_report(experiment)))
     print(scene_toml(spec), end="")
     return 0
-
-
-def _margin_lines(experiment) -> list[str]:
-    """The margin of the experiment's gains, as `describe --toml` and `tune` print it."""
-    from .experiment.design import experiment_margin
-
-    if experiment.config.mode != "A" or len(experiment.laws()) != len(experiment.controllers):
-        return ["sampled-loop margin: not analysed (Mode A and the paper's law only)"]
-    margin = experiment_margin(experiment)
-    verdict = "holds" if margin.stable else "does NOT hold (coop-pin check names a gain)"
-    from .checks import gains_origin
-
-    return [f"sampled-loop margin of {gains_origin(experiment)}: {verdict}", *margin.lines()]
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
@@ -112,7 +100,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
     print(
         "coop-pin tune: each candidate must hold the loop at T and 2 T; its score is the larger "
-        "of the last second's object errors over the [tracking] tolerances (below 1: converged)",
+        "of the object's errors at the run's end over the [tracking] tolerances (< 1: converged)",
         file=sys.stderr,
     )
 
@@ -120,7 +108,8 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     print(
         f"# coop-pin tune {args.scene}: {found.tried} candidates; these hold the loop at T and "
         f"2 T and track {1e3 * found.position_error:.3g} mm, "
-        f"{1e3 * found.orientation_error:.3g} mrad over the last 1 s of a {found.duration:g} s run"
+        f"{1e3 * found.orientation_error:.3g} mrad over the last {found.window:g} s of a "
+        f"{found.duration:g} s run"
     )
     print("\n".join(f"# {line}" for line in found.margin.lines()))
     print("[gains]")

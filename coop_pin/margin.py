@@ -11,8 +11,8 @@ A sampled run maps the state of sample k to that of sample k + 1:
 `sampled_margin` differentiates F_k by forward differences about the desired motion at a few
 instants (the robots on their desired joint paths, the observer matched, DF = 0 and the estimate
 at the true parameters: the point the law drives the loop to) and takes the eigenvalues of the
-Jacobian A_k. A mode with |eigenvalue| > 1 grows by that factor every period: the loop cannot
-hold it, whatever the initial error. The modes are attributed to a robot and a part of the loop
+Jacobian A_k. A mode with |eigenvalue| > 1 grows by that factor every period (how fast it may
+grow before the loop is lost: below). The modes are attributed to a robot and a part of the loop
 (motion, held torque, observer, force integral, adaptation) by their participation factors
 |v_i w_i| (right and left eigenvectors), which do not depend on the states' units.
 
@@ -155,7 +155,6 @@ class _Robot:
     rows: slice | list[int]
     n: int
     o: int
-    p: int
     theta: np.ndarray
     desired: RobotDesired | None = None
     previous: SampleTerms | None = None
@@ -174,8 +173,8 @@ class _OneSampleMap:
     (linearly, (22) and (47)). Forward differences of step `_STEP`.
     """
 
-    def __init__(self, scene: Scene, plant: Plant, robots: list[_Robot], substeps: int) -> None:
-        self.scene, self.plant, self.robots, self.substeps = scene, plant, robots, substeps
+    def __init__(self, plant: Plant, robots: list[_Robot], substeps: int) -> None:
+        self.plant, self.robots, self.substeps = plant, robots, substeps
         self.model = plant.model
         self.torque_size = plant.robot_slices[-1].stop
         self.joints = list(plant.robot_slices)
@@ -210,7 +209,7 @@ class _OneSampleMap:
         self.readings0 = self._read()
         self.laws0 = self._laws(self.readings0)
         self.Y = [sample.Y for _, _, sample in self.laws0]  # frozen at this instant
-        self.commanded0 = np.concatenate([tau for tau, _, _ in self.laws0])
+        self.commanded0 = self._commanded(self.laws0)
         self.after0 = self._advance(np.zeros(2 * m), self.commanded0)
         response = np.column_stack([
             (self._advance(np.zeros(2 * m), self.commanded0 + _unit(self.torque_size, j, _STEP))
@@ -228,29 +227,30 @@ class _OneSampleMap:
 
     def _torque(self, held: np.ndarray) -> np.ndarray:
         """The torques the laws command at the nominal state under the held torques `held`."""
-        self.tau0 = held
-        return np.concatenate([tau for tau, _, _ in self._laws(self._read())])
+        return self._commanded(self._laws(self._read(held_step=held - self.tau0)))
 
     def _held_fixed_point(self) -> np.ndarray:
-        """The held torque the laws command again: tau = f(tau), by two Newton steps.
+        """The held torque the laws command again, tau = f(tau): one Newton step from 0.
 
-        The wrenches, hence the torques, are affine in the held torque at a fixed state, so
-        Newton's step with D = df/dtau (differences) lands on it; the torque loop's own
-        stability is the margin's to judge, not this solve's.
+        The wrenches, hence the torques, are affine in the held torque at a fixed state, so the
+        step with D = df/dtau lands on it to the differences' accuracy (a few 1e-7 N m on the
+        paper and Panda scenes); the torque loop's own stability is the margin's to judge.
         """
-        held = self._torque(np.zeros(self.torque_size))
-        eye = np.eye(self.torque_size)
-        for _ in range(2):
-            commanded = self._torque(held)
-            D = np.column_stack([
-                (self._torque(held + _unit(self.torque_size, j, _STEP)) - commanded) / _STEP
-                for j in range(self.torque_size)
-            ])  # fmt: skip
-            try:
-                held = held + np.linalg.solve(eye - D, commanded - held)
-            except np.linalg.LinAlgError:
-                return commanded
-        return held
+        zero = np.zeros(self.torque_size)
+        commanded = self._torque(zero)
+        D = np.column_stack([
+            (self._torque(_unit(self.torque_size, j, _STEP)) - commanded) / _STEP
+            for j in range(self.torque_size)
+        ])  # fmt: skip
+        try:
+            return np.linalg.solve(np.eye(self.torque_size) - D, commanded)
+        except np.linalg.LinAlgError:
+            return commanded
+
+    @staticmethod
+    def _commanded(laws) -> np.ndarray:
+        """The torques of `_laws`' results, robot after robot."""
+        return np.concatenate([tau for tau, _, _ in laws])
 
     @property
     def fast_size(self) -> int:
@@ -322,8 +322,7 @@ class _OneSampleMap:
 
     def _column(self, plant: np.ndarray, laws) -> np.ndarray:
         """X's change from the reference: the plant's [dq, dv] change and the laws' results."""
-        tau = np.concatenate([tau for tau, _, _ in laws])
-        fast, slow = [plant, tau - self.commanded0], []
+        fast, slow = [plant, self._commanded(laws) - self.commanded0], []
         for (_, own, _), (_, nominal, _), Y in zip(laws, self.laws0, self.Y, strict=True):
             fast.extend(a - b for a, b in zip(own[:3], nominal[:3], strict=True))
             slow.extend([Y @ (own[3] - nominal[3]), own[4] - nominal[4]])
@@ -343,28 +342,25 @@ class _OneSampleMap:
             own = self._laws(readings, i, step[offset : offset + width])
             laws.append(own[i])
             offset += width
-        commanded = np.concatenate([tau for tau, _, _ in laws])
+        commanded = self._commanded(laws)
         return _STEP * self._column(self._advance(step[:m2], commanded) - self.after0, laws)
 
     def _plant_column(self, j: int, m: int) -> np.ndarray:
         """A direction of the plant's state: a whole sample."""
         step = _unit(2 * m, j, _STEP)
         laws = self._laws(self._read(plant_step=step))
-        commanded = np.concatenate([tau for tau, _, _ in laws])
-        return self._column(self._advance(step, commanded) - self.after0, laws)
+        return self._column(self._advance(step, self._commanded(laws)) - self.after0, laws)
 
     def _held_column(self, j: int, response: np.ndarray) -> np.ndarray:
         """A held torque: it changes the reading; the plant moves by G times the laws' change."""
         laws = self._laws(self._read(held_step=_unit(self.torque_size, j, _STEP)))
-        commanded = np.concatenate([tau for tau, _, _ in laws])
-        return self._column(response @ (commanded - self.commanded0), laws)
+        return self._column(response @ (self._commanded(laws) - self.commanded0), laws)
 
     def _controller_column(self, i: int, j: int, response: np.ndarray) -> np.ndarray:
         """A state of robot i's controller: its law alone, on the reference readings."""
         robot = self.robots[i]
         laws = self._laws(self.readings0, i, _unit(2 * robot.n + robot.o, j, _STEP))
-        commanded = np.concatenate([tau for tau, _, _ in laws])
-        return self._column(response @ (commanded - self.commanded0), laws)
+        return self._column(response @ (self._commanded(laws) - self.commanded0), laws)
 
     def _adaptation_columns(self, response: np.ndarray) -> list[np.ndarray]:
         """Columns of eta = Y theta_hat and of the carry: through the torque (22) and (47)."""
@@ -424,9 +420,7 @@ def _robots(
     for i, c in enumerate(controllers):
         law = SampledLaw(c.model, c.frame, c.axes, c.gains, c.regressor, period or c.dt)
         theta = true_parameters(scene, i, c.regressor)
-        robots.append(
-            _Robot(c.name, law, law.rows, c.robot.nq, len(c.axes), c.regressor.size, theta)
-        )
+        robots.append(_Robot(c.name, law, law.rows, c.robot.nq, len(c.axes), theta))
     return robots
 
 
@@ -479,7 +473,7 @@ def sampled_margin(
     robots = _robots(scene, controllers, period)
     period = period or controllers[0].dt
     substeps = max(1, int(round(period / plant.dt)))
-    one_sample = _OneSampleMap(scene, plant, robots, substeps)
+    one_sample = _OneSampleMap(plant, robots, substeps)
     modes: list[Mode] = []
     pending = sorted(walk)
     for t in times:

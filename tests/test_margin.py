@@ -20,7 +20,7 @@ def _one_sample_map(scene, t, gains=None):
     for s in np.arange(0.0, t, 0.05):
         desired(s)
     q0, v0 = initial_state(scene, desired, matched=True, t0=t)
-    one = _OneSampleMap(scene, Plant(scene), _robots(scene, experiment.laws()), 1)
+    one = _OneSampleMap(Plant(scene), _robots(scene, experiment.laws()), 1)
     A = one.linearize_at(q0, v0, t, desired(t))
     return one, A
 
@@ -34,7 +34,7 @@ def test_the_linearized_map_predicts_a_perturbed_sample(paper, rng):
     assert np.linalg.norm(change - predicted) <= 1e-3 * np.linalg.norm(predicted)
     # an estimate error d_theta acts as eta = Y d_theta through the eta columns
     robot = 0
-    d_theta = 1e-4 * rng.standard_normal(one.robots[robot].p)
+    d_theta = 1e-4 * rng.standard_normal(one.robots[robot].theta.size)
     nominal = one.states0[robot]
     one.states0[robot] = nominal[:3] + (nominal[3] + d_theta,) + nominal[4:]
     change = one.whole_sample(np.zeros(fast))

@@ -25,17 +25,16 @@ if TYPE_CHECKING:
 
 RESERVE = 2.0  # the designed loop holds at this many times the control period
 ROUNDS = 3  # remedies applied at most, one per round
-# the gains tried, in order, for a mode of each part: (name, factor on the robot's value, or
-# None: back to the scene's policy's own value, for a given gain far off it)
-REMEDIES: dict[str, tuple[tuple[str, float | None], ...]] = {
-    "observer": (("ell", 10.0), ("ell", 3.0), ("K_scale", 0.3), ("ell", 1 / 3), ("ell", None)),
-    "adaptation": (("Gamma_scale", 0.3), ("Gamma_scale", 0.1), ("ell", 3.0),
-                   ("Gamma_scale", None)),
-    "motion": (("ell", 3.0), ("K_scale", 0.3), ("Gamma_scale", 0.3), ("ell", None),
-               ("K_scale", None), ("Gamma_scale", None)),
-    "held torque": (("K_scale", 0.3), ("ell", 3.0), ("Gamma_scale", 0.3), ("K_scale", None)),
-    "force integral": (("k_f", 0.3), ("K_scale", 0.3), ("Gamma_scale", 0.3), ("k_f", None)),
-}  # fmt: skip
+# the gains tried, in order, for a mode of each part: (name, factor on the robot's value); then
+# each gain the scene or --set gave, back to the policy's own value (a given gain far off it)
+REMEDIES: dict[str, tuple[tuple[str, float], ...]] = {
+    "observer": (("ell", 10.0), ("ell", 3.0), ("K_scale", 0.3), ("ell", 1 / 3)),
+    "adaptation": (("Gamma_scale", 0.3), ("Gamma_scale", 0.1), ("ell", 3.0)),
+    "motion": (("ell", 3.0), ("K_scale", 0.3), ("Gamma_scale", 0.3)),
+    "held torque": (("K_scale", 0.3), ("ell", 3.0), ("Gamma_scale", 0.3)),
+    "force integral": (("k_f", 0.3), ("K_scale", 0.3), ("Gamma_scale", 0.3)),
+}
+SCALAR_GAINS = ("ell", "k_f")  # the gains a remedy sets; with the multipliers K_scale, Gamma_scale
 _DESIGNED: dict[str, dict[str, float]] = {}  # this process's designs, by scene and settings
 
 
@@ -59,35 +58,27 @@ def _gains_of(experiment: Experiment) -> dict:
     return dict(experiment.config.gains) | experiment.design
 
 
-def _scaled(experiment: Experiment, gains: dict, name: str, factor: float) -> dict:
-    """`gains` with every robot's `name` times `factor`: one value, or one per robot if they differ.
+def _value(experiment: Experiment, gains: dict, robot: str, name: str) -> float:
+    """`robot`'s value of `name` under the overrides `gains` (its own, else the shared one).
 
-    A robot's value is its own override, else the shared one, else its law's (1 for a multiplier).
+    Without either: the policy's, as the experiment's law has it for a scalar gain (it ran
+    with no override of that name), 1 for a multiplier.
     """
-    values = {}
-    for law in experiment.laws():
-        own = getattr(law.gains, name) if name in ("ell", "k_f") else 1.0
-        values[law.name] = float(gains.get(f"{law.name}.{name}", gains.get(name, own)))
+    for key in (f"{robot}.{name}", name):
+        if key in gains:
+            return float(gains[key])
+    if name not in SCALAR_GAINS:
+        return 1.0
+    return float(getattr(next(c for c in experiment.laws() if c.name == robot).gains, name))
+
+
+def _scaled(experiment: Experiment, gains: dict, name: str, factor: float) -> dict:
+    """`gains` with every robot's `name` times `factor` (one value, or one per robot)."""
+    values = {law.name: _value(experiment, gains, law.name, name) for law in experiment.laws()}
     out = {k: v for k, v in gains.items() if k != name and not k.endswith(f".{name}")}
     if len(set(values.values())) == 1:
         return out | {name: float(f"{next(iter(values.values())) * factor:.4g}")}
     return out | {f"{robot}.{name}": float(f"{v * factor:.4g}") for robot, v in values.items()}
-
-
-def _gain_value(experiment: Experiment, robot: str, name: str) -> float:
-    """A robot's current value of `name` (the multipliers are 1 unless overridden)."""
-    law = next(c for c in experiment.laws() if c.name == robot)
-    if name in ("ell", "k_f"):
-        return float(getattr(law.gains, name))
-    given = _gains_of(experiment)
-    return float(given.get(f"{robot}.{name}", given.get(name, 1.0)))
-
-
-def _policy_value(experiment: Experiment, robot: str, name: str) -> float:
-    """The scene's policy's own value of `name` for `robot` (a multiplier's: 1)."""
-    if name not in ("ell", "k_f"):
-        return 1.0
-    return _gain_value(_with_gains(experiment, {}), robot, name)
 
 
 def _with_gains(experiment: Experiment, gains: dict) -> Experiment:
@@ -103,22 +94,23 @@ def remedy(
     Tries the remedies of the worst mode's part in turn (`REMEDIES`), each a whole margin: for
     that robot alone (`ROBOT.NAME`) when it is the only unstable one, else for every robot.
     """
-    worst = margin.worst
+    worst, gains_now = margin.worst, _gains_of(experiment)
     alone = sum(not r.stable for r in margin.robots) == 1
+    policy = _with_gains(experiment, {}) if experiment.config.gains else experiment
     given = [(key.rpartition(".")[2], None) for key in experiment.config.gains]  # back to policy
     for name, factor in (*REMEDIES[worst.mode.part], *given):
-        if name not in ("ell", "k_f", "K_scale", "Gamma_scale"):
+        if name not in (*SCALAR_GAINS, "K_scale", "Gamma_scale"):
             continue
-        current = _gain_value(experiment, worst.robot, name)
+        current = _value(experiment, gains_now, worst.robot, name)
         value = (
             float(f"{current * factor:.3g}")
             if factor is not None
-            else _policy_value(experiment, worst.robot, name)
+            else _value(policy, {}, worst.robot, name)
         )
         if value == current:
             continue
         key = f"{worst.robot}.{name}" if alone else name
-        gains = _gains_of(experiment) | {key: value}
+        gains = gains_now | {key: value}
         trial = experiment_margin(_with_gains(experiment, gains), period=period)
         if trial.stable:
             return key, value, trial
@@ -212,9 +204,10 @@ class Tuned:
     Attributes:
         gains: Overrides of the scene's policy (`NAME` for every robot, `ROBOT.NAME` for one).
         margin: Their margin at the control period.
-        position_error: Largest object position error over the last second of the trial [m].
+        position_error: Largest object position error over the last `window` of the trial [m].
         orientation_error: The same for the orientation [rad].
         duration: The trial runs' duration [s].
+        window: The end of the runs judged, the scene's `[tracking]` window [s].
         tried: Candidates evaluated.
     """
 
@@ -223,6 +216,7 @@ class Tuned:
     position_error: float
     orientation_error: float
     duration: float
+    window: float
     tried: int
 
 
@@ -244,35 +238,33 @@ class Trial:
 def _trial(experiment: Experiment, gains: dict, duration: float) -> Trial:
     """Whether the loop holds `gains` (at T and `RESERVE` T) and, if so, how the object tracks.
 
-    The score is the larger of the late errors (the last second of a `duration` run) over the
-    scene's `[tracking]` tolerances: below 1, the run converged.
+    The score is the larger of the late errors (over the scene's `[tracking]` window at the end
+    of a `duration` [s] run) over its tolerances: below 1, the run converged.
     """
     from ..metrics import object_errors
 
-    candidate = _with_gains(experiment, gains)
-    for period in (None, RESERVE * experiment.config.period):
-        margin = experiment_margin(candidate, period=period)
+    candidate = experiment.rebuilt(
+        replace(experiment.config, gains=gains, gain_design=False, duration=duration)
+    )
+    margins = [
+        experiment_margin(candidate, period=p) for p in (None, RESERVE * candidate.config.period)
+    ]
+    for margin in margins:
         if not margin.stable:
             mode, T = margin.worst.mode, margin.control_period
             return Trial(
                 None, f"does not hold at T = {1e3 * T:g} ms: robot '{margin.worst.robot}' "
                 f"{mode.part} grows at {mode.rate(T):.3g} 1/s",
             )  # fmt: skip
-    margin = experiment_margin(candidate)
-    run = scene_experiment_for(candidate, duration).run()
+    run = candidate.run()
     if run.status != "completed":
         return Trial(None, f"its run {run.status}: {run.message}")
+    tracking = experiment.scene.spec.tracking
     position, orientation = object_errors(run.arrays)
-    late = run.arrays["t"] >= run.arrays["t"][-1] - 1.0
-    tolerance = experiment.scene.spec.tracking
+    late = run.arrays["t"] >= run.arrays["t"][-1] - tracking.window
     errors = float(position[late].max()), float(orientation[late].max())
-    score = max(errors[0] / tolerance.position, errors[1] / tolerance.orientation)
-    return Trial(score, f"score {score:.3g}", margin, *errors)
-
-
-def scene_experiment_for(experiment: Experiment, duration: float) -> Experiment:
-    """A fresh experiment of the same scene and settings, `duration` [s] long."""
-    return experiment.rebuilt(replace(experiment.config, duration=duration))
+    score = max(errors[0] / tracking.position, errors[1] / tracking.orientation)
+    return Trial(score, f"score {score:.3g}", margins[0], *errors)
 
 
 def tune(
@@ -281,9 +273,9 @@ def tune(
     """Gains for margin and tracking: a coordinate search from the experiment's own gains.
 
     Each round scales ell, K or Gamma of every robot by 3 or 1/3 (`TUNE_MOVES`) and keeps the
-    candidate whose loop holds (at T and at `RESERVE` T) and tracks best over the last second of
-    a run of `duration` [s] (default: the motion plus two seconds, at least 3 s);
-    `progress(gains, result)` after each candidate.
+    candidate whose loop holds (at T and at `RESERVE` T) and tracks best over the `[tracking]`
+    window at the end of a run of `duration` [s] (default: the motion plus two seconds, at
+    least 3 s); `progress(gains, result)` after each candidate.
     """
     from ..desired.motion import motion_duration
 
@@ -312,6 +304,8 @@ def tune(
             f"scene '{experiment.scene.spec.name}': no gains tried ({tried}) hold the loop at "
             f"T and {RESERVE:g} T; see coop-pin check for the limiting part"
         )
+    window = experiment.scene.spec.tracking.window
     return Tuned(
-        best_gains, best.margin, best.position_error, best.orientation_error, duration, tried
-    )
+        best_gains, best.margin, best.position_error, best.orientation_error, duration, window,
+        tried,
+    )  # fmt: skip
