@@ -151,6 +151,7 @@ def test_describe_toml_shows_the_margin_beside_the_gains(capsys):
     assert main(["describe", "panda_pair", "--toml"]) == 0
     out = capsys.readouterr().out
     header = [line for line in out.splitlines() if line.startswith("# ")]
-    assert any("sampled-loop margin (" in h and "of the default gains (they hold" in h for h in header)
+    headline = "of the default gains (they hold"
+    assert any(h.startswith("# sampled-loop margin (") and headline in h for h in header)
     assert any(h.startswith("# left: holds: its least stable mode changes by") for h in header)
     assert np.isfinite(float(out.split("changes by ")[1].split()[0]))
