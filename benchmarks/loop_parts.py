@@ -4,10 +4,9 @@
 (as `simulate_sampled` runs it: measure, ground truth, the plan's row, the two controller
 updates, the torques held, the controllers' log values, the plant's steps) and each part is
 timed at every sample; the table gives each part's median over the samples. A run of the same
-experiment through the generic loop (`simulate_sampled(..., fused=False)`, which adds the log
-row, the divergence check and the loop's bookkeeping, then the law's signals as
-`Experiment.run` adds them) is timed beside it; the difference is the rest. Last, a sample of
-`Experiment.run`, which runs the fused loop (the same calls with the glue inlined).
+experiment through `simulate_sampled` (which adds the log row, the divergence check and the
+loop's bookkeeping, then the law's signals as `Experiment.run` adds them) is timed beside it;
+the difference is the rest.
 """
 
 from __future__ import annotations
@@ -33,7 +32,7 @@ PARTS = (
 
 
 def part_medians(seconds: float = 3.0) -> dict[str, float]:
-    """Median time of each part of a sample [s], and the rest of a sample of `Experiment.run`."""
+    """Median time of each part of a sample [s], and the rest of a sample of the loop."""
     experiment = paper_experiment(ExperimentConfig(duration=seconds))
     plan = experiment.plan()
     plant, controllers = experiment.plant, experiment.controllers
@@ -63,26 +62,19 @@ def part_medians(seconds: float = 3.0) -> dict[str, float]:
         t7 = clock()
         spent[k] = np.diff([t0, t1, t2, t3, t4, t5, t6, t7])
     medians = dict(zip(PARTS, np.median(spent, axis=0), strict=True))
-    generic = paper_experiment(ExperimentConfig(duration=seconds))
-    generic_plan = generic.plan()
-    c = generic.config
+    timed = paper_experiment(ExperimentConfig(duration=seconds))
+    timed_plan = timed.plan()
+    c = timed.config
     start = clock()
     result = simulate_sampled(
-        generic.plant, generic.controllers, generic.desired, c.duration, c.control_period,
-        c.velocity_source, None, generic_plan, fused=False,
+        timed.plant, timed.controllers, timed.desired, c.duration, c.control_period,
+        c.velocity_source, None, timed_plan,
     )  # fmt: skip
-    add_law_signals(result.arrays, generic.laws(), generic.theta_true)
-    per_sample = (clock() - start) / (generic_plan.times.size - 1)
+    add_law_signals(result.arrays, timed.laws(), timed.theta_true)
+    per_sample = (clock() - start) / (timed_plan.times.size - 1)
     rest = per_sample - sum(medians.values())  # a mean less medians: outliers land here
     medians["the rest: log row, checks, the loop, the law's signals"] = rest
-    medians["one sample of the generic loop"] = per_sample
-    fused = paper_experiment(ExperimentConfig(duration=seconds))
-    fused_plan = fused.plan()
-    start = clock()
-    fused.run(plan=fused_plan)
-    medians["one sample of Experiment.run (the fused loop)"] = (clock() - start) / (
-        fused_plan.times.size - 1
-    )
+    medians["one sample of the loop"] = per_sample
     return medians
 
 

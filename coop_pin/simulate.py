@@ -35,7 +35,6 @@ from .exceptions import CoopPinError, InvalidValue
 from .interfaces import Controller, GroundTruth, Plant, RobotDesired, RobotMeasurement
 from .interrupts import LoopGuard, enter_loop, leave_loop, stop_message
 from .log import LogBuffer
-from .plant.dynamics import ClosedChainDynamics
 from .plant.integrators import LieGroupRK4
 from .plant.plant import Plant as PinocchioPlant
 from .scene import Scene
@@ -161,16 +160,6 @@ class _Recorder:
         return arrays
 
 
-def _quiet(squares: float, residual: np.ndarray | None) -> bool:
-    """The test of every sample: finite, and no grasp open beyond `DIVERGENCE_RESIDUAL`.
-
-    |residual| <= limit implies every entry is finite: `_check`'s exact tests are for the rest.
-    """
-    return math.isfinite(squares) and (
-        residual is None or math.hypot(*residual.tolist()) <= DIVERGENCE_RESIDUAL
-    )
-
-
 def _check(
     t: float,
     names: Sequence[str],
@@ -181,10 +170,13 @@ def _check(
     """A message when the run has diverged (NaN, or a grasp opened), else None.
 
     `squares` is the logged sample's sum of squares (plant state, torques, controller states,
-    residuals): finite only when every entry is.
+    residuals): finite only when every entry is. |residual| <= `DIVERGENCE_RESIDUAL` implies
+    every residual is finite: the exact tests after the first are for the rest.
     """
     residual = truth.residual_position if truth is not None else None
-    if _quiet(squares, residual):
+    if math.isfinite(squares) and (
+        residual is None or math.hypot(*residual.tolist()) <= DIVERGENCE_RESIDUAL
+    ):
         return None
     for name, tau in zip(names, taus, strict=True):
         if not np.all(np.isfinite(tau)):
@@ -208,8 +200,7 @@ def _check(
 class _RangeWatch:
     """The logged samples against the scene's physical range, a block of `CHECK_EVERY` at a time.
 
-    It reads what the recorder logged (the commanded torques, the object's pose), which both
-    sampled loops write bit for bit, at the same samples: both give the same verdict. A block in
+    It reads what the recorder logged (the commanded torques, the object's pose). A block in
     range costs one comparison per quantity; only one out of it is searched for the message.
     """
 
@@ -306,9 +297,16 @@ Sample = tuple[
 
 
 def _drive(
-    recorder: _Recorder, loop: Callable[[LoopGuard], tuple[str, str]], clock: Callable[[], float]
+    recorder: _Recorder,
+    names: Sequence[str],
+    samples: int,
+    sample: Callable[[], Sample],
+    advance: Callable[[list[np.ndarray]], None],
+    progress: Callable[[float], None] | None,
+    clock: Callable[[], float],
+    watch: _RangeWatch | None,
 ) -> tuple[str, str]:
-    """Run `loop` (`_loop`, or `_FusedLoop.run`) until the end or a stop; its status, message.
+    """Run `_loop` until the end or a stop; its status, message.
 
     A divergence stops it; so do Ctrl-C and, during `coop_pin.run.run_experiment`, SIGTERM and
     SIGHUP, at the next sample (`coop_pin.interrupts`). A stop before the first sample is
@@ -316,7 +314,7 @@ def _drive(
     """
     guard = enter_loop()
     try:
-        status = loop(guard)
+        status = _loop(recorder, names, samples, sample, advance, progress, clock, guard, watch)
         leave_loop(guard, stopped=status[0] == "interrupted")
     except KeyboardInterrupt as e:
         leave_loop(guard, stopped=True)
@@ -389,7 +387,6 @@ def simulate_sampled(
     velocity_source: str = "observer",
     progress: Callable[[float], None] | None = None,
     plan: DesiredTable | None = None,
-    fused: bool | None = None,
     physical: PhysicalRange | None = None,
 ) -> RunResult:
     """Sampled-data closed loop with zero-order hold, on any plant (see `coop_pin.interfaces`).
@@ -405,9 +402,6 @@ def simulate_sampled(
         progress: Called with the plant's time after each sample.
         plan: The desired signals at the sample instants (`tabulate`), e.g. shared by the runs
             of a sweep; without it the desired signals are evaluated at each sample.
-        fused: Run the loop with its glue inlined (`_FusedLoop`: coop-pin's own plant and
-            compiled controllers, a plan, the observer): the same arithmetic in the same order,
-            so the same log bit for bit. None (default) fuses where it can; False never.
         physical: The range beyond which the run has diverged; None (default): the plant's
             scene's (`PhysicalRange.of`), or none for a plant without a `scene`.
     """
@@ -431,24 +425,6 @@ def simulate_sampled(
     def clock() -> float:
         return plant.t
 
-    if plan is not None and velocity_source == "observer" and fused is not False:
-        if _FusedLoop.fits(plant, controllers):
-            assert isinstance(plant, PinocchioPlant)
-            fused_loop = _FusedLoop(plant, controllers, plan, substeps)
-            recorder.start_columns(
-                [c.robot.nq for c in controllers],  # type: ignore[attr-defined]
-                truth=True,
-                applied=True,
-            )
-            status, message = _drive(
-                recorder,
-                lambda guard: fused_loop.run(recorder, names, progress, guard, watch),
-                clock,
-            )
-            arrays = recorder.finish(
-                desired.scene.planar, plan.object_reference, times[: recorder.count]
-            )
-            return RunResult(arrays, status, message)
     previous: list[np.ndarray | None] = [None] * len(controllers)
     # a plant that saturates says what it holds (optional: `coop_pin.interfaces`)
     applied_torques = getattr(plant, "applied_torques", None)
@@ -486,158 +462,10 @@ def simulate_sampled(
     def advance(taus: list[np.ndarray]) -> None:
         plant.advance(substeps)
 
-    def samples_loop(guard: LoopGuard) -> tuple[str, str]:
-        return _loop(recorder, names, samples, sample, advance, progress, clock, guard, watch)
-
-    status, message = _drive(recorder, samples_loop, clock)
+    status, message = _drive(recorder, names, samples, sample, advance, progress, clock, watch)
     reference = plan.object_reference if plan is not None else None
     arrays = recorder.finish(desired.scene.planar, reference, times[: recorder.count])
     return RunResult(arrays, status, message)
-
-
-class _FusedLoop:
-    """`simulate_sampled`'s loop with the glue inlined, for coop-pin's plant and compiled laws.
-
-    Per sample it makes the calls `Plant.measure`, `Plant.ground_truth`, `DesiredTable.row`,
-    `DecentralizedController.update` (its compiled `SampledLaw.step`), `Plant.set_torques`,
-    `_Recorder.record` and `Plant.advance` make, with the same arguments in the same order,
-    so its log is the generic loop's bit for bit (`tests/test_fused_loop.py`); what it leaves
-    out builds no number: the readings' and desired signals' tuples, the sensor frames'
-    placements (for wrenches in sensor axes, unused here), the readings' checks (finite by the
-    check that ends a diverged run), the sample-time check (the instants are the plan's) and,
-    with ideal sensors, the readings' copies (the law only reads them).
-    """
-
-    def __init__(
-        self,
-        plant: PinocchioPlant,
-        controllers: Sequence[Controller],
-        plan: DesiredTable,
-        substeps: int,
-    ) -> None:
-        self.plant, self.substeps = plant, substeps
-        order = ("q", "dq", "ddq", "rotation", "translation", "dp", "ddp", "force", "wrench")
-        laws = cast(Sequence[DecentralizedController], controllers)
-        self._robots = [  # bound once: the loop looks nothing up
-            (c, c._sampled.step_compiled, plant.robot_slices[i], c._rows,
-             tuple(columns[name] for name in order))
-            for i, (c, columns) in enumerate(zip(laws, plan.robots, strict=True))
-        ]  # fmt: skip
-
-    @staticmethod
-    def fits(plant: Plant, controllers: Sequence[Controller]) -> bool:
-        """Whether the loop can be fused: coop-pin's closed chain and compiled laws, as built.
-
-        A plant or controller whose methods were replaced on the instance (a benchmark that
-        times `update`, a test that wraps `measure`) runs the generic loop, which calls them.
-        """
-        if type(plant) is not PinocchioPlant or type(plant.dynamics) is not ClosedChainDynamics:
-            return False
-        if any(name in vars(plant) for name in _PLANT_CALLS):
-            return False
-        for c in controllers:
-            if type(c) is not DecentralizedController or {"update", "take_step"} & set(vars(c)):
-                return False
-            if not c._sampled.compiled or {"step", "step_compiled"} & set(vars(c._sampled)):
-                return False
-        return True
-
-    def run(
-        self,
-        recorder: _Recorder,
-        names: Sequence[str],
-        progress: Callable[[float], None] | None,
-        guard: LoopGuard,
-        watch: _RangeWatch | None,
-    ) -> tuple[str, str]:
-        """The samples (as `_loop` runs them); the plant and controllers end as the generic."""
-        plant, dynamics = self.plant, self.plant.dynamics
-        assert isinstance(dynamics, ClosedChainDynamics) and recorder.buffer is not None
-        bound, model, lwa = plant.step_parts(), plant.model, pin.LOCAL_WORLD_ALIGNED
-        kinematics, joint, placement = bound.kinematics, bound.object_joint, bound.object_placement
-        encoders, force, ideal = plant.sensors.encoders, plant.sensors.force, plant.sensors.ideal
-        step, accelerate, dt = bound.step, bound.accelerate, plant.dt
-        applied, robots = plant.applied_torques(), self._robots
-        held, upper, lower = bound.robot_torques, plant.torque_bounds, bound.lower_bounds
-        saturates = bound.saturates
-        write, time_k = recorder.buffer.write, np.empty(1)
-        q, v, t = plant.q, plant.v, plant.t
-        samples = recorder.samples
-
-        def clock() -> float:
-            return plant.t  # (set after each sample's steps)
-
-        try:
-            for k in range(samples):
-                # Plant.measure: the constraint solve with the held torques, the readings
-                dynamics.acceleration(q, v, plant.tau, t)
-                wrenches = dynamics.read_wrenches().copy()
-                if ideal:  # the readings' copies left out: the law only reads them
-                    readings = [(q[r[2]], wrenches[i]) for i, r in enumerate(robots)]
-                else:
-                    readings = [
-                        (encoders(q[r[2]]), force(wrenches[i])) for i, r in enumerate(robots)
-                    ]
-                # Plant.ground_truth
-                residual_position, residual_velocity = dynamics.constraint_errors()
-                pin.forwardKinematics(model, kinematics, q, v)
-                pose = pin.SE3ToXYZQUAT(placement)
-                velocity = pin.getVelocity(model, kinematics, joint, lwa).vector
-                time_k[0] = t
-                parts = [time_k, pose, velocity, residual_position, residual_velocity]
-                taus = [
-                    self._update(robot, k, reading, t)
-                    for robot, reading in zip(robots, readings, strict=True)
-                ]
-                np.concatenate(taus, out=held)  # Plant.set_torques, saturated
-                if saturates:
-                    np.minimum(held, upper, out=held)
-                    np.maximum(held, lower, out=held)
-                for i, (c, _, joints, _, columns) in enumerate(robots):
-                    terms, state = c.last, c._applied_state  # DecentralizedController.log_values
-                    assert terms is not None
-                    parts += (q[joints], v[joints], columns[0][k], taus[i], applied[i])
-                    parts += (wrenches[i], columns[8][k], terms.dq_r, terms.dq_o, terms.z)
-                    parts += (state.DF, state.theta_hat, terms.Dp)
-                squares = write(parts)
-                problem = None
-                if not _quiet(squares, residual_position):  # (the tuple only when needed)
-                    truth = GroundTruth(
-                        q[:held.size], v[:held.size], wrenches, pose, velocity,
-                        residual_position, residual_velocity,
-                    )  # fmt: skip
-                    problem = _check(t, names, taus, squares, truth)
-                ended = _after_sample(k, samples, problem, guard, clock, watch)
-                if ended:
-                    return ended
-                for _ in range(self.substeps):  # Plant.advance
-                    q, v = step(model, t, q, v, dt, accelerate)
-                    t += dt
-                plant.q, plant.v, plant.t = q, v, t
-                if progress is not None:
-                    progress(t)
-        finally:  # the plant as the generic loop leaves it (its caches keyed on a new state)
-            plant.set_state(q, v, t)
-            if recorder.count:
-                plant.last_true_wrenches = wrenches
-        return "completed", ""
-
-    @staticmethod
-    def _update(robot: tuple, k: int, reading: tuple[np.ndarray, np.ndarray], t: float):
-        """`DecentralizedController.update` at sample k: the compiled law on the plan's row."""
-        c, step_compiled, _, rows, columns = robot
-        q_d, dq_d, ddq_d, rotation_d, translation_d, dp_d, ddp_d, force_d, _ = columns
-        q, wrench = reading
-        c._t_last = t
-        return c.take_step(
-            step_compiled(
-                q, wrench[rows], q_d[k], dq_d[k], ddq_d[k], rotation_d[k], translation_d[k],
-                dp_d[k], ddp_d[k], force_d[k], c.state,
-            )
-        )  # fmt: skip
-
-
-_PLANT_CALLS = ("measure", "ground_truth", "set_torques", "advance", "applied_torques")
 
 
 class _ContinuousLoop:
@@ -778,10 +606,7 @@ def simulate_continuous(
     def clock() -> float:
         return plant.t
 
-    def samples_loop(guard: LoopGuard) -> tuple[str, str]:
-        return _loop(recorder, names, samples, sample, advance, progress, clock, guard, watch)
-
-    status, message = _drive(recorder, samples_loop, clock)
+    status, message = _drive(recorder, names, samples, sample, advance, progress, clock, watch)
     for i, c in enumerate(controllers):
         c.state = loop.unpack_state(i, state["y"])
     arrays = recorder.finish(desired.scene.planar, None, np.array(logged_times))

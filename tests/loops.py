@@ -1,8 +1,8 @@
-"""The generic and the fused sampled loop on the same build, for the tests that compare them."""
+"""A built-in scene's experiment, and its sampled loop run on its plan, for the loop's tests."""
 
 from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.scene import build_scene, builtin_scene
-from coop_pin.simulate import _FusedLoop, simulate_sampled
+from coop_pin.simulate import simulate_sampled
 
 
 def experiment(scene: str, **config):
@@ -13,16 +13,12 @@ def experiment(scene: str, **config):
     return scene_experiment(build_scene(builtin_scene(scene)), settings)
 
 
-def both_loops(scene: str, **config):
-    """(generic, fused) results and experiments of the same build."""
-    out = []
-    for fused in (False, None):
-        e = experiment(scene, **config)
-        assert _FusedLoop.fits(e.plant, e.controllers)
-        c = e.config
-        result = simulate_sampled(
-            e.plant, e.controllers, e.desired, c.duration, c.control_period, c.velocity_source,
-            None, e.plan(), fused=fused,
-        )  # fmt: skip
-        out.append((result, e))
-    return out
+def sampled_run(scene: str, planned: bool = True, **config):
+    """(result, experiment): `simulate_sampled` on the experiment's plan (or without one)."""
+    e = experiment(scene, **config)
+    c = e.config
+    result = simulate_sampled(
+        e.plant, e.controllers, e.desired, c.duration, c.control_period, c.velocity_source,
+        None, e.plan() if planned else None,
+    )  # fmt: skip
+    return result, e

@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from loops import both_loops
+from loops import sampled_run
 
 from coop_pin import SceneFileError, read_run
 from coop_pin.cli import main
@@ -40,13 +40,19 @@ def test_the_paper_with_ell_3_diverges_though_the_saturated_plant_stays_finite(t
     assert f"robot '{robot}' joint '{robot}/joint" in message
 
 
-def test_the_fused_and_the_generic_loop_give_the_same_verdict():
-    (generic, _), (fused_result, _) = both_loops("paper", duration=2.0, gains={"ell": 3.0})
-    assert generic.status == fused_result.status == "diverged"
-    assert generic.message == fused_result.message
-    assert generic.arrays.keys() == fused_result.arrays.keys()
-    for key, array in generic.arrays.items():
-        np.testing.assert_array_equal(array, fused_result.arrays[key], err_msg=key)
+def test_a_run_on_its_plan_and_without_it_give_the_same_verdict():
+    """The range check reads the plan's object path, or evaluates it: the same verdict.
+
+    (The evaluated desired signals differ from the plan's in the last digits, which the
+    diverging run amplifies: the message, which states the first sample beyond the range, and the
+    samples logged are the same.)
+    """
+    planned, _ = sampled_run("paper", duration=2.0, gains={"ell": 3.0})
+    evaluated, _ = sampled_run("paper", planned=False, duration=2.0, gains={"ell": 3.0})
+    assert planned.status == evaluated.status == "diverged"
+    assert planned.message == evaluated.message
+    assert planned.arrays.keys() == evaluated.arrays.keys()
+    np.testing.assert_array_equal(planned.arrays["t"], evaluated.arrays["t"])
 
 
 def test_the_continuous_loop_applies_the_range_too():

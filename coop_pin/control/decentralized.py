@@ -278,18 +278,15 @@ class DecentralizedController:
             wrench = self._wrench_in_world(q, wrench, frame)
         if velocity is not None:
             velocity = self._vector(velocity, self.robot.nq, "velocity")
-        return self.take_step(
+        return self._take_step(
             self._sampled.step(q, wrench[self._rows], desired, self.state, velocity)
         )
 
-    def take_step(
+    def _take_step(
         self,
         step: tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], SampleTerms],
     ) -> np.ndarray:
-        """Keep one `SampledLaw.step`'s result as this sample's: the states advance; its torque.
-
-        `update`'s end, also the fused loop's (`coop_pin.simulate`), which calls the law itself.
-        """
+        """Keep one `SampledLaw.step`'s result as this sample's: the states advance; its torque."""
         tau, theta_hat, (qh, ph, DF), self.last = step
         state = self.state
         self._applied_state = ControllerState(state.qh, state.ph, state.DF, theta_hat)

@@ -179,10 +179,9 @@ class SampledLaw:
         state: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
         velocity: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], SampleTerms]:
-        """`step` by the compiled kernel, from the desired signals' arrays (a plan's row).
+        """`step` by the compiled kernel, from the desired signals' arrays.
 
-        The desired grasp placement is given as its rotation and translation: the fused loop
-        (`coop_pin.simulate`) reads them from the plan without building an SE3.
+        The desired grasp placement is given as its rotation and translation.
         """
         kernel = self._kernel
         assert kernel is not None, "step_compiled needs the compiled kernel (see `compiled`)"

@@ -9,9 +9,9 @@ controller receives `RobotMeasurement`s and nothing else. `Plant` implements the
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import NamedTuple, NoReturn
+from typing import NoReturn
 
 import numpy as np
 import pinocchio as pin
@@ -24,7 +24,7 @@ from ..scene.spec import MAX_PLANT_STEP, MIN_PLANT_STEP
 from ..validation import reported_as
 from .constraints import Baumgarte, grasp_residuals
 from .dynamics import ClosedChainDynamics
-from .integrators import INTEGRATORS, LieGroupRK4, SemiImplicitEuler, make_integrator
+from .integrators import INTEGRATORS, make_integrator
 from .prescribed import PrescribedPathDynamics
 from .sensors import SensorConfig, Sensors
 
@@ -126,34 +126,6 @@ def check_steps(steps: object) -> None:
         raise InvalidValue("steps", f"advance takes a whole number >= 1 of steps, got {steps!r}")
 
 
-class StepParts(NamedTuple):
-    """What `measure`, `ground_truth`, `set_torques` and `advance` work with, bound once.
-
-    For a loop that makes those calls inline (`coop_pin.simulate`'s fused loop). The arrays
-    are the plant's own and live for its life: writing `robot_torques` holds torques, and
-    `object_placement` follows each forward kinematics into `kinematics`.
-
-    Attributes:
-        kinematics: The ground truth's data (forward kinematics of the combined model).
-        object_joint: The object's root joint in the combined model.
-        object_placement: Its placement, a view of `kinematics.oMi[object_joint]`.
-        step: The integrator, `step(model, t, q, v, dt, accelerate) -> (q, v)`.
-        accelerate: (t, q, v) -> a under the torques held in `tau`.
-        robot_torques: The robots' entries of `tau` (a view).
-        lower_bounds: -`torque_bounds`.
-        saturates: Whether any joint has a finite bound.
-    """
-
-    kinematics: pin.Data
-    object_joint: int
-    object_placement: pin.SE3
-    step: LieGroupRK4 | SemiImplicitEuler
-    accelerate: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
-    robot_torques: np.ndarray
-    lower_bounds: np.ndarray
-    saturates: bool
-
-
 class Plant:
     """Robots and object in a closed chain, integrated with held torques.
 
@@ -216,15 +188,8 @@ class Plant:
         self._sensor_frames = [grasp.robot_frame_id for grasp in scene.grasps]
         self._object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
         # the object's placement as a view of the kinematics' data, which each forward
-        # kinematics overwrites in place (read by `object_pose` and the fused loop)
+        # kinematics overwrites in place (read by `object_pose`)
         self._object_placement = self._kinematics.oMi[self._object_joint]
-
-    def step_parts(self) -> StepParts:
-        """The arrays and callables of the per-sample calls, for a loop that inlines them."""
-        return StepParts(
-            self._kinematics, self._object_joint, self._object_placement, self._step,
-            self._accelerate, self._robot_torques, self._lower_bounds, self._saturates,
-        )  # fmt: skip
 
     def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> None:
         """Set the state (use `coop_pin.geometry.consistent_state` for a closed chain).

@@ -51,11 +51,6 @@ class Sensors:
         self._resolution = 2.0 * np.pi / counts if counts else 0.0
         self._realistic_encoders = bool(self._resolution or self.config.encoder_noise > 0)
 
-    @property
-    def ideal(self) -> bool:
-        """Whether a reading is the true value itself: no quantization and no noise."""
-        return not self._realistic_encoders and not self.config.force_noise > 0
-
     def encoders(self, q: np.ndarray) -> np.ndarray:
         """Encoder reading of true joint positions `q` (a new array)."""
         if not self._realistic_encoders:
