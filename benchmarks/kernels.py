@@ -30,7 +30,7 @@ import sys
 import tempfile
 import time
 
-CONFIGURATIONS = ("", "law", "step", "row", "plan", "step,row,plan")
+CONFIGURATIONS = ("", "law", "row", "plan", "row,plan")
 ONE_THREAD = {name: "1" for name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")}
 COLUMNS = ("loop step [us]", "6 s plan [ms]", "whole run, CPU [s]", "whole run, wall [s]")
 SCALES = (1e6, 1e3, 1.0, 1.0)
@@ -69,14 +69,9 @@ def _numpy_forms(off: str) -> list[tuple[object, str, object]]:
     from coop_pin.control import sampled
     from coop_pin.desired import signals
     from coop_pin.log import buffer
-    from coop_pin.plant import dynamics, integrators
 
     forms = {
         "law": [(sampled, "KERNEL_AVAILABLE", False)],
-        "step": [
-            (integrators, "CF4Stages", None), (integrators, "euler_step", None),
-            (dynamics, "ConstrainedAcceleration", None),
-        ],
         "row": [(buffer, "_write_row", None)],
         "plan": [
             (signals, "_square_solve", signals._square_solve_numpy),

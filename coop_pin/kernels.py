@@ -1,21 +1,19 @@
 """The compiled kernels, loaded here and nowhere else.
 
-Four small Cython modules are built at install (`hatch_build.py`); each speeds up one step that
+Three small Cython modules are built at install (`hatch_build.py`); each speeds up one step that
 has a numpy form beside it (the readable reference the tests hold it to):
 
 | kernel | what it computes | its numpy form |
 |---|---|---|
 | `law` | the vector algebra of one sample of the law | `SampledLaw.step_numpy` |
-| `step` | the CF4 and semi-implicit Euler plant steps' arithmetic | `LieGroupRK4.step_numpy`, ... |
 | `row` | a sample's log row: its parts copied, its sum of squares | `LogBuffer.write_numpy` |
 | `plan` | the plan's small dense solves ([J; S] x = b, Cholesky) | `numpy.linalg` |
 
-The `step` module also holds `ConstrainedAcceleration`: the steps call the constraint solve with
-no Python frame between. A kernel stays only where it saves more than about 5 % of a closed-loop
-step, the plan's of the plan: `python benchmarks/kernels.py` switches each off and times both
-(README, Compiled kernels, gives the last figures). Their array checks are shared
-(`_arrays.pxd`), and so is the Cholesky factorization of the law's and the plan's
-(`_dense.pxd`).
+A kernel stays only where it saves more than about 15 % of a whole run (`coop-pin run SCENE
+--duration 6 --no-plots`): `python benchmarks/kernels.py` switches each off and times the loop,
+the plan and the whole command. The plant step's kernel saved 3-10 % and was removed. Their
+array checks are shared (`_arrays.pxd`), and so is the Cholesky factorization of the law's and
+the plan's (`_dense.pxd`).
 
 `COOP_PIN_PURE_PYTHON=1` runs every numpy form; `COOP_PIN_NO_KERNELS=law` only the named ones.
 Without a C compiler at install, the numpy forms run.
@@ -36,7 +34,6 @@ Array = np.ndarray
 PURE_PYTHON = os.environ.get("COOP_PIN_PURE_PYTHON") == "1"
 _MODULES = {
     "law": "coop_pin.control._law_kernel",
-    "step": "coop_pin.plant._step_kernel",
     "row": "coop_pin.log._row_kernel",
     "plan": "coop_pin.desired._plan_kernel",
 }
@@ -93,43 +90,10 @@ class LawKernel(Protocol):
         ...
 
 
-class CF4Kernel(Protocol):
-    """The compiled CF4 plant step's combinations (`plant/_step_kernel.pyx`)."""
-
-    def step(
-        self, model: Any, t: float, q: Array, y: Array, derivative: Callable[..., Array],
-        integrate: Callable[..., Array],
-    ) -> tuple[Array, Array]:  # fmt: skip
-        """(q, y) one step later."""
-        ...
-
-
 def law_kernel() -> Callable[..., LawKernel] | None:
     """The compiled law's class (`LawKernel(n, o, rows, ...)`), or None."""
     module = kernel("law")
     return None if module is None else cast(Callable[..., LawKernel], module.LawKernel)
-
-
-def cf4_kernel() -> Callable[..., CF4Kernel] | None:
-    """The compiled CF4 step's class (`CF4Stages(nv, size, weights, dt)`), or None."""
-    module = kernel("step")
-    return None if module is None else cast(Callable[..., CF4Kernel], module.CF4Stages)
-
-
-def constrained_acceleration_kernel() -> Callable[..., Callable[..., Array]] | None:
-    """`ConstrainedAcceleration(dynamics, model, data, tau, ...)`, (t, q, v) -> a, or None."""
-    module = kernel("step")
-    return (
-        None
-        if module is None
-        else cast(Callable[..., Callable[..., Array]], module.ConstrainedAcceleration)
-    )
-
-
-def euler_kernel() -> Callable[..., tuple[Array, Array]] | None:
-    """The compiled semi-implicit Euler step (`euler_step(model, t, q, y, dt, ...)`), or None."""
-    module = kernel("step")
-    return None if module is None else cast(Callable[..., tuple[Array, Array]], module.euler_step)
 
 
 def row_kernel() -> Callable[[Array, list[Array]], float] | None:

@@ -7,7 +7,6 @@ import pytest
 from coop_pin import InitialStateError
 from coop_pin import paper_model as pm
 from coop_pin.geometry import consistent_state, object_configuration
-from coop_pin.plant import integrators
 from coop_pin.plant.constraints import Baumgarte, grasp_residuals
 from coop_pin.plant.dynamics import ClosedChainDynamics
 from coop_pin.plant.plant import Plant, PlantConfig
@@ -281,50 +280,3 @@ def test_residuals_follow_the_state_they_are_read_at(paper):
     pin.updateFramePlacements(paper.model, data)
     np.testing.assert_allclose(after, grasp_residuals(paper.model, data, paper.grasps)[0], 1e-9)
     assert after.min() > 100 * before.max()
-
-
-@pytest.mark.parametrize("scheme", [integrators.LieGroupRK4, integrators.SemiImplicitEuler])
-@pytest.mark.parametrize("scene_name", ["paper", "panda_pair"])
-def test_the_compiled_step_equals_its_numpy_form(scene_name, scheme, request, rng):
-    """The plant step with its arithmetic compiled is the numpy step, also with extra states."""
-    scene = request.getfixturevalue(scene_name)
-    if not scheme().compiled:
-        pytest.skip("the step kernel is not compiled")
-    plant = Plant(scene)
-    plant.reset(*(paper_state(scene, dx_o=(0.3, 0.5, 2.0)) if scene_name == "paper" else
-                  panda_state(scene)))  # fmt: skip
-    plant.set_torques([rng.normal(size=r.nq) for r in scene.robots])
-    extra = rng.normal(size=4)  # states beside v, as the continuous loop integrates
-
-    def derivative(t, q, y):
-        return np.concatenate([plant._accelerate(t, q, y[: scene.model.nv]), np.sin(t) * y[-4:]])
-
-    compiled, numpy_form = scheme(), scheme(compiled=False)
-    assert compiled.compiled and not numpy_form.compiled
-    q, y = plant.q, np.concatenate([plant.v, extra])
-    for k in range(3):
-        got = compiled(scene.model, 0.1 * k, q, y, 1e-3, derivative)
-        want = numpy_form(scene.model, 0.1 * k, q, y, 1e-3, derivative)
-        assert np.abs(got[0] - want[0]).max() < 1e-14
-        assert np.abs(got[1] - want[1]).max() < 1e-12 * (1 + np.abs(want[1]).max())
-        q, y = want
-
-
-@pytest.mark.parametrize("scheme", [integrators.LieGroupRK4, integrators.SemiImplicitEuler])
-def test_the_compiled_step_names_a_wrong_derivative(paper, scheme):
-    if not scheme().compiled:
-        pytest.skip("the step kernel is not compiled")
-    step, q, v = scheme(), pin.neutral(paper.model), np.zeros(paper.model.nv)
-    with pytest.raises(ValueError, match="derivative: expected a C-contiguous float64 array of 9"):
-        step(paper.model, 0.0, q, v, 1e-3, lambda t, q, y: np.zeros(8))
-
-
-@pytest.mark.parametrize("scheme", ["LieGroupRK4", "SemiImplicitEuler"])
-def test_asking_for_a_kernel_that_is_not_built_names_the_fix(scheme, monkeypatch):
-    from coop_pin import KernelNotBuilt
-
-    monkeypatch.setattr(integrators, "CF4Stages", None)
-    monkeypatch.setattr(integrators, "euler_step", None)
-    with pytest.raises(KernelNotBuilt, match="is not available: reinstall with a C compiler"):
-        getattr(integrators, scheme)(compiled=True)
-    assert not getattr(integrators, scheme)().compiled  # the default falls back to numpy

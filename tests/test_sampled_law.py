@@ -86,11 +86,9 @@ def test_the_kernels_are_built_and_used():
     if os.environ.get("COOP_PIN_PURE_PYTHON") == "1":
         pytest.skip("COOP_PIN_PURE_PYTHON=1: the numpy forms are in use")
     from coop_pin import kernels
-    from coop_pin.plant import integrators
 
     assert KERNEL_AVAILABLE, "the law kernel is not compiled: reinstall with a C compiler"
-    assert integrators.LieGroupRK4().compiled and integrators.SemiImplicitEuler().compiled
-    assert kernels.built() == {"law": True, "step": True, "row": True, "plan": True}
+    assert kernels.built() == {"law": True, "row": True, "plan": True}
 
 
 def twin_laws(c):

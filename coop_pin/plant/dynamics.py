@@ -15,11 +15,8 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from ..kernels import constrained_acceleration_kernel
 from ..scene import Scene
 from .constraints import Baumgarte, grasp_constraints
-
-ConstrainedAcceleration = constrained_acceleration_kernel()
 
 
 def _task_rows(scene: Scene) -> np.ndarray:
@@ -115,10 +112,6 @@ class ClosedChainDynamics:
         model, data, settings = self.model, self.data, self.settings
         constraint_models, constraint_datas = self.constraint_models, self.constraint_datas
         dynamics = pin.constraintDynamics
-        if ConstrainedAcceleration is not None:  # the same call, made by the compiled steps
-            return ConstrainedAcceleration(
-                dynamics, model, data, tau, constraint_models, constraint_datas, settings
-            )
 
         def accelerate(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
             return dynamics(model, data, q, v, tau, constraint_models, constraint_datas, settings)

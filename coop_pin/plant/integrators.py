@@ -13,12 +13,6 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import KernelNotBuilt
-from ..kernels import cf4_kernel, euler_kernel
-
-CF4Stages = cf4_kernel()
-euler_step = euler_kernel()
-
 Derivative = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 
@@ -33,17 +27,10 @@ class LieGroupRK4:
 
     Every stage input and the update are fixed combinations of the rows of one stage matrix
     S = [k1; k2; k3; k4; y] (5 x size), so each is one small product with a weight vector
-    (`_weights`). `step_numpy` makes them numpy products; a call runs the same step with the
-    combinations compiled (`_step_kernel.pyx`) when the kernel was built at install.
-
-    Args:
-        compiled: Use the compiled kernel (default: when it was built); False: `step_numpy`.
+    (`_weights`).
     """
 
-    def __init__(self, compiled: bool | None = None) -> None:
-        if compiled and CF4Stages is None:
-            raise KernelNotBuilt("CF4 step")
-        self.compiled = CF4Stages is not None and compiled is not False
+    def __init__(self) -> None:
         self._size, self._dt = -1, float("nan")  # nan: no step prepared yet
 
     def _prepare(self, nv: int, size: int, dt: float) -> None:
@@ -52,29 +39,8 @@ class LieGroupRK4:
         self._stages = np.zeros((5, size))
         self._velocities = self._stages[:, :nv]  # a view: products with it give nv entries
         self._weights = _weights(dt)
-        self._kernel = (
-            CF4Stages(nv, size, np.concatenate([w.ravel() for w in self._weights]), dt)
-            if self.compiled and CF4Stages is not None
-            else None
-        )
 
     def __call__(
-        self,
-        model: pin.Model,
-        t: float,
-        q: np.ndarray,
-        y: np.ndarray,
-        dt: float,
-        derivative: Derivative,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(q, y) one step of dt later (`step_numpy`, compiled when the kernel is there)."""
-        if y.size != self._size or dt != self._dt:
-            self._prepare(model.nv, y.size, dt)
-        if self._kernel is None:
-            return self.step_numpy(model, t, q, y, dt, derivative)
-        return self._kernel.step(model, t, q, y, derivative, pin.integrate)
-
-    def step_numpy(
         self,
         model: pin.Model,
         t: float,
@@ -128,16 +94,9 @@ def _weights(h: float) -> tuple[np.ndarray, ...]:
 
 
 class SemiImplicitEuler:
-    """Symplectic Euler: y+ = y + dt f(t, q, y), q+ = q (+) dt v+ [dt in s].
+    """Symplectic Euler: y+ = y + dt f(t, q, y), q+ = q (+) dt v+ [dt in s]."""
 
-    Args:
-        compiled: Use the compiled step (default: when it was built); False: `step_numpy`.
-    """
-
-    def __init__(self, compiled: bool | None = None) -> None:
-        if compiled and euler_step is None:
-            raise KernelNotBuilt("Euler step")
-        self.compiled = euler_step is not None and compiled is not False
+    def __init__(self) -> None:
         self._dt, self._step = float("nan"), np.array(0.0)  # nan: not yet set
 
     def __call__(
@@ -149,21 +108,7 @@ class SemiImplicitEuler:
         dt: float,
         derivative: Derivative,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(q, y) one step of dt later (`step_numpy`, compiled when the kernel is there)."""
-        if self.compiled and euler_step is not None:
-            return euler_step(model, t, q, y, dt, derivative, pin.integrate)
-        return self.step_numpy(model, t, q, y, dt, derivative)
-
-    def step_numpy(
-        self,
-        model: pin.Model,
-        t: float,
-        q: np.ndarray,
-        y: np.ndarray,
-        dt: float,
-        derivative: Derivative,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(q, y) one step of dt later, in numpy."""
+        """(q, y) one step of dt later."""
         if dt != self._dt:  # a 0-d array multiplies faster than a Python float
             self._dt, self._step = dt, np.array(dt)
         y_next = y + self._step * derivative(t, q, y)
