@@ -1,7 +1,7 @@
 """Build hook: compile the kernels with Cython.
 
-The law's (`coop_pin/control/_law_kernel.pyx`), the log row's (`coop_pin/log/_row_kernel.pyx`)
-and the plan's solves (`coop_pin/desired/_plan_kernel.pyx`); see `coop_pin/kernels.py`.
+The law's (`coop_pin/control/_law_kernel.pyx`) and the plan's solves
+(`coop_pin/desired/_plan_kernel.pyx`); see `coop_pin/kernels.py`.
 Without a C compiler the package installs as pure Python and each runs its numpy form
 (`SampledLaw.step_numpy`, ...); set COOP_PIN_REQUIRE_KERNEL=1 (as `make` does) to fail instead.
 """
@@ -20,7 +20,6 @@ except ImportError:  # outside a build: `compile_kernels` alone (benchmarks/agai
 
 KERNELS = [
     "coop_pin/control/_law_kernel",
-    "coop_pin/log/_row_kernel",
     "coop_pin/desired/_plan_kernel",
 ]
 

@@ -30,7 +30,7 @@ import sys
 import tempfile
 import time
 
-CONFIGURATIONS = ("", "law", "row", "plan", "row,plan")
+CONFIGURATIONS = ("", "law", "plan")
 ONE_THREAD = {name: "1" for name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")}
 COLUMNS = ("loop step [us]", "6 s plan [ms]", "whole run, CPU [s]", "whole run, wall [s]")
 SCALES = (1e6, 1e3, 1.0, 1.0)
@@ -68,11 +68,9 @@ def _numpy_forms(off: str) -> list[tuple[object, str, object]]:
     """(module, name, numpy form) for each kernel named in `off` (comma-separated)."""
     from coop_pin.control import sampled
     from coop_pin.desired import signals
-    from coop_pin.log import buffer
 
     forms = {
         "law": [(sampled, "KERNEL_AVAILABLE", False)],
-        "row": [(buffer, "_write_row", None)],
         "plan": [
             (signals, "_square_solve", signals._square_solve_numpy),
             (signals, "_positive_definite", signals._positive_definite_numpy),

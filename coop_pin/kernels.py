@@ -1,19 +1,18 @@
 """The compiled kernels, loaded here and nowhere else.
 
-Three small Cython modules are built at install (`hatch_build.py`); each speeds up one step that
+Two small Cython modules are built at install (`hatch_build.py`); each speeds up one step that
 has a numpy form beside it (the readable reference the tests hold it to):
 
 | kernel | what it computes | its numpy form |
 |---|---|---|
 | `law` | the vector algebra of one sample of the law | `SampledLaw.step_numpy` |
-| `row` | a sample's log row: its parts copied, its sum of squares | `LogBuffer.write_numpy` |
 | `plan` | the plan's small dense solves ([J; S] x = b, Cholesky) | `numpy.linalg` |
 
 A kernel stays only where it saves more than about 15 % of a whole run (`coop-pin run SCENE
 --duration 6 --no-plots`): `python benchmarks/kernels.py` switches each off and times the loop,
-the plan and the whole command. The plant step's kernel saved 3-10 % and was removed. Their
-array checks are shared (`_arrays.pxd`), and so is the Cholesky factorization of the law's and
-the plan's (`_dense.pxd`).
+the plan and the whole command. The plant step's and the log row's kernels saved 3-10 % and
+1-4 % and were removed. Their array checks are shared (`_arrays.pxd`), and so is the Cholesky
+factorization of the law's and the plan's (`_dense.pxd`).
 
 `COOP_PIN_PURE_PYTHON=1` runs every numpy form; `COOP_PIN_NO_KERNELS=law` only the named ones.
 Without a C compiler at install, the numpy forms run.
@@ -34,7 +33,6 @@ Array = np.ndarray
 PURE_PYTHON = os.environ.get("COOP_PIN_PURE_PYTHON") == "1"
 _MODULES = {
     "law": "coop_pin.control._law_kernel",
-    "row": "coop_pin.log._row_kernel",
     "plan": "coop_pin.desired._plan_kernel",
 }
 _OFF = {name.strip() for name in os.environ.get("COOP_PIN_NO_KERNELS", "").split(",") if name}
@@ -94,12 +92,6 @@ def law_kernel() -> Callable[..., LawKernel] | None:
     """The compiled law's class (`LawKernel(n, o, rows, ...)`), or None."""
     module = kernel("law")
     return None if module is None else cast(Callable[..., LawKernel], module.LawKernel)
-
-
-def row_kernel() -> Callable[[Array, list[Array]], float] | None:
-    """The compiled log-row write (`write_row(row, parts) -> sum of squares`), or None."""
-    module = kernel("row")
-    return None if module is None else cast(Callable[[Array, list[Array]], float], module.write_row)
 
 
 def plan_kernel() -> ModuleType | None:

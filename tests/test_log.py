@@ -11,7 +11,7 @@ def test_rows_hold_their_parts_in_order(rng):
     rows = [[rng.normal(size=1), rng.normal(size=2), rng.normal(size=6)] for _ in range(2)]
     for k, parts in enumerate(rows):
         squares = buffer.write(parts)
-        row = buffer._rows[k]
+        row = buffer.rows(k, k + 1)[0]
         assert np.array_equal(row, np.concatenate(parts))
         assert squares == pytest.approx(row.dot(row), rel=1e-15)
     arrays = buffer.arrays()
@@ -29,25 +29,14 @@ def test_a_part_of_another_type_or_layout_is_copied_as_numpy_would(rng):
     assert np.array_equal(buffer.arrays()["b"][0], [1.0, 2.0])
 
 
-def test_the_compiled_row_is_the_numpy_row_and_refuses_what_numpy_refuses(rng):
-    """The row kernel copies the parts bit for bit; a wrong size is numpy's error, not a crash."""
-    from coop_pin.kernels import row_kernel
-
-    write_row = row_kernel()
-    if write_row is None:
-        pytest.skip("the row kernel is not built (COOP_PIN_PURE_PYTHON or no compiler)")
+def test_parts_that_do_not_fill_the_row_are_refused(rng):
+    """Too few, too many, or a part of another size: numpy's error, and nothing counted."""
     parts = [rng.normal(size=n) for n in (1, 7, 6, 2, 3, 12)]
-    compiled, numpy_row = np.empty(31), np.empty(31)
-    squares = write_row(compiled, parts)
-    assert squares == pytest.approx(LogBuffer.write_numpy(numpy_row, parts), rel=1e-14)
-    assert np.array_equal(compiled, numpy_row)
     for wrong in (parts[:-1], [*parts, np.ones(1)], [*parts[:-1], np.ones((3, 4))]):
+        buffer = LogBuffer(1, {"a": (31,)})
         with pytest.raises(ValueError):
-            write_row(np.empty(31), wrong)
-        with pytest.raises(ValueError):
-            LogBuffer(1, {"a": (31,)}).write(wrong)
-    with pytest.raises(TypeError, match="numpy array"):
-        write_row(np.empty(31), [*parts[:-1], [0.0] * 12])
+            buffer.write(wrong)
+        assert buffer.count == 0
 
 
 def test_a_sample_with_a_nan_has_no_finite_sum():

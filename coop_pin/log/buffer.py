@@ -6,10 +6,6 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..kernels import row_kernel
-
-_write_row = row_kernel()
-
 
 class LogBuffer:
     """A preallocated table, one row per sample, written in one call per sample.
@@ -36,20 +32,8 @@ class LogBuffer:
         propagate), so that one number tells whether the sample is finite.
         """
         row = self._rows[self.count]
-        if _write_row is None:
-            squares = self.write_numpy(row, parts)
-        else:
-            try:
-                squares = _write_row(row, parts)
-            except (TypeError, ValueError):  # parts numpy must cast, or refuse with its message
-                squares = self.write_numpy(row, parts)
-        self.count += 1
-        return squares
-
-    @staticmethod
-    def write_numpy(row: np.ndarray, parts: list[np.ndarray]) -> float:
-        """`write`'s numpy form: the parts concatenated into `row`; its sum of squares."""
         np.concatenate(parts, out=row)
+        self.count += 1
         return float(row.dot(row))
 
     def span(self, name: str) -> slice | None:
