@@ -12,7 +12,7 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 # The compiled kernels are built by the install (hatch_build.py); rebuilt when one changes.
-KERNELS := coop_pin/control/_law_kernel.pyx coop_pin/desired/_plan_kernel.pyx
+KERNELS := coop_pin/control/_law_kernel.pyx
 $(STAMP): pyproject.toml hatch_build.py $(KERNELS) coop_pin/_arrays.pxd coop_pin/_dense.pxd | $(BIN)/python
 	COOP_PIN_REQUIRE_KERNEL=1 $(BIN)/python -m pip install --quiet -e ".[test,lint]"
 	$(BIN)/python -m compileall -q coop_pin  # bytecode, as a wheel's install writes it

@@ -1,9 +1,8 @@
-"""Build hook: compile the kernels with Cython.
+"""Build hook: compile the kernel with Cython.
 
-The law's (`coop_pin/control/_law_kernel.pyx`) and the plan's solves
-(`coop_pin/desired/_plan_kernel.pyx`); see `coop_pin/kernels.py`.
-Without a C compiler the package installs as pure Python and each runs its numpy form
-(`SampledLaw.step_numpy`, ...); set COOP_PIN_REQUIRE_KERNEL=1 (as `make` does) to fail instead.
+The law's (`coop_pin/control/_law_kernel.pyx`); see `coop_pin/kernels.py`.
+Without a C compiler the package installs as pure Python and the law runs its numpy form
+(`SampledLaw.step_numpy`); set COOP_PIN_REQUIRE_KERNEL=1 (as `make` does) to fail instead.
 """
 
 from __future__ import annotations
@@ -20,7 +19,6 @@ except ImportError:  # outside a build: `compile_kernels` alone (benchmarks/agai
 
 KERNELS = [
     "coop_pin/control/_law_kernel",
-    "coop_pin/desired/_plan_kernel",
 ]
 
 

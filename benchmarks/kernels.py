@@ -1,4 +1,4 @@
-"""What each compiled kernel saves: the loop step, the plan and the whole run, each one off.
+"""What each compiled kernel (today the law's) saves: the loop step, the plan, the whole run.
 
 `python benchmarks/kernels.py [--rounds N]` runs, for the paper scene and the Panda pair, one
 process per configuration (the kernels are chosen at import: `COOP_PIN_NO_KERNELS`), each
@@ -30,7 +30,7 @@ import sys
 import tempfile
 import time
 
-CONFIGURATIONS = ("", "law", "plan")
+CONFIGURATIONS = ("", "law")
 ONE_THREAD = {name: "1" for name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")}
 COLUMNS = ("loop step [us]", "6 s plan [ms]", "whole run, CPU [s]", "whole run, wall [s]")
 SCALES = (1e6, 1e3, 1.0, 1.0)
@@ -67,16 +67,8 @@ def _measure(scene: str, seconds: float = 2.0, repeats: int = 3) -> tuple[float,
 def _numpy_forms(off: str) -> list[tuple[object, str, object]]:
     """(module, name, numpy form) for each kernel named in `off` (comma-separated)."""
     from coop_pin.control import sampled
-    from coop_pin.desired import signals
 
-    forms = {
-        "law": [(sampled, "KERNEL_AVAILABLE", False)],
-        "plan": [
-            (signals, "_square_solve", signals._square_solve_numpy),
-            (signals, "_positive_definite", signals._positive_definite_numpy),
-            (signals, "_spd_solve", signals._spd_solve_numpy),
-        ],
-    }  # fmt: skip
+    forms = {"law": [(sampled, "KERNEL_AVAILABLE", False)]}
     return [form for name in off.split(",") if name for form in forms[name]]
 
 

@@ -1,7 +1,7 @@
 # cython: language_level=3
-"""Array checks shared by the compiled kernels (inline: compiled into each kernel that uses them).
+"""Array checks of the compiled law (`control/_law_kernel.pyx`; inline: compiled into it).
 
-Each kernel checks its arrays with `is_float64_c` and the shape it needs, and on a mismatch
+The law checks its arrays with `is_float64_c` and the shape it needs, and on a mismatch
 raises through `refuse_array` (whose message is built only then).
 """
 

@@ -1,8 +1,8 @@
 # cython: language_level=3
-"""Small dense linear algebra shared by the compiled kernels (inline: compiled into each).
+"""Small dense linear algebra of the compiled law (`control/_law_kernel.pyx`; inline).
 
 Row-major n x n matrices of a robot's size (a few rows): a call into LAPACK costs more than the
-arithmetic, and without it the kernels import no scipy (start-up).
+arithmetic, and without it the law imports no scipy (start-up).
 """
 
 from libc.math cimport sqrt

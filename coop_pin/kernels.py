@@ -1,18 +1,15 @@
-"""The compiled kernels, loaded here and nowhere else.
+"""The compiled kernel, loaded here and nowhere else.
 
-Two small Cython modules are built at install (`hatch_build.py`); each speeds up one step that
-has a numpy form beside it (the readable reference the tests hold it to):
-
-| kernel | what it computes | its numpy form |
-|---|---|---|
-| `law` | the vector algebra of one sample of the law | `SampledLaw.step_numpy` |
-| `plan` | the plan's small dense solves ([J; S] x = b, Cholesky) | `numpy.linalg` |
+One small Cython module is built at install (`hatch_build.py`): the vector algebra of one sample
+of the law (`control/_law_kernel.pyx`), with its numpy form beside it (`SampledLaw.step_numpy`,
+the readable reference the tests hold it to). Its array checks (`_arrays.pxd`) and Cholesky
+factorization (`_dense.pxd`) are written out for it.
 
 A kernel stays only where it saves more than about 15 % of a whole run (`coop-pin run SCENE
---duration 6 --no-plots`): `python benchmarks/kernels.py` switches each off and times the loop,
-the plan and the whole command. The plant step's and the log row's kernels saved 3-10 % and
-1-4 % and were removed. Their array checks are shared (`_arrays.pxd`), and so is the Cholesky
-factorization of the law's and the plan's (`_dense.pxd`).
+--duration 6 --no-plots`): `python benchmarks/kernels.py` switches it off and times the loop, the
+plan and the whole command (the law's saves 35-42 % of a whole run). Those of the plant step,
+the log row and the plan's solves saved 3-10 %, 1-4 % and 2-5 % of a whole run (the plan's made
+the plan 1.4-1.7x faster, the plan being 5-7 % of the run) and were removed.
 
 `COOP_PIN_PURE_PYTHON=1` runs every numpy form; `COOP_PIN_NO_KERNELS=law` only the named ones.
 Without a C compiler at install, the numpy forms run.
@@ -33,14 +30,13 @@ Array = np.ndarray
 PURE_PYTHON = os.environ.get("COOP_PIN_PURE_PYTHON") == "1"
 _MODULES = {
     "law": "coop_pin.control._law_kernel",
-    "plan": "coop_pin.desired._plan_kernel",
 }
 _OFF = {name.strip() for name in os.environ.get("COOP_PIN_NO_KERNELS", "").split(",") if name}
 _loaded: dict[str, ModuleType | None] = {}
 
 
 def kernel(name: str) -> ModuleType | None:
-    """The compiled kernel `name` (see the table above), or None when not built or not wanted."""
+    """The compiled kernel `name` (above), or None when not built or not wanted."""
     if name not in _MODULES:
         raise KeyError(f"no kernel '{name}'; kernels: {', '.join(_MODULES)}")
     if name not in _loaded:
@@ -92,8 +88,3 @@ def law_kernel() -> Callable[..., LawKernel] | None:
     """The compiled law's class (`LawKernel(n, o, rows, ...)`), or None."""
     module = kernel("law")
     return None if module is None else cast(Callable[..., LawKernel], module.LawKernel)
-
-
-def plan_kernel() -> ModuleType | None:
-    """The compiled plan solves (`solve`, `spd_solve`, `positive_definite`), or None."""
-    return kernel("plan")

@@ -1,5 +1,7 @@
 """The desired signals tabulated before a run: the same signals, the same run, errors up front."""
 
+import copy
+import pickle
 import re
 from dataclasses import replace
 
@@ -7,11 +9,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from coop_pin.desired import signals
 from coop_pin.desired.signals import DesiredPathError
 from coop_pin.desired.table import tabulate
 from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.run import run_experiment
-from coop_pin.scene import build_scene, paper_scene
+from coop_pin.scene import build_scene, panda_pair_scene, paper_scene
 from coop_pin.scene.spec import MotionSpec
 from coop_pin.simulate import simulate_sampled
 
@@ -88,3 +91,70 @@ def test_a_path_error_during_a_run_keeps_the_log():
     result = simulate_sampled(e.plant, e.controllers, e.desired, c.duration, c.control_period)
     assert result.status == "failed" and "robot 'robot1'" in result.message
     assert 100 < result.arrays["t"].size < 2001 and np.all(np.isfinite(result.arrays["robot1.q"]))
+
+
+# The knots' small dense solves (`desired.signals`): LAPACK through numpy, NaN refused
+
+
+def spd(rng, n, shift=0.1):
+    """A random symmetric positive definite n x n matrix."""
+    A = rng.normal(size=(n, n))
+    return A @ A.T + shift * np.eye(n)
+
+
+@pytest.mark.parametrize("n", [1, 2, 4, 7, 12])
+def test_the_cholesky_solve_and_test_refuse_what_is_not_positive_definite(rng, n):
+    for _ in range(20):
+        A, b = spd(rng, n), rng.normal(size=n)
+        assert signals._positive_definite(A)
+        np.testing.assert_allclose(
+            signals._spd_solve(A, b), np.linalg.solve(A, b),
+            rtol=0, atol=1e-14 * np.linalg.cond(A) * np.abs(np.linalg.solve(A, b)).max() * n,
+        )  # fmt: skip
+    indefinite = spd(rng, n) - (np.linalg.eigvalsh(spd(rng, n)).max() + 50.0) * np.eye(n)
+    semidefinite = np.ones((n, n)) if n > 1 else np.zeros((1, 1))
+    for A in (indefinite, semidefinite, np.full((n, n), np.nan)):
+        assert not signals._positive_definite(A)
+        assert signals._spd_solve(A, np.ones(n)) is None
+
+
+def test_a_singular_or_nan_matrix_is_refused_by_the_solves():
+    """Not finite: no positive definite matrix, no SPD solve; a NaN pivot is a singular one."""
+    bad = [
+        np.array([[np.nan]]), np.array([[np.inf]]), np.diag([1.0, np.inf]),
+        np.array([[np.nan, 1.0], [1.0, 1.0]]), np.array([[2.0, 1.0], [1.0, np.nan]]),
+    ]  # fmt: skip
+    for A in bad:
+        b = np.ones(len(A))
+        assert not signals._positive_definite(A) and signals._spd_solve(A, b) is None
+    rank_two = np.array([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 1.0, 1.0]])  # exact zero pivot
+    for A in (bad[0], bad[3], bad[4], np.zeros((3, 3)), rank_two):
+        with pytest.raises(np.linalg.LinAlgError, match="Singular"):
+            signals._square_solve(A, np.ones(len(A)))
+
+
+@pytest.fixture(params=["paper", "panda_pair"])
+def experiment(request):
+    if request.param == "paper":
+        return paper_experiment(ExperimentConfig(duration=1.0))
+    return scene_experiment(build_scene(panda_pair_scene()), ExperimentConfig(duration=1.0))
+
+
+def test_a_singular_joint_system_is_a_path_error_naming_the_robot_and_time(experiment):
+    desired = experiment.desired.fresh()
+    robot = experiment.scene.robots[0]
+    singular = np.zeros((robot.nq, robot.nq))
+    with pytest.raises(DesiredPathError, match=rf"robot '{robot.name}'.*singular at t = 0.250 s"):
+        desired._solve(0, 0.25, singular, np.ones(robot.nq))
+
+
+def test_a_copy_of_the_desired_signals_solves_as_the_original(experiment):
+    """A deep copy or a pickled copy has Pinocchio data of its own, and solves with it."""
+    original = experiment.desired.fresh()
+    original(0.1)
+    copies = [copy.deepcopy(original), pickle.loads(pickle.dumps(original))]
+    want = original(0.5)
+    for duplicate in copies:
+        for got, expected in zip(duplicate(0.5), want, strict=True):
+            np.testing.assert_array_equal(got.q, expected.q)
+            np.testing.assert_array_equal(got.ddq, expected.ddq)

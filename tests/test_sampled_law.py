@@ -88,7 +88,7 @@ def test_the_kernels_are_built_and_used():
     from coop_pin import kernels
 
     assert KERNEL_AVAILABLE, "the law kernel is not compiled: reinstall with a C compiler"
-    assert kernels.built() == {"law": True, "plan": True}
+    assert kernels.built() == {"law": True}
 
 
 def twin_laws(c):

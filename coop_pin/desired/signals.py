@@ -22,7 +22,6 @@ import pinocchio as pin
 from ..exceptions import CoopPinError, InitialStateError, SceneError
 from ..geometry import axes_index, placement_error, solve_grasp
 from ..interfaces import RobotDesired
-from ..kernels import plan_kernel
 from ..postures import PostureChoice, find_posture
 from ..scene import Scene
 from .trajectory import PlanarMotion, RootJointMotion, planar_root_motion
@@ -33,7 +32,7 @@ _SINGULAR = 1e-4  # smallest singular value of J along a desired path
 _IK_ITERATIONS = 50
 
 
-def _cholesky_numpy(A: np.ndarray) -> np.ndarray | None:
+def _cholesky(A: np.ndarray) -> np.ndarray | None:
     """The lower Cholesky factor of the symmetric A, None when not positive definite (or NaN)."""
     try:
         L = np.linalg.cholesky(A)
@@ -42,30 +41,23 @@ def _cholesky_numpy(A: np.ndarray) -> np.ndarray | None:
     return L if np.isfinite(L.diagonal()).all() else None  # numpy passes NaN and inf through
 
 
-def _positive_definite_numpy(A: np.ndarray) -> bool:
+def _positive_definite(A: np.ndarray) -> bool:
     """Whether the symmetric A is positive definite (its Cholesky factorization succeeds)."""
-    return _cholesky_numpy(A) is not None
+    return _cholesky(A) is not None
 
 
-def _spd_solve_numpy(A: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+def _spd_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray | None:
     """The x with A x = b by Cholesky, A symmetric; None when A is not positive definite."""
-    L = _cholesky_numpy(A)
+    L = _cholesky(A)
     return None if L is None else np.linalg.solve(L.T, np.linalg.solve(L, b))
 
 
-def _square_solve_numpy(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+def _square_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The x with A x = b; a result that is not finite (a NaN in A) is a singular A."""
     x = np.linalg.solve(A, b)
     if not np.isfinite(x).all():  # LAPACK can pass a NaN pivot through
         raise np.linalg.LinAlgError("Singular matrix")
     return x
-
-
-# the knots' small dense solves: compiled (`desired/_plan_kernel.pyx`), or numpy's
-_KERNEL = plan_kernel()
-_square_solve = _square_solve_numpy if _KERNEL is None else _KERNEL.solve
-_positive_definite = _positive_definite_numpy if _KERNEL is None else _KERNEL.positive_definite
-_spd_solve = _spd_solve_numpy if _KERNEL is None else _KERNEL.spd_solve
 
 
 def _load_share(W: np.ndarray, b: np.ndarray) -> np.ndarray:
