@@ -1,18 +1,20 @@
-"""This tree against another checkout of coop-pin, on this machine, in the same minutes.
+"""This tree against other checkouts of coop-pin, on this machine, in the same minutes.
 
-`python benchmarks/against.py OTHER [--rounds N]`, OTHER a checkout of another revision, e.g.
-`git worktree add /tmp/base 969db9f && python benchmarks/against.py /tmp/base`. Its kernels are
-compiled in place first when it has none (this needs Cython: `pip install cython`), and both
-trees' bytecode is compiled (`commands.compile_bytecode`'s reason). Each round runs, for each
+`python benchmarks/against.py OTHER [OTHER ...] [--rounds N]`, each OTHER a checkout of another
+revision, e.g. `git worktree add /tmp/base 969db9f && python benchmarks/against.py /tmp/base`.
+Their kernels are compiled in
+place first when one has none (this needs Cython: `pip install cython`), and every tree's
+bytecode is compiled (`commands.compile_bytecode`'s reason). Each round runs, for each
 tree in turn (one fresh process each, `PYTHONPATH` set to the tree):
 
 - a sample of `Experiment.run` on its plan (2 s runs, the faster of two per process), paper and
   Panda pair;
-- the whole command `coop-pin run SCENE --duration 6 --no-plots`, timed from outside;
+- the whole command `coop-pin run SCENE --duration 6 --no-plots`, timed from outside: its wall
+  time, and its CPU time (which another process's load on a shared machine lengthens less);
 - with `--figures`, also the whole command that draws the run's figures (no `--no-plots`).
 
 The first round warms the caches and is not counted; the table gives medians and the ratio
-this tree / OTHER. Machines drift over minutes: only the ratios of one run compare.
+this tree / each OTHER. Machines drift over minutes: only the ratios of one run compare.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -73,9 +76,16 @@ def _python(tree: Path, arguments: list[str], cwd: str) -> subprocess.CompletedP
     )
 
 
-def compare(other: Path, rounds: int, figures: bool = False) -> dict[str, dict[str, list[float]]]:
-    """Per measurement, per tree ("this", "other"), the values over the counted rounds [s]."""
-    trees = {"this": HERE, "other": other}
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def compare(
+    others: list[Path], rounds: int, figures: bool = False
+) -> dict[str, dict[str, list[float]]]:
+    """Per measurement, per tree ("this", then each other's path), the counted rounds' values."""
+    trees = {"this": HERE} | {str(other): other for other in others}
     for tree in trees.values():
         build_kernels(tree)
         compile_bytecode(tree / "coop_pin")
@@ -85,16 +95,18 @@ def compare(other: Path, rounds: int, figures: bool = False) -> dict[str, dict[s
             for scene in SCENES:
                 for name, tree in trees.items():
                     sample = json.loads(_python(tree, ["-c", _SAMPLE, scene], tmp).stdout)
-                    start = time.perf_counter()
+                    cpu, start = _children_cpu(), time.perf_counter()
                     run = ["-m", "coop_pin", "run", scene, "--duration", "6", "--no-plots"]
-                    _python(tree, [*run, "--quiet", "--out", f"{tmp}/{name}-{scene}"], tmp)
+                    out = f"{tmp}/{len(results)}-{scene}"
+                    _python(tree, [*run, "--quiet", "--out", out], tmp)
                     measured = [
                         (f"{scene}: sample", sample),
                         (f"{scene}: run", time.perf_counter() - start),
+                        (f"{scene}: run, CPU", _children_cpu() - cpu),
                     ]
                     if figures:
                         start = time.perf_counter()
-                        run = [*run[:-1], "--quiet", "--out", f"{tmp}/{name}-{scene}-figures"]
+                        run = [*run[:-1], "--quiet", "--out", f"{out}-figures"]
                         _python(tree, run, tmp)
                         measured.append((f"{scene}: run with figures", time.perf_counter() - start))
                     if round_:
@@ -105,20 +117,22 @@ def compare(other: Path, rounds: int, figures: bool = False) -> dict[str, dict[s
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("other", type=Path, help="a checkout of another revision")
+    parser.add_argument("others", type=Path, nargs="+", help="checkouts of other revisions")
     parser.add_argument("--rounds", type=int, default=5, help="counted rounds (default 5)")
     parser.add_argument("--figures", action="store_true", help="also time runs with figures")
     args = parser.parse_args(argv)
-    results = compare(args.other.resolve(), args.rounds, args.figures)
-    print(f"| measurement (median of {args.rounds}) | this tree | {args.other} | this / other |")
-    print("|---|---|---|---|")
+    others = [other.resolve() for other in args.others]
+    results = compare(others, args.rounds, args.figures)
+    names = [str(other) for other in others]
+    ratios = "".join(f" this / {name} |" for name in names)
+    print(f"| measurement (median of {args.rounds}) | this tree | {' | '.join(names)} |{ratios}")
+    print("|---|---|" + "---|" * 2 * len(names))
     for what, by_tree in results.items():
-        this, other = (statistics.median(by_tree[k]) for k in ("this", "other"))
+        this = statistics.median(by_tree["this"])
+        medians = [statistics.median(by_tree[name]) for name in names]
         scale, unit, digits = (1e6, "us", 1) if what.endswith("sample") else (1.0, "s", 2)
-        print(
-            f"| {what} | {scale * this:.{digits}f} {unit} | {scale * other:.{digits}f} {unit} | "
-            f"{this / other:.3f} |"
-        )
+        cells = " | ".join(f"{scale * value:.{digits}f} {unit}" for value in [this, *medians])
+        print(f"| {what} | {cells} |" + "".join(f" {this / m:.3f} |" for m in medians))
     return 0
 
 
