@@ -34,7 +34,7 @@ HERE = Path(__file__).resolve().parents[1]
 
 _SAMPLE = """
 import json, sys, time
-from coop_pin.cli import single_threaded_blas
+from coop_pin.app.cli import single_threaded_blas
 single_threaded_blas()
 from coop_pin.experiment import ExperimentConfig, scene_experiment
 from coop_pin.scene import build_scene, load_scene_spec

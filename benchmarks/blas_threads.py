@@ -2,7 +2,7 @@
 
 `python benchmarks/blas_threads.py [--rounds N]` runs, per scene, fresh processes that import
 numpy first (as a notebook does, so OPENBLAS_NUM_THREADS set later is too late), then build a
-6 s experiment, plan and run it, timing each: with coop-pin's limit (`coop_pin.blas`), with
+6 s experiment, plan and run it, timing each: with coop-pin's limit (`coop_pin.app.blas`), with
 OPENBLAS_NUM_THREADS=1 set before (what `coop-pin` does), and with OPENBLAS_NUM_THREADS=2, a
 number the user chose, which coop-pin leaves as it is (what every library session had before
 the limit, on 2 cores). Interleaved over the rounds (default 5); medians. `--busy` keeps every

@@ -2,7 +2,7 @@
 
 `python benchmarks/figures.py [--rounds N]` runs the paper pair and the Panda pair for 6 s
 (without figures), then draws each run's ten figures from its files with `write_figures`, in
-turn with the package's layout (`coop_pin.plots.layout.png`: fixed margins,
+turn with the package's layout (`coop_pin.app.plots.layout.png`: fixed margins,
 laid out tight only where the check fails) and with every figure laid out tight before it is
 drawn (what `png` did before 2026-12-22). The rounds are interleaved after a warm-up; medians.
 """
@@ -18,15 +18,15 @@ import tempfile
 import time
 from pathlib import Path
 
-from coop_pin.cli import single_threaded_blas
+from coop_pin.app.cli import single_threaded_blas
 
 single_threaded_blas()
 
-import coop_pin.plots.layout as layout  # noqa: E402
+import coop_pin.app.plots.layout as layout  # noqa: E402
+from coop_pin.app.plots import write_figures  # noqa: E402
+from coop_pin.app.run import run_experiment  # noqa: E402
+from coop_pin.app.runs import read_run  # noqa: E402
 from coop_pin.experiment import ExperimentConfig, scene_experiment  # noqa: E402
-from coop_pin.log import read_run  # noqa: E402
-from coop_pin.plots import write_figures  # noqa: E402
-from coop_pin.run import run_experiment  # noqa: E402
 from coop_pin.scene import build_scene, load_scene_spec  # noqa: E402
 
 SCENES = ("paper", "panda_pair")
@@ -45,7 +45,7 @@ def tight_png(fig) -> bytes:
 def tight_layout_only():
     original = layout.png
     layout.png = tight_png
-    import coop_pin.plots.write as write
+    import coop_pin.app.plots.write as write
 
     write.png = tight_png
     try:

@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from coop_pin.app.runs.files import atomic_write
 from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.geometry import consistent_state, object_configuration
-from coop_pin.log.files import atomic_write
 from coop_pin.plant.mujoco import MujocoNotInstalled, import_mujoco
 from coop_pin.plant.plant import Plant, PlantConfig
 from coop_pin.plant.statics import gravity_compensation
@@ -271,8 +271,8 @@ def scaling_rows(seconds: float, inner: int) -> list[dict]:
 
 def html_rows(tmp: Path) -> list[dict]:
     """Export of the paper run's playback: size and time."""
-    from coop_pin.run import run_experiment
-    from coop_pin.viewer.playback import export_html
+    from coop_pin.app.run import run_experiment
+    from coop_pin.app.viewer.playback import export_html
 
     folder = tmp / "paper"
     run_experiment(paper_experiment(ExperimentConfig(duration=8.0)), folder, plots=False)

@@ -27,10 +27,10 @@ DURATION = 6.0
 _PROBE = """
 import json, sys, time
 start = time.perf_counter()
-from coop_pin.cli import single_threaded_blas
+from coop_pin.app.cli import single_threaded_blas
 single_threaded_blas()  # as the command does, before numpy is imported
 from coop_pin.experiment import ExperimentConfig, scene_experiment
-from coop_pin.run import run_experiment
+from coop_pin.app.run import run_experiment
 from coop_pin.scene import build_scene, load_scene_spec
 imported = time.perf_counter()
 experiment = scene_experiment(

@@ -92,7 +92,7 @@ _LAZY: dict[str, tuple[str, str]] = {
     "RobotModel": (".robots", "RobotModel"),
     "RobotSpec": (".scene", "RobotSpec"),
     "RunResult": (".simulate", "RunResult"),
-    "RunSummary": (".run", "RunSummary"),
+    "RunSummary": (".app.run", "RunSummary"),
     "Scene": (".scene", "Scene"),
     "SceneSpec": (".scene", "SceneSpec"),
     "SensorConfig": (".plant.sensors", "SensorConfig"),
@@ -109,14 +109,16 @@ _LAZY: dict[str, tuple[str, str]] = {
     "load_scene_toml": (".scene", "load_scene_toml"),
     "make_controllers": (".control.factory", "make_controllers"),
     "make_pd_controllers": (".control.factory", "make_pd_controllers"),
-    "read_run": (".log", "read_run"),
-    "run_experiment": (".run", "run_experiment"),
+    "read_run": (".app.runs", "read_run"),
+    "run_experiment": (".app.run", "run_experiment"),
     "scene_experiment": (".experiment", "scene_experiment"),
     "simulate_continuous": (".simulate", "simulate_continuous"),
     "simulate_sampled": (".simulate", "simulate_sampled"),
 }
 
 if TYPE_CHECKING:  # the same names, for type checkers
+    from .app.run import RunSummary, run_experiment
+    from .app.runs import read_run
     from .control.baselines import JointPDController
     from .control.belief import Belief
     from .control.decentralized import DecentralizedController
@@ -135,13 +137,11 @@ if TYPE_CHECKING:  # the same names, for type checkers
     )
     from .interfaces import Controller, GroundTruth, RobotDesired, RobotMeasurement
     from .interfaces import Plant as PlantProtocol
-    from .log import read_run
     from .plant.mujoco import MujocoConfig, MujocoPlant
     from .plant.plant import Plant, PlantConfig
     from .plant.sensors import SensorConfig
     from .postures import PostureChoice, find_posture
     from .robots import RobotModel, example_robot_names, load_robot
-    from .run import RunSummary, run_experiment
     from .scene import (
         GraspSpec,
         MotionSpec,

@@ -1,5 +1,5 @@
 """Run the coop-pin command line: `python -m coop_pin`."""
 
-from .cli import main
+from .app.cli import main
 
 raise SystemExit(main())

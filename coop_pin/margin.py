@@ -35,7 +35,6 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .blas import one_blas_thread
 from .control.decentralized import DecentralizedController
 from .control.sampled import SampledLaw, SampleTerms
 from .desired.motion import initial_state
@@ -440,7 +439,6 @@ def _modes(A: np.ndarray, layout: list[tuple[str, str]], t: float) -> list[Mode]
     ]  # fmt: skip
 
 
-@one_blas_thread()
 def sampled_margin(
     scene: Scene,
     controllers: Sequence[DecentralizedController],

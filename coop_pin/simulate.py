@@ -12,7 +12,7 @@ Both log the same arrays (see `coop_pin.log`); s, r and V are added from the log
 at every sample), or leaves its scene's physical range (`coop_pin.verdict.PhysicalRange`, checked
 on the logged block every `CHECK_EVERY` samples: torques commanded far beyond the limits, the
 object metres off) ends as "diverged", says what, where and when, and keeps its log; so do
-Ctrl-C (and, during `run_experiment`, SIGTERM and SIGHUP: `coop_pin.interrupts`) and an error
+Ctrl-C (and, during `run_experiment`, SIGTERM and SIGHUP: `coop_pin.app.interrupts`) and an error
 of the package raised on the way (a desired path that leaves a workspace: status "failed").
 """
 
@@ -33,7 +33,6 @@ from .desired.table import DesiredTable
 from .desired.table import object_reference as object_reference_at
 from .exceptions import CoopPinError, InvalidValue
 from .interfaces import Controller, GroundTruth, Plant, RobotDesired, RobotMeasurement
-from .interrupts import LoopGuard, enter_loop, leave_loop, stop_message
 from .log import LogBuffer
 from .plant.dynamics import ClosedChainDynamics
 from .plant.integrators import LieGroupRK4
@@ -306,29 +305,37 @@ Sample = tuple[
 
 
 def _drive(
-    recorder: _Recorder, loop: Callable[[LoopGuard], tuple[str, str]], clock: Callable[[], float]
+    recorder: _Recorder,
+    loop: Callable[[Callable[[], int | None]], tuple[str, str]],
+    clock: Callable[[], float],
+    stop: Callable[[], int | None] | None,
 ) -> tuple[str, str]:
     """Run `loop` (`_loop`, or `_FusedLoop.run`) until the end or a stop; its status, message.
 
-    A divergence stops it; so do Ctrl-C and, during `coop_pin.run.run_experiment`, SIGTERM and
-    SIGHUP, at the next sample (`coop_pin.interrupts`). A stop before the first sample is
-    recorded raises (a log needs at least one sample).
+    A divergence stops it; so does `stop` (a signal's number) after a sample, and a Ctrl-C
+    (`KeyboardInterrupt`, or the application's `SignalInterrupt`) at once. A stop before the
+    first sample is recorded raises (a log needs at least one sample).
     """
-    guard = enter_loop()
     try:
-        status = loop(guard)
-        leave_loop(guard, stopped=status[0] == "interrupted")
+        return loop(stop or _never)
     except KeyboardInterrupt as e:
-        leave_loop(guard, stopped=True)
         if recorder.count == 0:  # nothing computed, nothing to keep
             raise
         return "interrupted", stop_message(getattr(e, "signum", signal.SIGINT), clock())
     except CoopPinError as e:  # e.g. the desired path leaves a workspace: keep the log so far
-        leave_loop(guard, stopped=False)
         if recorder.count == 0:
             raise
         return "failed", str(e)
-    return status
+
+
+def _never() -> int | None:
+    return None
+
+
+def stop_message(signum: int, t: float) -> str:
+    """The status message of a run a signal stopped at time `t` [s]."""
+    who = "the user" if signum == signal.SIGINT else signal.Signals(signum).name
+    return f"interrupted by {who} at t = {t:.4f} s"
 
 
 def _loop(
@@ -339,15 +346,15 @@ def _loop(
     advance: Callable[[list[np.ndarray]], None],
     progress: Callable[[float], None] | None,
     clock: Callable[[], float],
-    guard: LoopGuard,
+    stop: Callable[[], int | None],
     watch: _RangeWatch | None,
 ) -> tuple[str, str]:
-    """The samples of `_drive`; `guard.stop` (a signal's number) ends it after a sample."""
+    """The samples of `_drive`; `stop()` (a signal's number) ends it after a sample."""
     for k in range(samples):
         t, readings, truth, desireds, taus, values, applied = sample()
         squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
         problem = _check(t, names, taus, squares, truth)
-        ended = _after_sample(k, samples, problem, guard, clock, watch)
+        ended = _after_sample(k, samples, problem, stop(), clock, watch)
         if ended:
             return ended
         advance(taus)
@@ -360,7 +367,7 @@ def _after_sample(
     k: int,
     samples: int,
     problem: str | None,
-    guard: LoopGuard,
+    asked: int | None,
     clock: Callable[[], float],
     watch: _RangeWatch | None,
 ) -> tuple[str, str] | None:
@@ -370,13 +377,13 @@ def _after_sample(
     the last sample, or a stop's, too: a run that left the range before a signal diverged).
     """
     if not problem and watch is not None:
-        problem = watch.after(k, k == samples - 1 or guard.stop is not None)
+        problem = watch.after(k, k == samples - 1 or asked is not None)
     if problem:
         return "diverged", problem
     if k == samples - 1:
         return "completed", ""
-    if guard.stop is not None:
-        return "interrupted", stop_message(guard.stop, clock())
+    if asked is not None:
+        return "interrupted", stop_message(asked, clock())
     return None
 
 
@@ -391,6 +398,7 @@ def simulate_sampled(
     plan: DesiredTable | None = None,
     fused: bool | None = None,
     physical: PhysicalRange | None = None,
+    stop: Callable[[], int | None] | None = None,
 ) -> RunResult:
     """Sampled-data closed loop with zero-order hold, on any plant (see `coop_pin.interfaces`).
 
@@ -410,6 +418,9 @@ def simulate_sampled(
             so the same log bit for bit. None (default) fuses where it can; False never.
         physical: The range beyond which the run has diverged; None (default): the plant's
             scene's (`PhysicalRange.of`), or none for a plant without a `scene`.
+        stop: Asked after every sample: a signal's number ends the run there, "interrupted"
+            (the command line's handler of SIGTERM and SIGHUP answers it); None: never. A
+            Ctrl-C (`KeyboardInterrupt`) ends the run "interrupted" too, at once.
     """
     for key, value in (("duration", duration), ("control_period", control_period)):
         if not (math.isfinite(value) and value > 0):
@@ -442,8 +453,9 @@ def simulate_sampled(
             )
             status, message = _drive(
                 recorder,
-                lambda guard: fused_loop.run(recorder, names, progress, guard, watch),
+                lambda stop: fused_loop.run(recorder, names, progress, stop, watch),
                 clock,
+                stop,
             )
             arrays = recorder.finish(
                 desired.scene.planar, plan.object_reference, times[: recorder.count]
@@ -486,10 +498,10 @@ def simulate_sampled(
     def advance(taus: list[np.ndarray]) -> None:
         plant.advance(substeps)
 
-    def samples_loop(guard: LoopGuard) -> tuple[str, str]:
-        return _loop(recorder, names, samples, sample, advance, progress, clock, guard, watch)
+    def samples_loop(stop: Callable[[], int | None]) -> tuple[str, str]:
+        return _loop(recorder, names, samples, sample, advance, progress, clock, stop, watch)
 
-    status, message = _drive(recorder, samples_loop, clock)
+    status, message = _drive(recorder, samples_loop, clock, stop)
     reference = plan.object_reference if plan is not None else None
     arrays = recorder.finish(desired.scene.planar, reference, times[: recorder.count])
     return RunResult(arrays, status, message)
@@ -547,7 +559,7 @@ class _FusedLoop:
         recorder: _Recorder,
         names: Sequence[str],
         progress: Callable[[float], None] | None,
-        guard: LoopGuard,
+        stop: Callable[[], int | None],
         watch: _RangeWatch | None,
     ) -> tuple[str, str]:
         """The samples (as `_loop` runs them); the plant and controllers end as the generic."""
@@ -607,7 +619,7 @@ class _FusedLoop:
                         residual_position, residual_velocity,
                     )  # fmt: skip
                     problem = _check(t, names, taus, squares, truth)
-                ended = _after_sample(k, samples, problem, guard, clock, watch)
+                ended = _after_sample(k, samples, problem, stop(), clock, watch)
                 if ended:
                     return ended
                 for _ in range(self.substeps):  # Plant.advance
@@ -731,11 +743,12 @@ def simulate_continuous(
     log_period: float = 1e-3,
     progress: Callable[[float], None] | None = None,
     physical: PhysicalRange | None = None,
+    stop: Callable[[], int | None] | None = None,
 ) -> RunResult:
     """Continuous-time closed loop (RK4 at the plant step; logged every `log_period`).
 
     coop-pin's Pinocchio plant and the paper's controllers only: the torque is solved with the
-    accelerations (it is affine in the force the sensors read). `physical`: as
+    accelerations (it is affine in the force the sensors read). `physical` and `stop`: as
     `simulate_sampled`'s.
     """
     loop = _ContinuousLoop(plant, controllers, desired)
@@ -778,10 +791,10 @@ def simulate_continuous(
     def clock() -> float:
         return plant.t
 
-    def samples_loop(guard: LoopGuard) -> tuple[str, str]:
-        return _loop(recorder, names, samples, sample, advance, progress, clock, guard, watch)
+    def samples_loop(stop: Callable[[], int | None]) -> tuple[str, str]:
+        return _loop(recorder, names, samples, sample, advance, progress, clock, stop, watch)
 
-    status, message = _drive(recorder, samples_loop, clock)
+    status, message = _drive(recorder, samples_loop, clock, stop)
     for i, c in enumerate(controllers):
         c.state = loop.unpack_state(i, state["y"])
     arrays = recorder.finish(desired.scene.planar, None, np.array(logged_times))

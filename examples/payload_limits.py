@@ -14,7 +14,7 @@ import tempfile
 from pathlib import Path
 
 import coop_pin as cp
-from coop_pin.checks import check_scene
+from coop_pin.app.checks import check_scene
 from coop_pin.exceptions import LimitExceeded
 from coop_pin.metrics import compute_metrics
 from coop_pin.plant.plant import PlantConfig

@@ -203,7 +203,7 @@ def _bar_at(tmp_path, position):
     ids=["singular start", "out of reach", "NaN time", "one point twice"],
 )
 def test_check_refusals_exit_2_with_one_line(tmp_path, capsys, make, message):
-    from coop_pin.cli import main
+    from coop_pin.app.cli import main
 
     path = make(tmp_path)
     assert main(["check", path]) == 2
@@ -213,7 +213,7 @@ def test_check_refusals_exit_2_with_one_line(tmp_path, capsys, make, message):
 
 
 def test_check_prints_the_found_posture_to_freeze(capsys):
-    from coop_pin.cli import main
+    from coop_pin.app.cli import main
 
     assert main(["check", str(SCENES / "xarm7_pair.toml")]) == 0
     out = capsys.readouterr().out

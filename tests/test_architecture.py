@@ -1,4 +1,5 @@
-"""The package's layers hold (import-linter's contract in pyproject.toml), and no import circle."""
+"""The package's layers hold (import-linter's contracts in pyproject.toml), and no import circle:
+the core never imports the application (`coop_pin.app`) nor matplotlib, meshcat or dask."""
 
 import shutil
 import subprocess
@@ -31,7 +32,7 @@ def copy_of_the_package(tmp_path_factory):
 def test_the_layers_hold(copy_of_the_package):
     done = lint_imports(copy_of_the_package)
     assert done.returncode == 0, done.stdout + done.stderr
-    assert "1 kept, 0 broken" in done.stdout
+    assert "3 kept, 0 broken" in done.stdout
 
 
 def test_an_upward_import_breaks_the_contract(copy_of_the_package, tmp_path):
@@ -47,6 +48,25 @@ def test_an_upward_import_breaks_the_contract(copy_of_the_package, tmp_path):
         "BROKEN" in done.stdout
         and "coop_pin.control._upward -> coop_pin.plant.plant" in done.stdout
     )
+
+
+@pytest.mark.parametrize(
+    ("where", "line", "broken"),
+    [
+        ("control", "from ..app import run", "coop_pin.control._upward -> coop_pin.app.run"),
+        ("plant", "import matplotlib.pyplot", "coop_pin.plant._upward -> matplotlib"),
+        ("app/plots", "from .. import cli", "coop_pin.app.plots._upward -> coop_pin.app.cli"),
+    ],
+)
+def test_the_core_importing_the_application_breaks_the_contract(
+    copy_of_the_package, tmp_path, where, line, broken
+):
+    project = tmp_path / "bad"
+    shutil.copytree(copy_of_the_package, project)
+    (project / "coop_pin" / where / "_upward.py").write_text(f'"""Deliberately wrong."""\n\n{line}\n')
+    done = lint_imports(project)
+    assert done.returncode != 0
+    assert "BROKEN" in done.stdout and broken in done.stdout, done.stdout
 
 
 def _cycles(graph: grimp.ImportGraph, modules: set[str]) -> list[list[str]]:
@@ -109,7 +129,7 @@ HEAVY = {"yourdfpy", "trimesh", "matplotlib", "dask", "distributed", "meshcat", 
 
 def test_the_command_line_starts_without_the_models():
     """`coop-pin --help` imports argparse and the package's light modules only."""
-    loaded = _modules_after("from coop_pin.cli import main\nmain(['--help'])")
+    loaded = _modules_after("from coop_pin.app.cli import main\nmain(['--help'])")
     models = HEAVY | {"numpy", "pinocchio", "scipy"}
     assert not loaded & models, loaded & models
 
@@ -128,7 +148,7 @@ def test_a_run_imports_no_yourdfpy_trimesh_or_scipy(tmp_path, scene):
     picks base parameters with its own pivoted QR and plans with numpy (scipy: 0.13 s)."""
     out = tmp_path / "run"
     loaded = _modules_after(
-        "from coop_pin.cli import main\n"
+        "from coop_pin.app.cli import main\n"
         f"assert main(['run', {scene!r}, '--duration', '0.1', '--no-plots', '--out', {str(out)!r}])"
         " == 0"
     )

@@ -13,9 +13,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from coop_pin import CoopPinError
-from coop_pin.cli import main
+from coop_pin.app.cli import main
+from coop_pin.app.run import run_experiment
 from coop_pin.experiment import ExperimentConfig, paper_experiment
-from coop_pin.run import run_experiment
 from coop_pin.scene import build_scene, paper_scene, parse_scene_toml
 from coop_pin.scene.spec import MotionSpec
 from coop_pin.simulate import simulate_sampled

@@ -22,7 +22,9 @@ from coop_pin import (
     UrdfParseError,
     load_robot,
 )
-from coop_pin.cli import MAX_DURATION, main
+from coop_pin.app.cli import MAX_DURATION, main
+from coop_pin.app.sweep import run_sweep
+from coop_pin.app.viewer.server import start_server
 from coop_pin.control.gains import GainError, Gains
 from coop_pin.desired.motion import NAMED_TRAJECTORIES
 from coop_pin.exceptions import (
@@ -37,8 +39,6 @@ from coop_pin.plant.sensors import SensorConfig
 from coop_pin.resources import shipped_urdf
 from coop_pin.scene import build_scene, load_scene_toml, paper_scene
 from coop_pin.scene.spec import MOTION_KINDS, MotionSpec
-from coop_pin.sweep import run_sweep
-from coop_pin.viewer.server import start_server
 
 PLANAR_3R = shipped_urdf("planar_3r").read_text()
 BAR = shipped_urdf("bar").read_text()
@@ -957,7 +957,7 @@ def test_a_scheduler_that_is_not_there_leaves_no_thread_behind():
     """Refused before Dask starts its event loop, whose thread a failed Client leaves running."""
     import threading
 
-    from coop_pin.sweep import connect
+    from coop_pin.app.sweep import connect
 
     before = threading.active_count()
     with pytest.raises(SchedulerUnreachable, match="Connection refused"):
@@ -1008,7 +1008,7 @@ def test_the_library_refuses_the_host_before_starting_a_server():
 
 
 def test_a_host_of_this_machine_by_name_is_its_address():
-    from coop_pin.viewer.server import check_host
+    from coop_pin.app.viewer.server import check_host
 
     assert check_host("localhost") == socket.gethostbyname("localhost")
 

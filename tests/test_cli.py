@@ -6,8 +6,8 @@ import re
 import numpy as np
 from terminal import ctrl_c_as_in_a_terminal
 
-from coop_pin.cli import main
-from coop_pin.compare import compare_baselines, markdown_table
+from coop_pin.app.cli import main
+from coop_pin.app.compare import compare_baselines, markdown_table
 from coop_pin.experiment import ExperimentConfig
 
 REQUIRED = [
@@ -216,10 +216,10 @@ def _blas_settings_after_main(environment: dict[str, str]) -> dict[str, str]:
     import subprocess
     import sys
 
-    from coop_pin.blas import BLAS_THREAD_VARIABLES
+    from coop_pin.app.blas import BLAS_THREAD_VARIABLES
 
     probe = (
-        "import json, os\nfrom coop_pin.cli import main\nmain(['--help'])\n"
+        "import json, os\nfrom coop_pin.app.cli import main\nmain(['--help'])\n"
         f"print(json.dumps({{v: os.environ.get(v) for v in {BLAS_THREAD_VARIABLES!r}}}))"
     )
     env = {k: v for k, v in os.environ.items() if k not in BLAS_THREAD_VARIABLES} | environment

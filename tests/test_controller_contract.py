@@ -208,7 +208,7 @@ def test_a_plant_without_ground_truth_runs_and_logs_the_readings(paper, paper_st
 
 
 def test_the_factory_on_the_plant_is_coop_pin_run_paper_bit_for_bit(tmp_path):
-    from coop_pin.cli import main
+    from coop_pin.app.cli import main
 
     closed_loop = load_example("closed_loop").closed_loop
 

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from coop_pin.cli import main
+from coop_pin.app.cli import main
 from coop_pin.experiment import ExperimentConfig, scene_experiment
 from coop_pin.experiment.design import RESERVE, design_basis, experiment_margin
 from coop_pin.metrics import object_errors

@@ -9,8 +9,8 @@ import pinocchio as pin
 import pytest
 from conftest import load_example
 
-from coop_pin.checks import check_scene
-from coop_pin.cli import main
+from coop_pin.app.checks import check_scene
+from coop_pin.app.cli import main
 from coop_pin.exceptions import LimitExceeded, MimicJoint, NonPhysicalInertia
 from coop_pin.experiment import ExperimentConfig, scene_experiment
 from coop_pin.geometry import consistent_state, object_configuration
@@ -285,7 +285,7 @@ def test_the_continuous_loop_holds_a_saturated_joint_at_its_limit(tmp_path):
 
 def test_a_run_that_diverges_while_saturated_says_so(tmp_path):
     """40 x the box: the saturated law winds up and blows up (t = 0.82 s); the message says why."""
-    from coop_pin.run import run_experiment
+    from coop_pin.app.run import run_experiment
 
     config = ExperimentConfig(duration=1.2)
     experiment = scene_experiment(build_scene(heavy_spec(tmp_path, 40.0)), config)
@@ -302,7 +302,7 @@ def test_a_run_that_diverges_while_saturated_says_so(tmp_path):
 
 
 def test_a_sweep_sets_the_torque_limits(tmp_path):
-    from coop_pin.sweep import check_point, parse_value, run_point
+    from coop_pin.app.sweep import check_point, parse_value, run_point
 
     assert parse_value("torque_limits", "false") is False
     assert check_point({"torque_limits": False}, ExperimentConfig()).plant.torque_limits is False

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from coop_pin.cli import main
+from coop_pin.app.cli import main
 from coop_pin.desired.motion import desired_signals, initial_state
 from coop_pin.exceptions import UnstableGains
 from coop_pin.experiment import ExperimentConfig, scene_experiment

@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from coop_pin import CoopPinError, MotionFileError, SceneFileError
-from coop_pin.checks import check_scene
+from coop_pin.app.checks import check_scene
 from coop_pin.desired.motion import motion_duration, motion_trajectory
 from coop_pin.desired.rotation_spline import RotationSpline, jexp3_rate
 from coop_pin.desired.spline import QuinticSpline

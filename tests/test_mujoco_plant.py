@@ -387,8 +387,8 @@ def test_panda_pair_converges_on_mujoco(panda_pair):
 
 
 def test_coop_pin_run_on_mujoco_writes_the_same_files_and_plays(tmp_path, capsys):
-    from coop_pin.cli import main
-    from coop_pin.log import read_run
+    from coop_pin.app.cli import main
+    from coop_pin.app.runs import read_run
 
     out = tmp_path / "run"
     assert main(["run", "paper", "--plant", "mujoco", "--duration", "0.5", "--out", str(out),

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from terminal import ctrl_c_as_in_a_terminal
 from test_cli import ARM_URDF, SCENE_TOML
 
-from coop_pin.cli import main
+from coop_pin.app.cli import main
 from coop_pin.exceptions import OutputWriteError
 
 
@@ -63,7 +63,7 @@ def test_plot_and_play_work_from_another_directory(tmp_path, monkeypatch, capsys
 def test_json_files_are_strict(tmp_path, value):
     import numpy as np
 
-    from coop_pin.log import write_json
+    from coop_pin.app.runs import write_json
 
     path = tmp_path / "x.json"
     write_json(path, {"a": value, "b": [1.0, np.float64(value)], "c": np.array([value, 2.0])})
@@ -88,7 +88,7 @@ def short_run(tmp_path_factory):
 def test_every_file_of_a_run_carries_its_id_and_the_manifest_checks_them(short_run):
     import hashlib
 
-    from coop_pin.log import read_run
+    from coop_pin.app.runs import read_run
 
     manifest = strict_load(short_run / "manifest.json")
     run_id = manifest["run_id"]
@@ -116,7 +116,7 @@ def test_a_new_run_replaces_the_folder_whole_and_leaves_nothing_beside_it(tmp_pa
 
 
 def test_without_the_exchange_the_previous_folder_is_renamed_aside(tmp_path, monkeypatch):
-    from coop_pin.log import folder as run_folder
+    from coop_pin.app.runs import folder as run_folder
 
     monkeypatch.setattr(run_folder, "_exchange", lambda a, b: False)
     out = tmp_path / "run"
@@ -148,7 +148,7 @@ def test_a_folder_without_a_manifest_is_refused(short_run, tmp_path, capsys):
 
 
 def test_a_reader_whose_folder_is_replaced_under_it_reads_the_new_run_whole(short_run, tmp_path):
-    from coop_pin.log import RunFolder
+    from coop_pin.app.runs import RunFolder
 
     out = tmp_path / "run"
     shutil.copytree(short_run, out)
@@ -159,8 +159,8 @@ def test_a_reader_whose_folder_is_replaced_under_it_reads_the_new_run_whole(shor
 
 
 def test_plot_writes_into_the_folder_it_read_even_if_it_is_replaced(short_run, tmp_path):
-    from coop_pin.log import RunFolder
-    from coop_pin.plots import write_figures
+    from coop_pin.app.plots import write_figures
+    from coop_pin.app.runs import RunFolder
 
     out = tmp_path / "run"
     shutil.copytree(short_run, out)
@@ -181,12 +181,12 @@ def test_plot_writes_into_the_folder_it_read_even_if_it_is_replaced(short_run, t
 @pytest.fixture()
 def no_run(monkeypatch):
     """Fail the test if the command builds the experiment (a bad path must cost no computation)."""
-    import coop_pin.cli
+    import coop_pin.app.cli
 
     def refuse(args):
         raise AssertionError("the experiment was built despite a bad output path")
 
-    monkeypatch.setattr(coop_pin.cli, "_experiment_for", refuse)
+    monkeypatch.setattr(coop_pin.app.cli, "_experiment_for", refuse)
 
 
 def one_line_error(capsys) -> str:
@@ -341,7 +341,7 @@ def test_a_full_disk_after_the_run_saves_it_in_the_temp_directory(
 ):
     import tempfile
 
-    from coop_pin.log import read_run
+    from coop_pin.app.runs import read_run
 
     full = tmpfs("size=64k")  # the 0.3 s log is about 230 kB
     spare = tmp_path / "spare"
@@ -426,8 +426,8 @@ def send_once(name, at, count=1):
 def test_a_signal_stops_run_experiment_at_the_next_sample(name, tmp_path, sentinels):
     import signal
 
-    from coop_pin.log import read_run
-    from coop_pin.run import run_experiment
+    from coop_pin.app.run import run_experiment
+    from coop_pin.app.runs import read_run
 
     before = signal.getsignal(signal.SIGINT)
     summary = run_experiment(
@@ -444,7 +444,7 @@ def test_a_signal_stops_run_experiment_at_the_next_sample(name, tmp_path, sentin
 
 @pytest.mark.parametrize("name", STOP_SIGNALS)
 def test_a_second_signal_stops_the_loop_at_once_and_keeps_the_log(name, tmp_path, sentinels):
-    from coop_pin.run import run_experiment
+    from coop_pin.app.run import run_experiment
 
     summary = run_experiment(
         paper(0.5), tmp_path / "run", plots=False, progress=send_once(name, 0.1, 2)
@@ -457,7 +457,7 @@ def signal_while_writing(monkeypatch, name, check=None):
     import os
     import signal
 
-    from coop_pin.log import RunWriter
+    from coop_pin.app.runs import RunWriter
 
     real = RunWriter.add_json
     sent = []
@@ -473,9 +473,9 @@ def signal_while_writing(monkeypatch, name, check=None):
 
 
 def test_ctrl_c_while_the_folder_is_written_waits_for_it(tmp_path, monkeypatch, sentinels):
+    from coop_pin.app.run import run_experiment
+    from coop_pin.app.runs import read_run
     from coop_pin.exceptions import SignalInterrupt
-    from coop_pin.log import read_run
-    from coop_pin.run import run_experiment
 
     sent = signal_while_writing(monkeypatch, "SIGINT")
     with pytest.raises(SignalInterrupt) as stopped:
@@ -492,8 +492,8 @@ def test_sigterm_while_the_folder_is_written_reaches_the_previous_handler_after_
 ):
     import signal
 
-    from coop_pin.log import read_run
-    from coop_pin.run import run_experiment
+    from coop_pin.app.run import run_experiment
+    from coop_pin.app.runs import read_run
 
     out = tmp_path / "run"
     complete_when_handled = []
@@ -519,8 +519,8 @@ def signal_while_drawing(monkeypatch, name, out):
     import os
     import signal
 
-    import coop_pin.plots.write as write
-    from coop_pin.log import read_run
+    import coop_pin.app.plots.write as write
+    from coop_pin.app.runs import read_run
 
     real, complete = write.run_jobs, []
 
@@ -550,9 +550,9 @@ def test_a_signal_while_the_figures_are_drawn_waits_for_them(
     then acts (Ctrl-C: `SignalInterrupt` with the run's summary; SIGTERM, SIGHUP: their handler)."""
     import signal
 
+    from coop_pin.app.run import run_experiment
+    from coop_pin.app.runs import read_run
     from coop_pin.exceptions import SignalInterrupt
-    from coop_pin.log import read_run
-    from coop_pin.run import run_experiment
 
     out = tmp_path / "run"
     complete = signal_while_drawing(monkeypatch, name, out)
@@ -578,12 +578,12 @@ def test_a_run_stopped_by_sigterm_keeps_its_folder_and_figures(tmp_path):
 
     import numpy as np
 
-    from coop_pin.log import read_run
+    from coop_pin.app.runs import read_run
 
     code = (
         "import os, signal\n"
         "from coop_pin.experiment import ExperimentConfig, paper_experiment\n"
-        "from coop_pin.run import run_experiment\n"
+        "from coop_pin.app.run import run_experiment\n"
         "def stop(t):\n"
         "    if t > 0.3 and not getattr(stop, 'sent', False):\n"
         "        stop.sent = True; os.kill(os.getpid(), signal.SIGTERM)\n"
@@ -603,8 +603,8 @@ def test_a_signal_before_the_loop_writes_nothing(tmp_path, monkeypatch, sentinel
     import os
     import signal
 
+    from coop_pin.app.run import run_experiment
     from coop_pin.exceptions import SignalInterrupt
-    from coop_pin.run import run_experiment
 
     experiment = paper(0.2)
     monkeypatch.setattr(experiment, "plan", lambda: os.kill(os.getpid(), signal.SIGTERM))
@@ -618,7 +618,7 @@ def test_an_ignored_sighup_stays_ignored(tmp_path, sentinels):
     """`nohup coop-pin run ...`: the hangup of the terminal must not stop the run."""
     import signal
 
-    from coop_pin.run import run_experiment
+    from coop_pin.app.run import run_experiment
 
     previous = signal.signal(signal.SIGHUP, signal.SIG_IGN)
     try:
@@ -652,7 +652,7 @@ class Process:
 
     def read(self):
         """Read the target as any reader would: it must always be one complete run."""
-        from coop_pin.log import RunFolder
+        from coop_pin.app.runs import RunFolder
 
         with RunFolder(self.out) as folder:
             self.seen.add(folder.read().run_id)
@@ -687,7 +687,7 @@ def test_the_timeline_of_a_run_and_signals_at_random_instants_of_it(tmp_path):
 
     import numpy as np
 
-    from coop_pin.log import read_run
+    from coop_pin.app.runs import read_run
 
     out = tmp_path / "run"
     first = Process(out)
@@ -886,8 +886,8 @@ def test_a_damaged_run_folder_never_gives_plot_a_traceback(short_run, damage):
 )
 @given(damage=damages())
 def test_a_damaged_run_folder_gives_the_viewer_one_line(short_run, damage):
+    from coop_pin.app.viewer.playback import frames_of, scene_of_run
     from coop_pin.exceptions import RunFolderError
-    from coop_pin.viewer.playback import frames_of, scene_of_run
 
     folder = damaged_copy(short_run, damage)
     try:
@@ -922,8 +922,8 @@ def test_the_reader_names_what_is_wrong(short_run, tmp_path):
 
     import numpy as np
 
+    from coop_pin.app.runs import read_run
     from coop_pin.exceptions import RunFolderError
-    from coop_pin.log import read_run
 
     def variant(name, change):
         folder = tmp_path / f"v{len(list(tmp_path.iterdir()))}"

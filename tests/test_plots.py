@@ -8,20 +8,20 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin.compare import markdown_table, sensor_table
-from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
-from coop_pin.log import read_run
-from coop_pin.metrics import object_errors
-from coop_pin.plots import (
+from coop_pin.app.compare import markdown_table, sensor_table
+from coop_pin.app.plots import (
     figure_object_spatial,
     figure_setup,
     orientation_error_in_world,
     planar_pose,
     run_jobs,
 )
-from coop_pin.plots.setup import drawable_limit
-from coop_pin.plots.write import file_labels
-from coop_pin.run import run_experiment
+from coop_pin.app.plots.setup import drawable_limit
+from coop_pin.app.plots.write import file_labels
+from coop_pin.app.run import run_experiment
+from coop_pin.app.runs import read_run
+from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.metrics import object_errors
 
 PAPER_FIGURES = {
     "fig1_object.png", "fig2_force.png", "fig3_residual_s.png", "fig4_torque.png",
@@ -195,7 +195,7 @@ def test_the_comparison_tables_of_a_run_shorter_than_the_settle_time_say_so():
 def test_a_run_draws_the_same_files_as_plot_draws_from_its_log(paper_run, tmp_path):
     """The run's figures, drawn once its data files are written: the PNG bytes that
     `write_figures` (`coop-pin plot`) draws from the folder's log, and no temporary file."""
-    from coop_pin.plots import write_figures
+    from coop_pin.app.plots import write_figures
 
     folder, arrays, metadata = paper_run
     paths = write_figures(arrays, metadata, tmp_path)
@@ -213,7 +213,7 @@ def test_a_run_without_figures_never_imports_matplotlib(tmp_path):
 
     code = (
         "import sys; from coop_pin.experiment import ExperimentConfig, paper_experiment; "
-        "from coop_pin.run import run_experiment; "
+        "from coop_pin.app.run import run_experiment; "
         f"run_experiment(paper_experiment(ExperimentConfig(duration=0.05)), {str(tmp_path)!r}, "
         "plots=False); print('matplotlib' in sys.modules)"
     )
@@ -244,7 +244,7 @@ def test_a_figure_that_fails_is_left_out_and_named(paper_run, tmp_path, monkeypa
     """The others are written, then FiguresNotDrawn names it; an output error is raised."""
     import errno
 
-    import coop_pin.plots.write as write
+    import coop_pin.app.plots.write as write
     from coop_pin.exceptions import FiguresNotDrawn, OutputWriteError
 
     _, arrays, metadata = paper_run
@@ -266,7 +266,7 @@ def test_a_figure_that_fails_is_left_out_and_named(paper_run, tmp_path, monkeypa
 
 
 def test_a_run_whose_figure_fails_keeps_its_folder_and_says_which(tmp_path, monkeypatch):
-    import coop_pin.plots.write as write
+    import coop_pin.app.plots.write as write
 
     monkeypatch.setattr(write, "run_jobs", _failing_second_figure(OverflowError("too big")))
     folder = tmp_path / "run"
@@ -284,8 +284,8 @@ def test_a_full_disk_while_a_run_draws_keeps_the_run_and_names_the_figures_left(
     import errno
     import tempfile
 
-    import coop_pin.plots.write as write
-    from coop_pin.log import write_error
+    import coop_pin.app.plots.write as write
+    from coop_pin.app.runs import write_error
 
     spare = tmp_path / "spare"
     spare.mkdir()
@@ -316,7 +316,7 @@ def test_a_full_disk_while_a_run_draws_keeps_the_run_and_names_the_figures_left(
 
 def test_a_diverged_runs_lyapunov_function_is_drawn_capped(tmp_path):
     """V up to 1e274 (a diverged Panda pair) overflows matplotlib's log ticks: drawn at 1e200."""
-    from coop_pin.plots.series import LOG_TOP, figure_lyapunov, log_drawable
+    from coop_pin.app.plots.series import LOG_TOP, figure_lyapunov, log_drawable
 
     t = np.linspace(0.0, 1.0, 200)
     V = np.exp(np.linspace(0.0, 632.0, 200))  # 2.7 ... 1e274
@@ -336,7 +336,7 @@ def test_no_figure_of_a_run_is_written_with_a_label_cut_off(run, request):
     (The Panda's 0.2 s run has a log axis over less than a decade, whose minor tick labels,
     "1.9 x 10^0", are too wide for the margins: that figure is laid out tight.)
     """
-    from coop_pin.plots.layout import fits, png
+    from coop_pin.app.plots.layout import fits, png
 
     _, arrays, metadata = request.getfixturevalue(run)
     for name, job in run_jobs(arrays, figure_setup(metadata)).items():
@@ -348,7 +348,7 @@ def test_no_figure_of_a_run_is_written_with_a_label_cut_off(run, request):
 
 def _wide_labels(columns=1):
     """A grid whose y tick labels are eight characters wide ("-0.00125") and its y labels long."""
-    from coop_pin.plots.layout import fixed_margins
+    from coop_pin.app.plots.layout import fixed_margins
 
     fig, axes = plt.subplots(2, columns, figsize=(7, 4), squeeze=False, sharex=True)
     for ax in axes.flat:
@@ -361,7 +361,7 @@ def _wide_labels(columns=1):
 @pytest.mark.parametrize("columns", [1, 2])
 def test_labels_that_do_not_fit_the_margins_get_a_tight_layout(columns):
     """Cut off at the left (one column), or reaching the next plot (two): drawn again, tight."""
-    from coop_pin.plots.layout import DPI, _draw, fits, png
+    from coop_pin.app.plots.layout import DPI, _draw, fits, png
 
     fig = _wide_labels(columns)
     fig.set_dpi(DPI)
@@ -374,7 +374,7 @@ def test_labels_that_do_not_fit_the_margins_get_a_tight_layout(columns):
 
 
 def test_a_figure_that_fits_is_drawn_once_as_laid_out(paper_run, monkeypatch):
-    import coop_pin.plots.layout as layout
+    import coop_pin.app.plots.layout as layout
 
     _, arrays, metadata = paper_run
     fig = run_jobs(arrays, figure_setup(metadata))["fig1_object.png"]()

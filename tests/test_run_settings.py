@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from coop_pin import SceneFileError, build_scene, builtin_scene
-from coop_pin.cli import main
+from coop_pin.app.cli import main
+from coop_pin.app.sweep import check_point
 from coop_pin.exceptions import InvalidValue, SceneError, SweepError
 from coop_pin.experiment import ExperimentConfig, scene_experiment
 from coop_pin.experiment.effective import effective_spec
@@ -17,7 +18,6 @@ from coop_pin.plant.plant import Plant
 from coop_pin.scene import ControlSpec, PlantSpec
 from coop_pin.scene.spec import check_sampling
 from coop_pin.scene.toml import parse_scene_toml, scene_toml
-from coop_pin.sweep import check_point
 
 
 def _paper_with(tables: str) -> str:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from coop_pin import SceneFileError, build_scene, builtin_scene, load_scene_toml, read_run
-from coop_pin.cli import main
+from coop_pin.app.cli import main
 from coop_pin.control.gains import GainError
 from coop_pin.experiment import ExperimentConfig, scene_experiment
 from coop_pin.experiment.effective import effective_spec

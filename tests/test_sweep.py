@@ -10,10 +10,8 @@ import time
 import pytest
 from terminal import ctrl_c_as_in_a_terminal
 
-from coop_pin.cli import main
-from coop_pin.exceptions import SweepError
-from coop_pin.experiment import ExperimentConfig
-from coop_pin.sweep import (
+from coop_pin.app.cli import main
+from coop_pin.app.sweep import (
     ProgressPrinter,
     SweepProgress,
     grid,
@@ -23,6 +21,8 @@ from coop_pin.sweep import (
     summarize,
     write_csv,
 )
+from coop_pin.exceptions import SweepError
+from coop_pin.experiment import ExperimentConfig
 
 SHORT = ExperimentConfig(duration=0.6)
 # a plain progress line, as the sweep command writes it to a log

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import coop_pin as cp
-from coop_pin.cli import main
+from coop_pin.app.cli import main
 
 ONE_ROBOT = """name = "one"
 gravity = [0.0, -9.81, 0.0]

@@ -3,11 +3,11 @@
 import numpy as np
 import pinocchio as pin
 
-from coop_pin.checks import check_scene
+from coop_pin.app.checks import check_scene
+from coop_pin.app.urdf_second_parser import second_parser_findings
 from coop_pin.resources import shipped_urdf, shipped_urdfs
 from coop_pin.scene import paper_scene
 from coop_pin.urdf_checks import captured_c_stderr
-from coop_pin.urdf_second_parser import second_parser_findings
 
 PLANAR_3R = shipped_urdf("planar_3r").read_text()
 JOINT1_LIMIT = '<limit lower="-6.2832" upper="6.2832" effort="500" velocity="10"/>'

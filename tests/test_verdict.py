@@ -7,12 +7,12 @@ import pytest
 from loops import both_loops
 
 from coop_pin import SceneFileError, read_run
-from coop_pin.cli import main
+from coop_pin.app.cli import main
+from coop_pin.app.sweep import run_point
 from coop_pin.experiment import ExperimentConfig, paper_experiment
 from coop_pin.scene import TrackingSpec, build_scene, builtin_scene
 from coop_pin.scene.toml import parse_scene_toml, scene_toml
 from coop_pin.simulate import simulate_continuous
-from coop_pin.sweep import run_point
 from coop_pin.verdict import CHECK_EVERY, TORQUE_RANGE, PhysicalRange, exit_code
 
 UNSTABLE = ["--set", "gains.ell=3"]  # the case: the bar 1.6 m off, torques of 1e11 N m

@@ -13,10 +13,10 @@ import pytest
 from browser import DevToolsPage, run
 from matplotlib.image import imread
 
-from coop_pin.cli import main
+from coop_pin.app.cli import main
+from coop_pin.app.viewer.playback import decimate, export_html
+from coop_pin.app.viewer.server import start_server, wait_for_urls
 from coop_pin.exceptions import ViewerError
-from coop_pin.viewer.playback import decimate, export_html
-from coop_pin.viewer.server import start_server, wait_for_urls
 
 
 def listening_addresses(pid: int) -> list[str]:
@@ -246,7 +246,7 @@ def test_the_server_ends_when_its_parent_dies_while_it_starts():
     parent = subprocess.Popen(
         [sys.executable, "-c",
          "import time\n"
-         "import coop_pin.viewer.server as server\n"
+         "import coop_pin.app.viewer.server as server\n"
          "def wait(process, timeout, errors=None):\n"
          "    print(process.pid, flush=True)\n"
          "    time.sleep(120)\n"
@@ -383,9 +383,9 @@ def test_the_desired_ghosts_are_visible_and_toggled(paper_html, tmp_path):
 
 
 def test_two_robots_of_one_urdf_store_its_meshes_once():
+    from coop_pin.app.viewer.meshes import pack_visuals
     from coop_pin.scene import build_scene
     from coop_pin.scene.builtin import panda_pair_scene
-    from coop_pin.viewer.meshes import pack_visuals
 
     scene = build_scene(panda_pair_scene())
     meshes, instances = pack_visuals(scene.visual_model, ["left", "right"])
@@ -408,7 +408,7 @@ def test_quantized_positions_decode_within_their_step():
 
     import trimesh
 
-    from coop_pin.viewer.meshes import _quantized_part
+    from coop_pin.app.viewer.meshes import _quantized_part
 
     mesh = trimesh.creation.icosphere(3, radius=0.137)
     mesh.apply_translation([0.3, -0.2, 1.1])
@@ -436,8 +436,8 @@ class RecordingWindow:
 def test_the_live_viewer_draws_ghosts_and_both_arrows_per_robot(paper_run):
     import meshcat
 
-    from coop_pin.viewer.live import LivePlayback
-    from coop_pin.viewer.playback import scene_of_run
+    from coop_pin.app.viewer.live import LivePlayback
+    from coop_pin.app.viewer.playback import scene_of_run
 
     scene, arrays, _ = scene_of_run(paper_run)
     window = RecordingWindow()
@@ -480,9 +480,9 @@ def test_the_timeline_draws_the_desired_postures_and_the_forces_on_the_object(pa
     """Ghost placements are the kinematics at q_d; arrows are minus the logged wrenches."""
     import pinocchio as pin
 
-    from coop_pin.viewer.frames import frames_of
-    from coop_pin.viewer.playback import scene_of_run
-    from coop_pin.viewer.timeline import orientation_error, panels, timeline
+    from coop_pin.app.viewer.frames import frames_of
+    from coop_pin.app.viewer.playback import scene_of_run
+    from coop_pin.app.viewer.timeline import orientation_error, panels, timeline
 
     scene, arrays, _ = scene_of_run(paper_run)
     frames = frames_of(scene, arrays)

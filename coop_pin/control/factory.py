@@ -13,7 +13,6 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
-from ..blas import one_blas_thread
 from ..exceptions import SceneError
 from ..scene import Scene
 from .baselines import JointPDController
@@ -56,7 +55,6 @@ class ControllerConfig:
         return cls(**settings)
 
 
-@one_blas_thread()  # the regressors' base parameters: a QR of a few hundred rows each
 def make_controllers(
     scene: Scene,
     config: ControllerConfig,

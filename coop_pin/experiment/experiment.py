@@ -7,7 +7,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..blas import one_blas_thread
 from ..control.decentralized import DecentralizedController
 from ..desired.knots import knot_plan
 from ..desired.signals import DesiredSignals
@@ -61,7 +60,6 @@ class Experiment:
         """The controllers that are the paper's law (all of them, unless some were replaced)."""
         return [c for c in self.controllers if isinstance(c, DecentralizedController)]
 
-    @one_blas_thread()
     def plan(self, exact: bool = False) -> DesiredTable:
         """The desired signals at every sample instant of a sampled run (theory §4.9).
 
@@ -77,9 +75,11 @@ class Experiment:
         times = self.plant.t + c.period * np.arange(samples)
         return tabulate(self.desired, times) if exact else knot_plan(self.desired, times).table
 
-    @one_blas_thread()
     def run(
-        self, progress: Callable[[float], None] | None = None, plan: DesiredTable | None = None
+        self,
+        progress: Callable[[float], None] | None = None,
+        plan: DesiredTable | None = None,
+        stop: Callable[[], int | None] | None = None,
     ) -> RunResult:
         """Simulate for `config.duration` in the configured loop.
 
@@ -88,7 +88,7 @@ class Experiment:
         the continuous loop evaluates them at its own instants and ignores `plan`. An experiment
         runs once (its plant and controllers move on): build a new one to run again. The log
         gets each robot's s, r and V (`coop_pin.metrics.add_law_signals`). Plan and run use one
-        BLAS thread (`coop_pin.blas`).
+        `stop`: as `simulate_sampled`'s.
         """
         if self._ran:
             raise ExperimentFinished(
@@ -106,12 +106,12 @@ class Experiment:
                     "the continuous loop needs coop-pin's plant and the paper's controllers"
                 )
             result = simulate_continuous(
-                self.plant, laws, self.desired, c.duration, c.period, progress
+                self.plant, laws, self.desired, c.duration, c.period, progress, stop=stop
             )
         else:
             result = simulate_sampled(
                 self.plant, self.controllers, self.desired, c.duration, c.period,
-                c.velocity_source, progress, plan,
+                c.velocity_source, progress, plan, stop=stop,
             )  # fmt: skip
         if result.arrays["t"].size and len(laws) == len(self.controllers):
             add_law_signals(result.arrays, laws, self.theta_true)

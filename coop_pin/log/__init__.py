@@ -1,63 +1,8 @@
-"""The run log: arrays recorded sample by sample, and the run folder that keeps them on disk.
+"""The run log in memory: arrays recorded sample by sample (`LogBuffer`).
 
-Files of a run folder (`coop_pin.log.folder`: written whole, read back checked):
-
-- `trajectory.npz`: arrays only (load with `allow_pickle=False`), one row per sample: `t`; per
-  robot R: `R.q`, `R.dq` (ground truth), `R.q_d`, `R.tau` (commanded by the controller),
-  `R.tau_applied` (held by the plant after saturation at the effort limits; from a plant that
-  says, `applied_torques`), `R.wrench`, `R.wrench_d` (6 columns,
-  world axes, on the robot by the object), `R.s`, `R.r`, `R.z`, `R.DF`, `R.theta_hat`, `R.V`;
-  `object.pose`, `object.pose_d` (xyz + quaternion xyzw), `object.velocity`,
-  `object.velocity_d` (linear, angular; world axes); `residual.position`, `residual.velocity`
-  (one column per grasp).
-- `metadata.json`: the run id, the scene and settings as run (file paths absolute; per robot its
-  grasp's `task_axes` and its joints' `effort_limit` [N m], which the figures draw), the run's
-  status and sample count.
-- `metrics.json`: the run id and figures computed from the trajectory (null where undefined,
-  e.g. the error after the settle time of a shorter run).
-- `manifest.json`: the run id, the sample count, and the size and SHA-256 of the three files
-  above; readers refuse a folder whose files disagree with it.
-- `*.png`: the figures, drawn from the log (not in the manifest).
-
-JSON files are strict (RFC 8259): no NaN or Infinity.
+The run folder that keeps a log on disk is the application's (`coop_pin.app.runs`).
 """
 
-from __future__ import annotations
-
-from collections.abc import Callable, Mapping
-from pathlib import Path
-from typing import IO, Any
-
-import numpy as np
-
 from .buffer import LogBuffer
-from .files import (
-    atomic_write,
-    check_file_target,
-    check_run_target,
-    json_bytes,
-    strict_json,
-    write_error,
-)
-from .folder import MANIFEST, Run, RunFolder, RunWriter, read_run, remove_run_folder
 
-__all__ = [
-    "MANIFEST", "LogBuffer", "Run", "RunFolder", "RunWriter", "atomic_write", "check_file_target",
-    "check_run_target", "json_bytes", "read_run", "remove_run_folder", "strict_json",
-    "write_error", "write_json", "write_npz",
-]  # fmt: skip
-
-
-def write_npz(path: Path | str, arrays: Mapping[str, np.ndarray]) -> None:
-    """Write arrays to `path` whole (`atomic_write`; no pickled objects; uncompressed, as a run)."""
-    atomic_write(path, lambda h: np.savez(h, **dict(arrays)))  # type: ignore[arg-type]
-
-
-def write_json(path: Path | str, content: Mapping[str, Any]) -> None:
-    """Write `content` to `path` whole as strict JSON (NaN and inf become null)."""
-    atomic_write(path, lambda h: h.write(json_bytes(content)))
-
-
-def _atomic_write(path: Path | str, write: Callable[[IO[bytes]], Any], suffix: str = "") -> None:
-    """`atomic_write` under its former name and signature (`suffix` unused), for `sweep`."""
-    atomic_write(path, write)
+__all__ = ["LogBuffer"]

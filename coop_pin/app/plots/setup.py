@@ -2,7 +2,7 @@
 
 The log's arrays do not say whether the object moves in a plane or in space, which wrench
 components a grasp constrains, or the joints' effort limits: `metadata.json` does
-(`coop_pin.run.metadata`: `object_root_joint`, and per robot `task_axes` and `effort_limit`).
+(`coop_pin.app.run.metadata`: `object_root_joint`, and per robot `task_axes` and `effort_limit`).
 A run folder written before `effort_limit` was recorded gets no limit lines.
 """
 

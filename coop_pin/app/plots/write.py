@@ -17,8 +17,8 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..exceptions import FiguresNotDrawn, OutputPathError, OutputWriteError
-from ..log import atomic_write
+from ...exceptions import FiguresNotDrawn, OutputPathError, OutputWriteError
+from ..runs import atomic_write
 from .layout import png
 from .object import figure_object, figure_object_spatial
 from .robot import figure_torque, figure_wrench
@@ -86,7 +86,7 @@ def run_jobs(arrays: Mapping[str, np.ndarray], setup: FigureSetup) -> Jobs:
 
 
 def _save(fig: plt.Figure, path: Path, dir_fd: int | None) -> None:
-    """Write a figure as a PNG (`coop_pin.plots.layout.png`), whole, and close it."""
+    """Write a figure as a PNG (`coop_pin.app.plots.layout.png`), whole, and close it."""
     try:
         drawn = png(fig)
         atomic_write(path, lambda h: h.write(drawn), dir_fd=dir_fd)
@@ -109,9 +109,9 @@ def write_figures(
     Args:
         arrays: The log (`coop_pin.log`).
         metadata: The run's metadata (`metadata.json`): the robots, their grasps' task axes and
-            effort limits, the object's root joint (`coop_pin.plots.setup`).
+            effort limits, the object's root joint (`coop_pin.app.plots.setup`).
         folder: Where the figures go.
-        dir_fd: A descriptor of `folder` (`coop_pin.log.RunFolder`): the figures land in the
+        dir_fd: A descriptor of `folder` (`coop_pin.app.runs.RunFolder`): the figures land in the
             folder that was read, even if another run replaces it meanwhile.
 
     Raises:

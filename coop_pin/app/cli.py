@@ -12,9 +12,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
-from . import validation
-from .blas import one_thread_by_environment
-from .exceptions import (
+from .. import validation
+from ..exceptions import (
     CoopPinError,
     FiguresNotDrawn,
     InvalidValue,
@@ -24,36 +23,37 @@ from .exceptions import (
     SignalInterrupt,
     SweepError,
 )
+from .blas import one_thread_by_environment
 from .interrupts import signals_as_ctrl_c
 
 if TYPE_CHECKING:
+    from ..scene import Scene, SceneSpec
     from .run import RunSummary
-    from .scene import Scene, SceneSpec
 
 
 def _spec(name_or_path: str) -> SceneSpec:
     """A built-in scene or a scene file (the models' packages are imported here, not at start)."""
-    from .scene import load_scene_spec
+    from ..scene import load_scene_spec
 
     return load_scene_spec(name_or_path)
 
 
 def _scene(name_or_path: str) -> Scene:
     """The built scene of a built-in name or a scene file."""
-    from .scene import build_scene
+    from ..scene import build_scene
 
     return build_scene(_spec(name_or_path))
 
 
 def _summary(name_or_path: str) -> str:
     """`coop-pin describe`'s text of a scene."""
-    from .scene.summary import describe_scene
+    from ..scene.summary import describe_scene
 
     return describe_scene(_scene(name_or_path))
 
 
 def _cmd_scenes(_: argparse.Namespace) -> int:
-    from .scene import BUILTIN_SCENES
+    from ..scene import BUILTIN_SCENES
 
     for name in sorted(BUILTIN_SCENES):
         print(f"{name:12s} {BUILTIN_SCENES[name]().description}")
@@ -61,7 +61,7 @@ def _cmd_scenes(_: argparse.Namespace) -> int:
 
 
 def _cmd_robots(_: argparse.Namespace) -> int:
-    from .robots import example_robot_names
+    from ..robots import example_robot_names
 
     print("\n".join(example_robot_names()))
     return 0
@@ -73,10 +73,10 @@ def _cmd_describe(args: argparse.Namespace) -> int:
             raise SweepError("--set changes the run's values, which describe --toml writes")
         print(_summary(args.scene))
         return 0
+    from ..experiment import ExperimentConfig, scene_experiment
+    from ..experiment.effective import effective_spec
+    from ..scene.toml import scene_toml
     from .checks import margin_report
-    from .experiment import ExperimentConfig, scene_experiment
-    from .experiment.effective import effective_spec
-    from .scene.toml import scene_toml
 
     config = _with_sets(ExperimentConfig(duration=0.01), args.set)
     experiment = scene_experiment(_scene(args.scene), config)
@@ -88,8 +88,8 @@ def _cmd_describe(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from .experiment import ExperimentConfig, scene_experiment
-    from .experiment.design import tune
+    from ..experiment import ExperimentConfig, scene_experiment
+    from ..experiment.design import tune
 
     config = _with_sets(ExperimentConfig(duration=1.0), args.set)
     experiment = scene_experiment(_scene(args.scene), config)
@@ -144,9 +144,9 @@ def _with_sets(config, sets: Sequence[str] | None):
 
 
 def _experiment_for(args: argparse.Namespace):
-    from .experiment import ExperimentConfig, scene_experiment
-    from .plant.plant import PlantConfig
-    from .plant.sensors import SensorConfig
+    from ..experiment import ExperimentConfig, scene_experiment
+    from ..plant.plant import PlantConfig
+    from ..plant.sensors import SensorConfig
 
     config = ExperimentConfig(
         duration=args.duration,
@@ -161,9 +161,9 @@ def _experiment_for(args: argparse.Namespace):
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from .log import check_run_target
+    from ..verdict import exit_code, status_line
     from .run import progress_printer, run_experiment
-    from .verdict import exit_code, status_line
+    from .runs import check_run_target
 
     out = f"runs/{Path(args.scene).stem}" if args.out is None else args.out
     check_run_target(out)  # before the scene is built: a wrong path costs no computation
@@ -198,7 +198,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _print_run(summary: RunSummary, args: argparse.Namespace) -> None:
     """What `run` prints of a written run: status, files, figures left out, metrics."""
-    from .verdict import status_line
+    from ..verdict import status_line
 
     saturated = summary.status == "completed" and summary.metrics.get("saturated")
     print(
@@ -299,7 +299,7 @@ def _check_html_target(html: str, run_folder: Path | str) -> None:
     The run folder is one run (its files are replaced together): a playback written into it
     would overwrite a data file or be removed by the next run.
     """
-    from .log import check_file_target
+    from .runs import check_file_target
 
     if not html:
         raise OutputPathError("--html '' is empty; give the path of the HTML file to write")
@@ -342,8 +342,8 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     The figures are not in the manifest (they are drawn from the log it checks): the data files
     and the manifest are left as they are.
     """
-    from .log import RunFolder
     from .plots import write_figures
+    from .runs import RunFolder
 
     with RunFolder(args.run_dir) as folder:
         run = folder.read()
@@ -364,8 +364,8 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
+    from ..experiment import ExperimentConfig
     from .checks import check_scene
-    from .experiment import ExperimentConfig
 
     config = _with_sets(ExperimentConfig(duration=0.1), args.set)
     print(check_scene(_spec(args.scene), config))
@@ -377,7 +377,7 @@ def _parse_axes(specs: Sequence[str], option: str = "--grid") -> dict[str, list]
 
     Raises:
         SweepError: No '=', an empty item, a name given twice, an unknown name or a value of
-            the wrong kind (`coop_pin.sweep.parse_value`); the message names the option.
+            the wrong kind (`coop_pin.app.sweep.parse_value`); the message names the option.
     """
     from .sweep import parse_value
 
@@ -419,7 +419,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import json
     import time
 
-    from .experiment import ExperimentConfig
+    from ..experiment import ExperimentConfig
     from .sweep import (
         ProgressPrinter,
         check_output,
@@ -493,14 +493,14 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
+    from ..experiment import ExperimentConfig
     from .compare import compare_baselines, markdown_table
-    from .experiment import ExperimentConfig
 
     scene = _scene(args.scene)
     if args.sensors:
+        from ..plant.plant import PlantConfig
+        from ..plant.sensors import SensorConfig
         from .compare import sensor_table
-        from .plant.plant import PlantConfig
-        from .plant.sensors import SensorConfig
 
         sensors = SensorConfig(encoder_counts_per_revolution=2**16, force_noise=0.05, seed=1)
         config = ExperimentConfig(duration=args.duration, plant=PlantConfig(sensors=sensors))
@@ -747,7 +747,7 @@ _SET_HELP = (
 def single_threaded_blas() -> None:
     """One BLAS thread per process, unless the user set a number (before numpy is imported).
 
-    `coop_pin.blas`: coop-pin's matrices are one robot's, a second BLAS thread only waits for
+    `coop_pin.app.blas`: coop-pin's matrices are one robot's, a second BLAS thread only waits for
     a core; a sweep's workers inherit the setting.
     """
     one_thread_by_environment()

@@ -42,11 +42,11 @@ from typing import IO, Any, get_type_hints
 
 import numpy as np
 
-from . import validation
-from .control.gains import GAIN_NAMES, GAIN_SCALES
-from .exceptions import CoopPinError, InvalidValue, SchedulerUnreachable, SweepError
-from .log import _atomic_write
-from .scene.spec import gain_problem
+from .. import validation
+from ..control.gains import GAIN_NAMES, GAIN_SCALES
+from ..exceptions import CoopPinError, InvalidValue, SchedulerUnreachable, SweepError
+from ..scene.spec import gain_problem
+from .runs import atomic_write
 
 CONVERGED = 2e-3  # [m]: a run converged when its object error after the settle time stays below
 MAX_POINTS = 100_000  # the most points one sweep runs
@@ -117,8 +117,8 @@ SCENE_TABLE_NAMES = {
 @functools.cache
 def parameters() -> dict[str, str]:
     """Every name a point may set, and the kind of value it takes ("number", "integer", ...)."""
-    from .experiment import ExperimentConfig
-    from .plant.sensors import SensorConfig
+    from ..experiment import ExperimentConfig
+    from ..plant.sensors import SensorConfig
 
     def kinds(cls: type, prefix: str) -> dict[str, str]:
         hints = get_type_hints(cls)
@@ -205,7 +205,7 @@ def parse_value(name: str, text: str) -> Any:
     if kind in ("numbers", "texts", "unsweepable"):
         raise SweepError(
             f"{name} takes a list of values, which the command line does not sweep; give the "
-            "points to coop_pin.sweep.run_sweep in Python"
+            "points to coop_pin.app.sweep.run_sweep in Python"
         )
     value: Any = item
     try:
@@ -395,10 +395,10 @@ def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[st
     run whose object did not track within the scene's `[tracking]` tolerances is
     "not_converged"; the late errors are over the last `[tracking] window`.
     """
-    from .experiment import ExperimentConfig, scene_experiment
-    from .metrics import compute_metrics
-    from .scene import build_scene, load_scene_spec
-    from .verdict import judge
+    from ..experiment import ExperimentConfig, scene_experiment
+    from ..metrics import compute_metrics
+    from ..scene import build_scene, load_scene_spec
+    from ..verdict import judge
 
     config = check_point(point, base or ExperimentConfig())
     experiment = scene_experiment(build_scene(load_scene_spec(scene)), config)
@@ -487,8 +487,8 @@ def run_sweep(
         SchedulerUnreachable: No scheduler answers at the address within `connect_timeout`.
         SceneError, RobotLoadError: The scene does not load (once, in this process).
     """
-    from .experiment import ExperimentConfig
-    from .scene import build_scene, load_scene_spec
+    from ..experiment import ExperimentConfig
+    from ..scene import build_scene, load_scene_spec
 
     start = time.perf_counter()
     todo = [dict(p) for p in points]
@@ -768,7 +768,7 @@ def check_output(out: Path | str) -> Path:
     Rows are appended to it as they finish, so it must be a regular file (or new): writing
     through a link would overwrite the file it points to, and a FIFO would block.
     """
-    from .log import check_file_target
+    from .runs import check_file_target
 
     path = Path(out)
     if not str(out):
@@ -883,7 +883,7 @@ def write_csv(rows: Sequence[Mapping[str, Any]], path: Path | str) -> None:
     writer.writeheader()
     for row in rows:
         writer.writerow({k: _cell(v) for k, v in row.items()})
-    _atomic_write(Path(path), lambda h: h.write(buffer.getvalue().encode()), ".csv")
+    atomic_write(Path(path), lambda h: h.write(buffer.getvalue().encode()))
 
 
 def _cell(value: Any) -> Any:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..scene import Scene
+from ...scene import Scene
 
 ARROW_SCALE = 0.01  # [m/N]: a 40 N grasp force draws a 0.4 m arrow
 GHOST_OPACITY = 0.3

@@ -1,6 +1,6 @@
 """The run drawn into a live meshcat viewer: robots, object, desired ghosts, force arrows.
 
-As in the HTML playback (`coop_pin.viewer.style`): each robot's desired posture q_d is a
+As in the HTML playback (`coop_pin.app.viewer.style`): each robot's desired posture q_d is a
 translucent ghost of its colour, the desired object a green one; each robot's force on the
 object is a solid arrow of its colour, the desired force a wider translucent one.
 """
@@ -14,7 +14,7 @@ import pinocchio as pin
 from meshcat.animation import Animation, AnimationFrameVisualizer
 from pinocchio.visualize import MeshcatVisualizer
 
-from ..scene import Scene
+from ...scene import Scene
 from .frames import Frames
 from .style import (
     ARROW_SCALE,

@@ -2,7 +2,7 @@
 
 Planar scenes get the paper's Figs. 1-4; scenes whose object moves in space get their pose in
 space, each robot's constrained wrench and its torques against the URDF's effort limits
-(`coop_pin.plots.write`). One figure per function; `write_figures` writes them all.
+(`coop_pin.app.plots.write`). One figure per function; `write_figures` writes them all.
 """
 
 from __future__ import annotations

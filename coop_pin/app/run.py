@@ -1,13 +1,13 @@
 """Run an experiment and write its folder: trajectory.npz, metadata.json, metrics.json, figures.
 
-The folder is checked before anything is computed (`coop_pin.log.check_run_target`) and written
-whole after the run (`coop_pin.log.RunWriter`): every data file into a staging folder beside it,
+The folder is checked before anything is computed (`coop_pin.app.runs.check_run_target`) and written
+whole after the run (`coop_pin.app.runs.RunWriter`): every data file into a staging folder beside it,
 then one swap. When the file system refuses after the run (full disk, quota, read-only), the run
 is saved instead in the system's temporary directory, and the error says where (or, when that
 fails too, carries the metrics so that the numbers are not lost).
 
 The figures are drawn in this process once the folder is in place, each written whole into it
-(`coop_pin.plots.write_figures`): a figure that cannot be drawn, even for a full disk, is left out
+(`coop_pin.app.plots.write_figures`): a figure that cannot be drawn, even for a full disk, is left out
 and named in the summary; the data files are already written.
 """
 
@@ -26,16 +26,16 @@ from typing import Any
 
 import numpy as np
 
-from ._version import __version__
-from .control.decentralized import DecentralizedController
-from .desired import knots
-from .exceptions import FiguresNotDrawn, OutputPathError, OutputWriteError
-from .experiment import Experiment
+from .._version import __version__
+from ..control.decentralized import DecentralizedController
+from ..desired import knots
+from ..exceptions import FiguresNotDrawn, OutputPathError, OutputWriteError
+from ..experiment import Experiment
+from ..metrics import compute_metrics
+from ..scene import friction_vector
+from ..verdict import judge
 from .interrupts import RunSignals, stop_on_signals
-from .log import RunWriter, check_run_target, strict_json, write_error
-from .metrics import compute_metrics
-from .scene import friction_vector
-from .verdict import judge
+from .runs import RunWriter, check_run_target, strict_json, write_error
 
 
 @dataclass(frozen=True)
@@ -203,7 +203,7 @@ def run_experiment(
     SIGINT (Ctrl-C), SIGTERM and SIGHUP stop the run at the next sample and the folder keeps
     every sample so far (status "interrupted"); one that comes while the folder is written or
     its figures drawn waits until they are complete, then acts as it would have
-    (`coop_pin.interrupts`). The previous signal handlers are back when this returns.
+    (`coop_pin.app.interrupts`). The previous signal handlers are back when this returns.
 
     Args:
         experiment: A built experiment that has not run yet.
@@ -242,8 +242,13 @@ def _run_and_write(
     planned = time.perf_counter()
     run_id = uuid.uuid4().hex
     described = metadata(experiment)  # before the run: paths resolve against today's directory
-    result = experiment.run(progress, plan)
-    signals.defer()  # (the loop did so as it ended)
+    signals.phase = "loop"
+    try:
+        result = experiment.run(progress, plan, stop=signals.stop)
+    except BaseException:
+        signals.loop_ended(interrupted=True)  # what raised answers the signal: nothing waits
+        raise
+    signals.loop_ended(interrupted=result.status == "interrupted")
     wall = time.perf_counter() - started
     plan_time = planned - started
     names = [r.name for r in experiment.scene.robots]
@@ -306,7 +311,7 @@ class _RunFiles:
     robots: list[str]
 
     def write(self, target: Path, figures: bool = True) -> dict[str, str]:
-        """Write the folder whole at `target` (`coop_pin.log.RunWriter`), then its figures.
+        """Write the folder whole at `target` (`coop_pin.app.runs.RunWriter`), then its figures.
 
         Returns the figures that could not be drawn, and why: they are drawn into the folder
         once its data files and manifest are in place, so the run never depends on them.

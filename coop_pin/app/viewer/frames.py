@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..exceptions import RunFolderError
-from ..scene import Scene
-from ..validation import bounded
+from ...exceptions import RunFolderError
+from ...scene import Scene
+from ...validation import bounded
 
 MAX_FPS = 60.0
 DEFAULT_FPS = 30.0

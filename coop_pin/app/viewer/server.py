@@ -2,7 +2,7 @@
 
 meshcat 0.3.2's server binds its HTTP/websocket port on all interfaces (tornado's `listen(port)`
 without an address). This module runs the same bridge with the address set; run it as
-`python -m coop_pin.viewer.server --host 127.0.0.1`; `start_server` does that in a subprocess,
+`python -m coop_pin.app.viewer.server --host 127.0.0.1`; `start_server` does that in a subprocess,
 which ends with the process that started it (however that one ends: Ctrl-C, a signal, a crash),
 from its first instant: a server whose parent is gone while it starts, or that prints no URL
 within `START_TIMEOUT`, is ended too. `check_host` refuses, before anything starts, a host that
@@ -30,7 +30,7 @@ from typing import IO
 
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
-from ..exceptions import ViewerError
+from ...exceptions import ViewerError
 
 LOOPBACK = "127.0.0.1"
 START_TIMEOUT = 30.0  # [s]: a server that prints no URL by then is ended
@@ -115,7 +115,7 @@ def start_server(host: str = LOOPBACK, timeout: float = START_TIMEOUT) -> Server
             the server exited, or printed no URL within `timeout` s (it is then ended).
     """
     address = check_host(host)
-    command = [sys.executable, "-u", "-m", "coop_pin.viewer.server", "--host", address]
+    command = [sys.executable, "-u", "-m", "coop_pin.app.viewer.server", "--host", address]
     command += ["--parent", str(os.getpid())]
     errors = tempfile.TemporaryFile()
     process = subprocess.Popen(

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..scene import Scene
+from ...scene import Scene
 from .frames import Frames
 
 _AXES = ("x", "y", "z")
