@@ -36,7 +36,7 @@ _SAMPLE = """
 import json, sys, time
 from coop_pin.app.cli import single_threaded_blas
 single_threaded_blas()
-from coop_pin.experiment import ExperimentConfig, scene_experiment
+from coop_pin.experiments import ExperimentConfig, scene_experiment
 from coop_pin.scene import build_scene, load_scene_spec
 times = []
 for _ in range(2):

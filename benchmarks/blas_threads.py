@@ -24,7 +24,7 @@ from commands import compile_bytecode
 _PROBE = """
 import json, sys, time
 import numpy
-from coop_pin.experiment import ExperimentConfig, scene_experiment
+from coop_pin.experiments import ExperimentConfig, scene_experiment
 from coop_pin.scene import build_scene, load_scene_spec
 start = time.perf_counter()
 experiment = scene_experiment(

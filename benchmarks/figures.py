@@ -26,7 +26,7 @@ import coop_pin.app.plots.layout as layout  # noqa: E402
 from coop_pin.app.plots import write_figures  # noqa: E402
 from coop_pin.app.run import run_experiment  # noqa: E402
 from coop_pin.app.runs import read_run  # noqa: E402
-from coop_pin.experiment import ExperimentConfig, scene_experiment  # noqa: E402
+from coop_pin.experiments import ExperimentConfig, scene_experiment  # noqa: E402
 from coop_pin.scene import build_scene, load_scene_spec  # noqa: E402
 
 SCENES = ("paper", "panda_pair")

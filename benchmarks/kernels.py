@@ -25,7 +25,7 @@ def _measure(scene: str, seconds: float = 2.0, repeats: int = 3) -> tuple[float,
 
     With this process's kernels.
     """
-    from coop_pin.experiment import ExperimentConfig, scene_experiment
+    from coop_pin.experiments import ExperimentConfig, scene_experiment
     from coop_pin.scene import build_scene, builtin_scene
 
     built = build_scene(builtin_scene(scene))

@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from coop_pin.experiment import ExperimentConfig, paper_experiment
+from coop_pin.experiments import ExperimentConfig, paper_experiment
 from coop_pin.metrics import add_law_signals
 from coop_pin.simulate import simulate_sampled
 

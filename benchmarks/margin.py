@@ -12,8 +12,8 @@ import argparse
 import statistics
 import time
 
-from coop_pin.experiment import ExperimentConfig, scene_experiment
-from coop_pin.experiment.design import experiment_margin
+from coop_pin.experiments import ExperimentConfig, scene_experiment
+from coop_pin.experiments.design import experiment_margin
 from coop_pin.scene import build_scene, builtin_scene
 
 SCENES = ("paper", "panda_pair")

@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.metrics import object_errors
 from coop_pin.plant.mujoco import MujocoConfig, MujocoPlant
 from coop_pin.plant.statics import gravity_compensation

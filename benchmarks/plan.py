@@ -15,7 +15,7 @@ import numpy as np
 
 from coop_pin.desired.knots import TOLERANCE, knot_plan
 from coop_pin.desired.table import tabulate
-from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.scene import build_scene, panda_pair_scene
 
 FIELDS = ("q", "dq", "ddq", "translation", "rotation", "dp", "ddp", "force", "wrench")

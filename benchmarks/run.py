@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from coop_pin.app.runs.files import atomic_write
-from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.geometry import consistent_state, object_configuration
 from coop_pin.plant.mujoco import MujocoNotInstalled, import_mujoco
 from coop_pin.plant.plant import Plant, PlantConfig

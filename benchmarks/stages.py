@@ -29,7 +29,7 @@ import json, sys, time
 start = time.perf_counter()
 from coop_pin.app.cli import single_threaded_blas
 single_threaded_blas()  # as the command does, before numpy is imported
-from coop_pin.experiment import ExperimentConfig, scene_experiment
+from coop_pin.experiments import ExperimentConfig, scene_experiment
 from coop_pin.app.run import run_experiment
 from coop_pin.scene import build_scene, load_scene_spec
 imported = time.perf_counter()

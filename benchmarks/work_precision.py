@@ -45,7 +45,7 @@ import numpy as np
 
 from coop_pin.app.runs.files import atomic_write
 from coop_pin.desired.table import DesiredTable
-from coop_pin.experiment import Experiment, ExperimentConfig, scene_experiment
+from coop_pin.experiments import Experiment, ExperimentConfig, scene_experiment
 from coop_pin.plant.mujoco import STIFF_SOLIMP, STIFF_SOLREF, MujocoConfig, MujocoPlant
 from coop_pin.plant.plant import PlantConfig
 from coop_pin.scene import Scene, build_scene, paper_scene

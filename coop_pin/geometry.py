@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import InitialStateError
+from .errors import InitialStateError
 from .scene import Scene
 
 _MAX_ITERATIONS = 200

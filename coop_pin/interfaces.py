@@ -7,17 +7,14 @@ period T, in this order:
 
 1. ``plant.measure()``: each robot's readings at the instant ``plant.t``, with the torques of
    the previous period still applied (the force a wrist sensor reads then);
-2. ``plant.ground_truth()``: the true state at the same instant, for the log only (None: the
-   log keeps the measurements);
+2. ``plant.ground_truth()``, when the plant has it: the true state at the same instant, for
+   the log only;
 3. ``controller.update(q, wrench, desired, t=t)`` for every robot: the torque from its own
    readings;
 4. ``plant.set_torques(torques)``, then ``plant.advance(round(T / plant.dt))``: the torques are
    held (zero-order hold) while the plant takes its steps.
 
-A plant may also have ``applied_torques()``: each robot's torques it holds after step 4, once
-saturated at its actuators' limits (coop-pin's plants clip at the URDF's effort limits); the log
-then keeps them beside the commanded ones. A plant without it is taken to apply what it is
-given.
+Members a plant or a controller may also have are named in each class's docstring.
 
 Units are SI; wrenches are [fx, fy, fz, mx, my, mz], the force and moment exerted ON the robot BY
 the object at the robot's grasp point.
@@ -25,7 +22,7 @@ the object at the robot's grasp point.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
@@ -39,19 +36,13 @@ class RobotMeasurement(NamedTuple):
         t: Time of the readings [s].
         q: Encoder joint positions [rad or m].
         wrench_in_world: Wrench on the robot by the object at the grasp point, world axes
-            [fx, fy, fz, mx, my, mz] (zero moment for a point grasp) [N, N m].
-        sensor_placement: Placement of the grasp (sensor) frame in the world at this instant.
+            [fx, fy, fz, mx, my, mz] (zero moment for a point grasp) [N, N m]. A sensor that
+            reads in its own axes: give its reading to the controller with `frame="sensor"`.
     """
 
     t: float
     q: np.ndarray
     wrench_in_world: np.ndarray
-    sensor_placement: pin.SE3
-
-    @property
-    def wrench_in_sensor(self) -> np.ndarray:
-        """The same wrench in the sensor frame's axes: (R' f, R' m)."""
-        return self.wrench_in_world.reshape(2, 3).dot(self.sensor_placement.rotation).ravel()
 
 
 class GroundTruth(NamedTuple):
@@ -101,7 +92,17 @@ class RobotDesired(NamedTuple):
 
 @runtime_checkable
 class Plant(Protocol):
-    """A simulated (or real) world of robots holding one object.
+    """A simulated (or real) world of robots holding one object: what the loop needs of it.
+
+    Five members, plain arrays in and out (`examples/own_plant.py` is one in 20 lines). A
+    plant may also have, and the loop and `coop_pin.experiments` then use:
+
+    - ``reset(q, v)``: start from the combined state (robots in scene order, then the object's
+      root joint), called by the experiment with its initial state;
+    - ``ground_truth() -> GroundTruth``: the true state after `measure`, for the log (without
+      it the log keeps the readings, and the metrics that need the truth are null);
+    - ``applied_torques() -> list of arrays``: the torques held after the last `set_torques`,
+      once saturated at the actuators' limits (without it: what it was given).
 
     Attributes:
         t: Current time [s].
@@ -119,10 +120,6 @@ class Plant(Protocol):
         """Every robot's readings at `t`, with the held torques applied."""
         ...
 
-    def ground_truth(self) -> GroundTruth | None:
-        """The true state at `t` (after `measure`), or None when the plant does not expose it."""
-        ...
-
     def set_torques(self, torques: Sequence[np.ndarray]) -> None:
         """Hold each robot's joint torques [N m] until the next call."""
         ...
@@ -136,8 +133,13 @@ class Plant(Protocol):
 class Controller(Protocol):
     """One robot's controller: its own readings in, its joint torques out.
 
-    `log_layout` names the controller's own signals that the log keeps beside the common ones
-    (q, tau, wrench, desired); `log_values` gives them after each `update`, in that order.
+    `examples/own_controller.py` is one in 15 lines. A controller may also have
+    ``log_layout() -> {name: shape}`` and ``log_values() -> [arrays]`` (its own signals of the
+    last `update`, in that order): the log then keeps them beside the common ones (q, tau,
+    wrench, desired).
+
+    Attributes:
+        name: The robot's name (the log's prefix of its columns).
     """
 
     name: str
@@ -147,21 +149,10 @@ class Controller(Protocol):
         ...
 
     def update(
-        self,
-        q: np.ndarray,
-        wrench: np.ndarray,
-        desired: RobotDesired,
-        *,
-        frame: str = "world",
-        t: float | None = None,
+        self, q: np.ndarray, wrench: np.ndarray, desired: RobotDesired, *, t: float
     ) -> np.ndarray:
-        """The joint torques [N m] for the readings of one sample."""
-        ...
+        """The joint torques [N m] from the readings of the sample at time `t` [s].
 
-    def log_layout(self) -> Mapping[str, tuple[int, ...]]:
-        """Name -> shape of each signal `log_values` returns."""
-        ...
-
-    def log_values(self) -> Sequence[np.ndarray]:
-        """The signals of the last `update`, in `log_layout`'s order."""
+        `wrench`: on the robot by the object at its grasp point, world axes [N, N m].
+        """
         ...

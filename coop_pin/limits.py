@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import LimitExceeded
+from .errors import LimitExceeded
 from .interfaces import RobotDesired
 from .scene import Scene, friction_vector
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pinocchio as pin
 
-from .exceptions import (
+from .errors import (
     GraspOutOfReach,
     InverseKinematicsFailed,
     PostureOutsideLimits,

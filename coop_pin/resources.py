@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .exceptions import CoopPinError
+from .errors import CoopPinError
 
 _PACKAGE_DIR = Path(__file__).resolve().parent
 

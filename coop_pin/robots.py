@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from . import urdf_checks
-from .exceptions import (
+from .errors import (
     FrameNotFound,
     GraspFrameError,
     JointNotFound,

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import signal
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import cast
 
@@ -31,7 +31,7 @@ from .control.decentralized import ControllerState, DecentralizedController
 from .desired.signals import DesiredSignals
 from .desired.table import DesiredTable
 from .desired.table import object_reference as object_reference_at
-from .exceptions import CoopPinError, InvalidValue
+from .errors import CoopPinError, InvalidValue
 from .interfaces import Controller, GroundTruth, Plant, RobotDesired, RobotMeasurement
 from .log import LogBuffer
 from .plant.dynamics import ClosedChainDynamics
@@ -88,7 +88,7 @@ class _Recorder:
             common["wrench"] = (6,)
             common["wrench_d"] = (6,)
             columns |= {f"{c.name}.{key}": shape for key, shape in common.items()}
-            columns |= {f"{c.name}.{key}": shape for key, shape in c.log_layout().items()}
+            columns |= {f"{c.name}.{key}": shape for key, shape in logged_layout(c).items()}
         self.buffer = LogBuffer(self.samples, columns)
 
     def record(
@@ -158,6 +158,20 @@ class _Recorder:
         arrays["object.pose_d"] = object_reference[:count, :7].copy()
         arrays["object.velocity_d"] = object_reference[:count, 7:].copy()
         return arrays
+
+
+def logged_layout(controller: Controller) -> Mapping[str, tuple[int, ...]]:
+    """A controller's own signals the log keeps (`log_layout`, optional): name -> shape."""
+    layout = getattr(controller, "log_layout", None)
+    return {} if layout is None else layout()
+
+
+def _no_values() -> list[np.ndarray]:
+    return []
+
+
+def _no_truth() -> None:
+    return None
 
 
 def _quiet(squares: float, residual: np.ndarray | None) -> bool:
@@ -464,6 +478,8 @@ def simulate_sampled(
     previous: list[np.ndarray | None] = [None] * len(controllers)
     # a plant that saturates says what it holds (optional: `coop_pin.interfaces`)
     applied_torques = getattr(plant, "applied_torques", None)
+    ground_truth = getattr(plant, "ground_truth", _no_truth)  # optional, as are the controllers'
+    logged = [getattr(c, "log_values", _no_values) for c in controllers]  # own signals
 
     def velocities(readings: Sequence[RobotMeasurement], truth: GroundTruth | None) -> list:
         """Each robot's velocity of the baseline: the plant's, or the encoders' differences."""
@@ -481,7 +497,7 @@ def simulate_sampled(
     def sample() -> Sample:
         t = plant.t
         readings = plant.measure()
-        truth = plant.ground_truth()
+        truth = ground_truth()
         desireds = desired_at(recorder.count)
         inputs = zip(controllers, readings, desireds, strict=True)
         if velocity_source == "observer":  # the paper's law: no velocity from the plant
@@ -493,7 +509,7 @@ def simulate_sampled(
             ]
         plant.set_torques(taus)  # held from now on (the readings above were taken before)
         applied = applied_torques() if applied_torques is not None else None
-        return t, readings, truth, desireds, taus, [c.log_values() for c in controllers], applied
+        return t, readings, truth, desireds, taus, [values() for values in logged], applied
 
     def advance(taus: list[np.ndarray]) -> None:
         plant.advance(substeps)
@@ -770,7 +786,7 @@ def simulate_continuous(
         ]
         truth = plant.ground_truth()._replace(wrenches=wrenches)
         readings = [
-            RobotMeasurement(t, plant.q[joints], wrenches[i], pin.SE3.Identity())
+            RobotMeasurement(t, plant.q[joints], wrenches[i])
             for i, joints in enumerate(plant.robot_slices)
         ]
         values = [

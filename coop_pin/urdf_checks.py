@@ -18,7 +18,7 @@ from typing import TypeVar
 
 import numpy as np
 
-from .exceptions import (
+from .errors import (
     MeshNotFound,
     MimicJoint,
     NonPhysicalInertia,

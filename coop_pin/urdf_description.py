@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .exceptions import UrdfParseError
+from .errors import UrdfParseError
 
 _NUMBER = re.compile(r"[ \t\n\v\f\r]*[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
 _INERTIA_ATTRIBUTES = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")

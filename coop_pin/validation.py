@@ -15,7 +15,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import Any
 
-from .exceptions import CoopPinError, InvalidValue
+from .errors import CoopPinError, InvalidValue
 
 
 def _unit(unit: str) -> str:

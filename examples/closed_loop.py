@@ -9,22 +9,25 @@ import sys
 import numpy as np
 
 import coop_pin as cp
+from coop_pin.control.factory import ControllerConfig
+from coop_pin.desired.knots import knot_plan
+from coop_pin.desired.motion import desired_signals, initial_state
 
 
 def closed_loop(duration: float = 6.0, period: float = 1e-3) -> dict[str, np.ndarray]:
     """Run Section V for `duration` [s]; return time, object pose, its desired, and torques."""
     scene = cp.build_scene(cp.load_scene_spec("paper"))
-    desired = cp.desired_signals(scene)  # the scene's [motion]: theory §4.3-4.5
+    desired = desired_signals(scene)  # the scene's [motion]: theory §4.3-4.5
     # the bar 3 cm, -3 cm, 0.05 rad off its desired pose, joint 3 0.05 rad off (theory §4.7)
-    q0, v0 = cp.initial_state(scene, desired, (0.03, -0.03, 0.05), redundant_offset=0.05)
+    q0, v0 = initial_state(scene, desired, (0.03, -0.03, 0.05), redundant_offset=0.05)
     # the scene's gain policy; theta_hat(0) from the nominal model, a 43 % error
-    controllers = cp.make_controllers(scene, cp.ControllerConfig.for_scene(scene), q0)
-    plant = cp.Plant(scene)  # RK4, 1 ms steps
+    controllers = cp.make_controllers(scene, ControllerConfig.for_scene(scene), q0)
+    plant = cp.PinocchioPlant(scene)  # RK4, 1 ms steps
     plant.reset(q0, v0)
     samples = round(duration / period) + 1
     # each robot's q_d, p_d, lambda_d ... at every sample, before the loop: solved at knots 20 ms
     # apart and interpolated between them, the error checked (theory §4.9), as `coop-pin run` does
-    plan = cp.knot_plan(desired, period * np.arange(samples)).table
+    plan = knot_plan(desired, period * np.arange(samples)).table
     log: dict[str, list] = {"t": [], "pose": [], "pose_d": [], "tau": []}
     steps = round(period / plant.dt)
     for k in range(samples):

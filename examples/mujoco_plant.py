@@ -11,15 +11,18 @@ import sys
 import numpy as np
 
 import coop_pin as cp
+from coop_pin.control.factory import ControllerConfig
+from coop_pin.desired.motion import desired_signals, initial_state
+from coop_pin.plant.mujoco import MujocoConfig
 
 
 def mujoco_loop(duration: float = 6.0, period: float = 1e-3) -> dict[str, np.ndarray]:
     """Section V on MuJoCo for `duration` [s]: time, object position, its desired, residual."""
     scene = cp.build_scene(cp.load_scene_spec("paper"))
-    desired = cp.desired_signals(scene)
-    q0, v0 = cp.initial_state(scene, desired, (0.03, -0.03, 0.05), redundant_offset=0.05)
-    controllers = cp.make_controllers(scene, cp.ControllerConfig.for_scene(scene), q0)
-    plant = cp.MujocoPlant(scene, cp.MujocoConfig(integrator="RK4", dt=1e-3))
+    desired = desired_signals(scene)
+    q0, v0 = initial_state(scene, desired, (0.03, -0.03, 0.05), redundant_offset=0.05)
+    controllers = cp.make_controllers(scene, ControllerConfig.for_scene(scene), q0)
+    plant = cp.MujocoPlant(scene, MujocoConfig(integrator="RK4", dt=1e-3))
     plant.reset(q0, v0)  # Pinocchio's coordinates; the plant converts them
     log: dict[str, list] = {"t": [], "position": [], "position_d": [], "residual": []}
     for k in range(round(duration / period) + 1):

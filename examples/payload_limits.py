@@ -15,7 +15,8 @@ from pathlib import Path
 
 import coop_pin as cp
 from coop_pin.app.checks import check_scene
-from coop_pin.exceptions import LimitExceeded
+from coop_pin.errors import LimitExceeded
+from coop_pin.experiments import scene_experiment
 from coop_pin.metrics import compute_metrics
 from coop_pin.plant.plant import PlantConfig
 from coop_pin.resources import shipped_urdf
@@ -49,7 +50,7 @@ def check_verdict(spec: cp.SceneSpec) -> str:
 def run(spec: cp.SceneSpec, duration: float, limits: bool) -> str:
     """One run: its status, the left arm's saturated share, the final object error."""
     config = cp.ExperimentConfig(duration=duration, plant=PlantConfig(torque_limits=limits))
-    experiment = cp.scene_experiment(cp.build_scene(spec), config)
+    experiment = scene_experiment(cp.build_scene(spec), config)
     result = experiment.run()
     metrics = compute_metrics(result.arrays, ["left", "right"])
     saturated = max(m["saturated_fraction"] for m in metrics["robots"].values())

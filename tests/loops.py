@@ -1,6 +1,6 @@
 """The generic and the fused sampled loop on the same build, for the tests that compare them."""
 
-from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.scene import build_scene, builtin_scene
 from coop_pin.simulate import _FusedLoop, simulate_sampled
 

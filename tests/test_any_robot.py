@@ -8,21 +8,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin import (
-    GraspOutOfReach,
-    GraspSpec,
-    PostureOutsideLimits,
-    SceneError,
-    build_scene,
-    builtin_scene,
-    find_posture,
-    load_scene_toml,
-)
-from coop_pin.experiment import ExperimentConfig, scene_experiment
+from coop_pin import build_scene
+from coop_pin.errors import GraspOutOfReach, PostureOutsideLimits, SceneError
+from coop_pin.experiments import ExperimentConfig, scene_experiment
 from coop_pin.geometry import task_error
 from coop_pin.metrics import object_errors
-from coop_pin.postures import position_limits
+from coop_pin.postures import find_posture, position_limits
 from coop_pin.resources import urdf_dir
+from coop_pin.scene import GraspSpec, builtin_scene, load_scene_toml
 
 SCENES = Path(__file__).parent.parent / "examples" / "scenes"
 PAIRS = ["panda_pair_found", "ur5_pair", "xarm7_pair", "panda_ur5"]
@@ -223,7 +216,7 @@ def test_check_prints_the_found_posture_to_freeze(capsys):
 
 
 def test_an_object_position_beside_a_motion_must_be_its_first_pose(tmp_path):
-    from coop_pin import SceneFileError
+    from coop_pin.errors import SceneFileError
 
     text = (SCENES / "xarm7_pair.toml").read_text()
     path = tmp_path / "moved.toml"

@@ -63,7 +63,9 @@ def test_the_core_importing_the_application_breaks_the_contract(
 ):
     project = tmp_path / "bad"
     shutil.copytree(copy_of_the_package, project)
-    (project / "coop_pin" / where / "_upward.py").write_text(f'"""Deliberately wrong."""\n\n{line}\n')
+    (project / "coop_pin" / where / "_upward.py").write_text(
+        f'"""Deliberately wrong."""\n\n{line}\n'
+    )
     done = lint_imports(project)
     assert done.returncode != 0
     assert "BROKEN" in done.stdout and broken in done.stdout, done.stdout
@@ -137,7 +139,8 @@ def test_the_command_line_starts_without_the_models():
 def test_the_controller_imports_without_viewer_plots_sweeps_urdf_parsing_or_scipy():
     """The compiled law needs no LAPACK: scipy comes with the first numpy-form solve."""
     loaded = _modules_after(
-        "from coop_pin import ControllerConfig, DecentralizedController, make_controllers"
+        "from coop_pin import DecentralizedController, make_controllers\n"
+        "from coop_pin.control.factory import ControllerConfig"
     )
     assert "pinocchio" in loaded and not loaded & (HEAVY | {"scipy"}), loaded & (HEAVY | {"scipy"})
 

@@ -12,10 +12,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from coop_pin import CoopPinError
 from coop_pin.app.cli import main
 from coop_pin.app.run import run_experiment
-from coop_pin.experiment import ExperimentConfig, paper_experiment
+from coop_pin.errors import CoopPinError
+from coop_pin.experiments import ExperimentConfig, paper_experiment
 from coop_pin.scene import build_scene, paper_scene, parse_scene_toml
 from coop_pin.scene.spec import MotionSpec
 from coop_pin.simulate import simulate_sampled
@@ -294,7 +294,7 @@ def test_an_unknown_velocity_source_is_rejected_before_the_loop():
 
 @pytest.mark.parametrize("kind", ["pinocchio", "mujoco"])
 def test_a_plant_measured_or_advanced_before_reset_says_to_reset_it(kind):
-    from coop_pin import PlantNotReset
+    from coop_pin.errors import PlantNotReset
     from coop_pin.plant.plant import Plant
 
     if kind == "mujoco":
@@ -315,7 +315,7 @@ def test_a_plant_measured_or_advanced_before_reset_says_to_reset_it(kind):
 def test_advancing_a_plant_by_other_than_a_whole_number_of_steps_is_refused(steps):
     import pinocchio as pin
 
-    from coop_pin import InvalidValue
+    from coop_pin.errors import InvalidValue
     from coop_pin.plant.plant import Plant
 
     plant = Plant(build_scene(paper_scene()))
@@ -336,7 +336,7 @@ def test_advancing_a_plant_by_other_than_a_whole_number_of_steps_is_refused(step
     ],
 )
 def test_torques_of_the_wrong_count_or_size_name_what_set_torques_needs(torques):
-    from coop_pin import InvalidValue
+    from coop_pin.errors import InvalidValue
     from coop_pin.plant.mujoco import MujocoNotInstalled, MujocoPlant
     from coop_pin.plant.plant import Plant
 

@@ -13,28 +13,26 @@ from pathlib import Path
 
 import pytest
 
-from coop_pin import (
-    CoopPinError,
-    NonPhysicalInertia,
-    RobotLoadError,
-    SceneError,
-    SceneFileError,
-    UrdfParseError,
-    load_robot,
-)
+from coop_pin import load_robot
 from coop_pin.app.cli import MAX_DURATION, main
 from coop_pin.app.sweep import run_sweep
 from coop_pin.app.viewer.server import start_server
 from coop_pin.control.gains import GainError, Gains
 from coop_pin.desired.motion import NAMED_TRAJECTORIES
-from coop_pin.exceptions import (
+from coop_pin.errors import (
+    CoopPinError,
     GraspFrameError,
+    NonPhysicalInertia,
     ObjectNotRigid,
+    RobotLoadError,
+    SceneError,
+    SceneFileError,
     SchedulerUnreachable,
     SweepError,
+    UrdfParseError,
     ViewerError,
 )
-from coop_pin.experiment import ExperimentConfig
+from coop_pin.experiments import ExperimentConfig
 from coop_pin.plant.sensors import SensorConfig
 from coop_pin.resources import shipped_urdf
 from coop_pin.scene import build_scene, load_scene_toml, paper_scene

@@ -8,7 +8,7 @@ from terminal import ctrl_c_as_in_a_terminal
 
 from coop_pin.app.cli import main
 from coop_pin.app.compare import compare_baselines, markdown_table
-from coop_pin.experiment import ExperimentConfig
+from coop_pin.experiments import ExperimentConfig
 
 REQUIRED = [
     "t", "object.pose", "object.pose_d", "object.velocity", "residual.position",

@@ -1,29 +1,34 @@
 """The controller without a plant: the factory, the measurement contract of `update`, the loop."""
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from conftest import load_example
 
 import coop_pin as cp
+from coop_pin.control.belief import Belief
+from coop_pin.control.factory import ControllerConfig
+from coop_pin.control.policies import PaperGains
 from coop_pin.control.sampled import KERNEL_AVAILABLE
+from coop_pin.desired.motion import desired_signals, initial_state
 from coop_pin.simulate import simulate_sampled
 
 FORMS = [False, True] if KERNEL_AVAILABLE else [False]
 
 
 def start(scene):
-    desired = cp.desired_signals(scene)
-    q0, v0 = cp.initial_state(scene, desired, (0.03, -0.03, 0.05), 0.05)
+    desired = desired_signals(scene)
+    q0, v0 = initial_state(scene, desired, (0.03, -0.03, 0.05), 0.05)
     return desired, q0, v0
 
 
 def controllers_of(scene, q0, compiled=None):
-    config = cp.ControllerConfig.for_scene(scene, compiled=compiled)
+    config = ControllerConfig.for_scene(scene, compiled=compiled)
     return cp.make_controllers(scene, config, q0)
 
 
 def readings(scene, q0, v0):
-    plant = cp.Plant(scene)
+    plant = cp.PinocchioPlant(scene)
     plant.reset(q0, v0)
     return plant.measure()
 
@@ -44,7 +49,11 @@ def test_a_sensor_frame_wrench_equals_the_same_wrench_in_world_axes(name, reques
     desired, q0, v0 = start(scene)
     m = readings(scene, q0, v0)[0]
     wrench = m.wrench_in_world + rng.normal(size=6)  # moments too, for the weld
-    in_sensor = wrench.reshape(2, 3).dot(m.sensor_placement.rotation).ravel()  # (R' f, R' m)
+    robot = scene.robots[0]
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, m.q)
+    rotation = data.oMf[robot.grasp_frame_id].rotation  # the sensor (grasp) frame's, in world
+    in_sensor = wrench.reshape(2, 3).dot(rotation).ravel()  # (R' f, R' m)
     world, sensor = controllers_of(scene, q0), controllers_of(scene, q0)
     d = desired(0.0)[0]
     tau_world = world[0].update(m.q, wrench, d)
@@ -56,11 +65,11 @@ def test_a_sensor_frame_wrench_equals_the_same_wrench_in_world_axes(name, reques
 def test_update_before_reset_is_refused(paper):
     robot = paper.robots[0]
     regressor = cp.control.regressor.PinocchioRegressor(robot.model)
-    gains = cp.PaperGains().gains(robot, (0, 1), regressor, np.zeros(3))
+    gains = PaperGains().gains(robot, (0, 1), regressor, np.zeros(3))
     controller = cp.DecentralizedController(
         robot, (0, 1), gains, regressor, regressor.parameters(robot.model)
     )
-    with pytest.raises(cp.ControllerNotReset) as e:
+    with pytest.raises(cp.errors.ControllerNotReset) as e:
         controller.update(np.zeros(3), np.zeros(6), None)
     assert str(e.value) == (
         "controller of robot 'robot1': update() before reset(); call reset(q0, t0) with the "
@@ -71,10 +80,10 @@ def test_update_before_reset_is_refused(paper):
 def test_a_controller_needs_its_initial_estimate(paper):
     robot = paper.robots[0]
     regressor = cp.control.regressor.PinocchioRegressor(robot.model)
-    gains = cp.PaperGains().gains(robot, (0, 1), regressor, np.zeros(3))
+    gains = PaperGains().gains(robot, (0, 1), regressor, np.zeros(3))
     with pytest.raises(TypeError, match="theta_hat_0"):
         cp.DecentralizedController(robot, (0, 1), gains, regressor)  # type: ignore[call-arg]
-    with pytest.raises(cp.ControllerError, match="theta_hat_0 has shape"):
+    with pytest.raises(cp.errors.ControllerError, match="theta_hat_0 has shape"):
         cp.DecentralizedController(robot, (0, 1), gains, regressor, np.zeros(4))
 
 
@@ -82,7 +91,7 @@ def test_the_default_belief_is_the_nominal_model_and_exact_says_so(paper, paper_
     _, q0, _ = paper_start
     nominal = controllers_of(paper, q0)[0]
     exact = cp.make_controllers(
-        paper, cp.ControllerConfig.for_scene(paper, belief=cp.Belief.exact()), q0
+        paper, ControllerConfig.for_scene(paper, belief=Belief.exact()), q0
     )[0]
     theta = cp.control.belief.true_parameters(paper, 0, nominal.regressor)
     np.testing.assert_allclose(exact.theta_hat_0, theta, rtol=1e-12)
@@ -106,7 +115,7 @@ def test_an_off_time_sample_is_refused(paper, paper_start, times, problem):
     m = readings(paper, q0, v0)[0]
     c = controllers_of(paper, q0)[0]
     c.update(m.q, m.wrench_in_world, desired(0.0)[0], t=times[0])
-    with pytest.raises(cp.SampleTimingError) as e:
+    with pytest.raises(cp.errors.SampleTimingError) as e:
         c.update(m.q, m.wrench_in_world, desired(0.0)[0], t=times[1])
     assert problem in str(e.value) and "expected t = 0.001000 s" in str(e.value)
 
@@ -124,7 +133,7 @@ def test_an_off_time_sample_is_refused(paper, paper_start, times, problem):
 def test_a_bad_reading_is_refused(paper, paper_start, q, wrench, message):
     desired, q0, _ = paper_start
     c = controllers_of(paper, q0)[0]
-    with pytest.raises(cp.MeasurementError) as e:
+    with pytest.raises(cp.errors.MeasurementError) as e:
         c.update(q, wrench, desired(0.0)[0])
     assert message in str(e.value) and "robot 'robot1'" in str(e.value)
 
@@ -166,7 +175,7 @@ def test_the_compiled_and_the_numpy_form_agree_through_update(paper, paper_start
 
 
 def test_the_plants_implement_the_protocol(paper):
-    assert isinstance(cp.Plant(paper), cp.PlantProtocol)
+    assert isinstance(cp.PinocchioPlant(paper), cp.Plant)
     c = controllers_of(paper, start(paper)[1])[0]
     assert isinstance(c, cp.Controller)
 
@@ -195,10 +204,10 @@ class _ReadingsOnly:
 
 def test_a_plant_without_ground_truth_runs_and_logs_the_readings(paper, paper_start):
     desired, q0, v0 = paper_start
-    inner = cp.Plant(paper)
+    inner = cp.PinocchioPlant(paper)
     inner.reset(q0, v0)
     plant = _ReadingsOnly(inner)
-    assert isinstance(plant, cp.PlantProtocol)
+    assert isinstance(plant, cp.Plant)
     result = simulate_sampled(plant, controllers_of(paper, q0), desired, 0.05)
     a = result.arrays
     assert result.status == "completed" and a["t"].size == 51

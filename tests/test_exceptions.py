@@ -8,11 +8,11 @@ from pathlib import Path
 import pytest
 
 import coop_pin
-from coop_pin import exceptions as ex
+from coop_pin import errors as ex
 from coop_pin.control.gains import GainError
 from coop_pin.control.projector import SingularConstraint
 from coop_pin.desired.signals import DesiredPathError
-from coop_pin.experiment.experiment import ExperimentFinished
+from coop_pin.experiments.built import ExperimentFinished
 from coop_pin.plant.mujoco import MujocoNotInstalled
 
 # One instance of every CoopPinError class, built with its own constructor.

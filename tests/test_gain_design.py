@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from coop_pin.app.cli import main
-from coop_pin.experiment import ExperimentConfig, scene_experiment
-from coop_pin.experiment.design import RESERVE, design_basis, experiment_margin
+from coop_pin.experiments import ExperimentConfig, scene_experiment
+from coop_pin.experiments.design import RESERVE, design_basis, experiment_margin
 from coop_pin.metrics import object_errors
 from coop_pin.scene import build_scene, load_scene_spec
 

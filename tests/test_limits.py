@@ -11,8 +11,8 @@ from conftest import load_example
 
 from coop_pin.app.checks import check_scene
 from coop_pin.app.cli import main
-from coop_pin.exceptions import LimitExceeded, MimicJoint, NonPhysicalInertia
-from coop_pin.experiment import ExperimentConfig, scene_experiment
+from coop_pin.errors import LimitExceeded, MimicJoint, NonPhysicalInertia
+from coop_pin.experiments import ExperimentConfig, scene_experiment
 from coop_pin.geometry import consistent_state, object_configuration
 from coop_pin.interfaces import RobotDesired
 from coop_pin.limits import check_joint_limits, holding_torques

@@ -5,9 +5,9 @@ import pytest
 
 from coop_pin.app.cli import main
 from coop_pin.desired.motion import desired_signals, initial_state
-from coop_pin.exceptions import UnstableGains
-from coop_pin.experiment import ExperimentConfig, scene_experiment
-from coop_pin.experiment.design import check_margin, experiment_margin
+from coop_pin.errors import UnstableGains
+from coop_pin.experiments import ExperimentConfig, scene_experiment
+from coop_pin.experiments.design import check_margin, experiment_margin
 from coop_pin.margin import RATE_LIMIT, _OneSampleMap, _robots
 from coop_pin.plant.plant import Plant
 

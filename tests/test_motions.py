@@ -12,7 +12,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from coop_pin import CoopPinError, MotionFileError, SceneFileError
 from coop_pin.app.checks import check_scene
 from coop_pin.desired.motion import motion_duration, motion_trajectory
 from coop_pin.desired.rotation_spline import RotationSpline, jexp3_rate
@@ -23,7 +22,8 @@ from coop_pin.desired.trajectory import (
     SplinePlanar,
     SplineSE3,
 )
-from coop_pin.experiment import ExperimentConfig, scene_experiment
+from coop_pin.errors import CoopPinError, MotionFileError, SceneFileError
+from coop_pin.experiments import ExperimentConfig, scene_experiment
 from coop_pin.metrics import object_errors
 from coop_pin.scene import (
     build_scene,

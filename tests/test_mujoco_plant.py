@@ -9,8 +9,8 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from coop_pin import CoopPinError, SceneError  # noqa: E402
-from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment  # noqa: E402
+from coop_pin.errors import CoopPinError, SceneError  # noqa: E402
+from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment  # noqa: E402
 from coop_pin.geometry import consistent_state, object_configuration  # noqa: E402
 from coop_pin.interfaces import GroundTruth, Plant  # noqa: E402
 from coop_pin.metrics import object_errors  # noqa: E402

@@ -12,7 +12,7 @@ from terminal import ctrl_c_as_in_a_terminal
 from test_cli import ARM_URDF, SCENE_TOML
 
 from coop_pin.app.cli import main
-from coop_pin.exceptions import OutputWriteError
+from coop_pin.errors import OutputWriteError
 
 
 def strict_load(path):
@@ -401,7 +401,7 @@ def sentinels():
 
 
 def paper(duration):
-    from coop_pin.experiment import ExperimentConfig, paper_experiment
+    from coop_pin.experiments import ExperimentConfig, paper_experiment
 
     return paper_experiment(ExperimentConfig(duration=duration))
 
@@ -475,7 +475,7 @@ def signal_while_writing(monkeypatch, name, check=None):
 def test_ctrl_c_while_the_folder_is_written_waits_for_it(tmp_path, monkeypatch, sentinels):
     from coop_pin.app.run import run_experiment
     from coop_pin.app.runs import read_run
-    from coop_pin.exceptions import SignalInterrupt
+    from coop_pin.errors import SignalInterrupt
 
     sent = signal_while_writing(monkeypatch, "SIGINT")
     with pytest.raises(SignalInterrupt) as stopped:
@@ -552,7 +552,7 @@ def test_a_signal_while_the_figures_are_drawn_waits_for_them(
 
     from coop_pin.app.run import run_experiment
     from coop_pin.app.runs import read_run
-    from coop_pin.exceptions import SignalInterrupt
+    from coop_pin.errors import SignalInterrupt
 
     out = tmp_path / "run"
     complete = signal_while_drawing(monkeypatch, name, out)
@@ -582,7 +582,7 @@ def test_a_run_stopped_by_sigterm_keeps_its_folder_and_figures(tmp_path):
 
     code = (
         "import os, signal\n"
-        "from coop_pin.experiment import ExperimentConfig, paper_experiment\n"
+        "from coop_pin.experiments import ExperimentConfig, paper_experiment\n"
         "from coop_pin.app.run import run_experiment\n"
         "def stop(t):\n"
         "    if t > 0.3 and not getattr(stop, 'sent', False):\n"
@@ -604,7 +604,7 @@ def test_a_signal_before_the_loop_writes_nothing(tmp_path, monkeypatch, sentinel
     import signal
 
     from coop_pin.app.run import run_experiment
-    from coop_pin.exceptions import SignalInterrupt
+    from coop_pin.errors import SignalInterrupt
 
     experiment = paper(0.2)
     monkeypatch.setattr(experiment, "plan", lambda: os.kill(os.getpid(), signal.SIGTERM))
@@ -887,7 +887,7 @@ def test_a_damaged_run_folder_never_gives_plot_a_traceback(short_run, damage):
 @given(damage=damages())
 def test_a_damaged_run_folder_gives_the_viewer_one_line(short_run, damage):
     from coop_pin.app.viewer.playback import frames_of, scene_of_run
-    from coop_pin.exceptions import RunFolderError
+    from coop_pin.errors import RunFolderError
 
     folder = damaged_copy(short_run, damage)
     try:
@@ -923,7 +923,7 @@ def test_the_reader_names_what_is_wrong(short_run, tmp_path):
     import numpy as np
 
     from coop_pin.app.runs import read_run
-    from coop_pin.exceptions import RunFolderError
+    from coop_pin.errors import RunFolderError
 
     def variant(name, change):
         folder = tmp_path / f"v{len(list(tmp_path.iterdir()))}"

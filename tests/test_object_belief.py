@@ -10,13 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coop_pin import SceneFileError, build_scene, builtin_scene
+from coop_pin import build_scene
 from coop_pin.app.cli import main
 from coop_pin.app.sweep import run_point
-from coop_pin.exceptions import InvalidValue, SceneError
-from coop_pin.experiment import ExperimentConfig, scene_experiment
-from coop_pin.experiment.effective import effective_spec
+from coop_pin.errors import InvalidValue, SceneError, SceneFileError
+from coop_pin.experiments import ExperimentConfig, scene_experiment
+from coop_pin.experiments.effective import effective_spec
 from coop_pin.geometry import RootJointMotion
+from coop_pin.scene import builtin_scene
 from coop_pin.scene.object_belief import believed_object_model
 from coop_pin.scene.toml import parse_scene_toml, scene_toml
 

@@ -13,8 +13,8 @@ from coop_pin import paper_model as pm
 from coop_pin.control.conditions import check_conditions
 from coop_pin.desired.signals import AlignLastLink, DesiredSignals
 from coop_pin.desired.trajectory import paper_trajectory
-from coop_pin.exceptions import SceneError
-from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.errors import SceneError
+from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.metrics import object_errors
 from coop_pin.plant.plant import PlantConfig
 from coop_pin.scene import build_scene

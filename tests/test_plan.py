@@ -10,7 +10,7 @@ import pytest
 from coop_pin.app.run import run_experiment
 from coop_pin.desired.signals import DesiredPathError
 from coop_pin.desired.table import tabulate
-from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.scene import build_scene, paper_scene
 from coop_pin.scene.spec import MotionSpec
 from coop_pin.simulate import simulate_sampled

@@ -8,7 +8,7 @@ import pytest
 
 from coop_pin.desired import signals
 from coop_pin.desired.signals import DesiredPathError
-from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.kernels import plan_kernel
 from coop_pin.scene import build_scene, panda_pair_scene
 

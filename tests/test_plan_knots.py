@@ -12,7 +12,7 @@ from coop_pin.desired.knots import TOLERANCE, breakpoints, initial_knots, knot_p
 from coop_pin.desired.spline import hermite_data, hermite_derivative
 from coop_pin.desired.table import tabulate
 from coop_pin.desired.trajectory import paper_trajectory
-from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.metrics import compute_metrics
 from coop_pin.scene import build_scene, panda_pair_scene, paper_scene
 from coop_pin.scene.builtin import three_arms_scene
@@ -236,7 +236,7 @@ def test_the_paper_runs_metrics_on_the_fast_plan_are_the_exact_plans():
     ],
 )
 def test_bad_plan_settings_are_named_before_any_evaluation(arguments, message):
-    from coop_pin.exceptions import InvalidValue
+    from coop_pin.errors import InvalidValue
 
     experiment = paper_experiment(ExperimentConfig(duration=0.01))
     settings = {"times": np.arange(11) * 1e-3} | arguments

@@ -4,8 +4,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin import InitialStateError
 from coop_pin import paper_model as pm
+from coop_pin.errors import InitialStateError
 from coop_pin.geometry import consistent_state, object_configuration
 from coop_pin.plant import integrators
 from coop_pin.plant.constraints import Baumgarte, grasp_residuals
@@ -321,7 +321,7 @@ def test_the_compiled_step_names_a_wrong_derivative(paper, scheme):
 
 @pytest.mark.parametrize("scheme", ["LieGroupRK4", "SemiImplicitEuler"])
 def test_asking_for_a_kernel_that_is_not_built_names_the_fix(scheme, monkeypatch):
-    from coop_pin import KernelNotBuilt
+    from coop_pin.errors import KernelNotBuilt
 
     monkeypatch.setattr(integrators, "CF4Stages", None)
     monkeypatch.setattr(integrators, "euler_step", None)

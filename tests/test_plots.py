@@ -20,7 +20,7 @@ from coop_pin.app.plots.setup import drawable_limit
 from coop_pin.app.plots.write import file_labels
 from coop_pin.app.run import run_experiment
 from coop_pin.app.runs import read_run
-from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.metrics import object_errors
 
 PAPER_FIGURES = {
@@ -212,7 +212,7 @@ def test_a_run_without_figures_never_imports_matplotlib(tmp_path):
     import sys
 
     code = (
-        "import sys; from coop_pin.experiment import ExperimentConfig, paper_experiment; "
+        "import sys; from coop_pin.experiments import ExperimentConfig, paper_experiment; "
         "from coop_pin.app.run import run_experiment; "
         f"run_experiment(paper_experiment(ExperimentConfig(duration=0.05)), {str(tmp_path)!r}, "
         "plots=False); print('matplotlib' in sys.modules)"
@@ -245,7 +245,7 @@ def test_a_figure_that_fails_is_left_out_and_named(paper_run, tmp_path, monkeypa
     import errno
 
     import coop_pin.app.plots.write as write
-    from coop_pin.exceptions import FiguresNotDrawn, OutputWriteError
+    from coop_pin.errors import FiguresNotDrawn, OutputWriteError
 
     _, arrays, metadata = paper_run
     names = list(run_jobs(arrays, figure_setup(metadata)))

@@ -10,7 +10,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin import (
+from coop_pin import load_robot
+from coop_pin.errors import (
     FrameNotFound,
     JointNotFound,
     MeshNotFound,
@@ -18,7 +19,6 @@ from coop_pin import (
     UnknownRobot,
     UnsupportedJoint,
     UrdfParseError,
-    load_robot,
 )
 from coop_pin.resources import shipped_urdf, shipped_urdfs
 
@@ -211,7 +211,7 @@ def test_wheel_ships_the_urdf_files_and_finds_them_installed(tmp_path):
 
 def test_a_run_loads_no_mesh_and_the_geometry_loaded_later_is_placed_as_the_urdf_says():
     """The geometry comes on first use; then every visual sits where the unlocked URDF puts it."""
-    from coop_pin.experiment import ExperimentConfig, scene_experiment
+    from coop_pin.experiments import ExperimentConfig, scene_experiment
     from coop_pin.scene import build_scene, builtin_scene
 
     scene = build_scene(builtin_scene("panda_pair"))

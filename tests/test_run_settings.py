@@ -8,14 +8,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from coop_pin import SceneFileError, build_scene, builtin_scene
+from coop_pin import build_scene
 from coop_pin.app.cli import main
 from coop_pin.app.sweep import check_point
-from coop_pin.exceptions import InvalidValue, SceneError, SweepError
-from coop_pin.experiment import ExperimentConfig, scene_experiment
-from coop_pin.experiment.effective import effective_spec
+from coop_pin.errors import InvalidValue, SceneError, SceneFileError, SweepError
+from coop_pin.experiments import ExperimentConfig, scene_experiment
+from coop_pin.experiments.effective import effective_spec
 from coop_pin.plant.plant import Plant
-from coop_pin.scene import ControlSpec, PlantSpec
+from coop_pin.scene import ControlSpec, PlantSpec, builtin_scene
 from coop_pin.scene.spec import check_sampling
 from coop_pin.scene.toml import parse_scene_toml, scene_toml
 

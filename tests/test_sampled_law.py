@@ -11,7 +11,7 @@ from coop_pin.control.decentralized import ControllerState
 from coop_pin.control.projector import SingularConstraint
 from coop_pin.control.sampled import KERNEL_AVAILABLE, SampledLaw
 from coop_pin.desired.signals import RobotDesired
-from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
 
 
 def reference_update(c, q, force, desired, state, previous):
@@ -175,8 +175,8 @@ def test_the_compiled_law_names_a_wrong_array():
 
 
 def test_asking_for_the_law_kernel_without_it_names_the_fix(controllers, monkeypatch):
-    from coop_pin import KernelNotBuilt
     from coop_pin.control import sampled
+    from coop_pin.errors import KernelNotBuilt
 
     c = controllers["paper"]
     monkeypatch.setattr(sampled, "KERNEL_AVAILABLE", False)

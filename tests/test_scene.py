@@ -6,8 +6,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin import FrameNotFound, SceneError, SceneFileError
 from coop_pin.app.cli import main
+from coop_pin.errors import FrameNotFound, SceneError, SceneFileError
 from coop_pin.scene import build_scene, paper_scene, parse_scene_toml
 from coop_pin.scene.spec import GraspSpec, ObjectSpec, SceneSpec
 

@@ -5,12 +5,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from coop_pin import SceneFileError, build_scene, builtin_scene, load_scene_toml, read_run
+from coop_pin import build_scene, read_run
 from coop_pin.app.cli import main
 from coop_pin.control.gains import GainError
-from coop_pin.experiment import ExperimentConfig, scene_experiment
-from coop_pin.experiment.effective import effective_spec
-from coop_pin.scene import UncertaintySpec
+from coop_pin.errors import SceneFileError
+from coop_pin.experiments import ExperimentConfig, scene_experiment
+from coop_pin.experiments.effective import effective_spec
+from coop_pin.scene import UncertaintySpec, builtin_scene, load_scene_toml
 from coop_pin.scene.toml import parse_scene_toml, scene_toml
 
 FILE_SETTINGS = """

@@ -5,10 +5,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from coop_pin import SceneError
 from coop_pin.desired.motion import motion_trajectory
 from coop_pin.desired.signals import DesiredSignals
-from coop_pin.experiment import ExperimentConfig, scene_experiment
+from coop_pin.errors import SceneError
+from coop_pin.experiments import ExperimentConfig, scene_experiment
 from coop_pin.metrics import object_errors
 from coop_pin.scene import (
     GraspSpec,

@@ -5,7 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from coop_pin import SceneError
+from coop_pin.errors import SceneError
 from coop_pin.plant.plant import Plant, friction_vector
 from coop_pin.plant.sensors import SensorConfig, Sensors
 from coop_pin.scene import build_scene, paper_scene

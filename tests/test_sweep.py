@@ -21,8 +21,8 @@ from coop_pin.app.sweep import (
     summarize,
     write_csv,
 )
-from coop_pin.exceptions import SweepError
-from coop_pin.experiment import ExperimentConfig
+from coop_pin.errors import SweepError
+from coop_pin.experiments import ExperimentConfig
 
 SHORT = ExperimentConfig(duration=0.6)
 # a plain progress line, as the sweep command writes it to a log

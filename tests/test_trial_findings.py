@@ -7,6 +7,9 @@ import pytest
 
 import coop_pin as cp
 from coop_pin.app.cli import main
+from coop_pin.control.factory import ControllerConfig
+from coop_pin.desired.motion import desired_signals, initial_state
+from coop_pin.experiments import ExperimentFinished
 
 ONE_ROBOT = """name = "one"
 gravity = [0.0, -9.81, 0.0]
@@ -77,16 +80,18 @@ def test_check_refuses_grasps_that_cannot_move_the_object(tmp_path, capsys):
 
 
 def test_library_edges_refuse_nan_starts_bad_states_and_durations(paper):
-    desired = cp.desired_signals(paper)
-    q0, v0 = cp.initial_state(paper, desired)
-    controller = cp.make_controllers(paper, cp.ControllerConfig.for_scene(paper), q0)[0]
-    with pytest.raises(cp.MeasurementError, match="reset\\(\\) needs a finite first reading"):
+    desired = desired_signals(paper)
+    q0, v0 = initial_state(paper, desired)
+    controller = cp.make_controllers(paper, ControllerConfig.for_scene(paper), q0)[0]
+    with pytest.raises(
+        cp.errors.MeasurementError, match="reset\\(\\) needs a finite first reading"
+    ):
         controller.reset(np.full(3, np.nan))
-    plant = cp.Plant(paper)
-    with pytest.raises(cp.InvalidValue, match="q and v must have 10 and 9 entries"):
+    plant = cp.PinocchioPlant(paper)
+    with pytest.raises(cp.errors.InvalidValue, match="q and v must have 10 and 9 entries"):
         plant.reset(q0[:3], v0)
     plant.reset(q0, v0)
     for duration in (float("nan"), -1.0):
-        with pytest.raises(cp.InvalidValue, match="duration: must be a finite number > 0"):
+        with pytest.raises(cp.errors.InvalidValue, match="duration: must be a finite number > 0"):
             cp.simulate_sampled(plant, [controller], desired, duration)
-    assert issubclass(cp.ExperimentFinished, cp.CoopPinError)
+    assert issubclass(ExperimentFinished, cp.errors.CoopPinError)

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from loops import both_loops
 
-from coop_pin import SceneFileError, read_run
+from coop_pin import read_run
 from coop_pin.app.cli import main
 from coop_pin.app.sweep import run_point
-from coop_pin.experiment import ExperimentConfig, paper_experiment
+from coop_pin.errors import SceneFileError
+from coop_pin.experiments import ExperimentConfig, paper_experiment
 from coop_pin.scene import TrackingSpec, build_scene, builtin_scene
 from coop_pin.scene.toml import parse_scene_toml, scene_toml
 from coop_pin.simulate import simulate_continuous

@@ -16,7 +16,7 @@ from matplotlib.image import imread
 from coop_pin.app.cli import main
 from coop_pin.app.viewer.playback import decimate, export_html
 from coop_pin.app.viewer.server import start_server, wait_for_urls
-from coop_pin.exceptions import ViewerError
+from coop_pin.errors import ViewerError
 
 
 def listening_addresses(pid: int) -> list[str]:

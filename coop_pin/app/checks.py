@@ -7,7 +7,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..exceptions import SceneError
+from ..errors import SceneError
 from ..geometry import grasp_targets, object_configuration
 from ..limits import check_joint_limits, describe_demands
 from ..postures import PostureChoice, find_posture
@@ -16,7 +16,7 @@ from ..scene.summary import describe_scene
 from .urdf_second_parser import second_parser_lines
 
 if TYPE_CHECKING:
-    from ..experiment import Experiment, ExperimentConfig
+    from ..experiments import Experiment, ExperimentConfig
 
 
 def check_scene(spec: SceneSpec, config: ExperimentConfig | None = None) -> str:
@@ -73,7 +73,7 @@ def _posture_lines(scene: Scene, postures: Sequence[PostureChoice]) -> list[str]
 def _motion_checks(scene: Scene, config: ExperimentConfig | None) -> list[str]:
     from ..control.conditions import check_conditions
     from ..desired.motion import motion_duration
-    from ..experiment import ExperimentConfig, scene_experiment
+    from ..experiments import ExperimentConfig, scene_experiment
 
     experiment = scene_experiment(scene, config or ExperimentConfig(duration=0.1))
     lines = ["  grasps close on the desired path at t = 0: ok"]
@@ -105,7 +105,7 @@ def margin_report(experiment: Experiment, refuse: bool = False) -> list[str]:
 
     `refuse`: gains the loop cannot hold raise `UnstableGains` (`check_margin`).
     """
-    from ..experiment.design import check_margin, experiment_margin
+    from ..experiments.design import check_margin, experiment_margin
 
     if experiment.config.mode != "A" or len(experiment.laws()) != len(experiment.controllers):
         return ["sampled-loop margin: not analysed (Mode A and the paper's law only)"]
@@ -120,7 +120,7 @@ def margin_report(experiment: Experiment, refuse: bool = False) -> list[str]:
 
 def gains_origin(experiment: Experiment) -> str:
     """Where the gains come from: the scene's, or the default policy's held to the margin."""
-    from ..experiment.design import designs_gains
+    from ..experiments.design import designs_gains
 
     changed = ", ".join(f"{k} = {v:g}" for k, v in experiment.design.items())
     if changed:

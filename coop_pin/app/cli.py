@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
 from .. import validation
-from ..exceptions import (
+from ..errors import (
     CoopPinError,
     FiguresNotDrawn,
     InvalidValue,
@@ -73,8 +73,8 @@ def _cmd_describe(args: argparse.Namespace) -> int:
             raise SweepError("--set changes the run's values, which describe --toml writes")
         print(_summary(args.scene))
         return 0
-    from ..experiment import ExperimentConfig, scene_experiment
-    from ..experiment.effective import effective_spec
+    from ..experiments import ExperimentConfig, scene_experiment
+    from ..experiments.effective import effective_spec
     from ..scene.toml import scene_toml
     from .checks import margin_report
 
@@ -88,8 +88,8 @@ def _cmd_describe(args: argparse.Namespace) -> int:
 
 
 def _cmd_tune(args: argparse.Namespace) -> int:
-    from ..experiment import ExperimentConfig, scene_experiment
-    from ..experiment.design import tune
+    from ..experiments import ExperimentConfig, scene_experiment
+    from ..experiments.design import tune
 
     config = _with_sets(ExperimentConfig(duration=1.0), args.set)
     experiment = scene_experiment(_scene(args.scene), config)
@@ -144,7 +144,7 @@ def _with_sets(config, sets: Sequence[str] | None):
 
 
 def _experiment_for(args: argparse.Namespace):
-    from ..experiment import ExperimentConfig, scene_experiment
+    from ..experiments import ExperimentConfig, scene_experiment
     from ..plant.plant import PlantConfig
     from ..plant.sensors import SensorConfig
 
@@ -364,7 +364,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_check(args: argparse.Namespace) -> int:
-    from ..experiment import ExperimentConfig
+    from ..experiments import ExperimentConfig
     from .checks import check_scene
 
     config = _with_sets(ExperimentConfig(duration=0.1), args.set)
@@ -419,7 +419,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import json
     import time
 
-    from ..experiment import ExperimentConfig
+    from ..experiments import ExperimentConfig
     from .sweep import (
         ProgressPrinter,
         check_output,
@@ -493,7 +493,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare(args: argparse.Namespace) -> int:
-    from ..experiment import ExperimentConfig
+    from ..experiments import ExperimentConfig
     from .compare import compare_baselines, markdown_table
 
     scene = _scene(args.scene)

@@ -15,7 +15,7 @@ from dataclasses import replace
 from typing import Any
 
 from ..control.factory import make_pd_controllers
-from ..experiment import ExperimentConfig, scene_experiment
+from ..experiments import ExperimentConfig, scene_experiment
 from ..interfaces import Controller
 from ..metrics import compute_metrics
 from ..scene import Scene, build_scene, paper_scene

@@ -1,13 +1,13 @@
 """Run an experiment and write its folder: trajectory.npz, metadata.json, metrics.json, figures.
 
-The folder is checked before anything is computed (`coop_pin.app.runs.check_run_target`) and written
-whole after the run (`coop_pin.app.runs.RunWriter`): every data file into a staging folder beside it,
+The folder is checked before anything is computed (`runs.check_run_target`) and written
+whole after the run (`runs.RunWriter`): every data file into a staging folder beside it,
 then one swap. When the file system refuses after the run (full disk, quota, read-only), the run
 is saved instead in the system's temporary directory, and the error says where (or, when that
 fails too, carries the metrics so that the numbers are not lost).
 
 The figures are drawn in this process once the folder is in place, each written whole into it
-(`coop_pin.app.plots.write_figures`): a figure that cannot be drawn, even for a full disk, is left out
+(`plots.write_figures`): a figure that cannot be drawn, even for a full disk, is left out
 and named in the summary; the data files are already written.
 """
 
@@ -29,11 +29,10 @@ import numpy as np
 from .._version import __version__
 from ..control.decentralized import DecentralizedController
 from ..desired import knots
-from ..exceptions import FiguresNotDrawn, OutputPathError, OutputWriteError
-from ..experiment import Experiment
-from ..metrics import compute_metrics
+from ..errors import FiguresNotDrawn, OutputPathError, OutputWriteError
+from ..experiments import Experiment
 from ..scene import friction_vector
-from ..verdict import judge
+from ..simulate import RunResult
 from .interrupts import RunSignals, stop_on_signals
 from .runs import RunWriter, check_run_target, strict_json, write_error
 
@@ -53,6 +52,7 @@ class RunSummary:
 def metadata(experiment: Experiment) -> dict[str, Any]:
     """The scene and settings as run (JSON-ready)."""
     scene, config = experiment.scene, experiment.config
+    own_plant = _own_plant(experiment.plant)
     robots = []
     for i, (robot, controller) in enumerate(zip(scene.robots, experiment.controllers, strict=True)):
         start = scene.robot_v_index[i]
@@ -99,9 +99,10 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         "baseline": config.baseline,
         "duration": config.duration,
         "control_period": config.control_period,
-        "simulator": config.simulator,
-        "plant_step": config.plant.dt,
-        "integrator": config.plant.integrator,
+        "simulator": config.simulator if own_plant is None else "own",
+        "plant": own_plant or {"type": type(experiment.plant).__qualname__},
+        "plant_step": float(experiment.plant.dt),
+        "integrator": config.plant.integrator if own_plant is None else None,
         "mujoco_solref": _plant_setting(experiment, "solref"),
         "mujoco_solimp": _plant_setting(experiment, "solimp"),
         "torque_limits": config.plant.torque_limits,
@@ -134,6 +135,14 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
             else {"method": "exact, at each instant (the path checked at knots first)"}
         ),
     }
+
+
+def _own_plant(plant: object) -> dict[str, str] | None:
+    """A user's plant as metadata names it (its class); None: one of coop-pin's plants."""
+    kind = type(plant)
+    if kind.__module__.startswith("coop_pin."):
+        return None
+    return {"type": f"{kind.__module__}.{kind.__qualname__}"}
 
 
 def _plant_setting(experiment: Experiment, name: str) -> list[float] | None:
@@ -253,16 +262,9 @@ def _run_and_write(
     plan_time = planned - started
     names = [r.name for r in experiment.scene.robots]
     samples = int(result.arrays["t"].size)
-    robots = experiment.scene.robots
-    limits = {r.name: r.effort_limits for r in robots}
-    joints = {r.name: r.joint_names for r in robots}
-    tracking = experiment.scene.spec.tracking
-    metrics = compute_metrics(
-        result.arrays, names, tracking.settle_time, effort_limits=limits, joints=joints,
-        window=tracking.window,
-    )  # fmt: skip
-    status, message = judge(result.status, result.message, metrics, tracking)
-    metrics = strict_json(metrics | {"status": status, "run_id": run_id})  # None: undefined
+    metrics = experiment.metrics(result)
+    status, message = metrics["status"], metrics.pop("message")
+    metrics = strict_json(metrics | {"run_id": run_id})  # None: undefined
     message += saturation_note(status, metrics)
     meta = described | {
         "run_id": run_id,
@@ -311,7 +313,7 @@ class _RunFiles:
     robots: list[str]
 
     def write(self, target: Path, figures: bool = True) -> dict[str, str]:
-        """Write the folder whole at `target` (`coop_pin.app.runs.RunWriter`), then its figures.
+        """Write the folder whole at `target` (`runs.RunWriter`), then its figures.
 
         Returns the figures that could not be drawn, and why: they are drawn into the folder
         once its data files and manifest are in place, so the run never depends on them.
@@ -351,6 +353,20 @@ class _RunFiles:
         cause = error.__cause__
         message = str(write_error(cause, target, then)) if isinstance(cause, OSError) else then
         return OutputWriteError(message, target, error.errno, rescued, self.metrics)
+
+
+def draw_figures(experiment: Experiment, result: RunResult, folder: Path | str) -> list[Path]:
+    """The figures of a run of `experiment` (any plant, any controllers) into `folder`, as PNG.
+
+    The folder is made if missing; a figure of the same name there is replaced (each is written
+    whole). A figure that cannot be drawn from this log (e.g. the law's signals of a controller
+    of your own) is left out and the others are drawn: `FiguresNotDrawn` then says which.
+    """
+    from .plots import write_figures  # matplotlib: only to draw
+
+    target = Path(folder)
+    target.mkdir(parents=True, exist_ok=True)
+    return write_figures(result.arrays, metadata(experiment), target)
 
 
 def _draw_figures(

@@ -44,7 +44,7 @@ import numpy as np
 
 from .. import validation
 from ..control.gains import GAIN_NAMES, GAIN_SCALES
-from ..exceptions import CoopPinError, InvalidValue, SchedulerUnreachable, SweepError
+from ..errors import CoopPinError, InvalidValue, SchedulerUnreachable, SweepError
 from ..scene.spec import gain_problem
 from .runs import atomic_write
 
@@ -117,7 +117,7 @@ SCENE_TABLE_NAMES = {
 @functools.cache
 def parameters() -> dict[str, str]:
     """Every name a point may set, and the kind of value it takes ("number", "integer", ...)."""
-    from ..experiment import ExperimentConfig
+    from ..experiments import ExperimentConfig
     from ..plant.sensors import SensorConfig
 
     def kinds(cls: type, prefix: str) -> dict[str, str]:
@@ -395,7 +395,7 @@ def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[st
     run whose object did not track within the scene's `[tracking]` tolerances is
     "not_converged"; the late errors are over the last `[tracking] window`.
     """
-    from ..experiment import ExperimentConfig, scene_experiment
+    from ..experiments import ExperimentConfig, scene_experiment
     from ..metrics import compute_metrics
     from ..scene import build_scene, load_scene_spec
     from ..verdict import judge
@@ -487,7 +487,7 @@ def run_sweep(
         SchedulerUnreachable: No scheduler answers at the address within `connect_timeout`.
         SceneError, RobotLoadError: The scene does not load (once, in this process).
     """
-    from ..experiment import ExperimentConfig
+    from ..experiments import ExperimentConfig
     from ..scene import build_scene, load_scene_spec
 
     start = time.perf_counter()

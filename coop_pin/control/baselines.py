@@ -18,7 +18,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import ControllerNotReset, MeasurementError
+from ..errors import ControllerNotReset, MeasurementError
 from ..geometry import axes_index
 from ..interfaces import RobotDesired
 from ..robots import RobotModel

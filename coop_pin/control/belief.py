@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import SceneError
+from ..errors import SceneError
 from ..robots import load_robot
 from ..scene import Scene, friction_vector
 from ..scene.spec import NOMINAL_SCALE

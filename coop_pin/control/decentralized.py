@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import ControllerError, ControllerNotReset, MeasurementError, SampleTimingError
+from ..errors import ControllerError, ControllerNotReset, MeasurementError, SampleTimingError
 from ..geometry import axes_index, task_error
 from ..interfaces import RobotDesired
 from ..robots import RobotModel

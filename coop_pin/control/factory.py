@@ -13,7 +13,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import SceneError
+from ..errors import SceneError
 from ..scene import Scene
 from .baselines import JointPDController
 from .belief import Belief, scaled_model

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import CoopPinError
+from ..errors import CoopPinError
 from ..scene import spec
 
 

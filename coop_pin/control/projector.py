@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..exceptions import CoopPinError
+from ..errors import CoopPinError
 
 
 class SingularConstraint(CoopPinError, ArithmeticError):

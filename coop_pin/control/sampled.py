@@ -27,7 +27,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import KernelNotBuilt
+from ..errors import KernelNotBuilt
 from ..geometry import axes_index
 from ..interfaces import RobotDesired
 from ..kernels import LawKernel as LawKernelType

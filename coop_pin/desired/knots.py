@@ -25,7 +25,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..exceptions import InvalidValue
+from ..errors import InvalidValue
 from ..validation import bounded, integer
 from .interpolation import RowMap, hermite_maps, lagrange_weights, tangent_rotations
 from .signals import DesiredSignals

@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import SceneError
+from ..errors import SceneError
 from ..geometry import consistent_state
 from ..scene import MotionSpec, Scene
 from ..scene.pose_file import read_pose_file

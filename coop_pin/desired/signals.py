@@ -19,7 +19,7 @@ from functools import partial
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import CoopPinError, InitialStateError, SceneError
+from ..errors import CoopPinError, InitialStateError, SceneError
 from ..geometry import axes_index, placement_error, solve_grasp
 from ..interfaces import RobotDesired
 from ..kernels import plan_kernel

@@ -19,7 +19,7 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
-from ..exceptions import SceneError
+from ..errors import SceneError
 from ..scene.spec import MIN_INTERVAL
 
 Ends = Literal["rest", "free"]

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import SceneError
+from ..errors import SceneError
 from ..geometry import RootJointMotion
 from .rotation_spline import RotationSpline
 from .spline import Ends, QuinticSpline

@@ -13,7 +13,7 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import KernelNotBuilt
+from ..errors import KernelNotBuilt
 from ..kernels import cf4_kernel, euler_kernel
 
 CF4Stages = cf4_kernel()

@@ -55,7 +55,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import CoopPinError, InvalidValue, PlantNotReset, SceneError
+from ..errors import CoopPinError, InvalidValue, PlantNotReset, SceneError
 from ..interfaces import GroundTruth, RobotMeasurement
 from ..scene import Scene, friction_vector
 from .plant import check_steps, count_of, refuse_torques, torque_bounds
@@ -562,11 +562,9 @@ class MujocoPlant:
             self.mj_data.qpos,
             self.t,
         )
-        sites = zip(self._robot_qpos, self._arm_sites, wrenches, strict=True)
-        placement = self._site_placement
         return tuple([
-            RobotMeasurement(t, encoders(qpos[joints]), force(wrench), placement(site))
-            for joints, site, wrench in sites
+            RobotMeasurement(t, encoders(qpos[joints]), force(wrench))
+            for joints, wrench in zip(self._robot_qpos, wrenches, strict=True)
         ])  # fmt: skip
 
     def object_pose(self) -> np.ndarray:

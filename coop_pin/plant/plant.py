@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import validation
-from ..exceptions import InvalidValue, PlantNotReset, SceneError
+from ..errors import InvalidValue, PlantNotReset, SceneError
 from ..interfaces import GroundTruth, RobotMeasurement
 from ..scene import PlantSpec, Scene, friction_vector
 from ..scene.spec import MAX_PLANT_STEP, MIN_PLANT_STEP
@@ -213,7 +213,6 @@ class Plant:
         # dynamics: a solve at another state through `self.dynamics` would go unnoticed)
         self._dynamics_version = -1
         self.last_true_wrenches = np.zeros((len(scene.grasps), 6))
-        self._sensor_frames = [grasp.robot_frame_id for grasp in scene.grasps]
         self._object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
         # the object's placement as a view of the kinematics' data, which each forward
         # kinematics overwrites in place (read by `object_pose` and the fused loop)
@@ -301,7 +300,7 @@ class Plant:
         return self.dynamics.read_wrenches().copy()
 
     def measure(self) -> tuple[RobotMeasurement, ...]:
-        """Each robot's sensor readings now: encoders, wrist wrench (world and sensor axes).
+        """Each robot's sensor readings now: encoders, wrist wrench (world axes).
 
         The true wrenches of the same instant are kept in `last_true_wrenches` (for logs).
         """
@@ -309,14 +308,11 @@ class Plant:
             raise PlantNotReset("Plant.measure")
         wrenches = self.wrenches_in_world()
         self.last_true_wrenches = wrenches
-        model, data = self.model, self._solved_kinematics()
-        sensors, q, t, place_frame = self.sensors, self.q, self.t, pin.updateFramePlacement
+        sensors, q, t = self.sensors, self.q, self.t
         encoders, force = sensors.encoders, sensors.force
-        sites = zip(self.robot_slices, self._sensor_frames, wrenches, strict=True)
-        # updateFramePlacement returns a copy: the placement does not move with the data
         return tuple([
-            RobotMeasurement(t, encoders(q[joints]), force(wrench), place_frame(model, data, f))
-            for joints, f, wrench in sites
+            RobotMeasurement(t, encoders(q[joints]), force(wrench))
+            for joints, wrench in zip(self.robot_slices, wrenches, strict=True)
         ])  # fmt: skip
 
     @property

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import validation
-from ..exceptions import SceneError
+from ..errors import SceneError
 from ..validation import reported_as
 
 

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from .. import urdf_checks
-from ..exceptions import FrameNotFound, SceneError
+from ..errors import FrameNotFound, SceneError
 from ..resources import urdf_dir
 from ..robots import (
     Geometry,

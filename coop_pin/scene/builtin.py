@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from ..exceptions import SceneError
+from ..errors import SceneError
 from .spec import GraspSpec, MotionSpec, ObjectSpec, RobotSpec, SceneSpec
 
 

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from ..exceptions import SceneError
+from ..errors import SceneError
 from .build import ObjectModel, load_object
 from .spec import ObjectSpec, check_object_belief
 

@@ -19,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..exceptions import MotionFileError
+from ..errors import MotionFileError
 from .spec import MIN_INTERVAL
 
 COLUMNS: dict[str, tuple[str, ...]] = {

@@ -17,7 +17,7 @@ from itertools import pairwise
 from typing import Any, Literal
 
 from .. import validation
-from ..exceptions import InvalidValue
+from ..errors import InvalidValue
 
 RootJoint = Literal["planar", "free"]
 GraspType = Literal["point", "weld"]

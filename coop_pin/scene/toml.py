@@ -99,7 +99,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from ..exceptions import InvalidValue, MotionFileError, SceneFileError
+from ..errors import InvalidValue, MotionFileError, SceneFileError
 from .build import resolve_source
 from .pose_file import read_pose_file
 from .spec import (

@@ -17,7 +17,7 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ...exceptions import FiguresNotDrawn, OutputPathError, OutputWriteError
+from ...errors import FiguresNotDrawn, OutputPathError, OutputWriteError
 from ..runs import atomic_write
 from .layout import png
 from .object import figure_object, figure_object_spatial

@@ -27,7 +27,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from ...exceptions import OutputPathError, OutputWriteError
+from ...errors import OutputPathError, OutputWriteError
 
 RUN_FOLDER_MARKERS = ("manifest.json",)
 LEGACY_RUN_FILES = ("trajectory.npz", "metadata.json")  # a run folder of coop-pin before manifests

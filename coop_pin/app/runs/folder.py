@@ -51,7 +51,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from ...exceptions import OutputPathError, OutputWriteError, RunFolderError
+from ...errors import OutputPathError, OutputWriteError, RunFolderError
 from .files import (
     atomic_write,
     check_run_target,

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...exceptions import RunFolderError
+from ...errors import RunFolderError
 from ...scene import Scene
 from ...validation import bounded
 

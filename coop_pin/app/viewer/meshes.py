@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ...exceptions import ViewerError
+from ...errors import ViewerError
 from ..interrupts import signals_wait
 
 with signals_wait():  # trimesh catches BaseException around its imports (a Ctrl-C waits)

@@ -4,9 +4,9 @@ The viewer only reads a run folder (metadata.json for the scene, trajectory.npz 
 checked by `coop_pin.app.runs.RunFolder`; the scene of its metadata must build and match the log.
 `export_html` writes one file that plays with no server and no network: the robots, the object,
 the desired ghosts and the force arrows in 3D beside plots of the errors and forces, in time
-(`coop_pin.app.viewer.page`); each distinct mesh is stored once (`coop_pin.app.viewer.meshes`) and the
+(`viewer.page`); each distinct mesh is stored once (`viewer.meshes`) and the
 frames are decimated to `fps`. `play_live` opens a loopback-only viewer and plays the run there
-(`coop_pin.app.viewer.live`).
+(`viewer.live`).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import Any
 import meshcat
 import numpy as np
 
-from ...exceptions import CoopPinError, RunFolderError
+from ...errors import CoopPinError, RunFolderError
 from ...scene import Scene, build_scene
 from ...scene.spec import spec_from_dict
 from ..runs import RunFolder, atomic_write, check_file_target

@@ -30,7 +30,7 @@ from typing import IO
 
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
-from ...exceptions import ViewerError
+from ...errors import ViewerError
 
 LOOPBACK = "127.0.0.1"
 START_TIMEOUT = 30.0  # [s]: a server that prints no URL by then is ended

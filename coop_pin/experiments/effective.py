@@ -17,7 +17,7 @@ from ..control.decentralized import DecentralizedController
 from ..control.gains import Gains
 from ..plant.mujoco import STIFF_SOLIMP, STIFF_SOLREF
 from ..scene import ControlSpec, PlantSpec, SceneSpec, UncertaintySpec
-from .experiment import Experiment
+from .built import Experiment
 
 
 def gain_value(matrix: np.ndarray | float) -> Any:

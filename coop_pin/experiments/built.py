@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -11,13 +12,14 @@ from ..control.decentralized import DecentralizedController
 from ..desired.knots import knot_plan
 from ..desired.signals import DesiredSignals
 from ..desired.table import DesiredTable, tabulate
-from ..exceptions import CoopPinError
+from ..errors import CoopPinError
 from ..interfaces import Controller
 from ..interfaces import Plant as PlantProtocol
-from ..metrics import add_law_signals
+from ..metrics import add_law_signals, compute_metrics
 from ..plant.plant import Plant
 from ..scene import Scene
 from ..simulate import RunResult, simulate_continuous, simulate_sampled
+from ..verdict import judge
 from .config import ExperimentConfig
 
 
@@ -36,7 +38,7 @@ class Experiment:
             the parameter error; the controllers never see them).
         initial_state: The combined (q, v) the plant started from.
         design: The gains the margin-driven design changed over the policy's (`ROBOT.NAME` or
-            `NAME`: value), empty when the policy's own hold (`coop_pin.experiment.design`).
+            `NAME`: value), empty when the policy's own hold (`coop_pin.experiments.design`).
     """
 
     scene: Scene
@@ -55,6 +57,22 @@ class Experiment:
         if self._build is None:
             raise CoopPinError("this experiment was not made by build_experiment: build a new one")
         return self._build(config)
+
+    def metrics(self, result: RunResult) -> dict[str, Any]:
+        """A run's figures of merit (as in a run folder's metrics.json) and its verdict.
+
+        `status` and `message` are the run's as judged: a completed run that did not track
+        within the scene's `[tracking]` tolerances is "completed, not converged"
+        (`coop_pin.verdict.judge`). Undefined values are NaN (JSON files write them null).
+        """
+        robots, tracking = self.scene.robots, self.scene.spec.tracking
+        metrics = compute_metrics(
+            result.arrays, [r.name for r in robots], tracking.settle_time,
+            effort_limits={r.name: r.effort_limits for r in robots},
+            joints={r.name: r.joint_names for r in robots}, window=tracking.window,
+        )  # fmt: skip
+        status, message = judge(result.status, result.message, metrics, tracking)
+        return metrics | {"status": status, "message": message}
 
     def laws(self) -> list[DecentralizedController]:
         """The controllers that are the paper's law (all of them, unless some were replaced)."""

@@ -1,8 +1,8 @@
 """Experiments: a scene's settings (`ExperimentConfig`), their assembly, and the run."""
 
-from .build import build_experiment, paper_experiment, scene_experiment
+from .build import build_experiment, experiment, paper_experiment, scene_experiment
 from .config import BASELINES, LOOPS, MODES, ExperimentConfig
-from .experiment import Experiment, ExperimentFinished
+from .built import Experiment, ExperimentFinished
 
 __all__ = [
     "BASELINES",
@@ -12,6 +12,7 @@ __all__ = [
     "ExperimentConfig",
     "ExperimentFinished",
     "build_experiment",
+    "experiment",
     "paper_experiment",
     "scene_experiment",
 ]

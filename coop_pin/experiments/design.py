@@ -15,13 +15,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
-from ..exceptions import UnstableGains
+from ..errors import UnstableGains
 from ..margin import LIMITS, StabilityMargin, motion_margin
 
 if TYPE_CHECKING:
     from ..scene import Scene
     from .config import ExperimentConfig
-    from .experiment import Experiment
+    from .built import Experiment
 
 RESERVE = 2.0  # the designed loop holds at this many times the control period
 ROUNDS = 3  # remedies applied at most, one per round

@@ -15,7 +15,7 @@ from ..control.belief import NOMINAL_SCALE, Belief
 from ..control.factory import ControllerConfig
 from ..control.gains import check_gain_overrides
 from ..control.policies import GAIN_POLICIES
-from ..exceptions import InvalidValue, SceneError
+from ..errors import InvalidValue, SceneError
 from ..plant.plant import PlantConfig
 from ..scene import Scene, SceneSpec
 from ..scene.spec import MAX_OBJECT_SCALE, check_object_belief, check_sampling
@@ -78,7 +78,7 @@ class ExperimentConfig:
             theta_hat(0) = theta (theory §6, item 7).
         gain_design: Hold the default policy's gains to the sampled loop's margin at twice
             the control period, changing the limiting gain where they do not hold
-            (`coop_pin.experiment.design`; only when no gain is given). False: the policy's
+            (`coop_pin.experiments.design`; only when no gain is given). False: the policy's
             gains as its rule gives them.
     """
 
