@@ -33,13 +33,14 @@ class JointImpedance:
         model, data, frame = self.robot.model, self.data, self.robot.grasp_frame_id
         g = pin.computeGeneralizedGravity(model, data, q)  # [N m]
         J = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)[self.axes]
-        return self.Kp * (desired.q - q) + self.Kd * (desired.dq - self.dq) + g - J.T @ desired.force
+        spring = self.Kp * (desired.q - q) + self.Kd * (desired.dq - self.dq)
+        return spring + g - J.T @ desired.force
 
 
 def main(folder: str) -> dict:
     """Section V with `JointImpedance` on every robot: its metrics, its figures in `folder`."""
     scene = cp.build_scene(cp.load_scene_spec("paper"))
-    mine = [JointImpedance(r, g.task_axes) for r, g in zip(scene.robots, scene.grasps)]
+    mine = [JointImpedance(r, g.task_axes) for r, g in zip(scene.robots, scene.grasps, strict=True)]
     experiment = cp.experiment(scene, duration=3.0, controllers=mine)
     result = experiment.run()
     cp.draw_figures(experiment, result, folder)  # fig1_object.png, fig2_force.png, ...
@@ -48,5 +49,7 @@ def main(folder: str) -> dict:
 
 if __name__ == "__main__":
     metrics = main(sys.argv[1] if len(sys.argv) > 1 else tempfile.mkdtemp())
-    print(f"{metrics['status']}: object position error at the end "
-          f"{metrics['object_position_error_final']:.3g} m")
+    print(
+        f"{metrics['status']}: object position error at the end "
+        f"{metrics['object_position_error_final']:.3g} m"
+    )

@@ -31,11 +31,12 @@ class FilteredSensors:
         self.filtered = [m.wrench_in_world.copy() for m in self.physics.measure()]
 
     def measure(self) -> list[cp.RobotMeasurement]:
-        readings = self.physics.measure()
-        for w, m in zip(self.filtered, readings, strict=True):
+        readings = []
+        for w, m in zip(self.filtered, self.physics.measure(), strict=True):
             w += self.alpha * (m.wrench_in_world - w)  # [N, N m], world axes
-        counts = [np.round(m.q / self.count) * self.count for m in readings]  # [rad]
-        return [cp.RobotMeasurement(self.t, q, w.copy()) for q, w in zip(counts, self.filtered)]
+            q = np.round(m.q / self.count) * self.count  # [rad], whole counts
+            readings.append(cp.RobotMeasurement(self.t, q, w.copy()))
+        return readings
 
     def set_torques(self, torques: list[np.ndarray]) -> None:
         self.physics.set_torques(torques)  # [N m]
@@ -57,4 +58,5 @@ def main(folder: str):
 if __name__ == "__main__":
     summary = main(sys.argv[1] if len(sys.argv) > 1 else tempfile.mkdtemp())
     print(f"{summary.status}: wrote {summary.folder}")
-    print(f"object position error at the end {summary.metrics['object_position_error_final']:.3g} m")
+    error = summary.metrics["object_position_error_final"]
+    print(f"object position error at the end {error:.3g} m")

@@ -1,8 +1,8 @@
 """Experiments: a scene's settings (`ExperimentConfig`), their assembly, and the run."""
 
 from .build import build_experiment, experiment, paper_experiment, scene_experiment
-from .config import BASELINES, LOOPS, MODES, ExperimentConfig
 from .built import Experiment, ExperimentFinished
+from .config import BASELINES, LOOPS, MODES, ExperimentConfig
 
 __all__ = [
     "BASELINES",

@@ -31,9 +31,9 @@ from ..scene.object_belief import believed_object_model, is_exact
 
 if TYPE_CHECKING:
     from ..plant.mujoco import MujocoPlant
+from .built import Experiment
 from .config import ExperimentConfig
 from .design import designed_gains, designs_gains
-from .built import Experiment
 
 
 def build_experiment(

@@ -20,8 +20,8 @@ from ..margin import LIMITS, StabilityMargin, motion_margin
 
 if TYPE_CHECKING:
     from ..scene import Scene
-    from .config import ExperimentConfig
     from .built import Experiment
+    from .config import ExperimentConfig
 
 RESERVE = 2.0  # the designed loop holds at this many times the control period
 ROUNDS = 3  # remedies applied at most, one per round
