@@ -103,8 +103,7 @@ def test_the_default_belief_is_the_nominal_model_and_exact_says_so(paper, paper_
     ("times", "problem"),
     [
         ((0.0, 0.0), "repeats the last sample"),
-        ((0.0, 0.002), "skips 1 sample(s)"),
-        ((0.0, 0.0015), "is late"),
+        ((0.0, 0.0115), "comes 11.5 control periods after the last"),  # late ones: hardware
         ((0.0, 0.0005), "is early"),
         ((0.0, -0.001), "goes back in time"),
         ((0.0, float("nan")), "is not a finite time"),

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
+from typing import NamedTuple, NoReturn
 
 import numpy as np
 import pinocchio as pin
@@ -34,7 +34,9 @@ from .reference import reference
 from .regressor import PinocchioRegressor
 from .sampled import SampledLaw, SampleTerms
 
-_TIMING_TOLERANCE = 1e-3  # of a control period: a sample this far from its instant is off time
+TIMING_TOLERANCE = 1e-3  # of a control period: a sample within it of its instant is on time
+MAX_SAMPLE_INTERVAL = 10.0  # control periods: a longer gap since the last sample needs a reset
+_ROTATION_TOLERANCE = 1e-6  # on R'R - I and det R - 1 of a sensor mounting rotation
 
 
 class LawTerms(NamedTuple):
@@ -68,6 +70,14 @@ class DecentralizedController:
     Build it with `coop_pin.control.factory.make_controllers` (gains by policy, theta_hat(0) by
     belief) or by hand; call `reset` with the first reading, then `update` once per sample.
 
+    The sample clock (when `update` is given its sample's time t, see docs/hardware.md): a
+    sample within `timing_tolerance` x T of one control period T after the last is on time, and
+    the states advance by T; a later one (late, or after skipped samples) up to
+    `max_sample_interval` x T after the last is accepted, and the observer (24)-(25), the force
+    integral (15) and the adaptation (47) integrate the true interval h = t - t_last; an
+    earlier one, a repeat, or a longer gap is refused (`SampleTimingError`). A refused call
+    changes nothing.
+
     Args:
         robot: The robot's model as the controller believes it (its M is used as known).
         task_axes: Rows of the world-aligned 6D grasp velocity the grasp constrains (O_i).
@@ -79,6 +89,16 @@ class DecentralizedController:
         control_period: Sample period T of the discrete observer and adaptation [s].
         compiled: Run `update` through the compiled kernel of the law (default: when it was
             built at install); False runs its numpy form (`SampledLaw.step_numpy`).
+        timing_tolerance: How far from its instant (one period after the last sample) a sample
+            still counts as on time, as a fraction of T (default 1e-3, i.e. 1 us at 1 kHz);
+            0 < timing_tolerance < 0.5.
+        max_sample_interval: The longest interval since the last sample that is integrated, in
+            control periods (default 10); a longer gap is refused (call `reset`). 1 refuses
+            every late sample.
+        sensor_rotation: The wrist sensor's axes in the grasp frame (3 x 3 rotation R_gs: a
+            wrench read in the sensor's axes is R_gs w in the grasp frame's), for
+            `update(..., frame="sensor")`; None (default): the sensor's axes are the grasp
+            frame's.
     """
 
     def __init__(
@@ -90,6 +110,10 @@ class DecentralizedController:
         theta_hat_0: np.ndarray,
         control_period: float = 1e-3,
         compiled: bool | None = None,
+        *,
+        timing_tolerance: float = TIMING_TOLERANCE,
+        max_sample_interval: float = MAX_SAMPLE_INTERVAL,
+        sensor_rotation: np.ndarray | None = None,
     ) -> None:
         self.robot = robot
         self.name = robot.name
@@ -124,7 +148,12 @@ class DecentralizedController:
         self._applied_state = self.state
         self._is_reset = False
         self._t_last = 0.0  # time of the last sample [s] (reset sets it one period before t0)
-        self._timing_tolerance = _TIMING_TOLERANCE * self.dt
+        self.timing_tolerance, self.max_sample_interval = check_sample_clock(
+            timing_tolerance, max_sample_interval
+        )
+        self._timing_tolerance = self.timing_tolerance * self.dt  # [s]
+        self._longest_interval = (self.max_sample_interval + self.timing_tolerance) * self.dt
+        self.sensor_rotation = checked_sensor_rotation(sensor_rotation, robot.name)
         self._q_shape = (robot.nq,)
         self._sensor_data = robot.model.createData()
 
@@ -228,20 +257,27 @@ class DecentralizedController:
         t: float | None = None,
         velocity: np.ndarray | None = None,
     ) -> np.ndarray:
-        """One sampled-data step: the torque from this sample's readings; states advance by T.
+        """One sampled-data step: the torque from this sample's readings (Section 3, 1-6).
 
-        Measurement contract (what a plant or a robot must give):
+        Measurement contract (what a plant or a robot must give; docs/hardware.md):
 
         - `q` and `wrench` are read at the same instant, while the torque returned by the
           previous `update` is still applied (zero-order hold); the torque returned now is meant
           to be held until the next sample, one `control_period` later.
         - `wrench` is the 6D wrench [fx, fy, fz, mx, my, mz] exerted ON the robot BY the object
           at the grasp point (the grasp frame's origin), in world axes (`frame="world"`) or in
-          the grasp (sensor) frame's axes (`frame="sensor"`, rotated here with the controller's
-          own kinematics at q). The law uses its task axes (O_i of the 6): for a point grasp
-          the force, for a weld the force and the moment.
-        - `t` [s], when given, is checked against the last sample plus one period: a skipped,
-          repeated, early or late sample raises `SampleTimingError`.
+          the sensor's axes (`frame="sensor"`: the grasp frame's, turned by `sensor_rotation`;
+          rotated here with the controller's own kinematics at q). The law uses its task axes
+          (O_i of the 6): for a point grasp the force, for a weld the force and the moment.
+        - `t` [s], when given, is the sample's time. Within `timing_tolerance` x T of one period
+          after the last sample it is on time: the states advance by T, as without `t`. Later
+          (a late sample, or skipped ones), up to `max_sample_interval` x T after the last, the
+          observer (24)-(25) and the force integral (15) are integrated over the true interval
+          h = t - t_last by the law's own forward Euler step from the last sample's rates, and
+          the trapezoid of (47) spans h. Earlier, a repeat, a longer gap, or a late first
+          sample after `reset` raises `SampleTimingError`.
+        - A refused call (any error below) changes nothing: every check comes before any state
+          moves, and a correct retry acts as if the refused call never happened.
 
         Same law as `law` + `state_rates` + (47), by matrix-vector products (`SampledLaw`).
 
@@ -255,8 +291,8 @@ class DecentralizedController:
 
         Raises:
             ControllerNotReset: Before the first `reset`.
-            MeasurementError: A reading of the wrong size or not finite.
-            SampleTimingError: `t` is not one period after the last sample.
+            MeasurementError: A reading of the wrong size or not finite, or an unknown frame.
+            SampleTimingError: `t` is not on time and not a late sample that can be integrated.
         """
         if not self._is_reset:
             raise ControllerNotReset(self.name)
@@ -268,33 +304,66 @@ class DecentralizedController:
             valid = False
         if not (valid and math.isfinite(q.dot(q) + wrench.dot(wrench))):
             self._refuse_reading(q, wrench)
-        if t is None:
-            self._t_last += self.dt
-        elif abs(t - self._t_last - self.dt) <= self._timing_tolerance:
-            self._t_last = t
-        else:
-            self._refuse_time(t)
-        if frame != "world":
-            wrench = self._wrench_in_world(q, wrench, frame)
+        if frame != "world" and frame != "sensor":
+            self._refuse_frame(frame)
         if velocity is not None:
             velocity = self._vector(velocity, self.robot.nq, "velocity")
-        return self.take_step(
-            self._sampled.step(q, wrench[self._rows], desired, self.state, velocity)
-        )
+        interval = None  # on time: the states advance by one period
+        if t is None:
+            t_now = self._t_last + self.dt
+        elif abs(t - self._t_last - self.dt) <= self._timing_tolerance:
+            t_now = t
+        else:
+            interval, t_now = self._late_interval(t), t
+        if frame != "world":
+            wrench = self._wrench_in_world(q, wrench)
+        state = self.state if interval is None else self._state_after(interval)
+        step = self._sampled.step(q, wrench[self._rows], desired, state, velocity, interval)
+        self._t_last = t_now  # the first state change: nothing above may fail after one
+        return self.take_step(step, state)
 
     def take_step(
         self,
         step: tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], SampleTerms],
+        state: ControllerState | None = None,
     ) -> np.ndarray:
         """Keep one `SampledLaw.step`'s result as this sample's: the states advance; its torque.
 
         `update`'s end, also the fused loop's (`coop_pin.simulate`), which calls the law itself.
+        `state` is the one the step was given (default `self.state`, an on-time sample's).
         """
         tau, theta_hat, (qh, ph, DF), self.last = step
-        state = self.state
+        state = self.state if state is None else state
         self._applied_state = ControllerState(state.qh, state.ph, state.DF, theta_hat)
         self.state = ControllerState(qh, ph, DF, theta_hat)
         return tau
+
+    def _state_after(self, interval: float) -> ControllerState:
+        """The states a late sample finds: (24), (25), (15) by forward Euler over h, not T.
+
+        The last `update` advanced them by one period, x_k+1 = x_k + T f_k, f_k the rates at
+        sample k; over the interval h they are x_k + h f_k = x_k + (h / T) (x_k+1 - x_k).
+        """
+        last, ahead, scale = self._applied_state, self.state, interval / self.dt
+        return ControllerState(
+            last.qh + scale * (ahead.qh - last.qh),
+            last.ph + scale * (ahead.ph - last.ph),
+            last.DF + scale * (ahead.DF - last.DF),
+            ahead.theta_hat,
+        )
+
+    def _late_interval(self, t: float) -> float:
+        """The interval h = t - t_last [s] of a late sample to integrate; else `_refuse_time`.
+
+        Late: more than `timing_tolerance` periods after its instant, at most
+        `max_sample_interval` periods after the last sample, and not the first after `reset`
+        (whose state has no rates to integrate).
+        """
+        interval = float(t) - self._t_last
+        late = self.dt + self._timing_tolerance < interval <= self._longest_interval
+        if late and math.isfinite(interval) and self.last is not None:
+            return interval
+        self._refuse_time(t)
 
     def _refuse_reading(self, q: object, wrench: object) -> None:
         """Raise the `MeasurementError` that says what is wrong with this reading."""
@@ -303,6 +372,12 @@ class DecentralizedController:
         raise MeasurementError(
             f"controller of robot '{self.name}': the reading is not finite "
             f"(q = {q.tolist()}, wrench = {wrench.tolist()})"
+        )
+
+    def _refuse_frame(self, frame: object) -> NoReturn:
+        """Raise the `MeasurementError` of an unknown `frame=`."""
+        raise MeasurementError(
+            f"controller of robot '{self.name}': frame '{frame}' unknown; use 'world' or 'sensor'"
         )
 
     def _vector(self, value: np.ndarray, size: int, name: str) -> np.ndarray:
@@ -320,35 +395,48 @@ class DecentralizedController:
             )
         return array
 
-    def _refuse_time(self, t: float) -> None:
-        """Raise the `SampleTimingError` that says how t is off (not one period after the last)."""
+    def _refuse_time(self, t: float) -> NoReturn:
+        """Raise the `SampleTimingError` that says how t is off and what to do."""
         expected = self._t_last + self.dt
-        step = float(t) - self._t_last
-        periods = step / self.dt
-        if not math.isfinite(step):
-            problem = "is not a finite time"
-        elif abs(step) <= _TIMING_TOLERANCE * self.dt:
-            problem = "repeats the last sample"
-        elif step < 0:
-            problem = "goes back in time"
-        elif abs(periods - round(periods)) <= _TIMING_TOLERANCE:
-            problem = f"skips {round(periods) - 1} sample(s)"
+        interval = float(t) - self._t_last
+        periods = interval / self.dt
+        if not math.isfinite(interval):
+            problem, fix = "is not a finite time", "give the sample's time in seconds"
+        elif abs(interval) <= self._timing_tolerance:
+            problem, fix = "repeats the last sample", "give each sample once"
+        elif interval < 0:
+            problem, fix = "goes back in time", "give the samples in time order"
+        elif interval < self.dt:
+            problem = f"is early ({periods:.6g} control periods after the last)"
+            fix = "check the clock and control_period (timing_tolerance widens the window)"
+        elif self.last is None:
+            problem = "is late for the first sample after reset(), which has no rates to integrate"
+            fix = "call reset(q, t) with the first sample's time"
         else:
-            problem = "is early" if step < self.dt else "is late"
+            problem = (
+                f"comes {periods:.6g} control periods after the last, more than "
+                f"max_sample_interval = {self.max_sample_interval:g}"
+            )
+            fix = (
+                "the states are too old to integrate over that gap: call reset(q, t) with this "
+                "reading, or raise max_sample_interval"
+            )
         raise SampleTimingError(
             f"controller of robot '{self.name}': the sample at t = {float(t):.6f} s {problem} "
-            f"(expected t = {expected:.6f} s, one control period {self.dt:g} s after the last)"
+            f"(expected t = {expected:.6f} s, one control period {self.dt:g} s after the last, "
+            f"within timing_tolerance = {self.timing_tolerance:g} of a period); {fix}"
         )
 
-    def _wrench_in_world(self, q: np.ndarray, wrench: np.ndarray, frame: str) -> np.ndarray:
-        """A sensor-frame wrench in world axes: (R f, R m), R the grasp frame's rotation at q."""
-        if frame != "sensor":
-            raise MeasurementError(
-                f"controller of robot '{self.name}': frame '{frame}' unknown; use 'world' or "
-                "'sensor'"
-            )
+    def _wrench_in_world(self, q: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+        """A sensor-axes wrench in world axes: (R f, R m), R = R_wg(q) R_gs.
+
+        R_wg is the grasp frame's rotation at q (the controller's own kinematics), R_gs the
+        sensor's mounting rotation in the grasp frame (`sensor_rotation`; identity: None).
+        """
         pin.forwardKinematics(self.model, self._sensor_data, q)
         R = pin.updateFramePlacement(self.model, self._sensor_data, self.frame).rotation
+        if self.sensor_rotation is not None:
+            R = R.dot(self.sensor_rotation)
         return np.concatenate([R.dot(wrench[:3]), R.dot(wrench[3:])])
 
     def log_layout(self) -> dict[str, tuple[int, ...]]:
@@ -380,3 +468,53 @@ class DecentralizedController:
     def applied_state(self) -> ControllerState:
         """The states the last torque was computed with (for logging)."""
         return self._applied_state
+
+
+def check_sample_clock(timing_tolerance: float, max_sample_interval: float) -> tuple[float, float]:
+    """The sample clock's settings (fractions of a control period T), checked.
+
+    0 < timing_tolerance < 0.5 keeps the on-time window apart from a repeat's and from the next
+    instant's; max_sample_interval >= 1 (1: no late sample is integrated; inf: any is).
+
+    Raises:
+        ControllerError: A setting out of its range (the message gives the range).
+    """
+    tolerance, longest = float(timing_tolerance), float(max_sample_interval)
+    if not 0 < tolerance < 0.5:
+        raise ControllerError(
+            f"timing_tolerance must be a fraction of the control period in (0, 0.5), got "
+            f"{timing_tolerance}; use e.g. 1e-3 (the default), or 0.05 for a jittery clock"
+        )
+    if not longest >= 1:
+        raise ControllerError(
+            f"max_sample_interval must be >= 1 control period, got {max_sample_interval}; use "
+            "e.g. 10 (the default), or 1 to refuse every late sample"
+        )
+    return tolerance, longest
+
+
+def checked_sensor_rotation(rotation: object, robot: str) -> np.ndarray | None:
+    """A sensor mounting rotation R_gs (3 x 3, R'R = I, det R = 1) as an array; None: identity.
+
+    Raises:
+        ControllerError: Not a 3 x 3 rotation (to `_ROTATION_TOLERANCE`).
+    """
+    if rotation is None:
+        return None
+    fix = "give the sensor's x, y, z axes in the grasp frame as columns (e.g. pin.rpy.rpyToMatrix)"
+    try:
+        R = np.array(rotation, dtype=float)
+    except (TypeError, ValueError):
+        R = np.full(1, np.nan)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        raise ControllerError(
+            f"controller of robot '{robot}': sensor_rotation must be a finite 3 x 3 rotation, "
+            f"got {rotation!r}; {fix}"
+        )
+    orthogonality = np.abs(R.T @ R - np.eye(3)).max()
+    if orthogonality > _ROTATION_TOLERANCE or abs(np.linalg.det(R) - 1) > _ROTATION_TOLERANCE:
+        raise ControllerError(
+            f"controller of robot '{robot}': sensor_rotation is not a rotation (|R'R - I| = "
+            f"{orthogonality:.2g}, det R = {np.linalg.det(R):.6g}; a mirror has det -1); {fix}"
+        )
+    return None if np.array_equal(R, np.eye(3)) else R

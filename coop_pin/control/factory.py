@@ -8,7 +8,9 @@ of `config.belief`, reset at the robot's joints in `q0`. Any plant can then driv
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -17,7 +19,13 @@ from ..errors import SceneError
 from ..scene import Scene
 from .baselines import JointPDController
 from .belief import Belief, scaled_model
-from .decentralized import DecentralizedController
+from .decentralized import (
+    MAX_SAMPLE_INTERVAL,
+    TIMING_TOLERANCE,
+    DecentralizedController,
+    check_sample_clock,
+    checked_sensor_rotation,
+)
 from .policies import GAIN_POLICIES, GainPolicy, InertiaScaledGains
 from .regressor import PinocchioRegressor
 
@@ -33,6 +41,13 @@ class ControllerConfig:
         adaptation: False sets Gamma = 0 (the non-adaptive baseline).
         control_period: Sample period T of the discrete observer and adaptation [s].
         compiled: Run `update` through the compiled kernel (None: when it was built).
+        timing_tolerance: A sample within this fraction of T of its instant is on time
+            (`DecentralizedController`; docs/hardware.md).
+        max_sample_interval: The longest gap since the last sample a controller integrates,
+            in control periods; a longer one is refused (call `reset`).
+        sensor_rotations: Robot name -> its wrist sensor's axes in the grasp frame (3 x 3
+            rotation), for wrenches given with `frame="sensor"`; a robot not named has its
+            sensor's axes along the grasp frame's. Kept as nested tuples.
     """
 
     policy: GainPolicy = field(default_factory=InertiaScaledGains)
@@ -40,10 +55,19 @@ class ControllerConfig:
     adaptation: bool = True
     control_period: float = 1e-3
     compiled: bool | None = None
+    timing_tolerance: float = TIMING_TOLERANCE
+    max_sample_interval: float = MAX_SAMPLE_INTERVAL
+    sensor_rotations: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.control_period) and self.control_period > 0):
             raise SceneError(f"control_period must be > 0 [s], got {self.control_period}")
+        check_sample_clock(self.timing_tolerance, self.max_sample_interval)
+        rotations = {}
+        for name, rotation in dict(self.sensor_rotations).items():
+            R = checked_sensor_rotation(rotation, name)
+            rotations[name] = tuple(map(tuple, np.eye(3) if R is None else R.tolist()))
+        object.__setattr__(self, "sensor_rotations", rotations)
 
     @classmethod
     def for_scene(cls, scene: Scene, **settings) -> ControllerConfig:
@@ -66,7 +90,7 @@ def make_controllers(
 
     Args:
         scene: The built scene.
-        config: Gains, belief, adaptation, control period.
+        config: Gains, belief, adaptation, control period, sample clock, sensor mountings.
         q0: Combined initial configuration (robots first, as `coop_pin.geometry.consistent_state`
             returns it); each controller's gains that depend on the start (K = kappa M(q0)) and
             its observer start there (qh(0) = q(0)).
@@ -74,6 +98,12 @@ def make_controllers(
             otherwise ph(0) = 0 (theory §4.7).
         t0: Time of the first sample [s].
     """
+    names = [robot.name for robot in scene.robots]
+    unknown = sorted(set(config.sensor_rotations) - set(names))
+    if unknown:
+        raise SceneError(
+            f"sensor_rotations names robot(s) {unknown} the scene does not have; use {names}"
+        )
     controllers = []
     for i, robot in enumerate(scene.robots):
         start = scene.robot_q_index[i]
@@ -85,7 +115,9 @@ def make_controllers(
             gains = gains.without_adaptation()
         controller = DecentralizedController(
             robot, axes, gains, regressor, config.belief.initial_estimate(scene, i, regressor),
-            config.control_period, config.compiled,
+            config.control_period, config.compiled, timing_tolerance=config.timing_tolerance,
+            max_sample_interval=config.max_sample_interval,
+            sensor_rotation=config.sensor_rotations.get(robot.name),
         )  # fmt: skip
         v_start = scene.robot_v_index[i]
         ph = None if v0 is None else v0[v_start : v_start + robot.nq]

@@ -150,6 +150,7 @@ class SampledLaw:
         desired: RobotDesired,
         state: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
         velocity: np.ndarray | None = None,
+        interval: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], SampleTerms]:
         """Torque for encoder reading q and task-axis force; the states one period later.
 
@@ -157,11 +158,11 @@ class SampledLaw:
         is one. q and force must be float64 arrays.
         """
         if self._kernel is None:
-            return self.step_numpy(q, force, desired, state, velocity)
+            return self.step_numpy(q, force, desired, state, velocity, interval)
         target = desired.target
         return self.step_compiled(
             q, force, desired.q, desired.dq, desired.ddq, target.rotation, target.translation,
-            desired.dp, desired.ddp, desired.force, state, velocity,
+            desired.dp, desired.ddp, desired.force, state, velocity, interval,
         )  # fmt: skip
 
     def step_compiled(
@@ -178,6 +179,7 @@ class SampledLaw:
         force_d: np.ndarray,
         state: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
         velocity: np.ndarray | None = None,
+        interval: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], SampleTerms]:
         """`step` by the compiled kernel, from the desired signals' arrays (a plan's row).
 
@@ -204,8 +206,11 @@ class SampledLaw:
             self._grasp_translation, translation_d, log, dp_d, ddp_d, DF, force, force_d, dq_o,
         )  # fmt: skip
         full = self.regressor.full(q, dq_r)  # type: ignore[attr-defined]
+        previous = (
+            self.previous if interval is None else self._previous_over(interval, q - qh, dq_r)
+        )
         tau, theta, qh_next, ph_next, DF_next, z, Dp, Y, carry = kernel.torque(
-            full, pin.crba(model, data, q), q, DF, force_d, theta_hat, self.previous
+            full, pin.crba(model, data, q), q, DF, force_d, theta_hat, previous
         )
         self.previous = terms = SampleTerms(z, dq_o, dq_r, Dp, Y, carry)
         return tau, theta, (qh_next, ph_next, DF_next), terms
@@ -217,6 +222,7 @@ class SampledLaw:
         desired: RobotDesired,
         state: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
         velocity: np.ndarray | None = None,
+        interval: float | None = None,
     ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], SampleTerms]:
         """Torque for encoder reading q and task-axis force; the states one period later.
 
@@ -226,6 +232,9 @@ class SampledLaw:
             desired: This robot's desired signals at this sample.
             state: (qh, ph, DF, theta_hat) at this sample.
             velocity: Replaces dq_o (the true-velocity baseline only).
+            interval: Time since the last sample [s] when it is not one period (a late
+                sample): (47)'s trapezoid spans it (`_previous_over`); `state` must already be
+                at this sample. The states returned are still one period ahead.
 
         Returns:
             (tau [N m], the theta_hat applied, (qh, ph, DF) at the next sample, SampleTerms).
@@ -259,11 +268,10 @@ class SampledLaw:
         Y = self.regressor(q, dq_r)
         sigma = self._sigma_map.dot(np.concatenate([q, z, dq_r]))
         terms = SampleTerms(z, dq_o, dq_r, Dp, Y, sigma[n:])
-        if self.adapts and self.previous is not None:
+        previous = self.previous if interval is None else self._previous_over(interval, z, dq_r)
+        if self.adapts and previous is not None:
             # (47): thh -= Gamma Y_{k-1}' (sigma_k - sigma_{k-1}), see `_sigma_map`
-            previous = self.previous
             theta_hat = theta_hat - self.Gamma.dot(previous.Y.T.dot(sigma[:n] + previous.carry))
-        self.previous = terms
         M = pin.crba(self.model, self.data, q)
         k_f_DF = self.k_f * DF
         tau = (
@@ -277,7 +285,23 @@ class SampledLaw:
             raise SingularConstraint(f"the mass matrix is not positive definite (info {info})")
         dt = self._dt
         ph_next = ph_partial + dt * (ddq_r_hat + Minv_Jt_f)  # (25), the l Lambda z part in the map
+        self.previous = terms  # last: a step that raises leaves the previous sample's
         return tau, theta_hat, (qh_next, ph_next, DF + dt * force_error), terms  # (24), (15)
+
+    def _previous_over(
+        self, interval: float, z: np.ndarray, dq_r: np.ndarray
+    ) -> SampleTerms | None:
+        """The last sample's terms with the carry of (47) for an interval h instead of dt.
+
+        The trapezoid's two integrals of (47) over [t_k, t_k + h] differ from those over dt by
+        (h - dt) / 2 (Lambda (z_k + z) - (dq_r,k + dq_r)) (see `_sigma_map`); the carry takes
+        that difference, z and dq_r being this sample's. None when there is no last sample.
+        """
+        previous = self.previous
+        if previous is None:
+            return None
+        change = self.Lambda.dot(previous.z + z) - (previous.dq_r + dq_r)
+        return previous._replace(carry=previous.carry + 0.5 * (interval - self.dt) * change)
 
 
 def _observer_map(gains: Gains, n: int, dt: float) -> np.ndarray:
