@@ -304,39 +304,51 @@ class DecentralizedController:
             valid = False
         if not (valid and math.isfinite(q.dot(q) + wrench.dot(wrench))):
             self._refuse_reading(q, wrench)
-        if frame != "world" and frame != "sensor":
-            self._refuse_frame(frame)
         if velocity is not None:
             velocity = self._vector(velocity, self.robot.nq, "velocity")
-        interval = None  # on time: the states advance by one period
         if t is None:
             t_now = self._t_last + self.dt
         elif abs(t - self._t_last - self.dt) <= self._timing_tolerance:
             t_now = t
         else:
-            interval, t_now = self._late_interval(t), t
+            return self._late_update(q, wrench, desired, frame, t, velocity)
         if frame != "world":
-            wrench = self._wrench_in_world(q, wrench)
-        state = self.state if interval is None else self._state_after(interval)
-        step = self._sampled.step(q, wrench[self._rows], desired, state, velocity, interval)
-        self._t_last = t_now  # the first state change: nothing above may fail after one
-        return self.take_step(step, state)
+            wrench = self._wrench_in_world(q, wrench, frame)
+        step = self._sampled.step(q, wrench[self._rows], desired, self.state, velocity)
+        self._t_last = t_now  # the first state change: every check is above, the law's too
+        return self.take_step(step)
 
     def take_step(
         self,
         step: tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], SampleTerms],
-        state: ControllerState | None = None,
     ) -> np.ndarray:
         """Keep one `SampledLaw.step`'s result as this sample's: the states advance; its torque.
 
         `update`'s end, also the fused loop's (`coop_pin.simulate`), which calls the law itself.
-        `state` is the one the step was given (default `self.state`, an on-time sample's).
         """
         tau, theta_hat, (qh, ph, DF), self.last = step
-        state = self.state if state is None else state
+        state = self.state
         self._applied_state = ControllerState(state.qh, state.ph, state.DF, theta_hat)
         self.state = ControllerState(qh, ph, DF, theta_hat)
         return tau
+
+    def _late_update(
+        self,
+        q: np.ndarray,
+        wrench: np.ndarray,
+        desired: RobotDesired,
+        frame: str,
+        t: float,
+        velocity: np.ndarray | None,
+    ) -> np.ndarray:
+        """`update` of a sample off its instant: integrated over h = t - t_last, or refused."""
+        interval = self._late_interval(t)
+        if frame != "world":
+            wrench = self._wrench_in_world(q, wrench, frame)
+        state = self._state_after(interval)
+        step = self._sampled.step(q, wrench[self._rows], desired, state, velocity, interval)
+        self._t_last, self.state = t, state  # (the step raised nothing)
+        return self.take_step(step)
 
     def _state_after(self, interval: float) -> ControllerState:
         """The states a late sample finds: (24), (25), (15) by forward Euler over h, not T.
@@ -372,12 +384,6 @@ class DecentralizedController:
         raise MeasurementError(
             f"controller of robot '{self.name}': the reading is not finite "
             f"(q = {q.tolist()}, wrench = {wrench.tolist()})"
-        )
-
-    def _refuse_frame(self, frame: object) -> NoReturn:
-        """Raise the `MeasurementError` of an unknown `frame=`."""
-        raise MeasurementError(
-            f"controller of robot '{self.name}': frame '{frame}' unknown; use 'world' or 'sensor'"
         )
 
     def _vector(self, value: np.ndarray, size: int, name: str) -> np.ndarray:
@@ -427,12 +433,17 @@ class DecentralizedController:
             f"within timing_tolerance = {self.timing_tolerance:g} of a period); {fix}"
         )
 
-    def _wrench_in_world(self, q: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+    def _wrench_in_world(self, q: np.ndarray, wrench: np.ndarray, frame: str) -> np.ndarray:
         """A sensor-axes wrench in world axes: (R f, R m), R = R_wg(q) R_gs.
 
         R_wg is the grasp frame's rotation at q (the controller's own kinematics), R_gs the
         sensor's mounting rotation in the grasp frame (`sensor_rotation`; identity: None).
         """
+        if frame != "sensor":
+            raise MeasurementError(
+                f"controller of robot '{self.name}': frame '{frame}' unknown; use 'world' or "
+                "'sensor'"
+            )
         pin.forwardKinematics(self.model, self._sensor_data, q)
         R = pin.updateFramePlacement(self.model, self._sensor_data, self.frame).rotation
         if self.sensor_rotation is not None:
