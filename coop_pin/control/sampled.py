@@ -184,7 +184,8 @@ class SampledLaw:
         """`step` by the compiled kernel, from the desired signals' arrays (a plan's row).
 
         The desired grasp placement is given as its rotation and translation: the fused loop
-        (`coop_pin.simulate`) reads them from the plan without building an SE3.
+        (`coop_pin.simulate`) reads them from the plan without building an SE3. `interval`: as
+        in `step_numpy` (the kernel runs unchanged; only the carry of (47) it is given moves).
         """
         kernel = self._kernel
         assert kernel is not None, "step_compiled needs the compiled kernel (see `compiled`)"
