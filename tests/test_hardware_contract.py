@@ -15,8 +15,10 @@ import pytest
 import coop_pin as cp
 from coop_pin.control import adaptation
 from coop_pin.control.decentralized import ControllerState
+from coop_pin.control.factory import ControllerConfig
 from coop_pin.control.projector import SingularConstraint
 from coop_pin.control.sampled import KERNEL_AVAILABLE
+from coop_pin.desired.motion import desired_signals, initial_state
 
 FORMS = [False, True] if KERNEL_AVAILABLE else [False]
 T = 1e-3  # the scenes' control period [s]
@@ -24,9 +26,9 @@ T = 1e-3  # the scenes' control period [s]
 
 def scene_start(scene):
     """The desired signals, q0 and the plant's first reading of robot 0."""
-    desired = cp.desired_signals(scene)
-    q0, v0 = cp.initial_state(scene, desired, (0.03, -0.03, 0.05), 0.05)
-    plant = cp.Plant(scene)
+    desired = desired_signals(scene)
+    q0, v0 = initial_state(scene, desired, (0.03, -0.03, 0.05), 0.05)
+    plant = cp.PinocchioPlant(scene)
     plant.reset(q0, v0)
     return desired, q0, plant.measure()[0]
 
@@ -43,7 +45,7 @@ def panda_start(panda_pair):
 
 def controller(scene, q0, **settings):
     """Robot 0's controller from the factory (adaptation on), reset at t = 0."""
-    return cp.make_controllers(scene, cp.ControllerConfig.for_scene(scene, **settings), q0)[0]
+    return cp.make_controllers(scene, ControllerConfig.for_scene(scene, **settings), q0)[0]
 
 
 def readings(rng, m, desired, times):
@@ -157,17 +159,37 @@ def _call(c, sample, **change):
 
 
 REFUSALS = {  # name: (the call's change, the error, a piece of its message)
-    "unknown frame": (lambda t, q, w: {"frame": "tool"}, cp.MeasurementError, "'tool' unknown"),
-    "bad shape": (lambda t, q, w: {"q": q[:2]}, cp.MeasurementError, "q must have 3 entries"),
-    "NaN": (lambda t, q, w: {"wrench": w * np.nan}, cp.MeasurementError, "not finite"),
-    "bad velocity": (lambda t, q, w: {"velocity": [0.0]}, cp.MeasurementError, "velocity must"),
-    "repeat": (lambda t, q, w: {"t": t - T}, cp.SampleTimingError, "repeats the last sample"),
-    "early": (lambda t, q, w: {"t": t - 0.5 * T}, cp.SampleTimingError, "is early"),
-    "back in time": (lambda t, q, w: {"t": t - 3 * T}, cp.SampleTimingError, "back in time"),
-    "not finite t": (lambda t, q, w: {"t": np.inf}, cp.SampleTimingError, "not a finite time"),
+    "unknown frame": (
+        lambda t, q, w: {"frame": "tool"},
+        cp.errors.MeasurementError,
+        "'tool' unknown",
+    ),
+    "bad shape": (
+        lambda t, q, w: {"q": q[:2]},
+        cp.errors.MeasurementError,
+        "q must have 3 entries",
+    ),
+    "NaN": (lambda t, q, w: {"wrench": w * np.nan}, cp.errors.MeasurementError, "not finite"),
+    "bad velocity": (
+        lambda t, q, w: {"velocity": [0.0]},
+        cp.errors.MeasurementError,
+        "velocity must",
+    ),
+    "repeat": (
+        lambda t, q, w: {"t": t - T},
+        cp.errors.SampleTimingError,
+        "repeats the last sample",
+    ),
+    "early": (lambda t, q, w: {"t": t - 0.5 * T}, cp.errors.SampleTimingError, "is early"),
+    "back in time": (lambda t, q, w: {"t": t - 3 * T}, cp.errors.SampleTimingError, "back in time"),
+    "not finite t": (
+        lambda t, q, w: {"t": np.inf},
+        cp.errors.SampleTimingError,
+        "not a finite time",
+    ),
     "too long an interval": (
         lambda t, q, w: {"t": t + 10 * T},
-        cp.SampleTimingError,
+        cp.errors.SampleTimingError,
         "comes 11 control periods after the last, more than max_sample_interval = 10",
     ),
 }
@@ -225,7 +247,7 @@ def test_a_late_first_sample_after_reset_is_refused_and_changes_nothing(paper, p
     first = readings(rng, m, desired, [0.0])[0]
     c, twin = controller(paper, q0), controller(paper, q0)
     before = snapshot(c)
-    with pytest.raises(cp.SampleTimingError, match="late for the first sample after reset"):
+    with pytest.raises(cp.errors.SampleTimingError, match="late for the first sample after reset"):
         _call(c, first, t=1.5 * T)
     assert snapshot(c) == before
     assert np.array_equal(_call(c, first), _call(twin, first))
@@ -242,17 +264,18 @@ def test_a_rotated_sensor_reads_the_same_wrench(name, request, rng):
     scene = request.getfixturevalue(name)
     desired, q0, m = request.getfixturevalue(f"{name.split('_')[0]}_start")
     R_gs = pin.exp3(rng.normal(size=3))  # a general mounting: no axis shared with the grasp
-    robot = scene.robots[0].name
+    robot = scene.robots[0]
     world = controller(scene, q0)
-    mounted = controller(scene, q0, sensor_rotations={robot: R_gs})
-    mounted_wrong = controller(scene, q0, sensor_rotations={robot: R_gs.T})
-    R_wg = m.sensor_placement.rotation  # the plant's own kinematics at its q
-    for k in range(4):
-        wrench, d = m.wrench_in_world + rng.normal(size=6) * 3, desired(k * T)[0]
+    mounted = controller(scene, q0, sensor_rotations={robot.name: R_gs})
+    mounted_wrong = controller(scene, q0, sensor_rotations={robot.name: R_gs.T})
+    kinematics = robot.model.createData()
+    for t, q, wrench, d in readings(rng, m, desired, [k * T for k in range(4)]):
+        pin.framesForwardKinematics(robot.model, kinematics, q)
+        R_wg = kinematics.oMf[robot.grasp_frame_id].rotation  # the grasp frame's, at q
         read = sensor_reading(wrench, R_wg, R_gs)
-        tau_world = world.update(m.q, wrench, d, t=k * T)
-        tau_mounted = mounted.update(m.q, read, d, frame="sensor", t=k * T)
-        tau_wrong = mounted_wrong.update(m.q, read, d, frame="sensor", t=k * T)
+        tau_world = world.update(q, wrench, d, t=t)
+        tau_mounted = mounted.update(q, read, d, frame="sensor", t=t)
+        tau_wrong = mounted_wrong.update(q, read, d, frame="sensor", t=t)
         assert np.abs(tau_mounted - tau_world).max() <= 1e-12 * np.abs(tau_world).max()
         assert not np.allclose(tau_wrong, tau_world, rtol=1e-3)  # the mounting matters here
 
@@ -288,7 +311,7 @@ def test_the_timing_tolerance_is_the_users(paper, paper_start, rng, offset, on_t
     feed(clock, history)
     last = c.applied_state
     if on_time is None:
-        with pytest.raises(cp.SampleTimingError, match="is early"):
+        with pytest.raises(cp.errors.SampleTimingError, match="is early"):
             c.update(q, w, d, t=t)
         return
     tau = c.update(q, w, d, t=t)
@@ -316,12 +339,12 @@ def test_the_default_tolerance_and_a_settable_longest_interval(paper, paper_star
     assert np.array_equal(strict.applied_state.qh, clock.applied_state.qh)
     three = controller(paper, q0, max_sample_interval=3)
     feed(three, history)
-    with pytest.raises(cp.SampleTimingError, match="more than max_sample_interval = 3"):
+    with pytest.raises(cp.errors.SampleTimingError, match="more than max_sample_interval = 3"):
         three.update(q, w, d, t=t_k + 3.5 * T)
     three.update(q, w, d, t=t_k + 3 * T)  # (3 periods: accepted)
     once = controller(paper, q0, max_sample_interval=1)
     feed(once, history)
-    with pytest.raises(cp.SampleTimingError, match="more than max_sample_interval = 1"):
+    with pytest.raises(cp.errors.SampleTimingError, match="more than max_sample_interval = 1"):
         once.update(q, w, d, t=t_k + 2 * T)
 
 
@@ -339,13 +362,13 @@ def test_the_default_tolerance_and_a_settable_longest_interval(paper, paper_star
     ],
 )
 def test_a_bad_hardware_setting_is_refused_with_its_fix(settings, message):
-    with pytest.raises(cp.ControllerError) as e:
-        cp.ControllerConfig(**settings)
+    with pytest.raises(cp.errors.ControllerError) as e:
+        ControllerConfig(**settings)
     assert message in str(e.value)
 
 
 def test_a_sensor_rotation_for_a_robot_the_scene_lacks_is_refused(paper, paper_start):
     _, q0, _ = paper_start
-    config = cp.ControllerConfig.for_scene(paper, sensor_rotations={"robot3": np.eye(3)})
-    with pytest.raises(cp.SceneError, match=r"\['robot3'\] the scene does not have"):
+    config = ControllerConfig.for_scene(paper, sensor_rotations={"robot3": np.eye(3)})
+    with pytest.raises(cp.errors.SceneError, match=r"\['robot3'\] the scene does not have"):
         cp.make_controllers(paper, config, q0)
