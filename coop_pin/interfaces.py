@@ -153,6 +153,10 @@ class Controller(Protocol):
     ) -> np.ndarray:
         """The joint torques [N m] from the readings of the sample at time `t` [s].
 
-        `wrench`: on the robot by the object at its grasp point, world axes [N, N m].
+        `wrench`: on the robot by the object at its grasp point, world axes [N, N m]. The
+        paper's law (`DecentralizedController`) also takes the wrench in its sensor's axes
+        (`frame="sensor"`), integrates a late sample over its true interval, and refuses an
+        early or repeated one (`cp.errors.SampleTimingError`) or a bad reading
+        (`cp.errors.MeasurementError`) without changing its state (docs/hardware.md).
         """
         ...

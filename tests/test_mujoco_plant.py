@@ -206,7 +206,7 @@ def test_paper_scene_held_still_reads_half_the_weight():
     assert np.abs(pin.difference(scene.model, q, plant.q)).max() < 1e-7
 
 
-def test_panda_pair_held_still_reads_half_the_weight_in_world_and_sensor_axes():
+def test_panda_pair_held_still_reads_half_the_weight_at_pinocchios_grasp_frames():
     scene = build_scene(builtin_scene("panda_pair"))
     q, v = resting_state(scene)
     plant = MujocoPlant(scene)
@@ -215,13 +215,13 @@ def test_panda_pair_held_still_reads_half_the_weight_in_world_and_sensor_axes():
     plant.advance(500)
     data = scene.model.createData()
     pin.framesForwardKinematics(scene.model, data, plant.q)
-    for reading, grasp in zip(plant.measure(), scene.grasps, strict=True):
+    for i, (reading, grasp) in enumerate(zip(plant.measure(), scene.grasps, strict=True)):
         np.testing.assert_allclose(reading.wrench_in_world, [0, 0, -4.905, 0, 0, 0], atol=1e-3)
-        rotation = data.oMf[grasp.robot_frame_id].rotation
-        np.testing.assert_allclose(reading.sensor_placement.rotation, rotation, atol=1e-6)
-        np.testing.assert_allclose(
-            reading.wrench_in_sensor[:3], rotation.T @ [0, 0, -4.905], atol=1e-3
-        )
+        placement = data.oMf[grasp.robot_frame_id]  # MuJoCo's sensor site is Pinocchio's frame
+        site = plant.mj_model.site(f"grasp{i}/arm").id
+        np.testing.assert_allclose(plant.mj_data.site_xpos[site], placement.translation, atol=1e-6)
+        rotation = plant.mj_data.site_xmat[site].reshape(3, 3)
+        np.testing.assert_allclose(rotation, placement.rotation, atol=1e-6)
 
 
 def newton_residual(scene, config, seconds=0.3):

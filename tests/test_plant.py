@@ -143,14 +143,8 @@ def test_panda_pair_held_still_reads_half_the_weight(panda_pair):
     state = panda_state(panda_pair)
     plant, holding, readings = hold_still(panda_pair, state, seconds=0.5)
     assert np.abs(plant.v).max() < 1e-8
-    data = panda_pair.model.createData()
-    pin.framesForwardKinematics(panda_pair.model, data, plant.q)
-    for reading, grasp in zip(plant.measure(), panda_pair.grasps, strict=True):
+    for reading in plant.measure():
         np.testing.assert_allclose(reading.wrench_in_world, [0, 0, -4.905, 0, 0, 0], atol=1e-8)
-        rotation = data.oMf[grasp.robot_frame_id].rotation
-        np.testing.assert_allclose(
-            reading.wrench_in_sensor[:3], rotation.T @ [0, 0, -4.905], atol=1e-8
-        )
 
 
 def test_panda_pair_falling_conserves_energy_and_constraints(panda_pair):
