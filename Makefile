@@ -34,8 +34,11 @@ lint: $(STAMP)
 	$(BIN)/mypy coop_pin
 	$(BIN)/lint-imports
 
+# Prints its tables, writes benchmarks/results.json and the docs' page docs/benchmarks/latest.md,
+# and draws that run's work-precision diagram (docs/work_precision.png).
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py
+	$(BIN)/python benchmarks/work_precision.py --redraw --json benchmarks/results.json
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache

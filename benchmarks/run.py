@@ -9,6 +9,8 @@ Three parts, each measured in this run, on the machine named first:
 - the plants' work-precision on the paper scene (`work_precision.py`; its diagram is written by
   `python benchmarks/work_precision.py`).
 `--quick` takes fewer iterations, rounds and a shorter work-precision run (a minute or so).
+The printed tables are also written, stamped with the machine, the date and the commit, to
+docs/benchmarks/latest.md, which the docs' Benchmarks page includes (`--markdown ''`: not).
 """
 
 from __future__ import annotations
@@ -290,8 +292,56 @@ def html_rows(tmp: Path) -> list[dict]:
     ]
 
 
+MARKDOWN = Path(__file__).resolve().parent.parent / "docs" / "benchmarks" / "latest.md"
+
+
+class Report:
+    """What the benchmarks print, kept to be written as the page docs/benchmarks/latest.md."""
+
+    def __init__(self) -> None:
+        self.parts: list[str] = []
+
+    def table(self, title: str, text: str) -> None:
+        """Print a titled table (and keep it under its title)."""
+        print(f"\n{title}:" if title else "", flush=True)
+        print(text, flush=True)
+        # a note under a table is a paragraph of its own (markdown would join the lines)
+        body = "\n".join(x if x.startswith("|") or not x else f"{x}\n" for x in text.splitlines())
+        self.parts.append(f"### {title[:1].upper()}{title[1:]}\n\n{body}" if title else body)
+
+    def markdown(self, host: dict, argv: list[str]) -> str:
+        """The page: how and where it was measured, then the tables as printed."""
+        command = " ".join(["python benchmarks/run.py", *argv])
+        head = [
+            "<!-- Written by `make bench` (benchmarks/run.py): do not edit by hand. -->",
+            "",
+            f"Measured by `{command}` on {host['date_utc']} UTC, at commit {_commit()}.",
+            "",
+            f"Machine: {host['platform']}, {host['cpu']}, {host['cores']} cores; Python "
+            f"{host['python']}, Pinocchio {host['pinocchio']}, numpy {host['numpy']}.",
+            "",
+        ]
+        return "\n".join(head) + "\n" + "\n\n".join(self.parts) + "\n"
+
+
+def _commit() -> str:
+    """The checkout's commit (short), and whether its tree had changes, for the page."""
+    import subprocess
+
+    def git(*args: str) -> str:
+        result = subprocess.run(
+            ["git", *args], capture_output=True, text=True, cwd=Path(__file__).parent
+        )
+        return result.stdout.strip() if result.returncode == 0 else ""
+
+    commit = git("rev-parse", "--short", "HEAD") or "unknown"
+    return f"{commit} (with uncommitted changes)" if git("status", "--porcelain") else commit
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Run the benchmarks; print the tables; write benchmarks/results.json."""
+    """Run the benchmarks; print the tables; write benchmarks/results.json and the docs' page."""
+    import sys
+
     import work_precision
     from commands import command_rows, command_table, machine, machine_line
     from loop_parts import part_medians, parts_table
@@ -302,21 +352,30 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="fewer iterations and rounds")
     parser.add_argument("--rounds", type=int, help="rounds of the whole commands (default 5)")
     parser.add_argument("--json", default=str(Path(__file__).with_name("results.json")))
+    parser.add_argument(
+        "--markdown", default=str(MARKDOWN), help="the tables as a page of the docs ('': none)"
+    )
     args = parser.parse_args(argv)
+    given = sys.argv[1:] if argv is None else argv
     inner = 50 if args.quick else 300
     host = machine()
+    report = Report()
     print(machine_line(host), flush=True)
     commands = command_rows(args.rounds or (2 if args.quick else 5))
-    print(command_table(commands), flush=True)
+    report.table(
+        "the whole commands, timed from outside (benchmarks/commands.py)", command_table(commands)
+    )
     stages = stage_times(1 if args.quick else 3)
-    print("\nwhere a whole run's time goes (python benchmarks/stages.py):")
-    print(stage_table(stages), flush=True)
+    report.table("where a whole run's time goes (python benchmarks/stages.py)", stage_table(stages))
     parts = part_medians(0.5 if args.quick else 3.0)
-    print("\nwhere a loop sample's time goes (python benchmarks/loop_parts.py):")
-    print(parts_table(parts), flush=True)
+    report.table(
+        "where a loop sample's time goes (python benchmarks/loop_parts.py)", parts_table(parts)
+    )
     margins = margin_rows(1 if args.quick else 3)
-    print("\nthe stability margin that coop-pin check computes (python benchmarks/margin.py):")
-    print(margin_table(margins), flush=True)
+    report.table(
+        "the stability margin that coop-pin check computes (python benchmarks/margin.py)",
+        margin_table(margins),
+    )
     paper = build_scene(paper_scene())
     paper_state = consistent_state(
         paper, object_configuration(paper, (1.25, 1.0, 0.0), (0, 0, 0)), np.zeros(3)
@@ -332,9 +391,7 @@ def main(argv: list[str] | None = None) -> int:
     rows += scaling_rows(0.2 if args.quick else 0.5, inner)
     with tempfile.TemporaryDirectory() as tmp:
         rows += html_rows(Path(tmp))
-    print()
-    print("| what | median [us] | floor [us] | ratio | note |")
-    print("|---|---|---|---|---|")
+    lines = ["| what | median [us] | floor [us] | ratio | note |", "|---|---|---|---|---|"]
     for r in rows:
         floor, ratio = r["floor_us"], r["ratio"]
         known = floor == floor  # no floor (NaN): blank cells
@@ -343,19 +400,23 @@ def main(argv: list[str] | None = None) -> int:
             if known
             else (f"{r['median_us']:.1f} | | ")
         )
-        print(f"| {r['what']} | {cells} | {r['note']} |")
+        lines.append(f"| {r['what']} | {cells} | {r['note']} |")
+    report.table("per-step costs, each beside its floor (benchmarks/run.py)", "\n".join(lines))
     duration = 1.0 if args.quick else 6.0
-    print(f"\nwork-precision, paper scene, {duration:g} s (python benchmarks/work_precision.py):")
     try:
         import_mujoco()
         with_mujoco = True
+        only = ""
     except MujocoNotInstalled as missing:
-        print(f"(coop-pin's plant only: {missing})")
         with_mujoco = False
+        only = f"(coop-pin's plant only: {missing})\n\n"
     plants, references = work_precision.measure(
         work_precision.configurations(mujoco=with_mujoco), duration, repeats=1 if args.quick else 3
     )
-    print(work_precision.table(plants, references))
+    report.table(
+        f"work-precision, paper scene, {duration:g} s (python benchmarks/work_precision.py)",
+        only + work_precision.table(plants, references),
+    )
     document = {
         "machine": host,
         "commands": commands,
@@ -367,6 +428,10 @@ def main(argv: list[str] | None = None) -> int:
     }
     text = json.dumps(document, indent=2)
     atomic_write(args.json, lambda handle: handle.write(text.encode()))
+    if args.markdown:
+        page = report.markdown(host, given)
+        atomic_write(args.markdown, lambda handle: handle.write(page.encode()))
+        print(f"\nwrote {args.markdown}")
     return 0
 
 

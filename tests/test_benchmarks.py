@@ -99,3 +99,21 @@ def test_a_failing_command_is_reported_with_its_error():
     commands = load_benchmark("commands")
     with pytest.raises(RuntimeError, match="ZeroDivisionError"):
         commands.wall_time(["-c", "1 / 0"])
+
+
+def test_the_docs_page_holds_the_printed_tables_under_the_machine_and_the_date(capsys):
+    run = load_benchmark("run")
+    report = run.Report()
+    table = "| a | b |\n|---|---|\n| 1 | 2 |\n"
+    report.table("a table (benchmarks/x.py)", table + "\nnote one\nnote two")
+    host = {
+        "date_utc": "2026-12-23 12:00", "platform": "Linux-x86_64", "cpu": "AMD EPYC",
+        "cores": 2, "python": "3.11.7", "pinocchio": "4.1.0", "numpy": "2.4.6",
+    }  # fmt: skip
+    page = report.markdown(host, ["--quick"])
+    assert page.startswith("<!-- Written by `make bench`")
+    assert "Measured by `python benchmarks/run.py --quick` on 2026-12-23 12:00 UTC" in page
+    assert "Machine: Linux-x86_64, AMD EPYC, 2 cores; Python 3.11.7, Pinocchio 4.1.0" in page
+    # the table under its title, each note under it a paragraph of its own
+    assert f"\n### A table (benchmarks/x.py)\n\n{table}\nnote one\n\nnote two\n" in page
+    assert "a table (benchmarks/x.py):\n| a | b |" in capsys.readouterr().out
