@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-all lint bench figures compare clean
+.PHONY: demo test test-all lint docs bench figures compare clean
 
 $(BIN)/python:
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; install Python 3.11 or pass PYTHON=/path/to/python3.11"; exit 1; }
@@ -15,14 +15,14 @@ $(BIN)/python:
 KERNELS := coop_pin/control/_law_kernel.pyx coop_pin/plant/_step_kernel.pyx \
 	coop_pin/log/_row_kernel.pyx coop_pin/desired/_plan_kernel.pyx
 $(STAMP): pyproject.toml hatch_build.py $(KERNELS) coop_pin/_arrays.pxd coop_pin/_dense.pxd | $(BIN)/python
-	COOP_PIN_REQUIRE_KERNEL=1 $(BIN)/python -m pip install --quiet -e ".[test,lint]"
+	COOP_PIN_REQUIRE_KERNEL=1 $(BIN)/python -m pip install --quiet -e ".[test,lint,docs]"
 	$(BIN)/python -m compileall -q coop_pin  # bytecode, as a wheel's install writes it
 	@touch $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/coop-pin demo
 
-test: $(STAMP)
+test: $(STAMP) docs
 	$(BIN)/python -m pytest -q
 
 test-all: $(STAMP)
@@ -34,6 +34,10 @@ lint: $(STAMP)
 	$(BIN)/mypy coop_pin
 	$(BIN)/lint-imports
 
+# The documentation site (mkdocs.yml) into site/; a warning fails the build.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet --site-dir site
+
 # Prints its tables, writes benchmarks/results.json and the docs' page docs/benchmarks/latest.md,
 # and draws that run's work-precision diagram (docs/work_precision.png).
 bench: $(STAMP)
@@ -41,7 +45,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/work_precision.py --redraw --json benchmarks/results.json
 
 clean:
-	rm -rf $(VENV) build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) build dist site *.egg-info .pytest_cache .mypy_cache .ruff_cache
 	rm -f $(KERNELS:.pyx=.c) $(KERNELS:.pyx=.*.so)
 
 # The pictures in the README: the paper run's figures, regenerated.
