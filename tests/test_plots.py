@@ -384,3 +384,23 @@ def test_a_figure_that_fits_is_drawn_once_as_laid_out(paper_run, monkeypatch):
     monkeypatch.setattr(layout, "fits", lambda f: True)
     layout.png(fig)
     assert len(drawn) == 1 and [ax.get_position().bounds for ax in fig.axes] == before
+
+
+def test_figures_of_a_library_run_leave_the_sessions_backend_and_pyplot_alone(tmp_path):
+    """A notebook's inline plots keep working after cp.draw_figures (no matplotlib.use, no
+    pyplot state): the figures are drawn on their own Agg canvas."""
+    import subprocess
+    import sys
+
+    probe = (
+        "import sys, matplotlib\n"
+        "matplotlib.use('svg')\n"
+        "import coop_pin as cp\n"
+        "e = cp.experiment('paper', duration=0.05)\n"
+        f"paths = cp.draw_figures(e, e.run(), {str(tmp_path)!r})\n"
+        "print(matplotlib.get_backend(), 'matplotlib.pyplot' in sys.modules, len(paths))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    backend, pyplot, count = out.stdout.split()
+    assert backend == "svg" and pyplot == "False" and int(count) >= 4
+    assert (tmp_path / "fig1_object.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

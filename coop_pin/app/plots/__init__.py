@@ -7,20 +7,18 @@ space, each robot's constrained wrench and its torques against the URDF's effort
 
 from __future__ import annotations
 
-import matplotlib
-
-matplotlib.use("Agg")
-
-from .object import (  # noqa: E402
+# The figures are matplotlib `Figure`s drawn on their own canvas (no pyplot): a notebook's
+# backend and its inline plots are left as they are.
+from .object import (
     figure_object,
     figure_object_spatial,
     orientation_error_in_world,
     planar_pose,
 )
-from .robot import figure_torque, figure_wrench  # noqa: E402
-from .series import figure_lyapunov, figure_series  # noqa: E402
-from .setup import FigureSetup, RobotFigures, figure_setup  # noqa: E402
-from .write import run_jobs, write_figures  # noqa: E402
+from .robot import figure_torque, figure_wrench
+from .series import figure_lyapunov, figure_series
+from .setup import FigureSetup, RobotFigures, figure_setup
+from .write import run_jobs, write_figures
 
 __all__ = [
     "FigureSetup", "RobotFigures", "figure_lyapunov", "figure_object", "figure_object_spatial",

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import io
 
-import matplotlib.pyplot as plt
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 DPI = 110  # the PNGs' resolution [dots per inch]
 
@@ -25,7 +26,14 @@ LEFT, RIGHT, BOTTOM, TOP = 0.85, 0.2, 0.5, 0.35
 BETWEEN_ROWS, BETWEEN_COLUMNS = 0.25, 1.0
 
 
-def fixed_margins(fig: plt.Figure, right: float = RIGHT) -> None:
+def new_figure(figsize: tuple[float, float]) -> Figure:
+    """A figure on its own Agg canvas (no pyplot: the session's backend is left as it is)."""
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def fixed_margins(fig: Figure, right: float = RIGHT) -> None:
     """Place the figure's grid of axes with margins in inches (`right`: room for a legend)."""
     grid = fig.axes[0].get_gridspec() if fig.axes else None
     if grid is None:  # no axes, or axes placed by hand: left where they are
@@ -44,7 +52,7 @@ def fixed_margins(fig: plt.Figure, right: float = RIGHT) -> None:
     )
 
 
-def fits(fig: plt.Figure) -> bool:
+def fits(fig: Figure) -> bool:
     """Whether everything each axes drew lies in the figure, and no two axes' drawings overlap.
 
     Call after drawing at the figure's own dpi: the renderer and the labels' sizes are then the
@@ -63,7 +71,7 @@ def fits(fig: plt.Figure) -> bool:
     return True
 
 
-def png(fig: plt.Figure) -> bytes:
+def png(fig: Figure) -> bytes:
     """The figure as PNG bytes at `DPI`: as laid out if it fits (`fits`), else laid out tight."""
     fig.set_dpi(DPI)
     drawn = _draw(fig)
@@ -73,7 +81,7 @@ def png(fig: plt.Figure) -> bytes:
     return _draw(fig)
 
 
-def _draw(fig: plt.Figure) -> bytes:
+def _draw(fig: Figure) -> bytes:
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi="figure")
     return buffer.getvalue()

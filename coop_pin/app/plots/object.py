@@ -10,10 +10,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
-from .layout import fixed_margins
+from .layout import fixed_margins, new_figure
 
 
 def planar_pose(pose: np.ndarray) -> np.ndarray:
@@ -43,11 +43,12 @@ def orientation_error_in_world(pose: np.ndarray, pose_d: np.ndarray) -> np.ndarr
     return scale[:, None] * v_e
 
 
-def figure_object(arrays: Mapping[str, np.ndarray]) -> plt.Figure:
+def figure_object(arrays: Mapping[str, np.ndarray]) -> Figure:
     """Fig. 1: the object's x, y and orientation against the desired ones."""
     t = arrays["t"]
     actual, desired = planar_pose(arrays["object.pose"]), planar_pose(arrays["object.pose_d"])
-    fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    fig = new_figure((7, 7))
+    axes = fig.subplots(3, 1, sharex=True)
     for k, label in enumerate(("x [m]", "y [m]", "theta (yaw) [rad]")):
         axes[k].plot(t, desired[:, k], "k--", label="desired")
         axes[k].plot(t, actual[:, k], "C0", label="actual")
@@ -59,11 +60,12 @@ def figure_object(arrays: Mapping[str, np.ndarray]) -> plt.Figure:
     return fig
 
 
-def figure_object_spatial(arrays: Mapping[str, np.ndarray]) -> plt.Figure:
+def figure_object_spatial(arrays: Mapping[str, np.ndarray]) -> Figure:
     """Fig. 1 in space: x, y, z against the desired ones, and the orientation error (world axes)."""
     t, pose, pose_d = arrays["t"], arrays["object.pose"], arrays["object.pose_d"]
     error = orientation_error_in_world(pose, pose_d)
-    fig, axes = plt.subplots(3, 2, figsize=(11, 7), sharex=True)
+    fig = new_figure((11, 7))
+    axes = fig.subplots(3, 2, sharex=True)
     for k, axis in enumerate("xyz"):
         axes[k, 0].plot(t, pose_d[:, k], "k--", label="desired")
         axes[k, 0].plot(t, pose[:, k], "C0", label="actual")

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
-from .layout import fixed_margins
+from .layout import fixed_margins, new_figure
 
 LEGEND_RIGHT = 0.9  # [in]: the torque legend's room, right of the plot
 WRENCH_LABELS = ("f_x [N]", "f_y [N]", "f_z [N]", "m_x [N m]", "m_y [N m]", "m_z [N m]")
@@ -21,13 +21,14 @@ WRENCH_LABELS = ("f_x [N]", "f_y [N]", "f_z [N]", "m_x [N m]", "m_y [N m]", "m_z
 
 def figure_wrench(
     arrays: Mapping[str, np.ndarray], robot: str, task_axes: Sequence[int] = (0, 1)
-) -> plt.Figure:
+) -> Figure:
     """Fig. 2: the wrench components `task_axes` on `robot`, measured (solid) and desired (dashed).
 
     With the paper's axes (f_x, f_y) this is its Fig. 2, "force on robot by the object".
     """
     t, rows = arrays["t"], len(task_axes)
-    fig, axes = plt.subplots(rows, 1, figsize=(7, 1.6 * rows + 1.8), sharex=True, squeeze=False)
+    fig = new_figure((7, 1.6 * rows + 1.8))
+    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)
     for ax, k in zip(axes[:, 0], task_axes, strict=True):
         ax.plot(t, arrays[f"{robot}.wrench_d"][:, k], "k--", label="desired")
         ax.plot(t, arrays[f"{robot}.wrench"][:, k], "C1", label="measured")
@@ -42,7 +43,7 @@ def figure_wrench(
 
 def figure_torque(
     arrays: Mapping[str, np.ndarray], robot: str, effort_limit: Sequence[float | None]
-) -> plt.Figure:
+) -> Figure:
     """Fig. 4 with limits: each joint's torque, and its effort limit +-L (dotted, same colour).
 
     Args:
@@ -51,7 +52,8 @@ def figure_torque(
         effort_limit: Per joint, the URDF's limit [N m], None where no line is drawn.
     """
     t, tau = arrays["t"], arrays[f"{robot}.tau"]
-    fig, ax = plt.subplots(figsize=(8, 4.2))
+    fig = new_figure((8, 4.2))
+    ax = fig.subplots()
     for j in range(tau.shape[1]):
         ax.plot(t, tau[:, j], f"C{j}", label=f"{j + 1}")
         limit = effort_limit[j] if j < len(effort_limit) else None

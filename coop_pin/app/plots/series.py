@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
-from .layout import fixed_margins
+from .layout import fixed_margins, new_figure
 
 LOG_TOP = 1e200  # matplotlib's log axis overflows on its ticks beyond about 1e260
 LOG_BOTTOM = 1e-300
@@ -31,11 +31,12 @@ def figure_series(
     ylabel: str,
     log: bool = False,
     labels: Sequence[str] = (),
-) -> plt.Figure:
+) -> Figure:
     """One logged array against time, a line per column (labelled 1, 2, ... or by `labels`)."""
     t, values = arrays["t"], np.atleast_2d(arrays[key].T).T
     names = list(labels) or [f"{j + 1}" for j in range(values.shape[1])]
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig = new_figure((7, 3.6))
+    ax = fig.subplots()
     capped = False
     for j in range(values.shape[1]):
         column = values[:, j]
@@ -54,9 +55,10 @@ def figure_series(
     return fig
 
 
-def figure_lyapunov(arrays: Mapping[str, np.ndarray], robots: Sequence[str]) -> plt.Figure:
+def figure_lyapunov(arrays: Mapping[str, np.ndarray], robots: Sequence[str]) -> Figure:
     """V_i(t) of every robot, log scale (`log_drawable`: a diverged run's V is capped)."""
-    fig, ax = plt.subplots(figsize=(7, 3.6))
+    fig = new_figure((7, 3.6))
+    ax = fig.subplots()
     capped = False
     for name in robots:
         values, clipped = log_drawable(arrays[f"{name}.V"])

@@ -14,8 +14,8 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.figure import Figure
 
 from ...errors import FiguresNotDrawn, OutputPathError, OutputWriteError
 from ..runs import atomic_write
@@ -25,7 +25,7 @@ from .robot import figure_torque, figure_wrench
 from .series import figure_lyapunov, figure_series
 from .setup import FigureSetup, RobotFigures, figure_setup
 
-Jobs = dict[str, Callable[[], plt.Figure]]
+Jobs = dict[str, Callable[[], Figure]]
 
 
 def file_labels(names: Sequence[str]) -> list[str]:
@@ -47,7 +47,7 @@ def robot_jobs(
             arrays, f"{name}.s", f"Fig. 3: residual s of {name}", "s [rad/s]"
         )
 
-    def torque() -> plt.Figure:  # the paper's Fig. 4 in the plane; in space, with the limits
+    def torque() -> Figure:  # the paper's Fig. 4 in the plane; in space, with the limits
         if spatial:
             return figure_torque(arrays, name, robot.effort_limit)
         return figure_series(arrays, f"{name}.tau", f"Fig. 4: torques of {name}", "tau [N m]")
@@ -85,13 +85,13 @@ def run_jobs(arrays: Mapping[str, np.ndarray], setup: FigureSetup) -> Jobs:
     return jobs
 
 
-def _save(fig: plt.Figure, path: Path, dir_fd: int | None) -> None:
+def _save(fig: Figure, path: Path, dir_fd: int | None) -> None:
     """Write a figure as a PNG (`coop_pin.app.plots.layout.png`), whole, and close it."""
     try:
         drawn = png(fig)
         atomic_write(path, lambda h: h.write(drawn), dir_fd=dir_fd)
     finally:
-        plt.close(fig)
+        fig.clear()
 
 
 def write_figures(
