@@ -8,6 +8,8 @@ its errors back to the parent), whatever its constructor's signature.
 
 from __future__ import annotations
 
+import difflib
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -70,8 +72,11 @@ class FrameNotFound(RobotLoadError, KeyError):
         self.name = name
         self.available = list(available)
         super().__init__(name)
-        self._message = f"frame '{name}' not found in {where}; available frames: " + ", ".join(
-            self.available
+        close = difflib.get_close_matches(name, self.available, n=1)
+        guess = f"did you mean '{close[0]}'? " if close else ""
+        self._message = (
+            f"frame '{name}' not found in {os.path.normpath(where)}; {guess}available frames: "
+            + ", ".join(self.available)
         )
 
     def __str__(self) -> str:

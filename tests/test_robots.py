@@ -77,6 +77,13 @@ def test_panda_from_example_robot_data_with_locked_fingers(panda_pair):
     assert robot.reference_posture.shape == (7,)
 
 
+def test_a_misspelt_frame_gets_the_closest_name():
+    with pytest.raises(FrameNotFound) as e:
+        load_robot("ur5", name="left", grasp_frame="tool")
+    assert "did you mean 'tool0'? available frames: " in str(e.value)
+    assert "/../" not in str(e.value) and e.value.name == "tool"
+
+
 def test_unknown_frame_lists_the_frames():
     with pytest.raises(FrameNotFound) as e:
         load_robot(shipped_urdf("planar_3r"), name="r", grasp_frame="hand")
