@@ -102,26 +102,90 @@ def test_every_file_of_a_run_carries_its_id_and_the_manifest_checks_them(short_r
     assert arrays["t"].size == metadata["samples"] == 51
 
 
-def test_a_new_run_replaces_the_folder_whole_and_leaves_nothing_beside_it(tmp_path):
+def hashes(folder):
+    """Every file under `folder` (hidden ones too): its kind and its bytes' SHA-256."""
+    import hashlib
+    import os
+
+    found = {}
+    for path in sorted(folder.rglob("*")):
+        mode = os.lstat(path).st_mode
+        data = path.read_bytes() if path.is_file() and not path.is_symlink() else b""
+        found[str(path.relative_to(folder))] = (mode, hashlib.sha256(data).hexdigest())
+    return found
+
+
+def test_a_run_folder_is_replaced_whole_and_only_while_it_holds_only_its_runs_files(
+    tmp_path, monkeypatch, capsys
+):
+    """A verified run folder (its figures and a figure's leftover temporary file included) is
+    replaced whole: nothing of the previous run remains. Once it holds a file of the user's,
+    the next run is refused before it starts and the folder is left as it is."""
+    import coop_pin.app.cli
+
     out = tmp_path / "run"
     assert run_cli(out) == 0
     first = strict_load(out / "manifest.json")["run_id"]
-    (out / "notes.txt").write_text("inside a run folder, replaced with it")
+    (out / ".fig1_object.png.0123456789ab.tmp").write_bytes(b"a figure cut short by a kill")
     assert run_cli(out, "--no-plots") == 0
     assert sorted(p.name for p in out.iterdir()) == [
         "manifest.json", "metadata.json", "metrics.json", "trajectory.npz",
     ]  # fmt: skip
     assert strict_load(out / "manifest.json")["run_id"] != first
-    assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no staging or old folder left
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no staging or previous folder left
+    (out / "notes.txt").write_text("my notes, kept in the run folder")
+    before = hashes(out)
+    monkeypatch.setattr(coop_pin.app.cli, "_experiment_for", no_experiment)
+    capsys.readouterr()
+    assert run_cli(out, "--no-plots") == 2
+    err = one_line_error(capsys)
+    assert f"the run folder {out} also holds files that are not its run's (notes.txt)" in err
+    assert "pass a new folder, or move your files" in err
+    assert hashes(out) == before and [p.name for p in tmp_path.iterdir()] == ["run"]
 
 
-def test_without_the_exchange_the_previous_folder_is_renamed_aside(tmp_path, monkeypatch):
+def test_a_file_put_in_while_the_run_is_written_sends_the_previous_run_back(tmp_path, capsys):
+    """The user's file lands in the folder after the last check by path: the previous run is
+    renamed aside, found holding it, and renamed back; the new run stays whole beside it."""
     from coop_pin.app.runs import folder as run_folder
+    from coop_pin.app.runs import read_run
 
-    monkeypatch.setattr(run_folder, "_exchange", lambda a, b: False)
     out = tmp_path / "run"
-    assert run_cli(out) == 0 and run_cli(out, "--no-plots") == 0
-    assert not list(out.glob("*.png")) and [p.name for p in tmp_path.iterdir()] == ["run"]
+    assert run_cli(out, "--no-plots") == 0
+    first = strict_load(out / "manifest.json")["run_id"]
+    real_check = run_folder.check_run_target
+
+    def check_then_a_file_arrives(target):
+        real_check(target)
+        (target / "notes.txt").write_text("just saved")
+
+    run_folder.check_run_target = check_then_a_file_arrives
+    try:
+        assert run_cli(out, "--no-plots") == 2
+    finally:
+        run_folder.check_run_target = real_check
+    err = one_line_error(capsys)
+    assert "also holds files that are not its run's (notes.txt)" in err
+    assert (out / "notes.txt").read_text() == "just saved"
+    assert read_run(out)[1]["run_id"] == first
+    staging = [p for p in tmp_path.iterdir() if p.name != "run"]
+    assert len(staging) == 1 and f"the finished run is kept in {staging[0]}" in err
+    assert read_run(staging[0])[1]["run_id"] != first
+
+
+def test_a_reader_between_the_two_renames_reads_the_previous_run(short_run, tmp_path):
+    """While a run replaces a folder, the target is absent for a moment and the previous run is
+    complete under its aside name: a reader that comes then reads it there, whole."""
+    import os
+
+    from coop_pin.app.runs import RunFolder
+
+    out = tmp_path / "run"
+    shutil.copytree(short_run, out)
+    os.rename(out, tmp_path / ".run.coop-pin-old-0123456789abcdef0123456789abcdef")
+    with RunFolder(out) as folder:
+        run = folder.read()
+    assert run.run_id == strict_load(short_run / "manifest.json")["run_id"]
 
 
 def test_a_folder_that_mixes_two_runs_is_refused_in_one_line(short_run, tmp_path, capsys):
@@ -143,8 +207,13 @@ def test_a_folder_without_a_manifest_is_refused(short_run, tmp_path, capsys):
     (old / "manifest.json").unlink()
     assert main(["plot", str(old)]) == 2
     assert "has no manifest.json: it was written by an older coop-pin" in capsys.readouterr().err
-    assert run_cli(old, "--no-plots") == 0  # such a folder may be replaced by a new run
-    assert (old / "manifest.json").is_file() and not list(old.glob("*.png"))
+    before = hashes(old)
+    assert run_cli(old, "--no-plots") == 2  # not verified as a run's: a new run does not replace it
+    err = one_line_error(capsys)
+    assert (
+        f"the folder {old} is neither empty nor a run folder" in err and "no manifest.json" in err
+    )
+    assert hashes(old) == before
 
 
 def test_a_reader_whose_folder_is_replaced_under_it_reads_the_new_run_whole(short_run, tmp_path):
@@ -156,6 +225,43 @@ def test_a_reader_whose_folder_is_replaced_under_it_reads_the_new_run_whole(shor
         assert run_cli(out, "--no-plots", duration="0.02") == 0
         run = folder.read()
     assert run.samples == 21 and run.run_id == strict_load(out / "manifest.json")["run_id"]
+
+
+def test_a_reader_whose_folder_is_replaced_twice_while_read_says_so_in_one_line(
+    short_run, tmp_path
+):
+    """Read once more after a replacement, and replaced again meanwhile: one line, no mix."""
+    import os
+
+    from coop_pin.app.runs import RunFolder
+    from coop_pin.errors import RunFolderError
+
+    out = tmp_path / "run"
+    shutil.copytree(short_run, out)
+    gone = iter(range(2))
+
+    def replace():  # a new folder at the path, then the old one removed (as a run does)
+        aside = tmp_path / f"gone{next(gone)}"
+        os.rename(out, aside)
+        shutil.copytree(short_run, out, ignore=shutil.ignore_patterns("*.png"))
+        shutil.rmtree(aside)
+
+    with RunFolder(out) as folder:
+        replace()
+        opened = folder._open_folder
+
+        def open_then_replaced():
+            fd = opened()
+            replace()
+            return fd
+
+        folder._open_folder = open_then_replaced
+        with pytest.raises(RunFolderError) as error:
+            folder.read()
+    assert str(error.value) == (
+        f"{out} changed while it was read (other runs replaced it meanwhile): read it again "
+        "once no run is writing it"
+    )
 
 
 def test_plot_writes_into_the_folder_it_read_even_if_it_is_replaced(short_run, tmp_path):
@@ -178,15 +284,16 @@ def test_plot_writes_into_the_folder_it_read_even_if_it_is_replaced(short_run, t
 # --- Output paths -----------------------------------------------------------------------------
 
 
+def no_experiment(args):
+    raise AssertionError("the experiment was built despite a bad output path")
+
+
 @pytest.fixture()
 def no_run(monkeypatch):
     """Fail the test if the command builds the experiment (a bad path must cost no computation)."""
     import coop_pin.app.cli
 
-    def refuse(args):
-        raise AssertionError("the experiment was built despite a bad output path")
-
-    monkeypatch.setattr(coop_pin.app.cli, "_experiment_for", refuse)
+    monkeypatch.setattr(coop_pin.app.cli, "_experiment_for", no_experiment)
 
 
 def one_line_error(capsys) -> str:
@@ -263,7 +370,7 @@ def test_out_that_is_not_a_run_folder_is_refused_before_the_run(tmp_path, capsys
     expected = {
         "file": "is a regular file, not a folder", "fifo": "is a FIFO (named pipe), not a folder",
         "device": "is a character device, not a folder", "link": "is a symbolic link (to ",
-        "mine": "is neither empty nor a run folder (it holds thesis.tex)",
+        "mine": "is neither empty nor a run folder (it holds thesis.tex; no manifest.json)",
     }  # fmt: skip
     for name, text in expected.items():
         before = fingerprint(tmp_path / name)
@@ -273,6 +380,86 @@ def test_out_that_is_not_a_run_folder_is_refused_before_the_run(tmp_path, capsys
     assert (tmp_path / "mine" / "thesis.tex").read_text() == "keep me too"
     assert main(["run", "paper", "--out", str(tmp_path / "file" / "run")]) == 2
     assert "is a regular file, not a folder; pass a path inside a folder" in one_line_error(capsys)
+
+
+# A folder of the user's given as --out: never changed, whatever its files are named.
+NAMED_LIKE_OURS = [
+    "manifest.json", "trajectory.npz", "metadata.json", "metrics.json", "fig1_object.png",
+    "lyapunov.png", "fig2_force_robot2.png",
+]  # fmt: skip
+VERIFIED_BY = {"manifest.json", "metadata.json", "metrics.json"}
+USERS_RUN_ID, OTHER_RUN_ID = "1" * 32, "2" * 32
+
+
+def not_a_paper_runs(name):
+    from coop_pin.app.runs.contract import is_owned, owned_names
+
+    return name not in (".", "..") and not is_owned(name, owned_names(["robot1", "robot2"]))
+
+
+USERS_NAMES = st.from_regex(r"\.?[A-Za-z0-9_][A-Za-z0-9_.-]{0,11}", fullmatch=True).filter(
+    not_a_paper_runs
+)
+
+
+def users_content(name):
+    """Bytes of the user's; for the files a run is verified by, JSON much like a run's own."""
+    if name == "manifest.json":
+        listed = {n: {"bytes": 0, "sha256": "0" * 64} for n in DATA if n != "manifest.json"}
+        manifest = {
+            "format": "coop-pin run folder", "version": 1, "run_id": USERS_RUN_ID, "samples": 1,
+            "files": listed,
+        }  # fmt: skip
+        return st.one_of(st.binary(max_size=64), st.just(json.dumps(manifest).encode()))
+    if name in VERIFIED_BY:
+        return st.one_of(
+            st.binary(max_size=64), st.just(json.dumps({"run_id": OTHER_RUN_ID}).encode())
+        )
+    return st.binary(max_size=64)
+
+
+@st.composite
+def users_folders(draw):
+    """(over a copy of a complete run?, {name: bytes}): files named like coop-pin's and files of
+    the user's own names; never a run folder holding only its run's files, nor an empty one."""
+    on_a_run = draw(st.booleans())
+    like_ours = draw(st.lists(st.sampled_from(NAMED_LIKE_OURS), unique=True, max_size=4))
+    own = draw(st.lists(USERS_NAMES, unique=True, max_size=3))
+    still_a_run = on_a_run and not VERIFIED_BY & set(like_ours)
+    if not own and (still_a_run or not like_ours):
+        own = [draw(USERS_NAMES)]
+    return on_a_run, {name: draw(users_content(name)) for name in [*like_ours, *own]}
+
+
+@seed(20260517)
+@settings(
+    max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(folder=users_folders())
+def test_a_folder_of_the_users_given_as_out_is_never_changed(short_run, no_run, folder):
+    """Random folders of the user's files, some named as a run's (over a copy of a run, or not):
+    `run --out` refuses them in one line before it simulates, and every file stays as it was."""
+    import tempfile
+    from pathlib import Path
+
+    on_a_run, files = folder
+    parent = Path(tempfile.mkdtemp(prefix="users-"))
+    mine = parent / "mine"
+    try:
+        if on_a_run:
+            shutil.copytree(short_run, mine)
+        mine.mkdir(exist_ok=True)
+        for name, data in files.items():
+            (mine / name).write_bytes(data)
+        before = hashes(mine)
+        code, err = exit_code_and_error(
+            ["run", "paper", "--duration", "0.01", "--no-plots", "--quiet", "--out", str(mine)]
+        )
+        assert code == 2 and err.count("\n") == 1, (files, err)
+        assert "pass a new folder, or move your files" in err, err
+        assert hashes(mine) == before and [p.name for p in parent.iterdir()] == ["mine"]
+    finally:
+        shutil.rmtree(parent)
 
 
 @pytest.fixture()

@@ -17,9 +17,8 @@ from coop_pin.app.plots import (
     run_jobs,
 )
 from coop_pin.app.plots.setup import drawable_limit
-from coop_pin.app.plots.write import file_labels
 from coop_pin.app.run import run_experiment
-from coop_pin.app.runs import read_run
+from coop_pin.app.runs import file_labels, read_run
 from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.metrics import object_errors
 

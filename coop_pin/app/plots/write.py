@@ -9,8 +9,7 @@ estimates and the grasp residuals, when the log has them.
 
 from __future__ import annotations
 
-import re
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,7 @@ import numpy as np
 
 from ...errors import FiguresNotDrawn, OutputPathError, OutputWriteError
 from ..runs import atomic_write
+from ..runs.contract import robot_suffixes
 from .layout import png
 from .object import figure_object, figure_object_spatial
 from .robot import figure_torque, figure_wrench
@@ -26,14 +26,6 @@ from .series import figure_lyapunov, figure_series
 from .setup import FigureSetup, RobotFigures, figure_setup
 
 Jobs = dict[str, Callable[[], plt.Figure]]
-
-
-def file_labels(names: Sequence[str]) -> list[str]:
-    """Robot names as parts of file names: other characters than [A-Za-z0-9_.-] become "_"."""
-    labels = [re.sub(r"[^A-Za-z0-9_.-]+", "_", name) for name in names]
-    if len(set(labels)) < len(labels):  # two names alike once cleaned: number them
-        labels = [f"{k + 1}_{label}" for k, label in enumerate(labels)]
-    return labels
 
 
 def robot_jobs(
@@ -68,8 +60,8 @@ def run_jobs(arrays: Mapping[str, np.ndarray], setup: FigureSetup) -> Jobs:
             arrays
         )
     }
-    for k, (robot, label) in enumerate(zip(setup.robots, file_labels(names), strict=True)):
-        jobs |= robot_jobs(arrays, robot, setup.spatial, "" if k == 0 else f"_{label}")
+    for robot, suffix in zip(setup.robots, robot_suffixes(names), strict=True):
+        jobs |= robot_jobs(arrays, robot, setup.spatial, suffix)
     if f"{first}.V" in arrays:
         jobs["lyapunov.png"] = lambda: figure_lyapunov(arrays, names)
     if f"{first}.theta_hat" in arrays:

@@ -1,6 +1,7 @@
 """The run folder: a run's log kept on disk, written whole and read back checked.
 
-Files of a run folder (`coop_pin.app.runs.folder`: written whole, read back checked):
+Files of a run folder (`contract`: the names; `folder`: written whole, read back checked;
+`targets`: the output paths a command may replace, checked before it computes):
 
 - `trajectory.npz`: arrays only (load with `allow_pickle=False`), one row per sample: `t`; per
   robot R: `R.q`, `R.dq` (ground truth), `R.q_d`, `R.tau` (commanded by the controller),
@@ -17,7 +18,11 @@ Files of a run folder (`coop_pin.app.runs.folder`: written whole, read back chec
   e.g. the error after the settle time of a shorter run).
 - `manifest.json`: the run id, the sample count, and the size and SHA-256 of the three files
   above; readers refuse a folder whose files disagree with it.
-- `*.png`: the figures, drawn from the log (not in the manifest).
+- `*.png`: the figures, drawn from the log (not in the manifest; `contract.figure_names`).
+
+A run replaces only an empty folder or a run folder (its manifest and the run id its metadata and
+metrics carry agree) that holds nothing but these files; an output file is never one of a
+command's inputs nor in a run folder.
 
 JSON files are strict (RFC 8259): no NaN or Infinity.
 """
@@ -30,20 +35,15 @@ from typing import Any
 
 import numpy as np
 
-from .files import (
-    atomic_write,
-    check_file_target,
-    check_run_target,
-    json_bytes,
-    strict_json,
-    write_error,
-)
-from .folder import MANIFEST, Run, RunFolder, RunWriter, read_run, remove_run_folder
+from .contract import MANIFEST, file_labels
+from .files import atomic_write, json_bytes, strict_json, write_error
+from .folder import Run, RunFolder, RunWriter, read_run, remove_run_folder
+from .targets import check_file_target, check_run_target
 
 __all__ = [
     "MANIFEST", "Run", "RunFolder", "RunWriter", "atomic_write", "check_file_target",
-    "check_run_target", "json_bytes", "read_run", "remove_run_folder", "strict_json",
-    "write_error", "write_json", "write_npz",
+    "check_run_target", "file_labels", "json_bytes", "read_run", "remove_run_folder",
+    "strict_json", "write_error", "write_json", "write_npz",
 ]  # fmt: skip
 
 

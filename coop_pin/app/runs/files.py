@@ -5,9 +5,8 @@
   regular file (or nothing): a FIFO, a device node, a directory or a symbolic link at the path is
   refused (`OutputPathError`), checked again just before the rename.
 - `json_bytes` is strict JSON (RFC 8259): NaN and infinities become null.
-- `check_file_target` and `check_run_target` refuse an output path before a run, so that a wrong
-  `--html` or `--out` costs no computation; they also try the folder with a probe file, so that
-  a read-only or unwritable place is reported before the run too.
+- `probe_folder` tries a folder with a probe file, so that a read-only or unwritable place is
+  reported before a run (`targets`: the output paths' checks).
 - `write_error` turns the file system's refusal (permission, read-only, full disk, quota) into a
   one-line `OutputWriteError` that says what happened to the output.
 """
@@ -28,9 +27,6 @@ from typing import IO, Any
 import numpy as np
 
 from ...errors import OutputPathError, OutputWriteError
-
-RUN_FOLDER_MARKERS = ("manifest.json",)
-LEGACY_RUN_FILES = ("trajectory.npz", "metadata.json")  # a run folder of coop-pin before manifests
 
 _REASONS = {
     errno.EACCES: "permission denied",
@@ -114,7 +110,7 @@ def open_folder(folder: Path | str) -> Iterator[int]:
         os.close(fd)
 
 
-def _refuse_replacing(name: str, dir_fd: int, shown: Path) -> None:
+def refuse_replacing(name: str, dir_fd: int, shown: Path) -> None:
     """Raise `OutputPathError` when `name` in `dir_fd` exists and is not a regular file."""
     try:
         mode = os.stat(name, dir_fd=dir_fd, follow_symlinks=False).st_mode
@@ -127,15 +123,15 @@ def _refuse_replacing(name: str, dir_fd: int, shown: Path) -> None:
         )
 
 
-def _temporary_name(name: str) -> str:
+def temporary_name(name: str) -> str:
     """The temporary file a write of `name` goes through (unique: 12 random hex digits)."""
     return f".{name}.{uuid.uuid4().hex[:12]}.tmp"
 
 
 def _write_in(dir_fd: int, name: str, write: Callable[[IO[bytes]], Any], shown: Path) -> None:
     """Write `name` inside the folder `dir_fd` through a temporary file and a rename."""
-    _refuse_replacing(name, dir_fd, shown)
-    temporary = _temporary_name(name)
+    refuse_replacing(name, dir_fd, shown)
+    temporary = temporary_name(name)
     flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
     fd = os.open(temporary, flags, 0o666, dir_fd=dir_fd)  # the umask applies, as to any file
     try:
@@ -143,7 +139,7 @@ def _write_in(dir_fd: int, name: str, write: Callable[[IO[bytes]], Any], shown: 
             write(handle)
             handle.flush()
             os.fsync(handle.fileno())
-        _refuse_replacing(name, dir_fd, shown)  # again: nothing else took the name meanwhile
+        refuse_replacing(name, dir_fd, shown)  # again: nothing else took the name meanwhile
         os.replace(temporary, name, src_dir_fd=dir_fd, dst_dir_fd=dir_fd)
     except BaseException:
         with contextlib.suppress(OSError):
@@ -209,33 +205,7 @@ def probe_folder(folder: Path, target: Path) -> None:
         raise write_error(where, target, "nothing was computed: pass a writable path") from e
 
 
-def check_file_target(path: Path | str) -> Path:
-    """The absolute path of an output file, refused now if it must not be replaced.
-
-    Absent or a regular file, in a folder that can be written: anything else (a FIFO, a device
-    node, a directory, a symbolic link) is refused before any computation.
-
-    Raises:
-        OutputPathError: The path is not a regular file, or its folder is not a folder.
-        OutputWriteError: The folder cannot be written.
-    """
-    target = Path(os.path.abspath(path))
-    mode = _mode_of(target)
-    if mode is not None and stat.S_ISLNK(mode):
-        raise OutputPathError(
-            f"{target} is a symbolic link (to {os.readlink(target)}); coop-pin does not write "
-            "through links: pass the file's own path or another one"
-        )
-    if mode is not None and not stat.S_ISREG(mode):
-        raise OutputPathError(
-            f"{target} is a {kind_of(mode)}; coop-pin replaces only regular files: "
-            "pass the path of a new or a regular file"
-        )
-    probe_folder(target.parent, target)
-    return target
-
-
-def _mode_of(target: Path) -> int | None:
+def mode_of(target: Path) -> int | None:
     """`lstat`'s mode of `target` (not following a link), or None when it does not exist."""
     try:
         return os.lstat(target).st_mode
@@ -243,61 +213,3 @@ def _mode_of(target: Path) -> int | None:
         return None
     except OSError as e:
         raise write_error(e, target) from e
-
-
-def is_run_folder_listing(names: list[str]) -> bool:
-    """Whether a folder holding `names` is a run folder (a manifest, or an older run's files)."""
-    return any(m in names for m in RUN_FOLDER_MARKERS) or all(f in names for f in LEGACY_RUN_FILES)
-
-
-def check_run_target(folder: Path | str) -> Path:
-    """The absolute path of a run folder to write, refused now if it must not be replaced.
-
-    A run folder is written whole and then replaces what is there: nothing, an empty folder or
-    another run folder. A regular file, a FIFO, a device, a symbolic link, a mount point, a
-    folder of other files, or the working directory (or one that holds it) is refused before
-    any computation, and the parent is probed for write permission.
-
-    Raises:
-        OutputPathError: The path must not be replaced.
-        OutputWriteError: Its folder cannot be written.
-    """
-    target = Path(os.path.abspath(folder))
-    if target == target.parent:
-        raise OutputPathError(f"{folder} cannot be a run folder; pass a folder path, e.g. runs/x")
-    mode = _mode_of(target)
-    if mode is not None:
-        _refuse_run_target(target, mode)
-    probe_folder(target.parent, target)
-    return target
-
-
-def _refuse_run_target(target: Path, mode: int) -> None:
-    """Raise `OutputPathError` unless the existing `target` may be replaced by a run folder."""
-    fix = "pass a new or an empty folder, or a run folder to replace"
-    if stat.S_ISLNK(mode):
-        raise OutputPathError(
-            f"the run folder {target} is a symbolic link (to {os.readlink(target)}); a run "
-            f"folder is replaced as a whole and links are not followed: {fix}"
-        )
-    if not stat.S_ISDIR(mode):
-        raise OutputPathError(f"the run folder {target} is a {kind_of(mode)}, not a folder; {fix}")
-    if os.path.ismount(target):
-        raise OutputPathError(
-            f"the run folder {target} is a mount point, which cannot be replaced by renaming; "
-            "pass a folder inside it"
-        )
-    here = Path(os.path.realpath(os.getcwd()))
-    real = Path(os.path.realpath(target))
-    if here == real or real in here.parents:
-        raise OutputPathError(
-            f"the run folder {target} is (or holds) the working directory, and a run folder is "
-            "replaced as a whole; run from another directory or pass another folder"
-        )
-    names = sorted(os.listdir(target))
-    if names and not is_run_folder_listing(names):
-        shown = ", ".join(names[:5]) + (", ..." if len(names) > 5 else "")
-        raise OutputPathError(
-            f"the folder {target} is neither empty nor a run folder (it holds {shown}); "
-            f"a run replaces the whole folder, so it is not used: {fix}"
-        )

@@ -2,44 +2,38 @@
 
 A run folder holds `trajectory.npz`, `metadata.json`, `metrics.json`, the figures (`*.png`) and
 `manifest.json`: the run's id (also in metadata.json and metrics.json), its sample count, and the
-size and SHA-256 of each of the three data files. Figures are pictures of the log, drawn again by
-`coop-pin plot`; they are not in the manifest (a folder's figures always come from its own log:
-a run draws them into the folder it wrote, once the data files are in place, and `plot` draws
-from the verified log).
+size and SHA-256 of each of the three data files (`contract`). Figures are pictures of the log,
+drawn again by `coop-pin plot`; they are not in the manifest (a folder's figures always come
+from its own log: a run draws them into the folder it wrote, once the data files are in place,
+and `plot` draws from the verified log).
 
 Writing (`RunWriter`): every file goes into a staging folder beside the target,
-`.NAME.coop-pin-RUNID`, each flushed to disk; the manifest is written last; then the staging
-folder takes the target's place in one step: renamed onto it when the target is absent or an
-empty folder, or exchanged with the previous run folder (Linux `renameat2(RENAME_EXCHANGE)`),
-which is then removed. What a reader can see at the target, whenever the writer stops:
+`.NAME.coop-pin-RUNID`, each flushed to disk, the manifest last. Then the staging folder is
+renamed onto the target when it is absent or empty; else the previous run folder is renamed
+aside (`.NAME.coop-pin-old-RUNID`), checked there to hold only its run's files (a file put in
+meanwhile sends it back, and the new run stays in the staging folder), the staging folder is
+renamed into place, and the previous one is removed, its manifest first, then only the files
+it owns. What a reader can see, whenever the writer stops:
 
-- before the swap: the previous run folder, complete (or nothing, if there was none); a
-  complete staging folder (it has its manifest) beside it is a whole run that can be read or
-  moved into place by hand;
-- after the swap: the new run folder, complete; the previous one, being removed under the
-  staging name (its manifest is removed first, so a part of it never reads as a run).
+- before the renames: the previous run folder, complete (or nothing); a staging folder with a
+  manifest beside it is a whole run that can be read or moved into place by hand;
+- between them: no target, and the previous run complete beside it (readers read it there);
+- after them: the new run folder, complete; the previous one being removed under its aside name
+  (its manifest removed first, so a part of it never reads as a run).
 
-Where the exchange is not available (another OS, or a file system without it), the previous
-folder is first renamed aside to `.NAME.coop-pin-old-RUNID`: between the two renames the target
-is absent while both runs are complete beside it.
-
-Reading (`RunFolder`, `read_run`): the folder is opened once (a folder replaced while it is read
-is not mixed in: the reader starts again on the new one) and every file is checked against the
-manifest, then for what readers need;
-anything else is refused with a one-line `RunFolderError` that names the file and the problem.
+Reading (`RunFolder`, `read_run`): the folder is opened once and every file is checked against
+the manifest, then for what readers need; a folder replaced while it is read is not mixed in:
+the reader reads the new one once more, or says in one line that it changed while read.
+Anything else is refused with a one-line `RunFolderError` that names the file and the problem.
 """
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import errno
 import hashlib
 import io
-import json
 import os
-import re
-import shutil
 import stat
 import zipfile
 import zlib
@@ -52,38 +46,33 @@ from typing import IO, Any
 import numpy as np
 
 from ...errors import OutputPathError, OutputWriteError, RunFolderError
-from .files import (
-    atomic_write,
-    check_run_target,
-    json_bytes,
-    kind_of,
-    open_folder,
-    write_error,
+from .contract import (
+    DATA_FILES,
+    FORMAT,
+    MANIFEST,
+    MAX_JSON_BYTES,
+    STATUSES,
+    VERSION,
+    is_owned,
+    is_staging,
+    manifest_problem,
+    owned_names,
+    strict_object,
 )
-
-MANIFEST = "manifest.json"
-DATA_FILES = ("trajectory.npz", "metadata.json", "metrics.json")
-FORMAT = "coop-pin run folder"
-VERSION = 1
-# how a run ended (`coop_pin.verdict`: "not_converged" completed without tracking)
-STATUSES = ("completed", "not_converged", "interrupted", "diverged", "failed")
-MAX_JSON_BYTES = 64 * 2**20  # a metadata or metrics file is kilobytes; more is not one of ours
+from .files import atomic_write, json_bytes, kind_of, open_folder, write_error
+from .targets import check_run_target, json_file, refuse_foreign, robots_in
 
 # What np.load and the zip and zlib modules raise on a damaged or foreign file.
 _NPZ_ERRORS = (
     zipfile.BadZipFile, zlib.error, OSError, EOFError, ValueError, KeyError, TypeError,
     MemoryError, SyntaxError, NotImplementedError,
 )  # fmt: skip
-
-
-def _is_staging(folder: Path) -> bool:
-    """Whether `folder` is named as a run's staging folder (`.NAME.coop-pin-RUNID`)."""
-    return folder.name.startswith(".") and ".coop-pin-" in folder.name
+_FOLDER = os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC
 
 
 def _again(folder: Path) -> str:
     """The fix for a folder that is not a complete run: run again, or delete a leftover."""
-    if _is_staging(folder):
+    if is_staging(folder.name):
         return (
             f"it is the unfinished staging folder of a stopped run (a run folder is written "
             f"there, then renamed): delete it (rm -r {folder})"
@@ -96,7 +85,7 @@ def _digest(data: bytes) -> dict[str, Any]:
 
 
 class RunWriter:
-    """Writes one run folder: files into a staging folder beside the target, then one swap.
+    """Writes one run folder: files into a staging folder beside the target, then renames.
 
     Used as a context manager: a writer left without `commit` (an error, an interrupt) removes
     its staging folder, and the target keeps its previous state.
@@ -109,6 +98,7 @@ class RunWriter:
     def __init__(self, target: Path, run_id: str) -> None:
         self.target, self.run_id = target, run_id
         self.staging = target.parent / f".{target.name}.coop-pin-{run_id}"
+        self.aside = target.parent / f".{target.name}.coop-pin-old-{run_id}"
         self._files: dict[str, dict[str, Any]] = {}
         self._fd: int | None = None
         self._done = False
@@ -117,7 +107,7 @@ class RunWriter:
         try:
             self.target.parent.mkdir(parents=True, exist_ok=True)
             os.mkdir(self.staging)
-            self._fd = os.open(self.staging, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+            self._fd = os.open(self.staging, _FOLDER)
         except OSError as e:
             raise write_error(e, self.target) from e
         return self
@@ -182,69 +172,61 @@ class RunWriter:
         atomic_write(self.staging / MANIFEST, lambda h: h.write(json_bytes(manifest)), self._fd)
         try:
             check_run_target(self.target)
+            self._put_in_place()
         except (OutputPathError, OutputWriteError) as e:
             self._done = True  # keep the finished run where it is
             raise OutputPathError(f"{e}; the finished run is kept in {self.staging}") from None
-        try:
-            _swap_into_place(self.staging, self.target, self.run_id)
         except OSError as e:
             raise write_error(e, self.target) from e
         self._done = True
         return self.target
 
-
-def _exchange(a: Path, b: Path) -> bool:
-    """Swap two paths in one step (Linux `renameat2` with RENAME_EXCHANGE).
-
-    Returns False, having changed nothing, where the call or the file system lacks it.
-    """
-    try:
-        renameat2 = ctypes.CDLL(None, use_errno=True).renameat2
-    except (AttributeError, OSError):
-        return False
-    renameat2.argtypes = [
-        ctypes.c_int,
-        ctypes.c_char_p,
-        ctypes.c_int,
-        ctypes.c_char_p,
-        ctypes.c_uint,
-    ]
-    here, exchange = -100, 2  # AT_FDCWD, RENAME_EXCHANGE
-    if renameat2(here, os.fsencode(a), here, os.fsencode(b), exchange) == 0:
-        return True
-    code = ctypes.get_errno()
-    if code in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP):
-        return False
-    raise OSError(code, os.strerror(code), str(b))
-
-
-def _swap_into_place(staging: Path, target: Path, run_id: str) -> None:
-    """Move the finished `staging` folder to `target`, replacing what is there as a whole."""
-    try:
-        os.rename(staging, target)  # target absent or an empty folder: one step
-    except OSError as e:
-        if e.errno not in (errno.EEXIST, errno.ENOTEMPTY):
-            raise
-        if _exchange(staging, target):
-            remove_run_folder(staging)  # the previous run, now under the staging name
-        else:
-            aside = target.parent / f".{target.name}.coop-pin-old-{run_id}"
-            os.rename(target, aside)
-            try:
-                os.rename(staging, target)
-            except OSError:
-                os.rename(aside, target)
+    def _put_in_place(self) -> None:
+        """Rename the staging folder to the target; a previous run folder goes aside, then away."""
+        try:
+            os.rename(self.staging, self.target)  # the target absent or an empty folder
+        except OSError as e:
+            if e.errno not in (errno.EEXIST, errno.ENOTEMPTY):
                 raise
-            remove_run_folder(aside)
-    with contextlib.suppress(OSError), open_folder(target.parent) as fd:
-        os.fsync(fd)
+            os.rename(self.target, self.aside)
+            try:
+                refuse_foreign(self.aside, self.target)  # again: nothing was put in meanwhile
+                os.rename(self.staging, self.target)
+            except BaseException:
+                os.rename(self.aside, self.target)
+                raise
+        with contextlib.suppress(OSError), open_folder(self.target.parent) as fd:
+            os.fsync(fd)
+        remove_run_folder(self.aside)
 
 
 def remove_run_folder(folder: Path) -> None:
-    """Remove a run folder, its manifest first (a part left behind never reads as a run)."""
-    with contextlib.suppress(OSError):
-        os.unlink(folder / MANIFEST)
-    shutil.rmtree(folder, ignore_errors=True)
+    """Remove a run folder's own files, its manifest first (a part never reads as a run), then it.
+
+    Only the names a run owns (`contract.owned_names`) are removed: anything else stays, and the
+    folder with it. A figure that `plot` writes meanwhile into the folder it read is removed
+    too (up to three rounds); once the folder is gone, such a write fails.
+    """
+    with contextlib.suppress(FileNotFoundError), open_folder(folder) as fd:
+        owned = owned_names(_robots(fd))
+        with contextlib.suppress(OSError):
+            os.unlink(MANIFEST, dir_fd=fd)
+        for _ in range(3):
+            for name in os.listdir(fd):
+                if is_owned(name, owned):
+                    with contextlib.suppress(OSError):
+                        os.unlink(name, dir_fd=fd)
+            with contextlib.suppress(OSError):
+                os.rmdir(folder)
+                return
+
+
+def _robots(dir_fd: int) -> list[str]:
+    """The robots a folder's metadata.json names (none: no figures of robots are owned)."""
+    try:
+        return robots_in(json_file(dir_fd, "metadata.json"))
+    except ValueError:
+        return []
 
 
 @dataclass(frozen=True)
@@ -280,6 +262,8 @@ class RunFolder:
     """An open run folder: read it whole and checked (`read`), write files into it (`write`).
 
     The folder is opened once, so that a run folder replaced while it is used is not mixed in.
+    A folder that another run is replacing right now (absent between its two renames) is read
+    where the previous run waits to be removed, complete.
 
     Raises:
         RunFolderError: The folder does not exist or is not a folder (on entry).
@@ -295,20 +279,33 @@ class RunFolder:
 
     def _open_folder(self) -> int:
         try:
-            return os.open(self.path, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+            return os.open(self.path, _FOLDER)
         except FileNotFoundError:
-            raise RunFolderError(
-                f"{self.path} does not exist; make a run folder with: coop-pin run SCENE --out DIR"
-            ) from None
+            pass
         except NotADirectoryError:
             raise RunFolderError(
                 f"{self.path} is not a folder; make a run folder with: coop-pin run SCENE --out DIR"
             ) from None
         except OSError as e:
             raise RunFolderError(f"cannot open {self.path}: {e.strerror}") from None
+        for candidate in (*self._asides(), self.path):  # the previous run, or the new by now
+            with contextlib.suppress(OSError):
+                return os.open(candidate, _FOLDER)
+        raise RunFolderError(
+            f"{self.path} does not exist; make a run folder with: coop-pin run SCENE --out DIR"
+        )
+
+    def _asides(self) -> list[Path]:
+        """Previous runs renamed aside by a run replacing this folder (`RunWriter`)."""
+        prefix = f".{self.path.name}.coop-pin-old-"
+        parent = self.path.parent
+        with contextlib.suppress(OSError):
+            return [parent / n for n in sorted(os.listdir(parent)) if n.startswith(prefix)]
+        return []
 
     def __exit__(self, *exc: object) -> None:
-        os.close(self.fd)
+        if self.fd >= 0:
+            os.close(self.fd)
 
     def write(self, name: str, write: Any) -> None:
         """Write one file (a figure) into this folder, whole (`atomic_write`)."""
@@ -318,20 +315,26 @@ class RunFolder:
         """Every data file, checked against the manifest and for what readers need.
 
         A folder that another run replaced while it was read (its files removed under the
-        reader) is opened again and read from the start, up to three times.
+        reader) is opened again and read once more.
 
         Raises:
-            RunFolderError: One line naming the file and the problem.
+            RunFolderError: One line naming the file and the problem, or saying that the folder
+                was replaced again during the second reading.
         """
-        for attempt in range(3):
+        for again in (True, False):
             try:
                 return self._read()
             except RunFolderError:
-                if attempt == 2 or not self._replaced():
+                if not self._replaced():
                     raise
+            if again:
                 os.close(self.fd)
+                self.fd = -1
                 self.fd = self._open_folder()
-        raise AssertionError("unreachable")
+        raise RunFolderError(
+            f"{self.path} changed while it was read (other runs replaced it meanwhile): read it "
+            "again once no run is writing it"
+        )
 
     def _replaced(self) -> bool:
         """Whether the path now names another folder than the one open."""
@@ -385,7 +388,7 @@ class RunFolder:
                 + (
                     "it was written by an older coop-pin or not completely, so its files cannot "
                     f"be checked to belong together; {_again(self.path)}"
-                    if old or _is_staging(self.path)
+                    if old or is_staging(self.path.name)
                     else "it is not a run folder; make one with: coop-pin run SCENE --out DIR"
                 )
             )
@@ -393,7 +396,7 @@ class RunFolder:
         with handle:
             data = handle.read(MAX_JSON_BYTES + 1)
         manifest = _json_object(data, self.path / MANIFEST)
-        problem = _manifest_problem(manifest)
+        problem = manifest_problem(manifest)
         if problem:
             raise RunFolderError(
                 f"{self.path / MANIFEST} is not a run manifest ({problem}): {_again(self.path)}"
@@ -426,56 +429,12 @@ class RunFolder:
         return data
 
 
-def _manifest_problem(manifest: dict[str, Any]) -> str:
-    """What is wrong with a manifest's fields ('' when nothing)."""
-    if manifest.get("format") != FORMAT:
-        return f"format is {manifest.get('format')!r}, not {FORMAT!r}"
-    if manifest.get("version") != VERSION or not _is_int(manifest.get("version")):
-        return f"version {manifest.get('version')!r}; this coop-pin reads version {VERSION}"
-    if not isinstance(manifest.get("run_id"), str) or not re.fullmatch(
-        "[0-9a-f]{32}", manifest["run_id"]
-    ):
-        return "run_id is not 32 hexadecimal digits"
-    if not _is_int(manifest.get("samples")) or manifest["samples"] < 1:
-        return f"samples is {manifest.get('samples')!r}, not a count of at least 1"
-    files = manifest.get("files")
-    if not isinstance(files, dict) or sorted(files) != sorted(DATA_FILES):
-        return f"files must list exactly {', '.join(DATA_FILES)}"
-    for name, entry in files.items():
-        if not isinstance(entry, dict) or not _is_int(entry.get("bytes")) or entry["bytes"] < 0:
-            return f"{name}: bytes is not a size"
-        if not isinstance(entry.get("sha256"), str) or not re.fullmatch(
-            "[0-9a-f]{64}", entry["sha256"]
-        ):
-            return f"{name}: sha256 is not 64 hexadecimal digits"
-    return ""
-
-
-def _is_int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _not_json(name: str) -> None:
-    """Reject the constants Python's json accepts and RFC 8259 does not."""
-    raise ValueError(f"{name} is not JSON")
-
-
 def _json_object(data: bytes, path: Path) -> dict[str, Any]:
-    """Strict JSON (UTF-8, no NaN or Infinity) holding an object."""
-    if len(data) > MAX_JSON_BYTES:
-        raise RunFolderError(f"{path} is larger than {MAX_JSON_BYTES} bytes: not a run file")
+    """Strict JSON (UTF-8, no NaN or Infinity) holding an object (`contract.strict_object`)."""
     try:
-        value = json.loads(data.decode("utf-8"), parse_constant=_not_json)
-    except (ValueError, RecursionError) as e:  # UnicodeDecodeError and JSONDecodeError included
-        reason = " ".join(str(e).split())[:160]
-        raise RunFolderError(
-            f"{path} is not valid JSON ({reason}): {_again(path.parent)}"
-        ) from None
-    if not isinstance(value, dict):
-        raise RunFolderError(
-            f"{path} holds a JSON {type(value).__name__}, not an object: {_again(path.parent)}"
-        )
-    return value
+        return strict_object(data)
+    except ValueError as e:
+        raise RunFolderError(f"{path} is {e}: {_again(path.parent)}") from None
 
 
 def _check_metadata(

@@ -1,0 +1,199 @@
+"""Output paths checked before anything is computed: outputs touch only what they own.
+
+- `check_run_target`: a run folder replaces nothing, an empty folder, or a verified run folder
+  (`run_in`) that holds only what its run owns (`contract.owned_names`); anything else at the
+  path (a file, FIFO, device, link, mount point, the working directory, a folder of other
+  files) is refused.
+- `check_file_target`: an output file (a playback, a sweep's table) replaces nothing or a
+  regular file.
+
+Each also tries the folder with a probe file, so that a read-only or unwritable place is
+reported before the run too. Refusals are one-line `OutputPathError`s that say the fix.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import stat
+from pathlib import Path
+from typing import Any
+
+from ...errors import OutputPathError
+from .contract import (
+    MANIFEST,
+    MAX_JSON_BYTES,
+    is_owned,
+    manifest_problem,
+    owned_names,
+    strict_object,
+)
+from .files import kind_of, mode_of, open_folder, probe_folder
+
+_MOVE = "pass a new folder, or move your files"
+
+
+def _listing(names: list[str]) -> str:
+    return ", ".join(names[:5]) + (", ..." if len(names) > 5 else "")
+
+
+def json_file(dir_fd: int, name: str) -> dict[str, Any]:
+    """The JSON object in the regular file `name` of the folder `dir_fd`.
+
+    Raises:
+        ValueError: Absent, not a regular file, or not a strict JSON object (why, one line).
+    """
+    flags = os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC
+    try:
+        fd = os.open(name, flags, dir_fd=dir_fd)
+    except FileNotFoundError:
+        raise ValueError(f"no {name}") from None
+    except OSError as e:
+        raise ValueError(f"its {name} cannot be read ({e.strerror})") from None
+    with os.fdopen(fd, "rb") as handle:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            raise ValueError(f"its {name} is a {kind_of(mode)}")
+        data = handle.read(MAX_JSON_BYTES + 1)
+    try:
+        return strict_object(data)
+    except ValueError as e:
+        raise ValueError(f"its {name} is {e}") from None
+
+
+def run_in(dir_fd: int) -> tuple[str, list[str]]:
+    """The run id and robots of the run folder open at `dir_fd`, verified.
+
+    Its manifest is a run manifest, and metadata.json and metrics.json carry its run id (the data
+    files are not hashed: a damaged run folder is still a run's, and a new run may replace it).
+
+    Raises:
+        ValueError: Why it is not a run folder (one line).
+    """
+    manifest = json_file(dir_fd, MANIFEST)
+    problem = manifest_problem(manifest)
+    if problem:
+        raise ValueError(f"its {MANIFEST} is not a run manifest ({problem})")
+    run_id = manifest["run_id"]
+    metadata = json_file(dir_fd, "metadata.json")
+    metrics = json_file(dir_fd, "metrics.json")
+    for name, content in (("metadata.json", metadata), ("metrics.json", metrics)):
+        if content.get("run_id") != run_id:
+            raise ValueError(f"its {name} is not of the run its {MANIFEST} names")
+    return run_id, robots_in(metadata)
+
+
+def robots_in(metadata: dict[str, Any]) -> list[str]:
+    """The robots' names a metadata.json lists (those it lists well; none if no list)."""
+    robots = metadata.get("robots")
+    listed = robots if isinstance(robots, list) else []
+    return [r["name"] for r in listed if isinstance(r, dict) and isinstance(r.get("name"), str)]
+
+
+def _owned_file(dir_fd: int, name: str, owned: set[str]) -> bool:
+    """Whether `name` is a regular file of the folder that its run owns."""
+    if not is_owned(name, owned):
+        return False
+    with contextlib.suppress(OSError):
+        return stat.S_ISREG(os.stat(name, dir_fd=dir_fd, follow_symlinks=False).st_mode)
+    return True  # gone meanwhile: nothing of anyone's to keep
+
+
+def refuse_foreign(folder: Path, shown: Path) -> None:
+    """Raise `OutputPathError` unless `folder` is empty or a run folder of only its run's files.
+
+    Args:
+        folder: The folder to be replaced (the target, or the target renamed aside).
+        shown: Its name in messages (the target).
+    """
+    with open_folder(folder) as fd:
+        names = sorted(os.listdir(fd))
+        if not names:
+            return
+        try:
+            _, robots = run_in(fd)
+        except ValueError as e:
+            raise OutputPathError(
+                f"the folder {shown} is neither empty nor a run folder (it holds "
+                f"{_listing(names)}; {e}): a run replaces its whole folder; {_MOVE}"
+            ) from None
+        owned = owned_names(robots)
+        foreign = [n for n in names if not _owned_file(fd, n, owned)]
+    if foreign:
+        raise OutputPathError(
+            f"the run folder {shown} also holds files that are not its run's "
+            f"({_listing(foreign)}): a run replaces its whole folder; {_MOVE}"
+        )
+
+
+def check_file_target(path: Path | str) -> Path:
+    """The absolute path of an output file, refused now if it must not be replaced.
+
+    Absent or a regular file, in a folder that can be written: anything else (a FIFO, a device
+    node, a directory, a symbolic link) is refused before any computation.
+
+    Raises:
+        OutputPathError: The path must not be replaced.
+        OutputWriteError: The folder cannot be written.
+    """
+    target = Path(os.path.abspath(path))
+    mode = mode_of(target)
+    if mode is not None and stat.S_ISLNK(mode):
+        raise OutputPathError(
+            f"{target} is a symbolic link (to {os.readlink(target)}); coop-pin does not write "
+            "through links: pass the file's own path or another one"
+        )
+    if mode is not None and not stat.S_ISREG(mode):
+        raise OutputPathError(
+            f"{target} is a {kind_of(mode)}; coop-pin replaces only regular files: "
+            "pass the path of a new or a regular file"
+        )
+    probe_folder(target.parent, target)
+    return target
+
+
+def check_run_target(folder: Path | str) -> Path:
+    """The absolute path of a run folder to write, refused now if it must not be replaced.
+
+    A run folder is written whole and then replaces what is there: nothing, an empty folder or
+    a run folder of only its run's files (`refuse_foreign`). A regular file, a FIFO, a device, a
+    symbolic link, a mount point, a folder of other files, or the working directory (or one that
+    holds it) is refused before any computation, and the parent is probed for write permission.
+
+    Raises:
+        OutputPathError: The path must not be replaced.
+        OutputWriteError: Its folder cannot be written.
+    """
+    target = Path(os.path.abspath(folder))
+    if target == target.parent:
+        raise OutputPathError(f"{folder} cannot be a run folder; pass a folder path, e.g. runs/x")
+    mode = mode_of(target)
+    if mode is not None:
+        _refuse_run_target(target, mode)
+    probe_folder(target.parent, target)
+    return target
+
+
+def _refuse_run_target(target: Path, mode: int) -> None:
+    """Raise `OutputPathError` unless the existing `target` may be replaced by a run folder."""
+    fix = "pass a new or an empty folder, or a run folder to replace"
+    if stat.S_ISLNK(mode):
+        raise OutputPathError(
+            f"the run folder {target} is a symbolic link (to {os.readlink(target)}); a run "
+            f"folder is replaced as a whole and links are not followed: {fix}"
+        )
+    if not stat.S_ISDIR(mode):
+        raise OutputPathError(f"the run folder {target} is a {kind_of(mode)}, not a folder; {fix}")
+    if os.path.ismount(target):
+        raise OutputPathError(
+            f"the run folder {target} is a mount point, which cannot be replaced by renaming; "
+            "pass a folder inside it"
+        )
+    here = Path(os.path.realpath(os.getcwd()))
+    real = Path(os.path.realpath(target))
+    if here == real or real in here.parents:
+        raise OutputPathError(
+            f"the run folder {target} is (or holds) the working directory, and a run folder is "
+            "replaced as a whole; run from another directory or pass another folder"
+        )
+    refuse_foreign(target, target)
