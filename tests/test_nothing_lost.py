@@ -462,6 +462,79 @@ def test_a_folder_of_the_users_given_as_out_is_never_changed(short_run, no_run, 
         shutil.rmtree(parent)
 
 
+def scene_with_its_urdf(folder):
+    """The lanky pair's scene file and the URDF it names (relative to the working directory)."""
+    folder.mkdir(exist_ok=True)
+    (folder / "lanky.urdf").write_text(ARM_URDF)
+    (folder / "lanky_pair.toml").write_text(SCENE_TOML)
+    return folder / "lanky_pair.toml"
+
+
+@pytest.fixture()
+def no_sweep(monkeypatch):
+    """Fail the test if a sweep starts (a bad table path must cost no computation)."""
+    import coop_pin.app.sweep
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the sweep ran despite a bad output path")
+
+    monkeypatch.setattr(coop_pin.app.sweep, "run_sweep", refuse)
+
+
+def test_no_output_is_one_of_the_commands_inputs(tmp_path, monkeypatch, capsys, no_run, no_sweep):
+    """`run S.toml --html S.toml` would replace the scene, `sweep S.toml --out S.toml` truncate it
+    before the workers read it: refused, by resolved path (`..`, a linked folder), and the URDF
+    the scene names too."""
+    scenes = tmp_path / "scenes"
+    scene = scene_with_its_urdf(scenes)
+    (tmp_path / "alias").symlink_to(scenes)  # the same folder under another path
+    monkeypatch.chdir(scenes)
+    before = hashes(scenes)
+    same = [str(scene), "./x/../lanky_pair.toml", str(tmp_path / "alias" / "lanky_pair.toml")]
+    for html in [*same, "lanky.urdf"]:
+        assert main(["run", str(scene), "--out", str(tmp_path / "run"), "--html", html]) == 2
+        err = one_line_error(capsys)
+        assert "is the input" in err and "pass another path for the output" in err, err
+    for table in [*same, "lanky.urdf"]:
+        assert main(["sweep", str(scene), "--out", table, "--duration", "0.01"]) == 2
+        assert "is the input" in one_line_error(capsys)
+    assert main(["run", str(scene), "--out", str(scenes)]) == 2
+    assert f"the run folder {scenes} holds the input" in one_line_error(capsys)
+    assert hashes(scenes) == before and not (tmp_path / "run").exists()
+
+
+def test_a_run_folder_that_holds_the_scene_is_refused(
+    short_run, tmp_path, monkeypatch, capsys, no_run
+):
+    """The scene file kept in the run folder it is run into: the new run would delete it."""
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "run"
+    shutil.copytree(short_run, out)
+    scene_with_its_urdf(tmp_path)
+    scene = shutil.move(tmp_path / "lanky_pair.toml", out / "lanky_pair.toml")
+    before = hashes(out)
+    assert main(["run", str(scene), "--out", str(out)]) == 2
+    err = one_line_error(capsys)
+    assert f"the run folder {out} holds the input {scene}" in err and "move the input out" in err
+    assert hashes(out) == before
+
+
+def test_no_output_is_a_file_of_a_run_folder(short_run, tmp_path, capsys, no_sweep):
+    """`sweep --out RUN/trajectory.npz`, `play A --html B/metadata.json`: another run's data
+    file, refused before anything is computed or read; so is a new file in a run folder."""
+    other = tmp_path / "other"
+    shutil.copytree(short_run, other)
+    before = hashes(other)
+    assert main(["sweep", "paper", "--out", str(other / "trajectory.npz")]) == 2
+    err = one_line_error(capsys)
+    assert f"{other / 'trajectory.npz'} is in the run folder {other}" in err
+    assert f"write it beside the folder, e.g. {tmp_path / 'other-trajectory.npz'}" in err
+    for html in ("metadata.json", "playback.html"):
+        assert main(["play", str(short_run), "--html", str(other / html)]) == 2
+        assert f"is in the run folder {other}" in one_line_error(capsys)
+    assert hashes(other) == before
+
+
 @pytest.fixture()
 def tmpfs(tmp_path):
     """mount(options) -> a tiny tmpfs at a folder of the test's own (needs root; else skip)."""

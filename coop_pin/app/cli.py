@@ -160,15 +160,23 @@ def _experiment_for(args: argparse.Namespace):
     return scene_experiment(_scene(args.scene), config)
 
 
+def _inputs(scene: str) -> list[Path]:
+    """The files a command on `scene` reads (its scene file, the URDFs it names): no output."""
+    from .run import input_files
+
+    return input_files(_spec(scene), scene)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from ..verdict import exit_code, status_line
     from .run import progress_printer, run_experiment
     from .runs import check_run_target
 
     out = f"runs/{Path(args.scene).stem}" if args.out is None else args.out
-    check_run_target(out)  # before the scene is built: a wrong path costs no computation
+    inputs = _inputs(args.scene)
+    check_run_target(out, inputs)  # before the scene is built: a wrong path costs no computation
     if args.html is not None:
-        _check_html_target(args.html, out)
+        _check_html_target(args.html, out, inputs)
     experiment = _experiment_for(args)
     if args.html is not None:  # the playback's meshes: one that does not load fails before the run
         experiment.scene.visual_model  # noqa: B018 (loaded on first read)
@@ -293,19 +301,20 @@ def _report_html(export) -> None:
     )
 
 
-def _check_html_target(html: str, run_folder: Path | str) -> None:
-    """Refuse an HTML path that is not a regular file's, or that lies in the run folder itself.
+def _check_html_target(html: str, run_folder: Path | str, inputs: Sequence[Path] = ()) -> None:
+    """Refuse an HTML path that is not a regular file's, one of `inputs`, or in a run folder.
 
     The run folder is one run (its files are replaced together): a playback written into it
-    would overwrite a data file or be removed by the next run.
+    would overwrite a data file or be removed by the next run. The one being written may not
+    exist yet: it is compared by its resolved path.
     """
     from .runs import check_file_target
 
     if not html:
         raise OutputPathError("--html '' is empty; give the path of the HTML file to write")
-    target = check_file_target(html)
-    folder = Path(os.path.abspath(run_folder))
-    if target.parent == folder or folder in target.parents:
+    target = check_file_target(html, inputs)
+    folder = Path(os.path.realpath(run_folder))
+    if folder in Path(os.path.realpath(target)).parents:
         raise OutputPathError(
             f"--html {html} is inside the run folder {run_folder} (its files are one run and are "
             "replaced together); write the playback beside it, e.g. "
@@ -431,7 +440,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         summarize,
     )
 
-    check_output(args.out)
+    check_output(args.out, _inputs(args.scene))
     if args.grid and args.random:
         raise SweepError("--grid and --random are alternatives; give one of them")
     if args.random:

@@ -31,7 +31,7 @@ from ..control.decentralized import DecentralizedController
 from ..desired import knots
 from ..errors import FiguresNotDrawn, OutputPathError, OutputWriteError
 from ..experiments import Experiment
-from ..scene import friction_vector
+from ..scene import SceneSpec, friction_vector
 from ..simulate import RunResult
 from .interrupts import RunSignals, stop_on_signals
 from .runs import RunWriter, check_run_target, strict_json, write_error
@@ -176,6 +176,18 @@ def portable_spec(spec: dict[str, Any]) -> dict[str, Any]:
     return spec
 
 
+def input_files(spec: SceneSpec, scene_file: Path | str | None = None) -> list[Path]:
+    """The files a run of `spec` reads: its scene file (when given by path) and the URDFs it names.
+
+    No output may be one of them (`runs.check_run_target`, `runs.check_file_target`); names of
+    shipped or example-robot-data models are not files and are left out.
+    """
+    given = [r.source for r in spec.robots] + [r.belief_urdf for r in spec.robots]
+    given += [spec.object.source, spec.uncertainty.object_urdf]
+    given += [] if scene_file is None else [str(scene_file)]
+    return [Path(name).expanduser() for name in given if name and Path(name).expanduser().is_file()]
+
+
 def progress_printer(duration: float, stream: Any = sys.stderr) -> Callable[[float], None]:
     """A progress line: simulated time and the real-time factor, refreshed every 0.25 s."""
     start = time.perf_counter()
@@ -216,13 +228,15 @@ def run_experiment(
 
     Args:
         experiment: A built experiment that has not run yet.
-        folder: The run folder: absent, empty or a run folder (replaced as a whole).
+        folder: The run folder: absent, empty or a run folder of only its run's files
+            (replaced as a whole).
         plots: Also draw the figures into the folder (after its data files are written).
         progress: Called with the simulated time [s] after each sample.
 
     Raises:
         OutputPathError: Before the run, a `folder` that must not be replaced (a file, FIFO,
-            device, link, mount point, or a folder of other files).
+            device, link, mount point, a folder of other files, or one holding the scene's
+            URDFs).
         OutputWriteError: Before the run, a place that cannot be written; after it, a folder
             that could not be written (`rescued` and `metrics` say what was kept).
         DesiredPathError: Before the run, a desired path out of reach.
@@ -230,7 +244,8 @@ def run_experiment(
             the folder and reached a handler that raises (`written` names the folder, and
             `summary` is the run's).
     """
-    target = check_run_target(folder)  # a bad output path costs no computation
+    inputs = input_files(experiment.scene.spec)
+    target = check_run_target(folder, inputs)  # a bad output path costs no computation
     with stop_on_signals() as signals:
         summary = _run_and_write(experiment, target, Path(folder), plots, progress, signals)
         signals.written, signals.summary = target, summary

@@ -11,7 +11,8 @@ config they make), and the scene is loaded once; a point that fails in its worke
 `Gains.build` refuses for that robot, a run that raises) becomes a row with status "error" and
 the error's one-line message, and the other rows are kept. Given `out`, each row is appended to
 the CSV as soon as it finishes (a sweep stopped halfway keeps them), and the file is rewritten
-in the points' order at the end.
+in the points' order at the end. The table may not be the scene file, a URDF it names, or a
+run's file.
 
 As each row finishes, `run_sweep` calls its `progress` with a `SweepProgress` (runs done,
 failures, elapsed time, runs per minute, time left); `ProgressPrinter` shows it on a terminal or
@@ -489,16 +490,18 @@ def run_sweep(
     """
     from ..experiments import ExperimentConfig
     from ..scene import build_scene, load_scene_spec
+    from .run import input_files
 
     start = time.perf_counter()
     todo = [dict(p) for p in points]
     base = base or ExperimentConfig()
-    path = check_output(out) if out is not None else None
+    spec = load_scene_spec(scene)
+    path = check_output(out, input_files(spec, scene)) if out is not None else None
     if workers is not None:
         with validation.reported_as(SweepError, ""):
             validation.integer(workers, "workers", at_least=1)
     check_points(todo, base)
-    build_scene(load_scene_spec(scene))  # a scene that does not load is one error, not N rows
+    build_scene(spec)  # a scene that does not load is one error, not N rows
     with _RowFile(path, _columns(todo)) as stream:
         if scheduler is None:
             finished = _local_rows(scene, todo, base, workers)
@@ -762,11 +765,13 @@ def _tcp_endpoint(address: str) -> tuple[str, int] | None:
     return host, port
 
 
-def check_output(out: Path | str) -> Path:
-    """The CSV path, refused before any run when it names a folder, a link, a FIFO or a device.
+def check_output(out: Path | str, inputs: Iterable[Path | str] = ()) -> Path:
+    """The CSV path, refused before any run when it must not be written.
 
-    Rows are appended to it as they finish, so it must be a regular file (or new): writing
-    through a link would overwrite the file it points to, and a FIFO would block.
+    A folder, a link, a FIFO, a device, one of `inputs` (the scene file and its URDFs, which the
+    workers read) or a file of a run folder is refused. Rows are appended to it as they finish,
+    so it must be a regular file (or new): writing through a link would overwrite the file it
+    points to, and a FIFO would block.
     """
     from .runs import check_file_target
 
@@ -777,7 +782,7 @@ def check_output(out: Path | str) -> Path:
         raise SweepError(
             f"--out {out} is a folder; give a file name for the table, e.g. {path / 'sweep.csv'}"
         )
-    return check_file_target(path)
+    return check_file_target(path, inputs)
 
 
 class _RowFile:

@@ -5,7 +5,8 @@
   path (a file, FIFO, device, link, mount point, the working directory, a folder of other
   files) is refused.
 - `check_file_target`: an output file (a playback, a sweep's table) replaces nothing or a
-  regular file.
+  regular file, never a file of a run folder.
+- Neither may be, or hold, one of the command's inputs (`inputs`, compared by resolved path).
 
 Each also tries the folder with a probe file, so that a read-only or unwritable place is
 reported before the run too. Refusals are one-line `OutputPathError`s that say the fix.
@@ -16,11 +17,13 @@ from __future__ import annotations
 import contextlib
 import os
 import stat
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 from ...errors import OutputPathError
 from .contract import (
+    FORMAT,
     MANIFEST,
     MAX_JSON_BYTES,
     is_owned,
@@ -126,11 +129,41 @@ def refuse_foreign(folder: Path, shown: Path) -> None:
         )
 
 
-def check_file_target(path: Path | str) -> Path:
+def refuse_inputs(target: Path, inputs: Iterable[Path | str], folder: bool = False) -> None:
+    """Raise `OutputPathError` when `target` is one of `inputs` (or, a `folder`, holds one).
+
+    Paths are compared resolved (`os.path.realpath`): `./x/../S.toml` and links are caught.
+    """
+    real = Path(os.path.realpath(target))
+    for given in inputs:
+        source = Path(os.path.realpath(given))
+        if source == real:
+            raise OutputPathError(
+                f"the output {target} is the input {given}: writing it would replace what the "
+                "command reads; pass another path for the output"
+            )
+        if folder and real in source.parents:
+            raise OutputPathError(
+                f"the run folder {target} holds the input {given}: a run replaces its whole "
+                "folder, which would delete it; pass another folder, or move the input out of it"
+            )
+
+
+def holds_a_run(folder: Path) -> bool:
+    """Whether `folder` holds a coop-pin manifest (it is a run folder, even a damaged one)."""
+    try:
+        with open_folder(folder) as fd:
+            return json_file(fd, MANIFEST).get("format") == FORMAT
+    except (OSError, ValueError):
+        return False
+
+
+def check_file_target(path: Path | str, inputs: Iterable[Path | str] = ()) -> Path:
     """The absolute path of an output file, refused now if it must not be replaced.
 
-    Absent or a regular file, in a folder that can be written: anything else (a FIFO, a device
-    node, a directory, a symbolic link) is refused before any computation.
+    Absent or a regular file, in a folder that can be written and is not a run folder (whose
+    files are one run's), and none of `inputs`: anything else (a FIFO, a device node, a
+    directory, a symbolic link) is refused before any computation.
 
     Raises:
         OutputPathError: The path must not be replaced.
@@ -148,17 +181,26 @@ def check_file_target(path: Path | str) -> Path:
             f"{target} is a {kind_of(mode)}; coop-pin replaces only regular files: "
             "pass the path of a new or a regular file"
         )
+    refuse_inputs(target, inputs)
+    folder = Path(os.path.realpath(target)).parent
+    if holds_a_run(folder):
+        beside = folder.parent / f"{folder.name}-{target.name}"
+        raise OutputPathError(
+            f"{target} is in the run folder {folder}, whose files are its run's (replaced "
+            f"together by the next run); write it beside the folder, e.g. {beside}"
+        )
     probe_folder(target.parent, target)
     return target
 
 
-def check_run_target(folder: Path | str) -> Path:
+def check_run_target(folder: Path | str, inputs: Iterable[Path | str] = ()) -> Path:
     """The absolute path of a run folder to write, refused now if it must not be replaced.
 
     A run folder is written whole and then replaces what is there: nothing, an empty folder or
     a run folder of only its run's files (`refuse_foreign`). A regular file, a FIFO, a device, a
-    symbolic link, a mount point, a folder of other files, or the working directory (or one that
-    holds it) is refused before any computation, and the parent is probed for write permission.
+    symbolic link, a mount point, a folder of other files, the working directory (or one that
+    holds it), or a folder holding one of `inputs` is refused before any computation, and the
+    parent is probed for write permission.
 
     Raises:
         OutputPathError: The path must not be replaced.
@@ -167,6 +209,7 @@ def check_run_target(folder: Path | str) -> Path:
     target = Path(os.path.abspath(folder))
     if target == target.parent:
         raise OutputPathError(f"{folder} cannot be a run folder; pass a folder path, e.g. runs/x")
+    refuse_inputs(target, inputs, folder=True)
     mode = mode_of(target)
     if mode is not None:
         _refuse_run_target(target, mode)
