@@ -289,3 +289,35 @@ def test_a_progress_callback_that_raises_stops_the_sweep_and_keeps_the_rows(tmp_
                   progress=progress)  # fmt: skip
     rows = list(csv.DictReader(out.open()))
     assert len(rows) == 2 and all(r["status"] == "completed" for r in rows)
+
+
+def test_a_table_is_replaced_only_once_the_new_one_has_a_row(tmp_path, monkeypatch):
+    """A second sweep into the same table, stopped (Ctrl-C) before its first row, leaves the
+    first one's table whole and nothing beside it; stopped after one row, the table is the new
+    one with that row."""
+    import os
+
+    import coop_pin.app.sweep as sweep
+
+    out = tmp_path / "s.csv"
+    run_sweep("paper", [{"seed": 0}], ExperimentConfig(duration=0.02), workers=1, out=out)
+    first = out.read_bytes()
+
+    def stopped_before_a_row(scene, points, base, workers):
+        raise KeyboardInterrupt
+        yield  # a generator, as the workers' rows are
+
+    def stopped_after_a_row(scene, points, base, workers):
+        yield 0, sweep.failed_row(0, points[0], "the only row")
+        raise KeyboardInterrupt
+
+    for rows in (stopped_before_a_row, stopped_after_a_row):
+        monkeypatch.setattr(sweep, "_local_rows", rows)
+        with pytest.raises(KeyboardInterrupt):
+            run_sweep("paper", [{"seed": 7}], ExperimentConfig(duration=0.02), workers=1, out=out)
+        assert os.listdir(tmp_path) == ["s.csv"]
+        if rows is stopped_before_a_row:
+            assert out.read_bytes() == first
+    assert [(r["seed"], r["message"]) for r in csv.DictReader(out.open())] == [
+        ("7", "the only row")
+    ]

@@ -11,8 +11,8 @@ config they make), and the scene is loaded once; a point that fails in its worke
 `Gains.build` refuses for that robot, a run that raises) becomes a row with status "error" and
 the error's one-line message, and the other rows are kept. Given `out`, each row is appended to
 the CSV as soon as it finishes (a sweep stopped halfway keeps them), and the file is rewritten
-in the points' order at the end. The table may not be the scene file, a URDF it names, or a
-run's file.
+in the points' order at the end; a previous table at `out` is replaced only once the new one
+has its first row. The table may not be the scene file, a URDF it names, or a run's file.
 
 As each row finishes, `run_sweep` calls its `progress` with a `SweepProgress` (runs done,
 failures, elapsed time, runs per minute, time left); `ProgressPrinter` shows it on a terminal or
@@ -22,6 +22,7 @@ worker, from which `summarize` states the sweep's throughput.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import difflib
 import functools
@@ -48,6 +49,7 @@ from ..control.gains import GAIN_NAMES, GAIN_SCALES
 from ..errors import CoopPinError, InvalidValue, SchedulerUnreachable, SweepError
 from ..scene.spec import gain_problem
 from .runs import atomic_write
+from .runs.files import open_folder, refuse_replacing, temporary_name
 
 CONVERGED = 2e-3  # [m]: a run converged when its object error after the settle time stays below
 MAX_POINTS = 100_000  # the most points one sweep runs
@@ -786,40 +788,67 @@ def check_output(out: Path | str, inputs: Iterable[Path | str] = ()) -> Path:
 
 
 class _RowFile:
-    """The CSV while the sweep runs: the header first, then each row appended and flushed."""
+    """The CSV while the sweep runs: beside the table until its first row, then in its place.
+
+    The header and each finished row, flushed, go to a temporary file beside the table
+    (`.NAME.HEX.tmp`); the first row puts it in the table's place (a previous table stays whole
+    until the new one has a row) and the next rows are appended to it. A sweep stopped before its
+    first row leaves no file.
+    """
 
     def __init__(self, path: Path | None, columns: Sequence[str]) -> None:
         self.path, self.columns = path, list(columns)
         self.handle: IO[str] | None = None
+        self.temporary: Path | None = None  # until the first row
 
     def __enter__(self) -> _RowFile:
-        """Open the file (its folder made) and write the header; `SweepError` if it cannot."""
+        """Open the temporary file (the table's folder made) and write the header."""
         if self.path is not None:
+            temporary = self.path.parent / temporary_name(self.path.name)
             try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                # no link is followed and no FIFO opened (check_output refused them already)
-                fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW
-                             | os.O_NONBLOCK, 0o666)  # fmt: skip
-                self.handle = os.fdopen(fd, "w", newline="")
+                flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
+                self.handle = os.fdopen(os.open(temporary, flags, 0o666), "w", newline="")
             except OSError as e:
-                raise SweepError(
-                    f"--out {self.path} cannot be written ({e.strerror}); choose another file"
-                ) from None
+                raise self._error(e) from None
+            self.temporary = temporary
             self.writer = csv.DictWriter(self.handle, fieldnames=self.columns)
             self.writer.writeheader()
             self.handle.flush()
         return self
 
+    def _error(self, error: OSError) -> SweepError:
+        return SweepError(
+            f"--out {self.path} cannot be written ({error.strerror}); choose another file"
+        )
+
     def append(self, row: Mapping[str, Any]) -> None:
-        """Write one finished row now."""
+        """Write one finished row now (the first puts the new table in place)."""
         if self.handle is not None:
             self.writer.writerow({k: _cell(row.get(k, "")) for k in self.columns})
             self.handle.flush()
+            if self.temporary is not None:
+                self._put_in_place()
+
+    def _put_in_place(self) -> None:
+        """Rename the new table, header and first row on disk, over the table's path."""
+        assert self.handle is not None and self.temporary is not None and self.path is not None
+        try:
+            os.fsync(self.handle.fileno())
+            with open_folder(self.path.parent) as fd:
+                refuse_replacing(self.path.name, fd, self.path)  # only ever a regular file
+                os.replace(self.temporary.name, self.path.name, src_dir_fd=fd, dst_dir_fd=fd)
+        except OSError as e:
+            raise self._error(e) from None
+        self.temporary = None
 
     def __exit__(self, *_: object) -> None:
-        """Close the file (the rows written so far stay)."""
+        """Close the file (the rows written so far stay); remove it if it has none."""
         if self.handle is not None:
             self.handle.close()
+        if self.temporary is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self.temporary)
 
 
 def failed_points(rows: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
