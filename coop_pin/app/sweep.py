@@ -11,7 +11,8 @@ config they make), and the scene is loaded once; a point that fails in its worke
 `Gains.build` refuses for that robot, a run that raises) becomes a row with status "error" and
 the error's one-line message, and the other rows are kept. Given `out`, each row is appended to
 the CSV as soon as it finishes (a sweep stopped halfway keeps them), and the file is rewritten
-in the points' order at the end.
+in the points' order at the end; a previous table at `out` is replaced only once the new one
+has its first row. The table may not be the scene file, a URDF it names, or a run's file.
 
 As each row finishes, `run_sweep` calls its `progress` with a `SweepProgress` (runs done,
 failures, elapsed time, runs per minute, time left); `ProgressPrinter` shows it on a terminal or
@@ -21,6 +22,7 @@ worker, from which `summarize` states the sweep's throughput.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import difflib
 import functools
@@ -47,6 +49,7 @@ from ..control.gains import GAIN_NAMES, GAIN_SCALES
 from ..errors import CoopPinError, InvalidValue, SchedulerUnreachable, SweepError
 from ..scene.spec import gain_problem
 from .runs import atomic_write
+from .runs.files import open_folder, refuse_replacing, temporary_name
 
 CONVERGED = 2e-3  # [m]: a run converged when its object error after the settle time stays below
 MAX_POINTS = 100_000  # the most points one sweep runs
@@ -489,16 +492,18 @@ def run_sweep(
     """
     from ..experiments import ExperimentConfig
     from ..scene import build_scene, load_scene_spec
+    from .run import input_files
 
     start = time.perf_counter()
     todo = [dict(p) for p in points]
     base = base or ExperimentConfig()
-    path = check_output(out) if out is not None else None
+    spec = load_scene_spec(scene)
+    path = check_output(out, input_files(spec, scene)) if out is not None else None
     if workers is not None:
         with validation.reported_as(SweepError, ""):
             validation.integer(workers, "workers", at_least=1)
     check_points(todo, base)
-    build_scene(load_scene_spec(scene))  # a scene that does not load is one error, not N rows
+    build_scene(spec)  # a scene that does not load is one error, not N rows
     with _RowFile(path, _columns(todo)) as stream:
         if scheduler is None:
             finished = _local_rows(scene, todo, base, workers)
@@ -762,11 +767,13 @@ def _tcp_endpoint(address: str) -> tuple[str, int] | None:
     return host, port
 
 
-def check_output(out: Path | str) -> Path:
-    """The CSV path, refused before any run when it names a folder, a link, a FIFO or a device.
+def check_output(out: Path | str, inputs: Iterable[Path | str] = ()) -> Path:
+    """The CSV path, refused before any run when it must not be written.
 
-    Rows are appended to it as they finish, so it must be a regular file (or new): writing
-    through a link would overwrite the file it points to, and a FIFO would block.
+    A folder, a link, a FIFO, a device, one of `inputs` (the scene file and its URDFs, which the
+    workers read) or a file of a run folder is refused. Rows are appended to it as they finish,
+    so it must be a regular file (or new): writing through a link would overwrite the file it
+    points to, and a FIFO would block.
     """
     from .runs import check_file_target
 
@@ -777,44 +784,71 @@ def check_output(out: Path | str) -> Path:
         raise SweepError(
             f"--out {out} is a folder; give a file name for the table, e.g. {path / 'sweep.csv'}"
         )
-    return check_file_target(path)
+    return check_file_target(path, inputs)
 
 
 class _RowFile:
-    """The CSV while the sweep runs: the header first, then each row appended and flushed."""
+    """The CSV while the sweep runs: beside the table until its first row, then in its place.
+
+    The header and each finished row, flushed, go to a temporary file beside the table
+    (`.NAME.HEX.tmp`); the first row puts it in the table's place (a previous table stays whole
+    until the new one has a row) and the next rows are appended to it. A sweep stopped before its
+    first row leaves no file.
+    """
 
     def __init__(self, path: Path | None, columns: Sequence[str]) -> None:
         self.path, self.columns = path, list(columns)
         self.handle: IO[str] | None = None
+        self.temporary: Path | None = None  # until the first row
 
     def __enter__(self) -> _RowFile:
-        """Open the file (its folder made) and write the header; `SweepError` if it cannot."""
+        """Open the temporary file (the table's folder made) and write the header."""
         if self.path is not None:
+            temporary = self.path.parent / temporary_name(self.path.name)
             try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                # no link is followed and no FIFO opened (check_output refused them already)
-                fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW
-                             | os.O_NONBLOCK, 0o666)  # fmt: skip
-                self.handle = os.fdopen(fd, "w", newline="")
+                flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
+                self.handle = os.fdopen(os.open(temporary, flags, 0o666), "w", newline="")
             except OSError as e:
-                raise SweepError(
-                    f"--out {self.path} cannot be written ({e.strerror}); choose another file"
-                ) from None
+                raise self._error(e) from None
+            self.temporary = temporary
             self.writer = csv.DictWriter(self.handle, fieldnames=self.columns)
             self.writer.writeheader()
             self.handle.flush()
         return self
 
+    def _error(self, error: OSError) -> SweepError:
+        return SweepError(
+            f"--out {self.path} cannot be written ({error.strerror}); choose another file"
+        )
+
     def append(self, row: Mapping[str, Any]) -> None:
-        """Write one finished row now."""
+        """Write one finished row now (the first puts the new table in place)."""
         if self.handle is not None:
             self.writer.writerow({k: _cell(row.get(k, "")) for k in self.columns})
             self.handle.flush()
+            if self.temporary is not None:
+                self._put_in_place()
+
+    def _put_in_place(self) -> None:
+        """Rename the new table, header and first row on disk, over the table's path."""
+        assert self.handle is not None and self.temporary is not None and self.path is not None
+        try:
+            os.fsync(self.handle.fileno())
+            with open_folder(self.path.parent) as fd:
+                refuse_replacing(self.path.name, fd, self.path)  # only ever a regular file
+                os.replace(self.temporary.name, self.path.name, src_dir_fd=fd, dst_dir_fd=fd)
+        except OSError as e:
+            raise self._error(e) from None
+        self.temporary = None
 
     def __exit__(self, *_: object) -> None:
-        """Close the file (the rows written so far stay)."""
+        """Close the file (the rows written so far stay); remove it if it has none."""
         if self.handle is not None:
             self.handle.close()
+        if self.temporary is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self.temporary)
 
 
 def failed_points(rows: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
