@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-all lint docs bench figures compare clean
+.PHONY: demo test quick lint docs bench figures compare clean
 
 $(BIN)/python:
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; install Python 3.11 or pass PYTHON=/path/to/python3.11"; exit 1; }
@@ -22,11 +22,14 @@ $(STAMP): pyproject.toml hatch_build.py $(KERNELS) coop_pin/_arrays.pxd coop_pin
 demo: $(STAMP)
 	$(BIN)/coop-pin demo
 
-test: $(STAMP) docs
-	$(BIN)/python -m pytest -q
+# Everything CI runs: lint, the docs (strict), every test (the plumbing too), and the core's tests
+# again on the pure-Python forms of the compiled kernels.
+test: $(STAMP) lint docs
+	$(BIN)/python -m pytest -q -m "plumbing or not plumbing"
 
-test-all: $(STAMP)
-	$(BIN)/python -m pytest -q -m "slow or not slow"
+# The mathematics and physics only (`pytest` alone): under 5 minutes on 2 cores.
+quick: $(STAMP)
+	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

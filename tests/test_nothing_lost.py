@@ -802,6 +802,7 @@ def signal_while_drawing(monkeypatch, name, out):
     return complete
 
 
+@pytest.mark.plumbing
 @pytest.mark.parametrize("name", STOP_SIGNALS)
 def test_a_signal_while_the_figures_are_drawn_waits_for_them(
     name, tmp_path, monkeypatch, sentinels
@@ -936,6 +937,7 @@ class Process:
         return self.process.returncode, stdout, stderr
 
 
+@pytest.mark.plumbing
 def test_the_timeline_of_a_run_and_signals_at_random_instants_of_it(tmp_path):
     """SIGTERM, SIGHUP and SIGINT at random instants (fixed seed) from start-up to just after the
     end of a 3 s paper run, and once each as the run folder is being written (the staging folder
@@ -1131,6 +1133,7 @@ def assert_clean(code, err, damage):
 @settings(
     max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
+@pytest.mark.plumbing
 @given(damage=damages())
 def test_a_damaged_run_folder_never_gives_plot_a_traceback(short_run, damage):
     folder = damaged_copy(short_run, damage)

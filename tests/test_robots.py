@@ -177,6 +177,7 @@ def test_unknown_robot_name_lists_the_example_robots():
         load_robot("pandaa", name="r", grasp_frame="x")
 
 
+@pytest.mark.plumbing
 def test_wheel_ships_the_urdf_files_and_finds_them_installed(tmp_path):
     """A plain (non-editable) install finds the URDF files (they are package data)."""
     subprocess.run(

@@ -49,6 +49,7 @@ def test_a_sweep_table_is_not_written_through_a_link_or_into_a_fifo(tmp_path, ca
     assert victim.read_text() == "precious"
 
 
+@pytest.mark.plumbing
 def test_a_playback_is_not_written_into_a_run_folder(tmp_path, capsys):
     run = tmp_path / "run"
     assert main(["run", "paper", "--duration", "0.05", "--out", str(run), "--quiet"]) == 0

@@ -18,6 +18,8 @@ from coop_pin.app.viewer.playback import decimate, export_html
 from coop_pin.app.viewer.server import start_server, wait_for_urls
 from coop_pin.errors import ViewerError
 
+pytestmark = pytest.mark.plumbing  # the shell and the docs: run by make test (CI)
+
 
 def listening_addresses(pid: int) -> list[str]:
     """Local addresses of the TCP sockets in LISTEN state owned by process `pid` (/proc)."""
