@@ -26,6 +26,12 @@ demo: $(STAMP)
 # again on the pure-Python forms of the compiled kernels.
 test: $(STAMP) lint docs
 	$(BIN)/python -m pytest -q -m "plumbing or not plumbing"
+	COOP_PIN_PURE_PYTHON=1 $(BIN)/python -m pytest -q $(PURE_PYTHON_TESTS)
+
+# The core's tests that the pure-Python forms must pass too (no compiler at install: the fallback)
+PURE_PYTHON_TESTS := $(addprefix tests/test_,$(addsuffix .py,control hardware_contract \
+	controller_contract sampled_law plant regressor paper_model sensors log plan plan_knots margin \
+	mujoco_plant))
 
 # The mathematics and physics only (`pytest` alone): under 5 minutes on 2 cores.
 quick: $(STAMP)
