@@ -168,3 +168,37 @@ def test_a_solref_below_two_steps_is_refused():
     spec = parse_scene_toml(_paper_with("[plant]\nmujoco_solref = [0.001, 1.0]"))
     with pytest.raises(SceneError, match="below 2 dt"):
         scene_experiment(build_scene(spec), ExperimentConfig(simulator="mujoco"))
+
+
+@pytest.mark.parametrize(
+    ("option", "setting"),
+    [
+        (["--duration", "0.3"], "duration=0.6"),
+        (["--seed", "3"], "sensors.seed=4"),
+        (["--no-limits"], "torque_limits=true"),
+        (["--plant", "mujoco"], "simulator=pinocchio"),
+        (["--mode", "B"], "mode=A"),
+    ],
+)
+def test_a_setting_given_by_an_option_and_by_set_is_refused(tmp_path, capsys, option, setting):
+    """`--duration 0.3 --set duration=0.6` ran 0.6 s without a word; now neither wins."""
+    from coop_pin.app.cli import main
+
+    out = tmp_path / "run"
+    assert main(["run", "paper", *option, "--set", setting, "--no-plots", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "set the same thing; give it once" in err and setting.split("=")[0] in err
+    assert not out.exists()
+
+
+def test_a_setting_given_once_is_recorded_as_run(tmp_path):
+    import json
+
+    from coop_pin.app.cli import main
+
+    out = tmp_path / "run"
+    assert (
+        main(["run", "paper", "--set", "duration=0.05", "--quiet", "--no-plots", "--out", str(out)])
+        == 0
+    )
+    assert json.loads((out / "metadata.json").read_text())["duration"] == 0.05

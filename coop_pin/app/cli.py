@@ -148,16 +148,38 @@ def _experiment_for(args: argparse.Namespace):
     from ..plant.plant import PlantConfig
     from ..plant.sensors import SensorConfig
 
+    given = {option for option in _RUN_OPTIONS if getattr(args, option) is not None}
+    for item in args.set or ():
+        name = item.partition("=")[0].strip()
+        if name in _SET_BY_OPTION and _SET_BY_OPTION[name] in given:
+            option = "--" + _SET_BY_OPTION[name].replace("_", "-")
+            raise SweepError(f"{option} and --set {name} set the same thing; give it once")
+    value = _RUN_DEFAULTS | {option: getattr(args, option) for option in given}
     config = ExperimentConfig(
-        duration=args.duration,
-        mode=args.mode,
-        loop=args.loop,
-        baseline=args.baseline,
-        plant=PlantConfig(sensors=SensorConfig(seed=args.seed), torque_limits=not args.no_limits),
-        simulator=args.plant,
+        duration=value["duration"],
+        mode=value["mode"],
+        loop=value["loop"],
+        baseline=value["baseline"],
+        plant=PlantConfig(
+            sensors=SensorConfig(seed=value["seed"]), torque_limits=not value["no_limits"]
+        ),
+        simulator=value["plant"],
     )
     config = _with_sets(config, args.set)
     return scene_experiment(_scene(args.scene), config)
+
+
+# `run` and `demo`'s options that --set can also give: option -> its default (None: not given)
+_RUN_DEFAULTS: dict[str, Any] = {
+    "duration": 6.0, "mode": "A", "loop": "sampled", "baseline": "none", "seed": 0,
+    "no_limits": False, "plant": "pinocchio",
+}  # fmt: skip
+_RUN_OPTIONS = tuple(_RUN_DEFAULTS)
+# --set NAME -> the option that sets the same thing
+_SET_BY_OPTION = {
+    "duration": "duration", "mode": "mode", "loop": "loop", "baseline": "baseline",
+    "seed": "seed", "sensors.seed": "seed", "torque_limits": "no_limits", "simulator": "plant",
+}  # fmt: skip
 
 
 def _inputs(scene: str) -> list[Path]:
@@ -180,7 +202,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     experiment = _experiment_for(args)
     if args.html is not None:  # the playback's meshes: one that does not load fails before the run
         experiment.scene.visual_model  # noqa: B018 (loaded on first read)
-    progress = None if args.quiet else progress_printer(args.duration)
+    progress = None if args.quiet else progress_printer(experiment.config.duration)
     try:
         try:
             summary = run_experiment(experiment, out, plots=not args.no_plots, progress=progress)
@@ -704,39 +726,40 @@ def _parser() -> argparse.ArgumentParser:
     ):
         cmd = sub.add_parser(name, help=text)
         cmd.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
-        cmd.add_argument("--duration", type=_duration, default=6.0, help="simulated time [s]")
         cmd.add_argument(
-            "--mode", default="A", choices=["A", "B"], help="A: closed chain; B: prescribed paths"
+            "--duration", type=_duration, default=None, help="simulated time [s] (default 6)"
+        )
+        cmd.add_argument(
+            "--mode", choices=["A", "B"], help="A (default): closed chain; B: prescribed paths"
         )
         cmd.add_argument(
             "--loop",
-            default="sampled",
             choices=["sampled", "continuous"],
-            help="sampled: the controllers run every control period (zero-order hold); "
+            help="sampled (default): the controllers run every control period (zero-order hold); "
             "continuous: their laws integrated with the plant",
         )
         cmd.add_argument(
             "--plant",
-            default="pinocchio",
             choices=["pinocchio", "mujoco"],
-            help="the simulator: coop-pin's closed chain, or MuJoCo (pip install coop-pin[mujoco])",
+            help="the simulator: coop-pin's closed chain (pinocchio, default), or MuJoCo "
+            "(pip install coop-pin[mujoco])",
         )
         cmd.add_argument(
             "--baseline",
-            default="none",
             choices=["none", "no_adaptation", "true_velocity", "finite_difference"],
-            help="none: the paper's law; or without adaptation, with the true joint velocities, "
-            "or with encoder finite differences instead of the observer",
+            help="none (default): the paper's law; or without adaptation, with the true joint "
+            "velocities, or with encoder finite differences instead of the observer",
         )
         cmd.add_argument("--out", default=None, help="run folder (default runs/SCENE)")
         cmd.add_argument("--no-plots", action="store_true", help="skip the figures")
         cmd.add_argument(
             "--no-limits",
-            action="store_true",
+            action="store_const",
+            const=True,
             help="apply the commanded torques unsaturated (the ideal law; default: clip each "
             "joint at its URDF effort limit)",
         )
-        cmd.add_argument("--seed", type=_seed, default=0, help="seed of the sensor noise")
+        cmd.add_argument("--seed", type=_seed, help="seed of the sensor noise (default 0)")
         cmd.add_argument("--quiet", action="store_true", help="no progress bar")
         cmd.add_argument("--html", default=None, help="also export the playback to this HTML file")
         cmd.add_argument("--set", action="append", metavar="NAME=VALUE", help=_SET_HELP)
