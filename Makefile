@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-all lint bench figures compare clean
+.PHONY: demo test quick lint docs bench figures compare clean
 
 $(BIN)/python:
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; install Python 3.11 or pass PYTHON=/path/to/python3.11"; exit 1; }
@@ -14,18 +14,27 @@ $(BIN)/python:
 # The compiled kernels are built by the install (hatch_build.py); rebuilt when one changes.
 KERNELS := coop_pin/control/_law_kernel.pyx
 $(STAMP): pyproject.toml hatch_build.py $(KERNELS) coop_pin/_arrays.pxd coop_pin/_dense.pxd | $(BIN)/python
-	COOP_PIN_REQUIRE_KERNEL=1 $(BIN)/python -m pip install --quiet -e ".[test,lint]"
+	COOP_PIN_REQUIRE_KERNEL=1 $(BIN)/python -m pip install --quiet -e ".[test,lint,docs]"
 	$(BIN)/python -m compileall -q coop_pin  # bytecode, as a wheel's install writes it
 	@touch $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/coop-pin demo
 
-test: $(STAMP)
-	$(BIN)/python -m pytest -q
+# Everything CI runs: lint, the docs (strict), every test (the plumbing too), and the core's tests
+# again on the pure-Python forms of the compiled kernels.
+test: $(STAMP) lint docs
+	$(BIN)/python -m pytest -q -m "plumbing or not plumbing"
+	COOP_PIN_PURE_PYTHON=1 $(BIN)/python -m pytest -q $(PURE_PYTHON_TESTS)
 
-test-all: $(STAMP)
-	$(BIN)/python -m pytest -q -m "slow or not slow"
+# The core's tests that the pure-Python forms must pass too (no compiler at install: the fallback)
+PURE_PYTHON_TESTS := $(addprefix tests/test_,$(addsuffix .py,control hardware_contract \
+	controller_contract sampled_law sampled_loop plant regressor paper_model sensors log plan \
+	plan_knots margin mujoco_plant))
+
+# The mathematics and physics only (`pytest` alone): under 5 minutes on 2 cores.
+quick: $(STAMP)
+	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
@@ -33,11 +42,18 @@ lint: $(STAMP)
 	$(BIN)/mypy coop_pin
 	$(BIN)/lint-imports
 
+# The documentation site (mkdocs.yml) into site/; a warning fails the build.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet --site-dir site
+
+# Prints its tables, writes benchmarks/results.json and the docs' page docs/benchmarks/latest.md,
+# and draws that run's work-precision diagram (docs/work_precision.png).
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py
+	$(BIN)/python benchmarks/work_precision.py --redraw --json benchmarks/results.json
 
 clean:
-	rm -rf $(VENV) build dist *.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) build dist site *.egg-info .pytest_cache .mypy_cache .ruff_cache
 	rm -f $(KERNELS:.pyx=.c) $(KERNELS:.pyx=.*.so)
 
 # The pictures in the README: the paper run's figures, regenerated.

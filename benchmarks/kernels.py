@@ -41,7 +41,7 @@ def _measure(scene: str, seconds: float = 2.0, repeats: int = 3) -> tuple[float,
 
     With this process's kernels.
     """
-    from coop_pin.experiment import ExperimentConfig, scene_experiment
+    from coop_pin.experiments import ExperimentConfig, scene_experiment
     from coop_pin.scene import build_scene, builtin_scene
 
     built = build_scene(builtin_scene(scene))
@@ -74,7 +74,7 @@ def _numpy_forms(off: str) -> list[tuple[object, str, object]]:
 
 def _interleaved(scene: str, rounds: int) -> dict[str, list[tuple[float, float]]]:
     """Per configuration, (6 s plan, its run's loop step) [s] of each round, in one process."""
-    from coop_pin.experiment import ExperimentConfig, scene_experiment
+    from coop_pin.experiments import ExperimentConfig, scene_experiment
     from coop_pin.scene import build_scene, builtin_scene
 
     built, config = build_scene(builtin_scene(scene)), ExperimentConfig(duration=6.0)

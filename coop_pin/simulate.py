@@ -12,7 +12,7 @@ Both log the same arrays (see `coop_pin.log`); s, r and V are added from the log
 at every sample), or leaves its scene's physical range (`coop_pin.verdict.PhysicalRange`, checked
 on the logged block every `CHECK_EVERY` samples: torques commanded far beyond the limits, the
 object metres off) ends as "diverged", says what, where and when, and keeps its log; so do
-Ctrl-C (and, during `run_experiment`, SIGTERM and SIGHUP: `coop_pin.interrupts`) and an error
+Ctrl-C (and, during `run_experiment`, SIGTERM and SIGHUP: `coop_pin.app.interrupts`) and an error
 of the package raised on the way (a desired path that leaves a workspace: status "failed").
 """
 
@@ -20,20 +20,18 @@ from __future__ import annotations
 
 import math
 import signal
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import cast
 
 import numpy as np
-import pinocchio as pin
 
 from .control.decentralized import ControllerState, DecentralizedController
 from .desired.signals import DesiredSignals
 from .desired.table import DesiredTable
 from .desired.table import object_reference as object_reference_at
-from .exceptions import CoopPinError, InvalidValue
+from .errors import CoopPinError, InvalidValue
 from .interfaces import Controller, GroundTruth, Plant, RobotDesired, RobotMeasurement
-from .interrupts import LoopGuard, enter_loop, leave_loop, stop_message
 from .log import LogBuffer
 from .plant.integrators import LieGroupRK4
 from .plant.plant import Plant as PinocchioPlant
@@ -88,7 +86,7 @@ class _Recorder:
             common["wrench"] = (6,)
             common["wrench_d"] = (6,)
             columns |= {f"{c.name}.{key}": shape for key, shape in common.items()}
-            columns |= {f"{c.name}.{key}": shape for key, shape in c.log_layout().items()}
+            columns |= {f"{c.name}.{key}": shape for key, shape in logged_layout(c).items()}
         self.buffer = LogBuffer(self.samples, columns)
 
     def record(
@@ -158,6 +156,20 @@ class _Recorder:
         arrays["object.pose_d"] = object_reference[:count, :7].copy()
         arrays["object.velocity_d"] = object_reference[:count, 7:].copy()
         return arrays
+
+
+def logged_layout(controller: Controller) -> Mapping[str, tuple[int, ...]]:
+    """A controller's own signals the log keeps (`log_layout`, optional): name -> shape."""
+    layout = getattr(controller, "log_layout", None)
+    return {} if layout is None else layout()
+
+
+def _no_values() -> list[np.ndarray]:
+    return []
+
+
+def _no_truth() -> None:
+    return None
 
 
 def _check(
@@ -305,28 +317,36 @@ def _drive(
     progress: Callable[[float], None] | None,
     clock: Callable[[], float],
     watch: _RangeWatch | None,
+    stop: Callable[[], int | None] | None,
 ) -> tuple[str, str]:
     """Run `_loop` until the end or a stop; its status, message.
 
-    A divergence stops it; so do Ctrl-C and, during `coop_pin.run.run_experiment`, SIGTERM and
-    SIGHUP, at the next sample (`coop_pin.interrupts`). A stop before the first sample is
-    recorded raises (a log needs at least one sample).
+    A divergence stops it; so does `stop` (a signal's number) after a sample, and a Ctrl-C
+    (`KeyboardInterrupt`, or the application's `SignalInterrupt`) at once. A stop before the
+    first sample is recorded raises (a log needs at least one sample).
     """
-    guard = enter_loop()
     try:
-        status = _loop(recorder, names, samples, sample, advance, progress, clock, guard, watch)
-        leave_loop(guard, stopped=status[0] == "interrupted")
+        return _loop(
+            recorder, names, samples, sample, advance, progress, clock, stop or _never, watch
+        )
     except KeyboardInterrupt as e:
-        leave_loop(guard, stopped=True)
         if recorder.count == 0:  # nothing computed, nothing to keep
             raise
         return "interrupted", stop_message(getattr(e, "signum", signal.SIGINT), clock())
     except CoopPinError as e:  # e.g. the desired path leaves a workspace: keep the log so far
-        leave_loop(guard, stopped=False)
         if recorder.count == 0:
             raise
         return "failed", str(e)
-    return status
+
+
+def _never() -> int | None:
+    return None
+
+
+def stop_message(signum: int, t: float) -> str:
+    """The status message of a run a signal stopped at time `t` [s]."""
+    who = "the user" if signum == signal.SIGINT else signal.Signals(signum).name
+    return f"interrupted by {who} at t = {t:.4f} s"
 
 
 def _loop(
@@ -337,15 +357,15 @@ def _loop(
     advance: Callable[[list[np.ndarray]], None],
     progress: Callable[[float], None] | None,
     clock: Callable[[], float],
-    guard: LoopGuard,
+    stop: Callable[[], int | None],
     watch: _RangeWatch | None,
 ) -> tuple[str, str]:
-    """The samples of `_drive`; `guard.stop` (a signal's number) ends it after a sample."""
+    """The samples of `_drive`; `stop()` (a signal's number) ends it after a sample."""
     for k in range(samples):
         t, readings, truth, desireds, taus, values, applied = sample()
         squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
         problem = _check(t, names, taus, squares, truth)
-        ended = _after_sample(k, samples, problem, guard, clock, watch)
+        ended = _after_sample(k, samples, problem, stop(), clock, watch)
         if ended:
             return ended
         advance(taus)
@@ -358,7 +378,7 @@ def _after_sample(
     k: int,
     samples: int,
     problem: str | None,
-    guard: LoopGuard,
+    asked: int | None,
     clock: Callable[[], float],
     watch: _RangeWatch | None,
 ) -> tuple[str, str] | None:
@@ -368,13 +388,13 @@ def _after_sample(
     the last sample, or a stop's, too: a run that left the range before a signal diverged).
     """
     if not problem and watch is not None:
-        problem = watch.after(k, k == samples - 1 or guard.stop is not None)
+        problem = watch.after(k, k == samples - 1 or asked is not None)
     if problem:
         return "diverged", problem
     if k == samples - 1:
         return "completed", ""
-    if guard.stop is not None:
-        return "interrupted", stop_message(guard.stop, clock())
+    if asked is not None:
+        return "interrupted", stop_message(asked, clock())
     return None
 
 
@@ -388,6 +408,7 @@ def simulate_sampled(
     progress: Callable[[float], None] | None = None,
     plan: DesiredTable | None = None,
     physical: PhysicalRange | None = None,
+    stop: Callable[[], int | None] | None = None,
 ) -> RunResult:
     """Sampled-data closed loop with zero-order hold, on any plant (see `coop_pin.interfaces`).
 
@@ -404,6 +425,9 @@ def simulate_sampled(
             of a sweep; without it the desired signals are evaluated at each sample.
         physical: The range beyond which the run has diverged; None (default): the plant's
             scene's (`PhysicalRange.of`), or none for a plant without a `scene`.
+        stop: Asked after every sample: a signal's number ends the run there, "interrupted"
+            (the command line's handler of SIGTERM and SIGHUP answers it); None: never. A
+            Ctrl-C (`KeyboardInterrupt`) ends the run "interrupted" too, at once.
     """
     for key, value in (("duration", duration), ("control_period", control_period)):
         if not (math.isfinite(value) and value > 0):
@@ -428,6 +452,8 @@ def simulate_sampled(
     previous: list[np.ndarray | None] = [None] * len(controllers)
     # a plant that saturates says what it holds (optional: `coop_pin.interfaces`)
     applied_torques = getattr(plant, "applied_torques", None)
+    ground_truth = getattr(plant, "ground_truth", _no_truth)  # optional, as are the controllers'
+    logged = [getattr(c, "log_values", _no_values) for c in controllers]  # own signals
 
     def velocities(readings: Sequence[RobotMeasurement], truth: GroundTruth | None) -> list:
         """Each robot's velocity of the baseline: the plant's, or the encoders' differences."""
@@ -445,7 +471,7 @@ def simulate_sampled(
     def sample() -> Sample:
         t = plant.t
         readings = plant.measure()
-        truth = plant.ground_truth()
+        truth = ground_truth()
         desireds = desired_at(recorder.count)
         inputs = zip(controllers, readings, desireds, strict=True)
         if velocity_source == "observer":  # the paper's law: no velocity from the plant
@@ -457,12 +483,14 @@ def simulate_sampled(
             ]
         plant.set_torques(taus)  # held from now on (the readings above were taken before)
         applied = applied_torques() if applied_torques is not None else None
-        return t, readings, truth, desireds, taus, [c.log_values() for c in controllers], applied
+        return t, readings, truth, desireds, taus, [values() for values in logged], applied
 
     def advance(taus: list[np.ndarray]) -> None:
         plant.advance(substeps)
 
-    status, message = _drive(recorder, names, samples, sample, advance, progress, clock, watch)
+    status, message = _drive(
+        recorder, names, samples, sample, advance, progress, clock, watch, stop
+    )
     reference = plan.object_reference if plan is not None else None
     arrays = recorder.finish(desired.scene.planar, reference, times[: recorder.count])
     return RunResult(arrays, status, message)
@@ -559,11 +587,12 @@ def simulate_continuous(
     log_period: float = 1e-3,
     progress: Callable[[float], None] | None = None,
     physical: PhysicalRange | None = None,
+    stop: Callable[[], int | None] | None = None,
 ) -> RunResult:
     """Continuous-time closed loop (RK4 at the plant step; logged every `log_period`).
 
     coop-pin's Pinocchio plant and the paper's controllers only: the torque is solved with the
-    accelerations (it is affine in the force the sensors read). `physical`: as
+    accelerations (it is affine in the force the sensors read). `physical` and `stop`: as
     `simulate_sampled`'s.
     """
     loop = _ContinuousLoop(plant, controllers, desired)
@@ -585,7 +614,7 @@ def simulate_continuous(
         ]
         truth = plant.ground_truth()._replace(wrenches=wrenches)
         readings = [
-            RobotMeasurement(t, plant.q[joints], wrenches[i], pin.SE3.Identity())
+            RobotMeasurement(t, plant.q[joints], wrenches[i])
             for i, joints in enumerate(plant.robot_slices)
         ]
         values = [
@@ -606,7 +635,9 @@ def simulate_continuous(
     def clock() -> float:
         return plant.t
 
-    status, message = _drive(recorder, names, samples, sample, advance, progress, clock, watch)
+    status, message = _drive(
+        recorder, names, samples, sample, advance, progress, clock, watch, stop
+    )
     for i, c in enumerate(controllers):
         c.state = loop.unpack_state(i, state["y"])
     arrays = recorder.finish(desired.scene.planar, None, np.array(logged_times))

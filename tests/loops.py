@@ -1,6 +1,6 @@
 """A built-in scene's experiment, and its sampled loop run on its plan, for the loop's tests."""
 
-from coop_pin.experiment import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.scene import build_scene, builtin_scene
 from coop_pin.simulate import simulate_sampled
 

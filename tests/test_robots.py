@@ -10,7 +10,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from coop_pin import (
+from coop_pin import load_robot
+from coop_pin.errors import (
     FrameNotFound,
     JointNotFound,
     MeshNotFound,
@@ -18,7 +19,6 @@ from coop_pin import (
     UnknownRobot,
     UnsupportedJoint,
     UrdfParseError,
-    load_robot,
 )
 from coop_pin.resources import shipped_urdf, shipped_urdfs
 
@@ -75,6 +75,13 @@ def test_panda_from_example_robot_data_with_locked_fingers(panda_pair):
     assert robot.grasp_frame == "left/panda_hand_tcp"
     assert all("finger_joint" not in n for n in robot.joint_names)
     assert robot.reference_posture.shape == (7,)
+
+
+def test_a_misspelt_frame_gets_the_closest_name():
+    with pytest.raises(FrameNotFound) as e:
+        load_robot("ur5", name="left", grasp_frame="tool")
+    assert "did you mean 'tool0'? available frames: " in str(e.value)
+    assert "/../" not in str(e.value) and e.value.name == "tool"
 
 
 def test_unknown_frame_lists_the_frames():
@@ -170,6 +177,7 @@ def test_unknown_robot_name_lists_the_example_robots():
         load_robot("pandaa", name="r", grasp_frame="x")
 
 
+@pytest.mark.plumbing
 def test_wheel_ships_the_urdf_files_and_finds_them_installed(tmp_path):
     """A plain (non-editable) install finds the URDF files (they are package data)."""
     subprocess.run(
@@ -211,7 +219,7 @@ def test_wheel_ships_the_urdf_files_and_finds_them_installed(tmp_path):
 
 def test_a_run_loads_no_mesh_and_the_geometry_loaded_later_is_placed_as_the_urdf_says():
     """The geometry comes on first use; then every visual sits where the unlocked URDF puts it."""
-    from coop_pin.experiment import ExperimentConfig, scene_experiment
+    from coop_pin.experiments import ExperimentConfig, scene_experiment
     from coop_pin.scene import build_scene, builtin_scene
 
     scene = build_scene(builtin_scene("panda_pair"))

@@ -8,16 +8,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from coop_pin import SceneFileError, build_scene, builtin_scene
-from coop_pin.cli import main
-from coop_pin.exceptions import InvalidValue, SceneError, SweepError
-from coop_pin.experiment import ExperimentConfig, scene_experiment
-from coop_pin.experiment.effective import effective_spec
+from coop_pin import build_scene
+from coop_pin.app.cli import main
+from coop_pin.app.sweep import check_point
+from coop_pin.errors import InvalidValue, SceneError, SceneFileError, SweepError
+from coop_pin.experiments import ExperimentConfig, scene_experiment
+from coop_pin.experiments.effective import effective_spec
 from coop_pin.plant.plant import Plant
-from coop_pin.scene import ControlSpec, PlantSpec
+from coop_pin.scene import ControlSpec, PlantSpec, builtin_scene
 from coop_pin.scene.spec import check_sampling
 from coop_pin.scene.toml import parse_scene_toml, scene_toml
-from coop_pin.sweep import check_point
 
 
 def _paper_with(tables: str) -> str:
@@ -168,3 +168,37 @@ def test_a_solref_below_two_steps_is_refused():
     spec = parse_scene_toml(_paper_with("[plant]\nmujoco_solref = [0.001, 1.0]"))
     with pytest.raises(SceneError, match="below 2 dt"):
         scene_experiment(build_scene(spec), ExperimentConfig(simulator="mujoco"))
+
+
+@pytest.mark.parametrize(
+    ("option", "setting"),
+    [
+        (["--duration", "0.3"], "duration=0.6"),
+        (["--seed", "3"], "sensors.seed=4"),
+        (["--no-limits"], "torque_limits=true"),
+        (["--plant", "mujoco"], "simulator=pinocchio"),
+        (["--mode", "B"], "mode=A"),
+    ],
+)
+def test_a_setting_given_by_an_option_and_by_set_is_refused(tmp_path, capsys, option, setting):
+    """`--duration 0.3 --set duration=0.6` ran 0.6 s without a word; now neither wins."""
+    from coop_pin.app.cli import main
+
+    out = tmp_path / "run"
+    assert main(["run", "paper", *option, "--set", setting, "--no-plots", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "set the same thing; give it once" in err and setting.split("=")[0] in err
+    assert not out.exists()
+
+
+def test_a_setting_given_once_is_recorded_as_run(tmp_path):
+    import json
+
+    from coop_pin.app.cli import main
+
+    out = tmp_path / "run"
+    assert (
+        main(["run", "paper", "--set", "duration=0.05", "--quiet", "--no-plots", "--out", str(out)])
+        == 0
+    )
+    assert json.loads((out / "metadata.json").read_text())["duration"] == 0.05

@@ -1,0 +1,156 @@
+"""`coop-pin check`: load a scene, close its grasps, follow its desired path, weigh its gains."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..errors import SceneError
+from ..geometry import grasp_targets, object_configuration
+from ..limits import check_joint_limits, describe_demands
+from ..postures import PostureChoice, find_posture
+from ..scene import Scene, SceneSpec, build_scene
+from ..scene.summary import describe_scene
+from .urdf_second_parser import second_parser_lines
+
+if TYPE_CHECKING:
+    from ..experiments import Experiment, ExperimentConfig
+
+
+def check_scene(spec: SceneSpec, config: ExperimentConfig | None = None) -> str:
+    """A report of the scene's checks; raises the package's errors on the first failure.
+
+    Every scene: the models and their meshes load (a run loads no mesh; the playback does) and
+    the grasps close at the object's initial pose. A scene with
+    a `[motion]` also: its desired path stays reachable and non-singular (one period of the
+    paper's motion, or up to the last waypoint), the desired forces move the object as its
+    dynamics ask, and the sufficient conditions (35)-(37) are evaluated for its gains along
+    that path, and the sampled loop's stability margin at its gains (`coop_pin.margin`: raises
+    `UnstableGains` when a mode grows). `config` carries the run's settings (`--set`). The
+    URDF files are read by a second parser too (yourdfpy), which reports what it finds without
+    failing the check (`urdf_second_parser`).
+    """
+    scene = build_scene(spec)
+    lines = [describe_scene(scene)]
+    visuals = len(scene.visual_model.geometryObjects)
+    lines.append(f"  visual and collision geometry load: ok ({visuals} visual objects)")
+    lines.extend(
+        second_parser_lines([r.urdf_path for r in scene.robots] + [scene.object.urdf_path])
+    )
+    if spec.motion is None:
+        q_object = object_configuration(scene, spec.object.position, spec.object.rpy)
+        targets = [t for t, _ in grasp_targets(scene, q_object, np.zeros(scene.object.model.nv))]
+        where = "at the object's pose"
+        postures = [
+            find_posture(robot, grasp.task_axes, target, robot_spec.posture, where)
+            for robot, grasp, target, robot_spec in zip(
+                scene.robots, scene.grasps, targets, spec.robots, strict=True
+            )
+        ]
+        lines.append("  grasps close at the object's initial pose: ok")
+        lines.extend(_posture_lines(scene, postures))
+        lines.append("  sampled-loop margin: not computed (no [motion]: it is taken along one)")
+        return "\n".join(lines)
+    lines.extend(_motion_checks(scene, config))
+    return "\n".join(lines)
+
+
+def _posture_lines(scene: Scene, postures: Sequence[PostureChoice]) -> list[str]:
+    """Each robot's start posture, as a `posture = [...]` line to freeze it with."""
+    lines = []
+    for robot, choice in zip(scene.robots, postures, strict=True):
+        how = "given" if choice.seed == "given" else f"found from the {choice.seed} seed"
+        lines.append(
+            f"  {robot.name}: start posture {how} (manipulability {choice.manipulability:.3g}, "
+            f"{100 * choice.limit_margin:.0f} % of a range from a joint limit); to freeze it:"
+        )
+        lines.append(f"    posture = {(np.round(choice.q, 6) + 0.0).tolist()}")  # no -0.0
+    return lines
+
+
+def _motion_checks(scene: Scene, config: ExperimentConfig | None) -> list[str]:
+    from ..control.conditions import check_conditions
+    from ..desired.motion import motion_duration
+    from ..experiments import ExperimentConfig, scene_experiment
+
+    experiment = scene_experiment(scene, config or ExperimentConfig(duration=0.1))
+    lines = ["  grasps close on the desired path at t = 0: ok"]
+    lines.extend(_posture_lines(scene, experiment.desired.start_postures()))
+    end = motion_duration(scene)
+    times = np.linspace(0.0, end, 81)
+    path = [experiment.desired(t) for t in times]  # raises DesiredPathError with robot and time
+    lines.append(f"  desired path 0-{end:g} s (81 samples): reachable, not singular")
+    lines.extend(describe_demands(check_joint_limits(scene, times, path)))  # raises LimitExceeded
+    lines.extend(_force_consistency(experiment, times[::2]))
+    for i, controller in enumerate(experiment.laws()):
+        configurations = [p[i].q for p in path[::10]]
+        report = check_conditions(
+            controller.model, controller.frame, controller.axes, controller.gains,
+            configurations, x_max=0.1, v_r=3.0, a_max=3.0, b_max=3.0,
+        )  # fmt: skip
+        verdict = "hold" if report.holds else "do not hold"
+        lines.append(
+            f"  {controller.robot.name}: the paper's sufficient conditions (35)-(37) {verdict} "
+            "(sufficient for its proof, not a verdict on the run: the margin below is)"
+        )
+        lines.append(str(report))
+    head, *modes = margin_report(experiment, refuse=True)  # UnstableGains names a gain
+    return [*lines, f"  {head}", *(f"    {line}" for line in modes)]
+
+
+def margin_report(experiment: Experiment, refuse: bool = False) -> list[str]:
+    """The sampled loop's margin in words: a headline, then a line per robot.
+
+    `refuse`: gains the loop cannot hold raise `UnstableGains` (`check_margin`).
+    """
+    from ..experiments.design import check_margin, experiment_margin
+
+    if experiment.config.mode != "A" or len(experiment.laws()) != len(experiment.controllers):
+        return ["sampled-loop margin: not analysed (Mode A and the paper's law only)"]
+    margin = check_margin(experiment) if refuse else experiment_margin(experiment)
+    verdict = "holds" if margin.stable else "does NOT hold (coop-pin check names a gain)"
+    return [
+        f"sampled-loop margin (the one-sample map every 0.2 s of the motion, T = "
+        f"{1e3 * margin.control_period:g} ms) of {gains_origin(experiment)}: {verdict}",
+        *margin.lines(),
+    ]
+
+
+def gains_origin(experiment: Experiment) -> str:
+    """Where the gains come from: the scene's, or the default policy's held to the margin."""
+    from ..experiments.design import designs_gains
+
+    changed = ", ".join(f"{k} = {v:g}" for k, v in experiment.design.items())
+    if changed:
+        return f"the default gains, changed to hold at twice the control period ({changed})"
+    if designs_gains(experiment.scene, experiment.config):
+        return "the default gains (they hold at twice the control period unchanged)"
+    return "the scene's gains (as given)"
+
+
+def _force_consistency(experiment: Experiment, times: np.ndarray) -> list[str]:
+    """How far the desired forces (and the paper's literal ones) are from moving the object."""
+    from ..desired.motion import desired_signals
+
+    internal = experiment.desired.internal_force
+    used = max(experiment.desired.object_residual(t) for t in times)
+    if used >= 1e-6:
+        raise SceneError(
+            f"scene '{experiment.scene.spec.name}': the grasps cannot move the object along its "
+            f"motion (the desired forces leave up to {used:.3g} N unbalanced); add robots or "
+            "grasps, or use weld grasps, so that the grasp matrix spans the object's motion"
+        )
+    lines = [
+        f"  desired forces (load share + {internal:g} N internal): object residual {used:.2g} N: "
+        "consistent"
+    ]
+    if experiment.desired.scene.spec.motion.kind == "paper":  # type: ignore[union-attr]
+        literal = desired_signals(experiment.scene, literal_forces=True)
+        paper = max(literal.object_residual(t) for t in times)
+        lines.append(
+            f"  the paper's literal lambda_d1 = lambda_d2 = 40 [cos; sin]: residual {paper:.3g} "
+            "N: INCONSISTENT in Mode A (usable in Mode B only)"
+        )
+    return lines

@@ -1,0 +1,924 @@
+"""Parameter sweeps and Monte Carlo studies: many runs of one scene, one table of metrics.
+
+A point is a dict of settings of `ExperimentConfig` (e.g. `parameter_scale`, `duration`) and of
+gains (`gains.ell`, `gains.K`, ...), plus `seed`. `grid` and `random_points` make points;
+`run_sweep` runs them on local worker processes, or on a Dask cluster when given a scheduler
+address (or a `dask.distributed.Client`), with no other change; every run is reproducible from its
+point. `summarize` and `write_csv` turn the rows into figures and a file.
+
+Every point is checked before any worker starts (`check_point`: known names, typed values, the
+config they make), and the scene is loaded once; a point that fails in its worker anyway (a gain
+`Gains.build` refuses for that robot, a run that raises) becomes a row with status "error" and
+the error's one-line message, and the other rows are kept. Given `out`, each row is appended to
+the CSV as soon as it finishes (a sweep stopped halfway keeps them), and the file is rewritten
+in the points' order at the end; a previous table at `out` is replaced only once the new one
+has its first row. The table may not be the scene file, a URDF it names, or a run's file.
+
+As each row finishes, `run_sweep` calls its `progress` with a `SweepProgress` (runs done,
+failures, elapsed time, runs per minute, time left); `ProgressPrinter` shows it on a terminal or
+in a log. Each row carries the simulated time its run reached and the run's wall time in its
+worker, from which `summarize` states the sweep's throughput.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import difflib
+import functools
+import io
+import itertools
+import math
+import os
+import re
+import signal
+import socket
+import sys
+import time
+import urllib.parse
+from collections.abc import Callable, Generator, Iterable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+from typing import IO, Any, get_type_hints
+
+import numpy as np
+
+from .. import validation
+from ..control.gains import GAIN_NAMES, GAIN_SCALES
+from ..errors import CoopPinError, InvalidValue, SchedulerUnreachable, SweepError
+from ..scene.spec import gain_problem
+from .runs import atomic_write
+from .runs.files import open_folder, refuse_replacing, temporary_name
+
+CONVERGED = 2e-3  # [m]: a run converged when its object error after the settle time stays below
+MAX_POINTS = 100_000  # the most points one sweep runs
+CONNECT_TIMEOUT = 5.0  # [s]: a Dask scheduler that does not answer by then is reported
+METRIC_COLUMNS = (
+    "object_error_final", "settle_time", "object_error_max_after_settle", "object_error_late",
+    "object_orientation_error_late", "force_error_final_max", "torque_rms_max",
+    "saturated_fraction_max",
+)  # fmt: skip
+# [s]: the time the run's log reached (the duration, unless it stopped), and the run's wall time
+TIMING_COLUMNS = ("simulated_time", "wall_time")
+RESULT_COLUMNS = ("status", "message", *METRIC_COLUMNS, "converged", *TIMING_COLUMNS)
+
+
+def grid(**axes: Sequence[Any]) -> list[dict[str, Any]]:
+    """Every combination of the given values (one keyword per axis, a list of values each)."""
+    names = list(axes)
+    for name, values in axes.items():
+        if not validation.is_list(values) or not len(values):
+            raise SweepError(
+                f"sweep axis {name} needs a list of one or more values, got {values!r}"
+            )
+    count = math.prod(len(v) for v in axes.values())
+    if count > MAX_POINTS:
+        raise SweepError(
+            f"the grid has {count} points, more than {MAX_POINTS}; sweep fewer values at a time"
+        )
+    return [dict(zip(names, values, strict=True)) for values in itertools.product(*axes.values())]
+
+
+def random_points(
+    count: int, ranges: Mapping[str, tuple[float, float]], seed: int = 0
+) -> list[dict[str, Any]]:
+    """`count` points drawn uniformly in `ranges`, each with its own seed (reproducible)."""
+    with validation.reported_as(SweepError, "random points: "):
+        validation.integer(count, "count", at_least=1, at_most=MAX_POINTS)
+        validation.integer(seed, "seed", at_least=0)
+        for name, bounds in ranges.items():
+            low, high = validation.vector(bounds, name, 2)
+            if low > high:
+                raise InvalidValue(name, f"the range LOW,HIGH has LOW > HIGH: {low:g} > {high:g}")
+    rng = np.random.default_rng(seed)
+    return [
+        {name: float(rng.uniform(low, high)) for name, (low, high) in ranges.items()}
+        | {"seed": int(seed * 100003 + k)}
+        for k in range(count)
+    ]
+
+
+# What a sweep may set: ExperimentConfig's fields, gains.NAME, sensors.NAME, seed. Kinds by type.
+_KINDS = {
+    "float": "number", "int": "integer", "bool": "boolean", "str": "text",
+    "float | None": "optional number", "int | None": "optional integer",
+    "str | None": "optional text",
+    "tuple[float, ...]": "numbers", "tuple[str, ...]": "texts",
+    "tuple[float, ...] | None": "optional numbers",
+}  # fmt: skip
+_NOT_SWEPT = {"plant": "sensors.NAME", "gains": "gains.NAME"}  # fields set through their parts
+_PLANT_SWEPT = ("torque_limits",)  # PlantConfig's fields a point names directly
+# the scene file's [plant] and [control] names -> their settings (plant.NAME: PlantConfig's)
+SCENE_TABLE_NAMES = {
+    "plant.dt": "plant.dt", "plant.integrator": "plant.integrator",
+    "plant.mujoco_solref": "mujoco_solref", "plant.mujoco_solimp": "mujoco_solimp",
+    "control.period": "control_period",
+}  # fmt: skip
+
+
+@functools.cache
+def parameters() -> dict[str, str]:
+    """Every name a point may set, and the kind of value it takes ("number", "integer", ...)."""
+    from ..experiments import ExperimentConfig
+    from ..plant.sensors import SensorConfig
+
+    def kinds(cls: type, prefix: str) -> dict[str, str]:
+        hints = get_type_hints(cls)
+        return {
+            prefix + f.name: _KINDS.get(_type_name(hints[f.name]), "unsweepable")
+            for f in fields(cls)
+            if f.name not in _NOT_SWEPT
+        }
+
+    names = kinds(ExperimentConfig, "") | kinds(SensorConfig, "sensors.")
+    names |= {name: "boolean" for name in _PLANT_SWEPT}  # e.g. torque_limits=true,false
+    names |= {"plant.dt": "optional number", "plant.integrator": "optional text"}
+    names |= {name: names[setting] for name, setting in SCENE_TABLE_NAMES.items()}
+    uncertainty = {f"uncertainty.{n}": names[n] for n in UNCERTAINTY_NAMES}
+    gains = {f"gains.{g}": "gain" for g in GAIN_NAMES + GAIN_SCALES}
+    return names | uncertainty | gains | {"seed": "integer"}
+
+
+# the scene file's [uncertainty] names: the ExperimentConfig fields of the same names
+UNCERTAINTY_NAMES = (
+    "parameter_scale", "friction_estimate", "object_offset", "redundant_offset",
+    "object_mass_scale", "object_com_offset", "object_inertia_scale", "object_urdf",
+)  # fmt: skip
+
+
+def _robot_gain(name: str) -> bool:
+    """`gains.ROBOT.NAME`: one robot's gain (the robot is checked when the scene is built)."""
+    parts = name.split(".")
+    return len(parts) >= 3 and parts[0] == "gains" and parts[-1] in GAIN_NAMES + GAIN_SCALES
+
+
+def _type_name(hint: Any) -> str:
+    """`float`, `int | None`, `tuple[str, ...]`: a type hint as its source text."""
+    return hint.__name__ if isinstance(hint, type) else str(hint).replace("typing.", "")
+
+
+def _closest(name: str, known: list[str]) -> str:
+    """The suggestion of the known name closest to `name`, or "" when none is close.
+
+    A robot's gain keeps its robot: gains.left.elll -> gains.left.ell.
+    """
+    parts = name.split(".")
+    if len(parts) >= 3 and parts[0] == "gains":
+        close = difflib.get_close_matches(parts[-1], list(GAIN_NAMES + GAIN_SCALES), n=1)
+        close = [".".join([*parts[:-1], c]) for c in close]
+    else:
+        close = difflib.get_close_matches(name, known, n=1)
+    return f"did you mean '{close[0]}'? " if close else ""
+
+
+def _kind(name: str) -> str:
+    """The kind of value `name` takes; raises `SweepError` for a name a point cannot set."""
+    known = parameters()
+    if name in known:
+        return known[name]
+    if _robot_gain(name):
+        return "gain"
+    if name in _NOT_SWEPT:
+        raise SweepError(f"sweep parameter '{name}' is set through its parts: {_NOT_SWEPT[name]}")
+    gains = ", ".join(f"gains.{g}" for g in GAIN_NAMES + GAIN_SCALES)
+    others = ", ".join(n for n in known if "." not in n)
+    guess = _closest(name, list(known))
+    raise SweepError(
+        f"sweep parameter '{name}' unknown; {guess}use gains.NAME ({gains}; gains.ROBOT.NAME for "
+        f"one robot), uncertainty.NAME ({', '.join(UNCERTAINTY_NAMES)}), "
+        f"{', '.join(SCENE_TABLE_NAMES)}, sensors.NAME "
+        f"({', '.join(n for n in known if n.startswith('sensors.'))}) or one of {others}"
+    )
+
+
+def parse_value(name: str, text: str) -> Any:
+    """A command-line value of `name` in its kind: a number, an integer, true/false, a text.
+
+    Raises:
+        SweepError: An unknown name, an empty item, a value of the wrong kind (names both).
+    """
+    kind = _kind(name)
+    item = text.strip()
+    if not item:
+        raise SweepError(f"{name}: an empty value; remove the extra comma")
+    if kind.startswith("optional ") and item.lower() == "none":
+        return None
+    kind = kind.removeprefix("optional ")
+    if kind in ("numbers", "texts", "unsweepable"):
+        raise SweepError(
+            f"{name} takes a list of values, which the command line does not sweep; give the "
+            "points to coop_pin.app.sweep.run_sweep in Python"
+        )
+    value: Any = item
+    try:
+        if kind in ("number", "gain"):
+            value = float(item)
+        elif kind == "integer":
+            value = int(item)
+    except ValueError:
+        pass
+    if kind == "boolean":
+        flags = {"true": True, "false": False, "1": True, "0": False}
+        value = flags.get(item.lower(), item)
+    with validation.reported_as(SweepError, ""):
+        check_value(name, value)
+    return value
+
+
+def parse_setting(name: str, text: str) -> Any:
+    """One `--set NAME=VALUE`: `parse_value`, or numbers as "A,B,..." for a name taking a list.
+
+    E.g. `plant.mujoco_solref=0.004,1`, `uncertainty.object_com_offset=0,0,0.01`.
+
+    Raises:
+        SweepError: An unknown name, or a value of the wrong kind (names both).
+    """
+    if _kind(name).removeprefix("optional ") != "numbers":
+        return parse_value(name, text)
+    try:
+        value = tuple(float(item) for item in text.split(","))
+    except ValueError:
+        raise SweepError(f"{name} takes numbers separated by commas, got '{text}'") from None
+    with validation.reported_as(SweepError, ""):
+        check_value(name, value)
+    return value
+
+
+def check_value(name: str, value: Any) -> None:
+    """Raise `InvalidValue` (key: `name`) when `value` is not of the kind `name` takes."""
+    kind = _kind(name)
+    if kind.startswith("optional "):
+        if value is None:
+            return
+        kind = kind.removeprefix("optional ")
+    if kind == "number":
+        validation.number(value, name)
+    elif kind == "integer":
+        validation.integer(value, name, at_least=0 if name.endswith("seed") else None)
+    elif kind == "boolean" and not isinstance(value, bool | np.bool_):
+        raise InvalidValue(name, f"must be true or false, got {value!r}")
+    elif kind == "text":
+        validation.text(value, name)
+    elif kind == "numbers":
+        validation.vector(value, name)
+    elif kind == "texts":
+        validation.texts(value, name, unique=False)
+    elif kind == "gain":
+        _check_gain(name, value)
+    elif kind == "unsweepable":
+        raise InvalidValue(name, "cannot be swept (no sweep checks its type); set it in the base")
+
+
+def _check_gain(name: str, value: Any) -> None:
+    """A gain (`gains.NAME` or `gains.ROBOT.NAME`) as the scene file takes it (`gain_problem`)."""
+    problem = gain_problem(name.rsplit(".", 1)[-1], value)
+    if problem:
+        raise InvalidValue(name, problem)
+
+
+def check_point(point: Mapping[str, Any], base: Any) -> Any:
+    """The point's ExperimentConfig, every name and value checked first.
+
+    Raises:
+        SweepError: An unknown name, a value of the wrong kind, a setting given twice (`seed` and
+            `sensors.seed`), or a config the values make invalid (its own message).
+    """
+    if "seed" in point and "sensors.seed" in point:
+        raise SweepError("seed and sensors.seed set the same thing; give one of them")
+    if "control_period" in point and "control.period" in point:
+        raise SweepError("control_period and control.period set the same thing; give one of them")
+    with validation.reported_as(SweepError, ""):
+        for name, value in point.items():
+            check_value(name, value)
+    try:
+        return _config(point, base)
+    except CoopPinError as e:
+        raise SweepError(_in_its_words(point, base, e)) from None
+    except (TypeError, ValueError) as e:  # a value the config's own checks could not compare
+        raise SweepError(f"{type(e).__name__}: {e}") from None
+
+
+def _in_its_words(point: Mapping[str, Any], base: Any, error: CoopPinError) -> str:
+    """A config's refusal said with the setting that causes it: `NAME=VALUE: problem`.
+
+    The config names its own field (`ExperimentConfig.control_period: ...`); the user gave
+    `control.period`. The setting is found by trying each alone (none alone: the message as is).
+    """
+    internal = r"^(ExperimentConfig|PlantConfig|SensorConfig)\.\w+: "
+    if not re.match(internal, str(error)):
+        return str(error)
+    for name, value in point.items():
+        try:
+            _config({name: value}, base)
+        except CoopPinError as own:
+            return f"{name}: {re.sub(internal, '', str(own))}"
+    return str(error)
+
+
+def check_points(points: Sequence[Mapping[str, Any]], base: Any) -> None:
+    """`check_point` on every point; the first bad one raises `SweepError` naming it."""
+    if not points:
+        raise SweepError("the sweep has no point; give --grid NAME=V1,V2 or --random NAME=LOW,HIGH")
+    if len(points) > MAX_POINTS:
+        raise SweepError(f"{len(points)} points, more than {MAX_POINTS}; sweep fewer at a time")
+    for index, point in enumerate(points):
+        try:
+            check_point(point, base)
+        except SweepError as e:
+            raise SweepError(f"sweep point {index} ({describe_point(point)}): {e}") from None
+
+
+def describe_point(point: Mapping[str, Any]) -> str:
+    """`name=value, ...`: a point on one line."""
+    return ", ".join(f"{k}={v!r}" if isinstance(v, str) else f"{k}={v}" for k, v in point.items())
+
+
+def _config(point: Mapping[str, Any], base: Any) -> Any:
+    """The ExperimentConfig of a point: 'gains.NAME', 'sensors.NAME', 'seed' or a config field.
+
+    `seed` seeds the sensor noise (`sensors.seed`), so that a point reproduces its run exactly.
+    """
+    known = {f.name for f in fields(base)} | {"seed"}
+    gains, sensors = dict(base.gains), {}
+    settings: dict[str, Any] = {}
+    plant_settings: dict[str, Any] = {}
+    for key, value in point.items():
+        key = SCENE_TABLE_NAMES.get(key, key)
+        if key == "seed":
+            sensors["seed"] = int(value)
+        elif key in _PLANT_SWEPT:
+            plant_settings[key] = value
+        elif key.startswith("plant."):
+            plant_settings[key[len("plant.") :]] = value
+        elif key.startswith("gains."):
+            gains[key[len("gains.") :]] = value
+        elif key.startswith("sensors."):
+            sensors[key[len("sensors.") :]] = value
+        elif key.startswith("uncertainty.") and key[len("uncertainty.") :] in UNCERTAINTY_NAMES:
+            settings[key[len("uncertainty.") :]] = value
+        elif key in known:
+            settings[key] = value
+        else:
+            _kind(key)  # raises SweepError with the names there are
+    sensed = replace(base.plant.sensors, **sensors)
+    plant = replace(base.plant, sensors=sensed, **plant_settings)
+    return replace(base, gains=gains, plant=plant, **settings)
+
+
+_PLANS: dict[tuple, Any] = {}  # per worker process: plans shared by the runs of a sweep
+
+
+def _shared_plan(experiment: Any) -> Any:
+    """The experiment's plan, made once per process for every run with the same desired signals.
+
+    The desired signals depend on the scene, the motion's duration and sampling, and the desired
+    forces (their internal force and the believed object), not on gains, the robots' parameter
+    errors, initial offsets or sensors (theory §4.3-4.5); the plan is the one the run would
+    compute itself, so a row does not depend on its neighbours.
+    """
+    c = experiment.config
+    if c.loop != "sampled":
+        return None
+    # the scene as loaded (not its name): a worker that outlives an edited scene file re-plans
+    key = (
+        repr(experiment.scene.spec), c.duration, c.control_period, c.internal_force,
+        c.literal_forces, c.object_belief(),
+    )  # fmt: skip
+    if key not in _PLANS:
+        _PLANS.clear()  # one study at a time: keep memory bounded
+        _PLANS[key] = experiment.plan()
+    return _PLANS[key]
+
+
+def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[str, Any]:
+    """Run one point of a sweep (in whatever process calls it); returns a flat row of metrics.
+
+    Its status is the run's as `coop-pin run` gives it (`coop_pin.verdict.judge`): a completed
+    run whose object did not track within the scene's `[tracking]` tolerances is
+    "not_converged"; the late errors are over the last `[tracking] window`.
+    """
+    from ..experiments import ExperimentConfig, scene_experiment
+    from ..metrics import compute_metrics
+    from ..scene import build_scene, load_scene_spec
+    from ..verdict import judge
+
+    config = check_point(point, base or ExperimentConfig())
+    experiment = scene_experiment(build_scene(load_scene_spec(scene)), config)
+    result = experiment.run(plan=_shared_plan(experiment))
+    names = [r.name for r in experiment.scene.robots]
+    tracking = experiment.scene.spec.tracking
+    settle = min(4.0, 2.0 * config.duration / 3)
+    metrics = compute_metrics(result.arrays, names, settle_time=settle, window=tracking.window)
+    status, message = judge(result.status, result.message, metrics, tracking)
+    row: dict[str, Any] = dict(point) | {"status": status, "message": message}
+    row["object_error_final"] = metrics["object_position_error_final"]
+    row["settle_time"] = metrics["settle_time"]
+    row["object_error_max_after_settle"] = metrics["object_position_error_max_after_settle"]
+    row["object_error_late"] = metrics["object_position_error_late"]
+    row["object_orientation_error_late"] = metrics["object_orientation_error_late"]
+    row["force_error_final_max"] = max(m["force_error_final"] for m in metrics["robots"].values())
+    row["torque_rms_max"] = max(m["torque_rms"] for m in metrics["robots"].values())
+    saturation = [m.get("saturated_fraction") for m in metrics["robots"].values()]
+    known = [f for f in saturation if f is not None]  # None: the plant does not say
+    row["saturated_fraction_max"] = max(known) if known else math.nan
+    after = row["object_error_max_after_settle"]
+    row["converged"] = bool(status == "completed" and math.isfinite(after) and after < CONVERGED)
+    times = result.arrays["t"]
+    row["simulated_time"] = float(times[-1]) if times.size else 0.0
+    return row
+
+
+def _run_row(index: int, scene: str, point: Mapping[str, Any], base: Any) -> dict[str, Any]:
+    """The row of point `index` (in a worker): its metrics, or status "error" and the message.
+
+    Its `wall_time` [s] is the whole run's in this worker: the scene loaded, the plan (made once
+    per worker), the loop and the metrics.
+    """
+    start = time.perf_counter()
+    try:
+        row = {"point": index} | run_point(scene, point, base)
+    except Exception as e:  # any failure of this point is its row; the sweep goes on
+        row = failed_row(index, point, error_line(e))
+    return row | {"wall_time": time.perf_counter() - start}
+
+
+def failed_row(index: int, point: Mapping[str, Any], message: str) -> dict[str, Any]:
+    """The row of a point that did not run: its values, status "error", the message, no metrics."""
+    metrics = dict.fromkeys(METRIC_COLUMNS, math.nan)
+    return (
+        {"point": index}
+        | dict(point)
+        | {"status": "error", "message": message}
+        | metrics
+        | {"converged": False}
+        | dict.fromkeys(TIMING_COLUMNS, math.nan)
+    )
+
+
+def error_line(error: BaseException) -> str:
+    """An error's message on one line (a foreign error keeps its type's name)."""
+    text = str(error) if isinstance(error, CoopPinError) else f"{type(error).__name__}: {error}"
+    return validation.one_line(" ".join(text.split()))
+
+
+def run_sweep(
+    scene: str,
+    points: Iterable[Mapping[str, Any]],
+    base: Any = None,
+    scheduler: Any = None,
+    workers: int | None = None,
+    out: Path | str | None = None,
+    connect_timeout: float = CONNECT_TIMEOUT,
+    progress: Callable[[SweepProgress], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run every point; rows come back in the points' order.
+
+    Args:
+        scene: Built-in scene name or TOML path (every worker loads it).
+        points: The settings of each run.
+        base: The ExperimentConfig the points modify (default: the default config).
+        scheduler: None (local processes), a Dask scheduler address, or a Dask Client.
+        workers: Local worker processes (default: the machine's cores, at most one per point).
+        out: A CSV file: each row appended as it finishes, the whole rewritten in order at the end.
+        connect_timeout: How long a scheduler address may take to answer [s].
+        progress: Called in this process as each row finishes (after it is written), with the
+            counts so far (`SweepProgress`; e.g. a `ProgressPrinter`).
+
+    Raises:
+        SweepError: A bad point (named), `out` a folder, `workers` < 1, before anything runs.
+        SchedulerUnreachable: No scheduler answers at the address within `connect_timeout`.
+        SceneError, RobotLoadError: The scene does not load (once, in this process).
+    """
+    from ..experiments import ExperimentConfig
+    from ..scene import build_scene, load_scene_spec
+    from .run import input_files
+
+    start = time.perf_counter()
+    todo = [dict(p) for p in points]
+    base = base or ExperimentConfig()
+    spec = load_scene_spec(scene)
+    path = check_output(out, input_files(spec, scene)) if out is not None else None
+    if workers is not None:
+        with validation.reported_as(SweepError, ""):
+            validation.integer(workers, "workers", at_least=1)
+    check_points(todo, base)
+    build_scene(spec)  # a scene that does not load is one error, not N rows
+    with _RowFile(path, _columns(todo)) as stream:
+        if scheduler is None:
+            finished = _local_rows(scene, todo, base, workers)
+        else:
+            finished = _dask_rows(scene, todo, base, scheduler, connect_timeout)
+        try:
+            done = _gather(finished, len(todo), stream, progress, start)
+        finally:  # stopped (Ctrl-C, the progress raising): the runs end now, not when collected
+            finished.close()
+    if path is not None:
+        write_csv(done, path)
+    return done
+
+
+def _gather(
+    finished: Iterable[tuple[int, dict[str, Any]]],
+    total: int,
+    stream: _RowFile,
+    progress: Callable[[SweepProgress], None] | None,
+    start: float,
+) -> list[dict[str, Any]]:
+    """The rows in the points' order; each written and reported as it finishes."""
+    rows: list[dict[str, Any] | None] = [None] * total
+    failed = 0
+    for done, (index, row) in enumerate(finished, start=1):
+        rows[index] = row
+        stream.append(row)
+        failed += row.get("status") == "error"
+        if progress is not None:
+            progress(SweepProgress(done, total, failed, time.perf_counter() - start, index))
+    return [r for r in rows if r is not None]
+
+
+@dataclass(frozen=True)
+class SweepProgress:
+    """How far a sweep has come when a row finishes.
+
+    Attributes:
+        done: Rows finished so far (failed ones included).
+        total: Points in the sweep.
+        failed: Rows finished with status "error" (those `failed_points` lists).
+        elapsed: Wall time since `run_sweep` was called [s].
+        point: The index of the point just finished.
+    """
+
+    done: int
+    total: int
+    failed: int
+    elapsed: float
+    point: int
+
+    @property
+    def runs_per_minute(self) -> float:
+        """Rows finished per minute of wall time so far [1/min]."""
+        return 60.0 * self.done / self.elapsed if self.elapsed > 0 else math.nan
+
+    @property
+    def remaining(self) -> float:
+        """The wall time left at the pace so far [s]."""
+        return (self.total - self.done) * self.elapsed / self.done if self.done else math.nan
+
+
+def _clock(seconds: float) -> str:
+    """A duration as H:MM:SS ('-:--:--' when not known)."""
+    if not math.isfinite(seconds):
+        return "-:--:--"
+    minutes, secs = divmod(round(seconds), 60)
+    return f"{minutes // 60}:{minutes % 60:02d}:{secs:02d}"
+
+
+def progress_line(progress: SweepProgress) -> str:
+    """`sweep: 12/40 runs done, 1 failed, 5.3 runs/min, elapsed 0:02:16, eta 0:05:16`."""
+    p = progress
+    return (
+        f"sweep: {p.done}/{p.total} runs done, {p.failed} failed, {p.runs_per_minute:.1f} "
+        f"runs/min, elapsed {_clock(p.elapsed)}, eta {_clock(p.remaining)}"
+    )
+
+
+class ProgressPrinter:
+    """A sweep's progress on a stream (a `run_sweep` progress callback).
+
+    On a terminal, one line with a bar, redrawn with a carriage return at most every `refresh`
+    seconds; elsewhere (a log, a pipe), a plain `progress_line` each time another tenth of the
+    points is done or `every` seconds have passed, and at the last row, so the log stays
+    readable. Call `close` when the sweep ends or stops, to end the redrawn line.
+    """
+
+    def __init__(
+        self,
+        stream: IO[str] | None = None,
+        tty: bool | None = None,
+        every: float = 10.0,
+        refresh: float = 0.25,
+    ) -> None:
+        """Print to `stream` (default stderr); `tty` None: ask the stream whether it is one."""
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty() if tty is None else tty
+        self.every, self.refresh = every, refresh
+        self.shown_at, self.tenths, self.width = -math.inf, 0, 0
+
+    def __call__(self, progress: SweepProgress) -> None:
+        """Show `progress` if it is time to."""
+        tenths = 10 * progress.done // progress.total
+        waited = progress.elapsed - self.shown_at
+        due = waited >= self.refresh if self.tty else waited >= self.every or tenths > self.tenths
+        if not (due or progress.done == progress.total):
+            return
+        self.shown_at, self.tenths = progress.elapsed, tenths
+        if self.tty:
+            self._redraw(progress)
+        else:
+            self.stream.write(progress_line(progress) + "\n")
+        self.stream.flush()
+
+    def _redraw(self, progress: SweepProgress) -> None:
+        """The terminal's line: `[#####...............] 12/40 runs, 1 failed, ..., eta`."""
+        p = progress
+        filled = 20 * p.done // p.total
+        text = (
+            f"[{'#' * filled}{'.' * (20 - filled)}] {p.done}/{p.total} runs, {p.failed} failed, "
+            f"{p.runs_per_minute:.1f} runs/min, eta {_clock(p.remaining)}"
+        )
+        self.stream.write("\r" + text.ljust(self.width))
+        self.width = len(text)
+
+    def close(self) -> None:
+        """End the terminal's line (nothing to do in a log)."""
+        if self.tty and self.width:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.width = 0
+
+
+def _columns(points: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The CSV's columns: the point index, every point name (first seen first), the results."""
+    names = list(dict.fromkeys(k for p in points for k in p))
+    return ["point", *names, *RESULT_COLUMNS]
+
+
+_Rows = Generator[tuple[int, dict[str, Any]], None, None]  # (index, row) as each finishes
+
+
+def _local_rows(scene: str, points: list[dict[str, Any]], base: Any, workers: int | None) -> _Rows:
+    """(index, row) of every point as local worker processes finish them."""
+    count = min(workers or os.cpu_count() or 1, len(points))
+    pool = ProcessPoolExecutor(max_workers=count, initializer=_leave_signals_to_the_parent)
+    try:
+        futures = {pool.submit(_run_row, i, scene, p, base): i for i, p in enumerate(points)}
+        for future in as_completed(futures):
+            index = futures[future]
+            try:
+                row = future.result()
+            except Exception as e:  # the worker process died (a crash, the OOM killer)
+                row = failed_row(index, points[index], f"worker process failed: {error_line(e)}")
+            yield index, row
+    except BaseException:  # Ctrl-C, an error: stop every run now (the finished rows are kept)
+        _stop_workers(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _leave_signals_to_the_parent() -> None:
+    """In a local worker: Ctrl-C and SIGHUP are the parent's, and SIGTERM ends the worker.
+
+    A terminal's Ctrl-C reaches the whole process group; the parent then ends every worker
+    (`_stop_workers`). A worker that caught it too would end its run "interrupted" (a partial
+    row) and, with the parent's handlers inherited by fork, outlive the SIGTERM that ends it.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and end the worker processes running the rest.
+
+    `ProcessPoolExecutor` has no public way to end running tasks before Python 3.14
+    (`terminate_workers`); its own table of processes is used instead.
+    """
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)  # (forgets its processes)
+    for process in processes:
+        process.terminate()
+
+
+def _dask_rows(
+    scene: str, points: list[dict[str, Any]], base: Any, scheduler: Any, timeout: float
+) -> _Rows:
+    """(index, row) of every point as the Dask cluster finishes them."""
+    from dask.distributed import Client, as_completed
+
+    client = scheduler if isinstance(scheduler, Client) else connect(scheduler, timeout)
+    try:
+        n = len(points)
+        futures = client.map(_run_row, range(n), [scene] * n, points, [base] * n, pure=False)
+        index = {future.key: i for i, future in enumerate(futures)}
+        for future in as_completed(futures):
+            i = index[future.key]
+            try:
+                row = future.result()
+            except Exception as e:  # the task never ran to its row (a worker lost, ...)
+                row = failed_row(i, points[i], f"dask task failed: {error_line(e)}")
+            yield i, row
+    finally:
+        if client is not scheduler:
+            client.close()
+
+
+def connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
+    """A Dask `Client` on the scheduler at `address`, or a typed error within `timeout` s.
+
+    A TCP or TLS address (`tcp://HOST:PORT`, or `HOST:PORT`) is first tried with a plain
+    socket: for an address where nothing listens, or one written wrong, nothing of Dask's is
+    started (a `Client` that fails leaves its event-loop thread running in this process).
+    """
+    endpoint = _tcp_endpoint(str(address))
+    if endpoint is not None:
+        try:
+            socket.create_connection(endpoint, timeout=timeout).close()
+        except OSError as e:
+            raise SchedulerUnreachable(str(address), timeout, error_line(e)) from None
+    from dask.distributed import Client
+
+    try:
+        return Client(address, timeout=timeout)
+    except (OSError, TimeoutError) as e:
+        raise SchedulerUnreachable(str(address), timeout, error_line(e)) from None
+    except ValueError as e:
+        raise SweepError(
+            f"--scheduler {address!r} is not a Dask scheduler address ({error_line(e)}); write it "
+            "as tcp://HOST:PORT"
+        ) from None
+    except Exception as e:  # another service at the address: Dask's handshake reads garbage
+        raise SchedulerUnreachable(
+            str(address), timeout, f"what answers there is not a Dask scheduler ({error_line(e)})"
+        ) from None
+
+
+def _tcp_endpoint(address: str) -> tuple[str, int] | None:
+    """(host, port) of a TCP or TLS scheduler address; None for Dask's other kinds (ucx://, ...).
+
+    Raises:
+        SweepError: A TCP address without a host and a port.
+    """
+    scheme, separator, rest = address.partition("://")
+    if not separator:
+        scheme, rest = "tcp", address  # HOST:PORT, which Dask reads as TCP
+    if scheme not in ("tcp", "tls"):
+        return None
+    try:
+        parts = urllib.parse.urlsplit(f"tcp://{rest}")
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        host = port = None
+    if not host or port is None or parts.path:
+        raise SweepError(
+            f"--scheduler {address!r} is not a Dask scheduler address (no HOST:PORT in it); "
+            "write it as tcp://HOST:PORT"
+        )
+    return host, port
+
+
+def check_output(out: Path | str, inputs: Iterable[Path | str] = ()) -> Path:
+    """The CSV path, refused before any run when it must not be written.
+
+    A folder, a link, a FIFO, a device, one of `inputs` (the scene file and its URDFs, which the
+    workers read) or a file of a run folder is refused. Rows are appended to it as they finish,
+    so it must be a regular file (or new): writing through a link would overwrite the file it
+    points to, and a FIFO would block.
+    """
+    from .runs import check_file_target
+
+    path = Path(out)
+    if not str(out):
+        raise SweepError("--out '' is empty; give a file name for the table, e.g. sweep.csv")
+    if path.is_dir() or str(out).endswith(("/", os.sep)):
+        raise SweepError(
+            f"--out {out} is a folder; give a file name for the table, e.g. {path / 'sweep.csv'}"
+        )
+    return check_file_target(path, inputs)
+
+
+class _RowFile:
+    """The CSV while the sweep runs: beside the table until its first row, then in its place.
+
+    The header and each finished row, flushed, go to a temporary file beside the table
+    (`.NAME.HEX.tmp`); the first row puts it in the table's place (a previous table stays whole
+    until the new one has a row) and the next rows are appended to it. A sweep stopped before its
+    first row leaves no file.
+    """
+
+    def __init__(self, path: Path | None, columns: Sequence[str]) -> None:
+        self.path, self.columns = path, list(columns)
+        self.handle: IO[str] | None = None
+        self.temporary: Path | None = None  # until the first row
+
+    def __enter__(self) -> _RowFile:
+        """Open the temporary file (the table's folder made) and write the header."""
+        if self.path is not None:
+            temporary = self.path.parent / temporary_name(self.path.name)
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
+                self.handle = os.fdopen(os.open(temporary, flags, 0o666), "w", newline="")
+            except OSError as e:
+                raise self._error(e) from None
+            self.temporary = temporary
+            self.writer = csv.DictWriter(self.handle, fieldnames=self.columns)
+            self.writer.writeheader()
+            self.handle.flush()
+        return self
+
+    def _error(self, error: OSError) -> SweepError:
+        return SweepError(
+            f"--out {self.path} cannot be written ({error.strerror}); choose another file"
+        )
+
+    def append(self, row: Mapping[str, Any]) -> None:
+        """Write one finished row now (the first puts the new table in place)."""
+        if self.handle is not None:
+            self.writer.writerow({k: _cell(row.get(k, "")) for k in self.columns})
+            self.handle.flush()
+            if self.temporary is not None:
+                self._put_in_place()
+
+    def _put_in_place(self) -> None:
+        """Rename the new table, header and first row on disk, over the table's path."""
+        assert self.handle is not None and self.temporary is not None and self.path is not None
+        try:
+            os.fsync(self.handle.fileno())
+            with open_folder(self.path.parent) as fd:
+                refuse_replacing(self.path.name, fd, self.path)  # only ever a regular file
+                os.replace(self.temporary.name, self.path.name, src_dir_fd=fd, dst_dir_fd=fd)
+        except OSError as e:
+            raise self._error(e) from None
+        self.temporary = None
+
+    def __exit__(self, *_: object) -> None:
+        """Close the file (the rows written so far stay); remove it if it has none."""
+        if self.handle is not None:
+            self.handle.close()
+        if self.temporary is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self.temporary)
+
+
+def failed_points(rows: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+    """The rows whose point did not run (status "error")."""
+    return [r for r in rows if r.get("status") == "error"]
+
+
+def summarize(rows: Sequence[Mapping[str, Any]], wall_time: float | None = None) -> dict[str, Any]:
+    """Fraction converged, percentiles (5, 50, 95) of the final object and force errors, throughput.
+
+    A failed point counts as not converged and has no metrics; `failed_points` lists their
+    indices. The throughput fields are `throughput`'s (`wall_time`: the sweep's [s], if known).
+    """
+
+    def percentiles(key: str) -> list[float]:
+        values = np.array([r[key] for r in rows], dtype=float)
+        values = values[np.isfinite(values)]
+        return np.percentile(values, [5, 50, 95]).tolist() if values.size else [math.nan] * 3
+
+    return {
+        "runs": len(rows),
+        "fraction_converged": float(np.mean([r["converged"] for r in rows])) if rows else math.nan,
+        "object_error_final_p5_p50_p95": percentiles("object_error_final"),
+        "force_error_final_p5_p50_p95": percentiles("force_error_final_max"),
+        "failed": len(failed_points(rows)),
+        "failed_points": [r.get("point") for r in failed_points(rows)],
+    } | throughput(rows, wall_time)
+
+
+def throughput(rows: Sequence[Mapping[str, Any]], wall_time: float | None) -> dict[str, Any]:
+    """The sweep's pace: wall time [s], runs per minute, simulated time per wall time.
+
+    `real_time_factor_mean` is the mean, over the runs that ran, of each run's simulated time over
+    its wall time in its worker; `real_time_factor_sweep` is all runs' simulated time over the
+    sweep's wall time, what the workers achieve together. Without `wall_time` (the whole
+    sweep's, e.g. `run_sweep` timed by its caller) the sweep's figures are None.
+
+    Raises:
+        SweepError: `wall_time` not a number > 0.
+    """
+    ran = [r for r in rows if r.get("status") != "error" and r.get("wall_time", 0.0) > 0.0]
+    factors = [r["simulated_time"] / r["wall_time"] for r in ran]
+    figures: dict[str, Any] = {
+        "wall_time": None,
+        "runs_per_minute": None,
+        "real_time_factor_mean": float(np.mean(factors)) if factors else math.nan,
+        "real_time_factor_sweep": None,
+    }
+    if wall_time is not None:
+        with validation.reported_as(SweepError, "summarize: "):
+            seconds = validation.bounded(wall_time, "wall_time", above=0.0, unit="s")
+        simulated = sum(r["simulated_time"] for r in ran)
+        figures["wall_time"] = seconds
+        figures["runs_per_minute"] = 60.0 * len(rows) / seconds
+        figures["real_time_factor_sweep"] = simulated / seconds
+    return figures
+
+
+def write_csv(rows: Sequence[Mapping[str, Any]], path: Path | str) -> None:
+    """All rows as one CSV table (written atomically)."""
+    columns: list[str] = []
+    for row in rows:
+        columns.extend(k for k in row if k not in columns)
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=columns)
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: _cell(v) for k, v in row.items()})
+    atomic_write(Path(path), lambda h: h.write(buffer.getvalue().encode()))
+
+
+def _cell(value: Any) -> Any:
+    return value.tolist() if isinstance(value, np.ndarray) else value

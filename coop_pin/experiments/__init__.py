@@ -1,0 +1,18 @@
+"""Experiments: a scene's settings (`ExperimentConfig`), their assembly, and the run."""
+
+from .build import build_experiment, experiment, paper_experiment, scene_experiment
+from .built import Experiment, ExperimentFinished
+from .config import BASELINES, LOOPS, MODES, ExperimentConfig
+
+__all__ = [
+    "BASELINES",
+    "LOOPS",
+    "MODES",
+    "Experiment",
+    "ExperimentConfig",
+    "ExperimentFinished",
+    "build_experiment",
+    "experiment",
+    "paper_experiment",
+    "scene_experiment",
+]
