@@ -8,8 +8,9 @@ factorization (`_dense.pxd`) are written out for it.
 A kernel stays only where it saves more than about 15 % of a whole run (`coop-pin run SCENE
 --duration 6 --no-plots`): `python benchmarks/kernels.py` switches it off and times the loop, the
 plan and the whole command (the law's saves 30-40 % of a whole run). Those of the plant step,
-the log row and the plan's solves saved 3-10 %, 1-4 % and 2-5 % of a whole run (the plan's made
-the plan 1.4-1.7x faster, the plan being 5-7 % of the run) and were removed.
+the log row and the plan's solves saved at most 13 %, 8 % and 7 % of a whole run, the three
+together 9-14 % (the plan's made the plan 1.4-1.7x faster, the plan being 5-7 % of the run),
+and were removed.
 
 `COOP_PIN_PURE_PYTHON=1` runs every numpy form; `COOP_PIN_NO_KERNELS=law` only the named ones.
 Without a C compiler at install, the numpy forms run.
