@@ -59,7 +59,8 @@ def test_a_playback_is_not_written_into_a_run_folder(tmp_path, capsys):
         ["play", str(run), "--html", str(run / "trajectory.npz")],
         ["run", "paper", "--duration", "0.05", "--out", str(run), "--html", str(run / "m.json")],
     ):
-        assert "is inside the run folder" in one_line_error(capsys, args)
+        message = one_line_error(capsys, args)
+        assert f"is in the run folder {run}," in message and "write it beside the folder" in message
     assert (run / "trajectory.npz").read_bytes() == before
     assert main(["plot", str(run)]) == 0
 
