@@ -645,7 +645,8 @@ STOP_SIGNALS = ["SIGINT", "SIGTERM", "SIGHUP"]
 @pytest.fixture()
 def sentinels():
     """Handlers of the test's own for SIGTERM and SIGHUP (so that a stray signal cannot end the
-    test process): they record what reaches them, and must be back after every run."""
+    test process): they record what reaches them, and must be back after every run; SIGINT's is
+    Python's."""
     import signal
 
     seen = []
@@ -654,10 +655,15 @@ def sentinels():
         seen.append(signum)
 
     previous = {s: signal.signal(s, sentinel) for s in (signal.SIGTERM, signal.SIGHUP)}
+    # Python's Ctrl-C handler, also when the suite was started in the background (which starts
+    # it with SIGINT ignored, and an ignored signal stays ignored)
+    previous_int = signal.signal(signal.SIGINT, signal.default_int_handler)
     yield seen
     for s, handler in previous.items():
         assert signal.getsignal(s) is sentinel, f"{s.name}'s handler was not restored"
         signal.signal(s, handler)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    signal.signal(signal.SIGINT, previous_int)
 
 
 def paper(duration):
