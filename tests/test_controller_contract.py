@@ -228,3 +228,37 @@ def test_the_factory_on_the_plant_is_coop_pin_run_paper_bit_for_bit(tmp_path):
     loop = closed_loop(1.0)
     assert np.array_equal(loop["tau"], tau)
     assert np.array_equal(loop["pose"], pose)
+
+
+class _Logging:
+    """The law, with a signal of its own the log must keep (its encoder difference)."""
+
+    def __init__(self, law):
+        self.law, self.name, self.last = law, law.name, None
+
+    def reset(self, q, t=0.0):
+        self.law.reset(q, t)
+        self.q_last, self.difference = q.copy(), np.zeros_like(q)
+
+    def update(self, q, wrench, desired, *, t):
+        self.difference, self.q_last = q - self.q_last, q.copy()
+        return self.law.update(q, wrench, desired, t=t)
+
+    def log_layout(self):
+        return {"dq_step": self.difference.shape}
+
+    def log_values(self):
+        return [self.difference]
+
+
+def test_a_controllers_own_signals_are_logged_and_a_controller_without_them_runs(paper):
+    """log_layout and log_values are optional: with them, the log keeps their columns."""
+    import coop_pin as cp
+
+    laws = cp.experiment(paper, duration=0.05).controllers
+    e = cp.experiment(paper, duration=0.05, controllers=[_Logging(c) for c in laws])
+    a = e.run().arrays
+    q = a["robot1.q"]  # the plant's true joints: the encoders read them exactly here
+    np.testing.assert_allclose(a["robot1.dq_step"][1:], np.diff(q, axis=0), rtol=0, atol=1e-12)
+    plain = cp.experiment(paper, duration=0.05, controllers=[c.law for c in e.controllers])
+    assert "robot1.dq_step" not in plain.run().arrays
