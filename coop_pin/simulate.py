@@ -319,16 +319,25 @@ def _drive(
     watch: _RangeWatch | None,
     stop: Callable[[], int | None] | None,
 ) -> tuple[str, str]:
-    """Run `_loop` until the end or a stop; its status, message.
+    """Run the samples until the end or a stop; its status, message.
 
     A divergence stops it; so does `stop` (a signal's number) after a sample, and a Ctrl-C
     (`KeyboardInterrupt`, or the application's `SignalInterrupt`) at once. A stop before the
     first sample is recorded raises (a log needs at least one sample).
     """
+    asked = stop or _never
     try:
-        return _loop(
-            recorder, names, samples, sample, advance, progress, clock, stop or _never, watch
-        )
+        for k in range(samples):
+            t, readings, truth, desireds, taus, values, applied = sample()
+            squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
+            problem = _check(t, names, taus, squares, truth)
+            ended = _after_sample(k, samples, problem, asked(), clock, watch)
+            if ended:
+                return ended
+            advance(taus)
+            if progress is not None:
+                progress(clock())
+        return "completed", ""
     except KeyboardInterrupt as e:
         if recorder.count == 0:  # nothing computed, nothing to keep
             raise
@@ -347,31 +356,6 @@ def stop_message(signum: int, t: float) -> str:
     """The status message of a run a signal stopped at time `t` [s]."""
     who = "the user" if signum == signal.SIGINT else signal.Signals(signum).name
     return f"interrupted by {who} at t = {t:.4f} s"
-
-
-def _loop(
-    recorder: _Recorder,
-    names: Sequence[str],
-    samples: int,
-    sample: Callable[[], Sample],
-    advance: Callable[[list[np.ndarray]], None],
-    progress: Callable[[float], None] | None,
-    clock: Callable[[], float],
-    stop: Callable[[], int | None],
-    watch: _RangeWatch | None,
-) -> tuple[str, str]:
-    """The samples of `_drive`; `stop()` (a signal's number) ends it after a sample."""
-    for k in range(samples):
-        t, readings, truth, desireds, taus, values, applied = sample()
-        squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
-        problem = _check(t, names, taus, squares, truth)
-        ended = _after_sample(k, samples, problem, stop(), clock, watch)
-        if ended:
-            return ended
-        advance(taus)
-        if progress is not None:
-            progress(clock())
-    return "completed", ""
 
 
 def _after_sample(
