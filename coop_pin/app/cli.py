@@ -148,7 +148,7 @@ def _experiment_for(args: argparse.Namespace):
     from ..plant.plant import PlantConfig
     from ..plant.sensors import SensorConfig
 
-    given = {option for option in _RUN_OPTIONS if getattr(args, option) is not None}
+    given = {option for option in _RUN_DEFAULTS if getattr(args, option) is not None}
     for item in args.set or ():
         name = item.partition("=")[0].strip()
         if name in _SET_BY_OPTION and _SET_BY_OPTION[name] in given:
@@ -174,7 +174,6 @@ _RUN_DEFAULTS: dict[str, Any] = {
     "duration": 6.0, "mode": "A", "loop": "sampled", "baseline": "none", "seed": 0,
     "no_limits": False, "plant": "pinocchio",
 }  # fmt: skip
-_RUN_OPTIONS = tuple(_RUN_DEFAULTS)
 # --set NAME -> the option that sets the same thing
 _SET_BY_OPTION = {
     "duration": "duration", "mode": "mode", "loop": "loop", "baseline": "baseline",

@@ -155,39 +155,13 @@ class SampledLaw:
         """Torque for encoder reading q and task-axis force; the states one period later.
 
         The arguments and results of `step_numpy`, computed by the compiled kernel when there
-        is one. q and force must be float64 arrays.
-        """
-        if self._kernel is None:
-            return self.step_numpy(q, force, desired, state, velocity, interval)
-        target = desired.target
-        return self.step_compiled(
-            q, force, desired.q, desired.dq, desired.ddq, target.rotation, target.translation,
-            desired.dp, desired.ddp, desired.force, state, velocity, interval,
-        )  # fmt: skip
-
-    def step_compiled(
-        self,
-        q: np.ndarray,
-        force: np.ndarray,
-        q_d: np.ndarray,
-        dq_d: np.ndarray,
-        ddq_d: np.ndarray,
-        rotation_d: np.ndarray,
-        translation_d: np.ndarray,
-        dp_d: np.ndarray,
-        ddp_d: np.ndarray,
-        force_d: np.ndarray,
-        state: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-        velocity: np.ndarray | None = None,
-        interval: float | None = None,
-    ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], SampleTerms]:
-        """`step` by the compiled kernel, from the desired signals' arrays.
-
-        The desired grasp placement is given as its rotation and translation. `interval`: as in
-        `step_numpy` (the kernel runs unchanged; only the carry of (47) it is given moves).
+        is one (`interval`: the kernel runs unchanged; only the carry of (47) it is given
+        moves). q and force must be float64 arrays.
         """
         kernel = self._kernel
-        assert kernel is not None, "step_compiled needs the compiled kernel (see `compiled`)"
+        if kernel is None:
+            return self.step_numpy(q, force, desired, state, velocity, interval)
+        q_d, dq_d, ddq_d, target = desired.q, desired.dq, desired.ddq, desired.target
         qh, ph, DF, theta_hat = state
         dq_o = kernel.observe(q, qh, ph, q_d, dq_d, ddq_d)
         if velocity is not None:
@@ -196,21 +170,22 @@ class SampledLaw:
         pin.computeJointJacobiansTimeVariation(model, data, q, dq_o)
         pin.updateFramePlacement(model, data, frame)  # into the views held
         log = (
-            pin.log3(kernel.relative_rotation(self._grasp_rotation, rotation_d))
+            pin.log3(kernel.relative_rotation(self._grasp_rotation, target.rotation))
             if self.orientation
             else self._no_rotation
         )
         dq_r = kernel.reference(
             pin.getFrameJacobian(model, data, frame, lwa),
             pin.getFrameJacobianTimeVariation(model, data, frame, lwa),
-            self._grasp_translation, translation_d, log, dp_d, ddp_d, DF, force, force_d, dq_o,
+            self._grasp_translation, target.translation, log, desired.dp, desired.ddp, DF, force,
+            desired.force, dq_o,
         )  # fmt: skip
         full = self.regressor.full(q, dq_r)  # type: ignore[attr-defined]
         previous = (
             self.previous if interval is None else self._previous_over(interval, q - qh, dq_r)
         )
         tau, theta, qh_next, ph_next, DF_next, z, Dp, Y, carry = kernel.torque(
-            full, pin.crba(model, data, q), q, DF, force_d, theta_hat, previous
+            full, pin.crba(model, data, q), q, DF, desired.force, theta_hat, previous
         )
         self.previous = terms = SampleTerms(z, dq_o, dq_r, Dp, Y, carry)
         return tau, theta, (qh_next, ph_next, DF_next), terms
