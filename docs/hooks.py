@@ -5,8 +5,8 @@ A page holds a marker comment where its generated part goes:
 - `<!-- generated: cli -->` (docs/cli.md): every command of `coop-pin`, its usage and options,
   from the argparse parser that `coop-pin` itself runs;
 - `<!-- generated: scene -->` (docs/scene.md): every table and key of a scene file, its type,
-  whether it is required, its default and its meaning, from the scene reader's declarations
-  (`coop_pin.scene.toml`) and the spec dataclasses they fill (`coop_pin.scene.spec`);
+  whether it is required, its default and its meaning, from the declarations the reader reads
+  (each field's `setting` on the spec dataclasses, `coop_pin.scene.spec`, `coop_pin.schema`);
 - `<!-- generated: scene-paper -->` (docs/scene.md): the built-in paper scene as a file;
 - `<!-- generated: front-door -->` (docs/api/index.md): the names `import coop_pin` offers.
 
@@ -16,7 +16,6 @@ Nothing is fetched and nothing is simulated: the build imports coop_pin and read
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import inspect
 import os
 from collections.abc import Callable
@@ -111,46 +110,6 @@ def cli_reference() -> str:
 # --- the scene file --------------------------------------------------------------------------
 
 
-def _scene_tables() -> list[tuple[str, str, dict, Any]]:
-    """(header, table name, key declarations, spec dataclass) of every table of a scene file.
-
-    The keys and their checkers are the reader's own declarations (`coop_pin.scene.toml`); which
-    dataclass each table fills is read from `parse_scene_toml` here, and checked below against
-    the reader's list of tables, so a new table fails the build until it is added here.
-    """
-    from coop_pin.scene import spec, toml
-
-    tables = [
-        ("top level", "", toml._TOP, spec.SceneSpec),
-        ("[object]", "object", toml._OBJECT, spec.ObjectSpec),
-        ("[[robots]]", "robots", toml._ROBOT, spec.RobotSpec),
-        ("[[grasps]]", "grasps", toml._GRASP, spec.GraspSpec),
-        ("[motion]", "motion", toml._MOTION, spec.MotionSpec),
-        ("[gains]", "gains", toml._GAINS, None),
-        ("[uncertainty]", "uncertainty", toml._UNCERTAINTY, spec.UncertaintySpec),
-        ("[plant]", "plant", toml._PLANT, spec.PlantSpec),
-        ("[control]", "control", toml._CONTROL, spec.ControlSpec),
-        ("[tracking]", "tracking", toml._TRACKING, spec.TrackingSpec),
-    ]
-    documented = {name for _, name, _, _ in tables if name}
-    if documented != set(toml._TABLES):
-        raise RuntimeError(
-            f"docs/hooks.py: the scene reader's tables {sorted(toml._TABLES)} are not the ones "
-            f"documented {sorted(documented)}: update _scene_tables"
-        )
-    return tables
-
-
-def _expected(checker: Callable[[Any], Any]) -> str:
-    """What a key's checker takes, in its own words (the message of the TypeError it raises)."""
-    for probe in ([], object()):
-        try:
-            checker(probe)
-        except TypeError as e:
-            return str(e)
-    return "any value"
-
-
 def _attribute_docs(cls: Any) -> dict[str, str]:
     """The `Attributes:` section of a class's docstring: name -> description."""
     from griffe import Docstring, DocstringSectionKind
@@ -165,66 +124,53 @@ def _attribute_docs(cls: Any) -> dict[str, str]:
     return docs
 
 
-# What no docstring of the code says yet (a later schema will hold these with the keys).
-_WRITTEN_HERE = {
-    ("", "name"): "The scene's name, as `describe` prints it and a run's metadata.json records it.",
-    ("", "gravity"): "Gravity in the world [m/s^2].",
-    ("", "description"): "One line that `describe` prints after the name.",
-    ("", "gain_policy"): '"inertia_scaled" (any robot) or "paper" (Section V\'s gains): how the '
-    "controllers' gains are chosen before `[gains]` overrides them.",
-    ("gains", "K_scale"): "Multiplies the policy's K (after the overrides).",
-    ("gains", "Gamma_scale"): "Multiplies the policy's Gamma (after the overrides).",
-}
+def _table_rows(cls: Any, leave_out: tuple[str, ...] = ()) -> list[str]:
+    """A reference table from a spec dataclass's declared settings (`coop_pin.schema`)."""
+    from coop_pin.schema import reference_rows
+
+    lines = ["| key | takes | default | meaning |", "|---|---|---|---|"]
+    for key, takes, default, doc in reference_rows(cls):
+        if key not in leave_out:
+            shown = default if default in ("required", "none") else f"`{default}`"
+            lines.append(f"| `{key}` | {_cell(takes)} | {_cell(shown)} | {_cell(doc)} |")
+    return [*lines, ""]
 
 
-def _default(spec_class: Any, field_name: str) -> str:
-    """A spec field's default as a cell, or "" for a required field."""
-    for f in dataclasses.fields(spec_class):
-        if f.name == field_name:
-            if f.default is not dataclasses.MISSING:
-                value = f.default
-            elif f.default_factory is not dataclasses.MISSING:
-                value = f.default_factory()
-            else:
-                return ""
-            if isinstance(value, tuple):
-                value = list(value)
-            if value in ("", [], {}) or value is None:
-                return "(none)"
-            return f"`{value!r}`" if isinstance(value, str) else f"`{value}`"
-    raise RuntimeError(f"docs/hooks.py: {spec_class.__name__} has no field {field_name!r}")
+def _gain_rows() -> list[str]:
+    """`[gains]`: the law's gains (`Gains`' docs) and the policy's two multipliers."""
+    from coop_pin.control.gains import Gains
+    from coop_pin.scene.spec import GAIN_NAMES, GAIN_SCALES
+
+    docs = _attribute_docs(Gains)
+    lines = ["| key | takes | default | meaning |", "|---|---|---|---|"]
+    for name in GAIN_NAMES:
+        meaning = docs[name]
+        lines.append(
+            f"| `{name}` | a number, a diagonal or a matrix | the policy's | {_cell(meaning)} |"
+        )
+    for name in GAIN_SCALES:
+        lines.append(f"| `{name}` | number, >= 0 | `1.0` | Multiplies the policy's {name[:-6]}. |")
+    return [*lines, ""]
 
 
 def scene_reference() -> str:
-    """One table per scene-file table: key, type, required, default, meaning."""
-    from coop_pin.control.gains import Gains
-    from coop_pin.scene import toml
-    from coop_pin.scene.spec import GAIN_SCALES
+    """One table per scene-file table, from the declarations the reader itself reads."""
+    from coop_pin.scene import spec
 
-    file_field = {v: k for k, v in toml._TOML_KEYS.items()}  # key in the file -> spec field
-    gain_docs = _attribute_docs(Gains)
-    lines: list[str] = []
-    for header, name, keys, spec_class in _scene_tables():
-        lines += [f"### {header}" if name else "### Top-level keys", ""]
-        if spec_class is not None and spec_class.__doc__:
-            lines += [inspect.getdoc(spec_class).split("\n\n")[0], ""]
-        docs = _attribute_docs(spec_class) if spec_class is not None else gain_docs
-        lines += ["| key | type | required | default | meaning |", "|---|---|---|---|---|"]
-        for key, (checker, required) in keys.items():
-            field_name = file_field.get(key, key)
-            if spec_class is None:  # [gains]: over the policy's values; the scales multiply them
-                default = "`1.0`" if key in GAIN_SCALES else "the policy's"
-            else:
-                default = "" if required else _default(spec_class, field_name)
-            meaning = _WRITTEN_HERE.get((name, key)) or docs.get(field_name, "")
-            if not meaning:
-                raise RuntimeError(f"docs/hooks.py: no description of {header} {key}")
-            lines.append(
-                f"| `{key}` | {_cell(_expected(checker))} | {'yes' if required else ''} "
-                f"| {default} | {_cell(meaning)} |"
-            )
-        lines.append("")
-    return "\n".join(lines)
+    lines = ["### Top-level keys", "", *_table_rows(spec.SceneSpec, ("gains",))]
+    tables = {"[object]": spec.ObjectSpec, "[[robots]]": spec.RobotSpec}
+    tables |= {"[[grasps]]": spec.GraspSpec, "[motion]": spec.MotionSpec}
+    tables |= {f"[{name}]": cls for name, cls in spec.SETTING_TABLES.items()}
+    for header, cls in tables.items():
+        lines += [f"### {header}", "", inspect.getdoc(cls).split("\n\n")[0], ""]
+        lines += _table_rows(cls)
+    lines += [
+        "### [gains]",
+        "",
+        spec.SceneSpec.__dataclass_fields__["gains"].metadata["setting"].doc,
+        "",
+    ]
+    return "\n".join(lines + _gain_rows())
 
 
 # --- the front door --------------------------------------------------------------------------

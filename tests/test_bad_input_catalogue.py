@@ -201,7 +201,7 @@ SPEC_CASES = [
     (
         "friction negative",
         with_robot(friction=-0.1),
-        "robot 'robot1': friction: must be >= 0 [N m s/rad] (one value, or one per joint)",
+        "robot 'robot1': friction: must be >= 0 [N m s/rad], got -0.1 (one value, or one per joint)",
     ),
     (
         "friction per joint inf",
@@ -630,7 +630,8 @@ TOML_CASES = [
     (
         "spline velocities of 2 numbers",
         {"x": ("times", 'kind = "spline"\nvelocities = [[0.0, 0.0], [0.0, 0.0]]\ntimes')},
-        "scene.toml:32: key 'motion.velocities': must be velocities of 3 numbers (planar) or 6",
+        "scene.toml:32: key 'motion.velocities': velocity 0 of a planar object must be 3 finite "
+        "numbers (xdot, ydot, thetadot)",
     ),
     (
         "spline velocity inf",

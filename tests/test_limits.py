@@ -19,7 +19,7 @@ from coop_pin.limits import check_joint_limits, holding_torques
 from coop_pin.plant.plant import Plant, PlantConfig
 from coop_pin.resources import shipped_urdf
 from coop_pin.robots import load_robot
-from coop_pin.scene import build_scene
+from coop_pin.scene import build_scene, paper_scene
 from coop_pin.scene.toml import scene_toml
 
 
@@ -305,7 +305,10 @@ def test_a_sweep_sets_the_torque_limits(tmp_path):
     from coop_pin.app.sweep import check_point, parse_value, run_point
 
     assert parse_value("torque_limits", "false") is False
-    assert check_point({"torque_limits": False}, ExperimentConfig()).plant.torque_limits is False
-    assert check_point({"seed": 3}, ExperimentConfig()).plant.torque_limits is True
+    assert (
+        check_point({"torque_limits": False}, ExperimentConfig(), paper_scene()).plant.torque_limits
+        is False
+    )
+    assert check_point({"seed": 3}, ExperimentConfig(), paper_scene()).plant.torque_limits is True
     row = run_point("paper", {"torque_limits": True}, ExperimentConfig(duration=0.05))
     assert row["saturated_fraction_max"] == 0.0

@@ -15,7 +15,7 @@ from coop_pin.errors import InvalidValue, SceneError, SceneFileError, SweepError
 from coop_pin.experiments import ExperimentConfig, scene_experiment
 from coop_pin.experiments.effective import effective_spec
 from coop_pin.plant.plant import Plant
-from coop_pin.scene import ControlSpec, PlantSpec, builtin_scene
+from coop_pin.scene import ControlSpec, PlantSpec, builtin_scene, paper_scene
 from coop_pin.scene.spec import check_sampling
 from coop_pin.scene.toml import parse_scene_toml, scene_toml
 
@@ -110,14 +110,16 @@ def test_bad_plant_values_name_the_key_and_line(lines, key, problem):
 
 def test_sweep_names_of_the_tables():
     point = {"plant.dt": 5e-4, "control.period": 2e-3, "plant.integrator": "euler"}
-    config = check_point(point, ExperimentConfig())
+    config = check_point(point, ExperimentConfig(), paper_scene())
     assert (config.plant.dt, config.control_period, config.plant.integrator) == (
         5e-4,
         2e-3,
         "euler",
     )
     with pytest.raises(SweepError, match="control_period and control.period set the same thing"):
-        check_point({"control_period": 1e-3, "control.period": 2e-3}, ExperimentConfig())
+        check_point(
+            {"control_period": 1e-3, "control.period": 2e-3}, ExperimentConfig(), paper_scene()
+        )
 
 
 needs_mujoco = pytest.mark.skipif(

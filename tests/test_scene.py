@@ -96,12 +96,13 @@ def test_toml_document_equals_the_builtin_paper_scene():
         (
             'root_joint = "planar"',
             "root_joint = 3",
-            "paper.toml:6: key 'object.root_joint': must be a string, got 3",
+            "paper.toml:6: key 'object.root_joint': must be one of planar, free; got 3",
         ),
         (
             "position = [1.25, 1.0, 0.0]",
             "position = [1.25, 1.0]",
-            "paper.toml:7: key 'object.position': must be a list of 3 numbers, got [1.25, 1.0]",
+            "paper.toml:7: key 'object.position': must be a list of 3 finite numbers [m], got 2: "
+            "(1.25, 1.0)",
         ),
         (
             'name = "robot1"\n',
@@ -112,8 +113,8 @@ def test_toml_document_equals_the_builtin_paper_scene():
             "gravity = [0.0, -9.81, 0.0]",
             'gravity = [0.0, -9.81, 0.0]\ncolour = "red"',
             "paper.toml:3: key 'colour': unknown key; known keys: control, description, "
-            "gain_policy, gains, grasps, gravity, motion, name, object, plant, robots, tracking, "
-            "uncertainty",
+            "gain_policy, gains, grasps, gravity, motion, name, object, plant, robots, run, sensors, "
+            "tracking, uncertainty",
         ),
         (
             'type = "point"\n\n[[grasps]]',
@@ -190,7 +191,7 @@ def test_cli_describe_and_scenes(capsys, tmp_path):
     path = tmp_path / "s.toml"
     path.write_text(PAPER_TOML.replace('root_joint = "planar"', "root_joint = 3"))
     assert main(["describe", str(path)]) == 2
-    assert "key 'object.root_joint': must be a string" in capsys.readouterr().err
+    assert "key 'object.root_joint': must be one of planar, free" in capsys.readouterr().err
 
 
 def test_package_dirs_are_relative_to_the_scene_file_wherever_it_is_run(tmp_path, monkeypatch):

@@ -128,7 +128,7 @@ def test_effective_spec_writes_every_gain_of_every_robot():
 @pytest.mark.parametrize(
     ("table", "message"),
     [
-        ("[gains]\nkappa = 3.0", "key 'gains.kappa': unknown key; known keys: Gamma"),
+        ("[gains]\nkappa = 3.0", "key 'gains.kappa': is unknown; gains are alpha, beta"),
         ("[gains]\nell = 'fast'", "key 'gains.ell': must be a number, a list"),
         ("[uncertainty]\nparameter_scale = -1.0", "key 'uncertainty.parameter_scale': must be > 0"),
         ("[uncertainty]\nseed = 3", "key 'uncertainty.seed': unknown key"),

@@ -78,8 +78,10 @@ def _cmd_describe(args: argparse.Namespace) -> int:
     from ..scene.toml import scene_toml
     from .checks import margin_report
 
-    config = _with_sets(ExperimentConfig(duration=0.01), args.set)
-    experiment = scene_experiment(_scene(args.scene), config)
+    scene = _scene(args.scene)
+    experiment = scene_experiment(
+        scene, _with_sets(ExperimentConfig(duration=0.01), args.set, scene.spec)
+    )
     spec = effective_spec(experiment)
     print(f"# coop-pin describe {args.scene} --toml: every value the run uses, defaults included")
     print("\n".join(f"# {line}" for line in margin_report(experiment)))
@@ -91,8 +93,10 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from ..experiments import ExperimentConfig, scene_experiment
     from ..experiments.design import tune
 
-    config = _with_sets(ExperimentConfig(duration=1.0), args.set)
-    experiment = scene_experiment(_scene(args.scene), config)
+    scene = _scene(args.scene)
+    experiment = scene_experiment(
+        scene, _with_sets(ExperimentConfig(duration=1.0), args.set, scene.spec)
+    )
 
     def progress(gains: dict, trial) -> None:
         shown = ", ".join(f"{k} = {v:g}" for k, v in gains.items()) or "the scene's own gains"
@@ -123,62 +127,53 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     return 0
 
 
-def _with_sets(config, sets: Sequence[str] | None):
-    """The config with `--set NAME=VALUE` applied (the names of `coop-pin sweep`)."""
-    if not sets:
-        return config
-    from .sweep import check_point, parse_setting
+def _with_sets(config, sets: Sequence[str] | None, spec, options: dict | None = None):
+    """The config with the options' settings and `--set NAME=VALUE` applied over the scene's.
 
-    point: dict = {}
-    for item in sets:
+    `options` maps a scene-file setting to an option's value (`_OPTION_SETS`); `--set` takes
+    the names of `coop-pin sweep` (docs/scene.md).
+    """
+    from .sweep import check_point, parse_setting, target_of
+
+    options = options or {}
+    point: dict = dict(options)
+    for item in sets or ():
         name, equals, value = (part.strip() for part in item.partition("="))
         if not equals or not name or not value:
             raise SweepError(f"--set takes NAME=VALUE (got '{item}')")
+        if target_of(name) in options:
+            option = _OPTION_OF[target_of(name)]
+            raise SweepError(f"--{option} and --set {name} set the same thing; give it once")
         if name in point:
             raise SweepError(f"--set names {name} twice; give it once")
         try:
             point[name] = parse_setting(name, value)
         except SweepError as e:
             raise SweepError(f"--set {item}: {e}") from None
-    return check_point(point, config) if point else config
+    return check_point(point, config, spec)
 
 
 def _experiment_for(args: argparse.Namespace):
     from ..experiments import ExperimentConfig, scene_experiment
-    from ..plant.plant import PlantConfig
-    from ..plant.sensors import SensorConfig
 
-    given = {option for option in _RUN_DEFAULTS if getattr(args, option) is not None}
-    for item in args.set or ():
-        name = item.partition("=")[0].strip()
-        if name in _SET_BY_OPTION and _SET_BY_OPTION[name] in given:
-            option = "--" + _SET_BY_OPTION[name].replace("_", "-")
-            raise SweepError(f"{option} and --set {name} set the same thing; give it once")
-    value = _RUN_DEFAULTS | {option: getattr(args, option) for option in given}
-    config = ExperimentConfig(
-        duration=value["duration"],
-        mode=value["mode"],
-        loop=value["loop"],
-        baseline=value["baseline"],
-        plant=PlantConfig(
-            sensors=SensorConfig(seed=value["seed"]), torque_limits=not value["no_limits"]
-        ),
-        simulator=value["plant"],
-    )
-    config = _with_sets(config, args.set)
-    return scene_experiment(_scene(args.scene), config)
+    options = {
+        setting: getattr(args, option)
+        for option, setting in _OPTION_SETS.items()
+        if getattr(args, option) is not None
+    }
+    if "plant.torque_limits" in options:  # --no-limits
+        options["plant.torque_limits"] = False
+    scene = _scene(args.scene)
+    return scene_experiment(scene, _with_sets(ExperimentConfig(), args.set, scene.spec, options))
 
 
-# `run` and `demo`'s options that --set can also give: option -> its default (None: not given)
-_RUN_DEFAULTS: dict[str, Any] = {
-    "duration": 6.0, "mode": "A", "loop": "sampled", "baseline": "none", "seed": 0,
-    "no_limits": False, "plant": "pinocchio",
+# `run` and `demo`'s options -> the scene-file setting each sets (None: the scene's)
+_OPTION_SETS = {
+    "duration": "run.duration", "mode": "run.mode", "loop": "run.loop",
+    "baseline": "run.baseline", "seed": "sensors.seed", "no_limits": "plant.torque_limits",
+    "plant": "run.simulator",
 }  # fmt: skip
-# --set NAME -> the option that sets the same thing
-_SET_BY_OPTION = {
-    "duration": "duration", "mode": "mode", "loop": "loop", "baseline": "baseline",
-    "seed": "seed", "sensors.seed": "seed", "torque_limits": "no_limits", "simulator": "plant",
-}  # fmt: skip
+_OPTION_OF = {setting: option.replace("_", "-") for option, setting in _OPTION_SETS.items()}
 
 
 def _inputs(scene: str) -> list[Path]:
@@ -397,8 +392,8 @@ def _cmd_check(args: argparse.Namespace) -> int:
     from ..experiments import ExperimentConfig
     from .checks import check_scene
 
-    config = _with_sets(ExperimentConfig(duration=0.1), args.set)
-    print(check_scene(_spec(args.scene), config))
+    spec = _spec(args.scene)
+    print(check_scene(spec, _with_sets(ExperimentConfig(duration=0.1), args.set, spec)))
     return 0
 
 
@@ -663,7 +658,9 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("robots", help="list the example-robot-data names").set_defaults(run=_cmd_robots)
     compare = sub.add_parser("compare", help="the law against its baselines, as a table")
     compare.add_argument("scene", nargs="?", default="paper")
-    compare.add_argument("--duration", type=_duration, default=6.0, help="simulated time [s]")
+    compare.add_argument(
+        "--duration", type=_duration, help="simulated time [s] (default: the scene's, 6)"
+    )
     compare.add_argument(
         "--sensors", action="store_true", help="observer against encoder finite differences"
     )
@@ -693,7 +690,9 @@ def _parser() -> argparse.ArgumentParser:
     sweep.add_argument("--random", action="append", help="NAME=LOW,HIGH (uniform samples)")
     sweep.add_argument("--samples", type=_samples, default=10, help="number of random samples")
     sweep.add_argument("--seed", type=_seed, default=0, help="seed of the random samples")
-    sweep.add_argument("--duration", type=_duration, default=6.0, help="simulated time per run [s]")
+    sweep.add_argument(
+        "--duration", type=_duration, help="simulated time per run [s] (default: the scene's, 6)"
+    )
     sweep.add_argument("--out", default="sweep.csv", help="the CSV table")
     sweep.add_argument("--scheduler", default=None, help="Dask scheduler address (default: local)")
     sweep.add_argument("--workers", type=_workers, default=None, help="local worker processes")
@@ -726,7 +725,10 @@ def _parser() -> argparse.ArgumentParser:
         cmd = sub.add_parser(name, help=text)
         cmd.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
         cmd.add_argument(
-            "--duration", type=_duration, default=None, help="simulated time [s] (default 6)"
+            "--duration",
+            type=_duration,
+            default=None,
+            help="simulated time [s] (default: [run]'s, 6)",
         )
         cmd.add_argument(
             "--mode", choices=["A", "B"], help="A (default): closed chain; B: prescribed paths"

@@ -38,16 +38,18 @@ import time
 import urllib.parse
 from collections.abc import Callable, Generator, Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import IO, Any, get_type_hints
+from typing import IO, Any
 
 import numpy as np
 
 from .. import validation
 from ..control.gains import GAIN_NAMES, GAIN_SCALES
 from ..errors import CoopPinError, InvalidValue, SchedulerUnreachable, SweepError
-from ..scene.spec import gain_problem
+from ..scene import SceneSpec
+from ..scene.spec import SETTING_NAMES, gain_problem, setting_named
+from ..schema import Setting
 from .runs import atomic_write
 from .runs.files import open_folder, refuse_replacing, temporary_name
 
@@ -99,63 +101,41 @@ def random_points(
     ]
 
 
-# What a sweep may set: ExperimentConfig's fields, gains.NAME, sensors.NAME, seed. Kinds by type.
-_KINDS = {
-    "float": "number", "int": "integer", "bool": "boolean", "str": "text",
-    "float | None": "optional number", "int | None": "optional integer",
-    "str | None": "optional text",
-    "tuple[float, ...]": "numbers", "tuple[str, ...]": "texts",
-    "tuple[float, ...] | None": "optional numbers",
-}  # fmt: skip
-_NOT_SWEPT = {"plant": "sensors.NAME", "gains": "gains.NAME"}  # fields set through their parts
-_PLANT_SWEPT = ("torque_limits",)  # PlantConfig's fields a point names directly
-# the scene file's [plant] and [control] names -> their settings (plant.NAME: PlantConfig's)
-SCENE_TABLE_NAMES = {
-    "plant.dt": "plant.dt", "plant.integrator": "plant.integrator",
-    "plant.mujoco_solref": "mujoco_solref", "plant.mujoco_solimp": "mujoco_solimp",
-    "control.period": "control_period",
-}  # fmt: skip
+# What a point may set: the scene file's settings by their names (`run.duration`, `sensors.seed`,
+# `uncertainty.parameter_scale`, ...: `OVERRIDES`, `[sensors]`), the short names below for some,
+# ExperimentConfig's own `internal_force`, `gains.NAME` (`gains.ROBOT.NAME`) and `seed`.
+def _names() -> dict[str, str]:
+    from ..experiments.config import OVERRIDES
+
+    names = {n: n for n in SETTING_NAMES if n in OVERRIDES or n.startswith("sensors.")}
+    names |= {field: n for n, field in OVERRIDES.items() if "." not in field}  # duration, ...
+    return names | {"seed": "sensors.seed", "torque_limits": "plant.torque_limits"}
+
+
+def target_of(name: str) -> str:
+    """The scene-file setting a point's name sets (`duration`: "run.duration"), or the name."""
+    return _names().get(name, name)
 
 
 @functools.cache
 def parameters() -> dict[str, str]:
     """Every name a point may set, and the kind of value it takes ("number", "integer", ...)."""
-    from ..experiments import ExperimentConfig
-    from ..plant.sensors import SensorConfig
-
-    def kinds(cls: type, prefix: str) -> dict[str, str]:
-        hints = get_type_hints(cls)
-        return {
-            prefix + f.name: _KINDS.get(_type_name(hints[f.name]), "unsweepable")
-            for f in fields(cls)
-            if f.name not in _NOT_SWEPT
-        }
-
-    names = kinds(ExperimentConfig, "") | kinds(SensorConfig, "sensors.")
-    names |= {name: "boolean" for name in _PLANT_SWEPT}  # e.g. torque_limits=true,false
-    names |= {"plant.dt": "optional number", "plant.integrator": "optional text"}
-    names |= {name: names[setting] for name, setting in SCENE_TABLE_NAMES.items()}
-    uncertainty = {f"uncertainty.{n}": names[n] for n in UNCERTAINTY_NAMES}
+    kinds = {name: _kind_of(setting_named(target)) for name, target in _names().items()}
     gains = {f"gains.{g}": "gain" for g in GAIN_NAMES + GAIN_SCALES}
-    return names | uncertainty | gains | {"seed": "integer"}
+    return kinds | gains | {"internal_force": "optional number"}
 
 
-# the scene file's [uncertainty] names: the ExperimentConfig fields of the same names
-UNCERTAINTY_NAMES = (
-    "parameter_scale", "friction_estimate", "object_offset", "redundant_offset",
-    "object_mass_scale", "object_com_offset", "object_inertia_scale", "object_urdf",
-)  # fmt: skip
+def _kind_of(setting: Setting) -> str:
+    """A declared setting's kind as the command line parses it."""
+    kind = {"integer": "integer", "boolean": "boolean", "numbers": "numbers"}.get(setting.kind)
+    kind = kind or ("number" if setting.kind == "number" else "text")
+    return f"optional {kind}" if setting.optional else kind
 
 
 def _robot_gain(name: str) -> bool:
     """`gains.ROBOT.NAME`: one robot's gain (the robot is checked when the scene is built)."""
     parts = name.split(".")
     return len(parts) >= 3 and parts[0] == "gains" and parts[-1] in GAIN_NAMES + GAIN_SCALES
-
-
-def _type_name(hint: Any) -> str:
-    """`float`, `int | None`, `tuple[str, ...]`: a type hint as its source text."""
-    return hint.__name__ if isinstance(hint, type) else str(hint).replace("typing.", "")
 
 
 def _closest(name: str, known: list[str]) -> str:
@@ -179,16 +159,13 @@ def _kind(name: str) -> str:
         return known[name]
     if _robot_gain(name):
         return "gain"
-    if name in _NOT_SWEPT:
-        raise SweepError(f"sweep parameter '{name}' is set through its parts: {_NOT_SWEPT[name]}")
-    gains = ", ".join(f"gains.{g}" for g in GAIN_NAMES + GAIN_SCALES)
-    others = ", ".join(n for n in known if "." not in n)
-    guess = _closest(name, list(known))
+    tables = sorted({n.split(".")[0] for n in known if "." in n} - {"gains"})
+    short = ", ".join(n for n in known if "." not in n)
     raise SweepError(
-        f"sweep parameter '{name}' unknown; {guess}use gains.NAME ({gains}; gains.ROBOT.NAME for "
-        f"one robot), uncertainty.NAME ({', '.join(UNCERTAINTY_NAMES)}), "
-        f"{', '.join(SCENE_TABLE_NAMES)}, sensors.NAME "
-        f"({', '.join(n for n in known if n.startswith('sensors.'))}) or one of {others}"
+        f"sweep parameter '{name}' unknown; {_closest(name, list(known))}use TABLE.NAME of the "
+        f"scene file's tables {', '.join(tables)} (e.g. run.duration, sensors.seed; "
+        f"docs/scene.md lists them), gains.NAME (gains.ROBOT.NAME for one robot), or one of "
+        f"{short}"
     )
 
 
@@ -205,7 +182,7 @@ def parse_value(name: str, text: str) -> Any:
     if kind.startswith("optional ") and item.lower() == "none":
         return None
     kind = kind.removeprefix("optional ")
-    if kind in ("numbers", "texts", "unsweepable"):
+    if kind == "numbers":
         raise SweepError(
             f"{name} takes a list of values, which the command line does not sweep; give the "
             "points to coop_pin.app.sweep.run_sweep in Python"
@@ -246,60 +223,46 @@ def parse_setting(name: str, text: str) -> Any:
 
 
 def check_value(name: str, value: Any) -> None:
-    """Raise `InvalidValue` (key: `name`) when `value` is not of the kind `name` takes."""
+    """Raise `InvalidValue` (key: `name`) when `value` is not what `name`'s declaration takes."""
     kind = _kind(name)
-    if kind.startswith("optional "):
-        if value is None:
-            return
-        kind = kind.removeprefix("optional ")
-    if kind == "number":
-        validation.number(value, name)
-    elif kind == "integer":
-        validation.integer(value, name, at_least=0 if name.endswith("seed") else None)
-    elif kind == "boolean" and not isinstance(value, bool | np.bool_):
-        raise InvalidValue(name, f"must be true or false, got {value!r}")
-    elif kind == "text":
-        validation.text(value, name)
-    elif kind == "numbers":
-        validation.vector(value, name)
-    elif kind == "texts":
-        validation.texts(value, name, unique=False)
-    elif kind == "gain":
-        _check_gain(name, value)
-    elif kind == "unsweepable":
-        raise InvalidValue(name, "cannot be swept (no sweep checks its type); set it in the base")
+    if kind == "gain":
+        problem = gain_problem(name.rsplit(".", 1)[-1], value)
+        if problem:
+            raise InvalidValue(name, problem)
+    elif name == "internal_force":
+        if value is not None:
+            validation.number(value, name, unit="N")
+    else:
+        if isinstance(value, np.bool_ | np.integer | np.floating):
+            value = value.item()  # a numpy grid's values
+        setting_named(_names()[name]).convert(value, name)
 
 
-def _check_gain(name: str, value: Any) -> None:
-    """A gain (`gains.NAME` or `gains.ROBOT.NAME`) as the scene file takes it (`gain_problem`)."""
-    problem = gain_problem(name.rsplit(".", 1)[-1], value)
-    if problem:
-        raise InvalidValue(name, problem)
-
-
-def check_point(point: Mapping[str, Any], base: Any) -> Any:
-    """The point's ExperimentConfig, every name and value checked first.
+def check_point(point: Mapping[str, Any], base: Any, spec: SceneSpec) -> Any:
+    """The point's ExperimentConfig over `base` for the scene `spec`; every value checked first.
 
     Raises:
         SweepError: An unknown name, a value of the wrong kind, a setting given twice (`seed` and
             `sensors.seed`), or a config the values make invalid (its own message).
     """
-    if "seed" in point and "sensors.seed" in point:
-        raise SweepError("seed and sensors.seed set the same thing; give one of them")
-    if "control_period" in point and "control.period" in point:
-        raise SweepError("control_period and control.period set the same thing; give one of them")
+    targets: dict[str, str] = {}
+    for name in point:
+        target = target_of(name)
+        if target in targets:
+            raise SweepError(f"{targets[target]} and {name} set the same thing; give one of them")
+        targets[target] = name
     with validation.reported_as(SweepError, ""):
         for name, value in point.items():
             check_value(name, value)
     try:
-        return _config(point, base)
+        return _config(point, base, spec)
     except CoopPinError as e:
-        raise SweepError(_in_its_words(point, base, e)) from None
+        raise SweepError(_in_its_words(point, base, spec, e)) from None
     except (TypeError, ValueError) as e:  # a value the config's own checks could not compare
         raise SweepError(f"{type(e).__name__}: {e}") from None
 
 
-def _in_its_words(point: Mapping[str, Any], base: Any, error: CoopPinError) -> str:
+def _in_its_words(point: Mapping[str, Any], base: Any, spec: SceneSpec, error: CoopPinError) -> str:
     """A config's refusal said with the setting that causes it: `NAME=VALUE: problem`.
 
     The config names its own field (`ExperimentConfig.control_period: ...`); the user gave
@@ -310,13 +273,13 @@ def _in_its_words(point: Mapping[str, Any], base: Any, error: CoopPinError) -> s
         return str(error)
     for name, value in point.items():
         try:
-            _config({name: value}, base)
+            _config({name: value}, base, spec)
         except CoopPinError as own:
             return f"{name}: {re.sub(internal, '', str(own))}"
     return str(error)
 
 
-def check_points(points: Sequence[Mapping[str, Any]], base: Any) -> None:
+def check_points(points: Sequence[Mapping[str, Any]], base: Any, spec: SceneSpec) -> None:
     """`check_point` on every point; the first bad one raises `SweepError` naming it."""
     if not points:
         raise SweepError("the sweep has no point; give --grid NAME=V1,V2 or --random NAME=LOW,HIGH")
@@ -324,7 +287,7 @@ def check_points(points: Sequence[Mapping[str, Any]], base: Any) -> None:
         raise SweepError(f"{len(points)} points, more than {MAX_POINTS}; sweep fewer at a time")
     for index, point in enumerate(points):
         try:
-            check_point(point, base)
+            check_point(point, base, spec)
         except SweepError as e:
             raise SweepError(f"sweep point {index} ({describe_point(point)}): {e}") from None
 
@@ -334,36 +297,22 @@ def describe_point(point: Mapping[str, Any]) -> str:
     return ", ".join(f"{k}={v!r}" if isinstance(v, str) else f"{k}={v}" for k, v in point.items())
 
 
-def _config(point: Mapping[str, Any], base: Any) -> Any:
-    """The ExperimentConfig of a point: 'gains.NAME', 'sensors.NAME', 'seed' or a config field.
+def _config(point: Mapping[str, Any], base: Any, spec: SceneSpec) -> Any:
+    """The ExperimentConfig of a point: its settings over `base`, resolved against the scene.
+
+    The scene-file settings go through `ExperimentConfig.with_settings`, the gains over the base's.
 
     `seed` seeds the sensor noise (`sensors.seed`), so that a point reproduces its run exactly.
     """
-    known = {f.name for f in fields(base)} | {"seed"}
-    gains, sensors = dict(base.gains), {}
-    settings: dict[str, Any] = {}
-    plant_settings: dict[str, Any] = {}
+    gains, settings, own = dict(base.gains), {}, {}
     for key, value in point.items():
-        key = SCENE_TABLE_NAMES.get(key, key)
-        if key == "seed":
-            sensors["seed"] = int(value)
-        elif key in _PLANT_SWEPT:
-            plant_settings[key] = value
-        elif key.startswith("plant."):
-            plant_settings[key[len("plant.") :]] = value
-        elif key.startswith("gains."):
+        if key.startswith("gains."):
             gains[key[len("gains.") :]] = value
-        elif key.startswith("sensors."):
-            sensors[key[len("sensors.") :]] = value
-        elif key.startswith("uncertainty.") and key[len("uncertainty.") :] in UNCERTAINTY_NAMES:
-            settings[key[len("uncertainty.") :]] = value
-        elif key in known:
-            settings[key] = value
+        elif key == "internal_force":
+            own[key] = value
         else:
-            _kind(key)  # raises SweepError with the names there are
-    sensed = replace(base.plant.sensors, **sensors)
-    plant = replace(base.plant, sensors=sensed, **plant_settings)
-    return replace(base, gains=gains, plant=plant, **settings)
+            settings[_names()[key]] = value
+    return replace(base, gains=gains, **own).with_settings(spec, settings)
 
 
 _PLANS: dict[tuple, Any] = {}  # per worker process: plans shared by the runs of a sweep
@@ -403,8 +352,9 @@ def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[st
     from ..scene import build_scene, load_scene_spec
     from ..verdict import judge
 
-    config = check_point(point, base or ExperimentConfig())
-    experiment = scene_experiment(build_scene(load_scene_spec(scene)), config)
+    spec = load_scene_spec(scene)
+    config = check_point(point, base or ExperimentConfig(), spec)
+    experiment = scene_experiment(build_scene(spec), config)
     result = experiment.run(plan=_shared_plan(experiment))
     names = [r.name for r in experiment.scene.robots]
     tracking = experiment.scene.spec.tracking
@@ -502,7 +452,7 @@ def run_sweep(
     if workers is not None:
         with validation.reported_as(SweepError, ""):
             validation.integer(workers, "workers", at_least=1)
-    check_points(todo, base)
+    check_points(todo, base, spec)
     build_scene(spec)  # a scene that does not load is one error, not N rows
     with _RowFile(path, _columns(todo)) as stream:
         if scheduler is None:

@@ -1,8 +1,9 @@
 """Experiments: a scene's settings (`ExperimentConfig`), their assembly, and the run."""
 
+from ..scene.spec import BASELINES, LOOPS, MODES
 from .build import build_experiment, experiment, paper_experiment, scene_experiment
 from .built import Experiment, ExperimentFinished
-from .config import BASELINES, LOOPS, MODES, ExperimentConfig
+from .config import ExperimentConfig
 
 __all__ = [
     "BASELINES",

@@ -144,9 +144,9 @@ def _plant(
             sensors=plant.sensors,
             torque_limits=plant.torque_limits,
         )
-        if config.mujoco_solref is not None:  # None: the stiff default
+        if config.mujoco_solref:  # none: the stiff default
             settings = replace(settings, solref=tuple(config.mujoco_solref))  # type: ignore[arg-type]
-        if config.mujoco_solimp is not None:
+        if config.mujoco_solimp:
             settings = replace(settings, solimp=tuple(config.mujoco_solimp))  # type: ignore[arg-type]
         return MujocoPlant(scene, settings)
     return Plant(scene, config.plant, dynamics)

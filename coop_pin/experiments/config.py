@@ -7,7 +7,8 @@ controller part into the `ControllerConfig` of `coop_pin.control.factory`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from .. import validation
@@ -15,86 +16,72 @@ from ..control.belief import NOMINAL_SCALE, Belief
 from ..control.factory import ControllerConfig
 from ..control.gains import check_gain_overrides
 from ..control.policies import GAIN_POLICIES
-from ..errors import InvalidValue, SceneError
+from ..errors import SceneError
 from ..plant.plant import PlantConfig
 from ..scene import Scene, SceneSpec
-from ..scene.spec import MAX_OBJECT_SCALE, check_object_belief, check_sampling
+from ..scene.spec import (
+    RunSpec,
+    UncertaintySpec,
+    check_object_belief,
+    check_run,
+    check_sampling,
+    setting_named,
+)
+from ..schema import settings_of
 from ..validation import reported_as
 
-LOOPS = ("sampled", "continuous")
-SIMULATORS = ("pinocchio", "mujoco")
-MODES = ("A", "B")
-BASELINES = ("none", "no_adaptation", "true_velocity", "finite_difference")
+# Each setting of a scene file a config overrides: "table.key" -> its field ("plant.": of
+# `PlantConfig`); the field's None takes the scene's value (`resolved`). `[sensors]` is
+# overridden as a whole table (`PlantConfig.sensors`), or key by key by `with_settings`.
+OVERRIDES: dict[str, str] = (
+    {f"run.{f.name}": f.name for f, _ in settings_of(RunSpec)}
+    | {f"uncertainty.{f.name}": f.name for f, _ in settings_of(UncertaintySpec)}
+    | {"control.period": "control_period", "plant.mujoco_solref": "mujoco_solref"}
+    | {"plant.mujoco_solimp": "mujoco_solimp"}
+    | {f"plant.{name}": f"plant.{name}" for name in ("dt", "integrator", "torque_limits")}
+)
+_SETTING_OF = {field: setting_named(name) for name, field in OVERRIDES.items()}
 VELOCITY_SOURCE = {"true_velocity": "true", "finite_difference": "finite_difference"}
 
 
 @dataclass(frozen=True)
 class ExperimentConfig:
-    """Settings of a run.
+    """Settings of a run, over the scene file's: a field left None takes the scene's value.
+
+    The scene's `[run]`, `[uncertainty]`, `[plant]`, `[control]` and `[sensors]` tables declare
+    the settings with their defaults, ranges and units (`coop_pin.scene.spec`); `OVERRIDES` maps
+    each to its field here, and `resolved(spec)` fills the Nones in.
 
     Attributes:
-        duration: Simulated time [s].
-        mode: "A" (the physical closed chain, default) or "B" (each robot alone on its prescribed
-            grasp path, where the paper's proof applies exactly; theory §4.5).
-        loop: "sampled" (zero-order hold at `control_period`) or "continuous".
-        control_period: Controller sample period [s] (also the log period): a whole number of
-            plant steps. None: the scene's `[control] period` (1 ms by default).
-        plant: Plant settings (integrator, step, Baumgarte, sensors and their noise seed); its
-            step and integrator left None take the scene's `[plant]` values.
-        simulator: "pinocchio" (coop-pin's closed chain) or "mujoco" (`MujocoPlant` at the same
-            step and sensors, RK4 (Euler for "euler") with stiff grasps; Mode A and the sampled
-            loop only).
-        mujoco_solref: The MuJoCo plant's grasp constraint reference (time constant [s], damping
-            ratio). None (as `mujoco_solimp`): the scene's `[plant]` value, else the stiff default.
-        mujoco_solimp: Its impedance (dmin, dmax, width [m], midpoint, power).
-        baseline: "none" (the paper's law), "no_adaptation" (Gamma = 0), "true_velocity" (the
-            law fed the true joint velocities instead of the observer's) or "finite_difference"
-            (fed backward differences of the encoder readings, the velocity sensor it replaces).
-        parameter_scale: theta_hat(0) = parameters of the plant scaled by this (1/0.7: nominal).
-            None (as the four below): the scene's `[uncertainty]` value (`UncertaintySpec`,
-            whose defaults are Section V's); `resolved` fills them in.
-        belief_sources: Per robot, a URDF of the same robot as the controller believes it (its
-            C/G parameters give theta_hat(0); M stays the plant's, Assumption 3). Overrides
-            `parameter_scale`; empty: the scene robots' `belief_urdf`.
-        friction_estimate: Initial friction estimates [N m s/rad].
-        adaptation_gain_scale: Multiplies the gain policy's adaptation gain Gamma;
-            `gains["Gamma"]` replaces it.
-        gains: Overrides of the gain policy's `Gains.build` keywords (alpha, beta, ..., Gamma)
-            and multipliers (K_scale, Gamma_scale), over the scene's `[gains]`; `ROBOT.NAME`
-            for one robot.
-        object_offset: Initial error [x, y, theta] added to a planar object's desired pose in
-            Mode A (free objects start on their desired pose).
-        redundant_offset: Initial error added to each robot's last joint [rad].
-        object_mass_scale: The object's mass the desired forces believe: the true one times
-            this (the plant keeps the true object). None (as the three below): the scene's
-            `[uncertainty]` value (exact by default).
-        object_com_offset: Believed minus true centre of mass, in the object's root frame [m].
-        object_inertia_scale: Believed / true rotational inertia about the centre of mass.
-        object_urdf: A URDF of the object as believed (its inertia), instead of the scales.
+        duration, mode, loop, simulator, baseline, adaptation_gain_scale, literal_forces,
+            exact_start, gain_design: `[run]`'s settings (`RunSpec`).
+        parameter_scale, friction_estimate, object_offset, redundant_offset, object_mass_scale,
+            object_com_offset, object_inertia_scale, object_urdf: `[uncertainty]`'s
+            (`UncertaintySpec`).
+        control_period: `[control] period` [s].
+        mujoco_solref, mujoco_solimp: `[plant]`'s MuJoCo grasp settings.
+        plant: The plant's settings (`PlantConfig`: its step, integrator and torque limits None
+            take `[plant]`'s, its sensors None `[sensors]`).
+        belief_sources: Per robot, a URDF of the robot as its controller believes it; empty: the
+            scene robots' `belief_urdf`.
+        gains: Overrides of the gain policy's values (alpha, ..., Gamma, K_scale, Gamma_scale)
+            over the scene's `[gains]`; `ROBOT.NAME` for one robot.
         internal_force: Desired internal (tension) force [N]; None: the scene motion's.
-        literal_forces: The paper's literal lambda_d1 = lambda_d2 = 40 [cos; sin] th_d
-            (inconsistent in Mode A; the Fig. 2 reading in Mode B).
-        exact_start: Start exactly on the desired motion (observer matched, no offsets) with
-            theta_hat(0) = theta (theory §6, item 7).
-        gain_design: Hold the default policy's gains to the sampled loop's margin at twice
-            the control period, changing the limiting gain where they do not hold
-            (`coop_pin.experiments.design`; only when no gain is given). False: the policy's
-            gains as its rule gives them.
     """
 
-    duration: float = 6.0
-    mode: str = "A"
-    loop: str = "sampled"
+    duration: float | None = None
+    mode: str | None = None
+    loop: str | None = None
     control_period: float | None = None
     plant: PlantConfig = field(default_factory=PlantConfig)
-    simulator: str = "pinocchio"
+    simulator: str | None = None
     mujoco_solref: tuple[float, ...] | None = None
     mujoco_solimp: tuple[float, ...] | None = None
-    baseline: str = "none"
+    baseline: str | None = None
     parameter_scale: float | None = None
     belief_sources: tuple[str, ...] = ()
     friction_estimate: float | None = None
-    adaptation_gain_scale: float = 1.0
+    adaptation_gain_scale: float | None = None
     gains: dict = field(default_factory=dict)
     object_offset: tuple[float, ...] | None = None
     redundant_offset: float | None = None
@@ -103,101 +90,74 @@ class ExperimentConfig:
     object_inertia_scale: float | None = None
     object_urdf: str | None = None
     internal_force: float | None = None
-    literal_forces: bool = False
-    exact_start: bool = False
-    gain_design: bool = True
+    literal_forces: bool | None = None
+    exact_start: bool | None = None
+    gain_design: bool | None = None
 
     def __post_init__(self) -> None:
         with reported_as(SceneError, "ExperimentConfig."):
-            self._check_numbers()
+            for name, setting in _SETTING_OF.items():
+                if "." not in name and getattr(self, name) is not None:
+                    setting.convert(getattr(self, name), name)
+            if self.internal_force is not None:
+                validation.number(self.internal_force, "internal_force", unit="N")
+            check_gain_overrides(self.gains)
+            given = {f.name: getattr(self, f.name) for f in fields(RunSpec)}
+            check_run(RunSpec(**{k: v for k, v in given.items() if v is not None}))
+            if self.control_period is not None and self.plant.dt is not None:
+                check_sampling(self.control_period, self.plant.dt, "control_period", "plant.dt")
         if self.belief_sources and not all(isinstance(b, str) for b in self.belief_sources):
             raise SceneError("belief_sources must be URDF paths, one per robot")
-        if self.mode not in MODES:
-            raise SceneError(f"mode '{self.mode}' unknown; use one of {MODES}")
-        if self.loop not in LOOPS:
-            raise SceneError(f"loop '{self.loop}' unknown; use one of {LOOPS}")
-        if self.simulator not in SIMULATORS:
-            raise SceneError(f"simulator '{self.simulator}' unknown; use one of {SIMULATORS}")
-        if self.simulator == "mujoco" and (self.mode != "A" or self.loop != "sampled"):
-            raise SceneError(
-                "the MuJoCo plant runs Mode A in the sampled loop only (Mode B and the "
-                "continuous loop need coop-pin's plant)"
-            )
-        if self.baseline not in BASELINES:
-            raise SceneError(f"baseline '{self.baseline}' unknown; use one of {BASELINES}")
-        if self.control_period is not None and self.plant.dt is not None:
-            self._check_sampling()
-
-    def _check_sampling(self) -> None:
-        """The control period a whole number of plant steps (`check_sampling`), or SceneError."""
-        with reported_as(SceneError, "ExperimentConfig."):
-            check_sampling(self.control_period, self.plant.step, "control_period", "plant.dt")  # type: ignore[arg-type]
-
-    def _check_numbers(self) -> None:
-        """Every number finite, durations and periods positive, gains named as Gains.build."""
-        validation.bounded(self.duration, "duration", above=0.0, unit="s")
-        if self.control_period is not None:
-            validation.bounded(self.control_period, "control_period", above=0.0, unit="s")
-        for name, size in (("mujoco_solref", 2), ("mujoco_solimp", 5)):
-            if getattr(self, name) is not None:
-                validation.vector(getattr(self, name), name, size)
-        for name in ("parameter_scale", "friction_estimate", "redundant_offset"):
-            if getattr(self, name) is not None:
-                validation.number(getattr(self, name), name)
-        for name in ("object_mass_scale", "object_inertia_scale"):
-            if getattr(self, name) is not None:
-                validation.bounded(getattr(self, name), name, above=0.0, at_most=MAX_OBJECT_SCALE)
-        if self.object_com_offset is not None:
-            validation.vector(self.object_com_offset, "object_com_offset", 3, "m")
-        if self.object_urdf is not None and not isinstance(self.object_urdf, str):
-            raise InvalidValue("object_urdf", f"must be a URDF path, got {self.object_urdf!r}")
-        validation.bounded(
-            self.adaptation_gain_scale, "adaptation_gain_scale", at_least=0.0
-        )  # 0: no adaptation
-        if self.object_offset is not None:
-            validation.vector(self.object_offset, "object_offset", unit="m, m, rad")
-        if self.internal_force is not None:
-            validation.number(self.internal_force, "internal_force", unit="N")
-        for flag in ("literal_forces", "exact_start"):
-            if not isinstance(getattr(self, flag), bool):
-                raise InvalidValue(flag, f"must be true or false, got {getattr(self, flag)!r}")
-        check_gain_overrides(self.gains)
 
     def resolved(self, spec: SceneSpec) -> ExperimentConfig:
-        """These settings with the scene's filled in.
+        """These settings with the scene's filled in where they are None.
 
-        `[uncertainty]`, `[plant]` and `[control]` where a value is None; the scene's `[gains]`
-        and each robot's under these `gains`; the robots' `belief_urdf` where `belief_sources` is
-        empty. Raises `SceneError` when the control period is not a whole number of plant steps.
+        Also the scene's `[gains]` and each robot's under these `gains`, and the robots'
+        `belief_urdf` where `belief_sources` is empty. Raises `SceneError` for settings that
+        do not go together (a control period that is not a whole number of plant steps, MuJoCo
+        in Mode B).
         """
         robots = [r.name for r in spec.robots]
         with reported_as(SceneError, "ExperimentConfig."):
             check_gain_overrides(self.gains, robots)
-        u = spec.uncertainty
+        resolved = self
+        for name, path in OVERRIDES.items():
+            if value_at(resolved, path) is None:
+                table, key = name.split(".")
+                resolved = _with_value(resolved, path, getattr(getattr(spec, table), key))
         scene_gains = dict(spec.gains) | {
             f"{r.name}.{k}": v for r in spec.robots for k, v in r.gains.items()
         }
         beliefs = tuple(r.belief_urdf for r in spec.robots)
         resolved = replace(
-            self,
-            parameter_scale=_either(self.parameter_scale, u.parameter_scale),
-            friction_estimate=_either(self.friction_estimate, u.friction_estimate),
-            object_offset=tuple(_either(self.object_offset, u.object_offset)),
-            redundant_offset=_either(self.redundant_offset, u.redundant_offset),
-            object_mass_scale=_either(self.object_mass_scale, u.object_mass_scale),
-            object_com_offset=tuple(_either(self.object_com_offset, u.object_com_offset)),
-            object_inertia_scale=_either(self.object_inertia_scale, u.object_inertia_scale),
-            object_urdf=_either(self.object_urdf, u.object_urdf),
+            resolved,
             gains=scene_gains | dict(self.gains),
             belief_sources=self.belief_sources or (beliefs if any(beliefs) else ()),
-            control_period=_either(self.control_period, spec.control.period),
-            plant=self.plant.for_scene(spec.plant),
-            mujoco_solref=_either(self.mujoco_solref, spec.plant.mujoco_solref or None),
-            mujoco_solimp=_either(self.mujoco_solimp, spec.plant.mujoco_solimp or None),
+            plant=replace(resolved.plant, sensors=resolved.plant.sensors or spec.sensors),
         )
         with reported_as(SceneError, "ExperimentConfig."):
             check_object_belief(*resolved.object_belief())
+            check_run(RunSpec(**{f.name: getattr(resolved, f.name) for f in fields(RunSpec)}))
+            check_sampling(resolved.period, resolved.plant.step, "control_period", "plant.dt")
         return resolved
+
+    def with_settings(self, spec: SceneSpec, settings: Mapping[str, Any]) -> ExperimentConfig:
+        """These settings resolved against `spec`, then the named settings set.
+
+        The names are the scene file's (`SETTING_NAMES`: `run.duration`, `sensors.seed`, ...);
+        each value is checked by its declaration.
+        """
+        config = self.resolved(spec)
+        for name, value in settings.items():
+            table, _, key = name.partition(".")
+            with reported_as(SceneError, ""):
+                setting_named(name).convert(value, name)
+            if table == "sensors":
+                sensors = replace(config.plant.sensors, **{key: value})  # type: ignore[arg-type]
+                config = replace(config, plant=replace(config.plant, sensors=sensors))
+            else:
+                config = _with_value(config, OVERRIDES[name], value)
+        return config.resolved(spec)
 
     def object_belief(self) -> tuple[float, tuple[float, ...], float, str]:
         """(mass scale, centre-of-mass offset [m], inertia scale, URDF) of the believed object.
@@ -252,3 +212,18 @@ class ExperimentConfig:
 def _either(value: Any, default: Any) -> Any:
     """`value`, or `default` where it is None."""
     return default if value is None else value
+
+
+def value_at(config: Any, path: str) -> Any:
+    """The value at a dotted field path ("plant.dt")."""
+    for name in path.split("."):
+        config = getattr(config, name)
+    return config
+
+
+def _with_value(config: Any, path: str, value: Any) -> Any:
+    """`config` with the field at a dotted path replaced (frozen dataclasses, nested)."""
+    name, _, rest = path.partition(".")
+    if not rest:
+        return replace(config, **{name: value})
+    return replace(config, **{name: _with_value(getattr(config, name), rest, value)})

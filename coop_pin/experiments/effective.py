@@ -1,6 +1,7 @@
 """The scene as an experiment runs it: found postures, every robot's gains, the uncertainty.
 
-The plant step, integrator, MuJoCo grasp settings and control period are the run's too.
+Every table of settings (`[run]`, `[uncertainty]`, `[plant]`, `[control]`, `[sensors]`) holds
+the values the run used.
 
 `effective_spec(experiment)` is a `SceneSpec` with every value the run uses written out
 (defaults included): `coop-pin describe --toml` prints it as a file that runs the same.
@@ -16,8 +17,10 @@ import numpy as np
 from ..control.decentralized import DecentralizedController
 from ..control.gains import Gains
 from ..plant.mujoco import STIFF_SOLIMP, STIFF_SOLREF
-from ..scene import ControlSpec, PlantSpec, SceneSpec, UncertaintySpec
+from ..scene import SceneSpec
+from ..scene.spec import SETTING_TABLES
 from .built import Experiment
+from .config import OVERRIDES, ExperimentConfig, value_at
 
 
 def gain_value(matrix: np.ndarray | float) -> Any:
@@ -42,8 +45,8 @@ def effective_spec(experiment: Experiment) -> SceneSpec:
     """The experiment's scene with its start postures, each robot's gains and its uncertainty.
 
     The postures are the ones found (or given) on the desired path at t = 0; the gains are the
-    policy's with every override applied, per robot; the uncertainty, `[plant]` and `[control]`
-    are the resolved ones.
+    policy's with every override applied, per robot; the tables of settings are the resolved
+    ones.
     """
     spec, config = experiment.scene.spec, experiment.config
     postures = experiment.desired.start_postures()
@@ -56,27 +59,22 @@ def effective_spec(experiment: Experiment) -> SceneSpec:
         belief = config.belief_sources[i] if config.belief_sources else robot.belief_urdf
         posture = tuple(float(q) for q in postures[i].q)
         robots.append(dataclasses.replace(robot, posture=posture, gains=gains, belief_urdf=belief))
-    uncertainty = UncertaintySpec(
-        parameter_scale=float(config.parameter_scale),  # type: ignore[arg-type]
-        friction_estimate=float(config.friction_estimate),  # type: ignore[arg-type]
-        object_offset=tuple(config.object_offset or ()),
-        redundant_offset=float(config.redundant_offset),  # type: ignore[arg-type]
-        object_mass_scale=float(config.object_mass_scale),  # type: ignore[arg-type]
-        object_com_offset=tuple(config.object_com_offset or (0.0, 0.0, 0.0)),  # type: ignore[arg-type]
-        object_inertia_scale=float(config.object_inertia_scale),  # type: ignore[arg-type]
-        object_urdf=config.object_urdf or "",
-    )
-    plant = PlantSpec(
-        dt=config.plant.step,
-        integrator=str(config.plant.integrator),
+    tables = {name: _resolved_table(spec, config, name) for name in SETTING_TABLES}
+    tables["plant"] = dataclasses.replace(
+        tables["plant"],
         mujoco_solref=tuple(config.mujoco_solref or STIFF_SOLREF),
         mujoco_solimp=tuple(config.mujoco_solimp or STIFF_SOLIMP),
     )
-    return dataclasses.replace(
-        spec,
-        robots=tuple(robots),
-        gains={},
-        uncertainty=uncertainty,
-        plant=plant,
-        control=ControlSpec(period=config.period),
-    )
+    return dataclasses.replace(spec, robots=tuple(robots), gains={}, **tables)
+
+
+def _resolved_table(spec: SceneSpec, config: ExperimentConfig, name: str) -> Any:
+    """The scene's `[name]` table with the values the resolved `config` runs (`OVERRIDES`)."""
+    if name == "sensors":
+        return config.plant.sensors
+    values = {}
+    for setting, path in OVERRIDES.items():
+        table, _, key = setting.partition(".")
+        if table == name:
+            values[key] = value_at(config, path)
+    return dataclasses.replace(getattr(spec, name), **values)

@@ -19,66 +19,59 @@ import pinocchio as pin
 from .. import validation
 from ..errors import InvalidValue, PlantNotReset, SceneError
 from ..interfaces import GroundTruth, RobotMeasurement
-from ..scene import PlantSpec, Scene, friction_vector
-from ..scene.spec import MAX_PLANT_STEP, MIN_PLANT_STEP
+from ..scene import Scene, SceneSpec, friction_vector
+from ..scene.spec import setting_named
 from ..validation import reported_as
 from .constraints import Baumgarte, grasp_residuals
 from .dynamics import ClosedChainDynamics
-from .integrators import INTEGRATORS, make_integrator
+from .integrators import make_integrator
 from .prescribed import PrescribedPathDynamics
 from .sensors import SensorConfig, Sensors
 
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """How the plant is simulated.
+    """How the plant is simulated; a field left None takes the scene's (`for_scene`).
 
     Attributes:
-        integrator: "rk4" (accurate) or "euler" (semi-implicit, fast). None (as `dt`): the
-            scene's `[plant]` value (`PlantSpec`: rk4), filled in by `for_scene`.
-        dt: Plant time step [s] (None: the scene's, 1 ms by default).
+        integrator: "rk4" (accurate) or "euler" (semi-implicit, fast); None: `[plant]`'s.
+        dt: Plant time step [s]; None: `[plant]`'s (1 ms by default).
         baumgarte: Constraint stabilisation.
-        sensors: Sensor realism.
+        sensors: Sensor realism; None: the scene's `[sensors]` (ideal by default).
         proximal_mu: Regularisation of the constraint solve.
         proximal_iterations: Iterations of the constraint solve.
         torque_limits: Saturate each joint's torque at the URDF's effort limit, as an actuator
             does (a joint without one, or with effort 0, is unlimited); False applies the
-            commanded torques whatever they are (the ideal law).
+            commanded torques whatever they are (the ideal law). None: `[plant]`'s (True).
     """
 
     integrator: str | None = None
     dt: float | None = None
     baumgarte: Baumgarte = field(default_factory=Baumgarte)
-    sensors: SensorConfig = field(default_factory=SensorConfig)
+    sensors: SensorConfig | None = None
     proximal_mu: float = 1e-8
     proximal_iterations: int = 10
-    torque_limits: bool = True
+    torque_limits: bool | None = None
 
     def __post_init__(self) -> None:
-        if self.integrator is not None and self.integrator not in INTEGRATORS:
-            raise SceneError(
-                f"integrator '{self.integrator}' unknown; use one of {list(INTEGRATORS)}"
-            )
         with reported_as(SceneError, "PlantConfig."):
-            if self.dt is not None:
-                validation.bounded(
-                    self.dt, "dt", at_least=MIN_PLANT_STEP, at_most=MAX_PLANT_STEP, unit="s"
-                )
+            for name in ("integrator", "dt", "torque_limits"):
+                if getattr(self, name) is not None:
+                    setting_named(f"plant.{name}").convert(getattr(self, name), name)
             validation.bounded(self.proximal_mu, "proximal_mu", at_least=0.0)
             validation.integer(self.proximal_iterations, "proximal_iterations", at_least=1)
             validation.bounded(self.baumgarte.omega, "baumgarte.omega", at_least=0.0, unit="rad/s")
             validation.bounded(self.baumgarte.zeta, "baumgarte.zeta", at_least=0.0)
-        if not isinstance(self.torque_limits, bool):
-            raise InvalidValue(
-                "PlantConfig.torque_limits", f"must be true or false, got {self.torque_limits!r}"
-            )
 
-    def for_scene(self, plant: PlantSpec) -> PlantConfig:
-        """These settings with the scene's `[plant]` step and integrator where they are None."""
+    def for_scene(self, spec: SceneSpec) -> PlantConfig:
+        """These settings with the scene's `[plant]` and `[sensors]` where they are None."""
+        plant = spec.plant
         return replace(
             self,
             dt=plant.dt if self.dt is None else self.dt,
             integrator=plant.integrator if self.integrator is None else self.integrator,
+            torque_limits=plant.torque_limits if self.torque_limits is None else self.torque_limits,
+            sensors=spec.sensors if self.sensors is None else self.sensors,
         )
 
     @property
@@ -143,7 +136,7 @@ class Plant:
         dynamics: ClosedChainDynamics | PrescribedPathDynamics | None = None,
     ) -> None:
         self.scene = scene
-        self.config = (config or PlantConfig()).for_scene(scene.spec.plant)
+        self.config = (config or PlantConfig()).for_scene(scene.spec)
         self.model = scene.model
         self.dynamics = dynamics or ClosedChainDynamics(
             scene,

@@ -1,44 +1,16 @@
 """What each robot measures: encoder positions and the wrist wrench (never a joint velocity).
 
 Ideal by default; optionally encoder quantization (counts per revolution) and Gaussian noise on
-both sensors, from a seeded generator.
+both sensors, from a seeded generator (`SensorConfig`, a scene's `[sensors]` table).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from .. import validation
-from ..errors import SceneError
-from ..validation import reported_as
+from ..scene.spec import SensorConfig  # the scene's [sensors] table
 
-
-@dataclass(frozen=True)
-class SensorConfig:
-    """Sensor realism.
-
-    Attributes:
-        encoder_counts_per_revolution: Quantization of the joint encoders (None: ideal).
-        encoder_noise: Standard deviation of encoder noise [rad].
-        force_noise: Standard deviation of force-sensor noise [N] (and [N m] on moments).
-        seed: Seed of the noise generator.
-    """
-
-    encoder_counts_per_revolution: int | None = None
-    encoder_noise: float = 0.0
-    force_noise: float = 0.0
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        with reported_as(SceneError, "SensorConfig."):
-            counts = self.encoder_counts_per_revolution
-            if counts is not None:
-                validation.integer(counts, "encoder_counts_per_revolution", at_least=1)
-            validation.bounded(self.encoder_noise, "encoder_noise", at_least=0.0, unit="rad")
-            validation.bounded(self.force_noise, "force_noise", at_least=0.0, unit="N")
-            validation.integer(self.seed, "seed", at_least=0)
+__all__ = ["SensorConfig", "Sensors"]
 
 
 class Sensors:

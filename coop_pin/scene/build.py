@@ -25,6 +25,7 @@ from ..robots import (
     parse_geometry,
     prefix_geometry_names,
 )
+from ..schema import check_fields
 from ..validation import is_list, reported_as
 from .spec import (
     GRASP_TYPES,
@@ -32,9 +33,7 @@ from .spec import (
     GraspSpec,
     ObjectSpec,
     SceneSpec,
-    check_grasp,
     check_motion,
-    check_object,
     check_robot,
     check_scene_values,
 )
@@ -187,10 +186,10 @@ def _validate_values(spec: SceneSpec) -> None:
         with reported_as(SceneError, f"robot '{robot.name}': "):
             check_robot(robot)
     with reported_as(SceneError, "object: "):
-        check_object(spec.object)
+        check_fields(spec.object)
     for grasp in spec.grasps:
         with reported_as(SceneError, f"grasp of robot '{grasp.robot}': "):
-            check_grasp(grasp)
+            check_fields(grasp)
     if spec.motion is not None:
         with reported_as(SceneError, "motion: "):
             check_motion(spec.motion, spec.object.root_joint, len(spec.robots))

@@ -2,9 +2,12 @@
 
 Nothing here loads a file; `coop_pin.scene.build.build_scene` turns a `SceneSpec` into models.
 Positions are in metres, angles in radians, rotations as roll-pitch-yaw (XYZ fixed axes).
+Every field is declared once with its kind, default, range, unit and doc (`coop_pin.schema`):
+the scene file's reader and writer, the checks, `--set` and the reference page read these.
 `check_robot`, `check_object`, `check_grasp`, `check_motion` and `check_scene_values` check every
-value that needs no model (finite numbers, sizes, signs, names); they raise `InvalidValue` with
-the field's name, which `build_scene` reports with the robot and the TOML reader with the line.
+value that needs no model (`check_fields`, and what ties fields together); they raise
+`InvalidValue` with the field's name, which `build_scene` reports with the robot and the TOML
+reader with the line.
 """
 
 from __future__ import annotations
@@ -17,7 +20,8 @@ from itertools import pairwise
 from typing import Any, Literal
 
 from .. import validation
-from ..errors import InvalidValue
+from ..errors import InvalidValue, SceneError
+from ..schema import Setting, check_fields, from_dict, setting, settings_of
 
 RootJoint = Literal["planar", "free"]
 GraspType = Literal["point", "weld"]
@@ -46,169 +50,297 @@ MAX_TRACKING_WINDOW = 60.0  # [s]
 MAX_OBJECT_SCALE = 10.0
 
 
+# `[run]`: how a run goes (`coop_pin.experiments.ExperimentConfig` overrides each)
+MODES: tuple[str, ...] = ("A", "B")
+LOOPS: tuple[str, ...] = ("sampled", "continuous")
+SIMULATORS: tuple[str, ...] = ("pinocchio", "mujoco")
+BASELINES: tuple[str, ...] = ("none", "no_adaptation", "true_velocity", "finite_difference")
+
+
+def _no_slash(value: str, key: str) -> None:
+    if "/" in value:
+        raise InvalidValue(key, f"must contain no '/', got {value!r}")
+
+
+def _gain_table(gains: Mapping[str, Any], key: str) -> None:
+    check_gains(gains, key)
+
+
+_VEC3 = {"kind": "numbers", "size": 3}
+
+
 @dataclass(frozen=True)
 class RobotSpec:
-    """One manipulator of the scene.
+    """One manipulator of the scene (a `[[robots]]` table); each field's doc is its `setting`."""
 
-    Attributes:
-        name: Unique name; prefixes the robot's joint and frame names.
-        source: URDF path, a shipped URDF name (e.g. "planar_3r") or an example-robot-data name.
-        grasp_frame: Frame of the robot that holds the object (and carries the wrist sensor).
-        base_position: Position of the robot's root link in the world [m].
-        base_rpy: Orientation of the root link in the world (roll, pitch, yaw) [rad].
-        locked_joints: Joints frozen at the reference posture (e.g. gripper fingers).
-        package_dirs: Extra folders to resolve `package://` meshes.
-        posture: Initial guess of the joint positions; fixes the redundant (null-space) posture.
-        friction: Viscous joint friction of the true plant, D_i = diag(friction) [N m s/rad].
-        tool_xyz: Position of the tool frame in `grasp_frame` [m]: the robot holds the object (and
-            senses the wrench) there. Zero with zero `tool_rpy`: `grasp_frame` itself.
-        tool_rpy: Orientation of the tool frame in `grasp_frame` (roll, pitch, yaw) [rad].
-        gains: This robot's gain overrides (names of `GAIN_NAMES` and `GAIN_SCALES`), over the
-            scene's `gains`.
-        belief_urdf: A URDF of this robot as its controller believes it (theta_hat(0) from its
-            parameters); "": the true model scaled by the scene's `parameter_scale`.
-    """
-
-    name: str
-    source: str
-    grasp_frame: str
-    base_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    base_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    locked_joints: tuple[str, ...] = ()
-    package_dirs: tuple[str, ...] = ()
-    posture: tuple[float, ...] | None = None
-    friction: tuple[float, ...] | float = 0.0
-    tool_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    tool_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    gains: Mapping[str, Any] = field(default_factory=dict)
-    belief_urdf: str = ""
+    name: str = setting(kind="text", doc="Unique name; prefixes the robot's joint and frame names.")
+    source: str = setting(
+        kind="urdf", key="urdf",
+        doc="URDF path, a shipped URDF name (e.g. \"planar_3r\") or an example-robot-data name.",
+    )  # fmt: skip
+    grasp_frame: str = setting(
+        kind="text", doc="Frame of the robot that holds the object (and carries the wrist sensor)."
+    )
+    base_position: tuple[float, float, float] = setting(
+        (0.0, 0.0, 0.0), **_VEC3, unit="m", doc="Position of the robot's root link in the world."
+    )
+    base_rpy: tuple[float, float, float] = setting(
+        (0.0, 0.0, 0.0), **_VEC3, unit="rad", doc="Orientation of the root link (roll, pitch, yaw)."
+    )
+    locked_joints: tuple[str, ...] = setting(
+        (), kind="texts", doc="Joints frozen at the reference posture (e.g. gripper fingers)."
+    )
+    package_dirs: tuple[str, ...] = setting(
+        (), kind="folders", doc="Extra folders to resolve `package://` meshes."
+    )
+    posture: tuple[float, ...] | None = setting(
+        None, kind="numbers", optional=True, unit="rad or m",
+        doc="Initial guess of the joint positions; fixes the redundant (null-space) posture "
+        "(none: found on the desired path).",
+    )  # fmt: skip
+    friction: tuple[float, ...] | float = setting(
+        0.0, kind="number_or_numbers", at_least=0.0, unit="N m s/rad",
+        doc="Viscous joint friction of the true plant, D_i = diag(friction): one value, or one "
+        "per joint.",
+    )  # fmt: skip
+    tool_xyz: tuple[float, float, float] = setting(
+        (0.0, 0.0, 0.0), **_VEC3, unit="m",
+        doc="Position of the tool frame in `grasp_frame`: the robot holds the object (and senses "
+        "the wrench) there; zero with a zero `tool_rpy`: `grasp_frame` itself.",
+    )  # fmt: skip
+    tool_rpy: tuple[float, float, float] = setting(
+        (0.0, 0.0, 0.0), **_VEC3, unit="rad", doc="Orientation of the tool frame in `grasp_frame`."
+    )
+    gains: Mapping[str, Any] = setting(
+        {}, kind="table", check=_gain_table,
+        doc="This robot's gain overrides (as in `[gains]`), over the scene's.",
+    )  # fmt: skip
+    belief_urdf: str = setting(
+        "", kind="urdf", optional=True,
+        doc="A URDF of this robot as its controller believes it (theta_hat(0) from its "
+        "parameters); none: the true model scaled by `parameter_scale`.",
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
 class UncertaintySpec:
-    """What the controllers do not know at the start (theory §4.7).
+    """What the controllers do not know at the start (`[uncertainty]`, theory §4.7)."""
 
-    Attributes:
-        parameter_scale: theta_hat(0) from the true inertias times this (Section V: 1/0.7, a
-            43 % error; 1: exact).
-        friction_estimate: Initial viscous friction estimate of every joint [N m s/rad].
-        object_offset: Start error (x, y, theta) of a planar object off its desired pose [m, rad]
-            (a free object starts on it).
-        redundant_offset: Start error of each robot's last joint [rad].
-        object_mass_scale: The object's mass as the controllers' desired forces believe it: the
-            true mass times this (1: exact; the plant always uses the true object).
-        object_com_offset: The believed centre of mass minus the true one, in the object's root
-            frame [m].
-        object_inertia_scale: The believed rotational inertia about the centre of mass: the
-            true one times this.
-        object_urdf: A URDF of the object as the controllers believe it (its inertia replaces
-            the three above, which must then stay 1, 0, 1); "": the scaled true object.
-    """
-
-    parameter_scale: float = NOMINAL_SCALE
-    friction_estimate: float = 0.0
-    object_offset: tuple[float, ...] = (0.03, -0.03, 0.05)
-    redundant_offset: float = 0.05
-    object_mass_scale: float = 1.0
-    object_com_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    object_inertia_scale: float = 1.0
-    object_urdf: str = ""
+    parameter_scale: float = setting(
+        NOMINAL_SCALE, kind="number", above=0.0,
+        doc="theta_hat(0) from the true inertias times this (Section V: 1/0.7, a 43 % error; 1: "
+        "exact).",
+    )  # fmt: skip
+    friction_estimate: float = setting(
+        0.0, kind="number", at_least=0.0, unit="N m s/rad",
+        doc="Initial viscous friction estimate of every joint.",
+    )  # fmt: skip
+    object_offset: tuple[float, ...] = setting(
+        (0.03, -0.03, 0.05), kind="numbers", unit="m, m, rad",
+        doc="Start error (x, y, theta) of a planar object off its desired pose (a free object "
+        "starts on it).",
+    )  # fmt: skip
+    redundant_offset: float = setting(
+        0.05, kind="number", unit="rad", doc="Start error of each robot's last joint."
+    )
+    object_mass_scale: float = setting(
+        1.0, kind="number", above=0.0, at_most=MAX_OBJECT_SCALE,
+        doc="The object's mass as the desired forces believe it: the true mass times this (the "
+        "plant keeps the true object).",
+    )  # fmt: skip
+    object_com_offset: tuple[float, float, float] = setting(
+        (0.0, 0.0, 0.0), **_VEC3, at_least=-MAX_COM_OFFSET, at_most=MAX_COM_OFFSET, unit="m",
+        doc="The believed centre of mass minus the true one, in the object's root frame.",
+    )  # fmt: skip
+    object_inertia_scale: float = setting(
+        1.0, kind="number", above=0.0, at_most=MAX_OBJECT_SCALE,
+        doc="The believed rotational inertia about the centre of mass: the true one times this.",
+    )  # fmt: skip
+    object_urdf: str = setting(
+        "", kind="urdf", optional=True,
+        doc="A URDF of the object as believed (its inertia replaces the three above, which then "
+        "stay 1, 0, 1); none: the scaled true object.",
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
 class PlantSpec:
-    """How the scene's plant is simulated, by default (`--set plant.NAME` overrides).
+    """How the scene's plant is simulated (`[plant]`)."""
 
-    Attributes:
-        dt: Plant time step [s].
-        integrator: "rk4" or "euler" (semi-implicit) for coop-pin's plant; the MuJoCo plant uses
-            its RK4 or Euler for them.
-        mujoco_solref: The MuJoCo plant's grasp constraints: (time constant [s], damping ratio);
-            empty: its stiff default (`coop_pin.plant.mujoco.STIFF_SOLREF`).
-        mujoco_solimp: Their impedance (dmin, dmax, width [m], midpoint, power); empty: the stiff
-            default (`STIFF_SOLIMP`).
-    """
+    dt: float = setting(
+        1e-3, kind="number", at_least=MIN_PLANT_STEP, at_most=MAX_PLANT_STEP, unit="s",
+        doc="Plant time step.",
+    )  # fmt: skip
+    integrator: str = setting(
+        "rk4", kind="choice", choices=PLANT_INTEGRATORS,
+        doc="coop-pin's plant integrator (semi-implicit \"euler\"); the MuJoCo plant uses its "
+        "RK4 or Euler for them.",
+    )  # fmt: skip
+    torque_limits: bool = setting(
+        True, kind="boolean",
+        doc="Saturate each joint's torque at the URDF's effort limit, as an actuator does; false "
+        "applies the commanded torques (the ideal law).",
+    )  # fmt: skip
+    mujoco_solref: tuple[float, ...] = setting(
+        (), kind="numbers", size=2, optional=True,
+        doc="The MuJoCo plant's grasp constraints: time constant [s], damping ratio; none: its "
+        "stiff default.",
+    )  # fmt: skip
+    mujoco_solimp: tuple[float, ...] = setting(
+        (), kind="numbers", size=5, optional=True,
+        doc="Their impedance: dmin, dmax, width [m], midpoint, power; none: the stiff default.",
+    )  # fmt: skip
 
-    dt: float = 1e-3
-    integrator: str = "rk4"
-    mujoco_solref: tuple[float, ...] = ()
-    mujoco_solimp: tuple[float, ...] = ()
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """Sensor realism (`[sensors]`); checked when made (`SceneError`)."""
+
+    encoder_counts_per_revolution: int | None = setting(
+        None, kind="integer", at_least=1, optional=True,
+        doc="Quantization of the joint encoders (none: ideal).",
+    )  # fmt: skip
+    encoder_noise: float = setting(
+        0.0, kind="number", at_least=0.0, unit="rad", doc="Standard deviation of encoder noise."
+    )
+    force_noise: float = setting(
+        0.0, kind="number", at_least=0.0, unit="N",
+        doc="Standard deviation of force-sensor noise (and [N m] on moments).",
+    )  # fmt: skip
+    seed: int = setting(0, kind="integer", at_least=0, doc="Seed of the noise generator.")
+
+    def __post_init__(self) -> None:
+        with validation.reported_as(SceneError, "SensorConfig."):
+            check_fields(self)
 
 
 @dataclass(frozen=True)
 class ControlSpec:
-    """How the scene's controllers are sampled, by default (`--set control.period` overrides).
+    """How the scene's controllers are sampled (`[control]`)."""
 
-    Attributes:
-        period: The controllers' sample period (also the log's) [s]: a whole number of plant
-            steps.
-    """
+    period: float = setting(
+        1e-3, kind="number", above=0.0, at_most=MAX_CONTROL_PERIOD, unit="s",
+        doc="The controllers' sample period (also the log's): a whole number of plant steps.",
+    )  # fmt: skip
 
-    period: float = 1e-3
+
+@dataclass(frozen=True)
+class RunSpec:
+    """How a run goes (`[run]`)."""
+
+    duration: float = setting(6.0, kind="number", above=0.0, unit="s", doc="Simulated time.")
+    mode: str = setting(
+        "A", kind="choice", choices=MODES,
+        doc="\"A\": the physical closed chain; \"B\": each robot alone on its prescribed grasp "
+        "path, where the paper's proof applies exactly (theory §4.5).",
+    )  # fmt: skip
+    loop: str = setting(
+        "sampled", kind="choice", choices=LOOPS,
+        doc="\"sampled\": zero-order hold at `[control] period`; \"continuous\": the law at "
+        "every plant stage.",
+    )  # fmt: skip
+    simulator: str = setting(
+        "pinocchio", kind="choice", choices=SIMULATORS,
+        doc="\"pinocchio\": coop-pin's closed chain; \"mujoco\": MuJoCo at the same step and "
+        "sensors (Mode A, sampled loop).",
+    )  # fmt: skip
+    baseline: str = setting(
+        "none", kind="choice", choices=BASELINES,
+        doc="\"none\": the paper's law; \"no_adaptation\" (Gamma = 0), \"true_velocity\" (fed "
+        "the true joint velocities) or \"finite_difference\" (fed differences of the encoders).",
+    )  # fmt: skip
+    adaptation_gain_scale: float = setting(
+        1.0, kind="number", at_least=0.0, doc="Multiplies the gain policy's adaptation gain Gamma."
+    )
+    literal_forces: bool = setting(
+        False, kind="boolean",
+        doc="The paper's literal lambda_d1 = lambda_d2 = 40 [cos; sin] th_d (the Fig. 2 reading, "
+        "Mode B).",
+    )  # fmt: skip
+    exact_start: bool = setting(
+        False, kind="boolean",
+        doc="Start exactly on the desired motion, observer matched, theta_hat(0) = theta.",
+    )  # fmt: skip
+    gain_design: bool = setting(
+        True, kind="boolean",
+        doc="Hold the default policy's gains to the sampled loop's margin at twice the period "
+        "(only when no gain is given).",
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
 class TrackingSpec:
-    """When a run that ended tracks its motion (`coop_pin.verdict.tracking_verdict`).
+    """When a run that ended tracks its motion (`[tracking]`, `coop_pin.verdict`).
 
-    A run that ends with its object's largest position or orientation error over its last
-    `window` above these tolerances is "completed, not converged" (status "not_converged");
-    a run shorter than `settle_time` is still in its transient and is not judged.
-
-    Attributes:
-        position: The largest object position error allowed over the last `window` [m].
-        orientation: The largest object orientation error allowed over it [rad].
-        window: The end of the run that is judged [s].
-        settle_time: The transient left out: the metrics' "after settle" errors start here, and
-            a shorter run is not judged [s].
+    A run whose object's largest error over its last `window` is above these tolerances is
+    "completed, not converged"; a run shorter than `settle_time` is in its transient, not judged.
     """
 
-    position: float = 2e-3
-    orientation: float = 5e-3
-    window: float = 1.0
-    settle_time: float = 4.0
+    position: float = setting(
+        2e-3, kind="number", above=0.0, at_most=1.0, unit="m",
+        doc="The largest object position error allowed over the last `window`.",
+    )  # fmt: skip
+    orientation: float = setting(
+        5e-3, kind="number", above=0.0, at_most=math.pi, unit="rad",
+        doc="The largest object orientation error allowed over it.",
+    )  # fmt: skip
+    window: float = setting(
+        1.0, kind="number", above=0.0, at_most=MAX_TRACKING_WINDOW, unit="s",
+        doc="The end of the run that is judged.",
+    )  # fmt: skip
+    settle_time: float = setting(
+        4.0, kind="number", at_least=0.0, unit="s",
+        doc="The transient left out: the \"after settle\" errors start here; a shorter run is "
+        "not judged.",
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
 class ObjectSpec:
-    """The object held by the robots.
+    """The object held by the robots (`[object]`)."""
 
-    Attributes:
-        source: URDF path or shipped URDF name (e.g. "bar").
-        root_joint: "planar" (moves in the world x-y plane) or "free" (free-flyer).
-        position: Initial position of the object's root link in the world [m].
-        rpy: Initial orientation (roll, pitch, yaw) [rad]; a planar object uses only the yaw.
-        name: Prefix of the object's names in the combined model.
-    """
-
-    source: str
-    root_joint: RootJoint = "free"
-    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    name: str = "object"
+    source: str = setting(
+        kind="urdf", key="urdf", doc='URDF path or shipped URDF name (e.g. "bar", "box").'
+    )
+    root_joint: RootJoint = setting(
+        "free", kind="choice", choices=ROOT_JOINTS,
+        doc="\"planar\" (moves in the world x-y plane) or \"free\" (a free flyer).",
+    )  # fmt: skip
+    position: tuple[float, float, float] = setting(
+        (0.0, 0.0, 0.0), **_VEC3, unit="m", doc="Initial position of the object's root link."
+    )
+    rpy: tuple[float, float, float] = setting(
+        (0.0, 0.0, 0.0), **_VEC3, unit="rad",
+        doc="Initial orientation (roll, pitch, yaw); a planar object uses the yaw.",
+    )  # fmt: skip
+    name: str = setting(
+        "object", kind="text", check=_no_slash, doc="Prefix of the object's names in the model."
+    )
 
 
 @dataclass(frozen=True)
 class GraspSpec:
-    """A rigid grasp: the robot's grasp (tool) frame coincides with a frame on the object.
+    """A rigid grasp (`[[grasps]]`): the robot's grasp (tool) frame on a frame of the object.
 
-    The held frame is `object_frame` moved by `object_point` and `object_rpy` (in that frame's
-    axes): an existing frame of the object's URDF, or a point or pose given in the object's own
-    frame (`object_frame` empty: the object's root link).
-
-    Attributes:
-        robot: Name of the robot.
-        object_frame: Frame of the object the grasp is given from ("": its root link).
-        type: "point" (3D point constraint: a force, no moment) or "weld" (6D: force and moment).
-        object_point: Position of the held frame in `object_frame` [m].
-        object_rpy: Orientation of the held frame in `object_frame` (roll, pitch, yaw) [rad].
+    The held frame is `object_frame` moved by `object_point` and `object_rpy` (in its axes): a
+    frame of the object's URDF, or a point or pose in the object's own frame.
     """
 
-    robot: str
-    object_frame: str = ""
-    type: GraspType = "point"
-    object_point: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    object_rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    robot: str = setting(kind="text", doc="Name of the robot.")
+    object_frame: str = setting(
+        "", kind="text", optional=True,
+        doc="Frame of the object the grasp is given from (none: its root link).",
+    )  # fmt: skip
+    type: GraspType = setting(
+        "point", kind="choice", choices=GRASP_TYPES,
+        doc="\"point\" (3D point constraint: a force, no moment) or \"weld\" (6D).",
+    )  # fmt: skip
+    object_point: tuple[float, float, float] = setting(
+        (0.0, 0.0, 0.0), **_VEC3, unit="m", doc="Position of the held frame in `object_frame`."
+    )
+    object_rpy: tuple[float, float, float] = setting(
+        (0.0, 0.0, 0.0), **_VEC3, unit="rad", doc="Orientation of the held frame in it."
+    )
 
     @property
     def offset(self) -> bool:
@@ -218,63 +350,100 @@ class GraspSpec:
 
 @dataclass(frozen=True)
 class MotionSpec:
-    """The object's desired motion: by default rest-to-rest minimum-jerk segments through waypoints.
+    """The object's desired motion (`[motion]`).
 
-    Attributes:
-        times: Strictly increasing arrival times [s].
-        poses: One pose per time: (x, y, theta) for a planar object, (x, y, z, roll, pitch, yaw)
-            for a free one [m, rad].
-        velocities: Kind "spline" only, optional: one velocity per pose, the spline's derivative
-            there (theory §4.3.1): (xdot, ydot, thetadot) for a planar object; (vx, vy, vz, wx,
-            wy, wz) for a free one, the root origin's velocity and the angular velocity, both in
-            world axes [m/s, rad/s]. Empty: at rest at the first and last pose.
-        file: Kind "file": a .csv or .npz pose time series (`coop_pin.scene.pose_file`); a
-            scene file's path is relative to it.
-        internal_force: Desired internal (tension) force between the grasps [N].
-        redundancy: "hold" (redundant joints held at their initial posture) or "align" (planar:
-            each robot's joint angles sum to theta_d + its offset).
-        align_offsets: The offsets of "align", one per robot [rad].
-        kind: "waypoints" (minimum-jerk segments, at rest at each pose), "spline" (one C2 curve
-            through the poses, theory §4.3.1), "file" (the spline through a file's samples), or
-            the name of a closed-form trajectory: "paper" (Section V's, theory §4.3; times and
-            poses unused).
+    A pose is (x, y, theta) for a planar object, (x, y, z, roll, pitch, yaw) for a free one.
     """
 
-    times: tuple[float, ...] = ()
-    poses: tuple[tuple[float, ...], ...] = ()
-    internal_force: float = 0.0
-    redundancy: str = "hold"
-    align_offsets: tuple[float, ...] = ()
-    kind: str = "waypoints"
-    velocities: tuple[tuple[float, ...], ...] = ()
-    file: str = ""
+    times: tuple[float, ...] = setting(
+        (), kind="numbers", unit="s",
+        doc="Strictly increasing arrival times, from 0 (kinds \"waypoints\", \"spline\").",
+    )  # fmt: skip
+    poses: tuple[tuple[float, ...], ...] = setting(
+        (), kind="rows", doc="One pose per time: 3 numbers (planar) or 6 (free)."
+    )
+    internal_force: float = setting(
+        0.0, kind="number", unit="N", doc="Desired internal (tension) force between the grasps."
+    )
+    redundancy: str = setting(
+        "hold", kind="choice", choices=REDUNDANCIES,
+        doc="\"hold\": redundant joints held at their initial posture; \"align\" (planar): each "
+        "robot's joint angles sum to theta_d plus its offset.",
+    )  # fmt: skip
+    align_offsets: tuple[float, ...] = setting(
+        (), kind="numbers", unit="rad", doc='The offsets of "align", one per robot.'
+    )
+    kind: str = setting(
+        "waypoints", kind="choice", choices=MOTION_KINDS,
+        doc="\"waypoints\" (minimum-jerk, at rest at each pose), \"spline\" (one C2 curve "
+        "through them, theory §4.3.1), \"file\" (the spline through a file's poses) or "
+        "\"paper\" (Section V's, theory §4.3).",
+    )  # fmt: skip
+    velocities: tuple[tuple[float, ...], ...] = setting(
+        (), kind="rows",
+        doc="Kind \"spline\", optional: the velocity at each pose, (xdot, ydot, thetadot) or "
+        "(vx, vy, vz, wx, wy, wz), world axes [m/s, rad/s]; none: at rest at the ends.",
+    )  # fmt: skip
+    file: str = setting(
+        "", kind="file", optional=True,
+        doc="Kind \"file\": a .csv (t, pose per line) or .npz (t, poses) pose time series.",
+    )  # fmt: skip
 
 
 @dataclass(frozen=True)
 class SceneSpec:
-    """Robots around one object, the grasps that close the chain, gravity [m/s^2], a motion.
+    """Robots around one object, the grasps that close the chain, gravity, a motion, settings.
 
-    `gain_policy` names how the controllers' gains are chosen (`coop_pin.control.policies`):
-    "inertia_scaled" (any robot) or "paper" (Section V's gains); `gains` overrides the policy's
-    values for every robot (`RobotSpec.gains` for one); `uncertainty` is what the controllers
-    start without knowing; `tracking` the tolerances a run that ends must meet to have converged;
-    `plant` and `control` the run's default plant step, integrator, MuJoCo grasp stiffness and
-    control period.
+    `gain_policy` names how the controllers' gains are chosen (`coop_pin.control.policies`);
+    `gains` overrides its values for every robot (`RobotSpec.gains` for one); the tables of
+    `SETTING_TABLES` hold the run's settings, each overridden by `ExperimentConfig`.
     """
 
-    name: str
+    name: str = setting(kind="text", doc="The scene's name (run folders and titles).")
     robots: tuple[RobotSpec, ...]
     object: ObjectSpec
     grasps: tuple[GraspSpec, ...]
-    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
-    description: str = field(default="", compare=False)
+    gravity: tuple[float, float, float] = setting(
+        (0.0, 0.0, -9.81), **_VEC3, unit="m/s^2", doc="Gravity in the world."
+    )
+    description: str = setting(
+        "", kind="text", optional=True, compare=False, doc="What the scene shows (for people)."
+    )
     motion: MotionSpec | None = None
-    gain_policy: str = "inertia_scaled"
-    gains: Mapping[str, Any] = field(default_factory=dict)
+    gain_policy: str = setting(
+        "inertia_scaled", kind="text",
+        doc="\"inertia_scaled\" (any robot) or \"paper\" (Section V's gains).",
+    )  # fmt: skip
+    gains: Mapping[str, Any] = setting(
+        {}, kind="table", check=_gain_table,
+        doc="Overrides of the gain policy's values, every robot: alpha, beta, gamma, Lambda, "
+        "ell, K, k_f, Gamma (a number x I, a diagonal list or a matrix); K_scale and "
+        "Gamma_scale multiply the policy's K and Gamma.",
+    )  # fmt: skip
     uncertainty: UncertaintySpec = field(default_factory=UncertaintySpec)
     tracking: TrackingSpec = field(default_factory=TrackingSpec)
     plant: PlantSpec = field(default_factory=PlantSpec)
     control: ControlSpec = field(default_factory=ControlSpec)
+    run: RunSpec = field(default_factory=RunSpec)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+
+
+# The scene file's tables of a run's settings: the `SceneSpec` field of that name and its class
+SETTING_TABLES: dict[str, Any] = {
+    "run": RunSpec, "uncertainty": UncertaintySpec, "plant": PlantSpec, "control": ControlSpec,
+    "sensors": SensorConfig, "tracking": TrackingSpec,
+}  # fmt: skip
+# Every name `--set` and a sweep give a scene-file setting: "run.duration", "sensors.seed", ...
+SETTING_NAMES: tuple[str, ...] = tuple(
+    f"{table}.{f.name}" for table, cls in SETTING_TABLES.items() for f, _ in settings_of(cls)
+)
+
+
+def setting_named(name: str) -> Setting:
+    """The declaration of a setting by its name in `SETTING_NAMES` (KeyError: none such)."""
+    table, _, key = name.partition(".")
+    cls = SETTING_TABLES[table]
+    return cls.__dataclass_fields__[key].metadata["setting"]
 
 
 def check_robot(robot: RobotSpec) -> None:
@@ -282,29 +451,7 @@ def check_robot(robot: RobotSpec) -> None:
 
     The sizes that depend on the model (posture, per-joint friction) are checked when it loads.
     """
-    validation.text(robot.name, "name")
-    validation.text(robot.source, "source")
-    validation.text(robot.grasp_frame, "grasp_frame")
-    validation.vector(robot.base_position, "base_position", 3, "m")
-    validation.vector(robot.base_rpy, "base_rpy", 3, "rad")
-    validation.vector(robot.tool_xyz, "tool_xyz", 3, "m")
-    validation.vector(robot.tool_rpy, "tool_rpy", 3, "rad")
-    check_gains(robot.gains)
-    if not isinstance(robot.belief_urdf, str):
-        raise InvalidValue("belief_urdf", f"must be a URDF path, got {robot.belief_urdf!r}")
-    validation.texts(robot.locked_joints, "locked_joints")
-    validation.texts(robot.package_dirs, "package_dirs", unique=False)
-    if robot.posture is not None:
-        validation.vector(robot.posture, "posture", unit="rad or m")
-    if validation.is_list(robot.friction):
-        friction = validation.vector(robot.friction, "friction", unit="N m s/rad")
-    else:
-        friction = (validation.number(robot.friction, "friction", "N m s/rad", within=">= 0"),)
-    if any(f < 0 for f in friction):
-        raise InvalidValue(
-            "friction",
-            f"must be >= 0 [N m s/rad] (one value, or one per joint), got {robot.friction}",
-        )
+    check_fields(robot)
 
 
 def gain_problem(name: str, value: Any) -> str | None:
@@ -337,19 +484,22 @@ def check_gains(gains: Mapping[str, Any], key: str = "gains") -> None:
             raise InvalidValue(f"{key}.{name}", problem)
 
 
-def check_uncertainty(uncertainty: UncertaintySpec) -> None:
-    """Raise `InvalidValue` (key: the field) for an uncertainty that cannot be right."""
-    validation.bounded(uncertainty.parameter_scale, "parameter_scale", above=0.0)
-    validation.bounded(
-        uncertainty.friction_estimate, "friction_estimate", at_least=0.0, unit="N m s/rad"
-    )
-    validation.vector(uncertainty.object_offset, "object_offset", unit="m, m, rad")
-    validation.number(uncertainty.redundant_offset, "redundant_offset", "rad")
-    check_object_belief(
-        uncertainty.object_mass_scale,
-        uncertainty.object_com_offset,
-        uncertainty.object_inertia_scale,
-        uncertainty.object_urdf,
+def check_uncertainty(uncertainty: UncertaintySpec, prefix: str = "") -> None:
+    """Raise `InvalidValue` (key: `prefix` + the field) for an uncertainty that cannot be right."""
+    check_fields(uncertainty, prefix)
+    if uncertainty.object_urdf.strip() and not _scaled_exactly(uncertainty):
+        raise InvalidValue(
+            prefix + "object_urdf",
+            "gives the believed object's inertia, so object_mass_scale, object_com_offset and "
+            "object_inertia_scale must stay 1, [0, 0, 0], 1 beside it; give one or the other",
+        )
+
+
+def _scaled_exactly(u: UncertaintySpec) -> bool:
+    return (
+        u.object_mass_scale == 1.0
+        and u.object_inertia_scale == 1.0
+        and not any(u.object_com_offset)
     )
 
 
@@ -358,46 +508,14 @@ def check_object_belief(
 ) -> None:
     """Raise `InvalidValue` (key: `prefix` + the field) for a belief of the object that is wrong.
 
-    Args:
-        mass_scale: Believed mass / true mass, in (0, `MAX_OBJECT_SCALE`].
-        com_offset: Believed minus true centre of mass, 3 finite numbers [m].
-        inertia_scale: Believed / true rotational inertia about the centre of mass, in
-            (0, `MAX_OBJECT_SCALE`].
-        urdf: A belief URDF of the object (a path, "" for none): then the scales stay 1, 0, 1.
-        prefix: Put before each key in the message (e.g. "uncertainty.").
+    The four `[uncertainty]` settings of the believed object (their ranges are theirs), and a
+    URDF beside scales other than 1, 0, 1 refused.
     """
-    for key, scale in (("object_mass_scale", mass_scale), ("object_inertia_scale", inertia_scale)):
-        validation.bounded(scale, prefix + key, above=0.0, at_most=MAX_OBJECT_SCALE)
-    offset = validation.vector(com_offset, prefix + "object_com_offset", 3, "m")
-    if max(abs(float(x)) for x in offset) > MAX_COM_OFFSET:
-        raise InvalidValue(
-            prefix + "object_com_offset",
-            f"must stay within {MAX_COM_OFFSET:g} m of the true centre of mass, got "
-            f"{list(offset)} [m]",
-        )
-    if not isinstance(urdf, str):
-        raise InvalidValue(prefix + "object_urdf", f"must be a URDF path, got {urdf!r}")
-    if urdf.strip() and (mass_scale != 1.0 or inertia_scale != 1.0 or any(offset)):
-        raise InvalidValue(
-            prefix + "object_urdf",
-            "gives the believed object's inertia, so object_mass_scale, object_com_offset and "
-            "object_inertia_scale must stay 1, [0, 0, 0], 1 beside it; give one or the other",
-        )
-
-
-def check_plant(plant: PlantSpec, prefix: str = "") -> None:
-    """Raise `InvalidValue` (key: `prefix` + the field) for a plant setting that cannot be right.
-
-    The MuJoCo values are checked in full (against the step too) when a MuJoCo plant is made.
-    """
-    validation.bounded(
-        plant.dt, prefix + "dt", at_least=MIN_PLANT_STEP, at_most=MAX_PLANT_STEP, unit="s"
-    )
-    validation.choice(plant.integrator, prefix + "integrator", PLANT_INTEGRATORS)
-    for key, size in (("mujoco_solref", 2), ("mujoco_solimp", 5)):
-        value = getattr(plant, key)
-        if not validation.is_list(value) or len(value):
-            validation.vector(value, prefix + key, size)
+    belief = UncertaintySpec(
+        object_mass_scale=mass_scale, object_com_offset=com_offset,
+        object_inertia_scale=inertia_scale, object_urdf=urdf,
+    )  # fmt: skip
+    check_uncertainty(belief, prefix)
 
 
 def check_sampling(period: float, dt: float, key: str = "period", step_key: str = "dt") -> None:
@@ -427,32 +545,15 @@ def check_sampling(period: float, dt: float, key: str = "period", step_key: str 
         )
 
 
-def check_tracking(tracking: TrackingSpec) -> None:
-    """Raise `InvalidValue` (key: the field) for a tracking tolerance that cannot be right."""
-    validation.bounded(tracking.position, "position", above=0.0, at_most=1.0, unit="m")
-    validation.bounded(tracking.orientation, "orientation", above=0.0, at_most=math.pi, unit="rad")
-    validation.bounded(tracking.window, "window", above=0.0, at_most=MAX_TRACKING_WINDOW, unit="s")
-    validation.bounded(tracking.settle_time, "settle_time", at_least=0.0, unit="s")
-
-
-def check_object(obj: ObjectSpec) -> None:
-    """Raise `InvalidValue` (key: the field) for a value of the object that cannot be right."""
-    validation.text(obj.source, "source")
-    validation.choice(obj.root_joint, "root_joint", ROOT_JOINTS)
-    validation.vector(obj.position, "position", 3, "m")
-    validation.vector(obj.rpy, "rpy", 3, "rad")
-    if "/" in validation.text(obj.name, "name"):
-        raise InvalidValue("name", f"must contain no '/', got {obj.name!r}")
-
-
-def check_grasp(grasp: GraspSpec) -> None:
-    """Raise `InvalidValue` (key: the field) for a value of the grasp that cannot be right."""
-    validation.text(grasp.robot, "robot")
-    if grasp.object_frame != "":
-        validation.text(grasp.object_frame, "object_frame")
-    validation.choice(grasp.type, "type", GRASP_TYPES)
-    validation.vector(grasp.object_point, "object_point", 3, "m")
-    validation.vector(grasp.object_rpy, "object_rpy", 3, "rad")
+def check_run(run: RunSpec, prefix: str = "") -> None:
+    """Raise `InvalidValue` for a `[run]` that cannot be right: MuJoCo runs Mode A, sampled."""
+    check_fields(run, prefix)
+    if run.simulator == "mujoco" and (run.mode != "A" or run.loop != "sampled"):
+        raise InvalidValue(
+            prefix + "simulator",
+            "the MuJoCo plant runs Mode A in the sampled loop only (Mode B and the continuous "
+            "loop need coop-pin's plant)",
+        )
 
 
 def check_motion(motion: MotionSpec, root_joint: str, robots: int) -> None:
@@ -463,18 +564,16 @@ def check_motion(motion: MotionSpec, root_joint: str, robots: int) -> None:
         root_joint: The object's root joint ("planar": poses of 3 numbers; "free": 6).
         robots: How many robots the scene has (one align offset each).
     """
-    kind = validation.choice(motion.kind, "kind", MOTION_KINDS)
-    validation.number(motion.internal_force, "internal_force", "N")
-    redundancy = validation.choice(motion.redundancy, "redundancy", REDUNDANCIES)
-    offsets = validation.vector(motion.align_offsets, "align_offsets", unit="rad")
-    if redundancy == "align" and len(offsets) != robots:
+    check_fields(motion)
+    if motion.redundancy == "align" and len(motion.align_offsets) != robots:
         raise InvalidValue(
             "align_offsets",
-            f"redundancy 'align' needs one offset per robot ({robots}) [rad], got {len(offsets)}",
+            f"redundancy 'align' needs one offset per robot ({robots}) [rad], got "
+            f"{len(motion.align_offsets)}",
         )
-    if kind == "file":
+    if motion.kind == "file":
         _check_file_motion(motion)
-    elif kind in WAYPOINT_KINDS:
+    elif motion.kind in WAYPOINT_KINDS:
         _check_poses(motion, root_joint)
         _check_velocities(motion, root_joint)
 
@@ -548,69 +647,27 @@ def _check_file_motion(motion: MotionSpec) -> None:
 
 def check_scene_values(spec: SceneSpec) -> None:
     """Raise `InvalidValue` (key: the field) for a scene-level value that cannot be right."""
-    validation.text(spec.name, "name")
-    validation.vector(spec.gravity, "gravity", 3, "m/s^2")
-    validation.text(spec.gain_policy, "gain_policy")
-    check_gains(spec.gains)
-    check_uncertainty(spec.uncertainty)
-    try:
-        check_tracking(spec.tracking)
-    except InvalidValue as e:  # "position" alone would read as the object's
-        raise InvalidValue(f"tracking.{e.key}", e.problem) from None
-    check_plant(spec.plant, "plant.")
+    check_fields(spec)
+    check_uncertainty(spec.uncertainty, "uncertainty.")
+    for name in ("tracking", "plant", "control", "sensors"):
+        check_fields(getattr(spec, name), f"{name}.")
+    check_run(spec.run, "run.")
     check_sampling(spec.control.period, spec.plant.dt, "control.period", "plant.dt")
-
-
-def _tuples(values: dict, keys: tuple[str, ...]) -> dict:
-    """Lists (as JSON gives them) back to tuples for the given keys."""
-    return {k: (tuple(v) if k in keys and isinstance(v, list) else v) for k, v in values.items()}
 
 
 def spec_from_dict(data: dict) -> SceneSpec:
     """Rebuild a `SceneSpec` from `dataclasses.asdict` output (e.g. a run's metadata.json)."""
-    robot_keys = (
-        "base_position",
-        "base_rpy",
-        "locked_joints",
-        "package_dirs",
-        "posture",
-        "friction",
-        "tool_xyz",
-        "tool_rpy",
-    )
-    robots = tuple(RobotSpec(**_tuples(r, robot_keys)) for r in data["robots"])
-    obj = ObjectSpec(**_tuples(data["object"], ("position", "rpy")))
-    grasp_keys = ("object_point", "object_rpy")
-    grasps = tuple(GraspSpec(**_tuples(g, grasp_keys)) for g in data["grasps"])
-    return SceneSpec(
-        name=data["name"],
-        robots=robots,
-        object=obj,
-        grasps=grasps,
-        gravity=tuple(data["gravity"]),
-        description=data.get("description", ""),
-        motion=_motion_from_dict(data.get("motion")),
-        gain_policy=data.get("gain_policy", "inertia_scaled"),
-        gains=dict(data.get("gains", {})),
-        tracking=TrackingSpec(**data.get("tracking", {})),
-        uncertainty=UncertaintySpec(
-            **_tuples(data.get("uncertainty", {}), ("object_offset", "object_com_offset"))
-        ),
-        plant=PlantSpec(**_tuples(data.get("plant", {}), ("mujoco_solref", "mujoco_solimp"))),
-        control=ControlSpec(**data.get("control", {})),
-    )
-
-
-def _motion_from_dict(data: dict | None) -> MotionSpec | None:
-    if data is None:
-        return None
-    return MotionSpec(
-        times=tuple(data.get("times", ())),
-        poses=tuple(tuple(p) for p in data.get("poses", ())),
-        internal_force=data.get("internal_force", 0.0),
-        redundancy=data.get("redundancy", "hold"),
-        align_offsets=tuple(data.get("align_offsets", ())),
-        kind=data.get("kind", "waypoints"),
-        velocities=tuple(tuple(v) for v in data.get("velocities", ())),
-        file=data.get("file", ""),
+    tables = {name: from_dict(cls, data.get(name, {})) for name, cls in SETTING_TABLES.items()}
+    motion = data.get("motion")
+    top = {k: v for k, v in data.items() if k not in (*tables, "robots", "object", "grasps")}
+    return from_dict(
+        SceneSpec,
+        top
+        | tables
+        | {
+            "robots": tuple(from_dict(RobotSpec, r) for r in data["robots"]),
+            "object": from_dict(ObjectSpec, data["object"]),
+            "grasps": tuple(from_dict(GraspSpec, g) for g in data["grasps"]),
+            "motion": None if motion is None else from_dict(MotionSpec, motion),
+        },
     )

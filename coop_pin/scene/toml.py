@@ -1,6 +1,8 @@
 """Scene files in TOML: strict reading (unknown keys, wrong types, missing fields: key and line).
 
-Format (paths are relative to the file):
+Every key is declared once, on its spec dataclass (`coop_pin.scene.spec`, `coop_pin.schema`):
+this reader, `scene_toml` and the reference page read the declarations. Format (paths are
+relative to the file; docs/scene-reference.md lists every key with its range, unit and default):
 
     name = "my_scene"
     gravity = [0.0, 0.0, -9.81]
@@ -52,11 +54,25 @@ Format (paths are relative to the file):
     [plant]                     # optional: how the run simulates (--set plant.NAME overrides)
     dt = 0.001                  # plant step [s]
     integrator = "rk4"          # or "euler" (semi-implicit)
+    torque_limits = true        # saturate at the URDFs' effort limits
     mujoco_solref = [0.002, 1.0]  # --plant mujoco: grasp time constant [s], damping ratio
     mujoco_solimp = [0.9999, 0.9999, 0.001, 0.5, 2.0]  # dmin, dmax, width [m], midpoint, power
 
     [control]                   # optional (--set control.period overrides)
     period = 0.001              # controller sample period [s]: a whole number of plant steps
+
+    [run]                       # optional: how a run goes (--set run.NAME, run's options override)
+    duration = 6.0              # simulated time [s]
+    mode = "A"                  # or "B" (each robot on its prescribed grasp path)
+    loop = "sampled"            # or "continuous"
+    simulator = "pinocchio"     # or "mujoco"
+    baseline = "none"           # or "no_adaptation", "true_velocity", "finite_difference"
+
+    [sensors]                   # optional: sensor realism (--set sensors.NAME overrides)
+    encoder_counts_per_revolution = 65536  # none: ideal encoders
+    encoder_noise = 0.0         # [rad]
+    force_noise = 0.0           # [N]
+    seed = 0
 
     [tracking]                  # optional: when a run that ends has converged
     position = 0.002            # largest object position error over the last window [m]
@@ -94,197 +110,35 @@ import dataclasses
 import json
 import re
 import tomllib
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from ..errors import InvalidValue, MotionFileError, SceneFileError
+from ..schema import default_of, empty, file_key, read_fields, settings_of
 from .build import resolve_source
 from .pose_file import read_pose_file
 from .spec import (
-    GAIN_NAMES,
-    GAIN_SCALES,
+    SETTING_TABLES,
     WAYPOINT_KINDS,
-    ControlSpec,
     GraspSpec,
     MotionSpec,
     ObjectSpec,
-    PlantSpec,
     RobotSpec,
     SceneSpec,
-    TrackingSpec,
-    UncertaintySpec,
-    check_grasp,
     check_motion,
-    check_object,
-    check_plant,
     check_robot,
+    check_run,
     check_sampling,
     check_scene_values,
-    check_tracking,
     check_uncertainty,
 )
 
-# key -> (checker, required). A checker returns the converted value or raises TypeError(expected).
-Checker = Callable[[Any], Any]
-
-
-def _str(value: Any) -> str:
-    if not isinstance(value, str):
-        raise TypeError("a string")
-    return value
-
-
-def _number(value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise TypeError("a number")
-    return float(value)
-
-
-def _numbers(value: Any) -> tuple[float, ...]:
-    if not isinstance(value, list):
-        raise TypeError("a list of numbers")
-    return tuple(_number(v) for v in value)
-
-
-def _vec3(value: Any) -> tuple[float, float, float]:
-    numbers = _numbers(value)
-    if len(numbers) != 3:
-        raise TypeError("a list of 3 numbers")
-    return numbers[0], numbers[1], numbers[2]
-
-
-def _strings(value: Any) -> tuple[str, ...]:
-    if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-        raise TypeError("a list of strings")
-    return tuple(value)
-
-
-def _number_or_numbers(value: Any) -> float | tuple[float, ...]:
-    try:
-        return _number(value)
-    except TypeError:
-        try:
-            return _numbers(value)
-        except TypeError:
-            raise TypeError("a number or a list of numbers") from None
-
-
-def _gain(value: Any) -> Any:
-    """A gain as the file gives it: a number, a list of numbers (a diagonal) or a matrix."""
-    if isinstance(value, list) and value and all(isinstance(row, list) for row in value):
-        return [list(_numbers(row)) for row in value]
-    if isinstance(value, list):
-        return list(_numbers(value))
-    try:
-        return _number(value)
-    except TypeError:
-        raise TypeError("a number, a list of numbers (a diagonal) or a matrix") from None
-
-
-_GAINS = {name: (_gain, False) for name in GAIN_NAMES + GAIN_SCALES}
-
-
-def _gain_table(value: Any) -> dict[str, Any]:
-    """A robot's `gains = { ... }`: gain values (their names are checked with the robot's)."""
-    if not isinstance(value, dict):
-        raise TypeError("a table of gains, e.g. { K_scale = 2.0 }")
-    return {k: _gain(v) for k, v in value.items()}
-
-
-_TOP = {
-    "name": (_str, True),
-    "gravity": (_vec3, False),
-    "description": (_str, False),
-    "gain_policy": (_str, False),
-}
-_OBJECT = {
-    "urdf": (_str, True),
-    "root_joint": (_str, False),
-    "position": (_vec3, False),
-    "rpy": (_vec3, False),
-    "name": (_str, False),
-}
-_ROBOT = {
-    "name": (_str, True),
-    "urdf": (_str, True),
-    "grasp_frame": (_str, True),
-    "base_position": (_vec3, False),
-    "base_rpy": (_vec3, False),
-    "locked_joints": (_strings, False),
-    "package_dirs": (_strings, False),
-    "posture": (_numbers, False),
-    "friction": (_number_or_numbers, False),
-    "tool_xyz": (_vec3, False),
-    "tool_rpy": (_vec3, False),
-    "gains": (_gain_table, False),
-    "belief_urdf": (_str, False),
-}
-_UNCERTAINTY = {
-    "parameter_scale": (_number, False),
-    "friction_estimate": (_number, False),
-    "object_offset": (_numbers, False),
-    "redundant_offset": (_number, False),
-    "object_mass_scale": (_number, False),
-    "object_com_offset": (_vec3, False),
-    "object_inertia_scale": (_number, False),
-    "object_urdf": (_str, False),
-}
-_TRACKING = {
-    "position": (_number, False),
-    "orientation": (_number, False),
-    "window": (_number, False),
-    "settle_time": (_number, False),
-}
-_PLANT = {
-    "dt": (_number, False),
-    "integrator": (_str, False),
-    "mujoco_solref": (_numbers, False),
-    "mujoco_solimp": (_numbers, False),
-}
-_CONTROL = {"period": (_number, False)}
-_GRASP = {
-    "robot": (_str, True),
-    "object_frame": (_str, False),
-    "type": (_str, False),
-    "object_point": (_vec3, False),
-    "object_rpy": (_vec3, False),
-}
-_MOTION = {
-    "kind": (_str, False),
-    "times": (_numbers, False),
-    "poses": (lambda v: _rows(v, "poses"), False),
-    "velocities": (lambda v: _rows(v, "velocities"), False),
-    "file": (_str, False),
-    "internal_force": (_number, False),
-    "redundancy": (_str, False),
-    "align_offsets": (_numbers, False),
-}
-_TABLES = {
-    "object",
-    "robots",
-    "grasps",
-    "motion",
-    "gains",
-    "uncertainty",
-    "tracking",
-    "plant",
-    "control",
-}
-_TOML_KEYS = {"source": "urdf"}  # spec field -> its key in the file, where they differ
-
-
-def _rows(value: Any, key: str) -> tuple[tuple[float, ...], ...]:
-    """Poses or velocities: a list of rows of 3 (planar) or 6 (free) numbers."""
-    if not isinstance(value, list) or not value:
-        raise TypeError(f"a list of {key} (lists of numbers)")
-    rows = tuple(_numbers(row) for row in value)
-    if len({len(row) for row in rows}) != 1 or len(rows[0]) not in (3, 6):
-        if key == "poses":
-            raise TypeError("poses of 3 numbers (x, y, theta) or 6 (x, y, z, roll, pitch, yaw)")
-        raise TypeError("velocities of 3 numbers (planar) or 6 (vx, vy, vz, wx, wy, wz)")
-    return rows
+# The scene file's tables besides the top level's keys (`gains` is a top-level key's table)
+_TABLES = ("object", "robots", "grasps", "motion", *SETTING_TABLES)
+# Cross-field checks of a settings table, beyond each field's own (`check_fields`)
+_TABLE_CHECKS = {"uncertainty": check_uncertainty, "run": check_run}
 
 
 class _Lines:
@@ -316,140 +170,136 @@ class _Lines:
         return header
 
 
-def _read_table(
-    path: Path,
-    data: Any,
-    schema: Mapping[str, tuple[Checker, bool]],
-    where: str,
-    lines: _Lines,
-    table: str | None = None,
-    index: int = 0,
-) -> dict[str, Any]:
-    """Check one table against its schema; returns the converted values."""
-    if not isinstance(data, dict):
-        raise SceneFileError(path, where, "must be a table", lines.of(where, None))
-    allowed = set(schema) | (_TABLES if table is None else set())
-    out: dict[str, Any] = {}
-    for key, value in data.items():
-        name = f"{where}.{key}" if where else key
-        if key not in allowed:
-            known = ", ".join(sorted(allowed))
-            raise SceneFileError(
-                path, name, f"unknown key; known keys: {known}", lines.of(key, table, index)
-            )
-        if key in _TABLES and table is None:
-            continue
+@dataclasses.dataclass(frozen=True)
+class _Reader:
+    """Reads the tables of one scene file: each problem a `SceneFileError` at its key and line."""
+
+    path: Path
+    lines: _Lines
+
+    def line(self, key: str, table: str | None, index: int) -> int | None:
+        """The line of a key (`gains.ell` at top level: `ell` in `[gains]`)."""
+        first, _, rest = key.partition(".")
+        if table is None and rest:
+            return self.lines.of(rest, first) or self.lines.of(first)
+        return self.lines.of(first, table, index)
+
+    @contextmanager
+    def at(self, where: str, table: str | None = None, index: int = 0) -> Iterator[None]:
+        """An `InvalidValue` of the block as a `SceneFileError` at its key's line."""
         try:
-            out[key] = schema[key][0](value)
-        except TypeError as e:
-            raise SceneFileError(
-                path, name, f"must be {e}, got {value!r}", lines.of(key, table, index)
-            ) from None
-    for key, (_, required) in schema.items():
-        if required and key not in data:
+            yield
+        except InvalidValue as e:
+            key = _file_keys(where, table).get(e.key, e.key)
             name = f"{where}.{key}" if where else key
-            raise SceneFileError(path, name, "missing (required)", lines.of(key, table, index))
-    return out
+            raise SceneFileError(self.path, name, e.problem, self.line(key, table, index)) from None
+
+    def table(
+        self, cls: Any, data: Any, where: str, table: str | None = None, index: int = 0
+    ) -> dict[str, Any]:
+        """A table's values as `cls`'s keywords, checked, their paths resolved from the file's."""
+        if not isinstance(data, dict):
+            raise SceneFileError(self.path, where, "must be a table", self.lines.of(where))
+        with self.at(where, table, index):
+            values = read_fields(cls, data, _TABLES if table is None and not where else ())
+        return self._resolved(cls, values)
+
+    def _resolved(self, cls: Any, values: dict[str, Any]) -> dict[str, Any]:
+        """Paths given relative to the scene file, made absolute (URDF names resolved)."""
+        folder = self.path.parent
+        for f, s in settings_of(cls):
+            value = values.get(f.name)
+            if not value:
+                continue
+            if s.kind == "urdf":
+                values[f.name] = resolve_source(value, folder)
+            elif s.kind == "file":
+                values[f.name] = str(folder / Path(value).expanduser())
+            elif s.kind == "folders":
+                values[f.name] = tuple(str(folder / Path(d).expanduser()) for d in value)
+        return values
+
+    def entries(self, data: dict, name: str) -> list[dict]:
+        """The `[[name]]` tables (one or more)."""
+        if name not in data:
+            raise SceneFileError(self.path, name, "missing (required)", None)
+        entries = data[name]
+        if not isinstance(entries, list) or not entries:
+            problem = f"must be one or more [[{name}]] tables"
+            raise SceneFileError(self.path, name, problem, self.lines.of(name))
+        return entries
 
 
-def _robots(path: Path, data: Any, lines: _Lines) -> tuple[RobotSpec, ...]:
-    if not isinstance(data, list) or not data:
-        raise SceneFileError(
-            path, "robots", "must be one or more [[robots]] tables", lines.of("robots")
-        )
-    robots = []
-    for i, entry in enumerate(data):
-        values = _read_table(path, entry, _ROBOT, f"robots[{i}]", lines, "robots", i)
-        values["source"] = resolve_source(values.pop("urdf"), path.parent)
-        if values.get("package_dirs"):  # relative to the file, as the URDFs are
-            values["package_dirs"] = tuple(
-                str(path.parent / Path(d).expanduser()) for d in values["package_dirs"]
-            )
-        if values.get("belief_urdf"):
-            values["belief_urdf"] = resolve_source(values["belief_urdf"], path.parent)
-        robot = RobotSpec(**values)
-        with _at_line(path, f"robots[{i}]", lines, "robots", i):
-            check_robot(robot)
-        robots.append(robot)
-    return tuple(robots)
-
-
-@contextmanager
-def _at_line(
-    path: Path, where: str, lines: _Lines, table: str | None = None, index: int = 0
-) -> Iterator[None]:
-    """Report an `InvalidValue` of the block (a spec check) as a `SceneFileError` with its line."""
-    try:
-        yield
-    except InvalidValue as e:
-        key = _TOML_KEYS.get(e.key, e.key)
-        name = f"{where}.{key}" if where else key
-        raise SceneFileError(path, name, e.problem, lines.of(key, table, index)) from None
-
-
-def _grasps(path: Path, data: Any, lines: _Lines) -> tuple[GraspSpec, ...]:
-    if not isinstance(data, list) or not data:
-        raise SceneFileError(
-            path, "grasps", "must be one or more [[grasps]] tables", lines.of("grasps")
-        )
-    grasps = []
-    for i, entry in enumerate(data):
-        values = _read_table(path, entry, _GRASP, f"grasps[{i}]", lines, "grasps", i)
-        if "object_frame" not in values and "object_point" not in values:
-            raise SceneFileError(
-                path, f"grasps[{i}].object_frame",
-                "missing: give the object_frame held, or an object_point (and object_rpy) in the "
-                "object's frame", lines.of("robot", "grasps", i),
-            )  # fmt: skip
-        grasp = GraspSpec(**values)
-        with _at_line(path, f"grasps[{i}]", lines, "grasps", i):
-            check_grasp(grasp)
-        grasps.append(grasp)
-    return tuple(grasps)
+def _file_keys(where: str, table: str | None) -> dict[str, str]:
+    """Spec field -> its key in the file, where they differ (`source`: "urdf")."""
+    cls = {"object": ObjectSpec, "robots": RobotSpec}.get(table or "")
+    return {} if cls is None else {f.name: file_key(f) for f, _ in settings_of(cls)}
 
 
 def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
     """Parse a scene document; `SceneFileError` names the key and line of the first problem."""
     path = Path(path)
-    lines = _Lines(text)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         found = re.search(r"at line (\d+)", str(e))
         line = int(found.group(1)) if found else None
         raise SceneFileError(path, "(syntax)", str(e), line) from None
-    top = _read_table(path, data, _TOP, "", lines)
-    for table in ("object", "robots", "grasps"):
-        if table not in data:
-            raise SceneFileError(path, table, "missing (required)", None)
-    fields = _read_table(path, data["object"], _OBJECT, "object", lines, "object")
-    fields["source"] = resolve_source(fields.pop("urdf"), path.parent)
-    obj = ObjectSpec(**fields)
-    with _at_line(path, "object", lines, "object"):
-        check_object(obj)
-    robots = _robots(path, data["robots"], lines)
-    plant = _checked_table(path, data, lines, "plant", _PLANT, PlantSpec, check_plant)
+    reader = _Reader(path, _Lines(text))
+    top = reader.table(SceneSpec, data, "")
+    if "object" not in data:
+        raise SceneFileError(path, "object", "missing (required)", None)
+    obj = ObjectSpec(**reader.table(ObjectSpec, data["object"], "object", "object"))
+    robots = _robots(reader, reader.entries(data, "robots"))
+    grasps = _grasps(reader, reader.entries(data, "grasps"))
+    tables = {name: _settings(reader, data, name) for name in SETTING_TABLES}
+    with reader.at("control", "control"):
+        check_sampling(tables["control"].period, tables["plant"].dt, "period", "plant.dt")
     spec = SceneSpec(
-        robots=robots,
-        object=obj,
-        grasps=_grasps(path, data["grasps"], lines),
-        motion=_motion(path, data, lines, obj.root_joint, len(robots)),
-        gains=_read_table(path, data.get("gains", {}), _GAINS, "gains", lines, "gains"),
-        uncertainty=_uncertainty(path, data, lines),
-        tracking=_checked_table(
-            path, data, lines, "tracking", _TRACKING, TrackingSpec, check_tracking
-        ),
-        plant=plant,
-        control=_control(path, data, lines, plant),
-        **top,
-    )
-    with _at_line(path, "", lines):
+        robots=robots, object=obj, grasps=grasps,
+        motion=_motion(reader, data, obj.root_joint, len(robots)), **tables, **top,
+    )  # fmt: skip
+    with reader.at(""):
         check_scene_values(spec)
-    _check_start_pose(path, data["object"], spec, lines)
+    _check_start_pose(reader, data["object"], spec)
     return spec
 
 
-def _check_start_pose(path: Path, given: dict, spec: SceneSpec, lines: _Lines) -> None:
+def _settings(reader: _Reader, data: dict, name: str) -> Any:
+    """A `[name]` table of settings (its defaults where a key is missing), checked at its line."""
+    cls = SETTING_TABLES[name]
+    value = cls(**reader.table(cls, data.get(name, {}), name, name))
+    if name in _TABLE_CHECKS:
+        with reader.at(name, name):
+            _TABLE_CHECKS[name](value)
+    return value
+
+
+def _robots(reader: _Reader, entries: list) -> tuple[RobotSpec, ...]:
+    robots = []
+    for i, entry in enumerate(entries):
+        robot = RobotSpec(**reader.table(RobotSpec, entry, f"robots[{i}]", "robots", i))
+        with reader.at(f"robots[{i}]", "robots", i):
+            check_robot(robot)
+        robots.append(robot)
+    return tuple(robots)
+
+
+def _grasps(reader: _Reader, entries: list) -> tuple[GraspSpec, ...]:
+    grasps = []
+    for i, entry in enumerate(entries):
+        values = reader.table(GraspSpec, entry, f"grasps[{i}]", "grasps", i)
+        if "object_frame" not in values and "object_point" not in values:
+            raise SceneFileError(
+                reader.path, f"grasps[{i}].object_frame",
+                "missing: give the object_frame held, or an object_point (and object_rpy) in the "
+                "object's frame", reader.lines.of("robot", "grasps", i),
+            )  # fmt: skip
+        grasps.append(GraspSpec(**values))
+    return tuple(grasps)
+
+
+def _check_start_pose(reader: _Reader, given: dict, spec: SceneSpec) -> None:
     """An `[object]` position or rpy given beside waypoints must be their first pose.
 
     With a motion the object starts on it (plus `[uncertainty].object_offset`); a different
@@ -469,75 +319,34 @@ def _check_start_pose(path: Path, given: dict, spec: SceneSpec, lines: _Lines) -
         value = value[2:] if planar and key == "rpy" else value[:2] if planar else value
         if key in given and max(abs(a - b) for a, b in zip(value, start[key], strict=True)) > 1e-9:
             raise SceneFileError(
-                path, f"object.{key}",
+                reader.path, f"object.{key}",
                 f"{list(value)} is not the motion's first pose {list(start[key])}: with a [motion] "
                 "the object starts on it; remove the key or make them equal",
-                lines.of(key, "object"),
+                reader.lines.of(key, "object"),
             )  # fmt: skip
 
 
-def _motion(
-    path: Path, data: dict, lines: _Lines, root_joint: str, robots: int
-) -> MotionSpec | None:
+def _motion(reader: _Reader, data: dict, root_joint: str, robots: int) -> MotionSpec | None:
     """The `[motion]` table, checked for the object's root joint and the number of robots."""
     if "motion" not in data:
         return None
-    fields = _read_table(path, data["motion"], _MOTION, "motion", lines, "motion")
+    fields = reader.table(MotionSpec, data["motion"], "motion", "motion")
     kind = fields.get("kind", "waypoints")
     needed = {"file": ("file",), "waypoints": ("times", "poses"), "spline": ("times", "poses")}
     for key in needed.get(kind, ()):
         if key not in fields:
-            line = lines.of(key, "motion")
-            raise SceneFileError(path, f"motion.{key}", "missing (required)", line)
-    if fields.get("file", "").strip():
-        fields["file"] = str(path.parent / Path(fields["file"]).expanduser())
+            line = reader.lines.of(key, "motion")
+            raise SceneFileError(reader.path, f"motion.{key}", "missing (required)", line)
     motion = MotionSpec(**fields)
-    with _at_line(path, "motion", lines, "motion"):
+    with reader.at("motion", "motion"):
         check_motion(motion, root_joint, robots)
     if kind == "file":
-        _check_pose_file(path, motion.file, root_joint, lines.of("file", "motion"))
+        try:  # read once at load: its problems named with the scene's line
+            read_pose_file(motion.file, root_joint)
+        except MotionFileError as e:
+            line = reader.lines.of("file", "motion")
+            raise SceneFileError(reader.path, "motion.file", str(e), line) from e
     return motion
-
-
-def _uncertainty(path: Path, data: dict, lines: _Lines) -> UncertaintySpec:
-    """The `[uncertainty]` table (defaults: Section V's, `UncertaintySpec`)."""
-    fields = _read_table(
-        path, data.get("uncertainty", {}), _UNCERTAINTY, "uncertainty", lines, "uncertainty"
-    )
-    if fields.get("object_urdf", "").strip():
-        fields["object_urdf"] = resolve_source(fields["object_urdf"], path.parent)
-    uncertainty = UncertaintySpec(**fields)
-    with _at_line(path, "uncertainty", lines, "uncertainty"):
-        check_uncertainty(uncertainty)
-    return uncertainty
-
-
-def _checked_table(
-    path: Path, data: dict, lines: _Lines, name: str, keys: dict, spec: type, check: Any
-) -> Any:
-    """The `[name]` table as `spec` (its defaults where a key is missing), `check`ed at its line."""
-    fields = _read_table(path, data.get(name, {}), keys, name, lines, name)
-    value = spec(**fields)
-    with _at_line(path, name, lines, name):
-        check(value)
-    return value
-
-
-def _control(path: Path, data: dict, lines: _Lines, plant: PlantSpec) -> ControlSpec:
-    """The `[control]` table; its period a whole number of `[plant]` steps."""
-    fields = _read_table(path, data.get("control", {}), _CONTROL, "control", lines, "control")
-    control = ControlSpec(**fields)
-    with _at_line(path, "control", lines, "control"):
-        check_sampling(control.period, plant.dt, "period", "plant.dt")
-    return control
-
-
-def _check_pose_file(path: Path, file: str, root_joint: str, line: int | None) -> None:
-    """Read the motion's pose file once at load: its problems named with the scene's line."""
-    try:
-        read_pose_file(file, root_joint)
-    except MotionFileError as e:
-        raise SceneFileError(path, "motion.file", str(e), line) from e
 
 
 def load_scene_toml(path: Path | str) -> SceneSpec:
@@ -582,39 +391,33 @@ def _toml_value(value: Any) -> str:
     return "[" + ", ".join(_toml_value(v) for v in value) + "]"
 
 
-def _toml_table(header: str, values: Mapping[str, Any]) -> list[str]:
-    """`[header]` and its `key = value` lines (None values left out)."""
+def _toml_table(header: str, spec: Any, leave_out: tuple[str, ...] = ()) -> list[str]:
+    """`[header]` and a `key = value` line per declared field.
+
+    None is left out, and so is an empty value whose default is empty too.
+    """
     lines = [header] if header else []
-    for key, value in values.items():
-        if value is not None:
-            lines.append(f"{_TOML_KEYS.get(key, key)} = {_toml_value(value)}")
+    for f, _ in settings_of(spec):
+        value = getattr(spec, f.name)
+        if f.name in leave_out or (empty(value) and empty(default_of(f))):
+            continue
+        lines.append(f"{file_key(f)} = {_toml_value(value)}")
     return lines + [""]
 
 
 def scene_toml(spec: SceneSpec) -> str:
     """The scene as a file `load_scene_toml` reads back to the same spec (paths absolute)."""
-    top: dict[str, Any] = {"name": spec.name, "description": spec.description or None}
-    top |= {"gravity": spec.gravity, "gain_policy": spec.gain_policy}
-    lines = _toml_table("", top)
-    lines += _toml_table("[gains]", spec.gains)
-    uncertainty = dataclasses.asdict(spec.uncertainty)
-    uncertainty["object_urdf"] = uncertainty["object_urdf"] or None
-    lines += _toml_table("[uncertainty]", uncertainty)
-    lines += _toml_table("[tracking]", dataclasses.asdict(spec.tracking))
-    plant = {k: v for k, v in dataclasses.asdict(spec.plant).items() if v != ()}
-    lines += _toml_table("[plant]", plant)
-    lines += _toml_table("[control]", dataclasses.asdict(spec.control))
-    lines += _toml_table("[object]", dataclasses.asdict(spec.object))
+    lines = _toml_table("", spec, ("gains",))
+    if spec.gains:
+        lines += ["[gains]", *(f"{k} = {_toml_value(v)}" for k, v in spec.gains.items()), ""]
+    for name in SETTING_TABLES:
+        lines += _toml_table(f"[{name}]", getattr(spec, name))
+    lines += _toml_table("[object]", spec.object)
     for robot in spec.robots:
-        values = dataclasses.asdict(robot)
-        values["gains"] = values["gains"] or None
-        values["belief_urdf"] = values["belief_urdf"] or None
-        lines += _toml_table("[[robots]]", values)
+        lines += _toml_table("[[robots]]", robot)
     for grasp in spec.grasps:
-        lines += _toml_table("[[grasps]]", dataclasses.asdict(grasp))
+        lines += _toml_table("[[grasps]]", grasp)
     if spec.motion is not None:
-        motion = dataclasses.asdict(spec.motion)
         unused = () if spec.motion.kind in WAYPOINT_KINDS else ("times", "poses")
-        motion = {k: v for k, v in motion.items() if k not in unused and v not in ("", ())}
-        lines += _toml_table("[motion]", motion)
+        lines += _toml_table("[motion]", spec.motion, unused)
     return "\n".join(lines)
