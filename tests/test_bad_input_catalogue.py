@@ -201,7 +201,8 @@ SPEC_CASES = [
     (
         "friction negative",
         with_robot(friction=-0.1),
-        "robot 'robot1': friction: must be >= 0 [N m s/rad], got -0.1 (one value, or one per joint)",
+        "robot 'robot1': friction: must be >= 0 [N m s/rad], got -0.1 (one value, or one per "
+        "joint)",
     ),
     (
         "friction per joint inf",
@@ -824,12 +825,13 @@ GRID_CASES = [
     (
         "text for a number",
         ["--grid", "parameter_scale=1.0,big"],
-        "--grid parameter_scale=1.0,big: parameter_scale: must be a finite number, got 'big'",
+        "--grid parameter_scale=1.0,big: parameter_scale: must be a finite number > 0, got 'big'",
     ),
     (
         "NaN for a number",
         ["--grid", "friction_estimate=nan"],
-        "--grid friction_estimate=nan: friction_estimate: must be a finite number, got nan",
+        "--grid friction_estimate=nan: friction_estimate: must be a finite number >= 0 "
+        "[N m s/rad], got nan",
     ),
     (
         "text for a flag",
@@ -855,7 +857,7 @@ GRID_CASES = [
     (
         "a nested setting",
         ["--grid", "plant=rk4"],
-        "--grid plant=rk4: sweep parameter 'plant' is set through its parts: sensors.NAME",
+        "--grid plant=rk4: sweep parameter 'plant' is a table; set its keys: plant.dt, ",
     ),
     (
         "duplicate names",
@@ -872,7 +874,7 @@ GRID_CASES = [
     (
         "an unknown mode",
         ["--grid", "mode=A,C"],
-        "sweep point 1 (mode='C'): mode 'C' unknown; use one of ('A', 'B')",
+        "--grid mode=A,C: mode: must be one of A, B; got 'C'",
     ),
     (
         "a duration over the maximum",
@@ -1025,7 +1027,7 @@ SETTINGS_CASES = [
         "control period NaN",
         lambda: ExperimentConfig(control_period=math.nan),
         SceneError,
-        "ExperimentConfig.control_period: must be a finite number > 0 [s], got nan",
+        "ExperimentConfig.control_period: must be a finite number > 0 and <= 0.1 [s], got nan",
     ),
     (
         "object offset text",

@@ -130,7 +130,7 @@ def test_check_refuses_gains_the_loop_cannot_hold_and_passes_the_paper(capsys):
             ["check", "paper", "--set", "plant.dt=1e-6", "--set", "control.period=0.01"],
             "10000 plant steps of 1e-06 s (plant.dt); at most 1000",
         ),
-        (["check", "paper", "--set", "uncertainty.object_com_offset=1e9,0,0"], "within 10 m"),
+        (["check", "paper", "--set", "uncertainty.object_com_offset=1e9,0,0"], "<= 10 [m]"),
         (["tune", "paper", "--duration", "0"], "argument --duration: must be > 0"),
         (["tune", "paper", "--duration", "1e9"], "<= 3600 [s]"),
         (["tune", "paper", "--rounds", "0"], "argument --rounds: must be an integer from 1"),

@@ -420,7 +420,7 @@ TOML_CASES = [
     (
         "velocities of 6 on a planar object",
         ("[0.0, -0.2, 0.0], [0.0, 0.0, 0.0]]", "[0.0, -0.2, 0.0], [0.0, 0.0, 0.0, 0, 0, 0]]"),
-        "scene.toml:35: key 'motion.velocities': must be velocities of 3 numbers (planar) or 6",
+        "scene.toml:35: key 'motion.velocities': velocity 3 of a planar object must be 3 finite",
     ),
     (
         "velocities fewer than poses",

@@ -160,7 +160,7 @@ def test_the_toml_keys_load_and_describe_writes_them_back(paper):
         ("object_mass_scale = 0.0", "uncertainty.object_mass_scale", "must be > 0 and <= 10"),
         ("object_inertia_scale = 20.0", "uncertainty.object_inertia_scale", "<= 10"),
         ("object_com_offset = [0.1, 0.0]", "uncertainty.object_com_offset", "a list of 3"),
-        ('object_mass_scale = "heavy"', "uncertainty.object_mass_scale", "must be a number"),
+        ('object_mass_scale = "heavy"', "uncertainty.object_mass_scale", "must be a finite number"),
         (
             'object_mass_scale = 1.2\nobject_urdf = "bar"',
             "uncertainty.object_urdf",

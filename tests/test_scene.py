@@ -113,8 +113,8 @@ def test_toml_document_equals_the_builtin_paper_scene():
             "gravity = [0.0, -9.81, 0.0]",
             'gravity = [0.0, -9.81, 0.0]\ncolour = "red"',
             "paper.toml:3: key 'colour': unknown key; known keys: control, description, "
-            "gain_policy, gains, grasps, gravity, motion, name, object, plant, robots, run, sensors, "
-            "tracking, uncertainty",
+            "gain_policy, gains, grasps, gravity, motion, name, object, plant, robots, run, "
+            "sensors, tracking, uncertainty",
         ),
         (
             'type = "point"\n\n[[grasps]]',

@@ -159,13 +159,17 @@ def _kind(name: str) -> str:
         return known[name]
     if _robot_gain(name):
         return "gain"
-    tables = sorted({n.split(".")[0] for n in known if "." in n} - {"gains"})
+    tables = sorted({n.split(".")[0] for n in known if "." in n})
+    if name in tables:
+        keys = ", ".join(n for n in known if n.startswith(f"{name}."))
+        raise SweepError(f"sweep parameter '{name}' is a table; set its keys: {keys}")
+    gains = ", ".join(f"gains.{g}" for g in GAIN_NAMES + GAIN_SCALES)
     short = ", ".join(n for n in known if "." not in n)
     raise SweepError(
-        f"sweep parameter '{name}' unknown; {_closest(name, list(known))}use TABLE.NAME of the "
-        f"scene file's tables {', '.join(tables)} (e.g. run.duration, sensors.seed; "
-        f"docs/scene.md lists them), gains.NAME (gains.ROBOT.NAME for one robot), or one of "
-        f"{short}"
+        f"sweep parameter '{name}' unknown; {_closest(name, list(known))}use gains.NAME "
+        f"({gains}; gains.ROBOT.NAME for one robot), TABLE.KEY of the scene file's "
+        f"{', '.join(f'[{t}]' for t in tables if t != 'gains')} (docs/scene.md lists them), or "
+        f"one of {short}"
     )
 
 
