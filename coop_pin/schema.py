@@ -77,9 +77,17 @@ class Setting:
         return " and ".join(p for p in parts if p)
 
 
-def setting(default: Any = REQUIRED, *, compare: bool = True, **declaration: Any) -> Any:
-    """A dataclass field declared with its `Setting` (keywords); a dict default is copied."""
-    metadata = {"setting": Setting(**declaration)}
+def declared(**declaration: Any) -> dict[str, Setting]:
+    """A field's metadata holding its `Setting`, for a required field (no default).
+
+    `field(metadata=declared(...))`: type checkers see that the field has no default.
+    """
+    return {"setting": Setting(**declaration)}
+
+
+def setting(default: Any, *, compare: bool = True, **declaration: Any) -> Any:
+    """A dataclass field with a default, declared with its `Setting`; a dict default is copied."""
+    metadata = declared(**declaration)
     if isinstance(default, dict):
         factory = lambda: dict(default)  # noqa: E731
         return dataclasses.field(default_factory=factory, compare=compare, metadata=metadata)

@@ -107,7 +107,7 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         "mujoco_solimp": _plant_setting(experiment, "solimp"),
         "torque_limits": config.plant.torque_limits,
         "baumgarte": dataclasses.asdict(config.plant.baumgarte),
-        "sensors": dataclasses.asdict(config.plant.sensors),
+        "sensors": dataclasses.asdict(config.plant.sensor_settings),
         "internal_force": experiment.desired.internal_force,
         "parameter_scale": config.parameter_scale,
         "object_offset": list(config.object_offset or ()),
@@ -126,7 +126,7 @@ def metadata(experiment: Experiment) -> dict[str, Any]:
         "gain_overrides": {k: np.asarray(v).tolist() for k, v in config.gains.items()},
         "designed_gains": dict(experiment.design),
         "adaptation_gain_scale": config.adaptation_gain_scale,
-        "seed": config.plant.sensors.seed,
+        "seed": config.plant.sensor_settings.seed,
         # how the sampled loop's desired signals were made (theory §4.9); the continuous loop
         # evaluates them at its own instants (its plan only checks the path first)
         "plan": (

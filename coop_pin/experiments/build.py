@@ -62,11 +62,11 @@ def build_experiment(
         design = designed_gains(scene, config, build_experiment)
     if desired is None:
         desired = desired_signals(
-            scene, config.internal_force, config.literal_forces, believed_object(scene, config)
+            scene, config.internal_force, config.run.literal_forces, believed_object(scene, config)
         )
     offset = (config.object_offset or ()) if config.mode == "A" else ()
     q0, v0 = initial_state(
-        scene, desired, offset, config.redundant_offset or 0.0, matched=config.exact_start
+        scene, desired, offset, config.redundant_offset or 0.0, matched=config.run.exact_start
     )
     if plant is None:
         plant = _plant(scene, config, _prescribed(scene, config, desired))
@@ -141,8 +141,8 @@ def _plant(
         settings = MujocoConfig(
             integrator=MUJOCO_INTEGRATORS[str(plant.integrator)],
             dt=plant.step,
-            sensors=plant.sensors,
-            torque_limits=plant.torque_limits,
+            sensors=plant.sensor_settings,
+            torque_limits=plant.limited,
         )
         if config.mujoco_solref:  # none: the stiff default
             settings = replace(settings, solref=tuple(config.mujoco_solref))  # type: ignore[arg-type]

@@ -89,7 +89,7 @@ class Experiment:
         gains or uncertainty). The desired signals are left warm-started at the first sample.
         """
         c = self.config
-        samples = int(round(c.duration / c.period)) + 1
+        samples = int(round(c.run.duration / c.period)) + 1
         times = self.plant.t + c.period * np.arange(samples)
         return tabulate(self.desired, times) if exact else knot_plan(self.desired, times).table
 
@@ -124,11 +124,11 @@ class Experiment:
                     "the continuous loop needs coop-pin's plant and the paper's controllers"
                 )
             result = simulate_continuous(
-                self.plant, laws, self.desired, c.duration, c.period, progress, stop=stop
+                self.plant, laws, self.desired, c.run.duration, c.period, progress, stop=stop
             )
         else:
             result = simulate_sampled(
-                self.plant, self.controllers, self.desired, c.duration, c.period,
+                self.plant, self.controllers, self.desired, c.run.duration, c.period,
                 c.velocity_source, progress, plan, stop=stop,
             )  # fmt: skip
         if result.arrays["t"].size and len(laws) == len(self.controllers):

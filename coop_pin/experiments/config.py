@@ -153,7 +153,7 @@ class ExperimentConfig:
             with reported_as(SceneError, ""):
                 setting_named(name).convert(value, name)
             if table == "sensors":
-                sensors = replace(config.plant.sensors, **{key: value})  # type: ignore[arg-type]
+                sensors = replace(config.plant.sensor_settings, **{key: value})
                 config = replace(config, plant=replace(config.plant, sensors=sensors))
             else:
                 config = _with_value(config, OVERRIDES[name], value)
@@ -172,6 +172,15 @@ class ExperimentConfig:
         )
 
     @property
+    def run(self) -> RunSpec:
+        """The `[run]` settings as resolved (`SceneError` while one is None: not `resolved`)."""
+        values = {f.name: getattr(self, f.name) for f in fields(RunSpec)}
+        if None in values.values():
+            unset = ", ".join(k for k, v in values.items() if v is None)
+            raise SceneError(f"ExperimentConfig.{unset} None: resolved(spec) fills it")
+        return RunSpec(**values)
+
+    @property
     def period(self) -> float:
         """The control period [s]; raises `SceneError` while it is None (not `resolved`)."""
         if self.control_period is None:
@@ -181,7 +190,7 @@ class ExperimentConfig:
     @property
     def velocity_source(self) -> str:
         """What the controllers' velocity comes from: "observer" unless a baseline says."""
-        return VELOCITY_SOURCE.get(self.baseline, "observer")
+        return VELOCITY_SOURCE.get(self.run.baseline, "observer")
 
     def belief(self) -> Belief:
         """The controllers' initial estimates these settings ask for (None: Section V's)."""
@@ -199,12 +208,12 @@ class ExperimentConfig:
         if name not in GAIN_POLICIES:
             raise SceneError(f"gain policy '{name}' unknown; use one of {sorted(GAIN_POLICIES)}")
         policy = GAIN_POLICIES[name](
-            adaptation_gain_scale=self.adaptation_gain_scale, overrides=dict(self.gains)
+            adaptation_gain_scale=self.run.adaptation_gain_scale, overrides=dict(self.gains)
         )
         return ControllerConfig(
             policy=policy,
             belief=self.belief(),
-            adaptation=self.baseline != "no_adaptation",
+            adaptation=self.run.baseline != "no_adaptation",
             control_period=self.period,
         )
 

@@ -144,7 +144,9 @@ def check_margin(experiment: Experiment) -> StabilityMargin:
 
 def designs_gains(scene: Scene, config: ExperimentConfig) -> bool:
     """Whether a run of `config` (resolved) gets designed gains: the default policy, no gains."""
-    return config.gain_design and scene.spec.gain_policy == "inertia_scaled" and not config.gains
+    return (
+        config.run.gain_design and scene.spec.gain_policy == "inertia_scaled" and not config.gains
+    )
 
 
 def design_basis(config: ExperimentConfig) -> ExperimentConfig:

@@ -75,6 +75,20 @@ class PlantConfig:
         )
 
     @property
+    def limited(self) -> bool:
+        """`torque_limits` as resolved; raises `SceneError` while it is None (`for_scene`)."""
+        if self.torque_limits is None:
+            raise SceneError("PlantConfig.torque_limits is None: for_scene fills it")
+        return self.torque_limits
+
+    @property
+    def sensor_settings(self) -> SensorConfig:
+        """`sensors` as resolved; raises `SceneError` while it is None (`for_scene`)."""
+        if self.sensors is None:
+            raise SceneError("PlantConfig.sensors is None: for_scene fills it")
+        return self.sensors
+
+    @property
     def step(self) -> float:
         """The plant step [s]; raises `SceneError` while it is None (not resolved)."""
         if self.dt is None:
@@ -162,7 +176,7 @@ class Plant:
             raise SceneError("the robots' joints must come first in the combined model, in order")
         self._robot_torques = self.tau[: self.robot_slices[-1].stop]  # a view of tau
         self._torque_sizes = [robot.nq for robot in scene.robots]
-        self.torque_bounds = torque_bounds(scene, self.config.torque_limits)
+        self.torque_bounds = torque_bounds(scene, self.config.limited)
         self._lower_bounds = -self.torque_bounds
         self._saturates = bool(np.isfinite(self.torque_bounds).any())
         self._applied = [self._robot_torques[joints] for joints in self.robot_slices]  # views

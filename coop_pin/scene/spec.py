@@ -21,7 +21,7 @@ from typing import Any, Literal
 
 from .. import validation
 from ..errors import InvalidValue, SceneError
-from ..schema import Setting, check_fields, from_dict, setting, settings_of
+from ..schema import Setting, check_fields, declared, from_dict, setting, settings_of
 
 RootJoint = Literal["planar", "free"]
 GraspType = Literal["point", "weld"]
@@ -66,20 +66,30 @@ def _gain_table(gains: Mapping[str, Any], key: str) -> None:
     check_gains(gains, key)
 
 
-_VEC3 = {"kind": "numbers", "size": 3}
+_VEC3: dict[str, Any] = {"kind": "numbers", "size": 3}
 
 
 @dataclass(frozen=True)
 class RobotSpec:
     """One manipulator of the scene (a `[[robots]]` table); each field's doc is its `setting`."""
 
-    name: str = setting(kind="text", doc="Unique name; prefixes the robot's joint and frame names.")
-    source: str = setting(
-        kind="urdf", key="urdf",
-        doc="URDF path, a shipped URDF name (e.g. \"planar_3r\") or an example-robot-data name.",
-    )  # fmt: skip
-    grasp_frame: str = setting(
-        kind="text", doc="Frame of the robot that holds the object (and carries the wrist sensor)."
+    name: str = field(
+        metadata=declared(
+            kind="text", doc="Unique name; prefixes the robot's joint and frame names."
+        )
+    )
+    source: str = field(
+        metadata=declared(
+            kind="urdf",
+            key="urdf",
+            doc='URDF path, a shipped URDF name (e.g. "planar_3r") or an example-robot-data name.',
+        )  # fmt: skip
+    )
+    grasp_frame: str = field(
+        metadata=declared(
+            kind="text",
+            doc="Frame of the robot that holds the object (and carries the wrist sensor).",
+        )
     )
     base_position: tuple[float, float, float] = setting(
         (0.0, 0.0, 0.0), **_VEC3, unit="m", doc="Position of the robot's root link in the world."
@@ -299,8 +309,10 @@ class TrackingSpec:
 class ObjectSpec:
     """The object held by the robots (`[object]`)."""
 
-    source: str = setting(
-        kind="urdf", key="urdf", doc='URDF path or shipped URDF name (e.g. "bar", "box").'
+    source: str = field(
+        metadata=declared(
+            kind="urdf", key="urdf", doc='URDF path or shipped URDF name (e.g. "bar", "box").'
+        )
     )
     root_joint: RootJoint = setting(
         "free", kind="choice", choices=ROOT_JOINTS,
@@ -326,7 +338,7 @@ class GraspSpec:
     frame of the object's URDF, or a point or pose in the object's own frame.
     """
 
-    robot: str = setting(kind="text", doc="Name of the robot.")
+    robot: str = field(metadata=declared(kind="text", doc="Name of the robot."))
     object_frame: str = setting(
         "", kind="text", optional=True,
         doc="Frame of the object the grasp is given from (none: its root link).",
@@ -399,7 +411,9 @@ class SceneSpec:
     `SETTING_TABLES` hold the run's settings, each overridden by `ExperimentConfig`.
     """
 
-    name: str = setting(kind="text", doc="The scene's name (run folders and titles).")
+    name: str = field(
+        metadata=declared(kind="text", doc="The scene's name (run folders and titles).")
+    )
     robots: tuple[RobotSpec, ...]
     object: ObjectSpec
     grasps: tuple[GraspSpec, ...]

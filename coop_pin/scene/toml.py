@@ -110,7 +110,7 @@ import dataclasses
 import json
 import re
 import tomllib
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -138,7 +138,10 @@ from .spec import (
 # The scene file's tables besides the top level's keys (`gains` is a top-level key's table)
 _TABLES = ("object", "robots", "grasps", "motion", *SETTING_TABLES)
 # Cross-field checks of a settings table, beyond each field's own (`check_fields`)
-_TABLE_CHECKS = {"uncertainty": check_uncertainty, "run": check_run}
+_TABLE_CHECKS: dict[str, Callable[[Any], None]] = {
+    "uncertainty": check_uncertainty,
+    "run": check_run,
+}
 
 
 class _Lines:
