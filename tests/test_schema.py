@@ -20,10 +20,10 @@ from coop_pin.errors import SceneError, SceneFileError, SweepError
 from coop_pin.experiments import ExperimentConfig, scene_experiment
 from coop_pin.experiments.config import OVERRIDES
 from coop_pin.experiments.effective import effective_spec
-from coop_pin.schema import default_of, settings_of
 from coop_pin.scene import builtin_scene, parse_scene_toml
 from coop_pin.scene.spec import SETTING_NAMES, SETTING_TABLES, RunSpec, SensorConfig
 from coop_pin.scene.toml import scene_toml
+from coop_pin.schema import default_of, settings_of
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "docs"))
 import hooks  # noqa: E402  (the docs site's generator: the scene reference page)
