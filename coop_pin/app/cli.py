@@ -80,7 +80,7 @@ def _cmd_describe(args: argparse.Namespace) -> int:
 
     scene = _scene(args.scene)
     experiment = scene_experiment(
-        scene, _with_sets(ExperimentConfig(duration=0.01), args.set, scene.spec)
+        scene, _with_sets(ExperimentConfig(), args.set, scene.spec)
     )
     spec = effective_spec(experiment)
     print(f"# coop-pin describe {args.scene} --toml: every value the run uses, defaults included")
