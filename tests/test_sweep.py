@@ -5,6 +5,7 @@ import io
 import json
 import math
 import re
+import signal
 import time
 
 import pytest
@@ -65,6 +66,27 @@ def test_sweep_on_a_dask_local_cluster_matches_local_runs(tmp_path):
     assert len(rows) == 2 and "object_error_final" in rows[0]
     summary = summarize(on_dask)
     assert summary["runs"] == 2 and 0.0 <= summary["fraction_converged"] <= 1.0
+
+
+def test_a_sweep_gives_the_rows_of_its_points_run_in_this_process():
+    """On local processes (one code path with a Dask client's executor): each row is
+    `run_point`'s for its point in this process, but for the wall time."""
+    points = [
+        {"parameter_scale": 1.0, "gains.ell": 30.0, "seed": 7},
+        {"parameter_scale": 1.4285714, "gains.ell": 30.0, "seed": 7},
+        {"parameter_scale": 1.0, "seed": 3, "sensors.force_noise": 0.05},
+    ]
+    local = run_sweep("paper", points, SHORT, workers=2)
+    here = [{"point": i} | run_point("paper", p, SHORT) for i, p in enumerate(points)]
+    for a, row in zip(local, here, strict=True):
+        assert a.pop("wall_time") > 0  # the one column that differs
+        assert a == row  # the same point, the same run, wherever it ran
+
+
+def test_workers_is_checked_before_anything_runs():
+    for workers in (0, -1, 1.5):
+        with pytest.raises(SweepError, match="^workers: "):
+            run_sweep("paper", [{"seed": 0}], SHORT, workers=workers)
 
 
 def test_a_noisy_point_is_reproducible_from_its_seed():
@@ -134,11 +156,16 @@ def test_a_point_that_fails_in_its_worker_keeps_the_other_rows(tmp_path):
     assert summarize(rows)["failed_points"] == [0]
 
 
-def test_a_sweep_stopped_halfway_keeps_its_finished_rows(tmp_path):
-    """A terminal's Ctrl-C (SIGINT to the whole process group, the workers too): the command
-    ends the running points at once, exits 130, and the table keeps the rows it reported."""
+# a terminal's Ctrl-C and a SIGTERM, to the command's process group, and the line each ends with
+STOPS = [(signal.SIGINT, "interrupted"), (signal.SIGTERM, "interrupted by SIGTERM")]
+
+
+@pytest.mark.parametrize(("signum", "said"), STOPS)
+def test_a_sweep_stopped_halfway_keeps_its_finished_rows(tmp_path, signum, said):
+    """A terminal's Ctrl-C, or SIGTERM, to the whole process group (the workers too): the
+    command ends the running points at once, exits 128 + N, and the table keeps the rows it
+    reported."""
     import os
-    import signal
     import subprocess
     import sys
 
@@ -154,10 +181,10 @@ def test_a_sweep_stopped_halfway_keeps_its_finished_rows(tmp_path):
     while not (out.exists() and len(out.read_text().splitlines()) >= 3):
         assert process.poll() is None and time.monotonic() < deadline, process.stderr.read()
         time.sleep(0.05)
-    os.killpg(process.pid, signal.SIGINT)  # Ctrl-C
+    os.killpg(process.pid, signum)
     stopped = time.monotonic()
     stdout, stderr = process.communicate(timeout=60)
-    assert process.returncode == 130
+    assert process.returncode == 128 + signum
     assert time.monotonic() - stopped < 10.0  # the running points are stopped, not waited for
     while time.monotonic() - stopped < 10.0:  # and the workers are gone with the command
         try:
@@ -174,7 +201,7 @@ def test_a_sweep_stopped_halfway_keeps_its_finished_rows(tmp_path):
     assert all(float(r["simulated_time"]) == pytest.approx(3.0) for r in rows)
     assert all(r["wall_time"] for r in rows)  # whole rows, not a cut line
     lines = stderr.splitlines()
-    assert lines[-1] == "coop-pin: interrupted" and "Traceback" not in stderr
+    assert lines[-1] == f"coop-pin: {said}" and "Traceback" not in stderr
     reported = [int(PROGRESS_LINE.fullmatch(line).group(1)) for line in lines[:-1]]
     assert reported and max(reported) <= len(rows)  # every row reported was on disk
     assert "wrote" not in stdout
@@ -303,16 +330,16 @@ def test_a_table_is_replaced_only_once_the_new_one_has_a_row(tmp_path, monkeypat
     run_sweep("paper", [{"seed": 0}], ExperimentConfig(duration=0.02), workers=1, out=out)
     first = out.read_bytes()
 
-    def stopped_before_a_row(scene, points, base, workers):
+    def stopped_before_a_row(scene, points, base, executor):
         raise KeyboardInterrupt
         yield  # a generator, as the workers' rows are
 
-    def stopped_after_a_row(scene, points, base, workers):
+    def stopped_after_a_row(scene, points, base, executor):
         yield 0, sweep.failed_row(0, points[0], "the only row")
         raise KeyboardInterrupt
 
     for rows in (stopped_before_a_row, stopped_after_a_row):
-        monkeypatch.setattr(sweep, "_local_rows", rows)
+        monkeypatch.setattr(sweep, "_rows", rows)
         with pytest.raises(KeyboardInterrupt):
             run_sweep("paper", [{"seed": 7}], ExperimentConfig(duration=0.02), workers=1, out=out)
         assert os.listdir(tmp_path) == ["s.csv"]

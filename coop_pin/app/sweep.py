@@ -29,6 +29,7 @@ import functools
 import io
 import itertools
 import math
+import multiprocessing
 import os
 import re
 import signal
@@ -37,7 +38,7 @@ import sys
 import time
 import urllib.parse
 from collections.abc import Callable, Generator, Iterable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import IO, Any
@@ -458,11 +459,13 @@ def run_sweep(
             validation.integer(workers, "workers", at_least=1)
     check_points(todo, base, spec)
     build_scene(spec)  # a scene that does not load is one error, not N rows
-    with _RowFile(path, _columns(todo)) as stream:
-        if scheduler is None:
-            finished = _local_rows(scene, todo, base, workers)
-        else:
-            finished = _dask_rows(scene, todo, base, scheduler, connect_timeout)
+    with (
+        _RowFile(path, _columns(todo)) as stream,
+        _executor(
+            scheduler, min(workers or os.cpu_count() or 1, len(todo)), connect_timeout
+        ) as executor,
+    ):
+        finished = _rows(scene, todo, base, executor)
         try:
             done = _gather(finished, len(todo), stream, progress, start)
         finally:  # stopped (Ctrl-C, the progress raising): the runs end now, not when collected
@@ -601,70 +604,77 @@ def _columns(points: Sequence[Mapping[str, Any]]) -> list[str]:
 _Rows = Generator[tuple[int, dict[str, Any]], None, None]  # (index, row) as each finishes
 
 
-def _local_rows(scene: str, points: list[dict[str, Any]], base: Any, workers: int | None) -> _Rows:
-    """(index, row) of every point as local worker processes finish them."""
-    count = min(workers or os.cpu_count() or 1, len(points))
-    pool = ProcessPoolExecutor(max_workers=count, initializer=_leave_signals_to_the_parent)
+def _rows(scene: str, points: list[dict[str, Any]], base: Any, executor: Executor) -> _Rows:
+    """(index, row) of every point as the executor's workers finish them.
+
+    One path for local processes and a Dask cluster: both are a `concurrent.futures.Executor`
+    (`_executor`). Stopped (Ctrl-C, an error), it ends every run now; the rows so far are kept.
+    """
+    futures = {executor.submit(_run_row, i, scene, p, base): i for i, p in enumerate(points)}
     try:
-        futures = {pool.submit(_run_row, i, scene, p, base): i for i, p in enumerate(points)}
         for future in as_completed(futures):
             index = futures[future]
             try:
                 row = future.result()
-            except Exception as e:  # the worker process died (a crash, the OOM killer)
-                row = failed_row(index, points[index], f"worker process failed: {error_line(e)}")
+            except Exception as e:  # its worker died (a crash, the OOM killer), or was lost
+                row = failed_row(index, points[index], f"worker failed: {error_line(e)}")
             yield index, row
-    except BaseException:  # Ctrl-C, an error: stop every run now (the finished rows are kept)
-        _stop_workers(pool)
+    except BaseException:
+        executor.shutdown(wait=False)  # cancels what has not run, ends what runs
         raise
-    pool.shutdown(wait=True)
+
+
+@contextlib.contextmanager
+def _executor(scheduler: Any, workers: int, timeout: float) -> Generator[Executor, None, None]:
+    """Local worker processes (`scheduler` None), or a Dask client's executor.
+
+    The client is the one given, or one on the scheduler at an address (closed at the end).
+    """
+    if scheduler is None:
+        with _LocalWorkers(workers) as pool:
+            yield pool
+        return
+    from dask.distributed import Client
+
+    with contextlib.ExitStack() as stack:
+        client = scheduler
+        if not isinstance(scheduler, Client):
+            client = stack.enter_context(connect(scheduler, timeout))
+        yield client.get_executor(pure=False)
+
+
+class _LocalWorkers(ProcessPoolExecutor):
+    """Worker processes that leave signals to this one and end at once when stopped.
+
+    Stopped, this process ends every worker (`shutdown(wait=False)`). `ProcessPoolExecutor`
+    ends running tasks only from Python 3.14 (`terminate_workers`); here the worker processes
+    are the children it started (`multiprocessing.active_children`).
+    """
+
+    def __init__(self, workers: int) -> None:
+        super().__init__(max_workers=workers, initializer=_leave_signals_to_the_parent)
+        self._before = set(multiprocessing.active_children())
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        """`ProcessPoolExecutor.shutdown`; without `wait`, it also ends the workers.
+
+        What has not run is cancelled and what runs ends now, as a Dask client's executor does.
+        """
+        started = set(multiprocessing.active_children()) - self._before
+        super().shutdown(wait=wait, cancel_futures=cancel_futures or not wait)
+        if not wait:
+            for process in started:
+                process.kill()  # (a worker writes nothing: its row is lost, no file)
 
 
 def _leave_signals_to_the_parent() -> None:
-    """In a local worker: Ctrl-C and SIGHUP are the parent's, and SIGTERM ends the worker.
+    """In a local worker: SIGINT, SIGTERM and SIGHUP are the parent's, which ends the workers.
 
-    A terminal's Ctrl-C reaches the whole process group; the parent then ends every worker
-    (`_stop_workers`). A worker that caught it too would end its run "interrupted" (a partial
-    row) and, with the parent's handlers inherited by fork, outlive the SIGTERM that ends it.
+    Sent to the process group (a terminal's Ctrl-C), they reach the workers too; a worker that
+    acted on one would end its run cut short, or die before the parent stops the sweep.
     """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGHUP, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-
-
-def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """Cancel what has not started and end the worker processes running the rest.
-
-    `ProcessPoolExecutor` has no public way to end running tasks before Python 3.14
-    (`terminate_workers`); its own table of processes is used instead.
-    """
-    processes = list((getattr(pool, "_processes", None) or {}).values())
-    pool.shutdown(wait=False, cancel_futures=True)  # (forgets its processes)
-    for process in processes:
-        process.terminate()
-
-
-def _dask_rows(
-    scene: str, points: list[dict[str, Any]], base: Any, scheduler: Any, timeout: float
-) -> _Rows:
-    """(index, row) of every point as the Dask cluster finishes them."""
-    from dask.distributed import Client, as_completed
-
-    client = scheduler if isinstance(scheduler, Client) else connect(scheduler, timeout)
-    try:
-        n = len(points)
-        futures = client.map(_run_row, range(n), [scene] * n, points, [base] * n, pure=False)
-        index = {future.key: i for i, future in enumerate(futures)}
-        for future in as_completed(futures):
-            i = index[future.key]
-            try:
-                row = future.result()
-            except Exception as e:  # the task never ran to its row (a worker lost, ...)
-                row = failed_row(i, points[i], f"dask task failed: {error_line(e)}")
-            yield i, row
-    finally:
-        if client is not scheduler:
-            client.close()
+    for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, signal.SIG_IGN)
 
 
 def connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
