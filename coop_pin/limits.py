@@ -66,13 +66,17 @@ def holding_torques(
 
 
 def check_joint_limits(
-    scene: Scene, times: Sequence[float] | np.ndarray, path: Sequence[Sequence[RobotDesired]]
+    scene: Scene,
+    times: Sequence[float] | np.ndarray,
+    path: Sequence[Sequence[RobotDesired]],
+    torque_limits: bool = True,
 ) -> list[JointDemand]:
     """Each robot's torque demand along `path` (one tuple of RobotDesired per time).
 
     Raises:
         LimitExceeded: The first (in time) joint whose desired position leaves its range, or
-            whose torque passes its effort limit: names robot, joint, value, limit and time.
+            whose torque passes its effort limit (when the plant saturates at them,
+            `torque_limits`): names robot, joint, value, limit and time.
     """
     demands = []
     for i, robot in enumerate(scene.robots):
@@ -85,7 +89,7 @@ def check_joint_limits(
             _check_range(robot.name, robot.joint_names, q, lower, upper, float(t))
             tau = np.abs(holding_torques(scene, i, sample[i], data))
             over = np.flatnonzero(tau > limit)
-            if over.size:
+            if over.size and torque_limits:
                 j = int(over[0])
                 name = robot.joint_names[j]
                 raise LimitExceeded(robot.name, name, "torque", tau[j], limit[j], float(t))

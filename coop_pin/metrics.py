@@ -84,6 +84,9 @@ def _law_metrics(arrays: Mapping[str, np.ndarray], name: str) -> dict[str, Any]:
     return out
 
 
+CLIPPED = 1e-9  # a torque applied this far (relative) from the commanded one was clipped
+
+
 def saturation_metrics(
     arrays: Mapping[str, np.ndarray],
     name: str,
@@ -108,7 +111,9 @@ def saturation_metrics(
         out["joints"] = list(joints)
     applied = arrays.get(f"{name}.tau_applied")
     if applied is not None:
-        clipped = np.any(np.abs(tau - applied) > 0.0, axis=1)  # NaN rows: not counted
+        # clipped: applied off the commanded beyond rounding (the continuous loop's logged
+        # command and the stage's applied torque differ by 1e-14); NaN rows: not counted
+        clipped = np.any(np.abs(tau - applied) > CLIPPED * (1.0 + np.abs(tau)), axis=1)
         t = arrays["t"]
         period = float(t[1] - t[0]) if t.size > 1 else 0.0
         out["saturated_fraction"] = float(np.mean(clipped)) if t.size else 0.0

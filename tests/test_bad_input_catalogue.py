@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from coop_pin import load_robot
-from coop_pin.app.cli import MAX_DURATION, main
+from coop_pin.app.cli import main
 from coop_pin.app.sweep import run_sweep
 from coop_pin.app.viewer.server import start_server
 from coop_pin.control.gains import GainError, Gains
@@ -35,8 +35,9 @@ from coop_pin.errors import (
 from coop_pin.experiments import ExperimentConfig
 from coop_pin.plant.sensors import SensorConfig
 from coop_pin.resources import shipped_urdf
-from coop_pin.scene import build_scene, load_scene_toml, paper_scene
-from coop_pin.scene.spec import MOTION_KINDS, MotionSpec
+from coop_pin.scene import build_scene, load_scene_toml, paper_scene, parse_scene_toml
+from coop_pin.scene.spec import MAX_DURATION, MOTION_KINDS, MotionSpec
+from coop_pin.scene.toml import scene_toml
 
 PLANAR_3R = shipped_urdf("planar_3r").read_text()
 BAR = shipped_urdf("bar").read_text()
@@ -783,8 +784,19 @@ def test_a_line_break_in_an_argument_stays_on_the_one_line(capsys, args, message
     assert one_line_error(capsys, args).startswith(f"coop-pin: error: {message}")
 
 
-def test_the_duration_maximum_is_stated():
+def test_the_duration_maximum_holds_wherever_the_duration_is_given(tmp_path, capsys):
+    """The option, --set, a sweep point, the scene file and Python: one declared bound."""
     assert MAX_DURATION == 3600.0
+    for args in (["run", "--duration", "1e7"], ["run", "--set", "duration=1e7"],
+                 ["run", "--set", "run.duration=3601"], ["sweep", "paper", "--grid",
+                 "duration=1,1e7"]):  # fmt: skip
+        assert main(args) == 2, args
+        assert "<= 3600 [s]" in capsys.readouterr().err, args
+    with pytest.raises(SceneError, match=r"ExperimentConfig.duration: must be > 0 and <= 3600"):
+        ExperimentConfig(duration=1e7)
+    text = scene_toml(paper_scene()).replace("duration = 6.0", "duration = 1e7")
+    with pytest.raises(SceneFileError, match=r"key 'run.duration': must be > 0 and <= 3600"):
+        parse_scene_toml(text, tmp_path / "s.toml")
 
 
 # --- sweep grids
@@ -879,7 +891,7 @@ GRID_CASES = [
     (
         "a duration over the maximum",
         ["--grid", "duration=1,7200"],
-        "--grid duration: must be > 0 and <= 3600 [s], got 7200.0",
+        "--grid duration=1,7200: duration: must be > 0 and <= 3600 [s], got 7200.0",
     ),
     (
         "grid and random",
@@ -1021,7 +1033,7 @@ SETTINGS_CASES = [
         "duration inf",
         lambda: ExperimentConfig(duration=math.inf),
         SceneError,
-        "ExperimentConfig.duration: must be a finite number > 0 [s], got inf",
+        "ExperimentConfig.duration: must be a finite number > 0 and <= 3600 [s], got inf",
     ),
     (
         "control period NaN",
@@ -1033,7 +1045,7 @@ SETTINGS_CASES = [
         "object offset text",
         lambda: ExperimentConfig(object_offset="far"),
         SceneError,
-        "ExperimentConfig.object_offset: must be a list of finite numbers [m, m, rad], got 'far'",
+        "ExperimentConfig.object_offset: must be a list of finite numbers [m, rad], got 'far'",
     ),
     (
         "unknown gain",

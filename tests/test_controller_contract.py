@@ -18,7 +18,8 @@ FORMS = [False, True] if KERNEL_AVAILABLE else [False]
 
 def start(scene):
     desired = desired_signals(scene)
-    q0, v0 = initial_state(scene, desired, (0.03, -0.03, 0.05), 0.05)
+    planar = scene.spec.object.root_joint == "planar"
+    q0, v0 = initial_state(scene, desired, (0.03, -0.03, 0.05) if planar else (), 0.05)
     return desired, q0, v0
 
 

@@ -27,7 +27,8 @@ T = 1e-3  # the scenes' control period [s]
 def scene_start(scene):
     """The desired signals, q0 and the plant's first reading of robot 0."""
     desired = desired_signals(scene)
-    q0, v0 = initial_state(scene, desired, (0.03, -0.03, 0.05), 0.05)
+    planar = scene.spec.object.root_joint == "planar"
+    q0, v0 = initial_state(scene, desired, (0.03, -0.03, 0.05) if planar else (), 0.05)
     plant = cp.PinocchioPlant(scene)
     plant.reset(q0, v0)
     return desired, q0, plant.measure()[0]

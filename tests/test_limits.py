@@ -102,12 +102,16 @@ def test_limits_that_never_bind_change_nothing(panda_pair):
 def test_a_heavy_box_runs_saturated_and_the_summary_says_so(tmp_path, capsys):
     """22 x the box: the arms saturate (the law asks for more than 87 N m on joint 2).
 
-    They cannot carry it: the commanded torque leaves the physical range (100 x a wrist's
-    12 N m) before 3 s, so the run ends diverged, exit 1, the saturation named.
+    They cannot carry it: `check` (and so `run`) refuses the scene, naming the joint; forced,
+    the commanded torque leaves the physical range (100 x a wrist's 12 N m) before 3 s, so the
+    run ends diverged, exit 1, the saturation named.
     """
     scene = heavy_toml(tmp_path, 22.0)
     out = tmp_path / "run"
-    code = main(["run", str(scene), "--duration", "3", "--out", str(out), "--no-plots", "--quiet"])
+    args = ["run", str(scene), "--duration", "3", "--out", str(out), "--no-plots", "--quiet"]
+    assert main(args) == 2
+    assert "joint 'left/panda_joint2'" in capsys.readouterr().err and not out.exists()
+    code = main([*args, "--force"])
     printed = capsys.readouterr().out
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["saturated"] is True

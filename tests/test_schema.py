@@ -134,7 +134,7 @@ def test_describe_toml_writes_every_table_and_reads_back_to_the_same_run(tmp_pat
     ("table", "line", "key", "problem"),
     [
         ('[run]\nmode = "C"', 2, "run.mode", "must be one of A, B; got 'C'"),
-        ("[run]\nduration = -1.0", 2, "run.duration", "must be > 0 [s], got -1.0"),
+        ("[run]\nduration = -1.0", 2, "run.duration", "must be > 0 and <= 3600 [s], got -1.0"),
         ('[run]\nsimulator = "mujoco"\nloop = "continuous"', 2, "run.simulator", "MuJoCo plant"),
         ("[sensors]\nseed = 1.5", 2, "sensors.seed", "must be an integer >= 0, got 1.5"),
         ("[sensors]\nforce_noise = -0.1", 2, "sensors.force_noise", "must be >= 0 [N]"),
@@ -155,7 +155,7 @@ def test_a_bad_run_setting_in_the_file_names_its_key_and_line(tmp_path, table, l
 def test_a_spec_built_in_python_is_checked_by_the_same_declarations():
     paper = builtin_scene("paper")
     for bad, expected in (
-        (dataclasses.replace(paper, run=RunSpec(duration=0.0)), "run.duration: must be > 0 [s]"),
+        (dataclasses.replace(paper, run=RunSpec(duration=0.0)), "run.duration: must be > 0 and"),
         (dataclasses.replace(paper, run=RunSpec(loop="fast")), "run.loop: must be one of"),
     ):
         with pytest.raises(SceneError, match=expected.replace("[", r"\[").replace("]", r"\]")):

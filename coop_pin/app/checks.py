@@ -16,6 +16,7 @@ from ..scene.summary import describe_scene
 from .urdf_second_parser import second_parser_lines
 
 if TYPE_CHECKING:
+    from ..desired.signals import DesiredSignals
     from ..experiments import Experiment, ExperimentConfig
 
 
@@ -72,18 +73,10 @@ def _posture_lines(scene: Scene, postures: Sequence[PostureChoice]) -> list[str]
 
 def _motion_checks(scene: Scene, config: ExperimentConfig | None) -> list[str]:
     from ..control.conditions import check_conditions
-    from ..desired.motion import motion_duration
     from ..experiments import ExperimentConfig, scene_experiment
 
     experiment = scene_experiment(scene, config or ExperimentConfig(duration=0.1))
-    lines = ["  grasps close on the desired path at t = 0: ok"]
-    lines.extend(_posture_lines(scene, experiment.desired.start_postures()))
-    end = motion_duration(scene)
-    times = np.linspace(0.0, end, 81)
-    path = [experiment.desired(t) for t in times]  # raises DesiredPathError with robot and time
-    lines.append(f"  desired path 0-{end:g} s (81 samples): reachable, not singular")
-    lines.extend(describe_demands(check_joint_limits(scene, times, path)))  # raises LimitExceeded
-    lines.extend(_force_consistency(experiment, times[::2]))
+    lines, path = refusals(experiment)
     for i, controller in enumerate(experiment.laws()):
         configurations = [p[i].q for p in path[::10]]
         report = check_conditions(
@@ -98,6 +91,71 @@ def _motion_checks(scene: Scene, config: ExperimentConfig | None) -> list[str]:
         lines.append(str(report))
     head, *modes = margin_report(experiment, refuse=True)  # UnstableGains names a gain
     return [*lines, f"  {head}", *(f"    {line}" for line in modes)]
+
+
+def refusals(experiment: Experiment) -> tuple[list[str], list]:
+    """The checks a scene with a motion must pass: `coop-pin run` refuses what they refuse.
+
+    The grasps close at the start (every axis, not only those a planar scene constrains), the
+    desired path stays reachable, non-singular and within the joint limits, and the desired
+    forces move the object (a grasp matrix that spans its motion). `check` runs these, then
+    weighs the gains; `run` also holds its gains to the margin (`coop_pin.experiments.design`).
+
+    Returns:
+        The report's lines, and the desired path at 81 instants of the motion.
+
+    Raises:
+        SceneError, DesiredPathError, LimitExceeded: The first check that fails, named.
+    """
+    from ..desired.motion import motion_duration
+
+    scene = experiment.scene
+    # a copy: the run's own keeps no history of these instants; the true object's forces, to
+    # weigh the grasps (a believed object's are off the true one's by design)
+    desired = experiment.desired.fresh(believed=False)
+    lines = ["  grasps close on the desired path at t = 0: ok", *_closed_at_start(experiment)]
+    lines.extend(_posture_lines(scene, desired.start_postures()))
+    end = motion_duration(scene)
+    times = np.linspace(0.0, end, 81)
+    path = [desired(t) for t in times]  # raises DesiredPathError with robot and time
+    lines.append(f"  desired path 0-{end:g} s (81 samples): reachable, not singular")
+    limited = experiment.config.plant.limited  # the torques are clipped at the effort limits
+    demands = check_joint_limits(scene, times, path, limited)  # raises LimitExceeded
+    lines.extend(describe_demands(demands))
+    lines.extend(_force_consistency(desired, times[::2]))
+    return lines, path
+
+
+CLOSED = 1e-6  # [m or rad]: a grasp apart by more at the start does not close
+
+
+def _closed_at_start(experiment: Experiment) -> list[str]:
+    """Refuse a grasp that the start state leaves open on an axis the scene does not constrain.
+
+    A planar scene closes its grasps on the plane's axes only; a tool offset, a grasp point out
+    of the plane, or a weld turned out of it leaves the frames apart, and the run would end as
+    "diverged" (the grasp open) at t = 0.
+    """
+    import pinocchio as pin
+
+    from ..plant.constraints import grasp_residuals
+
+    scene = experiment.scene
+    data = scene.model.createData()
+    pin.forwardKinematics(scene.model, data, *experiment.initial_state)
+    pin.updateFramePlacements(scene.model, data)
+    apart, _ = grasp_residuals(scene.model, data, scene.grasps)
+    for grasp, gap in zip(scene.grasps, apart, strict=True):
+        if gap > CLOSED:
+            robot = scene.robots[grasp.robot_index].name
+            raise SceneError(
+                f"scene '{scene.spec.name}': the {grasp.type} grasp of robot '{robot}' does not "
+                f"close at the start: its frames are {gap:.3g} m (or rad) apart on axes the "
+                f"{scene.object.root_joint} object's grasps do not constrain; put the grasp "
+                "point, the tool offset (tool_xyz, tool_rpy) and the weld's orientation in the "
+                "plane the scene moves in"
+            )
+    return ["  grasps close at the start on every axis: ok"]
 
 
 def margin_report(experiment: Experiment, refuse: bool = False) -> list[str]:
@@ -130,15 +188,15 @@ def gains_origin(experiment: Experiment) -> str:
     return "the scene's gains (as given)"
 
 
-def _force_consistency(experiment: Experiment, times: np.ndarray) -> list[str]:
+def _force_consistency(desired: DesiredSignals, times: np.ndarray) -> list[str]:
     """How far the desired forces (and the paper's literal ones) are from moving the object."""
     from ..desired.motion import desired_signals
 
-    internal = experiment.desired.internal_force
-    used = max(experiment.desired.object_residual(t) for t in times)
+    internal = desired.internal_force
+    used = max(desired.object_residual(t) for t in times)
     if used >= 1e-6:
         raise SceneError(
-            f"scene '{experiment.scene.spec.name}': the grasps cannot move the object along its "
+            f"scene '{desired.scene.spec.name}': the grasps cannot move the object along its "
             f"motion (the desired forces leave up to {used:.3g} N unbalanced); add robots or "
             "grasps, or use weld grasps, so that the grasp matrix spans the object's motion"
         )
@@ -146,8 +204,8 @@ def _force_consistency(experiment: Experiment, times: np.ndarray) -> list[str]:
         f"  desired forces (load share + {internal:g} N internal): object residual {used:.2g} N: "
         "consistent"
     ]
-    if experiment.desired.scene.spec.motion.kind == "paper":  # type: ignore[union-attr]
-        literal = desired_signals(experiment.scene, literal_forces=True)
+    if desired.scene.spec.motion.kind == "paper":  # type: ignore[union-attr]
+        literal = desired_signals(desired.scene, literal_forces=True)
         paper = max(literal.object_residual(t) for t in times)
         lines.append(
             f"  the paper's literal lambda_d1 = lambda_d2 = 40 [cos; sin]: residual {paper:.3g} "

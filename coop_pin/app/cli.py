@@ -79,9 +79,7 @@ def _cmd_describe(args: argparse.Namespace) -> int:
     from .checks import margin_report
 
     scene = _scene(args.scene)
-    experiment = scene_experiment(
-        scene, _with_sets(ExperimentConfig(), args.set, scene.spec)
-    )
+    experiment = scene_experiment(scene, _with_sets(ExperimentConfig(), args.set, scene.spec))
     spec = effective_spec(experiment)
     print(f"# coop-pin describe {args.scene} --toml: every value the run uses, defaults included")
     print("\n".join(f"# {line}" for line in margin_report(experiment)))
@@ -196,10 +194,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     experiment = _experiment_for(args)
     if args.html is not None:  # the playback's meshes: one that does not load fails before the run
         experiment.scene.visual_model  # noqa: B018 (loaded on first read)
-    progress = None if args.quiet else progress_printer(experiment.config.duration)
+    refused = _refused_by_check(experiment, args.force)
+    progress = None if args.quiet else progress_printer(experiment.config.run.duration)
     try:
         try:
-            summary = run_experiment(experiment, out, plots=not args.no_plots, progress=progress)
+            summary = run_experiment(
+                experiment, out, plots=not args.no_plots, progress=progress, refused=refused
+            )
         finally:  # the progress line ends before whatever is printed next (a signal's line too)
             if progress is not None:
                 print(file=sys.stderr)
@@ -218,6 +219,27 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.html:
         _report_html(export_html_of(summary.folder, args.html, args.fps))
     return exit_code(summary.status)
+
+
+def _refused_by_check(experiment, force: bool) -> str | None:
+    """What `coop-pin check` refuses in the scene (`checks.refusals`), as its error.
+
+    With `--force`, its one line instead: warned, and recorded in the run's metadata. None: the
+    scene passes.
+    """
+    from .checks import refusals
+
+    if experiment.scene.spec.motion is None:
+        return None
+    try:
+        refusals(experiment)
+    except CoopPinError as e:
+        if not force:
+            raise
+        print(f"coop-pin: warning: check refuses this scene; running it anyway (--force): {e}",
+              file=sys.stderr)  # fmt: skip
+        return str(e)
+    return None
 
 
 def _print_run(summary: RunSummary, args: argparse.Namespace) -> None:
@@ -539,7 +561,6 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
-MAX_DURATION = 3600.0  # [s]: the longest simulated time the command line runs (the library: any)
 MAX_WORKERS = 256  # local worker processes of a sweep
 
 
@@ -570,11 +591,11 @@ def _as(convert: Callable[[str], Any], text: str) -> Any:
 
 
 def _duration(text: str) -> float:
-    """--duration [s]: a finite number > 0, at most `MAX_DURATION`."""
+    """--duration [s]: as the scene file's `[run] duration` is declared (> 0, at most 3600)."""
+    from ..scene.spec import setting_named
+
     with _argument_error():
-        return validation.bounded(
-            _as(float, text), "duration", above=0.0, at_most=MAX_DURATION, unit="s"
-        )
+        return setting_named("run.duration").convert(_as(float, text), "duration")
 
 
 def _rounds(text: str) -> int:
@@ -763,6 +784,11 @@ def _parser() -> argparse.ArgumentParser:
         cmd.add_argument("--seed", type=_seed, help="seed of the sensor noise (default 0)")
         cmd.add_argument("--quiet", action="store_true", help="no progress bar")
         cmd.add_argument("--html", default=None, help="also export the playback to this HTML file")
+        cmd.add_argument(
+            "--force",
+            action="store_true",
+            help="run a scene that `coop-pin check` refuses (recorded in metadata.json)",
+        )
         cmd.add_argument("--set", action="append", metavar="NAME=VALUE", help=_SET_HELP)
         cmd.add_argument(
             "--fps", type=_fps, default=30.0, help="frames per second of the HTML playback"

@@ -214,6 +214,7 @@ def run_experiment(
     folder: Path | str,
     plots: bool = True,
     progress: Callable[[float], None] | None = None,
+    refused: str | None = None,
 ) -> RunSummary:
     """Simulate, then write the run folder whole (also after a divergence or a stop).
 
@@ -232,6 +233,8 @@ def run_experiment(
             (replaced as a whole).
         plots: Also draw the figures into the folder (after its data files are written).
         progress: Called with the simulated time [s] after each sample.
+        refused: What `coop-pin check` refuses in the scene, for a run forced anyway
+            (metadata.json's `check`).
 
     Raises:
         OutputPathError: Before the run, a `folder` that must not be replaced (a file, FIFO,
@@ -247,7 +250,9 @@ def run_experiment(
     inputs = input_files(experiment.scene.spec)
     target = check_run_target(folder, inputs)  # a bad output path costs no computation
     with stop_on_signals() as signals:
-        summary = _run_and_write(experiment, target, Path(folder), plots, progress, signals)
+        summary = _run_and_write(
+            experiment, target, Path(folder), plots, progress, signals, refused
+        )
         signals.written, signals.summary = target, summary
     return summary
 
@@ -259,6 +264,7 @@ def _run_and_write(
     plots: bool,
     progress: Callable[[float], None] | None,
     signals: RunSignals,
+    refused: str | None = None,
 ) -> RunSummary:
     """The run and its folder, inside `stop_on_signals` (signals wait once the loop is over)."""
     started = time.perf_counter()  # the wall time counts the plan: a run without one makes it
@@ -288,6 +294,7 @@ def _run_and_write(
         "wall_time": wall,  # [s]: the plan's and the loop's
         "plan_time": plan_time,
         "samples": samples,
+        "check": "passed" if refused is None else f"refused, run with --force: {refused}",
     }
     files = _RunFiles(run_id, result.arrays, meta, metrics, names if plots else [])
     try:

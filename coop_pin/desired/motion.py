@@ -18,7 +18,7 @@ from ..errors import SceneError
 from ..geometry import consistent_state
 from ..scene import MotionSpec, Scene
 from ..scene.pose_file import read_pose_file
-from ..scene.spec import WAYPOINT_KINDS
+from ..scene.spec import WAYPOINT_KINDS, check_object_offset
 from .signals import AlignLastLink, DesiredSignals, HoldPosture, Redundancy
 from .spline import Ends
 from .trajectory import (
@@ -153,8 +153,10 @@ def initial_state(
     Args:
         scene: The built scene.
         desired: Its desired signals.
-        object_offset: [x, y, theta] added to a planar object's desired pose (empty: none;
-            Section V starts 0.03 m, -0.03 m, 0.05 rad off).
+        object_offset: Added to the object's desired pose (empty: none): [x, y, theta] for a
+            planar object (Section V starts 0.03 m, -0.03 m, 0.05 rad off); [x, y, z, roll,
+            pitch, yaw] for a free one (the position added, the rotation applied before the
+            desired one, in world axes) [m, rad].
         redundant_offset: Added to each robot's last joint's desired position [rad].
         matched: Start exactly on the desired motion, at its velocity (offsets ignored);
             otherwise the robots start at rest.
@@ -162,14 +164,20 @@ def initial_state(
 
     Returns:
         (q, v) in the combined model's coordinates (robots first, then the object).
+
+    Raises:
+        InvalidValue: An offset of another size than the object's pose.
     """
     d0 = desired(t0)
     motion = desired.trajectory(t0)
-    if isinstance(motion, PlanarMotion) and not matched and len(object_offset):
-        offset = np.asarray(object_offset, dtype=float)
+    check_object_offset(tuple(object_offset), scene.spec.object.root_joint, "object_offset")
+    offset = np.asarray(object_offset, dtype=float)
+    if isinstance(motion, PlanarMotion) and not matched and offset.size:
         root = planar_root_motion(motion._replace(pose=motion.pose + offset))
     else:
         root = desired.object_motion(t0)
+        if not matched and offset.size:
+            root = root._replace(q=_offset_free_pose(root.q, offset))
     postures, velocities = [], []
     for d in d0:
         posture = d.q.copy()
@@ -178,3 +186,10 @@ def initial_state(
         postures.append(posture)
         velocities.append(d.dq if matched else np.zeros_like(d.dq))
     return consistent_state(scene, root.q, root.v, postures, velocities)
+
+
+def _offset_free_pose(q: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """A free flyer's (x, y, z, quaternion) moved by [x, y, z, roll, pitch, yaw] (world axes)."""
+    placement = pin.XYZQUATToSE3(q)
+    rotation = pin.rpy.rpyToMatrix(*offset[3:]) @ placement.rotation
+    return pin.SE3ToXYZQUAT(pin.SE3(rotation, placement.translation + offset[:3]))

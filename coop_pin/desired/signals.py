@@ -148,11 +148,14 @@ class DesiredSignals:
         bounds = np.cumsum([0] + [len(a) for a in self._axes])
         self._task_parts = [slice(bounds[i], bounds[i + 1]) for i in range(len(self._axes))]
 
-    def fresh(self) -> DesiredSignals:
-        """A new instance with the same settings and no warm-start history."""
+    def fresh(self, believed: bool = True) -> DesiredSignals:
+        """A new instance with the same settings and no warm-start history.
+
+        `believed` False: its forces from the true object instead of the believed one.
+        """
         return DesiredSignals(
             self.scene, self.trajectory, self.internal_force, self.redundancy,
-            self.literal_paper_forces, self.believed_object,
+            self.literal_paper_forces, self.believed_object if believed else None,
         )  # fmt: skip
 
     def start_postures(self) -> list[PostureChoice]:

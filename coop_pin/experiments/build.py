@@ -64,10 +64,10 @@ def build_experiment(
         desired = desired_signals(
             scene, config.internal_force, config.run.literal_forces, believed_object(scene, config)
         )
-    offset = (config.object_offset or ()) if config.mode == "A" else ()
     q0, v0 = initial_state(
-        scene, desired, offset, config.redundant_offset or 0.0, matched=config.run.exact_start
-    )
+        scene, desired, config.object_offset or (), config.redundant_offset or 0.0,
+        matched=config.run.exact_start,
+    )  # fmt: skip
     if plant is None:
         plant = _plant(scene, config, _prescribed(scene, config, desired))
     if callable(getattr(plant, "reset", None)):

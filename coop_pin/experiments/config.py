@@ -23,9 +23,11 @@ from ..scene.spec import (
     RunSpec,
     UncertaintySpec,
     check_object_belief,
+    check_object_offset,
     check_run,
     check_sampling,
     setting_named,
+    start_offset,
 )
 from ..schema import settings_of
 from ..validation import reported_as
@@ -136,6 +138,12 @@ class ExperimentConfig:
             plant=replace(resolved.plant, sensors=resolved.plant.sensors or spec.sensors),
         )
         with reported_as(SceneError, "ExperimentConfig."):
+            offset = tuple(resolved.object_offset)  # type: ignore[arg-type]
+            check_object_offset(offset, spec.object.root_joint, "object_offset")
+            resolved = replace(
+                resolved,
+                object_offset=start_offset(offset, spec.object.root_joint, resolved.run.mode),
+            )
             check_object_belief(*resolved.object_belief())
             check_run(RunSpec(**{f.name: getattr(resolved, f.name) for f in fields(RunSpec)}))
             check_sampling(resolved.period, resolved.plant.step, "control_period", "plant.dt")

@@ -157,6 +157,7 @@ def design_basis(config: ExperimentConfig) -> ExperimentConfig:
     errors: the margin is taken about the desired motion with ideal sensors and true parameters.
     """
     from ..plant.plant import PlantConfig
+    from ..plant.sensors import SensorConfig
 
     plant = config.plant
     return replace(
@@ -165,7 +166,7 @@ def design_basis(config: ExperimentConfig) -> ExperimentConfig:
         object_offset=None, redundant_offset=None, exact_start=False,
         plant=PlantConfig(
             integrator=plant.integrator, dt=plant.dt, baumgarte=plant.baumgarte,
-            torque_limits=plant.torque_limits,
+            torque_limits=plant.torque_limits, sensors=SensorConfig(),
         ),
     )  # fmt: skip
 

@@ -36,6 +36,7 @@ REDUNDANCIES: tuple[str, ...] = ("hold", "align")
 GAIN_NAMES: tuple[str, ...] = ("alpha", "beta", "gamma", "Lambda", "ell", "K", "k_f", "Gamma")
 GAIN_SCALES: tuple[str, ...] = ("K_scale", "Gamma_scale")
 NOMINAL_SCALE = 1.0 / 0.7  # Section V: the nominal parameters are the true ones / 0.7
+PLANAR_START_OFFSET = (0.03, -0.03, 0.05)  # Section V: the bar starts this far off [m, m, rad]
 # The shortest time between a spline's poses (or a pose file's samples) [s]
 MIN_INTERVAL = 1e-6
 # coop-pin's plant integrators (`coop_pin.plant.integrators.INTEGRATORS`)
@@ -46,6 +47,7 @@ MAX_CONTROL_PERIOD = 0.1  # [s]: the law is a sampled form of a continuous one; 
 MAX_STEPS_PER_PERIOD = 1000  # plant steps in one control period
 MAX_COM_OFFSET = 10.0  # [m]: a believed centre of mass farther off is a typo
 MAX_TRACKING_WINDOW = 60.0  # [s]
+MAX_DURATION = 3600.0  # [s]: the longest run (3.6 million samples at 1 kHz: gigabytes of log)
 # The largest object mass or inertia scale of a belief (a factor of 10 either way is a typo)
 MAX_OBJECT_SCALE = 10.0
 
@@ -146,9 +148,10 @@ class UncertaintySpec:
         doc="Initial viscous friction estimate of every joint.",
     )  # fmt: skip
     object_offset: tuple[float, ...] = setting(
-        (0.03, -0.03, 0.05), kind="numbers", unit="m, m, rad",
-        doc="Start error (x, y, theta) of a planar object off its desired pose (a free object "
-        "starts on it).",
+        (), kind="numbers", unit="m, rad",
+        doc="Start error of the object off its desired pose in Mode A: x, y, theta (planar) or "
+        "x, y, z, roll, pitch, yaw (free; the rotation in world axes); none: Section V's 0.03, "
+        "-0.03, 0.05 for a planar object, none for a free one.",
     )  # fmt: skip
     redundant_offset: float = setting(
         0.05, kind="number", unit="rad", doc="Start error of each robot's last joint."
@@ -238,7 +241,9 @@ class ControlSpec:
 class RunSpec:
     """How a run goes (`[run]`)."""
 
-    duration: float = setting(6.0, kind="number", above=0.0, unit="s", doc="Simulated time.")
+    duration: float = setting(
+        6.0, kind="number", above=0.0, at_most=MAX_DURATION, unit="s", doc="Simulated time."
+    )
     mode: str = setting(
         "A", kind="choice", choices=MODES,
         doc="\"A\": the physical closed chain; \"B\": each robot alone on its prescribed grasp "
@@ -532,6 +537,28 @@ def check_object_belief(
     check_uncertainty(belief, prefix)
 
 
+def check_object_offset(offset: tuple[float, ...], root_joint: str, key: str = "") -> None:
+    """Raise `InvalidValue` unless the start offset fits the object: 3 or 6 numbers, or none."""
+    size, what = _pose_size(root_joint)
+    if len(offset) not in (0, size):
+        raise InvalidValue(
+            key or "uncertainty.object_offset",
+            f"a {root_joint} object's start error is {size} numbers ({what}) [m, rad], or none; "
+            f"got {len(offset)}: {list(offset)}",
+        )
+
+
+def start_offset(offset: tuple[float, ...], root_joint: str, mode: str) -> tuple[float, ...]:
+    """The start error a run applies, as it is recorded.
+
+    None in Mode B (the object's path is prescribed); Section V's for a planar object given
+    none; else the one given.
+    """
+    if mode == "B":
+        return ()
+    return PLANAR_START_OFFSET if not offset and root_joint == "planar" else tuple(offset)
+
+
 def check_sampling(period: float, dt: float, key: str = "period", step_key: str = "dt") -> None:
     """Raise `InvalidValue` (key: `key`) unless `period` is a whole number of plant steps.
 
@@ -587,6 +614,8 @@ def check_motion(motion: MotionSpec, root_joint: str, robots: int) -> None:
         )
     if motion.kind == "file":
         _check_file_motion(motion)
+    elif motion.kind == "paper":
+        _check_paper_motion(motion, root_joint)
     elif motion.kind in WAYPOINT_KINDS:
         _check_poses(motion, root_joint)
         _check_velocities(motion, root_joint)
@@ -650,6 +679,20 @@ def _check_velocities(motion: MotionSpec, root_joint: str) -> None:
     _check_rows(motion.velocities, "velocities", "velocity", root_joint, expected)
 
 
+def _check_paper_motion(motion: MotionSpec, root_joint: str) -> None:
+    """Section V's trajectory: a planar object's, its own times and poses (none given)."""
+    if root_joint != "planar":
+        raise InvalidValue(
+            "kind", "'paper' is Section V's planar trajectory: the object's root_joint must be "
+            f"'planar' (got '{root_joint}'); use kind 'waypoints' or 'spline' for a free object",
+        )  # fmt: skip
+    for key in ("times", "poses", "velocities", "file"):
+        if len(getattr(motion, key)):
+            raise InvalidValue(
+                key, "must be left out with kind 'paper' (Section V's trajectory has its own)"
+            )
+
+
 def _check_file_motion(motion: MotionSpec) -> None:
     """A file's path, and no times, poses or velocities beside it (the file holds the poses)."""
     validation.text(motion.file, "file")
@@ -663,6 +706,7 @@ def check_scene_values(spec: SceneSpec) -> None:
     """Raise `InvalidValue` (key: the field) for a scene-level value that cannot be right."""
     check_fields(spec)
     check_uncertainty(spec.uncertainty, "uncertainty.")
+    check_object_offset(spec.uncertainty.object_offset, spec.object.root_joint)
     for name in ("tracking", "plant", "control", "sensors"):
         check_fields(getattr(spec, name), f"{name}.")
     check_run(spec.run, "run.")

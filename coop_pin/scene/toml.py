@@ -44,7 +44,8 @@ relative to the file; docs/scene-reference.md lists every key with its range, un
     [uncertainty]               # optional: what the controllers start without knowing
     parameter_scale = 1.4286    # theta_hat(0) = true parameters x this (1/0.7, Section V)
     friction_estimate = 0.0     # [N m s/rad]
-    object_offset = [0.03, -0.03, 0.05]  # planar object's start error [m, m, rad]
+    object_offset = [0.03, -0.03, 0.05]  # start error: x, y, theta (planar; this, if none) or
+                                # x, y, z, roll, pitch, yaw (free; none if none) [m, rad]
     redundant_offset = 0.05     # start error of each robot's last joint [rad]
     object_mass_scale = 1.0     # the object as the desired forces believe it: mass x this,
     object_com_offset = [0.0, 0.0, 0.0]  # centre of mass moved by this (object frame) [m],
