@@ -227,12 +227,15 @@ def _refused_by_check(experiment, force: bool) -> str | None:
     With `--force`, its one line instead: warned, and recorded in the run's metadata. None: the
     scene passes.
     """
-    from .checks import refusals
+    from ..experiments.design import designs_gains
+    from .checks import margin_report, refusals
 
     if experiment.scene.spec.motion is None:
         return None
     try:
         refusals(experiment)
+        if not designs_gains(experiment.scene, experiment.config):  # designed: they hold it
+            margin_report(experiment, refuse=True)  # UnstableGains names a gain that holds
     except CoopPinError as e:
         if not force:
             raise
