@@ -11,18 +11,23 @@ Both log the same arrays (see `coop_pin.log`); s, r and V are added from the log
 (`coop_pin.metrics.add_law_signals`). A run that produces NaN or leaves the constraint (checked
 at every sample), or leaves its scene's physical range (`coop_pin.verdict.PhysicalRange`, checked
 on the logged block every `CHECK_EVERY` samples: torques commanded far beyond the limits, the
-object metres off) ends as "diverged", says what, where and when, and keeps its log; so do
-Ctrl-C (and, during `run_experiment`, SIGTERM and SIGHUP: `coop_pin.app.interrupts`) and an error
-of the package raised on the way (a desired path that leaves a workspace: status "failed").
+object metres off) ends as "diverged", says what, where and when, and keeps its log; so does
+Ctrl-C (and, during `run_experiment`, SIGTERM and SIGHUP: `coop_pin.app.interrupts`), as
+"interrupted". An exception raised inside the loop (a user's controller or plant, a desired path
+that leaves a workspace) ends it as "failed" with every sample computed before it, and the
+result's `fault` says what raised, where and when, with its traceback (`RunFault`).
 """
 
 from __future__ import annotations
 
 import math
 import signal
+import traceback
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import cast
+from pathlib import Path
+from types import TracebackType
+from typing import Any, cast
 
 import numpy as np
 
@@ -36,16 +41,84 @@ from .log import LogBuffer
 from .plant.integrators import LieGroupRK4
 from .plant.plant import Plant as PinocchioPlant
 from .scene import Scene
+from .validation import one_line
 from .verdict import CHECK_EVERY, DIVERGENCE_RESIDUAL, PhysicalRange, first_beyond
 
 
 @dataclass(frozen=True)
+class RunFault:
+    """What raised inside a loop and ended its run "failed"; the samples before it are the log.
+
+    Attributes:
+        type: The exception's class: its name, with its module unless it is a builtin
+            (`ValueError`, `my_robots.DriveFault`).
+        message: The exception's message, on one line.
+        sample: The sample the loop was on (from 0): it raised computing this sample, or
+            stepping the plant towards it; samples 0 to `sample` - 1 are kept.
+        t: The plant's time when it raised [s] (NaN when the plant could not say).
+        where: The function the loop called that raised, `Class.method (file.py:line)`: the
+            first frame of the traceback outside the loop's own module.
+        traceback: The whole traceback, as Python prints it.
+    """
+
+    type: str
+    message: str
+    sample: int
+    t: float
+    where: str
+    traceback: str
+
+    @classmethod
+    def of(cls, error: Exception, sample: int, t: float) -> RunFault:
+        """The fault of `error`, raised on the way to sample `sample` at time `t` [s]."""
+        kind = type(error)
+        name = kind.__qualname__
+        if kind.__module__ != "builtins":
+            name = f"{kind.__module__}.{name}"
+        trace = "".join(traceback.format_exception(error))
+        return cls(name, one_line(str(error)), sample, t, _raiser(error.__traceback__), trace)
+
+    def summary(self) -> dict[str, Any]:
+        """Its fields but the traceback (JSON-ready: metadata.json's `error`)."""
+        return {
+            "type": self.type, "message": self.message, "sample": self.sample, "t": self.t,
+            "where": self.where,
+        }  # fmt: skip
+
+    def status_message(self) -> str:
+        """The one-line message of the run it ended."""
+        said = f": {self.message}" if self.message else ""
+        return (
+            f"{self.type} raised by {self.where} at sample {self.sample} "
+            f"(t = {self.t:.4f} s){said}; the {self.sample} samples before it are kept"
+        )
+
+
+def _raiser(trace: TracebackType | None) -> str:
+    """The first frame of a traceback outside this module (the loop): `qualname (file:line)`."""
+    frames = list(traceback.walk_tb(trace))
+    outside = [(f, line) for f, line in frames if f.f_code.co_filename != __file__]
+    if not (outside or frames):
+        return "the loop"
+    frame, line = (outside or frames)[0]
+    return f"{frame.f_code.co_qualname} ({Path(frame.f_code.co_filename).name}:{line})"
+
+
+@dataclass(frozen=True)
 class RunResult:
-    """What a simulation returns: the log arrays, and how it ended."""
+    """What a simulation returns: the log arrays, how it ended, and what raised if it failed.
+
+    Attributes:
+        arrays: The log (`coop_pin.log`), one row per sample computed.
+        status: "completed", "diverged", "interrupted" or "failed".
+        message: Why it ended so, on one line ("" when completed).
+        fault: For a run that failed, what raised inside the loop (`RunFault`); else None.
+    """
 
     arrays: dict[str, np.ndarray]
     status: str
     message: str
+    fault: RunFault | None = None
 
 
 class _Recorder:
@@ -318,11 +391,13 @@ def _drive(
     clock: Callable[[], float],
     watch: _RangeWatch | None,
     stop: Callable[[], int | None] | None,
-) -> tuple[str, str]:
-    """Run the samples until the end or a stop; its status, message.
+) -> tuple[str, str, RunFault | None]:
+    """Run the samples until the end or a stop; its status, message and fault.
 
     A divergence stops it; so does `stop` (a signal's number) after a sample, and a Ctrl-C
-    (`KeyboardInterrupt`, or the application's `SignalInterrupt`) at once. A stop before the
+    (`KeyboardInterrupt`, or the application's `SignalInterrupt`) at once. An exception (of a
+    user's controller or plant, or a `CoopPinError` such as a desired path out of reach) ends
+    it "failed" with its `RunFault`; `SystemExit` passes. A stop or an exception before the
     first sample is recorded raises (a log needs at least one sample).
     """
     asked = stop or _never
@@ -333,19 +408,29 @@ def _drive(
             problem = _check(t, names, taus, squares, truth)
             ended = _after_sample(k, samples, problem, asked(), clock, watch)
             if ended:
-                return ended
+                return (*ended, None)
             advance(taus)
             if progress is not None:
                 progress(clock())
-        return "completed", ""
+        return "completed", "", None
     except KeyboardInterrupt as e:
         if recorder.count == 0:  # nothing computed, nothing to keep
             raise
-        return "interrupted", stop_message(getattr(e, "signum", signal.SIGINT), clock())
-    except CoopPinError as e:  # e.g. the desired path leaves a workspace: keep the log so far
+        return "interrupted", stop_message(getattr(e, "signum", signal.SIGINT), clock()), None
+    except Exception as e:  # any fault of the code the loop calls: keep the log so far
         if recorder.count == 0:
             raise
-        return "failed", str(e)
+        fault = RunFault.of(e, recorder.count, _time_of(clock))
+        own = isinstance(e, CoopPinError)  # its message is written for the user already
+        return "failed", fault.message if own else fault.status_message(), fault
+
+
+def _time_of(clock: Callable[[], float]) -> float:
+    """The plant's time [s], or NaN when asking raises (a plant that failed may)."""
+    try:
+        return float(clock())
+    except Exception:  # the fault being reported is the one that matters
+        return math.nan
 
 
 def _never() -> int | None:
@@ -472,12 +557,12 @@ def simulate_sampled(
     def advance(taus: list[np.ndarray]) -> None:
         plant.advance(substeps)
 
-    status, message = _drive(
+    status, message, fault = _drive(
         recorder, names, samples, sample, advance, progress, clock, watch, stop
     )
     reference = plan.object_reference if plan is not None else None
     arrays = recorder.finish(desired.scene.planar, reference, times[: recorder.count])
-    return RunResult(arrays, status, message)
+    return RunResult(arrays, status, message, fault)
 
 
 class _ContinuousLoop:
@@ -619,10 +704,10 @@ def simulate_continuous(
     def clock() -> float:
         return plant.t
 
-    status, message = _drive(
+    status, message, fault = _drive(
         recorder, names, samples, sample, advance, progress, clock, watch, stop
     )
     for i, c in enumerate(controllers):
         c.state = loop.unpack_state(i, state["y"])
-    arrays = recorder.finish(desired.scene.planar, None, np.array(logged_times))
-    return RunResult(arrays, status, message)
+    arrays = recorder.finish(desired.scene.planar, None, np.array(logged_times[: recorder.count]))
+    return RunResult(arrays, status, message, fault)
