@@ -24,11 +24,15 @@ def add_law_signals(
     """Each robot's s (26), r and V (32) from its logged dq, dq_r, dq_o, DF and theta_hat.
 
     s = dq - dq_r and r = dq - dq_o replace the logged dq_r and dq_o; V needs the true
-    parameters (theta_hat - theta) and the controller's M and gains. Needs the ground truth dq.
+    parameters (theta_hat - theta) and the controller's M and gains. They need the ground truth
+    dq: a log without it (a plant without `ground_truth`) keeps dq_r and dq_o as logged and gets
+    no s, r or V.
     """
     for c, theta in zip(controllers, theta_true, strict=True):
         name, count = c.name, arrays["t"].size
-        dq = arrays[f"{name}.dq"]
+        dq = arrays.get(f"{name}.dq")
+        if dq is None:
+            continue
         arrays[f"{name}.s"] = dq - arrays.pop(f"{name}.dq_r")  # (11), s of (26)
         arrays[f"{name}.r"] = dq - arrays.pop(f"{name}.dq_o")  # the observer's error
         M = np.array([pin.crba(c.model, c.data, q) for q in arrays[f"{name}.q"]])  # new arrays
@@ -121,6 +125,32 @@ def saturation_metrics(
     return out
 
 
+OBJECT_METRICS = tuple(
+    f"object_{quantity}_error_{which}"
+    for which in ("final", "late", "max", "max_after_settle")
+    for quantity in ("position", "orientation")
+)
+"""The figures of the object's errors, which need the ground truth (`object.pose`)."""
+
+
+def _object_metrics(
+    arrays: Mapping[str, np.ndarray], settle_time: float, window: float
+) -> dict[str, float]:
+    """The object's position [m] and orientation [rad] errors: final, late, whole, after settle."""
+    t = arrays["t"]
+    position, orientation = object_errors(arrays)
+    out: dict[str, float] = {}
+    for quantity, error in (("position", position), ("orientation", orientation)):
+        key = f"object_{quantity}_error"
+        out |= {
+            f"{key}_final": float(error[-1]) if error.size else float("nan"),
+            f"{key}_late": _late(t, error, window),
+            f"{key}_max": _whole(error),
+            f"{key}_max_after_settle": _after(t, error, settle_time),
+        }
+    return out
+
+
 def compute_metrics(
     arrays: Mapping[str, np.ndarray],
     robots: Sequence[str],
@@ -138,24 +168,25 @@ def compute_metrics(
     Also each robot's actuator saturation (`saturation_metrics`, with its `effort_limits` and
     `joints` names when given) and, at the top, `saturated`: whether any robot's torques were
     clipped (None when the log does not say).
+
+    `ground_truth` says whether the log has the plant's true state (`object.pose`): without it
+    (a plant without `ground_truth`) the object's errors and `constraint_residual_max` are None,
+    and the force errors are those of the readings.
     """
     t = arrays["t"]
-    position, orientation = object_errors(arrays)
+    truth = "object.pose" in arrays
     metrics: dict[str, Any] = {
         "duration": float(t[-1]) if t.size else 0.0,
         "settle_time": settle_time,
-        "object_position_error_final": float(position[-1]),
-        "object_orientation_error_final": float(orientation[-1]),
         "window": window,
-        "object_position_error_late": _late(t, position, window),
-        "object_orientation_error_late": _late(t, orientation, window),
-        "object_position_error_max": _whole(position),
-        "object_orientation_error_max": _whole(orientation),
-        "object_position_error_max_after_settle": _after(t, position, settle_time),
-        "object_orientation_error_max_after_settle": _after(t, orientation, settle_time),
-        "constraint_residual_max": float(np.max(arrays["residual.position"])),
-        "robots": {},
+        "ground_truth": truth,
     }
+    metrics |= (
+        _object_metrics(arrays, settle_time, window) if truth else dict.fromkeys(OBJECT_METRICS)
+    )
+    residual = arrays.get("residual.position")
+    metrics["constraint_residual_max"] = None if residual is None else _whole(residual)
+    metrics["robots"] = {}
     for name in robots:
         force_error = np.linalg.norm(arrays[f"{name}.wrench"] - arrays[f"{name}.wrench_d"], axis=1)
         tau = arrays[f"{name}.tau"]

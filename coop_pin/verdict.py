@@ -8,8 +8,14 @@ as "diverged", whatever the plant's saturation made of the torques. After a run 
 (`coop_pin.scene.TrackingSpec`): above them it is "not_converged" (the summary says "completed,
 not converged").
 
+A run whose loop met an exception (a user's controller or plant that raised, a desired path out
+of reach) is "failed", with the samples before it (`coop_pin.simulate.RunFault`). A run whose
+plant gives no ground truth cannot be judged against `[tracking]`: it stays "completed", and
+its message says so.
+
 Statuses and the exit codes of `coop-pin run` (`EXIT_CODES`): completed 0, diverged 1,
-interrupted 1, failed 1, not_converged 3; a usage or scene error exits 2.
+interrupted 1, failed 1 (the run ended before its end, its folder written), not_converged 3; a
+usage or scene error exits 2.
 """
 
 from __future__ import annotations
@@ -55,6 +61,12 @@ NOT_CONVERGED = "not_converged"
 
 EXIT_CODES = {"completed": 0, "diverged": 1, "interrupted": 1, "failed": 1, NOT_CONVERGED: 3}
 """`coop-pin run`'s exit code per status (usage and scene errors: 2)."""
+
+NOT_JUDGED = (
+    "not judged against the scene's [tracking] tolerances: the plant gives no ground truth "
+    "(no object pose in the log)"
+)
+"""The message of a completed run whose plant has no `ground_truth` (`judge`)."""
 
 CHECK_HINT = (
     "check the gains: coop-pin check {scene} (with the run's --set) computes the sampled loop's "
@@ -216,11 +228,14 @@ def judge(
     Args:
         status: How the loop ended ("completed", "diverged", ...).
         message: The loop's message.
-        metrics: The run's `compute_metrics`, with the late errors over `tracking.window`.
+        metrics: The run's `compute_metrics`, with the late errors over `tracking.window`
+            (`ground_truth` False: a log without the object's pose, not judged: `NOT_JUDGED`).
         tracking: The scene's tolerances.
     """
     if status != "completed":
         return status, message
+    if metrics.get("ground_truth") is False:
+        return status, NOT_JUDGED
     why = tracking_verdict(metrics, tracking)
     return (NOT_CONVERGED, f"the run ended but did not track: {why}") if why else (status, message)
 
