@@ -247,11 +247,14 @@ def _print_run(summary: RunSummary, args: argparse.Namespace) -> None:
     from ..verdict import status_line
 
     saturated = summary.status == "completed" and summary.metrics.get("saturated")
+    traceback = f" (traceback: {summary.folder}/error.txt)" if summary.fault else ""
     print(
         f"run {status_line(summary.status)}{': ' + summary.message if summary.message else ''}"
         + (", with torques saturated at the effort limits" if saturated else "")
+        + traceback
     )
     files = "trajectory.npz, metadata.json, metrics.json, manifest.json"
+    files += ", error.txt" if summary.fault else ""
     print(f"wrote {summary.folder}/ ({files}{'' if args.no_plots else ', figures'})")
     for name, why in summary.figures_not_drawn.items():
         print(f"figure {name} not drawn ({why}); the log and the other figures are written")
@@ -816,7 +819,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; errors of the package exit 2 with a one-line message.
 
     `run` exits by its run's status (`coop_pin.verdict.EXIT_CODES`): 0 completed, 1 diverged
-    or failed, 3 completed but not converged (its object did not track within the scene's
+    or failed (an exception inside the loop: the folder keeps the samples before it, error.txt
+    its traceback), 3 completed but not converged (its object did not track within the scene's
     `[tracking]` tolerances). A run stopped by SIGINT, SIGTERM or SIGHUP writes its folder and
     exits 1 (status "interrupted"); a signal outside a run's loop (before it, or while the
     folder is written, which it then waits for) exits 128 + N with one line.

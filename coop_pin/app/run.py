@@ -1,5 +1,9 @@
 """Run an experiment and write its folder: trajectory.npz, metadata.json, metrics.json, figures.
 
+A run whose loop met an exception (a controller or plant of the user's that raised) is written
+as well, with every sample before it: status "failed", metadata.json's `error` (type, message,
+sample, time, where) and its traceback in error.txt.
+
 The folder is checked before anything is computed (`runs.check_run_target`) and written
 whole after the run (`runs.RunWriter`): every data file into a staging folder beside it,
 then one swap. When the file system refuses after the run (full disk, quota, read-only), the run
@@ -32,14 +36,19 @@ from ..desired import knots
 from ..errors import FiguresNotDrawn, OutputPathError, OutputWriteError
 from ..experiments import Experiment
 from ..scene import SceneSpec, friction_vector
-from ..simulate import RunResult
+from ..simulate import RunFault, RunResult
 from .interrupts import RunSignals, stop_on_signals
 from .runs import RunWriter, check_run_target, strict_json, write_error
+from .runs.contract import ERROR_FILE
 
 
 @dataclass(frozen=True)
 class RunSummary:
-    """Where a run was written, how it ended, its metrics (as in metrics.json) and its id."""
+    """Where a run was written, how it ended, its metrics (as in metrics.json) and its id.
+
+    `fault`: for a run that failed on an exception inside its loop, what raised (its traceback
+    is the folder's error.txt); else None.
+    """
 
     folder: Path
     status: str
@@ -47,6 +56,7 @@ class RunSummary:
     metrics: dict[str, Any]
     run_id: str = ""
     figures_not_drawn: dict[str, str] = dataclasses.field(default_factory=dict)
+    fault: RunFault | None = None
 
 
 def metadata(experiment: Experiment) -> dict[str, Any]:
@@ -222,6 +232,11 @@ def run_experiment(
     "not_converged" for a completed run whose object did not track within the scene's
     `[tracking]` tolerances (`coop_pin.verdict.judge`).
 
+    A controller or plant that raises inside the loop ends the run "failed": the folder keeps
+    every sample before it, metadata.json names the error (`error`: type, one-line message,
+    sample, time, where), error.txt holds its traceback, and the metrics are those of the kept
+    samples. One that raises at the first sample raises here, and nothing is written.
+
     SIGINT (Ctrl-C), SIGTERM and SIGHUP stop the run at the next sample and the folder keeps
     every sample so far (status "interrupted"); one that comes while the folder is written or
     its figures drawn waits until they are complete, then acts as it would have
@@ -296,12 +311,24 @@ def _run_and_write(
         "samples": samples,
         "check": "passed" if refused is None else f"refused, run with --force: {refused}",
     }
-    files = _RunFiles(run_id, result.arrays, meta, metrics, names if plots else [])
+    fault = result.fault
+    if fault is not None:
+        meta["error"] = fault.summary() | {"traceback": ERROR_FILE}
+    files = _RunFiles(run_id, result.arrays, meta, metrics, names if plots else [], fault)
     try:
         not_drawn = files.write(target)
     except OutputWriteError as e:
         raise files.rescue(e, target) from None
-    return RunSummary(folder, status, message, metrics, run_id, not_drawn)
+    return RunSummary(folder, status, message, metrics, run_id, not_drawn, fault)
+
+
+def error_text(run_id: str, fault: RunFault) -> str:
+    """error.txt of a failed run: which run, where the loop was, then the traceback."""
+    return (
+        f"coop-pin run {run_id} failed at sample {fault.sample} (t = {fault.t:.6g} s): "
+        f"{fault.type} raised by {fault.where}; the {fault.sample} samples before it are kept\n\n"
+        f"{fault.traceback}"
+    )
 
 
 def saturation_note(status: str, metrics: dict[str, Any]) -> str:
@@ -326,13 +353,17 @@ def saturation_note(status: str, metrics: dict[str, Any]) -> str:
 
 @dataclass(frozen=True)
 class _RunFiles:
-    """The content of a run folder, ready to be written (`robots`: draw their figures)."""
+    """The content of a run folder, ready to be written (`robots`: draw their figures).
+
+    `fault`: what raised in a failed run's loop; its traceback is written as error.txt.
+    """
 
     run_id: str
     arrays: dict[str, np.ndarray]
     metadata: dict[str, Any]
     metrics: dict[str, Any]
     robots: list[str]
+    fault: RunFault | None = None
 
     def write(self, target: Path, figures: bool = True) -> dict[str, str]:
         """Write the folder whole at `target` (`runs.RunWriter`), then its figures.
@@ -345,6 +376,8 @@ class _RunFiles:
             writer.add_npz("trajectory.npz", self.arrays)
             writer.add_json("metadata.json", self.metadata)
             writer.add_json("metrics.json", self.metrics)
+            if self.fault is not None:
+                writer.add_unlisted(ERROR_FILE, error_text(self.run_id, self.fault).encode())
             writer.commit(samples)
             if figures and self.robots and samples > 1:
                 return _draw_figures(self.arrays, self.metadata, target, writer.folder_fd)

@@ -1,9 +1,9 @@
 """What a run folder is: its files, its manifest, and the names a run owns in it.
 
-A run folder holds the three data files (`DATA_FILES`), `manifest.json` and the figures coop-pin
-draws from the log (`figure_names`); while a file is written, its temporary (`.NAME.HEX.tmp`,
-`files.atomic_write`). Those are the names a run owns: it replaces a folder holding only them,
-and removes only them.
+A run folder holds the three data files (`DATA_FILES`), `manifest.json`, the figures coop-pin
+draws from the log (`figure_names`) and, for a run that failed on an exception, its traceback
+(`ERROR_FILE`); while a file is written, its temporary (`.NAME.HEX.tmp`, `files.atomic_write`).
+Those are the names a run owns: it replaces a folder holding only them, and removes only them.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from typing import Any
 
 MANIFEST = "manifest.json"
 DATA_FILES = ("trajectory.npz", "metadata.json", "metrics.json")
+ERROR_FILE = "error.txt"  # a failed run's traceback, for a developer (not in the manifest)
 FORMAT = "coop-pin run folder"
 VERSION = 1
 # how a run ended (`coop_pin.verdict`: "not_converged" completed without tracking)
@@ -46,8 +47,8 @@ def figure_names(robots: Sequence[str]) -> set[str]:
 
 
 def owned_names(robots: Sequence[str]) -> set[str]:
-    """The files a run folder of these robots holds: data files, manifest, figures."""
-    return {*DATA_FILES, MANIFEST} | figure_names(robots)
+    """The files a run folder of these robots holds: data files, manifest, figures, error."""
+    return {*DATA_FILES, MANIFEST, ERROR_FILE} | figure_names(robots)
 
 
 def is_owned(name: str, owned: Iterable[str]) -> bool:

@@ -1,11 +1,13 @@
 """A run folder: the files of one run, written together and read back only together.
 
-A run folder holds `trajectory.npz`, `metadata.json`, `metrics.json`, the figures (`*.png`) and
-`manifest.json`: the run's id (also in metadata.json and metrics.json), its sample count, and the
-size and SHA-256 of each of the three data files (`contract`). Figures are pictures of the log,
-drawn again by `coop-pin plot`; they are not in the manifest (a folder's figures always come
-from its own log: a run draws them into the folder it wrote, once the data files are in place,
-and `plot` draws from the verified log).
+A run folder holds `trajectory.npz`, `metadata.json`, `metrics.json`, the figures (`*.png`), a
+failed run's traceback (`error.txt`) and `manifest.json`: the run's id (also in metadata.json
+and metrics.json), its sample count, and the size and SHA-256 of each of the three data files
+(`contract`). Figures are pictures of the log, drawn again by `coop-pin plot`; they are not in
+the manifest (a folder's figures always come from its own log: a run draws them into the folder
+it wrote, once the data files are in place, and `plot` draws from the verified log), nor is the
+traceback, which is for people (written into the staging folder with the data files; readers
+do not read it).
 
 Writing (`RunWriter`): every file goes into a staging folder beside the target,
 `.NAME.coop-pin-RUNID`, each flushed to disk, the manifest last. Then the staging folder is
@@ -153,6 +155,15 @@ class RunWriter:
     def add_json(self, name: str, content: Mapping[str, Any]) -> None:
         """Write strict JSON (NaN and inf become null)."""
         self.add(name, json_bytes(content))
+
+    def add_unlisted(self, name: str, data: bytes) -> None:
+        """Write a file of the run that the manifest does not list (`contract.ERROR_FILE`).
+
+        It is written whole into the staging folder, so it arrives with the run, and readers do
+        not read it: it is for people (a failed run's traceback).
+        """
+        assert self._fd is not None, "use RunWriter as a context manager"
+        atomic_write(self.staging / name, lambda h: h.write(data), dir_fd=self._fd)
 
     def commit(self, samples: int) -> Path:
         """Write the manifest, then put the staging folder in the target's place.
