@@ -1,8 +1,9 @@
 """Faults keep what was computed: a user's controller or plant that raises inside the loop ends
 the run "failed" with every sample before it, in the result and in the run folder (the error
-named, its traceback in error.txt)."""
+named, its traceback in error.txt); a plant without ground truth runs to a folder."""
 
 import json
+import warnings
 
 import numpy as np
 import pytest
@@ -10,9 +11,11 @@ from hypothesis import given, seed, settings
 from hypothesis import strategies as st
 
 import coop_pin as cp
+import coop_pin.app.plots  # noqa: F401 (matplotlib imported before the warnings are watched)
 from coop_pin.errors import InvalidValue
 from coop_pin.metrics import compute_metrics
 from coop_pin.simulate import simulate_sampled
+from coop_pin.verdict import NOT_JUDGED
 
 DURATION = 0.6  # [s] of the paper scene: 601 samples
 SAMPLES = 601
@@ -211,3 +214,65 @@ def test_ctrl_c_in_a_controller_still_interrupts_and_keeps_the_log(paper, refere
     result = faulty_experiment(paper, 1, 200, error=KeyboardInterrupt).run()
     assert result.status == "interrupted" and result.fault is None
     assert_first_samples(result.arrays, reference, 200)
+
+
+# --- A plant without ground truth ------------------------------------------------------------
+
+
+class NoTruth:
+    """coop-pin's physics through the five members a plant needs: no `ground_truth`."""
+
+    def __init__(self, scene):
+        self.physics = cp.PinocchioPlant(scene)
+
+    t = property(lambda self: self.physics.t)
+    dt = property(lambda self: self.physics.dt)
+
+    def reset(self, q, v):
+        self.physics.reset(q, v)
+
+    def measure(self):
+        return self.physics.measure()
+
+    def set_torques(self, torques):
+        self.physics.set_torques(torques)
+
+    def advance(self, steps=1):
+        self.physics.advance(steps)
+
+
+def test_a_plant_without_ground_truth_runs_to_a_folder_with_metrics_and_figures(
+    paper, tmp_path, capsys
+):
+    """The log leaves the truth-only signals out, the metrics that need them are null, the
+    figures that can be drawn are, nothing warns, and the folder says the truth was missing."""
+    out = tmp_path / "run"
+    experiment = cp.experiment(paper, duration=DURATION, plant=NoTruth(paper))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        summary = cp.run_experiment(experiment, out)
+    assert [str(w.message) for w in caught] == []
+    assert summary.status == "completed" and summary.message == NOT_JUDGED
+    assert summary.figures_not_drawn == {}
+    arrays, metadata, metrics = cp.read_run(out)
+    assert metadata["ground_truth"] is False and metrics["ground_truth"] is False
+    truth_only = ["object.pose", "object.velocity", "residual.position", "robot1.dq", "robot1.s"]
+    assert not set(truth_only) & set(arrays) and arrays["t"].size == SAMPLES
+    assert {"object.pose_d", "robot1.q", "robot1.wrench", "robot1.theta_hat"} <= set(arrays)
+    assert metrics["object_position_error_final"] is None
+    assert metrics["constraint_residual_max"] is None
+    robot = metrics["robots"]["robot1"]
+    assert robot["force_error_final"] >= 0.0 and robot["torque_rms"] > 0.0
+    figures = sorted(p.name for p in out.glob("*.png"))
+    assert figures == [
+        "fig2_force.png", "fig2_force_robot2.png", "fig4_torque.png", "fig4_torque_robot2.png",
+        "parameters.png",
+    ]  # fmt: skip
+
+    from coop_pin.app.cli import main
+
+    capsys.readouterr()
+    assert main(["plot", str(out)]) == 0  # the figures again, from the checked log
+    assert main(["play", str(out), "--html", str(tmp_path / "run.html")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "has no object pose to play: its plant gave no ground" in err

@@ -310,6 +310,7 @@ def _run_and_write(
         "plan_time": plan_time,
         "samples": samples,
         "check": "passed" if refused is None else f"refused, run with --force: {refused}",
+        "ground_truth": "object.pose" in result.arrays,  # false: a plant without ground_truth
     }
     fault = result.fault
     if fault is not None:

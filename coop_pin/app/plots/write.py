@@ -4,7 +4,8 @@ A planar scene gets the paper's Figs. 1-4 (`fig1_object.png` ... `fig4_torque.pn
 robot, as in the paper); a scene whose object moves in space gets Fig. 1 in space, each robot's
 full constrained wrench and its torques against the effort limits. Every robot after the first
 gets its own Figs. 2-4 (`fig2_force_<robot>.png`, ...). Then V_i, the first robot's parameter
-estimates and the grasp residuals, when the log has them.
+estimates and the grasp residuals, when the log has them (a log without the plant's ground truth
+has no object pose, s, V or residuals: those figures are left out).
 """
 
 from __future__ import annotations
@@ -51,15 +52,15 @@ def robot_jobs(
 def run_jobs(arrays: Mapping[str, np.ndarray], setup: FigureSetup) -> Jobs:
     """The run's figures by file name, each drawn when called.
 
-    A controller other than the paper's law logs no s, V or theta_hat: those figures are left out.
+    A controller other than the paper's law logs no s, V or theta_hat, a plant without ground
+    truth no object pose (Fig. 1), s, V or residual: those figures are left out.
     """
     names = [r.name for r in setup.robots]
     first = names[0]
-    jobs: Jobs = {
-        "fig1_object.png": lambda: (figure_object_spatial if setup.spatial else figure_object)(
-            arrays
-        )
-    }
+    jobs: Jobs = {}
+    if "object.pose" in arrays:
+        draw = figure_object_spatial if setup.spatial else figure_object
+        jobs["fig1_object.png"] = lambda: draw(arrays)
     for robot, suffix in zip(setup.robots, robot_suffixes(names), strict=True):
         jobs |= robot_jobs(arrays, robot, setup.spatial, suffix)
     if f"{first}.V" in arrays:

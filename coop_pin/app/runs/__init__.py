@@ -10,15 +10,18 @@ Files of a run folder (`contract`: the names; `folder`: written whole, read back
   world axes, on the robot by the object), `R.s`, `R.r`, `R.z`, `R.DF`, `R.theta_hat`, `R.V`;
   `object.pose`, `object.pose_d` (xyz + quaternion xyzw), `object.velocity`,
   `object.velocity_d` (linear, angular; world axes); `residual.position`, `residual.velocity`
-  (one column per grasp).
+  (one column per grasp). A plant without ground truth gives no `R.dq`, `object.pose`,
+  `object.velocity` or residuals (nor the law's `R.s`, `R.r`, `R.V`: its `R.dq_r`, `R.dq_o` stay).
 - `metadata.json`: the run id, the scene and settings as run (file paths absolute; per robot its
   grasp's `task_axes` and its joints' `effort_limit` [N m], which the figures draw), the run's
-  status and sample count.
+  status and sample count, `ground_truth` (whether the log has the plant's true state) and, for
+  a run that failed on an exception inside its loop, `error` (type, message, sample, t, where).
 - `metrics.json`: the run id and figures computed from the trajectory (null where undefined,
   e.g. the error after the settle time of a shorter run).
 - `manifest.json`: the run id, the sample count, and the size and SHA-256 of the three files
   above; readers refuse a folder whose files disagree with it.
 - `*.png`: the figures, drawn from the log (not in the manifest; `contract.figure_names`).
+- `error.txt`: a failed run's traceback, for a developer (not in the manifest).
 
 A run replaces only an empty folder or a run folder (its manifest and the run id its metadata and
 metrics carry agree) that holds nothing but these files; an output file is never one of a

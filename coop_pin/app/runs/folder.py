@@ -364,7 +364,8 @@ class RunFolder:
         _check_metadata(metadata, metrics, manifest, self.path)
         robots = [r["name"] for r in metadata["robots"]]
         arrays = _load_npz(blobs["trajectory.npz"], self.path / "trajectory.npz")
-        _check_arrays(arrays, robots, manifest["samples"], self.path / "trajectory.npz")
+        truth = metadata.get("ground_truth") is not False  # older folders: always
+        _check_arrays(arrays, robots, manifest["samples"], self.path / "trajectory.npz", truth)
         return Run(self.path, manifest["run_id"], arrays, metadata, metrics)
 
     def _open(self, name: str) -> tuple[IO[bytes], os.stat_result] | None:
@@ -480,6 +481,8 @@ def _metadata_problem(metadata: dict[str, Any], samples: int) -> str:
         return "every robot needs a distinct name"
     if not isinstance(metadata.get("scene_spec"), dict):
         return "scene_spec is not an object"
+    if not isinstance(metadata.get("ground_truth", True), bool):
+        return f"ground_truth is {metadata['ground_truth']!r}, not true or false"
     return ""
 
 
@@ -499,17 +502,23 @@ def _load_npz(data: bytes, path: Path) -> dict[str, np.ndarray]:
 
 
 def _check_arrays(
-    arrays: dict[str, np.ndarray], robots: list[str], samples: int, path: Path
+    arrays: dict[str, np.ndarray], robots: list[str], samples: int, path: Path, truth: bool = True
 ) -> None:
-    """Required arrays present, numbers, one row per sample, the shapes readers index."""
-    problem = _arrays_problem(arrays, robots, samples)
+    """Required arrays present, numbers, one row per sample, the shapes readers index.
+
+    `truth`: the run's plant gave its ground truth (metadata.json's `ground_truth`), so the log
+    has the object's pose.
+    """
+    problem = _arrays_problem(arrays, robots, samples, truth)
     if problem:
         raise RunFolderError(f"{path}: {problem}; {_again(path.parent)}")
 
 
-def _arrays_problem(arrays: dict[str, np.ndarray], robots: list[str], samples: int) -> str:
-    """What is wrong with the log's arrays ('' when nothing)."""
-    required = ["t", "object.pose", "object.pose_d"]
+def _arrays_problem(
+    arrays: dict[str, np.ndarray], robots: list[str], samples: int, truth: bool = True
+) -> str:
+    """What is wrong with the log's arrays ('' when nothing; `truth`: `object.pose` required)."""
+    required = ["t", "object.pose", "object.pose_d"] if truth else ["t", "object.pose_d"]
     required += [f"{r}.{k}" for r in robots for k in ("q", "tau", "wrench", "wrench_d")]
     missing = [name for name in required if name not in arrays]
     if missing:
@@ -559,7 +568,7 @@ def _finiteness_problem(arrays: dict[str, np.ndarray]) -> str:
         return "t is not finite and increasing"
     if not np.all(np.isfinite(arrays["object.pose_d"])):
         return "object.pose_d is not finite"
-    if not np.all(np.isfinite(arrays["object.pose"][:-1])):
+    if "object.pose" in arrays and not np.all(np.isfinite(arrays["object.pose"][:-1])):
         return "object.pose is not finite before its last sample"
     return ""
 

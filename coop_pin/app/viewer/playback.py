@@ -49,11 +49,17 @@ def scene_of_run(folder: Path | str) -> tuple[Scene, dict[str, np.ndarray], dict
     """The built scene, the log arrays and the metadata of a run folder, checked.
 
     Raises:
-        RunFolderError: The folder is not one complete run, or its scene does not build or does
-            not match its log (one line).
+        RunFolderError: The folder is not one complete run, its log has no object pose (a plant
+            without ground truth), or its scene does not build or does not match its log (one
+            line).
     """
     with RunFolder(folder) as run_folder:
         run = run_folder.read()
+    if "object.pose" not in run.arrays:
+        raise RunFolderError(
+            f"{run.folder} has no object pose to play: its plant gave no ground truth "
+            f"(metadata.json: ground_truth false); coop-pin plot {run.folder} draws its figures"
+        )
     where = f"{run.folder / 'metadata.json'} (scene_spec)"
     try:
         scene = build_scene(spec_from_dict(run.metadata["scene_spec"]))
