@@ -14,7 +14,9 @@ period T, in this order:
 4. ``plant.set_torques(torques)``, then ``plant.advance(round(T / plant.dt))``: the torques are
    held (zero-order hold) while the plant takes its steps.
 
-Members a plant or a controller may also have are named in each class's docstring.
+Members a plant or a controller may also have are named in each class's docstring. A member
+that raises inside the loop ends the run "failed" with every sample before it (the result's
+`fault` names the error, the sample and the time; `coop_pin.simulate.RunFault`).
 
 Units are SI; wrenches are [fx, fy, fz, mx, my, mz], the force and moment exerted ON the robot BY
 the object at the robot's grasp point.
