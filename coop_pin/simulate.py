@@ -76,7 +76,7 @@ class RunFault:
         if kind.__module__ != "builtins":
             name = f"{kind.__module__}.{name}"
         trace = "".join(traceback.format_exception(error))
-        return cls(name, one_line(str(error)), sample, t, _raiser(error.__traceback__), trace)
+        return cls(name, _said(error), sample, t, _raiser(error.__traceback__), trace)
 
     def summary(self) -> dict[str, Any]:
         """Its fields but the traceback (JSON-ready: metadata.json's `error`)."""
@@ -92,6 +92,14 @@ class RunFault:
             f"{self.type} raised by {self.where} at sample {self.sample} "
             f"(t = {self.t:.4f} s){said}; the {self.sample} samples before it are kept"
         )
+
+
+def _said(error: BaseException) -> str:
+    """An exception's message on one line (one whose `str` raises says so)."""
+    try:
+        return one_line(str(error))
+    except Exception:  # a user's exception class may be broken too: the log still matters
+        return "(its message could not be read: str() raised)"
 
 
 def _raiser(trace: TracebackType | None) -> str:

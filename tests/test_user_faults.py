@@ -210,6 +210,18 @@ def test_system_exit_passes_and_a_check_before_the_loop_stays_a_typed_error(pape
         simulate_sampled(e.plant, e.controllers, e.desired, -1.0)
 
 
+class Unprintable(Exception):
+    def __str__(self):
+        raise RuntimeError("a broken __str__")
+
+
+def test_an_exception_that_cannot_be_printed_still_fails_the_run_with_its_log(paper, reference):
+    result = faulty_experiment(paper, 0, 7, error=Unprintable).run()
+    assert result.status == "failed" and result.fault.type == "test_user_faults.Unprintable"
+    assert "its message could not be read" in result.message
+    assert_first_samples(result.arrays, reference, 7)
+
+
 def test_ctrl_c_in_a_controller_still_interrupts_and_keeps_the_log(paper, reference):
     result = faulty_experiment(paper, 1, 200, error=KeyboardInterrupt).run()
     assert result.status == "interrupted" and result.fault is None
