@@ -301,7 +301,8 @@ def _run_and_write(
     metrics = experiment.metrics(result)
     status, message = metrics["status"], metrics.pop("message")
     metrics = strict_json(metrics | {"run_id": run_id})  # None: undefined
-    message += saturation_note(status, metrics)
+    if result.fault is None:  # a run that raised did not fail for its torques
+        message += saturation_note(status, metrics)
     meta = described | {
         "run_id": run_id,
         "status": status,
