@@ -22,7 +22,10 @@ UNSTABLE = ["--set", "gains.ell=3"]  # the issue's case: the bar 1.6 m off, torq
 def test_the_paper_with_ell_3_diverges_though_the_saturated_plant_stays_finite(tmp_path, capsys):
     out = tmp_path / "run"
     args = ["run", "paper", *UNSTABLE, "--duration", "2", "--out", str(out), "--no-plots"]
-    assert main([*args, "--quiet"]) == 1
+    assert main([*args, "--quiet"]) == 2  # refused, as check refuses it: the margin names ell
+    assert "the sampled loop cannot hold these gains" in capsys.readouterr().err
+    assert not out.exists()
+    assert main([*args, "--quiet", "--force"]) == 1  # forced: it diverges, and says so
     printed = capsys.readouterr().out
     arrays, metadata, metrics = read_run(out)
     assert metadata["status"] == metrics["status"] == "diverged"
