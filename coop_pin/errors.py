@@ -10,17 +10,14 @@ from __future__ import annotations
 
 import difflib
 import os
+import signal
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 
 def _restore(cls: type[CoopPinError], args: tuple, state: dict) -> CoopPinError:
-    """Rebuild a pickled error without calling its `__init__` (whose signature varies).
-
-    The instance is made by the builtin exception its memory layout comes from (`OSError` for
-    a `FileNotFoundError` mix-in, else `Exception`), the one `__new__` Python accepts for it.
-    """
+    """Rebuild a pickled error without its `__init__`, by its layout's builtin `__new__`."""
     layout: type = cls
     while layout.__module__ != "builtins":
         layout = layout.__base__ or BaseException
@@ -32,6 +29,10 @@ def _restore(cls: type[CoopPinError], args: tuple, state: dict) -> CoopPinError:
 
 class CoopPinError(Exception):
     """Base class of every error raised on purpose by coop-pin."""
+
+    def __str__(self) -> str:
+        """The message, also for the `KeyError` mix-ins (whose own `str` is the key's repr)."""
+        return self.__dict__.get("_message") or super().__str__()
 
     def __reduce__(self) -> tuple:
         """Pickle as (class, args, attributes): subclasses' own `__init__` is not called again."""
@@ -46,8 +47,7 @@ class UrdfParseError(RobotLoadError):
     """A URDF file does not parse; `reason` is the parser's own explanation."""
 
     def __init__(self, path: Path | str, reason: str) -> None:
-        self.path = Path(path)
-        self.reason = reason.strip()
+        self.path, self.reason = Path(path), reason.strip()
         super().__init__(f"URDF file {self.path} does not parse: {self.reason}")
 
 
@@ -55,9 +55,7 @@ class MeshNotFound(RobotLoadError, FileNotFoundError):
     """A mesh referenced by a URDF is not found in any of the searched folders."""
 
     def __init__(self, urdf: Path | str, mesh: str, searched: Sequence[Path | str]) -> None:
-        self.urdf = Path(urdf)
-        self.mesh = mesh
-        self.searched = [str(p) for p in searched]
+        self.urdf, self.mesh, self.searched = Path(urdf), mesh, [str(p) for p in searched]
         where = ", ".join(self.searched) or "(no folder)"
         super().__init__(
             f"mesh '{mesh}' of {self.urdf} not found; searched: {where}. "
@@ -69,8 +67,7 @@ class FrameNotFound(RobotLoadError, KeyError):
     """A frame name is not in the model; `available` lists the valid names."""
 
     def __init__(self, name: str, available: Sequence[str], where: str = "the model") -> None:
-        self.name = name
-        self.available = list(available)
+        self.name, self.available = name, list(available)
         super().__init__(name)
         close = difflib.get_close_matches(name, self.available, n=1)
         guess = f"did you mean '{close[0]}'? " if close else ""
@@ -79,17 +76,12 @@ class FrameNotFound(RobotLoadError, KeyError):
             + ", ".join(self.available)
         )
 
-    def __str__(self) -> str:
-        return self._message
-
 
 class UnsupportedJoint(RobotLoadError):
     """A joint type the controllers cannot handle (they need nq == nv, one dof per joint)."""
 
     def __init__(self, urdf: Path | str, joint: str, joint_type: str) -> None:
-        self.urdf = Path(urdf)
-        self.joint = joint
-        self.joint_type = joint_type
+        self.urdf, self.joint, self.joint_type = Path(urdf), joint, joint_type
         super().__init__(
             f"joint '{joint}' of {self.urdf} has type '{joint_type}', which is not supported; "
             "use 'revolute', 'continuous', 'prismatic' or 'fixed', or lock it with "
@@ -101,9 +93,7 @@ class MimicJoint(RobotLoadError):
     """A joint that mimics another: the controllers would take it for an independent one."""
 
     def __init__(self, urdf: Path | str, joint: str, mimicked: str) -> None:
-        self.urdf = Path(urdf)
-        self.joint = joint
-        self.mimicked = mimicked
+        self.urdf, self.joint, self.mimicked = Path(urdf), joint, mimicked
         super().__init__(
             f"joint '{joint}' of {self.urdf} mimics joint '{mimicked}', which coop-pin does not "
             f"model (it would be an independent degree of freedom); lock it with "
@@ -115,9 +105,7 @@ class ObjectNotRigid(RobotLoadError):
     """The object's URDF has a joint that moves: the held object must be one rigid body."""
 
     def __init__(self, urdf: Path | str, joint: str, joint_type: str) -> None:
-        self.urdf = Path(urdf)
-        self.joint = joint
-        self.joint_type = joint_type
+        self.urdf, self.joint, self.joint_type = Path(urdf), joint, joint_type
         super().__init__(
             f"joint '{joint}' of the object {self.urdf} has type '{joint_type}': the held object "
             "must be one rigid body; make the joint 'fixed' (or merge its links)"
@@ -130,9 +118,7 @@ class GraspFrameError(RobotLoadError):
     def __init__(
         self, urdf: Path | str, frame: str, problem: str, candidates: Sequence[str]
     ) -> None:
-        self.urdf = Path(urdf)
-        self.frame = frame
-        self.problem = problem
+        self.urdf, self.frame, self.problem = Path(urdf), frame, problem
         self.candidates = list(candidates)
         super().__init__(
             f"grasp_frame '{frame}' of {self.urdf} {problem}; use a link or an operational "
@@ -144,9 +130,7 @@ class NonPhysicalInertia(RobotLoadError):
     """A link's mass or rotational inertia is not physical."""
 
     def __init__(self, urdf: Path | str, link: str, problem: str) -> None:
-        self.urdf = Path(urdf)
-        self.link = link
-        self.problem = problem
+        self.urdf, self.link, self.problem = Path(urdf), link, problem
         super().__init__(f"link '{link}' of {self.urdf}: {problem}")
 
 
@@ -154,13 +138,10 @@ class UnknownRobot(RobotLoadError, KeyError):
     """A robot source that is neither a URDF file nor an example-robot-data name."""
 
     def __init__(self, source: str, available: Sequence[str]) -> None:
-        self.source = source
-        self.available = list(available)
+        self.source, self.available = source, list(available)
         super().__init__(source)
-
-    def __str__(self) -> str:
-        return (
-            f"robot '{self.source}' is neither an existing .urdf file nor an example-robot-data "
+        self._message = (
+            f"robot '{source}' is neither an existing .urdf file nor an example-robot-data "
             "name; fixed-base names: " + ", ".join(self.available)
         )
 
@@ -177,10 +158,7 @@ class SceneFileError(SceneError):
     """
 
     def __init__(self, path: Path | str, key: str, problem: str, line: int | None = None) -> None:
-        self.path = Path(path)
-        self.key = key
-        self.line = line
-        self.problem = problem
+        self.path, self.key, self.line, self.problem = Path(path), key, line, problem
         at = f"{self.path}:{line}" if line is not None else str(self.path)
         where = {"(file)": "", "(syntax)": "not valid TOML: "}.get(key, f"key '{key}': ")
         super().__init__(f"{at}: {where}{problem}")
@@ -196,9 +174,7 @@ class MotionFileError(SceneError):
     """
 
     def __init__(self, path: Path | str, where: str, problem: str) -> None:
-        self.path = Path(path)
-        self.where = where
-        self.problem = problem
+        self.path, self.where, self.problem = Path(path), where, problem
         super().__init__(
             f"motion file {self.path}" + (f", {where}" if where else "") + f": {problem}"
         )
@@ -241,8 +217,7 @@ class InitialStateError(CoopPinError, ValueError):
     """No joint state closes the grasps at t = 0 (unreachable or singular); names the robot."""
 
     def __init__(self, robot: str, problem: str) -> None:
-        self.robot = robot
-        self.problem = problem
+        self.robot, self.problem = robot, problem
         super().__init__(f"robot '{robot}': {problem}")
 
 
@@ -266,15 +241,11 @@ class JointNotFound(RobotLoadError, KeyError):
     """A joint name (e.g. in `locked_joints`) is not in the model; `available` lists the names."""
 
     def __init__(self, name: str, available: Sequence[str], where: str = "the model") -> None:
-        self.name = name
-        self.available = list(available)
+        self.name, self.available = name, list(available)
         super().__init__(name)
         self._message = f"joint '{name}' not found in {where}; available joints: " + ", ".join(
             self.available
         )
-
-    def __str__(self) -> str:
-        return self._message
 
 
 class RunFolderError(CoopPinError, FileNotFoundError):
@@ -309,13 +280,7 @@ class OutputWriteError(CoopPinError, OSError):
         metrics: dict | None = None,
     ) -> None:
         super().__init__(message)
-        self.path = Path(path)
-        self.errno = errno
-        self.rescued = rescued
-        self.metrics = metrics
-
-    def __str__(self) -> str:
-        return str(self.args[0])
+        self.path, self.errno, self.rescued, self.metrics = Path(path), errno, rescued, metrics
 
 
 class FiguresNotDrawn(CoopPinError, RuntimeError):
@@ -349,15 +314,11 @@ class SignalInterrupt(KeyboardInterrupt):
 
     def __init__(self, signum: int, written: Path | None = None, summary: Any = None) -> None:
         super().__init__(signum)
-        self.signum = int(signum)
-        self.written = written
-        self.summary = summary
+        self.signum, self.written, self.summary = int(signum), written, summary
 
     @property
     def name(self) -> str:
         """The signal's name, e.g. 'SIGTERM'."""
-        import signal
-
         try:
             return signal.Signals(self.signum).name
         except ValueError:
@@ -428,8 +389,7 @@ class InvalidValue(CoopPinError, ValueError):
     """
 
     def __init__(self, key: str, problem: str) -> None:
-        self.key = key
-        self.problem = problem
+        self.key, self.problem = key, problem
         super().__init__(f"{key}: {problem}")
 
 
@@ -441,9 +401,7 @@ class SchedulerUnreachable(CoopPinError, ConnectionError):
     """No Dask scheduler answers at the given address within the timeout."""
 
     def __init__(self, address: str, timeout: float, reason: str) -> None:
-        self.address = address
-        self.timeout = timeout
-        self.reason = reason
+        self.address, self.timeout, self.reason = address, timeout, reason
         super().__init__(
             f"no Dask scheduler answers at {address} within {timeout:g} s ({reason}); start one "
             "(dask scheduler prints its address), check the address, or leave out --scheduler "
