@@ -1,14 +1,7 @@
-"""Output files written whole, and output paths checked before anything is computed.
+"""Output files written whole (`atomic_write`), strict JSON, and the file system's refusals.
 
-- `atomic_write` writes a temporary file beside the target, flushes it to disk and renames it
-  over the target: a reader sees the old file or the new one, never a part. It replaces only a
-  regular file (or nothing): a FIFO, a device node, a directory or a symbolic link at the path is
-  refused (`OutputPathError`), checked again just before the rename.
-- `json_bytes` is strict JSON (RFC 8259): NaN and infinities become null.
-- `probe_folder` tries a folder with a probe file, so that a read-only or unwritable place is
-  reported before a run (`targets`: the output paths' checks).
-- `write_error` turns the file system's refusal (permission, read-only, full disk, quota) into a
-  one-line `OutputWriteError` that says what happened to the output.
+A file is replaced by a rename from a flushed temporary beside it, so a reader sees the old file
+or the new one, never a part; only a regular file (or nothing) is replaced.
 """
 
 from __future__ import annotations

@@ -1,32 +1,16 @@
 """A run folder: the files of one run, written together and read back only together.
 
-A run folder holds `trajectory.npz`, `metadata.json`, `metrics.json`, the figures (`*.png`), a
-failed run's traceback (`error.txt`) and `manifest.json`: the run's id (also in metadata.json
-and metrics.json), its sample count, and the size and SHA-256 of each of the three data files
-(`contract`). Figures are pictures of the log, drawn again by `coop-pin plot`; they are not in
-the manifest (a folder's figures always come from its own log: a run draws them into the folder
-it wrote, once the data files are in place, and `plot` draws from the verified log), nor is the
-traceback, which is for people (written into the staging folder with the data files; readers
-do not read it).
-
 Writing (`RunWriter`): every file goes into a staging folder beside the target,
-`.NAME.coop-pin-RUNID`, each flushed to disk, the manifest last. Then the staging folder is
+`.NAME.coop-pin-RUNID`, each flushed to disk, the manifest last. The staging folder is then
 renamed onto the target when it is absent or empty; else the previous run folder is renamed
 aside (`.NAME.coop-pin-old-RUNID`), checked there to hold only its run's files (a file put in
 meanwhile sends it back, and the new run stays in the staging folder), the staging folder is
-renamed into place, and the previous one is removed, its manifest first, then only the files
-it owns. What a reader can see, whenever the writer stops:
-
-- before the renames: the previous run folder, complete (or nothing); a staging folder with a
-  manifest beside it is a whole run that can be read or moved into place by hand;
-- between them: no target, and the previous run complete beside it (readers read it there);
-- after them: the new run folder, complete; the previous one being removed under its aside name
-  (its manifest removed first, so a part of it never reads as a run).
+renamed into place, and the previous one is removed, its manifest first. Whenever the writer
+stops, a reader sees one complete run: the previous (at the target or aside) or the new one.
 
 Reading (`RunFolder`, `read_run`): the folder is opened once and every file is checked against
-the manifest, then for what readers need; a folder replaced while it is read is not mixed in:
-the reader reads the new one once more, or says in one line that it changed while read.
-Anything else is refused with a one-line `RunFolderError` that names the file and the problem.
+the manifest, then for what readers need (docs/run-folder.md); a folder replaced while it is read
+is read once more. Anything else is a one-line `RunFolderError` naming the file and the problem.
 """
 
 from __future__ import annotations
@@ -42,7 +26,6 @@ import zlib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from types import TracebackType
 from typing import IO, Any
 
 import numpy as np
@@ -82,10 +65,6 @@ def _again(folder: Path) -> str:
     return f"run the scene again: coop-pin run SCENE --out {folder}"
 
 
-def _digest(data: bytes) -> dict[str, Any]:
-    return {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
-
-
 class RunWriter:
     """Writes one run folder: files into a staging folder beside the target, then renames.
 
@@ -114,12 +93,7 @@ class RunWriter:
             raise write_error(e, self.target) from e
         return self
 
-    def __exit__(
-        self,
-        kind: type[BaseException] | None,
-        error: BaseException | None,
-        trace: TracebackType | None,
-    ) -> None:
+    def __exit__(self, *exc: object) -> None:
         if self._fd is not None:
             os.close(self._fd)
             self._fd = None
@@ -138,15 +112,13 @@ class RunWriter:
 
     def add(self, name: str, data: bytes) -> None:
         """Write one data file of the manifest (`DATA_FILES`)."""
-        assert self._fd is not None, "use RunWriter as a context manager"
-        atomic_write(self.staging / name, lambda h: h.write(data), dir_fd=self._fd)
-        self._files[name] = _digest(data)
+        self.add_unlisted(name, data)
+        self._files[name] = {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
 
     def add_npz(self, name: str, arrays: Mapping[str, np.ndarray]) -> None:
-        """Write arrays as an npz (no pickled objects), stored uncompressed.
+        """Write arrays as an npz (no pickled objects), uncompressed.
 
-        A run's float logs deflate by about 30 % for 30 times the writing time (0.18 s against
-        0.005 s for a 6 s paper run): a run is written as it is; `np.load` reads either.
+        Deflating a run's float logs saves about 30 % for 30 times the writing time.
         """
         buffer = io.BytesIO()
         np.savez(buffer, **dict(arrays))  # type: ignore[arg-type]
@@ -157,13 +129,8 @@ class RunWriter:
         self.add(name, json_bytes(content))
 
     def add_unlisted(self, name: str, data: bytes) -> None:
-        """Write a file of the run that the manifest does not list (`contract.ERROR_FILE`).
-
-        It is written whole into the staging folder, so it arrives with the run, and readers do
-        not read it: it is for people (a failed run's traceback).
-        """
-        assert self._fd is not None, "use RunWriter as a context manager"
-        atomic_write(self.staging / name, lambda h: h.write(data), dir_fd=self._fd)
+        """Write a file that arrives with the run but the manifest does not list (`ERROR_FILE`)."""
+        atomic_write(self.staging / name, lambda h: h.write(data), dir_fd=self.folder_fd)
 
     def commit(self, samples: int) -> Path:
         """Write the manifest, then put the staging folder in the target's place.
@@ -173,14 +140,13 @@ class RunWriter:
                 run was computed; the run is kept in the staging folder (named in the message).
             OutputWriteError: The file system refused.
         """
-        assert self._fd is not None, "use RunWriter as a context manager"
         missing = [name for name in DATA_FILES if name not in self._files]
         assert not missing, f"a run folder needs {missing}"
         manifest = {
             "format": FORMAT, "version": VERSION, "run_id": self.run_id, "samples": samples,
             "files": self._files,
         }  # fmt: skip
-        atomic_write(self.staging / MANIFEST, lambda h: h.write(json_bytes(manifest)), self._fd)
+        self.add_unlisted(MANIFEST, json_bytes(manifest))
         try:
             check_run_target(self.target)
             self._put_in_place()
@@ -270,7 +236,7 @@ class Run:
 
 
 class RunFolder:
-    """An open run folder: read it whole and checked (`read`), write files into it (`write`).
+    """An open run folder, read whole and checked (`read`); `fd` lets files be written into it.
 
     The folder is opened once, so that a run folder replaced while it is used is not mixed in.
     A folder that another run is replacing right now (absent between its two renames) is read
@@ -318,10 +284,6 @@ class RunFolder:
         if self.fd >= 0:
             os.close(self.fd)
 
-    def write(self, name: str, write: Any) -> None:
-        """Write one file (a figure) into this folder, whole (`atomic_write`)."""
-        atomic_write(self.path / name, write, dir_fd=self.fd)
-
     def read(self) -> Run:
         """Every data file, checked against the manifest and for what readers need.
 
@@ -353,20 +315,32 @@ class RunFolder:
             now = os.stat(self.path)
         except OSError:
             return False
-        opened = os.fstat(self.fd)
-        return (now.st_dev, now.st_ino) != (opened.st_dev, opened.st_ino)
+        return not os.path.samestat(now, os.fstat(self.fd))
 
     def _read(self) -> Run:
         manifest = self._manifest()
         blobs = {name: self._blob(name, manifest["files"][name]) for name in DATA_FILES}
-        metadata = _json_object(blobs["metadata.json"], self.path / "metadata.json")
-        metrics = _json_object(blobs["metrics.json"], self.path / "metrics.json")
-        _check_metadata(metadata, metrics, manifest, self.path)
-        robots = [r["name"] for r in metadata["robots"]]
-        arrays = _load_npz(blobs["trajectory.npz"], self.path / "trajectory.npz")
+        run_id, samples, again = manifest["run_id"], manifest["samples"], _again(self.path)
+        metadata, metrics = (
+            _json_object(blobs[n], self.path / n) for n in ("metadata.json", "metrics.json")
+        )
+        for name, content in (("metadata.json", metadata), ("metrics.json", metrics)):
+            if content.get("run_id") != run_id:
+                raise RunFolderError(
+                    f"{self.path / name} belongs to run {content.get('run_id')!r}, the manifest "
+                    f"to {run_id!r}: the folder mixes runs; {again}"
+                )
+        problem = _metadata_problem(metadata, metrics, samples)
+        if problem:
+            raise RunFolderError(f"{self.path / 'metadata.json'}: {problem}; {again}")
+        npz = self.path / "trajectory.npz"
+        arrays = _load_npz(blobs["trajectory.npz"], npz)
         truth = metadata.get("ground_truth") is not False  # older folders: always
-        _check_arrays(arrays, robots, manifest["samples"], self.path / "trajectory.npz", truth)
-        return Run(self.path, manifest["run_id"], arrays, metadata, metrics)
+        robots = [r["name"] for r in metadata["robots"]]
+        problem = _arrays_problem(arrays, robots, samples, truth)
+        if problem:
+            raise RunFolderError(f"{npz}: {problem}; {again}")
+        return Run(self.path, run_id, arrays, metadata, metrics)
 
     def _open(self, name: str) -> tuple[IO[bytes], os.stat_result] | None:
         """A regular file of the folder, open for reading (None when absent)."""
@@ -449,25 +423,7 @@ def _json_object(data: bytes, path: Path) -> dict[str, Any]:
         raise RunFolderError(f"{path} is {e}: {_again(path.parent)}") from None
 
 
-def _check_metadata(
-    metadata: dict[str, Any], metrics: dict[str, Any], manifest: dict[str, Any], folder: Path
-) -> None:
-    """The metadata and metrics belong to the manifest's run and have what readers use."""
-    run_id, samples = manifest["run_id"], manifest["samples"]
-    for name, content in (("metadata.json", metadata), ("metrics.json", metrics)):
-        if content.get("run_id") != run_id:
-            raise RunFolderError(
-                f"{folder / name} belongs to run {content.get('run_id')!r}, the manifest to "
-                f"{run_id!r}: the folder mixes runs; {_again(folder)}"
-            )
-    problem = _metadata_problem(metadata, samples)
-    if not problem and metrics.get("status") != metadata["status"]:
-        problem = f"metrics.json says status {metrics.get('status')!r}"
-    if problem:
-        raise RunFolderError(f"{folder / 'metadata.json'}: {problem}; {_again(folder)}")
-
-
-def _metadata_problem(metadata: dict[str, Any], samples: int) -> str:
+def _metadata_problem(metadata: dict[str, Any], metrics: dict[str, Any], samples: int) -> str:
     """What is wrong with the metadata readers need ('' when nothing)."""
     if metadata.get("status") not in STATUSES:
         return f"status {metadata.get('status')!r} is not one of {', '.join(STATUSES)}"
@@ -483,6 +439,8 @@ def _metadata_problem(metadata: dict[str, Any], samples: int) -> str:
         return "scene_spec is not an object"
     if not isinstance(metadata.get("ground_truth", True), bool):
         return f"ground_truth is {metadata['ground_truth']!r}, not true or false"
+    if metrics.get("status") != metadata["status"]:
+        return f"metrics.json says status {metrics.get('status')!r}"
     return ""
 
 
@@ -501,21 +459,8 @@ def _load_npz(data: bytes, path: Path) -> dict[str, np.ndarray]:
         ) from None
 
 
-def _check_arrays(
-    arrays: dict[str, np.ndarray], robots: list[str], samples: int, path: Path, truth: bool = True
-) -> None:
-    """Required arrays present, numbers, one row per sample, the shapes readers index.
-
-    `truth`: the run's plant gave its ground truth (metadata.json's `ground_truth`), so the log
-    has the object's pose.
-    """
-    problem = _arrays_problem(arrays, robots, samples, truth)
-    if problem:
-        raise RunFolderError(f"{path}: {problem}; {_again(path.parent)}")
-
-
 def _arrays_problem(
-    arrays: dict[str, np.ndarray], robots: list[str], samples: int, truth: bool = True
+    arrays: dict[str, np.ndarray], robots: list[str], samples: int, truth: bool
 ) -> str:
     """What is wrong with the log's arrays ('' when nothing; `truth`: `object.pose` required)."""
     required = ["t", "object.pose", "object.pose_d"] if truth else ["t", "object.pose_d"]
@@ -537,7 +482,15 @@ def _arrays_problem(
         if name in arrays and not _fits(arrays[name].shape[1:], shape):
             expected = ", ".join(["samples", *("any" if n is None else str(n) for n in shape)])
             return f"array {name} has shape {arrays[name].shape}, not ({expected})"
-    return _finiteness_problem(arrays)
+    # times and desired poses finite; actual poses too but for the last sample (a divergence)
+    t = arrays["t"]
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        return "t is not finite and increasing"
+    if not np.all(np.isfinite(arrays["object.pose_d"])):
+        return "object.pose_d is not finite"
+    if "object.pose" in arrays and not np.all(np.isfinite(arrays["object.pose"][:-1])):
+        return "object.pose is not finite before its last sample"
+    return ""
 
 
 def _expected_shapes(
@@ -559,18 +512,6 @@ def _fits(shape: tuple[int, ...], expected: tuple[int | None, ...]) -> bool:
     return len(shape) == len(expected) and all(
         e is None or s == e for s, e in zip(shape, expected, strict=True)
     )
-
-
-def _finiteness_problem(arrays: dict[str, np.ndarray]) -> str:
-    """Times and desired poses finite; actual poses too but for the last sample (a divergence)."""
-    t = arrays["t"]
-    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        return "t is not finite and increasing"
-    if not np.all(np.isfinite(arrays["object.pose_d"])):
-        return "object.pose_d is not finite"
-    if "object.pose" in arrays and not np.all(np.isfinite(arrays["object.pose"][:-1])):
-        return "object.pose is not finite before its last sample"
-    return ""
 
 
 def read_run(folder: Path | str) -> tuple[dict[str, np.ndarray], dict[str, Any], dict[str, Any]]:

@@ -1,15 +1,9 @@
 """Output paths checked before anything is computed: outputs touch only what they own.
 
-- `check_run_target`: a run folder replaces nothing, an empty folder, or a verified run folder
-  (`run_in`) that holds only what its run owns (`contract.owned_names`); anything else at the
-  path (a file, FIFO, device, link, mount point, the working directory, a folder of other
-  files) is refused.
-- `check_file_target`: an output file (a playback, a sweep's table) replaces nothing or a
-  regular file, never a file of a run folder.
-- Neither may be, or hold, one of the command's inputs (`inputs`, compared by resolved path).
-
-Each also tries the folder with a probe file, so that a read-only or unwritable place is
-reported before the run too. Refusals are one-line `OutputPathError`s that say the fix.
+A run folder replaces nothing, an empty folder, or a verified run folder holding only its run's
+files (`check_run_target`); an output file replaces nothing or a regular file outside any run
+folder (`check_file_target`). Neither may be, or hold, one of the command's inputs, and each
+place is probed for write permission. Refusals are one-line `OutputPathError`s that say the fix.
 """
 
 from __future__ import annotations
