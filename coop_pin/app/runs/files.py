@@ -159,11 +159,9 @@ def atomic_write(
     """
     path = Path(path)
     try:
-        if dir_fd is not None:
-            _write_in(dir_fd, path.name, write, path)
-            return
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with open_folder(path.parent) as fd:
+        if dir_fd is None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        with open_folder(path.parent) if dir_fd is None else contextlib.nullcontext(dir_fd) as fd:
             _write_in(fd, path.name, write, path)
     except OutputWriteError:
         raise

@@ -58,8 +58,8 @@ def json_file(dir_fd: int, name: str) -> dict[str, Any]:
         raise ValueError(f"its {name} is {e}") from None
 
 
-def run_in(dir_fd: int) -> tuple[str, list[str]]:
-    """The run id and robots of the run folder open at `dir_fd`, verified.
+def run_robots(dir_fd: int) -> list[str]:
+    """The robots of the run folder open at `dir_fd`, verified to be a run folder.
 
     Its manifest is a run manifest, and metadata.json and metrics.json carry its run id (the data
     files are not hashed: a damaged run folder is still a run's, and a new run may replace it).
@@ -71,13 +71,11 @@ def run_in(dir_fd: int) -> tuple[str, list[str]]:
     problem = manifest_problem(manifest)
     if problem:
         raise ValueError(f"its {MANIFEST} is not a run manifest ({problem})")
-    run_id = manifest["run_id"]
-    metadata = json_file(dir_fd, "metadata.json")
-    metrics = json_file(dir_fd, "metrics.json")
+    metadata, metrics = json_file(dir_fd, "metadata.json"), json_file(dir_fd, "metrics.json")
     for name, content in (("metadata.json", metadata), ("metrics.json", metrics)):
-        if content.get("run_id") != run_id:
+        if content.get("run_id") != manifest["run_id"]:
             raise ValueError(f"its {name} is not of the run its {MANIFEST} names")
-    return run_id, robots_in(metadata)
+    return robots_in(metadata)
 
 
 def robots_in(metadata: dict[str, Any]) -> list[str]:
@@ -108,7 +106,7 @@ def refuse_foreign(folder: Path, shown: Path) -> None:
         if not names:
             return
         try:
-            _, robots = run_in(fd)
+            robots = run_robots(fd)
         except ValueError as e:
             raise OutputPathError(
                 f"the folder {shown} is neither empty nor a run folder (it holds "
