@@ -185,7 +185,11 @@ def remove_run_folder(folder: Path) -> None:
     too (up to three rounds); once the folder is gone, such a write fails.
     """
     with contextlib.suppress(FileNotFoundError), open_folder(folder) as fd:
-        owned = owned_names(_robots(fd))
+        try:
+            robots = robots_in(json_file(fd, "metadata.json"))
+        except ValueError:  # no readable list: no figures of robots are owned
+            robots = []
+        owned = owned_names(robots)
         with contextlib.suppress(OSError):
             os.unlink(MANIFEST, dir_fd=fd)
         for _ in range(3):
@@ -196,14 +200,6 @@ def remove_run_folder(folder: Path) -> None:
             with contextlib.suppress(OSError):
                 os.rmdir(folder)
                 return
-
-
-def _robots(dir_fd: int) -> list[str]:
-    """The robots a folder's metadata.json names (none: no figures of robots are owned)."""
-    try:
-        return robots_in(json_file(dir_fd, "metadata.json"))
-    except ValueError:
-        return []
 
 
 @dataclass(frozen=True)
@@ -342,7 +338,7 @@ class RunFolder:
             raise RunFolderError(f"{npz}: {problem}; {again}")
         return Run(self.path, run_id, arrays, metadata, metrics)
 
-    def _open(self, name: str) -> tuple[IO[bytes], os.stat_result] | None:
+    def _open(self, name: str) -> IO[bytes] | None:
         """A regular file of the folder, open for reading (None when absent)."""
         flags = os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC
         try:
@@ -362,7 +358,7 @@ class RunFolder:
             raise RunFolderError(
                 f"{self.path / name} is a {kind_of(info.st_mode)}, not a file: {_again(self.path)}"
             )
-        return os.fdopen(fd, "rb"), info
+        return os.fdopen(fd, "rb")
 
     def _manifest(self) -> dict[str, Any]:
         opened = self._open(MANIFEST)
@@ -378,9 +374,8 @@ class RunFolder:
                     else "it is not a run folder; make one with: coop-pin run SCENE --out DIR"
                 )
             )
-        handle, info = opened
-        with handle:
-            data = handle.read(MAX_JSON_BYTES + 1)
+        with opened:
+            data = opened.read(MAX_JSON_BYTES + 1)
         manifest = _json_object(data, self.path / MANIFEST)
         problem = manifest_problem(manifest)
         if problem:
@@ -397,11 +392,10 @@ class RunFolder:
                 f"{self.path / name} is missing (the manifest lists it): the folder is "
                 f"incomplete; {_again(self.path)}"
             )
-        handle, info = opened
-        with handle:
-            data = handle.read(expected["bytes"] + 1) if info.st_size == expected["bytes"] else b""
-        if info.st_size != expected["bytes"] or len(data) != expected["bytes"]:
-            size = info.st_size
+        with opened:
+            size = os.fstat(opened.fileno()).st_size
+            data = opened.read(size + 1) if size == expected["bytes"] else b""
+        if size != expected["bytes"] or len(data) != expected["bytes"]:
             raise RunFolderError(
                 f"{self.path / name} does not belong to this run: {size} bytes where its "
                 f"manifest says {expected['bytes']}; the folder mixes runs or the file was "
