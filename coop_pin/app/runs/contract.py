@@ -1,9 +1,9 @@
 """What a run folder is: its files, its manifest, and the names a run owns in it.
 
-A run folder holds the three data files (`DATA_FILES`), `manifest.json`, the figures coop-pin
-draws from the log (`figure_names`) and, for a run that failed on an exception, its traceback
-(`ERROR_FILE`); while a file is written, its temporary (`.NAME.HEX.tmp`, `files.atomic_write`).
-Those are the names a run owns: it replaces a folder holding only them, and removes only them.
+A run folder holds the three data files (`DATA_FILES`), `manifest.json`, the figures drawn from
+the log (`RUN_FIGURES`, `ROBOT_FIGURES`), a failed run's traceback (`ERROR_FILE`) and, while a
+file is written, its temporary (`.NAME.HEX.tmp`, `files.atomic_write`). Those are the names a
+run owns: it replaces a folder holding only them, and removes only them.
 """
 
 from __future__ import annotations
@@ -40,15 +40,13 @@ def robot_suffixes(robots: Sequence[str]) -> list[str]:
     return ["" if k == 0 else f"_{label}" for k, label in enumerate(file_labels(robots))]
 
 
-def figure_names(robots: Sequence[str]) -> set[str]:
-    """Every figure a run of these robots may draw (`coop_pin.app.plots.write.run_jobs`)."""
-    per_robot = {f.format(s) for f in ROBOT_FIGURES for s in robot_suffixes(robots)}
-    return set(RUN_FIGURES) | per_robot
-
-
 def owned_names(robots: Sequence[str]) -> set[str]:
-    """The files a run folder of these robots holds: data files, manifest, figures, error."""
-    return {*DATA_FILES, MANIFEST, ERROR_FILE} | figure_names(robots)
+    """The files a run folder of these robots holds: data files, manifest, error, figures.
+
+    The figures are every one a run may draw (`coop_pin.app.plots.write.run_jobs`).
+    """
+    per_robot = {f.format(s) for f in ROBOT_FIGURES for s in robot_suffixes(robots)}
+    return {*DATA_FILES, MANIFEST, ERROR_FILE, *RUN_FIGURES} | per_robot
 
 
 def is_owned(name: str, owned: Iterable[str]) -> bool:
