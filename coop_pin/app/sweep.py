@@ -1,23 +1,10 @@
 """Parameter sweeps and Monte Carlo studies: many runs of one scene, one table of metrics.
 
-A point is a dict of settings of `ExperimentConfig` (e.g. `parameter_scale`, `duration`) and of
-gains (`gains.ell`, `gains.K`, ...), plus `seed`. `grid` and `random_points` make points;
-`run_sweep` runs them on local worker processes, or on a Dask cluster when given a scheduler
-address (or a `dask.distributed.Client`), with no other change; every run is reproducible from its
-point. `summarize` and `write_csv` turn the rows into figures and a file.
-
-Every point is checked before any worker starts (`check_point`: known names, typed values, the
-config they make), and the scene is loaded once; a point that fails in its worker anyway (a gain
-`Gains.build` refuses for that robot, a run that raises) becomes a row with status "error" and
-the error's one-line message, and the other rows are kept. Given `out`, each row is appended to
-the CSV as soon as it finishes (a sweep stopped halfway keeps them), and the file is rewritten
-in the points' order at the end; a previous table at `out` is replaced only once the new one
-has its first row. The table may not be the scene file, a URDF it names, or a run's file.
-
-As each row finishes, `run_sweep` calls its `progress` with a `SweepProgress` (runs done,
-failures, elapsed time, runs per minute, time left); `ProgressPrinter` shows it on a terminal or
-in a log. Each row carries the simulated time its run reached and the run's wall time in its
-worker, from which `summarize` states the sweep's throughput.
+A point is a dict of settings (`duration`, `uncertainty.parameter_scale`, `gains.ell`, `seed`,
+...); `grid` and `random_points` make points, `run_sweep` runs them on local processes or a Dask
+cluster (every run reproducible from its point), `summarize` and `write_csv` report the rows.
+Every point is checked before any worker starts; a point that fails in its worker anyway is a
+row with status "error" and the others are kept. docs/sweeps.md describes the table and progress.
 """
 
 from __future__ import annotations
@@ -128,26 +115,16 @@ def parameters() -> dict[str, str]:
 
 def _kind_of(setting: Setting) -> str:
     """A declared setting's kind as the command line parses it."""
-    kind = {"integer": "integer", "boolean": "boolean", "numbers": "numbers"}.get(setting.kind)
-    kind = kind or ("number" if setting.kind == "number" else "text")
+    kind = setting.kind if setting.kind in _PARSE or setting.kind == "numbers" else "text"
     return f"optional {kind}" if setting.optional else kind
 
 
-def _robot_gain(name: str) -> bool:
-    """`gains.ROBOT.NAME`: one robot's gain (the robot is checked when the scene is built)."""
-    parts = name.split(".")
-    return len(parts) >= 3 and parts[0] == "gains" and parts[-1] in GAIN_NAMES + GAIN_SCALES
-
-
 def _closest(name: str, known: list[str]) -> str:
-    """The suggestion of the known name closest to `name`, or "" when none is close.
-
-    A robot's gain keeps its robot: gains.left.elll -> gains.left.ell.
-    """
-    parts = name.split(".")
-    if len(parts) >= 3 and parts[0] == "gains":
-        close = difflib.get_close_matches(parts[-1], list(GAIN_NAMES + GAIN_SCALES), n=1)
-        close = [".".join([*parts[:-1], c]) for c in close]
+    """`did you mean 'NAME'? ` of the closest known name (a robot's gain keeps its robot), or ""."""
+    *robot, last = name.split(".")
+    if len(robot) >= 2 and robot[0] == "gains":
+        close = difflib.get_close_matches(last, list(GAIN_NAMES + GAIN_SCALES), n=1)
+        close = [".".join([*robot, c]) for c in close]
     else:
         close = difflib.get_close_matches(name, known, n=1)
     return f"did you mean '{close[0]}'? " if close else ""
@@ -158,7 +135,8 @@ def _kind(name: str) -> str:
     known = parameters()
     if name in known:
         return known[name]
-    if _robot_gain(name):
+    parts = name.split(".")  # gains.ROBOT.NAME: the robot is checked when the scene is built
+    if len(parts) >= 3 and parts[0] == "gains" and parts[-1] in GAIN_NAMES + GAIN_SCALES:
         return "gain"
     tables = sorted({n.split(".")[0] for n in known if "." in n})
     if name in tables:
@@ -172,6 +150,13 @@ def _kind(name: str) -> str:
         f"{', '.join(f'[{t}]' for t in tables if t != 'gains')} (docs/scene.md lists them), or "
         f"one of {short}"
     )
+
+
+_FLAGS = {"true": True, "false": False, "1": True, "0": False}
+# text -> value by kind; a text that does not convert is kept, for the check to name it
+_PARSE: dict[str, Callable[[str], Any]] = {
+    "number": float, "gain": float, "integer": int, "boolean": lambda t: _FLAGS[t.lower()],
+}  # fmt: skip
 
 
 def parse_value(name: str, text: str) -> Any:
@@ -192,26 +177,15 @@ def parse_value(name: str, text: str) -> Any:
             f"{name} takes a list of values, which the command line does not sweep; give the "
             "points to coop_pin.app.sweep.run_sweep in Python"
         )
-    value: Any = item
     try:
-        if kind in ("number", "gain"):
-            value = float(item)
-        elif kind == "integer":
-            value = int(item)
-    except ValueError:
-        pass
-    if kind == "boolean":
-        flags = {"true": True, "false": False, "1": True, "0": False}
-        value = flags.get(item.lower(), item)
-    with validation.reported_as(SweepError, ""):
-        check_value(name, value)
-    return value
+        value = _PARSE.get(kind, str)(item)
+    except (ValueError, KeyError):
+        value = item
+    return _checked(name, value)
 
 
 def parse_setting(name: str, text: str) -> Any:
-    """One `--set NAME=VALUE`: `parse_value`, or numbers as "A,B,..." for a name taking a list.
-
-    E.g. `plant.mujoco_solref=0.004,1`, `uncertainty.object_com_offset=0,0,0.01`.
+    """One `--set NAME=VALUE`: `parse_value`, or "A,B,..." for a name taking numbers.
 
     Raises:
         SweepError: An unknown name, or a value of the wrong kind (names both).
@@ -222,6 +196,11 @@ def parse_setting(name: str, text: str) -> Any:
         value = tuple(float(item) for item in text.split(","))
     except ValueError:
         raise SweepError(f"{name} takes numbers separated by commas, got '{text}'") from None
+    return _checked(name, value)
+
+
+def _checked(name: str, value: Any) -> Any:
+    """`value` once `check_value` passes it; its problem raised as `SweepError`."""
     with validation.reported_as(SweepError, ""):
         check_value(name, value)
     return value
@@ -268,10 +247,9 @@ def check_point(point: Mapping[str, Any], base: Any, spec: SceneSpec) -> Any:
 
 
 def _in_its_words(point: Mapping[str, Any], base: Any, spec: SceneSpec, error: CoopPinError) -> str:
-    """A config's refusal said with the setting that causes it: `NAME=VALUE: problem`.
+    """A config's refusal (`ExperimentConfig.FIELD: ...`) said with the point's name causing it.
 
-    The config names its own field (`ExperimentConfig.control_period: ...`); the user gave
-    `control.period`. The setting is found by trying each alone (none alone: the message as is).
+    The name is found by trying each setting alone (none alone: the message as is).
     """
     internal = r"^(ExperimentConfig|PlantConfig|SensorConfig)\.\w+: "
     if not re.match(internal, str(error)):
@@ -303,12 +281,7 @@ def describe_point(point: Mapping[str, Any]) -> str:
 
 
 def _config(point: Mapping[str, Any], base: Any, spec: SceneSpec) -> Any:
-    """The ExperimentConfig of a point: its settings over `base`, resolved against the scene.
-
-    The scene-file settings go through `ExperimentConfig.with_settings`, the gains over the base's.
-
-    `seed` seeds the sensor noise (`sensors.seed`), so that a point reproduces its run exactly.
-    """
+    """The point's settings over `base` (`ExperimentConfig.with_settings`), gains over its gains."""
     gains, settings, own = dict(base.gains), {}, {}
     for key, value in point.items():
         if key.startswith("gains."):
@@ -324,12 +297,10 @@ _PLANS: dict[tuple, Any] = {}  # per worker process: plans shared by the runs of
 
 
 def _shared_plan(experiment: Any) -> Any:
-    """The experiment's plan, made once per process for every run with the same desired signals.
+    """The experiment's plan, made once per process for the runs with the same desired signals.
 
-    The desired signals depend on the scene, the motion's duration and sampling, and the desired
-    forces (their internal force and the believed object), not on gains, the robots' parameter
-    errors, initial offsets or sensors (theory §4.3-4.5); the plan is the one the run would
-    compute itself, so a row does not depend on its neighbours.
+    Those depend on the scene, the motion's duration and sampling and the desired forces, not on
+    gains, parameter errors, offsets or sensors (theory §4.3-4.5): a row does not depend on others.
     """
     c = experiment.config
     if c.loop != "sampled":
@@ -346,11 +317,10 @@ def _shared_plan(experiment: Any) -> Any:
 
 
 def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[str, Any]:
-    """Run one point of a sweep (in whatever process calls it); returns a flat row of metrics.
+    """Run one point of a sweep (in this process); returns a flat row of metrics.
 
-    Its status is the run's as `coop-pin run` gives it (`coop_pin.verdict.judge`): a completed
-    run whose object did not track within the scene's `[tracking]` tolerances is
-    "not_converged"; the late errors are over the last `[tracking] window`.
+    Its status is `coop-pin run`'s (`coop_pin.verdict.judge`); the late errors are over the last
+    `[tracking] window`.
     """
     from ..experiments import ExperimentConfig, scene_experiment
     from ..metrics import compute_metrics
@@ -366,30 +336,27 @@ def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[st
     settle = min(4.0, 2.0 * config.duration / 3)
     metrics = compute_metrics(result.arrays, names, settle_time=settle, window=tracking.window)
     status, message = judge(result.status, result.message, metrics, tracking)
-    row: dict[str, Any] = dict(point) | {"status": status, "message": message}
-    row["object_error_final"] = metrics["object_position_error_final"]
-    row["settle_time"] = metrics["settle_time"]
-    row["object_error_max_after_settle"] = metrics["object_position_error_max_after_settle"]
-    row["object_error_late"] = metrics["object_position_error_late"]
-    row["object_orientation_error_late"] = metrics["object_orientation_error_late"]
-    row["force_error_final_max"] = max(m["force_error_final"] for m in metrics["robots"].values())
-    row["torque_rms_max"] = max(m["torque_rms"] for m in metrics["robots"].values())
-    saturation = [m.get("saturated_fraction") for m in metrics["robots"].values()]
-    known = [f for f in saturation if f is not None]  # None: the plant does not say
-    row["saturated_fraction_max"] = max(known) if known else math.nan
-    after = row["object_error_max_after_settle"]
-    row["converged"] = bool(status == "completed" and math.isfinite(after) and after < CONVERGED)
-    times = result.arrays["t"]
-    row["simulated_time"] = float(times[-1]) if times.size else 0.0
-    return row
+    robots = metrics["robots"].values()
+    known = [m["saturated_fraction"] for m in robots if m.get("saturated_fraction") is not None]
+    # (None: the plant does not say)
+    after, times = metrics["object_position_error_max_after_settle"], result.arrays["t"]
+    return dict(point) | {
+        "status": status, "message": message,
+        "object_error_final": metrics["object_position_error_final"],
+        "settle_time": metrics["settle_time"],
+        "object_error_max_after_settle": after,
+        "object_error_late": metrics["object_position_error_late"],
+        "object_orientation_error_late": metrics["object_orientation_error_late"],
+        "force_error_final_max": max(m["force_error_final"] for m in robots),
+        "torque_rms_max": max(m["torque_rms"] for m in robots),
+        "saturated_fraction_max": max(known) if known else math.nan,
+        "converged": bool(status == "completed" and math.isfinite(after) and after < CONVERGED),
+        "simulated_time": float(times[-1]) if times.size else 0.0,
+    }  # fmt: skip
 
 
 def _run_row(index: int, scene: str, point: Mapping[str, Any], base: Any) -> dict[str, Any]:
-    """The row of point `index` (in a worker): its metrics, or status "error" and the message.
-
-    Its `wall_time` [s] is the whole run's in this worker: the scene loaded, the plan (made once
-    per worker), the loop and the metrics.
-    """
+    """The row of point `index` (in a worker), status "error" if it raised; its `wall_time` [s]."""
     start = time.perf_counter()
     try:
         row = {"point": index} | run_point(scene, point, base)
@@ -400,15 +367,9 @@ def _run_row(index: int, scene: str, point: Mapping[str, Any], base: Any) -> dic
 
 def failed_row(index: int, point: Mapping[str, Any], message: str) -> dict[str, Any]:
     """The row of a point that did not run: its values, status "error", the message, no metrics."""
-    metrics = dict.fromkeys(METRIC_COLUMNS, math.nan)
-    return (
-        {"point": index}
-        | dict(point)
-        | {"status": "error", "message": message}
-        | metrics
-        | {"converged": False}
-        | dict.fromkeys(TIMING_COLUMNS, math.nan)
-    )
+    nan = dict.fromkeys([*METRIC_COLUMNS, "converged", *TIMING_COLUMNS], math.nan)
+    row = {"point": index} | dict(point) | {"status": "error", "message": message}
+    return row | nan | {"converged": False}
 
 
 def error_line(error: BaseException) -> str:
@@ -465,33 +426,20 @@ def run_sweep(
             scheduler, min(workers or os.cpu_count() or 1, len(todo)), connect_timeout
         ) as executor,
     ):
-        finished = _rows(scene, todo, base, executor)
-        try:
-            done = _gather(finished, len(todo), stream, progress, start)
+        finished, rows, failed = _rows(scene, todo, base, executor), list(todo), 0
+        try:  # each row in the points' order, written and reported as it finishes
+            for done, (index, row) in enumerate(finished, start=1):
+                rows[index] = row
+                stream.append(row)
+                failed += row.get("status") == "error"
+                if progress is not None:
+                    elapsed = time.perf_counter() - start
+                    progress(SweepProgress(done, len(todo), failed, elapsed, index))
         finally:  # stopped (Ctrl-C, the progress raising): the runs end now, not when collected
             finished.close()
     if path is not None:
-        write_csv(done, path)
-    return done
-
-
-def _gather(
-    finished: Iterable[tuple[int, dict[str, Any]]],
-    total: int,
-    stream: _RowFile,
-    progress: Callable[[SweepProgress], None] | None,
-    start: float,
-) -> list[dict[str, Any]]:
-    """The rows in the points' order; each written and reported as it finishes."""
-    rows: list[dict[str, Any] | None] = [None] * total
-    failed = 0
-    for done, (index, row) in enumerate(finished, start=1):
-        rows[index] = row
-        stream.append(row)
-        failed += row.get("status") == "error"
-        if progress is not None:
-            progress(SweepProgress(done, total, failed, time.perf_counter() - start, index))
-    return [r for r in rows if r is not None]
+        write_csv(rows, path)
+    return rows
 
 
 @dataclass(frozen=True)
@@ -501,7 +449,7 @@ class SweepProgress:
     Attributes:
         done: Rows finished so far (failed ones included).
         total: Points in the sweep.
-        failed: Rows finished with status "error" (those `failed_points` lists).
+        failed: Rows finished with status "error".
         elapsed: Wall time since `run_sweep` was called [s].
         point: The index of the point just finished.
     """
@@ -541,12 +489,10 @@ def progress_line(progress: SweepProgress) -> str:
 
 
 class ProgressPrinter:
-    """A sweep's progress on a stream (a `run_sweep` progress callback).
+    """A sweep's progress on a stream (a `run_sweep` progress callback); `close` it at the end.
 
-    On a terminal, one line with a bar, redrawn with a carriage return at most every `refresh`
-    seconds; elsewhere (a log, a pipe), a plain `progress_line` each time another tenth of the
-    points is done or `every` seconds have passed, and at the last row, so the log stays
-    readable. Call `close` when the sweep ends or stops, to end the redrawn line.
+    On a terminal, one bar redrawn at most every `refresh` s; elsewhere a `progress_line` at each
+    tenth of the points, every `every` s, and at the last row.
     """
 
     def __init__(
@@ -597,19 +543,14 @@ class ProgressPrinter:
 
 def _columns(points: Sequence[Mapping[str, Any]]) -> list[str]:
     """The CSV's columns: the point index, every point name (first seen first), the results."""
-    names = list(dict.fromkeys(k for p in points for k in p))
-    return ["point", *names, *RESULT_COLUMNS]
+    return ["point", *dict.fromkeys(k for p in points for k in p), *RESULT_COLUMNS]
 
 
 _Rows = Generator[tuple[int, dict[str, Any]], None, None]  # (index, row) as each finishes
 
 
 def _rows(scene: str, points: list[dict[str, Any]], base: Any, executor: Executor) -> _Rows:
-    """(index, row) of every point as the executor's workers finish them.
-
-    One path for local processes and a Dask cluster: both are a `concurrent.futures.Executor`
-    (`_executor`). Stopped (Ctrl-C, an error), it ends every run now; the rows so far are kept.
-    """
+    """(index, row) of every point as the executor's workers finish them; stopped, ends the runs."""
     futures = {executor.submit(_run_row, i, scene, p, base): i for i, p in enumerate(points)}
     try:
         for future in as_completed(futures):
@@ -626,10 +567,7 @@ def _rows(scene: str, points: list[dict[str, Any]], base: Any, executor: Executo
 
 @contextlib.contextmanager
 def _executor(scheduler: Any, workers: int, timeout: float) -> Generator[Executor, None, None]:
-    """Local worker processes (`scheduler` None), or a Dask client's executor.
-
-    The client is the one given, or one on the scheduler at an address (closed at the end).
-    """
+    """Local worker processes (`scheduler` None), or a Dask client's (given, or on an address)."""
     if scheduler is None:
         with _LocalWorkers(workers) as pool:
             yield pool
@@ -644,11 +582,10 @@ def _executor(scheduler: Any, workers: int, timeout: float) -> Generator[Executo
 
 
 class _LocalWorkers(ProcessPoolExecutor):
-    """Worker processes that leave signals to this one and end at once when stopped.
+    """Worker processes that leave signals to this one and, on `shutdown(wait=False)`, end now.
 
-    Stopped, this process ends every worker (`shutdown(wait=False)`). `ProcessPoolExecutor`
-    ends running tasks only from Python 3.14 (`terminate_workers`); here the worker processes
-    are the children it started (`multiprocessing.active_children`).
+    (`ProcessPoolExecutor.terminate_workers` is Python 3.14's; the workers are the children it
+    started.)
     """
 
     def __init__(self, workers: int) -> None:
@@ -656,10 +593,7 @@ class _LocalWorkers(ProcessPoolExecutor):
         self._before = set(multiprocessing.active_children())
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
-        """`ProcessPoolExecutor.shutdown`; without `wait`, it also ends the workers.
-
-        What has not run is cancelled and what runs ends now, as a Dask client's executor does.
-        """
+        """`ProcessPoolExecutor.shutdown`; without `wait`, also cancel all and end the workers."""
         started = set(multiprocessing.active_children()) - self._before
         super().shutdown(wait=wait, cancel_futures=cancel_futures or not wait)
         if not wait:
@@ -668,11 +602,7 @@ class _LocalWorkers(ProcessPoolExecutor):
 
 
 def _leave_signals_to_the_parent() -> None:
-    """In a local worker: SIGINT, SIGTERM and SIGHUP are the parent's, which ends the workers.
-
-    Sent to the process group (a terminal's Ctrl-C), they reach the workers too; a worker that
-    acted on one would end its run cut short, or die before the parent stops the sweep.
-    """
+    """In a local worker: ignore SIGINT, SIGTERM, SIGHUP; the parent stops the sweep and them."""
     for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, signal.SIG_IGN)
 
@@ -680,9 +610,8 @@ def _leave_signals_to_the_parent() -> None:
 def connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
     """A Dask `Client` on the scheduler at `address`, or a typed error within `timeout` s.
 
-    A TCP or TLS address (`tcp://HOST:PORT`, or `HOST:PORT`) is first tried with a plain
-    socket: for an address where nothing listens, or one written wrong, nothing of Dask's is
-    started (a `Client` that fails leaves its event-loop thread running in this process).
+    A TCP or TLS address is first tried with a plain socket: a failing `Client` would leave its
+    event-loop thread running.
     """
     endpoint = _tcp_endpoint(str(address))
     if endpoint is not None:
@@ -732,13 +661,7 @@ def _tcp_endpoint(address: str) -> tuple[str, int] | None:
 
 
 def check_output(out: Path | str, inputs: Iterable[Path | str] = ()) -> Path:
-    """The CSV path, refused before any run when it must not be written.
-
-    A folder, a link, a FIFO, a device, one of `inputs` (the scene file and its URDFs, which the
-    workers read) or a file of a run folder is refused. Rows are appended to it as they finish,
-    so it must be a regular file (or new): writing through a link would overwrite the file it
-    points to, and a FIFO would block.
-    """
+    """The CSV path, refused unless a regular or new file, not one of `inputs` nor a run's."""
     from .runs import check_file_target
 
     path = Path(out)
@@ -752,13 +675,7 @@ def check_output(out: Path | str, inputs: Iterable[Path | str] = ()) -> Path:
 
 
 class _RowFile:
-    """The CSV while the sweep runs: beside the table until its first row, then in its place.
-
-    The header and each finished row, flushed, go to a temporary file beside the table
-    (`.NAME.HEX.tmp`); the first row puts it in the table's place (a previous table stays whole
-    until the new one has a row) and the next rows are appended to it. A sweep stopped before its
-    first row leaves no file.
-    """
+    """The CSV as rows finish: a file beside the table, put in its place at the first row."""
 
     def __init__(self, path: Path | None, columns: Sequence[str]) -> None:
         self.path, self.columns = path, list(columns)
@@ -766,7 +683,6 @@ class _RowFile:
         self.temporary: Path | None = None  # until the first row
 
     def __enter__(self) -> _RowFile:
-        """Open the temporary file (the table's folder made) and write the header."""
         if self.path is not None:
             temporary = self.path.parent / temporary_name(self.path.name)
             try:
@@ -787,7 +703,6 @@ class _RowFile:
         )
 
     def append(self, row: Mapping[str, Any]) -> None:
-        """Write one finished row now (the first puts the new table in place)."""
         if self.handle is not None:
             self.writer.writerow({k: _cell(row.get(k, "")) for k in self.columns})
             self.handle.flush()
@@ -795,7 +710,6 @@ class _RowFile:
                 self._put_in_place()
 
     def _put_in_place(self) -> None:
-        """Rename the new table, header and first row on disk, over the table's path."""
         assert self.handle is not None and self.temporary is not None and self.path is not None
         try:
             os.fsync(self.handle.fileno())
@@ -807,7 +721,6 @@ class _RowFile:
         self.temporary = None
 
     def __exit__(self, *_: object) -> None:
-        """Close the file (the rows written so far stay); remove it if it has none."""
         if self.handle is not None:
             self.handle.close()
         if self.temporary is not None:
@@ -821,11 +734,7 @@ def failed_points(rows: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
 
 
 def summarize(rows: Sequence[Mapping[str, Any]], wall_time: float | None = None) -> dict[str, Any]:
-    """Fraction converged, percentiles (5, 50, 95) of the final object and force errors, throughput.
-
-    A failed point counts as not converged and has no metrics; `failed_points` lists their
-    indices. The throughput fields are `throughput`'s (`wall_time`: the sweep's [s], if known).
-    """
+    """Fraction converged, percentiles (5, 50, 95) of the final errors, failures, `throughput`."""
 
     def percentiles(key: str) -> list[float]:
         values = np.array([r[key] for r in rows], dtype=float)
@@ -845,10 +754,8 @@ def summarize(rows: Sequence[Mapping[str, Any]], wall_time: float | None = None)
 def throughput(rows: Sequence[Mapping[str, Any]], wall_time: float | None) -> dict[str, Any]:
     """The sweep's pace: wall time [s], runs per minute, simulated time per wall time.
 
-    `real_time_factor_mean` is the mean, over the runs that ran, of each run's simulated time over
-    its wall time in its worker; `real_time_factor_sweep` is all runs' simulated time over the
-    sweep's wall time, what the workers achieve together. Without `wall_time` (the whole
-    sweep's, e.g. `run_sweep` timed by its caller) the sweep's figures are None.
+    `real_time_factor_mean` is the runs' mean, `real_time_factor_sweep` all simulated time over
+    the sweep's `wall_time` (None without it, as are the other sweep figures).
 
     Raises:
         SweepError: `wall_time` not a number > 0.
@@ -873,11 +780,8 @@ def throughput(rows: Sequence[Mapping[str, Any]], wall_time: float | None) -> di
 
 def write_csv(rows: Sequence[Mapping[str, Any]], path: Path | str) -> None:
     """All rows as one CSV table (written atomically)."""
-    columns: list[str] = []
-    for row in rows:
-        columns.extend(k for k in row if k not in columns)
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=columns)
+    writer = csv.DictWriter(buffer, fieldnames=list(dict.fromkeys(k for r in rows for k in r)))
     writer.writeheader()
     for row in rows:
         writer.writerow({k: _cell(v) for k, v in row.items()})
