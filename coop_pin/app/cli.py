@@ -7,8 +7,7 @@ import errno
 import os
 import signal
 import sys
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
@@ -126,11 +125,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 
 def _with_sets(config, sets: Sequence[str] | None, spec, options: dict | None = None):
-    """The config with the options' settings and `--set NAME=VALUE` applied over the scene's.
-
-    `options` maps a scene-file setting to an option's value (`_OPTION_SETS`); `--set` takes
-    the names of `coop-pin sweep` (docs/scene.md).
-    """
+    """The config with `options` ({scene-file setting: value}) and `--set NAME=VALUE` applied."""
     from .sweep import check_point, parse_setting, target_of
 
     options = options or {}
@@ -217,16 +212,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise
     _print_run(summary, args)
     if args.html:
-        _report_html(export_html_of(summary.folder, args.html, args.fps))
+        _export_html(summary.folder, args.html, args.fps)
     return exit_code(summary.status)
 
 
 def _refused_by_check(experiment, force: bool) -> str | None:
-    """What `coop-pin check` refuses in the scene (`checks.refusals`), as its error.
-
-    With `--force`, its one line instead: warned, and recorded in the run's metadata. None: the
-    scene passes.
-    """
+    """What `coop-pin check` refuses in the scene, raised; with `--force`, warned and returned."""
     from ..experiments.design import designs_gains
     from .checks import margin_report, refusals
 
@@ -303,17 +294,11 @@ def _object_error_line(metrics: dict, quantity: str, unit: str) -> str:
     key = f"object_{quantity}_error"
     after, settle = metrics[f"{key}_max_after_settle"], metrics["settle_time"]
     shorter = " (run shorter than the settle time)" if metrics["duration"] < settle else ""
-    window = metrics.get("window")
-    late = (
-        f", max over the last {window:g} s {_number(metrics[f'{key}_late'], unit)}"
-        if window is not None and f"{key}_late" in metrics
-        else ""
-    )
-    whole = (
-        f", max over the run {_number(metrics[f'{key}_max'], unit)}"
-        if f"{key}_max" in metrics
-        else ""
-    )
+    window, late, whole = metrics.get("window"), "", ""
+    if window is not None and f"{key}_late" in metrics:
+        late = f", max over the last {window:g} s {_number(metrics[f'{key}_late'], unit)}"
+    if f"{key}_max" in metrics:
+        whole = f", max over the run {_number(metrics[f'{key}_max'], unit)}"
     return (
         f"object {quantity} error: final {_number(metrics[f'{key}_final'], unit)}{late}, "
         f"max after {settle:g} s {_number(after, unit)}{shorter if after is None else ''}{whole}"
@@ -331,14 +316,11 @@ def _over_limits(m: dict) -> list[str]:
     ]
 
 
-def export_html_of(folder: Path, html: str, fps: float):
-    """Export the playback of a run folder (imports the viewer only when asked for)."""
+def _export_html(folder: Path, html: str, fps: float) -> None:
+    """Export a run folder's playback and say so (the viewer imported only when asked for)."""
     from .viewer.playback import export_html
 
-    return export_html(folder, html, fps)
-
-
-def _report_html(export) -> None:
+    export = export_html(folder, html, fps)
     print(
         f"wrote {export.path} ({export.size_bytes / 1e6:.2f} MB, {export.frames} frames at "
         f"{export.fps:.0f} fps, {export.meshes} distinct meshes; opens with no server)"
@@ -346,12 +328,7 @@ def _report_html(export) -> None:
 
 
 def _check_html_target(html: str, run_folder: Path | str, inputs: Sequence[Path] = ()) -> None:
-    """Refuse an HTML path that is not a regular file's, one of `inputs`, or in a run folder.
-
-    The run folder is one run (its files are replaced together): a playback written into it
-    would overwrite a data file or be removed by the next run. The one being written may not
-    exist yet: it is compared by its resolved path.
-    """
+    """Refuse an HTML path that is not a regular file's, one of `inputs`, or in the run folder."""
     from .runs import check_file_target
 
     if not html:
@@ -372,7 +349,7 @@ def _cmd_play(args: argparse.Namespace) -> int:
     folder = Path(args.run_dir)
     if args.html is not None:
         _check_html_target(args.html, folder)
-        _report_html(export_html_of(folder, args.html, args.fps))
+        _export_html(folder, args.html, args.fps)
         return 0
     from .viewer.playback import play_live
 
@@ -390,11 +367,7 @@ def _cmd_play(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    """The figures again, from the checked log, written one by one into the same folder.
-
-    The figures are not in the manifest (they are drawn from the log it checks): the data files
-    and the manifest are left as they are.
-    """
+    """The figures again, from the checked log, into the same folder (the manifest left as is)."""
     from .plots import write_figures
     from .runs import RunFolder
 
@@ -429,8 +402,7 @@ def _parse_axes(specs: Sequence[str], option: str = "--grid") -> dict[str, list]
     """'NAME=V1,V2,...' strings to {name: [values]}, each value of the kind NAME takes.
 
     Raises:
-        SweepError: No '=', an empty item, a name given twice, an unknown name or a value of
-            the wrong kind (`coop_pin.app.sweep.parse_value`); the message names the option.
+        SweepError: A bad item, a name given twice, or `parse_value`'s, naming the option.
     """
     from .sweep import parse_value
 
@@ -473,48 +445,33 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import time
 
     from ..experiments import ExperimentConfig
-    from .sweep import (
-        ProgressPrinter,
-        check_output,
-        describe_point,
-        failed_points,
-        grid,
-        random_points,
-        run_sweep,
-        summarize,
-    )
+    from . import sweep
 
-    check_output(args.out, _inputs(args.scene))
+    sweep.check_output(args.out, _inputs(args.scene))
     if args.grid and args.random:
         raise SweepError("--grid and --random are alternatives; give one of them")
     if args.random:
-        points = random_points(args.samples, _parse_ranges(args.random), args.seed)
-    else:
-        axes = _parse_axes(args.grid or ["seed=0"])
-        for value in axes.get("duration", []):
-            _argument_value(_duration, value, "--grid duration")
-        points = grid(**axes)
+        points = sweep.random_points(args.samples, _parse_ranges(args.random), args.seed)
+    else:  # (a duration is checked as --duration's by `parse_value`)
+        points = sweep.grid(**_parse_axes(args.grid or ["seed=0"]))
     base = ExperimentConfig(duration=args.duration)
-    progress = None if args.quiet else ProgressPrinter(sys.stderr)
+    progress = None if args.quiet else sweep.ProgressPrinter(sys.stderr)
     start = time.perf_counter()
     try:
-        rows = run_sweep(
+        rows = sweep.run_sweep(
             args.scene, points, base, args.scheduler, args.workers, args.out, progress=progress
         )
     finally:  # a stopped sweep's progress line ends before the message that says so
         if progress is not None:
             progress.close()
-    summary = summarize(rows, wall_time=time.perf_counter() - start)
+    summary = sweep.summarize(rows, wall_time=time.perf_counter() - start)
     print(f"wrote {args.out} ({len(rows)} runs)")
     print(_sweep_throughput(summary))
     print(json.dumps(summary, indent=2))
-    failed = failed_points(rows)
+    failed = sweep.failed_points(rows)
     for row in failed:
-        point = {k: row[k] for k in points[row["point"]]}
-        print(
-            f"coop-pin: point {row['point']} ({describe_point(point)}) failed: {row['message']}",
-            file=sys.stderr,
-        )
+        point = sweep.describe_point({k: row[k] for k in points[row["point"]]})
+        print(f"coop-pin: point {row['point']} ({point}) failed: {row['message']}", file=sys.stderr)
     return 1 if failed else 0
 
 
@@ -526,14 +483,6 @@ def _sweep_throughput(summary: dict[str, Any]) -> str:
         f"{summary['real_time_factor_mean']:.2f} per run (mean), "
         f"{summary['real_time_factor_sweep']:.2f} for the whole sweep"
     )
-
-
-def _argument_value(check: Callable[[str], Any], value: Any, option: str) -> None:
-    """Apply an option's `type=` check to a value given elsewhere (a sweep axis)."""
-    try:
-        check(str(value))
-    except argparse.ArgumentTypeError as e:
-        raise SweepError(f"{option}: {e}") from None
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -570,8 +519,21 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 MAX_WORKERS = 256  # local worker processes of a sweep
 
 
+class _DefaultsShown(argparse.HelpFormatter):
+    """Help that ends with an option's default, when it has one worth saying (not None/False)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        if action.default in (None, False, argparse.SUPPRESS) or "default" in text:
+            return text
+        return f"{text} (default: %(default)s)"
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse whose usage errors are one line: the problem, and where the options are listed."""
+    """argparse whose usage errors are one line, and whose help shows the options' defaults."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(formatter_class=_DefaultsShown, **kwargs)
 
     def error(self, message: str) -> NoReturn:
         """Print `coop-pin: error: MESSAGE (see 'coop-pin CMD --help')` and exit 2."""
@@ -579,69 +541,53 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"coop-pin: error: {line}\n")
 
 
-@contextmanager
-def _argument_error() -> Iterator[None]:
-    """An `InvalidValue` of an option's value becomes argparse's error (exit 2, one line)."""
-    try:
-        yield
-    except InvalidValue as e:
-        raise argparse.ArgumentTypeError(e.problem) from None
+def _option(convert: Callable[[str], Any], check: Callable[[Any], Any]) -> Callable[[str], Any]:
+    """An option's `type=`: `check(convert(text))`, its `InvalidValue` argparse's error (exit 2).
+
+    A text that does not convert is checked as it is, for the check to name it.
+    """
+
+    def parse(text: str) -> Any:
+        try:
+            value = convert(text)
+        except ValueError:
+            value = text
+        try:
+            return check(value)
+        except InvalidValue as e:
+            raise argparse.ArgumentTypeError(e.problem) from None
+
+    return parse
 
 
-def _as(convert: Callable[[str], Any], text: str) -> Any:
-    """`convert(text)`, or the text itself when it does not convert (the check then names it)."""
-    try:
-        return convert(text)
-    except ValueError:
-        return text
-
-
-def _duration(text: str) -> float:
-    """--duration [s]: as the scene file's `[run] duration` is declared (> 0, at most 3600)."""
+def _run_duration(value: Any) -> float:
+    """As the scene file's `[run] duration` is declared (> 0, at most 3600 s)."""
     from ..scene.spec import setting_named
 
-    with _argument_error():
-        return setting_named("run.duration").convert(_as(float, text), "duration")
+    return setting_named("run.duration").convert(value, "duration")
 
 
-def _rounds(text: str) -> int:
-    """--rounds: a whole number from 1 to 10."""
-    with _argument_error():
-        return validation.integer(_as(int, text), "rounds", at_least=1, at_most=10)
-
-
-def _seconds(text: str) -> float:
-    """--seconds [s]: a finite number >= 0 (0: until Ctrl-C)."""
-    with _argument_error():
-        return validation.bounded(_as(float, text), "seconds", at_least=0.0, unit="s")
-
-
-def _fps(text: str) -> float:
-    """--fps: frames per second of the HTML playback, > 0 and at most the viewer's maximum."""
+def _frame_rate(value: Any) -> float:
+    """Frames per second of the HTML playback, > 0 and at most the viewer's maximum."""
     from .viewer.frames import check_fps
 
-    with _argument_error():
-        return check_fps(_as(float, text))
+    return check_fps(value)
 
 
-def _seed(text: str) -> int:
-    """--seed: a non-negative integer."""
-    with _argument_error():
-        return validation.integer(_as(int, text), "seed", at_least=0)
-
-
-def _workers(text: str) -> int:
-    """--workers: local processes, from 1 to `MAX_WORKERS`."""
-    with _argument_error():
-        return validation.integer(_as(int, text), "workers", at_least=1, at_most=MAX_WORKERS)
-
-
-def _samples(text: str) -> int:
-    """--samples: random points, from 1 to the sweep's `MAX_POINTS`."""
+def _points(value: Any) -> int:
+    """Random points, from 1 to the sweep's `MAX_POINTS`."""
     from .sweep import MAX_POINTS
 
-    with _argument_error():
-        return validation.integer(_as(int, text), "samples", at_least=1, at_most=MAX_POINTS)
+    return validation.integer(value, "samples", at_least=1, at_most=MAX_POINTS)
+
+
+_duration = _option(float, _run_duration)
+_fps = _option(float, _frame_rate)
+_samples = _option(int, _points)
+_rounds = _option(int, lambda v: validation.integer(v, "rounds", at_least=1, at_most=10))
+_seconds = _option(float, lambda v: validation.bounded(v, "seconds", at_least=0.0, unit="s"))
+_seed = _option(int, lambda v: validation.integer(v, "seed", at_least=0))
+_workers = _option(int, lambda v: validation.integer(v, "workers", at_least=1, at_most=MAX_WORKERS))
 
 
 def _host(text: str) -> str:
@@ -661,26 +607,9 @@ _DESCRIPTION = (
 )
 
 
-class _DefaultsShown(argparse.HelpFormatter):
-    """Help that ends with an option's default, when it has one worth saying (not None/False)."""
-
-    def _get_help_string(self, action: argparse.Action) -> str | None:
-        text = action.help or ""
-        if action.default in (None, False, argparse.SUPPRESS) or "default" in text:
-            return text
-        return f"{text} (default: %(default)s)"
-
-
-class _SubParser(_Parser):
-    """A command's parser: its options' help shows their defaults."""
-
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__(formatter_class=_DefaultsShown, **kwargs)
-
-
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="coop-pin", description=_DESCRIPTION)
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_SubParser)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     sub.add_parser("scenes", help="list the built-in scenes").set_defaults(run=_cmd_scenes)
     sub.add_parser("robots", help="list the example-robot-data names").set_defaults(run=_cmd_robots)
     compare = sub.add_parser("compare", help="the law against its baselines, as a table")
@@ -694,7 +623,7 @@ def _parser() -> argparse.ArgumentParser:
     compare.set_defaults(run=_cmd_compare)
     play = sub.add_parser("play", help="3D playback of a run (live viewer, or --html FILE)")
     play.add_argument("run_dir")
-    play.add_argument("--html", default=None, help="write a self-contained HTML file instead")
+    play.add_argument("--html", help="write a self-contained HTML file instead")
     play.add_argument("--fps", type=_fps, default=30.0, help="frames per second of the HTML file")
     play.add_argument(
         "--host", type=_host, default="127.0.0.1", help="address (of this machine) to listen on"
@@ -708,11 +637,11 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("run_dir")
     plot.set_defaults(run=_cmd_plot)
     check = sub.add_parser("check", help="load a scene, check reachability and gain conditions")
-    check.add_argument("scene", help="built-in name or TOML path")
-    check.add_argument("--set", action="append", metavar="NAME=VALUE", help=_SET_HELP)
+    check.add_argument("scene", help=_SCENE)
+    check.add_argument("--set", **_SET)
     check.set_defaults(run=_cmd_check)
     sweep = sub.add_parser("sweep", help="run a scene over a grid or random samples; one table")
-    sweep.add_argument("scene", help="built-in name or TOML path")
+    sweep.add_argument("scene", help=_SCENE)
     sweep.add_argument("--grid", action="append", help="NAME=V1,V2,... (repeat for more axes)")
     sweep.add_argument("--random", action="append", help="NAME=LOW,HIGH (uniform samples)")
     sweep.add_argument("--samples", type=_samples, default=10, help="number of random samples")
@@ -721,41 +650,35 @@ def _parser() -> argparse.ArgumentParser:
         "--duration", type=_duration, help="simulated time per run [s] (default: the scene's, 6)"
     )
     sweep.add_argument("--out", default="sweep.csv", help="the CSV table")
-    sweep.add_argument("--scheduler", default=None, help="Dask scheduler address (default: local)")
-    sweep.add_argument("--workers", type=_workers, default=None, help="local worker processes")
+    sweep.add_argument("--scheduler", help="Dask scheduler address (default: local)")
+    sweep.add_argument("--workers", type=_workers, help="local worker processes")
     sweep.add_argument("--quiet", action="store_true", help="no progress display")
     sweep.set_defaults(run=_cmd_sweep)
     tune = sub.add_parser(
         "tune", help="search gains for margin and tracking; print them as a [gains] table"
     )
-    tune.add_argument("scene", help="built-in name or TOML path")
-    tune.add_argument("--set", action="append", metavar="NAME=VALUE", help=_SET_HELP)
+    tune.add_argument("scene", help=_SCENE)
+    tune.add_argument("--set", **_SET)
     tune.add_argument(
-        "--duration",
-        type=_duration,
-        default=None,
-        help="each trial run [s] (default: motion + 2 s)",
+        "--duration", type=_duration, help="each trial run [s] (default: motion + 2 s)"
     )
     tune.add_argument("--rounds", type=_rounds, default=2, help="rounds of the search (default 2)")
     tune.set_defaults(run=_cmd_tune)
     describe = sub.add_parser("describe", help="load a scene and print its models")
-    describe.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
+    describe.add_argument("scene", nargs="?", default="paper", help=_SCENE)
     describe.add_argument(
         "--toml", action="store_true", help="print the scene with every value a run uses"
     )
-    describe.add_argument("--set", action="append", metavar="NAME=VALUE", help=_SET_HELP)
+    describe.add_argument("--set", **_SET)
     describe.set_defaults(run=_cmd_describe)
     for name, text in (
         ("run", "simulate a scene and write its run folder"),
         ("demo", "describe a scene, run it and name its figures (the paper's Section V)"),
     ):
         cmd = sub.add_parser(name, help=text)
-        cmd.add_argument("scene", nargs="?", default="paper", help="built-in name or TOML path")
+        cmd.add_argument("scene", nargs="?", default="paper", help=_SCENE)
         cmd.add_argument(
-            "--duration",
-            type=_duration,
-            default=None,
-            help="simulated time [s] (default: [run]'s, 6)",
+            "--duration", type=_duration, help="simulated time [s] (default: [run]'s, 6)"
         )
         cmd.add_argument(
             "--mode", choices=["A", "B"], help="A (default): closed chain; B: prescribed paths"
@@ -778,7 +701,7 @@ def _parser() -> argparse.ArgumentParser:
             help="none (default): the paper's law; or without adaptation, with the true joint "
             "velocities, or with encoder finite differences instead of the observer",
         )
-        cmd.add_argument("--out", default=None, help="run folder (default runs/SCENE)")
+        cmd.add_argument("--out", help="run folder (default runs/SCENE)")
         cmd.add_argument("--no-plots", action="store_true", help="skip the figures")
         cmd.add_argument(
             "--no-limits",
@@ -789,13 +712,13 @@ def _parser() -> argparse.ArgumentParser:
         )
         cmd.add_argument("--seed", type=_seed, help="seed of the sensor noise (default 0)")
         cmd.add_argument("--quiet", action="store_true", help="no progress bar")
-        cmd.add_argument("--html", default=None, help="also export the playback to this HTML file")
+        cmd.add_argument("--html", help="also export the playback to this HTML file")
         cmd.add_argument(
             "--force",
             action="store_true",
             help="run a scene that `coop-pin check` refuses (recorded in metadata.json)",
         )
-        cmd.add_argument("--set", action="append", metavar="NAME=VALUE", help=_SET_HELP)
+        cmd.add_argument("--set", **_SET)
         cmd.add_argument(
             "--fps", type=_fps, default=30.0, help="frames per second of the HTML playback"
         )
@@ -803,30 +726,25 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-_SET_HELP = (
-    "change one setting, as coop-pin sweep names it (gains.ell=60, gains.left.K_scale=2, "
-    "uncertainty.parameter_scale=1.0, sensors.force_noise=0.1); repeat for more"
-)
+_SCENE = "built-in name or TOML path"
+_SET: dict[str, Any] = {
+    "action": "append", "metavar": "NAME=VALUE",
+    "help": "change one setting, as coop-pin sweep names it (gains.ell=60, gains.left.K_scale=2, "
+    "uncertainty.parameter_scale=1.0, sensors.force_noise=0.1); repeat for more",
+}  # fmt: skip
 
 
-def single_threaded_blas() -> None:
-    """One BLAS thread per process, unless the user set a number (before numpy is imported).
-
-    `coop_pin.app.blas`: coop-pin's matrices are one robot's, a second BLAS thread only waits for
-    a core; a sweep's workers inherit the setting.
-    """
-    one_thread_by_environment()
+# One BLAS thread per process unless the user set a number (before numpy is imported; the
+# benchmarks call it too): `coop_pin.app.blas`.
+single_threaded_blas = one_thread_by_environment
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; errors of the package exit 2 with a one-line message.
 
-    `run` exits by its run's status (`coop_pin.verdict.EXIT_CODES`): 0 completed, 1 diverged
-    or failed (an exception inside the loop: the folder keeps the samples before it, error.txt
-    its traceback), 3 completed but not converged (its object did not track within the scene's
-    `[tracking]` tolerances). A run stopped by SIGINT, SIGTERM or SIGHUP writes its folder and
-    exits 1 (status "interrupted"); a signal outside a run's loop (before it, or while the
-    folder is written, which it then waits for) exits 128 + N with one line.
+    `run` exits by its run's status (`coop_pin.verdict.EXIT_CODES`): 0 completed, 1 diverged,
+    failed or interrupted (SIGINT, SIGTERM, SIGHUP: the folder written), 3 not converged; a
+    signal outside a run's loop exits 128 + N.
     """
     single_threaded_blas()
     try:
