@@ -348,3 +348,13 @@ def test_a_table_is_replaced_only_once_the_new_one_has_a_row(tmp_path, monkeypat
     assert [(r["seed"], r["message"]) for r in csv.DictReader(out.open())] == [
         ("7", "the only row")
     ]
+
+
+def test_random_draws_one_robots_gain(tmp_path, capsys):
+    """`--random gains.ROBOT.NAME=LOW,HIGH` draws that robot's gain (it raised KeyError)."""
+    out = tmp_path / "s.csv"
+    args = ["sweep", "paper", "--random", "gains.robot1.ell=50,60", "--samples", "1"]
+    assert main([*args, "--duration", "0.02", "--quiet", "--out", str(out)]) == 0
+    (row,) = csv.DictReader(out.read_text().splitlines())
+    assert 50 <= float(row["gains.robot1.ell"]) <= 60 and row["status"] != "error"
+    capsys.readouterr()

@@ -428,7 +428,7 @@ def _parse_ranges(specs: Sequence[str]) -> dict[str, tuple[float, float]]:
 
     ranges = {}
     for name, values in _parse_axes(specs, "--random").items():
-        kind = parameters()[name]
+        kind = parameters().get(name, "gain")  # parsed already: else gains.ROBOT.NAME
         if kind not in ("number", "gain"):
             raise SweepError(
                 f"--random {name}: {name} takes {kind} values; --random draws numbers in a range "
