@@ -235,9 +235,8 @@ def check_point(point: Mapping[str, Any], base: Any, spec: SceneSpec) -> Any:
         if target in targets:
             raise SweepError(f"{targets[target]} and {name} set the same thing; give one of them")
         targets[target] = name
-    with validation.reported_as(SweepError, ""):
-        for name, value in point.items():
-            check_value(name, value)
+    for name, value in point.items():
+        _checked(name, value)
     try:
         return _config(point, base, spec)
     except CoopPinError as e:
@@ -509,29 +508,24 @@ class ProgressPrinter:
         self.shown_at, self.tenths, self.width = -math.inf, 0, 0
 
     def __call__(self, progress: SweepProgress) -> None:
-        """Show `progress` if it is time to."""
-        tenths = 10 * progress.done // progress.total
-        waited = progress.elapsed - self.shown_at
-        due = waited >= self.refresh if self.tty else waited >= self.every or tenths > self.tenths
-        if not (due or progress.done == progress.total):
-            return
-        self.shown_at, self.tenths = progress.elapsed, tenths
-        if self.tty:
-            self._redraw(progress)
-        else:
-            self.stream.write(progress_line(progress) + "\n")
-        self.stream.flush()
-
-    def _redraw(self, progress: SweepProgress) -> None:
-        """The terminal's line: `[#####...............] 12/40 runs, 1 failed, ..., eta`."""
+        """Show `progress` if it is time to (a terminal: `[#####.....] 12/40 runs, ...`)."""
         p = progress
-        filled = 20 * p.done // p.total
-        text = (
-            f"[{'#' * filled}{'.' * (20 - filled)}] {p.done}/{p.total} runs, {p.failed} failed, "
-            f"{p.runs_per_minute:.1f} runs/min, eta {_clock(p.remaining)}"
-        )
-        self.stream.write("\r" + text.ljust(self.width))
-        self.width = len(text)
+        tenths = 10 * p.done // p.total
+        waited = p.elapsed - self.shown_at
+        due = waited >= self.refresh if self.tty else waited >= self.every or tenths > self.tenths
+        if not (due or p.done == p.total):
+            return
+        self.shown_at, self.tenths, filled = p.elapsed, tenths, 20 * p.done // p.total
+        if self.tty:
+            text = (
+                f"[{'#' * filled}{'.' * (20 - filled)}] {p.done}/{p.total} runs, {p.failed} "
+                f"failed, {p.runs_per_minute:.1f} runs/min, eta {_clock(p.remaining)}"
+            )
+            self.stream.write("\r" + text.ljust(self.width))
+            self.width = len(text)
+        else:
+            self.stream.write(progress_line(p) + "\n")
+        self.stream.flush()
 
     def close(self) -> None:
         """End the terminal's line (nothing to do in a log)."""
