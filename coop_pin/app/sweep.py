@@ -677,6 +677,7 @@ class _RowFile:
         self.temporary: Path | None = None  # until the first row
 
     def __enter__(self) -> _RowFile:
+        """Open the temporary file (the table's folder made) and write the header."""
         if self.path is not None:
             temporary = self.path.parent / temporary_name(self.path.name)
             try:
@@ -697,6 +698,7 @@ class _RowFile:
         )
 
     def append(self, row: Mapping[str, Any]) -> None:
+        """Write one finished row now (the first puts the new table in place)."""
         if self.handle is not None:
             self.writer.writerow({k: _cell(row.get(k, "")) for k in self.columns})
             self.handle.flush()
@@ -704,6 +706,7 @@ class _RowFile:
                 self._put_in_place()
 
     def _put_in_place(self) -> None:
+        """Rename the new table, header and first row on disk, over the table's path."""
         assert self.handle is not None and self.temporary is not None and self.path is not None
         try:
             os.fsync(self.handle.fileno())
@@ -715,6 +718,7 @@ class _RowFile:
         self.temporary = None
 
     def __exit__(self, *_: object) -> None:
+        """Close the file (the rows written so far stay); remove it if it has none."""
         if self.handle is not None:
             self.handle.close()
         if self.temporary is not None:
