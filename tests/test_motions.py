@@ -556,3 +556,32 @@ def test_random_spline_motions_meet_our_errors_or_pass_their_poses(paper, times,
         return
     for t, pose in zip(times, poses, strict=True):
         np.testing.assert_allclose(trajectory(t).pose, pose, rtol=1e-9, atol=1e-9)
+
+
+def test_a_pose_file_with_too_many_samples_is_refused_before_it_is_read(tmp_path, monkeypatch):
+    """The NPZ header's length, or the CSV's lines up to the limit: never the whole file."""
+    import coop_pin.scene.pose_file as pose_file
+
+    monkeypatch.setattr(pose_file, "MAX_SAMPLES", 10)
+    t = np.arange(11) * 0.1
+    np.savez(tmp_path / "p.npz", t=t, poses=np.zeros((11, 3)))
+
+    def unread(self, key):
+        raise AssertionError(f"array {key} was read")
+
+    monkeypatch.setattr(np.lib.npyio.NpzFile, "__getitem__", unread)
+    with pytest.raises(
+        MotionFileError, match=r"p\.npz, t: has 11 samples; a motion takes at most 10"
+    ):
+        read_pose_file(tmp_path / "p.npz", "planar")
+    lines = "".join(f"{k * 0.1},0,0,0\n" for k in range(1000))
+    (tmp_path / "p.csv").write_text(lines)
+    with pytest.raises(MotionFileError, match=r"p\.csv, line 11: has more than 10 samples"):
+        read_pose_file(tmp_path / "p.csv", "planar")
+
+
+def test_a_npy_named_npz_is_refused_in_one_line(tmp_path):
+    np.save(tmp_path / "a.npy", np.zeros((3, 4)))
+    (tmp_path / "a.npy").rename(tmp_path / "a.npz")
+    with pytest.raises(MotionFileError, match=r"it holds one array, not named arrays \(a \.npy"):
+        read_pose_file(tmp_path / "a.npz", "planar")

@@ -22,6 +22,7 @@ import numpy as np
 from ..errors import MotionFileError
 from .spec import MIN_INTERVAL
 
+MAX_SAMPLES = 200_000  # a pose file's most samples (200 s at 1 kHz); refused before it is read
 COLUMNS: dict[str, tuple[str, ...]] = {
     "planar": ("t", "x", "y", "theta"),
     "free": ("t", "x", "y", "z", "roll", "pitch", "yaw"),
@@ -66,6 +67,8 @@ def _read_csv(path: Path, columns: tuple[str, ...]) -> tuple[np.ndarray, list[st
                 continue
             rows.append(_numbers(path, number, cells, columns))
             places.append(f"line {number}")
+            if len(rows) > MAX_SAMPLES:
+                raise MotionFileError(path, f"line {number}", _too_many(f"more than {MAX_SAMPLES}"))
     samples = [p for p in places if p != "header"]
     return np.array(rows, dtype=float).reshape(-1, len(columns)), samples
 
@@ -116,8 +119,16 @@ def _numbers(path: Path, number: int, cells: list[str], columns: tuple[str, ...]
 def _read_npz(path: Path, size: int) -> tuple[np.ndarray, list[str]]:
     """[t, poses] of an NPZ pose file as one table, and each row's 'poses[i]'."""
     try:
-        with np.load(path, allow_pickle=False) as archive:
+        archive = np.load(path, allow_pickle=False)
+        if not isinstance(archive, np.lib.npyio.NpzFile):  # a .npy (one array) named .npz
+            raise ValueError("it holds one array, not named arrays (a .npy file?)")
+        with archive:
+            for key in ("t", "poses"):
+                if key in archive.files and _rows_of(archive, key) > MAX_SAMPLES:
+                    raise MotionFileError(path, key, _too_many(f"{_rows_of(archive, key)}"))
             arrays = {key: archive[key] for key in ("t", "poses") if key in archive.files}
+    except MotionFileError:
+        raise
     except (OSError, ValueError, zipfile.BadZipFile) as e:
         problem = (
             f"cannot be read as NPZ without pickle ({e}); save it with np.savez(path, t=, poses=)"
@@ -177,3 +188,26 @@ def _checked(
             f"{times[i - 1]:g} s; times must increase (sort the samples and drop repeated times)",
         )
     return PoseSeries(times.copy(), table[:, 1:].copy())
+
+
+def _rows_of(archive: np.lib.npyio.NpzFile, key: str) -> int:
+    """The first dimension of an NPZ array, from its header (the array is not read)."""
+    if archive.zip is None:  # (closed)
+        raise ValueError("the archive is closed")
+    with archive.zip.open(f"{key}.npy") as stored:
+        major, _ = np.lib.format.read_magic(stored)
+        read = (
+            np.lib.format.read_array_header_1_0
+            if major == 1
+            else np.lib.format.read_array_header_2_0
+        )
+        shape, _, _ = read(stored)
+    return int(shape[0]) if shape else 1
+
+
+def _too_many(count: str) -> str:
+    """The problem of a pose file with too many samples."""
+    return (
+        f"has {count} samples; a motion takes at most {MAX_SAMPLES}: resample it (the motion is "
+        "a spline through the samples: one every 1-10 ms is plenty)"
+    )
