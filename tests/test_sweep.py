@@ -358,3 +358,33 @@ def test_random_draws_one_robots_gain(tmp_path, capsys):
     (row,) = csv.DictReader(out.read_text().splitlines())
     assert 50 <= float(row["gains.robot1.ell"]) <= 60 and row["status"] != "error"
     capsys.readouterr()
+
+
+def test_the_workers_of_a_killed_sweep_end_with_it(tmp_path):
+    """SIGKILL to the sweep's process alone (no handler runs): its workers, which ignore the
+    stop signals, see their parent gone and end within a second or two."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "s.csv"
+    seeds = ",".join(str(k) for k in range(40))
+    command = [sys.executable, "-m", "coop_pin", "sweep", "paper", "--grid", f"seed={seeds}",
+               "--duration", "3", "--workers", "2", "--out", str(out), "--quiet"]  # fmt: skip
+    process = subprocess.Popen(command, start_new_session=True, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while not (out.exists() and len(out.read_text().splitlines()) >= 2):
+        assert process.poll() is None and time.monotonic() < deadline, process.stderr.read()
+        time.sleep(0.05)
+    process.kill()
+    process.wait()
+    killed = time.monotonic()
+    while time.monotonic() - killed < 10.0:  # the workers are in the sweep's process group
+        try:
+            os.killpg(process.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.05)
+    else:
+        pytest.fail("a worker of the killed sweep still runs")
+    assert time.monotonic() - killed < 5.0

@@ -22,6 +22,7 @@ import re
 import signal
 import socket
 import sys
+import threading
 import time
 import urllib.parse
 from collections.abc import Callable, Generator, Iterable, Mapping, Sequence
@@ -596,9 +597,25 @@ class _LocalWorkers(ProcessPoolExecutor):
 
 
 def _leave_signals_to_the_parent() -> None:
-    """In a local worker: ignore SIGINT, SIGTERM, SIGHUP; the parent stops the sweep and them."""
+    """In a local worker: ignore SIGINT, SIGTERM, SIGHUP; the parent stops the sweep and them.
+
+    A parent that cannot (SIGKILL, a crash) leaves its workers to the watch below, which ends
+    each within `PARENT_POLL` seconds of the parent's end.
+    """
     for signum in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, signal.SIG_IGN)
+    parent = os.getppid()
+    threading.Thread(target=_end_with, args=(parent,), daemon=True).start()
+
+
+PARENT_POLL = 0.5  # [s]: how often a local worker checks that the sweep's process still runs
+
+
+def _end_with(parent: int) -> None:
+    """End this worker process once `parent` has ended (it is then another's child)."""
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL)
+    os._exit(1)  # nothing to keep: a worker writes no file, its row is the parent's
 
 
 def connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
