@@ -166,34 +166,15 @@ def test_a_sweep_stopped_halfway_keeps_its_finished_rows(tmp_path, signum, said)
     command ends the running points at once, exits 128 + N, and the table keeps the rows it
     reported."""
     import os
-    import subprocess
-    import sys
 
     out = tmp_path / "s.csv"
-    seeds = ",".join(str(k) for k in range(40))
-    command = [sys.executable, "-m", "coop_pin", "sweep", "paper", "--grid", f"seed={seeds}",
-               "--duration", "3", "--workers", "2", "--out", str(out)]  # fmt: skip
-    process = subprocess.Popen(
-        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, text=True,
-        preexec_fn=ctrl_c_as_in_a_terminal,
-    )  # fmt: skip
-    deadline = time.monotonic() + 120
-    while not (out.exists() and len(out.read_text().splitlines()) >= 3):
-        assert process.poll() is None and time.monotonic() < deadline, process.stderr.read()
-        time.sleep(0.05)
+    process = _sweep_with_rows(out, 2, preexec_fn=ctrl_c_as_in_a_terminal)
     os.killpg(process.pid, signum)
     stopped = time.monotonic()
     stdout, stderr = process.communicate(timeout=60)
     assert process.returncode == 128 + signum
     assert time.monotonic() - stopped < 10.0  # the running points are stopped, not waited for
-    while time.monotonic() - stopped < 10.0:  # and the workers are gone with the command
-        try:
-            os.killpg(process.pid, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.05)
-    else:
-        pytest.fail("a worker of the stopped sweep still runs")
+    _gone_within(process.pid, stopped, 10.0)  # and the workers are gone with the command
     rows = list(csv.DictReader(out.open()))
     assert 2 <= len(rows) < 40
     assert len({r["point"] for r in rows}) == len(rows)
@@ -360,31 +341,42 @@ def test_random_draws_one_robots_gain(tmp_path, capsys):
     capsys.readouterr()
 
 
-def test_the_workers_of_a_killed_sweep_end_with_it(tmp_path):
-    """SIGKILL to the sweep's process alone (no handler runs): its workers, which ignore the
-    stop signals, see their parent gone and end within a second or two."""
-    import os
+def _sweep_with_rows(out, rows: int, **popen):
+    """`coop-pin sweep` of 40 runs of 3 s on 2 workers in its own session, once `rows` are out."""
     import subprocess
     import sys
 
-    out = tmp_path / "s.csv"
     seeds = ",".join(str(k) for k in range(40))
     command = [sys.executable, "-m", "coop_pin", "sweep", "paper", "--grid", f"seed={seeds}",
-               "--duration", "3", "--workers", "2", "--out", str(out), "--quiet"]  # fmt: skip
-    process = subprocess.Popen(command, start_new_session=True, stderr=subprocess.PIPE)
+               "--duration", "3", "--workers", "2", "--out", str(out)]  # fmt: skip
+    process = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True, text=True,
+        **popen,
+    )  # fmt: skip
     deadline = time.monotonic() + 120
-    while not (out.exists() and len(out.read_text().splitlines()) >= 2):
+    while not (out.exists() and len(out.read_text().splitlines()) >= rows + 1):
         assert process.poll() is None and time.monotonic() < deadline, process.stderr.read()
         time.sleep(0.05)
-    process.kill()
-    process.wait()
-    killed = time.monotonic()
-    while time.monotonic() - killed < 10.0:  # the workers are in the sweep's process group
+    return process
+
+
+def _gone_within(group: int, since: float, seconds: float) -> None:
+    """Every process of the session `group` ends within `seconds` of `since`."""
+    import os
+
+    while time.monotonic() - since < seconds:
         try:
-            os.killpg(process.pid, 0)
+            os.killpg(group, 0)
         except ProcessLookupError:
-            break
+            return
         time.sleep(0.05)
-    else:
-        pytest.fail("a worker of the killed sweep still runs")
-    assert time.monotonic() - killed < 5.0
+    pytest.fail("a worker of the stopped sweep still runs")
+
+
+def test_the_workers_of_a_killed_sweep_end_with_it(tmp_path):
+    """SIGKILL to the sweep's process alone (no handler runs): its workers, which ignore the
+    stop signals, see their parent gone and end within a second or two."""
+    process = _sweep_with_rows(tmp_path / "s.csv", 1)
+    process.kill()
+    process.communicate()
+    _gone_within(process.pid, time.monotonic(), 5.0)  # the workers are in its session
