@@ -18,12 +18,6 @@ from typing import Any
 from . import validation
 from .errors import InvalidValue
 
-# What a setting takes. "urdf", "file" and "folders" are texts a scene file gives relative to its
-# own folder; "rows" a list of lists of numbers (poses); "numbers_or_number" one or one per joint.
-KINDS = (
-    "text", "choice", "number", "integer", "boolean", "numbers", "number_or_numbers", "texts",
-    "rows", "table", "urdf", "file", "folders",
-)  # fmt: skip
 REQUIRED = dataclasses.MISSING
 
 
@@ -32,7 +26,7 @@ class Setting:
     """What one field takes.
 
     Attributes:
-        kind: One of `KINDS`.
+        kind: One of `KINDS` (a kind not there is refused when the field is declared).
         doc: One sentence for the reference page and `describe --toml`.
         unit: Its unit ("m", "rad", "s", ...), or "".
         above: The value (each number of a list) must be > this.
@@ -57,6 +51,10 @@ class Setting:
     optional: bool = False
     key: str = ""
     check: Callable[[Any, str], Any] | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in _CONVERT:
+            raise ValueError(f"setting kind {self.kind!r} unknown; the kinds are {KINDS}")
 
     def convert(self, value: Any, key: str) -> Any:
         """The value in its kind (tuples, floats); `InvalidValue(key, ...)` names a problem."""
@@ -257,3 +255,6 @@ _CONVERT: dict[str, Callable[[Setting, Any, str], Any]] = {
     "texts": _texts, "rows": _rows, "table": _table, "urdf": _path, "file": _path,
     "folders": _texts,
 }  # fmt: skip
+# What a setting takes. "urdf", "file" and "folders" are texts a scene file gives relative to its
+# own folder; "rows" a list of lists of numbers (poses); "number_or_numbers" one or one per joint.
+KINDS = tuple(_CONVERT)

@@ -168,3 +168,11 @@ def test_a_spec_built_in_python_is_checked_by_the_same_declarations():
         parse_setting("run.mode", "C")
     with pytest.raises(SweepError, match="'run' is a table; set its keys: run.duration, run.mode"):
         parse_setting("run", "1")
+
+
+def test_a_setting_of_an_unknown_kind_is_refused_where_it_is_declared():
+    from coop_pin.schema import KINDS, setting
+
+    with pytest.raises(ValueError, match="setting kind 'nubmer' unknown; the kinds are"):
+        setting(1.0, kind="nubmer", doc="a typo")
+    assert "number" in KINDS and "urdf" in KINDS

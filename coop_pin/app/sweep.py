@@ -37,7 +37,7 @@ from .. import validation
 from ..control.gains import GAIN_NAMES, GAIN_SCALES
 from ..errors import CoopPinError, InvalidValue, SchedulerUnreachable, SweepError
 from ..scene import SceneSpec
-from ..scene.spec import SETTING_NAMES, gain_problem, setting_named
+from ..scene.spec import SETTING_NAMES, MotionSpec, gain_problem, setting_named
 from ..schema import Setting
 from .runs import atomic_write
 from .runs.files import open_folder, refuse_replacing, temporary_name
@@ -214,9 +214,9 @@ def check_value(name: str, value: Any) -> None:
         problem = gain_problem(name.rsplit(".", 1)[-1], value)
         if problem:
             raise InvalidValue(name, problem)
-    elif name == "internal_force":
+    elif name == "internal_force":  # the motion's, over the scene's [motion] (None: its)
         if value is not None:
-            validation.number(value, name, unit="N")
+            MotionSpec.__dataclass_fields__[name].metadata["setting"].convert(value, name)
     else:
         if isinstance(value, np.bool_ | np.integer | np.floating):
             value = value.item()  # a numpy grid's values

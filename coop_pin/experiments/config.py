@@ -122,7 +122,7 @@ class ExperimentConfig:
         robots = [r.name for r in spec.robots]
         with reported_as(SceneError, "ExperimentConfig."):
             check_gain_overrides(self.gains, robots)
-        resolved = self
+        resolved = replace(self, plant=self.plant.for_scene(spec))  # [plant] and [sensors]
         for name, path in OVERRIDES.items():
             if value_at(resolved, path) is None:
                 table, key = name.split(".")
@@ -135,7 +135,6 @@ class ExperimentConfig:
             resolved,
             gains=scene_gains | dict(self.gains),
             belief_sources=self.belief_sources or (beliefs if any(beliefs) else ()),
-            plant=replace(resolved.plant, sensors=resolved.plant.sensors or spec.sensors),
         )
         with reported_as(SceneError, "ExperimentConfig."):
             offset = tuple(resolved.object_offset)  # type: ignore[arg-type]
