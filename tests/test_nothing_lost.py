@@ -924,14 +924,12 @@ class Process:
         with RunFolder(self.out) as folder:
             self.seen.add(folder.read().run_id)
 
-    def wait_for(self, seconds=None, writing=False):
-        """Until `seconds` after the start, or the staging folder appears; False if it ended."""
+    def wait_for(self, seconds):
+        """Until `seconds` after the start; False if it ended before."""
         import time
 
         while self.process.poll() is None:
-            if writing and self.staging():
-                return True
-            if seconds is not None and time.monotonic() - self.started >= seconds:
+            if time.monotonic() - self.started >= seconds:
                 return True
             self.read()
             time.sleep(0.005)
@@ -946,10 +944,11 @@ class Process:
 @pytest.mark.plumbing
 def test_the_timeline_of_a_run_and_signals_at_random_instants_of_it(tmp_path):
     """SIGTERM, SIGHUP and SIGINT at random instants (fixed seed) from start-up to just after the
-    end of a 3 s paper run, and once each as the run folder is being written (the staging folder
-    has appeared): the folder is always one run, read between every 5 ms while the run goes on,
-    and after it: the previous run (nothing computed yet), the new complete run (3001 samples),
-    or the new interrupted one with every sample so far; nothing is left beside it."""
+    end of a 3 s paper run: the folder is always one run, read between every 5 ms while the run
+    goes on, and after it: the previous run (nothing computed yet), the new complete run (3001
+    samples), or the new interrupted one with every sample so far; nothing is left beside it.
+    (A signal as the folder is written is sent by the process itself at that instant, in the
+    next test: seeing the staging folder from outside cannot tell that the rename is not done.)"""
     import signal
     import time
 
@@ -969,11 +968,10 @@ def test_the_timeline_of_a_run_and_signals_at_random_instants_of_it(tmp_path):
     previous = read_run(out)[1]["run_id"]
     rng = np.random.default_rng(20260514)
     cases = [(name, delay) for name in STOP_SIGNALS for delay in rng.uniform(0.2, end + 0.2, 3)]
-    cases += [(name, "writing") for name in STOP_SIGNALS]
     for k, (name, delay) in enumerate(cases):
-        plots = k % 2 == 0 or delay == "writing"
+        plots = k % 2 == 0
         run = Process(out, *([] if plots else ["--no-plots"]))
-        running = run.wait_for(writing=True) if delay == "writing" else run.wait_for(delay)
+        running = run.wait_for(delay)
         if running:
             run.process.send_signal(getattr(signal, name))
         code, stdout, stderr = run.finish()
@@ -992,15 +990,54 @@ def test_the_timeline_of_a_run_and_signals_at_random_instants_of_it(tmp_path):
         if meta["status"] == "completed":
             # 0: the signal came as the process ended; -N: after main returned, at shutdown
             assert meta["samples"] == 3001 and code in (0, 128 + number, -number), case
-            if delay == "writing":  # the signal waited for the folder: the summary, then it
-                assert code == 128 + number and "was written completely" in stderr, case
-                assert "run completed" in stdout and f"wrote {out}/" in stdout, case
         else:
             who = "the user" if name == "SIGINT" else name
             assert meta["status"] == "interrupted" and code == 1, case
             assert meta["message"].startswith(f"interrupted by {who} at t = "), case
             assert arrays["t"][-1] == pytest.approx((meta["samples"] - 1) * 1e-3), case
         previous = meta["run_id"]
+
+
+SIGNAL_AS_WRITTEN = """
+import os, signal, sys
+from coop_pin.app.cli import main
+from coop_pin.app.runs import RunWriter
+real, sent = RunWriter.add_json, []
+def add_json(self, file, content):
+    if not sent:
+        sent.append(file)
+        os.kill(os.getpid(), signal.{name})
+    real(self, file, content)
+RunWriter.add_json = add_json
+raise SystemExit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.plumbing
+@pytest.mark.parametrize("name", STOP_SIGNALS)
+def test_a_signal_as_the_command_line_writes_the_folder_waits_for_it(name, tmp_path):
+    """`coop-pin run` sent SIGINT, SIGTERM or SIGHUP by itself as it writes the folder's first
+    JSON file: the folder is written completely (with its figures), the summary is printed, and
+    the process then exits 128 + N saying the folder was written."""
+    import signal
+    import subprocess
+    import sys
+
+    from coop_pin.app.runs import read_run
+
+    out = tmp_path / "run"
+    command = [sys.executable, "-c", SIGNAL_AS_WRITTEN.format(name=name), "run", "paper"]
+    done = subprocess.run(
+        [*command, "--duration", "0.2", "--quiet", "--out", str(out)],
+        capture_output=True, text=True, timeout=300, preexec_fn=ctrl_c_as_in_a_terminal,
+    )  # fmt: skip
+    case = f"exit {done.returncode}, {done.stdout!r} {done.stderr!r}"
+    assert done.returncode == 128 + getattr(signal, name).value, case
+    assert "was written completely" in done.stderr, case
+    assert "run completed" in done.stdout and f"wrote {out}/" in done.stdout, case
+    arrays, meta, _ = read_run(out)
+    assert meta["status"] == "completed" and arrays["t"].size == meta["samples"] == 201
+    assert list(out.glob("*.png")) and list(tmp_path.glob(".run.*")) == []
 
 
 # --- Damaged run folders -----------------------------------------------------------------------
