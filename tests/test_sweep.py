@@ -380,3 +380,82 @@ def test_the_workers_of_a_killed_sweep_end_with_it(tmp_path):
     process.kill()
     process.communicate()
     _gone_within(process.pid, time.monotonic(), 5.0)  # the workers are in its session
+
+
+def _row_or_a_dead_worker(index, scene, point, base):
+    """`_run_row`, except that the points named in $DEATHS kill their worker process (SIGKILL):
+    "1" only on its first run (a file under $DEATHS_DIR remembers it), "3" on every run."""
+    import os
+    from pathlib import Path
+
+    from coop_pin.app import sweep
+
+    marker = Path(os.environ["DEATHS_DIR"]) / f"{index}.died"
+    always, once = os.environ["DEATHS"].split("/")
+    if str(index) in always.split(",") or (str(index) in once.split(",") and not marker.exists()):
+        marker.touch()
+        os.kill(os.getpid(), signal.SIGKILL)
+    return sweep.__dict__["_real_run_row"](index, scene, point, base)
+
+
+def test_a_point_whose_worker_dies_runs_again_alone_and_fails_only_if_it_dies_again(
+    tmp_path, monkeypatch
+):
+    """A killed local worker takes with it the points out on its pool (it and its neighbour):
+    each runs once more, alone, so the one killed once completes, the one killed every time is
+    the only failed row, and every other point completes with the row it gives in this process."""
+    from coop_pin.app import sweep
+
+    monkeypatch.setattr(sweep, "_real_run_row", sweep._run_row, raising=False)
+    monkeypatch.setattr(sweep, "_run_row", _row_or_a_dead_worker)
+    monkeypatch.setenv("DEATHS_DIR", str(tmp_path))
+    monkeypatch.setenv("DEATHS", "3/1")  # point 3 always, point 1 once
+    points = grid(parameter_scale=[1.0, 1.2, 1.4, 1.6, 1.8, 2.0])
+    seen = []
+    rows = run_sweep("paper", points, ExperimentConfig(duration=0.05), workers=2,
+                     out=tmp_path / "s.csv", progress=seen.append)  # fmt: skip
+    assert [r["status"] for r in rows] == ["completed"] * 3 + ["error"] + ["completed"] * 2
+    assert rows[3]["message"].startswith("its worker died 2 times (BrokenProcessPool: ")
+    assert sorted(p.point for p in seen) == list(range(6)) and seen[-1].failed == 1
+    for i in (0, 1, 2, 4, 5):
+        alone = {"point": i} | run_point("paper", points[i], ExperimentConfig(duration=0.05))
+        assert rows[i] | {"wall_time": 0.0} == alone | {"wall_time": 0.0}
+    assert [r["point"] for r in csv.DictReader((tmp_path / "s.csv").open())] == list("012345")
+
+
+def test_a_service_that_is_not_a_dask_scheduler_is_reported_within_seconds():
+    """An HTTP-like service (it waits for the client to speak) at the address: a Dask `Client`
+    would wait forever; the sweep says what answers there is not a scheduler."""
+    import socket
+    import threading
+
+    from coop_pin.errors import SchedulerUnreachable
+
+    server = socket.create_server(("127.0.0.1", 0))
+    accepted = []
+    threading.Thread(target=lambda: accepted.append(server.accept()), daemon=True).start()
+    address = f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    start = time.monotonic()
+    with pytest.raises(SchedulerUnreachable, match="it sent no handshake"):
+        run_sweep("paper", [{"seed": 0}], SHORT, scheduler=address, connect_timeout=1.0)
+    assert time.monotonic() - start < 5.0 and accepted  # it was reached, and it said nothing
+    server.close()
+
+
+def test_a_dask_cluster_that_loses_its_only_worker_is_reported_and_keeps_the_rows(tmp_path):
+    """The cluster's worker leaves after the first row (Dask would wait for another forever):
+    the sweep ends with a SweepError once the cluster has had no worker for the timeout, and the
+    table keeps the first row. A scheduler address is probed for Dask's handshake, and passes."""
+    from dask.distributed import LocalCluster
+
+    out = tmp_path / "s.csv"
+    points = grid(parameter_scale=[1.0, 1.2, 1.4, 1.6])
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        leave = lambda progress: progress.done == 1 and cluster.scale(0)  # noqa: E731
+        with pytest.raises(SweepError, match="has had no worker for 2 s"):
+            run_sweep("paper", points, ExperimentConfig(duration=1.0), cluster.scheduler_address,
+                      out=out, connect_timeout=2.0, progress=leave)  # fmt: skip
+    rows = list(csv.DictReader(out.open()))
+    assert 1 <= len(rows) < 4 and all(r["status"] == "completed" for r in rows)

@@ -26,7 +26,14 @@ import threading
 import time
 import urllib.parse
 from collections.abc import Callable, Generator, Iterable, Mapping, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import (
+    FIRST_COMPLETED,
+    BrokenExecutor,
+    Executor,
+    Future,
+    ProcessPoolExecutor,
+    wait,
+)
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import IO, Any
@@ -45,6 +52,7 @@ from .runs.files import open_folder, refuse_replacing, temporary_name
 CONVERGED = 2e-3  # [m]: a run converged when its object error after the settle time stays below
 MAX_POINTS = 100_000  # the most points one sweep runs
 CONNECT_TIMEOUT = 5.0  # [s]: a Dask scheduler that does not answer by then is reported
+DASK_WINDOW = 1000  # points out on a Dask cluster at once (more than its threads: it stays busy)
 METRIC_COLUMNS = (
     "object_error_final", "settle_time", "object_error_max_after_settle", "object_error_late",
     "object_orientation_error_late", "force_error_final_max", "torque_rms_max",
@@ -424,9 +432,9 @@ def run_sweep(
         _RowFile(path, _columns(todo)) as stream,
         _executor(
             scheduler, min(workers or os.cpu_count() or 1, len(todo)), connect_timeout
-        ) as executor,
+        ) as where,
     ):
-        finished, rows, failed = _rows(scene, todo, base, executor), list(todo), 0
+        finished, rows, failed = _rows(scene, todo, base, where), list(todo), 0
         try:  # each row in the points' order, written and reported as it finishes
             for done, (index, row) in enumerate(finished, start=1):
                 rows[index] = row
@@ -542,38 +550,111 @@ def _columns(points: Sequence[Mapping[str, Any]]) -> list[str]:
 
 
 _Rows = Generator[tuple[int, dict[str, Any]], None, None]  # (index, row) as each finishes
+RETRIES = 1  # a point whose local worker died runs once more, alone, before it is a failed row
 
 
-def _rows(scene: str, points: list[dict[str, Any]], base: Any, executor: Executor) -> _Rows:
-    """(index, row) of every point as the executor's workers finish them; stopped, ends the runs."""
-    futures = {executor.submit(_run_row, i, scene, p, base): i for i, p in enumerate(points)}
+@dataclass(frozen=True)
+class _Workers:
+    """Where the points run.
+
+    `start()` gives an executor (again after a local pool broke), at most `window` points are
+    out at once, and `alive()` raises when no worker can run them.
+    """
+
+    start: Callable[[], Executor]
+    window: int
+    alive: Callable[[], None] = lambda: None
+
+
+def _rows(scene: str, points: list[dict[str, Any]], base: Any, workers: _Workers) -> _Rows:
+    """(index, row) of every point as the workers finish them; stopped, ends the runs.
+
+    A local pool whose worker dies (killed, crashed, the OOM killer) fails every point out on
+    it; with at most `window` out, those are the running ones. Each runs `RETRIES` more time,
+    alone, so that only a point that kills its worker again is a failed row.
+    """
+    waiting, died = list(range(len(points)))[::-1], [0] * len(points)
+    suspects: list[int] = []  # points out on a pool that broke: each runs again, alone
+    out: dict[Future, tuple[int, Executor]] = {}  # the points out, and the pool each is on
+    executor, retried = workers.start(), False  # retried: a suspect is out, alone
+
+    def submit(index: int) -> None:
+        out[executor.submit(_run_row, index, scene, points[index], base)] = index, executor
+
     try:
-        for future in as_completed(futures):
-            index = futures[future]
-            try:
-                row = future.result()
-            except Exception as e:  # its worker died (a crash, the OOM killer), or was lost
-                row = failed_row(index, points[index], f"worker failed: {error_line(e)}")
-            yield index, row
+        while waiting or suspects or out:
+            if suspects and not out:
+                submit(suspects.pop())
+                retried = True
+            while waiting and not suspects and not retried and len(out) < workers.window:
+                submit(waiting.pop())
+            done, _ = wait(out, timeout=1.0, return_when=FIRST_COMPLETED)
+            if not done:
+                workers.alive()
+            for future in done:
+                if future not in out:  # of a broken pool: handled with the first of its points
+                    continue
+                index, pool = out.pop(future)
+                retried = False
+                try:
+                    row = future.result()
+                except BrokenExecutor as e:  # its pool is gone: a new one, and its points again
+                    if pool is executor:
+                        executor.shutdown(wait=False)
+                        executor = workers.start()
+                    for i in [index, *(out.pop(f)[0] for f in list(out) if out[f][1] is pool)]:
+                        died[i] += 1
+                        if died[i] <= RETRIES:
+                            suspects.append(i)
+                        else:
+                            message = f"its worker died {died[i]} times ({error_line(e)})"
+                            yield i, failed_row(i, points[i], message)
+                    continue
+                except Exception as e:  # e.g. a Dask worker lost more often than Dask retries
+                    row = failed_row(index, points[index], f"worker failed: {error_line(e)}")
+                yield index, row
     except BaseException:
         executor.shutdown(wait=False)  # cancels what has not run, ends what runs
         raise
 
 
 @contextlib.contextmanager
-def _executor(scheduler: Any, workers: int, timeout: float) -> Generator[Executor, None, None]:
+def _executor(scheduler: Any, workers: int, timeout: float) -> Generator[_Workers, None, None]:
     """Local worker processes (`scheduler` None), or a Dask client's (given, or on an address)."""
-    if scheduler is None:
-        with _LocalWorkers(workers) as pool:
-            yield pool
-        return
-    from dask.distributed import Client
-
     with contextlib.ExitStack() as stack:
+        if scheduler is None:
+            yield _Workers(lambda: stack.enter_context(_LocalWorkers(workers)), workers)
+            return
+        from dask.distributed import Client
+
         client = scheduler
         if not isinstance(scheduler, Client):
             client = stack.enter_context(connect(scheduler, timeout))
-        yield client.get_executor(pure=False)
+        executor = client.get_executor(pure=False)
+        yield _Workers(lambda: executor, DASK_WINDOW, _DaskWatch(client, timeout))
+
+
+class _DaskWatch:
+    """Raises `SweepError` once the cluster has had no worker for `timeout` s.
+
+    Dask would wait for one forever (its only worker died, or none ever joined).
+    """
+
+    def __init__(self, client: Any, timeout: float) -> None:
+        self.client, self.timeout = client, timeout
+        self.since: float | None = None  # since when it has had no worker
+
+    def __call__(self) -> None:
+        if self.client.scheduler_info().get("workers"):
+            self.since = None
+            return
+        self.since = self.since or time.monotonic()
+        if time.monotonic() - self.since >= self.timeout:
+            raise SweepError(
+                f"the Dask cluster at {self.client.scheduler.address} has had no worker for "
+                f"{self.timeout:g} s (its workers died or none joined); the points not run are "
+                "not in the table: start workers (dask worker ADDRESS) and run the sweep again"
+            )
 
 
 class _LocalWorkers(ProcessPoolExecutor):
@@ -622,12 +703,21 @@ def connect(address: str, timeout: float = CONNECT_TIMEOUT) -> Any:
     """A Dask `Client` on the scheduler at `address`, or a typed error within `timeout` s.
 
     A TCP or TLS address is first tried with a plain socket: a failing `Client` would leave its
-    event-loop thread running.
+    event-loop thread running, and one on a service that waits for the client to speak first
+    (HTTP) would wait forever. A Dask scheduler on TCP speaks first: its handshake.
     """
     endpoint = _tcp_endpoint(str(address))
     if endpoint is not None:
         try:
-            socket.create_connection(endpoint, timeout=timeout).close()
+            with socket.create_connection(endpoint, timeout=timeout) as probe:
+                if not str(address).startswith("tls://") and not probe.recv(1):
+                    raise ConnectionResetError("closed without a word")
+        except TimeoutError:  # (socket.timeout)
+            raise SchedulerUnreachable(
+                str(address),
+                timeout,
+                "what answers there is not a Dask scheduler: it sent no handshake",
+            ) from None
         except OSError as e:
             raise SchedulerUnreachable(str(address), timeout, error_line(e)) from None
     from dask.distributed import Client
