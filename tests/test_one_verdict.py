@@ -148,3 +148,42 @@ def test_saturation_counts_clipped_torques_not_rounding():
     clipped[1:3, 0] = 5.0  # clipped at a 5 N m limit at two samples
     fraction = saturation_metrics({"t": t, "r.tau": tau, "r.tau_applied": clipped}, "r")
     assert fraction["saturated_fraction"] == pytest.approx(0.4)
+
+
+def _welds(text: str) -> str:
+    """The paper scene on weld grasps (3 axes each), its redundant joints held."""
+    return text.replace('type = "point"', 'type = "weld"').replace(
+        'redundancy = "align"', 'redundancy = "hold"'
+    )
+
+
+def test_the_papers_literal_forces_need_its_point_grasps(tmp_path, capsys):
+    """The paper's lambda_d = 40 [cos; sin] is 2 numbers a grasp: on weld grasps (3 axes) it is
+    refused in one line, and the paper's trajectory on welds without it is weighed, not a
+    traceback of the literal forces' line of `check` (a matmul of mismatched sizes before)."""
+    literal = _file(tmp_path, "paper", lambda t: _welds(t).replace(
+        "literal_forces = false", "literal_forces = true"))  # fmt: skip
+    assert main(["check", literal]) == 2
+    assert capsys.readouterr().err == (
+        "coop-pin: error: scene 'paper': literal_forces = true is the paper's force 40 [cos; sin] "
+        "th_d on each point grasp of a planar scene (2 axes); these grasps have [3, 3] axes: "
+        "leave literal_forces out\n"
+    )
+    from coop_pin.app.checks import refusals
+    from coop_pin.experiments import ExperimentConfig, scene_experiment
+    from coop_pin.scene import build_scene, load_scene_spec
+
+    welds = build_scene(load_scene_spec(_file(tmp_path, "paper", _welds)))
+    lines, _ = refusals(scene_experiment(welds, ExperimentConfig(duration=0.1)))
+    assert any("object residual" in line and "consistent" in line for line in lines)
+    assert not any("literal" in line for line in lines)  # no 2-number force to weigh
+
+
+def test_align_on_a_robot_without_a_redundant_joint_names_the_fix(tmp_path, capsys):
+    weld = _file(tmp_path, "paper", lambda t: t.replace('type = "point"', 'type = "weld"'))
+    assert main(["check", weld]) == 2
+    assert capsys.readouterr().err == (
+        'coop-pin: error: [motion] redundancy = "align" needs a planar scene whose robots each '
+        "have one joint more than their grasp's axes; robot 'robot1' has 3 joints for 3 axes: "
+        'use redundancy = "hold"\n'
+    )

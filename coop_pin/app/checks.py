@@ -191,6 +191,7 @@ def gains_origin(experiment: Experiment) -> str:
 def _force_consistency(desired: DesiredSignals, times: np.ndarray) -> list[str]:
     """How far the desired forces (and the paper's literal ones) are from moving the object."""
     from ..desired.motion import desired_signals
+    from ..desired.signals import paper_force_axes
 
     internal = desired.internal_force
     used = max(desired.object_residual(t) for t in times)
@@ -204,7 +205,7 @@ def _force_consistency(desired: DesiredSignals, times: np.ndarray) -> list[str]:
         f"  desired forces (load share + {internal:g} N internal): object residual {used:.2g} N: "
         "consistent"
     ]
-    if desired.scene.spec.motion.kind == "paper":  # type: ignore[union-attr]
+    if desired.scene.spec.motion.kind == "paper" and paper_force_axes(desired.scene):  # type: ignore[union-attr]
         literal = desired_signals(desired.scene, literal_forces=True)
         paper = max(literal.object_residual(t) for t in times)
         lines.append(

@@ -134,6 +134,12 @@ class DesiredSignals:
         self._motion: tuple = (None, None, None)  # (t, trajectory output, root-joint motion)
         self._robot_data = [r.model.createData() for r in scene.robots]
         self._axes = [list(g.task_axes) for g in scene.grasps]  # n_i >= O_i: build_scene checks
+        if literal_paper_forces and not paper_force_axes(scene):
+            raise SceneError(
+                f"scene '{scene.spec.name}': literal_forces = true is the paper's force "
+                "40 [cos; sin] th_d on each point grasp of a planar scene (2 axes); these grasps "
+                f"have {[len(a) for a in self._axes]} axes: leave literal_forces out"
+            )
         self._rows = [axes_index(a) for a in self._axes]  # slices where the axes are contiguous
         self._q_guess = [choice.q for choice in self.start_postures()]
         self._last: list[tuple] = [(None, q, None, None) for q in self._q_guess]
@@ -190,7 +196,9 @@ class DesiredSignals:
             if isinstance(self.redundancy, AlignLastLink):
                 if n - o != 1 or not self.scene.planar:
                     raise SceneError(
-                        "AlignLastLink needs planar robots with exactly one redundant joint"
+                        f'[motion] redundancy = "align" needs a planar scene whose robots each '
+                        f"have one joint more than their grasp's axes; robot '{robot.name}' has "
+                        f'{n} joints for {o} axes: use redundancy = "hold"'
                     )
                 result.append((np.ones((1, n)), partial(self._aligned, self.redundancy.offsets[i])))
                 continue
@@ -374,3 +382,11 @@ class DesiredSignals:
         forces = list(forces) if forces is not None else self.forces(motion)
         W, inertial = self.grasp_matrix(motion)
         return float(np.linalg.norm(W @ np.concatenate(forces) + inertial))
+
+
+def paper_force_axes(scene: Scene) -> bool:
+    """Whether every grasp takes a 2-number force, as the paper's literal lambda_d does.
+
+    (A planar scene's point grasps.)
+    """
+    return scene.planar and all(len(g.task_axes) == 2 for g in scene.grasps)
