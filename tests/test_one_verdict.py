@@ -40,13 +40,26 @@ def _tool_above_the_plane(text: str) -> str:
     return text.replace("tool_xyz = [0.0, 0.0, 0.0]", "tool_xyz = [0.0, 0.0, 0.05]", 1)
 
 
+def _one_robot(text: str) -> str:
+    """The paper scene without robot2 (and its grasp): one point grasp cannot turn the bar."""
+    robots = text.split("[[robots]]")
+    text = "[[robots]]".join(robots[:2]) + text[text.index("[[grasps]]") :]
+    grasps = text.split("[[grasps]]")
+    text = "[[grasps]]".join(grasps[:2]) + text[text.index("[motion]") :]
+    return text.replace("align_offsets = [0.0, 3.141592653589793]", "align_offsets = [0.0]")
+
+
 UNBALANCED = "the grasps cannot move the object along its motion"
 OPEN = "the point grasp of robot 'robot1' does not close at the start: its frames are 0.05 m"
 
 
 @pytest.mark.parametrize(
     ("name", "edit", "refusal"),
-    [("panda_pair", _roll_on_point_grasps, UNBALANCED), ("paper", _tool_above_the_plane, OPEN)],
+    [
+        ("panda_pair", _roll_on_point_grasps, UNBALANCED),
+        ("paper", _tool_above_the_plane, OPEN),
+        ("paper", _one_robot, UNBALANCED),
+    ],
 )
 def test_run_refuses_what_check_refuses_unless_forced(tmp_path, capsys, name, edit, refusal):
     scene = _file(tmp_path, name, edit)
