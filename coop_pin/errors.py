@@ -181,13 +181,13 @@ class MotionFileError(SceneError):
 
 
 class LimitExceeded(SceneError):
-    """The desired motion asks a joint for more than its URDF limit (effort or position).
+    """The desired motion asks a joint for more than its URDF limit (effort, velocity, position).
 
     Attributes:
         robot: The robot's name.
         joint: The joint's (prefixed) name.
-        quantity: "torque" or "position".
-        value: What the motion needs [N m or N; rad or m].
+        quantity: "torque", "velocity" or "position".
+        value: What the motion needs [N m or N; rad/s or m/s; rad or m].
         limit: The joint's limit, same unit (the bound it passes).
         t: The first time of the desired motion at which it does [s].
     """
@@ -204,6 +204,12 @@ class LimitExceeded(SceneError):
                 "payload: lighten the object, add robots or grasps, or slow the motion "
                 "(coop-pin run --no-limits still simulates the ideal, unsaturated law)"
             )
+        elif quantity == "velocity":
+            problem = (
+                f"needs a speed of {value:.4g} on the desired path, beyond its velocity limit "
+                f"{limit:.4g}; slow the motion (more time between its poses) so that every "
+                "joint stays within its URDF velocity limit"
+            )
         else:
             problem = (
                 f"would reach {value:.4g} on the desired path, beyond its position limit "
@@ -211,6 +217,23 @@ class LimitExceeded(SceneError):
                 "stays inside the joint's range"
             )
         super().__init__(f"robot '{robot}': joint '{joint}' at t = {t:.3f} s {problem}")
+
+
+class CollisionOnPath(SceneError):
+    """The desired motion puts two bodies into each other (robots, object, floor).
+
+    Attributes:
+        first, second: The intersecting collision objects' names (e.g. "left/panda_link5_0",
+            "object/box_0", "floor").
+        t: The first time of the desired motion at which they intersect [s].
+    """
+
+    def __init__(self, first: str, second: str, t: float, fix: str) -> None:
+        self.first, self.second, self.t = first, second, t
+        super().__init__(
+            f"the desired motion puts '{first}' and '{second}' into each other at t = {t:.3f} s; "
+            f"{fix}"
+        )
 
 
 class InitialStateError(CoopPinError, ValueError):
@@ -235,6 +258,10 @@ class SingularGrasp(InitialStateError):
 
 class InverseKinematicsFailed(InitialStateError):
     """No seed of the inverse kinematics converged on a grasp that looks reachable."""
+
+
+class PostureCollides(InitialStateError):
+    """Every posture that closes the grasps puts a robot into another, the object or the floor."""
 
 
 class JointNotFound(RobotLoadError, KeyError):

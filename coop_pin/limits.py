@@ -9,8 +9,9 @@ its inverse dynamics along its desired joint path plus the torque that holds the
 lambda_di on the robot by the object at its grasp point (world axes, the frame's
 LOCAL_WORLD_ALIGNED Jacobian). A joint whose |tau| passes its effort limit would saturate while
 tracking exactly: the payload is too heavy (or the motion too fast) for the arms. The desired
-joint positions are compared with the position limits too (a converted `continuous` joint has
-none).
+joint positions and velocities are compared with the position and velocity limits too (a
+converted `continuous` joint has no position limit; a velocity limit of 0, absent or infinite
+is none).
 """
 
 from __future__ import annotations
@@ -74,19 +75,21 @@ def check_joint_limits(
     """Each robot's torque demand along `path` (one tuple of RobotDesired per time).
 
     Raises:
-        LimitExceeded: The first (in time) joint whose desired position leaves its range, or
-            whose torque passes its effort limit (when the plant saturates at them,
-            `torque_limits`): names robot, joint, value, limit and time.
+        LimitExceeded: The first (in time) joint whose desired position leaves its range, whose
+            desired speed passes its velocity limit, or whose torque passes its effort limit
+            (when the plant saturates at them, `torque_limits`): names robot, joint, value,
+            limit and time.
     """
     demands = []
     for i, robot in enumerate(scene.robots):
         model, data = robot.model, robot.model.createData()
         lower, upper = model.lowerPositionLimit, model.upperPositionLimit
-        limit = robot.effort_limits
+        limit, speed_limit = robot.effort_limits, robot.velocity_limits
         peak = np.zeros(robot.nq)
         for t, sample in zip(times, path, strict=True):
             q = sample[i].q
             _check_range(robot.name, robot.joint_names, q, lower, upper, float(t))
+            _check_speed(robot.name, robot.joint_names, sample[i].dq, speed_limit, float(t))
             tau = np.abs(holding_torques(scene, i, sample[i], data))
             over = np.flatnonzero(tau > limit)
             if over.size and torque_limits:
@@ -115,6 +118,16 @@ def _check_range(
         j = int(outside[0])
         bound = lower[j] if q[j] < lower[j] else upper[j]
         raise LimitExceeded(robot, joints[j], "position", float(q[j]), float(bound), t)
+
+
+def _check_speed(
+    robot: str, joints: Sequence[str], dq: np.ndarray, limit: np.ndarray, t: float
+) -> None:
+    """Raise `LimitExceeded` for the first joint of dq faster than its velocity limit."""
+    over = np.flatnonzero(np.abs(dq) > limit)
+    if over.size:
+        j = int(over[0])
+        raise LimitExceeded(robot, joints[j], "velocity", float(abs(dq[j])), float(limit[j]), t)
 
 
 def describe_demands(demands: Sequence[JointDemand]) -> list[str]:

@@ -104,6 +104,16 @@ class RobotModel(GeometryOnFirstUse):
         return limits
 
     @property
+    def velocity_limits(self) -> np.ndarray:
+        """Each joint's velocity limit from the URDF [rad/s or m/s]; inf where it has none.
+
+        As for `effort_limits`, a velocity of 0, absent or infinite means unlimited.
+        """
+        limits = np.array(self.model.velocityLimit, dtype=float)
+        limits[~(limits > 0.0)] = np.inf  # 0, negative or NaN: no limit
+        return limits
+
+    @property
     def joint_names(self) -> list[str]:
         """Prefixed names of the moving joints, in configuration order."""
         return [str(n) for n in list(self.model.names)[1:]]

@@ -35,6 +35,8 @@ EXAMPLES = [
     ex.SingularGrasp("robot1", "every posture that closes its grasp is singular"),
     ex.InverseKinematicsFailed("robot1", "did not converge from 15 seeds"),
     ex.LimitExceeded("left", "left/panda_joint2", "torque", 120.0, 87.0, 1.5),
+    ex.PostureCollides("left", "every posture puts 'left/link5_0' and 'object/box_0' together"),
+    ex.CollisionOnPath("left/panda_link5_0", "right/panda_link5_0", 1.2, "move a base"),
     ex.JointNotFound("finger", ["j1", "j2"], "/tmp/a.urdf"),
     ex.RunFolderError("/tmp/x is not a run folder"),
     ex.KernelNotBuilt("law kernel"),

@@ -16,6 +16,9 @@
       <geometry><box size="0.3 0.2 0.2"/></geometry>
       <material name="blue"/>
     </visual>
+    <collision>
+      <geometry><box size="0.3 0.2 0.2"/></geometry>
+    </collision>
   </link>
   <joint name="grasp_1_joint" type="fixed">
     <parent link="box"/>

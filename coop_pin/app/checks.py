@@ -10,7 +10,7 @@ import numpy as np
 from ..errors import SceneError
 from ..geometry import grasp_targets, object_configuration
 from ..limits import check_joint_limits, describe_demands
-from ..postures import PostureChoice, find_posture
+from ..postures import PostureChoice, find_postures
 from ..scene import Scene, SceneSpec, build_scene
 from ..scene.summary import describe_scene
 from .urdf_second_parser import second_parser_lines
@@ -43,13 +43,7 @@ def check_scene(spec: SceneSpec, config: ExperimentConfig | None = None) -> str:
     if spec.motion is None:
         q_object = object_configuration(scene, spec.object.position, spec.object.rpy)
         targets = [t for t, _ in grasp_targets(scene, q_object, np.zeros(scene.object.model.nv))]
-        where = "at the object's pose"
-        postures = [
-            find_posture(robot, grasp.task_axes, target, robot_spec.posture, where)
-            for robot, grasp, target, robot_spec in zip(
-                scene.robots, scene.grasps, targets, spec.robots, strict=True
-            )
-        ]
+        postures = find_postures(scene, targets, q_object, "at the object's pose")
         lines.append("  grasps close at the object's initial pose: ok")
         lines.extend(_posture_lines(scene, postures))
         lines.append("  sampled-loop margin: not computed (no [motion]: it is taken along one)")
@@ -63,6 +57,7 @@ def _posture_lines(scene: Scene, postures: Sequence[PostureChoice]) -> list[str]
     lines = []
     for robot, choice in zip(scene.robots, postures, strict=True):
         how = "given" if choice.seed == "given" else f"found from the {choice.seed} seed"
+        how += f", as {choice.note}" if choice.note else ""
         lines.append(
             f"  {robot.name}: start posture {how} (manipulability {choice.manipulability:.3g}, "
             f"{100 * choice.limit_margin:.0f} % of a range from a joint limit); to freeze it:"
@@ -122,8 +117,23 @@ def refusals(experiment: Experiment) -> tuple[list[str], list]:
     limited = experiment.config.plant.limited  # the torques are clipped at the effort limits
     demands = check_joint_limits(scene, times, path, limited)  # raises LimitExceeded
     lines.extend(describe_demands(demands))
+    lines.append(_collision_walk(scene, desired, times, path))
     lines.extend(_force_consistency(desired, times[::2]))
     return lines, path
+
+
+def _collision_walk(scene: Scene, desired: DesiredSignals, times: np.ndarray, path: list) -> str:
+    """Refuse a desired path whose bodies intersect at one of its instants (`check_path`)."""
+    from ..collisions import SceneCollisions, check_path
+
+    q_object = [desired.object_motion(float(t)).q.copy() for t in times]
+    q_robots = [[sample.q for sample in row] for row in path]
+    given = any(r.posture is not None for r in scene.spec.robots)
+    check_path(SceneCollisions(scene), times, q_robots, q_object, given)  # CollisionOnPath
+    return (
+        f"  collisions along the path ({len(times)} samples): none between robots, the object "
+        "(but at its grasps) and the floor"
+    )
 
 
 CLOSED = 1e-6  # [m or rad]: a grasp apart by more at the start does not close

@@ -22,7 +22,7 @@ import pinocchio as pin
 from ..errors import CoopPinError, InitialStateError, SceneError
 from ..geometry import axes_index, placement_error, solve_grasp
 from ..interfaces import RobotDesired
-from ..postures import PostureChoice, find_posture
+from ..postures import PostureChoice, find_postures
 from ..scene import Scene
 from .trajectory import PlanarMotion, RootJointMotion, planar_root_motion
 
@@ -161,16 +161,14 @@ class DesiredSignals:
     def start_postures(self) -> list[PostureChoice]:
         """Each robot's posture with its grasp on the desired path at t = 0 (found, theory §4.8).
 
+        Collision-free when a search runs (`find_postures`).
+
         Raises:
-            InitialStateError: A subclass saying why a robot has none (out of reach, ...).
+            InitialStateError: A subclass saying why a robot has none (out of reach, collides).
         """
-        targets = self._targets(self.object_motion(0.0))
-        return [
-            find_posture(robot, axes, target, spec.posture, "on the desired path at t = 0")
-            for robot, spec, axes, (target, _, _) in zip(
-                self.scene.robots, self.scene.spec.robots, self._axes, targets, strict=True
-            )
-        ]
+        motion = self.object_motion(0.0)
+        targets = [target for target, _, _ in self._targets(motion)]
+        return find_postures(self.scene, targets, motion.q, "on the desired path at t = 0")
 
     def object_motion(self, t: float) -> RootJointMotion:
         """The object's root-joint motion at t (the last instant's is kept: a log asks again)."""
