@@ -12,6 +12,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 import pytest
+from test_gain_design import robot_toml
 
 from coop_pin.app.cli import main
 from coop_pin.errors import CollisionOnPath, InitialStateError, PostureCollides
@@ -22,38 +23,19 @@ from coop_pin.scene import build_scene, builtin_scene, load_scene_spec
 from coop_pin.scene.toml import scene_toml
 
 PI = math.pi
-# arm: (grasp frame, locked joints, tool rpy), as tests/test_gain_design.py carries the box
-ARMS = {
-    "panda": ("panda_hand_tcp", ["panda_finger_joint1", "panda_finger_joint2"], None),
-    "ur3": ("tool0", [], None),
-    "ur5": ("tool0", [], None),
-    "xarm7": ("link_eef", [], None),
-    "kinova": ("j2s6s200_end_effector", [], (-PI / 2, PI, 0.0)),
-    "bravo7_no_ee": ("end_effector_ball", [], (0.0, 0.0, PI / 2)),
-}
+# the Kinova's hand turned sideways (its tool z across the hand, not along it): its forearm
+# goes through the box in every posture that closes the grasp
+SIDEWAYS = (-PI / 2, PI, 0.0)
 
 
-def _robot(name: str, arm: str, x: float) -> str:
-    frame, locked, tool = ARMS[arm]
-    lines = [
-        f'[[robots]]\nname = "{name}"\nurdf = "{arm}"\ngrasp_frame = "{frame}"',
-        f"base_position = [{x!r}, 0.0, 0.0]",
-        "locked_joints = [" + ", ".join(f'"{j}"' for j in locked) + "]",
-    ]
-    if x > 0:
-        lines.append(f"base_rpy = [0.0, 0.0, {PI!r}]")
-    if tool is not None:
-        lines.append("tool_rpy = [" + ", ".join(repr(a) for a in tool) + "]")
-    return "\n".join(lines)
-
-
-def pair_scene(tmp_path: Path, left: str, right: str, distance: float):
-    """Two arms `distance` [m] either side of the box's centre, welded to its grasp frames."""
+def pair_scene(tmp_path: Path, left: str, right: str, distance: float, tool_rpy=None):
+    """Two arms of tests/test_gain_design.py `distance` [m] either side of the box's centre,
+    welded to its grasp frames (their tool rpy `tool_rpy` if given), with no motion."""
     text = "\n\n".join([
         f'name = "{left}_{right}_{distance}"',
         '[object]\nurdf = "box"\nroot_joint = "free"\nposition = [0.0, 0.0, 0.4]',
-        _robot("left", left, -distance),
-        _robot("right", right, distance),
+        robot_toml("left", left, -distance, tool_rpy),
+        robot_toml("right", right, distance, tool_rpy),
         '[[grasps]]\nrobot = "left"\nobject_frame = "grasp_1"\ntype = "weld"',
         '[[grasps]]\nrobot = "right"\nobject_frame = "grasp_2"\ntype = "weld"',
     ])  # fmt: skip
@@ -312,7 +294,7 @@ def test_found_postures_stay_inside_the_limits_by_a_margin():
 def test_a_kinova_whose_every_posture_goes_through_the_box_is_refused_naming_the_pair(tmp_path):
     """The Kinova 0.35 m from the box, its tool turned sideways: each posture that closes its
     grasp passes its forearm through the box (its best-ranked one by the independent check)."""
-    scene = pair_scene(tmp_path, "kinova", "kinova", 0.35)
+    scene = pair_scene(tmp_path, "kinova", "kinova", 0.35, SIDEWAYS)
     targets, q_object = _start(scene)
     message = r"robot 'left': every posture that closes its grasp at t = 0 \(\d+ found\) "
     message += r"intersects the object: the best-ranked one puts '(left/j2s6s200_link_\d_0)' and "

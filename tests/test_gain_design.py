@@ -17,20 +17,28 @@ from coop_pin.metrics import object_errors
 from coop_pin.scene import build_scene, load_scene_spec
 
 PI = math.pi
-# arm: (grasp frame, locked joints, base distance from the box's centre [m], tool rpy)
+# arm: (grasp frame, locked joints, base distance from the box's centre [m], tool rpy, tool xyz
+# [m]). The distances and tools keep the arms clear of the box and of each other along the
+# motion (`check` walks it): the UR3 at 0.35 m put its forearm through the box, the UR10s at
+# 0.45 m their wrists into each other; the Kinova's hand points along its end-effector frame's
+# x (tool z along it), and the Z1 holds 10 cm out from its flange. The bravo7 pair is left out: its
+# forearm (link4) passes through the box along this motion at every base distance and tool tried
+# (0.25-0.36 m, tools turned and offset), and the motion is past its 0.5 rad/s joint limits
+# (tests/test_collisions.py finds it clear postures at the start).
 ARMS = {
-    "panda": ("panda_hand_tcp", ["panda_finger_joint1", "panda_finger_joint2"], 0.55, None),
-    "ur3": ("tool0", [], 0.35, None),
-    "ur5": ("tool0", [], 0.45, None),
-    "ur10": ("tool0", [], 0.45, None),
-    "xarm7": ("link_eef", [], 0.45, None),
-    "kinova": ("j2s6s200_end_effector", [], 0.35, (-PI / 2, PI, 0.0)),
-    "z1": ("link06", ["jointGripper"], 0.45, (0.0, PI, PI)),
-    "bravo7_no_ee": ("end_effector_ball", [], 0.3, (0.0, 0.0, PI / 2)),
+    "panda": ("panda_hand_tcp", ["panda_finger_joint1", "panda_finger_joint2"], 0.55, None, None),
+    "ur3": ("tool0", [], 0.45, None, None),
+    "ur5": ("tool0", [], 0.45, None, None),
+    "ur10": ("tool0", [], 0.6, None, None),
+    "xarm7": ("link_eef", [], 0.45, None, None),
+    "kinova": ("j2s6s200_end_effector", [], 0.35, (PI / 2, PI / 2, 0.0), None),
+    "z1": ("link06", ["jointGripper"], 0.45, (0.0, PI, PI), (0.1, 0.0, 0.0)),
+    "bravo7_no_ee": ("end_effector_ball", [], 0.3, (0.0, 0.0, PI / 2), None),
 }
 MIXED = (("panda", "ur5"), ("kinova", "xarm7"))
 
-_MOTION = """
+
+MOTION = """
 [motion]
 times = [0.0, 1.5, 3.0]
 poses = [
@@ -42,20 +50,25 @@ internal_force = 10.0
 """
 
 
-def _robot(name: str, arm: str, side: float) -> str:
-    frame, locked, distance, tool = ARMS[arm]
+def robot_toml(name: str, arm: str, x: float, tool_rpy: tuple | None = None) -> str:
+    """An arm of `ARMS` with its base at x [m] on the world's x axis, facing the box's centre
+    (its own tool rpy unless `tool_rpy` is given)."""
+    frame, locked, _, tool, offset = ARMS[arm]
     lines = [
         "[[robots]]",
         f'name = "{name}"',
         f'urdf = "{arm}"',
         f'grasp_frame = "{frame}"',
-        f"base_position = [{side * distance}, 0.0, 0.0]",
+        f"base_position = [{x!r}, 0.0, 0.0]",
         "locked_joints = [" + ", ".join(f'"{j}"' for j in locked) + "]",
     ]
-    if side > 0:
+    if x > 0:
         lines.append(f"base_rpy = [0.0, 0.0, {PI!r}]")
+    tool = tool_rpy or tool
     if tool is not None:
         lines.append("tool_rpy = [" + ", ".join(repr(a) for a in tool) + "]")
+    if offset is not None:
+        lines.append("tool_xyz = [" + ", ".join(repr(a) for a in offset) + "]")
     return "\n".join(lines)
 
 
@@ -64,15 +77,15 @@ def pair_toml(left: str, right: str) -> str:
     return "\n\n".join([
         f'name = "{left}_{right}"',
         '[object]\nurdf = "box"\nroot_joint = "free"\nposition = [0.0, 0.0, 0.4]',
-        _robot("left", left, -1.0),
-        _robot("right", right, 1.0),
+        robot_toml("left", left, -ARMS[left][2]),
+        robot_toml("right", right, ARMS[right][2]),
         '[[grasps]]\nrobot = "left"\nobject_frame = "grasp_1"\ntype = "weld"',
         '[[grasps]]\nrobot = "right"\nobject_frame = "grasp_2"\ntype = "weld"',
-        _MOTION,
+        MOTION,
     ])  # fmt: skip
 
 
-PAIRS = [(arm, arm) for arm in ARMS] + list(MIXED)
+PAIRS = [(arm, arm) for arm in ARMS if arm != "bravo7_no_ee"] + list(MIXED)
 
 
 @pytest.mark.parametrize(("left", "right"), PAIRS, ids=[f"{a}-{b}" for a, b in PAIRS])
