@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
+import coal
 import numpy as np
 import pinocchio as pin
 
@@ -29,32 +30,30 @@ from .urdf_description import UrdfDescription
 
 GRAVITY_DEFAULT = (0.0, 0.0, -9.81)
 # a model's visual and collision geometry, loaded on first use (`RobotModel.visual_model`)
-Geometry = tuple[pin.GeometryModel, pin.GeometryModel]
+MESHES = coal.CachedMeshLoader()  # a mesh file is read once per process (a sweep's runs share it)
 _SINGULAR_MASS = 1e-10  # smallest eigenvalue of M below this times the largest: singular
 
 
 class GeometryOnFirstUse:
-    """`visual_model` and `collision_model`, built by `load_geometry()` when first read.
+    """`visual_model` and `collision_model`, each built by `load_geometry(kind)` when first read.
 
-    A simulation needs no mesh: loading a Panda's takes 0.44 s, its model alone 0.5 ms. The
-    viewer, the playback and `coop-pin check` read the geometry; a run does not.
+    A simulation needs no mesh: loading a Panda's visual meshes takes 0.8 s, its collision
+    meshes 15 ms, its model alone 0.5 ms. The viewer and the playback read the visual geometry,
+    `check` and `run` the collision geometry (the collision walk); a run with given postures
+    reads neither.
     """
 
-    load_geometry: Callable[[], Geometry]  # () -> (visual, collision); called once
+    load_geometry: Callable[[pin.GeometryType], pin.GeometryModel]  # called once per kind
 
     @cached_property
-    def _geometry(self) -> Geometry:
-        return self.load_geometry()
-
-    @property
     def visual_model(self) -> pin.GeometryModel:
         """Visual geometry (for the viewer), loaded on first use."""
-        return self._geometry[0]
+        return self.load_geometry(pin.GeometryType.VISUAL)
 
-    @property
+    @cached_property
     def collision_model(self) -> pin.GeometryModel:
-        """Collision geometry, loaded with the visual geometry on first use."""
-        return self._geometry[1]
+        """Collision geometry (for the collision checks), loaded on first use."""
+        return self.load_geometry(pin.GeometryType.COLLISION)
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,7 +79,7 @@ class RobotModel(GeometryOnFirstUse):
     package_dirs: tuple[Path, ...]
     base_placement: pin.SE3
     reference_posture: np.ndarray
-    load_geometry: Callable[[], Geometry] = field(repr=False)
+    load_geometry: Callable[[pin.GeometryType], pin.GeometryModel] = field(repr=False)
 
     @property
     def grasp_frame(self) -> str:
@@ -329,23 +328,19 @@ def _build_model(urdf_path: Path) -> tuple[pin.Model, str | None]:
 
 
 def parse_geometry(
-    model: pin.Model, urdf_path: Path, xml: str | None, dirs: Sequence[Path]
-) -> Geometry:
-    """The (visual, collision) geometry of the URDF for `model` as the parser built it."""
+    model: pin.Model, urdf_path: Path, xml: str | None, dirs: Sequence[Path], kind: pin.GeometryType
+) -> pin.GeometryModel:
+    """The visual or collision geometry of the URDF for `model` as the parser built it."""
     package_dirs = [str(d) for d in dirs]
 
-    def build() -> Geometry:
-        kinds = (pin.GeometryType.VISUAL, pin.GeometryType.COLLISION)
+    def build() -> pin.GeometryModel:
         if xml is None:
-            built = [
-                pin.buildGeomFromUrdf(model, str(urdf_path), k, package_dirs=package_dirs)
-                for k in kinds
-            ]
-        else:
-            built = [
-                pin.buildGeomFromUrdfString(model, xml, k, package_dirs=package_dirs) for k in kinds
-            ]
-        return built[0], built[1]
+            return pin.buildGeomFromUrdf(
+                model, str(urdf_path), kind, package_dirs=package_dirs, mesh_loader=MESHES
+            )
+        return pin.buildGeomFromUrdfString(
+            model, xml, kind, package_dirs=package_dirs, mesh_loader=MESHES
+        )
 
     return urdf_checks.call_urdf_parser(urdf_path, build)
 
@@ -366,18 +361,16 @@ class _RobotGeometry:
     model: pin.Model  # locked, prefixed, not yet placed
     base: pin.SE3
 
-    def __call__(self) -> Geometry:
+    def __call__(self, kind: pin.GeometryType) -> pin.GeometryModel:
         raw, xml = _build_model(self.urdf_path)
-        visual, collision = parse_geometry(raw, self.urdf_path, xml, self.dirs)
-        _, (visual, collision), _ = _lock_joints(
-            raw, [visual, collision], self.locked_joints, self.q_reference, str(self.urdf_path)
+        geometry = parse_geometry(raw, self.urdf_path, xml, self.dirs, kind)
+        _, (geometry,), _ = _lock_joints(
+            raw, [geometry], self.locked_joints, self.q_reference, str(self.urdf_path)
         )
-        prefix_geometry_names((visual, collision), self.prefix)
-        placed = [
-            pin.appendModel(pin.Model(), self.model, pin.GeometryModel(), g, 0, self.base)[1]
-            for g in (visual, collision)
-        ]
-        return placed[0], placed[1]
+        prefix_geometry_names((geometry,), self.prefix)
+        return pin.appendModel(
+            pin.Model(), self.model, pin.GeometryModel(), geometry, 0, self.base
+        )[1]
 
 
 def load_robot(

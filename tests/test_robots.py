@@ -225,7 +225,7 @@ def test_a_run_loads_no_mesh_and_the_geometry_loaded_later_is_placed_as_the_urdf
     scene = build_scene(builtin_scene("panda_pair"))
     scene_experiment(scene, ExperimentConfig(duration=0.01)).run()
     parts = (scene, scene.object, *scene.robots)
-    assert not any("_geometry" in vars(part) for part in parts)  # cached_property not filled
+    assert not any({"visual_model", "collision_model"} & vars(part).keys() for part in parts)
     rng = np.random.default_rng(3)  # placements only: q need not close the chain
     q = pin.integrate(scene.model, pin.neutral(scene.model), rng.uniform(-1, 1, scene.model.nv))
     data, geometry = scene.model.createData(), scene.visual_model.createData()

@@ -18,7 +18,6 @@ from .. import urdf_checks
 from ..errors import FrameNotFound, SceneError
 from ..resources import urdf_dir
 from ..robots import (
-    Geometry,
     GeometryOnFirstUse,
     RobotModel,
     load_robot,
@@ -61,7 +60,7 @@ class ObjectModel(GeometryOnFirstUse):
     urdf_path: Path
     root_joint: str
     name: str
-    load_geometry: Callable[[], Geometry] = field(repr=False)
+    load_geometry: Callable[[pin.GeometryType], pin.GeometryModel] = field(repr=False)
 
     def frame_id(self, frame: str) -> int:
         """Index of an (unprefixed) object frame; raises `FrameNotFound`."""
@@ -124,9 +123,9 @@ class Scene(GeometryOnFirstUse):
         """Whether the object moves in the world x-y plane (planar root joint)."""
         return self.object.root_joint == "planar"
 
-    def load_geometry(self) -> Geometry:
-        """Every part's geometry, appended as `model` is (`GeometryOnFirstUse`)."""
-        return _combined_geometry(self.robots, self.object)
+    def load_geometry(self, kind: pin.GeometryType) -> pin.GeometryModel:
+        """Every part's geometry of `kind`, appended as `model` is (`GeometryOnFirstUse`)."""
+        return _combined_geometry(self.robots, self.object, kind)
 
 
 def resolve_source(source: str, base_dir: Path | None = None) -> str:
@@ -252,11 +251,11 @@ class _ObjectGeometry:
     root_joint: str
     prefix: str
 
-    def __call__(self) -> Geometry:
-        """The geometry for a fresh model (the parser's frame names), names prefixed."""
+    def __call__(self, kind: pin.GeometryType) -> pin.GeometryModel:
+        """The geometry of `kind` for a fresh model (the parser's frame names), names prefixed."""
         model = _object_model(self.path, self.root_joint)
-        geometry = parse_geometry(model, self.path, None, self.dirs)
-        prefix_geometry_names(geometry, self.prefix)
+        geometry = parse_geometry(model, self.path, None, self.dirs, kind)
+        prefix_geometry_names((geometry,), self.prefix)
         return geometry
 
 
@@ -289,17 +288,16 @@ def _combine(
     return model
 
 
-def _combined_geometry(robots: tuple[RobotModel, ...], obj: ObjectModel) -> Geometry:
-    """The visual and collision geometry of `_combine`'s model (each part's, appended in order)."""
-    model, visual, collision = pin.Model(), pin.GeometryModel(), pin.GeometryModel()
+def _combined_geometry(
+    robots: tuple[RobotModel, ...], obj: ObjectModel, kind: pin.GeometryType
+) -> pin.GeometryModel:
+    """The geometry of `kind` of `_combine`'s model (each part's, appended in order)."""
+    model, geometry = pin.Model(), pin.GeometryModel()
     parts: tuple[RobotModel | ObjectModel, ...] = (*robots, obj)
     for part in parts:
-        identity = pin.SE3.Identity()
-        _, visual = pin.appendModel(model, part.model, visual, part.visual_model, 0, identity)
-        model, collision = pin.appendModel(
-            model, part.model, collision, part.collision_model, 0, identity
-        )
-    return visual, collision
+        own = part.visual_model if kind == pin.GeometryType.VISUAL else part.collision_model
+        model, geometry = pin.appendModel(model, part.model, geometry, own, 0, pin.SE3.Identity())
+    return geometry
 
 
 def add_grasp_frames(spec: SceneSpec, obj: ObjectModel) -> dict[str, int]:
