@@ -324,6 +324,36 @@ def test_advancing_a_plant_by_other_than_a_whole_number_of_steps_is_refused(step
         plant.advance(steps)
 
 
+@pytest.mark.parametrize("kind", ["pinocchio", "mujoco"])
+@pytest.mark.parametrize("steps", [10**30, 3_600_001])
+def test_advancing_a_plant_beyond_the_longest_run_is_refused_before_a_step(kind, steps):
+    """10**30 steps looped without bound; the most is MAX_DURATION / dt (3.6e6 at 1 ms)."""
+    import pinocchio as pin
+
+    from coop_pin.errors import InvalidValue
+    from coop_pin.plant.plant import Plant, max_steps
+
+    if kind == "mujoco":
+        from coop_pin.plant.mujoco import MujocoNotInstalled, MujocoPlant
+
+        try:
+            plant = MujocoPlant(build_scene(paper_scene()))
+        except MujocoNotInstalled:
+            pytest.skip("mujoco is not installed")
+    else:
+        plant = Plant(build_scene(paper_scene()))
+    assert max_steps(plant.config.dt) == 3_600_000
+    model = plant.scene.model
+    plant.reset(pin.neutral(model), np.zeros(model.nv))
+    with pytest.raises(InvalidValue) as e:
+        plant.advance(steps)
+    assert str(e.value) == (
+        f"steps: advance takes at most 3600000 steps of 0.001 s at once (the longest run, 3600 s), "
+        f"got {steps}; advance in shorter calls"
+    )
+    assert plant.t == 0.0
+
+
 @pytest.mark.parametrize(
     "torques",
     [

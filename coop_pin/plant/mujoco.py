@@ -489,8 +489,8 @@ class MujocoPlant:
         """Take `steps` MuJoCo steps (`mj_step`) of `config.dt` with the held torques."""
         if not self._is_reset:
             raise PlantNotReset("MujocoPlant.advance")
-        check_steps(steps)
         step, model, data, dt = self._mujoco.mj_step, self.mj_model, self.mj_data, self.config.dt
+        check_steps(steps, dt)
         t = self.t
         for _ in range(steps):
             step(model, data)

@@ -20,7 +20,7 @@ from .. import validation
 from ..errors import InvalidValue, PlantNotReset, SceneError
 from ..interfaces import GroundTruth, RobotMeasurement
 from ..scene import Scene, SceneSpec, friction_vector
-from ..scene.spec import setting_named
+from ..scene.spec import MAX_DURATION, setting_named
 from ..validation import reported_as
 from .constraints import Baumgarte, grasp_residuals
 from .dynamics import ClosedChainDynamics
@@ -127,10 +127,24 @@ def refuse_torques(torques: object, sizes: Sequence[int]) -> NoReturn:
     )
 
 
-def check_steps(steps: object) -> None:
-    """A plant's `advance` takes a whole number >= 1 of steps (an int, not a bool)."""
+def check_steps(steps: object, dt: float) -> None:
+    """A plant's `advance` takes a whole number of steps of `dt` [s], from 1 to `max_steps(dt)`.
+
+    Checked once per call (not per step): 10**30 steps would loop for ever.
+    """
     if not isinstance(steps, int | np.integer) or isinstance(steps, bool) or steps < 1:
         raise InvalidValue("steps", f"advance takes a whole number >= 1 of steps, got {steps!r}")
+    if steps > max_steps(dt):
+        raise InvalidValue(
+            "steps",
+            f"advance takes at most {max_steps(dt)} steps of {dt:g} s at once (the longest run, "
+            f"{MAX_DURATION:g} s), got {steps}; advance in shorter calls",
+        )
+
+
+def max_steps(dt: float) -> int:
+    """The most steps of `dt` one `advance` takes: those of the longest run (`MAX_DURATION`)."""
+    return max(1, int(round(MAX_DURATION / dt)))
 
 
 class Plant:
@@ -249,8 +263,8 @@ class Plant:
         """Take `steps` plant steps of `config.dt` with the held torques (steps: an int >= 1)."""
         if not self._is_reset:
             raise PlantNotReset("Plant.advance")
-        check_steps(steps)
         step, model, accelerate, dt = self._step, self.model, self._accelerate, self.config.step
+        check_steps(steps, dt)
         q, v, t = self.q, self.v, self.t
         for _ in range(steps):
             q, v = step(model, t, q, v, dt, accelerate)
