@@ -51,6 +51,24 @@ class UrdfParseError(RobotLoadError):
         super().__init__(f"URDF file {self.path} does not parse: {self.reason}")
 
 
+class UrdfTooLarge(RobotLoadError):
+    """A URDF file larger than coop-pin reads (bytes, links or moving joints), before it is parsed.
+
+    Attributes:
+        path: The file.
+        found: What it has ("20000 links").
+        limit: What coop-pin reads at most ("500 links").
+    """
+
+    def __init__(self, path: Path | str, found: str, limit: str, why: str = "") -> None:
+        self.path, self.found, self.limit = Path(path), found, limit
+        super().__init__(
+            f"URDF file {self.path} has {found}; coop-pin reads at most {limit} ({why}real arms "
+            "have far fewer): remove what the robot does not need (or make unused joints "
+            'type="fixed"), or give the URDF of one arm'
+        )
+
+
 class MeshNotFound(RobotLoadError, FileNotFoundError):
     """A mesh referenced by a URDF is not found in any of the searched folders."""
 

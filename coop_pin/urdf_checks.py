@@ -9,6 +9,7 @@ gaps; they read the file's `UrdfDescription` (`urdf_description`, the stdlib's X
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterator, Sequence
@@ -25,10 +26,23 @@ from .errors import (
     ObjectNotRigid,
     UnsupportedJoint,
     UrdfParseError,
+    UrdfTooLarge,
 )
 from .urdf_description import UrdfDescription, read_description
 
 SUPPORTED_JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed")
+# The largest URDF read, checked on its size and its bytes before any parser runs (a 20,000-link
+# file took minutes in silence). Real ones are far below: example-robot-data's largest,
+# tiago_dual, is 211 kB of 130 links and 101 moving joints.
+MAX_URDF_BYTES = 10_000_000
+MAX_URDF_LINKS = 500
+# Moving joints: Pinocchio's `Data` of a model grows as the cube of its degrees of freedom (about
+# 65 nv^3 bytes, measured on pin 4.1: 0.5 GB at 200, 8 GB at 500); a scene's total is bounded too
+MAX_DOF = 200
+_LINK = re.compile(rb"<link[\s/>]")
+_MOVING_JOINT = re.compile(
+    rb"<joint\s[^>]*?\btype\s*=\s*[\"'](revolute|continuous|prismatic|planar|floating)[\"']"
+)
 _UNBOUNDED = "1e300"  # [rad]: the range written for a continuous joint (the model's is then inf)
 _INERTIA_TOLERANCE = 1e-12
 T = TypeVar("T")
@@ -41,10 +55,29 @@ def read_urdf_bytes(path: Path) -> bytes:
     if not path.is_file():
         raise UrdfParseError(path, "file not found (a relative path is relative to the scene file)")
     try:
-        return path.read_bytes()
+        size = path.stat().st_size
+        if size > MAX_URDF_BYTES:
+            raise UrdfTooLarge(path, f"{size} bytes", str(MAX_URDF_BYTES))
+        text = path.read_bytes()
     except OSError as e:
         reason = e.strerror or type(e).__name__
         raise UrdfParseError(path, f"it cannot be read ({reason}); check its permissions") from e
+    check_urdf_size(path, text)
+    return text
+
+
+def check_urdf_size(path: Path, text: bytes) -> None:
+    """Raise `UrdfTooLarge` for more `<link>`s or moving joints than coop-pin reads.
+
+    Counted on the bytes (a regular expression, milliseconds): before any XML parser runs.
+    """
+    links = len(_LINK.findall(text))
+    if links > MAX_URDF_LINKS:
+        raise UrdfTooLarge(path, f"{links} links", str(MAX_URDF_LINKS))
+    moving = len(_MOVING_JOINT.findall(text))
+    if moving > MAX_DOF:
+        why = "Pinocchio's memory grows as the cube of their count; "
+        raise UrdfTooLarge(path, f"{moving} moving joints", str(MAX_DOF), why)
 
 
 def parse_urdf(path: Path) -> UrdfDescription:

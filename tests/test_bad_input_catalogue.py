@@ -575,6 +575,132 @@ def test_a_scene_file_that_does_not_exist_is_one_line_that_says_so(tmp_path, cap
     assert line == f"coop-pin: error: {missing}: {problem}"
 
 
+# --- sizes checked before the work: a URDF's, a scene's robots and joints
+
+
+def chain_urdf(tmp_path: Path, links: int, joint: str = "revolute") -> Path:
+    """A serial chain of `links` links after its base link, each on a joint of type `joint`."""
+    inertial = (
+        '<inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" '
+        'izz="0.01"/></inertial>'
+    )
+    parts = ['<robot name="chain">', '<link name="base_link"/>']
+    for i in range(links):
+        parent = "base_link" if i == 0 else f"l{i - 1}"
+        parts.append(f'<link name="l{i}">{inertial}</link>')
+        parts.append(
+            f'<joint name="j{i}" type="{joint}"><parent link="{parent}"/><child link="l{i}"/>'
+            '<origin xyz="0 0 0.1"/><axis xyz="0 0 1"/>'
+            '<limit lower="-3" upper="3" effort="10" velocity="1"/></joint>'
+        )
+    parts.append("</robot>")
+    path = tmp_path / "chain.urdf"
+    path.write_text("\n".join(parts))
+    return path
+
+
+FIXED_HINT = 'remove what the robot does not need (or make unused joints type="fixed")'
+
+
+def test_a_urdf_of_more_moving_joints_than_coop_pin_reads_is_refused_before_parsing(
+    tmp_path, capsys, monkeypatch
+):
+    """201 joints: Pinocchio's data alone would take 0.5 GB (it grows as nv^3), 1000 took 24 GB."""
+    from coop_pin import urdf_checks
+    from coop_pin.errors import UrdfTooLarge
+
+    assert urdf_checks.MAX_DOF == 200
+    path = chain_urdf(tmp_path, 201)
+    parsed = []
+    monkeypatch.setattr(urdf_checks, "read_description", lambda *a: parsed.append(a))
+    with pytest.raises(UrdfTooLarge) as e:
+        load_robot(path, name="r", grasp_frame="l200")
+    assert str(e.value) == (
+        f"URDF file {path} has 201 moving joints; coop-pin reads at most 200 (Pinocchio's memory "
+        f"grows as the cube of their count; real arms have far fewer): {FIXED_HINT}, or give the "
+        "URDF of one arm"
+    )
+    assert not parsed  # refused on the bytes, before the XML parser
+    line = one_line_error(capsys, ["check", scene_file(tmp_path, robot="chain.urdf")])
+    assert line.endswith(f"chain.urdf has 201 moving joints; coop-pin reads at most 200 "
+                         f"(Pinocchio's memory grows as the cube of their count; real arms have "
+                         f"far fewer): {FIXED_HINT}, or give the URDF of one arm")  # fmt: skip
+
+
+def test_a_urdf_of_more_links_than_coop_pin_reads_is_refused_for_robot_and_object(tmp_path, capsys):
+    from coop_pin.errors import UrdfTooLarge
+
+    path = chain_urdf(tmp_path, 501, joint="fixed")
+    with pytest.raises(UrdfTooLarge, match=r"has 502 links; coop-pin reads at most 500 \(real"):
+        load_robot(path, name="r", grasp_frame="l500")
+    line = one_line_error(capsys, ["describe", scene_file(tmp_path, obj="chain.urdf")])
+    assert "chain.urdf has 502 links; coop-pin reads at most 500" in line and FIXED_HINT in line
+
+
+def test_a_urdf_file_larger_than_coop_pin_reads_is_refused_by_its_size_unread(
+    tmp_path, monkeypatch
+):
+    from coop_pin.errors import UrdfTooLarge
+
+    path = tmp_path / "arm.urdf"
+    path.write_text(PLANAR_3R.replace("</robot>", "<!--" + "x" * 10_000_000 + "-->\n</robot>"))
+    read = Path.read_bytes
+    monkeypatch.setattr(Path, "read_bytes", lambda self: pytest.fail("read") if self == path
+                        else read(self))  # fmt: skip
+    with pytest.raises(UrdfTooLarge) as e:
+        load_robot(path, name="r", grasp_frame="tool")
+    size = path.stat().st_size
+    assert str(e.value).startswith(
+        f"URDF file {path} has {size} bytes; coop-pin reads at most 10000000 (real arms"
+    )
+
+
+def test_more_robots_than_a_scene_holds_are_refused_before_any_loads(tmp_path, capsys):
+    """300 robots ended in Pinocchio's MemoryError; the most is MAX_ROBOTS (16)."""
+    from coop_pin.scene.spec import MAX_ROBOTS
+
+    assert MAX_ROBOTS == 16
+    spec = paper_scene()
+    robots = tuple(replace(spec.robots[i % 2], name=f"r{i}") for i in range(17))
+    grasps = tuple(replace(spec.grasps[i % 2], robot=f"r{i}") for i in range(17))
+    with pytest.raises(SceneError) as e:
+        build_scene(replace(spec, robots=robots, grasps=grasps))
+    assert str(e.value) == (
+        "scene 'paper': robots: a scene holds at most 16 robots, got 17; remove robots (or run "
+        "the arms in groups, each holding its own object)"
+    )
+    robot = SCENE[SCENE.index("[[robots]]") : SCENE.index("[[robots]]", SCENE.index("robot1"))]
+    grasp = SCENE[SCENE.index("[[grasps]]") : SCENE.index("[[grasps]]", SCENE.index("grasp_1"))]
+    text = SCENE[: SCENE.index("[[robots]]")].replace("ROBOT", "planar_3r").replace("OBJECT", "bar")
+    text += "".join(robot.replace("robot1", f"r{i}") for i in range(300))
+    text += "".join(grasp.replace("robot1", f"r{i}") for i in range(300))
+    path = tmp_path / "crowd.toml"
+    path.write_text(text)
+    line = one_line_error(capsys, ["check", path])
+    assert line == (
+        f"coop-pin: error: {path}:9: key 'robots': a scene holds at most 16 robots, got 300; "
+        "remove robots (or run the arms in groups, each holding its own object)"
+    )
+
+
+def test_a_scene_of_more_joints_than_coop_pin_builds_is_refused_before_combining(monkeypatch):
+    """The paper's scene has 3 + 3 joints and the planar object's 3: refused under a limit of 8."""
+    from coop_pin import urdf_checks
+    from coop_pin.scene import build
+
+    combined = []
+    monkeypatch.setattr(urdf_checks, "MAX_DOF", 8)
+    monkeypatch.setattr(build, "_combine", lambda *a: combined.append(a))
+    with pytest.raises(SceneError) as e:
+        build_scene(paper_scene())
+    assert str(e.value) == (
+        "scene 'paper' has 9 degrees of freedom (its robots' joints and the object's 3); coop-pin "
+        "builds at most 8 (Pinocchio's memory grows as the cube of their count): remove robots, "
+        "or lock joints the motion does not need (locked_joints)"
+    )
+    assert not combined
+
+
 # --- scene files: the value checks with their lines
 
 TOML_CASES = [

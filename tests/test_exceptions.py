@@ -20,6 +20,7 @@ EXAMPLES = [
     ex.CoopPinError("plain"),
     ex.RobotLoadError("robot 'r' cannot be loaded"),
     ex.UrdfParseError("/tmp/a.urdf", "  file not found \n"),
+    ex.UrdfTooLarge("/tmp/a.urdf", "201 moving joints", "200", "memory grows as the cube; "),
     ex.MeshNotFound("/tmp/a.urdf", "package://p/m.stl", ["/x/p/m.stl", "/y/p/m.stl"]),
     ex.FrameNotFound("wrist", ["base", "tool"], "/tmp/a.urdf"),
     ex.UnsupportedJoint("/tmp/a.urdf", "j1", "planar"),

@@ -260,6 +260,20 @@ class _ObjectGeometry:
         return geometry
 
 
+def check_degrees_of_freedom(
+    spec: SceneSpec, robots: Sequence[RobotModel], obj: ObjectModel
+) -> None:
+    """Refuse, before the combined model is made, more joints than `urdf_checks.MAX_DOF`."""
+    count = sum(r.model.nv for r in robots) + obj.model.nv
+    if count > urdf_checks.MAX_DOF:
+        raise SceneError(
+            f"scene '{spec.name}' has {count} degrees of freedom (its robots' joints and the "
+            f"object's {obj.model.nv}); coop-pin builds at most {urdf_checks.MAX_DOF} (Pinocchio's "
+            "memory grows as the cube of their count): remove robots, or lock joints the motion "
+            "does not need (locked_joints)"
+        )
+
+
 def _load_robots(spec: SceneSpec) -> tuple[RobotModel, ...]:
     """Load every robot of the spec at its base placement."""
     return tuple(
@@ -378,6 +392,7 @@ def build_scene(spec: SceneSpec) -> Scene:
     validate_spec(spec)
     robots = _load_robots(spec)
     obj = load_object(spec.object, spec.gravity)
+    check_degrees_of_freedom(spec, robots, obj)
     held = add_grasp_frames(spec, obj)
     check_distinct_grasps(spec, obj, held)
     model = _combine(robots, obj, spec.gravity)

@@ -48,6 +48,9 @@ MAX_STEPS_PER_PERIOD = 1000  # plant steps in one control period
 MAX_COM_OFFSET = 10.0  # [m]: a believed centre of mass farther off is a typo
 MAX_TRACKING_WINDOW = 60.0  # [s]
 MAX_DURATION = 3600.0  # [s]: the longest run (3.6 million samples at 1 kHz: gigabytes of log)
+# The most robots around one object (the built-in scenes have 2 and 3); 300 ended in Pinocchio's
+# MemoryError: the combined model's memory grows as the cube of its joints (`urdf_checks.MAX_DOF`)
+MAX_ROBOTS = 16
 # The largest object mass or inertia scale of a belief (a factor of 10 either way is a typo)
 MAX_OBJECT_SCALE = 10.0
 
@@ -704,6 +707,12 @@ def _check_file_motion(motion: MotionSpec) -> None:
 
 def check_scene_values(spec: SceneSpec) -> None:
     """Raise `InvalidValue` (key: the field) for a scene-level value that cannot be right."""
+    if len(spec.robots) > MAX_ROBOTS:
+        raise InvalidValue(
+            "robots",
+            f"a scene holds at most {MAX_ROBOTS} robots, got {len(spec.robots)}; remove robots "
+            "(or run the arms in groups, each holding its own object)",
+        )
     check_fields(spec)
     check_uncertainty(spec.uncertainty, "uncertainty.")
     check_object_offset(spec.uncertainty.object_offset, spec.object.root_joint)
