@@ -301,6 +301,31 @@ class OutputWriteError(CoopPinError, OSError):
         self.path, self.errno, self.rescued, self.metrics = Path(path), errno, rescued, metrics
 
 
+class LogTooLarge(CoopPinError, MemoryError):
+    """A run whose log would not fit in the memory available, refused before it starts.
+
+    Attributes:
+        samples: The run's samples.
+        needed: The memory its log would take at its peak [bytes].
+        available: The memory available when it was asked [bytes].
+        fits: The longest duration whose log fits [s].
+    """
+
+    def __init__(self, samples: int, needed: int, available: int, fits: float) -> None:
+        self.samples, self.needed, self.available, self.fits = samples, needed, available, fits
+        super().__init__(
+            f"the run's log of {samples} samples would need about {_bytes(needed)} of memory, "
+            f"and {_bytes(available)} are available; shorten the run (at most {fits:.4g} s fits "
+            "now: --duration, [run] duration) or lengthen the control period (fewer samples: "
+            "[control] period, --set control.period=...)"
+        )
+
+
+def _bytes(count: int) -> str:
+    """A memory size in GB (or MB below 1 GB), three digits."""
+    return f"{count / 1e9:.3g} GB" if count >= 1e9 else f"{count / 1e6:.3g} MB"
+
+
 class FiguresNotDrawn(CoopPinError, RuntimeError):
     """Some figures of a run could not be drawn; the others, and the run's files, are written.
 

@@ -148,27 +148,11 @@ class _Recorder:
 
     def start_columns(self, sizes: Sequence[int], truth: bool, applied: bool) -> None:
         """Lay out the log: per robot `sizes` joints; with ground truth, with applied torques."""
-        m = len(self.controllers)
-        columns: dict[str, tuple] = {"t": ()}
-        if truth:
-            columns |= {
-                "object.pose": (7,), "object.velocity": (6,),
-                "residual.position": (m,), "residual.velocity": (m,),
-            }  # fmt: skip
         start = 0
-        for c, n in zip(self.controllers, sizes, strict=True):
+        for n in sizes:
             self.joints.append(slice(start, start + n))
             start += n
-            common = {"q": (n,), "dq": (n,), "q_d": (n,), "tau": (n,), "tau_applied": (n,)}
-            if not truth:
-                del common["dq"]
-            if not applied:
-                del common["tau_applied"]
-            common["wrench"] = (6,)
-            common["wrench_d"] = (6,)
-            columns |= {f"{c.name}.{key}": shape for key, shape in common.items()}
-            columns |= {f"{c.name}.{key}": shape for key, shape in logged_layout(c).items()}
-        self.buffer = LogBuffer(self.samples, columns)
+        self.buffer = LogBuffer(self.samples, log_columns(self.controllers, sizes, truth, applied))
 
     def record(
         self,
@@ -237,6 +221,37 @@ class _Recorder:
         arrays["object.pose_d"] = object_reference[:count, :7].copy()
         arrays["object.velocity_d"] = object_reference[:count, 7:].copy()
         return arrays
+
+
+def log_columns(
+    controllers: Sequence[Controller], sizes: Sequence[int], truth: bool, applied: bool
+) -> dict[str, tuple[int, ...]]:
+    """The log's columns (name -> shape of one sample), in a row's order (`_Recorder`).
+
+    Args:
+        controllers: One per robot.
+        sizes: Each robot's joint count.
+        truth: The plant gives its ground truth (dq, the object, the residuals are logged).
+        applied: The plant says the torques it holds (`applied_torques`).
+    """
+    m = len(controllers)
+    columns: dict[str, tuple[int, ...]] = {"t": ()}
+    if truth:
+        columns |= {
+            "object.pose": (7,), "object.velocity": (6,),
+            "residual.position": (m,), "residual.velocity": (m,),
+        }  # fmt: skip
+    for c, n in zip(controllers, sizes, strict=True):
+        common = {"q": (n,), "dq": (n,), "q_d": (n,), "tau": (n,), "tau_applied": (n,)}
+        if not truth:
+            del common["dq"]
+        if not applied:
+            del common["tau_applied"]
+        common["wrench"] = (6,)
+        common["wrench_d"] = (6,)
+        columns |= {f"{c.name}.{key}": shape for key, shape in common.items()}
+        columns |= {f"{c.name}.{key}": shape for key, shape in logged_layout(c).items()}
+    return columns
 
 
 def logged_layout(controller: Controller) -> Mapping[str, tuple[int, ...]]:

@@ -701,6 +701,91 @@ def test_a_scene_of_more_joints_than_coop_pin_builds_is_refused_before_combining
     assert not combined
 
 
+def test_a_run_whose_log_would_not_fit_in_memory_is_refused_before_its_plan(
+    tmp_path, capsys, monkeypatch
+):
+    """A 3600 s run peaked at 9.6 GB with no warning; here the memory available is 10 MB."""
+    from coop_pin import experiment
+    from coop_pin.app.run import run_experiment
+    from coop_pin.errors import LogTooLarge
+    from coop_pin.experiments import built
+    from coop_pin.log import memory
+
+    monkeypatch.setattr(memory, "available_memory", lambda: 10_000_000)
+    planned = []
+    monkeypatch.setattr(built, "knot_plan", lambda *a: planned.append(a))
+    out = tmp_path / "run"
+    line = one_line_error(capsys, ["run", "paper", "--duration", "6", "--out", out, "--no-plots"])
+    assert line == (
+        "coop-pin: error: the run's log of 6001 samples would need about 23.5 MB of memory, and "
+        "10 MB are available; shorten the run (at most 2.55 s fits now: --duration, [run] "
+        "duration) or lengthen the control period (fewer samples: [control] period, --set "
+        "control.period=...)"
+    )
+    e = experiment("paper", duration=6.0)
+    for call in (e.plan, e.run, lambda: run_experiment(e, out, plots=False)):
+        with pytest.raises(LogTooLarge) as error:
+            call()
+        assert (error.value.samples, error.value.available) == (6001, 10_000_000)
+        assert isinstance(error.value, MemoryError)
+    assert not planned and not out.exists()
+    monkeypatch.setattr(memory, "available_memory", lambda: None)  # unknown: not refused
+    e.check_memory()
+
+
+def test_the_memory_available_is_memavailable_or_the_free_pages(tmp_path, monkeypatch):
+    from coop_pin.log import memory
+
+    meminfo = tmp_path / "meminfo"
+    meminfo.write_text("MemTotal:       32000000 kB\nMemAvailable:    1234567 kB\n")
+    monkeypatch.setattr(memory, "MEMINFO", meminfo)
+    assert memory.available_memory() == 1234567 * 1024
+    monkeypatch.setattr(memory, "MEMINFO", tmp_path / "absent")
+    free = memory.available_memory()
+    assert isinstance(free, int) and free > 0
+
+
+def test_the_log_memory_estimate_bounds_a_runs_measured_peak(tmp_path):
+    """Python's allocations (numpy's included) at their peak over a 2 s run and its folder."""
+    import tracemalloc
+
+    from coop_pin import experiment
+    from coop_pin.app.run import run_experiment
+    from coop_pin.log import memory
+
+    run_experiment(experiment("paper", duration=0.05), tmp_path / "warm", plots=False)
+    e = experiment("paper", duration=2.0)
+    estimate = memory.log_bytes(*e.log_size())
+    tracemalloc.start()
+    try:
+        run_experiment(e, tmp_path / "run", plots=False)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak <= estimate <= 1.3 * peak, (peak, estimate)
+
+
+@pytest.mark.parametrize("scene", ["paper", "panda_pair", "three_arms"])
+def test_the_log_size_counts_the_numbers_a_run_holds_per_sample(scene):
+    import numpy as np
+
+    from coop_pin import experiment
+
+    e = experiment(scene, duration=0.02)
+    samples, width = e.log_size()
+    plan = e.plan()
+    planned = 1 + plan.object_reference.shape[1] + sum(
+        int(np.prod(a.shape[1:])) for r in plan.robots for a in r.values()
+    )
+    logged = e.run(plan=plan).arrays
+    derived = {"object.pose_d", "object.velocity_d"} | {
+        f"{r.name}.{k}" for r in e.scene.robots for k in ("s", "r", "V")
+    }
+    kept = sum(int(np.prod(a.shape[1:])) for k, a in logged.items() if k not in derived)
+    replaced = 2 * sum(r.nq for r in e.scene.robots)  # dq_r and dq_o, replaced by s and r
+    assert (samples, width) == (21, kept + replaced + planned)
+
+
 # --- scene files: the value checks with their lines
 
 TOML_CASES = [

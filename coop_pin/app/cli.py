@@ -187,6 +187,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.html is not None:
         _check_html_target(args.html, out, inputs)
     experiment = _experiment_for(args)
+    experiment.check_memory()  # before the checks' work: a log that cannot fit costs nothing
     if args.html is not None:  # the playback's meshes: one that does not load fails before the run
         experiment.scene.visual_model  # noqa: B018 (loaded on first read)
     refused = _refused_by_check(experiment, args.force)

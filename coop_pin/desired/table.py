@@ -17,10 +17,23 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 
+from ..scene import Scene
 from .signals import DesiredSignals, RobotDesired
 from .trajectory import RootJointMotion
 
 FIELDS = ("q", "dq", "ddq", "translation", "rotation", "dp", "ddp", "force", "wrench")
+
+
+def plan_width(scene: Scene) -> int:
+    """Numbers per sample of a plan of `scene` (`PlanArrays`).
+
+    The time, the object's 13, and per robot q, dq, ddq, the target (3 + 9), dp, ddp and force
+    (one per task axis) and the wrench.
+    """
+    return 14 + sum(
+        3 * r.nq + 12 + 3 * len(g.task_axes) + 6
+        for r, g in zip(scene.robots, scene.grasps, strict=True)
+    )
 
 
 def pose_xyzquat(planar: bool, q_object: np.ndarray) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -11,14 +12,15 @@ import numpy as np
 from ..control.decentralized import DecentralizedController
 from ..desired.knots import knot_plan
 from ..desired.signals import DesiredSignals
-from ..desired.table import DesiredTable, tabulate
+from ..desired.table import DesiredTable, plan_width, tabulate
 from ..errors import CoopPinError
 from ..interfaces import Controller
 from ..interfaces import Plant as PlantProtocol
+from ..log.memory import check_log_memory
 from ..metrics import add_law_signals, compute_metrics
 from ..plant.plant import Plant
 from ..scene import Scene
-from ..simulate import RunResult, simulate_continuous, simulate_sampled
+from ..simulate import RunResult, log_columns, simulate_continuous, simulate_sampled
 from ..verdict import judge
 from .config import ExperimentConfig
 
@@ -78,6 +80,24 @@ class Experiment:
         """The controllers that are the paper's law (all of them, unless some were replaced)."""
         return [c for c in self.controllers if isinstance(c, DecentralizedController)]
 
+    def log_size(self) -> tuple[int, int]:
+        """The run's samples, and the numbers its log and plan hold per sample."""
+        c = self.config
+        samples = int(round(c.run.duration / c.period)) + 1
+        sizes = [r.nq for r in self.scene.robots]
+        truth = getattr(self.plant, "ground_truth", None) is not None
+        applied = getattr(self.plant, "applied_torques", None) is not None
+        columns = log_columns(self.controllers, sizes, truth, applied)
+        width = sum(math.prod(shape) for shape in columns.values())
+        return samples, width + (plan_width(self.scene) if c.loop == "sampled" else 0)
+
+    def check_memory(self) -> None:
+        """Raise `LogTooLarge` for a run whose log and plan would not fit in the memory free now.
+
+        `plan` and `run` ask first; the memory is read from the system (`coop_pin.log.memory`).
+        """
+        check_log_memory(*self.log_size(), self.config.period)
+
     def plan(self, exact: bool = False) -> DesiredTable:
         """The desired signals at every sample instant of a sampled run (theory §4.9).
 
@@ -88,6 +108,7 @@ class Experiment:
         experiment with the same scene, motion, start time and control period (a sweep over
         gains or uncertainty). The desired signals are left warm-started at the first sample.
         """
+        self.check_memory()
         c = self.config
         samples = int(round(c.run.duration / c.period)) + 1
         times = self.plant.t + c.period * np.arange(samples)
@@ -113,6 +134,7 @@ class Experiment:
                 "this experiment has already run (its plant and controllers have moved on); "
                 "build a new one, e.g. scene_experiment(scene, config), to run again"
             )
+        self.check_memory()
         c = self.config
         if plan is None and c.loop == "sampled":
             plan = self.plan()
