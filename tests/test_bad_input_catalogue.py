@@ -774,8 +774,10 @@ def test_the_log_size_counts_the_numbers_a_run_holds_per_sample(scene):
     e = experiment(scene, duration=0.02)
     samples, width = e.log_size()
     plan = e.plan()
-    planned = 1 + plan.object_reference.shape[1] + sum(
-        int(np.prod(a.shape[1:])) for r in plan.robots for a in r.values()
+    planned = (
+        1
+        + plan.object_reference.shape[1]
+        + sum(int(np.prod(a.shape[1:])) for r in plan.robots for a in r.values())
     )
     logged = e.run(plan=plan).arrays
     derived = {"object.pose_d", "object.velocity_d"} | {
