@@ -205,7 +205,7 @@ def _check_grasp_frame(model: pin.Model, frame: str, urdf: Path) -> None:
     if not model.existFrame(frame):
         frames = [str(f.name) for f in model.frames][1:]
         raise FrameNotFound(frame, frames, str(urdf))
-    found = model.frames[model.getFrameId(frame)]
+    found = model.frames[frame_id(model, frame)]
     candidates = [
         str(f.name) for f in model.frames if f.type in _GRASP_FRAME_TYPES and f.parentJoint > 0
     ]
@@ -220,12 +220,23 @@ def _check_grasp_frame(model: pin.Model, frame: str, urdf: Path) -> None:
     raise GraspFrameError(urdf, frame, problem, candidates)
 
 
+def frame_id(model: pin.Model, name: str) -> int:
+    """The frame named `name`: the link's where a joint has its name too (z1's `gripperStator`).
+
+    Pinocchio's `getFrameId` refuses a name that two frames have; `_prefix_names` leaves the
+    name to the link's frame (else to the first), so this is the frame it names after prefixing.
+    """
+    ids = [i for i, f in enumerate(model.frames) if f.name == name]
+    bodies = [i for i in ids if model.frames[i].type == pin.FrameType.BODY]
+    return (bodies or ids)[0]
+
+
 def add_tool_frame(model: pin.Model, frame: str, tool: pin.SE3) -> str:
     """Add a frame at `tool` in `frame` (on the same joint); returns its name, `<frame>+tool`.
 
     The same as a massless link fixed to `frame` by a joint at `tool` in the URDF.
     """
-    parent_id = model.getFrameId(frame)
+    parent_id = frame_id(model, frame)
     parent = model.frames[parent_id]
     name = f"{frame}+tool"
     model.addFrame(

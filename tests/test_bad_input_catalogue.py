@@ -197,13 +197,13 @@ SPEC_CASES = [
     (
         "friction NaN",
         with_robot(friction=math.nan),
-        "robot 'robot1': friction: must be a finite number >= 0 [N m s/rad], got nan",
+        "robot 'robot1': friction: must be a finite number >= 0 and <= 1e+06 [N m s/rad], got nan",
     ),
     (
         "friction negative",
         with_robot(friction=-0.1),
-        "robot 'robot1': friction: must be >= 0 [N m s/rad], got -0.1 (one value, or one per "
-        "joint)",
+        "robot 'robot1': friction: must be >= 0 and <= 1e+06 [N m s/rad], got -0.1 (one value, or "
+        "one per joint)",
     ),
     (
         "friction per joint inf",
@@ -788,6 +788,46 @@ def test_the_log_size_counts_the_numbers_a_run_holds_per_sample(scene):
     assert (samples, width) == (21, kept + replaced + planned)
 
 
+# --- names that two frames share
+
+
+def test_a_grasp_frame_named_by_a_link_and_a_joint_is_the_links(tmp_path, capsys):
+    """example-robot-data's z1 names a link and a joint gripperStator ("Several frames match")."""
+    import pinocchio as pin
+
+    robot = load_robot("z1", name="z", grasp_frame="gripperStator")
+    frame = robot.model.frames[robot.grasp_frame_id]
+    assert (frame.name, frame.type) == ("z/gripperStator", pin.FrameType.BODY)
+    tool = pin.SE3(pin.SE3.Identity().rotation, pin.utils.np.array([0.0, 0.0, 0.1]))
+    robot = load_robot("z1", name="z", grasp_frame="gripperStator", tool=tool)
+    frame = robot.model.frames[robot.grasp_frame_id]
+    assert frame.name == "z/gripperStator+tool"
+    assert robot.model.frames[frame.parentFrame].type == pin.FrameType.BODY
+
+
+def test_a_grasp_offset_frame_named_like_an_object_link_gets_its_own_name(tmp_path, capsys):
+    """A robot "1" holding at an offset from the bar's link grasp_1: its added frame grasp_1 was a
+    second frame of that name, and Pinocchio's lookup raised "Several frames match"."""
+    spec = paper_scene()
+    robots = (replace(spec.robots[0], name="1"), replace(spec.robots[1], name="2"))
+    grasps = (
+        replace(spec.grasps[0], robot="1", object_point=(0.01, 0.0, 0.0)),
+        replace(spec.grasps[1], robot="2", object_point=(-0.01, 0.0, 0.0)),
+    )
+    scene = build_scene(replace(spec, robots=robots, grasps=grasps))
+    names = [f.name for f in scene.object.model.frames]
+    assert len(names) == len(set(names))
+    assert {"object/grasp_1", "object/grasp_1_", "object/grasp_2_"} <= set(names)
+    named = ('name = "robot1"', 'name = "1"')
+    held = (
+        'robot = "robot1"\nobject_frame = "grasp_1"',
+        'robot = "1"\nobject_frame = "grasp_1"\nobject_point = [0.01, 0.0, 0.0]',
+    )
+    path = scene_file(tmp_path, name=named, grasp=held)
+    assert main(["describe", str(path)]) == 0
+    assert "Traceback" not in capsys.readouterr().err
+
+
 # --- scene files: the value checks with their lines
 
 TOML_CASES = [
@@ -814,7 +854,7 @@ TOML_CASES = [
     (
         "friction negative",
         {"x": ('grasp_frame = "tool"\nposture', 'grasp_frame = "tool"\nfriction = -1.0\nposture')},
-        "scene.toml:13: key 'robots[0].friction': must be >= 0 [N m s/rad]",
+        "scene.toml:13: key 'robots[0].friction': must be >= 0 and <= 1e+06 [N m s/rad], got -1.0",
     ),
     (
         "locked joint twice",
@@ -862,6 +902,70 @@ TOML_CASES = [
         "unknown grasp type",
         {"x": ('object_frame = "grasp_2"', 'object_frame = "grasp_2"\ntype = "glue"')},
         "scene.toml:29: key 'grasps[1].type': must be one of point, weld; got 'glue'",
+    ),
+    # magnitudes that overflowed (LinAlgError, IndexError, OverflowError, "Maximum allowed size")
+    (
+        "base_position 1e308",
+        {"x": ("base_position = [2.0, 0.0, 0.0]", "base_position = [1e308, 0.0, 0.0]")},
+        "scene.toml:19: key 'robots[1].base_position': must be >= -1000 and <= 1000 [m], got "
+        "1e+308 (each of [1e+308, 0.0, 0.0])",
+    ),
+    (
+        "gravity 1e308",
+        {"x": ("gravity = [0.0, -9.81, 0.0]", "gravity = [0.0, -1e308, 0.0]")},
+        "scene.toml:2: key 'gravity': must be >= -1000 and <= 1000 [m/s^2], got -1e+308",
+    ),
+    (
+        "time 1e308",
+        {"x": ("times = [0.0, 1.0]", "times = [0.0, 1e308]")},
+        "scene.toml:31: key 'motion.times': must be <= 3600 [s], got 1e+308",
+    ),
+    (
+        "time a big integer",
+        {"x": ("times = [0.0, 1.0]", "times = [0, 99999999999999999999999999999]")},
+        "scene.toml:31: key 'motion.times': must be <= 3600 [s], got 1e+29",
+    ),
+    (
+        "object_point 1e308",
+        {
+            "x": (
+                'object_frame = "grasp_2"',
+                'object_frame = "grasp_2"\nobject_point = [1e308, 0, 0]',
+            )
+        },
+        "scene.toml:29: key 'grasps[1].object_point': must be >= -1000 and <= 1000 [m]",
+    ),
+    (
+        "tool_xyz 1e308",
+        {
+            "x": (
+                'grasp_frame = "tool"\nposture',
+                'grasp_frame = "tool"\ntool_xyz = [1e308, 0, 0]\nposture',
+            )
+        },
+        "scene.toml:13: key 'robots[0].tool_xyz': must be >= -1000 and <= 1000 [m]",
+    ),
+    (
+        "friction 1e308",
+        {"x": ('grasp_frame = "tool"\nposture', 'grasp_frame = "tool"\nfriction = 1e308\nposture')},
+        "scene.toml:13: key 'robots[0].friction': must be >= 0 and <= 1e+06 [N m s/rad], "
+        "got 1e+308",
+    ),
+    (
+        "gain 1e308",
+        {
+            "x": (
+                "gravity = [0.0, -9.81, 0.0]\n",
+                "gravity = [0.0, -9.81, 0.0]\n[gains]\nK = 1e308\n",
+            )
+        },
+        "scene.toml:4: key 'gains.K': must be at most 1e+12 in size (each number), got 1e+308",
+    ),
+    (
+        "arrays nested 2000 deep",
+        {"x": ("posture = [1.823, -1.791, -0.032]", "posture = " + "[" * 2000 + "]" * 2000)},
+        "scene.toml: has arrays (or inline tables) nested deeper than Python's TOML reader goes; "
+        "a scene's values are numbers, lists of numbers and lists of those",
     ),
 ]
 

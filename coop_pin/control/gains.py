@@ -72,6 +72,10 @@ def _numbers(name: str, value: Any) -> np.ndarray:
         )
     if not np.all(np.isfinite(array)):
         raise GainError(f"gain {name} must be finite (no NaN or inf), got {value!r}")
+    if np.any(np.abs(array) > spec.MAX_GAIN):
+        raise GainError(
+            f"gain {name} must be at most {spec.MAX_GAIN:g} in size (each number), got {value!r}"
+        )
     return array
 
 

@@ -321,7 +321,8 @@ def add_grasp_frames(spec: SceneSpec, obj: ObjectModel) -> dict[str, int]:
 
     A grasp with `object_point` or `object_rpy` gets an operational frame `grasp_<robot>` at that
     placement in `object_frame` (the root link's when empty), the same as a massless link fixed
-    there in the URDF.
+    there in the URDF; "_" is appended while the object has a frame of that name (a link
+    `grasp_1` of the object and a robot named "1").
     """
     model, held = obj.model, {}
     root_link = next(i for i, f in enumerate(model.frames) if f.type == pin.BODY)
@@ -332,9 +333,12 @@ def add_grasp_frames(spec: SceneSpec, obj: ObjectModel) -> dict[str, int]:
             continue
         parent = model.frames[base]
         offset = placement(g.object_point, g.object_rpy)
+        name = f"{obj.name}/grasp_{g.robot}"
+        while model.existFrame(name):
+            name += "_"
         held[g.robot] = model.addFrame(
             pin.Frame(
-                f"{obj.name}/grasp_{g.robot}",
+                name,
                 parent.parentJoint,
                 base,
                 parent.placement * offset,

@@ -48,6 +48,12 @@ MAX_STEPS_PER_PERIOD = 1000  # plant steps in one control period
 MAX_COM_OFFSET = 10.0  # [m]: a believed centre of mass farther off is a typo
 MAX_TRACKING_WINDOW = 60.0  # [s]
 MAX_DURATION = 3600.0  # [s]: the longest run (3.6 million samples at 1 kHz: gigabytes of log)
+# The farthest position or offset in a scene [m]: a kilometre is a typo (metres are meant); 1e308
+# overflowed the kinematics into a LinAlgError
+MAX_LENGTH = 1000.0
+MAX_GRAVITY = 1000.0  # [m/s^2], each component: 100 g (1e308 overflowed the plant)
+MAX_FRICTION = 1e6  # [N m s/rad]: stiffer than any plant step resolves (1e308 overflowed)
+MAX_GAIN = 1e12  # each number of a gain or scale, in size: 1e308 overflowed the loop's map
 # The most robots around one object (the built-in scenes have 2 and 3); 300 ended in Pinocchio's
 # MemoryError: the combined model's memory grows as the cube of its joints (`urdf_checks.MAX_DOF`)
 MAX_ROBOTS = 16
@@ -72,6 +78,7 @@ def _gain_table(gains: Mapping[str, Any], key: str) -> None:
 
 
 _VEC3: dict[str, Any] = {"kind": "numbers", "size": 3}
+_POSITION: dict[str, Any] = _VEC3 | {"at_least": -MAX_LENGTH, "at_most": MAX_LENGTH, "unit": "m"}
 
 
 @dataclass(frozen=True)
@@ -97,7 +104,7 @@ class RobotSpec:
         )
     )
     base_position: tuple[float, float, float] = setting(
-        (0.0, 0.0, 0.0), **_VEC3, unit="m", doc="Position of the robot's root link in the world."
+        (0.0, 0.0, 0.0), **_POSITION, doc="Position of the robot's root link in the world."
     )
     base_rpy: tuple[float, float, float] = setting(
         (0.0, 0.0, 0.0), **_VEC3, unit="rad", doc="Orientation of the root link (roll, pitch, yaw)."
@@ -114,12 +121,12 @@ class RobotSpec:
         "(none: found on the desired path).",
     )  # fmt: skip
     friction: tuple[float, ...] | float = setting(
-        0.0, kind="number_or_numbers", at_least=0.0, unit="N m s/rad",
+        0.0, kind="number_or_numbers", at_least=0.0, at_most=MAX_FRICTION, unit="N m s/rad",
         doc="Viscous joint friction of the true plant, D_i = diag(friction): one value, or one "
         "per joint.",
     )  # fmt: skip
     tool_xyz: tuple[float, float, float] = setting(
-        (0.0, 0.0, 0.0), **_VEC3, unit="m",
+        (0.0, 0.0, 0.0), **_POSITION,
         doc="Position of the tool frame in `grasp_frame`: the robot holds the object (and senses "
         "the wrench) there; zero with a zero `tool_rpy`: `grasp_frame` itself.",
     )  # fmt: skip
@@ -327,7 +334,7 @@ class ObjectSpec:
         doc="\"planar\" (moves in the world x-y plane) or \"free\" (a free flyer).",
     )  # fmt: skip
     position: tuple[float, float, float] = setting(
-        (0.0, 0.0, 0.0), **_VEC3, unit="m", doc="Initial position of the object's root link."
+        (0.0, 0.0, 0.0), **_POSITION, doc="Initial position of the object's root link."
     )
     rpy: tuple[float, float, float] = setting(
         (0.0, 0.0, 0.0), **_VEC3, unit="rad",
@@ -356,7 +363,7 @@ class GraspSpec:
         doc="\"point\" (3D point constraint: a force, no moment) or \"weld\" (6D).",
     )  # fmt: skip
     object_point: tuple[float, float, float] = setting(
-        (0.0, 0.0, 0.0), **_VEC3, unit="m", doc="Position of the held frame in `object_frame`."
+        (0.0, 0.0, 0.0), **_POSITION, doc="Position of the held frame in `object_frame`."
     )
     object_rpy: tuple[float, float, float] = setting(
         (0.0, 0.0, 0.0), **_VEC3, unit="rad", doc="Orientation of the held frame in it."
@@ -376,7 +383,7 @@ class MotionSpec:
     """
 
     times: tuple[float, ...] = setting(
-        (), kind="numbers", unit="s",
+        (), kind="numbers", at_most=MAX_DURATION, unit="s",
         doc="Strictly increasing arrival times, from 0 (kinds \"waypoints\", \"spline\").",
     )  # fmt: skip
     poses: tuple[tuple[float, ...], ...] = setting(
@@ -426,7 +433,12 @@ class SceneSpec:
     object: ObjectSpec
     grasps: tuple[GraspSpec, ...]
     gravity: tuple[float, float, float] = setting(
-        (0.0, 0.0, -9.81), **_VEC3, unit="m/s^2", doc="Gravity in the world."
+        (0.0, 0.0, -9.81),
+        **_VEC3,
+        at_least=-MAX_GRAVITY,
+        at_most=MAX_GRAVITY,
+        unit="m/s^2",
+        doc="Gravity in the world.",
     )
     description: str = setting(
         "", kind="text", optional=True, compare=False, doc="What the scene shows (for people)."
@@ -491,6 +503,8 @@ def gain_problem(name: str, value: Any) -> str | None:
         return f"must be a number, a list of numbers (a diagonal) or a matrix, got {value!r}"
     if not all(math.isfinite(x) for x in items):
         return f"must be finite (no NaN or inf), got {value!r}"
+    if any(abs(x) > MAX_GAIN for x in items):
+        return f"must be at most {MAX_GAIN:g} in size (each number), got {value!r}"
     if name in GAIN_SCALES and (validation.is_list(value) or value < 0):
         return f"must be one number >= 0, got {value!r}"
     return None

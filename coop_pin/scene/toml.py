@@ -249,6 +249,11 @@ def parse_scene_toml(text: str, path: Path | str = "<string>") -> SceneSpec:
         found = re.search(r"at line (\d+)", str(e))
         line = int(found.group(1)) if found else None
         raise SceneFileError(path, "(syntax)", str(e), line) from None
+    except RecursionError:  # tomllib reads a nested array by recursion (hundreds deep)
+        raise SceneFileError(
+            path, "(file)", "has arrays (or inline tables) nested deeper than Python's TOML "
+            "reader goes; a scene's values are numbers, lists of numbers and lists of those",
+        ) from None  # fmt: skip
     reader = _Reader(path, _Lines(text))
     top = reader.table(SceneSpec, data, "")
     if "object" not in data:
