@@ -384,6 +384,13 @@ class KernelNotBuilt(CoopPinError, RuntimeError):
         )
 
 
+class PlantDiverged(CoopPinError, RuntimeError):
+    """A plant's simulation became unstable (MuJoCo's NaN, inf or huge acceleration).
+
+    The run that steps it ends "diverged" with this message, its samples before kept.
+    """
+
+
 class PlantNotReset(CoopPinError, RuntimeError):
     """A plant was measured or advanced before `reset` gave it a state."""
 

@@ -6,8 +6,9 @@ the law's signals (s, r, V, theta_hat) are left out for it.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, MutableMapping, Sequence
-from typing import Any
+import functools
+from collections.abc import Callable, Mapping, MutableMapping, Sequence
+from typing import Any, TypeVar
 
 import numpy as np
 import pinocchio as pin
@@ -15,7 +16,25 @@ import pinocchio as pin
 from .control.decentralized import DecentralizedController
 from .control.lyapunov import lyapunov_series
 
+F = TypeVar("F", bound=Callable[..., Any])
 
+
+def _overflow_is_inf(function: F) -> F:
+    """`function` without numpy's overflow and invalid-value warnings: they are its results.
+
+    A diverged run's log holds numbers whose squares overflow; its errors and V are then inf
+    or NaN (null in metrics.json), which the run's status already explains.
+    """
+
+    @functools.wraps(function)
+    def quiet(*args: Any, **kwargs: Any) -> Any:
+        with np.errstate(over="ignore", invalid="ignore"):
+            return function(*args, **kwargs)
+
+    return quiet  # type: ignore[return-value]
+
+
+@_overflow_is_inf
 def add_law_signals(
     arrays: MutableMapping[str, np.ndarray],
     controllers: Sequence[DecentralizedController],
@@ -151,6 +170,7 @@ def _object_metrics(
     return out
 
 
+@_overflow_is_inf
 def compute_metrics(
     arrays: Mapping[str, np.ndarray],
     robots: Sequence[str],

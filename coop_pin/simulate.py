@@ -35,7 +35,7 @@ from .control.decentralized import ControllerState, DecentralizedController
 from .desired.signals import DesiredSignals
 from .desired.table import DesiredTable
 from .desired.table import object_reference as object_reference_at
-from .errors import CoopPinError, InvalidValue
+from .errors import CoopPinError, InvalidValue, PlantDiverged
 from .interfaces import Controller, GroundTruth, Plant, RobotDesired, RobotMeasurement
 from .log import LogBuffer
 from .plant.integrators import LieGroupRK4
@@ -417,7 +417,8 @@ def _drive(
 ) -> tuple[str, str, RunFault | None]:
     """Run the samples until the end or a stop; its status, message and fault.
 
-    A divergence stops it; so does `stop` (a signal's number) after a sample, and a Ctrl-C
+    A divergence stops it (a value that is not finite, a grasp that opens, a plant's
+    `PlantDiverged`); so does `stop` (a signal's number) after a sample, and a Ctrl-C
     (`KeyboardInterrupt`, or the application's `SignalInterrupt`) at once. An exception (of a
     user's controller or plant, or a `CoopPinError` such as a desired path out of reach) ends
     it "failed" with its `RunFault`; `SystemExit` passes. A stop or an exception before the
@@ -425,27 +426,55 @@ def _drive(
     """
     asked = stop or _never
     try:
-        for k in range(samples):
-            t, readings, truth, desireds, taus, values, applied = sample()
-            squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
-            problem = _check(t, names, taus, squares, truth)
-            ended = _after_sample(k, samples, problem, asked(), clock, watch)
-            if ended:
-                return (*ended, None)
-            advance(taus)
-            if progress is not None:
-                progress(clock())
-        return "completed", "", None
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            return _samples(
+                recorder, names, samples, sample, advance, progress, clock, watch, asked
+            )
     except KeyboardInterrupt as e:
         if recorder.count == 0:  # nothing computed, nothing to keep
             raise
         return "interrupted", stop_message(getattr(e, "signum", signal.SIGINT), clock()), None
+    except PlantDiverged as e:  # the plant's own simulation became unstable
+        if recorder.count == 0:
+            raise
+        return "diverged", str(e), None
     except Exception as e:  # any fault of the code the loop calls: keep the log so far
         if recorder.count == 0:
             raise
         fault = RunFault.of(e, recorder.count, _time_of(clock))
         own = isinstance(e, CoopPinError)  # its message is written for the user already
         return "failed", fault.message if own else fault.status_message(), fault
+
+
+def _samples(
+    recorder: _Recorder,
+    names: Sequence[str],
+    samples: int,
+    sample: Callable[[], Sample],
+    advance: Callable[[list[np.ndarray]], None],
+    progress: Callable[[float], None] | None,
+    clock: Callable[[], float],
+    watch: _RangeWatch | None,
+    asked: Callable[[], int | None],
+) -> tuple[str, str, RunFault | None]:
+    """The samples of `_drive`, until the end, a divergence or a stop.
+
+    Run without numpy's overflow, invalid and division warnings: every sample is checked for a
+    value that is not finite (`_check`), which ends the run "diverged" and says where; the
+    warnings would repeat it, on the user's terminal (numpy's floating-point state is restored
+    after).
+    """
+    for k in range(samples):
+        t, readings, truth, desireds, taus, values, applied = sample()
+        squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
+        problem = _check(t, names, taus, squares, truth)
+        ended = _after_sample(k, samples, problem, asked(), clock, watch)
+        if ended:
+            return (*ended, None)
+        advance(taus)
+        if progress is not None:
+            progress(clock())
+    return "completed", "", None
 
 
 def _time_of(clock: Callable[[], float]) -> float:

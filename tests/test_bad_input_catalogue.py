@@ -828,6 +828,62 @@ def test_a_grasp_offset_frame_named_like_an_object_link_gets_its_own_name(tmp_pa
     assert "Traceback" not in capsys.readouterr().err
 
 
+# --- diverged runs: no warning reaches the user, the metrics are finite or null
+
+DIVERGING = [
+    ("continuous loop, alpha 1e12", ["--set", "gains.alpha=1e12", "--set", "run.loop=continuous"],
+     "robot 'robot1': torque is not finite at t = "),
+    ("continuous loop, Gamma 1e12", ["--set", "gains.Gamma=1e12", "--set", "run.loop=continuous",
+     "--no-limits"], "grasp residual"),
+    ("MuJoCo, K 1e12", ["--set", "gains.K=1e12", "--no-limits", "--set", "run.simulator=mujoco"],
+     "MuJoCo found a NaN, inf or huge position, velocity or acceleration between t = 0.0000 s "
+     "and 0.0010 s and reset its state (the simulation is unstable: check the gains with coop-pin "
+     "check, or shorten the plant step)"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("args", "message"), [c[1:] for c in DIVERGING], ids=[c[0] for c in DIVERGING]
+)
+def test_a_diverged_run_warns_nothing_and_its_metrics_are_finite_or_null(
+    tmp_path, capfd, monkeypatch, args, message
+):
+    """numpy's RuntimeWarnings (overflow in the law and in the metrics' squares) and MuJoCo's
+    "WARNING: Nan, Inf or huge value in QACC" (on stdout, and a MUJOCO_LOG.TXT in the current
+    folder) reached the user; under warnings-as-errors the metrics raised."""
+    import json
+    import warnings
+
+    if "run.simulator=mujoco" in args:
+        pytest.importorskip("mujoco")
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "run"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        code = main(["run", "paper", "--duration", "0.2", *args, "--out", str(out), "--force",
+                     "--quiet"])  # fmt: skip
+    captured = capfd.readouterr()
+    assert code == 1, captured.err
+    assert captured.out.startswith("run diverged: ") and message in captured.out
+    assert "Warning" not in captured.err + captured.out and "WARNING" not in captured.out
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+    def no_constant(name):
+        raise AssertionError(f"metrics.json holds {name}")
+
+    metrics = json.loads((out / "metrics.json").read_text(), parse_constant=no_constant)
+    assert metrics["status"] == "diverged"
+
+    def numbers(value):
+        if isinstance(value, dict):
+            return [n for v in value.values() for n in numbers(v)]
+        if isinstance(value, list):
+            return [n for v in value for n in numbers(v)]
+        return [value] if isinstance(value, float) else []
+
+    assert all(math.isfinite(n) for n in numbers(metrics))
+
+
 # --- scene files: the value checks with their lines
 
 TOML_CASES = [

@@ -42,6 +42,7 @@ EXAMPLES = [
     ex.ControllerError("update() against the contract"),
     ex.ControllerNotReset("robot1"),
     ex.PlantNotReset("Plant.measure"),
+    ex.PlantDiverged("MuJoCo found a NaN at t = 0.001 s and reset its state"),
     ex.LogTooLarge(3600001, 14_000_000_000, 8_000_000_000, 2000.0),
     ex.FiguresNotDrawn({"lyapunov.png": "OverflowError: too big"}, [Path("/tmp/r/fig1.png")]),
     ex.MeasurementError("robot 'robot1': q has NaN"),

@@ -55,7 +55,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..errors import CoopPinError, InvalidValue, PlantNotReset, SceneError
+from ..errors import CoopPinError, InvalidValue, PlantDiverged, PlantNotReset, SceneError
 from ..interfaces import GroundTruth, RobotMeasurement
 from ..scene import Scene, friction_vector
 from .plant import check_steps, count_of, refuse_torques, torque_bounds
@@ -81,11 +81,25 @@ class MujocoNotInstalled(CoopPinError, ImportError):
 
 
 def import_mujoco() -> ModuleType:
-    """The `mujoco` module; raises `MujocoNotInstalled` when it is missing."""
+    """The `mujoco` module; raises `MujocoNotInstalled` when it is missing.
+
+    MuJoCo's warnings go to `MUJOCO_WARNINGS` (the last few), not to stdout and a MUJOCO_LOG.TXT
+    in the current folder: a plant that becomes unstable says so through its run (`advance`).
+    """
     try:
-        return importlib.import_module("mujoco")
+        mujoco = importlib.import_module("mujoco")
     except ImportError as error:
         raise MujocoNotInstalled() from error
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(_keep_warning)
+    return mujoco
+
+
+MUJOCO_WARNINGS: list[str] = []  # MuJoCo's last warnings, newest last
+
+
+def _keep_warning(text: str) -> None:
+    MUJOCO_WARNINGS[:] = [*MUJOCO_WARNINGS[-9:], text.strip()]
 
 
 @dataclass(frozen=True)
@@ -299,6 +313,9 @@ class MujocoPlant:
 
     def __init__(self, scene: Scene, config: MujocoConfig | None = None) -> None:
         self._mujoco = mujoco = import_mujoco()
+        self._unstable = tuple(
+            int(getattr(mujoco.mjtWarning, f"mjWARN_BAD{q}")) for q in ("QPOS", "QVEL", "QACC")
+        )
         self.scene = scene
         self.config = config or MujocoConfig()
         self.spec, self.inertia_changes = build_spec(scene, self.config)
@@ -491,12 +508,20 @@ class MujocoPlant:
             raise PlantNotReset("MujocoPlant.advance")
         step, model, data, dt = self._mujoco.mj_step, self.mj_model, self.mj_data, self.config.dt
         check_steps(steps, dt)
+        warnings, unstable = data.warning, self._unstable
+        before = [warnings[w].number for w in unstable]
         t = self.t
         for _ in range(steps):
             step(model, data)
             t += dt
         self.t = t
         self._fresh = False
+        if [warnings[w].number for w in unstable] != before:
+            raise PlantDiverged(
+                f"MuJoCo found a NaN, inf or huge position, velocity or acceleration between t = "
+                f"{t - steps * dt:.4f} s and {t:.4f} s and reset its state (the simulation is "
+                "unstable: check the gains with coop-pin check, or shorten the plant step)"
+            )
 
     def _forward(self) -> None:
         """`mj_forward` at the current state and torques, once (efc_force of a step is stale)."""
