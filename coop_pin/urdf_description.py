@@ -25,6 +25,11 @@ from .errors import UrdfParseError
 _NUMBER = re.compile(r"[ \t\n\v\f\r]*[+-]?([0-9]+\.?[0-9]*|\.[0-9]+)([eE][+-]?[0-9]+)?")
 _INERTIA_ATTRIBUTES = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 _ZEROED = "Pinocchio would load the link with zero inertia"
+# The largest numbers a URDF's links and joints may hold: beyond them a value is a typo (units
+# off by thousands), and 1e308 overflowed the kinematics into a LinAlgError
+MAX_URDF_LENGTH = 1000.0  # [m]: an origin's coordinates
+MAX_URDF_MASS = 1e6  # [kg], and [kg m^2] for an inertia's entries
+_LIMITS = {"m": MAX_URDF_LENGTH, "kg": MAX_URDF_MASS, "kg m^2": MAX_URDF_MASS}
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,12 +155,26 @@ def _number(path: Path, where: str, element: ET.Element, attribute: str, unit: s
     elif not _NUMBER.fullmatch(text) or not math.isfinite(float(text)):
         problem = f"has a malformed ({text!r})"
     else:
-        return float(text)
+        return _within(path, where, element, attribute, float(text), unit)
     raise UrdfParseError(
         path,
         f"{where}: <{element.tag}> {problem} {attribute}; write it as a finite decimal number "
         f"such as 0.5 or 2e-3 [{unit}] ({_ZEROED})",
     )
+
+
+def _within(
+    path: Path, where: str, element: ET.Element, attribute: str, value: float, unit: str
+) -> float:
+    """`value` when it is within the limit of its unit (`_LIMITS`), else `UrdfParseError`."""
+    limit = _LIMITS.get(unit)
+    if limit is not None and abs(value) > limit:
+        raise UrdfParseError(
+            path,
+            f"{where}: <{element.tag} {attribute}=...> holds {value:g}, beyond {limit:g} [{unit}] "
+            f"in size; write it in {unit} (a larger value is a typo)",
+        )
+    return value
 
 
 def _vector(path: Path, where: str, element: ET.Element, attribute: str, unit: str) -> None:
@@ -170,6 +189,19 @@ def _vector(path: Path, where: str, element: ET.Element, attribute: str, unit: s
             f"{where}: <{element.tag} {attribute}={text!r}> must be three finite decimal numbers "
             f'separated by spaces, such as "0 0.1 0" [{unit}] ({_ZEROED})',
         )
+    for part in parts:
+        _within(path, where, element, attribute, float(part), unit)
+
+
+def _joint_origin(path: Path, name: str, joint: ET.Element) -> None:
+    """A joint's origin within `MAX_URDF_LENGTH` (a malformed one is urdfdom's to report)."""
+    origin = joint.find("origin")
+    text = origin.get("xyz") if origin is not None else None
+    if origin is None or text is None:
+        return
+    for part in text.split():
+        if _NUMBER.fullmatch(part):
+            _within(path, f"joint '{name}'", origin, "xyz", float(part), "m")
 
 
 def _joint(path: Path, element: ET.Element) -> UrdfJoint:
@@ -186,6 +218,7 @@ def _joint(path: Path, element: ET.Element) -> UrdfJoint:
         raise UrdfParseError(
             path, f"joint '{name}' has no <child link=\"...\"/>; name the link it moves"
         )
+    _joint_origin(path, name, element)
     mimic = element.find("mimic")
     if mimic is not None and not mimic.get("joint"):
         raise UrdfParseError(

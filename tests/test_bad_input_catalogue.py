@@ -493,6 +493,55 @@ def test_a_urdf_element_without_what_it_needs_is_named(tmp_path, edit, problem):
     assert str(e.value).startswith(f"URDF file {path} does not parse: {problem}")
 
 
+URDF_MAGNITUDE_CASES = [
+    (
+        ('<mass value="0"/>', '<mass value="1e308"/>'),
+        "link 'link3': <mass value=...> holds 1e+308, beyond 1e+06 [kg] in size; write it in kg",
+    ),
+    (
+        ('izz="0.035"', 'izz="-2e7"'),
+        "link 'link3': <inertia izz=...> holds -2e+07, beyond 1e+06 [kg m^2] in size",
+    ),
+    (
+        ('<origin xyz="0 0 0" rpy="0 0 0"/>', '<origin xyz="1e308 0 0" rpy="0 0 0"/>'),
+        "link 'link3': <origin xyz=...> holds 1e+308, beyond 1000 [m] in size; write it in m "
+        "(a larger value is a typo)",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("edit", "problem"), URDF_MAGNITUDE_CASES, ids=[c[0][1] for c in URDF_MAGNITUDE_CASES]
+)
+def test_a_urdf_number_beyond_its_size_is_refused_naming_link_and_attribute(
+    tmp_path, capsys, edit, problem
+):
+    """1e308 in an inertial's origin was a LinAlgError; a mass of 1e308 "moved no mass"."""
+    path = tmp_path / "arm.urdf"
+    path.write_text(PLANAR_3R.replace(LINK3_INERTIAL, LINK3_INERTIAL.replace(*edit)))
+    with pytest.raises(UrdfParseError) as e:
+        load_robot(path, name="r", grasp_frame="tool")
+    assert str(e.value).startswith(f"URDF file {path} does not parse: {problem}")
+    line = one_line_error(capsys, ["check", scene_file(tmp_path, robot="arm.urdf")])
+    assert f"URDF file {path} does not parse: {problem}" in line
+    assert line.endswith("(a larger value is a typo)")
+
+
+def test_a_joint_origin_beyond_a_kilometre_is_refused_naming_the_joint(tmp_path, capsys):
+    """A joint at 1e308 m from its parent link: a LinAlgError in the posture search."""
+    origin = '<joint name="joint2" type="revolute">\n    <parent link="link1"/>'
+    assert PLANAR_3R.count(origin) == 1
+    start = PLANAR_3R.index("<origin", PLANAR_3R.index(origin))
+    end = PLANAR_3R.index("/>", start) + 2
+    path = tmp_path / "arm.urdf"
+    path.write_text(PLANAR_3R[:start] + '<origin xyz="1e308 0 0" rpy="0 0 0"/>' + PLANAR_3R[end:])
+    line = one_line_error(capsys, ["check", scene_file(tmp_path, robot="arm.urdf")])
+    assert line.endswith(
+        f"URDF file {path} does not parse: joint 'joint2': <origin xyz=...> holds 1e+308, beyond "
+        "1000 [m] in size; write it in m (a larger value is a typo)"
+    )
+
+
 def test_a_link_with_two_parent_joints_is_refused_naming_both(tmp_path):
     """urdfdom keeps one of the two joints; Pinocchio then fails on link2 ("no body named")."""
     extra = (
