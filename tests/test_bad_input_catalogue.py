@@ -1221,6 +1221,47 @@ def test_the_duration_maximum_holds_wherever_the_duration_is_given(tmp_path, cap
         parse_scene_toml(text, tmp_path / "s.toml")
 
 
+SET_CASES = [
+    (
+        "adaptation gain scale 1e308",
+        "run.adaptation_gain_scale=1e308",
+        "--set run.adaptation_gain_scale=1e308: run.adaptation_gain_scale: must be >= 0 and <= "
+        "1e+12, got 1e+308",
+    ),
+    (
+        "encoder noise 1e300",
+        "sensors.encoder_noise=1e300",
+        "--set sensors.encoder_noise=1e300: sensors.encoder_noise: must be >= 0 and <= 10 [rad], "
+        "got 1e+300",
+    ),
+    (
+        "force noise 1e300",
+        "sensors.force_noise=1e300",
+        "--set sensors.force_noise=1e300: sensors.force_noise: must be >= 0 and <= 1e+06 [N], "
+        "got 1e+300",
+    ),
+    (
+        "K scaled past the largest gain",
+        "gains.K_scale=1e12",
+        "gain K must be at most 1e+12 in size (each number), got [[2.e+13 0.e+00 0.e+00] "
+        "[0.e+00 2.e+13 0.e+00] [0.e+00 0.e+00 2.e+13]]",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("setting", "message"), [c[1:] for c in SET_CASES], ids=[c[0] for c in SET_CASES]
+)
+def test_a_set_value_that_overflowed_the_run_is_refused_in_one_line(tmp_path, capsys, setting,
+                                                                    message):  # fmt: skip
+    """Gamma x 1e308 was inf (refused with an array's repr), noise of 1e300 made the readings
+    overflow (the controller's "reading is not finite", no fix)."""
+    out = tmp_path / "run"
+    args = ["run", "paper", "--duration", "0.05", "--set", setting, "--out", out, "--quiet"]
+    assert one_line_error(capsys, args) == f"coop-pin: error: {message}"
+    assert not out.exists()
+
+
 # --- sweep grids
 
 GRID_CASES = [
@@ -1498,7 +1539,7 @@ SETTINGS_CASES = [
         "noise NaN",
         lambda: SensorConfig(force_noise=math.nan),
         SceneError,
-        "SensorConfig.force_noise: must be a finite number >= 0 [N], got nan",
+        "SensorConfig.force_noise: must be a finite number >= 0 and <= 1e+06 [N], got nan",
     ),
 ]
 

@@ -137,7 +137,12 @@ def test_describe_toml_writes_every_table_and_reads_back_to_the_same_run(tmp_pat
         ("[run]\nduration = -1.0", 2, "run.duration", "must be > 0 and <= 3600 [s], got -1.0"),
         ('[run]\nsimulator = "mujoco"\nloop = "continuous"', 2, "run.simulator", "MuJoCo plant"),
         ("[sensors]\nseed = 1.5", 2, "sensors.seed", "must be an integer >= 0, got 1.5"),
-        ("[sensors]\nforce_noise = -0.1", 2, "sensors.force_noise", "must be >= 0 [N]"),
+        (
+            "[sensors]\nforce_noise = -0.1",
+            2,
+            "sensors.force_noise",
+            "must be >= 0 and <= 1e+06 [N]",
+        ),  # fmt: skip
         ("[plant]\ntorque_limits = 1", 2, "plant.torque_limits", "must be true or false, got 1"),
         ("[run]\nspeed = 2.0", 2, "run.speed", "unknown key; known keys: adaptation_gain_scale"),
     ],

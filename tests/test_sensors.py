@@ -63,7 +63,7 @@ def test_friction_per_robot_reaches_the_plant():
     ("friction", "message"),
     [
         ((0.1, 0.2), "robot 'robot1': friction has 2 values but the robot has 3 joints"),
-        (-0.1, r"robot 'robot1': friction: must be >= 0 \[N m s/rad\]"),
+        (-0.1, r"robot 'robot1': friction: must be >= 0 and <= 1e\+06 \[N m s/rad\]"),
     ],
 )
 def test_bad_friction_is_rejected_when_the_scene_is_built(friction, message):

@@ -70,11 +70,12 @@ def _numbers(name: str, value: Any) -> np.ndarray:
             f"gain {name} must be a number, a list of numbers (a diagonal) or a matrix, "
             f"got {value!r}"
         )
+    shown = " ".join(np.array2string(array, threshold=9).split())  # one line
     if not np.all(np.isfinite(array)):
-        raise GainError(f"gain {name} must be finite (no NaN or inf), got {value!r}")
+        raise GainError(f"gain {name} must be finite (no NaN or inf), got {shown}")
     if np.any(np.abs(array) > spec.MAX_GAIN):
         raise GainError(
-            f"gain {name} must be at most {spec.MAX_GAIN:g} in size (each number), got {value!r}"
+            f"gain {name} must be at most {spec.MAX_GAIN:g} in size (each number), got {shown}"
         )
     return array
 

@@ -53,6 +53,9 @@ MAX_DURATION = 3600.0  # [s]: the longest run (3.6 million samples at 1 kHz: gig
 MAX_LENGTH = 1000.0
 MAX_GRAVITY = 1000.0  # [m/s^2], each component: 100 g (1e308 overflowed the plant)
 MAX_FRICTION = 1e6  # [N m s/rad]: stiffer than any plant step resolves (1e308 overflowed)
+# Sensor noise (a standard deviation) beyond these is a typo; 1e300 overflowed the readings
+MAX_ENCODER_NOISE = 10.0  # [rad]
+MAX_FORCE_NOISE = 1e6  # [N]
 MAX_GAIN = 1e12  # each number of a gain or scale, in size: 1e308 overflowed the loop's map
 # The most robots around one object (the built-in scenes have 2 and 3); 300 ended in Pinocchio's
 # MemoryError: the combined model's memory grows as the cube of its joints (`urdf_checks.MAX_DOF`)
@@ -224,10 +227,11 @@ class SensorConfig:
         doc="Quantization of the joint encoders (none: ideal).",
     )  # fmt: skip
     encoder_noise: float = setting(
-        0.0, kind="number", at_least=0.0, unit="rad", doc="Standard deviation of encoder noise."
-    )
+        0.0, kind="number", at_least=0.0, at_most=MAX_ENCODER_NOISE, unit="rad",
+        doc="Standard deviation of encoder noise.",
+    )  # fmt: skip
     force_noise: float = setting(
-        0.0, kind="number", at_least=0.0, unit="N",
+        0.0, kind="number", at_least=0.0, at_most=MAX_FORCE_NOISE, unit="N",
         doc="Standard deviation of force-sensor noise (and [N m] on moments).",
     )  # fmt: skip
     seed: int = setting(0, kind="integer", at_least=0, doc="Seed of the noise generator.")
@@ -275,7 +279,11 @@ class RunSpec:
         "the true joint velocities) or \"finite_difference\" (fed differences of the encoders).",
     )  # fmt: skip
     adaptation_gain_scale: float = setting(
-        1.0, kind="number", at_least=0.0, doc="Multiplies the gain policy's adaptation gain Gamma."
+        1.0,
+        kind="number",
+        at_least=0.0,
+        at_most=MAX_GAIN,
+        doc="Multiplies the gain policy's adaptation gain Gamma.",
     )
     literal_forces: bool = setting(
         False, kind="boolean",
