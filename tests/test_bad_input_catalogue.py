@@ -1241,6 +1241,12 @@ SET_CASES = [
         "got 1e+300",
     ),
     (
+        "object offset 1e308",
+        "uncertainty.object_offset=1e308,0,0",
+        "--set uncertainty.object_offset=1e308,0,0: uncertainty.object_offset: must be >= -1000 "
+        "and <= 1000 [m, rad], got 1e+308 (each of [1e+308, 0.0, 0.0])",
+    ),
+    (
         "K scaled past the largest gain",
         "gains.K_scale=1e12",
         "gain K must be at most 1e+12 in size (each number), got [[2.e+13 0.e+00 0.e+00] "

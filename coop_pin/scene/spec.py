@@ -161,7 +161,7 @@ class UncertaintySpec:
         doc="Initial viscous friction estimate of every joint.",
     )  # fmt: skip
     object_offset: tuple[float, ...] = setting(
-        (), kind="numbers", unit="m, rad",
+        (), kind="numbers", at_least=-MAX_LENGTH, at_most=MAX_LENGTH, unit="m, rad",
         doc="Start error of the object off its desired pose in Mode A: x, y, theta (planar) or "
         "x, y, z, roll, pitch, yaw (free; the rotation in world axes); none: Section V's 0.03, "
         "-0.03, 0.05 for a planar object, none for a free one.",
