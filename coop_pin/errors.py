@@ -51,6 +51,24 @@ class UrdfParseError(RobotLoadError):
         super().__init__(f"URDF file {self.path} does not parse: {self.reason}")
 
 
+class UrdfTooLarge(RobotLoadError):
+    """A URDF file larger than coop-pin reads (bytes, links or moving joints), before it is parsed.
+
+    Attributes:
+        path: The file.
+        found: What it has ("20000 links").
+        limit: What coop-pin reads at most ("500 links").
+    """
+
+    def __init__(self, path: Path | str, found: str, limit: str, why: str = "") -> None:
+        self.path, self.found, self.limit = Path(path), found, limit
+        super().__init__(
+            f"URDF file {self.path} has {found}; coop-pin reads at most {limit} ({why}real arms "
+            "have far fewer): remove what the robot does not need (or make unused joints "
+            'type="fixed"), or give the URDF of one arm'
+        )
+
+
 class MeshNotFound(RobotLoadError, FileNotFoundError):
     """A mesh referenced by a URDF is not found in any of the searched folders."""
 
@@ -310,6 +328,31 @@ class OutputWriteError(CoopPinError, OSError):
         self.path, self.errno, self.rescued, self.metrics = Path(path), errno, rescued, metrics
 
 
+class LogTooLarge(CoopPinError, MemoryError):
+    """A run whose log would not fit in the memory available, refused before it starts.
+
+    Attributes:
+        samples: The run's samples.
+        needed: The memory its log would take at its peak [bytes].
+        available: The memory available when it was asked [bytes].
+        fits: The longest duration whose log fits [s].
+    """
+
+    def __init__(self, samples: int, needed: int, available: int, fits: float) -> None:
+        self.samples, self.needed, self.available, self.fits = samples, needed, available, fits
+        super().__init__(
+            f"the run's log of {samples} samples would need about {_bytes(needed)} of memory, "
+            f"and {_bytes(available)} are available; shorten the run (at most {fits:.4g} s fits "
+            "now: --duration, [run] duration) or lengthen the control period (fewer samples: "
+            "[control] period, --set control.period=...)"
+        )
+
+
+def _bytes(count: int) -> str:
+    """A memory size in GB (or MB below 1 GB), three digits."""
+    return f"{count / 1e9:.3g} GB" if count >= 1e9 else f"{count / 1e6:.3g} MB"
+
+
 class FiguresNotDrawn(CoopPinError, RuntimeError):
     """Some figures of a run could not be drawn; the others, and the run's files, are written.
 
@@ -366,6 +409,13 @@ class KernelNotBuilt(CoopPinError, RuntimeError):
             "(COOP_PIN_REQUIRE_KERNEL=1 pip install -e . reports why), unset COOP_PIN_PURE_PYTHON, "
             "or pass compiled=None to use the numpy form"
         )
+
+
+class PlantDiverged(CoopPinError, RuntimeError):
+    """A plant's simulation became unstable (MuJoCo's NaN, inf or huge acceleration).
+
+    The run that steps it ends "diverged" with this message, its samples before kept.
+    """
 
 
 class PlantNotReset(CoopPinError, RuntimeError):

@@ -35,7 +35,7 @@ from .control.decentralized import ControllerState, DecentralizedController
 from .desired.signals import DesiredSignals
 from .desired.table import DesiredTable
 from .desired.table import object_reference as object_reference_at
-from .errors import CoopPinError, InvalidValue
+from .errors import CoopPinError, InvalidValue, PlantDiverged
 from .interfaces import Controller, GroundTruth, Plant, RobotDesired, RobotMeasurement
 from .log import LogBuffer
 from .plant.integrators import LieGroupRK4
@@ -148,27 +148,11 @@ class _Recorder:
 
     def start_columns(self, sizes: Sequence[int], truth: bool, applied: bool) -> None:
         """Lay out the log: per robot `sizes` joints; with ground truth, with applied torques."""
-        m = len(self.controllers)
-        columns: dict[str, tuple] = {"t": ()}
-        if truth:
-            columns |= {
-                "object.pose": (7,), "object.velocity": (6,),
-                "residual.position": (m,), "residual.velocity": (m,),
-            }  # fmt: skip
         start = 0
-        for c, n in zip(self.controllers, sizes, strict=True):
+        for n in sizes:
             self.joints.append(slice(start, start + n))
             start += n
-            common = {"q": (n,), "dq": (n,), "q_d": (n,), "tau": (n,), "tau_applied": (n,)}
-            if not truth:
-                del common["dq"]
-            if not applied:
-                del common["tau_applied"]
-            common["wrench"] = (6,)
-            common["wrench_d"] = (6,)
-            columns |= {f"{c.name}.{key}": shape for key, shape in common.items()}
-            columns |= {f"{c.name}.{key}": shape for key, shape in logged_layout(c).items()}
-        self.buffer = LogBuffer(self.samples, columns)
+        self.buffer = LogBuffer(self.samples, log_columns(self.controllers, sizes, truth, applied))
 
     def record(
         self,
@@ -237,6 +221,37 @@ class _Recorder:
         arrays["object.pose_d"] = object_reference[:count, :7].copy()
         arrays["object.velocity_d"] = object_reference[:count, 7:].copy()
         return arrays
+
+
+def log_columns(
+    controllers: Sequence[Controller], sizes: Sequence[int], truth: bool, applied: bool
+) -> dict[str, tuple[int, ...]]:
+    """The log's columns (name -> shape of one sample), in a row's order (`_Recorder`).
+
+    Args:
+        controllers: One per robot.
+        sizes: Each robot's joint count.
+        truth: The plant gives its ground truth (dq, the object, the residuals are logged).
+        applied: The plant says the torques it holds (`applied_torques`).
+    """
+    m = len(controllers)
+    columns: dict[str, tuple[int, ...]] = {"t": ()}
+    if truth:
+        columns |= {
+            "object.pose": (7,), "object.velocity": (6,),
+            "residual.position": (m,), "residual.velocity": (m,),
+        }  # fmt: skip
+    for c, n in zip(controllers, sizes, strict=True):
+        common = {"q": (n,), "dq": (n,), "q_d": (n,), "tau": (n,), "tau_applied": (n,)}
+        if not truth:
+            del common["dq"]
+        if not applied:
+            del common["tau_applied"]
+        common["wrench"] = (6,)
+        common["wrench_d"] = (6,)
+        columns |= {f"{c.name}.{key}": shape for key, shape in common.items()}
+        columns |= {f"{c.name}.{key}": shape for key, shape in logged_layout(c).items()}
+    return columns
 
 
 def logged_layout(controller: Controller) -> Mapping[str, tuple[int, ...]]:
@@ -402,7 +417,8 @@ def _drive(
 ) -> tuple[str, str, RunFault | None]:
     """Run the samples until the end or a stop; its status, message and fault.
 
-    A divergence stops it; so does `stop` (a signal's number) after a sample, and a Ctrl-C
+    A divergence stops it (a value that is not finite, a grasp that opens, a plant's
+    `PlantDiverged`); so does `stop` (a signal's number) after a sample, and a Ctrl-C
     (`KeyboardInterrupt`, or the application's `SignalInterrupt`) at once. An exception (of a
     user's controller or plant, or a `CoopPinError` such as a desired path out of reach) ends
     it "failed" with its `RunFault`; `SystemExit` passes. A stop or an exception before the
@@ -410,27 +426,55 @@ def _drive(
     """
     asked = stop or _never
     try:
-        for k in range(samples):
-            t, readings, truth, desireds, taus, values, applied = sample()
-            squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
-            problem = _check(t, names, taus, squares, truth)
-            ended = _after_sample(k, samples, problem, asked(), clock, watch)
-            if ended:
-                return (*ended, None)
-            advance(taus)
-            if progress is not None:
-                progress(clock())
-        return "completed", "", None
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            return _samples(
+                recorder, names, samples, sample, advance, progress, clock, watch, asked
+            )
     except KeyboardInterrupt as e:
         if recorder.count == 0:  # nothing computed, nothing to keep
             raise
         return "interrupted", stop_message(getattr(e, "signum", signal.SIGINT), clock()), None
+    except PlantDiverged as e:  # the plant's own simulation became unstable
+        if recorder.count == 0:
+            raise
+        return "diverged", str(e), None
     except Exception as e:  # any fault of the code the loop calls: keep the log so far
         if recorder.count == 0:
             raise
         fault = RunFault.of(e, recorder.count, _time_of(clock))
         own = isinstance(e, CoopPinError)  # its message is written for the user already
         return "failed", fault.message if own else fault.status_message(), fault
+
+
+def _samples(
+    recorder: _Recorder,
+    names: Sequence[str],
+    samples: int,
+    sample: Callable[[], Sample],
+    advance: Callable[[list[np.ndarray]], None],
+    progress: Callable[[float], None] | None,
+    clock: Callable[[], float],
+    watch: _RangeWatch | None,
+    asked: Callable[[], int | None],
+) -> tuple[str, str, RunFault | None]:
+    """The samples of `_drive`, until the end, a divergence or a stop.
+
+    Run without numpy's overflow, invalid and division warnings: every sample is checked for a
+    value that is not finite (`_check`), which ends the run "diverged" and says where; the
+    warnings would repeat it, on the user's terminal (numpy's floating-point state is restored
+    after).
+    """
+    for k in range(samples):
+        t, readings, truth, desireds, taus, values, applied = sample()
+        squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
+        problem = _check(t, names, taus, squares, truth)
+        ended = _after_sample(k, samples, problem, asked(), clock, watch)
+        if ended:
+            return (*ended, None)
+        advance(taus)
+        if progress is not None:
+            progress(clock())
+    return "completed", "", None
 
 
 def _time_of(clock: Callable[[], float]) -> float:

@@ -197,13 +197,13 @@ SPEC_CASES = [
     (
         "friction NaN",
         with_robot(friction=math.nan),
-        "robot 'robot1': friction: must be a finite number >= 0 [N m s/rad], got nan",
+        "robot 'robot1': friction: must be a finite number >= 0 and <= 1e+06 [N m s/rad], got nan",
     ),
     (
         "friction negative",
         with_robot(friction=-0.1),
-        "robot 'robot1': friction: must be >= 0 [N m s/rad], got -0.1 (one value, or one per "
-        "joint)",
+        "robot 'robot1': friction: must be >= 0 and <= 1e+06 [N m s/rad], got -0.1 (one value, or "
+        "one per joint)",
     ),
     (
         "friction per joint inf",
@@ -493,6 +493,55 @@ def test_a_urdf_element_without_what_it_needs_is_named(tmp_path, edit, problem):
     assert str(e.value).startswith(f"URDF file {path} does not parse: {problem}")
 
 
+URDF_MAGNITUDE_CASES = [
+    (
+        ('<mass value="0"/>', '<mass value="1e308"/>'),
+        "link 'link3': <mass value=...> holds 1e+308, beyond 1e+06 [kg] in size; write it in kg",
+    ),
+    (
+        ('izz="0.035"', 'izz="-2e7"'),
+        "link 'link3': <inertia izz=...> holds -2e+07, beyond 1e+06 [kg m^2] in size",
+    ),
+    (
+        ('<origin xyz="0 0 0" rpy="0 0 0"/>', '<origin xyz="1e308 0 0" rpy="0 0 0"/>'),
+        "link 'link3': <origin xyz=...> holds 1e+308, beyond 1000 [m] in size; write it in m "
+        "(a larger value is a typo)",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("edit", "problem"), URDF_MAGNITUDE_CASES, ids=[c[0][1] for c in URDF_MAGNITUDE_CASES]
+)
+def test_a_urdf_number_beyond_its_size_is_refused_naming_link_and_attribute(
+    tmp_path, capsys, edit, problem
+):
+    """1e308 in an inertial's origin was a LinAlgError; a mass of 1e308 "moved no mass"."""
+    path = tmp_path / "arm.urdf"
+    path.write_text(PLANAR_3R.replace(LINK3_INERTIAL, LINK3_INERTIAL.replace(*edit)))
+    with pytest.raises(UrdfParseError) as e:
+        load_robot(path, name="r", grasp_frame="tool")
+    assert str(e.value).startswith(f"URDF file {path} does not parse: {problem}")
+    line = one_line_error(capsys, ["check", scene_file(tmp_path, robot="arm.urdf")])
+    assert f"URDF file {path} does not parse: {problem}" in line
+    assert line.endswith("(a larger value is a typo)")
+
+
+def test_a_joint_origin_beyond_a_kilometre_is_refused_naming_the_joint(tmp_path, capsys):
+    """A joint at 1e308 m from its parent link: a LinAlgError in the posture search."""
+    origin = '<joint name="joint2" type="revolute">\n    <parent link="link1"/>'
+    assert PLANAR_3R.count(origin) == 1
+    start = PLANAR_3R.index("<origin", PLANAR_3R.index(origin))
+    end = PLANAR_3R.index("/>", start) + 2
+    path = tmp_path / "arm.urdf"
+    path.write_text(PLANAR_3R[:start] + '<origin xyz="1e308 0 0" rpy="0 0 0"/>' + PLANAR_3R[end:])
+    line = one_line_error(capsys, ["check", scene_file(tmp_path, robot="arm.urdf")])
+    assert line.endswith(
+        f"URDF file {path} does not parse: joint 'joint2': <origin xyz=...> holds 1e+308, beyond "
+        "1000 [m] in size; write it in m (a larger value is a typo)"
+    )
+
+
 def test_a_link_with_two_parent_joints_is_refused_naming_both(tmp_path):
     """urdfdom keeps one of the two joints; Pinocchio then fails on link2 ("no body named")."""
     extra = (
@@ -575,6 +624,315 @@ def test_a_scene_file_that_does_not_exist_is_one_line_that_says_so(tmp_path, cap
     assert line == f"coop-pin: error: {missing}: {problem}"
 
 
+# --- sizes checked before the work: a URDF's, a scene's robots and joints
+
+
+def chain_urdf(tmp_path: Path, links: int, joint: str = "revolute") -> Path:
+    """A serial chain of `links` links after its base link, each on a joint of type `joint`."""
+    inertial = (
+        '<inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" '
+        'izz="0.01"/></inertial>'
+    )
+    parts = ['<robot name="chain">', '<link name="base_link"/>']
+    for i in range(links):
+        parent = "base_link" if i == 0 else f"l{i - 1}"
+        parts.append(f'<link name="l{i}">{inertial}</link>')
+        parts.append(
+            f'<joint name="j{i}" type="{joint}"><parent link="{parent}"/><child link="l{i}"/>'
+            '<origin xyz="0 0 0.1"/><axis xyz="0 0 1"/>'
+            '<limit lower="-3" upper="3" effort="10" velocity="1"/></joint>'
+        )
+    parts.append("</robot>")
+    path = tmp_path / "chain.urdf"
+    path.write_text("\n".join(parts))
+    return path
+
+
+FIXED_HINT = 'remove what the robot does not need (or make unused joints type="fixed")'
+
+
+def test_a_urdf_of_more_moving_joints_than_coop_pin_reads_is_refused_before_parsing(
+    tmp_path, capsys, monkeypatch
+):
+    """201 joints: Pinocchio's data alone would take 0.5 GB (it grows as nv^3), 1000 took 24 GB."""
+    from coop_pin import urdf_checks
+    from coop_pin.errors import UrdfTooLarge
+
+    assert urdf_checks.MAX_DOF == 200
+    path = chain_urdf(tmp_path, 201)
+    parsed = []
+    monkeypatch.setattr(urdf_checks, "read_description", lambda *a: parsed.append(a))
+    with pytest.raises(UrdfTooLarge) as e:
+        load_robot(path, name="r", grasp_frame="l200")
+    assert str(e.value) == (
+        f"URDF file {path} has 201 moving joints; coop-pin reads at most 200 (Pinocchio's memory "
+        f"grows as the cube of their count; real arms have far fewer): {FIXED_HINT}, or give the "
+        "URDF of one arm"
+    )
+    assert not parsed  # refused on the bytes, before the XML parser
+    line = one_line_error(capsys, ["check", scene_file(tmp_path, robot="chain.urdf")])
+    assert line.endswith(f"chain.urdf has 201 moving joints; coop-pin reads at most 200 "
+                         f"(Pinocchio's memory grows as the cube of their count; real arms have "
+                         f"far fewer): {FIXED_HINT}, or give the URDF of one arm")  # fmt: skip
+
+
+def test_a_urdf_of_more_links_than_coop_pin_reads_is_refused_for_robot_and_object(tmp_path, capsys):
+    from coop_pin.errors import UrdfTooLarge
+
+    path = chain_urdf(tmp_path, 501, joint="fixed")
+    with pytest.raises(UrdfTooLarge, match=r"has 502 links; coop-pin reads at most 500 \(real"):
+        load_robot(path, name="r", grasp_frame="l500")
+    line = one_line_error(capsys, ["describe", scene_file(tmp_path, obj="chain.urdf")])
+    assert "chain.urdf has 502 links; coop-pin reads at most 500" in line and FIXED_HINT in line
+
+
+def test_a_urdf_file_larger_than_coop_pin_reads_is_refused_by_its_size_unread(
+    tmp_path, monkeypatch
+):
+    from coop_pin.errors import UrdfTooLarge
+
+    path = tmp_path / "arm.urdf"
+    path.write_text(PLANAR_3R.replace("</robot>", "<!--" + "x" * 10_000_000 + "-->\n</robot>"))
+    read = Path.read_bytes
+    monkeypatch.setattr(Path, "read_bytes", lambda self: pytest.fail("read") if self == path
+                        else read(self))  # fmt: skip
+    with pytest.raises(UrdfTooLarge) as e:
+        load_robot(path, name="r", grasp_frame="tool")
+    size = path.stat().st_size
+    assert str(e.value).startswith(
+        f"URDF file {path} has {size} bytes; coop-pin reads at most 10000000 (real arms"
+    )
+
+
+def test_more_robots_than_a_scene_holds_are_refused_before_any_loads(tmp_path, capsys):
+    """300 robots ended in Pinocchio's MemoryError; the most is MAX_ROBOTS (16)."""
+    from coop_pin.scene.spec import MAX_ROBOTS
+
+    assert MAX_ROBOTS == 16
+    spec = paper_scene()
+    robots = tuple(replace(spec.robots[i % 2], name=f"r{i}") for i in range(17))
+    grasps = tuple(replace(spec.grasps[i % 2], robot=f"r{i}") for i in range(17))
+    with pytest.raises(SceneError) as e:
+        build_scene(replace(spec, robots=robots, grasps=grasps))
+    assert str(e.value) == (
+        "scene 'paper': robots: a scene holds at most 16 robots, got 17; remove robots (or run "
+        "the arms in groups, each holding its own object)"
+    )
+    robot = SCENE[SCENE.index("[[robots]]") : SCENE.index("[[robots]]", SCENE.index("robot1"))]
+    grasp = SCENE[SCENE.index("[[grasps]]") : SCENE.index("[[grasps]]", SCENE.index("grasp_1"))]
+    text = SCENE[: SCENE.index("[[robots]]")].replace("ROBOT", "planar_3r").replace("OBJECT", "bar")
+    text += "".join(robot.replace("robot1", f"r{i}") for i in range(300))
+    text += "".join(grasp.replace("robot1", f"r{i}") for i in range(300))
+    path = tmp_path / "crowd.toml"
+    path.write_text(text)
+    line = one_line_error(capsys, ["check", path])
+    assert line == (
+        f"coop-pin: error: {path}:9: key 'robots': a scene holds at most 16 robots, got 300; "
+        "remove robots (or run the arms in groups, each holding its own object)"
+    )
+
+
+def test_a_scene_of_more_joints_than_coop_pin_builds_is_refused_before_combining(monkeypatch):
+    """The paper's scene has 3 + 3 joints and the planar object's 3: refused under a limit of 8."""
+    from coop_pin import urdf_checks
+    from coop_pin.scene import build
+
+    combined = []
+    monkeypatch.setattr(urdf_checks, "MAX_DOF", 8)
+    monkeypatch.setattr(build, "_combine", lambda *a: combined.append(a))
+    with pytest.raises(SceneError) as e:
+        build_scene(paper_scene())
+    assert str(e.value) == (
+        "scene 'paper' has 9 degrees of freedom (its robots' joints and the object's 3); coop-pin "
+        "builds at most 8 (Pinocchio's memory grows as the cube of their count): remove robots, "
+        "or lock joints the motion does not need (locked_joints)"
+    )
+    assert not combined
+
+
+def test_a_run_whose_log_would_not_fit_in_memory_is_refused_before_its_plan(
+    tmp_path, capsys, monkeypatch
+):
+    """A 3600 s run peaked at 9.6 GB with no warning; here the memory available is 10 MB."""
+    from coop_pin import experiment
+    from coop_pin.app.run import run_experiment
+    from coop_pin.errors import LogTooLarge
+    from coop_pin.experiments import built
+    from coop_pin.log import memory
+
+    monkeypatch.setattr(memory, "available_memory", lambda: 10_000_000)
+    planned = []
+    monkeypatch.setattr(built, "knot_plan", lambda *a: planned.append(a))
+    out = tmp_path / "run"
+    line = one_line_error(capsys, ["run", "paper", "--duration", "6", "--out", out, "--no-plots"])
+    assert line == (
+        "coop-pin: error: the run's log of 6001 samples would need about 23.5 MB of memory, and "
+        "10 MB are available; shorten the run (at most 2.55 s fits now: --duration, [run] "
+        "duration) or lengthen the control period (fewer samples: [control] period, --set "
+        "control.period=...)"
+    )
+    e = experiment("paper", duration=6.0)
+    for call in (e.plan, e.run, lambda: run_experiment(e, out, plots=False)):
+        with pytest.raises(LogTooLarge) as error:
+            call()
+        assert (error.value.samples, error.value.available) == (6001, 10_000_000)
+        assert isinstance(error.value, MemoryError)
+    assert not planned and not out.exists()
+    monkeypatch.setattr(memory, "available_memory", lambda: None)  # unknown: not refused
+    e.check_memory()
+
+
+def test_the_memory_available_is_memavailable_or_the_free_pages(tmp_path, monkeypatch):
+    from coop_pin.log import memory
+
+    meminfo = tmp_path / "meminfo"
+    meminfo.write_text("MemTotal:       32000000 kB\nMemAvailable:    1234567 kB\n")
+    monkeypatch.setattr(memory, "MEMINFO", meminfo)
+    assert memory.available_memory() == 1234567 * 1024
+    monkeypatch.setattr(memory, "MEMINFO", tmp_path / "absent")
+    free = memory.available_memory()
+    assert isinstance(free, int) and free > 0
+
+
+def test_the_log_memory_estimate_bounds_a_runs_measured_peak(tmp_path):
+    """Python's allocations (numpy's included) at their peak over a 2 s run and its folder."""
+    import tracemalloc
+
+    from coop_pin import experiment
+    from coop_pin.app.run import run_experiment
+    from coop_pin.log import memory
+
+    run_experiment(experiment("paper", duration=0.05), tmp_path / "warm", plots=False)
+    e = experiment("paper", duration=2.0)
+    estimate = memory.log_bytes(*e.log_size())
+    tracemalloc.start()
+    try:
+        run_experiment(e, tmp_path / "run", plots=False)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak <= estimate <= 1.3 * peak, (peak, estimate)
+
+
+@pytest.mark.parametrize("scene", ["paper", "panda_pair", "three_arms"])
+def test_the_log_size_counts_the_numbers_a_run_holds_per_sample(scene):
+    import numpy as np
+
+    from coop_pin import experiment
+
+    e = experiment(scene, duration=0.02)
+    samples, width = e.log_size()
+    plan = e.plan()
+    planned = (
+        1
+        + plan.object_reference.shape[1]
+        + sum(int(np.prod(a.shape[1:])) for r in plan.robots for a in r.values())
+    )
+    logged = e.run(plan=plan).arrays
+    derived = {"object.pose_d", "object.velocity_d"} | {
+        f"{r.name}.{k}" for r in e.scene.robots for k in ("s", "r", "V")
+    }
+    kept = sum(int(np.prod(a.shape[1:])) for k, a in logged.items() if k not in derived)
+    replaced = 2 * sum(r.nq for r in e.scene.robots)  # dq_r and dq_o, replaced by s and r
+    assert (samples, width) == (21, kept + replaced + planned)
+
+
+# --- names that two frames share
+
+
+def test_a_grasp_frame_named_by_a_link_and_a_joint_is_the_links(tmp_path, capsys):
+    """example-robot-data's z1 names a link and a joint gripperStator ("Several frames match")."""
+    import pinocchio as pin
+
+    robot = load_robot("z1", name="z", grasp_frame="gripperStator")
+    frame = robot.model.frames[robot.grasp_frame_id]
+    assert (frame.name, frame.type) == ("z/gripperStator", pin.FrameType.BODY)
+    tool = pin.SE3(pin.SE3.Identity().rotation, pin.utils.np.array([0.0, 0.0, 0.1]))
+    robot = load_robot("z1", name="z", grasp_frame="gripperStator", tool=tool)
+    frame = robot.model.frames[robot.grasp_frame_id]
+    assert frame.name == "z/gripperStator+tool"
+    assert robot.model.frames[frame.parentFrame].type == pin.FrameType.BODY
+
+
+def test_a_grasp_offset_frame_named_like_an_object_link_gets_its_own_name(tmp_path, capsys):
+    """A robot "1" holding at an offset from the bar's link grasp_1: its added frame grasp_1 was a
+    second frame of that name, and Pinocchio's lookup raised "Several frames match"."""
+    spec = paper_scene()
+    robots = (replace(spec.robots[0], name="1"), replace(spec.robots[1], name="2"))
+    grasps = (
+        replace(spec.grasps[0], robot="1", object_point=(0.01, 0.0, 0.0)),
+        replace(spec.grasps[1], robot="2", object_point=(-0.01, 0.0, 0.0)),
+    )
+    scene = build_scene(replace(spec, robots=robots, grasps=grasps))
+    names = [f.name for f in scene.object.model.frames]
+    assert len(names) == len(set(names))
+    assert {"object/grasp_1", "object/grasp_1_", "object/grasp_2_"} <= set(names)
+    named = ('name = "robot1"', 'name = "1"')
+    held = (
+        'robot = "robot1"\nobject_frame = "grasp_1"',
+        'robot = "1"\nobject_frame = "grasp_1"\nobject_point = [0.01, 0.0, 0.0]',
+    )
+    path = scene_file(tmp_path, name=named, grasp=held)
+    assert main(["describe", str(path)]) == 0
+    assert "Traceback" not in capsys.readouterr().err
+
+
+# --- diverged runs: no warning reaches the user, the metrics are finite or null
+
+DIVERGING = [
+    ("continuous loop, alpha 1e12", ["--set", "gains.alpha=1e12", "--set", "run.loop=continuous"],
+     "robot 'robot1': torque is not finite at t = "),
+    ("continuous loop, Gamma 1e12", ["--set", "gains.Gamma=1e12", "--set", "run.loop=continuous",
+     "--no-limits"], "grasp residual"),
+    ("MuJoCo, K 1e12", ["--set", "gains.K=1e12", "--no-limits", "--set", "run.simulator=mujoco"],
+     "MuJoCo found a NaN, inf or huge position, velocity or acceleration between t = 0.0000 s "
+     "and 0.0010 s and reset its state (the simulation is unstable: check the gains with coop-pin "
+     "check, or shorten the plant step)"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("args", "message"), [c[1:] for c in DIVERGING], ids=[c[0] for c in DIVERGING]
+)
+def test_a_diverged_run_warns_nothing_and_its_metrics_are_finite_or_null(
+    tmp_path, capfd, monkeypatch, args, message
+):
+    """numpy's RuntimeWarnings (overflow in the law and in the metrics' squares) and MuJoCo's
+    "WARNING: Nan, Inf or huge value in QACC" (on stdout, and a MUJOCO_LOG.TXT in the current
+    folder) reached the user; under warnings-as-errors the metrics raised."""
+    import json
+    import warnings
+
+    if "run.simulator=mujoco" in args:
+        pytest.importorskip("mujoco")
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "run"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        code = main(["run", "paper", "--duration", "0.2", *args, "--out", str(out), "--force",
+                     "--quiet"])  # fmt: skip
+    captured = capfd.readouterr()
+    assert code == 1, captured.err
+    assert captured.out.startswith("run diverged: ") and message in captured.out
+    assert "Warning" not in captured.err + captured.out and "WARNING" not in captured.out
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+    def no_constant(name):
+        raise AssertionError(f"metrics.json holds {name}")
+
+    metrics = json.loads((out / "metrics.json").read_text(), parse_constant=no_constant)
+    assert metrics["status"] == "diverged"
+
+    def numbers(value):
+        if isinstance(value, dict):
+            return [n for v in value.values() for n in numbers(v)]
+        if isinstance(value, list):
+            return [n for v in value for n in numbers(v)]
+        return [value] if isinstance(value, float) else []
+
+    assert all(math.isfinite(n) for n in numbers(metrics))
+
+
 # --- scene files: the value checks with their lines
 
 TOML_CASES = [
@@ -601,7 +959,7 @@ TOML_CASES = [
     (
         "friction negative",
         {"x": ('grasp_frame = "tool"\nposture', 'grasp_frame = "tool"\nfriction = -1.0\nposture')},
-        "scene.toml:13: key 'robots[0].friction': must be >= 0 [N m s/rad]",
+        "scene.toml:13: key 'robots[0].friction': must be >= 0 and <= 1e+06 [N m s/rad], got -1.0",
     ),
     (
         "locked joint twice",
@@ -649,6 +1007,70 @@ TOML_CASES = [
         "unknown grasp type",
         {"x": ('object_frame = "grasp_2"', 'object_frame = "grasp_2"\ntype = "glue"')},
         "scene.toml:29: key 'grasps[1].type': must be one of point, weld; got 'glue'",
+    ),
+    # magnitudes that overflowed (LinAlgError, IndexError, OverflowError, "Maximum allowed size")
+    (
+        "base_position 1e308",
+        {"x": ("base_position = [2.0, 0.0, 0.0]", "base_position = [1e308, 0.0, 0.0]")},
+        "scene.toml:19: key 'robots[1].base_position': must be >= -1000 and <= 1000 [m], got "
+        "1e+308 (each of [1e+308, 0.0, 0.0])",
+    ),
+    (
+        "gravity 1e308",
+        {"x": ("gravity = [0.0, -9.81, 0.0]", "gravity = [0.0, -1e308, 0.0]")},
+        "scene.toml:2: key 'gravity': must be >= -1000 and <= 1000 [m/s^2], got -1e+308",
+    ),
+    (
+        "time 1e308",
+        {"x": ("times = [0.0, 1.0]", "times = [0.0, 1e308]")},
+        "scene.toml:31: key 'motion.times': must be <= 3600 [s], got 1e+308",
+    ),
+    (
+        "time a big integer",
+        {"x": ("times = [0.0, 1.0]", "times = [0, 99999999999999999999999999999]")},
+        "scene.toml:31: key 'motion.times': must be <= 3600 [s], got 1e+29",
+    ),
+    (
+        "object_point 1e308",
+        {
+            "x": (
+                'object_frame = "grasp_2"',
+                'object_frame = "grasp_2"\nobject_point = [1e308, 0, 0]',
+            )
+        },
+        "scene.toml:29: key 'grasps[1].object_point': must be >= -1000 and <= 1000 [m]",
+    ),
+    (
+        "tool_xyz 1e308",
+        {
+            "x": (
+                'grasp_frame = "tool"\nposture',
+                'grasp_frame = "tool"\ntool_xyz = [1e308, 0, 0]\nposture',
+            )
+        },
+        "scene.toml:13: key 'robots[0].tool_xyz': must be >= -1000 and <= 1000 [m]",
+    ),
+    (
+        "friction 1e308",
+        {"x": ('grasp_frame = "tool"\nposture', 'grasp_frame = "tool"\nfriction = 1e308\nposture')},
+        "scene.toml:13: key 'robots[0].friction': must be >= 0 and <= 1e+06 [N m s/rad], "
+        "got 1e+308",
+    ),
+    (
+        "gain 1e308",
+        {
+            "x": (
+                "gravity = [0.0, -9.81, 0.0]\n",
+                "gravity = [0.0, -9.81, 0.0]\n[gains]\nK = 1e308\n",
+            )
+        },
+        "scene.toml:4: key 'gains.K': must be at most 1e+12 in size (each number), got 1e+308",
+    ),
+    (
+        "arrays nested 2000 deep",
+        {"x": ("posture = [1.823, -1.791, -0.032]", "posture = " + "[" * 2000 + "]" * 2000)},
+        "scene.toml: has arrays (or inline tables) nested deeper than Python's TOML reader goes; "
+        "a scene's values are numbers, lists of numbers and lists of those",
     ),
 ]
 
@@ -797,6 +1219,53 @@ def test_the_duration_maximum_holds_wherever_the_duration_is_given(tmp_path, cap
     text = scene_toml(paper_scene()).replace("duration = 6.0", "duration = 1e7")
     with pytest.raises(SceneFileError, match=r"key 'run.duration': must be > 0 and <= 3600"):
         parse_scene_toml(text, tmp_path / "s.toml")
+
+
+SET_CASES = [
+    (
+        "adaptation gain scale 1e308",
+        "run.adaptation_gain_scale=1e308",
+        "--set run.adaptation_gain_scale=1e308: run.adaptation_gain_scale: must be >= 0 and <= "
+        "1e+12, got 1e+308",
+    ),
+    (
+        "encoder noise 1e300",
+        "sensors.encoder_noise=1e300",
+        "--set sensors.encoder_noise=1e300: sensors.encoder_noise: must be >= 0 and <= 10 [rad], "
+        "got 1e+300",
+    ),
+    (
+        "force noise 1e300",
+        "sensors.force_noise=1e300",
+        "--set sensors.force_noise=1e300: sensors.force_noise: must be >= 0 and <= 1e+06 [N], "
+        "got 1e+300",
+    ),
+    (
+        "object offset 1e308",
+        "uncertainty.object_offset=1e308,0,0",
+        "--set uncertainty.object_offset=1e308,0,0: uncertainty.object_offset: must be >= -1000 "
+        "and <= 1000 [m, rad], got 1e+308 (each of [1e+308, 0.0, 0.0])",
+    ),
+    (
+        "K scaled past the largest gain",
+        "gains.K_scale=1e12",
+        "gain K must be at most 1e+12 in size (each number), got [[2.e+13 0.e+00 0.e+00] "
+        "[0.e+00 2.e+13 0.e+00] [0.e+00 0.e+00 2.e+13]]",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("setting", "message"), [c[1:] for c in SET_CASES], ids=[c[0] for c in SET_CASES]
+)
+def test_a_set_value_that_overflowed_the_run_is_refused_in_one_line(tmp_path, capsys, setting,
+                                                                    message):  # fmt: skip
+    """Gamma x 1e308 was inf (refused with an array's repr), noise of 1e300 made the readings
+    overflow (the controller's "reading is not finite", no fix)."""
+    out = tmp_path / "run"
+    args = ["run", "paper", "--duration", "0.05", "--set", setting, "--out", out, "--quiet"]
+    assert one_line_error(capsys, args) == f"coop-pin: error: {message}"
+    assert not out.exists()
 
 
 # --- sweep grids
@@ -1076,7 +1545,7 @@ SETTINGS_CASES = [
         "noise NaN",
         lambda: SensorConfig(force_noise=math.nan),
         SceneError,
-        "SensorConfig.force_noise: must be a finite number >= 0 [N], got nan",
+        "SensorConfig.force_noise: must be a finite number >= 0 and <= 1e+06 [N], got nan",
     ),
 ]
 

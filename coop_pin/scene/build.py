@@ -259,6 +259,20 @@ class _ObjectGeometry:
         return geometry
 
 
+def check_degrees_of_freedom(
+    spec: SceneSpec, robots: Sequence[RobotModel], obj: ObjectModel
+) -> None:
+    """Refuse, before the combined model is made, more joints than `urdf_checks.MAX_DOF`."""
+    count = sum(r.model.nv for r in robots) + obj.model.nv
+    if count > urdf_checks.MAX_DOF:
+        raise SceneError(
+            f"scene '{spec.name}' has {count} degrees of freedom (its robots' joints and the "
+            f"object's {obj.model.nv}); coop-pin builds at most {urdf_checks.MAX_DOF} (Pinocchio's "
+            "memory grows as the cube of their count): remove robots, or lock joints the motion "
+            "does not need (locked_joints)"
+        )
+
+
 def _load_robots(spec: SceneSpec) -> tuple[RobotModel, ...]:
     """Load every robot of the spec at its base placement."""
     return tuple(
@@ -305,7 +319,8 @@ def add_grasp_frames(spec: SceneSpec, obj: ObjectModel) -> dict[str, int]:
 
     A grasp with `object_point` or `object_rpy` gets an operational frame `grasp_<robot>` at that
     placement in `object_frame` (the root link's when empty), the same as a massless link fixed
-    there in the URDF.
+    there in the URDF; "_" is appended while the object has a frame of that name (a link
+    `grasp_1` of the object and a robot named "1").
     """
     model, held = obj.model, {}
     root_link = next(i for i, f in enumerate(model.frames) if f.type == pin.BODY)
@@ -316,9 +331,12 @@ def add_grasp_frames(spec: SceneSpec, obj: ObjectModel) -> dict[str, int]:
             continue
         parent = model.frames[base]
         offset = placement(g.object_point, g.object_rpy)
+        name = f"{obj.name}/grasp_{g.robot}"
+        while model.existFrame(name):
+            name += "_"
         held[g.robot] = model.addFrame(
             pin.Frame(
-                f"{obj.name}/grasp_{g.robot}",
+                name,
                 parent.parentJoint,
                 base,
                 parent.placement * offset,
@@ -376,6 +394,7 @@ def build_scene(spec: SceneSpec) -> Scene:
     validate_spec(spec)
     robots = _load_robots(spec)
     obj = load_object(spec.object, spec.gravity)
+    check_degrees_of_freedom(spec, robots, obj)
     held = add_grasp_frames(spec, obj)
     check_distinct_grasps(spec, obj, held)
     model = _combine(robots, obj, spec.gravity)
