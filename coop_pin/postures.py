@@ -273,13 +273,16 @@ def find_postures(
     ranked = [posture_candidates(*a) for a in args]
     if all(options[0].seed == "given" for options in ranked):
         return [options[0] for options in ranked]
-    ranked = [posture_candidates(*a, search=True) for a in args]
+    ranked = [  # a given posture that works came alone: the others too now
+        posture_candidates(*a, search=True) if options[0].seed == "given" else options
+        for a, options in zip(args, ranked, strict=True)
+    ]
     collisions = SceneCollisions(scene)
     clear = [
         _clear_of_object_and_floor(collisions, i, options, q_object, where)
         for i, options in enumerate(ranked)
     ]
-    chosen = _first_apart(collisions, clear, [])
+    chosen = _first_apart(collisions, clear, [], [MAX_COMBINATIONS])
     if chosen is None:
         raise _robots_collide(scene, collisions, clear, where)
     return [_noted(collisions, i, chosen, ranked[i], q_object) for i in range(len(chosen))]
@@ -310,18 +313,30 @@ def _clear_of_object_and_floor(
     )
 
 
+MAX_COMBINATIONS = 10_000  # postures tried against those placed before the search gives up
+
+
 def _first_apart(
-    collisions: SceneCollisions, clear: list[list[PostureChoice]], placed: list[PostureChoice]
+    collisions: SceneCollisions,
+    clear: list[list[PostureChoice]],
+    placed: list[PostureChoice],
+    budget: list[int],
 ) -> list[PostureChoice] | None:
-    """Depth first, in rank order: the first choice per robot apart from every robot placed."""
+    """Depth first, in rank order: the first choice per robot apart from every robot placed.
+
+    None when there is none, or after `budget[0]` tries (many robots whose postures collide).
+    """
     i = len(placed)
     if i == len(clear):
         return placed
     for choice in clear[i]:
+        budget[0] -= 1
+        if budget[0] < 0:
+            return None
         if all(
             not collisions.pair_contacts(j, other.q, i, choice.q) for j, other in enumerate(placed)
         ):
-            found = _first_apart(collisions, clear, [*placed, choice])
+            found = _first_apart(collisions, clear, [*placed, choice], budget)
             if found is not None:
                 return found
     return None

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 
 from ..errors import UnstableGains
 from ..margin import LIMITS, StabilityMargin, motion_margin
+from ..scene.spec import MAX_GAIN
 
 if TYPE_CHECKING:
     from ..scene import Scene
@@ -107,7 +108,7 @@ def remedy(
             if factor is not None
             else _value(policy, {}, worst.robot, name)
         )
-        if value == current:
+        if value == current or abs(value) > MAX_GAIN:  # (a gain past its bound is refused)
             continue
         key = f"{worst.robot}.{name}" if alone else name
         gains = gains_now | {key: value}
