@@ -425,11 +425,19 @@ def _drive(
     first sample is recorded raises (a log needs at least one sample).
     """
     asked = stop or _never
-    try:
+    try:  # without numpy's warnings: `_check` finds a value that is not finite and says where
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            return _samples(
-                recorder, names, samples, sample, advance, progress, clock, watch, asked
-            )
+            for k in range(samples):
+                t, readings, truth, desireds, taus, values, applied = sample()
+                squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
+                problem = _check(t, names, taus, squares, truth)
+                ended = _after_sample(k, samples, problem, asked(), clock, watch)
+                if ended:
+                    return (*ended, None)
+                advance(taus)
+                if progress is not None:
+                    progress(clock())
+        return "completed", "", None
     except KeyboardInterrupt as e:
         if recorder.count == 0:  # nothing computed, nothing to keep
             raise
@@ -444,37 +452,6 @@ def _drive(
         fault = RunFault.of(e, recorder.count, _time_of(clock))
         own = isinstance(e, CoopPinError)  # its message is written for the user already
         return "failed", fault.message if own else fault.status_message(), fault
-
-
-def _samples(
-    recorder: _Recorder,
-    names: Sequence[str],
-    samples: int,
-    sample: Callable[[], Sample],
-    advance: Callable[[list[np.ndarray]], None],
-    progress: Callable[[float], None] | None,
-    clock: Callable[[], float],
-    watch: _RangeWatch | None,
-    asked: Callable[[], int | None],
-) -> tuple[str, str, RunFault | None]:
-    """The samples of `_drive`, until the end, a divergence or a stop.
-
-    Run without numpy's overflow, invalid and division warnings: every sample is checked for a
-    value that is not finite (`_check`), which ends the run "diverged" and says where; the
-    warnings would repeat it, on the user's terminal (numpy's floating-point state is restored
-    after).
-    """
-    for k in range(samples):
-        t, readings, truth, desireds, taus, values, applied = sample()
-        squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
-        problem = _check(t, names, taus, squares, truth)
-        ended = _after_sample(k, samples, problem, asked(), clock, watch)
-        if ended:
-            return (*ended, None)
-        advance(taus)
-        if progress is not None:
-            progress(clock())
-    return "completed", "", None
 
 
 def _time_of(clock: Callable[[], float]) -> float:

@@ -292,20 +292,25 @@ def test_an_unknown_velocity_source_is_rejected_before_the_loop():
     assert experiment.plant.t == 0.0  # nothing was simulated
 
 
+def _plant(kind: str):
+    """The paper scene's plant of `kind` (the test skipped when MuJoCo is not installed)."""
+    from coop_pin.plant.plant import Plant
+
+    if kind == "pinocchio":
+        return Plant(build_scene(paper_scene()))
+    from coop_pin.plant.mujoco import MujocoNotInstalled, MujocoPlant
+
+    try:
+        return MujocoPlant(build_scene(paper_scene()))
+    except MujocoNotInstalled:
+        pytest.skip("mujoco is not installed")
+
+
 @pytest.mark.parametrize("kind", ["pinocchio", "mujoco"])
 def test_a_plant_measured_or_advanced_before_reset_says_to_reset_it(kind):
     from coop_pin.errors import PlantNotReset
-    from coop_pin.plant.plant import Plant
 
-    if kind == "mujoco":
-        from coop_pin.plant.mujoco import MujocoNotInstalled, MujocoPlant
-
-        try:
-            plant = MujocoPlant(build_scene(paper_scene()))
-        except MujocoNotInstalled:
-            pytest.skip("mujoco is not installed")
-    else:
-        plant = Plant(build_scene(paper_scene()))
+    plant = _plant(kind)
     for call in (plant.measure, plant.advance, plant.ground_truth, plant.wrenches_in_world):
         with pytest.raises(PlantNotReset, match=r"before reset\(\); call reset\(q, v\)"):
             call()
@@ -331,17 +336,9 @@ def test_advancing_a_plant_beyond_the_longest_run_is_refused_before_a_step(kind,
     import pinocchio as pin
 
     from coop_pin.errors import InvalidValue
-    from coop_pin.plant.plant import Plant, max_steps
+    from coop_pin.plant.plant import max_steps
 
-    if kind == "mujoco":
-        from coop_pin.plant.mujoco import MujocoNotInstalled, MujocoPlant
-
-        try:
-            plant = MujocoPlant(build_scene(paper_scene()))
-        except MujocoNotInstalled:
-            pytest.skip("mujoco is not installed")
-    else:
-        plant = Plant(build_scene(paper_scene()))
+    plant = _plant(kind)
     assert max_steps(plant.config.dt) == 3_600_000
     model = plant.scene.model
     plant.reset(pin.neutral(model), np.zeros(model.nv))
