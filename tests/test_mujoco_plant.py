@@ -399,3 +399,86 @@ def test_coop_pin_run_on_mujoco_writes_the_same_files_and_plays(tmp_path, capsys
     assert (out / "fig1_object.png").is_file()
     assert main(["play", str(out), "--html", str(tmp_path / "play.html")]) == 0
     assert (tmp_path / "play.html").stat().st_size > 1e5
+
+
+def test_the_collision_geometry_sits_where_pinocchio_places_it_and_changes_no_dynamics(
+    panda_pair, rng
+):
+    """`collision_geometry`: every `<collision>` shape of the scene a massless geom at the pose
+    Pinocchio gives it (random configurations), a floor across gravity; with contacts off the
+    run is the run without them, bit for bit."""
+    import mujoco
+
+    from coop_pin.experiments import experiment
+
+    plant = MujocoPlant(panda_pair, MujocoConfig(collision_geometry=True))
+    model, geometry = panda_pair.model, panda_pair.collision_model
+    assert plant.mj_model.ngeom == len(geometry.geometryObjects) + 1  # and the floor
+    for _ in range(3):
+        q = random_configuration(model)
+        plant.reset(q, np.zeros(model.nv))
+        mujoco.mj_kinematics(plant.mj_model, plant.mj_data)
+        data, placed = model.createData(), geometry.createData()
+        pin.updateGeometryPlacements(model, data, geometry, placed, q)
+        for k, item in enumerate(geometry.geometryObjects):
+            geom = plant.mj_data.geom(str(item.name))
+            at = pin.SE3(geom.xmat.reshape(3, 3), geom.xpos.copy())
+            mesh = int(plant.mj_model.geom(str(item.name)).dataid[0])
+            if mesh >= 0:  # MuJoCo moved the mesh's vertices to its inertial frame, and the geom
+                w, x, y, z = plant.mj_model.mesh_quat[mesh]
+                moved = pin.Quaternion(w, x, y, z).toRotationMatrix()
+                at = at * pin.SE3(moved, plant.mj_model.mesh_pos[mesh].copy()).inverse()
+            np.testing.assert_allclose(at.translation, placed.oMg[k].translation, atol=1e-9)
+            np.testing.assert_allclose(at.rotation, placed.oMg[k].rotation, atol=1e-9)
+    floor = plant.mj_data.geom("floor")  # z = 0, across the default gravity
+    np.testing.assert_array_equal(floor.xpos, np.zeros(3))
+    np.testing.assert_allclose(floor.xmat.reshape(3, 3), np.eye(3), atol=1e-15)
+    runs = [
+        experiment(panda_pair, ExperimentConfig(duration=0.2, simulator="mujoco"),
+                   plant=MujocoPlant(panda_pair, MujocoConfig(collision_geometry=shapes))).run()
+        for shapes in (False, True)
+    ]  # fmt: skip
+    for key in ("object.pose", "left.q", "right.tau", "left.wrench"):
+        np.testing.assert_array_equal(runs[0].arrays[key], runs[1].arrays[key])
+
+
+def test_with_contacts_the_links_coal_finds_intersecting_touch_in_mujoco():
+    """Random configurations of the Panda pair (bases 0.6 m apart) and the box (fixed seed):
+    each pair that coal
+    finds intersecting (two arms, an arm and the box but at its grasp, an arm and the floor) is
+    a contact of MuJoCo's with contacts on (it tests the meshes' convex hulls, which hold the
+    meshes: coal's intersection implies its contact)."""
+    import mujoco
+
+    from coop_pin.collisions import SceneCollisions
+
+    spec = builtin_scene("panda_pair")
+    closer = [replace(r, base_position=(0.3 * np.sign(r.base_position[0]), 0.0, 0.0))
+              for r in spec.robots]  # fmt: skip
+    scene = build_scene(replace(spec, robots=tuple(closer)))
+    plant = MujocoPlant(scene, MujocoConfig(collision_geometry=True, contacts=True))
+    collisions, model = SceneCollisions(scene), scene.model
+    pin.seed(11)
+    kinds, box = set(), object_configuration(scene, (0.0, 0.0, 0.4), (0.0, 0.0, 0.0))
+    for _ in range(200):
+        q = random_configuration(model)
+        q[scene.object_q_index :] = box  # between the arms, as it starts
+        robots = [q[s : s + r.nq] for s, r in zip(scene.robot_q_index, scene.robots, strict=True)]
+        found = collisions.contacts(robots, q[scene.object_q_index :])
+        plant.reset(q, np.zeros(model.nv))
+        mujoco.mj_forward(plant.mj_model, plant.mj_data)
+        touching = {
+            frozenset(plant.mj_model.geom(int(g)).name for g in (c.geom1, c.geom2))
+            for c in plant.mj_data.contact[: plant.mj_data.ncon]
+        }
+        for contact in found:
+            assert frozenset((contact.first, contact.second)) in touching, contact
+            kinds.add(
+                tuple(sorted({"robot" if o in ("left", "right") else o for o in contact.owners}))
+            )
+    assert kinds == {("robot",), ("object", "robot"), ("floor", "robot")}  # each kind was seen
+    plant.reset(*resting_state(scene))  # the hands on the box: excluded, as coal leaves them
+    mujoco.mj_forward(plant.mj_model, plant.mj_data)
+    touched = [g for c in plant.mj_data.contact[: plant.mj_data.ncon] for g in (c.geom1, c.geom2)]
+    bodies = {plant.mj_model.body(int(plant.mj_model.geom_bodyid[g])).name for g in touched}
+    assert "object/root_joint" not in bodies

@@ -111,8 +111,11 @@ class MujocoConfig:
         dt: Plant time step [s].
         solref: Equality (grasp) constraint reference: time constant [s], damping ratio.
         solimp: Equality constraint impedance: dmin, dmax, width [m], midpoint, power.
-        contacts: Keep MuJoCo's contact stage (the built model has no geometry, so only geoms a
-            user adds would collide); False disables it.
+        contacts: Keep MuJoCo's contact stage; False (the default) disables it.
+        collision_geometry: Give the bodies the scene's collision geometry (the URDFs'
+            `<collision>` shapes, massless) and a floor across gravity, as `coop_pin.collisions`
+            tests them: each robot's links on its grasp joint never touch the object. With
+            `contacts` they collide; without, they only show in MuJoCo's viewer.
         sensors: Sensor realism (encoders, force noise), as for the Pinocchio plant.
         torque_limits: Saturate each joint's torque at the URDF's effort limit before it is
             applied, as the Pinocchio plant does (`coop_pin.plant.plant.torque_bounds`).
@@ -123,6 +126,7 @@ class MujocoConfig:
     solref: tuple[float, float] = STIFF_SOLREF
     solimp: tuple[float, float, float, float, float] = STIFF_SOLIMP
     contacts: bool = False
+    collision_geometry: bool = False
     sensors: SensorConfig = field(default_factory=SensorConfig)
     torque_limits: bool = True
 
@@ -258,7 +262,59 @@ def build_spec(scene: Scene, config: MujocoConfig) -> tuple[Any, dict[str, str]]
             _add_robot_joint(body, model.joints[j], name, float(damping[model.idx_vs[j]]))
         bodies[j] = body
     _add_grasps(spec, scene, bodies, config)
+    if config.collision_geometry:
+        _add_collision_geometry(spec, scene, bodies)
     return spec, changes
+
+
+def _add_collision_geometry(spec: Any, scene: Scene, bodies: dict[int, Any]) -> None:
+    """`scene.collision_model` as massless geoms on their joints' bodies, and a floor.
+
+    The floor is the plane through the origin across gravity (none without gravity); the pairs
+    `coop_pin.collisions` leaves out are excluded (a robot's grasp body and the object).
+    """
+    import coal
+
+    mujoco, geom = import_mujoco(), import_mujoco().mjtGeom
+    primitives = {  # coal shape -> MuJoCo geom type, its size
+        coal.Box: (geom.mjGEOM_BOX, lambda b: b.halfSide),
+        coal.Sphere: (geom.mjGEOM_SPHERE, lambda b: [b.radius, 0.0, 0.0]),
+        coal.Cylinder: (geom.mjGEOM_CYLINDER, lambda b: [b.radius, b.halfLength, 0.0]),
+        coal.Capsule: (geom.mjGEOM_CAPSULE, lambda b: [b.radius, b.halfLength, 0.0]),
+    }
+    for k, item in enumerate(scene.collision_model.geometryObjects):
+        shape, at = item.geometry, item.placement
+        placed = {
+            "name": str(item.name),
+            "pos": at.translation,
+            "quat": quaternion_wxyz(at.rotation),
+        }
+        body = bodies[item.parentJoint]
+        if isinstance(shape, coal.BVHModelBase):
+            faces = [[shape.tri_indices(i)[c] for c in range(3)] for i in range(shape.num_tris)]
+            mesh = spec.add_mesh(name=f"collision{k}", uservert=np.ravel(shape.vertices()),
+                                 userface=np.ravel(faces))  # fmt: skip
+            mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+            body.add_geom(type=geom.mjGEOM_MESH, meshname=mesh.name, **placed)
+        elif type(shape) in primitives:
+            kind, size = primitives[type(shape)]
+            body.add_geom(type=kind, size=np.asarray(size(shape), float), **placed)
+        else:
+            raise SceneError(
+                f"collision geometry '{item.name}' is a {type(shape).__name__}, which the MuJoCo "
+                "plant does not translate (boxes, spheres, cylinders, capsules and meshes); set "
+                "collision_geometry=False"
+            )
+    gravity = np.asarray(scene.model.gravity.linear)
+    if np.linalg.norm(gravity) > 0:
+        up = -gravity / np.linalg.norm(gravity)
+        turn = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), up)
+        spec.worldbody.add_geom(name="floor", type=geom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0],
+                                quat=[turn.w, turn.x, turn.y, turn.z])  # fmt: skip
+    held = f"{scene.object.name}/root_joint"
+    for grasp in scene.grasps:
+        arm = scene.model.names[scene.model.frames[grasp.robot_frame_id].parentJoint]
+        spec.add_exclude(bodyname1=str(arm), bodyname2=held)
 
 
 def _add_grasps(spec: Any, scene: Scene, bodies: dict[int, Any], config: MujocoConfig) -> None:
