@@ -459,3 +459,20 @@ def test_a_dask_cluster_that_loses_its_only_worker_is_reported_and_keeps_the_row
                       out=out, connect_timeout=2.0, progress=leave)  # fmt: skip
     rows = list(csv.DictReader(out.open()))
     assert 1 <= len(rows) < 4 and all(r["status"] == "completed" for r in rows)
+
+
+def test_a_dask_worker_lost_is_said_and_the_others_run_its_points(capsys):
+    """One of two workers leaves after the first row: the sweep says so on stderr within about
+    a second, and every point still completes (Dask reruns the lost worker's on the other)."""
+    from dask.distributed import LocalCluster
+
+    points = grid(parameter_scale=[1.0, 1.2, 1.4, 1.6, 1.8, 2.0])
+    with LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        leave = lambda progress: progress.done == 1 and cluster.scale(1)  # noqa: E731
+        rows = run_sweep("paper", points, ExperimentConfig(duration=1.0),
+                         cluster.scheduler_address, progress=leave)  # fmt: skip
+    assert [r["status"] for r in rows] == ["completed"] * 6
+    assert "coop-pin: the Dask cluster lost 1 of its 2 workers; Dask runs their points on the " \
+        "others\n" in capsys.readouterr().err  # fmt: skip

@@ -589,8 +589,7 @@ def _rows(scene: str, points: list[dict[str, Any]], base: Any, workers: _Workers
             while waiting and not suspects and not retried and len(out) < workers.window:
                 submit(waiting.pop())
             done, _ = wait(out, timeout=1.0, return_when=FIRST_COMPLETED)
-            if not done:
-                workers.alive()
+            workers.alive()  # (at most once a second)
             for future in done:
                 if future not in out:  # of a broken pool: handled with the first of its points
                     continue
@@ -635,17 +634,32 @@ def _executor(scheduler: Any, workers: int, timeout: float) -> Generator[_Worker
 
 
 class _DaskWatch:
-    """Raises `SweepError` once the cluster has had no worker for `timeout` s.
+    """Watches a Dask cluster's workers, asking its scheduler at most once a second.
 
-    Dask would wait for one forever (its only worker died, or none ever joined).
+    Says on stderr when the cluster loses workers (Dask reruns their points on the others), and
+    raises `SweepError` once it has had no worker for `timeout` s: Dask would wait for one
+    forever (its only worker died, or none ever joined).
     """
 
     def __init__(self, client: Any, timeout: float) -> None:
         self.client, self.timeout = client, timeout
         self.since: float | None = None  # since when it has had no worker
+        self.workers: int | None = None  # how many it had when last asked
+        self.asked = -math.inf
 
     def __call__(self) -> None:
-        if self.client.scheduler_info().get("workers"):
+        if time.monotonic() - self.asked < 1.0:
+            return
+        self.asked = time.monotonic()
+        workers = len(self.client.scheduler_info().get("workers", {}))
+        if self.workers is not None and workers < self.workers:
+            print(
+                f"coop-pin: the Dask cluster lost {self.workers - workers} of its "
+                f"{self.workers} workers; Dask runs their points on the others",
+                file=sys.stderr, flush=True,
+            )  # fmt: skip
+        self.workers = workers
+        if workers:
             self.since = None
             return
         self.since = self.since or time.monotonic()
