@@ -1067,6 +1067,27 @@ TOML_CASES = [
         "scene.toml:4: key 'gains.K': must be at most 1e+12 in size (each number), got 1e+308",
     ),
     (
+        "align offset 1e308",  # (the controller's "reset() needs a finite first reading" before)
+        {
+            "x": (
+                "times = [0.0, 1.0]",
+                'redundancy = "align"\nalign_offsets = [1e308, 0.0]\ntimes = [0.0, 1.0]',
+            )
+        },
+        "scene.toml:32: key 'motion.align_offsets': must be >= -100 and <= 100 [rad], got 1e+308",
+    ),
+    (
+        "one encoder count a turn",  # (the law's "J J' is not positive definite" before)
+        {
+            "x": (
+                "gravity = [0.0, -9.81, 0.0]\n",
+                "gravity = [0.0, -9.81, 0.0]\n[sensors]\nencoder_counts_per_revolution = 1\n",
+            )
+        },
+        "scene.toml:4: key 'sensors.encoder_counts_per_revolution': must be an integer >= 100, "
+        "got 1",
+    ),
+    (
         "arrays nested 2000 deep",
         {"x": ("posture = [1.823, -1.791, -0.032]", "posture = " + "[" * 2000 + "]" * 2000)},
         "scene.toml: has arrays (or inline tables) nested deeper than Python's TOML reader goes; "

@@ -47,6 +47,10 @@ MAX_CONTROL_PERIOD = 0.1  # [s]: the law is a sampled form of a continuous one; 
 MAX_STEPS_PER_PERIOD = 1000  # plant steps in one control period
 MAX_COM_OFFSET = 10.0  # [m]: a believed centre of mass farther off is a typo
 MAX_TRACKING_WINDOW = 60.0  # [s]
+MAX_ANGLE = 100.0  # [rad]: an angle setting larger than this is a typo (16 turns)
+# fewer counts quantize a joint by more than 0.06 rad: the posture read is not the arm's (the
+# law's Jacobians there turn singular at 1 count)
+MIN_ENCODER_COUNTS = 100
 MAX_DURATION = 3600.0  # [s]: the longest run (3.6 million samples at 1 kHz: gigabytes of log)
 # The farthest position or offset in a scene [m]: a kilometre is a typo (metres are meant); 1e308
 # overflowed the kinematics into a LinAlgError
@@ -223,7 +227,7 @@ class SensorConfig:
     """Sensor realism (`[sensors]`); checked when made (`SceneError`)."""
 
     encoder_counts_per_revolution: int | None = setting(
-        None, kind="integer", at_least=1, optional=True,
+        None, kind="integer", at_least=MIN_ENCODER_COUNTS, optional=True,
         doc="Quantization of the joint encoders (none: ideal).",
     )  # fmt: skip
     encoder_noise: float = setting(
@@ -406,8 +410,9 @@ class MotionSpec:
         "robot's joint angles sum to theta_d plus its offset.",
     )  # fmt: skip
     align_offsets: tuple[float, ...] = setting(
-        (), kind="numbers", unit="rad", doc='The offsets of "align", one per robot.'
-    )
+        (), kind="numbers", unit="rad", at_least=-MAX_ANGLE, at_most=MAX_ANGLE,
+        doc='The offsets of "align", one per robot.',
+    )  # fmt: skip
     kind: str = setting(
         "waypoints", kind="choice", choices=MOTION_KINDS,
         doc="\"waypoints\" (minimum-jerk, at rest at each pose), \"spline\" (one C2 curve "
