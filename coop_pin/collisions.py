@@ -22,14 +22,18 @@ building a `SceneCollisions` loads every mesh of the scene.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import coal
 import numpy as np
 import pinocchio as pin
 
 from .errors import CollisionOnPath
+from .interfaces import RobotDesired
+from .robots import arm_reach
 from .scene import Scene
 
 FLOOR = "floor"
@@ -66,24 +70,44 @@ class _Part:
     def __post_init__(self) -> None:
         self._data = self.model.createData()
         self._geometry_data = self.geometry.createData()
+        objects = self.geometry.geometryObjects
+        for item in objects:
+            item.geometry.computeLocalAABB()
+        self._names = [str(o.name) for o in objects]
+        self._shapes = [o.geometry for o in objects]
+        self._centers = np.array([o.geometry.aabb_center for o in objects]).reshape(-1, 3)
+        self._radii = np.array([o.geometry.aabb_radius for o in objects], dtype=float)
 
-    def placed(self, q: np.ndarray) -> list[tuple[str, coal.CollisionGeometry, coal.Transform3s]]:
-        """(name, shape, world placement) of each collision object at the part's q."""
+    def placed(self, q: np.ndarray) -> _Placed:
+        """The part's collision objects at its q, in the world."""
         pin.updateGeometryPlacements(self.model, self._data, self.geometry, self._geometry_data, q)
-        return [
-            (o.name, o.geometry, coal.Transform3s(m.rotation, m.translation))
-            for o, m in zip(self.geometry.geometryObjects, self._geometry_data.oMg, strict=True)
-        ]
+        at = list(self._geometry_data.oMg)
+        centers = np.array([m.act(c) for m, c in zip(at, self._centers, strict=True)])
+        return _Placed(self._names, self._shapes, at, centers.reshape(-1, 3), self._radii)
 
 
-def _intersect(
-    a: coal.CollisionGeometry,
-    a_at: coal.Transform3s,
-    b: coal.CollisionGeometry,
-    b_at: coal.Transform3s,
-) -> bool:
-    """Whether two placed shapes intersect (coal's narrow phase, no security margin)."""
-    return bool(coal.collide(a, a_at, b, b_at, coal.CollisionRequest(), coal.CollisionResult()))
+class _Placed(NamedTuple):
+    """A part's collision objects placed in the world, and the spheres that hold them."""
+
+    names: list[str]
+    shapes: list[coal.CollisionGeometry]
+    at: list[pin.SE3]
+    centers: np.ndarray  # n x 3 [m], world
+    radii: np.ndarray  # n [m]
+
+    def collide(self, k: int, shape: coal.CollisionGeometry, at: pin.SE3) -> bool:
+        """Whether object k intersects `shape` placed at `at` (coal, no margin)."""
+        mine, theirs = self.at[k], coal.Transform3s(at.rotation, at.translation)
+        here = coal.Transform3s(mine.rotation, mine.translation)
+        request, result = coal.CollisionRequest(), coal.CollisionResult()
+        return bool(coal.collide(self.shapes[k], here, shape, theirs, request, result))
+
+
+def _touching(a: _Placed, b: _Placed) -> list[tuple[int, int]]:
+    """The pairs (k of a, m of b) that intersect: their spheres overlap (all at once), then coal."""
+    apart = np.linalg.norm(a.centers[:, None, :] - b.centers[None, :, :], axis=2)
+    close = np.argwhere(apart <= a.radii[:, None] + b.radii[None, :]).tolist()
+    return [(k, m) for k, m in close if a.collide(k, b.shapes[m], b.at[m])]
 
 
 class SceneCollisions:
@@ -116,6 +140,10 @@ class SceneCollisions:
         # the half-space below the floor: points x with up . x <= 0
         self.floor = None if up is None else coal.Halfspace(up, 0.0)
 
+    def any(self) -> bool:
+        """Whether some pair can be tested: a robot has collision geometry."""
+        return any(part.geometry.ngeoms for part in self.robots)
+
     def robot_contacts(
         self, i: int, q: np.ndarray, q_object: np.ndarray | None, floor: bool = True
     ) -> list[Contact]:
@@ -124,32 +152,27 @@ class SceneCollisions:
         shapes = part.placed(q)
         if q_object is not None:
             held = self.object.placed(q_object)
-            for k, (name, shape, at) in enumerate(shapes):
-                if k in part.no_object:
-                    continue
-                contacts += [
-                    Contact(name, other, (part.owner, OBJECT))
-                    for other, other_shape, other_at in held
-                    if _intersect(shape, at, other_shape, other_at)
-                ]
-        if floor and self.floor is not None:
-            identity = coal.Transform3s()
             contacts += [
-                Contact(name, FLOOR, (part.owner, FLOOR))
-                for k, (name, shape, at) in enumerate(shapes)
-                if k not in part.no_floor and _intersect(shape, at, self.floor, identity)
+                Contact(shapes.names[k], held.names[m], (part.owner, OBJECT))
+                for k, m in _touching(shapes, held)
+                if k not in part.no_object
+            ]
+        if floor and self.floor is not None:
+            above = shapes.centers @ self.floor.n > shapes.radii  # (the floor through the origin)
+            contacts += [
+                Contact(shapes.names[k], FLOOR, (part.owner, FLOOR))
+                for k in np.flatnonzero(~above).tolist()
+                if k not in part.no_floor and shapes.collide(k, self.floor, pin.SE3.Identity())
             ]
         return contacts
 
     def pair_contacts(self, i: int, q_i: np.ndarray, j: int, q_j: np.ndarray) -> list[Contact]:
         """Every link of robot i at q_i that intersects a link of robot j at q_j."""
         first, second = self.robots[i], self.robots[j]
-        theirs = second.placed(q_j)
+        mine, theirs = first.placed(q_i), second.placed(q_j)
         return [
-            Contact(name, other, (first.owner, second.owner))
-            for name, shape, at in first.placed(q_i)
-            for other, other_shape, other_at in theirs
-            if _intersect(shape, at, other_shape, other_at)
+            Contact(mine.names[k], theirs.names[m], (first.owner, second.owner))
+            for k, m in _touching(mine, theirs)
         ]
 
     def contacts(self, q_robots: Sequence[np.ndarray], q_object: np.ndarray) -> list[Contact]:
@@ -183,6 +206,74 @@ def _fix(contact: Contact) -> str:
         f"robots '{contact.owners[0]}' and '{contact.owners[1]}' pass through each other: move "
         "their bases apart, or change the grasps or the object's poses"
     )
+
+
+WALK_STEP = 0.01  # [m]: the most any point of a body moves between two instants of the walk
+SPEED_MARGIN = 1.5  # on the speeds at the ends of an interval, for a peak between them
+
+
+def _extent(geometry: pin.GeometryModel) -> float:
+    """The largest distance from a collision object's joint origin to a point of the object."""
+    far = 0.0
+    for item in geometry.geometryObjects:
+        shape = item.geometry
+        shape.computeLocalAABB()
+        center = item.placement.act(np.asarray(shape.aabb_center, dtype=float))
+        far = max(far, float(np.linalg.norm(center)) + float(shape.aabb_radius))
+    return far
+
+
+def speed_levers(scene: Scene) -> tuple[list[float], float]:
+    """Per robot R [m], and the object's extent r [m]: the levers of the bodies' speeds.
+
+    No point of a robot's links moves faster than R * sum |dq|: each revolute joint's lever is
+    at most the chain's length plus the geometry's extent (`arm_reach`); R is inf with a
+    prismatic joint. The object's points move at most at |v| + |omega| r.
+    """
+    levers = [arm_reach(r)[1] + _extent(r.collision_model) for r in scene.robots]
+    return levers, _extent(scene.object.collision_model)
+
+
+def walk_times(times: np.ndarray, speeds: np.ndarray, step: float = WALK_STEP) -> np.ndarray:
+    """`times` with instants added so that nothing moves more than `step` between two.
+
+    `speeds` [m/s] bound the bodies' points at each time (times `SPEED_MARGIN` for the peaks
+    between): a collision deeper than twice `step` is then at one of the instants.
+    """
+    out = [times[:1]]
+    for k in range(len(times) - 1):
+        fastest = SPEED_MARGIN * max(speeds[k], speeds[k + 1])
+        count = max(1, int(math.ceil((times[k + 1] - times[k]) * fastest / step)))
+        out.append(np.linspace(times[k], times[k + 1], count + 1)[1:])
+    return np.concatenate(out)
+
+
+def walk_instants(
+    scene: Scene,
+    times: np.ndarray,
+    path: Sequence[Sequence[RobotDesired]],
+    object_velocity: Callable[[float], np.ndarray],
+) -> np.ndarray:
+    """The instants of the collision walk: `times`, and more where the bodies move fast.
+
+    The speed bound at each time: each robot's lever times the sum of its desired |dq|, and the
+    object's |v| + |omega| r (`speed_levers`); `times` alone with a prismatic joint (no bound).
+
+    Args:
+        scene: The scene.
+        times: Instants of the desired path [s].
+        path: Each robot's desired signals at each of them.
+        object_velocity: t -> the object root's body velocity (3 planar, 6 free).
+    """
+    levers, extent = speed_levers(scene)
+    speeds = np.empty(len(times))
+    for k, (t, row) in enumerate(zip(times, path, strict=True)):
+        v = np.asarray(object_velocity(float(t)))
+        linear, angular = (v[:2], v[2:]) if v.size == 3 else (v[:3], v[3:])
+        obj = np.linalg.norm(linear) + np.linalg.norm(angular) * extent
+        arms = [lever * float(np.abs(s.dq).sum()) for lever, s in zip(levers, row, strict=True)]
+        speeds[k] = max(obj, *arms)
+    return walk_times(times, speeds) if np.all(np.isfinite(speeds)) else np.asarray(times)
 
 
 def check_path(

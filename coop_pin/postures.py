@@ -36,7 +36,7 @@ from .errors import (
     SingularGrasp,
 )
 from .geometry import task_error
-from .robots import RobotModel
+from .robots import RobotModel, arm_reach
 from .scene import Scene
 
 _TOLERANCE = 1e-12  # norm of the grasp error of a converged solution
@@ -152,22 +152,6 @@ def _evaluate(robot: RobotModel, axes: Sequence[int], q: np.ndarray, seed: str) 
         smallest_singular_value=float(singular_values[-1]),
         limit_margin=float(margins.min()) if margins.size else 1.0,
     )
-
-
-def arm_reach(robot: RobotModel) -> tuple[np.ndarray, float]:
-    """The first moving joint's origin in the world and how far the grasp frame can be from it.
-
-    The sum of the distances between consecutive joint origins (and to the grasp frame) along the
-    chain: fixed for revolute joints, which turn about their origin. inf with a prismatic joint.
-    """
-    model, data = robot.model, robot.model.createData()
-    pin.framesForwardKinematics(model, data, np.asarray(robot.reference_posture, dtype=float))
-    chain = [j for j in model.supports[model.frames[robot.grasp_frame_id].parentJoint] if j > 0]
-    if any("Prismatic" in model.joints[j].shortname() for j in chain):
-        return data.oMi[chain[0]].translation.copy(), np.inf
-    points = [data.oMi[j].translation for j in chain] + [data.oMf[robot.grasp_frame_id].translation]
-    reach = sum(float(np.linalg.norm(b - a)) for a, b in zip(points, points[1:], strict=False))
-    return points[0].copy(), reach
 
 
 def find_posture(

@@ -443,3 +443,19 @@ def load_robot(
         reference_posture=q_ref,
         load_geometry=geometry,
     )
+
+
+def arm_reach(robot: RobotModel) -> tuple[np.ndarray, float]:
+    """The first moving joint's origin in the world and how far the grasp frame can be from it.
+
+    The sum of the distances between consecutive joint origins (and to the grasp frame) along the
+    chain: fixed for revolute joints, which turn about their origin. inf with a prismatic joint.
+    """
+    model, data = robot.model, robot.model.createData()
+    pin.framesForwardKinematics(model, data, np.asarray(robot.reference_posture, dtype=float))
+    chain = [j for j in model.supports[model.frames[robot.grasp_frame_id].parentJoint] if j > 0]
+    if any("Prismatic" in model.joints[j].shortname() for j in chain):
+        return data.oMi[chain[0]].translation.copy(), np.inf
+    points = [data.oMi[j].translation for j in chain] + [data.oMf[robot.grasp_frame_id].translation]
+    reach = sum(float(np.linalg.norm(b - a)) for a, b in zip(points, points[1:], strict=False))
+    return points[0].copy(), reach

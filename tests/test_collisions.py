@@ -252,12 +252,11 @@ def test_the_collision_named_is_one_at_the_time_named(tmp_path):
     with pytest.raises(CollisionOnPath) as caught:
         refusals(experiment)
     error, desired = caught.value, experiment.desired.fresh()
-    times = np.linspace(0.0, 3.0, 81)
-    k = int(np.flatnonzero(np.isclose(times, error.t))[0])
-    for t in times[: k + 1]:
+    times = [*np.linspace(0.0, error.t, 60)[:-1], error.t]  # (in order: warm starts)
+    for t in times:
         row = desired(float(t))
         contacts = independent_contacts(scene, [r.q for r in row], desired.object_motion(t).q)
-        assert (contacts != []) == (t == times[k]), t
+        assert (contacts != []) == (t == error.t), t
     assert (error.first, error.second) in contacts
 
 
@@ -307,3 +306,41 @@ def test_a_kinova_whose_every_posture_goes_through_the_box_is_refused_naming_the
         for robot, grasp, target in zip(scene.robots, scene.grasps, targets, strict=True)
     ]
     assert (link, "object/box_0") in independent_contacts(scene, [c.q for c in best], q_object)
+
+
+def test_the_walk_moves_no_point_of_a_body_more_than_its_step(panda_pair):
+    """The collision walk's instants along the Panda pair's motion: between two, no corner of
+    a collision object's box (robots' and the object's, placed by Pinocchio) moves more than
+    WALK_STEP, by the speed levers' bound; so a collision deeper than twice it is at one."""
+    from coop_pin.collisions import WALK_STEP, walk_instants, walk_times
+    from coop_pin.desired.motion import motion_duration
+
+    np.testing.assert_allclose(np.diff(walk_times(np.array([0.0, 1.0]), np.ones(2), 0.01)),
+                               1 / 150)  # fmt: skip
+    experiment = scene_experiment(panda_pair, ExperimentConfig(duration=0.1))
+    desired = experiment.desired.fresh(believed=False)
+    times = np.linspace(0.0, motion_duration(panda_pair), 81)
+    path = [desired(float(t)) for t in times]
+    instants = walk_instants(panda_pair, times, path, lambda t: desired.object_motion(t).v)
+    assert len(instants) > 3 * len(times)
+    walk = experiment.desired.fresh(believed=False)
+    parts = [(r.model, r.collision_model) for r in panda_pair.robots]
+    parts.append((panda_pair.object.model, panda_pair.object.collision_model))
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    before = None
+    for t in instants:
+        row = walk(float(t))
+        configurations = [s.q for s in row] + [walk.object_motion(float(t)).q]
+        points = []
+        for (model, geometry), q in zip(parts, configurations, strict=True):
+            data, placed = model.createData(), geometry.createData()
+            pin.updateGeometryPlacements(model, data, geometry, placed, q)
+            for item, at in zip(geometry.geometryObjects, placed.oMg, strict=True):
+                box = item.geometry.aabb_local
+                half = (np.asarray(box.max_) - np.asarray(box.min_)) / 2
+                middle = (np.asarray(box.max_) + np.asarray(box.min_)) / 2
+                points += [at.act(middle + half * c) for c in corners]
+        points = np.array(points)
+        if before is not None:
+            assert np.linalg.norm(points - before, axis=1).max() <= WALK_STEP, t
+        before = points

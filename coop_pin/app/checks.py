@@ -123,16 +123,28 @@ def refusals(experiment: Experiment) -> tuple[list[str], list]:
 
 
 def _collision_walk(scene: Scene, desired: DesiredSignals, times: np.ndarray, path: list) -> str:
-    """Refuse a desired path whose bodies intersect at one of its instants (`check_path`)."""
-    from ..collisions import SceneCollisions, check_path
+    """Refuse a desired path whose bodies intersect at an instant of it (`check_path`).
 
-    q_object = [desired.object_motion(float(t)).q.copy() for t in times]
-    q_robots = [[sample.q for sample in row] for row in path]
+    The instants are the path's, and more between them where the bodies move fast, so that no
+    point moves more than `WALK_STEP` from one to the next (`walk_times`, by the desired joint
+    speeds and the object's velocity); an arm with a prismatic joint is walked at the path's.
+    """
+    from ..collisions import WALK_STEP, SceneCollisions, check_path, walk_instants
+
+    collisions = SceneCollisions(scene)
+    if not collisions.any():
+        return "  collisions along the path: none to test (no <collision> in the URDFs)"
+    instants = walk_instants(scene, times, path, lambda t: desired.object_motion(t).v)
+    walk = desired.fresh(believed=False)  # (in time order: each sample warm-starts the next)
+    rows = [walk(float(t)) for t in instants]
+    q_object = [walk.object_motion(float(t)).q.copy() for t in instants]
+    q_robots = [[sample.q for sample in row] for row in rows]
     given = any(r.posture is not None for r in scene.spec.robots)
-    check_path(SceneCollisions(scene), times, q_robots, q_object, given)  # CollisionOnPath
+    check_path(collisions, instants, q_robots, q_object, given)  # CollisionOnPath
     return (
-        f"  collisions along the path ({len(times)} samples): none between robots, the object "
-        "(but at its grasps) and the floor"
+        f"  collisions along the path ({len(instants)} instants, no point moving more than "
+        f"{100 * WALK_STEP:g} cm between two): none between robots, the object (but at its "
+        "grasps) and the floor"
     )
 
 
