@@ -276,6 +276,26 @@ def walk_instants(
     return walk_times(times, speeds) if np.all(np.isfinite(speeds)) else np.asarray(times)
 
 
+def hermite(times: np.ndarray, q: np.ndarray, dq: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """The values at the instants `at` of the cubic Hermite curves through (q, dq) at `times`.
+
+    Exact for a cubic; on a path as smooth as a desired motion its error is h^4 / 384 times the
+    largest fourth derivative (h the spacing of `times`).
+
+    Args:
+        times: Increasing instants [s], n of them.
+        q: n x d values there.
+        dq: n x d rates there.
+        at: Instants within [times[0], times[-1]].
+    """
+    k = np.clip(np.searchsorted(times, at, side="right") - 1, 0, len(times) - 2)
+    h = (times[k + 1] - times[k])[:, None]
+    s = (at - times[k])[:, None] / h
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    return h00 * q[k] + h10 * h * dq[k] + h01 * q[k + 1] + h11 * h * dq[k + 1]
+
+
 def check_path(
     collisions: SceneCollisions,
     times: Sequence[float] | np.ndarray,

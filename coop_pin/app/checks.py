@@ -128,17 +128,26 @@ def _collision_walk(scene: Scene, desired: DesiredSignals, times: np.ndarray, pa
     The instants are the path's, and more between them where the bodies move fast, so that no
     point moves more than `WALK_STEP` from one to the next (`walk_times`, by the desired joint
     speeds and the object's velocity); an arm with a prismatic joint is walked at the path's.
+    Between the path's samples the joints follow its q and dq (`hermite`), the object its
+    trajectory.
     """
-    from ..collisions import WALK_STEP, SceneCollisions, check_path, walk_instants
+    from ..collisions import WALK_STEP, SceneCollisions, check_path, hermite, walk_instants
 
     collisions = SceneCollisions(scene)
     if not collisions.any():
         return "  collisions along the path: none to test (no <collision> in the URDFs)"
     instants = walk_instants(scene, times, path, lambda t: desired.object_motion(t).v)
-    walk = desired.fresh(believed=False)  # (in time order: each sample warm-starts the next)
-    rows = [walk(float(t)) for t in instants]
-    q_object = [walk.object_motion(float(t)).q.copy() for t in instants]
-    q_robots = [[sample.q for sample in row] for row in rows]
+    q_object = [desired.object_motion(float(t)).q.copy() for t in instants]
+    each = [  # the robots' joints between the path's samples, from their q and dq there
+        hermite(
+            times,
+            np.array([row[i].q for row in path]),
+            np.array([row[i].dq for row in path]),
+            instants,
+        )  # fmt: skip
+        for i in range(len(scene.robots))
+    ]
+    q_robots = [[q[k] for q in each] for k in range(len(instants))]
     given = any(r.posture is not None for r in scene.spec.robots)
     check_path(collisions, instants, q_robots, q_object, given)  # CollisionOnPath
     return (
