@@ -204,6 +204,28 @@ def _joint_origin(path: Path, name: str, joint: ET.Element) -> None:
             _within(path, f"joint '{name}'", origin, "xyz", float(part), "m")
 
 
+def _joint_axis(path: Path, name: str, joint: ET.Element) -> None:
+    """A moving joint's axis: a direction whose length a parser can normalize.
+
+    1e308 overflowed the normalization. A fixed joint's axis is not read (example-robot-data's
+    fixed joints carry "0 0 0").
+    """
+    if joint.get("type") not in ("revolute", "continuous", "prismatic"):
+        return
+    axis = joint.find("axis")
+    text = axis.get("xyz") if axis is not None else None
+    parts = text.split() if text is not None else []
+    if len(parts) != 3 or not all(_NUMBER.fullmatch(p) for p in parts):
+        return  # absent (the default x axis) or malformed: urdfdom's to report
+    length = math.hypot(*(float(p) for p in parts))
+    if not 1e-9 < length <= MAX_URDF_LENGTH:
+        raise UrdfParseError(
+            path,
+            f"joint '{name}': <axis xyz={text!r}> must be a direction of length between 1e-9 "
+            f'and {MAX_URDF_LENGTH:g}, such as "0 0 1" (it is normalized), got length {length:g}',
+        )
+
+
 def _joint(path: Path, element: ET.Element) -> UrdfJoint:
     """Read a `<joint>`: its name, type, child link and mimicked joint."""
     name = _name(path, element)
@@ -219,6 +241,7 @@ def _joint(path: Path, element: ET.Element) -> UrdfJoint:
             path, f"joint '{name}' has no <child link=\"...\"/>; name the link it moves"
         )
     _joint_origin(path, name, element)
+    _joint_axis(path, name, element)
     mimic = element.find("mimic")
     if mimic is not None and not mimic.get("joint"):
         raise UrdfParseError(

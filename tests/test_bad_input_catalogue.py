@@ -542,6 +542,23 @@ def test_a_joint_origin_beyond_a_kilometre_is_refused_naming_the_joint(tmp_path,
     )
 
 
+@pytest.mark.parametrize(("axis", "length"), [("0 0 1e308", "1e+308"), ("0 0 0", "0")])
+def test_a_joint_axis_that_is_no_direction_is_refused_naming_the_joint(
+    tmp_path, capsys, axis, length
+):
+    """An axis of 1e308 overflowed its normalization ("moves no mass"); one of length 0 has none."""
+    joint = '<joint name="joint2" type="revolute">'
+    start = PLANAR_3R.index("<axis", PLANAR_3R.index(joint))
+    end = PLANAR_3R.index("/>", start) + 2
+    path = tmp_path / "arm.urdf"
+    path.write_text(PLANAR_3R[:start] + f'<axis xyz="{axis}"/>' + PLANAR_3R[end:])
+    line = one_line_error(capsys, ["check", scene_file(tmp_path, robot="arm.urdf")])
+    assert line.endswith(
+        f"URDF file {path} does not parse: joint 'joint2': <axis xyz='{axis}'> must be a direction "
+        f'of length between 1e-9 and 1000, such as "0 0 1" (it is normalized), got length {length}'
+    )
+
+
 def test_a_link_with_two_parent_joints_is_refused_naming_both(tmp_path):
     """urdfdom keeps one of the two joints; Pinocchio then fails on link2 ("no body named")."""
     extra = (
