@@ -150,3 +150,16 @@ def test_a_bad_robot_gain_is_refused_naming_it():
         parse_scene_toml(text, "paper.toml")
     with pytest.raises(GainError, match="gain K_scale must be one number >= 0"):
         ExperimentConfig(gains={"K_scale": -1.0})
+
+
+@pytest.mark.parametrize("text", ["20,25,30", "[20, 25, 30]"])
+def test_set_takes_a_gains_diagonal_as_numbers_separated_by_commas(text):
+    """`--set gains.K=20,25,30` (or the file's `[20, 25, 30]`) is the diagonal K = diag(20, 25,
+    30), as `K = [20, 25, 30]` in a scene file is; it was refused as not a number."""
+    from coop_pin.app.cli import _with_sets
+
+    spec = builtin_scene("paper")
+    config = _with_sets(ExperimentConfig(duration=0.1), [f"gains.K={text}"], spec)
+    assert config.gains["K"] == (20.0, 25.0, 30.0)
+    law = scene_experiment(build_scene(spec), config).laws()[0]
+    np.testing.assert_array_equal(law.gains.K, np.diag([20.0, 25.0, 30.0]))

@@ -194,15 +194,19 @@ def parse_value(name: str, text: str) -> Any:
 
 
 def parse_setting(name: str, text: str) -> Any:
-    """One `--set NAME=VALUE`: `parse_value`, or "A,B,..." for a name taking numbers.
+    """One `--set NAME=VALUE`: `parse_value`, or "A,B,..." for numbers or a gain's diagonal.
+
+    ("[A, B, ...]" as in the scene file is read the same.)
 
     Raises:
         SweepError: An unknown name, or a value of the wrong kind (names both).
     """
-    if _kind(name).removeprefix("optional ") != "numbers":
+    kind = _kind(name).removeprefix("optional ")
+    items = text.strip().removeprefix("[").removesuffix("]")
+    if kind != "numbers" and not (kind == "gain" and "," in items):
         return parse_value(name, text)
     try:
-        value = tuple(float(item) for item in text.split(","))
+        value = tuple(float(item) for item in items.split(","))
     except ValueError:
         raise SweepError(f"{name} takes numbers separated by commas, got '{text}'") from None
     return _checked(name, value)
