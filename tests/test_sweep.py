@@ -50,7 +50,11 @@ def test_sweep_on_a_dask_local_cluster_matches_local_runs(tmp_path):
 
     points = grid(parameter_scale=[1.0, 1.4285714], **{"gains.ell": [30.0]}, seed=[7])
     with LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
     ) as cluster:
         with Client(cluster) as client:
             on_dask = run_sweep("paper", points, SHORT, scheduler=client)
@@ -451,7 +455,11 @@ def test_a_dask_cluster_that_loses_its_only_worker_is_reported_and_keeps_the_row
     out = tmp_path / "s.csv"
     points = grid(parameter_scale=[1.0, 1.2, 1.4, 1.6])
     with LocalCluster(
-        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=1,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
     ) as cluster:
         leave = lambda progress: progress.done == 1 and cluster.scale(0)  # noqa: E731
         with pytest.raises(SweepError, match="has had no worker for 2 s"):
@@ -468,7 +476,11 @@ def test_a_dask_worker_lost_is_said_and_the_others_run_its_points(capsys):
 
     points = grid(parameter_scale=[1.0, 1.2, 1.4, 1.6, 1.8, 2.0])
     with LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
     ) as cluster:
         leave = lambda progress: progress.done == 1 and cluster.scale(1)  # noqa: E731
         rows = run_sweep("paper", points, ExperimentConfig(duration=1.0),
