@@ -296,6 +296,22 @@ def hermite(times: np.ndarray, q: np.ndarray, dq: np.ndarray, at: np.ndarray) ->
     return h00 * q[k] + h10 * h * dq[k] + h01 * q[k + 1] + h11 * h * dq[k + 1]
 
 
+def joints_between(
+    times: np.ndarray, path: Sequence[Sequence[RobotDesired]], at: np.ndarray
+) -> list[list[np.ndarray]]:
+    """Each robot's joints at the instants `at` (per instant, per robot), between the samples.
+
+    On the cubic Hermite curve through the desired q and dq of the path's samples at `times`.
+    """
+    each = [
+        hermite(
+            times, np.array([row[i].q for row in path]), np.array([row[i].dq for row in path]), at
+        )
+        for i in range(len(path[0]))
+    ]
+    return [[q[k] for q in each] for k in range(len(at))]
+
+
 def check_path(
     collisions: SceneCollisions,
     times: Sequence[float] | np.ndarray,

@@ -313,7 +313,7 @@ def test_the_walk_moves_no_point_of_a_body_more_than_its_step(panda_pair):
     a collision object's box (robots' and the object's, placed by Pinocchio) moves more than
     WALK_STEP, by the speed levers' bound; so a collision deeper than twice it is at one. The
     joints the walk tests between the path's samples (cubic Hermite) are the exact ones."""
-    from coop_pin.collisions import WALK_STEP, hermite, walk_instants, walk_times
+    from coop_pin.collisions import WALK_STEP, joints_between, walk_instants, walk_times
     from coop_pin.desired.motion import motion_duration
 
     np.testing.assert_allclose(np.diff(walk_times(np.array([0.0, 1.0]), np.ones(2), 0.01)),
@@ -325,15 +325,7 @@ def test_the_walk_moves_no_point_of_a_body_more_than_its_step(panda_pair):
     instants = walk_instants(panda_pair, times, path, lambda t: desired.object_motion(t).v)
     assert len(instants) > 3 * len(times)
     walk = experiment.desired.fresh(believed=False)
-    between = [  # the walk's joints between the path's samples (`hermite`), and the exact ones
-        hermite(
-            times,
-            np.array([row[i].q for row in path]),
-            np.array([row[i].dq for row in path]),
-            instants,
-        )  # fmt: skip
-        for i in range(2)
-    ]
+    between = joints_between(times, path, instants)  # (the walk's), against the exact ones
     parts = [(r.model, r.collision_model) for r in panda_pair.robots]
     parts.append((panda_pair.object.model, panda_pair.object.collision_model))
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
@@ -341,7 +333,7 @@ def test_the_walk_moves_no_point_of_a_body_more_than_its_step(panda_pair):
     for k, t in enumerate(instants):
         row = walk(float(t))
         for i in range(2):
-            np.testing.assert_allclose(between[i][k], row[i].q, atol=1e-5)
+            np.testing.assert_allclose(between[k][i], row[i].q, atol=1e-5)
         configurations = [s.q for s in row] + [walk.object_motion(float(t)).q]
         points = []
         for (model, geometry), q in zip(parts, configurations, strict=True):

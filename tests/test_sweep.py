@@ -46,16 +46,10 @@ def test_grid_and_random_points():
 
 
 def test_sweep_on_a_dask_local_cluster_matches_local_runs(tmp_path):
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     points = grid(parameter_scale=[1.0, 1.4285714], **{"gains.ell": [30.0]}, seed=[7])
-    with LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address="127.0.0.1:0",
-    ) as cluster:
+    with _cluster(2) as cluster:
         with Client(cluster) as client:
             on_dask = run_sweep("paper", points, SHORT, scheduler=client)
     local = run_sweep("paper", points, SHORT, workers=2)
@@ -446,21 +440,24 @@ def test_a_service_that_is_not_a_dask_scheduler_is_reported_within_seconds():
     server.close()
 
 
+def _cluster(workers: int):
+    """A Dask cluster of `workers` single-thread processes, on loopback (its dashboard too)."""
+    from dask.distributed import LocalCluster
+
+    return LocalCluster(
+        n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
+    )  # fmt: skip
+
+
 def test_a_dask_cluster_that_loses_its_only_worker_is_reported_and_keeps_the_rows(tmp_path):
     """The cluster's worker leaves after the first row (Dask would wait for another forever):
     the sweep ends with a SweepError once the cluster has had no worker for the timeout, and the
     table keeps the first row. A scheduler address is probed for Dask's handshake, and passes."""
-    from dask.distributed import LocalCluster
 
     out = tmp_path / "s.csv"
     points = grid(parameter_scale=[1.0, 1.2, 1.4, 1.6])
-    with LocalCluster(
-        n_workers=1,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address="127.0.0.1:0",
-    ) as cluster:
+    with _cluster(1) as cluster:
         leave = lambda progress: progress.done == 1 and cluster.scale(0)  # noqa: E731
         with pytest.raises(SweepError, match="has had no worker for 2 s"):
             run_sweep("paper", points, ExperimentConfig(duration=1.0), cluster.scheduler_address,
@@ -472,16 +469,9 @@ def test_a_dask_cluster_that_loses_its_only_worker_is_reported_and_keeps_the_row
 def test_a_dask_worker_lost_is_said_and_the_others_run_its_points(capsys):
     """One of two workers leaves after the first row: the sweep says so on stderr within about
     a second, and every point still completes (Dask reruns the lost worker's on the other)."""
-    from dask.distributed import LocalCluster
 
     points = grid(parameter_scale=[1.0, 1.2, 1.4, 1.6, 1.8, 2.0])
-    with LocalCluster(
-        n_workers=2,
-        threads_per_worker=1,
-        processes=True,
-        host="127.0.0.1",
-        dashboard_address="127.0.0.1:0",
-    ) as cluster:
+    with _cluster(2) as cluster:
         leave = lambda progress: progress.done == 1 and cluster.scale(1)  # noqa: E731
         rows = run_sweep("paper", points, ExperimentConfig(duration=1.0),
                          cluster.scheduler_address, progress=leave)  # fmt: skip

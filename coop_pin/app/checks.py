@@ -131,23 +131,14 @@ def _collision_walk(scene: Scene, desired: DesiredSignals, times: np.ndarray, pa
     Between the path's samples the joints follow its q and dq (`hermite`), the object its
     trajectory.
     """
-    from ..collisions import WALK_STEP, SceneCollisions, check_path, hermite, walk_instants
+    from ..collisions import WALK_STEP, SceneCollisions, check_path, joints_between, walk_instants
 
     collisions = SceneCollisions(scene)
     if not collisions.any():
         return "  collisions along the path: none to test (no <collision> in the URDFs)"
     instants = walk_instants(scene, times, path, lambda t: desired.object_motion(t).v)
     q_object = [desired.object_motion(float(t)).q.copy() for t in instants]
-    each = [  # the robots' joints between the path's samples, from their q and dq there
-        hermite(
-            times,
-            np.array([row[i].q for row in path]),
-            np.array([row[i].dq for row in path]),
-            instants,
-        )  # fmt: skip
-        for i in range(len(scene.robots))
-    ]
-    q_robots = [[q[k] for q in each] for k in range(len(instants))]
+    q_robots = joints_between(times, path, instants)  # (no inverse kinematics between)
     given = any(r.posture is not None for r in scene.spec.robots)
     check_path(collisions, instants, q_robots, q_object, given)  # CollisionOnPath
     return (
