@@ -78,6 +78,14 @@ class _Part:
         self._centers = np.array([o.geometry.aabb_center for o in objects]).reshape(-1, 3)
         self._radii = np.array([o.geometry.aabb_radius for o in objects], dtype=float)
 
+    @property
+    def extent(self) -> float:
+        """The largest distance from a collision object's joint origin to a point of it [m]."""
+        objects = zip(self.geometry.geometryObjects, self._centers, self._radii, strict=True)
+        return max(
+            (float(np.linalg.norm(o.placement.act(c))) + r for o, c, r in objects), default=0.0
+        )
+
     def placed(self, q: np.ndarray) -> _Placed:
         """The part's collision objects at its q, in the world."""
         pin.updateGeometryPlacements(self.model, self._data, self.geometry, self._geometry_data, q)
@@ -110,6 +118,16 @@ def _touching(a: _Placed, b: _Placed) -> list[tuple[int, int]]:
     return [(k, m) for k, m in close if a.collide(k, b.shapes[m], b.at[m])]
 
 
+def floor_normal(scene: Scene) -> np.ndarray | None:
+    """The floor's upward normal, against gravity; None without gravity (no floor).
+
+    The floor is the plane through the origin across gravity.
+    """
+    gravity = np.asarray(scene.model.gravity.linear, dtype=float)
+    norm = float(np.linalg.norm(gravity))
+    return -gravity / norm if norm > 0 else None
+
+
 class SceneCollisions:
     """The scene's collision pairs (module docstring), tested at given configurations.
 
@@ -135,9 +153,7 @@ class SceneCollisions:
         self.object = _Part(
             OBJECT, scene.object.model, scene.object.collision_model, frozenset(), frozenset()
         )
-        gravity = np.asarray(scene.model.gravity.linear, dtype=float)
-        up = -gravity / np.linalg.norm(gravity) if np.linalg.norm(gravity) > 0 else None
-        # the half-space below the floor: points x with up . x <= 0
+        up = floor_normal(scene)  # the half-space below the floor: points x with up . x <= 0
         self.floor = None if up is None else coal.Halfspace(up, 0.0)
 
     def any(self) -> bool:
@@ -212,26 +228,15 @@ WALK_STEP = 0.01  # [m]: the most any point of a body moves between two instants
 SPEED_MARGIN = 1.5  # on the speeds at the ends of an interval, for a peak between them
 
 
-def _extent(geometry: pin.GeometryModel) -> float:
-    """The largest distance from a collision object's joint origin to a point of the object."""
-    far = 0.0
-    for item in geometry.geometryObjects:
-        shape = item.geometry
-        shape.computeLocalAABB()
-        center = item.placement.act(np.asarray(shape.aabb_center, dtype=float))
-        far = max(far, float(np.linalg.norm(center)) + float(shape.aabb_radius))
-    return far
-
-
-def speed_levers(scene: Scene) -> tuple[list[float], float]:
+def speed_levers(scene: Scene, collisions: SceneCollisions) -> tuple[list[float], float]:
     """Per robot R [m], and the object's extent r [m]: the levers of the bodies' speeds.
 
     No point of a robot's links moves faster than R * sum |dq|: each revolute joint's lever is
     at most the chain's length plus the geometry's extent (`arm_reach`); R is inf with a
     prismatic joint. The object's points move at most at |v| + |omega| r.
     """
-    levers = [arm_reach(r)[1] + _extent(r.collision_model) for r in scene.robots]
-    return levers, _extent(scene.object.collision_model)
+    parts = zip(scene.robots, collisions.robots, strict=True)
+    return [arm_reach(r)[1] + part.extent for r, part in parts], collisions.object.extent
 
 
 def walk_times(times: np.ndarray, speeds: np.ndarray, step: float = WALK_STEP) -> np.ndarray:
@@ -250,6 +255,7 @@ def walk_times(times: np.ndarray, speeds: np.ndarray, step: float = WALK_STEP) -
 
 def walk_instants(
     scene: Scene,
+    collisions: SceneCollisions,
     times: np.ndarray,
     path: Sequence[Sequence[RobotDesired]],
     object_velocity: Callable[[float], np.ndarray],
@@ -261,11 +267,12 @@ def walk_instants(
 
     Args:
         scene: The scene.
+        collisions: Its collision geometry.
         times: Instants of the desired path [s].
         path: Each robot's desired signals at each of them.
         object_velocity: t -> the object root's body velocity (3 planar, 6 free).
     """
-    levers, extent = speed_levers(scene)
+    levers, extent = speed_levers(scene, collisions)
     speeds = np.empty(len(times))
     for k, (t, row) in enumerate(zip(times, path, strict=True)):
         v = np.asarray(object_velocity(float(t)))

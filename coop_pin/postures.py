@@ -27,7 +27,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pinocchio as pin
 
-from .collisions import Contact, SceneCollisions
+from .collisions import SceneCollisions
 from .errors import (
     GraspOutOfReach,
     InverseKinematicsFailed,
@@ -331,13 +331,13 @@ def _robots_collide(
 ) -> PostureCollides:
     """The refusal when every combination collides: the pair of the best-ranked ones."""
     best = [options[0] for options in clear]
-    contact: Contact | None = None
-    for i in range(len(best)):
-        for j in range(i + 1, len(best)):
-            found = collisions.pair_contacts(i, best[i].q, j, best[j].q)
-            if found and contact is None:
-                contact = found[0]
-    assert contact is not None  # the best-ranked ones apart would have been the choice
+    pairs = [(i, j) for i in range(len(best)) for j in range(i + 1, len(best))]
+    # (the best-ranked ones, were they apart, would have been the choice)
+    contact = next(
+        found[0]
+        for i, j in pairs
+        if (found := collisions.pair_contacts(i, best[i].q, j, best[j].q))
+    )
     first, second = contact.owners
     return PostureCollides(
         first,

@@ -313,7 +313,13 @@ def test_the_walk_moves_no_point_of_a_body_more_than_its_step(panda_pair):
     a collision object's box (robots' and the object's, placed by Pinocchio) moves more than
     WALK_STEP, by the speed levers' bound; so a collision deeper than twice it is at one. The
     joints the walk tests between the path's samples (cubic Hermite) are the exact ones."""
-    from coop_pin.collisions import WALK_STEP, joints_between, walk_instants, walk_times
+    from coop_pin.collisions import (
+        WALK_STEP,
+        SceneCollisions,
+        joints_between,
+        walk_instants,
+        walk_times,
+    )
     from coop_pin.desired.motion import motion_duration
 
     np.testing.assert_allclose(np.diff(walk_times(np.array([0.0, 1.0]), np.ones(2), 0.01)),
@@ -322,7 +328,10 @@ def test_the_walk_moves_no_point_of_a_body_more_than_its_step(panda_pair):
     desired = experiment.desired.fresh(believed=False)
     times = np.linspace(0.0, motion_duration(panda_pair), 81)
     path = [desired(float(t)) for t in times]
-    instants = walk_instants(panda_pair, times, path, lambda t: desired.object_motion(t).v)
+    collisions = SceneCollisions(panda_pair)
+    instants = walk_instants(
+        panda_pair, collisions, times, path, lambda t: desired.object_motion(t).v
+    )
     assert len(instants) > 3 * len(times)
     walk = experiment.desired.fresh(believed=False)
     between = joints_between(times, path, instants)  # (the walk's), against the exact ones

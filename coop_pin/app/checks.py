@@ -136,7 +136,7 @@ def _collision_walk(scene: Scene, desired: DesiredSignals, times: np.ndarray, pa
     collisions = SceneCollisions(scene)
     if not collisions.any():
         return "  collisions along the path: none to test (no <collision> in the URDFs)"
-    instants = walk_instants(scene, times, path, lambda t: desired.object_motion(t).v)
+    instants = walk_instants(scene, collisions, times, path, lambda t: desired.object_motion(t).v)
     q_object = [desired.object_motion(float(t)).q.copy() for t in instants]
     q_robots = joints_between(times, path, instants)  # (no inverse kinematics between)
     given = any(r.posture is not None for r in scene.spec.robots)

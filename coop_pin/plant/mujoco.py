@@ -275,6 +275,8 @@ def _add_collision_geometry(spec: Any, scene: Scene, bodies: dict[int, Any]) -> 
     """
     import coal
 
+    from ..collisions import floor_normal
+
     mujoco, geom = import_mujoco(), import_mujoco().mjtGeom
     primitives = {  # coal shape -> MuJoCo geom type, its size
         coal.Box: (geom.mjGEOM_BOX, lambda b: b.halfSide),
@@ -305,9 +307,8 @@ def _add_collision_geometry(spec: Any, scene: Scene, bodies: dict[int, Any]) -> 
                 "plant does not translate (boxes, spheres, cylinders, capsules and meshes); set "
                 "collision_geometry=False"
             )
-    gravity = np.asarray(scene.model.gravity.linear)
-    if np.linalg.norm(gravity) > 0:
-        up = -gravity / np.linalg.norm(gravity)
+    up = floor_normal(scene)
+    if up is not None:
         turn = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), up)
         spec.worldbody.add_geom(name="floor", type=geom.mjGEOM_PLANE, size=[0.0, 0.0, 1.0],
                                 quat=[turn.w, turn.x, turn.y, turn.z])  # fmt: skip
