@@ -52,6 +52,11 @@ def _import(module: str) -> ModuleType | None:
         return None
 
 
+def switched_off(name: str) -> bool:
+    """Whether COOP_PIN_NO_KERNELS names `name` ("law", or "loop": the compiled loop)."""
+    return name in _OFF
+
+
 def built() -> dict[str, bool]:
     """Which kernels this process uses."""
     return {name: kernel(name) is not None for name in _MODULES}

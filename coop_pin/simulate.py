@@ -31,6 +31,7 @@ from typing import Any, cast
 
 import numpy as np
 
+from .compiled_loop import CompiledRun, compiled_run
 from .control.decentralized import ControllerState, DecentralizedController
 from .desired.signals import DesiredSignals
 from .desired.table import DesiredTable
@@ -121,12 +122,16 @@ class RunResult:
         status: "completed", "diverged", "interrupted" or "failed".
         message: Why it ended so, on one line ("" when completed).
         fault: For a run that failed, what raised inside the loop (`RunFault`); else None.
+        loop: The form of the loop that ran it: "python", "compiled" (`coop_pin.compiled_loop`),
+            or "compiled to sample K, then python" (the Python loop computed a sample that
+            could end the run or raise, and the rest).
     """
 
     arrays: dict[str, np.ndarray]
     status: str
     message: str
     fault: RunFault | None = None
+    loop: str = "python"
 
 
 class _Recorder:
@@ -414,8 +419,12 @@ def _drive(
     clock: Callable[[], float],
     watch: _RangeWatch | None,
     stop: Callable[[], int | None] | None,
+    compiled: CompiledRun | None = None,
 ) -> tuple[str, str, RunFault | None]:
     """Run the samples until the end or a stop; its status, message and fault.
+
+    With `compiled`, its blocks of samples run in C++ until it hands a sample to the Python loop
+    (`coop_pin.compiled_loop`); the checks, signals and progress come after each block.
 
     A divergence stops it (a value that is not finite, a grasp that opens, a plant's
     `PlantDiverged`); so does `stop` (a signal's number) after a sample, and a Ctrl-C
@@ -425,18 +434,28 @@ def _drive(
     first sample is recorded raises (a log needs at least one sample).
     """
     asked = stop or _never
+    k = 0
     try:  # without numpy's warnings: `_check` finds a value that is not finite and says where
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            for k in range(samples):
-                t, readings, truth, desireds, taus, values, applied = sample()
-                squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
-                problem = _check(t, names, taus, squares, truth)
+            while k < samples:
+                problem = None
+                if compiled is not None and compiled.active:  # a block of samples in C++
+                    done = compiled.run(k)
+                    if done == k:  # Python computes sample k (see `coop_pin.compiled_loop`)
+                        continue
+                    k = done - 1
+                else:
+                    t, readings, truth, desireds, taus, values, applied = sample()
+                    squares = recorder.record(t, readings, truth, desireds, taus, values, applied)
+                    problem = _check(t, names, taus, squares, truth)
                 ended = _after_sample(k, samples, problem, asked(), clock, watch)
                 if ended:
                     return (*ended, None)
-                advance(taus)
+                if compiled is None or not compiled.active:  # the C++ advances in its block
+                    advance(taus)
                 if progress is not None:
                     progress(clock())
+                k += 1
         return "completed", "", None
     except KeyboardInterrupt as e:
         if recorder.count == 0:  # nothing computed, nothing to keep
@@ -452,6 +471,9 @@ def _drive(
         fault = RunFault.of(e, recorder.count, _time_of(clock))
         own = isinstance(e, CoopPinError)  # its message is written for the user already
         return "failed", fault.message if own else fault.status_message(), fault
+    finally:
+        if compiled is not None:  # the state back into the Python objects
+            compiled.hand_over()
 
 
 def _time_of(clock: Callable[[], float]) -> float:
@@ -544,8 +566,10 @@ def simulate_sampled(
     names = [c.name for c in controllers]
     watch = _watch(plant, physical, recorder, names, desired, plan)
 
+    compiled = compiled_run(plant, controllers, plan, velocity_source, recorder, substeps)
+
     def clock() -> float:
-        return plant.t
+        return compiled.time() if compiled is not None and compiled.active else plant.t
 
     previous: list[np.ndarray | None] = [None] * len(controllers)
     # a plant that saturates says what it holds (optional: `coop_pin.interfaces`)
@@ -587,11 +611,20 @@ def simulate_sampled(
         plant.advance(substeps)
 
     status, message, fault = _drive(
-        recorder, names, samples, sample, advance, progress, clock, watch, stop
+        recorder, names, samples, sample, advance, progress, clock, watch, stop, compiled
     )
     reference = plan.object_reference if plan is not None else None
     arrays = recorder.finish(desired.scene.planar, reference, times[: recorder.count])
-    return RunResult(arrays, status, message, fault)
+    return RunResult(arrays, status, message, fault, _form(compiled, recorder.count))
+
+
+def _form(compiled: CompiledRun | None, count: int) -> str:
+    """`RunResult.loop` of a run: which loop computed its samples."""
+    if compiled is None:
+        return "python"
+    if compiled.recorded == count:
+        return "compiled"
+    return f"compiled to sample {compiled.recorded}, then python"
 
 
 class _ContinuousLoop:

@@ -55,6 +55,22 @@ class LawTerms(NamedTuple):
     Dp: np.ndarray
 
 
+class Handoff(NamedTuple):
+    """A controller's whole sampled state, to carry a run between loops (`handoff`, `take_over`).
+
+    Attributes:
+        state: (qh, ph, DF, theta_hat) for the next sample.
+        applied: The states the last torque was computed with.
+        t_last: The time of the last sample [s].
+        last: The last sample's terms (None before the first sample after `reset`).
+    """
+
+    state: ControllerState
+    applied: ControllerState
+    t_last: float
+    last: SampleTerms | None
+
+
 class ControllerState(NamedTuple):
     """Observer states qh, ph; force-error integral DF; parameter estimate thh."""
 
@@ -466,6 +482,20 @@ class DecentralizedController:
             dq: The plant's joint velocities (the continuous loop integrates both).
         """
         return continuous_rate(self.gains.Gamma, terms.Y, 2 * dq - terms.dq_r - terms.dq_o)
+
+    @property
+    def sampled_law(self) -> SampledLaw:
+        """The sampled law `update` runs: its gains, maps and models (the compiled loop's too)."""
+        return self._sampled
+
+    def handoff(self) -> Handoff:
+        """Everything `update` carries from one sample to the next (for another loop to go on)."""
+        return Handoff(self.state, self._applied_state, self._t_last, self.last)
+
+    def take_over(self, handoff: Handoff) -> None:
+        """Go on from `handoff` (another loop's samples), as if `update` had computed them."""
+        self.state, self._applied_state, self._t_last = handoff[:3]
+        self.last = self._sampled.previous = handoff.last
 
     @property
     def compiled(self) -> bool:

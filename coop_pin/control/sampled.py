@@ -90,9 +90,9 @@ class SampledLaw:
         self._dt = np.array(self.dt)
         self.adapts = bool(gains.Gamma.any())
         self.n = model.nv
-        self._observer_map = _observer_map(gains, self.n, self.dt)
+        self.observer_map = _observer_map(gains, self.n, self.dt)
         self._parts = tuple(slice(k * self.n, (k + 1) * self.n) for k in range(6))
-        self._sigma_map = _sigma_map(gains, self.n, self.dt)
+        self.sigma_map = _sigma_map(gains, self.n, self.dt)
         self.previous: SampleTerms | None = None
         if compiled and not KERNEL_AVAILABLE:
             raise KernelNotBuilt("law kernel")
@@ -139,7 +139,7 @@ class SampledLaw:
         self._no_rotation = np.zeros(3)
         return LawKernel(
             self.n, rows.size, rows, regressor.base.independent, regressor.full_columns,
-            self._observer_map, self._sigma_map, gains.beta, gains.gamma, gains.K, gains.Gamma,
+            self.observer_map, self.sigma_map, gains.beta, gains.gamma, gains.K, gains.Gamma,
             float(gains.k_f), self.dt,
         )  # fmt: skip
 
@@ -218,7 +218,7 @@ class SampledLaw:
 
         qh, ph, DF, theta_hat = state
         n = self.n
-        linear = self._observer_map.dot(
+        linear = self.observer_map.dot(
             np.concatenate([q, qh, ph, desired.q, desired.dq, desired.ddq])
         )
         s0, s1, s2, s3, s4, s5 = self._parts
@@ -241,7 +241,7 @@ class SampledLaw:
         )  # fmt: skip
         ddq_r_hat = v - Jt.dot(lapack.dpotrs(factor, e, lower=1)[0])  # (17)
         Y = self.regressor(q, dq_r)
-        sigma = self._sigma_map.dot(np.concatenate([q, z, dq_r]))
+        sigma = self.sigma_map.dot(np.concatenate([q, z, dq_r]))
         terms = SampleTerms(z, dq_o, dq_r, Dp, Y, sigma[n:])
         previous = self.previous if interval is None else self._previous_over(interval, z, dq_r)
         if self.adapts and previous is not None:

@@ -36,6 +36,11 @@ class LogBuffer:
         self.count += 1
         return float(row.dot(row))
 
+    @property
+    def width(self) -> int:
+        """Numbers per row (every column of one sample)."""
+        return int(self._rows.shape[1])
+
     def span(self, name: str) -> slice | None:
         """The columns of array `name` in a row (one sample flattened), or None without it."""
         return next((part for column, part, _ in self._columns if column == name), None)

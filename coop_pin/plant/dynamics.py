@@ -31,6 +31,14 @@ def _task_rows(scene: Scene) -> np.ndarray:
     return np.array(rows, dtype=int)
 
 
+def norm(values: list[float]) -> float:
+    """The Euclidean norm, its squares summed in order (the compiled loop sums them alike)."""
+    squares = 0.0
+    for x in values:
+        squares += x * x
+    return math.sqrt(squares)
+
+
 class ClosedChainDynamics:
     """Accelerations and grasp wrenches of the combined model (allocation-free where it can be).
 
@@ -132,10 +140,9 @@ class ClosedChainDynamics:
         geometric definitions, `grasp_residuals`, agree: tested).
         """
         positions, velocities = np.empty(len(self._errors)), np.empty(len(self._errors))
-        hypot = math.hypot  # on Python floats: a third of a numpy dot on three entries
         for k, (position, velocity) in enumerate(self._errors):
-            positions[k] = hypot(*position.tolist())
-            velocities[k] = hypot(*velocity.tolist())
+            positions[k] = norm(position.tolist())
+            velocities[k] = norm(velocity.tolist())
         return positions, velocities
 
     def acceleration_with_force_feedback(

@@ -25,20 +25,18 @@ class LieGroupRK4:
     joints it is exactly the classical RK4. Body velocities act on the right, so the update is
     q+ = q exp(h sum a_k v_k) exp(h sum b_k v_k), the mirror image of the left-action form.
 
-    Every stage input and the update are fixed combinations of the rows of one stage matrix
-    S = [k1; k2; k3; k4; y] (5 x size), so each is one small product with a weight vector
-    (`_weights`).
+    With v the velocity part of y (its first nv entries) and h the step:
+
+        k1 = f(t, q, y)
+        q2 = q exp(h/2 v),                    y2 = y + h/2 k1,   k2 = f(t + h/2, q2, y2)
+        q3 = q exp(h/2 v2),                   y3 = y + h/2 k2,   k3 = f(t + h/2, q3, y3)
+        q4 = q2 exp(h v3 - h/2 v),            y4 = y + h k3,     k4 = f(t + h, q4, y4)
+        q+ = q exp(h/2 v + c (k1 + k2 - k3)) exp(h/2 v + c (k1 + k2 + 3 k3)),  c = h^2 / 12
+        y+ = y + h/6 (k1 + k4) + h/3 (k2 + k3)
+
+    (the two exponents are h/12 (3 y + 2 y2 + 2 y3 - y4) and h/12 (-y + 2 y2 + 2 y3 + 3 y4)).
+    Each line is elementwise, in this order: the compiled loop's step is the same operations.
     """
-
-    def __init__(self) -> None:
-        self._size, self._dt = -1, float("nan")  # nan: no step prepared yet
-
-    def _prepare(self, nv: int, size: int, dt: float) -> None:
-        """Stage matrix and weights for states of `size` entries (nv of them velocities)."""
-        self._size, self._dt = size, dt
-        self._stages = np.zeros((5, size))
-        self._velocities = self._stages[:, :nv]  # a view: products with it give nv entries
-        self._weights = _weights(dt)
 
     def __call__(
         self,
@@ -49,48 +47,25 @@ class LieGroupRK4:
         dt: float,
         derivative: Derivative,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """(q, y) one step of dt later, the combinations as numpy products."""
-        if y.size != self._size or dt != self._dt:
-            self._prepare(model.nv, y.size, dt)
-        S, V, integrate, half = self._stages, self._velocities, pin.integrate, 0.5 * dt
-        v1, y2, v2, y3, v4, y4, exponents, update = self._weights
-        S[4] = y
-        S[0] = derivative(t, q, y)
-        q2 = integrate(model, q, v1.dot(V))
-        S[1] = derivative(t + half, q2, y2.dot(S))
-        q3 = integrate(model, q, v2.dot(V))
-        S[2] = derivative(t + half, q3, y3.dot(S))
-        q4 = integrate(model, q2, v4.dot(V))
-        S[3] = derivative(t + dt, q4, y4.dot(S))
-        both = exponents.dot(V)  # indexing its rows is faster than unpacking them
-        return integrate(model, integrate(model, q, both[0]), both[1]), update.dot(S)
-
-
-def _weights(h: float) -> tuple[np.ndarray, ...]:
-    """The weights of CF4 on the stage matrix rows [k1, k2, k3, k4, y], step h.
-
-    Stage states: y2 = y + h/2 k1, y3 = y + h/2 k2, y4 = y + h k3. Stage configurations:
-    q2 = q exp(h/2 v), q3 = q exp(h/2 v2), q4 = q2 exp(h v3 - h/2 v). The two exponents
-    h/12 (3 y + 2 y2 + 2 y3 - y4) and h/12 (-y + 2 y2 + 2 y3 + 3 y4) (velocity parts) are
-    h/2 v + h^2/12 (k1 + k2 - k3) and h/2 v + h^2/12 (k1 + k2 + 3 k3);
-    y+ = y + h/6 (k1 + 2 k2 + 2 k3 + k4).
-
-    Returns:
-        (v1, y2, v2, y3, v4, y4, exponents, update): v1, v2, v4 the velocities integrated
-        to q2, q3, q4; y2, y3, y4 the stage states; the two exponents (2 x 5); y+.
-    """
-    half, c = 0.5 * h, h * h / 12.0
-    y2 = np.array([half, 0.0, 0.0, 0.0, 1.0])
-    return (
-        np.array([0.0, 0.0, 0.0, 0.0, half]),
-        y2,
-        half * y2,
-        np.array([0.0, half, 0.0, 0.0, 1.0]),
-        np.array([0.0, h * half, 0.0, 0.0, half]),  # h y3 - h/2 y
-        np.array([0.0, 0.0, h, 0.0, 1.0]),
-        np.array([[c, c, -c, 0.0, half], [c, c, 3.0 * c, 0.0, half]]),
-        np.array([h / 6.0, h / 3.0, h / 3.0, h / 6.0, 1.0]),
-    )
+        """(q, y) one step of dt later."""
+        nv, h, half, integrate = model.nv, dt, 0.5 * dt, pin.integrate
+        c = h * h / 12.0
+        v = y[:nv]
+        k1 = np.array(derivative(t, q, y))  # a copy: the solver returns its own storage
+        q2 = integrate(model, q, half * v)
+        y2 = y + half * k1
+        k2 = np.array(derivative(t + half, q2, y2))
+        q3 = integrate(model, q, half * y2[:nv])
+        y3 = y + half * k2
+        k3 = np.array(derivative(t + half, q3, y3))
+        q4 = integrate(model, q2, h * y3[:nv] - half * v)
+        y4 = y + h * k3
+        k4 = derivative(t + h, q4, y4)
+        both = k1 + k2
+        first = half * v + c * (both - k3)[:nv]
+        second = half * v + c * (both + 3.0 * k3)[:nv]
+        y_next = y + (h / 6.0) * (k1 + k4) + (h / 3.0) * (k2 + k3)
+        return integrate(model, integrate(model, q, first), second), y_next
 
 
 class SemiImplicitEuler:

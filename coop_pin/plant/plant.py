@@ -206,10 +206,10 @@ class Plant:
         # dynamics: a solve at another state through `self.dynamics` would go unnoticed)
         self._dynamics_version = -1
         self.last_true_wrenches = np.zeros((len(scene.grasps), 6))
-        self._object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
+        self.object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
         # the object's placement as a view of the kinematics' data, which each forward
         # kinematics overwrites in place (read by `object_pose`)
-        self._object_placement = self._kinematics.oMi[self._object_joint]
+        self._object_placement = self._kinematics.oMi[self.object_joint]
 
     def reset(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> None:
         """Set the state (use `coop_pin.geometry.consistent_state` for a closed chain).
@@ -359,7 +359,7 @@ class Plant:
         self._update_kinematics()
         # the root frame's twist in world axes: R v_linear, R omega
         frame = pin.LOCAL_WORLD_ALIGNED
-        return pin.getVelocity(self.model, self._kinematics, self._object_joint, frame).vector
+        return pin.getVelocity(self.model, self._kinematics, self.object_joint, frame).vector
 
     def constraint_residuals(self) -> tuple[np.ndarray, np.ndarray]:
         """Per grasp: position residual [m, rad] and velocity residual [m/s, rad/s] (norms).

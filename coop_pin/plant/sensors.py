@@ -20,8 +20,8 @@ class Sensors:
         self.config = config or SensorConfig()
         self.rng = np.random.default_rng(self.config.seed)
         counts = self.config.encoder_counts_per_revolution
-        self._resolution = 2.0 * np.pi / counts if counts else 0.0
-        self._realistic_encoders = bool(self._resolution or self.config.encoder_noise > 0)
+        self.resolution = 2.0 * np.pi / counts if counts else 0.0
+        self._realistic_encoders = bool(self.resolution or self.config.encoder_noise > 0)
 
     def encoders(self, q: np.ndarray) -> np.ndarray:
         """Encoder reading of true joint positions `q` (a new array)."""
@@ -30,8 +30,8 @@ class Sensors:
         reading = q.copy()
         if self.config.encoder_noise > 0:
             reading += self.rng.normal(0.0, self.config.encoder_noise, q.shape)
-        if self._resolution:
-            reading = np.round(reading / self._resolution) * self._resolution
+        if self.resolution:
+            reading = np.round(reading / self.resolution) * self.resolution
         return reading
 
     def force(self, wrench: np.ndarray) -> np.ndarray:

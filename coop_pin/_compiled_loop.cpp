@@ -1,0 +1,762 @@
+// The sampled closed loop compiled: coop-pin's closed-chain plant and the paper's controllers.
+//
+// One sample here is one sample of `coop_pin.simulate.simulate_sampled` with coop-pin's Pinocchio
+// plant (`coop_pin.plant.plant.Plant`) and `DecentralizedController`s, operation for operation:
+// the plant's constraint solve, sensors, ground truth and integrator (`plant/dynamics.py`,
+// `plant/sensors.py`, `plant/integrators.py`), and each robot's law as the compiled kernel of
+// `control/_law_kernel.pyx` computes it, around the same Pinocchio calls. The log row is the
+// recorder's (`simulate._Recorder`). The tests hold the two loops' logs equal bit for bit.
+//
+// Python drives it (`coop_pin/compiled_loop.py`): it fills the arrays, runs blocks of samples and
+// reads the state back. A sample that could end the run or raise (a reading that is not finite,
+// a sample off its instant, a singular J J' or M, a logged value that is not finite, a grasp
+// residual near the divergence bound) is not computed here: `run` stops before it, with nothing
+// of it changed, and Python's loop computes it and says why.
+//
+// Pinocchio is the `pin` wheel's own library (libpinocchio_default, loaded by `import
+// pinocchio`); its models come from Python objects through boost.python's registry.
+
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <boost/python.hpp>
+
+#include <pinocchio/algorithm/constrained-dynamics.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/regressor.hpp>
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/spatial.hpp>
+
+namespace bp = boost::python;
+namespace pin = pinocchio;
+
+using Model = pin::Model;
+using Data = pin::Data;
+using Vector = Eigen::VectorXd;
+using ConstraintModels = pin::RigidConstraintModelVector;
+using ConstraintDatas = pin::RigidConstraintDataVector;
+
+namespace {
+
+// ---------------------------------------------------------------------------------------------
+// Arrays from Python: float64, C-contiguous, of a stated size. The Python side keeps every array
+// it passes alive and unresized while this object may read or write it.
+
+double* array_data(const bp::object& array, Py_ssize_t size, const char* name) {
+  Py_buffer view;
+  if (PyObject_GetBuffer(array.ptr(), &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_WRITABLE))
+    bp::throw_error_already_set();
+  const bool is_double = view.format && std::string(view.format) == "d";
+  const Py_ssize_t count = view.len / static_cast<Py_ssize_t>(sizeof(double));
+  double* data = static_cast<double*>(view.buf);
+  PyBuffer_Release(&view);
+  if (!is_double || count != size)
+    throw std::invalid_argument(std::string(name) + ": expected " + std::to_string(size) +
+                                " float64 entries, C-contiguous and writable");
+  return data;
+}
+
+std::vector<int> int_list(const bp::object& values) {
+  std::vector<int> out;
+  for (Py_ssize_t i = 0; i < bp::len(values); ++i) out.push_back(bp::extract<int>(values[i]));
+  return out;
+}
+
+template <typename T>
+const T& extracted(const bp::object& object, const char* what) {
+  bp::extract<const T&> ex(object);
+  if (!ex.check()) throw std::invalid_argument(std::string("expected ") + what);
+  return ex();
+}
+
+struct WithoutGil {  // the GIL released for a scope (taken back on exceptions too)
+  PyThreadState* state = PyEval_SaveThread();
+  ~WithoutGil() { PyEval_RestoreThread(state); }
+};
+
+// ---------------------------------------------------------------------------------------------
+// Small dense algebra of the law: row-major, a robot's size (`_dense.pxd`, the same loops).
+
+int cholesky(double* A, int n) {  // A = L L' in place, L in the lower triangle; 0 or info
+  for (int j = 0; j < n; ++j) {
+    double d = A[j * n + j];
+    for (int k = 0; k < j; ++k) d -= A[j * n + k] * A[j * n + k];
+    if (!(d > 0.0)) return j + 1;
+    d = std::sqrt(d);
+    A[j * n + j] = d;
+    for (int i = j + 1; i < n; ++i) {
+      double s = A[i * n + j];
+      for (int k = 0; k < j; ++k) s -= A[i * n + k] * A[j * n + k];
+      A[i * n + j] = s / d;
+    }
+  }
+  return 0;
+}
+
+void cholesky_solve(const double* L, int n, double* x) {  // x <- (L L')^-1 x
+  for (int i = 0; i < n; ++i) {
+    double s = x[i];
+    for (int k = 0; k < i; ++k) s -= L[i * n + k] * x[k];
+    x[i] = s / L[i * n + i];
+  }
+  for (int i = n - 1; i >= 0; --i) {
+    double s = x[i];
+    for (int k = i + 1; k < n; ++k) s -= L[k * n + i] * x[k];
+    x[i] = s / L[i * n + i];
+  }
+}
+
+void matvec_t(const double* A, const double* x, int rows, int cols, double* y) {  // y = A' x
+  for (int j = 0; j < cols; ++j) y[j] = 0.0;
+  for (int i = 0; i < rows; ++i)
+    for (int j = 0; j < cols; ++j) y[j] += A[i * cols + j] * x[i];
+}
+
+std::vector<double> flat(const bp::object& array, Py_ssize_t size, const char* name) {
+  const double* data = array_data(array, size, name);
+  return std::vector<double>(data, data + size);
+}
+
+// ---------------------------------------------------------------------------------------------
+// One robot's controller: `DecentralizedController.update` on time, its law by `SampledLaw.step`.
+
+struct Plan {  // one robot's rows of the plan (`DesiredTable.robots[i]`)
+  const double *q, *dq, *ddq, *translation, *rotation, *dp, *ddp, *force, *wrench;
+};
+
+struct Law {
+  const Model& model;            // the robot as the controller believes it
+  const Model& regressor_model;  // the regressor's (`PinocchioRegressor.model`)
+  Data data, regressor_data;
+  int frame, n, o, p, pb, nf;
+  std::vector<int> rows, base_columns;
+  std::vector<double> A, S, beta, gamma, K, Gamma;  // the constant maps, row-major
+  double k_f, dt, timing_tolerance;
+  bool adapts, orientation;
+  Plan plan{};
+  // the controller's state: (qh, ph, DF, theta_hat) ahead, the applied (qh, ph, DF), the clock
+  Vector qh, ph, DF, theta, applied_qh, applied_ph, applied_DF;
+  double t_last = 0.0;
+  bool has_previous = false;
+  std::vector<double> previous_Y, previous_carry;
+  // this sample's results (committed by `commit`), then the terms of the last sample
+  Vector q, dq_o, zero, tau, theta_next, qh_next, ph_next, DF_next, z, dq_r, Dp, force;
+  std::vector<double> Y, carry;
+  Vector last_z, last_dq_o, last_dq_r, last_Dp;  // the terms of the last sample committed
+  // work
+  std::vector<double> J, Jd, G, Mf, u, v, e, rhs, sigma, increment, a, c, ph_partial, ddq,
+      force_error;
+  Eigen::Matrix<double, 6, Eigen::Dynamic> J6, Jd6;
+
+  Law(const Model& model, const Model& regressor_model, int frame, const bp::object& axes,
+      const bp::object& base_columns_, int full_columns, const bp::object& observer_map,
+      const bp::object& sigma_map, const bp::object& beta_, const bp::object& gamma_,
+      const bp::object& K_, const bp::object& Gamma_, double k_f, double dt,
+      double timing_tolerance)
+      : model(model), regressor_model(regressor_model), data(model), regressor_data(regressor_model),
+        frame(frame), n(model.nv), k_f(k_f), dt(dt), timing_tolerance(timing_tolerance) {
+    rows = int_list(axes);
+    base_columns = int_list(base_columns_);
+    o = static_cast<int>(rows.size());
+    pb = static_cast<int>(base_columns.size());
+    p = pb + n;
+    nf = full_columns;
+    A = flat(observer_map, 36 * n * n, "observer_map");
+    S = flat(sigma_map, 6 * n * n, "sigma_map");
+    beta = flat(beta_, o * o, "beta");
+    gamma = flat(gamma_, o * o, "gamma");
+    K = flat(K_, n * n, "K");
+    Gamma = flat(Gamma_, p * p, "Gamma");
+    adapts = false;
+    for (double g : Gamma) adapts = adapts || g != 0.0;
+    orientation = false;
+    for (int r : rows) orientation = orientation || r >= 3;
+    for (Vector* x : {&qh, &ph, &applied_qh, &applied_ph, &q, &dq_o, &zero, &tau, &qh_next,
+                      &ph_next, &z, &dq_r, &last_z, &last_dq_o, &last_dq_r})
+      x->setZero(n);
+    for (Vector* x : {&DF, &applied_DF, &DF_next, &Dp, &force, &last_Dp}) x->setZero(o);
+    theta.setZero(p);
+    theta_next.setZero(p);
+    previous_Y.assign(n * p, 0.0);
+    previous_carry.assign(n, 0.0);
+    Y.assign(n * p, 0.0);
+    carry.assign(n, 0.0);
+    for (auto* w : {&u, &e, &force_error}) w->assign(o, 0.0);
+    for (auto* w : {&v, &rhs, &sigma, &a, &c, &ph_partial, &ddq}) w->assign(n, 0.0);
+    J.assign(o * n, 0.0);
+    Jd.assign(o * n, 0.0);
+    G.assign(o * o, 0.0);
+    Mf.assign(n * n, 0.0);
+    increment.assign(p, 0.0);
+    J6.setZero(6, n);
+    Jd6.setZero(6, n);
+  }
+
+  // The torque of sample k from encoder reading q_in and the world wrench, into the results;
+  // false (nothing changed) when Python's `update` would not take this sample on time or would
+  // raise in the law (SingularConstraint).
+  bool compute(const double* q_in, const double* wrench, int k, double t) {
+    if (!(std::fabs(t - t_last - dt) <= timing_tolerance)) return false;
+    for (int j = 0; j < n; ++j) q[j] = q_in[j];
+    for (int i = 0; i < o; ++i) force[i] = wrench[rows[i]];
+    observe(k);
+    pin::computeJointJacobiansTimeVariation(model, data, q, dq_o);
+    pin::updateFramePlacement(model, data, frame);
+    if (!reference(k)) return false;
+    const auto& full = pin::computeJointTorqueRegressor(regressor_model, regressor_data, q, dq_r, zero);
+    pin::crba(model, data, q, pin::Convention::LOCAL);
+    data.M.triangularView<Eigen::StrictlyLower>() =
+        data.M.transpose().triangularView<Eigen::StrictlyLower>();  // as pin.crba returns it
+    return torque(k, full);
+  }
+
+  // [z, dq_o, qh+, a, c, ph + dt l Lambda z] = A [q, qh, ph, q_d, dq_d, ddq_d]: (10), (13), (24)
+  void observe(int k) {
+    const double* inputs[6] = {q.data(), qh.data(), ph.data(), plan.q + k * n, plan.dq + k * n,
+                               plan.ddq + k * n};
+    double* outputs[6] = {z.data(), dq_o.data(), qh_next.data(), a.data(), c.data(),
+                          ph_partial.data()};
+    for (int r = 0; r < 6 * n; ++r) {
+      double s = 0.0;
+      for (int m = 0; m < 6; ++m)
+        for (int j = 0; j < n; ++j) s += A[r * 6 * n + m * n + j] * inputs[m][j];
+      outputs[r / n][r % n] = s;
+    }
+  }
+
+  // dq_r (11); Dp, ddq_r_hat (17) and the force error (15) kept: `LawKernel.reference`.
+  bool reference(int k) {
+    const auto& placement = data.oMf[frame];
+    const double* pd = plan.translation + 3 * k;
+    const double* Rd = plan.rotation + 9 * k;  // row-major
+    const double* dpd = plan.dp + o * k;
+    const double* ddpd = plan.ddp + o * k;
+    const double* fd = plan.force + o * k;
+    Eigen::Vector3d log = Eigen::Vector3d::Zero();
+    if (orientation) {  // log3(R R_d'): `LawKernel.relative_rotation`, then Pinocchio's log3
+      const auto& R = placement.rotation();
+      Eigen::Matrix3d relative;
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+          relative(i, j) = R(i, 0) * Rd[3 * j] + R(i, 1) * Rd[3 * j + 1] + R(i, 2) * Rd[3 * j + 2];
+      log = pin::log3(relative);
+    }
+    J6.setZero();
+    Jd6.setZero();
+    pin::getFrameJacobian(model, data, frame, pin::LOCAL_WORLD_ALIGNED, J6);
+    pin::getFrameJacobianTimeVariation(model, data, frame, pin::LOCAL_WORLD_ALIGNED, Jd6);
+    double error6[6];
+    for (int m = 0; m < 3; ++m) {
+      error6[m] = placement.translation()[m] - pd[m];
+      error6[3 + m] = log[m];
+    }
+    for (int i = 0; i < o; ++i) {
+      for (int j = 0; j < n; ++j) {
+        J[i * n + j] = J6(rows[i], j);
+        Jd[i * n + j] = Jd6(rows[i], j);
+      }
+      Dp[i] = error6[rows[i]];
+    }
+    for (int i = 0; i < o; ++i)  // G = J J'
+      for (int m = 0; m < o; ++m) {
+        double s = 0.0;
+        for (int j = 0; j < n; ++j) s += J[i * n + j] * J[m * n + j];
+        G[i * o + m] = s;
+      }
+    if (cholesky(G.data(), o)) return false;
+    for (int i = 0; i < o; ++i) {  // u = G^-1 (b - J a), b = dp_d - beta Dp + gamma DF
+      double s = dpd[i];
+      for (int m = 0; m < o; ++m) s += gamma[i * o + m] * DF[m] - beta[i * o + m] * Dp[m];
+      for (int j = 0; j < n; ++j) s -= J[i * n + j] * a[j];
+      u[i] = s;
+    }
+    cholesky_solve(G.data(), o, u.data());
+    matvec_t(J.data(), u.data(), o, n, dq_r.data());  // (11): dq_r = a + J' u
+    matvec_t(Jd.data(), u.data(), o, n, v.data());    // v = c + Jdot' u
+    for (int j = 0; j < n; ++j) {
+      dq_r[j] += a[j];
+      v[j] += c[j];
+    }
+    for (int i = 0; i < o; ++i) force_error[i] = force[i] - fd[i];
+    for (int i = 0; i < o; ++i) {  // e = Jdot dq_r + J v - ddp_d + beta (J dq_o - dp_d) - gamma fe
+      double s = -ddpd[i];
+      for (int j = 0; j < n; ++j) s += Jd[i * n + j] * dq_r[j] + J[i * n + j] * v[j];
+      for (int m = 0; m < o; ++m) s -= gamma[i * o + m] * force_error[m];
+      e[i] = s;
+    }
+    for (int m = 0; m < o; ++m) {
+      double s = -dpd[m];
+      for (int j = 0; j < n; ++j) s += J[m * n + j] * dq_o[j];
+      for (int i = 0; i < o; ++i) e[i] += beta[i * o + m] * s;
+    }
+    cholesky_solve(G.data(), o, e.data());
+    matvec_t(J.data(), e.data(), o, n, ddq.data());  // (17): ddq_r_hat = v - J' G^-1 e
+    for (int j = 0; j < n; ++j) ddq[j] = v[j] - ddq[j];
+    return true;
+  }
+
+  // The torque (22), theta_hat after (47), (25) and (15): `LawKernel.torque`.
+  bool torque(int k, const Eigen::MatrixXd& full) {
+    const double* fd = plan.force + o * k;
+    const auto& M = data.M;  // symmetric
+    for (int i = 0; i < n; ++i) {  // Y = [full regressor's base columns, diag(dq_r)]
+      for (int j = 0; j < pb; ++j) Y[i * p + j] = full(i, base_columns[j]);
+      for (int j = 0; j < n; ++j) Y[i * p + pb + j] = i == j ? dq_r[i] : 0.0;
+    }
+    const double* parts[3] = {q.data(), z.data(), dq_r.data()};
+    for (int i = 0; i < 2 * n; ++i) {  // sigma = S [q, z, dq_r]: this sample's part, the carry
+      double s = 0.0;
+      for (int m = 0; m < 3; ++m)
+        for (int j = 0; j < n; ++j) s += S[i * 3 * n + m * n + j] * parts[m][j];
+      if (i < n)
+        sigma[i] = s;
+      else
+        carry[i - n] = s;
+    }
+    theta_next = theta;
+    if (adapts && has_previous) {  // (47): thh -= Gamma Y_{k-1}' (sigma_k - sigma_{k-1})
+      for (int i = 0; i < n; ++i) sigma[i] += previous_carry[i];
+      matvec_t(previous_Y.data(), sigma.data(), n, p, increment.data());
+      for (int i = 0; i < p; ++i) {
+        double s = 0.0;
+        for (int m = 0; m < p; ++m) s += Gamma[i * p + m] * increment[m];
+        theta_next[i] -= s;
+      }
+    }
+    for (int i = 0; i < o; ++i) {  // the two force terms: f_d - k_f DF (22), fe + k_f DF (25)
+      e[i] = fd[i] - k_f * DF[i];
+      u[i] = force_error[i] + k_f * DF[i];
+    }
+    matvec_t(J.data(), e.data(), o, n, rhs.data());
+    for (int i = 0; i < n; ++i) {  // (22)
+      double s = -rhs[i];
+      for (int j = 0; j < n; ++j) s += M(j, i) * ddq[j] + K[i * n + j] * (dq_r[j] - dq_o[j]);
+      for (int j = 0; j < p; ++j) s += Y[i * p + j] * theta_next[j];
+      tau[i] = s;
+    }
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j) Mf[i * n + j] = M(j, i);  // row-major = column-major: M = M'
+    matvec_t(J.data(), u.data(), o, n, rhs.data());
+    if (cholesky(Mf.data(), n)) return false;
+    cholesky_solve(Mf.data(), n, rhs.data());  // M^-1 J' (fe + k_f DF)
+    for (int j = 0; j < n; ++j) ph_next[j] = ph_partial[j] + dt * (ddq[j] + rhs[j]);  // (25)
+    for (int i = 0; i < o; ++i) DF_next[i] = DF[i] + dt * force_error[i];             // (15)
+    return true;
+  }
+
+  // `DecentralizedController._take_step`: the states advance; the terms become the previous.
+  void commit(double t) {
+    applied_qh = qh;
+    applied_ph = ph;
+    applied_DF = DF;
+    qh = qh_next;
+    ph = ph_next;
+    DF = DF_next;
+    theta = theta_next;
+    t_last = t;
+    previous_Y = Y;
+    previous_carry = carry;
+    has_previous = true;
+    last_z = z;
+    last_dq_o = dq_o;
+    last_dq_r = dq_r;
+    last_Dp = Dp;
+  }
+};
+
+// ---------------------------------------------------------------------------------------------
+// The loop: the plant (`Plant`, `ClosedChainDynamics`, `Sensors`, the integrators), the laws and
+// the log rows.
+
+class Loop {
+ public:
+  Loop(const bp::object& model, const bp::object& constraint_models, const bp::object& settings,
+       const bp::object& friction, const bp::object& torque_bounds, const std::string& integrator,
+       double dt, int substeps, int object_joint, const bp::object& robot_sizes,
+       double resolution, double encoder_noise, double force_noise)
+      : model_(extracted<Model>(model, "a pinocchio.Model")),
+        constraint_models_(extracted<ConstraintModels>(constraint_models,
+                                                       "a pinocchio.StdVec_RigidConstraintModel")),
+        settings_(extracted<pin::ProximalSettings>(settings, "a pinocchio.ProximalSettings")),
+        data_(model_), kinematics_(model_), rk4_(integrator == "rk4"), dt_(dt),
+        substeps_(substeps), object_joint_(object_joint), resolution_(resolution),
+        encoder_noise_(encoder_noise), force_noise_(force_noise) {
+    if (integrator != "rk4" && integrator != "euler")
+      throw std::invalid_argument("integrator must be rk4 or euler");
+    const int nv = model_.nv;
+    for (const auto& cm : constraint_models_) constraint_datas_.emplace_back(cm);
+    pin::initConstraintDynamics(model_, data_, constraint_models_, constraint_datas_);
+    friction_ = flat(friction, nv, "friction");
+    has_friction_ = false;
+    for (double f : friction_) has_friction_ = has_friction_ || f != 0.0;
+    sizes_ = int_list(robot_sizes);
+    for (int s : sizes_) robot_dofs_ += s;
+    bounds_ = flat(torque_bounds, robot_dofs_, "torque_bounds");
+    saturates_ = false;
+    for (double b : bounds_) saturates_ = saturates_ || std::isfinite(b);
+    for (const auto& cm : constraint_models_)
+      grasp_sizes_.push_back(cm.type == pin::CONTACT_6D ? 6 : 3);
+    q_ = pin::neutral(model_);
+    v_.setZero(nv);
+    tau_.setZero(nv);
+    tau_friction_.setZero(nv);
+    wrenches_.assign(6 * grasp_sizes_.size(), 0.0);
+    held_.assign(robot_dofs_, 0.0);
+    readings_.assign(robot_dofs_ + 6 * sizes_.size(), 0.0);
+    for (int m = 0; m < 5; ++m) stage_[m].setZero(nv);
+    q2_ = q3_ = q4_ = q_next_ = q_;
+    for (Vector* y : {&y2_, &y3_, &y4_}) y->setZero(nv);
+  }
+
+  void add_robot(const bp::object& model, const bp::object& regressor_model, int frame,
+                 const bp::object& axes, const bp::object& base_columns, int full_columns,
+                 const bp::object& observer_map, const bp::object& sigma_map,
+                 const bp::object& beta, const bp::object& gamma, const bp::object& K,
+                 const bp::object& Gamma, double k_f, double dt, double timing_tolerance) {
+    laws_.emplace_back(extracted<Model>(model, "a pinocchio.Model"),
+                       extracted<Model>(regressor_model, "a pinocchio.Model"), frame, axes,
+                       base_columns, full_columns, observer_map, sigma_map, beta, gamma, K, Gamma,
+                       k_f, dt, timing_tolerance);
+    if (laws_.back().n != sizes_.at(laws_.size() - 1))
+      throw std::invalid_argument("a controller's model does not have its robot's joints");
+  }
+
+  // Robot i's plan: the arrays of `DesiredTable.robots[i]`, `samples` rows each.
+  void set_plan(int i, int samples, const bp::object& q, const bp::object& dq,
+                const bp::object& ddq, const bp::object& translation, const bp::object& rotation,
+                const bp::object& dp, const bp::object& ddp, const bp::object& force,
+                const bp::object& wrench) {
+    Law& law = laws_.at(i);
+    const int n = law.n, o = law.o;
+    law.plan = Plan{array_data(q, samples * n, "plan q"), array_data(dq, samples * n, "plan dq"),
+                    array_data(ddq, samples * n, "plan ddq"),
+                    array_data(translation, samples * 3, "plan translation"),
+                    array_data(rotation, samples * 9, "plan rotation"),
+                    array_data(dp, samples * o, "plan dp"), array_data(ddp, samples * o, "plan ddp"),
+                    array_data(force, samples * o, "plan force"),
+                    array_data(wrench, samples * 6, "plan wrench")};
+    samples_ = samples;
+  }
+
+  // The log table (`LogBuffer`'s rows: samples x width), written from row `count` on.
+  void set_log(const bp::object& rows, int samples, int width) {
+    if (width != row_width())
+      throw std::invalid_argument("the log's row has " + std::to_string(width) +
+                                  " columns; the compiled loop writes " +
+                                  std::to_string(row_width()));
+    log_ = array_data(rows, static_cast<Py_ssize_t>(samples) * width, "log rows");
+    log_width_ = width;
+  }
+
+  // The standard normal draws of samples first..first + count - 1 (`Sensors.rng`'s, in order).
+  void set_normals(const bp::object& normals, int first, int count) {
+    normals_ = array_data(normals, static_cast<Py_ssize_t>(count) * draws_per_sample(),
+                          "normals");
+    normals_first_ = first;
+    normals_count_ = count;
+  }
+
+  int draws_per_sample() const {
+    return (encoder_noise_ > 0 ? robot_dofs_ : 0) +
+           (force_noise_ > 0 ? 6 * static_cast<int>(sizes_.size()) : 0);
+  }
+
+  // Samples first..last - 1 (each advances the plant to it first, but the run's first): the
+  // number run, less when Python's loop must compute the next sample (see the header).
+  int run(int first, int last, bool advance_first) {
+    if (first < 0 || last > samples_ || log_ == nullptr)
+      throw std::invalid_argument("run: samples out of the plan, or no log set");
+    if (draws_per_sample() && (first < normals_first_ || last > normals_first_ + normals_count_))
+      throw std::invalid_argument("run: the sensors' normal draws do not cover these samples");
+    WithoutGil unlocked;  // re-taken however this ends
+    int k = first;
+    for (; k < last; ++k) {
+      if (advance_first || k > first) advance();
+      advance_first = false;
+      if (!sample(k)) break;
+    }
+    return k;
+  }
+
+  // State in and out (the Python objects' arrays, copied).
+  void set_state(const bp::object& q, const bp::object& v, double t, const bp::object& tau) {
+    const double* qd = array_data(q, model_.nq, "q");
+    const double* vd = array_data(v, model_.nv, "v");
+    const double* td = array_data(tau, model_.nv, "tau");
+    for (int j = 0; j < model_.nq; ++j) q_[j] = qd[j];
+    for (int j = 0; j < model_.nv; ++j) {
+      v_[j] = vd[j];
+      tau_[j] = td[j];
+    }
+    t_ = t;
+  }
+
+  void get_state(const bp::object& q, const bp::object& v, const bp::object& tau,
+                 const bp::object& wrenches) const {
+    double* qd = array_data(q, model_.nq, "q");
+    double* vd = array_data(v, model_.nv, "v");
+    double* td = array_data(tau, model_.nv, "tau");
+    double* wd = array_data(wrenches, static_cast<Py_ssize_t>(wrenches_.size()), "wrenches");
+    for (int j = 0; j < model_.nq; ++j) qd[j] = q_[j];
+    for (int j = 0; j < model_.nv; ++j) {
+      vd[j] = v_[j];
+      td[j] = tau_[j];
+    }
+    for (std::size_t j = 0; j < wrenches_.size(); ++j) wd[j] = wrenches_[j];
+  }
+
+  double time() const { return t_; }
+
+  // Robot i's controller state: (qh, ph, DF, theta_hat) and the applied (qh, ph, DF), the time
+  // of its last sample, the previous sample's Y and carry of (47) when it has one.
+  void set_robot_state(int i, const bp::object& state, const bp::object& applied, double t_last,
+                       const bp::object& previous_Y, const bp::object& previous_carry) {
+    Law& law = laws_.at(i);
+    copy_in(law.qh, state[0], "qh");
+    copy_in(law.ph, state[1], "ph");
+    copy_in(law.DF, state[2], "DF");
+    copy_in(law.theta, state[3], "theta_hat");
+    copy_in(law.applied_qh, applied[0], "applied qh");
+    copy_in(law.applied_ph, applied[1], "applied ph");
+    copy_in(law.applied_DF, applied[2], "applied DF");
+    law.t_last = t_last;
+    law.has_previous = !previous_Y.is_none();
+    if (law.has_previous) {
+      law.previous_Y = flat(previous_Y, law.n * law.p, "previous Y");
+      law.previous_carry = flat(previous_carry, law.n, "previous carry");
+    }
+  }
+
+  // Into arrays: qh, ph, DF, theta_hat, applied qh, ph, DF, z, dq_o, dq_r, Dp, Y, carry (the
+  // last sample's terms); returns t_last.
+  double get_robot_state(int i, const bp::object& out) const {
+    const Law& law = laws_.at(i);
+    const Vector* vectors[] = {&law.qh,         &law.ph,         &law.DF,   &law.theta,
+                               &law.applied_qh, &law.applied_ph, &law.applied_DF, &law.last_z,
+                               &law.last_dq_o,  &law.last_dq_r,  &law.last_Dp};
+    int m = 0;
+    for (const Vector* x : vectors) {
+      double* d = array_data(out[m++], x->size(), "robot state");
+      for (int j = 0; j < x->size(); ++j) d[j] = (*x)[j];
+    }
+    for (const std::vector<double>* x : {&law.previous_Y, &law.previous_carry}) {
+      double* d = array_data(out[m++], static_cast<Py_ssize_t>(x->size()), "robot terms");
+      for (std::size_t j = 0; j < x->size(); ++j) d[j] = (*x)[j];
+    }
+    return law.t_last;
+  }
+
+  int row_width() const {
+    int width = 1 + 7 + 6 + 2 * static_cast<int>(grasp_sizes_.size());
+    for (std::size_t i = 0; i < laws_.size(); ++i) {
+      const Law& law = laws_[i];
+      width += 8 * law.n + 12 + 2 * law.o + law.p;
+    }
+    return width;
+  }
+
+ private:
+  static void copy_in(Vector& x, const bp::object& array, const char* name) {
+    const double* d = array_data(array, x.size(), name);
+    for (int j = 0; j < x.size(); ++j) x[j] = d[j];
+  }
+
+  // Accelerations with the held torques (`ClosedChainDynamics.acceleration`): a, the grasp
+  // wrenches in data.lambda_c and the constraint errors in the constraint datas.
+  const Vector& acceleration(const Vector& q, const Vector& v) {
+    if (has_friction_) {
+      for (int j = 0; j < model_.nv; ++j) tau_friction_[j] = tau_[j] - friction_[j] * v[j];
+      return pin::constraintDynamics(model_, data_, q, v, tau_friction_, constraint_models_,
+                                     constraint_datas_, settings_);
+    }
+    return pin::constraintDynamics(model_, data_, q, v, tau_, constraint_models_,
+                                   constraint_datas_, settings_);
+  }
+
+  // One plant step of dt (`LieGroupRK4`, `SemiImplicitEuler`), the held torques.
+  void step() {
+    const int nv = model_.nv;
+    const double h = dt_, half = 0.5 * dt_, c = h * h / 12.0;
+    Vector &k1 = stage_[0], &k2 = stage_[1], &k3 = stage_[2], &k4 = stage_[3], &w = stage_[4];
+    if (!rk4_) {  // y+ = y + dt f, q+ = q (+) dt v+
+      const Vector& a = acceleration(q_, v_);
+      for (int j = 0; j < nv; ++j) v_[j] = v_[j] + dt_ * a[j];
+      for (int j = 0; j < nv; ++j) w[j] = dt_ * v_[j];
+      pin::integrate(model_, q_, w, q_next_);
+      q_.swap(q_next_);
+      return;
+    }
+    k1 = acceleration(q_, v_);
+    for (int j = 0; j < nv; ++j) w[j] = half * v_[j];
+    pin::integrate(model_, q_, w, q2_);
+    for (int j = 0; j < nv; ++j) y2_[j] = v_[j] + half * k1[j];
+    k2 = acceleration(q2_, y2_);
+    for (int j = 0; j < nv; ++j) w[j] = half * y2_[j];
+    pin::integrate(model_, q_, w, q3_);
+    for (int j = 0; j < nv; ++j) y3_[j] = v_[j] + half * k2[j];
+    k3 = acceleration(q3_, y3_);
+    for (int j = 0; j < nv; ++j) w[j] = h * y3_[j] - half * v_[j];
+    pin::integrate(model_, q2_, w, q4_);
+    for (int j = 0; j < nv; ++j) y4_[j] = v_[j] + h * k3[j];
+    k4 = acceleration(q4_, y4_);
+    for (int j = 0; j < nv; ++j) w[j] = half * v_[j] + c * ((k1[j] + k2[j]) - k3[j]);
+    pin::integrate(model_, q_, w, q2_);
+    for (int j = 0; j < nv; ++j) w[j] = half * v_[j] + c * ((k1[j] + k2[j]) + 3.0 * k3[j]);
+    pin::integrate(model_, q2_, w, q_next_);
+    q_.swap(q_next_);
+    for (int j = 0; j < nv; ++j)
+      v_[j] = v_[j] + (h / 6.0) * (k1[j] + k4[j]) + (h / 3.0) * (k2[j] + k3[j]);
+  }
+
+  void advance() {
+    for (int s = 0; s < substeps_; ++s) {
+      step();
+      t_ += dt_;
+    }
+  }
+
+  // Sample k at the current state: measure, every law, the held torques, the log row. False,
+  // with nothing changed, when Python's loop must compute it.
+  bool sample(int k) {
+    const int m = static_cast<int>(sizes_.size());
+    acceleration(q_, v_);  // `Plant.measure`: the true wrenches and residuals of this instant
+    std::fill(wrenches_.begin(), wrenches_.end(), 0.0);
+    for (int i = 0, row = 0; i < m; ++i)
+      for (int r = 0; r < grasp_sizes_[i]; ++r) wrenches_[6 * i + r] = data_.lambda_c[row++];
+    const double* normals = normals_ + (k - normals_first_) * draws_per_sample();
+    for (int i = 0, start = 0, at = 0; i < m; start += sizes_[i], ++i) {  // `Sensors`
+      double* reading = &readings_[start + 6 * i];
+      for (int j = 0; j < sizes_[i]; ++j) {
+        reading[j] = q_[start + j];
+        if (encoder_noise_ > 0) reading[j] = reading[j] + (0.0 + encoder_noise_ * normals[at++]);
+        if (resolution_) reading[j] = std::nearbyint(reading[j] / resolution_) * resolution_;
+      }
+      for (int r = 0; r < 6; ++r) {
+        reading[sizes_[i] + r] = wrenches_[6 * i + r];
+        if (force_noise_ > 0)
+          reading[sizes_[i] + r] = wrenches_[6 * i + r] + (0.0 + force_noise_ * normals[at++]);
+      }
+    }
+    for (int i = 0, start = 0; i < m; start += sizes_[i], ++i) {  // `update`, all or none
+      const double* reading = &readings_[start + 6 * i];
+      double squares = 0.0;
+      for (int j = 0; j < sizes_[i] + 6; ++j) squares += reading[j] * reading[j];
+      if (!std::isfinite(squares)) return false;  // a MeasurementError
+      if (!laws_[i].compute(reading, reading + sizes_[i], k, t_)) return false;
+    }
+    for (int i = 0, start = 0; i < m; start += sizes_[i], ++i)  // `Plant.set_torques`
+      for (int j = 0; j < sizes_[i]; ++j) {
+        double held = laws_[i].tau[j];
+        if (saturates_) {
+          held = held > bounds_[start + j] ? bounds_[start + j] : held;  // np.minimum
+          held = held < -bounds_[start + j] ? -bounds_[start + j] : held;  // np.maximum
+        }
+        held_[start + j] = held;
+      }
+    if (!record(k)) return false;
+    for (int i = 0; i < m; ++i) laws_[i].commit(t_);
+    for (int j = 0; j < robot_dofs_; ++j) tau_[j] = held_[j];
+    return true;
+  }
+
+  // The log row of sample k (`_Recorder.record` with ground truth and applied torques); false
+  // when Python's `_check` may find the run diverged (not finite; a residual near the bound).
+  bool record(int k) {
+    double* row = log_ + static_cast<Py_ssize_t>(k) * log_width_;
+    int at = 0;
+    row[at++] = t_;
+    pin::forwardKinematics(model_, kinematics_, q_, v_);  // the object's pose and velocity
+    const auto& placement = kinematics_.oMi[object_joint_];
+    const Eigen::Quaterniond rotation(placement.rotation());
+    for (int j = 0; j < 3; ++j) row[at++] = placement.translation()[j];
+    for (int j = 0; j < 4; ++j) row[at++] = rotation.coeffs()[j];
+    const auto velocity =
+        pin::getVelocity(model_, kinematics_, object_joint_, pin::LOCAL_WORLD_ALIGNED).toVector();
+    for (int j = 0; j < 6; ++j) row[at++] = velocity[j];
+    const int m = static_cast<int>(sizes_.size());
+    double residuals = 0.0;
+    for (int kind = 0; kind < 2; ++kind)  // `ClosedChainDynamics.constraint_errors`
+      for (int i = 0; i < m; ++i) {
+        const auto& cd = constraint_datas_[i];
+        const auto error = (kind == 0 ? cd.contact_placement_error : cd.contact_velocity_error)
+                               .toVector();
+        double s = 0.0;
+        for (int j = 0; j < (grasp_sizes_[i] == 6 ? 6 : 3); ++j) s += error[j] * error[j];
+        row[at++] = std::sqrt(s);
+        if (kind == 0) residuals += s;
+      }
+    for (int i = 0, start = 0; i < m; start += sizes_[i], ++i) {
+      const Law& law = laws_[i];
+      const int n = law.n;
+      for (int j = 0; j < n; ++j) row[at++] = q_[start + j];
+      for (int j = 0; j < n; ++j) row[at++] = v_[start + j];
+      for (int j = 0; j < n; ++j) row[at++] = law.plan.q[k * n + j];
+      for (int j = 0; j < n; ++j) row[at++] = law.tau[j];
+      for (int j = 0; j < n; ++j) row[at++] = held_[start + j];
+      for (int j = 0; j < 6; ++j) row[at++] = wrenches_[6 * i + j];
+      for (int j = 0; j < 6; ++j) row[at++] = law.plan.wrench[6 * k + j];
+      for (int j = 0; j < n; ++j) row[at++] = law.dq_r[j];
+      for (int j = 0; j < n; ++j) row[at++] = law.dq_o[j];
+      for (int j = 0; j < n; ++j) row[at++] = law.z[j];
+      for (int j = 0; j < law.o; ++j) row[at++] = law.DF[j];  // the applied DF
+      for (int j = 0; j < law.p; ++j) row[at++] = law.theta_next[j];
+      for (int j = 0; j < law.o; ++j) row[at++] = law.Dp[j];
+    }
+    double squares = 0.0;
+    for (int j = 0; j < at; ++j) squares += row[j] * row[j];
+    // a run whose residuals come within 1 % of the bound is judged by Python's `_check`
+    return std::isfinite(squares) && residuals < 0.98 * bound_squared_;
+  }
+
+  const Model& model_;
+  const ConstraintModels& constraint_models_;
+  pin::ProximalSettings settings_;
+  Data data_, kinematics_;
+  ConstraintDatas constraint_datas_;
+  bool rk4_, has_friction_ = false, saturates_ = false;
+  double dt_, t_ = 0.0;
+  int substeps_, object_joint_, robot_dofs_ = 0, samples_ = 0, log_width_ = 0;
+  double resolution_, encoder_noise_, force_noise_;
+  std::vector<double> friction_, bounds_, wrenches_, held_, readings_;
+  std::vector<int> sizes_, grasp_sizes_;
+  std::vector<Law> laws_;
+  Vector q_, v_, tau_, tau_friction_, q2_, q3_, q4_, q_next_, y2_, y3_, y4_;
+  Vector stage_[5];
+  double* log_ = nullptr;
+  const double* normals_ = nullptr;
+  int normals_first_ = 0, normals_count_ = 0;
+
+ public:
+  double bound_squared_ = 0.0;  // DIVERGENCE_RESIDUAL squared
+};
+
+}  // namespace
+
+BOOST_PYTHON_MODULE(_compiled_loop) {
+  bp::scope().attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
+  bp::class_<Loop, boost::noncopyable>(
+      "Loop",
+      bp::init<bp::object, bp::object, bp::object, bp::object, bp::object, std::string, double,
+               int, int, bp::object, double, double, double>())
+      .def("add_robot", &Loop::add_robot)
+      .def("set_plan", &Loop::set_plan)
+      .def("set_log", &Loop::set_log)
+      .def("set_normals", &Loop::set_normals)
+      .def("draws_per_sample", &Loop::draws_per_sample)
+      .def("run", &Loop::run)
+      .def("set_state", &Loop::set_state)
+      .def("get_state", &Loop::get_state)
+      .def("time", &Loop::time)
+      .def("set_robot_state", &Loop::set_robot_state)
+      .def("get_robot_state", &Loop::get_robot_state)
+      .def("row_width", &Loop::row_width)
+      .def_readwrite("bound_squared", &Loop::bound_squared_);
+}

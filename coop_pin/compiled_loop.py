@@ -1,0 +1,266 @@
+"""The sampled loop compiled: coop-pin's Pinocchio plant with the paper's controllers, in C++.
+
+`simulate_sampled` hands a run to it when the plant is coop-pin's closed chain (`Plant`) and every
+controller is a `DecentralizedController` on the observer, with a plan: the common case of runs,
+sweeps and tuning. Its C++ (`_compiled_loop.cpp`, built at install, linked to the installed
+`pin`'s own library) computes each sample as the Python loop does, operation for operation, so
+that the two logs are equal bit for bit (tested on every built-in scene). Any other run (a user's
+plant or controller, MuJoCo, the baselines, the continuous loop) takes the Python loop.
+
+The C++ runs a block of samples at a time (up to the range check's `CHECK_EVERY`): between blocks
+Python checks the range, reports progress and answers signals, as after every sample of the
+Python loop. A sample that could end the run or raise is left to the Python loop (the C++ stops
+before it, having changed nothing), which computes it, and the rest of the run, and says why.
+
+`form()` says which form runs ("compiled" or "python", and why); `coop-pin describe` prints it
+and each run's metadata.json records the form that ran it. `COOP_PIN_PURE_PYTHON=1` or
+`COOP_PIN_NO_KERNELS=loop` turn it off. A module built against another `pin` than the one
+installed is refused at its import (`CompiledLoopMismatch`), never run.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Sequence
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .control.decentralized import ControllerState, DecentralizedController, Handoff
+from .control.sampled import SampleTerms
+from .desired.table import DesiredTable
+from .errors import CoopPinError
+from .kernels import PURE_PYTHON, switched_off
+from .log import LogBuffer
+from .plant.dynamics import ClosedChainDynamics
+from .plant.plant import Plant
+from .verdict import CHECK_EVERY, DIVERGENCE_RESIDUAL
+
+MODULE = "coop_pin._compiled_loop"
+REBUILD = "reinstall coop-pin (make clean && make, or pip install --force-reinstall coop-pin)"
+
+
+class CompiledLoopMismatch(CoopPinError, ImportError):
+    """The compiled loop was built against another `pin` than the one installed."""
+
+
+_module: list[ModuleType | None] = []  # loaded once: [] not yet, [None] not built or off
+
+
+def module() -> ModuleType | None:
+    """The compiled loop's module, or None when it is not built or switched off.
+
+    Raises:
+        CompiledLoopMismatch: It was built against another `pin` version than the installed one.
+    """
+    if not _module:
+        _module.append(None if PURE_PYTHON or switched_off("loop") else _load())
+    return _module[0]
+
+
+def _load() -> ModuleType | None:
+    try:
+        loaded = importlib.import_module(MODULE)
+    except ModuleNotFoundError:
+        return None  # installed without a compiler: the Python loop (`form` says so)
+    except ImportError as e:  # built, but it does not load against this pin
+        raise CompiledLoopMismatch(
+            f"the compiled loop does not load with the installed pin {pin.__version__} ({e}); "
+            f"{REBUILD}, or set COOP_PIN_NO_KERNELS=loop to run the Python loop"
+        ) from None
+    built = loaded.PINOCCHIO_VERSION
+    if built != pin.__version__:
+        raise CompiledLoopMismatch(
+            f"the compiled loop was built against pin {built}, and pin {pin.__version__} is "
+            f"installed; {REBUILD}, or set COOP_PIN_NO_KERNELS=loop to run the Python loop"
+        )
+    return loaded
+
+
+def form() -> str:
+    """Which form of the loop runs coop-pin's plant with the paper's controllers, and why."""
+    if PURE_PYTHON or switched_off("loop"):
+        return "python (the compiled loop is switched off by COOP_PIN_PURE_PYTHON or _NO_KERNELS)"
+    if module() is None:
+        return "python (the compiled loop was not built: no C++ compiler at install)"
+    return f"compiled (C++, on pin {pin.__version__})"
+
+
+# the members the Python loop calls: one set on an instance (a wrapper, a probe) is user code
+PLANT_CALLS = ("measure", "ground_truth", "set_torques", "applied_torques", "advance")
+CONTROLLER_CALLS = ("update", "log_values")
+
+
+def _replaced(instance: object, calls: Sequence[str]) -> bool:
+    """Whether one of `calls` is set on the instance itself, over its class's."""
+    return any(name in vars(instance) for name in calls)
+
+
+def compiled_run(
+    plant: object,
+    controllers: Sequence[object],
+    plan: DesiredTable | None,
+    velocity_source: str,
+    recorder: Any,
+    substeps: int,
+) -> CompiledRun | None:
+    """The compiled form of this run, or None when it must take the Python loop (see above).
+
+    `recorder` (the loop's `_Recorder`) gets its log laid out for it.
+    """
+    if plan is None or velocity_source != "observer" or type(plant) is not Plant:
+        return None
+    if not isinstance(plant.dynamics, ClosedChainDynamics) or _replaced(plant, PLANT_CALLS):
+        return None
+    if not all(
+        type(c) is DecentralizedController and c.compiled and not _replaced(c, CONTROLLER_CALLS)
+        for c in controllers
+    ):
+        return None
+    loaded = module()
+    if loaded is None or len(controllers) != len(plant.robot_slices):
+        return None
+    recorder.start_columns([s.stop - s.start for s in plant.robot_slices], True, True)
+    return CompiledRun(loaded, plant, controllers, plan, recorder.buffer, substeps)  # type: ignore[arg-type]
+
+
+class CompiledRun:
+    """One run in the compiled loop: its arrays in, blocks of samples, its state back out.
+
+    Args:
+        loaded: The compiled module.
+        plant: The run's plant, at its initial state.
+        controllers: One per robot, reset.
+        plan: The desired signals at the sample instants.
+        buffer: The log (laid out with ground truth and applied torques).
+        substeps: Plant steps per sample.
+    """
+
+    def __init__(
+        self,
+        loaded: ModuleType,
+        plant: Plant,
+        controllers: Sequence[DecentralizedController],
+        plan: DesiredTable,
+        buffer: LogBuffer,
+        substeps: int,
+    ) -> None:
+        self.plant, self.controllers, self.buffer = plant, controllers, buffer
+        self.samples = len(plan)
+        dynamics, sensors = plant.dynamics, plant.sensors
+        assert isinstance(dynamics, ClosedChainDynamics)
+        self.rng, config = sensors.rng, sensors.config
+        self.loop = loaded.Loop(
+            plant.model, dynamics.constraint_models, dynamics.settings,
+            np.ascontiguousarray(dynamics.friction, dtype=float), plant.torque_bounds.copy(),
+            str(plant.config.integrator), plant.dt, substeps, plant.object_joint,
+            [s.stop - s.start for s in plant.robot_slices], sensors.resolution,
+            float(config.encoder_noise), float(config.force_noise),
+        )  # fmt: skip
+        self.loop.bound_squared = DIVERGENCE_RESIDUAL**2
+        self._arrays: list[Any] = []  # every array the C++ reads or writes, kept alive
+        for i, c in enumerate(controllers):
+            self._add(i, c, plan)
+        self.loop.set_log(buffer.rows(0, self.samples), self.samples, buffer.width)
+        self.loop.set_state(*self._kept(plant.q, plant.v), plant.t, *self._kept(plant.tau))
+        for i, c in enumerate(controllers):
+            h = c.handoff()
+            previous = (None, None) if h.last is None else self._kept(h.last.Y, h.last.carry)
+            self.loop.set_robot_state(
+                i, self._kept(*h.state), self._kept(*h.applied[:3]), h.t_last, *previous
+            )
+        self.per_sample = self.loop.draws_per_sample()
+        self.recorded = self.first = buffer.count  # samples the log holds
+        self.bailed = False  # the C++ stopped before sample `recorded`: Python computes it
+        self.active = True
+        self._rng_state: dict | None = None  # the generator's state before the block's draws
+        self._drawn_from = 0
+
+    def _kept(self, *arrays: np.ndarray) -> list[np.ndarray]:
+        kept = [np.ascontiguousarray(a, dtype=float).copy() for a in arrays]
+        self._arrays.extend(kept)
+        return kept
+
+    def _add(self, i: int, c: DecentralizedController, plan: DesiredTable) -> None:
+        law, gains = c.sampled_law, c.gains
+        regressor = c.regressor
+        self.loop.add_robot(
+            c.model, regressor.model, c.frame, list(c.axes),
+            [int(j) for j in regressor.base.independent], regressor.full_columns,
+            *self._kept(law.observer_map, law.sigma_map, gains.beta, gains.gamma, gains.K,
+                        gains.Gamma),
+            float(gains.k_f), law.dt, c.timing_tolerance * law.dt,
+        )  # fmt: skip
+        table = plan.robots[i]
+        order = ("q", "dq", "ddq", "translation", "rotation", "dp", "ddp", "force", "wrench")
+        columns = [np.ascontiguousarray(table[name][: self.samples], dtype=float) for name in order]
+        self._arrays.extend(columns)
+        self.loop.set_plan(i, self.samples, *columns)
+
+    def time(self) -> float:
+        """The plant's time now [s]."""
+        return float(self.loop.time())
+
+    def run(self, k: int) -> int:
+        """Samples from k to the end of their block: the samples the log holds after them.
+
+        Returns k when the Python loop is to compute sample k: the state is handed back then.
+        """
+        if self.bailed:
+            self.hand_over()
+            return k
+        stop = min(self.samples, (k // CHECK_EVERY + 1) * CHECK_EVERY)
+        if self.per_sample:
+            self._draw(k, stop)
+        done = int(self.loop.run(k, stop, k > 0))
+        self.recorded = self.buffer.count = done
+        if done < stop:
+            self.bailed = True
+            if done == k:
+                self.hand_over()
+        return done
+
+    def _draw(self, first: int, stop: int) -> None:
+        """The sensors' normal draws of samples first..stop - 1, from the plant's generator."""
+        self._rng_state = self.rng.bit_generator.state
+        self._drawn_from = first
+        normals = self.rng.standard_normal((stop - first) * self.per_sample)
+        self._arrays.append(normals)
+        self.loop.set_normals(normals, first, stop - first)
+
+    def hand_over(self) -> None:
+        """The state back into the plant, the controllers and the log; the C++ stops here."""
+        if not self.active:
+            return
+        self.active = False
+        self._rewind_generator()
+        if self.recorded == self.first:  # nothing computed here: nothing moved
+            return
+        plant, nq, nv = self.plant, self.plant.model.nq, self.plant.model.nv
+        q, v, tau = np.empty(nq), np.empty(nv), np.empty(nv)
+        wrenches = np.empty_like(plant.last_true_wrenches)
+        self.loop.get_state(q, v, tau, wrenches)
+        plant.set_state(q, v, self.time())
+        plant.set_torques([tau[s] for s in plant.robot_slices])
+        plant.last_true_wrenches = wrenches
+        for i, c in enumerate(self.controllers):
+            c.take_over(self._handoff(i, c))
+        self.buffer.count = self.recorded
+
+    def _rewind_generator(self) -> None:
+        """The sensors' generator as if it had drawn for the recorded samples only."""
+        if self._rng_state is not None:
+            self.rng.bit_generator.state = self._rng_state
+            self.rng.standard_normal((self.recorded - self._drawn_from) * self.per_sample)
+
+    def _handoff(self, i: int, c: DecentralizedController) -> Handoff:
+        n, o, p = c.robot.nq, len(c.axes), c.regressor.size
+        sizes = [n, n, o, p, n, n, o, n, n, n, o]
+        out = [np.empty(size) for size in sizes] + [np.empty((n, p)), np.empty(n)]
+        t_last = float(self.loop.get_robot_state(i, out))
+        qh, ph, DF, theta, applied_qh, applied_ph, applied_DF, z, dq_o, dq_r, Dp, Y, carry = out
+        state = ControllerState(qh, ph, DF, theta)
+        applied = ControllerState(applied_qh, applied_ph, applied_DF, theta)
+        return Handoff(state, applied, t_last, SampleTerms(z, dq_o, dq_r, Dp, Y, carry))
