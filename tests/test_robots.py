@@ -1,6 +1,7 @@
 """Robot loading: placement, prefixes, locked joints, and every bad input's typed error."""
 
 import re
+import os
 import subprocess
 import sys
 import zipfile
@@ -180,10 +181,11 @@ def test_unknown_robot_name_lists_the_example_robots():
 @pytest.mark.plumbing
 def test_wheel_ships_the_urdf_files_and_finds_them_installed(tmp_path):
     """A plain (non-editable) install finds the URDF files (they are package data)."""
-    subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp_path), str(ROOT)],
-        check=True,
-    )
+    subprocess.run(  # pure Python (the compiled parts are not its subject), in this venv
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
+         str(tmp_path), str(ROOT)],
+        check=True, env=os.environ | {"COOP_PIN_SKIP_COMPILE": "1"},
+    )  # fmt: skip
     wheel = next(tmp_path.glob("coop_pin-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
     assert "coop_pin/_urdf/planar_3r.urdf" in names and "coop_pin/_urdf/bar.urdf" in names
