@@ -21,7 +21,7 @@ installed is refused at its import (`CompiledLoopMismatch`), never run.
 from __future__ import annotations
 
 import importlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from types import ModuleType
 from typing import Any
 
@@ -83,7 +83,11 @@ def form() -> str:
     """Which form of the loop runs coop-pin's plant with the paper's controllers, and why."""
     if PURE_PYTHON or switched_off("loop"):
         return "python (the compiled loop is switched off by COOP_PIN_PURE_PYTHON or _NO_KERNELS)"
-    if module() is None:
+    try:
+        loaded = module()
+    except CompiledLoopMismatch as e:
+        return f"refused: {e}"
+    if loaded is None:
         return "python (the compiled loop was not built: no C++ compiler at install)"
     return f"compiled (C++, on pin {pin.__version__})"
 
@@ -175,7 +179,9 @@ class CompiledRun:
         self.recorded = self.first = buffer.count  # samples the log holds
         self.bailed = False  # the C++ stopped before sample `recorded`: Python computes it
         self.active = True
-        self._rng_state: dict | None = None  # the generator's state before the block's draws
+        self._rng_state: Mapping[str, Any] | None = (
+            None  # the generator's state before the block's draws
+        )
         self._drawn_from = 0
 
     def _kept(self, *arrays: np.ndarray) -> list[np.ndarray]:

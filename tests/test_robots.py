@@ -1,7 +1,7 @@
 """Robot loading: placement, prefixes, locked joints, and every bad input's typed error."""
 
-import re
 import os
+import re
 import subprocess
 import sys
 import zipfile

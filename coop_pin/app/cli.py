@@ -46,9 +46,10 @@ def _scene(name_or_path: str) -> Scene:
 
 def _summary(name_or_path: str) -> str:
     """`coop-pin describe`'s text of a scene."""
+    from ..compiled_loop import form
     from ..scene.summary import describe_scene
 
-    return describe_scene(_scene(name_or_path))
+    return f"{describe_scene(_scene(name_or_path))}\n  loop: {form()}"
 
 
 def _cmd_scenes(_: argparse.Namespace) -> int:

@@ -312,6 +312,7 @@ def _run_and_write(
         "samples": samples,
         "check": "passed" if refused is None else f"refused, run with --force: {refused}",
         "ground_truth": "object.pose" in result.arrays,  # false: a plant without ground_truth
+        "loop_form": result.loop,  # the form that ran it: compiled, python, or both in turn
     }
     fault = result.fault
     if fault is not None:

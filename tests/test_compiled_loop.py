@@ -1,0 +1,206 @@
+"""The compiled loop (`coop_pin.compiled_loop`): the Python loop's log and state, bit for bit.
+
+Each case runs one experiment twice, in the compiled loop and in the Python loop (the compiled
+module switched off), and asks for equal logs (every array, bit for bit), verdicts and messages,
+and equal plant, controller and sensor states after the run. The cases cover the built-in and
+the example scenes, both integrators, several plant steps a sample, noisy and quantized
+sensors, viscous friction, saturated torques, runs that diverge (a sample the compiled loop
+hands to the Python loop, and the range check between blocks), and a stop.
+"""
+
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from loops import experiment
+
+from coop_pin import compiled_loop
+from coop_pin.experiments import ExperimentConfig, scene_experiment
+from coop_pin.plant.plant import PlantConfig
+from coop_pin.plant.sensors import SensorConfig
+from coop_pin.scene import build_scene, builtin_scene, load_scene_spec
+from coop_pin.simulate import simulate_sampled
+from coop_pin.verdict import CHECK_EVERY
+
+ROOT = Path(__file__).resolve().parents[1]
+
+pytestmark = pytest.mark.skipif(
+    compiled_loop.PURE_PYTHON, reason="COOP_PIN_PURE_PYTHON=1: the Python forms only"
+)
+
+NOISY = SensorConfig(encoder_counts_per_revolution=4096, encoder_noise=1e-4, force_noise=0.1)
+
+
+def _run(make, compiled: bool, monkeypatch, stop=None):
+    e = make()
+    c = e.config
+    with monkeypatch.context() as patch:
+        if not compiled:
+            patch.setattr(compiled_loop, "module", lambda: None)
+        result = simulate_sampled(
+            e.plant, e.controllers, e.desired, c.duration, c.control_period, c.velocity_source,
+            None, e.plan(), stop=stop,
+        )  # fmt: skip
+    return result, e
+
+
+def _assert_same_state(a, b):
+    """Plant, controllers and the sensors' generator in the same state after both runs."""
+    for name in ("q", "v", "tau", "last_true_wrenches"):
+        np.testing.assert_array_equal(getattr(a.plant, name), getattr(b.plant, name), name)
+    assert a.plant.t == b.plant.t
+    assert a.plant.sensors.rng.bit_generator.state == b.plant.sensors.rng.bit_generator.state
+    for ca, cb in zip(a.controllers, b.controllers, strict=True):
+        ha, hb = ca.handoff(), cb.handoff()
+        assert ha.t_last == hb.t_last
+        fields = zip([*ha.state, *ha.applied, *ha.last], [*hb.state, *hb.applied, *hb.last])
+        for x, y in fields:  # noqa: B905 (both are the same NamedTuples)
+            np.testing.assert_array_equal(x, y)
+
+
+def _assert_same_runs(make, monkeypatch, form="compiled"):
+    (fast, a), (slow, b) = (_run(make, compiled, monkeypatch) for compiled in (True, False))
+    assert (fast.loop, slow.loop) == (form, "python") or (
+        form == "handed over" and fast.loop.startswith("compiled to sample")
+    ), fast.loop
+    assert (fast.status, fast.message) == (slow.status, slow.message)
+    assert fast.arrays.keys() == slow.arrays.keys()
+    for key in fast.arrays:
+        np.testing.assert_array_equal(fast.arrays[key], slow.arrays[key], err_msg=key)
+    _assert_same_state(a, b)
+    return fast
+
+
+@pytest.mark.parametrize(
+    "scene, settings",
+    [
+        ("paper", {}),
+        ("panda_pair", {}),
+        ("three_arms", {}),
+        ("paper", {"plant": PlantConfig(integrator="euler")}),
+        ("panda_pair", {"plant": PlantConfig(integrator="euler")}),
+        ("paper", {"control_period": 2e-3}),
+        ("paper", {"plant": PlantConfig(sensors=NOISY)}),
+        ("panda_pair", {"plant": PlantConfig(sensors=NOISY)}),
+    ],
+)
+def test_the_compiled_loop_logs_what_the_python_loop_logs(scene, settings, monkeypatch):
+    result = _assert_same_runs(lambda: experiment(scene, duration=0.4, **settings), monkeypatch)
+    assert result.status == "completed" and result.arrays["t"].size > 200
+
+
+def test_with_viscous_friction(monkeypatch):
+    spec = builtin_scene("three_arms")
+    spec = dataclasses.replace(
+        spec, robots=tuple(dataclasses.replace(r, friction=0.8) for r in spec.robots)
+    )
+
+    def make():
+        return scene_experiment(build_scene(spec), ExperimentConfig(duration=0.4))
+
+    assert np.any(make().plant.dynamics.friction)
+    _assert_same_runs(make, monkeypatch)
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in (ROOT / "examples/scenes").glob("*.toml")))
+def test_on_the_example_scenes(name, monkeypatch):
+    scene = build_scene(load_scene_spec(str(ROOT / "examples" / "scenes" / f"{name}.toml")))
+
+    def make():
+        return scene_experiment(scene, ExperimentConfig(duration=0.2))
+
+    _assert_same_runs(make, monkeypatch)
+
+
+def test_with_saturated_torques(monkeypatch):
+    """A damping gain far too high on joint 3: the 500 N m limits hold its torque."""
+    result = _assert_same_runs(
+        lambda: experiment("paper", duration=0.4, gains={"K": [20.0, 20.0, 3500.0]}), monkeypatch
+    )
+    tau, applied = result.arrays["robot1.tau"], result.arrays["robot1.tau_applied"]
+    assert np.any(tau != applied)  # saturated somewhere
+
+
+def test_a_run_that_blows_up_is_handed_to_the_python_loop_and_ends_alike(monkeypatch):
+    """Without torque limits the torque becomes infinite: Python's loop computes that sample."""
+    result = _assert_same_runs(
+        lambda: experiment(
+            "paper",
+            duration=3.0,
+            gains={"K": [20.0, 20.0, 3500.0]},
+            plant=PlantConfig(torque_limits=False),
+        ),  # fmt: skip
+        monkeypatch,
+        form="handed over",
+    )
+    assert result.status == "diverged" and " at t = " in result.message
+
+
+def test_the_range_check_between_blocks_ends_both_alike(monkeypatch):
+    result = _assert_same_runs(
+        lambda: experiment("panda_pair", duration=2.0, parameter_scale=60.0), monkeypatch
+    )
+    assert result.status == "diverged" and "beyond the physical range" in result.message
+
+
+def test_a_stop_ends_the_compiled_loop_at_the_end_of_its_block(monkeypatch):
+    """The stop is asked after each block: the log is the Python loop's, to that block's end.
+
+    (A signal handler's flag, as the command line's: set here by the progress at 0.12 s.)
+    """
+    asked: list[int] = []
+
+    def progress(t):
+        if t >= 0.12 and not asked:
+            asked.append(signal.SIGTERM)
+
+    e = experiment("paper", duration=1.0)
+    fast = simulate_sampled(
+        e.plant, e.controllers, e.desired, 1.0, 1e-3, progress=progress, plan=e.plan(),
+        stop=lambda: asked[0] if asked else None,
+    )  # fmt: skip
+    assert fast.status == "interrupted" and fast.message.startswith("interrupted by SIGTERM")
+    t = fast.arrays["t"]
+    # the progress after the block through 0.12 s sets it; the next block's end answers it
+    assert t.size % CHECK_EVERY == 0 and 0.12 <= t[-1] < 0.12 + 2 * CHECK_EVERY * 1e-3
+    b = experiment("paper", duration=1.0)  # stopped by the same signal after the same sample
+    slow, b = _run(
+        lambda: b, False, monkeypatch, stop=lambda: signal.SIGTERM if b.plant.t >= t[-1] else None
+    )
+    assert (slow.status, slow.message) == (fast.status, fast.message)
+    for key in fast.arrays:
+        np.testing.assert_array_equal(fast.arrays[key], slow.arrays[key], err_msg=key)
+    _assert_same_state(e, b)
+
+
+def test_a_users_controller_or_a_wrapped_plant_takes_the_python_loop():
+    e = experiment("paper", duration=0.01)
+    e.plant.advance = e.plant.advance  # an instance's own member: user code
+    result = simulate_sampled(e.plant, e.controllers, e.desired, 0.01, 1e-3, plan=e.plan())
+    assert result.loop == "python"
+
+
+def test_the_form_is_said_and_a_build_for_another_pin_is_refused():
+    assert compiled_loop.form().startswith("compiled (C++, on pin ")
+    code = (
+        "import pinocchio; pinocchio.__version__ = '0.0.1'\n"
+        "from coop_pin import compiled_loop\n"
+        "try:\n    compiled_loop.module()\n"
+        "except compiled_loop.CompiledLoopMismatch as e:\n    print(e)\n"
+    )
+    said = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
+    assert "the compiled loop was built against pin " in said
+    assert "pin 0.0.1 is installed; reinstall coop-pin" in said
+    off = subprocess.run(
+        [sys.executable, "-c", "from coop_pin import compiled_loop; print(compiled_loop.form())"],
+        capture_output=True, text=True, check=True,
+        env=os.environ | {"COOP_PIN_NO_KERNELS": "loop"},
+    ).stdout  # fmt: skip
+    assert off.startswith("python (the compiled loop is switched off")
