@@ -58,8 +58,8 @@ def _assert_same_state(a, b):
     for ca, cb in zip(a.controllers, b.controllers, strict=True):
         ha, hb = ca.handoff(), cb.handoff()
         assert ha.t_last == hb.t_last
-        fields = zip([*ha.state, *ha.applied, *ha.last], [*hb.state, *hb.applied, *hb.last])
-        for x, y in fields:  # noqa: B905 (both are the same NamedTuples)
+        mine, theirs = [*ha.state, *ha.applied, *ha.last], [*hb.state, *hb.applied, *hb.last]
+        for x, y in zip(mine, theirs, strict=True):
             np.testing.assert_array_equal(x, y)
 
 
