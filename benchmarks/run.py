@@ -16,6 +16,7 @@ docs/benchmarks/latest.md, which the docs' Benchmarks page includes (`--markdown
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import statistics
 import tempfile
@@ -201,12 +202,33 @@ def closed_loop_floor(experiment, inner: int) -> float:
     return plant_s + controllers_s + log_s
 
 
+def compiled_plant_step(experiment, steps: int) -> float:
+    """The compiled loop's plant step alone (RK4 with held torques, no sample) [s per step].
+
+    The floor the compiled closed loop is held to: its plant, with the controllers, sensors and
+    log left out.
+    """
+    from coop_pin import compiled_loop
+    from coop_pin.log import LogBuffer
+    from coop_pin.simulate import log_columns
+
+    plant, controllers, plan = experiment.plant, experiment.controllers, experiment.plan()
+    sizes = [s.stop - s.start for s in plant.robot_slices]
+    buffer = LogBuffer(len(plan), log_columns(controllers, sizes, True, True))
+    run = compiled_loop.CompiledRun(compiled_loop.module(), plant, controllers, plan, buffer, 1)
+    return median_time(lambda: run.loop.advance_steps(steps), 1) / steps
+
+
 def _loop_timing(build: Callable[[float], object], seconds: float, inner: int):
-    """(fast plan per sample, exact plan per sample, loop step with the plan, floor) [s].
+    """Per sample [s]: fast plan, exact plan, the compiled loop, the Python loop, their floors.
 
     The exact plan (every sample solved, `plan(exact=True)`) is timed first, then the plan from
-    knots (`plan()`, what a run uses) on the same experiment; the run uses the latter.
+    knots (`plan()`, what a run uses) on the same experiment; the runs use the latter. The
+    Python loop's floor is its bare Pinocchio calls (`closed_loop_floor`), the compiled loop's
+    its own plant step (`compiled_plant_step`).
     """
+    from coop_pin.compiled_loop import python_loop
+
     experiment = build(seconds)
     floor = closed_loop_floor(experiment, inner)
     steps = round(seconds / experiment.config.control_period)
@@ -215,28 +237,43 @@ def _loop_timing(build: Callable[[float], object], seconds: float, inner: int):
         start = time.perf_counter()
         plan = experiment.plan(exact=exact)
         planning.append((time.perf_counter() - start) / (steps + 1))
-    start = time.perf_counter()
-    result = experiment.run(plan=plan)
-    loop = (time.perf_counter() - start) / steps
-    if result.status != "completed":
-        raise RuntimeError(f"benchmark run did not complete: {result.message}")
-    return planning[1], planning[0], loop, floor
+    loops = []
+    for compiled in (True, False):
+        experiment = build(seconds)
+        with contextlib.nullcontext() if compiled else python_loop():
+            start = time.perf_counter()
+            result = experiment.run(plan=plan)
+            loops.append((time.perf_counter() - start) / steps)
+        if result.status != "completed" or result.loop != ("compiled" if compiled else "python"):
+            raise RuntimeError(f"benchmark run: {result.status} in {result.loop}: {result.message}")
+    plant_step = compiled_plant_step(build(seconds), steps)
+    return planning[1], planning[0], loops[0], loops[1], floor, plant_step
 
 
 def closed_loop_rows(seconds: float, inner: int) -> list[dict]:
-    """The sampled closed loop at a 1 ms control period: loop step, planning, real-time factors."""
+    """The sampled closed loop at a 1 ms control period: both forms, planning, real-time factors."""
     rows = []
     for name, build, target in (
         ("paper", lambda s: paper_experiment(ExperimentConfig(duration=s)), 10.0),
         ("panda_pair", _panda_experiment, 5.0),
     ):
-        planning, exact, loop, floor = _loop_timing(build, seconds, inner)
+        planning, exact, compiled, loop, floor, plant_step = _loop_timing(build, seconds, inner)
         rows.append(
             _row(
-                f"{name}: closed-loop step at 1 ms (controllers, RK4 plant, sensors, log)",
+                f"{name}: closed-loop sample at 1 ms, compiled (controllers, RK4 plant, sensors, "
+                "log)",
+                compiled,
+                plant_step,
+                f"real-time factor {1e-3 / compiled:.2f}x; against its own plant step (the floor, "
+                f"target <= 1.5x); the Python loop {loop / compiled:.2f}x slower",
+            )
+        )
+        rows.append(
+            _row(
+                f"{name}: closed-loop sample at 1 ms, Python loop (the fallback)",
                 loop,
                 floor,
-                f"real-time factor {1e-3 / loop:.2f}x (target >= {target:g}x; <= 2.5x the floor)",
+                f"real-time factor {1e-3 / loop:.2f}x; against its bare Pinocchio calls",
             )
         )
         rows.append(
@@ -246,8 +283,8 @@ def closed_loop_rows(seconds: float, inner: int) -> list[dict]:
                 planning,
                 float("nan"),
                 f"the exact plan (every sample solved) {exact * 1e6:.1f} us in the same run: "
-                f"{planning / exact:.2f}x; target <= 10 us; loop and plan in process: "
-                f"{1e-3 / (loop + planning):.2f}x real time",
+                f"{planning / exact:.2f}x; loop and plan in process: "
+                f"{1e-3 / (compiled + planning):.2f}x real time",
             )
         )
     return rows

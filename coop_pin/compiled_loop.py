@@ -21,7 +21,8 @@ installed is refused at its import (`CompiledLoopMismatch`), never run.
 from __future__ import annotations
 
 import importlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from types import ModuleType
 from typing import Any
 
@@ -31,19 +32,16 @@ import pinocchio as pin
 from .control.decentralized import ControllerState, DecentralizedController, Handoff
 from .control.sampled import SampleTerms
 from .desired.table import DesiredTable
-from .errors import CoopPinError
+from .errors import CompiledLoopMismatch
 from .kernels import PURE_PYTHON, switched_off
 from .log import LogBuffer
 from .plant.dynamics import ClosedChainDynamics
 from .plant.plant import Plant
-from .verdict import CHECK_EVERY, DIVERGENCE_RESIDUAL
+from .verdict import CHECK_EVERY, DIVERGENCE_RESIDUAL, PhysicalRange
 
 MODULE = "coop_pin._compiled_loop"
+BLOCK = 20 * CHECK_EVERY  # samples a call at most: between calls, the range, progress, signals
 REBUILD = "reinstall coop-pin (make clean && make, or pip install --force-reinstall coop-pin)"
-
-
-class CompiledLoopMismatch(CoopPinError, ImportError):
-    """The compiled loop was built against another `pin` than the one installed."""
 
 
 _module: list[ModuleType | None] = []  # loaded once: [] not yet, [None] not built or off
@@ -79,6 +77,17 @@ def _load() -> ModuleType | None:
     return loaded
 
 
+@contextmanager
+def python_loop() -> Iterator[None]:
+    """Runs inside take the Python loop (to compare the two forms, or to step through one)."""
+    saved = list(_module)
+    _module[:] = [None]
+    try:
+        yield
+    finally:
+        _module[:] = saved
+
+
 def form() -> str:
     """Which form of the loop runs coop-pin's plant with the paper's controllers, and why."""
     if PURE_PYTHON or switched_off("loop"):
@@ -109,10 +118,12 @@ def compiled_run(
     velocity_source: str,
     recorder: Any,
     substeps: int,
+    physical: PhysicalRange | None,
 ) -> CompiledRun | None:
     """The compiled form of this run, or None when it must take the Python loop (see above).
 
-    `recorder` (the loop's `_Recorder`) gets its log laid out for it.
+    `recorder` (the loop's `_Recorder`) gets its log laid out for it; `physical` is the range
+    the loop checks (None: none).
     """
     if plan is None or velocity_source != "observer" or type(plant) is not Plant:
         return None
@@ -127,7 +138,10 @@ def compiled_run(
     if loaded is None or len(controllers) != len(plant.robot_slices):
         return None
     recorder.start_columns([s.stop - s.start for s in plant.robot_slices], True, True)
-    return CompiledRun(loaded, plant, controllers, plan, recorder.buffer, substeps)  # type: ignore[arg-type]
+    run = CompiledRun(loaded, plant, controllers, plan, recorder.buffer, substeps)  # type: ignore[arg-type]
+    if physical is not None:
+        run.check_range(physical, plan)
+    return run
 
 
 class CompiledRun:
@@ -182,7 +196,7 @@ class CompiledRun:
         self._rng_state: Mapping[str, Any] | None = (
             None  # the generator's state before the block's draws
         )
-        self._drawn_from = 0
+        self._drawn_from = self._drawn_to = 0
 
     def _kept(self, *arrays: np.ndarray) -> list[np.ndarray]:
         kept = [np.ascontiguousarray(a, dtype=float).copy() for a in arrays]
@@ -205,6 +219,14 @@ class CompiledRun:
         self._arrays.extend(columns)
         self.loop.set_plan(i, self.samples, *columns)
 
+    def check_range(self, physical: PhysicalRange, plan: DesiredTable) -> None:
+        """Stop at the end of a range check's block where a sample may be beyond `physical`."""
+        reference = np.ascontiguousarray(plan.object_reference[: self.samples], dtype=float)
+        self._arrays.append(reference)
+        bounds = np.concatenate(physical.torque).astype(float)
+        self._arrays.append(bounds)
+        self.loop.set_range(bounds, float(physical.object_position) ** 2, reference, CHECK_EVERY)
+
     def time(self) -> float:
         """The plant's time now [s]."""
         return float(self.loop.time())
@@ -212,17 +234,19 @@ class CompiledRun:
     def run(self, k: int) -> int:
         """Samples from k to the end of their block: the samples the log holds after them.
 
-        Returns k when the Python loop is to compute sample k: the state is handed back then.
+        The C++ stops early at the end of a range check's block (`CHECK_EVERY` samples) where a
+        sample may be beyond the range, for Python's check. Returns k when the Python loop is
+        to compute sample k: the state is handed back then.
         """
         if self.bailed:
             self.hand_over()
             return k
-        stop = min(self.samples, (k // CHECK_EVERY + 1) * CHECK_EVERY)
-        if self.per_sample:
+        stop = min(self.samples, (k // BLOCK + 1) * BLOCK)
+        if self.per_sample and k >= self._drawn_to:
             self._draw(k, stop)
         done = int(self.loop.run(k, stop, k > 0))
         self.recorded = self.buffer.count = done
-        if done < stop:
+        if self.loop.handed_over:
             self.bailed = True
             if done == k:
                 self.hand_over()
@@ -231,7 +255,7 @@ class CompiledRun:
     def _draw(self, first: int, stop: int) -> None:
         """The sensors' normal draws of samples first..stop - 1, from the plant's generator."""
         self._rng_state = self.rng.bit_generator.state
-        self._drawn_from = first
+        self._drawn_from, self._drawn_to = first, stop
         normals = self.rng.standard_normal((stop - first) * self.per_sample)
         self._arrays.append(normals)
         self.loop.set_normals(normals, first, stop - first)

@@ -411,6 +411,13 @@ class KernelNotBuilt(CoopPinError, RuntimeError):
         )
 
 
+class CompiledLoopMismatch(CoopPinError, ImportError):
+    """The compiled loop was built against another `pin` than the one installed.
+
+    Or it does not load with it; the message names both and the fix (`coop_pin.compiled_loop`).
+    """
+
+
 class PlantDiverged(CoopPinError, RuntimeError):
     """A plant's simulation became unstable (MuJoCo's NaN, inf or huge acceleration).
 

@@ -566,7 +566,10 @@ def simulate_sampled(
     names = [c.name for c in controllers]
     watch = _watch(plant, physical, recorder, names, desired, plan)
 
-    compiled = compiled_run(plant, controllers, plan, velocity_source, recorder, substeps)
+    compiled = compiled_run(
+        plant, controllers, plan, velocity_source, recorder, substeps,
+        None if watch is None else watch.physical,
+    )  # fmt: skip
 
     def clock() -> float:
         return compiled.time() if compiled is not None and compiled.active else plant.t

@@ -8,6 +8,7 @@ sensors, viscous friction, saturated torques, runs that diverge (a sample the co
 hands to the Python loop, and the range check between blocks), and a stop.
 """
 
+import contextlib
 import dataclasses
 import os
 import signal
@@ -36,12 +37,10 @@ pytestmark = pytest.mark.skipif(
 NOISY = SensorConfig(encoder_counts_per_revolution=4096, encoder_noise=1e-4, force_noise=0.1)
 
 
-def _run(make, compiled: bool, monkeypatch, stop=None):
+def _run(make, compiled: bool, stop=None):
     e = make()
     c = e.config
-    with monkeypatch.context() as patch:
-        if not compiled:
-            patch.setattr(compiled_loop, "module", lambda: None)
+    with contextlib.nullcontext() if compiled else compiled_loop.python_loop():
         result = simulate_sampled(
             e.plant, e.controllers, e.desired, c.duration, c.control_period, c.velocity_source,
             None, e.plan(), stop=stop,
@@ -63,8 +62,8 @@ def _assert_same_state(a, b):
             np.testing.assert_array_equal(x, y)
 
 
-def _assert_same_runs(make, monkeypatch, form="compiled"):
-    (fast, a), (slow, b) = (_run(make, compiled, monkeypatch) for compiled in (True, False))
+def _assert_same_runs(make, form="compiled"):
+    (fast, a), (slow, b) = (_run(make, compiled) for compiled in (True, False))
     assert (fast.loop, slow.loop) == (form, "python") or (
         form == "handed over" and fast.loop.startswith("compiled to sample")
     ), fast.loop
@@ -89,12 +88,12 @@ def _assert_same_runs(make, monkeypatch, form="compiled"):
         ("panda_pair", {"plant": PlantConfig(sensors=NOISY)}),
     ],
 )
-def test_the_compiled_loop_logs_what_the_python_loop_logs(scene, settings, monkeypatch):
-    result = _assert_same_runs(lambda: experiment(scene, duration=0.4, **settings), monkeypatch)
+def test_the_compiled_loop_logs_what_the_python_loop_logs(scene, settings):
+    result = _assert_same_runs(lambda: experiment(scene, duration=0.4, **settings))
     assert result.status == "completed" and result.arrays["t"].size > 200
 
 
-def test_with_viscous_friction(monkeypatch):
+def test_with_viscous_friction():
     spec = builtin_scene("three_arms")
     spec = dataclasses.replace(
         spec, robots=tuple(dataclasses.replace(r, friction=0.8) for r in spec.robots)
@@ -104,29 +103,29 @@ def test_with_viscous_friction(monkeypatch):
         return scene_experiment(build_scene(spec), ExperimentConfig(duration=0.4))
 
     assert np.any(make().plant.dynamics.friction)
-    _assert_same_runs(make, monkeypatch)
+    _assert_same_runs(make)
 
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in (ROOT / "examples/scenes").glob("*.toml")))
-def test_on_the_example_scenes(name, monkeypatch):
+def test_on_the_example_scenes(name):
     scene = build_scene(load_scene_spec(str(ROOT / "examples" / "scenes" / f"{name}.toml")))
 
     def make():
         return scene_experiment(scene, ExperimentConfig(duration=0.2))
 
-    _assert_same_runs(make, monkeypatch)
+    _assert_same_runs(make)
 
 
-def test_with_saturated_torques(monkeypatch):
+def test_with_saturated_torques():
     """A damping gain far too high on joint 3: the 500 N m limits hold its torque."""
     result = _assert_same_runs(
-        lambda: experiment("paper", duration=0.4, gains={"K": [20.0, 20.0, 3500.0]}), monkeypatch
+        lambda: experiment("paper", duration=0.4, gains={"K": [20.0, 20.0, 3500.0]})
     )
     tau, applied = result.arrays["robot1.tau"], result.arrays["robot1.tau_applied"]
     assert np.any(tau != applied)  # saturated somewhere
 
 
-def test_a_run_that_blows_up_is_handed_to_the_python_loop_and_ends_alike(monkeypatch):
+def test_a_run_that_blows_up_is_handed_to_the_python_loop_and_ends_alike():
     """Without torque limits the torque becomes infinite: Python's loop computes that sample."""
     result = _assert_same_runs(
         lambda: experiment(
@@ -135,21 +134,18 @@ def test_a_run_that_blows_up_is_handed_to_the_python_loop_and_ends_alike(monkeyp
             gains={"K": [20.0, 20.0, 3500.0]},
             plant=PlantConfig(torque_limits=False),
         ),  # fmt: skip
-        monkeypatch,
         form="handed over",
     )
     assert result.status == "diverged" and " at t = " in result.message
 
 
-def test_the_range_check_between_blocks_ends_both_alike(monkeypatch):
-    result = _assert_same_runs(
-        lambda: experiment("panda_pair", duration=2.0, parameter_scale=60.0), monkeypatch
-    )
+def test_the_range_check_between_blocks_ends_both_alike():
+    result = _assert_same_runs(lambda: experiment("panda_pair", duration=2.0, parameter_scale=60.0))
     assert result.status == "diverged" and "beyond the physical range" in result.message
 
 
-def test_a_stop_ends_the_compiled_loop_at_the_end_of_its_block(monkeypatch):
-    """The stop is asked after each block: the log is the Python loop's, to that block's end.
+def test_a_stop_ends_the_compiled_loop_at_the_end_of_its_block():
+    """The stop is asked after each call (`BLOCK` samples): the log is the Python loop's to there.
 
     (A signal handler's flag, as the command line's: set here by the progress at 0.12 s.)
     """
@@ -159,19 +155,19 @@ def test_a_stop_ends_the_compiled_loop_at_the_end_of_its_block(monkeypatch):
         if t >= 0.12 and not asked:
             asked.append(signal.SIGTERM)
 
-    e = experiment("paper", duration=1.0)
+    e = experiment("paper", duration=3.0)
     fast = simulate_sampled(
-        e.plant, e.controllers, e.desired, 1.0, 1e-3, progress=progress, plan=e.plan(),
+        e.plant, e.controllers, e.desired, 3.0, 1e-3, progress=progress, plan=e.plan(),
         stop=lambda: asked[0] if asked else None,
     )  # fmt: skip
     assert fast.status == "interrupted" and fast.message.startswith("interrupted by SIGTERM")
     t = fast.arrays["t"]
     # the progress after the block through 0.12 s sets it; the next block's end answers it
-    assert t.size % CHECK_EVERY == 0 and 0.12 <= t[-1] < 0.12 + 2 * CHECK_EVERY * 1e-3
-    b = experiment("paper", duration=1.0)  # stopped by the same signal after the same sample
-    slow, b = _run(
-        lambda: b, False, monkeypatch, stop=lambda: signal.SIGTERM if b.plant.t >= t[-1] else None
+    assert (
+        t.size % compiled_loop.BLOCK == 0 and 0.12 <= t[-1] < 0.12 + 2 * compiled_loop.BLOCK * 1e-3
     )
+    b = experiment("paper", duration=3.0)  # stopped by the same signal after the same sample
+    slow, b = _run(lambda: b, False, stop=lambda: signal.SIGTERM if b.plant.t >= t[-1] else None)
     assert (slow.status, slow.message) == (fast.status, fast.message)
     for key in fast.arrays:
         np.testing.assert_array_equal(fast.arrays[key], slow.arrays[key], err_msg=key)
@@ -189,9 +185,9 @@ def test_the_form_is_said_and_a_build_for_another_pin_is_refused():
     assert compiled_loop.form().startswith("compiled (C++, on pin ")
     code = (
         "import pinocchio; pinocchio.__version__ = '0.0.1'\n"
-        "from coop_pin import compiled_loop\n"
+        "from coop_pin import compiled_loop, errors\n"
         "try:\n    compiled_loop.module()\n"
-        "except compiled_loop.CompiledLoopMismatch as e:\n    print(e)\n"
+        "except errors.CompiledLoopMismatch as e:\n    print(e)\n"
     )
     said = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True

@@ -41,6 +41,7 @@ EXAMPLES = [
     ex.JointNotFound("finger", ["j1", "j2"], "/tmp/a.urdf"),
     ex.RunFolderError("/tmp/x is not a run folder"),
     ex.KernelNotBuilt("law kernel"),
+    ex.CompiledLoopMismatch("the compiled loop was built against pin 4.1.0; pin 4.2.0 is here"),
     ex.ControllerError("update() against the contract"),
     ex.ControllerNotReset("robot1"),
     ex.PlantNotReset("Plant.measure"),
