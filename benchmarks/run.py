@@ -253,9 +253,9 @@ def _loop_timing(build: Callable[[float], object], seconds: float, inner: int):
 def closed_loop_rows(seconds: float, inner: int) -> list[dict]:
     """The sampled closed loop at a 1 ms control period: both forms, planning, real-time factors."""
     rows = []
-    for name, build, target in (
-        ("paper", lambda s: paper_experiment(ExperimentConfig(duration=s)), 10.0),
-        ("panda_pair", _panda_experiment, 5.0),
+    for name, build in (
+        ("paper", lambda s: paper_experiment(ExperimentConfig(duration=s))),
+        ("panda_pair", _panda_experiment),
     ):
         planning, exact, compiled, loop, floor, plant_step = _loop_timing(build, seconds, inner)
         rows.append(

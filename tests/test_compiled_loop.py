@@ -26,7 +26,6 @@ from coop_pin.plant.plant import PlantConfig
 from coop_pin.plant.sensors import SensorConfig
 from coop_pin.scene import build_scene, builtin_scene, load_scene_spec
 from coop_pin.simulate import simulate_sampled
-from coop_pin.verdict import CHECK_EVERY
 
 ROOT = Path(__file__).resolve().parents[1]
 
