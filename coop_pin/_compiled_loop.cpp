@@ -410,7 +410,6 @@ class Loop {
     tau_friction_.setZero(nv);
     wrenches_.assign(6 * grasp_sizes_.size(), 0.0);
     held_.assign(robot_dofs_, 0.0);
-    commanded_.assign(robot_dofs_, 0.0);
     readings_.assign(robot_dofs_ + 6 * sizes_.size(), 0.0);
     for (int m = 0; m < 5; ++m) stage_[m].setZero(nv);
     q2_ = q3_ = q4_ = q_next_ = q_;
@@ -465,17 +464,6 @@ class Loop {
     normals_count_ = count;
   }
 
-  // The range check's bounds (`PhysicalRange`): commanded |torque| per joint, the object's
-  // position error squared against the plan's desired positions (its object reference, 13 a
-  // row), checked at every `check_every`-th sample (`_RangeWatch`).
-  void set_range(const bp::object& torque_bounds, double object_squared,
-                 const bp::object& object_reference, int check_every) {
-    range_torque_ = flat(torque_bounds, robot_dofs_, "range torque bounds");
-    range_object_squared_ = object_squared;
-    object_reference_ = array_data(object_reference, 13 * samples_, "object reference");
-    check_every_ = check_every;
-  }
-
   int draws_per_sample() const {
     return (encoder_noise_ > 0 ? robot_dofs_ : 0) +
            (force_noise_ > 0 ? 6 * static_cast<int>(sizes_.size()) : 0);
@@ -493,15 +481,7 @@ class Loop {
     for (; k < last; ++k) {
       if (advance_first || k > first) advance();
       advance_first = false;
-      if (!sample(k)) {
-        handed_over_ = true;
-        break;
-      }
-      beyond_ = beyond_ || beyond_range(k);
-      if (check_every_ && (k + 1) % check_every_ == 0 && beyond_) {  // Python's check is due
-        beyond_ = false;
-        return k + 1;
-      }
+      if (!sample(k)) break;
     }
     return k;
   }
@@ -689,27 +669,11 @@ class Loop {
           held = held < -bounds_[start + j] ? -bounds_[start + j] : held;  // np.maximum
         }
         held_[start + j] = held;
-        commanded_[start + j] = laws_[i].tau[j];
       }
     if (!record(k)) return false;
     for (int i = 0; i < m; ++i) laws_[i].commit(t_);
     for (int j = 0; j < robot_dofs_; ++j) tau_[j] = held_[j];
     return true;
-  }
-
-  // Whether sample k may be beyond the range (`_RangeWatch`, which judges it: the same exact
-  // torque comparison; the object's error within a millionth of its bound).
-  bool beyond_range(int k) const {
-    if (!check_every_) return false;
-    for (int j = 0; j < robot_dofs_; ++j)
-      if (std::fabs(commanded_[j]) > range_torque_[j]) return true;
-    const double* row = log_ + static_cast<Py_ssize_t>(k) * log_width_;
-    double s = 0.0;
-    for (int j = 0; j < 3; ++j) {
-      const double d = row[1 + j] - object_reference_[13 * k + j];
-      s += d * d;
-    }
-    return !(s < (1.0 - 1e-6) * range_object_squared_);
   }
 
   // The log row of sample k (`_Recorder.record` with ground truth and applied torques); false
@@ -770,14 +734,7 @@ class Loop {
   double dt_, t_ = 0.0;
   int substeps_, object_joint_, robot_dofs_ = 0, samples_ = 0, log_width_ = 0;
   double resolution_, encoder_noise_, force_noise_;
-  std::vector<double> friction_, bounds_, wrenches_, held_, commanded_, readings_, range_torque_;
-  double range_object_squared_ = 0.0;
-  const double* object_reference_ = nullptr;
-  int check_every_ = 0;
-  bool beyond_ = false;
-
- public:
-  bool handed_over_ = false;  // `run` stopped before a sample Python's loop must compute
+  std::vector<double> friction_, bounds_, wrenches_, held_, readings_;
   std::vector<int> sizes_, grasp_sizes_;
   std::vector<Law> laws_;
   Vector q_, v_, tau_, tau_friction_, q2_, q3_, q4_, q_next_, y2_, y3_, y4_;
@@ -803,8 +760,6 @@ BOOST_PYTHON_MODULE(_compiled_loop) {
       .def("set_log", &Loop::set_log)
       .def("set_normals", &Loop::set_normals)
       .def("draws_per_sample", &Loop::draws_per_sample)
-      .def("set_range", &Loop::set_range)
-      .def_readonly("handed_over", &Loop::handed_over_)
       .def("run", &Loop::run)
       .def("advance_steps", &Loop::advance_steps)
       .def("set_state", &Loop::set_state)

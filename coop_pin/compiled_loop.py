@@ -37,10 +37,10 @@ from .kernels import PURE_PYTHON, switched_off
 from .log import LogBuffer
 from .plant.dynamics import ClosedChainDynamics
 from .plant.plant import Plant
-from .verdict import CHECK_EVERY, DIVERGENCE_RESIDUAL, PhysicalRange
+from .verdict import CHECK_EVERY, DIVERGENCE_RESIDUAL
 
 MODULE = "coop_pin._compiled_loop"
-BLOCK = 20 * CHECK_EVERY  # samples a call at most: between calls, the range, progress, signals
+BLOCK = CHECK_EVERY  # samples a call at most: between calls, the range, progress, signals
 REBUILD = "reinstall coop-pin (make clean && make, or pip install --force-reinstall coop-pin)"
 
 
@@ -118,12 +118,10 @@ def compiled_run(
     velocity_source: str,
     recorder: Any,
     substeps: int,
-    physical: PhysicalRange | None,
 ) -> CompiledRun | None:
     """The compiled form of this run, or None when it must take the Python loop (see above).
 
-    `recorder` (the loop's `_Recorder`) gets its log laid out for it; `physical` is the range
-    the loop checks (None: none).
+    `recorder` (the loop's `_Recorder`) gets its log laid out for it.
     """
     if plan is None or velocity_source != "observer" or type(plant) is not Plant:
         return None
@@ -138,10 +136,7 @@ def compiled_run(
     if loaded is None or len(controllers) != len(plant.robot_slices):
         return None
     recorder.start_columns([s.stop - s.start for s in plant.robot_slices], True, True)
-    run = CompiledRun(loaded, plant, controllers, plan, recorder.buffer, substeps)  # type: ignore[arg-type]
-    if physical is not None:
-        run.check_range(physical, plan)
-    return run
+    return CompiledRun(loaded, plant, controllers, plan, recorder.buffer, substeps)  # type: ignore[arg-type]
 
 
 class CompiledRun:
@@ -167,6 +162,7 @@ class CompiledRun:
     ) -> None:
         self.plant, self.controllers, self.buffer = plant, controllers, buffer
         self.samples = len(plan)
+        self.period = substeps * plant.dt
         dynamics, sensors = plant.dynamics, plant.sensors
         assert isinstance(dynamics, ClosedChainDynamics)
         self.rng, config = sensors.rng, sensors.config
@@ -219,24 +215,19 @@ class CompiledRun:
         self._arrays.extend(columns)
         self.loop.set_plan(i, self.samples, *columns)
 
-    def check_range(self, physical: PhysicalRange, plan: DesiredTable) -> None:
-        """Stop at the end of a range check's block where a sample may be beyond `physical`."""
-        reference = np.ascontiguousarray(plan.object_reference[: self.samples], dtype=float)
-        self._arrays.append(reference)
-        bounds = np.concatenate(physical.torque).astype(float)
-        self._arrays.append(bounds)
-        self.loop.set_range(bounds, float(physical.object_position) ** 2, reference, CHECK_EVERY)
-
     def time(self) -> float:
-        """The plant's time now [s]."""
+        """The plant's time now [s]: the last sample's (its step to the next is pending)."""
         return float(self.loop.time())
+
+    def next_time(self) -> float:
+        """The time of the next sample [s] (the progress the Python loop reports after a step)."""
+        return self.time() + self.period
 
     def run(self, k: int) -> int:
         """Samples from k to the end of their block: the samples the log holds after them.
 
-        The C++ stops early at the end of a range check's block (`CHECK_EVERY` samples) where a
-        sample may be beyond the range, for Python's check. Returns k when the Python loop is
-        to compute sample k: the state is handed back then.
+        It stops early before a sample the Python loop must compute; `run` of that sample
+        returns it (k), having handed the state back.
         """
         if self.bailed:
             self.hand_over()
@@ -246,7 +237,7 @@ class CompiledRun:
             self._draw(k, stop)
         done = int(self.loop.run(k, stop, k > 0))
         self.recorded = self.buffer.count = done
-        if self.loop.handed_over:
+        if done < stop:
             self.bailed = True
             if done == k:
                 self.hand_over()

@@ -451,10 +451,11 @@ def _drive(
                 ended = _after_sample(k, samples, problem, asked(), clock, watch)
                 if ended:
                     return (*ended, None)
-                if compiled is None or not compiled.active:  # the C++ advances in its block
+                fast = compiled is not None and compiled.active
+                if not fast:  # (the C++ advances in its next block)
                     advance(taus)
                 if progress is not None:
-                    progress(clock())
+                    progress(compiled.next_time() if fast else clock())  # type: ignore[union-attr]
                 k += 1
         return "completed", "", None
     except KeyboardInterrupt as e:
@@ -566,10 +567,7 @@ def simulate_sampled(
     names = [c.name for c in controllers]
     watch = _watch(plant, physical, recorder, names, desired, plan)
 
-    compiled = compiled_run(
-        plant, controllers, plan, velocity_source, recorder, substeps,
-        None if watch is None else watch.physical,
-    )  # fmt: skip
+    compiled = compiled_run(plant, controllers, plan, velocity_source, recorder, substeps)
 
     def clock() -> float:
         return compiled.time() if compiled is not None and compiled.active else plant.t

@@ -688,23 +688,33 @@ def send_once(name, at, count=1):
     return progress
 
 
+@pytest.mark.parametrize("form", ["python", "compiled"])
 @pytest.mark.parametrize("name", STOP_SIGNALS)
-def test_a_signal_stops_run_experiment_at_the_next_sample(name, tmp_path, sentinels):
+def test_a_signal_stops_run_experiment_at_the_next_sample(name, form, tmp_path, sentinels):
+    """The Python loop stops after the sample, the compiled loop at the end of the block."""
+    import contextlib
     import signal
 
     from coop_pin.app.run import run_experiment
     from coop_pin.app.runs import read_run
+    from coop_pin.compiled_loop import BLOCK, python_loop
 
     before = signal.getsignal(signal.SIGINT)
-    summary = run_experiment(
-        paper(0.5), tmp_path / "run", plots=False, progress=send_once(name, 0.1)
-    )
+    with python_loop() if form == "python" else contextlib.nullcontext():
+        summary = run_experiment(
+            paper(0.5), tmp_path / "run", plots=False, progress=send_once(name, 0.1)
+        )
     who = "the user" if name == "SIGINT" else name
     assert summary.status == "interrupted"
-    assert summary.message.startswith(f"interrupted by {who} at t = 0.10")
     arrays, metadata, _ = read_run(tmp_path / "run")
     assert metadata["status"] == "interrupted" and arrays["t"].size == metadata["samples"]
-    assert 100 <= arrays["t"].size <= 103  # stopped at the sample after the signal
+    assert metadata["loop_form"] == form
+    if form == "python":
+        assert summary.message.startswith(f"interrupted by {who} at t = 0.10")
+        assert 100 <= arrays["t"].size <= 103  # stopped at the sample after the signal
+    else:  # sent after the block through 0.099 s, answered at the end of the next
+        assert summary.message.startswith(f"interrupted by {who} at t = 0.1490")
+        assert arrays["t"].size == 100 + BLOCK
     assert sentinels == [] and signal.getsignal(signal.SIGINT) is before
 
 

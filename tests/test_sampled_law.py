@@ -152,7 +152,7 @@ def test_the_compiled_law_reports_a_singular_grasp_jacobian(controllers):
     # the task rows made the same row twice (the angular z of the planar arm): J J' has rank 1
     law._kernel = type(law._kernel)(
         n, o, [5, 5], c.regressor.base.independent, c.regressor.full_columns,
-        law._observer_map, law._sigma_map, c.gains.beta, c.gains.gamma, c.gains.K,
+        law.observer_map, law.sigma_map, c.gains.beta, c.gains.gamma, c.gains.K,
         c.gains.Gamma, float(c.gains.k_f), c.dt,
     )  # fmt: skip
     state = (np.zeros(n), np.zeros(n), np.zeros(o), c.theta_hat_0)

@@ -467,12 +467,20 @@ def test_a_dask_cluster_that_loses_its_only_worker_is_reported_and_keeps_the_row
 
 
 def test_a_dask_worker_lost_is_said_and_the_others_run_its_points(capsys):
-    """One of two workers leaves after the first row: the sweep says so on stderr within about
-    a second, and every point still completes (Dask reruns the lost worker's on the other)."""
+    """One of two workers leaves after the first row: the sweep says so on stderr (within about
+    a second, or once every row is in), and every point still completes (Dask reruns the lost
+    worker's on the other)."""
 
     points = grid(parameter_scale=[1.0, 1.2, 1.4, 1.6, 1.8, 2.0])
     with _cluster(2) as cluster:
-        leave = lambda progress: progress.done == 1 and cluster.scale(1)  # noqa: E731
+
+        def leave(progress):  # one worker leaves, gone before the next row is taken
+            if progress.done == 1:
+                cluster.scale(1)
+                deadline = time.monotonic() + 60
+                while len(cluster.scheduler_info["workers"]) > 1 and time.monotonic() < deadline:
+                    time.sleep(0.05)
+
         rows = run_sweep("paper", points, ExperimentConfig(duration=1.0),
                          cluster.scheduler_address, progress=leave)  # fmt: skip
     assert [r["status"] for r in rows] == ["completed"] * 6

@@ -562,12 +562,13 @@ class _Workers:
     """Where the points run.
 
     `start()` gives an executor (again after a local pool broke), at most `window` points are
-    out at once, and `alive()` raises when no worker can run them.
+    out at once, and `alive(final)` raises when no worker can run them (`final`: the last
+    call, after every row).
     """
 
     start: Callable[[], Executor]
     window: int
-    alive: Callable[[], None] = lambda: None
+    alive: Callable[[bool], None] = lambda final: None
 
 
 def _rows(scene: str, points: list[dict[str, Any]], base: Any, workers: _Workers) -> _Rows:
@@ -593,7 +594,7 @@ def _rows(scene: str, points: list[dict[str, Any]], base: Any, workers: _Workers
             while waiting and not suspects and not retried and len(out) < workers.window:
                 submit(waiting.pop())
             done, _ = wait(out, timeout=1.0, return_when=FIRST_COMPLETED)
-            workers.alive()  # (at most once a second)
+            workers.alive(False)  # (at most once a second)
             for future in done:
                 if future not in out:  # of a broken pool: handled with the first of its points
                     continue
@@ -616,6 +617,7 @@ def _rows(scene: str, points: list[dict[str, Any]], base: Any, workers: _Workers
                 except Exception as e:  # e.g. a Dask worker lost more often than Dask retries
                     row = failed_row(index, points[index], f"worker failed: {error_line(e)}")
                 yield index, row
+        workers.alive(True)
     except BaseException:
         executor.shutdown(wait=False)  # cancels what has not run, ends what runs
         raise
@@ -640,9 +642,9 @@ def _executor(scheduler: Any, workers: int, timeout: float) -> Generator[_Worker
 class _DaskWatch:
     """Watches a Dask cluster's workers, asking its scheduler at most once a second.
 
-    Says on stderr when the cluster loses workers (Dask reruns their points on the others), and
-    raises `SweepError` once it has had no worker for `timeout` s: Dask would wait for one
-    forever (its only worker died, or none ever joined).
+    Says on stderr when the cluster loses workers (Dask reruns their points on the others; at
+    the latest once every row is in), and raises `SweepError` once it has had no worker for
+    `timeout` s: Dask would wait for one forever (its only worker died, or none ever joined).
     """
 
     def __init__(self, client: Any, timeout: float) -> None:
@@ -651,8 +653,8 @@ class _DaskWatch:
         self.workers: int | None = None  # how many it had when last asked
         self.asked = -math.inf
 
-    def __call__(self) -> None:
-        if time.monotonic() - self.asked < 1.0:
+    def __call__(self, final: bool = False) -> None:
+        if time.monotonic() - self.asked < 1.0 and not final:
             return
         self.asked = time.monotonic()
         workers = len(self.client.scheduler_info().get("workers", {}))
