@@ -11,7 +11,9 @@ tree in turn (one fresh process each, `PYTHONPATH` set to the tree):
   Panda pair;
 - the whole command `coop-pin run SCENE --duration 6 --no-plots`, timed from outside: its wall
   time, and its CPU time (which another process's load on a shared machine lengthens less);
-- with `--figures`, also the whole command that draws the run's figures (no `--no-plots`).
+- with `--figures`, also the whole command that draws the run's figures (no `--no-plots`);
+- once per round, a sweep of eight 6 s paper runs on 2 local workers (`coop-pin sweep paper
+  --grid parameter_scale=... --workers 2`), timed from outside, and its real-time factor.
 
 The first round warms the caches and is not counted; the table gives medians and the ratio
 this tree / each OTHER. Machines drift over minutes: only the ratios of one run compare.
@@ -33,7 +35,15 @@ from pathlib import Path
 from commands import compile_bytecode
 
 SCENES = ("paper", "panda_pair")
+SWEEP = [
+    "-m", "coop_pin", "sweep", "paper", "--grid",
+    "parameter_scale=1,1.05,1.1,1.15,1.2,1.25,1.3,1.35", "--duration", "6", "--workers", "2",
+    "--quiet",
+]  # fmt: skip
 HERE = Path(__file__).resolve().parents[1]
+REAL_TIME = {  # simulated seconds of each timed measurement (this tree first, then the others)
+    "paper: run": 6.0, "panda_pair: run": 6.0, "sweep: 8 x 6 s, 2 workers": 48.0,
+}  # fmt: skip
 
 _SAMPLE = """
 import json, sys, time
@@ -112,6 +122,14 @@ def compare(
                     if round_:
                         for what, value in measured:
                             results.setdefault(what, {}).setdefault(name, []).append(value)
+            for name, tree in trees.items():
+                start = time.perf_counter()
+                _python(tree, [*SWEEP, "--out", f"{tmp}/sweep-{round_}.csv"], tmp)
+                if round_:
+                    wall = time.perf_counter() - start
+                    results.setdefault("sweep: 8 x 6 s, 2 workers", {}).setdefault(name, []).append(
+                        wall
+                    )
     return results
 
 
@@ -133,6 +151,11 @@ def main(argv: list[str] | None = None) -> int:
         scale, unit, digits = (1e6, "us", 1) if what.endswith("sample") else (1.0, "s", 2)
         cells = " | ".join(f"{scale * value:.{digits}f} {unit}" for value in [this, *medians])
         print(f"| {what} | {cells} |" + "".join(f" {this / m:.3f} |" for m in medians))
+    print()  # simulated seconds per wall second, from the same medians
+    for what, simulated in REAL_TIME.items():
+        if what in results:
+            factors = [simulated / statistics.median(results[what][n]) for n in ["this", *names]]
+            print(f"- {what}: real-time factor " + ", ".join(f"{f:.1f}x" for f in factors))
     return 0
 
 
