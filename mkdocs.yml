@@ -85,7 +85,7 @@ nav:
       - coop_pin.control: api/control.md
       - coop_pin.plant: api/plant.md
       - coop_pin.desired: api/desired.md
-      - coop_pin.simulate: api/simulate.md
+      - coop_pin.simulate, compiled_loop: api/simulate.md
       - coop_pin.metrics: api/metrics.md
       - coop_pin.margin: api/margin.md
       - coop_pin.experiments: api/experiments.md
