@@ -189,10 +189,10 @@ class CompiledRun:
         self.recorded = self.first = buffer.count  # samples the log holds
         self.bailed = False  # the C++ stopped before sample `recorded`: Python computes it
         self.active = True
-        self._rng_state: Mapping[str, Any] | None = (
-            None  # the generator's state before the block's draws
-        )
-        self._drawn_from = self._drawn_to = 0
+        # the sensors' draws of the samples drawn_from..drawn_to - 1, and the generator's state
+        # before them
+        self._normals, self._drawn_from, self._drawn_to = np.zeros(0), 0, 0
+        self._rng_state: Mapping[str, Any] | None = None
 
     def _kept(self, *arrays: np.ndarray) -> list[np.ndarray]:
         kept = [np.ascontiguousarray(a, dtype=float).copy() for a in arrays]
@@ -235,7 +235,7 @@ class CompiledRun:
         stop = min(self.samples, (k // BLOCK + 1) * BLOCK)
         if self.per_sample and k >= self._drawn_to:
             self._draw(k, stop)
-        done = int(self.loop.run(k, stop, k > 0))
+        done = int(self.loop.run(k, stop, k > self.first))
         self.recorded = self.buffer.count = done
         if done < stop:
             self.bailed = True
@@ -247,9 +247,8 @@ class CompiledRun:
         """The sensors' normal draws of samples first..stop - 1, from the plant's generator."""
         self._rng_state = self.rng.bit_generator.state
         self._drawn_from, self._drawn_to = first, stop
-        normals = self.rng.standard_normal((stop - first) * self.per_sample)
-        self._arrays.append(normals)
-        self.loop.set_normals(normals, first, stop - first)
+        self._normals = self.rng.standard_normal((stop - first) * self.per_sample)
+        self.loop.set_normals(self._normals, first, stop - first)
 
     def hand_over(self) -> None:
         """The state back into the plant, the controllers and the log; the C++ stops here."""
