@@ -6,16 +6,19 @@ updates, the torques held, the controllers' log values, the plant's steps) and e
 timed at every sample; the table gives each part's median over the samples. A run of the same
 experiment through `simulate_sampled` (which adds the log row, the divergence check and the
 loop's bookkeeping, then the law's signals as `Experiment.run` adds them) is timed beside it;
-the difference is the rest.
+the difference is the rest. That run takes the Python loop, whose parts these are; the same run
+in the compiled loop is the last row.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 
 import numpy as np
 
+from coop_pin.compiled_loop import python_loop
 from coop_pin.experiments import ExperimentConfig, paper_experiment
 from coop_pin.metrics import add_law_signals
 from coop_pin.simulate import simulate_sampled
@@ -62,19 +65,24 @@ def part_medians(seconds: float = 3.0) -> dict[str, float]:
         t7 = clock()
         spent[k] = np.diff([t0, t1, t2, t3, t4, t5, t6, t7])
     medians = dict(zip(PARTS, np.median(spent, axis=0), strict=True))
-    timed = paper_experiment(ExperimentConfig(duration=seconds))
-    timed_plan = timed.plan()
-    c = timed.config
-    start = clock()
-    result = simulate_sampled(
-        timed.plant, timed.controllers, timed.desired, c.duration, c.control_period,
-        c.velocity_source, None, timed_plan,
-    )  # fmt: skip
-    add_law_signals(result.arrays, timed.laws(), timed.theta_true)
-    per_sample = (clock() - start) / (timed_plan.times.size - 1)
-    rest = per_sample - sum(medians.values())  # a mean less medians: outliers land here
+    per_sample = {}
+    for form in ("python", "compiled"):
+        timed = paper_experiment(ExperimentConfig(duration=seconds))
+        timed_plan = timed.plan()
+        c = timed.config
+        with python_loop() if form == "python" else contextlib.nullcontext():
+            start = clock()
+            result = simulate_sampled(
+                timed.plant, timed.controllers, timed.desired, c.duration, c.control_period,
+                c.velocity_source, None, timed_plan,
+            )  # fmt: skip
+            add_law_signals(result.arrays, timed.laws(), timed.theta_true)
+            per_sample[form] = (clock() - start) / (timed_plan.times.size - 1)
+        assert result.loop == form, result.loop
+    rest = per_sample["python"] - sum(medians.values())  # a mean less medians: outliers here
     medians["the rest: log row, checks, the loop, the law's signals"] = rest
-    medians["one sample of the loop"] = per_sample
+    medians["one sample of the loop (Python)"] = per_sample["python"]
+    medians["one sample of the compiled loop (the same run)"] = per_sample["compiled"]
     return medians
 
 

@@ -302,9 +302,14 @@ def scaling_rows(seconds: float, inner: int) -> list[dict]:
             def build(s: float, scene=scene):
                 return scene_experiment(scene, ExperimentConfig(duration=s))
 
-            _, _, loop, floor = _loop_timing(build, seconds, inner)
-            note = f"{loop / m * 1e6:.1f} us per robot (target: linear in m)"
-            rows.append(_row(f"ring of {m} arms: closed-loop step at 1 ms", loop, floor, note))
+            _, _, compiled, _, _, plant_step = _loop_timing(build, seconds, inner)
+            note = f"{compiled / m * 1e6:.1f} us per robot (target: linear in m)"
+            rows.append(
+                _row(
+                    f"ring of {m} arms: closed-loop sample at 1 ms, compiled (against its plant "
+                    "step)", compiled, plant_step, note,
+                )
+            )  # fmt: skip
     return rows
 
 
