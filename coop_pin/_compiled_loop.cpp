@@ -747,9 +747,32 @@ class Loop {
   double bound_squared_ = 0.0;  // DIVERGENCE_RESIDUAL squared
 };
 
+// The mass matrix at each row of q (N x n) into out (N x n x n), as `pin.crba` returns it (its
+// strict lower triangle filled from the upper): the log's V (`metrics.add_law_signals`).
+void mass_matrices(const bp::object& model_object, const bp::object& q_rows, int count,
+                   const bp::object& out) {
+  const Model& model = extracted<Model>(model_object, "a pinocchio.Model");
+  const int n = model.nv;
+  if (model.nq != n) throw std::invalid_argument("mass_matrices: a model with nq == nv");
+  const double* q = array_data(q_rows, static_cast<Py_ssize_t>(count) * n, "q rows");
+  double* M = array_data(out, static_cast<Py_ssize_t>(count) * n * n, "mass matrices");
+  Data data(model);
+  Vector qk(n);
+  WithoutGil unlocked;
+  for (int k = 0; k < count; ++k) {
+    for (int j = 0; j < n; ++j) qk[j] = q[k * n + j];
+    pin::crba(model, data, qk, pin::Convention::LOCAL);
+    data.M.triangularView<Eigen::StrictlyLower>() =
+        data.M.transpose().triangularView<Eigen::StrictlyLower>();
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j) M[(static_cast<Py_ssize_t>(k) * n + i) * n + j] = data.M(i, j);
+  }
+}
+
 }  // namespace
 
 BOOST_PYTHON_MODULE(_compiled_loop) {
+  bp::def("mass_matrices", &mass_matrices);
   bp::scope().attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
   bp::class_<Loop, boost::noncopyable>(
       "Loop",

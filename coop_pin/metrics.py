@@ -13,6 +13,7 @@ from typing import Any, TypeVar
 import numpy as np
 import pinocchio as pin
 
+from . import compiled_loop
 from .control.decentralized import DecentralizedController
 from .control.lyapunov import lyapunov_series
 
@@ -54,12 +55,26 @@ def add_law_signals(
             continue
         arrays[f"{name}.s"] = dq - arrays.pop(f"{name}.dq_r")  # (11), s of (26)
         arrays[f"{name}.r"] = dq - arrays.pop(f"{name}.dq_o")  # the observer's error
-        M = np.array([pin.crba(c.model, c.data, q) for q in arrays[f"{name}.q"]])  # new arrays
+        M = mass_matrices(c.model, c.data, arrays[f"{name}.q"])
         arrays[f"{name}.V"] = lyapunov_series(
             M.reshape(count, c.robot.nq, c.robot.nq),
             arrays[f"{name}.s"], arrays[f"{name}.r"], arrays[f"{name}.DF"], c.gains.gamma,
             arrays[f"{name}.theta_hat"] - theta, c.gains.Gamma,
         )  # fmt: skip
+
+
+def mass_matrices(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    """The mass matrix at each row of q (N x n x n), as `pin.crba` returns it.
+
+    In one call of the compiled loop's module when it is built (the same Pinocchio call per
+    row, equal bit for bit), else row by row.
+    """
+    loaded = compiled_loop.module()
+    if loaded is None or model.nq != model.nv:
+        return np.array([pin.crba(model, data, row) for row in q]).reshape(-1, model.nv, model.nv)
+    out = np.empty((len(q), model.nv, model.nv))
+    loaded.mass_matrices(model, np.ascontiguousarray(q, dtype=float), len(q), out)
+    return out
 
 
 def object_errors(arrays: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

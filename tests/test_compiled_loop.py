@@ -199,3 +199,20 @@ def test_the_form_is_said_and_a_build_for_another_pin_is_refused():
         env=os.environ | {"COOP_PIN_NO_KERNELS": "loop"},
     ).stdout  # fmt: skip
     assert off.startswith("python (the compiled loop is switched off")
+
+
+def test_the_mass_matrices_of_a_log_are_pin_crba_s():
+    """V's mass matrices in one compiled call: `pin.crba`'s, row by row, bit for bit."""
+    import pinocchio as pin
+
+    from coop_pin.metrics import mass_matrices
+
+    e = experiment("panda_pair", duration=0.01)
+    c = e.controllers[0]
+    rows = np.random.default_rng(5).uniform(-2.0, 2.0, (40, c.model.nq))[:, :]
+    strided = np.repeat(rows, 2, axis=1)[:, ::2]  # a view with strides, as the log's are
+    got = mass_matrices(c.model, c.data, strided)
+    expected = np.array([pin.crba(c.model, c.model.createData(), q) for q in rows])
+    np.testing.assert_array_equal(got, expected)
+    with compiled_loop.python_loop():
+        np.testing.assert_array_equal(mass_matrices(c.model, c.data, strided), expected)
