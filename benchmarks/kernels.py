@@ -1,4 +1,8 @@
-"""What each compiled kernel (today the law's) saves: the loop step, the plan, the whole run.
+"""What each compiled form saves (the loop, the law's kernel): the loop step, the plan, the run.
+
+The configurations: everything compiled; the compiled loop off ("loop": the Python loop, with the
+law's kernel); both off ("loop,law": the numpy forms). The compiled loop needs the law's kernel
+(it computes the kernel's arithmetic), so "law" alone also runs the Python loop.
 
 `python benchmarks/kernels.py [--rounds N]` runs, for the paper scene and the Panda pair, one
 process per configuration (the kernels are chosen at import: `COOP_PIN_NO_KERNELS`), each
@@ -30,7 +34,7 @@ import sys
 import tempfile
 import time
 
-CONFIGURATIONS = ("", "law")
+CONFIGURATIONS = ("", "loop", "loop,law")
 ONE_THREAD = {name: "1" for name in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")}
 COLUMNS = ("loop step [us]", "6 s plan [ms]", "whole run, CPU [s]", "whole run, wall [s]")
 SCALES = (1e6, 1e3, 1.0, 1.0)
@@ -66,9 +70,13 @@ def _measure(scene: str, seconds: float = 2.0, repeats: int = 3) -> tuple[float,
 
 def _numpy_forms(off: str) -> list[tuple[object, str, object]]:
     """(module, name, numpy form) for each kernel named in `off` (comma-separated)."""
+    from coop_pin import kernels
     from coop_pin.control import sampled
 
-    forms = {"law": [(sampled, "KERNEL_AVAILABLE", False)]}
+    forms = {
+        "law": [(sampled, "KERNEL_AVAILABLE", False)],
+        "loop": [(kernels, "_loop", [None])],  # as `kernels.python_loop` does
+    }
     return [form for name in off.split(",") if name for form in forms[name]]
 
 

@@ -215,7 +215,9 @@ def compiled_plant_step(experiment, steps: int) -> float:
     plant, controllers, plan = experiment.plant, experiment.controllers, experiment.plan()
     sizes = [s.stop - s.start for s in plant.robot_slices]
     buffer = LogBuffer(len(plan), log_columns(controllers, sizes, True, True))
-    run = compiled_loop.CompiledRun(compiled_loop.module(), plant, controllers, plan, buffer, 1)
+    run = compiled_loop.CompiledRun(
+        compiled_loop.loop_module(), plant, controllers, plan, buffer, 1
+    )
     return median_time(lambda: run.loop.advance_steps(steps), 1) / steps
 
 

@@ -20,9 +20,7 @@ installed is refused at its import (`CompiledLoopMismatch`), never run.
 
 from __future__ import annotations
 
-import importlib
-from collections.abc import Iterator, Mapping, Sequence
-from contextlib import contextmanager
+from collections.abc import Mapping, Sequence
 from types import ModuleType
 from typing import Any
 
@@ -33,59 +31,13 @@ from .control.decentralized import ControllerState, DecentralizedController, Han
 from .control.sampled import SampleTerms
 from .desired.table import DesiredTable
 from .errors import CompiledLoopMismatch
-from .kernels import PURE_PYTHON, switched_off
+from .kernels import PURE_PYTHON, loop_module, python_loop, switched_off
 from .log import LogBuffer
 from .plant.dynamics import ClosedChainDynamics
 from .plant.plant import Plant
 from .verdict import CHECK_EVERY, DIVERGENCE_RESIDUAL
 
-MODULE = "coop_pin._compiled_loop"
 BLOCK = CHECK_EVERY  # samples a call at most: between calls, the range, progress, signals
-REBUILD = "reinstall coop-pin (make clean && make, or pip install --force-reinstall coop-pin)"
-
-
-_module: list[ModuleType | None] = []  # loaded once: [] not yet, [None] not built or off
-
-
-def module() -> ModuleType | None:
-    """The compiled loop's module, or None when it is not built or switched off.
-
-    Raises:
-        CompiledLoopMismatch: It was built against another `pin` version than the installed one.
-    """
-    if not _module:
-        _module.append(None if PURE_PYTHON or switched_off("loop") else _load())
-    return _module[0]
-
-
-def _load() -> ModuleType | None:
-    try:
-        loaded = importlib.import_module(MODULE)
-    except ModuleNotFoundError:
-        return None  # installed without a compiler: the Python loop (`form` says so)
-    except ImportError as e:  # built, but it does not load against this pin
-        raise CompiledLoopMismatch(
-            f"the compiled loop does not load with the installed pin {pin.__version__} ({e}); "
-            f"{REBUILD}, or set COOP_PIN_NO_KERNELS=loop to run the Python loop"
-        ) from None
-    built = loaded.PINOCCHIO_VERSION
-    if built != pin.__version__:
-        raise CompiledLoopMismatch(
-            f"the compiled loop was built against pin {built}, and pin {pin.__version__} is "
-            f"installed; {REBUILD}, or set COOP_PIN_NO_KERNELS=loop to run the Python loop"
-        )
-    return loaded
-
-
-@contextmanager
-def python_loop() -> Iterator[None]:
-    """Runs inside take the Python loop (to compare the two forms, or to step through one)."""
-    saved = list(_module)
-    _module[:] = [None]
-    try:
-        yield
-    finally:
-        _module[:] = saved
 
 
 def form() -> str:
@@ -93,7 +45,7 @@ def form() -> str:
     if PURE_PYTHON or switched_off("loop"):
         return "python (the compiled loop is switched off by COOP_PIN_PURE_PYTHON or _NO_KERNELS)"
     try:
-        loaded = module()
+        loaded = loop_module()
     except CompiledLoopMismatch as e:
         return f"refused: {e}"
     if loaded is None:
@@ -132,7 +84,7 @@ def compiled_run(
         for c in controllers
     ):
         return None
-    loaded = module()
+    loaded = loop_module()
     if loaded is None or len(controllers) != len(plant.robot_slices):
         return None
     recorder.start_columns([s.stop - s.start for s in plant.robot_slices], True, True)
@@ -284,3 +236,6 @@ class CompiledRun:
         state = ControllerState(qh, ph, DF, theta)
         applied = ControllerState(applied_qh, applied_ph, applied_DF, theta)
         return Handoff(state, applied, t_last, SampleTerms(z, dq_o, dq_r, Dp, Y, carry))
+
+
+__all__ = ["BLOCK", "CompiledRun", "compiled_run", "form", "loop_module", "python_loop"]

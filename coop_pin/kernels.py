@@ -20,7 +20,8 @@ from __future__ import annotations
 
 import importlib
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from types import ModuleType
 from typing import Any, Protocol, cast
 
@@ -50,6 +51,57 @@ def _import(module: str) -> ModuleType | None:
         return importlib.import_module(module)
     except ImportError:
         return None
+
+
+LOOP_MODULE = "coop_pin._compiled_loop"
+REBUILD = "reinstall coop-pin (make clean && make, or pip install --force-reinstall coop-pin)"
+_loop: list[ModuleType | None] = []  # loaded once: [] not yet, [None] not built or off
+
+
+def loop_module() -> ModuleType | None:
+    """The compiled loop's module (`coop_pin.compiled_loop`), or None: not built, or off.
+
+    Raises:
+        CompiledLoopMismatch: It was built against another `pin` version than the installed one
+            (or does not load with it).
+    """
+    if not _loop:
+        _loop.append(None if PURE_PYTHON or switched_off("loop") else _load_loop())
+    return _loop[0]
+
+
+def _load_loop() -> ModuleType | None:
+    import pinocchio as pin  # first: the module links to the libraries its import loads
+
+    from .errors import CompiledLoopMismatch
+
+    try:
+        loaded = importlib.import_module(LOOP_MODULE)
+    except ModuleNotFoundError:
+        return None  # installed without a compiler: the Python loop (`form` says so)
+    except ImportError as e:  # built, but it does not load against this pin
+        raise CompiledLoopMismatch(
+            f"the compiled loop does not load with the installed pin {pin.__version__} ({e}); "
+            f"{REBUILD}, or set COOP_PIN_NO_KERNELS=loop to run the Python loop"
+        ) from None
+    built = loaded.PINOCCHIO_VERSION
+    if built != pin.__version__:
+        raise CompiledLoopMismatch(
+            f"the compiled loop was built against pin {built}, and pin {pin.__version__} is "
+            f"installed; {REBUILD}, or set COOP_PIN_NO_KERNELS=loop to run the Python loop"
+        )
+    return loaded
+
+
+@contextmanager
+def python_loop() -> Iterator[None]:
+    """Runs inside take the Python loop and its Python plant step (to compare the two forms)."""
+    saved = list(_loop)
+    _loop[:] = [None]
+    try:
+        yield
+    finally:
+        _loop[:] = saved
 
 
 def switched_off(name: str) -> bool:

@@ -13,9 +13,9 @@ from typing import Any, TypeVar
 import numpy as np
 import pinocchio as pin
 
-from . import compiled_loop
 from .control.decentralized import DecentralizedController
 from .control.lyapunov import lyapunov_series
+from .kernels import loop_module
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -69,7 +69,7 @@ def mass_matrices(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray
     In one call of the compiled loop's module when it is built (the same Pinocchio call per
     row, equal bit for bit), else row by row.
     """
-    loaded = compiled_loop.module()
+    loaded = loop_module()
     if loaded is None or model.nq != model.nv:
         return np.array([pin.crba(model, data, row) for row in q]).reshape(-1, model.nv, model.nv)
     out = np.empty((len(q), model.nv, model.nv))

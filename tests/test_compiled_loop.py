@@ -185,7 +185,7 @@ def test_the_form_is_said_and_a_build_for_another_pin_is_refused():
     code = (
         "import pinocchio; pinocchio.__version__ = '0.0.1'\n"
         "from coop_pin import compiled_loop, errors\n"
-        "try:\n    compiled_loop.module()\n"
+        "try:\n    compiled_loop.loop_module()\n"
         "except errors.CompiledLoopMismatch as e:\n    print(e)\n"
     )
     said = subprocess.run(

@@ -1,5 +1,7 @@
 """The closed-chain plant: energy, constraints, a closed-form KKT, statics, Newton on the object."""
 
+import contextlib
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -274,3 +276,45 @@ def test_residuals_follow_the_state_they_are_read_at(paper):
     pin.updateFramePlacements(paper.model, data)
     np.testing.assert_allclose(after, grasp_residuals(paper.model, data, paper.grasps)[0], 1e-9)
     assert after.min() > 100 * before.max()
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "euler"])
+@pytest.mark.parametrize("scene_name", ["paper", "panda_pair"])
+def test_the_compiled_plant_step_is_the_python_integrators_bit_for_bit(scene_name, integrator):
+    """`advance` in the compiled loop's module against the integrator's Python form: viscous
+    friction, saturated torques, several steps a call, 300 steps."""
+    import dataclasses
+
+    from coop_pin.kernels import PURE_PYTHON, loop_module, python_loop
+    from coop_pin.scene import build_scene, builtin_scene
+
+    if PURE_PYTHON:
+        pytest.skip("COOP_PIN_PURE_PYTHON=1: the Python forms only")
+    assert loop_module() is not None  # built by the install (make test fails without it)
+    spec = builtin_scene(scene_name)
+    robots = tuple(dataclasses.replace(r, friction=0.7) for r in spec.robots)
+    scene = build_scene(dataclasses.replace(spec, robots=robots))
+    state = paper_state(scene) if scene_name == "paper" else panda_state(scene)
+    plants = []
+    for compiled in (True, False):
+        plant = Plant(scene, PlantConfig(integrator=integrator))
+        assert np.any(plant.dynamics.friction)
+        plant.reset(*state)
+        torques = gravity_compensation(scene, plant.q).torques
+        bounds = [plant.torque_bounds[s] for s in plant.robot_slices]
+        saturated = False
+        with contextlib.nullcontext() if compiled else python_loop():
+            for k in range(100):  # peaks past the effort limits
+                push = 1.2 * np.sin(0.3 * k)
+                plant.set_torques([t + push * b for t, b in zip(torques, bounds, strict=True)])
+                saturated |= any(
+                    np.any(np.abs(a) == b)
+                    for a, b in zip(plant.applied_torques(), bounds, strict=True)
+                )
+                plant.advance(3)
+        assert saturated
+        plants.append(plant)
+    fast, slow = plants
+    assert fast._stepper is not None and slow._stepper is None and slow.t == fast.t
+    np.testing.assert_array_equal(fast.q, slow.q)
+    np.testing.assert_array_equal(fast.v, slow.v)

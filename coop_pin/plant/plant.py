@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import NoReturn
+from typing import Any, NoReturn
 
 import numpy as np
 import pinocchio as pin
@@ -19,6 +19,7 @@ import pinocchio as pin
 from .. import validation
 from ..errors import InvalidValue, PlantNotReset, SceneError
 from ..interfaces import GroundTruth, RobotMeasurement
+from ..kernels import loop_module
 from ..scene import Scene, SceneSpec, friction_vector
 from ..scene.spec import MAX_DURATION, setting_named
 from ..validation import reported_as
@@ -142,6 +143,13 @@ def check_steps(steps: object, dt: float) -> None:
         )
 
 
+def _own(x: np.ndarray) -> np.ndarray:
+    """`x` as a writable C-contiguous float64 array (a copy only when it is not one)."""
+    if x.dtype == np.float64 and x.flags.c_contiguous and x.flags.writeable:
+        return x
+    return np.array(x, dtype=np.float64)
+
+
 def max_steps(dt: float) -> int:
     """The most steps of `dt` one `advance` takes: those of the longest run (`MAX_DURATION`)."""
     return max(1, int(round(MAX_DURATION / dt)))
@@ -206,6 +214,7 @@ class Plant:
         # dynamics: a solve at another state through `self.dynamics` would go unnoticed)
         self._dynamics_version = -1
         self.last_true_wrenches = np.zeros((len(scene.grasps), 6))
+        self._stepper: Any = None  # the compiled loop's plant, for `advance` (made on first use)
         self.object_joint = self.model.getJointId(f"{scene.object.name}/root_joint")
         # the object's placement as a view of the kinematics' data, which each forward
         # kinematics overwrites in place (read by `object_pose`)
@@ -260,17 +269,49 @@ class Plant:
         return self._applied
 
     def advance(self, steps: int = 1) -> None:
-        """Take `steps` plant steps of `config.dt` with the held torques (steps: an int >= 1)."""
+        """Take `steps` plant steps of `config.dt` with the held torques (steps: an int >= 1).
+
+        The closed chain's steps run in the compiled loop's module when it is built (the same
+        operations as the integrator's Python form, equal bit for bit: `tests/test_plant.py`).
+        """
         if not self._is_reset:
             raise PlantNotReset("Plant.advance")
         step, model, accelerate, dt = self._step, self.model, self._accelerate, self.config.step
         check_steps(steps, dt)
+        stepper = self._compiled_stepper()
+        if stepper is not None:
+            q, v = np.empty(model.nq), np.empty(model.nv)
+            stepper.set_state(_own(self.q), _own(self.v), self.t, self.tau)
+            stepper.advance_steps(steps)
+            stepper.get_state(q, v, self._stepper_tau, self._stepper_wrenches)
+            self.q, self.v, self.t = q, v, stepper.time()
+            self._state_version += 1
+            return
         q, v, t = self.q, self.v, self.t
         for _ in range(steps):
             q, v = step(model, t, q, v, dt, accelerate)
             t += dt
         self.q, self.v, self.t = q, v, t
         self._state_version += 1
+
+    def _compiled_stepper(self) -> Any:
+        """The compiled loop's plant for `advance` (made once), or None: not built, or not ours.
+
+        Only for the closed chain (`ClosedChainDynamics`) with coop-pin's integrators.
+        """
+        loaded = loop_module()
+        if loaded is None or not isinstance(self.dynamics, ClosedChainDynamics):
+            return None
+        if self._stepper is None:
+            d = self.dynamics
+            self._stepper = loaded.Loop(
+                self.model, d.constraint_models, d.settings, d.friction, self.torque_bounds,
+                str(self.config.integrator), self.config.step, 1, self.object_joint,
+                self._torque_sizes, 0.0, 0.0, 0.0,
+            )  # fmt: skip
+            self._stepper_tau = np.empty(self.model.nv)
+            self._stepper_wrenches = np.empty(6 * len(self.scene.grasps))
+        return self._stepper
 
     def acceleration(self) -> np.ndarray:
         """Accelerations at the current state with the held torques (fills the true wrenches)."""
