@@ -1,19 +1,18 @@
-"""The compiled kernel, loaded here and nowhere else.
+"""The compiled parts, loaded here and nowhere else: the law's kernel and the compiled loop.
 
-One small Cython module is built at install (`hatch_build.py`): the vector algebra of one sample
-of the law (`control/_law_kernel.pyx`), with its numpy form beside it (`SampledLaw.step_numpy`,
-the readable reference the tests hold it to). Its array checks (`_arrays.pxd`) and Cholesky
-factorization (`_dense.pxd`) are written out for it.
+- The law's kernel, a small Cython module (`control/_law_kernel.pyx`): the vector algebra of one
+  sample of the law, with its numpy form beside it (`SampledLaw.step_numpy`, the readable
+  reference the tests hold it to). Its array checks (`_arrays.pxd`) and Cholesky factorization
+  (`_dense.pxd`) are written out for it. The Python loop runs it (your own plant, MuJoCo).
+- The compiled loop (`_compiled_loop.cpp`, `coop_pin.compiled_loop`): the sampled loop of
+  coop-pin's plant and the paper's law in C++ on the installed `pin`, and the plant's step that
+  `Plant.advance` takes when it is built. `loop_module()` loads it and refuses a build for
+  another `pin` (`CompiledLoopMismatch`); `python_loop()` switches it off for a block of code.
 
-A kernel stays only where it saves more than about 15 % of a whole run (`coop-pin run SCENE
---duration 6 --no-plots`): `python benchmarks/kernels.py` switches it off and times the loop, the
-plan and the whole command (the law's saves 30-40 % of a whole run). Those of the plant step,
-the log row and the plan's solves saved at most 13 %, 8 % and 7 % of a whole run, the three
-together 9-14 % (the plan's made the plan 1.4-1.7x faster, the plan being 5-7 % of the run),
-and were removed.
-
-`COOP_PIN_PURE_PYTHON=1` runs every numpy form; `COOP_PIN_NO_KERNELS=law` only the named ones.
-Without a C compiler at install, the numpy forms run.
+Both are built at install (`hatch_build.py`). `python benchmarks/kernels.py` switches them off
+and times the loop, the plan and the whole command. `COOP_PIN_PURE_PYTHON=1` runs every Python
+form; `COOP_PIN_NO_KERNELS=law` or `=loop` only the named ones off. Without a compiler at
+install, the Python forms run.
 """
 
 from __future__ import annotations
