@@ -43,7 +43,7 @@ class KernelBuildHook(BuildHookInterface):
         except Exception as error:  # no compiler, no headers: the numpy law still works
             if os.environ.get("COOP_PIN_REQUIRE_KERNEL") == "1":
                 raise
-            print(f"coop-pin: kernels not compiled ({error}); numpy forms in use", file=sys.stderr)
+            print(f"coop-pin: not compiled ({error}); the Python forms run", file=sys.stderr)
             return
         build_data["pure_python"] = False
         build_data["infer_tag"] = True
@@ -62,7 +62,7 @@ def compile_kernels(root: Path, kernels: Sequence[str], build_temp: str) -> list
     """
     import numpy
     from Cython.Build import cythonize
-    from setuptools import Distribution, Extension
+    from setuptools import Extension
 
     extensions = [
         Extension(
@@ -75,12 +75,18 @@ def compile_kernels(root: Path, kernels: Sequence[str], build_temp: str) -> list
         for kernel in kernels
     ]
     modules = cythonize(extensions, quiet=True, include_path=[str(root)])  # `_arrays.pxd`
-    distribution = Distribution({"ext_modules": modules})
-    command = distribution.get_command_obj("build_ext")
+    return _build_in_place(root, modules, build_temp)
+
+
+def _build_in_place(root: Path, extensions: list, build_temp: str) -> list[str]:
+    """Run build_ext in place: the built files beside their sources, paths from root."""
+    from setuptools import Distribution
+
+    command = Distribution({"ext_modules": extensions}).get_command_obj("build_ext")
     command.inplace = True
     command.build_temp = build_temp
     cwd = os.getcwd()
-    os.chdir(root)  # in place: the built files land beside their sources, paths from root
+    os.chdir(root)
     try:
         command.ensure_finalized()
         command.run()
@@ -97,7 +103,7 @@ def compile_loop(root: Path, build_temp: str) -> list[str]:
     module is linked to both, and `import pinocchio` has loaded them before it is imported.
     """
     import pinocchio
-    from setuptools import Distribution, Extension
+    from setuptools import Extension
 
     prefix = Path(pinocchio.__file__).resolve().parents[4]  # .../cmeel.prefix
     eigen = prefix / "include" / "eigen3"
@@ -124,15 +130,4 @@ def compile_loop(root: Path, build_temp: str) -> list[str]:
         extra_link_args=["-s"],
         language="c++",
     )
-    distribution = Distribution({"ext_modules": [extension]})
-    command = distribution.get_command_obj("build_ext")
-    command.inplace = True
-    command.build_temp = build_temp
-    cwd = os.getcwd()
-    os.chdir(root)
-    try:
-        command.ensure_finalized()
-        command.run()
-        return [os.path.relpath(command.get_ext_fullpath(extension.name))]
-    finally:
-        os.chdir(cwd)
+    return _build_in_place(root, [extension], build_temp)

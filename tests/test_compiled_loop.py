@@ -173,11 +173,16 @@ def test_a_stop_ends_the_compiled_loop_at_the_end_of_its_block():
     _assert_same_state(e, b)
 
 
-def test_a_users_controller_or_a_wrapped_plant_takes_the_python_loop():
+@pytest.mark.parametrize("wrapped", ["plant", "controller", "none"])
+def test_a_wrapped_plant_or_controller_takes_the_python_loop(wrapped):
+    """A member set on an instance (a wrapper, a probe) is user code: the loop must call it."""
     e = experiment("paper", duration=0.01)
-    e.plant.advance = e.plant.advance  # an instance's own member: user code
+    if wrapped == "plant":
+        e.plant.advance = e.plant.advance
+    if wrapped == "controller":
+        e.controllers[1].update = e.controllers[1].update
     result = simulate_sampled(e.plant, e.controllers, e.desired, 0.01, 1e-3, plan=e.plan())
-    assert result.loop == "python"
+    assert result.loop == ("compiled" if wrapped == "none" else "python")
 
 
 def test_the_form_is_said_and_a_build_for_another_pin_is_refused():
