@@ -421,6 +421,43 @@ def test_a_point_whose_worker_dies_runs_again_alone_and_fails_only_if_it_dies_ag
     assert [r["point"] for r in csv.DictReader((tmp_path / "s.csv").open())] == list("012345")
 
 
+def _row_or_a_lost_result(index, scene, point, base):
+    """`_run_row`, except that the points named in $LOSSES raise as a lost result does (a Dask
+    worker that left with it: `future.result()` raises): "1" only the first time, "3" always."""
+    import os
+    from pathlib import Path
+
+    from coop_pin.app import sweep
+
+    marker = Path(os.environ["DEATHS_DIR"]) / f"{index}.lost"
+    always, once = os.environ["LOSSES"].split("/")
+    if str(index) in always.split(",") or (str(index) in once.split(",") and not marker.exists()):
+        marker.touch()
+        raise ValueError("too many values to unpack (expected 3)")  # as Dask raised it, once
+    return sweep.__dict__["_real_run_row"](index, scene, point, base)
+
+
+def test_a_point_whose_result_is_lost_runs_again_and_fails_only_if_it_is_lost_again(
+    tmp_path, monkeypatch
+):
+    """A point whose future raises (its row never raises: the worker's, not the point's, fault)
+    runs once more: the one lost once completes, the one lost every time is the failed row."""
+    from coop_pin.app import sweep
+
+    monkeypatch.setattr(sweep, "_real_run_row", sweep._run_row, raising=False)
+    monkeypatch.setattr(sweep, "_run_row", _row_or_a_lost_result)
+    monkeypatch.setenv("DEATHS_DIR", str(tmp_path))
+    monkeypatch.setenv("LOSSES", "3/1")
+    points = grid(parameter_scale=[1.0, 1.2, 1.4, 1.6, 1.8, 2.0])
+    rows = run_sweep("paper", points, ExperimentConfig(duration=0.05), workers=2,
+                     out=tmp_path / "s.csv")  # fmt: skip
+    assert [r["status"] for r in rows] == ["completed"] * 3 + ["error"] + ["completed"] * 2
+    assert rows[3]["message"] == (
+        "its worker failed 2 times (ValueError: too many values to unpack (expected 3))"
+    )
+    assert (tmp_path / "1.lost").exists()  # it was lost once, and ran again
+
+
 def test_a_service_that_is_not_a_dask_scheduler_is_reported_within_seconds():
     """An HTTP-like service (it waits for the client to speak) at the address: a Dask `Client`
     would wait forever; the sweep says what answers there is not a scheduler."""

@@ -576,7 +576,8 @@ def _rows(scene: str, points: list[dict[str, Any]], base: Any, workers: _Workers
 
     A local pool whose worker dies (killed, crashed, the OOM killer) fails every point out on
     it; with at most `window` out, those are the running ones. Each runs `RETRIES` more time,
-    alone, so that only a point that kills its worker again is a failed row.
+    alone, so that only a point that kills its worker again is a failed row. A point whose
+    result is lost otherwise (a Dask worker that left with it) runs `RETRIES` more time too.
     """
     waiting, died = list(range(len(points)))[::-1], [0] * len(points)
     suspects: list[int] = []  # points out on a pool that broke: each runs again, alone
@@ -614,8 +615,13 @@ def _rows(scene: str, points: list[dict[str, Any]], base: Any, workers: _Workers
                             message = f"its worker died {died[i]} times ({error_line(e)})"
                             yield i, failed_row(i, points[i], message)
                     continue
-                except Exception as e:  # e.g. a Dask worker lost more often than Dask retries
-                    row = failed_row(index, points[index], f"worker failed: {error_line(e)}")
+                except Exception as e:  # the worker's, not the point's (`_run_row` returns those):
+                    died[index] += 1  # a Dask worker lost with its result, a comm that broke
+                    if died[index] <= RETRIES:
+                        waiting.append(index)
+                        continue
+                    message = f"its worker failed {died[index]} times ({error_line(e)})"
+                    row = failed_row(index, points[index], message)
                 yield index, row
         workers.alive(True)
     except BaseException:
