@@ -506,6 +506,7 @@ class Loop {
       tau_[j] = td[j];
     }
     t_ = t;
+    solved_here_ = false;
   }
 
   void get_state(const bp::object& q, const bp::object& v, const bp::object& tau,
@@ -578,16 +579,67 @@ class Loop {
     for (int j = 0; j < x.size(); ++j) x[j] = d[j];
   }
 
+  // The held torques less the viscous friction at v (`ClosedChainDynamics.acceleration`).
+  const Vector& net_torques(const Vector& v) {
+    if (!has_friction_) return tau_;
+    for (int j = 0; j < model_.nv; ++j) tau_friction_[j] = tau_[j] - friction_[j] * v[j];
+    return tau_friction_;
+  }
+
   // Accelerations with the held torques (`ClosedChainDynamics.acceleration`): a, the grasp
   // wrenches in data.lambda_c and the constraint errors in the constraint datas.
   const Vector& acceleration(const Vector& q, const Vector& v) {
-    if (has_friction_) {
-      for (int j = 0; j < model_.nv; ++j) tau_friction_[j] = tau_[j] - friction_[j] * v[j];
-      return pin::constraintDynamics(model_, data_, q, v, tau_friction_, constraint_models_,
-                                     constraint_datas_, settings_);
-    }
-    return pin::constraintDynamics(model_, data_, q, v, tau_, constraint_models_,
+    return pin::constraintDynamics(model_, data_, q, v, net_torques(v), constraint_models_,
                                    constraint_datas_, settings_);
+  }
+
+  // `acceleration` at the state of the last call, with other torques: of `constraintDynamics`
+  // only its proximal iterations run again (pinocchio/src/algorithm/constrained-dynamics.hxx,
+  // pin 4.1, written as it is there), on the factorization and the right-hand side of the
+  // last call, which depend on the state alone; the result is the full call's, bit for bit.
+  const Vector& acceleration_again(const Vector& v) {
+    const Vector& tau = net_torques(v);
+    auto& chol = data_.constraint_chol;
+    auto& solution = data_.primal_dual_contact_solution;
+    const auto& rhs = data_.primal_rhs_contact;
+    const Eigen::Index size = chol.constraintDim();
+    const double mu = settings_.mu;
+    int it = 0;
+    data_.lambda_c_prox.setZero();
+    solution.tail(model_.nv) = tau - data_.nle;
+    if (size > 0) {
+      for (; it < settings_.max_iter;) {
+        it++;
+        solution.head(size) = rhs + data_.lambda_c_prox * settings_.mu;
+        solution.tail(model_.nv) = tau - data_.nle;
+        chol.solveInPlace(solution);
+        chol.getDelassusOperatorCholeskyExpression().applyOnTheRight(solution.head(size),
+                                                                     data_.lambda_c);
+        data_.lambda_c -= mu * solution.head(size) + rhs.head(size);
+        settings_.absolute_residual = data_.lambda_c.lpNorm<Eigen::Infinity>();
+        settings_.relative_residual =
+            (solution.head(size) + data_.lambda_c_prox).lpNorm<Eigen::Infinity>();
+        data_.lambda_c_prox = -solution.head(size);
+        if (settings_.absolute_residual <= settings_.absolute_accuracy ||
+            settings_.relative_residual <= settings_.relative_accuracy)
+          break;
+      }
+    } else {
+      chol.solveInPlace(solution);
+      settings_.absolute_residual = 0;
+      settings_.relative_residual = 0;
+    }
+    settings_.iter = it;
+    data_.ddq = solution.tail(model_.nv);
+    data_.lambda_c = -solution.head(size);
+    return data_.ddq;
+  }
+
+  // The first stage's accelerations: the sample's measurement solved this state already.
+  const Vector& first_acceleration() {
+    const bool again = solved_here_;
+    solved_here_ = false;
+    return again ? acceleration_again(v_) : acceleration(q_, v_);
   }
 
   // One plant step of dt (`LieGroupRK4`, `SemiImplicitEuler`), the held torques.
@@ -596,14 +648,14 @@ class Loop {
     const double h = dt_, half = 0.5 * dt_, c = h * h / 12.0;
     Vector &k1 = stage_[0], &k2 = stage_[1], &k3 = stage_[2], &k4 = stage_[3], &w = stage_[4];
     if (!rk4_) {  // y+ = y + dt f, q+ = q (+) dt v+
-      const Vector& a = acceleration(q_, v_);
+      const Vector& a = first_acceleration();
       for (int j = 0; j < nv; ++j) v_[j] = v_[j] + dt_ * a[j];
       for (int j = 0; j < nv; ++j) w[j] = dt_ * v_[j];
       pin::integrate(model_, q_, w, q_next_);
       q_.swap(q_next_);
       return;
     }
-    k1 = acceleration(q_, v_);
+    k1 = first_acceleration();
     for (int j = 0; j < nv; ++j) w[j] = half * v_[j];
     pin::integrate(model_, q_, w, q2_);
     for (int j = 0; j < nv; ++j) y2_[j] = v_[j] + half * k1[j];
@@ -637,6 +689,7 @@ class Loop {
   bool sample(int k) {
     const int m = static_cast<int>(sizes_.size());
     acceleration(q_, v_);  // `Plant.measure`: the true wrenches and residuals of this instant
+    solved_here_ = true;   // the next step's first stage solves this state again
     std::fill(wrenches_.begin(), wrenches_.end(), 0.0);
     for (int i = 0, row = 0; i < m; ++i)
       for (int r = 0; r < grasp_sizes_[i]; ++r) wrenches_[6 * i + r] = data_.lambda_c[row++];
@@ -730,7 +783,7 @@ class Loop {
   pin::ProximalSettings settings_;
   Data data_, kinematics_;
   ConstraintDatas constraint_datas_;
-  bool rk4_, has_friction_ = false, saturates_ = false;
+  bool rk4_, has_friction_ = false, saturates_ = false, solved_here_ = false;
   double dt_, t_ = 0.0;
   int substeps_, object_joint_, robot_dofs_ = 0, samples_ = 0, log_width_ = 0;
   double resolution_, encoder_noise_, force_noise_;
