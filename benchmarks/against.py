@@ -12,8 +12,12 @@ tree in turn (one fresh process each, `PYTHONPATH` set to the tree):
 - the whole command `coop-pin run SCENE --duration 6 --no-plots`, timed from outside: its wall
   time, and its CPU time (which another process's load on a shared machine lengthens less);
 - with `--figures`, also the whole command that draws the run's figures (no `--no-plots`);
+- the same command with nothing kept (`COOP_PIN_CACHE=off`: the plan, the gain design and the
+  checks computed, as at a scene's first run; a tree without the cache computes them always);
 - once per round, a sweep of eight 6 s paper runs on 2 local workers (`coop-pin sweep paper
   --grid parameter_scale=... --workers 2`), timed from outside, and its real-time factor.
+
+The cache of results kept by content (`coop_pin.cache`) is a temporary folder of the run's own.
 
 The first round warms the caches and is not counted; the table gives medians and the ratio
 this tree / each OTHER. Machines drift over minutes: only the ratios of one run compare.
@@ -42,7 +46,8 @@ SWEEP = [
 ]  # fmt: skip
 HERE = Path(__file__).resolve().parents[1]
 REAL_TIME = {  # simulated seconds of each timed measurement (this tree first, then the others)
-    "paper: run": 6.0, "panda_pair: run": 6.0, "sweep: 8 x 6 s, 2 workers": 48.0,
+    "paper: run": 6.0, "panda_pair: run": 6.0, "paper: run, nothing kept": 6.0,
+    "panda_pair: run, nothing kept": 6.0, "sweep: 8 x 6 s, 2 workers": 48.0,
 }  # fmt: skip
 
 _SAMPLE = """
@@ -79,8 +84,11 @@ def build_kernels(tree: Path) -> None:
         sys.path.pop(0)
 
 
-def _python(tree: Path, arguments: list[str], cwd: str) -> subprocess.CompletedProcess:
-    env = os.environ | {"PYTHONPATH": str(tree)}
+def _python(
+    tree: Path, arguments: list[str], cwd: str, kept: bool = True
+) -> subprocess.CompletedProcess:
+    cache = f"{cwd}/cache" if kept else "off"
+    env = os.environ | {"PYTHONPATH": str(tree), "COOP_PIN_CACHE": cache}
     return subprocess.run(
         [sys.executable, *arguments], env=env, cwd=cwd, capture_output=True, text=True, check=True
     )
@@ -114,6 +122,9 @@ def compare(
                         (f"{scene}: run", time.perf_counter() - start),
                         (f"{scene}: run, CPU", _children_cpu() - cpu),
                     ]
+                    start = time.perf_counter()
+                    _python(tree, [*run, "--quiet", "--out", f"{out}-cold"], tmp, kept=False)
+                    measured.append((f"{scene}: run, nothing kept", time.perf_counter() - start))
                     if figures:
                         start = time.perf_counter()
                         run = [*run[:-1], "--quiet", "--out", f"{out}-figures"]

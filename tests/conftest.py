@@ -1,13 +1,21 @@
-"""Session fixtures: the built-in scenes are built once."""
+"""Session fixtures: the built-in scenes are built once; no result is kept between tests.
+
+The cache of results by content (`coop_pin.cache`) is off for the suite, and for the commands its
+tests run: a test that replaces a function of the package must see it run. `test_cache.py` turns
+it on, in a temporary folder.
+"""
 
 import importlib.util
+import os
 from pathlib import Path
 from types import ModuleType
 
 import numpy as np
 import pytest
 
-from coop_pin.scene import build_scene, panda_pair_scene, paper_scene
+os.environ["COOP_PIN_CACHE"] = "off"  # before coop_pin reads it (it reads it at each use)
+
+from coop_pin.scene import build_scene, panda_pair_scene, paper_scene  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -779,7 +779,7 @@ def test_a_run_whose_log_would_not_fit_in_memory_is_refused_before_its_plan(
 
     monkeypatch.setattr(memory, "available_memory", lambda: 10_000_000)
     planned = []
-    monkeypatch.setattr(built, "knot_plan", lambda *a: planned.append(a))
+    monkeypatch.setattr(built, "kept_knot_plan", lambda *a: planned.append(a))
     out = tmp_path / "run"
     line = one_line_error(capsys, ["run", "paper", "--duration", "6", "--out", out, "--no-plots"])
     assert line == (

@@ -180,6 +180,22 @@ def _closed_at_start(experiment: Experiment) -> list[str]:
     return ["  grasps close at the start on every axis: ok"]
 
 
+def passed_key(experiment: Experiment) -> str | None:
+    """The cache key of `run`'s checks passed on `experiment` (None: an input not digestible).
+
+    The content of what the checks read (`Experiment.content`: the spec, its files, the models,
+    the desired signals' inputs, the start state, the laws) and of the collision meshes.
+    """
+    from .. import cache
+
+    meshes = sorted({g.meshPath for g in experiment.scene.collision_model.geometryObjects})
+    try:
+        content = experiment.content()
+    except cache.Uncacheable:
+        return None
+    return cache.digest("run checks passed", content, [(m, cache.file_digest(m)) for m in meshes])
+
+
 def margin_report(experiment: Experiment, refuse: bool = False) -> list[str]:
     """The sampled loop's margin in words: a headline, then a line per robot.
 

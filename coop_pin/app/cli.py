@@ -172,7 +172,7 @@ _OPTION_OF = {setting: option.replace("_", "-") for option, setting in _OPTION_S
 
 def _inputs(scene: str) -> list[Path]:
     """The files a command on `scene` reads (its scene file, the URDFs it names): no output."""
-    from .run import input_files
+    from ..scene.build import input_files
 
     return input_files(_spec(scene), scene)
 
@@ -219,11 +219,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _refused_by_check(experiment, force: bool) -> str | None:
-    """What `coop-pin check` refuses in the scene, raised; with `--force`, warned and returned."""
+    """What `coop-pin check` refuses in the scene, raised; with `--force`, warned and returned.
+
+    Checks passed are kept by content (`checks.passed_key`): the same scene, settings and files
+    pass again without the work. A refusal is not kept: it is found again, and said, each time.
+    """
+    import numpy as np
+
+    from .. import cache
     from ..experiments.design import designs_gains
-    from .checks import margin_report, refusals
+    from .checks import margin_report, passed_key, refusals
 
     if experiment.scene.spec.motion is None:
+        return None
+    key = passed_key(experiment)
+    if key is not None and cache.load(_PASSED, key) is not None:
         return None
     try:
         refusals(experiment)
@@ -235,7 +245,12 @@ def _refused_by_check(experiment, force: bool) -> str | None:
         print(f"coop-pin: warning: check refuses this scene; running it anyway (--force): {e}",
               file=sys.stderr)  # fmt: skip
         return str(e)
+    if key is not None:
+        cache.store(_PASSED, key, {"passed": np.array(True)})
     return None
+
+
+_PASSED = "run checks"  # the cache's kind for checks passed
 
 
 def _print_run(summary: RunSummary, args: argparse.Namespace) -> None:

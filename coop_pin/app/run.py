@@ -35,7 +35,8 @@ from ..control.decentralized import DecentralizedController
 from ..desired import knots
 from ..errors import FiguresNotDrawn, OutputPathError, OutputWriteError
 from ..experiments import Experiment
-from ..scene import SceneSpec, friction_vector
+from ..scene import friction_vector
+from ..scene.build import input_files
 from ..simulate import RunFault, RunResult
 from .interrupts import RunSignals, stop_on_signals
 from .runs import RunWriter, check_run_target, strict_json, write_error
@@ -186,18 +187,6 @@ def portable_spec(spec: dict[str, Any]) -> dict[str, Any]:
     return spec
 
 
-def input_files(spec: SceneSpec, scene_file: Path | str | None = None) -> list[Path]:
-    """The files a run of `spec` reads: its scene file (when given by path) and the URDFs it names.
-
-    No output may be one of them (`runs.check_run_target`, `runs.check_file_target`); names of
-    shipped or example-robot-data models are not files and are left out.
-    """
-    given = [r.source for r in spec.robots] + [r.belief_urdf for r in spec.robots]
-    given += [spec.object.source, spec.uncertainty.object_urdf]
-    given += [] if scene_file is None else [str(scene_file)]
-    return [Path(name).expanduser() for name in given if name and Path(name).expanduser().is_file()]
-
-
 def progress_printer(duration: float, stream: Any = sys.stderr) -> Callable[[float], None]:
     """A progress line: simulated time and the real-time factor, refreshed every 0.25 s."""
     start = time.perf_counter()
@@ -314,6 +303,8 @@ def _run_and_write(
         "ground_truth": "object.pose" in result.arrays,  # false: a plant without ground_truth
         "loop_form": result.loop,  # the form that ran it: compiled, python, or both in turn
     }
+    if experiment.config.loop == "sampled":  # its knots solved now, or kept (`plan_cache`)
+        meta["plan"] = described["plan"] | {"knots_from_cache": plan.kept}
     fault = result.fault
     if fault is not None:
         meta["error"] = fault.summary() | {"traceback": ERROR_FILE}

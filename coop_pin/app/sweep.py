@@ -420,7 +420,7 @@ def run_sweep(
     """
     from ..experiments import ExperimentConfig
     from ..scene import build_scene, load_scene_spec
-    from .run import input_files
+    from ..scene.build import input_files
 
     start = time.perf_counter()
     todo = [dict(p) for p in points]

@@ -488,6 +488,17 @@ class DecentralizedController:
         """The sampled law `update` runs: its gains, maps and models (the compiled loop's too)."""
         return self._sampled
 
+    def content(self) -> tuple:
+        """What its law computes from, for a key by content (`coop_pin.cache.digest`).
+
+        The model, grasp frame and task axes, the regressor's model, the gains, theta_hat_0, the
+        control period, the timing settings and the sensor rotation.
+        """
+        return (
+            self.model, self.frame, self.axes, self.regressor.model, self.gains, self.theta_hat_0,
+            self.dt, self.timing_tolerance, self.max_sample_interval, self.sensor_rotation,
+        )  # fmt: skip
+
     def handoff(self) -> Handoff:
         """Everything `update` carries from one sample to the next (for another loop to go on)."""
         return Handoff(self.state, self._applied_state, self._t_last, self.last)

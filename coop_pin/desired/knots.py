@@ -101,10 +101,7 @@ def knot_plan(
             that does), before any simulation.
     """
     times = _checked_times(times)
-    if spacing is None:
-        step = float(np.median(np.diff(times))) if times.size > 1 else KNOT_STEP
-        spacing = max(1, round(KNOT_STEP / step))
-    spacing = integer(spacing, "spacing", at_least=1)
+    spacing = integer(default_spacing(times) if spacing is None else spacing, "spacing", at_least=1)
     tolerance = bounded(tolerance, "tolerance", above=0.0, unit="rad")
     builder = _Builder(desired, times)
     knots, bounds = initial_knots(times, breakpoints(desired.trajectory), spacing)
@@ -120,6 +117,40 @@ def knot_plan(
         knots = np.union1d(knots, added)
     builder.interpolate(knots, bounds)
     return KnotPlan(builder.finish(), knots, _per_interval(knots, estimate))
+
+
+def plan_from_knots(
+    desired: DesiredSignals,
+    times: np.ndarray,
+    knots: np.ndarray,
+    solved: DesiredTable,
+    error_estimate: dict[str, np.ndarray],
+) -> KnotPlan:
+    """The plan `knot_plan` made, from its knots and the signals it solved there.
+
+    `solved` holds one row per knot (`DesiredTable` of `times[knots]`); the samples between are
+    interpolated as `knot_plan` does, so the plan is the same bit for bit. `desired` is left
+    warm-started at the first instant, as by `knot_plan`.
+    """
+    builder = _Builder(desired, times)
+    builder.robots = [
+        {f: np.empty((times.size, *a.shape[1:])) for f, a in columns.items()}
+        for columns in solved.robots
+    ]
+    builder.table = DesiredTable(times, tuple(builder.robots), builder.reference)
+    for columns, at_knots in zip(builder.robots, solved.robots, strict=True):
+        for f, array in at_knots.items():
+            columns[f][knots] = array
+    builder.reference[knots] = solved.object_reference
+    bounds = initial_knots(times, breakpoints(desired.trajectory), default_spacing(times))[1]
+    builder.interpolate(knots, bounds)
+    return KnotPlan(builder.finish(), knots, error_estimate)
+
+
+def default_spacing(times: np.ndarray) -> int:
+    """Samples between knots before refinement: `KNOT_STEP` in samples of `times`."""
+    step = float(np.median(np.diff(times))) if times.size > 1 else KNOT_STEP
+    return max(1, round(KNOT_STEP / step))
 
 
 def _checked_times(times: Sequence[float] | np.ndarray) -> np.ndarray:

@@ -164,6 +164,20 @@ class DesiredSignals:
             self.literal_paper_forces, self.believed_object if believed else None,
         )  # fmt: skip
 
+    def content(self) -> tuple:
+        """What its signals are computed from, for a key by content (`coop_pin.cache.digest`).
+
+        Each robot's model and grasp frame, the object's model and root joint, the grasps, the
+        believed object, the trajectory, the settings, and the warm start (where each robot's
+        next solve begins; the first one's is the start posture).
+        """
+        scene = self.scene
+        return (
+            [(r.model, r.grasp_frame_id) for r in scene.robots], scene.object.model,
+            scene.object.root_joint, scene.grasps, self._believed[0], self.trajectory,
+            self.internal_force, self.literal_paper_forces, self.redundancy, self._last,
+        )  # fmt: skip
+
     def start_postures(self) -> list[PostureChoice]:
         """Each robot's posture with its grasp on the desired path at t = 0 (found, theory §4.8).
 

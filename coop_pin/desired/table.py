@@ -68,11 +68,13 @@ class DesiredTable:
         robots: Per robot, arrays with one row per instant: q, dq, ddq, translation and rotation
             of the desired grasp placement, dp, ddp, force (task axes), wrench (world 6-vector).
         object_reference: Desired object pose (xyz, quaternion xyzw) and world velocity (N x 13).
+        kept: Whether its knots were read from the cache (`plan_cache`), not solved now.
     """
 
     times: np.ndarray
     robots: tuple[dict[str, np.ndarray], ...]
     object_reference: np.ndarray
+    kept: bool = False
 
     def __len__(self) -> int:
         return self.times.size

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -9,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from ..cache import Uncacheable, file_digest
 from ..control.decentralized import DecentralizedController
-from ..desired.knots import knot_plan
+from ..desired.plan_cache import kept_knot_plan
 from ..desired.signals import DesiredSignals
 from ..desired.table import DesiredTable, plan_width, tabulate
 from ..errors import CoopPinError
@@ -20,6 +22,7 @@ from ..log.memory import check_log_memory
 from ..metrics import add_law_signals, compute_metrics
 from ..plant.plant import Plant
 from ..scene import Scene
+from ..scene.build import input_files
 from ..simulate import RunResult, log_columns, simulate_continuous, simulate_sampled
 from ..verdict import judge
 from .config import ExperimentConfig
@@ -80,6 +83,26 @@ class Experiment:
         """The controllers that are the paper's law (all of them, unless some were replaced)."""
         return [c for c in self.controllers if isinstance(c, DecentralizedController)]
 
+    def content(self) -> tuple:
+        """What its plan, gain design and checks compute from (`coop_pin.cache.digest`).
+
+        The scene's spec, the files it reads (`input_files`) and its combined model, the
+        settings, the desired signals' inputs (`DesiredSignals.content`), the start state, each
+        law's (`DecentralizedController.content`), the true parameters and the gains designed.
+
+        Raises:
+            Uncacheable: A controller of the user's own (its content is not known).
+        """
+        if len(self.laws()) != len(self.controllers):
+            raise Uncacheable("a controller of the user's own")
+        files = input_files(self.scene.spec)
+        return (
+            dataclasses.asdict(self.scene.spec), [(str(f), file_digest(f)) for f in files],
+            self.scene.model, dataclasses.asdict(self.config), self.desired.content(),
+            self.initial_state, [c.content() for c in self.laws()], self.theta_true,
+            self.design,
+        )  # fmt: skip
+
     def log_size(self) -> tuple[int, int]:
         """The run's samples, and the numbers its log and plan hold per sample."""
         c = self.config
@@ -102,17 +125,19 @@ class Experiment:
         """The desired signals at every sample instant of a sampled run (theory §4.9).
 
         Exact at knots 20 ms apart (and at the motion's breakpoints), interpolated between them
-        with the error checked (`knot_plan`); `exact` solves every sample (`tabulate`). Raises
-        `DesiredPathError` (robot and time) before any simulation when the path leaves a
-        workspace or passes a singularity. The plan can be passed to `run` of this or any
-        experiment with the same scene, motion, start time and control period (a sweep over
-        gains or uncertainty). The desired signals are left warm-started at the first sample.
+        with the error checked (`knot_plan`), the knots read from the cache when this scene,
+        motion and grid were solved before (`plan_cache`); `exact` solves every sample
+        (`tabulate`). Raises `DesiredPathError` (robot and time) before any simulation when the
+        path leaves a workspace or passes a singularity. The plan can be passed to `run` of this
+        or any experiment with the same scene, motion, start time and control period (a sweep
+        over gains or uncertainty). The desired signals are left warm-started at the first
+        sample.
         """
         self.check_memory()
         c = self.config
         samples = int(round(c.run.duration / c.period)) + 1
         times = self.plant.t + c.period * np.arange(samples)
-        return tabulate(self.desired, times) if exact else knot_plan(self.desired, times).table
+        return tabulate(self.desired, times) if exact else kept_knot_plan(self.desired, times).table
 
     def run(
         self,

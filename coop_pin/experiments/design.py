@@ -15,6 +15,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
+import numpy as np
+
+from .. import cache
 from ..errors import UnstableGains
 from ..margin import LIMITS, StabilityMargin, motion_margin
 from ..scene.spec import MAX_GAIN
@@ -185,20 +188,43 @@ def designed_gains(
     basis = design_basis(config)
     key = repr((scene.spec, basis))
     if key not in _DESIGNED:
-        experiment = build(scene, basis)
-        gains: dict[str, float] = {}
-        reserve = RESERVE * experiment.config.period
-        current, margin = experiment, experiment_margin(experiment, period=reserve)
-        for _ in range(ROUNDS):
-            if margin.stable:
-                break
-            found = remedy(current, margin, reserve)
-            if found is None:
-                break
-            gains[found[0]] = found[1]
-            current, margin = _with_gains(experiment, gains), found[2]
-        _DESIGNED[key] = gains if margin.stable else {}
+        _DESIGNED[key] = _kept_design(build(scene, basis))
     return dict(_DESIGNED[key])
+
+
+def _kept_design(experiment: Experiment) -> dict[str, float]:
+    """`_design(experiment)`, read from the cache when designed before (`Experiment.content`)."""
+    try:
+        key = cache.digest("designed gains", experiment.content())
+    except cache.Uncacheable:
+        return _design(experiment)
+    entry = cache.load(_KIND, key) or {}
+    names, values = entry.get("names"), entry.get("values")
+    if names is not None and values is not None and names.shape == values.shape == (names.size,):
+        return {str(n): float(v) for n, v in zip(names, values, strict=True)}
+    gains = _design(experiment)
+    kept = {"names": np.array(list(gains), dtype=str), "values": np.array(list(gains.values()))}
+    cache.store(_KIND, key, kept)
+    return gains
+
+
+_KIND = "designed gains"  # the cache's kind
+
+
+def _design(experiment: Experiment) -> dict[str, float]:
+    """The remedies of `designed_gains` for the policy's own gains of `experiment`."""
+    gains: dict[str, float] = {}
+    reserve = RESERVE * experiment.config.period
+    current, margin = experiment, experiment_margin(experiment, period=reserve)
+    for _ in range(ROUNDS):
+        if margin.stable:
+            break
+        found = remedy(current, margin, reserve)
+        if found is None:
+            break
+        gains[found[0]] = found[1]
+        current, margin = _with_gains(experiment, gains), found[2]
+    return gains if margin.stable else {}
 
 
 @dataclass(frozen=True)

@@ -145,6 +145,19 @@ def resolve_source(source: str, base_dir: Path | None = None) -> str:
     return str(candidate) if path.suffix == ".urdf" else source
 
 
+def input_files(spec: SceneSpec, scene_file: Path | str | None = None) -> list[Path]:
+    """The files a run of `spec` reads: its scene file (when given by path), URDFs, pose file.
+
+    No output may be one of them (`runs.check_run_target`, `runs.check_file_target`); names of
+    shipped or example-robot-data models are not files and are left out.
+    """
+    given = [r.source for r in spec.robots] + [r.belief_urdf for r in spec.robots]
+    given += [spec.object.source, spec.uncertainty.object_urdf]
+    given += [spec.motion.file] if spec.motion is not None else []
+    given += [] if scene_file is None else [str(scene_file)]
+    return [Path(name).expanduser() for name in given if name and Path(name).expanduser().is_file()]
+
+
 def validate_spec(spec: SceneSpec) -> None:
     """Check the spec before anything loads: names, grasps, and every value (finite, sized, signed).
 
