@@ -735,14 +735,22 @@ class Loop {
     double* row = log_ + static_cast<Py_ssize_t>(k) * log_width_;
     int at = 0;
     row[at++] = t_;
-    pin::forwardKinematics(model_, kinematics_, q_, v_);  // the object's pose and velocity
-    const auto& placement = kinematics_.oMi[object_joint_];
+    // The object's pose and velocity (`forwardKinematics`, then `getVelocity` in
+    // LOCAL_WORLD_ALIGNED). The measurement's constraintDynamics computed them at this state as
+    // forwardKinematics does for a root joint (oMi = jointPlacement * the joint's M; v = the
+    // joint's own v, pinocchio/src/algorithm/{kinematics,constrained-dynamics}.hxx, pin 4.1).
+    const bool root = model_.parents[object_joint_] == 0;
+    if (!root) pin::forwardKinematics(model_, kinematics_, q_, v_);
+    const auto& placement = root ? data_.oMi[object_joint_] : kinematics_.oMi[object_joint_];
     const Eigen::Quaterniond rotation(placement.rotation());
     for (int j = 0; j < 3; ++j) row[at++] = placement.translation()[j];
     for (int j = 0; j < 4; ++j) row[at++] = rotation.coeffs()[j];
-    const auto velocity =
-        pin::getVelocity(model_, kinematics_, object_joint_, pin::LOCAL_WORLD_ALIGNED).toVector();
-    for (int j = 0; j < 6; ++j) row[at++] = velocity[j];
+    const pin::Motion local = root ? pin::Motion(data_.joints[object_joint_].v())
+                                   : kinematics_.v[object_joint_];
+    const Eigen::Vector3d linear = placement.rotation() * local.linear();
+    const Eigen::Vector3d angular = placement.rotation() * local.angular();
+    for (int j = 0; j < 3; ++j) row[at++] = linear[j];
+    for (int j = 0; j < 3; ++j) row[at++] = angular[j];
     const int m = static_cast<int>(sizes_.size());
     double residuals = 0.0;
     for (int kind = 0; kind < 2; ++kind)  // `ClosedChainDynamics.constraint_errors`

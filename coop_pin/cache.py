@@ -1,7 +1,7 @@
 """Results kept on disk by the content of everything they were computed from.
 
 A key is the SHA-256 of the inputs' content (`digest`), of coop-pin's own source (`source_digest`)
-and of the versions of the libraries that compute (pin, coal, numpy, example-robot-data, Python):
+and of the versions of the libraries that compute (pin, coal, numpy, Python):
 an entry is found only for the same inputs computed by the same code, and any changed input is
 another key, never a stale entry. Inputs that cannot be digested by content (a user's function,
 an object of a class coop-pin does not define) raise `Uncacheable`: the caller computes.
@@ -21,7 +21,6 @@ import hashlib
 import os
 import sys
 import tempfile
-from importlib import metadata
 from pathlib import Path
 from types import FunctionType
 from typing import Any
@@ -49,16 +48,20 @@ def folder() -> Path | None:
 
 @functools.cache
 def source_digest() -> str:
-    """SHA-256 of coop-pin's source and compiled files and the computing libraries' versions."""
+    """SHA-256 of coop-pin's source and compiled files and the computing libraries' versions.
+
+    (A model's files are digested by content where they are read: the URDFs' models, the
+    meshes' bytes; example-robot-data's version is not needed.)
+    """
     h = hashlib.sha256()
     for path in sorted(p for pattern in _SOURCES for p in _PACKAGE.rglob(pattern)):
         h.update(str(path.relative_to(_PACKAGE)).encode())
         h.update(path.read_bytes())
-    for name in ("pin", "coal", "numpy", "example-robot-data"):
-        try:
-            h.update(f"{name}={metadata.version(name)};".encode())
-        except metadata.PackageNotFoundError:
-            h.update(f"{name}=none;".encode())
+    import coal
+    import pinocchio as pin
+
+    for library in (pin, coal, np):
+        h.update(f"{library.__name__}={library.__version__};".encode())
     h.update(sys.version.encode())
     return h.hexdigest()
 
@@ -127,19 +130,23 @@ def _feed_container(h: Any, value: Any, seen: set[int]) -> None:
             _feed(h, part, seen)
     elif isinstance(value, FunctionType):
         _own(value)
-        h.update(f"function:{value.__module__}.{value.__qualname__};".encode())
+        code = value.__code__  # two lambdas of a module share a name, not their code
+        name = f"{value.__module__}.{value.__qualname__}:{code.co_firstlineno}"
+        h.update(f"function:{name};".encode())
+        h.update(code.co_code)
         cells = tuple(c.cell_contents for c in value.__closure__ or ())
         _feed(h, (cells, value.__defaults__, value.__kwdefaults__), seen)
     else:
         _own(value)
         h.update(f"object:{type(value).__module__}.{type(value).__qualname__};".encode())
-        fields = (
-            {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
-            if dataclasses.is_dataclass(value)
-            else value._asdict()
-            if hasattr(value, "_fields")
-            else vars(value)
-        )
+        if dataclasses.is_dataclass(value):
+            fields = {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
+        elif hasattr(value, "_fields"):
+            fields = value._asdict()
+        elif hasattr(value, "__dict__"):
+            fields = vars(value)
+        else:
+            raise Uncacheable(f"{type(value).__qualname__} keeps no __dict__")
         _feed(h, fields, seen)
 
 

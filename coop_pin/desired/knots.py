@@ -148,9 +148,17 @@ def plan_from_knots(
 
 
 def default_spacing(times: np.ndarray) -> int:
-    """Samples between knots before refinement: `KNOT_STEP` in samples of `times`."""
-    step = float(np.median(np.diff(times))) if times.size > 1 else KNOT_STEP
-    return max(1, round(KNOT_STEP / step))
+    """Samples between knots before refinement: `KNOT_STEP` in samples of `times`.
+
+    The step is the median of the instants' differences (as `np.median`, which imports
+    `numpy.ma`, 13 ms of a command's start).
+    """
+    if times.size < 2:
+        return 1
+    steps = np.sort(np.diff(times))
+    middle = steps.size // 2
+    step = steps[middle] if steps.size % 2 else (steps[middle - 1] + steps[middle]) / 2
+    return max(1, round(KNOT_STEP / float(step)))
 
 
 def _checked_times(times: Sequence[float] | np.ndarray) -> np.ndarray:
