@@ -90,9 +90,7 @@ def stage_times(rounds: int = 3) -> dict[str, dict[str, float]]:
                 interpreter = _wall("pass")
                 floor = _wall("import numpy, pinocchio") - interpreter
                 if k:
-                    samples[scene].append(
-                        times | {"interpreter": interpreter, FLOOR: floor}
-                    )
+                    samples[scene].append(times | {"interpreter": interpreter, FLOOR: floor})
     return {
         scene: {stage: statistics.median(s[stage] for s in rows) for stage in (*STAGES, FLOOR)}
         for scene, rows in samples.items()

@@ -483,8 +483,13 @@ class Loop {
       advance_first = false;
       if (!sample(k)) break;
     }
+    ran_to_ = k;
     return k;
   }
+
+  // The samples the log holds after the last `run` (0 before any): Python's count of them can
+  // miss the last call's, when an exception comes between its return and that count.
+  int ran_to() const { return ran_to_; }
 
   // `count` plant steps with the held torques, no sample: the plant's own cost (benchmarks).
   void advance_steps(int count) {
@@ -793,7 +798,7 @@ class Loop {
   ConstraintDatas constraint_datas_;
   bool rk4_, has_friction_ = false, saturates_ = false, solved_here_ = false;
   double dt_, t_ = 0.0;
-  int substeps_, object_joint_, robot_dofs_ = 0, samples_ = 0, log_width_ = 0;
+  int substeps_, object_joint_, robot_dofs_ = 0, samples_ = 0, log_width_ = 0, ran_to_ = 0;
   double resolution_, encoder_noise_, force_noise_;
   std::vector<double> friction_, bounds_, wrenches_, held_, readings_;
   std::vector<int> sizes_, grasp_sizes_;
@@ -845,6 +850,7 @@ BOOST_PYTHON_MODULE(_compiled_loop) {
       .def("set_normals", &Loop::set_normals)
       .def("draws_per_sample", &Loop::draws_per_sample)
       .def("run", &Loop::run)
+      .def("ran_to", &Loop::ran_to)
       .def("advance_steps", &Loop::advance_steps)
       .def("set_state", &Loop::set_state)
       .def("get_state", &Loop::get_state)

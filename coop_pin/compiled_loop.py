@@ -207,6 +207,9 @@ class CompiledRun:
         if not self.active:
             return
         self.active = False
+        # the C++'s own count: right even when an exception (a Ctrl-C) came between the return
+        # of its last call and `run`'s count of it
+        self.recorded = max(self.recorded, int(self.loop.ran_to()))
         self._rewind_generator()
         if self.recorded == self.first:  # nothing computed here: nothing moved
             return

@@ -138,6 +138,47 @@ def test_a_run_that_blows_up_is_handed_to_the_python_loop_and_ends_alike():
     assert result.status == "diverged" and " at t = " in result.message
 
 
+def test_a_ctrl_c_as_a_block_returns_keeps_that_block(monkeypatch):
+    """A KeyboardInterrupt just after a call of the C++ returns, before Python counts it.
+
+    The log holds every sample the C++ computed, and the plant, the controllers and the sensors'
+    generator are at the last of them: as a Python-loop run stopped after that sample.
+    """
+
+    class Interrupting:  # the C++ loop, and a Ctrl-C as its third call returns
+        def __init__(self, loop):
+            self._loop, self.calls = loop, 0
+
+        def __getattr__(self, name):
+            return getattr(self._loop, name)
+
+        def run(self, *args):
+            done = self._loop.run(*args)
+            self.calls += 1
+            if self.calls == 3:
+                raise KeyboardInterrupt
+            return done
+
+    init = compiled_loop.CompiledRun.__init__
+
+    def interrupted(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        self.loop = Interrupting(self.loop)
+
+    monkeypatch.setattr(compiled_loop.CompiledRun, "__init__", interrupted)
+    e = experiment("paper", duration=1.0, plant=PlantConfig(sensors=NOISY))
+    fast = simulate_sampled(e.plant, e.controllers, e.desired, 1.0, 1e-3, plan=e.plan())
+    monkeypatch.undo()
+    t = fast.arrays["t"]
+    assert fast.status == "interrupted" and t.size == 3 * compiled_loop.BLOCK
+    b = experiment("paper", duration=1.0, plant=PlantConfig(sensors=NOISY))
+    slow, b = _run(lambda: b, False, stop=lambda: signal.SIGINT if b.plant.t >= t[-1] else None)
+    assert slow.status == "interrupted"
+    for key in fast.arrays:
+        np.testing.assert_array_equal(fast.arrays[key], slow.arrays[key], err_msg=key)
+    _assert_same_state(e, b)
+
+
 def test_the_range_check_between_blocks_ends_both_alike():
     result = _assert_same_runs(lambda: experiment("panda_pair", duration=2.0, parameter_scale=60.0))
     assert result.status == "diverged" and "beyond the physical range" in result.message
