@@ -11,13 +11,12 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-# The compiled kernel and loop are built by the install (hatch_build.py); rebuilt when one
-# changes. The build runs in the venv itself, so that the loop is built against the pin it runs
-# on: its build needs go in first.
-KERNELS := coop_pin/control/_law_kernel.pyx
+# The C++ (the compiled loop and the law's step) is built by the install (hatch_build.py);
+# rebuilt when it changes. The build runs in the venv itself, so that it is built against the
+# pin it runs on: its build needs go in first.
 LOOP := coop_pin/_compiled_loop.cpp
-BUILD_NEEDS := "hatchling>=1.18" "editables>=0.5" "cython>=3.0" "setuptools>=68" "numpy>=1.26" "pin>=4.1" "cmeel-eigen>=3.4.1"
-$(STAMP): pyproject.toml hatch_build.py $(KERNELS) $(LOOP) coop_pin/_arrays.pxd coop_pin/_dense.pxd | $(BIN)/python
+BUILD_NEEDS := "hatchling>=1.18" "editables>=0.5" "setuptools>=68" "numpy>=1.26" "pin>=4.1" "cmeel-eigen>=3.4.1"
+$(STAMP): pyproject.toml hatch_build.py $(LOOP) | $(BIN)/python
 	$(BIN)/python -m pip install --quiet $(BUILD_NEEDS)
 	COOP_PIN_REQUIRE_KERNEL=1 $(BIN)/python -m pip install --quiet --no-build-isolation -e ".[test,lint,docs]"
 	$(BIN)/python -m compileall -q coop_pin  # bytecode, as a wheel's install writes it
@@ -59,7 +58,7 @@ bench: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build dist site *.egg-info .pytest_cache .mypy_cache .ruff_cache
-	rm -f $(KERNELS:.pyx=.c) $(KERNELS:.pyx=.*.so) $(LOOP:.cpp=.*.so)
+	rm -f $(LOOP:.cpp=.*.so)
 
 # The pictures in the README: the paper run's figures, regenerated.
 figures: $(STAMP)

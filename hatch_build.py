@@ -1,10 +1,10 @@
-"""Build hook: compile the law's kernel (Cython) and the compiled loop (C++ on Pinocchio).
+"""Build hook: compile coop-pin's C++ (`coop_pin/_compiled_loop.cpp`) on Pinocchio.
 
-The law's kernel (`coop_pin/control/_law_kernel.pyx`, see `coop_pin/kernels.py`) and the loop
-(`coop_pin/_compiled_loop.cpp`, see `coop_pin/compiled_loop.py`), which includes the headers of
-the `pin` wheel of the build's environment and links to its library: `make` builds in the
-development venv itself (no build isolation), so that the loop is built against the `pin` that
-runs it. The C++ needs Eigen's headers (`cmeel-eigen`), about 90 s and 3.5 GB of memory.
+One module (see `coop_pin/kernels.py`): the compiled loop (`coop_pin/compiled_loop.py`) and the
+law's step the Python loop calls (`SampledLaw.step`). It includes the headers of the `pin` wheel
+of the build's environment and links to its library: `make` builds in the development venv
+itself (no build isolation), so that it is built against the `pin` that runs it. It needs
+Eigen's headers (`cmeel-eigen`) and numpy's, about 80 s and 3.4 GB of memory.
 
 Without a compiler the package installs as pure Python: the law runs its numpy form
 (`SampledLaw.step_numpy`) and runs take the Python loop; COOP_PIN_REQUIRE_KERNEL=1 (as `make`
@@ -15,17 +15,13 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 
 try:
     from hatchling.builders.hooks.plugin.interface import BuildHookInterface
-except ImportError:  # outside a build: `compile_kernels` alone (benchmarks/against.py)
+except ImportError:  # outside a build
     BuildHookInterface = object  # type: ignore[assignment,misc]
 
-KERNELS = [
-    "coop_pin/control/_law_kernel",
-]
 LOOP = "coop_pin/_compiled_loop"
 
 
@@ -35,12 +31,12 @@ class KernelBuildHook(BuildHookInterface):
     PLUGIN_NAME = "custom"
 
     def initialize(self, version: str, build_data: dict) -> None:
-        """Compile the kernels for a wheel (editable or not) and list them as artifacts."""
+        """Compile the C++ for a wheel (editable or not) and list it as an artifact."""
         if self.target_name != "wheel" or os.environ.get("COOP_PIN_SKIP_COMPILE") == "1":
             return
         try:
             built = self._compile()
-        except Exception as error:  # no compiler, no headers: the numpy law still works
+        except Exception as error:  # no compiler, no headers: the Python forms still work
             if os.environ.get("COOP_PIN_REQUIRE_KERNEL") == "1":
                 raise
             print(f"coop-pin: not compiled ({error}); the Python forms run", file=sys.stderr)
@@ -51,31 +47,7 @@ class KernelBuildHook(BuildHookInterface):
 
     def _compile(self) -> list[str]:
         root = Path(self.root)
-        built = compile_kernels(root, KERNELS, str(root / "build" / "kernel"))
-        return built + compile_loop(root, str(root / "build" / "loop"))
-
-
-def compile_kernels(root: Path, kernels: Sequence[str], build_temp: str) -> list[str]:
-    """Compile the kernels (paths under `root`, no ".pyx") in place; the built files from root.
-
-    Needs Cython, setuptools and numpy (the build environment's, or a development venv's).
-    """
-    import numpy
-    from Cython.Build import cythonize
-    from setuptools import Extension
-
-    extensions = [
-        Extension(
-            kernel.replace("/", "."),
-            [str(root / f"{kernel}.pyx")],
-            include_dirs=[numpy.get_include()],
-            define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
-            extra_compile_args=["-O3"],
-        )
-        for kernel in kernels
-    ]
-    modules = cythonize(extensions, quiet=True, include_path=[str(root)])  # `_arrays.pxd`
-    return _build_in_place(root, modules, build_temp)
+        return compile_loop(root, str(root / "build" / "loop"))
 
 
 def _build_in_place(root: Path, extensions: list, build_temp: str) -> list[str]:
@@ -102,6 +74,7 @@ def compile_loop(root: Path, build_temp: str) -> list[str]:
     instantiations), its models from the Python objects through the wheel's boost.python: the
     module is linked to both, and `import pinocchio` has loaded them before it is imported.
     """
+    import numpy
     import pinocchio
     from setuptools import Extension
 
@@ -116,7 +89,7 @@ def compile_loop(root: Path, build_temp: str) -> list[str]:
     extension = Extension(
         LOOP.replace("/", "."),
         [str(root / f"{LOOP}.cpp")],
-        include_dirs=[str(prefix / "include"), str(eigen)],
+        include_dirs=[str(prefix / "include"), str(eigen), numpy.get_include()],
         library_dirs=[str(prefix / "lib")],
         libraries=["pinocchio_default", f"boost_python{version}"],
         define_macros=[

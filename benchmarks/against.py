@@ -2,8 +2,8 @@
 
 `python benchmarks/against.py OTHER [OTHER ...] [--rounds N]`, each OTHER a checkout of another
 revision, e.g. `git worktree add /tmp/base 969db9f && python benchmarks/against.py /tmp/base`.
-Their kernels are compiled in
-place first when one has none (this needs Cython: `pip install cython`), and every tree's
+An older tree's Cython kernels are
+compiled in place first when it has none (this needs Cython: `pip install cython`), and every tree's
 bytecode is compiled (`commands.compile_bytecode`'s reason). Each round runs, for each
 tree in turn (one fresh process each, `PYTHONPATH` set to the tree):
 
@@ -68,20 +68,37 @@ print(json.dumps(min(times)))
 
 
 def build_kernels(tree: Path) -> None:
-    """Compile the tree's Cython kernels in place when none is there (as its install would)."""
+    """Compile an older tree's Cython kernels in place when none is there (as its install did).
+
+    (This tree has none: its compiled part is the C++ its install builds. Needs Cython.)
+    """
     sources = sorted(tree.glob("coop_pin/**/_*_kernel.pyx"))
     if all(list(s.parent.glob(f"{s.stem}.*.so")) for s in sources):
         return
-    sys.path.insert(0, str(HERE))  # this tree's build hook
     try:
-        from hatch_build import compile_kernels
-
-        kernels = ["/".join(s.relative_to(tree).with_suffix("").parts) for s in sources]
-        compile_kernels(tree, kernels, tempfile.mkdtemp())
+        import numpy
+        from Cython.Build import cythonize
+        from setuptools import Distribution, Extension
     except ImportError as e:
         raise SystemExit(f"{tree} has no compiled kernels and they cannot be built ({e})") from e
+    extensions = [
+        Extension(
+            ".".join(s.relative_to(tree).with_suffix("").parts), [str(s)],
+            include_dirs=[numpy.get_include()], extra_compile_args=["-O3"],
+        )
+        for s in sources
+    ]  # fmt: skip
+    command = Distribution(
+        {"ext_modules": cythonize(extensions, quiet=True, include_path=[str(tree)])}
+    ).get_command_obj("build_ext")
+    command.inplace, command.build_temp = True, tempfile.mkdtemp()
+    cwd = os.getcwd()
+    os.chdir(tree)
+    try:
+        command.ensure_finalized()
+        command.run()
     finally:
-        sys.path.pop(0)
+        os.chdir(cwd)
 
 
 def _python(

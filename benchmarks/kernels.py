@@ -1,8 +1,8 @@
-"""What each compiled form saves (the loop, the law's kernel): the loop step, the plan, the run.
+"""What each compiled form saves (the loop, the law's step): the loop step, the plan, the run.
 
 The configurations: everything compiled; the compiled loop off ("loop": the Python loop, with the
-law's kernel); both off ("loop,law": the numpy forms). The compiled loop needs the law's kernel
-(it computes the kernel's arithmetic), so "law" alone also runs the Python loop.
+law's compiled step); both off ("loop,law": the numpy forms). The compiled loop runs only
+controllers whose law is compiled, so "law" alone also runs the Python loop.
 
 `python benchmarks/kernels.py [--rounds N]` runs, for the paper scene and the Panda pair, one
 process per configuration (the kernels are chosen at import: `COOP_PIN_NO_KERNELS`), each
@@ -74,7 +74,7 @@ def _numpy_forms(off: str) -> list[tuple[object, str, object]]:
     from coop_pin.control import sampled
 
     forms = {
-        "law": [(sampled, "KERNEL_AVAILABLE", False)],
+        "law": [(sampled, "law_step", lambda: None)],
         "loop": [(kernels, "_loop", [None])],  # as `kernels.python_loop` does
     }
     return [form for name in off.split(",") if name for form in forms[name]]

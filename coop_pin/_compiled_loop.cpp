@@ -3,9 +3,9 @@
 // One sample here is one sample of `coop_pin.simulate.simulate_sampled` with coop-pin's Pinocchio
 // plant (`coop_pin.plant.plant.Plant`) and `DecentralizedController`s, operation for operation:
 // the plant's constraint solve, sensors, ground truth and integrator (`plant/dynamics.py`,
-// `plant/sensors.py`, `plant/integrators.py`), and each robot's law as the compiled kernel of
-// `control/_law_kernel.pyx` computes it, around the same Pinocchio calls. The log row is the
-// recorder's (`simulate._Recorder`). The tests hold the two loops' logs equal bit for bit.
+// `plant/sensors.py`, `plant/integrators.py`), and each robot's law (`Law`, which the Python
+// loop calls too, through `LawStep`: `SampledLaw.step`). The log row is the recorder's
+// (`simulate._Recorder`). The tests hold the two loops' logs equal bit for bit.
 //
 // Python drives it (`coop_pin/compiled_loop.py`): it fills the arrays, runs blocks of samples and
 // reads the state back. A sample that could end the run or raise (a reading that is not finite,
@@ -25,6 +25,9 @@
 #include <vector>
 
 #include <boost/python.hpp>
+
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
 
 #include <pinocchio/algorithm/constrained-dynamics.hpp>
 #include <pinocchio/algorithm/crba.hpp>
@@ -64,6 +67,49 @@ double* array_data(const bp::object& array, Py_ssize_t size, const char* name) {
   return data;
 }
 
+// A read-only float64 C-contiguous array of `size` entries (a ValueError naming it otherwise).
+const double* array_in(const bp::object& array, Py_ssize_t size, const char* name) {
+  Py_buffer view;
+  const bool readable = PyObject_GetBuffer(array.ptr(), &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) == 0;
+  if (!readable) PyErr_Clear();
+  const bool is_double = readable && view.format && std::string(view.format) == "d";
+  const double* data = readable ? static_cast<const double*>(view.buf) : nullptr;
+  const Py_ssize_t count = readable ? view.len / static_cast<Py_ssize_t>(sizeof(double)) : -1;
+  if (readable) PyBuffer_Release(&view);
+  if (!is_double || count != size)
+    throw std::invalid_argument(std::string(name) + ": expected a C-contiguous float64 array of " +
+                                std::to_string(size) + " entries");
+  return data;
+}
+
+// A 3 x 3 float64 matrix of any strides (a view of Pinocchio's column-major rotation too), row-major.
+void matrix3_in(const bp::object& array, const char* name, double out[9]) {
+  Py_buffer view;
+  const bool readable = PyObject_GetBuffer(array.ptr(), &view, PyBUF_RECORDS_RO) == 0;
+  if (!readable) PyErr_Clear();
+  const bool ok = readable && view.format && std::string(view.format) == "d" && view.ndim == 2 &&
+                  view.shape[0] == 3 && view.shape[1] == 3;
+  if (ok) {
+    const char* base = static_cast<const char*>(view.buf);
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        out[3 * i + j] = *reinterpret_cast<const double*>(base + i * view.strides[0] +
+                                                          j * view.strides[1]);
+  }
+  if (readable) PyBuffer_Release(&view);
+  if (!ok) throw std::invalid_argument(std::string(name) + ": expected a 3 x 3 float64 array");
+}
+
+bp::object new_array(const double* values, npy_intp rows, npy_intp columns = 0) {
+  npy_intp dims[2] = {rows, columns};
+  PyObject* array = PyArray_SimpleNew(columns ? 2 : 1, dims, NPY_DOUBLE);
+  if (array == nullptr) bp::throw_error_already_set();
+  double* out = static_cast<double*>(PyArray_DATA(reinterpret_cast<PyArrayObject*>(array)));
+  const npy_intp size = columns ? rows * columns : rows;
+  for (npy_intp j = 0; j < size; ++j) out[j] = values[j];
+  return bp::object(bp::handle<>(array));
+}
+
 std::vector<int> int_list(const bp::object& values) {
   std::vector<int> out;
   for (Py_ssize_t i = 0; i < bp::len(values); ++i) out.push_back(bp::extract<int>(values[i]));
@@ -83,7 +129,7 @@ struct WithoutGil {  // the GIL released for a scope (taken back on exceptions t
 };
 
 // ---------------------------------------------------------------------------------------------
-// Small dense algebra of the law: row-major, a robot's size (`_dense.pxd`, the same loops).
+// Small dense algebra of the law: row-major, a robot's size.
 
 int cholesky(double* A, int n) {  // A = L L' in place, L in the lower triangle; 0 or info
   for (int j = 0; j < n; ++j) {
@@ -155,6 +201,8 @@ struct Law {
   std::vector<double> J, Jd, G, Mf, u, v, e, rhs, sigma, increment, a, c, ph_partial, ddq,
       force_error;
   Eigen::Matrix<double, 6, Eigen::Dynamic> J6, Jd6;
+  const char* singular = "";  // the last singular factorization, and its info
+  int singular_info = 0;
 
   Law(const Model& model, const Model& regressor_model, int frame, const bp::object& axes,
       const bp::object& base_columns_, int full_columns, const bp::object& observer_map,
@@ -207,7 +255,16 @@ struct Law {
     if (!(std::fabs(t - t_last - dt) <= timing_tolerance)) return false;
     for (int j = 0; j < n; ++j) q[j] = q_in[j];
     for (int i = 0; i < o; ++i) force[i] = wrench[rows[i]];
+    return law_at(k, nullptr);
+  }
+
+  // `SampledLaw.step` at q, force and the state, on plan row k: the torque and the states one
+  // period ahead into the results; `velocity` (n, or null) replaces dq_o. False when J J' or M
+  // is singular (`singular` says which).
+  bool law_at(int k, const double* velocity) {
     observe(k);
+    if (velocity != nullptr)
+      for (int j = 0; j < n; ++j) dq_o[j] = velocity[j];
     pin::computeJointJacobiansTimeVariation(model, data, q, dq_o);
     pin::updateFramePlacement(model, data, frame);
     if (!reference(k)) return false;
@@ -232,7 +289,7 @@ struct Law {
     }
   }
 
-  // dq_r (11); Dp, ddq_r_hat (17) and the force error (15) kept: `LawKernel.reference`.
+  // dq_r (11); Dp, ddq_r_hat (17) and the force error (15) kept (`SampledLaw.step_numpy`).
   bool reference(int k) {
     const auto& placement = data.oMf[frame];
     const double* pd = plan.translation + 3 * k;
@@ -241,7 +298,7 @@ struct Law {
     const double* ddpd = plan.ddp + o * k;
     const double* fd = plan.force + o * k;
     Eigen::Vector3d log = Eigen::Vector3d::Zero();
-    if (orientation) {  // log3(R R_d'): `LawKernel.relative_rotation`, then Pinocchio's log3
+    if (orientation) {  // log3(R R_d'), Pinocchio's log3 of the relative rotation
       const auto& R = placement.rotation();
       Eigen::Matrix3d relative;
       for (int i = 0; i < 3; ++i)
@@ -271,7 +328,10 @@ struct Law {
         for (int j = 0; j < n; ++j) s += J[i * n + j] * J[m * n + j];
         G[i * o + m] = s;
       }
-    if (cholesky(G.data(), o)) return false;
+    if ((singular_info = cholesky(G.data(), o))) {
+      singular = "J J' is not positive definite (potrf info ";
+      return false;
+    }
     for (int i = 0; i < o; ++i) {  // u = G^-1 (b - J a), b = dp_d - beta Dp + gamma DF
       double s = dpd[i];
       for (int m = 0; m < o; ++m) s += gamma[i * o + m] * DF[m] - beta[i * o + m] * Dp[m];
@@ -303,7 +363,7 @@ struct Law {
     return true;
   }
 
-  // The torque (22), theta_hat after (47), (25) and (15): `LawKernel.torque`.
+  // The torque (22), theta_hat after (47), (25) and (15) (`SampledLaw.step_numpy`).
   bool torque(int k, const Eigen::MatrixXd& full) {
     const double* fd = plan.force + o * k;
     const auto& M = data.M;  // symmetric
@@ -345,7 +405,10 @@ struct Law {
     for (int i = 0; i < n; ++i)
       for (int j = 0; j < n; ++j) Mf[i * n + j] = M(j, i);  // row-major = column-major: M = M'
     matvec_t(J.data(), u.data(), o, n, rhs.data());
-    if (cholesky(Mf.data(), n)) return false;
+    if ((singular_info = cholesky(Mf.data(), n))) {
+      singular = "the mass matrix is not positive definite (info ";
+      return false;
+    }
     cholesky_solve(Mf.data(), n, rhs.data());  // M^-1 J' (fe + k_f DF)
     for (int j = 0; j < n; ++j) ph_next[j] = ph_partial[j] + dt * (ddq[j] + rhs[j]);  // (25)
     for (int i = 0; i < o; ++i) DF_next[i] = DF[i] + dt * force_error[i];             // (15)
@@ -370,6 +433,80 @@ struct Law {
     last_dq_r = dq_r;
     last_Dp = Dp;
   }
+};
+
+// ---------------------------------------------------------------------------------------------
+// `SampledLaw.step` for the Python loop (your own plant, MuJoCo, hardware): one sample of one
+// robot's law by the compiled loop's own `Law`, on the arrays of Python's call; new arrays out.
+
+class LawStep {
+ public:
+  LawStep(const bp::object& model, const bp::object& regressor_model, int frame,
+          const bp::object& axes, const bp::object& base_columns, int full_columns,
+          const bp::object& observer_map, const bp::object& sigma_map, const bp::object& beta,
+          const bp::object& gamma, const bp::object& K, const bp::object& Gamma, double k_f,
+          double dt)
+      : model_(model), regressor_model_(regressor_model),
+        law_(extracted<Model>(model, "a pinocchio.Model"),
+             extracted<Model>(regressor_model, "a pinocchio.Model"), frame, axes, base_columns,
+             full_columns, observer_map, sigma_map, beta, gamma, K, Gamma, k_f, dt, 0.0) {
+    for (int r : law_.rows)
+      if (r < 0 || r > 5) throw std::invalid_argument("axes must be rows 0-5 of a 6D Jacobian");
+  }
+
+  // (tau, theta_hat applied, qh+, ph+, DF+, z, dq_o, dq_r, Dp, Y, carry): `SampledLaw.step`'s
+  // results for encoder reading q and the task-axis force; desired = (q_d, dq_d, ddq_d, the
+  // target's rotation and translation, dp_d, ddp_d, f_d), state = (qh, ph, DF, theta_hat),
+  // previous = (Y, carry) of the last sample or None, velocity None for the observer's.
+  bp::tuple step(const bp::object& q, const bp::object& force, const bp::object& desired,
+                 const bp::object& state, const bp::object& previous,
+                 const bp::object& velocity) {
+    Law& w = law_;
+    const int n = w.n, o = w.o, p = w.p;
+    const double* q_in = array_in(q, n, "q");
+    const double* force_in = array_in(force, o, "force");
+    matrix3_in(desired[3], "the target's rotation", rotation_);
+    Plan row{array_in(desired[0], n, "q_d"), array_in(desired[1], n, "dq_d"),
+             array_in(desired[2], n, "ddq_d"), array_in(desired[4], 3, "the target's translation"),
+             rotation_, array_in(desired[5], o, "dp_d"), array_in(desired[6], o, "ddp_d"),
+             array_in(desired[7], o, "force_d"), nullptr};
+    copy_in(w.qh, array_in(state[0], n, "qh"));
+    copy_in(w.ph, array_in(state[1], n, "ph"));
+    copy_in(w.DF, array_in(state[2], o, "DF"));
+    copy_in(w.theta, array_in(state[3], p, "theta_hat"));
+    w.has_previous = !previous.is_none();
+    if (w.has_previous) {
+      const double* Y = array_in(previous[0], n * p, "previous.Y");
+      const double* carry = array_in(previous[1], n, "previous.carry");
+      w.previous_Y.assign(Y, Y + n * p);
+      w.previous_carry.assign(carry, carry + n);
+    }
+    const double* v = velocity.is_none() ? nullptr : array_in(velocity, n, "velocity");
+    for (int j = 0; j < n; ++j) w.q[j] = q_in[j];
+    for (int i = 0; i < o; ++i) w.force[i] = force_in[i];
+    w.plan = row;
+    if (!w.law_at(0, v)) {
+      const std::string message = w.singular + std::to_string(w.singular_info) + ")";
+      bp::object error = bp::import("coop_pin.control.projector").attr("SingularConstraint");
+      PyErr_SetString(error.ptr(), message.c_str());
+      bp::throw_error_already_set();
+    }
+    return bp::make_tuple(new_array(w.tau.data(), n), new_array(w.theta_next.data(), p),
+                          new_array(w.qh_next.data(), n), new_array(w.ph_next.data(), n),
+                          new_array(w.DF_next.data(), o), new_array(w.z.data(), n),
+                          new_array(w.dq_o.data(), n), new_array(w.dq_r.data(), n),
+                          new_array(w.Dp.data(), o), new_array(w.Y.data(), n, p),
+                          new_array(w.carry.data(), n));
+  }
+
+ private:
+  static void copy_in(Vector& x, const double* values) {
+    for (int j = 0; j < x.size(); ++j) x[j] = values[j];
+  }
+
+  bp::object model_, regressor_model_;  // kept alive: the law reads their models
+  Law law_;
+  double rotation_[9];
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -838,7 +975,13 @@ void mass_matrices(const bp::object& model_object, const bp::object& q_rows, int
 }  // namespace
 
 BOOST_PYTHON_MODULE(_compiled_loop) {
+  if (_import_array() < 0) bp::throw_error_already_set();  // numpy's C API, for new arrays
   bp::def("mass_matrices", &mass_matrices);
+  bp::class_<LawStep, boost::noncopyable>(
+      "LawStep",
+      bp::init<bp::object, bp::object, int, bp::object, bp::object, int, bp::object, bp::object,
+               bp::object, bp::object, bp::object, bp::object, double, double>())
+      .def("step", &LawStep::step);
   bp::scope().attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
   bp::class_<Loop, boost::noncopyable>(
       "Loop",

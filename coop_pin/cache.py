@@ -30,7 +30,7 @@ import numpy as np
 KEEP = 64  # entries of each kind
 _OFF = ("off", "0", "no", "false")
 _PACKAGE = Path(__file__).resolve().parent
-_SOURCES = ("*.py", "*.pyx", "*.pxd", "*.cpp", "*.so")
+_SOURCES = ("*.py", "*.cpp", "*.so")
 
 
 class Uncacheable(Exception):

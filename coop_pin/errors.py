@@ -405,7 +405,7 @@ class KernelNotBuilt(CoopPinError, RuntimeError):
 
     def __init__(self, kernel: str) -> None:
         super().__init__(
-            f"the compiled {kernel} is not available: reinstall with a C compiler "
+            f"the compiled {kernel} is not available: reinstall with a C++ compiler "
             "(COOP_PIN_REQUIRE_KERNEL=1 pip install -e . reports why), unset COOP_PIN_PURE_PYTHON, "
             "or pass compiled=None to use the numpy form"
         )

@@ -1,60 +1,35 @@
-"""The compiled parts, loaded here and nowhere else: the law's kernel and the compiled loop.
+"""The compiled part, loaded here and nowhere else: the compiled loop and the law's step.
 
-- The law's kernel, a small Cython module (`control/_law_kernel.pyx`): the vector algebra of one
-  sample of the law, with its numpy form beside it (`SampledLaw.step_numpy`, the readable
-  reference the tests hold it to). Its array checks (`_arrays.pxd`) and Cholesky factorization
-  (`_dense.pxd`) are written out for it. The Python loop runs it (your own plant, MuJoCo).
-- The compiled loop (`_compiled_loop.cpp`, `coop_pin.compiled_loop`): the sampled loop of
-  coop-pin's plant and the paper's law in C++ on the installed `pin`, and the plant's step that
-  `Plant.advance` takes when it is built. `loop_module()` loads it and refuses a build for
-  another `pin` (`CompiledLoopMismatch`); `python_loop()` switches it off for a block of code.
+One C++ module (`_compiled_loop.cpp`, built at install by `hatch_build.py`) holds
+- the compiled loop (`coop_pin.compiled_loop`): the sampled loop of coop-pin's plant and the
+  paper's law on the installed `pin`, and the plant's step that `Plant.advance` takes;
+- the law's step (`LawStep`, `law_step()`): one sample of one robot's law, the same C++ as the
+  compiled loop's, which `SampledLaw.step` calls in the Python loop (your own plant, MuJoCo,
+  hardware). Its numpy form (`SampledLaw.step_numpy`) is the readable reference.
 
-Both are built at install (`hatch_build.py`). `python benchmarks/kernels.py` switches them off
-and times the loop, the plan and the whole command. `COOP_PIN_PURE_PYTHON=1` runs every Python
-form; `COOP_PIN_NO_KERNELS=law` or `=loop` only the named ones off. Without a compiler at
-install, the Python forms run.
+`loop_module()` loads the module and refuses a build for another `pin` (`CompiledLoopMismatch`);
+`python_loop()` switches the compiled loop off for a block of code. `python
+benchmarks/kernels.py` switches the parts off and times the loop, the plan and the whole
+command. `COOP_PIN_PURE_PYTHON=1` runs every Python form; `COOP_PIN_NO_KERNELS=loop` or `=law`
+only the named part off. Without a compiler at install, the Python forms run.
 """
 
 from __future__ import annotations
 
 import importlib
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from types import ModuleType
-from typing import Any, Protocol, cast
-
-import numpy as np
-
-Array = np.ndarray
 
 PURE_PYTHON = os.environ.get("COOP_PIN_PURE_PYTHON") == "1"
-_MODULES = {
-    "law": "coop_pin.control._law_kernel",
-}
 _OFF = {name.strip() for name in os.environ.get("COOP_PIN_NO_KERNELS", "").split(",") if name}
-_loaded: dict[str, ModuleType | None] = {}
-
-
-def kernel(name: str) -> ModuleType | None:
-    """The compiled kernel `name` (above), or None when not built or not wanted."""
-    if name not in _MODULES:
-        raise KeyError(f"no kernel '{name}'; kernels: {', '.join(_MODULES)}")
-    if name not in _loaded:
-        _loaded[name] = None if PURE_PYTHON or name in _OFF else _import(_MODULES[name])
-    return _loaded[name]
-
-
-def _import(module: str) -> ModuleType | None:
-    try:
-        return importlib.import_module(module)
-    except ImportError:
-        return None
 
 
 LOOP_MODULE = "coop_pin._compiled_loop"
 REBUILD = "reinstall coop-pin (make clean && make, or pip install --force-reinstall coop-pin)"
 _loop: list[ModuleType | None] = []  # loaded once: [] not yet, [None] not built or off
+_module: list[ModuleType | None] = []  # the module itself, whichever part is off
 
 
 def loop_module() -> ModuleType | None:
@@ -65,8 +40,24 @@ def loop_module() -> ModuleType | None:
             (or does not load with it).
     """
     if not _loop:
-        _loop.append(None if PURE_PYTHON or switched_off("loop") else _load_loop())
+        _loop.append(None if switched_off("loop") else _compiled())
     return _loop[0]
+
+
+def law_step() -> type | None:
+    """The compiled law's step (`LawStep(model, regressor_model, frame, axes, ...)`), or None.
+
+    Raises:
+        CompiledLoopMismatch: As `loop_module`.
+    """
+    module = None if switched_off("law") else _compiled()
+    return None if module is None else module.LawStep
+
+
+def _compiled() -> ModuleType | None:
+    if not _module:
+        _module.append(None if PURE_PYTHON else _load_loop())
+    return _module[0]
 
 
 def _load_loop() -> ModuleType | None:
@@ -109,39 +100,5 @@ def switched_off(name: str) -> bool:
 
 
 def built() -> dict[str, bool]:
-    """Which kernels this process uses."""
-    return {name: kernel(name) is not None for name in _MODULES}
-
-
-class LawKernel(Protocol):
-    """One robot's compiled sampled law (`control/_law_kernel.pyx`): a sample is three calls."""
-
-    def observe(
-        self, q: Array, qh: Array, ph: Array, q_d: Array, dq_d: Array, ddq_d: Array
-    ) -> Array:
-        """dq_o (13), keeping z, qh+, a, c and ph's part for the next calls."""
-        ...
-
-    def relative_rotation(self, R: Array, R_d: Array) -> Array:
-        """R R_d' (3 x 3), whose log3 is the task's rotation error."""
-        ...
-
-    def reference(
-        self, J6: Array, Jd6: Array, position: Array, position_d: Array, rotation_log: Array,
-        dp_d: Array, ddp_d: Array, DF: Array, force: Array, force_d: Array, dq_o: Array,
-    ) -> Array:  # fmt: skip
-        """dq_r (11), keeping Dp, ddq_r_hat (17) and the force error (15)."""
-        ...
-
-    def torque(
-        self, regressor_full: Array, M: Array, q: Array, DF: Array, force_d: Array,
-        theta_hat: Array, previous: Any,
-    ) -> tuple[Array, ...]:  # fmt: skip
-        """(tau (22), theta_hat (47), qh+, ph+ (25), DF+ (15), z, Dp, Y, carry)."""
-        ...
-
-
-def law_kernel() -> Callable[..., LawKernel] | None:
-    """The compiled law's class (`LawKernel(n, o, rows, ...)`), or None."""
-    module = kernel("law")
-    return None if module is None else cast(Callable[..., LawKernel], module.LawKernel)
+    """Which compiled parts this process uses."""
+    return {"loop": loop_module() is not None, "law": law_step() is not None}

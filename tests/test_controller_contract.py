@@ -9,10 +9,11 @@ import coop_pin as cp
 from coop_pin.control.belief import Belief
 from coop_pin.control.factory import ControllerConfig
 from coop_pin.control.policies import PaperGains
-from coop_pin.control.sampled import KERNEL_AVAILABLE
 from coop_pin.desired.motion import desired_signals, initial_state
+from coop_pin.kernels import law_step
 from coop_pin.simulate import simulate_sampled
 
+KERNEL_AVAILABLE = law_step() is not None
 FORMS = [False, True] if KERNEL_AVAILABLE else [False]
 
 

@@ -17,10 +17,10 @@ from coop_pin.control import adaptation
 from coop_pin.control.decentralized import ControllerState
 from coop_pin.control.factory import ControllerConfig
 from coop_pin.control.projector import SingularConstraint
-from coop_pin.control.sampled import KERNEL_AVAILABLE
 from coop_pin.desired.motion import desired_signals, initial_state
+from coop_pin.kernels import law_step
 
-FORMS = [False, True] if KERNEL_AVAILABLE else [False]
+FORMS = [False, True] if law_step() is not None else [False]
 T = 1e-3  # the scenes' control period [s]
 
 
@@ -145,7 +145,7 @@ def test_a_late_step_is_the_on_time_step_stretched(paper, paper_start, rng, comp
 def snapshot(c):
     """Every attribute of the controller and of its sampled law, pickled (bit for bit).
 
-    The compiled kernel's work buffers are left out (they cannot be read): each call writes
+    The compiled step's work buffers are left out (they cannot be read): each call writes
     them before it reads them; the retry below checks they carry nothing.
     """
     parts = {f"c.{k}": v for k, v in vars(c).items() if k != "_sampled"}
@@ -220,7 +220,7 @@ def test_a_refused_call_changes_nothing(paper, paper_start, rng, kind, compiled)
             assert np.array_equal(got, want)
 
 
-WORK_DATA = ("law.data", "law._grasp_rotation", "law._grasp_translation")  # Pinocchio's scratch
+WORK_DATA = ("law.data",)  # Pinocchio's scratch
 
 
 @pytest.mark.parametrize("compiled", FORMS)
@@ -238,7 +238,8 @@ def test_a_reading_at_a_singular_grasp_raises_and_changes_no_state(
         _call(c, samples[3], q=np.zeros(3))
     after = snapshot(c)
     assert [k for k in before if before[k] != after[k] and k not in WORK_DATA] == []
-    assert any(before[k] != after[k] for k in WORK_DATA)  # the law did run
+    # the law did run: the numpy form's Pinocchio data moved (the compiled step's is its own)
+    assert compiled or any(before[k] != after[k] for k in WORK_DATA)
     for sample in samples[3:]:
         assert np.array_equal(_call(c, sample), _call(twin, sample))
 

@@ -9,9 +9,12 @@ import pytest
 from coop_pin.control import adaptation
 from coop_pin.control.decentralized import ControllerState
 from coop_pin.control.projector import SingularConstraint
-from coop_pin.control.sampled import KERNEL_AVAILABLE, SampledLaw
+from coop_pin.control.sampled import SampledLaw
 from coop_pin.desired.signals import RobotDesired
 from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
+from coop_pin.kernels import law_step
+
+KERNEL_AVAILABLE = law_step() is not None
 
 
 def reference_update(c, q, force, desired, state, previous):
@@ -87,8 +90,8 @@ def test_the_kernels_are_built_and_used():
         pytest.skip("COOP_PIN_PURE_PYTHON=1: the numpy forms are in use")
     from coop_pin import kernels
 
-    assert KERNEL_AVAILABLE, "the law kernel is not compiled: reinstall with a C compiler"
-    assert kernels.built() == {"law": True}
+    assert KERNEL_AVAILABLE, "the law's step is not compiled: reinstall with a C++ compiler"
+    assert kernels.built() == {"loop": True, "law": True}
 
 
 def twin_laws(c):
@@ -101,7 +104,7 @@ def twin_laws(c):
 @pytest.mark.parametrize("name", ["paper", "panda"])
 def test_the_compiled_law_equals_its_numpy_form(controllers, name, rng):
     if not KERNEL_AVAILABLE:
-        pytest.skip("the law kernel is not compiled")
+        pytest.skip("the law's step is not compiled")
     c = controllers[name]
     n, o, p = c.robot.nq, len(c.axes), c.regressor.size
     compiled, reference = twin_laws(c)
@@ -126,24 +129,40 @@ def test_the_compiled_law_equals_its_numpy_form(controllers, name, rng):
     assert compiled.previous is not None and compiled.previous.Y is got[3].Y
 
 
-def test_the_kernels_relative_rotation_reads_any_layout(controllers, rng):
-    """R R_d' from a column-major view of Pinocchio's placement, as from C-ordered arrays."""
+def test_the_compiled_step_reads_a_target_rotation_of_any_layout(controllers, rng):
+    """The target's rotation as a column-major view of a pin.SE3, C- or Fortran-ordered."""
     if not KERNEL_AVAILABLE:
-        pytest.skip("the law kernel is not compiled")
-    kernel = controllers["panda"]._sampled._kernel
-    for _ in range(5):
-        R, R_d = pin.exp3(rng.normal(size=3)), pin.exp3(rng.normal(size=3))
-        for a in (R, np.asfortranarray(R), pin.SE3(R, np.zeros(3)).rotation):
-            got = kernel.relative_rotation(a, R_d)
-            assert got.flags.c_contiguous
-            np.testing.assert_allclose(got, R @ R_d.T, rtol=0, atol=4e-16)
-    with pytest.raises(ValueError, match="3 x 3"):
-        kernel.relative_rotation(np.eye(2), np.eye(3))
+        pytest.skip("the law's step is not compiled")
+    c = controllers["panda"]
+    law = SampledLaw(c.model, c.frame, c.axes, c.gains, c.regressor, c.dt, True)
+    n, o, p = c.robot.nq, len(c.axes), c.regressor.size
+    q0 = c.robot.reference_posture
+    state = (q0, np.zeros(n), np.zeros(o), c.theta_hat_0)
+    desired = random_desired(c, rng)
+    R = desired.target.rotation.copy()
+    results = []
+    for layout in (np.ascontiguousarray(R), np.asfortranarray(R)):
+        target = type("Target", (), {"rotation": layout, "translation": desired.target.translation})
+        law.reset()
+        results.append(law.step(q0, np.ones(o), desired._replace(target=target), state))
+    law.reset()
+    results.append(law.step(q0, np.ones(o), desired, state))  # pin.SE3's own view
+    for got in results[1:]:
+        for a, b in zip(
+            got[:2] + got[2] + tuple(got[3]),
+            results[0][:2] + results[0][2] + tuple(results[0][3]),
+            strict=True,
+        ):
+            assert np.array_equal(a, b)
+    with pytest.raises(ValueError, match="the target's rotation: expected a 3 x 3 float64 array"):
+        target = type("Target", (), {"rotation": np.eye(2), "translation": np.zeros(3)})
+        law.step(q0, np.ones(o), desired._replace(target=target), state)
+    assert p == c.theta_hat_0.size
 
 
 def test_the_compiled_law_reports_a_singular_grasp_jacobian(controllers):
     if not KERNEL_AVAILABLE:
-        pytest.skip("the law kernel is not compiled")
+        pytest.skip("the law's step is not compiled")
     c = controllers["paper"]
     law = SampledLaw(c.model, c.frame, c.axes, c.gains, c.regressor, c.dt, True)
     n, o = c.robot.nq, len(c.axes)
@@ -151,9 +170,9 @@ def test_the_compiled_law_reports_a_singular_grasp_jacobian(controllers):
                            np.zeros(o), np.zeros(o), np.zeros(o), np.zeros(6))  # fmt: skip
     # the task rows made the same row twice (the angular z of the planar arm): J J' has rank 1
     law._kernel = type(law._kernel)(
-        n, o, [5, 5], c.regressor.base.independent, c.regressor.full_columns,
-        law.observer_map, law.sigma_map, c.gains.beta, c.gains.gamma, c.gains.K,
-        c.gains.Gamma, float(c.gains.k_f), c.dt,
+        c.model, c.regressor.model, c.frame, [5, 5], [int(j) for j in c.regressor.base.independent],
+        c.regressor.full_columns, law.observer_map, law.sigma_map, c.gains.beta, c.gains.gamma,
+        c.gains.K, c.gains.Gamma, float(c.gains.k_f), c.dt,
     )  # fmt: skip
     state = (np.zeros(n), np.zeros(n), np.zeros(o), c.theta_hat_0)
     with pytest.raises(SingularConstraint, match="J J' is not positive definite"):
@@ -162,22 +181,22 @@ def test_the_compiled_law_reports_a_singular_grasp_jacobian(controllers):
 
 def test_the_compiled_law_names_a_wrong_array():
     if not KERNEL_AVAILABLE:
-        pytest.skip("the law kernel is not compiled")
+        pytest.skip("the law's step is not compiled")
     c = paper_experiment(ExperimentConfig(duration=0.01)).controllers[0]
     n, o = c.robot.nq, len(c.axes)
     desired = RobotDesired(np.zeros(n), np.zeros(n), np.zeros(n), pin.SE3.Identity(),
                            np.zeros(o), np.zeros(o), np.zeros(o), np.zeros(6))  # fmt: skip
     state = (np.zeros(n), np.zeros(n), np.zeros(o), c.theta_hat_0)
-    with pytest.raises(ValueError, match="q: expected a C-contiguous float64 array of 3"):
+    with pytest.raises(ValueError, match="q: expected a C-contiguous float64 array of 3 entries"):
         c._sampled.step(np.zeros(n, dtype=np.float32), np.zeros(o), desired, state)
 
 
-def test_asking_for_the_law_kernel_without_it_names_the_fix(controllers, monkeypatch):
+def test_asking_for_the_compiled_law_without_it_names_the_fix(controllers, monkeypatch):
     from coop_pin.control import sampled
     from coop_pin.errors import KernelNotBuilt
 
     c = controllers["paper"]
-    monkeypatch.setattr(sampled, "KERNEL_AVAILABLE", False)
-    with pytest.raises(KernelNotBuilt, match="compiled law kernel is not available"):
+    monkeypatch.setattr(sampled, "law_step", lambda: None)
+    with pytest.raises(KernelNotBuilt, match="compiled law step is not available"):
         SampledLaw(c.model, c.frame, c.axes, c.gains, c.regressor, c.dt, True)
     assert not SampledLaw(c.model, c.frame, c.axes, c.gains, c.regressor, c.dt).compiled

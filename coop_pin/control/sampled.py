@@ -13,10 +13,12 @@ projector product can be applied to vectors instead, with one Cholesky factor of
 (J+dot w = Jdot' G^-1 w - J^+ (Jdot J' + J Jdot') G^-1 w and Qdot a = -J+dot J a - J^+ Jdot a
 collect into the two lines above.) The test suite checks this against `law` at random states.
 
-`step_numpy` is this algebra in numpy, the readable reference. `step` runs the same products
-compiled (`_law_kernel.pyx`, built at install when a C compiler is there) around the same
-Pinocchio calls; about 50 small numpy calls become three, and the tests hold the two to 1e-10
-(relative, at ill-conditioned random states).
+`step_numpy` is this algebra in numpy, the readable reference. `step` runs the sample in one
+call of the compiled loop's own law (`LawStep` of `_compiled_loop.cpp`, built at install when a
+C++ compiler is there): the same products around the same Pinocchio calls, in C++, so the
+Python loop (your plant, MuJoCo, hardware) computes the law as the compiled loop does, bit for
+bit. The tests hold it to `step_numpy` to 1e-10 (relative, at ill-conditioned random states).
+A late sample (`interval`) takes `step_numpy`: its adaptation carry is changed mid-sample.
 """
 
 from __future__ import annotations
@@ -30,14 +32,10 @@ import pinocchio as pin
 from ..errors import KernelNotBuilt
 from ..geometry import axes_index
 from ..interfaces import RobotDesired
-from ..kernels import LawKernel as LawKernelType
-from ..kernels import law_kernel
+from ..kernels import law_step
 from .gains import Gains
 from .projector import SingularConstraint
 from .regressor import PinocchioRegressor
-
-LawKernel = law_kernel()
-KERNEL_AVAILABLE = LawKernel is not None
 
 
 class SampleTerms(NamedTuple):
@@ -61,7 +59,7 @@ class SampledLaw:
         gains: Gains of the law.
         regressor: Y(q, u) (n x p), a new array each call.
         dt: Control period [s].
-        compiled: Use the compiled kernel (default: when it is built and the regressor is a
+        compiled: Use the compiled step (default: when it is built and the regressor is a
             `PinocchioRegressor`); False runs `step_numpy`.
     """
 
@@ -76,10 +74,6 @@ class SampledLaw:
         compiled: bool | None = None,
     ) -> None:
         self.model, self.data, self.frame = model, model.createData(), frame
-        # the grasp frame's placement as views of Pinocchio's data, held once: each
-        # updateFramePlacement overwrites them in place (tested)
-        placement = self.data.oMf[frame]
-        self._grasp_rotation, self._grasp_translation = placement.rotation, placement.translation
         self.rows = axes_index(axes)
         self.orientation = any(axis >= 3 for axis in axes)
         self.regressor, self.dt = regressor, float(dt)
@@ -94,16 +88,19 @@ class SampledLaw:
         self._parts = tuple(slice(k * self.n, (k + 1) * self.n) for k in range(6))
         self.sigma_map = _sigma_map(gains, self.n, self.dt)
         self.previous: SampleTerms | None = None
-        if compiled and not KERNEL_AVAILABLE:
-            raise KernelNotBuilt("law kernel")
+        step = law_step()  # the compiled step's class (loaded on first use), or None
+        if compiled and step is None:
+            raise KernelNotBuilt("law step")
         if compiled and not isinstance(regressor, PinocchioRegressor):
             raise ValueError(
                 "the compiled law reads Pinocchio's regressor: it needs a PinocchioRegressor "
                 "(use compiled=None or False with another regressor)"
             )
-        usable = KERNEL_AVAILABLE and isinstance(regressor, PinocchioRegressor)
+        usable = step is not None and isinstance(regressor, PinocchioRegressor)
         self._kernel = (
-            self._make_kernel(gains) if usable and (compiled is None or compiled) else None
+            self._make_kernel(step, gains)
+            if step is not None and usable and (compiled is None or compiled)
+            else None
         )
 
     def reset(self) -> None:
@@ -129,18 +126,18 @@ class SampledLaw:
 
     @property
     def compiled(self) -> bool:
-        """Whether `step` runs the compiled kernel."""
+        """Whether `step` runs the compiled step."""
         return self._kernel is not None
 
-    def _make_kernel(self, gains: Gains) -> LawKernelType:
+    def _make_kernel(self, step: type, gains: Gains) -> object:
         regressor = self.regressor
-        assert isinstance(regressor, PinocchioRegressor) and LawKernel is not None
-        rows = np.arange(6)[self.rows]  # `rows` may be a slice
-        self._no_rotation = np.zeros(3)
-        return LawKernel(
-            self.n, rows.size, rows, regressor.base.independent, regressor.full_columns,
-            self.observer_map, self.sigma_map, gains.beta, gains.gamma, gains.K, gains.Gamma,
-            float(gains.k_f), self.dt,
+        assert isinstance(regressor, PinocchioRegressor)
+        rows = [int(r) for r in np.arange(6)[self.rows]]  # `rows` may be a slice
+        maps = (self.observer_map, self.sigma_map, gains.beta, gains.gamma, gains.K, gains.Gamma)
+        return step(
+            self.model, regressor.model, self.frame, rows,
+            [int(j) for j in regressor.base.independent], regressor.full_columns,
+            *[np.ascontiguousarray(m, dtype=float) for m in maps], float(gains.k_f), self.dt,
         )  # fmt: skip
 
     def step(
@@ -154,41 +151,22 @@ class SampledLaw:
     ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray], SampleTerms]:
         """Torque for encoder reading q and task-axis force; the states one period later.
 
-        The arguments and results of `step_numpy`, computed by the compiled kernel when there
-        is one (`interval`: the kernel runs unchanged; only the carry of (47) it is given
-        moves). q and force must be float64 arrays.
+        The arguments and results of `step_numpy`, computed by the compiled step when there is
+        one and the sample is on time (a late one, `interval`, takes `step_numpy`). q and force
+        must be float64 arrays.
         """
         kernel = self._kernel
-        if kernel is None:
+        if kernel is None or interval is not None:
             return self.step_numpy(q, force, desired, state, velocity, interval)
-        q_d, dq_d, ddq_d, target = desired.q, desired.dq, desired.ddq, desired.target
-        qh, ph, DF, theta_hat = state
-        dq_o = kernel.observe(q, qh, ph, q_d, dq_d, ddq_d)
-        if velocity is not None:
-            dq_o = velocity
-        model, data, frame, lwa = self.model, self.data, self.frame, pin.LOCAL_WORLD_ALIGNED
-        pin.computeJointJacobiansTimeVariation(model, data, q, dq_o)
-        pin.updateFramePlacement(model, data, frame)  # into the views held
-        log = (
-            pin.log3(kernel.relative_rotation(self._grasp_rotation, target.rotation))
-            if self.orientation
-            else self._no_rotation
+        target, previous = desired.target, self.previous
+        signals = (desired.q, desired.dq, desired.ddq, target.rotation, target.translation,
+                   desired.dp, desired.ddp, desired.force)  # fmt: skip
+        last = None if previous is None else (previous.Y, previous.carry)
+        tau, theta, qh_next, ph_next, DF_next, *terms = kernel.step(  # type: ignore[attr-defined]
+            q, force, signals, state, last, velocity
         )
-        dq_r = kernel.reference(
-            pin.getFrameJacobian(model, data, frame, lwa),
-            pin.getFrameJacobianTimeVariation(model, data, frame, lwa),
-            self._grasp_translation, target.translation, log, desired.dp, desired.ddp, DF, force,
-            desired.force, dq_o,
-        )  # fmt: skip
-        full = self.regressor.full(q, dq_r)  # type: ignore[attr-defined]
-        previous = (
-            self.previous if interval is None else self._previous_over(interval, q - qh, dq_r)
-        )
-        tau, theta, qh_next, ph_next, DF_next, z, Dp, Y, carry = kernel.torque(
-            full, pin.crba(model, data, q), q, DF, desired.force, theta_hat, previous
-        )
-        self.previous = terms = SampleTerms(z, dq_o, dq_r, Dp, Y, carry)
-        return tau, theta, (qh_next, ph_next, DF_next), terms
+        self.previous = kept = SampleTerms(*terms)
+        return tau, theta, (qh_next, ph_next, DF_next), kept
 
     def step_numpy(
         self,
@@ -214,7 +192,7 @@ class SampledLaw:
         Returns:
             (tau [N m], the theta_hat applied, (qh, ph, DF) at the next sample, SampleTerms).
         """
-        from scipy.linalg import lapack  # the numpy form only: the kernel needs no scipy
+        from scipy.linalg import lapack  # the numpy form only: the compiled step needs no scipy
 
         qh, ph, DF, theta_hat = state
         n = self.n
