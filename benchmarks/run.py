@@ -206,7 +206,7 @@ def compiled_plant_step(experiment, steps: int) -> float:
     """The compiled loop's plant step alone (RK4 with held torques, no sample) [s per step].
 
     The floor the compiled closed loop is held to: its plant, with the controllers, sensors and
-    log left out.
+    log left out. `steps` steps from the run's initial state, after a warm-up of 100.
     """
     from coop_pin import compiled_loop
     from coop_pin.log import LogBuffer
@@ -218,19 +218,35 @@ def compiled_plant_step(experiment, steps: int) -> float:
     run = compiled_loop.CompiledRun(
         compiled_loop.loop_module(), plant, controllers, plan, buffer, 1
     )
-    return median_time(lambda: run.loop.advance_steps(steps), 1) / steps
+    run.loop.advance_steps(100)
+    start = time.perf_counter()
+    run.loop.advance_steps(steps)
+    return (time.perf_counter() - start) / steps
 
 
-def _loop_timing(build: Callable[[float], object], seconds: float, inner: int):
+def _run_per_sample(experiment, plan, steps: int, compiled: bool) -> float:
+    """`Experiment.run` on the plan, in the compiled or the Python loop [s per sample]."""
+    from coop_pin.compiled_loop import python_loop
+
+    with contextlib.nullcontext() if compiled else python_loop():
+        start = time.perf_counter()
+        result = experiment.run(plan=plan)
+        spent = (time.perf_counter() - start) / steps
+    if result.status != "completed" or result.loop != ("compiled" if compiled else "python"):
+        raise RuntimeError(f"benchmark run: {result.status} in {result.loop}: {result.message}")
+    return spent
+
+
+def _loop_timing(build: Callable[[float], object], seconds: float, inner: int, rounds: int):
     """Per sample [s]: fast plan, exact plan, the compiled loop, the Python loop, their floors.
 
     The exact plan (every sample solved, `plan(exact=True)`) is timed first, then the plan from
     knots (`plan()`, what a run uses) on the same experiment; the runs use the latter. The
     Python loop's floor is its bare Pinocchio calls (`closed_loop_floor`), the compiled loop's
-    its own plant step (`compiled_plant_step`).
+    its own plant step (`compiled_plant_step`). Whole runs of `seconds` (their set-up and the
+    law's signals after them included), each form and the compiled plant step in turn over
+    `rounds` rounds (machines drift over seconds): medians.
     """
-    from coop_pin.compiled_loop import python_loop
-
     experiment = build(seconds)
     floor = closed_loop_floor(experiment, inner)
     steps = round(seconds / experiment.config.control_period)
@@ -239,27 +255,25 @@ def _loop_timing(build: Callable[[float], object], seconds: float, inner: int):
         start = time.perf_counter()
         plan = experiment.plan(exact=exact)
         planning.append((time.perf_counter() - start) / (steps + 1))
-    loops = []
-    for compiled in (True, False):
-        experiment = build(seconds)
-        with contextlib.nullcontext() if compiled else python_loop():
-            start = time.perf_counter()
-            result = experiment.run(plan=plan)
-            loops.append((time.perf_counter() - start) / steps)
-        if result.status != "completed" or result.loop != ("compiled" if compiled else "python"):
-            raise RuntimeError(f"benchmark run: {result.status} in {result.loop}: {result.message}")
-    plant_step = compiled_plant_step(build(seconds), steps)
-    return planning[1], planning[0], loops[0], loops[1], floor, plant_step
+    compiled, python, plant_step = [], [], []
+    for _ in range(rounds):
+        compiled.append(_run_per_sample(build(seconds), plan, steps, True))
+        python.append(_run_per_sample(build(seconds), plan, steps, False))
+        plant_step.append(compiled_plant_step(build(seconds), steps))
+    median = statistics.median
+    return planning[1], planning[0], median(compiled), median(python), floor, median(plant_step)
 
 
-def closed_loop_rows(seconds: float, inner: int) -> list[dict]:
+def closed_loop_rows(seconds: float, inner: int, rounds: int) -> list[dict]:
     """The sampled closed loop at a 1 ms control period: both forms, planning, real-time factors."""
     rows = []
     for name, build in (
         ("paper", lambda s: paper_experiment(ExperimentConfig(duration=s))),
         ("panda_pair", _panda_experiment),
     ):
-        planning, exact, compiled, loop, floor, plant_step = _loop_timing(build, seconds, inner)
+        planning, exact, compiled, loop, floor, plant_step = _loop_timing(
+            build, seconds, inner, rounds
+        )
         rows.append(
             _row(
                 f"{name}: closed-loop sample at 1 ms, compiled (controllers, RK4 plant, sensors, "
@@ -292,7 +306,7 @@ def closed_loop_rows(seconds: float, inner: int) -> list[dict]:
     return rows
 
 
-def scaling_rows(seconds: float, inner: int) -> list[dict]:
+def scaling_rows(seconds: float, inner: int, rounds: int) -> list[dict]:
     """Closed-loop step with m = 2, 4, 8 planar arms around one plate, per robot."""
     from ring import ring_scene
 
@@ -304,7 +318,7 @@ def scaling_rows(seconds: float, inner: int) -> list[dict]:
             def build(s: float, scene=scene):
                 return scene_experiment(scene, ExperimentConfig(duration=s))
 
-            _, _, compiled, _, _, plant_step = _loop_timing(build, seconds, inner)
+            _, _, compiled, _, _, plant_step = _loop_timing(build, seconds, inner, rounds)
             note = f"{compiled / m * 1e6:.1f} us per robot (target: linear in m)"
             rows.append(
                 _row(
@@ -431,8 +445,8 @@ def main(argv: list[str] | None = None) -> int:
     rows = plant_rows("paper", paper, paper_state, inner)
     rows += plant_rows("panda_pair", panda, panda_state, inner)
     rows += controller_rows(0.5 if args.quick else 3.0, inner)
-    rows += closed_loop_rows(0.2 if args.quick else 1.0, inner)
-    rows += scaling_rows(0.2 if args.quick else 0.5, inner)
+    rows += closed_loop_rows(1.0 if args.quick else 6.0, inner, 1 if args.quick else 5)
+    rows += scaling_rows(0.2 if args.quick else 2.0, inner, 1 if args.quick else 3)
     with tempfile.TemporaryDirectory() as tmp:
         rows += html_rows(Path(tmp))
     lines = ["| what | median [us] | floor [us] | ratio | note |", "|---|---|---|---|---|"]
