@@ -357,6 +357,41 @@ def test_play_html_onto_a_special_file_is_refused_and_leaves_it(short_run, tmp_p
         assert fingerprint(tmp_path / name) == before
 
 
+def test_a_file_of_the_users_is_never_replaced_by_a_playback_or_a_table(
+    short_run, tmp_path, capsys, no_run, no_sweep
+):
+    notes, table = tmp_path / "notes.txt", tmp_path / "data.csv"
+    notes.write_text("my notes\n")
+    table.write_text("a,b\n1,2\n")
+    refused = [
+        (["run", "paper", "--out", str(tmp_path / "run"), "--html", str(notes)], "playback"),
+        (["play", str(short_run), "--html", str(notes)], "playback"),
+        (["sweep", "paper", "--out", str(table), "--duration", "0.01"], "sweep table"),
+        (["sweep", "paper", "--out", str(notes), "--duration", "0.01"], "sweep table"),
+    ]
+    for args, what in refused:
+        assert main(args) == 2
+        err = one_line_error(capsys)
+        assert f"is not a {what}" in err and "coop-pin wrote" in err and "new name" in err, err
+    assert notes.read_text() == "my notes\n" and table.read_text() == "a,b\n1,2\n"
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_playback_or_a_table_coop_pin_wrote_is_replaced(short_run, tmp_path, capsys):
+    from coop_pin.app.sweep import RESULT_COLUMNS, _RowFile, check_output
+
+    html = tmp_path / "run.html"
+    for _ in range(2):  # the second replaces the first
+        assert main(["play", str(short_run), "--html", str(html)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    table = tmp_path / "sweep.csv"
+    with _RowFile(table, ["point", "gains.ell", *RESULT_COLUMNS]) as rows:
+        rows.append({"point": 0, "gains.ell": 60.0, "status": "completed"})
+    assert check_output(table) == table  # a sweep's table: replaced by the next
+    (tmp_path / "empty.csv").touch()
+    assert check_output(tmp_path / "empty.csv") == tmp_path / "empty.csv"  # holds nothing
+
+
 def test_out_that_is_not_a_run_folder_is_refused_before_the_run(tmp_path, capsys, no_run):
     import os
 

@@ -347,10 +347,11 @@ def _export_html(folder: Path, html: str, fps: float) -> None:
 def _check_html_target(html: str, run_folder: Path | str, inputs: Sequence[Path] = ()) -> None:
     """Refuse an HTML path that is not a regular file's, one of `inputs`, or in the run folder."""
     from .runs import check_file_target
+    from .viewer.page import PLAYBACK
 
     if not html:
         raise OutputPathError("--html '' is empty; give the path of the HTML file to write")
-    target = check_file_target(html, inputs)
+    target = check_file_target(html, inputs, PLAYBACK)
     folder = Path(os.path.realpath(run_folder))
     if folder in Path(os.path.realpath(target)).parents:
         raise OutputPathError(

@@ -150,11 +150,11 @@ def _kind(name: str) -> str:
     tables = sorted({n.split(".")[0] for n in known if "." in n})
     if name in tables:
         keys = ", ".join(n for n in known if n.startswith(f"{name}."))
-        raise SweepError(f"sweep parameter '{name}' is a table; set its keys: {keys}")
+        raise SweepError(f"setting '{name}' is a table; set its keys: {keys}")
     gains = ", ".join(f"gains.{g}" for g in GAIN_NAMES + GAIN_SCALES)
     short = ", ".join(n for n in known if "." not in n)
     raise SweepError(
-        f"sweep parameter '{name}' unknown; {_closest(name, list(known))}use gains.NAME "
+        f"setting '{name}' unknown; {_closest(name, list(known))}use gains.NAME "
         f"({gains}; gains.ROBOT.NAME for one robot), TABLE.KEY of the scene file's "
         f"{', '.join(f'[{t}]' for t in tables if t != 'gains')} (docs/scene.md lists them), or "
         f"one of {short}"
@@ -787,9 +787,14 @@ def _tcp_endpoint(address: str) -> tuple[str, int] | None:
     return host, port
 
 
+def _is_sweep_table(head: bytes) -> bool:
+    header = head.split(b"\n", 1)[0]
+    return header.startswith(b"point,") and b",status," in header
+
+
 def check_output(out: Path | str, inputs: Iterable[Path | str] = ()) -> Path:
-    """The CSV path, refused unless a regular or new file, not one of `inputs` nor a run's."""
-    from .runs import check_file_target
+    """The CSV path, refused unless new or a sweep's table, not one of `inputs` nor a run's."""
+    from .runs import Written, check_file_target
 
     path = Path(out)
     if not str(out):
@@ -798,7 +803,8 @@ def check_output(out: Path | str, inputs: Iterable[Path | str] = ()) -> Path:
         raise SweepError(
             f"--out {out} is a folder; give a file name for the table, e.g. {path / 'sweep.csv'}"
         )
-    return check_file_target(path, inputs)
+    table = Written("sweep table (a CSV from --out)", _is_sweep_table)  # `_RowFile`'s header
+    return check_file_target(path, inputs, table)
 
 
 class _RowFile:

@@ -2,7 +2,8 @@
 
 A run folder replaces nothing, an empty folder, or a verified run folder holding only its run's
 files (`check_run_target`); an output file replaces nothing or a regular file outside any run
-folder (`check_file_target`). Neither may be, or hold, one of the command's inputs, and each
+folder, and only one coop-pin wrote (`check_file_target`, its `Written` recognizer: a playback,
+a sweep's table). Neither may be, or hold, one of the command's inputs, and each
 place is probed for write permission. Refusals are one-line `OutputPathError`s that say the fix.
 """
 
@@ -11,9 +12,9 @@ from __future__ import annotations
 import contextlib
 import os
 import stat
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from ...errors import OutputPathError
 from .contract import (
@@ -150,12 +151,25 @@ def holds_a_run(folder: Path) -> bool:
         return False
 
 
-def check_file_target(path: Path | str, inputs: Iterable[Path | str] = ()) -> Path:
+class Written(NamedTuple):
+    """What coop-pin writes to a file: its name ("playback") and a test of the file's start."""
+
+    what: str
+    starts_so: Callable[[bytes], bool]
+
+
+HEAD_BYTES = 4096  # of an existing output file, read to see whether coop-pin wrote it
+
+
+def check_file_target(
+    path: Path | str, inputs: Iterable[Path | str] = (), written: Written | None = None
+) -> Path:
     """The absolute path of an output file, refused now if it must not be replaced.
 
     Absent or a regular file, in a folder that can be written and is not a run folder (whose
     files are one run's), and none of `inputs`: anything else (a FIFO, a device node, a
-    directory, a symbolic link) is refused before any computation.
+    directory, a symbolic link) is refused before any computation. With `written`, an existing
+    file that is not empty must be one coop-pin wrote (`written.starts_so` its first bytes).
 
     Raises:
         OutputPathError: The path must not be replaced.
@@ -181,8 +195,27 @@ def check_file_target(path: Path | str, inputs: Iterable[Path | str] = ()) -> Pa
             f"{target} is in the run folder {folder}, whose files are its run's (replaced "
             f"together by the next run); write it beside the folder, e.g. {beside}"
         )
+    if mode is not None and written is not None:
+        _refuse_foreign_file(target, written)
     probe_folder(target.parent, target)
     return target
+
+
+def _refuse_foreign_file(target: Path, written: Written) -> None:
+    """`OutputPathError` unless the regular file `target` is empty or `written`'s."""
+    try:
+        with open(target, "rb") as handle:
+            head = handle.read(HEAD_BYTES)
+    except OSError as e:
+        raise OutputPathError(
+            f"{target} exists and cannot be read ({e.strerror}) to see whether coop-pin wrote "
+            "it; pass a new name"
+        ) from None
+    if head and not written.starts_so(head):
+        raise OutputPathError(
+            f"{target} exists and is not a {written.what} coop-pin wrote; coop-pin replaces "
+            "only its own files: pass a new name, or move that file away first"
+        )
 
 
 def check_run_target(folder: Path | str, inputs: Iterable[Path | str] = ()) -> Path:

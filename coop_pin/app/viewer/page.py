@@ -16,6 +16,8 @@ from typing import Any
 
 import meshcat
 
+from ..runs import Written
+
 _CSP = (
     "default-src 'none'; script-src 'unsafe-inline' 'unsafe-eval'; style-src 'unsafe-inline'; "
     "img-src data: blob:; worker-src blob:"
@@ -77,6 +79,13 @@ def _script_text(text: str) -> str:
 def _json_text(data: dict[str, Any]) -> str:
     """JSON safe inside a <script> element (a slash after "<" escaped, which JSON reads back)."""
     return json.dumps(data).replace("</", "<\\/")
+
+
+def _is_playback(head: bytes) -> bool:
+    return head.startswith(b"<!DOCTYPE html>") and b"<title>coop-pin: " in head
+
+
+PLAYBACK = Written("playback (an HTML file from --html)", _is_playback)  # as `render_page` writes
 
 
 def render_page(title: str, data: dict[str, Any]) -> str:

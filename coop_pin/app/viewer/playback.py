@@ -27,7 +27,7 @@ from ..runs import RunFolder, atomic_write, check_file_target
 from .frames import DEFAULT_FPS, MAX_FPS, Frames, check_fps, decimate, drawable, frames_of
 from .live import LivePlayback
 from .meshes import encode, pack_visuals
-from .page import render_page
+from .page import PLAYBACK, render_page
 from .server import LOOPBACK, ServerProcess, start_server
 from .style import (
     ARROW_SCALE,
@@ -156,7 +156,7 @@ def export_html(folder: Path | str, html: Path | str, fps: float = DEFAULT_FPS) 
         ViewerError: A visual geometry cannot be drawn (a mesh file that does not load).
     """
     fps = check_fps(fps)
-    path = check_file_target(html)
+    path = check_file_target(html, written=PLAYBACK)
     scene, arrays, metadata = scene_of_run(folder)
     frames = frames_of(scene, arrays, fps)
     data = playback_data(scene, arrays, frames)
