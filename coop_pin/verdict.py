@@ -236,8 +236,18 @@ def judge(
         return status, message
     if metrics.get("ground_truth") is False:
         return status, NOT_JUDGED
+    if metrics.get("duration", 0.0) < tracking.settle_time:
+        return status, short_message(metrics.get("duration", 0.0), tracking.settle_time)
     why = tracking_verdict(metrics, tracking)
     return (NOT_CONVERGED, f"the run ended but did not track: {why}") if why else (status, message)
+
+
+def short_message(duration: float, settle_time: float) -> str:
+    """The message of a completed run too short to judge (its transient)."""
+    return (
+        f"not judged against the scene's [tracking] tolerances: the run ({duration:g} s) ended "
+        f"before its settle_time ({settle_time:g} s), in its transient; run it longer to judge it"
+    )
 
 
 def tracking_verdict(metrics: Mapping[str, Any], tracking: TrackingSpec) -> str | None:

@@ -14,7 +14,7 @@ from coop_pin.experiments import ExperimentConfig, paper_experiment
 from coop_pin.scene import TrackingSpec, build_scene, builtin_scene
 from coop_pin.scene.toml import parse_scene_toml, scene_toml
 from coop_pin.simulate import simulate_continuous
-from coop_pin.verdict import CHECK_EVERY, TORQUE_RANGE, PhysicalRange, exit_code
+from coop_pin.verdict import CHECK_EVERY, TORQUE_RANGE, PhysicalRange, exit_code, short_message
 
 UNSTABLE = ["--set", "gains.ell=3"]  # the case: the bar 1.6 m off, torques of 1e11 N m
 
@@ -143,3 +143,17 @@ def test_the_tracking_table_reads_back_and_names_a_bad_value(tmp_path):
         parse_scene_toml(bad, "paper.toml")
     with pytest.raises(SceneFileError, match="key 'tracking.tolerance': unknown key"):
         parse_scene_toml(text.replace("window = 1.0", "tolerance = 1.0"), "paper.toml")
+
+
+def test_a_run_shorter_than_its_settle_time_says_it_is_not_judged(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert (
+        main(["run", "paper", "--duration", "0.05", "--out", str(out), "--no-plots", "--quiet"])
+        == 0
+    )
+    printed = capsys.readouterr().out.splitlines()
+    _, metadata, _ = read_run(out)
+    settle = TrackingSpec().settle_time
+    assert printed[0] == f"run completed: {short_message(0.05, settle)}"
+    assert metadata["status"] == "completed" and metadata["message"] == short_message(0.05, settle)
+    assert "not judged" in printed[0] and "run it longer" in printed[0]
