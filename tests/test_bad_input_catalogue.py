@@ -1312,18 +1312,18 @@ GRID_CASES = [
     (
         "unknown name",
         ["--grid", "speed=1,2"],
-        "--grid speed=1,2: sweep parameter 'speed' unknown; did you mean 'seed'? use gains.NAME "
+        "--grid speed=1,2: setting 'speed' unknown; did you mean 'seed'? use gains.NAME "
         "(gains.alpha, ",
     ),
     (
         "unknown gain",
         ["--grid", "gains.KK=1"],
-        "--grid gains.KK=1: sweep parameter 'gains.KK' unknown",
+        "--grid gains.KK=1: setting 'gains.KK' unknown",
     ),
     (
         "unknown sensor",
         ["--grid", "sensors.noise=0.1"],
-        "--grid sensors.noise=0.1: sweep parameter 'sensors.noise' unknown",
+        "--grid sensors.noise=0.1: setting 'sensors.noise' unknown",
     ),
     (
         "empty item",
@@ -1376,7 +1376,7 @@ GRID_CASES = [
     (
         "a nested setting",
         ["--grid", "plant=rk4"],
-        "--grid plant=rk4: sweep parameter 'plant' is a table; set its keys: plant.dt, ",
+        "--grid plant=rk4: setting 'plant' is a table; set its keys: plant.dt, ",
     ),
     (
         "duplicate names",

@@ -51,7 +51,7 @@ EXAMPLES = [
     ex.MeasurementError("robot 'robot1': q has NaN"),
     ex.SampleTimingError("robot 'robot1': sample at t = 0.002 s, expected 0.001 s"),
     ex.InvalidValue("duration", "must be > 0 [s], got nan"),
-    ex.SweepError("sweep parameter 'speed' unknown"),
+    ex.SweepError("setting 'speed' unknown"),
     ex.SchedulerUnreachable("tcp://127.0.0.1:1", 5.0, "Timed out"),
     ex.ViewerError("host 'nowhere' does not resolve"),
     ex.UnstableGains("robot 'robot1': the sampled loop cannot hold these gains; set gains.ell=30"),

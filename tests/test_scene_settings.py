@@ -98,7 +98,7 @@ def test_set_on_the_command_line_equals_the_config_and_is_recorded(tmp_path):
 
 def test_set_refuses_an_unknown_name_and_a_robot_that_is_not_there(capsys):
     assert main(["run", "paper", "--set", "gains.KK=1", "--quiet"]) == 2
-    assert "--set gains.KK=1: sweep parameter 'gains.KK' unknown" in capsys.readouterr().err
+    assert "--set gains.KK=1: setting 'gains.KK' unknown" in capsys.readouterr().err
     assert main(["run", "paper", "--set", "gains.left.ell=60", "--quiet"]) == 2
     assert "names robot 'left', which is not in ['robot1', 'robot2']" in capsys.readouterr().err
 

@@ -95,7 +95,7 @@ def test_a_noisy_point_is_reproducible_from_its_seed():
 
 
 def test_unknown_sweep_parameter():
-    with pytest.raises(SweepError, match="sweep parameter 'speed' unknown; did you mean 'seed'?"):
+    with pytest.raises(SweepError, match="setting 'speed' unknown; did you mean 'seed'?"):
         run_point("paper", {"speed": 2.0}, SHORT)
     with pytest.raises(SweepError, match="'gains.elll' unknown; did you mean 'gains.ell'?"):
         run_point("paper", {"gains.elll": 60.0}, SHORT)

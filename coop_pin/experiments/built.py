@@ -157,7 +157,7 @@ class Experiment:
         if self._ran:
             raise ExperimentFinished(
                 "this experiment has already run (its plant and controllers have moved on); "
-                "build a new one, e.g. scene_experiment(scene, config), to run again"
+                "build a new one, e.g. coop_pin.experiment(scene), to run again"
             )
         self.check_memory()
         c = self.config

@@ -115,7 +115,8 @@ def start_server(host: str = LOOPBACK, timeout: float = START_TIMEOUT) -> Server
             the server exited, or printed no URL within `timeout` s (it is then ended).
     """
     address = check_host(host)
-    command = [sys.executable, "-u", "-m", "coop_pin.app.viewer.server", "--host", address]
+    # -P: the working folder is not put first on the path (a coop_pin/ there is not this one)
+    command = [sys.executable, "-u", "-P", "-m", "coop_pin.app.viewer.server", "--host", address]
     command += ["--parent", str(os.getpid())]
     errors = tempfile.TemporaryFile()
     process = subprocess.Popen(
