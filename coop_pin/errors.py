@@ -158,9 +158,11 @@ class UnknownRobot(RobotLoadError, KeyError):
     def __init__(self, source: str, available: Sequence[str]) -> None:
         self.source, self.available = source, list(available)
         super().__init__(source)
+        close = difflib.get_close_matches(source, self.available, n=1)
+        guess = f"did you mean '{close[0]}'? " if close else ""
         self._message = (
             f"robot '{source}' is neither an existing .urdf file nor an example-robot-data "
-            "name; fixed-base names: " + ", ".join(self.available)
+            f"name; {guess}fixed-base names: " + ", ".join(self.available)
         )
 
 

@@ -168,3 +168,11 @@ def test_describe_toml_shows_the_margin_beside_the_gains(capsys):
     assert any(h.startswith("# sampled-loop margin (") and headline in h for h in header)
     assert any(h.startswith("# left: holds: its least stable mode changes by") for h in header)
     assert np.isfinite(float(out.split("changes by ")[1].split()[0]))
+
+
+def test_tune_says_when_the_scenes_own_gains_stay(capsys):
+    assert main(["tune", "paper", "--duration", "3", "--rounds", "1"]) == 0
+    table = capsys.readouterr().out.split("[gains]")
+    entries = [line for line in table[1].splitlines() if "=" in line and not line.startswith("#")]
+    said = "no candidate did better than the scene's own gains: keep them" in table[0]
+    assert said == (not entries)

@@ -176,6 +176,10 @@ def test_unsupported_joint_type(tmp_path, joint_type):
 def test_unknown_robot_name_lists_the_example_robots():
     with pytest.raises(UnknownRobot, match=r"robot 'pandaa' is neither .* names: .*panda.*ur5"):
         load_robot("pandaa", name="r", grasp_frame="x")
+    with pytest.raises(UnknownRobot, match=r"name; did you mean 'ur5'\? fixed-base names"):
+        load_robot("ur55", name="r", grasp_frame="x")
+    with pytest.raises(UnknownRobot, match=r"name; fixed-base names"):  # nothing close
+        load_robot("qqqqqqq", name="r", grasp_frame="x")
 
 
 @pytest.mark.plumbing

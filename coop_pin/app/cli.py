@@ -114,6 +114,9 @@ def _cmd_tune(args: argparse.Namespace) -> int:
         f"{found.duration:g} s run"
     )
     print("\n".join(f"# {line}" for line in found.margin.lines()))
+    if not found.gains:
+        print("# no candidate did better than the scene's own gains: keep them (this empty table")
+        print("# changes nothing)")
     print("[gains]")
     for key, value in found.gains.items():
         if "." not in key:
