@@ -8,7 +8,6 @@ Run: python examples/own_controller.py [figures_folder]
 """
 
 import sys
-import tempfile
 
 import numpy as np
 import pinocchio as pin
@@ -48,7 +47,7 @@ def main(folder: str) -> dict:
 
 
 if __name__ == "__main__":
-    metrics = main(sys.argv[1] if len(sys.argv) > 1 else tempfile.mkdtemp())
+    metrics = main(sys.argv[1] if len(sys.argv) > 1 else "runs/own_controller")  # replaced later
     print(
         f"{metrics['status']}: object position error at the end "
         f"{metrics['object_position_error_final']:.3g} m"

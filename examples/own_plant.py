@@ -8,7 +8,6 @@ Run: python examples/own_plant.py [run_folder]
 """
 
 import sys
-import tempfile
 
 import numpy as np
 
@@ -56,7 +55,7 @@ def main(folder: str):
 
 
 if __name__ == "__main__":
-    summary = main(sys.argv[1] if len(sys.argv) > 1 else tempfile.mkdtemp())
+    summary = main(sys.argv[1] if len(sys.argv) > 1 else "runs/own_plant")  # replaced next time
     print(f"{summary.status}: wrote {summary.folder}")
     error = summary.metrics["object_position_error_final"]
     print(f"object position error at the end {error:.3g} m")
