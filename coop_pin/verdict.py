@@ -13,13 +13,14 @@ of reach) is "failed", with the samples before it (`coop_pin.simulate.RunFault`)
 plant gives no ground truth cannot be judged against `[tracking]`: it stays "completed", and
 its message says so.
 
-Statuses and the exit codes of `coop-pin run` (`EXIT_CODES`): completed 0, diverged 1,
-interrupted 1, failed 1 (the run ended before its end, its folder written), not_converged 3; a
-usage or scene error exits 2.
+Statuses and the exit codes of `coop-pin run` (`exit_code`): completed 0, diverged 1, failed 1
+(the run ended before its end, its folder written), not_converged 3, interrupted 128 + the
+signal's number (130 for a Ctrl-C, as a command a signal ends); a usage or scene error exits 2.
 """
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -59,8 +60,8 @@ under a microsecond per sample.
 NOT_CONVERGED = "not_converged"
 """The status of a run that ended but did not track (the summary's "completed, not converged")."""
 
-EXIT_CODES = {"completed": 0, "diverged": 1, "interrupted": 1, "failed": 1, NOT_CONVERGED: 3}
-"""`coop-pin run`'s exit code per status (usage and scene errors: 2)."""
+EXIT_CODES = {"completed": 0, "diverged": 1, "failed": 1, NOT_CONVERGED: 3}
+"""`coop-pin run`'s exit code per status (interrupted: `exit_code`; usage and scene errors: 2)."""
 
 NOT_JUDGED = (
     "not judged against the scene's [tracking] tolerances: the plant gives no ground truth "
@@ -79,8 +80,13 @@ def status_line(status: str) -> str:
     return "completed, not converged" if status == NOT_CONVERGED else status
 
 
-def exit_code(status: str) -> int:
-    """`coop-pin run`'s exit code for a run that ended with `status` (1 for an unknown one)."""
+def exit_code(status: str, signum: int | None = None) -> int:
+    """`coop-pin run`'s exit code for a run that ended with `status` (1 for an unknown one).
+
+    An interrupted run exits 128 + `signum`, the signal that stopped it (SIGINT when not given).
+    """
+    if status == "interrupted":
+        return 128 + (signal.SIGINT if signum is None else signum)
     return EXIT_CODES.get(status, 1)
 
 

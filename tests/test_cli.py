@@ -116,7 +116,7 @@ def test_ctrl_c_stops_the_run_and_keeps_the_log(tmp_path):
             time.sleep(0.05)
         process.send_signal(signal.SIGINT)
         stdout, _ = process.communicate(timeout=120)
-    assert process.returncode == 1
+    assert process.returncode == 128 + signal.SIGINT  # 130, as for any command Ctrl-C ends
     assert "run interrupted: interrupted by the user at t = " in stdout
     meta = json.loads((out / "metadata.json").read_text())
     assert meta["status"] == "interrupted" and meta["samples"] > 10

@@ -733,6 +733,7 @@ def test_a_signal_stops_run_experiment_at_the_next_sample(name, form, tmp_path, 
     from coop_pin.app.run import run_experiment
     from coop_pin.app.runs import read_run
     from coop_pin.compiled_loop import BLOCK, python_loop
+    from coop_pin.verdict import exit_code
 
     before = signal.getsignal(signal.SIGINT)
     with python_loop() if form == "python" else contextlib.nullcontext():
@@ -740,7 +741,8 @@ def test_a_signal_stops_run_experiment_at_the_next_sample(name, form, tmp_path, 
             paper(0.5), tmp_path / "run", plots=False, progress=send_once(name, 0.1)
         )
     who = "the user" if name == "SIGINT" else name
-    assert summary.status == "interrupted"
+    assert summary.status == "interrupted" and summary.signal == getattr(signal, name)
+    assert exit_code(summary.status, summary.signal) == 128 + getattr(signal, name)  # `run`'s
     arrays, metadata, _ = read_run(tmp_path / "run")
     assert metadata["status"] == "interrupted" and arrays["t"].size == metadata["samples"]
     assert metadata["loop_form"] == form
@@ -1037,7 +1039,7 @@ def test_the_timeline_of_a_run_and_signals_at_random_instants_of_it(tmp_path):
             assert meta["samples"] == 3001 and code in (0, 128 + number, -number), case
         else:
             who = "the user" if name == "SIGINT" else name
-            assert meta["status"] == "interrupted" and code == 1, case
+            assert meta["status"] == "interrupted" and code == 128 + number, case
             assert meta["message"].startswith(f"interrupted by {who} at t = "), case
             assert arrays["t"][-1] == pytest.approx((meta["samples"] - 1) * 1e-3), case
         previous = meta["run_id"]

@@ -218,7 +218,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     _print_run(summary, args)
     if args.html:
         _export_html(summary.folder, args.html, args.fps)
-    return exit_code(summary.status)
+    return exit_code(summary.status, summary.signal)
 
 
 def _refused_by_check(experiment, force: bool) -> str | None:
@@ -763,9 +763,9 @@ single_threaded_blas = one_thread_by_environment
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; errors of the package exit 2 with a one-line message.
 
-    `run` exits by its run's status (`coop_pin.verdict.EXIT_CODES`): 0 completed, 1 diverged,
-    failed or interrupted (SIGINT, SIGTERM, SIGHUP: the folder written), 3 not converged; a
-    signal outside a run's loop exits 128 + N.
+    `run` exits by its run's status (`coop_pin.verdict.exit_code`): 0 completed, 1 diverged or
+    failed, 3 not converged, 128 + N interrupted by signal N (SIGINT, SIGTERM, SIGHUP: the folder
+    written); a signal outside a run's loop exits 128 + N too.
     """
     single_threaded_blas()
     try:

@@ -26,6 +26,7 @@ import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from signal import SIGINT
 from typing import Any
 
 import numpy as np
@@ -48,7 +49,8 @@ class RunSummary:
     """Where a run was written, how it ended, its metrics (as in metrics.json) and its id.
 
     `fault`: for a run that failed on an exception inside its loop, what raised (its traceback
-    is the folder's error.txt); else None.
+    is the folder's error.txt); else None. `signal`: for an interrupted run, the number of the
+    signal that stopped it (SIGINT for a Ctrl-C); else None.
     """
 
     folder: Path
@@ -58,6 +60,7 @@ class RunSummary:
     run_id: str = ""
     figures_not_drawn: dict[str, str] = dataclasses.field(default_factory=dict)
     fault: RunFault | None = None
+    signal: int | None = None
 
 
 def metadata(experiment: Experiment) -> dict[str, Any]:
@@ -313,7 +316,8 @@ def _run_and_write(
         not_drawn = files.write(target)
     except OutputWriteError as e:
         raise files.rescue(e, target) from None
-    return RunSummary(folder, status, message, metrics, run_id, not_drawn, fault)
+    stopped_by = (signals.asked or SIGINT) if status == "interrupted" else None
+    return RunSummary(folder, status, message, metrics, run_id, not_drawn, fault, stopped_by)
 
 
 def error_text(run_id: str, fault: RunFault) -> str:
