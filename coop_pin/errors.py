@@ -46,9 +46,9 @@ class RobotLoadError(CoopPinError, ValueError):
 class UrdfParseError(RobotLoadError):
     """A URDF file does not parse; `reason` is the parser's own explanation."""
 
-    def __init__(self, path: Path | str, reason: str) -> None:
+    def __init__(self, path: Path | str, reason: str, problem: str = "does not parse") -> None:
         self.path, self.reason = Path(path), reason.strip()
-        super().__init__(f"URDF file {self.path} does not parse: {self.reason}")
+        super().__init__(f"URDF file {self.path} {problem}: {self.reason}")
 
 
 class UrdfTooLarge(RobotLoadError):

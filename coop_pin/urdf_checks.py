@@ -51,9 +51,9 @@ T = TypeVar("T")
 def read_urdf_bytes(path: Path) -> bytes:
     """The file's bytes; a missing file, a folder or an unreadable file raise `UrdfParseError`."""
     if path.is_dir():
-        raise UrdfParseError(path, "it is a folder, not a file; name the .urdf file inside it")
+        raise UrdfParseError(path, "name the .urdf file inside it", "is a folder, not a file")
     if not path.is_file():
-        raise UrdfParseError(path, "file not found (a relative path is relative to the scene file)")
+        raise UrdfParseError(path, "a relative path is relative to the scene file", "not found")
     try:
         size = path.stat().st_size
         if size > MAX_URDF_BYTES:

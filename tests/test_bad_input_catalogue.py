@@ -581,17 +581,14 @@ def test_a_urdf_that_is_a_folder_is_named(tmp_path):
     with pytest.raises(UrdfParseError) as e:
         load_robot(folder, name="r", grasp_frame="tool")
     assert str(e.value) == (
-        f"URDF file {folder} does not parse: it is a folder, not a file; name the .urdf file "
-        "inside it"
+        f"URDF file {folder} is a folder, not a file: name the .urdf file inside it"
     )
 
 
 def test_a_urdf_folder_in_a_scene_file_is_one_line(tmp_path, capsys):
     (tmp_path / "arm.urdf").mkdir()
     line = one_line_error(capsys, ["check", scene_file(tmp_path, robot="arm.urdf")])
-    assert line.endswith(
-        "arm.urdf does not parse: it is a folder, not a file; name the .urdf file inside it"
-    )
+    assert line.endswith("arm.urdf is a folder, not a file: name the .urdf file inside it")
 
 
 def test_an_unreadable_urdf_is_named_with_the_fix(tmp_path, monkeypatch):

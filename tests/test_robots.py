@@ -119,7 +119,9 @@ def test_xml_syntax_error_names_the_line(tmp_path):
 
 
 def test_missing_file():
-    with pytest.raises(UrdfParseError, match=r"nope.urdf does not parse: file not found"):
+    with pytest.raises(
+        UrdfParseError, match=r"nope.urdf not found: a relative path is relative to the scene file"
+    ):
         load_robot("/tmp/nope.urdf", name="r", grasp_frame="a")
 
 
