@@ -181,7 +181,8 @@ def test_a_sweep_stopped_halfway_keeps_its_finished_rows(tmp_path, signum, said)
     assert all(r["wall_time"] for r in rows)  # whole rows, not a cut line
     lines = stderr.splitlines()
     assert lines[-1] == f"coop-pin: {said}" and "Traceback" not in stderr
-    reported = [int(PROGRESS_LINE.fullmatch(line).group(1)) for line in lines[:-1]]
+    assert lines[-2] == f"coop-pin: the sweep stopped; {out} holds the rows that finished"
+    reported = [int(PROGRESS_LINE.fullmatch(line).group(1)) for line in lines[:-2]]
     assert reported and max(reported) <= len(rows)  # every row reported was on disk
     assert "wrote" not in stdout
 
@@ -297,13 +298,14 @@ def test_a_progress_callback_that_raises_stops_the_sweep_and_keeps_the_rows(tmp_
     assert len(rows) == 2 and all(r["status"] == "completed" for r in rows)
 
 
-def test_a_table_is_replaced_only_once_the_new_one_has_a_row(tmp_path, monkeypatch):
+def test_a_table_is_replaced_only_once_the_new_one_has_a_row(tmp_path, monkeypatch, capsys):
     """A second sweep into the same table, stopped (Ctrl-C) before its first row, leaves the
     first one's table whole and nothing beside it; stopped after one row, the table is the new
-    one with that row."""
+    one with that row. The command says which."""
     import os
 
     import coop_pin.app.sweep as sweep
+    from coop_pin.app.cli import main
 
     out = tmp_path / "s.csv"
     run_sweep("paper", [{"seed": 0}], ExperimentConfig(duration=0.02), workers=1, out=out)
@@ -317,10 +319,16 @@ def test_a_table_is_replaced_only_once_the_new_one_has_a_row(tmp_path, monkeypat
         yield 0, sweep.failed_row(0, points[0], "the only row")
         raise KeyboardInterrupt
 
+    command = ["sweep", "paper", "--grid", "seed=7", "--duration", "0.02", "--workers", "1"]
+    said = {
+        stopped_before_a_row: f"coop-pin: the sweep stopped; {out} is as it was: no row had "
+        "finished",
+        stopped_after_a_row: f"coop-pin: the sweep stopped; {out} holds the rows that finished",
+    }
     for rows in (stopped_before_a_row, stopped_after_a_row):
         monkeypatch.setattr(sweep, "_rows", rows)
-        with pytest.raises(KeyboardInterrupt):
-            run_sweep("paper", [{"seed": 7}], ExperimentConfig(duration=0.02), workers=1, out=out)
+        assert main([*command, "--out", str(out), "--quiet"]) == 130
+        assert capsys.readouterr().err.splitlines() == [said[rows], "coop-pin: interrupted"]
         assert os.listdir(tmp_path) == ["s.csv"]
         if rows is stopped_before_a_row:
             assert out.read_bytes() == first

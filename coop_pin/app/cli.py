@@ -477,11 +477,19 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         points = sweep.grid(**_parse_axes(args.grid or ["seed=0"]))
     base = ExperimentConfig(duration=args.duration)
     progress = None if args.quiet else sweep.ProgressPrinter(sys.stderr)
-    start = time.perf_counter()
+    start, before = time.perf_counter(), _file_state(args.out)
     try:
         rows = sweep.run_sweep(
             args.scene, points, base, args.scheduler, args.workers, args.out, progress=progress
         )
+    except KeyboardInterrupt:  # where the table stands, then the signal's own line
+        if progress is not None:
+            progress.close()
+        table = "is as it was: no row had finished"
+        if _file_state(args.out) != before:
+            table = "holds the rows that finished"
+        print(f"coop-pin: the sweep stopped; {args.out} {table}", file=sys.stderr)
+        raise
     finally:  # a stopped sweep's progress line ends before the message that says so
         if progress is not None:
             progress.close()
@@ -494,6 +502,15 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         point = sweep.describe_point({k: row[k] for k in points[row["point"]]})
         print(f"coop-pin: point {row['point']} ({point}) failed: {row['message']}", file=sys.stderr)
     return 1 if failed else 0
+
+
+def _file_state(path: str) -> tuple[int, int] | None:
+    """(inode, modification time) of a file, None when there is none: a replaced file differs."""
+    try:
+        info = os.stat(path)
+    except OSError:
+        return None
+    return info.st_ino, info.st_mtime_ns
 
 
 def _sweep_throughput(summary: dict[str, Any]) -> str:
