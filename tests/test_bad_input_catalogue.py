@@ -174,6 +174,16 @@ SPEC_CASES = [
         "robot 'robot1': base_rpy: must be a list of 3 finite numbers [rad]",
     ),
     (
+        "base_rpy in degrees",
+        with_robot(base_rpy=(0.0, 0.0, 180.0)),
+        "robot 'robot1': base_rpy: must be >= -6.28319 and <= 6.28319 [rad], got 180.0",
+    ),
+    (
+        "object rpy in degrees",
+        with_object(rpy=(90.0, 0.0, 0.0)),
+        "object: rpy: must be >= -6.28319 and <= 6.28319 [rad], got 90.0",
+    ),
+    (
         "object position NaN",
         with_object(position=(math.nan, 1.0, 0.0)),
         "object: position: must be a list of 3 finite numbers [m]",

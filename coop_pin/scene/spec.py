@@ -86,6 +86,8 @@ def _gain_table(gains: Mapping[str, Any], key: str) -> None:
 
 _VEC3: dict[str, Any] = {"kind": "numbers", "size": 3}
 _POSITION: dict[str, Any] = _VEC3 | {"at_least": -MAX_LENGTH, "at_most": MAX_LENGTH, "unit": "m"}
+# roll, pitch, yaw in radians, within a turn either way: 180 is 180 rad, a degree's slip
+_ANGLES: dict[str, Any] = _VEC3 | {"at_least": -2 * math.pi, "at_most": 2 * math.pi, "unit": "rad"}
 
 
 @dataclass(frozen=True)
@@ -114,7 +116,7 @@ class RobotSpec:
         (0.0, 0.0, 0.0), **_POSITION, doc="Position of the robot's root link in the world."
     )
     base_rpy: tuple[float, float, float] = setting(
-        (0.0, 0.0, 0.0), **_VEC3, unit="rad", doc="Orientation of the root link (roll, pitch, yaw)."
+        (0.0, 0.0, 0.0), **_ANGLES, doc="Orientation of the root link (roll, pitch, yaw)."
     )
     locked_joints: tuple[str, ...] = setting(
         (), kind="texts", doc="Joints frozen at the reference posture (e.g. gripper fingers)."
@@ -138,7 +140,7 @@ class RobotSpec:
         "the wrench) there; zero with a zero `tool_rpy`: `grasp_frame` itself.",
     )  # fmt: skip
     tool_rpy: tuple[float, float, float] = setting(
-        (0.0, 0.0, 0.0), **_VEC3, unit="rad", doc="Orientation of the tool frame in `grasp_frame`."
+        (0.0, 0.0, 0.0), **_ANGLES, doc="Orientation of the tool frame in `grasp_frame`."
     )
     gains: Mapping[str, Any] = setting(
         {}, kind="table", check=_gain_table,
@@ -349,7 +351,7 @@ class ObjectSpec:
         (0.0, 0.0, 0.0), **_POSITION, doc="Initial position of the object's root link."
     )
     rpy: tuple[float, float, float] = setting(
-        (0.0, 0.0, 0.0), **_VEC3, unit="rad",
+        (0.0, 0.0, 0.0), **_ANGLES,
         doc="Initial orientation (roll, pitch, yaw); a planar object uses the yaw.",
     )  # fmt: skip
     name: str = setting(
@@ -378,7 +380,7 @@ class GraspSpec:
         (0.0, 0.0, 0.0), **_POSITION, doc="Position of the held frame in `object_frame`."
     )
     object_rpy: tuple[float, float, float] = setting(
-        (0.0, 0.0, 0.0), **_VEC3, unit="rad", doc="Orientation of the held frame in it."
+        (0.0, 0.0, 0.0), **_ANGLES, doc="Orientation of the held frame in it."
     )
 
     @property
