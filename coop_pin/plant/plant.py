@@ -377,19 +377,6 @@ class Plant:
         pin.forwardKinematics(self.model, self._kinematics, self.q, self.v)
         self._kinematics_version = self._state_version
 
-    def _solved_kinematics(self) -> pin.Data:
-        """Data whose joint placements (oMi) are those of the current state.
-
-        The closed chain's constraint solve at this state (`measure`'s) computed them: its data
-        is used as it is, with no second forward kinematics; otherwise `_update_kinematics`.
-        """
-        dynamics = self.dynamics
-        solved = self._dynamics_version == self._state_version
-        if solved and isinstance(dynamics, ClosedChainDynamics):
-            return dynamics.data
-        self._update_kinematics()
-        return self._kinematics
-
     def object_pose(self) -> np.ndarray:
         """Object root pose in the world: position xyz [m] and quaternion xyzw."""
         self._update_kinematics()
