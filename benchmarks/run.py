@@ -206,7 +206,8 @@ def compiled_plant_step(experiment, steps: int) -> float:
     """The compiled loop's plant step alone (RK4 with held torques, no sample) [s per step].
 
     The floor the compiled closed loop is held to: its plant, with the controllers, sensors and
-    log left out. `steps` steps from the run's initial state, after a warm-up of 100.
+    log left out. `steps` steps with the initial torques held (a fall, from the run's initial
+    state), after a warm-up of 100 of them.
     """
     from coop_pin import compiled_loop
     from coop_pin.log import LogBuffer

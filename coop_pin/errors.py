@@ -44,10 +44,13 @@ class RobotLoadError(CoopPinError, ValueError):
 
 
 class UrdfParseError(RobotLoadError):
-    """A URDF file does not parse; `reason` is the parser's own explanation."""
+    """A URDF file cannot be read: `problem` ("does not parse", "not found", ...), `reason`.
+
+    `reason` is the parser's own explanation, or the fix.
+    """
 
     def __init__(self, path: Path | str, reason: str, problem: str = "does not parse") -> None:
-        self.path, self.reason = Path(path), reason.strip()
+        self.path, self.reason, self.problem = Path(path), reason.strip(), problem
         super().__init__(f"URDF file {self.path} {problem}: {self.reason}")
 
 

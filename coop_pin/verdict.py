@@ -227,9 +227,17 @@ def first_beyond(
 
 
 def judge(
-    status: str, message: str, metrics: Mapping[str, Any], tracking: TrackingSpec
+    status: str,
+    message: str,
+    metrics: Mapping[str, Any],
+    tracking: TrackingSpec,
+    short_note: bool = True,
 ) -> tuple[str, str]:
     """The status and message of a run: a completed one that did not track is `NOT_CONVERGED`.
+
+    A completed run shorter than `tracking.settle_time` is not judged; with `short_note` its
+    message says so (`short_message`; a sweep, which judges its rows' convergence over a
+    settle time of its own, leaves it out).
 
     Args:
         status: How the loop ended ("completed", "diverged", ...).
@@ -237,12 +245,13 @@ def judge(
         metrics: The run's `compute_metrics`, with the late errors over `tracking.window`
             (`ground_truth` False: a log without the object's pose, not judged: `NOT_JUDGED`).
         tracking: The scene's tolerances.
+        short_note: Whether a run too short to judge says so in its message.
     """
     if status != "completed":
         return status, message
     if metrics.get("ground_truth") is False:
         return status, NOT_JUDGED
-    if metrics.get("duration", 0.0) < tracking.settle_time:
+    if short_note and metrics.get("duration", 0.0) < tracking.settle_time:
         return status, short_message(metrics.get("duration", 0.0), tracking.settle_time)
     why = tracking_verdict(metrics, tracking)
     return (NOT_CONVERGED, f"the run ended but did not track: {why}") if why else (status, message)

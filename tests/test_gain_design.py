@@ -170,9 +170,24 @@ def test_describe_toml_shows_the_margin_beside_the_gains(capsys):
     assert np.isfinite(float(out.split("changes by ")[1].split()[0]))
 
 
-def test_tune_says_when_the_scenes_own_gains_stay(capsys):
-    assert main(["tune", "paper", "--duration", "3", "--rounds", "1"]) == 0
-    table = capsys.readouterr().out.split("[gains]")
-    entries = [line for line in table[1].splitlines() if "=" in line and not line.startswith("#")]
-    said = "no candidate did better than the scene's own gains: keep them" in table[0]
-    assert said == (not entries)
+@pytest.mark.parametrize("found", [{}, {"robot1.ell": 90.0}, {"ell": 90.0}])
+def test_tune_says_when_the_scenes_own_gains_stay(found, monkeypatch, capsys):
+    """The search itself is stubbed: what is printed for what it found, nothing or overrides."""
+    import dataclasses
+
+    import coop_pin.experiments.design as design
+
+    real = design.tune
+
+    def stub(experiment, **kwargs):
+        kwargs["rounds"] = 0  # no candidate: the experiment's own gains, evaluated once
+        return dataclasses.replace(real(experiment, **kwargs), gains=dict(found))
+
+    monkeypatch.setattr(design, "tune", stub)
+    assert main(["tune", "paper", "--duration", "0.5"]) == 0
+    before, table = capsys.readouterr().out.split("[gains]")
+    assert ("no candidate did better than the scene's own gains: keep them" in before) == (
+        not found
+    )
+    assert ("ell = 90.0" in table.splitlines()) == ("ell" in found)
+    assert ("gains = { ell = 90.0 }" in table) == ("robot1.ell" in found)

@@ -372,7 +372,8 @@ def test_a_file_of_the_users_is_never_replaced_by_a_playback_or_a_table(
     for args, what in refused:
         assert main(args) == 2
         err = one_line_error(capsys)
-        assert f"is not a {what}" in err and "coop-pin wrote" in err and "new name" in err, err
+        assert f"is not recognized as a {what}" in err and "coop-pin wrote" in err, err
+        assert "new name" in err, err
     assert notes.read_text() == "my notes\n" and table.read_text() == "a,b\n1,2\n"
     assert not (tmp_path / "run").exists()
 

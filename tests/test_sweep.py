@@ -335,6 +335,12 @@ def test_a_table_is_replaced_only_once_the_new_one_has_a_row(tmp_path, monkeypat
     assert [(r["seed"], r["message"]) for r in csv.DictReader(out.open())] == [
         ("7", "the only row")
     ]
+    monkeypatch.setattr(sweep, "_rows", stopped_before_a_row)
+    new = tmp_path / "t.csv"  # no table there before
+    assert main([*command, "--out", str(new), "--quiet"]) == 130
+    err = capsys.readouterr().err.splitlines()[0]
+    assert err == f"coop-pin: the sweep stopped; {new} was not written: no row had finished"
+    assert not new.exists()
 
 
 def test_random_draws_one_robots_gain(tmp_path, capsys):
@@ -531,3 +537,35 @@ def test_a_dask_worker_lost_is_said_and_the_others_run_its_points(capsys):
     assert [r["status"] for r in rows] == ["completed"] * 6
     assert "coop-pin: the Dask cluster lost 1 of its 2 workers; Dask runs their points on the " \
         "others\n" in capsys.readouterr().err  # fmt: skip
+
+
+def test_a_file_put_where_the_table_goes_while_the_sweep_runs_is_not_replaced(
+    tmp_path, monkeypatch
+):
+    """The table's path is checked before the sweep and again at the rename of its first row."""
+    import os
+
+    import coop_pin.app.sweep as sweep
+    from coop_pin.errors import OutputPathError
+
+    out = tmp_path / "s.csv"
+
+    def rows(scene, points, base, executor):
+        out.write_text("mine\n")  # the user's, written while the first point runs
+        yield 0, sweep.failed_row(0, points[0], "a row")
+
+    monkeypatch.setattr(sweep, "_rows", rows)
+    with pytest.raises(OutputPathError, match="is not recognized as a sweep table"):
+        run_sweep("paper", [{"seed": 1}], ExperimentConfig(duration=0.02), workers=1, out=out)
+    assert out.read_text() == "mine\n" and os.listdir(tmp_path) == ["s.csv"]
+
+
+def test_a_table_of_many_columns_is_recognized_as_a_sweep_table(tmp_path):
+    from coop_pin.app.sweep import _columns, _RowFile, check_output
+
+    table = tmp_path / "wide.csv"
+    points = [{f"axis{k:03d}.value": 1.0 for k in range(400)}]  # a header of some 6 KB
+    with _RowFile(table, _columns(points)) as rows:
+        rows.append({"point": 0, "status": "completed"})
+    assert len(table.read_text().splitlines()[0]) > 4096
+    assert check_output(table) == table

@@ -157,3 +157,5 @@ def test_a_run_shorter_than_its_settle_time_says_it_is_not_judged(tmp_path, caps
     assert printed[0] == f"run completed: {short_message(0.05, settle)}"
     assert metadata["status"] == "completed" and metadata["message"] == short_message(0.05, settle)
     assert "not judged" in printed[0] and "run it longer" in printed[0]
+    row = run_point("paper", {"seed": 0}, ExperimentConfig(duration=0.05))
+    assert row["status"] == "completed" and row["message"] == ""  # the sweep's own `converged`

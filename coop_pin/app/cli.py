@@ -485,7 +485,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:  # where the table stands, then the signal's own line
         if progress is not None:
             progress.close()
-        table = "is as it was: no row had finished"
+        table = (
+            "is as it was: no row had finished"
+            if before
+            else "was not written: no row had finished"
+        )
         if _file_state(args.out) != before:
             table = "holds the rows that finished"
         print(f"coop-pin: the sweep stopped; {args.out} {table}", file=sys.stderr)

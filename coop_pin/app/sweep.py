@@ -46,7 +46,7 @@ from ..errors import CoopPinError, InvalidValue, SchedulerUnreachable, SweepErro
 from ..scene import SceneSpec
 from ..scene.spec import SETTING_NAMES, MotionSpec, gain_problem, setting_named
 from ..schema import Setting
-from .runs import atomic_write
+from .runs import Written, atomic_write, refuse_foreign_file
 from .runs.files import open_folder, refuse_replacing, temporary_name
 
 CONVERGED = 2e-3  # [m]: a run converged when its object error after the settle time stays below
@@ -347,7 +347,7 @@ def run_point(scene: str, point: Mapping[str, Any], base: Any = None) -> dict[st
     tracking = experiment.scene.spec.tracking
     settle = min(4.0, 2.0 * config.duration / 3)
     metrics = compute_metrics(result.arrays, names, settle_time=settle, window=tracking.window)
-    status, message = judge(result.status, result.message, metrics, tracking)
+    status, message = judge(result.status, result.message, metrics, tracking, short_note=False)
     robots = metrics["robots"].values()
     known = [m["saturated_fraction"] for m in robots if m.get("saturated_fraction") is not None]
     # (None: the plant does not say)
@@ -450,6 +450,7 @@ def run_sweep(
         finally:  # stopped (Ctrl-C, the progress raising): the runs end now, not when collected
             finished.close()
     if path is not None:
+        refuse_foreign_file(path, SWEEP_TABLE)  # (the table it put in place, unless replaced)
         write_csv(rows, path)
     return rows
 
@@ -788,13 +789,15 @@ def _tcp_endpoint(address: str) -> tuple[str, int] | None:
 
 
 def _is_sweep_table(head: bytes) -> bool:
-    header = head.split(b"\n", 1)[0]
-    return header.startswith(b"point,") and b",status," in header
+    """Whether a file starts with a sweep table's header (`_columns`: point, ..., status, ...)."""
+    header = head.split(b"\n", 1)[0].decode("utf-8", errors="replace")
+    fields = next(csv.reader([header]), [])
+    return bool(fields) and fields[0] == "point" and "status" in fields
 
 
 def check_output(out: Path | str, inputs: Iterable[Path | str] = ()) -> Path:
     """The CSV path, refused unless new or a sweep's table, not one of `inputs` nor a run's."""
-    from .runs import Written, check_file_target
+    from .runs import check_file_target
 
     path = Path(out)
     if not str(out):
@@ -803,8 +806,10 @@ def check_output(out: Path | str, inputs: Iterable[Path | str] = ()) -> Path:
         raise SweepError(
             f"--out {out} is a folder; give a file name for the table, e.g. {path / 'sweep.csv'}"
         )
-    table = Written("sweep table (a CSV from --out)", _is_sweep_table)  # `_RowFile`'s header
-    return check_file_target(path, inputs, table)
+    return check_file_target(path, inputs, SWEEP_TABLE)
+
+
+SWEEP_TABLE = Written("sweep table (a CSV from --out)", _is_sweep_table)
 
 
 class _RowFile:
@@ -851,6 +856,7 @@ class _RowFile:
             os.fsync(self.handle.fileno())
             with open_folder(self.path.parent) as fd:
                 refuse_replacing(self.path.name, fd, self.path)  # only ever a regular file
+                refuse_foreign_file(self.path.name, SWEEP_TABLE, fd, self.path)  # a table
                 os.replace(self.temporary.name, self.path.name, src_dir_fd=fd, dst_dir_fd=fd)
         except OSError as e:
             raise self._error(e) from None
@@ -916,7 +922,10 @@ def throughput(rows: Sequence[Mapping[str, Any]], wall_time: float | None) -> di
 
 
 def write_csv(rows: Sequence[Mapping[str, Any]], path: Path | str) -> None:
-    """All rows as one CSV table (written atomically)."""
+    """All rows as one CSV table, written atomically over whatever file is at `path`.
+
+    (`coop-pin sweep --out` checks first that it is a table of its own: `check_output`.)
+    """
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(dict.fromkeys(k for r in rows for k in r)))
     writer.writeheader()

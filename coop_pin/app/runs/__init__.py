@@ -19,11 +19,12 @@ import numpy as np
 from .contract import MANIFEST, file_labels
 from .files import atomic_write, json_bytes, strict_json, write_error
 from .folder import Run, RunFolder, RunWriter, read_run, remove_run_folder
-from .targets import Written, check_file_target, check_run_target
+from .targets import Written, check_file_target, check_run_target, refuse_foreign_file
 
 __all__ = [
     "MANIFEST", "Run", "RunFolder", "RunWriter", "Written", "atomic_write", "check_file_target",
-    "check_run_target", "file_labels", "json_bytes", "read_run", "remove_run_folder",
+    "check_run_target", "file_labels", "json_bytes", "read_run", "refuse_foreign_file",
+    "remove_run_folder",
     "strict_json", "write_error", "write_json", "write_npz",
 ]  # fmt: skip
 

@@ -158,7 +158,7 @@ class Written(NamedTuple):
     starts_so: Callable[[bytes], bool]
 
 
-HEAD_BYTES = 4096  # of an existing output file, read to see whether coop-pin wrote it
+HEAD_BYTES = 65536  # of an existing output file, read to see whether coop-pin wrote it
 
 
 def check_file_target(
@@ -195,26 +195,35 @@ def check_file_target(
             f"{target} is in the run folder {folder}, whose files are its run's (replaced "
             f"together by the next run); write it beside the folder, e.g. {beside}"
         )
-    if mode is not None and written is not None:
-        _refuse_foreign_file(target, written)
+    if written is not None:
+        refuse_foreign_file(target, written)
     probe_folder(target.parent, target)
     return target
 
 
-def _refuse_foreign_file(target: Path, written: Written) -> None:
-    """`OutputPathError` unless the regular file `target` is empty or `written`'s."""
+def refuse_foreign_file(
+    name: Path | str, written: Written, dir_fd: int | None = None, shown: Path | None = None
+) -> None:
+    """`OutputPathError` unless `name` (in the folder `dir_fd`) is absent, empty or `written`'s.
+
+    Checked before the computation (`check_file_target`) and again just before the rename.
+    """
+    shown = shown or Path(name)
     try:
-        with open(target, "rb") as handle:
-            head = handle.read(HEAD_BYTES)
+        fd = os.open(name, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC, dir_fd=dir_fd)
+    except FileNotFoundError:
+        return
     except OSError as e:
         raise OutputPathError(
-            f"{target} exists and cannot be read ({e.strerror}) to see whether coop-pin wrote "
+            f"{shown} exists and cannot be read ({e.strerror}) to see whether coop-pin wrote "
             "it; pass a new name"
         ) from None
+    with os.fdopen(fd, "rb") as handle:
+        head = handle.read(HEAD_BYTES)
     if head and not written.starts_so(head):
         raise OutputPathError(
-            f"{target} exists and is not a {written.what} coop-pin wrote; coop-pin replaces "
-            "only its own files: pass a new name, or move that file away first"
+            f"{shown} exists and is not recognized as a {written.what} coop-pin wrote; "
+            "coop-pin replaces only its own files: pass a new name, or move that file away first"
         )
 
 

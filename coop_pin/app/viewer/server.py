@@ -26,6 +26,7 @@ from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from concurrent.futures import TimeoutError as FutureTimeout
 from dataclasses import dataclass
+from pathlib import Path
 from typing import IO
 
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
@@ -115,12 +116,16 @@ def start_server(host: str = LOOPBACK, timeout: float = START_TIMEOUT) -> Server
             the server exited, or printed no URL within `timeout` s (it is then ended).
     """
     address = check_host(host)
-    # -P: the working folder is not put first on the path (a coop_pin/ there is not this one)
+    # -P: the working folder is not put first on the path (a coop_pin/ there is not this one);
+    # this coop_pin's own folder is, in case it is importable from there only
     command = [sys.executable, "-u", "-P", "-m", "coop_pin.app.viewer.server", "--host", address]
+    home = str(Path(__file__).resolve().parents[3])
+    path = os.pathsep.join(filter(None, (home, os.environ.get("PYTHONPATH"))))
+    env = os.environ | {"PYTHONPATH": path}
     command += ["--parent", str(os.getpid())]
     errors = tempfile.TemporaryFile()
     process = subprocess.Popen(
-        command, stdout=subprocess.PIPE, stderr=errors, start_new_session=True
+        command, stdout=subprocess.PIPE, stderr=errors, start_new_session=True, env=env
     )
     try:
         urls = wait_for_urls(process, timeout, errors)
