@@ -43,9 +43,17 @@ def _equal_plans(a, b) -> bool:
     return same and all(np.array_equal(a.error_estimate[n], e) for n, e in b.error_estimate.items())
 
 
+@pytest.mark.parametrize("whole", [True, False])  # kept whole, or at its knots (a long run's)
 @pytest.mark.parametrize("scene_name", ["paper", "panda_pair", "three_arms"])
-def test_a_kept_plan_is_the_solved_plan_bit_for_bit(kept, scene_name):
+def test_a_kept_plan_is_the_solved_plan_bit_for_bit(kept, scene_name, whole, monkeypatch):
+    import coop_pin.desired.plan_cache as plan_cache
+
+    if not whole:
+        monkeypatch.setattr(plan_cache, "WHOLE_BYTES", 0)
     first = kept_knot_plan(_fresh(scene_name), TIMES)
+    (entry,) = (kept / KIND).glob("*.npz")
+    with np.load(entry) as stored:
+        assert len(stored["reference"]) == (TIMES.size if whole else first.knots.size)
     desired = _fresh(scene_name)
     again = kept_knot_plan(desired, TIMES)
     solved_desired = _fresh(scene_name)

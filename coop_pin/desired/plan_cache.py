@@ -2,10 +2,12 @@
 
 The key digests everything the knots are solved from (`DesiredSignals.content`: the models, the
 grasps, the trajectory, the settings, the warm start), the instants, the knot step and the
-tolerance, with coop-pin's source and the libraries' versions. The entry holds the knots and the
-signals solved there; the samples between them are interpolated again (`plan_from_knots`), so a
-kept plan is the plan `knot_plan` computes, bit for bit. A trajectory or redundancy of the
-user's own (not coop-pin's classes) has no key: its plan is solved each time.
+tolerance, with coop-pin's source and the libraries' versions. The entry holds the knots, the
+error estimate and the whole table, so that a kept plan is the plan `knot_plan` computed, bit for
+bit, read in a few milliseconds; a table larger than `WHOLE_BYTES` (a run of minutes) is kept at
+its knots only and interpolated again between them (`plan_from_knots`, bit for bit too). A
+trajectory or redundancy of the user's own (not coop-pin's classes) has no key: its plan is
+solved each time.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from .signals import DesiredSignals
 from .table import FIELDS, DesiredTable
 
 KIND = "plan"
+WHOLE_BYTES = 64 * 2**20  # a table up to this size is kept whole (a 6 s run's: 4-6 MB)
 
 
 def kept_knot_plan(desired: DesiredSignals, times: Sequence[float] | np.ndarray) -> KnotPlan:
@@ -39,7 +42,11 @@ def kept_knot_plan(desired: DesiredSignals, times: Sequence[float] | np.ndarray)
         solved = _solved(entry, len(desired.scene.robots), times.size)
         if solved is not None:
             knots, table, estimate = solved
-            plan = plan_from_knots(desired, times, knots, table, estimate)
+            if len(table.object_reference) == times.size:  # the whole table
+                plan = KnotPlan(dataclasses.replace(table, times=times), knots, estimate)
+                desired.resume(float(times[0]), plan.table.row(0))  # as `knot_plan` leaves it
+            else:
+                plan = plan_from_knots(desired, times, knots, table, estimate)
             return plan._replace(table=dataclasses.replace(plan.table, kept=True))
     plan = knot_plan(desired, times)
     cache.store(KIND, key, _entry(plan))
@@ -47,29 +54,33 @@ def kept_knot_plan(desired: DesiredSignals, times: Sequence[float] | np.ndarray)
 
 
 def _entry(plan: KnotPlan) -> dict[str, np.ndarray]:
-    """The arrays kept of a plan: its knots, the signals there, the error estimate."""
-    k = plan.knots
-    arrays = {"knots": k, "reference": plan.table.object_reference[k]}
-    for i, columns in enumerate(plan.table.robots):
-        arrays |= {f"robot{i}.{f}": columns[f][k] for f in FIELDS}
+    """The arrays kept of a plan: its knots, its table (whole, or at the knots), the estimate."""
+    table = plan.table
+    size = table.object_reference.nbytes + sum(a.nbytes for c in table.robots for a in c.values())
+    rows = slice(None) if size <= WHOLE_BYTES else plan.knots
+    arrays = {"knots": plan.knots, "reference": table.object_reference[rows]}
+    for i, columns in enumerate(table.robots):
+        arrays |= {f"robot{i}.{f}": columns[f][rows] for f in FIELDS}
     return arrays | {f"estimate.{name}": e for name, e in plan.error_estimate.items()}
 
 
 def _solved(
     entry: dict[str, np.ndarray], robots: int, samples: int
 ) -> tuple[np.ndarray, DesiredTable, dict[str, np.ndarray]] | None:
-    """The knots, their signals and the estimate of an entry; None when it is not whole."""
+    """The knots, the table (all samples' rows or the knots') and the estimate; None if broken."""
     try:
         knots = entry["knots"]
         columns = tuple({f: entry[f"robot{i}.{f}"] for f in FIELDS} for i in range(robots))
         reference = entry["reference"]
     except KeyError:
         return None
+    rows = reference.shape[0] if reference.ndim == 2 else -1
     whole = (
         knots.ndim == 1 and knots.dtype.kind == "i" and knots.size >= 2
         and knots[0] == 0 and knots[-1] == samples - 1 and bool(np.all(np.diff(knots) > 0))
-        and f"robot{robots}.q" not in entry and reference.shape == (knots.size, 13)
-        and all(a.shape[0] == knots.size for c in columns for a in c.values())
+        and f"robot{robots}.q" not in entry and rows in (knots.size, samples)
+        and reference.shape == (rows, 13)
+        and all(a.shape[0] == rows for c in columns for a in c.values())
     )  # fmt: skip
     if not whole:
         return None

@@ -68,7 +68,7 @@ class DesiredTable:
         robots: Per robot, arrays with one row per instant: q, dq, ddq, translation and rotation
             of the desired grasp placement, dp, ddp, force (task axes), wrench (world 6-vector).
         object_reference: Desired object pose (xyz, quaternion xyzw) and world velocity (N x 13).
-        kept: Whether its knots were read from the cache (`plan_cache`), not solved now.
+        kept: Whether it was read from the cache (`plan_cache`), not solved now.
     """
 
     times: np.ndarray
