@@ -8,9 +8,9 @@ an object of a class coop-pin does not define) raise `Uncacheable`: the caller c
 
 Entries are `.npz` files (read without pickle), written to a temporary file and renamed. The
 folder is `$COOP_PIN_CACHE`, else `$XDG_CACHE_HOME/coop-pin`, else `~/.cache/coop-pin`;
-`COOP_PIN_CACHE=off` keeps nothing. Each kind keeps its `KEEP` most recently used entries. An
-entry that does not read is computed again and replaced; a folder that cannot be written costs
-the computation only.
+`COOP_PIN_CACHE=off` keeps nothing. Each kind keeps its `KEEP` most recently used entries, up
+to `KEEP_BYTES`. An entry that does not read is computed again and replaced; a folder that
+cannot be written costs the computation only.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 KEEP = 64  # entries of each kind
+KEEP_BYTES = 2**30  # of each kind (a 6 s run's plan is 4-6 MB)
 _OFF = ("off", "0", "no", "false")
 _PACKAGE = Path(__file__).resolve().parent
 _SOURCES = ("*.py", "*.cpp", "*.so")
@@ -197,7 +198,10 @@ def store(kind: str, key: str, arrays: dict[str, np.ndarray]) -> None:
 
 
 def _prune(kept: Path) -> None:
-    """Remove all but the `KEEP` most recently used entries of a kind's folder."""
+    """Keep the `KEEP` most recently used entries of a kind's folder, `KEEP_BYTES` at most."""
     entries = sorted(kept.glob("*.npz"), key=lambda p: p.stat().st_mtime, reverse=True)
-    for old in entries[KEEP:]:
-        old.unlink(missing_ok=True)
+    total = 0
+    for k, entry in enumerate(entries):
+        total += entry.stat().st_size
+        if k >= KEEP or (k and total > KEEP_BYTES):  # (the newest stays, whatever its size)
+            entry.unlink(missing_ok=True)

@@ -172,6 +172,23 @@ def test_each_kind_keeps_its_most_recently_used_entries(kept, monkeypatch):
     assert cache.load("test", "c")["x"].tolist() == [2.0]
 
 
+def test_each_kind_keeps_at_most_its_bytes_the_newest_whatever_its_size(kept, monkeypatch):
+    import os
+
+    big = {"x": np.zeros(1000)}  # 8 kB
+    size = None
+    for k, name in enumerate(("a", "b", "c")):
+        cache.store("test", name, big)
+        os.utime(kept / "test" / f"{name}.npz", (10 + k, 10 + k))  # a, then b, then c
+        size = size or (kept / "test" / "a.npz").stat().st_size
+    monkeypatch.setattr(cache, "KEEP_BYTES", 2 * size)
+    cache.store("test", "d", big)  # the newest: with c, two entries' bytes
+    assert sorted(p.stem for p in (kept / "test").glob("*")) == ["c", "d"]
+    monkeypatch.setattr(cache, "KEEP_BYTES", 1)
+    cache.store("test", "e", big)  # larger than the bound alone: kept, the others are not
+    assert sorted(p.stem for p in (kept / "test").glob("*")) == ["e"]
+
+
 def test_an_entry_is_read_without_pickle(kept):
     cache.store("test", "objects", {"x": np.array([1.0])})
     np.savez(kept / "test" / "objects.npz", x=np.array([{"a": 1}], dtype=object))
