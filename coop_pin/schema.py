@@ -3,7 +3,7 @@
 The scene's tables (`coop_pin.scene.spec`) declare every field with `setting`. From these
 declarations alone come the scene file's reader and writer (`coop_pin.scene.toml`), the checks
 of a spec built in Python (`check_fields`), the `--set` and sweep names with their kinds
-(`coop_pin.app.sweep`) and the scene reference page (docs/hooks.py): a setting added here is
+(`coop_pin.app.settings`) and the scene reference page (docs/hooks.py): a setting added here is
 read, checked, written, settable and documented everywhere.
 """
 

@@ -191,3 +191,12 @@ def test_tune_says_when_the_scenes_own_gains_stay(found, monkeypatch, capsys):
     )
     assert ("ell = 90.0" in table.splitlines()) == ("ell" in found)
     assert ("gains = { ell = 90.0 }" in table) == ("robot1.ell" in found)
+
+
+def test_the_policies_median_is_numpys_bit_for_bit():
+    from coop_pin.control.policies import _median
+
+    rng = np.random.default_rng(7)
+    for n in range(1, 40):  # odd and even sizes
+        values = rng.random(n) * 10.0
+        assert _median(values) == float(np.median(values)), n

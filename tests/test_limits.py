@@ -306,7 +306,8 @@ def test_a_run_that_diverges_while_saturated_says_so(tmp_path):
 
 
 def test_a_sweep_sets_the_torque_limits(tmp_path):
-    from coop_pin.app.sweep import check_point, parse_value, run_point
+    from coop_pin.app.settings import check_point, parse_value
+    from coop_pin.app.sweep import run_point
 
     assert parse_value("torque_limits", "false") is False
     assert (

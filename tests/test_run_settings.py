@@ -10,7 +10,7 @@ import pytest
 
 from coop_pin import build_scene
 from coop_pin.app.cli import main
-from coop_pin.app.sweep import check_point
+from coop_pin.app.settings import check_point
 from coop_pin.errors import InvalidValue, SceneError, SceneFileError, SweepError
 from coop_pin.experiments import ExperimentConfig, scene_experiment
 from coop_pin.experiments.effective import effective_spec

@@ -15,7 +15,7 @@ import pytest
 
 from coop_pin import build_scene, read_run
 from coop_pin.app.cli import main
-from coop_pin.app.sweep import check_point, parameters, parse_setting
+from coop_pin.app.settings import check_point, parameters, parse_setting
 from coop_pin.errors import SceneError, SceneFileError, SweepError
 from coop_pin.experiments import ExperimentConfig, scene_experiment
 from coop_pin.experiments.config import OVERRIDES

@@ -130,7 +130,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
 
 def _with_sets(config, sets: Sequence[str] | None, spec, options: dict | None = None):
     """The config with `options` ({scene-file setting: value}) and `--set NAME=VALUE` applied."""
-    from .sweep import check_point, parse_setting, target_of
+    from .settings import check_point, parse_setting, target_of
 
     options = options or {}
     point: dict = dict(options)
@@ -425,7 +425,7 @@ def _parse_axes(specs: Sequence[str], option: str = "--grid") -> dict[str, list]
     Raises:
         SweepError: A bad item, a name given twice, or `parse_value`'s, naming the option.
     """
-    from .sweep import parse_value
+    from .settings import parse_value
 
     axes: dict[str, list] = {}
     for spec in specs:
@@ -445,7 +445,7 @@ def _parse_axes(specs: Sequence[str], option: str = "--grid") -> dict[str, list]
 
 def _parse_ranges(specs: Sequence[str]) -> dict[str, tuple[float, float]]:
     """'NAME=LOW,HIGH' strings to {name: (low, high)}, for settings that take a number."""
-    from .sweep import parameters
+    from .settings import parameters
 
     ranges = {}
     for name, values in _parse_axes(specs, "--random").items():
@@ -467,6 +467,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     from ..experiments import ExperimentConfig
     from . import sweep
+    from .settings import describe_point
 
     sweep.check_output(args.out, _inputs(args.scene))
     if args.grid and args.random:
@@ -503,7 +504,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     print(json.dumps(summary, indent=2))
     failed = sweep.failed_points(rows)
     for row in failed:
-        point = sweep.describe_point({k: row[k] for k in points[row["point"]]})
+        point = describe_point({k: row[k] for k in points[row["point"]]})
         print(f"coop-pin: point {row['point']} ({point}) failed: {row['message']}", file=sys.stderr)
     return 1 if failed else 0
 
@@ -618,7 +619,7 @@ def _frame_rate(value: Any) -> float:
 
 def _points(value: Any) -> int:
     """Random points, from 1 to the sweep's `MAX_POINTS`."""
-    from .sweep import MAX_POINTS
+    from .settings import MAX_POINTS
 
     return validation.integer(value, "samples", at_least=1, at_most=MAX_POINTS)
 
