@@ -569,3 +569,36 @@ def test_a_table_of_many_columns_is_recognized_as_a_sweep_table(tmp_path):
         rows.append({"point": 0, "status": "completed"})
     assert len(table.read_text().splitlines()[0]) > 4096
     assert check_output(table) == table
+
+
+def test_a_pool_found_broken_at_a_submit_is_replaced_and_its_point_runs():
+    """A worker can die between a wait and the next submit: the pool refuses the point; with
+    nothing out on it to report the death, a new pool takes the point (it raised, once)."""
+    from concurrent.futures import Future
+    from concurrent.futures.process import BrokenProcessPool
+
+    from coop_pin.app import sweep
+
+    started = []
+
+    class Pool:
+        def __init__(self, broken):
+            self.broken = broken
+
+        def submit(self, fn, *args):
+            if self.broken:
+                raise BrokenProcessPool("a child process terminated abruptly")
+            future = Future()
+            future.set_result({"point": args[0], "status": "completed"})
+            return future
+
+        def shutdown(self, wait=True, cancel_futures=False):
+            pass
+
+    def start():
+        started.append(Pool(broken=not started))  # the first pool is broken
+        return started[-1]
+
+    rows = dict(sweep._rows("paper", [{"seed": 0}, {"seed": 1}], None, sweep._Workers(start, 2)))
+    assert len(started) == 2 and sorted(rows) == [0, 1]
+    assert all(row["status"] == "completed" for row in rows.values())

@@ -371,16 +371,32 @@ def _rows(scene: str, points: list[dict[str, Any]], base: Any, workers: _Workers
     out: dict[Future, tuple[int, Executor]] = {}  # the points out, and the pool each is on
     executor, retried = workers.start(), False  # retried: a suspect is out, alone
 
-    def submit(index: int) -> None:
-        out[executor.submit(_run_row, index, scene, points[index], base)] = index, executor
+    def submit(queue: list[int]) -> bool:
+        """The last point of `queue` out on the pool; False if the pool broke since the last wait.
+
+        (A worker died: the points out on it say so when waited for.)
+        """
+        try:
+            future = executor.submit(_run_row, queue[-1], scene, points[queue[-1]], base)
+        except BrokenExecutor:
+            return False
+        out[future] = queue.pop(), executor
+        return True
 
     try:
         while waiting or suspects or out:
+            broken = False
             if suspects and not out:
-                submit(suspects.pop())
-                retried = True
+                retried = submit(suspects)
+                broken = not retried
             while waiting and not suspects and not retried and len(out) < workers.window:
-                submit(waiting.pop())
+                if not submit(waiting):
+                    broken = True
+                    break
+            if broken and not out:  # nothing out on the broken pool to say so: a new pool
+                executor.shutdown(wait=False)
+                executor = workers.start()
+                continue
             done, _ = wait(out, timeout=1.0, return_when=FIRST_COMPLETED)
             workers.alive(False)  # (at most once a second)
             for future in done:
