@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from coop_pin.app.cli import main
-from coop_pin.experiments import ExperimentConfig, scene_experiment
+from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.experiments.design import RESERVE, design_basis, experiment_margin
 from coop_pin.metrics import object_errors
 from coop_pin.scene import build_scene, load_scene_spec
@@ -200,3 +200,16 @@ def test_the_policies_median_is_numpys_bit_for_bit():
     for n in range(1, 40):  # odd and even sizes
         values = rng.random(n) * 10.0
         assert _median(values) == float(np.median(values)), n
+
+
+def test_tune_scales_each_gain_from_the_start_so_a_move_back_is_the_start_again():
+    """3 then 1/3, rounded each time, gave 99.99 for 100: the powers of 3 apply to the start."""
+    from coop_pin.experiments.design import _powers_of_three, _scaled
+
+    experiment = paper_experiment(ExperimentConfig(duration=0.1))
+    start = {"ell": 100.0, "K_scale": 1.0}
+    assert _scaled(experiment, _scaled(experiment, start, "ell", 1 / 3), "ell", 3.0)["ell"] == 99.99
+    assert _powers_of_three(experiment, start, {"ell": -1})["ell"] == 33.33  # 4 digits, as printed
+    assert _powers_of_three(experiment, start, {"ell": 0, "K_scale": 0}) == start
+    both = _powers_of_three(experiment, start, {"ell": 1, "K_scale": -1})
+    assert both == {"ell": 300.0, "K_scale": 0.3333}

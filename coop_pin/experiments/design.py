@@ -85,6 +85,18 @@ def _scaled(experiment: Experiment, gains: dict, name: str, factor: float) -> di
     return out | {f"{robot}.{name}": float(f"{v * factor:.4g}") for robot, v in values.items()}
 
 
+def _powers_of_three(experiment: Experiment, start: dict, powers: dict[str, int]) -> dict:
+    """`start` with each gain `name` times 3 ** `powers[name]`, rounded once from the start.
+
+    (So that 3 and then 1/3 is the start's gain again, not 99.99 for 100.)
+    """
+    gains = start
+    for name, power in powers.items():
+        if power:
+            gains = _scaled(experiment, gains, name, 3.0**power)
+    return gains
+
+
 def _with_gains(experiment: Experiment, gains: dict) -> Experiment:
     """The experiment's scene again with these gains, not designed."""
     return experiment.rebuilt(replace(experiment.config, gains=gains, gain_design=False))
@@ -250,8 +262,9 @@ class Tuned:
     tried: int
 
 
-TUNE_MOVES = (("ell", 3.0), ("ell", 1 / 3), ("K_scale", 3.0), ("K_scale", 1 / 3),
-              ("Gamma_scale", 3.0), ("Gamma_scale", 1 / 3))  # fmt: skip
+TUNE_MOVES = (("ell", 1), ("ell", -1), ("K_scale", 1), ("K_scale", -1), ("Gamma_scale", 1),
+              ("Gamma_scale", -1))  # fmt: skip
+"""`tune`'s moves: a gain times 3 to the power given (each candidate from the start's gains)."""
 
 
 @dataclass(frozen=True)
@@ -302,7 +315,8 @@ def tune(
 ) -> Tuned:
     """Gains for margin and tracking: a coordinate search from the experiment's own gains.
 
-    Each round scales ell, K or Gamma of every robot by 3 or 1/3 (`TUNE_MOVES`) and keeps the
+    Each round scales ell, K or Gamma of every robot by 3 or 1/3 (`TUNE_MOVES`, from the start's
+    gains: a gain scaled back is the start's again) and keeps the
     candidate whose loop holds (at T and at `RESERVE` T) and tracks best over the `[tracking]`
     window at the end of a run of `duration` [s] (default: the motion plus two seconds, at
     least 3 s); `progress(gains, result)` after each candidate.
@@ -310,23 +324,25 @@ def tune(
     from ..desired.motion import motion_duration
 
     duration = duration or max(3.0, motion_duration(experiment.scene) + 2.0)
-    best_gains = _gains_of(experiment)
+    start = best_gains = _gains_of(experiment)
     best = _trial(experiment, best_gains, duration)
-    tried = 1
+    tried, powers = 1, dict.fromkeys([name for name, _ in TUNE_MOVES], 0)  # the best's, of 3
     if progress is not None:
         progress(best_gains, best)
     for _ in range(rounds):
         improved, last = False, None
-        for name, factor in TUNE_MOVES:
-            if last == (name, 1 / factor):
+        for name, step in TUNE_MOVES:
+            if last == (name, -step):
                 continue  # back to the point just left
-            gains = _scaled(experiment, best_gains, name, factor)
+            moved = powers | {name: powers[name] + step}
+            gains = _powers_of_three(experiment, start, moved)
             result = _trial(experiment, gains, duration)
             tried += 1
             if progress is not None:
                 progress(gains, result)
             if result.score is not None and (best.score is None or result.score < best.score):
-                best, best_gains, improved, last = result, gains, True, (name, factor)
+                best, best_gains, improved, last = result, gains, True, (name, step)
+                powers = moved
         if not improved:
             break
     if best.score is None or best.margin is None:
