@@ -193,15 +193,6 @@ def test_tune_says_when_the_scenes_own_gains_stay(found, monkeypatch, capsys):
     assert ("gains = { ell = 90.0 }" in table) == ("robot1.ell" in found)
 
 
-def test_the_policies_median_is_numpys_bit_for_bit():
-    from coop_pin.control.policies import _median
-
-    rng = np.random.default_rng(7)
-    for n in range(1, 40):  # odd and even sizes
-        values = rng.random(n) * 10.0
-        assert _median(values) == float(np.median(values)), n
-
-
 def test_tune_scales_each_gain_from_the_start_so_a_move_back_is_the_start_again():
     """3 then 1/3, rounded each time, gave 99.99 for 100: the powers of 3 apply to the start."""
     from coop_pin.experiments.design import _powers_of_three, _scaled

@@ -244,3 +244,12 @@ def test_bad_plan_settings_are_named_before_any_evaluation(arguments, message):
     with pytest.raises(InvalidValue) as error:
         knot_plan(experiment.desired, times, **settings)
     assert str(error.value) == message
+
+
+def test_the_median_without_numpy_ma_is_numpys_bit_for_bit():
+    from coop_pin.numerics import median
+
+    rng = np.random.default_rng(7)
+    for n in range(1, 40):  # odd and even sizes
+        values = rng.random(n) * 10.0
+        assert median(values) == float(np.median(values)), n

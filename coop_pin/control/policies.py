@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ..numerics import median
 from ..robots import RobotModel
 from .gains import Gains, apply_scales, robot_overrides
 from .regressor import PinocchioRegressor
@@ -55,16 +56,8 @@ def acceleration_weighted_gamma(
     n = mass_matrix.shape[0]
     Y = regressor(q0, np.ones(n) / np.sqrt(n)).copy()
     effect = np.linalg.norm(np.linalg.solve(mass_matrix, Y), axis=0)
-    reference = _median(effect[effect > 0]) if np.any(effect > 0) else 1.0
+    reference = median(effect[effect > 0]) if np.any(effect > 0) else 1.0
     return np.diag(gamma * np.minimum(1.0, reference / np.maximum(effect, 1e-12)))
-
-
-def _median(values: np.ndarray) -> float:
-    """`np.median` of a 1-D array, without the `numpy.ma` it imports (8 ms of a command)."""
-    ordered, middle = np.sort(values), values.size // 2
-    if values.size % 2:
-        return float(ordered[middle])
-    return float((ordered[middle - 1] + ordered[middle]) / 2)
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..errors import InvalidValue
+from ..numerics import median
 from ..validation import bounded, integer
 from .interpolation import RowMap, hermite_maps, lagrange_weights, tangent_rotations
 from .signals import DesiredSignals
@@ -150,15 +151,11 @@ def plan_from_knots(
 def default_spacing(times: np.ndarray) -> int:
     """Samples between knots before refinement: `KNOT_STEP` in samples of `times`.
 
-    The step is the median of the instants' differences (as `np.median`, which imports
-    `numpy.ma`, 13 ms of a command's start).
+    The step is the median of the instants' differences.
     """
     if times.size < 2:
         return 1
-    steps = np.sort(np.diff(times))
-    middle = steps.size // 2
-    step = steps[middle] if steps.size % 2 else (steps[middle - 1] + steps[middle]) / 2
-    return max(1, round(KNOT_STEP / float(step)))
+    return max(1, round(KNOT_STEP / median(np.diff(times))))
 
 
 def _checked_times(times: Sequence[float] | np.ndarray) -> np.ndarray:
