@@ -204,6 +204,9 @@ def designed_gains(
     return dict(_DESIGNED[key])
 
 
+_KIND = "designed gains"  # the cache's kind
+
+
 def _kept_design(experiment: Experiment) -> dict[str, float]:
     """`_design(experiment)`, read from the cache when designed before (`Experiment.content`)."""
     try:
@@ -218,9 +221,6 @@ def _kept_design(experiment: Experiment) -> dict[str, float]:
     kept = {"names": np.array(list(gains), dtype=str), "values": np.array(list(gains.values()))}
     cache.store(_KIND, key, kept)
     return gains
-
-
-_KIND = "designed gains"  # the cache's kind
 
 
 def _design(experiment: Experiment) -> dict[str, float]:
