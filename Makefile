@@ -15,7 +15,7 @@ $(BIN)/python:
 # rebuilt when it changes. The build runs in the venv itself, so that it is built against the
 # pin it runs on: its build needs go in first.
 LOOP := coop_pin/_compiled_loop.cpp
-BUILD_NEEDS := "hatchling>=1.18" "editables>=0.5" "setuptools>=68" "numpy>=1.26" "pin>=4.1" "cmeel-eigen>=3.4.1"
+BUILD_NEEDS := "hatchling>=1.18" "editables>=0.5" "setuptools>=68" "numpy>=1.26" "pin>=4.1" "cmeel-eigen>=3.4.1" "mujoco>=3.2"
 $(STAMP): pyproject.toml hatch_build.py $(LOOP) | $(BIN)/python
 	$(BIN)/python -m pip install --quiet $(BUILD_NEEDS)
 	COOP_PIN_REQUIRE_KERNEL=1 $(BIN)/python -m pip install --quiet --no-build-isolation -e ".[test,lint,docs]"

@@ -86,13 +86,20 @@ def compile_loop(root: Path, build_temp: str) -> list[str]:
             "cmeel-eigen, and pin from its wheel)"
         )
     version = f"{sys.version_info.major}{sys.version_info.minor}"
+    include_dirs = [str(prefix / "include"), str(eigen), numpy.get_include()]
+    macros = []
+    mujoco = mujoco_headers()
+    if mujoco is not None:  # the MuJoCo plant in the compiled loop too
+        include_dirs.append(str(mujoco))
+        macros.append(("COOP_PIN_WITH_MUJOCO", None))
     extension = Extension(
         LOOP.replace("/", "."),
         [str(root / f"{LOOP}.cpp")],
-        include_dirs=[str(prefix / "include"), str(eigen), numpy.get_include()],
+        include_dirs=include_dirs,
         library_dirs=[str(prefix / "lib")],
-        libraries=["pinocchio_default", f"boost_python{version}"],
+        libraries=["pinocchio_default", f"boost_python{version}", "dl"],
         define_macros=[
+            *macros,
             ("PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", None),  # the wheel's instantiations
             ("BOOST_MPL_LIMIT_LIST_SIZE", "30"),  # the wheel's own settings (its CMake config)
             ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
@@ -104,3 +111,20 @@ def compile_loop(root: Path, build_temp: str) -> list[str]:
         language="c++",
     )
     return _build_in_place(root, [extension], build_temp)
+
+
+def mujoco_headers() -> Path | None:
+    """The include folder of the environment's mujoco wheel, or None without one.
+
+    The compiled loop reads MuJoCo's structures through these headers and calls its functions
+    from the library `import mujoco` loads (found by name at run time, not linked): a build
+    without mujoco runs MuJoCo plants in the Python loop, and one for another MuJoCo version is
+    refused at run time (`coop_pin.compiled_loop.form`).
+    """
+    import importlib.util
+
+    spec = importlib.util.find_spec("mujoco")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    include = Path(next(iter(spec.submodule_search_locations))) / "include"
+    return include if (include / "mujoco" / "mujoco.h").is_file() else None

@@ -20,6 +20,8 @@
 #include <Python.h>
 
 #include <cmath>
+#include <cstdint>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -37,6 +39,11 @@
 #include <pinocchio/algorithm/regressor.hpp>
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/spatial.hpp>
+
+#ifdef COOP_PIN_WITH_MUJOCO  // the headers of the mujoco wheel the build found (hatch_build.py)
+#include <dlfcn.h>
+#include <mujoco/mujoco.h>
+#endif
 
 namespace bp = boost::python;
 namespace pin = pinocchio;
@@ -510,48 +517,27 @@ class LawStep {
 };
 
 // ---------------------------------------------------------------------------------------------
-// The loop: the plant (`Plant`, `ClosedChainDynamics`, `Sensors`, the integrators), the laws and
-// the log rows.
+// The loop, whatever the plant: the sensors, the laws, the held torques and the log rows of each
+// sample (`simulate_sampled`'s `sample` and `_Recorder.record`). A plant's own part (its state,
+// its step, its true wrenches and ground truth) is the four members a plant's loop writes.
 
-class Loop {
+class LoopCore {
  public:
-  Loop(const bp::object& model, const bp::object& constraint_models, const bp::object& settings,
-       const bp::object& friction, const bp::object& torque_bounds, const std::string& integrator,
-       double dt, int substeps, int object_joint, const bp::object& robot_sizes,
-       double resolution, double encoder_noise, double force_noise)
-      : model_(extracted<Model>(model, "a pinocchio.Model")),
-        constraint_models_(extracted<ConstraintModels>(constraint_models,
-                                                       "a pinocchio.StdVec_RigidConstraintModel")),
-        settings_(extracted<pin::ProximalSettings>(settings, "a pinocchio.ProximalSettings")),
-        data_(model_), kinematics_(model_), rk4_(integrator == "rk4"), dt_(dt),
-        substeps_(substeps), object_joint_(object_joint), resolution_(resolution),
-        encoder_noise_(encoder_noise), force_noise_(force_noise) {
-    if (integrator != "rk4" && integrator != "euler")
-      throw std::invalid_argument("integrator must be rk4 or euler");
-    const int nv = model_.nv;
-    for (const auto& cm : constraint_models_) constraint_datas_.emplace_back(cm);
-    pin::initConstraintDynamics(model_, data_, constraint_models_, constraint_datas_);
-    friction_ = flat(friction, nv, "friction");
-    has_friction_ = false;
-    for (double f : friction_) has_friction_ = has_friction_ || f != 0.0;
+  LoopCore(const bp::object& robot_sizes, const bp::object& torque_bounds, double dt,
+           int substeps, double resolution, double encoder_noise, double force_noise)
+      : dt_(dt), substeps_(substeps), resolution_(resolution), encoder_noise_(encoder_noise),
+        force_noise_(force_noise) {
     sizes_ = int_list(robot_sizes);
     for (int s : sizes_) robot_dofs_ += s;
     bounds_ = flat(torque_bounds, robot_dofs_, "torque_bounds");
-    saturates_ = false;
     for (double b : bounds_) saturates_ = saturates_ || std::isfinite(b);
-    for (const auto& cm : constraint_models_)
-      grasp_sizes_.push_back(cm.type == pin::CONTACT_6D ? 6 : 3);
-    q_ = pin::neutral(model_);
-    v_.setZero(nv);
-    tau_.setZero(nv);
-    tau_friction_.setZero(nv);
-    wrenches_.assign(6 * grasp_sizes_.size(), 0.0);
+    wrenches_.assign(6 * sizes_.size(), 0.0);
     held_.assign(robot_dofs_, 0.0);
+    robot_q_.assign(robot_dofs_, 0.0);
+    robot_v_.assign(robot_dofs_, 0.0);
     readings_.assign(robot_dofs_ + 6 * sizes_.size(), 0.0);
-    for (int m = 0; m < 5; ++m) stage_[m].setZero(nv);
-    q2_ = q3_ = q4_ = q_next_ = q_;
-    for (Vector* y : {&y2_, &y3_, &y4_}) y->setZero(nv);
   }
+  virtual ~LoopCore() = default;
 
   void add_robot(const bp::object& model, const bp::object& regressor_model, int frame,
                  const bp::object& axes, const bp::object& base_columns, int full_columns,
@@ -613,12 +599,15 @@ class Loop {
       throw std::invalid_argument("run: samples out of the plan, or no log set");
     if (draws_per_sample() && (first < normals_first_ || last > normals_first_ + normals_count_))
       throw std::invalid_argument("run: the sensors' normal draws do not cover these samples");
-    WithoutGil unlocked;  // re-taken however this ends
     int k = first;
-    for (; k < last; ++k) {
-      if (advance_first || k > first) advance();
-      advance_first = false;
-      if (!sample(k)) break;
+    {
+      std::optional<WithoutGil> unlocked;  // re-taken however this ends
+      if (releases_gil_) unlocked.emplace();
+      for (; k < last; ++k) {
+        if ((advance_first || k > first) && !advance()) break;
+        advance_first = false;
+        if (!sample(k)) break;
+      }
     }
     ran_to_ = k;
     return k;
@@ -628,44 +617,15 @@ class Loop {
   // miss the last call's, when an exception comes between its return and that count.
   int ran_to() const { return ran_to_; }
 
-  // `count` plant steps with the held torques, no sample: the plant's own cost (benchmarks).
-  void advance_steps(int count) {
-    WithoutGil unlocked;
-    for (int s = 0; s < count; ++s) {
-      step();
-      t_ += dt_;
-    }
-  }
+  double time() const { return t_; }
 
-  // State in and out (the Python objects' arrays, copied).
-  void set_state(const bp::object& q, const bp::object& v, double t, const bp::object& tau) {
-    const double* qd = array_data(q, model_.nq, "q");
-    const double* vd = array_data(v, model_.nv, "v");
-    const double* td = array_data(tau, model_.nv, "tau");
-    for (int j = 0; j < model_.nq; ++j) q_[j] = qd[j];
-    for (int j = 0; j < model_.nv; ++j) {
-      v_[j] = vd[j];
-      tau_[j] = td[j];
-    }
-    t_ = t;
-    solved_here_ = false;
-  }
-
-  void get_state(const bp::object& q, const bp::object& v, const bp::object& tau,
-                 const bp::object& wrenches) const {
-    double* qd = array_data(q, model_.nq, "q");
-    double* vd = array_data(v, model_.nv, "v");
-    double* td = array_data(tau, model_.nv, "tau");
+  // The torques held (robot order, after saturation) and the true wrenches of the last sample.
+  void get_held(const bp::object& held, const bp::object& wrenches) const {
+    double* hd = array_data(held, robot_dofs_, "held");
     double* wd = array_data(wrenches, static_cast<Py_ssize_t>(wrenches_.size()), "wrenches");
-    for (int j = 0; j < model_.nq; ++j) qd[j] = q_[j];
-    for (int j = 0; j < model_.nv; ++j) {
-      vd[j] = v_[j];
-      td[j] = tau_[j];
-    }
+    for (int j = 0; j < robot_dofs_; ++j) hd[j] = held_[j];
     for (std::size_t j = 0; j < wrenches_.size(); ++j) wd[j] = wrenches_[j];
   }
-
-  double time() const { return t_; }
 
   // Robot i's controller state: (qh, ph, DF, theta_hat) and the applied (qh, ph, DF), the time
   // of its last sample, the previous sample's Y and carry of (47) when it has one.
@@ -707,7 +667,7 @@ class Loop {
   }
 
   int row_width() const {
-    int width = 1 + 7 + 6 + 2 * static_cast<int>(grasp_sizes_.size());
+    int width = 1 + 7 + 6 + 2 * static_cast<int>(sizes_.size());
     for (std::size_t i = 0; i < laws_.size(); ++i) {
       const Law& law = laws_[i];
       width += 8 * law.n + 12 + 2 * law.o + law.p;
@@ -715,10 +675,236 @@ class Loop {
     return width;
   }
 
- private:
+  double bound_squared_ = 0.0;  // DIVERGENCE_RESIDUAL squared
+
+ protected:
+  // The plant's part. `measure`: the true wrenches (wrenches_, 6 per robot, world axes) and the
+  // robots' joint positions and velocities (robot_q_, robot_v_) at this state, with the held
+  // torques; false when Python's loop must take the sample. `truth`: the log's object pose (xyz,
+  // quaternion xyzw), velocity (linear, angular, world axes) and grasp residuals (positions,
+  // then velocities) from row[at] on; it returns the squared position residuals. `hold`: held_
+  // applied from now on. `advance`: `substeps_` plant steps; false when Python must say why.
+  virtual bool measure() = 0;
+  virtual double truth(double* row, int& at) = 0;
+  virtual void hold() = 0;
+  virtual bool advance() = 0;
+
   static void copy_in(Vector& x, const bp::object& array, const char* name) {
     const double* d = array_data(array, x.size(), name);
     for (int j = 0; j < x.size(); ++j) x[j] = d[j];
+  }
+
+  // Sample k at the current state: measure, every law, the held torques, the log row. False,
+  // with nothing changed, when Python's loop must compute it.
+  bool sample(int k) {
+    const int m = static_cast<int>(sizes_.size());
+    if (!measure()) return false;
+    const double* normals = normals_ + (k - normals_first_) * draws_per_sample();
+    for (int i = 0, start = 0, at = 0; i < m; start += sizes_[i], ++i) {  // `Sensors`
+      double* reading = &readings_[start + 6 * i];
+      for (int j = 0; j < sizes_[i]; ++j) {
+        reading[j] = robot_q_[start + j];
+        if (encoder_noise_ > 0) reading[j] = reading[j] + (0.0 + encoder_noise_ * normals[at++]);
+        if (resolution_) reading[j] = std::nearbyint(reading[j] / resolution_) * resolution_;
+      }
+      for (int r = 0; r < 6; ++r) {
+        reading[sizes_[i] + r] = wrenches_[6 * i + r];
+        if (force_noise_ > 0)
+          reading[sizes_[i] + r] = wrenches_[6 * i + r] + (0.0 + force_noise_ * normals[at++]);
+      }
+    }
+    for (int i = 0, start = 0; i < m; start += sizes_[i], ++i) {  // `update`, all or none
+      const double* reading = &readings_[start + 6 * i];
+      double squares = 0.0;
+      for (int j = 0; j < sizes_[i] + 6; ++j) squares += reading[j] * reading[j];
+      if (!std::isfinite(squares)) return false;  // a MeasurementError
+      if (!laws_[i].compute(reading, reading + sizes_[i], k, t_)) return false;
+    }
+    for (int i = 0, start = 0; i < m; start += sizes_[i], ++i)  // `set_torques`
+      for (int j = 0; j < sizes_[i]; ++j) {
+        double held = laws_[i].tau[j];
+        if (saturates_) {
+          held = held > bounds_[start + j] ? bounds_[start + j] : held;  // np.minimum
+          held = held < -bounds_[start + j] ? -bounds_[start + j] : held;  // np.maximum
+        }
+        held_[start + j] = held;
+      }
+    if (!record(k)) return false;
+    for (int i = 0; i < m; ++i) laws_[i].commit(t_);
+    hold();
+    return true;
+  }
+
+  // The log row of sample k (`_Recorder.record` with ground truth and applied torques); false
+  // when Python's `_check` may find the run diverged (not finite; a residual near the bound).
+  bool record(int k) {
+    double* row = log_ + static_cast<Py_ssize_t>(k) * log_width_;
+    int at = 0;
+    row[at++] = t_;
+    const double residuals = truth(row, at);
+    for (std::size_t i = 0, start = 0; i < sizes_.size(); start += sizes_[i], ++i) {
+      const Law& law = laws_[i];
+      const int n = law.n;
+      for (int j = 0; j < n; ++j) row[at++] = robot_q_[start + j];
+      for (int j = 0; j < n; ++j) row[at++] = robot_v_[start + j];
+      for (int j = 0; j < n; ++j) row[at++] = law.plan.q[k * n + j];
+      for (int j = 0; j < n; ++j) row[at++] = law.tau[j];
+      for (int j = 0; j < n; ++j) row[at++] = held_[start + j];
+      for (int j = 0; j < 6; ++j) row[at++] = wrenches_[6 * i + j];
+      for (int j = 0; j < 6; ++j) row[at++] = law.plan.wrench[6 * k + j];
+      for (int j = 0; j < n; ++j) row[at++] = law.dq_r[j];
+      for (int j = 0; j < n; ++j) row[at++] = law.dq_o[j];
+      for (int j = 0; j < n; ++j) row[at++] = law.z[j];
+      for (int j = 0; j < law.o; ++j) row[at++] = law.DF[j];  // the applied DF
+      for (int j = 0; j < law.p; ++j) row[at++] = law.theta_next[j];
+      for (int j = 0; j < law.o; ++j) row[at++] = law.Dp[j];
+    }
+    double squares = 0.0;
+    for (int j = 0; j < at; ++j) squares += row[j] * row[j];
+    // a run whose residuals come within 1 % of the bound is judged by Python's `_check`
+    return std::isfinite(squares) && residuals < 0.98 * bound_squared_;
+  }
+
+  double dt_, t_ = 0.0;
+  int substeps_, robot_dofs_ = 0, samples_ = 0, log_width_ = 0, ran_to_ = 0;
+  double resolution_, encoder_noise_, force_noise_;
+  bool saturates_ = false, releases_gil_ = true;
+  std::vector<double> bounds_, wrenches_, held_, robot_q_, robot_v_, readings_;
+  std::vector<int> sizes_;
+  std::vector<Law> laws_;
+  double* log_ = nullptr;
+  const double* normals_ = nullptr;
+  int normals_first_ = 0, normals_count_ = 0;
+};
+
+// ---------------------------------------------------------------------------------------------
+// coop-pin's plant: `Plant`, `ClosedChainDynamics` and the integrators.
+
+class Loop : public LoopCore {
+ public:
+  Loop(const bp::object& model, const bp::object& constraint_models, const bp::object& settings,
+       const bp::object& friction, const bp::object& torque_bounds, const std::string& integrator,
+       double dt, int substeps, int object_joint, const bp::object& robot_sizes,
+       double resolution, double encoder_noise, double force_noise)
+      : LoopCore(robot_sizes, torque_bounds, dt, substeps, resolution, encoder_noise,
+                 force_noise),
+        model_(extracted<Model>(model, "a pinocchio.Model")),
+        constraint_models_(extracted<ConstraintModels>(constraint_models,
+                                                       "a pinocchio.StdVec_RigidConstraintModel")),
+        settings_(extracted<pin::ProximalSettings>(settings, "a pinocchio.ProximalSettings")),
+        data_(model_), kinematics_(model_), rk4_(integrator == "rk4"), object_joint_(object_joint) {
+    if (integrator != "rk4" && integrator != "euler")
+      throw std::invalid_argument("integrator must be rk4 or euler");
+    const int nv = model_.nv;
+    for (const auto& cm : constraint_models_) constraint_datas_.emplace_back(cm);
+    pin::initConstraintDynamics(model_, data_, constraint_models_, constraint_datas_);
+    friction_ = flat(friction, nv, "friction");
+    for (double f : friction_) has_friction_ = has_friction_ || f != 0.0;
+    for (const auto& cm : constraint_models_)
+      grasp_sizes_.push_back(cm.type == pin::CONTACT_6D ? 6 : 3);
+    q_ = pin::neutral(model_);
+    v_.setZero(nv);
+    tau_.setZero(nv);
+    tau_friction_.setZero(nv);
+    for (int m = 0; m < 5; ++m) stage_[m].setZero(nv);
+    q2_ = q3_ = q4_ = q_next_ = q_;
+    for (Vector* y : {&y2_, &y3_, &y4_}) y->setZero(nv);
+  }
+
+  // `count` plant steps with the held torques, no sample: the plant's own cost (benchmarks).
+  void advance_steps(int count) {
+    WithoutGil unlocked;
+    for (int s = 0; s < count; ++s) {
+      step();
+      t_ += dt_;
+    }
+  }
+
+  // State in and out (the Python objects' arrays, copied).
+  void set_state(const bp::object& q, const bp::object& v, double t, const bp::object& tau) {
+    const double* qd = array_data(q, model_.nq, "q");
+    const double* vd = array_data(v, model_.nv, "v");
+    const double* td = array_data(tau, model_.nv, "tau");
+    for (int j = 0; j < model_.nq; ++j) q_[j] = qd[j];
+    for (int j = 0; j < model_.nv; ++j) {
+      v_[j] = vd[j];
+      tau_[j] = td[j];
+    }
+    t_ = t;
+    solved_here_ = false;
+  }
+
+  void get_state(const bp::object& q, const bp::object& v, const bp::object& tau,
+                 const bp::object& wrenches) const {
+    double* qd = array_data(q, model_.nq, "q");
+    double* vd = array_data(v, model_.nv, "v");
+    double* td = array_data(tau, model_.nv, "tau");
+    double* wd = array_data(wrenches, static_cast<Py_ssize_t>(wrenches_.size()), "wrenches");
+    for (int j = 0; j < model_.nq; ++j) qd[j] = q_[j];
+    for (int j = 0; j < model_.nv; ++j) {
+      vd[j] = v_[j];
+      td[j] = tau_[j];
+    }
+    for (std::size_t j = 0; j < wrenches_.size(); ++j) wd[j] = wrenches_[j];
+  }
+
+ private:
+  // `Plant.measure`: the true wrenches and residuals of this instant (data.lambda_c, the
+  // constraint datas); the next step's first stage solves this state again.
+  bool measure() override {
+    acceleration(q_, v_);
+    solved_here_ = true;
+    std::fill(wrenches_.begin(), wrenches_.end(), 0.0);
+    for (std::size_t i = 0, row = 0; i < grasp_sizes_.size(); ++i)
+      for (int r = 0; r < grasp_sizes_[i]; ++r) wrenches_[6 * i + r] = data_.lambda_c[row++];
+    for (int j = 0; j < robot_dofs_; ++j) {  // the robots' joints come first in q and v
+      robot_q_[j] = q_[j];
+      robot_v_[j] = v_[j];
+    }
+    return true;
+  }
+
+  void hold() override {
+    for (int j = 0; j < robot_dofs_; ++j) tau_[j] = held_[j];
+  }
+
+  bool advance() override {
+    for (int s = 0; s < substeps_; ++s) {
+      step();
+      t_ += dt_;
+    }
+    return true;
+  }
+
+  // The object's pose and velocity (`forwardKinematics`, then `getVelocity` in
+  // LOCAL_WORLD_ALIGNED). The measurement's constraintDynamics computed them at this state as
+  // forwardKinematics does for a root joint (oMi = jointPlacement * the joint's M; v = the
+  // joint's own v, pinocchio/src/algorithm/{kinematics,constrained-dynamics}.hxx, pin 4.1).
+  double truth(double* row, int& at) override {
+    const bool root = model_.parents[object_joint_] == 0;
+    if (!root) pin::forwardKinematics(model_, kinematics_, q_, v_);
+    const auto& placement = root ? data_.oMi[object_joint_] : kinematics_.oMi[object_joint_];
+    const Eigen::Quaterniond rotation(placement.rotation());
+    for (int j = 0; j < 3; ++j) row[at++] = placement.translation()[j];
+    for (int j = 0; j < 4; ++j) row[at++] = rotation.coeffs()[j];
+    const pin::Motion local = root ? pin::Motion(data_.joints[object_joint_].v())
+                                   : kinematics_.v[object_joint_];
+    const Eigen::Vector3d linear = placement.rotation() * local.linear();
+    const Eigen::Vector3d angular = placement.rotation() * local.angular();
+    for (int j = 0; j < 3; ++j) row[at++] = linear[j];
+    for (int j = 0; j < 3; ++j) row[at++] = angular[j];
+    double residuals = 0.0;
+    for (int kind = 0; kind < 2; ++kind)  // `ClosedChainDynamics.constraint_errors`
+      for (std::size_t i = 0; i < grasp_sizes_.size(); ++i) {
+        const auto& cd = constraint_datas_[i];
+        const auto error = (kind == 0 ? cd.contact_placement_error : cd.contact_velocity_error)
+                               .toVector();
+        double s = 0.0;
+        for (int j = 0; j < (grasp_sizes_[i] == 6 ? 6 : 3); ++j) s += error[j] * error[j];
+        row[at++] = std::sqrt(s);
+        if (kind == 0) residuals += s;
+      }
+    return residuals;
   }
 
   // The held torques less the viscous friction at v (`ClosedChainDynamics.acceleration`).
@@ -819,136 +1005,211 @@ class Loop {
       v_[j] = v_[j] + (h / 6.0) * (k1[j] + k4[j]) + (h / 3.0) * (k2[j] + k3[j]);
   }
 
-  void advance() {
-    for (int s = 0; s < substeps_; ++s) {
-      step();
-      t_ += dt_;
-    }
-  }
-
-  // Sample k at the current state: measure, every law, the held torques, the log row. False,
-  // with nothing changed, when Python's loop must compute it.
-  bool sample(int k) {
-    const int m = static_cast<int>(sizes_.size());
-    acceleration(q_, v_);  // `Plant.measure`: the true wrenches and residuals of this instant
-    solved_here_ = true;   // the next step's first stage solves this state again
-    std::fill(wrenches_.begin(), wrenches_.end(), 0.0);
-    for (int i = 0, row = 0; i < m; ++i)
-      for (int r = 0; r < grasp_sizes_[i]; ++r) wrenches_[6 * i + r] = data_.lambda_c[row++];
-    const double* normals = normals_ + (k - normals_first_) * draws_per_sample();
-    for (int i = 0, start = 0, at = 0; i < m; start += sizes_[i], ++i) {  // `Sensors`
-      double* reading = &readings_[start + 6 * i];
-      for (int j = 0; j < sizes_[i]; ++j) {
-        reading[j] = q_[start + j];
-        if (encoder_noise_ > 0) reading[j] = reading[j] + (0.0 + encoder_noise_ * normals[at++]);
-        if (resolution_) reading[j] = std::nearbyint(reading[j] / resolution_) * resolution_;
-      }
-      for (int r = 0; r < 6; ++r) {
-        reading[sizes_[i] + r] = wrenches_[6 * i + r];
-        if (force_noise_ > 0)
-          reading[sizes_[i] + r] = wrenches_[6 * i + r] + (0.0 + force_noise_ * normals[at++]);
-      }
-    }
-    for (int i = 0, start = 0; i < m; start += sizes_[i], ++i) {  // `update`, all or none
-      const double* reading = &readings_[start + 6 * i];
-      double squares = 0.0;
-      for (int j = 0; j < sizes_[i] + 6; ++j) squares += reading[j] * reading[j];
-      if (!std::isfinite(squares)) return false;  // a MeasurementError
-      if (!laws_[i].compute(reading, reading + sizes_[i], k, t_)) return false;
-    }
-    for (int i = 0, start = 0; i < m; start += sizes_[i], ++i)  // `Plant.set_torques`
-      for (int j = 0; j < sizes_[i]; ++j) {
-        double held = laws_[i].tau[j];
-        if (saturates_) {
-          held = held > bounds_[start + j] ? bounds_[start + j] : held;  // np.minimum
-          held = held < -bounds_[start + j] ? -bounds_[start + j] : held;  // np.maximum
-        }
-        held_[start + j] = held;
-      }
-    if (!record(k)) return false;
-    for (int i = 0; i < m; ++i) laws_[i].commit(t_);
-    for (int j = 0; j < robot_dofs_; ++j) tau_[j] = held_[j];
-    return true;
-  }
-
-  // The log row of sample k (`_Recorder.record` with ground truth and applied torques); false
-  // when Python's `_check` may find the run diverged (not finite; a residual near the bound).
-  bool record(int k) {
-    double* row = log_ + static_cast<Py_ssize_t>(k) * log_width_;
-    int at = 0;
-    row[at++] = t_;
-    // The object's pose and velocity (`forwardKinematics`, then `getVelocity` in
-    // LOCAL_WORLD_ALIGNED). The measurement's constraintDynamics computed them at this state as
-    // forwardKinematics does for a root joint (oMi = jointPlacement * the joint's M; v = the
-    // joint's own v, pinocchio/src/algorithm/{kinematics,constrained-dynamics}.hxx, pin 4.1).
-    const bool root = model_.parents[object_joint_] == 0;
-    if (!root) pin::forwardKinematics(model_, kinematics_, q_, v_);
-    const auto& placement = root ? data_.oMi[object_joint_] : kinematics_.oMi[object_joint_];
-    const Eigen::Quaterniond rotation(placement.rotation());
-    for (int j = 0; j < 3; ++j) row[at++] = placement.translation()[j];
-    for (int j = 0; j < 4; ++j) row[at++] = rotation.coeffs()[j];
-    const pin::Motion local = root ? pin::Motion(data_.joints[object_joint_].v())
-                                   : kinematics_.v[object_joint_];
-    const Eigen::Vector3d linear = placement.rotation() * local.linear();
-    const Eigen::Vector3d angular = placement.rotation() * local.angular();
-    for (int j = 0; j < 3; ++j) row[at++] = linear[j];
-    for (int j = 0; j < 3; ++j) row[at++] = angular[j];
-    const int m = static_cast<int>(sizes_.size());
-    double residuals = 0.0;
-    for (int kind = 0; kind < 2; ++kind)  // `ClosedChainDynamics.constraint_errors`
-      for (int i = 0; i < m; ++i) {
-        const auto& cd = constraint_datas_[i];
-        const auto error = (kind == 0 ? cd.contact_placement_error : cd.contact_velocity_error)
-                               .toVector();
-        double s = 0.0;
-        for (int j = 0; j < (grasp_sizes_[i] == 6 ? 6 : 3); ++j) s += error[j] * error[j];
-        row[at++] = std::sqrt(s);
-        if (kind == 0) residuals += s;
-      }
-    for (int i = 0, start = 0; i < m; start += sizes_[i], ++i) {
-      const Law& law = laws_[i];
-      const int n = law.n;
-      for (int j = 0; j < n; ++j) row[at++] = q_[start + j];
-      for (int j = 0; j < n; ++j) row[at++] = v_[start + j];
-      for (int j = 0; j < n; ++j) row[at++] = law.plan.q[k * n + j];
-      for (int j = 0; j < n; ++j) row[at++] = law.tau[j];
-      for (int j = 0; j < n; ++j) row[at++] = held_[start + j];
-      for (int j = 0; j < 6; ++j) row[at++] = wrenches_[6 * i + j];
-      for (int j = 0; j < 6; ++j) row[at++] = law.plan.wrench[6 * k + j];
-      for (int j = 0; j < n; ++j) row[at++] = law.dq_r[j];
-      for (int j = 0; j < n; ++j) row[at++] = law.dq_o[j];
-      for (int j = 0; j < n; ++j) row[at++] = law.z[j];
-      for (int j = 0; j < law.o; ++j) row[at++] = law.DF[j];  // the applied DF
-      for (int j = 0; j < law.p; ++j) row[at++] = law.theta_next[j];
-      for (int j = 0; j < law.o; ++j) row[at++] = law.Dp[j];
-    }
-    double squares = 0.0;
-    for (int j = 0; j < at; ++j) squares += row[j] * row[j];
-    // a run whose residuals come within 1 % of the bound is judged by Python's `_check`
-    return std::isfinite(squares) && residuals < 0.98 * bound_squared_;
-  }
-
   const Model& model_;
   const ConstraintModels& constraint_models_;
   pin::ProximalSettings settings_;
   Data data_, kinematics_;
   ConstraintDatas constraint_datas_;
-  bool rk4_, has_friction_ = false, saturates_ = false, solved_here_ = false;
-  double dt_, t_ = 0.0;
-  int substeps_, object_joint_, robot_dofs_ = 0, samples_ = 0, log_width_ = 0, ran_to_ = 0;
-  double resolution_, encoder_noise_, force_noise_;
-  std::vector<double> friction_, bounds_, wrenches_, held_, readings_;
-  std::vector<int> sizes_, grasp_sizes_;
-  std::vector<Law> laws_;
+  bool rk4_, has_friction_ = false, solved_here_ = false;
+  int object_joint_;
+  std::vector<double> friction_;
+  std::vector<int> grasp_sizes_;
   Vector q_, v_, tau_, tau_friction_, q2_, q3_, q4_, q_next_, y2_, y3_, y4_;
   Vector stage_[5];
-  double* log_ = nullptr;
-  const double* normals_ = nullptr;
-  int normals_first_ = 0, normals_count_ = 0;
-
- public:
-  double bound_squared_ = 0.0;  // DIVERGENCE_RESIDUAL squared
 };
+
+#ifdef COOP_PIN_WITH_MUJOCO
+// ---------------------------------------------------------------------------------------------
+// MuJoCo's plant (`coop_pin.plant.mujoco.MujocoPlant`), on the Python plant's own mjModel and
+// mjData: the state stays in them, as the Python loop leaves it. MuJoCo's functions are found by
+// name in the library `import mujoco` loaded (`bind_mujoco`); the headers this was built with
+// are that library's version, or it is not bound.
+
+struct MujocoApi {
+  decltype(&mj_forward) forward = nullptr;
+  decltype(&mj_step) step = nullptr;
+  decltype(&mj_objectVelocity) object_velocity = nullptr;
+  decltype(&mju_mulQuat) mul_quat = nullptr;
+  decltype(&mju_negQuat) neg_quat = nullptr;
+};
+MujocoApi mujoco_api;
+
+// MuJoCo's functions from the library at `path` (loaded already by `import mujoco`): its
+// version (`mj_version`), bound only when it is mjVERSION_HEADER.
+int bind_mujoco(const std::string& path) {
+  void* library = dlopen(path.c_str(), RTLD_NOW | RTLD_NOLOAD);
+  if (library == nullptr) throw std::runtime_error("MuJoCo's library is not loaded: " + path);
+  auto symbol = [library](const char* name) {
+    void* found = dlsym(library, name);
+    if (found == nullptr) throw std::runtime_error(std::string("MuJoCo has no ") + name);
+    return found;
+  };
+  const int version = reinterpret_cast<decltype(&mj_version)>(symbol("mj_version"))();
+  if (version != mjVERSION_HEADER) return version;
+  mujoco_api.forward = reinterpret_cast<decltype(&mj_forward)>(symbol("mj_forward"));
+  mujoco_api.step = reinterpret_cast<decltype(&mj_step)>(symbol("mj_step"));
+  mujoco_api.object_velocity =
+      reinterpret_cast<decltype(&mj_objectVelocity)>(symbol("mj_objectVelocity"));
+  mujoco_api.mul_quat = reinterpret_cast<decltype(&mju_mulQuat)>(symbol("mju_mulQuat"));
+  mujoco_api.neg_quat = reinterpret_cast<decltype(&mju_negQuat)>(symbol("mju_negQuat"));
+  return version;
+}
+
+template <class T>
+T item(const bp::dict& layout, const char* key) {
+  return bp::extract<T>(layout[key]);
+}
+
+class MujocoLoop : public LoopCore {
+ public:
+  // `layout`: the plant's arrays and indices (`coop_pin.compiled_loop.mujoco_layout`).
+  explicit MujocoLoop(const bp::dict& layout)
+      : LoopCore(layout["robot_sizes"], layout["torque_bounds"], item<double>(layout, "dt"),
+                 item<int>(layout, "substeps"), item<double>(layout, "resolution"),
+                 item<double>(layout, "encoder_noise"), item<double>(layout, "force_noise")),
+        m_(reinterpret_cast<const mjModel*>(item<std::uintptr_t>(layout, "model"))),
+        d_(reinterpret_cast<mjData*>(item<std::uintptr_t>(layout, "data"))) {
+    if (mujoco_api.step == nullptr) throw std::runtime_error("MuJoCo is not bound");
+    releases_gil_ = false;  // MuJoCo's warnings go to a Python callback
+    t_ = item<double>(layout, "t");
+    fresh_ = item<bool>(layout, "fresh");
+    qpos_ = int_list(layout["robot_qpos"]);
+    dofs_ = int_list(layout["robot_dofs"]);
+    arm_sites_ = int_list(layout["arm_sites"]);
+    object_sites_ = int_list(layout["object_sites"]);
+    efc_rows_ = int_list(layout["efc_rows"]);
+    welds_ = int_list(layout["welds"]);
+    torquescales_ = flat(layout["torquescales"], static_cast<Py_ssize_t>(welds_.size()),
+                         "torquescales");
+    root_body_ = item<int>(layout, "root_body");
+    equality_rows_ = item<int>(layout, "equality_rows");
+    if (static_cast<int>(qpos_.size()) != robot_dofs_ || dofs_.size() != qpos_.size() ||
+        welds_.size() != sizes_.size())
+      throw std::invalid_argument("the MuJoCo layout does not match the robots");
+  }
+
+  // Whether the last `run` stopped because MuJoCo found its state unstable (and reset it).
+  bool unstable() const { return unstable_; }
+
+ private:
+  // `MujocoPlant._forward` and `measure`: mj_forward at this state, then the grasps' wrenches.
+  bool measure() override {
+    if (!fresh_) mujoco_api.forward(m_, d_);
+    fresh_ = false;
+    if (d_->ne != equality_rows_) return false;  // Python's `_forward` raises
+    std::fill(wrenches_.begin(), wrenches_.end(), 0.0);
+    for (std::size_t k = 0; k < efc_rows_.size(); ++k) {
+      const double* force = d_->efc_force + efc_rows_[k];
+      for (int r = 0; r < 3; ++r) wrenches_[6 * k + r] = force[r];
+      if (welds_[k]) weld_moment(k, force + 3, &wrenches_[6 * k + 3]);
+    }
+    for (int j = 0; j < robot_dofs_; ++j) {
+      robot_q_[j] = d_->qpos[qpos_[j]];
+      robot_v_[j] = d_->qvel[dofs_[j]];
+    }
+    return true;
+  }
+
+  // A' lambda_rot, A = 0.5 s (w I - [u]x) R_object' (`MujocoPlant._weld_map`).
+  void weld_moment(std::size_t k, const double* rotational, double* moment) const {
+    const int arm = arm_sites_[k], object = object_sites_[k];
+    double q_arm[4], q_object[4], q_relative[4];
+    mujoco_api.mul_quat(q_arm, d_->xquat + 4 * m_->site_bodyid[arm], m_->site_quat + 4 * arm);
+    mujoco_api.mul_quat(q_object, d_->xquat + 4 * m_->site_bodyid[object],
+                        m_->site_quat + 4 * object);
+    mujoco_api.neg_quat(q_object, q_object);
+    mujoco_api.mul_quat(q_relative, q_object, q_arm);
+    const double w = q_relative[0], *u = q_relative + 1, c = 0.5 * torquescales_[k];
+    const double B[9] = {c * w,     c * u[2], -c * u[1],  // c (w I - [u]x)
+                         -c * u[2], c * w,    c * u[0],
+                         c * u[1],  -c * u[0], c * w};
+    const double* R = d_->site_xmat + 9 * object;  // row-major
+    double A[9];
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        A[3 * i + j] = B[3 * i] * R[3 * j] + B[3 * i + 1] * R[3 * j + 1] + B[3 * i + 2] * R[3 * j + 2];
+    for (int j = 0; j < 3; ++j)
+      moment[j] = A[j] * rotational[0] + A[3 + j] * rotational[1] + A[6 + j] * rotational[2];
+  }
+
+  void hold() override {
+    for (int j = 0; j < robot_dofs_; ++j) d_->qfrc_applied[dofs_[j]] = held_[j];
+  }
+
+  // `MujocoPlant.advance`: mj_step `substeps_` times; false when MuJoCo warned of a bad
+  // position, velocity or acceleration (it reset its state): Python raises PlantDiverged.
+  bool advance() override {
+    const int watched[3] = {mjWARN_BADQPOS, mjWARN_BADQVEL, mjWARN_BADQACC};
+    int before[3];
+    for (int w = 0; w < 3; ++w) before[w] = d_->warning[watched[w]].number;
+    for (int s = 0; s < substeps_; ++s) {
+      mujoco_api.step(m_, d_);
+      t_ += dt_;
+    }
+    for (int w = 0; w < 3; ++w) unstable_ = unstable_ || d_->warning[watched[w]].number != before[w];
+    return !unstable_;
+  }
+
+  // A site's or body's twist (`mj_objectVelocity`) as a pin::Motion (linear, angular).
+  pin::Motion velocity_of(int type, int id, int local) const {
+    double rotational_linear[6];
+    mujoco_api.object_velocity(m_, d_, type, id, rotational_linear, local);
+    return pin::Motion(Eigen::Map<const Eigen::Vector3d>(rotational_linear + 3),
+                       Eigen::Map<const Eigen::Vector3d>(rotational_linear));
+  }
+
+  pin::SE3 site_placement(int site) const {
+    const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> R(d_->site_xmat + 9 * site);
+    return pin::SE3(Eigen::Matrix3d(R), Eigen::Map<const Eigen::Vector3d>(d_->site_xpos + 3 * site));
+  }
+
+  // `MujocoPlant.ground_truth`: the root body's pose and twist, `constraint_residuals`.
+  double truth(double* row, int& at) override {
+    const double* position = d_->xpos + 3 * root_body_;
+    const double* wxyz = d_->xquat + 4 * root_body_;
+    for (int j = 0; j < 3; ++j) row[at++] = position[j];
+    for (int j : {1, 2, 3, 0}) row[at++] = wxyz[j];
+    const pin::Motion root = velocity_of(mjOBJ_BODY, root_body_, 0);
+    for (int j = 0; j < 3; ++j) row[at++] = root.linear()[j];
+    for (int j = 0; j < 3; ++j) row[at++] = root.angular()[j];
+    const std::size_t m = efc_rows_.size();
+    double residuals = 0.0;
+    for (std::size_t k = 0; k < m; ++k) {
+      const int arm = arm_sites_[k], object = object_sites_[k];
+      const pin::Motion arm_twist = velocity_of(mjOBJ_SITE, arm, 1);
+      const pin::Motion object_twist = velocity_of(mjOBJ_SITE, object, 1);
+      double squares[2];
+      if (welds_[k]) {
+        const pin::SE3 relative = site_placement(arm).actInv(site_placement(object));
+        const Eigen::Matrix<double, 6, 1> error = pin::log6(relative).toVector();
+        const Eigen::Matrix<double, 6, 1> rate = (arm_twist - relative.act(object_twist)).toVector();
+        squares[0] = error.dot(error);
+        squares[1] = rate.dot(rate);
+      } else {
+        const Eigen::Map<const Eigen::Vector3d> p_arm(d_->site_xpos + 3 * arm);
+        const Eigen::Map<const Eigen::Vector3d> p_object(d_->site_xpos + 3 * object);
+        const Eigen::Vector3d error = p_arm - p_object;
+        const Eigen::Vector3d rate = site_placement(arm).rotation() * arm_twist.linear() -
+                                     site_placement(object).rotation() * object_twist.linear();
+        squares[0] = error.dot(error);
+        squares[1] = rate.dot(rate);
+      }
+      row[at + k] = std::sqrt(squares[0]);
+      row[at + m + k] = std::sqrt(squares[1]);
+      residuals += squares[0];
+    }
+    at += static_cast<int>(2 * m);
+    return residuals;
+  }
+
+  const mjModel* m_;
+  mjData* d_;
+  bool fresh_ = false, unstable_ = false;
+  std::vector<int> qpos_, dofs_, arm_sites_, object_sites_, efc_rows_, welds_;
+  std::vector<double> torquescales_;
+  int root_body_ = 0, equality_rows_ = 0;
+};
+#endif  // COOP_PIN_WITH_MUJOCO
 
 // The mass matrix at each row of q (N x n) into out (N x n x n), as `pin.crba` returns it (its
 // strict lower triangle filled from the upper): the log's V (`metrics.add_law_signals`).
@@ -983,23 +1244,32 @@ BOOST_PYTHON_MODULE(_compiled_loop) {
                bp::object, bp::object, bp::object, bp::object, double, double>())
       .def("step", &LawStep::step);
   bp::scope().attr("PINOCCHIO_VERSION") = PINOCCHIO_VERSION;
-  bp::class_<Loop, boost::noncopyable>(
+  bp::class_<LoopCore, boost::noncopyable>("LoopCore", bp::no_init)
+      .def("add_robot", &LoopCore::add_robot)
+      .def("set_plan", &LoopCore::set_plan)
+      .def("set_log", &LoopCore::set_log)
+      .def("set_normals", &LoopCore::set_normals)
+      .def("draws_per_sample", &LoopCore::draws_per_sample)
+      .def("run", &LoopCore::run)
+      .def("ran_to", &LoopCore::ran_to)
+      .def("time", &LoopCore::time)
+      .def("get_held", &LoopCore::get_held)
+      .def("set_robot_state", &LoopCore::set_robot_state)
+      .def("get_robot_state", &LoopCore::get_robot_state)
+      .def("row_width", &LoopCore::row_width)
+      .def_readwrite("bound_squared", &LoopCore::bound_squared_);
+  bp::class_<Loop, bp::bases<LoopCore>, boost::noncopyable>(
       "Loop",
       bp::init<bp::object, bp::object, bp::object, bp::object, bp::object, std::string, double,
                int, int, bp::object, double, double, double>())
-      .def("add_robot", &Loop::add_robot)
-      .def("set_plan", &Loop::set_plan)
-      .def("set_log", &Loop::set_log)
-      .def("set_normals", &Loop::set_normals)
-      .def("draws_per_sample", &Loop::draws_per_sample)
-      .def("run", &Loop::run)
-      .def("ran_to", &Loop::ran_to)
       .def("advance_steps", &Loop::advance_steps)
       .def("set_state", &Loop::set_state)
-      .def("get_state", &Loop::get_state)
-      .def("time", &Loop::time)
-      .def("set_robot_state", &Loop::set_robot_state)
-      .def("get_robot_state", &Loop::get_robot_state)
-      .def("row_width", &Loop::row_width)
-      .def_readwrite("bound_squared", &Loop::bound_squared_);
+      .def("get_state", &Loop::get_state);
+#ifdef COOP_PIN_WITH_MUJOCO
+  bp::scope().attr("MUJOCO_VERSION") = mjVERSION_HEADER;  // the headers' (mj_version's form)
+  bp::def("bind_mujoco", &bind_mujoco);
+  bp::class_<MujocoLoop, bp::bases<LoopCore>, boost::noncopyable>("MujocoLoop",
+                                                                  bp::init<bp::dict>())
+      .def("unstable", &MujocoLoop::unstable);
+#endif
 }
