@@ -1178,21 +1178,30 @@ class MujocoLoop : public LoopCore {
       const int arm = arm_sites_[k], object = object_sites_[k];
       const pin::Motion arm_twist = velocity_of(mjOBJ_SITE, arm, 1);
       const pin::Motion object_twist = velocity_of(mjOBJ_SITE, object, 1);
-      double squares[2];
+      double error[6], rate[6];  // each sum in index order, as the Python plant's
+      int size = 6;
       if (welds_[k]) {
         const pin::SE3 relative = site_placement(arm).actInv(site_placement(object));
-        const Eigen::Matrix<double, 6, 1> error = pin::log6(relative).toVector();
-        const Eigen::Matrix<double, 6, 1> rate = (arm_twist - relative.act(object_twist)).toVector();
-        squares[0] = error.dot(error);
-        squares[1] = rate.dot(rate);
+        const Eigen::Matrix<double, 6, 1> e = pin::log6(relative).toVector();
+        const Eigen::Matrix<double, 6, 1> r = (arm_twist - relative.act(object_twist)).toVector();
+        for (int j = 0; j < 6; ++j) error[j] = e[j], rate[j] = r[j];
       } else {
-        const Eigen::Map<const Eigen::Vector3d> p_arm(d_->site_xpos + 3 * arm);
-        const Eigen::Map<const Eigen::Vector3d> p_object(d_->site_xpos + 3 * object);
-        const Eigen::Vector3d error = p_arm - p_object;
-        const Eigen::Vector3d rate = site_placement(arm).rotation() * arm_twist.linear() -
-                                     site_placement(object).rotation() * object_twist.linear();
-        squares[0] = error.dot(error);
-        squares[1] = rate.dot(rate);
+        size = 3;
+        const double *R_arm = d_->site_xmat + 9 * arm, *R_object = d_->site_xmat + 9 * object;
+        for (int j = 0; j < 3; ++j) {
+          error[j] = d_->site_xpos[3 * arm + j] - d_->site_xpos[3 * object + j];
+          double a = 0.0, b = 0.0;
+          for (int l = 0; l < 3; ++l) {
+            a += R_arm[3 * j + l] * arm_twist.linear()[l];
+            b += R_object[3 * j + l] * object_twist.linear()[l];
+          }
+          rate[j] = a - b;
+        }
+      }
+      double squares[2] = {0.0, 0.0};
+      for (int j = 0; j < size; ++j) {
+        squares[0] += error[j] * error[j];
+        squares[1] += rate[j] * rate[j];
       }
       row[at + k] = std::sqrt(squares[0]);
       row[at + m + k] = std::sqrt(squares[1]);

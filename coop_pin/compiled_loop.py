@@ -1,11 +1,17 @@
-"""The sampled loop compiled: coop-pin's Pinocchio plant with the paper's controllers, in C++.
+"""The sampled loop compiled: coop-pin's plants with the paper's controllers, in C++.
 
-`simulate_sampled` hands a run to it when the plant is coop-pin's closed chain (`Plant`) and every
-controller is a `DecentralizedController` on the observer, with a plan: the common case of runs,
-sweeps and tuning. Its C++ (`_compiled_loop.cpp`, built at install, linked to the installed
-`pin`'s own library) computes each sample as the Python loop does, operation for operation, so
-that the two logs are equal bit for bit (tested on every built-in scene). Any other run (a user's
-plant or controller, MuJoCo, the baselines, the continuous loop) takes the Python loop.
+`simulate_sampled` hands a run to it when the plant is coop-pin's closed chain (`Plant`) or its
+MuJoCo plant (`MujocoPlant`) and every controller is a `DecentralizedController` on the observer,
+with a plan: the common case of runs, sweeps and tuning. Its C++ (`_compiled_loop.cpp`, built at
+install, linked to the installed `pin`'s own library) computes each sample as the Python loop
+does, operation for operation: on coop-pin's plant the two logs are equal bit for bit; on
+MuJoCo's (the same mj_forward and mj_step, on the plant's own mjData) to 1e-12, as numpy's BLAS
+sums the weld's 3 x 3 products in another order (both tested on every built-in scene). Any other
+run (a user's plant or controller, the baselines, the continuous loop) takes the Python loop.
+
+MuJoCo is not linked: its functions are found by name in the library `import mujoco` loaded,
+and only when that is the version whose headers the build found (`MUJOCO_VERSION`); else MuJoCo
+runs take the Python loop and `form()` says why.
 
 The C++ runs a block of samples at a time (up to the range check's `CHECK_EVERY`): between blocks
 Python checks the range, reports progress and answers signals, as after every sample of the
@@ -20,7 +26,9 @@ installed is refused at its import (`CompiledLoopMismatch`), never run.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -34,6 +42,7 @@ from .errors import CompiledLoopMismatch
 from .kernels import PURE_PYTHON, loop_module, python_loop, switched_off
 from .log import LogBuffer
 from .plant.dynamics import ClosedChainDynamics
+from .plant.mujoco import MujocoPlant, unstable_between
 from .plant.plant import Plant
 from .verdict import CHECK_EVERY, DIVERGENCE_RESIDUAL
 
@@ -50,7 +59,38 @@ def form() -> str:
         return f"refused: {e}"
     if loaded is None:
         return "python (the compiled loop was not built: no C++ compiler at install)"
-    return f"compiled (C++, on pin {pin.__version__})"
+    return f"compiled (C++, on pin {pin.__version__}; MuJoCo plants: {mujoco_form(loaded)})"
+
+
+def mujoco_form(loaded: ModuleType) -> str:
+    """Which loop runs MuJoCo plants with the paper's controllers: "compiled", or why not."""
+    if not hasattr(loaded, "MUJOCO_VERSION"):
+        return "python (the compiled loop was built without mujoco's headers)"
+    try:
+        mujoco = importlib.import_module("mujoco")
+    except ImportError:
+        return "python (mujoco is not installed)"
+    global _mujoco_version
+    if _mujoco_version is None:
+        library = Path(str(mujoco.__file__)).parent / f"libmujoco.so.{mujoco.__version__}"
+        try:
+            _mujoco_version = int(loaded.bind_mujoco(str(library)))
+        except RuntimeError as e:  # a wheel laid out otherwise
+            return f"python ({e})"
+    if _mujoco_version != loaded.MUJOCO_VERSION:
+        return (
+            f"python (the compiled loop was built for MuJoCo {_version(loaded.MUJOCO_VERSION)}, "
+            f"{_version(_mujoco_version)} is installed: make, or pip install -e ., builds it again)"
+        )
+    return "compiled"
+
+
+_mujoco_version: int | None = None  # the installed MuJoCo's, once bound
+
+
+def _version(number: int) -> str:
+    """MuJoCo's version number (4002000) as it prints it (4.2.0)."""
+    return f"{number // 1000000}.{number // 1000 % 1000}.{number % 1000}"
 
 
 # the members the Python loop calls: one set on an instance (a wrapper, a probe) is user code
@@ -75,9 +115,15 @@ def compiled_run(
 
     `recorder` (the loop's `_Recorder`) gets its log laid out for it.
     """
-    if plan is None or velocity_source != "observer" or type(plant) is not Plant:
+    if plan is None or velocity_source != "observer" or _replaced(plant, PLANT_CALLS):
         return None
-    if not isinstance(plant.dynamics, ClosedChainDynamics) or _replaced(plant, PLANT_CALLS):
+    if type(plant) is Plant:
+        if not isinstance(plant.dynamics, ClosedChainDynamics):
+            return None
+        sizes = [s.stop - s.start for s in plant.robot_slices]
+    elif type(plant) is MujocoPlant:
+        sizes = [robot.model.nv for robot in plant.scene.robots]
+    else:
         return None
     if not all(
         type(c) is DecentralizedController and c.compiled and not _replaced(c, CONTROLLER_CALLS)
@@ -85,18 +131,41 @@ def compiled_run(
     ):
         return None
     loaded = loop_module()
-    if loaded is None or len(controllers) != len(plant.robot_slices):
+    if loaded is None or len(controllers) != len(sizes):
         return None
-    recorder.start_columns([s.stop - s.start for s in plant.robot_slices], True, True)
-    return CompiledRun(loaded, plant, controllers, plan, recorder.buffer, substeps)  # type: ignore[arg-type]
+    if type(plant) is MujocoPlant:
+        if mujoco_form(loaded) != "compiled":
+            return None
+        loop = loaded.MujocoLoop(plant.loop_layout(substeps))
+    else:
+        loop = _pinocchio_loop(loaded, plant, substeps)  # type: ignore[arg-type]
+    recorder.start_columns(sizes, True, True)
+    return CompiledRun(loop, plant, controllers, plan, recorder.buffer, substeps)  # type: ignore[arg-type]
+
+
+def _pinocchio_loop(loaded: ModuleType, plant: Plant, substeps: int) -> Any:
+    """The compiled loop on coop-pin's plant, at the plant's state (copied in)."""
+    dynamics, sensors = plant.dynamics, plant.sensors
+    assert isinstance(dynamics, ClosedChainDynamics)
+    config = sensors.config
+    loop = loaded.Loop(
+        plant.model, dynamics.constraint_models, dynamics.settings,
+        np.ascontiguousarray(dynamics.friction, dtype=float), plant.torque_bounds.copy(),
+        str(plant.config.integrator), plant.dt, substeps, plant.object_joint,
+        [s.stop - s.start for s in plant.robot_slices], sensors.resolution,
+        float(config.encoder_noise), float(config.force_noise),
+    )  # fmt: skip
+    q, v, tau = (np.ascontiguousarray(x, dtype=float).copy() for x in (plant.q, plant.v, plant.tau))
+    loop.set_state(q, v, plant.t, tau)
+    return loop
 
 
 class CompiledRun:
     """One run in the compiled loop: its arrays in, blocks of samples, its state back out.
 
     Args:
-        loaded: The compiled module.
-        plant: The run's plant, at its initial state.
+        loop: The compiled loop (`Loop` or `MujocoLoop`) on the run's plant, at its state.
+        plant: The run's plant.
         controllers: One per robot, reset.
         plan: The desired signals at the sample instants.
         buffer: The log (laid out with ground truth and applied torques).
@@ -105,32 +174,22 @@ class CompiledRun:
 
     def __init__(
         self,
-        loaded: ModuleType,
-        plant: Plant,
+        loop: Any,
+        plant: Plant | MujocoPlant,
         controllers: Sequence[DecentralizedController],
         plan: DesiredTable,
         buffer: LogBuffer,
         substeps: int,
     ) -> None:
-        self.plant, self.controllers, self.buffer = plant, controllers, buffer
+        self.loop, self.plant, self.controllers, self.buffer = loop, plant, controllers, buffer
         self.samples = len(plan)
         self.period = substeps * plant.dt
-        dynamics, sensors = plant.dynamics, plant.sensors
-        assert isinstance(dynamics, ClosedChainDynamics)
-        self.rng, config = sensors.rng, sensors.config
-        self.loop = loaded.Loop(
-            plant.model, dynamics.constraint_models, dynamics.settings,
-            np.ascontiguousarray(dynamics.friction, dtype=float), plant.torque_bounds.copy(),
-            str(plant.config.integrator), plant.dt, substeps, plant.object_joint,
-            [s.stop - s.start for s in plant.robot_slices], sensors.resolution,
-            float(config.encoder_noise), float(config.force_noise),
-        )  # fmt: skip
+        self.rng = plant.sensors.rng
         self.loop.bound_squared = DIVERGENCE_RESIDUAL**2
         self._arrays: list[Any] = []  # every array the C++ reads or writes, kept alive
         for i, c in enumerate(controllers):
             self._add(i, c, plan)
         self.loop.set_log(buffer.rows(0, self.samples), self.samples, buffer.width)
-        self.loop.set_state(*self._kept(plant.q, plant.v), plant.t, *self._kept(plant.tau))
         for i, c in enumerate(controllers):
             h = c.handoff()
             previous = (None, None) if h.last is None else self._kept(h.last.Y, h.last.carry)
@@ -179,21 +238,22 @@ class CompiledRun:
         """Samples from k to the end of their block: the samples the log holds after them.
 
         It stops early before a sample the Python loop must compute; `run` of that sample
-        returns it (k), having handed the state back.
+        returns it (k), having handed the state back. When MuJoCo found its state unstable in
+        the steps to sample k, it raises `PlantDiverged` there, as `MujocoPlant.advance` does.
         """
-        if self.bailed:
-            self.hand_over()
-            return k
-        stop = min(self.samples, (k // BLOCK + 1) * BLOCK)
-        if self.per_sample and k >= self._drawn_to:
-            self._draw(k, stop)
-        done = int(self.loop.run(k, stop, k > self.first))
-        self.recorded = self.buffer.count = done
-        if done < stop:
-            self.bailed = True
-            if done == k:
-                self.hand_over()
-        return done
+        if not self.bailed:
+            stop = min(self.samples, (k // BLOCK + 1) * BLOCK)
+            if self.per_sample and k >= self._drawn_to:
+                self._draw(k, stop)
+            done = int(self.loop.run(k, stop, k > self.first))
+            self.recorded = self.buffer.count = done
+            self.bailed = done < stop
+            if done > k:
+                return done
+        self.hand_over()
+        if isinstance(self.plant, MujocoPlant) and self.loop.unstable():
+            raise unstable_between(self.time() - self.period, self.time())
+        return k
 
     def _draw(self, first: int, stop: int) -> None:
         """The sensors' normal draws of samples first..stop - 1, from the plant's generator."""
@@ -213,13 +273,18 @@ class CompiledRun:
         self._rewind_generator()
         if self.recorded == self.first:  # nothing computed here: nothing moved
             return
-        plant, nq, nv = self.plant, self.plant.model.nq, self.plant.model.nv
-        q, v, tau = np.empty(nq), np.empty(nv), np.empty(nv)
+        plant = self.plant
         wrenches = np.empty_like(plant.last_true_wrenches)
-        self.loop.get_state(q, v, tau, wrenches)
-        plant.set_state(q, v, self.time())
-        plant.set_torques([tau[s] for s in plant.robot_slices])
-        plant.last_true_wrenches = wrenches
+        if isinstance(plant, MujocoPlant):  # its state is in its mj_data already
+            held = np.empty(plant.torque_bounds.size)
+            self.loop.get_held(held, wrenches)
+            plant.take_over(self.time(), held, wrenches)
+        else:
+            q, v, tau = np.empty(plant.model.nq), np.empty(plant.model.nv), np.empty(plant.model.nv)
+            self.loop.get_state(q, v, tau, wrenches)
+            plant.set_state(q, v, self.time())
+            plant.set_torques([tau[s] for s in plant.robot_slices])
+            plant.last_true_wrenches = wrenches
         for i, c in enumerate(self.controllers):
             c.take_over(self._handoff(i, c))
         self.buffer.count = self.recorded

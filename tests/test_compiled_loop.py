@@ -3,13 +3,15 @@
 Each case runs one experiment twice, in the compiled loop and in the Python loop (the compiled
 module switched off), and asks for equal logs (every array, bit for bit), verdicts and messages,
 and equal plant, controller and sensor states after the run. The cases cover the built-in and
-the example scenes, both integrators, several plant steps a sample, noisy and quantized
-sensors, viscous friction, saturated torques, runs that diverge (a sample the compiled loop
-hands to the Python loop, and the range check between blocks), and a stop.
+the example scenes on coop-pin's plant and on MuJoCo's, both integrators, several plant steps a
+sample, noisy and quantized sensors, viscous friction, saturated torques, runs that diverge (a
+sample the compiled loop hands to the Python loop, the range check between blocks, MuJoCo
+finding its state unstable), and a stop.
 """
 
 import contextlib
 import dataclasses
+import importlib.util
 import os
 import signal
 import subprocess
@@ -22,6 +24,7 @@ from loops import experiment
 
 from coop_pin import compiled_loop
 from coop_pin.experiments import ExperimentConfig, scene_experiment
+from coop_pin.plant.mujoco import MujocoPlant
 from coop_pin.plant.plant import PlantConfig
 from coop_pin.plant.sensors import SensorConfig
 from coop_pin.scene import build_scene, builtin_scene, load_scene_spec
@@ -47,11 +50,23 @@ def _run(make, compiled: bool, stop=None):
     return result, e
 
 
+def _plant_state(plant) -> dict:
+    """What the plant's next sample reads and its next step starts from."""
+    state = {name: getattr(plant, name) for name in ("q", "v", "t", "last_true_wrenches")}
+    if isinstance(plant, MujocoPlant):  # MuJoCo's data: the held torques, the solver's warm start
+        d = plant.mj_data
+        return state | {
+            "applied": np.concatenate(plant.applied_torques()), "time": d.time,
+            "qfrc_applied": d.qfrc_applied.copy(), "qacc_warmstart": d.qacc_warmstart.copy(),
+        }  # fmt: skip
+    return state | {"tau": plant.tau}
+
+
 def _assert_same_state(a, b):
     """Plant, controllers and the sensors' generator in the same state after both runs."""
-    for name in ("q", "v", "tau", "last_true_wrenches"):
-        np.testing.assert_array_equal(getattr(a.plant, name), getattr(b.plant, name), name)
-    assert a.plant.t == b.plant.t
+    mine, theirs = _plant_state(a.plant), _plant_state(b.plant)
+    for name, value in mine.items():
+        np.testing.assert_array_equal(value, theirs[name], name)
     assert a.plant.sensors.rng.bit_generator.state == b.plant.sensors.rng.bit_generator.state
     for ca, cb in zip(a.controllers, b.controllers, strict=True):
         ha, hb = ca.handoff(), cb.handoff()
@@ -262,3 +277,92 @@ def test_the_mass_matrices_of_a_log_are_pin_crba_s():
     np.testing.assert_array_equal(got, expected)
     with compiled_loop.python_loop():
         np.testing.assert_array_equal(mass_matrices(c.model, c.data, strided), expected)
+
+
+# -- MuJoCo's plant (`MujocoPlant`, in C++ on its own mjData) --------------------------------------
+
+needs_mujoco = pytest.mark.skipif(
+    importlib.util.find_spec("mujoco") is None, reason="the MuJoCo plant needs mujoco"
+)
+
+
+@needs_mujoco
+@pytest.mark.parametrize(
+    "scene, settings",
+    [
+        ("paper", {}),
+        ("panda_pair", {}),  # welds: the moment through MuJoCo's weld Jacobian
+        ("three_arms", {}),
+        ("paper", {"plant": PlantConfig(integrator="euler")}),
+        ("panda_pair", {"plant": PlantConfig(integrator="euler")}),
+        ("paper", {"control_period": 2e-3}),
+        ("paper", {"plant": PlantConfig(sensors=NOISY)}),
+        ("panda_pair", {"plant": PlantConfig(sensors=NOISY)}),
+    ],
+)
+def test_on_mujoco_the_compiled_loop_logs_what_the_python_loop_logs(scene, settings):
+    result = _assert_same_runs(
+        lambda: experiment(scene, duration=0.4, simulator="mujoco", **settings)
+    )
+    assert result.status == "completed" and result.arrays["t"].size > 200
+
+
+@needs_mujoco
+@pytest.mark.parametrize("name", sorted(p.stem for p in (ROOT / "examples/scenes").glob("*.toml")))
+def test_on_mujoco_on_the_example_scenes(name):
+    scene = build_scene(load_scene_spec(str(ROOT / "examples" / "scenes" / f"{name}.toml")))
+    _assert_same_runs(
+        lambda: scene_experiment(scene, ExperimentConfig(duration=0.2, simulator="mujoco"))
+    )
+
+
+@needs_mujoco
+def test_on_mujoco_saturated_torques_and_a_grasp_that_opens_end_alike():
+    saturated = _assert_same_runs(
+        lambda: experiment(
+            "paper", duration=0.4, simulator="mujoco", gains={"K": [20.0, 20.0, 3500.0]}
+        )
+    )
+    tau, applied = saturated.arrays["robot1.tau"], saturated.arrays["robot1.tau_applied"]
+    assert np.any(tau != applied)
+    opened = _assert_same_runs(
+        lambda: experiment(
+            "paper",
+            duration=1.0,
+            simulator="mujoco",
+            gains={"K": [20.0, 20.0, 3500.0]},
+            plant=PlantConfig(torque_limits=False),
+        ),  # fmt: skip
+        form="handed over",
+    )
+    assert opened.status == "diverged" and "grasp residual" in opened.message
+
+
+@needs_mujoco
+def test_mujoco_finding_its_state_unstable_in_a_compiled_step_ends_the_run_as_in_python():
+    """An object thrown at 2e10 m/s: MuJoCo's step resets its state and warns; the run diverges."""
+
+    def make():
+        e = experiment("paper", duration=0.05, simulator="mujoco")
+        v = np.zeros(e.plant.scene.model.nv)
+        v[0] = 2e10
+        e.plant.reset(e.plant.q, v)
+        return e
+
+    result = _assert_same_runs(make)
+    assert result.status == "diverged" and result.message.startswith("MuJoCo found a NaN")
+    assert result.arrays["t"].size == 1
+
+
+@needs_mujoco
+def test_a_build_for_another_mujoco_runs_mujoco_in_the_python_loop(monkeypatch):
+    loaded = compiled_loop.loop_module()
+    assert compiled_loop.mujoco_form(loaded) == "compiled"
+    assert compiled_loop.form().endswith("MuJoCo plants: compiled)")
+    monkeypatch.setattr(loaded, "MUJOCO_VERSION", 3002000)
+    said = compiled_loop.mujoco_form(loaded)
+    assert said.startswith("python (the compiled loop was built for MuJoCo 3.2.0, ")
+    e = experiment("paper", duration=0.01, simulator="mujoco")
+    assert simulate_sampled(e.plant, e.controllers, e.desired, 0.01, 1e-3, plan=e.plan()).loop == (
+        "python"
+    )

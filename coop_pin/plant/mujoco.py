@@ -343,6 +343,23 @@ def _add_grasps(spec: Any, scene: Scene, bodies: dict[int, Any], config: MujocoC
         )
 
 
+def unstable_between(t_from: float, t_to: float) -> PlantDiverged:
+    """The error of a MuJoCo run whose state MuJoCo found unstable (and reset) in [t_from, t_to]."""
+    return PlantDiverged(
+        f"MuJoCo found a NaN, inf or huge position, velocity or acceleration between t = "
+        f"{t_from:.4f} s and {t_to:.4f} s and reset its state (the simulation is unstable: "
+        "check the gains with coop-pin check, or shorten the plant step)"
+    )
+
+
+def _products(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The product a b' of 3 x 3 matrices, each entry summed in index order.
+
+    The compiled loop sums them so, where BLAS would not: the two loops' logs stay equal.
+    """
+    return (a[:, None, :] * b[None, :, :]).sum(axis=2)
+
+
 def _skew(v: np.ndarray) -> np.ndarray:
     """The matrix of the cross product v x ."""
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
@@ -574,11 +591,46 @@ class MujocoPlant:
         self.t = t
         self._fresh = False
         if [warnings[w].number for w in unstable] != before:
-            raise PlantDiverged(
-                f"MuJoCo found a NaN, inf or huge position, velocity or acceleration between t = "
-                f"{t - steps * dt:.4f} s and {t:.4f} s and reset its state (the simulation is "
-                "unstable: check the gains with coop-pin check, or shorten the plant step)"
-            )
+            raise unstable_between(t - steps * dt, t)
+
+    # -- the compiled loop (`coop_pin.compiled_loop`) runs on this plant's mj_model and mj_data --
+
+    def loop_layout(self, substeps: int) -> dict[str, Any]:
+        """What the compiled loop reads of this plant (`coop_pin.compiled_loop`).
+
+        Its MuJoCo structures' addresses, the indices of its robots, sites and equality rows,
+        its torque bounds and its sensors' settings.
+        """
+        if not self._is_reset:
+            raise PlantNotReset("MujocoPlant.measure")
+        sensors = self.sensors
+        return {
+            "model": self.mj_model._address, "data": self.mj_data._address, "t": self.t,
+            "fresh": self._fresh, "dt": self.config.dt, "substeps": substeps,
+            "robot_sizes": [dofs.size for dofs in self._robot_dofs],
+            "robot_qpos": [int(j) for j in self._all_robot_qpos],
+            "robot_dofs": [int(j) for j in self._all_robot_dofs],
+            "torque_bounds": np.ascontiguousarray(self.torque_bounds, dtype=float),
+            "resolution": sensors.resolution,
+            "encoder_noise": float(sensors.config.encoder_noise),
+            "force_noise": float(sensors.config.force_noise),
+            "root_body": self._root_body, "arm_sites": [int(s) for s in self._arm_sites],
+            "object_sites": [int(s) for s in self._object_sites],
+            "efc_rows": self._efc_rows, "welds": [int(w) for w in self._welds],
+            "torquescales": np.array(self._torquescale, dtype=float),
+            "equality_rows": self._equality_rows,
+        }  # fmt: skip
+
+    def take_over(self, t: float, held: np.ndarray, wrenches: np.ndarray) -> None:
+        """The state the compiled loop left in mj_data, at time t [s].
+
+        `held`: the torques it holds (robot order, saturated; in qfrc_applied already);
+        `wrenches`: its last sample's true wrenches.
+        """
+        self.t = float(t)
+        self._held[:] = held
+        self.last_true_wrenches = wrenches
+        self._fresh = False
 
     def _forward(self) -> None:
         """`mj_forward` at the current state and torques, once (efc_force of a step is stale)."""
@@ -608,8 +660,8 @@ class MujocoPlant:
         force = d.efc_force
         for k, row in enumerate(self._efc_rows):
             wrenches[k, :3] = force[row : row + 3]
-            if self._welds[k]:
-                wrenches[k, 3:] = self._weld_map(k).T @ force[row + 3 : row + 6]
+            if self._welds[k]:  # A' lambda_rot, summed in index order as the compiled loop does
+                wrenches[k, 3:] = (self._weld_map(k) * force[row + 3 : row + 6, None]).sum(axis=0)
         return wrenches
 
     def _weld_map(self, k: int) -> np.ndarray:
@@ -623,7 +675,8 @@ class MujocoPlant:
         mujoco.mju_mulQuat(q_relative, q_object, q_arm)
         w, u = q_relative[0], q_relative[1:]
         rotation_object = d.site_xmat[obj].reshape(3, 3)
-        return 0.5 * self._torquescale[k] * (w * np.eye(3) - _skew(u)) @ rotation_object.T
+        scaled = 0.5 * self._torquescale[k] * (w * np.eye(3) - _skew(u))
+        return _products(scaled, rotation_object)
 
     def wrenches_in_world(self) -> np.ndarray:
         """True wrench on each robot by the object at its grasp point, world axes (m x 6)."""
@@ -701,9 +754,11 @@ class MujocoPlant:
                 position = d.site_xpos[arm] - d.site_xpos[obj]
                 arm_rotation = d.site_xmat[arm].reshape(3, 3)
                 object_rotation = d.site_xmat[obj].reshape(3, 3)
-                velocity = arm_rotation @ arm_twist.linear - object_rotation @ object_twist.linear
-            positions[k] = math.sqrt(position.dot(position))
-            velocities[k] = math.sqrt(velocity.dot(velocity))
+                velocity = (arm_rotation * arm_twist.linear).sum(axis=1) - (
+                    object_rotation * object_twist.linear
+                ).sum(axis=1)  # R v, summed in index order as the compiled loop does
+            positions[k] = math.sqrt((position * position).sum())
+            velocities[k] = math.sqrt((velocity * velocity).sum())
         return positions, velocities
 
     def ground_truth(self) -> GroundTruth:
