@@ -30,7 +30,7 @@ import pinocchio as pin
 from coop_pin.app.runs.files import atomic_write
 from coop_pin.experiments import ExperimentConfig, paper_experiment, scene_experiment
 from coop_pin.geometry import consistent_state, object_configuration
-from coop_pin.plant.mujoco import MujocoNotInstalled, import_mujoco
+from coop_pin.plant.mujoco import MujocoNotInstalled, MujocoPlant, import_mujoco
 from coop_pin.plant.plant import Plant, PlantConfig
 from coop_pin.plant.statics import gravity_compensation
 from coop_pin.scene import build_scene, panda_pair_scene, paper_scene
@@ -203,25 +203,22 @@ def closed_loop_floor(experiment, inner: int) -> float:
 
 
 def compiled_plant_step(experiment, steps: int) -> float:
-    """The compiled loop's plant step alone (RK4 with held torques, no sample) [s per step].
+    """The compiled loop's plant step alone (with held torques, no sample) [s per step].
 
-    The floor the compiled closed loop is held to: its plant, with the controllers, sensors and
-    log left out. `steps` steps with the initial torques held (a fall, from the run's initial
-    state), after a warm-up of 100 of them.
+    The floor the compiled closed loop is held to: its plant (coop-pin's RK4 step, or MuJoCo's
+    mj_step), with the controllers, sensors and log left out. `steps` steps with the initial
+    torques held (a fall, from the run's initial state), after a warm-up of 100 of them.
     """
     from coop_pin import compiled_loop
-    from coop_pin.log import LogBuffer
-    from coop_pin.simulate import log_columns
 
-    plant, controllers, plan = experiment.plant, experiment.controllers, experiment.plan()
-    sizes = [s.stop - s.start for s in plant.robot_slices]
-    buffer = LogBuffer(len(plan), log_columns(controllers, sizes, True, True))
-    run = compiled_loop.CompiledRun(
-        compiled_loop.loop_module(), plant, controllers, plan, buffer, 1
-    )
-    run.loop.advance_steps(100)
+    loaded, plant = compiled_loop.loop_module(), experiment.plant
+    if isinstance(plant, MujocoPlant):
+        loop = loaded.MujocoLoop(plant.loop_layout(1))
+    else:
+        loop = compiled_loop.pinocchio_loop(loaded, plant, 1)
+    loop.advance_steps(100)
     start = time.perf_counter()
-    run.loop.advance_steps(steps)
+    loop.advance_steps(steps)
     return (time.perf_counter() - start) / steps
 
 
@@ -302,6 +299,37 @@ def closed_loop_rows(seconds: float, inner: int, rounds: int) -> list[dict]:
                 f"the exact plan (every sample solved) {exact * 1e6:.1f} us in the same run: "
                 f"{planning / exact:.2f}x; loop and plan in process: "
                 f"{1e-3 / (compiled + planning):.2f}x real time",
+            )
+        )
+    return rows
+
+
+def mujoco_rows(seconds: float, rounds: int) -> list[dict]:
+    """The sampled closed loop on MuJoCo's plant (RK4, 1 ms): both forms, against mj_step alone."""
+    rows = []
+    panda = build_scene(panda_pair_scene())
+    for name, build in (
+        ("paper", lambda s: paper_experiment(ExperimentConfig(duration=s, simulator="mujoco"))),
+        (
+            "panda_pair",
+            lambda s: scene_experiment(panda, ExperimentConfig(duration=s, simulator="mujoco")),
+        ),
+    ):
+        plan = build(seconds).plan()
+        steps = round(seconds / 1e-3)
+        compiled, python, plant_step = [], [], []
+        for _ in range(rounds):
+            compiled.append(_run_per_sample(build(seconds), plan, steps, True))
+            python.append(_run_per_sample(build(seconds), plan, steps, False))
+            plant_step.append(compiled_plant_step(build(seconds), steps))
+        compiled_s, python_s = statistics.median(compiled), statistics.median(python)
+        rows.append(
+            _row(
+                f"{name} on MuJoCo: closed-loop sample at 1 ms, compiled (against mj_step alone)",
+                compiled_s,
+                statistics.median(plant_step),
+                f"real-time factor {1e-3 / compiled_s:.2f}x; the Python loop "
+                f"{python_s / compiled_s:.2f}x slower ({python_s * 1e6:.1f} us)",
             )
         )
     return rows
@@ -448,6 +476,11 @@ def main(argv: list[str] | None = None) -> int:
     rows += controller_rows(0.5 if args.quick else 3.0, inner)
     rows += closed_loop_rows(1.0 if args.quick else 6.0, inner, 1 if args.quick else 5)
     rows += scaling_rows(0.2 if args.quick else 2.0, inner, 1 if args.quick else 3)
+    try:
+        import_mujoco()
+        rows += mujoco_rows(1.0 if args.quick else 6.0, 1 if args.quick else 5)
+    except MujocoNotInstalled:
+        pass  # (said under work-precision below)
     with tempfile.TemporaryDirectory() as tmp:
         rows += html_rows(Path(tmp))
     lines = ["| what | median [us] | floor [us] | ratio | note |", "|---|---|---|---|---|"]

@@ -619,6 +619,14 @@ class LoopCore {
 
   double time() const { return t_; }
 
+  // `count` samples' plant steps with the held torques, no sample: `Plant.advance`, and the
+  // plant's own cost (benchmarks).
+  void advance_steps(int count) {
+    std::optional<WithoutGil> unlocked;
+    if (releases_gil_) unlocked.emplace();
+    for (int s = 0; s < count; ++s) advance();
+  }
+
   // The torques held (robot order, after saturation) and the true wrenches of the last sample.
   void get_held(const bp::object& held, const bp::object& wrenches) const {
     double* hd = array_data(held, robot_dofs_, "held");
@@ -809,15 +817,6 @@ class Loop : public LoopCore {
     for (int m = 0; m < 5; ++m) stage_[m].setZero(nv);
     q2_ = q3_ = q4_ = q_next_ = q_;
     for (Vector* y : {&y2_, &y3_, &y4_}) y->setZero(nv);
-  }
-
-  // `count` plant steps with the held torques, no sample: the plant's own cost (benchmarks).
-  void advance_steps(int count) {
-    WithoutGil unlocked;
-    for (int s = 0; s < count; ++s) {
-      step();
-      t_ += dt_;
-    }
   }
 
   // State in and out (the Python objects' arrays, copied).
@@ -1262,6 +1261,7 @@ BOOST_PYTHON_MODULE(_compiled_loop) {
       .def("run", &LoopCore::run)
       .def("ran_to", &LoopCore::ran_to)
       .def("time", &LoopCore::time)
+      .def("advance_steps", &LoopCore::advance_steps)
       .def("get_held", &LoopCore::get_held)
       .def("set_robot_state", &LoopCore::set_robot_state)
       .def("get_robot_state", &LoopCore::get_robot_state)
@@ -1271,7 +1271,6 @@ BOOST_PYTHON_MODULE(_compiled_loop) {
       "Loop",
       bp::init<bp::object, bp::object, bp::object, bp::object, bp::object, std::string, double,
                int, int, bp::object, double, double, double>())
-      .def("advance_steps", &Loop::advance_steps)
       .def("set_state", &Loop::set_state)
       .def("get_state", &Loop::get_state);
 #ifdef COOP_PIN_WITH_MUJOCO

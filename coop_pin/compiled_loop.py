@@ -138,12 +138,12 @@ def compiled_run(
             return None
         loop = loaded.MujocoLoop(plant.loop_layout(substeps))
     else:
-        loop = _pinocchio_loop(loaded, plant, substeps)  # type: ignore[arg-type]
+        loop = pinocchio_loop(loaded, plant, substeps)  # type: ignore[arg-type]
     recorder.start_columns(sizes, True, True)
     return CompiledRun(loop, plant, controllers, plan, recorder.buffer, substeps)  # type: ignore[arg-type]
 
 
-def _pinocchio_loop(loaded: ModuleType, plant: Plant, substeps: int) -> Any:
+def pinocchio_loop(loaded: ModuleType, plant: Plant, substeps: int) -> Any:
     """The compiled loop on coop-pin's plant, at the plant's state (copied in)."""
     dynamics, sensors = plant.dynamics, plant.sensors
     assert isinstance(dynamics, ClosedChainDynamics)
@@ -306,4 +306,13 @@ class CompiledRun:
         return Handoff(state, applied, t_last, SampleTerms(z, dq_o, dq_r, Dp, Y, carry))
 
 
-__all__ = ["BLOCK", "CompiledRun", "compiled_run", "form", "loop_module", "python_loop"]
+__all__ = [
+    "BLOCK",
+    "CompiledRun",
+    "compiled_run",
+    "form",
+    "loop_module",
+    "mujoco_form",
+    "pinocchio_loop",
+    "python_loop",
+]
