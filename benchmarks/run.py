@@ -235,15 +235,36 @@ def _run_per_sample(experiment, plan, steps: int, compiled: bool) -> float:
     return spent
 
 
+def _loop_per_sample(experiment, plan, steps: int) -> float:
+    """The compiled closed loop alone (`simulate_sampled` on the plan) [s per sample].
+
+    Its set-up, its samples and the range checks, progress and signals between its blocks; not
+    the law's s, r and V computed from the log after it (`Experiment.run` adds them).
+    """
+    from coop_pin.simulate import simulate_sampled
+
+    e, c = experiment, experiment.config
+    start = time.perf_counter()
+    result = simulate_sampled(
+        e.plant, e.controllers, e.desired, c.duration, c.control_period, c.velocity_source,
+        None, plan,
+    )  # fmt: skip
+    spent = (time.perf_counter() - start) / steps
+    if result.status != "completed" or result.loop != "compiled":
+        raise RuntimeError(f"benchmark loop: {result.status} in {result.loop}: {result.message}")
+    return spent
+
+
 def _loop_timing(build: Callable[[float], object], seconds: float, inner: int, rounds: int):
-    """Per sample [s]: fast plan, exact plan, the compiled loop, the Python loop, their floors.
+    """Per sample [s]: fast plan, exact plan, compiled run, Python run, their floors, the loop.
 
     The exact plan (every sample solved, `plan(exact=True)`) is timed first, then the plan from
     knots (`plan()`, what a run uses) on the same experiment; the runs use the latter. The
     Python loop's floor is its bare Pinocchio calls (`closed_loop_floor`), the compiled loop's
     its own plant step (`compiled_plant_step`). Whole runs of `seconds` (their set-up and the
     law's signals after them included), each form and the compiled plant step in turn over
-    `rounds` rounds (machines drift over seconds): medians.
+    `rounds` rounds (machines drift over seconds): medians; and the compiled loop alone
+    (`_loop_per_sample`) in the same rounds.
     """
     experiment = build(seconds)
     floor = closed_loop_floor(experiment, inner)
@@ -253,13 +274,17 @@ def _loop_timing(build: Callable[[float], object], seconds: float, inner: int, r
         start = time.perf_counter()
         plan = experiment.plan(exact=exact)
         planning.append((time.perf_counter() - start) / (steps + 1))
-    compiled, python, plant_step = [], [], []
+    compiled, python, plant_step, loop = [], [], [], []
     for _ in range(rounds):
         compiled.append(_run_per_sample(build(seconds), plan, steps, True))
         python.append(_run_per_sample(build(seconds), plan, steps, False))
         plant_step.append(compiled_plant_step(build(seconds), steps))
+        loop.append(_loop_per_sample(build(seconds), plan, steps))
     median = statistics.median
-    return planning[1], planning[0], median(compiled), median(python), floor, median(plant_step)
+    return (
+        planning[1], planning[0], median(compiled), median(python), floor, median(plant_step),
+        median(loop),
+    )  # fmt: skip
 
 
 def closed_loop_rows(seconds: float, inner: int, rounds: int) -> list[dict]:
@@ -269,17 +294,27 @@ def closed_loop_rows(seconds: float, inner: int, rounds: int) -> list[dict]:
         ("paper", lambda s: paper_experiment(ExperimentConfig(duration=s))),
         ("panda_pair", _panda_experiment),
     ):
-        planning, exact, compiled, loop, floor, plant_step = _loop_timing(
+        planning, exact, compiled, loop, floor, plant_step, alone = _loop_timing(
             build, seconds, inner, rounds
         )
         rows.append(
             _row(
-                f"{name}: closed-loop sample at 1 ms, compiled (controllers, RK4 plant, sensors, "
-                "log)",
+                f"{name}: closed-loop sample at 1 ms, compiled loop alone (controllers, RK4 "
+                "plant, sensors, log: simulate_sampled)",
+                alone,
+                plant_step,
+                f"against its own plant step (the floor, target <= 1.5x); a whole run "
+                f"(Experiment.run: s, r, V after the loop) {compiled * 1e6:.1f} us a sample, "
+                f"{compiled / plant_step:.2f}x",
+            )
+        )
+        rows.append(
+            _row(
+                f"{name}: closed-loop sample at 1 ms, a whole compiled run (Experiment.run)",
                 compiled,
                 plant_step,
-                f"real-time factor {1e-3 / compiled:.2f}x; against its own plant step (the floor, "
-                f"target <= 1.5x); the Python loop {loop / compiled:.2f}x slower",
+                f"real-time factor {1e-3 / compiled:.2f}x; the Python loop {loop / compiled:.2f}x "
+                "slower",
             )
         )
         rows.append(
@@ -347,7 +382,7 @@ def scaling_rows(seconds: float, inner: int, rounds: int) -> list[dict]:
             def build(s: float, scene=scene):
                 return scene_experiment(scene, ExperimentConfig(duration=s))
 
-            _, _, compiled, _, _, plant_step = _loop_timing(build, seconds, inner, rounds)
+            _, _, compiled, _, _, plant_step, _ = _loop_timing(build, seconds, inner, rounds)
             note = f"{compiled / m * 1e6:.1f} us per robot (target: linear in m)"
             rows.append(
                 _row(
