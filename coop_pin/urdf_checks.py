@@ -53,7 +53,11 @@ def read_urdf_bytes(path: Path) -> bytes:
     if path.is_dir():
         raise UrdfParseError(path, "name the .urdf file inside it", "is a folder, not a file")
     if not path.is_file():
-        raise UrdfParseError(path, "a relative path is relative to the scene file", "not found")
+        raise UrdfParseError(
+            path,
+            "check the path (in a scene file, a relative path starts at its folder)",
+            "not found",
+        )
     try:
         size = path.stat().st_size
         if size > MAX_URDF_BYTES:

@@ -119,10 +119,9 @@ def test_xml_syntax_error_names_the_line(tmp_path):
 
 
 def test_missing_file():
-    with pytest.raises(
-        UrdfParseError, match=r"nope.urdf not found: a relative path is relative to the scene file"
-    ):
+    with pytest.raises(UrdfParseError, match=r"/tmp/nope.urdf not found: check the path") as e:
         load_robot("/tmp/nope.urdf", name="r", grasp_frame="a")
+    assert e.value.problem == "not found"
 
 
 def test_missing_mesh_lists_the_paths_searched(tmp_path):
