@@ -36,6 +36,13 @@ pytestmark = pytest.mark.skipif(
     compiled_loop.PURE_PYTHON, reason="COOP_PIN_PURE_PYTHON=1: the Python forms only"
 )
 
+needs_mujoco = pytest.mark.skipif(
+    importlib.util.find_spec("mujoco") is None, reason="the MuJoCo plant needs mujoco"
+)
+# both plants in the compiled loop: coop-pin's closed chain and MuJoCo's
+SIMULATORS = pytest.mark.parametrize(
+    "simulator", ["pinocchio", pytest.param("mujoco", marks=needs_mujoco)]
+)
 NOISY = SensorConfig(encoder_counts_per_revolution=4096, encoder_noise=1e-4, force_noise=0.1)
 
 
@@ -93,7 +100,7 @@ def _assert_same_runs(make, form="compiled"):
     "scene, settings",
     [
         ("paper", {}),
-        ("panda_pair", {}),
+        ("panda_pair", {}),  # welds (on MuJoCo: the moment through its weld Jacobian)
         ("three_arms", {}),
         ("paper", {"plant": PlantConfig(integrator="euler")}),
         ("panda_pair", {"plant": PlantConfig(integrator="euler")}),
@@ -102,8 +109,11 @@ def _assert_same_runs(make, form="compiled"):
         ("panda_pair", {"plant": PlantConfig(sensors=NOISY)}),
     ],
 )
-def test_the_compiled_loop_logs_what_the_python_loop_logs(scene, settings):
-    result = _assert_same_runs(lambda: experiment(scene, duration=0.4, **settings))
+@SIMULATORS
+def test_the_compiled_loop_logs_what_the_python_loop_logs(scene, settings, simulator):
+    result = _assert_same_runs(
+        lambda: experiment(scene, duration=0.4, simulator=simulator, **settings)
+    )
     assert result.status == "completed" and result.arrays["t"].size > 200
 
 
@@ -121,30 +131,37 @@ def test_with_viscous_friction():
 
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in (ROOT / "examples/scenes").glob("*.toml")))
-def test_on_the_example_scenes(name):
+@SIMULATORS
+def test_on_the_example_scenes(name, simulator):
     scene = build_scene(load_scene_spec(str(ROOT / "examples" / "scenes" / f"{name}.toml")))
 
     def make():
-        return scene_experiment(scene, ExperimentConfig(duration=0.2))
+        return scene_experiment(scene, ExperimentConfig(duration=0.2, simulator=simulator))
 
     _assert_same_runs(make)
 
 
-def test_with_saturated_torques():
+@SIMULATORS
+def test_with_saturated_torques(simulator):
     """A damping gain far too high on joint 3: the 500 N m limits hold its torque."""
     result = _assert_same_runs(
-        lambda: experiment("paper", duration=0.4, gains={"K": [20.0, 20.0, 3500.0]})
+        lambda: experiment(
+            "paper", duration=0.4, simulator=simulator, gains={"K": [20.0, 20.0, 3500.0]}
+        )
     )
     tau, applied = result.arrays["robot1.tau"], result.arrays["robot1.tau_applied"]
     assert np.any(tau != applied)  # saturated somewhere
 
 
-def test_a_run_that_blows_up_is_handed_to_the_python_loop_and_ends_alike():
-    """Without torque limits the torque becomes infinite: Python's loop computes that sample."""
+@SIMULATORS
+def test_a_run_that_blows_up_is_handed_to_the_python_loop_and_ends_alike(simulator):
+    """Without torque limits the torque grows without bound (on coop-pin's plant to inf, on
+    MuJoCo's the grasp opens first): Python's loop computes the sample that ends the run."""
     result = _assert_same_runs(
         lambda: experiment(
             "paper",
             duration=3.0,
+            simulator=simulator,
             gains={"K": [20.0, 20.0, 3500.0]},
             plant=PlantConfig(torque_limits=False),
         ),  # fmt: skip
@@ -280,62 +297,6 @@ def test_the_mass_matrices_of_a_log_are_pin_crba_s():
 
 
 # -- MuJoCo's plant (`MujocoPlant`, in C++ on its own mjData) --------------------------------------
-
-needs_mujoco = pytest.mark.skipif(
-    importlib.util.find_spec("mujoco") is None, reason="the MuJoCo plant needs mujoco"
-)
-
-
-@needs_mujoco
-@pytest.mark.parametrize(
-    "scene, settings",
-    [
-        ("paper", {}),
-        ("panda_pair", {}),  # welds: the moment through MuJoCo's weld Jacobian
-        ("three_arms", {}),
-        ("paper", {"plant": PlantConfig(integrator="euler")}),
-        ("panda_pair", {"plant": PlantConfig(integrator="euler")}),
-        ("paper", {"control_period": 2e-3}),
-        ("paper", {"plant": PlantConfig(sensors=NOISY)}),
-        ("panda_pair", {"plant": PlantConfig(sensors=NOISY)}),
-    ],
-)
-def test_on_mujoco_the_compiled_loop_logs_what_the_python_loop_logs(scene, settings):
-    result = _assert_same_runs(
-        lambda: experiment(scene, duration=0.4, simulator="mujoco", **settings)
-    )
-    assert result.status == "completed" and result.arrays["t"].size > 200
-
-
-@needs_mujoco
-@pytest.mark.parametrize("name", sorted(p.stem for p in (ROOT / "examples/scenes").glob("*.toml")))
-def test_on_mujoco_on_the_example_scenes(name):
-    scene = build_scene(load_scene_spec(str(ROOT / "examples" / "scenes" / f"{name}.toml")))
-    _assert_same_runs(
-        lambda: scene_experiment(scene, ExperimentConfig(duration=0.2, simulator="mujoco"))
-    )
-
-
-@needs_mujoco
-def test_on_mujoco_saturated_torques_and_a_grasp_that_opens_end_alike():
-    saturated = _assert_same_runs(
-        lambda: experiment(
-            "paper", duration=0.4, simulator="mujoco", gains={"K": [20.0, 20.0, 3500.0]}
-        )
-    )
-    tau, applied = saturated.arrays["robot1.tau"], saturated.arrays["robot1.tau_applied"]
-    assert np.any(tau != applied)
-    opened = _assert_same_runs(
-        lambda: experiment(
-            "paper",
-            duration=1.0,
-            simulator="mujoco",
-            gains={"K": [20.0, 20.0, 3500.0]},
-            plant=PlantConfig(torque_limits=False),
-        ),  # fmt: skip
-        form="handed over",
-    )
-    assert opened.status == "diverged" and "grasp residual" in opened.message
 
 
 @needs_mujoco
