@@ -602,3 +602,20 @@ def test_a_pool_found_broken_at_a_submit_is_replaced_and_its_point_runs():
     rows = dict(sweep._rows("paper", [{"seed": 0}, {"seed": 1}], None, sweep._Workers(start, 2)))
     assert len(started) == 2 and sorted(rows) == [0, 1]
     assert all(row["status"] == "completed" for row in rows.values())
+
+
+def test_a_stopped_local_pool_has_ended_its_manager_thread_when_shutdown_returns():
+    """Python 3.11's exit wakes a pool's manager thread without a lock: one still closing its
+    pipes then printed an OSError traceback after a stopped sweep's last line (seen in CI)."""
+    import threading
+
+    from coop_pin.app.sweep import _LocalWorkers
+
+    pool = _LocalWorkers(2)
+    running = [pool.submit(time.sleep, 30.0) for _ in range(2)]
+    time.sleep(0.5)  # the workers have started and are running the points
+    manager = pool._executor_manager_thread
+    assert isinstance(manager, threading.Thread) and manager.is_alive()
+    pool.shutdown(wait=False)
+    assert not manager.is_alive()
+    assert all(f.cancelled() or f.done() for f in running)

@@ -498,12 +498,21 @@ class _LocalWorkers(ProcessPoolExecutor):
         self._before = set(multiprocessing.active_children())
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
-        """`ProcessPoolExecutor.shutdown`; without `wait`, also cancel all and end the workers."""
+        """`ProcessPoolExecutor.shutdown`; without `wait`, also cancel all and end the workers.
+
+        Ended so, the pool's manager thread is waited for (it ends once its workers have): in
+        Python 3.11 the interpreter's exit wakes it without a lock, and, if it is closing its
+        wake-up pipe at that instant, prints an OSError traceback after the command's last
+        line (seen in CI after a sweep's SIGTERM).
+        """
         started = set(multiprocessing.active_children()) - self._before
+        manager: threading.Thread | None = getattr(self, "_executor_manager_thread", None)
         super().shutdown(wait=wait, cancel_futures=cancel_futures or not wait)
         if not wait:
             for process in started:
                 process.kill()  # (a worker writes nothing: its row is lost, no file)
+            if manager is not None:
+                manager.join(timeout=MANAGER_JOIN)
 
 
 def _leave_signals_to_the_parent() -> None:
@@ -518,6 +527,7 @@ def _leave_signals_to_the_parent() -> None:
     threading.Thread(target=_end_with, args=(parent,), daemon=True).start()
 
 
+MANAGER_JOIN = 5.0  # [s]: the longest a stopped pool's manager thread is waited for
 PARENT_POLL = 0.5  # [s]: how often a local worker checks that the sweep's process still runs
 
 
