@@ -511,11 +511,10 @@ def main(argv: list[str] | None = None) -> int:
     rows += controller_rows(0.5 if args.quick else 3.0, inner)
     rows += closed_loop_rows(1.0 if args.quick else 6.0, inner, 1 if args.quick else 5)
     rows += scaling_rows(0.2 if args.quick else 2.0, inner, 1 if args.quick else 3)
-    try:
-        import_mujoco()
+    from coop_pin.compiled_loop import loop_module, mujoco_form
+
+    if loop_module() is not None and mujoco_form(loop_module()) == "compiled":
         rows += mujoco_rows(1.0 if args.quick else 6.0, 1 if args.quick else 5)
-    except MujocoNotInstalled:
-        pass  # (said under work-precision below)
     with tempfile.TemporaryDirectory() as tmp:
         rows += html_rows(Path(tmp))
     lines = ["| what | median [us] | floor [us] | ratio | note |", "|---|---|---|---|---|"]

@@ -1,11 +1,13 @@
-// The sampled closed loop compiled: coop-pin's closed-chain plant and the paper's controllers.
+// The sampled closed loop compiled: the paper's controllers on coop-pin's closed-chain plant
+// (`Loop`) or on MuJoCo's (`MujocoLoop`), over one plant-independent part (`LoopCore`).
 //
 // One sample here is one sample of `coop_pin.simulate.simulate_sampled` with coop-pin's Pinocchio
-// plant (`coop_pin.plant.plant.Plant`) and `DecentralizedController`s, operation for operation:
-// the plant's constraint solve, sensors, ground truth and integrator (`plant/dynamics.py`,
-// `plant/sensors.py`, `plant/integrators.py`), and each robot's law (`Law`, which the Python
-// loop calls too, through `LawStep`: `SampledLaw.step`). The log row is the recorder's
-// (`simulate._Recorder`). The tests hold the two loops' logs equal bit for bit.
+// plant (`coop_pin.plant.plant.Plant`) or `coop_pin.plant.mujoco.MujocoPlant` and
+// `DecentralizedController`s, operation for operation: the plant's constraint solve (or MuJoCo's
+// mj_forward and mj_step), sensors, ground truth and integrator (`plant/dynamics.py`,
+// `plant/sensors.py`, `plant/integrators.py`, `plant/mujoco.py`), and each robot's law (`Law`,
+// which the Python loop calls too, through `LawStep`: `SampledLaw.step`). The log row is the
+// recorder's (`simulate._Recorder`). The tests hold the two loops' logs equal bit for bit.
 //
 // Python drives it (`coop_pin/compiled_loop.py`): it fills the arrays, runs blocks of samples and
 // reads the state back. A sample that could end the run or raise (a reading that is not finite,
@@ -14,7 +16,8 @@
 // of it changed, and Python's loop computes it and says why.
 //
 // Pinocchio is the `pin` wheel's own library (libpinocchio_default, loaded by `import
-// pinocchio`); its models come from Python objects through boost.python's registry.
+// pinocchio`); its models come from Python objects through boost.python's registry. MuJoCo is
+// the library `import mujoco` loaded, its functions found by name (`bind_mujoco`).
 
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -600,7 +603,7 @@ class LoopCore {
     if (draws_per_sample() && (first < normals_first_ || last > normals_first_ + normals_count_))
       throw std::invalid_argument("run: the sensors' normal draws do not cover these samples");
     int k = first;
-    {
+    try {
       std::optional<WithoutGil> unlocked;  // re-taken however this ends
       if (releases_gil_) unlocked.emplace();
       for (; k < last; ++k) {
@@ -608,6 +611,9 @@ class LoopCore {
         advance_first = false;
         if (!sample(k)) break;
       }
+    } catch (...) {  // (MuJoCo's error): the samples before k are in the log
+      ran_to_ = k;
+      throw;
     }
     ran_to_ = k;
     return k;
@@ -627,11 +633,9 @@ class LoopCore {
     for (int s = 0; s < count; ++s) advance();
   }
 
-  // The torques held (robot order, after saturation) and the true wrenches of the last sample.
-  void get_held(const bp::object& held, const bp::object& wrenches) const {
-    double* hd = array_data(held, robot_dofs_, "held");
+  // The true wrenches of the last sample (6 per robot, world axes).
+  void get_wrenches(const bp::object& wrenches) const {
     double* wd = array_data(wrenches, static_cast<Py_ssize_t>(wrenches_.size()), "wrenches");
-    for (int j = 0; j < robot_dofs_; ++j) hd[j] = held_[j];
     for (std::size_t j = 0; j < wrenches_.size(); ++j) wd[j] = wrenches_[j];
   }
 
@@ -1025,6 +1029,8 @@ class Loop : public LoopCore {
 // are that library's version, or it is not bound.
 
 struct MujocoApi {
+  void (**user_error)(const char*) = nullptr;  // MuJoCo's hooks (`mju_user_error`, `_warning`)
+  void (**user_warning)(const char*) = nullptr;
   decltype(&mj_forward) forward = nullptr;
   decltype(&mj_step) step = nullptr;
   decltype(&mj_objectVelocity) object_velocity = nullptr;
@@ -1045,6 +1051,9 @@ int bind_mujoco(const std::string& path) {
   };
   const int version = reinterpret_cast<decltype(&mj_version)>(symbol("mj_version"))();
   if (version != mjVERSION_HEADER) return version;
+  using Hook = void (**)(const char*);
+  mujoco_api.user_error = reinterpret_cast<Hook>(symbol("mju_user_error"));
+  mujoco_api.user_warning = reinterpret_cast<Hook>(symbol("mju_user_warning"));
   mujoco_api.forward = reinterpret_cast<decltype(&mj_forward)>(symbol("mj_forward"));
   mujoco_api.step = reinterpret_cast<decltype(&mj_step)>(symbol("mj_step"));
   mujoco_api.object_velocity =
@@ -1054,6 +1063,31 @@ int bind_mujoco(const std::string& path) {
   return version;
 }
 
+// MuJoCo's errors and warnings while the compiled loop calls it: an error (MuJoCo's own hook
+// would end the process) is thrown to Python as a RuntimeError, the run "failed" with its log;
+// a warning is kept for `MujocoLoop.take_warnings` (the Python plant's hook would run Python
+// inside mj_step). The hooks the process had are back after each call.
+std::vector<std::string> mujoco_warnings;
+
+void throw_mujoco_error(const char* message) {
+  throw std::runtime_error(std::string("MuJoCo: ") + message);
+}
+
+void keep_mujoco_warning(const char* message) { mujoco_warnings.emplace_back(message); }
+
+struct MujocoHooks {
+  void (*error)(const char*) = *mujoco_api.user_error;
+  void (*warning)(const char*) = *mujoco_api.user_warning;
+  MujocoHooks() {
+    *mujoco_api.user_error = throw_mujoco_error;
+    *mujoco_api.user_warning = keep_mujoco_warning;
+  }
+  ~MujocoHooks() {
+    *mujoco_api.user_error = error;
+    *mujoco_api.user_warning = warning;
+  }
+};
+
 template <class T>
 T item(const bp::dict& layout, const char* key) {
   return bp::extract<T>(layout[key]);
@@ -1061,15 +1095,18 @@ T item(const bp::dict& layout, const char* key) {
 
 class MujocoLoop : public LoopCore {
  public:
-  // `layout`: the plant's arrays and indices (`coop_pin.compiled_loop.mujoco_layout`).
+  // `layout`: the plant's MjModel and MjData, indices and settings (`MujocoPlant.loop_layout`).
   explicit MujocoLoop(const bp::dict& layout)
       : LoopCore(layout["robot_sizes"], layout["torque_bounds"], item<double>(layout, "dt"),
                  item<int>(layout, "substeps"), item<double>(layout, "resolution"),
                  item<double>(layout, "encoder_noise"), item<double>(layout, "force_noise")),
-        m_(reinterpret_cast<const mjModel*>(item<std::uintptr_t>(layout, "model"))),
-        d_(reinterpret_cast<mjData*>(item<std::uintptr_t>(layout, "data"))) {
+        model_(layout["model"]), data_(layout["data"]),  // kept alive while this reads them
+        m_(reinterpret_cast<const mjModel*>(
+            static_cast<std::uintptr_t>(bp::extract<std::uintptr_t>(model_.attr("_address"))))),
+        d_(reinterpret_cast<mjData*>(
+            static_cast<std::uintptr_t>(bp::extract<std::uintptr_t>(data_.attr("_address"))))) {
     if (mujoco_api.step == nullptr) throw std::runtime_error("MuJoCo is not bound");
-    releases_gil_ = false;  // MuJoCo's warnings go to a Python callback
+    releases_gil_ = false;  // no other Python thread touches the plant's mjData meanwhile
     t_ = item<double>(layout, "t");
     fresh_ = item<bool>(layout, "fresh");
     qpos_ = int_list(layout["robot_qpos"]);
@@ -1090,10 +1127,21 @@ class MujocoLoop : public LoopCore {
   // Whether the last `run` stopped because MuJoCo found its state unstable (and reset it).
   bool unstable() const { return unstable_; }
 
+  // MuJoCo's warnings since the last call, oldest first.
+  bp::list take_warnings() {
+    bp::list texts;
+    for (const std::string& text : mujoco_warnings) texts.append(text);
+    mujoco_warnings.clear();
+    return texts;
+  }
+
  private:
   // `MujocoPlant._forward` and `measure`: mj_forward at this state, then the grasps' wrenches.
   bool measure() override {
-    if (!fresh_) mujoco_api.forward(m_, d_);
+    if (!fresh_) {
+      MujocoHooks hooks;
+      mujoco_api.forward(m_, d_);
+    }
     fresh_ = false;
     if (d_->ne != equality_rows_) return false;  // Python's `_forward` raises
     std::fill(wrenches_.begin(), wrenches_.end(), 0.0);
@@ -1119,16 +1167,24 @@ class MujocoLoop : public LoopCore {
     mujoco_api.neg_quat(q_object, q_object);
     mujoco_api.mul_quat(q_relative, q_object, q_arm);
     const double w = q_relative[0], *u = q_relative + 1, c = 0.5 * torquescales_[k];
-    const double B[9] = {c * w,     c * u[2], -c * u[1],  // c (w I - [u]x)
-                         -c * u[2], c * w,    c * u[0],
-                         c * u[1],  -c * u[0], c * w};
+    // B = c (w I - [u]x), A = B R', moment = A' lambda_rot: as the Python plant computes them,
+    // each sum from 0.0 in index order (numpy's), so that the two are equal to the bit
+    const double I[9] = {1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0};
+    const double S[9] = {0.0, -u[2], u[1], u[2], 0.0, -u[0], -u[1], u[0], 0.0};
+    double B[9], A[9];
+    for (int i = 0; i < 9; ++i) B[i] = c * (w * I[i] - S[i]);
     const double* R = d_->site_xmat + 9 * object;  // row-major
-    double A[9];
     for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j)
-        A[3 * i + j] = B[3 * i] * R[3 * j] + B[3 * i + 1] * R[3 * j + 1] + B[3 * i + 2] * R[3 * j + 2];
-    for (int j = 0; j < 3; ++j)
-      moment[j] = A[j] * rotational[0] + A[3 + j] * rotational[1] + A[6 + j] * rotational[2];
+      for (int j = 0; j < 3; ++j) {
+        double sum = 0.0;
+        for (int l = 0; l < 3; ++l) sum += B[3 * i + l] * R[3 * j + l];
+        A[3 * i + j] = sum;
+      }
+    for (int j = 0; j < 3; ++j) {
+      double sum = 0.0;
+      for (int i = 0; i < 3; ++i) sum += A[3 * i + j] * rotational[i];
+      moment[j] = sum;
+    }
   }
 
   void hold() override {
@@ -1141,6 +1197,7 @@ class MujocoLoop : public LoopCore {
     const int watched[3] = {mjWARN_BADQPOS, mjWARN_BADQVEL, mjWARN_BADQACC};
     int before[3];
     for (int w = 0; w < 3; ++w) before[w] = d_->warning[watched[w]].number;
+    MujocoHooks hooks;
     for (int s = 0; s < substeps_; ++s) {
       mujoco_api.step(m_, d_);
       t_ += dt_;
@@ -1152,6 +1209,7 @@ class MujocoLoop : public LoopCore {
   // A site's or body's twist (`mj_objectVelocity`) as a pin::Motion (linear, angular).
   pin::Motion velocity_of(int type, int id, int local) const {
     double rotational_linear[6];
+    MujocoHooks hooks;
     mujoco_api.object_velocity(m_, d_, type, id, rotational_linear, local);
     return pin::Motion(Eigen::Map<const Eigen::Vector3d>(rotational_linear + 3),
                        Eigen::Map<const Eigen::Vector3d>(rotational_linear));
@@ -1210,6 +1268,7 @@ class MujocoLoop : public LoopCore {
     return residuals;
   }
 
+  bp::object model_, data_;  // the plant's MjModel and MjData
   const mjModel* m_;
   mjData* d_;
   bool fresh_ = false, unstable_ = false;
@@ -1262,7 +1321,7 @@ BOOST_PYTHON_MODULE(_compiled_loop) {
       .def("ran_to", &LoopCore::ran_to)
       .def("time", &LoopCore::time)
       .def("advance_steps", &LoopCore::advance_steps)
-      .def("get_held", &LoopCore::get_held)
+      .def("get_wrenches", &LoopCore::get_wrenches)
       .def("set_robot_state", &LoopCore::set_robot_state)
       .def("get_robot_state", &LoopCore::get_robot_state)
       .def("row_width", &LoopCore::row_width)
@@ -1278,6 +1337,7 @@ BOOST_PYTHON_MODULE(_compiled_loop) {
   bp::def("bind_mujoco", &bind_mujoco);
   bp::class_<MujocoLoop, bp::bases<LoopCore>, boost::noncopyable>("MujocoLoop",
                                                                   bp::init<bp::dict>())
-      .def("unstable", &MujocoLoop::unstable);
+      .def("unstable", &MujocoLoop::unstable)
+      .def("take_warnings", &MujocoLoop::take_warnings);
 #endif
 }

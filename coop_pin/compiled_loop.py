@@ -4,10 +4,11 @@
 MuJoCo plant (`MujocoPlant`) and every controller is a `DecentralizedController` on the observer,
 with a plan: the common case of runs, sweeps and tuning. Its C++ (`_compiled_loop.cpp`, built at
 install, linked to the installed `pin`'s own library) computes each sample as the Python loop
-does, operation for operation: on coop-pin's plant the two logs are equal bit for bit; on
-MuJoCo's (the same mj_forward and mj_step, on the plant's own mjData) to 1e-12, as numpy's BLAS
-sums the weld's 3 x 3 products in another order (both tested on every built-in scene). Any other
-run (a user's plant or controller, the baselines, the continuous loop) takes the Python loop.
+does, operation for operation, so that the two logs are equal bit for bit (tested on every
+built-in and example scene, on both plants). On MuJoCo's plant it calls the same mj_forward and
+mj_step on the plant's own mjData, and the Python plant sums its weld's 3 x 3 products and its
+residual norms in index order, as the C++ does (BLAS would sum them in another). Any other run
+(a user's plant or controller, the baselines, the continuous loop) takes the Python loop.
 
 MuJoCo is not linked: its functions are found by name in the library `import mujoco` loaded,
 and only when that is the version whose headers the build found (`MUJOCO_VERSION`); else MuJoCo
@@ -42,7 +43,7 @@ from .errors import CompiledLoopMismatch
 from .kernels import PURE_PYTHON, loop_module, python_loop, switched_off
 from .log import LogBuffer
 from .plant.dynamics import ClosedChainDynamics
-from .plant.mujoco import MujocoPlant, unstable_between
+from .plant.mujoco import MujocoPlant, keep_warning, unstable_between
 from .plant.plant import Plant
 from .verdict import CHECK_EVERY, DIVERGENCE_RESIDUAL
 
@@ -80,7 +81,8 @@ def mujoco_form(loaded: ModuleType) -> str:
     if _mujoco_version != loaded.MUJOCO_VERSION:
         return (
             f"python (the compiled loop was built for MuJoCo {_version(loaded.MUJOCO_VERSION)}, "
-            f"{_version(_mujoco_version)} is installed: make, or pip install -e ., builds it again)"
+            f"{_version(_mujoco_version)} is installed: build it again with pip install "
+            "--no-build-isolation -e ., or rm .venv/.installed && make)"
         )
     return "compiled"
 
@@ -89,7 +91,9 @@ _mujoco_version: int | None = None  # the installed MuJoCo's, once bound
 
 
 def _version(number: int) -> str:
-    """MuJoCo's version number (4002000) as it prints it (4.2.0)."""
+    """MuJoCo's version number as it prints it: 4002000 is 4.2.0, 337 (before 4.0) 3.3.7."""
+    if number < 1000:
+        return f"{number // 100}.{number // 10 % 10}.{number % 10}"
     return f"{number // 1000000}.{number // 1000 % 1000}.{number % 1000}"
 
 
@@ -122,7 +126,8 @@ def compiled_run(
             return None
         sizes = [s.stop - s.start for s in plant.robot_slices]
     elif type(plant) is MujocoPlant:
-        sizes = [robot.model.nv for robot in plant.scene.robots]
+        layout = plant.loop_layout(substeps)
+        sizes = layout["robot_sizes"]
     else:
         return None
     if not all(
@@ -136,7 +141,7 @@ def compiled_run(
     if type(plant) is MujocoPlant:
         if mujoco_form(loaded) != "compiled":
             return None
-        loop = loaded.MujocoLoop(plant.loop_layout(substeps))
+        loop = loaded.MujocoLoop(layout)
     else:
         loop = pinocchio_loop(loaded, plant, substeps)  # type: ignore[arg-type]
     recorder.start_columns(sizes, True, True)
@@ -245,7 +250,16 @@ class CompiledRun:
             stop = min(self.samples, (k // BLOCK + 1) * BLOCK)
             if self.per_sample and k >= self._drawn_to:
                 self._draw(k, stop)
-            done = int(self.loop.run(k, stop, k > self.first))
+            try:
+                done = int(self.loop.run(k, stop, k > self.first))
+            except Exception:  # (MuJoCo's error in a step): the samples before it are logged
+                self.recorded = self.buffer.count = int(self.loop.ran_to())
+                self.bailed = True
+                raise
+            finally:
+                if isinstance(self.plant, MujocoPlant):
+                    for text in self.loop.take_warnings():
+                        keep_warning(text)
             self.recorded = self.buffer.count = done
             self.bailed = done < stop
             if done > k:
@@ -276,9 +290,8 @@ class CompiledRun:
         plant = self.plant
         wrenches = np.empty_like(plant.last_true_wrenches)
         if isinstance(plant, MujocoPlant):  # its state is in its mj_data already
-            held = np.empty(plant.torque_bounds.size)
-            self.loop.get_held(held, wrenches)
-            plant.take_over(self.time(), held, wrenches)
+            self.loop.get_wrenches(wrenches)
+            plant.take_over(self.time(), wrenches)
         else:
             q, v, tau = np.empty(plant.model.nq), np.empty(plant.model.nv), np.empty(plant.model.nv)
             self.loop.get_state(q, v, tau, wrenches)

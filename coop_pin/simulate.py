@@ -441,7 +441,8 @@ def _drive(
                 problem = None
                 if compiled is not None and compiled.active:  # a block of samples in C++
                     done = compiled.run(k)
-                    if done == k:  # Python computes sample k (see `coop_pin.compiled_loop`)
+                    if done == k or compiled.bailed:  # Python computes sample `done` next
+                        k = done  # (the C++ has stepped the plant to it: see `compiled_loop`)
                         continue
                     k = done - 1
                 else:

@@ -36,8 +36,13 @@ pytestmark = pytest.mark.skipif(
     compiled_loop.PURE_PYTHON, reason="COOP_PIN_PURE_PYTHON=1: the Python forms only"
 )
 
+HAS_MUJOCO = importlib.util.find_spec("mujoco") is not None
+# (a build without mujoco's headers fails `test_the_install_built_mujocos_plant_in` alone)
 needs_mujoco = pytest.mark.skipif(
-    importlib.util.find_spec("mujoco") is None, reason="the MuJoCo plant needs mujoco"
+    not HAS_MUJOCO
+    or compiled_loop.PURE_PYTHON
+    or compiled_loop.mujoco_form(compiled_loop.loop_module()) != "compiled",
+    reason="MuJoCo's plant in the compiled loop needs mujoco, and a build with its headers",
 )
 # both plants in the compiled loop: coop-pin's closed chain and MuJoCo's
 SIMULATORS = pytest.mark.parametrize(
@@ -69,18 +74,29 @@ def _plant_state(plant) -> dict:
     return state | {"tau": plant.tau}
 
 
+def _assert_bits_equal(x, y, what=""):
+    """Equal to the bit: -0.0 and 0.0 differ, and so would two NaNs of other payloads."""
+    x, y = np.ascontiguousarray(x), np.ascontiguousarray(y)
+    assert x.shape == y.shape and x.dtype == y.dtype, what
+    if x.dtype == np.float64:
+        x, y = x.view(np.uint64), y.view(np.uint64)
+    np.testing.assert_array_equal(x, y, what)
+
+
 def _assert_same_state(a, b):
     """Plant, controllers and the sensors' generator in the same state after both runs."""
     mine, theirs = _plant_state(a.plant), _plant_state(b.plant)
     for name, value in mine.items():
-        np.testing.assert_array_equal(value, theirs[name], name)
+        _assert_bits_equal(
+            np.asarray(value, dtype=float), np.asarray(theirs[name], dtype=float), name
+        )
     assert a.plant.sensors.rng.bit_generator.state == b.plant.sensors.rng.bit_generator.state
     for ca, cb in zip(a.controllers, b.controllers, strict=True):
         ha, hb = ca.handoff(), cb.handoff()
         assert ha.t_last == hb.t_last
         mine, theirs = [*ha.state, *ha.applied, *ha.last], [*hb.state, *hb.applied, *hb.last]
         for x, y in zip(mine, theirs, strict=True):
-            np.testing.assert_array_equal(x, y)
+            _assert_bits_equal(x, y)
 
 
 def _assert_same_runs(make, form="compiled"):
@@ -91,7 +107,7 @@ def _assert_same_runs(make, form="compiled"):
     assert (fast.status, fast.message) == (slow.status, slow.message)
     assert fast.arrays.keys() == slow.arrays.keys()
     for key in fast.arrays:
-        np.testing.assert_array_equal(fast.arrays[key], slow.arrays[key], err_msg=key)
+        _assert_bits_equal(fast.arrays[key], slow.arrays[key], key)
     _assert_same_state(a, b)
     return fast
 
@@ -155,8 +171,8 @@ def test_with_saturated_torques(simulator):
 
 @SIMULATORS
 def test_a_run_that_blows_up_is_handed_to_the_python_loop_and_ends_alike(simulator):
-    """Without torque limits the torque grows without bound (on coop-pin's plant to inf, on
-    MuJoCo's the grasp opens first): Python's loop computes the sample that ends the run."""
+    """Without torque limits the torques grow until a grasp opens: the C++ hands the samples
+    near the residual's bound to Python's loop, which ends the run."""
     result = _assert_same_runs(
         lambda: experiment(
             "paper",
@@ -167,10 +183,11 @@ def test_a_run_that_blows_up_is_handed_to_the_python_loop_and_ends_alike(simulat
         ),  # fmt: skip
         form="handed over",
     )
-    assert result.status == "diverged" and " at t = " in result.message
+    assert result.status == "diverged" and "grasp residual" in result.message
 
 
-def test_a_ctrl_c_as_a_block_returns_keeps_that_block(monkeypatch):
+@SIMULATORS
+def test_a_ctrl_c_as_a_block_returns_keeps_that_block(monkeypatch, simulator):
     """A KeyboardInterrupt just after a call of the C++ returns, before Python counts it.
 
     The log holds every sample the C++ computed, and the plant, the controllers and the sensors'
@@ -198,16 +215,17 @@ def test_a_ctrl_c_as_a_block_returns_keeps_that_block(monkeypatch):
         self.loop = Interrupting(self.loop)
 
     monkeypatch.setattr(compiled_loop.CompiledRun, "__init__", interrupted)
-    e = experiment("paper", duration=1.0, plant=PlantConfig(sensors=NOISY))
+    settings = {"duration": 1.0, "plant": PlantConfig(sensors=NOISY), "simulator": simulator}
+    e = experiment("paper", **settings)
     fast = simulate_sampled(e.plant, e.controllers, e.desired, 1.0, 1e-3, plan=e.plan())
     monkeypatch.undo()
     t = fast.arrays["t"]
     assert fast.status == "interrupted" and t.size == 3 * compiled_loop.BLOCK
-    b = experiment("paper", duration=1.0, plant=PlantConfig(sensors=NOISY))
+    b = experiment("paper", **settings)
     slow, b = _run(lambda: b, False, stop=lambda: signal.SIGINT if b.plant.t >= t[-1] else None)
     assert slow.status == "interrupted"
     for key in fast.arrays:
-        np.testing.assert_array_equal(fast.arrays[key], slow.arrays[key], err_msg=key)
+        _assert_bits_equal(fast.arrays[key], slow.arrays[key], key)
     _assert_same_state(e, b)
 
 
@@ -216,7 +234,8 @@ def test_the_range_check_between_blocks_ends_both_alike():
     assert result.status == "diverged" and "beyond the physical range" in result.message
 
 
-def test_a_stop_ends_the_compiled_loop_at_the_end_of_its_block():
+@SIMULATORS
+def test_a_stop_ends_the_compiled_loop_at_the_end_of_its_block(simulator):
     """The stop is asked after each call (`BLOCK` samples): the log is the Python loop's to there.
 
     (A signal handler's flag, as the command line's: set here by the progress at 0.12 s.)
@@ -227,7 +246,7 @@ def test_a_stop_ends_the_compiled_loop_at_the_end_of_its_block():
         if t >= 0.12 and not asked:
             asked.append(signal.SIGTERM)
 
-    e = experiment("paper", duration=3.0)
+    e = experiment("paper", duration=3.0, simulator=simulator)
     fast = simulate_sampled(
         e.plant, e.controllers, e.desired, 3.0, 1e-3, progress=progress, plan=e.plan(),
         stop=lambda: asked[0] if asked else None,
@@ -238,11 +257,11 @@ def test_a_stop_ends_the_compiled_loop_at_the_end_of_its_block():
     assert (
         t.size % compiled_loop.BLOCK == 0 and 0.12 <= t[-1] < 0.12 + 2 * compiled_loop.BLOCK * 1e-3
     )
-    b = experiment("paper", duration=3.0)  # stopped by the same signal after the same sample
+    b = experiment("paper", duration=3.0, simulator=simulator)  # the same signal, same sample
     slow, b = _run(lambda: b, False, stop=lambda: signal.SIGTERM if b.plant.t >= t[-1] else None)
     assert (slow.status, slow.message) == (fast.status, fast.message)
     for key in fast.arrays:
-        np.testing.assert_array_equal(fast.arrays[key], slow.arrays[key], err_msg=key)
+        _assert_bits_equal(fast.arrays[key], slow.arrays[key], key)
     _assert_same_state(e, b)
 
 
@@ -327,3 +346,55 @@ def test_a_build_for_another_mujoco_runs_mujoco_in_the_python_loop(monkeypatch):
     assert simulate_sampled(e.plant, e.controllers, e.desired, 0.01, 1e-3, plan=e.plan()).loop == (
         "python"
     )
+
+
+@needs_mujoco
+def test_a_stop_asked_as_the_compiled_loop_hands_a_sample_over_is_answered_after_it():
+    """The C++ stepped the plant to the sample it hands over: Python computes that sample before
+    it answers a stop, so the run ends there, and MuJoCo's instability in that step is said."""
+    e = experiment("paper", duration=0.05, simulator="mujoco")
+    v = np.zeros(e.plant.scene.model.nv)
+    v[0] = 2e10  # MuJoCo's first step finds the state unstable
+    e.plant.reset(e.plant.q, v)
+    result = simulate_sampled(
+        e.plant, e.controllers, e.desired, 0.05, 1e-3, plan=e.plan(), stop=lambda: signal.SIGTERM
+    )
+    assert result.status == "diverged" and result.message.startswith("MuJoCo found a NaN")
+
+
+@needs_mujoco
+def test_a_mujoco_error_in_a_compiled_step_fails_the_run_and_keeps_its_log():
+    """MuJoCo's own error (here: an integrator it does not know) ends the process through its
+    default hook; in the compiled loop it fails the run, with the samples before it kept, as
+    in the Python loop (where the bindings raise mujoco.FatalError)."""
+    results = []
+    for compiled in (True, False):
+        e = experiment("paper", duration=0.2, simulator="mujoco")
+        e.plant.mj_model.opt.integrator = 99
+        with contextlib.nullcontext() if compiled else compiled_loop.python_loop():
+            results.append(
+                simulate_sampled(e.plant, e.controllers, e.desired, 0.2, 1e-3, plan=e.plan())
+            )
+    fast, slow = results
+    assert fast.status == slow.status == "failed"
+    assert "integrator" in fast.message.lower() and "integrator" in slow.message.lower()
+    assert fast.arrays["t"].size == slow.arrays["t"].size == 1
+    _assert_bits_equal(fast.arrays["object.pose"], slow.arrays["object.pose"])
+
+
+@needs_mujoco
+def test_a_plant_measured_before_the_run_starts_the_compiled_loop_as_the_python_one():
+    """`measure` before the run leaves MuJoCo's data fresh: the loop does not compute it again."""
+
+    def make():
+        e = experiment("panda_pair", duration=0.1, simulator="mujoco")
+        e.plant.measure()
+        return e
+
+    _assert_same_runs(make)
+
+
+@pytest.mark.skipif(not HAS_MUJOCO, reason="mujoco is not installed")
+def test_the_install_built_mujocos_plant_in():
+    """`make` installs mujoco before the build, which reads its headers (hatch_build.py)."""
+    assert compiled_loop.mujoco_form(compiled_loop.loop_module()) == "compiled"

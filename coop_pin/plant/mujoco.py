@@ -91,14 +91,15 @@ def import_mujoco() -> ModuleType:
     except ImportError as error:
         raise MujocoNotInstalled() from error
     if mujoco.get_mju_user_warning() is None:
-        mujoco.set_mju_user_warning(_keep_warning)
+        mujoco.set_mju_user_warning(keep_warning)
     return mujoco
 
 
 MUJOCO_WARNINGS: list[str] = []  # MuJoCo's last warnings, newest last
 
 
-def _keep_warning(text: str) -> None:
+def keep_warning(text: str) -> None:
+    """Keep one of MuJoCo's warnings in `MUJOCO_WARNINGS`."""
     MUJOCO_WARNINGS[:] = [*MUJOCO_WARNINGS[-9:], text.strip()]
 
 
@@ -568,7 +569,8 @@ class MujocoPlant:
             np.concatenate(torques, out=held)
         except (ValueError, TypeError):
             refuse_torques(torques, [dofs.size for dofs in self._robot_dofs])
-        np.clip(held, self._lower_bounds, self.torque_bounds, out=held)
+        np.minimum(held, self.torque_bounds, out=held)  # (the compiled loop's order)
+        np.maximum(held, self._lower_bounds, out=held)
         self.mj_data.qfrc_applied[self._all_robot_dofs] = held
         self._fresh = False
 
@@ -590,7 +592,8 @@ class MujocoPlant:
             t += dt
         self.t = t
         self._fresh = False
-        if [warnings[w].number for w in unstable] != before:
+        if [warnings[w].number for w in unstable] != before:  # MuJoCo reset its data:
+            self._held[:] = data.qfrc_applied[self._all_robot_dofs]  # what it holds now (none)
             raise unstable_between(t - steps * dt, t)
 
     # -- the compiled loop (`coop_pin.compiled_loop`) runs on this plant's mj_model and mj_data --
@@ -605,7 +608,7 @@ class MujocoPlant:
             raise PlantNotReset("MujocoPlant.measure")
         sensors = self.sensors
         return {
-            "model": self.mj_model._address, "data": self.mj_data._address, "t": self.t,
+            "model": self.mj_model, "data": self.mj_data, "t": self.t,
             "fresh": self._fresh, "dt": self.config.dt, "substeps": substeps,
             "robot_sizes": [dofs.size for dofs in self._robot_dofs],
             "robot_qpos": [int(j) for j in self._all_robot_qpos],
@@ -621,14 +624,14 @@ class MujocoPlant:
             "equality_rows": self._equality_rows,
         }  # fmt: skip
 
-    def take_over(self, t: float, held: np.ndarray, wrenches: np.ndarray) -> None:
+    def take_over(self, t: float, wrenches: np.ndarray) -> None:
         """The state the compiled loop left in mj_data, at time t [s].
 
-        `held`: the torques it holds (robot order, saturated; in qfrc_applied already);
-        `wrenches`: its last sample's true wrenches.
+        `wrenches`: its last sample's true wrenches (m x 6). The torques held are those it left
+        in qfrc_applied.
         """
         self.t = float(t)
-        self._held[:] = held
+        self._held[:] = self.mj_data.qfrc_applied[self._all_robot_dofs]
         self.last_true_wrenches = wrenches
         self._fresh = False
 
