@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test quick lint docs bench figures compare clean
+.PHONY: demo test quick lint docs bench figures compare clean wheel
 
 $(BIN)/python:
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; install Python 3.11 or pass PYTHON=/path/to/python3.11"; exit 1; }
@@ -55,6 +55,11 @@ docs: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python benchmarks/run.py
 	$(BIN)/python benchmarks/work_precision.py --redraw --json benchmarks/results.json
+
+# A binary wheel (the compiled loop in it) in dist/, for machines without a C++ compiler: it runs
+# compiled where the same pin (and mujoco) versions are installed, and says so otherwise.
+wheel: $(STAMP)
+	COOP_PIN_REQUIRE_KERNEL=1 $(BIN)/python -m pip wheel --no-deps --no-build-isolation -q -w dist .
 
 clean:
 	rm -rf $(VENV) build dist site *.egg-info .pytest_cache .mypy_cache .ruff_cache

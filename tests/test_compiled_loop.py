@@ -398,3 +398,33 @@ def test_a_plant_measured_before_the_run_starts_the_compiled_loop_as_the_python_
 def test_the_install_built_mujocos_plant_in():
     """`make` installs mujoco before the build, which reads its headers (hatch_build.py)."""
     assert compiled_loop.mujoco_form(compiled_loop.loop_module()) == "compiled"
+
+
+@pytest.mark.plumbing
+def test_a_built_wheel_carries_the_compiled_loop_and_runs_it_where_it_is_installed(tmp_path):
+    """`make wheel`: a machine with a compiler builds it for one without (same pin and Python)."""
+    import zipfile
+
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
+         str(tmp_path), str(ROOT)],
+        check=True, env=os.environ | {"COOP_PIN_REQUIRE_KERNEL": "1"},
+    )  # fmt: skip
+    wheel = next(tmp_path.glob("coop_pin-*.whl"))
+    assert not wheel.name.endswith("-none-any.whl")  # a binary wheel, tagged for this platform
+    names = zipfile.ZipFile(wheel).namelist()
+    assert any(n.startswith("coop_pin/_compiled_loop.") and n.endswith(".so") for n in names)
+    target = tmp_path / "site"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(target),
+         str(wheel)],
+        check=True,
+    )  # fmt: skip
+    said = subprocess.run(
+        [sys.executable, "-c",
+         "from coop_pin import compiled_loop; print(compiled_loop.__file__); "
+         "print(compiled_loop.form())"],
+        check=True, capture_output=True, text=True, cwd=tmp_path,
+        env={"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin"},
+    ).stdout.splitlines()  # fmt: skip
+    assert said[0].startswith(str(target)) and said[1].startswith("compiled (C++, on pin ")
