@@ -8,7 +8,8 @@ does, operation for operation, so that the two logs are equal bit for bit (teste
 built-in and example scene, on both plants). On MuJoCo's plant it calls the same mj_forward and
 mj_step on the plant's own mjData, and the Python plant sums its weld's 3 x 3 products and its
 residual norms in index order, as the C++ does (BLAS would sum them in another). Any other run
-(a user's plant or controller, the baselines, the continuous loop) takes the Python loop.
+(a user's plant or controller, the baselines that use a velocity, the continuous loop) takes the
+Python loop.
 
 MuJoCo is not linked: its functions are found by name in the library `import mujoco` loaded,
 and only when that is the version whose headers the build found (`MUJOCO_VERSION`); else MuJoCo

@@ -337,6 +337,23 @@ def test_settings_are_checked():
         MujocoConfig(dt=2e-3, solref=(0.002, 1.0))
     with pytest.raises(SceneError, match="solimp"):
         MujocoConfig(solimp=(0.9, 1.5, 0.001, 0.5, 2.0))
+    for mixed in [(0.004, -1.0), (0.004, 0.0), (0.0, 1.0), (-100.0, 10.0)]:  # MuJoCo's default
+        with pytest.raises(SceneError, match="mixes forms"):  # would replace them silently
+            MujocoConfig(solref=mixed)
+    MujocoConfig(solref=(-1e4, -100.0))  # stiffness and damping: MuJoCo's direct form
+    with pytest.raises(SceneError, match="clamps above it"):  # MuJoCo clamps it to 0.9999
+        MujocoConfig(solimp=(0.99999, 0.9999, 0.001, 0.5, 2.0))
+
+
+def test_a_longer_plant_step_builds_with_a_time_constant_that_fits_it():
+    """The grasps' solref is checked with the run's step, not the default's first (a trial's
+    finding: plant.dt = 2 ms was refused whatever solref was given)."""
+    config = ExperimentConfig(
+        duration=0.01, simulator="mujoco", control_period=2e-3, mujoco_solref=(0.004, 1.0),
+        plant=replace(ExperimentConfig().plant, dt=2e-3),
+    )  # fmt: skip
+    plant = paper_experiment(config).plant
+    assert plant.config.dt == 2e-3 and plant.config.solref == (0.004, 1.0)
 
 
 def test_an_unsupported_joint_is_named():

@@ -172,6 +172,26 @@ def test_a_solref_below_two_steps_is_refused():
         scene_experiment(build_scene(spec), ExperimentConfig(simulator="mujoco"))
 
 
+@pytest.mark.parametrize("order", [("plant.dt", "control.period"), ("control.period", "plant.dt")])
+def test_the_step_and_the_period_set_together_are_checked_as_they_end_up(order):
+    """Each set once, all together: 2 ms and 2 ms fit, whichever comes first (a trial's
+    finding: the step set first was checked against the old 1 ms period, and refused)."""
+    values = {"plant.dt": 2e-3, "control.period": 2e-3}
+    config = ExperimentConfig().with_settings(paper_scene(), {k: values[k] for k in order})
+    assert (config.period, config.plant.step) == (2e-3, 2e-3)
+    with pytest.raises(SceneError, match="whole number"):
+        ExperimentConfig().with_settings(paper_scene(), {"plant.dt": 2e-3, "control.period": 3e-3})
+
+
+def test_an_unknown_setting_is_a_typed_error_with_the_nearest_name():
+    with pytest.raises(
+        SceneError, match=r"setting 'run.duraton' unknown; did you mean run\.duration"
+    ):
+        ExperimentConfig().with_settings(paper_scene(), {"run.duraton": 1.0})
+    with pytest.raises(SceneError, match="setting 'gains.ell' unknown"):
+        ExperimentConfig().with_settings(paper_scene(), {"gains.ell": 1.0})
+
+
 @pytest.mark.parametrize(
     ("option", "setting"),
     [

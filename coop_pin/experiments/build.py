@@ -138,16 +138,18 @@ def _plant(
         from ..plant.mujoco import MujocoConfig, MujocoPlant
 
         plant = config.plant
+        grasps = {}  # none given: the stiff default (checked together with the step)
+        if config.mujoco_solref:
+            grasps["solref"] = tuple(config.mujoco_solref)
+        if config.mujoco_solimp:
+            grasps["solimp"] = tuple(config.mujoco_solimp)
         settings = MujocoConfig(
             integrator=MUJOCO_INTEGRATORS[str(plant.integrator)],
             dt=plant.step,
             sensors=plant.sensor_settings,
             torque_limits=plant.limited,
+            **grasps,  # type: ignore[arg-type]
         )
-        if config.mujoco_solref:  # none: the stiff default
-            settings = replace(settings, solref=tuple(config.mujoco_solref))  # type: ignore[arg-type]
-        if config.mujoco_solimp:
-            settings = replace(settings, solimp=tuple(config.mujoco_solimp))  # type: ignore[arg-type]
         return MujocoPlant(scene, settings)
     return Plant(scene, config.plant, dynamics)
 

@@ -7,6 +7,7 @@ controller part into the `ControllerConfig` of `coop_pin.control.factory`.
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
@@ -20,6 +21,7 @@ from ..errors import SceneError
 from ..plant.plant import PlantConfig
 from ..scene import Scene, SceneSpec
 from ..scene.spec import (
+    SETTING_NAMES,
     RunSpec,
     UncertaintySpec,
     check_object_belief,
@@ -155,16 +157,33 @@ class ExperimentConfig:
         each value is checked by its declaration.
         """
         config = self.resolved(spec)
+        top: dict[str, Any] = {}  # each set once, all together: a pair that must fit (the
+        plant: dict[str, Any] = {}  # period and the plant step) is checked as it ends up
+        sensors: dict[str, Any] = {}
         for name, value in settings.items():
+            if name not in SETTING_NAMES:
+                near = difflib.get_close_matches(name, SETTING_NAMES, n=1)
+                hint = f"did you mean {near[0]}?" if near else "e.g. run.duration, sensors.seed"
+                raise SceneError(f"setting '{name}' unknown; {hint}")
             table, _, key = name.partition(".")
             with reported_as(SceneError, ""):
                 setting_named(name).convert(value, name)
             if table == "sensors":
-                sensors = replace(config.plant.sensor_settings, **{key: value})
-                config = replace(config, plant=replace(config.plant, sensors=sensors))
+                sensors[key] = value
+                continue
+            if name not in OVERRIDES:  # ([tracking]: how the run is judged, the scene's)
+                raise SceneError(f"setting '{name}' is the scene file's, not a run's; set it there")
+            head, _, field_name = OVERRIDES[name].partition(".")
+            if field_name:  # a field of the plant's settings ("plant.dt")
+                plant[field_name] = value
             else:
-                config = _with_value(config, OVERRIDES[name], value)
-        return config.resolved(spec)
+                top[head] = value
+        plant_config = config.plant
+        if sensors:
+            plant_config = replace(
+                plant_config, sensors=replace(plant_config.sensor_settings, **sensors)
+            )
+        return replace(config, plant=replace(plant_config, **plant), **top).resolved(spec)
 
     def object_belief(self) -> tuple[float, tuple[float, ...], float, str]:
         """(mass scale, centre-of-mass offset [m], inertia scale, URDF) of the believed object.

@@ -67,6 +67,7 @@ INTEGRATORS = ("RK4", "implicitfast", "Euler")
 # Stiff constraints: MuJoCo's defaults (0.02 1; 0.9 0.95 0.001 0.5 2) leave the grasps open by
 # up to 1 mm and read the static force 4 % low (see the table above)
 STIFF_SOLREF = (0.002, 1.0)
+MAX_IMPEDANCE = 0.9999  # solimp's dmin and dmax: MuJoCo clamps larger ones to it (mjMAXIMP)
 STIFF_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 
 _HINGE_AXES = {"JointModelRX": (1, 0, 0), "JointModelRY": (0, 1, 0), "JointModelRZ": (0, 0, 1)}
@@ -138,6 +139,12 @@ class MujocoConfig:
             raise SceneError(f"plant time step dt must be positive, got {self.dt}")
         if len(self.solref) != 2 or not all(math.isfinite(x) for x in self.solref):
             raise SceneError(f"solref must be 2 finite numbers, got {self.solref}")
+        if not (all(x > 0 for x in self.solref) or all(x < 0 for x in self.solref)):
+            raise SceneError(
+                f"solref {tuple(self.solref)} mixes forms, which MuJoCo would silently replace by "
+                "its default: give a time constant and a damping ratio (both > 0), or a "
+                "stiffness and a damping (both < 0)"
+            )
         if 0 < self.solref[0] < 2 * self.dt:
             raise SceneError(
                 f"solref time constant {self.solref[0]} s is below 2 dt = {2 * self.dt} s, "
@@ -145,11 +152,13 @@ class MujocoConfig:
             )
         dmin, dmax, width, midpoint, power = self.solimp if len(self.solimp) == 5 else (0,) * 5
         if len(self.solimp) != 5 or not (
-            0 < dmin < 1 and 0 < dmax < 1 and width >= 0 and 0 < midpoint < 1 and power >= 1
-        ):
+            0 < dmin <= MAX_IMPEDANCE and 0 < dmax <= MAX_IMPEDANCE and width >= 0
+            and 0 < midpoint < 1 and power >= 1
+        ):  # fmt: skip
             raise SceneError(
-                "solimp must be (dmin, dmax, width, midpoint, power) with 0 < dmin, dmax < 1, "
-                f"width >= 0, 0 < midpoint < 1, power >= 1; got {self.solimp}"
+                "solimp must be (dmin, dmax, width, midpoint, power) with 0 < dmin, dmax <= "
+                f"{MAX_IMPEDANCE} (MuJoCo clamps above it), width >= 0, 0 < midpoint < 1, "
+                f"power >= 1; got {self.solimp}"
             )
 
 
