@@ -270,6 +270,7 @@ def _print_run(summary: RunSummary, args: argparse.Namespace) -> None:
     files = "trajectory.npz, metadata.json, metrics.json, manifest.json"
     files += ", error.txt" if summary.fault else ""
     print(f"wrote {summary.folder}/ ({files}{'' if args.no_plots else ', figures'})")
+    print(f"ran on {summary.ran}")
     for name, why in summary.figures_not_drawn.items():
         print(f"figure {name} not drawn ({why}); the log and the other figures are written")
     _print_metrics(summary.metrics)  # before the export: a failed export keeps the numbers shown

@@ -50,7 +50,8 @@ class RunSummary:
 
     `fault`: for a run that failed on an exception inside its loop, what raised (its traceback
     is the folder's error.txt); else None. `signal`: for an interrupted run, the number of the
-    signal that stopped it (SIGINT for a Ctrl-C); else None.
+    signal that stopped it (SIGINT for a Ctrl-C); else None. `ran`: on which plant and in which
+    loop it ran (metadata.json's `simulator` and `loop_form`).
     """
 
     folder: Path
@@ -61,6 +62,7 @@ class RunSummary:
     figures_not_drawn: dict[str, str] = dataclasses.field(default_factory=dict)
     fault: RunFault | None = None
     signal: int | None = None
+    ran: str = ""  # the plant and the loop's form: "MuJoCo's plant, compiled loop"
 
 
 def metadata(experiment: Experiment) -> dict[str, Any]:
@@ -317,7 +319,12 @@ def _run_and_write(
     except OutputWriteError as e:
         raise files.rescue(e, target) from None
     stopped_by = (signals.asked or SIGINT) if status == "interrupted" else None
-    return RunSummary(folder, status, message, metrics, run_id, not_drawn, fault, stopped_by)
+    plant = _PLANTS.get(str(described["simulator"]), "your own plant")
+    ran = f"{plant}, {result.loop} loop"
+    return RunSummary(folder, status, message, metrics, run_id, not_drawn, fault, stopped_by, ran)
+
+
+_PLANTS = {"pinocchio": "coop-pin's plant", "mujoco": "MuJoCo's plant"}
 
 
 def error_text(run_id: str, fault: RunFault) -> str:
