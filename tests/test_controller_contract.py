@@ -126,6 +126,7 @@ def test_an_off_time_sample_is_refused(paper, paper_start, times, problem):
     [
         ([0.1, np.nan, 0.2], np.zeros(6), "the reading is not finite"),
         ([0.1, 0.2, 0.3], [0, np.inf, 0, 0, 0, 0], "the reading is not finite"),
+        ([0.1, 0.2, 0.3], [3e188, 0, 0, 0, 0, 0], "the reading is so large that its squares"),
         ([0.1, 0.2], np.zeros(6), "q must have 3 entries, got shape (2,)"),
         ([0.1, 0.2, 0.3], np.zeros(2), "wrench must have 6 entries, got shape (2,)"),
         (["a", 0.2, 0.3], np.zeros(6), "q must be 3 numbers"),

@@ -394,8 +394,12 @@ class DecentralizedController:
         """Raise the `MeasurementError` that says what is wrong with this reading."""
         q = self._vector(q, self.robot.nq, "q")  # type: ignore[arg-type]
         wrench = self._vector(wrench, 6, "wrench")  # type: ignore[arg-type]
+        finite = bool(np.isfinite(q).all() and np.isfinite(wrench).all())
+        what = (
+            "so large that its squares overflow (a plant that blew up?)" if finite else "not finite"
+        )
         raise MeasurementError(
-            f"controller of robot '{self.name}': the reading is not finite "
+            f"controller of robot '{self.name}': the reading is {what} "
             f"(q = {q.tolist()}, wrench = {wrench.tolist()})"
         )
 
