@@ -455,7 +455,8 @@ def sampled_margin(
         controllers: The paper's law per robot (their models, gains, regressors, period).
         desired: The scene's desired signals.
         plant_config: The plant's settings (step, integrator, limits); its sensors are ideal
-            here (noise is no part of the map).
+            here (noise is no part of the map). MuJoCo's "implicitfast" is analysed as
+            coop-pin's semi-implicit Euler (they differ only in velocity-dependent forces).
         times: Instants to linearize at [s], increasing.
         walk: Instants the desired signals are evaluated at first, in order (their inverse
             kinematics is warm-started along the path).
@@ -465,8 +466,10 @@ def sampled_margin(
     from dataclasses import replace
 
     from .plant.sensors import SensorConfig
+    from .scene.spec import analysed_integrator
 
     config = replace(plant_config, sensors=SensorConfig())
+    config = replace(config, integrator=analysed_integrator(config.integrator))
     plant = Plant(scene, config)
     robots = _robots(scene, controllers, period)
     period = period or controllers[0].dt

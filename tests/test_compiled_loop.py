@@ -428,3 +428,11 @@ def test_a_built_wheel_carries_the_compiled_loop_and_runs_it_where_it_is_install
         env={"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin"},
     ).stdout.splitlines()  # fmt: skip
     assert said[0].startswith(str(target)) and said[1].startswith("compiled (C++, on pin ")
+
+
+@needs_mujoco
+def test_on_mujoco_its_implicitfast_integrator_too():
+    plant = PlantConfig(integrator="implicitfast")
+    _assert_same_runs(
+        lambda: experiment("panda_pair", duration=0.4, simulator="mujoco", plant=plant)
+    )

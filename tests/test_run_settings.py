@@ -224,3 +224,23 @@ def test_a_setting_given_once_is_recorded_as_run(tmp_path):
         == 0
     )
     assert json.loads((out / "metadata.json").read_text())["duration"] == 0.05
+
+
+def test_mujocos_implicitfast_is_refused_on_coop_pins_plant_with_the_fix():
+    from coop_pin.plant.plant import PlantConfig
+
+    config = ExperimentConfig(plant=PlantConfig(integrator="implicitfast"))
+    with pytest.raises(SceneError, match=r"'implicitfast' is MuJoCo's: run on its plant"):
+        scene_experiment(build_scene(paper_scene()), config)
+    with pytest.raises(SceneError, match=r"'implicitfast' is MuJoCo's \(coop_pin.plant.mujoco\)"):
+        Plant(build_scene(paper_scene()), PlantConfig(integrator="implicitfast"))
+
+
+@pytest.mark.skipif(importlib.util.find_spec("mujoco") is None, reason="needs mujoco")
+def test_set_takes_mujocos_implicitfast_for_the_mujoco_plant(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["run", "paper", "--plant", "mujoco", "--set", "plant.integrator=implicitfast",
+            "--duration", "0.2", "--no-plots", "--out", str(out), "--quiet"]  # fmt: skip
+    assert main(args) == 0
+    metadata = json.loads((out / "metadata.json").read_text())
+    assert metadata["integrator"] == "implicitfast"

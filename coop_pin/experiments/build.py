@@ -119,7 +119,7 @@ def _reset(
 
 
 # coop-pin's integrator name -> MuJoCo's of the same order (both semi-implicit for "euler")
-MUJOCO_INTEGRATORS = {"rk4": "RK4", "euler": "Euler"}
+MUJOCO_INTEGRATORS = {"rk4": "RK4", "euler": "Euler", "implicitfast": "implicitfast"}
 
 
 def believed_object(scene: Scene, config: ExperimentConfig) -> pin.Model | None:

@@ -174,6 +174,7 @@ def design_basis(config: ExperimentConfig) -> ExperimentConfig:
     """
     from ..plant.plant import PlantConfig
     from ..plant.sensors import SensorConfig
+    from ..scene.spec import analysed_integrator
 
     plant = config.plant
     return replace(
@@ -181,8 +182,8 @@ def design_basis(config: ExperimentConfig) -> ExperimentConfig:
         gain_design=False, parameter_scale=None, belief_sources=(), friction_estimate=None,
         object_offset=None, redundant_offset=None, exact_start=False,
         plant=PlantConfig(
-            integrator=plant.integrator, dt=plant.dt, baumgarte=plant.baumgarte,
-            torque_limits=plant.torque_limits, sensors=SensorConfig(),
+            integrator=analysed_integrator(plant.integrator), dt=plant.dt,
+            baumgarte=plant.baumgarte, torque_limits=plant.torque_limits, sensors=SensorConfig(),
         ),
     )  # fmt: skip
 

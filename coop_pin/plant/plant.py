@@ -21,7 +21,7 @@ from ..errors import InvalidValue, PlantNotReset, SceneError
 from ..interfaces import GroundTruth, RobotMeasurement
 from ..kernels import loop_module
 from ..scene import Scene, SceneSpec, friction_vector
-from ..scene.spec import MAX_DURATION, setting_named
+from ..scene.spec import COOP_PIN_INTEGRATORS, MAX_DURATION, setting_named
 from ..validation import reported_as
 from .constraints import Baumgarte, grasp_residuals
 from .dynamics import ClosedChainDynamics
@@ -182,6 +182,11 @@ class Plant:
             self.config.proximal_iterations,
         )
         self.sensors = Sensors(self.config.sensors)
+        if self.config.integrator not in COOP_PIN_INTEGRATORS:
+            raise SceneError(
+                f"integrator {self.config.integrator!r} is MuJoCo's (coop_pin.plant.mujoco); "
+                f"coop-pin's plant integrates with {' or '.join(COOP_PIN_INTEGRATORS)}"
+            )
         self._step = make_integrator(str(self.config.integrator))
         self._kinematics = self.model.createData()
         self.tau = np.zeros(self.model.nv)

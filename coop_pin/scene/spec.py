@@ -40,7 +40,19 @@ PLANAR_START_OFFSET = (0.03, -0.03, 0.05)  # Section V: the bar starts this far 
 # The shortest time between a spline's poses (or a pose file's samples) [s]
 MIN_INTERVAL = 1e-6
 # coop-pin's plant integrators (`coop_pin.plant.integrators.INTEGRATORS`)
-PLANT_INTEGRATORS: tuple[str, ...] = ("rk4", "euler")
+PLANT_INTEGRATORS: tuple[str, ...] = ("rk4", "euler", "implicitfast")
+COOP_PIN_INTEGRATORS: tuple[str, ...] = ("rk4", "euler")  # implicitfast is MuJoCo's only
+
+
+def analysed_integrator(name: str | None) -> str | None:
+    """The coop-pin integrator that stands for `name` where coop-pin's plant is analysed.
+
+    (The margin, the gain design.) MuJoCo's implicitfast is a semi-implicit Euler step but for
+    the velocity-dependent forces, which it treats implicitly.
+    """
+    return "euler" if name == "implicitfast" else name
+
+
 MAX_PLANT_STEP = 0.1  # [s]: a longer step is a typo (ms are meant)
 MIN_PLANT_STEP = 1e-6  # [s]: a shorter one is a typo too (a 6 s run would take hours)
 MAX_CONTROL_PERIOD = 0.1  # [s]: the law is a sampled form of a continuous one; 10 Hz at the least
@@ -205,8 +217,8 @@ class PlantSpec:
     )  # fmt: skip
     integrator: str = setting(
         "rk4", kind="choice", choices=PLANT_INTEGRATORS,
-        doc="coop-pin's plant integrator (semi-implicit \"euler\"); the MuJoCo plant uses its "
-        "RK4 or Euler for them.",
+        doc="The plant's integrator: \"rk4\", or \"euler\" (coop-pin's plant: semi-implicit); "
+        "the MuJoCo plant uses its RK4 or Euler for them, and takes its \"implicitfast\" too.",
     )  # fmt: skip
     torque_limits: bool = setting(
         True, kind="boolean",
