@@ -132,6 +132,8 @@ def test_an_off_time_sample_is_refused(paper, paper_start, times, problem):
         (["a", 0.2, 0.3], np.zeros(6), "q must be 3 numbers"),
     ],
 )
+# numpy says the squares of 3e188 overflow: the check is one sum of squares a sample, on purpose
+@pytest.mark.filterwarnings("ignore:overflow encountered in dot:RuntimeWarning")
 def test_a_bad_reading_is_refused(paper, paper_start, q, wrench, message):
     desired, q0, _ = paper_start
     c = controllers_of(paper, q0)[0]
