@@ -255,3 +255,15 @@ def test_a_mesh_that_does_not_load_fails_check_and_a_playback_run_before_it_simu
     assert "palm.stl" in capsys.readouterr().err
     assert not out.exists() and not html.exists()  # refused before any simulation
     assert main([*args[:3], "0.01", *args[4:]]) == 0  # without the playback: no mesh is read
+
+
+def test_a_ctrl_c_while_the_arguments_are_parsed_exits_130_in_one_line(monkeypatch, capsys):
+    """Parsing imports the scene's modules (about 0.1 s): a Ctrl-C then printed a traceback."""
+    import argparse
+
+    def interrupted(self, *args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(argparse.ArgumentParser, "parse_args", interrupted)
+    assert main(["run", "paper"]) == 130
+    assert capsys.readouterr().err == "coop-pin: interrupted\n"

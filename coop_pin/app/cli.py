@@ -792,10 +792,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     single_threaded_blas()
     try:
-        args = _parser().parse_args(argv)
-    except SystemExit as e:  # --help (0), or a usage error already printed on one line (2)
-        return e.code if isinstance(e.code, int) else 2
-    try:
+        try:  # (parsing imports the scene's modules: a Ctrl-C may come in it too)
+            args = _parser().parse_args(argv)
+        except SystemExit as e:  # --help (0), or a usage error already printed on one line (2)
+            return e.code if isinstance(e.code, int) else 2
         with signals_as_ctrl_c():  # SIGTERM and SIGHUP end a command as Ctrl-C does
             return int(args.run(args))
     except CoopPinError as e:
