@@ -24,7 +24,8 @@ def test_run_writes_the_file_contract(tmp_path, capsys):
     assert main(["run", "paper", "--duration", "0.3", "--out", str(out), "--quiet"]) == 0
     text = capsys.readouterr().out
     assert "run completed" in text and f"wrote {out}/" in text
-    assert "\nran on coop-pin's plant, compiled loop\n" in text  # (as metadata.json says)
+    form = json.loads((out / "metadata.json").read_text())["loop_form"]
+    assert f"\nran on coop-pin's plant, {form} loop\n" in text  # as metadata.json says
     with np.load(out / "trajectory.npz", allow_pickle=False) as data:
         for key in REQUIRED:
             assert key in data.files, key

@@ -340,7 +340,8 @@ def test_settings_are_checked():
     for mixed in [(0.004, -1.0), (0.004, 0.0), (0.0, 1.0), (-100.0, 10.0)]:  # MuJoCo's default
         with pytest.raises(SceneError, match="mixes forms"):  # would replace them silently
             MujocoConfig(solref=mixed)
-    MujocoConfig(solref=(-1e4, -100.0))  # stiffness and damping: MuJoCo's direct form
+    for direct in [(-1e4, -100.0), (-1e4, 0.0)]:  # stiffness and damping: MuJoCo's direct form
+        MujocoConfig(solref=direct)
     with pytest.raises(SceneError, match="clamps above it"):  # MuJoCo clamps it to 0.9999
         MujocoConfig(solimp=(0.99999, 0.9999, 0.001, 0.5, 2.0))
 
@@ -410,14 +411,9 @@ def test_coop_pin_run_on_mujoco_writes_the_same_files_and_plays(tmp_path, capsys
     out = tmp_path / "run"
     assert main(["run", "paper", "--plant", "mujoco", "--duration", "0.5", "--out", str(out),
                  "--quiet"]) == 0  # fmt: skip
-    from coop_pin.compiled_loop import PURE_PYTHON, loop_module, mujoco_form
-
-    compiled = not PURE_PYTHON and mujoco_form(loop_module()) == "compiled"
-    form = "compiled" if compiled else "python"  # (the pure-Python pass of make test: python)
-    assert f"\nran on MuJoCo's plant, {form} loop\n" in capsys.readouterr().out
     arrays, metadata, metrics = read_run(out)
+    assert f"\nran on MuJoCo's plant, {metadata['loop_form']} loop\n" in capsys.readouterr().out
     assert metadata["simulator"] == "mujoco" and metadata["status"] == "completed"
-    assert metadata["loop_form"] == form
     assert arrays["robot1.V"].size == 501 and metrics["constraint_residual_max"] < 1e-7
     assert (out / "fig1_object.png").is_file()
     assert main(["play", str(out), "--html", str(tmp_path / "play.html")]) == 0

@@ -232,8 +232,16 @@ def test_mujocos_implicitfast_is_refused_on_coop_pins_plant_with_the_fix():
     config = ExperimentConfig(plant=PlantConfig(integrator="implicitfast"))
     with pytest.raises(SceneError, match=r"'implicitfast' is MuJoCo's: run on its plant"):
         scene_experiment(build_scene(paper_scene()), config)
-    with pytest.raises(SceneError, match=r"'implicitfast' is MuJoCo's \(coop_pin.plant.mujoco\)"):
+    with pytest.raises(SceneError, match=r"'implicitfast' is MuJoCo's: run on its plant"):
         Plant(build_scene(paper_scene()), PlantConfig(integrator="implicitfast"))
+
+
+@pytest.mark.skipif(importlib.util.find_spec("mujoco") is None, reason="needs mujoco")
+def test_a_scene_on_implicitfast_runs_when_set_on_mujoco_as_its_refusal_says():
+    """The fix the refusal names works: the plant is asked for after the settings are set."""
+    spec = parse_scene_toml(_paper_with('[plant]\nintegrator = "implicitfast"'))
+    config = ExperimentConfig().with_settings(spec, {"run.simulator": "mujoco"})
+    assert config.simulator == "mujoco" and config.plant.integrator == "implicitfast"
 
 
 @pytest.mark.skipif(importlib.util.find_spec("mujoco") is None, reason="needs mujoco")
@@ -244,3 +252,21 @@ def test_set_takes_mujocos_implicitfast_for_the_mujoco_plant(tmp_path, capsys):
     assert main(args) == 0
     metadata = json.loads((out / "metadata.json").read_text())
     assert metadata["integrator"] == "implicitfast"
+
+
+@pytest.mark.skipif(importlib.util.find_spec("mujoco") is None, reason="needs mujoco")
+def test_mujocos_implicitfast_is_the_mjmodels_integrator():
+    import mujoco
+
+    config = ExperimentConfig(
+        duration=0.01,
+        simulator="mujoco",
+        plant=replace(ExperimentConfig().plant, integrator="implicitfast"),
+    )
+    plant = scene_experiment(build_scene(paper_scene()), config).plant
+    assert plant.mj_model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+
+
+def test_a_tracking_setting_is_the_scene_files_not_a_runs():
+    with pytest.raises(SceneError, match="'tracking.window' is the scene file's, not a run's"):
+        ExperimentConfig().with_settings(paper_scene(), {"tracking.window": 2.0})

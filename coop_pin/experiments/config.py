@@ -21,7 +21,6 @@ from ..errors import SceneError
 from ..plant.plant import PlantConfig
 from ..scene import Scene, SceneSpec
 from ..scene.spec import (
-    COOP_PIN_INTEGRATORS,
     SETTING_NAMES,
     RunSpec,
     UncertaintySpec,
@@ -149,12 +148,6 @@ class ExperimentConfig:
             check_object_belief(*resolved.object_belief())
             check_run(RunSpec(**{f.name: getattr(resolved, f.name) for f in fields(RunSpec)}))
             check_sampling(resolved.period, resolved.plant.step, "control_period", "plant.dt")
-        integrator = resolved.plant.integrator
-        if resolved.simulator != "mujoco" and integrator not in COOP_PIN_INTEGRATORS:
-            raise SceneError(
-                f"plant.integrator {integrator!r} is MuJoCo's: run on its plant (--plant mujoco, "
-                f'simulator = "mujoco"), or use one of {", ".join(COOP_PIN_INTEGRATORS)}'
-            )
         return resolved
 
     def with_settings(self, spec: SceneSpec, settings: Mapping[str, Any]) -> ExperimentConfig:

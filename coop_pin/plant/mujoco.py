@@ -139,16 +139,17 @@ class MujocoConfig:
             raise SceneError(f"plant time step dt must be positive, got {self.dt}")
         if len(self.solref) != 2 or not all(math.isfinite(x) for x in self.solref):
             raise SceneError(f"solref must be 2 finite numbers, got {self.solref}")
-        if not (all(x > 0 for x in self.solref) or all(x < 0 for x in self.solref)):
+        if (self.solref[0] > 0) != (self.solref[1] > 0):  # (MuJoCo's own test of it)
             raise SceneError(
                 f"solref {tuple(self.solref)} mixes forms, which MuJoCo would silently replace by "
                 "its default: give a time constant and a damping ratio (both > 0), or a "
-                "stiffness and a damping (both < 0)"
+                "stiffness and a damping (both <= 0, negated)"
             )
         if 0 < self.solref[0] < 2 * self.dt:
             raise SceneError(
                 f"solref time constant {self.solref[0]} s is below 2 dt = {2 * self.dt} s, "
-                "which MuJoCo would silently raise to 2 dt; use a larger one or a smaller dt"
+                "which MuJoCo would silently raise to 2 dt; give a larger one (plant.mujoco_solref "
+                f"= {2 * self.dt:g},1; {STIFF_SOLREF[0]:g} s when none is given) or a smaller dt"
             )
         dmin, dmax, width, midpoint, power = self.solimp if len(self.solimp) == 5 else (0,) * 5
         if len(self.solimp) != 5 or not (

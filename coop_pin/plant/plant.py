@@ -184,8 +184,9 @@ class Plant:
         self.sensors = Sensors(self.config.sensors)
         if self.config.integrator not in COOP_PIN_INTEGRATORS:
             raise SceneError(
-                f"integrator {self.config.integrator!r} is MuJoCo's (coop_pin.plant.mujoco); "
-                f"coop-pin's plant integrates with {' or '.join(COOP_PIN_INTEGRATORS)}"
+                f"plant.integrator {self.config.integrator!r} is MuJoCo's: run on its plant "
+                "(--plant mujoco, simulator = 'mujoco'), or give coop-pin's plant "
+                f"{' or '.join(COOP_PIN_INTEGRATORS)}"
             )
         self._step = make_integrator(str(self.config.integrator))
         self._kinematics = self.model.createData()

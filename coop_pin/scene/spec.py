@@ -39,9 +39,10 @@ NOMINAL_SCALE = 1.0 / 0.7  # Section V: the nominal parameters are the true ones
 PLANAR_START_OFFSET = (0.03, -0.03, 0.05)  # Section V: the bar starts this far off [m, m, rad]
 # The shortest time between a spline's poses (or a pose file's samples) [s]
 MIN_INTERVAL = 1e-6
-# coop-pin's plant integrators (`coop_pin.plant.integrators.INTEGRATORS`)
-PLANT_INTEGRATORS: tuple[str, ...] = ("rk4", "euler", "implicitfast")
-COOP_PIN_INTEGRATORS: tuple[str, ...] = ("rk4", "euler")  # implicitfast is MuJoCo's only
+# `[plant] integrator`: coop-pin's plant integrators (`coop_pin.plant.integrators.INTEGRATORS`),
+# and MuJoCo's implicitfast, which its plant alone takes
+COOP_PIN_INTEGRATORS: tuple[str, ...] = ("rk4", "euler")
+PLANT_INTEGRATORS: tuple[str, ...] = (*COOP_PIN_INTEGRATORS, "implicitfast")
 
 
 def analysed_integrator(name: str | None) -> str | None:
